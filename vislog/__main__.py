@@ -1,0 +1,3 @@
+from vislog.cli.main import main
+
+main()

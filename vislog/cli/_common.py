@@ -1,0 +1,55 @@
+"""Shared CLI plumbing: one error gate, stderr messages, and terminal-only progress bars.
+
+Every command body runs inside :func:`error_gate`: a :class:`vislog.errors.VislogError` becomes
+one line ``vislog: error: ...`` on stderr and its documented exit code, never a traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import typer
+
+from vislog.errors import EXIT_BAD_INPUT, VislogError
+
+
+def echo_err(message: str) -> None:
+    """Print one message line on stderr (no markup interpretation)."""
+    sys.stderr.write(message.rstrip("\n") + "\n")
+    sys.stderr.flush()
+
+
+def warn(message: str) -> None:
+    echo_err(f"vislog: warning: {message}")
+
+
+@contextmanager
+def error_gate() -> Iterator[None]:
+    """Map user-facing errors to one stderr line and an exit code."""
+    try:
+        yield
+    except VislogError as err:
+        echo_err(f"vislog: error: {err}")
+        raise typer.Exit(code=err.exit_code) from None
+    except BrokenPipeError:
+        # The reader of our stdout went away (e.g. `| head`): not an error of ours.
+        try:
+            sys.stdout = open("/dev/null", "w")  # noqa: SIM115
+        except OSError:
+            pass
+        raise typer.Exit(code=0) from None
+    except KeyboardInterrupt:
+        echo_err("vislog: interrupted")
+        raise typer.Exit(code=130) from None
+    except MemoryError:
+        echo_err("vislog: error: out of memory; process the input in smaller pieces")
+        raise typer.Exit(code=EXIT_BAD_INPUT) from None
+
+
+def stderr_is_terminal() -> bool:
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        return False

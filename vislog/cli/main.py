@@ -1,0 +1,64 @@
+"""Entry point of the ``vislog`` command.
+
+Only typer is imported at start-up; each command imports numpy, OpenCV, mcap or matplotlib
+inside its body, so ``vislog --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import typer
+
+from vislog import __version__
+
+app = typer.Typer(
+    name="vislog",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+    help=(
+        "Vision-guided landing research, offline (Shakernia, Ma, Koo, Sastry, CDC 1999).\n\n"
+        "Data goes to stdout, messages to stderr. Exit codes: 0 ok, 1 bad input, 2 usage, "
+        "3 finished from a truncated or damaged input, 4 a --fail-above threshold was breached."
+    ),
+)
+
+
+def _version_callback(value: bool) -> None:
+    if value:
+        typer.echo(f"vislog {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(
+        False, "--version", callback=_version_callback, is_eager=True, help="Print the version and exit."
+    ),
+) -> None:
+    """Vision-guided landing research, offline."""
+
+
+def _register() -> None:
+    import importlib
+
+    for name in ("estimate", "info", "export", "simulate", "report", "evaluate", "track"):
+        try:
+            module = importlib.import_module(f"vislog.cli.{name}")
+        except ModuleNotFoundError as err:
+            if err.name == f"vislog.cli.{name}":
+                continue
+            raise
+        module.register(app)
+
+
+_register()
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()
+
+
+if __name__ == "__main__":
+    main()

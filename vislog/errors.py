@@ -1,0 +1,34 @@
+"""Exceptions meant for users, with the exit codes the CLI maps them to.
+
+Library code raises these for problems a user can fix (a missing file, a bad column, an
+unreadable calibration); programmer errors stay ``ValueError``/``TypeError``. The CLI turns a
+``VislogError`` into one line on stderr and ``exit_code``; see ``docs/cli.md`` for the table.
+"""
+
+from __future__ import annotations
+
+EXIT_OK = 0
+EXIT_BAD_INPUT = 1
+EXIT_USAGE = 2
+EXIT_TRUNCATED = 3
+EXIT_THRESHOLD = 4
+
+
+class VislogError(Exception):
+    """Base class of user-facing errors: the message says what, where, and what to do."""
+
+    exit_code: int = EXIT_BAD_INPUT
+
+
+class InputError(VislogError):
+    """An input file or stream cannot be used (missing, empty, wrong format, bad values)."""
+
+
+class ConfigError(VislogError):
+    """A calibration, reference or scenario file is missing keys or has invalid values."""
+
+
+class UsageError(VislogError):
+    """Options that do not fit together."""
+
+    exit_code = EXIT_USAGE
