@@ -61,10 +61,10 @@ class TrackLog:
             val = getattr(self, name)
             if val is None:
                 continue
-            arr = np.asarray(val, dtype=np.float64).ravel()
-            if arr.shape[0] != n:
-                raise ValueError(f"TrackLog.{name} has {arr.shape[0]} entries, expected {n}")
-            object.__setattr__(self, name, arr)
+            farr = np.asarray(val, dtype=np.float64).ravel()
+            if farr.shape[0] != n:
+                raise ValueError(f"TrackLog.{name} has {farr.shape[0]} entries, expected {n}")
+            object.__setattr__(self, name, farr)
         if (self.du_pxps is None) != (self.dv_pxps is None):
             raise ValueError("TrackLog needs both du_pxps and dv_pxps, or neither")
 
@@ -116,7 +116,9 @@ class Reference:
     def __post_init__(self) -> None:
         d0 = float(self.distance_m)
         if not np.isfinite(d0) or d0 <= 0:
-            raise ValueError(f"reference distance_m must be a positive number, got {self.distance_m!r}")
+            raise ValueError(
+                f"reference distance_m must be a positive number, got {self.distance_m!r}"
+            )
         n = _as_float(self.normal_c0, (3,), "normal_c0")
         norm = float(np.linalg.norm(n))
         if not np.isfinite(norm) or norm < 1e-9:
@@ -130,7 +132,9 @@ class Reference:
         R_b_c = _as_float(self.R_b_c, (3, 3), "R_b_c")
         R_w_c0 = R_b_c.copy() if self.R_w_c0 is None else _as_float(self.R_w_c0, (3, 3), "R_w_c0")
         p_w_c0 = (
-            np.array([0.0, 0.0, -d0]) if self.p_w_c0 is None else _as_float(self.p_w_c0, (3,), "p_w_c0")
+            np.array([0.0, 0.0, -d0])
+            if self.p_w_c0 is None
+            else _as_float(self.p_w_c0, (3,), "p_w_c0")
         )
         for name, R in (("R_b_c", R_b_c), ("R_w_c0", R_w_c0)):
             if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:

@@ -6,9 +6,10 @@ one line ``vislog: error: ...`` on stderr and its documented exit code, never a 
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 
 import typer
 
@@ -35,10 +36,8 @@ def error_gate() -> Iterator[None]:
         raise typer.Exit(code=err.exit_code) from None
     except BrokenPipeError:
         # The reader of our stdout went away (e.g. `| head`): not an error of ours.
-        try:
-            sys.stdout = open("/dev/null", "w")  # noqa: SIM115
-        except OSError:
-            pass
+        with suppress(OSError):
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115
         raise typer.Exit(code=0) from None
     except KeyboardInterrupt:
         echo_err("vislog: interrupted")

@@ -71,7 +71,9 @@ class CameraModel:
         D = np.asarray(self.D, dtype=np.float64).ravel()
         model = canonical_model(self.model)
         if not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
-            raise ValueError("camera matrix K must be finite with fx, fy > 0 (K[0]==0 means uncalibrated)")
+            raise ValueError(
+                "camera matrix K must be finite with fx, fy > 0 (K[0]==0 means uncalibrated)"
+            )
         if model == "plumb_bob" and D.size not in (0, 4, 5, 8):
             raise ValueError(f"plumb_bob distortion needs 4 or 5 coefficients, got {D.size}")
         if model == "rational_polynomial" and D.size not in (0, 8):
@@ -136,8 +138,10 @@ class CameraModel:
         h = 1e-7
         for _ in range(iterations):
             f = self.distort(xy) - xy_d
-            fx_ = (self.distort(xy + [h, 0.0]) - self.distort(xy - [h, 0.0])) / (2 * h)
-            fy_ = (self.distort(xy + [0.0, h]) - self.distort(xy - [0.0, h])) / (2 * h)
+            ex = np.array([h, 0.0])
+            ey = np.array([0.0, h])
+            fx_ = (self.distort(xy + ex) - self.distort(xy - ex)) / (2 * h)
+            fy_ = (self.distort(xy + ey) - self.distort(xy - ey)) / (2 * h)
             a, c = fx_[..., 0], fx_[..., 1]
             b, d = fy_[..., 0], fy_[..., 1]
             det = a * d - b * c

@@ -12,12 +12,12 @@ Conventions (``docs/conventions.md``):
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
 
-def hat(w: ArrayLike) -> FloatArray:
+def hat(w: FloatArray) -> FloatArray:
     """Skew-symmetric matrix ``hat(w) @ x == cross(w, x)``; ``(..., 3) -> (..., 3, 3)``."""
     w = np.asarray(w, dtype=np.float64)
     W = np.zeros((*w.shape[:-1], 3, 3))
@@ -30,7 +30,7 @@ def hat(w: ArrayLike) -> FloatArray:
     return W
 
 
-def vee(W: ArrayLike) -> FloatArray:
+def vee(W: FloatArray) -> FloatArray:
     """Inverse of :func:`hat` applied to the skew part of ``W``; ``(..., 3, 3) -> (..., 3)``."""
     W = np.asarray(W, dtype=np.float64)
     return 0.5 * np.stack(
@@ -39,7 +39,7 @@ def vee(W: ArrayLike) -> FloatArray:
     )
 
 
-def exp_so3(w: ArrayLike) -> FloatArray:
+def exp_so3(w: FloatArray) -> FloatArray:
     """Rodrigues' formula: rotation matrix of the rotation vector ``w`` (rad); ``(..., 3)``."""
     w = np.asarray(w, dtype=np.float64)
     theta2 = np.sum(w * w, axis=-1)[..., None, None]
@@ -52,7 +52,7 @@ def exp_so3(w: ArrayLike) -> FloatArray:
     return np.eye(3) + a * W + b * (W @ W)
 
 
-def log_so3(R: ArrayLike) -> FloatArray:
+def log_so3(R: FloatArray) -> FloatArray:
     """Rotation vector (rad) of ``R``; ``(..., 3, 3) -> (..., 3)``; angle in ``[0, pi]``."""
     R = np.asarray(R, dtype=np.float64)
     q = quat_wxyz_from_matrix(R)
@@ -63,19 +63,19 @@ def log_so3(R: ArrayLike) -> FloatArray:
     return v * scale[..., None]
 
 
-def rotation_angle(R: ArrayLike) -> FloatArray:
+def rotation_angle(R: FloatArray) -> FloatArray:
     """Geodesic angle (rad) of the rotation ``R``: ``arccos((tr R - 1) / 2)``, computed stably."""
     return np.linalg.norm(log_so3(R), axis=-1)
 
 
-def angle_between_rotations(R1: ArrayLike, R2: ArrayLike) -> FloatArray:
+def angle_between_rotations(R1: FloatArray, R2: FloatArray) -> FloatArray:
     """Geodesic distance (rad) between rotations: ``angle(R1^T R2)``."""
     R1 = np.asarray(R1, dtype=np.float64)
     R2 = np.asarray(R2, dtype=np.float64)
     return rotation_angle(np.swapaxes(R1, -1, -2) @ R2)
 
 
-def matrix_from_quat_wxyz(q: ArrayLike) -> FloatArray:
+def matrix_from_quat_wxyz(q: FloatArray) -> FloatArray:
     """Rotation matrix of Hamilton quaternions ``(qw, qx, qy, qz)``; normalised first."""
     q = np.asarray(q, dtype=np.float64)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
@@ -93,7 +93,7 @@ def matrix_from_quat_wxyz(q: ArrayLike) -> FloatArray:
     return R
 
 
-def quat_wxyz_from_matrix(R: ArrayLike) -> FloatArray:
+def quat_wxyz_from_matrix(R: FloatArray) -> FloatArray:
     """Hamilton quaternion ``(qw, qx, qy, qz)`` with ``qw >= 0`` of rotation matrices.
 
     Uses the branch-free "largest diagonal" method (Shepperd), vectorised over the batch.
@@ -103,19 +103,39 @@ def quat_wxyz_from_matrix(R: ArrayLike) -> FloatArray:
     tr = m00 + m11 + m22
     # Four candidate (unnormalised) quaternions; pick the numerically largest per element.
     c0 = np.stack(
-        [1 + tr, R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
+        [
+            1 + tr,
+            R[..., 2, 1] - R[..., 1, 2],
+            R[..., 0, 2] - R[..., 2, 0],
+            R[..., 1, 0] - R[..., 0, 1],
+        ],
         axis=-1,
     )
     c1 = np.stack(
-        [R[..., 2, 1] - R[..., 1, 2], 1 + m00 - m11 - m22, R[..., 0, 1] + R[..., 1, 0], R[..., 0, 2] + R[..., 2, 0]],
+        [
+            R[..., 2, 1] - R[..., 1, 2],
+            1 + m00 - m11 - m22,
+            R[..., 0, 1] + R[..., 1, 0],
+            R[..., 0, 2] + R[..., 2, 0],
+        ],
         axis=-1,
     )
     c2 = np.stack(
-        [R[..., 0, 2] - R[..., 2, 0], R[..., 0, 1] + R[..., 1, 0], 1 - m00 + m11 - m22, R[..., 1, 2] + R[..., 2, 1]],
+        [
+            R[..., 0, 2] - R[..., 2, 0],
+            R[..., 0, 1] + R[..., 1, 0],
+            1 - m00 + m11 - m22,
+            R[..., 1, 2] + R[..., 2, 1],
+        ],
         axis=-1,
     )
     c3 = np.stack(
-        [R[..., 1, 0] - R[..., 0, 1], R[..., 0, 2] + R[..., 2, 0], R[..., 1, 2] + R[..., 2, 1], 1 - m00 - m11 + m22],
+        [
+            R[..., 1, 0] - R[..., 0, 1],
+            R[..., 0, 2] + R[..., 2, 0],
+            R[..., 1, 2] + R[..., 2, 1],
+            1 - m00 - m11 + m22,
+        ],
         axis=-1,
     )
     cands = np.stack([c0, c1, c2, c3], axis=-2)
@@ -126,7 +146,7 @@ def quat_wxyz_from_matrix(R: ArrayLike) -> FloatArray:
     return np.where(q[..., :1] < 0, -q, q)
 
 
-def quat_wxyz_multiply(q1: ArrayLike, q2: ArrayLike) -> FloatArray:
+def quat_wxyz_multiply(q1: FloatArray, q2: FloatArray) -> FloatArray:
     """Hamilton product ``q1 ⊗ q2`` (rotation ``q1`` after ``q2``)."""
     a = np.asarray(q1, dtype=np.float64)
     b = np.asarray(q2, dtype=np.float64)
@@ -143,7 +163,7 @@ def quat_wxyz_multiply(q1: ArrayLike, q2: ArrayLike) -> FloatArray:
     )
 
 
-def rot_x(angle: ArrayLike) -> FloatArray:
+def rot_x(angle: FloatArray | float) -> FloatArray:
     """Rotation about x by ``angle`` rad; ``(...) -> (..., 3, 3)``."""
     a = np.asarray(angle, dtype=np.float64)
     c, s = np.cos(a), np.sin(a)
@@ -151,7 +171,7 @@ def rot_x(angle: ArrayLike) -> FloatArray:
     return np.stack([o, z, z, z, c, -s, z, s, c], axis=-1).reshape((*a.shape, 3, 3))
 
 
-def rot_y(angle: ArrayLike) -> FloatArray:
+def rot_y(angle: FloatArray | float) -> FloatArray:
     """Rotation about y by ``angle`` rad; ``(...) -> (..., 3, 3)``."""
     a = np.asarray(angle, dtype=np.float64)
     c, s = np.cos(a), np.sin(a)
@@ -159,7 +179,7 @@ def rot_y(angle: ArrayLike) -> FloatArray:
     return np.stack([c, z, s, z, o, z, -s, z, c], axis=-1).reshape((*a.shape, 3, 3))
 
 
-def rot_z(angle: ArrayLike) -> FloatArray:
+def rot_z(angle: FloatArray | float) -> FloatArray:
     """Rotation about z by ``angle`` rad; ``(...) -> (..., 3, 3)``."""
     a = np.asarray(angle, dtype=np.float64)
     c, s = np.cos(a), np.sin(a)
@@ -167,12 +187,14 @@ def rot_z(angle: ArrayLike) -> FloatArray:
     return np.stack([c, -s, z, s, c, z, z, z, o], axis=-1).reshape((*a.shape, 3, 3))
 
 
-def matrix_from_euler_zyx(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> FloatArray:
+def matrix_from_euler_zyx(
+    roll: FloatArray | float, pitch: FloatArray | float, yaw: FloatArray | float
+) -> FloatArray:
     """``R_w_b = Rz(yaw) @ Ry(pitch) @ Rx(roll)`` (aerospace ZYX), angles in rad."""
     return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
 
 
-def euler_zyx_from_matrix(R: ArrayLike) -> FloatArray:
+def euler_zyx_from_matrix(R: FloatArray) -> FloatArray:
     """Aerospace ZYX angles ``(roll, pitch, yaw)`` in rad of ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
 
     Pitch is in ``[-pi/2, pi/2]``; at gimbal lock (``|pitch| = pi/2``) roll is set to 0.
@@ -189,7 +211,7 @@ def euler_zyx_from_matrix(R: ArrayLike) -> FloatArray:
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
-def project_to_so3(M: ArrayLike) -> FloatArray:
+def project_to_so3(M: FloatArray) -> FloatArray:
     """Closest rotation (Frobenius norm) to each ``(..., 3, 3)`` matrix, by SVD."""
     M = np.asarray(M, dtype=np.float64)
     U, _, Vt = np.linalg.svd(M)
@@ -198,7 +220,7 @@ def project_to_so3(M: ArrayLike) -> FloatArray:
     return (U * D[..., None, :]) @ Vt
 
 
-def slerp_wxyz(q0: ArrayLike, q1: ArrayLike, s: ArrayLike) -> FloatArray:
+def slerp_wxyz(q0: FloatArray, q1: FloatArray, s: FloatArray | float) -> FloatArray:
     """Spherical linear interpolation between unit quaternions, ``s`` in ``[0, 1]``."""
     a = np.asarray(q0, dtype=np.float64)
     b = np.asarray(q1, dtype=np.float64)

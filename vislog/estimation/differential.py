@@ -1,0 +1,309 @@
+"""Differential planar estimator (paper §3.2, corrected eq. (10)): image velocities -> (ω, v/d, n).
+
+Convention: a static point ``X`` in the camera frame moves as :math:`\\dot X = -(\\hat\\omega X + v)`
+where ``ω`` (rad/s) and ``v`` (m/s) are the camera's angular and linear velocity in the camera
+frame (``ω_c``, ``v_c = R_w_c^T ṗ_w_c``). The pad plane is ``n^T X = d``. Then the continuous
+homography
+
+.. math::  B = \\hat\\omega + \\frac{1}{d} v n^T, \\qquad
+           \\dot x = -(I - x e_3^T) B x
+
+holds for every normalized image point ``x`` with velocity ``ẋ``. Since ``(I - x e_3^T) x = 0``,
+``B + cI`` explains the same flow: the identity is always in the kernel and the least-squares
+solution is taken with minimum norm (``tr B_L = 0``), then fixed by the middle eigenvalue
+``γ2`` of ``B_L + B_L^T``: ``B = B_L - (γ2/2) I`` (estimators.md §2, the corrected eq. (10)).
+
+References
+----------
+Shakernia, Ma, Koo, Sastry, CDC 1999, §3.2; Ma, Soatto, Košecká, Sastry, *An Invitation to 3-D
+Vision*, §5.4 (continuous homography).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.estimation._linalg import cross_rows, hartley_normalization, safe_sqrt
+from vislog.estimation.status import Status
+from vislog.geometry.so3 import vee
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+MIN_POINTS = 4
+#: ``λ1 - λ3`` (1/s) of ``B + B^T`` below which ``v ≈ 0`` and the normal is unobservable.
+NO_TRANSLATION_TOL = 1e-9
+#: Smallest eigenvalue of the trace-normalized (kernel-completed) normal matrix below which the
+#: point configuration is degenerate (rank of the constraint matrix < 8).
+RANK_TOL = 1e-11
+
+
+@dataclass(frozen=True, slots=True)
+class PlanarVelocityEstimate:
+    """Batched result of the differential planar estimator; arrays over frames ``F``.
+
+    Attributes
+    ----------
+    status : (F,) int8
+        :class:`~vislog.estimation.status.Status` codes.
+    B : (F, 3, 3)
+        Continuous homography with ``λ2(B + B^T) = 0``, 1/s.
+    omega : (F, 3)
+        Angular velocity of the camera in the camera frame, rad/s.
+    v_over_d : (F, 3)
+        Linear velocity over plane distance, camera frame, 1/s.
+    n : (F, 3)
+        Unit plane normal, camera frame (NaN when ``v ≈ 0``).
+    omega_all, v_over_d_all, n_all : (F, 2, 3)
+        The two positive-depth candidates.
+    choice : (F,) int64
+        Chosen candidate.
+    score, runner_up_score : (F,)
+        ``||n_k - n_prior||`` of the chosen and the other candidate (NaN without a prior).
+    cond : (F,)
+        Smallest eigenvalue of the trace-normalized, kernel-completed normal matrix
+        (0 is degenerate; well-conditioned frames are ~1e-3 or more).
+    """
+
+    status: NDArray[np.int8]
+    B: FloatArray
+    omega: FloatArray
+    v_over_d: FloatArray
+    n: FloatArray
+    omega_all: FloatArray
+    v_over_d_all: FloatArray
+    n_all: FloatArray
+    choice: NDArray[np.int64]
+    score: FloatArray
+    runner_up_score: FloatArray
+    cond: FloatArray
+
+
+def estimate_continuous_homography(
+    x: FloatArray, xdot: FloatArray, mask: BoolArray | None = None
+) -> tuple[FloatArray, NDArray[np.int8], FloatArray]:
+    """Minimum-norm least squares for ``B`` from points and velocities, then the ``γ2`` fix.
+
+    Parameters
+    ----------
+    x : (F, N, 2)
+        Normalized image points.
+    xdot : (F, N, 2)
+        Their velocities, 1/s (normalized units per second).
+    mask : (F, N) bool, optional
+
+    Returns
+    -------
+    B : (F, 3, 3)
+        With ``λ2(B + B^T) = 0`` (NaN where the status is not OK).
+    status : (F,) int8
+    cond : (F,)
+        Smallest eigenvalue of the normalized normal matrix completed by the kernel direction.
+
+    Notes
+    -----
+    Per point, the two independent rows of :math:`\\hat x B x = -\\hat x \\dot x` are the two
+    components of the flow equation. The points are Hartley-normalized (``x̃ = T x``,
+    ``B̃ = T B T^{-1}``); the normal matrix ``M = C^T C`` is completed with
+    ``c e e^T``, ``e = vec(I)/sqrt(3)``, which leaves the solution in ``e``'s orthogonal complement
+    (the minimum-norm solution), and one batched 9×9 solve gives ``vec(B̃)``.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    xdot = np.asarray(xdot, dtype=np.float64)
+    if x.ndim != 3 or x.shape[-1] != 2 or xdot.shape != x.shape:
+        raise ValueError(f"x and xdot must both have shape (F, N, 2); got {x.shape}, {xdot.shape}")
+    F, N, _ = x.shape
+    m = np.ones((F, N), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+    if m.shape != (F, N):
+        raise ValueError(f"mask must have shape {(F, N)}, got {m.shape}")
+    finite = np.isfinite(x).all(axis=2) & np.isfinite(xdot).all(axis=2)
+    dropped = (m & ~finite).any(axis=1)
+    m = m & finite
+    count = m.sum(axis=1)
+    status = np.zeros(F, dtype=np.int8)
+    few = count < MIN_POINTS
+    status[few & dropped] = Status.NONFINITE
+    status[few & ~dropped] = Status.TOO_FEW_POINTS
+    w = m.astype(np.float64)
+    xs = np.where(m[..., None], x, 0.0)
+    xd = np.where(m[..., None], xdot, 0.0)
+    xn, c, k = hartley_normalization(xs, w)
+    xdn = xd * k[:, None, None]
+    C = cross_rows(xn[..., 0], xn[..., 1], xn[..., 0], xn[..., 1])  # (F, N, 2, 9)
+    C = C * w[..., None, None]
+    # Right-hand side: rows of -hat(x) xdot -> (ḃ, -ȧ) for x = (a, b, 1).
+    y = np.stack([xdn[..., 1], -xdn[..., 0]], axis=2) * w[..., None]
+    C = C.reshape(F, -1, 9)
+    M = np.matmul(np.swapaxes(C, 1, 2), C)
+    g = np.einsum("fki,fk->fi", C, y.reshape(F, -1))
+    tr = np.trace(M, axis1=1, axis2=2)
+    scale = np.where(tr > 0, tr, 1.0)
+    e = np.eye(3).reshape(9) / np.sqrt(3.0)
+    Mc = M / scale[:, None, None] + np.outer(e, e) / 9.0
+    Minv = np.linalg.inv(Mc)
+    b = np.einsum("fij,fj->fi", Minv, g / scale[:, None])
+    # Smallest eigenvalue of Mc by inverse power iteration (conditioning / rank test).
+    u = np.broadcast_to(np.array([0.3, -0.5, 0.2, 0.4, 0.35, -0.2, -0.3, 0.2, 0.25]), (F, 9))
+    for _ in range(4):
+        u = np.einsum("fij,fj->fi", Minv, u)
+        u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
+    cond = np.einsum("fi,fij,fj->f", u, Mc, u)
+    status[(status == Status.OK) & (cond < RANK_TOL)] = Status.DEGENERATE
+    Bn = b.reshape(F, 3, 3)
+    # Back to the original coordinates: B = T^-1 B̃ T.
+    T = np.zeros((F, 3, 3))
+    T[:, 0, 0] = T[:, 1, 1] = k
+    T[:, 0, 2] = -k * c[:, 0]
+    T[:, 1, 2] = -k * c[:, 1]
+    T[:, 2, 2] = 1.0
+    Ti = np.zeros((F, 3, 3))
+    Ti[:, 0, 0] = Ti[:, 1, 1] = 1.0 / k
+    Ti[:, 0, 2] = c[:, 0]
+    Ti[:, 1, 2] = c[:, 1]
+    Ti[:, 2, 2] = 1.0
+    BL = Ti @ Bn @ T
+    BL = BL - (np.trace(BL, axis1=1, axis2=2) / 3.0)[:, None, None] * np.eye(3)
+    gam = np.linalg.eigvalsh(BL + np.swapaxes(BL, 1, 2))
+    B = BL - (gam[:, 1] / 2.0)[:, None, None] * np.eye(3)
+    bad = status != Status.OK
+    B[bad] = np.nan
+    cond[few] = np.nan
+    return B, status, cond
+
+
+def decompose_continuous_homography(
+    B: FloatArray, x_mean: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
+    """The two positive-depth decompositions ``B = ω̂ + (v/d) n^T`` (corrected eq. (10)).
+
+    Parameters
+    ----------
+    B : (F, 3, 3)
+        Continuous homography with ``λ2(B + B^T) = 0``.
+    x_mean : (F, 3)
+        A homogeneous image point (mean of the observed points) for the test ``n^T x > 0``.
+
+    Returns
+    -------
+    omega : (F, 2, 3), v_over_d : (F, 2, 3), n : (F, 2, 3)
+        Candidates. For ``v ≈ 0`` both are ``(vee(B), 0, NaN)``.
+    no_translation : (F,) bool
+
+    Notes
+    -----
+    With eigenvalues ``λ1 ≥ λ2 = 0 ≥ λ3`` and unit eigenvectors ``u1, u3`` of ``B + B^T``:
+    :math:`\\tilde v_1 = \\sqrt{\\lambda_1/2} u_1 + \\sqrt{-\\lambda_3/2} u_3`,
+    :math:`\\tilde n_1 = \\sqrt{\\lambda_1/2} u_1 - \\sqrt{-\\lambda_3/2} u_3`,
+    :math:`\\hat\\omega_1 = B - \\tilde v_1 \\tilde n_1^T`; the second solution swaps
+    :math:`\\tilde v` and :math:`\\tilde n`. Then :math:`n = \\tilde n / \\|\\tilde n\\|`,
+    :math:`v/d = \\|\\tilde n\\| \\tilde v`, and the sign pair :math:`(-\\tilde v, -\\tilde n)`
+    is taken where it gives positive depth.
+    """
+    F = B.shape[0]
+    Bf = np.where(np.isfinite(B), B, 0.0)
+    lam, U = np.linalg.eigh(Bf + np.swapaxes(Bf, 1, 2))  # ascending: λ3, λ2, λ1
+    l1, l3 = lam[:, 2], lam[:, 0]
+    u1, u3 = U[:, :, 2], U[:, :, 0]
+    no_t = (l1 - l3) < NO_TRANSLATION_TOL
+    a = safe_sqrt(l1 / 2.0)[:, None]
+    b = safe_sqrt(-l3 / 2.0)[:, None]
+    vt = a * u1 + b * u3
+    nt = a * u1 - b * u3
+    omegas = np.empty((F, 2, 3))
+    vds = np.empty((F, 2, 3))
+    ns = np.empty((F, 2, 3))
+    for kidx, (vv, nn) in enumerate(((vt, nt), (nt, vt))):
+        W = Bf - vv[:, :, None] * nn[:, None, :]
+        norm_n = np.linalg.norm(nn, axis=1)
+        safe = np.where(norm_n > 0, norm_n, 1.0)[:, None]
+        n = nn / safe
+        vd = vv * safe
+        side = np.where(np.einsum("fi,fi->f", n, x_mean) < 0, -1.0, 1.0)[:, None]
+        omegas[:, kidx] = vee(W)
+        ns[:, kidx] = n * side
+        vds[:, kidx] = vd * side
+    if np.any(no_t):
+        omegas[no_t] = vee(Bf[no_t])[:, None]
+        vds[no_t] = 0.0
+        ns[no_t] = np.nan
+    return omegas, vds, ns, no_t
+
+
+def estimate_velocity_planar(
+    x: FloatArray,
+    xdot: FloatArray,
+    mask: BoolArray | None = None,
+    *,
+    n_prior: FloatArray | None = None,
+) -> PlanarVelocityEstimate:
+    """The paper's differential planar estimator with disambiguation by a known normal.
+
+    Parameters
+    ----------
+    x, xdot : (F, N, 2)
+        Normalized image points and their velocities (1/s).
+    mask : (F, N) bool, optional
+    n_prior : (3,) or (F, 3), optional
+        Expected plane normal in the camera frame: from the discrete estimate
+        (``R_c0_c^T n_c0``) or from a known attitude alone (``R_w_c^T n_w``). The candidate with
+        the smaller ``||n - n_prior||`` is chosen. Without it, the candidate whose normal is
+        closer to the optical axis is chosen (and the scores are NaN).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    B, status, cond = estimate_continuous_homography(x, xdot, mask)
+    F = B.shape[0]
+    xm = _mean_point(x, mask)
+    omegas, vds, ns, no_t = decompose_continuous_homography(B, xm)
+    status = status.copy()
+    status[(status == Status.OK) & no_t] = Status.NO_TRANSLATION
+    if n_prior is None:
+        prior = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (F, 3))
+    else:
+        prior = np.broadcast_to(np.asarray(n_prior, dtype=np.float64), (F, 3))
+    scores = np.linalg.norm(ns - prior[:, None, :], axis=2)
+    scores = np.where(np.isfinite(scores), scores, np.inf)
+    choice = np.argmin(scores, axis=1)
+    idx = np.arange(F)
+    omega = omegas[idx, choice]
+    vd = vds[idx, choice]
+    n = ns[idx, choice]
+    score = scores[idx, choice]
+    other = scores[idx, 1 - choice]
+    if n_prior is None:
+        score = np.full(F, np.nan)
+        other = np.full(F, np.nan)
+    else:
+        no_prior = ~np.isfinite(prior).all(axis=1) & (status == Status.OK)
+        status[no_prior] = Status.NO_POSE
+        score = np.where(no_t, np.nan, score)
+        other = np.where(no_t, np.nan, other)
+    bad = (status != Status.OK) & (status != Status.NO_TRANSLATION)
+    for arr in (omega, vd, n, score, other, omegas, vds, ns):
+        arr[bad] = np.nan
+    return PlanarVelocityEstimate(
+        status=status,
+        B=B,
+        omega=omega,
+        v_over_d=vd,
+        n=n,
+        omega_all=omegas,
+        v_over_d_all=vds,
+        n_all=ns,
+        choice=choice.astype(np.int64),
+        score=score,
+        runner_up_score=other,
+        cond=cond,
+    )
+
+
+def _mean_point(x: FloatArray, mask: BoolArray | None) -> FloatArray:
+    m: BoolArray = np.asarray(np.isfinite(x).all(axis=2))
+    if mask is not None:
+        m &= np.asarray(mask, dtype=bool)
+    w = m.astype(np.float64)
+    xs = np.where(m[..., None], x, 0.0)
+    xm = np.einsum("fn,fnk->fk", w, xs) / np.maximum(w.sum(axis=1), 1.0)[:, None]
+    return np.concatenate([xm, np.ones((x.shape[0], 1))], axis=1)

@@ -1,0 +1,528 @@
+"""Discrete planar estimator (paper §3.1, §3.3): homography to the reference image, then pose.
+
+Convention (``docs/conventions.md``): a point ``X`` in the current camera frame ``c`` maps to the
+reference camera frame ``c0`` as ``X0 = R X + p`` with ``R = R_c0_c`` and ``p = p_c0_c`` (m). The
+pad plane is ``n^T X = d`` in ``c`` (unit ``n`` from the camera toward the pad, ``d > 0`` m) and
+``n_c0^T X0 = d0`` in ``c0``. Then the planar essential matrix (Euclidean homography)
+
+.. math::  A = R + \\frac{1}{d} p n^T, \\qquad x_0 \\sim A x
+
+maps normalized current image points to the reference image, scaled so that
+:math:`\\sigma_2(A) = 1` and signed so that :math:`x_0^T A x > 0` (positive depth). Since
+:math:`\\det A = d_0 / d`, the distance follows as :math:`d = d_0 / \\det A`.
+
+References
+----------
+O. Shakernia, Y. Ma, T. J. Koo, S. Sastry, "Landing an unmanned air vehicle: vision based motion
+estimation and nonlinear control", and "Vision guided landing of an UAV", CDC 1999, §3.
+Y. Ma, S. Soatto, J. Košecká, S. Sastry, *An Invitation to 3-D Vision*, Alg. 5.2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.estimation._linalg import (
+    cross_rows,
+    hartley_normalization,
+    safe_sqrt,
+    similarity_inverse,
+    similarity_matrix,
+    smallest_eigvecs,
+)
+from vislog.estimation.status import Status
+from vislog.geometry.so3 import exp_so3, hat
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+#: Minimum number of points of the discrete (homography) estimator.
+MIN_POINTS = 4
+#: Relative spread ``sigma1^2 - sigma3^2`` of A below which the camera is "at the reference".
+AT_REFERENCE_TOL = 1e-10
+#: Second-smallest eigenvalue of the trace-normalized DLT moment matrix below which the point
+#: configuration is degenerate (rank < 8), and the largest admissible ratio lambda1/lambda2.
+RANK_TOL = 1e-11
+GAP_TOL = 0.25
+
+
+@dataclass(frozen=True, slots=True)
+class DiscreteEstimate:
+    """Batched result of the discrete planar estimator; arrays over frames ``F``.
+
+    Attributes
+    ----------
+    status : (F,) int8
+        :class:`~vislog.estimation.status.Status` codes.
+    A : (F, 3, 3)
+        Normalized planar essential matrix (``sigma2 = 1``, positive depth).
+    R : (F, 3, 3)
+        ``R_c0_c``, rotation of the current camera in the reference camera frame.
+    p : (F, 3)
+        ``p_c0_c``, position of the current camera in ``c0``, m.
+    n : (F, 3)
+        Unit pad normal in the current camera frame (NaN at the reference pose, linear case).
+    d : (F,)
+        Distance of the current camera to the pad plane, m.
+    R_all, p_all, n_all : (F, 2, 3, 3), (F, 2, 3), (F, 2, 3)
+        The two positive-depth candidates (``p`` metric, m), before disambiguation.
+    choice : (F,) int64
+        Index (0 or 1) of the chosen candidate.
+    score, runner_up_score : (F,)
+        Disambiguation scores ``||n_k - R_k^T n_c0||`` of the chosen and the other candidate.
+    cond : (F,)
+        Conditioning: ``lambda1 / lambda2`` of the normalized DLT moment matrix (0 is ideal,
+        near 1 is degenerate); NaN for frames that never reached the solver.
+    iterations : (F,) int64
+        Gauss-Newton iterations of the refinement (0 for the linear estimate).
+    """
+
+    status: NDArray[np.int8]
+    A: FloatArray
+    R: FloatArray
+    p: FloatArray
+    n: FloatArray
+    d: FloatArray
+    R_all: FloatArray
+    p_all: FloatArray
+    n_all: FloatArray
+    choice: NDArray[np.int64]
+    score: FloatArray
+    runner_up_score: FloatArray
+    cond: FloatArray
+    iterations: NDArray[np.int64]
+
+
+def _prepare(
+    x: FloatArray, x0: FloatArray, mask: BoolArray | None
+) -> tuple[FloatArray, FloatArray, BoolArray, NDArray[np.int8]]:
+    x = np.asarray(x, dtype=np.float64)
+    x0 = np.asarray(x0, dtype=np.float64)
+    if x.ndim != 3 or x.shape[-1] != 2 or x0.shape != x.shape:
+        raise ValueError(f"x and x0 must both have shape (F, N, 2); got {x.shape} and {x0.shape}")
+    F, N, _ = x.shape
+    m = np.ones((F, N), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+    if m.shape != (F, N):
+        raise ValueError(f"mask must have shape {(F, N)}, got {m.shape}")
+    finite = np.isfinite(x).all(axis=2) & np.isfinite(x0).all(axis=2)
+    dropped = (m & ~finite).any(axis=1)
+    m = m & finite
+    count = m.sum(axis=1)
+    status = np.zeros(F, dtype=np.int8)
+    few = count < MIN_POINTS
+    status[few & dropped] = Status.NONFINITE
+    status[few & ~dropped] = Status.TOO_FEW_POINTS
+    x = np.where(m[..., None], x, 0.0)
+    x0 = np.where(m[..., None], x0, 0.0)
+    return x, x0, m, status
+
+
+def estimate_homography(
+    x: FloatArray, x0: FloatArray, mask: BoolArray | None = None
+) -> tuple[FloatArray, NDArray[np.int8], FloatArray]:
+    """Hartley-normalized DLT of ``A`` with ``x0 ~ A x`` for stacks of frames.
+
+    Parameters
+    ----------
+    x, x0 : (F, N, 2)
+        Normalized current and reference image points (``x = X/Z``), matched by index.
+    mask : (F, N) bool, optional
+        Valid correspondences; non-finite points are dropped automatically.
+
+    Returns
+    -------
+    A : (F, 3, 3)
+        ``A`` scaled so ``sigma2(A) = 1`` and signed so ``sum_j x0_j^T A x_j > 0``;
+        NaN where ``status`` is not OK.
+    status : (F,) int8
+    cond : (F,)
+        ``lambda1 / lambda2`` of the trace-normalized moment matrix.
+    """
+    x, x0, m, status = _prepare(x, x0, mask)
+    F = x.shape[0]
+    w = m.astype(np.float64)
+    xn, c, k = hartley_normalization(x, w)
+    x0n, c0, k0 = hartley_normalization(x0, w)
+    C = cross_rows(x0n[..., 0], x0n[..., 1], xn[..., 0], xn[..., 1])  # (F, N, 2, 9)
+    C = (C * w[..., None, None]).reshape(F, -1, 9)
+    M = np.matmul(np.swapaxes(C, 1, 2), C)
+    h, lam1, lam2 = smallest_eigvecs(M)
+    cond = lam1 / np.where(lam2 > 0, lam2, np.finfo(float).tiny)
+    degenerate = (lam2 < RANK_TOL) | (cond > GAP_TOL)
+    status[(status == Status.OK) & degenerate] = Status.DEGENERATE
+    An = h.reshape(F, 3, 3)
+    A = similarity_inverse(c0, k0) @ An @ similarity_matrix(c, k)
+    # sigma2 normalization from the eigenvalues of A^T A.
+    s2 = np.linalg.eigvalsh(np.swapaxes(A, 1, 2) @ A)[:, 1]
+    A = A / safe_sqrt(np.asarray(s2, dtype=np.float64))[:, None, None]
+    xh = np.concatenate([x, np.ones_like(x[..., :1])], axis=2)
+    x0h = np.concatenate([x0, np.ones_like(x0[..., :1])], axis=2)
+    sgn = np.einsum("fni,fij,fnj,fn->f", x0h, A, xh, w)
+    A = A * np.where(sgn < 0, -1.0, 1.0)[:, None, None]
+    bad = status != Status.OK
+    A[bad] = np.nan
+    cond[status == Status.TOO_FEW_POINTS] = np.nan
+    cond[status == Status.NONFINITE] = np.nan
+    return A, status, cond
+
+
+def decompose_homography(
+    A: FloatArray, x_mean: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
+    """The two positive-depth decompositions ``A = R + (p/d) n^T`` (MASKS Alg. 5.2).
+
+    Parameters
+    ----------
+    A : (F, 3, 3)
+        Normalized planar essential matrix (``sigma2 = 1``).
+    x_mean : (F, 3)
+        A homogeneous image point in the current image (the mean of the observed points) used
+        for the positive-depth test ``n^T x > 0``.
+
+    Returns
+    -------
+    R : (F, 2, 3, 3), p_over_d : (F, 2, 3), n : (F, 2, 3)
+        The candidates; at the reference pose (``A ≈ R``) both are ``(R, 0, NaN)``.
+    at_reference : (F,) bool
+        ``sigma1^2 - sigma3^2 < AT_REFERENCE_TOL``.
+
+    Notes
+    -----
+    With :math:`A^TA = V \\mathrm{diag}(\\sigma_1^2, 1, \\sigma_3^2) V^T`, ``det V = 1``,
+    :math:`u_{1,2} = (\\sqrt{1-\\sigma_3^2} v_1 \\pm \\sqrt{\\sigma_1^2-1} v_3) /
+    \\sqrt{\\sigma_1^2 - \\sigma_3^2}`, :math:`U_k = [v_2, u_k, \\hat v_2 u_k]`,
+    :math:`W_k = [A v_2, A u_k, \\widehat{A v_2} A u_k]`, :math:`R_k = W_k U_k^T`,
+    :math:`n_k = \\hat v_2 u_k`, :math:`p_k/d = (A - R_k) n_k`; the sign pair
+    :math:`(-p_k/d, -n_k)` is taken where it gives positive depth.
+    """
+    F = A.shape[0]
+    Af = np.where(np.isfinite(A), A, 0.0)
+    w, V = np.linalg.eigh(np.swapaxes(Af, 1, 2) @ Af)  # ascending: s3^2, s2^2 (=1), s1^2
+    s3sq = w[:, 0] / np.where(w[:, 1] > 0, w[:, 1], 1.0)
+    s1sq = w[:, 2] / np.where(w[:, 1] > 0, w[:, 1], 1.0)
+    v1, v2, v3 = V[:, :, 2], V[:, :, 1], V[:, :, 0]
+    detV = np.einsum("fi,fi->f", np.cross(v1, v2), v3)
+    flip = np.where(detV < 0, -1.0, 1.0)[:, None]
+    v1, v2, v3 = v1 * flip, v2 * flip, v3 * flip
+    spread = s1sq - s3sq
+    at_ref = spread < AT_REFERENCE_TOL
+    den = safe_sqrt(np.where(at_ref, 1.0, spread))[:, None]
+    a = safe_sqrt(1.0 - s3sq)[:, None]
+    b = safe_sqrt(s1sq - 1.0)[:, None]
+    Rs = np.empty((F, 2, 3, 3))
+    pds = np.empty((F, 2, 3))
+    ns = np.empty((F, 2, 3))
+    Av2 = np.einsum("fij,fj->fi", Af, v2)
+    for kidx, sgn in enumerate((1.0, -1.0)):
+        u = (a * v1 + sgn * b * v3) / den
+        u = np.where(at_ref[:, None], v1, u)
+        Au = np.einsum("fij,fj->fi", Af, u)
+        U = np.stack([v2, u, np.cross(v2, u)], axis=2)
+        W = np.stack([Av2, Au, np.cross(Av2, Au)], axis=2)
+        R = W @ np.swapaxes(U, 1, 2)
+        n = np.cross(v2, u)
+        pd = np.einsum("fij,fj->fi", Af - R, n)
+        side = np.where(np.einsum("fi,fi->f", n, x_mean) < 0, -1.0, 1.0)[:, None]
+        Rs[:, kidx] = R
+        ns[:, kidx] = n * side
+        pds[:, kidx] = pd * side
+    if np.any(at_ref):
+        # A = R exactly: p = 0 and the normal is undefined; the rotation is the polar factor.
+        U_, _, Vt_ = np.linalg.svd(Af[at_ref])
+        Rref = U_ @ Vt_
+        Rs[at_ref] = Rref[:, None]
+        pds[at_ref] = 0.0
+        ns[at_ref] = np.nan
+    return Rs, pds, ns, at_ref
+
+
+def _select(
+    status: NDArray[np.int8],
+    A: FloatArray,
+    Rs: FloatArray,
+    ps: FloatArray,
+    ns: FloatArray,
+    d: FloatArray,
+    n_c0: FloatArray,
+    cond: FloatArray,
+    iterations: NDArray[np.int64],
+    at_ref: BoolArray,
+) -> DiscreteEstimate:
+    F = A.shape[0]
+    # ||n_k - R_k^T n_c0|| for both candidates.
+    Rtn = np.einsum("fkji,j->fki", Rs, n_c0)
+    scores = np.linalg.norm(ns - Rtn, axis=2)
+    scores = np.where(np.isfinite(scores), scores, np.inf)
+    choice = np.argmin(scores, axis=1)
+    idx = np.arange(F)
+    R = Rs[idx, choice]
+    p = ps[idx, choice]
+    n = ns[idx, choice]
+    score = scores[idx, choice]
+    other = scores[idx, 1 - choice]
+    status = status.copy()
+    status[(status == Status.OK) & at_ref] = Status.AT_REFERENCE
+    score = np.where(at_ref, np.nan, score)
+    other = np.where(at_ref, np.nan, other)
+    bad = (status != Status.OK) & (status != Status.AT_REFERENCE)
+    for arr in (R, p, n, d, Rs, ps, ns, score, other):
+        arr[bad] = np.nan
+    return DiscreteEstimate(
+        status=status,
+        A=A,
+        R=R,
+        p=p,
+        n=n,
+        d=d,
+        R_all=Rs,
+        p_all=ps,
+        n_all=ns,
+        choice=choice.astype(np.int64),
+        score=score,
+        runner_up_score=other,
+        cond=cond,
+        iterations=iterations,
+    )
+
+
+def estimate_pose_linear(
+    x: FloatArray,
+    x0: FloatArray,
+    mask: BoolArray | None = None,
+    *,
+    n_c0: FloatArray | None = None,
+    d0: float = 1.0,
+) -> DiscreteEstimate:
+    """The paper's linear discrete estimator: DLT, decomposition, disambiguation, metric scale.
+
+    Parameters
+    ----------
+    x, x0 : (F, N, 2)
+        Normalized current and reference image points, matched by index.
+    mask : (F, N) bool, optional
+        Valid correspondences (ragged counts per frame).
+    n_c0 : (3,), optional
+        Unit pad normal in the reference camera frame (default ``(0, 0, 1)``).
+    d0 : float
+        Distance of the reference camera to the pad plane, m.
+
+    Returns
+    -------
+    DiscreteEstimate
+        ``R = R_c0_c``, ``p = p_c0_c`` (m), ``n`` (in ``c``), ``d = d0 / det A`` (m); the
+        candidate minimizing ``||n - R^T n_c0||`` is chosen.
+    """
+    n_ref = np.array([0.0, 0.0, 1.0]) if n_c0 is None else np.asarray(n_c0, dtype=np.float64)
+    n_ref = n_ref / np.linalg.norm(n_ref)
+    A, status, cond = estimate_homography(x, x0, mask)
+    xm = _mean_point(x, mask)
+    Rs, pds, ns, at_ref = decompose_homography(A, xm)
+    detA = np.linalg.det(np.where(np.isfinite(A), A, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = d0 / detA
+    nonpos = ~(d > 0) & (status == Status.OK)
+    status = status.copy()
+    status[nonpos] = Status.NO_SOLUTION
+    ps = pds * d[:, None, None]
+    return _select(
+        status, A, Rs, ps, ns, d, n_ref, cond, np.zeros(A.shape[0], dtype=np.int64), at_ref
+    )
+
+
+def _mean_point(x: FloatArray, mask: BoolArray | None) -> FloatArray:
+    x = np.asarray(x, dtype=np.float64)
+    m: BoolArray = np.asarray(np.isfinite(x).all(axis=2))
+    if mask is not None:
+        m &= np.asarray(mask, dtype=bool)
+    w = m.astype(np.float64)
+    xs = np.where(m[..., None], x, 0.0)
+    cnt = np.maximum(w.sum(axis=1), 1.0)
+    xm = np.einsum("fn,fnk->fk", w, xs) / cnt[:, None]
+    return np.concatenate([xm, np.ones((x.shape[0], 1))], axis=1)
+
+
+def reference_points_3d(x0: FloatArray, n_c0: FloatArray, d0: float) -> FloatArray:
+    """Back-project reference image points onto the pad plane: ``X0 = d0 x0 / (n_c0^T x0)``.
+
+    ``x0`` is ``(..., 2)`` normalized; returns ``(..., 3)`` in ``c0``, m.
+    """
+    x0 = np.asarray(x0, dtype=np.float64)
+    xh = np.concatenate([x0, np.ones_like(x0[..., :1])], axis=-1)
+    n = np.asarray(n_c0, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return d0 * xh / (xh @ n)[..., None]
+
+
+def reprojection_residuals(
+    R_c0_c: FloatArray, p_c0_c: FloatArray, X0: FloatArray, x: FloatArray
+) -> FloatArray:
+    """Residuals ``pi(R^T (X0 - p)) - x`` in normalized units; ``(F, N, 2)``."""
+    X = np.einsum("fji,fnj->fni", R_c0_c, X0 - p_c0_c[:, None, :])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return X[..., :2] / X[..., 2:3] - x
+
+
+def reprojection_rms(
+    R_c0_c: FloatArray,
+    p_c0_c: FloatArray,
+    X0: FloatArray,
+    x: FloatArray,
+    mask: BoolArray,
+    focal_px: tuple[float, float] = (1.0, 1.0),
+) -> FloatArray:
+    """RMS reprojection error per frame (px when ``focal_px = (fx, fy)``); ``(F,)``."""
+    r = reprojection_residuals(R_c0_c, p_c0_c, X0, x)
+    r = r * np.asarray(focal_px)
+    m = mask & np.isfinite(r).all(axis=2)
+    sq = np.where(m, (r * r).sum(axis=2), 0.0)
+    cnt = m.sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.sqrt(sq.sum(axis=1) / cnt)
+
+
+def refine_pose(
+    est: DiscreteEstimate,
+    x: FloatArray,
+    x0: FloatArray,
+    mask: BoolArray | None = None,
+    *,
+    n_c0: FloatArray | None = None,
+    d0: float = 1.0,
+    focal_px: tuple[float, float] = (1.0, 1.0),
+    max_iterations: int = 10,
+) -> DiscreteEstimate:
+    """Refine the pose by batched Levenberg-Marquardt on the reprojection error.
+
+    The reference points are known in 3-D: ``X0_j = d0 x0_j / (n_c0^T x0_j)`` in ``c0``
+    (:func:`reference_points_3d`). Starting from the linear solution, the camera pose
+    ``X = R_c_c0 X0 + t`` is updated on the left, ``R_c_c0 <- exp(dtheta) R_c_c0``,
+    ``t <- exp(dtheta) t + dt``, minimizing
+    :math:`\\sum_j \\| f \\odot (\\pi(X_j) - x_j) \\|^2` (pixels when ``focal_px = (fx, fy)``).
+    Per frame, steps that do not lower the cost are rejected and the damping raised. Afterwards
+    ``n = R_c0_c^T n_c0`` and ``d = d0 - n_c0^T p_c0_c`` are consistent with the pose.
+
+    Frames whose status is not usable are passed through unchanged.
+    """
+    n_ref = np.array([0.0, 0.0, 1.0]) if n_c0 is None else np.asarray(n_c0, dtype=np.float64)
+    n_ref = n_ref / np.linalg.norm(n_ref)
+    x = np.asarray(x, dtype=np.float64)
+    x0 = np.asarray(x0, dtype=np.float64)
+    N = x.shape[1]
+    m: BoolArray = np.asarray(np.isfinite(x).all(axis=2) & np.isfinite(x0).all(axis=2))
+    if mask is not None:
+        m &= np.asarray(mask, dtype=bool)
+    ok = (est.status == Status.OK) | (est.status == Status.AT_REFERENCE)
+    if not np.any(ok):
+        return est
+    idx = np.flatnonzero(ok)
+    X0 = reference_points_3d(np.where(m[idx, :, None], x0[idx], 0.0), n_ref, d0)
+    xs = np.where(m[idx, :, None], x[idx], 0.0)
+    w = m[idx].astype(np.float64)
+    fx, fy = float(focal_px[0]), float(focal_px[1])
+    Rcc0 = np.swapaxes(est.R[idx], 1, 2).copy()
+    t = -np.einsum("fij,fj->fi", Rcc0, est.p[idx])
+    lam = np.full(idx.size, 1e-3)
+    iters = np.zeros(idx.size, dtype=np.int64)
+    active = np.ones(idx.size, dtype=bool)
+
+    def residual(Rm: FloatArray, tv: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        X = np.einsum("fij,fnj->fni", Rm, X0) + tv[:, None, :]
+        Z = np.where(np.abs(X[..., 2]) > 1e-12, X[..., 2], 1e-12)
+        u = X[..., 0] / Z
+        v = X[..., 1] / Z
+        r = np.stack([fx * (u - xs[..., 0]), fy * (v - xs[..., 1])], axis=2) * w[..., None]
+        return r, np.stack([u, v, Z], axis=2), (r * r).sum(axis=(1, 2))
+
+    r, uvz, cost = residual(Rcc0, t)
+    for _ in range(max_iterations):
+        if not np.any(active):
+            break
+        u, v, Z = uvz[..., 0], uvz[..., 1], uvz[..., 2]
+        iz = 1.0 / Z
+        J = np.zeros((idx.size, N, 2, 6))
+        J[..., 0, 0] = -u * v
+        J[..., 0, 1] = 1.0 + u * u
+        J[..., 0, 2] = -v
+        J[..., 0, 3] = iz
+        J[..., 0, 5] = -u * iz
+        J[..., 1, 0] = -(1.0 + v * v)
+        J[..., 1, 1] = u * v
+        J[..., 1, 2] = u
+        J[..., 1, 4] = iz
+        J[..., 1, 5] = -v * iz
+        J[..., 0, :] *= fx
+        J[..., 1, :] *= fy
+        Jw = (J * w[..., None, None]).reshape(idx.size, 2 * N, 6)
+        H = np.matmul(np.swapaxes(Jw, 1, 2), Jw)
+        g = np.einsum("fki,fk->fi", Jw, r.reshape(idx.size, 2 * N))
+        diag = np.einsum("fii->fi", H)
+        Hd = H + (lam[:, None] * np.maximum(diag, 1e-12))[:, :, None] * np.eye(6)
+        delta = -np.linalg.solve(Hd, g[..., None])[..., 0]
+        dR = exp_so3(delta[:, :3])
+        R_new = dR @ Rcc0
+        t_new = np.einsum("fij,fj->fi", dR, t) + delta[:, 3:]
+        r_new, uvz_new, cost_new = residual(R_new, t_new)
+        accept = active & (cost_new <= cost) & np.isfinite(cost_new)
+        Rcc0[accept] = R_new[accept]
+        t[accept] = t_new[accept]
+        r[accept] = r_new[accept]
+        uvz[accept] = uvz_new[accept]
+        iters[active] += 1
+        small = np.linalg.norm(delta, axis=1) < 1e-10
+        rel = (cost - cost_new) <= 1e-10 * np.maximum(cost, 1e-300)
+        cost = np.where(accept, cost_new, cost)
+        lam = np.where(accept, np.maximum(lam * 0.3, 1e-9), lam * 10.0)
+        active &= ~((accept & (small | rel)) | (lam > 1e8))
+    R_c0_c = np.swapaxes(Rcc0, 1, 2)
+    p = -np.einsum("fij,fj->fi", R_c0_c, t)
+    n = np.einsum("fji,j->fi", R_c0_c, n_ref)
+    d = d0 - p @ n_ref
+    R_all = est.R_all.copy()
+    p_all = est.p_all.copy()
+    n_all = est.n_all.copy()
+    status = est.status.copy()
+    status[idx] = np.where(d > 0, Status.OK, Status.NO_SOLUTION)
+    out_R = est.R.copy()
+    out_p = est.p.copy()
+    out_n = est.n.copy()
+    out_d = est.d.copy()
+    out_R[idx] = R_c0_c
+    out_p[idx] = p
+    out_n[idx] = n
+    out_d[idx] = d
+    it = est.iterations.copy()
+    it[idx] = iters
+    return DiscreteEstimate(
+        status=status,
+        A=est.A,
+        R=out_R,
+        p=out_p,
+        n=out_n,
+        d=out_d,
+        R_all=R_all,
+        p_all=p_all,
+        n_all=n_all,
+        choice=est.choice,
+        score=est.score,
+        runner_up_score=est.runner_up_score,
+        cond=est.cond,
+        iterations=it,
+    )
+
+
+__all__ = [
+    "MIN_POINTS",
+    "DiscreteEstimate",
+    "decompose_homography",
+    "estimate_homography",
+    "estimate_pose_linear",
+    "hat",
+    "reference_points_3d",
+    "refine_pose",
+    "reprojection_residuals",
+    "reprojection_rms",
+]

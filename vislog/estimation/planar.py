@@ -1,0 +1,478 @@
+"""Frame-by-frame planar estimation of a track log: the paper's full vision pipeline, batched.
+
+For every camera frame: match the observed features to the reference image by id, normalize
+(undistort) points and image velocities, run the discrete estimator (pose from the homography
+to the reference image; refined on the reprojection error unless ``refine=False``), then the
+differential one (linear and angular velocity, disambiguated with the discrete rotation and the
+reference normal), and express everything for the body in the pad frame ``w``:
+
+- ``R_w_c = R_w_c0 R_c0_c``, ``p_w_c = R_w_c0 p_c0_c + p_w_c0``;
+- ``R_w_b = R_w_c R_b_c^T``, ``p_w_b = p_w_c - R_w_b p_b_c``;
+- ``ω_b = R_b_c ω_c``, ``v_b = R_b_c v_c - ω_b × p_b_c`` with ``v_c = d (v/d)``.
+
+Frames are processed in chunks (``chunk_frames``) so memory stays bounded for long logs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.data import Reference, TrackLog
+from vislog.estimation import differential, discrete
+from vislog.estimation.flow import velocities_from_tracks
+from vislog.estimation.status import Status, status_names, usable
+from vislog.geometry.camera import CameraModel
+from vislog.geometry.so3 import euler_zyx_from_matrix, quat_wxyz_from_matrix
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+VELOCITY_METHODS = ("planar", "eight-point")
+
+#: The output table's leading columns, in order (a contract: docs/cli.md).
+COLUMNS = (
+    "t_s", "frame", "n_features", "pose_status", "velocity_status",
+    "x_m", "y_m", "z_m", "qw", "qx", "qy", "qz", "roll_rad", "pitch_rad", "yaw_rad",
+    "vx_mps", "vy_mps", "vz_mps", "wx_radps", "wy_radps", "wz_radps",
+    "d_m", "nx", "ny", "nz",
+)  # fmt: skip
+#: Diagnostics that follow the leading columns.
+DIAGNOSTICS = (
+    "t_ns", "pose_cond", "velocity_cond", "reproj_rms_px", "n_inliers", "n_velocities",
+    "pose_solution", "pose_score", "pose_runner_up_score",
+    "velocity_solution", "velocity_score", "velocity_runner_up_score", "refine_iterations",
+)  # fmt: skip
+
+
+@dataclass(frozen=True, slots=True)
+class FrameStack:
+    """Observations stacked per frame and matched to the reference; arrays ``(F, N)``.
+
+    Attributes
+    ----------
+    frame, t_ns : (F,) int64
+    uv_px, ref_uv_px : (F, N, 2)
+        Observed and reference pixels of the matched features (NaN padding).
+    duv_pxps : (F, N, 2)
+        Image velocities, px/s (NaN where unknown).
+    mask : (F, N) bool
+        True for an observation of a reference feature.
+    duplicate : (F,) bool
+        A feature id appears twice in the frame.
+    """
+
+    frame: IntArray
+    t_ns: IntArray
+    uv_px: FloatArray
+    ref_uv_px: FloatArray
+    duv_pxps: FloatArray
+    mask: BoolArray
+    duplicate: BoolArray
+
+    def __len__(self) -> int:
+        return int(self.frame.shape[0])
+
+    def slice(self, start: int, stop: int) -> FrameStack:
+        s = slice(start, stop)
+        return FrameStack(
+            frame=self.frame[s],
+            t_ns=self.t_ns[s],
+            uv_px=self.uv_px[s],
+            ref_uv_px=self.ref_uv_px[s],
+            duv_pxps=self.duv_pxps[s],
+            mask=self.mask[s],
+            duplicate=self.duplicate[s],
+        )
+
+
+def stack_tracks(tracks: TrackLog, reference: Reference) -> FrameStack:
+    """Stack a long-format track log into per-frame arrays matched to the reference by id.
+
+    Observations of ids that are not in the reference are dropped; when the log has no image
+    velocities they are computed from the tracks (:mod:`vislog.estimation.flow`).
+    """
+    K = tracks.n_observations
+    if tracks.has_velocities:
+        assert tracks.du_pxps is not None and tracks.dv_pxps is not None
+        du, dv = tracks.du_pxps, tracks.dv_pxps
+    else:
+        du, dv = velocities_from_tracks(
+            tracks.t_ns, tracks.frame, tracks.feature_id, tracks.u_px, tracks.v_px
+        )
+    ref_ids = reference.feature_ids
+    order_ref = np.argsort(ref_ids, kind="stable")
+    ref_sorted = ref_ids[order_ref]
+    pos = np.searchsorted(ref_sorted, tracks.feature_id)
+    pos_c = np.minimum(pos, max(ref_sorted.size - 1, 0))
+    matched = (
+        (ref_sorted.size > 0) & (ref_sorted[pos_c] == tracks.feature_id) if K else np.zeros(0, bool)
+    )
+    order = np.lexsort((tracks.feature_id, tracks.frame))
+    fr = tracks.frame[order]
+    frames, start, counts = np.unique(fr, return_index=True, return_counts=True)
+    F = frames.size
+    row = np.repeat(np.arange(F), counts)
+    col = np.arange(K) - start[row]
+    N = int(counts.max()) if F else 0
+    ids_o = tracks.feature_id[order]
+    dup_obs = np.zeros(K, dtype=bool)
+    if K > 1:
+        same = (fr[1:] == fr[:-1]) & (ids_o[1:] == ids_o[:-1])
+        dup_obs[1:] |= same
+        dup_obs[:-1] |= same
+    duplicate = np.zeros(F, dtype=bool)
+    duplicate[row[dup_obs]] = True
+    t_first = tracks.t_ns[order][start] if F else np.zeros(0, np.int64)
+    uv = np.full((F, N, 2), np.nan)
+    ref_uv = np.full((F, N, 2), np.nan)
+    duv = np.full((F, N, 2), np.nan)
+    mask = np.zeros((F, N), dtype=bool)
+    uv[row, col, 0] = tracks.u_px[order]
+    uv[row, col, 1] = tracks.v_px[order]
+    duv[row, col, 0] = du[order]
+    duv[row, col, 1] = dv[order]
+    m = matched[order]
+    mask[row, col] = m
+    ridx = order_ref[pos_c[order]]
+    if ref_sorted.size:
+        ref_uv[row, col] = np.where(m[:, None], reference.uv_px[ridx], np.nan)
+    return FrameStack(
+        frame=frames.astype(np.int64),
+        t_ns=t_first.astype(np.int64),
+        uv_px=uv,
+        ref_uv_px=ref_uv,
+        duv_pxps=duv,
+        mask=mask,
+        duplicate=duplicate,
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class FrameEstimates:
+    """Per-frame estimates of a log; arrays over frames ``F``.
+
+    Attributes
+    ----------
+    frame, t_ns : (F,) int64
+    n_features : (F,) int64
+        Valid features matched to the reference.
+    pose_code, velocity_code : (F,) int8
+        :class:`~vislog.estimation.status.Status` codes.
+    p_w_b : (F, 3)
+        Body position in the pad frame ``w`` (NED), m.
+    R_w_b : (F, 3, 3), q_w_b : (F, 4), euler_zyx : (F, 3)
+        Body attitude: matrix, quaternion ``(qw, qx, qy, qz)``, ``(roll, pitch, yaw)`` rad.
+    v_b : (F, 3), omega_b : (F, 3)
+        Body linear (m/s) and angular (rad/s) velocity in the body frame (FRD).
+    d_m : (F,), n_c : (F, 3)
+        Distance of the camera to the pad plane (m) and the pad normal in the camera frame.
+    diagnostics : dict[str, ndarray]
+        See :data:`DIAGNOSTICS`.
+    """
+
+    frame: IntArray
+    t_ns: IntArray
+    n_features: IntArray
+    pose_code: NDArray[np.int8]
+    velocity_code: NDArray[np.int8]
+    p_w_b: FloatArray
+    R_w_b: FloatArray
+    q_w_b: FloatArray
+    euler_zyx: FloatArray
+    v_b: FloatArray
+    omega_b: FloatArray
+    d_m: FloatArray
+    n_c: FloatArray
+    diagnostics: dict[str, NDArray[np.generic]]
+
+    def __len__(self) -> int:
+        return int(self.frame.shape[0])
+
+    @property
+    def pose_ok(self) -> BoolArray:
+        return usable(self.pose_code)
+
+    @property
+    def velocity_ok(self) -> BoolArray:
+        return usable(self.velocity_code)
+
+    @property
+    def pose_status(self) -> NDArray[np.str_]:
+        return status_names(self.pose_code)
+
+    @property
+    def velocity_status(self) -> NDArray[np.str_]:
+        return status_names(self.velocity_code)
+
+    def columns(self, t0_ns: int | None = None) -> dict[str, NDArray[np.generic]]:
+        """The output table: :data:`COLUMNS` then :data:`DIAGNOSTICS`.
+
+        ``t_s`` is ``t_ns * 1e-9`` (absolute), or relative to ``t0_ns`` when given.
+        """
+        t0 = 0 if t0_ns is None else int(t0_ns)
+        cols: dict[str, NDArray[np.generic]] = {
+            "t_s": (self.t_ns - t0) * 1e-9,
+            "frame": self.frame,
+            "n_features": self.n_features,
+            "pose_status": self.pose_status,
+            "velocity_status": self.velocity_status,
+        }
+        for i, k in enumerate(("x_m", "y_m", "z_m")):
+            cols[k] = self.p_w_b[:, i]
+        for i, k in enumerate(("qw", "qx", "qy", "qz")):
+            cols[k] = self.q_w_b[:, i]
+        for i, k in enumerate(("roll_rad", "pitch_rad", "yaw_rad")):
+            cols[k] = self.euler_zyx[:, i]
+        for i, k in enumerate(("vx_mps", "vy_mps", "vz_mps")):
+            cols[k] = self.v_b[:, i]
+        for i, k in enumerate(("wx_radps", "wy_radps", "wz_radps")):
+            cols[k] = self.omega_b[:, i]
+        cols["d_m"] = self.d_m
+        for i, k in enumerate(("nx", "ny", "nz")):
+            cols[k] = self.n_c[:, i]
+        cols["t_ns"] = self.t_ns
+        for k in DIAGNOSTICS[1:]:
+            cols[k] = self.diagnostics[k]
+        return cols
+
+
+def estimate_stack(
+    stack: FrameStack,
+    camera: CameraModel,
+    reference: Reference,
+    *,
+    refine: bool = True,
+    robust: bool = False,
+    robust_threshold_px: float = 3.0,
+    velocity_method: str = "planar",
+    rng: np.random.Generator | None = None,
+) -> FrameEstimates:
+    """Estimate pose and velocity for stacked frames (see the module docstring)."""
+    if velocity_method not in VELOCITY_METHODS:
+        raise ValueError(
+            f"velocity_method must be one of {VELOCITY_METHODS}, got {velocity_method!r}"
+        )
+    F = len(stack)
+    x = camera.normalized_from_pixel(stack.uv_px)
+    x0 = camera.normalized_from_pixel(stack.ref_uv_px)
+    mask = stack.mask & np.isfinite(x).all(axis=2) & np.isfinite(x0).all(axis=2)
+    n_features = mask.sum(axis=1).astype(np.int64)
+    n_c0 = reference.normal_c0
+    d0 = reference.distance_m
+    focal = (camera.fx, camera.fy)
+    if robust:
+        from vislog.estimation.robust import ransac_homography_inliers
+
+        gen = rng if rng is not None else np.random.default_rng(0)
+        thr = robust_threshold_px / np.sqrt(camera.fx * camera.fy)
+        inl = ransac_homography_inliers(x, x0, mask, threshold=thr, rng=gen)
+        mask = mask & inl
+    est = discrete.estimate_pose_linear(x, x0, mask, n_c0=n_c0, d0=d0)
+    if refine:
+        est = discrete.refine_pose(est, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal)
+    pose_code = est.status.copy()
+    pose_code[stack.duplicate] = Status.DUPLICATE_IDS
+    pose_ok = usable(pose_code)
+    X0 = discrete.reference_points_3d(np.where(mask[..., None], x0, 0.0), n_c0, d0)
+    rms = discrete.reprojection_rms(est.R, est.p, X0, x, mask, focal)
+    rms[~pose_ok] = np.nan
+    # Differential: velocities at the same points (those with finite velocities).
+    xdot = camera.normalized_velocity_from_pixel(stack.uv_px, stack.duv_pxps)
+    vmask = mask & np.isfinite(xdot).all(axis=2)
+    n_vel = vmask.sum(axis=1).astype(np.int64)
+    n_prior = est.n if refine else np.einsum("fji,j->fi", est.R, n_c0)
+    vel_code: NDArray[np.int8]
+    if velocity_method == "planar":
+        vel = differential.estimate_velocity_planar(x, xdot, vmask, n_prior=n_prior)
+        omega_c = vel.omega
+        v_c = vel.v_over_d * est.d[:, None]
+        vel_code = vel.status.copy()
+        vcond = vel.cond
+        vchoice = vel.choice
+        vscore, vrun = vel.score, vel.runner_up_score
+    else:
+        from vislog.estimation.eight_point import estimate_velocity_eight_point
+
+        ep = estimate_velocity_eight_point(x, xdot, vmask)
+        omega_c = ep.omega
+        v_c = _metric_velocity_from_direction(x, xdot, vmask, ep.omega, ep.v_dir, est)
+        vel_code = np.asarray(ep.status, dtype=np.int8).copy()
+        vcond = np.asarray(ep.cond, dtype=np.float64)
+        vchoice = np.zeros(F, dtype=np.int64)
+        vscore = np.full(F, np.nan)
+        vrun = np.full(F, np.nan)
+    no_vel = (n_vel == 0) & (n_features > 0)
+    vel_code[no_vel] = Status.NO_VELOCITIES
+    vel_code[stack.duplicate] = Status.DUPLICATE_IDS
+    needs_pose = usable(vel_code) & ~pose_ok
+    vel_code[needs_pose] = Status.NO_POSE
+    vel_ok = usable(vel_code)
+    # Body pose and velocities in w.
+    R_w_c0 = reference.R_w_c0
+    p_w_c0 = reference.p_w_c0
+    R_b_c = reference.R_b_c
+    p_b_c = reference.p_b_c
+    assert R_w_c0 is not None and p_w_c0 is not None
+    R_w_c = R_w_c0 @ est.R
+    p_w_c = est.p @ R_w_c0.T + p_w_c0
+    R_w_b = R_w_c @ R_b_c.T
+    p_w_b = p_w_c - np.einsum("fij,j->fi", R_w_b, p_b_c)
+    omega_b = omega_c @ R_b_c.T
+    v_b = v_c @ R_b_c.T - np.cross(omega_b, p_b_c)
+    for arr in (R_w_b, p_w_b):
+        arr[~pose_ok] = np.nan
+    for arr in (omega_b, v_b):
+        arr[~vel_ok] = np.nan
+    q = quat_wxyz_from_matrix(np.where(pose_ok[:, None, None], R_w_b, np.eye(3)))
+    q[~pose_ok] = np.nan
+    eul = euler_zyx_from_matrix(np.where(pose_ok[:, None, None], R_w_b, np.eye(3)))
+    eul[~pose_ok] = np.nan
+    d = est.d.copy()
+    n = est.n.copy()
+    d[~pose_ok] = np.nan
+    n[~pose_ok] = np.nan
+    pose_cond = np.asarray(est.cond, dtype=np.float64).copy()
+    diagnostics: dict[str, NDArray[np.generic]] = {
+        "pose_cond": pose_cond,
+        "velocity_cond": np.asarray(vcond, dtype=np.float64),
+        "reproj_rms_px": rms,
+        "n_inliers": mask.sum(axis=1).astype(np.int64),
+        "n_velocities": n_vel,
+        "pose_solution": est.choice,
+        "pose_score": est.score,
+        "pose_runner_up_score": est.runner_up_score,
+        "velocity_solution": vchoice,
+        "velocity_score": vscore,
+        "velocity_runner_up_score": vrun,
+        "refine_iterations": est.iterations,
+    }
+    return FrameEstimates(
+        frame=stack.frame,
+        t_ns=stack.t_ns,
+        n_features=np.where(stack.duplicate, stack.mask.sum(axis=1), n_features).astype(np.int64),
+        pose_code=pose_code.astype(np.int8),
+        velocity_code=vel_code.astype(np.int8),
+        p_w_b=p_w_b,
+        R_w_b=R_w_b,
+        q_w_b=q,
+        euler_zyx=eul,
+        v_b=v_b,
+        omega_b=omega_b,
+        d_m=d,
+        n_c=n,
+        diagnostics=diagnostics,
+    )
+
+
+def _metric_velocity_from_direction(
+    x: FloatArray,
+    xdot: FloatArray,
+    mask: BoolArray,
+    omega: FloatArray,
+    v_dir: FloatArray,
+    pose: discrete.DiscreteEstimate,
+) -> FloatArray:
+    """Scale a unit translation direction to m/s with the depths known from the pose.
+
+    With ``Z_j = d / (n^T x_j)`` the flow is ``ẋ = -(I - x e3^T)(ω̂ x + s v̂ / Z)``; the scale ``s``
+    is its 1-D least-squares solution.
+    """
+    xh = np.concatenate([x, np.ones_like(x[..., :1])], axis=2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_z = np.einsum("fnk,fk->fn", xh, pose.n) / pose.d[:, None]
+    rot = np.cross(omega[:, None, :], xh)
+    rot_img = rot[..., :2] - x * rot[..., 2:3]
+    tr = v_dir[:, None, :2] - x * v_dir[:, None, 2:3]
+    tr = tr * inv_z[..., None]
+    resid = -xdot - rot_img
+    m = mask & np.isfinite(resid).all(axis=2) & np.isfinite(tr).all(axis=2)
+    num = np.where(m, (resid * tr).sum(axis=2), 0.0).sum(axis=1)
+    den = np.where(m, (tr * tr).sum(axis=2), 0.0).sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = num / den
+    return v_dir * s[:, None]
+
+
+def concat_estimates(parts: list[FrameEstimates]) -> FrameEstimates:
+    """Concatenate chunked results along frames."""
+    if len(parts) == 1:
+        return parts[0]
+    diag = {k: np.concatenate([p.diagnostics[k] for p in parts]) for k in parts[0].diagnostics}
+    return FrameEstimates(
+        frame=np.concatenate([p.frame for p in parts]),
+        t_ns=np.concatenate([p.t_ns for p in parts]),
+        n_features=np.concatenate([p.n_features for p in parts]),
+        pose_code=np.concatenate([p.pose_code for p in parts]),
+        velocity_code=np.concatenate([p.velocity_code for p in parts]),
+        p_w_b=np.concatenate([p.p_w_b for p in parts]),
+        R_w_b=np.concatenate([p.R_w_b for p in parts]),
+        q_w_b=np.concatenate([p.q_w_b for p in parts]),
+        euler_zyx=np.concatenate([p.euler_zyx for p in parts]),
+        v_b=np.concatenate([p.v_b for p in parts]),
+        omega_b=np.concatenate([p.omega_b for p in parts]),
+        d_m=np.concatenate([p.d_m for p in parts]),
+        n_c=np.concatenate([p.n_c for p in parts]),
+        diagnostics=diag,
+    )
+
+
+def estimate_tracks(
+    tracks: TrackLog,
+    camera: CameraModel,
+    reference: Reference,
+    *,
+    refine: bool = True,
+    robust: bool = False,
+    robust_threshold_px: float = 3.0,
+    velocity_method: str = "planar",
+    chunk_frames: int = 8192,
+    seed: int = 0,
+    progress: Callable[[int, int], None] | None = None,
+) -> FrameEstimates:
+    """Run the planar estimators over every frame of a track log.
+
+    Parameters
+    ----------
+    tracks : TrackLog
+        Feature observations (pixels, optional image velocities in px/s).
+    camera : CameraModel
+        Intrinsics of the camera that took both the log and the reference image.
+    reference : Reference
+        Reference image points by id, ``d0``, ``n_c0``, reference pose and camera mount.
+    refine : bool
+        Refine the linear pose on the reprojection error (default); ``False`` is the paper's
+        linear algorithm.
+    robust : bool
+        Reject outlier tracks by RANSAC on the homography before estimating.
+    velocity_method : {"planar", "eight-point"}
+        The paper's differential planar algorithm, or the differential 8-point baseline (scaled
+        to m/s with the depths from the pose).
+    progress : callable, optional
+        Called as ``progress(done_frames, total_frames)`` after each chunk.
+    """
+    stack = stack_tracks(tracks, reference)
+    F = len(stack)
+    rng = np.random.default_rng(seed)
+    parts = []
+    for start in range(0, max(F, 1), chunk_frames):
+        chunk = stack.slice(start, min(start + chunk_frames, F))
+        parts.append(
+            estimate_stack(
+                chunk,
+                camera,
+                reference,
+                refine=refine,
+                robust=robust,
+                robust_threshold_px=robust_threshold_px,
+                velocity_method=velocity_method,
+                rng=rng,
+            )
+        )
+        if progress is not None:
+            progress(min(start + chunk_frames, F), F)
+    return concat_estimates(parts)
