@@ -1,0 +1,30 @@
+"""Closed-loop helicopter landing simulator (pure numpy; ``docs/simulation.md``).
+
+Full rigid-body model of Shakernia et al. (CDC 1999) eqs. (11)-(13) with main- and tail-rotor force
+and moment generation (:mod:`vislog.sim.dynamics`, :mod:`vislog.sim.params`), a flatness-based
+controller (:mod:`vislog.sim.controller`, :mod:`vislog.sim.trajectory`), the Fig. 4 landing
+scenario (:mod:`vislog.sim.scenario`), the observer contract (:mod:`vislog.sim.observer`) and the
+closed loop with its touchdown verdict (:mod:`vislog.sim.closed_loop`).
+"""
+
+from __future__ import annotations
+
+from vislog.sim.closed_loop import SimResult, Touchdown, run_closed_loop
+from vislog.sim.observer import Observer, StateEstimate, TruthObserver
+from vislog.sim.params import HelicopterParams
+from vislog.sim.scenario import Scenario, load_scenario
+from vislog.sim.state import Controls, RigidBodyState
+
+__all__ = [
+    "Controls",
+    "HelicopterParams",
+    "Observer",
+    "RigidBodyState",
+    "Scenario",
+    "SimResult",
+    "StateEstimate",
+    "Touchdown",
+    "TruthObserver",
+    "load_scenario",
+    "run_closed_loop",
+]

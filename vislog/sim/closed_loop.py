@@ -1,0 +1,448 @@
+"""Closed-loop landing simulation: full model, observer, flatness controller, touchdown verdict.
+
+Timing (all on an integer-nanosecond grid, ``t_n = n · dt_ns``): the full model is integrated with
+RK4 at ``physics_hz``; the controller runs every ``control_every`` physics steps and its output is
+held constant in between (zero-order hold); the observer is called at the physics step nearest to
+each multiple of ``1/observer.rate_hz``; the arrays of :class:`SimResult` are recorded at the
+physics step nearest to each multiple of ``1/camera_hz``. At a control tick the loop
+
+1. predicts the last valid estimate to the tick with constant velocity
+   (:func:`vislog.sim.observer.predict_estimate`; ``None``/``valid=False`` observations are
+   counted as dropouts and keep the previous estimate);
+2. evaluates the reference and calls :func:`vislog.sim.controller.flatness_control`; before the
+   first valid estimate it holds the hover-trim controls.
+
+The rotation block of the state is projected back onto SO(3)
+(:func:`vislog.geometry.so3.project_to_so3`) at every control tick; between two ticks RK4 keeps
+``‖RᵀR − I‖`` near 1e-15.
+
+**Touchdown** is a physical event: the run stops when the lowest landing-gear point
+(:attr:`HelicopterParams.gear_points_b_m`) reaches the pad plane. The crossing inside the last
+physics step is located by regula falsi on partial RK4 steps (to < 1 µm), and the state there is
+judged against :data:`SUCCESS_MAX_HORIZONTAL_M`, :data:`SUCCESS_MAX_VERTICAL_SPEED_MPS` and
+:data:`SUCCESS_MAX_TILT_DEG` (``docs/simulation.md`` §5).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.geometry.so3 import quat_wxyz_from_matrix
+from vislog.sim.controller import (
+    ControllerGains,
+    flatness_control,
+    initial_controller_state,
+)
+from vislog.sim.dynamics import _K, _pack, _reorthonormalize_vec, _rk4_vec, hover_state
+from vislog.sim.observer import Observer, StateEstimate, predict_estimate
+from vislog.sim.params import HelicopterParams
+from vislog.sim.scenario import Scenario
+from vislog.sim.state import RigidBodyState
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+#: Touchdown succeeds if the c.g. is at most this far (horizontally) from the pad centre, m.
+SUCCESS_MAX_HORIZONTAL_M = 0.2
+#: ... and the vertical speed toward the pad is at most this, m/s.
+SUCCESS_MAX_VERTICAL_SPEED_MPS = 0.5
+#: ... and the body z axis is tilted from the pad normal by at most this, degrees.
+SUCCESS_MAX_TILT_DEG = 5.0
+
+#: A state component beyond this magnitude (or non-finite) ends the run as "diverged".
+_DIVERGED = 1e6
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Touchdown:
+    """State at the first contact of the landing gear with the pad, and the verdict.
+
+    Attributes
+    ----------
+    time_s : float
+        Contact time, s.
+    position_m : (3,) float64
+        Position of the c.g. in the pad frame at contact, m.
+    horizontal_error_m : float
+        Horizontal distance of the c.g. from the pad centre, m.
+    vertical_speed_mps : float
+        Speed toward the pad (along the pad normal, positive = descending), m/s.
+    tilt_deg : float
+        Angle between the body z axis and the pad normal, degrees.
+    success : bool
+        All three within the module thresholds.
+    reason : str
+        ``"ok"`` or which thresholds were exceeded.
+    """
+
+    time_s: float
+    position_m: FloatArray
+    horizontal_error_m: float
+    vertical_speed_mps: float
+    tilt_deg: float
+    success: bool
+    reason: str
+
+
+def judge_touchdown(
+    time_s: float,
+    p_pad_b: FloatArray,
+    v_pad: FloatArray,
+    R_pad_b: FloatArray,
+) -> Touchdown:
+    """Verdict on a contact state given in the pad frame.
+
+    Parameters
+    ----------
+    time_s : float
+        Contact time, s.
+    p_pad_b : (3,) float64
+        c.g. position in the pad frame, m.
+    v_pad : (3,) float64
+        c.g. velocity relative to the pad, in the pad frame, m/s.
+    R_pad_b : (3, 3) float64
+        Attitude relative to the pad frame.
+    """
+    p = np.array(p_pad_b, dtype=np.float64)
+    horizontal = float(math.hypot(p[0], p[1]))
+    vz = float(v_pad[2])
+    tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(R_pad_b[2, 2])))))
+    failures = []
+    if horizontal > SUCCESS_MAX_HORIZONTAL_M:
+        failures.append(f"horizontal error {horizontal:.3f} m > {SUCCESS_MAX_HORIZONTAL_M} m")
+    if abs(vz) > SUCCESS_MAX_VERTICAL_SPEED_MPS:
+        failures.append(f"vertical speed {vz:.3f} m/s > {SUCCESS_MAX_VERTICAL_SPEED_MPS} m/s")
+    if tilt > SUCCESS_MAX_TILT_DEG:
+        failures.append(f"tilt {tilt:.2f} deg > {SUCCESS_MAX_TILT_DEG} deg")
+    p.setflags(write=False)
+    return Touchdown(
+        time_s=float(time_s),
+        position_m=p,
+        horizontal_error_m=horizontal,
+        vertical_speed_mps=vz,
+        tilt_deg=tilt,
+        success=not failures,
+        reason="; ".join(failures) if failures else "ok",
+    )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SimResult:
+    """Everything one closed-loop run produced (no files are written).
+
+    Camera-rate arrays (``N`` rows, times ``t_ns``):
+
+    Attributes
+    ----------
+    t_ns : (N,) int64
+        Sample times, ns.
+    p_w_b, v_w, v_b, omega_b : (N, 3) float64
+        True position (m), velocity in ``w`` and in ``b`` (m/s), body rate (rad/s).
+    R_w_b : (N, 3, 3) float64
+        True attitude. ``q_w_b`` (N, 4): the same as Hamilton quaternions, wxyz.
+    est_p_w_b, est_v_w, est_omega_b : (N, 3) float64
+        The (predicted) estimate the controller used at the latest control tick; NaN before the
+        first valid estimate. ``est_R_w_b`` (N, 3, 3) likewise.
+    est_age_s : (N,) float64
+        Time since the observation the used estimate came from, s (NaN if none).
+    ref_p_w : (N, 3) float64; ref_psi_rad : (N,) float64
+        Reference position and heading.
+    u_t_ns : (M,) int64
+        Control-rate times, ns; ``T_M_N, T_T_N, a1s_rad, b1s_rad`` (M,) the commanded controls.
+    touchdown : Touchdown or None
+        Contact record; ``None`` if the gear never touched the pad.
+    outcome : str
+        ``"touchdown"``, ``"timeout"`` (no contact within ``duration_s``) or ``"diverged"``.
+    n_observations, n_dropouts : int
+        Observer calls, and those that returned ``None`` or ``valid=False``.
+    scenario : Scenario; params : HelicopterParams
+        The inputs of the run.
+    """
+
+    t_ns: IntArray
+    p_w_b: FloatArray
+    R_w_b: FloatArray
+    q_w_b: FloatArray
+    v_w: FloatArray
+    v_b: FloatArray
+    omega_b: FloatArray
+    est_p_w_b: FloatArray
+    est_v_w: FloatArray
+    est_R_w_b: FloatArray
+    est_omega_b: FloatArray
+    est_age_s: FloatArray
+    ref_p_w: FloatArray
+    ref_psi_rad: FloatArray
+    u_t_ns: IntArray
+    T_M_N: FloatArray
+    T_T_N: FloatArray
+    a1s_rad: FloatArray
+    b1s_rad: FloatArray
+    touchdown: Touchdown | None
+    outcome: str
+    n_observations: int
+    n_dropouts: int
+    scenario: Scenario
+    params: HelicopterParams
+
+    @property
+    def success(self) -> bool:
+        """True when the run ended in a successful touchdown."""
+        return self.touchdown is not None and self.touchdown.success
+
+
+def _gear_height_static(x: list[float], gear: tuple[tuple[float, float, float], ...]) -> float:
+    """Largest z (down) of the gear points in ``w``: ``≥ 0`` means contact with the level pad."""
+    pz, r20, r21, r22 = x[2], x[12], x[13], x[14]
+    return max(pz + r20 * gx + r21 * gy + r22 * gz for gx, gy, gz in gear)
+
+
+def _gear_height_moving(
+    x: list[float],
+    gear: tuple[tuple[float, float, float], ...],
+    p_pad: FloatArray,
+    R_pad: FloatArray,
+) -> float:
+    R = np.array(x[6:15]).reshape(3, 3)
+    q = np.asarray(gear, dtype=np.float64) @ R.T + np.array(x[0:3])
+    return float(np.max((q - p_pad) @ R_pad[:, 2]))
+
+
+def run_closed_loop(
+    scenario: Scenario,
+    observer: Observer,
+    params: HelicopterParams = HelicopterParams(),  # noqa: B008 (frozen, immutable default)
+    *,
+    progress: Callable[[float], None] | None = None,
+    gains: ControllerGains | None = None,
+    controller_params: HelicopterParams | None = None,
+) -> SimResult:
+    """Simulate the landing of ``scenario`` with ``observer`` in the feedback loop.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Start, reference, rates and time limit.
+    observer : Observer
+        Source of the estimates the controller uses (e.g. ``TruthObserver()``).
+    params : HelicopterParams
+        Plant (the simulated helicopter).
+    progress : callable or None
+        Called with the fraction of ``duration_s`` simulated, in [0, 1], about every 1 %, and with
+        1.0 at the end.
+    gains : ControllerGains or None
+        Controller gains; default ``ControllerGains.from_bandwidths(controller_params)``.
+    controller_params : HelicopterParams or None
+        Design model of the controller (default: ``params``); differ from ``params`` to test
+        robustness to model error.
+
+    Returns
+    -------
+    SimResult
+        Camera-rate truth / estimate / reference arrays, control-rate controls, touchdown.
+    """
+    design = params if controller_params is None else controller_params
+    gains = ControllerGains.from_bandwidths(design) if gains is None else gains
+    k = _pack(params)
+    gear = tuple((float(a), float(b), float(c)) for a, b, c in params.gear_points_b_m)
+    pad = scenario.pad_motion
+
+    dt_ns = scenario.physics_dt_ns
+    dt_s = dt_ns * 1e-9
+    every = scenario.control_every
+    control_dt_s = every * dt_s
+    phys_hz = scenario.physics_hz
+    n_max = round(scenario.duration_s * phys_hz)
+    obs_rate = float(observer.rate_hz)
+    if not obs_rate > 0.0:
+        raise ValueError(f"observer.rate_hz must be > 0, got {obs_rate}")
+    cam_rate = scenario.camera_hz
+
+    traj = scenario.reference()
+    state0, u_trim = hover_state(scenario.start_p_w_b, scenario.psi0_rad, params)
+    x = state0.to_vector()
+    memory = initial_controller_state(u_trim)
+    cmd = u_trim.as_tuple()
+
+    n_rec = math.floor(scenario.duration_s * cam_rate) + 2
+    rec_t = np.zeros(n_rec, dtype=np.int64)
+    rec_x = np.full((n_rec, 18), np.nan)
+    rec_est = np.full((n_rec, 18), np.nan)
+    rec_age = np.full(n_rec, np.nan)
+    rec_ref = np.full((n_rec, 4), np.nan)
+    n_ctl = n_max // every + 2
+    ctl_t = np.zeros(n_ctl, dtype=np.int64)
+    ctl_u = np.zeros((n_ctl, 4))
+    i_rec = 0
+    i_ctl = 0
+    obs_k = 0
+    next_obs = 0
+    rec_k = 0
+    next_rec = 0
+    n_obs = 0
+    n_drop = 0
+    held: StateEstimate | None = None
+    used: StateEstimate | None = None
+    held_obs_t_ns = 0
+    progress_every = max(every, n_max // 100)
+    touchdown: Touchdown | None = None
+    outcome = "timeout"
+
+    n = 0
+    while True:
+        t_ns = n * dt_ns
+        if n == next_obs:
+            truth = RigidBodyState.from_vector(x)
+            est = observer.observe(t_ns, truth)
+            n_obs += 1
+            if est is None or not est.valid:
+                n_drop += 1
+            else:
+                held = est
+                held_obs_t_ns = int(est.t_ns)
+            obs_k += 1
+            next_obs = round(obs_k * phys_hz / obs_rate)
+        if n % every == 0:
+            _reorthonormalize_vec(x)
+            if held is not None:
+                used = predict_estimate(held, t_ns)
+                ref = traj.evaluate(t_ns * 1e-9)
+                u, memory = flatness_control(
+                    used, ref, memory, control_dt_s, params=design, gains=gains
+                )
+                cmd = u.as_tuple()
+            if i_ctl < n_ctl:
+                ctl_t[i_ctl] = t_ns
+                ctl_u[i_ctl] = cmd
+                i_ctl += 1
+            if progress is not None and n % progress_every == 0:
+                progress(min(n / n_max, 1.0) if n_max > 0 else 1.0)
+        if n == next_rec:
+            if i_rec < n_rec:
+                rec_t[i_rec] = t_ns
+                rec_x[i_rec] = x[:18]
+                r = traj.evaluate(t_ns * 1e-9)
+                rec_ref[i_rec, :3] = r.p
+                rec_ref[i_rec, 3] = r.psi
+                if used is not None:
+                    rec_est[i_rec, 0:3] = used.p_w_b
+                    rec_est[i_rec, 3:6] = used.v_w
+                    rec_est[i_rec, 6:15] = used.R_w_b.ravel()
+                    rec_est[i_rec, 15:18] = used.omega_b
+                    rec_age[i_rec] = (t_ns - held_obs_t_ns) * 1e-9
+                i_rec += 1
+            rec_k += 1
+            next_rec = round(rec_k * phys_hz / cam_rate)
+        if n >= n_max:
+            break
+
+        x_new = _rk4_vec(x, cmd, dt_s, k)
+        t_new_s = (n + 1) * dt_s
+        if pad is None:
+            h_new = _gear_height_static(x_new, gear)
+        else:
+            p_pad, R_pad, _ = pad.pose(t_new_s)
+            h_new = _gear_height_moving(x_new, gear, p_pad, R_pad)
+        if h_new >= 0.0:
+            touchdown = _locate_touchdown(x, cmd, n * dt_s, dt_s, x_new, h_new, k, gear, scenario)
+            outcome = "touchdown"
+            break
+        if n % every == 0 and not all(abs(v) < _DIVERGED for v in x_new[:18]):
+            outcome = "diverged"
+            break
+        x = x_new
+        n += 1
+
+    if progress is not None:
+        progress(1.0)
+
+    R_rec = rec_x[:i_rec, 6:15].reshape(-1, 3, 3)
+    v_w = rec_x[:i_rec, 3:6]
+    return SimResult(
+        t_ns=rec_t[:i_rec].copy(),
+        p_w_b=rec_x[:i_rec, 0:3].copy(),
+        R_w_b=R_rec.copy(),
+        q_w_b=np.asarray(quat_wxyz_from_matrix(R_rec)),
+        v_w=v_w.copy(),
+        v_b=np.einsum("nji,nj->ni", R_rec, v_w),
+        omega_b=rec_x[:i_rec, 15:18].copy(),
+        est_p_w_b=rec_est[:i_rec, 0:3].copy(),
+        est_v_w=rec_est[:i_rec, 3:6].copy(),
+        est_R_w_b=rec_est[:i_rec, 6:15].reshape(-1, 3, 3).copy(),
+        est_omega_b=rec_est[:i_rec, 15:18].copy(),
+        est_age_s=rec_age[:i_rec].copy(),
+        ref_p_w=rec_ref[:i_rec, 0:3].copy(),
+        ref_psi_rad=rec_ref[:i_rec, 3].copy(),
+        u_t_ns=ctl_t[:i_ctl].copy(),
+        T_M_N=ctl_u[:i_ctl, 0].copy(),
+        T_T_N=ctl_u[:i_ctl, 1].copy(),
+        a1s_rad=ctl_u[:i_ctl, 2].copy(),
+        b1s_rad=ctl_u[:i_ctl, 3].copy(),
+        touchdown=touchdown,
+        outcome=outcome,
+        n_observations=n_obs,
+        n_dropouts=n_drop,
+        scenario=scenario,
+        params=params,
+    )
+
+
+def _locate_touchdown(
+    x0: list[float],
+    cmd: tuple[float, float, float, float],
+    t0_s: float,
+    dt_s: float,
+    x1: list[float],
+    h1: float,
+    k: _K,
+    gear: tuple[tuple[float, float, float], ...],
+    scenario: Scenario,
+) -> Touchdown:
+    """Find the contact inside the step ``[t0, t0 + dt]`` (regula falsi) and judge it."""
+    pad = scenario.pad_motion
+
+    def height(x: list[float], t_s: float) -> float:
+        if pad is None:
+            return _gear_height_static(x, gear)
+        p_pad, R_pad, _ = pad.pose(t_s)
+        return _gear_height_moving(x, gear, p_pad, R_pad)
+
+    lo, hi = 0.0, dt_s
+    h_lo, h_hi = height(x0, t0_s), h1
+    xc, tc = x1, dt_s
+    for _ in range(30):
+        if h_hi - h_lo <= 0.0:
+            break
+        tc = lo + (hi - lo) * (-h_lo) / (h_hi - h_lo)
+        if tc <= 0.0:
+            xc, tc = x0, 0.0
+            break
+        xc = _rk4_vec(x0, cmd, tc, k)
+        hc = height(xc, t0_s + tc)
+        if abs(hc) < 1e-9:
+            break
+        if hc < 0.0:
+            lo, h_lo = tc, hc
+        else:
+            hi, h_hi = tc, hc
+    t_s = t0_s + tc
+    p = np.array(xc[0:3])
+    v = np.array(xc[3:6])
+    R = project_rotation(xc)
+    if pad is None:
+        return judge_touchdown(t_s, p, v, R)
+    p_pad, R_pad, v_pad = pad.pose(t_s)
+    return judge_touchdown(t_s, R_pad.T @ (p - p_pad), R_pad.T @ (v - v_pad), R_pad.T @ R)
+
+
+def project_rotation(x: list[float]) -> FloatArray:
+    """Rotation block of a flat state vector, projected onto SO(3)."""
+    y = list(x)
+    _reorthonormalize_vec(y)
+    return np.array(y[6:15]).reshape(3, 3)

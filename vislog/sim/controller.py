@@ -1,0 +1,357 @@
+"""Flatness-based helicopter controller: outer position loop, inner attitude loop, moment inversion.
+
+Design (``docs/simulation.md`` §3; after Koo & Sastry's outer flatness as used in §5.1 of the
+paper, and the geometric SE(3) controller of Lee, Leok & McClamroch, CDC 2010, in NED form):
+
+1. **Outer system, approximately flat.** With the coupling terms ``a1s, b1s, T_T/T_M`` neglected,
+   eq. (11) reads ``m p̈ = −T_M R e3 + m g e3``: position and heading are flat outputs, and the
+   nominal attitude, thrust and angular velocity follow from ``(p̈, p⃛, ψ, ψ̇)``
+   (:func:`nominal_attitude`).
+2. **Position loop.** ``F = m (p̈_r − K_p e_p − K_d e_v − K_i ∫e_p − g e3) − R f_par``, with the
+   parasitic in-plane force ``f_par = [−T_M sin a1s, T_M sin b1s − T_T, 0]`` of the previous
+   controls (switch it off with ``compensate_parasitic=False`` for the pure approximation). The
+   desired thrust axis is ``b3d = −F/|F|``, the thrust ``T = −F·(R e3)``, the heading enters
+   through ``c1 = (cos ψ, sin ψ, 0)``: ``b2d = b3d × c1/|·|``, ``b1d = b2d × b3d``.
+3. **Attitude loop.** ``e_R = ½ vee(R_dᵀR − RᵀR_d)``, ``e_Ω = ω − RᵀR_d ω_d`` and
+   ``τ_d = −k_R e_R − k_Ω e_Ω + ω × Jω``.
+4. **Moment-map inversion.** ``T_M = T/(cos a1s cos b1s)`` with the previous flapping, then
+   Newton's method (analytic 3×3 Jacobian, warm start from the previous controls) solves the full
+   moment map ``τ_b(T_M, T_T, a1s, b1s) = τ_d`` for ``(T_T, a1s, b1s)``; the result is clipped to
+   the input limits.
+
+The controller is designed on the approximate model and runs on the full model; it consumes an
+estimated state, never the truth.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.geometry.so3 import hat, vee
+from vislog.sim.dynamics import _K, _pack, _saturate4, _wrench
+from vislog.sim.observer import StateEstimate
+from vislog.sim.params import HelicopterParams
+from vislog.sim.state import Controls
+from vislog.sim.trajectory import FlatOutput
+
+FloatArray = NDArray[np.float64]
+
+_E3 = np.array([0.0, 0.0, 1.0])
+
+
+def _as3(v: object, name: str) -> FloatArray:
+    arr = np.array(v, dtype=np.float64)
+    if arr.shape == ():
+        arr = np.full(3, float(arr))
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise ValueError(f"{name} must be a non-negative scalar or 3-vector, got {v!r}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ControllerGains:
+    """Gains of the flatness-based controller.
+
+    Attributes
+    ----------
+    kp_per_s2, kd_per_s, ki_per_s3 : (3,) float64
+        Position-loop gains on ``e_p`` (1/s²), ``e_v`` (1/s) and ``∫e_p`` (1/s³), per axis of ``w``.
+    integral_limit_ms : float
+        Clamp of each component of ``∫e_p``, m s (anti-windup).
+    k_R_Nm_per_rad, k_Omega_Nms_per_rad : (3,) float64
+        Attitude-loop gains per body axis.
+    newton_iters : int
+        Newton iterations of the moment-map inversion per control step.
+    compensate_parasitic : bool
+        Subtract the parasitic rotor force ``R f_par`` of the previous controls in the position
+        loop (True) or use the pure Koo-Sastry approximation ``f_b ≈ [0, 0, −T_M]`` (False).
+    """
+
+    kp_per_s2: FloatArray
+    kd_per_s: FloatArray
+    ki_per_s3: FloatArray
+    integral_limit_ms: float
+    k_R_Nm_per_rad: FloatArray
+    k_Omega_Nms_per_rad: FloatArray
+    newton_iters: int = 4
+    compensate_parasitic: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("kp_per_s2", "kd_per_s", "ki_per_s3", "k_R_Nm_per_rad", "k_Omega_Nms_per_rad"):
+            object.__setattr__(self, name, _as3(getattr(self, name), f"ControllerGains.{name}"))
+        if not self.integral_limit_ms >= 0.0:
+            raise ValueError("ControllerGains.integral_limit_ms must be >= 0")
+        if self.newton_iters < 1:
+            raise ValueError("ControllerGains.newton_iters must be >= 1")
+
+    @classmethod
+    def from_bandwidths(
+        cls,
+        params: HelicopterParams,
+        *,
+        position_wn_radps: float = 1.2,
+        position_zeta: float = 0.9,
+        ki_per_s3: float = 0.15,
+        integral_limit_ms: float = 2.0,
+        attitude_wn_radps: tuple[float, float, float] = (8.0, 8.0, 4.0),
+        attitude_zeta: float = 0.8,
+        compensate_parasitic: bool = True,
+    ) -> ControllerGains:
+        """Gains from loop bandwidths: ``K_p = ω_n²``, ``K_d = 2ζω_n``, ``k_R = J ω_n²``, ``k_Ω = 2ζJω_n``.
+
+        The defaults are the values validated for the X-Cell set (``docs/simulation.md`` §3):
+        position ω_n = 1.2 rad/s, ζ = 0.9, K_i = 0.15 s⁻³ (clamped at ±2 m s); attitude
+        ω_n = 8 rad/s (roll, pitch) and 4 rad/s (yaw), ζ = 0.8, i.e. well below the ≈38 rad/s
+        servo bandwidth.
+        """
+        wn = np.asarray(attitude_wn_radps, dtype=np.float64)
+        J = np.array([params.Ixx_kgm2, params.Iyy_kgm2, params.Izz_kgm2])
+        return cls(
+            kp_per_s2=np.full(3, position_wn_radps**2),
+            kd_per_s=np.full(3, 2.0 * position_zeta * position_wn_radps),
+            ki_per_s3=np.full(3, ki_per_s3),
+            integral_limit_ms=integral_limit_ms,
+            k_R_Nm_per_rad=J * wn**2,
+            k_Omega_Nms_per_rad=2.0 * attitude_zeta * J * wn,
+            compensate_parasitic=compensate_parasitic,
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ControllerState:
+    """Memory of the controller between steps: integral of ``e_p`` (m s) and the last controls."""
+
+    integral_ms: FloatArray
+    u_prev: Controls
+
+
+def initial_controller_state(u0: Controls) -> ControllerState:
+    """Zero integrator and ``u0`` (e.g. the hover trim) as the warm start."""
+    return ControllerState(integral_ms=np.zeros(3), u_prev=u0)
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``a × b`` of two 3-vectors (cheaper than ``np.cross`` for single vectors)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _normalize(u: FloatArray) -> tuple[FloatArray, float]:
+    n = float(math.sqrt(float(u @ u)))
+    if n < 1e-12:
+        raise ValueError("cannot normalise a zero vector")
+    return u / n, n
+
+
+def nominal_attitude(
+    a_w: FloatArray, j_w: FloatArray, psi_rad: float, psi_dot_radps: float, g_mps2: float
+) -> tuple[FloatArray, FloatArray, float]:
+    """Flat map of the approximate outer system: attitude, body rate and specific thrust.
+
+    With ``f_b ≈ [0, 0, −T_M]``, ``p̈ = −(T_M/m) R e3 + g e3``, so ``b3 = −t/|t|`` with
+    ``t = p̈ − g e3``, ``T_M/m = |t|``, and the heading fixes ``b2 = b3 × c1/|·|``,
+    ``b1 = b2 × b3``, ``c1 = (cos ψ, sin ψ, 0)``. Differentiating once (with ``ṫ = p⃛``) gives
+    ``Ṙ`` and ``ω = vee(RᵀṘ)``.
+
+    Parameters
+    ----------
+    a_w, j_w : (3,) float64
+        Reference acceleration (m/s²) and jerk (m/s³) in ``w``.
+    psi_rad, psi_dot_radps : float
+        Reference heading and its rate.
+    g_mps2 : float
+        Gravity.
+
+    Returns
+    -------
+    R_w_b : (3, 3) float64
+        Nominal attitude.
+    omega_b : (3,) float64
+        Nominal body angular velocity, rad/s.
+    thrust_per_mass : float
+        ``T_M / m``, m/s².
+    """
+    t = np.asarray(a_w, dtype=np.float64) - g_mps2 * _E3
+    n_t, t_norm = _normalize(-t)
+    b3 = n_t
+    P3 = np.eye(3) - np.outer(b3, b3)
+    b3_dot = -(P3 @ np.asarray(j_w, dtype=np.float64)) / t_norm
+    c1 = np.array([math.cos(psi_rad), math.sin(psi_rad), 0.0])
+    c1_dot = psi_dot_radps * np.array([-math.sin(psi_rad), math.cos(psi_rad), 0.0])
+    u = _cross(b3, c1)
+    b2, u_norm = _normalize(u)
+    u_dot = _cross(b3_dot, c1) + _cross(b3, c1_dot)
+    b2_dot = (u_dot - b2 * float(b2 @ u_dot)) / u_norm
+    b1 = _cross(b2, b3)
+    b1_dot = _cross(b2_dot, b3) + _cross(b2, b3_dot)
+    R = np.column_stack([b1, b2, b3])
+    R_dot = np.column_stack([b1_dot, b2_dot, b3_dot])
+    omega = vee(R.T @ R_dot)
+    return R, np.asarray(omega), t_norm
+
+
+def _moment_jacobian(
+    TM: float, TT: float, a: float, b: float, k: _K
+) -> tuple[tuple[float, float, float], ...]:
+    """``∂τ_b/∂(T_T, a1s, b1s)`` of the full moment map at fixed ``T_M`` (rows τx, τy, τz)."""
+    sa, ca, sb, cb = math.sin(a), math.cos(a), math.sin(b), math.cos(b)
+    QM = k.CMQ * TM * math.sqrt(TM) + k.DMQ if TM > 0.0 else k.DMQ
+    dQT = 1.5 * k.CTQ * math.sqrt(abs(TT)) * (1.0 if TT >= 0.0 else -1.0)
+    s = k.sigma
+    return (
+        (-k.hT, -s * QM * ca + TM * k.yM * sa * cb, k.Kb + TM * k.hM * cb + TM * k.yM * ca * sb),
+        (-dQT, k.Ka + TM * k.hM * ca + TM * k.lM * sa * cb, s * QM * cb + TM * k.lM * ca * sb),
+        (k.lT, s * QM * sa * cb + k.yM * TM * ca, s * QM * ca * sb - TM * k.lM * cb),
+    )
+
+
+def _solve3(
+    A: tuple[tuple[float, float, float], ...], r: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    (a, b, c), (d, e, f), (g, h, i) = A
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if abs(det) < 1e-300:
+        raise ZeroDivisionError("singular moment-map Jacobian")
+    x = (r[0] * (e * i - f * h) - b * (r[1] * i - f * r[2]) + c * (r[1] * h - e * r[2])) / det
+    y = (a * (r[1] * i - f * r[2]) - r[0] * (d * i - f * g) + c * (d * r[2] - r[1] * g)) / det
+    z = (a * (e * r[2] - r[1] * h) - b * (d * r[2] - r[1] * g) + r[0] * (d * h - e * g)) / det
+    return x, y, z
+
+
+def _invert(
+    tau: tuple[float, float, float],
+    TM: float,
+    guess: tuple[float, float, float],
+    k: _K,
+    iters: int,
+) -> tuple[float, float, float, float]:
+    TT, a, b = guess
+    res = math.inf
+    for _ in range(iters):
+        _, _, _, tx, ty, tz = _wrench(TM, TT, a, b, k)
+        r = (tau[0] - tx, tau[1] - ty, tau[2] - tz)
+        res = max(abs(r[0]), abs(r[1]), abs(r[2]))
+        if res < 1e-12:
+            break
+        d = _solve3(_moment_jacobian(TM, TT, a, b, k), r)
+        TT += d[0]
+        a += d[1]
+        b += d[2]
+    _, _, _, tx, ty, tz = _wrench(TM, TT, a, b, k)
+    res = max(abs(tau[0] - tx), abs(tau[1] - ty), abs(tau[2] - tz))
+    return TT, a, b, res
+
+
+def invert_moment_map(
+    tau_d_b: FloatArray,
+    T_M_N: float,
+    params: HelicopterParams,
+    *,
+    guess: tuple[float, float, float] | None = None,
+    iters: int = 8,
+) -> tuple[float, float, float, float]:
+    """Solve ``τ_b(T_M, T_T, a1s, b1s) = τ_d`` for ``(T_T, a1s, b1s)`` at fixed ``T_M`` (Newton).
+
+    Parameters
+    ----------
+    tau_d_b : (3,) float64
+        Desired body torque, N m.
+    T_M_N : float
+        Main-rotor thrust, N.
+    params : HelicopterParams
+        Model (the full moment map of :func:`vislog.sim.dynamics.body_wrench`).
+    guess : (T_T_N, a1s_rad, b1s_rad) or None
+        Warm start; ``None`` starts from the tail thrust that balances ``Q_M`` and zero flapping.
+    iters : int
+        Maximum Newton iterations (stops early below 1e-12 N m).
+
+    Returns
+    -------
+    T_T_N, a1s_rad, b1s_rad : float
+        Unclipped solution.
+    residual_Nm : float
+        ``max |τ_b − τ_d|`` at the solution.
+    """
+    k = _pack(params)
+    tau = (float(tau_d_b[0]), float(tau_d_b[1]), float(tau_d_b[2]))
+    if guess is None:
+        QM = k.CMQ * max(T_M_N, 0.0) ** 1.5 + k.DMQ
+        guess = (k.sigma * QM / k.lT, 0.0, 0.0)
+    return _invert(tau, float(T_M_N), guess, k, iters)
+
+
+def flatness_control(
+    estimate: StateEstimate,
+    ref: FlatOutput,
+    memory: ControllerState,
+    dt_s: float,
+    params: HelicopterParams,
+    gains: ControllerGains,
+) -> tuple[Controls, ControllerState]:
+    """One control step: estimated state and reference flat outputs to clipped rotor inputs.
+
+    Parameters
+    ----------
+    estimate : StateEstimate
+        State the controller believes (``p_w_b``, ``v_w``, ``R_w_b``, ``omega_b``).
+    ref : FlatOutput
+        Reference ``(p, ψ)`` and derivatives at the same time.
+    memory : ControllerState
+        Integrator and previous controls (warm start of the inversion).
+    dt_s : float
+        Control period, s (integrator step).
+    params : HelicopterParams
+        Design model (mass, inertia, moment map, limits).
+    gains : ControllerGains
+        Loop gains.
+
+    Returns
+    -------
+    controls : Controls
+        Commanded inputs, within the limits of ``params``.
+    memory : ControllerState
+        Updated controller memory.
+    """
+    k = _pack(params)
+    p = estimate.p_w_b
+    v = estimate.v_w
+    R = estimate.R_w_b
+    w = estimate.omega_b
+    e_p = p - ref.p
+    e_v = v - ref.v
+    lim = gains.integral_limit_ms
+    integral = np.clip(memory.integral_ms + e_p * dt_s, -lim, lim)
+    a_des = ref.a - gains.kp_per_s2 * e_p - gains.kd_per_s * e_v - gains.ki_per_s3 * integral
+    TMp, TTp, ap, bp = memory.u_prev.as_tuple()
+    F = k.m * (a_des - k.g * _E3)
+    if gains.compensate_parasitic:
+        f_par = np.array([-TMp * math.sin(ap), TMp * math.sin(bp) - TTp, 0.0])
+        F = F - R @ f_par
+    b3d, _ = _normalize(-F)
+    thrust = max(float(-(F @ R[:, 2])), 0.0)
+    c1 = np.array([math.cos(ref.psi), math.sin(ref.psi), 0.0])
+    b2d, _ = _normalize(_cross(b3d, c1))
+    b1d = _cross(b2d, b3d)
+    R_d = np.column_stack([b1d, b2d, b3d])
+    _, omega_ref, _ = nominal_attitude(ref.a, ref.j, ref.psi, ref.psi_dot, k.g)
+    e_R = 0.5 * vee(R_d.T @ R - R.T @ R_d)
+    e_W = w - R.T @ (R_d @ omega_ref)
+    J = params.inertia_kgm2
+    tau_d = -gains.k_R_Nm_per_rad * e_R - gains.k_Omega_Nms_per_rad * e_W + hat(w) @ (J @ w)
+    TM = thrust / (math.cos(ap) * math.cos(bp))
+    TM = min(max(TM, 0.0), k.TMmax)
+    tau = (float(tau_d[0]), float(tau_d[1]), float(tau_d[2]))
+    try:
+        TT, a, b, _ = _invert(tau, TM, (TTp, ap, bp), k, gains.newton_iters)
+    except ZeroDivisionError:
+        TT, a, b = TTp, ap, bp
+    if not (math.isfinite(TT) and math.isfinite(a) and math.isfinite(b)):
+        TT, a, b = TTp, ap, bp
+    u = Controls(*_saturate4(TM, TT, a, b, k))
+    return u, ControllerState(integral_ms=integral, u_prev=u)

@@ -1,0 +1,367 @@
+"""Full rigid-body helicopter model, eqs. (11)-(13) of Shakernia et al. (CDC 1999), and RK4.
+
+Model (``docs/simulation.md`` §1; frames NED / FRD, ``R_w_b = Rz(ψ) Ry(θ) Rx(φ)``):
+
+.. math::
+
+    \\ddot p = \\tfrac1m R f_b + g e_3, \\qquad \\dot R = R \\hat\\omega, \\qquad
+    \\dot\\omega = J^{-1}(\\tau_b - \\omega \\times J\\omega)
+
+with the force and moment generation of main and tail rotor
+
+.. math::
+
+    f_b = \\begin{bmatrix} X_M \\\\ Y_M + Y_T \\\\ Z_M \\end{bmatrix}, \\quad
+    X_M = -T_M \\sin a_{1s},\\ Y_M = T_M \\sin b_{1s},\\ Z_M = -T_M \\cos a_{1s}\\cos b_{1s},\\
+    Y_T = -T_T
+
+    \\tau_b = r_M \\times f_M + r_T \\times f_T + (R_M, M_M + M_T, N_M)
+
+    R_M = K_b b_{1s} - \\sigma Q_M \\sin a_{1s},\\ M_M = K_a a_{1s} + \\sigma Q_M \\sin b_{1s},\\
+    N_M = -\\sigma Q_M \\cos a_{1s} \\cos b_{1s},\\ M_T = -Q_T
+
+    Q_M = C_M^Q T_M^{1.5} + D_M^Q, \\qquad Q_T = C_T^Q |T_T|^{1.5} + D_T^Q
+
+where ``r_M = (-l_M, y_M, -h_M)``, ``r_T = (-l_T, 0, -h_T)`` and ``σ = rotor_direction``. The
+lever-arm terms are the exact cross products (including ``-y_M X_M`` in yaw, which the notes drop;
+it is zero for ``y_M = 0``). The applied controls are the commanded ones clipped to the limits of
+:class:`~vislog.sim.params.HelicopterParams`, optionally behind a first-order lag.
+
+Two layers: the public, array-based functions (:func:`derivative`, :func:`rk4_step`,
+:func:`body_wrench`, :func:`hover_trim`) for tests and callers, and a scalar kernel on flat lists
+of Python floats (``_deriv_vec`` / ``_rk4_vec``) that the closed loop runs 1,000 times per simulated
+second; both evaluate the same code.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.geometry.so3 import matrix_from_euler_zyx, project_to_so3
+from vislog.sim.params import HelicopterParams
+from vislog.sim.state import Controls, RigidBodyState, StateDerivative
+
+FloatArray = NDArray[np.float64]
+
+
+class _K(NamedTuple):
+    """Parameters unpacked to Python floats for the scalar kernel."""
+
+    m: float
+    g: float
+    Ixx: float
+    Iyy: float
+    Izz: float
+    Ixz: float
+    iJxx: float
+    iJyy: float
+    iJzz: float
+    iJxz: float
+    hM: float
+    lM: float
+    yM: float
+    lT: float
+    hT: float
+    Ka: float
+    Kb: float
+    CMQ: float
+    DMQ: float
+    CTQ: float
+    DTQ: float
+    sigma: float
+    flap: float
+    TMmax: float
+    TTmin: float
+    TTmax: float
+    tau: float
+
+
+def _pack(params: HelicopterParams) -> _K:
+    det = params.Ixx_kgm2 * params.Izz_kgm2 - params.Ixz_kgm2**2
+    return _K(
+        m=float(params.mass_kg),
+        g=float(params.g_mps2),
+        Ixx=float(params.Ixx_kgm2),
+        Iyy=float(params.Iyy_kgm2),
+        Izz=float(params.Izz_kgm2),
+        Ixz=float(params.Ixz_kgm2),
+        iJxx=float(params.Izz_kgm2 / det),
+        iJyy=float(1.0 / params.Iyy_kgm2),
+        iJzz=float(params.Ixx_kgm2 / det),
+        iJxz=float(params.Ixz_kgm2 / det),
+        hM=float(params.h_M_m),
+        lM=float(params.l_M_m),
+        yM=float(params.y_M_m),
+        lT=float(params.l_T_m),
+        hT=float(params.h_T_m),
+        Ka=float(params.K_a_Nm_per_rad),
+        Kb=float(params.K_b_Nm_per_rad),
+        CMQ=float(params.C_MQ),
+        DMQ=float(params.D_MQ_Nm),
+        CTQ=float(params.C_TQ),
+        DTQ=float(params.D_TQ_Nm),
+        sigma=float(params.rotor_direction),
+        flap=float(params.flap_max_rad),
+        TMmax=float(params.T_M_max_N),
+        TTmin=float(params.T_T_min_N),
+        TTmax=float(params.T_T_max_N),
+        tau=float(params.actuator_tau_s),
+    )
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else (hi if x > hi else x)
+
+
+def _saturate4(
+    TM: float, TT: float, a: float, b: float, k: _K
+) -> tuple[float, float, float, float]:
+    return (
+        _clip(TM, 0.0, k.TMmax),
+        _clip(TT, k.TTmin, k.TTmax),
+        _clip(a, -k.flap, k.flap),
+        _clip(b, -k.flap, k.flap),
+    )
+
+
+def _wrench(
+    TM: float, TT: float, a: float, b: float, k: _K
+) -> tuple[float, float, float, float, float, float]:
+    """Body force (N) and torque (N m) of the rotors, eq. (11) and the moment map (scalar)."""
+    sa = math.sin(a)
+    ca = math.cos(a)
+    sb = math.sin(b)
+    cb = math.cos(b)
+    XM = -TM * sa
+    YM = TM * sb
+    ZM = -TM * ca * cb
+    YT = -TT
+    QM = k.CMQ * TM * math.sqrt(TM) + k.DMQ if TM > 0.0 else k.DMQ
+    aTT = abs(TT)
+    QT = k.CTQ * aTT * math.sqrt(aTT) + k.DTQ
+    s = k.sigma
+    # r_M x f_M with r_M = (-lM, yM, -hM); r_T x f_T with r_T = (-lT, 0, -hT).
+    tx = k.Kb * b - s * QM * sa + YM * k.hM + ZM * k.yM + YT * k.hT
+    ty = k.Ka * a + s * QM * sb - QT - XM * k.hM + ZM * k.lM
+    tz = -s * QM * ca * cb - YM * k.lM - k.yM * XM - YT * k.lT
+    return XM, YM + YT, ZM, tx, ty, tz
+
+
+def _deriv_vec(x: list[float], cmd: tuple[float, float, float, float], k: _K) -> list[float]:
+    """Scalar kernel of :func:`derivative` on the flat state of ``RigidBodyState.to_vector``."""
+    TMc, TTc, ac, bc = _saturate4(cmd[0], cmd[1], cmd[2], cmd[3], k)
+    if k.tau > 0.0:
+        TM, TT, a, b = x[18], x[19], x[20], x[21]
+    else:
+        TM, TT, a, b = TMc, TTc, ac, bc
+    fx, fy, fz, tx, ty, tz = _wrench(TM, TT, a, b, k)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = x[6:15]
+    wx, wy, wz = x[15], x[16], x[17]
+    im = 1.0 / k.m
+    ax = (r00 * fx + r01 * fy + r02 * fz) * im
+    ay = (r10 * fx + r11 * fy + r12 * fz) * im
+    az = (r20 * fx + r21 * fy + r22 * fz) * im + k.g
+    # J w and w x J w
+    Jx = k.Ixx * wx - k.Ixz * wz
+    Jy = k.Iyy * wy
+    Jz = k.Izz * wz - k.Ixz * wx
+    mx = tx - (wy * Jz - wz * Jy)
+    my = ty - (wz * Jx - wx * Jz)
+    mz = tz - (wx * Jy - wy * Jx)
+    out = [
+        x[3],
+        x[4],
+        x[5],
+        ax,
+        ay,
+        az,
+        # R hat(w), row by row: (R_i1 wz - R_i2 wy, R_i2 wx - R_i0 wz, R_i0 wy - R_i1 wx)
+        r01 * wz - r02 * wy,
+        r02 * wx - r00 * wz,
+        r00 * wy - r01 * wx,
+        r11 * wz - r12 * wy,
+        r12 * wx - r10 * wz,
+        r10 * wy - r11 * wx,
+        r21 * wz - r22 * wy,
+        r22 * wx - r20 * wz,
+        r20 * wy - r21 * wx,
+        k.iJxx * mx + k.iJxz * mz,
+        k.iJyy * my,
+        k.iJxz * mx + k.iJzz * mz,
+    ]
+    if k.tau > 0.0:
+        it = 1.0 / k.tau
+        out += [(TMc - TM) * it, (TTc - TT) * it, (ac - a) * it, (bc - b) * it]
+    return out
+
+
+def _rk4_vec(
+    x: list[float], cmd: tuple[float, float, float, float], h: float, k: _K
+) -> list[float]:
+    """One classical RK4 step of the flat state (controls held constant: zero-order hold)."""
+    h2 = 0.5 * h
+    k1 = _deriv_vec(x, cmd, k)
+    k2 = _deriv_vec([xi + h2 * di for xi, di in zip(x, k1, strict=True)], cmd, k)
+    k3 = _deriv_vec([xi + h2 * di for xi, di in zip(x, k2, strict=True)], cmd, k)
+    k4 = _deriv_vec([xi + h * di for xi, di in zip(x, k3, strict=True)], cmd, k)
+    h6 = h / 6.0
+    return [
+        xi + h6 * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)
+    ]
+
+
+def _reorthonormalize_vec(x: list[float]) -> None:
+    """Replace the rotation block of the flat state by its closest rotation (in place)."""
+    R = project_to_so3(np.array(x[6:15]).reshape(3, 3))
+    x[6:15] = R.ravel().tolist()
+
+
+def _check_lag_state(state: RigidBodyState, params: HelicopterParams) -> None:
+    if params.lag_enabled and state.u_applied is None:
+        raise ValueError(
+            "actuator lag is on (params.actuator_tau_s > 0) but state.u_applied is None; "
+            "give the applied controls (4,)"
+        )
+    if not params.lag_enabled and state.u_applied is not None:
+        raise ValueError("state.u_applied is set but the actuator lag is off (actuator_tau_s = 0)")
+
+
+def saturate(controls: Controls, params: HelicopterParams) -> Controls:
+    """Clip ``controls`` to the input limits: ``0 ≤ T_M ≤ T_M_max``, ``T_T`` range, ``|a1s|, |b1s|``."""
+    return Controls(*_saturate4(*controls.as_tuple(), _pack(params)))
+
+
+def rotor_torques(T_M_N: float, T_T_N: float, params: HelicopterParams) -> tuple[float, float]:
+    """Rotor reaction torques ``(Q_M, Q_T)``, N m: ``Q = C^Q |T|^1.5 + D^Q``."""
+    Q_M = params.C_MQ * max(T_M_N, 0.0) ** 1.5 + params.D_MQ_Nm
+    Q_T = params.C_TQ * abs(T_T_N) ** 1.5 + params.D_TQ_Nm
+    return float(Q_M), float(Q_T)
+
+
+def body_wrench(controls: Controls, params: HelicopterParams) -> tuple[FloatArray, FloatArray]:
+    """Rotor force ``f_b`` (3,) N and torque ``τ_b`` (3,) N m in ``b`` for ``controls`` (unclipped).
+
+    Implements the force and moment generation of eq. (11) and of ``docs/simulation.md`` §1.
+    """
+    fx, fy, fz, tx, ty, tz = _wrench(*controls.as_tuple(), _pack(params))
+    return np.array([fx, fy, fz]), np.array([tx, ty, tz])
+
+
+def derivative(
+    state: RigidBodyState, controls: Controls, params: HelicopterParams
+) -> StateDerivative:
+    """Time derivative of the full model, eqs. (11)-(13).
+
+    Parameters
+    ----------
+    state : RigidBodyState
+        Current state (``u_applied`` required iff ``params.actuator_tau_s > 0``).
+    controls : Controls
+        Commanded inputs; clipped to the limits of ``params`` before they act (or before they
+        drive the actuator lag).
+    params : HelicopterParams
+        Model parameters.
+
+    Returns
+    -------
+    StateDerivative
+        ``ṗ = v``, ``v̇ = R f_b / m + g e3``, ``Ṙ = R hat(ω)``, ``ω̇ = J⁻¹(τ − ω × Jω)`` and, with
+        the lag on, ``u̇ = (sat(u_cmd) − u) / τ_act``.
+    """
+    _check_lag_state(state, params)
+    d = _deriv_vec(state.to_vector(), controls.as_tuple(), _pack(params))
+    return StateDerivative(
+        p_dot=np.array(d[0:3]),
+        v_dot=np.array(d[3:6]),
+        R_dot=np.array(d[6:15]).reshape(3, 3),
+        omega_dot=np.array(d[15:18]),
+        u_dot=np.array(d[18:22]) if len(d) == 22 else None,
+    )
+
+
+def rk4_step(
+    state: RigidBodyState,
+    controls: Controls,
+    dt_s: float,
+    params: HelicopterParams,
+    *,
+    reorthonormalize: bool = True,
+) -> RigidBodyState:
+    """Advance ``state`` by ``dt_s`` seconds with classical RK4, controls held constant.
+
+    The rotation is integrated as the 9 entries of ``R`` (``Ṙ = R hat(ω)``) and, when
+    ``reorthonormalize`` is true (default), replaced by its closest rotation afterwards
+    (:func:`vislog.geometry.so3.project_to_so3`).
+    """
+    if not (math.isfinite(dt_s) and dt_s > 0.0):
+        raise ValueError(f"dt_s must be finite and > 0, got {dt_s}")
+    _check_lag_state(state, params)
+    x = _rk4_vec(state.to_vector(), controls.as_tuple(), float(dt_s), _pack(params))
+    if reorthonormalize:
+        _reorthonormalize_vec(x)
+    return RigidBodyState.from_vector(x)
+
+
+def hover_trim(
+    params: HelicopterParams, yaw_rad: float = 0.0, *, tol: float = 1e-12, max_iter: int = 50
+) -> tuple[FloatArray, Controls]:
+    """Attitude and controls of unaccelerated hover (all forces and moments balance).
+
+    Solves the six equations ``R(φ, θ, ψ) f_b + m g e3 = 0`` and ``τ_b = 0`` for the six unknowns
+    ``(T_M, T_T, a1s, b1s, φ, θ)`` by Newton's method (numeric Jacobian), for the heading
+    ``yaw_rad``. The force balance does not depend on ψ.
+
+    Returns
+    -------
+    R_w_b : (3, 3) float64
+        Trim attitude ``Rz(ψ) Ry(θ) Rx(φ)``.
+    controls : Controls
+        Trim inputs.
+    """
+    k = _pack(params)
+    q0 = rotor_torques(params.weight_N, 0.0, params)[0]
+    z = np.array([params.weight_N, q0 / params.l_T_m, 0.0, 0.0, 0.0, 0.0])
+
+    def residual(zz: FloatArray) -> FloatArray:
+        fx, fy, fz, tx, ty, tz = _wrench(zz[0], zz[1], zz[2], zz[3], k)
+        R = matrix_from_euler_zyx(zz[4], zz[5], 0.0)
+        f = R @ np.array([fx, fy, fz]) + np.array([0.0, 0.0, k.m * k.g])
+        return np.array([*f, tx, ty, tz])
+
+    for _ in range(max_iter):
+        r = residual(z)
+        if float(np.max(np.abs(r))) < tol:
+            break
+        jac = np.empty((6, 6))
+        for i in range(6):
+            step = 1e-7 * max(1.0, abs(z[i]))
+            dz = np.zeros(6)
+            dz[i] = step
+            jac[:, i] = (residual(z + dz) - residual(z - dz)) / (2.0 * step)
+        z = z - np.linalg.solve(jac, r)
+    else:
+        raise RuntimeError("hover_trim did not converge; check the parameters")
+    R_w_b = np.asarray(matrix_from_euler_zyx(z[4], z[5], float(yaw_rad)))
+    return R_w_b, Controls(float(z[0]), float(z[1]), float(z[2]), float(z[3]))
+
+
+def hover_state(
+    p_w_b: FloatArray, yaw_rad: float, params: HelicopterParams
+) -> tuple[RigidBodyState, Controls]:
+    """State at rest in hover trim at ``p_w_b`` (3,) m with heading ``yaw_rad``, and its controls.
+
+    With the actuator lag on, ``u_applied`` is set to the trim controls.
+    """
+    R, u = hover_trim(params, yaw_rad)
+    state = RigidBodyState(
+        p_w_b=np.asarray(p_w_b, dtype=np.float64),
+        v_w=np.zeros(3),
+        R_w_b=R,
+        omega_b=np.zeros(3),
+        u_applied=u.as_array() if params.lag_enabled else None,
+    )
+    return state, u

@@ -1,0 +1,293 @@
+"""Landing scenario (defaults: the paper's Fig. 4) and its TOML loader.
+
+Fig. 4 of Shakernia et al. (CDC 1999) starts the helicopter ``(2, 1, 5)`` m away from the desired
+landing configuration, read here as "5 m higher" in NED: start ``p_d + (2, 1, −5)`` with heading
+0.4 rad, at rest in hover trim. The reference blends smoothly to ``p_d = (0, 0, −2)``, ``ψ_d = 0``
+over ``approach_s`` = 12 s, hovers until ``hover_until_s`` = 18 s, then ramps (over
+``descent_ramp_s``) into a 0.4 m/s descent that continues until the landing gear touches the pad.
+
+A TOML scenario file holds any subset of the fields of :class:`Scenario` as top-level keys; see
+``docs/simulation.md`` for an example. A moving pad (ship deck) enters through
+:attr:`Scenario.pad_motion` (a :class:`PadMotion`; code only, not TOML).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.errors import ConfigError
+from vislog.sim.trajectory import BlendTerm, CompositeTrajectory, RampTerm
+
+FloatArray = NDArray[np.float64]
+Vec3 = tuple[float, float, float]
+
+
+class PadMotion(Protocol):
+    """Pose of a moving pad (e.g. a ship deck) in the world frame ``w`` at time ``t_s``.
+
+    ``p_w_pad`` (3,) m and ``R_w_pad`` (3, 3) place the pad frame (pad surface ``z = 0``) in
+    ``w``; ``v_w_pad`` (3,) m/s is the velocity of the pad centre. The closed loop uses it for the
+    contact test and the relative touchdown speed. Only the static pad (``None``) is exercised by
+    the shipped scenarios.
+    """
+
+    def pose(self, t_s: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(p_w_pad, R_w_pad, v_w_pad)`` at ``t_s``."""
+        ...
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Scenario:
+    """Closed-loop landing scenario.
+
+    Attributes
+    ----------
+    p_d_m : (x, y, z)
+        Desired landing configuration (hover point before the descent) in ``w``, m.
+    psi_d_rad : float
+        Desired heading, rad.
+    start_offset_m : (x, y, z)
+        Start position relative to ``p_d_m``, m (``z < 0`` is higher).
+    psi0_rad : float
+        Initial heading, rad.
+    approach_s : float
+        Duration of the smooth approach blend from the start to ``p_d_m``, s.
+    hover_until_s : float
+        Time the descent starts, s (``≥ approach_s``).
+    descent_rate_mps : float
+        Final descent speed (down), m/s.
+    descent_ramp_s : float
+        Duration of the smooth ramp from hover into the descent, s.
+    trajectory_order : int
+        Smooth-step order of the blends: 5 (minimum jerk) or 7 (minimum snap).
+    duration_s : float
+        Simulated time limit, s (the run stops earlier at touchdown).
+    physics_hz, control_hz, camera_hz : float
+        RK4 rate, controller rate (a divisor of the physics rate) and camera / recording rate.
+    noise_px : float
+        Pixel noise std of the simulated feature points (vision side).
+    flow_noise_pxps : float
+        Noise std of the simulated image velocities, px/s (default 2 px per 1/30 s frame).
+    dropout_prob : float
+        Probability that a camera frame yields no estimate (vision side), in [0, 1).
+    seed : int
+        Seed of the ``numpy.random.Generator`` of all noise.
+    camera_f_px : float
+        Focal length of the simulated down-looking camera, px (vision side).
+    image_width_px, image_height_px : int
+        Image size of the simulated camera, px (vision side).
+    pad_motion : PadMotion or None
+        Moving-pad hook (ship deck); ``None`` is the static pad at the origin of ``w``.
+    """
+
+    p_d_m: Vec3 = (0.0, 0.0, -2.0)
+    psi_d_rad: float = 0.0
+    start_offset_m: Vec3 = (2.0, 1.0, -5.0)
+    psi0_rad: float = 0.4
+    approach_s: float = 12.0
+    hover_until_s: float = 18.0
+    descent_rate_mps: float = 0.4
+    descent_ramp_s: float = 1.0
+    trajectory_order: int = 7
+    duration_s: float = 30.0
+    physics_hz: float = 1000.0
+    control_hz: float = 100.0
+    camera_hz: float = 30.0
+    noise_px: float = 2.0
+    flow_noise_pxps: float = 60.0
+    dropout_prob: float = 0.0
+    seed: int = 0
+    camera_f_px: float = 400.0
+    image_width_px: int = 640
+    image_height_px: int = 480
+    pad_motion: PadMotion | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("p_d_m", "start_offset_m"):
+            value = getattr(self, name)
+            try:
+                vec = tuple(float(x) for x in value)
+            except (TypeError, ValueError):
+                raise ValueError(f"key '{name}': must be 3 numbers, got {value!r}") from None
+            if len(vec) != 3 or not all(math.isfinite(x) for x in vec):
+                raise ValueError(f"key '{name}': must be 3 finite numbers, got {value!r}")
+            object.__setattr__(self, name, vec)
+        for name in (
+            "psi_d_rad",
+            "psi0_rad",
+            "approach_s",
+            "hover_until_s",
+            "descent_rate_mps",
+            "descent_ramp_s",
+            "duration_s",
+            "physics_hz",
+            "control_hz",
+            "camera_hz",
+            "noise_px",
+            "flow_noise_pxps",
+            "dropout_prob",
+            "camera_f_px",
+        ):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"key '{name}': must be a number, got {value!r}")
+            if not math.isfinite(value):
+                raise ValueError(f"key '{name}': must be finite, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        for name in ("trajectory_order", "seed", "image_width_px", "image_height_px"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ValueError(f"key '{name}': must be an integer, got {value!r}")
+        positive = (
+            "approach_s",
+            "descent_rate_mps",
+            "descent_ramp_s",
+            "duration_s",
+            "physics_hz",
+            "control_hz",
+            "camera_hz",
+            "camera_f_px",
+            "image_width_px",
+            "image_height_px",
+        )
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"key '{name}': must be > 0, got {getattr(self, name)!r}")
+        for name in ("noise_px", "flow_noise_pxps"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"key '{name}': must be >= 0, got {getattr(self, name)!r}")
+        if not 0.0 <= self.dropout_prob < 1.0:
+            raise ValueError(f"key 'dropout_prob': must be in [0, 1), got {self.dropout_prob!r}")
+        if self.seed < 0:
+            raise ValueError(f"key 'seed': must be >= 0, got {self.seed!r}")
+        if self.trajectory_order not in (5, 7):
+            raise ValueError(
+                f"key 'trajectory_order': must be 5 or 7, got {self.trajectory_order!r}"
+            )
+        if self.hover_until_s < self.approach_s:
+            raise ValueError(
+                f"key 'hover_until_s': must be >= approach_s ({self.approach_s}), "
+                f"got {self.hover_until_s!r}"
+            )
+        dt_ns = 1e9 / self.physics_hz
+        if abs(dt_ns - round(dt_ns)) > 1e-6:
+            raise ValueError(
+                f"key 'physics_hz': 1e9 / physics_hz must be a whole number of ns, "
+                f"got {self.physics_hz!r}"
+            )
+        ratio = self.physics_hz / self.control_hz
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ValueError(
+                f"key 'control_hz': must divide physics_hz ({self.physics_hz}), "
+                f"got {self.control_hz!r}"
+            )
+        if self.camera_hz > self.physics_hz:
+            raise ValueError(
+                f"key 'camera_hz': must be <= physics_hz ({self.physics_hz}), got {self.camera_hz!r}"
+            )
+
+    @property
+    def start_p_w_b(self) -> FloatArray:
+        """Start position ``p_d + start_offset`` (3,) in ``w``, m."""
+        return np.add(self.p_d_m, self.start_offset_m)
+
+    @property
+    def physics_dt_ns(self) -> int:
+        """Physics step, ns."""
+        return round(1e9 / self.physics_hz)
+
+    @property
+    def control_every(self) -> int:
+        """Physics steps per control step."""
+        return round(self.physics_hz / self.control_hz)
+
+    def reference(self) -> CompositeTrajectory:
+        """The reference trajectory of the flat outputs: approach blend, hover, smooth descent."""
+        p0 = self.start_p_w_b
+        return CompositeTrajectory(
+            p0_m=p0,
+            psi0_rad=self.psi0_rad,
+            terms=(
+                BlendTerm(
+                    t0_s=0.0,
+                    duration_s=self.approach_s,
+                    delta_p_m=np.asarray(self.p_d_m) - p0,
+                    delta_psi_rad=self.psi_d_rad - self.psi0_rad,
+                    order=self.trajectory_order,
+                ),
+                RampTerm(
+                    t0_s=self.hover_until_s,
+                    duration_s=self.descent_ramp_s,
+                    velocity_mps=np.array([0.0, 0.0, self.descent_rate_mps]),
+                    order=self.trajectory_order,
+                ),
+            ),
+        )
+
+
+#: Keys a scenario TOML file may contain (every field except the code-only ``pad_motion``).
+SCENARIO_KEYS: tuple[str, ...] = tuple(f.name for f in fields(Scenario) if f.name != "pad_motion")
+
+
+def scenario_from_mapping(data: dict[str, object], *, source: str = "scenario") -> Scenario:
+    """Build a :class:`Scenario` from a mapping of TOML keys; errors name ``source`` and the key.
+
+    Raises
+    ------
+    ConfigError
+        On an unknown key or an invalid value.
+    """
+    unknown = sorted(set(data) - set(SCENARIO_KEYS))
+    if unknown:
+        raise ConfigError(
+            f"{source}: unknown key '{unknown[0]}'"
+            + (f" (and {len(unknown) - 1} more)" if len(unknown) > 1 else "")
+            + f"; allowed keys: {', '.join(SCENARIO_KEYS)}"
+        )
+    kwargs: dict[str, object] = {}
+    for key, value in data.items():
+        if key in ("p_d_m", "start_offset_m"):
+            if not isinstance(value, list) or len(value) != 3:
+                raise ConfigError(
+                    f"{source}: key '{key}': must be an array of 3 numbers, got {value!r}"
+                )
+            if any(isinstance(x, bool) or not isinstance(x, int | float) for x in value):
+                raise ConfigError(
+                    f"{source}: key '{key}': must be an array of 3 numbers, got {value!r}"
+                )
+            kwargs[key] = tuple(float(x) for x in value)
+        else:
+            kwargs[key] = value
+    try:
+        return Scenario(**kwargs)  # type: ignore[arg-type]
+    except ValueError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a scenario from a TOML file (top-level keys = :data:`SCENARIO_KEYS`).
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing or unreadable, is not valid TOML, has an unknown key or an
+        invalid value (the message names the file and the key).
+    """
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: scenario file not found; check the path") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read scenario file ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc}); fix the file") from None
+    return scenario_from_mapping(data, source=str(path))

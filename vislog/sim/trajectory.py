@@ -1,0 +1,242 @@
+"""Smooth reference trajectories of the flat outputs ``(p, ψ)`` with their time derivatives.
+
+A trajectory is a start configuration plus a sum of smooth *terms*, so blends between segments
+are smooth by construction:
+
+- :class:`BlendTerm` moves by ``Δp, Δψ`` over ``[t0, t0 + T]`` with a polynomial smooth step
+  ``s(τ)``, ``τ = (t − t0)/T``: quintic minimum-jerk ``s = 10τ³ − 15τ⁴ + 6τ⁵`` (order 5,
+  ``C²`` at the joints) or septic minimum-snap ``s = 35τ⁴ − 84τ⁵ + 70τ⁶ − 20τ⁷`` (order 7,
+  ``C³``: velocity, acceleration and jerk vanish at both ends);
+- :class:`RampTerm` ramps a velocity (and yaw rate) from 0 to ``v`` with the same smooth step and
+  then keeps it: displacement ``v T S(τ)``, ``S = ∫ s``, and ``v (t − t0 − T/2)`` after the ramp.
+
+A hover is a trajectory without terms; a constant-rate descent is a :class:`RampTerm`.
+The controller needs ``p, ṗ, p̈, p⃛`` and ``ψ, ψ̇`` (the snap and ``ψ̈`` are given as well).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+# Coefficients (ascending powers of τ) of the smooth steps and of their integrals.
+_STEP_COEFFS: dict[int, tuple[float, ...]] = {
+    5: (0.0, 0.0, 0.0, 10.0, -15.0, 6.0),
+    7: (0.0, 0.0, 0.0, 0.0, 35.0, -84.0, 70.0, -20.0),
+}
+
+
+def _derivative_coeffs(c: tuple[float, ...]) -> tuple[float, ...]:
+    return tuple(i * c[i] for i in range(1, len(c))) or (0.0,)
+
+
+def _integral_coeffs(c: tuple[float, ...]) -> tuple[float, ...]:
+    return (0.0, *(c[i] / (i + 1) for i in range(len(c))))
+
+
+def _horner(c: tuple[float, ...], x: float) -> float:
+    acc = 0.0
+    for ci in reversed(c):
+        acc = acc * x + ci
+    return acc
+
+
+def _chain(c: tuple[float, ...], n: int) -> list[tuple[float, ...]]:
+    out = [c]
+    for _ in range(n):
+        out.append(_derivative_coeffs(out[-1]))
+    return out
+
+
+_STEP_DERIVS = {order: _chain(c, 4) for order, c in _STEP_COEFFS.items()}
+_RAMP_DERIVS = {order: _chain(_integral_coeffs(c), 5) for order, c in _STEP_COEFFS.items()}
+
+
+def smoothstep(tau: float, order: int = 7) -> tuple[float, float, float, float, float]:
+    """Smooth step ``s(τ)`` and its first four derivatives with respect to ``τ``.
+
+    ``s = 0`` for ``τ ≤ 0`` and ``s = 1`` for ``τ ≥ 1`` (derivatives 0 there). ``order`` is 5
+    (minimum jerk) or 7 (minimum snap).
+    """
+    if order not in _STEP_DERIVS:
+        raise ValueError(f"smoothstep order must be 5 or 7, got {order}")
+    if tau <= 0.0:
+        return (0.0, 0.0, 0.0, 0.0, 0.0)
+    if tau >= 1.0:
+        return (1.0, 0.0, 0.0, 0.0, 0.0)
+    d = _STEP_DERIVS[order]
+    return (
+        _horner(d[0], tau),
+        _horner(d[1], tau),
+        _horner(d[2], tau),
+        _horner(d[3], tau),
+        _horner(d[4], tau),
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class FlatOutput:
+    """Reference flat outputs at one time: position and heading with derivatives.
+
+    Attributes
+    ----------
+    t_s : float
+        Time, s.
+    p, v, a, j, s : (3,) float64
+        Position (m), velocity (m/s), acceleration (m/s²), jerk (m/s³) and snap (m/s⁴) in ``w``.
+    psi, psi_dot, psi_ddot : float
+        Heading (rad) and its first two derivatives.
+    """
+
+    t_s: float
+    p: FloatArray
+    v: FloatArray
+    a: FloatArray
+    j: FloatArray
+    s: FloatArray
+    psi: float
+    psi_dot: float
+    psi_ddot: float
+
+
+class Trajectory(Protocol):
+    """Anything that gives the reference flat outputs at a time."""
+
+    def evaluate(self, t_s: float) -> FlatOutput:
+        """Reference at ``t_s`` seconds."""
+        ...
+
+
+def _vec3(v: object, name: str) -> FloatArray:
+    arr = np.array(v, dtype=np.float64)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be a finite 3-vector, got {v!r}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BlendTerm:
+    """Smooth move by ``delta_p_m`` (3,) and ``delta_psi_rad`` over ``[t0_s, t0_s + duration_s]``."""
+
+    t0_s: float
+    duration_s: float
+    delta_p_m: FloatArray
+    delta_psi_rad: float = 0.0
+    order: int = 7
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "delta_p_m", _vec3(self.delta_p_m, "BlendTerm.delta_p_m"))
+        if not self.duration_s > 0.0:
+            raise ValueError(f"BlendTerm.duration_s must be > 0, got {self.duration_s}")
+        if self.order not in _STEP_COEFFS:
+            raise ValueError(f"BlendTerm.order must be 5 or 7, got {self.order}")
+
+    def contribution(self, t_s: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Position factors ``(d⁰..d⁴ of Δp scale)`` and yaw factors ``(ψ, ψ̇, ψ̈)`` at ``t_s``."""
+        T = self.duration_s
+        s = smoothstep((t_s - self.t0_s) / T, self.order)
+        f = (s[0], s[1] / T, s[2] / T**2, s[3] / T**3, s[4] / T**4)
+        return f, (f[0], f[1], f[2])
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RampTerm:
+    """Velocity (and yaw rate) ramped smoothly from 0 to ``velocity_mps`` over ``duration_s``, then held."""
+
+    t0_s: float
+    duration_s: float
+    velocity_mps: FloatArray
+    yaw_rate_radps: float = 0.0
+    order: int = 7
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "velocity_mps", _vec3(self.velocity_mps, "RampTerm.velocity_mps"))
+        if not self.duration_s > 0.0:
+            raise ValueError(f"RampTerm.duration_s must be > 0, got {self.duration_s}")
+        if self.order not in _STEP_COEFFS:
+            raise ValueError(f"RampTerm.order must be 5 or 7, got {self.order}")
+
+    def contribution(self, t_s: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Scale factors of ``velocity_mps`` for ``(d⁰..d⁴)`` and of the yaw rate for ``(ψ, ψ̇, ψ̈)``."""
+        T = self.duration_s
+        tau = (t_s - self.t0_s) / T
+        if tau <= 0.0:
+            f: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
+        elif tau >= 1.0:
+            f = (T * 0.5 + (t_s - self.t0_s - T), 1.0, 0.0, 0.0, 0.0)
+        else:
+            d = _RAMP_DERIVS[self.order]
+            f = (
+                T * _horner(d[0], tau),
+                _horner(d[1], tau),
+                _horner(d[2], tau) / T,
+                _horner(d[3], tau) / T**2,
+                _horner(d[4], tau) / T**3,
+            )
+        return f, (f[0], f[1], f[2])
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CompositeTrajectory:
+    """Start configuration ``(p0_m, psi0_rad)`` plus the sum of smooth terms.
+
+    Examples
+    --------
+    >>> traj = CompositeTrajectory(p0_m=np.zeros(3), psi0_rad=0.0, terms=(
+    ...     BlendTerm(t0_s=0.0, duration_s=2.0, delta_p_m=np.array([1.0, 0.0, 0.0])),))
+    >>> float(traj.evaluate(1.0).p[0]), float(traj.evaluate(5.0).v[0])
+    (0.5, 0.0)
+    """
+
+    p0_m: FloatArray
+    psi0_rad: float
+    terms: tuple[BlendTerm | RampTerm, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "p0_m", _vec3(self.p0_m, "CompositeTrajectory.p0_m"))
+        if not math.isfinite(self.psi0_rad):
+            raise ValueError("CompositeTrajectory.psi0_rad must be finite")
+
+    def evaluate(self, t_s: float) -> FlatOutput:
+        """Reference position and heading with derivatives at ``t_s`` seconds."""
+        p = [float(x) for x in self.p0_m]
+        d = [[0.0, 0.0, 0.0] for _ in range(4)]
+        psi = [float(self.psi0_rad), 0.0, 0.0]
+        for term in self.terms:
+            f, fy = term.contribution(t_s)
+            if isinstance(term, BlendTerm):
+                vec = term.delta_p_m
+                yaw = term.delta_psi_rad
+            else:
+                vec = term.velocity_mps
+                yaw = term.yaw_rate_radps
+            for i in range(3):
+                vi = float(vec[i])
+                p[i] += f[0] * vi
+                for n in range(4):
+                    d[n][i] += f[n + 1] * vi
+            for n in range(3):
+                psi[n] += fy[n] * yaw
+        return FlatOutput(
+            t_s=float(t_s),
+            p=np.array(p),
+            v=np.array(d[0]),
+            a=np.array(d[1]),
+            j=np.array(d[2]),
+            s=np.array(d[3]),
+            psi=psi[0],
+            psi_dot=psi[1],
+            psi_ddot=psi[2],
+        )
+
+
+def hover_trajectory(p_m: FloatArray, psi_rad: float) -> CompositeTrajectory:
+    """Constant reference: hover at ``p_m`` (3,) with heading ``psi_rad``."""
+    return CompositeTrajectory(p0_m=p_m, psi0_rad=psi_rad, terms=())
