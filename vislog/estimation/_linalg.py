@@ -6,11 +6,29 @@ closed form or a few stacked matrix products do the job (see ``docs/performance.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
+
 import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def quiet(func: _F) -> _F:
+    """Run ``func`` with numpy's floating-point warnings off: NaN frames are data here."""
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            return func(*args, **kwargs)
+
+    return cast(_F, wrapper)
+
 
 # A fixed start vector for inverse iteration with no zero component (any generic vector works).
 _START9 = np.array([0.31, -0.52, 0.27, 0.44, 0.36, -0.21, -0.29, 0.18, 0.25])

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.estimation._linalg import cross_rows, hartley_normalization, safe_sqrt
+from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.status import Status
 from vislog.geometry.so3 import vee
 
@@ -82,6 +83,7 @@ class PlanarVelocityEstimate:
     cond: FloatArray
 
 
+@_quiet
 def estimate_continuous_homography(
     x: FloatArray, xdot: FloatArray, mask: BoolArray | None = None
 ) -> tuple[FloatArray, NDArray[np.int8], FloatArray]:
@@ -142,9 +144,15 @@ def estimate_continuous_homography(
     tr = np.trace(M, axis1=1, axis2=2)
     scale = np.where(tr > 0, tr, 1.0)
     e = np.eye(3).reshape(9) / np.sqrt(3.0)
-    Mc = M / scale[:, None, None] + np.outer(e, e) / 9.0
+    Mc = M / scale[:, None, None] + np.outer(e, e) / 9.0 + 1e-14 * np.eye(9)
     Minv = np.linalg.inv(Mc)
     b = np.einsum("fij,fj->fi", Minv, g / scale[:, None])
+    # One step of iterative refinement on the true residual (corrected semi-normal equations):
+    # recovers the accuracy that forming C^T C loses on ill-conditioned frames.
+    yf = y.reshape(F, -1)
+    for _ in range(2):
+        r = yf - np.einsum("fki,fi->fk", C, b)
+        b = b + np.einsum("fij,fj->fi", Minv, np.einsum("fki,fk->fi", C, r) / scale[:, None])
     # Smallest eigenvalue of Mc by inverse power iteration (conditioning / rank test).
     u = np.broadcast_to(np.array([0.3, -0.5, 0.2, 0.4, 0.35, -0.2, -0.3, 0.2, 0.25]), (F, 9))
     for _ in range(4):
@@ -174,6 +182,7 @@ def estimate_continuous_homography(
     return B, status, cond
 
 
+@_quiet
 def decompose_continuous_homography(
     B: FloatArray, x_mean: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
@@ -232,6 +241,7 @@ def decompose_continuous_homography(
     return omegas, vds, ns, no_t
 
 
+@_quiet
 def estimate_velocity_planar(
     x: FloatArray,
     xdot: FloatArray,

@@ -33,6 +33,7 @@ from vislog.estimation._linalg import (
     similarity_matrix,
     smallest_eigvecs,
 )
+from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.status import Status
 from vislog.geometry.so3 import exp_so3, hat
 
@@ -120,6 +121,7 @@ def _prepare(
     return x, x0, m, status
 
 
+@_quiet
 def estimate_homography(
     x: FloatArray, x0: FloatArray, mask: BoolArray | None = None
 ) -> tuple[FloatArray, NDArray[np.int8], FloatArray]:
@@ -169,6 +171,7 @@ def estimate_homography(
     return A, status, cond
 
 
+@_quiet
 def decompose_homography(
     A: FloatArray, x_mean: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
@@ -288,6 +291,7 @@ def _select(
     )
 
 
+@_quiet
 def estimate_pose_linear(
     x: FloatArray,
     x0: FloatArray,
@@ -366,6 +370,7 @@ def reprojection_residuals(
         return X[..., :2] / X[..., 2:3] - x
 
 
+@_quiet
 def reprojection_rms(
     R_c0_c: FloatArray,
     p_c0_c: FloatArray,
@@ -384,6 +389,7 @@ def reprojection_rms(
         return np.sqrt(sq.sum(axis=1) / cnt)
 
 
+@_quiet
 def refine_pose(
     est: DiscreteEstimate,
     x: FloatArray,

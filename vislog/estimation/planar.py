@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 from vislog.data import Reference, TrackLog
 from vislog.estimation import differential, discrete
+from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.flow import velocities_from_tracks
 from vislog.estimation.status import Status, status_names, usable
 from vislog.geometry.camera import CameraModel
@@ -241,6 +242,7 @@ class FrameEstimates:
         return cols
 
 
+@_quiet
 def estimate_stack(
     stack: FrameStack,
     camera: CameraModel,
@@ -369,6 +371,7 @@ def estimate_stack(
     )
 
 
+@_quiet
 def _metric_velocity_from_direction(
     x: FloatArray,
     xdot: FloatArray,

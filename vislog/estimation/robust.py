@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.discrete import MIN_POINTS, estimate_homography
 from vislog.estimation.status import Status
 
@@ -64,6 +65,7 @@ def ransac_homography_inliers(
     return out
 
 
+@_quiet
 def _ransac_chunk(
     x: FloatArray,
     x0: FloatArray,

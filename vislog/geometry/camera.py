@@ -184,7 +184,7 @@ class CameraModel:
         step = 0.5 * duv / speed
         fwd = self.normalized_from_pixel(uv + step)
         bwd = self.normalized_from_pixel(uv - step)
-        return (fwd - bwd) / (2.0 / speed)
+        return (fwd - bwd) * speed  # a 1 px displacement takes 1/speed seconds
 
     def project(self, X_c: ArrayLike) -> FloatArray:
         """3-D points in the camera frame ``(..., 3)`` (m) -> pixels ``(..., 2)``."""

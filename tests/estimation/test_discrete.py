@@ -1,0 +1,286 @@
+"""Discrete planar estimator: exact recovery, OpenCV as an oracle, noise, degeneracies, batching."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from _scenes import discrete_scene, min_triangle_area
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from vislog.estimation.discrete import (
+    decompose_homography,
+    estimate_homography,
+    estimate_pose_linear,
+    reference_points_3d,
+    refine_pose,
+)
+from vislog.estimation.status import Status, reason
+from vislog.geometry.so3 import angle_between_rotations, exp_so3
+
+SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def _scene(seed: int, n_points: int):
+    rng = np.random.default_rng(seed)
+    sc = discrete_scene(rng, n_points)
+    assume(sc is not None)
+    assert sc is not None
+    assume(min_triangle_area(sc.x) > 2e-3)
+    return sc
+
+
+@SETTINGS
+@given(seed=st.integers(0, 2**32 - 1), n_points=st.integers(4, 200))
+def test_noise_free_recovery_and_disambiguation(seed: int, n_points: int) -> None:
+    sc = _scene(seed, n_points)
+    est = estimate_pose_linear(sc.x[None], sc.x0[None], n_c0=sc.n_c0, d0=sc.d0)
+    assert est.status[0] == Status.OK
+    scale = max(1.0, np.linalg.norm(sc.p), sc.d)
+    # Both positive-depth candidates are returned and one of them is the truth.
+    err_R = np.abs(est.R_all[0] - sc.R).max(axis=(1, 2))
+    err_p = np.linalg.norm(est.p_all[0] - sc.p, axis=1) / scale
+    err_n = np.linalg.norm(est.n_all[0] - sc.n, axis=1)
+    k = int(np.argmin(err_R + err_p + err_n))
+    assert err_R[k] < 1e-8 and err_p[k] < 1e-8 and err_n[k] < 1e-8
+    assert abs(est.d[0] - sc.d) < 1e-8 * sc.d
+    # Disambiguation picks it unless the other candidate is equally consistent with n_c0.
+    if est.runner_up_score[0] > 1e-6:
+        assert est.choice[0] == k
+        assert np.abs(est.R[0] - sc.R).max() < 1e-8
+        assert np.linalg.norm(est.p[0] - sc.p) < 1e-8 * scale
+        assert np.linalg.norm(est.n[0] - sc.n) < 1e-8
+
+
+@SETTINGS
+@given(seed=st.integers(0, 2**32 - 1), n_points=st.integers(4, 60))
+def test_refinement_keeps_exact_solution(seed: int, n_points: int) -> None:
+    sc = _scene(seed, n_points)
+    est = estimate_pose_linear(sc.x[None], sc.x0[None], n_c0=sc.n_c0, d0=sc.d0)
+    assume(est.runner_up_score[0] > 1e-6)
+    ref = refine_pose(est, sc.x[None], sc.x0[None], n_c0=sc.n_c0, d0=sc.d0)
+    scale = max(1.0, np.linalg.norm(sc.p), sc.d)
+    assert ref.status[0] == Status.OK
+    assert np.abs(ref.R[0] - sc.R).max() < 1e-8
+    assert np.linalg.norm(ref.p[0] - sc.p) < 1e-8 * scale
+    assert np.linalg.norm(ref.n[0] - sc.n) < 1e-8
+    assert abs(ref.d[0] - sc.d) < 1e-8 * scale
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_candidates_equal_two_of_opencv_decompositions(seed: int) -> None:
+    rng = np.random.default_rng(1000 + seed)
+    sc = None
+    while sc is None:
+        sc = discrete_scene(rng, 30)
+    K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
+    A, status, _ = estimate_homography(sc.x[None], sc.x0[None])
+    assert status[0] == Status.OK
+    H = K @ A[0] @ np.linalg.inv(K)
+    _, Rs, ts, ns = cv2.decomposeHomographyMat(H, K)
+    xm = np.array([*sc.x.mean(axis=0), 1.0])
+    R2, pd2, n2, at_ref = decompose_homography(A, xm[None])
+    assert not at_ref[0]
+    for k in range(2):
+        errs = [
+            max(
+                np.abs(Rs[i] - R2[0, k]).max(),
+                np.abs(ts[i].ravel() - pd2[0, k]).max(),
+                np.abs(ns[i].ravel() - n2[0, k]).max(),
+            )
+            for i in range(len(Rs))
+        ]
+        assert min(errs) < 1e-8, errs
+
+
+def _noisy_trials(noise_px: float, trials: int, seed: int):
+    rng = np.random.default_rng(seed)
+    f = 500.0
+    K = np.array([[f, 0, 320], [0, f, 240], [0, 0, 1]])
+    xs, x0s, Rs, ps, scenes = [], [], [], [], []
+    while len(xs) < trials:
+        sc = discrete_scene(rng, 25, rot_scale=0.3)
+        if sc is None:
+            continue
+        xs.append(sc.x + rng.normal(0.0, noise_px / f, sc.x.shape))
+        x0s.append(sc.x0)
+        Rs.append(sc.R)
+        ps.append(sc.p)
+        scenes.append(sc)
+    return K, np.array(xs), np.array(x0s), np.array(Rs), np.array(ps), scenes
+
+
+@pytest.mark.parametrize("noise_px", [1.0, 2.0])
+def test_refined_at_least_as_accurate_as_ippe_and_better_than_linear(noise_px: float) -> None:
+    trials = 250
+    K, x, x0, R, p, scenes = _noisy_trials(noise_px, trials, seed=int(noise_px * 7))
+    n_c0 = np.stack([s.n_c0 for s in scenes])
+    d0 = np.array([s.d0 for s in scenes])
+    lin_R, lin_p, ref_R, ref_p = [], [], [], []
+    # Scenes have different references, so run frame by frame through the batch API (F = 1).
+    for i in range(trials):
+        lin = estimate_pose_linear(x[i : i + 1], x0[i : i + 1], n_c0=n_c0[i], d0=d0[i])
+        ref = refine_pose(
+            lin, x[i : i + 1], x0[i : i + 1], n_c0=n_c0[i], d0=d0[i], focal_px=(500.0, 500.0)
+        )
+        lin_R.append(lin.R[0])
+        lin_p.append(lin.p[0])
+        ref_R.append(ref.R[0])
+        ref_p.append(ref.p[0])
+    ippe_R, ippe_p = [], []
+    for i in range(trials):
+        X0 = reference_points_3d(x0[i], n_c0[i], d0[i])
+        uv = x[i] * 500.0 + np.array([320.0, 240.0])
+        ok, rvec, tvec = cv2.solvePnP(
+            np.ascontiguousarray(X0), np.ascontiguousarray(uv), K, None, flags=cv2.SOLVEPNP_IPPE
+        )
+        assert ok
+        Rc = cv2.Rodrigues(rvec)[0]  # R_c_c0
+        ippe_R.append(Rc.T)
+        ippe_p.append(-Rc.T @ tvec.ravel())
+
+    def errors(Re, pe):
+        Re, pe = np.array(Re), np.array(pe)
+        rot = np.degrees(angle_between_rotations(Re, R))
+        pos = np.linalg.norm(pe - p, axis=1) / np.array([s.d0 for s in scenes])
+        return np.nanmean(rot), np.nanmean(pos)
+
+    lin_rot, lin_pos = errors(lin_R, lin_p)
+    ref_rot, ref_pos = errors(ref_R, ref_p)
+    ippe_rot, ippe_pos = errors(ippe_R, ippe_p)
+    assert ref_pos <= ippe_pos * 1.001 and ref_rot <= ippe_rot * 1.001, (
+        ref_pos,
+        ippe_pos,
+        ref_rot,
+        ippe_rot,
+    )
+    assert ref_pos < lin_pos and ref_rot < lin_rot, (ref_pos, lin_pos, ref_rot, lin_rot)
+
+
+def test_batch_equals_single_frame_with_ragged_masks() -> None:
+    rng = np.random.default_rng(7)
+    F, N = 30, 40
+    x = np.full((F, N, 2), np.nan)
+    x0 = np.full((F, N, 2), np.nan)
+    mask = np.zeros((F, N), dtype=bool)
+    scs = []
+    for f in range(F):
+        sc = None
+        while sc is None:
+            sc = discrete_scene(rng, int(rng.integers(4, N + 1)))
+        # One shared reference plane is not needed: each frame carries its own x0.
+        k = sc.x.shape[0]
+        x[f, :k] = sc.x + rng.normal(0, 1e-3, sc.x.shape)
+        x0[f, :k] = sc.x0
+        mask[f, :k] = True
+        scs.append(sc)
+    n_c0 = np.array([0.0, 0.0, 1.0])
+    batch = estimate_pose_linear(x, x0, mask, n_c0=n_c0, d0=3.0)
+    batch_r = refine_pose(batch, x, x0, mask, n_c0=n_c0, d0=3.0, focal_px=(400.0, 400.0))
+    for f in range(F):
+        k = int(mask[f].sum())
+        one = estimate_pose_linear(x[f : f + 1, :k], x0[f : f + 1, :k], n_c0=n_c0, d0=3.0)
+        one_r = refine_pose(
+            one, x[f : f + 1, :k], x0[f : f + 1, :k], n_c0=n_c0, d0=3.0, focal_px=(400.0, 400.0)
+        )
+        assert batch.status[f] == one.status[0]
+        np.testing.assert_allclose(batch.R[f], one.R[0], atol=1e-9)
+        np.testing.assert_allclose(batch.p[f], one.p[0], atol=1e-9)
+        np.testing.assert_allclose(batch_r.R[f], one_r.R[0], atol=1e-9)
+        np.testing.assert_allclose(batch_r.p[f], one_r.p[0], atol=1e-9)
+
+
+# --- degenerate frames are data --------------------------------------------------------------
+
+
+def _good_frame(n: int = 10, seed: int = 3):
+    rng = np.random.default_rng(seed)
+    sc = None
+    while sc is None:
+        sc = discrete_scene(rng, n)
+    return sc
+
+
+def _assert_nan_pose(est, f: int) -> None:
+    assert np.isnan(est.R[f]).all() and np.isnan(est.p[f]).all() and np.isnan(est.d[f])
+
+
+def test_too_few_points() -> None:
+    sc = _good_frame()
+    mask = np.zeros((1, 10), dtype=bool)
+    mask[0, :3] = True
+    est = estimate_pose_linear(sc.x[None], sc.x0[None], mask, n_c0=sc.n_c0, d0=sc.d0)
+    assert est.status[0] == Status.TOO_FEW_POINTS
+    assert "too few" in reason(est.status[0])
+    _assert_nan_pose(est, 0)
+
+
+def test_nonfinite_points_dropped_or_reported() -> None:
+    sc = _good_frame()
+    x = np.stack([sc.x, sc.x])
+    x0 = np.stack([sc.x0, sc.x0])
+    x[0, 0] = np.nan  # one NaN: dropped, the other 9 points still give the exact pose
+    x[1, 3:] = np.inf  # only 3 finite points left
+    est = estimate_pose_linear(x, x0, n_c0=sc.n_c0, d0=sc.d0)
+    assert est.status[1] == Status.NONFINITE
+    assert "non-finite" in reason(est.status[1])
+    _assert_nan_pose(est, 1)
+    assert est.status[0] == Status.OK
+    assert np.isclose(est.d[0], sc.d, rtol=1e-8)
+
+
+def test_collinear_points_are_degenerate() -> None:
+    sc = _good_frame(12)
+    t = np.linspace(-0.5, 0.5, 12)
+    line = np.column_stack([t, 0.3 * t + 0.1])
+    # Map collinear current points through the true homography to the reference image.
+    from vislog.geometry.so3 import hat  # noqa: F401  (keeps imports explicit)
+
+    A = sc.R + np.outer(sc.p, sc.n) / sc.d
+    xh = np.column_stack([line, np.ones(12)])
+    y = xh @ A.T
+    x0 = y[:, :2] / y[:, 2:3]
+    noisy = line + np.random.default_rng(0).normal(0, 1e-4, line.shape)
+    est = estimate_pose_linear(np.stack([line, noisy]), np.stack([x0, x0]), n_c0=sc.n_c0, d0=sc.d0)
+    assert list(est.status) == [Status.DEGENERATE, Status.DEGENERATE]
+    assert "collinear" in reason(est.status[0])
+    _assert_nan_pose(est, 0)
+
+
+def test_hover_at_reference() -> None:
+    rng = np.random.default_rng(11)
+    x0 = rng.uniform(-0.5, 0.5, (20, 2))
+    est = estimate_pose_linear(x0[None], x0[None], n_c0=np.array([0.0, 0.0, 1.0]), d0=2.0)
+    assert est.status[0] == Status.AT_REFERENCE
+    assert "A ≈ I" in reason(est.status[0])
+    np.testing.assert_allclose(est.R[0], np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(est.p[0], 0.0, atol=1e-12)
+    assert np.isclose(est.d[0], 2.0)
+    assert np.isnan(est.n[0]).all()
+    # Refinement resolves it: the pose with the known plane is well defined.
+    ref = refine_pose(est, x0[None], x0[None], n_c0=np.array([0.0, 0.0, 1.0]), d0=2.0)
+    assert ref.status[0] == Status.OK
+    np.testing.assert_allclose(ref.n[0], [0, 0, 1], atol=1e-12)
+
+
+def test_repeated_singular_values_give_the_unique_solution() -> None:
+    # Pure approach along the normal (p ∥ R n): sigma1 = sigma2, both candidates coincide.
+    n_c0 = np.array([0.0, 0.0, 1.0])
+    R = exp_so3(np.array([0.0, 0.0, 0.3]))
+    p = np.array([0.0, 0.0, -1.5])  # 1.5 m farther from the pad along the normal
+    d0 = 2.0
+    n = R.T @ n_c0
+    d = d0 - n_c0 @ p
+    rng = np.random.default_rng(2)
+    x = rng.uniform(-0.5, 0.5, (15, 2))
+    xh = np.column_stack([x, np.ones(15)])
+    X = d * xh / (xh @ n)[:, None]
+    X0 = X @ R.T + p
+    x0 = X0[:, :2] / X0[:, 2:3]
+    est = estimate_pose_linear(x[None], x0[None], n_c0=n_c0, d0=d0)
+    assert est.status[0] == Status.OK
+    assert reason(est.status[0]) == "ok"
+    np.testing.assert_allclose(est.R_all[0, 0], est.R_all[0, 1], atol=1e-7)
+    np.testing.assert_allclose(est.R[0], R, atol=1e-7)
+    np.testing.assert_allclose(est.p[0], p, atol=1e-7)

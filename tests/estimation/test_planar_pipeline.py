@@ -1,0 +1,197 @@
+"""The frame-by-frame pipeline over track logs: stacking, body pose in w, velocities, statuses."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vislog.data import Reference, TrackLog
+from vislog.estimation.flow import velocities_from_tracks
+from vislog.estimation.planar import COLUMNS, estimate_tracks, stack_tracks
+from vislog.geometry.camera import CameraModel
+from vislog.geometry.so3 import angle_between_rotations, matrix_from_quat_wxyz
+from vislog.testing import synthetic_flight
+
+
+def test_noise_free_flight_is_recovered_exactly() -> None:
+    fl = synthetic_flight(120)
+    est = estimate_tracks(fl.tracks, fl.camera, fl.reference)
+    assert est.pose_ok.all() and est.velocity_ok.all()
+    np.testing.assert_allclose(est.p_w_b, fl.truth.p_w_b, atol=1e-10)
+    np.testing.assert_allclose(est.R_w_b, fl.R_w_b, atol=1e-10)
+    np.testing.assert_allclose(est.q_w_b, fl.truth.q_w_b, atol=1e-10)
+    # The truth's omega_b comes from a central difference (h = 1e-6 s) of the attitude.
+    np.testing.assert_allclose(est.v_b, fl.truth.v_b, atol=1e-6)
+    np.testing.assert_allclose(est.omega_b, fl.truth.omega_b, atol=1e-6)
+    # d and n in the camera frame: n_c = R_w_c^T n_w, d = -z of the camera.
+    R_w_c = fl.R_w_b @ fl.reference.R_b_c
+    np.testing.assert_allclose(est.n_c, np.einsum("fji,j->fi", R_w_c, [0, 0, 1.0]), atol=1e-10)
+    np.testing.assert_allclose(est.d_m, -fl.truth.p_w_b[:, 2], atol=1e-10)
+    cols = est.columns()
+    assert list(cols)[: len(COLUMNS)] == list(COLUMNS)
+    assert all(len(v) == 120 for v in cols.values())
+
+
+def test_mount_offset_and_paper_mount() -> None:
+    fl = synthetic_flight(60)
+    # Same flight seen by a camera mounted as in the paper (R_b_c = I) with a lever arm.
+    from vislog.testing import project_points
+
+    R_b_c = np.eye(3)
+    p_b_c = np.array([0.1, -0.05, 0.2])
+    pts = fl.pad_points_w
+    F = len(fl.truth)
+    p_w_c = fl.truth.p_w_b + np.einsum("fij,j->fi", fl.R_w_b, p_b_c)
+    uv, _, _ = project_points(fl.camera, p_w_c, fl.R_w_b, pts, R_b_c=R_b_c)
+    N = pts.shape[0]
+    tracks = TrackLog(
+        t_ns=np.repeat(fl.truth.t_ns, N),
+        frame=np.repeat(np.arange(F), N),
+        feature_id=np.tile(np.arange(N), F),
+        u_px=uv[..., 0].ravel(),
+        v_px=uv[..., 1].ravel(),
+    )
+    p_w_c0 = np.array([0.0, 0.0, -2.0])
+    uv0, _, _ = project_points(fl.camera, p_w_c0[None], np.eye(3)[None], pts, R_b_c=np.eye(3))
+    ref = Reference(
+        distance_m=2.0,
+        feature_ids=np.arange(N),
+        uv_px=uv0[0],
+        R_b_c=R_b_c,
+        p_b_c=p_b_c,
+        R_w_c0=np.eye(3),
+    )
+    est = estimate_tracks(tracks, fl.camera, ref)
+    ok = est.pose_ok
+    assert ok.mean() > 0.9
+    np.testing.assert_allclose(est.p_w_b[ok], fl.truth.p_w_b[ok], atol=1e-9)
+    np.testing.assert_allclose(est.R_w_b[ok], fl.R_w_b[ok], atol=1e-9)
+
+
+@pytest.mark.parametrize("refine", [True, False])
+def test_noisy_flight_accuracy_scales_with_noise(refine: bool) -> None:
+    errs = []
+    for noise in (0.5, 2.0):
+        fl = synthetic_flight(
+            300, noise_px=noise, flow_noise_pxps=2 * noise, rng=np.random.default_rng(1)
+        )
+        est = estimate_tracks(fl.tracks, fl.camera, fl.reference, refine=refine)
+        ok = est.pose_ok
+        assert ok.all()
+        e = np.sqrt(np.mean(np.sum((est.p_w_b - fl.truth.p_w_b) ** 2, axis=1)))
+        errs.append(e)
+        att = np.degrees(angle_between_rotations(est.R_w_b, fl.R_w_b))
+        assert np.median(att) < 1.5 * noise
+    assert errs[0] < errs[1] < 0.15
+    assert errs[1] / errs[0] > 2.0  # roughly linear in the noise
+
+
+def test_refinement_beats_linear_on_a_flight() -> None:
+    fl = synthetic_flight(300, noise_px=2.0, rng=np.random.default_rng(4))
+    lin = estimate_tracks(fl.tracks, fl.camera, fl.reference, refine=False)
+    ref = estimate_tracks(fl.tracks, fl.camera, fl.reference, refine=True)
+
+    def rmse(e):
+        return np.sqrt(np.mean(np.sum((e.p_w_b - fl.truth.p_w_b) ** 2, axis=1)))
+
+    assert rmse(ref) < rmse(lin)
+    assert np.nanmean(ref.diagnostics["reproj_rms_px"]) < np.nanmean(
+        lin.diagnostics["reproj_rms_px"]
+    )
+
+
+def test_robust_rejects_outlier_tracks() -> None:
+    fl = synthetic_flight(100, noise_px=0.5, rng=np.random.default_rng(3))
+    tr = fl.tracks
+    rng = np.random.default_rng(5)
+    out = rng.random(tr.n_observations) < 0.2
+    u = tr.u_px.copy()
+    v = tr.v_px.copy()
+    u[out] += rng.uniform(20, 60, out.sum()) * rng.choice([-1, 1], out.sum())
+    v[out] += rng.uniform(20, 60, out.sum()) * rng.choice([-1, 1], out.sum())
+    bad = TrackLog(
+        t_ns=tr.t_ns,
+        frame=tr.frame,
+        feature_id=tr.feature_id,
+        u_px=u,
+        v_px=v,
+        du_pxps=tr.du_pxps,
+        dv_pxps=tr.dv_pxps,
+    )
+    plain = estimate_tracks(bad, fl.camera, fl.reference)
+    robust = estimate_tracks(bad, fl.camera, fl.reference, robust=True)
+    e_plain = np.sqrt(np.nanmean(np.sum((plain.p_w_b - fl.truth.p_w_b) ** 2, axis=1)))
+    e_rob = np.sqrt(np.nanmean(np.sum((robust.p_w_b - fl.truth.p_w_b) ** 2, axis=1)))
+    assert e_rob < 0.05 < e_plain
+    # Inlier counts: the outliers of each frame are gone.
+    stack = stack_tracks(bad, fl.reference)
+    n_out = np.bincount(bad.frame[out], minlength=100)
+    assert np.mean(robust.diagnostics["n_inliers"] <= stack.mask.sum(axis=1) - n_out + 1) > 0.95
+    # Deterministic for a seed.
+    again = estimate_tracks(bad, fl.camera, fl.reference, robust=True)
+    np.testing.assert_array_equal(again.p_w_b, robust.p_w_b)
+
+
+def test_degenerate_frames_are_rows_with_status() -> None:
+    fl = synthetic_flight(10)
+    tr = fl.tracks
+    keep = ~((tr.frame == 2) & (tr.feature_id < 22))  # frame 2: 3 features only
+    u = tr.u_px[keep].copy()
+    fr = tr.frame[keep]
+    ids = tr.feature_id[keep].copy()
+    u[fr == 4] = np.nan  # frame 4: all NaN
+    ids[(fr == 6) & (ids == 10)] = 11  # frame 6: duplicated id
+    log = TrackLog(
+        t_ns=tr.t_ns[keep],
+        frame=fr,
+        feature_id=ids,
+        u_px=u,
+        v_px=tr.v_px[keep],
+        du_pxps=tr.du_pxps[keep],
+        dv_pxps=tr.dv_pxps[keep],
+    )
+    est = estimate_tracks(log, fl.camera, fl.reference)
+    st = dict(zip(est.frame.tolist(), est.pose_status.tolist(), strict=True))
+    assert st[2] == "too_few_points"
+    assert st[4] == "too_few_points"
+    assert st[6] == "duplicate_ids"
+    assert est.velocity_status[est.frame == 6][0] == "duplicate_ids"
+    assert st[0] == "ok"
+    for f in (2, 4, 6):
+        row = est.frame == f
+        assert np.isnan(est.p_w_b[row]).all() and np.isnan(est.q_w_b[row]).all()
+
+
+def test_velocities_from_tracks_are_exact_for_quadratic_motion() -> None:
+    t = np.array([0.0, 0.03, 0.07, 0.1, 0.16])
+    u = 3.0 + 2.0 * t - 5.0 * t**2
+    du, dv = velocities_from_tracks(
+        (t * 1e9).astype(np.int64), np.arange(5), np.zeros(5, np.int64), u, 2 * u
+    )
+    np.testing.assert_allclose(du[1:4], 2.0 - 10.0 * t[1:4], atol=1e-9)
+    np.testing.assert_allclose(dv[1:4], 2 * (2.0 - 10.0 * t[1:4]), atol=1e-9)
+    # One-sided at the ends, NaN for a lone observation.
+    assert np.isfinite(du[[0, 4]]).all()
+    du1, _ = velocities_from_tracks(
+        np.array([0]), np.array([0]), np.array([7]), np.array([1.0]), np.array([1.0])
+    )
+    assert np.isnan(du1).all()
+
+
+def test_log_without_velocities_uses_track_differences() -> None:
+    fl = synthetic_flight(200)
+    tr = fl.tracks
+    no_v = TrackLog(
+        t_ns=tr.t_ns, frame=tr.frame, feature_id=tr.feature_id, u_px=tr.u_px, v_px=tr.v_px
+    )
+    est = estimate_tracks(no_v, fl.camera, fl.reference)
+    ok = est.velocity_ok
+    assert ok.mean() > 0.95
+    # Central differences at 30 Hz are accurate to a few mm/s on this smooth flight.
+    assert np.nanmax(np.abs(est.v_b - fl.truth.v_b)[ok]) < 0.05
+
+
+def test_quaternion_columns_match_rotation() -> None:
+    fl = synthetic_flight(30)
+    est = estimate_tracks(fl.tracks, CameraModel.pinhole(400.0, 640, 480), fl.reference)
+    np.testing.assert_allclose(matrix_from_quat_wxyz(est.q_w_b), est.R_w_b, atol=1e-12)
