@@ -134,8 +134,8 @@ def test_noise_statistics_match_the_requested_sigma() -> None:
     np.testing.assert_allclose(du.std(axis=0), 2.0, rtol=0.03)
     np.testing.assert_allclose(du.mean(axis=0), 0.0, atol=0.03)
     np.testing.assert_allclose(dflow.std(axis=0), 45.0, rtol=0.03)
-    # Default flow noise is the pixel noise per frame: noise_px * rate_hz.
-    assert CameraSimConfig(noise_px=2.0, rate_hz=30.0).flow_sigma_pxps == pytest.approx(60.0)
+    # Default flow noise: the pixel noise read in px/s (the paper's "2 pixels" on the flow).
+    assert CameraSimConfig(noise_px=2.0, rate_hz=30.0).flow_sigma_pxps == pytest.approx(2.0)
 
 
 def test_dropout_rate_and_determinism() -> None:
