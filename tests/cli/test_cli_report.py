@@ -228,3 +228,25 @@ def test_registered_in_the_vislog_app() -> None:
 
     res = CliRunner().invoke(app, ["report", "--help"])
     assert res.exit_code == 0 and "--fail-above" in res.stdout
+
+
+def test_mcap_truth_gives_the_same_report_as_csv(tmp_path: Path) -> None:
+    mcap_log = pytest.importorskip("vislog.io.mcap_log")
+    from vislog.data import Trajectory
+
+    _write_case(tmp_path)
+    tr = pd.read_csv(tmp_path / "truth.csv")
+    traj = Trajectory(
+        t_ns=np.round(tr["t_s"].to_numpy() * 1e9).astype(np.int64),
+        p_w_b=tr[["x_m", "y_m", "z_m"]].to_numpy(),
+        q_w_b=tr[["qw", "qx", "qy", "qz"]].to_numpy(),
+        v_b=tr[["vx_mps", "vy_mps", "vz_mps"]].to_numpy(),
+        omega_b=tr[["wx_radps", "wy_radps", "wz_radps"]].to_numpy(),
+    )
+    mcap_log.write_log(tmp_path / "truth.mcap", tracks=None, truth=traj)
+    rc, out_mcap, err = _run(tmp_path / "est.csv", "-t", tmp_path / "truth.mcap", "-f", "json")
+    assert rc == 0, err
+    rc, out_csv, _ = _run(tmp_path / "est.csv", "-t", tmp_path / "truth.csv", "-f", "json")
+    a, b = json.loads(out_mcap), json.loads(out_csv)
+    for key in ("pos_err_m", "att_err_deg", "vel_err_mps", "angvel_err_radps"):
+        assert a[key] == pytest.approx(b[key], abs=1e-9)

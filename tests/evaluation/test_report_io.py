@@ -148,7 +148,8 @@ def test_mcap_truth_goes_through_read_log(tmp_path: Path, monkeypatch: pytest.Mo
     )
     calls: list[Path] = []
 
-    def read_log(path: Path) -> types.SimpleNamespace:
+    def read_log(path: Path, *, require_tracks: bool = True) -> types.SimpleNamespace:
+        assert not require_tracks  # a truth-only log has no tracks
         calls.append(Path(path))
         return types.SimpleNamespace(truth=traj)
 
@@ -161,6 +162,34 @@ def test_mcap_truth_goes_through_read_log(tmp_path: Path, monkeypatch: pytest.Mo
     assert calls == [path]
     np.testing.assert_allclose(tr.t_s, [1.0, 1.01])
     np.testing.assert_allclose(tr.v_b, traj.v_b)
-    fake.read_log = lambda p: types.SimpleNamespace(truth=None)  # type: ignore[attr-defined]
+    fake.read_log = lambda p, **kw: types.SimpleNamespace(truth=None)  # type: ignore[attr-defined]
     with pytest.raises(InputError, match="no ground-truth trajectory"):
         read_truth(path)
+
+
+def test_real_mcap_truth_and_estimates_round_trip(tmp_path: Path) -> None:
+    mcap_log = pytest.importorskip("vislog.io.mcap_log")
+    rng = np.random.default_rng(5)
+    n = 6
+    t_ns = (np.arange(n) * 20_000_000 + 3_000_000_000).astype(np.int64)
+    truth = Trajectory(
+        t_ns=t_ns, p_w_b=rng.normal(size=(n, 3)), q_w_b=_rand_quats(rng, n),
+        v_b=rng.normal(size=(n, 3)), omega_b=rng.normal(size=(n, 3)),
+    )  # fmt: skip
+    p_est = truth.p_w_b + 0.1
+    p_est[2] = np.nan
+    est = Trajectory(t_ns=t_ns, p_w_b=p_est, q_w_b=truth.q_w_b)
+    status = (np.arange(n), np.array(["ok", "ok", "no_solution", "ok", "ok", "ok"]),
+              np.array(["ok"] * n))  # fmt: skip
+    path = tmp_path / "run.mcap"
+    mcap_log.write_log(path, tracks=None, truth=truth, estimates=est, estimate_status=status)
+    tr = read_truth(path)
+    np.testing.assert_allclose(tr.t_s, t_ns * 1e-9)
+    np.testing.assert_allclose(tr.p_w_b, truth.p_w_b)
+    np.testing.assert_allclose(tr.omega_b, truth.omega_b)
+    # q and -q are the same rotation; compare up to sign.
+    dots = np.abs(np.sum(tr.q_w_b * truth.q_w_b, axis=1))
+    np.testing.assert_allclose(dots, 1.0, atol=1e-12)
+    es = read_estimates(path)
+    assert list(es.pose_status) == list(status[1])
+    np.testing.assert_array_equal(es.pose_valid, [True, True, False, True, True, True])

@@ -11,7 +11,8 @@ Accepted inputs:
   vy_mps, vz_mps``, ``wx_radps, wy_radps, wz_radps``, ``d_m``, ``nx, ny, nz`` optional (a group
   is used only when all of its columns are present);
 - **TUM** (``t x y z qx qy qz qw``, space separated, ``#`` comments; ``.tum``/``.txt`` or sniffed);
-- **MCAP** truth through ``vislog.io.mcap_log.read_log(path).truth``.
+- **MCAP** through ``vislog.io.mcap_log.read_log(path, require_tracks=False)``: its ``truth``
+  and ``estimates`` trajectories (and ``estimate_status``).
 
 All writers are atomic (temporary file in the target directory, then rename).
 """
@@ -289,8 +290,23 @@ def _kind(p: Path) -> str:
     return "table"
 
 
+def _read_mcap(p: Path) -> Any:
+    """``vislog.io.mcap_log.read_log(p, require_tracks=False)`` (truth-only logs are fine)."""
+    try:
+        mcap_log = importlib.import_module("vislog.io.mcap_log")
+    except ModuleNotFoundError:
+        raise InputError(
+            f"{p} is an MCAP, but this vislog has no MCAP reader (vislog.io.mcap_log); "
+            "give a CSV or TUM file"
+        ) from None
+    return mcap_log.read_log(p, require_tracks=False)
+
+
 def read_estimates(path: PathLike) -> PoseSeries:
-    """Read an estimate table (CSV, Parquet, JSON Lines) or a TUM file.
+    """Read an estimate table (CSV, Parquet, JSON Lines), a TUM file, or an MCAP with estimates.
+
+    MCAP estimates come from ``vislog.io.mcap_log.read_log(path).estimates`` (poses and
+    twists; statuses from ``estimate_status`` when it has one entry per estimate; no ``d``/``n``).
 
     Raises :class:`vislog.errors.InputError` for a missing file, missing columns (named) or
     non-numeric values.
@@ -300,10 +316,27 @@ def read_estimates(path: PathLike) -> PoseSeries:
     if kind == "tum":
         return read_tum(p)
     if kind == "mcap":
-        raise InputError(
-            f"estimates file {p} is an MCAP; vislog report reads estimates from a CSV, Parquet "
-            "or TUM file"
-        )
+        log = _read_mcap(p)
+        traj = getattr(log, "estimates", None)
+        if traj is None:
+            raise InputError(
+                f"MCAP {p} has no estimates (/vislog/estimate/pose); run the estimator on it "
+                "first, or give the estimate table (CSV/Parquet)"
+            )
+        series = PoseSeries.from_trajectory(traj)
+        status = getattr(log, "estimate_status", None)
+        if status is not None and len(status[0]) == len(series):
+            series = PoseSeries(
+                t_s=series.t_s,
+                p_w_b=series.p_w_b,
+                q_w_b=series.q_w_b,
+                v_b=series.v_b,
+                omega_b=series.omega_b,
+                frame=np.asarray(status[0], dtype=np.int64),
+                pose_status=_strings(np.asarray(status[1], dtype=object)),
+                velocity_status=_strings(np.asarray(status[2], dtype=object)),
+            )
+        return series
     return series_from_columns(_read_columns(p), p, "estimates file")
 
 
@@ -319,15 +352,7 @@ def read_truth(path: PathLike) -> PoseSeries:
     if kind == "tum":
         return read_tum(p)
     if kind == "mcap":
-        try:
-            mcap_log = importlib.import_module("vislog.io.mcap_log")
-        except ModuleNotFoundError:
-            raise InputError(
-                f"truth file {p} is an MCAP, but this vislog has no MCAP reader "
-                "(vislog.io.mcap_log); give the truth as CSV or TUM"
-            ) from None
-        log = mcap_log.read_log(p)
-        traj = getattr(log, "truth", None)
+        traj = getattr(_read_mcap(p), "truth", None)
         if traj is None:
             raise InputError(f"MCAP {p} has no ground-truth trajectory; give --truth as CSV or TUM")
         return PoseSeries.from_trajectory(traj)

@@ -206,6 +206,19 @@ def figure_trajectory(truth: PoseSeries, est: PoseSeries) -> Figure:
     return fig
 
 
+def _no_data(ax: Axes, message: str) -> None:
+    ax.text(
+        0.5,
+        0.65,
+        message,
+        ha="center",
+        va="center",
+        transform=ax.transAxes,
+        color="gray",
+        bbox={"facecolor": "white", "edgecolor": "none"},
+    )
+
+
 def _finite_any(errors: Mapping[str, NDArray[Any]], keys: Sequence[str]) -> bool:
     return any(np.any(np.isfinite(np.asarray(errors[k], dtype=np.float64))) for k in keys)
 
@@ -246,6 +259,10 @@ def figure_errors_time(errors: Mapping[str, NDArray[Any]]) -> Figure:
                 label=name,
             )
         ax.axhline(0.0, color="gray", linewidth=0.8)
+        if not _finite_any(errors, keys):
+            _no_data(ax, "no valid estimate in the matched frames")
+        if t.size and np.ptp(t) > 0:
+            ax.set_xlim(float(np.min(t)), float(np.max(t)))
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize="small", ncols=3)
@@ -302,6 +319,13 @@ def figure_error_vs_height(errors: Mapping[str, NDArray[Any]]) -> Figure:
             markersize=4,
             label=f"{name}, RMSE per height bin",
         )
+    hf = h[np.isfinite(h)]
+    if hf.size and np.ptp(hf) > 0:
+        pad = 0.03 * float(np.ptp(hf))
+        ax_p.set_xlim(float(np.min(hf)) - pad, float(np.max(hf)) + pad)
+    if not _finite_any(errors, ("err_3d_m",)):
+        _no_data(ax_p, "no valid estimate in the matched frames")
+        _no_data(ax_a, "no valid estimate in the matched frames")
     ax_p.set_ylabel("position error [m]")
     ax_p.set_title("position error against height")
     ax_a.set_ylabel("attitude error [deg]")
