@@ -241,3 +241,15 @@ def test_evaluation_core_imports_no_heavy_packages() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_docs_list_every_summary_key_and_extra_gate() -> None:
+    from pathlib import Path
+
+    from vislog.evaluation.metrics import EXTRA_GATES
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "report.md").read_text()
+    for m in METRICS:
+        assert f"`{m.key}`" in text, m.key
+    for name in EXTRA_GATES:
+        assert f"`{name}`" in text, name
