@@ -99,7 +99,7 @@ def test_fig4_landing_with_the_true_state() -> None:
 
 
 class _FlakyObserver:
-    """Truth at 30 Hz, with an outage in [3 s, 3.5 s) and every 7th call marked invalid."""
+    """Truth at 30 Hz; outage in [3 s, 3.5 s), every 7th call invalid, every 11th NaN."""
 
     rate_hz = 30.0
 
@@ -116,6 +116,9 @@ class _FlakyObserver:
         if self.calls % 7 == 0:
             self.expected_drops += 1
             return replace(est, valid=False)
+        if self.calls % 11 == 0:  # a corrupt estimate is a dropout, never used
+            self.expected_drops += 1
+            return replace(est, p_w_b=np.full(3, np.nan))
         return est
 
 

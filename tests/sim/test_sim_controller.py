@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -149,3 +150,22 @@ def test_output_respects_limits_and_corrects_in_the_right_direction() -> None:
         gains,
     )
     assert u_trim.T_M_N + 0.5 * P.mass_kg * (1.44 * 1.0 + 2.16 * 0.5) < u.T_M_N
+
+
+def test_degenerate_references_do_not_raise() -> None:
+    """A free-fall reference (no thrust wanted) and a thrust axis along the heading vector."""
+    p = np.array([0.0, 0.0, -5.0])
+    state, u_trim = hover_state(p, 0.0, P)
+    gains = ControllerGains.from_bandwidths(P)
+    ref = hover_trajectory(p, 0.0).evaluate(0.0)
+    free_fall = replace(ref, a=np.array([0.0, 0.0, G]))
+    u, _ = flatness_control(
+        _estimate(state), free_fall, initial_controller_state(u_trim), 0.01, P, gains
+    )
+    assert all(math.isfinite(x) for x in u.as_tuple())
+    assert u.T_M_N < 1.0  # (almost) no thrust
+    sideways = replace(ref, a=np.array([-1e3, 0.0, G]))  # thrust axis ≈ +x = c1
+    u, _ = flatness_control(
+        _estimate(state), sideways, initial_controller_state(u_trim), 0.01, P, gains
+    )
+    assert all(math.isfinite(x) for x in u.as_tuple())

@@ -7,8 +7,8 @@ each multiple of ``1/observer.rate_hz``; the arrays of :class:`SimResult` are re
 physics step nearest to each multiple of ``1/camera_hz``. At a control tick the loop
 
 1. predicts the last valid estimate to the tick with constant velocity
-   (:func:`vislog.sim.observer.predict_estimate`; ``None``/``valid=False`` observations are
-   counted as dropouts and keep the previous estimate);
+   (:func:`vislog.sim.observer.predict_estimate`; ``None``, ``valid=False`` and non-finite
+   observations are counted as dropouts and keep the previous estimate);
 2. evaluates the reference and calls :func:`vislog.sim.controller.flatness_control`; before the
    first valid estimate it holds the hover-trim controls.
 
@@ -59,7 +59,7 @@ SUCCESS_MAX_TILT_DEG = 5.0
 _DIVERGED = 1e6
 
 
-@dataclass(frozen=True, slots=True, kw_only=True)
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
 class Touchdown:
     """State at the first contact of the landing gear with the pad, and the verdict.
 
@@ -132,7 +132,7 @@ def judge_touchdown(
     )
 
 
-@dataclass(frozen=True, slots=True, kw_only=True)
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
 class SimResult:
     """Everything one closed-loop run produced (no files are written).
 
@@ -195,6 +195,16 @@ class SimResult:
     def success(self) -> bool:
         """True when the run ended in a successful touchdown."""
         return self.touchdown is not None and self.touchdown.success
+
+
+def _finite_estimate(est: StateEstimate) -> bool:
+    """A non-finite estimate is treated like ``valid=False`` (a dropout), never used."""
+    return bool(
+        np.isfinite(est.p_w_b).all()
+        and np.isfinite(est.v_w).all()
+        and np.isfinite(est.R_w_b).all()
+        and np.isfinite(est.omega_b).all()
+    )
 
 
 def _gear_height_static(x: list[float], gear: tuple[tuple[float, float, float], ...]) -> float:
@@ -301,7 +311,7 @@ def run_closed_loop(
             truth = RigidBodyState.from_vector(x)
             est = observer.observe(t_ns, truth)
             n_obs += 1
-            if est is None or not est.valid:
+            if est is None or not est.valid or not _finite_estimate(est):
                 n_drop += 1
             else:
                 held = est

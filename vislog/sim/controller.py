@@ -333,13 +333,22 @@ def flatness_control(
     if gains.compensate_parasitic:
         f_par = np.array([-TMp * math.sin(ap), TMp * math.sin(bp) - TTp, 0.0])
         F = F - R @ f_par
-    b3d, _ = _normalize(-F)
+    # Degenerate cases are handled, not raised: no thrust demanded (keep the current thrust
+    # axis), thrust axis along the heading vector (keep the current b1), singular flat map
+    # (no rate feed-forward).
+    b3d = -F / float(np.linalg.norm(F)) if float(F @ F) > 1e-18 else R[:, 2].copy()
     thrust = max(float(-(F @ R[:, 2])), 0.0)
     c1 = np.array([math.cos(ref.psi), math.sin(ref.psi), 0.0])
-    b2d, _ = _normalize(_cross(b3d, c1))
+    u2 = _cross(b3d, c1)
+    if float(u2 @ u2) < 1e-18:
+        u2 = _cross(b3d, R[:, 0])
+    b2d = u2 / float(np.linalg.norm(u2))
     b1d = _cross(b2d, b3d)
     R_d = np.column_stack([b1d, b2d, b3d])
-    _, omega_ref, _ = nominal_attitude(ref.a, ref.j, ref.psi, ref.psi_dot, k.g)
+    try:
+        _, omega_ref, _ = nominal_attitude(ref.a, ref.j, ref.psi, ref.psi_dot, k.g)
+    except ValueError:
+        omega_ref = np.zeros(3)
     e_R = 0.5 * vee(R_d.T @ R - R.T @ R_d)
     e_W = w - R.T @ (R_d @ omega_ref)
     J = params.inertia_kgm2
