@@ -87,6 +87,8 @@ def test_fig4_landing_with_the_true_state() -> None:
     assert n == pytest.approx(td.time_s * sc.camera_hz, abs=2)
     assert np.all(np.diff(res.t_ns) > 0) and res.t_ns[0] == 0
     np.testing.assert_allclose(np.diff(res.t_ns) * 1e-9, 1 / 30, atol=1.01e-3)
+    RtR = np.einsum("nji,njk->nik", res.R_w_b, res.R_w_b)
+    assert np.abs(RtR - np.eye(3)).max() < 1e-12  # R stays a rotation over the whole flight
     np.testing.assert_allclose(matrix_from_quat_wxyz(res.q_w_b), res.R_w_b, atol=1e-12)
     np.testing.assert_allclose(res.v_b, np.einsum("nji,nj->ni", res.R_w_b, res.v_w), atol=1e-12)
     speed = np.linalg.norm(res.v_w, axis=1).max()
