@@ -132,7 +132,7 @@ def test_noise_statistics_match_the_requested_sigma() -> None:
     dflow = np.concatenate([f.duv_pxps - f.duv_true_pxps for f in frames])
     assert du.shape[0] == 400 * sim.pad.n_features
     np.testing.assert_allclose(du.std(axis=0), 2.0, rtol=0.03)
-    np.testing.assert_allclose(du.mean(axis=0), 0.0, atol=0.03)
+    np.testing.assert_allclose(du.mean(axis=0), 0.0, atol=4 * 2.0 / np.sqrt(du.shape[0]))
     np.testing.assert_allclose(dflow.std(axis=0), 45.0, rtol=0.03)
     # Default flow noise: the pixel noise read in px/s (the paper's "2 pixels" on the flow).
     assert CameraSimConfig(noise_px=2.0, rate_hz=30.0).flow_sigma_pxps == pytest.approx(2.0)
@@ -148,6 +148,10 @@ def test_dropout_rate_and_determinism() -> None:
     n = sum(sim.measure(i, state).n_features for i in range(300))
     frac = 1.0 - n / (300 * sim.pad.n_features)
     assert frac == pytest.approx(0.2, abs=0.02)
+    sim = CameraSim(CameraSimConfig(frame_dropout_prob=0.25), np.random.default_rng(5))
+    counts = np.array([sim.measure(i, state).n_features for i in range(400)])
+    assert set(np.unique(counts)) == {0, sim.pad.n_features}
+    assert np.mean(counts == 0) == pytest.approx(0.25, abs=0.05)
 
 
 @pytest.mark.parametrize("camera", [default_camera(), DISTORTED], ids=["pinhole", "plumb_bob"])

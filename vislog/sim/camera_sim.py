@@ -33,7 +33,8 @@ corner against the stored reference image. The per-frame reading (``noise_px * r
 60 px/s at 2 px, 30 Hz) makes the differential estimate useless for control -- measured with
 the default pad and camera: 0.8 m/s mean velocity error at 2 m and 14 m/s at 7 m, against
 0.03 m/s and 0.5 m/s with the default -- and is available by setting ``flow_noise_pxps``.
-A feature is dropped with probability ``dropout_prob`` per frame.
+A feature is dropped with probability ``dropout_prob`` per frame, and a whole frame with
+probability ``frame_dropout_prob``.
 Field-of-view culling keeps features with depth above ``min_depth_m`` whose true *and*
 measured pixels lie inside the image.
 """
@@ -208,7 +209,9 @@ class CameraSimConfig:
         Std of the image-velocity noise per coordinate, px/s; ``None``: ``noise_px`` (module
         docstring).
     dropout_prob : float
-        Probability that a visible feature is missing from a frame.
+        Probability that a visible feature is missing from a frame (per feature per frame).
+    frame_dropout_prob : float
+        Probability that a whole frame is lost (no features at all).
     min_depth_m : float
         Features closer than this along the optical axis are not seen, m.
     """
@@ -220,6 +223,7 @@ class CameraSimConfig:
     noise_px: float = 2.0
     flow_noise_pxps: float | None = None
     dropout_prob: float = 0.0
+    frame_dropout_prob: float = 0.0
     min_depth_m: float = 0.02
 
     def __post_init__(self) -> None:
@@ -233,6 +237,10 @@ class CameraSimConfig:
             raise ValueError(f"flow noise must be >= 0 px/s, got {self.flow_noise_pxps}")
         if not 0.0 <= self.dropout_prob < 1.0:
             raise ValueError(f"dropout probability must be in [0, 1), got {self.dropout_prob}")
+        if not 0.0 <= self.frame_dropout_prob < 1.0:
+            raise ValueError(
+                f"frame dropout probability must be in [0, 1), got {self.frame_dropout_prob}"
+            )
         if self.camera.width <= 0 or self.camera.height <= 0:
             raise ValueError("the simulated camera needs an image size (width, height)")
         object.__setattr__(self, "R_b_c", np.asarray(self.R_b_c, dtype=np.float64).reshape(3, 3))
@@ -351,6 +359,7 @@ class CameraSim:
         noise_uv = self.rng.standard_normal((M, 2)) * cfg.noise_px
         noise_duv = self.rng.standard_normal((M, 2)) * cfg.flow_sigma_pxps
         keep_draw = self.rng.random(M) >= cfg.dropout_prob
+        keep_frame = bool(self.rng.random() >= cfg.frame_dropout_prob)
         finite = np.all(np.isfinite(uv), axis=-1) & np.all(np.isfinite(duv), axis=-1)
         uv_safe = np.where(finite[:, None], uv, -1e9)
         uv_meas = uv_safe + noise_uv
@@ -360,6 +369,7 @@ class CameraSim:
             & cfg.camera.in_image(uv_safe)
             & cfg.camera.in_image(uv_meas)
             & keep_draw
+            & keep_frame
         )
         frame = self._frame
         self._frame += 1

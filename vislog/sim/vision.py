@@ -30,8 +30,15 @@ from numpy.typing import NDArray
 from vislog.data import Reference, TrackLog
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import exp_so3, hat
-from vislog.sim.camera_sim import CameraSim, FrameMeasurement, tracklog_from_frames
+from vislog.sim.camera_sim import (
+    CameraSim,
+    CameraSimConfig,
+    FrameMeasurement,
+    make_reference,
+    tracklog_from_frames,
+)
 from vislog.sim.observer import StateEstimate
+from vislog.sim.pad import Pad
 from vislog.sim.state import RigidBodyState
 
 FloatArray = NDArray[np.float64]
@@ -329,3 +336,229 @@ class ImuAidedObserver(VisionObserverBase):
         # dp_w_c/dt = v_w + R_w_b (omega_b x p_b_c)
         v_w = R_w_c @ v_c - R_w_b @ np.cross(omega_b, cfg.p_b_c)
         return p_w_b, v_w
+
+
+#: Observer kinds of :func:`build_observer` (and ``vislog simulate --observer``).
+OBSERVER_KINDS = ("vision", "truth", "imu", "kalman")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class VisionSetup:
+    """What :func:`build_observer` made: the observer and the sensors behind it.
+
+    Attributes
+    ----------
+    observer : Observer
+        Ready for :func:`vislog.sim.closed_loop.run_closed_loop`.
+    camera_config : CameraSimConfig
+    reference : Reference
+        The stored reference image (also for ``--observer truth``, so the log is complete).
+    pad : Pad
+    vision : VisionObserverBase or None
+        The observer again when it uses vision (it holds the tracks and estimates), else
+        ``None`` (truth: a shadow camera still records the tracks, see ``shadow_camera``).
+    shadow_camera : CameraSim or None
+        For ``truth``: a camera that is not in the loop, sampled by the caller only to write
+        realistic tracks into the log.
+    """
+
+    observer: Any
+    camera_config: CameraSimConfig
+    reference: Reference
+    pad: Pad
+    vision: VisionObserverBase | None
+    shadow_camera: CameraSim | None
+
+
+def camera_config_from_scenario(
+    scenario: Any,
+    *,
+    flow_noise_pxps: float | None = None,
+    feature_dropout_prob: float = 0.0,
+) -> CameraSimConfig:
+    """The simulated camera of a :class:`vislog.sim.scenario.Scenario`.
+
+    Uses the scenario's ``camera_f_px``, image size, ``camera_hz``, ``noise_px`` and
+    ``dropout_prob`` (as the whole-frame dropout); ``flow_noise_pxps`` (px/s) defaults to
+    ``noise_px`` (see :mod:`vislog.sim.camera_sim`); ``feature_dropout_prob`` is per feature.
+    """
+    camera = CameraModel.pinhole(
+        float(scenario.camera_f_px), int(scenario.image_width_px), int(scenario.image_height_px)
+    )
+    return CameraSimConfig(
+        camera=camera,
+        rate_hz=float(scenario.camera_hz),
+        noise_px=float(scenario.noise_px),
+        flow_noise_pxps=flow_noise_pxps,
+        dropout_prob=float(feature_dropout_prob),
+        frame_dropout_prob=float(scenario.dropout_prob),
+    )
+
+
+def build_observer(
+    kind: str,
+    scenario: Any,
+    *,
+    seed: int,
+    flow_noise_pxps: float | None = None,
+    feature_dropout_prob: float = 0.0,
+    pad: Pad | None = None,
+    imu: ImuConfig | None = None,
+) -> VisionSetup:
+    """Make the observer ``kind`` (:data:`OBSERVER_KINDS`) for a scenario, seeded.
+
+    The camera and the IMU draw from independent streams spawned from ``seed``
+    (:class:`numpy.random.SeedSequence`), so a seed gives the same camera noise whatever the
+    observer. ``kalman`` uses the vision attitude (pure vision, filtered); the reference image
+    is taken at the scenario's ``p_d_m`` and ``psi_d_rad``.
+    """
+    from vislog.sim.kalman import KalmanObserver
+    from vislog.sim.observer import TruthObserver
+    from vislog.sim.pad import default_pad
+
+    if kind not in OBSERVER_KINDS:
+        raise ValueError(f"unknown observer {kind!r}; expected one of {', '.join(OBSERVER_KINDS)}")
+    pad = default_pad() if pad is None else pad
+    cfg = camera_config_from_scenario(
+        scenario, flow_noise_pxps=flow_noise_pxps, feature_dropout_prob=feature_dropout_prob
+    )
+    cam_seq, imu_seq = np.random.SeedSequence(int(seed)).spawn(2)
+    cam = CameraSim(cfg, np.random.default_rng(cam_seq), pad=pad)
+    reference = make_reference(
+        cfg.camera,
+        pad,
+        R_b_c=cfg.R_b_c,
+        p_b_c=cfg.p_b_c,
+        p_d_w=np.asarray(scenario.p_d_m, dtype=np.float64),
+        yaw_d=float(scenario.psi_d_rad),
+    )
+    imu_cfg = ImuConfig() if imu is None else imu
+    vision: VisionObserverBase | None
+    if kind == "truth":
+        return VisionSetup(
+            observer=TruthObserver(rate_hz=float(scenario.control_hz)),
+            camera_config=cfg,
+            reference=reference,
+            pad=pad,
+            vision=None,
+            shadow_camera=cam,
+        )
+    if kind == "vision":
+        vision = VisionObserver(cam, reference)
+    elif kind == "imu":
+        vision = ImuAidedObserver(
+            cam, reference, SimulatedImu(imu_cfg, np.random.default_rng(imu_seq))
+        )
+    else:
+        vision = KalmanObserver(cam, reference)
+    return VisionSetup(
+        observer=vision,
+        camera_config=cfg,
+        reference=reference,
+        pad=pad,
+        vision=vision,
+        shadow_camera=None,
+    )
+
+
+def shadow_frames(camera_sim: CameraSim, result: Any) -> list[FrameMeasurement]:
+    """Camera frames along a finished run's recorded truth (for observers without a camera).
+
+    ``result`` is a :class:`vislog.sim.closed_loop.SimResult`; its samples are at the camera
+    rate, so these are the frames a camera would have seen, though not used in the loop.
+    """
+    frames = []
+    for i in range(len(result.t_ns)):
+        truth = RigidBodyState(
+            p_w_b=result.p_w_b[i],
+            v_w=result.v_w[i],
+            R_w_b=result.R_w_b[i],
+            omega_b=result.omega_b[i],
+        )
+        frames.append(camera_sim.measure(int(result.t_ns[i]), truth))
+    return frames
+
+
+_NAN_ERRORS: dict[str, float | int] = {
+    "n": 0,
+    "position_rms_m": float("nan"),
+    "position_max_m": float("nan"),
+    "velocity_rms_mps": float("nan"),
+    "attitude_rms_deg": float("nan"),
+    "omega_rms_radps": float("nan"),
+}
+
+
+def error_stats(
+    est: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    truth: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+) -> dict[str, float | int]:
+    """RMS and max errors of ``(p_w_b (N,3), v_w (N,3), R_w_b (N,3,3), omega_b (N,3))`` stacks.
+
+    Rows with a non-finite estimate are skipped. Keys: ``n``, ``position_rms_m``,
+    ``position_max_m``, ``velocity_rms_mps`` (in ``w``), ``attitude_rms_deg`` (geodesic angle),
+    ``omega_rms_radps``; NaN when ``n = 0``.
+    """
+    p, v, R, w = (np.asarray(a, dtype=np.float64) for a in est)
+    pt, vt, Rt, wt = (np.asarray(a, dtype=np.float64) for a in truth)
+    ok = (
+        np.all(np.isfinite(p), axis=-1)
+        & np.all(np.isfinite(v), axis=-1)
+        & np.all(np.isfinite(R), axis=(-1, -2))
+        & np.all(np.isfinite(w), axis=-1)
+    )
+    n = int(np.count_nonzero(ok))
+    if n == 0:
+        return dict(_NAN_ERRORS)
+    ep = np.linalg.norm(p[ok] - pt[ok], axis=1)
+    ev = np.linalg.norm(v[ok] - vt[ok], axis=1)
+    dR = np.einsum("nji,njk->nik", Rt[ok], R[ok])
+    cos = np.clip((np.trace(dR, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    ea = np.degrees(np.arccos(cos))
+    ew = np.linalg.norm(w[ok] - wt[ok], axis=1)
+
+    def rms(e: FloatArray) -> float:
+        return float(np.sqrt(np.mean(e * e)))
+
+    return {
+        "n": n,
+        "position_rms_m": rms(ep),
+        "position_max_m": float(np.max(ep)),
+        "velocity_rms_mps": rms(ev),
+        "attitude_rms_deg": rms(ea),
+        "omega_rms_radps": rms(ew),
+    }
+
+
+def estimate_errors(result: Any, outputs: list[StateEstimate]) -> dict[str, float | int]:
+    """Errors of an observer's valid outputs against the recorded truth at the same ``t_ns``.
+
+    ``result`` is a :class:`~vislog.sim.closed_loop.SimResult`; observer and recorder share the
+    camera-rate grid, and outputs at other times are skipped. See :func:`error_stats`.
+    """
+    t_rec = np.asarray(result.t_ns, dtype=np.int64)
+    valid = [o for o in outputs if o.valid]
+    if not valid or t_rec.size == 0:
+        return dict(_NAN_ERRORS)
+    t_out = np.array([o.t_ns for o in valid], dtype=np.int64)
+    idx = np.clip(np.searchsorted(t_rec, t_out), 0, t_rec.size - 1)
+    match = t_rec[idx] == t_out
+    sel = [o for o, m in zip(valid, match, strict=True) if m]
+    if not sel:
+        return dict(_NAN_ERRORS)
+    j = idx[match]
+    est = (
+        np.array([o.p_w_b for o in sel]),
+        np.array([o.v_w for o in sel]),
+        np.array([o.R_w_b for o in sel]),
+        np.array([o.omega_b for o in sel]),
+    )
+    return error_stats(est, (result.p_w_b[j], result.v_w[j], result.R_w_b[j], result.omega_b[j]))
+
+
+def used_estimate_errors(result: Any) -> dict[str, float | int]:
+    """Errors of the estimate the controller used (``SimResult.est_*``, predicted to the tick)."""
+    return error_stats(
+        (result.est_p_w_b, result.est_v_w, result.est_R_w_b, result.est_omega_b),
+        (result.p_w_b, result.v_w, result.R_w_b, result.omega_b),
+    )
