@@ -160,3 +160,42 @@ def test_unwritable_output_folder(tmp_path: Path) -> None:
     assert rc == 1
     assert err.startswith("vislog: error: cannot create output folder")
     assert err.count("\n") == 1
+
+
+FIGURES = Path(__file__).resolve().parents[2] / "docs" / "figures"
+
+
+@pytest.mark.parametrize(
+    ("experiment", "extra"),
+    [
+        ("noise", []),
+        ("motion", []),
+        ("discrete", []),
+        ("motion", ["--speed", "2.5", "5", "--rate", "0.5", "1"]),
+    ],
+)
+def test_committed_tables_match_the_documented_commands(
+    tmp_path: Path, experiment: str, extra: list[str]
+) -> None:
+    """docs/evaluation.md's figures come from these commands; the tables must still agree."""
+    prefix = "eval_small_" if extra else "eval_"
+    committed = FIGURES / f"{prefix}{experiment}.csv"
+    if not committed.exists():
+        pytest.skip("committed figures not present")
+    args = [experiment, "-o", str(tmp_path), "--prefix", prefix, "--trials", "500", "--seed", "0"]
+    code, _, err = _invoke(*args, "-j", "1", *extra)
+    assert code == 0, err
+    with committed.open(newline="") as fh:
+        want = list(csv.reader(fh))
+    with (tmp_path / committed.name).open(newline="") as fh:
+        got = list(csv.reader(fh))
+    assert got[0] == want[0]
+    assert len(got) == len(want)
+    for g, w in zip(got[1:], want[1:], strict=True):
+        for a, b in zip(g, w, strict=True):
+            try:
+                fa, fb = float(a), float(b)
+            except ValueError:
+                assert a == b
+                continue
+            assert fa == pytest.approx(fb, rel=1e-6, abs=1e-9, nan_ok=True)

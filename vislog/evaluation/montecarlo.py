@@ -18,12 +18,12 @@ fields of :class:`EvalSetup`):
 - 8-point algorithm: depths ``Z ~ U[100, 400]`` focal lengths. Planar algorithm: the same image
   points on the fronto-parallel plane ``Z = 250`` (``n = e3``, ``d = 250``).
 - Time unit one frame: speed ``|v| ~ U[10, 20]`` focal lengths/frame (4-8 % of the plane
-  distance per frame), rotation rate ``|ω| ~ U[2°, 4°]``/frame (median flow ≈ 25 px/frame).
-  These are 4× the magnitudes suggested in ``docs/estimators.md`` §4; at those (flow ≈ 6 px,
-  flow SNR ≈ 2 at 3 px) the 8-point algorithm breaks down for every motion (see
-  ``docs/evaluation.md``). Exact instantaneous flow of the paper's motion model
-  ``Ẋ = −(ω̂X + v)``; i.i.d. Gaussian noise of ``σ_px / f`` on both the image points and the
-  image velocities (per frame).
+  distance per frame), rotation rate ``|ω| ~ U[2°, 4°]``/frame (median flow ≈ 40 px/frame in the
+  noise experiment). These are 4× the magnitudes suggested in ``docs/estimators.md`` §4; at
+  those (median flow ≈ 10 px/frame) the 8-point algorithm breaks down at 3 px for every motion,
+  translation along the optical axis included (see ``docs/evaluation.md``).
+  Exact instantaneous flow of the paper's motion model ``Ẋ = −(ω̂X + v)``; i.i.d. Gaussian
+  noise of ``σ_px / f`` on both the image points and the image velocities (per frame).
 - Noise experiment: translation along the camera x axis (lateral), rotation about a uniformly
   random axis. Motion experiment: translation along ``+e_a``, rotation about ``+e_b``.
 
