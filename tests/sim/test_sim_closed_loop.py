@@ -16,6 +16,7 @@ from vislog.sim.closed_loop import (
     judge_touchdown,
     run_closed_loop,
 )
+from vislog.sim.controller import ControllerGains
 from vislog.sim.observer import StateEstimate, TruthObserver, predict_estimate
 from vislog.sim.params import HelicopterParams
 from vislog.sim.scenario import Scenario
@@ -233,3 +234,17 @@ def test_constant_velocity_prediction() -> None:
     np.testing.assert_array_equal(pred.v_w, est.v_w)
     np.testing.assert_array_equal(pred.omega_b, est.omega_b)
     assert predict_estimate(est, est.t_ns) is est
+
+
+@pytest.mark.slow
+def test_pure_flat_approximation_tracks_with_a_bounded_offset() -> None:
+    """Without the parasitic-force term (Koo-Sastry's approximation) the tail thrust, ignored by
+    the design, leaves a lateral offset that the integrator removes only slowly."""
+    gains = ControllerGains.from_bandwidths(P, compensate_parasitic=False)
+    res = run_closed_loop(Scenario(), TruthObserver(), gains=gains)
+    i18 = int(np.searchsorted(res.t_ns, 18_000_000_000))
+    err = res.p_w_b[i18] - res.ref_p_w[i18]
+    assert 0.05 < -err[1] < 0.3  # pushed along -y by the tail rotor
+    assert abs(err[2]) < 0.01
+    assert res.touchdown is not None and res.touchdown.horizontal_error_m > 0.05
+    assert res.outcome == "touchdown" and res.touchdown.vertical_speed_mps < 0.45
