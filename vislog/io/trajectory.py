@@ -20,9 +20,7 @@ All writers are atomic (temporary file in the target directory, then rename).
 from __future__ import annotations
 
 import contextlib
-import csv
 import importlib
-import io
 import math
 import os
 import tempfile
@@ -86,25 +84,35 @@ def write_bytes_atomic(path: PathLike, data: bytes) -> None:
         raise
 
 
-def _fmt(v: Any) -> str:
-    if isinstance(v, float | np.floating):
-        f = float(v)
-        return repr(f) if math.isfinite(f) else ("" if math.isnan(f) else repr(f))
-    if v is None:
-        return ""
-    return str(v)
+def _csv_field(text: str) -> str:
+    if any(c in text for c in ',"\n\r'):
+        return '"' + text.replace('"', '""') + '"'
+    return text
+
+
+def _format_column(values: ArrayLike) -> list[str]:
+    """CSV fields of one column: shortest round-trip floats, NaN/None empty, strings quoted."""
+    arr = np.asarray(values)
+    if arr.dtype.kind == "f":
+        return ["" if v != v else repr(v) for v in arr.astype(np.float64).tolist()]
+    if arr.dtype.kind in "iub":
+        return [str(v) for v in arr.tolist()]
+    return [
+        "" if v is None or (isinstance(v, float) and v != v) else _csv_field(str(v))
+        for v in arr.tolist()
+    ]
 
 
 def write_columns_csv(path: PathLike, columns: Mapping[str, ArrayLike]) -> None:
     """Write equal-length 1-D columns as CSV (header line; shortest round-trip floats; NaN empty)."""
     names = list(columns)
-    cols = [np.asarray(columns[k]).tolist() for k in names]
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(names)
-    for row in zip(*cols, strict=True):
-        writer.writerow([_fmt(v) for v in row])
-    write_bytes_atomic(path, buf.getvalue().encode("utf-8"))
+    cols = [_format_column(columns[k]) for k in names]
+    lengths = {len(c) for c in cols}
+    if len(lengths) > 1:
+        raise ValueError(f"columns differ in length: {sorted(lengths)}")
+    lines = [",".join(_csv_field(n) for n in names)]
+    lines += [",".join(row) for row in zip(*cols, strict=True)]
+    write_bytes_atomic(path, ("\n".join(lines) + "\n").encode("utf-8"))
 
 
 # --------------------------------------------------------------------------- TUM
