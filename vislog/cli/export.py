@@ -1,0 +1,236 @@
+"""``vislog export``: MCAP log -> CSV/YAML/TUM files, or CSV tracks (+ calibration, reference) -> MCAP."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import typer
+
+from vislog.cli._common import error_gate, warn
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from vislog.data import Trajectory
+
+#: Columns of truth.csv / estimates.csv (pad frame w NED, body FRD, SI units).
+TRAJECTORY_COLUMNS = (
+    "t_s",
+    "x_m",
+    "y_m",
+    "z_m",
+    "qw",
+    "qx",
+    "qy",
+    "qz",
+    "vx_mps",
+    "vy_mps",
+    "vz_mps",
+    "wx_radps",
+    "wy_radps",
+    "wz_radps",
+)
+
+
+def trajectory_columns(traj: Trajectory) -> dict[str, np.ndarray]:
+    """The truth.csv columns of a trajectory (NaN velocities when it has none)."""
+    import numpy as np
+
+    n = len(traj)
+    v = traj.v_b if traj.v_b is not None else np.full((n, 3), np.nan)
+    w = traj.omega_b if traj.omega_b is not None else np.full((n, 3), np.nan)
+    data = np.column_stack([traj.p_w_b, traj.q_w_b, v, w])
+    cols: dict[str, np.ndarray] = {"t_s": traj.t_ns / 1e9}
+    for j, name in enumerate(TRAJECTORY_COLUMNS[1:]):
+        cols[name] = np.ascontiguousarray(data[:, j])
+    return cols
+
+
+def _export_mcap(data: bytes, name: str, out_dir: Path) -> tuple[list[str], bool]:
+    import numpy as np
+
+    from vislog.errors import InputError
+    from vislog.io.calibration import write_camera_yaml
+    from vislog.io.mcap_log import read_log
+    from vislog.io.reference import write_reference_yaml
+    from vislog.io.tables import write_table
+    from vislog.io.tracks_csv import write_tracks_csv
+    from vislog.io.trajectory import write_tum
+
+    log = read_log(data, require_tracks=False)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"output {out_dir} exists and is not a directory; give a directory")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written: list[str] = []
+    if log.tracks is not None:
+        write_tracks_csv(out_dir / "tracks.csv", log.tracks)
+        written.append("tracks.csv")
+    if log.camera is not None:
+        write_camera_yaml(out_dir / "camera.yaml", log.camera)
+        written.append("camera.yaml")
+    if log.reference is not None:
+        image = None
+        if log.reference_image_png is not None:
+            image = next(
+                (a.name for a in log.attachments if a.data is log.reference_image_png),
+                "pad_reference.png",
+            )
+            image = Path(image).name or "pad_reference.png"
+            from vislog.io.atomic import atomic_output
+
+            with atomic_output(out_dir / image) as fh:
+                fh.write(log.reference_image_png)
+            written.append(image)
+        write_reference_yaml(out_dir / "reference.yaml", log.reference, image=image)
+        written.append("reference.yaml")
+    for traj, csv_name, tum_name in (
+        (log.truth, "truth.csv", "truth.tum"),
+        (log.estimates, "estimates.csv", "estimate.tum"),
+    ):
+        if traj is None:
+            continue
+        cols = trajectory_columns(traj)
+        if csv_name == "estimates.csv" and log.estimate_status is not None:
+            frames, pose_status, vel_status = log.estimate_status
+            if frames.shape[0] == len(traj):
+                cols = {"t_s": cols.pop("t_s"), "frame": frames, **cols}
+                cols["pose_status"] = np.asarray(pose_status, dtype=object)
+                cols["velocity_status"] = np.asarray(vel_status, dtype=object)
+        write_table(out_dir / csv_name, cols, "csv")
+        write_tum(out_dir / tum_name, traj.t_ns / 1e9, traj.p_w_b, traj.q_w_b)
+        written += [csv_name, tum_name]
+    if log.controls is not None:
+        ctl = dict(log.controls)
+        t_ns = ctl.pop("t_ns")
+        write_table(out_dir / "controls.csv", {"t_s": t_ns / 1e9, **ctl}, "csv")
+        written.append("controls.csv")
+    for w in log.warnings:
+        warn(w)
+    return written, log.truncated
+
+
+def _truth_trajectory(path: str) -> Trajectory:
+    import numpy as np
+
+    from vislog.data import Trajectory
+    from vislog.io.trajectory import read_truth
+
+    series = read_truth(path)
+    t_ns = np.rint(np.asarray(series.t_s) * 1e9).astype(np.int64)
+    return Trajectory(
+        t_ns=t_ns, p_w_b=series.p_w_b, q_w_b=series.q_w_b, v_b=series.v_b, omega_b=series.omega_b
+    )
+
+
+def _tracks_to_mcap(
+    data: bytes, name: str, calib: str | None, reference: str | None, truth: str | None, out: str
+) -> None:
+    from vislog import __version__
+    from vislog.io.calibration import load_calibration
+    from vislog.io.mcap_log import write_log
+    from vislog.io.reference import load_reference
+    from vislog.io.tracks_csv import count_nonfinite, read_tracks_csv
+
+    tracks = read_tracks_csv(data)
+    bad = count_nonfinite(tracks)
+    if bad:
+        warn(f"{name}: {bad} observations have NaN/inf coordinates (kept as NaN)")
+    camera = load_calibration(calib) if calib else None
+    ref = load_reference(reference) if reference else None
+    png = None
+    if ref is not None and ref.image_path is not None:
+        img = Path(ref.image_path)
+        if img.suffix.lower() == ".png" and img.is_file():
+            png = img.read_bytes()
+        else:
+            warn(f"reference image {img} is not a readable .png file; not attached")
+    traj = _truth_trajectory(truth) if truth else None
+    write_log(
+        out,
+        tracks=tracks,
+        camera=camera,
+        reference=ref,
+        truth=traj,
+        reference_image_png=png,
+        metadata={"vislog": {"version": __version__, "command": "export", "source": name}},
+    )
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``vislog export`` to ``app``."""
+
+    @app.command("export")
+    def export_command(
+        source: str = typer.Argument(
+            ..., metavar="INPUT", help="An MCAP log, or a tracks CSV (- reads stdin)."
+        ),
+        output: str = typer.Option(
+            ...,
+            "-o",
+            "--output",
+            help="MCAP input: the output directory. CSV input: the MCAP file (- for stdout).",
+        ),
+        calib: str | None = typer.Option(
+            None, "--calib", help="Camera calibration for CSV input (ROS/OpenCV/Kalibr/Foxglove)."
+        ),
+        reference: str | None = typer.Option(
+            None, "--reference", help="reference.yaml for CSV input (its PNG image is attached)."
+        ),
+        truth: str | None = typer.Option(
+            None, "--truth", help="Ground truth for CSV input: truth.csv (or TUM) columns."
+        ),
+    ) -> None:
+        """Convert between MCAP logs and plain files.
+
+        MCAP -> DIR writes tracks.csv, camera.yaml, reference.yaml (+ its PNG image),
+        truth.csv and truth.tum, estimates.csv and estimate.tum, controls.csv, for whatever
+        the log holds. Tracks CSV -> MCAP builds a log from tracks.csv with --calib,
+        --reference and --truth. A truncated input is exported as far as it goes, with a
+        warning and exit code 3. Formats: docs/log-format.md.
+
+        Examples:
+
+        \b
+          vislog export run.mcap -o run_files/
+          vislog export tracks.csv --calib cam.yaml --reference ref.yaml -o run.mcap
+          vislog export tracks.csv --calib cam.yaml --truth truth.csv -o - | vislog info -
+        """
+        with error_gate():
+            import sys
+
+            from vislog.errors import EXIT_TRUNCATED, InputError, UsageError
+            from vislog.io.mcap_log import is_mcap
+
+            if source == "-":
+                data, name = sys.stdin.buffer.read(), "stdin"
+            else:
+                p = Path(source)
+                if not p.is_file():
+                    raise InputError(f"input {p} does not exist or is not a file; check the path")
+                data, name = p.read_bytes(), str(p)
+            if not data:
+                raise InputError(f"input {name} is empty; give an MCAP log or a tracks CSV")
+            if is_mcap(data[:8]):
+                given = [
+                    o
+                    for o, v in (("--calib", calib), ("--reference", reference), ("--truth", truth))
+                    if v
+                ]
+                if given:
+                    raise UsageError(
+                        f"{', '.join(given)} apply to tracks CSV input; {name} is an MCAP log"
+                    )
+                if output == "-":
+                    raise UsageError("MCAP input exports to a directory; give -o DIR")
+                written, truncated = _export_mcap(data, name, Path(output))
+                typer.echo(f"wrote {', '.join(written) or 'nothing'} to {output}", err=True)
+                if truncated:
+                    warn(f"{name} is truncated or damaged; exported every complete message")
+                    raise typer.Exit(code=EXIT_TRUNCATED)
+            else:
+                if Path(output).is_dir():
+                    raise UsageError(
+                        f"tracks CSV input exports to an MCAP file; {output} is a directory"
+                    )
+                _tracks_to_mcap(data, name, calib, reference, truth, output)

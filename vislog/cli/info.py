@@ -1,0 +1,87 @@
+"""``vislog info LOG``: what a log holds (topics, counts, duration, truncation)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import typer
+
+from vislog.cli._common import error_gate, warn
+
+
+def _fmt_s(x: float | None) -> str:
+    return "-" if x is None else f"{x:.3f}"
+
+
+def format_info(info: dict[str, Any]) -> str:
+    """Human-readable summary of :func:`vislog.io.mcap_log.log_info`'s dict."""
+    yes = {True: "yes", False: "no"}
+    lines = [
+        f"file:        {info['file']} ({info['size_bytes']} bytes)",
+        f"profile:     {info['profile'] or '(none)'}   library: {info['library'] or '(unknown)'}",
+        f"truncated:   {yes[bool(info['truncated'])]}",
+        f"messages:    {info['message_count']}",
+        f"time:        {_fmt_s(info['start_s'])} .. {_fmt_s(info['end_s'])} s "
+        f"(duration {_fmt_s(info['duration_s'])} s)",
+        f"tracks:      {info['frames_with_tracks']} frames with tracks, "
+        f"{info['observations']} observations",
+        f"calibration: {yes[info['has_calibration']]}   reference: {yes[info['has_reference']]}"
+        f"   truth: {yes[info['has_truth']]}   estimates: {yes[info['has_estimates']]}",
+        "topics:",
+    ]
+    width = max([len(t["topic"]) for t in info["topics"]] + [5])
+    for t in info["topics"]:
+        lines.append(
+            f"  {t['topic']:<{width}}  {t['messages']:>8}  {t['schema'] or '(no schema)'}"
+            f" [{t['message_encoding']}]"
+        )
+    if not info["topics"]:
+        lines.append("  (none)")
+    for a in info["attachments"]:
+        lines.append(f"attachment:  {a['name']} ({a['media_type']}, {a['size_bytes']} bytes)")
+    for name, values in info["metadata"].items():
+        kv = ", ".join(f"{k}={v}" for k, v in values.items())
+        lines.append(f"metadata:    {name}: {kv}")
+    return "\n".join(lines)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``vislog info`` to ``app``."""
+
+    @app.command("info")
+    def info_command(
+        log: str = typer.Argument(..., metavar="LOG", help="MCAP log, or - for stdin."),
+        as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+    ) -> None:
+        """Summarise an MCAP log: topics, schemas, message counts, duration, frames with
+        tracks, and whether calibration, reference and truth are present.
+
+        A truncated or damaged log is still summarised (every complete message counts); the
+        command then prints a warning on stderr and exits with 3.
+
+        Examples:
+
+        \b
+          vislog info run.mcap
+          vislog info run.mcap --json | jq .frames_with_tracks
+          cat run.mcap | vislog info -
+        """
+        with error_gate():
+            import orjson
+
+            from vislog.errors import EXIT_TRUNCATED
+            from vislog.io.mcap_log import log_info
+
+            info = log_info(log)
+            if as_json:
+                text = orjson.dumps(info, option=orjson.OPT_INDENT_2).decode()
+            else:
+                text = format_info(info)
+            typer.echo(text)
+            for w in info["warnings"]:
+                warn(w)
+            if info["truncated"]:
+                warn(
+                    f"{info['file']} is truncated or damaged; the summary covers what was readable"
+                )
+                raise typer.Exit(code=EXIT_TRUNCATED)

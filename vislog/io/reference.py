@@ -1,0 +1,268 @@
+"""Reference-image description (``reference.yaml``) -> :class:`vislog.data.Reference`.
+
+Format (``docs/log-format.md``)::
+
+    distance_m: 2.0              # d0: distance of the reference camera c0 to the pad plane, m
+    normal_c0: [0.0, 0.0, 1.0]   # unit pad normal in c0, camera toward pad (default)
+    features:                    # pixel position of each feature in the reference image
+      - {id: 0, u_px: 320.4, v_px: 198.2}
+    image: pad_reference.png     # optional; relative to this file
+    p_w_c0_m: [0.0, 0.0, -2.0]   # optional; position of c0 in the pad frame w (NED), m
+    R_w_c0: [[...], [...], [...]]  # optional (rows), or q_w_c0: [qw, qx, qy, qz]
+    camera_mount:                # optional: R_b_c (rows) or q_b_c (wxyz), p_b_c_m
+      R_b_c: [[0, -1, 0], [1, 0, 0], [0, 0, 1]]
+      p_b_c_m: [0.0, 0.0, 0.0]
+    mount: down                  # optional shorthand instead of camera_mount: down | paper
+
+Defaults follow the project conventions: ``R_b_c = R_B_C_DOWN``, ``R_w_c0 = R_b_c`` (body level,
+yaw 0) and ``p_w_c0 = (0, 0, -d0)``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vislog.data import Reference
+from vislog.errors import ConfigError
+from vislog.geometry.frames import R_B_C_DOWN, R_B_C_PAPER
+from vislog.geometry.so3 import matrix_from_quat_wxyz
+from vislog.io.atomic import atomic_output
+
+__all__ = ["KNOWN_KEYS", "load_reference", "reference_from_mapping", "write_reference_yaml"]
+
+KNOWN_KEYS = (
+    "distance_m",
+    "normal_c0",
+    "features",
+    "image",
+    "p_w_c0_m",
+    "R_w_c0",
+    "q_w_c0",
+    "camera_mount",
+    "mount",
+)
+_MOUNTS = {"down": R_B_C_DOWN, "paper": R_B_C_PAPER}
+
+
+def _vector(where: str, key: str, value: Any, n: int) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        arr = np.zeros(0)
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        raise ConfigError(f"reference {where}: {key} must be a list of {n} finite numbers")
+    return arr
+
+
+def _rotation(where: str, key_R: str, key_q: str, d: Mapping[str, Any]) -> np.ndarray | None:
+    if key_R in d and key_q in d:
+        raise ConfigError(f"reference {where}: give either {key_R} or {key_q}, not both")
+    if key_R in d:
+        try:
+            R = np.asarray(d[key_R], dtype=np.float64)
+        except (TypeError, ValueError):
+            R = np.zeros(0)
+        if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+            raise ConfigError(f"reference {where}: {key_R} must be 3 rows of 3 numbers")
+        if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+            raise ConfigError(f"reference {where}: {key_R} is not a rotation matrix")
+        return R
+    if key_q in d:
+        q = _vector(where, key_q, d[key_q], 4)
+        if np.linalg.norm(q) < 1e-9:
+            raise ConfigError(f"reference {where}: {key_q} must be a non-zero [qw, qx, qy, qz]")
+        return matrix_from_quat_wxyz(q)
+    return None
+
+
+def reference_from_mapping(
+    doc: Any, *, where: str = "<mapping>", base_dir: Path | None = None
+) -> Reference:
+    """Build a :class:`Reference` from a parsed ``reference.yaml`` mapping.
+
+    ``where`` names the source in error messages; ``image`` is resolved against ``base_dir``.
+    """
+    if not isinstance(doc, Mapping):
+        raise ConfigError(f"reference {where} must be a YAML mapping with at least distance_m")
+    unknown = [str(k) for k in doc if k not in KNOWN_KEYS]
+    if unknown:
+        raise ConfigError(
+            f"reference {where}: unknown key {unknown[0]!r}; known keys: {', '.join(KNOWN_KEYS)}"
+        )
+    if "distance_m" not in doc:
+        raise ConfigError(
+            f"reference {where}: missing key distance_m (d0, the distance of the "
+            "reference camera to the pad plane in m)"
+        )
+    try:
+        d0 = float(doc["distance_m"])
+    except (TypeError, ValueError):
+        d0 = float("nan")
+    if not np.isfinite(d0) or d0 <= 0:
+        raise ConfigError(f"reference {where}: distance_m must be a positive number of metres")
+    normal = _vector(where, "normal_c0", doc.get("normal_c0", [0.0, 0.0, 1.0]), 3)
+    if np.linalg.norm(normal) < 1e-9:
+        raise ConfigError(f"reference {where}: normal_c0 must be a non-zero vector")
+    feats = doc.get("features", [])
+    if feats is None:
+        feats = []
+    if not isinstance(feats, list):
+        raise ConfigError(f"reference {where}: features must be a list of {{id, u_px, v_px}}")
+    ids = np.zeros(len(feats), dtype=np.int64)
+    uv = np.zeros((len(feats), 2))
+    for i, f in enumerate(feats):
+        if not isinstance(f, Mapping) or not {"id", "u_px", "v_px"} <= set(f):
+            raise ConfigError(f"reference {where}: features[{i}] must have keys id, u_px, v_px")
+        try:
+            fid = f["id"]
+            if isinstance(fid, bool) or float(fid) != int(fid):
+                raise ValueError
+            ids[i] = int(fid)
+            uv[i] = (float(f["u_px"]), float(f["v_px"]))
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"reference {where}: features[{i}] needs an integer id and numeric u_px, v_px"
+            ) from None
+        if not np.all(np.isfinite(uv[i])):
+            raise ConfigError(f"reference {where}: features[{i}] has a non-finite u_px/v_px")
+    uniq, counts = np.unique(ids, return_counts=True)
+    if np.any(counts > 1):
+        raise ConfigError(
+            f"reference {where}: features: id {int(uniq[counts > 1][0])} appears more than once"
+        )
+    p_w_c0 = _vector(where, "p_w_c0_m", doc["p_w_c0_m"], 3) if "p_w_c0_m" in doc else None
+    R_w_c0 = _rotation(where, "R_w_c0", "q_w_c0", doc)
+    R_b_c = R_B_C_DOWN.copy()
+    p_b_c = np.zeros(3)
+    if "mount" in doc and "camera_mount" in doc:
+        raise ConfigError(f"reference {where}: give either mount or camera_mount, not both")
+    if "mount" in doc:
+        name = str(doc["mount"]).strip().lower()
+        if name not in _MOUNTS:
+            raise ConfigError(f"reference {where}: mount must be 'down' or 'paper', got {name!r}")
+        R_b_c = _MOUNTS[name].copy()
+    if "camera_mount" in doc:
+        cm = doc["camera_mount"]
+        if not isinstance(cm, Mapping):
+            raise ConfigError(f"reference {where}: camera_mount must be a mapping")
+        bad = [str(k) for k in cm if k not in ("R_b_c", "q_b_c", "p_b_c_m")]
+        if bad:
+            raise ConfigError(
+                f"reference {where}: camera_mount: unknown key {bad[0]!r}; known: R_b_c, q_b_c, "
+                "p_b_c_m"
+            )
+        R = _rotation(
+            where,
+            "camera_mount.R_b_c",
+            "camera_mount.q_b_c",
+            {f"camera_mount.{k}": v for k, v in cm.items()},
+        )
+        if R is not None:
+            R_b_c = R
+        if "p_b_c_m" in cm:
+            p_b_c = _vector(where, "camera_mount.p_b_c_m", cm["p_b_c_m"], 3)
+    image_path: str | None = None
+    if doc.get("image") is not None:
+        img = Path(str(doc["image"]))
+        if not img.is_absolute() and base_dir is not None:
+            img = base_dir / img
+        image_path = str(img)
+    try:
+        return Reference(
+            distance_m=d0,
+            normal_c0=normal,
+            feature_ids=ids,
+            uv_px=uv,
+            R_w_c0=R_w_c0,
+            p_w_c0=p_w_c0,
+            R_b_c=R_b_c,
+            p_b_c=p_b_c,
+            image_path=image_path,
+        )
+    except ValueError as err:
+        raise ConfigError(f"reference {where}: {err}") from None
+
+
+def load_reference(path: str | os.PathLike[str]) -> Reference:
+    """Load ``reference.yaml`` (module docstring) into a :class:`Reference`.
+
+    Raises
+    ------
+    ConfigError
+        Missing or unparsable file, missing ``distance_m``, a malformed or unknown key (the
+        message names it).
+    """
+    import yaml
+
+    p = Path(path)
+    if not p.exists():
+        raise ConfigError(f"reference file {p} does not exist; check the path")
+    try:
+        doc = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"cannot read reference file {p}: {err}") from None
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"reference file {p} is not valid YAML{at}") from None
+    return reference_from_mapping(doc, where=str(p), base_dir=p.parent)
+
+
+def _flow(values: Any) -> str:
+    return "[" + ", ".join(repr(float(x)) for x in np.asarray(values).ravel()) + "]"
+
+
+def _rows(R: np.ndarray) -> str:
+    return "[" + ", ".join(_flow(r) for r in R) + "]"
+
+
+def write_reference_yaml(
+    path: str | os.PathLike[str], reference: Reference, image: str | None = None
+) -> None:
+    """Write ``reference`` as ``reference.yaml`` (atomically; floats round-trip exactly).
+
+    Parameters
+    ----------
+    path : str or PathLike
+        Output file.
+    reference : Reference
+        Written with every pose key explicit (``p_w_c0_m``, ``R_w_c0``, ``camera_mount``).
+    image : str, optional
+        Value of the ``image`` key. Default: ``reference.image_path`` relative to the output's
+        directory (absolute when that is impossible); no key when neither is set.
+    """
+    assert reference.R_w_c0 is not None and reference.p_w_c0 is not None
+    lines = [
+        f"distance_m: {float(reference.distance_m)!r}",
+        f"normal_c0: {_flow(reference.normal_c0)}",
+    ]
+    if reference.feature_ids.size:
+        lines.append("features:")
+        for fid, (u, v) in zip(reference.feature_ids, reference.uv_px, strict=True):
+            lines.append(f"  - {{id: {int(fid)}, u_px: {float(u)!r}, v_px: {float(v)!r}}}")
+    else:
+        lines.append("features: []")
+    if image is None and reference.image_path is not None:
+        out_dir = Path(path).resolve().parent if str(path) != "-" else Path.cwd()
+        try:
+            image = os.path.relpath(Path(reference.image_path).resolve(), out_dir)
+        except ValueError:
+            image = str(Path(reference.image_path).resolve())
+    if image is not None:
+        import json
+
+        lines.append(f"image: {json.dumps(image)}")
+    lines += [
+        f"p_w_c0_m: {_flow(reference.p_w_c0)}",
+        f"R_w_c0: {_rows(reference.R_w_c0)}",
+        "camera_mount:",
+        f"  R_b_c: {_rows(reference.R_b_c)}",
+        f"  p_b_c_m: {_flow(reference.p_b_c)}",
+    ]
+    with atomic_output(path, binary=False) as fh:
+        fh.write("\n".join(lines) + "\n")
