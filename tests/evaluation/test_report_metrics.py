@@ -97,20 +97,21 @@ def test_yaw_difference_wraps_to_plus_minus_180() -> None:
 
 
 def test_velocity_errors() -> None:
-    v_t = np.array([[1.0, 0, 0], [1.0, 0, 0], [0.0, 3, 4]])
-    v_e = np.array([[0.0, 1, 0], [2.0, 0, 0], [0.0, 3, 4]])
-    w_t = np.array([[0.1, 0, 0], [0.0, 0, 0], [0.0, 0, 0.5]])
-    w_e = np.array([[0.1, 0, 0], [0.0, 0.3, 0.4], [0.0, 0, 0.2]])
-    p = np.tile([0.0, 0.0, -2.0], (3, 1))
+    v_t = np.array([[1.0, 0, 0], [1.0, 0, 0], [0.0, 3, 4], [0.05, 0, 0]])
+    v_e = np.array([[0.0, 1, 0], [2.0, 0, 0], [0.0, 3, 4], [0.0, 0.05, 0]])
+    w_t = np.array([[0.1, 0, 0], [0.0, 0, 0], [0.0, 0, 0.5], [0.0, 0, 0]])
+    w_e = np.array([[0.1, 0, 0], [0.0, 0.3, 0.4], [0.0, 0, 0.2], [0.0, 0, 0]])
+    p = np.tile([0.0, 0.0, -2.0], (4, 1))
     errs = frame_errors(
-        _series(np.arange(3.0), p, v_b=v_e, omega_b=w_e),
-        _series(np.arange(3.0), p, v_b=v_t, omega_b=w_t),
+        _series(np.arange(4.0), p, v_b=v_e, omega_b=w_e),
+        _series(np.arange(4.0), p, v_b=v_t, omega_b=w_t),
     )
-    np.testing.assert_allclose(errs["err_v_mps"], [np.sqrt(2.0), 1.0, 0.0])
-    np.testing.assert_allclose(errs["err_speed_mps"], [0.0, 1.0, 0.0], atol=1e-12)
-    np.testing.assert_allclose(errs["err_vdir_deg"], [90.0, 0.0, 0.0], atol=1e-9)
-    np.testing.assert_allclose(errs["err_w_radps"], [0.0, 0.5, 0.3])
-    np.testing.assert_allclose(errs["err_wz_radps"], [0.0, 0.4, -0.3])
+    np.testing.assert_allclose(errs["err_v_mps"], [np.sqrt(2.0), 1.0, 0.0, 0.05 * np.sqrt(2)])
+    np.testing.assert_allclose(errs["err_speed_mps"], [0.0, 1.0, 0.0, 0.0], atol=1e-12)
+    # The direction of a (nearly) hovering vehicle's velocity is not scored: NaN below 0.1 m/s.
+    np.testing.assert_allclose(errs["err_vdir_deg"], [90.0, 0.0, 0.0, np.nan], atol=1e-9)
+    np.testing.assert_allclose(errs["err_w_radps"], [0.0, 0.5, 0.3, 0.0])
+    np.testing.assert_allclose(errs["err_wz_radps"], [0.0, 0.4, -0.3, 0.0])
 
 
 def test_normal_and_distance_against_the_camera_frame_truth() -> None:

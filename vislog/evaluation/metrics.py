@@ -9,7 +9,7 @@ For associated pairs ``(p̂, R̂)`` and ``(p, R)`` (``R = R_w_b``):
 - attitude: geodesic angle ``∠(Rᵀ R̂) = arccos((tr(Rᵀ R̂) − 1) / 2)`` (estimators.md §4), and the
   ZYX Euler differences ``roll̂ − roll`` … wrapped to ``(−180°, 180°]``;
 - body linear velocity: ``‖v̂ − v‖``, speed ``‖v̂‖ − ‖v‖`` and direction
-  ``∠(v, v̂) = arccos(vᵀ v̂ / ‖v‖‖v̂‖)``; angular velocity ``‖ω̂ − ω‖`` (body frame);
+  ``∠(v, v̂) = arccos(vᵀ v̂ / ‖v‖‖v̂‖)`` (where ``‖v‖ ≥ 0.1 m/s``); angular velocity ``‖ω̂ − ω‖`` (body frame);
 - plane normal: ``∠(n̂, n)`` with the true normal in the camera frame
   ``n = R_c_w n_w = R_b_cᵀ Rᵀ n_w``, ``n_w = (0, 0, 1)``;
 - distance: ``d̂ − d`` with the true distance of the camera to the pad plane ``z = 0``,
@@ -43,6 +43,9 @@ from vislog.geometry.so3 import (
 )
 
 FloatArray = NDArray[np.float64]
+
+#: Below this true speed (m/s) the velocity direction error is not computed (NaN).
+MIN_SPEED_MPS = 0.1
 
 #: Statistic names of a summary, in output order (evo's names plus ``p95``).
 STAT_NAMES: tuple[str, ...] = ("rmse", "mean", "median", "std", "min", "max", "p95")
@@ -162,6 +165,7 @@ def frame_errors(
     R_b_c: ArrayLike = R_B_C_DOWN,
     p_b_c: ArrayLike = (0.0, 0.0, 0.0),
     n_w: ArrayLike = N_W_LEVEL,
+    min_speed_mps: float = MIN_SPEED_MPS,
 ) -> dict[str, FloatArray]:
     """Per-frame errors of paired rows (row ``k`` of ``est`` with row ``k`` of ``truth``).
 
@@ -176,6 +180,9 @@ def frame_errors(
         Camera position in the body frame, m, for the true distance ``−z`` of the camera.
     n_w : (3,)
         Pad normal in ``w`` (level pad: ``(0, 0, 1)``); the pad plane passes through the origin.
+    min_speed_mps : float
+        The velocity direction error is NaN where the true speed is below this (the direction of
+        a hovering vehicle's velocity is noise).
 
     Returns
     -------
@@ -236,7 +243,9 @@ def frame_errors(
         out["err_vx_mps"], out["err_vy_mps"], out["err_vz_mps"] = dv[:, 0], dv[:, 1], dv[:, 2]
         out["err_v_mps"] = np.linalg.norm(dv, axis=-1)
         out["err_speed_mps"] = np.linalg.norm(est.v_b, axis=-1) - np.linalg.norm(truth.v_b, axis=-1)
-        out["err_vdir_deg"] = np.degrees(_angle_between(truth.v_b, est.v_b))
+        vdir = np.degrees(_angle_between(truth.v_b, est.v_b))
+        slow = ~(np.linalg.norm(truth.v_b, axis=-1) >= min_speed_mps)
+        out["err_vdir_deg"] = np.where(slow, np.nan, vdir)
     else:
         for k in ("err_vx_mps", "err_vy_mps", "err_vz_mps", "err_v_mps"):
             out[k] = nan_col.copy()
