@@ -168,6 +168,12 @@ def test_t_offset_and_interp(tmp_path: Path) -> None:
     _write_case(shifted, t_shift=-1000.0)
     rc2, out, err = _run(shifted / "est.csv", "-t", shifted / "truth.csv", "-f", "json")
     assert rc2 == 1 and "--t-offset" in err and "no estimate frame matches" in err
+    # Half the frames outside the truth (t = 4..8 s match, 8.00 within 0.01 s of 7.99): a warning.
+    half = tmp_path / "half"
+    half.mkdir()
+    _write_case(half, t_shift=4.0)
+    rc5, _, err = _run(half / "est.csv", "-t", half / "truth.csv")
+    assert rc5 == 0 and "vislog: warning: only 101 of 200 estimate frames" in err
     rc3, out, _ = _run(
         shifted / "est.csv", "-t", shifted / "truth.csv", "-f", "json", "--t-offset", "1000"
     )

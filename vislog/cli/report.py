@@ -13,13 +13,15 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from vislog.cli._common import echo_err, error_gate
+from vislog.cli._common import echo_err, error_gate, warn
 
 if TYPE_CHECKING:
     from vislog.evaluation.metrics import Report
 
 FORMATS = ("text", "json", "csv")
 MOUNTS = ("down", "paper")
+#: Below this fraction of matched estimate frames a warning goes to stderr.
+LOW_MATCH_RATIO = 0.9
 
 
 def _choice(option: str, value: str, choices: tuple[str, ...]) -> str:
@@ -268,6 +270,13 @@ def report(
             t_offset_s=t_offset,
             R_b_c=R_B_C_DOWN if mount == "down" else R_B_C_PAPER,
         )
+        a = rep.summary["association"]
+        if a["matched_ratio"] < LOW_MATCH_RATIO:
+            warn(
+                f"only {a['n_matched']} of {a['n_estimates']} estimate frames have a truth match; "
+                f"estimates span {a['t_estimates_s'][0]:.6g}..{a['t_estimates_s'][1]:.6g} s, "
+                f"truth {a['t_truth_s'][0]:.6g}..{a['t_truth_s'][1]:.6g} s: check --t-offset"
+            )
         summary: dict[str, Any] = {"estimates": str(estimates), "truth": str(truth), "mount": mount}
         summary.update(rep.summary)
         if gates:
