@@ -108,3 +108,13 @@ def test_plotting_uses_no_pyplot() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_estimator_label_appears_in_the_legends() -> None:
+    from vislog.viz.plots import figure_trajectory
+
+    est, truth = _descent()
+    for fig in (figure_states(truth, est, label="vision 2px"),
+                figure_trajectory(truth, est, label="vision 2px")):  # fmt: skip
+        texts = [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().texts]
+        assert "vision 2px" in texts and "truth" in texts

@@ -221,6 +221,10 @@ def report(
     plot_format: Annotated[
         str, typer.Option("--plot-format", help="Plot files: png, svg or pdf.")
     ] = "png",
+    label: Annotated[
+        str | None,
+        typer.Option("--label", help="Estimator name in the plots (default: the file's stem)."),
+    ] = None,
     plots: Annotated[
         bool, typer.Option("--plots/--no-plots", help="Write plots into --out.")
     ] = True,
@@ -297,7 +301,9 @@ def report(
             if plots:
                 from vislog.viz.plots import write_report_plots
 
-                write_report_plots(out, rep, est, tru, fmt=plot_format)
+                write_report_plots(
+                    out, rep, est, tru, fmt=plot_format, label=label or estimates.stem
+                )
         if tum is not None:
             _ensure_dir(tum, "--tum")
             write_tum_pair(tum, rep)

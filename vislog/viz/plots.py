@@ -75,7 +75,9 @@ def _mark_failures(ax: Axes, t: FloatArray, failed: NDArray[np.bool_], label: bo
     )
 
 
-def figure_states(truth: PoseSeries, est: PoseSeries, *, t_offset_s: float = 0.0) -> Figure:
+def figure_states(
+    truth: PoseSeries, est: PoseSeries, *, t_offset_s: float = 0.0, label: str = "estimate"
+) -> Figure:
     """x, y, z and yaw of the estimates against the truth over time (the paper's Fig. 4, top).
 
     Estimate times are shifted by ``t_offset_s`` into the truth's time base. Yaw is in degrees;
@@ -101,7 +103,7 @@ def figure_states(truth: PoseSeries, est: PoseSeries, *, t_offset_s: float = 0.0
     )
     for i, (ax, (label, yt, ye)) in enumerate(zip(axes, panels, strict=True)):
         ax.plot(truth.t_s, yt, **TRUTH_STYLE)
-        ax.plot(te, ye, **EST_STYLE)
+        ax.plot(te, ye, **{**EST_STYLE, "label": label})
         _mark_failures(ax, te, failed, label=i == 0)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
@@ -111,7 +113,9 @@ def figure_states(truth: PoseSeries, est: PoseSeries, *, t_offset_s: float = 0.0
     return fig
 
 
-def figure_velocities(truth: PoseSeries, est: PoseSeries, *, t_offset_s: float = 0.0) -> Figure:
+def figure_velocities(
+    truth: PoseSeries, est: PoseSeries, *, t_offset_s: float = 0.0, label: str = "estimate"
+) -> Figure:
     """Body linear and angular velocity of the estimates against the truth over time.
 
     Panels without data on either side say so. Frames without a velocity estimate are marked
@@ -132,7 +136,7 @@ def figure_velocities(truth: PoseSeries, est: PoseSeries, *, t_offset_s: float =
             if vt is not None:
                 ax.plot(truth.t_s, vt[:, row], **TRUTH_STYLE)
             if ve is not None:
-                ax.plot(te, ve[:, row], **EST_STYLE)
+                ax.plot(te, ve[:, row], **{**EST_STYLE, "label": label})
                 failed = ~np.all(np.isfinite(ve), axis=-1)
                 _mark_failures(ax, te, failed, label=row == 0)
             if vt is None or ve is None:
@@ -157,7 +161,7 @@ def figure_velocities(truth: PoseSeries, est: PoseSeries, *, t_offset_s: float =
     return fig
 
 
-def figure_trajectory(truth: PoseSeries, est: PoseSeries) -> Figure:
+def figure_trajectory(truth: PoseSeries, est: PoseSeries, *, label: str = "estimate") -> Figure:
     """Top view (east vs north, equal scale) and side view (horizontal distance vs height).
 
     The pad centre is the origin; start and end of the truth are marked.
@@ -179,7 +183,7 @@ def figure_trajectory(truth: PoseSeries, est: PoseSeries) -> Figure:
         ),
     ):
         ax.plot(xt, yt, **TRUTH_STYLE)
-        ax.plot(xe, ye, **{**EST_STYLE, "linestyle": "none", "alpha": 0.6})
+        ax.plot(xe, ye, **{**EST_STYLE, "linestyle": "none", "alpha": 0.6, "label": label})
         if len(truth):
             ax.plot(xt[0], yt[0], "o", color="black", markerfacecolor="white", label="start")
             ax.plot(xt[-1], yt[-1], "s", color="black", label="end")
@@ -443,12 +447,14 @@ def write_report_plots(
     out = Path(out_dir)
     t_off = report.association.t_offset_s
     figures: list[tuple[str, Figure]] = [
-        ("states", figure_states(truth, estimates, t_offset_s=t_off)),
+        ("states", figure_states(truth, estimates, t_offset_s=t_off, label=label)),
     ]
     if any(a is not None for a in (truth.v_b, truth.omega_b, estimates.v_b, estimates.omega_b)):
-        figures.append(("velocities", figure_velocities(truth, estimates, t_offset_s=t_off)))
+        figures.append(
+            ("velocities", figure_velocities(truth, estimates, t_offset_s=t_off, label=label))
+        )
     figures += [
-        ("trajectory", figure_trajectory(truth, estimates)),
+        ("trajectory", figure_trajectory(truth, estimates, label=label)),
         ("errors_time", figure_errors_time(report.errors)),
         ("error_vs_height", figure_error_vs_height(report.errors)),
         ("error_cdf", figure_error_cdf(report.errors, label=label)),
