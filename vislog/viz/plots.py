@@ -101,11 +101,11 @@ def figure_states(
         ("z (down) [m]", truth.p_w_b[:, 2], est.p_w_b[:, 2]),
         ("yaw [deg]", yaw_t, yaw_e),
     )
-    for i, (ax, (label, yt, ye)) in enumerate(zip(axes, panels, strict=True)):
+    for i, (ax, (ylabel, yt, ye)) in enumerate(zip(axes, panels, strict=True)):
         ax.plot(truth.t_s, yt, **TRUTH_STYLE)
         ax.plot(te, ye, **{**EST_STYLE, "label": label})
         _mark_failures(ax, te, failed, label=i == 0)
-        ax.set_ylabel(label)
+        ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc="best", fontsize="small")
     axes[-1].set_xlabel("time [s]")
