@@ -88,7 +88,7 @@ def test_camera_pose_composition() -> None:
 
 def test_fov_culling_against_an_independent_projection() -> None:
     camera = default_camera()
-    cfg = CameraSimConfig(camera=camera, noise_px=0.0, flow_noise_pxps=0.0)
+    cfg = CameraSimConfig(camera=camera, noise_px=0.0, flow_noise_pxps=0.0, quantum_px=0.0)
     sim = CameraSim(cfg, np.random.default_rng(0))
     pad = sim.pad
     # Low and off-centre: part of the pad is outside the image.
@@ -136,6 +136,16 @@ def test_noise_statistics_match_the_requested_sigma() -> None:
     np.testing.assert_allclose(dflow.std(axis=0), 45.0, rtol=0.03)
     # Default flow noise: the pixel noise read in px/s (the paper's "2 pixels" on the flow).
     assert CameraSimConfig(noise_px=2.0, rate_hz=30.0).flow_sigma_pxps == pytest.approx(2.0)
+
+
+def test_measurements_are_quantized_to_the_tracker_step() -> None:
+    state = _State(np.array([0.2, 0.1, -3.0]), np.array([0.3, 0, 0.1]), np.eye(3), np.zeros(3))
+    m = CameraSim(CameraSimConfig(noise_px=1.0, quantum_px=1e-4), np.random.default_rng(0)).measure(
+        0, state
+    )
+    for a in (m.uv_px, m.duv_pxps):
+        np.testing.assert_allclose(a * 1e4, np.rint(a * 1e4), atol=1e-6)
+    assert np.max(np.abs(m.uv_px - m.uv_true_px)) > 1e-3  # the noise is still there
 
 
 def test_dropout_rate_and_determinism() -> None:
@@ -269,3 +279,15 @@ def test_texture_mapping_round_trip_and_content() -> None:
     assert grey(cx - d, cy - d) == CHECK_LIGHT
     assert grey(cx + d, cy - d) == CHECK_DARK
     assert grey(cx - d, cy + d) == CHECK_DARK
+
+
+def test_fast_texture_render_equals_the_pointwise_intensity() -> None:
+    from vislog.sim.pad import pad_intensity
+
+    pad = default_pad()
+    size = 300
+    tex = render_pad_texture(size, pad, supersample=1)
+    mapping = TextureMapping(size, pad.half_extent_m)
+    uu, vv = np.meshgrid(np.arange(size, dtype=float), np.arange(size, dtype=float))
+    xy = mapping.pad_from_pixel(np.stack([uu, vv], axis=-1))
+    np.testing.assert_array_equal(tex, pad_intensity(pad, xy[..., 0], xy[..., 1]).astype(np.uint8))

@@ -71,7 +71,7 @@ def test_attitude_aided_least_squares_is_exact_without_noise() -> None:
 
 
 def _noise_free(rate_hz: float = 30.0) -> CameraSimConfig:
-    return CameraSimConfig(noise_px=0.0, flow_noise_pxps=0.0, rate_hz=rate_hz)
+    return CameraSimConfig(noise_px=0.0, flow_noise_pxps=0.0, rate_hz=rate_hz, quantum_px=0.0)
 
 
 def test_vision_observer_is_exact_without_noise_and_logs_tracks() -> None:

@@ -214,6 +214,10 @@ class CameraSimConfig:
         Probability that a whole frame is lost (no features at all).
     min_depth_m : float
         Features closer than this along the optical axis are not seen, m.
+    quantum_px : float
+        The tracker reports pixels (px) and image velocities (px/s) rounded to this step
+        (default 1e-4, far below the noise; 0 disables). The logs then hold exactly the values
+        the estimators saw in the loop, so re-estimating a log reproduces the in-loop estimates.
     """
 
     camera: CameraModel = field(default_factory=default_camera)
@@ -225,6 +229,7 @@ class CameraSimConfig:
     dropout_prob: float = 0.0
     frame_dropout_prob: float = 0.0
     min_depth_m: float = 0.02
+    quantum_px: float = 1e-4
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
@@ -235,6 +240,8 @@ class CameraSimConfig:
             np.isfinite(self.flow_noise_pxps) and self.flow_noise_pxps >= 0
         ):
             raise ValueError(f"flow noise must be >= 0 px/s, got {self.flow_noise_pxps}")
+        if not (np.isfinite(self.quantum_px) and self.quantum_px >= 0):
+            raise ValueError(f"pixel quantum must be >= 0 px, got {self.quantum_px}")
         if not 0.0 <= self.dropout_prob < 1.0:
             raise ValueError(f"dropout probability must be in [0, 1), got {self.dropout_prob}")
         if not 0.0 <= self.frame_dropout_prob < 1.0:
@@ -362,7 +369,8 @@ class CameraSim:
         keep_frame = bool(self.rng.random() >= cfg.frame_dropout_prob)
         finite = np.all(np.isfinite(uv), axis=-1) & np.all(np.isfinite(duv), axis=-1)
         uv_safe = np.where(finite[:, None], uv, -1e9)
-        uv_meas = uv_safe + noise_uv
+        uv_meas = _quantize(uv_safe + noise_uv, cfg.quantum_px)
+        duv_meas = _quantize(duv + noise_duv, cfg.quantum_px)
         visible = (
             finite
             & (cfg.min_depth_m < Z)
@@ -378,10 +386,16 @@ class CameraSim:
             frame=frame,
             feature_id=self.pad.feature_ids[visible],
             uv_px=uv_meas[visible],
-            duv_pxps=(duv + noise_duv)[visible],
+            duv_pxps=duv_meas[visible],
             uv_true_px=uv[visible],
             duv_true_pxps=duv[visible],
         )
+
+
+def _quantize(a: FloatArray, quantum: float) -> FloatArray:
+    if quantum <= 0:
+        return a
+    return np.round(a / quantum) * quantum
 
 
 def make_reference(

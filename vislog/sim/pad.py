@@ -159,20 +159,33 @@ class TextureMapping:
         return np.array([[0.0, s, L * s - 0.5], [-s, 0.0, L * s - 0.5], [0.0, 0.0, 1.0]])
 
 
-def pad_intensity(pad: Pad, x: FloatArray, y: FloatArray) -> FloatArray:
-    """Grey level (0-255, float) of the pad surface at pad points ``x, y`` (m), any shape."""
-    img = np.full(np.broadcast(x, y).shape, float(BACKGROUND))
+def _h_intensity(x: FloatArray, y: FloatArray) -> FloatArray:
     ax, ay = np.abs(x), np.abs(y)
     in_h = (ax <= H_X1) & (((ay >= H_Y2) & (ay <= H_Y1)) | ((ax <= H_X2) & (ay <= H_Y2)))
-    img[in_h] = H_PAINT
+    return np.where(in_h, float(H_PAINT), float(BACKGROUND))
+
+
+def _paint_marker(
+    img: FloatArray, x: FloatArray, y: FloatArray, px: float, py: float, half: float
+) -> None:
+    dx, dy = x - px, y - py
+    inside = (np.abs(dx) <= half) & (np.abs(dy) <= half)
+    light = (dx >= 0) == (dy >= 0)
+    img[inside & light] = CHECK_LIGHT
+    img[inside & ~light] = CHECK_DARK
+
+
+def pad_intensity(pad: Pad, x: FloatArray, y: FloatArray) -> FloatArray:
+    """Grey level (0-255, float) of the pad surface at pad points ``x, y`` (m), any shape.
+
+    Background, the white "H", and a 2x2 checker (light in the ``(+x, +y)`` and ``(-x, -y)``
+    quadrants) of half-size ``marker_half_m`` around every X-corner feature.
+    """
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+    img = _h_intensity(x, y)
     for (px, py, _), half in zip(pad.points_w, pad.marker_half_m, strict=True):
-        if half <= 0:
-            continue
-        dx, dy = x - px, y - py
-        inside = (np.abs(dx) <= half) & (np.abs(dy) <= half)
-        light = (dx >= 0) == (dy >= 0)
-        img[inside & light] = CHECK_LIGHT
-        img[inside & ~light] = CHECK_DARK
+        if half > 0:
+            _paint_marker(img, x, y, float(px), float(py), float(half))
     return img
 
 
@@ -201,11 +214,27 @@ def render_pad_texture(
     mapping = TextureMapping(size_px, pad.half_extent_m)
     ss = max(1, int(supersample))
     offs = (np.arange(ss) + 0.5) / ss - 0.5
+    idx = np.arange(size_px, dtype=np.float64)
     acc = np.zeros((size_px, size_px))
-    cols = np.arange(size_px, dtype=np.float64)
+    s = mapping.px_per_m
+    L = pad.half_extent_m
     for dv in offs:
         for du in offs:
-            uu, vv = np.meshgrid(cols + du, cols + dv)
-            xy = mapping.pad_from_pixel(np.stack([uu, vv], axis=-1))
-            acc += pad_intensity(pad, xy[..., 0], xy[..., 1])
+            # Rows map to x, columns to y (separable): pad_from_pixel on the two axes.
+            xs = L - (idx + dv + 0.5) / s  # (N,) x of each row
+            ys = (idx + du + 0.5) / s - L  # (N,) y of each column
+            layer = _h_intensity(xs[:, None], ys[None, :])
+            for (px, py, _), half in zip(pad.points_w, pad.marker_half_m, strict=True):
+                if half <= 0:
+                    continue
+                # Only the rows and columns of the marker's bounding box.
+                r = np.nonzero(np.abs(xs - px) <= half)[0]
+                c = np.nonzero(np.abs(ys - py) <= half)[0]
+                if r.size == 0 or c.size == 0:
+                    continue
+                sub = layer[r[0] : r[-1] + 1, c[0] : c[-1] + 1]
+                _paint_marker(
+                    sub, xs[r[0] : r[-1] + 1, None], ys[None, c[0] : c[-1] + 1], px, py, half
+                )
+            acc += layer
     return np.clip(np.rint(acc / (ss * ss)), 0, 255).astype(np.uint8)

@@ -562,3 +562,56 @@ def used_estimate_errors(result: Any) -> dict[str, float | int]:
         (result.est_p_w_b, result.est_v_w, result.est_R_w_b, result.est_omega_b),
         (result.p_w_b, result.v_w, result.R_w_b, result.omega_b),
     )
+
+
+def flight_summary(result: Any, setup: VisionSetup, *, kind: str, seed: int) -> dict[str, Any]:
+    """The ``summary.json`` content of a run: touchdown, outcome, estimate errors, settings.
+
+    ``estimate_error`` compares the observer's own outputs with the truth at the same instants
+    (for ``truth``: the estimates the controller used); ``estimate_error_in_loop`` compares the
+    estimate the controller actually used at each recorded instant (the last output, predicted
+    to the control tick).
+    """
+    td = result.touchdown
+    touchdown = None
+    if td is not None:
+        touchdown = {
+            "time_s": float(td.time_s),
+            "position_m": [float(v) for v in td.position_m],
+            "vertical_speed_mps": float(td.vertical_speed_mps),
+            "tilt_deg": float(td.tilt_deg),
+            "horizontal_error_m": float(td.horizontal_error_m),
+            "success": bool(td.success),
+            "reason": str(td.reason),
+        }
+    in_loop = used_estimate_errors(result)
+    own = in_loop if setup.vision is None else estimate_errors(result, setup.vision.outputs)
+    cfg = setup.camera_config
+    sc = result.scenario
+    return {
+        "touchdown": touchdown,
+        "outcome": str(result.outcome),
+        "success": bool(result.success),
+        "observer": kind,
+        "estimate_error": own,
+        "estimate_error_in_loop": in_loop,
+        "n_frames": len(result.t_ns),
+        "n_observations": int(result.n_observations),
+        "n_dropouts": int(result.n_dropouts),
+        "simulation": {
+            "observer": kind,
+            "seed": int(seed),
+            "noise_px": float(cfg.noise_px),
+            "flow_noise_pxps": float(cfg.flow_sigma_pxps),
+            "feature_dropout_prob": float(cfg.dropout_prob),
+            "frame_dropout_prob": float(cfg.frame_dropout_prob),
+            "camera_hz": float(cfg.rate_hz),
+            "camera_f_px": float(cfg.camera.fx),
+            "image_size_px": [int(cfg.camera.width), int(cfg.camera.height)],
+            "pad_features": int(setup.pad.n_features),
+            "duration_s": float(sc.duration_s),
+            "start_offset_m": [float(v) for v in sc.start_offset_m],
+            "p_d_m": [float(v) for v in sc.p_d_m],
+            "psi0_rad": float(sc.psi0_rad),
+        },
+    }

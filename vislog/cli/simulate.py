@@ -1,0 +1,330 @@
+"""``vislog simulate``: a closed-loop vision-guided landing (paper Fig. 4) and its synthetic log.
+
+Only typer is imported at module level; numpy, the simulator, mcap and OpenCV are imported in
+the command body so that ``vislog --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from vislog.cli._common import echo_err, error_gate, stderr_is_terminal
+
+OBSERVERS = ("vision", "truth", "imu", "kalman")
+
+HELP = """Simulate a vision-guided helicopter landing and write its log with ground truth.
+
+The helicopter starts 7 m above and (2, 1) m off the pad, approaches the hover point 2 m above
+the pad, hovers, then descends at 0.4 m/s until the landing gear touches (Shakernia et al.,
+CDC 1999, Fig. 4). A simulated 640x480, f = 400 px camera at 30 Hz sees a 36-corner pad (an
+"H" plus texture corners) with Gaussian pixel noise (--noise-px) and image-velocity noise
+(--flow-noise); the observer (--observer) turns each frame into the state estimate the
+controller uses:
+
+  vision  the paper's planar estimators only (pose from the reference homography, velocities
+          from the differential estimate) [default]
+  truth   the true state (the camera is still simulated, for the log)
+  imu     attitude and rates from a simulated IMU, position and velocity from vision
+  kalman  a Kalman filter fusing the vision pose and velocity estimates
+
+SCENARIO is an optional TOML file with any keys of the scenario (docs/simulation.md), e.g.
+noise_px = 1.0 or start_offset_m = [2.0, 1.0, -5.0]; options given here override it. A seed
+gives the same run every time. A one-line verdict goes to stderr; the exit code is 0 whether or
+not the landing succeeded (see summary.json), 1 for bad input.
+
+Examples:
+
+  vislog simulate -o landing.mcap --seed 0
+
+  vislog simulate -o run.mcap --csv-dir run/ --noise-px 4 --observer kalman
+
+  vislog simulate my_scenario.toml -o run.mcap --video run.mp4
+
+  vislog simulate -o sample_data/landing.mcap --seed 0 --csv-dir sample_data/landing \\
+      --duration 30 --camera-hz 15
+
+With --csv-dir DIR, the flight can be re-estimated offline:
+
+  vislog estimate DIR/tracks.csv --calib DIR/camera.yaml --reference DIR/reference.yaml
+"""
+
+
+def _scenario(path: Path | None) -> tuple[Any, set[str]]:
+    """The scenario (defaults or TOML) and the keys the TOML file set."""
+    import tomllib
+
+    from vislog.errors import ConfigError
+    from vislog.sim.scenario import Scenario, scenario_from_mapping
+
+    if path is None:
+        return Scenario(), set()
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: scenario file not found; check the path") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory; give a scenario .toml file") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read scenario file ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc}); fix the file") from None
+    return scenario_from_mapping(data, source=str(path)), set(data)
+
+
+def _run(
+    scenario_path: Path | None,
+    out: str,
+    seed: int | None,
+    noise_px: float | None,
+    flow_noise: float | None,
+    csv_dir: Path | None,
+    duration: float | None,
+    observer: str,
+    camera_hz: float | None,
+    feature_dropout: float,
+    video: Path | None,
+) -> None:
+    import numpy as np
+
+    from vislog.errors import ConfigError, UsageError
+    from vislog.io.sim_outputs import (
+        CameraRenderer,
+        reference_png,
+        write_csv_dir,
+        write_sim_mcap,
+        write_video,
+    )
+    from vislog.sim.camera_sim import tracklog_from_frames
+    from vislog.sim.closed_loop import run_closed_loop
+    from vislog.sim.vision import build_observer, flight_summary, shadow_frames
+
+    if observer not in OBSERVERS:
+        raise UsageError(f"--observer must be one of {', '.join(OBSERVERS)}, got {observer!r}")
+    for name, value, lo in (
+        ("--noise-px", noise_px, 0.0),
+        ("--flow-noise", flow_noise, 0.0),
+        ("--duration", duration, None),
+        ("--camera-hz", camera_hz, None),
+    ):
+        if value is None:
+            continue
+        if not math.isfinite(value) or (value < lo if lo is not None else value <= 0):
+            bound = ">= 0" if lo is not None else "> 0"
+            raise UsageError(f"{name} must be a finite number {bound}, got {value}")
+    if not 0.0 <= feature_dropout < 1.0:
+        raise UsageError(f"--feature-dropout must be in [0, 1), got {feature_dropout}")
+    if video is not None and video.suffix.lower() != ".mp4":
+        raise UsageError(f"--video must name an .mp4 file, got {video}")
+    if not out:
+        raise UsageError("give the output log with -o/--out, e.g. -o landing.mcap (see --help)")
+    if out != "-" and Path(out).is_dir():
+        raise UsageError(f"-o/--out {out} is a directory; give a file name such as landing.mcap")
+
+    scenario, toml_keys = _scenario(scenario_path)
+    overrides: dict[str, Any] = {}
+    if seed is not None:
+        overrides["seed"] = int(seed)
+    if noise_px is not None:
+        overrides["noise_px"] = float(noise_px)
+    if duration is not None:
+        overrides["duration_s"] = float(duration)
+    if camera_hz is not None:
+        overrides["camera_hz"] = float(camera_hz)
+    # Image-velocity noise: the option, else the TOML's flow_noise_pxps, else noise_px in px/s
+    # (vislog.sim.camera_sim explains this default).
+    if flow_noise is not None:
+        flow = float(flow_noise)
+    elif "flow_noise_pxps" in toml_keys:
+        flow = float(scenario.flow_noise_pxps)
+    else:
+        flow = float(overrides.get("noise_px", scenario.noise_px))
+    overrides["flow_noise_pxps"] = flow
+    try:
+        scenario = dataclasses.replace(scenario, **overrides)
+    except ValueError as exc:
+        raise ConfigError(f"scenario: {exc}") from None
+
+    setup = build_observer(
+        observer,
+        scenario,
+        seed=scenario.seed,
+        flow_noise_pxps=flow,
+        feature_dropout_prob=feature_dropout,
+    )
+
+    if stderr_is_terminal():
+        from rich.console import Console
+        from rich.progress import Progress
+
+        with Progress(console=Console(stderr=True), transient=True) as bar:
+            task = bar.add_task("simulating", total=1.0)
+            result = run_closed_loop(
+                scenario, setup.observer, progress=lambda f: bar.update(task, completed=f)
+            )
+    else:
+        result = run_closed_loop(scenario, setup.observer)
+
+    if setup.vision is not None:
+        tracks = setup.vision.tracks()
+        outputs = setup.vision.outputs
+        vision_cols = setup.vision.estimate_columns()
+    else:
+        assert setup.shadow_camera is not None
+        tracks = tracklog_from_frames(shadow_frames(setup.shadow_camera, result))
+        outputs = None
+        vision_cols = {}
+    status = None
+    if vision_cols:
+        status = (vision_cols["frame"], vision_cols["pose_status"], vision_cols["velocity_status"])
+    summary = flight_summary(result, setup, kind=observer, seed=scenario.seed)
+
+    camera = setup.camera_config.camera
+    renderer = CameraRenderer(camera, setup.pad)
+    ref_png = reference_png(renderer, setup.reference)
+    write_sim_mcap(
+        out,
+        result=result,
+        tracks=tracks,
+        camera=camera,
+        reference=setup.reference,
+        outputs=outputs,
+        estimate_status=status,
+        summary=summary,
+        reference_image=ref_png,
+    )
+    if csv_dir is not None:
+        if csv_dir.exists() and not csv_dir.is_dir():
+            raise UsageError(f"--csv-dir {csv_dir} exists and is not a folder")
+        write_csv_dir(
+            csv_dir,
+            result=result,
+            tracks=tracks,
+            camera=camera,
+            reference=setup.reference,
+            outputs=outputs,
+            vision_columns=vision_cols,
+            summary=summary,
+            reference_image=ref_png,
+        )
+    if video is not None:
+        from vislog.io.atomic import atomic_output
+
+        rng = np.random.default_rng(np.random.SeedSequence([int(scenario.seed), 7]))
+        write_video(
+            video,
+            result,
+            renderer,
+            R_b_c=setup.camera_config.R_b_c,
+            p_b_c=setup.camera_config.p_b_c,
+            rate_hz=setup.camera_config.rate_hz,
+            rng=rng,
+        )
+        with atomic_output(video.with_name(video.stem + "_reference.png")) as fh:
+            fh.write(ref_png)
+    echo_err(_verdict(summary, out, csv_dir, video))
+
+
+def _verdict(summary: dict[str, Any], out: str, csv_dir: Path | None, video: Path | None) -> str:
+    td = summary["touchdown"]
+    err = summary["estimate_error"]
+    if td is None:
+        head = f"no touchdown ({summary['outcome']})"
+    else:
+        word = "landed" if td["success"] else "FAILED landing"
+        head = (
+            f"{word} at t = {td['time_s']:.2f} s: {td['horizontal_error_m']:.3f} m from the pad "
+            f"centre, {td['vertical_speed_mps']:.2f} m/s down, tilt {td['tilt_deg']:.1f} deg"
+        )
+        if not td["success"]:
+            head += f" ({td['reason']})"
+    errs = (
+        f"{summary['observer']} estimate RMS error {err['position_rms_m']:.3f} m, "
+        f"{err['velocity_rms_mps']:.3f} m/s, {err['attitude_rms_deg']:.2f} deg"
+    )
+    wrote = [out if out != "-" else "stdout"]
+    if csv_dir is not None:
+        wrote.append(f"{csv_dir}/")
+    if video is not None:
+        wrote.append(str(video))
+    return f"vislog simulate: {head}; {errs}; wrote {', '.join(wrote)}"
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``simulate`` command to the ``vislog`` app."""
+
+    @app.command("simulate", help=HELP, no_args_is_help=False)
+    def simulate(
+        scenario: Annotated[
+            Path | None,
+            typer.Argument(help="Scenario TOML file (optional; defaults: the paper's Fig. 4)."),
+        ] = None,
+        out: Annotated[
+            str, typer.Option("-o", "--out", help="Output MCAP log ('-' for stdout). Required.")
+        ] = "",
+        seed: Annotated[
+            int | None, typer.Option("--seed", min=0, help="Seed of all noise [default: 0].")
+        ] = None,
+        noise_px: Annotated[
+            float | None,
+            typer.Option("--noise-px", help="Pixel noise std, px [default: 2, the paper's]."),
+        ] = None,
+        flow_noise: Annotated[
+            float | None,
+            typer.Option(
+                "--flow-noise",
+                help="Image-velocity noise std, px/s [default: the --noise-px value, in px/s].",
+            ),
+        ] = None,
+        csv_dir: Annotated[
+            Path | None,
+            typer.Option(
+                "--csv-dir",
+                help="Also write truth.csv, tracks.csv, camera.yaml, reference.yaml, "
+                "estimates.csv and summary.json here.",
+            ),
+        ] = None,
+        duration: Annotated[
+            float | None,
+            typer.Option("--duration", help="Simulated time limit, s [default: 30]."),
+        ] = None,
+        observer: Annotated[
+            str,
+            typer.Option(
+                "--observer", help="State source of the controller: " + "|".join(OBSERVERS)
+            ),
+        ] = "vision",
+        camera_hz: Annotated[
+            float | None,
+            typer.Option("--camera-hz", help="Camera (and log) rate, Hz [default: 30]."),
+        ] = None,
+        feature_dropout: Annotated[
+            float,
+            typer.Option("--feature-dropout", help="Probability a feature is missing per frame."),
+        ] = 0.0,
+        video: Annotated[
+            Path | None,
+            typer.Option(
+                "--video", help="Also render the camera video (.mp4, mp4v) + reference PNG."
+            ),
+        ] = None,
+    ) -> None:
+        with error_gate():
+            _run(
+                scenario,
+                out,
+                seed,
+                noise_px,
+                flow_noise,
+                csv_dir,
+                duration,
+                observer,
+                camera_hz,
+                feature_dropout,
+                video,
+            )

@@ -1,0 +1,386 @@
+"""Files of a simulated landing (``vislog simulate``): MCAP log, CSV folder, summary, video.
+
+Everything is written atomically (temporary file, then rename) through :mod:`vislog.io.atomic`.
+
+MCAP (:func:`vislog.io.mcap_log.write_log`): ``/vislog/tracks`` (measured pixels and image
+velocities), ``/camera/calibration``, ``/vislog/reference`` (+ the rendered reference image as
+the PNG attachment ``pad_reference.png``), ``/vislog/truth/pose|twist``,
+``/vislog/estimate/pose|twist`` (the in-loop observer outputs), ``/vislog/estimate/status``
+(the planar estimator's per-frame status, when the observer used it), ``/vislog/controls``,
+and the metadata records ``touchdown`` and ``simulation``.
+
+CSV folder: ``truth.csv`` (``t_s, x_m, y_m, z_m, qw, qx, qy, qz, vx_mps, vy_mps, vz_mps,
+wx_radps, wy_radps, wz_radps``: body pose in ``w``, velocities in the body frame, camera rate),
+``tracks.csv``, ``camera.yaml``, ``reference.yaml`` + ``reference.png``, ``estimates.csv`` (the
+in-loop estimates, truth.csv's columns plus ``valid``), ``vision_estimates.csv`` (the planar
+estimator's own table, as ``vislog estimate`` writes it; only for observers that use it) and
+``summary.json``.
+
+Video: the pad texture seen through the simulated camera along the true trajectory (ray-cast
+with :func:`cv2.remap`, so lens distortion is honoured), mild Gaussian blur and sensor noise,
+``mp4v`` at the camera rate, plus the reference image ``<stem>_reference.png``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import orjson
+from numpy.typing import NDArray
+
+from vislog.data import Reference, TrackLog, Trajectory
+from vislog.geometry.camera import CameraModel
+from vislog.geometry.so3 import quat_wxyz_from_matrix
+from vislog.io.atomic import atomic_output
+from vislog.sim.camera_sim import camera_pose
+from vislog.sim.observer import StateEstimate
+from vislog.sim.pad import Pad, TextureMapping, render_pad_texture
+
+__all__ = [
+    "CameraRenderer",
+    "estimate_columns",
+    "estimate_trajectory",
+    "truth_columns",
+    "truth_trajectory",
+    "write_csv_dir",
+    "write_json",
+    "write_sim_mcap",
+    "write_video",
+]
+
+#: Grey level outside the pad texture (ground around the pad).
+GROUND_GREY = 110
+
+_TRUTH_KEYS = (
+    "t_s", "x_m", "y_m", "z_m", "qw", "qx", "qy", "qz",
+    "vx_mps", "vy_mps", "vz_mps", "wx_radps", "wy_radps", "wz_radps",
+)  # fmt: skip
+
+
+def truth_trajectory(result: Any) -> Trajectory:
+    """The recorded truth of a :class:`~vislog.sim.closed_loop.SimResult` (camera rate)."""
+    return Trajectory(
+        t_ns=result.t_ns,
+        p_w_b=result.p_w_b,
+        q_w_b=result.q_w_b,
+        v_b=result.v_b,
+        omega_b=result.omega_b,
+    )
+
+
+def estimate_trajectory(outputs: list[StateEstimate]) -> Trajectory:
+    """The in-loop observer outputs as a trajectory (``v_b = R_w_b^T v_w``)."""
+    if not outputs:
+        z = np.zeros((0, 3))
+        return Trajectory(
+            t_ns=np.zeros(0, dtype=np.int64), p_w_b=z, q_w_b=np.zeros((0, 4)), v_b=z, omega_b=z
+        )
+    R = np.array([o.R_w_b for o in outputs])
+    v_w = np.array([o.v_w for o in outputs])
+    return Trajectory(
+        t_ns=np.array([o.t_ns for o in outputs], dtype=np.int64),
+        p_w_b=np.array([o.p_w_b for o in outputs]),
+        q_w_b=np.asarray(quat_wxyz_from_matrix(R)),
+        v_b=np.einsum("nji,nj->ni", R, v_w),
+        omega_b=np.array([o.omega_b for o in outputs]),
+    )
+
+
+def _pose_columns(traj: Trajectory) -> dict[str, NDArray[Any]]:
+    cols: dict[str, NDArray[Any]] = {"t_s": traj.t_ns * 1e-9}
+    for i, k in enumerate(("x_m", "y_m", "z_m")):
+        cols[k] = traj.p_w_b[:, i]
+    for i, k in enumerate(("qw", "qx", "qy", "qz")):
+        cols[k] = traj.q_w_b[:, i]
+    assert traj.v_b is not None and traj.omega_b is not None
+    for i, k in enumerate(("vx_mps", "vy_mps", "vz_mps")):
+        cols[k] = traj.v_b[:, i]
+    for i, k in enumerate(("wx_radps", "wy_radps", "wz_radps")):
+        cols[k] = traj.omega_b[:, i]
+    return cols
+
+
+def truth_columns(result: Any) -> dict[str, NDArray[Any]]:
+    """``truth.csv``: body pose in ``w`` and body-frame velocities at the camera rate."""
+    cols = _pose_columns(truth_trajectory(result))
+    assert tuple(cols) == _TRUTH_KEYS
+    return cols
+
+
+def estimate_columns(outputs: list[StateEstimate]) -> dict[str, NDArray[Any]]:
+    """``estimates.csv``: the observer outputs with truth.csv's columns plus ``valid``."""
+    cols = _pose_columns(estimate_trajectory(outputs))
+    cols["valid"] = np.array([bool(o.valid) for o in outputs], dtype=bool)
+    return cols
+
+
+def write_json(path: str | os.PathLike[str], data: Mapping[str, Any]) -> None:
+    """Write ``data`` as indented JSON (NaN/inf as ``null``), atomically."""
+    with atomic_output(path) as fh:
+        fh.write(orjson.dumps(_jsonable(data), option=orjson.OPT_INDENT_2) + b"\n")
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, Mapping):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, np.bool_ | bool):
+        return bool(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, float | np.floating):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    return x
+
+
+# --------------------------------------------------------------------------------------------
+# Rendering
+
+
+class CameraRenderer:
+    """Renders the pad texture as seen by a camera in the pad frame (grayscale, uint8).
+
+    Each image pixel is back-projected (undistorted ray), intersected with the pad plane
+    ``z = 0`` and looked up in a texture pyramid level chosen by the ground footprint of a
+    pixel (a poor man's mip-map against aliasing); :func:`cv2.remap` does the bilinear lookup.
+
+    Parameters
+    ----------
+    camera : CameraModel
+    pad : Pad
+    texture_px : int
+        Side of the finest texture level, px (default 4096: 0.9 mm per texel on the 3.6 m pad).
+    """
+
+    def __init__(self, camera: CameraModel, pad: Pad, texture_px: int = 4096) -> None:
+        import cv2
+
+        self.camera = camera
+        self.pad = pad
+        level0 = render_pad_texture(texture_px, pad, supersample=2)
+        self.levels: list[NDArray[np.uint8]] = [level0]
+        while self.levels[-1].shape[0] > 64:
+            self.levels.append(np.asarray(cv2.pyrDown(self.levels[-1]), dtype=np.uint8))
+        self.texture_px = texture_px
+        W, H = camera.width, camera.height
+        uu, vv = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+        xy = camera.normalized_from_pixel(np.stack([uu, vv], axis=-1))
+        self.rays_c = np.concatenate([xy, np.ones((H, W, 1))], axis=-1)  # (H, W, 3)
+
+    def render(self, p_w_c: NDArray[np.float64], R_w_c: NDArray[np.float64]) -> NDArray[np.uint8]:
+        """The noise-free image ``(height, width)`` from the camera pose ``(p_w_c, R_w_c)``."""
+        import cv2
+
+        rays = self.rays_c @ R_w_c.T  # (H, W, 3) in w
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = -p_w_c[2] / rays[..., 2]
+        hit = np.isfinite(t) & (t > 0)
+        t = np.where(hit, t, 0.0)
+        x = p_w_c[0] + t * rays[..., 0]
+        y = p_w_c[1] + t * rays[..., 1]
+        # Ground size of one image pixel at the image centre -> pyramid level.
+        height = max(-float(p_w_c[2]), 1e-3)
+        ground_px_m = height / float(self.camera.fx)
+        texel_m = 2.0 * self.pad.half_extent_m / self.texture_px
+        level = int(
+            np.clip(np.floor(np.log2(max(ground_px_m / texel_m, 1.0))), 0, len(self.levels) - 1)
+        )
+        tex = self.levels[level]
+        mapping = TextureMapping(tex.shape[0], self.pad.half_extent_m)
+        uv = mapping.pixel_from_pad(np.stack([x, y], axis=-1))
+        map_u = np.where(hit, uv[..., 0], -1e4).astype(np.float32)
+        map_v = np.where(hit, uv[..., 1], -1e4).astype(np.float32)
+        out = cv2.remap(
+            tex,
+            map_u,
+            map_v,
+            interpolation=cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=GROUND_GREY,
+        )
+        return np.asarray(out, dtype=np.uint8)
+
+
+def reference_png(renderer: CameraRenderer, reference: Reference) -> bytes:
+    """The reference image (noise-free view from ``c0``) encoded as PNG."""
+    import cv2
+
+    assert reference.p_w_c0 is not None and reference.R_w_c0 is not None
+    img = renderer.render(reference.p_w_c0, reference.R_w_c0)
+    ok, buf = cv2.imencode(".png", img)
+    if not ok:
+        raise RuntimeError("OpenCV could not encode the reference image as PNG")
+    return bytes(buf.tobytes())
+
+
+def write_video(
+    path: str | os.PathLike[str],
+    result: Any,
+    renderer: CameraRenderer,
+    *,
+    R_b_c: NDArray[np.float64],
+    p_b_c: NDArray[np.float64],
+    rate_hz: float,
+    rng: np.random.Generator,
+    blur_sigma_px: float = 0.7,
+    noise_grey: float = 2.0,
+    progress: Callable[[int, int], None] | None = None,
+) -> None:
+    """Write the camera video of a run (``mp4v``) atomically.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        ``.mp4`` file.
+    result : SimResult
+        Its camera-rate truth gives the camera poses.
+    renderer : CameraRenderer
+    R_b_c, p_b_c : camera mount.
+    rate_hz : float
+        Frame rate of the video (the camera rate).
+    rng : numpy.random.Generator
+        Sensor noise (``noise_grey`` grey levels std after a ``blur_sigma_px`` Gaussian blur).
+    """
+    import tempfile
+
+    import cv2
+
+    from vislog.errors import InputError
+
+    target = Path(path)
+    if not target.parent.is_dir():
+        raise InputError(f"cannot write {target}: directory {target.parent} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".mp4", dir=target.parent)
+    os.close(fd)
+    try:
+        size = (renderer.camera.width, renderer.camera.height)
+        writer = cv2.VideoWriter(tmp, cv2.VideoWriter.fourcc(*"mp4v"), float(rate_hz), size, False)
+        if not writer.isOpened():
+            raise InputError(f"cannot write {target}: OpenCV has no mp4v video encoder here")
+        n = len(result.t_ns)
+        for i in range(n):
+            p_w_c, R_w_c = camera_pose(result.p_w_b[i], result.R_w_b[i], R_b_c, p_b_c)
+            img = renderer.render(p_w_c, R_w_c).astype(np.float32)
+            if blur_sigma_px > 0:
+                img = np.asarray(cv2.GaussianBlur(img, (0, 0), blur_sigma_px), dtype=np.float32)
+            img = img + rng.standard_normal(img.shape).astype(np.float32) * noise_grey
+            writer.write(np.clip(np.rint(img), 0, 255).astype(np.uint8))
+            if progress is not None:
+                progress(i + 1, n)
+        writer.release()
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+# --------------------------------------------------------------------------------------------
+# Writers
+
+
+def _controls(result: Any) -> dict[str, NDArray[Any]]:
+    return {
+        "t_ns": result.u_t_ns,
+        "T_M_N": result.T_M_N,
+        "T_T_N": result.T_T_N,
+        "a1s_rad": result.a1s_rad,
+        "b1s_rad": result.b1s_rad,
+    }
+
+
+def touchdown_metadata(summary: Mapping[str, Any]) -> dict[str, str]:
+    """The ``touchdown`` metadata record (strings) from a summary's ``touchdown`` entry."""
+    td = summary.get("touchdown")
+    if td is None:
+        return {"success": "false", "outcome": str(summary.get("outcome", ""))}
+    out = {k: str(v) for k, v in td.items() if not isinstance(v, list)}
+    x, y, z = td["position_m"]
+    out.update({"x_m": repr(float(x)), "y_m": repr(float(y)), "z_m": repr(float(z))})
+    out["success"] = "true" if td["success"] else "false"
+    return out
+
+
+def write_sim_mcap(
+    path: str | os.PathLike[str],
+    *,
+    result: Any,
+    tracks: TrackLog,
+    camera: CameraModel,
+    reference: Reference,
+    outputs: list[StateEstimate] | None,
+    estimate_status: tuple[NDArray[Any], NDArray[Any], NDArray[Any]] | None,
+    summary: Mapping[str, Any],
+    reference_image: bytes | None,
+) -> None:
+    """Write the simulation log (module docstring for the topics)."""
+    from vislog.io.mcap_log import write_log
+
+    sim_md = {str(k): str(v) for k, v in summary.get("simulation", {}).items()}
+    write_log(
+        path,
+        tracks=tracks,
+        camera=camera,
+        reference=reference,
+        truth=truth_trajectory(result),
+        estimates=None if outputs is None else estimate_trajectory(outputs),
+        estimate_status=estimate_status,
+        controls=_controls(result),
+        metadata={"touchdown": touchdown_metadata(summary), "simulation": sim_md},
+        reference_image_png=reference_image,
+    )
+
+
+def write_csv_dir(
+    directory: str | os.PathLike[str],
+    *,
+    result: Any,
+    tracks: TrackLog,
+    camera: CameraModel,
+    reference: Reference,
+    outputs: list[StateEstimate] | None,
+    vision_columns: Mapping[str, NDArray[Any]] | None,
+    summary: Mapping[str, Any],
+    reference_image: bytes | None,
+) -> list[Path]:
+    """Write the CSV folder (module docstring); returns the files written."""
+    from vislog.io.calibration import write_camera_yaml
+    from vislog.io.reference import write_reference_yaml
+    from vislog.io.tables import write_table
+    from vislog.io.tracks_csv import write_tracks_csv
+
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    written = []
+    write_table(d / "truth.csv", truth_columns(result), "csv")
+    written.append(d / "truth.csv")
+    write_tracks_csv(d / "tracks.csv", tracks)
+    written.append(d / "tracks.csv")
+    write_camera_yaml(d / "camera.yaml", camera)
+    written.append(d / "camera.yaml")
+    image = None
+    if reference_image is not None:
+        with atomic_output(d / "reference.png") as fh:
+            fh.write(reference_image)
+        written.append(d / "reference.png")
+        image = "reference.png"
+    write_reference_yaml(d / "reference.yaml", reference, image=image)
+    written.append(d / "reference.yaml")
+    if outputs is not None:
+        write_table(d / "estimates.csv", estimate_columns(outputs), "csv")
+        written.append(d / "estimates.csv")
+    if vision_columns:
+        write_table(d / "vision_estimates.csv", vision_columns, "csv")
+        written.append(d / "vision_estimates.csv")
+    write_json(d / "summary.json", summary)
+    written.append(d / "summary.json")
+    return written
