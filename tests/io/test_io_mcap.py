@@ -528,3 +528,26 @@ def test_logdata_is_frozen() -> None:
     log = LogData()
     with pytest.raises(AttributeError):
         log.truncated = True  # type: ignore[misc]
+
+
+def test_status_rows_of_frames_without_tracks_get_interpolated_times(tmp_path: Path) -> None:
+    # Frames 0, 1, 3, 4 have observations at 10 ms spacing; frames 2 and 5 have none.
+    tracks = TrackLog(
+        t_ns=[100, 110, 130, 140],
+        frame=[0, 1, 3, 4],
+        feature_id=[0, 0, 0, 0],
+        u_px=[1.0, 2, 3, 4],
+        v_px=[1.0, 2, 3, 4],
+    )
+    frames = np.arange(6)
+    write_log(
+        tmp_path / "s.mcap",
+        tracks=tracks,
+        estimate_status=(frames, np.array(["ok"] * 6), np.array(["no_velocities"] * 6)),
+    )
+    with (tmp_path / "s.mcap").open("rb") as fh:
+        got = {
+            json.loads(m.data)["frame"]: m.log_time
+            for _, _, m in make_reader(fh).iter_messages(topics=["/vislog/estimate/status"])
+        }
+    assert got == {0: 100, 1: 110, 2: 120, 3: 130, 4: 140, 5: 150}

@@ -38,7 +38,7 @@ import math
 import os
 import struct
 import sys
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -418,17 +418,36 @@ def _reference_payload(ref: Reference, t_ns: int, image_name: str | None) -> byt
 def _frame_times(
     frames: np.ndarray, tracks: TrackLog | None, estimates: Trajectory | None
 ) -> np.ndarray:
-    """Time stamps of the status rows: from the tracks' frames, else the estimates' times."""
+    """Time stamps (ns) of per-frame status rows.
+
+    Frames that have observations take the tracks' time; if some have none, the estimates'
+    times are used when they match the rows 1:1, else the missing frames' times are
+    interpolated (extrapolated linearly at the ends) from the tracks' frame -> time map.
+    """
     if tracks is not None and tracks.n_observations:
         uf, idx = np.unique(tracks.frame, return_index=True)
-        pos = np.searchsorted(uf, frames)
-        pos_c = np.clip(pos, 0, uf.size - 1)
-        if np.all(uf[pos_c] == frames):
-            return np.asarray(tracks.t_ns[idx][pos_c], dtype=np.int64)
+        tf = tracks.t_ns[idx]
+        pos = np.clip(np.searchsorted(uf, frames), 0, uf.size - 1)
+        hit = uf[pos] == frames
+        if np.all(hit):
+            return np.asarray(tf[pos], dtype=np.int64)
+        if estimates is not None and len(estimates) == frames.shape[0]:
+            return estimates.t_ns
+        out = np.asarray(tf[pos], dtype=np.int64).copy()
+        miss = ~hit
+        if uf.size == 1:
+            raise ValueError("estimate_status has frames without tracks and no time base for them")
+        fx, tx = uf.astype(np.float64), tf.astype(np.float64)
+        t_miss = np.interp(frames[miss], fx, tx)
+        lo, hi = frames[miss] < fx[0], frames[miss] > fx[-1]
+        t_miss[lo] = tx[0] + (frames[miss][lo] - fx[0]) * (tx[1] - tx[0]) / (fx[1] - fx[0])
+        t_miss[hi] = tx[-1] + (frames[miss][hi] - fx[-1]) * (tx[-1] - tx[-2]) / (fx[-1] - fx[-2])
+        out[miss] = np.rint(t_miss).astype(np.int64)
+        return out
     if estimates is not None and len(estimates) == frames.shape[0]:
         return estimates.t_ns
     raise ValueError(
-        "estimate_status frames must be frames of the tracks (or match the estimates 1:1)"
+        "estimate_status needs tracks (its frames' times) or estimates that match it 1:1"
     )
 
 
@@ -1459,9 +1478,3 @@ def log_info(source: str | os.PathLike[str] | IO[bytes] | bytes) -> dict[str, An
         ],
         "metadata": dict(scan.metadata),
     }
-
-
-def iter_topics(log: LogData, names: Iterable[str]) -> Sequence[TopicInfo]:
-    """The :class:`TopicInfo` of the given topic names that exist in ``log``."""
-    wanted = set(names)
-    return [t for t in log.topics if t.topic in wanted]
