@@ -27,7 +27,8 @@ def _scene(seed: int, n_points: int):
     sc = discrete_scene(rng, n_points)
     assume(sc is not None)
     assert sc is not None
-    assume(min_triangle_area(sc.x) > 2e-3)
+    # Thin triangles in either image make the exact data ill-conditioned beyond 1e-8.
+    assume(min_triangle_area(sc.x) > 2e-3 and min_triangle_area(sc.x0) > 2e-3)
     return sc
 
 

@@ -158,3 +158,119 @@ def sym_eig3(S: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 def safe_sqrt(a: FloatArray) -> FloatArray:
     return np.sqrt(np.maximum(a, 0.0))
+
+
+def point_moments(
+    w: FloatArray, a: FloatArray, b: FloatArray, x: FloatArray, y: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Weighted moment matrices of ``q = (x, y, 1)``: ``sum_j c_j q_j q_j^T`` for four weights.
+
+    Returns ``Q1, Qa, Qb, Qr`` (each ``(F, 3, 3)``) for ``c = w, w a, w b, w (a² + b²)``. With
+    ``s0 = (0, -1, b)``, ``s1 = (1, 0, -a)`` the normal matrix of the rows ``hat((a, b, 1)) M q``
+    is ``sum_j (s0 s0^T + s1 s1^T) ⊗ q q^T = [[Q1, 0, -Qa], [0, Q1, -Qb], [-Qa, -Qb, Qr]]``.
+    One stacked matmul ``(F, 4, N) @ (F, N, 6)`` computes all of them.
+    """
+    F, N = x.shape
+    Wt = np.empty((F, 4, N))
+    Wt[:, 0] = w
+    Wt[:, 1] = w * a
+    Wt[:, 2] = w * b
+    Wt[:, 3] = w * (a * a + b * b)
+    P = np.empty((F, N, 6))
+    P[..., 0] = x * x
+    P[..., 1] = x * y
+    P[..., 2] = x
+    P[..., 3] = y * y
+    P[..., 4] = y
+    P[..., 5] = 1.0
+    m = Wt @ P  # (F, 4, 6)
+    Q = np.empty((F, 4, 3, 3))
+    Q[..., 0, 0] = m[..., 0]
+    Q[..., 0, 1] = Q[..., 1, 0] = m[..., 1]
+    Q[..., 0, 2] = Q[..., 2, 0] = m[..., 2]
+    Q[..., 1, 1] = m[..., 3]
+    Q[..., 1, 2] = Q[..., 2, 1] = m[..., 4]
+    Q[..., 2, 2] = m[..., 5]
+    return Q[:, 0], Q[:, 1], Q[:, 2], Q[:, 3]
+
+
+def inv3(M: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Inverse and determinant of ``(F, 3, 3)`` stacks by the adjugate (elementwise, no LAPACK)."""
+    adj = adjugate3(M)
+    det = np.einsum("fi,fi->f", M[:, 0, :], adj[:, :, 0])
+    safe = np.where(det != 0, det, np.finfo(float).tiny)
+    return adj / safe[:, None, None], det
+
+
+def adjugate3(M: FloatArray) -> FloatArray:
+    """Adjugate (transposed cofactor matrix) of ``(F, 3, 3)`` stacks."""
+    a = M
+    adj = np.empty_like(M)
+    adj[:, 0, 0] = a[:, 1, 1] * a[:, 2, 2] - a[:, 1, 2] * a[:, 2, 1]
+    adj[:, 0, 1] = a[:, 0, 2] * a[:, 2, 1] - a[:, 0, 1] * a[:, 2, 2]
+    adj[:, 0, 2] = a[:, 0, 1] * a[:, 1, 2] - a[:, 0, 2] * a[:, 1, 1]
+    adj[:, 1, 0] = a[:, 1, 2] * a[:, 2, 0] - a[:, 1, 0] * a[:, 2, 2]
+    adj[:, 1, 1] = a[:, 0, 0] * a[:, 2, 2] - a[:, 0, 2] * a[:, 2, 0]
+    adj[:, 1, 2] = a[:, 0, 2] * a[:, 1, 0] - a[:, 0, 0] * a[:, 1, 2]
+    adj[:, 2, 0] = a[:, 1, 0] * a[:, 2, 1] - a[:, 1, 1] * a[:, 2, 0]
+    adj[:, 2, 1] = a[:, 0, 1] * a[:, 2, 0] - a[:, 0, 0] * a[:, 2, 1]
+    adj[:, 2, 2] = a[:, 0, 0] * a[:, 1, 1] - a[:, 0, 1] * a[:, 1, 0]
+    return adj
+
+
+def sym3_eigvals(S: FloatArray) -> FloatArray:
+    """Eigenvalues of symmetric ``(F, 3, 3)`` stacks, ascending, in closed form (Smith 1961)."""
+    q = np.trace(S, axis1=1, axis2=2) / 3.0
+    p1 = S[:, 0, 1] ** 2 + S[:, 0, 2] ** 2 + S[:, 1, 2] ** 2
+    d0 = S[:, 0, 0] - q
+    d1 = S[:, 1, 1] - q
+    d2 = S[:, 2, 2] - q
+    p2 = d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * p1
+    p = np.sqrt(p2 / 6.0)
+    ps = np.where(p > 0, p, 1.0)
+    Bm = (S - q[:, None, None] * np.eye(3)) / ps[:, None, None]
+    r = (
+        Bm[:, 0, 0] * (Bm[:, 1, 1] * Bm[:, 2, 2] - Bm[:, 1, 2] * Bm[:, 2, 1])
+        - Bm[:, 0, 1] * (Bm[:, 1, 0] * Bm[:, 2, 2] - Bm[:, 1, 2] * Bm[:, 2, 0])
+        + Bm[:, 0, 2] * (Bm[:, 1, 0] * Bm[:, 2, 1] - Bm[:, 1, 1] * Bm[:, 2, 0])
+    ) / 2.0
+    phi = np.arccos(np.clip(r, -1.0, 1.0)) / 3.0
+    e1 = q + 2.0 * p * np.cos(phi)
+    e3 = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    e2 = 3.0 * q - e1 - e3
+    return np.stack([e3, e2, e1], axis=1)
+
+
+def sym3_null_vector(S: FloatArray) -> FloatArray:
+    """Unit vector spanning the (near-)null space of a rank-2 symmetric ``(F, 3, 3)`` stack.
+
+    The adjugate of a rank-2 symmetric matrix is ``c v v^T`` with ``v`` its null vector; the
+    largest column is taken, then sharpened by one power step with the adjugate.
+    """
+    adj = adjugate3(S)
+    norms = np.einsum("fij,fij->fj", adj, adj)
+    k = np.argmax(norms, axis=1)
+    v = np.take_along_axis(adj, k[:, None, None], axis=2)[..., 0]
+    v = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-300)
+    v = (adj @ v[..., None])[..., 0]
+    return v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-300)
+
+
+def matvec(M: FloatArray, v: FloatArray) -> FloatArray:
+    """``M @ v`` for stacks ``(F, n, n)``, ``(F, n)``."""
+    return (M @ v[..., None])[..., 0]
+
+
+def spread_ratio(xn: FloatArray, w: FloatArray) -> FloatArray:
+    """Smallest/largest eigenvalue of the 2×2 scatter of centred points; ``(F,)``.
+
+    0 for collinear points, 1 for an isotropic spread (closed form, no LAPACK).
+    """
+    sxx = np.einsum("fn,fn->f", w, xn[..., 0] * xn[..., 0])
+    syy = np.einsum("fn,fn->f", w, xn[..., 1] * xn[..., 1])
+    sxy = np.einsum("fn,fn->f", w, xn[..., 0] * xn[..., 1])
+    half_tr = 0.5 * (sxx + syy)
+    rad = np.sqrt(0.25 * (sxx - syy) ** 2 + sxy * sxy)
+    lo = half_tr - rad
+    hi = half_tr + rad
+    return np.asarray(np.where(hi > 0, np.maximum(lo, 0.0) / np.where(hi > 0, hi, 1.0), 0.0))

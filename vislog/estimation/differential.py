@@ -26,7 +26,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.estimation._linalg import cross_rows, hartley_normalization, safe_sqrt
+from vislog.estimation._linalg import (
+    hartley_normalization,
+    inv3,
+    matvec,
+    point_moments,
+    safe_sqrt,
+    similarity_inverse,
+    similarity_matrix,
+    spread_ratio,
+)
 from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.status import Status
 from vislog.geometry.so3 import vee
@@ -37,9 +46,11 @@ BoolArray = NDArray[np.bool_]
 MIN_POINTS = 4
 #: ``λ1 - λ3`` (1/s) of ``B + B^T`` below which ``v ≈ 0`` and the normal is unobservable.
 NO_TRANSLATION_TOL = 1e-9
-#: Smallest eigenvalue of the trace-normalized (kernel-completed) normal matrix below which the
-#: point configuration is degenerate (rank of the constraint matrix < 8).
+#: Smallest eigenvalue of the (trace-normalized) reduced normal matrix below which the point
+#: configuration is degenerate (rank of the constraint matrix < 8).
 RANK_TOL = 1e-11
+#: Collinearity threshold on the points' 2×2 scatter (see ``discrete.COLLINEAR_TOL``).
+COLLINEAR_TOL = 1e-6
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,8 +76,9 @@ class PlanarVelocityEstimate:
     score, runner_up_score : (F,)
         ``||n_k - n_prior||`` of the chosen and the other candidate (NaN without a prior).
     cond : (F,)
-        Smallest eigenvalue of the trace-normalized, kernel-completed normal matrix
-        (0 is degenerate; well-conditioned frames are ~1e-3 or more).
+        Smallest eigenvalue of the trace-normalized reduced normal matrix (the 2×2 block of the
+        Schur complement that determines ``B`` off its kernel): 0 is degenerate (collinear
+        points), well-conditioned frames are ~1e-3 or more.
     """
 
     status: NDArray[np.int8]
@@ -103,16 +115,25 @@ def estimate_continuous_homography(
         With ``λ2(B + B^T) = 0`` (NaN where the status is not OK).
     status : (F,) int8
     cond : (F,)
-        Smallest eigenvalue of the normalized normal matrix completed by the kernel direction.
+        Conditioning of the reduced normal matrix (see :class:`PlanarVelocityEstimate`).
 
     Notes
     -----
     Per point, the two independent rows of :math:`\\hat x B x = -\\hat x \\dot x` are the two
     components of the flow equation. The points are Hartley-normalized (``x̃ = T x``,
-    ``B̃ = T B T^{-1}``); the normal matrix ``M = C^T C`` is completed with
-    ``c e e^T``, ``e = vec(I)/sqrt(3)``, which leaves the solution in ``e``'s orthogonal complement
-    (the minimum-norm solution), and one batched 9×9 solve gives ``vec(B̃)``.
+    ``B̃ = T B T^{-1}``); the normal matrix ``M = C^T C`` has the block form
+    ``[[Q1, 0, -Qa], [0, Q1, -Qb], [-Qa, -Qb, Qr]]`` of point moments and is solved by block
+    elimination with 3×3 closed forms (no 9×9 solver); its kernel ``vec(I)`` is removed by taking
+    the trace-free (minimum-norm) solution.
     """
+    B, status, cond, _, _ = _continuous_homography(x, xdot, mask)
+    return B, status, cond
+
+
+def _continuous_homography(
+    x: FloatArray, xdot: FloatArray, mask: BoolArray | None
+) -> tuple[FloatArray, NDArray[np.int8], FloatArray, tuple[FloatArray, FloatArray], FloatArray]:
+    """:func:`estimate_continuous_homography` plus ``eigh(B + B^T)`` and the mean point."""
     x = np.asarray(x, dtype=np.float64)
     xdot = np.asarray(xdot, dtype=np.float64)
     if x.ndim != 3 or x.shape[-1] != 2 or xdot.shape != x.shape:
@@ -130,61 +151,70 @@ def estimate_continuous_homography(
     status[few & dropped] = Status.NONFINITE
     status[few & ~dropped] = Status.TOO_FEW_POINTS
     w = m.astype(np.float64)
-    xs = np.where(m[..., None], x, 0.0)
-    xd = np.where(m[..., None], xdot, 0.0)
+    if m.all():
+        xs, xd = x, xdot
+    else:
+        xs = np.where(m[..., None], x, 0.0)
+        xd = np.where(m[..., None], xdot, 0.0)
     xn, c, k = hartley_normalization(xs, w)
     xdn = xd * k[:, None, None]
-    C = cross_rows(xn[..., 0], xn[..., 1], xn[..., 0], xn[..., 1])  # (F, N, 2, 9)
-    C = C * w[..., None, None]
-    # Right-hand side: rows of -hat(x) xdot -> (ḃ, -ȧ) for x = (a, b, 1).
-    y = np.stack([xdn[..., 1], -xdn[..., 0]], axis=2) * w[..., None]
-    C = C.reshape(F, -1, 9)
-    M = np.matmul(np.swapaxes(C, 1, 2), C)
-    g = np.einsum("fki,fk->fi", C, y.reshape(F, -1))
-    tr = np.trace(M, axis1=1, axis2=2)
-    scale = np.where(tr > 0, tr, 1.0)
-    e = np.eye(3).reshape(9) / np.sqrt(3.0)
-    Mc = M / scale[:, None, None] + np.outer(e, e) / 9.0 + 1e-14 * np.eye(9)
-    Minv = np.linalg.inv(Mc)
-    b = np.einsum("fij,fj->fi", Minv, g / scale[:, None])
-    # One step of iterative refinement on the true residual (corrected semi-normal equations):
-    # recovers the accuracy that forming C^T C loses on ill-conditioned frames.
-    yf = y.reshape(F, -1)
-    for _ in range(2):
-        r = yf - np.einsum("fki,fi->fk", C, b)
-        b = b + np.einsum("fij,fj->fi", Minv, np.einsum("fki,fk->fi", C, r) / scale[:, None])
-    # Smallest eigenvalue of Mc by inverse power iteration (conditioning / rank test).
-    u = np.broadcast_to(np.array([0.3, -0.5, 0.2, 0.4, 0.35, -0.2, -0.3, 0.2, 0.25]), (F, 9))
-    for _ in range(4):
-        u = np.einsum("fij,fj->fi", Minv, u)
-        u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
-    cond = np.einsum("fi,fij,fj->f", u, Mc, u)
-    status[(status == Status.OK) & (cond < RANK_TOL)] = Status.DEGENERATE
-    Bn = b.reshape(F, 3, 3)
+    a, b = xn[..., 0], xn[..., 1]
+    ad, bd = xdn[..., 0], xdn[..., 1]
+    Q1, Qa, Qb, Qr = point_moments(w, a, b, a, b)
+    # Right-hand side C^T y with y_j = (ḃ, -ȧ): blocks (-Σȧq, -Σḃq, Σ(aȧ + bḃ)q).
+    V = np.empty((F, 3, N))
+    V[:, 0] = -w * ad
+    V[:, 1] = -w * bd
+    V[:, 2] = w * (a * ad + b * bd)
+    qm = np.stack([a, b, np.ones_like(a)], axis=2)
+    G = V @ qm  # (F, 3, 3): row i is block i of g
+    tr = 2.0 * np.trace(Q1, axis1=1, axis2=2) + np.trace(Qr, axis1=1, axis2=2)
+    sc = np.where(tr > 0, tr, 1.0)
+    Q1, Qa, Qb, Qr = (Q / sc[:, None, None] for Q in (Q1, Qa, Qb, Qr))
+    G = G / sc[:, None, None]
+    # Block elimination: b1 = Q1^-1 (g1 + Qa b3), b2 = Q1^-1 (g2 + Qb b3), S b3 = r3, where the
+    # Schur complement S has the kernel e3 (the identity's third row), so b3[2] = 0 picks one
+    # solution and the minimum-norm one follows by removing the trace below.
+    Q1i, _ = inv3(Q1)
+    Ga = Q1i @ Qa
+    Gb = Q1i @ Qb
+    S = Qr - Qa @ Ga - Qb @ Gb
+    y1 = matvec(Q1i, G[:, 0])
+    y2 = matvec(Q1i, G[:, 1])
+    r3 = G[:, 2] + matvec(Qa, y1) + matvec(Qb, y2)
+    s11, s12, s22 = S[:, 0, 0], S[:, 0, 1], S[:, 1, 1]
+    det2 = s11 * s22 - s12 * s12
+    half_tr = 0.5 * (s11 + s22)
+    cond = half_tr - np.sqrt(np.maximum(half_tr * half_tr - det2, 0.0))  # λmin of the 2×2 block
+    safe = np.where(np.abs(det2) > 0, det2, np.finfo(float).tiny)
+    b3 = np.zeros((F, 3))
+    b3[:, 0] = (s22 * r3[:, 0] - s12 * r3[:, 1]) / safe
+    b3[:, 1] = (s11 * r3[:, 1] - s12 * r3[:, 0]) / safe
+    b1 = y1 + matvec(Ga, b3)
+    b2 = y2 + matvec(Gb, b3)
+    Bn = np.stack([b1, b2, b3], axis=1)
+    collinear = spread_ratio(xn, w) < COLLINEAR_TOL
+    cond = np.where(collinear, 0.0, cond)
+    status[(status == Status.OK) & ((cond < RANK_TOL) | collinear)] = Status.DEGENERATE
     # Back to the original coordinates: B = T^-1 B̃ T.
-    T = np.zeros((F, 3, 3))
-    T[:, 0, 0] = T[:, 1, 1] = k
-    T[:, 0, 2] = -k * c[:, 0]
-    T[:, 1, 2] = -k * c[:, 1]
-    T[:, 2, 2] = 1.0
-    Ti = np.zeros((F, 3, 3))
-    Ti[:, 0, 0] = Ti[:, 1, 1] = 1.0 / k
-    Ti[:, 0, 2] = c[:, 0]
-    Ti[:, 1, 2] = c[:, 1]
-    Ti[:, 2, 2] = 1.0
-    BL = Ti @ Bn @ T
+    BL = similarity_inverse(c, k) @ Bn @ similarity_matrix(c, k)
     BL = BL - (np.trace(BL, axis1=1, axis2=2) / 3.0)[:, None, None] * np.eye(3)
-    gam = np.linalg.eigvalsh(BL + np.swapaxes(BL, 1, 2))
+    BL = np.where(np.isfinite(BL), BL, 0.0)
+    # One LAPACK eigh (robust to repeated eigenvalues) serves both the γ2 fix and the
+    # decomposition: B + B^T = BL + BL^T - γ2 I has the same eigenvectors.
+    gam, U = np.linalg.eigh(BL + np.swapaxes(BL, 1, 2))
     B = BL - (gam[:, 1] / 2.0)[:, None, None] * np.eye(3)
+    lam = gam - gam[:, 1:2]
     bad = status != Status.OK
     B[bad] = np.nan
     cond[few] = np.nan
-    return B, status, cond
+    xm = np.concatenate([c, np.ones((F, 1))], axis=1)
+    return B, status, cond, (lam, U), xm
 
 
 @_quiet
 def decompose_continuous_homography(
-    B: FloatArray, x_mean: FloatArray
+    B: FloatArray, x_mean: FloatArray, eig: tuple[FloatArray, FloatArray] | None = None
 ) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
     """The two positive-depth decompositions ``B = ω̂ + (v/d) n^T`` (corrected eq. (10)).
 
@@ -194,6 +224,8 @@ def decompose_continuous_homography(
         Continuous homography with ``λ2(B + B^T) = 0``.
     x_mean : (F, 3)
         A homogeneous image point (mean of the observed points) for the test ``n^T x > 0``.
+    eig : (eigenvalues (F, 3), eigenvectors (F, 3, 3)), optional
+        ``np.linalg.eigh(B + B^T)`` if already computed.
 
     Returns
     -------
@@ -213,7 +245,8 @@ def decompose_continuous_homography(
     """
     F = B.shape[0]
     Bf = np.where(np.isfinite(B), B, 0.0)
-    lam, U = np.linalg.eigh(Bf + np.swapaxes(Bf, 1, 2))  # ascending: λ3, λ2, λ1
+    # ascending: λ3, λ2, λ1
+    lam, U = np.linalg.eigh(Bf + np.swapaxes(Bf, 1, 2)) if eig is None else eig
     l1, l3 = lam[:, 2], lam[:, 0]
     u1, u3 = U[:, :, 2], U[:, :, 0]
     no_t = (l1 - l3) < NO_TRANSLATION_TOL
@@ -263,10 +296,9 @@ def estimate_velocity_planar(
         closer to the optical axis is chosen (and the scores are NaN).
     """
     x = np.asarray(x, dtype=np.float64)
-    B, status, cond = estimate_continuous_homography(x, xdot, mask)
+    B, status, cond, eig, xm = _continuous_homography(x, xdot, mask)
     F = B.shape[0]
-    xm = _mean_point(x, mask)
-    omegas, vds, ns, no_t = decompose_continuous_homography(B, xm)
+    omegas, vds, ns, no_t = decompose_continuous_homography(B, xm, eig)
     status = status.copy()
     status[(status == Status.OK) & no_t] = Status.NO_TRANSLATION
     if n_prior is None:

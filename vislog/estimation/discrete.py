@@ -26,12 +26,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.estimation._linalg import (
-    cross_rows,
     hartley_normalization,
+    inv3,
+    matvec,
+    point_moments,
     safe_sqrt,
     similarity_inverse,
     similarity_matrix,
     smallest_eigvecs,
+    spread_ratio,
+    sym3_eigvals,
+    sym3_null_vector,
 )
 from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.status import Status
@@ -44,9 +49,19 @@ BoolArray = NDArray[np.bool_]
 MIN_POINTS = 4
 #: Relative spread ``sigma1^2 - sigma3^2`` of A below which the camera is "at the reference".
 AT_REFERENCE_TOL = 1e-10
-#: Second-smallest eigenvalue of the trace-normalized DLT moment matrix below which the point
-#: configuration is degenerate (rank < 8), and the largest admissible ratio lambda1/lambda2.
+#: Relative eigenvalue below which a (trace-normalized) moment matrix is rank deficient
+#: (degenerate point configuration, rank of the DLT matrix < 8); and the largest admissible
+#: ratio lambda1/lambda2 of the reduced moment matrix.
 RANK_TOL = 1e-11
+#: Smallest/largest eigenvalue of the 2×2 scatter of the (Hartley-normalized) points below which
+#: they count as collinear (perpendicular spread below 1/1000 of the spread along the line).
+COLLINEAR_TOL = 1e-6
+#: Middle eigenvalue of the trace-normalized Schur complement below which a frame is solved by
+#: inverse iteration on the full 9×9 normal matrix instead (thin point configurations).
+SCHUR_MIN_EIG = 1e-3
+#: Gauss-Newton stops for a frame once its last step is below this (rad for rotation, m / d
+#: scale for translation).
+REFINE_STEP_TOL = 1e-6
 GAP_TOL = 0.25
 
 
@@ -116,8 +131,9 @@ def _prepare(
     few = count < MIN_POINTS
     status[few & dropped] = Status.NONFINITE
     status[few & ~dropped] = Status.TOO_FEW_POINTS
-    x = np.where(m[..., None], x, 0.0)
-    x0 = np.where(m[..., None], x0, 0.0)
+    if not m.all():
+        x = np.where(m[..., None], x, 0.0)
+        x0 = np.where(m[..., None], x0, 0.0)
     return x, x0, m, status
 
 
@@ -141,39 +157,111 @@ def estimate_homography(
         NaN where ``status`` is not OK.
     status : (F,) int8
     cond : (F,)
-        ``lambda1 / lambda2`` of the trace-normalized moment matrix.
+        ``lambda1 / lambda2`` of the reduced (Schur-complement) moment matrix: 0 for exact
+        data, near 1 when the configuration is degenerate.
+
+    Notes
+    -----
+    Each correspondence gives the two independent rows of :math:`\\hat x_0 A x = 0`; ``vec(A)``
+    (row-major) is the eigenvector of the smallest eigenvalue of the 9×9 normal matrix
+    ``M = [[Q1, 0, -Qa], [0, Q1, -Qb], [-Qa, -Qb, Qr]]`` built from point moments
+    (:func:`~vislog.estimation._linalg.point_moments`). It is found exactly, without a 9×9
+    eigen-solver: for an eigenvalue ``λ``, ``a1 = (Q1 - λ)^{-1} Qa a3``,
+    ``a2 = (Q1 - λ)^{-1} Qb a3`` and ``a3`` spans the null space of the 3×3 Schur complement
+    ``S(λ) = Qr - λ - Qa (Q1 - λ)^{-1} Qa - Qb (Q1 - λ)^{-1} Qb``; two Rayleigh-quotient updates of
+    ``λ`` converge to machine precision. This equals the last right-singular vector of the
+    stacked DLT matrix (MASKS Alg. 5.2, step 1).
     """
+    A, status, cond, _, _, _ = _homography(x, x0, mask)
+    return A, status, cond
+
+
+def _homography(
+    x: FloatArray, x0: FloatArray, mask: BoolArray | None
+) -> tuple[FloatArray, NDArray[np.int8], FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`estimate_homography` plus the eigen-decomposition of ``A^T A`` and the mean point."""
     x, x0, m, status = _prepare(x, x0, mask)
     F = x.shape[0]
     w = m.astype(np.float64)
     xn, c, k = hartley_normalization(x, w)
     x0n, c0, k0 = hartley_normalization(x0, w)
-    C = cross_rows(x0n[..., 0], x0n[..., 1], xn[..., 0], xn[..., 1])  # (F, N, 2, 9)
-    C = (C * w[..., None, None]).reshape(F, -1, 9)
-    M = np.matmul(np.swapaxes(C, 1, 2), C)
-    h, lam1, lam2 = smallest_eigvecs(M)
-    cond = lam1 / np.where(lam2 > 0, lam2, np.finfo(float).tiny)
-    degenerate = (lam2 < RANK_TOL) | (cond > GAP_TOL)
+    Q1, Qa, Qb, Qr = point_moments(w, x0n[..., 0], x0n[..., 1], xn[..., 0], xn[..., 1])
+    tr = 2.0 * np.trace(Q1, axis1=1, axis2=2) + np.trace(Qr, axis1=1, axis2=2)
+    sc = np.where(tr > 0, tr, 1.0)[:, None, None]
+    Q1, Qa, Qb, Qr = Q1 / sc, Qa / sc, Qb / sc, Qr / sc
+    eye = np.eye(3)
+    # Collinear points (in either image) leave the DLT rank deficient.
+    collinear = (spread_ratio(xn, w) < COLLINEAR_TOL) | (spread_ratio(x0n, w) < COLLINEAR_TOL)
+    lam = np.zeros(F)
+    cond = np.full(F, np.nan)
+    h = np.zeros((F, 9))
+    rank_low = np.zeros(F, dtype=bool)
+    ev0_mid = np.ones(F)
+    for it in range(2):
+        Q1s = Q1 - lam[:, None, None] * eye
+        Q1i, _ = inv3(Q1s)
+        Ga = Q1i @ Qa
+        Gb = Q1i @ Qb
+        S = Qr - lam[:, None, None] * eye - Qa @ Ga - Qb @ Gb
+        ev = sym3_eigvals(S)
+        if it == 0:
+            cond = ev[:, 0] / np.where(ev[:, 1] > 0, ev[:, 1], np.finfo(float).tiny)
+            rank_low = ev[:, 1] < RANK_TOL
+            ev0_mid = ev[:, 1]
+        h3 = sym3_null_vector(S - ev[:, 0, None, None] * eye)
+        h1 = matvec(Ga, h3)
+        h2 = matvec(Gb, h3)
+        h = np.concatenate([h1, h2, h3], axis=1)
+        h = h / np.linalg.norm(h, axis=1, keepdims=True)
+        a1, a2, a3 = h[:, 0:3], h[:, 3:6], h[:, 6:9]
+        quad = (
+            np.einsum("fi,fi->f", a1, matvec(Q1, a1))
+            + np.einsum("fi,fi->f", a2, matvec(Q1, a2))
+            + np.einsum("fi,fi->f", a3, matvec(Qr, a3))
+            - 2.0 * np.einsum("fi,fi->f", a1, matvec(Qa, a3))
+            - 2.0 * np.einsum("fi,fi->f", a2, matvec(Qb, a3))
+        )
+        lam = np.maximum(quad, 0.0)
+    # Thin configurations: the 3×3 Schur complement loses digits to cancellation, so those frames
+    # take the exact route: inverse iteration on the full 9×9 normal matrix.
+    hard = np.flatnonzero(ev0_mid < SCHUR_MIN_EIG)
+    if hard.size:
+        Z = np.zeros((hard.size, 3, 3))
+        q1, qa, qb, qr = Q1[hard], Qa[hard], Qb[hard], Qr[hard]
+        M = np.block([[q1, Z, -qa], [Z, q1, -qb], [-qa, -qb, qr]])
+        hh, l1, l2 = smallest_eigvecs(M)
+        h[hard] = hh
+        cond[hard] = l1 / np.where(l2 > 0, l2, np.finfo(float).tiny)
+        rank_low[hard] = l2 < RANK_TOL
+    degenerate = collinear | rank_low | (cond > GAP_TOL)
     status[(status == Status.OK) & degenerate] = Status.DEGENERATE
     An = h.reshape(F, 3, 3)
     A = similarity_inverse(c0, k0) @ An @ similarity_matrix(c, k)
-    # sigma2 normalization from the eigenvalues of A^T A.
-    s2 = np.linalg.eigvalsh(np.swapaxes(A, 1, 2) @ A)[:, 1]
-    A = A / safe_sqrt(np.asarray(s2, dtype=np.float64))[:, None, None]
-    xh = np.concatenate([x, np.ones_like(x[..., :1])], axis=2)
-    x0h = np.concatenate([x0, np.ones_like(x0[..., :1])], axis=2)
-    sgn = np.einsum("fni,fij,fnj,fn->f", x0h, A, xh, w)
+    # sigma2 normalization from the eigenvalues of A^T A (LAPACK: robust when they repeat);
+    # the eigen-decomposition is kept for the decomposition step.
+    A = np.where(np.isfinite(A), A, 0.0)
+    ev_A, V_A = np.linalg.eigh(np.swapaxes(A, 1, 2) @ A)
+    s2 = np.where(ev_A[:, 1] > 0, ev_A[:, 1], 1.0)
+    A = A / np.sqrt(s2)[:, None, None]
+    ev_A = ev_A / s2[:, None]
+    # Positive depth: sum_j x0_j^T A x_j > 0, from the cross moments sum_j x0n_j qn_j^T
+    # (rows: third columns of Qa, Qb, Q1) and G = T0^-T A T^-1 = T0^-T T0^-1 An.
+    cross = np.stack([Qa[:, :, 2], Qb[:, :, 2], Q1[:, :, 2]], axis=1)
+    T0i = similarity_inverse(c0, k0)
+    G = np.swapaxes(T0i, 1, 2) @ T0i @ An
+    sgn = np.einsum("fij,fij->f", G, cross)
     A = A * np.where(sgn < 0, -1.0, 1.0)[:, None, None]
     bad = status != Status.OK
     A[bad] = np.nan
     cond[status == Status.TOO_FEW_POINTS] = np.nan
     cond[status == Status.NONFINITE] = np.nan
-    return A, status, cond
+    xm = np.concatenate([c, np.ones((F, 1))], axis=1)
+    return A, status, cond, ev_A, V_A, xm
 
 
 @_quiet
 def decompose_homography(
-    A: FloatArray, x_mean: FloatArray
+    A: FloatArray, x_mean: FloatArray, eig: tuple[FloatArray, FloatArray] | None = None
 ) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
     """The two positive-depth decompositions ``A = R + (p/d) n^T`` (MASKS Alg. 5.2).
 
@@ -184,6 +272,8 @@ def decompose_homography(
     x_mean : (F, 3)
         A homogeneous image point in the current image (the mean of the observed points) used
         for the positive-depth test ``n^T x > 0``.
+    eig : (eigenvalues (F, 3), eigenvectors (F, 3, 3)), optional
+        ``np.linalg.eigh(A^T A)`` if already computed.
 
     Returns
     -------
@@ -203,7 +293,8 @@ def decompose_homography(
     """
     F = A.shape[0]
     Af = np.where(np.isfinite(A), A, 0.0)
-    w, V = np.linalg.eigh(np.swapaxes(Af, 1, 2) @ Af)  # ascending: s3^2, s2^2 (=1), s1^2
+    # ascending: s3^2, s2^2 (=1), s1^2
+    w, V = np.linalg.eigh(np.swapaxes(Af, 1, 2) @ Af) if eig is None else eig
     s3sq = w[:, 0] / np.where(w[:, 1] > 0, w[:, 1], 1.0)
     s1sq = w[:, 2] / np.where(w[:, 1] > 0, w[:, 1], 1.0)
     v1, v2, v3 = V[:, :, 2], V[:, :, 1], V[:, :, 0]
@@ -218,16 +309,16 @@ def decompose_homography(
     Rs = np.empty((F, 2, 3, 3))
     pds = np.empty((F, 2, 3))
     ns = np.empty((F, 2, 3))
-    Av2 = np.einsum("fij,fj->fi", Af, v2)
+    Av2 = matvec(Af, v2)
     for kidx, sgn in enumerate((1.0, -1.0)):
         u = (a * v1 + sgn * b * v3) / den
         u = np.where(at_ref[:, None], v1, u)
-        Au = np.einsum("fij,fj->fi", Af, u)
+        Au = matvec(Af, u)
         U = np.stack([v2, u, np.cross(v2, u)], axis=2)
         W = np.stack([Av2, Au, np.cross(Av2, Au)], axis=2)
         R = W @ np.swapaxes(U, 1, 2)
         n = np.cross(v2, u)
-        pd = np.einsum("fij,fj->fi", Af - R, n)
+        pd = matvec(Af - R, n)
         side = np.where(np.einsum("fi,fi->f", n, x_mean) < 0, -1.0, 1.0)[:, None]
         Rs[:, kidx] = R
         ns[:, kidx] = n * side
@@ -321,10 +412,10 @@ def estimate_pose_linear(
     """
     n_ref = np.array([0.0, 0.0, 1.0]) if n_c0 is None else np.asarray(n_c0, dtype=np.float64)
     n_ref = n_ref / np.linalg.norm(n_ref)
-    A, status, cond = estimate_homography(x, x0, mask)
-    xm = _mean_point(x, mask)
-    Rs, pds, ns, at_ref = decompose_homography(A, xm)
-    detA = np.linalg.det(np.where(np.isfinite(A), A, 0.0))
+    A, status, cond, ev_A, V_A, xm = _homography(x, x0, mask)
+    Rs, pds, ns, at_ref = decompose_homography(A, xm, (ev_A, V_A))
+    Af = np.where(np.isfinite(A), A, 0.0)
+    detA = np.einsum("fi,fi->f", Af[:, 0], np.cross(Af[:, 1], Af[:, 2]))
     with np.errstate(divide="ignore", invalid="ignore"):
         d = d0 / detA
     nonpos = ~(d > 0) & (status == Status.OK)
@@ -401,14 +492,17 @@ def refine_pose(
     focal_px: tuple[float, float] = (1.0, 1.0),
     max_iterations: int = 10,
 ) -> DiscreteEstimate:
-    """Refine the pose by batched Levenberg-Marquardt on the reprojection error.
+    """Refine the pose by batched Gauss-Newton on the reprojection error.
 
     The reference points are known in 3-D: ``X0_j = d0 x0_j / (n_c0^T x0_j)`` in ``c0``
     (:func:`reference_points_3d`). Starting from the linear solution, the camera pose
     ``X = R_c_c0 X0 + t`` is updated on the left, ``R_c_c0 <- exp(dtheta) R_c_c0``,
     ``t <- exp(dtheta) t + dt``, minimizing
     :math:`\\sum_j \\| f \\odot (\\pi(X_j) - x_j) \\|^2` (pixels when ``focal_px = (fx, fy)``).
-    Per frame, steps that do not lower the cost are rejected and the damping raised. Afterwards
+    Started from the linear solution, Gauss-Newton converges quadratically: every frame takes
+    two steps, and only frames whose last step exceeded ``REFINE_STEP_TOL`` (rad or m) go on, up to
+    ``max_iterations``. A frame whose final cost is not lower than the linear solution's keeps
+    the linear pose. Afterwards
     ``n = R_c0_c^T n_c0`` and ``d = d0 - n_c0^T p_c0_c`` are consistent with the pose.
 
     Frames whose status is not usable are passed through unchanged.
@@ -431,58 +525,81 @@ def refine_pose(
     fx, fy = float(focal_px[0]), float(focal_px[1])
     Rcc0 = np.swapaxes(est.R[idx], 1, 2).copy()
     t = -np.einsum("fij,fj->fi", Rcc0, est.p[idx])
-    lam = np.full(idx.size, 1e-3)
-    iters = np.zeros(idx.size, dtype=np.int64)
-    active = np.ones(idx.size, dtype=bool)
+    xs_u = xs[..., 0]
+    xs_v = xs[..., 1]
+    fxw = fx * w
+    fyw = fy * w
+    F_ = idx.size
 
     def residual(Rm: FloatArray, tv: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        X = np.einsum("fij,fnj->fni", Rm, X0) + tv[:, None, :]
-        Z = np.where(np.abs(X[..., 2]) > 1e-12, X[..., 2], 1e-12)
-        u = X[..., 0] / Z
-        v = X[..., 1] / Z
-        r = np.stack([fx * (u - xs[..., 0]), fy * (v - xs[..., 1])], axis=2) * w[..., None]
-        return r, np.stack([u, v, Z], axis=2), (r * r).sum(axis=(1, 2))
+        X = X0 @ np.swapaxes(Rm, 1, 2) + tv[:, None, :]
+        Z = X[..., 2]
+        Z = np.where(np.abs(Z) > 1e-12, Z, 1e-12)
+        iz = 1.0 / Z
+        u = X[..., 0] * iz
+        v = X[..., 1] * iz
+        r = np.empty((F_, 2 * N))
+        r[:, :N] = (u - xs_u) * fxw
+        r[:, N:] = (v - xs_v) * fyw
+        return r, np.stack([u, v, iz], axis=0), np.einsum("fk,fk->f", r, r)
+
+    def jacobian(
+        u: FloatArray, v: FloatArray, iz: FloatArray, a: FloatArray, b: FloatArray
+    ) -> FloatArray:
+        # Rows of d pi(exp(dθ) X + dt) at dθ = dt = 0, layout (F, 6, 2N): x rows then y rows.
+        J = np.zeros((u.shape[0], 6, 2 * N))
+        uv_ = u * v
+        J[:, 0, :N] = -uv_ * a
+        J[:, 1, :N] = (1.0 + u * u) * a
+        J[:, 2, :N] = -v * a
+        J[:, 3, :N] = iz * a
+        J[:, 5, :N] = -u * iz * a
+        J[:, 0, N:] = -(1.0 + v * v) * b
+        J[:, 1, N:] = uv_ * b
+        J[:, 2, N:] = u * b
+        J[:, 4, N:] = iz * b
+        J[:, 5, N:] = -v * iz * b
+        return J
 
     r, uvz, cost = residual(Rcc0, t)
-    for _ in range(max_iterations):
-        if not np.any(active):
-            break
-        u, v, Z = uvz[..., 0], uvz[..., 1], uvz[..., 2]
-        iz = 1.0 / Z
-        J = np.zeros((idx.size, N, 2, 6))
-        J[..., 0, 0] = -u * v
-        J[..., 0, 1] = 1.0 + u * u
-        J[..., 0, 2] = -v
-        J[..., 0, 3] = iz
-        J[..., 0, 5] = -u * iz
-        J[..., 1, 0] = -(1.0 + v * v)
-        J[..., 1, 1] = u * v
-        J[..., 1, 2] = u
-        J[..., 1, 4] = iz
-        J[..., 1, 5] = -v * iz
-        J[..., 0, :] *= fx
-        J[..., 1, :] *= fy
-        Jw = (J * w[..., None, None]).reshape(idx.size, 2 * N, 6)
-        H = np.matmul(np.swapaxes(Jw, 1, 2), Jw)
-        g = np.einsum("fki,fk->fi", Jw, r.reshape(idx.size, 2 * N))
-        diag = np.einsum("fii->fi", H)
-        Hd = H + (lam[:, None] * np.maximum(diag, 1e-12))[:, :, None] * np.eye(6)
-        delta = -np.linalg.solve(Hd, g[..., None])[..., 0]
+    R_lin, t_lin, cost_lin = Rcc0.copy(), t.copy(), cost.copy()
+    eye6 = np.eye(6)
+    iters = np.zeros(F_, dtype=np.int64)
+    sel = np.arange(F_)
+    for step in range(max_iterations):
+        J = jacobian(uvz[0][sel], uvz[1][sel], uvz[2][sel], fxw[sel], fyw[sel])
+        H = J @ np.swapaxes(J, 1, 2)
+        g = matvec(J, r[sel])
+        # Gauss-Newton with a tiny relative damping (keeps near-singular frames finite).
+        H += (1e-12 * np.trace(H, axis1=1, axis2=2))[:, None, None] * eye6
+        delta = np.asarray(-np.linalg.solve(H, g[..., None])[..., 0], dtype=np.float64)
         dR = exp_so3(delta[:, :3])
-        R_new = dR @ Rcc0
-        t_new = np.einsum("fij,fj->fi", dR, t) + delta[:, 3:]
-        r_new, uvz_new, cost_new = residual(R_new, t_new)
-        accept = active & (cost_new <= cost) & np.isfinite(cost_new)
-        Rcc0[accept] = R_new[accept]
-        t[accept] = t_new[accept]
-        r[accept] = r_new[accept]
-        uvz[accept] = uvz_new[accept]
-        iters[active] += 1
-        small = np.linalg.norm(delta, axis=1) < 1e-10
-        rel = (cost - cost_new) <= 1e-10 * np.maximum(cost, 1e-300)
-        cost = np.where(accept, cost_new, cost)
-        lam = np.where(accept, np.maximum(lam * 0.3, 1e-9), lam * 10.0)
-        active &= ~((accept & (small | rel)) | (lam > 1e8))
+        Rcc0[sel] = dR @ Rcc0[sel]
+        t[sel] = matvec(dR, t[sel]) + delta[:, 3:]
+        if sel.size == F_:
+            r, uvz, cost = residual(Rcc0, t)
+        else:
+            X = X0[sel] @ np.swapaxes(Rcc0[sel], 1, 2) + t[sel][:, None, :]
+            Z = X[..., 2]
+            iz = 1.0 / np.where(np.abs(Z) > 1e-12, Z, 1e-12)
+            u = X[..., 0] * iz
+            v = X[..., 1] * iz
+            r[sel, :N] = (u - xs_u[sel]) * fxw[sel]
+            r[sel, N:] = (v - xs_v[sel]) * fyw[sel]
+            uvz[0][sel], uvz[1][sel], uvz[2][sel] = u, v, iz
+            cost[sel] = np.einsum("fk,fk->f", r[sel], r[sel])
+        iters[sel] += 1
+        # Quadratic convergence: after two steps almost every frame is done; the rest go on.
+        if step >= 1:
+            moving = np.abs(delta).max(axis=1) > REFINE_STEP_TOL
+            sel = sel[moving]
+            if sel.size == 0:
+                break
+    # Safeguard: a frame whose cost did not go down keeps its linear solution.
+    worse = ~(cost <= cost_lin * (1.0 + 1e-9) + 1e-300)
+    Rcc0[worse] = R_lin[worse]
+    t[worse] = t_lin[worse]
+    iters[worse] = 0
     R_c0_c = np.swapaxes(Rcc0, 1, 2)
     p = -np.einsum("fij,fj->fi", R_c0_c, t)
     n = np.einsum("fji,j->fi", R_c0_c, n_ref)
