@@ -348,17 +348,28 @@ def test_passthrough_keeps_input_channels_and_replaces_typed_ones(
         out,
         tracks=None,
         estimates=content["estimates"],
+        estimate_status=content["estimate_status"],
         passthrough=log_in,
         metadata={"vislog": {"command": "estimate"}},
     )
     log = read_log(out)
+    # Status rows are stamped with the times of the (copied) input tracks' frames.
+    tracks: TrackLog = content["tracks"]
+    frames, first = np.unique(tracks.frame, return_index=True)
+    with out.open("rb") as fh:
+        got = {
+            json.loads(m.data)["frame"]: m.log_time
+            for _, _, m in make_reader(fh).iter_messages(topics=["/vislog/estimate/status"])
+        }
+    assert got == dict(zip(frames.tolist(), tracks.t_ns[first].tolist(), strict=True))
     _same_tracks(log.tracks, content["tracks"])
     _same_traj(log.truth, content["truth"])
     _same_traj(log.estimates, content["estimates"])
     assert log.reference_image_png == content["reference_image_png"]
     assert log.metadata["run"] == {"seed": "1"} and log.metadata["vislog"]["command"] == "estimate"
     assert sorted(t.topic for t in log.topics) == sorted(
-        [t.topic for t in log_in.topics] + ["/vislog/estimate/pose", "/vislog/estimate/twist"]
+        [t.topic for t in log_in.topics]
+        + ["/vislog/estimate/pose", "/vislog/estimate/twist", "/vislog/estimate/status"]
     )
     # A typed argument replaces the input's channel of the same topic (no duplicate topic).
     tracks2 = make_tracks(np.random.default_rng(99), 7, 3)

@@ -480,7 +480,9 @@ def write_log(
         Pose messages; twist messages when ``v_b`` or ``omega_b`` is present (a missing one is
         written as nulls).
     estimate_status : (frame (F,), pose_status (F,) str, velocity_status (F,) str), optional
-        Time stamps from the tracks' frames (or the estimates', when they match 1:1).
+        Time stamps from the frames of ``tracks`` (or of ``passthrough.tracks`` when
+        ``tracks`` is None and ``passthrough`` is a :class:`LogData`); frames without
+        observations take the estimates' times when they match 1:1, else interpolated ones.
     controls : mapping with ``t_ns, T_M_N, T_T_N, a1s_rad, b1s_rad`` (N,) arrays, optional
     metadata : mapping of record name to str -> str, optional
         Merged into the ``vislog`` record (``version``, ...) or written as further records.
@@ -488,7 +490,9 @@ def write_log(
         Attached as ``image_name`` (``image/png``).
     passthrough : Passthrough or LogData, optional
         Raw channels, attachments and metadata of an input log, copied as they are, except the
-        topics (and same-named attachments/metadata) that the typed arguments replace.
+        topics (and same-named attachments/metadata) that the typed arguments replace. For
+        ``vislog estimate in.mcap -o out.mcap`` pass ``tracks=None, passthrough=read_log(...)``:
+        the input's tracks are then copied without re-encoding (fast).
     """
     out = _Out()
     first = []
@@ -540,7 +544,10 @@ def write_log(
             written.add(tt)
     if estimate_status is not None:
         frames = np.asarray(estimate_status[0], dtype=np.int64)
-        t_st = _frame_times(frames, tracks, estimates)
+        time_base = tracks
+        if time_base is None and isinstance(passthrough, LogData):
+            time_base = passthrough.tracks  # the input's tracks, copied raw
+        t_st = _frame_times(frames, time_base, estimates)
         ps = [str(s) for s in estimate_status[1]]
         vs = [str(s) for s in estimate_status[2]]
         payloads = [
@@ -1288,6 +1295,13 @@ def read_log(
         topics that exist).
     """
     scan, name = _scan_source(source)
+    # One pause of the cyclic collector for the whole decode: the temporaries (lists of
+    # floats) are freed by reference counting before it runs again.
+    with _no_gc():
+        return _read_scanned(scan, name, require_tracks)
+
+
+def _read_scanned(scan: _Scan, name: str, require_tracks: bool) -> LogData:
     warnings = list(scan.warnings)
     topics = _topics(scan)
 
@@ -1315,6 +1329,7 @@ def read_log(
                 f"log {name}: {S.TOPIC_TRACKS} messages are malformed ({type(err).__name__}: "
                 f"{err}); expected vislog.FeatureTracks"
             ) from None
+    del got  # free the decoded messages before the collector is re-enabled
 
     camera = None
     got = channel_msgs(_pick(scan, S.TOPIC_CALIBRATION, "foxglove.CameraCalibration"))
