@@ -247,3 +247,20 @@ def test_help_has_examples() -> None:
     assert (
         "Examples" in res.stdout and "--csv-dir" in res.stdout and "vislog estimate" in res.stdout
     )
+
+
+SCENARIOS = sorted((Path(__file__).resolve().parents[2] / "scenarios").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.name for p in SCENARIOS])
+def test_shipped_scenarios_load(path: Path) -> None:
+    from vislog.cli.simulate import _scenario
+
+    scenario, keys = _scenario(path)
+    assert keys  # every shipped file sets something
+    assert "flow_noise_pxps" in keys  # and states its image-velocity noise explicitly
+    assert scenario.noise_px >= 0.0
+
+
+def test_there_are_shipped_scenarios() -> None:
+    assert len(SCENARIOS) >= 3
