@@ -562,3 +562,56 @@ def test_status_rows_of_frames_without_tracks_get_interpolated_times(tmp_path: P
             for _, _, m in make_reader(fh).iter_messages(topics=["/vislog/estimate/status"])
         }
     assert got == {0: 100, 1: 110, 2: 120, 3: 130, 4: 140, 5: 150}
+
+
+def test_any_cut_point_gives_a_prefix_or_a_clear_error(tmp_path: Path) -> None:
+    """Cut the file anywhere: never a crash; the frames read are exactly the first ones."""
+    tracks = make_tracks(np.random.default_rng(21), 2500, 25)
+    src = tmp_path / "a.mcap"
+    write_log(src, tracks=tracks)
+    data = src.read_bytes()
+    cuts = [*np.random.default_rng(0).integers(1, len(data), 25).tolist(), 8, 9, len(data) - 1]
+    with src.open("rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None
+    first_chunk = min(c.chunk_start_offset for c in summary.chunk_indexes)
+    prefixes = 0
+    for cut in cuts:
+        if cut < first_chunk:  # before the channel records end: a clear error, not a crash
+            with pytest.raises(InputError, match=r"no /vislog/tracks topic|bad magic"):
+                read_log(data[:cut])
+            continue
+        log = read_log(data[:cut])
+        assert log.truncated or cut >= len(data) - 8
+        got = log.tracks
+        assert got is not None
+        n = np.unique(got.frame).size
+        if n == 0:  # cut before the first complete chunk
+            assert got.n_observations == 0
+            continue
+        _same_tracks(got, _first_frames(tracks, n))
+        prefixes += 1
+    assert prefixes >= 10  # most cuts fall after the first chunk
+
+
+def test_corrupted_chunk_is_skipped_with_a_warning(tmp_path: Path) -> None:
+    path, tracks = _big_log(tmp_path)
+    with path.open("rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None
+    chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    data = bytearray(path.read_bytes())
+    bad = chunks[1]
+    mid = bad.chunk_start_offset + bad.chunk_length // 2
+    data[mid : mid + 64] = bytes(64)  # zero 64 bytes of compressed data
+    log = read_log(bytes(data))
+    assert log.truncated and any("damaged chunk" in w for w in log.warnings)
+    # Messages of the other chunks are all there.
+    with path.open("rb") as fh:
+        n_bad = sum(
+            1
+            for _, _, m in make_reader(fh).iter_messages(topics=["/vislog/tracks"])
+            if bad.message_start_time <= m.log_time <= bad.message_end_time
+        )
+    assert log.tracks is not None
+    assert np.unique(log.tracks.frame).size >= np.unique(tracks.frame).size - n_bad
