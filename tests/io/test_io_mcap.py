@@ -615,3 +615,37 @@ def test_corrupted_chunk_is_skipped_with_a_warning(tmp_path: Path) -> None:
         )
     assert log.tracks is not None
     assert np.unique(log.tracks.frame).size >= np.unique(tracks.frame).size - n_bad
+
+
+@pytest.mark.parametrize(
+    ("compression", "chunking"), [("none", True), ("lz4", True), ("zstd", True), ("none", False)]
+)
+def test_reads_files_of_other_writers(tmp_path: Path, compression: str, chunking: bool) -> None:
+    """Files from mcap's own Writer: any compression, chunked or not."""
+    from mcap.writer import CompressionType
+
+    ct = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD}
+    path = tmp_path / "other.mcap"
+    with path.open("wb") as fh:
+        w = McapWriter(fh, chunk_size=4096, compression=ct[compression], use_chunking=chunking)
+        w.start(profile="", library="other")
+        sid = w.register_schema("vislog.FeatureTracks", "jsonschema", b"{}")
+        cid = w.register_channel("/vislog/tracks", "json", sid)
+        for f in range(300):
+            msg = {
+                "timestamp": {"sec": 0, "nsec": f * 1000},
+                "frame": f,
+                "ids": [2, 1],
+                "u_px": [f * 1.5, None],
+                "v_px": [1.0, 2.0],
+            }
+            w.add_message(cid, f * 1000, json.dumps(msg).encode(), f * 1000)
+        w.finish()
+    log = read_log(path)
+    assert not log.truncated and log.library == "other"
+    t = log.tracks
+    assert t is not None and t.n_observations == 600
+    assert t.feature_id[:2].tolist() == [1, 2]  # sorted by (frame, feature_id)
+    np.testing.assert_array_equal(t.u_px[1::2], np.arange(300) * 1.5)
+    assert np.isnan(t.u_px[0::2]).all()
+    np.testing.assert_array_equal(t.t_ns[::2], np.arange(300) * 1000)
