@@ -649,3 +649,28 @@ def test_reads_files_of_other_writers(tmp_path: Path, compression: str, chunking
     np.testing.assert_array_equal(t.u_px[1::2], np.arange(300) * 1.5)
     assert np.isnan(t.u_px[0::2]).all()
     np.testing.assert_array_equal(t.t_ns[::2], np.arange(300) * 1000)
+
+
+def test_foxglove_pose_in_an_enu_frame_is_converted(tmp_path: Path) -> None:
+    path = tmp_path / "enu.mcap"
+    with path.open("wb") as fh:
+        w = McapWriter(fh)
+        w.start(profile="", library="other")
+        sid = w.register_schema("foxglove.PoseInFrame", "jsonschema", b"{}")
+        cid = w.register_channel("/vislog/truth/pose", "json", sid)
+        s = np.sqrt(0.5)
+        msg = {
+            "timestamp": {"sec": 1, "nsec": 0},
+            "frame_id": "map",
+            "pose": {
+                "position": {"x": 1.0, "y": 2.0, "z": 3.0},
+                "orientation": {"x": 0.0, "y": 0.0, "z": s, "w": s},
+            },
+        }  # facing north
+        w.add_message(cid, 10**9, json.dumps(msg).encode(), 10**9)
+        w.finish()
+    log = read_log(path, require_tracks=False)
+    assert log.truth is not None
+    np.testing.assert_allclose(log.truth.p_w_b, [[2.0, 1.0, -3.0]], atol=1e-15)
+    np.testing.assert_allclose(matrix_from_quat_wxyz(log.truth.q_w_b[0]), np.eye(3), atol=1e-12)
+    assert any("ENU" in w for w in log.warnings)
