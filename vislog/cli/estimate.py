@@ -1,0 +1,355 @@
+"""``vislog estimate``: the paper's planar estimators frame by frame over a track log.
+
+Only typer is imported at module level; numpy, the estimators and the readers are imported inside
+the command so that ``vislog --help`` stays fast. The work itself lives in
+:func:`run_estimate` (testable without the CLI).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import typer
+
+from vislog.cli._common import echo_err, error_gate, stderr_is_terminal, warn
+
+if TYPE_CHECKING:
+    from vislog.data import Reference, TrackLog
+    from vislog.estimation.planar import FrameEstimates
+    from vislog.geometry.camera import CameraModel
+    from vislog.io.mcap_log import LogData
+
+FORMATS = ("csv", "parquet", "jsonl", "mcap")
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".m4v", ".mjpg", ".mjpeg", ".webm")
+
+
+@dataclass
+class LoadedLog:
+    """What the estimate command needs from an input log."""
+
+    tracks: TrackLog
+    camera: CameraModel | None
+    reference: Reference | None
+    truncated: bool
+    warnings: list[str]
+    mcap: LogData | None
+    source: str
+
+
+def _read_input(log: str) -> LoadedLog:
+    """Read LOG (a path or ``-``) as MCAP or CSV, told apart by content."""
+    from vislog.errors import InputError
+
+    if log == "-":
+        data = sys.stdin.buffer.read()
+        name = "<stdin>"
+    else:
+        path = Path(log)
+        if not path.exists():
+            raise InputError(f"{log}: no such file; give a track log (MCAP or CSV), or - for stdin")
+        if path.is_dir():
+            raise InputError(f"{log}: is a directory; give a track log file (MCAP or CSV)")
+        data = path.read_bytes()
+        name = log
+    if not data.strip():
+        raise InputError(f"{name}: empty input; expected an MCAP or CSV track log")
+    from vislog.io.mcap_log import is_mcap, read_log
+
+    if is_mcap(data[:8]):
+        ld = read_log(data)
+        assert ld.tracks is not None
+        return LoadedLog(
+            tracks=ld.tracks,
+            camera=ld.camera,
+            reference=ld.reference,
+            truncated=ld.truncated,
+            warnings=list(ld.warnings),
+            mcap=ld,
+            source=name,
+        )
+    head = data[:4096]
+    if b"\x00" in head:
+        raise InputError(
+            f"{name}: neither MCAP nor CSV (binary data without the MCAP magic); "
+            "give an MCAP log or a CSV with columns t_s,frame,feature_id,u_px,v_px"
+        )
+    from vislog.io.tracks_csv import read_tracks_csv
+
+    tracks = read_tracks_csv(data if log == "-" else log)
+    return LoadedLog(
+        tracks=tracks,
+        camera=None,
+        reference=None,
+        truncated=False,
+        warnings=[],
+        mcap=None,
+        source=name,
+    )
+
+
+def _output_format(out: str | None, fmt: str | None) -> str:
+    from vislog.errors import UsageError
+    from vislog.io.tables import infer_format
+
+    if fmt is not None:
+        if fmt not in FORMATS:
+            raise UsageError(f"--format {fmt!r}: expected one of {', '.join(FORMATS)}")
+        return fmt
+    if out is None or out == "-":
+        return "csv"
+    if out.lower().endswith(".mcap"):
+        return "mcap"
+    return infer_format(out)
+
+
+def run_estimate(
+    log: str,
+    *,
+    calib: str | None = None,
+    reference: str | None = None,
+    out: str | None = None,
+    fmt: str | None = None,
+    refine: bool = True,
+    robust: bool = False,
+    robust_threshold_px: float = 3.0,
+    velocity_method: str = "planar",
+    seed: int = 0,
+    progress: bool | None = None,
+    quiet: bool = False,
+) -> int:
+    """Run ``vislog estimate``; returns the exit code (0, or 3 for a truncated input)."""
+    import numpy as np
+
+    from vislog.errors import EXIT_OK, EXIT_TRUNCATED, InputError, UsageError
+    from vislog.estimation.planar import VELOCITY_METHODS
+    from vislog.estimation.status import Status
+
+    if velocity_method not in VELOCITY_METHODS:
+        raise UsageError(
+            f"--velocity-method {velocity_method!r}: expected one of {', '.join(VELOCITY_METHODS)}"
+        )
+    out_fmt = _output_format(out, fmt)
+    t_start = time.perf_counter()
+    if log != "-" and Path(log).suffix.lower() in VIDEO_SUFFIXES:
+        from vislog.cli.track import video_tracks  # type: ignore[import-not-found,unused-ignore]
+
+        loaded_tracks, camera_v, reference_v = video_tracks(log, calib=calib, reference=reference)
+        loaded = LoadedLog(
+            tracks=loaded_tracks, camera=camera_v, reference=reference_v,
+            truncated=False, warnings=[], mcap=None, source=log,
+        )  # fmt: skip
+    else:
+        loaded = _read_input(log)
+    t_read = time.perf_counter()
+    if calib is not None:
+        from vislog.io.calibration import load_calibration
+
+        camera = load_calibration(calib)
+    elif loaded.camera is not None:
+        camera = loaded.camera
+    else:
+        raise UsageError(
+            f"{loaded.source}: the log has no camera calibration; pass --calib FILE "
+            "(ROS camera_info YAML, OpenCV FileStorage YAML/XML, or Kalibr camchain)"
+        )
+    if reference is not None:
+        from vislog.io.reference import load_reference
+
+        ref = load_reference(reference)
+    elif loaded.reference is not None:
+        ref = loaded.reference
+    else:
+        raise UsageError(
+            f"{loaded.source}: the log has no reference; pass --reference FILE "
+            "(YAML with distance_m, normal_c0 and the reference image's features)"
+        )
+    tracks = loaded.tracks
+    if tracks.n_observations == 0:
+        raise InputError(f"{loaded.source}: the log has no feature observations")
+    seen = np.isin(ref.feature_ids, tracks.feature_id)
+    if not seen.any():
+        ids = np.unique(tracks.feature_id)
+        raise InputError(
+            f"{loaded.source}: none of the reference's {ref.feature_ids.size} feature ids "
+            f"({_ids_text(ref.feature_ids)}) appear in the log (it has ids {_ids_text(ids)}); "
+            "check that --reference belongs to this log"
+        )
+    nonfinite = int(np.count_nonzero(~(np.isfinite(tracks.u_px) & np.isfinite(tracks.v_px))))
+    for w in loaded.warnings:
+        warn(w)
+    if nonfinite:
+        warn(
+            f"{loaded.source}: {nonfinite} observations have NaN/inf pixel coordinates; "
+            "they are ignored (frames left with too few points get a status)"
+        )
+    show = stderr_is_terminal() if progress is None else progress
+    est = _estimate_with_progress(
+        tracks, camera, ref, show=show, refine=refine, robust=robust,
+        robust_threshold_px=robust_threshold_px, velocity_method=velocity_method, seed=seed,
+    )  # fmt: skip
+    t_est = time.perf_counter()
+    _write_output(out, out_fmt, est, loaded)
+    t_end = time.perf_counter()
+    if not quiet:
+        n = len(est)
+        pose_ok = int(est.pose_ok.sum())
+        vel_ok = int(est.velocity_ok.sum())
+        failed = est.pose_code[~est.pose_ok]
+        reasons = ", ".join(
+            f"{Status(c).name.lower()}: {k}"
+            for c, k in zip(*np.unique(failed, return_counts=True), strict=True)
+        )
+        rate = n / max(t_end - t_start, 1e-9)
+        echo_err(
+            f"vislog estimate: {n} frames, pose ok {pose_ok}, velocity ok {vel_ok}"
+            + (f", pose failed {n - pose_ok} ({reasons})" if n - pose_ok else "")
+            + f"; {rate:,.0f} frames/s (read {t_read - t_start:.2f} s, estimate "
+            f"{t_est - t_read:.2f} s, write {t_end - t_est:.2f} s)"
+        )
+    if loaded.truncated:
+        warn(f"{loaded.source}: the input was truncated or damaged; estimated every complete frame")
+        return EXIT_TRUNCATED
+    return EXIT_OK
+
+
+def _ids_text(ids: Any) -> str:
+    ids = list(map(int, ids))
+    if len(ids) <= 8:
+        return ", ".join(map(str, ids))
+    return f"{', '.join(map(str, ids[:5]))}, ... {ids[-1]}"
+
+
+def _estimate_with_progress(
+    tracks: TrackLog, camera: CameraModel, ref: Reference, *, show: bool, **kwargs: Any
+) -> FrameEstimates:
+    from vislog.estimation.planar import estimate_tracks
+
+    if not show:
+        return estimate_tracks(tracks, camera, ref, **kwargs)
+    from rich.console import Console
+    from rich.progress import Progress
+
+    with Progress(console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task("estimating", total=None)
+
+        def step(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        return estimate_tracks(tracks, camera, ref, progress=step, **kwargs)
+
+
+def _write_output(out: str | None, fmt: str, est: FrameEstimates, loaded: LoadedLog) -> None:
+    target = "-" if out is None else out
+    if fmt == "mcap":
+        from vislog.data import Trajectory
+        from vislog.io.mcap_log import write_log
+
+        traj = Trajectory(
+            t_ns=est.t_ns, p_w_b=est.p_w_b, q_w_b=est.q_w_b, v_b=est.v_b, omega_b=est.omega_b
+        )
+        status = (est.frame, est.pose_status, est.velocity_status)
+        if loaded.mcap is not None:
+            write_log(
+                target, tracks=None, estimates=traj, estimate_status=status, passthrough=loaded.mcap
+            )
+        else:
+            write_log(
+                target, tracks=loaded.tracks, camera=None, reference=None,
+                estimates=traj, estimate_status=status,
+            )  # fmt: skip
+        return
+    from vislog.io.tables import write_table
+
+    write_table(target, est.columns(), fmt)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``vislog estimate`` to ``app``."""
+
+    @app.command("estimate")
+    def estimate_command(
+        log: str = typer.Argument(
+            ...,
+            metavar="LOG",
+            help="Track log: MCAP or CSV (told apart by content), a video, or - for stdin.",
+        ),
+        calib: str | None = typer.Option(
+            None,
+            "--calib",
+            metavar="FILE",
+            help="Camera calibration (ROS/OpenCV YAML or XML, Kalibr). Default: from the log.",
+        ),
+        reference: str | None = typer.Option(
+            None,
+            "--reference",
+            metavar="FILE",
+            help="Reference YAML (distance_m, normal_c0, features). Default: from the log.",
+        ),
+        out: str | None = typer.Option(
+            None,
+            "-o",
+            "--output",
+            metavar="OUT",
+            help="Output file (.csv, .parquet, .jsonl, .mcap); default stdout.",
+        ),
+        fmt: str | None = typer.Option(
+            None,
+            "--format",
+            metavar="csv|parquet|jsonl|mcap",
+            help="Output format (default: from OUT's extension, else csv).",
+        ),
+        no_refine: bool = typer.Option(
+            False,
+            "--no-refine",
+            help="The paper's linear algorithm only (no Gauss-Newton refinement).",
+        ),
+        robust: bool = typer.Option(
+            False, "--robust", help="Reject outlier tracks by RANSAC on the homography."
+        ),
+        robust_threshold_px: float = typer.Option(
+            3.0, "--robust-threshold-px", help="RANSAC inlier threshold, px."
+        ),
+        velocity_method: str = typer.Option(
+            "planar",
+            "--velocity-method",
+            metavar="planar|eight-point",
+            help="Differential estimator for v and omega.",
+        ),
+        seed: int = typer.Option(0, "--seed", help="Seed of the RANSAC sampler (--robust)."),
+        progress: bool | None = typer.Option(
+            None,
+            "--progress/--no-progress",
+            help="Progress bar on stderr (default: only on a terminal).",
+        ),
+    ) -> None:
+        """Estimate pose and velocity frame by frame from a track log.
+
+        Runs the paper's discrete planar estimator (homography to the stored reference image;
+        pose, refined on the reprojection error unless --no-refine) and its differential one
+        (image velocities; linear and angular velocity) on every frame, and writes one row per
+        frame: the body's pose in the pad frame (NED), velocities in the body frame (FRD),
+        distance and normal of the pad in the camera frame, statuses and diagnostics
+        (columns in docs/cli.md). A log that carries its calibration and reference needs no
+        flags. Exit codes: 0 ok, 1 bad input, 2 usage, 3 truncated input (every complete frame
+        is still estimated).
+
+        Examples:
+
+        \b
+          vislog estimate sample_data/landing.mcap
+          vislog estimate tracks.csv --calib camera.yaml --reference reference.yaml -o est.parquet
+          cat run.mcap | vislog estimate - --format jsonl | head
+          vislog estimate run.mcap --robust -o run_est.mcap
+        """
+        with error_gate():
+            code = run_estimate(
+                log, calib=calib, reference=reference, out=out, fmt=fmt, refine=not no_refine,
+                robust=robust, robust_threshold_px=robust_threshold_px,
+                velocity_method=velocity_method, seed=seed, progress=progress,
+            )  # fmt: skip
+        if code:
+            raise typer.Exit(code=code)
