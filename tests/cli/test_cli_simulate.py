@@ -128,6 +128,24 @@ def test_offline_re_estimation_reproduces_the_flight(landing: Path) -> None:
     assert np.median(err[height > 6.0]) > np.median(err[height < 2.5])  # worse far away
 
 
+def test_vislog_estimate_re_estimates_the_csv_folder_and_the_mcap(landing: Path) -> None:
+    from vislog.cli.main import app
+
+    d = landing / "run"
+    inloop = _read_csv(d / "vision_estimates.csv")
+    for args in (
+        [d / "tracks.csv", "--calib", d / "camera.yaml", "--reference", d / "reference.yaml"],
+        [landing / "run.mcap"],  # the log carries its calibration and reference
+    ):
+        out = landing / "re.csv"
+        res = CliRunner().invoke(app, ["estimate", *[str(a) for a in args], "-o", str(out)])
+        assert res.exit_code == 0, res.stderr
+        cols = _read_csv(out)
+        np.testing.assert_array_equal(cols["frame"], inloop["frame"])
+        for k in ("x_m", "y_m", "z_m", "vx_mps"):
+            np.testing.assert_allclose(cols[k], inloop[k], rtol=0, atol=1e-9, err_msg=k)
+
+
 def test_mcap_holds_the_same_flight(landing: Path) -> None:
     from vislog.io.mcap_log import read_log
     from vislog.io.tracks_csv import read_tracks_csv
