@@ -2,8 +2,8 @@
 
 ``mcap.writer.Writer.add_message`` costs about 15 µs per message in Python (record builder,
 per-message index bookkeeping). vislog writes its messages in one batch, already time-ordered,
-so this writer packs each chunk's message records with one ``struct.pack`` each, builds the
-message indexes with numpy, and serialises every other record (header, schemas, channels,
+so this writer builds all message record headers as one packed numpy array, joins each chunk's
+records in one call, builds the message indexes with numpy, and serialises every other record (header, schemas, channels,
 chunk indexes, statistics, summary offsets, footer) with the ``mcap.records`` classes
 themselves. It tracks its own byte offsets, so it never calls ``tell()`` and writes to pipes.
 
@@ -17,12 +17,22 @@ from __future__ import annotations
 import struct
 import zlib
 from collections.abc import Mapping, Sequence
+from itertools import chain
 from typing import Any
 
 import numpy as np
 
 MAGIC = b"\x89MCAP0\r\n"
-_MSG_HEAD = struct.Struct("<BQHIQQ")
+_HEAD_DTYPE = np.dtype(
+    [
+        ("op", "u1"),
+        ("length", "<u8"),
+        ("channel", "<u2"),
+        ("sequence", "<u4"),
+        ("log_time", "<u8"),
+        ("publish_time", "<u8"),
+    ]
+)  # packed: 31 bytes, the message record header
 _OP_MESSAGE = 0x05
 _OP_MESSAGE_INDEX = 0x07
 
@@ -118,30 +128,29 @@ def write_mcap(
 
     n = len(data)
     lt = np.asarray(log_time, dtype=np.int64)
-    pt = np.asarray(publish_time, dtype=np.int64).tolist()
-    sq = np.asarray(sequence, dtype=np.int64).tolist()
     ch = np.asarray(channel, dtype=np.int64)
-    ltl = lt.tolist()
-    chl = ch.tolist()
+    # All message record headers at once (opcode, length, channel, sequence, log, publish).
+    lens = np.fromiter(map(len, data), dtype=np.int64, count=n)
+    heads = np.empty(n, dtype=_HEAD_DTYPE)
+    heads["op"] = _OP_MESSAGE
+    heads["length"] = lens + 22
+    heads["channel"] = ch
+    heads["sequence"] = np.asarray(sequence, dtype=np.int64)
+    heads["log_time"] = lt
+    heads["publish_time"] = np.asarray(publish_time, dtype=np.int64)
+    rec_end = np.cumsum(lens + 31)  # end of each message record in the concatenated stream
     compressor = zstandard.ZstdCompressor(level=level)
     chunk_indexes: list[Any] = []
-    pack = _MSG_HEAD.pack
-    i = 0
-    while i < n:
-        parts: list[bytes] = []
-        size = 0
-        start = i
-        offsets: list[int] = []
-        while i < n and size < chunk_size:
-            d = data[i]
-            offsets.append(size)
-            parts.append(pack(_OP_MESSAGE, 22 + len(d), chl[i], sq[i], ltl[i], pt[i]))
-            parts.append(d)
-            size += 31 + len(d)
-            i += 1
-        raw = b"".join(parts)
+    start = 0
+    while start < n:
+        base = int(rec_end[start - 1]) if start else 0
+        # A chunk closes with the message that brings it to chunk_size (as mcap's writer does).
+        stop = min(int(np.searchsorted(rec_end, base + chunk_size, side="left")) + 1, n)
+        hb = heads[start:stop].tobytes()
+        parts = [hb[k : k + 31] for k in range(0, 31 * (stop - start), 31)]
+        raw = b"".join(chain.from_iterable(zip(parts, data[start:stop], strict=True)))
         comp = compressor.compress(raw)
-        t_chunk = lt[start:i]
+        t_chunk = lt[start:stop]
         chunk = Chunk(
             compression="zstd",
             data=comp,
@@ -155,8 +164,8 @@ def write_mcap(
         data_crc = zlib.crc32(chunk_bytes, data_crc)
         sink.write(chunk_bytes)
         # Message indexes: per channel, (log_time, offset in the uncompressed chunk) pairs.
-        c_chunk = ch[start:i]
-        off = np.asarray(offsets, dtype=np.uint64)
+        c_chunk = ch[start:stop]
+        off = (rec_end[start:stop] - (lens[start:stop] + 31) - base).astype(np.uint64)
         index_offsets: dict[int, int] = {}
         idx_parts: list[bytes] = []
         idx_pos = sink.pos
@@ -186,6 +195,7 @@ def write_mcap(
                 uncompressed_size=len(raw),
             )
         )
+        start = stop
 
     attachment_indexes = []
     for a in attachments:

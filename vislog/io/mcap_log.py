@@ -34,7 +34,6 @@ from __future__ import annotations
 import contextlib
 import gc
 import io
-import math
 import os
 import struct
 import sys
@@ -206,18 +205,6 @@ def _stamp(t_ns: int) -> dict[str, int]:
     return {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
 
 
-def _nan_none(x: Any) -> float | None:
-    v = float(x)
-    return v if np.isfinite(v) else None
-
-
-def _vec_dicts(a: np.ndarray, keys: str) -> list[dict[str, float | None]]:
-    rows = np.where(np.isfinite(a), a, np.nan).tolist()
-    return [
-        {k: (None if math.isnan(v) else v) for k, v in zip(keys, row, strict=True)} for row in rows
-    ]
-
-
 class _Out:
     """Accumulates channels and messages, then writes them time-ordered."""
 
@@ -345,20 +332,34 @@ def _tracks_payloads(tracks: TrackLog) -> tuple[np.ndarray, list[bytes]]:
     return t_frame, out
 
 
+def _finite_rows(a: np.ndarray) -> list[list[float]]:
+    """Rows as Python lists with inf made NaN (orjson writes NaN as null)."""
+    return np.where(np.isfinite(a), a, np.nan).tolist()
+
+
+def _sec_nsec(t_ns: np.ndarray) -> tuple[list[int], list[int]]:
+    t = np.asarray(t_ns, dtype=np.int64)
+    return (t // 1_000_000_000).tolist(), (t % 1_000_000_000).tolist()
+
+
 def _pose_payloads(traj: Trajectory) -> list[bytes]:
-    pos = _vec_dicts(traj.p_w_b, "xyz")
-    q = traj.q_w_b[:, [1, 2, 3, 0]]  # wxyz -> Foxglove xyzw
-    ori = _vec_dicts(q, "xyzw")
-    times = traj.t_ns.tolist()
+    rows = _finite_rows(np.column_stack([traj.p_w_b, traj.q_w_b]))  # x y z qw qx qy qz
+    secs, nsecs = _sec_nsec(traj.t_ns)
+    frame_id = S.FRAME_PAD
+    dumps = orjson.dumps
     return [
-        orjson.dumps(
+        dumps(
             {
-                "timestamp": _stamp(t),
-                "frame_id": S.FRAME_PAD,
-                "pose": {"position": p, "orientation": o},
+                "timestamp": {"sec": sec, "nsec": nsec},
+                "frame_id": frame_id,
+                "pose": {
+                    "position": {"x": r[0], "y": r[1], "z": r[2]},
+                    # Foxglove's order is x, y, z, w.
+                    "orientation": {"x": r[4], "y": r[5], "z": r[6], "w": r[3]},
+                },
             }
         )
-        for t, p, o in zip(times, pos, ori, strict=True)
+        for sec, nsec, r in zip(secs, nsecs, rows, strict=True)
     ]
 
 
@@ -366,11 +367,20 @@ def _twist_payloads(traj: Trajectory) -> list[bytes]:
     n = len(traj)
     v = traj.v_b if traj.v_b is not None else np.full((n, 3), np.nan)
     w = traj.omega_b if traj.omega_b is not None else np.full((n, 3), np.nan)
-    lin = _vec_dicts(v, "xyz")
-    ang = _vec_dicts(w, "xyz")
+    rows = _finite_rows(np.column_stack([v, w]))
+    secs, nsecs = _sec_nsec(traj.t_ns)
+    frame_id = S.FRAME_BODY
+    dumps = orjson.dumps
     return [
-        orjson.dumps({"timestamp": _stamp(t), "frame_id": S.FRAME_BODY, "linear": a, "angular": b})
-        for t, a, b in zip(traj.t_ns.tolist(), lin, ang, strict=True)
+        dumps(
+            {
+                "timestamp": {"sec": sec, "nsec": nsec},
+                "frame_id": frame_id,
+                "linear": {"x": r[0], "y": r[1], "z": r[2]},
+                "angular": {"x": r[3], "y": r[4], "z": r[5]},
+            }
+        )
+        for sec, nsec, r in zip(secs, nsecs, rows, strict=True)
     ]
 
 
