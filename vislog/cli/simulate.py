@@ -26,6 +26,7 @@ CDC 1999, Fig. 4). A simulated 640x480, f = 400 px camera at 30 Hz sees a 36-cor
 (--flow-noise); the observer (--observer) turns each frame into the state estimate the
 controller uses:
 
+\b
   vision  the paper's planar estimators only (pose from the reference homography, velocities
           from the differential estimate) [default]
   truth   the true state (the camera is still simulated, for the log)
@@ -35,21 +36,20 @@ controller uses:
 SCENARIO is an optional TOML file with any keys of the scenario (docs/simulation.md), e.g.
 noise_px = 1.0 or start_offset_m = [2.0, 1.0, -5.0]; options given here override it. A seed
 gives the same run every time. A one-line verdict goes to stderr; the exit code is 0 whether or
-not the landing succeeded (see summary.json), 1 for bad input.
+not the landing succeeded (see summary.json), 1 for bad input, 2 for bad options.
 
 Examples:
 
+\b
   vislog simulate -o landing.mcap --seed 0
-
   vislog simulate -o run.mcap --csv-dir run/ --noise-px 4 --observer kalman
-
-  vislog simulate my_scenario.toml -o run.mcap --video run.mp4
-
+  vislog simulate scenarios/noisy_4px.toml -o run.mcap --video run.mp4
   vislog simulate -o sample_data/landing.mcap --seed 0 --csv-dir sample_data/landing \\
       --duration 30 --camera-hz 15
 
 With --csv-dir DIR, the flight can be re-estimated offline:
 
+\b
   vislog estimate DIR/tracks.csv --calib DIR/camera.yaml --reference DIR/reference.yaml
 """
 
