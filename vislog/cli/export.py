@@ -58,7 +58,7 @@ def _export_mcap(data: bytes, name: str, out_dir: Path) -> tuple[list[str], bool
     from vislog.io.tracks_csv import write_tracks_csv
     from vislog.io.trajectory import write_tum
 
-    log = read_log(data, require_tracks=False)
+    log = read_log(data, require_tracks=False, name=name)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"output {out_dir} exists and is not a directory; give a directory")
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -132,7 +132,7 @@ def _tracks_to_mcap(
     from vislog.io.reference import load_reference
     from vislog.io.tracks_csv import count_nonfinite, read_tracks_csv
 
-    tracks = read_tracks_csv(data)
+    tracks = read_tracks_csv(data, name=name)
     bad = count_nonfinite(tracks)
     if bad:
         warn(f"{name}: {bad} observations have NaN/inf coordinates (kept as NaN)")

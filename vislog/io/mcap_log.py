@@ -871,7 +871,25 @@ def _cut(scan: _Scan, name: str, pos: int) -> None:
     )
 
 
-def _load(source: str | os.PathLike[str] | IO[bytes] | bytes) -> tuple[bytes, str]:
+def _load(
+    source: str | os.PathLike[str] | IO[bytes] | bytes, label: str | None = None
+) -> tuple[bytes, str]:
+    data, name = _load_raw(source)
+    name = label or name
+    if not data:
+        raise InputError(f"log {name} is empty; expected an MCAP file")
+    if not is_mcap(data[:8]):
+        hint = (
+            "it looks like a CSV: use `vislog export TRACKS.csv --calib CAM.yaml "
+            "--reference REF.yaml -o LOG.mcap` to convert it"
+            if data[:64].lstrip()[:1].isalpha()
+            else "give a log written by vislog (or another MCAP writer)"
+        )
+        raise InputError(f"log {name} is not an MCAP file (bad magic); {hint}")
+    return data, name
+
+
+def _load_raw(source: str | os.PathLike[str] | IO[bytes] | bytes) -> tuple[bytes, str]:
     if isinstance(source, bytes | bytearray | memoryview):
         data, name = bytes(source), "<bytes>"
     elif isinstance(source, str | os.PathLike):
@@ -889,21 +907,13 @@ def _load(source: str | os.PathLike[str] | IO[bytes] | bytes) -> tuple[bytes, st
                 raise InputError(f"cannot read log {p}: {err.strerror}") from None
     else:
         data, name = source.read(), str(getattr(source, "name", "<stream>"))
-    if not data:
-        raise InputError(f"log {name} is empty; expected an MCAP file")
-    if not is_mcap(data[:8]):
-        hint = (
-            "it looks like a CSV: use `vislog export TRACKS.csv --calib CAM.yaml "
-            "--reference REF.yaml -o LOG.mcap` to convert it"
-            if data[:64].lstrip()[:1].isalpha()
-            else "give a log written by vislog (or another MCAP writer)"
-        )
-        raise InputError(f"log {name} is not an MCAP file (bad magic); {hint}")
     return data, name
 
 
-def _scan_source(source: str | os.PathLike[str] | IO[bytes] | bytes) -> tuple[_Scan, str]:
-    data, name = _load(source)
+def _scan_source(
+    source: str | os.PathLike[str] | IO[bytes] | bytes, label: str | None = None
+) -> tuple[_Scan, str]:
+    data, name = _load(source, label)
     return _scan(data, name), name
 
 
@@ -1280,7 +1290,10 @@ def _passthrough(scan: _Scan) -> Passthrough:
 
 
 def read_log(
-    source: str | os.PathLike[str] | IO[bytes] | bytes, *, require_tracks: bool = True
+    source: str | os.PathLike[str] | IO[bytes] | bytes,
+    *,
+    require_tracks: bool = True,
+    name: str | None = None,
 ) -> LogData:
     """Read a vislog MCAP log (or a ROS 2 bag) leniently.
 
@@ -1291,6 +1304,8 @@ def read_log(
     require_tracks : bool
         Raise when there is no ``/vislog/tracks`` channel (default). ``False`` reads logs
         without tracks (ROS 2 bags, truth-only logs).
+    name : str, optional
+        How messages name the source (default: the path, ``stdin`` or ``<bytes>``).
 
     Returns
     -------
@@ -1304,7 +1319,7 @@ def read_log(
         Missing or empty file, not MCAP (bad magic), no tracks topic (the message lists the
         topics that exist).
     """
-    scan, name = _scan_source(source)
+    scan, name = _scan_source(source, name)
     # One pause of the cyclic collector for the whole decode: the temporaries (lists of
     # floats) are freed by reference counting before it runs again.
     with _no_gc():
@@ -1432,7 +1447,9 @@ def _read_scanned(scan: _Scan, name: str, require_tracks: bool) -> LogData:
     )
 
 
-def log_info(source: str | os.PathLike[str] | IO[bytes] | bytes) -> dict[str, Any]:
+def log_info(
+    source: str | os.PathLike[str] | IO[bytes] | bytes, *, name: str | None = None
+) -> dict[str, Any]:
     """Summary of a log for ``vislog info``; works on truncated and damaged files.
 
     Returns
@@ -1444,7 +1461,7 @@ def log_info(source: str | os.PathLike[str] | IO[bytes] | bytes) -> dict[str, An
         message_encoding, messages, first_s, last_s}``), ``attachments`` (``{name, media_type,
         size_bytes}``), ``metadata``.
     """
-    data, name = _load(source)
+    data, name = _load(source, name)
     scan = _scan(data, name)
     warnings = list(scan.warnings)
     topics = _topics(scan)

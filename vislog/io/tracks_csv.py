@@ -113,13 +113,15 @@ def _numeric_column(table: Any, col: str, name: str, *, integer: bool) -> np.nda
     )
 
 
-def read_tracks_csv(source: str | os.PathLike[str] | bytes) -> TrackLog:
+def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None = None) -> TrackLog:
     """Read feature tracks from a long-format CSV.
 
     Parameters
     ----------
     source : str, PathLike or bytes
         A CSV path, ``"-"`` for standard input, or the file's bytes.
+    name : str, optional
+        How messages name the source (default: the path, ``stdin`` or ``<bytes>``).
 
     Returns
     -------
@@ -137,7 +139,8 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes) -> TrackLog:
     import pyarrow as pa
     import pyarrow.csv as pacsv
 
-    data, name = _load_bytes(source)
+    data, source_name = _load_bytes(source)
+    name = name or source_name
     if not data.strip():
         raise InputError(
             f"tracks file {name} is empty; expected a header line "
