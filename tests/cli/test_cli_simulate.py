@@ -238,6 +238,7 @@ def test_video_and_reference_image(tmp_path: Path) -> None:
         (["--observer", "sonar"], 2, "--observer"),
         (["--duration", "0"], 2, "--duration"),
         (["--video", "x.avi"], 2, ".mp4"),
+        (["--pad", "square"], 2, "--pad"),
         (["missing.toml"], 1, "scenario file not found"),
     ],
 )

@@ -95,3 +95,16 @@ def test_error_stats_against_hand_computed_values() -> None:
     assert s["position_max_m"] == pytest.approx(5.0)
     assert s["attitude_rms_deg"] == pytest.approx(2.0 / np.sqrt(3))
     assert s["velocity_rms_mps"] == 0.0
+
+
+def test_the_h_alone_is_too_small_for_pure_vision_from_7_m() -> None:
+    """Why the default pad has texture corners: with the 12 H corners only, the pose from 7 m
+    is ambiguous (tilt vs. lateral offset) and the pure-vision loop crashes early."""
+    from vislog.sim.pad import h_pattern_pad
+
+    scenario = Scenario(noise_px=2.0, seed=0)
+    setup = build_observer("vision", scenario, seed=0, pad=h_pattern_pad())
+    result = run_closed_loop(scenario, setup.observer)
+    assert result.touchdown is not None and not result.touchdown.success
+    assert result.touchdown.time_s < 10.0  # long before the planned descent at 18 s
+    # The same seed with the default pad lands (test_pure_vision_lands_at_each_noise_level).

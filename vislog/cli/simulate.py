@@ -16,6 +16,7 @@ import typer
 from vislog.cli._common import echo_err, error_gate, stderr_is_terminal
 
 OBSERVERS = ("vision", "truth", "imu", "kalman")
+PADS = ("default", "h")
 
 HELP = """Simulate a vision-guided helicopter landing and write its log with ground truth.
 
@@ -89,6 +90,7 @@ def _run(
     camera_hz: float | None,
     feature_dropout: float,
     video: Path | None,
+    pad_name: str = "default",
 ) -> None:
     import numpy as np
 
@@ -102,6 +104,7 @@ def _run(
     )
     from vislog.sim.camera_sim import tracklog_from_frames
     from vislog.sim.closed_loop import run_closed_loop
+    from vislog.sim.pad import default_pad, h_pattern_pad
     from vislog.sim.vision import build_observer, flight_summary, shadow_frames
 
     if observer not in OBSERVERS:
@@ -117,6 +120,8 @@ def _run(
         if not math.isfinite(value) or (value < lo if lo is not None else value <= 0):
             bound = ">= 0" if lo is not None else "> 0"
             raise UsageError(f"{name} must be a finite number {bound}, got {value}")
+    if pad_name not in PADS:
+        raise UsageError(f"--pad must be one of {', '.join(PADS)}, got {pad_name!r}")
     if not 0.0 <= feature_dropout < 1.0:
         raise UsageError(f"--feature-dropout must be in [0, 1), got {feature_dropout}")
     if video is not None and video.suffix.lower() != ".mp4":
@@ -156,6 +161,7 @@ def _run(
         seed=scenario.seed,
         flow_noise_pxps=flow,
         feature_dropout_prob=feature_dropout,
+        pad=default_pad() if pad_name == "default" else h_pattern_pad(),
     )
 
     if stderr_is_terminal():
@@ -313,6 +319,14 @@ def register(app: typer.Typer) -> None:
                 "--video", help="Also render the camera video (.mp4, mp4v) + reference PNG."
             ),
         ] = None,
+        pad: Annotated[
+            str,
+            typer.Option(
+                "--pad",
+                help="Landing pad: 'default' (H + 24 texture corners) or 'h' (the 12 H corners "
+                "only; ill-conditioned far from the pad).",
+            ),
+        ] = "default",
     ) -> None:
         with error_gate():
             _run(
@@ -327,4 +341,5 @@ def register(app: typer.Typer) -> None:
                 camera_hz,
                 feature_dropout,
                 video,
+                pad,
             )
