@@ -60,7 +60,7 @@ def _read_input(log: str) -> LoadedLog:
     from vislog.io.mcap_log import is_mcap, read_log
 
     if is_mcap(data[:8]):
-        ld = read_log(data)
+        ld = read_log(data, name=name)
         assert ld.tracks is not None
         return LoadedLog(
             tracks=ld.tracks,
@@ -79,7 +79,7 @@ def _read_input(log: str) -> LoadedLog:
         )
     from vislog.io.tracks_csv import read_tracks_csv
 
-    tracks = read_tracks_csv(data if log == "-" else log)
+    tracks = read_tracks_csv(data, name=name)
     return LoadedLog(
         tracks=tracks,
         camera=None,

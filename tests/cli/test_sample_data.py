@@ -1,0 +1,58 @@
+"""The bundled sample log is reproducible from its documented command and estimates as documented."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vislog.io.mcap_log import read_log
+
+SAMPLE = Path(__file__).resolve().parents[2] / "sample_data" / "landing.mcap"
+
+
+@pytest.mark.slow
+def test_sample_log_regenerates_from_its_command(tmp_path: Path) -> None:
+    out = tmp_path / "landing.mcap"
+    subprocess.run(
+        [sys.executable, "-m", "vislog", "simulate", "-o", str(out), "--seed", "0"],
+        check=True,
+        capture_output=True,
+    )
+    a, b = read_log(SAMPLE), read_log(out)
+    assert a.tracks is not None and b.tracks is not None
+    np.testing.assert_array_equal(a.tracks.frame, b.tracks.frame)
+    np.testing.assert_array_equal(a.tracks.feature_id, b.tracks.feature_id)
+    np.testing.assert_allclose(a.tracks.u_px, b.tracks.u_px, rtol=0, atol=1e-9)
+    assert a.truth is not None and b.truth is not None
+    np.testing.assert_allclose(a.truth.p_w_b, b.truth.p_w_b, rtol=0, atol=1e-9)
+    assert a.metadata.get("touchdown") == b.metadata.get("touchdown")
+
+
+def test_quick_start_command_estimates_the_sample_against_its_truth(tmp_path: Path) -> None:
+    out = tmp_path / "estimates.csv"
+    res = subprocess.run(
+        [sys.executable, "-m", "vislog", "estimate", str(SAMPLE), "-o", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 0, res.stderr
+    assert "Traceback" not in res.stderr
+    import pandas as pd
+
+    est = pd.read_csv(out)
+    truth = read_log(SAMPLE).truth
+    assert truth is not None
+    assert (est["pose_status"] == "ok").mean() > 0.99
+    t_truth = truth.t_ns * 1e-9
+    idx = np.searchsorted(t_truth, est["t_s"].to_numpy())
+    idx = np.clip(idx, 0, len(t_truth) - 1)
+    assert np.abs(t_truth[idx] - est["t_s"].to_numpy()).max() < 1e-6
+    err = est[["x_m", "y_m", "z_m"]].to_numpy() - truth.p_w_b[idx]
+    rmse = float(np.sqrt(np.nanmean(np.sum(err**2, axis=1))))
+    # 2 px noise, f = 400 px, 36 features seen from 2-7 m: a few cm near the pad, decimetres at
+    # 7 m (the in-loop estimate of the same flight had 0.13 m RMS).
+    assert rmse < 0.2
