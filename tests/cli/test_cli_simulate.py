@@ -71,6 +71,14 @@ def test_writes_every_file(landing: Path) -> None:
     assert not [p for p in d.iterdir() if p.name.startswith(".")]
 
 
+def test_tracks_csv_prints_the_tracker_precision(landing: Path) -> None:
+    lines = (landing / "run" / "tracks.csv").read_text().splitlines()
+    assert lines[0] == "t_s,frame,feature_id,u_px,v_px,du_pxps,dv_pxps"
+    for line in lines[1:200]:
+        for field in line.split(",")[3:]:
+            assert len(field.split(".")[-1]) <= 4 or "." not in field, line
+
+
 def test_summary_and_truth_agree(landing: Path) -> None:
     s = json.loads((landing / "run" / "summary.json").read_text())
     td = s["touchdown"]

@@ -145,8 +145,6 @@ def test_measurements_are_quantized_to_the_tracker_step() -> None:
     )
     for a in (m.uv_px, m.duv_pxps):
         np.testing.assert_allclose(a * 1e4, np.rint(a * 1e4), atol=1e-6)
-        # The values are the doubles nearest to 4-decimal numbers: they print short.
-        assert all(len(repr(float(x)).split(".")[1]) <= 4 for x in a.ravel())
     assert np.max(np.abs(m.uv_px - m.uv_true_px)) > 1e-3  # the noise is still there
 
 

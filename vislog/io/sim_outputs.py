@@ -119,6 +119,30 @@ def estimate_columns(outputs: list[StateEstimate]) -> dict[str, NDArray[Any]]:
     return cols
 
 
+#: Decimals of the written pixels and image velocities: the tracker quantum is 1e-4 px
+#: (:attr:`vislog.sim.camera_sim.CameraSimConfig.quantum_px`), so rounding to 4 decimals only
+#: moves a value by an ulp, to the double that prints short (``336.1946``, not
+#: ``336.19460000000004``).
+TRACK_DECIMALS = 4
+
+
+def short_tracks(tracks: TrackLog, decimals: int = TRACK_DECIMALS) -> TrackLog:
+    """The tracks with pixels and image velocities rounded to ``decimals`` (for writing)."""
+
+    def r(a: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
+        return None if a is None else np.round(a, decimals)
+
+    return TrackLog(
+        t_ns=tracks.t_ns,
+        frame=tracks.frame,
+        feature_id=tracks.feature_id,
+        u_px=np.round(tracks.u_px, decimals),
+        v_px=np.round(tracks.v_px, decimals),
+        du_pxps=r(tracks.du_pxps),
+        dv_pxps=r(tracks.dv_pxps),
+    )
+
+
 def write_json(path: str | os.PathLike[str], data: Mapping[str, Any]) -> None:
     """Write ``data`` as indented JSON (NaN/inf as ``null``), atomically."""
     with atomic_output(path) as fh:
@@ -328,7 +352,7 @@ def write_sim_mcap(
     sim_md = {str(k): str(v) for k, v in summary.get("simulation", {}).items()}
     write_log(
         path,
-        tracks=tracks,
+        tracks=short_tracks(tracks),
         camera=camera,
         reference=reference,
         truth=truth_trajectory(result),
@@ -363,7 +387,7 @@ def write_csv_dir(
     written = []
     write_table(d / "truth.csv", truth_columns(result), "csv")
     written.append(d / "truth.csv")
-    write_tracks_csv(d / "tracks.csv", tracks)
+    write_tracks_csv(d / "tracks.csv", short_tracks(tracks))
     written.append(d / "tracks.csv")
     write_camera_yaml(d / "camera.yaml", camera)
     written.append(d / "camera.yaml")

@@ -393,14 +393,10 @@ class CameraSim:
 
 
 def _quantize(a: FloatArray, quantum: float) -> FloatArray:
-    """Round to multiples of ``quantum``; for ``quantum = 10^-k`` the result is the double
-    nearest to the k-decimal number (so it prints short: ``336.1946``, not ``...00000004``)."""
+    """Round to multiples of ``quantum`` (``round(a / quantum) * quantum``)."""
     if quantum <= 0:
         return a
-    inv = 1.0 / quantum
-    if abs(inv - round(inv)) < 1e-9 * inv:
-        inv = float(round(inv))
-    return np.round(a * inv) / inv
+    return np.round(a / quantum) * quantum
 
 
 def make_reference(
