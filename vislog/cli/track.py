@@ -1,0 +1,280 @@
+"""``vislog track``: feature tracks from a camera video and the reference image of the pad.
+
+Also provides :func:`video_tracks`, through which ``vislog estimate VIDEO`` tracks and
+estimates in one pass. Only typer is imported at module level; OpenCV, numpy and the front end
+are imported inside the functions so that ``vislog --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import typer
+
+from vislog.cli._common import echo_err, error_gate, stderr_is_terminal, warn
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from vislog.data import Reference, TrackLog
+    from vislog.geometry.camera import CameraModel
+    from vislog.video.pipeline import VideoTrackResult
+
+__all__ = ["register", "run_track", "track_result", "video_tracks"]
+
+HELP = """Track the pad's features through a camera video.
+
+Needs the camera calibration (--calib) and the reference YAML (--reference) with the reference
+image of the pad (its image: key), distance_m and normal_c0. The features to track are the
+YAML's features when it lists any, else up to --max-features corners detected in the
+reference image. In every frame the pad is found by descriptor matching (ORB, with a robust
+homography check) when it is not tracked yet, then the reference features are mapped into the
+frame by the homography, refined by pyramidal KLT against the warped reference image
+(forward-backward check) and verified against the homography to the reference (MAGSAC);
+image velocities come from the tracks and the frame time stamps. Frames where the pad is out
+of view or too little of it is visible are kept with the status too_few_features.
+
+OUT ending in .mcap: a vislog log with the tracks, the calibration and the reference (with its
+image), ready for `vislog estimate OUT`. Any other name: tracks CSV
+(t_s,frame,feature_id,u_px,v_px,du_pxps,dv_pxps; a frame without tracks is one row with
+feature_id -1 and empty pixels) plus OUT_STEM_reference.yaml with the tracked features' ids.
+--annotate also writes an MCAP with the frames (foxglove.CompressedImage) and the tracks
+(foxglove.ImageAnnotations) for Foxglove's Image panel.
+
+Exit codes: 0 ok, 1 bad input, 2 usage, 3 truncated or damaged video (the frames read so far
+are tracked and written).
+
+Examples:
+
+\b
+  vislog track flight.mp4 --calib camera.yaml --reference reference.yaml -o tracks.mcap
+  vislog track flight.mp4 --calib camera.yaml --reference reference.yaml -o tracks.csv \\
+      --annotate flight_annotated.mcap --max-features 80
+  vislog estimate flight.mp4 --calib camera.yaml --reference reference.yaml -o est.csv
+"""
+
+
+def _load_inputs(calib: str | None, reference: str | None) -> tuple[CameraModel, Reference]:
+    from vislog.errors import UsageError
+    from vislog.io.calibration import load_calibration
+    from vislog.io.reference import load_reference
+
+    if calib is None:
+        raise UsageError(
+            "video input needs the camera calibration: pass --calib FILE (ROS camera_info "
+            "YAML, OpenCV FileStorage YAML/XML, Kalibr camchain)"
+        )
+    if reference is None:
+        raise UsageError(
+            "video input needs the reference: pass --reference FILE (YAML with image, "
+            "distance_m and normal_c0)"
+        )
+    return load_calibration(calib), load_reference(reference)
+
+
+def track_result(
+    video: str,
+    *,
+    calib: str | None,
+    reference: str | None,
+    max_features: int = 50,
+    annotate: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[VideoTrackResult, CameraModel]:
+    """Load the calibration and reference files and track ``video`` (see ``vislog track``).
+
+    Raises
+    ------
+    UsageError
+        ``calib`` or ``reference`` is None, or ``max_features`` < 4.
+    InputError, ConfigError
+        Bad video, calibration, reference or reference image.
+    """
+    from vislog.errors import UsageError
+    from vislog.video.frontend import FrontEndConfig
+    from vislog.video.pipeline import track_video
+
+    if max_features < 4:
+        raise UsageError(f"--max-features must be at least 4, got {max_features}")
+    camera, ref = _load_inputs(calib, reference)
+    assert reference is not None
+    cfg = FrontEndConfig(max_features=int(max_features))
+    result = track_video(
+        video, camera, ref, reference_where=reference, config=cfg, annotate=annotate,
+        progress=progress,
+    )  # fmt: skip
+    return result, camera
+
+
+def video_tracks(
+    path: str, *, calib: str | None, reference: str | None
+) -> tuple[TrackLog, CameraModel, Reference]:
+    """Tracks of a video for ``vislog estimate``: ``(tracks, camera, reference)``.
+
+    The returned reference carries the tracked features (detected in the reference image when
+    the YAML lists none). Warnings (truncated video, missing time stamps) go to stderr.
+
+    Raises
+    ------
+    UsageError
+        ``--calib`` or ``--reference`` missing.
+    InputError, ConfigError
+        Bad video or bad files.
+    """
+    result, camera = track_result(path, calib=calib, reference=reference)
+    for w in result.warnings:
+        warn(w)
+    return result.tracks, camera, result.reference
+
+
+def _reference_png(reference: Reference) -> bytes | None:
+    assert reference.image_path is not None
+    p = Path(reference.image_path)
+    data = p.read_bytes()
+    if data[:8] == b"\x89PNG\r\n\x1a\n":
+        return data
+    import cv2
+
+    img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        return None
+    ok, buf = cv2.imencode(".png", img)
+    return bytes(buf.tobytes()) if ok else None
+
+
+def run_track(
+    video: str,
+    *,
+    calib: str | None,
+    reference: str | None,
+    out: str,
+    annotate: str | None = None,
+    max_features: int = 50,
+    progress: bool | None = None,
+    quiet: bool = False,
+) -> int:
+    """Run ``vislog track``; returns the exit code (0, or 3 for a truncated video)."""
+    import numpy as np
+
+    from vislog.errors import EXIT_OK, EXIT_TRUNCATED, UsageError
+
+    if not out:
+        raise UsageError("give the output with -o/--output, e.g. -o tracks.mcap")
+    if out != "-" and Path(out).is_dir():
+        raise UsageError(f"-o/--output {out} is a directory; give a file name")
+    if annotate is not None and not annotate.lower().endswith(".mcap"):
+        raise UsageError(f"--annotate must name an .mcap file, got {annotate}")
+    t0 = time.perf_counter()
+    show = stderr_is_terminal() if progress is None else progress
+    if show:
+        from rich.console import Console
+        from rich.progress import Progress
+
+        with Progress(console=Console(stderr=True), transient=True) as bar:
+            task = bar.add_task("tracking", total=None)
+
+            def step(done: int, total: int) -> None:
+                bar.update(task, completed=done, total=total or None)
+
+            result, camera = track_result(
+                video, calib=calib, reference=reference, max_features=max_features,
+                annotate=annotate, progress=step,
+            )  # fmt: skip
+    else:
+        result, camera = track_result(
+            video, calib=calib, reference=reference, max_features=max_features,
+            annotate=annotate,
+        )  # fmt: skip
+    t_track = time.perf_counter()
+    wrote = [out]
+    if out.lower().endswith(".mcap"):
+        from vislog.io.mcap_log import write_log
+
+        write_log(
+            out,
+            tracks=result.tracks,
+            camera=camera,
+            reference=result.reference,
+            reference_image_png=_reference_png(result.reference),
+            metadata={"vislog": {"source_video": str(video)}},
+        )
+    else:
+        from vislog.io.reference import write_reference_yaml
+        from vislog.io.tracks_csv import write_tracks_csv
+
+        write_tracks_csv(out, result.tracks)
+        if out != "-":
+            ref_yaml = Path(out).with_name(Path(out).stem + "_reference.yaml")
+            write_reference_yaml(ref_yaml, result.reference)
+            wrote.append(str(ref_yaml))
+    if annotate is not None:
+        wrote.append(annotate)
+    t_end = time.perf_counter()
+    for w in result.warnings:
+        warn(w)
+    if not quiet:
+        n = int(result.frame.size)
+        ok = result.status == "ok"
+        n_ok = int(ok.sum())
+        mean_tracks = float(result.n_tracks[ok].mean()) if n_ok else 0.0
+        feats = "detected in the reference image" if result.features_detected else "from the YAML"
+        echo_err(
+            f"vislog track: {n} frames, pad tracked in {n_ok}"
+            + (f", too_few_features in {n - n_ok}" if n - n_ok else "")
+            + f"; {mean_tracks:.1f} tracks per tracked frame of {result.reference.feature_ids.size}"
+            f" features ({feats}), {int(np.count_nonzero(result.detected))} detections; "
+            f"{n / max(t_track - t0, 1e-9):,.0f} frames/s (write {t_end - t_track:.2f} s); "
+            f"wrote {', '.join(wrote)}"
+        )
+    return EXIT_TRUNCATED if result.truncated else EXIT_OK
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``vislog track`` to ``app``."""
+
+    @app.command("track", help=HELP)
+    def track_command(
+        video: str = typer.Argument(..., metavar="VIDEO", help="Camera video (.mp4, .avi, ...)."),
+        calib: str | None = typer.Option(
+            None, "--calib", metavar="FILE", help="Camera calibration (ROS/OpenCV YAML or XML)."
+        ),
+        reference: str | None = typer.Option(
+            None,
+            "--reference",
+            metavar="FILE",
+            help="Reference YAML with image, distance_m, normal_c0 (features optional).",
+        ),
+        out: str = typer.Option(
+            ...,
+            "-o",
+            "--output",
+            metavar="OUT",
+            help="Tracks: .mcap log, or CSV (+ OUT_STEM_reference.yaml).",
+        ),
+        annotate: str | None = typer.Option(
+            None,
+            "--annotate",
+            metavar="FILE.mcap",
+            help="Also write the frames with the tracks drawn (Foxglove).",
+        ),
+        max_features: int = typer.Option(
+            50,
+            "--max-features",
+            metavar="N",
+            help="Features detected in the reference image / tracked per frame.",
+        ),
+        progress: bool | None = typer.Option(
+            None,
+            "--progress/--no-progress",
+            help="Progress bar on stderr (default: only on a terminal).",
+        ),
+    ) -> None:
+        with error_gate():
+            code = run_track(
+                video, calib=calib, reference=reference, out=out, annotate=annotate,
+                max_features=max_features, progress=progress,
+            )  # fmt: skip
+        if code:
+            raise typer.Exit(code=code)

@@ -1,0 +1,500 @@
+"""Video front end: track the reference image's features in every frame of a video.
+
+Every track carries the id of a feature of the reference image, so the output is a
+:class:`~vislog.data.TrackLog` the planar estimators read directly (the reference pixel of a
+track is where its id is in the reference image). The pad is planar, so each frame's pixels of
+the reference features are related to their reference pixels by a homography ``H`` (paper
+eq. 5, ``x ~ (R + T n^T / d0) x0``, in undistorted pixels ``K x``). The front end estimates
+that homography and uses it three times: to predict, to refine and to reject.
+
+Per frame, while the pad is tracked:
+
+1. **Predict** ``H_pred`` from the last two frames' homographies (constant motion:
+   ``H_k = H_{k-1} H_{k-2}^{-1} H_{k-1}``).
+2. **Warp** the (undistorted) reference image into the frame with ``H_pred`` (from the level of
+   a reference image pyramid that matches the frame's scale, against aliasing) and **refine** the
+   predicted feature positions by pyramidal KLT (``cv2.calcOpticalFlowPyrLK``) from the warped
+   reference to the frame, with a **forward-backward check** (back from the frame to the warped
+   reference, within ``fb_threshold_px``). Tracking against the reference, rather than frame to
+   frame, does not drift.
+3. **Reject outliers**: fit the homography reference -> frame to the refined points with
+   ``cv2.findHomography(USAC_MAGSAC)``; points farther than ``ransac_threshold_px`` from it
+   are dropped. Fewer than ``min_features`` inliers: the frame gets the status
+   ``too_few_features`` (pad out of view, or too little of it visible) and the pad is lost.
+
+When the pad is lost (and in the first frame) it is **(re-)detected** by descriptor matching:
+ORB features of the frame against banks of ORB features of the reference image resized to a
+set of scales (``detect_scales``: the pad may be several times smaller in the video than in
+the reference), each frame feature with its ``k = 3`` nearest reference descriptors (no ratio
+test: a landing pad repeats its markers, and a ratio test discards exactly those), and up to
+three successive MAGSAC homographies on the remaining candidates. Among the hypotheses with at
+least ``0.6`` times the best inlier count, the one whose in-plane rotation is closest to the
+last tracked one (to the reference's at the start) wins: a pad with a 180-degree symmetry (as
+the simulator's) has two equally good homographies, and this picks the continuous one. The
+detected homography is then refined and verified by steps 2-3 in the same frame.
+
+Lens distortion: homographies live in undistorted pixels (``K`` times the normalized
+coordinates of :class:`~vislog.geometry.camera.CameraModel`); the reference image is
+undistorted once, and the KLT start point in the frame is the distorted prediction, so the
+output pixels are the measured (distorted) ones the estimators expect.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.geometry.camera import CameraModel
+
+__all__ = [
+    "NO_FEATURE_ID",
+    "STATUS_NAMES",
+    "FrameTracks",
+    "FrontEndConfig",
+    "PadTracker",
+    "detect_reference_features",
+]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: Feature id of the placeholder observation (NaN pixels) of a frame in which no feature was
+#: tracked: it keeps the frame (and its time) in the track log, so the estimators give it a
+#: ``too_few_points`` row; it matches no reference id.
+NO_FEATURE_ID = -1
+
+#: Per-frame tracker status codes -> table strings.
+STATUS_OK = 0
+STATUS_TOO_FEW = 1
+STATUS_NAMES = ("ok", "too_few_features")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FrontEndConfig:
+    """Parameters of the front end (module docstring for their roles).
+
+    Attributes
+    ----------
+    max_features : int
+        Reference features detected in the reference image (when its YAML lists none) and the
+        most tracked per frame.
+    min_features : int
+        Homography inliers needed to call the pad tracked in a frame.
+    lk_window_px, lk_levels : int
+        KLT window side (px) and pyramid levels above the base.
+    fb_threshold_px : float
+        Forward-backward KLT check, px.
+    ransac_threshold_px : float
+        Homography inlier threshold (MAGSAC), undistorted px.
+    detect_scales : tuple of float
+        Scales of the reference image for the descriptor banks of (re-)detection.
+    redetect_every : int
+        While the pad is lost, try to re-detect it every this many frames.
+    feature_quality, feature_min_distance_px : float
+        ``cv2.goodFeaturesToTrack`` parameters of the reference feature detection.
+    """
+
+    max_features: int = 50
+    min_features: int = 8
+    lk_window_px: int = 21
+    lk_levels: int = 3
+    fb_threshold_px: float = 0.5
+    ransac_threshold_px: float = 2.0
+    detect_scales: tuple[float, ...] = (1.0, 0.7, 0.5, 0.35, 0.25)
+    redetect_every: int = 1
+    feature_quality: float = 0.01
+    feature_min_distance_px: float = 10.0
+
+    def __post_init__(self) -> None:
+        if self.max_features < 4:
+            raise ValueError("max_features must be at least 4")
+        if self.min_features < 4:
+            raise ValueError("min_features must be at least 4 (a homography needs 4 points)")
+        if self.lk_window_px < 5 or self.lk_levels < 0 or self.redetect_every < 1:
+            raise ValueError("lk_window_px >= 5, lk_levels >= 0 and redetect_every >= 1 needed")
+
+
+@dataclass(frozen=True, slots=True)
+class FrameTracks:
+    """What the tracker found in one frame.
+
+    Attributes
+    ----------
+    feature_id : (n,) int64
+        Reference ids of the verified tracks (empty when ``status`` is not ``ok``).
+    uv_px : (n, 2) float64
+        Their measured (distorted) pixels in the frame.
+    status : int
+        ``STATUS_OK`` or ``STATUS_TOO_FEW``.
+    H : (3, 3) float64
+        Homography reference -> frame in undistorted pixels (NaN when lost).
+    detected : bool
+        True when descriptor (re-)detection ran in this frame.
+    """
+
+    feature_id: IntArray
+    uv_px: FloatArray
+    status: int
+    H: FloatArray
+    detected: bool
+
+
+def detect_reference_features(
+    image: NDArray[np.uint8], config: FrontEndConfig = FrontEndConfig()
+) -> tuple[IntArray, FloatArray]:
+    """Corners of the reference image to track: ids ``0..M-1`` and pixels ``(M, 2)``.
+
+    Shi-Tomasi corners (``cv2.goodFeaturesToTrack``, strongest first, at least
+    ``feature_min_distance_px`` apart, at least a KLT window from the border) refined to
+    sub-pixel accuracy by ``cv2.cornerSubPix``.
+    """
+    import cv2
+
+    gray = _gray(image)
+    h, w = gray.shape
+    margin = config.lk_window_px // 2 + 2
+    mask = np.zeros_like(gray)
+    mask[margin : h - margin, margin : w - margin] = 255
+    pts = cv2.goodFeaturesToTrack(
+        gray,
+        maxCorners=int(config.max_features),
+        qualityLevel=float(config.feature_quality),
+        minDistance=float(config.feature_min_distance_px),
+        mask=mask,
+        blockSize=7,
+    )
+    if pts is None or len(pts) == 0:
+        return np.zeros(0, np.int64), np.zeros((0, 2))
+    pts = cv2.cornerSubPix(
+        gray,
+        np.ascontiguousarray(pts, dtype=np.float32),
+        (5, 5),
+        (-1, -1),
+        (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 0.01),
+    )
+    uv = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+    return np.arange(uv.shape[0], dtype=np.int64), uv
+
+
+def _gray(image: NDArray[Any]) -> NDArray[np.uint8]:
+    import cv2
+
+    img = np.asarray(image)
+    if img.ndim == 3:
+        code = cv2.COLOR_BGRA2GRAY if img.shape[2] == 4 else cv2.COLOR_BGR2GRAY
+        img = cv2.cvtColor(img, code)
+    if img.dtype != np.uint8:
+        raise ValueError("the reference image must be 8-bit")
+    return np.ascontiguousarray(img)
+
+
+def _apply_h(H: FloatArray, uv: FloatArray) -> FloatArray:
+    """``uv' ~ H [uv, 1]``: ``(3, 3), (n, 2) -> (n, 2)``."""
+    X = uv @ H[:, :2].T + H[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return X[:, :2] / X[:, 2:3]
+
+
+def _jacobian(H: FloatArray, c: FloatArray) -> FloatArray:
+    """2x2 Jacobian of ``uv -> H uv`` at the point ``c``."""
+    x = H @ np.array([c[0], c[1], 1.0])
+    return (H[:2, :2] - np.outer(x[:2] / x[2], H[2, :2])) / x[2]
+
+
+def _roi(uv: FloatArray, margin: int, w: int, h: int) -> tuple[int, int, int, int]:
+    """Integer box ``x0, y0, x1, y1`` around the points ``(n, 2)``, grown by ``margin``."""
+    x0 = max(math.floor(float(uv[:, 0].min())) - margin, 0)
+    y0 = max(math.floor(float(uv[:, 1].min())) - margin, 0)
+    x1 = min(math.ceil(float(uv[:, 0].max())) + margin + 1, w)
+    y1 = min(math.ceil(float(uv[:, 1].max())) + margin + 1, h)
+    return x0, y0, x1, y1
+
+
+def _rotation_angle(H: FloatArray, c: FloatArray) -> float:
+    J = _jacobian(H, c)
+    return math.atan2(J[1, 0] - J[0, 1], J[0, 0] + J[1, 1])
+
+
+def _plausible(H: FloatArray | None, c: FloatArray) -> bool:
+    """A homography that keeps orientation and scales the reference by 1/50..50."""
+    if H is None or not np.all(np.isfinite(H)):
+        return False
+    x = H @ np.array([c[0], c[1], 1.0])
+    if abs(x[2]) < 1e-12:
+        return False
+    J = _jacobian(H, c)
+    det = float(np.linalg.det(J))
+    if det <= 0:
+        return False
+    s = np.linalg.svd(J, compute_uv=False)
+    return bool(s[1] > 2e-2 and s[0] < 50.0 and s[0] / s[1] < 8.0)
+
+
+@dataclass
+class _Bank:
+    uv: NDArray[np.float32]  # (m, 2) reference pixels (undistorted)
+    desc: NDArray[np.uint8]
+
+
+@dataclass
+class PadTracker:
+    """Tracks the reference features frame by frame (module docstring for the method).
+
+    Parameters
+    ----------
+    reference_image : (h0, w0) or (h0, w0, 3) uint8
+        The stored reference image (same camera as the video).
+    feature_ids : (M,) int64
+        Ids of the reference features.
+    uv_px : (M, 2) float64
+        Their (distorted) pixels in the reference image.
+    camera : CameraModel
+        Intrinsics of the camera (reference image and video).
+    config : FrontEndConfig
+    """
+
+    reference_image: NDArray[np.uint8]
+    feature_ids: IntArray
+    uv_px: FloatArray
+    camera: CameraModel
+    config: FrontEndConfig = field(default_factory=FrontEndConfig)
+
+    def __post_init__(self) -> None:
+        import cv2
+
+        cfg = self.config
+        ref = _gray(self.reference_image)
+        self._distorted = bool(self.camera.has_distortion)
+        K = np.asarray(self.camera.K, dtype=np.float64)
+        self._K = K
+        if self._distorted:
+            D = np.asarray(self.camera.D, dtype=np.float64)
+            if self.camera.model == "equidistant":
+                und = cv2.fisheye.undistortImage(ref, K, D, Knew=K)
+            else:
+                und = cv2.undistort(ref, K, D)
+            ref = np.asarray(und, dtype=np.uint8)
+        self._ref_levels: list[NDArray[np.uint8]] = [np.ascontiguousarray(ref)]
+        for _ in range(5):
+            lv = self._ref_levels[-1]
+            if min(lv.shape) < 64:
+                break
+            self._ref_levels.append(np.asarray(cv2.pyrDown(lv), dtype=np.uint8))
+        self.feature_ids = np.asarray(self.feature_ids, dtype=np.int64).ravel()
+        uv = np.asarray(self.uv_px, dtype=np.float64).reshape(-1, 2)
+        self._ref_uv = self._undistort(uv)  # (M, 2) undistorted reference pixels
+        h0, w0 = ref.shape
+        self._ref_center = np.array([(w0 - 1) / 2.0, (h0 - 1) / 2.0])
+        # Distance of each feature to the reference border (ref px): the KLT window must stay
+        # on the warped reference.
+        r = self._ref_uv
+        self._border_dist = np.minimum.reduce(
+            [r[:, 0], r[:, 1], (w0 - 1) - r[:, 0], (h0 - 1) - r[:, 1]]
+        )
+        self._orb = cv2.ORB_create(  # type: ignore[attr-defined,unused-ignore]
+            nfeatures=1500, scaleFactor=1.2, nlevels=3, edgeThreshold=15, patchSize=15,
+            fastThreshold=10,
+        )  # fmt: skip
+        self._banks: list[_Bank] = []
+        for s in cfg.detect_scales:
+            img = (
+                ref if s == 1.0 else cv2.resize(ref, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+            )
+            img = cv2.GaussianBlur(img, (0, 0), 0.7)
+            kps, desc = self._orb.detectAndCompute(img, None)
+            if desc is None or len(kps) < 4:
+                continue
+            pts = np.array([k.pt for k in kps], dtype=np.float32) / np.float32(s)
+            self._banks.append(_Bank(pts, desc))
+        self._matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
+        self._H_hist: list[FloatArray] = []  # homographies of the last consecutive frames
+        self._last_angle = _rotation_angle(np.eye(3), self._ref_center)
+        self._since_try = 0
+        self._lk_criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 0.01)
+
+    # ---------------------------------------------------------------------------------------
+    # pixel conversions
+
+    def _undistort(self, uv: FloatArray) -> FloatArray:
+        if not self._distorted or uv.shape[0] == 0:
+            return uv
+        xy = self.camera.normalized_from_pixel(uv)
+        K = self._K
+        return np.stack(
+            [K[0, 0] * xy[:, 0] + K[0, 1] * xy[:, 1] + K[0, 2], K[1, 1] * xy[:, 1] + K[1, 2]], -1
+        )
+
+    def _distort(self, uv_u: FloatArray) -> FloatArray:
+        if not self._distorted or uv_u.shape[0] == 0:
+            return uv_u
+        K = self._K
+        y = (uv_u[:, 1] - K[1, 2]) / K[1, 1]
+        x = (uv_u[:, 0] - K[0, 2] - K[0, 1] * y) / K[0, 0]
+        return np.asarray(self.camera.pixel_from_normalized(np.stack([x, y], -1)))
+
+    # ---------------------------------------------------------------------------------------
+
+    @property
+    def tracking(self) -> bool:
+        """True while the pad is tracked (the last frame had enough inliers)."""
+        return bool(self._H_hist)
+
+    def track(self, gray: NDArray[np.uint8]) -> FrameTracks:
+        """Process one grayscale frame ``(height, width)`` (module docstring, steps 1-3)."""
+        detected = False
+        H_pred: FloatArray | None = None
+        if self._H_hist:
+            H1 = self._H_hist[-1]
+            H_pred = H1
+            if len(self._H_hist) >= 2:
+                Hp = H1 @ np.linalg.inv(self._H_hist[-2]) @ H1
+                if _plausible(Hp, self._ref_center):
+                    H_pred = Hp / Hp[2, 2]
+        else:
+            if self._since_try % self.config.redetect_every == 0:
+                H_pred = self._detect(gray)
+                detected = True
+            self._since_try += 1
+        result = None if H_pred is None else self._refine(gray, H_pred)
+        if result is None and not detected and H_pred is not None:
+            # Tracking failed (fast motion, occlusion): try a re-detection in the same frame.
+            self._H_hist.clear()
+            H_det = self._detect(gray)
+            detected = True
+            result = None if H_det is None else self._refine(gray, H_det)
+        if result is None:
+            self._H_hist.clear()
+            return FrameTracks(
+                np.zeros(0, np.int64), np.zeros((0, 2)), STATUS_TOO_FEW,
+                np.full((3, 3), np.nan), detected,
+            )  # fmt: skip
+        ids, uv, H = result
+        self._H_hist = [*self._H_hist[-1:], H]
+        self._last_angle = _rotation_angle(H, self._ref_center)
+        self._since_try = 0
+        return FrameTracks(ids, uv, STATUS_OK, H, detected)
+
+    def _refine(
+        self, gray: NDArray[np.uint8], H_pred: FloatArray
+    ) -> tuple[IntArray, FloatArray, FloatArray] | None:
+        """Steps 2-3: KLT against the warped reference, MAGSAC homography; None if lost."""
+        import cv2
+
+        cfg = self.config
+        h, w = gray.shape
+        J = _jacobian(H_pred, self._ref_center)
+        scale = math.sqrt(max(abs(float(np.linalg.det(J))), 1e-12))  # frame px per ref px
+        level = int(
+            np.clip(math.floor(math.log2(max(1.0 / scale, 1.0))), 0, len(self._ref_levels) - 1)
+        )
+        S = np.diag([2.0**level, 2.0**level, 1.0])
+        p_u = _apply_h(H_pred, self._ref_uv)  # predicted, undistorted frame px
+        p_d = self._distort(p_u)
+        half = cfg.lk_window_px / 2.0 + 1.0
+        vis = (
+            np.isfinite(p_d).all(axis=1)
+            & (p_d[:, 0] >= half) & (p_d[:, 0] <= w - 1 - half)
+            & (p_d[:, 1] >= half) & (p_d[:, 1] <= h - 1 - half)
+            & (p_u[:, 0] >= half) & (p_u[:, 0] <= w - 1 - half)
+            & (p_u[:, 1] >= half) & (p_u[:, 1] <= h - 1 - half)
+            & (self._border_dist * scale >= half)
+        )  # fmt: skip
+        sel = np.flatnonzero(vis)[: cfg.max_features]
+        if sel.size < cfg.min_features:
+            return None
+        # Work on the regions of interest only: the warped reference around the undistorted
+        # predictions, the frame around the distorted ones, with room for the KLT search.
+        levels = cfg.lk_levels
+        margin = (cfg.lk_window_px // 2 + 2) * 2**levels
+        ax0, ay0, ax1, ay1 = _roi(p_u[sel], margin, w, h)
+        bx0, by0, bx1, by1 = _roi(p_d[sel], margin, w, h)
+        T = np.array([[1.0, 0.0, -ax0], [0.0, 1.0, -ay0], [0.0, 0.0, 1.0]])
+        warp = cv2.warpPerspective(
+            self._ref_levels[level], T @ H_pred @ S, (ax1 - ax0, ay1 - ay0),
+            flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE,
+        )  # fmt: skip
+        crop = gray[by0:by1, bx0:bx1]
+        win = (cfg.lk_window_px, cfg.lk_window_px)
+        a = np.ascontiguousarray(p_u[sel] - (ax0, ay0), dtype=np.float32)
+        b0 = np.ascontiguousarray(p_d[sel] - (bx0, by0), dtype=np.float32)
+        b, st, _ = cv2.calcOpticalFlowPyrLK(
+            warp, crop, a, b0, winSize=win, maxLevel=levels,
+            criteria=self._lk_criteria, flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+        )  # fmt: skip
+        back, st2, _ = cv2.calcOpticalFlowPyrLK(
+            crop, warp, b, a.copy(), winSize=win, maxLevel=levels,
+            criteria=self._lk_criteria, flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+        )  # fmt: skip
+        uv = np.asarray(b, dtype=np.float64).reshape(-1, 2) + np.array([bx0, by0], np.float64)
+        fb = np.linalg.norm(np.asarray(back, np.float64).reshape(-1, 2) - a, axis=1)
+        ok = (
+            (st.ravel() == 1) & (st2.ravel() == 1) & (fb < cfg.fb_threshold_px)
+            & (uv[:, 0] >= 0) & (uv[:, 0] <= w - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= h - 1)
+        )  # fmt: skip
+        if int(ok.sum()) < cfg.min_features:
+            return None
+        idx = sel[ok]
+        uv = uv[ok]
+        src = self._ref_uv[idx]
+        dst = self._undistort(uv)
+        H, inl = cv2.findHomography(
+            src, dst, cv2.USAC_MAGSAC, cfg.ransac_threshold_px, maxIters=1000, confidence=0.999
+        )
+        if H is None or inl is None:
+            return None
+        inl = inl.ravel().astype(bool)
+        H = np.asarray(H, dtype=np.float64)
+        if int(inl.sum()) < cfg.min_features or not _plausible(H, self._ref_center):
+            return None
+        return self.feature_ids[idx[inl]], uv[inl], H / H[2, 2]
+
+    def _detect(self, gray: NDArray[np.uint8]) -> FloatArray | None:
+        """(Re-)detection by multi-scale ORB matching (module docstring); None if not found."""
+        import cv2
+
+        kps, desc = self._orb.detectAndCompute(gray, None)
+        if desc is None or len(kps) < self.config.min_features:
+            return None
+        frame_uv = self._undistort(np.array([k.pt for k in kps], dtype=np.float64))
+        hyps: list[tuple[int, FloatArray]] = []
+        for bank in self._banks:
+            matches = self._matcher.knnMatch(desc, bank.desc, k=3)
+            qi = [m.queryIdx for ms in matches for m in ms]
+            ti = [m.trainIdx for ms in matches for m in ms]
+            if len(qi) < 4:
+                continue
+            src = bank.uv[np.asarray(ti)].astype(np.float64)
+            dst = frame_uv[np.asarray(qi)]
+            keep = np.ones(len(qi), dtype=bool)
+            for _ in range(3):
+                if int(keep.sum()) < self.config.min_features:
+                    break
+                H, inl = cv2.findHomography(
+                    src[keep], dst[keep], cv2.USAC_MAGSAC, 3.0, maxIters=5000, confidence=0.999
+                )
+                if H is None or inl is None:
+                    break
+                inl = inl.ravel().astype(bool)
+                n = int(inl.sum())
+                if n < self.config.min_features:
+                    break
+                Hf = np.asarray(H, dtype=np.float64)
+                if _plausible(Hf, self._ref_center):
+                    hyps.append((n, Hf / Hf[2, 2]))
+                where = np.flatnonzero(keep)
+                keep[where[inl]] = False
+        if not hyps:
+            return None
+        best = max(n for n, _ in hyps)
+        good = [(n, H) for n, H in hyps if n >= 0.6 * best]
+
+        def angle_gap(H: FloatArray) -> float:
+            d = _rotation_angle(H, self._ref_center) - self._last_angle
+            return abs(math.atan2(math.sin(d), math.cos(d)))
+
+        # Hypotheses within 30 degrees of each other count as the same rotation: most inliers wins.
+        return min(good, key=lambda nh: (int(angle_gap(nh[1]) // (math.pi / 6)), -nh[0]))[1]

@@ -1,0 +1,269 @@
+"""Video -> track log: the reader, the front end and (optionally) the annotation writer.
+
+:func:`track_video` decodes every frame once, tracks the reference features in it
+(:class:`~vislog.video.frontend.PadTracker`) and returns a :class:`~vislog.data.TrackLog` with
+one row per (frame, tracked feature) plus the frame's 0-based index and time stamp
+(:mod:`vislog.video.reader`). A frame in which the pad was not found (out of view, or fewer
+than ``min_features`` verified tracks) is one placeholder row with ``feature_id = -1``
+(:data:`~vislog.video.frontend.NO_FEATURE_ID`) and NaN pixels: it keeps the frame in the log,
+and the estimators give it a ``too_few_points`` status row.
+
+Image velocities (px/s) are the time derivatives of the tracks, from the frame time stamps
+(:func:`vislog.estimation.flow.velocities_from_tracks`: the second-order central difference,
+one-sided at the ends of a track).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.data import Reference, TrackLog
+from vislog.errors import ConfigError, InputError
+from vislog.geometry.camera import CameraModel
+from vislog.video.frontend import (
+    NO_FEATURE_ID,
+    STATUS_NAMES,
+    STATUS_OK,
+    FrontEndConfig,
+    PadTracker,
+    detect_reference_features,
+)
+from vislog.video.reader import VideoReader
+
+__all__ = ["VideoTrackResult", "load_reference_image", "reference_features", "track_video"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class VideoTrackResult:
+    """Tracks of a video and what is known about each frame.
+
+    Attributes
+    ----------
+    tracks : TrackLog
+        Pixels and image velocities by reference id (placeholder rows for lost frames).
+    reference : Reference
+        The input reference with ``feature_ids``/``uv_px`` set to the tracked features.
+    features_detected : bool
+        True when the features were detected in the reference image (its YAML listed none).
+    frame, t_ns : (F,) int64
+        Every decoded frame's index and time stamp.
+    status : (F,) str
+        ``ok`` or ``too_few_features``.
+    n_tracks : (F,) int64
+        Verified tracks per frame.
+    detected : (F,) bool
+        Frames in which descriptor (re-)detection ran.
+    truncated : bool
+        The video ended before the frames its container announced.
+    warnings : list of str
+    fps : float
+        Nominal frame rate of the video.
+    """
+
+    tracks: TrackLog
+    reference: Reference
+    features_detected: bool
+    frame: NDArray[np.int64]
+    t_ns: NDArray[np.int64]
+    status: NDArray[np.str_]
+    n_tracks: NDArray[np.int64]
+    detected: NDArray[np.bool_]
+    truncated: bool
+    warnings: list[str] = field(default_factory=list)
+    fps: float = 0.0
+
+
+def load_reference_image(reference: Reference, where: str) -> NDArray[np.uint8]:
+    """The reference image of ``reference`` (``image:`` of its YAML) as 8-bit grayscale.
+
+    Raises
+    ------
+    ConfigError
+        No ``image:`` key, a missing file, or a file OpenCV cannot decode.
+    """
+    import cv2
+
+    if reference.image_path is None:
+        raise ConfigError(
+            f"reference {where}: no image key; video input needs the reference image of the "
+            "pad: add e.g. image: pad_reference.png (relative to the YAML)"
+        )
+    p = Path(reference.image_path)
+    if not p.is_file():
+        raise ConfigError(
+            f"reference {where}: image {p} does not exist; check the image key "
+            "(paths are relative to the YAML file)"
+        )
+    img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise ConfigError(
+            f"reference {where}: image {p} is not an image OpenCV can read (PNG, JPEG, ...)"
+        )
+    return np.asarray(img, dtype=np.uint8)
+
+
+def reference_features(
+    reference: Reference, image: NDArray[np.uint8], config: FrontEndConfig
+) -> tuple[Reference, bool]:
+    """The reference with the features to track, and whether they were detected.
+
+    The YAML's ``features`` when it lists any (those inside the image), else corners detected
+    in the reference image (:func:`~vislog.video.frontend.detect_reference_features`).
+    """
+    h, w = image.shape[:2]
+    if reference.feature_ids.size:
+        uv = reference.uv_px
+        inside = (uv[:, 0] >= 0) & (uv[:, 0] <= w - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= h - 1)
+        ids, uv = reference.feature_ids[inside], uv[inside]
+        detected = False
+    else:
+        ids, uv = detect_reference_features(image, config)
+        detected = True
+    if ids.size < 4:
+        raise ConfigError(
+            f"the reference image has {ids.size} usable features (4 needed); use an image "
+            "of the pad with texture or corners, or list the features in the YAML"
+        )
+    return dataclasses.replace(reference, feature_ids=ids, uv_px=uv), detected
+
+
+def track_video(
+    path: str | os.PathLike[str],
+    camera: CameraModel,
+    reference: Reference,
+    *,
+    reference_where: str = "<reference>",
+    config: FrontEndConfig | None = None,
+    annotate: str | os.PathLike[str] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> VideoTrackResult:
+    """Track the reference features through a video (module docstring).
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The video.
+    camera : CameraModel
+        Calibration of the camera that took the video and the reference image.
+    reference : Reference
+        With ``image_path`` set; its features are used when it lists any.
+    reference_where : str
+        Name of the reference file in error messages.
+    config : FrontEndConfig, optional
+    annotate : str or PathLike, optional
+        Also write the annotated frames (:mod:`vislog.video.annotate`) here.
+    progress : callable, optional
+        ``progress(frames_done, frames_announced)`` after every 32 frames.
+
+    Raises
+    ------
+    InputError
+        Unreadable video, no decodable frame, frame size not the calibration's.
+    ConfigError
+        No usable reference image.
+    """
+    cfg = config or FrontEndConfig()
+    image = load_reference_image(reference, reference_where)
+    if camera.width and camera.height and image.shape != (camera.height, camera.width):
+        raise ConfigError(
+            f"reference {reference_where}: image is {image.shape[1]}x{image.shape[0]} px but "
+            f"the calibration is for {camera.width}x{camera.height}; the reference image must "
+            "come from the calibrated camera"
+        )
+    ref, detected_features = reference_features(reference, image, cfg)
+    reader = VideoReader(path)
+    if (
+        camera.width
+        and camera.height
+        and (reader.width, reader.height)
+        != (
+            camera.width,
+            camera.height,
+        )
+    ):
+        raise InputError(
+            f"{path}: frames are {reader.width}x{reader.height} px but the calibration is for "
+            f"{camera.width}x{camera.height}; give the calibration of this camera"
+        )
+    tracker = PadTracker(image, ref.feature_ids, ref.uv_px, camera, cfg)
+    writer = None
+    if annotate is not None:
+        from vislog.video.annotate import AnnotationWriter
+
+        writer = AnnotationWriter(annotate)
+    frames: list[int] = []
+    times: list[int] = []
+    codes: list[int] = []
+    dets: list[bool] = []
+    ids_parts: list[NDArray[np.int64]] = []
+    uv_parts: list[NDArray[np.float64]] = []
+    nan_row = np.full((1, 2), np.nan)
+    lost_id = np.array([NO_FEATURE_ID], dtype=np.int64)
+    try:
+        for i, t_ns, gray in reader.frames():
+            ft = tracker.track(gray)
+            frames.append(i)
+            times.append(t_ns)
+            codes.append(ft.status)
+            dets.append(ft.detected)
+            if ft.status == STATUS_OK:
+                ids_parts.append(ft.feature_id)
+                uv_parts.append(ft.uv_px)
+            else:
+                ids_parts.append(lost_id)
+                uv_parts.append(nan_row)
+            if writer is not None:
+                writer.add(t_ns, gray, ft.feature_id, ft.uv_px, STATUS_NAMES[ft.status])
+            if progress is not None and (i + 1) % 32 == 0:
+                progress(i + 1, reader.frame_count)
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
+    if not frames:
+        if writer is not None:
+            writer.abort()
+        raise InputError(
+            f"{path}: no frame could be decoded (empty, damaged or cut before its first "
+            "frame); check the file"
+        )
+    if writer is not None:
+        writer.close()
+    if progress is not None:
+        progress(len(frames), reader.frame_count)
+    counts = np.array([a.size for a in ids_parts], dtype=np.int64)
+    frame = np.asarray(frames, dtype=np.int64)
+    t = np.asarray(times, dtype=np.int64)
+    status_code = np.asarray(codes, dtype=np.int64)
+    obs_frame = np.repeat(frame, counts)
+    obs_t = np.repeat(t, counts)
+    fid = np.concatenate(ids_parts)
+    uv = np.concatenate(uv_parts)
+    from vislog.estimation.flow import velocities_from_tracks
+
+    du, dv = velocities_from_tracks(obs_t, obs_frame, fid, uv[:, 0], uv[:, 1])
+    tracks = TrackLog(
+        t_ns=obs_t, frame=obs_frame, feature_id=fid, u_px=uv[:, 0], v_px=uv[:, 1],
+        du_pxps=du, dv_pxps=dv,
+    )  # fmt: skip
+    n_tracks = np.where(status_code == STATUS_OK, counts, 0)
+    return VideoTrackResult(
+        tracks=tracks,
+        reference=ref,
+        features_detected=detected_features,
+        frame=frame,
+        t_ns=t,
+        status=np.asarray(STATUS_NAMES)[status_code],
+        n_tracks=n_tracks,
+        detected=np.asarray(dets, dtype=bool),
+        truncated=reader.truncated,
+        warnings=list(reader.warnings),
+        fps=reader.fps,
+    )
