@@ -274,3 +274,34 @@ def spread_ratio(xn: FloatArray, w: FloatArray) -> FloatArray:
     lo = half_tr - rad
     hi = half_tr + rad
     return np.asarray(np.where(hi > 0, np.maximum(lo, 0.0) / np.where(hi > 0, hi, 1.0), 0.0))
+
+
+def hartley_uv(
+    u: FloatArray, v: FloatArray, w: FloatArray, n: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`hartley_normalization` on separate, contiguous coordinate arrays ``(F, N)``.
+
+    ``w`` holds the 0/1 weights and ``n`` their per-frame sums (at least 1); masked entries of
+    ``u, v`` must be finite (they are ignored). Returns ``un, vn, c (F, 2), k (F,)``.
+    """
+    cu = np.einsum("fn,fn->f", w, u) / n
+    cv = np.einsum("fn,fn->f", w, v) / n
+    du = u - cu[:, None]
+    dv = v - cv[:, None]
+    mean = np.einsum("fn,fn->f", w, np.hypot(du, dv)) / n
+    k = np.sqrt(2.0) / np.where(mean > 1e-300, mean, 1.0)
+    du *= k[:, None]
+    dv *= k[:, None]
+    return du, dv, np.stack([cu, cv], axis=1), k
+
+
+def spread_ratio_uv(un: FloatArray, vn: FloatArray, w: FloatArray) -> FloatArray:
+    """:func:`spread_ratio` on separate coordinate arrays ``(F, N)``."""
+    sxx = np.einsum("fn,fn,fn->f", w, un, un)
+    syy = np.einsum("fn,fn,fn->f", w, vn, vn)
+    sxy = np.einsum("fn,fn,fn->f", w, un, vn)
+    half_tr = 0.5 * (sxx + syy)
+    rad = np.sqrt(0.25 * (sxx - syy) ** 2 + sxy * sxy)
+    lo = half_tr - rad
+    hi = half_tr + rad
+    return np.asarray(np.where(hi > 0, np.maximum(lo, 0.0) / np.where(hi > 0, hi, 1.0), 0.0))

@@ -27,14 +27,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.estimation._linalg import (
-    hartley_normalization,
+    hartley_uv,
     inv3,
     matvec,
     point_moments,
     safe_sqrt,
     similarity_inverse,
     similarity_matrix,
-    spread_ratio,
+    spread_ratio_uv,
 )
 from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.status import Status
@@ -142,7 +142,7 @@ def _continuous_homography(
     m = np.ones((F, N), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
     if m.shape != (F, N):
         raise ValueError(f"mask must have shape {(F, N)}, got {m.shape}")
-    finite = np.isfinite(x).all(axis=2) & np.isfinite(xdot).all(axis=2)
+    finite = np.isfinite(x[..., 0] + x[..., 1]) & np.isfinite(xdot[..., 0] + xdot[..., 1])
     dropped = (m & ~finite).any(axis=1)
     m = m & finite
     count = m.sum(axis=1)
@@ -156,10 +156,12 @@ def _continuous_homography(
     else:
         xs = np.where(m[..., None], x, 0.0)
         xd = np.where(m[..., None], xdot, 0.0)
-    xn, c, k = hartley_normalization(xs, w)
-    xdn = xd * k[:, None, None]
-    a, b = xn[..., 0], xn[..., 1]
-    ad, bd = xdn[..., 0], xdn[..., 1]
+    n_w = np.maximum(w.sum(axis=1), 1.0)
+    a, b, c, k = hartley_uv(
+        np.ascontiguousarray(xs[..., 0]), np.ascontiguousarray(xs[..., 1]), w, n_w
+    )
+    ad = xd[..., 0] * k[:, None]
+    bd = xd[..., 1] * k[:, None]
     Q1, Qa, Qb, Qr = point_moments(w, a, b, a, b)
     # Right-hand side C^T y with y_j = (ḃ, -ȧ): blocks (-Σȧq, -Σḃq, Σ(aȧ + bḃ)q).
     V = np.empty((F, 3, N))
@@ -193,7 +195,7 @@ def _continuous_homography(
     b1 = y1 + matvec(Ga, b3)
     b2 = y2 + matvec(Gb, b3)
     Bn = np.stack([b1, b2, b3], axis=1)
-    collinear = spread_ratio(xn, w) < COLLINEAR_TOL
+    collinear = spread_ratio_uv(a, b, w) < COLLINEAR_TOL
     cond = np.where(collinear, 0.0, cond)
     status[(status == Status.OK) & ((cond < RANK_TOL) | collinear)] = Status.DEGENERATE
     # Back to the original coordinates: B = T^-1 B̃ T.

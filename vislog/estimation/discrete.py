@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.estimation._linalg import (
-    hartley_normalization,
+    hartley_uv,
     inv3,
     matvec,
     point_moments,
@@ -34,7 +34,7 @@ from vislog.estimation._linalg import (
     similarity_inverse,
     similarity_matrix,
     smallest_eigvecs,
-    spread_ratio,
+    spread_ratio_uv,
     sym3_eigvals,
     sym3_null_vector,
 )
@@ -123,7 +123,8 @@ def _prepare(
     m = np.ones((F, N), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
     if m.shape != (F, N):
         raise ValueError(f"mask must have shape {(F, N)}, got {m.shape}")
-    finite = np.isfinite(x).all(axis=2) & np.isfinite(x0).all(axis=2)
+    # (a + b) is finite exactly when a and b are (coordinates never overflow).
+    finite = np.isfinite(x[..., 0] + x[..., 1]) & np.isfinite(x0[..., 0] + x0[..., 1])
     dropped = (m & ~finite).any(axis=1)
     m = m & finite
     count = m.sum(axis=1)
@@ -183,15 +184,22 @@ def _homography(
     x, x0, m, status = _prepare(x, x0, mask)
     F = x.shape[0]
     w = m.astype(np.float64)
-    xn, c, k = hartley_normalization(x, w)
-    x0n, c0, k0 = hartley_normalization(x0, w)
-    Q1, Qa, Qb, Qr = point_moments(w, x0n[..., 0], x0n[..., 1], xn[..., 0], xn[..., 1])
+    n = np.maximum(w.sum(axis=1), 1.0)
+    un, vn, c, k = hartley_uv(
+        np.ascontiguousarray(x[..., 0]), np.ascontiguousarray(x[..., 1]), w, n
+    )
+    u0n, v0n, c0, k0 = hartley_uv(
+        np.ascontiguousarray(x0[..., 0]), np.ascontiguousarray(x0[..., 1]), w, n
+    )
+    Q1, Qa, Qb, Qr = point_moments(w, u0n, v0n, un, vn)
     tr = 2.0 * np.trace(Q1, axis1=1, axis2=2) + np.trace(Qr, axis1=1, axis2=2)
     sc = np.where(tr > 0, tr, 1.0)[:, None, None]
     Q1, Qa, Qb, Qr = Q1 / sc, Qa / sc, Qb / sc, Qr / sc
     eye = np.eye(3)
     # Collinear points (in either image) leave the DLT rank deficient.
-    collinear = (spread_ratio(xn, w) < COLLINEAR_TOL) | (spread_ratio(x0n, w) < COLLINEAR_TOL)
+    collinear = (spread_ratio_uv(un, vn, w) < COLLINEAR_TOL) | (
+        spread_ratio_uv(u0n, v0n, w) < COLLINEAR_TOL
+    )
     lam = np.zeros(F)
     cond = np.full(F, np.nan)
     h = np.zeros((F, 9))
