@@ -191,7 +191,8 @@ def _run(
     summary = flight_summary(result, setup, kind=observer, seed=scenario.seed)
 
     camera = setup.camera_config.camera
-    renderer = CameraRenderer(camera, setup.pad)
+    # The reference image (2 m up: 5 mm per pixel) needs a 1024 px texture; video goes to 0.3 m.
+    renderer = CameraRenderer(camera, setup.pad, texture_px=4096 if video is not None else 1024)
     ref_png = reference_png(renderer, setup.reference)
     write_sim_mcap(
         out,
