@@ -20,7 +20,8 @@ from vislog.sim.vision import build_observer, error_stats, estimate_errors, used
 
 
 def _land(kind: str, noise_px: float, seed: int) -> tuple[SimResult, object]:
-    scenario = Scenario(noise_px=noise_px, seed=seed)
+    # Image-velocity noise: noise_px in px/s, the default of vislog simulate.
+    scenario = Scenario(noise_px=noise_px, flow_noise_pxps=noise_px, seed=seed)
     setup = build_observer(kind, scenario, seed=seed)
     return run_closed_loop(scenario, setup.observer), setup
 
@@ -102,7 +103,7 @@ def test_the_h_alone_is_too_small_for_pure_vision_from_7_m() -> None:
     is ambiguous (tilt vs. lateral offset) and the pure-vision loop crashes early."""
     from vislog.sim.pad import h_pattern_pad
 
-    scenario = Scenario(noise_px=2.0, seed=0)
+    scenario = Scenario(noise_px=2.0, flow_noise_pxps=2.0, seed=0)
     setup = build_observer("vision", scenario, seed=0, pad=h_pattern_pad())
     result = run_closed_loop(scenario, setup.observer)
     assert result.touchdown is not None and not result.touchdown.success

@@ -231,3 +231,31 @@ def test_kalman_observer_coasts_then_reports_invalid() -> None:
     np.testing.assert_allclose(e.p_w_b, s.p_w_b + s.v_w * 0.4, atol=1e-5)
     e = kal.observe(600_000_000, lost)
     assert e is not None and not e.valid
+
+
+def test_build_observer_takes_the_camera_from_the_scenario() -> None:
+    from vislog.sim.observer import TruthObserver
+    from vislog.sim.scenario import Scenario
+    from vislog.sim.vision import build_observer
+
+    sc = Scenario(
+        noise_px=1.5, flow_noise_pxps=3.0, camera_hz=20.0, camera_f_px=350.0, dropout_prob=0.1
+    )
+    s = build_observer("vision", sc, seed=1)
+    cfg = s.camera_config
+    assert (cfg.noise_px, cfg.flow_sigma_pxps, cfg.rate_hz) == (1.5, 3.0, 20.0)
+    assert cfg.camera.fx == 350.0 and cfg.frame_dropout_prob == 0.1
+    assert s.observer.rate_hz == 20.0 and s.vision is s.observer
+    assert (
+        build_observer("vision", sc, seed=1, flow_noise_pxps=0.5).camera_config.flow_sigma_pxps
+        == 0.5
+    )
+    # The reference is taken at the scenario's desired pose.
+    sc2 = Scenario(p_d_m=(0.0, 0.0, -3.0))
+    assert build_observer("kalman", sc2, seed=0).reference.distance_m == pytest.approx(3.0)
+    t = build_observer("truth", sc, seed=0)
+    assert (
+        isinstance(t.observer, TruthObserver) and t.vision is None and t.shadow_camera is not None
+    )
+    with pytest.raises(ValueError, match="unknown observer"):
+        build_observer("sonar", sc, seed=0)

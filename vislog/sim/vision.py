@@ -378,9 +378,12 @@ def camera_config_from_scenario(
 ) -> CameraSimConfig:
     """The simulated camera of a :class:`vislog.sim.scenario.Scenario`.
 
-    Uses the scenario's ``camera_f_px``, image size, ``camera_hz``, ``noise_px`` and
-    ``dropout_prob`` (as the whole-frame dropout); ``flow_noise_pxps`` (px/s) defaults to
-    ``noise_px`` (see :mod:`vislog.sim.camera_sim`); ``feature_dropout_prob`` is per feature.
+    Uses the scenario's ``camera_f_px``, image size, ``camera_hz``, ``noise_px``,
+    ``flow_noise_pxps`` (unless ``flow_noise_pxps`` is given here) and ``dropout_prob`` (as the
+    whole-frame dropout); ``feature_dropout_prob`` is per feature. Note that the
+    :class:`~vislog.sim.scenario.Scenario` default ``flow_noise_pxps = 60`` (2 px per frame)
+    is too noisy for the pure-vision loop; ``vislog simulate`` uses ``noise_px`` in px/s
+    instead (:mod:`vislog.sim.camera_sim` explains why).
     """
     camera = CameraModel.pinhole(
         float(scenario.camera_f_px), int(scenario.image_width_px), int(scenario.image_height_px)
@@ -389,7 +392,9 @@ def camera_config_from_scenario(
         camera=camera,
         rate_hz=float(scenario.camera_hz),
         noise_px=float(scenario.noise_px),
-        flow_noise_pxps=flow_noise_pxps,
+        flow_noise_pxps=float(
+            scenario.flow_noise_pxps if flow_noise_pxps is None else flow_noise_pxps
+        ),
         dropout_prob=float(feature_dropout_prob),
         frame_dropout_prob=float(scenario.dropout_prob),
     )
