@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.estimation._linalg import (
+    cross_rows,
     hartley_uv,
     inv3,
     matvec,
@@ -51,6 +52,9 @@ NO_TRANSLATION_TOL = 1e-9
 RANK_TOL = 1e-11
 #: Collinearity threshold on the points' 2×2 scatter (see ``discrete.COLLINEAR_TOL``).
 COLLINEAR_TOL = 1e-6
+#: Smallest eigenvalue of the reduced normal matrix below which a frame is solved on the full
+#: least-squares problem instead of the fast Schur-complement path.
+SCHUR_MIN_EIG = 1e-3
 
 
 @dataclass(frozen=True, slots=True)
@@ -195,6 +199,12 @@ def _continuous_homography(
     b1 = y1 + matvec(Ga, b3)
     b2 = y2 + matvec(Gb, b3)
     Bn = np.stack([b1, b2, b3], axis=1)
+    # Thin configurations lose digits in the Schur complement: solve those frames on the full
+    # least-squares problem instead (normal equations completed by the kernel direction, then
+    # refinement on the true residual, the corrected semi-normal equations).
+    hard = np.flatnonzero(cond < SCHUR_MIN_EIG)
+    if hard.size:
+        Bn[hard] = _solve_full(a[hard], b[hard], ad[hard], bd[hard], w[hard])
     collinear = spread_ratio_uv(a, b, w) < COLLINEAR_TOL
     cond = np.where(collinear, 0.0, cond)
     status[(status == Status.OK) & ((cond < RANK_TOL) | collinear)] = Status.DEGENERATE
@@ -212,6 +222,28 @@ def _continuous_homography(
     cond[few] = np.nan
     xm = np.concatenate([c, np.ones((F, 1))], axis=1)
     return B, status, cond, (lam, U), xm
+
+
+def _solve_full(
+    a: FloatArray, b: FloatArray, ad: FloatArray, bd: FloatArray, w: FloatArray
+) -> FloatArray:
+    """Minimum-norm least squares for ``B̃`` from the stacked rows (slow, exact); ``(F, 3, 3)``."""
+    F = a.shape[0]
+    C = cross_rows(a, b, a, b) * w[..., None, None]  # (F, N, 2, 9)
+    y = np.stack([bd, -ad], axis=2) * w[..., None]
+    C = C.reshape(F, -1, 9)
+    yf = y.reshape(F, -1)
+    M = np.matmul(np.swapaxes(C, 1, 2), C)
+    tr = np.trace(M, axis1=1, axis2=2)
+    scale = np.where(tr > 0, tr, 1.0)
+    e = np.eye(3).reshape(9) / np.sqrt(3.0)
+    Mc = M / scale[:, None, None] + np.outer(e, e) / 9.0 + 1e-14 * np.eye(9)
+    Minv = np.linalg.inv(Mc)
+    sol = matvec(Minv, matvec(np.swapaxes(C, 1, 2), yf) / scale[:, None])
+    for _ in range(2):
+        r = yf - matvec(C, sol)
+        sol = sol + matvec(Minv, matvec(np.swapaxes(C, 1, 2), r) / scale[:, None])
+    return sol.reshape(F, 3, 3)
 
 
 @_quiet

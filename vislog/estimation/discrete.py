@@ -59,9 +59,10 @@ COLLINEAR_TOL = 1e-6
 #: Middle eigenvalue of the trace-normalized Schur complement below which a frame is solved by
 #: inverse iteration on the full 9×9 normal matrix instead (thin point configurations).
 SCHUR_MIN_EIG = 1e-3
-#: Gauss-Newton stops for a frame once its last step is below this (rad for rotation, m / d
-#: scale for translation).
-REFINE_STEP_TOL = 1e-6
+#: Gauss-Newton stops for a frame once a step lowers its cost by less than this fraction, or once
+#: the step itself is below ``REFINE_STEP_TOL`` (rad for rotation, m for translation).
+REFINE_COST_TOL = 1e-5
+REFINE_STEP_TOL = 1e-12
 GAP_TOL = 0.25
 
 
@@ -507,8 +508,8 @@ def refine_pose(
     ``X = R_c_c0 X0 + t`` is updated on the left, ``R_c_c0 <- exp(dtheta) R_c_c0``,
     ``t <- exp(dtheta) t + dt``, minimizing
     :math:`\\sum_j \\| f \\odot (\\pi(X_j) - x_j) \\|^2` (pixels when ``focal_px = (fx, fy)``).
-    Started from the linear solution, Gauss-Newton converges quadratically: every frame takes
-    two steps, and only frames whose last step exceeded ``REFINE_STEP_TOL`` (rad or m) go on, up to
+    Started from the linear solution, every frame takes two Gauss-Newton steps; only frames whose
+    last step still lowered the cost by more than ``REFINE_COST_TOL`` (relative) go on, up to
     ``max_iterations``. A frame whose final cost is not lower than the linear solution's keeps
     the linear pose. Afterwards
     ``n = R_c0_c^T n_c0`` and ``d = d0 - n_c0^T p_c0_c`` are consistent with the pose.
@@ -574,6 +575,7 @@ def refine_pose(
     eye6 = np.eye(6)
     iters = np.zeros(F_, dtype=np.int64)
     sel = np.arange(F_)
+    c_prev = cost.copy()
     for step in range(max_iterations):
         J = jacobian(uvz[0][sel], uvz[1][sel], uvz[2][sel], fxw[sel], fyw[sel])
         H = J @ np.swapaxes(J, 1, 2)
@@ -597,12 +599,17 @@ def refine_pose(
             uvz[0][sel], uvz[1][sel], uvz[2][sel] = u, v, iz
             cost[sel] = np.einsum("fk,fk->f", r[sel], r[sel])
         iters[sel] += 1
-        # Quadratic convergence: after two steps almost every frame is done; the rest go on.
+        # Every frame takes two steps; a frame goes on only while a step still lowers its cost
+        # noticeably (relative decrease above REFINE_COST_TOL) and is not negligibly small.
         if step >= 1:
-            moving = np.abs(delta).max(axis=1) > REFINE_STEP_TOL
+            c_new = cost[sel]
+            moving = ((c_prev - c_new) > REFINE_COST_TOL * c_prev) & (
+                np.abs(delta).max(axis=1) > REFINE_STEP_TOL
+            )
             sel = sel[moving]
             if sel.size == 0:
                 break
+        c_prev = cost[sel]
     # Safeguard: a frame whose cost did not go down keeps its linear solution.
     worse = ~(cost <= cost_lin * (1.0 + 1e-9) + 1e-300)
     Rcc0[worse] = R_lin[worse]
