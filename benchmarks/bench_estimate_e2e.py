@@ -1,0 +1,316 @@
+"""``vislog estimate`` end to end: reading, estimating and writing a 100,000-frame log.
+
+Run: ``python benchmarks/bench_estimate_e2e.py [--frames 100000] [--cv-frames 3000] [--repeats 2]``
+
+The logs (25 pad features per frame, 1 px pixel noise, 2 px/s flow noise, a smooth 30 Hz
+descent from :func:`vislog.testing.synthetic_flight`) are generated once, vectorised, and cached
+under ``benchmarks/out/`` (git-ignored): ``tracks.csv`` + ``camera.yaml`` + ``reference.yaml``
+and the same content as ``log.mcap``.
+
+For each case (CSV or MCAP in; CSV or Parquet out; ``--no-refine`` or the refined default) the
+stages the command runs are timed separately by calling the same functions
+``vislog.cli.estimate.run_estimate`` calls (``_read_input`` + ``load_calibration`` /
+``load_reference``, ``estimate_tracks``, ``_write_output``), best of ``--repeats``. The real CLI
+is also timed once per input via subprocess (interpreter start and imports included). In the
+same run, on the same CSV, the per-frame OpenCV loop a user would write (``pandas.read_csv``,
+then per frame ``cv2.findHomography(ref, cur, 0)`` + ``cv2.decomposeHomographyMat``) is timed
+on the first ``--cv-frames`` frames, and the ratio to vislog's end-to-end rate is printed.
+A short cProfile of the estimation stage shows where its time goes. Results are also written to
+``benchmarks/out/bench_estimate_e2e.json``.
+
+Targets: >= 25,000 frames/s end to end from CSV (``--no-refine``, Parquet out), >= 40,000
+frames/s from MCAP, estimation no more than a third of the total.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import json
+import os
+import pstats
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+OUT = Path(__file__).resolve().parent / "out"
+N_FEATURES = 25
+
+
+def _paths(frames: int) -> dict[str, Path]:
+    d = OUT / f"e2e_{frames}f_{N_FEATURES}p"
+    return {
+        "dir": d,
+        "csv": d / "tracks.csv",
+        "calib": d / "camera.yaml",
+        "reference": d / "reference.yaml",
+        "mcap": d / "log.mcap",
+    }
+
+
+def make_logs(frames: int) -> dict[str, Path]:
+    """Generate (or reuse) the cached CSV and MCAP logs; returns their paths."""
+    from vislog.io.calibration import write_camera_yaml
+    from vislog.io.mcap_log import write_log
+    from vislog.io.reference import write_reference_yaml
+    from vislog.io.tracks_csv import write_tracks_csv
+    from vislog.testing import pad_grid, synthetic_flight
+
+    p = _paths(frames)
+    if all(p[k].exists() for k in ("csv", "calib", "reference", "mcap")):
+        return p
+    p["dir"].mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    fl = synthetic_flight(
+        frames,
+        points_w=pad_grid(5, 0.6),
+        noise_px=1.0,
+        flow_noise_pxps=2.0,
+        rng=np.random.default_rng(2026),
+    )
+    if fl.tracks.n_observations != frames * N_FEATURES:
+        raise SystemExit("benchmark log: some features left the image; shrink the pad")
+    t1 = time.perf_counter()
+    write_tracks_csv(p["csv"], fl.tracks)
+    write_camera_yaml(p["calib"], fl.camera)
+    write_reference_yaml(p["reference"], fl.reference)
+    t2 = time.perf_counter()
+    write_log(p["mcap"], tracks=fl.tracks, camera=fl.camera, reference=fl.reference)
+    t3 = time.perf_counter()
+    print(
+        f"generated {frames} frames x {N_FEATURES} features in {t1 - t0:.2f} s; "
+        f"wrote CSV in {t2 - t1:.2f} s ({p['csv'].stat().st_size / 1e6:.0f} MB), "
+        f"MCAP in {t3 - t2:.2f} s ({p['mcap'].stat().st_size / 1e6:.0f} MB)"
+    )
+    return p
+
+
+def best_of(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
+    best, result = np.inf, None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        result = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, result
+
+
+def run_case(
+    p: dict[str, Path], source: str, out_fmt: str, refine: bool, repeats: int
+) -> dict[str, Any]:
+    """Time read / estimate / write of one ``vislog estimate`` configuration."""
+    from vislog.cli.estimate import _read_input, _write_output
+    from vislog.estimation.planar import estimate_tracks
+    from vislog.io.calibration import load_calibration
+    from vislog.io.reference import load_reference
+
+    log = str(p[source])
+
+    def read() -> tuple[Any, Any, Any]:
+        loaded = _read_input(log)
+        if source == "csv":
+            return loaded, load_calibration(p["calib"]), load_reference(p["reference"])
+        return loaded, loaded.camera, loaded.reference
+
+    t_read, (loaded, camera, ref) = best_of(read, repeats)
+    t_est, est = best_of(
+        lambda: estimate_tracks(loaded.tracks, camera, ref, refine=refine), repeats
+    )
+    target = p["dir"] / f"est_{source}_{'refine' if refine else 'linear'}.{out_fmt}"
+    t_write, _ = best_of(lambda: _write_output(str(target), out_fmt, est, loaded), repeats)
+    n = len(est)
+    total = t_read + t_est + t_write
+    return {
+        "input": source,
+        "output": out_fmt,
+        "refine": refine,
+        "frames": n,
+        "pose_ok": int(est.pose_ok.sum()),
+        "read_s": t_read,
+        "estimate_s": t_est,
+        "write_s": t_write,
+        "total_s": total,
+        "frames_per_s": n / total,
+        "estimate_share": t_est / total,
+    }
+
+
+def run_cli(p: dict[str, Path], source: str) -> dict[str, Any]:
+    """The real command once, in a subprocess (``--no-refine``, Parquet out)."""
+    out = p["dir"] / f"cli_{source}.parquet"
+    args = [
+        sys.executable,
+        "-m",
+        "vislog",
+        "estimate",
+        str(p[source]),
+        "--no-refine",
+        "-o",
+        str(out),
+    ]
+    if source == "csv":
+        args += ["--calib", str(p["calib"]), "--reference", str(p["reference"])]
+    t = time.perf_counter()
+    res = subprocess.run(args, capture_output=True, text=True, check=False, timeout=600)
+    wall = time.perf_counter() - t
+    if res.returncode != 0:
+        raise SystemExit(f"vislog estimate failed ({res.returncode}): {res.stderr.strip()}")
+    return {"input": source, "wall_s": wall, "summary": res.stderr.strip().splitlines()[-1]}
+
+
+def opencv_loop(p: dict[str, Path], cv_frames: int) -> dict[str, Any]:
+    """The per-frame loop a user would write with pandas + OpenCV, on the first frames."""
+    import cv2
+    import pandas as pd
+
+    from vislog.io.calibration import load_calibration
+    from vislog.io.reference import load_reference
+
+    cam = load_calibration(p["calib"])
+    ref = load_reference(p["reference"])
+    K = cam.K
+    ref_uv = {int(i): uv for i, uv in zip(ref.feature_ids, ref.uv_px, strict=True)}
+    t0 = time.perf_counter()
+    df = pd.read_csv(p["csv"])
+    t_read = time.perf_counter() - t0
+    sub = df[df["frame"] < cv_frames]
+    t1 = time.perf_counter()
+    n_solutions = 0
+    for _, g in sub.groupby("frame", sort=True):
+        cur = g[["u_px", "v_px"]].to_numpy(dtype=np.float64)
+        src = np.array([ref_uv[int(i)] for i in g["feature_id"].to_numpy()])
+        H, _ = cv2.findHomography(src, cur, 0)
+        if H is None:
+            continue
+        n, _, _, _ = cv2.decomposeHomographyMat(H, K)
+        n_solutions += n
+    t_loop = time.perf_counter() - t1
+    n_frames = int(sub["frame"].nunique())
+    per_frame = t_loop / n_frames
+    n_all = int(df["frame"].nunique())
+    return {
+        "frames_timed": n_frames,
+        "read_csv_s": t_read,
+        "loop_s": t_loop,
+        "loop_frames_per_s": n_frames / t_loop,
+        "extrapolated_total_s": t_read + per_frame * n_all,
+        "extrapolated_frames_per_s": n_all / (t_read + per_frame * n_all),
+        "solutions": n_solutions,
+    }
+
+
+def profile_estimate(p: dict[str, Path], refine: bool, top: int = 12) -> str:
+    from vislog.cli.estimate import _read_input
+    from vislog.estimation.planar import estimate_tracks
+
+    loaded = _read_input(str(p["mcap"]))
+    prof = cProfile.Profile()
+    prof.enable()
+    estimate_tracks(loaded.tracks, loaded.camera, loaded.reference, refine=refine)  # type: ignore[arg-type]
+    prof.disable()
+    s = io.StringIO()
+    pstats.Stats(prof, stream=s).sort_stats("tottime").print_stats(top)
+    lines = [x for x in s.getvalue().splitlines() if x.strip()]
+    start = next(i for i, x in enumerate(lines) if x.lstrip().startswith("ncalls"))
+    return "\n".join(lines[start : start + top + 1])
+
+
+def profile_read(p: dict[str, Path], source: str, top: int = 8) -> str:
+    from vislog.cli.estimate import _read_input
+
+    prof = cProfile.Profile()
+    prof.enable()
+    _read_input(str(p[source]))
+    prof.disable()
+    s = io.StringIO()
+    pstats.Stats(prof, stream=s).sort_stats("tottime").print_stats(top)
+    lines = [x for x in s.getvalue().splitlines() if x.strip()]
+    start = next(i for i, x in enumerate(lines) if x.lstrip().startswith("ncalls"))
+    return "\n".join(lines[start : start + top + 1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=100_000)
+    ap.add_argument("--cv-frames", type=int, default=3000)
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--no-profile", action="store_true")
+    args = ap.parse_args()
+
+    p = make_logs(args.frames)
+    print(
+        f"machine: {os.cpu_count()} CPUs; numpy {np.__version__}; python {sys.version.split()[0]}"
+    )
+    cases = [
+        ("csv", "parquet", False),
+        ("mcap", "parquet", False),
+        ("csv", "csv", False),
+        ("mcap", "csv", False),
+        ("csv", "parquet", True),
+        ("mcap", "parquet", True),
+    ]
+    results = [run_case(p, s, o, r, args.repeats) for s, o, r in cases]
+    print()
+    print(f"{'input':>5} {'output':>8} {'refine':>6} | {'read s':>7} {'est s':>7} {'write s':>7} "
+          f"{'total s':>7} | {'frames/s':>9} {'est share':>9}")  # fmt: skip
+    for r in results:
+        print(
+            f"{r['input']:>5} {r['output']:>8} {r['refine']!s:>6} | {r['read_s']:7.3f} "
+            f"{r['estimate_s']:7.3f} {r['write_s']:7.3f} {r['total_s']:7.3f} | "
+            f"{r['frames_per_s']:9,.0f} {r['estimate_share']:9.0%}"
+        )
+    clis = [run_cli(p, "csv"), run_cli(p, "mcap")]
+    print()
+    for c in clis:
+        print(
+            f"CLI subprocess, {c['input']} in, parquet out, --no-refine: {c['wall_s']:.2f} s wall "
+            f"({args.frames / c['wall_s']:,.0f} frames/s incl. start-up)\n    {c['summary']}"
+        )
+    cv = opencv_loop(p, args.cv_frames)
+    csv_rate = results[0]["frames_per_s"]
+    print()
+    print(
+        f"OpenCV per-frame loop (pandas.read_csv {cv['read_csv_s']:.2f} s, then findHomography + "
+        f"decomposeHomographyMat on {cv['frames_timed']} frames): "
+        f"{cv['loop_frames_per_s']:,.0f} frames/s in the loop, "
+        f"{cv['extrapolated_frames_per_s']:,.0f} frames/s end to end extrapolated to "
+        f"{args.frames} frames (no velocities, no disambiguation, no output)"
+    )
+    print(
+        f"vislog CSV -> Parquet (--no-refine) vs the OpenCV loop: "
+        f"{csv_rate / cv['extrapolated_frames_per_s']:.1f}x faster end to end"
+    )
+    targets = [
+        ("CSV in, --no-refine, Parquet out >= 25,000 frames/s", csv_rate >= 25_000),
+        ("MCAP in, --no-refine, Parquet out >= 40,000 frames/s",
+         results[1]["frames_per_s"] >= 40_000),
+        ("estimation <= 1/3 of the total (CSV, --no-refine)", results[0]["estimate_share"] <= 1 / 3),
+        ("estimation <= 1/3 of the total (MCAP, --no-refine)",
+         results[1]["estimate_share"] <= 1 / 3),
+    ]  # fmt: skip
+    print()
+    for name, ok in targets:
+        print(f"  [{'met' if ok else 'MISSED'}] {name}")
+    prof_text = {}
+    if not args.no_profile:
+        prof_text["estimate_linear"] = profile_estimate(p, refine=False)
+        prof_text["read_csv"] = profile_read(p, "csv")
+        prof_text["read_mcap"] = profile_read(p, "mcap")
+        for k, v in prof_text.items():
+            print(f"\nprofile ({k}, by own time):\n{v}")
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "bench_estimate_e2e.json").write_text(
+        json.dumps(
+            {"cases": results, "cli": clis, "opencv": cv, "targets": dict(targets)}, indent=2
+        )
+        + "\n"
+    )
+
+
+if __name__ == "__main__":
+    main()
