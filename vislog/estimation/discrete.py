@@ -465,7 +465,7 @@ def reprojection_residuals(
     R_c0_c: FloatArray, p_c0_c: FloatArray, X0: FloatArray, x: FloatArray
 ) -> FloatArray:
     """Residuals ``pi(R^T (X0 - p)) - x`` in normalized units; ``(F, N, 2)``."""
-    X = np.einsum("fji,fnj->fni", R_c0_c, X0 - p_c0_c[:, None, :])
+    X = (X0 - p_c0_c[:, None, :]) @ R_c0_c  # rows: (R^T (X0 - p))^T
     with np.errstate(divide="ignore", invalid="ignore"):
         return X[..., :2] / X[..., 2:3] - x
 
@@ -481,9 +481,9 @@ def reprojection_rms(
 ) -> FloatArray:
     """RMS reprojection error per frame (px when ``focal_px = (fx, fy)``); ``(F,)``."""
     r = reprojection_residuals(R_c0_c, p_c0_c, X0, x)
-    r = r * np.asarray(focal_px)
-    m = mask & np.isfinite(r).all(axis=2)
-    sq = np.where(m, (r * r).sum(axis=2), 0.0)
+    sq = (focal_px[0] * r[..., 0]) ** 2 + (focal_px[1] * r[..., 1]) ** 2
+    m = mask & np.isfinite(sq)
+    sq = np.where(m, sq, 0.0)
     cnt = m.sum(axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.sqrt(sq.sum(axis=1) / cnt)

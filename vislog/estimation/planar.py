@@ -433,7 +433,7 @@ def estimate_tracks(
     robust: bool = False,
     robust_threshold_px: float = 3.0,
     velocity_method: str = "planar",
-    chunk_frames: int = 8192,
+    chunk_frames: int = 4096,
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
 ) -> FrameEstimates:
