@@ -35,36 +35,6 @@ _START9 = np.array([0.31, -0.52, 0.27, 0.44, 0.36, -0.21, -0.29, 0.18, 0.25])
 _START9_B = np.array([-0.12, 0.33, 0.41, -0.37, 0.22, 0.29, 0.35, -0.27, 0.11])
 
 
-def hartley_normalization(
-    xy: FloatArray, w: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Hartley's similarity that centres masked points and scales their mean distance to sqrt(2).
-
-    Parameters
-    ----------
-    xy : (F, N, 2)
-        Points (normalized image coordinates); masked entries may hold anything finite.
-    w : (F, N)
-        Weights, 1.0 for valid points and 0.0 for masked ones.
-
-    Returns
-    -------
-    xy_n : (F, N, 2)
-        Normalized points ``k (xy - c)``.
-    c : (F, 2)
-        Centroids.
-    k : (F,)
-        Scales.
-    """
-    n = np.maximum(w.sum(axis=1), 1.0)
-    c = np.einsum("fn,fnk->fk", w, xy) / n[:, None]
-    dx = xy - c[:, None, :]
-    dist = np.hypot(dx[..., 0], dx[..., 1])
-    mean = (w * dist).sum(axis=1) / n
-    k = np.sqrt(2.0) / np.where(mean > 1e-300, mean, 1.0)
-    return dx * k[:, None, None], c, k
-
-
 def similarity_matrix(c: FloatArray, k: FloatArray) -> FloatArray:
     """``T`` with ``T @ (x, y, 1) = (k (x - cx), k (y - cy), 1)``; ``(F, 3, 3)``."""
     F = c.shape[0]
@@ -148,12 +118,6 @@ def smallest_eigvecs(
     lam1 = np.einsum("fi,fij,fj->f", v, Mn, v)
     lam2 = np.einsum("fi,fij,fj->f", u, Mn, u)
     return v, lam1, lam2
-
-
-def sym_eig3(S: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Eigen-decomposition of symmetric ``(F, 3, 3)`` stacks, ascending (wraps ``eigh``)."""
-    w, V = np.linalg.eigh(S)
-    return w, V
 
 
 def safe_sqrt(a: FloatArray) -> FloatArray:
@@ -259,21 +223,6 @@ def sym3_null_vector(S: FloatArray) -> FloatArray:
 def matvec(M: FloatArray, v: FloatArray) -> FloatArray:
     """``M @ v`` for stacks ``(F, n, n)``, ``(F, n)``."""
     return (M @ v[..., None])[..., 0]
-
-
-def spread_ratio(xn: FloatArray, w: FloatArray) -> FloatArray:
-    """Smallest/largest eigenvalue of the 2×2 scatter of centred points; ``(F,)``.
-
-    0 for collinear points, 1 for an isotropic spread (closed form, no LAPACK).
-    """
-    sxx = np.einsum("fn,fn->f", w, xn[..., 0] * xn[..., 0])
-    syy = np.einsum("fn,fn->f", w, xn[..., 1] * xn[..., 1])
-    sxy = np.einsum("fn,fn->f", w, xn[..., 0] * xn[..., 1])
-    half_tr = 0.5 * (sxx + syy)
-    rad = np.sqrt(0.25 * (sxx - syy) ** 2 + sxy * sxy)
-    lo = half_tr - rad
-    hi = half_tr + rad
-    return np.asarray(np.where(hi > 0, np.maximum(lo, 0.0) / np.where(hi > 0, hi, 1.0), 0.0))
 
 
 def hartley_uv(

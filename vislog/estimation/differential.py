@@ -373,13 +373,3 @@ def estimate_velocity_planar(
         runner_up_score=other,
         cond=cond,
     )
-
-
-def _mean_point(x: FloatArray, mask: BoolArray | None) -> FloatArray:
-    m: BoolArray = np.asarray(np.isfinite(x).all(axis=2))
-    if mask is not None:
-        m &= np.asarray(mask, dtype=bool)
-    w = m.astype(np.float64)
-    xs = np.where(m[..., None], x, 0.0)
-    xm = np.einsum("fn,fnk->fk", w, xs) / np.maximum(w.sum(axis=1), 1.0)[:, None]
-    return np.concatenate([xm, np.ones((x.shape[0], 1))], axis=1)

@@ -40,7 +40,7 @@ from vislog.estimation._linalg import (
 )
 from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.status import Status
-from vislog.geometry.so3 import exp_so3, hat
+from vislog.geometry.so3 import exp_so3
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -436,18 +436,6 @@ def estimate_pose_linear(
     )
 
 
-def _mean_point(x: FloatArray, mask: BoolArray | None) -> FloatArray:
-    x = np.asarray(x, dtype=np.float64)
-    m: BoolArray = np.asarray(np.isfinite(x).all(axis=2))
-    if mask is not None:
-        m &= np.asarray(mask, dtype=bool)
-    w = m.astype(np.float64)
-    xs = np.where(m[..., None], x, 0.0)
-    cnt = np.maximum(w.sum(axis=1), 1.0)
-    xm = np.einsum("fn,fnk->fk", w, xs) / cnt[:, None]
-    return np.concatenate([xm, np.ones((x.shape[0], 1))], axis=1)
-
-
 def reference_points_3d(x0: FloatArray, n_c0: FloatArray, d0: float) -> FloatArray:
     """Back-project reference image points onto the pad plane: ``X0 = d0 x0 / (n_c0^T x0)``.
 
@@ -658,7 +646,6 @@ __all__ = [
     "decompose_homography",
     "estimate_homography",
     "estimate_pose_linear",
-    "hat",
     "reference_points_3d",
     "refine_pose",
     "reprojection_residuals",
