@@ -142,6 +142,8 @@ def run_estimate(
             tracks=loaded_tracks, camera=camera_v, reference=reference_v,
             truncated=False, warnings=[], mcap=None, source=log,
         )  # fmt: skip
+        # video_tracks loaded --calib/--reference; its reference carries the tracked features.
+        calib = reference = None
     else:
         loaded = _read_input(log)
     t_read = time.perf_counter()
