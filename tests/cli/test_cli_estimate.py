@@ -2,16 +2,18 @@
 
 One flight is simulated per module (``vislog simulate --seed 3 --duration 12``: 361 frames at
 30 Hz, 36 pad features, f = 400 px, 2 px pixel noise and 2 px/s flow noise, the body descending
-from 7 m to about 3 m). ``vislog estimate`` runs on its MCAP and on its CSV files; every result
+from 7 m to 2 m). ``vislog estimate`` runs on its MCAP and on its CSV files; every result
 is compared, frame by frame (matched on the frame time), with ``truth.csv``.
 
 Tolerances are derived from the noise level, not from past outputs: for every frame the
 Cramér-Rao bound of the pose given 2 px Gaussian pixel noise is computed from the true pose and
 the true pad points (:func:`_crlb`): ``C_f = σ² (Jᵀ J)⁻¹`` with ``J`` the Jacobian of the
 pinhole projections of the observed features w.r.t. (position, rotation). For this flight the
-bound is about 0.19 m RMS in position and 1.6° in attitude (at 7 m the 36 features span only
-±0.2 normalized units, so tilt and lateral translation are nearly ambiguous: a 2 px error moves
-the estimate by ``Z σ / (f ρ √N)``-ish times the tilt coupling). An efficient (maximum-
+bound is about 0.19 m RMS in position and 1.6° in attitude. Back of the envelope: at 7 m the pad
+spans only about ±0.2 normalized units (±80 px), so with σ/f = 2/400 = 0.005 and N = 36 the
+depth is fixed to about Z (σ/f) / (0.2 √N) ≈ 3 cm, but in so narrow a view a tilt δθ mimics a
+lateral shift Z δθ, and that near-ambiguity multiplies the lateral error several-fold (the
+CRLB accounts for it exactly; the errors shrink as the body descends). An efficient (maximum-
 likelihood) estimator, which the refined default is, attains the bound: its RMSE must be in
 [0.8, 1.25] × the bound RMS (with 361 independent frames the sample RMS has a relative spread
 of a few per cent, so the band is wide enough to be stable and narrow enough to catch a 25 %
@@ -270,9 +272,13 @@ def test_mcap_input_attains_the_pose_bound(
     assert 0.8 * bound_r < _rms(e.att) < 1.25 * bound_r
     # Per frame: normalized squared error has mean ~1 for an efficient estimator.
     assert 0.7 < float(np.mean(e.pos**2 / flight.crlb["pose_lin"])) < 1.4
-    # The worst frame stays within a 4.5-sigma-ish bound of its own CRLB (3 dof, 361 frames).
-    assert np.all(e.pos < 4.5 * np.sqrt(flight.crlb["pose_lin"] / 3) * math.sqrt(3))
-    # Velocities: flow-noise bound (known pose), loosened for the inherited depth error.
+    # The worst frame: e² / tr(C) is at worst chi²(1)-like (one dominant direction), and
+    # P(chi²(1) > 4.5²) ~ 7e-6, so over 361 frames a 4.5 x sqrt(tr C) bound fails by chance
+    # with probability ~0.3 %; a wrong decomposition branch (metres off) fails it surely.
+    assert np.all(e.pos < 4.5 * np.sqrt(flight.crlb["pose_lin"][e.index]))
+    # Velocities: the bound is for known pose and the ML estimate; the paper's differential
+    # algorithm is linear (an algebraic least squares, not efficient) and inherits the depth
+    # error of d, so it gets a band of [0.8, 2.5] x the bound.
     bound_v = math.sqrt(float(flight.crlb["vel_lin"].mean()))
     bound_w = math.sqrt(float(flight.crlb["vel_rot"].mean()))
     assert 0.8 * bound_v < _rms(e.vel) < 2.5 * bound_v
