@@ -94,6 +94,11 @@ class FrontEndConfig:
         Scales of the reference image for the descriptor banks of (re-)detection.
     redetect_every : int
         While the pad is lost, try to re-detect it every this many frames.
+    min_zncc : float
+        Least normalized cross-correlation between a frame and the reference warped by a
+        detected homography (photometric check of a detection).
+    max_turn_deg : float
+        A re-detection may differ from the last tracked in-plane rotation by at most this.
     feature_quality, feature_min_distance_px : float
         ``cv2.goodFeaturesToTrack`` parameters of the reference feature detection.
     """
@@ -106,6 +111,8 @@ class FrontEndConfig:
     ransac_threshold_px: float = 2.0
     detect_scales: tuple[float, ...] = (1.0, 0.7, 0.5, 0.35, 0.25)
     redetect_every: int = 1
+    min_zncc: float = 0.6
+    max_turn_deg: float = 90.0
     feature_quality: float = 0.01
     feature_min_distance_px: float = 10.0
 
@@ -289,8 +296,8 @@ class PadTracker:
         self._ref_uv = self._undistort(uv)  # (M, 2) undistorted reference pixels
         h0, w0 = ref.shape
         self._ref_center = np.array([(w0 - 1) / 2.0, (h0 - 1) / 2.0])
-        # Distance of each feature to the reference border (ref px): the KLT window must stay
-        # on the warped reference.
+        # Distance of each feature to the reference border (ref px): the KLT window must see
+        # enough of the warped reference.
         r = self._ref_uv
         self._border_dist = np.minimum.reduce(
             [r[:, 0], r[:, 1], (w0 - 1) - r[:, 0], (h0 - 1) - r[:, 1]]
@@ -314,6 +321,7 @@ class PadTracker:
         self._H_hist: list[FloatArray] = []  # homographies of the last consecutive frames
         self._last_angle = _rotation_angle(np.eye(3), self._ref_center)
         self._since_try = 0
+        self._tracked_before = False
         self._lk_criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 0.01)
 
     # ---------------------------------------------------------------------------------------
@@ -375,6 +383,7 @@ class PadTracker:
         ids, uv, H = result
         self._H_hist = [*self._H_hist[-1:], H]
         self._last_angle = _rotation_angle(H, self._ref_center)
+        self._tracked_before = True
         self._since_try = 0
         return FrameTracks(ids, uv, STATUS_OK, H, detected)
 
@@ -395,32 +404,36 @@ class PadTracker:
         p_u = _apply_h(H_pred, self._ref_uv)  # predicted, undistorted frame px
         p_d = self._distort(p_u)
         half = cfg.lk_window_px / 2.0 + 1.0
+        # At least a quarter window of reference image around each feature (the KLT window
+        # beyond the reference's edge sees its replicated border; outliers are rejected below).
+        edge = cfg.lk_window_px / 4.0
         vis = (
             np.isfinite(p_d).all(axis=1)
             & (p_d[:, 0] >= half) & (p_d[:, 0] <= w - 1 - half)
             & (p_d[:, 1] >= half) & (p_d[:, 1] <= h - 1 - half)
             & (p_u[:, 0] >= half) & (p_u[:, 0] <= w - 1 - half)
             & (p_u[:, 1] >= half) & (p_u[:, 1] <= h - 1 - half)
-            & (self._border_dist * scale >= half)
+            & (self._border_dist * scale >= edge)
         )  # fmt: skip
         sel = np.flatnonzero(vis)[: cfg.max_features]
         if sel.size < cfg.min_features:
             return None
-        # Work on the regions of interest only: the warped reference around the undistorted
-        # predictions, the frame around the distorted ones, with room for the KLT search.
+        # Work on a region of interest only (KLT needs equal image sizes): around the
+        # undistorted predictions (warped reference) and the distorted ones (frame), with
+        # room for the KLT search.
         levels = cfg.lk_levels
         margin = (cfg.lk_window_px // 2 + 2) * 2**levels
-        ax0, ay0, ax1, ay1 = _roi(p_u[sel], margin, w, h)
-        bx0, by0, bx1, by1 = _roi(p_d[sel], margin, w, h)
-        T = np.array([[1.0, 0.0, -ax0], [0.0, 1.0, -ay0], [0.0, 0.0, 1.0]])
+        x0, y0, x1, y1 = _roi(np.concatenate([p_u[sel], p_d[sel]]), margin, w, h)
+        T = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]])
         warp = cv2.warpPerspective(
-            self._ref_levels[level], T @ H_pred @ S, (ax1 - ax0, ay1 - ay0),
+            self._ref_levels[level], T @ H_pred @ S, (x1 - x0, y1 - y0),
             flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE,
         )  # fmt: skip
-        crop = gray[by0:by1, bx0:bx1]
+        crop = gray[y0:y1, x0:x1]
         win = (cfg.lk_window_px, cfg.lk_window_px)
-        a = np.ascontiguousarray(p_u[sel] - (ax0, ay0), dtype=np.float32)
-        b0 = np.ascontiguousarray(p_d[sel] - (bx0, by0), dtype=np.float32)
+        off = np.array([x0, y0], dtype=np.float64)
+        a = np.ascontiguousarray(p_u[sel] - off, dtype=np.float32)
+        b0 = np.ascontiguousarray(p_d[sel] - off, dtype=np.float32)
         b, st, _ = cv2.calcOpticalFlowPyrLK(
             warp, crop, a, b0, winSize=win, maxLevel=levels,
             criteria=self._lk_criteria, flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
@@ -429,7 +442,7 @@ class PadTracker:
             crop, warp, b, a.copy(), winSize=win, maxLevel=levels,
             criteria=self._lk_criteria, flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
         )  # fmt: skip
-        uv = np.asarray(b, dtype=np.float64).reshape(-1, 2) + np.array([bx0, by0], np.float64)
+        uv = np.asarray(b, dtype=np.float64).reshape(-1, 2) + off
         fb = np.linalg.norm(np.asarray(back, np.float64).reshape(-1, 2) - a, axis=1)
         ok = (
             (st.ravel() == 1) & (st2.ravel() == 1) & (fb < cfg.fb_threshold_px)
@@ -447,10 +460,10 @@ class PadTracker:
         if H is None or inl is None:
             return None
         inl = inl.ravel().astype(bool)
-        H = np.asarray(H, dtype=np.float64)
-        if int(inl.sum()) < cfg.min_features or not _plausible(H, self._ref_center):
+        Hf = np.asarray(H, dtype=np.float64)
+        if int(inl.sum()) < cfg.min_features or not _plausible(Hf, self._ref_center):
             return None
-        return self.feature_ids[idx[inl]], uv[inl], H / H[2, 2]
+        return self.feature_ids[idx[inl]], uv[inl], Hf / Hf[2, 2]
 
     def _detect(self, gray: NDArray[np.uint8]) -> FloatArray | None:
         """(Re-)detection by multi-scale ORB matching (module docstring); None if not found."""
@@ -489,12 +502,58 @@ class PadTracker:
                 keep[where[inl]] = False
         if not hyps:
             return None
-        best = max(n for n, _ in hyps)
-        good = [(n, H) for n, H in hyps if n >= 0.6 * best]
+        # Photometric verification: a homography that maps one marker of a repetitive pad
+        # onto another is consistent with many descriptor matches but not with the image.
+        small = np.asarray(cv2.pyrDown(gray), dtype=np.uint8)
+        scored = []
+        for n, H in hyps:
+            z = self._zncc(small, H)
+            if z >= self.config.min_zncc:
+                scored.append((z, n, H))
+        if not scored:
+            return None
 
         def angle_gap(H: FloatArray) -> float:
             d = _rotation_angle(H, self._ref_center) - self._last_angle
             return abs(math.atan2(math.sin(d), math.cos(d)))
 
-        # Hypotheses within 30 degrees of each other count as the same rotation: most inliers wins.
-        return min(good, key=lambda nh: (int(angle_gap(nh[1]) // (math.pi / 6)), -nh[0]))[1]
+        if self._tracked_before:
+            # Re-detection: the pad cannot have turned by more than max_turn_deg since it
+            # was last tracked (this rejects the mirror solution of a symmetric pad).
+            lim = math.radians(self.config.max_turn_deg)
+            scored = [zh for zh in scored if angle_gap(zh[2]) <= lim]
+            if not scored:
+                return None
+        z_best = max(z for z, _, _ in scored)
+        good = [(z, n, H) for z, n, H in scored if z >= z_best - 0.1]
+
+        # Hypotheses within 30 degrees of each other count as the same rotation: the best
+        # image agreement wins among them.
+        return min(good, key=lambda zh: (int(angle_gap(zh[2]) // (math.pi / 6)), -zh[0]))[2]
+
+    def _zncc(self, small: NDArray[np.uint8], H: FloatArray) -> float:
+        """Zero-mean normalized cross-correlation of the frame (half size) and the reference
+        warped into it by ``H``, over their overlap; -1 when it covers under 2% of the frame."""
+        import cv2
+
+        h, w = small.shape
+        J = _jacobian(H, self._ref_center)
+        scale = 0.5 * math.sqrt(max(abs(float(np.linalg.det(J))), 1e-12))
+        lv = int(
+            np.clip(math.floor(math.log2(max(1.0 / scale, 1.0))), 0, len(self._ref_levels) - 1)
+        )
+        Hs = np.diag([0.5, 0.5, 1.0]) @ H @ np.diag([2.0**lv, 2.0**lv, 1.0])
+        ref = self._ref_levels[lv]
+        warped = cv2.warpPerspective(ref, Hs, (w, h), flags=cv2.INTER_LINEAR, borderValue=0)
+        cover = cv2.warpPerspective(
+            np.full(ref.shape, 255, np.uint8), Hs, (w, h), flags=cv2.INTER_NEAREST, borderValue=0
+        )
+        m = np.asarray(cover) > 0
+        if int(m.sum()) < 0.02 * h * w:
+            return -1.0
+        a = np.asarray(warped, dtype=np.float64)[m]
+        b = small.astype(np.float64)[m]
+        a -= a.mean()
+        b -= b.mean()
+        den = math.sqrt(float(a @ a) * float(b @ b))
+        return float(a @ b) / den if den > 0 else -1.0

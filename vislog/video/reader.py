@@ -7,7 +7,8 @@ time is not after the previous frame's, e.g. all zeros), that frame and every la
 
 Truncation: the reader stops at the first frame that cannot be decoded. Fewer frames than the
 container announced (``CAP_PROP_FRAME_COUNT``) marks the video as truncated
-(:attr:`VideoReader.truncated`); the frames read so far are all delivered. A file cut before its
+(:attr:`VideoReader.truncated`); the frames read so far are all delivered (the last of them may be only partly decoded when the
+cut falls inside it: the front end's checks treat it like any other frame). A file cut before its
 index (an MP4 whose ``moov`` atom is at the end) cannot be opened at all: that is an
 :class:`~vislog.errors.InputError`.
 """
