@@ -348,6 +348,41 @@ def test_eight_point_velocity_is_worse_than_planar_on_a_planar_scene(
     assert _rms(e.vel[e.vel_ok]) < 10 * bound_v
 
 
+def test_velocities_from_tracks_without_image_velocities(
+    flight: Flight, default_mcap: dict[str, NDArray[np.generic]]
+) -> None:
+    """No du/dv columns: image velocities come from central differences of the pixels.
+
+    Their noise is then ``σ_px √2 / (2 Δt)`` = 2·√2/(2/30) ≈ 42 px/s instead of the tracker's
+    2 px/s, and the velocity error of the same (linear) estimator scales by that ratio: the
+    expected RMS is the measured RMS with the tracker's flow times 42.4/2 ≈ 21. The first and
+    last frames (one-sided differences, twice the noise) are left out.
+    """
+    lines = flight.tracks.read_text().splitlines()
+    header = lines[0].split(",")
+    keep = [header.index(c) for c in ("t_s", "frame", "feature_id", "u_px", "v_px")]
+    stripped = flight.dir / "no_flow.csv"
+    stripped.write_text("\n".join(",".join(x.split(",")[j] for j in keep) for x in lines) + "\n")
+    est = _run_table(
+        [stripped, "--calib", flight.calib, "--reference", flight.reference],
+        flight.dir / "no_flow_est.csv",
+    )
+    _status_consistent(est)
+    e = _errors(est, flight.truth)
+    with_flow = _errors(default_mcap, flight.truth)
+    # The pose does not use the image velocities.
+    np.testing.assert_array_equal(est["x_m"], default_mcap["x_m"])
+    inner = np.arange(1, e.vel.size - 1)
+    assert e.vel_ok[inner].all()
+    t = np.asarray(default_mcap["t_s"], dtype=float)
+    dt = float(np.median(np.diff(t)))
+    gain = NOISE_PX * math.sqrt(2) / (2 * dt) / FLOW_NOISE_PXPS
+    assert 19 < gain < 23
+    for got, ref in ((e.vel, with_flow.vel), (e.omega, with_flow.omega)):
+        predicted = gain * _rms(ref[inner])
+        assert 0.8 * predicted < _rms(got[inner]) < 1.25 * predicted
+
+
 def _with_outliers(flight: Flight, rng: np.random.Generator) -> Path:
     """The flight's tracks with 4 of 36 features per frame displaced by 60-120 px."""
     from vislog.data import TrackLog
@@ -556,8 +591,8 @@ def test_estimate_mcap_passes_input_channels_through(
             continue  # the command's own estimates replace any in the input
         assert n_out.get(topic) == n_in[topic], topic
         assert d_out[topic] == d_in[topic], topic  # payloads passed through byte for byte
-    assert n_out["/vislog/estimate/pose"] == 361
-    assert n_out["/vislog/estimate/twist"] == 361
+    for topic in ("pose", "twist", "status"):
+        assert n_out[f"/vislog/estimate/{topic}"] == 361, topic
     pos = np.array(
         [
             [json.loads(b)["pose"]["position"][k] for k in "xyz"]
