@@ -424,13 +424,6 @@ def test_robust_rejects_gross_outliers(flight: Flight) -> None:
     assert np.median(n_in) <= 32  # the 4 displaced features are out
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="--robust at the default 3 px threshold tests the transfer error in the reference "
-    "image, where current-image noise is magnified by Z/d0 (3.5x at 7 m): ~10 of 36 clean "
-    "points pass, the homography's two-fold ambiguity then picks the wrong solution and those "
-    "frames are reported 'ok' with errors of metres (reported to the lead)",
-)
 def test_robust_on_clean_data_reports_honest_statuses(flight: Flight) -> None:
     est = _run_table([flight.mcap, "--robust"], flight.dir / "est_r.csv")
     _status_consistent(est)

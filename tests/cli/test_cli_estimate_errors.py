@@ -166,12 +166,6 @@ def test_unreadable_calibration(files: Files) -> None:
     _fails(_calib_run(files, empty), 1, "empty_cam.yaml", "empty")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="vislog/io/calibration.py: for YAML that neither PyYAML nor OpenCV can parse, "
-    "cv2.FileStorage (OpenCV 5.1) raises SystemError, not cv2.error, and it escapes as a "
-    "traceback (reported)",
-)
 def test_malformed_yaml_calibration(files: Files) -> None:
     bad = files.dir / "bad_cam.yaml"
     bad.write_text("camera_matrix: [1, 2\n  : : :\n")

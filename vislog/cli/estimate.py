@@ -115,7 +115,7 @@ def run_estimate(
     fmt: str | None = None,
     refine: bool = True,
     robust: bool = False,
-    robust_threshold_px: float = 3.0,
+    robust_threshold_px: float = 8.0,
     velocity_method: str = "planar",
     seed: int = 0,
     progress: bool | None = None,
@@ -313,7 +313,10 @@ def register(app: typer.Typer) -> None:
             False, "--robust", help="Reject outlier tracks by RANSAC on the homography."
         ),
         robust_threshold_px: float = typer.Option(
-            3.0, "--robust-threshold-px", help="RANSAC inlier threshold, px."
+            8.0,
+            "--robust-threshold-px",
+            help="RANSAC inlier threshold on the transfer error in the current image, px "
+            "(at least 3*sqrt(2) times the image noise; it adapts upward to the measured noise).",
         ),
         velocity_method: str = typer.Option(
             "planar",

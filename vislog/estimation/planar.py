@@ -250,7 +250,7 @@ def estimate_stack(
     *,
     refine: bool = True,
     robust: bool = False,
-    robust_threshold_px: float = 3.0,
+    robust_threshold_px: float = 8.0,
     velocity_method: str = "planar",
     rng: np.random.Generator | None = None,
 ) -> FrameEstimates:
@@ -431,7 +431,7 @@ def estimate_tracks(
     *,
     refine: bool = True,
     robust: bool = False,
-    robust_threshold_px: float = 3.0,
+    robust_threshold_px: float = 8.0,
     velocity_method: str = "planar",
     chunk_frames: int = 4096,
     seed: int = 0,

@@ -3,9 +3,12 @@
 All frames and hypotheses are solved at once: for each frame, ``iterations`` minimal samples of
 4 distinct valid correspondences are drawn (from the given ``numpy.random.Generator``), each
 gives a DLT homography (:func:`vislog.estimation.discrete.estimate_homography`), and the
-hypothesis with the most inliers wins (transfer error ``||pi(A x) - x0||`` below the threshold,
-ties broken by the smaller total error). A local-optimization step refits on the winner's inliers
-and re-selects them once (LO-RANSAC).
+hypothesis with the most inliers wins (transfer error into the *current* image,
+``||pi(A^{-1} x0) - x||``, below the threshold: the image noise is in the current image, so the
+threshold means pixels there whatever the distance to the reference; ties broken by the smaller
+total error). A local-optimization step refits on the winner's inliers
+and re-selects them, twice (LO-RANSAC), with a threshold that never falls below the
+99 % radius of the noise estimated from the median transfer error.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.estimation._linalg import quiet as _quiet
+from vislog.estimation._linalg import inv3
 from vislog.estimation.discrete import MIN_POINTS, estimate_homography
 from vislog.estimation.status import Status
 
@@ -22,12 +26,13 @@ BoolArray = NDArray[np.bool_]
 
 
 def transfer_errors(A: FloatArray, x: FloatArray, x0: FloatArray) -> FloatArray:
-    """``||pi(A x_j) - x0_j||`` for stacks ``A (F, 3, 3)``, ``x, x0 (F, N, 2)``; ``(F, N)``."""
-    xh = np.concatenate([x, np.ones_like(x[..., :1])], axis=-1)
-    y = np.einsum("fij,fnj->fni", A, xh)
+    """``||pi(A^{-1} x0_j) - x_j||`` (current image) for ``A (F, 3, 3)``, ``x, x0 (F, N, 2)``."""
+    Ai, _ = inv3(np.where(np.isfinite(A), A, 0.0))
+    x0h = np.concatenate([x0, np.ones_like(x0[..., :1])], axis=-1)
+    y = x0h @ np.swapaxes(Ai, 1, 2)
     with np.errstate(divide="ignore", invalid="ignore"):
         pred = y[..., :2] / y[..., 2:3]
-    e = np.hypot(pred[..., 0] - x0[..., 0], pred[..., 1] - x0[..., 1])
+        e = np.hypot(pred[..., 0] - x[..., 0], pred[..., 1] - x[..., 1])
     return np.where(np.isfinite(e), e, np.inf)
 
 
@@ -50,7 +55,8 @@ def ransac_homography_inliers(
     mask : (F, N) bool
         Valid correspondences; frames with fewer than 4 keep their mask.
     threshold : float
-        Inlier threshold on the transfer error, normalized units (px / f).
+        Inlier threshold on the transfer error into the current image, normalized units
+        (px / f).
     rng : numpy.random.Generator
         Source of the random samples (deterministic for a seed).
     iterations : int
@@ -101,10 +107,17 @@ def _ransac_chunk(
     score[~good] = -1.0
     best = np.argmax(score, axis=1)
     best_inl = inl[np.arange(F), best]
-    # Local optimization: refit on the inliers, re-select once.
-    A2, st2, _ = estimate_homography(x, x0, best_inl)
-    e2 = transfer_errors(np.where(np.isfinite(A2), A2, 0.0), x, x0)
-    inl2 = (e2 < threshold) & mask & (st2 == Status.OK)[:, None]
-    use2 = inl2.sum(axis=1) >= best_inl.sum(axis=1)
-    res = np.where(use2[:, None], inl2, best_inl)
+    # Local optimization: refit on the inliers and re-select, twice. The threshold adapts to the
+    # noise: with the median transfer error m of all valid points (inliers are the majority),
+    # sigma ~ m / 1.1774 (Rayleigh median) and 3.03 sigma is the 99 % radius of 2-D Gaussian
+    # noise; a threshold tighter than that would drop good points and weaken the estimate.
+    res = best_inl
+    for _ in range(2):
+        A2, st2, _ = estimate_homography(x, x0, res)
+        e2 = transfer_errors(np.where(np.isfinite(A2), A2, 0.0), x, x0)
+        med = np.nanmedian(np.where(mask, e2, np.nan), axis=1)
+        thr = np.maximum(threshold, 3.03 * np.where(np.isfinite(med), med, 0.0) / 1.1774)
+        inl2 = (e2 < thr[:, None]) & mask & (st2 == Status.OK)[:, None]
+        use2 = inl2.sum(axis=1) >= MIN_POINTS
+        res = np.where(use2[:, None], inl2, res)
     return np.where(enough[:, None], res, mask)

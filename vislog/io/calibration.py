@@ -147,7 +147,7 @@ def _from_filestorage(path: Path) -> CameraModel:
     fmt = "OpenCV FileStorage"
     try:
         fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    except cv2.error as err:
+    except (cv2.error, SystemError) as err:  # OpenCV 5 raises SystemError on some bad YAML
         first = str(err).strip().splitlines()[-1] if str(err).strip() else "parse error"
         raise ConfigError(f"calibration {path} ({fmt}) cannot be parsed: {first}") from None
     try:
