@@ -85,7 +85,7 @@ class FrontEndConfig:
     min_features : int
         Homography inliers needed to call the pad tracked in a frame.
     lk_window_px, lk_levels : int
-        KLT window side (px) and pyramid levels above the base.
+        KLT window side (px) and pyramid levels above the base (the backward check uses one).
     fb_threshold_px : float
         Forward-backward KLT check, px.
     ransac_threshold_px : float
@@ -367,13 +367,14 @@ class PadTracker:
                 H_pred = self._detect(gray)
                 detected = True
             self._since_try += 1
-        result = None if H_pred is None else self._refine(gray, H_pred)
+        levels = self.config.lk_levels
+        result = None if H_pred is None else self._refine(gray, H_pred, levels)
         if result is None and not detected and H_pred is not None:
             # Tracking failed (fast motion, occlusion): try a re-detection in the same frame.
             self._H_hist.clear()
             H_det = self._detect(gray)
             detected = True
-            result = None if H_det is None else self._refine(gray, H_det)
+            result = None if H_det is None else self._refine(gray, H_det, self.config.lk_levels)
         if result is None:
             self._H_hist.clear()
             return FrameTracks(
@@ -388,9 +389,10 @@ class PadTracker:
         return FrameTracks(ids, uv, STATUS_OK, H, detected)
 
     def _refine(
-        self, gray: NDArray[np.uint8], H_pred: FloatArray
+        self, gray: NDArray[np.uint8], H_pred: FloatArray, levels: int
     ) -> tuple[IntArray, FloatArray, FloatArray] | None:
-        """Steps 2-3: KLT against the warped reference, MAGSAC homography; None if lost."""
+        """Steps 2-3: KLT (``levels`` pyramid levels) against the warped reference, MAGSAC
+        homography; None if lost."""
         import cv2
 
         cfg = self.config
@@ -421,7 +423,6 @@ class PadTracker:
         # Work on a region of interest only (KLT needs equal image sizes): around the
         # undistorted predictions (warped reference) and the distorted ones (frame), with
         # room for the KLT search.
-        levels = cfg.lk_levels
         margin = (cfg.lk_window_px // 2 + 2) * 2**levels
         x0, y0, x1, y1 = _roi(np.concatenate([p_u[sel], p_d[sel]]), margin, w, h)
         T = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]])
@@ -438,8 +439,10 @@ class PadTracker:
             warp, crop, a, b0, winSize=win, maxLevel=levels,
             criteria=self._lk_criteria, flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
         )  # fmt: skip
+        # Backward from the found point, started at the reference point: a consistent track
+        # returns there within fb_threshold_px, so one pyramid level above the base suffices.
         back, st2, _ = cv2.calcOpticalFlowPyrLK(
-            crop, warp, b, a.copy(), winSize=win, maxLevel=levels,
+            crop, warp, b, a.copy(), winSize=win, maxLevel=min(levels, 1),
             criteria=self._lk_criteria, flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
         )  # fmt: skip
         uv = np.asarray(b, dtype=np.float64).reshape(-1, 2) + off
