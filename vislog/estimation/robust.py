@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation._linalg import inv3
+from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.discrete import MIN_POINTS, estimate_homography
 from vislog.estimation.status import Status
 
