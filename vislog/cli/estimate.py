@@ -137,10 +137,14 @@ def run_estimate(
     if log != "-" and Path(log).suffix.lower() in VIDEO_SUFFIXES:
         from vislog.cli.track import video_tracks  # type: ignore[import-not-found,unused-ignore]
 
-        loaded_tracks, camera_v, reference_v = video_tracks(log, calib=calib, reference=reference)
+        info: dict[str, Any] = {}
+        loaded_tracks, camera_v, reference_v = video_tracks(
+            log, calib=calib, reference=reference, info=info
+        )
         loaded = LoadedLog(
             tracks=loaded_tracks, camera=camera_v, reference=reference_v,
-            truncated=False, warnings=[], mcap=None, source=log,
+            truncated=bool(info.get("truncated", False)), warnings=list(info.get("warnings", [])),
+            mcap=None, source=log,
         )  # fmt: skip
         # video_tracks loaded --calib/--reference; its reference carries the tracked features.
         calib = reference = None
