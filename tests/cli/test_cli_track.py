@@ -163,6 +163,15 @@ def test_truncated_video_exit_3(flight: Path, tmp_path: Path) -> None:
     tracks = read_tracks_csv(out)
     frames = np.unique(tracks.frame)
     assert 10 <= frames.size < n and np.array_equal(frames, np.arange(frames.size))
+    # vislog estimate on the cut video: every frame read is estimated, exit 3.
+    est = tmp_path / "cut_est.csv"
+    code, _, err = _run(
+        "estimate", cut, "--calib", flight / "run" / "camera.yaml",
+        "--reference", flight / "nofeat.yaml", "-o", est,
+    )  # fmt: skip
+    assert code == EXIT_TRUNCATED, err
+    assert any("truncated" in ln for ln in err.splitlines() if ln.startswith("vislog: warning:"))
+    assert np.array_equal(read_table(est)["frame"].astype(np.int64), frames)
 
 
 def _one_line_error(code: int, err: str, expected_code: int, *words: str) -> None:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import typer
 
@@ -109,12 +109,18 @@ def track_result(
 
 
 def video_tracks(
-    path: str, *, calib: str | None, reference: str | None
+    path: str,
+    *,
+    calib: str | None,
+    reference: str | None,
+    info: dict[str, Any] | None = None,
 ) -> tuple[TrackLog, CameraModel, Reference]:
     """Tracks of a video for ``vislog estimate``: ``(tracks, camera, reference)``.
 
     The returned reference carries the tracked features (detected in the reference image when
-    the YAML lists none). Warnings (truncated video, missing time stamps) go to stderr.
+    the YAML lists none). Warnings (truncated video, missing time stamps) go to stderr, unless
+    ``info`` is given: then ``info["truncated"]`` (bool) and ``info["warnings"]`` (list of
+    str) are set for the caller to report.
 
     Raises
     ------
@@ -124,8 +130,12 @@ def video_tracks(
         Bad video or bad files.
     """
     result, camera = track_result(path, calib=calib, reference=reference)
-    for w in result.warnings:
-        warn(w)
+    if info is not None:
+        info["truncated"] = result.truncated
+        info["warnings"] = list(result.warnings)
+    else:
+        for w in result.warnings:
+            warn(w)
     return result.tracks, camera, result.reference
 
 
