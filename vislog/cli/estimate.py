@@ -55,7 +55,7 @@ def _read_input(log: str) -> LoadedLog:
             raise InputError(f"{log}: is a directory; give a track log file (MCAP or CSV)")
         data = path.read_bytes()
         name = log
-    if not data.strip():
+    if not data[:4096].strip() and not data.strip():
         raise InputError(f"{name}: empty input; expected an MCAP or CSV track log")
     from vislog.io.mcap_log import is_mcap, read_log
 

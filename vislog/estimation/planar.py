@@ -113,35 +113,58 @@ def stack_tracks(tracks: TrackLog, reference: Reference) -> FrameStack:
     matched = (
         (ref_sorted.size > 0) & (ref_sorted[pos_c] == tracks.feature_id) if K else np.zeros(0, bool)
     )
-    order = np.lexsort((tracks.feature_id, tracks.frame))
-    fr = tracks.frame[order]
-    frames, start, counts = np.unique(fr, return_index=True, return_counts=True)
+    fr_in, id_in = tracks.frame, tracks.feature_id
+    d_fr = np.diff(fr_in)
+    in_order = bool(np.all((d_fr > 0) | ((d_fr == 0) & (np.diff(id_in) >= 0))))
+    # Readers return (frame, id) order already; sort only when needed.
+    if in_order:
+        order = None
+        fr, ids_o = fr_in, id_in
+        start = np.concatenate([[0], np.flatnonzero(d_fr != 0) + 1]) if K else np.zeros(0, np.int64)
+        frames = fr[start]
+        counts = np.diff(np.append(start, K))
+    else:
+        order = np.lexsort((id_in, fr_in))
+        fr, ids_o = fr_in[order], id_in[order]
+        frames, start, counts = np.unique(fr, return_index=True, return_counts=True)
+
+    def take(a: NDArray[np.generic]) -> NDArray[np.generic]:
+        return a if order is None else a[order]
+
     F = frames.size
-    row = np.repeat(np.arange(F), counts)
-    col = np.arange(K) - start[row]
     N = int(counts.max()) if F else 0
-    ids_o = tracks.feature_id[order]
     dup_obs = np.zeros(K, dtype=bool)
     if K > 1:
         same = (fr[1:] == fr[:-1]) & (ids_o[1:] == ids_o[:-1])
         dup_obs[1:] |= same
         dup_obs[:-1] |= same
-    duplicate = np.zeros(F, dtype=bool)
-    duplicate[row[dup_obs]] = True
-    t_first = tracks.t_ns[order][start] if F else np.zeros(0, np.int64)
-    uv = np.full((F, N, 2), np.nan)
-    ref_uv = np.full((F, N, 2), np.nan)
-    duv = np.full((F, N, 2), np.nan)
-    mask = np.zeros((F, N), dtype=bool)
-    uv[row, col, 0] = tracks.u_px[order]
-    uv[row, col, 1] = tracks.v_px[order]
-    duv[row, col, 0] = du[order]
-    duv[row, col, 1] = dv[order]
-    m = matched[order]
-    mask[row, col] = m
-    ridx = order_ref[pos_c[order]]
-    if ref_sorted.size:
-        ref_uv[row, col] = np.where(m[:, None], reference.uv_px[ridx], np.nan)
+    t_first = take(tracks.t_ns)[start] if F else np.zeros(0, np.int64)
+    m = np.asarray(take(matched), dtype=bool)
+    ridx = order_ref[take(pos_c)]
+    ref_obs = reference.uv_px[ridx] if ref_sorted.size else np.full((K, 2), np.nan)
+    ref_obs = np.where(m[:, None], ref_obs, np.nan)
+    if F and np.all(counts == N):
+        # Every frame has N observations: the stack is a reshape.
+        duplicate = np.asarray(dup_obs.reshape(F, N).any(axis=1))
+        uv = np.stack([take(tracks.u_px), take(tracks.v_px)], axis=1).reshape(F, N, 2)
+        duv = np.stack([take(du), take(dv)], axis=1).reshape(F, N, 2)
+        ref_uv = ref_obs.reshape(F, N, 2)
+        mask = m.reshape(F, N)
+    else:
+        row = np.repeat(np.arange(F), counts)
+        col = np.arange(K) - start[row]
+        duplicate = np.zeros(F, dtype=bool)
+        duplicate[row[dup_obs]] = True
+        uv = np.full((F, N, 2), np.nan)
+        ref_uv = np.full((F, N, 2), np.nan)
+        duv = np.full((F, N, 2), np.nan)
+        mask = np.zeros((F, N), dtype=bool)
+        uv[row, col, 0] = take(tracks.u_px)
+        uv[row, col, 1] = take(tracks.v_px)
+        duv[row, col, 0] = take(du)
+        duv[row, col, 1] = take(dv)
+        mask[row, col] = m
+        ref_uv[row, col] = ref_obs
     return FrameStack(
         frame=frames.astype(np.int64),
         t_ns=t_first.astype(np.int64),
