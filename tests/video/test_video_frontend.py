@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 from _video_scenes import Scene, level_poses, render_scene, sweep_poses, truth_pixels
 
+from vislog.estimation.planar import estimate_tracks
+from vislog.estimation.status import Status
 from vislog.geometry.camera import CameraModel
 from vislog.sim.camera_sim import project_points
 from vislog.sim.pad import default_pad
@@ -190,3 +192,15 @@ def test_blank_frames_never_track() -> None:
         frame = np.clip(110 + rng.normal(0, 2, (480, 640)), 0, 255).astype(np.uint8)
         ft = tracker.track(frame)
         assert ft.status == 1 and ft.feature_id.size == 0 and np.isnan(ft.H).all()
+
+
+def test_estimator_rows_for_every_frame(sweep: tuple[Scene, VideoTrackResult]) -> None:
+    """Lost frames reach the estimators as rows with a status, not as gaps or failures."""
+    scene, result = sweep
+    est = estimate_tracks(result.tracks, scene.camera, result.reference)
+    assert np.array_equal(est.frame, result.frame)
+    np.testing.assert_array_equal(est.t_ns, result.t_ns)
+    lost = result.status == "too_few_features"
+    assert (est.pose_code[lost] == Status.TOO_FEW_POINTS).all()
+    assert est.pose_ok[~lost].all()
+    assert np.isnan(est.p_w_b[lost]).all()
