@@ -285,7 +285,8 @@ def estimate_stack(
     F = len(stack)
     x = camera.normalized_from_pixel(stack.uv_px)
     x0 = camera.normalized_from_pixel(stack.ref_uv_px)
-    mask = stack.mask & np.isfinite(x).all(axis=2) & np.isfinite(x0).all(axis=2)
+    # (a + b) is finite exactly when both are: one pass instead of isfinite(...).all(axis=2).
+    mask = stack.mask & np.isfinite(x[..., 0] + x[..., 1]) & np.isfinite(x0[..., 0] + x0[..., 1])
     n_features = mask.sum(axis=1).astype(np.int64)
     n_c0 = reference.normal_c0
     d0 = reference.distance_m
@@ -308,7 +309,7 @@ def estimate_stack(
     rms[~pose_ok] = np.nan
     # Differential: velocities at the same points (those with finite velocities).
     xdot = camera.normalized_velocity_from_pixel(stack.uv_px, stack.duv_pxps)
-    vmask = mask & np.isfinite(xdot).all(axis=2)
+    vmask = mask & np.isfinite(xdot[..., 0] + xdot[..., 1])
     n_vel = vmask.sum(axis=1).astype(np.int64)
     n_prior = est.n if refine else np.einsum("fji,j->fi", est.R, n_c0)
     vel_code: NDArray[np.int8]
