@@ -66,7 +66,7 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=25)
     ap.add_argument("--noise-px", type=float, default=1.0)
     ap.add_argument("--cv-frames", type=int, default=10_000)
-    ap.add_argument("--chunk", type=int, default=8192)
+    ap.add_argument("--chunk", type=int, default=4096)
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     rng = np.random.default_rng(0)
