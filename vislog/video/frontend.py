@@ -108,13 +108,13 @@ class FrontEndConfig:
     lk_window_px: int = 21
     lk_levels: int = 3
     fb_threshold_px: float = 0.5
-    ransac_threshold_px: float = 2.0
+    ransac_threshold_px: float = 1.0
     detect_scales: tuple[float, ...] = (1.0, 0.7, 0.5, 0.35, 0.25)
     redetect_every: int = 1
     min_zncc: float = 0.6
     max_turn_deg: float = 90.0
     feature_quality: float = 0.01
-    feature_min_distance_px: float = 10.0
+    feature_min_distance_px: float = 20.0
 
     def __post_init__(self) -> None:
         if self.max_features < 4:
