@@ -174,6 +174,8 @@ def run_track(
         raise UsageError("give the output with -o/--output, e.g. -o tracks.mcap")
     if out != "-" and Path(out).is_dir():
         raise UsageError(f"-o/--output {out} is a directory; give a file name")
+    if out != "-" and not (Path(out).parent if str(Path(out).parent) else Path(".")).is_dir():
+        raise UsageError(f"-o/--output {out}: directory {Path(out).parent} does not exist")
     if annotate is not None and not annotate.lower().endswith(".mcap"):
         raise UsageError(f"--annotate must name an .mcap file, got {annotate}")
     t0 = time.perf_counter()
