@@ -27,10 +27,15 @@ ORB features of the frame against banks of ORB features of the reference image r
 set of scales (``detect_scales``: the pad may be several times smaller in the video than in
 the reference), each frame feature with its ``k = 3`` nearest reference descriptors (no ratio
 test: a landing pad repeats its markers, and a ratio test discards exactly those), and up to
-three successive MAGSAC homographies on the remaining candidates. Among the hypotheses with at
-least ``0.6`` times the best inlier count, the one whose in-plane rotation is closest to the
-last tracked one (to the reference's at the start) wins: a pad with a 180-degree symmetry (as
-the simulator's) has two equally good homographies, and this picks the continuous one. The
+three successive MAGSAC homographies on the remaining candidates. Each hypothesis is checked
+photometrically: the zero-mean normalized cross-correlation of the frame and the reference
+warped by it must reach ``min_zncc`` (this rejects homographies that map one marker of a
+repetitive pad onto another). Among the hypotheses within 0.1 of the best correlation, the one
+whose in-plane rotation is closest to the last tracked one (to the reference's at the start)
+wins, and a re-detection more than ``max_turn_deg`` from the last tracked rotation is refused:
+a pad with a 180-degree symmetry (as the simulator's) has two equally good homographies, and
+this picks the continuous one. The backward KLT of step 2 starts at the reference point and
+uses one pyramid level (a consistent track returns within ``fb_threshold_px``).The
 detected homography is then refined and verified by steps 2-3 in the same frame.
 
 Lens distortion: homographies live in undistorted pixels (``K`` times the normalized
