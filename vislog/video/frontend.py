@@ -34,9 +34,9 @@ repetitive pad onto another). Among the hypotheses within 0.1 of the best correl
 whose in-plane rotation is closest to the last tracked one (to the reference's at the start)
 wins, and a re-detection more than ``max_turn_deg`` from the last tracked rotation is refused:
 a pad with a 180-degree symmetry (as the simulator's) has two equally good homographies, and
-this picks the continuous one. The backward KLT of step 2 starts at the reference point and
-uses one pyramid level (a consistent track returns within ``fb_threshold_px``).The
-detected homography is then refined and verified by steps 2-3 in the same frame.
+this picks the continuous one. The detected homography is then refined and verified by steps
+2-3 in the same frame. (The backward KLT of step 2 starts at the reference point and uses one
+pyramid level: a consistent track returns within ``fb_threshold_px``.)
 
 Lens distortion: homographies live in undistorted pixels (``K`` times the normalized
 coordinates of :class:`~vislog.geometry.camera.CameraModel`); the reference image is
