@@ -254,3 +254,10 @@ def spread_ratio_uv(un: FloatArray, vn: FloatArray, w: FloatArray) -> FloatArray
     lo = half_tr - rad
     hi = half_tr + rad
     return np.asarray(np.where(hi > 0, np.maximum(lo, 0.0) / np.where(hi > 0, hi, 1.0), 0.0))
+
+
+def cross3(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``a × b`` over the last axis (size 3), with broadcasting; lighter than ``np.cross``."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)

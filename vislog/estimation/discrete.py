@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.estimation._linalg import (
+    cross3,
     hartley_uv,
     inv3,
     matvec,
@@ -307,7 +308,7 @@ def decompose_homography(
     s3sq = w[:, 0] / np.where(w[:, 1] > 0, w[:, 1], 1.0)
     s1sq = w[:, 2] / np.where(w[:, 1] > 0, w[:, 1], 1.0)
     v1, v2, v3 = V[:, :, 2], V[:, :, 1], V[:, :, 0]
-    detV = np.einsum("fi,fi->f", np.cross(v1, v2), v3)
+    detV = np.einsum("fi,fi->f", cross3(v1, v2), v3)
     flip = np.where(detV < 0, -1.0, 1.0)[:, None]
     v1, v2, v3 = v1 * flip, v2 * flip, v3 * flip
     spread = s1sq - s3sq
@@ -323,10 +324,10 @@ def decompose_homography(
         u = (a * v1 + sgn * b * v3) / den
         u = np.where(at_ref[:, None], v1, u)
         Au = matvec(Af, u)
-        U = np.stack([v2, u, np.cross(v2, u)], axis=2)
-        W = np.stack([Av2, Au, np.cross(Av2, Au)], axis=2)
+        U = np.stack([v2, u, cross3(v2, u)], axis=2)
+        W = np.stack([Av2, Au, cross3(Av2, Au)], axis=2)
         R = W @ np.swapaxes(U, 1, 2)
-        n = np.cross(v2, u)
+        n = cross3(v2, u)
         pd = matvec(Af - R, n)
         side = np.where(np.einsum("fi,fi->f", n, x_mean) < 0, -1.0, 1.0)[:, None]
         Rs[:, kidx] = R
@@ -424,7 +425,7 @@ def estimate_pose_linear(
     A, status, cond, ev_A, V_A, xm = _homography(x, x0, mask)
     Rs, pds, ns, at_ref = decompose_homography(A, xm, (ev_A, V_A))
     Af = np.where(np.isfinite(A), A, 0.0)
-    detA = np.einsum("fi,fi->f", Af[:, 0], np.cross(Af[:, 1], Af[:, 2]))
+    detA = np.einsum("fi,fi->f", Af[:, 0], cross3(Af[:, 1], Af[:, 2]))
     with np.errstate(divide="ignore", invalid="ignore"):
         d = d0 / detA
     nonpos = ~(d > 0) & (status == Status.OK)

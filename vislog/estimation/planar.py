@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 from vislog.data import Reference, TrackLog
 from vislog.estimation import differential, discrete
+from vislog.estimation._linalg import cross3
 from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.flow import velocities_from_tracks
 from vislog.estimation.status import Status, status_names, usable
@@ -349,7 +350,7 @@ def estimate_stack(
     R_w_b = R_w_c @ R_b_c.T
     p_w_b = p_w_c - np.einsum("fij,j->fi", R_w_b, p_b_c)
     omega_b = omega_c @ R_b_c.T
-    v_b = v_c @ R_b_c.T - np.cross(omega_b, p_b_c)
+    v_b = v_c @ R_b_c.T - cross3(omega_b, p_b_c)
     for arr in (R_w_b, p_w_b):
         arr[~pose_ok] = np.nan
     for arr in (omega_b, v_b):
@@ -412,7 +413,7 @@ def _metric_velocity_from_direction(
     xh = np.concatenate([x, np.ones_like(x[..., :1])], axis=2)
     with np.errstate(divide="ignore", invalid="ignore"):
         inv_z = np.einsum("fnk,fk->fn", xh, pose.n) / pose.d[:, None]
-    rot = np.cross(omega[:, None, :], xh)
+    rot = cross3(omega[:, None, :], xh)
     rot_img = rot[..., :2] - x * rot[..., 2:3]
     tr = v_dir[:, None, :2] - x * v_dir[:, None, 2:3]
     tr = tr * inv_z[..., None]
