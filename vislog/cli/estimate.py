@@ -184,7 +184,9 @@ def run_estimate(
             f"({_ids_text(ref.feature_ids)}) appear in the log (it has ids {_ids_text(ids)}); "
             "check that --reference belongs to this log"
         )
-    nonfinite = int(np.count_nonzero(~(np.isfinite(tracks.u_px) & np.isfinite(tracks.v_px))))
+    # Rows with feature_id < 0 are "no pad in view" placeholders of the video tracker, not data.
+    real = tracks.feature_id >= 0
+    nonfinite = int(np.count_nonzero(real & ~(np.isfinite(tracks.u_px) & np.isfinite(tracks.v_px))))
     for w in loaded.warnings:
         warn(w)
     if nonfinite:
