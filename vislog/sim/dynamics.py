@@ -151,14 +151,23 @@ def _wrench(
     return XM, YM + YT, ZM, tx, ty, tz
 
 
-def _deriv_vec(x: list[float], cmd: tuple[float, float, float, float], k: _K) -> list[float]:
-    """Scalar kernel of :func:`derivative` on the flat state of ``RigidBodyState.to_vector``."""
+def _deriv_vec(
+    x: list[float],
+    cmd: tuple[float, float, float, float],
+    k: _K,
+    wrench: tuple[float, float, float, float, float, float] | None = None,
+) -> list[float]:
+    """Scalar kernel of :func:`derivative` on the flat state of ``RigidBodyState.to_vector``.
+
+    ``wrench`` may carry the rotors' body force and torque when they do not depend on the state
+    (no actuator lag: they are a function of the held controls alone).
+    """
     TMc, TTc, ac, bc = _saturate4(cmd[0], cmd[1], cmd[2], cmd[3], k)
     if k.tau > 0.0:
         TM, TT, a, b = x[18], x[19], x[20], x[21]
     else:
         TM, TT, a, b = TMc, TTc, ac, bc
-    fx, fy, fz, tx, ty, tz = _wrench(TM, TT, a, b, k)
+    fx, fy, fz, tx, ty, tz = wrench if wrench is not None else _wrench(TM, TT, a, b, k)
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = x[6:15]
     wx, wy, wz = x[15], x[16], x[17]
     im = 1.0 / k.m
@@ -204,10 +213,12 @@ def _rk4_vec(
 ) -> list[float]:
     """One classical RK4 step of the flat state (controls held constant: zero-order hold)."""
     h2 = 0.5 * h
-    k1 = _deriv_vec(x, cmd, k)
-    k2 = _deriv_vec([xi + h2 * di for xi, di in zip(x, k1, strict=True)], cmd, k)
-    k3 = _deriv_vec([xi + h2 * di for xi, di in zip(x, k2, strict=True)], cmd, k)
-    k4 = _deriv_vec([xi + h * di for xi, di in zip(x, k3, strict=True)], cmd, k)
+    # Without actuator lag the rotor wrench depends on the held controls only: once per step.
+    w = None if k.tau > 0.0 else _wrench(*_saturate4(cmd[0], cmd[1], cmd[2], cmd[3], k), k)
+    k1 = _deriv_vec(x, cmd, k, w)
+    k2 = _deriv_vec([xi + h2 * di for xi, di in zip(x, k1, strict=True)], cmd, k, w)
+    k3 = _deriv_vec([xi + h2 * di for xi, di in zip(x, k2, strict=True)], cmd, k, w)
+    k4 = _deriv_vec([xi + h * di for xi, di in zip(x, k3, strict=True)], cmd, k, w)
     h6 = h / 6.0
     return [
         xi + h6 * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)
