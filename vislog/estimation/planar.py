@@ -485,7 +485,7 @@ def estimate_tracks(
     """
     stack = stack_tracks(tracks, reference)
     F = len(stack)
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(seed) if robust else None
     parts = []
     for start in range(0, max(F, 1), chunk_frames):
         chunk = stack.slice(start, min(start + chunk_frames, F))

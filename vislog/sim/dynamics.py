@@ -162,12 +162,15 @@ def _deriv_vec(
     ``wrench`` may carry the rotors' body force and torque when they do not depend on the state
     (no actuator lag: they are a function of the held controls alone).
     """
-    TMc, TTc, ac, bc = _saturate4(cmd[0], cmd[1], cmd[2], cmd[3], k)
-    if k.tau > 0.0:
-        TM, TT, a, b = x[18], x[19], x[20], x[21]
+    if wrench is not None and k.tau <= 0.0:
+        fx, fy, fz, tx, ty, tz = wrench
     else:
-        TM, TT, a, b = TMc, TTc, ac, bc
-    fx, fy, fz, tx, ty, tz = wrench if wrench is not None else _wrench(TM, TT, a, b, k)
+        TMc, TTc, ac, bc = _saturate4(cmd[0], cmd[1], cmd[2], cmd[3], k)
+        if k.tau > 0.0:
+            TM, TT, a, b = x[18], x[19], x[20], x[21]
+        else:
+            TM, TT, a, b = TMc, TTc, ac, bc
+        fx, fy, fz, tx, ty, tz = _wrench(TM, TT, a, b, k)
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = x[6:15]
     wx, wy, wz = x[15], x[16], x[17]
     im = 1.0 / k.m
@@ -226,8 +229,17 @@ def _rk4_vec(
 
 
 def _reorthonormalize_vec(x: list[float]) -> None:
-    """Replace the rotation block of the flat state by its closest rotation (in place)."""
-    R = project_to_so3(np.array(x[6:15]).reshape(3, 3))
+    """Replace the rotation block of the flat state by its closest rotation (in place).
+
+    One Newton-Schulz step of the polar decomposition, ``R <- R (3 I - R^T R) / 2``, squares the
+    drift from orthonormality (about 1e-15 per control tick here), so it lands on the closest
+    rotation to machine precision at a fraction of an SVD's cost; a larger drift (never seen)
+    falls back to the SVD projection.
+    """
+    R = np.array(x[6:15]).reshape(3, 3)
+    E = R.T @ R
+    drift = abs(E - np.eye(3)).max()
+    R = project_to_so3(R) if drift > 1e-6 else R @ (1.5 * np.eye(3) - 0.5 * E)
     x[6:15] = R.ravel().tolist()
 
 
