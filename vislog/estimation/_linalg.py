@@ -18,6 +18,16 @@ BoolArray = NDArray[np.bool_]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 
+#: Shared numerical tolerances of the planar estimators (trace-normalized moment matrices):
+#: an eigenvalue below ``RANK_TOL`` means a rank-deficient constraint matrix (rank < 8);
+#: a 2×2 point scatter with smallest/largest eigenvalue below ``COLLINEAR_TOL`` is collinear
+#: (perpendicular spread under 1/1000 of the spread along the line); a Schur complement whose
+#: relevant eigenvalue is below ``SCHUR_MIN_EIG`` is solved on the full 9×9 problem instead
+#: (thin configurations, where the 3×3 elimination would lose digits).
+RANK_TOL = 1e-11
+COLLINEAR_TOL = 1e-6
+SCHUR_MIN_EIG = 1e-3
+
 
 def quiet(func: _F) -> _F:
     """Run ``func`` with numpy's floating-point warnings off: NaN frames are data here."""

@@ -27,6 +27,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.estimation._linalg import (
+    COLLINEAR_TOL,
+    RANK_TOL,
+    SCHUR_MIN_EIG,
     cross_rows,
     hartley_uv,
     inv3,
@@ -47,14 +50,6 @@ BoolArray = NDArray[np.bool_]
 MIN_POINTS = 4
 #: ``λ1 - λ3`` (1/s) of ``B + B^T`` below which ``v ≈ 0`` and the normal is unobservable.
 NO_TRANSLATION_TOL = 1e-9
-#: Smallest eigenvalue of the (trace-normalized) reduced normal matrix below which the point
-#: configuration is degenerate (rank of the constraint matrix < 8).
-RANK_TOL = 1e-11
-#: Collinearity threshold on the points' 2×2 scatter (see ``discrete.COLLINEAR_TOL``).
-COLLINEAR_TOL = 1e-6
-#: Smallest eigenvalue of the reduced normal matrix below which a frame is solved on the full
-#: least-squares problem instead of the fast Schur-complement path.
-SCHUR_MIN_EIG = 1e-3
 
 
 @dataclass(frozen=True, slots=True)

@@ -26,6 +26,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.estimation._linalg import (
+    COLLINEAR_TOL,
+    RANK_TOL,
+    SCHUR_MIN_EIG,
     cross3,
     hartley_uv,
     inv3,
@@ -50,21 +53,13 @@ BoolArray = NDArray[np.bool_]
 MIN_POINTS = 4
 #: Relative spread ``sigma1^2 - sigma3^2`` of A below which the camera is "at the reference".
 AT_REFERENCE_TOL = 1e-10
-#: Relative eigenvalue below which a (trace-normalized) moment matrix is rank deficient
-#: (degenerate point configuration, rank of the DLT matrix < 8); and the largest admissible
-#: ratio lambda1/lambda2 of the reduced moment matrix.
-RANK_TOL = 1e-11
-#: Smallest/largest eigenvalue of the 2×2 scatter of the (Hartley-normalized) points below which
-#: they count as collinear (perpendicular spread below 1/1000 of the spread along the line).
-COLLINEAR_TOL = 1e-6
-#: Middle eigenvalue of the trace-normalized Schur complement below which a frame is solved by
-#: inverse iteration on the full 9×9 normal matrix instead (thin point configurations).
-SCHUR_MIN_EIG = 1e-3
+#: The largest admissible ratio lambda1/lambda2 of the reduced moment matrix (above it the
+#: null vector of the DLT is not distinguished from the next: a degenerate configuration).
+GAP_TOL = 0.25
 #: Gauss-Newton stops for a frame once a step lowers its cost by less than this fraction, or once
 #: the step itself is below ``REFINE_STEP_TOL`` (rad for rotation, m for translation).
 REFINE_COST_TOL = 1e-5
 REFINE_STEP_TOL = 1e-12
-GAP_TOL = 0.25
 
 
 @dataclass(frozen=True, slots=True)
