@@ -99,6 +99,21 @@ def _csv_header(names: list[str]) -> bytes:
     return out.getvalue().encode("utf-8")
 
 
+def _plain_strings(columns: Mapping[str, Any]) -> bool:
+    """True when no string value needs CSV quoting (no separator, quote or line break)."""
+    for values in columns.values():
+        arr = np.asarray(values)
+        if arr.dtype.kind not in "USO":
+            continue
+        uniq = np.unique(arr.astype(str))
+        for ch in (",", '"', "\n", "\r"):
+            if np.any(np.char.find(uniq, ch) >= 0):
+                return False
+        if np.any(uniq == ""):
+            return False  # an empty string must stay distinguishable from a missing value
+    return True
+
+
 def write_table(path: str | os.PathLike[str], columns: Mapping[str, Any], fmt: str) -> None:
     """Write a column table atomically.
 
@@ -125,7 +140,10 @@ def write_table(path: str | os.PathLike[str], columns: Mapping[str, Any], fmt: s
 
         buf.write(_csv_header(list(columns)))
         if table.num_rows:
-            opts = pacsv.WriteOptions(include_header=False, quoting_style="needed")
+            # pyarrow's "needed" quotes every string; plain identifiers such as the statuses
+            # read better unquoted (`cut -d, -f4` and awk see ok, not "ok").
+            style = "none" if _plain_strings(columns) else "needed"
+            opts = pacsv.WriteOptions(include_header=False, quoting_style=style)
             pacsv.write_csv(table, buf, write_options=opts)
     else:
         import pyarrow.parquet as pq
