@@ -8,18 +8,24 @@ same run on the same data, the per-frame OpenCV loop a user would write
 (``findHomography(0)`` + ``decomposeHomographyMat`` + ``filterHomographyDecompByVisibleRefpoints``)
 and per-frame ``solvePnP(SOLVEPNP_IPPE)``, with the ratios. The OpenCV loops run on a subset
 (``--cv-frames``) and are reported per frame.
+
+The pipelines and the OpenCV loops are also run on ``--workers`` threads (default: all cores),
+chunks of frames (or of the OpenCV loop) spread over a thread pool the way
+``vislog estimate`` does it; numpy and OpenCV release the GIL in their kernels.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import cv2
 import numpy as np
 
 from vislog.estimation.differential import estimate_velocity_planar
 from vislog.estimation.discrete import estimate_pose_linear, reference_points_3d, refine_pose
+from vislog.estimation.planar import default_workers
 from vislog.geometry.so3 import exp_so3
 
 F_PX = 400.0
@@ -68,6 +74,7 @@ def main() -> None:
     ap.add_argument("--cv-frames", type=int, default=10_000)
     ap.add_argument("--chunk", type=int, default=4096)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--workers", type=int, default=default_workers())
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     F, N = args.frames, args.points
@@ -88,24 +95,38 @@ def main() -> None:
         for c, e in zip(chunks, lin_res, strict=True):
             estimate_velocity_planar(x[c], xd[c], n_prior=np.einsum("fji,j->fi", e.R, n_c0))
 
+    def linear_chunk(c):
+        e = estimate_pose_linear(x[c], x0[c], n_c0=n_c0, d0=d0)
+        estimate_velocity_planar(x[c], xd[c], n_prior=np.einsum("fji,j->fi", e.R, n_c0))
+
+    def refined_chunk(c):
+        e = estimate_pose_linear(x[c], x0[c], n_c0=n_c0, d0=d0)
+        e = refine_pose(e, x[c], x0[c], n_c0=n_c0, d0=d0, focal_px=(F_PX, F_PX))
+        estimate_velocity_planar(x[c], xd[c], n_prior=e.n)
+
+    pool = ThreadPoolExecutor(max_workers=max(1, args.workers))
+
     def pipeline_linear():
         for c in chunks:
-            e = estimate_pose_linear(x[c], x0[c], n_c0=n_c0, d0=d0)
-            estimate_velocity_planar(x[c], xd[c], n_prior=np.einsum("fji,j->fi", e.R, n_c0))
+            linear_chunk(c)
 
     def pipeline_refined():
         for c in chunks:
-            e = estimate_pose_linear(x[c], x0[c], n_c0=n_c0, d0=d0)
-            e = refine_pose(e, x[c], x0[c], n_c0=n_c0, d0=d0, focal_px=(F_PX, F_PX))
-            estimate_velocity_planar(x[c], xd[c], n_prior=e.n)
+            refined_chunk(c)
+
+    def pipeline_linear_mt():
+        list(pool.map(linear_chunk, chunks))
+
+    def pipeline_refined_mt():
+        list(pool.map(refined_chunk, chunks))
 
     Fc = min(args.cv_frames, F)
     uv = (x[:Fc] * F_PX + K[:2, 2]).astype(np.float64)
     uv0 = (x0[:Fc] * F_PX + K[:2, 2]).astype(np.float64)
     X0 = reference_points_3d(x0[0], n_c0, d0)
 
-    def cv_homography_loop():
-        for i in range(Fc):
+    def cv_homography_frames(frames):
+        for i in frames:
             H, _ = cv2.findHomography(uv[i], uv0[i], 0)
             _, Rs, _, ns = cv2.decomposeHomographyMat(H, K)
             cv2.filterHomographyDecompByVisibleRefpoints(
@@ -115,9 +136,23 @@ def main() -> None:
                 x0[i].reshape(-1, 1, 2).astype(np.float32),
             )
 
-    def cv_ippe_loop():
-        for i in range(Fc):
+    def cv_ippe_frames(frames):
+        for i in frames:
             cv2.solvePnP(X0, np.ascontiguousarray(uv[i]), K, None, flags=cv2.SOLVEPNP_IPPE)
+
+    cv_parts = np.array_split(np.arange(Fc), max(1, args.workers) * 4)
+
+    def cv_homography_loop():
+        cv_homography_frames(range(Fc))
+
+    def cv_ippe_loop():
+        cv_ippe_frames(range(Fc))
+
+    def cv_homography_mt():
+        list(pool.map(cv_homography_frames, cv_parts))
+
+    def cv_ippe_mt():
+        list(pool.map(cv_ippe_frames, cv_parts))
 
     rows = []
     for name, fn, frames in (
@@ -128,17 +163,35 @@ def main() -> None:
         ("pipeline: refined discrete + differential", pipeline_refined, F),
         ("OpenCV loop: findHomography(0)+decompose+filter", cv_homography_loop, Fc),
         ("OpenCV loop: solvePnP(IPPE)", cv_ippe_loop, Fc),
+        (
+            f"pipeline: linear discrete + differential, {args.workers} threads",
+            pipeline_linear_mt,
+            F,
+        ),
+        (
+            f"pipeline: refined discrete + differential, {args.workers} threads",
+            pipeline_refined_mt,
+            F,
+        ),
+        (
+            f"OpenCV loop: findHomography(0)+decompose+filter, {args.workers} threads",
+            cv_homography_mt,
+            Fc,
+        ),
+        (f"OpenCV loop: solvePnP(IPPE), {args.workers} threads", cv_ippe_mt, Fc),
     ):
         t = best_of(fn, args.repeats)
         rows.append((name, frames / t))
+    pool.shutdown()
     cv_h = rows[5][1]
     cv_ippe = rows[6][1]
     print(
         f"vislog estimator benchmark: {F} frames x {N} points, {args.noise_px} px noise, best of {args.repeats}"
     )
-    print(f"{'what':52s} {'frames/s':>12s} {'x OpenCV H loop':>16s} {'x IPPE loop':>12s}")
+    print("ratios: against the single-threaded per-frame OpenCV loops")
+    print(f"{'what':66s} {'frames/s':>12s} {'x OpenCV H loop':>16s} {'x IPPE loop':>12s}")
     for name, fps in rows:
-        print(f"{name:52s} {fps:12,.0f} {fps / cv_h:16.1f} {fps / cv_ippe:12.2f}")
+        print(f"{name:66s} {fps:12,.0f} {fps / cv_h:16.1f} {fps / cv_ippe:12.2f}")
 
 
 if __name__ == "__main__":

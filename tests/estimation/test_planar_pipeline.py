@@ -195,3 +195,32 @@ def test_quaternion_columns_match_rotation() -> None:
     fl = synthetic_flight(30)
     est = estimate_tracks(fl.tracks, CameraModel.pinhole(400.0, 640, 480), fl.reference)
     np.testing.assert_allclose(matrix_from_quat_wxyz(est.q_w_b), est.R_w_b, atol=1e-12)
+
+
+@pytest.mark.parametrize("robust", [False, True])
+def test_threaded_chunks_give_identical_results(robust: bool) -> None:
+    fl = synthetic_flight(200, noise_px=1.0, flow_noise_pxps=2.0, rng=np.random.default_rng(8))
+    kw = {"robust": robust, "chunk_frames": 32, "seed": 5}
+    one = estimate_tracks(fl.tracks, fl.camera, fl.reference, workers=1, **kw)
+    two = estimate_tracks(fl.tracks, fl.camera, fl.reference, workers=2, **kw)
+    big = estimate_tracks(
+        fl.tracks, fl.camera, fl.reference, workers=2, **{**kw, "chunk_frames": 4096}
+    )
+    # Same chunks: bit-identical whatever the threads. Other chunk sizes: the same frames and
+    # statuses; without RANSAC (whose streams are per chunk) also the same numbers.
+    np.testing.assert_array_equal(two.p_w_b, one.p_w_b)
+    np.testing.assert_array_equal(two.v_b, one.v_b)
+    np.testing.assert_array_equal(two.pose_code, one.pose_code)
+    np.testing.assert_array_equal(big.frame, one.frame)
+    if not robust:
+        np.testing.assert_allclose(big.p_w_b, one.p_w_b, rtol=0, atol=1e-12)
+    calls: list[tuple[int, int]] = []
+    estimate_tracks(
+        fl.tracks,
+        fl.camera,
+        fl.reference,
+        workers=2,
+        chunk_frames=64,
+        progress=lambda d, t: calls.append((d, t)),
+    )
+    assert calls == [(64, 200), (128, 200), (192, 200), (200, 200)]

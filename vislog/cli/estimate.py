@@ -118,6 +118,7 @@ def run_estimate(
     robust_threshold_px: float = 8.0,
     velocity_method: str = "planar",
     seed: int = 0,
+    workers: int | None = None,
     progress: bool | None = None,
     quiet: bool = False,
 ) -> int:
@@ -198,6 +199,7 @@ def run_estimate(
     est = _estimate_with_progress(
         tracks, camera, ref, show=show, refine=refine, robust=robust,
         robust_threshold_px=robust_threshold_px, velocity_method=velocity_method, seed=seed,
+        workers=workers,
     )  # fmt: skip
     t_est = time.perf_counter()
     _write_output(out, out_fmt, est, loaded)
@@ -331,6 +333,12 @@ def register(app: typer.Typer) -> None:
             help="Differential estimator for v and omega.",
         ),
         seed: int = typer.Option(0, "--seed", help="Seed of the RANSAC sampler (--robust)."),
+        workers: int | None = typer.Option(
+            None,
+            "--workers",
+            min=1,
+            help="Threads estimating chunks of frames (default: all cores; results are identical).",
+        ),
         progress: bool | None = typer.Option(
             None,
             "--progress/--no-progress",
@@ -360,7 +368,7 @@ def register(app: typer.Typer) -> None:
             code = run_estimate(
                 log, calib=calib, reference=reference, out=out, fmt=fmt, refine=not no_refine,
                 robust=robust, robust_threshold_px=robust_threshold_px,
-                velocity_method=velocity_method, seed=seed, progress=progress,
+                velocity_method=velocity_method, seed=seed, workers=workers, progress=progress,
             )  # fmt: skip
         if code:
             raise typer.Exit(code=code)

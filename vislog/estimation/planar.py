@@ -15,7 +15,9 @@ Frames are processed in chunks (``chunk_frames``) so memory stays bounded for lo
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -449,6 +451,14 @@ def concat_estimates(parts: list[FrameEstimates]) -> FrameEstimates:
     )
 
 
+def default_workers() -> int:
+    """Threads for chunked estimation: the cores this process may use (at least 1)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
 def estimate_tracks(
     tracks: TrackLog,
     camera: CameraModel,
@@ -460,6 +470,7 @@ def estimate_tracks(
     velocity_method: str = "planar",
     chunk_frames: int = 4096,
     seed: int = 0,
+    workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> FrameEstimates:
     """Run the planar estimators over every frame of a track log.
@@ -480,27 +491,50 @@ def estimate_tracks(
     velocity_method : {"planar", "eight-point"}
         The paper's differential planar algorithm, or the differential 8-point baseline (scaled
         to m/s with the depths from the pose).
+    chunk_frames : int
+        Frames per batch (bounds memory; 4,096 keeps the temporaries in cache).
+    seed : int
+        Seed of the RANSAC sampler; each chunk draws from its own stream spawned from it, so the
+        result does not depend on ``workers``.
+    workers : int, optional
+        Threads that estimate chunks concurrently (numpy releases the GIL in its kernels, so
+        they scale with the cores); default :func:`default_workers`. The result is identical
+        for any value.
     progress : callable, optional
-        Called as ``progress(done_frames, total_frames)`` after each chunk.
+        Called as ``progress(done_frames, total_frames)`` after each chunk, in order.
     """
     stack = stack_tracks(tracks, reference)
     F = len(stack)
-    rng = np.random.default_rng(seed) if robust else None
-    parts = []
-    for start in range(0, max(F, 1), chunk_frames):
+    starts = list(range(0, max(F, 1), chunk_frames))
+    streams = np.random.SeedSequence(seed).spawn(len(starts)) if robust else None
+
+    def run(i: int) -> FrameEstimates:
+        start = starts[i]
         chunk = stack.slice(start, min(start + chunk_frames, F))
-        parts.append(
-            estimate_stack(
-                chunk,
-                camera,
-                reference,
-                refine=refine,
-                robust=robust,
-                robust_threshold_px=robust_threshold_px,
-                velocity_method=velocity_method,
-                rng=rng,
-            )
+        rng = np.random.default_rng(streams[i]) if streams is not None else None
+        return estimate_stack(
+            chunk,
+            camera,
+            reference,
+            refine=refine,
+            robust=robust,
+            robust_threshold_px=robust_threshold_px,
+            velocity_method=velocity_method,
+            rng=rng,
         )
-        if progress is not None:
-            progress(min(start + chunk_frames, F), F)
+
+    n_workers = default_workers() if workers is None else max(1, int(workers))
+    parts: list[FrameEstimates] = []
+    if n_workers > 1 and len(starts) > 1:
+        with ThreadPoolExecutor(max_workers=min(n_workers, len(starts))) as pool:
+            futures = [pool.submit(run, i) for i in range(len(starts))]
+            for i, fut in enumerate(futures):
+                parts.append(fut.result())
+                if progress is not None:
+                    progress(min(starts[i] + chunk_frames, F), F)
+    else:
+        for i in range(len(starts)):
+            parts.append(run(i))
+            if progress is not None:
+                progress(min(starts[i] + chunk_frames, F), F)
     return concat_estimates(parts)
