@@ -270,4 +270,13 @@ def cross3(a: FloatArray, b: FloatArray) -> FloatArray:
     """``a × b`` over the last axis (size 3), with broadcasting; lighter than ``np.cross``."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
+def norm_last(v: FloatArray) -> FloatArray:
+    """Euclidean norm over the last axis (``np.linalg.norm(v, axis=-1)`` without its overhead)."""
+    return np.asarray(np.sqrt(np.einsum("...i,...i->...", v, v)))

@@ -34,6 +34,7 @@ from vislog.estimation._linalg import (
     hartley_uv,
     inv3,
     matvec,
+    norm_last,
     point_moments,
     safe_sqrt,
     similarity_inverse,
@@ -41,7 +42,7 @@ from vislog.estimation._linalg import (
     spread_ratio_uv,
 )
 from vislog.estimation._linalg import quiet as _quiet
-from vislog.estimation.status import Status
+from vislog.estimation.status import Code
 from vislog.geometry.so3 import vee
 
 FloatArray = NDArray[np.float64]
@@ -147,8 +148,8 @@ def _continuous_homography(
     count = m.sum(axis=1)
     status = np.zeros(F, dtype=np.int8)
     few = count < MIN_POINTS
-    status[few & dropped] = Status.NONFINITE
-    status[few & ~dropped] = Status.TOO_FEW_POINTS
+    status[few & dropped] = Code.NONFINITE
+    status[few & ~dropped] = Code.TOO_FEW_POINTS
     w = m.astype(np.float64)
     if m.all():
         xs, xd = x, xdot
@@ -202,7 +203,7 @@ def _continuous_homography(
         Bn[hard] = _solve_full(a[hard], b[hard], ad[hard], bd[hard], w[hard])
     collinear = spread_ratio_uv(a, b, w) < COLLINEAR_TOL
     cond = np.where(collinear, 0.0, cond)
-    status[(status == Status.OK) & ((cond < RANK_TOL) | collinear)] = Status.DEGENERATE
+    status[(status == Code.OK) & ((cond < RANK_TOL) | collinear)] = Code.DEGENERATE
     # Back to the original coordinates: B = T^-1 B̃ T.
     BL = similarity_inverse(c, k) @ Bn @ similarity_matrix(c, k)
     BL = BL - (np.trace(BL, axis1=1, axis2=2) / 3.0)[:, None, None] * np.eye(3)
@@ -212,7 +213,7 @@ def _continuous_homography(
     gam, U = np.linalg.eigh(BL + np.swapaxes(BL, 1, 2))
     B = BL - (gam[:, 1] / 2.0)[:, None, None] * np.eye(3)
     lam = gam - gam[:, 1:2]
-    bad = status != Status.OK
+    bad = status != Code.OK
     B[bad] = np.nan
     cond[few] = np.nan
     xm = np.concatenate([c, np.ones((F, 1))], axis=1)
@@ -288,7 +289,7 @@ def decompose_continuous_homography(
     ns = np.empty((F, 2, 3))
     for kidx, (vv, nn) in enumerate(((vt, nt), (nt, vt))):
         W = Bf - vv[:, :, None] * nn[:, None, :]
-        norm_n = np.linalg.norm(nn, axis=1)
+        norm_n = norm_last(nn)
         safe = np.where(norm_n > 0, norm_n, 1.0)[:, None]
         n = nn / safe
         vd = vv * safe
@@ -329,12 +330,12 @@ def estimate_velocity_planar(
     F = B.shape[0]
     omegas, vds, ns, no_t = decompose_continuous_homography(B, xm, eig)
     status = status.copy()
-    status[(status == Status.OK) & no_t] = Status.NO_TRANSLATION
+    status[(status == Code.OK) & no_t] = Code.NO_TRANSLATION
     if n_prior is None:
         prior = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (F, 3))
     else:
         prior = np.broadcast_to(np.asarray(n_prior, dtype=np.float64), (F, 3))
-    scores = np.linalg.norm(ns - prior[:, None, :], axis=2)
+    scores = norm_last(ns - prior[:, None, :])
     scores = np.where(np.isfinite(scores), scores, np.inf)
     choice = np.argmin(scores, axis=1)
     idx = np.arange(F)
@@ -347,11 +348,11 @@ def estimate_velocity_planar(
         score = np.full(F, np.nan)
         other = np.full(F, np.nan)
     else:
-        no_prior = ~np.isfinite(prior).all(axis=1) & (status == Status.OK)
-        status[no_prior] = Status.NO_POSE
+        no_prior = ~np.isfinite(prior).all(axis=1) & (status == Code.OK)
+        status[no_prior] = Code.NO_POSE
         score = np.where(no_t, np.nan, score)
         other = np.where(no_t, np.nan, other)
-    bad = (status != Status.OK) & (status != Status.NO_TRANSLATION)
+    bad = (status != Code.OK) & (status != Code.NO_TRANSLATION)
     for arr in (omega, vd, n, score, other, omegas, vds, ns):
         arr[bad] = np.nan
     return PlanarVelocityEstimate(

@@ -62,4 +62,23 @@ def status_names(codes: NDArray[np.int8]) -> NDArray[np.str_]:
 def usable(codes: NDArray[np.int8]) -> NDArray[np.bool_]:
     """True where the status' numbers are usable."""
     c = np.asarray(codes)
-    return (c == Status.OK) | (c == Status.AT_REFERENCE) | (c == Status.NO_TRANSLATION)
+    return (c == Code.OK) | (c == Code.AT_REFERENCE) | (c == Code.NO_TRANSLATION)
+
+
+class Code:
+    """The :class:`Status` values as plain ``int`` (numpy compares them ~6x faster than the enum).
+
+    Used in the estimators' hot paths: ``status == Code.OK``.
+    """
+
+    OK = int(Status.OK)
+    TOO_FEW_POINTS = int(Status.TOO_FEW_POINTS)
+    NONFINITE = int(Status.NONFINITE)
+    DUPLICATE_IDS = int(Status.DUPLICATE_IDS)
+    DEGENERATE = int(Status.DEGENERATE)
+    AT_REFERENCE = int(Status.AT_REFERENCE)
+    NO_TRANSLATION = int(Status.NO_TRANSLATION)
+    NO_POSE = int(Status.NO_POSE)
+    NO_VELOCITIES = int(Status.NO_VELOCITIES)
+    NOT_CONVERGED = int(Status.NOT_CONVERGED)
+    NO_SOLUTION = int(Status.NO_SOLUTION)

@@ -57,7 +57,7 @@ def log_so3(R: FloatArray) -> FloatArray:
     R = np.asarray(R, dtype=np.float64)
     q = quat_wxyz_from_matrix(R)
     v = q[..., 1:]
-    s = np.linalg.norm(v, axis=-1)
+    s = np.sqrt(np.einsum("...i,...i->...", v, v))
     angle = 2.0 * np.arctan2(s, q[..., 0])
     scale = np.where(s < 1e-12, 2.0, angle / np.where(s < 1e-12, 1.0, s))
     return v * scale[..., None]
@@ -78,7 +78,7 @@ def angle_between_rotations(R1: FloatArray, R2: FloatArray) -> FloatArray:
 def matrix_from_quat_wxyz(q: FloatArray) -> FloatArray:
     """Rotation matrix of Hamilton quaternions ``(qw, qx, qy, qz)``; normalised first."""
     q = np.asarray(q, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    q = q / np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     R = np.empty((*q.shape[:-1], 3, 3))
     R[..., 0, 0] = 1 - 2 * (y * y + z * z)
@@ -142,7 +142,7 @@ def quat_wxyz_from_matrix(R: FloatArray) -> FloatArray:
     diag = np.stack([tr, m00, m11, m22], axis=-1)
     k = np.argmax(diag, axis=-1)
     q = np.take_along_axis(cands, k[..., None, None], axis=-2)[..., 0, :]
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    q = q / np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
     return np.where(q[..., :1] < 0, -q, q)
 
 
