@@ -23,7 +23,13 @@ def test_sample_log_regenerates_from_its_command(tmp_path: Path) -> None:
         capture_output=True,
     )
     a, b = read_log(SAMPLE), read_log(out)
+    # The landing is a closed loop: any change of the estimators' floating-point results moves the
+    # flight. When this fails after such a change, regenerate the sample with the command above.
     assert a.tracks is not None and b.tracks is not None
+    assert a.tracks.n_observations == b.tracks.n_observations, (
+        "sample_data/landing.mcap no longer matches `vislog simulate -o sample_data/landing.mcap "
+        "--seed 0`: regenerate it (and docs/figures/fig4_*.png) with that command"
+    )
     np.testing.assert_array_equal(a.tracks.frame, b.tracks.frame)
     np.testing.assert_array_equal(a.tracks.feature_id, b.tracks.feature_id)
     np.testing.assert_allclose(a.tracks.u_px, b.tracks.u_px, rtol=0, atol=1e-9)
