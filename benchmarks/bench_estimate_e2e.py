@@ -103,28 +103,50 @@ def best_of(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
 def run_case(
     p: dict[str, Path], source: str, out_fmt: str, refine: bool, repeats: int
 ) -> dict[str, Any]:
-    """Time read / estimate / write of one ``vislog estimate`` configuration."""
+    """Time read / estimate / write of one ``vislog estimate`` configuration.
+
+    CSV: the phases run one after the other, as in the command. MCAP: the command decodes the
+    tracks in batches while earlier batches are estimated (``estimate_track_batches``); that
+    overlapped read + estimate is timed as the total, and the phases are also timed one after
+    the other (full decode, then estimation) to report their split.
+    """
     from vislog.cli.estimate import _read_input, _write_output
-    from vislog.estimation.planar import estimate_tracks
+    from vislog.estimation.planar import estimate_track_batches, estimate_tracks
     from vislog.io.calibration import load_calibration
+    from vislog.io.mcap_log import read_log
     from vislog.io.reference import load_reference
 
     log = str(p[source])
+    if source == "csv":
 
-    def read() -> tuple[Any, Any, Any]:
-        loaded = _read_input(log)
-        if source == "csv":
+        def read() -> tuple[Any, Any, Any]:
+            loaded = _read_input(log)
             return loaded, load_calibration(p["calib"]), load_reference(p["reference"])
-        return loaded, loaded.camera, loaded.reference
 
-    t_read, (loaded, camera, ref) = best_of(read, repeats)
-    t_est, est = best_of(
-        lambda: estimate_tracks(loaded.tracks, camera, ref, refine=refine), repeats
-    )
+        t_read, (loaded, camera, ref) = best_of(read, repeats)
+        t_est, est = best_of(
+            lambda: estimate_tracks(loaded.tracks, camera, ref, refine=refine), repeats
+        )
+        t_overlap = t_read + t_est
+    else:
+
+        def read_and_estimate() -> tuple[Any, Any]:
+            loaded = _read_input(log)
+            assert loaded.batches is not None
+            return loaded, estimate_track_batches(
+                loaded.batches, loaded.camera, loaded.reference, refine=refine
+            )
+
+        t_overlap, (loaded, est) = best_of(read_and_estimate, repeats)
+        t_read, whole = best_of(lambda: read_log(log), repeats)
+        t_est, _ = best_of(
+            lambda: estimate_tracks(whole.tracks, whole.camera, whole.reference, refine=refine),
+            repeats,
+        )
     target = p["dir"] / f"est_{source}_{'refine' if refine else 'linear'}.{out_fmt}"
     t_write, _ = best_of(lambda: _write_output(str(target), out_fmt, est, loaded), repeats)
     n = len(est)
-    total = t_read + t_est + t_write
+    total = t_overlap + t_write
     return {
         "input": source,
         "output": out_fmt,
@@ -136,7 +158,7 @@ def run_case(
         "write_s": t_write,
         "total_s": total,
         "frames_per_s": n / total,
-        "estimate_share": t_est / total,
+        "estimate_share": t_est / (t_read + t_est + t_write),
     }
 
 
@@ -205,10 +227,10 @@ def opencv_loop(p: dict[str, Path], cv_frames: int) -> dict[str, Any]:
 
 
 def profile_estimate(p: dict[str, Path], refine: bool, top: int = 12) -> str:
-    from vislog.cli.estimate import _read_input
     from vislog.estimation.planar import estimate_tracks
+    from vislog.io.mcap_log import read_log
 
-    loaded = _read_input(str(p["mcap"]))
+    loaded = read_log(str(p["mcap"]))
     prof = cProfile.Profile()
     prof.enable()
     estimate_tracks(loaded.tracks, loaded.camera, loaded.reference, refine=refine)  # type: ignore[arg-type]
@@ -222,10 +244,14 @@ def profile_estimate(p: dict[str, Path], refine: bool, top: int = 12) -> str:
 
 def profile_read(p: dict[str, Path], source: str, top: int = 8) -> str:
     from vislog.cli.estimate import _read_input
+    from vislog.io.mcap_log import read_log
 
     prof = cProfile.Profile()
     prof.enable()
-    _read_input(str(p[source]))
+    if source == "mcap":
+        read_log(str(p[source]))  # the full decode (the command decodes it batch by batch)
+    else:
+        _read_input(str(p[source]))
     prof.disable()
     s = io.StringIO()
     pstats.Stats(prof, stream=s).sort_stats("tottime").print_stats(top)
@@ -256,6 +282,10 @@ def main() -> None:
     ]
     results = [run_case(p, s, o, r, args.repeats) for s, o, r in cases]
     print()
+    print(
+        "MCAP rows: total = read and estimate overlapped (batches decoded while earlier ones are "
+        "estimated) + write; their read / est columns time the two phases run separately"
+    )
     print(f"{'input':>5} {'output':>8} {'refine':>6} | {'read s':>7} {'est s':>7} {'write s':>7} "
           f"{'total s':>7} | {'frames/s':>9} {'est share':>9}")  # fmt: skip
     for r in results:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -29,15 +30,60 @@ VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".m4v", ".mjpg", ".mjpeg", ".w
 
 @dataclass
 class LoadedLog:
-    """What the estimate command needs from an input log."""
+    """What the estimate command needs from an input log.
 
-    tracks: TrackLog
+    An MCAP log's tracks arrive lazily in ``batches`` (decoded while earlier batches are being
+    estimated); ``tracks`` holds them for CSV, video and the other inputs.
+    """
+
+    tracks: TrackLog | None
     camera: CameraModel | None
     reference: Reference | None
     truncated: bool
     warnings: list[str]
     mcap: LogData | None
     source: str
+    batches: Iterator[TrackLog] | None = None
+
+
+class _TrackStats:
+    """What the checks need from the observations, gathered as batches pass by."""
+
+    def __init__(self) -> None:
+        self.n_observations = 0
+        self.nonfinite = 0
+        self.ids: list[Any] = []
+
+    def add(self, tracks: TrackLog) -> None:
+        import numpy as np
+
+        self.n_observations += tracks.n_observations
+        self.ids.append(np.unique(tracks.feature_id))
+        # Rows with feature_id < 0 are "no pad in view" placeholders of the video tracker.
+        real = tracks.feature_id >= 0
+        finite = np.isfinite(tracks.u_px) & np.isfinite(tracks.v_px)
+        self.nonfinite += int(np.count_nonzero(real & ~finite))
+
+    def watch(self, batches: Iterator[TrackLog]) -> Iterator[TrackLog]:
+        for batch in batches:
+            self.add(batch)
+            yield batch
+
+    def check(self, ref: Reference, source: str) -> None:
+        """Raise for a log without observations or without any of the reference's ids."""
+        import numpy as np
+
+        from vislog.errors import InputError
+
+        if self.n_observations == 0:
+            raise InputError(f"{source}: the log has no feature observations")
+        ids = np.unique(np.concatenate(self.ids)) if self.ids else np.zeros(0, np.int64)
+        if not np.isin(ref.feature_ids, ids).any():
+            raise InputError(
+                f"{source}: none of the reference's {ref.feature_ids.size} feature ids "
+                f"({_ids_text(ref.feature_ids)}) appear in the log (it has ids {_ids_text(ids)}); "
+                "check that --reference belongs to this log"
+            )
 
 
 def _read_input(log: str) -> LoadedLog:
@@ -60,16 +106,16 @@ def _read_input(log: str) -> LoadedLog:
     from vislog.io.mcap_log import is_mcap, read_log
 
     if is_mcap(data[:8]):
-        ld = read_log(data, name=name)
-        assert ld.tracks is not None
+        ld = read_log(data, name=name, stream_tracks=True)
         return LoadedLog(
-            tracks=ld.tracks,
+            tracks=None,
             camera=ld.camera,
             reference=ld.reference,
             truncated=ld.truncated,
-            warnings=list(ld.warnings),
+            warnings=ld.warnings,  # decoding the batches may still add to it
             mcap=ld,
             source=name,
+            batches=ld.track_batches if ld.track_batches is not None else iter(()),
         )
     head = data[:4096]
     if b"\x00" in head:
@@ -125,7 +171,7 @@ def run_estimate(
     """Run ``vislog estimate``; returns the exit code (0, or 3 for a truncated input)."""
     import numpy as np
 
-    from vislog.errors import EXIT_OK, EXIT_TRUNCATED, InputError, UsageError
+    from vislog.errors import EXIT_OK, EXIT_TRUNCATED, UsageError
     from vislog.estimation.planar import VELOCITY_METHODS
     from vislog.estimation.status import Status
 
@@ -174,33 +220,29 @@ def run_estimate(
             f"{loaded.source}: the log has no reference; pass --reference FILE "
             "(YAML with distance_m, normal_c0 and the reference image's features)"
         )
-    tracks = loaded.tracks
-    if tracks.n_observations == 0:
-        raise InputError(f"{loaded.source}: the log has no feature observations")
-    seen = np.isin(ref.feature_ids, tracks.feature_id)
-    if not seen.any():
-        ids = np.unique(tracks.feature_id)
-        raise InputError(
-            f"{loaded.source}: none of the reference's {ref.feature_ids.size} feature ids "
-            f"({_ids_text(ref.feature_ids)}) appear in the log (it has ids {_ids_text(ids)}); "
-            "check that --reference belongs to this log"
-        )
-    # Rows with feature_id < 0 are "no pad in view" placeholders of the video tracker, not data.
-    real = tracks.feature_id >= 0
-    nonfinite = int(np.count_nonzero(real & ~(np.isfinite(tracks.u_px) & np.isfinite(tracks.v_px))))
-    for w in loaded.warnings:
-        warn(w)
-    if nonfinite:
-        warn(
-            f"{loaded.source}: {nonfinite} observations have NaN/inf pixel coordinates; "
-            "they are ignored (frames left with too few points get a status)"
-        )
     show = stderr_is_terminal() if progress is None else progress
-    est = _estimate_with_progress(
-        tracks, camera, ref, show=show, refine=refine, robust=robust,
-        robust_threshold_px=robust_threshold_px, velocity_method=velocity_method, seed=seed,
-        workers=workers,
-    )  # fmt: skip
+    kw: dict[str, Any] = {
+        "refine": refine,
+        "robust": robust,
+        "robust_threshold_px": robust_threshold_px,
+        "velocity_method": velocity_method,
+        "seed": seed,
+        "workers": workers,
+    }
+    stats = _TrackStats()
+    streamed = loaded.batches is not None
+    if loaded.tracks is not None:
+        stats.add(loaded.tracks)
+        stats.check(ref, loaded.source)
+        _warn_input(loaded, stats)
+        est = _estimate_with_progress(loaded.tracks, camera, ref, show=show, **kw)
+    else:
+        assert loaded.batches is not None
+        est = _estimate_batches_with_progress(
+            stats.watch(loaded.batches), camera, ref, show=show, **kw
+        )
+        stats.check(ref, loaded.source)
+        _warn_input(loaded, stats)
     t_est = time.perf_counter()
     _write_output(out, out_fmt, est, loaded)
     t_end = time.perf_counter()
@@ -217,8 +259,13 @@ def run_estimate(
         echo_err(
             f"vislog estimate: {n} frames, pose ok {pose_ok}, velocity ok {vel_ok}"
             + (f", pose failed {n - pose_ok} ({reasons})" if n - pose_ok else "")
-            + f"; {rate:,.0f} frames/s (read {t_read - t_start:.2f} s, estimate "
-            f"{t_est - t_read:.2f} s, write {t_end - t_est:.2f} s)"
+            + f"; {rate:,.0f} frames/s ("
+            + (
+                f"read and estimate, overlapped, {t_est - t_start:.2f} s"
+                if streamed
+                else f"read {t_read - t_start:.2f} s, estimate {t_est - t_read:.2f} s"
+            )
+            + f", write {t_end - t_est:.2f} s)"
         )
     if loaded.truncated:
         warn(f"{loaded.source}: the input was truncated or damaged; estimated every complete frame")
@@ -231,6 +278,35 @@ def _ids_text(ids: Any) -> str:
     if len(ids) <= 8:
         return ", ".join(map(str, ids))
     return f"{', '.join(map(str, ids[:5]))}, ... {ids[-1]}"
+
+
+def _warn_input(loaded: LoadedLog, stats: _TrackStats) -> None:
+    for w in loaded.warnings:
+        warn(w)
+    if stats.nonfinite:
+        warn(
+            f"{loaded.source}: {stats.nonfinite} observations have NaN/inf pixel coordinates; "
+            "they are ignored (frames left with too few points get a status)"
+        )
+
+
+def _estimate_batches_with_progress(
+    batches: Iterator[TrackLog], camera: CameraModel, ref: Reference, *, show: bool, **kwargs: Any
+) -> FrameEstimates:
+    from vislog.estimation.planar import estimate_track_batches
+
+    if not show:
+        return estimate_track_batches(batches, camera, ref, **kwargs)
+    from rich.console import Console
+    from rich.progress import Progress
+
+    with Progress(console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task("estimating", total=None)
+
+        def step(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total or None)
+
+        return estimate_track_batches(batches, camera, ref, progress=step, **kwargs)
 
 
 def _estimate_with_progress(

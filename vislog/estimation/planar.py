@@ -16,9 +16,10 @@ Frames are processed in chunks (``chunk_frames``) so memory stays bounded for lo
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -62,6 +63,8 @@ class FrameStack:
     frame, t_ns : (F,) int64
     uv_px, ref_uv_px : (F, N, 2)
         Observed and reference pixels of the matched features (NaN padding).
+    ref_index : (F, N) int64
+        Row of each matched feature in the reference's ``feature_ids`` (-1 where unmatched).
     duv_pxps : (F, N, 2)
         Image velocities, px/s (NaN where unknown).
     mask : (F, N) bool
@@ -74,6 +77,7 @@ class FrameStack:
     t_ns: IntArray
     uv_px: FloatArray
     ref_uv_px: FloatArray
+    ref_index: IntArray
     duv_pxps: FloatArray
     mask: BoolArray
     duplicate: BoolArray
@@ -88,6 +92,7 @@ class FrameStack:
             t_ns=self.t_ns[s],
             uv_px=self.uv_px[s],
             ref_uv_px=self.ref_uv_px[s],
+            ref_index=self.ref_index[s],
             duv_pxps=self.duv_pxps[s],
             mask=self.mask[s],
             duplicate=self.duplicate[s],
@@ -113,9 +118,10 @@ def stack_tracks(tracks: TrackLog, reference: Reference) -> FrameStack:
     ref_sorted = ref_ids[order_ref]
     pos = np.searchsorted(ref_sorted, tracks.feature_id)
     pos_c = np.minimum(pos, max(ref_sorted.size - 1, 0))
-    matched = (
-        (ref_sorted.size > 0) & (ref_sorted[pos_c] == tracks.feature_id) if K else np.zeros(0, bool)
-    )
+    if K and ref_sorted.size:
+        matched = ref_sorted[pos_c] == tracks.feature_id
+    else:  # no observations, or a reference without features: nothing matches
+        matched = np.zeros(K, dtype=bool)
     fr_in, id_in = tracks.frame, tracks.feature_id
     d_fr = np.diff(fr_in)
     in_order = bool(np.all((d_fr > 0) | ((d_fr == 0) & (np.diff(id_in) >= 0))))
@@ -143,15 +149,17 @@ def stack_tracks(tracks: TrackLog, reference: Reference) -> FrameStack:
         dup_obs[:-1] |= same
     t_first = take(tracks.t_ns)[start] if F else np.zeros(0, np.int64)
     m = np.asarray(take(matched), dtype=bool)
-    ridx = order_ref[take(pos_c)]
+    ridx = order_ref[take(pos_c)] if ref_sorted.size else np.zeros(K, dtype=np.int64)
     ref_obs = reference.uv_px[ridx] if ref_sorted.size else np.full((K, 2), np.nan)
     ref_obs = np.where(m[:, None], ref_obs, np.nan)
+    ref_idx = np.where(m, ridx, -1).astype(np.int64)
     if F and np.all(counts == N):
         # Every frame has N observations: the stack is a reshape.
         duplicate = np.asarray(dup_obs.reshape(F, N).any(axis=1))
         uv = np.stack([take(tracks.u_px), take(tracks.v_px)], axis=1).reshape(F, N, 2)
         duv = np.stack([take(du), take(dv)], axis=1).reshape(F, N, 2)
         ref_uv = ref_obs.reshape(F, N, 2)
+        ref_index = ref_idx.reshape(F, N)
         mask = m.reshape(F, N)
     else:
         row = np.repeat(np.arange(F), counts)
@@ -160,6 +168,7 @@ def stack_tracks(tracks: TrackLog, reference: Reference) -> FrameStack:
         duplicate[row[dup_obs]] = True
         uv = np.full((F, N, 2), np.nan)
         ref_uv = np.full((F, N, 2), np.nan)
+        ref_index = np.full((F, N), -1, dtype=np.int64)
         duv = np.full((F, N, 2), np.nan)
         mask = np.zeros((F, N), dtype=bool)
         uv[row, col, 0] = take(tracks.u_px)
@@ -168,11 +177,13 @@ def stack_tracks(tracks: TrackLog, reference: Reference) -> FrameStack:
         duv[row, col, 1] = take(dv)
         mask[row, col] = m
         ref_uv[row, col] = ref_obs
+        ref_index[row, col] = ref_idx
     return FrameStack(
         frame=frames.astype(np.int64),
         t_ns=t_first.astype(np.int64),
         uv_px=uv,
         ref_uv_px=ref_uv,
+        ref_index=ref_index,
         duv_pxps=duv,
         mask=mask,
         duplicate=duplicate,
@@ -287,7 +298,13 @@ def estimate_stack(
         )
     F = len(stack)
     x = camera.normalized_from_pixel(stack.uv_px)
-    x0 = camera.normalized_from_pixel(stack.ref_uv_px)
+    # The reference points are the same in every frame: undistort them once, then gather.
+    x0_ref = camera.normalized_from_pixel(reference.uv_px)
+    x0 = (
+        np.where((stack.ref_index >= 0)[..., None], x0_ref[np.maximum(stack.ref_index, 0)], np.nan)
+        if x0_ref.size
+        else np.full_like(stack.ref_uv_px, np.nan)
+    )
     # (a + b) is finite exactly when both are: one pass instead of isfinite(...).all(axis=2).
     mask = stack.mask & np.isfinite(x[..., 0] + x[..., 1]) & np.isfinite(x0[..., 0] + x0[..., 1])
     n_features = mask.sum(axis=1).astype(np.int64)
@@ -307,7 +324,8 @@ def estimate_stack(
     pose_code = est.status.copy()
     pose_code[stack.duplicate] = Code.DUPLICATE_IDS
     pose_ok = usable(pose_code)
-    X0 = discrete.reference_points_3d(np.where(mask[..., None], x0, 0.0), n_c0, d0)
+    X0_ref = discrete.reference_points_3d(x0_ref, n_c0, d0)  # (M, 3), once per reference
+    X0 = X0_ref[np.maximum(stack.ref_index, 0)] if X0_ref.size else np.zeros((*mask.shape, 3))
     rms = discrete.reprojection_rms(est.R, est.p, X0, x, mask, focal)
     rms[~pose_ok] = np.nan
     # Differential: velocities at the same points (those with finite velocities).
@@ -451,6 +469,11 @@ def concat_estimates(parts: list[FrameEstimates]) -> FrameEstimates:
     )
 
 
+def chunk_rng(seed: int, index: int) -> np.random.Generator:
+    """The RANSAC sampler of chunk ``index`` (frames ``index * chunk_frames`` onward)."""
+    return np.random.default_rng([int(seed), int(index)])
+
+
 def default_workers() -> int:
     """Threads for chunked estimation: the cores this process may use (at least 1)."""
     try:
@@ -494,8 +517,8 @@ def estimate_tracks(
     chunk_frames : int
         Frames per batch (bounds memory; 4,096 keeps the temporaries in cache).
     seed : int
-        Seed of the RANSAC sampler; each chunk draws from its own stream spawned from it, so the
-        result does not depend on ``workers``.
+        Seed of the RANSAC sampler; chunk ``i`` draws from ``chunk_rng(seed, i)``, so the result
+        does not depend on ``workers``.
     workers : int, optional
         Threads that estimate chunks concurrently (numpy releases the GIL in its kernels, so
         they scale with the cores); default :func:`default_workers`. The result is identical
@@ -506,12 +529,11 @@ def estimate_tracks(
     stack = stack_tracks(tracks, reference)
     F = len(stack)
     starts = list(range(0, max(F, 1), chunk_frames))
-    streams = np.random.SeedSequence(seed).spawn(len(starts)) if robust else None
 
     def run(i: int) -> FrameEstimates:
         start = starts[i]
         chunk = stack.slice(start, min(start + chunk_frames, F))
-        rng = np.random.default_rng(streams[i]) if streams is not None else None
+        rng = chunk_rng(seed, i) if robust else None
         return estimate_stack(
             chunk,
             camera,
@@ -538,3 +560,90 @@ def estimate_tracks(
             if progress is not None:
                 progress(min(starts[i] + chunk_frames, F), F)
     return concat_estimates(parts)
+
+
+def estimate_track_batches(
+    batches: Iterable[TrackLog],
+    camera: CameraModel,
+    reference: Reference,
+    *,
+    refine: bool = True,
+    robust: bool = False,
+    robust_threshold_px: float = 8.0,
+    velocity_method: str = "planar",
+    seed: int = 0,
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> FrameEstimates:
+    """:func:`estimate_tracks` over a log that arrives in batches of whole frames.
+
+    Each batch is estimated on the thread pool while the caller's iterator produces the next
+    one (decoding a log holds the GIL, the estimators mostly release it, so the two overlap).
+    Batches must hold whole frames in increasing frame order and carry image velocities (each
+    batch is then independent); otherwise the batches are joined and estimated as one log, so the
+    result is always that of :func:`estimate_tracks` on the whole log. Batch ``i`` draws its
+    RANSAC samples from ``chunk_rng(seed, i)``: with batches of 4,096 frames the result equals
+    :func:`estimate_tracks` with its default ``chunk_frames``.
+
+    ``progress`` is called as ``progress(done_frames, 0)`` (the total is not known in advance).
+    """
+    n_workers = default_workers() if workers is None else max(1, int(workers))
+    kept: list[TrackLog] = []
+    futures = []
+    independent = True
+    last_frame: int | None = None
+    kw: dict[str, Any] = {
+        "refine": refine,
+        "robust": robust,
+        "robust_threshold_px": robust_threshold_px,
+        "velocity_method": velocity_method,
+    }
+    with ThreadPoolExecutor(max_workers=n_workers) as pool:
+        for i, batch in enumerate(batches):
+            kept.append(batch)
+            if batch.n_observations == 0:
+                continue
+            if not batch.has_velocities or (
+                last_frame is not None and batch.frame[0] <= last_frame
+            ):
+                independent = False
+            last_frame = int(batch.frame[-1])
+            if independent:
+                rng = chunk_rng(seed, i) if robust else None
+                stack = stack_tracks(batch, reference)
+                futures.append(pool.submit(estimate_stack, stack, camera, reference, rng=rng, **kw))
+        if independent:
+            parts = []
+            done = 0
+            for fut in futures:
+                parts.append(fut.result())
+                done += len(parts[-1])
+                if progress is not None:
+                    progress(done, 0)
+            if parts:
+                return concat_estimates(parts)
+    tracks = concat_tracks(kept)
+    return estimate_tracks(
+        tracks, camera, reference, seed=seed, workers=workers, progress=progress, **kw
+    )
+
+
+def concat_tracks(parts: list[TrackLog]) -> TrackLog:
+    """Join track logs (in order); image velocities are kept only if every part has them."""
+    if len(parts) == 1:
+        return parts[0]
+    vel = bool(parts) and all(p.has_velocities for p in parts)
+
+    def cat(name: str) -> Any:
+        vals = [getattr(p, name) for p in parts]
+        return np.concatenate(vals) if vals else np.zeros(0)
+
+    return TrackLog(
+        t_ns=cat("t_ns"),
+        frame=cat("frame"),
+        feature_id=cat("feature_id"),
+        u_px=cat("u_px"),
+        v_px=cat("v_px"),
+        du_pxps=cat("du_pxps") if vel else None,
+        dv_pxps=cat("dv_pxps") if vel else None,
+    )

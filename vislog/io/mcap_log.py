@@ -169,6 +169,9 @@ class LogData:
         From the MCAP header.
     passthrough : Passthrough
         The raw channels, attachments and metadata, for ``write_log(passthrough=...)``.
+    track_batches : iterator of TrackLog or None
+        With ``read_log(..., stream_tracks=True)``: the tracks decoded lazily, ``batch_frames``
+        messages (frames) at a time, in log order (``tracks`` is then None).
     """
 
     tracks: TrackLog | None = None
@@ -187,6 +190,7 @@ class LogData:
     profile: str = ""
     library: str = ""
     passthrough: Passthrough = field(default_factory=Passthrough)
+    track_batches: Iterator[TrackLog] | None = field(default=None, compare=False, repr=False)
 
     def topic_names(self) -> list[str]:
         return [t.topic for t in self.topics]
@@ -1294,6 +1298,8 @@ def read_log(
     *,
     require_tracks: bool = True,
     name: str | None = None,
+    stream_tracks: bool = False,
+    batch_frames: int = 4096,
 ) -> LogData:
     """Read a vislog MCAP log (or a ROS 2 bag) leniently.
 
@@ -1306,6 +1312,11 @@ def read_log(
         without tracks (ROS 2 bags, truth-only logs).
     name : str, optional
         How messages name the source (default: the path, ``stdin`` or ``<bytes>``).
+    stream_tracks : bool
+        Leave ``tracks`` None and decode them lazily through ``track_batches`` instead, so a
+        consumer can estimate one batch while the next is decoded (and memory stays bounded).
+    batch_frames : int
+        Messages per batch with ``stream_tracks``.
 
     Returns
     -------
@@ -1323,10 +1334,16 @@ def read_log(
     # One pause of the cyclic collector for the whole decode: the temporaries (lists of
     # floats) are freed by reference counting before it runs again.
     with _no_gc():
-        return _read_scanned(scan, name, require_tracks)
+        return _read_scanned(scan, name, require_tracks, stream_tracks, batch_frames)
 
 
-def _read_scanned(scan: _Scan, name: str, require_tracks: bool) -> LogData:
+def _read_scanned(
+    scan: _Scan,
+    name: str,
+    require_tracks: bool,
+    stream_tracks: bool = False,
+    batch_frames: int = 4096,
+) -> LogData:
     warnings = list(scan.warnings)
     topics = _topics(scan)
 
@@ -1345,16 +1362,17 @@ def _read_scanned(scan: _Scan, name: str, require_tracks: bool) -> LogData:
             f"{listing or '(none)'}; convert tracks with `vislog export TRACKS.csv ...`"
         )
     tracks = None
-    got = channel_msgs(tracks_cid)
-    if got is not None:
-        try:
-            tracks = _decode_tracks(*got)
-        except (KeyError, TypeError, ValueError) as err:
-            raise InputError(
-                f"log {name}: {S.TOPIC_TRACKS} messages are malformed ({type(err).__name__}: "
-                f"{err}); expected vislog.FeatureTracks"
-            ) from None
-    del got  # free the decoded messages before the collector is re-enabled
+    batches: Iterator[TrackLog] | None = None
+    if stream_tracks and tracks_cid is not None:
+        batches = _track_batches(scan.stores[tracks_cid], name, warnings, batch_frames)
+    else:
+        got = channel_msgs(tracks_cid)
+        if got is not None:
+            try:
+                tracks = _decode_tracks(*got)
+            except (KeyError, TypeError, ValueError) as err:
+                raise InputError(_malformed(name, err)) from None
+        del got  # free the decoded messages before the collector is re-enabled
 
     camera = None
     got = channel_msgs(_pick(scan, S.TOPIC_CALIBRATION, "foxglove.CameraCalibration"))
@@ -1444,7 +1462,31 @@ def _read_scanned(scan: _Scan, name: str, require_tracks: bool) -> LogData:
         profile=scan.profile,
         library=scan.library,
         passthrough=_passthrough(scan),
+        track_batches=batches,
     )
+
+
+def _malformed(name: str, err: Exception) -> str:
+    return (
+        f"log {name}: {S.TOPIC_TRACKS} messages are malformed ({type(err).__name__}: "
+        f"{err}); expected vislog.FeatureTracks"
+    )
+
+
+def _track_batches(st: Any, name: str, warnings: list[str], batch: int) -> Iterator[TrackLog]:
+    """Decode the tracks channel ``batch`` messages at a time (each batch sorted by frame, id).
+
+    Decoding in batches also keeps the decoded Python objects small and short-lived, which is
+    faster than decoding everything at once (the allocator reuses the same memory).
+    """
+    n = len(st.data)
+    for a in range(0, n, max(1, batch)):
+        with _no_gc():
+            try:
+                msgs = _json_batch(st.data[a : a + batch], S.TOPIC_TRACKS, warnings)
+                yield _decode_tracks(msgs, st.log_time[a : a + batch])
+            except (KeyError, TypeError, ValueError) as err:
+                raise InputError(_malformed(name, err)) from None
 
 
 def log_info(
