@@ -224,3 +224,72 @@ def test_threaded_chunks_give_identical_results(robust: bool) -> None:
         progress=lambda d, t: calls.append((d, t)),
     )
     assert calls == [(64, 200), (128, 200), (192, 200), (200, 200)]
+
+
+def _batches(tr: TrackLog, size: int, order: list[int] | None = None):
+    starts = list(range(0, int(tr.frame.max()) + 1, size))
+    for a in starts if order is None else [starts[i] for i in order]:
+        m = (tr.frame >= a) & (tr.frame < a + size)
+        yield TrackLog(
+            t_ns=tr.t_ns[m],
+            frame=tr.frame[m],
+            feature_id=tr.feature_id[m],
+            u_px=tr.u_px[m],
+            v_px=tr.v_px[m],
+            du_pxps=None if tr.du_pxps is None else tr.du_pxps[m],
+            dv_pxps=None if tr.dv_pxps is None else tr.dv_pxps[m],
+        )
+
+
+@pytest.mark.parametrize("robust", [False, True])
+def test_batches_give_the_whole_log_result(robust: bool) -> None:
+    from vislog.estimation.planar import estimate_track_batches
+
+    fl = synthetic_flight(300, noise_px=1.0, flow_noise_pxps=2.0, rng=np.random.default_rng(2))
+    whole = estimate_tracks(fl.tracks, fl.camera, fl.reference, robust=robust, chunk_frames=64)
+    streamed = estimate_track_batches(
+        _batches(fl.tracks, 64), fl.camera, fl.reference, robust=robust
+    )
+    np.testing.assert_array_equal(streamed.frame, whole.frame)
+    np.testing.assert_array_equal(streamed.pose_code, whole.pose_code)
+    np.testing.assert_array_equal(streamed.diagnostics["n_inliers"], whole.diagnostics["n_inliers"])
+    # Batches pad to their own widest frame: equal to rounding.
+    np.testing.assert_allclose(streamed.p_w_b, whole.p_w_b, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(streamed.v_b, whole.v_b, rtol=0, atol=1e-12)
+
+
+def test_batches_fall_back_to_the_whole_log_when_not_independent() -> None:
+    from vislog.estimation.planar import estimate_track_batches
+
+    fl = synthetic_flight(200, noise_px=1.0, rng=np.random.default_rng(3))
+    tr = fl.tracks
+    no_vel = TrackLog(
+        t_ns=tr.t_ns, frame=tr.frame, feature_id=tr.feature_id, u_px=tr.u_px, v_px=tr.v_px
+    )
+    # Without velocities, central differences need neighbours across batch boundaries.
+    whole = estimate_tracks(no_vel, fl.camera, fl.reference)
+    streamed = estimate_track_batches(_batches(no_vel, 50), fl.camera, fl.reference)
+    np.testing.assert_array_equal(streamed.v_b, whole.v_b)
+    # Batches out of frame order are joined and sorted like one log.
+    shuffled = estimate_track_batches(_batches(tr, 50, order=[2, 0, 3, 1]), fl.camera, fl.reference)
+    ref = estimate_tracks(tr, fl.camera, fl.reference)
+    np.testing.assert_array_equal(shuffled.frame, ref.frame)
+    np.testing.assert_array_equal(shuffled.p_w_b, ref.p_w_b)
+
+
+def test_streamed_mcap_tracks_equal_the_whole_decode(tmp_path) -> None:
+    from vislog.estimation.planar import concat_tracks
+    from vislog.io.mcap_log import read_log, write_log
+
+    fl = synthetic_flight(150, noise_px=1.0, rng=np.random.default_rng(4))
+    path = tmp_path / "log.mcap"
+    write_log(path, tracks=fl.tracks, camera=fl.camera, reference=fl.reference)
+    whole = read_log(path)
+    lazy = read_log(path, stream_tracks=True, batch_frames=40)
+    assert lazy.tracks is None and lazy.track_batches is not None
+    batches = list(lazy.track_batches)
+    assert len(batches) == 4
+    joined = concat_tracks(batches)
+    assert whole.tracks is not None
+    for name in ("t_ns", "frame", "feature_id", "u_px", "v_px", "du_pxps", "dv_pxps"):
+        np.testing.assert_array_equal(getattr(joined, name), getattr(whole.tracks, name))
