@@ -298,13 +298,10 @@ def estimate_stack(
         )
     F = len(stack)
     x = camera.normalized_from_pixel(stack.uv_px)
-    # The reference points are the same in every frame: undistort them once, then gather.
+    # The reference points are the same in every frame: undistort them once, then gather. The
+    # appended NaN row is what index -1 (unmatched) picks.
     x0_ref = camera.normalized_from_pixel(reference.uv_px)
-    x0 = (
-        np.where((stack.ref_index >= 0)[..., None], x0_ref[np.maximum(stack.ref_index, 0)], np.nan)
-        if x0_ref.size
-        else np.full_like(stack.ref_uv_px, np.nan)
-    )
+    x0 = np.concatenate([x0_ref, np.full((1, 2), np.nan)])[stack.ref_index]
     # (a + b) is finite exactly when both are: one pass instead of isfinite(...).all(axis=2).
     mask = stack.mask & np.isfinite(x[..., 0] + x[..., 1]) & np.isfinite(x0[..., 0] + x0[..., 1])
     n_features = mask.sum(axis=1).astype(np.int64)
@@ -325,7 +322,7 @@ def estimate_stack(
     pose_code[stack.duplicate] = Code.DUPLICATE_IDS
     pose_ok = usable(pose_code)
     X0_ref = discrete.reference_points_3d(x0_ref, n_c0, d0)  # (M, 3), once per reference
-    X0 = X0_ref[np.maximum(stack.ref_index, 0)] if X0_ref.size else np.zeros((*mask.shape, 3))
+    X0 = np.concatenate([X0_ref, np.full((1, 3), np.nan)])[stack.ref_index]
     rms = discrete.reprojection_rms(est.R, est.p, X0, x, mask, focal)
     rms[~pose_ok] = np.nan
     # Differential: velocities at the same points (those with finite velocities).
