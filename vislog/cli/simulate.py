@@ -45,8 +45,8 @@ Examples:
   vislog simulate -o landing.mcap --seed 0
   vislog simulate -o run.mcap --csv-dir run/ --noise-px 4 --observer kalman
   vislog simulate scenarios/noisy_4px.toml -o run.mcap --video run.mp4
-  vislog simulate -o sample_data/landing.mcap --seed 0 --csv-dir sample_data/landing \\
-      --duration 30 --camera-hz 15
+  vislog simulate -o short.mcap --seed 1 --csv-dir short/ \\
+      --duration 12 --camera-hz 15
 
 With --csv-dir DIR, the flight can be re-estimated offline:
 
