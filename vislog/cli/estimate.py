@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -172,7 +172,11 @@ def run_estimate(
     import numpy as np
 
     from vislog.errors import EXIT_OK, EXIT_TRUNCATED, UsageError
-    from vislog.estimation.planar import VELOCITY_METHODS
+    from vislog.estimation.planar import (
+        VELOCITY_METHODS,
+        estimate_track_batches,
+        estimate_tracks,
+    )
     from vislog.estimation.status import Status
 
     if velocity_method not in VELOCITY_METHODS:
@@ -235,11 +239,11 @@ def run_estimate(
         stats.add(loaded.tracks)
         stats.check(ref, loaded.source)
         _warn_input(loaded, stats)
-        est = _estimate_with_progress(loaded.tracks, camera, ref, show=show, **kw)
+        est = _estimate_with_progress(estimate_tracks, loaded.tracks, camera, ref, show=show, **kw)
     else:
         assert loaded.batches is not None
-        est = _estimate_batches_with_progress(
-            stats.watch(loaded.batches), camera, ref, show=show, **kw
+        est = _estimate_with_progress(
+            estimate_track_batches, stats.watch(loaded.batches), camera, ref, show=show, **kw
         )
         stats.check(ref, loaded.source)
         _warn_input(loaded, stats)
@@ -290,13 +294,19 @@ def _warn_input(loaded: LoadedLog, stats: _TrackStats) -> None:
         )
 
 
-def _estimate_batches_with_progress(
-    batches: Iterator[TrackLog], camera: CameraModel, ref: Reference, *, show: bool, **kwargs: Any
+def _estimate_with_progress(
+    estimate: Callable[..., FrameEstimates],
+    source: TrackLog | Iterator[TrackLog],
+    camera: CameraModel,
+    ref: Reference,
+    *,
+    show: bool,
+    **kwargs: Any,
 ) -> FrameEstimates:
-    from vislog.estimation.planar import estimate_track_batches
-
+    """Call ``estimate`` (``estimate_tracks`` or ``estimate_track_batches``) with a progress bar
+    on stderr when ``show``; a total of 0 (batches: unknown in advance) shows an open bar."""
     if not show:
-        return estimate_track_batches(batches, camera, ref, **kwargs)
+        return estimate(source, camera, ref, **kwargs)
     from rich.console import Console
     from rich.progress import Progress
 
@@ -306,26 +316,7 @@ def _estimate_batches_with_progress(
         def step(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total or None)
 
-        return estimate_track_batches(batches, camera, ref, progress=step, **kwargs)
-
-
-def _estimate_with_progress(
-    tracks: TrackLog, camera: CameraModel, ref: Reference, *, show: bool, **kwargs: Any
-) -> FrameEstimates:
-    from vislog.estimation.planar import estimate_tracks
-
-    if not show:
-        return estimate_tracks(tracks, camera, ref, **kwargs)
-    from rich.console import Console
-    from rich.progress import Progress
-
-    with Progress(console=Console(stderr=True), transient=True) as bar:
-        task = bar.add_task("estimating", total=None)
-
-        def step(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
-
-        return estimate_tracks(tracks, camera, ref, progress=step, **kwargs)
+        return estimate(source, camera, ref, progress=step, **kwargs)
 
 
 def _write_output(out: str | None, fmt: str, est: FrameEstimates, loaded: LoadedLog) -> None:
