@@ -15,6 +15,8 @@ from vislog.estimation.discrete import (
     estimate_pose_linear,
     reference_points_3d,
     refine_pose,
+    reprojection_rms,
+    transfer_rms,
 )
 from vislog.estimation.status import Status, reason
 from vislog.geometry.so3 import angle_between_rotations, exp_so3
@@ -190,6 +192,36 @@ def test_batch_equals_single_frame_with_ragged_masks() -> None:
         np.testing.assert_allclose(batch.p[f], one.p[0], atol=1e-9)
         np.testing.assert_allclose(batch_r.R[f], one_r.R[0], atol=1e-9)
         np.testing.assert_allclose(batch_r.p[f], one_r.p[0], atol=1e-9)
+
+
+def test_transfer_rms_is_the_reprojection_rms_of_the_back_projected_points() -> None:
+    """pi(H x0) with H = R^T (d0 I - p n^T) is the projection of X0 = d0 x0 / (n^T x0)."""
+    rng = np.random.default_rng(21)
+    F, N = 200, 30
+    R = exp_so3(rng.normal(0, 0.3, (F, 3)))
+    n_c0 = np.array([0.1, -0.2, 1.0])
+    n_c0 = n_c0 / np.linalg.norm(n_c0)
+    d0 = 2.5
+    p = rng.normal(0, 0.3, (F, 3))
+    x0 = rng.uniform(-0.4, 0.4, (F, N, 2))
+    X0 = reference_points_3d(x0, n_c0, d0)
+    Xc = np.einsum("fji,fnj->fni", R, X0 - p[:, None, :])  # R^T (X0 - p)
+    noise = rng.normal(0, 1e-3, (F, N, 2))
+    x = Xc[..., :2] / Xc[..., 2:3] + noise
+    mask = rng.random((F, N)) > 0.2
+    x[~mask] = np.nan
+    x0[0, 0] = np.nan  # a masked-in NaN is skipped, as in reprojection_rms
+    focal = (400.0, 380.0)
+    got = transfer_rms(R, p, x0, x, mask, n_c0, d0, focal)
+    X0 = reference_points_3d(x0, n_c0, d0)
+    want = reprojection_rms(R, p, X0, x, mask, focal)
+    np.testing.assert_allclose(got, want, rtol=1e-10)
+    # Independent truth: the pixel noise that was added.
+    sq = (focal[0] * noise[..., 0]) ** 2 + (focal[1] * noise[..., 1]) ** 2
+    m = mask.copy()
+    m[0, 0] = False
+    truth = np.sqrt(np.where(m, sq, 0.0).sum(axis=1) / m.sum(axis=1))
+    np.testing.assert_allclose(got, truth, rtol=1e-6)
 
 
 # --- degenerate frames are data --------------------------------------------------------------

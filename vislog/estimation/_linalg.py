@@ -280,3 +280,126 @@ def cross3(a: FloatArray, b: FloatArray) -> FloatArray:
 def norm_last(v: FloatArray) -> FloatArray:
     """Euclidean norm over the last axis (``np.linalg.norm(v, axis=-1)`` without its overhead)."""
     return np.asarray(np.sqrt(np.einsum("...i,...i->...", v, v)))
+
+
+def sym3_eigh(S: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``np.linalg.eigh`` for symmetric ``(F, 3, 3)`` stacks in closed form (4-5× faster).
+
+    Returns the eigenvalues ``(F, 3)``, ascending, and unit eigenvectors as the columns of
+    ``(F, 3, 3)`` (signs arbitrary, as LAPACK's); only the upper triangle of ``S`` is read.
+
+    Notes
+    -----
+    The robust scheme of Eberly (*A Robust Eigensolver for 3×3 Symmetric Matrices*, Geometric
+    Tools, 2014), arranged for batches and for accuracy. On the deviator ``B = (S - qI)/p``
+    (``q = tr S / 3``, ``p² = ||S - qI||²_F / 6``) the eigenvalues are ``2 cos(φ + 2πk/3)`` with
+    ``φ = arccos(det B / 2) / 3`` (Smith 1961). Where ``det B < 0`` the frame works on ``-B``, so
+    the isolated eigenvalue is always the largest, ``β = 2 cos φ``, at least ``√3`` from the
+    other two; its eigenvector is the longest cross product of two rows of ``B - βI``. The other
+    two come from the 2×2 projection of ``B`` on the orthogonal complement, solved without
+    cancellation; their eigenvalues come from that 2×2 problem too, not from ``arccos`` near ±1,
+    which would lose half the digits of a nearly repeated pair. Residuals ``||S v - λ v|| / ||S||``
+    and orthogonality are at LAPACK's level for random, repeated, nearly repeated, zero and tiny
+    matrices (``tests/estimation/test_linalg.py``).
+    """
+    F = S.shape[0]
+    a00, a11, a22 = S[:, 0, 0], S[:, 1, 1], S[:, 2, 2]
+    a01, a02, a12 = S[:, 0, 1], S[:, 0, 2], S[:, 1, 2]
+    q = (a00 + a11 + a22) * (1.0 / 3.0)
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p2 = b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12)
+    p = np.sqrt(p2 * (1.0 / 6.0))
+    flat = p == 0.0  # S = qI: handled at the end (NaN propagates)
+    ip = 1.0 / np.where(flat, 1.0, p)
+    b00 *= ip
+    b11 *= ip
+    b22 *= ip
+    c01, c02, c12 = a01 * ip, a02 * ip, a12 * ip
+    det = (
+        b00 * (b11 * b22 - c12 * c12)
+        - c01 * (c01 * b22 - c12 * c02)
+        + c02 * (c01 * c12 - b11 * c02)
+    )
+    top = det >= 0.0
+    sg = np.where(top, 1.0, -1.0)
+    b00 *= sg
+    b11 *= sg
+    b22 *= sg
+    c01 *= sg
+    c02 *= sg
+    c12 *= sg
+    beta = 2.0 * np.cos(np.arccos(np.minimum(np.abs(0.5 * det), 1.0)) * (1.0 / 3.0))
+    r00, r11, r22 = b00 - beta, b11 - beta, b22 - beta
+    # Cross products of the rows (r00, c01, c02), (c01, r11, c12), (c02, c12, r22) of B - βI.
+    x0, y0, z0 = c01 * c12 - c02 * r11, c02 * c01 - r00 * c12, r00 * r11 - c01 * c01
+    x1, y1, z1 = c01 * r22 - c02 * c12, c02 * c02 - r00 * r22, r00 * c12 - c01 * c02
+    x2, y2, z2 = r11 * r22 - c12 * c12, c12 * c02 - c01 * r22, c01 * c12 - r11 * c02
+    n0 = x0 * x0 + y0 * y0 + z0 * z0
+    n1 = x1 * x1 + y1 * y1 + z1 * z1
+    n2 = x2 * x2 + y2 * y2 + z2 * z2
+    k = n1 > n0
+    wx, wy, wz, nw = (
+        np.where(k, x1, x0),
+        np.where(k, y1, y0),
+        np.where(k, z1, z0),
+        np.maximum(n0, n1),
+    )
+    k = n2 > nw
+    wx, wy, wz, nw = (
+        np.where(k, x2, wx),
+        np.where(k, y2, wy),
+        np.where(k, z2, wz),
+        np.maximum(nw, n2),
+    )
+    ok = nw > 0.0
+    inv = 1.0 / np.sqrt(np.where(ok, nw, 1.0))
+    wx = np.where(ok, wx * inv, 1.0)
+    wy *= inv
+    wz *= inv
+    # Orthonormal complement (u, v) of w and the 2×2 projection [[m00, m01], [m01, m11]].
+    k = np.abs(wx) > np.abs(wy)
+    ux, uy, uz = np.where(k, -wz, 0.0), np.where(k, 0.0, wz), np.where(k, wx, -wy)
+    iu = 1.0 / np.sqrt(ux * ux + uy * uy + uz * uz)
+    ux *= iu
+    uy *= iu
+    uz *= iu
+    vx, vy, vz = wy * uz - wz * uy, wz * ux - wx * uz, wx * uy - wy * ux
+    bu0 = b00 * ux + c01 * uy + c02 * uz
+    bu1 = c01 * ux + b11 * uy + c12 * uz
+    bu2 = c02 * ux + c12 * uy + b22 * uz
+    m00 = ux * bu0 + uy * bu1 + uz * bu2
+    m01 = vx * bu0 + vy * bu1 + vz * bu2
+    m11 = (
+        vx * (b00 * vx + c01 * vy + c02 * vz)
+        + vy * (c01 * vx + b11 * vy + c12 * vz)
+        + vz * (c02 * vx + c12 * vy + b22 * vz)
+    )
+    d = 0.5 * (m00 - m11)
+    r = np.sqrt(d * d + m01 * m01)
+    half = 0.5 * (m00 + m11)
+    # (c, s): the eigenvector of the larger eigenvalue half + r in the (u, v) basis.
+    ad = np.abs(d)
+    nn = np.sqrt(2.0 * r * (r + ad))
+    rep = ~(nn > 0.0)  # a repeated pair: any basis will do
+    inn = 1.0 / np.where(rep, 1.0, nn)
+    k = d >= 0.0
+    c = np.where(rep, 1.0, np.where(k, (r + ad) * inn, m01 * inn))
+    s = np.where(rep, 0.0, np.where(k, m01 * inn, (r + ad) * inn))
+    # Eigenpairs of sg·B: (half - r, e_lo), (half + r, e_hi), (β, w); for sg = -1 the order flips.
+    e_hi = (c * ux + s * vx, c * uy + s * vy, c * uz + s * vz)
+    e_lo = (c * vx - s * ux, c * vy - s * uy, c * vz - s * uz)
+    w = (wx, wy, wz)
+    ps = p * sg
+    evals = np.empty((F, 3))
+    evals[:, 0] = q + ps * np.where(top, half - r, beta)
+    evals[:, 1] = q + ps * (half + r)
+    evals[:, 2] = q + ps * np.where(top, beta, half - r)
+    V = np.empty((F, 3, 3))
+    for i in range(3):
+        V[:, i, 0] = np.where(top, e_lo[i], w[i])
+        V[:, i, 1] = e_hi[i]
+        V[:, i, 2] = np.where(top, w[i], e_lo[i])
+    if flat.any():
+        evals[flat] = q[flat, None]
+        V[flat] = np.eye(3)
+    return evals, V

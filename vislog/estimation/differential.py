@@ -40,6 +40,7 @@ from vislog.estimation._linalg import (
     similarity_inverse,
     similarity_matrix,
     spread_ratio_uv,
+    sym3_eigh,
 )
 from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.status import Code
@@ -208,9 +209,9 @@ def _continuous_homography(
     BL = similarity_inverse(c, k) @ Bn @ similarity_matrix(c, k)
     BL = BL - (np.trace(BL, axis1=1, axis2=2) / 3.0)[:, None, None] * np.eye(3)
     BL = np.where(np.isfinite(BL), BL, 0.0)
-    # One LAPACK eigh (robust to repeated eigenvalues) serves both the γ2 fix and the
+    # One closed-form eigh (robust to repeated eigenvalues) serves both the γ2 fix and the
     # decomposition: B + B^T = BL + BL^T - γ2 I has the same eigenvectors.
-    gam, U = np.linalg.eigh(BL + np.swapaxes(BL, 1, 2))
+    gam, U = sym3_eigh(BL + np.swapaxes(BL, 1, 2))
     B = BL - (gam[:, 1] / 2.0)[:, None, None] * np.eye(3)
     lam = gam - gam[:, 1:2]
     bad = status != Code.OK
@@ -255,7 +256,7 @@ def decompose_continuous_homography(
     x_mean : (F, 3)
         A homogeneous image point (mean of the observed points) for the test ``n^T x > 0``.
     eig : (eigenvalues (F, 3), eigenvectors (F, 3, 3)), optional
-        ``np.linalg.eigh(B + B^T)`` if already computed.
+        ``eigh(B + B^T)`` (ascending) if already computed.
 
     Returns
     -------
@@ -276,7 +277,7 @@ def decompose_continuous_homography(
     F = B.shape[0]
     Bf = np.where(np.isfinite(B), B, 0.0)
     # ascending: λ3, λ2, λ1
-    lam, U = np.linalg.eigh(Bf + np.swapaxes(Bf, 1, 2)) if eig is None else eig
+    lam, U = sym3_eigh(Bf + np.swapaxes(Bf, 1, 2)) if eig is None else eig
     l1, l3 = lam[:, 2], lam[:, 0]
     u1, u3 = U[:, :, 2], U[:, :, 0]
     no_t = (l1 - l3) < NO_TRANSLATION_TOL

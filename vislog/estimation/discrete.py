@@ -40,6 +40,7 @@ from vislog.estimation._linalg import (
     similarity_matrix,
     smallest_eigvecs,
     spread_ratio_uv,
+    sym3_eigh,
     sym3_eigvals,
     sym3_null_vector,
 )
@@ -243,10 +244,10 @@ def _homography(
     status[(status == Code.OK) & degenerate] = Code.DEGENERATE
     An = h.reshape(F, 3, 3)
     A = similarity_inverse(c0, k0) @ An @ similarity_matrix(c, k)
-    # sigma2 normalization from the eigenvalues of A^T A (LAPACK: robust when they repeat);
+    # sigma2 normalization from the eigenvalues of A^T A (closed form, robust when they repeat);
     # the eigen-decomposition is kept for the decomposition step.
     A = np.where(np.isfinite(A), A, 0.0)
-    ev_A, V_A = np.linalg.eigh(np.swapaxes(A, 1, 2) @ A)
+    ev_A, V_A = sym3_eigh(np.swapaxes(A, 1, 2) @ A)
     s2 = np.where(ev_A[:, 1] > 0, ev_A[:, 1], 1.0)
     A = A / np.sqrt(s2)[:, None, None]
     ev_A = ev_A / s2[:, None]
@@ -279,7 +280,7 @@ def decompose_homography(
         A homogeneous image point in the current image (the mean of the observed points) used
         for the positive-depth test ``n^T x > 0``.
     eig : (eigenvalues (F, 3), eigenvectors (F, 3, 3)), optional
-        ``np.linalg.eigh(A^T A)`` if already computed.
+        ``eigh(A^T A)`` (ascending) if already computed.
 
     Returns
     -------
@@ -300,7 +301,7 @@ def decompose_homography(
     F = A.shape[0]
     Af = np.where(np.isfinite(A), A, 0.0)
     # ascending: s3^2, s2^2 (=1), s1^2
-    w, V = np.linalg.eigh(np.swapaxes(Af, 1, 2) @ Af) if eig is None else eig
+    w, V = sym3_eigh(np.swapaxes(Af, 1, 2) @ Af) if eig is None else eig
     s3sq = w[:, 0] / np.where(w[:, 1] > 0, w[:, 1], 1.0)
     s1sq = w[:, 2] / np.where(w[:, 1] > 0, w[:, 1], 1.0)
     v1, v2, v3 = V[:, :, 2], V[:, :, 1], V[:, :, 0]
@@ -472,6 +473,40 @@ def reprojection_rms(
     cnt = m.sum(axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.sqrt(sq.sum(axis=1) / cnt)
+
+
+@_quiet
+def transfer_rms(
+    R_c0_c: FloatArray,
+    p_c0_c: FloatArray,
+    x0: FloatArray,
+    x: FloatArray,
+    mask: BoolArray,
+    n_c0: FloatArray,
+    d0: float,
+    focal_px: tuple[float, float] = (1.0, 1.0),
+) -> FloatArray:
+    """:func:`reprojection_rms` of the reference points ``X0 = d0 x0 / (n_c0^T x0)``, from ``x0``.
+
+    The depth scale cancels in the projection: ``pi(R^T (X0 - p)) = pi(H x0)`` with the
+    homography of the pose ``H = R^T (d0 I - p n_c0^T)`` (MASKS eq. (5.20)), so the reference
+    points need not be back-projected and gathered in 3-D. ``x0, x`` are ``(F, N, 2)``
+    normalized, ``mask`` ``(F, N)``; returns ``(F,)`` (px when ``focal_px = (fx, fy)``).
+    """
+    n = np.asarray(n_c0, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    H = np.swapaxes(R_c0_c, 1, 2) @ (d0 * np.eye(3) - p_c0_c[:, :, None] * n[None, None, :])
+    u0, v0 = x0[..., 0], x0[..., 1]
+    h = H[..., None]  # (F, 3, 3, 1): broadcasts against (F, N)
+    X = h[:, 0, 0] * u0 + h[:, 0, 1] * v0 + h[:, 0, 2]
+    Y = h[:, 1, 0] * u0 + h[:, 1, 1] * v0 + h[:, 1, 2]
+    iZ = 1.0 / (h[:, 2, 0] * u0 + h[:, 2, 1] * v0 + h[:, 2, 2])
+    ru = focal_px[0] * (X * iZ - x[..., 0])
+    rv = focal_px[1] * (Y * iZ - x[..., 1])
+    sq = ru * ru + rv * rv
+    m = mask & np.isfinite(sq)
+    cnt = m.sum(axis=1)
+    return np.sqrt(np.where(m, sq, 0.0).sum(axis=1) / cnt)
 
 
 @_quiet
@@ -647,4 +682,5 @@ __all__ = [
     "refine_pose",
     "reprojection_residuals",
     "reprojection_rms",
+    "transfer_rms",
 ]

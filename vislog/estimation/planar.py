@@ -18,7 +18,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -99,20 +99,77 @@ class FrameStack:
         )
 
 
-def stack_tracks(tracks: TrackLog, reference: Reference) -> FrameStack:
+def with_velocities(tracks: TrackLog) -> TrackLog:
+    """``tracks`` with image velocities: its own, or computed from the tracks
+    (:func:`vislog.estimation.flow.velocities_from_tracks`, over the whole log)."""
+    if tracks.has_velocities:
+        return tracks
+    du, dv = velocities_from_tracks(
+        tracks.t_ns, tracks.frame, tracks.feature_id, tracks.u_px, tracks.v_px
+    )
+    return replace(tracks, du_pxps=du, dv_pxps=dv)
+
+
+def _in_frame_order(tracks: TrackLog) -> bool:
+    """Observations sorted by ``(frame, feature_id)`` (the readers' order)."""
+    d_fr = np.diff(tracks.frame)
+    return bool(np.all((d_fr > 0) | ((d_fr == 0) & (np.diff(tracks.feature_id) >= 0))))
+
+
+def sort_tracks(tracks: TrackLog) -> TrackLog:
+    """``tracks`` sorted by ``(frame, feature_id)`` (itself when already in that order)."""
+    if _in_frame_order(tracks):
+        return tracks
+    order = np.lexsort((tracks.feature_id, tracks.frame))
+
+    def take(a: FloatArray | None) -> FloatArray | None:
+        return None if a is None else a[order]
+
+    return TrackLog(
+        t_ns=tracks.t_ns[order],
+        frame=tracks.frame[order],
+        feature_id=tracks.feature_id[order],
+        u_px=tracks.u_px[order],
+        v_px=tracks.v_px[order],
+        du_pxps=take(tracks.du_pxps),
+        dv_pxps=take(tracks.dv_pxps),
+    )
+
+
+def frame_starts(frame: IntArray) -> IntArray:
+    """Index of each frame's first observation in frame-sorted ``frame``, then ``K``; ``(F + 1,)``."""
+    K = frame.shape[0]
+    if K == 0:
+        return np.zeros(1, dtype=np.int64)
+    return np.concatenate([[0], np.flatnonzero(frame[1:] != frame[:-1]) + 1, [K]])
+
+
+def slice_tracks(tracks: TrackLog, start: int, stop: int) -> TrackLog:
+    """Observations ``start:stop`` of ``tracks`` (views, no copies)."""
+    s = slice(start, stop)
+    return TrackLog(
+        t_ns=tracks.t_ns[s],
+        frame=tracks.frame[s],
+        feature_id=tracks.feature_id[s],
+        u_px=tracks.u_px[s],
+        v_px=tracks.v_px[s],
+        du_pxps=None if tracks.du_pxps is None else tracks.du_pxps[s],
+        dv_pxps=None if tracks.dv_pxps is None else tracks.dv_pxps[s],
+    )
+
+
+def stack_tracks(tracks: TrackLog, reference: Reference, *, width: int = 0) -> FrameStack:
     """Stack a long-format track log into per-frame arrays matched to the reference by id.
 
     Observations of ids that are not in the reference are dropped; when the log has no image
-    velocities they are computed from the tracks (:mod:`vislog.estimation.flow`).
+    velocities they are computed from the tracks (:mod:`vislog.estimation.flow`). ``width``
+    pads the feature axis to at least that many columns (:func:`estimate_tracks` passes the
+    whole log's, so that its chunks are slices of the whole log's stack).
     """
     K = tracks.n_observations
-    if tracks.has_velocities:
-        assert tracks.du_pxps is not None and tracks.dv_pxps is not None
-        du, dv = tracks.du_pxps, tracks.dv_pxps
-    else:
-        du, dv = velocities_from_tracks(
-            tracks.t_ns, tracks.frame, tracks.feature_id, tracks.u_px, tracks.v_px
-        )
+    tracks = with_velocities(tracks)
+    assert tracks.du_pxps is not None and tracks.dv_pxps is not None
+    du, dv = tracks.du_pxps, tracks.dv_pxps
     ref_ids = reference.feature_ids
     order_ref = np.argsort(ref_ids, kind="stable")
     ref_sorted = ref_ids[order_ref]
@@ -141,7 +198,7 @@ def stack_tracks(tracks: TrackLog, reference: Reference) -> FrameStack:
         return a if order is None else a[order]
 
     F = frames.size
-    N = int(counts.max()) if F else 0
+    N = max(int(counts.max()) if F else 0, int(width))
     dup_obs = np.zeros(K, dtype=bool)
     if K > 1:
         same = (fr[1:] == fr[:-1]) & (ids_o[1:] == ids_o[:-1])
@@ -321,9 +378,7 @@ def estimate_stack(
     pose_code = est.status.copy()
     pose_code[stack.duplicate] = Code.DUPLICATE_IDS
     pose_ok = usable(pose_code)
-    X0_ref = discrete.reference_points_3d(x0_ref, n_c0, d0)  # (M, 3), once per reference
-    X0 = np.concatenate([X0_ref, np.full((1, 3), np.nan)])[stack.ref_index]
-    rms = discrete.reprojection_rms(est.R, est.p, X0, x, mask, focal)
+    rms = discrete.transfer_rms(est.R, est.p, x0, x, mask, n_c0, d0, focal)
     rms[~pose_ok] = np.nan
     # Differential: velocities at the same points (those with finite velocities).
     xdot = camera.normalized_velocity_from_pixel(stack.uv_px, stack.duv_pxps)
@@ -523,13 +578,19 @@ def estimate_tracks(
     progress : callable, optional
         Called as ``progress(done_frames, total_frames)`` after each chunk, in order.
     """
-    stack = stack_tracks(tracks, reference)
-    F = len(stack)
+    # Velocities (from the whole log's tracks when it has none) and frame order first; each
+    # worker then stacks its own chunk of frames (a slice of the observations), padded to the
+    # whole log's width: the chunks are exactly slices of the whole log's stack.
+    tracks = sort_tracks(with_velocities(tracks))
+    bounds = frame_starts(tracks.frame)
+    F = bounds.size - 1
+    width = int(np.diff(bounds).max()) if F else 0
     starts = list(range(0, max(F, 1), chunk_frames))
 
     def run(i: int) -> FrameEstimates:
-        start = starts[i]
-        chunk = stack.slice(start, min(start + chunk_frames, F))
+        f0, f1 = starts[i], min(starts[i] + chunk_frames, F)
+        part = slice_tracks(tracks, int(bounds[f0]), int(bounds[f1])) if F else tracks
+        chunk = stack_tracks(part, reference, width=width)
         rng = chunk_rng(seed, i) if robust else None
         return estimate_stack(
             chunk,

@@ -1,0 +1,91 @@
+"""The closed-form 3×3 symmetric eigen-solver against LAPACK (``np.linalg.eigh``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vislog.estimation._linalg import sym3_eigh
+
+EPS = np.finfo(float).eps
+
+
+def _rotations(rng: np.random.Generator, F: int) -> np.ndarray:
+    Q, _ = np.linalg.qr(rng.normal(size=(F, 3, 3)))
+    return Q
+
+
+def _from_spectrum(Q: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    return Q @ (lam[:, :, None] * np.swapaxes(Q, 1, 2))
+
+
+def _check(S: np.ndarray, tol_eps: float = 16.0) -> None:
+    """Eigen-pairs are accurate, orthonormal and ascending; eigenvalues agree with LAPACK."""
+    ev, V = sym3_eigh(S)
+    ev_ref, _ = np.linalg.eigh(S)
+    scale = np.abs(S).max(axis=(1, 2))[:, None]
+    scale = np.where(scale > 0, scale, 1.0)
+    resid = np.abs(S @ V - V * ev[:, None, :]).max(axis=1)
+    assert np.all(resid <= tol_eps * EPS * scale)
+    orth = np.swapaxes(V, 1, 2) @ V - np.eye(3)
+    assert np.abs(orth).max() <= tol_eps * EPS
+    assert np.all(np.diff(ev, axis=1) >= -tol_eps * EPS * scale)
+    assert np.all(np.abs(ev - ev_ref) <= tol_eps * EPS * scale)
+
+
+def test_random_symmetric_matrices() -> None:
+    rng = np.random.default_rng(7)
+    A = rng.normal(size=(20000, 3, 3))
+    _check(A + np.swapaxes(A, 1, 2))
+
+
+@pytest.mark.parametrize("gap", [1e-2, 1e-5, 1e-8, 1e-11, 1e-14, 0.0])
+@pytest.mark.parametrize("third", [3.0, -1.0])
+def test_nearly_repeated_pairs(gap: float, third: float) -> None:
+    """A pair at 1 (gap apart) and one eigenvalue above or below it: both orderings of det."""
+    rng = np.random.default_rng(11)
+    F = 4000
+    lam = np.stack([np.ones(F), np.full(F, 1.0 + gap), np.full(F, third)], axis=1)
+    _check(_from_spectrum(_rotations(rng, F), lam))
+
+
+def test_nearly_triple_and_exactly_scalar() -> None:
+    rng = np.random.default_rng(3)
+    F = 2000
+    lam = 1.0 + np.array([0.0, 1e-7, 2e-7]) * np.ones((F, 1))
+    _check(_from_spectrum(_rotations(rng, F), lam))
+    ev, V = sym3_eigh(np.broadcast_to(2.5 * np.eye(3), (5, 3, 3)).copy())
+    np.testing.assert_array_equal(ev, 2.5)
+    np.testing.assert_array_equal(V, np.broadcast_to(np.eye(3), (5, 3, 3)))
+    ev, V = sym3_eigh(np.zeros((4, 3, 3)))
+    np.testing.assert_array_equal(ev, 0.0)
+    np.testing.assert_array_equal(V, np.broadcast_to(np.eye(3), (4, 3, 3)))
+
+
+@pytest.mark.parametrize("scale", [1e-150, 1e-8, 1e8, 1e150])
+def test_scale_invariant(scale: float) -> None:
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(3000, 3, 3))
+    _check(scale * (A + np.swapaxes(A, 1, 2)))
+
+
+def test_diagonal_and_rank_deficient() -> None:
+    diag = np.array([[1.0, 2.0, 3.0], [3.0, 1.0, 1.0], [0.0, 0.0, 5.0], [-2.0, 0.0, 2.0]])
+    S = np.zeros((4, 3, 3))
+    S[:, [0, 1, 2], [0, 1, 2]] = diag
+    _check(S)
+    rng = np.random.default_rng(9)
+    u = rng.normal(size=(1000, 3))
+    _check(u[:, :, None] * u[:, None, :])  # rank one: eigenvalues 0, 0, |u|²
+
+
+def test_reads_only_the_upper_triangle_and_propagates_nan() -> None:
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(100, 3, 3))
+    S = A + np.swapaxes(A, 1, 2)
+    T = np.triu(S)
+    np.testing.assert_array_equal(sym3_eigh(T)[0], sym3_eigh(S)[0])
+    S[0, 0, 1] = S[0, 1, 0] = np.nan
+    ev, V = sym3_eigh(S)
+    assert np.isnan(ev[0]).all() and not np.isfinite(V[0]).all()
+    assert np.isfinite(ev[1:]).all() and np.isfinite(V[1:]).all()
