@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, TypeVar, cast
 
 import numpy as np
@@ -134,6 +135,33 @@ def safe_sqrt(a: FloatArray) -> FloatArray:
     return np.sqrt(np.maximum(a, 0.0))
 
 
+def monomials(x: FloatArray, y: FloatArray) -> FloatArray:
+    """``(x², xy, x, y², y, 1)`` of each point: ``(F, N)`` in, ``(F, N, 6)`` out.
+
+    The distinct entries of ``q q^T`` for ``q = (x, y, 1)``; :func:`moments_from_rows` turns
+    weighted sums of them into 3×3 moment matrices.
+    """
+    F, N = x.shape
+    P = np.empty((F, N, 6))
+    np.multiply(x, x, out=P[..., 0])
+    np.multiply(x, y, out=P[..., 1])
+    P[..., 2] = x
+    np.multiply(y, y, out=P[..., 3])
+    P[..., 4] = y
+    P[..., 5] = 1.0
+    return P
+
+
+#: Where each entry of ``q q^T`` (row-major) sits in :func:`monomials`.
+_QQ_INDEX = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])
+
+
+def moments_from_rows(sums: FloatArray) -> FloatArray:
+    """Weighted monomial sums ``(F, R, 6)`` (``weights @ monomials``) -> ``(F, R, 3, 3)`` matrices."""
+    F, R, _ = sums.shape
+    return sums[:, :, _QQ_INDEX].reshape(F, R, 3, 3)
+
+
 def point_moments(
     w: FloatArray, a: FloatArray, b: FloatArray, x: FloatArray, y: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -150,22 +178,65 @@ def point_moments(
     Wt[:, 1] = w * a
     Wt[:, 2] = w * b
     Wt[:, 3] = w * (a * a + b * b)
-    P = np.empty((F, N, 6))
-    P[..., 0] = x * x
-    P[..., 1] = x * y
-    P[..., 2] = x
-    P[..., 3] = y * y
-    P[..., 4] = y
-    P[..., 5] = 1.0
-    m = Wt @ P  # (F, 4, 6)
-    Q = np.empty((F, 4, 3, 3))
-    Q[..., 0, 0] = m[..., 0]
-    Q[..., 0, 1] = Q[..., 1, 0] = m[..., 1]
-    Q[..., 0, 2] = Q[..., 2, 0] = m[..., 2]
-    Q[..., 1, 1] = m[..., 3]
-    Q[..., 1, 2] = Q[..., 2, 1] = m[..., 4]
-    Q[..., 2, 2] = m[..., 5]
+    Q = moments_from_rows(Wt @ monomials(x, y))
     return Q[:, 0], Q[:, 1], Q[:, 2], Q[:, 3]
+
+
+@dataclass(frozen=True, slots=True)
+class CurrentPoints:
+    """The current image's points of a stack of frames, Hartley-normalized, with their moments.
+
+    Both planar estimators start from these (the discrete one with the reference points, the
+    differential one with the image velocities); :func:`vislog.estimation.planar.estimate_stack`
+    computes them once for both when they use the same points.
+
+    Attributes
+    ----------
+    mask : (F, N) bool
+        The points used (finite).
+    w : (F, N)
+        ``mask`` as 0/1 weights; ``count`` ``(F,)`` their sums (at least 1).
+    u, v : (F, N)
+        Normalized coordinates ``k (x - c)`` (mean distance √2 from the origin).
+    c : (F, 2), k : (F,)
+        Centroid and scale of the normalization (:func:`similarity_matrix`).
+    P : (F, N, 6)
+        :func:`monomials` of ``(u, v)``.
+    Q1 : (F, 3, 3)
+        ``sum_j w_j q_j q_j^T`` with ``q = (u, v, 1)``.
+    spread : (F,)
+        :func:`spread_ratio_uv` of ``(u, v)`` (0 for collinear points), from ``Q1``.
+    """
+
+    mask: BoolArray
+    w: FloatArray
+    count: FloatArray
+    u: FloatArray
+    v: FloatArray
+    c: FloatArray
+    k: FloatArray
+    P: FloatArray
+    Q1: FloatArray
+    spread: FloatArray
+
+
+def current_points(x: FloatArray, mask: BoolArray) -> CurrentPoints:
+    """:class:`CurrentPoints` of normalized points ``x`` ``(F, N, 2)`` under ``mask`` ``(F, N)``.
+
+    ``x`` must be finite where ``mask`` is set; other entries are ignored.
+    """
+    m = np.asarray(mask, dtype=bool)
+    xs = x if m.all() else np.where(m[..., None], x, 0.0)
+    w = m.astype(np.float64)
+    count = np.maximum(w.sum(axis=1), 1.0)
+    u, v, c, k = hartley_uv(
+        np.ascontiguousarray(xs[..., 0]), np.ascontiguousarray(xs[..., 1]), w, count
+    )
+    P = monomials(u, v)
+    sums = w[:, None, :] @ P  # (F, 1, 6)
+    Q1 = moments_from_rows(sums)[:, 0]
+    spread = _spread_from_sums(sums[:, 0, 0], sums[:, 0, 3], sums[:, 0, 1])
+    return CurrentPoints(m, w, count, u, v, c, k, P, Q1, spread)
 
 
 def inv3(M: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -238,7 +309,7 @@ def matvec(M: FloatArray, v: FloatArray) -> FloatArray:
 def hartley_uv(
     u: FloatArray, v: FloatArray, w: FloatArray, n: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """:func:`hartley_normalization` on separate, contiguous coordinate arrays ``(F, N)``.
+    """Hartley normalization of separate, contiguous coordinate arrays ``(F, N)``.
 
     ``w`` holds the 0/1 weights and ``n`` their per-frame sums (at least 1); masked entries of
     ``u, v`` must be finite (they are ignored). Returns ``un, vn, c (F, 2), k (F,)``.
@@ -247,7 +318,8 @@ def hartley_uv(
     cv = np.einsum("fn,fn->f", w, v) / n
     du = u - cu[:, None]
     dv = v - cv[:, None]
-    mean = np.einsum("fn,fn->f", w, np.hypot(du, dv)) / n
+    # sqrt(du² + dv²) rather than np.hypot (2× slower): normalized coordinates cannot overflow.
+    mean = np.einsum("fn,fn->f", w, np.sqrt(du * du + dv * dv)) / n
     k = np.sqrt(2.0) / np.where(mean > 1e-300, mean, 1.0)
     du *= k[:, None]
     dv *= k[:, None]
@@ -255,10 +327,14 @@ def hartley_uv(
 
 
 def spread_ratio_uv(un: FloatArray, vn: FloatArray, w: FloatArray) -> FloatArray:
-    """:func:`spread_ratio` on separate coordinate arrays ``(F, N)``."""
+    """Smallest over largest eigenvalue of the weighted 2×2 scatter of centred points ``(F, N)``."""
     sxx = np.einsum("fn,fn,fn->f", w, un, un)
     syy = np.einsum("fn,fn,fn->f", w, vn, vn)
     sxy = np.einsum("fn,fn,fn->f", w, un, vn)
+    return _spread_from_sums(sxx, syy, sxy)
+
+
+def _spread_from_sums(sxx: FloatArray, syy: FloatArray, sxy: FloatArray) -> FloatArray:
     half_tr = 0.5 * (sxx + syy)
     rad = np.sqrt(0.25 * (sxx - syy) ** 2 + sxy * sxy)
     lo = half_tr - rad

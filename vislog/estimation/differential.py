@@ -30,16 +30,16 @@ from vislog.estimation._linalg import (
     COLLINEAR_TOL,
     RANK_TOL,
     SCHUR_MIN_EIG,
+    CurrentPoints,
     cross_rows,
-    hartley_uv,
+    current_points,
     inv3,
     matvec,
+    moments_from_rows,
     norm_last,
-    point_moments,
     safe_sqrt,
     similarity_inverse,
     similarity_matrix,
-    spread_ratio_uv,
     sym3_eigh,
 )
 from vislog.estimation._linalg import quiet as _quiet
@@ -132,7 +132,7 @@ def estimate_continuous_homography(
 
 
 def _continuous_homography(
-    x: FloatArray, xdot: FloatArray, mask: BoolArray | None
+    x: FloatArray, xdot: FloatArray, mask: BoolArray | None, current: CurrentPoints | None = None
 ) -> tuple[FloatArray, NDArray[np.int8], FloatArray, tuple[FloatArray, FloatArray], FloatArray]:
     """:func:`estimate_continuous_homography` plus ``eigh(B + B^T)`` and the mean point."""
     x = np.asarray(x, dtype=np.float64)
@@ -151,26 +151,27 @@ def _continuous_homography(
     few = count < MIN_POINTS
     status[few & dropped] = Code.NONFINITE
     status[few & ~dropped] = Code.TOO_FEW_POINTS
-    w = m.astype(np.float64)
-    if m.all():
-        xs, xd = x, xdot
-    else:
-        xs = np.where(m[..., None], x, 0.0)
-        xd = np.where(m[..., None], xdot, 0.0)
-    n_w = np.maximum(w.sum(axis=1), 1.0)
-    a, b, c, k = hartley_uv(
-        np.ascontiguousarray(xs[..., 0]), np.ascontiguousarray(xs[..., 1]), w, n_w
-    )
+    cur = current if current is not None and np.array_equal(current.mask, m) else None
+    if cur is None:
+        cur = current_points(x, m)
+    w, a, b, c, k = cur.w, cur.u, cur.v, cur.c, cur.k
+    xd = xdot if m.all() else np.where(m[..., None], xdot, 0.0)
     ad = xd[..., 0] * k[:, None]
     bd = xd[..., 1] * k[:, None]
-    Q1, Qa, Qb, Qr = point_moments(w, a, b, a, b)
-    # Right-hand side C^T y with y_j = (ḃ, -ȧ): blocks (-Σȧq, -Σḃq, Σ(aȧ + bḃ)q).
-    V = np.empty((F, 3, N))
-    V[:, 0] = -w * ad
-    V[:, 1] = -w * bd
-    V[:, 2] = w * (a * ad + b * bd)
-    qm = np.stack([a, b, np.ones_like(a)], axis=2)
-    G = V @ qm  # (F, 3, 3): row i is block i of g
+    # One matmul with the monomials of q = (a, b, 1): the moment matrices Qa, Qb, Qr (weights
+    # w a, w b, w (a² + b²); Q1 is the current points') and the right-hand side C^T y with
+    # y_j = (ḃ, -ȧ), whose blocks are (-Σȧq, -Σḃq, Σ(aȧ + bḃ)q).
+    Wt = np.empty((F, 6, N))
+    np.multiply(w, a, out=Wt[:, 0])
+    np.multiply(w, b, out=Wt[:, 1])
+    Wt[:, 2] = w * (a * a + b * b)
+    Wt[:, 3] = -w * ad
+    Wt[:, 4] = -w * bd
+    Wt[:, 5] = w * (a * ad + b * bd)
+    sums = Wt @ cur.P  # (F, 6, 6)
+    Qw = moments_from_rows(sums[:, :3])
+    Q1, Qa, Qb, Qr = cur.Q1, Qw[:, 0], Qw[:, 1], Qw[:, 2]
+    G = sums[:, 3:][:, :, [2, 4, 5]]  # (F, 3, 3): row i is block i of g (q = P's a, b, 1)
     tr = 2.0 * np.trace(Q1, axis1=1, axis2=2) + np.trace(Qr, axis1=1, axis2=2)
     sc = np.where(tr > 0, tr, 1.0)
     Q1, Qa, Qb, Qr = (Q / sc[:, None, None] for Q in (Q1, Qa, Qb, Qr))
@@ -202,7 +203,7 @@ def _continuous_homography(
     hard = np.flatnonzero(cond < SCHUR_MIN_EIG)
     if hard.size:
         Bn[hard] = _solve_full(a[hard], b[hard], ad[hard], bd[hard], w[hard])
-    collinear = spread_ratio_uv(a, b, w) < COLLINEAR_TOL
+    collinear = cur.spread < COLLINEAR_TOL
     cond = np.where(collinear, 0.0, cond)
     status[(status == Code.OK) & ((cond < RANK_TOL) | collinear)] = Code.DEGENERATE
     # Back to the original coordinates: B = T^-1 B̃ T.
@@ -312,6 +313,7 @@ def estimate_velocity_planar(
     mask: BoolArray | None = None,
     *,
     n_prior: FloatArray | None = None,
+    current: CurrentPoints | None = None,
 ) -> PlanarVelocityEstimate:
     """The paper's differential planar estimator with disambiguation by a known normal.
 
@@ -325,9 +327,12 @@ def estimate_velocity_planar(
         (``R_c0_c^T n_c0``) or from a known attitude alone (``R_w_c^T n_w``). The candidate with
         the smaller ``||n - n_prior||`` is chosen. Without it, the candidate whose normal is
         closer to the optical axis is chosen (and the scores are NaN).
+    current : CurrentPoints, optional
+        :func:`~vislog.estimation._linalg.current_points` of ``x`` under the points used, if
+        already computed (ignored when its mask differs).
     """
     x = np.asarray(x, dtype=np.float64)
-    B, status, cond, eig, xm = _continuous_homography(x, xdot, mask)
+    B, status, cond, eig, xm = _continuous_homography(x, xdot, mask, current)
     F = B.shape[0]
     omegas, vds, ns, no_t = decompose_continuous_homography(B, xm, eig)
     status = status.copy()

@@ -29,12 +29,14 @@ from vislog.estimation._linalg import (
     COLLINEAR_TOL,
     RANK_TOL,
     SCHUR_MIN_EIG,
+    CurrentPoints,
     cross3,
+    current_points,
     hartley_uv,
     inv3,
     matvec,
+    moments_from_rows,
     norm_last,
-    point_moments,
     safe_sqrt,
     similarity_inverse,
     similarity_matrix,
@@ -177,28 +179,31 @@ def estimate_homography(
 
 
 def _homography(
-    x: FloatArray, x0: FloatArray, mask: BoolArray | None
+    x: FloatArray, x0: FloatArray, mask: BoolArray | None, current: CurrentPoints | None = None
 ) -> tuple[FloatArray, NDArray[np.int8], FloatArray, FloatArray, FloatArray, FloatArray]:
     """:func:`estimate_homography` plus the eigen-decomposition of ``A^T A`` and the mean point."""
     x, x0, m, status = _prepare(x, x0, mask)
-    F = x.shape[0]
-    w = m.astype(np.float64)
-    n = np.maximum(w.sum(axis=1), 1.0)
-    un, vn, c, k = hartley_uv(
-        np.ascontiguousarray(x[..., 0]), np.ascontiguousarray(x[..., 1]), w, n
-    )
+    F, N, _ = x.shape
+    cur = current if current is not None and np.array_equal(current.mask, m) else None
+    if cur is None:
+        cur = current_points(x, m)
+    w, n, c, k = cur.w, cur.count, cur.c, cur.k
     u0n, v0n, c0, k0 = hartley_uv(
         np.ascontiguousarray(x0[..., 0]), np.ascontiguousarray(x0[..., 1]), w, n
     )
-    Q1, Qa, Qb, Qr = point_moments(w, u0n, v0n, un, vn)
+    # Moments of the current points q weighted by w times (u0, v0, u0² + v0²): one matmul.
+    Wt = np.empty((F, 3, N))
+    np.multiply(w, u0n, out=Wt[:, 0])
+    np.multiply(w, v0n, out=Wt[:, 1])
+    Wt[:, 2] = w * (u0n * u0n + v0n * v0n)
+    Qw = moments_from_rows(Wt @ cur.P)
+    Q1, Qa, Qb, Qr = cur.Q1, Qw[:, 0], Qw[:, 1], Qw[:, 2]
     tr = 2.0 * np.trace(Q1, axis1=1, axis2=2) + np.trace(Qr, axis1=1, axis2=2)
     sc = np.where(tr > 0, tr, 1.0)[:, None, None]
     Q1, Qa, Qb, Qr = Q1 / sc, Qa / sc, Qb / sc, Qr / sc
     eye = np.eye(3)
     # Collinear points (in either image) leave the DLT rank deficient.
-    collinear = (spread_ratio_uv(un, vn, w) < COLLINEAR_TOL) | (
-        spread_ratio_uv(u0n, v0n, w) < COLLINEAR_TOL
-    )
+    collinear = (cur.spread < COLLINEAR_TOL) | (spread_ratio_uv(u0n, v0n, w) < COLLINEAR_TOL)
     lam = np.zeros(F)
     cond = np.full(F, np.nan)
     h = np.zeros((F, 9))
@@ -397,6 +402,7 @@ def estimate_pose_linear(
     *,
     n_c0: FloatArray | None = None,
     d0: float = 1.0,
+    current: CurrentPoints | None = None,
 ) -> DiscreteEstimate:
     """The paper's linear discrete estimator: DLT, decomposition, disambiguation, metric scale.
 
@@ -410,6 +416,9 @@ def estimate_pose_linear(
         Unit pad normal in the reference camera frame (default ``(0, 0, 1)``).
     d0 : float
         Distance of the reference camera to the pad plane, m.
+    current : CurrentPoints, optional
+        :func:`~vislog.estimation._linalg.current_points` of ``x`` under the valid
+        correspondences, if already computed (ignored when its mask differs).
 
     Returns
     -------
@@ -419,7 +428,7 @@ def estimate_pose_linear(
     """
     n_ref = np.array([0.0, 0.0, 1.0]) if n_c0 is None else np.asarray(n_c0, dtype=np.float64)
     n_ref = n_ref / np.linalg.norm(n_ref)
-    A, status, cond, ev_A, V_A, xm = _homography(x, x0, mask)
+    A, status, cond, ev_A, V_A, xm = _homography(x, x0, mask, current)
     Rs, pds, ns, at_ref = decompose_homography(A, xm, (ev_A, V_A))
     Af = np.where(np.isfinite(A), A, 0.0)
     detA = np.einsum("fi,fi->f", Af[:, 0], cross3(Af[:, 1], Af[:, 2]))

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from vislog.data import Reference, TrackLog
 from vislog.estimation import differential, discrete
-from vislog.estimation._linalg import cross3
+from vislog.estimation._linalg import cross3, current_points
 from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.flow import velocities_from_tracks
 from vislog.estimation.status import Code, status_names, usable
@@ -372,7 +372,10 @@ def estimate_stack(
         thr = robust_threshold_px / np.sqrt(camera.fx * camera.fy)
         inl = ransac_homography_inliers(x, x0, mask, threshold=thr, rng=gen)
         mask = mask & inl
-    est = discrete.estimate_pose_linear(x, x0, mask, n_c0=n_c0, d0=d0)
+    # Normalized current points and their moments: computed once, used by both estimators
+    # (the differential one recomputes them if some points lack velocities).
+    cur = current_points(x, mask)
+    est = discrete.estimate_pose_linear(x, x0, mask, n_c0=n_c0, d0=d0, current=cur)
     if refine:
         est = discrete.refine_pose(est, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal)
     pose_code = est.status.copy()
@@ -387,7 +390,7 @@ def estimate_stack(
     n_prior = est.n if refine else np.einsum("fji,j->fi", est.R, n_c0)
     vel_code: NDArray[np.int8]
     if velocity_method == "planar":
-        vel = differential.estimate_velocity_planar(x, xdot, vmask, n_prior=n_prior)
+        vel = differential.estimate_velocity_planar(x, xdot, vmask, n_prior=n_prior, current=cur)
         omega_c = vel.omega
         v_c = vel.v_over_d * est.d[:, None]
         vel_code = vel.status.copy()
