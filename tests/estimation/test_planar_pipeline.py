@@ -7,7 +7,7 @@ import pytest
 
 from vislog.data import Reference, TrackLog
 from vislog.estimation.flow import velocities_from_tracks
-from vislog.estimation.planar import COLUMNS, estimate_tracks, stack_tracks
+from vislog.estimation.planar import COLUMNS, estimate_tracks, reference_rows, stack_tracks
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import angle_between_rotations, matrix_from_quat_wxyz
 from vislog.testing import synthetic_flight
@@ -293,3 +293,25 @@ def test_streamed_mcap_tracks_equal_the_whole_decode(tmp_path) -> None:
     assert whole.tracks is not None
     for name in ("t_ns", "frame", "feature_id", "u_px", "v_px", "du_pxps", "dv_pxps"):
         np.testing.assert_array_equal(getattr(joined, name), getattr(whole.tracks, name))
+
+
+@pytest.mark.parametrize(
+    "ref_ids",
+    [
+        [3, 0, 7, 1],  # small ids: the lookup table
+        [10**9, 5, -4, 77],  # large and negative ids: the binary search
+        [2, 5, 2, 9],  # a repeated id: its first row
+        [],
+    ],
+)
+def test_reference_rows_matches_a_dictionary(ref_ids: list[int]) -> None:
+    rng = np.random.default_rng(4)
+    ids = np.concatenate([np.asarray(ref_ids, dtype=np.int64), rng.integers(-10, 12, 200)])
+    ids = np.concatenate([ids, [10**9, 10**12, -(10**12)]])
+    first: dict[int, int] = {}
+    for row, i in enumerate(ref_ids):
+        first.setdefault(i, row)
+    want = np.array([first.get(int(i), -1) for i in ids])
+    got = reference_rows(np.asarray(ref_ids, dtype=np.int64), ids)
+    np.testing.assert_array_equal(got, want)
+    assert got.dtype == np.int64

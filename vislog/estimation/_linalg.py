@@ -286,19 +286,44 @@ def sym3_eigvals(S: FloatArray) -> FloatArray:
     return np.stack([e3, e2, e1], axis=1)
 
 
-def sym3_null_vector(S: FloatArray) -> FloatArray:
+def sym3_null_vector(S: FloatArray, shift: FloatArray | None = None) -> FloatArray:
     """Unit vector spanning the (near-)null space of a rank-2 symmetric ``(F, 3, 3)`` stack.
 
-    The adjugate of a rank-2 symmetric matrix is ``c v v^T`` with ``v`` its null vector; the
-    largest column is taken, then sharpened by one power step with the adjugate.
+    Of ``S - shift I`` when ``shift`` ``(F,)`` is given (an eigenvalue of ``S``: its
+    eigenvector). The adjugate of a rank-2 symmetric matrix is ``c v v^T`` with ``v`` its null
+    vector; the largest column is taken, then sharpened by one power step with the adjugate.
+    Only the upper triangle of ``S`` is read (elementwise, per component).
     """
-    adj = adjugate3(S)
-    norms = np.einsum("fij,fij->fj", adj, adj)
-    k = np.argmax(norms, axis=1)
-    v = np.take_along_axis(adj, k[:, None, None], axis=2)[..., 0]
-    v = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-300)
-    v = (adj @ v[..., None])[..., 0]
-    return v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-300)
+    s00, s01, s02 = S[:, 0, 0], S[:, 0, 1], S[:, 0, 2]
+    s11, s12, s22 = S[:, 1, 1], S[:, 1, 2], S[:, 2, 2]
+    if shift is not None:
+        s00, s11, s22 = s00 - shift, s11 - shift, s22 - shift
+    a00, a01, a02 = s11 * s22 - s12 * s12, s02 * s12 - s01 * s22, s01 * s12 - s02 * s11
+    a11, a12, a22 = s00 * s22 - s02 * s02, s01 * s02 - s00 * s12, s00 * s11 - s01 * s01
+    n0 = a00 * a00 + a01 * a01 + a02 * a02
+    n1 = a01 * a01 + a11 * a11 + a12 * a12
+    n2 = a02 * a02 + a12 * a12 + a22 * a22
+    k = n1 > n0
+    v0, v1, v2, nv = (
+        np.where(k, a01, a00),
+        np.where(k, a11, a01),
+        np.where(k, a12, a02),
+        np.maximum(n0, n1),
+    )
+    k = n2 > nv
+    v0, v1, v2, nv = (
+        np.where(k, a02, v0),
+        np.where(k, a12, v1),
+        np.where(k, a22, v2),
+        np.maximum(nv, n2),
+    )
+    inv = 1.0 / np.maximum(np.sqrt(nv), 1e-300)
+    v0, v1, v2 = v0 * inv, v1 * inv, v2 * inv
+    out = np.empty((S.shape[0], 3))
+    out[:, 0] = a00 * v0 + a01 * v1 + a02 * v2
+    out[:, 1] = a01 * v0 + a11 * v1 + a12 * v2
+    out[:, 2] = a02 * v0 + a12 * v1 + a22 * v2
+    return out / np.maximum(norm_last(out), 1e-300)[:, None]
 
 
 def matvec(M: FloatArray, v: FloatArray) -> FloatArray:

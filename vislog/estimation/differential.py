@@ -31,6 +31,7 @@ from vislog.estimation._linalg import (
     RANK_TOL,
     SCHUR_MIN_EIG,
     CurrentPoints,
+    cross3,
     cross_rows,
     current_points,
     inv3,
@@ -289,14 +290,15 @@ def decompose_continuous_homography(
     omegas = np.empty((F, 2, 3))
     vds = np.empty((F, 2, 3))
     ns = np.empty((F, 2, 3))
+    # ω̂ = skew part of B - ṽ ñ^T, and vee(a b^T) = -(a × b) / 2.
+    omega_B = vee(Bf)
     for kidx, (vv, nn) in enumerate(((vt, nt), (nt, vt))):
-        W = Bf - vv[:, :, None] * nn[:, None, :]
         norm_n = norm_last(nn)
         safe = np.where(norm_n > 0, norm_n, 1.0)[:, None]
         n = nn / safe
         vd = vv * safe
         side = np.where(np.einsum("fi,fi->f", n, x_mean) < 0, -1.0, 1.0)[:, None]
-        omegas[:, kidx] = vee(W)
+        omegas[:, kidx] = omega_B + 0.5 * cross3(vv, nn)
         ns[:, kidx] = n * side
         vds[:, kidx] = vd * side
     if np.any(no_t):

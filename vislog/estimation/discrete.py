@@ -116,10 +116,17 @@ class DiscreteEstimate:
 def _prepare(
     x: FloatArray, x0: FloatArray, mask: BoolArray | None
 ) -> tuple[FloatArray, FloatArray, BoolArray, NDArray[np.int8]]:
+    """Validate; drop non-finite points; zero the masked-out ones; statuses of too few points.
+
+    ``x0`` may be ``(N, 2)``: one set of reference points shared by all frames. It is returned
+    as is when every point of every frame is used, else broadcast to ``(F, N, 2)``.
+    """
     x = np.asarray(x, dtype=np.float64)
     x0 = np.asarray(x0, dtype=np.float64)
-    if x.ndim != 3 or x.shape[-1] != 2 or x0.shape != x.shape:
-        raise ValueError(f"x and x0 must both have shape (F, N, 2); got {x.shape} and {x0.shape}")
+    if x.ndim != 3 or x.shape[-1] != 2 or x0.shape not in (x.shape, x.shape[1:]):
+        raise ValueError(
+            f"x must have shape (F, N, 2) and x0 the same or (N, 2); got {x.shape} and {x0.shape}"
+        )
     F, N, _ = x.shape
     m = np.ones((F, N), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
     if m.shape != (F, N):
@@ -148,7 +155,8 @@ def estimate_homography(
     Parameters
     ----------
     x, x0 : (F, N, 2)
-        Normalized current and reference image points (``x = X/Z``), matched by index.
+        Normalized current and reference image points (``x = X/Z``), matched by index;
+        ``x0`` may be ``(N, 2)``, the same reference points in every frame.
     mask : (F, N) bool, optional
         Valid correspondences; non-finite points are dropped automatically.
 
@@ -188,14 +196,24 @@ def _homography(
     if cur is None:
         cur = current_points(x, m)
     w, n, c, k = cur.w, cur.count, cur.c, cur.k
-    u0n, v0n, c0, k0 = hartley_uv(
-        np.ascontiguousarray(x0[..., 0]), np.ascontiguousarray(x0[..., 1]), w, n
-    )
     # Moments of the current points q weighted by w times (u0, v0, u0² + v0²): one matmul.
-    Wt = np.empty((F, 3, N))
-    np.multiply(w, u0n, out=Wt[:, 0])
-    np.multiply(w, v0n, out=Wt[:, 1])
-    Wt[:, 2] = w * (u0n * u0n + v0n * v0n)
+    if x0.ndim == 2:
+        # One set of reference points, all used in every frame: normalize it once.
+        u0n, v0n, c0, k0 = hartley_uv(
+            x0[None, :, 0].copy(), x0[None, :, 1].copy(), np.ones((1, N)), np.full(1, float(N))
+        )
+        Wt = np.stack([u0n, v0n, u0n * u0n + v0n * v0n], axis=1)  # (1, 3, N): broadcasts
+        spread0 = np.broadcast_to(spread_ratio_uv(u0n, v0n, np.ones((1, N))), (F,))
+        c0, k0 = np.broadcast_to(c0, (F, 2)), np.broadcast_to(k0, (F,))
+    else:
+        u0n, v0n, c0, k0 = hartley_uv(
+            np.ascontiguousarray(x0[..., 0]), np.ascontiguousarray(x0[..., 1]), w, n
+        )
+        Wt = np.empty((F, 3, N))
+        np.multiply(w, u0n, out=Wt[:, 0])
+        np.multiply(w, v0n, out=Wt[:, 1])
+        Wt[:, 2] = w * (u0n * u0n + v0n * v0n)
+        spread0 = spread_ratio_uv(u0n, v0n, w)
     Qw = moments_from_rows(Wt @ cur.P)
     Q1, Qa, Qb, Qr = cur.Q1, Qw[:, 0], Qw[:, 1], Qw[:, 2]
     tr = 2.0 * np.trace(Q1, axis1=1, axis2=2) + np.trace(Qr, axis1=1, axis2=2)
@@ -203,7 +221,7 @@ def _homography(
     Q1, Qa, Qb, Qr = Q1 / sc, Qa / sc, Qb / sc, Qr / sc
     eye = np.eye(3)
     # Collinear points (in either image) leave the DLT rank deficient.
-    collinear = (cur.spread < COLLINEAR_TOL) | (spread_ratio_uv(u0n, v0n, w) < COLLINEAR_TOL)
+    collinear = (cur.spread < COLLINEAR_TOL) | (spread0 < COLLINEAR_TOL)
     lam = np.zeros(F)
     cond = np.full(F, np.nan)
     h = np.zeros((F, 9))
@@ -220,11 +238,13 @@ def _homography(
             cond = ev[:, 0] / np.where(ev[:, 1] > 0, ev[:, 1], np.finfo(float).tiny)
             rank_low = ev[:, 1] < RANK_TOL
             ev0_mid = ev[:, 1]
-        h3 = sym3_null_vector(S - ev[:, 0, None, None] * eye)
+        h3 = sym3_null_vector(S, ev[:, 0])
         h1 = matvec(Ga, h3)
         h2 = matvec(Gb, h3)
         h = np.concatenate([h1, h2, h3], axis=1)
         h = h / norm_last(h)[:, None]
+        if it == 1:
+            break  # the last eigenvalue update would not be used
         a1, a2, a3 = h[:, 0:3], h[:, 3:6], h[:, 6:9]
         quad = (
             np.einsum("fi,fi->f", a1, matvec(Q1, a1))
@@ -409,7 +429,9 @@ def estimate_pose_linear(
     Parameters
     ----------
     x, x0 : (F, N, 2)
-        Normalized current and reference image points, matched by index.
+        Normalized current and reference image points, matched by index; ``x0`` may be
+        ``(N, 2)``, the same reference points in every frame (the common case of a pad whose
+        features are all seen: their normalization is then computed once).
     mask : (F, N) bool, optional
         Valid correspondences (ragged counts per frame).
     n_c0 : (3,), optional
@@ -549,6 +571,8 @@ def refine_pose(
     n_ref = n_ref / np.linalg.norm(n_ref)
     x = np.asarray(x, dtype=np.float64)
     x0 = np.asarray(x0, dtype=np.float64)
+    if x0.ndim == 2:  # the same reference points in every frame
+        x0 = np.broadcast_to(x0, x.shape)
     N = x.shape[1]
     m: BoolArray = np.asarray(np.isfinite(x).all(axis=2) & np.isfinite(x0).all(axis=2))
     if mask is not None:

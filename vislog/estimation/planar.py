@@ -61,10 +61,11 @@ class FrameStack:
     Attributes
     ----------
     frame, t_ns : (F,) int64
-    uv_px, ref_uv_px : (F, N, 2)
-        Observed and reference pixels of the matched features (NaN padding).
+    uv_px : (F, N, 2)
+        Observed pixels (NaN padding).
     ref_index : (F, N) int64
-        Row of each matched feature in the reference's ``feature_ids`` (-1 where unmatched).
+        Row of each observed feature in the reference's ``feature_ids`` (-1 where it has none,
+        and in the padding): its reference pixel is ``reference.uv_px[ref_index]``.
     duv_pxps : (F, N, 2)
         Image velocities, px/s (NaN where unknown).
     mask : (F, N) bool
@@ -76,7 +77,6 @@ class FrameStack:
     frame: IntArray
     t_ns: IntArray
     uv_px: FloatArray
-    ref_uv_px: FloatArray
     ref_index: IntArray
     duv_pxps: FloatArray
     mask: BoolArray
@@ -91,7 +91,6 @@ class FrameStack:
             frame=self.frame[s],
             t_ns=self.t_ns[s],
             uv_px=self.uv_px[s],
-            ref_uv_px=self.ref_uv_px[s],
             ref_index=self.ref_index[s],
             duv_pxps=self.duv_pxps[s],
             mask=self.mask[s],
@@ -158,6 +157,28 @@ def slice_tracks(tracks: TrackLog, start: int, stop: int) -> TrackLog:
     )
 
 
+def reference_rows(reference_ids: IntArray, ids: IntArray) -> IntArray:
+    """Row of each id of ``ids`` in ``reference_ids`` (its first occurrence), -1 if absent; ``(K,)``.
+
+    Small non-negative ids (the usual numbering) go through a lookup table, others through a
+    binary search.
+    """
+    ids = np.asarray(ids, dtype=np.int64)
+    ref = np.asarray(reference_ids, dtype=np.int64)
+    M = ref.size
+    if M == 0 or ids.size == 0:
+        return np.full(ids.size, -1, dtype=np.int64)
+    lo, hi = int(ref.min()), int(ref.max())
+    if lo >= 0 and hi < 4 * M + 4096 and np.unique(ref).size == M:
+        table = np.full(hi + 2, -1, dtype=np.int64)
+        table[ref] = np.arange(M)
+        return table[np.where((ids >= 0) & (ids <= hi), ids, hi + 1)]
+    order = np.argsort(ref, kind="stable")
+    ref_sorted = ref[order]
+    pos = np.minimum(np.searchsorted(ref_sorted, ids), M - 1)
+    return np.where(ref_sorted[pos] == ids, order[pos], -1).astype(np.int64)
+
+
 def stack_tracks(tracks: TrackLog, reference: Reference, *, width: int = 0) -> FrameStack:
     """Stack a long-format track log into per-frame arrays matched to the reference by id.
 
@@ -170,15 +191,7 @@ def stack_tracks(tracks: TrackLog, reference: Reference, *, width: int = 0) -> F
     tracks = with_velocities(tracks)
     assert tracks.du_pxps is not None and tracks.dv_pxps is not None
     du, dv = tracks.du_pxps, tracks.dv_pxps
-    ref_ids = reference.feature_ids
-    order_ref = np.argsort(ref_ids, kind="stable")
-    ref_sorted = ref_ids[order_ref]
-    pos = np.searchsorted(ref_sorted, tracks.feature_id)
-    pos_c = np.minimum(pos, max(ref_sorted.size - 1, 0))
-    if K and ref_sorted.size:
-        matched = ref_sorted[pos_c] == tracks.feature_id
-    else:  # no observations, or a reference without features: nothing matches
-        matched = np.zeros(K, dtype=bool)
+    rows = reference_rows(reference.feature_ids, tracks.feature_id)
     fr_in, id_in = tracks.frame, tracks.feature_id
     d_fr = np.diff(fr_in)
     in_order = bool(np.all((d_fr > 0) | ((d_fr == 0) & (np.diff(id_in) >= 0))))
@@ -205,17 +218,13 @@ def stack_tracks(tracks: TrackLog, reference: Reference, *, width: int = 0) -> F
         dup_obs[1:] |= same
         dup_obs[:-1] |= same
     t_first = take(tracks.t_ns)[start] if F else np.zeros(0, np.int64)
-    m = np.asarray(take(matched), dtype=bool)
-    ridx = order_ref[take(pos_c)] if ref_sorted.size else np.zeros(K, dtype=np.int64)
-    ref_obs = reference.uv_px[ridx] if ref_sorted.size else np.full((K, 2), np.nan)
-    ref_obs = np.where(m[:, None], ref_obs, np.nan)
-    ref_idx = np.where(m, ridx, -1).astype(np.int64)
+    ref_idx = take(rows)
+    m = ref_idx >= 0
     if F and np.all(counts == N):
         # Every frame has N observations: the stack is a reshape.
         duplicate = np.asarray(dup_obs.reshape(F, N).any(axis=1))
         uv = np.stack([take(tracks.u_px), take(tracks.v_px)], axis=1).reshape(F, N, 2)
         duv = np.stack([take(du), take(dv)], axis=1).reshape(F, N, 2)
-        ref_uv = ref_obs.reshape(F, N, 2)
         ref_index = ref_idx.reshape(F, N)
         mask = m.reshape(F, N)
     else:
@@ -224,7 +233,6 @@ def stack_tracks(tracks: TrackLog, reference: Reference, *, width: int = 0) -> F
         duplicate = np.zeros(F, dtype=bool)
         duplicate[row[dup_obs]] = True
         uv = np.full((F, N, 2), np.nan)
-        ref_uv = np.full((F, N, 2), np.nan)
         ref_index = np.full((F, N), -1, dtype=np.int64)
         duv = np.full((F, N, 2), np.nan)
         mask = np.zeros((F, N), dtype=bool)
@@ -233,13 +241,11 @@ def stack_tracks(tracks: TrackLog, reference: Reference, *, width: int = 0) -> F
         duv[row, col, 0] = take(du)
         duv[row, col, 1] = take(dv)
         mask[row, col] = m
-        ref_uv[row, col] = ref_obs
         ref_index[row, col] = ref_idx
     return FrameStack(
         frame=frames.astype(np.int64),
         t_ns=t_first.astype(np.int64),
         uv_px=uv,
-        ref_uv_px=ref_uv,
         ref_index=ref_index,
         duv_pxps=duv,
         mask=mask,
@@ -357,10 +363,17 @@ def estimate_stack(
     x = camera.normalized_from_pixel(stack.uv_px)
     # The reference points are the same in every frame: undistort them once, then gather. The
     # appended NaN row is what index -1 (unmatched) picks.
-    x0_ref = camera.normalized_from_pixel(reference.uv_px)
-    x0 = np.concatenate([x0_ref, np.full((1, 2), np.nan)])[stack.ref_index]
+    x0_ref = np.concatenate(
+        [camera.normalized_from_pixel(reference.uv_px), np.full((1, 2), np.nan)]
+    )
+    ref_index = stack.ref_index
+    # Every frame with the same features in the same columns (a pad seen whole): one row of
+    # reference points serves all frames (the estimators then normalize it once).
+    uniform = F > 0 and bool((ref_index[1:] == ref_index[0]).all())
+    x0 = x0_ref[ref_index[0]] if uniform else x0_ref[ref_index]
     # (a + b) is finite exactly when both are: one pass instead of isfinite(...).all(axis=2).
     mask = stack.mask & np.isfinite(x[..., 0] + x[..., 1]) & np.isfinite(x0[..., 0] + x0[..., 1])
+    x0_frames = np.broadcast_to(x0, x.shape)  # for the consumers that want (F, N, 2)
     n_features = mask.sum(axis=1).astype(np.int64)
     n_c0 = reference.normal_c0
     d0 = reference.distance_m
@@ -370,7 +383,7 @@ def estimate_stack(
 
         gen = rng if rng is not None else np.random.default_rng(0)
         thr = robust_threshold_px / np.sqrt(camera.fx * camera.fy)
-        inl = ransac_homography_inliers(x, x0, mask, threshold=thr, rng=gen)
+        inl = ransac_homography_inliers(x, x0_frames, mask, threshold=thr, rng=gen)
         mask = mask & inl
     # Normalized current points and their moments: computed once, used by both estimators
     # (the differential one recomputes them if some points lack velocities).
