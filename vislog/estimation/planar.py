@@ -218,7 +218,7 @@ def stack_tracks(tracks: TrackLog, reference: Reference, *, width: int = 0) -> F
         dup_obs[1:] |= same
         dup_obs[:-1] |= same
     t_first = take(tracks.t_ns)[start] if F else np.zeros(0, np.int64)
-    ref_idx = take(rows)
+    ref_idx: IntArray = np.asarray(take(rows), dtype=np.int64)
     m = ref_idx >= 0
     if F and np.all(counts == N):
         # Every frame has N observations: the stack is a reshape.
