@@ -70,6 +70,30 @@ def test_pixel_velocity_to_normalized_velocity() -> None:
     )
 
 
+@pytest.mark.parametrize("skew", [0.0, 3.5])
+def test_pinhole_normalization_is_k_inverse(skew: float) -> None:
+    """Without distortion, pixels -> normalized points is K^-1 (with skew), velocities too."""
+    Ks = K.copy()
+    Ks[0, 1] = skew
+    cam = CameraModel(K=Ks)
+    rng = np.random.default_rng(8)
+    uv = rng.uniform(0, 640, (7, 9, 2))
+    duv = rng.normal(0, 50, (7, 9, 2))
+    h = np.concatenate([uv, np.ones((7, 9, 1))], axis=2)
+    want = np.linalg.solve(Ks, h.reshape(-1, 3).T).T.reshape(7, 9, 3)[..., :2]
+    np.testing.assert_allclose(cam.normalized_from_pixel(uv), want, rtol=1e-13, atol=1e-15)
+    dh = np.concatenate([duv, np.zeros((7, 9, 1))], axis=2)
+    dwant = np.linalg.solve(Ks, dh.reshape(-1, 3).T).T.reshape(7, 9, 3)[..., :2]
+    got = cam.normalized_velocity_from_pixel(uv, duv)
+    np.testing.assert_allclose(got, dwant, rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(cam.pixel_from_normalized(cam.normalized_from_pixel(uv)), uv)
+    # The input is never modified, the result is a new array.
+    before = uv.copy()
+    out = cam.normalized_from_pixel(uv)
+    out[...] = 0.0
+    np.testing.assert_array_equal(uv, before)
+
+
 def test_invalid_camera_rejected() -> None:
     with pytest.raises(ValueError, match="fx, fy > 0"):
         CameraModel(K=np.zeros((3, 3)))

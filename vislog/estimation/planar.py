@@ -443,9 +443,10 @@ def estimate_stack(
         arr[~pose_ok] = np.nan
     for arr in (omega_b, v_b):
         arr[~vel_ok] = np.nan
-    q = quat_wxyz_from_matrix(np.where(pose_ok[:, None, None], R_w_b, np.eye(3)))
+    R_valid = R_w_b if pose_ok.all() else np.where(pose_ok[:, None, None], R_w_b, np.eye(3))
+    q = quat_wxyz_from_matrix(R_valid)
     q[~pose_ok] = np.nan
-    eul = euler_zyx_from_matrix(np.where(pose_ok[:, None, None], R_w_b, np.eye(3)))
+    eul = euler_zyx_from_matrix(R_valid)
     eul[~pose_ok] = np.nan
     d = est.d.copy()
     n = est.n.copy()

@@ -163,9 +163,11 @@ class CameraModel:
         """Pixels ``(..., 2)`` -> ideal (undistorted) normalised points ``(..., 2)``."""
         uv = np.asarray(uv_px, dtype=np.float64)
         K = self.K
-        y = (uv[..., 1] - K[1, 2]) / K[1, 1]
-        x = (uv[..., 0] - K[0, 2] - K[0, 1] * y) / K[0, 0]
-        return self.undistort(np.stack([x, y], axis=-1))
+        # x = (u - cx - s y) / fx, y = (v - cy) / fy, on both coordinates at once.
+        xy = (uv - K[:2, 2]) / np.array([K[0, 0], K[1, 1]])
+        if K[0, 1] != 0.0:
+            xy[..., 0] -= (K[0, 1] / K[0, 0]) * xy[..., 1]
+        return self.undistort(xy) if self.has_distortion else xy
 
     def normalized_velocity_from_pixel(self, uv_px: ArrayLike, duv_pxps: ArrayLike) -> FloatArray:
         """Image velocities in px/s -> velocities of ideal normalised points (1/s).
@@ -177,9 +179,10 @@ class CameraModel:
         duv = np.asarray(duv_pxps, dtype=np.float64)
         if not self.has_distortion:
             K = self.K
-            dy = duv[..., 1] / K[1, 1]
-            dx = (duv[..., 0] - K[0, 1] * dy) / K[0, 0]
-            return np.stack([dx, dy], axis=-1)
+            dxy = duv / np.array([K[0, 0], K[1, 1]])
+            if K[0, 1] != 0.0:
+                dxy[..., 0] -= (K[0, 1] / K[0, 0]) * dxy[..., 1]
+            return dxy
         speed = np.maximum(np.hypot(duv[..., 0], duv[..., 1]), 1e-12)[..., None]
         step = 0.5 * duv / speed
         fwd = self.normalized_from_pixel(uv + step)
