@@ -178,8 +178,8 @@ def estimate_homography(
     (:func:`~vislog.estimation._linalg.point_moments`). It is found exactly, without a 9×9
     eigen-solver: for an eigenvalue ``λ``, ``a1 = (Q1 - λ)^{-1} Qa a3``,
     ``a2 = (Q1 - λ)^{-1} Qb a3`` and ``a3`` spans the null space of the 3×3 Schur complement
-    ``S(λ) = Qr - λ - Qa (Q1 - λ)^{-1} Qa - Qb (Q1 - λ)^{-1} Qb``; two Rayleigh-quotient updates of
-    ``λ`` converge to machine precision. This equals the last right-singular vector of the
+    ``S(λ) = Qr - λ - Qa (Q1 - λ)^{-1} Qa - Qb (Q1 - λ)^{-1} Qb``; one Rayleigh-quotient update
+    of ``λ`` (from ``λ = 0``) and a second solve converge to machine precision. This equals the last right-singular vector of the
     stacked DLT matrix (MASKS Alg. 5.2, step 1).
     """
     A, status, cond, _, _, _ = _homography(x, x0, mask)
@@ -242,18 +242,11 @@ def _homography(
         h1 = matvec(Ga, h3)
         h2 = matvec(Gb, h3)
         h = np.concatenate([h1, h2, h3], axis=1)
-        h = h / norm_last(h)[:, None]
-        if it == 1:
-            break  # the last eigenvalue update would not be used
-        a1, a2, a3 = h[:, 0:3], h[:, 3:6], h[:, 6:9]
-        quad = (
-            np.einsum("fi,fi->f", a1, matvec(Q1, a1))
-            + np.einsum("fi,fi->f", a2, matvec(Q1, a2))
-            + np.einsum("fi,fi->f", a3, matvec(Qr, a3))
-            - 2.0 * np.einsum("fi,fi->f", a1, matvec(Qa, a3))
-            - 2.0 * np.einsum("fi,fi->f", a2, matvec(Qb, a3))
-        )
-        lam = np.maximum(quad, 0.0)
+        hh = np.einsum("fi,fi->f", h, h)
+        h = h / np.sqrt(hh)[:, None]
+        # The Rayleigh quotient of h: M h = (0, 0, S a3) for this h, so h^T M h / h^T h is
+        # ev0 |h3|² / |h|² with the unit h3 (the next λ; unused after the last step).
+        lam = np.maximum(ev[:, 0] / hh, 0.0)
     # Thin configurations: the 3×3 Schur complement loses digits to cancellation, so those frames
     # take the exact route: inverse iteration on the full 9×9 normal matrix.
     hard = np.flatnonzero(ev0_mid < SCHUR_MIN_EIG)
