@@ -222,6 +222,38 @@ def test_transfer_rms_is_the_reprojection_rms_of_the_back_projected_points() -> 
     m[0, 0] = False
     truth = np.sqrt(np.where(m, sq, 0.0).sum(axis=1) / m.sum(axis=1))
     np.testing.assert_allclose(got, truth, rtol=1e-6)
+    # One set of reference points for all frames, (N, 2), gives the same as its broadcast.
+    shared = rng.uniform(-0.4, 0.4, (N, 2))
+    full = np.broadcast_to(shared, (F, N, 2))
+    np.testing.assert_allclose(
+        transfer_rms(R, p, shared, x, mask, n_c0, d0, focal),
+        transfer_rms(R, p, full, x, mask, n_c0, d0, focal),
+        rtol=1e-12,
+    )
+
+
+def test_shared_reference_points_equal_their_broadcast() -> None:
+    """x0 of shape (N, 2) (one set for all frames) gives what its (F, N, 2) broadcast gives."""
+    rng = np.random.default_rng(33)
+    F, N = 60, 20
+    x0 = rng.uniform(-0.4, 0.4, (N, 2))
+    R = exp_so3(rng.normal(0, 0.2, (F, 3)))
+    p = rng.normal(0, 0.3, (F, 3))
+    X0 = reference_points_3d(x0, np.array([0.0, 0.0, 1.0]), 2.0)
+    Xc = np.einsum("fji,fnj->fni", R, X0[None] - p[:, None, :])
+    x = Xc[..., :2] / Xc[..., 2:3] + rng.normal(0, 1e-3, (F, N, 2))
+    full = np.ascontiguousarray(np.broadcast_to(x0, (F, N, 2)))
+    for mask in (None, rng.random((F, N)) > 0.2):
+        a = estimate_pose_linear(x, x0, mask, d0=2.0)
+        b = estimate_pose_linear(x, full, mask, d0=2.0)
+        np.testing.assert_array_equal(a.status, b.status)
+        np.testing.assert_allclose(a.R, b.R, atol=1e-12)
+        np.testing.assert_allclose(a.p, b.p, atol=1e-12)
+        ra = refine_pose(a, x, x0, mask, d0=2.0, focal_px=(400.0, 400.0))
+        rb = refine_pose(b, x, full, mask, d0=2.0, focal_px=(400.0, 400.0))
+        np.testing.assert_allclose(ra.R, rb.R, atol=1e-12)
+        np.testing.assert_allclose(ra.p, rb.p, atol=1e-12)
+        np.testing.assert_allclose(a.p, p, atol=0.05)
 
 
 # --- degenerate frames are data --------------------------------------------------------------

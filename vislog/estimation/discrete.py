@@ -228,11 +228,11 @@ def _homography(
     rank_low = np.zeros(F, dtype=bool)
     ev0_mid = np.ones(F)
     for it in range(2):
-        Q1s = Q1 - lam[:, None, None] * eye
-        Q1i, _ = inv3(Q1s)
+        shift = lam[:, None, None] * eye if it else 0.0  # λ = 0 in the first step
+        Q1i, _ = inv3(Q1 - shift)
         Ga = Q1i @ Qa
         Gb = Q1i @ Qb
-        S = Qr - lam[:, None, None] * eye - Qa @ Ga - Qb @ Gb
+        S = Qr - shift - Qa @ Ga - Qb @ Gb
         ev = sym3_eigvals(S)
         if it == 0:
             cond = ev[:, 0] / np.where(ev[:, 1] > 0, ev[:, 1], np.finfo(float).tiny)
@@ -515,16 +515,21 @@ def transfer_rms(
     The depth scale cancels in the projection: ``pi(R^T (X0 - p)) = pi(H x0)`` with the
     homography of the pose ``H = R^T (d0 I - p n_c0^T)`` (MASKS eq. (5.20)), so the reference
     points need not be back-projected and gathered in 3-D. ``x0, x`` are ``(F, N, 2)``
-    normalized, ``mask`` ``(F, N)``; returns ``(F,)`` (px when ``focal_px = (fx, fy)``).
+    normalized (``x0`` may be ``(N, 2)``, shared by all frames), ``mask`` ``(F, N)``; returns
+    ``(F,)`` (px when ``focal_px = (fx, fy)``).
     """
     n = np.asarray(n_c0, dtype=np.float64)
     n = n / np.linalg.norm(n)
     H = np.swapaxes(R_c0_c, 1, 2) @ (d0 * np.eye(3) - p_c0_c[:, :, None] * n[None, None, :])
-    u0, v0 = x0[..., 0], x0[..., 1]
-    h = H[..., None]  # (F, 3, 3, 1): broadcasts against (F, N)
-    X = h[:, 0, 0] * u0 + h[:, 0, 1] * v0 + h[:, 0, 2]
-    Y = h[:, 1, 0] * u0 + h[:, 1, 1] * v0 + h[:, 1, 2]
-    iZ = 1.0 / (h[:, 2, 0] * u0 + h[:, 2, 1] * v0 + h[:, 2, 2])
+    if x0.ndim == 2:  # the same reference points in every frame: one matmul, (F, 3, N)
+        XYZ = H @ np.concatenate([x0, np.ones((x0.shape[0], 1))], axis=1).T
+        X, Y, iZ = XYZ[:, 0], XYZ[:, 1], 1.0 / XYZ[:, 2]
+    else:
+        u0, v0 = x0[..., 0], x0[..., 1]
+        h = H[..., None]  # (F, 3, 3, 1): broadcasts against (F, N)
+        X = h[:, 0, 0] * u0 + h[:, 0, 1] * v0 + h[:, 0, 2]
+        Y = h[:, 1, 0] * u0 + h[:, 1, 1] * v0 + h[:, 1, 2]
+        iZ = 1.0 / (h[:, 2, 0] * u0 + h[:, 2, 1] * v0 + h[:, 2, 2])
     ru = focal_px[0] * (X * iZ - x[..., 0])
     rv = focal_px[1] * (Y * iZ - x[..., 1])
     sq = ru * ru + rv * rv
