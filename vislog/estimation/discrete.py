@@ -530,12 +530,23 @@ def transfer_rms(
         X = h[:, 0, 0] * u0 + h[:, 0, 1] * v0 + h[:, 0, 2]
         Y = h[:, 1, 0] * u0 + h[:, 1, 1] * v0 + h[:, 1, 2]
         iZ = 1.0 / (h[:, 2, 0] * u0 + h[:, 2, 1] * v0 + h[:, 2, 2])
-    ru = focal_px[0] * (X * iZ - x[..., 0])
-    rv = focal_px[1] * (Y * iZ - x[..., 1])
-    sq = ru * ru + rv * rv
-    m = mask & np.isfinite(sq)
-    cnt = m.sum(axis=1)
-    return np.sqrt(np.where(m, sq, 0.0).sum(axis=1) / cnt)
+    ru = X * iZ
+    ru -= x[..., 0]
+    ru *= focal_px[0]
+    rv = Y * iZ
+    rv -= x[..., 1]
+    rv *= focal_px[1]
+    sq = ru * ru
+    sq += rv * rv
+    m = np.asarray(mask, dtype=bool)
+    if m.all():
+        # A sum of squares is finite exactly when every term is: the masked sum is only needed
+        # when some frame's is not.
+        total = sq.sum(axis=1)
+        if np.isfinite(total).all():
+            return np.sqrt(total / sq.shape[1])
+    m = m & np.isfinite(sq)
+    return np.sqrt(np.where(m, sq, 0.0).sum(axis=1) / m.sum(axis=1))
 
 
 @_quiet

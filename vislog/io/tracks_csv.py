@@ -141,7 +141,7 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
 
     data, source_name = _load_bytes(source)
     name = name or source_name
-    if not data.strip():
+    if not data[:4096].strip() and not data.strip():  # whitespace only (no full copy)
         raise InputError(
             f"tracks file {name} is empty; expected a header line "
             f"'{','.join(REQUIRED_COLUMNS)}' and one row per feature observation"
