@@ -8,7 +8,6 @@ import os
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import numpy as np
@@ -512,8 +511,9 @@ def test_is_mcap() -> None:
 
 
 @pytest.mark.slow
-def test_reading_100k_frames_is_fast(tmp_path: Path) -> None:
-    """Benchmark contract: 100,000 frames of 25 features read well under 2 s (CPU time)."""
+def test_a_100k_frame_log_reads_back_exactly(tmp_path: Path) -> None:
+    """100,000 frames of 25 features (many pyarrow JSON blocks, many MCAP chunks) round-trip
+    bit for bit, whole and in batches. (Its speed is measured in benchmarks/, not here.)"""
     n_frames, n_feat = 100_000, 25
     rng = np.random.default_rng(0)
     frame = np.repeat(np.arange(n_frames), n_feat)
@@ -523,16 +523,20 @@ def test_reading_100k_frames_is_fast(tmp_path: Path) -> None:
         feature_id=np.tile(np.arange(n_feat), n_frames),
         u_px=rng.uniform(0, 640, frame.size),
         v_px=rng.uniform(0, 480, frame.size),
+        du_pxps=rng.normal(0, 50, frame.size),
+        dv_pxps=rng.normal(0, 50, frame.size),
     )
-    path = tmp_path / "bench.mcap"
+    path = tmp_path / "big.mcap"
     write_log(path, tracks=tracks, camera=make_camera(), reference=make_reference(rng, n_feat))
-    best = np.inf
-    for _ in range(2):
-        c0 = time.process_time()
-        log = read_log(path)
-        best = min(best, time.process_time() - c0)
-    assert log.tracks is not None and log.tracks.n_observations == frame.size
-    assert best < 2.0, f"read took {best:.2f} s CPU"
+    log = read_log(path)
+    streamed = read_log(path, stream_tracks=True)
+    assert log.tracks is not None and streamed.track_batches is not None
+    parts = list(streamed.track_batches)
+    assert len(parts) == 25
+    for name in ("t_ns", "frame", "feature_id", "u_px", "v_px", "du_pxps", "dv_pxps"):
+        want = getattr(tracks, name)
+        np.testing.assert_array_equal(getattr(log.tracks, name), want)
+        np.testing.assert_array_equal(np.concatenate([getattr(p, name) for p in parts]), want)
 
 
 def test_logdata_is_frozen() -> None:
