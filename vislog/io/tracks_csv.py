@@ -191,10 +191,17 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
     if all(has_vel):
         cols.update({c: _numeric_column(table, c, name, integer=False) for c in OPTIONAL_COLUMNS})
 
-    order = np.lexsort((fid, frame))
-    frame_s, fid_s = frame[order], fid[order]
-    same = (frame_s[1:] == frame_s[:-1]) & (fid_s[1:] == fid_s[:-1])
-    if np.any(same):
+    # Rows already in (frame, feature_id) order, with no pair twice, need no sort (the common
+    # case: trackers and `vislog export` write them so); otherwise sort and look for duplicates.
+    if np.all(frame[1:] >= frame[:-1]) and np.all((frame[1:] != frame[:-1]) | (fid[1:] > fid[:-1])):
+        order: np.ndarray | None = None
+        frame_s, fid_s = frame.copy(), fid.copy()  # writable, not pyarrow's memory
+        same = np.zeros(0, dtype=bool)
+    else:
+        order = np.lexsort((fid, frame))
+        frame_s, fid_s = frame[order], fid[order]
+        same = (frame_s[1:] == frame_s[:-1]) & (fid_s[1:] == fid_s[:-1])
+    if order is not None and np.any(same):
         # The duplicate pair that occurs first in the file.
         k = np.flatnonzero(same)
         rows = np.maximum(order[k], order[k + 1])
@@ -205,7 +212,7 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
             f"feature_id {int(fid[r1])} at {_where(r1)} and {_where(r2)}; keep one row per "
             "(frame, feature_id)"
         )
-    t_sorted = t_s[order]
+    t_sorted = t_s if order is None else t_s[order]
     starts = np.flatnonzero(np.r_[True, frame_s[1:] != frame_s[:-1]])
     t_first = np.repeat(t_sorted[starts], np.diff(np.r_[starts, n]))
     differ = np.flatnonzero(t_sorted != t_first)
@@ -213,7 +220,8 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
         i = int(differ[0])
         raise InputError(
             f"tracks file {name}: frame {int(frame_s[i])} has two different t_s values "
-            f"({float(t_first[i])!r} and {float(t_sorted[i])!r}, {_where(int(order[i]))}); every row of a "
+            f"({float(t_first[i])!r} and {float(t_sorted[i])!r}, "
+            f"{_where(i if order is None else int(order[i]))}); every row of a "
             "frame must carry the frame's time"
         )
     t_frames = t_sorted[starts]
@@ -228,7 +236,7 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
     t_ns = np.rint(t_sorted * 1e9).astype(np.int64)
 
     def clean(values: np.ndarray) -> np.ndarray:
-        out = values[order].astype(np.float64)
+        out = values.astype(np.float64) if order is None else values[order].astype(np.float64)
         out[~np.isfinite(out)] = np.nan
         return out
 
