@@ -514,6 +514,24 @@ def test_csv_on_stdin(flight: Flight, default_mcap: dict[str, NDArray[np.generic
     np.testing.assert_array_equal(est["pose_status"], default_mcap["pose_status"])
 
 
+@pytest.mark.parametrize("source", ["csv", "mcap"])
+def test_a_log_given_as_a_pipe_path(
+    source: str, flight: Flight, default_mcap: dict[str, NDArray[np.generic]]
+) -> None:
+    """`vislog estimate <(cat run.csv)`: a pipe is read once, whole (a file is memory-mapped)."""
+    if shutil.which("bash") is None:
+        pytest.skip("needs bash")
+    log = "run/tracks.csv" if source == "csv" else "run.mcap"
+    flags = "--calib run/camera.yaml --reference run/reference.yaml" if source == "csv" else ""
+    res = _shell(f"VISLOG estimate <(cat {log}) {flags} -o piped_{source}.csv", flight.dir)
+    assert res.returncode == 0, res.stderr.decode()
+    est = _read(flight.dir / f"piped_{source}.csv")
+    np.testing.assert_array_equal(est["pose_status"], default_mcap["pose_status"])
+    np.testing.assert_allclose(
+        est["x_m"].astype(float), default_mcap["x_m"].astype(float), rtol=1e-9, atol=1e-9
+    )
+
+
 def test_mcap_to_a_pipe_is_readable_by_the_mcap_library(flight: Flight) -> None:
     from mcap.reader import make_reader
 

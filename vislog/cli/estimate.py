@@ -90,23 +90,35 @@ def _read_input(log: str) -> LoadedLog:
     """Read LOG (a path or ``-``) as MCAP or CSV, told apart by content."""
     from vislog.errors import InputError
 
+    data: bytes | None = None
     if log == "-":
         data = sys.stdin.buffer.read()
         name = "<stdin>"
+        head = data[:4096]
     else:
         path = Path(log)
         if not path.exists():
             raise InputError(f"{log}: no such file; give a track log (MCAP or CSV), or - for stdin")
         if path.is_dir():
             raise InputError(f"{log}: is a directory; give a track log file (MCAP or CSV)")
-        data = path.read_bytes()
         name = log
-    if not data[:4096].strip() and not data.strip():
+        if path.is_file():
+            # Only the head, to tell MCAP from CSV: a CSV is then memory-mapped by its reader.
+            with path.open("rb") as fh:
+                head = fh.read(4096)
+        else:  # a pipe (`<(...)`) can be read once only
+            data = path.read_bytes()
+            head = data[:4096]
+
+    def content() -> bytes:
+        return data if data is not None else Path(log).read_bytes()
+
+    if not head.strip() and not content().strip():
         raise InputError(f"{name}: empty input; expected an MCAP or CSV track log")
     from vislog.io.mcap_log import is_mcap, read_log
 
-    if is_mcap(data[:8]):
-        ld = read_log(data, name=name, stream_tracks=True)
+    if is_mcap(head[:8]):
+        ld = read_log(content(), name=name, stream_tracks=True)
         return LoadedLog(
             tracks=None,
             camera=ld.camera,
@@ -117,7 +129,6 @@ def _read_input(log: str) -> LoadedLog:
             source=name,
             batches=ld.track_batches if ld.track_batches is not None else iter(()),
         )
-    head = data[:4096]
     if b"\x00" in head:
         raise InputError(
             f"{name}: neither MCAP nor CSV (binary data without the MCAP magic); "
@@ -125,7 +136,7 @@ def _read_input(log: str) -> LoadedLog:
         )
     from vislog.io.tracks_csv import read_tracks_csv
 
-    tracks = read_tracks_csv(data, name=name)
+    tracks = read_tracks_csv(data if data is not None else log, name=name)
     return LoadedLog(
         tracks=tracks,
         camera=None,

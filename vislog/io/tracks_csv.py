@@ -14,6 +14,8 @@ gives such observations a status, they are not an input error.
 
 from __future__ import annotations
 
+import contextlib
+import mmap
 import os
 import sys
 from pathlib import Path
@@ -40,7 +42,12 @@ OPTIONAL_COLUMNS = ("du_pxps", "dv_pxps")
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
-def _load_bytes(source: str | os.PathLike[str] | bytes) -> tuple[bytes, str]:
+def _load_bytes(source: str | os.PathLike[str] | bytes) -> tuple[bytes | mmap.mmap, str]:
+    """The file's content: a read-only memory map for a regular file, else its bytes.
+
+    Mapping the file instead of reading it saves a copy of it and, on a cold machine, most of the
+    page faults of reading a large log (about 60,000 for 240 MB).
+    """
     if isinstance(source, bytes | bytearray | memoryview):
         return bytes(source), "<bytes>"
     if is_stdio(source):
@@ -51,6 +58,11 @@ def _load_bytes(source: str | os.PathLike[str] | bytes) -> tuple[bytes, str]:
     if path.is_dir():
         raise InputError(f"tracks file {path} is a directory; give a CSV file")
     try:
+        if path.is_file():
+            with path.open("rb") as fh:
+                if os.fstat(fh.fileno()).st_size > 0:
+                    with contextlib.suppress(OSError, ValueError):  # mmap unsupported: read it
+                        return mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ), str(path)
         return path.read_bytes(), str(path)
     except OSError as err:
         raise InputError(f"cannot read tracks file {path}: {err.strerror}") from None
@@ -141,12 +153,12 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
 
     data, source_name = _load_bytes(source)
     name = name or source_name
-    if not data[:4096].strip() and not data.strip():  # whitespace only (no full copy)
+    if not data[:4096].strip() and not bytes(data).strip():  # whitespace only
         raise InputError(
             f"tracks file {name} is empty; expected a header line "
             f"'{','.join(REQUIRED_COLUMNS)}' and one row per feature observation"
         )
-    if data.startswith(_MCAP_MAGIC):
+    if data[: len(_MCAP_MAGIC)] == _MCAP_MAGIC:
         raise InputError(
             f"tracks file {name} is an MCAP log, not a CSV; pass it where a log is expected"
         )
