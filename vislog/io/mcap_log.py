@@ -53,6 +53,7 @@ from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_FRD_FLU, R_NED_ENU
 from vislog.geometry.so3 import matrix_from_quat_wxyz, quat_wxyz_from_matrix
 from vislog.io import schemas as S
+from vislog.io._arrow import to_numpy
 from vislog.io.atomic import CountingWriter, atomic_output, is_stdio
 
 __all__ = [
@@ -1098,10 +1099,10 @@ def _arrow_tracks(datas: list[bytes], log_time: list[int]) -> TrackLog | None:
         arr = cols[name]
         if arr.null_count:
             return None
-        return pc.list_value_length(arr).to_numpy(zero_copy_only=False).astype(np.int64)
+        return to_numpy(pc.list_value_length(arr)).astype(np.int64)
 
     def values(name: str) -> np.ndarray:
-        return cols[name].flatten().to_numpy(zero_copy_only=False, writable=True)
+        return to_numpy(cols[name].flatten())
 
     frames = cols["frame"]
     counts = lengths("ids")
@@ -1126,9 +1127,9 @@ def _arrow_tracks(datas: list[bytes], log_time: list[int]) -> TrackLog | None:
     if ts.null_count or sec.null_count or nsec.null_count:
         t_msg = np.asarray(log_time[: len(datas)], dtype=np.int64)
     else:
-        t_msg = sec.to_numpy() * 1_000_000_000 + nsec.to_numpy()
+        t_msg = to_numpy(sec) * 1_000_000_000 + to_numpy(nsec)
     ids = values("ids").astype(np.int64, copy=False)
-    return _track_log(t_msg, counts, frames.to_numpy(), ids, values("u_px"), values("v_px"), du, dv)
+    return _track_log(t_msg, counts, to_numpy(frames), ids, values("u_px"), values("v_px"), du, dv)
 
 
 def _decode_track_payloads(

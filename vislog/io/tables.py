@@ -21,6 +21,7 @@ import numpy as np
 import orjson
 
 from vislog.errors import InputError
+from vislog.io._arrow import from_numpy, to_numpy
 from vislog.io.atomic import atomic_output, is_stdio
 
 __all__ = ["FORMATS", "infer_format", "read_table", "sniff_format", "write_table"]
@@ -66,13 +67,8 @@ def _arrow_table(columns: Mapping[str, Any]) -> Any:
             n = arr.shape[0]
         elif arr.shape[0] != n:
             raise ValueError(f"table column {name!r} has {arr.shape[0]} rows, expected {n}")
-        if arr.dtype.kind in "OUS":
-            arrays.append(pa.array([None if v is None else str(v) for v in arr], type=pa.string()))
-        elif arr.dtype.kind == "f":
-            # from_pandas=True turns NaN into null: an empty CSV field.
-            arrays.append(pa.array(arr, from_pandas=True))
-        else:
-            arrays.append(pa.array(arr))
+        # NaN becomes null (an empty CSV field); strings are str() of each entry, None null.
+        arrays.append(from_numpy(arr))
     return pa.Table.from_arrays(arrays, names=list(columns))
 
 
@@ -174,12 +170,8 @@ def _columns_from_arrow(table: Any) -> dict[str, np.ndarray]:
             out[name] = np.array(chunked.to_pylist(), dtype=object)
         elif pa.types.is_null(chunked.type):
             out[name] = np.full(len(chunked), np.nan)
-        elif (pa.types.is_integer(chunked.type) or pa.types.is_floating(chunked.type)) and (
-            chunked.null_count
-        ):
-            out[name] = chunked.cast(pa.float64()).to_numpy(zero_copy_only=False)
-        else:
-            out[name] = np.asarray(chunked.to_numpy(zero_copy_only=False))
+        else:  # numbers (nulls as NaN, integers with nulls as float64); other types by pyarrow
+            out[name] = to_numpy(chunked)
     return out
 
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from vislog.data import TrackLog
 from vislog.errors import InputError
+from vislog.io._arrow import to_numpy
 from vislog.io.atomic import is_stdio
 from vislog.io.tables import write_table
 
@@ -93,13 +94,13 @@ def _numeric_column(table: Any, col: str, name: str, *, integer: bool) -> np.nda
     arr = table.column(col).combine_chunks()
     kind = arr.type
     if pa.types.is_integer(kind) and arr.null_count == 0:
-        values = np.asarray(arr.to_numpy(), dtype=np.int64)
+        values = to_numpy(arr).astype(np.int64, copy=False)
         return values if integer else values.astype(np.float64)
     if pa.types.is_floating(kind) or pa.types.is_integer(kind) or pa.types.is_null(kind):
         values = (
             np.full(len(arr), np.nan)
             if pa.types.is_null(kind)
-            else arr.cast(pa.float64()).to_numpy(zero_copy_only=False)
+            else to_numpy(arr.cast(pa.float64()))
         )
         if not integer and col not in ("t_s",):
             return np.asarray(values, dtype=np.float64)
