@@ -203,7 +203,9 @@ def read_table(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
         if fmt == "parquet":
             import pyarrow.parquet as pq
 
-            table = pq.read_table(pa.BufferReader(data))
+            # In memory already: no pre-buffering on the I/O thread pool, whose threads can
+            # outlive the interpreter and abort it at exit (apache/arrow#34314).
+            table = pq.read_table(pa.BufferReader(data), pre_buffer=False, use_threads=False)
         elif fmt == "jsonl":
             import pyarrow.json as pajson
 
