@@ -24,6 +24,16 @@ def _as_float(a: object, shape: tuple[int, ...] | None = None, name: str = "arra
     return arr
 
 
+def in_frame_order(frame: IntArray, feature_id: IntArray) -> bool:
+    """Whether each ``(frame, feature_id)`` pair comes after the one before it.
+
+    That is, sorted by frame, then feature id, with no pair twice: the order of a
+    :class:`TrackLog` as the readers return it. ``frame`` and ``feature_id`` are ``(K,)``.
+    """
+    d_fr = np.diff(frame)
+    return bool(np.all((d_fr > 0) | ((d_fr == 0) & (np.diff(feature_id) > 0))))
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class TrackLog:
     """Feature observations in long format: one entry per (frame, feature).

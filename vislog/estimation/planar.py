@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.data import Reference, TrackLog
+from vislog.data import Reference, TrackLog, in_frame_order
 from vislog.estimation import differential, discrete
 from vislog.estimation._linalg import cross3, current_points
 from vislog.estimation._linalg import quiet as _quiet
@@ -109,15 +109,9 @@ def with_velocities(tracks: TrackLog) -> TrackLog:
     return replace(tracks, du_pxps=du, dv_pxps=dv)
 
 
-def _in_frame_order(tracks: TrackLog) -> bool:
-    """Observations sorted by ``(frame, feature_id)`` (the readers' order)."""
-    d_fr = np.diff(tracks.frame)
-    return bool(np.all((d_fr > 0) | ((d_fr == 0) & (np.diff(tracks.feature_id) >= 0))))
-
-
 def sort_tracks(tracks: TrackLog) -> TrackLog:
     """``tracks`` sorted by ``(frame, feature_id)`` (itself when already in that order)."""
-    if _in_frame_order(tracks):
+    if in_frame_order(tracks.frame, tracks.feature_id):
         return tracks
     order = np.lexsort((tracks.feature_id, tracks.frame))
 

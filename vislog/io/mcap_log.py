@@ -47,7 +47,7 @@ import numpy as np
 import orjson
 
 from vislog import __version__
-from vislog.data import Reference, TrackLog, Trajectory
+from vislog.data import Reference, TrackLog, Trajectory, in_frame_order
 from vislog.errors import InputError
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_FRD_FLU, R_NED_ENU
@@ -1025,9 +1025,7 @@ def _track_log(
     (frame, id) when the messages were not."""
     frame = np.repeat(frames, counts)
     t_ns = np.repeat(t_msg, counts)
-    if frame.size > 1 and not (
-        np.all(frame[1:] >= frame[:-1]) and np.all((frame[1:] != frame[:-1]) | (ids[1:] > ids[:-1]))
-    ):
+    if not in_frame_order(frame, ids):
         order = np.lexsort((ids, frame))
         frame, ids, t_ns, u, v = frame[order], ids[order], t_ns[order], u[order], v[order]
         if du is not None and dv is not None:
@@ -1106,7 +1104,8 @@ def _arrow_tracks(datas: list[bytes], log_time: list[int]) -> TrackLog | None:
 
     frames = cols["frame"]
     counts = lengths("ids")
-    if frames.null_count or counts is None or cols["ids"].flatten().null_count:
+    ids_flat = cols["ids"].flatten()
+    if frames.null_count or counts is None or ids_flat.null_count:
         return None
     for name in ("u_px", "v_px"):
         n = lengths(name)
@@ -1128,7 +1127,7 @@ def _arrow_tracks(datas: list[bytes], log_time: list[int]) -> TrackLog | None:
         t_msg = np.asarray(log_time[: len(datas)], dtype=np.int64)
     else:
         t_msg = to_numpy(sec) * 1_000_000_000 + to_numpy(nsec)
-    ids = values("ids").astype(np.int64, copy=False)
+    ids = to_numpy(ids_flat)
     return _track_log(t_msg, counts, to_numpy(frames), ids, values("u_px"), values("v_px"), du, dv)
 
 

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from vislog.data import TrackLog
+from vislog.data import TrackLog, in_frame_order
 from vislog.errors import InputError
 from vislog.io._arrow import to_numpy
 from vislog.io.atomic import is_stdio
@@ -206,25 +206,23 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
 
     # Rows already in (frame, feature_id) order, with no pair twice, need no sort (the common
     # case: trackers and `vislog export` write them so); otherwise sort and look for duplicates.
-    if np.all(frame[1:] >= frame[:-1]) and np.all((frame[1:] != frame[:-1]) | (fid[1:] > fid[:-1])):
-        order: np.ndarray | None = None
-        frame_s, fid_s = frame.copy(), fid.copy()  # writable, not pyarrow's memory
-        same = np.zeros(0, dtype=bool)
-    else:
+    order: np.ndarray | None = None
+    frame_s, fid_s = frame, fid
+    if not in_frame_order(frame, fid):
         order = np.lexsort((fid, frame))
         frame_s, fid_s = frame[order], fid[order]
         same = (frame_s[1:] == frame_s[:-1]) & (fid_s[1:] == fid_s[:-1])
-    if order is not None and np.any(same):
-        # The duplicate pair that occurs first in the file.
-        k = np.flatnonzero(same)
-        rows = np.maximum(order[k], order[k + 1])
-        j = int(np.argmin(rows))
-        r1, r2 = sorted((int(order[k[j]]), int(order[k[j] + 1])))
-        raise InputError(
-            f"tracks file {name}: duplicate observation of frame {int(frame[r1])}, "
-            f"feature_id {int(fid[r1])} at {_where(r1)} and {_where(r2)}; keep one row per "
-            "(frame, feature_id)"
-        )
+        if np.any(same):
+            # The duplicate pair that occurs first in the file.
+            k = np.flatnonzero(same)
+            rows = np.maximum(order[k], order[k + 1])
+            j = int(np.argmin(rows))
+            r1, r2 = sorted((int(order[k[j]]), int(order[k[j] + 1])))
+            raise InputError(
+                f"tracks file {name}: duplicate observation of frame {int(frame[r1])}, "
+                f"feature_id {int(fid[r1])} at {_where(r1)} and {_where(r2)}; keep one row per "
+                "(frame, feature_id)"
+            )
     t_sorted = t_s if order is None else t_s[order]
     starts = np.flatnonzero(np.r_[True, frame_s[1:] != frame_s[:-1]])
     t_first = np.repeat(t_sorted[starts], np.diff(np.r_[starts, n]))
@@ -249,7 +247,8 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
     t_ns = np.rint(t_sorted * 1e9).astype(np.int64)
 
     def clean(values: np.ndarray) -> np.ndarray:
-        out = values.astype(np.float64) if order is None else values[order].astype(np.float64)
+        # The columns are this reader's own new arrays: cleaned in place when not reordered.
+        out = values if order is None else values[order]
         out[~np.isfinite(out)] = np.nan
         return out
 
