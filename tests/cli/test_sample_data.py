@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -14,6 +15,25 @@ from vislog.io.mcap_log import read_log
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_data" / "landing.mcap"
 
 
+def _avx2_kernels_env() -> dict[str, str]:
+    """The environment that runs numpy and OpenBLAS on their AVX2 kernels, as the sample was made.
+
+    The landing is a closed loop, so the last bits of a floating-point result can move a feature
+    across the image border and change the flight. numpy's AVX-512 loops (e.g. ``sin``, ``exp``)
+    and OpenBLAS's SkylakeX kernels round differently from the AVX2 ones: on an AVX-512 machine the
+    regenerated log diverged from the sample after 348 of 681 truth samples (1.6 cm at most).
+    ``sample_data/README.md`` gives the same variables for regenerating the file bit for bit.
+    """
+    import numpy as np
+
+    env = dict(os.environ, OPENBLAS_CORETYPE="Haswell")
+    env.pop("OPENBLAS_L2_SIZE", None)
+    features = np._core._multiarray_umath.__cpu_features__
+    if features.get("X86_V4"):
+        env["NPY_DISABLE_CPU_FEATURES"] = "X86_V4"
+    return env
+
+
 @pytest.mark.slow
 def test_sample_log_regenerates_from_its_command(tmp_path: Path) -> None:
     out = tmp_path / "landing.mcap"
@@ -21,6 +41,7 @@ def test_sample_log_regenerates_from_its_command(tmp_path: Path) -> None:
         [sys.executable, "-m", "vislog", "simulate", "-o", str(out), "--seed", "0"],
         check=True,
         capture_output=True,
+        env=_avx2_kernels_env(),
     )
     a, b = read_log(SAMPLE), read_log(out)
     # The landing is a closed loop: any change of the estimators' floating-point results moves the
