@@ -57,6 +57,7 @@ from vislog.geometry.camera import CameraModel
 
 __all__ = [
     "NO_FEATURE_ID",
+    "STATUS_DECODE_FAILED",
     "STATUS_NAMES",
     "FrameTracks",
     "FrontEndConfig",
@@ -72,10 +73,12 @@ IntArray = NDArray[np.int64]
 #: ``too_few_points`` row; it matches no reference id.
 NO_FEATURE_ID = -1
 
-#: Per-frame tracker status codes -> table strings.
+#: Per-frame tracker status codes -> table strings. ``STATUS_DECODE_FAILED`` is set by the frame
+#: source (an image message of a recording that could not be decoded), never by the tracker.
 STATUS_OK = 0
 STATUS_TOO_FEW = 1
-STATUS_NAMES = ("ok", "too_few_features")
+STATUS_DECODE_FAILED = 2
+STATUS_NAMES = ("ok", "too_few_features", "image_decode_failed")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,6 +30,7 @@ from vislog.errors import ConfigError, InputError
 from vislog.geometry.camera import CameraModel
 from vislog.video.frontend import (
     NO_FEATURE_ID,
+    STATUS_DECODE_FAILED,
     STATUS_NAMES,
     STATUS_OK,
     FrontEndConfig,
@@ -37,7 +39,14 @@ from vislog.video.frontend import (
 )
 from vislog.video.reader import VideoReader
 
-__all__ = ["VideoTrackResult", "load_reference_image", "reference_features", "track_video"]
+__all__ = [
+    "FrameSource",
+    "VideoTrackResult",
+    "load_reference_image",
+    "reference_features",
+    "track_frames",
+    "track_video",
+]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -55,7 +64,7 @@ class VideoTrackResult:
     frame, t_ns : (F,) int64
         Every decoded frame's index and time stamp.
     status : (F,) str
-        ``ok`` or ``too_few_features``.
+        ``ok``, ``too_few_features`` or ``image_decode_failed``.
     n_tracks : (F,) int64
         Verified tracks per frame.
     detected : (F,) bool
@@ -134,6 +143,48 @@ def reference_features(
     return dataclasses.replace(reference, feature_ids=ids, uv_px=uv), detected
 
 
+class FrameSource(Protocol):
+    """A sequence of camera frames: a video file (:class:`~vislog.video.reader.VideoReader`) or
+    the image messages of a recording.
+
+    Attributes
+    ----------
+    name : str
+        The input's name in messages.
+    width, height : int
+        Frame size, px (0 when known only after the first frame).
+    fps : float
+        Nominal frame rate, frames/s (0 when unknown).
+    frame_count : int
+        Frames announced (0 when unknown).
+    truncated : bool
+        True after iteration when the input ended before its announced frames.
+    warnings : list of str
+        One line per problem met.
+    """
+
+    name: str
+    width: int
+    height: int
+    fps: float
+    frame_count: int
+    truncated: bool
+    warnings: list[str]
+
+    def frames(self) -> Iterator[tuple[int, int, NDArray[np.uint8] | None]]:
+        """``(frame index, t_ns, gray)`` in time order; ``gray`` is None for an image that
+        could not be decoded (the frame keeps its row with status ``image_decode_failed``)."""
+        ...
+
+
+def _check_size(source: FrameSource, width: int, height: int, camera: CameraModel) -> None:
+    if camera.width and camera.height and (width, height) != (camera.width, camera.height):
+        raise InputError(
+            f"{source.name}: frames are {width}x{height} px but the calibration is for "
+            f"{camera.width}x{camera.height}; give the calibration of this camera"
+        )
+
+
 def track_video(
     path: str | os.PathLike[str],
     camera: CameraModel,
@@ -144,14 +195,39 @@ def track_video(
     annotate: str | os.PathLike[str] | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> VideoTrackResult:
-    """Track the reference features through a video (module docstring).
+    """Track the reference features through a video file (:func:`track_frames`).
+
+    Raises
+    ------
+    InputError
+        Unreadable video, no decodable frame, frame size not the calibration's.
+    ConfigError
+        No usable reference image.
+    """
+    return track_frames(
+        VideoReader(path), camera, reference, reference_where=reference_where, config=config,
+        annotate=annotate, progress=progress,
+    )  # fmt: skip
+
+
+def track_frames(
+    source: FrameSource,
+    camera: CameraModel,
+    reference: Reference,
+    *,
+    reference_where: str = "<reference>",
+    config: FrontEndConfig | None = None,
+    annotate: str | os.PathLike[str] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> VideoTrackResult:
+    """Track the reference features through the frames of ``source`` (module docstring).
 
     Parameters
     ----------
-    path : str or PathLike
-        The video.
+    source : FrameSource
+        A video (:class:`~vislog.video.reader.VideoReader`) or a recording's image stream.
     camera : CameraModel
-        Calibration of the camera that took the video and the reference image.
+        Calibration of the camera that took the frames and the reference image.
     reference : Reference
         With ``image_path`` set; its features are used when it lists any.
     reference_where : str
@@ -165,7 +241,7 @@ def track_video(
     Raises
     ------
     InputError
-        Unreadable video, no decodable frame, frame size not the calibration's.
+        No decodable frame, frame size not the calibration's.
     ConfigError
         No usable reference image.
     """
@@ -178,20 +254,8 @@ def track_video(
             "come from the calibrated camera"
         )
     ref, detected_features = reference_features(reference, image, cfg)
-    reader = VideoReader(path)
-    if (
-        camera.width
-        and camera.height
-        and (reader.width, reader.height)
-        != (
-            camera.width,
-            camera.height,
-        )
-    ):
-        raise InputError(
-            f"{path}: frames are {reader.width}x{reader.height} px but the calibration is for "
-            f"{camera.width}x{camera.height}; give the calibration of this camera"
-        )
+    if source.width and source.height:
+        _check_size(source, source.width, source.height, camera)
     tracker = PadTracker(image, ref.feature_ids, ref.uv_px, camera, cfg)
     writer = None
     if annotate is not None:
@@ -206,38 +270,48 @@ def track_video(
     uv_parts: list[NDArray[np.float64]] = []
     nan_row = np.full((1, 2), np.nan)
     lost_id = np.array([NO_FEATURE_ID], dtype=np.int64)
+    decoded = 0
     try:
-        for i, t_ns, gray in reader.frames():
-            ft = tracker.track(gray)
+        for n, (i, t_ns, gray) in enumerate(source.frames(), start=1):
             frames.append(i)
             times.append(t_ns)
-            codes.append(ft.status)
-            dets.append(ft.detected)
-            if ft.status == STATUS_OK:
-                ids_parts.append(ft.feature_id)
-                uv_parts.append(ft.uv_px)
-            else:
+            if gray is None:
+                codes.append(STATUS_DECODE_FAILED)
+                dets.append(False)
                 ids_parts.append(lost_id)
                 uv_parts.append(nan_row)
-            if writer is not None:
-                writer.add(t_ns, gray, ft.feature_id, ft.uv_px, STATUS_NAMES[ft.status])
-            if progress is not None and (i + 1) % 32 == 0:
-                progress(i + 1, reader.frame_count)
+            else:
+                if decoded == 0 and not (source.width and source.height):
+                    _check_size(source, gray.shape[1], gray.shape[0], camera)
+                decoded += 1
+                ft = tracker.track(gray)
+                codes.append(ft.status)
+                dets.append(ft.detected)
+                if ft.status == STATUS_OK:
+                    ids_parts.append(ft.feature_id)
+                    uv_parts.append(ft.uv_px)
+                else:
+                    ids_parts.append(lost_id)
+                    uv_parts.append(nan_row)
+                if writer is not None:
+                    writer.add(t_ns, gray, ft.feature_id, ft.uv_px, STATUS_NAMES[ft.status])
+            if progress is not None and n % 32 == 0:
+                progress(n, source.frame_count)
     except BaseException:
         if writer is not None:
             writer.abort()
         raise
-    if not frames:
+    if not decoded:
         if writer is not None:
             writer.abort()
         raise InputError(
-            f"{path}: no frame could be decoded (empty, damaged or cut before its first "
+            f"{source.name}: no frame could be decoded (empty, damaged or cut before its first "
             "frame); check the file"
         )
     if writer is not None:
         writer.close()
     if progress is not None:
-        progress(len(frames), reader.frame_count)
+        progress(len(frames), source.frame_count)
     counts = np.array([a.size for a in ids_parts], dtype=np.int64)
     frame = np.asarray(frames, dtype=np.int64)
     t = np.asarray(times, dtype=np.int64)
@@ -263,7 +337,7 @@ def track_video(
         status=np.asarray(STATUS_NAMES)[status_code],
         n_tracks=n_tracks,
         detected=np.asarray(dets, dtype=bool),
-        truncated=reader.truncated,
-        warnings=list(reader.warnings),
-        fps=reader.fps,
+        truncated=source.truncated,
+        warnings=list(source.warnings),
+        fps=source.fps,
     )

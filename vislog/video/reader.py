@@ -42,6 +42,8 @@ class VideoReader:
 
     Attributes
     ----------
+    name : str
+        The path as given, for messages.
     width, height : int
         Frame size, px.
     fps : float
@@ -66,6 +68,7 @@ class VideoReader:
 
         p = Path(path)
         self.path = p
+        self.name = os.fspath(path)
         if not p.exists():
             raise InputError(f"{p}: no such video file; check the path")
         if p.is_dir():
