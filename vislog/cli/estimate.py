@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from vislog.data import Reference, TrackLog
     from vislog.estimation.planar import FrameEstimates
     from vislog.geometry.camera import CameraModel
-    from vislog.io.mcap_log import LogData
+    from vislog.io.mcap import LogData
 
 FORMATS = ("csv", "parquet", "jsonl", "mcap")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".m4v", ".mjpg", ".mjpeg", ".webm")
@@ -115,7 +115,7 @@ def _read_input(log: str) -> LoadedLog:
 
     if not head.strip() and not content().strip():
         raise InputError(f"{name}: empty input; expected an MCAP or CSV track log")
-    from vislog.io.mcap_log import is_mcap, read_log
+    from vislog.io.mcap import is_mcap, read_log
 
     if is_mcap(head[:8]):
         ld = read_log(content(), name=name, stream_tracks=True)
@@ -334,7 +334,7 @@ def _write_output(out: str | None, fmt: str, est: FrameEstimates, loaded: Loaded
     target = "-" if out is None else out
     if fmt == "mcap":
         from vislog.data import Trajectory
-        from vislog.io.mcap_log import write_log
+        from vislog.io.mcap import write_log
 
         traj = Trajectory(
             t_ns=est.t_ns, p_w_b=est.p_w_b, q_w_b=est.q_w_b, v_b=est.v_b, omega_b=est.omega_b

@@ -52,7 +52,7 @@ def _export_mcap(data: bytes, name: str, out_dir: Path) -> tuple[list[str], bool
 
     from vislog.errors import InputError
     from vislog.io.calibration import write_camera_yaml
-    from vislog.io.mcap_log import read_log
+    from vislog.io.mcap import read_log
     from vislog.io.reference import write_reference_yaml
     from vislog.io.tables import write_table
     from vislog.io.tracks_csv import write_tracks_csv
@@ -128,7 +128,7 @@ def _tracks_to_mcap(
 ) -> None:
     from vislog import __version__
     from vislog.io.calibration import load_calibration
-    from vislog.io.mcap_log import write_log
+    from vislog.io.mcap import write_log
     from vislog.io.reference import load_reference
     from vislog.io.tracks_csv import count_nonfinite, read_tracks_csv
 
@@ -200,7 +200,7 @@ def register(app: typer.Typer) -> None:
             import sys
 
             from vislog.errors import EXIT_TRUNCATED, InputError, UsageError
-            from vislog.io.mcap_log import is_mcap
+            from vislog.io.mcap import is_mcap
 
             if source == "-":
                 data, name = sys.stdin.buffer.read(), "stdin"

@@ -14,7 +14,7 @@ def _fmt_s(x: float | None) -> str:
 
 
 def format_info(info: dict[str, Any]) -> str:
-    """Human-readable summary of :func:`vislog.io.mcap_log.log_info`'s dict."""
+    """Human-readable summary of :func:`vislog.io.mcap.log_info`'s dict."""
     yes = {True: "yes", False: "no"}
     lines = [
         f"file:        {info['file']} ({info['size_bytes']} bytes)",
@@ -70,7 +70,7 @@ def register(app: typer.Typer) -> None:
             import orjson
 
             from vislog.errors import EXIT_TRUNCATED
-            from vislog.io.mcap_log import log_info
+            from vislog.io.mcap import log_info
 
             info = log_info(log)
             if as_json:

@@ -202,7 +202,7 @@ def run_track(
     t_track = time.perf_counter()
     wrote = [out]
     if out.lower().endswith(".mcap"):
-        from vislog.io.mcap_log import write_log
+        from vislog.io.mcap import write_log
 
         write_log(
             out,

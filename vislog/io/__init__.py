@@ -7,7 +7,8 @@ Submodules (import them directly; this package imports nothing heavy):
 - :mod:`vislog.io.tracks_csv`: feature tracks in long-format CSV.
 - :mod:`vislog.io.calibration`: ROS, OpenCV, Kalibr and Foxglove camera calibrations.
 - :mod:`vislog.io.reference`: the reference-image description (``reference.yaml``).
-- :mod:`vislog.io.mcap_log`: MCAP logs (write, lenient read, summary).
+- :mod:`vislog.io.mcap`: MCAP logs (write, lenient read, summary); ``vislog.io.mcap_log`` is
+  its old name.
 - :mod:`vislog.io.schemas`: topic names and JSON schemas of the MCAP layout.
 
 The formats are documented in ``docs/log-format.md``.

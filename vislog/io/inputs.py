@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import IO
 
 from vislog.errors import InputError
-from vislog.io.mcap_log import LogData, is_mcap, read_log
+from vislog.io.mcap import LogData, is_mcap, read_log
 from vislog.io.tracks_csv import read_tracks_csv
 
 __all__ = ["read_input"]
@@ -25,7 +25,7 @@ def read_input(source: str | os.PathLike[str] | IO[bytes] | bytes) -> LogData:
     Returns
     -------
     LogData
-        For MCAP, everything :func:`vislog.io.mcap_log.read_log` found; for CSV, only
+        For MCAP, everything :func:`vislog.io.mcap.read_log` found; for CSV, only
         ``tracks`` (calibration and reference come from their own files).
 
     Raises

@@ -2,7 +2,7 @@
 
 Everything is written atomically (temporary file, then rename) through :mod:`vislog.io.atomic`.
 
-MCAP (:func:`vislog.io.mcap_log.write_log`): ``/vislog/tracks`` (measured pixels and image
+MCAP (:func:`vislog.io.mcap.write_log`): ``/vislog/tracks`` (measured pixels and image
 velocities), ``/camera/calibration``, ``/vislog/reference`` (+ the rendered reference image as
 the PNG attachment ``pad_reference.png``), ``/vislog/truth/pose|twist``,
 ``/vislog/estimate/pose|twist`` (the in-loop observer outputs), ``/vislog/estimate/status``
@@ -350,7 +350,7 @@ def write_sim_mcap(
     reference_image: bytes | None,
 ) -> None:
     """Write the simulation log (module docstring for the topics)."""
-    from vislog.io.mcap_log import write_log
+    from vislog.io.mcap import write_log
 
     sim_md = {str(k): str(v) for k, v in summary.get("simulation", {}).items()}
     write_log(

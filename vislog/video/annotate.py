@@ -154,7 +154,7 @@ class AnnotationWriter:
     ) -> None:
         from mcap.writer import CompressionType, Writer
 
-        from vislog.io.mcap_log import LIBRARY
+        from vislog.io.mcap import LIBRARY
 
         target = Path(path)
         directory = target.parent if str(target.parent) else Path(".")
