@@ -27,6 +27,7 @@ from vislog.data import TrackLog, in_frame_order
 from vislog.errors import InputError
 from vislog.io._arrow import to_numpy
 from vislog.io.atomic import is_stdio
+from vislog.io.mcap.records import is_mcap
 from vislog.io.tables import write_table
 
 __all__ = [
@@ -39,8 +40,6 @@ __all__ = [
 
 REQUIRED_COLUMNS = ("t_s", "frame", "feature_id", "u_px", "v_px")
 OPTIONAL_COLUMNS = ("du_pxps", "dv_pxps")
-
-_MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 def _load_bytes(source: str | os.PathLike[str] | bytes) -> tuple[bytes | mmap.mmap, str]:
@@ -159,7 +158,7 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
             f"tracks file {name} is empty; expected a header line "
             f"'{','.join(REQUIRED_COLUMNS)}' and one row per feature observation"
         )
-    if data[: len(_MCAP_MAGIC)] == _MCAP_MAGIC:
+    if is_mcap(data[:8]):
         raise InputError(
             f"tracks file {name} is an MCAP log, not a CSV; pass it where a log is expected"
         )

@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vislog.errors import InputError
 from vislog.evaluation.series import PoseSeries
+from vislog.io.mcap.records import is_mcap
 
 PathLike = str | os.PathLike[str]
 
@@ -49,7 +50,6 @@ OPTIONAL_GROUPS: dict[str, tuple[str, ...]] = {
 
 _TABLE_EXT = {".csv", ".parquet", ".pq", ".jsonl", ".ndjson"}
 _TUM_EXT = {".tum", ".txt"}
-_MCAP_MAGIC = b"\x89MCAP"
 
 
 # --------------------------------------------------------------------------- atomic writes
@@ -286,7 +286,7 @@ def _kind(p: Path) -> str:
         return "table"
     with p.open("rb") as fh:
         head = fh.read(4096)
-    if head.startswith(_MCAP_MAGIC):
+    if is_mcap(head):
         return "mcap"
     if head.startswith(b"PAR1"):
         return "table"

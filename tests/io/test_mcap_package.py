@@ -1,0 +1,40 @@
+"""House rules of the ``vislog.io.mcap`` package: one MCAP magic, the old import path works."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import vislog
+
+PACKAGE = Path(vislog.__file__).resolve().parent
+# The magic as a source literal, in any of the spellings a copy would take.
+MAGIC_LITERAL = re.compile(r"\\x89MCAP|\\211MCAP|137,\s*77,\s*67,\s*65,\s*80|0x89,\s*0x4d", re.I)
+
+
+def test_one_mcap_magic_in_the_package() -> None:
+    hits = [
+        f"{path.relative_to(PACKAGE)}:{i}"
+        for path in sorted(PACKAGE.rglob("*.py"))
+        for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1)
+        if MAGIC_LITERAL.search(line)
+    ]
+    assert len(hits) == 1, hits
+    assert hits[0].startswith("io/mcap/records.py:")
+
+
+def test_the_magic_is_the_mcap_librarys() -> None:
+    from mcap.writer import MCAP0_MAGIC
+
+    from vislog.io.mcap import MCAP_MAGIC, is_mcap
+
+    assert MCAP_MAGIC == MCAP0_MAGIC
+    assert is_mcap(MCAP0_MAGIC + b"rest") and not is_mcap(MCAP0_MAGIC[:7])
+    assert not is_mcap(b"t_s,frame,feature_id,u_px,v_px\n")
+
+
+def test_old_import_path_is_the_package() -> None:
+    from vislog.io import mcap, mcap_log
+
+    for name in mcap.__all__:
+        assert getattr(mcap_log, name) is getattr(mcap, name), name
