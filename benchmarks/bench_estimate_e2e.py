@@ -9,8 +9,9 @@ and the same content as ``log.mcap``.
 
 For each case (CSV or MCAP in; CSV or Parquet out; ``--no-refine`` or the refined default) the
 stages the command runs are timed separately by calling the same functions
-``vislog.cli.estimate.run_estimate`` calls (``_read_input`` + ``load_calibration`` /
-``load_reference``, ``estimate_tracks``, ``_write_output``), best of ``--repeats``. The real CLI
+``vislog.cli.estimate.run_estimate`` calls (``vislog.io.inputs.read_input`` +
+``load_calibration`` / ``load_reference``, ``estimate_tracks``, ``write_table``), best of
+``--repeats``. The real CLI
 is also timed once per input via subprocess (interpreter start and imports included). In the
 same run, on the same CSV, the per-frame OpenCV loop a user would write (``pandas.read_csv``,
 then per frame ``cv2.findHomography(ref, cur, 0)`` + ``cv2.decomposeHomographyMat``) is timed
@@ -57,7 +58,7 @@ def _paths(frames: int) -> dict[str, Path]:
 def make_logs(frames: int) -> dict[str, Path]:
     """Generate (or reuse) the cached CSV and MCAP logs; returns their paths."""
     from vislog.io.calibration import write_camera_yaml
-    from vislog.io.mcap_log import write_log
+    from vislog.io.mcap import write_log
     from vislog.io.reference import write_reference_yaml
     from vislog.io.tracks_csv import write_tracks_csv
     from vislog.testing import pad_grid, synthetic_flight
@@ -110,17 +111,18 @@ def run_case(
     overlapped read + estimate is timed as the total, and the phases are also timed one after
     the other (full decode, then estimation) to report their split.
     """
-    from vislog.cli.estimate import _read_input, _write_output
     from vislog.estimation.planar import estimate_track_batches, estimate_tracks
     from vislog.io.calibration import load_calibration
-    from vislog.io.mcap_log import read_log
+    from vislog.io.inputs import read_input
+    from vislog.io.mcap import read_log
     from vislog.io.reference import load_reference
+    from vislog.io.tables import write_table
 
     log = str(p[source])
     if source == "csv":
 
         def read() -> tuple[Any, Any, Any]:
-            loaded = _read_input(log)
+            loaded = read_input(log)
             return loaded, load_calibration(p["calib"]), load_reference(p["reference"])
 
         t_read, (loaded, camera, ref) = best_of(read, repeats)
@@ -131,10 +133,10 @@ def run_case(
     else:
 
         def read_and_estimate() -> tuple[Any, Any]:
-            loaded = _read_input(log)
-            assert loaded.batches is not None
+            loaded = read_input(log, stream_tracks=True)
+            assert loaded.track_batches is not None
             return loaded, estimate_track_batches(
-                loaded.batches, loaded.camera, loaded.reference, refine=refine
+                loaded.track_batches, loaded.camera, loaded.reference, refine=refine
             )
 
         t_overlap, (loaded, est) = best_of(read_and_estimate, repeats)
@@ -144,7 +146,7 @@ def run_case(
             repeats,
         )
     target = p["dir"] / f"est_{source}_{'refine' if refine else 'linear'}.{out_fmt}"
-    t_write, _ = best_of(lambda: _write_output(str(target), out_fmt, est, loaded), repeats)
+    t_write, _ = best_of(lambda: write_table(str(target), est.columns(), out_fmt), repeats)
     n = len(est)
     total = t_overlap + t_write
     return {
@@ -228,7 +230,7 @@ def opencv_loop(p: dict[str, Path], cv_frames: int) -> dict[str, Any]:
 
 def profile_estimate(p: dict[str, Path], refine: bool, top: int = 12) -> str:
     from vislog.estimation.planar import estimate_tracks
-    from vislog.io.mcap_log import read_log
+    from vislog.io.mcap import read_log
 
     loaded = read_log(str(p["mcap"]))
     prof = cProfile.Profile()
@@ -243,15 +245,15 @@ def profile_estimate(p: dict[str, Path], refine: bool, top: int = 12) -> str:
 
 
 def profile_read(p: dict[str, Path], source: str, top: int = 8) -> str:
-    from vislog.cli.estimate import _read_input
-    from vislog.io.mcap_log import read_log
+    from vislog.io.inputs import read_input
+    from vislog.io.mcap import read_log
 
     prof = cProfile.Profile()
     prof.enable()
     if source == "mcap":
         read_log(str(p[source]))  # the full decode (the command decodes it batch by batch)
     else:
-        _read_input(str(p[source]))
+        read_input(str(p[source]))
     prof.disable()
     s = io.StringIO()
     pstats.Stats(prof, stream=s).sort_stats("tottime").print_stats(top)

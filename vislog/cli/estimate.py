@@ -7,11 +7,9 @@ the command so that ``vislog --help`` stays fast. The work itself lives in
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import typer
@@ -22,10 +20,10 @@ if TYPE_CHECKING:
     from vislog.data import Reference, TrackLog
     from vislog.estimation.planar import FrameEstimates
     from vislog.geometry.camera import CameraModel
+    from vislog.io.inputs import OpenedInput
     from vislog.io.mcap import LogData
 
 FORMATS = ("csv", "parquet", "jsonl", "mcap")
-VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".m4v", ".mjpg", ".mjpeg", ".webm")
 
 
 @dataclass
@@ -86,39 +84,13 @@ class _TrackStats:
             )
 
 
-def _read_input(log: str) -> LoadedLog:
-    """Read LOG (a path or ``-``) as MCAP or CSV, told apart by content."""
-    from vislog.errors import InputError
+def _loaded(opened: OpenedInput) -> LoadedLog:
+    """Read an opened MCAP or CSV input (:func:`vislog.io.inputs.read_input`); an MCAP log's
+    tracks stay undecoded, to arrive batch by batch."""
+    from vislog.io.inputs import InputKind, read_input
 
-    data: bytes | None = None
-    if log == "-":
-        data = sys.stdin.buffer.read()
-        name = "<stdin>"
-        head = data[:4096]
-    else:
-        path = Path(log)
-        if not path.exists():
-            raise InputError(f"{log}: no such file; give a track log (MCAP or CSV), or - for stdin")
-        if path.is_dir():
-            raise InputError(f"{log}: is a directory; give a track log file (MCAP or CSV)")
-        name = log
-        if path.is_file():
-            # Only the head, to tell MCAP from CSV: a CSV is then memory-mapped by its reader.
-            with path.open("rb") as fh:
-                head = fh.read(4096)
-        else:  # a pipe (`<(...)`) can be read once only
-            data = path.read_bytes()
-            head = data[:4096]
-
-    def content() -> bytes:
-        return data if data is not None else Path(log).read_bytes()
-
-    if not head.strip() and not content().strip():
-        raise InputError(f"{name}: empty input; expected an MCAP or CSV track log")
-    from vislog.io.mcap import is_mcap, read_log
-
-    if is_mcap(head[:8]):
-        ld = read_log(content(), name=name, stream_tracks=True)
+    ld = read_input(opened, stream_tracks=True)
+    if opened.kind is InputKind.MCAP:
         return LoadedLog(
             tracks=None,
             camera=ld.camera,
@@ -126,25 +98,17 @@ def _read_input(log: str) -> LoadedLog:
             truncated=ld.truncated,
             warnings=ld.warnings,  # decoding the batches may still add to it
             mcap=ld,
-            source=name,
+            source=opened.name,
             batches=ld.track_batches if ld.track_batches is not None else iter(()),
         )
-    if b"\x00" in head:
-        raise InputError(
-            f"{name}: neither MCAP nor CSV (binary data without the MCAP magic); "
-            "give an MCAP log or a CSV with columns t_s,frame,feature_id,u_px,v_px"
-        )
-    from vislog.io.tracks_csv import read_tracks_csv
-
-    tracks = read_tracks_csv(data if data is not None else log, name=name)
     return LoadedLog(
-        tracks=tracks,
+        tracks=ld.tracks,
         camera=None,
         reference=None,
         truncated=False,
         warnings=[],
         mcap=None,
-        source=name,
+        source=opened.name,
     )
 
 
@@ -189,6 +153,7 @@ def run_estimate(
         estimate_tracks,
     )
     from vislog.estimation.status import Status
+    from vislog.io.inputs import TRACK_LOG, InputKind, open_input
 
     if velocity_method not in VELOCITY_METHODS:
         raise UsageError(
@@ -196,7 +161,8 @@ def run_estimate(
         )
     out_fmt = _output_format(out, fmt)
     t_start = time.perf_counter()
-    if log != "-" and Path(log).suffix.lower() in VIDEO_SUFFIXES:
+    opened = open_input(log, wording=TRACK_LOG)
+    if opened.kind is InputKind.VIDEO:
         from vislog.cli.track import video_tracks  # type: ignore[import-not-found,unused-ignore]
 
         info: dict[str, Any] = {}
@@ -211,7 +177,7 @@ def run_estimate(
         # video_tracks loaded --calib/--reference; its reference carries the tracked features.
         calib = reference = None
     else:
-        loaded = _read_input(log)
+        loaded = _loaded(opened)
     t_read = time.perf_counter()
     if calib is not None:
         from vislog.io.calibration import load_calibration

@@ -124,7 +124,12 @@ def _truth_trajectory(path: str) -> Trajectory:
 
 
 def _tracks_to_mcap(
-    data: bytes, name: str, calib: str | None, reference: str | None, truth: str | None, out: str
+    data: bytes | Path,
+    name: str,
+    calib: str | None,
+    reference: str | None,
+    truth: str | None,
+    out: str,
 ) -> None:
     from vislog import __version__
     from vislog.io.calibration import load_calibration
@@ -197,21 +202,12 @@ def register(app: typer.Typer) -> None:
           vislog export tracks.csv --calib cam.yaml --truth truth.csv -o - | vislog info -
         """
         with error_gate():
-            import sys
+            from vislog.errors import EXIT_TRUNCATED, UsageError
+            from vislog.io.inputs import INPUT, InputKind, open_input
 
-            from vislog.errors import EXIT_TRUNCATED, InputError, UsageError
-            from vislog.io.mcap import is_mcap
-
-            if source == "-":
-                data, name = sys.stdin.buffer.read(), "stdin"
-            else:
-                p = Path(source)
-                if not p.is_file():
-                    raise InputError(f"input {p} does not exist or is not a file; check the path")
-                data, name = p.read_bytes(), str(p)
-            if not data:
-                raise InputError(f"input {name} is empty; give an MCAP log or a tracks CSV")
-            if is_mcap(data[:8]):
+            opened = open_input(source, wording=INPUT)
+            name = opened.name
+            if opened.kind is InputKind.MCAP:
                 given = [
                     o
                     for o, v in (("--calib", calib), ("--reference", reference), ("--truth", truth))
@@ -223,7 +219,7 @@ def register(app: typer.Typer) -> None:
                     )
                 if output == "-":
                     raise UsageError("MCAP input exports to a directory; give -o DIR")
-                written, truncated = _export_mcap(data, name, Path(output))
+                written, truncated = _export_mcap(opened.content(), name, Path(output))
                 typer.echo(f"wrote {', '.join(written) or 'nothing'} to {output}", err=True)
                 if truncated:
                     warn(f"{name} is truncated or damaged; exported every complete message")
@@ -233,4 +229,4 @@ def register(app: typer.Typer) -> None:
                     raise UsageError(
                         f"tracks CSV input exports to an MCAP file; {output} is a directory"
                     )
-                _tracks_to_mcap(data, name, calib, reference, truth, output)
+                _tracks_to_mcap(opened.source(), name, calib, reference, truth, output)

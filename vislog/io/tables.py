@@ -46,12 +46,12 @@ def infer_format(path: str | os.PathLike[str]) -> str:
 
 
 def sniff_format(head: bytes) -> str:
-    """Table format from the first bytes of a file (Parquet magic, a JSON object, else CSV)."""
-    if head.startswith(b"PAR1"):
-        return "parquet"
-    if head.lstrip().startswith(b"{"):
-        return "jsonl"
-    return "csv"
+    """Table format from the first bytes of a file (Parquet magic, a JSON object, else CSV),
+    as :func:`vislog.io.inputs.sniff_input` tells it."""
+    from vislog.io.inputs import InputKind, sniff_input
+
+    kind = sniff_input(head)
+    return {InputKind.PARQUET: "parquet", InputKind.JSONL: "jsonl"}.get(kind, "csv")
 
 
 def _arrow_table(columns: Mapping[str, Any]) -> Any:

@@ -27,7 +27,7 @@ from vislog.data import TrackLog, in_frame_order
 from vislog.errors import InputError
 from vislog.io._arrow import to_numpy
 from vislog.io.atomic import is_stdio
-from vislog.io.mcap.records import is_mcap
+from vislog.io.inputs import HEAD_BYTES, InputKind, sniff_input
 from vislog.io.tables import write_table
 
 __all__ = [
@@ -158,11 +158,12 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
             f"tracks file {name} is empty; expected a header line "
             f"'{','.join(REQUIRED_COLUMNS)}' and one row per feature observation"
         )
-    if is_mcap(data[:8]):
+    kind = sniff_input(bytes(data[:HEAD_BYTES]))  # the one sniffing function of the inputs
+    if kind is InputKind.MCAP:
         raise InputError(
             f"tracks file {name} is an MCAP log, not a CSV; pass it where a log is expected"
         )
-    if b"\x00" in data[:4096]:
+    if kind in (InputKind.BINARY, InputKind.PARQUET):
         raise InputError(f"tracks file {name} is not a CSV (binary data); give a text CSV file")
     try:
         table = pacsv.read_csv(

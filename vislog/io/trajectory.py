@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vislog.errors import InputError
 from vislog.evaluation.series import PoseSeries
-from vislog.io.mcap.records import is_mcap
+from vislog.io.inputs import HEAD_BYTES, InputKind, sniff_input
 
 PathLike = str | os.PathLike[str]
 
@@ -285,17 +285,11 @@ def _kind(p: Path) -> str:
     if ext in _TABLE_EXT:
         return "table"
     with p.open("rb") as fh:
-        head = fh.read(4096)
-    if is_mcap(head):
+        head = fh.read(HEAD_BYTES)
+    kind = sniff_input(head)  # the one sniffing function of vislog's inputs
+    if kind is InputKind.MCAP:
         return "mcap"
-    if head.startswith(b"PAR1"):
-        return "table"
-    for raw in head.decode("utf-8", errors="replace").splitlines():
-        text = raw.split("#", 1)[0].strip()
-        if text:
-            parts = text.split()
-            return "tum" if len(parts) == 8 and all(_is_number(v) for v in parts) else "table"
-    return "table"
+    return "tum" if kind is InputKind.TUM else "table"
 
 
 def _read_mcap(p: Path) -> Any:

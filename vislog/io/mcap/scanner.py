@@ -15,13 +15,10 @@ from __future__ import annotations
 
 import os
 import struct
-import sys
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import IO
 
 from vislog.errors import InputError
-from vislog.io.atomic import is_stdio
 from vislog.io.mcap.records import (
     MCAP_MAGIC,
     OP_ATTACHMENT,
@@ -34,7 +31,6 @@ from vislog.io.mcap.records import (
     OP_METADATA,
     OP_SCHEMA,
     RawAttachment,
-    is_mcap,
 )
 
 
@@ -280,11 +276,19 @@ def _cut(scan: Scan, name: str, pos: int) -> None:
 def load_mcap(
     source: str | os.PathLike[str] | IO[bytes] | bytes, label: str | None = None
 ) -> tuple[bytes, str]:
-    data, name = load_source(source)
-    name = label or name
-    if not data:
-        raise InputError(f"log {name} is empty; expected an MCAP file")
-    if not is_mcap(data[:8]):
+    """The bytes of an MCAP file and its name in messages, opened by
+    :func:`vislog.io.inputs.open_input` (``LOG`` wording).
+
+    Raises
+    ------
+    InputError
+        Missing, a directory, unreadable, empty, or not MCAP (bad magic; a hint for a CSV).
+    """
+    from vislog.io.inputs import LOG, InputKind, open_input
+
+    opened = open_input(source, wording=LOG, name=label)
+    data, name = opened.content(), opened.name
+    if opened.kind is not InputKind.MCAP:
         hint = (
             "it looks like a CSV: use `vislog export TRACKS.csv --calib CAM.yaml "
             "--reference REF.yaml -o LOG.mcap` to convert it"
@@ -292,27 +296,6 @@ def load_mcap(
             else "give a log written by vislog (or another MCAP writer)"
         )
         raise InputError(f"log {name} is not an MCAP file (bad magic); {hint}")
-    return data, name
-
-
-def load_source(source: str | os.PathLike[str] | IO[bytes] | bytes) -> tuple[bytes, str]:
-    if isinstance(source, bytes | bytearray | memoryview):
-        data, name = bytes(source), "<bytes>"
-    elif isinstance(source, str | os.PathLike):
-        if is_stdio(source):
-            data, name = sys.stdin.buffer.read(), "stdin"
-        else:
-            p = Path(source)
-            if not p.exists():
-                raise InputError(f"log {p} does not exist; check the path")
-            if p.is_dir():
-                raise InputError(f"log {p} is a directory; give an MCAP file")
-            try:
-                data, name = p.read_bytes(), str(p)
-            except OSError as err:
-                raise InputError(f"cannot read log {p}: {err.strerror}") from None
-    else:
-        data, name = source.read(), str(getattr(source, "name", "<stream>"))
     return data, name
 
 
