@@ -64,17 +64,9 @@ def csv_text(res: EvaluationResult) -> str:
 
 
 def _write_text_atomic(path: Path, text: str) -> None:
-    import tempfile
+    from vislog.io.atomic import write_text_atomic
 
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_text_atomic(path, text)
 
 
 def _prepare_out(out: Path) -> None:

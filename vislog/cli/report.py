@@ -251,7 +251,8 @@ def report(
         from vislog.errors import EXIT_THRESHOLD, UsageError
         from vislog.evaluation.metrics import check_gates, evaluate, parse_gates
         from vislog.geometry.frames import R_B_C_DOWN, R_B_C_PAPER
-        from vislog.io.trajectory import read_estimates, read_truth, write_bytes_atomic
+        from vislog.io.atomic import write_bytes_atomic
+        from vislog.io.trajectory import read_estimates, read_truth
 
         _choice("--format", fmt, FORMATS)
         _choice("--sync", sync, ("nearest", "interp"))

@@ -1,10 +1,26 @@
-"""Atomic output files and ``-`` for stdout.
+"""Atomic output files and ``-`` for stdout: the one way vislog writes a file.
 
-Every file vislog writes goes through :func:`atomic_output`: the data is written to a temporary
-file in the target directory and renamed into place only when the writer finished without an
-exception, so a crash or a ``Ctrl-C`` never leaves a half-written output behind (a reader sees
-either the old file or the complete new one). ``-`` means standard output; the stream is wrapped
-so that ``tell()`` counts the bytes written, which the MCAP writer needs (a pipe cannot ``tell``).
+Every file vislog writes (tables, logs, YAML, TUM, plots, videos, annotated logs) goes through
+:class:`AtomicFile`, directly or through :func:`atomic_output`, :func:`atomic_path`,
+:func:`write_bytes_atomic` or :func:`write_text_atomic`. The policy, the same for all:
+
+- **Temporary file, then rename.** The data is written to a temporary file
+  ``.<name>.<random><suffix>`` in the target's directory (so the rename cannot cross file
+  systems) and renamed over the target (``os.replace``) only when the writer finished without
+  an exception. A crash, an exception or a ``Ctrl-C`` never leaves a partial output behind: a
+  reader sees the old file or the complete new one, and the temporary file is removed.
+- **fsync before the rename.** The file's data is flushed and ``fsync``-ed before it is
+  renamed, so that after a power loss the target is never a renamed but empty file. The
+  directory is not ``fsync``-ed: after a crash just at the rename the old file may come back,
+  but never a partial new one.
+- **Permissions as ``open()`` gives them.** ``0o666`` less the process's umask (``0o644`` with
+  the usual umask ``022``), whatever the temporary file had (``mkstemp`` makes it ``0o600``)
+  and whatever mode an old target had.
+- **Errors.** A missing target directory, a target that is a directory, or a directory that
+  cannot be written to raise :class:`vislog.errors.InputError` (one line, what to do).
+
+``-`` means standard output (:func:`atomic_output`); the stream is wrapped so that ``tell()``
+counts the bytes written, which the MCAP writer needs (a pipe cannot ``tell``).
 """
 
 from __future__ import annotations
@@ -19,12 +35,28 @@ from typing import IO, Any
 
 from vislog.errors import InputError
 
-__all__ = ["CountingWriter", "atomic_output", "is_stdio"]
+__all__ = [
+    "AtomicFile",
+    "CountingWriter",
+    "atomic_output",
+    "atomic_path",
+    "file_mode",
+    "is_stdio",
+    "write_bytes_atomic",
+    "write_text_atomic",
+]
 
 
 def is_stdio(path: str | os.PathLike[str]) -> bool:
     """True when ``path`` is ``-`` (standard input or output)."""
     return isinstance(path, str) and path == "-"
+
+
+def file_mode() -> int:
+    """The mode of a new output file: ``0o666`` less the umask (what ``open()`` gives)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
 
 
 class CountingWriter:
@@ -69,6 +101,97 @@ class CountingWriter:
         return bool(getattr(self._stream, "closed", False))
 
 
+class AtomicFile:
+    """A temporary file beside ``path``: :meth:`commit` moves it into place, :meth:`abort`
+    removes it (the module docstring gives the policy).
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The target file.
+    suffix : str
+        Suffix of the temporary file's name (``".mp4"`` where the writer picks its format from
+        the name).
+
+    Attributes
+    ----------
+    target, tmp : Path
+        The target and the temporary file.
+
+    Raises
+    ------
+    InputError
+        The directory does not exist or is not writable, or the target is a directory.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, suffix: str = ".tmp") -> None:
+        target = Path(path)
+        directory = target.parent if str(target.parent) else Path(".")
+        if not directory.is_dir():
+            raise InputError(
+                f"cannot write {target}: directory {directory} does not exist; create it first"
+            )
+        if target.is_dir():
+            raise InputError(f"cannot write {target}: it is a directory; give a file name")
+        try:
+            fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=directory)
+        except OSError as err:
+            raise InputError(
+                f"cannot write {target}: {err.strerror}; check the permissions"
+            ) from None
+        self.target = target
+        self.tmp = Path(tmp_name)
+        self._fd: int | None = fd
+        self._fh: IO[Any] | None = None
+
+    def open(self, *, binary: bool = True) -> IO[Any]:
+        """The temporary file as a stream (binary, or UTF-8 text with ``\\n`` line ends)."""
+        if self._fd is None:
+            raise ValueError("AtomicFile.open: opened already, or committed or aborted")
+        fd, self._fd = self._fd, None
+        if binary:
+            self._fh = os.fdopen(fd, "wb")
+        else:
+            self._fh = os.fdopen(fd, "w", encoding="utf-8", newline="\n")
+        return self._fh
+
+    def release(self) -> Path:
+        """Close our descriptor so that another writer can write ``tmp`` by name."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+        return self.tmp
+
+    def commit(self) -> Path:
+        """Flush, fsync, set the mode and rename the file over the target; returns the target."""
+        if self._fh is not None:
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+            self._fh.close()
+            self._fh = None
+        else:  # written by name (or not at all): fsync it through a descriptor of our own
+            self.release()
+            fd = os.open(self.tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+        os.chmod(self.tmp, file_mode())
+        os.replace(self.tmp, self.target)
+        return self.target
+
+    def abort(self) -> None:
+        """Close and remove the temporary file (the target is left as it was)."""
+        try:
+            if self._fh is not None:
+                self._fh.close()
+                self._fh = None
+            self.release()
+        finally:
+            with contextlib.suppress(OSError):
+                self.tmp.unlink()
+
+
 @contextlib.contextmanager
 def atomic_output(path: str | os.PathLike[str], *, binary: bool = True) -> Iterator[Any]:
     """Open ``path`` for writing atomically (temporary file + rename), or stdout for ``-``.
@@ -96,34 +219,54 @@ def atomic_output(path: str | os.PathLike[str], *, binary: bool = True) -> Itera
         yield writer
         writer.flush()
         return
-    target = Path(path)
-    directory = target.parent if str(target.parent) else Path(".")
-    if not directory.is_dir():
-        raise InputError(
-            f"cannot write {target}: directory {directory} does not exist; create it first"
-        )
-    if target.is_dir():
-        raise InputError(f"cannot write {target}: it is a directory; give a file name")
+    with _file_output(path, binary=binary) as fh:
+        yield fh
+
+
+@contextlib.contextmanager
+def _file_output(path: str | os.PathLike[str], *, binary: bool) -> Iterator[IO[Any]]:
+    out = AtomicFile(path)
     try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
-    except OSError as err:
-        raise InputError(f"cannot write {target}: {err.strerror}; check the permissions") from None
-    tmp = Path(tmp_name)
-    try:
-        if binary:
-            fh: IO[Any] = os.fdopen(fd, "wb")
-        else:
-            fh = os.fdopen(fd, "w", encoding="utf-8", newline="\n")
-        with fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
-        # mkstemp creates 0600 files; give the output the usual umask-based permissions.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, target)
+        yield out.open(binary=binary)
+        out.commit()
     except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
+        out.abort()
         raise
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike[str], *, suffix: str = ".tmp") -> Iterator[Path]:
+    """A temporary file name for writers that open files by name (OpenCV's ``VideoWriter``),
+    renamed over ``path`` when the block ends without an exception.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        Target file.
+    suffix : str
+        Suffix of the temporary name (the writer may pick its container from it: ``".mp4"``).
+
+    Yields
+    ------
+    Path
+        The temporary file (it exists, empty); write it and close it inside the block.
+    """
+    out = AtomicFile(path, suffix=suffix)
+    try:
+        yield out.release()
+        out.commit()
+    except BaseException:
+        out.abort()
+        raise
+
+
+def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> None:
+    """Write ``data`` to the file ``path`` atomically (``-`` is a file name here)."""
+    with _file_output(path, binary=True) as fh:
+        fh.write(data)
+
+
+def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
+    """Write ``text`` to the file ``path`` atomically, UTF-8 with ``\\n`` line ends."""
+    with _file_output(path, binary=False) as fh:
+        fh.write(text)

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from vislog.data import Reference, TrackLog, Trajectory
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import quat_wxyz_from_matrix
-from vislog.io.atomic import atomic_output
+from vislog.io.atomic import atomic_output, atomic_path
 from vislog.sim.camera_sim import camera_pose
 from vislog.sim.observer import StateEstimate
 from vislog.sim.pad import Pad, TextureMapping, render_pad_texture
@@ -277,20 +277,16 @@ def write_video(
     rng : numpy.random.Generator
         Sensor noise (``noise_grey`` grey levels std after a ``blur_sigma_px`` Gaussian blur).
     """
-    import tempfile
-
     import cv2
 
     from vislog.errors import InputError
 
     target = Path(path)
-    if not target.parent.is_dir():
-        raise InputError(f"cannot write {target}: directory {target.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".mp4", dir=target.parent)
-    os.close(fd)
-    try:
+    with atomic_path(target, suffix=".mp4") as tmp:  # OpenCV picks the container by suffix
         size = (renderer.camera.width, renderer.camera.height)
-        writer = cv2.VideoWriter(tmp, cv2.VideoWriter.fourcc(*"mp4v"), float(rate_hz), size, False)
+        writer = cv2.VideoWriter(
+            str(tmp), cv2.VideoWriter.fourcc(*"mp4v"), float(rate_hz), size, False
+        )
         if not writer.isOpened():
             raise InputError(f"cannot write {target}: OpenCV has no mp4v video encoder here")
         n = len(result.t_ns)
@@ -304,11 +300,6 @@ def write_video(
             if progress is not None:
                 progress(i + 1, n)
         writer.release()
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 # --------------------------------------------------------------------------------------------

@@ -14,16 +14,15 @@ Accepted inputs:
 - **MCAP** through ``vislog.io.mcap_log.read_log(path, require_tracks=False)``: its ``truth``
   and ``estimates`` trajectories (and ``estimate_status``).
 
-All writers are atomic (temporary file in the target directory, then rename).
+All writers are atomic (:mod:`vislog.io.atomic`); ``write_bytes_atomic`` is re-exported from
+there for old callers.
 """
 
 from __future__ import annotations
 
-import contextlib
 import importlib
 import math
 import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -33,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vislog.errors import InputError
 from vislog.evaluation.series import PoseSeries
+from vislog.io.atomic import write_bytes_atomic
 from vislog.io.inputs import HEAD_BYTES, InputKind, sniff_input
 
 PathLike = str | os.PathLike[str]
@@ -50,38 +50,6 @@ OPTIONAL_GROUPS: dict[str, tuple[str, ...]] = {
 
 _TABLE_EXT = {".csv", ".parquet", ".pq", ".jsonl", ".ndjson"}
 _TUM_EXT = {".tum", ".txt"}
-
-
-# --------------------------------------------------------------------------- atomic writes
-
-
-def write_bytes_atomic(path: PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file in the same directory and a rename.
-
-    Raises :class:`vislog.errors.InputError` when the directory does not exist or is not
-    writable.
-    """
-    target = Path(path)
-    directory = target.parent
-    if not directory.is_dir():
-        raise InputError(f"cannot write {target}: directory {directory} does not exist")
-    if target.is_dir():
-        raise InputError(f"cannot write {target}: it is a directory; give a file name")
-    try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
-    except OSError as err:
-        raise InputError(f"cannot write {target}: {err.strerror}; check the permissions") from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp_name, 0o666 & ~umask)
-        os.replace(tmp_name, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp_name)
-        raise
 
 
 def _csv_field(text: str) -> str:

@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import base64
 import os
-import tempfile
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -30,6 +28,7 @@ import orjson
 from numpy.typing import NDArray
 
 from vislog.errors import InputError
+from vislog.io.atomic import AtomicFile
 
 __all__ = [
     "COMPRESSED_IMAGE_SCHEMA",
@@ -156,19 +155,8 @@ class AnnotationWriter:
 
         from vislog.io.mcap import LIBRARY
 
-        target = Path(path)
-        directory = target.parent if str(target.parent) else Path(".")
-        if not directory.is_dir():
-            raise InputError(f"cannot write {target}: directory {directory} does not exist")
-        if target.is_dir():
-            raise InputError(f"cannot write {target}: it is a directory; give a file name")
-        try:
-            fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
-        except OSError as err:
-            raise InputError(f"cannot write {target}: {err.strerror}") from None
-        self._target = target
-        self._tmp = Path(tmp)
-        self._fh = os.fdopen(fd, "wb")
+        self._out = AtomicFile(path)
+        self._fh = self._out.open()
         # Frames are JPEG already: chunk compression would only cost time.
         self._writer = Writer(self._fh, compression=CompressionType.NONE)
         self._writer.start(profile="", library=LIBRARY)
@@ -269,17 +257,8 @@ class AnnotationWriter:
     def close(self) -> None:
         """Finish the file and move it into place."""
         self._writer.finish()
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
-        self._fh.close()
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(self._tmp, 0o666 & ~umask)
-        os.replace(self._tmp, self._target)
+        self._out.commit()
 
     def abort(self) -> None:
         """Drop the partial file."""
-        try:
-            self._fh.close()
-        finally:
-            self._tmp.unlink(missing_ok=True)
+        self._out.abort()

@@ -10,7 +10,6 @@ version string, so the same result gives the same bytes.
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -234,15 +233,10 @@ def figure_for(res: EvaluationResult) -> Figure:
 
 
 def save_png(fig: Figure, path: str | os.PathLike[str]) -> Path:
-    """Write ``fig`` as PNG atomically (temp file in the same folder, then rename)."""
+    """Write ``fig`` as PNG atomically (:mod:`vislog.io.atomic`)."""
+    from vislog.io.atomic import atomic_output
+
     out = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=DPI, metadata={"Software": None})
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_output(out) as fh:
+        fig.savefig(fh, format="png", dpi=DPI, metadata={"Software": None})
     return out

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from vislog.evaluation.metrics import Report
 from vislog.evaluation.series import PoseSeries
 from vislog.geometry.so3 import euler_zyx_from_matrix, matrix_from_quat_wxyz
-from vislog.io.trajectory import write_bytes_atomic
+from vislog.io.atomic import write_bytes_atomic
 
 FloatArray = NDArray[np.float64]
 
