@@ -53,10 +53,10 @@ def _export_mcap(data: bytes, name: str, out_dir: Path) -> tuple[list[str], bool
     from vislog.errors import InputError
     from vislog.io.calibration import write_camera_yaml
     from vislog.io.mcap import read_log
+    from vislog.io.pose_files import write_tum
     from vislog.io.reference import write_reference_yaml
     from vislog.io.tables import write_table
     from vislog.io.tracks_csv import write_tracks_csv
-    from vislog.io.trajectory import write_tum
 
     log = read_log(data, require_tracks=False, name=name)
     if out_dir.exists() and not out_dir.is_dir():
@@ -114,7 +114,7 @@ def _truth_trajectory(path: str) -> Trajectory:
     import numpy as np
 
     from vislog.data import Trajectory
-    from vislog.io.trajectory import read_truth
+    from vislog.io.pose_files import read_truth
 
     series = read_truth(path)
     t_ns = np.rint(np.asarray(series.t_s) * 1e9).astype(np.int64)

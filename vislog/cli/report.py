@@ -152,7 +152,7 @@ def write_tum_pair(out_dir: Path, report: Report) -> tuple[int, int]:
     rows exactly as vislog did; the truth rows are the associated (nearest or interpolated)
     truth poses.
     """
-    from vislog.io.trajectory import write_tum
+    from vislog.io.pose_files import write_tum
 
     ok = report.estimate.pose_valid
     t = report.estimate.t_s[ok] + report.association.t_offset_s
@@ -252,7 +252,7 @@ def report(
         from vislog.evaluation.metrics import check_gates, evaluate, parse_gates
         from vislog.geometry.frames import R_B_C_DOWN, R_B_C_PAPER
         from vislog.io.atomic import write_bytes_atomic
-        from vislog.io.trajectory import read_estimates, read_truth
+        from vislog.io.pose_files import read_estimates, read_truth
 
         _choice("--format", fmt, FORMATS)
         _choice("--sync", sync, ("nearest", "interp"))
@@ -294,7 +294,7 @@ def report(
             breaches = []
 
         if out is not None:
-            from vislog.io.trajectory import write_columns_csv
+            from vislog.io.pose_files import write_columns_csv
 
             _ensure_dir(out, "--out")
             write_columns_csv(out / "errors.csv", rep.errors)
