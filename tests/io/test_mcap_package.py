@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 import vislog
 
 PACKAGE = Path(vislog.__file__).resolve().parent
@@ -38,3 +40,35 @@ def test_old_import_path_is_the_package() -> None:
 
     for name in mcap.__all__:
         assert getattr(mcap_log, name) is getattr(mcap, name), name
+
+
+def test_a_log_cut_mid_chunk_yields_what_the_mcap_stream_reader_yields(tmp_path: Path) -> None:
+    """Oracle: the mcap library's StreamReader reads every complete record before the cut."""
+    import io
+
+    import numpy as np
+    from _io_fixtures import make_tracks
+    from mcap.exceptions import EndOfFile
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+
+    from vislog.io.mcap import read_log, write_log
+
+    tracks = make_tracks(np.random.default_rng(11), 4000, 25)
+    write_log(tmp_path / "ok.mcap", tracks=tracks)
+    data = (tmp_path / "ok.mcap").read_bytes()
+    for frac in (0.35, 0.7, 0.97):
+        cut = data[: int(len(data) * frac)]
+        oracle: list[int] = []
+
+        def read_until_the_cut(buf: bytes = cut, out: list[int] = oracle) -> None:
+            for rec in StreamReader(io.BytesIO(buf)).records:
+                if isinstance(rec, Message):
+                    out.append(rec.log_time)
+
+        with pytest.raises(EndOfFile):
+            read_until_the_cut()
+        log = read_log(cut)
+        assert log.truncated and log.tracks is not None
+        assert 0 < len(oracle) < 4000
+        np.testing.assert_array_equal(np.unique(log.tracks.t_ns), oracle)

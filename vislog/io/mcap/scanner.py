@@ -8,7 +8,29 @@ decoders (:mod:`vislog.io.mcap.decode`, :mod:`vislog.io.mcap.ros2`) then turn in
 
 Why not the ``mcap`` library's reader
 -------------------------------------
-SCANNER_EVALUATION
+Measured on a 100,000-frame log (25 features a frame, 92.8 MB, 93 zstd chunks; written by
+``benchmarks/bench_estimate_e2e.py``) on a shared 2-core Intel Xeon, mcap 1.6.0, best of 3:
+
+============================== ========== ================ =============== ==================
+reader                         whole file cut at 60 %       cut at 99.9 %   64 bytes damaged
+                                          (mid-chunk)      (in last chunk) mid-file
+============================== ========== ================ =============== ==================
+this scanner (messages stored) 0.73 s     59,786, flagged  99,726, flagged 99,890, flagged
+``StreamReader(...).records``  1.50 s     59,786, then     99,726, then    99,890, no error
+(messages stored as here)                 ``EndOfFile``    ``EndOfFile``
+``make_reader`` (seeking)      1.64 s     0 (error: no     0               --
+                                          summary)
+``NonSeekingReader``           1.51 s     0, ``EndOfFile`` 0               --
+============================== ========== ================ =============== ==================
+
+The library's ``StreamReader`` recovers as much as this scanner (every complete message before
+a cut), but takes twice the time (a ``Message`` object with its own payload copy per message,
+and a Python-level record parser for the 31-byte message headers that the scanner unpacks with
+one ``struct`` call), and it passes over a damaged chunk without a sign; ``make_reader`` needs
+the summary section, which a cut file lacks. So the scanner stays: it is the fast path for
+every ``vislog estimate`` of an MCAP log, and it tells the user when a file was cut or damaged.
+The library's record classes are still used to *write* (:mod:`vislog.io.mcap.writer`), and
+its reader is the independent oracle in the tests (``tests/io/test_io_mcap.py``).
 """
 
 from __future__ import annotations
