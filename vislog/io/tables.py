@@ -5,7 +5,7 @@ are written losslessly (shortest round-trip representation), NaN as an empty CSV
 in JSON Lines and Parquet), and read back as NaN. String columns (``str``/``object`` arrays) are
 allowed. ``-`` is standard output / input; Parquet goes to a pipe as well (buffered in memory).
 
-pyarrow's CSV writer is about 9x faster than ``pandas.DataFrame.to_csv`` (performance.md §3).
+pyarrow's CSV writer is about 9x faster than ``pandas.DataFrame.to_csv``.
 """
 
 from __future__ import annotations
