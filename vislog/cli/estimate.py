@@ -84,6 +84,26 @@ class _TrackStats:
             )
 
 
+def _open_log(log: str, calib: str | None, reference: str | None) -> tuple[LoadedLog, bool]:
+    """LOG through the one input boundary (:func:`vislog.io.inputs.open_input`): a video is
+    tracked (with ``calib`` and ``reference``), an MCAP or CSV log read; True for a video."""
+    from vislog.io.inputs import TRACK_LOG, InputKind, open_input
+
+    opened = open_input(log, wording=TRACK_LOG)
+    if opened.kind is not InputKind.VIDEO:
+        return _loaded(opened), False
+    from vislog.cli.track import video_tracks  # type: ignore[import-not-found,unused-ignore]
+
+    info: dict[str, Any] = {}
+    tracks, camera, ref = video_tracks(log, calib=calib, reference=reference, info=info)
+    loaded = LoadedLog(
+        tracks=tracks, camera=camera, reference=ref,
+        truncated=bool(info.get("truncated", False)), warnings=list(info.get("warnings", [])),
+        mcap=None, source=log,
+    )  # fmt: skip
+    return loaded, True
+
+
 def _loaded(opened: OpenedInput) -> LoadedLog:
     """Read an opened MCAP or CSV input (:func:`vislog.io.inputs.read_input`); an MCAP log's
     tracks stay undecoded, to arrive batch by batch."""
@@ -153,7 +173,6 @@ def run_estimate(
         estimate_tracks,
     )
     from vislog.estimation.status import Status
-    from vislog.io.inputs import TRACK_LOG, InputKind, open_input
 
     if velocity_method not in VELOCITY_METHODS:
         raise UsageError(
@@ -161,23 +180,9 @@ def run_estimate(
         )
     out_fmt = _output_format(out, fmt)
     t_start = time.perf_counter()
-    opened = open_input(log, wording=TRACK_LOG)
-    if opened.kind is InputKind.VIDEO:
-        from vislog.cli.track import video_tracks  # type: ignore[import-not-found,unused-ignore]
-
-        info: dict[str, Any] = {}
-        loaded_tracks, camera_v, reference_v = video_tracks(
-            log, calib=calib, reference=reference, info=info
-        )
-        loaded = LoadedLog(
-            tracks=loaded_tracks, camera=camera_v, reference=reference_v,
-            truncated=bool(info.get("truncated", False)), warnings=list(info.get("warnings", [])),
-            mcap=None, source=log,
-        )  # fmt: skip
-        # video_tracks loaded --calib/--reference; its reference carries the tracked features.
+    loaded, from_video = _open_log(log, calib, reference)
+    if from_video:  # video_tracks loaded --calib/--reference; its reference has the features
         calib = reference = None
-    else:
-        loaded = _loaded(opened)
     t_read = time.perf_counter()
     if calib is not None:
         from vislog.io.calibration import load_calibration

@@ -125,6 +125,55 @@ def _numeric_column(table: Any, col: str, name: str, *, integer: bool) -> np.nda
     )
 
 
+def _sort_and_check(
+    frame: np.ndarray, fid: np.ndarray, t_s: np.ndarray, name: str
+) -> tuple[np.ndarray | None, np.ndarray, np.ndarray, np.ndarray]:
+    """The rows' order by (frame, feature_id) (None when in order already) and the sorted
+    frame, feature_id and t_s columns; raises for duplicate pairs and inconsistent times."""
+    n = frame.shape[0]
+    # Rows already in (frame, feature_id) order, with no pair twice, need no sort (the common
+    # case: trackers and `vislog export` write them so); otherwise sort and look for duplicates.
+    order: np.ndarray | None = None
+    frame_s, fid_s = frame, fid
+    if not in_frame_order(frame, fid):
+        order = np.lexsort((fid, frame))
+        frame_s, fid_s = frame[order], fid[order]
+        same = (frame_s[1:] == frame_s[:-1]) & (fid_s[1:] == fid_s[:-1])
+        if np.any(same):
+            # The duplicate pair that occurs first in the file.
+            k = np.flatnonzero(same)
+            rows = np.maximum(order[k], order[k + 1])
+            j = int(np.argmin(rows))
+            r1, r2 = sorted((int(order[k[j]]), int(order[k[j] + 1])))
+            raise InputError(
+                f"tracks file {name}: duplicate observation of frame {int(frame[r1])}, "
+                f"feature_id {int(fid[r1])} at {_where(r1)} and {_where(r2)}; keep one row per "
+                "(frame, feature_id)"
+            )
+    t_sorted = t_s if order is None else t_s[order]
+    starts = np.flatnonzero(np.r_[True, frame_s[1:] != frame_s[:-1]])
+    t_first = np.repeat(t_sorted[starts], np.diff(np.r_[starts, n]))
+    differ = np.flatnonzero(t_sorted != t_first)
+    if differ.size:
+        i = int(differ[0])
+        raise InputError(
+            f"tracks file {name}: frame {int(frame_s[i])} has two different t_s values "
+            f"({float(t_first[i])!r} and {float(t_sorted[i])!r}, "
+            f"{_where(i if order is None else int(order[i]))}); every row of a "
+            "frame must carry the frame's time"
+        )
+    t_frames = t_sorted[starts]
+    back = np.flatnonzero(np.diff(t_frames) < 0)
+    if back.size:
+        i = int(back[0]) + 1
+        raise InputError(
+            f"tracks file {name}: non-monotonic timestamps: frame {int(frame_s[starts[i]])} has "
+            f"t_s={float(t_frames[i])!r}, earlier than frame {int(frame_s[starts[i - 1]])} "
+            f"(t_s={float(t_frames[i - 1])!r}); t_s must not decrease as frame increases"
+        )
+    return order, frame_s, fid_s, t_sorted
+
+
 def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None = None) -> TrackLog:
     """Read feature tracks from a long-format CSV.
 
@@ -204,46 +253,7 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
     if all(has_vel):
         cols.update({c: _numeric_column(table, c, name, integer=False) for c in OPTIONAL_COLUMNS})
 
-    # Rows already in (frame, feature_id) order, with no pair twice, need no sort (the common
-    # case: trackers and `vislog export` write them so); otherwise sort and look for duplicates.
-    order: np.ndarray | None = None
-    frame_s, fid_s = frame, fid
-    if not in_frame_order(frame, fid):
-        order = np.lexsort((fid, frame))
-        frame_s, fid_s = frame[order], fid[order]
-        same = (frame_s[1:] == frame_s[:-1]) & (fid_s[1:] == fid_s[:-1])
-        if np.any(same):
-            # The duplicate pair that occurs first in the file.
-            k = np.flatnonzero(same)
-            rows = np.maximum(order[k], order[k + 1])
-            j = int(np.argmin(rows))
-            r1, r2 = sorted((int(order[k[j]]), int(order[k[j] + 1])))
-            raise InputError(
-                f"tracks file {name}: duplicate observation of frame {int(frame[r1])}, "
-                f"feature_id {int(fid[r1])} at {_where(r1)} and {_where(r2)}; keep one row per "
-                "(frame, feature_id)"
-            )
-    t_sorted = t_s if order is None else t_s[order]
-    starts = np.flatnonzero(np.r_[True, frame_s[1:] != frame_s[:-1]])
-    t_first = np.repeat(t_sorted[starts], np.diff(np.r_[starts, n]))
-    differ = np.flatnonzero(t_sorted != t_first)
-    if differ.size:
-        i = int(differ[0])
-        raise InputError(
-            f"tracks file {name}: frame {int(frame_s[i])} has two different t_s values "
-            f"({float(t_first[i])!r} and {float(t_sorted[i])!r}, "
-            f"{_where(i if order is None else int(order[i]))}); every row of a "
-            "frame must carry the frame's time"
-        )
-    t_frames = t_sorted[starts]
-    back = np.flatnonzero(np.diff(t_frames) < 0)
-    if back.size:
-        i = int(back[0]) + 1
-        raise InputError(
-            f"tracks file {name}: non-monotonic timestamps: frame {int(frame_s[starts[i]])} has "
-            f"t_s={float(t_frames[i])!r}, earlier than frame {int(frame_s[starts[i - 1]])} "
-            f"(t_s={float(t_frames[i - 1])!r}); t_s must not decrease as frame increases"
-        )
+    order, frame_s, fid_s, t_sorted = _sort_and_check(frame, fid, t_s, name)
     t_ns = np.rint(t_sorted * 1e9).astype(np.int64)
 
     def clean(values: np.ndarray) -> np.ndarray:
