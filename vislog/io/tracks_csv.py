@@ -27,6 +27,7 @@ from vislog.data import TrackLog, in_frame_order
 from vislog.errors import InputError
 from vislog.io._arrow import to_numpy
 from vislog.io.atomic import is_stdio
+from vislog.io.inputs import HEAD_BYTES, InputKind, sniff_input
 from vislog.io.tables import write_table
 
 __all__ = [
@@ -39,8 +40,6 @@ __all__ = [
 
 REQUIRED_COLUMNS = ("t_s", "frame", "feature_id", "u_px", "v_px")
 OPTIONAL_COLUMNS = ("du_pxps", "dv_pxps")
-
-_MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 def _load_bytes(source: str | os.PathLike[str] | bytes) -> tuple[bytes | mmap.mmap, str]:
@@ -126,84 +125,12 @@ def _numeric_column(table: Any, col: str, name: str, *, integer: bool) -> np.nda
     )
 
 
-def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None = None) -> TrackLog:
-    """Read feature tracks from a long-format CSV.
-
-    Parameters
-    ----------
-    source : str, PathLike or bytes
-        A CSV path, ``"-"`` for standard input, or the file's bytes.
-    name : str, optional
-        How messages name the source (default: the path, ``stdin`` or ``<bytes>``).
-
-    Returns
-    -------
-    TrackLog
-        Sorted by ``(frame, feature_id)``; ``t_ns = round(t_s * 1e9)``; non-finite
-        coordinates as NaN (see :func:`count_nonfinite`).
-
-    Raises
-    ------
-    InputError
-        Missing, empty or non-CSV file; a missing required column; non-numeric values;
-        duplicate ``(frame, feature_id)`` rows; a frame with two different ``t_s``; ``t_s``
-        decreasing while ``frame`` increases.
-    """
-    import pyarrow as pa
-    import pyarrow.csv as pacsv
-
-    data, source_name = _load_bytes(source)
-    name = name or source_name
-    if not data[:4096].strip() and not bytes(data).strip():  # whitespace only
-        raise InputError(
-            f"tracks file {name} is empty; expected a header line "
-            f"'{','.join(REQUIRED_COLUMNS)}' and one row per feature observation"
-        )
-    if data[: len(_MCAP_MAGIC)] == _MCAP_MAGIC:
-        raise InputError(
-            f"tracks file {name} is an MCAP log, not a CSV; pass it where a log is expected"
-        )
-    if b"\x00" in data[:4096]:
-        raise InputError(f"tracks file {name} is not a CSV (binary data); give a text CSV file")
-    try:
-        table = pacsv.read_csv(
-            pa.BufferReader(data),
-            convert_options=pacsv.ConvertOptions(
-                null_values=[""], strings_can_be_null=True, quoted_strings_can_be_null=True
-            ),
-        )
-    except (pa.ArrowInvalid, UnicodeDecodeError) as err:
-        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise InputError(
-            f"tracks file {name} is not a valid CSV ({first}); expected comma-separated "
-            f"columns {','.join(REQUIRED_COLUMNS)}"
-        ) from None
-    found = [c.strip() for c in table.column_names]
-    table = table.rename_columns(found)
-    missing = [c for c in REQUIRED_COLUMNS if c not in found]
-    if missing:
-        raise InputError(
-            f"tracks file {name} lacks required column {missing[0]}"
-            + (f" (and {', '.join(missing[1:])})" if len(missing) > 1 else "")
-            + f"; found columns: {', '.join(found) or '(none)'}; "
-            f"required: {', '.join(REQUIRED_COLUMNS)}"
-        )
-    n = table.num_rows
-    if n == 0:
-        raise InputError(f"tracks file {name} has a header but no rows; expected observations")
-    has_vel = [c in found for c in OPTIONAL_COLUMNS]
-    if any(has_vel) and not all(has_vel):
-        absent = OPTIONAL_COLUMNS[has_vel.index(False)]
-        raise InputError(
-            f"tracks file {name} has only one image-velocity column; add {absent} or drop both"
-        )
-    t_s = _numeric_column(table, "t_s", name, integer=False)
-    frame = _numeric_column(table, "frame", name, integer=True)
-    fid = _numeric_column(table, "feature_id", name, integer=True)
-    cols = {c: _numeric_column(table, c, name, integer=False) for c in ("u_px", "v_px")}
-    if all(has_vel):
-        cols.update({c: _numeric_column(table, c, name, integer=False) for c in OPTIONAL_COLUMNS})
-
+def _sort_and_check(
+    frame: np.ndarray, fid: np.ndarray, t_s: np.ndarray, name: str
+) -> tuple[np.ndarray | None, np.ndarray, np.ndarray, np.ndarray]:
+    """The rows' order by (frame, feature_id) (None when in order already) and the sorted
+    frame, feature_id and t_s columns; raises for duplicate pairs and inconsistent times."""
+    n = frame.shape[0]
     # Rows already in (frame, feature_id) order, with no pair twice, need no sort (the common
     # case: trackers and `vislog export` write them so); otherwise sort and look for duplicates.
     order: np.ndarray | None = None
@@ -244,6 +171,89 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
             f"t_s={float(t_frames[i])!r}, earlier than frame {int(frame_s[starts[i - 1]])} "
             f"(t_s={float(t_frames[i - 1])!r}); t_s must not decrease as frame increases"
         )
+    return order, frame_s, fid_s, t_sorted
+
+
+def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None = None) -> TrackLog:
+    """Read feature tracks from a long-format CSV.
+
+    Parameters
+    ----------
+    source : str, PathLike or bytes
+        A CSV path, ``"-"`` for standard input, or the file's bytes.
+    name : str, optional
+        How messages name the source (default: the path, ``stdin`` or ``<bytes>``).
+
+    Returns
+    -------
+    TrackLog
+        Sorted by ``(frame, feature_id)``; ``t_ns = round(t_s * 1e9)``; non-finite
+        coordinates as NaN (see :func:`count_nonfinite`).
+
+    Raises
+    ------
+    InputError
+        Missing, empty or non-CSV file; a missing required column; non-numeric values;
+        duplicate ``(frame, feature_id)`` rows; a frame with two different ``t_s``; ``t_s``
+        decreasing while ``frame`` increases.
+    """
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    data, source_name = _load_bytes(source)
+    name = name or source_name
+    if not data[:4096].strip() and not bytes(data).strip():  # whitespace only
+        raise InputError(
+            f"tracks file {name} is empty; expected a header line "
+            f"'{','.join(REQUIRED_COLUMNS)}' and one row per feature observation"
+        )
+    kind = sniff_input(bytes(data[:HEAD_BYTES]))  # the one sniffing function of the inputs
+    if kind is InputKind.MCAP:
+        raise InputError(
+            f"tracks file {name} is an MCAP log, not a CSV; pass it where a log is expected"
+        )
+    if kind in (InputKind.BINARY, InputKind.PARQUET):
+        raise InputError(f"tracks file {name} is not a CSV (binary data); give a text CSV file")
+    try:
+        table = pacsv.read_csv(
+            pa.BufferReader(data),
+            convert_options=pacsv.ConvertOptions(
+                null_values=[""], strings_can_be_null=True, quoted_strings_can_be_null=True
+            ),
+        )
+    except (pa.ArrowInvalid, UnicodeDecodeError) as err:
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise InputError(
+            f"tracks file {name} is not a valid CSV ({first}); expected comma-separated "
+            f"columns {','.join(REQUIRED_COLUMNS)}"
+        ) from None
+    found = [c.strip() for c in table.column_names]
+    table = table.rename_columns(found)
+    missing = [c for c in REQUIRED_COLUMNS if c not in found]
+    if missing:
+        raise InputError(
+            f"tracks file {name} lacks required column {missing[0]}"
+            + (f" (and {', '.join(missing[1:])})" if len(missing) > 1 else "")
+            + f"; found columns: {', '.join(found) or '(none)'}; "
+            f"required: {', '.join(REQUIRED_COLUMNS)}"
+        )
+    n = table.num_rows
+    if n == 0:
+        raise InputError(f"tracks file {name} has a header but no rows; expected observations")
+    has_vel = [c in found for c in OPTIONAL_COLUMNS]
+    if any(has_vel) and not all(has_vel):
+        absent = OPTIONAL_COLUMNS[has_vel.index(False)]
+        raise InputError(
+            f"tracks file {name} has only one image-velocity column; add {absent} or drop both"
+        )
+    t_s = _numeric_column(table, "t_s", name, integer=False)
+    frame = _numeric_column(table, "frame", name, integer=True)
+    fid = _numeric_column(table, "feature_id", name, integer=True)
+    cols = {c: _numeric_column(table, c, name, integer=False) for c in ("u_px", "v_px")}
+    if all(has_vel):
+        cols.update({c: _numeric_column(table, c, name, integer=False) for c in OPTIONAL_COLUMNS})
+
+    order, frame_s, fid_s, t_sorted = _sort_and_check(frame, fid, t_s, name)
     t_ns = np.rint(t_sorted * 1e9).astype(np.int64)
 
     def clean(values: np.ndarray) -> np.ndarray:
