@@ -44,7 +44,7 @@ from vislog.estimation._linalg import (
     sym3_eigh,
 )
 from vislog.estimation._linalg import quiet as _quiet
-from vislog.estimation.status import Code
+from vislog.estimation.status import Status
 from vislog.geometry.so3 import vee
 
 FloatArray = NDArray[np.float64]
@@ -150,8 +150,8 @@ def _continuous_homography(
     count = m.sum(axis=1)
     status = np.zeros(F, dtype=np.int8)
     few = count < MIN_POINTS
-    status[few & dropped] = Code.NONFINITE
-    status[few & ~dropped] = Code.TOO_FEW_POINTS
+    status[few & dropped] = Status.NONFINITE
+    status[few & ~dropped] = Status.TOO_FEW_POINTS
     cur = current if current is not None and np.array_equal(current.mask, m) else None
     if cur is None:
         cur = current_points(x, m)
@@ -206,7 +206,7 @@ def _continuous_homography(
         Bn[hard] = _solve_full(a[hard], b[hard], ad[hard], bd[hard], w[hard])
     collinear = cur.spread < COLLINEAR_TOL
     cond = np.where(collinear, 0.0, cond)
-    status[(status == Code.OK) & ((cond < RANK_TOL) | collinear)] = Code.DEGENERATE
+    status[(status == Status.OK) & ((cond < RANK_TOL) | collinear)] = Status.DEGENERATE
     # Back to the original coordinates: B = T^-1 B̃ T.
     BL = similarity_inverse(c, k) @ Bn @ similarity_matrix(c, k)
     BL = BL - (np.trace(BL, axis1=1, axis2=2) / 3.0)[:, None, None] * np.eye(3)
@@ -216,7 +216,7 @@ def _continuous_homography(
     gam, U = sym3_eigh(BL + np.swapaxes(BL, 1, 2))
     B = BL - (gam[:, 1] / 2.0)[:, None, None] * np.eye(3)
     lam = gam - gam[:, 1:2]
-    bad = status != Code.OK
+    bad = status != Status.OK
     B[bad] = np.nan
     cond[few] = np.nan
     xm = np.concatenate([c, np.ones((F, 1))], axis=1)
@@ -338,7 +338,7 @@ def estimate_velocity_planar(
     F = B.shape[0]
     omegas, vds, ns, no_t = decompose_continuous_homography(B, xm, eig)
     status = status.copy()
-    status[(status == Code.OK) & no_t] = Code.NO_TRANSLATION
+    status[(status == Status.OK) & no_t] = Status.NO_TRANSLATION
     if n_prior is None:
         prior = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (F, 3))
     else:
@@ -356,11 +356,11 @@ def estimate_velocity_planar(
         score = np.full(F, np.nan)
         other = np.full(F, np.nan)
     else:
-        no_prior = ~np.isfinite(prior).all(axis=1) & (status == Code.OK)
-        status[no_prior] = Code.NO_POSE
+        no_prior = ~np.isfinite(prior).all(axis=1) & (status == Status.OK)
+        status[no_prior] = Status.NO_POSE
         score = np.where(no_t, np.nan, score)
         other = np.where(no_t, np.nan, other)
-    bad = (status != Code.OK) & (status != Code.NO_TRANSLATION)
+    bad = (status != Status.OK) & (status != Status.NO_TRANSLATION)
     for arr in (omega, vd, n, score, other, omegas, vds, ns):
         arr[bad] = np.nan
     return PlanarVelocityEstimate(

@@ -47,7 +47,7 @@ from vislog.estimation._linalg import (
     sym3_null_vector,
 )
 from vislog.estimation._linalg import quiet as _quiet
-from vislog.estimation.status import Code
+from vislog.estimation.status import Status
 from vislog.geometry.so3 import exp_so3
 
 FloatArray = NDArray[np.float64]
@@ -138,8 +138,8 @@ def _prepare(
     count = m.sum(axis=1)
     status = np.zeros(F, dtype=np.int8)
     few = count < MIN_POINTS
-    status[few & dropped] = Code.NONFINITE
-    status[few & ~dropped] = Code.TOO_FEW_POINTS
+    status[few & dropped] = Status.NONFINITE
+    status[few & ~dropped] = Status.TOO_FEW_POINTS
     if not m.all():
         x = np.where(m[..., None], x, 0.0)
         x0 = np.where(m[..., None], x0, 0.0)
@@ -259,7 +259,7 @@ def _homography(
         cond[hard] = l1 / np.where(l2 > 0, l2, np.finfo(float).tiny)
         rank_low[hard] = l2 < RANK_TOL
     degenerate = collinear | rank_low | (cond > GAP_TOL)
-    status[(status == Code.OK) & degenerate] = Code.DEGENERATE
+    status[(status == Status.OK) & degenerate] = Status.DEGENERATE
     An = h.reshape(F, 3, 3)
     A = similarity_inverse(c0, k0) @ An @ similarity_matrix(c, k)
     # sigma2 normalization from the eigenvalues of A^T A (closed form, robust when they repeat);
@@ -276,10 +276,10 @@ def _homography(
     G = np.swapaxes(T0i, 1, 2) @ T0i @ An
     sgn = np.einsum("fij,fij->f", G, cross)
     A = A * np.where(sgn < 0, -1.0, 1.0)[:, None, None]
-    bad = status != Code.OK
+    bad = status != Status.OK
     A[bad] = np.nan
-    cond[status == Code.TOO_FEW_POINTS] = np.nan
-    cond[status == Code.NONFINITE] = np.nan
+    cond[status == Status.TOO_FEW_POINTS] = np.nan
+    cond[status == Status.NONFINITE] = np.nan
     xm = np.concatenate([c, np.ones((F, 1))], axis=1)
     return A, status, cond, ev_A, V_A, xm
 
@@ -383,10 +383,10 @@ def _select(
     score = scores[idx, choice]
     other = scores[idx, 1 - choice]
     status = status.copy()
-    status[(status == Code.OK) & at_ref] = Code.AT_REFERENCE
+    status[(status == Status.OK) & at_ref] = Status.AT_REFERENCE
     score = np.where(at_ref, np.nan, score)
     other = np.where(at_ref, np.nan, other)
-    bad = (status != Code.OK) & (status != Code.AT_REFERENCE)
+    bad = (status != Status.OK) & (status != Status.AT_REFERENCE)
     for arr in (R, p, n, d, Rs, ps, ns, score, other):
         arr[bad] = np.nan
     return DiscreteEstimate(
@@ -449,9 +449,9 @@ def estimate_pose_linear(
     detA = np.einsum("fi,fi->f", Af[:, 0], cross3(Af[:, 1], Af[:, 2]))
     with np.errstate(divide="ignore", invalid="ignore"):
         d = d0 / detA
-    nonpos = ~(d > 0) & (status == Code.OK)
+    nonpos = ~(d > 0) & (status == Status.OK)
     status = status.copy()
-    status[nonpos] = Code.NO_SOLUTION
+    status[nonpos] = Status.NO_SOLUTION
     ps = pds * d[:, None, None]
     return _select(
         status, A, Rs, ps, ns, d, n_ref, cond, np.zeros(A.shape[0], dtype=np.int64), at_ref
@@ -586,7 +586,7 @@ def refine_pose(
     m: BoolArray = np.asarray(np.isfinite(x).all(axis=2) & np.isfinite(x0).all(axis=2))
     if mask is not None:
         m &= np.asarray(mask, dtype=bool)
-    ok = (est.status == Code.OK) | (est.status == Code.AT_REFERENCE)
+    ok = (est.status == Status.OK) | (est.status == Status.AT_REFERENCE)
     if not np.any(ok):
         return est
     idx = np.flatnonzero(ok)
@@ -685,7 +685,7 @@ def refine_pose(
     p_all = est.p_all.copy()
     n_all = est.n_all.copy()
     status = est.status.copy()
-    status[idx] = np.where(d > 0, Code.OK, Code.NO_SOLUTION)
+    status[idx] = np.where(d > 0, Status.OK, Status.NO_SOLUTION)
     out_R = est.R.copy()
     out_p = est.p.copy()
     out_n = est.n.copy()

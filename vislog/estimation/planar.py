@@ -29,7 +29,7 @@ from vislog.estimation import differential, discrete
 from vislog.estimation._linalg import cross3, current_points
 from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.flow import velocities_from_tracks
-from vislog.estimation.status import Code, status_names, usable
+from vislog.estimation.status import Status, status_names, usable
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import euler_zyx_from_matrix, quat_wxyz_from_matrix
 
@@ -386,7 +386,7 @@ def estimate_stack(
     if refine:
         est = discrete.refine_pose(est, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal)
     pose_code = est.status.copy()
-    pose_code[stack.duplicate] = Code.DUPLICATE_IDS
+    pose_code[stack.duplicate] = Status.DUPLICATE_IDS
     pose_ok = usable(pose_code)
     rms = discrete.transfer_rms(est.R, est.p, x0, x, mask, n_c0, d0, focal)
     rms[~pose_ok] = np.nan
@@ -416,10 +416,10 @@ def estimate_stack(
         vscore = np.full(F, np.nan)
         vrun = np.full(F, np.nan)
     no_vel = (n_vel == 0) & (n_features > 0)
-    vel_code[no_vel] = Code.NO_VELOCITIES
-    vel_code[stack.duplicate] = Code.DUPLICATE_IDS
+    vel_code[no_vel] = Status.NO_VELOCITIES
+    vel_code[stack.duplicate] = Status.DUPLICATE_IDS
     needs_pose = usable(vel_code) & ~pose_ok
-    vel_code[needs_pose] = Code.NO_POSE
+    vel_code[needs_pose] = Status.NO_POSE
     vel_ok = usable(vel_code)
     # Body pose and velocities in w.
     R_w_c0 = reference.R_w_c0

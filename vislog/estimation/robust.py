@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from vislog.estimation._linalg import inv3
 from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.discrete import MIN_POINTS, estimate_homography
-from vislog.estimation.status import Code
+from vislog.estimation.status import Status
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -94,7 +94,7 @@ def _ransac_chunk(
     valid = np.take_along_axis(np.broadcast_to(mask[:, None, :], keys.shape), sample, axis=2)
     A, status, _ = estimate_homography(xs, x0s, valid.reshape(F * K, MIN_POINTS))
     A = A.reshape(F, K, 3, 3)
-    good = (status == Code.OK).reshape(F, K)
+    good = (status == Status.OK).reshape(F, K)
     err = transfer_errors(
         A.reshape(F * K, 3, 3),
         np.repeat(x, K, axis=0),
@@ -117,7 +117,7 @@ def _ransac_chunk(
         e2 = transfer_errors(np.where(np.isfinite(A2), A2, 0.0), x, x0)
         med = np.nanmedian(np.where(mask, e2, np.nan), axis=1)
         thr = np.maximum(threshold, 3.03 * np.where(np.isfinite(med), med, 0.0) / 1.1774)
-        inl2 = (e2 < thr[:, None]) & mask & (st2 == Code.OK)[:, None]
+        inl2 = (e2 < thr[:, None]) & mask & (st2 == Status.OK)[:, None]
         use2 = inl2.sum(axis=1) >= MIN_POINTS
         res = np.where(use2[:, None], inl2, res)
     return np.where(enough[:, None], res, mask)

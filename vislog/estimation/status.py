@@ -1,84 +1,185 @@
 """Per-frame status codes of the estimators: degeneracy is data, not an exception.
 
-Every batched estimator returns a ``status`` array of :class:`Status` codes (int8), one per frame.
-Frames whose status is not in :data:`USABLE` carry NaN in their numeric fields. ``AT_REFERENCE``
-and ``NO_TRANSLATION`` are usable: the pose (or angular velocity) is valid, only the plane normal
-is unobservable and left NaN.
+Every batched estimator returns a ``status`` array of codes (``int8``), one per frame, and its
+result has ``.ok`` (the frames whose numbers are usable) and ``.reason()`` (why, in words).
+Frames whose status is not in :data:`USABLE` carry NaN in their numeric fields.
+``AT_REFERENCE`` and ``NO_TRANSLATION`` are usable: the pose (or angular velocity) is valid,
+only the plane normal is unobservable and left NaN.
+
+The codes are the class attributes of :class:`Status`, plain ``int`` constants: numpy compares
+an array with a plain ``int`` about 6x faster than with an ``IntEnum`` member, and the
+estimators' hot paths do ``status == Status.OK``. Calling ``Status(code)`` gives the code as a
+:class:`Status` value that knows its ``name`` and ``reason``.
+
+Examples
+--------
+>>> import numpy as np
+>>> from vislog.estimation.status import Status, reason, status_names, usable
+>>> codes = np.array([Status.OK, Status.DEGENERATE, Status.AT_REFERENCE], dtype=np.int8)
+>>> usable(codes).tolist()
+[True, False, True]
+>>> status_names(codes).tolist()
+['ok', 'degenerate', 'at_reference']
+>>> Status(4).name
+'DEGENERATE'
+>>> reason(Status.NO_SOLUTION)
+'no decomposition candidate has positive depth'
 """
 
 from __future__ import annotations
 
-from enum import IntEnum
+from typing import ClassVar, Final
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["USABLE", "Code", "Status", "reason", "reasons", "status_names", "usable"]
 
 
-class Status(IntEnum):
-    """Why a frame's estimate is (or is not) usable. ``name.lower()`` is the table string."""
+class Status(int):
+    """Why a frame's estimate is (or is not) usable; the codes are plain ``int`` attributes.
 
-    OK = 0
-    TOO_FEW_POINTS = 1
-    NONFINITE = 2
-    DUPLICATE_IDS = 3
-    DEGENERATE = 4
-    AT_REFERENCE = 5
-    NO_TRANSLATION = 6
-    NO_POSE = 7
-    NO_VELOCITIES = 8
-    NOT_CONVERGED = 9
-    NO_SOLUTION = 10
+    ``Status.OK`` ... ``Status.NO_SOLUTION`` are plain ints (fast in numpy comparisons).
+    ``Status(code)`` is the code itself (an ``int`` subclass, equal to the plain code) with
+    :attr:`name` (``name.lower()`` is the table string) and :attr:`reason`.
+
+    Parameters
+    ----------
+    code : int
+        One of the codes below; anything else raises ``ValueError``.
+
+    Attributes
+    ----------
+    OK, TOO_FEW_POINTS, NONFINITE, DUPLICATE_IDS, DEGENERATE, AT_REFERENCE, NO_TRANSLATION, \
+NO_POSE, NO_VELOCITIES, NOT_CONVERGED, NO_SOLUTION : int
+        The codes 0 ... 10 (see :func:`reason` for what each means).
+    """
+
+    OK: Final = 0
+    TOO_FEW_POINTS: Final = 1
+    NONFINITE: Final = 2
+    DUPLICATE_IDS: Final = 3
+    DEGENERATE: Final = 4
+    AT_REFERENCE: Final = 5
+    NO_TRANSLATION: Final = 6
+    NO_POSE: Final = 7
+    NO_VELOCITIES: Final = 8
+    NOT_CONVERGED: Final = 9
+    NO_SOLUTION: Final = 10
+
+    #: Names by code (index = code).
+    NAMES: ClassVar[tuple[str, ...]] = (
+        "OK", "TOO_FEW_POINTS", "NONFINITE", "DUPLICATE_IDS", "DEGENERATE", "AT_REFERENCE",
+        "NO_TRANSLATION", "NO_POSE", "NO_VELOCITIES", "NOT_CONVERGED", "NO_SOLUTION",
+    )  # fmt: skip
+
+    __slots__ = ()
+
+    def __new__(cls, code: int) -> Status:
+        c = int(code)
+        if not 0 <= c < len(cls.NAMES) or c != code:
+            raise ValueError(f"{code!r} is not a valid Status")
+        return super().__new__(cls, c)
+
+    @property
+    def name(self) -> str:
+        """The code's name, e.g. ``"NO_TRANSLATION"``."""
+        return Status.NAMES[int(self)]
+
+    @property
+    def reason(self) -> str:
+        """The human-readable reason (:func:`reason`)."""
+        return _REASONS[int(self)]
+
+    def __repr__(self) -> str:
+        return f"<Status.{self.name}: {int(self)}>"
+
+    def __str__(self) -> str:
+        return f"Status.{self.name}"
 
 
-_REASONS: dict[Status, str] = {
-    Status.OK: "ok",
-    Status.TOO_FEW_POINTS: "too few valid points for this estimator (4 for the planar ones, 8 for the 8-point)",
-    Status.NONFINITE: "non-finite (NaN/inf) image points or velocities left too few valid points",
-    Status.DUPLICATE_IDS: "a feature id appears more than once in this frame",
-    Status.DEGENERATE: "degenerate point configuration (collinear points: rank of the constraint matrix < 8)",
-    Status.AT_REFERENCE: "at the reference pose (A ≈ I): p = 0 and the plane normal is undefined",
-    Status.NO_TRANSLATION: "no translation (v ≈ 0): the plane normal is unobservable; omega is valid",
-    Status.NO_POSE: "no valid pose in this frame to disambiguate the velocity solutions",
-    Status.NO_VELOCITIES: "no image velocities for this frame (first/last frame of a track, or none given)",
-    Status.NOT_CONVERGED: "the nonlinear refinement did not converge",
-    Status.NO_SOLUTION: "no decomposition candidate has positive depth",
-}
+#: Former name of :class:`Status` (the plain-int codes), kept for existing imports.
+Code = Status
+
+_REASONS: tuple[str, ...] = (
+    "ok",
+    "too few valid points for this estimator (4 for the planar ones, 8 for the 8-point)",
+    "non-finite (NaN/inf) image points or velocities left too few valid points",
+    "a feature id appears more than once in this frame",
+    "degenerate point configuration (collinear points: rank of the constraint matrix < 8)",
+    "at the reference pose (A ≈ I): p = 0 and the plane normal is undefined",
+    "no translation (v ≈ 0): the plane normal is unobservable; omega is valid",
+    "no valid pose in this frame to disambiguate the velocity solutions",
+    "no image velocities for this frame (first/last frame of a track, or none given)",
+    "the nonlinear refinement did not converge",
+    "no decomposition candidate has positive depth",
+)
+_NAMES_LOWER = np.array([n.lower() for n in Status.NAMES])
+_REASONS_ARRAY = np.array(_REASONS)
 
 #: Statuses whose numbers are usable (possibly with a NaN normal).
-USABLE = frozenset({Status.OK, Status.AT_REFERENCE, Status.NO_TRANSLATION})
+USABLE: frozenset[int] = frozenset({Status.OK, Status.AT_REFERENCE, Status.NO_TRANSLATION})
 
 
 def reason(code: int) -> str:
-    """Human-readable reason of a status code."""
-    return _REASONS[Status(int(code))]
+    """Human-readable reason of one status code.
 
+    Parameters
+    ----------
+    code : int
+        A status code (e.g. an element of an estimator's ``status`` array).
 
-def status_names(codes: NDArray[np.int8]) -> NDArray[np.str_]:
-    """Table strings (``"ok"``, ``"too_few_points"``, ...) of an array of codes."""
-    names = np.array([s.name.lower() for s in Status])
-    return names[np.asarray(codes, dtype=np.int64)]
-
-
-def usable(codes: NDArray[np.int8]) -> NDArray[np.bool_]:
-    """True where the status' numbers are usable."""
-    c = np.asarray(codes)
-    return (c == Code.OK) | (c == Code.AT_REFERENCE) | (c == Code.NO_TRANSLATION)
-
-
-class Code:
-    """The :class:`Status` values as plain ``int`` (numpy compares them ~6x faster than the enum).
-
-    Used in the estimators' hot paths: ``status == Code.OK``.
+    Returns
+    -------
+    str
+        The reason, e.g. ``"ok"``.
     """
+    return Status(int(code)).reason
 
-    OK = int(Status.OK)
-    TOO_FEW_POINTS = int(Status.TOO_FEW_POINTS)
-    NONFINITE = int(Status.NONFINITE)
-    DUPLICATE_IDS = int(Status.DUPLICATE_IDS)
-    DEGENERATE = int(Status.DEGENERATE)
-    AT_REFERENCE = int(Status.AT_REFERENCE)
-    NO_TRANSLATION = int(Status.NO_TRANSLATION)
-    NO_POSE = int(Status.NO_POSE)
-    NO_VELOCITIES = int(Status.NO_VELOCITIES)
-    NOT_CONVERGED = int(Status.NOT_CONVERGED)
-    NO_SOLUTION = int(Status.NO_SOLUTION)
+
+def reasons(codes: ArrayLike) -> NDArray[np.str_]:
+    """Human-readable reasons of an array of codes (same shape).
+
+    Parameters
+    ----------
+    codes : (F,) int
+        Status codes.
+
+    Returns
+    -------
+    (F,) str
+        :func:`reason` of each code.
+    """
+    return _REASONS_ARRAY[np.asarray(codes, dtype=np.int64)]
+
+
+def status_names(codes: ArrayLike) -> NDArray[np.str_]:
+    """Table strings (``"ok"``, ``"too_few_points"``, ...) of an array of codes.
+
+    Parameters
+    ----------
+    codes : (F,) int
+        Status codes.
+
+    Returns
+    -------
+    (F,) str
+        ``Status(code).name.lower()`` of each code.
+    """
+    return _NAMES_LOWER[np.asarray(codes, dtype=np.int64)]
+
+
+def usable(codes: ArrayLike) -> NDArray[np.bool_]:
+    """True where the status' numbers are usable (:data:`USABLE`).
+
+    Parameters
+    ----------
+    codes : (F,) int
+        Status codes.
+
+    Returns
+    -------
+    (F,) bool
+    """
+    c = np.asarray(codes)
+    return np.asarray((c == Status.OK) | (c == Status.AT_REFERENCE) | (c == Status.NO_TRANSLATION))
