@@ -111,7 +111,7 @@ def run_case(
     the other (full decode, then estimation) to report their split.
     """
     from vislog.cli.estimate import _read_input, _write_output
-    from vislog.estimation.planar import estimate_track_batches, estimate_tracks
+    from vislog.estimation.pipeline import estimate_track_batches, estimate_tracks
     from vislog.io.calibration import load_calibration
     from vislog.io.mcap_log import read_log
     from vislog.io.reference import load_reference
@@ -227,7 +227,7 @@ def opencv_loop(p: dict[str, Path], cv_frames: int) -> dict[str, Any]:
 
 
 def profile_estimate(p: dict[str, Path], refine: bool, top: int = 12) -> str:
-    from vislog.estimation.planar import estimate_tracks
+    from vislog.estimation.pipeline import estimate_tracks
     from vislog.io.mcap_log import read_log
 
     loaded = read_log(str(p["mcap"]))

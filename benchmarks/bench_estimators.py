@@ -25,7 +25,7 @@ import numpy as np
 
 from vislog.estimation.differential import estimate_velocity_planar
 from vislog.estimation.discrete import estimate_pose_linear, reference_points_3d, refine_pose
-from vislog.estimation.planar import default_workers
+from vislog.estimation.pipeline import default_workers
 from vislog.geometry.so3 import exp_so3
 
 F_PX = 400.0

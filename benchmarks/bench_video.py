@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from vislog.data import Reference
-from vislog.estimation.planar import estimate_tracks
+from vislog.estimation.pipeline import estimate_tracks
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_B_C_DOWN
 from vislog.geometry.so3 import rot_z

@@ -20,7 +20,7 @@ from vislog.cli._common import echo_err, error_gate, stderr_is_terminal, warn
 
 if TYPE_CHECKING:
     from vislog.data import Reference, TrackLog
-    from vislog.estimation.planar import FrameEstimates
+    from vislog.estimation.pipeline import FrameEstimates
     from vislog.geometry.camera import CameraModel
     from vislog.io.mcap_log import LogData
 
@@ -183,7 +183,7 @@ def run_estimate(
     import numpy as np
 
     from vislog.errors import EXIT_OK, EXIT_TRUNCATED, UsageError
-    from vislog.estimation.planar import (
+    from vislog.estimation.pipeline import (
         VELOCITY_METHODS,
         estimate_track_batches,
         estimate_tracks,

@@ -187,7 +187,7 @@ class CurrentPoints:
     """The current image's points of a stack of frames, Hartley-normalized, with their moments.
 
     Both planar estimators start from these (the discrete one with the reference points, the
-    differential one with the image velocities); :func:`vislog.estimation.planar.estimate_stack`
+    differential one with the image velocities); :func:`vislog.estimation.pipeline.estimate_stack`
     computes them once for both when they use the same points.
 
     Attributes

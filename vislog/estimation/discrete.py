@@ -1,25 +1,41 @@
-"""Discrete planar estimator (paper §3.1, §3.3): homography to the reference image, then pose.
+r"""Discrete planar estimator (paper §3.1, §3.3): homography to the reference image, then pose.
 
-Convention (``docs/conventions.md``): a point ``X`` in the current camera frame ``c`` maps to the
-reference camera frame ``c0`` as ``X0 = R X + p`` with ``R = R_c0_c`` and ``p = p_c0_c`` (m). The
-pad plane is ``n^T X = d`` in ``c`` (unit ``n`` from the camera toward the pad, ``d > 0`` m) and
-``n_c0^T X0 = d0`` in ``c0``. Then the planar essential matrix (Euclidean homography)
+The paper's equations implemented here, in this project's names (``docs/conventions.md``):
 
-.. math::  A = R + \\frac{1}{d} p n^T, \\qquad x_0 \\sim A x
+- **Eq. (1)**, rigid motion: a point ``X`` in the current camera frame ``c`` has the coordinates
+  ``X0 = R X + p`` in the reference camera frame ``c0``, with ``R = R_c0_c`` and ``p = p_c0_c``
+  (m). (The paper's eq. (1) relates the camera and the inertial frame; its Proposition 1 applies
+  it between "camera frame 0" and "camera frame 1", as here.)
+- **Eq. (3)**, perspective projection: ``x = π(X) = X / Z`` (normalized image point, ``Z`` the
+  depth), so ``Z x = X``.
+- **Eq. (4)** and Proposition 1, the planar essential matrix (Euclidean homography): the pad
+  plane is ``n^T X = d`` in ``c`` (unit ``n`` from the camera toward the pad, ``d > 0`` m), so
 
-maps normalized current image points to the reference image, scaled so that
-:math:`\\sigma_2(A) = 1` and signed so that :math:`x_0^T A x > 0` (positive depth). Since
-:math:`\\det A = d_0 / d`, the distance follows as :math:`d = d_0 / \\det A`.
+  .. math::  A = R + \frac{1}{d} p n^T, \qquad Z_0 x_0 = Z A x \quad(x_0 \sim A x).
+
+  :func:`estimate_homography` finds ``A`` linearly from ``x_0 × A x = 0`` (≥ 4 points, no three
+  collinear: the paper's "general configuration") and scales it to ``σ2(A) = 1``
+  (``σ2(R + u n^T) = 1``), signed so that ``x0^T A x > 0`` (positive depth).
+  :func:`decompose_homography` splits it into the two physically possible ``(R, p/d, n)``.
+- **Proposition 5**, metric scale: with the reference plane ``n_c0^T X0 = d0``,
+  ``det A = d0 / d``, so ``d = d0 / det A`` and ``p = d (p/d)``.
+- **§3.3**, disambiguation: the known reference normal gives ``n ≈ R^T n_c0`` for the true
+  solution; the candidate minimizing ``||n_k - R_k^T n_c0||`` is chosen.
+
+:func:`estimate_pose_linear` is the paper's linear estimator (the steps above);
+:func:`refine_pose` refines its pose by Gauss-Newton on the reprojection error
+(:mod:`vislog.estimation.reprojection`).
 
 References
 ----------
-O. Shakernia, Y. Ma, T. J. Koo, S. Sastry, "Landing an unmanned air vehicle: vision based motion
-estimation and nonlinear control", and "Vision guided landing of an UAV", CDC 1999, §3.
+O. Shakernia, Y. Ma, T. J. Koo, S. Sastry, "Vision guided landing of an unmanned air vehicle",
+IEEE CDC 1999, §3.1, §3.3.
 Y. Ma, S. Soatto, J. Košecká, S. Sastry, *An Invitation to 3-D Vision*, Alg. 5.2.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,8 +63,30 @@ from vislog.estimation._linalg import (
     sym3_null_vector,
 )
 from vislog.estimation._linalg import quiet as _quiet
-from vislog.estimation.status import Status
+from vislog.estimation.reprojection import (
+    reference_points_3d,
+    reprojection_residuals,
+    reprojection_rms,
+    transfer_rms,
+)
+from vislog.estimation.status import Status, StatusResult
 from vislog.geometry.so3 import exp_so3
+
+__all__ = [
+    "AT_REFERENCE_TOL",
+    "GAP_TOL",
+    "MIN_POINTS",
+    "DiscreteEstimate",
+    "HomographyEstimate",
+    "decompose_homography",
+    "estimate_homography",
+    "estimate_pose_linear",
+    "reference_points_3d",
+    "refine_pose",
+    "reprojection_residuals",
+    "reprojection_rms",
+    "transfer_rms",
+]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -66,16 +104,45 @@ REFINE_COST_TOL = 1e-5
 REFINE_STEP_TOL = 1e-12
 
 
-@dataclass(frozen=True, slots=True)
-class DiscreteEstimate:
+@dataclass(frozen=True, slots=True, kw_only=True)
+class HomographyEstimate(StatusResult):
+    """Result of :func:`estimate_homography`; arrays over frames ``F``.
+
+    Unpacks as ``A, status, eig_ratio = estimate_homography(...)``.
+
+    Attributes
+    ----------
+    A : (F, 3, 3)
+        ``A`` of paper eq. (4), up to the normalization: scaled so ``σ2(A) = 1`` and signed so
+        ``sum_j x0_j^T A x_j > 0``; NaN where ``status`` is not OK.
+    status : (F,) int8
+        :class:`~vislog.estimation.status.Status` codes (``OK``, ``TOO_FEW_POINTS``,
+        ``NONFINITE``, ``DEGENERATE``).
+    eig_ratio : (F,)
+        ``λ1 / λ2``, the two smallest eigenvalues of the normalized DLT normal matrix (its
+        3×3 Schur complement): 0 for exact data, near 1 when the solution is not distinguished
+        from the next direction (degenerate above :data:`GAP_TOL`); NaN for frames that never
+        reached the solver. The output table's ``pose_cond`` column.
+    """
+
+    A: FloatArray
+    status: NDArray[np.int8]
+    eig_ratio: FloatArray
+
+    def __iter__(self) -> Iterator[FloatArray | NDArray[np.int8]]:
+        return iter((self.A, self.status, self.eig_ratio))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class DiscreteEstimate(StatusResult):
     """Batched result of the discrete planar estimator; arrays over frames ``F``.
 
     Attributes
     ----------
     status : (F,) int8
-        :class:`~vislog.estimation.status.Status` codes.
+        :class:`~vislog.estimation.status.Status` codes; ``.ok`` and ``.reason()`` read them.
     A : (F, 3, 3)
-        Normalized planar essential matrix (``sigma2 = 1``, positive depth).
+        Normalized planar essential matrix of paper eq. (4) (``σ2 = 1``, positive depth).
     R : (F, 3, 3)
         ``R_c0_c``, rotation of the current camera in the reference camera frame.
     p : (F, 3)
@@ -83,16 +150,17 @@ class DiscreteEstimate:
     n : (F, 3)
         Unit pad normal in the current camera frame (NaN at the reference pose, linear case).
     d : (F,)
-        Distance of the current camera to the pad plane, m.
+        Distance of the current camera to the pad plane, m (Proposition 5: ``d0 / det A``).
     R_all, p_all, n_all : (F, 2, 3, 3), (F, 2, 3), (F, 2, 3)
         The two positive-depth candidates (``p`` metric, m), before disambiguation.
     choice : (F,) int64
         Index (0 or 1) of the chosen candidate.
     score, runner_up_score : (F,)
-        Disambiguation scores ``||n_k - R_k^T n_c0||`` of the chosen and the other candidate.
-    cond : (F,)
-        Conditioning: ``lambda1 / lambda2`` of the normalized DLT moment matrix (0 is ideal,
-        near 1 is degenerate); NaN for frames that never reached the solver.
+        Disambiguation scores ``||n_k - R_k^T n_c0||`` (§3.3) of the chosen and the other
+        candidate.
+    eig_ratio : (F,)
+        ``λ1 / λ2`` of the DLT (see :class:`HomographyEstimate`): 0 is ideal, near 1 is
+        degenerate; NaN for frames that never reached the solver.
     iterations : (F,) int64
         Gauss-Newton iterations of the refinement (0 for the linear estimate).
     """
@@ -109,7 +177,7 @@ class DiscreteEstimate:
     choice: NDArray[np.int64]
     score: FloatArray
     runner_up_score: FloatArray
-    cond: FloatArray
+    eig_ratio: FloatArray
     iterations: NDArray[np.int64]
 
 
@@ -149,41 +217,51 @@ def _prepare(
 @_quiet
 def estimate_homography(
     x: FloatArray, x0: FloatArray, mask: BoolArray | None = None
-) -> tuple[FloatArray, NDArray[np.int8], FloatArray]:
-    """Hartley-normalized DLT of ``A`` with ``x0 ~ A x`` for stacks of frames.
+) -> HomographyEstimate:
+    r"""Hartley-normalized DLT of the planar essential matrix ``A`` (eq. (4)), ``x0 ~ A x``.
 
     Parameters
     ----------
     x, x0 : (F, N, 2)
-        Normalized current and reference image points (``x = X/Z``), matched by index;
-        ``x0`` may be ``(N, 2)``, the same reference points in every frame.
+        Normalized current and reference image points (``x = X/Z``, eq. (3)), matched by
+        index; ``x0`` may be ``(N, 2)``, the same reference points in every frame.
     mask : (F, N) bool, optional
         Valid correspondences; non-finite points are dropped automatically.
 
     Returns
     -------
-    A : (F, 3, 3)
-        ``A`` scaled so ``sigma2(A) = 1`` and signed so ``sum_j x0_j^T A x_j > 0``;
-        NaN where ``status`` is not OK.
-    status : (F,) int8
-    cond : (F,)
-        ``lambda1 / lambda2`` of the reduced (Schur-complement) moment matrix: 0 for exact
-        data, near 1 when the configuration is degenerate.
+    HomographyEstimate
+        ``A`` (scaled so ``σ2(A) = 1``, signed so ``sum_j x0_j^T A x_j > 0``; NaN where the
+        status is not OK), ``status`` and ``eig_ratio``; unpacks as ``A, status, eig_ratio``.
 
     Notes
     -----
-    Each correspondence gives the two independent rows of :math:`\\hat x_0 A x = 0`; ``vec(A)``
-    (row-major) is the eigenvector of the smallest eigenvalue of the 9×9 normal matrix
+    Proposition 1 gives ``Z0 x0 = Z A x`` for each point, so ``x0 × A x = \hat x_0 A x = 0``:
+    two independent rows per correspondence. ``vec(A)`` (row-major) is the eigenvector of the
+    smallest eigenvalue of the 9×9 normal matrix
     ``M = [[Q1, 0, -Qa], [0, Q1, -Qb], [-Qa, -Qb, Qr]]`` built from point moments
-    (:func:`~vislog.estimation._linalg.point_moments`). It is found exactly, without a 9×9
+    (:func:`~vislog.estimation._linalg.moments_from_rows`). It is found exactly, without a 9×9
     eigen-solver: for an eigenvalue ``λ``, ``a1 = (Q1 - λ)^{-1} Qa a3``,
     ``a2 = (Q1 - λ)^{-1} Qb a3`` and ``a3`` spans the null space of the 3×3 Schur complement
-    ``S(λ) = Qr - λ - Qa (Q1 - λ)^{-1} Qa - Qb (Q1 - λ)^{-1} Qb``; one Rayleigh-quotient update
-    of ``λ`` (from ``λ = 0``) and a second solve converge to machine precision. This equals the last right-singular vector of the
-    stacked DLT matrix (MASKS Alg. 5.2, step 1).
+    ``S(λ) = Qr - λ - Qa (Q1 - λ)^{-1} Qa - Qb (Q1 - λ)^{-1} Qb``; one Rayleigh-quotient
+    update of ``λ`` (from ``λ = 0``) and a second solve converge to machine precision. This
+    equals the last right-singular vector of the stacked DLT matrix (MASKS Alg. 5.2, step 1).
+
+    Examples
+    --------
+    The camera moved 1 m straight toward a pad 2 m below the reference: ``A = diag(1, 1, 2)``.
+
+    >>> import numpy as np
+    >>> from vislog.estimation.discrete import estimate_homography
+    >>> x0 = np.array([[-0.2, -0.1], [0.3, -0.2], [0.1, 0.25], [-0.25, 0.2], [0.0, 0.05]])
+    >>> A, status, eig_ratio = estimate_homography(2.0 * x0[None], x0[None])
+    >>> status.tolist(), bool(eig_ratio[0] < 1e-12)
+    ([0], True)
+    >>> (np.round(A[0], 12) + 0.0).tolist()
+    [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 2.0]]
     """
-    A, status, cond, _, _, _ = _homography(x, x0, mask)
-    return A, status, cond
+    A, status, eig_ratio, _, _, _ = _homography(x, x0, mask)
+    return HomographyEstimate(A=A, status=status, eig_ratio=eig_ratio)
 
 
 def _homography(
@@ -223,7 +301,7 @@ def _homography(
     # Collinear points (in either image) leave the DLT rank deficient.
     collinear = (cur.spread < COLLINEAR_TOL) | (spread0 < COLLINEAR_TOL)
     lam = np.zeros(F)
-    cond = np.full(F, np.nan)
+    eig_ratio = np.full(F, np.nan)
     h = np.zeros((F, 9))
     rank_low = np.zeros(F, dtype=bool)
     ev0_mid = np.ones(F)
@@ -235,7 +313,7 @@ def _homography(
         S = Qr - shift - Qa @ Ga - Qb @ Gb
         ev = sym3_eigvals(S)
         if it == 0:
-            cond = ev[:, 0] / np.where(ev[:, 1] > 0, ev[:, 1], np.finfo(float).tiny)
+            eig_ratio = ev[:, 0] / np.where(ev[:, 1] > 0, ev[:, 1], np.finfo(float).tiny)
             rank_low = ev[:, 1] < RANK_TOL
             ev0_mid = ev[:, 1]
         h3 = sym3_null_vector(S, ev[:, 0])
@@ -256,9 +334,9 @@ def _homography(
         M = np.block([[q1, Z, -qa], [Z, q1, -qb], [-qa, -qb, qr]])
         hh, l1, l2 = smallest_eigvecs(M)
         h[hard] = hh
-        cond[hard] = l1 / np.where(l2 > 0, l2, np.finfo(float).tiny)
+        eig_ratio[hard] = l1 / np.where(l2 > 0, l2, np.finfo(float).tiny)
         rank_low[hard] = l2 < RANK_TOL
-    degenerate = collinear | rank_low | (cond > GAP_TOL)
+    degenerate = collinear | rank_low | (eig_ratio > GAP_TOL)
     status[(status == Status.OK) & degenerate] = Status.DEGENERATE
     An = h.reshape(F, 3, 3)
     A = similarity_inverse(c0, k0) @ An @ similarity_matrix(c, k)
@@ -278,10 +356,10 @@ def _homography(
     A = A * np.where(sgn < 0, -1.0, 1.0)[:, None, None]
     bad = status != Status.OK
     A[bad] = np.nan
-    cond[status == Status.TOO_FEW_POINTS] = np.nan
-    cond[status == Status.NONFINITE] = np.nan
+    eig_ratio[status == Status.TOO_FEW_POINTS] = np.nan
+    eig_ratio[status == Status.NONFINITE] = np.nan
     xm = np.concatenate([c, np.ones((F, 1))], axis=1)
-    return A, status, cond, ev_A, V_A, xm
+    return A, status, eig_ratio, ev_A, V_A, xm
 
 
 @_quiet
@@ -366,7 +444,7 @@ def _select(
     ns: FloatArray,
     d: FloatArray,
     n_c0: FloatArray,
-    cond: FloatArray,
+    eig_ratio: FloatArray,
     iterations: NDArray[np.int64],
     at_ref: BoolArray,
 ) -> DiscreteEstimate:
@@ -402,7 +480,7 @@ def _select(
         choice=choice.astype(np.int64),
         score=score,
         runner_up_score=other,
-        cond=cond,
+        eig_ratio=eig_ratio,
         iterations=iterations,
     )
 
@@ -413,11 +491,14 @@ def estimate_pose_linear(
     x0: FloatArray,
     mask: BoolArray | None = None,
     *,
-    n_c0: FloatArray | None = None,
-    d0: float = 1.0,
-    current: CurrentPoints | None = None,
+    n_c0: FloatArray,
+    d0: float,
 ) -> DiscreteEstimate:
     """The paper's linear discrete estimator: DLT, decomposition, disambiguation, metric scale.
+
+    Eq. (4) by :func:`estimate_homography`, its two positive-depth decompositions
+    (:func:`decompose_homography`), the choice by the reference normal (§3.3) and the metric
+    scale ``d = d0 / det A`` (Proposition 5).
 
     Parameters
     ----------
@@ -427,23 +508,58 @@ def estimate_pose_linear(
         features are all seen: their normalization is then computed once).
     mask : (F, N) bool, optional
         Valid correspondences (ragged counts per frame).
-    n_c0 : (3,), optional
-        Unit pad normal in the reference camera frame (default ``(0, 0, 1)``).
+    n_c0 : (3,)
+        Pad normal in the reference camera frame (normalized here); ``(0, 0, 1)`` for a
+        reference image taken looking straight down at the pad.
     d0 : float
-        Distance of the reference camera to the pad plane, m.
-    current : CurrentPoints, optional
-        :func:`~vislog.estimation._linalg.current_points` of ``x`` under the valid
-        correspondences, if already computed (ignored when its mask differs).
+        Distance of the reference camera to the pad plane, m: the metric scale of ``p`` and
+        ``d``.
 
     Returns
     -------
     DiscreteEstimate
         ``R = R_c0_c``, ``p = p_c0_c`` (m), ``n`` (in ``c``), ``d = d0 / det A`` (m); the
         candidate minimizing ``||n - R^T n_c0||`` is chosen.
+
+    Examples
+    --------
+    The pad 2 m below the reference camera (``n_c0 = e3``); the camera then moved 0.3 m to the
+    right and 1 m down toward the pad, without rotating:
+
+    >>> import numpy as np
+    >>> from vislog.estimation.discrete import estimate_pose_linear
+    >>> x0 = np.array([[-0.2, -0.2], [0.2, -0.2], [0.2, 0.2], [-0.2, 0.2], [0.05, 0.1]])
+    >>> X0 = 2.0 * np.column_stack([x0, np.ones(5)])  # the pad points in c0, m
+    >>> X = X0 - np.array([0.3, 0.0, 1.0])  # in the current camera frame (eq. (1), R = I)
+    >>> x = X[:, :2] / X[:, 2:]  # eq. (3)
+    >>> est = estimate_pose_linear(x[None], x0[None], n_c0=np.array([0.0, 0.0, 1.0]), d0=2.0)
+    >>> est.ok.tolist(), est.reason(0)
+    ([True], 'ok')
+    >>> (np.round(est.p[0], 9) + 0.0).tolist(), np.round(est.d, 9).tolist()
+    ([0.3, 0.0, 1.0], [1.0])
+    >>> bool(np.allclose(est.R[0], np.eye(3)))
+    True
     """
-    n_ref = np.array([0.0, 0.0, 1.0]) if n_c0 is None else np.asarray(n_c0, dtype=np.float64)
+    return _pose_linear(x, x0, mask, n_c0=n_c0, d0=d0)
+
+
+def _pose_linear(
+    x: FloatArray,
+    x0: FloatArray,
+    mask: BoolArray | None,
+    *,
+    n_c0: FloatArray,
+    d0: float,
+    current: CurrentPoints | None = None,
+) -> DiscreteEstimate:
+    """:func:`estimate_pose_linear`, reusing the current points' normalization ``current``.
+
+    ``current`` is :func:`~vislog.estimation._linalg.current_points` of ``x`` under the valid
+    correspondences, if already computed (ignored when its mask differs).
+    """
+    n_ref = np.asarray(n_c0, dtype=np.float64)
     n_ref = n_ref / np.linalg.norm(n_ref)
-    A, status, cond, ev_A, V_A, xm = _homography(x, x0, mask, current)
+    A, status, eig_ratio, ev_A, V_A, xm = _homography(x, x0, mask, current)
     Rs, pds, ns, at_ref = decompose_homography(A, xm, (ev_A, V_A))
     Af = np.where(np.isfinite(A), A, 0.0)
     detA = np.einsum("fi,fi->f", Af[:, 0], cross3(Af[:, 1], Af[:, 2]))
@@ -454,153 +570,32 @@ def estimate_pose_linear(
     status[nonpos] = Status.NO_SOLUTION
     ps = pds * d[:, None, None]
     return _select(
-        status, A, Rs, ps, ns, d, n_ref, cond, np.zeros(A.shape[0], dtype=np.int64), at_ref
+        status, A, Rs, ps, ns, d, n_ref, eig_ratio, np.zeros(A.shape[0], dtype=np.int64), at_ref
     )
 
 
-def reference_points_3d(x0: FloatArray, n_c0: FloatArray, d0: float) -> FloatArray:
-    """Back-project reference image points onto the pad plane: ``X0 = d0 x0 / (n_c0^T x0)``.
-
-    ``x0`` is ``(..., 2)`` normalized; returns ``(..., 3)`` in ``c0``, m.
-    """
-    x0 = np.asarray(x0, dtype=np.float64)
-    xh = np.concatenate([x0, np.ones_like(x0[..., :1])], axis=-1)
-    n = np.asarray(n_c0, dtype=np.float64)
-    n = n / np.linalg.norm(n)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return d0 * xh / (xh @ n)[..., None]
-
-
-def reprojection_residuals(
-    R_c0_c: FloatArray, p_c0_c: FloatArray, X0: FloatArray, x: FloatArray
-) -> FloatArray:
-    """Residuals ``pi(R^T (X0 - p)) - x`` in normalized units; ``(F, N, 2)``."""
-    X = (X0 - p_c0_c[:, None, :]) @ R_c0_c  # rows: (R^T (X0 - p))^T
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return X[..., :2] / X[..., 2:3] - x
-
-
-@_quiet
-def reprojection_rms(
-    R_c0_c: FloatArray,
-    p_c0_c: FloatArray,
+def _gauss_newton(
     X0: FloatArray,
-    x: FloatArray,
-    mask: BoolArray,
-    focal_px: tuple[float, float] = (1.0, 1.0),
-) -> FloatArray:
-    """RMS reprojection error per frame (px when ``focal_px = (fx, fy)``); ``(F,)``."""
-    r = reprojection_residuals(R_c0_c, p_c0_c, X0, x)
-    sq = (focal_px[0] * r[..., 0]) ** 2 + (focal_px[1] * r[..., 1]) ** 2
-    m = mask & np.isfinite(sq)
-    sq = np.where(m, sq, 0.0)
-    cnt = m.sum(axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.sqrt(sq.sum(axis=1) / cnt)
+    xs: FloatArray,
+    w: FloatArray,
+    focal_px: tuple[float, float],
+    Rcc0: FloatArray,
+    t: FloatArray,
+    max_iterations: int,
+) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
+    """Gauss-Newton steps of :func:`refine_pose` from ``(Rcc0, t)`` (updated in place).
 
-
-@_quiet
-def transfer_rms(
-    R_c0_c: FloatArray,
-    p_c0_c: FloatArray,
-    x0: FloatArray,
-    x: FloatArray,
-    mask: BoolArray,
-    n_c0: FloatArray,
-    d0: float,
-    focal_px: tuple[float, float] = (1.0, 1.0),
-) -> FloatArray:
-    """:func:`reprojection_rms` of the reference points ``X0 = d0 x0 / (n_c0^T x0)``, from ``x0``.
-
-    The depth scale cancels in the projection: ``pi(R^T (X0 - p)) = pi(H x0)`` with the
-    homography of the pose ``H = R^T (d0 I - p n_c0^T)`` (MASKS eq. (5.20)), so the reference
-    points need not be back-projected and gathered in 3-D. ``x0, x`` are ``(F, N, 2)``
-    normalized (``x0`` may be ``(N, 2)``, shared by all frames), ``mask`` ``(F, N)``; returns
-    ``(F,)`` (px when ``focal_px = (fx, fy)``).
+    ``X0 (F, N, 3)`` reference points in ``c0``, ``xs (F, N, 2)`` observed points (0 where
+    masked out), ``w (F, N)`` 0/1 weights. Returns the refined ``R_c_c0 (F, 3, 3)``, ``t (F, 3)``
+    and the iterations per frame (0 where the linear pose was kept).
     """
-    n = np.asarray(n_c0, dtype=np.float64)
-    n = n / np.linalg.norm(n)
-    H = np.swapaxes(R_c0_c, 1, 2) @ (d0 * np.eye(3) - p_c0_c[:, :, None] * n[None, None, :])
-    if x0.ndim == 2:  # the same reference points in every frame: one matmul, (F, 3, N)
-        XYZ = H @ np.concatenate([x0, np.ones((x0.shape[0], 1))], axis=1).T
-        X, Y, iZ = XYZ[:, 0], XYZ[:, 1], 1.0 / XYZ[:, 2]
-    else:
-        u0, v0 = x0[..., 0], x0[..., 1]
-        h = H[..., None]  # (F, 3, 3, 1): broadcasts against (F, N)
-        X = h[:, 0, 0] * u0 + h[:, 0, 1] * v0 + h[:, 0, 2]
-        Y = h[:, 1, 0] * u0 + h[:, 1, 1] * v0 + h[:, 1, 2]
-        iZ = 1.0 / (h[:, 2, 0] * u0 + h[:, 2, 1] * v0 + h[:, 2, 2])
-    ru = X * iZ
-    ru -= x[..., 0]
-    ru *= focal_px[0]
-    rv = Y * iZ
-    rv -= x[..., 1]
-    rv *= focal_px[1]
-    sq = ru * ru
-    sq += rv * rv
-    m = np.asarray(mask, dtype=bool)
-    if m.all():
-        # A sum of squares is finite exactly when every term is: the masked sum is only needed
-        # when some frame's is not.
-        total = sq.sum(axis=1)
-        if np.isfinite(total).all():
-            return np.sqrt(total / sq.shape[1])
-    m = m & np.isfinite(sq)
-    return np.sqrt(np.where(m, sq, 0.0).sum(axis=1) / m.sum(axis=1))
-
-
-@_quiet
-def refine_pose(
-    est: DiscreteEstimate,
-    x: FloatArray,
-    x0: FloatArray,
-    mask: BoolArray | None = None,
-    *,
-    n_c0: FloatArray | None = None,
-    d0: float = 1.0,
-    focal_px: tuple[float, float] = (1.0, 1.0),
-    max_iterations: int = 10,
-) -> DiscreteEstimate:
-    """Refine the pose by batched Gauss-Newton on the reprojection error.
-
-    The reference points are known in 3-D: ``X0_j = d0 x0_j / (n_c0^T x0_j)`` in ``c0``
-    (:func:`reference_points_3d`). Starting from the linear solution, the camera pose
-    ``X = R_c_c0 X0 + t`` is updated on the left, ``R_c_c0 <- exp(dtheta) R_c_c0``,
-    ``t <- exp(dtheta) t + dt``, minimizing
-    :math:`\\sum_j \\| f \\odot (\\pi(X_j) - x_j) \\|^2` (pixels when ``focal_px = (fx, fy)``).
-    Started from the linear solution, every frame takes two Gauss-Newton steps; only frames whose
-    last step still lowered the cost by more than ``REFINE_COST_TOL`` (relative) go on, up to
-    ``max_iterations``. A frame whose final cost is not lower than the linear solution's keeps
-    the linear pose. Afterwards
-    ``n = R_c0_c^T n_c0`` and ``d = d0 - n_c0^T p_c0_c`` are consistent with the pose.
-
-    Frames whose status is not usable are passed through unchanged.
-    """
-    n_ref = np.array([0.0, 0.0, 1.0]) if n_c0 is None else np.asarray(n_c0, dtype=np.float64)
-    n_ref = n_ref / np.linalg.norm(n_ref)
-    x = np.asarray(x, dtype=np.float64)
-    x0 = np.asarray(x0, dtype=np.float64)
-    if x0.ndim == 2:  # the same reference points in every frame
-        x0 = np.broadcast_to(x0, x.shape)
-    N = x.shape[1]
-    m: BoolArray = np.asarray(np.isfinite(x).all(axis=2) & np.isfinite(x0).all(axis=2))
-    if mask is not None:
-        m &= np.asarray(mask, dtype=bool)
-    ok = (est.status == Status.OK) | (est.status == Status.AT_REFERENCE)
-    if not np.any(ok):
-        return est
-    idx = np.flatnonzero(ok)
-    X0 = reference_points_3d(np.where(m[idx, :, None], x0[idx], 0.0), n_ref, d0)
-    xs = np.where(m[idx, :, None], x[idx], 0.0)
-    w = m[idx].astype(np.float64)
+    N = xs.shape[1]
     fx, fy = float(focal_px[0]), float(focal_px[1])
-    Rcc0 = np.swapaxes(est.R[idx], 1, 2).copy()
-    t = -np.einsum("fij,fj->fi", Rcc0, est.p[idx])
     xs_u = xs[..., 0]
     xs_v = xs[..., 1]
     fxw = fx * w
     fyw = fy * w
-    F_ = idx.size
+    F_ = xs.shape[0]
 
     def residual(Rm: FloatArray, tv: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         X = X0 @ np.swapaxes(Rm, 1, 2) + tv[:, None, :]
@@ -677,6 +672,90 @@ def refine_pose(
     Rcc0[worse] = R_lin[worse]
     t[worse] = t_lin[worse]
     iters[worse] = 0
+    return Rcc0, t, iters
+
+
+@_quiet
+def refine_pose(
+    est: DiscreteEstimate,
+    x: FloatArray,
+    x0: FloatArray,
+    mask: BoolArray | None = None,
+    *,
+    n_c0: FloatArray,
+    d0: float,
+    focal_px: tuple[float, float] = (1.0, 1.0),
+    max_iterations: int = 10,
+) -> DiscreteEstimate:
+    """Refine the pose by batched Gauss-Newton on the reprojection error.
+
+    The reference points are known in 3-D: ``X0_j = d0 x0_j / (n_c0^T x0_j)`` in ``c0``
+    (:func:`reference_points_3d`; eq. (3) with the depth fixed by the plane). Starting from the
+    linear solution, the camera pose ``X = R_c_c0 X0 + t`` (eq. (1) inverted) is updated on the
+    left, ``R_c_c0 <- exp(dθ) R_c_c0``, ``t <- exp(dθ) t + dt``, minimizing
+    :math:`\\sum_j \\| f \\odot (\\pi(X_j) - x_j) \\|^2` (pixels when ``focal_px = (fx, fy)``;
+    ``π`` is eq. (3)). Every frame takes two Gauss-Newton steps; only frames whose last step
+    still lowered the cost by more than ``REFINE_COST_TOL`` (relative) go on, up to
+    ``max_iterations``. A frame whose final cost is not lower than the linear solution's keeps
+    the linear pose. Afterwards ``n = R_c0_c^T n_c0`` and ``d = d0 - n_c0^T p_c0_c`` are
+    consistent with the pose. Frames whose status is not usable are passed through unchanged.
+
+    Parameters
+    ----------
+    est : DiscreteEstimate
+        The linear estimate (:func:`estimate_pose_linear`) of the same frames.
+    x, x0 : (F, N, 2)
+        Normalized current and reference image points as given to it (``x0`` may be
+        ``(N, 2)``).
+    mask : (F, N) bool, optional
+        Valid correspondences.
+    n_c0 : (3,)
+        Pad normal in the reference camera frame (normalized here).
+    d0 : float
+        Distance of the reference camera to the pad plane, m (the metric scale).
+    focal_px : (float, float)
+        ``(fx, fy)``: weights the residuals in pixels (the noise is isotropic in pixels).
+    max_iterations : int
+        Most Gauss-Newton steps per frame.
+
+    Returns
+    -------
+    DiscreteEstimate
+        ``est`` with the refined ``R``, ``p``, ``n``, ``d``, ``iterations`` and, where the
+        refined pose puts the camera behind the plane (``d <= 0``), status ``NO_SOLUTION``;
+        the candidates, choice and scores are the linear estimate's.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from vislog.estimation.discrete import estimate_pose_linear, refine_pose
+    >>> x0 = np.array([[-0.2, -0.2], [0.2, -0.2], [0.2, 0.2], [-0.2, 0.2], [0.05, 0.1]])
+    >>> x = 2.0 * x0[None] + np.array([1e-3, 0.0])  # 1 mm-ish of image noise on every point
+    >>> n_c0 = np.array([0.0, 0.0, 1.0])
+    >>> lin = estimate_pose_linear(x, x0[None], n_c0=n_c0, d0=2.0)
+    >>> ref = refine_pose(lin, x, x0[None], n_c0=n_c0, d0=2.0, focal_px=(500.0, 500.0))
+    >>> ref.ok.tolist(), bool(ref.iterations[0] >= 2), bool(abs(ref.d[0] - 1.0) < 1e-3)
+    ([True], True, True)
+    """
+    n_ref = np.asarray(n_c0, dtype=np.float64)
+    n_ref = n_ref / np.linalg.norm(n_ref)
+    x = np.asarray(x, dtype=np.float64)
+    x0 = np.asarray(x0, dtype=np.float64)
+    if x0.ndim == 2:  # the same reference points in every frame
+        x0 = np.broadcast_to(x0, x.shape)
+    m: BoolArray = np.asarray(np.isfinite(x).all(axis=2) & np.isfinite(x0).all(axis=2))
+    if mask is not None:
+        m &= np.asarray(mask, dtype=bool)
+    ok = (est.status == Status.OK) | (est.status == Status.AT_REFERENCE)
+    if not np.any(ok):
+        return est
+    idx = np.flatnonzero(ok)
+    X0 = reference_points_3d(np.where(m[idx, :, None], x0[idx], 0.0), n_ref, d0)
+    xs = np.where(m[idx, :, None], x[idx], 0.0)
+    w = m[idx].astype(np.float64)
+    Rcc0 = np.swapaxes(est.R[idx], 1, 2).copy()
+    t = -np.einsum("fij,fj->fi", Rcc0, est.p[idx])
+    Rcc0, t, iters = _gauss_newton(X0, xs, w, focal_px, Rcc0, t, max_iterations)
     R_c0_c = np.swapaxes(Rcc0, 1, 2)
     p = -np.einsum("fij,fj->fi", R_c0_c, t)
     n = np.einsum("fji,j->fi", R_c0_c, n_ref)
@@ -709,20 +788,6 @@ def refine_pose(
         choice=est.choice,
         score=est.score,
         runner_up_score=est.runner_up_score,
-        cond=est.cond,
+        eig_ratio=est.eig_ratio,
         iterations=it,
     )
-
-
-__all__ = [
-    "MIN_POINTS",
-    "DiscreteEstimate",
-    "decompose_homography",
-    "estimate_homography",
-    "estimate_pose_linear",
-    "reference_points_3d",
-    "refine_pose",
-    "reprojection_residuals",
-    "reprojection_rms",
-    "transfer_rms",
-]

@@ -1,8 +1,9 @@
 """The differential ("continuous") 8-point algorithm of Ma, Košecká & Sastry (IJCV 2000), batched.
 
 This is the general-scene baseline the paper compares its planar differential algorithm with
-(Shakernia et al., CDC 1999, §4, Figs. 2-3). It follows ``docs/estimators.md`` §3 (MASKS
-Alg. 5.3) step by step and returns the result in THIS PAPER's convention.
+(Shakernia et al., CDC 1999, §4, Figs. 2-3). It follows MASKS Alg. 5.3 step by step (below;
+``docs/evaluation.md`` compares it with the planar estimator) and returns the result in THIS
+PAPER's convention.
 
 Conventions
 -----------
@@ -14,8 +15,8 @@ Conventions
 - Image points are normalized ``x = (x1, x2, 1) = X / Z`` and image velocities ``u = ẋ`` are in
   normalized units per second (1/s). Only the direction of ``v`` is observable (unit vector).
 
-Algorithm (MASKS convention; ``docs/estimators.md`` §3)
--------------------------------------------------------
+Algorithm (MASKS convention)
+----------------------------
 1. Continuous epipolar constraint ``uᵀ v̂ x + xᵀ s x = 0`` with ``s = ½(ω̂v̂ + v̂ω̂)``. Row
    ``χ_j = [x×u, x1², 2x1x2, 2x1x3, x2², 2x2x3, x3²]`` times ``e = [v; s11 s12 s13 s22 s23 s33]``.
    ``e`` is the null vector of ``χ`` (N ≥ 8), computed as the eigenvector of the smallest
@@ -32,7 +33,8 @@ Algorithm (MASKS convention; ``docs/estimators.md`` §3)
    ``Z_j = (x̂v)ᵀ x̂(u − ω̂x) / ‖x̂(u − ω̂x)‖²``: the majority of the ``Z_j`` must be positive.
 
 Degenerate frames are data: a :class:`~vislog.estimation.status.Status` code per frame and NaN
-outputs, never an exception. A rank-deficient constraint matrix whose flow is explained by a
+outputs, never an exception. (Points on one plane, the landing pad's case, make ``χ`` rank
+deficient: the reason the paper needs its planar estimators.) A rank-deficient constraint matrix whose flow is explained by a
 pure rotation (including zero motion) is reported as ``NO_TRANSLATION`` with the rotation-only
 least-squares ``ω`` (``v_dir`` NaN); any other rank deficiency is ``DEGENERATE``.
 """
@@ -44,8 +46,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from vislog.estimation.status import Status, reason
+from vislog.estimation.status import Status, StatusResult
 from vislog.geometry.so3 import rot_y
+
+__all__ = [
+    "MIN_POINTS",
+    "RANK_TOL",
+    "ROTATION_FIT_TOL",
+    "EightPointEstimate",
+    "estimate_velocity_eight_point",
+]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -60,22 +70,25 @@ RANK_TOL = 1e-6
 ROTATION_FIT_TOL = 1e-6
 
 
-@dataclass(frozen=True)
-class EightPointEstimate:
+@dataclass(frozen=True, slots=True, kw_only=True)
+class EightPointEstimate(StatusResult):
     """Per-frame result of :func:`estimate_velocity_eight_point` (paper convention).
 
     Attributes
     ----------
     status : (F,) int8
-        :class:`~vislog.estimation.status.Status` codes; see :meth:`reason`.
+        :class:`~vislog.estimation.status.Status` codes; ``.ok`` (usable: ``OK``, or
+        ``NO_TRANSLATION`` with a valid ``omega`` and NaN ``v_dir``) and ``.reason()`` read
+        them.
     omega : (F, 3) float
         Camera angular velocity ω (rad/s), camera frame; NaN where not usable.
     v_dir : (F, 3) float
         Unit direction of the camera linear velocity v, camera frame; NaN unless ``OK``.
     cond : (F,) float
-        Conditioning of the 8-dimensional row space: ``σ1/σ8`` of the column-equilibrated
-        constraint matrix ``χ`` (``inf`` when rank deficient, NaN when not computed).
-        Large values mean the estimate is ill-conditioned.
+        Condition number of the 8-dimensional row space: ``σ1/σ8`` of the column-equilibrated
+        constraint matrix ``χ`` (``inf`` when rank deficient, NaN when not computed). Large
+        values mean the estimate is ill-conditioned. The output table's ``velocity_cond``
+        column (eight-point).
     residual : (F,) float
         ``‖χ e‖/σ8`` (``≈ σ9/σ8``) of the equilibrated ``χ``: 0 for noise-free data, near 1
         when the null vector is not distinguishable from the next singular direction.
@@ -92,15 +105,6 @@ class EightPointEstimate:
     residual: FloatArray
     n_points: NDArray[np.int64]
     depth_positive: FloatArray
-
-    def reason(self, i: int) -> str:
-        """Human-readable reason of frame ``i``'s status."""
-        return reason(int(self.status[i]))
-
-    @property
-    def ok(self) -> BoolArray:
-        """``(F,)`` True where ``omega`` and ``v_dir`` are both valid."""
-        return np.asarray(self.status == Status.OK)
 
 
 def _chi_rows(x3: FloatArray, u3: FloatArray) -> FloatArray:
@@ -143,60 +147,9 @@ def _rotation_only_fit(
     return omega, rel
 
 
-def estimate_velocity_eight_point(
-    x: ArrayLike, xdot: ArrayLike, mask: ArrayLike | None = None
-) -> EightPointEstimate:
-    """Camera velocity (ω, direction of v) from image points and velocities of a general scene.
-
-    The differential 8-point algorithm (Ma, Košecká, Sastry, IJCV 2000; MASKS Alg. 5.3;
-    ``docs/estimators.md`` §3, summarised in the module docstring), batched over frames with no
-    per-frame Python loop.
-
-    Parameters
-    ----------
-    x : (F, N, 2) float
-        Normalized image points ``(x1, x2)`` (``K⁻¹``-undistorted pixel coordinates).
-    xdot : (F, N, 2) float
-        Normalized image velocities ``ẋ`` (1/s) of the same points.
-    mask : (F, N) bool, optional
-        Valid points (default: all). Masked-out rows contribute nothing; points with non-finite
-        ``x`` or ``xdot`` are dropped as well.
-
-    Returns
-    -------
-    EightPointEstimate
-        Per frame: status, ``omega`` (rad/s) and unit ``v_dir`` in the camera frame in the
-        paper's convention ``Ẋ = −(ω̂X + v)``, conditioning and residual.
-
-    Raises
-    ------
-    ValueError
-        If the array shapes do not fit (a programming error, not a data condition).
-    """
-    xa = np.asarray(x, dtype=np.float64)
-    ua = np.asarray(xdot, dtype=np.float64)
-    if xa.ndim != 3 or xa.shape[-1] != 2:
-        raise ValueError(f"x must have shape (F, N, 2), got {xa.shape}")
-    if ua.shape != xa.shape:
-        raise ValueError(f"xdot must have the shape of x {xa.shape}, got {ua.shape}")
-    F, N, _ = xa.shape
-    if mask is None:
-        m_in = np.ones((F, N), dtype=bool)
-    else:
-        m_in = np.asarray(mask, dtype=bool)
-        if m_in.shape != (F, N):
-            raise ValueError(f"mask must have shape {(F, N)}, got {m_in.shape}")
-    finite = np.all(np.isfinite(xa), axis=-1) & np.all(np.isfinite(ua), axis=-1)
-    m = m_in & finite
-    n_in = m_in.sum(axis=1)
-    n_valid = m.sum(axis=1).astype(np.int64)
-    wgt = m.astype(np.float64)
-
-    x3 = np.concatenate([np.where(m[..., None], xa, 0.0), np.ones((F, N, 1))], axis=-1)
-    u3 = np.concatenate([np.where(m[..., None], ua, 0.0), np.zeros((F, N, 1))], axis=-1)
-
+def _null_vector(chi: FloatArray) -> tuple[FloatArray, FloatArray, BoolArray, FloatArray]:
+    """Step 1: the null vector ``e`` of ``χ (F, N, 9)``, its ``σ1/σ8``, rank test and residual."""
     # Step 1: null vector of χ via the column-equilibrated normal matrix χᵀχ (F, 9, 9).
-    chi = _chi_rows(x3, u3) * wgt[..., None]
     M = np.swapaxes(chi, 1, 2) @ chi
     dg = np.sqrt(np.einsum("fii->fi", M))
     dsafe = np.where(dg > 0, dg, 1.0)
@@ -220,7 +173,12 @@ def estimate_velocity_eight_point(
     e = en / dsafe
     with np.errstate(divide="ignore", invalid="ignore"):
         residual = np.linalg.norm(np.einsum("fni,fi->fn", chin, en), axis=1) / np.sqrt(lam8)
+    return e, cond, rank_def, residual
 
+
+def _candidates(e: FloatArray) -> tuple[BoolArray, FloatArray, FloatArray]:
+    """Steps 2-4: ``(v_ok, ω, v)`` in MASKS convention from the null vectors ``e (F, 9)``."""
+    F = e.shape[0]
     v_norm = np.linalg.norm(e[:, :3], axis=1)
     v_ok = v_norm > 1e-12 * np.linalg.norm(e, axis=1)
     vn_safe = np.where(v_ok, v_norm, 1.0)
@@ -260,7 +218,18 @@ def estimate_velocity_eight_point(
     k = np.argmax(np.einsum("fci,fi->fc", v_cand, v0), axis=1)
     omega_m = w_cand[np.arange(F), k]
     v_m = v0
+    return v_ok, omega_m, v_m
 
+
+def _sign_by_depth(
+    x3: FloatArray,
+    u3: FloatArray,
+    m: BoolArray,
+    n_valid: NDArray[np.int64],
+    omega_m: FloatArray,
+    v_m: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Step 5: ``v`` signed for positive depth, and the fraction of points in front."""
     # Step 5: sign of v by positive depth (a sign flip of e flips v only).
     r = u3 - np.cross(omega_m[:, None, :], x3)
     xr = np.cross(x3, r)
@@ -275,6 +244,83 @@ def estimate_velocity_eight_point(
     v_m = np.where(neg[:, None], -v_m, v_m)
     n_safe = np.maximum(n_valid, 1)
     depth_positive = np.where(neg, n_neg, n_pos) / n_safe
+    return v_m, depth_positive
+
+
+def estimate_velocity_eight_point(
+    x: ArrayLike, xdot: ArrayLike, mask: ArrayLike | None = None
+) -> EightPointEstimate:
+    """Camera velocity (ω, direction of v) from image points and velocities of a general scene.
+
+    The differential 8-point algorithm (Ma, Košecká, Sastry, IJCV 2000; MASKS Alg. 5.3;
+    the steps in the module docstring), batched over frames with no per-frame Python loop.
+
+    Parameters
+    ----------
+    x : (F, N, 2) float
+        Normalized image points ``(x1, x2)`` (``K⁻¹``-undistorted pixel coordinates).
+    xdot : (F, N, 2) float
+        Normalized image velocities ``ẋ`` (1/s) of the same points.
+    mask : (F, N) bool, optional
+        Valid points (default: all). Masked-out rows contribute nothing; points with non-finite
+        ``x`` or ``xdot`` are dropped as well.
+
+    Returns
+    -------
+    EightPointEstimate
+        Per frame: status, ``omega`` (rad/s) and unit ``v_dir`` in the camera frame in the
+        paper's convention ``Ẋ = −(ω̂X + v)``, conditioning and residual.
+
+    Examples
+    --------
+    Points at depths 2-4 m, the camera translating along ``x`` at 1 m/s and pitching at
+    0.3 rad/s:
+
+    >>> import numpy as np
+    >>> from vislog.estimation.eight_point import estimate_velocity_eight_point
+    >>> rng = np.random.default_rng(0)
+    >>> X = np.column_stack([rng.uniform(-1, 1, (12, 2)), rng.uniform(2, 4, 12)])
+    >>> omega, v = np.array([0.0, 0.3, 0.0]), np.array([1.0, 0.0, 0.0])
+    >>> Xdot = -(np.cross(omega, X) + v)  # paper eq. (2)
+    >>> x = X[:, :2] / X[:, 2:]
+    >>> xdot = (Xdot[:, :2] - x * Xdot[:, 2:]) / X[:, 2:]
+    >>> est = estimate_velocity_eight_point(x[None], xdot[None])
+    >>> est.ok.tolist(), est.reason(0)
+    ([True], 'ok')
+    >>> (np.round(est.omega[0], 9) + 0.0).tolist(), (np.round(est.v_dir[0], 9) + 0.0).tolist()
+    ([0.0, 0.3, 0.0], [1.0, 0.0, 0.0])
+
+    Raises
+    ------
+    ValueError
+        If the array shapes do not fit (a programming error, not a data condition).
+    """
+    xa = np.asarray(x, dtype=np.float64)
+    ua = np.asarray(xdot, dtype=np.float64)
+    if xa.ndim != 3 or xa.shape[-1] != 2:
+        raise ValueError(f"x must have shape (F, N, 2), got {xa.shape}")
+    if ua.shape != xa.shape:
+        raise ValueError(f"xdot must have the shape of x {xa.shape}, got {ua.shape}")
+    F, N, _ = xa.shape
+    if mask is None:
+        m_in = np.ones((F, N), dtype=bool)
+    else:
+        m_in = np.asarray(mask, dtype=bool)
+        if m_in.shape != (F, N):
+            raise ValueError(f"mask must have shape {(F, N)}, got {m_in.shape}")
+    finite = np.all(np.isfinite(xa), axis=-1) & np.all(np.isfinite(ua), axis=-1)
+    m = m_in & finite
+    n_in = m_in.sum(axis=1)
+    n_valid = m.sum(axis=1).astype(np.int64)
+    wgt = m.astype(np.float64)
+
+    x3 = np.concatenate([np.where(m[..., None], xa, 0.0), np.ones((F, N, 1))], axis=-1)
+    u3 = np.concatenate([np.where(m[..., None], ua, 0.0), np.zeros((F, N, 1))], axis=-1)
+
+    chi = _chi_rows(x3, u3) * wgt[..., None]
+    e, cond, rank_def, residual = _null_vector(chi)
+    v_ok, omega_m, v_m = _candidates(e)
+    v_m, depth_positive = _sign_by_depth(x3, u3, m, n_valid, omega_m, v_m)
 
     # Paper convention Ẋ = −(ω̂X + v): negate both.
     omega = -omega_m

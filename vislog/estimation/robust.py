@@ -92,8 +92,8 @@ def _ransac_chunk(
     xs = x[fi, sample].reshape(F * K, MIN_POINTS, 2)
     x0s = x0[fi, sample].reshape(F * K, MIN_POINTS, 2)
     valid = np.take_along_axis(np.broadcast_to(mask[:, None, :], keys.shape), sample, axis=2)
-    A, status, _ = estimate_homography(xs, x0s, valid.reshape(F * K, MIN_POINTS))
-    A = A.reshape(F, K, 3, 3)
+    hyp = estimate_homography(xs, x0s, valid.reshape(F * K, MIN_POINTS))
+    A, status = hyp.A.reshape(F, K, 3, 3), hyp.status
     good = (status == Status.OK).reshape(F, K)
     err = transfer_errors(
         A.reshape(F * K, 3, 3),
@@ -113,7 +113,8 @@ def _ransac_chunk(
     # noise; a threshold tighter than that would drop good points and weaken the estimate.
     res = best_inl
     for _ in range(2):
-        A2, st2, _ = estimate_homography(x, x0, res)
+        fit = estimate_homography(x, x0, res)
+        A2, st2 = fit.A, fit.status
         e2 = transfer_errors(np.where(np.isfinite(A2), A2, 0.0), x, x0)
         med = np.nanmedian(np.where(mask, e2, np.nan), axis=1)
         thr = np.maximum(threshold, 3.03 * np.where(np.isfinite(med), med, 0.0) / 1.1774)

@@ -28,12 +28,21 @@ Examples
 
 from __future__ import annotations
 
-from typing import ClassVar, Final
+from typing import ClassVar, Final, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["USABLE", "Code", "Status", "reason", "reasons", "status_names", "usable"]
+__all__ = [
+    "USABLE",
+    "Code",
+    "Status",
+    "StatusResult",
+    "reason",
+    "reasons",
+    "status_names",
+    "usable",
+]
 
 
 class Status(int):
@@ -183,3 +192,39 @@ def usable(codes: ArrayLike) -> NDArray[np.bool_]:
     """
     c = np.asarray(codes)
     return np.asarray((c == Status.OK) | (c == Status.AT_REFERENCE) | (c == Status.NO_TRANSLATION))
+
+
+class StatusResult:
+    """Base of the estimators' result types: per-frame ``.ok`` and ``.reason()`` from ``status``.
+
+    Subclasses are frozen, slotted dataclasses with a ``status`` field, ``(F,) int8`` codes.
+    """
+
+    __slots__ = ()
+    status: NDArray[np.int8]
+
+    @property
+    def ok(self) -> NDArray[np.bool_]:
+        """``(F,)`` True where the frame's status is usable (:data:`USABLE`)."""
+        return usable(self.status)
+
+    @overload
+    def reason(self, i: None = None) -> NDArray[np.str_]: ...
+    @overload
+    def reason(self, i: int) -> str: ...
+    def reason(self, i: int | None = None) -> NDArray[np.str_] | str:
+        """Human-readable reasons of the statuses.
+
+        Parameters
+        ----------
+        i : int, optional
+            A frame index.
+
+        Returns
+        -------
+        (F,) str, or str
+            Every frame's reason, or frame ``i``'s alone.
+        """
+        if i is None:
+            return reasons(self.status)
+        return reason(int(self.status[i]))

@@ -1,0 +1,628 @@
+"""The per-log pipeline: frame-by-frame planar estimation of a track log, batched.
+
+For every camera frame: match the observed features to the reference image by id
+(:mod:`vislog.estimation.stacking`), normalize (undistort) points and image velocities, run the
+discrete estimator (pose from the homography to the reference image,
+:func:`~vislog.estimation.discrete.estimate_pose_linear`; refined on the reprojection error
+unless ``refine=False``), then the differential one (linear and angular velocity,
+:func:`~vislog.estimation.differential.estimate_velocity_planar`, disambiguated with the
+discrete pose's normal; or the 8-point baseline), and express everything for the body in the pad
+frame ``w`` (``docs/conventions.md``):
+
+- ``R_w_c = R_w_c0 R_c0_c``, ``p_w_c = R_w_c0 p_c0_c + p_w_c0``;
+- ``R_w_b = R_w_c R_b_c^T``, ``p_w_b = p_w_c - R_w_b p_b_c``;
+- ``ω_b = R_b_c ω_c``, ``v_b = R_b_c v_c - ω_b × p_b_c`` with ``v_c = d (v/d)``.
+
+Each frame has a pose status and a velocity status (:mod:`vislog.estimation.status`); on top
+of the estimators' own, the pipeline sets ``DUPLICATE_IDS`` (both), ``NO_VELOCITIES`` (no point
+with a finite image velocity) and ``NO_POSE`` (a velocity needs the pose's ``d`` and normal).
+Frames are processed in chunks (``chunk_frames``) so memory stays bounded for long logs.
+:func:`estimate_tracks` is the entry point; :meth:`FrameEstimates.columns` is the output table
+(its columns: ``docs/cli.md``).
+
+This module was ``vislog.estimation.planar``; that name stays as an alias.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.data import Reference, TrackLog
+from vislog.estimation import differential, discrete
+from vislog.estimation._linalg import cross3, current_points
+from vislog.estimation._linalg import quiet as _quiet
+from vislog.estimation.stacking import (
+    FrameStack,
+    concat_tracks,
+    frame_starts,
+    reference_rows,
+    slice_tracks,
+    sort_tracks,
+    stack_tracks,
+    with_velocities,
+)
+from vislog.estimation.status import Status, reasons, status_names, usable
+from vislog.geometry.camera import CameraModel
+from vislog.geometry.so3 import euler_zyx_from_matrix, quat_wxyz_from_matrix
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+__all__ = [
+    "COLUMNS",
+    "DIAGNOSTICS",
+    "VELOCITY_METHODS",
+    "FrameEstimates",
+    "FrameStack",
+    "chunk_rng",
+    "concat_estimates",
+    "concat_tracks",
+    "default_workers",
+    "estimate_stack",
+    "estimate_track_batches",
+    "estimate_tracks",
+    "frame_starts",
+    "reference_rows",
+    "slice_tracks",
+    "sort_tracks",
+    "stack_tracks",
+    "with_velocities",
+]
+
+#: The velocity estimators: the paper's differential planar one, or the 8-point baseline.
+VELOCITY_METHODS = ("planar", "eight-point")
+
+#: The output table's leading columns, in order (a contract: docs/cli.md).
+COLUMNS = (
+    "t_s", "frame", "n_features", "pose_status", "velocity_status",
+    "x_m", "y_m", "z_m", "qw", "qx", "qy", "qz", "roll_rad", "pitch_rad", "yaw_rad",
+    "vx_mps", "vy_mps", "vz_mps", "wx_radps", "wy_radps", "wz_radps",
+    "d_m", "nx", "ny", "nz",
+)  # fmt: skip
+#: Diagnostics that follow the leading columns.
+DIAGNOSTICS = (
+    "t_ns", "pose_cond", "velocity_cond", "reproj_rms_px", "n_inliers", "n_velocities",
+    "pose_solution", "pose_score", "pose_runner_up_score",
+    "velocity_solution", "velocity_score", "velocity_runner_up_score", "refine_iterations",
+)  # fmt: skip
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FrameEstimates:
+    """Per-frame estimates of a log; arrays over frames ``F``.
+
+    ``.ok`` is True where both the pose and the velocity are usable (``.pose_ok``,
+    ``.velocity_ok`` each alone); ``.reason()`` says why not.
+
+    Attributes
+    ----------
+    frame, t_ns : (F,) int64
+        Frame index and time stamp (ns) of the frame's first observation.
+    n_features : (F,) int64
+        Valid features matched to the reference.
+    pose_code, velocity_code : (F,) int8
+        :class:`~vislog.estimation.status.Status` codes.
+    p_w_b : (F, 3)
+        Body position in the pad frame ``w`` (NED), m.
+    R_w_b : (F, 3, 3), q_w_b : (F, 4), euler_zyx : (F, 3)
+        Body attitude: matrix, quaternion ``(qw, qx, qy, qz)``, ``(roll, pitch, yaw)`` rad.
+    v_b : (F, 3), omega_b : (F, 3)
+        Body linear (m/s) and angular (rad/s) velocity in the body frame (FRD).
+    d_m : (F,), n_c : (F, 3)
+        Distance of the camera to the pad plane (m) and the pad normal in the camera frame.
+    diagnostics : dict[str, ndarray]
+        See :data:`DIAGNOSTICS`.
+    """
+
+    frame: IntArray
+    t_ns: IntArray
+    n_features: IntArray
+    pose_code: NDArray[np.int8]
+    velocity_code: NDArray[np.int8]
+    p_w_b: FloatArray
+    R_w_b: FloatArray
+    q_w_b: FloatArray
+    euler_zyx: FloatArray
+    v_b: FloatArray
+    omega_b: FloatArray
+    d_m: FloatArray
+    n_c: FloatArray
+    diagnostics: dict[str, NDArray[np.generic]]
+
+    def __len__(self) -> int:
+        return int(self.frame.shape[0])
+
+    @property
+    def ok(self) -> BoolArray:
+        """``(F,)`` True where both the pose and the velocity are usable."""
+        return self.pose_ok & self.velocity_ok
+
+    @property
+    def pose_ok(self) -> BoolArray:
+        """``(F,)`` True where the pose status is usable."""
+        return usable(self.pose_code)
+
+    @property
+    def velocity_ok(self) -> BoolArray:
+        """``(F,)`` True where the velocity status is usable."""
+        return usable(self.velocity_code)
+
+    @property
+    def pose_status(self) -> NDArray[np.str_]:
+        """``(F,)`` table strings of the pose statuses (``"ok"``, ...)."""
+        return status_names(self.pose_code)
+
+    @property
+    def velocity_status(self) -> NDArray[np.str_]:
+        """``(F,)`` table strings of the velocity statuses."""
+        return status_names(self.velocity_code)
+
+    def reason(self) -> NDArray[np.str_]:
+        """Why each frame is not :attr:`ok`, in words.
+
+        Returns
+        -------
+        (F,) str
+            ``"ok"``, or ``"pose: <reason>"`` and/or ``"velocity: <reason>"`` (joined by
+            ``"; "``) for the statuses that are not usable.
+        """
+        pose = np.char.add("pose: ", reasons(self.pose_code))
+        vel = np.char.add("velocity: ", reasons(self.velocity_code))
+        p_ok, v_ok = self.pose_ok, self.velocity_ok
+        both = np.char.add(np.char.add(pose, "; "), vel)
+        out = np.where(p_ok, np.where(v_ok, "ok", vel), np.where(v_ok, pose, both))
+        return np.asarray(out, dtype=np.str_)
+
+    def columns(self, t0_ns: int | None = None) -> dict[str, NDArray[np.generic]]:
+        """The output table: :data:`COLUMNS` then :data:`DIAGNOSTICS`.
+
+        Parameters
+        ----------
+        t0_ns : int, optional
+            Time origin of ``t_s``: ``t_s = (t_ns - t0_ns) * 1e-9``; absolute when omitted.
+
+        Returns
+        -------
+        dict of str to (F,) ndarray
+            One array per column, in table order (``docs/cli.md`` says what each means).
+        """
+        t0 = 0 if t0_ns is None else int(t0_ns)
+        cols: dict[str, NDArray[np.generic]] = {
+            "t_s": (self.t_ns - t0) * 1e-9,
+            "frame": self.frame,
+            "n_features": self.n_features,
+            "pose_status": self.pose_status,
+            "velocity_status": self.velocity_status,
+        }
+        for i, k in enumerate(("x_m", "y_m", "z_m")):
+            cols[k] = self.p_w_b[:, i]
+        for i, k in enumerate(("qw", "qx", "qy", "qz")):
+            cols[k] = self.q_w_b[:, i]
+        for i, k in enumerate(("roll_rad", "pitch_rad", "yaw_rad")):
+            cols[k] = self.euler_zyx[:, i]
+        for i, k in enumerate(("vx_mps", "vy_mps", "vz_mps")):
+            cols[k] = self.v_b[:, i]
+        for i, k in enumerate(("wx_radps", "wy_radps", "wz_radps")):
+            cols[k] = self.omega_b[:, i]
+        cols["d_m"] = self.d_m
+        for i, k in enumerate(("nx", "ny", "nz")):
+            cols[k] = self.n_c[:, i]
+        cols["t_ns"] = self.t_ns
+        for k in DIAGNOSTICS[1:]:
+            cols[k] = self.diagnostics[k]
+        return cols
+
+
+@_quiet
+def estimate_stack(
+    stack: FrameStack,
+    camera: CameraModel,
+    reference: Reference,
+    *,
+    refine: bool = True,
+    robust: bool = False,
+    robust_threshold_px: float = 8.0,
+    velocity_method: str = "planar",
+    rng: np.random.Generator | None = None,
+) -> FrameEstimates:
+    """Estimate pose and velocity for stacked frames (see the module docstring).
+
+    Parameters
+    ----------
+    stack : FrameStack
+        Frames matched to the reference (:func:`~vislog.estimation.stacking.stack_tracks`).
+    camera, reference, refine, robust, robust_threshold_px, velocity_method
+        As in :func:`estimate_tracks`.
+    rng : numpy.random.Generator, optional
+        RANSAC sampler (``robust=True``); default ``default_rng(0)``.
+
+    Returns
+    -------
+    FrameEstimates
+        One row per frame of ``stack``.
+    """
+    if velocity_method not in VELOCITY_METHODS:
+        raise ValueError(
+            f"velocity_method must be one of {VELOCITY_METHODS}, got {velocity_method!r}"
+        )
+    F = len(stack)
+    x = camera.normalized_from_pixel(stack.uv_px)
+    # The reference points are the same in every frame: undistort them once, then gather. The
+    # appended NaN row is what index -1 (unmatched) picks.
+    x0_ref = np.concatenate(
+        [camera.normalized_from_pixel(reference.uv_px), np.full((1, 2), np.nan)]
+    )
+    ref_index = stack.ref_index
+    # Every frame with the same features in the same columns (a pad seen whole): one row of
+    # reference points serves all frames (the estimators then normalize it once).
+    uniform = F > 0 and bool((ref_index[1:] == ref_index[0]).all())
+    x0 = x0_ref[ref_index[0]] if uniform else x0_ref[ref_index]
+    # (a + b) is finite exactly when both are: one pass instead of isfinite(...).all(axis=2).
+    mask = stack.mask & np.isfinite(x[..., 0] + x[..., 1]) & np.isfinite(x0[..., 0] + x0[..., 1])
+    x0_frames = np.broadcast_to(x0, x.shape)  # for the consumers that want (F, N, 2)
+    n_features = mask.sum(axis=1).astype(np.int64)
+    n_c0 = reference.normal_c0
+    d0 = reference.distance_m
+    focal = (camera.fx, camera.fy)
+    if robust:
+        from vislog.estimation.robust import ransac_homography_inliers
+
+        gen = rng if rng is not None else np.random.default_rng(0)
+        thr = robust_threshold_px / np.sqrt(camera.fx * camera.fy)
+        inl = ransac_homography_inliers(x, x0_frames, mask, threshold=thr, rng=gen)
+        mask = mask & inl
+    # Normalized current points and their moments: computed once, used by both estimators
+    # (the differential one recomputes them if some points lack velocities).
+    cur = current_points(x, mask)
+    est = discrete._pose_linear(x, x0, mask, n_c0=n_c0, d0=d0, current=cur)
+    if refine:
+        est = discrete.refine_pose(est, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal)
+    pose_code = est.status.copy()
+    pose_code[stack.duplicate] = Status.DUPLICATE_IDS
+    pose_ok = usable(pose_code)
+    rms = discrete.transfer_rms(est.R, est.p, x0, x, mask, n_c0, d0, focal)
+    rms[~pose_ok] = np.nan
+    # Differential: velocities at the same points (those with finite velocities).
+    xdot = camera.normalized_velocity_from_pixel(stack.uv_px, stack.duv_pxps)
+    vmask = mask & np.isfinite(xdot[..., 0] + xdot[..., 1])
+    n_vel = vmask.sum(axis=1).astype(np.int64)
+    n_prior = est.n if refine else np.einsum("fji,j->fi", est.R, n_c0)
+    omega_c, v_c, vel_code, vcond, vchoice, vscore, vrun = _velocities(
+        x, xdot, vmask, est, n_prior, cur, velocity_method
+    )
+    no_vel = (n_vel == 0) & (n_features > 0)
+    vel_code[no_vel] = Status.NO_VELOCITIES
+    vel_code[stack.duplicate] = Status.DUPLICATE_IDS
+    needs_pose = usable(vel_code) & ~pose_ok
+    vel_code[needs_pose] = Status.NO_POSE
+    vel_ok = usable(vel_code)
+    p_w_b, R_w_b, q, eul, omega_b, v_b = _body_frame(est, omega_c, v_c, pose_ok, vel_ok, reference)
+    d = est.d.copy()
+    n = est.n.copy()
+    d[~pose_ok] = np.nan
+    n[~pose_ok] = np.nan
+    pose_cond = np.asarray(est.eig_ratio, dtype=np.float64).copy()
+    diagnostics: dict[str, NDArray[np.generic]] = {
+        "pose_cond": pose_cond,
+        "velocity_cond": np.asarray(vcond, dtype=np.float64),
+        "reproj_rms_px": rms,
+        "n_inliers": mask.sum(axis=1).astype(np.int64),
+        "n_velocities": n_vel,
+        "pose_solution": est.choice,
+        "pose_score": est.score,
+        "pose_runner_up_score": est.runner_up_score,
+        "velocity_solution": vchoice,
+        "velocity_score": vscore,
+        "velocity_runner_up_score": vrun,
+        "refine_iterations": est.iterations,
+    }
+    return FrameEstimates(
+        frame=stack.frame,
+        t_ns=stack.t_ns,
+        n_features=np.where(stack.duplicate, stack.mask.sum(axis=1), n_features).astype(np.int64),
+        pose_code=pose_code.astype(np.int8),
+        velocity_code=vel_code.astype(np.int8),
+        p_w_b=p_w_b,
+        R_w_b=R_w_b,
+        q_w_b=q,
+        euler_zyx=eul,
+        v_b=v_b,
+        omega_b=omega_b,
+        d_m=d,
+        n_c=n,
+        diagnostics=diagnostics,
+    )
+
+
+def _velocities(
+    x: FloatArray,
+    xdot: FloatArray,
+    vmask: BoolArray,
+    est: discrete.DiscreteEstimate,
+    n_prior: FloatArray,
+    cur: Any,
+    velocity_method: str,
+) -> tuple[FloatArray, FloatArray, NDArray[np.int8], FloatArray, IntArray, FloatArray, FloatArray]:
+    """The velocity estimator of :func:`estimate_stack`: ``ω_c`` (rad/s), ``v_c`` (m/s), the
+    status codes, the ``velocity_cond`` column and the choice and its scores."""
+    F = x.shape[0]
+    vel_code: NDArray[np.int8]
+    if velocity_method == "planar":
+        vel = differential._velocity_planar(x, xdot, vmask, n_prior=n_prior, current=cur)
+        omega_c = vel.omega
+        v_c = vel.v_over_d * est.d[:, None]
+        vel_code = vel.status.copy()
+        vcond = vel.schur_min_eig
+        vchoice = vel.choice
+        vscore, vrun = vel.score, vel.runner_up_score
+    else:
+        from vislog.estimation.eight_point import estimate_velocity_eight_point
+
+        ep = estimate_velocity_eight_point(x, xdot, vmask)
+        omega_c = ep.omega
+        v_c = _metric_velocity_from_direction(x, xdot, vmask, ep.omega, ep.v_dir, est)
+        vel_code = np.asarray(ep.status, dtype=np.int8).copy()
+        vcond = np.asarray(ep.cond, dtype=np.float64)
+        vchoice = np.zeros(F, dtype=np.int64)
+        vscore = np.full(F, np.nan)
+        vrun = np.full(F, np.nan)
+    return omega_c, v_c, vel_code, vcond, vchoice, vscore, vrun
+
+
+def _body_frame(
+    est: discrete.DiscreteEstimate,
+    omega_c: FloatArray,
+    v_c: FloatArray,
+    pose_ok: BoolArray,
+    vel_ok: BoolArray,
+    reference: Reference,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Camera estimates to the body in ``w`` (module docstring): ``p_w_b, R_w_b, q_w_b,
+    euler_zyx, ω_b, v_b``, NaN where the pose (or the velocity) is not usable."""
+    R_w_c0 = reference.R_w_c0
+    p_w_c0 = reference.p_w_c0
+    R_b_c = reference.R_b_c
+    p_b_c = reference.p_b_c
+    assert R_w_c0 is not None and p_w_c0 is not None
+    R_w_c = R_w_c0 @ est.R
+    p_w_c = est.p @ R_w_c0.T + p_w_c0
+    R_w_b = R_w_c @ R_b_c.T
+    p_w_b = p_w_c - np.einsum("fij,j->fi", R_w_b, p_b_c)
+    omega_b = omega_c @ R_b_c.T
+    v_b = v_c @ R_b_c.T - cross3(omega_b, p_b_c)
+    for arr in (R_w_b, p_w_b):
+        arr[~pose_ok] = np.nan
+    for arr in (omega_b, v_b):
+        arr[~vel_ok] = np.nan
+    R_valid = R_w_b if pose_ok.all() else np.where(pose_ok[:, None, None], R_w_b, np.eye(3))
+    q = quat_wxyz_from_matrix(R_valid)
+    q[~pose_ok] = np.nan
+    eul = euler_zyx_from_matrix(R_valid)
+    eul[~pose_ok] = np.nan
+    return p_w_b, R_w_b, q, eul, omega_b, v_b
+
+
+@_quiet
+def _metric_velocity_from_direction(
+    x: FloatArray,
+    xdot: FloatArray,
+    mask: BoolArray,
+    omega: FloatArray,
+    v_dir: FloatArray,
+    pose: discrete.DiscreteEstimate,
+) -> FloatArray:
+    """Scale a unit translation direction to m/s with the depths known from the pose.
+
+    With ``Z_j = d / (n^T x_j)`` the flow is ``ẋ = -(I - x e3^T)(ω̂ x + s v̂ / Z)``; the scale ``s``
+    is its 1-D least-squares solution.
+    """
+    xh = np.concatenate([x, np.ones_like(x[..., :1])], axis=2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_z = np.einsum("fnk,fk->fn", xh, pose.n) / pose.d[:, None]
+    rot = cross3(omega[:, None, :], xh)
+    rot_img = rot[..., :2] - x * rot[..., 2:3]
+    tr = v_dir[:, None, :2] - x * v_dir[:, None, 2:3]
+    tr = tr * inv_z[..., None]
+    resid = -xdot - rot_img
+    m = mask & np.isfinite(resid).all(axis=2) & np.isfinite(tr).all(axis=2)
+    num = np.where(m, (resid * tr).sum(axis=2), 0.0).sum(axis=1)
+    den = np.where(m, (tr * tr).sum(axis=2), 0.0).sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = num / den
+    return v_dir * s[:, None]
+
+
+def concat_estimates(parts: list[FrameEstimates]) -> FrameEstimates:
+    """Concatenate chunked results along frames."""
+    if len(parts) == 1:
+        return parts[0]
+    diag = {k: np.concatenate([p.diagnostics[k] for p in parts]) for k in parts[0].diagnostics}
+    return FrameEstimates(
+        frame=np.concatenate([p.frame for p in parts]),
+        t_ns=np.concatenate([p.t_ns for p in parts]),
+        n_features=np.concatenate([p.n_features for p in parts]),
+        pose_code=np.concatenate([p.pose_code for p in parts]),
+        velocity_code=np.concatenate([p.velocity_code for p in parts]),
+        p_w_b=np.concatenate([p.p_w_b for p in parts]),
+        R_w_b=np.concatenate([p.R_w_b for p in parts]),
+        q_w_b=np.concatenate([p.q_w_b for p in parts]),
+        euler_zyx=np.concatenate([p.euler_zyx for p in parts]),
+        v_b=np.concatenate([p.v_b for p in parts]),
+        omega_b=np.concatenate([p.omega_b for p in parts]),
+        d_m=np.concatenate([p.d_m for p in parts]),
+        n_c=np.concatenate([p.n_c for p in parts]),
+        diagnostics=diag,
+    )
+
+
+def chunk_rng(seed: int, index: int) -> np.random.Generator:
+    """The RANSAC sampler of chunk ``index`` (frames ``index * chunk_frames`` onward)."""
+    return np.random.default_rng([int(seed), int(index)])
+
+
+def default_workers() -> int:
+    """Threads for chunked estimation: the cores this process may use (at least 1)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def estimate_tracks(
+    tracks: TrackLog,
+    camera: CameraModel,
+    reference: Reference,
+    *,
+    refine: bool = True,
+    robust: bool = False,
+    robust_threshold_px: float = 8.0,
+    velocity_method: str = "planar",
+    chunk_frames: int = 4096,
+    seed: int = 0,
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> FrameEstimates:
+    """Run the planar estimators over every frame of a track log.
+
+    Parameters
+    ----------
+    tracks : TrackLog
+        Feature observations (pixels, optional image velocities in px/s).
+    camera : CameraModel
+        Intrinsics of the camera that took both the log and the reference image.
+    reference : Reference
+        Reference image points by id, ``d0``, ``n_c0``, reference pose and camera mount.
+    refine : bool
+        Refine the linear pose on the reprojection error (default); ``False`` is the paper's
+        linear algorithm.
+    robust : bool
+        Reject outlier tracks by RANSAC on the homography before estimating.
+    velocity_method : {"planar", "eight-point"}
+        The paper's differential planar algorithm, or the differential 8-point baseline (scaled
+        to m/s with the depths from the pose).
+    chunk_frames : int
+        Frames per batch (bounds memory; 4,096 keeps the temporaries in cache).
+    seed : int
+        Seed of the RANSAC sampler; chunk ``i`` draws from ``chunk_rng(seed, i)``, so the result
+        does not depend on ``workers``.
+    workers : int, optional
+        Threads that estimate chunks concurrently (numpy releases the GIL in its kernels, so
+        they scale with the cores); default :func:`default_workers`. The result is identical
+        for any value.
+    progress : callable, optional
+        Called as ``progress(done_frames, total_frames)`` after each chunk, in order.
+    """
+    # Velocities (from the whole log's tracks when it has none) and frame order first; each
+    # worker then stacks its own chunk of frames (a slice of the observations), padded to the
+    # whole log's width: the chunks are exactly slices of the whole log's stack.
+    tracks = sort_tracks(with_velocities(tracks))
+    bounds = frame_starts(tracks.frame)
+    F = bounds.size - 1
+    width = int(np.diff(bounds).max()) if F else 0
+    starts = list(range(0, max(F, 1), chunk_frames))
+
+    def run(i: int) -> FrameEstimates:
+        f0, f1 = starts[i], min(starts[i] + chunk_frames, F)
+        part = slice_tracks(tracks, int(bounds[f0]), int(bounds[f1])) if F else tracks
+        chunk = stack_tracks(part, reference, width=width)
+        rng = chunk_rng(seed, i) if robust else None
+        return estimate_stack(
+            chunk,
+            camera,
+            reference,
+            refine=refine,
+            robust=robust,
+            robust_threshold_px=robust_threshold_px,
+            velocity_method=velocity_method,
+            rng=rng,
+        )
+
+    n_workers = default_workers() if workers is None else max(1, int(workers))
+    parts: list[FrameEstimates] = []
+    if n_workers > 1 and len(starts) > 1:
+        with ThreadPoolExecutor(max_workers=min(n_workers, len(starts))) as pool:
+            futures = [pool.submit(run, i) for i in range(len(starts))]
+            for i, fut in enumerate(futures):
+                parts.append(fut.result())
+                if progress is not None:
+                    progress(min(starts[i] + chunk_frames, F), F)
+    else:
+        for i in range(len(starts)):
+            parts.append(run(i))
+            if progress is not None:
+                progress(min(starts[i] + chunk_frames, F), F)
+    return concat_estimates(parts)
+
+
+def estimate_track_batches(
+    batches: Iterable[TrackLog],
+    camera: CameraModel,
+    reference: Reference,
+    *,
+    refine: bool = True,
+    robust: bool = False,
+    robust_threshold_px: float = 8.0,
+    velocity_method: str = "planar",
+    seed: int = 0,
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> FrameEstimates:
+    """:func:`estimate_tracks` over a log that arrives in batches of whole frames.
+
+    Each batch is estimated on the thread pool while the caller's iterator produces the next
+    one (decoding a log holds the GIL, the estimators mostly release it, so the two overlap).
+    Batches must hold whole frames in increasing frame order and carry image velocities (each
+    batch is then independent); otherwise the batches are joined and estimated as one log, so the
+    result is always that of :func:`estimate_tracks` on the whole log. Batch ``i`` draws its
+    RANSAC samples from ``chunk_rng(seed, i)``: with batches of 4,096 frames the result equals
+    :func:`estimate_tracks` with its default ``chunk_frames``.
+
+    ``progress`` is called as ``progress(done_frames, 0)`` (the total is not known in advance).
+    """
+    n_workers = default_workers() if workers is None else max(1, int(workers))
+    kept: list[TrackLog] = []
+    futures = []
+    independent = True
+    last_frame: int | None = None
+    kw: dict[str, Any] = {
+        "refine": refine,
+        "robust": robust,
+        "robust_threshold_px": robust_threshold_px,
+        "velocity_method": velocity_method,
+    }
+    with ThreadPoolExecutor(max_workers=n_workers) as pool:
+        for i, batch in enumerate(batches):
+            kept.append(batch)
+            if batch.n_observations == 0:
+                continue
+            if not batch.has_velocities or (
+                last_frame is not None and batch.frame[0] <= last_frame
+            ):
+                independent = False
+            last_frame = int(batch.frame[-1])
+            if independent:
+                rng = chunk_rng(seed, i) if robust else None
+                stack = stack_tracks(batch, reference)
+                futures.append(pool.submit(estimate_stack, stack, camera, reference, rng=rng, **kw))
+        if independent:
+            parts = []
+            done = 0
+            for fut in futures:
+                parts.append(fut.result())
+                done += len(parts[-1])
+                if progress is not None:
+                    progress(done, 0)
+            if parts:
+                return concat_estimates(parts)
+    tracks = concat_tracks(kept)
+    return estimate_tracks(
+        tracks, camera, reference, seed=seed, workers=workers, progress=progress, **kw
+    )
