@@ -519,6 +519,28 @@ def estimate_tracks(
         for any value.
     progress : callable, optional
         Called as ``progress(done_frames, total_frames)`` after each chunk, in order.
+
+    Returns
+    -------
+    FrameEstimates
+        One row per frame of the log, in frame order: pose and velocity of the body in the pad
+        frame, statuses (``.ok``, ``.reason()``) and diagnostics.
+
+    Examples
+    --------
+    A synthetic descent over a pad with exact tracks (:func:`vislog.testing.synthetic_flight`):
+
+    >>> import numpy as np
+    >>> from vislog.estimation.pipeline import estimate_tracks
+    >>> from vislog.testing import synthetic_flight
+    >>> fl = synthetic_flight(30)
+    >>> est = estimate_tracks(fl.tracks, fl.camera, fl.reference)
+    >>> len(est), bool(est.ok.all()), str(est.reason()[0])
+    (30, True, 'ok')
+    >>> bool(np.abs(est.p_w_b - fl.truth.p_w_b).max() < 1e-6)
+    True
+    >>> list(est.columns())[:5]
+    ['t_s', 'frame', 'n_features', 'pose_status', 'velocity_status']
     """
     # Velocities (from the whole log's tracks when it has none) and frame order first; each
     # worker then stacks its own chunk of frames (a slice of the observations), padded to the
