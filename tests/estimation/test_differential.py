@@ -40,7 +40,14 @@ def test_noise_free_recovery(seed: int, n_points: int) -> None:
     )
     k = int(np.argmin(errs))
     assert errs[k] < 3e-8
-    if est.runner_up_score[0] > 1e-6:
+    # Whether the prior can tell the two solutions apart is decided from the truth: the spurious
+    # solution's normal is ±(v/d)/||v/d|| (the paper's n⁺, signed toward the mean image point as
+    # the positive-depth test does), so the truth's runner-up score is ||n⁺ - n|| (0 when
+    # v ∥ n: then both solutions are the same).
+    vd_dir = vd / np.linalg.norm(vd)
+    x_mean = np.array([*sc.x.mean(axis=0), 1.0])
+    n_plus = vd_dir if vd_dir @ x_mean > 0 else -vd_dir
+    if np.linalg.norm(n_plus - sc.n) > 1e-6:
         assert est.choice[0] == k
         assert np.linalg.norm(est.omega[0] - sc.omega) < 1e-8 * scale_w
         assert np.linalg.norm(est.v_over_d[0] - vd) < 1e-8 * scale_v

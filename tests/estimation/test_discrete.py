@@ -24,6 +24,25 @@ from vislog.geometry.so3 import angle_between_rotations, exp_so3
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
+def _true_runner_up_score(sc) -> float:
+    """Disambiguation score ``||n_k - R_k^T n_c0||`` of the wrong candidate, from the truth alone.
+
+    The exact ``A = R + p n^T / d`` of the scene is decomposed by OpenCV (an independent
+    oracle, K = I); of its four solutions the two with positive depth at the mean current
+    point (the estimator's side test) remain; the one that is not the truth is scored.
+    """
+    A = sc.R + np.outer(sc.p / sc.d, sc.n)
+    _, Rs, _, ns = cv2.decomposeHomographyMat(A / np.linalg.svd(A)[1][1], np.eye(3))
+    x_mean = np.array([*sc.x.mean(axis=0), 1.0])
+    cands = [(R, n.ravel()) for R, n in zip(Rs, ns, strict=True) if n.ravel() @ x_mean > 0]
+    err = [np.abs(R - sc.R).max() + np.linalg.norm(n - sc.n) for R, n in cands]
+    assert min(err) < 1e-6, err  # the truth is one of the oracle's solutions
+    wrong = [c for c, e in zip(cands, err, strict=True) if e > 1e-6]
+    if not wrong:  # one solution (the two coincide): nothing to disambiguate
+        return 0.0
+    return float(min(np.linalg.norm(n - R.T @ sc.n_c0) for R, n in wrong))
+
+
 def _scene(seed: int, n_points: int):
     rng = np.random.default_rng(seed)
     sc = discrete_scene(rng, n_points)
@@ -48,8 +67,9 @@ def test_noise_free_recovery_and_disambiguation(seed: int, n_points: int) -> Non
     k = int(np.argmin(err_R + err_p + err_n))
     assert err_R[k] < 1e-8 and err_p[k] < 1e-8 and err_n[k] < 1e-8
     assert abs(est.d[0] - sc.d) < 1e-8 * sc.d
-    # Disambiguation picks it unless the other candidate is equally consistent with n_c0.
-    if est.runner_up_score[0] > 1e-6:
+    # Disambiguation picks it unless the other candidate is equally consistent with n_c0 (as
+    # decided from the true geometry).
+    if _true_runner_up_score(sc) > 1e-6:
         assert est.choice[0] == k
         assert np.abs(est.R[0] - sc.R).max() < 1e-8
         assert np.linalg.norm(est.p[0] - sc.p) < 1e-8 * scale
@@ -61,7 +81,7 @@ def test_noise_free_recovery_and_disambiguation(seed: int, n_points: int) -> Non
 def test_refinement_keeps_exact_solution(seed: int, n_points: int) -> None:
     sc = _scene(seed, n_points)
     est = estimate_pose_linear(sc.x[None], sc.x0[None], n_c0=sc.n_c0, d0=sc.d0)
-    assume(est.runner_up_score[0] > 1e-6)
+    assume(_true_runner_up_score(sc) > 1e-6)  # the truth itself is ambiguous otherwise
     ref = refine_pose(est, sc.x[None], sc.x0[None], n_c0=sc.n_c0, d0=sc.d0)
     scale = max(1.0, np.linalg.norm(sc.p), sc.d)
     assert ref.status[0] == Status.OK

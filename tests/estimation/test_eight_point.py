@@ -37,10 +37,12 @@ def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 @st.composite
-def scenes(draw: st.DrawFn, max_frames: int = 1) -> dict[str, np.ndarray]:
+def scenes(
+    draw: st.DrawFn, max_frames: int = 1, min_points: int = 8, min_speed: float = 0.05
+) -> dict[str, np.ndarray]:
     """Random motions and scenes: FOV points with Z ~ U[1, 4] or general 3-D points."""
     F = draw(st.integers(1, max_frames))
-    N = draw(st.integers(8, 200))
+    N = draw(st.integers(min_points, 200))
     seed = draw(st.integers(0, 2**32 - 1))
     general = draw(st.booleans())
     rng = np.random.default_rng(seed)
@@ -54,19 +56,29 @@ def scenes(draw: st.DrawFn, max_frames: int = 1) -> dict[str, np.ndarray]:
         Z = rng.uniform(1.0, 4.0, (F, N))
         X = np.concatenate([xy, np.ones((F, N, 1))], axis=-1) * Z[..., None]
     omega = unit(rng.normal(size=(F, 3))) * rng.uniform(0.05, 1.0, (F, 1))
-    v = unit(rng.normal(size=(F, 3))) * rng.uniform(0.05, 1.0, (F, 1))
+    v = unit(rng.normal(size=(F, 3))) * rng.uniform(min_speed, 1.0, (F, 1))
     return {"X": X, "omega": omega, "v": v}
 
 
+def out_of_plane_spread(X: np.ndarray) -> np.ndarray:
+    """``σ3/σ1`` of each frame's centred 3-D points ``(F, N, 3)``: 0 when they are coplanar."""
+    s = np.linalg.svd(X - X.mean(axis=1, keepdims=True), compute_uv=False)
+    return s[:, 2] / s[:, 0]
+
+
 @settings(max_examples=150, deadline=None)
-@given(scenes())
+@given(scenes(min_points=16, min_speed=0.2))
 def test_noise_free_recovery(scene: dict[str, np.ndarray]) -> None:
     omega, v = scene["omega"], scene["v"]
-    # ω ∥ v is the algorithm's repeated-eigenvalue case (paper §4): tested on its own below.
+    # Well-conditioned by construction, decided from the truth alone: at least 16 points (twice
+    # the minimum: 8 points can lie on a critical surface), a translation of at least 0.2 per unit
+    # depth (depths 1-6), points spread out of any plane (coplanar points are the 8-point
+    # algorithm's degeneracy, tested below), and ω not parallel to v (the algorithm's
+    # repeated-eigenvalue case, paper §4: tested on its own below).
     assume(np.all(angle_deg(omega, v) > 3.0) and np.all(angle_deg(omega, v) < 177.0))
+    assume(np.all(out_of_plane_spread(scene["X"]) > 0.05))
     x, xd = flow_of(scene["X"], omega, v)
     est = estimate_velocity_eight_point(x, xd)
-    assume(np.all(est.cond < 1e6))  # near-degenerate random draws (e.g. 8 almost coplanar points)
     assert np.all(est.status == Status.OK)
     w_rel = np.linalg.norm(est.omega - omega, axis=1) / np.linalg.norm(omega, axis=1)
     v_rel = np.linalg.norm(est.v_dir - unit(v), axis=1)
