@@ -111,7 +111,7 @@ def run_case(
     overlapped read + estimate is timed as the total, and the phases are also timed one after
     the other (full decode, then estimation) to report their split.
     """
-    from vislog.estimation.planar import estimate_track_batches, estimate_tracks
+    from vislog.estimation.pipeline import estimate_track_batches, estimate_tracks
     from vislog.io.calibration import load_calibration
     from vislog.io.inputs import read_input
     from vislog.io.mcap import read_log
@@ -229,7 +229,7 @@ def opencv_loop(p: dict[str, Path], cv_frames: int) -> dict[str, Any]:
 
 
 def profile_estimate(p: dict[str, Path], refine: bool, top: int = 12) -> str:
-    from vislog.estimation.planar import estimate_tracks
+    from vislog.estimation.pipeline import estimate_tracks
     from vislog.io.mcap import read_log
 
     loaded = read_log(str(p["mcap"]))

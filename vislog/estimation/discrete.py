@@ -1,25 +1,41 @@
-"""Discrete planar estimator (paper §3.1, §3.3): homography to the reference image, then pose.
+r"""Discrete planar estimator (paper §3.1, §3.3): homography to the reference image, then pose.
 
-Convention (``docs/conventions.md``): a point ``X`` in the current camera frame ``c`` maps to the
-reference camera frame ``c0`` as ``X0 = R X + p`` with ``R = R_c0_c`` and ``p = p_c0_c`` (m). The
-pad plane is ``n^T X = d`` in ``c`` (unit ``n`` from the camera toward the pad, ``d > 0`` m) and
-``n_c0^T X0 = d0`` in ``c0``. Then the planar essential matrix (Euclidean homography)
+The paper's equations implemented here, in this project's names (``docs/conventions.md``):
 
-.. math::  A = R + \\frac{1}{d} p n^T, \\qquad x_0 \\sim A x
+- **Eq. (1)**, rigid motion: a point ``X`` in the current camera frame ``c`` has the coordinates
+  ``X0 = R X + p`` in the reference camera frame ``c0``, with ``R = R_c0_c`` and ``p = p_c0_c``
+  (m). (The paper's eq. (1) relates the camera and the inertial frame; its Proposition 1 applies
+  it between "camera frame 0" and "camera frame 1", as here.)
+- **Eq. (3)**, perspective projection: ``x = π(X) = X / Z`` (normalized image point, ``Z`` the
+  depth), so ``Z x = X``.
+- **Eq. (4)** and Proposition 1, the planar essential matrix (Euclidean homography): the pad
+  plane is ``n^T X = d`` in ``c`` (unit ``n`` from the camera toward the pad, ``d > 0`` m), so
 
-maps normalized current image points to the reference image, scaled so that
-:math:`\\sigma_2(A) = 1` and signed so that :math:`x_0^T A x > 0` (positive depth). Since
-:math:`\\det A = d_0 / d`, the distance follows as :math:`d = d_0 / \\det A`.
+  .. math::  A = R + \frac{1}{d} p n^T, \qquad Z_0 x_0 = Z A x \quad(x_0 \sim A x).
+
+  :func:`estimate_homography` finds ``A`` linearly from ``x_0 × A x = 0`` (≥ 4 points, no three
+  collinear: the paper's "general configuration") and scales it to ``σ2(A) = 1``
+  (``σ2(R + u n^T) = 1``), signed so that ``x0^T A x > 0`` (positive depth).
+  :func:`decompose_homography` splits it into the two physically possible ``(R, p/d, n)``.
+- **Proposition 5**, metric scale: with the reference plane ``n_c0^T X0 = d0``,
+  ``det A = d0 / d``, so ``d = d0 / det A`` and ``p = d (p/d)``.
+- **§3.3**, disambiguation: the known reference normal gives ``n ≈ R^T n_c0`` for the true
+  solution; the candidate minimizing ``||n_k - R_k^T n_c0||`` is chosen.
+
+:func:`estimate_pose_linear` is the paper's linear estimator (the steps above);
+:func:`refine_pose` refines its pose by Gauss-Newton on the reprojection error
+(:mod:`vislog.estimation.reprojection`).
 
 References
 ----------
-O. Shakernia, Y. Ma, T. J. Koo, S. Sastry, "Landing an unmanned air vehicle: vision based motion
-estimation and nonlinear control", and "Vision guided landing of an UAV", CDC 1999, §3.
+O. Shakernia, Y. Ma, T. J. Koo, S. Sastry, "Vision guided landing of an unmanned air vehicle",
+IEEE CDC 1999, §3.1, §3.3.
 Y. Ma, S. Soatto, J. Košecká, S. Sastry, *An Invitation to 3-D Vision*, Alg. 5.2.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,8 +63,31 @@ from vislog.estimation._linalg import (
     sym3_null_vector,
 )
 from vislog.estimation._linalg import quiet as _quiet
-from vislog.estimation.status import Code
-from vislog.geometry.so3 import exp_so3
+from vislog.estimation.reprojection import (
+    reference_points_3d,
+    reprojection_residuals,
+    reprojection_rms,
+    transfer_rms,
+)
+from vislog.estimation.status import Status, StatusResult
+
+__all__ = [
+    "AT_REFERENCE_TOL",
+    "GAP_TOL",
+    "MIN_POINTS",
+    "REFINE_COST_TOL",
+    "REFINE_STEP_TOL",
+    "DiscreteEstimate",
+    "HomographyEstimate",
+    "decompose_homography",
+    "estimate_homography",
+    "estimate_pose_linear",
+    "reference_points_3d",
+    "refine_pose",
+    "reprojection_residuals",
+    "reprojection_rms",
+    "transfer_rms",
+]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -60,22 +99,47 @@ AT_REFERENCE_TOL = 1e-10
 #: The largest admissible ratio lambda1/lambda2 of the reduced moment matrix (above it the
 #: null vector of the DLT is not distinguished from the next: a degenerate configuration).
 GAP_TOL = 0.25
-#: Gauss-Newton stops for a frame once a step lowers its cost by less than this fraction, or once
-#: the step itself is below ``REFINE_STEP_TOL`` (rad for rotation, m for translation).
-REFINE_COST_TOL = 1e-5
-REFINE_STEP_TOL = 1e-12
 
 
-@dataclass(frozen=True, slots=True)
-class DiscreteEstimate:
+@dataclass(frozen=True, slots=True, kw_only=True)
+class HomographyEstimate(StatusResult):
+    """Result of :func:`estimate_homography`; arrays over frames ``F``.
+
+    Unpacks as ``A, status, eig_ratio = estimate_homography(...)``.
+
+    Attributes
+    ----------
+    A : (F, 3, 3)
+        ``A`` of paper eq. (4), up to the normalization: scaled so ``σ2(A) = 1`` and signed so
+        ``sum_j x0_j^T A x_j > 0``; NaN where ``status`` is not OK.
+    status : (F,) int8
+        :class:`~vislog.estimation.status.Status` codes (``OK``, ``TOO_FEW_POINTS``,
+        ``NONFINITE``, ``DEGENERATE``).
+    eig_ratio : (F,)
+        ``λ1 / λ2``, the two smallest eigenvalues of the normalized DLT normal matrix (its
+        3×3 Schur complement): 0 for exact data, near 1 when the solution is not distinguished
+        from the next direction (degenerate above :data:`GAP_TOL`); NaN for frames that never
+        reached the solver. The output table's ``pose_cond`` column.
+    """
+
+    A: FloatArray
+    status: NDArray[np.int8]
+    eig_ratio: FloatArray
+
+    def __iter__(self) -> Iterator[FloatArray | NDArray[np.int8]]:
+        return iter((self.A, self.status, self.eig_ratio))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class DiscreteEstimate(StatusResult):
     """Batched result of the discrete planar estimator; arrays over frames ``F``.
 
     Attributes
     ----------
     status : (F,) int8
-        :class:`~vislog.estimation.status.Status` codes.
+        :class:`~vislog.estimation.status.Status` codes; ``.ok`` and ``.reason()`` read them.
     A : (F, 3, 3)
-        Normalized planar essential matrix (``sigma2 = 1``, positive depth).
+        Normalized planar essential matrix of paper eq. (4) (``σ2 = 1``, positive depth).
     R : (F, 3, 3)
         ``R_c0_c``, rotation of the current camera in the reference camera frame.
     p : (F, 3)
@@ -83,16 +147,17 @@ class DiscreteEstimate:
     n : (F, 3)
         Unit pad normal in the current camera frame (NaN at the reference pose, linear case).
     d : (F,)
-        Distance of the current camera to the pad plane, m.
+        Distance of the current camera to the pad plane, m (Proposition 5: ``d0 / det A``).
     R_all, p_all, n_all : (F, 2, 3, 3), (F, 2, 3), (F, 2, 3)
         The two positive-depth candidates (``p`` metric, m), before disambiguation.
     choice : (F,) int64
         Index (0 or 1) of the chosen candidate.
     score, runner_up_score : (F,)
-        Disambiguation scores ``||n_k - R_k^T n_c0||`` of the chosen and the other candidate.
-    cond : (F,)
-        Conditioning: ``lambda1 / lambda2`` of the normalized DLT moment matrix (0 is ideal,
-        near 1 is degenerate); NaN for frames that never reached the solver.
+        Disambiguation scores ``||n_k - R_k^T n_c0||`` (§3.3) of the chosen and the other
+        candidate.
+    eig_ratio : (F,)
+        ``λ1 / λ2`` of the DLT (see :class:`HomographyEstimate`): 0 is ideal, near 1 is
+        degenerate; NaN for frames that never reached the solver.
     iterations : (F,) int64
         Gauss-Newton iterations of the refinement (0 for the linear estimate).
     """
@@ -109,7 +174,7 @@ class DiscreteEstimate:
     choice: NDArray[np.int64]
     score: FloatArray
     runner_up_score: FloatArray
-    cond: FloatArray
+    eig_ratio: FloatArray
     iterations: NDArray[np.int64]
 
 
@@ -138,8 +203,8 @@ def _prepare(
     count = m.sum(axis=1)
     status = np.zeros(F, dtype=np.int8)
     few = count < MIN_POINTS
-    status[few & dropped] = Code.NONFINITE
-    status[few & ~dropped] = Code.TOO_FEW_POINTS
+    status[few & dropped] = Status.NONFINITE
+    status[few & ~dropped] = Status.TOO_FEW_POINTS
     if not m.all():
         x = np.where(m[..., None], x, 0.0)
         x0 = np.where(m[..., None], x0, 0.0)
@@ -149,41 +214,51 @@ def _prepare(
 @_quiet
 def estimate_homography(
     x: FloatArray, x0: FloatArray, mask: BoolArray | None = None
-) -> tuple[FloatArray, NDArray[np.int8], FloatArray]:
-    """Hartley-normalized DLT of ``A`` with ``x0 ~ A x`` for stacks of frames.
+) -> HomographyEstimate:
+    r"""Hartley-normalized DLT of the planar essential matrix ``A`` (eq. (4)), ``x0 ~ A x``.
 
     Parameters
     ----------
     x, x0 : (F, N, 2)
-        Normalized current and reference image points (``x = X/Z``), matched by index;
-        ``x0`` may be ``(N, 2)``, the same reference points in every frame.
+        Normalized current and reference image points (``x = X/Z``, eq. (3)), matched by
+        index; ``x0`` may be ``(N, 2)``, the same reference points in every frame.
     mask : (F, N) bool, optional
         Valid correspondences; non-finite points are dropped automatically.
 
     Returns
     -------
-    A : (F, 3, 3)
-        ``A`` scaled so ``sigma2(A) = 1`` and signed so ``sum_j x0_j^T A x_j > 0``;
-        NaN where ``status`` is not OK.
-    status : (F,) int8
-    cond : (F,)
-        ``lambda1 / lambda2`` of the reduced (Schur-complement) moment matrix: 0 for exact
-        data, near 1 when the configuration is degenerate.
+    HomographyEstimate
+        ``A`` (scaled so ``σ2(A) = 1``, signed so ``sum_j x0_j^T A x_j > 0``; NaN where the
+        status is not OK), ``status`` and ``eig_ratio``; unpacks as ``A, status, eig_ratio``.
 
     Notes
     -----
-    Each correspondence gives the two independent rows of :math:`\\hat x_0 A x = 0`; ``vec(A)``
-    (row-major) is the eigenvector of the smallest eigenvalue of the 9×9 normal matrix
+    Proposition 1 gives ``Z0 x0 = Z A x`` for each point, so ``x0 × A x = \hat x_0 A x = 0``:
+    two independent rows per correspondence. ``vec(A)`` (row-major) is the eigenvector of the
+    smallest eigenvalue of the 9×9 normal matrix
     ``M = [[Q1, 0, -Qa], [0, Q1, -Qb], [-Qa, -Qb, Qr]]`` built from point moments
-    (:func:`~vislog.estimation._linalg.point_moments`). It is found exactly, without a 9×9
+    (:func:`~vislog.estimation._linalg.moments_from_rows`). It is found exactly, without a 9×9
     eigen-solver: for an eigenvalue ``λ``, ``a1 = (Q1 - λ)^{-1} Qa a3``,
     ``a2 = (Q1 - λ)^{-1} Qb a3`` and ``a3`` spans the null space of the 3×3 Schur complement
-    ``S(λ) = Qr - λ - Qa (Q1 - λ)^{-1} Qa - Qb (Q1 - λ)^{-1} Qb``; one Rayleigh-quotient update
-    of ``λ`` (from ``λ = 0``) and a second solve converge to machine precision. This equals the last right-singular vector of the
-    stacked DLT matrix (MASKS Alg. 5.2, step 1).
+    ``S(λ) = Qr - λ - Qa (Q1 - λ)^{-1} Qa - Qb (Q1 - λ)^{-1} Qb``; one Rayleigh-quotient
+    update of ``λ`` (from ``λ = 0``) and a second solve converge to machine precision. This
+    equals the last right-singular vector of the stacked DLT matrix (MASKS Alg. 5.2, step 1).
+
+    Examples
+    --------
+    The camera moved 1 m straight toward a pad 2 m below the reference: ``A = diag(1, 1, 2)``.
+
+    >>> import numpy as np
+    >>> from vislog.estimation.discrete import estimate_homography
+    >>> x0 = np.array([[-0.2, -0.1], [0.3, -0.2], [0.1, 0.25], [-0.25, 0.2], [0.0, 0.05]])
+    >>> A, status, eig_ratio = estimate_homography(2.0 * x0[None], x0[None])
+    >>> status.tolist(), bool(eig_ratio[0] < 1e-12)
+    ([0], True)
+    >>> (np.round(A[0], 12) + 0.0).tolist()
+    [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 2.0]]
     """
-    A, status, cond, _, _, _ = _homography(x, x0, mask)
-    return A, status, cond
+    A, status, eig_ratio, _, _, _ = _homography(x, x0, mask)
+    return HomographyEstimate(A=A, status=status, eig_ratio=eig_ratio)
 
 
 def _homography(
@@ -223,7 +298,7 @@ def _homography(
     # Collinear points (in either image) leave the DLT rank deficient.
     collinear = (cur.spread < COLLINEAR_TOL) | (spread0 < COLLINEAR_TOL)
     lam = np.zeros(F)
-    cond = np.full(F, np.nan)
+    eig_ratio = np.full(F, np.nan)
     h = np.zeros((F, 9))
     rank_low = np.zeros(F, dtype=bool)
     ev0_mid = np.ones(F)
@@ -235,7 +310,7 @@ def _homography(
         S = Qr - shift - Qa @ Ga - Qb @ Gb
         ev = sym3_eigvals(S)
         if it == 0:
-            cond = ev[:, 0] / np.where(ev[:, 1] > 0, ev[:, 1], np.finfo(float).tiny)
+            eig_ratio = ev[:, 0] / np.where(ev[:, 1] > 0, ev[:, 1], np.finfo(float).tiny)
             rank_low = ev[:, 1] < RANK_TOL
             ev0_mid = ev[:, 1]
         h3 = sym3_null_vector(S, ev[:, 0])
@@ -256,10 +331,10 @@ def _homography(
         M = np.block([[q1, Z, -qa], [Z, q1, -qb], [-qa, -qb, qr]])
         hh, l1, l2 = smallest_eigvecs(M)
         h[hard] = hh
-        cond[hard] = l1 / np.where(l2 > 0, l2, np.finfo(float).tiny)
+        eig_ratio[hard] = l1 / np.where(l2 > 0, l2, np.finfo(float).tiny)
         rank_low[hard] = l2 < RANK_TOL
-    degenerate = collinear | rank_low | (cond > GAP_TOL)
-    status[(status == Code.OK) & degenerate] = Code.DEGENERATE
+    degenerate = collinear | rank_low | (eig_ratio > GAP_TOL)
+    status[(status == Status.OK) & degenerate] = Status.DEGENERATE
     An = h.reshape(F, 3, 3)
     A = similarity_inverse(c0, k0) @ An @ similarity_matrix(c, k)
     # sigma2 normalization from the eigenvalues of A^T A (closed form, robust when they repeat);
@@ -276,12 +351,12 @@ def _homography(
     G = np.swapaxes(T0i, 1, 2) @ T0i @ An
     sgn = np.einsum("fij,fij->f", G, cross)
     A = A * np.where(sgn < 0, -1.0, 1.0)[:, None, None]
-    bad = status != Code.OK
+    bad = status != Status.OK
     A[bad] = np.nan
-    cond[status == Code.TOO_FEW_POINTS] = np.nan
-    cond[status == Code.NONFINITE] = np.nan
+    eig_ratio[status == Status.TOO_FEW_POINTS] = np.nan
+    eig_ratio[status == Status.NONFINITE] = np.nan
     xm = np.concatenate([c, np.ones((F, 1))], axis=1)
-    return A, status, cond, ev_A, V_A, xm
+    return A, status, eig_ratio, ev_A, V_A, xm
 
 
 @_quiet
@@ -366,7 +441,7 @@ def _select(
     ns: FloatArray,
     d: FloatArray,
     n_c0: FloatArray,
-    cond: FloatArray,
+    eig_ratio: FloatArray,
     iterations: NDArray[np.int64],
     at_ref: BoolArray,
 ) -> DiscreteEstimate:
@@ -383,10 +458,10 @@ def _select(
     score = scores[idx, choice]
     other = scores[idx, 1 - choice]
     status = status.copy()
-    status[(status == Code.OK) & at_ref] = Code.AT_REFERENCE
+    status[(status == Status.OK) & at_ref] = Status.AT_REFERENCE
     score = np.where(at_ref, np.nan, score)
     other = np.where(at_ref, np.nan, other)
-    bad = (status != Code.OK) & (status != Code.AT_REFERENCE)
+    bad = (status != Status.OK) & (status != Status.AT_REFERENCE)
     for arr in (R, p, n, d, Rs, ps, ns, score, other):
         arr[bad] = np.nan
     return DiscreteEstimate(
@@ -402,7 +477,7 @@ def _select(
         choice=choice.astype(np.int64),
         score=score,
         runner_up_score=other,
-        cond=cond,
+        eig_ratio=eig_ratio,
         iterations=iterations,
     )
 
@@ -413,11 +488,14 @@ def estimate_pose_linear(
     x0: FloatArray,
     mask: BoolArray | None = None,
     *,
-    n_c0: FloatArray | None = None,
-    d0: float = 1.0,
-    current: CurrentPoints | None = None,
+    n_c0: FloatArray,
+    d0: float,
 ) -> DiscreteEstimate:
     """The paper's linear discrete estimator: DLT, decomposition, disambiguation, metric scale.
+
+    Eq. (4) by :func:`estimate_homography`, its two positive-depth decompositions
+    (:func:`decompose_homography`), the choice by the reference normal (§3.3) and the metric
+    scale ``d = d0 / det A`` (Proposition 5).
 
     Parameters
     ----------
@@ -427,302 +505,71 @@ def estimate_pose_linear(
         features are all seen: their normalization is then computed once).
     mask : (F, N) bool, optional
         Valid correspondences (ragged counts per frame).
-    n_c0 : (3,), optional
-        Unit pad normal in the reference camera frame (default ``(0, 0, 1)``).
+    n_c0 : (3,)
+        Pad normal in the reference camera frame (normalized here); ``(0, 0, 1)`` for a
+        reference image taken looking straight down at the pad.
     d0 : float
-        Distance of the reference camera to the pad plane, m.
-    current : CurrentPoints, optional
-        :func:`~vislog.estimation._linalg.current_points` of ``x`` under the valid
-        correspondences, if already computed (ignored when its mask differs).
+        Distance of the reference camera to the pad plane, m: the metric scale of ``p`` and
+        ``d``.
 
     Returns
     -------
     DiscreteEstimate
         ``R = R_c0_c``, ``p = p_c0_c`` (m), ``n`` (in ``c``), ``d = d0 / det A`` (m); the
         candidate minimizing ``||n - R^T n_c0||`` is chosen.
+
+    Examples
+    --------
+    The pad 2 m below the reference camera (``n_c0 = e3``); the camera then moved 0.3 m to the
+    right and 1 m down toward the pad, without rotating:
+
+    >>> import numpy as np
+    >>> from vislog.estimation.discrete import estimate_pose_linear
+    >>> x0 = np.array([[-0.2, -0.2], [0.2, -0.2], [0.2, 0.2], [-0.2, 0.2], [0.05, 0.1]])
+    >>> X0 = 2.0 * np.column_stack([x0, np.ones(5)])  # the pad points in c0, m
+    >>> X = X0 - np.array([0.3, 0.0, 1.0])  # in the current camera frame (eq. (1), R = I)
+    >>> x = X[:, :2] / X[:, 2:]  # eq. (3)
+    >>> est = estimate_pose_linear(x[None], x0[None], n_c0=np.array([0.0, 0.0, 1.0]), d0=2.0)
+    >>> est.ok.tolist(), est.reason(0)
+    ([True], 'ok')
+    >>> (np.round(est.p[0], 9) + 0.0).tolist(), np.round(est.d, 9).tolist()
+    ([0.3, 0.0, 1.0], [1.0])
+    >>> bool(np.allclose(est.R[0], np.eye(3)))
+    True
     """
-    n_ref = np.array([0.0, 0.0, 1.0]) if n_c0 is None else np.asarray(n_c0, dtype=np.float64)
+    return _pose_linear(x, x0, mask, n_c0=n_c0, d0=d0)
+
+
+def _pose_linear(
+    x: FloatArray,
+    x0: FloatArray,
+    mask: BoolArray | None,
+    *,
+    n_c0: FloatArray,
+    d0: float,
+    current: CurrentPoints | None = None,
+) -> DiscreteEstimate:
+    """:func:`estimate_pose_linear`, reusing the current points' normalization ``current``.
+
+    ``current`` is :func:`~vislog.estimation._linalg.current_points` of ``x`` under the valid
+    correspondences, if already computed (ignored when its mask differs).
+    """
+    n_ref = np.asarray(n_c0, dtype=np.float64)
     n_ref = n_ref / np.linalg.norm(n_ref)
-    A, status, cond, ev_A, V_A, xm = _homography(x, x0, mask, current)
+    A, status, eig_ratio, ev_A, V_A, xm = _homography(x, x0, mask, current)
     Rs, pds, ns, at_ref = decompose_homography(A, xm, (ev_A, V_A))
     Af = np.where(np.isfinite(A), A, 0.0)
     detA = np.einsum("fi,fi->f", Af[:, 0], cross3(Af[:, 1], Af[:, 2]))
     with np.errstate(divide="ignore", invalid="ignore"):
         d = d0 / detA
-    nonpos = ~(d > 0) & (status == Code.OK)
+    nonpos = ~(d > 0) & (status == Status.OK)
     status = status.copy()
-    status[nonpos] = Code.NO_SOLUTION
+    status[nonpos] = Status.NO_SOLUTION
     ps = pds * d[:, None, None]
     return _select(
-        status, A, Rs, ps, ns, d, n_ref, cond, np.zeros(A.shape[0], dtype=np.int64), at_ref
+        status, A, Rs, ps, ns, d, n_ref, eig_ratio, np.zeros(A.shape[0], dtype=np.int64), at_ref
     )
 
 
-def reference_points_3d(x0: FloatArray, n_c0: FloatArray, d0: float) -> FloatArray:
-    """Back-project reference image points onto the pad plane: ``X0 = d0 x0 / (n_c0^T x0)``.
-
-    ``x0`` is ``(..., 2)`` normalized; returns ``(..., 3)`` in ``c0``, m.
-    """
-    x0 = np.asarray(x0, dtype=np.float64)
-    xh = np.concatenate([x0, np.ones_like(x0[..., :1])], axis=-1)
-    n = np.asarray(n_c0, dtype=np.float64)
-    n = n / np.linalg.norm(n)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return d0 * xh / (xh @ n)[..., None]
-
-
-def reprojection_residuals(
-    R_c0_c: FloatArray, p_c0_c: FloatArray, X0: FloatArray, x: FloatArray
-) -> FloatArray:
-    """Residuals ``pi(R^T (X0 - p)) - x`` in normalized units; ``(F, N, 2)``."""
-    X = (X0 - p_c0_c[:, None, :]) @ R_c0_c  # rows: (R^T (X0 - p))^T
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return X[..., :2] / X[..., 2:3] - x
-
-
-@_quiet
-def reprojection_rms(
-    R_c0_c: FloatArray,
-    p_c0_c: FloatArray,
-    X0: FloatArray,
-    x: FloatArray,
-    mask: BoolArray,
-    focal_px: tuple[float, float] = (1.0, 1.0),
-) -> FloatArray:
-    """RMS reprojection error per frame (px when ``focal_px = (fx, fy)``); ``(F,)``."""
-    r = reprojection_residuals(R_c0_c, p_c0_c, X0, x)
-    sq = (focal_px[0] * r[..., 0]) ** 2 + (focal_px[1] * r[..., 1]) ** 2
-    m = mask & np.isfinite(sq)
-    sq = np.where(m, sq, 0.0)
-    cnt = m.sum(axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.sqrt(sq.sum(axis=1) / cnt)
-
-
-@_quiet
-def transfer_rms(
-    R_c0_c: FloatArray,
-    p_c0_c: FloatArray,
-    x0: FloatArray,
-    x: FloatArray,
-    mask: BoolArray,
-    n_c0: FloatArray,
-    d0: float,
-    focal_px: tuple[float, float] = (1.0, 1.0),
-) -> FloatArray:
-    """:func:`reprojection_rms` of the reference points ``X0 = d0 x0 / (n_c0^T x0)``, from ``x0``.
-
-    The depth scale cancels in the projection: ``pi(R^T (X0 - p)) = pi(H x0)`` with the
-    homography of the pose ``H = R^T (d0 I - p n_c0^T)`` (MASKS eq. (5.20)), so the reference
-    points need not be back-projected and gathered in 3-D. ``x0, x`` are ``(F, N, 2)``
-    normalized (``x0`` may be ``(N, 2)``, shared by all frames), ``mask`` ``(F, N)``; returns
-    ``(F,)`` (px when ``focal_px = (fx, fy)``).
-    """
-    n = np.asarray(n_c0, dtype=np.float64)
-    n = n / np.linalg.norm(n)
-    H = np.swapaxes(R_c0_c, 1, 2) @ (d0 * np.eye(3) - p_c0_c[:, :, None] * n[None, None, :])
-    if x0.ndim == 2:  # the same reference points in every frame: one matmul, (F, 3, N)
-        XYZ = H @ np.concatenate([x0, np.ones((x0.shape[0], 1))], axis=1).T
-        X, Y, iZ = XYZ[:, 0], XYZ[:, 1], 1.0 / XYZ[:, 2]
-    else:
-        u0, v0 = x0[..., 0], x0[..., 1]
-        h = H[..., None]  # (F, 3, 3, 1): broadcasts against (F, N)
-        X = h[:, 0, 0] * u0 + h[:, 0, 1] * v0 + h[:, 0, 2]
-        Y = h[:, 1, 0] * u0 + h[:, 1, 1] * v0 + h[:, 1, 2]
-        iZ = 1.0 / (h[:, 2, 0] * u0 + h[:, 2, 1] * v0 + h[:, 2, 2])
-    ru = X * iZ
-    ru -= x[..., 0]
-    ru *= focal_px[0]
-    rv = Y * iZ
-    rv -= x[..., 1]
-    rv *= focal_px[1]
-    sq = ru * ru
-    sq += rv * rv
-    m = np.asarray(mask, dtype=bool)
-    if m.all():
-        # A sum of squares is finite exactly when every term is: the masked sum is only needed
-        # when some frame's is not.
-        total = sq.sum(axis=1)
-        if np.isfinite(total).all():
-            return np.sqrt(total / sq.shape[1])
-    m = m & np.isfinite(sq)
-    return np.sqrt(np.where(m, sq, 0.0).sum(axis=1) / m.sum(axis=1))
-
-
-@_quiet
-def refine_pose(
-    est: DiscreteEstimate,
-    x: FloatArray,
-    x0: FloatArray,
-    mask: BoolArray | None = None,
-    *,
-    n_c0: FloatArray | None = None,
-    d0: float = 1.0,
-    focal_px: tuple[float, float] = (1.0, 1.0),
-    max_iterations: int = 10,
-) -> DiscreteEstimate:
-    """Refine the pose by batched Gauss-Newton on the reprojection error.
-
-    The reference points are known in 3-D: ``X0_j = d0 x0_j / (n_c0^T x0_j)`` in ``c0``
-    (:func:`reference_points_3d`). Starting from the linear solution, the camera pose
-    ``X = R_c_c0 X0 + t`` is updated on the left, ``R_c_c0 <- exp(dtheta) R_c_c0``,
-    ``t <- exp(dtheta) t + dt``, minimizing
-    :math:`\\sum_j \\| f \\odot (\\pi(X_j) - x_j) \\|^2` (pixels when ``focal_px = (fx, fy)``).
-    Started from the linear solution, every frame takes two Gauss-Newton steps; only frames whose
-    last step still lowered the cost by more than ``REFINE_COST_TOL`` (relative) go on, up to
-    ``max_iterations``. A frame whose final cost is not lower than the linear solution's keeps
-    the linear pose. Afterwards
-    ``n = R_c0_c^T n_c0`` and ``d = d0 - n_c0^T p_c0_c`` are consistent with the pose.
-
-    Frames whose status is not usable are passed through unchanged.
-    """
-    n_ref = np.array([0.0, 0.0, 1.0]) if n_c0 is None else np.asarray(n_c0, dtype=np.float64)
-    n_ref = n_ref / np.linalg.norm(n_ref)
-    x = np.asarray(x, dtype=np.float64)
-    x0 = np.asarray(x0, dtype=np.float64)
-    if x0.ndim == 2:  # the same reference points in every frame
-        x0 = np.broadcast_to(x0, x.shape)
-    N = x.shape[1]
-    m: BoolArray = np.asarray(np.isfinite(x).all(axis=2) & np.isfinite(x0).all(axis=2))
-    if mask is not None:
-        m &= np.asarray(mask, dtype=bool)
-    ok = (est.status == Code.OK) | (est.status == Code.AT_REFERENCE)
-    if not np.any(ok):
-        return est
-    idx = np.flatnonzero(ok)
-    X0 = reference_points_3d(np.where(m[idx, :, None], x0[idx], 0.0), n_ref, d0)
-    xs = np.where(m[idx, :, None], x[idx], 0.0)
-    w = m[idx].astype(np.float64)
-    fx, fy = float(focal_px[0]), float(focal_px[1])
-    Rcc0 = np.swapaxes(est.R[idx], 1, 2).copy()
-    t = -np.einsum("fij,fj->fi", Rcc0, est.p[idx])
-    xs_u = xs[..., 0]
-    xs_v = xs[..., 1]
-    fxw = fx * w
-    fyw = fy * w
-    F_ = idx.size
-
-    def residual(Rm: FloatArray, tv: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        X = X0 @ np.swapaxes(Rm, 1, 2) + tv[:, None, :]
-        Z = X[..., 2]
-        Z = np.where(np.abs(Z) > 1e-12, Z, 1e-12)
-        iz = 1.0 / Z
-        u = X[..., 0] * iz
-        v = X[..., 1] * iz
-        r = np.empty((F_, 2 * N))
-        r[:, :N] = (u - xs_u) * fxw
-        r[:, N:] = (v - xs_v) * fyw
-        return r, np.stack([u, v, iz], axis=0), np.einsum("fk,fk->f", r, r)
-
-    def jacobian(
-        u: FloatArray, v: FloatArray, iz: FloatArray, a: FloatArray, b: FloatArray
-    ) -> FloatArray:
-        # Rows of d pi(exp(dθ) X + dt) at dθ = dt = 0, layout (F, 6, 2N): x rows then y rows.
-        J = np.zeros((u.shape[0], 6, 2 * N))
-        uv_ = u * v
-        J[:, 0, :N] = -uv_ * a
-        J[:, 1, :N] = (1.0 + u * u) * a
-        J[:, 2, :N] = -v * a
-        J[:, 3, :N] = iz * a
-        J[:, 5, :N] = -u * iz * a
-        J[:, 0, N:] = -(1.0 + v * v) * b
-        J[:, 1, N:] = uv_ * b
-        J[:, 2, N:] = u * b
-        J[:, 4, N:] = iz * b
-        J[:, 5, N:] = -v * iz * b
-        return J
-
-    r, uvz, cost = residual(Rcc0, t)
-    R_lin, t_lin, cost_lin = Rcc0.copy(), t.copy(), cost.copy()
-    eye6 = np.eye(6)
-    iters = np.zeros(F_, dtype=np.int64)
-    sel = np.arange(F_)
-    c_prev = cost.copy()
-    for step in range(max_iterations):
-        J = jacobian(uvz[0][sel], uvz[1][sel], uvz[2][sel], fxw[sel], fyw[sel])
-        H = J @ np.swapaxes(J, 1, 2)
-        g = matvec(J, r[sel])
-        # Gauss-Newton with a tiny relative damping (keeps near-singular frames finite).
-        H += (1e-12 * np.trace(H, axis1=1, axis2=2))[:, None, None] * eye6
-        delta = np.asarray(-np.linalg.solve(H, g[..., None])[..., 0], dtype=np.float64)
-        dR = exp_so3(delta[:, :3])
-        Rcc0[sel] = dR @ Rcc0[sel]
-        t[sel] = matvec(dR, t[sel]) + delta[:, 3:]
-        if sel.size == F_:
-            r, uvz, cost = residual(Rcc0, t)
-        else:
-            X = X0[sel] @ np.swapaxes(Rcc0[sel], 1, 2) + t[sel][:, None, :]
-            Z = X[..., 2]
-            iz = 1.0 / np.where(np.abs(Z) > 1e-12, Z, 1e-12)
-            u = X[..., 0] * iz
-            v = X[..., 1] * iz
-            r[sel, :N] = (u - xs_u[sel]) * fxw[sel]
-            r[sel, N:] = (v - xs_v[sel]) * fyw[sel]
-            uvz[0][sel], uvz[1][sel], uvz[2][sel] = u, v, iz
-            cost[sel] = np.einsum("fk,fk->f", r[sel], r[sel])
-        iters[sel] += 1
-        # Every frame takes two steps; a frame goes on only while a step still lowers its cost
-        # noticeably (relative decrease above REFINE_COST_TOL) and is not negligibly small.
-        if step >= 1:
-            c_new = cost[sel]
-            moving = ((c_prev - c_new) > REFINE_COST_TOL * c_prev) & (
-                np.abs(delta).max(axis=1) > REFINE_STEP_TOL
-            )
-            sel = sel[moving]
-            if sel.size == 0:
-                break
-        c_prev = cost[sel]
-    # Safeguard: a frame whose cost did not go down keeps its linear solution.
-    worse = ~(cost <= cost_lin * (1.0 + 1e-9) + 1e-300)
-    Rcc0[worse] = R_lin[worse]
-    t[worse] = t_lin[worse]
-    iters[worse] = 0
-    R_c0_c = np.swapaxes(Rcc0, 1, 2)
-    p = -np.einsum("fij,fj->fi", R_c0_c, t)
-    n = np.einsum("fji,j->fi", R_c0_c, n_ref)
-    d = d0 - p @ n_ref
-    R_all = est.R_all.copy()
-    p_all = est.p_all.copy()
-    n_all = est.n_all.copy()
-    status = est.status.copy()
-    status[idx] = np.where(d > 0, Code.OK, Code.NO_SOLUTION)
-    out_R = est.R.copy()
-    out_p = est.p.copy()
-    out_n = est.n.copy()
-    out_d = est.d.copy()
-    out_R[idx] = R_c0_c
-    out_p[idx] = p
-    out_n[idx] = n
-    out_d[idx] = d
-    it = est.iterations.copy()
-    it[idx] = iters
-    return DiscreteEstimate(
-        status=status,
-        A=est.A,
-        R=out_R,
-        p=out_p,
-        n=out_n,
-        d=out_d,
-        R_all=R_all,
-        p_all=p_all,
-        n_all=n_all,
-        choice=est.choice,
-        score=est.score,
-        runner_up_score=est.runner_up_score,
-        cond=est.cond,
-        iterations=it,
-    )
-
-
-__all__ = [
-    "MIN_POINTS",
-    "DiscreteEstimate",
-    "decompose_homography",
-    "estimate_homography",
-    "estimate_pose_linear",
-    "reference_points_3d",
-    "refine_pose",
-    "reprojection_residuals",
-    "reprojection_rms",
-    "transfer_rms",
-]
+# refine_pose lives in its own module (it needs no more of this one than the result type).
+from vislog.estimation.refine import REFINE_COST_TOL, REFINE_STEP_TOL, refine_pose  # noqa: E402
