@@ -104,8 +104,9 @@ def _run(
     )
     from vislog.sim.camera_sim import tracklog_from_frames
     from vislog.sim.closed_loop import run_closed_loop
+    from vislog.sim.flight_stats import flight_summary, shadow_frames
+    from vislog.sim.observers import build_observer
     from vislog.sim.pad import default_pad, h_pattern_pad
-    from vislog.sim.vision import build_observer, flight_summary, shadow_frames
 
     if observer not in OBSERVERS:
         raise UsageError(f"--observer must be one of {', '.join(OBSERVERS)}, got {observer!r}")

@@ -38,7 +38,7 @@ from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import quat_wxyz_from_matrix
 from vislog.io.atomic import atomic_output
 from vislog.sim.camera_sim import camera_pose
-from vislog.sim.observer import StateEstimate
+from vislog.sim.observers.base import StateEstimate
 from vislog.sim.pad import Pad, TextureMapping, render_pad_texture
 
 __all__ = [

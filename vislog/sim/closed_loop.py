@@ -7,7 +7,7 @@ each multiple of ``1/observer.rate_hz``; the arrays of :class:`SimResult` are re
 physics step nearest to each multiple of ``1/camera_hz``. At a control tick the loop
 
 1. predicts the last valid estimate to the tick with constant velocity
-   (:func:`vislog.sim.observer.predict_estimate`; ``None``, ``valid=False`` and non-finite
+   (:func:`vislog.sim.observers.base.predict_estimate`; ``None``, ``valid=False`` and non-finite
    observations are counted as dropouts and keep the previous estimate);
 2. evaluates the reference and calls :func:`vislog.sim.controller.flatness_control`; before the
    first valid estimate it holds the hover-trim controls.
@@ -39,7 +39,7 @@ from vislog.sim.controller import (
     initial_controller_state,
 )
 from vislog.sim.dynamics import _K, _pack, _reorthonormalize_vec, _rk4_vec, hover_state
-from vislog.sim.observer import Observer, StateEstimate, predict_estimate
+from vislog.sim.observers.base import Observer, StateEstimate, predict_estimate
 from vislog.sim.params import HelicopterParams
 from vislog.sim.scenario import Scenario
 from vislog.sim.state import RigidBodyState

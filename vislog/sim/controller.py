@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from vislog.geometry.so3 import hat, vee
 from vislog.sim.dynamics import _K, _pack, _saturate4, _wrench
-from vislog.sim.observer import StateEstimate
+from vislog.sim.observers.base import StateEstimate
 from vislog.sim.params import HelicopterParams
 from vislog.sim.state import Controls
 from vislog.sim.trajectory import FlatOutput

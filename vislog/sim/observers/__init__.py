@@ -1,0 +1,179 @@
+"""Observers of the closed loop: truth, pure vision, IMU-aided vision and a Kalman filter.
+
+Every observer implements :class:`~vislog.sim.observers.base.Observer` (the contract of
+:func:`vislog.sim.closed_loop.run_closed_loop`, ``docs/simulation-vision.md``):
+
+- :mod:`~vislog.sim.observers.base`: :class:`StateEstimate`, :class:`Observer`,
+  :class:`TruthObserver`, :func:`predict_estimate` and :class:`VisionObserverBase` (camera
+  simulation, estimator call, logs of tracks and outputs);
+- :mod:`~vislog.sim.observers.vision`: :class:`VisionObserver`, the paper's pure-vision loop;
+- :mod:`~vislog.sim.observers.imu`: :class:`SimulatedImu` and :class:`ImuAidedObserver`;
+- :mod:`~vislog.sim.observers.kalman`: :class:`KalmanObserver`, the vision estimates filtered.
+
+:func:`build_observer` makes any of them for a :class:`~vislog.sim.scenario.Scenario`, seeded.
+Each module imports only ``base`` (and ``kalman`` the IMU model), so there is no import cycle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vislog.data import Reference
+from vislog.geometry.camera import CameraModel
+from vislog.sim.camera_sim import CameraSim, CameraSimConfig, make_reference
+from vislog.sim.observers.base import (
+    Observer,
+    StateEstimate,
+    TruthObserver,
+    VisionObserverBase,
+    predict_estimate,
+)
+from vislog.sim.observers.imu import ImuAidedObserver, ImuConfig, SimulatedImu
+from vislog.sim.observers.kalman import ConstantVelocityKalman, KalmanConfig, KalmanObserver
+from vislog.sim.observers.vision import VisionObserver
+from vislog.sim.pad import Pad, default_pad
+from vislog.sim.scenario import Scenario
+
+__all__ = [
+    "OBSERVER_KINDS",
+    "ConstantVelocityKalman",
+    "ImuAidedObserver",
+    "ImuConfig",
+    "KalmanConfig",
+    "KalmanObserver",
+    "Observer",
+    "SimulatedImu",
+    "StateEstimate",
+    "TruthObserver",
+    "VisionObserver",
+    "VisionObserverBase",
+    "VisionSetup",
+    "build_observer",
+    "camera_config_from_scenario",
+    "predict_estimate",
+]
+
+#: Observer kinds of :func:`build_observer` (and ``vislog simulate --observer``).
+OBSERVER_KINDS = ("vision", "truth", "imu", "kalman")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class VisionSetup:
+    """What :func:`build_observer` made: the observer and the sensors behind it.
+
+    Attributes
+    ----------
+    observer : Observer
+        Ready for :func:`vislog.sim.closed_loop.run_closed_loop`.
+    camera_config : CameraSimConfig
+    reference : Reference
+        The stored reference image (also for ``--observer truth``, so the log is complete).
+    pad : Pad
+    vision : VisionObserverBase or None
+        The observer again when it uses vision (it holds the tracks and estimates), else
+        ``None`` (truth: a shadow camera still records the tracks, see ``shadow_camera``).
+    shadow_camera : CameraSim or None
+        For ``truth``: a camera that is not in the loop, sampled by the caller only to write
+        realistic tracks into the log.
+    """
+
+    observer: Observer
+    camera_config: CameraSimConfig
+    reference: Reference
+    pad: Pad
+    vision: VisionObserverBase | None
+    shadow_camera: CameraSim | None
+
+
+def camera_config_from_scenario(
+    scenario: Scenario,
+    *,
+    flow_noise_pxps: float | None = None,
+    feature_dropout_prob: float = 0.0,
+) -> CameraSimConfig:
+    """The simulated camera of a :class:`vislog.sim.scenario.Scenario`.
+
+    Uses the scenario's ``camera_f_px``, image size, ``camera_hz``, ``noise_px``,
+    ``flow_noise_pxps`` (unless ``flow_noise_pxps`` is given here) and ``dropout_prob`` (as the
+    whole-frame dropout); ``feature_dropout_prob`` is per feature. Note that the
+    :class:`~vislog.sim.scenario.Scenario` default ``flow_noise_pxps = 60`` (2 px per frame)
+    is too noisy for the pure-vision loop; ``vislog simulate`` uses ``noise_px`` in px/s
+    instead (:mod:`vislog.sim.camera_sim` explains why).
+    """
+    camera = CameraModel.pinhole(
+        float(scenario.camera_f_px), int(scenario.image_width_px), int(scenario.image_height_px)
+    )
+    return CameraSimConfig(
+        camera=camera,
+        rate_hz=float(scenario.camera_hz),
+        noise_px=float(scenario.noise_px),
+        flow_noise_pxps=float(
+            scenario.flow_noise_pxps if flow_noise_pxps is None else flow_noise_pxps
+        ),
+        dropout_prob=float(feature_dropout_prob),
+        frame_dropout_prob=float(scenario.dropout_prob),
+    )
+
+
+def build_observer(
+    kind: str,
+    scenario: Scenario,
+    *,
+    seed: int,
+    flow_noise_pxps: float | None = None,
+    feature_dropout_prob: float = 0.0,
+    pad: Pad | None = None,
+    imu: ImuConfig | None = None,
+) -> VisionSetup:
+    """Make the observer ``kind`` (:data:`OBSERVER_KINDS`) for a scenario, seeded.
+
+    The camera and the IMU draw from independent streams spawned from ``seed``
+    (:class:`numpy.random.SeedSequence`), so a seed gives the same camera noise whatever the
+    observer. ``kalman`` uses the vision attitude (pure vision, filtered); the reference image
+    is taken at the scenario's ``p_d_m`` and ``psi_d_rad``.
+    """
+    if kind not in OBSERVER_KINDS:
+        raise ValueError(f"unknown observer {kind!r}; expected one of {', '.join(OBSERVER_KINDS)}")
+    pad = default_pad() if pad is None else pad
+    cfg = camera_config_from_scenario(
+        scenario, flow_noise_pxps=flow_noise_pxps, feature_dropout_prob=feature_dropout_prob
+    )
+    cam_seq, imu_seq = np.random.SeedSequence(int(seed)).spawn(2)
+    cam = CameraSim(cfg, np.random.default_rng(cam_seq), pad=pad)
+    reference = make_reference(
+        cfg.camera,
+        pad,
+        R_b_c=cfg.R_b_c,
+        p_b_c=cfg.p_b_c,
+        p_d_w=np.asarray(scenario.p_d_m, dtype=np.float64),
+        yaw_d=float(scenario.psi_d_rad),
+    )
+    imu_cfg = ImuConfig() if imu is None else imu
+    vision: VisionObserverBase | None
+    if kind == "truth":
+        return VisionSetup(
+            observer=TruthObserver(rate_hz=float(scenario.control_hz)),
+            camera_config=cfg,
+            reference=reference,
+            pad=pad,
+            vision=None,
+            shadow_camera=cam,
+        )
+    if kind == "vision":
+        vision = VisionObserver(cam, reference)
+    elif kind == "imu":
+        vision = ImuAidedObserver(
+            cam, reference, SimulatedImu(imu_cfg, np.random.default_rng(imu_seq))
+        )
+    else:
+        vision = KalmanObserver(cam, reference)
+    return VisionSetup(
+        observer=vision,
+        camera_config=cfg,
+        reference=reference,
+        pad=pad,
+        vision=vision,
+        shadow_camera=None,
+    )

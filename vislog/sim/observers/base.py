@@ -1,0 +1,173 @@
+"""The observer contract and the shared base of the vision observers.
+
+The closed loop (:func:`vislog.sim.closed_loop.run_closed_loop`) calls :meth:`Observer.observe`
+at ``observer.rate_hz`` (the camera rate for vision) with the true state, which a vision observer
+may only use to render what its camera sees. It keeps the last valid :class:`StateEstimate` and,
+between observations, propagates it to each control tick with a constant-velocity prediction
+(:func:`predict_estimate`). ``None`` or ``valid=False`` is a dropout: the last estimate is kept
+(and further predicted) and the dropout is counted.
+
+:class:`VisionObserverBase` is the bookkeeping every vision observer shares
+(:mod:`vislog.sim.observers.vision`, :mod:`~vislog.sim.observers.imu`,
+:mod:`~vislog.sim.observers.kalman`): the seeded camera simulation, the call of the paper's
+per-frame estimator and the logs of tracks, estimator results and outputs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.data import Reference, TrackLog
+from vislog.geometry.camera import CameraModel
+from vislog.geometry.so3 import exp_so3
+from vislog.sim.camera_sim import CameraSim, FrameMeasurement, tracklog_from_frames
+from vislog.sim.state import RigidBodyState
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class StateEstimate:
+    """Estimated rigid-body state at ``t_ns``, in the frames of :class:`RigidBodyState`.
+
+    Attributes
+    ----------
+    t_ns : int
+        Time the estimate refers to, ns.
+    p_w_b : (3,) float64
+        Position of the body in the pad frame ``w``, m.
+    v_w : (3,) float64
+        Velocity in ``w``, m/s.
+    R_w_b : (3, 3) float64
+        Attitude, body to ``w``.
+    omega_b : (3,) float64
+        Body angular velocity, rad/s.
+    valid : bool
+        False marks an estimate the loop must not use (counted as a dropout).
+    """
+
+    t_ns: int
+    p_w_b: NDArray[np.float64]
+    v_w: NDArray[np.float64]
+    R_w_b: NDArray[np.float64]
+    omega_b: NDArray[np.float64]
+    valid: bool = True
+
+
+class Observer(Protocol):
+    """Source of state estimates for the controller, called at ``rate_hz``."""
+
+    rate_hz: float
+
+    def observe(self, t_ns: int, truth: RigidBodyState) -> StateEstimate | None:
+        """Estimate at ``t_ns`` (or ``None`` when there is none, e.g. the pad is not visible)."""
+        ...
+
+
+class TruthObserver:
+    """The "true state" option: returns the true state, unchanged, at ``rate_hz``.
+
+    Parameters
+    ----------
+    rate_hz : float
+        Observation rate, Hz (default 100 Hz, the control rate of the default scenario).
+    """
+
+    def __init__(self, rate_hz: float = 100.0) -> None:
+        if not rate_hz > 0.0:
+            raise ValueError(f"TruthObserver.rate_hz must be > 0, got {rate_hz}")
+        self.rate_hz = float(rate_hz)
+
+    def observe(self, t_ns: int, truth: RigidBodyState) -> StateEstimate:
+        """The true state at ``t_ns`` as a valid estimate."""
+        return StateEstimate(
+            t_ns=int(t_ns),
+            p_w_b=truth.p_w_b.copy(),
+            v_w=truth.v_w.copy(),
+            R_w_b=truth.R_w_b.copy(),
+            omega_b=truth.omega_b.copy(),
+            valid=True,
+        )
+
+
+def predict_estimate(estimate: StateEstimate, t_ns: int) -> StateEstimate:
+    """Constant-velocity prediction of ``estimate`` to ``t_ns``.
+
+    ``p(t) = p + v Δt``, ``R(t) = R exp(hat(ω) Δt)``, ``v`` and ``ω`` unchanged, with
+    ``Δt = (t_ns − estimate.t_ns)·1e-9`` s (also backwards when ``Δt < 0``).
+    """
+    dt = (int(t_ns) - int(estimate.t_ns)) * 1e-9
+    if dt == 0.0:
+        return estimate
+    R = estimate.R_w_b @ exp_so3(estimate.omega_b * dt)
+    return StateEstimate(
+        t_ns=int(t_ns),
+        p_w_b=estimate.p_w_b + estimate.v_w * dt,
+        v_w=estimate.v_w,
+        R_w_b=R,
+        omega_b=estimate.omega_b,
+        valid=estimate.valid,
+    )
+
+
+class VisionObserverBase:
+    """Shared bookkeeping: camera simulation, estimator call, logs of tracks and outputs."""
+
+    #: Name used in logs and summaries.
+    name = "vision"
+
+    def __init__(
+        self,
+        camera_sim: CameraSim,
+        reference: Reference,
+        *,
+        refine: bool = True,
+        robust: bool = False,
+    ) -> None:
+        self.camera_sim = camera_sim
+        self.reference = reference
+        self.refine = refine
+        self.robust = robust
+        self.rate_hz = float(camera_sim.config.rate_hz)
+        self.frames: list[FrameMeasurement] = []
+        self.results: list[Any] = []
+        self.outputs: list[StateEstimate] = []
+
+    @property
+    def camera(self) -> CameraModel:
+        return self.camera_sim.camera
+
+    def tracks(self) -> TrackLog:
+        """All tracks produced so far (the log's ``/vision/tracks``)."""
+        return tracklog_from_frames(self.frames)
+
+    def estimate_columns(self) -> dict[str, np.ndarray]:
+        """The estimator's output table of every frame with observations (in-loop, in order)."""
+        tables = [r.columns() for r in self.results if r is not None and len(r.frame)]
+        if not tables:
+            return {}
+        return {k: np.concatenate([t[k] for t in tables]) for k in tables[0]}
+
+    def _planar(self, m: FrameMeasurement) -> Any:
+        """The paper's discrete + differential estimates of one frame (F = 1), or None."""
+        if m.n_features == 0:
+            return None
+        from vislog.estimation.planar import estimate_tracks
+
+        return estimate_tracks(
+            m.as_tracklog(),
+            self.camera,
+            self.reference,
+            refine=self.refine,
+            robust=self.robust,
+            velocity_method="planar",
+        )
+
+    def _record(self, est: StateEstimate | None) -> StateEstimate | None:
+        if est is not None:
+            self.outputs.append(est)
+        return est

@@ -1,0 +1,235 @@
+"""Vision position and velocity with attitude and body rates from a simulated IMU.
+
+:class:`ImuAidedObserver` takes attitude and body rates from :class:`SimulatedImu`, and position
+and velocity from vision. ``method="attitude_aided"`` (default) solves the attitude-aided linear
+least squares (:func:`attitude_aided_position`, :func:`attitude_aided_velocity`;
+``docs/simulation-vision.md``), which is well conditioned far from the pad; ``method="planar"``
+uses the paper's estimates and only replaces the attitude and rates. Frames with too few
+features or an unusable estimate return ``None`` (the closed loop keeps its last estimate).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.data import Reference
+from vislog.geometry.camera import CameraModel
+from vislog.geometry.so3 import exp_so3, hat
+from vislog.sim.camera_sim import CameraSim, FrameMeasurement
+from vislog.sim.observers.base import StateEstimate, VisionObserverBase
+from vislog.sim.state import RigidBodyState
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: Fewest features the attitude-aided least squares accepts (2 would do; 3 gives redundancy).
+MIN_AIDED_POINTS = 3
+
+
+def pad_points_from_reference(
+    reference: Reference, camera: CameraModel
+) -> tuple[IntArray, FloatArray]:
+    """Pad-frame coordinates of the reference features, from the reference image and ``d0``.
+
+    Back-projects each reference pixel onto the plane ``n_c0^T X = d0``:
+    ``X_c0 = d0 x0 / (n_c0^T x0)``, ``X_w = R_w_c0 X_c0 + p_w_c0``.
+
+    Returns
+    -------
+    feature_ids : (M,) int64
+    points_w : (M, 3) float64
+        m, in the pad frame ``w``.
+    """
+    xy = camera.normalized_from_pixel(reference.uv_px)
+    x0 = np.column_stack([xy, np.ones(xy.shape[0])])
+    X_c0 = reference.distance_m * x0 / (x0 @ reference.normal_c0)[:, None]
+    assert reference.R_w_c0 is not None and reference.p_w_c0 is not None
+    return reference.feature_ids.copy(), X_c0 @ reference.R_w_c0.T + reference.p_w_c0
+
+
+def attitude_aided_position(
+    x_norm: FloatArray, points_w: FloatArray, R_w_c: FloatArray
+) -> tuple[FloatArray, float]:
+    """Camera position from bearings to known pad points and a known camera attitude.
+
+    Solves ``hat(x_i) R_w_c^T (X_i - p_w_c) = 0`` for ``p_w_c`` by linear least squares
+    (helicopter.md section 4): two independent rows per point, three unknowns.
+
+    Parameters
+    ----------
+    x_norm : (K, 2)
+        Normalized image points (undistorted) of the visible features.
+    points_w : (K, 3)
+        Their pad-frame positions, m.
+    R_w_c : (3, 3)
+        Camera attitude (e.g. IMU attitude times the mount ``R_b_c``).
+
+    Returns
+    -------
+    p_w_c : (3,)
+        m.
+    cond : float
+        Condition number of the normal matrix (inf when it is singular).
+    """
+    x = np.column_stack([x_norm, np.ones(x_norm.shape[0])])
+    S = hat(x)  # (K, 3, 3)
+    A = S @ R_w_c.T  # (K, 3, 3): rows multiply p
+    b = np.einsum("kij,kj->ki", A, points_w)
+    A2 = A.reshape(-1, 3)
+    b2 = b.reshape(-1)
+    N = A2.T @ A2
+    sv = np.linalg.svd(N, compute_uv=False)
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+    p, *_ = np.linalg.lstsq(A2, b2, rcond=None)
+    return p, cond
+
+
+def attitude_aided_velocity(
+    x_norm: FloatArray,
+    xdot_norm: FloatArray,
+    depth_m: FloatArray,
+    omega_c: FloatArray,
+) -> FloatArray:
+    """Camera linear velocity in ``c`` from image velocities, known depths and known rates.
+
+    From paper eq. (2), ``dX/dt = -hat(omega_c) X - v_c`` with ``X = Z x``, the image motion is
+    ``Z dx = (I - x e3^T)(-hat(omega_c) X - v_c)`` (first two rows); this is linear in ``v_c``
+    and solved by least squares over the visible points.
+
+    Parameters
+    ----------
+    x_norm, xdot_norm : (K, 2)
+        Normalized image points and their velocities (1/s).
+    depth_m : (K,)
+        Depths ``Z`` (m), e.g. from :func:`attitude_aided_position`.
+    omega_c : (3,)
+        Camera angular velocity in ``c``, rad/s.
+
+    Returns
+    -------
+    (3,) float64
+        ``v_c = R_w_c^T dp_w_c/dt``, m/s.
+    """
+    K = x_norm.shape[0]
+    x = np.column_stack([x_norm, np.ones(K)])
+    P = np.zeros((K, 2, 3))
+    P[:, 0, 0] = 1.0
+    P[:, 1, 1] = 1.0
+    P[:, :, 2] = -x_norm  # rows 1-2 of (I - x e3^T)
+    X = depth_m[:, None] * x
+    rot = -np.cross(omega_c, X)  # -hat(omega) X
+    rhs = np.einsum("kij,kj->ki", P, rot) - depth_m[:, None] * xdot_norm  # = P v_c
+    v, *_ = np.linalg.lstsq(P.reshape(-1, 3), rhs.reshape(-1), rcond=None)
+    return np.asarray(v)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ImuConfig:
+    """Simulated IMU attitude and gyro (white Gaussian errors, no bias).
+
+    Attributes
+    ----------
+    attitude_noise_rad : float
+        Std of each component of the attitude error rotation vector, rad (default 0.3 deg).
+    gyro_noise_radps : float
+        Std of each gyro component, rad/s.
+    """
+
+    attitude_noise_rad: float = float(np.deg2rad(0.3))
+    gyro_noise_radps: float = 0.005
+
+
+class SimulatedImu:
+    """``R_meas = R_w_b exp(hat(n_R))``, ``omega_meas = omega_b + n_w`` from a seeded rng."""
+
+    def __init__(self, config: ImuConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        self.rng = rng
+
+    def measure(self, truth: RigidBodyState) -> tuple[FloatArray, FloatArray]:
+        """``(R_w_b (3, 3), omega_b (3,) rad/s)`` as measured."""
+        n_R = self.rng.standard_normal(3) * self.config.attitude_noise_rad
+        n_w = self.rng.standard_normal(3) * self.config.gyro_noise_radps
+        return truth.R_w_b @ exp_so3(n_R), truth.omega_b + n_w
+
+
+class ImuAidedObserver(VisionObserverBase):
+    """Vision position and velocity, attitude and body rates from a simulated IMU.
+
+    Parameters
+    ----------
+    camera_sim, reference :
+        As for :class:`VisionObserver`.
+    imu : SimulatedImu
+    method : {"attitude_aided", "planar"}
+        How vision gives position and velocity (module docstring).
+    """
+
+    name = "imu"
+
+    def __init__(
+        self,
+        camera_sim: CameraSim,
+        reference: Reference,
+        imu: SimulatedImu,
+        *,
+        method: str = "attitude_aided",
+        refine: bool = True,
+        robust: bool = False,
+    ) -> None:
+        super().__init__(camera_sim, reference, refine=refine, robust=robust)
+        if method not in ("attitude_aided", "planar"):
+            raise ValueError(f"unknown IMU-aided method {method!r}")
+        self.imu = imu
+        self.method = method
+        self._ids, self._points_w = pad_points_from_reference(reference, self.camera)
+
+    def observe(self, t_ns: int, truth: RigidBodyState) -> StateEstimate | None:
+        """Simulate one frame and an IMU sample; fuse them into a state estimate."""
+        m = self.camera_sim.measure(t_ns, truth)
+        self.frames.append(m)
+        R_w_b, omega_b = self.imu.measure(truth)
+        if self.method == "planar":
+            res = self._planar(m)
+            self.results.append(res)
+            if res is None or not (bool(res.pose_ok[0]) and bool(res.velocity_ok[0])):
+                return None
+            p_w_b = np.asarray(res.p_w_b[0], dtype=np.float64)
+            v_w = R_w_b @ np.asarray(res.v_b[0])
+        else:
+            self.results.append(None)
+            pv = self._aided(m, R_w_b, omega_b)
+            if pv is None:
+                return None
+            p_w_b, v_w = pv
+        return self._record(
+            StateEstimate(t_ns=int(t_ns), p_w_b=p_w_b, v_w=v_w, R_w_b=R_w_b, omega_b=omega_b)
+        )
+
+    def _aided(
+        self, m: FrameMeasurement, R_w_b: FloatArray, omega_b: FloatArray
+    ) -> tuple[FloatArray, FloatArray] | None:
+        known = np.isin(m.feature_id, self._ids)
+        if int(known.sum()) < MIN_AIDED_POINTS:
+            return None
+        idx = np.searchsorted(self._ids, m.feature_id[known])
+        X_w = self._points_w[idx]
+        cfg = self.camera_sim.config
+        R_w_c = R_w_b @ cfg.R_b_c
+        x = self.camera.normalized_from_pixel(m.uv_px[known])
+        xdot = self.camera.normalized_velocity_from_pixel(m.uv_px[known], m.duv_pxps[known])
+        p_w_c, cond = attitude_aided_position(x, X_w, R_w_c)
+        if not np.isfinite(cond) or cond > 1e8:
+            return None
+        depth = (X_w - p_w_c) @ R_w_c[:, 2]
+        if np.any(depth <= 0):
+            return None
+        omega_c = cfg.R_b_c.T @ omega_b
+        v_c = attitude_aided_velocity(x, xdot, depth, omega_c)
+        p_w_b = p_w_c - R_w_b @ cfg.p_b_c
+        # dp_w_c/dt = v_w + R_w_b (omega_b x p_b_c)
+        v_w = R_w_c @ v_c - R_w_b @ np.cross(omega_b, cfg.p_b_c)
+        return p_w_b, v_w
