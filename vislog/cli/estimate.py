@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -360,68 +360,91 @@ def register(app: typer.Typer) -> None:
 
     @app.command("estimate")
     def estimate_command(
-        log: str = typer.Argument(
-            ...,
-            metavar="LOG",
-            help="Track log: MCAP or CSV (told apart by content), a video, or - for stdin.",
-        ),
-        calib: str | None = typer.Option(
-            None,
-            "--calib",
-            metavar="FILE",
-            help="Camera calibration (ROS/OpenCV YAML or XML, Kalibr). Default: from the log.",
-        ),
-        reference: str | None = typer.Option(
-            None,
-            "--reference",
-            metavar="FILE",
-            help="Reference YAML (distance_m, normal_c0, features). Default: from the log.",
-        ),
-        out: str | None = typer.Option(
-            None,
-            "-o",
-            "--output",
-            metavar="OUT",
-            help="Output file (.csv, .parquet, .jsonl, .mcap); default stdout.",
-        ),
-        fmt: str | None = typer.Option(
-            None,
-            "--format",
-            metavar="csv|parquet|jsonl|mcap",
-            help="Output format (default: from OUT's extension, else csv).",
-        ),
-        no_refine: bool = typer.Option(
-            False,
-            "--no-refine",
-            help="The paper's linear algorithm only (no Gauss-Newton refinement).",
-        ),
-        robust: bool = typer.Option(
-            False, "--robust", help="Reject outlier tracks by RANSAC on the homography."
-        ),
-        robust_threshold_px: float = typer.Option(
-            8.0,
-            "--robust-threshold-px",
-            help="RANSAC inlier threshold on the transfer error in the current image, px "
-            "(at least 3*sqrt(2) times the image noise; it adapts upward to the measured noise).",
-        ),
-        velocity_method: str = typer.Option(
-            "planar",
-            "--velocity-method",
-            metavar="planar|eight-point",
-            help="Differential estimator for v and omega.",
-        ),
-        seed: int = typer.Option(0, "--seed", help="Seed of the RANSAC sampler (--robust)."),
-        workers: int | None = typer.Option(
-            None,
-            "--workers",
-            min=1,
-            help="Threads estimating chunks of frames (default: all cores; results are identical).",
-        ),
-        progress: bool | None = typer.Option(
-            None,
-            "--progress/--no-progress",
-            help="Progress bar on stderr (default: only on a terminal).",
-        ),
+        log: Annotated[
+            str,
+            typer.Argument(
+                metavar="LOG",
+                help="Track log: MCAP or CSV (told apart by content), a video, or - for stdin.",
+            ),
+        ],
+        calib: Annotated[
+            str | None,
+            typer.Option(
+                "--calib",
+                metavar="FILE",
+                help="Camera calibration (ROS/OpenCV YAML or XML, Kalibr). Default: from the log.",
+            ),
+        ] = None,
+        reference: Annotated[
+            str | None,
+            typer.Option(
+                "--reference",
+                metavar="FILE",
+                help="Reference YAML (distance_m, normal_c0, features). Default: from the log.",
+            ),
+        ] = None,
+        out: Annotated[
+            str | None,
+            typer.Option(
+                "-o",
+                "--output",
+                metavar="OUT",
+                help="Output file (.csv, .parquet, .jsonl, .mcap); default stdout.",
+            ),
+        ] = None,
+        fmt: Annotated[
+            str | None,
+            typer.Option(
+                "--format",
+                metavar="csv|parquet|jsonl|mcap",
+                help="Output format (default: from OUT's extension, else csv).",
+            ),
+        ] = None,
+        no_refine: Annotated[
+            bool,
+            typer.Option(
+                "--no-refine",
+                help="The paper's linear algorithm only (no Gauss-Newton refinement).",
+            ),
+        ] = False,
+        robust: Annotated[
+            bool,
+            typer.Option("--robust", help="Reject outlier tracks by RANSAC on the homography."),
+        ] = False,
+        robust_threshold_px: Annotated[
+            float,
+            typer.Option(
+                "--robust-threshold-px",
+                help="RANSAC inlier threshold on the transfer error in the current image, px "
+                "(at least 3*sqrt(2) times the image noise; it adapts upward to the measured noise).",
+            ),
+        ] = 8.0,
+        velocity_method: Annotated[
+            str,
+            typer.Option(
+                "--velocity-method",
+                metavar="planar|eight-point",
+                help="Differential estimator for v and omega.",
+            ),
+        ] = "planar",
+        seed: Annotated[
+            int, typer.Option("--seed", help="Seed of the RANSAC sampler (--robust).")
+        ] = 0,
+        workers: Annotated[
+            int | None,
+            typer.Option(
+                "--workers",
+                min=1,
+                help="Threads estimating chunks of frames (default: all cores; results are identical).",
+            ),
+        ] = None,
+        progress: Annotated[
+            bool | None,
+            typer.Option(
+                "--progress/--no-progress",
+                help="Progress bar on stderr (default: only on a terminal).",
+            ),
+        ] = None,
     ) -> None:
         """Estimate pose and velocity frame by frame from a track log.
 

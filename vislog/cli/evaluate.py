@@ -90,16 +90,38 @@ def _prepare_out(out: Path) -> None:
         ) from None
 
 
-def _run(
+def run_evaluate(
     experiment: str,
     out: Path,
-    trials: int,
-    seed: int,
-    jobs: int,
-    prefix: str,
-    speed: tuple[float, float] | None,
-    rate: tuple[float, float] | None,
-) -> None:
+    *,
+    trials: int = 500,
+    seed: int = 0,
+    jobs: int = 0,
+    prefix: str = "",
+    speed: tuple[float, float] | None = None,
+    rate: tuple[float, float] | None = None,
+) -> int:
+    """Run the Monte Carlo experiment ``experiment`` and write its table, plot and metadata.
+
+    The body of ``vislog evaluate noise|motion|discrete``: writes
+    ``out/<prefix><experiment>.csv``, ``.png`` and ``.json`` and a one-line summary on stderr.
+
+    Parameters
+    ----------
+    experiment : {"noise", "motion", "discrete"}
+        A key of :data:`vislog.evaluation.montecarlo.EXPERIMENTS`.
+    out : Path
+        Output folder (created if missing).
+    trials, seed, jobs, prefix, speed, rate :
+        The command's options (``docs/cli.md``); ``jobs = 0`` means all cores, ``speed`` and
+        ``rate`` ``None`` keep the protocol's ranges.
+
+    Returns
+    -------
+    int
+        The exit code, 0. Bad options raise :class:`vislog.errors.UsageError`, an unusable
+        output folder :class:`vislog.errors.InputError`.
+    """
     import json
     from dataclasses import replace
 
@@ -165,6 +187,7 @@ def _run(
         f"{s.image_size_px[0]}x{s.image_size_px[1]} px, {motion}; "
         f"wrote {csv_path}, {png_path}, {json_path}"
     )
+    return 0
 
 
 def register(app: typer.Typer) -> None:
@@ -190,7 +213,16 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Error against noise (0-5 px): planar differential vs differential 8-point (paper Fig 2)."""
         with error_gate():
-            _run("noise", out, trials, seed, jobs, prefix, speed, rate)
+            run_evaluate(
+                "noise",
+                out,
+                trials=trials,
+                seed=seed,
+                jobs=jobs,
+                prefix=prefix,
+                speed=speed,
+                rate=rate,
+            )
 
     @ev.command("motion")
     def motion(
@@ -204,7 +236,16 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Errors over translation axis x rotation axis at 3 px noise (paper Fig 3)."""
         with error_gate():
-            _run("motion", out, trials, seed, jobs, prefix, speed, rate)
+            run_evaluate(
+                "motion",
+                out,
+                trials=trials,
+                seed=seed,
+                jobs=jobs,
+                prefix=prefix,
+                speed=speed,
+                rate=rate,
+            )
 
     @ev.command("discrete")
     def discrete(
@@ -216,6 +257,6 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Discrete (reference-image) pose estimator against noise: linear vs refined."""
         with error_gate():
-            _run("discrete", out, trials, seed, jobs, prefix, None, None)
+            run_evaluate("discrete", out, trials=trials, seed=seed, jobs=jobs, prefix=prefix)
 
     app.add_typer(ev)

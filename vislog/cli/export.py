@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -162,24 +162,34 @@ def register(app: typer.Typer) -> None:
 
     @app.command("export")
     def export_command(
-        source: str = typer.Argument(
-            ..., metavar="INPUT", help="An MCAP log, or a tracks CSV (- reads stdin)."
-        ),
-        output: str = typer.Option(
-            ...,
-            "-o",
-            "--output",
-            help="MCAP input: the output directory. CSV input: the MCAP file (- for stdout).",
-        ),
-        calib: str | None = typer.Option(
-            None, "--calib", help="Camera calibration for CSV input (ROS/OpenCV/Kalibr/Foxglove)."
-        ),
-        reference: str | None = typer.Option(
-            None, "--reference", help="reference.yaml for CSV input (its PNG image is attached)."
-        ),
-        truth: str | None = typer.Option(
-            None, "--truth", help="Ground truth for CSV input: truth.csv (or TUM) columns."
-        ),
+        source: Annotated[
+            str,
+            typer.Argument(metavar="INPUT", help="An MCAP log, or a tracks CSV (- reads stdin)."),
+        ],
+        output: Annotated[
+            str,
+            typer.Option(
+                "-o",
+                "--output",
+                help="MCAP input: the output directory. CSV input: the MCAP file (- for stdout).",
+            ),
+        ],
+        calib: Annotated[
+            str | None,
+            typer.Option(
+                "--calib", help="Camera calibration for CSV input (ROS/OpenCV/Kalibr/Foxglove)."
+            ),
+        ] = None,
+        reference: Annotated[
+            str | None,
+            typer.Option(
+                "--reference", help="reference.yaml for CSV input (its PNG image is attached)."
+            ),
+        ] = None,
+        truth: Annotated[
+            str | None,
+            typer.Option("--truth", help="Ground truth for CSV input: truth.csv (or TUM) columns."),
+        ] = None,
     ) -> None:
         """Convert between MCAP logs and plain files.
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
 
 import typer
 
@@ -45,13 +45,47 @@ def format_info(info: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def run_info(log: str, *, as_json: bool = False) -> int:
+    """Print the summary of an MCAP log on stdout (the body of ``vislog info``).
+
+    Parameters
+    ----------
+    log : str
+        Path of an MCAP log, or ``"-"`` for stdin.
+    as_json : bool
+        Print the summary as indented JSON instead of text.
+
+    Returns
+    -------
+    int
+        The exit code: 0, or :data:`vislog.errors.EXIT_TRUNCATED` for a truncated or damaged
+        log (summarised as far as it is readable, with a warning on stderr). An unreadable input
+        raises :class:`vislog.errors.InputError`.
+    """
+    import orjson
+
+    from vislog.errors import EXIT_TRUNCATED
+    from vislog.io.mcap_log import log_info
+
+    info = log_info(log)
+    typer.echo(
+        orjson.dumps(info, option=orjson.OPT_INDENT_2).decode() if as_json else format_info(info)
+    )
+    for w in info["warnings"]:
+        warn(w)
+    if info["truncated"]:
+        warn(f"{info['file']} is truncated or damaged; the summary covers what was readable")
+        return EXIT_TRUNCATED
+    return 0
+
+
 def register(app: typer.Typer) -> None:
     """Add ``vislog info`` to ``app``."""
 
     @app.command("info")
     def info_command(
-        log: str = typer.Argument(..., metavar="LOG", help="MCAP log, or - for stdin."),
-        as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+        log: Annotated[str, typer.Argument(metavar="LOG", help="MCAP log, or - for stdin.")],
+        as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     ) -> None:
         """Summarise an MCAP log: topics, schemas, message counts, duration, frames with
         tracks, and whether calibration, reference and truth are present.
@@ -67,21 +101,6 @@ def register(app: typer.Typer) -> None:
           cat run.mcap | vislog info -
         """
         with error_gate():
-            import orjson
-
-            from vislog.errors import EXIT_TRUNCATED
-            from vislog.io.mcap_log import log_info
-
-            info = log_info(log)
-            if as_json:
-                text = orjson.dumps(info, option=orjson.OPT_INDENT_2).decode()
-            else:
-                text = format_info(info)
-            typer.echo(text)
-            for w in info["warnings"]:
-                warn(w)
-            if info["truncated"]:
-                warn(
-                    f"{info['file']} is truncated or damaged; the summary covers what was readable"
-                )
-                raise typer.Exit(code=EXIT_TRUNCATED)
+            code = run_info(log, as_json=as_json)
+        if code:
+            raise typer.Exit(code=code)

@@ -6,6 +6,8 @@ inside its body, so ``vislog --help`` stays fast.
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import typer
 
 from vislog import __version__
@@ -32,28 +34,30 @@ def _version_callback(value: bool) -> None:
 
 @app.callback()
 def _root(
-    version: bool = typer.Option(
-        False,
-        "--version",
-        callback=_version_callback,
-        is_eager=True,
-        help="Print the version and exit.",
-    ),
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version",
+            callback=_version_callback,
+            is_eager=True,
+            help="Print the version and exit.",
+        ),
+    ] = False,
 ) -> None:
     """Vision-guided landing research, offline."""
 
 
+#: Every ``vislog`` command, in the order of ``vislog --help`` (docs/cli.md documents each).
+COMMANDS = ("estimate", "info", "export", "simulate", "report", "evaluate", "track")
+
+
 def _register() -> None:
+    """Import each command module and add its command; a missing module is an error, not a
+    silently absent command."""
     import importlib
 
-    for name in ("estimate", "info", "export", "simulate", "report", "evaluate", "track"):
-        try:
-            module = importlib.import_module(f"vislog.cli.{name}")
-        except ModuleNotFoundError as err:
-            if err.name == f"vislog.cli.{name}":
-                continue
-            raise
-        module.register(app)
+    for name in COMMANDS:
+        importlib.import_module(f"vislog.cli.{name}").register(app)
 
 
 _register()

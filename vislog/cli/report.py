@@ -163,6 +163,109 @@ def write_tum_pair(out_dir: Path, report: Report) -> tuple[int, int]:
     return n_e, n_t
 
 
+def run_report(
+    estimates: Path,
+    truth: Path,
+    *,
+    out: Path | None = None,
+    fmt: str = "text",
+    tum: Path | None = None,
+    fail_above: list[str] | None = None,
+    sync: str = "nearest",
+    t_max_diff: float = 0.01,
+    t_offset: float = 0.0,
+    mount: str = "down",
+    plot_format: str = "png",
+    label: str | None = None,
+    plots: bool = True,
+) -> int:
+    """Compare an estimate table with ground truth (the body of ``vislog report``).
+
+    Writes the summary to stdout in ``fmt``; with ``out`` also ``errors.csv``, ``summary.json``
+    and (``plots``) the plots; with ``tum`` the TUM pair for evo.
+
+    Parameters
+    ----------
+    estimates, truth : Path
+        vislog's estimate table; the truth (same columns, TUM, or an MCAP with truth).
+    out, fmt, tum, fail_above, sync, t_max_diff, t_offset, mount, plot_format, label, plots :
+        The command's options (``vislog report --help``, ``docs/cli.md``); times in s.
+
+    Returns
+    -------
+    int
+        The exit code: 0, or :data:`vislog.errors.EXIT_THRESHOLD` when a ``fail_above`` gate
+        was breached. Bad options raise :class:`vislog.errors.UsageError`, bad files
+        :class:`vislog.errors.InputError`.
+    """
+    from vislog.errors import EXIT_THRESHOLD, UsageError
+    from vislog.evaluation.metrics import check_gates, evaluate, parse_gates
+    from vislog.geometry.frames import R_B_C_DOWN, R_B_C_PAPER
+    from vislog.io.trajectory import read_estimates, read_truth, write_bytes_atomic
+
+    _choice("--format", fmt, FORMATS)
+    _choice("--sync", sync, ("nearest", "interp"))
+    _choice("--mount", mount, MOUNTS)
+    if plot_format not in ("png", "svg", "pdf"):
+        raise UsageError(f"--plot-format {plot_format!r}: expected one of png, svg, pdf")
+    if not math.isfinite(t_max_diff) or t_max_diff < 0:
+        raise UsageError(f"--t-max-diff {t_max_diff}: expected a number of seconds >= 0")
+    if not math.isfinite(t_offset):
+        raise UsageError(f"--t-offset {t_offset}: expected a finite number of seconds")
+    gates = parse_gates(fail_above or [])
+
+    est = read_estimates(estimates)
+    tru = read_truth(truth)
+    rep = evaluate(
+        est,
+        tru,
+        method=sync,
+        t_max_diff_s=t_max_diff,
+        t_offset_s=t_offset,
+        R_b_c=R_B_C_DOWN if mount == "down" else R_B_C_PAPER,
+    )
+    a = rep.summary["association"]
+    if a["matched_ratio"] < LOW_MATCH_RATIO:
+        warn(
+            f"only {a['n_matched']} of {a['n_estimates']} estimate frames have a truth match; "
+            f"estimates span {a['t_estimates_s'][0]:.6g}..{a['t_estimates_s'][1]:.6g} s, "
+            f"truth {a['t_truth_s'][0]:.6g}..{a['t_truth_s'][1]:.6g} s: check --t-offset"
+        )
+    summary: dict[str, Any] = {"estimates": str(estimates), "truth": str(truth), "mount": mount}
+    summary.update(rep.summary)
+    if gates:
+        breaches = check_gates(summary, gates)
+        summary["gates"] = {
+            "checked": [{"metric": n, "threshold": v} for n, v in gates],
+            "breached": breaches,
+        }
+    else:
+        breaches = []
+
+    if out is not None:
+        from vislog.io.trajectory import write_columns_csv
+
+        _ensure_dir(out, "--out")
+        write_columns_csv(out / "errors.csv", rep.errors)
+        write_bytes_atomic(out / "summary.json", summary_json(summary).encode("utf-8"))
+        if plots:
+            from vislog.viz.plots import write_report_plots
+
+            write_report_plots(out, rep, est, tru, fmt=plot_format, label=label or estimates.stem)
+    if tum is not None:
+        _ensure_dir(tum, "--tum")
+        write_tum_pair(tum, rep)
+
+    text = {"text": summary_text, "json": summary_json, "csv": summary_csv}[fmt](summary)
+    sys.stdout.write(text)
+    sys.stdout.flush()
+    for b in breaches:
+        echo_err(f"vislog: threshold breached: {b}")
+    if breaches:
+        return EXIT_THRESHOLD
+    return 0
+
+
 def report(
     estimates: Annotated[
         Path,
@@ -248,73 +351,13 @@ def report(
       vislog report est.csv -t truth.csv --fail-above pos_rmse_m=0.1 --fail-above att_p95_deg=2
     """
     with error_gate():
-        from vislog.errors import EXIT_THRESHOLD, UsageError
-        from vislog.evaluation.metrics import check_gates, evaluate, parse_gates
-        from vislog.geometry.frames import R_B_C_DOWN, R_B_C_PAPER
-        from vislog.io.trajectory import read_estimates, read_truth, write_bytes_atomic
-
-        _choice("--format", fmt, FORMATS)
-        _choice("--sync", sync, ("nearest", "interp"))
-        _choice("--mount", mount, MOUNTS)
-        if plot_format not in ("png", "svg", "pdf"):
-            raise UsageError(f"--plot-format {plot_format!r}: expected one of png, svg, pdf")
-        if not math.isfinite(t_max_diff) or t_max_diff < 0:
-            raise UsageError(f"--t-max-diff {t_max_diff}: expected a number of seconds >= 0")
-        if not math.isfinite(t_offset):
-            raise UsageError(f"--t-offset {t_offset}: expected a finite number of seconds")
-        gates = parse_gates(fail_above or [])
-
-        est = read_estimates(estimates)
-        tru = read_truth(truth)
-        rep = evaluate(
-            est,
-            tru,
-            method=sync,
-            t_max_diff_s=t_max_diff,
-            t_offset_s=t_offset,
-            R_b_c=R_B_C_DOWN if mount == "down" else R_B_C_PAPER,
-        )
-        a = rep.summary["association"]
-        if a["matched_ratio"] < LOW_MATCH_RATIO:
-            warn(
-                f"only {a['n_matched']} of {a['n_estimates']} estimate frames have a truth match; "
-                f"estimates span {a['t_estimates_s'][0]:.6g}..{a['t_estimates_s'][1]:.6g} s, "
-                f"truth {a['t_truth_s'][0]:.6g}..{a['t_truth_s'][1]:.6g} s: check --t-offset"
-            )
-        summary: dict[str, Any] = {"estimates": str(estimates), "truth": str(truth), "mount": mount}
-        summary.update(rep.summary)
-        if gates:
-            breaches = check_gates(summary, gates)
-            summary["gates"] = {
-                "checked": [{"metric": n, "threshold": v} for n, v in gates],
-                "breached": breaches,
-            }
-        else:
-            breaches = []
-
-        if out is not None:
-            from vislog.io.trajectory import write_columns_csv
-
-            _ensure_dir(out, "--out")
-            write_columns_csv(out / "errors.csv", rep.errors)
-            write_bytes_atomic(out / "summary.json", summary_json(summary).encode("utf-8"))
-            if plots:
-                from vislog.viz.plots import write_report_plots
-
-                write_report_plots(
-                    out, rep, est, tru, fmt=plot_format, label=label or estimates.stem
-                )
-        if tum is not None:
-            _ensure_dir(tum, "--tum")
-            write_tum_pair(tum, rep)
-
-        text = {"text": summary_text, "json": summary_json, "csv": summary_csv}[fmt](summary)
-        sys.stdout.write(text)
-        sys.stdout.flush()
-        for b in breaches:
-            echo_err(f"vislog: threshold breached: {b}")
-        if breaches:
-            raise typer.Exit(code=EXIT_THRESHOLD)
+        code = run_report(
+            estimates, truth, out=out, fmt=fmt, tum=tum, fail_above=fail_above, sync=sync,
+            t_max_diff=t_max_diff, t_offset=t_offset, mount=mount, plot_format=plot_format,
+            label=label, plots=plots,
+        )  # fmt: skip
+    if code:
+        raise typer.Exit(code=code)
 
 
 def register(app: typer.Typer) -> None:

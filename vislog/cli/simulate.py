@@ -78,20 +78,46 @@ def _scenario(path: Path | None) -> tuple[Any, set[str]]:
     return scenario_from_mapping(data, source=str(path)), set(data)
 
 
-def _run(
+def run_simulate(
     scenario_path: Path | None,
     out: str,
-    seed: int | None,
-    noise_px: float | None,
-    flow_noise: float | None,
-    csv_dir: Path | None,
-    duration: float | None,
-    observer: str,
-    camera_hz: float | None,
-    feature_dropout: float,
-    video: Path | None,
+    *,
+    seed: int | None = None,
+    noise_px: float | None = None,
+    flow_noise: float | None = None,
+    csv_dir: Path | None = None,
+    duration: float | None = None,
+    observer: str = "vision",
+    camera_hz: float | None = None,
+    feature_dropout: float = 0.0,
+    video: Path | None = None,
     pad_name: str = "default",
-) -> None:
+) -> int:
+    """Fly one closed-loop landing and write its log (the body of ``vislog simulate``).
+
+    Parameters
+    ----------
+    scenario_path : Path or None
+        Scenario TOML; ``None`` flies the paper's Fig. 4 defaults.
+    out : str
+        Output MCAP log, ``"-"`` for stdout (required: ``""`` is a usage error).
+    seed, noise_px, flow_noise, duration, camera_hz : optional
+        Override the scenario's values (``None`` keeps them); units as in ``docs/cli.md``.
+    csv_dir, video : Path or None
+        Also write the CSV folder / the rendered camera video.
+    observer : {"vision", "truth", "imu", "kalman"}
+        State source of the controller (:data:`vislog.sim.observers.OBSERVER_KINDS`).
+    feature_dropout : float
+        Probability a feature is missing per frame.
+    pad_name : {"default", "h"}
+        The landing pad.
+
+    Returns
+    -------
+    int
+        The exit code, 0 (a failed landing is a result, not an error). Bad options raise
+        :class:`vislog.errors.UsageError`, a bad scenario :class:`vislog.errors.ConfigError`.
+    """
     import numpy as np
 
     from vislog.errors import ConfigError, UsageError
@@ -236,6 +262,7 @@ def _run(
         with atomic_output(video.with_name(video.stem + "_reference.png")) as fh:
             fh.write(ref_png)
     echo_err(_verdict(summary, out, csv_dir, video))
+    return 0
 
 
 def _verdict(summary: dict[str, Any], out: str, csv_dir: Path | None, video: Path | None) -> str:
@@ -331,17 +358,17 @@ def register(app: typer.Typer) -> None:
         ] = "default",
     ) -> None:
         with error_gate():
-            _run(
+            run_simulate(
                 scenario,
                 out,
-                seed,
-                noise_px,
-                flow_noise,
-                csv_dir,
-                duration,
-                observer,
-                camera_hz,
-                feature_dropout,
-                video,
-                pad,
+                seed=seed,
+                noise_px=noise_px,
+                flow_noise=flow_noise,
+                csv_dir=csv_dir,
+                duration=duration,
+                observer=observer,
+                camera_hz=camera_hz,
+                feature_dropout=feature_dropout,
+                video=video,
+                pad_name=pad,
             )

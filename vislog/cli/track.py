@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -248,40 +248,56 @@ def register(app: typer.Typer) -> None:
 
     @app.command("track", help=HELP)
     def track_command(
-        video: str = typer.Argument(..., metavar="VIDEO", help="Camera video (.mp4, .avi, ...)."),
-        calib: str | None = typer.Option(
-            None, "--calib", metavar="FILE", help="Camera calibration (ROS/OpenCV YAML or XML)."
-        ),
-        reference: str | None = typer.Option(
-            None,
-            "--reference",
-            metavar="FILE",
-            help="Reference YAML with image, distance_m, normal_c0 (features optional).",
-        ),
-        out: str = typer.Option(
-            ...,
-            "-o",
-            "--output",
-            metavar="OUT",
-            help="Tracks: .mcap log, or CSV (+ OUT_STEM_reference.yaml).",
-        ),
-        annotate: str | None = typer.Option(
-            None,
-            "--annotate",
-            metavar="FILE.mcap",
-            help="Also write the frames with the tracks drawn (Foxglove).",
-        ),
-        max_features: int = typer.Option(
-            50,
-            "--max-features",
-            metavar="N",
-            help="Features detected in the reference image / tracked per frame.",
-        ),
-        progress: bool | None = typer.Option(
-            None,
-            "--progress/--no-progress",
-            help="Progress bar on stderr (default: only on a terminal).",
-        ),
+        video: Annotated[
+            str, typer.Argument(metavar="VIDEO", help="Camera video (.mp4, .avi, ...).")
+        ],
+        *,
+        calib: Annotated[
+            str | None,
+            typer.Option(
+                "--calib", metavar="FILE", help="Camera calibration (ROS/OpenCV YAML or XML)."
+            ),
+        ] = None,
+        reference: Annotated[
+            str | None,
+            typer.Option(
+                "--reference",
+                metavar="FILE",
+                help="Reference YAML with image, distance_m, normal_c0 (features optional).",
+            ),
+        ] = None,
+        out: Annotated[
+            str,
+            typer.Option(
+                "-o",
+                "--output",
+                metavar="OUT",
+                help="Tracks: .mcap log, or CSV (+ OUT_STEM_reference.yaml).",
+            ),
+        ],
+        annotate: Annotated[
+            str | None,
+            typer.Option(
+                "--annotate",
+                metavar="FILE.mcap",
+                help="Also write the frames with the tracks drawn (Foxglove).",
+            ),
+        ] = None,
+        max_features: Annotated[
+            int,
+            typer.Option(
+                "--max-features",
+                metavar="N",
+                help="Features detected in the reference image / tracked per frame.",
+            ),
+        ] = 50,
+        progress: Annotated[
+            bool | None,
+            typer.Option(
+                "--progress/--no-progress",
+                help="Progress bar on stderr (default: only on a terminal).",
+            ),
+        ] = None,
     ) -> None:
         with error_gate():
             code = run_track(
