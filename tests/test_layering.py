@@ -1,47 +1,74 @@
-"""The pure-numpy core imports none of the edge libraries, and the CLI starts fast."""
+"""The layering of vislog is enforced by import-linter; the CLI starts without numpy.
+
+The contracts live in ``pyproject.toml`` (``[tool.importlinter]``): the layers geometry -> data
+-> estimation -> sim | evaluation -> io -> video | viz -> cli, and a core (geometry, data,
+errors, estimation, sim, evaluation, testing) that imports no file, plot or CLI library, lazily
+or not. ``.ci/run`` runs ``lint-imports``; these tests run it too, and show that it fails on a
+deliberate back-import, so a green run means something. What import-linter cannot see (which
+modules are imported at start-up rather than inside a function) is checked at run time.
+"""
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
-CORE = [
-    "vislog.geometry.so3",
-    "vislog.geometry.camera",
-    "vislog.geometry.frames",
-    "vislog.data",
-    "vislog.estimation.discrete",
-    "vislog.estimation.differential",
-    "vislog.estimation.planar",
-    "vislog.estimation.robust",
-    "vislog.estimation.flow",
-    "vislog.testing",
-]
-FORBIDDEN = ["cv2", "mcap", "pandas", "matplotlib", "typer", "pyarrow", "yaml", "rich"]
+ROOT = Path(__file__).resolve().parents[1]
+LAYERS = "layers: geometry -> data -> estimation -> sim | evaluation -> io -> video | viz -> cli"
+CORE = "the numpy core imports no file, plot or CLI library"
 
 
-def test_core_imports_no_edge_library() -> None:
-    import importlib.util
-
-    mods = list(CORE)
-    for extra in (
-        "vislog.estimation.eight_point",
-        "vislog.sim.dynamics",
-        "vislog.sim.controller",
-        "vislog.sim.closed_loop",
-        "vislog.evaluation.metrics",
-        "vislog.evaluation.montecarlo",
-    ):
-        if importlib.util.find_spec(extra) is not None:
-            mods.append(extra)
-    code = (
-        "import sys\n"
-        + "".join(f"import {m}\n" for m in mods)
-        + f"bad = [m for m in {FORBIDDEN!r} if m in sys.modules]\n"
-        + "print(','.join(bad))\n"
+def _lint_imports(root: Path, config: Path) -> subprocess.CompletedProcess[str]:
+    """``lint-imports`` on the package under ``root`` (it imports nothing, it parses the files)."""
+    code = "import sys; from importlinter.cli import lint_imports_command; lint_imports_command()"
+    return subprocess.run(
+        [sys.executable, "-c", code, str(config), "--no-cache", "--no-logo"],
+        capture_output=True,
+        text=True,
+        cwd=root,
+        env={"PYTHONPATH": str(root), "PATH": "/usr/bin:/bin", "NO_COLOR": "1"},
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "", f"core imported: {out.stdout.strip()}"
+
+
+def _copy_tree(tmp_path: Path) -> Path:
+    shutil.copytree(
+        ROOT / "vislog", tmp_path / "vislog", ignore=shutil.ignore_patterns("__pycache__")
+    )
+    shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
+    return tmp_path
+
+
+def test_import_contracts_hold() -> None:
+    res = _lint_imports(ROOT, ROOT / "pyproject.toml")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert f"{LAYERS} KEPT" in " ".join(res.stdout.split())
+    assert f"{CORE} KEPT" in " ".join(res.stdout.split())
+
+
+def test_a_back_import_breaks_the_layers_contract(tmp_path: Path) -> None:
+    root = _copy_tree(tmp_path)
+    assert _lint_imports(root, root / "pyproject.toml").returncode == 0  # the copy is clean
+    so3 = root / "vislog" / "geometry" / "so3.py"
+    so3.write_text(so3.read_text() + "\nimport vislog.cli.main  # noqa: E402, F401\n")
+    res = _lint_imports(root, root / "pyproject.toml")
+    out = " ".join(res.stdout.split())
+    assert res.returncode != 0, out
+    assert f"{LAYERS} BROKEN" in out
+    assert "vislog.geometry.so3 -> vislog.cli.main" in out
+
+
+def test_an_edge_library_in_the_core_breaks_the_core_contract(tmp_path: Path) -> None:
+    root = _copy_tree(tmp_path)
+    flow = root / "vislog" / "estimation" / "flow.py"
+    # Lazily, inside a function: a runtime check of sys.modules would not see it.
+    flow.write_text(flow.read_text() + "\n\ndef _plot():\n    import matplotlib  # noqa: F401\n")
+    res = _lint_imports(root, root / "pyproject.toml")
+    out = " ".join(res.stdout.split())
+    assert res.returncode != 0, out
+    assert f"{CORE} BROKEN" in out
+    assert f"{LAYERS} KEPT" in out
 
 
 def test_cli_help_imports_no_heavy_module() -> None:
