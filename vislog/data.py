@@ -160,8 +160,12 @@ class Reference:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class Trajectory:
-    """A time series of body poses and (optionally) body velocities in the pad frame ``w``.
+class StampedPoses:
+    """Body poses (and optionally body velocities) stamped in ns, in the pad frame ``w``.
+
+    The logged form of a ground truth or an estimate (``/truth/*``, ``/vislog/estimate/*`` of
+    the MCAP log); :class:`vislog.evaluation.series.PoseSeries` is the form ``vislog report``
+    compares (seconds, statuses). Also importable under its old name ``Trajectory``.
 
     Attributes
     ----------
@@ -196,3 +200,7 @@ class Trajectory:
 
     def __len__(self) -> int:
         return int(self.t_ns.shape[0])
+
+
+#: Old name of :class:`StampedPoses`, kept for existing callers.
+Trajectory = StampedPoses

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.data import Reference, TrackLog, Trajectory
+from vislog.data import Reference, StampedPoses, TrackLog
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_B_C_DOWN
 from vislog.geometry.so3 import hat, matrix_from_euler_zyx, quat_wxyz_from_matrix
@@ -24,7 +24,7 @@ FloatArray = NDArray[np.float64]
 @dataclass(frozen=True, slots=True)
 class SyntheticFlight:
     tracks: TrackLog
-    truth: Trajectory
+    truth: StampedPoses
     reference: Reference
     camera: CameraModel
     pad_points_w: FloatArray
@@ -151,7 +151,9 @@ def synthetic_flight(
     uv0, _, _ = project_points(cam, p1[None], np.eye(3)[None], pts)
     ref = Reference(distance_m=d0, feature_ids=np.arange(N), uv_px=uv0[0])
     v_b = np.einsum("fji,fj->fi", R, v_w)
-    truth = Trajectory(t_ns=t_ns, p_w_b=p, q_w_b=quat_wxyz_from_matrix(R), v_b=v_b, omega_b=omega_b)
+    truth = StampedPoses(
+        t_ns=t_ns, p_w_b=p, q_w_b=quat_wxyz_from_matrix(R), v_b=v_b, omega_b=omega_b
+    )
     return SyntheticFlight(
         tracks=tracks, truth=truth, reference=ref, camera=cam, pad_points_w=pts, R_w_b=R
     )

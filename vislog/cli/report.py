@@ -199,7 +199,7 @@ def run_report(
         :class:`vislog.errors.InputError`.
     """
     from vislog.errors import EXIT_THRESHOLD, UsageError
-    from vislog.evaluation.metrics import check_gates, evaluate, parse_gates
+    from vislog.evaluation.metrics import check_gates, compare_to_truth, parse_gates
     from vislog.geometry.frames import R_B_C_DOWN, R_B_C_PAPER
     from vislog.io.trajectory import read_estimates, read_truth, write_bytes_atomic
 
@@ -216,7 +216,7 @@ def run_report(
 
     est = read_estimates(estimates)
     tru = read_truth(truth)
-    rep = evaluate(
+    rep = compare_to_truth(
         est,
         tru,
         method=sync,

@@ -1,4 +1,9 @@
-"""Evaluation against ground truth: time association, per-frame errors, summaries; numpy only."""
+"""Evaluation against ground truth: time association, per-frame errors, summaries; numpy only.
+
+:func:`compare_to_truth` computes the metrics of ``vislog report`` (``evaluate`` is its old
+name); the Monte Carlo evaluation of ``vislog evaluate`` is :mod:`vislog.evaluation.montecarlo`
+(protocol in ``docs/evaluation.md``).
+"""
 
 from vislog.evaluation.association import Association, associate, truth_at
 from vislog.evaluation.metrics import (
@@ -6,6 +11,7 @@ from vislog.evaluation.metrics import (
     STAT_NAMES,
     Report,
     check_gates,
+    compare_to_truth,
     evaluate,
     frame_errors,
     gate_names,
@@ -22,6 +28,7 @@ __all__ = [
     "Report",
     "associate",
     "check_gates",
+    "compare_to_truth",
     "evaluate",
     "frame_errors",
     "gate_names",

@@ -408,7 +408,7 @@ def no_match_message(est: PoseSeries, truth: PoseSeries, assoc: Association) -> 
     )
 
 
-def evaluate(
+def compare_to_truth(
     est: PoseSeries,
     truth: PoseSeries,
     *,
@@ -418,7 +418,10 @@ def evaluate(
     R_b_c: ArrayLike = R_B_C_DOWN,
     p_b_c: ArrayLike = (0.0, 0.0, 0.0),
 ) -> Report:
-    """Associate, compute per-frame errors and summarise them.
+    """Compare an estimate series with the ground truth: associate, per-frame errors, summary.
+
+    The metrics of ``vislog report`` (not the Monte Carlo evaluation of ``vislog evaluate``,
+    :mod:`vislog.evaluation.montecarlo`). Also importable under its old name ``evaluate``.
 
     Truth rows with a non-finite time or pose are dropped first. Raises
     :class:`vislog.errors.InputError` when no estimate frame matches (message from
@@ -496,6 +499,10 @@ def evaluate(
     summary["touchdown"] = touchdown(truth_v, columns, est_m.t_s + assoc.t_offset_s)
     summary["by_height"] = errors_by_height(columns["height_m"], columns)
     return Report(association=assoc, estimate=est_m, truth=tru_m, errors=columns, summary=summary)
+
+
+#: Old name of :func:`compare_to_truth`, kept for existing callers.
+evaluate = compare_to_truth
 
 
 def gate_value(summary: Mapping[str, Any], name: str) -> float:

@@ -14,7 +14,7 @@ from typing import TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from vislog.data import Trajectory
+from vislog.data import StampedPoses
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -130,8 +130,8 @@ class PoseSeries:
         )
 
     @classmethod
-    def from_trajectory(cls, traj: Trajectory) -> PoseSeries:
-        """A series from a :class:`vislog.data.Trajectory` (``t_s = t_ns * 1e-9``)."""
+    def from_trajectory(cls, traj: StampedPoses) -> PoseSeries:
+        """A series from :class:`vislog.data.StampedPoses` (``t_s = t_ns * 1e-9``)."""
         return cls(
             t_s=np.asarray(traj.t_ns, dtype=np.float64) * 1e-9,
             p_w_b=traj.p_w_b,

@@ -2,7 +2,7 @@
 
 Full rigid-body model of Shakernia et al. (CDC 1999) eqs. (11)-(13) with main- and tail-rotor force
 and moment generation (:mod:`vislog.sim.dynamics`, :mod:`vislog.sim.params`), a flatness-based
-controller (:mod:`vislog.sim.controller`, :mod:`vislog.sim.trajectory`), the Fig. 4 landing
+controller (:mod:`vislog.sim.controller`, :mod:`vislog.sim.reference_path`), the Fig. 4 landing
 scenario (:mod:`vislog.sim.scenario`), the observers (:mod:`vislog.sim.observers`: truth, vision,
 IMU-aided, Kalman), the closed loop with its touchdown verdict (:mod:`vislog.sim.closed_loop`) and
 the statistics of a flight (:mod:`vislog.sim.flight_stats`).

@@ -35,8 +35,8 @@ from vislog.geometry.so3 import hat, vee
 from vislog.sim.dynamics import _K, _pack, _saturate4, _wrench
 from vislog.sim.observers.base import StateEstimate
 from vislog.sim.params import HelicopterParams
+from vislog.sim.reference_path import FlatOutput
 from vislog.sim.state import Controls
-from vislog.sim.trajectory import FlatOutput
 
 FloatArray = NDArray[np.float64]
 

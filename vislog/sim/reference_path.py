@@ -1,7 +1,8 @@
-"""Smooth reference trajectories of the flat outputs ``(p, ψ)`` with their time derivatives.
+"""The reference path of the landing: the flat outputs ``(p, ψ)`` over time, with derivatives.
 
-A trajectory is a start configuration plus a sum of smooth *terms*, so blends between segments
-are smooth by construction:
+The controller (:mod:`vislog.sim.controller`) tracks this path; it is not a recorded trajectory
+(that is :class:`vislog.data.StampedPoses`). A path is a start configuration plus a sum of smooth
+*terms*, so blends between segments are smooth by construction:
 
 - :class:`BlendTerm` moves by ``Δp, Δψ`` over ``[t0, t0 + T]`` with a polynomial smooth step
   ``s(τ)``, ``τ = (t − t0)/T``: quintic minimum-jerk ``s = 10τ³ − 15τ⁴ + 6τ⁵`` (order 5,
@@ -10,7 +11,7 @@ are smooth by construction:
 - :class:`RampTerm` ramps a velocity (and yaw rate) from 0 to ``v`` with the same smooth step and
   then keeps it: displacement ``v T S(τ)``, ``S = ∫ s``, and ``v (t − t0 − T/2)`` after the ramp.
 
-A hover is a trajectory without terms; a constant-rate descent is a :class:`RampTerm`.
+A hover is a path without terms; a constant-rate descent is a :class:`RampTerm`.
 The controller needs ``p, ṗ, p̈, p⃛`` and ``ψ, ψ̇`` (the snap and ``ψ̈`` are given as well).
 """
 
@@ -105,8 +106,8 @@ class FlatOutput:
     psi_ddot: float
 
 
-class Trajectory(Protocol):
-    """Anything that gives the reference flat outputs at a time."""
+class ReferencePath(Protocol):
+    """Anything that gives the reference flat outputs at a time (old name ``Trajectory``)."""
 
     def evaluate(self, t_s: float) -> FlatOutput:
         """Reference at ``t_s`` seconds."""
@@ -184,14 +185,16 @@ class RampTerm:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class CompositeTrajectory:
+class CompositePath:
     """Start configuration ``(p0_m, psi0_rad)`` plus the sum of smooth terms.
+
+    Old name ``CompositeTrajectory``.
 
     Examples
     --------
-    >>> traj = CompositeTrajectory(p0_m=np.zeros(3), psi0_rad=0.0, terms=(
+    >>> path = CompositePath(p0_m=np.zeros(3), psi0_rad=0.0, terms=(
     ...     BlendTerm(t0_s=0.0, duration_s=2.0, delta_p_m=np.array([1.0, 0.0, 0.0])),))
-    >>> float(traj.evaluate(1.0).p[0]), float(traj.evaluate(5.0).v[0])
+    >>> float(path.evaluate(1.0).p[0]), float(path.evaluate(5.0).v[0])
     (0.5, 0.0)
     """
 
@@ -200,9 +203,9 @@ class CompositeTrajectory:
     terms: tuple[BlendTerm | RampTerm, ...] = ()
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "p0_m", _vec3(self.p0_m, "CompositeTrajectory.p0_m"))
+        object.__setattr__(self, "p0_m", _vec3(self.p0_m, "CompositePath.p0_m"))
         if not math.isfinite(self.psi0_rad):
-            raise ValueError("CompositeTrajectory.psi0_rad must be finite")
+            raise ValueError("CompositePath.psi0_rad must be finite")
 
     def evaluate(self, t_s: float) -> FlatOutput:
         """Reference position and heading with derivatives at ``t_s`` seconds."""
@@ -237,6 +240,7 @@ class CompositeTrajectory:
         )
 
 
-def hover_trajectory(p_m: FloatArray, psi_rad: float) -> CompositeTrajectory:
-    """Constant reference: hover at ``p_m`` (3,) with heading ``psi_rad``."""
-    return CompositeTrajectory(p0_m=p_m, psi0_rad=psi_rad, terms=())
+def hover_path(p_m: FloatArray, psi_rad: float) -> CompositePath:
+    """Constant reference: hover at ``p_m`` (3,) with heading ``psi_rad`` (old name
+    ``hover_trajectory``)."""
+    return CompositePath(p0_m=p_m, psi0_rad=psi_rad, terms=())

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.errors import ConfigError
-from vislog.sim.trajectory import BlendTerm, CompositeTrajectory, RampTerm
+from vislog.sim.reference_path import BlendTerm, CompositePath, RampTerm
 
 FloatArray = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
@@ -208,10 +208,10 @@ class Scenario:
         """Physics steps per control step."""
         return round(self.physics_hz / self.control_hz)
 
-    def reference(self) -> CompositeTrajectory:
-        """The reference trajectory of the flat outputs: approach blend, hover, smooth descent."""
+    def reference(self) -> CompositePath:
+        """The reference path of the flat outputs: approach blend, hover, smooth descent."""
         p0 = self.start_p_w_b
-        return CompositeTrajectory(
+        return CompositePath(
             p0_m=p0,
             psi0_rad=self.psi0_rad,
             terms=(
