@@ -48,7 +48,7 @@ def test_noise_free_recovery(seed: int, n_points: int) -> None:
 
 
 def test_spurious_solution_matches_closed_form() -> None:
-    # estimators.md §2 step 6: v+/d = s||v/d|| n, n+ = s (v/d)/||v/d||, s = sign(v^T e3).
+    # The closed form of the spurious solution: v+/d = s||v/d|| n, n+ = s (v/d)/||v/d||, s = sign(v^T e3).
     rng = np.random.default_rng(4)
     for _ in range(20):
         sc = None

@@ -111,7 +111,7 @@ def test_hover_trim_balances_forces_and_moments(yaw: float) -> None:
     assert pytest.approx(Q_M / P.l_T_m, rel=0.01) == u.T_T_N
     f, _ = body_wrench(u, P)
     assert np.linalg.norm(f) == pytest.approx(P.weight_N, rel=1e-10)
-    # the team's throwaway model gave T_M = 80.3 N, b1s = 0.0049 rad, a1s = 0.0004 rad
+    # an independent first model of the same parameter set gave T_M = 80.3 N, b1s = 0.0049 rad, a1s = 0.0004 rad
     assert pytest.approx(80.3, abs=0.1) == u.T_M_N
     assert u.b1s_rad == pytest.approx(0.0049, abs=2e-4)
     assert u.a1s_rad == pytest.approx(0.0004, abs=1e-4)

@@ -6,7 +6,7 @@ For associated pairs ``(p̂, R̂)`` and ``(p, R)`` (``R = R_w_b``):
 
 - position: ``e = p̂ − p`` (``w``, NED, m); horizontal ``‖e_xy‖``, vertical ``|e_z|``, 3-D ``‖e‖``;
   also ``100 ‖e‖ / h`` with the height above the pad ``h = −z``;
-- attitude: geodesic angle ``∠(Rᵀ R̂) = arccos((tr(Rᵀ R̂) − 1) / 2)`` (estimators.md §4), and the
+- attitude: geodesic angle ``∠(Rᵀ R̂) = arccos((tr(Rᵀ R̂) − 1) / 2)`` (``docs/report.md``), and the
   ZYX Euler differences ``roll̂ − roll`` … wrapped to ``(−180°, 180°]``;
 - body linear velocity: ``‖v̂ − v‖``, speed ``‖v̂‖ − ‖v‖`` and direction
   ``∠(v, v̂) = arccos(vᵀ v̂ / ‖v‖‖v̂‖)`` (where ``‖v‖ ≥ 0.1 m/s``); angular velocity ``‖ω̂ − ω‖`` (body frame);

@@ -10,8 +10,8 @@ Three experiments, each a table of error statistics over independent random tria
 - :func:`run_discrete`: the discrete (reference-image) pose estimator, linear against refined,
   against the noise level.
 
-Protocol (paper §4; the specifics the paper leaves open follow ``docs/estimators.md`` §4 and are
-fields of :class:`EvalSetup`):
+Protocol (paper §4; ``docs/evaluation.md`` has it in full, with the reasons for the specifics the
+paper leaves open, which are fields of :class:`EvalSetup`):
 
 - 50 points drawn uniformly in normalized coordinates within ``±tan 30°`` (a 60° field of view;
   a 640 × 640 px image with ``f = 554`` px).
@@ -19,8 +19,8 @@ fields of :class:`EvalSetup`):
   points on the fronto-parallel plane ``Z = 250`` (``n = e3``, ``d = 250``).
 - Time unit one frame: speed ``|v| ~ U[10, 20]`` focal lengths/frame (4-8 % of the plane
   distance per frame), rotation rate ``|ω| ~ U[2°, 4°]``/frame (median flow ≈ 40 px/frame in the
-  noise experiment). These are 4× the magnitudes suggested in ``docs/estimators.md`` §4; at
-  those (median flow ≈ 10 px/frame) the 8-point algorithm breaks down at 3 px for every motion,
+  noise experiment). These are 4× the magnitudes first tried (``docs/evaluation.md``, "Choice of
+  motion magnitude"); at those (median flow ≈ 10 px/frame) the 8-point algorithm breaks down at 3 px for every motion,
   translation along the optical axis included (see ``docs/evaluation.md``).
   Exact instantaneous flow of the paper's motion model ``Ẋ = −(ω̂X + v)``; i.i.d. Gaussian
   noise of ``σ_px / f`` on both the image points and the image velocities (per frame).
@@ -33,7 +33,7 @@ Randomness: trial ``i`` draws everything from its own stream
 random numbers). Trials are processed in fixed chunks of :data:`CHUNK` frames through the
 batched estimators, so the results do not depend on the number of worker processes.
 
-Metrics (``docs/estimators.md`` §4), per (case, algorithm), over the trials whose estimate is
+Metrics (``docs/evaluation.md``), per (case, algorithm), over the trials whose estimate is
 usable: translation-direction angle ``∠(v, v̂)`` (deg), relative angular-velocity error
 ``‖ω − ω̂‖/‖ω‖``, their mean, standard deviation and median, and the bias (the error of the mean
 estimate): ``∠(mean v̂/‖v̂‖, v/‖v‖)`` and ``‖mean (ω̂ − ω)/‖ω‖‖``.

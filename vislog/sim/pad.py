@@ -6,7 +6,7 @@ y east/right, z down); every feature lies on the pad surface ``z = 0``.
 Layout (:func:`default_pad`, 36 features with fixed ids):
 
 - ids 0-11: the 12 corners of a helipad "H" 1.5 m tall (along x) and 1.0 m wide (along y),
-  stroke 0.25 m, in the order of ``docs/simulation-vision.md`` (helicopter.md section 4).
+  stroke 0.25 m, in the order listed in ``docs/simulation-vision.md`` (see :func:`h_corners`).
 - ids 12-19: a small centre marker on the cross bar: the X-corners of four 2x2 checkers at
   ``(+-0.06, +-0.06)`` m and four smaller ones at ``(+-0.03, 0)``, ``(0, +-0.03)`` m. They stay
   in view below 0.3 m camera height, where the H corners leave the image, down to about 0.05 m.
@@ -38,7 +38,7 @@ H_X1, H_X2, H_Y1, H_Y2 = 0.75, 0.125, 0.5, 0.25
 
 
 def h_corners() -> FloatArray:
-    """The 12 corners of the "H" in ``w`` (m), ``(12, 3)``, in helicopter.md section 4 order."""
+    """The 12 corners of the "H" in ``w`` (m), ``(12, 3)``, in the order of ``docs/simulation-vision.md``."""
     x1, x2, y1, y2 = H_X1, H_X2, H_Y1, H_Y2
     xy = [
         (x1, -y1), (x1, -y2), (x2, -y2), (x2, y2), (x1, y2), (x1, y1),

@@ -1,8 +1,8 @@
 """Physical parameters of the simulated helicopter (``HelicopterParams``), SI units.
 
-The default set is the Gavrilets X-Cell 60 set recommended in ``docs/simulation.md`` (team notes:
-``helicopter.md`` §2). Every field names its unit in its suffix and states its source and how sure
-the value is:
+The default set is the Gavrilets X-Cell 60 set; ``docs/simulation.md`` §2 lists every value with
+its source. Every field names its unit in its suffix and states its source and how sure the value
+is:
 
 - **[S]** taken from a named source (RobotZoo.jl ``src/helicopter.jl``, citing Gavrilets 2015,
   *Handbook of Unmanned Aerial Vehicles*);

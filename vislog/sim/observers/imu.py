@@ -56,7 +56,8 @@ def attitude_aided_position(
     """Camera position from bearings to known pad points and a known camera attitude.
 
     Solves ``hat(x_i) R_w_c^T (X_i - p_w_c) = 0`` for ``p_w_c`` by linear least squares
-    (helicopter.md section 4): two independent rows per point, three unknowns.
+    (``docs/simulation-vision.md``, observer ``imu``): two independent rows per point, three
+    unknowns.
 
     Parameters
     ----------

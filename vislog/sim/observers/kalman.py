@@ -1,6 +1,6 @@
 """A Kalman filter that fuses the discrete (pose) and differential (velocity) vision estimates.
 
-This is the paper's future work (section 6, and estimators.md section 6.3): instead of feeding
+This is the paper's future work (its section 6): instead of feeding
 single-frame linear estimates to the controller, filter them over time.
 
 Model (per axis of the pad frame ``w``, white-acceleration constant velocity)::
