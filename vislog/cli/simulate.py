@@ -9,11 +9,16 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from vislog.cli._common import echo_err, error_gate, stderr_is_terminal
+
+if TYPE_CHECKING:
+    from vislog.sim.closed_loop import SimResult
+    from vislog.sim.observers import Observer, VisionSetup
+    from vislog.sim.scenario import Scenario
 
 OBSERVERS = ("vision", "truth", "imu", "kalman")
 PADS = ("default", "h")
@@ -118,21 +123,47 @@ def run_simulate(
         The exit code, 0 (a failed landing is a result, not an error). Bad options raise
         :class:`vislog.errors.UsageError`, a bad scenario :class:`vislog.errors.ConfigError`.
     """
-    import numpy as np
-
-    from vislog.errors import ConfigError, UsageError
-    from vislog.io.sim_outputs import (
-        CameraRenderer,
-        reference_png,
-        write_csv_dir,
-        write_sim_mcap,
-        write_video,
-    )
-    from vislog.sim.camera_sim import tracklog_from_frames
-    from vislog.sim.closed_loop import run_closed_loop
-    from vislog.sim.flight_stats import flight_summary, shadow_frames
     from vislog.sim.observers import build_observer
     from vislog.sim.pad import default_pad, h_pattern_pad
+
+    _check_options(
+        out=out, noise_px=noise_px, flow_noise=flow_noise, duration=duration, observer=observer,
+        camera_hz=camera_hz, feature_dropout=feature_dropout, video=video, pad_name=pad_name,
+    )  # fmt: skip
+    scenario, flow = _scenario_with_overrides(
+        scenario_path, seed=seed, noise_px=noise_px, flow_noise=flow_noise, duration=duration,
+        camera_hz=camera_hz,
+    )  # fmt: skip
+    setup = build_observer(
+        observer,
+        scenario,
+        seed=scenario.seed,
+        flow_noise_pxps=flow,
+        feature_dropout_prob=feature_dropout,
+        pad=default_pad() if pad_name == "default" else h_pattern_pad(),
+    )
+    result = _fly(scenario, setup.observer)
+    summary = _write_outputs(
+        result, setup, scenario=scenario, observer=observer, out=out, csv_dir=csv_dir, video=video
+    )
+    echo_err(_verdict(summary, out, csv_dir, video))
+    return 0
+
+
+def _check_options(
+    *,
+    out: str,
+    noise_px: float | None,
+    flow_noise: float | None,
+    duration: float | None,
+    observer: str,
+    camera_hz: float | None,
+    feature_dropout: float,
+    video: Path | None,
+    pad_name: str,
+) -> None:
+    """Raise :class:`vislog.errors.UsageError` for the first bad option (before any work)."""
+    from vislog.errors import UsageError
 
     if observer not in OBSERVERS:
         raise UsageError(f"--observer must be one of {', '.join(OBSERVERS)}, got {observer!r}")
@@ -158,6 +189,19 @@ def run_simulate(
     if out != "-" and Path(out).is_dir():
         raise UsageError(f"-o/--out {out} is a directory; give a file name such as landing.mcap")
 
+
+def _scenario_with_overrides(
+    scenario_path: Path | None,
+    *,
+    seed: int | None,
+    noise_px: float | None,
+    flow_noise: float | None,
+    duration: float | None,
+    camera_hz: float | None,
+) -> tuple[Scenario, float]:
+    """The scenario with the command's overrides, and its image-velocity noise (px/s)."""
+    from vislog.errors import ConfigError
+
     scenario, toml_keys = _scenario(scenario_path)
     overrides: dict[str, Any] = {}
     if seed is not None:
@@ -181,27 +225,46 @@ def run_simulate(
         scenario = dataclasses.replace(scenario, **overrides)
     except ValueError as exc:
         raise ConfigError(f"scenario: {exc}") from None
+    return scenario, flow
 
-    setup = build_observer(
-        observer,
-        scenario,
-        seed=scenario.seed,
-        flow_noise_pxps=flow,
-        feature_dropout_prob=feature_dropout,
-        pad=default_pad() if pad_name == "default" else h_pattern_pad(),
+
+def _fly(scenario: Scenario, observer: Observer) -> SimResult:
+    """Run the closed loop, with a progress bar when stderr is a terminal."""
+    from vislog.sim.closed_loop import run_closed_loop
+
+    if not stderr_is_terminal():
+        return run_closed_loop(scenario, observer)
+    from rich.console import Console
+    from rich.progress import Progress
+
+    with Progress(console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task("simulating", total=1.0)
+        return run_closed_loop(scenario, observer, progress=lambda f: bar.update(task, completed=f))
+
+
+def _write_outputs(
+    result: SimResult,
+    setup: VisionSetup,
+    *,
+    scenario: Scenario,
+    observer: str,
+    out: str,
+    csv_dir: Path | None,
+    video: Path | None,
+) -> dict[str, Any]:
+    """Write the MCAP log (and the CSV folder, the video); return the flight summary."""
+    import numpy as np
+
+    from vislog.errors import UsageError
+    from vislog.io.sim_outputs import (
+        CameraRenderer,
+        reference_png,
+        write_csv_dir,
+        write_sim_mcap,
+        write_video,
     )
-
-    if stderr_is_terminal():
-        from rich.console import Console
-        from rich.progress import Progress
-
-        with Progress(console=Console(stderr=True), transient=True) as bar:
-            task = bar.add_task("simulating", total=1.0)
-            result = run_closed_loop(
-                scenario, setup.observer, progress=lambda f: bar.update(task, completed=f)
-            )
-    else:
-        result = run_closed_loop(scenario, setup.observer)
+    from vislog.sim.camera_sim import tracklog_from_frames
+    from vislog.sim.flight_stats import flight_summary, shadow_frames
 
     if setup.vision is not None:
         tracks = setup.vision.tracks()
@@ -261,8 +324,7 @@ def run_simulate(
         )
         with atomic_output(video.with_name(video.stem + "_reference.png")) as fh:
             fh.write(ref_png)
-    echo_err(_verdict(summary, out, csv_dir, video))
-    return 0
+    return summary
 
 
 def _verdict(summary: dict[str, Any], out: str, csv_dir: Path | None, video: Path | None) -> str:

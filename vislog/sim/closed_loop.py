@@ -41,6 +41,7 @@ from vislog.sim.controller import (
 from vislog.sim.dynamics import _K, _pack, _reorthonormalize_vec, _rk4_vec, hover_state
 from vislog.sim.observers.base import Observer, StateEstimate, predict_estimate
 from vislog.sim.params import HelicopterParams
+from vislog.sim.reference_path import ReferencePath
 from vislog.sim.scenario import Scenario
 from vislog.sim.state import RigidBodyState
 
@@ -224,6 +225,114 @@ def _gear_height_moving(
     return float(np.max((q - p_pad) @ R_pad[:, 2]))
 
 
+class _Recorder:
+    """The arrays of a :class:`SimResult`, filled during the run.
+
+    Camera-rate rows (``n_rec`` at most): time, the 18 state entries ``(p, v, R, ω)``, the used
+    estimate in the same layout, its age and the reference ``(p, ψ)``; control-rate rows
+    (``n_ctl`` at most): time and the four commanded controls.
+    """
+
+    def __init__(self, n_rec: int, n_ctl: int) -> None:
+        self.n_rec = n_rec
+        self.t = np.zeros(n_rec, dtype=np.int64)
+        self.x = np.full((n_rec, 18), np.nan)
+        self.est = np.full((n_rec, 18), np.nan)
+        self.age = np.full(n_rec, np.nan)
+        self.ref = np.full((n_rec, 4), np.nan)
+        self.n_ctl = n_ctl
+        self.ctl_t = np.zeros(n_ctl, dtype=np.int64)
+        self.ctl_u = np.zeros((n_ctl, 4))
+        self.i = 0
+        self.i_ctl = 0
+
+    def control(self, t_ns: int, cmd: tuple[float, float, float, float]) -> None:
+        """Log the controls commanded at ``t_ns``."""
+        if self.i_ctl < self.n_ctl:
+            self.ctl_t[self.i_ctl] = t_ns
+            self.ctl_u[self.i_ctl] = cmd
+            self.i_ctl += 1
+
+    def sample(
+        self,
+        t_ns: int,
+        x: list[float],
+        traj: ReferencePath,
+        used: StateEstimate | None,
+        held_obs_t_ns: int,
+    ) -> None:
+        """Record the state ``x``, the reference and the used estimate at ``t_ns``."""
+        i = self.i
+        if i >= self.n_rec:
+            return
+        self.t[i] = t_ns
+        self.x[i] = x[:18]
+        r = traj.evaluate(t_ns * 1e-9)
+        self.ref[i, :3] = r.p
+        self.ref[i, 3] = r.psi
+        if used is not None:
+            self.est[i, 0:3] = used.p_w_b
+            self.est[i, 3:6] = used.v_w
+            self.est[i, 6:15] = used.R_w_b.ravel()
+            self.est[i, 15:18] = used.omega_b
+            self.age[i] = (t_ns - held_obs_t_ns) * 1e-9
+        self.i = i + 1
+
+    def result(
+        self,
+        *,
+        touchdown: Touchdown | None,
+        outcome: str,
+        n_observations: int,
+        n_dropouts: int,
+        scenario: Scenario,
+        params: HelicopterParams,
+    ) -> SimResult:
+        """The :class:`SimResult` of the rows recorded so far."""
+        R_rec = self.x[: self.i, 6:15].reshape(-1, 3, 3)
+        v_w = self.x[: self.i, 3:6]
+        return SimResult(
+            t_ns=self.t[: self.i].copy(),
+            p_w_b=self.x[: self.i, 0:3].copy(),
+            R_w_b=R_rec.copy(),
+            q_w_b=np.asarray(quat_wxyz_from_matrix(R_rec)),
+            v_w=v_w.copy(),
+            v_b=np.einsum("nji,nj->ni", R_rec, v_w),
+            omega_b=self.x[: self.i, 15:18].copy(),
+            est_p_w_b=self.est[: self.i, 0:3].copy(),
+            est_v_w=self.est[: self.i, 3:6].copy(),
+            est_R_w_b=self.est[: self.i, 6:15].reshape(-1, 3, 3).copy(),
+            est_omega_b=self.est[: self.i, 15:18].copy(),
+            est_age_s=self.age[: self.i].copy(),
+            ref_p_w=self.ref[: self.i, 0:3].copy(),
+            ref_psi_rad=self.ref[: self.i, 3].copy(),
+            u_t_ns=self.ctl_t[: self.i_ctl].copy(),
+            T_M_N=self.ctl_u[: self.i_ctl, 0].copy(),
+            T_T_N=self.ctl_u[: self.i_ctl, 1].copy(),
+            a1s_rad=self.ctl_u[: self.i_ctl, 2].copy(),
+            b1s_rad=self.ctl_u[: self.i_ctl, 3].copy(),
+            touchdown=touchdown,
+            outcome=outcome,
+            n_observations=n_observations,
+            n_dropouts=n_dropouts,
+            scenario=scenario,
+            params=params,
+        )
+
+
+def _timing(
+    scenario: Scenario, observer: Observer
+) -> tuple[int, float, int, float, int, float, float]:
+    """``(dt_ns, dt_s, control_every, physics_hz, n_max, observer_hz, camera_hz)`` of a run."""
+    dt_ns = scenario.physics_dt_ns
+    phys_hz = scenario.physics_hz
+    obs_rate = float(observer.rate_hz)
+    if not obs_rate > 0.0:
+        raise ValueError(f"observer.rate_hz must be > 0, got {obs_rate}")
+    n_max = round(scenario.duration_s * phys_hz)
+    return dt_ns, dt_ns * 1e-9, scenario.control_every, phys_hz, n_max, obs_rate, scenario.camera_hz
+
+
 def run_closed_loop(
     scenario: Scenario,
     observer: Observer,
@@ -263,16 +372,8 @@ def run_closed_loop(
     gear = tuple((float(a), float(b), float(c)) for a, b, c in params.gear_points_b_m)
     pad = scenario.pad_motion
 
-    dt_ns = scenario.physics_dt_ns
-    dt_s = dt_ns * 1e-9
-    every = scenario.control_every
+    dt_ns, dt_s, every, phys_hz, n_max, obs_rate, cam_rate = _timing(scenario, observer)
     control_dt_s = every * dt_s
-    phys_hz = scenario.physics_hz
-    n_max = round(scenario.duration_s * phys_hz)
-    obs_rate = float(observer.rate_hz)
-    if not obs_rate > 0.0:
-        raise ValueError(f"observer.rate_hz must be > 0, got {obs_rate}")
-    cam_rate = scenario.camera_hz
 
     traj = scenario.reference()
     state0, u_trim = hover_state(scenario.start_p_w_b, scenario.psi0_rad, params)
@@ -280,23 +381,8 @@ def run_closed_loop(
     memory = initial_controller_state(u_trim)
     cmd = u_trim.as_tuple()
 
-    n_rec = math.floor(scenario.duration_s * cam_rate) + 2
-    rec_t = np.zeros(n_rec, dtype=np.int64)
-    rec_x = np.full((n_rec, 18), np.nan)
-    rec_est = np.full((n_rec, 18), np.nan)
-    rec_age = np.full(n_rec, np.nan)
-    rec_ref = np.full((n_rec, 4), np.nan)
-    n_ctl = n_max // every + 2
-    ctl_t = np.zeros(n_ctl, dtype=np.int64)
-    ctl_u = np.zeros((n_ctl, 4))
-    i_rec = 0
-    i_ctl = 0
-    obs_k = 0
-    next_obs = 0
-    rec_k = 0
-    next_rec = 0
-    n_obs = 0
-    n_drop = 0
+    rec = _Recorder(math.floor(scenario.duration_s * cam_rate) + 2, n_max // every + 2)
+    obs_k = next_obs = rec_k = next_rec = n_obs = n_drop = 0
     held: StateEstimate | None = None
     used: StateEstimate | None = None
     held_obs_t_ns = 0
@@ -327,38 +413,21 @@ def run_closed_loop(
                     used, ref, memory, control_dt_s, params=design, gains=gains
                 )
                 cmd = u.as_tuple()
-            if i_ctl < n_ctl:
-                ctl_t[i_ctl] = t_ns
-                ctl_u[i_ctl] = cmd
-                i_ctl += 1
+            rec.control(t_ns, cmd)
             if progress is not None and n % progress_every == 0:
                 progress(min(n / n_max, 1.0) if n_max > 0 else 1.0)
         if n == next_rec:
-            if i_rec < n_rec:
-                rec_t[i_rec] = t_ns
-                rec_x[i_rec] = x[:18]
-                r = traj.evaluate(t_ns * 1e-9)
-                rec_ref[i_rec, :3] = r.p
-                rec_ref[i_rec, 3] = r.psi
-                if used is not None:
-                    rec_est[i_rec, 0:3] = used.p_w_b
-                    rec_est[i_rec, 3:6] = used.v_w
-                    rec_est[i_rec, 6:15] = used.R_w_b.ravel()
-                    rec_est[i_rec, 15:18] = used.omega_b
-                    rec_age[i_rec] = (t_ns - held_obs_t_ns) * 1e-9
-                i_rec += 1
+            rec.sample(t_ns, x, traj, used, held_obs_t_ns)
             rec_k += 1
             next_rec = round(rec_k * phys_hz / cam_rate)
         if n >= n_max:
             break
 
         x_new = _rk4_vec(x, cmd, dt_s, k)
-        t_new_s = (n + 1) * dt_s
         if pad is None:
             h_new = _gear_height_static(x_new, gear)
         else:
-            p_pad, R_pad, _ = pad.pose(t_new_s)
-            h_new = _gear_height_moving(x_new, gear, p_pad, R_pad)
+            h_new = _gear_height_moving(x_new, gear, *pad.pose((n + 1) * dt_s)[:2])
         if h_new >= 0.0:
             touchdown = _locate_touchdown(x, cmd, n * dt_s, dt_s, x_new, h_new, k, gear, scenario)
             outcome = "touchdown"
@@ -372,28 +441,7 @@ def run_closed_loop(
     if progress is not None:
         progress(1.0)
 
-    R_rec = rec_x[:i_rec, 6:15].reshape(-1, 3, 3)
-    v_w = rec_x[:i_rec, 3:6]
-    return SimResult(
-        t_ns=rec_t[:i_rec].copy(),
-        p_w_b=rec_x[:i_rec, 0:3].copy(),
-        R_w_b=R_rec.copy(),
-        q_w_b=np.asarray(quat_wxyz_from_matrix(R_rec)),
-        v_w=v_w.copy(),
-        v_b=np.einsum("nji,nj->ni", R_rec, v_w),
-        omega_b=rec_x[:i_rec, 15:18].copy(),
-        est_p_w_b=rec_est[:i_rec, 0:3].copy(),
-        est_v_w=rec_est[:i_rec, 3:6].copy(),
-        est_R_w_b=rec_est[:i_rec, 6:15].reshape(-1, 3, 3).copy(),
-        est_omega_b=rec_est[:i_rec, 15:18].copy(),
-        est_age_s=rec_age[:i_rec].copy(),
-        ref_p_w=rec_ref[:i_rec, 0:3].copy(),
-        ref_psi_rad=rec_ref[:i_rec, 3].copy(),
-        u_t_ns=ctl_t[:i_ctl].copy(),
-        T_M_N=ctl_u[:i_ctl, 0].copy(),
-        T_T_N=ctl_u[:i_ctl, 1].copy(),
-        a1s_rad=ctl_u[:i_ctl, 2].copy(),
-        b1s_rad=ctl_u[:i_ctl, 3].copy(),
+    return rec.result(
         touchdown=touchdown,
         outcome=outcome,
         n_observations=n_obs,
