@@ -17,7 +17,7 @@ import time
 from dataclasses import replace
 
 from vislog.sim import Scenario, TruthObserver, run_closed_loop
-from vislog.sim.vision import build_observer
+from vislog.sim.observers import build_observer
 
 
 def _time(scenario: Scenario, repeat: int, vision: bool) -> tuple[float, float, str]:
