@@ -6,7 +6,7 @@ For associated pairs ``(p̂, R̂)`` and ``(p, R)`` (``R = R_w_b``):
 
 - position: ``e = p̂ − p`` (``w``, NED, m); horizontal ``‖e_xy‖``, vertical ``|e_z|``, 3-D ``‖e‖``;
   also ``100 ‖e‖ / h`` with the height above the pad ``h = −z``;
-- attitude: geodesic angle ``∠(Rᵀ R̂) = arccos((tr(Rᵀ R̂) − 1) / 2)`` (estimators.md §4), and the
+- attitude: geodesic angle ``∠(Rᵀ R̂) = arccos((tr(Rᵀ R̂) − 1) / 2)`` (``docs/report.md``), and the
   ZYX Euler differences ``roll̂ − roll`` … wrapped to ``(−180°, 180°]``;
 - body linear velocity: ``‖v̂ − v‖``, speed ``‖v̂‖ − ‖v‖`` and direction
   ``∠(v, v̂) = arccos(vᵀ v̂ / ‖v‖‖v̂‖)`` (where ``‖v‖ ≥ 0.1 m/s``); angular velocity ``‖ω̂ − ω‖`` (body frame);
@@ -408,7 +408,7 @@ def no_match_message(est: PoseSeries, truth: PoseSeries, assoc: Association) -> 
     )
 
 
-def evaluate(
+def compare_to_truth(
     est: PoseSeries,
     truth: PoseSeries,
     *,
@@ -418,7 +418,10 @@ def evaluate(
     R_b_c: ArrayLike = R_B_C_DOWN,
     p_b_c: ArrayLike = (0.0, 0.0, 0.0),
 ) -> Report:
-    """Associate, compute per-frame errors and summarise them.
+    """Compare an estimate series with the ground truth: associate, per-frame errors, summary.
+
+    The metrics of ``vislog report`` (not the Monte Carlo evaluation of ``vislog evaluate``,
+    :mod:`vislog.evaluation.montecarlo`). Also importable under its old name ``evaluate``.
 
     Truth rows with a non-finite time or pose are dropped first. Raises
     :class:`vislog.errors.InputError` when no estimate frame matches (message from
@@ -496,6 +499,10 @@ def evaluate(
     summary["touchdown"] = touchdown(truth_v, columns, est_m.t_s + assoc.t_offset_s)
     summary["by_height"] = errors_by_height(columns["height_m"], columns)
     return Report(association=assoc, estimate=est_m, truth=tru_m, errors=columns, summary=summary)
+
+
+#: Old name of :func:`compare_to_truth`, kept for existing callers.
+evaluate = compare_to_truth
 
 
 def gate_value(summary: Mapping[str, Any], name: str) -> float:
