@@ -424,13 +424,47 @@ def test_robust_rejects_gross_outliers(flight: Flight) -> None:
     assert np.median(n_in) <= 32  # the 4 displaced features are out
 
 
+def _poisson_quantile(lam: float, p: float) -> int:
+    """Smallest k with P(Poisson(lam) > k) < p."""
+    k, pmf, cdf = 0, math.exp(-lam), math.exp(-lam)
+    while 1.0 - cdf >= p:
+        k += 1
+        pmf *= lam / k
+        cdf += pmf
+    return k
+
+
 def test_robust_on_clean_data_reports_honest_statuses(flight: Flight) -> None:
     est = _run_table([flight.mcap, "--robust"], flight.dir / "est_r.csv")
     _status_consistent(est)
     e = _errors(est, flight.truth)
+    # How many frames must be usable, from the data: the flight has no outliers, so every
+    # frame with at least 4 tracked features (the minimum for a homography, 8 DOF from 2
+    # equations per point) must be estimated; RANSAC may reject none of them.
+    from vislog.io.tracks_csv import read_tracks_csv
+
+    tk = read_tracks_csv(str(flight.tracks))
+    t_ns, n_obs = np.unique(tk.t_ns, return_counts=True)
+    t_truth = np.rint(np.asarray(flight.truth["t_s"], dtype=np.float64) * 1e9).astype(np.int64)
+    enough = np.zeros(t_truth.size, dtype=bool)
+    enough[np.searchsorted(t_truth, t_ns[n_obs >= 4])] = True
+    assert enough.sum() > 0.9 * t_truth.size  # the flight is what it claims (36 features)
+    assert np.array_equal(e.index, np.arange(t_truth.size))  # one row per frame
+    assert int(e.pose_ok.sum()) == int(enough.sum())
+    assert np.array_equal(e.pose_ok, enough) and np.array_equal(e.vel_ok, enough)
     bound = np.sqrt(flight.crlb["pose_lin"])
     # Every frame reported usable is within 5 sigma of its bound.
     assert np.all(e.pos[e.pose_ok] < 5 * bound[e.index][e.pose_ok])
+    # Inliers: with 2 px Gaussian noise per coordinate the transfer error of a clean point is
+    # Rayleigh(σ = 2 px) at most (the fitted homography absorbs part of the noise), so it
+    # exceeds the 8 px default threshold with probability exp(-8²/(2·2²)) = exp(-8). The
+    # number of clean points RANSAC drops is then at most Poisson(λ = n_obs · e⁻⁸): above its
+    # 1e-6 quantile the test fails (about 4 points expected of ~13,000).
+    n_in = np.asarray(est["n_inliers"], dtype=np.int64)[e.pose_ok]
+    n_feat = np.asarray(est["n_features"], dtype=np.int64)[e.pose_ok]
+    assert np.all(n_in <= n_feat)
+    lam = float(n_feat.sum()) * math.exp(-(8.0**2) / (2 * NOISE_PX**2))
+    assert int((n_feat - n_in).sum()) <= _poisson_quantile(lam, 1e-6)
 
 
 def test_sample_data_needs_no_flags_and_matches_its_truth(tmp_path: Path) -> None:
