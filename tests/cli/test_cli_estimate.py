@@ -37,8 +37,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _cli import CliRunner
 from numpy.typing import NDArray
-from typer.testing import CliRunner
 
 from vislog.geometry.frames import R_B_C_DOWN
 from vislog.geometry.so3 import angle_between_rotations, exp_so3, matrix_from_quat_wxyz

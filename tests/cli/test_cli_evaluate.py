@@ -8,7 +8,7 @@ import struct
 from pathlib import Path
 
 import pytest
-from typer.testing import CliRunner
+from _cli import CliRunner
 
 from vislog.cli.main import app
 from vislog.viz.evaluation_plots import DISCRETE_SIZE_IN, DPI, MOTION_SIZE_IN, NOISE_SIZE_IN

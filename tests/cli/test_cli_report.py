@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import typer
-from typer.testing import CliRunner
+from _cli import CliRunner
 
 from vislog.cli.report import register
 from vislog.geometry.so3 import matrix_from_euler_zyx, quat_wxyz_from_matrix

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import typer
-from typer.testing import CliRunner
+from _cli import CliRunner
 
 from vislog.cli.simulate import register
 

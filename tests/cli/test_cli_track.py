@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 import typer
-from typer.testing import CliRunner
+from _cli import CliRunner
 
 from vislog.cli.estimate import register as register_estimate
 from vislog.cli.simulate import register as register_simulate

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _cli import CliRunner
 from _io_fixtures import make_camera, make_reference, make_tracks, make_trajectory
-from typer.testing import CliRunner
 
 from vislog.cli.main import app
 from vislog.io.calibration import load_calibration, write_camera_yaml
