@@ -4,6 +4,11 @@ Noise-free simulated tracks (``--noise-px 0 --flow-noise 0``) are the exact proj
 pad features along the true flight, so they are an independent truth for the video tracks, and
 the estimates from them are the truth of the estimates. The flight starts 7 m above and (2, 1)
 m off the pad (paper Fig. 4): the pad is about 250 px across in the 640x480 frames.
+
+Tolerances: the flight, its rendering (seeded noise) and OpenCV's mp4v encoding are
+deterministic, so each bound is 1.5 x the value measured now (OpenCV 5.1, numpy 2.4, written
+beside it): wide enough for another OpenCV build's rounding, narrow enough that a 50 % loss of
+tracking or estimation accuracy fails. docs/video.md lists the same numbers.
 """
 
 from __future__ import annotations
@@ -97,8 +102,8 @@ def test_video_pixels_match_the_exact_simulated_tracks(
     assert ib.size == v.n_observations  # every video track is a simulated feature in view
     d = np.hypot(sim.u_px[ia] - v.u_px[ib], sim.v_px[ia] - v.v_px[ib])
     # Tracking error at 7 m: mostly the renderer's ~0.45 px texture-pyramid bias (docs/video.md).
-    assert np.median(d) < 0.6
-    assert np.percentile(d, 99) < 0.8
+    assert np.median(d) < 0.65  # measured 0.448 px
+    assert np.percentile(d, 99) < 0.84  # measured 0.563 px
 
 
 def test_estimates_from_video_match_truth(flight: Path, tracked: VideoTrackResult) -> None:
@@ -106,12 +111,13 @@ def test_estimates_from_video_match_truth(flight: Path, tracked: VideoTrackResul
     est = estimate_tracks(tracked.tracks, cam, tracked.reference)
     assert est.pose_ok.all() and est.velocity_ok.all()
     e = _errors(est, _truth(flight))
-    # Documented tolerances at 7 m (docs/video.md): position 5 cm RMS, attitude 0.3 deg RMS,
-    # velocity 0.5 m/s median, angular velocity 0.1 rad/s median.
-    assert np.sqrt(np.mean(e["p"] ** 2)) < 0.05 and e["p"].max() < 0.15
-    assert np.sqrt(np.mean(e["att_deg"] ** 2)) < 0.3 and e["att_deg"].max() < 1.0
-    assert np.median(e["v"]) < 0.5
-    assert np.median(e["w"]) < 0.1
+    # 1.5 x the values measured at 7 m (module docstring; docs/video.md).
+    assert np.sqrt(np.mean(e["p"] ** 2)) < 0.020  # measured 0.0132 m RMS
+    assert e["p"].max() < 0.034  # measured 0.0227 m
+    assert np.sqrt(np.mean(e["att_deg"] ** 2)) < 0.082  # measured 0.0548 deg RMS
+    assert e["att_deg"].max() < 0.17  # measured 0.114 deg
+    assert np.median(e["v"]) < 0.086  # measured 0.0573 m/s (RMS 0.104 m/s)
+    assert np.median(e["w"]) < 0.0106  # measured 0.00707 rad/s (RMS 0.0143 rad/s)
 
 
 def test_estimates_match_those_of_the_simulated_tracks(
@@ -126,7 +132,7 @@ def test_estimates_match_those_of_the_simulated_tracks(
     dp = np.linalg.norm(sim.p_w_b - vid.p_w_b, axis=1)
     da = np.degrees(angle_between_rotations(sim.R_w_b, vid.R_w_b))
     # 0.5 px at 7 m with f = 400 px is about 1 cm sideways; depth from a 250 px pad about 3x that.
-    assert np.sqrt(np.mean(dp**2)) < 0.05
-    assert np.sqrt(np.mean(da**2)) < 0.3
+    assert np.sqrt(np.mean(dp**2)) < 0.020  # measured 0.0132 m RMS (1.5 x, module docstring)
+    assert np.sqrt(np.mean(da**2)) < 0.082  # measured 0.0548 deg RMS
     # The heading (the yaw the pad's symmetry would make ambiguous) is the same throughout.
     np.testing.assert_allclose(vid.euler_zyx[:, 2], sim.euler_zyx[:, 2], atol=np.radians(1.0))

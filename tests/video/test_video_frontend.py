@@ -1,4 +1,9 @@
-"""Video front end against rendered videos with exact truth (projections of the true poses)."""
+"""Video front end against rendered videos with exact truth (projections of the true poses).
+
+Tolerances: the scenes, their rendering (seeded noise) and OpenCV's mp4v encoding are
+deterministic, so each accuracy bound is 1.5 x the value measured now (OpenCV 5.1, numpy 2.4,
+written beside it), or a bound derived from the problem where one is given.
+"""
 
 from __future__ import annotations
 
@@ -56,9 +61,9 @@ def test_tracks_match_the_truth_projection(sweep: tuple[Scene, VideoTrackResult]
     assert err.size > 500
     # mp4v artefacts, blur and 2 grey levels of noise; the renderer's texture pyramid adds a
     # bias of up to about 0.4 px at 3 m (docs/video.md).
-    assert np.median(err) < 0.4
-    assert np.percentile(err, 99) < 0.8
-    assert err.max() < 1.5
+    assert np.median(err) < 0.4  # measured 0.292 px
+    assert np.percentile(err, 99) < 0.8  # measured 0.570 px
+    assert err.max() < 1.19  # measured 0.794 px
 
 
 def test_reference_features_detected_and_ids_consistent(
@@ -100,7 +105,7 @@ def test_out_of_view_frames_are_status_rows_and_the_pad_is_redetected(
     # Tracks after the re-detection are as accurate as before (the right homography, not an
     # aliased one from the pad's repeated markers or its 180-degree symmetry).
     err, frames = _errors(scene, result)
-    assert np.percentile(err[frames > n - 10], 99) < 0.8
+    assert np.percentile(err[frames > n - 10], 99) < 0.19  # measured 0.126 px
 
 
 def test_time_stamps_and_velocities(sweep: tuple[Scene, VideoTrackResult]) -> None:
@@ -124,9 +129,11 @@ def test_time_stamps_and_velocities(sweep: tuple[Scene, VideoTrackResult]) -> No
     diff = np.linalg.norm(meas[good] - truth_v[good], axis=1)
     speed = np.linalg.norm(truth_v[good], axis=1)
     assert speed.max() > 300  # the sweep moves fast (px/s)
-    # Central differences of tracks with ~0.1 px frame-to-frame jitter: a few px/s, plus
-    # one-sided differences at the ends of tracks.
-    assert np.median(diff) < 5.0
+    # Central differences of tracks with ~0.03 px frame-to-frame jitter (docs/video.md): per
+    # axis (u[k+1] - u[k-1]) / (2 dt) has std 0.03 px * sqrt(2) / (2 / 30 s) = 0.64 px/s, so the
+    # error norm of a 2-D Gaussian has median 1.1774 * 0.64 = 0.75 px/s; one-sided differences
+    # at the ends of tracks add a few. Bound: 1.5 x the measured median (0.540 px/s).
+    assert np.median(diff) < 0.81
 
 
 def test_lens_distortion(tmp_path: Path) -> None:
@@ -142,7 +149,7 @@ def test_lens_distortion(tmp_path: Path) -> None:
     result = track_video(scene.video, cam, scene.reference)
     assert (result.status == "ok").all()
     err, _ = _errors(scene, result)
-    assert np.median(err) < 0.4 and err.max() < 1.5
+    assert np.median(err) < 0.08 and err.max() < 1.36  # measured 0.053 px and 0.907 px
     # Features where the lens moves the pixel by more than 5 px are tracked as well: the
     # prediction is distorted, the homography is fit undistorted.
     tr = result.tracks
@@ -150,7 +157,7 @@ def test_lens_distortion(tmp_path: Path) -> None:
     xy = cam.normalized_from_pixel(uv)
     shift = np.linalg.norm(uv - (xy * 400.0 + [319.5, 239.5]), axis=1)
     assert (shift > 5.0).sum() >= 50
-    assert err[shift > 5.0].max() < 1.5
+    assert err[shift > 5.0].max() < 1.36  # measured 0.907 px
 
 
 def test_detect_reference_features_finds_pad_corners(
