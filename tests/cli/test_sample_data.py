@@ -71,9 +71,14 @@ def test_quick_start_command_estimates_the_sample_against_its_truth(tmp_path: Pa
     import pandas as pd
 
     est = pd.read_csv(out)
-    truth = read_log(SAMPLE).truth
-    assert truth is not None
-    assert (est["pose_status"] == "ok").mean() > 0.99
+    log = read_log(SAMPLE)
+    truth, tracks = log.truth, log.tracks
+    assert truth is not None and tracks is not None
+    # Every frame with at least 4 tracked features (a homography's minimum) is estimated.
+    t_ns, n_obs = np.unique(tracks.t_ns[np.isfinite(tracks.u_px)], return_counts=True)
+    est_t_ns = np.rint(est["t_s"].to_numpy() * 1e9).astype(np.int64)
+    ok = est["pose_status"].to_numpy() == "ok"
+    assert np.array_equal(np.sort(est_t_ns[ok]), t_ns[n_obs >= 4])
     t_truth = truth.t_ns * 1e-9
     idx = np.searchsorted(t_truth, est["t_s"].to_numpy())
     idx = np.clip(idx, 0, len(t_truth) - 1)
@@ -81,5 +86,7 @@ def test_quick_start_command_estimates_the_sample_against_its_truth(tmp_path: Pa
     err = est[["x_m", "y_m", "z_m"]].to_numpy() - truth.p_w_b[idx]
     rmse = float(np.sqrt(np.nanmean(np.sum(err**2, axis=1))))
     # 2 px noise, f = 400 px, 36 features seen from 2-7 m: a few cm near the pad, decimetres at
-    # 7 m (the in-loop estimate of the same flight had 0.13 m RMS).
-    assert rmse < 0.2
+    # 7 m. The sample is a fixed file and the estimator deterministic, so the bound is 1.5 x the
+    # RMS measured now (0.132 m): a 50 % loss of accuracy fails. (test_cli_estimate.py holds
+    # the estimator to the Cramér-Rao bound on a flight of its own.)
+    assert rmse < 0.198

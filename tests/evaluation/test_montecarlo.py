@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import csv
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,6 +20,7 @@ from vislog.evaluation.montecarlo import (
     run_noise,
 )
 
+FIGURES = Path(__file__).resolve().parents[2] / "docs" / "figures"
 SMALL = EvalSetup(noise_levels_px=(0.0, 1.0, 3.0))
 
 
@@ -181,14 +184,32 @@ def test_paper_findings_at_3px() -> None:
 
 
 def test_small_motion_breaks_the_eight_point_algorithm() -> None:
-    """``docs/estimators.md`` §3: at ~6 px flow and 3 px noise the lateral 8-point estimate
-    collapses to ~90° (biased toward the optical axis) while the planar one stays near 20°."""
+    """At ~6 px flow and 3 px noise the lateral 8-point estimate collapses to ~90° (biased
+    toward the optical axis) while the planar one stays near 25° (docs/evaluation.md).
+
+    The planar error is checked against an independent Monte Carlo sample, the committed
+    500-trial table ``docs/figures/eval_small_motion.csv`` (root seed 0; it is regenerated from
+    its documented command in ``test_cli_evaluate.py``), with a bound from the sampling noise:
+    two means of n = 500 independent trials each differ by ``N(0, s² (1/n + 1/n))`` with ``s``
+    the per-trial standard deviation (22° in the table), so 4 standard errors, ±5.6°, fail by
+    chance with probability 6e-5 (before: a hand-set band of 10-35°).
+    """
     setup = EvalSetup(speed_range=(2.5, 5.0), rate_range_deg=(0.5, 1.0))
-    mo = run_motion(100, 6, setup=setup).table
+    n = 500
+    mo = run_motion(n, 6, setup=setup).table
     p = _row(mo, translation_axis="x", rotation_axis="y", algorithm="planar")
     e = _row(mo, translation_axis="x", rotation_axis="y", algorithm="eight_point")
+    # Uniformly random directions would give 90° on average; the 8-point estimate is no better.
     assert mo["t_err_deg_mean"][e] > 75.0
-    assert 10.0 < mo["t_err_deg_mean"][p] < 35.0
+    with FIGURES.joinpath("eval_small_motion.csv").open(newline="") as fh:
+        (ref,) = [
+            r for r in csv.DictReader(fh)
+            if (r["translation_axis"], r["rotation_axis"], r["algorithm"]) == ("x", "y", "planar")
+        ]  # fmt: skip
+    assert int(ref["n_trials"]) == n
+    mean0, std0 = float(ref["t_err_deg_mean"]), float(ref["t_err_deg_std"])
+    assert abs(mo["t_err_deg_mean"][p] - mean0) < 4.0 * std0 * np.sqrt(2.0 / n)
+    assert mo["t_err_deg_mean"][p] < 0.5 * mo["t_err_deg_mean"][e]
 
 
 def test_discrete_refinement_helps() -> None:
