@@ -244,7 +244,11 @@ def test_pure_flat_approximation_tracks_with_a_bounded_offset() -> None:
     res = run_closed_loop(Scenario(), TruthObserver(), gains=gains)
     i18 = int(np.searchsorted(res.t_ns, 18_000_000_000))
     err = res.p_w_b[i18] - res.ref_p_w[i18]
-    assert 0.05 < -err[1] < 0.3  # pushed along -y by the tail rotor
+    # Pushed along -y by the tail rotor. The noise-free flight is deterministic: the bands are
+    # the values measured now (0.135 m at 18 s and at touchdown, docs/simulation.md) within
+    # a factor 1.5 either way.
+    assert 0.135 / 1.5 < -err[1] < 0.135 * 1.5
     assert abs(err[2]) < 0.01
-    assert res.touchdown is not None and res.touchdown.horizontal_error_m > 0.05
+    assert res.touchdown is not None
+    assert 0.136 / 1.5 < res.touchdown.horizontal_error_m < 0.136 * 1.5
     assert res.outcome == "touchdown" and res.touchdown.vertical_speed_mps < 0.45
