@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import struct
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -162,28 +163,60 @@ def test_unwritable_output_folder(tmp_path: Path) -> None:
     assert err.count("\n") == 1
 
 
-FIGURES = Path(__file__).resolve().parents[2] / "docs" / "figures"
+REPO = Path(__file__).resolve().parents[2]
+EVALUATION_MD = REPO / "docs" / "evaluation.md"
 
 
-@pytest.mark.parametrize(
-    ("experiment", "extra"),
-    [
-        ("noise", []),
-        ("motion", []),
-        ("discrete", []),
-        ("motion", ["--speed", "2.5", "5", "--rate", "0.5", "1"]),
-    ],
-)
-def test_committed_tables_match_the_documented_commands(
-    tmp_path: Path, experiment: str, extra: list[str]
-) -> None:
-    """docs/evaluation.md's figures come from these commands; the tables must still agree."""
-    prefix = "eval_small_" if extra else "eval_"
-    committed = FIGURES / f"{prefix}{experiment}.csv"
-    if not committed.exists():
-        pytest.skip("committed figures not present")
-    args = [experiment, "-o", str(tmp_path), "--prefix", prefix, "--trials", "500", "--seed", "0"]
-    code, _, err = _invoke(*args, "-j", "1", *extra)
+def _documented_commands() -> list[list[str]]:
+    """The ``vislog evaluate ...`` lines of docs/evaluation.md's "Commands" block, split."""
+    text = EVALUATION_MD.read_text(encoding="utf-8")
+    block = text.split("## Commands", 1)[1].split("```sh", 1)[1].split("```", 1)[0]
+    return [ln.split()[2:] for ln in block.splitlines() if ln.startswith("vislog evaluate ")]
+
+
+def _table_of(cmd: list[str]) -> str:
+    """Repository path of the CSV table a documented command writes."""
+    out, prefix = cmd[cmd.index("-o") + 1], cmd[cmd.index("--prefix") + 1]
+    return f"{out}/{prefix}{cmd[0]}.csv"
+
+
+def _committed_tables() -> set[str]:
+    """Every CSV file in the repository: git's list where this is a clone, else the files."""
+    try:
+        res = subprocess.run(
+            ["git", "-C", str(REPO), "ls-files", "*.csv"],
+            capture_output=True, text=True, check=True, timeout=60,
+        )  # fmt: skip
+        return set(res.stdout.split())
+    except (OSError, subprocess.SubprocessError):
+        return {
+            p.relative_to(REPO).as_posix()
+            for p in REPO.rglob("*.csv")
+            if not any(part.startswith(".") or part == "build" for part in p.parts)
+        }
+
+
+DOCUMENTED = _documented_commands()
+
+
+def test_every_committed_table_has_a_documented_command() -> None:
+    """Each committed table comes from one command in docs/evaluation.md, and each command's
+    table is committed (so the regeneration test below covers all of them)."""
+    tables = [_table_of(c) for c in DOCUMENTED]
+    assert len(DOCUMENTED) == 5 and len(set(tables)) == len(tables)
+    assert set(tables) == _committed_tables()
+
+
+@pytest.mark.parametrize("cmd", DOCUMENTED, ids=[_table_of(c) for c in DOCUMENTED])
+def test_committed_tables_match_the_documented_commands(tmp_path: Path, cmd: list[str]) -> None:
+    """docs/evaluation.md's figures come from these commands; the tables must still agree.
+
+    The command runs as documented, with ``-o`` pointed at a temporary folder and ``-j 1``
+    (the results do not depend on ``--jobs``: ``test_same_seed_same_bytes_and_jobs_independent``)."""
+    committed = REPO / _table_of(cmd)
+    args = list(cmd)
+    args[args.index("-o") + 1] = str(tmp_path)
+    code, _, err = _invoke(*args, "-j", "1")
     assert code == 0, err
     with committed.open(newline="") as fh:
         want = list(csv.reader(fh))
@@ -199,3 +232,8 @@ def test_committed_tables_match_the_documented_commands(
                 assert a == b
                 continue
             assert fa == pytest.approx(fb, rel=1e-6, abs=1e-9, nan_ok=True)
+    # The protocol files agree too (every EvalSetup field, trials, seed, columns).
+    meta_name = committed.with_suffix(".json").name
+    assert json.loads((tmp_path / meta_name).read_text()) == json.loads(
+        committed.with_suffix(".json").read_text()
+    )
