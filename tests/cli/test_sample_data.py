@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _crlb import pose_velocity_crlb
 
 from vislog.io.mcap_log import read_log
 
@@ -74,6 +75,7 @@ def test_quick_start_command_estimates_the_sample_against_its_truth(tmp_path: Pa
     log = read_log(SAMPLE)
     truth, tracks = log.truth, log.tracks
     assert truth is not None and tracks is not None
+    assert log.camera is not None and log.reference is not None
     # Every frame with at least 4 tracked features (a homography's minimum) is estimated.
     t_ns, n_obs = np.unique(tracks.t_ns[np.isfinite(tracks.u_px)], return_counts=True)
     est_t_ns = np.rint(est["t_s"].to_numpy() * 1e9).astype(np.int64)
@@ -84,9 +86,25 @@ def test_quick_start_command_estimates_the_sample_against_its_truth(tmp_path: Pa
     idx = np.clip(idx, 0, len(t_truth) - 1)
     assert np.abs(t_truth[idx] - est["t_s"].to_numpy()).max() < 1e-6
     err = est[["x_m", "y_m", "z_m"]].to_numpy() - truth.p_w_b[idx]
-    rmse = float(np.sqrt(np.nanmean(np.sum(err**2, axis=1))))
-    # 2 px noise, f = 400 px, 36 features seen from 2-7 m: a few cm near the pad, decimetres at
-    # 7 m. The sample is a fixed file and the estimator deterministic, so the bound is 1.5 x the
-    # RMS measured now (0.132 m): a 50 % loss of accuracy fails. (test_cli_estimate.py holds
-    # the estimator to the Cramér-Rao bound on a flight of its own.)
-    assert rmse < 0.198
+    e2 = np.sum(err**2, axis=1)[ok]
+    # The bound from the problem: the per-frame Cramér-Rao bound of the position given the
+    # log's own noise model (its metadata: 2 px Gaussian pixel noise) and the true poses and
+    # pad points (tests/_crlb.py). The default (refined, maximum-likelihood) estimator attains
+    # it: RMS error in [0.8, 1.25] x the bound's RMS and normalized squared error of mean ~1,
+    # as in test_cli_estimate.py; 681 frames make the sample RMS stable to a few per cent.
+    sim = log.metadata["simulation"]
+    crlb = pose_velocity_crlb(
+        tracks, log.camera, log.reference,
+        {
+            "t_s": truth.t_ns * 1e-9,
+            **{k: truth.p_w_b[:, j] for j, k in enumerate(("x_m", "y_m", "z_m"))},
+            **{k: truth.q_w_b[:, j] for j, k in enumerate(("qw", "qx", "qy", "qz"))},
+        },
+        noise_px=float(sim["noise_px"]), flow_noise_pxps=float(sim["flow_noise_pxps"]),
+    )["pose_lin"][idx[ok]]  # fmt: skip
+    bound = float(np.sqrt(crlb.mean()))
+    rmse = float(np.sqrt(e2.mean()))
+    assert 0.8 * bound < rmse < 1.25 * bound  # measured: 0.132 m against 0.135 m
+    assert 0.7 < float(np.mean(e2 / crlb)) < 1.4
+    # The worst frame: P(chi²(1) > 4.5²) ~ 7e-6 per frame, ~0.5 % over 681 frames.
+    assert np.all(np.sqrt(e2 / crlb) < 4.5)
