@@ -55,9 +55,13 @@ def test_pure_vision_lands_at_each_noise_level(noise_px: float) -> None:
         assert errs["position_rms_m"] < 1e-4
         assert errs["velocity_rms_mps"] < 1e-3
     else:
-        # Centimetre-level on average; the error is dominated by the first seconds at 7 m.
-        assert errs["position_rms_m"] < 0.12 * noise_px
-        assert errs["attitude_rms_deg"] < 1.5 * noise_px
+        # Centimetre-level on average; the error is dominated by the first seconds at 7 m. It
+        # is linear in the pixel noise (small-noise regime); the seeded flights are
+        # deterministic, so the bounds are 1.5 x the values measured now: position 0.0668 m
+        # and 0.132 m RMS, attitude 0.844 and 1.70 deg RMS at 1 and 2 px. (The 2 px flight is
+        # sample_data/landing.mcap, held to its Cramér-Rao bound in test_sample_data.py.)
+        assert errs["position_rms_m"] < 0.099 * noise_px
+        assert errs["attitude_rms_deg"] < 1.26 * noise_px
 
 
 @pytest.mark.slow
