@@ -449,12 +449,15 @@ def test_sample_data_needs_no_flags_and_matches_its_truth(tmp_path: Path) -> Non
         truth[k] = log.truth.omega_b[:, j]
     e = _errors(est, truth)
     _status_consistent(est)
-    assert e.pose_ok.mean() > 0.9
+    # Every frame of the sample sees at least 4 features (test_sample_data.py checks that
+    # each such frame is estimated and holds the errors to their Cramér-Rao bound).
+    assert e.pose_ok.all()
     # A landing log from the simulator at <= 2 px noise, descending below 7 m: position error
-    # scales with height (see the module docstring); 5 % of the height bounds the RMS.
+    # scales with height (see the module docstring). The sample is a fixed file: bounds at
+    # 1.5 x the values measured now, 3.07 % of the height and 1.70 deg RMS.
     z = -np.asarray(truth["z_m"], dtype=float)[e.index][e.pose_ok]
-    assert _rms(e.pos[e.pose_ok] / z) < 0.05
-    assert math.degrees(_rms(e.att[e.pose_ok])) < 4.0
+    assert _rms(e.pos[e.pose_ok] / z) < 0.046
+    assert math.degrees(_rms(e.att[e.pose_ok])) < 2.55
 
 
 # --------------------------------------------------------------------------------------------
