@@ -37,11 +37,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _cli import CliRunner
+from _crlb import pose_velocity_crlb
 from numpy.typing import NDArray
-from typer.testing import CliRunner
 
-from vislog.geometry.frames import R_B_C_DOWN
-from vislog.geometry.so3 import angle_between_rotations, exp_so3, matrix_from_quat_wxyz
+from vislog.geometry.so3 import angle_between_rotations, matrix_from_quat_wxyz
 
 FloatArray = NDArray[np.float64]
 
@@ -114,59 +114,15 @@ def _xyz(t: Mapping[str, NDArray[np.generic]], keys: tuple[str, str, str]) -> Fl
 def _crlb(
     tracks_csv: Path, calib: Path, reference: Path, truth: Mapping[str, NDArray[np.generic]]
 ) -> dict[str, FloatArray]:
-    """Per-frame Cramér-Rao bounds (traces, m², rad², (m/s)², (rad/s)²) of pose and velocity.
-
-    Pad points: the reference features back-projected onto the pad plane from the reference
-    pose (``p_w_c0 = (0, 0, -d0)``, ``R_w_c0 = R_b_c``, pinhole camera without distortion).
-    Pose Jacobian by central differences of the projection w.r.t. ``p_w_b`` and a right
-    rotation increment ``R_w_b exp(δθ)``; velocity Jacobian w.r.t. ``(v_b, ω_b)`` (the image
-    velocity is linear in them).
-    """
+    """Per-frame Cramér-Rao bounds of pose and velocity (:func:`_crlb.pose_velocity_crlb`)."""
     from vislog.io.calibration import load_calibration
     from vislog.io.reference import load_reference
     from vislog.io.tracks_csv import read_tracks_csv
 
-    cam = load_calibration(calib)
-    ref = load_reference(reference)
-    tk = read_tracks_csv(str(tracks_csv))
-    assert np.allclose(cam.D, 0.0)
-    K = cam.K
-    d0 = ref.distance_m
-    x0 = np.c_[ref.uv_px, np.ones(len(ref.uv_px))] @ np.linalg.inv(K).T
-    X_w = (d0 * x0) @ R_B_C_DOWN.T + np.array([0.0, 0.0, -d0])
-    assert np.allclose(X_w[:, 2], 0.0, atol=1e-9)
-    P = _xyz(truth, ("x_m", "y_m", "z_m"))
-    R = matrix_from_quat_wxyz(np.stack([truth[k] for k in ("qw", "qx", "qy", "qz")], 1))
-    t_ns = np.rint(np.asarray(truth["t_s"], dtype=np.float64) * 1e9).astype(np.int64)
-    F, N = P.shape[0], X_w.shape[0]
-
-    def pix(Pb: FloatArray, Rb: FloatArray) -> FloatArray:
-        Rc = Rb @ R_B_C_DOWN
-        Xc = np.einsum("fji,nj->fni", Rc, X_w) - np.einsum("fji,fj->fi", Rc, Pb)[:, None]
-        return K[0, 0] * Xc[..., :2] / Xc[..., 2:3]
-
-    h = 1e-6
-    Jp = np.empty((F, N, 2, 6))
-    Jv = np.empty((F, N, 2, 6))
-    for k in range(6):
-        d = np.zeros(6)
-        d[k] = h
-        Rp, Rm = R @ exp_so3(d[3:]), R @ exp_so3(-d[3:])
-        Jp[..., k] = (pix(P + d[:3], Rp) - pix(P - d[:3], Rm)) / (2 * h)
-        dv = np.einsum("fij,j->fi", R, d[:3])  # body-frame velocity, dt = 1
-        Jv[..., k] = (pix(P + dv, Rp) - pix(P - dv, Rm)) / (2 * h)
-    obs = np.zeros((F, N), dtype=bool)
-    row = np.searchsorted(t_ns, tk.t_ns)
-    col = np.searchsorted(ref.feature_ids, tk.feature_id)
-    assert np.array_equal(t_ns[row], tk.t_ns)
-    obs[row, col] = True
-    out: dict[str, FloatArray] = {}
-    for name, J, sigma in (("pose", Jp, NOISE_PX), ("vel", Jv, FLOW_NOISE_PXPS)):
-        Jm = (J * obs[..., None, None]).reshape(F, 2 * N, 6)
-        C = sigma**2 * np.linalg.inv(np.einsum("fki,fkj->fij", Jm, Jm))
-        out[name + "_lin"] = np.trace(C[:, :3, :3], axis1=1, axis2=2)
-        out[name + "_rot"] = np.trace(C[:, 3:, 3:], axis1=1, axis2=2)
-    return out
+    return pose_velocity_crlb(
+        read_tracks_csv(str(tracks_csv)), load_calibration(calib), load_reference(reference),
+        truth, noise_px=NOISE_PX, flow_noise_pxps=FLOW_NOISE_PXPS,
+    )  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -424,13 +380,47 @@ def test_robust_rejects_gross_outliers(flight: Flight) -> None:
     assert np.median(n_in) <= 32  # the 4 displaced features are out
 
 
+def _poisson_quantile(lam: float, p: float) -> int:
+    """Smallest k with P(Poisson(lam) > k) < p."""
+    k, pmf, cdf = 0, math.exp(-lam), math.exp(-lam)
+    while 1.0 - cdf >= p:
+        k += 1
+        pmf *= lam / k
+        cdf += pmf
+    return k
+
+
 def test_robust_on_clean_data_reports_honest_statuses(flight: Flight) -> None:
     est = _run_table([flight.mcap, "--robust"], flight.dir / "est_r.csv")
     _status_consistent(est)
     e = _errors(est, flight.truth)
+    # How many frames must be usable, from the data: the flight has no outliers, so every
+    # frame with at least 4 tracked features (the minimum for a homography, 8 DOF from 2
+    # equations per point) must be estimated; RANSAC may reject none of them.
+    from vislog.io.tracks_csv import read_tracks_csv
+
+    tk = read_tracks_csv(str(flight.tracks))
+    t_ns, n_obs = np.unique(tk.t_ns, return_counts=True)
+    t_truth = np.rint(np.asarray(flight.truth["t_s"], dtype=np.float64) * 1e9).astype(np.int64)
+    enough = np.zeros(t_truth.size, dtype=bool)
+    enough[np.searchsorted(t_truth, t_ns[n_obs >= 4])] = True
+    assert enough.sum() > 0.9 * t_truth.size  # the flight is what it claims (36 features)
+    assert np.array_equal(e.index, np.arange(t_truth.size))  # one row per frame
+    assert int(e.pose_ok.sum()) == int(enough.sum())
+    assert np.array_equal(e.pose_ok, enough) and np.array_equal(e.vel_ok, enough)
     bound = np.sqrt(flight.crlb["pose_lin"])
     # Every frame reported usable is within 5 sigma of its bound.
     assert np.all(e.pos[e.pose_ok] < 5 * bound[e.index][e.pose_ok])
+    # Inliers: with 2 px Gaussian noise per coordinate the transfer error of a clean point is
+    # Rayleigh(σ = 2 px) at most (the fitted homography absorbs part of the noise), so it
+    # exceeds the 8 px default threshold with probability exp(-8²/(2·2²)) = exp(-8). The
+    # number of clean points RANSAC drops is then at most Poisson(λ = n_obs · e⁻⁸): above its
+    # 1e-6 quantile the test fails (about 4 points expected of ~13,000).
+    n_in = np.asarray(est["n_inliers"], dtype=np.int64)[e.pose_ok]
+    n_feat = np.asarray(est["n_features"], dtype=np.int64)[e.pose_ok]
+    assert np.all(n_in <= n_feat)
+    lam = float(n_feat.sum()) * math.exp(-(8.0**2) / (2 * NOISE_PX**2))
+    assert int((n_feat - n_in).sum()) <= _poisson_quantile(lam, 1e-6)
 
 
 def test_sample_data_needs_no_flags_and_matches_its_truth(tmp_path: Path) -> None:
@@ -459,12 +449,15 @@ def test_sample_data_needs_no_flags_and_matches_its_truth(tmp_path: Path) -> Non
         truth[k] = log.truth.omega_b[:, j]
     e = _errors(est, truth)
     _status_consistent(est)
-    assert e.pose_ok.mean() > 0.9
+    # Every frame of the sample sees at least 4 features (test_sample_data.py checks that
+    # each such frame is estimated and holds the errors to their Cramér-Rao bound).
+    assert e.pose_ok.all()
     # A landing log from the simulator at <= 2 px noise, descending below 7 m: position error
-    # scales with height (see the module docstring); 5 % of the height bounds the RMS.
+    # scales with height (see the module docstring). The sample is a fixed file: bounds at
+    # 1.5 x the values measured now, 3.07 % of the height and 1.70 deg RMS.
     z = -np.asarray(truth["z_m"], dtype=float)[e.index][e.pose_ok]
-    assert _rms(e.pos[e.pose_ok] / z) < 0.05
-    assert math.degrees(_rms(e.att[e.pose_ok])) < 4.0
+    assert _rms(e.pos[e.pose_ok] / z) < 0.046
+    assert math.degrees(_rms(e.att[e.pose_ok])) < 2.55
 
 
 # --------------------------------------------------------------------------------------------
