@@ -86,8 +86,9 @@ class Source:
     def _cut(self, where: str, err: Exception) -> None:
         if not self.truncated:
             self.truncated = True
+            why = f"{type(err).__name__}: {err}" if str(err) else type(err).__name__
             self.notes.append(
-                f"{where} is truncated or corrupt ({type(err).__name__}: {err}); "
+                f"{where} is truncated or corrupt ({why}); "
                 "read every complete message before the damage"
             )
 
@@ -171,7 +172,7 @@ class McapSource(Source):
         self.files = files
         self._schemas: dict[str, tuple[str, str, bytes]] = {}  # topic -> schema
         self._decoders: dict[str, Callable[[bytes], Any]] = {}
-        self._linear: set[Path] = set()  # files whose summary is unusable
+        self._summaries: dict[Path, Any] = {}  # files with a usable summary and chunk index
         counts: dict[str, int] = {}
         enc: dict[str, str] = {}
         for f in files:
@@ -188,7 +189,8 @@ class McapSource(Source):
                 summary = SeekingReader(fh).get_summary()
             except (McapError, ValueError, OSError, struct.error):
                 summary = None
-            if summary is not None and summary.statistics is not None:
+            if summary is not None and summary.statistics is not None and summary.chunk_indexes:
+                self._summaries[f] = summary
                 for ch in summary.channels.values():
                     sc = summary.schemas.get(ch.schema_id)
                     self._add_channel(ch.topic, ch.message_encoding, sc, enc)
@@ -199,7 +201,6 @@ class McapSource(Source):
                     self._span(st.message_start_time)
                     self._span(st.message_end_time)
                 return
-        self._linear.add(f)
         for sc, ch, msg in self._linear_messages(f, None):
             self._add_channel(ch.topic, ch.message_encoding, sc, enc)
             counts[ch.topic] = counts.get(ch.topic, 0) + 1
@@ -219,7 +220,7 @@ class McapSource(Source):
         from mcap.reader import NonSeekingReader
 
         with f.open("rb") as fh:
-            reader = NonSeekingReader(fh)
+            reader = NonSeekingReader(fh, validate_crcs=True)
             try:
                 # NonSeekingReader's log-time ordering sorts the whole file in memory: off.
                 yield from reader.iter_messages(
@@ -229,22 +230,40 @@ class McapSource(Source):
                 self._cut(str(f), err)
 
     def iter_raw(self, topics: set[str]) -> Iterator[tuple[str, int, bytes]]:
-        from mcap.reader import SeekingReader
-
         for f in self.files:
-            if f in self._linear:
+            summary = self._summaries.get(f)
+            if summary is None:
                 for _sc, ch, msg in self._linear_messages(f, topics):
                     yield ch.topic, int(msg.log_time), msg.data
-                continue
-            with f.open("rb") as fh:
-                try:
-                    it = SeekingReader(fh).iter_messages(
-                        topics=sorted(topics), log_time_order=False
-                    )
-                    for _sc, ch, msg in it:
-                        yield ch.topic, int(msg.log_time), msg.data
-                except Exception as err:  # McapError, or a damaged chunk's zstd/lz4/struct error
-                    self._cut(str(f), err)
+            else:
+                yield from self._chunked_messages(f, summary, topics)
+
+    def _chunked_messages(
+        self, f: Path, summary: Any, topics: set[str]
+    ) -> Iterator[tuple[str, int, bytes]]:
+        """Messages of ``topics`` chunk by chunk in file order, skipping chunks without them.
+
+        (``SeekingReader.iter_messages(log_time_order=False)`` unpacks every chunk before it
+        yields the first message, and its log-time order is not needed: stamps order frames.)
+        """
+        from mcap.data_stream import ReadDataStream
+        from mcap.records import Chunk, Message
+        from mcap.stream_reader import breakup_chunk
+
+        ids = {cid for cid, ch in summary.channels.items() if ch.topic in topics}
+        chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+        with f.open("rb") as fh:
+            try:
+                for ci in chunks:
+                    if ci.message_index_offsets and not ids & ci.message_index_offsets.keys():
+                        continue
+                    fh.seek(ci.chunk_start_offset + 1 + 8)  # past the opcode and length
+                    chunk = Chunk.read(ReadDataStream(fh))
+                    for rec in breakup_chunk(chunk, validate_crc=True):
+                        if isinstance(rec, Message) and rec.channel_id in ids:
+                            yield summary.channels[rec.channel_id].topic, rec.log_time, rec.data
+            except Exception as err:  # McapError, or a damaged chunk's zstd/lz4/struct error
+                self._cut(str(f), err)
 
     def decode(self, topic: str, raw: bytes) -> Any:
         dec = self._decoders.get(topic)
@@ -372,7 +391,15 @@ def open_source(path: str | Path) -> Source:
     if head.startswith(MCAP_MAGIC):
         return McapSource(p, [p], kind="mcap")
     if head.startswith(ROS1_MAGIC):
-        return RosbagsSource(p, kind="ros1")
+        try:
+            return RosbagsSource(p, kind="ros1")
+        except InputError:
+            from vislog.io.recording._ros1 import Ros1LinearSource
+
+            linear = Ros1LinearSource(p)  # a bag cut short has no index at its end
+            if not linear.topics:
+                raise
+            return linear
     if head.startswith(SQLITE_MAGIC):
         return RosbagsSource(p, kind="rosbag2 (sqlite3)")
     raise InputError(
