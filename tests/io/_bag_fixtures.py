@@ -177,10 +177,12 @@ def write_rosbag2(
     storage: str = "mcap",
     compress: bool = True,
     split_at: list[int] | None = None,
+    file_compression: bool = False,
 ) -> Path:
     """A rosbag2 directory written by ``rosbags`` (``storage`` ``"mcap"`` or ``"sqlite3"``).
 
     ``compress``: zstd chunk compression (MCAP storage only; rosbags' storage mode).
+    ``file_compression``: whole-file zstd (``--compression-mode file``: ``.mcap.zstd`` files).
     ``split_at``: message indices where a new split file starts; the parts are written as
     separate bags and joined under one ``metadata.yaml`` listing every file, as
     ``ros2 bag record --max-bag-size`` lays them out (``<name>_0.mcap``, ``<name>_1.mcap``...).
@@ -191,7 +193,7 @@ def write_rosbag2(
     parts = [msgs[a:b] for a, b in itertools.pairwise(bounds)]
     path = Path(path)
     metas = []
-    ext = ".mcap" if storage == "mcap" else ".db3"
+    ext = (".mcap" if storage == "mcap" else ".db3") + (".zstd" if file_compression else "")
     tmp_root = path.parent / f".{path.name}.parts"
     shutil.rmtree(tmp_root, ignore_errors=True)
     tmp_root.mkdir(parents=True)
@@ -201,7 +203,9 @@ def write_rosbag2(
         d = tmp_root / f"{path.name}_{i}"
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
         w = Writer(d, version=9, storage_plugin=plugin)
-        if compress and storage == "mcap":
+        if file_compression:
+            w.set_compression(CompressionMode.FILE, CompressionFormat.ZSTD)
+        elif compress and storage == "mcap":
             w.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         with w:
             conns = {t: w.add_connection(t, typ, typestore=ts) for t, typ in topics.items()}

@@ -87,6 +87,32 @@ def test_zstd_chunks_and_split_files(tmp_path: Path) -> None:
     assert [bytes(g.data) for g in got] == [m.fields["data"] for m in _by_stamp(imgs)]
 
 
+def test_whole_file_zstd_compression(tmp_path: Path) -> None:
+    imgs = image_stream("/cam/image_raw/compressed", 6, shuffle_log=True, seed=2)
+    path = write_rosbag2(tmp_path / "bag", imgs, file_compression=True, split_at=[3])
+    assert len(list(path.glob("*.mcap.zstd"))) == 2
+    with open_recording(path) as rec:
+        got = list(rec.iter_images())
+    assert [bytes(g.data) for g in got] == [m.fields["data"] for m in _by_stamp(imgs)]
+
+
+@pytest.mark.parametrize("writer", KINDS)
+def test_memory_is_flat_in_the_bag_length(tmp_path: Path, writer: str) -> None:
+    # 300 images of 50 kB (15 MB): the stream holds about one chunk (1 MiB) at a time.
+    import tracemalloc
+
+    path = WRITERS[writer](tmp_path, image_stream("/cam/image_raw/compressed", 300, size=50_000))
+    tracemalloc.start()
+    try:
+        with open_recording(path) as rec:
+            n = sum(len(m.data) for m in rec.iter_images())
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert n == 300 * 50_000
+    assert peak < 7_000_000
+
+
 def test_sqlite3_split_files(tmp_path: Path) -> None:
     imgs = image_stream("/cam/image_raw/compressed", 12)
     path = write_rosbag2(tmp_path / "bag", imgs, storage="sqlite3", split_at=[6])

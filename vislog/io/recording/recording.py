@@ -352,6 +352,12 @@ class Recording:
                 f"{topic}: {moved} image messages out of stamp order in the file (up to {depth} "
                 "places); reordered by header.stamp"
             )
+        dup = n - np.unique(stamps).size
+        if dup:
+            self.notes.append(
+                f"{topic}: {dup} image messages repeat the header.stamp of another (an unset "
+                "stamp is 0); they keep their file order"
+            )
         heap: list[tuple[int, ImageMessage]] = []
         for i, (_t, log_time, raw) in enumerate(self._src.iter_raw({topic})):
             if i >= n:  # cannot happen: the second pass reads what the first read
