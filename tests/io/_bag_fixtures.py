@@ -513,3 +513,104 @@ def camera_info(
             "D": D,
         },
     )
+
+
+# --------------------------------------------------------------------------------------------
+# A flight, for integration tests
+
+
+def _enu_flu(p_ned: Any, q_wxyz_ned: Any) -> tuple[list[float], list[float]]:
+    """NED/FRD pose -> ENU/FLU (REP-103): ``p_enu = (y, x, -z)``, ``R = M R_ned_frd F``."""
+    M = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    F = np.diag([1.0, -1.0, -1.0])
+    w, x, y, z = np.asarray(q_wxyz_ned, dtype=np.float64) / np.linalg.norm(q_wxyz_ned)
+    R = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    Re = M @ R @ F
+    # Shepperd's method on the largest diagonal term, so any rotation converts.
+    tr = np.trace(Re)
+    i = int(np.argmax([tr, Re[0, 0], Re[1, 1], Re[2, 2]]))
+    if i == 0:
+        s = 2 * np.sqrt(1 + tr)
+        q = [s / 4, (Re[2, 1] - Re[1, 2]) / s, (Re[0, 2] - Re[2, 0]) / s, (Re[1, 0] - Re[0, 1]) / s]
+    else:
+        a, b, c = (i - 1, i % 3, (i + 1) % 3)
+        s = 2 * np.sqrt(1 + Re[a, a] - Re[b, b] - Re[c, c])
+        q = [0.0, 0.0, 0.0, 0.0]
+        q[0] = (Re[c, b] - Re[b, c]) / s
+        q[1 + a] = s / 4
+        q[1 + b] = (Re[a, b] + Re[b, a]) / s
+        q[1 + c] = (Re[a, c] + Re[c, a]) / s
+    return list(M @ np.asarray(p_ned, dtype=np.float64)), [float(v) for v in q]
+
+
+def flight_messages(
+    images: list[tuple[int, bytes]],
+    *,
+    camera: Any = None,
+    truth: Any = None,
+    image_topic: str = "/camera/image_raw/compressed",
+    image_format: str = "jpeg",
+    truth_kind: str = "pose",
+    truth_topic: str = "/mocap/pose",
+    log_delay_ns: int = 3_000_000,
+) -> list[Msg]:
+    """Messages of a recorded flight, in the order a recorder would write them.
+
+    Parameters
+    ----------
+    images : list of (stamp_ns, encoded bytes)
+        The camera's frames (e.g. JPEGs of a rendered flight).
+    camera : vislog.geometry.camera.CameraModel, optional
+        Written once as CameraInfo / CameraCalibration on ``<ns>/camera_info`` beside the
+        image topic (ROS naming), with its model name and coefficients.
+    truth : vislog.data.Trajectory, optional
+        In the pad frame (NED/FRD); written in ENU/FLU (REP-103) with frame ``map`` as
+        ``truth_kind`` (``pose``, ``odometry`` with the twist in FLU, or ``tf`` with child
+        ``base_link``).
+    log_delay_ns : int
+        Recorder receive time = stamp + this delay (a different clock from the stamps).
+    """
+    msgs: list[Msg] = []
+    for stamp, data in images:
+        f = {
+            "stamp_ns": int(stamp),
+            "frame_id": "camera_optical",
+            "format": image_format,
+            "data": data,
+        }
+        msgs.append(Msg(image_topic, "compressed", int(stamp) + log_delay_ns, f))
+    if camera is not None:
+        base = image_topic.removesuffix("/compressed")
+        ns = base.rsplit("/", 1)[0]
+        t0 = int(images[0][0]) if images else 0
+        cam = {
+            "stamp_ns": t0,
+            "frame_id": "camera_optical",
+            "width": int(camera.width),
+            "height": int(camera.height),
+            "model": camera.model if camera.model != "none" else "plumb_bob",
+            "K": [float(v) for v in np.asarray(camera.K).ravel()],
+            "D": [float(v) for v in camera.D] if camera.model != "none" else [0.0] * 5,
+        }
+        msgs.append(Msg(f"{ns}/camera_info", "camera_info", t0 + log_delay_ns - 1, cam))
+    if truth is not None:
+        for k in range(len(truth)):
+            st = int(truth.t_ns[k])
+            p, q = _enu_flu(truth.p_w_b[k], truth.q_w_b[k])
+            if truth_kind == "tf":
+                f = {"transforms": [(st, "map", "base_link", p, q)]}
+            else:
+                f = {"stamp_ns": st, "frame_id": "map", "p": p, "q_wxyz": q}
+            if truth_kind == "odometry":
+                F = np.array([1.0, -1.0, -1.0])
+                v = truth.v_b[k] if truth.v_b is not None else np.zeros(3)
+                w = truth.omega_b[k] if truth.omega_b is not None else np.zeros(3)
+                f |= {"child_frame_id": "base_link", "v": list(v * F), "w": list(w * F)}
+            msgs.append(Msg(truth_topic, truth_kind, st + log_delay_ns + 1, f))
+    return sorted(msgs, key=lambda m: m.log_time_ns)
