@@ -239,13 +239,19 @@ def write_rosbag2(
     return path
 
 
-def write_rosbag1(path: Path, msgs: list[Msg]) -> Path:
-    """A ROS 1 ``.bag`` written by ``rosbags.rosbag1.Writer`` (CameraInfo with ``K``/``D``)."""
+def write_rosbag1(path: Path, msgs: list[Msg], *, compression: str = "none") -> Path:
+    """A ROS 1 ``.bag`` written by ``rosbags.rosbag1.Writer`` (CameraInfo with ``K``/``D``).
+
+    ``compression``: chunk compression, ``"none"``, ``"bz2"`` or ``"lz4"``.
+    """
     from rosbags.rosbag1 import Writer
 
     ts = _ros1_store()
     topics = {m.topic: KINDS[m.kind][0] for m in msgs}
-    with Writer(Path(path)) as w:
+    w = Writer(Path(path))
+    if compression != "none":
+        w.set_compression(Writer.CompressionFormat[compression.upper()])
+    with w:
         conns = {t: w.add_connection(t, typ, typestore=ts) for t, typ in topics.items()}
         for m in msgs:
             raw = ts.serialize_ros1(_ros_msg(ts, m.kind, m.fields, True), topics[m.topic])

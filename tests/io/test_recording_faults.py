@@ -90,6 +90,18 @@ def test_truncated_ros1_bag_is_read_linearly(tmp_path: Path) -> None:
     assert cut.find(imgs[k].fields["data"]) == -1
 
 
+@pytest.mark.parametrize("compression", ["bz2", "lz4"])
+def test_truncated_compressed_ros1_bag(tmp_path: Path, compression: str) -> None:
+    imgs = image_stream("/cam/image_raw/compressed", N, size=100_000, seed=8)
+    bag = write_rosbag1(tmp_path / "rec.bag", imgs, compression=compression)
+    bag.write_bytes(bag.read_bytes()[: int(bag.stat().st_size * 0.6)])
+    with open_recording(bag) as rec:
+        got = list(rec.iter_images())
+        assert rec.truncated
+    assert 0 < len(got) < N
+    assert [bytes(g.data) for g in got] == [m.fields["data"] for m in imgs[: len(got)]]
+
+
 def test_intact_ros1_bag_is_not_flagged(tmp_path: Path) -> None:
     bag = write_rosbag1(tmp_path / "rec.bag", image_stream("/cam/image_raw/compressed", 5))
     with open_recording(bag) as rec:
