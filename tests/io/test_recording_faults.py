@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 from _bag_fixtures import image_stream, write_foxglove_json, write_rosbag1, write_rosbag2
 
 from vislog.errors import InputError
-from vislog.io.recording import open_recording
+from vislog.io.recording import is_recording, open_recording
 
 N = 40
 
@@ -146,3 +147,21 @@ def test_truncated_sqlite3_bag_is_a_clear_error(tmp_path: Path) -> None:
     f.write_bytes(f.read_bytes()[: f.stat().st_size // 2])
     with pytest.raises(InputError, match=r"cannot read recording"):
         open_recording(bag)
+
+
+def test_is_recording_tells_bags_from_vislog_logs(tmp_path: Path) -> None:
+    from _io_fixtures import make_tracks
+
+    from vislog.io.mcap_log import write_log
+
+    imgs = image_stream("/cam/image_raw/compressed", 3)
+    write_log(tmp_path / "tracks.mcap", tracks=make_tracks(np.random.default_rng(0), 3, 4))
+    (tmp_path / "tracks.csv").write_text("t_ns,frame,feature_id,u_px,v_px\n")
+    assert not is_recording(tmp_path / "tracks.mcap")
+    assert not is_recording(tmp_path / "tracks.csv")
+    assert not is_recording(tmp_path / "missing.bag")
+    assert is_recording(write_foxglove_json(tmp_path / "rec.mcap", imgs))
+    assert is_recording(write_rosbag1(tmp_path / "rec.bag", imgs))
+    bag = write_rosbag2(tmp_path / "bag", imgs, storage="sqlite3")
+    assert is_recording(bag)
+    assert is_recording(next(bag.glob("*.db3")))

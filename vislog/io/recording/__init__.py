@@ -8,6 +8,19 @@ The recorder's ``log_time`` is never a time base.
 """
 
 from vislog.io.recording._sources import SourceTopic
-from vislog.io.recording.recording import ImageMessage, Recording, open_recording, require_camera
+from vislog.io.recording.recording import (
+    ImageMessage,
+    Recording,
+    is_recording,
+    open_recording,
+    require_camera,
+)
 
-__all__ = ["ImageMessage", "Recording", "SourceTopic", "open_recording", "require_camera"]
+__all__ = [
+    "ImageMessage",
+    "Recording",
+    "SourceTopic",
+    "is_recording",
+    "open_recording",
+    "require_camera",
+]

@@ -45,6 +45,10 @@ from vislog.io.recording._messages import (
     truth_samples,
 )
 from vislog.io.recording._sources import (
+    MCAP_MAGIC,
+    ROS1_MAGIC,
+    SQLITE_MAGIC,
+    McapSource,
     RosbagsSource,
     Source,
     SourceTopic,
@@ -53,7 +57,7 @@ from vislog.io.recording._sources import (
 )
 from vislog.io.recording._truth import trajectory_from_samples
 
-__all__ = ["ImageMessage", "Recording", "open_recording", "require_camera"]
+__all__ = ["ImageMessage", "Recording", "is_recording", "open_recording", "require_camera"]
 
 _TRANSPORT_SUFFIXES = ("/compressed", "/compressedDepth", "/theora", "/zstd", "/ffmpeg")
 
@@ -533,3 +537,27 @@ def require_camera(rec: Recording) -> CameraModel:
         f"{rec.path}: no camera calibration for image topic {rec.image_topic} ({why}); "
         "give a calibration file with --calib (or the topic with --calib-topic)"
     )
+
+
+def is_recording(path: str | Path) -> bool:
+    """Whether ``path`` is a recording for :func:`open_recording` rather than a vislog log.
+
+    True for a directory with ``metadata.yaml``, a ROS 1 bag, a sqlite3 file, and an MCAP
+    file with an image topic (:data:`~vislog.io.recording._messages.IMAGE_TYPES`) but no
+    ``vislog.FeatureTracks`` topic (that is a vislog track log; the annotated video of
+    ``vislog track --annotate`` has images only, and is a recording).
+    Reads the signature, and for MCAP its summary (the whole file only when it has none).
+    """
+    p = Path(path)
+    if p.is_dir():
+        return (p / "metadata.yaml").is_file()
+    if not p.is_file():
+        return False
+    with p.open("rb") as fh:
+        head = fh.read(16)
+    if head.startswith((ROS1_MAGIC, SQLITE_MAGIC)):
+        return True
+    if not head.startswith(MCAP_MAGIC):
+        return False
+    types = {t.msgtype for t in McapSource(p, [p], kind="mcap").topics.values()}
+    return bool(types & IMAGE_TYPES.keys()) and "vislog.FeatureTracks" not in types
