@@ -181,13 +181,12 @@ class McapSource(Source):
             self.topics[topic] = SourceTopic(topic, sname, counts.get(topic, 0), enc[topic])
 
     def _inventory(self, f: Path, counts: dict[str, int], enc: dict[str, str]) -> None:
-        from mcap.exceptions import McapError
         from mcap.reader import SeekingReader
 
         with f.open("rb") as fh:
             try:
                 summary = SeekingReader(fh).get_summary()
-            except (McapError, ValueError, OSError, struct.error):
+            except Exception:  # a cut file's "footer" is garbage: any parse error; read linearly
                 summary = None
             if summary is not None and summary.statistics is not None and summary.chunk_indexes:
                 self._summaries[f] = summary
