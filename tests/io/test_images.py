@@ -10,6 +10,7 @@ from __future__ import annotations
 import base64
 import io
 import threading
+import weakref
 from concurrent.futures import ThreadPoolExecutor
 
 import cv2
@@ -405,6 +406,19 @@ def test_decode_many_reads_at_most_two_batches_ahead(bgr: np.ndarray) -> None:
         seen.append(len(batch))
     assert sum(seen) == 30
     assert seen[:-1] == [bs] * (len(seen) - 1)
+
+
+def test_decode_many_keeps_no_old_batch(bgr: np.ndarray) -> None:
+    # Once batch k + 1 is handed out, nothing in decode_many refers to batch k's images any more.
+    msgs = [m for m in _messages(bgr, 40) if isinstance(m, RawImageFields) or len(m.data) > 100]
+    gen = decode_many(msgs, batch_size=5, n_threads=2)
+    current = next(gen)
+    for _ in range(3):
+        refs = [weakref.ref(img) for _, img in current]
+        current = next(gen)
+        assert len(current) == 5
+        assert all(r() is None for r in refs)
+    gen.close()
 
 
 def test_decode_many_empty_and_bad_batch_size() -> None:

@@ -298,7 +298,8 @@ def _decode_compressed(cv2: Any, format: str, data: BytesLike, mode: Mode, shift
             raise ImageDecodeError("truncated jpeg data (no end-of-image marker)")
     swap = fmt.pixfmt.startswith("rgb")
     if codec == "jpeg" and mode == "gray" and not swap:
-        img = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE)
+        # Pixels as sent: EXIF orientation is ignored, as IMREAD_UNCHANGED below does.
+        img = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION)
         if img is None:
             raise ImageDecodeError("corrupt jpeg data")
         return np.asarray(img)
@@ -562,13 +563,18 @@ def decode_many(
     try:
         batch = _take(it, batch_size)
         pending = (batch, submit(batch)) if batch else None
+        del batch
         while pending is not None:
             nxt = _take(it, batch_size)
             following = (nxt, submit(nxt)) if nxt else None
+            del nxt
             items, futures = pending
-            decoded = [d for f in futures for d in f.result()]
-            pending = None  # drop the reference before handing the batch out
-            yield list(zip(items, decoded, strict=True))
+            out = list(zip(items, [d for f in futures for d in f.result()], strict=True))
+            del items, futures
+            pending = None
+            yield out
+            # Drop batch k before reading batch k + 2: only k + 1 and k + 2 are then held here.
+            del out
             pending = following
     finally:
         if own is not None:
