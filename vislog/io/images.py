@@ -270,7 +270,10 @@ def decode_compressed(
     -----
     The codec is taken from the data's signature (a mislabelled PNG still decodes); the pixel
     format matters only for ``compressed rgb8`` (the encoder was given RGB as if it were BGR, so
-    the channels are swapped back).
+    the channels are swapped back). A JPEG damaged in the middle that libjpeg can resynchronise
+    still decodes (with garbled blocks, and libjpeg's "Corrupt JPEG data" warning on stderr):
+    OpenCV does not report such warnings, so only missing signatures, missing end markers and
+    unreadable headers are detected.
     """
     cv2 = _cv2()
     try:
@@ -289,7 +292,11 @@ def _decode_compressed(cv2: Any, format: str, data: BytesLike, mode: Mode, shift
     buf = _buffer(data)
     if buf.size == 0:
         raise ImageDecodeError("empty image data")
-    codec = _sniff(buf) or fmt.codec
+    codec = _sniff(buf)
+    if not codec:
+        if fmt.codec in ("jpeg", "png", "webp"):
+            raise ImageDecodeError(f"corrupt {fmt.codec} data (no {fmt.codec} signature)")
+        codec = fmt.codec  # others: let OpenCV try
     if codec == "jpeg":
         # A truncated JPEG still decodes (the rest grey, a warning on stderr): insist on the
         # end-of-image marker, allowing the zero padding some drivers append.
