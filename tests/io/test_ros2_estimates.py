@@ -14,11 +14,11 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from vislog.errors import InputError
-from vislog.estimation.planar import estimate_tracks
-from vislog.estimation.status import USABLE
+from vislog.estimation.pipeline import estimate_tracks
+from vislog.estimation.status import USABLE, Status
 from vislog.geometry.so3 import exp_so3, matrix_from_quat_wxyz, quat_wxyz_from_matrix
 from vislog.io import ros2_estimates
-from vislog.io.mcap_log import _to_ned
+from vislog.io.mcap.decode import to_ned
 from vislog.io.ros2_estimates import POSE_USABLE, VELOCITY_USABLE, write_ros2_estimates
 from vislog.testing import synthetic_flight
 
@@ -109,7 +109,7 @@ def test_values_against_the_closed_form_and_the_reader(tmp_path: Path) -> None:
     np.testing.assert_allclose(matrix_from_quat_wxyz(ori), M @ R_ned @ F, atol=1e-12)
 
     # vislog's own reader conversion (ENU/FLU -> NED/FRD) gives the table's pose back.
-    p_back, q_back = _to_ned(pos, ori)
+    p_back, q_back = to_ned(pos, ori)
     np.testing.assert_allclose(p_back, np.column_stack([x, y, z]), atol=1e-12)
     sign = np.sign(np.sum(q_back * q_ned, axis=1))[:, None]
     np.testing.assert_allclose(q_back * sign, q_ned, atol=1e-12)
@@ -153,7 +153,7 @@ def test_end_to_end_from_estimate_tracks(tmp_path: Path) -> None:
             for _, m in poses
         ]  # type: ignore[attr-defined]
     )
-    p_ned, q_ned = _to_ned(pos, ori)
+    p_ned, q_ned = to_ned(pos, ori)
     np.testing.assert_allclose(p_ned, fl.truth.p_w_b, atol=1e-9)
     np.testing.assert_allclose(matrix_from_quat_wxyz(q_ned), fl.R_w_b, atol=1e-9)
     twists = got["/vislog/estimate/twist"]
@@ -164,7 +164,8 @@ def test_end_to_end_from_estimate_tracks(tmp_path: Path) -> None:
 
 
 def test_statuses_mirror_the_estimators_usable_set() -> None:
-    assert {s.name.lower() for s in USABLE} == POSE_USABLE == VELOCITY_USABLE
+    assert POSE_USABLE == VELOCITY_USABLE == {"ok", "at_reference", "no_translation"}
+    assert {Status(s).name.lower() for s in USABLE} == POSE_USABLE
 
 
 def test_unsorted_rows_are_written_in_time_order(tmp_path: Path) -> None:

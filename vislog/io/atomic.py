@@ -16,6 +16,10 @@ Every file vislog writes (tables, logs, YAML, TUM, plots, videos, annotated logs
 - **Permissions as ``open()`` gives them.** ``0o666`` less the process's umask (``0o644`` with
   the usual umask ``022``), whatever the temporary file had (``mkstemp`` makes it ``0o600``)
   and whatever mode an old target had.
+- **Directories** (a rosbag2 bag, :func:`atomic_directory`): staged in a hidden temporary
+  directory beside the target, every file and the directory ``fsync``-ed, then renamed into
+  place; an existing target is never replaced (like ``ros2 bag record``), and nothing is left
+  behind on an exception.
 - **Errors.** A missing target directory, a target that is a directory, or a directory that
   cannot be written to raise :class:`vislog.errors.InputError` (one line, what to do).
 
@@ -27,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import sys
 import tempfile
 from collections.abc import Iterator
@@ -38,6 +43,7 @@ from vislog.errors import InputError
 __all__ = [
     "AtomicFile",
     "CountingWriter",
+    "atomic_directory",
     "atomic_output",
     "atomic_path",
     "file_mode",
@@ -270,3 +276,53 @@ def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
     """Write ``text`` to the file ``path`` atomically, UTF-8 with ``\\n`` line ends."""
     with _file_output(path, binary=False) as fh:
         fh.write(text)
+
+
+def _fsync_tree(root: Path) -> None:
+    for path in (*sorted(root.rglob("*")), root):
+        flags = os.O_RDONLY | (os.O_DIRECTORY if path.is_dir() else 0)
+        with contextlib.suppress(OSError):
+            fd = os.open(path, flags)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_directory(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """A staging directory renamed to ``path`` when the block ends without an exception.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The directory to create; it must not exist, its parent must.
+
+    Yields
+    ------
+    Path
+        The staging directory's path, with the target's name (writers such as rosbags name the
+        files inside after it); it does not exist yet: the writer creates it.
+
+    Raises
+    ------
+    InputError
+        The target exists (before or after writing) or its parent does not.
+    """
+    target = Path(path)
+    if target.exists():
+        raise InputError(f"cannot write {target}: it exists; remove it or choose another name")
+    if not target.parent.is_dir():
+        raise InputError(
+            f"cannot write {target}: directory {target.parent} does not exist; create it first"
+        )
+    tmp_root = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    try:
+        staged = tmp_root / target.name
+        yield staged
+        _fsync_tree(staged)
+        if target.exists():
+            raise InputError(f"cannot write {target}: it appeared while writing")
+        os.rename(staged, target)
+    finally:
+        shutil.rmtree(tmp_root, ignore_errors=True)

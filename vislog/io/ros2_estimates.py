@@ -32,7 +32,8 @@ stamp, the same time base as the table's ``t_s``). A frame gets a pose message o
 frames are skipped, not written as NaN (ROS tools do not expect NaN poses).
 
 The bag is written to a hidden temporary directory beside the target and renamed into place when
-complete, so an interrupted run leaves no half-written bag. The target must not exist (like
+complete (:func:`vislog.io.atomic.atomic_directory`), so an interrupted run leaves no half-written
+bag. The target must not exist (like
 ``ros2 bag record``, an existing directory is never replaced). Metadata version 8 (the oldest
 ``rosbags`` writes); a ROS 2 install that is older than the bag's format can rebuild the metadata
 with ``ros2 bag reindex``.
@@ -40,10 +41,7 @@ with ``ros2 bag reindex``.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import shutil
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,8 +51,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vislog.errors import InputError
+from vislog.estimation.status import USABLE, status_names
 from vislog.geometry.frames import R_FRD_FLU, R_NED_ENU
 from vislog.geometry.so3 import matrix_from_quat_wxyz, quat_wxyz_from_matrix
+from vislog.io.atomic import atomic_directory
 
 __all__ = [
     "BODY_FRAME",
@@ -74,7 +74,7 @@ POSE_TYPE = "geometry_msgs/msg/PoseStamped"
 TWIST_TYPE = "geometry_msgs/msg/TwistStamped"
 
 #: Statuses whose numbers are written (``vislog.estimation.status.USABLE``).
-POSE_USABLE = frozenset({"ok", "at_reference", "no_translation"})
+POSE_USABLE = frozenset(str(n) for n in status_names(sorted(USABLE)))
 VELOCITY_USABLE = POSE_USABLE
 
 REQUIRED = (
@@ -155,17 +155,6 @@ def _check_target(target: Path) -> None:
         )
 
 
-def _fsync_tree(root: Path) -> None:
-    for path in (*sorted(root.rglob("*")), root):
-        flags = os.O_RDONLY | (os.O_DIRECTORY if path.is_dir() else 0)
-        with contextlib.suppress(OSError):
-            fd = os.open(path, flags)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
-
-
 def write_ros2_estimates(
     path: str | os.PathLike[str],
     table: Mapping[str, ArrayLike],
@@ -227,19 +216,11 @@ def write_ros2_estimates(
     flip = np.diag(R_FRD_FLU)
     v_flu, w_flu = v * flip, w * flip
 
-    tmp_root = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
-    try:
-        staged = tmp_root / target.name  # rosbags names the .mcap after this directory
+    with atomic_directory(target) as staged:  # rosbags names the .mcap after this directory
         _write_bag(
             staged, t_ns, pose_ok, vel_ok, p_enu, q_enu, v_flu, w_flu, _typestore(distro),
             (pose_topic, twist_topic, world_frame, body_frame),
         )  # fmt: skip
-        _fsync_tree(staged)
-        if target.exists():
-            raise InputError(f"cannot write the ROS 2 bag {target}: it appeared while writing")
-        os.rename(staged, target)
-    finally:
-        shutil.rmtree(tmp_root, ignore_errors=True)
     return Ros2BagSummary(target, int(pose_ok.sum()), int(vel_ok.sum()), int(t_ns.size))
 
 

@@ -32,8 +32,8 @@ from vislog.errors import InputError
 from vislog.geometry.camera import CameraModel
 
 # Private helpers of the MCAP reader, imported (not copied) so that ROS truth and camera
-# calibration are read exactly as `vislog.io.mcap_log` reads them from a ROS 2 MCAP log.
-from vislog.io.mcap_log import _decode_camera
+# calibration are read exactly as `vislog.io.mcap` reads them from a ROS 2 MCAP log.
+from vislog.io.mcap.decode import decode_camera
 
 __all__ = [
     "CALIB_TYPES",
@@ -172,7 +172,7 @@ def camera_from_message(msg: Any, topic: str, notes: list[str]) -> CameraModel |
     if fields["K"] is None:
         notes.append(f"{topic}: calibration message without a camera matrix K; ignored")
         return None
-    return _decode_camera(fields, topic, notes)
+    return decode_camera(fields, topic, notes)
 
 
 def _xyz(v: Any) -> list[float]:

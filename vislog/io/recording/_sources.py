@@ -28,10 +28,10 @@ import orjson
 import yaml
 
 from vislog.errors import InputError
+from vislog.io.mcap.records import MCAP_MAGIC
 
 __all__ = ["McapSource", "RosbagsSource", "Source", "SourceTopic", "open_source"]
 
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 ROS1_MAGIC = b"#ROSBAG V2.0\n"
 SQLITE_MAGIC = b"SQLite format 3\x00"
 

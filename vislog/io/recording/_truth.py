@@ -1,6 +1,6 @@
 """Truth poses from a recording, in the pad frame: REP-103/105 ENU/FLU -> NED/FRD.
 
-The rule is the one :mod:`vislog.io.mcap_log` applies to ``geometry_msgs/msg/PoseStamped`` in a
+The rule is the one :mod:`vislog.io.mcap` applies to ``geometry_msgs/msg/PoseStamped`` in a
 ROS 2 MCAP log (its helpers are imported, not copied): a world frame id named ``map``, ``odom``,
 ``world``, ``earth``, ``enu`` or ``*_enu`` is ENU with an FLU body and is converted,
 ``p_ned = R_NED_ENU p_enu`` and ``R_ned_frd = R_NED_ENU R_enu_flu R_FRD_FLU``; ``*ned`` is the
@@ -17,7 +17,7 @@ from vislog.data import Trajectory
 from vislog.geometry.frames import R_FRD_FLU
 
 # Private helpers of the MCAP reader (imported so both readers convert identically).
-from vislog.io.mcap_log import _enu_frame, _ned_frame, _to_ned, _trajectory
+from vislog.io.mcap.decode import build_trajectory, enu_frame, ned_frame, to_ned
 
 __all__ = ["trajectory_from_samples"]
 
@@ -49,9 +49,9 @@ def trajectory_from_samples(samples: list[Sample], topic: str, notes: list[str])
     has_twist = bool(samples) and all(s[4] is not None for s in samples)
     v = np.array([s[4] for s in samples], dtype=np.float64).reshape(-1, 3) if has_twist else None
     w = np.array([s[5] for s in samples], dtype=np.float64).reshape(-1, 3) if has_twist else None
-    enu = np.array([_enu_frame(f) for f in frames], dtype=bool)
+    enu = np.array([enu_frame(f) for f in frames], dtype=bool)
     if np.any(enu):
-        p[enu], q[enu] = _to_ned(p[enu], q[enu])
+        p[enu], q[enu] = to_ned(p[enu], q[enu])
         if v is not None and w is not None:
             v[enu] = v[enu] @ R_FRD_FLU.T
             w[enu] = w[enu] @ R_FRD_FLU.T
@@ -59,7 +59,7 @@ def trajectory_from_samples(samples: list[Sample], topic: str, notes: list[str])
             f"{topic}: frame_id {frames[int(np.argmax(enu))]!r} taken as ENU with an FLU body "
             "(REP-103/105); converted to NED/FRD" + ("; twist FLU -> FRD" if v is not None else "")
         )
-    other = sorted({f for f, e in zip(frames, enu, strict=True) if not e and not _ned_frame(f)})
+    other = sorted({f for f, e in zip(frames, enu, strict=True) if not e and not ned_frame(f)})
     if other:
         notes.append(
             f"{topic}: frame_id {other[0]!r} is neither ENU nor NED by name; taken as NED "
@@ -70,4 +70,4 @@ def trajectory_from_samples(samples: list[Sample], topic: str, notes: list[str])
     if keep.size < t.size:
         notes.append(f"{topic}: {t.size - keep.size} truth messages repeat a stamp; first kept")
     twists = (t[keep], v[keep], w[keep]) if v is not None and w is not None else None
-    return _trajectory((t[keep], p[keep], q[keep]), twists)
+    return build_trajectory((t[keep], p[keep], q[keep]), twists)
