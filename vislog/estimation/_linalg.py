@@ -439,19 +439,11 @@ def sym3_eigh(S: FloatArray) -> tuple[FloatArray, FloatArray]:
     n1 = x1 * x1 + y1 * y1 + z1 * z1
     n2 = x2 * x2 + y2 * y2 + z2 * z2
     k = n1 > n0
-    wx, wy, wz, nw = (
-        np.where(k, x1, x0),
-        np.where(k, y1, y0),
-        np.where(k, z1, z0),
-        np.maximum(n0, n1),
-    )
+    wx, wy, wz = np.where(k, x1, x0), np.where(k, y1, y0), np.where(k, z1, z0)
+    nw = np.maximum(n0, n1)
     k = n2 > nw
-    wx, wy, wz, nw = (
-        np.where(k, x2, wx),
-        np.where(k, y2, wy),
-        np.where(k, z2, wz),
-        np.maximum(nw, n2),
-    )
+    wx, wy, wz = np.where(k, x2, wx), np.where(k, y2, wy), np.where(k, z2, wz)
+    nw = np.maximum(nw, n2)
     ok = nw > 0.0
     inv = 1.0 / np.sqrt(np.where(ok, nw, 1.0))
     wx = np.where(ok, wx * inv, 1.0)

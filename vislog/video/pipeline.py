@@ -185,6 +185,73 @@ def _check_size(source: FrameSource, width: int, height: int, camera: CameraMode
         )
 
 
+class _FrameLog:
+    """Per-frame results of :func:`track_frames`, assembled into a :class:`VideoTrackResult`."""
+
+    def __init__(self) -> None:
+        self.frames: list[int] = []
+        self.times: list[int] = []
+        self.codes: list[int] = []
+        self.dets: list[bool] = []
+        self.ids_parts: list[NDArray[np.int64]] = []
+        self.uv_parts: list[NDArray[np.float64]] = []
+
+    def add(
+        self,
+        i: int,
+        t_ns: int,
+        code: int,
+        detected: bool,
+        ids: NDArray[np.int64] | None,
+        uv: NDArray[np.float64] | None,
+    ) -> None:
+        """One frame; a frame that is not ``ok`` keeps one placeholder observation."""
+        self.frames.append(i)
+        self.times.append(t_ns)
+        self.codes.append(code)
+        self.dets.append(detected)
+        if code == STATUS_OK and ids is not None and uv is not None:
+            self.ids_parts.append(ids)
+            self.uv_parts.append(uv)
+        else:
+            self.ids_parts.append(np.array([NO_FEATURE_ID], dtype=np.int64))
+            self.uv_parts.append(np.full((1, 2), np.nan))
+
+    def result(
+        self, ref: Reference, detected_features: bool, source: FrameSource
+    ) -> VideoTrackResult:
+        """The tracks with image velocities and the per-frame arrays."""
+        counts = np.array([a.size for a in self.ids_parts], dtype=np.int64)
+        frame = np.asarray(self.frames, dtype=np.int64)
+        t = np.asarray(self.times, dtype=np.int64)
+        status_code = np.asarray(self.codes, dtype=np.int64)
+        obs_frame = np.repeat(frame, counts)
+        obs_t = np.repeat(t, counts)
+        fid = np.concatenate(self.ids_parts)
+        uv = np.concatenate(self.uv_parts)
+        from vislog.estimation.flow import velocities_from_tracks
+
+        du, dv = velocities_from_tracks(obs_t, obs_frame, fid, uv[:, 0], uv[:, 1])
+        tracks = TrackLog(
+            t_ns=obs_t, frame=obs_frame, feature_id=fid, u_px=uv[:, 0], v_px=uv[:, 1],
+            du_pxps=du, dv_pxps=dv,
+        )  # fmt: skip
+        n_tracks = np.where(status_code == STATUS_OK, counts, 0)
+        return VideoTrackResult(
+            tracks=tracks,
+            reference=ref,
+            features_detected=detected_features,
+            frame=frame,
+            t_ns=t,
+            status=np.asarray(STATUS_NAMES)[status_code],
+            n_tracks=n_tracks,
+            detected=np.asarray(self.dets, dtype=bool),
+            truncated=source.truncated,
+            warnings=list(source.warnings),
+            fps=source.fps,
+        )
+
+
 def track_video(
     path: str | os.PathLike[str],
     camera: CameraModel,
@@ -262,37 +329,18 @@ def track_frames(
         from vislog.video.annotate import AnnotationWriter
 
         writer = AnnotationWriter(annotate)
-    frames: list[int] = []
-    times: list[int] = []
-    codes: list[int] = []
-    dets: list[bool] = []
-    ids_parts: list[NDArray[np.int64]] = []
-    uv_parts: list[NDArray[np.float64]] = []
-    nan_row = np.full((1, 2), np.nan)
-    lost_id = np.array([NO_FEATURE_ID], dtype=np.int64)
+    log = _FrameLog()
     decoded = 0
     try:
         for n, (i, t_ns, gray) in enumerate(source.frames(), start=1):
-            frames.append(i)
-            times.append(t_ns)
             if gray is None:
-                codes.append(STATUS_DECODE_FAILED)
-                dets.append(False)
-                ids_parts.append(lost_id)
-                uv_parts.append(nan_row)
+                log.add(i, t_ns, STATUS_DECODE_FAILED, False, None, None)
             else:
                 if decoded == 0 and not (source.width and source.height):
                     _check_size(source, gray.shape[1], gray.shape[0], camera)
                 decoded += 1
                 ft = tracker.track(gray)
-                codes.append(ft.status)
-                dets.append(ft.detected)
-                if ft.status == STATUS_OK:
-                    ids_parts.append(ft.feature_id)
-                    uv_parts.append(ft.uv_px)
-                else:
-                    ids_parts.append(lost_id)
-                    uv_parts.append(nan_row)
+                log.add(i, t_ns, ft.status, ft.detected, ft.feature_id, ft.uv_px)
                 if writer is not None:
                     writer.add(t_ns, gray, ft.feature_id, ft.uv_px, STATUS_NAMES[ft.status])
             if progress is not None and n % 32 == 0:
@@ -311,33 +359,5 @@ def track_frames(
     if writer is not None:
         writer.close()
     if progress is not None:
-        progress(len(frames), source.frame_count)
-    counts = np.array([a.size for a in ids_parts], dtype=np.int64)
-    frame = np.asarray(frames, dtype=np.int64)
-    t = np.asarray(times, dtype=np.int64)
-    status_code = np.asarray(codes, dtype=np.int64)
-    obs_frame = np.repeat(frame, counts)
-    obs_t = np.repeat(t, counts)
-    fid = np.concatenate(ids_parts)
-    uv = np.concatenate(uv_parts)
-    from vislog.estimation.flow import velocities_from_tracks
-
-    du, dv = velocities_from_tracks(obs_t, obs_frame, fid, uv[:, 0], uv[:, 1])
-    tracks = TrackLog(
-        t_ns=obs_t, frame=obs_frame, feature_id=fid, u_px=uv[:, 0], v_px=uv[:, 1],
-        du_pxps=du, dv_pxps=dv,
-    )  # fmt: skip
-    n_tracks = np.where(status_code == STATUS_OK, counts, 0)
-    return VideoTrackResult(
-        tracks=tracks,
-        reference=ref,
-        features_detected=detected_features,
-        frame=frame,
-        t_ns=t,
-        status=np.asarray(STATUS_NAMES)[status_code],
-        n_tracks=n_tracks,
-        detected=np.asarray(dets, dtype=bool),
-        truncated=source.truncated,
-        warnings=list(source.warnings),
-        fps=source.fps,
-    )
+        progress(len(log.frames), source.frame_count)
+    return log.result(ref, detected_features, source)
