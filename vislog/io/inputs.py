@@ -6,9 +6,10 @@ Every command that takes an input file opens it here (``vislog estimate``, ``exp
 
 - :func:`sniff_input` tells the kind of an input (:class:`InputKind`) from its first bytes and
   its suffix: MCAP by its magic, video by suffix, Parquet by its magic, empty, binary, TUM, or
-  else a CSV table. A new kind of input (a rosbag2 directory, a ROS 1 ``.bag``, ...) is one
-  more member of :class:`InputKind`, one more branch here and one more reader in
-  :func:`read_input`.
+  else a CSV table. Where the command takes one, a path that is a flight recording (a rosbag2
+  directory, a ROS 1 ``.bag``, a sqlite3 ``.db3``, or an MCAP of camera images without feature
+  tracks: :func:`vislog.io.recording.is_recording`) is :attr:`InputKind.RECORDING`, opened by
+  :func:`vislog.io.recording.open_recording`.
 - :func:`open_input` opens a path, ``-`` (standard input, read once), a pipe such as
   ``<(cat LOG)`` (readable once only, so it is read whole), a binary stream or bytes. A regular
   file is only sniffed (its first 4 KiB): its reader opens it itself (the tracks CSV reader maps
@@ -59,6 +60,8 @@ class InputKind(enum.Enum):
     """What an input is, as far as its first bytes (and its suffix) tell."""
 
     MCAP = "mcap"  # the MCAP magic
+    RECORDING = "recording"  # a flight recording: rosbag2 directory, ROS 1 bag, sqlite3, or an
+    # MCAP of camera images (vislog.io.recording.is_recording); only for wordings that take one
     VIDEO = "video"  # by suffix (VIDEO_SUFFIXES)
     PARQUET = "parquet"  # the Parquet magic PAR1
     EMPTY = "empty"  # nothing but white space
@@ -133,6 +136,7 @@ class InputWording:
     binary: str | None = None
     raw_names: bool = False  # name a path as given ("./x.csv"), not as a Path prints it
     videos: bool = False  # a path with a video suffix is a video (not opened here)
+    recordings: bool = False  # a path that is a flight recording is one (not opened here)
 
 
 #: ``vislog estimate``: a track log (MCAP or CSV) or a video.
@@ -149,6 +153,7 @@ TRACK_LOG = InputWording(
     ),
     raw_names=True,
     videos=True,
+    recordings=True,
 )
 #: ``vislog export`` and :func:`read_input`: an MCAP log or a tracks CSV.
 INPUT = InputWording(
@@ -157,6 +162,7 @@ INPUT = InputWording(
     directory="input {src} does not exist or is not a file; check the path",
     unreadable="cannot read input {src}: {err}; check the permissions",
     empty="input {name} is empty; give an MCAP log or a tracks CSV",
+    recordings=True,
 )
 #: :func:`vislog.io.mcap.read_log` and ``vislog info``: an MCAP log.
 LOG = InputWording(
@@ -238,6 +244,9 @@ def open_input(
             if wording.videos and sniff_input(b"", suffix=path.suffix) is InputKind.VIDEO:
                 # The video reader opens (and checks) it.
                 return OpenedInput(InputKind.VIDEO, name or label, path=path)
+            if wording.recordings and _is_recording(path):
+                # The recording reader opens (and checks) it.
+                return OpenedInput(InputKind.RECORDING, name or label, path=path)
             data = _open_path(path, label, wording)
     else:
         data, label = source.read(), str(getattr(source, "name", "<stream>"))
@@ -264,6 +273,16 @@ def open_input(
     if kind in (InputKind.BINARY, InputKind.PARQUET) and wording.binary is not None:
         raise InputError(wording.binary.format(name=name))
     return OpenedInput(kind, name, path=path if data is None else None, data=data)
+
+
+def _is_recording(path: Path) -> bool:
+    """A flight recording (:func:`vislog.io.recording.is_recording`), and not unreadable."""
+    from vislog.io.recording import is_recording
+
+    try:
+        return is_recording(path)
+    except (OSError, InputError):
+        return False  # the track-log path reports it
 
 
 def _open_path(path: Path, src: str, wording: InputWording) -> bytes | None:
@@ -329,6 +348,12 @@ def read_input(
         raise InputError(
             f"{opened.name} is a video; track it first (`vislog track VIDEO ...`) or give it "
             "to `vislog estimate` with --calib and --reference"
+        )
+    if opened.kind is InputKind.RECORDING:
+        raise InputError(
+            f"{opened.name} is a flight recording (camera images, no feature tracks); track it "
+            "first (`vislog track REC --reference ...`) or give it to `vislog estimate` with "
+            "--reference"
         )
     from vislog.io.tracks_csv import read_tracks_csv
 
