@@ -27,6 +27,7 @@ KINDS = {
     "raw": ("sensor_msgs/msg/Image", "foxglove.RawImage"),
     "camera_info": ("sensor_msgs/msg/CameraInfo", "foxglove.CameraCalibration"),
     "pose": ("geometry_msgs/msg/PoseStamped", "foxglove.PoseInFrame"),
+    "pose_cov": ("geometry_msgs/msg/PoseWithCovarianceStamped", None),
     "odometry": ("nav_msgs/msg/Odometry", None),
     "tf": ("tf2_msgs/msg/TFMessage", "foxglove.FrameTransforms"),
     "frame_transform": (None, "foxglove.FrameTransform"),
@@ -124,6 +125,13 @@ def _ros_msg(ts: Any, kind: str, f: dict[str, Any], ros1: bool) -> Any:
     if kind == "pose":
         return T["geometry_msgs/msg/PoseStamped"](
             header=header(f["stamp_ns"], f["frame_id"]), pose=pose(f["p"], f["q_wxyz"])
+        )
+    if kind == "pose_cov":
+        return T["geometry_msgs/msg/PoseWithCovarianceStamped"](
+            header=header(f["stamp_ns"], f["frame_id"]),
+            pose=T["geometry_msgs/msg/PoseWithCovariance"](
+                pose=pose(f["p"], f["q_wxyz"]), covariance=np.zeros(36)
+            ),
         )
     if kind == "odometry":
         cov = np.zeros(36)

@@ -74,7 +74,7 @@ def _messages(kind: str, topic: str, fl: dict[str, np.ndarray], frame: str) -> l
     for pos, k in enumerate(fl["order"]):
         st, p, q = int(fl["stamp"][k]), list(fl["p"][k]), _q_enu(fl["rpy"][k])
         log = T0 + 5_000 * pos  # recorder clock: unrelated to the stamps
-        if kind == "pose":
+        if kind in ("pose", "pose_cov"):
             f = {"stamp_ns": st, "frame_id": frame, "p": p, "q_wxyz": q}
         elif kind == "odometry":
             f = {
@@ -118,6 +118,8 @@ CASES = [
     ("ros1", "pose", "/mocap/pose"),
     ("foxglove-json", "pose", "/mocap/pose"),
     ("foxglove-protobuf", "pose", "/mocap/pose"),
+    ("rosbag2-mcap", "pose_cov", "/mocap/pose"),
+    ("ros1", "pose_cov", "/mocap/pose"),
     ("rosbag2-mcap", "odometry", "/odom"),
     ("ros1", "odometry", "/odom"),
     ("rosbag2-mcap", "tf", "/tf"),

@@ -201,18 +201,14 @@ def truth_samples(
         rad/s. Transforms yield only those whose child frame is ``truth_frame``.
     """
     base = msgtype.replace("foxglove_msgs/msg/", "foxglove.")
-    if base in ("geometry_msgs/msg/PoseStamped", "foxglove.PoseInFrame"):
+    if base in (
+        "geometry_msgs/msg/PoseStamped",
+        "foxglove.PoseInFrame",
+        "geometry_msgs/msg/PoseWithCovarianceStamped",
+    ):
         pose = get(msg, "pose")
-        yield (
-            stamp_ns(msg),
-            frame_id(msg),
-            _xyz(get(pose, "position")),
-            _wxyz(get(pose, "orientation")),
-            None,
-            None,
-        )
-    elif base == "geometry_msgs/msg/PoseWithCovarianceStamped":
-        pose = get(get(msg, "pose"), "pose")
+        if base == "geometry_msgs/msg/PoseWithCovarianceStamped":
+            pose = get(pose, "pose")
         yield (
             stamp_ns(msg),
             frame_id(msg),
