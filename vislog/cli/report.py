@@ -178,6 +178,8 @@ def run_report(
     plot_format: str = "png",
     label: str | None = None,
     plots: bool = True,
+    truth_topic: str | None = None,
+    truth_frame: str | None = None,
 ) -> int:
     """Compare an estimate table with ground truth (the body of ``vislog report``).
 
@@ -187,22 +189,27 @@ def run_report(
     Parameters
     ----------
     estimates, truth : Path
-        vislog's estimate table; the truth (same columns, TUM, or an MCAP with truth).
+        vislog's estimate table; the truth (same columns, TUM, an MCAP with truth, or a flight
+        recording whose truth topic is read at its ``header.stamp``).
     out, fmt, tum, fail_above, sync, t_max_diff, t_offset, mount, plot_format, label, plots :
         The command's options (``vislog report --help``, ``docs/cli.md``); times in s.
+    truth_topic, truth_frame : str, optional
+        A recording's truth topic and transform child frame (``--truth-topic``,
+        ``--truth-frame``).
 
     Returns
     -------
     int
-        The exit code: 0, or :data:`vislog.errors.EXIT_THRESHOLD` when a ``fail_above`` gate
-        was breached. Bad options raise :class:`vislog.errors.UsageError`, bad files
+        The exit code: 0, :data:`vislog.errors.EXIT_THRESHOLD` when a ``fail_above`` gate
+        was breached, else :data:`vislog.errors.EXIT_TRUNCATED` when the truth recording was
+        truncated or damaged (the report covers its complete messages). Bad options raise :class:`vislog.errors.UsageError`, bad files
         :class:`vislog.errors.InputError`.
     """
-    from vislog.errors import EXIT_THRESHOLD, UsageError
+    from vislog.errors import EXIT_THRESHOLD, EXIT_TRUNCATED, UsageError
     from vislog.evaluation.metrics import check_gates, compare_to_truth, parse_gates
     from vislog.geometry.frames import R_B_C_DOWN, R_B_C_PAPER
     from vislog.io.atomic import write_bytes_atomic
-    from vislog.io.pose_files import read_estimates, read_truth
+    from vislog.io.pose_files import ReadNotes, read_estimates, read_truth
 
     _choice("--format", fmt, FORMATS)
     _choice("--sync", sync, ("nearest", "interp"))
@@ -216,7 +223,10 @@ def run_report(
     gates = parse_gates(fail_above or [])
 
     est = read_estimates(estimates)
-    tru = read_truth(truth)
+    notes = ReadNotes()
+    tru = read_truth(truth, truth_topic=truth_topic, truth_frame=truth_frame, notes=notes)
+    for n in notes.messages:
+        warn(n)
     rep = compare_to_truth(
         est,
         tru,
@@ -264,7 +274,7 @@ def run_report(
         echo_err(f"vislog: threshold breached: {b}")
     if breaches:
         return EXIT_THRESHOLD
-    return 0
+    return EXIT_TRUNCATED if notes.truncated else 0
 
 
 def report(
@@ -332,14 +342,30 @@ def report(
     plots: Annotated[
         bool, typer.Option("--plots/--no-plots", help="Write plots into --out.")
     ] = True,
+    truth_topic: Annotated[
+        str | None,
+        typer.Option(
+            "--truth-topic", help="Recording as --truth: its truth topic (when it has several)."
+        ),
+    ] = None,
+    truth_frame: Annotated[
+        str | None,
+        typer.Option(
+            "--truth-frame",
+            help="Recording as --truth: the child frame whose /tf transforms are the truth.",
+        ),
+    ] = None,
 ) -> None:
     """Compare estimates with ground truth: errors, summaries, plots, TUM export, CI gates.
 
     Errors are estimate - truth without alignment. ESTIMATES is vislog's estimate table; the
     truth has the same column names (t_s, x_m, y_m, z_m, qw, qx, qy, qz, optional velocities),
-    or is TUM ("t x y z qx qy qz qw") or an MCAP with truth. Stdout gets the summary; with
-    -o DIR also DIR/errors.csv (per frame), DIR/summary.json and plots. Exit codes: 0 ok,
-    1 bad input, 2 usage (e.g. an unknown --fail-above metric), 4 a threshold was breached.
+    or is TUM ("t x y z qx qy qz qw"), an MCAP with truth, or a flight recording (rosbag2
+    directory, .bag, .db3, MCAP of images): its truth topic (PoseStamped, Odometry, /tf with
+    --truth-frame, PoseInFrame) in ENU/FLU becomes NED/FRD, matched by header.stamp. Stdout
+    gets the summary; with -o DIR also DIR/errors.csv (per frame), DIR/summary.json and
+    plots. Exit codes: 0 ok, 1 bad input, 2 usage (e.g. an unknown --fail-above metric),
+    3 the truth recording was truncated, 4 a threshold was breached.
 
     Examples:
 
@@ -350,12 +376,14 @@ def report(
       vislog report est.csv -t truth.csv --tum evo/
       evo_ape tum evo/truth.tum evo/estimate.tum
       vislog report est.csv -t truth.csv --fail-above pos_rmse_m=0.1 --fail-above att_p95_deg=2
+      vislog report est.csv --truth flight_bag/ --truth-topic /mocap/pose
+      vislog report est.csv --truth flight.bag --truth-frame base_link
     """
     with error_gate():
         code = run_report(
             estimates, truth, out=out, fmt=fmt, tum=tum, fail_above=fail_above, sync=sync,
             t_max_diff=t_max_diff, t_offset=t_offset, mount=mount, plot_format=plot_format,
-            label=label, plots=plots,
+            label=label, plots=plots, truth_topic=truth_topic, truth_frame=truth_frame,
         )  # fmt: skip
     if code:
         raise typer.Exit(code=code)

@@ -11,6 +11,12 @@ its option names: the time offset is added to the *estimate* stamps,
   linearly for positions and velocities, by SLERP for attitudes. Frames outside the span are
   left unmatched; ``t_max_diff_s`` is not used.
 
+Stamps: when both sides carry integer ns (``t_est_ns``/``t_truth_ns``: a log's, a recording's
+``header.stamp``, an estimate table's ``t_ns``), matching works on them relative to a common
+origin, ``(t_ns - t0) * 1e-9``: exact at any magnitude. float64 seconds of an epoch stamp
+(~1.7e9 s) resolve only ~0.2 us, so two conversions of one stamp (``t_ns / 1e9`` and
+``t_ns * 1e-9``) may differ in the last bit and interpolation weights would carry that error.
+
 numpy only.
 """
 
@@ -88,6 +94,8 @@ def associate(
     method: str = "nearest",
     t_max_diff_s: float = 0.01,
     t_offset_s: float = 0.0,
+    t_est_ns: ArrayLike | None = None,
+    t_truth_ns: ArrayLike | None = None,
 ) -> Association:
     """Match estimate stamps with truth stamps.
 
@@ -103,6 +111,9 @@ def associate(
         Largest ``|t_est + t_offset - t_truth|`` accepted by ``nearest``, s.
     t_offset_s : float
         Added to the estimate stamps, s.
+    t_est_ns, t_truth_ns : (F,) and (T,) int64, optional
+        The same stamps in integer ns; when both are given, matching uses them relative to
+        their common origin (module docstring). ``t_match_s`` stays in the ``t_s`` time base.
 
     Returns
     -------
@@ -113,11 +124,12 @@ def associate(
         raise ValueError(f"method must be one of {SYNC_METHODS}, got {method!r}")
     if not np.isfinite(t_max_diff_s) or t_max_diff_s < 0:
         raise ValueError(f"t_max_diff_s must be a finite number >= 0, got {t_max_diff_s}")
-    te = np.asarray(t_est_s, dtype=np.float64).ravel() + float(t_offset_s)
+    te_abs = np.asarray(t_est_s, dtype=np.float64).ravel() + float(t_offset_s)
     tt_in = np.asarray(t_truth_s, dtype=np.float64).ravel()
+    te, tt_key = _match_keys(te_abs, tt_in, t_est_ns, t_truth_ns, float(t_offset_s))
     finite = np.flatnonzero(np.isfinite(tt_in))
-    order = finite[np.argsort(tt_in[finite], kind="stable")]
-    tt = tt_in[order]
+    order = finite[np.argsort(tt_key[finite], kind="stable")]
+    tt = tt_key[order]
     n_t = tt.shape[0]
     empty_i = np.zeros(0, dtype=np.int64)
     if n_t == 0 or te.shape[0] == 0:
@@ -149,7 +161,7 @@ def associate(
         idx_est = np.flatnonzero(ok)
         lo = hi = nearest[idx_est]
         frac = np.zeros(idx_est.shape[0])
-        t_match = tt[lo]
+        t_match = tt_in[order][lo]
     else:
         ok = np.isfinite(te) & (te >= tt[0] - _EPS_S) & (te <= tt[-1] + _EPS_S)
         idx_est = np.flatnonzero(ok)
@@ -163,7 +175,7 @@ def associate(
             span = tt[hi] - tt[lo]
             safe = np.where(span > 0, span, 1.0)
             frac = np.where(span > 0, np.clip((tq - tt[lo]) / safe, 0.0, 1.0), 0.0)
-        t_match = tq
+        t_match = te_abs[idx_est]
     return Association(
         method=method,
         t_offset_s=float(t_offset_s),
@@ -177,6 +189,30 @@ def associate(
         n_est=int(te.shape[0]),
         n_truth=int(tt_in.shape[0]),
     )
+
+
+def _match_keys(
+    te_abs: FloatArray,
+    tt_abs: FloatArray,
+    t_est_ns: ArrayLike | None,
+    t_truth_ns: ArrayLike | None,
+    t_offset_s: float,
+) -> tuple[FloatArray, FloatArray]:
+    """The stamps matching compares: ``(t_est + offset, t_truth)`` in s, relative to the
+    smallest integer stamp of either side when both have ns (module docstring), else as given."""
+    if t_est_ns is None or t_truth_ns is None:
+        return te_abs, tt_abs
+    e = np.asarray(t_est_ns, dtype=np.int64).ravel()
+    t = np.asarray(t_truth_ns, dtype=np.int64).ravel()
+    if e.shape != te_abs.shape or t.shape != tt_abs.shape:
+        raise ValueError("t_est_ns/t_truth_ns must match t_est_s/t_truth_s in length")
+    if e.size == 0 or t.size == 0:
+        return te_abs, tt_abs
+    t0 = min(int(e.min()), int(t.min()))
+    te = (e - t0).astype(np.float64) * 1e-9 + t_offset_s
+    tt = (t - t0).astype(np.float64) * 1e-9
+    # NaN stamps stay NaN (never matched), as in the float time base.
+    return np.where(np.isfinite(te_abs), te, np.nan), np.where(np.isfinite(tt_abs), tt, np.nan)
 
 
 def _lerp(a: FloatArray | None, assoc: Association) -> FloatArray | None:

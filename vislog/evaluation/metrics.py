@@ -423,7 +423,9 @@ def compare_to_truth(
     The metrics of ``vislog report`` (not the Monte Carlo evaluation of ``vislog evaluate``,
     :mod:`vislog.evaluation.montecarlo`). Also importable under its old name ``evaluate``.
 
-    Truth rows with a non-finite time or pose are dropped first. Raises
+    Truth rows with a non-finite time or pose are dropped first. When both series carry integer
+    stamps (``t_ns``), association uses them (exact at epoch magnitudes; see
+    :mod:`vislog.evaluation.association`). Raises
     :class:`vislog.errors.InputError` when no estimate frame matches (message from
     :func:`no_match_message`).
 
@@ -438,7 +440,13 @@ def compare_to_truth(
     keep = np.isfinite(truth.t_s) & truth.pose_valid
     truth_v = truth.take(np.flatnonzero(keep))
     assoc = associate(
-        est.t_s, truth_v.t_s, method=method, t_max_diff_s=t_max_diff_s, t_offset_s=t_offset_s
+        est.t_s,
+        truth_v.t_s,
+        method=method,
+        t_max_diff_s=t_max_diff_s,
+        t_offset_s=t_offset_s,
+        t_est_ns=est.t_ns,
+        t_truth_ns=truth_v.t_ns,
     )
     if assoc.n_matched == 0:
         raise InputError(no_match_message(est, truth_v, assoc))

@@ -62,6 +62,10 @@ class PoseSeries:
         ``"ok"`` or a reason string, per frame (estimates only).
     frame : (F,) int64 or None
         Camera frame index.
+    t_ns : (F,) int64 or None
+        The same stamps as ``t_s`` in integer ns, where the source has them exactly (a log, a
+        recording, an estimate table's ``t_ns`` column): association then works on these, exact
+        at any magnitude (float64 seconds of an epoch stamp, ~1.7e9 s, resolve only ~0.2 us).
     """
 
     t_s: FloatArray
@@ -74,6 +78,7 @@ class PoseSeries:
     pose_status: StrArray | None = None
     velocity_status: StrArray | None = None
     frame: IntArray | None = None
+    t_ns: IntArray | None = None
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t_s, dtype=np.float64).ravel()
@@ -94,6 +99,13 @@ class PoseSeries:
             if fr.shape[0] != n:
                 raise ValueError(f"PoseSeries.frame has {fr.shape[0]} entries, expected {n}")
             object.__setattr__(self, "frame", fr)
+        if self.t_ns is not None:
+            tn = np.asarray(self.t_ns).ravel()
+            if tn.dtype.kind not in "iu" or tn.shape[0] != n:
+                raise ValueError(
+                    f"PoseSeries.t_ns must be ({n},) integers, got {tn.dtype} {tn.shape}"
+                )
+            object.__setattr__(self, "t_ns", tn.astype(np.int64))
 
     def __len__(self) -> int:
         return int(self.t_s.shape[0])
@@ -127,13 +139,15 @@ class PoseSeries:
             pose_status=_sub(self.pose_status, ix),
             velocity_status=_sub(self.velocity_status, ix),
             frame=_sub(self.frame, ix),
+            t_ns=_sub(self.t_ns, ix),
         )
 
     @classmethod
     def from_trajectory(cls, traj: StampedPoses) -> PoseSeries:
-        """A series from :class:`vislog.data.StampedPoses` (``t_s = t_ns * 1e-9``)."""
+        """A series from :class:`vislog.data.StampedPoses` (``t_s = t_ns * 1e-9``, and ``t_ns``)."""
         return cls(
             t_s=np.asarray(traj.t_ns, dtype=np.float64) * 1e-9,
+            t_ns=np.asarray(traj.t_ns, dtype=np.int64),
             p_w_b=traj.p_w_b,
             q_w_b=traj.q_w_b,
             v_b=traj.v_b,

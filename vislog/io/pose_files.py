@@ -32,6 +32,7 @@ import importlib
 import math
 import os
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +45,15 @@ from vislog.io.atomic import write_bytes_atomic
 from vislog.io.inputs import HEAD_BYTES, InputKind, sniff_input
 
 PathLike = str | os.PathLike[str]
+
+
+@dataclass
+class ReadNotes:
+    """What reading a recording found, for the CLI: notes for stderr, and truncation."""
+
+    messages: list[str] = field(default_factory=list)
+    truncated: bool = False
+
 
 #: Columns every estimate or truth table needs.
 REQUIRED_COLUMNS: tuple[str, ...] = ("t_s", "x_m", "y_m", "z_m", "qw", "qx", "qy", "qz")
@@ -214,6 +224,25 @@ def _strings(arr: NDArray[Any]) -> NDArray[np.str_]:
     return np.asarray(out, dtype=np.str_)
 
 
+#: Largest |t_ns * 1e-9 - t_s| (s) for a table's ``t_ns`` column to count as the same stamps.
+_NS_AGREE_S = 1e-6
+
+
+def _exact_ns(col: NDArray[Any] | None, t_s: NDArray[np.float64]) -> NDArray[np.int64] | None:
+    """A table's integer ``t_ns`` column when it holds the stamps of ``t_s`` (within 1 us).
+
+    ``vislog estimate`` writes both (``t_s = t_ns * 1e-9``); association then uses the exact
+    ns. A float column (a NaN in it, or a writer that lost the integers) or one that disagrees
+    with ``t_s`` (a table whose ``t_s`` was shifted or made relative) is not used.
+    """
+    if col is None or np.asarray(col).dtype.kind not in "iu":
+        return None
+    ns = np.asarray(col, dtype=np.int64)
+    with np.errstate(invalid="ignore"):
+        ok = np.abs(ns * 1e-9 - t_s) <= _NS_AGREE_S
+    return ns if bool(np.all(ok | ~np.isfinite(t_s))) else None
+
+
 def series_from_columns(cols: Mapping[str, NDArray[Any]], where: Path, what: str) -> PoseSeries:
     """A PoseSeries from table columns (see the module docstring for the names).
 
@@ -244,8 +273,12 @@ def series_from_columns(cols: Mapping[str, NDArray[Any]], where: Path, what: str
         fr = _numeric(cols, "frame", where)
         if np.all(np.isfinite(fr)):
             kwargs["frame"] = fr.astype(np.int64)
+    t_s = _numeric(cols, "t_s", where)
+    t_ns = _exact_ns(cols.get("t_ns"), t_s)
+    if t_ns is not None:
+        kwargs["t_ns"] = t_ns
     return PoseSeries(
-        t_s=_numeric(cols, "t_s", where),
+        t_s=t_s,
         p_w_b=num(("x_m", "y_m", "z_m")),
         q_w_b=num(("qw", "qx", "qy", "qz")),
         **kwargs,
@@ -313,18 +346,52 @@ def read_estimates(path: PathLike) -> PoseSeries:
                 frame=np.asarray(status[0], dtype=np.int64),
                 pose_status=_strings(np.asarray(status[1], dtype=object)),
                 velocity_status=_strings(np.asarray(status[2], dtype=object)),
+                t_ns=series.t_ns,
             )
         return series
     return series_from_columns(_read_columns(p), p, "estimates file")
 
 
-def read_truth(path: PathLike) -> PoseSeries:
-    """Read a ground truth: a table with the estimate table's names, a TUM file, or an MCAP.
+def read_truth(
+    path: PathLike,
+    *,
+    truth_topic: str | None = None,
+    truth_frame: str | None = None,
+    notes: ReadNotes | None = None,
+) -> PoseSeries:
+    """Read a ground truth: a table with the estimate table's names, a TUM file, an MCAP log,
+    or a flight recording.
 
     MCAP truth comes from ``vislog.io.mcap_log.read_log(path).truth`` (a
-    :class:`vislog.data.Trajectory`). Raises :class:`vislog.errors.InputError` when the file
-    is missing, lacks columns (named), or the MCAP has no truth.
+    :class:`vislog.data.Trajectory`). A recording (:func:`vislog.io.recording.is_recording`: a
+    rosbag2 directory, a ROS 1 bag, a ``.db3``, an MCAP of camera images) gives the poses of
+    its truth topic (:meth:`vislog.io.recording.Recording.truth`) at their ``header.stamp``,
+    converted from ENU/FLU to the pad frame (NED/FRD); the series carries those stamps as
+    exact ``t_ns``.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The truth file, bag directory or bag file.
+    truth_topic, truth_frame : str, optional
+        A recording's truth topic and the child frame of its transforms (``--truth-topic``,
+        ``--truth-frame``); given for any other input they are a :class:`UsageError`.
+    notes : ReadNotes, optional
+        Filled from a recording: its notes (conversion applied, choices, damage found), for
+        stderr, and whether it was truncated (the CLI then exits 3).
+
+    Raises
+    ------
+    InputError
+        The file is missing, lacks columns (named), or the MCAP or recording has no truth.
     """
+    if _recording(path):
+        return _recording_truth(Path(path), truth_topic, truth_frame, notes)
+    if truth_topic is not None or truth_frame is not None:
+        from vislog.errors import UsageError
+
+        flag = "--truth-topic" if truth_topic is not None else "--truth-frame"
+        raise UsageError(f"{flag} applies to a recording (bag) as --truth; {path} is not one")
     p = _existing(path, "truth file")
     kind = _kind(p)
     if kind == "tum":
@@ -335,3 +402,39 @@ def read_truth(path: PathLike) -> PoseSeries:
             raise InputError(f"MCAP {p} has no ground-truth trajectory; give --truth as CSV or TUM")
         return PoseSeries.from_trajectory(traj)
     return series_from_columns(_read_columns(p), p, "truth file")
+
+
+def _recording(path: PathLike) -> bool:
+    from vislog.io.recording import is_recording
+
+    try:
+        return is_recording(Path(path))
+    except (OSError, InputError):
+        return False  # the file readers report it
+
+
+def _recording_truth(
+    path: Path, topic: str | None, frame: str | None, notes: ReadNotes | None
+) -> PoseSeries:
+    """The truth of a recording as a series with exact ``t_ns`` (see :func:`read_truth`)."""
+    from vislog.io.recording import open_recording
+
+    with open_recording(path, truth_topic=topic, truth_frame=frame) as rec:
+        try:
+            traj = rec.truth()
+        finally:
+            if notes is not None:
+                notes.messages.extend(rec.notes)
+                notes.truncated = notes.truncated or rec.truncated
+        if traj is None:
+            tf = rec.transform_topics
+            how = (
+                f"; follow a child frame of its transforms ({', '.join(tf)}) with --truth-frame"
+                if tf
+                else "; give --truth as CSV or TUM"
+            )
+            raise InputError(
+                f"recording {path} has no truth topic (PoseStamped, PoseWithCovarianceStamped, "
+                f"Odometry, PoseInFrame){how}"
+            )
+    return PoseSeries.from_trajectory(traj)

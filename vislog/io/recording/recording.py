@@ -223,6 +223,11 @@ class Recording:
         return self._of(CALIB_TYPES)
 
     @property
+    def transform_topics(self) -> list[str]:
+        """Topics of transforms (``/tf``, FrameTransform(s)): truth only with ``truth_frame``."""
+        return self._of(TF_TYPES)
+
+    @property
     def truth_candidates(self) -> list[str]:
         """Pose topics, and transform topics when ``truth_frame`` is set."""
         poses = self._of(TRUTH_TYPES - TF_TYPES)
