@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from vislog.cli._common import error_gate, warn
+from vislog.cli._common import echo_err, error_gate, warn
 
 if TYPE_CHECKING:
     import numpy as np
@@ -110,6 +110,50 @@ def _export_mcap(data: bytes, name: str, out_dir: Path) -> tuple[list[str], bool
     return written, log.truncated
 
 
+def _export_recording(
+    path: Path, out_dir: Path, topics: dict[str, str | None]
+) -> tuple[list[str], bool]:
+    """camera.yaml, truth.csv and truth.tum of a flight recording (what it gives untracked).
+
+    ``topics``: ``image_topic``, ``calib_topic``, ``truth_topic``, ``truth_frame`` as
+    :func:`vislog.io.recording.open_recording` takes them. The files are those of an MCAP
+    log's export: the calibration as ROS camera_info YAML, the truth in the pad frame (NED/FRD,
+    converted from ENU/FLU) at its ``header.stamp``. Returns the names written and whether the
+    recording was truncated; the recording's notes go to stderr.
+    """
+    from vislog.errors import InputError
+    from vislog.io.calibration import write_camera_yaml
+    from vislog.io.pose_files import write_tum
+    from vislog.io.recording import open_recording
+    from vislog.io.tables import write_table
+
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"output {out_dir} exists and is not a directory; give a directory")
+    written: list[str] = []
+    with open_recording(path, **topics) as rec:
+        try:
+            camera = rec.camera() if rec.calib_topic is not None else None
+            truth = rec.truth()
+            out_dir.mkdir(parents=True, exist_ok=True)
+            if camera is not None:
+                write_camera_yaml(out_dir / "camera.yaml", camera)
+                written.append("camera.yaml")
+            if truth is not None:
+                write_table(out_dir / "truth.csv", trajectory_columns(truth), "csv")
+                write_tum(out_dir / "truth.tum", truth.t_ns / 1e9, truth.p_w_b, truth.q_w_b)
+                written += ["truth.csv", "truth.tum"]
+        finally:
+            for n in rec.notes:
+                warn(n)
+        if camera is None:
+            why = rec.choices()["calibration"]["reason"]
+            warn(f"{path}: no camera.yaml: {why}")
+        if truth is None:
+            why = str(rec.choices()["truth"]["reason"]).removeprefix("none")
+            warn(f"{path}: no truth.csv: no truth topic (PoseStamped, Odometry, PoseInFrame){why}")
+        return written, rec.truncated
+
+
 def _truth_trajectory(path: str) -> Trajectory:
     import numpy as np
 
@@ -162,6 +206,20 @@ def _tracks_to_mcap(
     )
 
 
+def _check_recording_options(
+    name: str, output: str, calib: str | None, reference: str | None, truth: str | None
+) -> None:
+    from vislog.errors import UsageError
+
+    given = [
+        o for o, v in (("--calib", calib), ("--reference", reference), ("--truth", truth)) if v
+    ]
+    if given:
+        raise UsageError(f"{', '.join(given)} apply to tracks CSV input; {name} is a recording")
+    if output == "-":
+        raise UsageError("a recording exports to a directory; give -o DIR")
+
+
 def register(app: typer.Typer) -> None:
     """Add ``vislog export`` to ``app``."""
 
@@ -195,14 +253,35 @@ def register(app: typer.Typer) -> None:
             str | None,
             typer.Option("--truth", help="Ground truth for CSV input: truth.csv (or TUM) columns."),
         ] = None,
+        image_topic: Annotated[
+            str | None,
+            typer.Option("--image-topic", help="Recording: the image topic (pairs calibration)."),
+        ] = None,
+        calib_topic: Annotated[
+            str | None,
+            typer.Option("--calib-topic", help="Recording: the CameraInfo topic to export."),
+        ] = None,
+        truth_topic: Annotated[
+            str | None, typer.Option("--truth-topic", help="Recording: the truth topic to export.")
+        ] = None,
+        truth_frame: Annotated[
+            str | None,
+            typer.Option(
+                "--truth-frame", help="Recording: the child frame whose /tf transforms are truth."
+            ),
+        ] = None,
     ) -> None:
         """Convert between MCAP logs and plain files.
 
         MCAP -> DIR writes tracks.csv, camera.yaml, reference.yaml (+ its PNG image),
         truth.csv and truth.tum, estimates.csv and estimate.tum, controls.csv, for whatever
-        the log holds. Tracks CSV -> MCAP builds a log from tracks.csv with --calib,
-        --reference and --truth. A truncated input is exported as far as it goes, with a
-        warning and exit code 3. Formats: docs/log-format.md.
+        the log holds. A flight recording (rosbag2 directory, .bag, .db3, MCAP of images)
+        -> DIR writes camera.yaml (its CameraInfo) and truth.csv, truth.tum (its truth topic
+        in NED/FRD), chosen as --image-topic, --calib-topic, --truth-topic, --truth-frame say;
+        its tracks come from `vislog track REC --reference ...`. Tracks CSV -> MCAP builds a
+        log from tracks.csv with --calib, --reference and --truth. A truncated input is
+        exported as far as it goes, with a warning and exit code 3. Formats:
+        docs/log-format.md.
 
         Examples:
 
@@ -210,6 +289,8 @@ def register(app: typer.Typer) -> None:
           vislog export run.mcap -o run_files/
           vislog export tracks.csv --calib cam.yaml --reference ref.yaml -o run.mcap
           vislog export tracks.csv --calib cam.yaml --truth truth.csv -o - | vislog info -
+          vislog export flight_bag/ -o flight_files/
+          vislog export flight.bag --truth-frame base_link -o flight_files/
         """
         with error_gate():
             from vislog.errors import EXIT_TRUNCATED, UsageError
@@ -217,7 +298,31 @@ def register(app: typer.Typer) -> None:
 
             opened = open_input(source, wording=INPUT)
             name = opened.name
-            if opened.kind is InputKind.MCAP:
+            topics = {
+                "image_topic": image_topic,
+                "calib_topic": calib_topic,
+                "truth_topic": truth_topic,
+                "truth_frame": truth_frame,
+            }
+            given_topics = ["--" + k.replace("_", "-") for k, v in topics.items() if v is not None]
+            if given_topics and opened.kind is not InputKind.RECORDING:
+                raise UsageError(
+                    f"{', '.join(given_topics)} apply to a recording (bag); {name} is not one"
+                )
+            if opened.kind is InputKind.RECORDING:
+                _check_recording_options(name, output, calib, reference, truth)
+                assert opened.path is not None
+                written, truncated = _export_recording(opened.path, Path(output), topics)
+                typer.echo(f"wrote {', '.join(written) or 'nothing'} to {output}", err=True)
+                echo_err(
+                    f"vislog: {name} holds camera images, not feature tracks: track them with "
+                    f"`vislog track {name} --reference REF.yaml` (or estimate directly with "
+                    "`vislog estimate ... --reference REF.yaml`)"
+                )
+                if truncated:
+                    warn(f"{name} is truncated or damaged; exported every complete message")
+                    raise typer.Exit(code=EXIT_TRUNCATED)
+            elif opened.kind is InputKind.MCAP:
                 given = [
                     o
                     for o, v in (("--calib", calib), ("--reference", reference), ("--truth", truth))

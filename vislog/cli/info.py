@@ -45,6 +45,69 @@ def format_info(info: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _is_recording(log: str) -> bool:
+    """Whether ``log`` is a flight recording (a bag) rather than an MCAP log or stdin."""
+    from pathlib import Path
+
+    from vislog.errors import InputError
+    from vislog.io.recording import is_recording
+
+    if log == "-":
+        return False
+    try:
+        return is_recording(Path(log))
+    except (OSError, InputError):
+        return False  # the MCAP reader reports it
+
+
+_TOPIC_FLAGS = ("--image-topic", "--calib-topic", "--truth-topic", "--truth-frame")
+
+
+def run_recording_info(
+    path: str,
+    *,
+    as_json: bool = False,
+    image_topic: str | None = None,
+    calib_topic: str | None = None,
+    truth_topic: str | None = None,
+    truth_frame: str | None = None,
+) -> int:
+    """Print the summary of a flight recording (``vislog info REC``).
+
+    Text: :meth:`vislog.io.recording.Recording.summary`; JSON:
+    :meth:`~vislog.io.recording.Recording.describe`. The recording's notes go to stderr as
+    warnings. Reads the index (or, for a file without one, every record once), not the images.
+
+    Returns
+    -------
+    int
+        0, or :data:`vislog.errors.EXIT_TRUNCATED` for a truncated or damaged recording.
+    """
+    import orjson
+
+    from vislog.errors import EXIT_TRUNCATED
+    from vislog.io.recording import open_recording
+
+    with open_recording(
+        path,
+        image_topic=image_topic,
+        calib_topic=calib_topic,
+        truth_topic=truth_topic,
+        truth_frame=truth_frame,
+    ) as rec:
+        if as_json:
+            text = orjson.dumps(rec.describe(), option=orjson.OPT_INDENT_2).decode()
+        else:
+            text = rec.summary()
+        typer.echo(text)
+        for n in rec.notes:
+            warn(n)
+        if rec.truncated:
+            warn(f"{rec.path} is truncated or damaged; the summary covers what was readable")
+            return EXIT_TRUNCATED
+    return 0
+
+
 def run_info(log: str, *, as_json: bool = False) -> int:
     """Print the summary of an MCAP log on stdout (the body of ``vislog info``).
 
@@ -86,12 +149,31 @@ def register(app: typer.Typer) -> None:
     def info_command(
         log: Annotated[str, typer.Argument(metavar="LOG", help="MCAP log, or - for stdin.")],
         as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+        image_topic: Annotated[
+            str | None, typer.Option("--image-topic", help="Recording: the image topic to use.")
+        ] = None,
+        calib_topic: Annotated[
+            str | None,
+            typer.Option("--calib-topic", help="Recording: the CameraInfo topic to use."),
+        ] = None,
+        truth_topic: Annotated[
+            str | None, typer.Option("--truth-topic", help="Recording: the truth topic to use.")
+        ] = None,
+        truth_frame: Annotated[
+            str | None,
+            typer.Option(
+                "--truth-frame", help="Recording: the child frame whose /tf transforms are truth."
+            ),
+        ] = None,
     ) -> None:
         """Summarise an MCAP log: topics, schemas, message counts, duration, frames with
         tracks, and whether calibration, reference and truth are present.
 
-        A truncated or damaged log is still summarised (every complete message counts); the
-        command then prints a warning on stderr and exits with 3.
+        A flight recording (rosbag2 directory, ROS 1 .bag, .db3, MCAP of camera images) is
+        summarised as topics, types, counts, rates and duration, and which topics vislog will
+        use for images, calibration and truth, and why; the topic flags show the choice they
+        make. A truncated or damaged input is still summarised (every complete message
+        counts); the command then prints a warning on stderr and exits with 3.
 
         Examples:
 
@@ -99,8 +181,28 @@ def register(app: typer.Typer) -> None:
           vislog info run.mcap
           vislog info run.mcap --json | jq .frames_with_tracks
           cat run.mcap | vislog info -
+          vislog info flight_bag/
+          vislog info flight.bag --truth-frame base_link --json | jq .uses
         """
         with error_gate():
-            code = run_info(log, as_json=as_json)
+            from vislog.errors import UsageError
+
+            flags = (image_topic, calib_topic, truth_topic, truth_frame)
+            if _is_recording(log):
+                code = run_recording_info(
+                    log,
+                    as_json=as_json,
+                    image_topic=image_topic,
+                    calib_topic=calib_topic,
+                    truth_topic=truth_topic,
+                    truth_frame=truth_frame,
+                )
+            else:
+                given = [f for f, v in zip(_TOPIC_FLAGS, flags, strict=True) if v is not None]
+                if given:
+                    raise UsageError(
+                        f"{', '.join(given)} apply to a recording (bag); {log} is an MCAP log"
+                    )
+                code = run_info(log, as_json=as_json)
         if code:
             raise typer.Exit(code=code)

@@ -437,37 +437,118 @@ class Recording:
 
     # ---------------------------------------------------------------------------- summary
 
-    def uses(self) -> dict[str, str]:
-        """What vislog will use: ``{"images", "calibration", "truth"}`` -> a topic or a reason."""
-        out: dict[str, str] = {}
+    def choices(self) -> dict[str, dict[str, str | None]]:
+        """The topics vislog will use and why: ``{"images", "calibration", "truth"}`` ->
+        ``{"topic": name or None, "reason": why}`` (``truth`` also has ``"frame"``, the
+        ``--truth-frame``). Where no topic can be chosen, ``topic`` is None and ``reason`` is
+        what the command using it would say (no such topic, several: name one with a flag)."""
+        images: dict[str, str | None]
+        calib: dict[str, str | None]
         try:
-            out["images"] = self.image_topic
-            calib = self.calib_topic
-            out["calibration"] = (
-                f"{calib} ({self._calib_reason})" if calib else "none in the recording (--calib)"
-            )
+            image = self.image_topic
+            images = {
+                "topic": image,
+                "reason": "named (--image-topic)" if self._image else "the only image topic",
+            }
+            c = self.calib_topic
+            calib = {
+                "topic": c,
+                "reason": (
+                    (
+                        "named (--calib-topic)"
+                        if self._calib_reason == "named"
+                        else self._calib_reason
+                    )
+                    if c
+                    else "none pairs with the image topic; give --calib FILE (or --calib-topic)"
+                ),
+            }
         except InputError as err:
-            msg = str(err).split(": ", 1)[-1]
-            out["images"] = msg
-            out["calibration"] = "-"
+            images = {"topic": None, "reason": str(err).split(": ", 1)[-1]}
+            calib = {"topic": None, "reason": "no image topic chosen"}
+        truth: dict[str, str | None] = {"topic": None, "reason": "", "frame": self.truth_frame}
         try:
             t = self.truth_topic
-            out["truth"] = (
-                f"{t}" + (f" (child frame {self.truth_frame})" if self.truth_frame else "")
-                if t
-                else "none"
-                + (
-                    "; transforms there, follow one with --truth-frame"
-                    if self._of(TF_TYPES)
+            truth["topic"] = t
+            if t is None:
+                tf = self.transform_topics
+                truth["reason"] = "none" + (
+                    f"; transforms on {', '.join(tf)}: follow a child frame with --truth-frame"
+                    if tf
                     else ""
                 )
-            )
+            elif self._truth is not None:
+                truth["reason"] = "named (--truth-topic)"
+            elif self.truth_frame:
+                truth["reason"] = f"transforms to child frame {self.truth_frame} (--truth-frame)"
+            else:
+                truth["reason"] = "the only pose topic"
         except InputError as err:
-            out["truth"] = str(err).split(": ", 1)[-1]
+            truth["reason"] = str(err).split(": ", 1)[-1]
+        return {"images": images, "calibration": calib, "truth": truth}
+
+    def uses(self) -> dict[str, str]:
+        """What vislog will use: ``{"images", "calibration", "truth"}`` -> a topic or a reason."""
+        ch = self.choices()
+        out: dict[str, str] = {}
+        im = ch["images"]
+        out["images"] = im["topic"] or str(im["reason"])
+        c = ch["calibration"]
+        if im["topic"] is None:
+            out["calibration"] = "-"
+        elif c["topic"]:
+            why = "named" if c["reason"] == "named (--calib-topic)" else c["reason"]
+            out["calibration"] = f"{c['topic']} ({why})"
+        else:
+            out["calibration"] = "none in the recording (--calib)"
+        t = ch["truth"]
+        if t["topic"]:
+            out["truth"] = str(t["topic"]) + (
+                f" (child frame {self.truth_frame})" if self.truth_frame else ""
+            )
+        else:
+            out["truth"] = str(t["reason"])
         return out
 
+    def describe(self) -> dict[str, Any]:
+        """What ``vislog info --json`` prints for a recording (keys: ``docs/log-format.md``).
+
+        Returns
+        -------
+        dict
+            ``file``, ``kind``, ``truncated``, ``message_count``, ``start_ns``/``end_ns``
+            (recorder time of the first and last message, ns, or None), ``duration_s``,
+            ``topics`` (``topic``, ``type``, ``count``, ``rate_hz``, ``encoding``), ``uses``
+            (:meth:`choices`) and ``notes``.
+        """
+        return {
+            "file": str(self.path),
+            "kind": self.kind,
+            "truncated": bool(self.truncated),
+            "message_count": int(sum(t.count for t in self.topics)),
+            "start_ns": self._src.start_ns,
+            "end_ns": self._src.end_ns,
+            "duration_s": self.duration_s,
+            "topics": [
+                {
+                    "topic": t.name,
+                    "type": t.msgtype,
+                    "count": t.count,
+                    "rate_hz": self.rate_hz(t.name),
+                    "encoding": t.encoding,
+                }
+                for t in self.topics
+            ],
+            "uses": self.choices(),
+            "notes": list(self.notes),
+        }
+
     def summary(self) -> str:
-        """A concise text for ``vislog info``: topics, types, counts, rates, duration, uses."""
+        """A concise text for ``vislog info``: topics, types, counts, rates, duration, uses.
+
+        The lines ``images: ...``, ``calibration: ...``, ``truth: ...`` say what vislog will
+        use (:meth:`uses`); an indented line under images and truth says why.
+        """
         lines = [
             f"recording: {self.path} ({self.kind})",
             f"duration: {self.duration_s:.3f} s (recorder time), "
@@ -481,8 +562,12 @@ class Recording:
             r = self.rate_hz(t.name)
             rate = f"{r:8.2f}" if r is not None else f"{'-':>8}"
             lines.append(f"{t.name:<{w_t}}  {t.msgtype:<{w_y}}  {t.count:>7}  {rate}")
+        ch = self.choices()
         for role, what in self.uses().items():
             lines.append(f"{role}: {what}")
+            c = ch[role]
+            if role != "calibration" and c["topic"]:
+                lines.append(f"  ({c['reason']})")
         return "\n".join(lines)
 
 
