@@ -22,6 +22,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "io"))
 from _bag_fixtures import (
     WRITERS,
     flight_messages,
+    image_stream,
+    write_rosbag1,
     write_rosbag2,
 )
 
@@ -220,3 +222,218 @@ def test_report_truth_flag_errors(tmp_path: Path) -> None:
     res = runner.invoke(app, ["report", str(est), "--truth", str(tf_bag), "--truth-topic", "/p"])
     assert res.exit_code == 1 and "no truth topic /p" in res.stderr
     assert "Traceback" not in res.stderr
+
+
+# --------------------------------------------------------------------------------------------
+# vislog info
+
+
+def _flight(tmp_path: Path, container: str, *, kind: str = "pose") -> tuple[Path, Trajectory]:
+    from _io_fixtures import make_camera
+
+    rng = np.random.default_rng(21)
+    truth = _truth(rng)
+    topic = "/tf" if kind == "tf" else "/mocap/pose"
+    msgs = flight_messages(
+        _images(truth), camera=make_camera(), truth=truth, truth_kind=kind, truth_topic=topic
+    )
+    return WRITERS[container](tmp_path, msgs), truth
+
+
+CONTAINERS = ["rosbag2-mcap", "rosbag2-sqlite3", "ros1", "foxglove-protobuf", "foxglove-json"]
+
+
+@pytest.mark.parametrize("container", CONTAINERS)
+def test_info_summarises_a_recording(tmp_path: Path, container: str) -> None:
+    bag, _ = _flight(tmp_path, container)
+    res = runner.invoke(app, ["info", str(bag)])
+    assert res.exit_code == 0, res.output
+    lines = res.stdout.splitlines()
+    row = next(line for line in lines if line.startswith("/camera/image_raw/compressed"))
+    assert row.split()[2] == str(N)
+    # N stamps 1/30 s apart (+ < 1 us jitter); recorder time = stamp + fixed delays
+    assert float(row.split()[3]) == pytest.approx(30.0, rel=2e-3)
+    assert "images: /camera/image_raw/compressed" in lines
+    assert "calibration: /camera/camera_info (paired by name)" in lines
+    assert "truth: /mocap/pose" in lines
+    assert "metadata.yaml" not in res.stdout and "rosbag2_bagfile_information" not in res.stdout
+    res = runner.invoke(app, ["info", str(bag), "--json"])
+    assert res.exit_code == 0, res.output
+    info = json.loads(res.stdout)
+    assert set(info) == {
+        "file", "kind", "truncated", "message_count", "start_ns", "end_ns", "duration_s",
+        "topics", "uses", "notes",
+    }  # fmt: skip
+    counts = {t["topic"]: t["count"] for t in info["topics"]}
+    assert counts == {"/camera/image_raw/compressed": N, "/camera/camera_info": 1, "/mocap/pose": N}
+    types = {t["topic"]: t["type"] for t in info["topics"]}
+    fox = container.startswith("foxglove")
+    assert types["/mocap/pose"] == (
+        "foxglove.PoseInFrame" if fox else "geometry_msgs/msg/PoseStamped"
+    )
+    assert info["message_count"] == 2 * N + 1 and info["truncated"] is False
+    assert info["uses"]["images"] == {
+        "topic": "/camera/image_raw/compressed",
+        "reason": "the only image topic",
+    }
+    assert info["uses"]["calibration"]["topic"] == "/camera/camera_info"
+    assert info["uses"]["truth"]["topic"] == "/mocap/pose"
+    # recorder time: first message = first stamp + delay - 1 (the CameraInfo), last = truth
+    assert info["start_ns"] == int(_truth(np.random.default_rng(21)).t_ns[0]) + 3_000_000 - 1
+
+
+def test_info_topic_flags_show_their_choice(tmp_path: Path) -> None:
+    from _io_fixtures import make_camera
+
+    truth = _truth(np.random.default_rng(22))
+    cam0 = flight_messages(_images(truth), camera=make_camera(), image_topic="/cam0/image_raw")
+    cam1 = flight_messages(_images(truth), image_topic="/cam1/image_raw/compressed")
+    tf = flight_messages([], truth=truth, truth_kind="tf", truth_topic="/tf")
+    bag = write_rosbag2(tmp_path / "bag", sorted([*cam0, *cam1, *tf], key=lambda m: m.log_time_ns))
+
+    def info(*flags: str) -> dict[str, Any]:
+        res = runner.invoke(app, ["info", str(bag), "--json", *flags])
+        assert res.exit_code == 0, res.output
+        return dict(json.loads(res.stdout)["uses"])
+
+    uses = info()
+    assert uses["images"]["topic"] is None
+    assert "--image-topic" in uses["images"]["reason"]
+    assert "/cam0/image_raw" in uses["images"]["reason"]
+    assert uses["truth"]["topic"] is None and "--truth-frame" in uses["truth"]["reason"]
+    uses = info("--image-topic", "/cam0/image_raw", "--truth-frame", "base_link")
+    assert uses["images"] == {"topic": "/cam0/image_raw", "reason": "named (--image-topic)"}
+    assert uses["calibration"] == {"topic": "/cam0/camera_info", "reason": "paired by name"}
+    assert uses["truth"]["topic"] == "/tf" and uses["truth"]["frame"] == "base_link"
+    uses = info("--image-topic", "/cam1/image_raw/compressed")
+    # both cameras' images carry frame_id camera_optical, as /cam0/camera_info does
+    assert uses["calibration"] == {
+        "topic": "/cam0/camera_info",
+        "reason": "same frame_id 'camera_optical'",
+    }
+    uses = info("--image-topic", "/cam1/image_raw/compressed", "--calib-topic", "/cam0/camera_info")
+    assert uses["calibration"] == {"topic": "/cam0/camera_info", "reason": "named (--calib-topic)"}
+    res = runner.invoke(app, ["info", str(bag), "--image-topic", "/nope"])
+    assert res.exit_code == 1
+    assert "no image topic /nope" in res.stderr and "/cam1/image_raw/compressed" in res.stderr
+    text = runner.invoke(app, ["info", str(bag)]).stdout
+    assert "--image-topic" in text and "--truth-frame" in text
+
+
+def test_info_truncated_recording_exits_3(tmp_path: Path) -> None:
+    imgs = image_stream("/cam/image_raw/compressed", 40, size=100_000, seed=3)
+    bag = write_rosbag1(tmp_path / "rec.bag", imgs)
+    bag.write_bytes(bag.read_bytes()[: int(bag.stat().st_size * 0.6)])
+    res = runner.invoke(app, ["info", str(bag), "--json"])
+    assert res.exit_code == 3, res.output
+    info = json.loads(res.stdout)
+    assert info["truncated"] is True
+    assert 0 < info["topics"][0]["count"] < 40
+    assert "vislog: warning:" in res.stderr and "truncated" in res.stderr
+    res = runner.invoke(app, ["info", str(bag)])
+    assert res.exit_code == 3 and "truncated" in res.stdout
+
+
+def test_info_topic_flags_on_an_mcap_log_are_a_usage_error(tmp_path: Path) -> None:
+    from _io_fixtures import make_tracks
+
+    from vislog.io.mcap import write_log
+
+    log = tmp_path / "run.mcap"
+    write_log(log, tracks=make_tracks(np.random.default_rng(0), 3, 4))
+    plain = runner.invoke(app, ["info", str(log)])
+    assert plain.exit_code == 0 and plain.stdout.startswith("file:")  # today's output
+    res = runner.invoke(app, ["info", str(log), "--truth-topic", "/x"])
+    assert res.exit_code == 2 and "--truth-topic apply to a recording" in res.stderr
+
+
+# --------------------------------------------------------------------------------------------
+# vislog export
+
+
+@pytest.mark.parametrize("container", ["rosbag2-mcap", "ros1", "foxglove-protobuf"])
+def test_export_recording_matches_the_export_of_an_mcap_log(tmp_path: Path, container: str) -> None:
+    from _io_fixtures import make_camera
+
+    from vislog.io.calibration import load_calibration
+    from vislog.io.mcap import write_log
+    from vislog.io.pose_files import read_tum
+    from vislog.io.tables import read_table
+
+    bag, truth = _flight(tmp_path, container)
+    out = tmp_path / "files"
+    res = runner.invoke(app, ["export", str(bag), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    assert sorted(p.name for p in out.iterdir()) == ["camera.yaml", "truth.csv", "truth.tum"]
+    assert "vislog track" in res.stderr and "--reference" in res.stderr
+    assert "ENU" in res.stderr
+    # The same files from an MCAP log holding the same camera and NED truth (today's export).
+    log = tmp_path / "run.mcap"
+    write_log(log, tracks=None, camera=make_camera(), truth=truth)
+    ref = tmp_path / "ref_files"
+    assert runner.invoke(app, ["export", str(log), "-o", str(ref)]).exit_code == 0
+    assert (out / "camera.yaml").read_bytes() == (ref / "camera.yaml").read_bytes()
+    cam = load_calibration(out / "camera.yaml")
+    np.testing.assert_array_equal(cam.K, make_camera().K)
+    np.testing.assert_array_equal(cam.D, make_camera().D)
+    got, want = read_table(out / "truth.csv"), read_table(ref / "truth.csv")
+    assert list(got) == list(want)
+    np.testing.assert_array_equal(got["t_s"], truth.t_ns / 1e9)
+    for c in ("x_m", "y_m", "z_m"):
+        np.testing.assert_allclose(got[c], want[c], rtol=0, atol=1e-12)
+    q_got = np.column_stack([got[c] for c in ("qw", "qx", "qy", "qz")])
+    np.testing.assert_allclose(np.abs(np.sum(q_got * truth.q_w_b, axis=1)), 1.0, atol=1e-12)
+    assert (out / "truth.tum").read_text().splitlines()[0] == (
+        (ref / "truth.tum").read_text().splitlines()[0]
+    )
+    tum = read_tum(out / "truth.tum")
+    np.testing.assert_allclose(tum.p_w_b, truth.p_w_b, rtol=0, atol=1e-12)
+
+
+def test_export_recording_flags_and_errors(tmp_path: Path) -> None:
+    bag, truth = _flight(tmp_path, "rosbag2-mcap", kind="tf")
+    out = tmp_path / "o"
+    res = runner.invoke(app, ["export", str(bag), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    assert sorted(p.name for p in out.iterdir()) == ["camera.yaml"]
+    assert "no truth.csv" in res.stderr and "--truth-frame" in res.stderr
+    res = runner.invoke(app, ["export", str(bag), "-o", str(out), "--truth-frame", "base_link"])
+    assert res.exit_code == 0, res.output
+    from vislog.io.tables import read_table
+
+    np.testing.assert_allclose(read_table(out / "truth.csv")["z_m"], truth.p_w_b[:, 2], atol=1e-12)
+    for args, code, text in [
+        (["-o", "-"], 2, "give -o DIR"),
+        (["-o", str(out), "--calib", "cam.yaml"], 2, "--calib apply to tracks CSV input"),
+        (["-o", str(out), "--image-topic", "/nope"], 1, "no image topic /nope"),
+        (["-o", str(out), "--truth-frame", "nope"], 1, "child frames there: base_link"),
+    ]:
+        res = runner.invoke(app, ["export", str(bag), *args])
+        assert res.exit_code == code, (args, res.output)
+        assert text in res.stderr and "Traceback" not in res.stderr
+    csv = tmp_path / "tracks.csv"
+    csv.write_text("t_ns,frame,feature_id,u_px,v_px\n0,0,0,1.0,2.0\n")
+    res = runner.invoke(
+        app, ["export", str(csv), "-o", str(tmp_path / "x.mcap"), "--truth-topic", "/t"]
+    )
+    assert res.exit_code == 2 and "--truth-topic apply to a recording" in res.stderr
+
+
+def test_export_truncated_recording_exits_3(tmp_path: Path) -> None:
+    from _io_fixtures import make_camera
+
+    truth = _truth(np.random.default_rng(23), 40)
+    imgs = [(int(t), bytes(np.random.default_rng(k).integers(0, 256, 100_000, dtype=np.uint8)))
+            for k, t in enumerate(truth.t_ns)]  # fmt: skip
+    msgs = flight_messages(imgs, camera=make_camera(), truth=truth)
+    bag = write_rosbag1(tmp_path / "rec.bag", msgs)
+    bag.write_bytes(bag.read_bytes()[: int(bag.stat().st_size * 0.6)])
+    out = tmp_path / "o"
+    res = runner.invoke(app, ["export", str(bag), "-o", str(out)])
+    assert res.exit_code == 3, res.output
+    assert "truncated" in res.stderr
+    from vislog.io.tables import read_table
+
+    t = read_table(out / "truth.csv")["t_s"]
+    assert 0 < len(t) < 40
+    np.testing.assert_array_equal(t, truth.t_ns[: len(t)] / 1e9)
