@@ -206,6 +206,24 @@ def _tracks_to_mcap(
     )
 
 
+def _run_recording_export(
+    path: Path, name: str, output: str, topics: dict[str, str | None]
+) -> None:
+    """``vislog export REC -o DIR``: the files, the note on tracks, exit 3 when truncated."""
+    from vislog.errors import EXIT_TRUNCATED
+
+    written, truncated = _export_recording(path, Path(output), topics)
+    typer.echo(f"wrote {', '.join(written) or 'nothing'} to {output}", err=True)
+    echo_err(
+        f"vislog: {name} holds camera images, not feature tracks: track them with "
+        f"`vislog track {name} --reference REF.yaml` (or estimate directly with "
+        "`vislog estimate ... --reference REF.yaml`)"
+    )
+    if truncated:
+        warn(f"{name} is truncated or damaged; exported every complete message")
+        raise typer.Exit(code=EXIT_TRUNCATED)
+
+
 def _check_recording_options(
     name: str, output: str, calib: str | None, reference: str | None, truth: str | None
 ) -> None:
@@ -312,16 +330,7 @@ def register(app: typer.Typer) -> None:
             if opened.kind is InputKind.RECORDING:
                 _check_recording_options(name, output, calib, reference, truth)
                 assert opened.path is not None
-                written, truncated = _export_recording(opened.path, Path(output), topics)
-                typer.echo(f"wrote {', '.join(written) or 'nothing'} to {output}", err=True)
-                echo_err(
-                    f"vislog: {name} holds camera images, not feature tracks: track them with "
-                    f"`vislog track {name} --reference REF.yaml` (or estimate directly with "
-                    "`vislog estimate ... --reference REF.yaml`)"
-                )
-                if truncated:
-                    warn(f"{name} is truncated or damaged; exported every complete message")
-                    raise typer.Exit(code=EXIT_TRUNCATED)
+                _run_recording_export(opened.path, name, output, topics)
             elif opened.kind is InputKind.MCAP:
                 given = [
                     o
