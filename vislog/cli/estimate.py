@@ -1,4 +1,5 @@
-"""``vislog estimate``: the paper's planar estimators frame by frame over a track log.
+"""``vislog estimate``: the paper's planar estimators frame by frame over a track log, a video
+or a flight recording.
 
 Only typer is imported at module level; numpy, the estimators and the readers are imported inside
 the command so that ``vislog --help`` stays fast. The work itself lives in
@@ -42,6 +43,7 @@ class LoadedLog:
     mcap: LogData | None
     source: str
     batches: Iterator[TrackLog] | None = None
+    decode_failed: Any = None  # (K,) int64 frames whose image could not be decoded
 
 
 class _TrackStats:
@@ -84,22 +86,39 @@ class _TrackStats:
             )
 
 
-def _open_log(log: str, calib: str | None, reference: str | None) -> tuple[LoadedLog, bool]:
-    """LOG through the one input boundary (:func:`vislog.io.inputs.open_input`): a video is
-    tracked (with ``calib`` and ``reference``), an MCAP or CSV log read; True for a video."""
+def _open_log(
+    log: str,
+    calib: str | None,
+    reference: str | None,
+    image_topic: str | None = None,
+    calib_topic: str | None = None,
+) -> tuple[LoadedLog, bool]:
+    """LOG through the one input boundary (:func:`vislog.io.inputs.open_input`): a video or a
+    recording is tracked (with ``calib`` and ``reference``; a recording's calibration defaults
+    to its own, its image topic to ``image_topic``), an MCAP or CSV log read; True for a video
+    or recording."""
+    from vislog.cli.track import (  # type: ignore[import-not-found,unused-ignore]
+        check_topic_flags,
+        video_tracks,
+    )
     from vislog.io.inputs import TRACK_LOG, InputKind, open_input
 
     opened = open_input(log, wording=TRACK_LOG)
-    if opened.kind is not InputKind.VIDEO:
+    if opened.kind not in (InputKind.VIDEO, InputKind.RECORDING):
+        check_topic_flags(opened.name, image_topic, calib_topic)
         return _loaded(opened), False
-    from vislog.cli.track import video_tracks  # type: ignore[import-not-found,unused-ignore]
-
+    recording = opened.kind is InputKind.RECORDING
+    if not recording:
+        check_topic_flags(opened.name, image_topic, calib_topic)
     info: dict[str, Any] = {}
-    tracks, camera, ref = video_tracks(log, calib=calib, reference=reference, info=info)
+    tracks, camera, ref = video_tracks(
+        log, calib=calib, reference=reference, info=info, image_topic=image_topic,
+        calib_topic=calib_topic, recording=recording,
+    )  # fmt: skip
     loaded = LoadedLog(
         tracks=tracks, camera=camera, reference=ref,
         truncated=bool(info.get("truncated", False)), warnings=list(info.get("warnings", [])),
-        mcap=None, source=log,
+        mcap=None, source=log, decode_failed=info.get("decode_failed"),
     )  # fmt: skip
     return loaded, True
 
@@ -132,10 +151,21 @@ def _loaded(opened: OpenedInput) -> LoadedLog:
     )
 
 
-def _output_format(out: str | None, fmt: str | None) -> str:
+def _output_format(out: str | None, fmt: str | None, ros2: bool = False) -> str:
     from vislog.errors import UsageError
     from vislog.io.tables import infer_format
 
+    if ros2:
+        if out is None or out == "-":
+            raise UsageError(
+                "--ros2 writes a rosbag2 directory: give its name with -o DIR, e.g. -o est_bag"
+            )
+        if fmt is not None:
+            raise UsageError(f"--ros2 writes a rosbag2 directory; drop --format {fmt}")
+        from vislog.io.ros2_estimates import check_target
+
+        check_target(out)  # before the work: an existing bag is never replaced
+        return "ros2"
     if fmt is not None:
         if fmt not in FORMATS:
             raise UsageError(f"--format {fmt!r}: expected one of {', '.join(FORMATS)}")
@@ -162,8 +192,15 @@ def run_estimate(
     workers: int | None = None,
     progress: bool | None = None,
     quiet: bool = False,
+    image_topic: str | None = None,
+    calib_topic: str | None = None,
+    ros2: bool = False,
 ) -> int:
-    """Run ``vislog estimate``; returns the exit code (0, or 3 for a truncated input)."""
+    """Run ``vislog estimate``; returns the exit code (0, or 3 for a truncated input).
+
+    ``image_topic``/``calib_topic`` choose a recording's topics (a usage error for other
+    inputs); ``ros2`` writes ``out`` as a rosbag2 directory
+    (:func:`vislog.io.ros2_estimates.write_ros2_estimates`)."""
     import numpy as np
 
     from vislog.errors import EXIT_OK, EXIT_TRUNCATED, UsageError
@@ -178,9 +215,9 @@ def run_estimate(
         raise UsageError(
             f"--velocity-method {velocity_method!r}: expected one of {', '.join(VELOCITY_METHODS)}"
         )
-    out_fmt = _output_format(out, fmt)
+    out_fmt = _output_format(out, fmt, ros2)
     t_start = time.perf_counter()
-    loaded, from_video = _open_log(log, calib, reference)
+    loaded, from_video = _open_log(log, calib, reference, image_topic, calib_topic)
     if from_video:  # video_tracks loaded --calib/--reference; its reference has the features
         calib = reference = None
     t_read = time.perf_counter()
@@ -229,6 +266,7 @@ def run_estimate(
         )
         stats.check(ref, loaded.source)
         _warn_input(loaded, stats)
+    est = _mark_decode_failed(est, loaded.decode_failed)
     t_est = time.perf_counter()
     _write_output(out, out_fmt, est, loaded)
     t_end = time.perf_counter()
@@ -301,8 +339,31 @@ def _estimate_with_progress(
         return estimate(source, camera, ref, progress=step, **kwargs)
 
 
+def _mark_decode_failed(est: FrameEstimates, frames: Any) -> FrameEstimates:
+    """``est`` with pose and velocity status ``image_decode_failed`` in ``frames`` (the frames
+    whose camera image could not be decoded; their numbers are NaN already)."""
+    import dataclasses
+
+    import numpy as np
+
+    from vislog.estimation.status import Status
+
+    if frames is None or not len(frames):
+        return est
+    bad = np.isin(est.frame, frames)
+    pose = est.pose_code.copy()
+    vel = est.velocity_code.copy()
+    pose[bad] = vel[bad] = Status.IMAGE_DECODE_FAILED
+    return dataclasses.replace(est, pose_code=pose, velocity_code=vel)
+
+
 def _write_output(out: str | None, fmt: str, est: FrameEstimates, loaded: LoadedLog) -> None:
     target = "-" if out is None else out
+    if fmt == "ros2":
+        from vislog.io.ros2_estimates import write_ros2_estimates
+
+        write_ros2_estimates(target, est.columns())
+        return
     if fmt == "mcap":
         from vislog.data import Trajectory
         from vislog.io.mcap import write_log
@@ -335,7 +396,9 @@ def register(app: typer.Typer) -> None:
             str,
             typer.Argument(
                 metavar="LOG",
-                help="Track log: MCAP or CSV (told apart by content), a video, or - for stdin.",
+                help="Track log: MCAP or CSV (told apart by content), a video, a flight "
+                "recording (rosbag2 directory, .mcap, .db3, ROS 1 .bag with camera images), "
+                "or - for stdin.",
             ),
         ],
         calib: Annotated[
@@ -343,7 +406,24 @@ def register(app: typer.Typer) -> None:
             typer.Option(
                 "--calib",
                 metavar="FILE",
-                help="Camera calibration (ROS/OpenCV YAML or XML, Kalibr). Default: from the log.",
+                help="Camera calibration (ROS/OpenCV YAML or XML, Kalibr). Default: from the log "
+                "(a recording's CameraInfo).",
+            ),
+        ] = None,
+        image_topic: Annotated[
+            str | None,
+            typer.Option(
+                "--image-topic",
+                metavar="TOPIC",
+                help="Recordings: the image topic (needed when there are several).",
+            ),
+        ] = None,
+        calib_topic: Annotated[
+            str | None,
+            typer.Option(
+                "--calib-topic",
+                metavar="TOPIC",
+                help="Recordings: the CameraInfo topic (default: paired by ROS naming).",
             ),
         ] = None,
         reference: Annotated[
@@ -360,9 +440,18 @@ def register(app: typer.Typer) -> None:
                 "-o",
                 "--output",
                 metavar="OUT",
-                help="Output file (.csv, .parquet, .jsonl, .mcap); default stdout.",
+                help="Output file (.csv, .parquet, .jsonl, .mcap); default stdout. With --ros2: "
+                "the rosbag2 directory to create.",
             ),
         ] = None,
+        ros2: Annotated[
+            bool,
+            typer.Option(
+                "--ros2",
+                help="Write -o DIR as a rosbag2 (MCAP storage): geometry_msgs PoseStamped and "
+                "TwistStamped in ENU/FLU (REP-103), for ros2 bag play and Foxglove.",
+            ),
+        ] = False,
         fmt: Annotated[
             str | None,
             typer.Option(
@@ -425,8 +514,14 @@ def register(app: typer.Typer) -> None:
         frame: the body's pose in the pad frame (NED), velocities in the body frame (FRD),
         distance and normal of the pad in the camera frame, statuses and diagnostics
         (columns in docs/cli.md). A log that carries its calibration and reference needs no
-        flags. Exit codes: 0 ok, 1 bad input, 2 usage, 3 truncated input (every complete frame
-        is still estimated).
+        flags. A flight recording (rosbag2 directory, .mcap, .db3 or ROS 1 .bag with camera
+        images) is tracked first, like a video: it needs --reference (with the pad's image)
+        and brings its own calibration (--calib overrides it); t_s is the image's header.stamp
+        and frame its 0-based index on the image topic in stamp order. A frame whose image
+        cannot be decoded is a row with the status image_decode_failed. --ros2 writes -o DIR as
+        a rosbag2 directory (MCAP storage) with /vislog/estimate/pose (PoseStamped, frame
+        pad_enu) and /vislog/estimate/twist (TwistStamped, FLU body). Exit codes: 0 ok, 1 bad
+        input, 2 usage, 3 truncated input (every complete frame is still estimated).
 
         Examples:
 
@@ -435,12 +530,16 @@ def register(app: typer.Typer) -> None:
           vislog estimate tracks.csv --calib camera.yaml --reference reference.yaml -o est.parquet
           cat run.mcap | vislog estimate - --format jsonl | head
           vislog estimate run.mcap --robust -o run_est.mcap
+          vislog estimate flight_bag/ --reference pad.yaml -o est.csv
+          vislog estimate flight.bag --reference pad.yaml --image-topic /cam/image_raw/compressed
+          vislog estimate flight_bag/ --reference pad.yaml --ros2 -o est_bag
         """
         with error_gate():
             code = run_estimate(
                 log, calib=calib, reference=reference, out=out, fmt=fmt, refine=not no_refine,
                 robust=robust, robust_threshold_px=robust_threshold_px,
                 velocity_method=velocity_method, seed=seed, workers=workers, progress=progress,
+                image_topic=image_topic, calib_topic=calib_topic, ros2=ros2,
             )  # fmt: skip
         if code:
             raise typer.Exit(code=code)

@@ -1,7 +1,8 @@
-"""``vislog track``: feature tracks from a camera video and the reference image of the pad.
+"""``vislog track``: feature tracks from a camera video or a flight recording's images and the
+reference image of the pad.
 
-Also provides :func:`video_tracks`, through which ``vislog estimate VIDEO`` tracks and
-estimates in one pass. Only typer is imported at module level; OpenCV, numpy and the front end
+Also provides :func:`video_tracks`, through which ``vislog estimate VIDEO`` (and ``vislog
+estimate REC`` for a recording) tracks and estimates in one pass. Only typer is imported at module level; OpenCV, numpy and the front end
 are imported inside the functions so that ``vislog --help`` stays fast.
 """
 
@@ -22,12 +23,24 @@ if TYPE_CHECKING:
     from vislog.geometry.camera import CameraModel
     from vislog.video.pipeline import VideoTrackResult
 
-__all__ = ["register", "run_track", "track_result", "video_tracks"]
+__all__ = [
+    "check_topic_flags",
+    "is_recording_path",
+    "register",
+    "run_track",
+    "track_result",
+    "video_tracks",
+]
 
-HELP = """Track the pad's features through a camera video.
+HELP = """Track the pad's features through a camera video or a flight recording.
 
 Needs the camera calibration (--calib) and the reference YAML (--reference) with the reference
-image of the pad (its image: key), distance_m and normal_c0. The features to track are the
+image of the pad (its image: key), distance_m and normal_c0. A flight recording (rosbag2
+directory, .mcap, .db3 or ROS 1 .bag with camera images) brings its own calibration
+(CameraInfo paired with the image topic; --calib overrides it); with several image topics,
+--image-topic chooses one. Its frames are the image messages in header.stamp order (frame =
+0-based index on the topic, t_s = the stamp); an image that cannot be decoded keeps its frame
+with the status image_decode_failed. The features to track are the
 YAML's features when it lists any, else up to --max-features corners detected in the
 reference image. In every frame the pad is found by descriptor matching (ORB, with a robust
 homography check) when it is not tracked yet, then the reference features are mapped into the
@@ -43,8 +56,8 @@ feature_id -1 and empty pixels) plus OUT_STEM_reference.yaml with the tracked fe
 --annotate also writes an MCAP with the frames (foxglove.CompressedImage) and the tracks
 (foxglove.ImageAnnotations) for Foxglove's Image panel.
 
-Exit codes: 0 ok, 1 bad input, 2 usage, 3 truncated or damaged video (the frames read so far
-are tracked and written).
+Exit codes: 0 ok, 1 bad input, 2 usage, 3 truncated or damaged video or recording (the frames
+read so far are tracked and written).
 
 Examples:
 
@@ -53,6 +66,9 @@ Examples:
   vislog track flight.mp4 --calib camera.yaml --reference reference.yaml -o tracks.csv \\
       --annotate flight_annotated.mcap --max-features 80
   vislog estimate flight.mp4 --calib camera.yaml --reference reference.yaml -o est.csv
+  vislog track flight_bag/ --reference pad.yaml -o tracks.mcap
+  vislog track flight.bag --reference pad.yaml --image-topic /cam/image_raw/compressed \\
+      -o tracks.csv
 """
 
 
@@ -82,15 +98,27 @@ def track_result(
     max_features: int = 50,
     annotate: str | None = None,
     progress: Callable[[int, int], None] | None = None,
+    image_topic: str | None = None,
+    calib_topic: str | None = None,
+    recording: bool | None = None,
 ) -> tuple[VideoTrackResult, CameraModel]:
     """Load the calibration and reference files and track ``video`` (see ``vislog track``).
+
+    ``video`` is a video file or a flight recording (rosbag2 directory, ``.mcap``, ``.db3``,
+    ROS 1 ``.bag``; ``recording=None`` tells them apart with
+    :func:`vislog.io.recording.is_recording`). A recording's images come from its image topic
+    (``image_topic`` chooses among several) through
+    :class:`~vislog.video.recording_frames.RecordingFrames`; its calibration is ``calib`` when
+    given, else the log's (``calib_topic`` names the topic). The recording's notes come first
+    in the result's warnings.
 
     Raises
     ------
     UsageError
-        ``calib`` or ``reference`` is None, or ``max_features`` < 4.
+        ``calib`` (video) or ``reference`` is None, ``max_features`` < 4, or a topic is named
+        for a video.
     InputError, ConfigError
-        Bad video, calibration, reference or reference image.
+        Bad video, recording, calibration, reference or reference image.
     """
     from vislog.errors import UsageError
     from vislog.video.frontend import FrontEndConfig
@@ -98,14 +126,89 @@ def track_result(
 
     if max_features < 4:
         raise UsageError(f"--max-features must be at least 4, got {max_features}")
+    cfg = FrontEndConfig(max_features=int(max_features))
+    if recording is None:
+        recording = is_recording_path(video)
+    if recording:
+        return _track_recording(
+            video, calib=calib, reference=reference, config=cfg, annotate=annotate,
+            progress=progress, image_topic=image_topic, calib_topic=calib_topic,
+        )  # fmt: skip
+    check_topic_flags(video, image_topic, calib_topic)
     camera, ref = _load_inputs(calib, reference)
     assert reference is not None
-    cfg = FrontEndConfig(max_features=int(max_features))
     result = track_video(
         video, camera, ref, reference_where=reference, config=cfg, annotate=annotate,
         progress=progress,
     )  # fmt: skip
     return result, camera
+
+
+def is_recording_path(path: str) -> bool:
+    """Whether ``path`` is a flight recording (:func:`vislog.io.recording.is_recording`);
+    False for ``-`` and for what cannot be read (its reader reports that)."""
+    from vislog.errors import InputError
+    from vislog.io.recording import is_recording
+
+    if path == "-":
+        return False
+    try:
+        return is_recording(path)
+    except (OSError, InputError):
+        return False
+
+
+def check_topic_flags(name: str, image_topic: str | None, calib_topic: str | None) -> None:
+    """Raise the usage error for --image-topic/--calib-topic given with an input that is not
+    a recording."""
+    from vislog.errors import UsageError
+
+    flags = [f for f, v in (("--image-topic", image_topic), ("--calib-topic", calib_topic)) if v]
+    if flags:
+        raise UsageError(
+            f"{' and '.join(flags)} apply to recordings (rosbag2 directory, .mcap, .db3 or "
+            f"ROS 1 .bag with camera images); {name} is not one"
+        )
+
+
+def _track_recording(
+    path: str,
+    *,
+    calib: str | None,
+    reference: str | None,
+    config: Any,
+    annotate: str | None,
+    progress: Callable[[int, int], None] | None,
+    image_topic: str | None,
+    calib_topic: str | None,
+) -> tuple[VideoTrackResult, CameraModel]:
+    """Track a recording's image topic (:func:`track_result`)."""
+    import dataclasses
+
+    from vislog.errors import UsageError
+    from vislog.io.calibration import load_calibration
+    from vislog.io.recording import open_recording, require_camera
+    from vislog.io.reference import load_reference
+    from vislog.video.pipeline import track_frames
+    from vislog.video.recording_frames import RecordingFrames
+
+    if reference is None:
+        raise UsageError(
+            "recording input needs the reference: pass --reference FILE (YAML with image, "
+            "distance_m and normal_c0)"
+        )
+    ref = load_reference(reference)
+    with open_recording(path, image_topic=image_topic, calib_topic=calib_topic) as rec:
+        camera = load_calibration(calib) if calib is not None else require_camera(rec)
+        frames = RecordingFrames(rec)
+        result = track_frames(
+            frames, camera, ref, reference_where=reference, config=config, annotate=annotate,
+            progress=progress,
+        )  # fmt: skip
+        notes = list(rec.notes)
+    seen = set(notes)
+    warnings = notes + [w for w in result.warnings if w not in seen]
+    return dataclasses.replace(result, warnings=warnings), camera
 
 
 def video_tracks(
@@ -114,13 +217,18 @@ def video_tracks(
     calib: str | None,
     reference: str | None,
     info: dict[str, Any] | None = None,
+    image_topic: str | None = None,
+    calib_topic: str | None = None,
+    recording: bool | None = None,
 ) -> tuple[TrackLog, CameraModel, Reference]:
-    """Tracks of a video for ``vislog estimate``: ``(tracks, camera, reference)``.
+    """Tracks of a video or a recording for ``vislog estimate``: ``(tracks, camera, reference)``.
 
     The returned reference carries the tracked features (detected in the reference image when
-    the YAML lists none). Warnings (truncated video, missing time stamps) go to stderr, unless
-    ``info`` is given: then ``info["truncated"]`` (bool) and ``info["warnings"]`` (list of
-    str) are set for the caller to report.
+    the YAML lists none). ``image_topic``, ``calib_topic`` and ``recording`` are as in
+    :func:`track_result`. Warnings (truncated video, missing time stamps, the recording's
+    notes) go to stderr, unless ``info`` is given: then ``info["truncated"]`` (bool),
+    ``info["warnings"]`` (list of str) and ``info["decode_failed"]`` (``(K,) int64``, the
+    frames whose image could not be decoded) are set for the caller to report.
 
     Raises
     ------
@@ -129,10 +237,14 @@ def video_tracks(
     InputError, ConfigError
         Bad video or bad files.
     """
-    result, camera = track_result(path, calib=calib, reference=reference)
+    result, camera = track_result(
+        path, calib=calib, reference=reference, image_topic=image_topic,
+        calib_topic=calib_topic, recording=recording,
+    )  # fmt: skip
     if info is not None:
         info["truncated"] = result.truncated
         info["warnings"] = list(result.warnings)
+        info["decode_failed"] = result.frame[result.status == "image_decode_failed"]
     else:
         for w in result.warnings:
             warn(w)
@@ -164,8 +276,11 @@ def run_track(
     max_features: int = 50,
     progress: bool | None = None,
     quiet: bool = False,
+    image_topic: str | None = None,
+    calib_topic: str | None = None,
 ) -> int:
-    """Run ``vislog track``; returns the exit code (0, or 3 for a truncated video)."""
+    """Run ``vislog track``; returns the exit code (0, or 3 for a truncated video or
+    recording)."""
     import numpy as np
 
     from vislog.errors import EXIT_OK, EXIT_TRUNCATED, UsageError
@@ -179,6 +294,10 @@ def run_track(
     if annotate is not None and not annotate.lower().endswith(".mcap"):
         raise UsageError(f"--annotate must name an .mcap file, got {annotate}")
     t0 = time.perf_counter()
+    recording = is_recording_path(video)
+    topics: dict[str, Any] = {
+        "image_topic": image_topic, "calib_topic": calib_topic, "recording": recording,
+    }  # fmt: skip
     show = stderr_is_terminal() if progress is None else progress
     if show:
         from rich.console import Console
@@ -192,12 +311,12 @@ def run_track(
 
             result, camera = track_result(
                 video, calib=calib, reference=reference, max_features=max_features,
-                annotate=annotate, progress=step,
+                annotate=annotate, progress=step, **topics,
             )  # fmt: skip
     else:
         result, camera = track_result(
             video, calib=calib, reference=reference, max_features=max_features,
-            annotate=annotate,
+            annotate=annotate, **topics,
         )  # fmt: skip
     t_track = time.perf_counter()
     wrote = [out]
@@ -210,7 +329,9 @@ def run_track(
             camera=camera,
             reference=result.reference,
             reference_image_png=_reference_png(result.reference),
-            metadata={"vislog": {"source_video": str(video)}},
+            metadata={
+                "vislog": {("source_recording" if recording else "source_video"): str(video)}
+            },
         )
     else:
         from vislog.io.reference import write_reference_yaml
@@ -234,7 +355,10 @@ def run_track(
         feats = "detected in the reference image" if result.features_detected else "from the YAML"
         echo_err(
             f"vislog track: {n} frames, pad tracked in {n_ok}"
-            + (f", too_few_features in {n - n_ok}" if n - n_ok else "")
+            + "".join(
+                f", {name} in {k}"
+                for name, k in zip(*np.unique(result.status[~ok], return_counts=True), strict=True)
+            )
             + f"; {mean_tracks:.1f} tracks per tracked frame of {result.reference.feature_ids.size}"
             f" features ({feats}), {int(np.count_nonzero(result.detected))} detections; "
             f"{n / max(t_track - t0, 1e-9):,.0f} frames/s (write {t_end - t_track:.2f} s); "
@@ -249,13 +373,37 @@ def register(app: typer.Typer) -> None:
     @app.command("track", help=HELP)
     def track_command(
         video: Annotated[
-            str, typer.Argument(metavar="VIDEO", help="Camera video (.mp4, .avi, ...).")
+            str,
+            typer.Argument(
+                metavar="VIDEO",
+                help="Camera video (.mp4, .avi, ...) or flight recording (rosbag2 directory, "
+                ".mcap, .db3, ROS 1 .bag).",
+            ),
         ],
         *,
         calib: Annotated[
             str | None,
             typer.Option(
-                "--calib", metavar="FILE", help="Camera calibration (ROS/OpenCV YAML or XML)."
+                "--calib",
+                metavar="FILE",
+                help="Camera calibration (ROS/OpenCV YAML or XML). Recordings: default from "
+                "the log.",
+            ),
+        ] = None,
+        image_topic: Annotated[
+            str | None,
+            typer.Option(
+                "--image-topic",
+                metavar="TOPIC",
+                help="Recordings: the image topic (needed when there are several).",
+            ),
+        ] = None,
+        calib_topic: Annotated[
+            str | None,
+            typer.Option(
+                "--calib-topic",
+                metavar="TOPIC",
+                help="Recordings: the CameraInfo topic (default: paired by ROS naming).",
             ),
         ] = None,
         reference: Annotated[
@@ -302,7 +450,8 @@ def register(app: typer.Typer) -> None:
         with error_gate():
             code = run_track(
                 video, calib=calib, reference=reference, out=out, annotate=annotate,
-                max_features=max_features, progress=progress,
+                max_features=max_features, progress=progress, image_topic=image_topic,
+                calib_topic=calib_topic,
             )  # fmt: skip
         if code:
             raise typer.Exit(code=code)

@@ -46,7 +46,7 @@ def velocities_from_tracks(
     if K == 0:
         return out[:, 0], out[:, 1]
     order = np.lexsort((fr, fid))
-    f_s, id_s, t_s = fr[order], fid[order], t[order] * 1e-9
+    f_s, id_s, t_o = fr[order], fid[order], t[order]
     uv_s = uv[order]
     prev_ok = np.zeros(K, dtype=bool)
     next_ok = np.zeros(K, dtype=bool)
@@ -55,8 +55,11 @@ def velocities_from_tracks(
     next_ok[:-1] = same_prev
     hm = np.full(K, np.nan)
     hp = np.full(K, np.nan)
-    hm[1:] = t_s[1:] - t_s[:-1]
-    hp[:-1] = t_s[1:] - t_s[:-1]
+    # Steps from the integer stamps: exact, and the same for any time origin (epoch stamps
+    # near 1.7e18 ns would lose 0.2 us to float64 seconds before the subtraction).
+    step_s = (t_o[1:] - t_o[:-1]) * 1e-9
+    hm[1:] = step_s
+    hp[:-1] = step_s
     dprev = np.full((K, 2), np.nan)
     dnext = np.full((K, 2), np.nan)
     dprev[1:] = uv_s[1:] - uv_s[:-1]

@@ -48,7 +48,7 @@ __all__ = [
 class Status(int):
     """Why a frame's estimate is (or is not) usable; the codes are plain ``int`` attributes.
 
-    ``Status.OK`` ... ``Status.NO_SOLUTION`` are plain ints (fast in numpy comparisons).
+    ``Status.OK`` ... ``Status.IMAGE_DECODE_FAILED`` are plain ints (fast in numpy comparisons).
     ``Status(code)`` is the code itself (an ``int`` subclass, equal to the plain code) with
     :attr:`name` (``name.lower()`` is the table string) and :attr:`reason`.
 
@@ -60,8 +60,10 @@ class Status(int):
     Attributes
     ----------
     OK, TOO_FEW_POINTS, NONFINITE, DUPLICATE_IDS, DEGENERATE, AT_REFERENCE, NO_TRANSLATION, \
-NO_POSE, NO_VELOCITIES, NOT_CONVERGED, NO_SOLUTION : int
-        The codes 0 ... 10 (see :func:`reason` for what each means).
+NO_POSE, NO_VELOCITIES, NOT_CONVERGED, NO_SOLUTION, IMAGE_DECODE_FAILED : int
+        The codes 0 ... 11 (see :func:`reason` for what each means). ``IMAGE_DECODE_FAILED``
+        is not set by an estimator: the camera-image front ends give it to a frame whose image
+        could not be decoded (a damaged or unsupported message of a recording).
     """
 
     OK: Final = 0
@@ -75,11 +77,13 @@ NO_POSE, NO_VELOCITIES, NOT_CONVERGED, NO_SOLUTION : int
     NO_VELOCITIES: Final = 8
     NOT_CONVERGED: Final = 9
     NO_SOLUTION: Final = 10
+    IMAGE_DECODE_FAILED: Final = 11
 
     #: Names by code (index = code).
     NAMES: ClassVar[tuple[str, ...]] = (
         "OK", "TOO_FEW_POINTS", "NONFINITE", "DUPLICATE_IDS", "DEGENERATE", "AT_REFERENCE",
         "NO_TRANSLATION", "NO_POSE", "NO_VELOCITIES", "NOT_CONVERGED", "NO_SOLUTION",
+        "IMAGE_DECODE_FAILED",
     )  # fmt: skip
 
     __slots__ = ()
@@ -122,6 +126,7 @@ _REASONS: tuple[str, ...] = (
     "no image velocities for this frame (first/last frame of a track, or none given)",
     "the nonlinear refinement did not converge",
     "no decomposition candidate has positive depth",
+    "the frame's camera image could not be decoded (damaged or unsupported image message)",
 )
 _NAMES_LOWER = np.array([n.lower() for n in Status.NAMES])
 _REASONS_ARRAY = np.array(_REASONS)

@@ -62,6 +62,7 @@ __all__ = [
     "TWIST_TOPIC",
     "WORLD_FRAME",
     "Ros2BagSummary",
+    "check_target",
     "ned_frd_to_enu_flu",
     "write_ros2_estimates",
 ]
@@ -140,7 +141,15 @@ def _typestore(distro: str) -> Any:
     return get_typestore(stores[distro])
 
 
-def _check_target(target: Path) -> None:
+def check_target(target: str | os.PathLike[str]) -> None:
+    """Raise the error :func:`write_ros2_estimates` would give for ``target`` (``-``, an
+    existing path, a missing parent directory), so a caller can check before the work.
+
+    Raises
+    ------
+    InputError
+    """
+    target = Path(target)
     if str(target) == "-":
         raise InputError("a ROS 2 bag is a directory and cannot go to stdout; give -o DIR")
     if target.exists() or target.is_symlink():
@@ -191,7 +200,7 @@ def write_ros2_estimates(
         negative (ROS time stamps are unsigned).
     """
     target = Path(path)
-    _check_target(target)
+    check_target(target)
     missing = [c for c in REQUIRED if c not in table]
     if missing:
         raise InputError(f"estimates table lacks the columns {', '.join(missing)}")

@@ -168,8 +168,12 @@ class FrameSource(Protocol):
     height: int
     fps: float
     frame_count: int
-    truncated: bool
     warnings: list[str]
+
+    @property
+    def truncated(self) -> bool:
+        """True after iteration when the input ended before its announced frames."""
+        ...
 
     def frames(self) -> Iterator[tuple[int, int, NDArray[np.uint8] | None]]:
         """``(frame index, t_ns, gray)`` in time order; ``gray`` is None for an image that
