@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from vislog.cli._common import echo_err, error_gate, stderr_is_terminal, warn
+from vislog.cli.track import CalibTopicOption, ImageTopicOption
 
 if TYPE_CHECKING:
     from vislog.data import Reference, TrackLog
@@ -387,10 +388,40 @@ def _write_output(out: str | None, fmt: str, est: FrameEstimates, loaded: Loaded
     write_table(target, est.columns(), fmt)
 
 
+HELP = """Estimate pose and velocity frame by frame from a track log.
+
+Runs the paper's discrete planar estimator (homography to the stored reference image;
+pose, refined on the reprojection error unless --no-refine) and its differential one
+(image velocities; linear and angular velocity) on every frame, and writes one row per
+frame: the body's pose in the pad frame (NED), velocities in the body frame (FRD),
+distance and normal of the pad in the camera frame, statuses and diagnostics
+(columns in docs/cli.md). A log that carries its calibration and reference needs no
+flags. A flight recording (rosbag2 directory, .mcap, .db3 or ROS 1 .bag with camera
+images) is tracked first, like a video: it needs --reference (with the pad's image)
+and brings its own calibration (--calib overrides it); t_s is the image's header.stamp
+and frame its 0-based index on the image topic in stamp order. A frame whose image
+cannot be decoded is a row with the status image_decode_failed. --ros2 writes -o DIR as
+a rosbag2 directory (MCAP storage) with /vislog/estimate/pose (PoseStamped, frame
+pad_enu) and /vislog/estimate/twist (TwistStamped, FLU body). Exit codes: 0 ok, 1 bad
+input, 2 usage, 3 truncated input (every complete frame is still estimated).
+
+Examples:
+
+\b
+  vislog estimate sample_data/landing.mcap
+  vislog estimate tracks.csv --calib camera.yaml --reference reference.yaml -o est.parquet
+  cat run.mcap | vislog estimate - --format jsonl | head
+  vislog estimate run.mcap --robust -o run_est.mcap
+  vislog estimate flight_bag/ --reference pad.yaml -o est.csv
+  vislog estimate flight.bag --reference pad.yaml --image-topic /cam/image_raw/compressed
+  vislog estimate flight_bag/ --reference pad.yaml --ros2 -o est_bag
+"""
+
+
 def register(app: typer.Typer) -> None:
     """Add ``vislog estimate`` to ``app``."""
 
-    @app.command("estimate")
+    @app.command("estimate", help=HELP)
     def estimate_command(
         log: Annotated[
             str,
@@ -410,22 +441,8 @@ def register(app: typer.Typer) -> None:
                 "(a recording's CameraInfo).",
             ),
         ] = None,
-        image_topic: Annotated[
-            str | None,
-            typer.Option(
-                "--image-topic",
-                metavar="TOPIC",
-                help="Recordings: the image topic (needed when there are several).",
-            ),
-        ] = None,
-        calib_topic: Annotated[
-            str | None,
-            typer.Option(
-                "--calib-topic",
-                metavar="TOPIC",
-                help="Recordings: the CameraInfo topic (default: paired by ROS naming).",
-            ),
-        ] = None,
+        image_topic: ImageTopicOption = None,
+        calib_topic: CalibTopicOption = None,
         reference: Annotated[
             str | None,
             typer.Option(
@@ -506,34 +523,6 @@ def register(app: typer.Typer) -> None:
             ),
         ] = None,
     ) -> None:
-        """Estimate pose and velocity frame by frame from a track log.
-
-        Runs the paper's discrete planar estimator (homography to the stored reference image;
-        pose, refined on the reprojection error unless --no-refine) and its differential one
-        (image velocities; linear and angular velocity) on every frame, and writes one row per
-        frame: the body's pose in the pad frame (NED), velocities in the body frame (FRD),
-        distance and normal of the pad in the camera frame, statuses and diagnostics
-        (columns in docs/cli.md). A log that carries its calibration and reference needs no
-        flags. A flight recording (rosbag2 directory, .mcap, .db3 or ROS 1 .bag with camera
-        images) is tracked first, like a video: it needs --reference (with the pad's image)
-        and brings its own calibration (--calib overrides it); t_s is the image's header.stamp
-        and frame its 0-based index on the image topic in stamp order. A frame whose image
-        cannot be decoded is a row with the status image_decode_failed. --ros2 writes -o DIR as
-        a rosbag2 directory (MCAP storage) with /vislog/estimate/pose (PoseStamped, frame
-        pad_enu) and /vislog/estimate/twist (TwistStamped, FLU body). Exit codes: 0 ok, 1 bad
-        input, 2 usage, 3 truncated input (every complete frame is still estimated).
-
-        Examples:
-
-        \b
-          vislog estimate sample_data/landing.mcap
-          vislog estimate tracks.csv --calib camera.yaml --reference reference.yaml -o est.parquet
-          cat run.mcap | vislog estimate - --format jsonl | head
-          vislog estimate run.mcap --robust -o run_est.mcap
-          vislog estimate flight_bag/ --reference pad.yaml -o est.csv
-          vislog estimate flight.bag --reference pad.yaml --image-topic /cam/image_raw/compressed
-          vislog estimate flight_bag/ --reference pad.yaml --ros2 -o est_bag
-        """
         with error_gate():
             code = run_estimate(
                 log, calib=calib, reference=reference, out=out, fmt=fmt, refine=not no_refine,

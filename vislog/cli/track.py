@@ -72,6 +72,25 @@ Examples:
 """
 
 
+#: ``--image-topic`` and ``--calib-topic`` (recordings), shared with ``vislog estimate``.
+ImageTopicOption = Annotated[
+    str | None,
+    typer.Option(
+        "--image-topic",
+        metavar="TOPIC",
+        help="Recordings: the image topic (needed when there are several).",
+    ),
+]
+CalibTopicOption = Annotated[
+    str | None,
+    typer.Option(
+        "--calib-topic",
+        metavar="TOPIC",
+        help="Recordings: the CameraInfo topic (default: paired by ROS naming).",
+    ),
+]
+
+
 def _load_inputs(calib: str | None, reference: str | None) -> tuple[CameraModel, Reference]:
     from vislog.errors import UsageError
     from vislog.io.calibration import load_calibration
@@ -390,22 +409,8 @@ def register(app: typer.Typer) -> None:
                 "the log.",
             ),
         ] = None,
-        image_topic: Annotated[
-            str | None,
-            typer.Option(
-                "--image-topic",
-                metavar="TOPIC",
-                help="Recordings: the image topic (needed when there are several).",
-            ),
-        ] = None,
-        calib_topic: Annotated[
-            str | None,
-            typer.Option(
-                "--calib-topic",
-                metavar="TOPIC",
-                help="Recordings: the CameraInfo topic (default: paired by ROS naming).",
-            ),
-        ] = None,
+        image_topic: ImageTopicOption = None,
+        calib_topic: CalibTopicOption = None,
         reference: Annotated[
             str | None,
             typer.Option(
