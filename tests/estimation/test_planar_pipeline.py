@@ -178,6 +178,19 @@ def test_velocities_from_tracks_are_exact_for_quadratic_motion() -> None:
     assert np.isnan(du1).all()
 
 
+def test_velocities_from_tracks_do_not_depend_on_the_time_origin() -> None:
+    """Epoch stamps (ROS header.stamp, ~1.7e18 ns) give the same velocities as stamps from 0:
+    float64 seconds near 1.7e9 s resolve only 0.24 us, so the steps come from the integers."""
+    t = np.array([0, 33_333_333, 66_666_667, 100_000_000, 133_333_333], dtype=np.int64)
+    u = np.array([10.0, 11.5, 13.25, 14.0, 16.5])
+    args = (np.arange(5), np.zeros(5, np.int64), u, 2 * u)
+    du0, dv0 = velocities_from_tracks(t, *args)
+    du1, dv1 = velocities_from_tracks(t + 1_700_000_000_123_456_789, *args)
+    np.testing.assert_array_equal(du1, du0)
+    np.testing.assert_array_equal(dv1, dv0)
+    np.testing.assert_allclose(du0[0], 1.5 / 0.033333333, rtol=1e-15)
+
+
 def test_log_without_velocities_uses_track_differences() -> None:
     fl = synthetic_flight(200)
     tr = fl.tracks
