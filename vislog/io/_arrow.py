@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["from_numpy", "to_numpy"]
+__all__ = ["CSV_THREADS_MIN_BYTES", "csv_threads", "from_numpy", "to_numpy"]
 
 _FLOAT_NAMES = {"double": np.float64, "float": np.float32, "halffloat": np.float16}
 
@@ -93,3 +93,15 @@ def from_numpy(values: np.ndarray) -> Any:
             kind, n, [validity, pa.py_buffer(offsets), pa.py_buffer(b"".join(encoded))]
         )
     return pa.array(arr)
+
+
+#: CSV inputs at least this large are parsed on pyarrow's thread pool (several 1 MiB blocks);
+#: smaller ones in the calling thread. pyarrow's pool threads can abort the interpreter at
+#: exit ("terminate called without an active exception", apache/arrow#34314): 2 of 300
+#: ``vislog estimate`` runs on a small bad CSV did, 0 of 300 with no pool.
+CSV_THREADS_MIN_BYTES = 4 << 20
+
+
+def csv_threads(n_bytes: int) -> bool:
+    """Whether to parse a CSV of ``n_bytes`` on pyarrow's thread pool."""
+    return n_bytes >= CSV_THREADS_MIN_BYTES

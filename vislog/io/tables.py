@@ -21,7 +21,7 @@ import numpy as np
 import orjson
 
 from vislog.errors import InputError
-from vislog.io._arrow import from_numpy, to_numpy
+from vislog.io._arrow import csv_threads, from_numpy, to_numpy
 from vislog.io.atomic import atomic_output, is_stdio
 
 __all__ = ["FORMATS", "infer_format", "read_table", "sniff_format", "write_table"]
@@ -213,7 +213,10 @@ def read_table(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
         else:
             import pyarrow.csv as pacsv
 
-            table = pacsv.read_csv(pa.BufferReader(data))
+            table = pacsv.read_csv(
+                pa.BufferReader(data),
+                read_options=pacsv.ReadOptions(use_threads=csv_threads(len(data))),
+            )
     except (pa.ArrowInvalid, OSError) as err:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise InputError(f"cannot read {fmt} table {name}: {first}") from None

@@ -25,7 +25,7 @@ import numpy as np
 
 from vislog.data import TrackLog, in_frame_order
 from vislog.errors import InputError
-from vislog.io._arrow import to_numpy
+from vislog.io._arrow import csv_threads, to_numpy
 from vislog.io.atomic import is_stdio
 from vislog.io.inputs import HEAD_BYTES, InputKind, sniff_input
 from vislog.io.tables import write_table
@@ -217,6 +217,7 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
     try:
         table = pacsv.read_csv(
             pa.BufferReader(data),
+            read_options=pacsv.ReadOptions(use_threads=csv_threads(len(data))),
             convert_options=pacsv.ConvertOptions(
                 null_values=[""], strings_can_be_null=True, quoted_strings_can_be_null=True
             ),
