@@ -10,6 +10,7 @@ the bounds are tighter than those; they are also asserted to lie within the vide
 
 from __future__ import annotations
 
+import json
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -31,6 +32,7 @@ from _flight_bags import (
 )
 
 from vislog.cli.estimate import register as register_estimate
+from vislog.cli.report import register as register_report
 from vislog.cli.track import register as register_track
 from vislog.errors import EXIT_BAD_INPUT, EXIT_OK, EXIT_TRUNCATED, EXIT_USAGE
 from vislog.geometry.camera import CameraModel
@@ -63,6 +65,7 @@ def _app() -> typer.Typer:
 
     register_estimate(app)
     register_track(app)
+    register_report(app)
     return app
 
 
@@ -364,3 +367,25 @@ def test_help_mentions_recordings() -> None:
         code, out, _ = _run(command, "--help")
         assert code == 0
         assert "recording" in out and all(w in out for w in want), out
+
+
+def test_report_against_the_bags_own_truth_reproduces_the_errors(
+    flight: FlightData, estimated: Callable[[str], tuple[Table, str]]
+) -> None:
+    """``vislog report EST --truth BAG``: the truth and stamps come from the bag (ENU PoseStamped
+    at the images' header.stamps), and the errors equal those against the rendered NED truth."""
+    est, _ = estimated("rosbag2-mcap")
+    expected = _errors(est, flight)
+    code, stdout, err = _run(
+        "report", flight.directory / "est_rosbag2-mcap.csv", "--truth",
+        flight.bags["rosbag2-mcap"], "--format", "json",
+    )  # fmt: skip
+    assert code == EXIT_OK, err
+    summary = json.loads(stdout)
+    assert summary["association"]["n_matched"] == N_FRAMES
+    assert summary["pos_err_m"]["n"] == N_FRAMES
+    np.testing.assert_allclose(summary["pos_err_m"]["rmse"], expected["p_rms"], rtol=1e-9)
+    np.testing.assert_allclose(summary["pos_err_m"]["max"], expected["p_max"], rtol=1e-9)
+    np.testing.assert_allclose(
+        summary["att_err_deg"]["rmse"], expected["att_rms_deg"], rtol=1e-6, atol=1e-9
+    )
