@@ -6,11 +6,13 @@ names and in ``docs/conventions.md``; times are ``int64`` nanoseconds (``t_ns``)
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from vislog.geometry.board import Board
+from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_B_C_DOWN
 
 FloatArray = NDArray[np.float64]
@@ -111,6 +113,15 @@ class Reference:
         Camera position in the body frame, m. Default 0.
     image_path : str or None
         Path of the reference image (for video ingest), absolute or relative to the cwd.
+    xy_c0 : (M, 2) float64 or None
+        Normalized (undistorted) reference image points ``x0`` of the features, when the
+        reference comes from pad geometry (``pad_points`` or ``board`` in ``reference.yaml``):
+        the estimators then use them as they are instead of undistorting ``uv_px``, whose rows
+        are NaN until a calibration is known (:meth:`with_pixels`).
+    pad_xy_m : (M, 2) float64 or None
+        The features' positions on the pad plane ``z = 0`` of ``w`` (north, east), m, when known.
+    board : vislog.geometry.board.Board or None
+        The fiducial board the features are the corners of (``docs/conventions.md``).
     """
 
     distance_m: float
@@ -122,6 +133,9 @@ class Reference:
     R_b_c: FloatArray = field(default_factory=lambda: R_B_C_DOWN.copy())
     p_b_c: FloatArray = field(default_factory=lambda: np.zeros(3))
     image_path: str | None = None
+    xy_c0: FloatArray | None = None
+    pad_xy_m: FloatArray | None = None
+    board: Board | None = None
 
     def __post_init__(self) -> None:
         d0 = float(self.distance_m)
@@ -135,6 +149,12 @@ class Reference:
             raise ValueError("reference normal_c0 must be a non-zero 3-vector")
         ids = np.asarray(self.feature_ids, dtype=np.int64).ravel()
         uv = _as_float(self.uv_px).reshape(-1, 2)
+        for name in ("xy_c0", "pad_xy_m"):
+            val = getattr(self, name)
+            if val is not None:
+                object.__setattr__(self, name, _as_float(val, (ids.shape[0], 2), name))
+        if self.xy_c0 is not None and uv.shape[0] == 0:
+            uv = np.full((ids.shape[0], 2), np.nan)
         if uv.shape[0] != ids.shape[0]:
             raise ValueError("reference feature_ids and uv_px differ in length")
         if np.unique(ids).size != ids.size:
@@ -157,6 +177,13 @@ class Reference:
         object.__setattr__(self, "R_w_c0", R_w_c0)
         object.__setattr__(self, "p_w_c0", p_w_c0)
         object.__setattr__(self, "p_b_c", _as_float(self.p_b_c, (3,), "p_b_c"))
+
+    def with_pixels(self, camera: CameraModel) -> Reference:
+        """This reference with ``uv_px`` projected from ``xy_c0`` through ``camera`` (its
+        distortion included); unchanged when it has no ``xy_c0``."""
+        if self.xy_c0 is None:
+            return self
+        return replace(self, uv_px=camera.pixel_from_normalized(self.xy_c0))
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -143,6 +143,8 @@ def _tracks_to_mcap(
         warn(f"{name}: {bad} observations have NaN/inf coordinates (kept as NaN)")
     camera = load_calibration(calib) if calib else None
     ref = load_reference(reference) if reference else None
+    if ref is not None and camera is not None:  # a pad-geometry reference gets its pixels
+        ref = ref.with_pixels(camera)
     png = None
     if ref is not None and ref.image_path is not None:
         img = Path(ref.image_path)

@@ -255,11 +255,13 @@ def estimate_stack(
         )
     F = len(stack)
     x = camera.normalized_from_pixel(stack.uv_px)
-    # The reference points are the same in every frame: undistort them once, then gather. The
-    # appended NaN row is what index -1 (unmatched) picks.
-    x0_ref = np.concatenate(
-        [camera.normalized_from_pixel(reference.uv_px), np.full((1, 2), np.nan)]
-    )
+    # The reference points are the same in every frame: undistort them once (or take them as
+    # synthesized from pad geometry), then gather. The appended NaN row is what index -1
+    # (unmatched) picks.
+    xy_ref = reference.xy_c0
+    if xy_ref is None:
+        xy_ref = camera.normalized_from_pixel(reference.uv_px)
+    x0_ref = np.concatenate([xy_ref, np.full((1, 2), np.nan)])
     ref_index = stack.ref_index
     # Every frame with the same features in the same columns (a pad seen whole): one row of
     # reference points serves all frames (the estimators then normalize it once).

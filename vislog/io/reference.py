@@ -16,6 +16,21 @@ Format (``docs/log-format.md``)::
 
 Defaults follow the project conventions: ``R_b_c = R_B_C_DOWN``, ``R_w_c0 = R_b_c`` (body level,
 yaw 0) and ``p_w_c0 = (0, 0, -d0)``.
+
+Instead of ``features`` (pixels of a stored image) a reference may give the pad's geometry, one of::
+
+    pad_points:                  # metric points on the pad plane z = 0 of w (NED), >= 4
+      - {id: 0, x_m: 0.75, y_m: -0.5}
+    board:                       # fiducial markers (vislog.geometry.board's layout convention)
+      dictionary: DICT_APRILTAG_36h11
+      size_m: 1.0                # optional: side of the square pad; default the markers' bounds
+      markers:
+        - {id: 0, x_m: 0.0, y_m: 0.0, size_m: 0.5}   # centre (north, east) and black-square side
+
+``c0`` is then placed by :func:`vislog.geometry.board.place_c0` (unless ``R_w_c0``/``p_w_c0_m``
+are given, which must agree with ``normal_c0``/``distance_m``) and the reference points ``x0``
+are the projections of the pad points (``Reference.xy_c0``); marker corner ``c`` of marker ``id``
+is feature ``4 id + c``.
 """
 
 from __future__ import annotations
@@ -29,7 +44,8 @@ import numpy as np
 
 from vislog.data import Reference
 from vislog.errors import ConfigError
-from vislog.geometry.frames import R_B_C_DOWN, R_B_C_PAPER
+from vislog.geometry.board import Board, place_c0, project_pad_points
+from vislog.geometry.frames import N_W_LEVEL, R_B_C_DOWN, R_B_C_PAPER
 from vislog.geometry.so3 import matrix_from_quat_wxyz
 from vislog.io.atomic import atomic_output
 
@@ -45,7 +61,10 @@ KNOWN_KEYS = (
     "q_w_c0",
     "camera_mount",
     "mount",
+    "pad_points",
+    "board",
 )
+_MIN_POINTS = 4
 _MOUNTS = {"down": R_B_C_DOWN, "paper": R_B_C_PAPER}
 
 
@@ -80,6 +99,174 @@ def _rotation(where: str, key_R: str, key_q: str, d: Mapping[str, Any]) -> np.nd
     return None
 
 
+def _features(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """``features`` as ids ``(M,)`` and pixels ``(M, 2)``."""
+    feats = doc.get("features", [])
+    if feats is None:
+        feats = []
+    if not isinstance(feats, list):
+        raise ConfigError(f"reference {where}: features must be a list of {{id, u_px, v_px}}")
+    ids = np.zeros(len(feats), dtype=np.int64)
+    uv = np.zeros((len(feats), 2))
+    for i, f in enumerate(feats):
+        if not isinstance(f, Mapping) or not {"id", "u_px", "v_px"} <= set(f):
+            raise ConfigError(f"reference {where}: features[{i}] must have keys id, u_px, v_px")
+        try:
+            fid = f["id"]
+            if isinstance(fid, bool) or float(fid) != int(fid):
+                raise ValueError
+            ids[i] = int(fid)
+            uv[i] = (float(f["u_px"]), float(f["v_px"]))
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"reference {where}: features[{i}] needs an integer id and numeric u_px, v_px"
+            ) from None
+        if not np.all(np.isfinite(uv[i])):
+            raise ConfigError(f"reference {where}: features[{i}] has a non-finite u_px/v_px")
+    uniq, counts = np.unique(ids, return_counts=True)
+    if np.any(counts > 1):
+        raise ConfigError(
+            f"reference {where}: features: id {int(uniq[counts > 1][0])} appears more than once"
+        )
+    return ids, uv
+
+
+def _number(where: str, key: str, value: Any) -> float:
+    try:
+        if isinstance(value, bool):
+            raise TypeError
+        x = float(value)
+    except (TypeError, ValueError):
+        x = float("nan")
+    if not np.isfinite(x):
+        raise ConfigError(f"reference {where}: {key} must be a finite number")
+    return x
+
+
+def _integer(where: str, key: str, value: Any) -> int:
+    try:
+        if isinstance(value, bool) or float(value) != int(value):
+            raise ValueError
+        return int(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"reference {where}: {key} must be an integer") from None
+
+
+def _entries(where: str, key: str, value: Any, keys: tuple[str, ...]) -> list[Mapping[str, Any]]:
+    shape = "{" + ", ".join(keys) + "}"
+    if not isinstance(value, list):
+        raise ConfigError(f"reference {where}: {key} must be a list of {shape}")
+    for i, e in enumerate(value):
+        if not isinstance(e, Mapping) or set(e) != set(keys):
+            raise ConfigError(f"reference {where}: {key}[{i}] must have exactly the keys {shape}")
+    return value
+
+
+def _pad_points(where: str, value: Any) -> tuple[np.ndarray, np.ndarray]:
+    pts = _entries(where, "pad_points", value, ("id", "x_m", "y_m"))
+    ids = np.array([_integer(where, f"pad_points[{i}].id", p["id"]) for i, p in enumerate(pts)])
+    xy = np.array(
+        [[_number(where, f"pad_points[{i}].{k}", p[k]) for k in ("x_m", "y_m")]
+         for i, p in enumerate(pts)]
+    ).reshape(-1, 2)  # fmt: skip
+    return ids.astype(np.int64).reshape(-1), xy
+
+
+def _board(where: str, value: Any) -> Board:
+    if not isinstance(value, Mapping) or not {"dictionary", "markers"} <= set(value):
+        raise ConfigError(
+            f"reference {where}: board must be a mapping with dictionary, markers "
+            "(and optionally size_m)"
+        )
+    bad = [str(k) for k in value if k not in ("dictionary", "markers", "size_m")]
+    if bad:
+        raise ConfigError(
+            f"reference {where}: board: unknown key {bad[0]!r}; known: dictionary, markers, size_m"
+        )
+    marks = _entries(where, "board.markers", value["markers"], ("id", "x_m", "y_m", "size_m"))
+    if not marks:
+        raise ConfigError(f"reference {where}: board.markers is empty; list at least one marker")
+    ids = [_integer(where, f"board.markers[{i}].id", m["id"]) for i, m in enumerate(marks)]
+    cols = {
+        k: [_number(where, f"board.markers[{i}].{k}", m[k]) for i, m in enumerate(marks)]
+        for k in ("x_m", "y_m", "size_m")
+    }
+    size = _number(where, "board.size_m", value["size_m"]) if "size_m" in value else 0.0
+    if "size_m" in value and size <= 0:
+        raise ConfigError(f"reference {where}: board.size_m must be a positive number of metres")
+    try:
+        return Board(
+            dictionary=str(value["dictionary"]),
+            marker_ids=np.array(ids, dtype=np.int64),
+            centres_m=np.stack([cols["x_m"], cols["y_m"]], axis=1),
+            sizes_m=np.array(cols["size_m"]),
+            pad_size_m=size,
+        )
+    except ValueError as err:
+        raise ConfigError(f"reference {where}: board: {err}") from None
+
+
+def _geometry(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
+    """Feature ids ``(M,)`` and the Reference's geometry fields from ``pad_points``/``board``."""
+    given = [k for k in ("features", "pad_points", "board") if k in doc]
+    if len(given) > 1:
+        raise ConfigError(
+            f"reference {where}: give only one of features, pad_points, board (got "
+            f"{' and '.join(given)})"
+        )
+    board = None
+    if "board" in doc:
+        board = _board(where, doc["board"])
+        ids = board.feature_ids().ravel()
+        xy = board.corners_m().reshape(-1, 2)
+    else:
+        ids, xy = _pad_points(where, doc["pad_points"])
+        uniq, counts = np.unique(ids, return_counts=True)
+        if np.any(counts > 1):
+            raise ConfigError(
+                f"reference {where}: pad_points: id {int(uniq[counts > 1][0])} appears more "
+                "than once"
+            )
+    if ids.size < _MIN_POINTS:
+        raise ConfigError(
+            f"reference {where}: pad_points has {ids.size} points; the homography needs at "
+            f"least {_MIN_POINTS}"
+        )
+    return ids, {"pad_xy_m": xy, "board": board}
+
+
+def _place_c0(
+    where: str,
+    doc: Mapping[str, Any],
+    d0: float,
+    normal: np.ndarray,
+    R_w_c0: np.ndarray | None,
+    p_w_c0: np.ndarray | None,
+    R_b_c: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pose of ``c0`` for a geometry reference (``place_c0`` unless given), checked
+    against ``distance_m`` and ``normal_c0``; returns ``R_w_c0, p_w_c0, normal_c0``."""
+    R_placed, p_placed = place_c0(d0, normal, R_b_c)
+    if R_w_c0 is None:
+        R_w_c0 = R_placed
+    n_seen = R_w_c0.T @ N_W_LEVEL
+    if "normal_c0" not in doc:
+        normal = n_seen
+    elif not np.allclose(n_seen, normal / np.linalg.norm(normal), atol=1e-6):
+        raise ConfigError(
+            f"reference {where}: normal_c0 disagrees with R_w_c0 (the pad normal in c0 is "
+            f"R_w_c0^T (0, 0, 1) = {np.round(n_seen, 6).tolist()}); give one of them"
+        )
+    if p_w_c0 is None:
+        p_w_c0 = p_placed
+    elif abs(-float(p_w_c0[2]) - d0) > 1e-6 * max(1.0, d0):
+        raise ConfigError(
+            f"reference {where}: p_w_c0_m is {-float(p_w_c0[2]):g} m above the pad but "
+            f"distance_m is {d0:g} m; make them agree"
+        )
+    return R_w_c0, p_w_c0, normal
+
+
 def reference_from_mapping(
     doc: Any, *, where: str = "<mapping>", base_dir: Path | None = None
 ) -> Reference:
@@ -108,33 +295,7 @@ def reference_from_mapping(
     normal = _vector(where, "normal_c0", doc.get("normal_c0", [0.0, 0.0, 1.0]), 3)
     if np.linalg.norm(normal) < 1e-9:
         raise ConfigError(f"reference {where}: normal_c0 must be a non-zero vector")
-    feats = doc.get("features", [])
-    if feats is None:
-        feats = []
-    if not isinstance(feats, list):
-        raise ConfigError(f"reference {where}: features must be a list of {{id, u_px, v_px}}")
-    ids = np.zeros(len(feats), dtype=np.int64)
-    uv = np.zeros((len(feats), 2))
-    for i, f in enumerate(feats):
-        if not isinstance(f, Mapping) or not {"id", "u_px", "v_px"} <= set(f):
-            raise ConfigError(f"reference {where}: features[{i}] must have keys id, u_px, v_px")
-        try:
-            fid = f["id"]
-            if isinstance(fid, bool) or float(fid) != int(fid):
-                raise ValueError
-            ids[i] = int(fid)
-            uv[i] = (float(f["u_px"]), float(f["v_px"]))
-        except (TypeError, ValueError):
-            raise ConfigError(
-                f"reference {where}: features[{i}] needs an integer id and numeric u_px, v_px"
-            ) from None
-        if not np.all(np.isfinite(uv[i])):
-            raise ConfigError(f"reference {where}: features[{i}] has a non-finite u_px/v_px")
-    uniq, counts = np.unique(ids, return_counts=True)
-    if np.any(counts > 1):
-        raise ConfigError(
-            f"reference {where}: features: id {int(uniq[counts > 1][0])} appears more than once"
-        )
+    ids, uv = _features(where, doc)
     p_w_c0 = _vector(where, "p_w_c0_m", doc["p_w_c0_m"], 3) if "p_w_c0_m" in doc else None
     R_w_c0 = _rotation(where, "R_w_c0", "q_w_c0", doc)
     R_b_c = R_B_C_DOWN.copy()
@@ -172,12 +333,25 @@ def reference_from_mapping(
         if not img.is_absolute() and base_dir is not None:
             img = base_dir / img
         image_path = str(img)
+    geometry: dict[str, Any] = {}
+    if "pad_points" in doc or "board" in doc:
+        ids, geometry = _geometry(where, doc)
+        uv = np.zeros((0, 2))
+        R_w_c0, p_w_c0, normal = _place_c0(where, doc, d0, normal, R_w_c0, p_w_c0, R_b_c)
+        try:
+            geometry["xy_c0"] = project_pad_points(geometry["pad_xy_m"], R_w_c0, p_w_c0)
+        except ValueError:
+            raise ConfigError(
+                f"reference {where}: a pad point is not in front of the reference camera c0; "
+                "check normal_c0 / R_w_c0"
+            ) from None
     try:
         return Reference(
             distance_m=d0,
             normal_c0=normal,
             feature_ids=ids,
             uv_px=uv,
+            **geometry,
             R_w_c0=R_w_c0,
             p_w_c0=p_w_c0,
             R_b_c=R_b_c,

@@ -1,0 +1,297 @@
+"""Pad geometry: fiducial boards, their corner features, and the reference view they give (numpy only).
+
+A pad known by its geometry replaces the paper's stored reference image: vislog places the
+reference camera ``c0`` over the pad and computes the reference image points ``x0`` by projecting
+the metric pad points (``docs/conventions.md``, "Pads and boards").
+
+Layout convention (pinned): a pad or board is laid with its image's top edge toward north (+x of
+the pad frame ``w``, NED) and its right edge toward east (+y), centred on the pad-frame origin.
+A marker with centre ``(x, y)`` and black-square side ``s`` has its corners, in OpenCV's order
+(top-left, top-right, bottom-right, bottom-left), at::
+
+    (x + s/2, y - s/2), (x + s/2, y + s/2), (x - s/2, y + s/2), (x - s/2, y - s/2)
+
+Corner ``c`` (0..3 in that order) of marker ``id`` is the feature ``4 * id + c``
+(:func:`corner_feature_ids`). Seen from ``c0`` with the default mount at yaw 0 the pad appears
+upright: north is up in the image, east to the right.
+
+The dictionaries are OpenCV's predefined ones (``cv2.aruco.getPredefinedDictionary``); this
+module keeps their names, OpenCV enum values, marker counts and bit sizes as a table so that the
+core needs no OpenCV (``tests/geometry/test_board.py`` checks the table against ``cv2.aruco``).
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from vislog.geometry.frames import N_W_LEVEL
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+__all__ = [
+    "CORNERS_PER_MARKER",
+    "DICTIONARIES",
+    "Board",
+    "board_corners_m",
+    "corner_feature_ids",
+    "dictionary_name",
+    "place_c0",
+    "project_pad_points",
+]
+
+#: Name -> (OpenCV ``cv2.aruco.DICT_*`` value, number of markers, marker side in bits).
+DICTIONARIES: dict[str, tuple[int, int, int]] = {
+    "DICT_4X4_50": (0, 50, 4),
+    "DICT_4X4_100": (1, 100, 4),
+    "DICT_4X4_250": (2, 250, 4),
+    "DICT_4X4_1000": (3, 1000, 4),
+    "DICT_5X5_50": (4, 50, 5),
+    "DICT_5X5_100": (5, 100, 5),
+    "DICT_5X5_250": (6, 250, 5),
+    "DICT_5X5_1000": (7, 1000, 5),
+    "DICT_6X6_50": (8, 50, 6),
+    "DICT_6X6_100": (9, 100, 6),
+    "DICT_6X6_250": (10, 250, 6),
+    "DICT_6X6_1000": (11, 1000, 6),
+    "DICT_7X7_50": (12, 50, 7),
+    "DICT_7X7_100": (13, 100, 7),
+    "DICT_7X7_250": (14, 250, 7),
+    "DICT_7X7_1000": (15, 1000, 7),
+    "DICT_ARUCO_ORIGINAL": (16, 1024, 5),
+    "DICT_APRILTAG_16h5": (17, 30, 4),
+    "DICT_APRILTAG_25h9": (18, 35, 5),
+    "DICT_APRILTAG_36h10": (19, 2320, 6),
+    "DICT_APRILTAG_36h11": (20, 587, 6),
+    "DICT_ARUCO_MIP_36h12": (21, 250, 6),
+}
+
+#: Corners of one marker, in OpenCV's order TL, TR, BR, BL.
+CORNERS_PER_MARKER = 4
+
+#: Corner offsets in units of the marker side, ``(4, 2)`` as ``(dx, dy)`` in ``w``.
+_CORNER_OFFSETS = np.array([[0.5, -0.5], [0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5]])
+
+
+def dictionary_name(name: str) -> str:
+    """The canonical name of an OpenCV predefined dictionary (case-insensitive match).
+
+    Raises
+    ------
+    ValueError
+        Unknown name; the message lists the closest known names.
+    """
+    key = str(name).strip()
+    if not key.upper().startswith("DICT_"):
+        key = "DICT_" + key
+    for known in DICTIONARIES:
+        if known.upper() == key.upper():
+            return known
+    close = difflib.get_close_matches(key.upper(), [k.upper() for k in DICTIONARIES], n=3)
+    canon = {k.upper(): k for k in DICTIONARIES}
+    hint = ", ".join(canon[c] for c in close) if close else ", ".join(DICTIONARIES)
+    raise ValueError(f"unknown dictionary {name!r}; closest: {hint}")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Board:
+    """A fiducial board: square markers of one OpenCV dictionary laid on the pad plane.
+
+    Attributes
+    ----------
+    dictionary : str
+        Canonical OpenCV dictionary name (:data:`DICTIONARIES`).
+    marker_ids : (K,) int64
+        Marker ids, unique, each in ``[0, number of markers of the dictionary)``.
+    centres_m : (K, 2) float64
+        Marker centres ``(x, y)`` in the pad frame ``w`` (NED, north, east), m.
+    sizes_m : (K,) float64
+        Side of each marker's black square, m (> 0).
+    pad_size_m : float
+        Side of the square pad centred on the origin, m; every marker lies on it. Default
+        (0 or None given): the smallest such square holding every marker.
+
+    Raises
+    ------
+    ValueError
+        An unknown dictionary, an id outside it, duplicate ids, a non-positive size,
+        overlapping markers, or a marker off the pad (the message says which).
+    """
+
+    dictionary: str
+    marker_ids: IntArray
+    centres_m: FloatArray
+    sizes_m: FloatArray
+    pad_size_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        name = dictionary_name(self.dictionary)
+        ids = np.asarray(self.marker_ids, dtype=np.int64).ravel()
+        c = np.asarray(self.centres_m, dtype=np.float64).reshape(-1, 2)
+        s = np.asarray(self.sizes_m, dtype=np.float64).ravel()
+        if not (ids.size == c.shape[0] == s.size):
+            raise ValueError("board marker_ids, centres_m and sizes_m differ in length")
+        if ids.size == 0:
+            raise ValueError("a board needs at least one marker")
+        if not (np.all(np.isfinite(c)) and np.all(np.isfinite(s)) and np.all(s > 0)):
+            raise ValueError("board marker centres must be finite and sizes positive")
+        n_markers = DICTIONARIES[name][1]
+        out = (ids < 0) | (ids >= n_markers)
+        if out.any():
+            raise ValueError(
+                f"marker id {int(ids[out][0])} is not in {name} (ids 0..{n_markers - 1})"
+            )
+        uniq, counts = np.unique(ids, return_counts=True)
+        if np.any(counts > 1):
+            raise ValueError(f"marker id {int(uniq[counts > 1][0])} appears more than once")
+        _check_overlap(ids, c, s)
+        reach = float(np.max(np.abs(c) + s[:, None] / 2))
+        size = 2.0 * reach if not self.pad_size_m else float(self.pad_size_m)
+        if not np.isfinite(size) or size <= 0:
+            raise ValueError("the pad size must be a positive number of metres")
+        off = np.max(np.abs(c) + s[:, None] / 2, axis=1) > size / 2 * (1 + 1e-9)
+        if off.any():
+            k = int(np.flatnonzero(off)[0])
+            raise ValueError(
+                f"marker {int(ids[k])} reaches beyond the {size:g} m pad "
+                f"(|x|, |y| <= {size / 2:g} m); move it or enlarge the pad's size_m"
+            )
+        object.__setattr__(self, "dictionary", name)
+        object.__setattr__(self, "marker_ids", ids)
+        object.__setattr__(self, "centres_m", c)
+        object.__setattr__(self, "sizes_m", s)
+        object.__setattr__(self, "pad_size_m", size)
+
+    def corners_m(self) -> FloatArray:
+        """Marker corners in ``w``, ``(K, 4, 2)`` m, in OpenCV's order TL, TR, BR, BL."""
+        return board_corners_m(self.centres_m, self.sizes_m)
+
+    def feature_ids(self) -> IntArray:
+        """Feature ids of the corners, ``(K, 4)`` (:func:`corner_feature_ids`)."""
+        return corner_feature_ids(self.marker_ids)
+
+
+def _check_overlap(ids: IntArray, c: FloatArray, s: FloatArray) -> None:
+    """Raise ValueError when two markers' squares share interior points."""
+    d = np.abs(c[:, None, :] - c[None, :, :])  # (K, K, 2)
+    reach = (s[:, None] + s[None, :]) / 2
+    hit = np.all(d < reach[..., None] * (1 - 1e-9), axis=2)
+    np.fill_diagonal(hit, False)
+    if hit.any():
+        i, j = np.argwhere(hit)[0]
+        raise ValueError(f"markers {int(ids[i])} and {int(ids[j])} overlap; space them apart")
+
+
+def board_corners_m(centres_m: ArrayLike, sizes_m: ArrayLike) -> FloatArray:
+    """Corners of square markers in ``w`` by the pinned layout convention (module docstring).
+
+    Parameters
+    ----------
+    centres_m : (K, 2) array_like
+        Marker centres ``(x, y)`` (north, east), m.
+    sizes_m : (K,) array_like
+        Black-square sides, m.
+
+    Returns
+    -------
+    (K, 4, 2) float64
+        Corners TL, TR, BR, BL: ``(x + s/2, y - s/2)``, ``(x + s/2, y + s/2)``,
+        ``(x - s/2, y + s/2)``, ``(x - s/2, y - s/2)``.
+    """
+    c = np.asarray(centres_m, dtype=np.float64).reshape(-1, 1, 2)
+    s = np.asarray(sizes_m, dtype=np.float64).reshape(-1, 1, 1)
+    return c + s * _CORNER_OFFSETS[None]
+
+
+def corner_feature_ids(marker_ids: ArrayLike) -> IntArray:
+    """Feature ids of marker corners: ``4 * marker_id + corner``, ``(K, 4)`` int64.
+
+    ``corner`` is 0..3 in OpenCV's order TL, TR, BR, BL; the ids are stable across sessions and
+    unique for unique marker ids.
+    """
+    ids = np.asarray(marker_ids, dtype=np.int64).reshape(-1, 1)
+    return ids * CORNERS_PER_MARKER + np.arange(CORNERS_PER_MARKER, dtype=np.int64)[None]
+
+
+def _rotation_between(a: FloatArray, b: FloatArray) -> FloatArray:
+    """The smallest rotation ``R`` with ``R a = b`` for unit vectors (Rodrigues)."""
+    v = np.cross(a, b)
+    c = float(a @ b)
+    if c < -1 + 1e-12:  # opposite: a half turn about any axis normal to a
+        axis = np.cross(a, [1.0, 0.0, 0.0])
+        if np.linalg.norm(axis) < 1e-6:
+            axis = np.cross(a, [0.0, 1.0, 0.0])
+        axis /= np.linalg.norm(axis)
+        return 2 * np.outer(axis, axis) - np.eye(3)
+    vx = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + vx + vx @ vx / (1 + c)
+
+
+def place_c0(
+    distance_m: float, normal_c0: ArrayLike, R_b_c: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
+    """Place the reference camera ``c0`` over a level pad from ``d0`` and ``n_c0``.
+
+    ``c0`` is the camera of the body at ``(0, 0, -d0)``, yaw 0, with the mount ``R_b_c``, tilted
+    by the smallest rotation that makes the pad normal appear as ``normal_c0`` in ``c0``:
+    ``R_w_c0 = R_b_c R_t`` with ``R_t^T (R_b_c^T n_w) = n_c0`` (``n_w = (0, 0, 1)``). For the default
+    ``n_c0`` and a down-looking mount ``R_t = I`` and ``R_w_c0 = R_b_c`` (the project default).
+
+    Parameters
+    ----------
+    distance_m : float
+        ``d0``, distance of ``c0`` to the pad plane, m.
+    normal_c0 : (3,) array_like
+        Pad normal in ``c0``, toward the pad (normalized here).
+    R_b_c : (3, 3) array_like
+        Camera mount.
+
+    Returns
+    -------
+    R_w_c0 : (3, 3) float64
+    p_w_c0 : (3,) float64
+        ``(0, 0, -d0)``, m.
+    """
+    n = np.asarray(normal_c0, dtype=np.float64).ravel()
+    n = n / np.linalg.norm(n)
+    R_b_c = np.asarray(R_b_c, dtype=np.float64)
+    n_level = R_b_c.T @ N_W_LEVEL  # the normal in the level camera
+    R_t = _rotation_between(n, n_level)  # R_t n = n_level, so R_t^T n_level = n
+    return R_b_c @ R_t, np.array([0.0, 0.0, -float(distance_m)])
+
+
+def project_pad_points(xy_m: ArrayLike, R_w_c0: ArrayLike, p_w_c0: ArrayLike) -> FloatArray:
+    """Normalized image points of pad-plane points seen from ``c0``: the reference's ``x0``.
+
+    ``X_c0 = R_w_c0^T ((x, y, 0) - p_w_c0)`` and ``x0 = (X1 / X3, X2 / X3)``: undistorted, so the
+    discrete estimator uses them exactly as the paper's reference image points (its eq. (6)).
+
+    Parameters
+    ----------
+    xy_m : (M, 2) array_like
+        Points on the pad plane ``z = 0`` of ``w``, m.
+    R_w_c0 : (3, 3) array_like
+    p_w_c0 : (3,) array_like
+        Pose of ``c0`` in ``w``.
+
+    Returns
+    -------
+    (M, 2) float64
+        Normalized image points in ``c0``.
+
+    Raises
+    ------
+    ValueError
+        A point not in front of ``c0`` (depth <= 0); the message gives its index.
+    """
+    xy = np.asarray(xy_m, dtype=np.float64).reshape(-1, 2)
+    X_w = np.concatenate([xy, np.zeros((xy.shape[0], 1))], axis=1)
+    X_c = (X_w - np.asarray(p_w_c0, dtype=np.float64)) @ np.asarray(R_w_c0, dtype=np.float64)
+    behind = X_c[:, 2] <= 1e-9
+    if behind.any():
+        raise ValueError(f"pad point {int(np.flatnonzero(behind)[0])} is not in front of c0")
+    return X_c[:, :2] / X_c[:, 2:3]
