@@ -35,7 +35,7 @@ def _registered() -> dict[str, set[str]]:
 def test_every_documented_command_is_registered() -> None:
     documented = _documented()
     registered = _registered()
-    # The table lists the seven commands; a parse that finds fewer would make this test vacuous.
+    # The table lists the eight commands; a parse that finds fewer would make this test vacuous.
     assert set(documented) == {
         "estimate",
         "info",
@@ -44,6 +44,7 @@ def test_every_documented_command_is_registered() -> None:
         "report",
         "evaluate",
         "track",
+        "pad",
     }
     assert set(registered) == set(documented) == set(COMMANDS)
     assert documented["evaluate"] == {"noise", "motion", "discrete"}

@@ -48,7 +48,7 @@ def _root(
 
 
 #: Every ``vislog`` command, in the order of ``vislog --help`` (docs/cli.md documents each).
-COMMANDS = ("estimate", "info", "export", "simulate", "report", "evaluate", "track")
+COMMANDS = ("estimate", "info", "export", "simulate", "report", "evaluate", "track", "pad")
 
 
 def _register() -> None:

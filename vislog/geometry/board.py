@@ -36,10 +36,13 @@ IntArray = NDArray[np.int64]
 __all__ = [
     "CORNERS_PER_MARKER",
     "DICTIONARIES",
+    "LAYOUTS",
     "Board",
+    "PadLayout",
     "board_corners_m",
     "corner_feature_ids",
     "dictionary_name",
+    "pad_layout",
     "place_c0",
     "project_pad_points",
 ]
@@ -295,3 +298,88 @@ def project_pad_points(xy_m: ArrayLike, R_w_c0: ArrayLike, p_w_c0: ArrayLike) ->
     if behind.any():
         raise ValueError(f"pad point {int(np.flatnonzero(behind)[0])} is not in front of c0")
     return X_c[:, :2] / X_c[:, 2:3]
+
+
+#: Layouts of :func:`pad_layout` (``vislog pad --layout``).
+LAYOUTS = ("nested", "grid")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PadLayout:
+    """A printable pad: its board and where a print-scale ruler fits outside every quiet zone.
+
+    Attributes
+    ----------
+    board : Board
+        The markers; ``board.pad_size_m`` is the page's side.
+    ruler_x_m : float
+        North coordinate of the ruler's centre line in ``w``, m.
+    ruler_y_m : (2,) float64
+        East extent available to the ruler, ``(y_from, y_to)``, m (it runs west to east).
+    ruler_room_m : float
+        Height available for the bar and its label (along north), m, centred on ``ruler_x_m``.
+    """
+
+    board: Board
+    ruler_x_m: float
+    ruler_y_m: FloatArray
+    ruler_room_m: float
+
+
+def pad_layout(layout: str, size_m: float, dictionary: str) -> PadLayout:
+    """The default marker layouts of ``vislog pad`` for a square pad of side ``size_m``.
+
+    Every marker keeps a white quiet zone of at least one of its own cells (``side / (bits + 2)``)
+    to its neighbours, to the ruler and to the page edge. In units of ``S = size_m``:
+
+    - ``"nested"`` (multi-size): four large markers, one per quadrant, side
+      ``0.45 S (b + 2) / (b + 4)`` (``b`` the dictionary's bits; 0.36 S for 6x6 codes), for
+      altitude; a centre marker of 0.1 S and, along the north/east/south/west arms, small ones of
+      0.05 S at 0.12 S and medium ones of 0.1 S at 0.32 S from the centre, for the last metre and
+      drift off centre. Ids 0-3 large (NW, NE, SE, SW), 4 centre, 5-8 small and 9-12 medium
+      (N, E, S, W). The ruler lies in the east arm between the small and the medium marker.
+    - ``"grid"``: 4 x 4 equal markers of side 0.15 S on a 0.25 S pitch, ids row by row from the
+      north-west; the ruler lies in the gap between the middle rows.
+
+    ``docs/cli.md`` ("vislog pad") gives the pixel sizes that justify them.
+
+    Raises
+    ------
+    ValueError
+        Unknown layout or dictionary, or a non-positive size.
+    """
+    if layout not in LAYOUTS:
+        raise ValueError(f"unknown layout {layout!r}; expected one of {', '.join(LAYOUTS)}")
+    S = float(size_m)
+    if not np.isfinite(S) or S <= 0:
+        raise ValueError("the pad size must be a positive number of metres")
+    name = dictionary_name(dictionary)
+    cells = DICTIONARIES[name][2] + 2
+    if layout == "grid":
+        pitch, side = 0.25, 0.15
+        g = (np.arange(4) - 1.5) * pitch
+        xs, ys = np.meshgrid(g[::-1], g, indexing="ij")  # rows from north, columns from west
+        centres = np.stack([xs.ravel(), ys.ravel()], axis=1)
+        sizes = np.full(16, side)
+        q = side / cells
+        ruler_y = np.array([-0.5 + q, 0.5 - q])
+        room = pitch - side - 2 * q
+    else:
+        s_large = 0.45 * cells / (cells + 2)
+        q_large = s_large / cells
+        c_large = 0.05 + q_large + s_large / 2
+        quad = np.array([[1, -1], [1, 1], [-1, 1], [-1, -1]]) * c_large  # NW, NE, SE, SW
+        arms = np.array([[1, 0], [0, 1], [-1, 0], [0, -1]], dtype=np.float64)  # N, E, S, W
+        centres = np.concatenate([quad, [[0.0, 0.0]], 0.12 * arms, 0.32 * arms])
+        sizes = np.concatenate([np.full(4, s_large), [0.1], np.full(4, 0.05), np.full(4, 0.1)])
+        q = 0.1 / cells
+        ruler_y = np.array([0.12 + 0.025 + q, 0.32 - 0.05 - q])
+        room = 2 * 0.05  # the arm between the quadrants' quiet zones (half-width 0.05 + q_large)
+    board = Board(
+        dictionary=name,
+        marker_ids=np.arange(centres.shape[0], dtype=np.int64),
+        centres_m=centres * S,
+        sizes_m=sizes * S,
+        pad_size_m=S,
+    )
+    return PadLayout(board=board, ruler_x_m=0.0, ruler_y_m=ruler_y * S, ruler_room_m=room * S)

@@ -49,7 +49,13 @@ from vislog.geometry.frames import N_W_LEVEL, R_B_C_DOWN, R_B_C_PAPER
 from vislog.geometry.so3 import matrix_from_quat_wxyz
 from vislog.io.atomic import atomic_output
 
-__all__ = ["KNOWN_KEYS", "load_reference", "reference_from_mapping", "write_reference_yaml"]
+__all__ = [
+    "KNOWN_KEYS",
+    "board_reference_yaml",
+    "load_reference",
+    "reference_from_mapping",
+    "write_reference_yaml",
+]
 
 KNOWN_KEYS = (
     "distance_m",
@@ -440,3 +446,37 @@ def write_reference_yaml(
     ]
     with atomic_output(path, binary=False) as fh:
         fh.write("\n".join(lines) + "\n")
+
+
+def board_reference_yaml(
+    board: Board,
+    *,
+    distance_m: float = 2.0,
+    normal_c0: Any = (0.0, 0.0, 1.0),
+    comment: str | None = None,
+) -> str:
+    """``reference.yaml`` text of a board reference (``board:`` with every marker).
+
+    Parameters
+    ----------
+    board : Board
+        Written with its ``size_m`` and every marker (floats round-trip exactly).
+    distance_m, normal_c0
+        ``d0`` and the pad normal in ``c0`` (``docs/conventions.md``, "Pads and boards").
+    comment : str, optional
+        A first ``#`` line.
+    """
+    lines = [f"# {comment}"] if comment else []
+    lines += [
+        f"distance_m: {float(distance_m)!r}",
+        f"normal_c0: {_flow(normal_c0)}",
+        "board:",
+        f"  dictionary: {board.dictionary}",
+        f"  size_m: {float(board.pad_size_m)!r}",
+        "  markers:",
+    ]
+    for mid, (x, y), s in zip(board.marker_ids, board.centres_m, board.sizes_m, strict=True):
+        lines.append(
+            f"    - {{id: {int(mid)}, x_m: {float(x)!r}, y_m: {float(y)!r}, size_m: {float(s)!r}}}"
+        )
+    return "\n".join(lines) + "\n"

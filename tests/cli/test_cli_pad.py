@@ -1,0 +1,220 @@
+"""``vislog pad``: page size, detection of the printed markers by OpenCV, the YAML, bad input."""
+
+from __future__ import annotations
+
+import re
+import zlib
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from _cli import CliRunner
+
+from vislog.cli.main import app
+from vislog.geometry.board import DICTIONARIES
+from vislog.io.reference import load_reference
+
+PT_PER_M = 72 / 0.0254
+
+
+def _pad(tmp_path: Path, name: str, *args: str) -> Path:
+    out = tmp_path / name
+    res = CliRunner().invoke(app, ["pad", str(out), *args])
+    assert res.exit_code == 0, res.stderr
+    return out
+
+
+@pytest.mark.parametrize("size", [0.3, 1.0, 1.75])
+def test_pdf_mediabox_is_the_pad_size(tmp_path: Path, size: float) -> None:
+    out = _pad(tmp_path, "pad.pdf", "--dictionary", "DICT_APRILTAG_36h11", "--size-m", str(size))
+    data = out.read_bytes()
+    assert data.startswith(b"%PDF-")
+    boxes = re.findall(rb"/MediaBox\s*\[\s*([-\d.\s]+)\]", data)
+    assert len(boxes) == 1
+    x0, y0, x1, y1 = map(float, boxes[0].split())
+    assert (x0, y0) == (0.0, 0.0)
+    assert x1 == pytest.approx(size * PT_PER_M, abs=1e-6)
+    assert y1 == pytest.approx(size * PT_PER_M, abs=1e-6)
+    # the xref offsets point at the objects (a reader can open the file)
+    xref = int(re.findall(rb"startxref\s+(\d+)", data)[-1])
+    assert data[xref : xref + 4] == b"xref"
+    for off in re.findall(rb"(\d{10}) 00000 n", data):
+        assert re.match(rb"\d+ 0 obj", data[int(off) :])
+    # the content stream inflates and draws the label
+    stream = re.search(rb"stream\n(.*)\nendstream", data, re.S)
+    assert stream is not None
+    assert b"mm) Tj" in zlib.decompress(stream.group(1))
+
+
+def test_svg_size_in_mm(tmp_path: Path) -> None:
+    out = _pad(tmp_path, "pad.svg", "--dictionary", "DICT_4X4_50", "--size-m", "0.8")
+    text = out.read_text()
+    m = re.search(r'<svg[^>]*width="([\d.]+)mm" height="([\d.]+)mm"', text)
+    assert m is not None
+    assert float(m.group(1)) == pytest.approx(800.0) and float(m.group(2)) == pytest.approx(800.0)
+    assert "mm</text>" in text
+
+
+def _detect(png: Path, dictionary: str) -> tuple[dict[int, np.ndarray], int]:
+    img = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE)
+    assert img is not None and img.shape[0] == img.shape[1]
+    border = 40  # white surround, as the pad lies on a lighter floor
+    big = cv2.copyMakeBorder(img, border, border, border, border, cv2.BORDER_CONSTANT, value=255)
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    det = cv2.aruco.ArucoDetector(
+        cv2.aruco.getPredefinedDictionary(DICTIONARIES[dictionary][0]), params
+    )
+    corners, ids, _ = det.detectMarkers(big)
+    assert ids is not None
+    return {
+        int(i): c.reshape(4, 2) - border for i, c in zip(ids.ravel(), corners, strict=True)
+    }, img.shape[0]
+
+
+@pytest.mark.parametrize(
+    ("dictionary", "layout", "size", "dpi"),
+    [
+        ("DICT_APRILTAG_36h11", "nested", 0.5, 100),
+        ("DICT_4X4_50", "nested", 0.4, 120),
+        ("DICT_ARUCO_MIP_36h12", "grid", 0.6, 60),
+        ("DICT_APRILTAG_16h5", "grid", 0.3, 150),
+    ],
+)
+def test_png_detected_at_the_yaml_positions(
+    tmp_path: Path, dictionary: str, layout: str, size: float, dpi: int
+) -> None:
+    out = _pad(
+        tmp_path, "pad.png", "--dictionary", dictionary, "--size-m", str(size),
+        "--layout", layout, "--dpi", str(dpi),
+    )  # fmt: skip
+    ref = load_reference(tmp_path / "pad.yaml")  # the reference file as written
+    assert ref.board is not None and ref.board.dictionary == dictionary
+    assert ref.board.pad_size_m == size
+    found, n = _detect(out, dictionary)
+    assert n == round(size / 0.0254 * dpi)
+    assert set(found) == set(ref.board.marker_ids.tolist())
+    k = n / size  # px per m
+    for mid, corners_w in zip(ref.board.marker_ids, ref.board.corners_m(), strict=True):
+        # pad frame (north x, east y) -> page pixel (u right = east, v down = south)
+        u = (corners_w[:, 1] + size / 2) * k - 0.5
+        v = (size / 2 - corners_w[:, 0]) * k - 0.5
+        err = np.abs(found[int(mid)] - np.stack([u, v], axis=1)).max()
+        assert err < 1.0, (mid, err)
+    # the PNG records its pixels per metre for printing at true size
+    data = out.read_bytes()
+    i = data.index(b"pHYs")
+    ppm_x, ppm_y, unit = [
+        *np.frombuffer(data[i + 4 : i + 13], dtype=">u4", count=2).tolist(),
+        data[i + 12],
+    ]
+    assert unit == 1 and ppm_x == ppm_y == round(k)
+
+
+def test_yaml_reference_matches_the_board(tmp_path: Path) -> None:
+    _pad(tmp_path, "p.svg", "--dictionary", "DICT_5X5_100", "--size-m", "1.2", "--distance-m", "3")
+    ref = load_reference(tmp_path / "p.yaml")
+    assert ref.distance_m == 3.0
+    assert ref.board is not None
+    assert ref.feature_ids.size == 4 * ref.board.marker_ids.size
+    np.testing.assert_allclose(ref.normal_c0, [0, 0, 1])
+    # every marker within the page, none overlapping (Board checks), the ruler is not a marker
+    assert np.max(np.abs(ref.board.corners_m())) <= 0.6
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "pattern"),
+    [
+        (["pad.png", "--dictionary", "DICT_APRILTAG_36h12", "--size-m", "1"], 2,
+         r"unknown dictionary 'DICT_APRILTAG_36h12'; closest: DICT_APRILTAG_36h11"),
+        (["pad.pdf", "--dictionary", "DICT_4X4_50", "--size-m", "0"], 2,
+         "--size-m must be a positive number"),
+        (["pad.pdf", "--dictionary", "DICT_4X4_50", "--size-m", "-2"], 2,
+         "--size-m must be a positive number"),
+        (["pad.jpg", "--dictionary", "DICT_4X4_50", "--size-m", "1"], 2,
+         r"unknown output format '.jpg'; name it .png, .pdf or .svg"),
+        (["pad.pdf", "--dictionary", "DICT_4X4_50", "--size-m", "1", "--layout", "ring"], 2,
+         "--layout 'ring': expected one of nested, grid"),
+        (["pad.png", "--dictionary", "DICT_4X4_50", "--size-m", "5", "--dpi", "600"], 2,
+         "px PNG; choose a --dpi"),
+        (["nodir/pad.pdf", "--dictionary", "DICT_4X4_50", "--size-m", "1"], 1, "nodir"),
+    ],
+)  # fmt: skip
+def test_bad_input_is_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, args: list[str], code: int, pattern: str
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(app, ["pad", *args])
+    assert res.exit_code == code, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("vislog: error: "), res.stderr
+    assert re.search(pattern, lines[0]), lines[0]
+    assert list(tmp_path.iterdir()) == []  # nothing written
+
+
+def test_help_has_examples() -> None:
+    res = CliRunner().invoke(app, ["pad", "--help"])
+    assert res.exit_code == 0
+    assert "vislog pad pad.pdf --dictionary DICT_APRILTAG_36h11" in res.stdout
+
+
+def test_estimate_takes_the_written_yaml(tmp_path: Path) -> None:
+    """A descent over the pad's corners (pixels projected from known poses, 0.3 px noise) is
+    estimated with the written pad.yaml as it is; the poses match the truth."""
+    import csv
+    import io
+
+    from vislog.data import TrackLog
+    from vislog.geometry.camera import CameraModel
+    from vislog.geometry.so3 import matrix_from_euler_zyx
+    from vislog.io.calibration import write_camera_yaml
+    from vislog.io.tracks_csv import write_tracks_csv
+    from vislog.testing import project_points
+
+    _pad(tmp_path, "pad.pdf", "--dictionary", "DICT_APRILTAG_36h11", "--size-m", "1.2")
+    board = load_reference(tmp_path / "pad.yaml").board
+    assert board is not None
+    pts = np.concatenate([board.corners_m().reshape(-1, 2), np.zeros((4 * 13, 1))], axis=1)
+    ids = board.feature_ids().ravel()
+    f = 320 / np.tan(np.radians(30))  # 640x480, 60 degrees
+    cam = CameraModel(K=[[f, 0, 319.5], [0, f, 239.5], [0, 0, 1]], width=640, height=480)
+    F = 40
+    h = np.linspace(8.0, 1.0, F)
+    p = np.stack([0.3 * np.sin(h), -0.2 * np.cos(h), -h], axis=1)
+    R = matrix_from_euler_zyx(0.05 * np.sin(h), -0.04 * np.cos(h), 0.3 + 0.05 * h)
+    uv, _, Z = project_points(cam, p, R, pts)
+    uv = uv + np.random.default_rng(0).normal(0.0, 0.3, uv.shape)
+    seen = cam.in_image(uv) & (Z > 0)
+    fr = np.broadcast_to(np.arange(F)[:, None], seen.shape)
+    tracks = TrackLog(
+        t_ns=(fr[seen] * 33_000_000).astype(np.int64),
+        frame=fr[seen],
+        feature_id=np.broadcast_to(ids, seen.shape)[seen],
+        u_px=uv[..., 0][seen],
+        v_px=uv[..., 1][seen],
+    )
+    write_tracks_csv(tmp_path / "tracks.csv", tracks)
+    write_camera_yaml(tmp_path / "cam.yaml", cam)
+    res = CliRunner().invoke(
+        app,
+        ["estimate", str(tmp_path / "tracks.csv"), "--calib", str(tmp_path / "cam.yaml"),
+         "--reference", str(tmp_path / "pad.yaml"), "-o", "-"],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.stderr
+    rows = list(csv.DictReader(io.StringIO(res.stdout)))
+    assert len(rows) == F and all(r["pose_status"] == "ok" for r in rows)
+    est = np.array([[float(r[c]) for c in ("x_m", "y_m", "z_m")] for r in rows])
+    err = np.linalg.norm(est - p, axis=1)
+    # The per-frame OpenCV peer on the same pixels: solvePnP (IPPE) with the YAML's corners.
+    peer = np.zeros(F)
+    for i in range(F):
+        ok, rvec, tvec = cv2.solvePnP(
+            pts[seen[i]], uv[i][seen[i]], cam.K, None, flags=cv2.SOLVEPNP_IPPE
+        )
+        assert ok
+        R_c_w = cv2.Rodrigues(rvec)[0]
+        peer[i] = np.linalg.norm(-R_c_w.T @ tvec.ravel() - p[i])  # camera at the body origin
+    for part in (h > 4.5, h <= 4.5):  # far (tilt and translation nearly ambiguous) and near
+        rms, rms_peer = np.sqrt(np.mean(err[part] ** 2)), np.sqrt(np.mean(peer[part] ** 2))
+        assert rms <= 1.1 * rms_peer, (rms, rms_peer)

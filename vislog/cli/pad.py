@@ -1,0 +1,156 @@
+"""``vislog pad OUT``: a printable fiducial pad at true size and its reference YAML.
+
+Only typer is imported at module level; numpy, OpenCV and the page renderer are imported inside
+:func:`run_pad`, so that ``vislog --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from vislog.cli._common import echo_err, error_gate
+
+__all__ = ["register", "run_pad"]
+
+HELP = """Write a printable landing pad of fiducial markers, at true physical size.
+
+OUT ends in .pdf or .svg (vector, page exactly --size-m square) or .png (exactly the pad's
+square at --dpi, with its pixels per metre recorded for printing). Beside it, the same name
+with .yaml (pad.pdf -> pad.yaml) is a complete reference file (board: with every marker,
+distance_m, normal_c0) that `vislog estimate ... --reference pad.yaml` takes as it is.
+
+The page's top edge is north (+x of the pad frame), its right edge east; the pad frame's
+origin is the page centre. --layout nested (default) puts four large markers around the
+centre for altitude and small ones along the centre lines for the last metre; grid lays 4 x 4
+equal markers. docs/cli.md ("vislog pad") gives the marker sizes and the heights they serve.
+Print at 100 % (no "fit to page") and check the ruler bar: its length is printed beside it.
+
+Examples:
+
+\b
+  vislog pad pad.pdf --dictionary DICT_APRILTAG_36h11 --size-m 1.2
+  vislog pad pad.svg --dictionary DICT_4X4_50 --size-m 1.0 --layout grid
+  vislog pad pad.png --dictionary DICT_ARUCO_MIP_36h12 --size-m 0.6 --dpi 200
+"""
+
+#: Largest PNG side vislog writes, px.
+MAX_PNG_PX = 30000
+
+
+def run_pad(
+    out: str,
+    *,
+    dictionary: str,
+    size_m: float,
+    layout: str = "nested",
+    dpi: float = 300.0,
+    distance_m: float = 2.0,
+    quiet: bool = False,
+) -> int:
+    """Write the pad page ``out`` and its reference YAML beside it; returns the exit code 0.
+
+    Raises
+    ------
+    vislog.errors.UsageError
+        An unknown suffix, dictionary or layout, or a non-positive size, dpi or distance.
+    """
+    import math
+
+    from vislog.errors import UsageError
+    from vislog.geometry.board import LAYOUTS, dictionary_name, pad_layout
+    from vislog.io.atomic import write_bytes_atomic, write_text_atomic
+    from vislog.io.reference import board_reference_yaml
+    from vislog.viz.pad_page import PAGE_FORMATS, pad_page, render_pdf, render_png, render_svg
+
+    path = Path(out)
+    suffix = path.suffix.lower()
+    if suffix not in PAGE_FORMATS:
+        raise UsageError(
+            f"{out}: unknown output format {path.suffix or '(no suffix)'!r}; "
+            f"name it .png, .pdf or .svg"
+        )
+    try:
+        name = dictionary_name(dictionary)
+    except ValueError as err:
+        raise UsageError(f"--dictionary: {err}") from None
+    if layout not in LAYOUTS:
+        raise UsageError(f"--layout {layout!r}: expected one of {', '.join(LAYOUTS)}")
+    for flag, value in (("--size-m", size_m), ("--dpi", dpi), ("--distance-m", distance_m)):
+        if not math.isfinite(value) or value <= 0:
+            raise UsageError(f"{flag} must be a positive number, got {value:g}")
+    n_px = round(size_m / 0.0254 * dpi)
+    if suffix == ".png" and not 16 <= n_px <= MAX_PNG_PX:
+        raise UsageError(
+            f"--size-m {size_m:g} at --dpi {dpi:g} gives a {n_px} px PNG; choose a --dpi for "
+            f"16 to {MAX_PNG_PX} px, or write .pdf/.svg"
+        )
+    lay = pad_layout(layout, size_m, name)
+    page = pad_page(lay)
+    if suffix == ".png":
+        write_bytes_atomic(path, render_png(page, dpi))
+    elif suffix == ".pdf":
+        write_bytes_atomic(path, render_pdf(page))
+    else:
+        write_text_atomic(path, render_svg(page))
+    yaml_path = path.with_suffix(".yaml")
+    comment = (
+        f"vislog pad {path.name}: {name}, {size_m:g} m, layout {layout}; "
+        f"print at 100 % and check the {page.ruler_mm} mm ruler"
+    )
+    write_text_atomic(
+        yaml_path, board_reference_yaml(lay.board, distance_m=distance_m, comment=comment)
+    )
+    if not quiet:
+        echo_err(
+            f"vislog pad: {path} ({lay.board.marker_ids.size} markers of {name}, "
+            f"{size_m:g} m square, ruler {page.ruler_mm} mm) and {yaml_path}"
+        )
+    return 0
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``vislog pad`` to ``app``."""
+
+    @app.command("pad", help=HELP)
+    def pad_command(
+        out: Annotated[
+            str, typer.Argument(metavar="OUT", help="The page: OUT.pdf, OUT.svg or OUT.png.")
+        ],
+        *,
+        dictionary: Annotated[
+            str,
+            typer.Option(
+                "--dictionary",
+                metavar="DICT",
+                help="OpenCV predefined dictionary, e.g. DICT_APRILTAG_36h11, DICT_4X4_50.",
+            ),
+        ],
+        size_m: Annotated[
+            float,
+            typer.Option("--size-m", metavar="S", help="Side of the square pad, m."),
+        ],
+        layout: Annotated[
+            str,
+            typer.Option("--layout", metavar="nested|grid", help="Marker layout."),
+        ] = "nested",
+        dpi: Annotated[
+            float, typer.Option("--dpi", metavar="N", help="PNG resolution, dots per inch.")
+        ] = 300.0,
+        distance_m: Annotated[
+            float,
+            typer.Option(
+                "--distance-m",
+                metavar="D0",
+                help="distance_m of the written reference (height of c0 over the pad), m.",
+            ),
+        ] = 2.0,
+        quiet: Annotated[bool, typer.Option("--quiet", help="No summary on stderr.")] = False,
+    ) -> None:
+        with error_gate():
+            run_pad(
+                out, dictionary=dictionary, size_m=size_m, layout=layout, dpi=dpi,
+                distance_m=distance_m, quiet=quiet,
+            )  # fmt: skip
