@@ -20,7 +20,7 @@ import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,6 +38,9 @@ from vislog.video.frontend import (
     detect_reference_features,
 )
 from vislog.video.reader import VideoReader
+
+if TYPE_CHECKING:
+    from vislog.video.board_frontend import BoardTracker
 
 __all__ = [
     "FrameSource",
@@ -313,17 +316,24 @@ def track_frames(
         No usable reference image.
     """
     cfg = config or FrontEndConfig()
-    image = load_reference_image(reference, reference_where)
-    if camera.width and camera.height and image.shape != (camera.height, camera.width):
-        raise ConfigError(
-            f"reference {reference_where}: image is {image.shape[1]}x{image.shape[0]} px but "
-            f"the calibration is for {camera.width}x{camera.height}; the reference image must "
-            "come from the calibrated camera"
-        )
-    ref, detected_features = reference_features(reference, image, cfg)
+    tracker: PadTracker | BoardTracker
+    if reference.board is not None:  # a fiducial board: its markers, no reference image
+        from vislog.video.board_frontend import BoardTracker, board_reference
+
+        ref, detected_features = board_reference(reference, camera), False
+        tracker = BoardTracker(ref, camera, cfg)
+    else:
+        image = load_reference_image(reference, reference_where)
+        if camera.width and camera.height and image.shape != (camera.height, camera.width):
+            raise ConfigError(
+                f"reference {reference_where}: image is {image.shape[1]}x{image.shape[0]} px "
+                f"but the calibration is for {camera.width}x{camera.height}; the reference "
+                "image must come from the calibrated camera"
+            )
+        ref, detected_features = reference_features(reference, image, cfg)
+        tracker = PadTracker(image, ref.feature_ids, ref.uv_px, camera, cfg)
     if source.width and source.height:
         _check_size(source, source.width, source.height, camera)
-    tracker = PadTracker(image, ref.feature_ids, ref.uv_px, camera, cfg)
     writer = None
     if annotate is not None:
         from vislog.video.annotate import AnnotationWriter

@@ -1,0 +1,166 @@
+"""The board front end (vislog.video.board_frontend) on rendered flights over a printed pad.
+
+Truth: the board corners projected from the rendering poses. Tolerances: OpenCV's subpixel
+corner refinement on a 0.7 px blurred, 2 grey-level noisy image is good to a few tenths of a
+pixel; a half-pixel convention error would put the median at >= 0.5 px and a wrong corner order
+or id scheme errors of a marker's size, so median < 0.5 px and max < 2 px separate them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+from _board_scenes import Frames, board_texture, camera_60deg, descent, render
+from _cli import CliRunner
+
+from vislog.cli.main import app
+from vislog.estimation.pipeline import estimate_tracks
+from vislog.geometry.board import DICTIONARIES
+from vislog.io.reference import reference_from_mapping
+from vislog.video.board_frontend import BoardConfig, BoardTracker
+from vislog.video.frontend import FrontEndConfig
+from vislog.video.pipeline import track_frames
+
+SIZE_M = 1.2
+
+
+@pytest.fixture(scope="module", params=["DICT_APRILTAG_36h11", "DICT_4X4_50"])
+def flight(request: pytest.FixtureRequest) -> dict[str, object]:
+    tex, text = board_texture(request.param, SIZE_M)
+    cam = camera_60deg()
+    P, R = descent()
+    rng = np.random.default_rng(1)
+    images = [render(tex, SIZE_M, cam, p, r, rng) for p, r in zip(P, R, strict=True)]
+    ref = reference_from_mapping(yaml.safe_load(text))
+    return {
+        "dict": request.param,
+        "text": text,
+        "cam": cam,
+        "P": P,
+        "R": R,
+        "images": images,
+        "ref": ref,
+    }
+
+
+def _truth(flight: dict, frame: np.ndarray, fid: np.ndarray) -> np.ndarray:
+    ref = flight["ref"]
+    pos = dict(zip(ref.feature_ids.tolist(), ref.pad_xy_m, strict=True))
+    cam = flight["cam"]
+    out = np.empty((fid.size, 2))
+    for k, (f, i) in enumerate(zip(frame, fid, strict=True)):
+        X = np.array([*pos[int(i)], 0.0])
+        Xc = (X - flight["P"][f]) @ flight["R"][f]
+        out[k] = cam.pixel_from_normalized(Xc[:2] / Xc[2])
+    return out
+
+
+def _errors(flight: dict, tracks) -> np.ndarray:  # type: ignore[no-untyped-def]
+    ok = tracks.feature_id >= 0
+    uv = np.column_stack([tracks.u_px[ok], tracks.v_px[ok]])
+    return np.linalg.norm(uv - _truth(flight, tracks.frame[ok], tracks.feature_id[ok]), axis=1)
+
+
+def test_corners_match_truth_at_every_height(flight: dict) -> None:
+    res = track_frames(Frames(flight["images"]), flight["cam"], flight["ref"])
+    assert (res.status == "ok").all()
+    err = _errors(flight, res.tracks)
+    assert np.median(err) < 0.5 and err.max() < 2.0, (np.median(err), err.max())
+    tr = res.tracks
+    h = -flight["P"][:, 2]
+    markers = {f: set((tr.feature_id[tr.frame == f] // 4).tolist()) for f in range(len(h))}
+    assert {0, 1, 2, 3} <= markers[0]  # from 8 m the four large markers
+    low = np.flatnonzero(h < 0.6)
+    assert low.size and all(4 in markers[f] and not markers[f] & {0, 1, 2, 3} for f in low)
+    # corner ids come in whole markers (4 id + 0..3)
+    for f, ms in markers.items():
+        assert np.isin(
+            tr.feature_id[tr.frame == f], [4 * m + c for m in ms for c in range(4)]
+        ).all()
+
+
+def test_klt_between_detections(flight: dict) -> None:
+    tracker = BoardTracker(
+        flight["ref"].with_pixels(flight["cam"]), flight["cam"], FrontEndConfig(),
+        BoardConfig(detect_every=3),
+    )  # fmt: skip
+    errs, detected = [], []
+    for f, img in enumerate(flight["images"][:45]):
+        ft = tracker.track(img)
+        assert ft.status == 0
+        detected.append(ft.detected)
+        errs.append(
+            np.linalg.norm(
+                ft.uv_px - _truth(flight, np.full(ft.feature_id.size, f), ft.feature_id), axis=1
+            )
+        )
+    assert detected == [f % 3 == 0 for f in range(45)]
+    klt = np.concatenate([e for e, d in zip(errs, detected, strict=True) if not d])
+    assert np.median(klt) < 0.5 and klt.max() < 2.0, (np.median(klt), klt.max())
+
+
+def _peer_positions(flight: dict) -> np.ndarray:
+    """What a user would write: ArucoDetector (default parameters) + solvePnP IPPE per frame."""
+    ref, cam = flight["ref"], flight["cam"]
+    pos = dict(zip(ref.feature_ids.tolist(), ref.pad_xy_m, strict=True))
+    det = cv2.aruco.ArucoDetector(
+        cv2.aruco.getPredefinedDictionary(DICTIONARIES[flight["dict"]][0])
+    )
+    out = np.full((len(flight["images"]), 3), np.nan)
+    for f, img in enumerate(flight["images"]):
+        corners, ids, _ = det.detectMarkers(img)
+        if ids is None:
+            continue
+        obj, uv = [], []
+        for c, i in zip(corners, ids.ravel(), strict=True):
+            if int(i) in set(ref.board.marker_ids.tolist()):
+                obj += [[*pos[4 * int(i) + k], 0.0] for k in range(4)]
+                uv += c.reshape(4, 2).tolist()
+        if len(obj) >= 4:
+            ok, rvec, tvec = cv2.solvePnP(
+                np.array(obj), np.array(uv), cam.K, None, flags=cv2.SOLVEPNP_IPPE
+            )
+            if ok:
+                out[f] = -cv2.Rodrigues(rvec)[0].T @ tvec.ravel()
+    return out
+
+
+def test_estimates_at_least_as_accurate_as_the_opencv_peer(flight: dict) -> None:
+    res = track_frames(Frames(flight["images"]), flight["cam"], flight["ref"])
+    est = estimate_tracks(res.tracks, flight["cam"], res.reference)
+    assert est.pose_ok.all()
+    p_true = flight["P"]  # camera at the body origin
+    err = np.linalg.norm(est.p_w_b - p_true, axis=1)
+    peer = np.linalg.norm(_peer_positions(flight) - p_true, axis=1)
+    assert np.isfinite(peer).all()
+    h = -p_true[:, 2]
+    # the whole flight, and its high (tilt and translation nearly ambiguous) and low halves
+    for part in (h > 0, h > 2.0, h <= 2.0):
+        rms, rms_peer = np.sqrt(np.mean(err[part] ** 2)), np.sqrt(np.mean(peer[part] ** 2))
+        assert rms <= 1.1 * rms_peer, (rms, rms_peer)
+
+
+def test_cli_estimate_video_over_the_printed_pad(flight: dict, tmp_path: Path) -> None:
+    from vislog.io.calibration import write_camera_yaml
+
+    video = tmp_path / "flight.avi"
+    w = cv2.VideoWriter(str(video), cv2.VideoWriter.fourcc(*"MJPG"), 30.0, (640, 480), False)
+    assert w.isOpened()
+    for img in flight["images"][::3]:
+        w.write(img)
+    w.release()
+    (tmp_path / "pad.yaml").write_text(flight["text"])
+    write_camera_yaml(tmp_path / "cam.yaml", flight["cam"])
+    res = CliRunner().invoke(
+        app,
+        ["estimate", str(video), "--calib", str(tmp_path / "cam.yaml"),
+         "--reference", str(tmp_path / "pad.yaml"), "-o", "-"],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.stderr
+    rows = res.stdout.strip().splitlines()
+    assert len(rows) == 1 + 30
+    assert all(",ok," in r for r in rows[1:])

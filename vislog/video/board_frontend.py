@@ -1,0 +1,237 @@
+"""Video front end for fiducial boards: OpenCV's ArUco/AprilTag detector plus KLT between detections.
+
+Used by :func:`vislog.video.pipeline.track_frames` when the reference is a ``board:``
+(``docs/conventions.md``, "Pads and boards"); no reference image is needed. Per frame:
+
+1. **Detect** (every ``detect_every`` frames): ``cv2.aruco.ArucoDetector`` with subpixel corner
+   refinement (``CORNER_REFINE_SUBPIX``, window relative to the marker's size, which OpenCV >= 4.9
+   keeps valid for small markers) and a low ``minMarkerPerimeterRate`` so that markers of about
+   12 px are still found; only the board's ids are kept. Markers of the board that were not found
+   are then looked for by ``refineDetectedMarkers`` among the rejected candidates, near where the
+   found ones put them (with the calibration when its model is OpenCV's pinhole one).
+2. **Track** with pyramidal KLT (``cv2.calcOpticalFlowPyrLK``, forward-backward check within
+   ``fb_threshold_px``) the previous frame's corners of markers that the detector did not
+   return in this frame (all of them between detections), for at most ``max_klt_frames``
+   frames in a row since the marker was last detected, so that a marker missed for a frame or
+   two keeps its tracks and the image velocities come from continuous tracks.
+3. **Verify**: the homography from the reference points (``Reference.xy_c0``) to the frame's
+   undistorted pixels (``cv2.findHomography`` with MAGSAC, ``ransac_threshold_px``) keeps the
+   inliers. Fewer than 4 corners (one marker) give the status ``too_few_features``.
+
+Features are the marker corners, id ``4 * marker_id + corner`` (TL, TR, BR, BL), so a pad with
+markers of several sizes is used at every height with whichever markers are in view.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.data import Reference
+from vislog.geometry.board import DICTIONARIES, Board
+from vislog.geometry.camera import CameraModel
+from vislog.video.frontend import STATUS_OK, STATUS_TOO_FEW, FrameTracks, FrontEndConfig
+
+__all__ = ["BoardConfig", "BoardTracker", "board_reference"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: Fewest verified corners for a pose: one marker.
+MIN_CORNERS = 4
+
+
+@dataclass(frozen=True, slots=True)
+class BoardConfig:
+    """Settings of :class:`BoardTracker`.
+
+    Attributes
+    ----------
+    detect_every : int
+        Run the marker detector every this many frames (1: every frame); KLT in between.
+    max_klt_frames : int
+        Most frames a marker's corners are tracked by KLT alone since it was last detected.
+    min_perimeter_rate : float
+        ``DetectorParameters.minMarkerPerimeterRate``: the smallest marker perimeter as a
+        fraction of the image's larger side (0.02: 12.8 px perimeter at 640 px).
+    min_cell_px : float
+        Markers whose cells span fewer pixels in the frame (mean side / (bits + 2)) are not
+        used: their corners are off by a pixel or more (refineDetectedMarkers and KLT can still
+        return markers too small to decode).
+    ransac_threshold_px : float
+        Homography inlier threshold of the verification, px. Looser than the image front end's:
+        the corners of a marker 25 px wide are good to about a pixel, and a wrong marker (the
+        only gross error, a mis-decoded id) is off by a marker's size.
+    """
+
+    detect_every: int = 1
+    max_klt_frames: int = 5
+    min_perimeter_rate: float = 0.02
+    min_cell_px: float = 2.0
+    ransac_threshold_px: float = 3.0
+
+    def __post_init__(self) -> None:
+        if self.detect_every < 1 or self.max_klt_frames < 0 or not 0 < self.min_perimeter_rate < 1:
+            raise ValueError("detect_every >= 1, max_klt_frames >= 0, 0 < min_perimeter_rate < 1")
+
+
+def board_reference(reference: Reference, camera: CameraModel) -> Reference:
+    """The board reference with its reference pixels through ``camera`` (``with_pixels``)."""
+    return reference.with_pixels(camera)
+
+
+class BoardTracker:
+    """Marker corners of a board through a sequence of frames (module docstring).
+
+    Parameters
+    ----------
+    reference : Reference
+        With ``board`` and ``xy_c0`` set (a ``board:`` reference YAML).
+    camera : CameraModel
+        Calibration of the frames.
+    config : FrontEndConfig
+        KLT window, levels, forward-backward and homography thresholds.
+    board_config : BoardConfig, optional
+    """
+
+    def __init__(
+        self,
+        reference: Reference,
+        camera: CameraModel,
+        config: FrontEndConfig,
+        board_config: BoardConfig | None = None,
+    ) -> None:
+        import cv2
+
+        if reference.board is None or reference.xy_c0 is None:
+            raise ValueError("BoardTracker needs a board reference (board: in the YAML)")
+        board: Board = reference.board
+        self.camera = camera
+        self.cfg = config
+        self.bcfg = board_config or BoardConfig()
+        dic = cv2.aruco.getPredefinedDictionary(DICTIONARIES[board.dictionary][0])
+        params = cv2.aruco.DetectorParameters()
+        params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+        params.minMarkerPerimeterRate = self.bcfg.min_perimeter_rate
+        self._detector = cv2.aruco.ArucoDetector(dic, params, cv2.aruco.RefineParameters())
+        corners = board.corners_m()
+        obj = np.concatenate([corners, np.zeros((*corners.shape[:2], 1))], axis=2)
+        self._board = cv2.aruco.Board(
+            list(obj.astype(np.float32)), dic, board.marker_ids.astype(np.int32).reshape(-1, 1)
+        )
+        self._marker_ids = board.marker_ids
+        self._cells = DICTIONARIES[board.dictionary][2] + 2
+        self._id_set = set(board.marker_ids.tolist())
+        self._ref_xy = dict(zip(reference.feature_ids.tolist(), reference.xy_c0, strict=True))
+        self._K = camera.K if camera.model in ("none", "plumb_bob", "rational_polynomial") else None
+        self._D = camera.D if camera.D.size else np.zeros(5)
+        self._prev_gray: NDArray[np.uint8] | None = None
+        self._prev: dict[int, FloatArray] = {}  # marker id -> (4, 2) corners in the last frame
+        self._age: dict[int, int] = {}  # marker id -> frames since it was last detected
+        self._n = 0
+
+    def _detect(self, gray: NDArray[np.uint8]) -> dict[int, FloatArray]:
+        corners, ids, rejected = self._detector.detectMarkers(gray)
+        if ids is None or not len(ids):
+            return {}
+        keep = np.isin(ids.ravel(), self._marker_ids)
+        corners = [c for c, k in zip(corners, keep, strict=True) if k]
+        ids = ids[keep]
+        if 0 < len(ids) < self._marker_ids.size:
+            if self._K is not None:
+                corners, ids, _, _ = self._detector.refineDetectedMarkers(
+                    gray, self._board, corners, ids, rejected, self._K, self._D
+                )
+            else:
+                corners, ids, _, _ = self._detector.refineDetectedMarkers(
+                    gray, self._board, corners, ids, rejected
+                )
+        if ids is None:
+            return {}
+        return {
+            int(i): np.asarray(c, dtype=np.float64).reshape(4, 2)
+            for c, i in zip(corners, np.asarray(ids).ravel(), strict=True)
+            if int(i) in self._id_set
+        }
+
+    def _klt(self, gray: NDArray[np.uint8], markers: list[int]) -> dict[int, FloatArray]:
+        import cv2
+
+        if self._prev_gray is None or not markers:
+            return {}
+        a = np.concatenate([self._prev[m] for m in markers]).astype(np.float32)
+        win = (self.cfg.lk_window_px, self.cfg.lk_window_px)
+        crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)
+        b, st, _ = cv2.calcOpticalFlowPyrLK(
+            self._prev_gray, gray, a, None, winSize=win, maxLevel=self.cfg.lk_levels, criteria=crit
+        )
+        back, st2, _ = cv2.calcOpticalFlowPyrLK(
+            gray, self._prev_gray, b, None, winSize=win, maxLevel=self.cfg.lk_levels, criteria=crit
+        )
+        h, w = gray.shape[:2]
+        uv = np.asarray(b, dtype=np.float64).reshape(-1, 4, 2)
+        fb = np.linalg.norm(np.asarray(back, np.float64) - a, axis=1).reshape(-1, 4)
+        inside = (
+            (uv[..., 0] >= 0) & (uv[..., 0] <= w - 1) & (uv[..., 1] >= 0) & (uv[..., 1] <= h - 1)
+        )
+        ok = (st.reshape(-1, 4) == 1) & (st2.reshape(-1, 4) == 1) & (fb < self.cfg.fb_threshold_px)
+        good = np.all(ok & inside, axis=1)  # a marker's four corners together, or none
+        return {m: uv[k] for k, m in enumerate(markers) if good[k]}
+
+    def _verify(self, fid: IntArray, uv: FloatArray) -> NDArray[np.bool_]:
+        import cv2
+
+        if fid.size < MIN_CORNERS:
+            return np.zeros(fid.size, dtype=bool)
+        x0 = np.array([self._ref_xy[int(i)] for i in fid])
+        xu = self.camera.normalized_from_pixel(uv)
+        f = float(np.sqrt(self.camera.fx * self.camera.fy))
+        _, inl = cv2.findHomography(
+            x0 * f, xu * f, cv2.USAC_MAGSAC, self.bcfg.ransac_threshold_px, maxIters=200
+        )
+        if inl is None:
+            return np.zeros(fid.size, dtype=bool)
+        return np.asarray(inl, dtype=bool).ravel()
+
+    def track(self, gray: NDArray[np.uint8]) -> FrameTracks:
+        """The verified marker corners in ``gray`` (8-bit, the calibration's size)."""
+        detect = self._n % self.bcfg.detect_every == 0 or not self._prev
+        self._n += 1
+        found = self._detect(gray) if detect else {}
+        stale = [
+            m for m in self._prev if m not in found and self._age[m] < self.bcfg.max_klt_frames
+        ]
+        tracked = self._klt(gray, stale)
+        for m in found:
+            self._age[m] = 0
+        for m in tracked:
+            self._age[m] += 1
+        uv_all = {
+            m: c
+            for m, c in {**tracked, **found}.items()
+            if np.linalg.norm(c - np.roll(c, 1, axis=0), axis=1).mean()
+            >= self.bcfg.min_cell_px * self._cells
+        }
+        markers = sorted(uv_all)
+        fid = np.repeat(np.array(markers, dtype=np.int64) * 4, 4) + np.tile(
+            np.arange(4), len(markers)
+        )
+        uv = np.concatenate([uv_all[m] for m in markers]) if markers else np.zeros((0, 2))
+        keep = self._verify(fid, uv)
+        # a marker with any outlier corner is dropped whole
+        bad = set((fid[~keep] // 4).tolist())
+        sel = keep & ~np.isin(fid // 4, list(bad))
+        self._prev_gray = gray
+        self._prev = {m: uv_all[m] for m in markers if m not in bad}
+        nan_h = np.full((3, 3), np.nan)
+        if int(sel.sum()) < MIN_CORNERS:
+            self._prev = {}
+            return FrameTracks(
+                feature_id=np.zeros(0, np.int64), uv_px=np.zeros((0, 2)), status=STATUS_TOO_FEW,
+                H=nan_h, detected=detect,
+            )  # fmt: skip
+        return FrameTracks(
+            feature_id=fid[sel], uv_px=uv[sel], status=STATUS_OK, H=nan_h, detected=detect
+        )
