@@ -164,3 +164,33 @@ def test_cli_estimate_video_over_the_printed_pad(flight: dict, tmp_path: Path) -
     rows = res.stdout.strip().splitlines()
     assert len(rows) == 1 + 30
     assert all(",ok," in r for r in rows[1:])
+
+
+def test_cli_track_to_mcap_without_reference_image(flight: dict, tmp_path: Path) -> None:
+    from vislog.io.calibration import write_camera_yaml
+    from vislog.io.mcap import read_log
+
+    video = tmp_path / "flight.avi"
+    w = cv2.VideoWriter(str(video), cv2.VideoWriter.fourcc(*"MJPG"), 30.0, (640, 480), False)
+    for img in flight["images"][:20]:
+        w.write(img)
+    w.release()
+    (tmp_path / "pad.yaml").write_text(flight["text"])
+    write_camera_yaml(tmp_path / "cam.yaml", flight["cam"])
+    out = tmp_path / "t.mcap"
+    runner = CliRunner()
+    res = runner.invoke(
+        app,
+        ["track", str(video), "--calib", str(tmp_path / "cam.yaml"),
+         "--reference", str(tmp_path / "pad.yaml"), "-o", str(out)],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.stderr
+    log = read_log(out)
+    assert log.reference is not None
+    # the log's reference pixels are the board's reference points through the calibration
+    ref = flight["ref"].with_pixels(flight["cam"])
+    idx = np.searchsorted(ref.feature_ids, log.reference.feature_ids)
+    np.testing.assert_allclose(log.reference.uv_px, ref.uv_px[idx], atol=1e-9)
+    res = runner.invoke(app, ["estimate", str(out), "-o", "-"])
+    assert res.exit_code == 0, res.stderr
+    assert all(",ok," in r for r in res.stdout.strip().splitlines()[1:])

@@ -140,7 +140,8 @@ def video_tracks(
 
 
 def _reference_png(reference: Reference) -> bytes | None:
-    assert reference.image_path is not None
+    if reference.image_path is None:  # a board reference: no image, its pixels are computed
+        return None
     p = Path(reference.image_path)
     data = p.read_bytes()
     if data[:8] == b"\x89PNG\r\n\x1a\n":
