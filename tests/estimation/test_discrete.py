@@ -53,6 +53,24 @@ def _scene(seed: int, n_points: int):
     return sc
 
 
+def _exact_data_tolerance(sc) -> float:
+    """Forward-error bound of the noise-free solve, from the true correspondences.
+
+    The linear estimator takes the null vector of ``MᵀM`` (the normal matrix of the DLT system
+    ``M h = 0``, eq. (4) stacked over the points), so rounding moves it by about ``κ(M)² ε``
+    (``κ``: the ratio of the largest to the smallest of the 8 nonzero singular values of the
+    true ``M``). 1e-8 for well-conditioned scenes; ten times the bound where it is larger (near-
+    minimal, near-degenerate sets of 4-5 points reach κ ~ 4e4 and 1e-8 errors).
+    """
+    rows = []
+    for (u, v), (u0, v0) in zip(sc.x, sc.x0, strict=True):
+        rows.append([u0, v0, 1.0, 0.0, 0.0, 0.0, -u * u0, -u * v0, -u])
+        rows.append([0.0, 0.0, 0.0, u0, v0, 1.0, -v * u0, -v * v0, -v])
+    s = np.linalg.svd(np.asarray(rows), compute_uv=False)
+    kappa = s[0] / s[7]
+    return max(1e-8, 10.0 * kappa**2 * np.finfo(float).eps)
+
+
 @SETTINGS
 @given(seed=st.integers(0, 2**32 - 1), n_points=st.integers(4, 200))
 def test_noise_free_recovery_and_disambiguation(seed: int, n_points: int) -> None:
@@ -60,20 +78,21 @@ def test_noise_free_recovery_and_disambiguation(seed: int, n_points: int) -> Non
     est = estimate_pose_linear(sc.x[None], sc.x0[None], n_c0=sc.n_c0, d0=sc.d0)
     assert est.status[0] == Status.OK
     scale = max(1.0, np.linalg.norm(sc.p), sc.d)
+    tol = _exact_data_tolerance(sc)
     # Both positive-depth candidates are returned and one of them is the truth.
     err_R = np.abs(est.R_all[0] - sc.R).max(axis=(1, 2))
     err_p = np.linalg.norm(est.p_all[0] - sc.p, axis=1) / scale
     err_n = np.linalg.norm(est.n_all[0] - sc.n, axis=1)
     k = int(np.argmin(err_R + err_p + err_n))
-    assert err_R[k] < 1e-8 and err_p[k] < 1e-8 and err_n[k] < 1e-8
-    assert abs(est.d[0] - sc.d) < 1e-8 * sc.d
+    assert err_R[k] < tol and err_p[k] < tol and err_n[k] < tol
+    assert abs(est.d[0] - sc.d) < tol * sc.d
     # Disambiguation picks it unless the other candidate is equally consistent with n_c0 (as
     # decided from the true geometry).
     if _true_runner_up_score(sc) > 1e-6:
         assert est.choice[0] == k
-        assert np.abs(est.R[0] - sc.R).max() < 1e-8
-        assert np.linalg.norm(est.p[0] - sc.p) < 1e-8 * scale
-        assert np.linalg.norm(est.n[0] - sc.n) < 1e-8
+        assert np.abs(est.R[0] - sc.R).max() < tol
+        assert np.linalg.norm(est.p[0] - sc.p) < tol * scale
+        assert np.linalg.norm(est.n[0] - sc.n) < tol
 
 
 @SETTINGS
