@@ -1,0 +1,400 @@
+"""``vislog estimate`` on a flight recording (rosbag2, MCAP storage) end to end, and its memory.
+
+Run: ``python benchmarks/bench_recording.py [--frames 600] [--repeat 3] [--mem-frames 300]``
+
+Renders (once, cached under ``benchmarks/out/``, git-ignored) a 640x480 flight of the
+simulator's pad (a descending spiral, 4 m -> 1.6 m, one turn, 30 fps; blur and sensor noise as
+``vislog simulate --video``) and writes it
+
+- as a rosbag2 directory with MCAP storage by ``rosbags``' writer (``--compression none`` or
+  ``zstd`` chunks): ``sensor_msgs/msg/CompressedImage`` JPEG (``--quality``, default 90) on
+  ``/camera/image_raw/compressed`` and one ``sensor_msgs/msg/CameraInfo`` on
+  ``/camera/camera_info``;
+- as an mp4v video of the same frames, with ``camera.yaml`` and ``reference.yaml`` (+ PNG).
+
+Then times, best of ``--repeat``, frames/s of:
+
+- **end to end**: what ``vislog estimate BAG --reference reference.yaml -o est.csv`` runs:
+  :func:`~vislog.io.recording.open_recording` -> :class:`~vislog.video.recording_frames.
+  RecordingFrames` (decode one batch ahead on a thread pool) -> :func:`~vislog.video.pipeline.
+  track_frames` -> :func:`~vislog.estimation.pipeline.estimate_tracks` -> CSV;
+- its split: reading (``Recording.iter_images``), decoding (sequential ``decode`` of those
+  messages, minus reading), tracking (``PadTracker.track`` on decoded frames in memory),
+  estimation, writing;
+- the peers, in the same run: the same frames as a video through ``vislog estimate VIDEO``
+  (:func:`vislog.cli.estimate.run_estimate`, i.e. ``track_video``), and the per-frame loop a
+  user would write (``rosbags``' ``AnyReader`` + ``deserialize`` + ``cv2.imdecode`` to gray,
+  sequentially, feeding the same tracker and estimators); the loop's tracks must equal
+  vislog's (same pixels, same tracker), which is checked.
+
+Memory: in fresh subprocesses, the peak RSS (``VmHWM``) of streaming the decoded frames
+(``RecordingFrames``) and of the whole chain, for a bag of ``--mem-frames`` images and one 10x
+as long (the same JPEGs played forth and back, so the motion stays continuous). The stream must
+use the same peak whatever the length; the whole chain also holds its output (the track log,
+7 float64/int64 columns per observation, and the estimates) and the estimators' temporaries of
+one chunk of frames (``estimate_tracks(chunk_frames=4096)``), which grow with the length up to
+4,096 frames; its peak until the frames are tracked is printed too.
+
+Results are also written to ``benchmarks/out/bench_recording.json``.
+Target (issue "Real flight recordings"): >= 200 frames/s end to end on the 2-core machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+OUT = Path(__file__).resolve().parent / "out"
+IMAGE_TOPIC = "/camera/image_raw/compressed"
+INFO_TOPIC = "/camera/camera_info"
+T0_NS = 1_700_000_000_000_000_000
+PERIOD_NS = 33_333_333
+
+
+# --------------------------------------------------------------------------------------------
+# Data
+
+
+def _poses(n: int) -> tuple[np.ndarray, np.ndarray]:
+    from vislog.geometry.frames import R_B_C_DOWN
+    from vislog.geometry.so3 import rot_z
+
+    s = np.linspace(0.0, 1.0, n)
+    h = 4.0 - 2.4 * s
+    ang = 2 * np.pi * s
+    p = np.column_stack([0.3 * np.cos(ang), 0.3 * np.sin(ang), -h])
+    R = np.asarray(rot_z(np.radians(-20 + 60 * s)) @ R_B_C_DOWN)
+    return p, R
+
+
+def _write_bag(path: Path, jpegs: list[bytes], camera: Any, compression: str) -> None:
+    """rosbag2 (MCAP storage) by rosbags: the CameraInfo, then the images in stamp order."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+    img_t, info_t = "sensor_msgs/msg/CompressedImage", "sensor_msgs/msg/CameraInfo"
+
+    def header(t_ns: int) -> Any:
+        stamp = T["builtin_interfaces/msg/Time"](sec=t_ns // 10**9, nanosec=t_ns % 10**9)
+        return T["std_msgs/msg/Header"](stamp=stamp, frame_id="camera_optical")
+
+    K = np.asarray(camera.K, dtype=np.float64)
+    info = T[info_t](
+        header=header(T0_NS), height=camera.height, width=camera.width,
+        distortion_model="plumb_bob", d=np.zeros(5), k=K.ravel(), r=np.eye(3).ravel(),
+        p=np.hstack([K, np.zeros((3, 1))]).ravel(), binning_x=0, binning_y=0,
+        roi=T["sensor_msgs/msg/RegionOfInterest"](
+            x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+        ),
+    )  # fmt: skip
+    w = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    if compression == "zstd":
+        w.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    with w:
+        c_img = w.add_connection(IMAGE_TOPIC, img_t, typestore=ts)
+        c_info = w.add_connection(INFO_TOPIC, info_t, typestore=ts)
+        w.write(c_info, T0_NS, ts.serialize_cdr(info, info_t))
+        for k, data in enumerate(jpegs):
+            t = T0_NS + k * PERIOD_NS
+            msg = T[img_t](header=header(t), format="jpeg", data=np.frombuffer(data, np.uint8))
+            w.write(c_img, t + 2_000_000, ts.serialize_cdr(msg, img_t))  # received 2 ms later
+
+
+def make_data(frames: int, quality: int, compression: str, mem_frames: int) -> dict[str, Path]:
+    """Render (or reuse) the flight: bag, video, calibration, reference, memory bags."""
+    import cv2
+
+    from vislog.data import Reference
+    from vislog.geometry.camera import CameraModel
+    from vislog.io.calibration import write_camera_yaml
+    from vislog.io.sim_outputs import CameraRenderer, reference_png
+    from vislog.sim.pad import default_pad
+
+    d = OUT / f"recording_{frames}f_q{quality}_{compression}"
+    paths = {
+        "dir": d, "bag": d / "bag", "video": d / "flight.mp4", "calib": d / "camera.yaml",
+        "reference": d / "reference.yaml", "short": d / f"mem_{mem_frames}",
+        "long": d / f"mem_{10 * mem_frames}",
+    }  # fmt: skip
+    if (d / "done").is_file():
+        return paths
+    d.mkdir(parents=True, exist_ok=True)
+    cam = CameraModel.pinhole(400.0, 640, 480)
+    renderer = CameraRenderer(cam, default_pad())
+    (d / "reference.png").write_bytes(reference_png(renderer, Reference(distance_m=2.0)))
+    paths["reference"].write_text(
+        "distance_m: 2.0\nnormal_c0: [0.0, 0.0, 1.0]\nimage: reference.png\n"
+    )
+    write_camera_yaml(paths["calib"], cam)
+    video = cv2.VideoWriter(str(paths["video"]), cv2.VideoWriter.fourcc(*"mp4v"), 30.0,
+                            (640, 480), False)  # fmt: skip
+    rng = np.random.default_rng(0)
+    jpegs = []
+    for p, R in zip(*_poses(frames), strict=True):
+        img = np.asarray(cv2.GaussianBlur(renderer.render(p, R).astype(np.float32), (0, 0), 0.7))
+        img = np.clip(
+            np.rint(img + rng.standard_normal(img.shape).astype(np.float32) * 2.0), 0, 255
+        )
+        gray = img.astype(np.uint8)
+        video.write(gray)
+        ok, buf = cv2.imencode(".jpg", gray, [cv2.IMWRITE_JPEG_QUALITY, quality])
+        assert ok
+        jpegs.append(buf.tobytes())
+    video.release()
+    import shutil
+
+    for key in ("bag", "short", "long"):
+        shutil.rmtree(paths[key], ignore_errors=True)
+    _write_bag(paths["bag"], jpegs, cam, compression)
+    m = min(mem_frames, frames)
+    swing = jpegs[:m] + jpegs[:m][::-1]  # forth and back: continuous motion when repeated
+    _write_bag(paths["short"], jpegs[:m], cam, compression)
+    _write_bag(paths["long"], [swing[k % len(swing)] for k in range(10 * m)], cam, compression)
+    (d / "done").write_text("ok\n")
+    return paths
+
+
+# --------------------------------------------------------------------------------------------
+# The chains
+
+
+def vislog_recording(bag: Path, reference: Path, out_csv: Path, **frames_kw: Any) -> dict:
+    """What ``vislog estimate BAG --reference REF -o OUT.csv`` runs; stage times in s."""
+    from vislog.estimation.pipeline import estimate_tracks
+    from vislog.io.recording import open_recording, require_camera
+    from vislog.io.reference import load_reference
+    from vislog.io.tables import write_table
+    from vislog.video.pipeline import track_frames
+    from vislog.video.recording_frames import RecordingFrames
+
+    t0 = time.perf_counter()
+    with open_recording(bag) as rec:
+        cam = require_camera(rec)
+        ref = load_reference(reference)
+        res = track_frames(
+            RecordingFrames(rec, **frames_kw), cam, ref, reference_where=str(reference)
+        )
+    t1 = time.perf_counter()
+    hwm_track = _status_kib("VmHWM")  # peak of reading + decoding + tracking
+    est = estimate_tracks(res.tracks, cam, res.reference)
+    t2 = time.perf_counter()
+    write_table(out_csv, est.columns(), "csv")
+    t3 = time.perf_counter()
+    return {"track": t1 - t0, "estimate": t2 - t1, "write": t3 - t2, "total": t3 - t0,
+            "frames": int(res.frame.size), "result": res, "pose_ok": int(est.pose_ok.sum()), "hwm_track_kib": hwm_track}  # fmt: skip
+
+
+class _AnyReaderFrames:
+    """The loop a user would write: rosbags AnyReader, deserialize, cv2.imdecode, in turn."""
+
+    def __init__(self, bag: Path) -> None:
+        self.name, self.width, self.height, self.fps = str(bag), 0, 0, 30.0
+        self.frame_count, self.truncated, self.warnings = 0, False, []
+        self._bag = bag
+
+    def frames(self) -> Iterator[tuple[int, int, np.ndarray | None]]:
+        import cv2
+        from rosbags.highlevel import AnyReader
+
+        with AnyReader([self._bag]) as reader:
+            conns = [c for c in reader.connections if c.topic == IMAGE_TOPIC]
+            for i, (c, _t, raw) in enumerate(reader.messages(connections=conns)):
+                msg = reader.deserialize(raw, c.msgtype)
+                t_ns = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+                yield i, t_ns, cv2.imdecode(msg.data, cv2.IMREAD_GRAYSCALE)
+
+
+def user_loop(bag: Path, calib: Path, reference: Path, out_csv: Path) -> dict:
+    from vislog.estimation.pipeline import estimate_tracks
+    from vislog.io.calibration import load_calibration
+    from vislog.io.reference import load_reference
+    from vislog.io.tables import write_table
+    from vislog.video.pipeline import track_frames
+
+    t0 = time.perf_counter()
+    cam = load_calibration(calib)
+    res = track_frames(_AnyReaderFrames(bag), cam, load_reference(reference))
+    est = estimate_tracks(res.tracks, cam, res.reference)
+    write_table(out_csv, est.columns(), "csv")
+    return {"total": time.perf_counter() - t0, "result": res}
+
+
+def video_cli(video: Path, calib: Path, reference: Path, out_csv: Path) -> dict:
+    from vislog.cli.estimate import run_estimate
+
+    t0 = time.perf_counter()
+    code = run_estimate(str(video), calib=str(calib), reference=str(reference), out=str(out_csv),
+                        progress=False, quiet=True)  # fmt: skip
+    assert code == 0
+    return {"total": time.perf_counter() - t0}
+
+
+def _stages(bag: Path, reference: Path) -> dict:
+    from vislog.io.images import decode
+    from vislog.io.recording import open_recording, require_camera
+    from vislog.io.reference import load_reference
+    from vislog.video.frontend import FrontEndConfig, PadTracker
+    from vislog.video.pipeline import load_reference_image, reference_features
+    from vislog.video.recording_frames import image_fields
+
+    t0 = time.perf_counter()
+    with open_recording(bag) as rec:
+        cam = require_camera(rec)
+        msgs = list(rec.iter_images())
+    t1 = time.perf_counter()
+    grays = [decode(image_fields(m)) for m in msgs]
+    t2 = time.perf_counter()
+    ref = load_reference(reference)
+    cfg = FrontEndConfig()
+    ref, _ = reference_features(ref, load_reference_image(ref, str(reference)), cfg)
+    tracker = PadTracker(load_reference_image(ref, str(reference)), ref.feature_ids, ref.uv_px,
+                         cam, cfg)  # fmt: skip
+    t3 = time.perf_counter()
+    for g in grays:
+        tracker.track(g)
+    t4 = time.perf_counter()
+    return {"read": t1 - t0, "decode": t2 - t1, "track": t4 - t3, "frames": len(msgs),
+            "total": t4 - t3 + t2 - t0}  # fmt: skip
+
+
+def _best(fn: Callable[[], dict], repeat: int) -> dict:
+    """The run with the least ``total`` of ``repeat`` runs."""
+    return min((fn() for _ in range(repeat)), key=lambda r: r["total"])
+
+
+# --------------------------------------------------------------------------------------------
+# Memory (subprocesses)
+
+
+def _status_kib(key: str) -> int:
+    """``VmRSS`` (now) or ``VmHWM`` (peak) of this process, KiB. (``getrusage``'s ``ru_maxrss``
+    survives ``exec``: a child would report its parent's peak.)"""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(f"{key}:"):
+            return int(line.split()[1])
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+
+def child(mode: str, bag: Path, reference: Path) -> None:
+    """Run one case in this (fresh) process and print its memory as JSON."""
+    import cv2  # noqa: F401  (imports before the baseline)
+
+    import vislog.estimation.pipeline
+    import vislog.io.recording
+    import vislog.video.pipeline
+    import vislog.video.recording_frames  # noqa: F401
+
+    base = _status_kib("VmRSS")
+    n, hwm_track = 0, 0
+    if mode == "stream":
+        from vislog.io.recording import open_recording
+        from vislog.video.recording_frames import RecordingFrames
+
+        with open_recording(bag) as rec:
+            for _i, _t, g in RecordingFrames(rec).frames():
+                n += g is not None
+    else:
+        with tempfile.TemporaryDirectory() as tmp:
+            r = vislog_recording(bag, reference, Path(tmp) / "est.csv")
+            n, hwm_track = r["frames"], r["hwm_track_kib"]
+    peak = _status_kib("VmHWM")
+    print(json.dumps({"frames": n, "baseline_kib": base, "peak_kib": peak,
+                      "peak_until_tracked_kib": hwm_track or peak}))  # fmt: skip
+
+
+def memory(paths: dict[str, Path]) -> dict:
+    out: dict[str, Any] = {}
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    for mode in ("stream", "e2e"):
+        for key in ("short", "long"):
+            cmd = [sys.executable, __file__, "--child", mode, str(paths[key]),
+                   str(paths["reference"])]  # fmt: skip
+            r = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+            out[f"{mode}_{key}"] = json.loads(r.stdout.strip().splitlines()[-1])
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=600, help="flight length (frames)")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per case (best is reported)")
+    ap.add_argument("--quality", type=int, default=90, help="JPEG quality")
+    ap.add_argument("--compression", choices=("none", "zstd"), default="none")
+    ap.add_argument("--mem-frames", type=int, default=300, help="short bag of the memory check")
+    ap.add_argument("--no-memory", action="store_true", help="skip the memory subprocesses")
+    ap.add_argument("--child", nargs=3, metavar=("MODE", "BAG", "REF"), help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        child(args.child[0], Path(args.child[1]), Path(args.child[2]))
+        return
+    t = time.perf_counter()
+    paths = make_data(args.frames, args.quality, args.compression, args.mem_frames)
+    print(f"data: {paths['dir']} ({time.perf_counter() - t:.1f} s)")
+    bag, ref, calib, video = paths["bag"], paths["reference"], paths["calib"], paths["video"]
+    with tempfile.TemporaryDirectory() as tmp:
+        csv = Path(tmp) / "est.csv"
+        e2e = _best(lambda: vislog_recording(bag, ref, csv), args.repeat)
+        stages = _best(lambda: _stages(bag, ref), args.repeat)
+        loop = _best(lambda: user_loop(bag, calib, ref, csv), args.repeat)
+        vid = _best(lambda: video_cli(video, calib, ref, csv), args.repeat)
+    a, b = e2e.pop("result").tracks, loop.pop("result").tracks
+    same = all(np.array_equal(getattr(a, k), getattr(b, k), equal_nan=True)
+               for k in ("t_ns", "frame", "feature_id", "u_px", "v_px"))  # fmt: skip
+    F = e2e["frames"]
+    mib = sum(f.stat().st_size for f in bag.rglob("*") if f.is_file()) / 2**20
+    print(f"bag: {F} frames 640x480 JPEG q{args.quality}, {mib:.1f} MiB, "
+          f"chunks {args.compression}; pose ok {e2e['pose_ok']}")  # fmt: skip
+    rate = {
+        "end_to_end": F / e2e["total"],
+        "user_loop": F / loop["total"],
+        "video_cli": F / vid["total"],
+        "read": stages["frames"] / stages["read"],
+        "decode": stages["frames"] / stages["decode"],
+        "track": stages["frames"] / stages["track"],
+        "estimate": F / e2e["estimate"],
+        "write": F / e2e["write"],
+    }
+    print(f"end to end (bag -> est.csv): {rate['end_to_end']:8.0f} frames/s "
+          f"(target >= 200: {'met' if rate['end_to_end'] >= 200 else 'NOT met'})")  # fmt: skip
+    print(f"  user loop (AnyReader + imdecode + same tracker): {rate['user_loop']:6.0f} frames/s"
+          f"  -> vislog {rate['end_to_end'] / rate['user_loop']:.2f}x; tracks equal: {same}")  # fmt: skip
+    print(f"  vislog estimate VIDEO (mp4v):                   {rate['video_cli']:6.0f} frames/s"
+          f"  -> bag/video {rate['end_to_end'] / rate['video_cli']:.2f}x")  # fmt: skip
+    ms = {k: 1e3 * v / F for k, v in (("read", stages["read"]), ("decode", stages["decode"]),
+          ("track", stages["track"]), ("estimate", e2e["estimate"]), ("write", e2e["write"]))}  # fmt: skip
+    print("  split, ms/frame (each stage alone, sequential): "
+          + ", ".join(f"{k} {v:.2f}" for k, v in ms.items())
+          + f"; sum {sum(ms.values()):.2f}, end to end {1e3 * e2e['total'] / F:.2f}")  # fmt: skip
+    mem = {} if args.no_memory else memory(paths)
+    for k, v in mem.items():
+        print(f"  memory {k:12s}: {v['frames']:5d} frames, peak RSS {v['peak_kib'] / 1024:7.1f} MiB"
+              f" (until tracked {v['peak_until_tracked_kib'] / 1024:.1f} MiB;"
+              f" after imports {v['baseline_kib'] / 1024:.1f} MiB)")  # fmt: skip
+    load = os.getloadavg()
+    print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}, {os.cpu_count()} CPUs")
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "bench_recording.json").write_text(json.dumps({
+        "frames": F, "quality": args.quality, "compression": args.compression, "bag_mib": mib,
+        "frames_per_s": rate, "ms_per_frame": ms, "tracks_equal_user_loop": same,
+        "memory": mem, "loadavg": load, "cpus": os.cpu_count(),
+    }, indent=2) + "\n")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
