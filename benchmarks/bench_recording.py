@@ -27,13 +27,15 @@ Then times, best of ``--repeat``, frames/s of:
   sequentially, feeding the same tracker and estimators); the loop's tracks must equal
   vislog's (same pixels, same tracker), which is checked.
 
-Memory: in fresh subprocesses, the peak RSS (``VmHWM``) of streaming the decoded frames
-(``RecordingFrames``) and of the whole chain, for a bag of ``--mem-frames`` images and one 10x
-as long (the same JPEGs played forth and back, so the motion stays continuous). The stream must
-use the same peak whatever the length; the whole chain also holds its output (the track log,
-7 float64/int64 columns per observation, and the estimates) and the estimators' temporaries of
-one chunk of frames (``estimate_tracks(chunk_frames=4096)``), which grow with the length up to
-4,096 frames; its peak until the frames are tracked is printed too.
+Memory: in fresh subprocesses (``--mem-repeat`` each), the peak RSS (``VmHWM``) of streaming
+the decoded frames (``RecordingFrames``) and of the whole chain, for a bag of ``--mem-frames``
+images and one 10x as long (the same JPEGs played forth and back, so the motion stays
+continuous); also, in the same process, the peak after the first tenth of the frames (flat
+memory: the rest of the bag adds nothing). The stream must use the same peak whatever the
+length; the whole chain also holds its output (the track log, 7 float64/int64 columns per
+observation, its per-frame parts while tracking, and the estimates) and the estimators'
+temporaries of one chunk of frames (``estimate_tracks(chunk_frames=4096)``), which grow with
+the length up to 4,096 frames.
 
 Results are also written to ``benchmarks/out/bench_recording.json``.
 Target (issue "Real flight recordings"): >= 200 frames/s end to end on the 2-core machine.
@@ -171,7 +173,9 @@ def make_data(frames: int, quality: int, compression: str, mem_frames: int) -> d
 # The chains
 
 
-def vislog_recording(bag: Path, reference: Path, out_csv: Path, **frames_kw: Any) -> dict:
+def vislog_recording(
+    bag: Path, reference: Path, out_csv: Path, progress: Any = None, **frames_kw: Any
+) -> dict:
     """What ``vislog estimate BAG --reference REF -o OUT.csv`` runs; stage times in s."""
     from vislog.estimation.pipeline import estimate_tracks
     from vislog.io.recording import open_recording, require_camera
@@ -185,7 +189,11 @@ def vislog_recording(bag: Path, reference: Path, out_csv: Path, **frames_kw: Any
         cam = require_camera(rec)
         ref = load_reference(reference)
         res = track_frames(
-            RecordingFrames(rec, **frames_kw), cam, ref, reference_where=str(reference)
+            RecordingFrames(rec, **frames_kw),
+            cam,
+            ref,
+            reference_where=str(reference),
+            progress=progress,
         )
     t1 = time.perf_counter()
     hwm_track = _status_kib("VmHWM")  # peak of reading + decoding + tracking
@@ -289,7 +297,9 @@ def _status_kib(key: str) -> int:
 
 
 def child(mode: str, bag: Path, reference: Path) -> None:
-    """Run one case in this (fresh) process and print its memory as JSON."""
+    """Run one case in this (fresh) process and print its memory as JSON (KiB): the RSS after
+    the imports, the peak after the first tenth of the frames, the peak until every frame is
+    tracked, and the peak at the end."""
     import cv2  # noqa: F401  (imports before the baseline)
 
     import vislog.estimation.pipeline
@@ -298,33 +308,60 @@ def child(mode: str, bag: Path, reference: Path) -> None:
     import vislog.video.recording_frames  # noqa: F401
 
     base = _status_kib("VmRSS")
-    n, hwm_track = 0, 0
+    tenth: list[int] = []
+
+    def watch(done: int, total: int) -> None:
+        if not tenth and done >= total / 10:
+            tenth.append(_status_kib("VmHWM"))
+
     if mode == "stream":
         from vislog.io.recording import open_recording
         from vislog.video.recording_frames import RecordingFrames
 
         with open_recording(bag) as rec:
-            for _i, _t, g in RecordingFrames(rec).frames():
+            frames = RecordingFrames(rec)
+            n = 0
+            for _i, _t, g in frames.frames():
                 n += g is not None
+                watch(n, frames.frame_count)
+        tracked = _status_kib("VmHWM")
     else:
         with tempfile.TemporaryDirectory() as tmp:
-            r = vislog_recording(bag, reference, Path(tmp) / "est.csv")
-            n, hwm_track = r["frames"], r["hwm_track_kib"]
-    peak = _status_kib("VmHWM")
-    print(json.dumps({"frames": n, "baseline_kib": base, "peak_kib": peak,
-                      "peak_until_tracked_kib": hwm_track or peak}))  # fmt: skip
+            r = vislog_recording(bag, reference, Path(tmp) / "est.csv", progress=watch)
+            n, tracked = r["frames"], r["hwm_track_kib"]
+    print(json.dumps({"frames": n, "baseline_kib": base, "peak_first_tenth_kib": tenth[0],
+                      "peak_tracked_kib": tracked, "peak_kib": _status_kib("VmHWM")}))  # fmt: skip
 
 
-def memory(paths: dict[str, Path]) -> dict:
+def memory(paths: dict[str, Path], repeat: int) -> dict:
+    """Each case ``repeat`` times in a fresh process (peaks differ by some MiB between runs:
+    the threads' timing and glibc's arenas)."""
     out: dict[str, Any] = {}
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
     for mode in ("stream", "e2e"):
         for key in ("short", "long"):
             cmd = [sys.executable, __file__, "--child", mode, str(paths[key]),
                    str(paths["reference"])]  # fmt: skip
-            r = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
-            out[f"{mode}_{key}"] = json.loads(r.stdout.strip().splitlines()[-1])
+            runs = []
+            for _ in range(repeat):
+                r = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+                runs.append(json.loads(r.stdout.strip().splitlines()[-1]))
+            out[f"{mode}_{key}"] = runs
     return out
+
+
+def _mib(runs: list[dict], key: str) -> str:
+    v = sorted(r[key] / 1024 for r in runs)
+    return f"{v[len(v) // 2]:6.1f} ({v[0]:.1f}-{v[-1]:.1f})"
+
+
+def print_memory(mem: dict) -> None:
+    print("  memory, peak RSS MiB, median (min-max) of fresh processes:")
+    for k, runs in mem.items():
+        print(f"    {k:12s} {runs[0]['frames']:5d} frames: at the end {_mib(runs, 'peak_kib')}, "
+              f"until tracked {_mib(runs, 'peak_tracked_kib')}, "
+              f"after the first tenth {_mib(runs, 'peak_first_tenth_kib')}; "
+              f"imports {_mib(runs, 'baseline_kib')}")  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------
@@ -337,6 +374,7 @@ def main() -> None:
     ap.add_argument("--quality", type=int, default=90, help="JPEG quality")
     ap.add_argument("--compression", choices=("none", "zstd"), default="none")
     ap.add_argument("--mem-frames", type=int, default=300, help="short bag of the memory check")
+    ap.add_argument("--mem-repeat", type=int, default=3, help="processes per memory case")
     ap.add_argument("--no-memory", action="store_true", help="skip the memory subprocesses")
     ap.add_argument("--child", nargs=3, metavar=("MODE", "BAG", "REF"), help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -381,11 +419,9 @@ def main() -> None:
     print("  split, ms/frame (each stage alone, sequential): "
           + ", ".join(f"{k} {v:.2f}" for k, v in ms.items())
           + f"; sum {sum(ms.values()):.2f}, end to end {1e3 * e2e['total'] / F:.2f}")  # fmt: skip
-    mem = {} if args.no_memory else memory(paths)
-    for k, v in mem.items():
-        print(f"  memory {k:12s}: {v['frames']:5d} frames, peak RSS {v['peak_kib'] / 1024:7.1f} MiB"
-              f" (until tracked {v['peak_until_tracked_kib'] / 1024:.1f} MiB;"
-              f" after imports {v['baseline_kib'] / 1024:.1f} MiB)")  # fmt: skip
+    mem = {} if args.no_memory else memory(paths, args.mem_repeat)
+    if mem:
+        print_memory(mem)
     load = os.getloadavg()
     print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}, {os.cpu_count()} CPUs")
     OUT.mkdir(parents=True, exist_ok=True)
