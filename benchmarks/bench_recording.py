@@ -278,6 +278,23 @@ def _stages(bag: Path, reference: Path) -> dict:
             "total": t4 - t3 + t2 - t0}  # fmt: skip
 
 
+def profile(bag: Path, reference: Path, out_csv: Path, top: int = 6) -> list[tuple[str, float]]:
+    """Where the end-to-end run's time goes (cProfile, the calling thread only: decoding runs
+    on the pool's threads): the ``top`` functions by own time, with their share."""
+    import cProfile
+    import pstats
+
+    pr = cProfile.Profile()
+    pr.enable()
+    vislog_recording(bag, reference, out_csv)
+    pr.disable()
+    st = pstats.Stats(pr)
+    rows = st.stats  # type: ignore[attr-defined]
+    total = sum(v[2] for v in rows.values())
+    best = sorted(rows.items(), key=lambda kv: -kv[1][2])[:top]
+    return [(f"{Path(k[0]).name}:{k[2]}" if k[0] != "~" else k[2], v[2] / total) for k, v in best]
+
+
 def _best(fn: Callable[[], dict], repeat: int) -> dict:
     """The run with the least ``total`` of ``repeat`` runs."""
     return min((fn() for _ in range(repeat)), key=lambda r: r["total"])
@@ -391,6 +408,7 @@ def main() -> None:
         stages = _best(lambda: _stages(bag, ref), args.repeat)
         loop = _best(lambda: user_loop(bag, calib, ref, csv), args.repeat)
         vid = _best(lambda: video_cli(video, calib, ref, csv), args.repeat)
+        prof = profile(bag, ref, csv)
     a, b = e2e.pop("result").tracks, loop.pop("result").tracks
     same = all(np.array_equal(getattr(a, k), getattr(b, k), equal_nan=True)
                for k in ("t_ns", "frame", "feature_id", "u_px", "v_px"))  # fmt: skip
@@ -419,6 +437,8 @@ def main() -> None:
     print("  split, ms/frame (each stage alone, sequential): "
           + ", ".join(f"{k} {v:.2f}" for k, v in ms.items())
           + f"; sum {sum(ms.values()):.2f}, end to end {1e3 * e2e['total'] / F:.2f}")  # fmt: skip
+    print("  profile (calling thread, own time): "
+          + ", ".join(f"{name} {share:.0%}" for name, share in prof))  # fmt: skip
     mem = {} if args.no_memory else memory(paths, args.mem_repeat)
     if mem:
         print_memory(mem)
@@ -428,7 +448,7 @@ def main() -> None:
     (OUT / "bench_recording.json").write_text(json.dumps({
         "frames": F, "quality": args.quality, "compression": args.compression, "bag_mib": mib,
         "frames_per_s": rate, "ms_per_frame": ms, "tracks_equal_user_loop": same,
-        "memory": mem, "loadavg": load, "cpus": os.cpu_count(),
+        "profile": prof, "memory": mem, "loadavg": load, "cpus": os.cpu_count(),
     }, indent=2) + "\n")  # fmt: skip
 
 
