@@ -14,6 +14,7 @@ gives the first reasons.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 
 import numpy as np
@@ -44,6 +45,10 @@ def image_fields(msg: ImageMessage) -> ImageFields:
     )  # fmt: skip
 
 
+def _default_threads() -> int:
+    return max(1, min(8, (os.cpu_count() or 1) - 1))
+
+
 class RecordingFrames:
     """8-bit gray frames of a recording's image topic (module docstring).
 
@@ -53,7 +58,11 @@ class RecordingFrames:
         Opened with the image topic chosen (``recording.image_topic`` raises when it is
         ambiguous).
     n_threads : int, optional
-        Decoding threads (default: one per core, at most 8; 0: decode in the caller's thread).
+        Decoding threads (default: one per core but the one the tracker's thread keeps busy, at
+        least 1 and at most 8; 0: decode in the caller's thread). On two cores one decoding
+        thread (about 0.8 ms a 640x480 JPEG) keeps ahead of the tracker (about 2.7 ms a frame) and competes
+        less with OpenCV's own threads than two: 10 % faster end to end
+        (``benchmarks/bench_recording.py``, ``docs/performance.md``).
     batch_size : int
         Messages per decoded batch.
 
@@ -78,7 +87,7 @@ class RecordingFrames:
         self.frame_count = int(recording.count_images())
         self.warnings: list[str] = []
         self.decode_failures = 0
-        self._n_threads = n_threads
+        self._n_threads = n_threads if n_threads is not None else _default_threads()
         self._batch_size = batch_size
 
     @property
