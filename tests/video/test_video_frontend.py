@@ -7,6 +7,7 @@ written beside it), or a bound derived from the problem where one is given.
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import cv2
@@ -211,3 +212,25 @@ def test_estimator_rows_for_every_frame(sweep: tuple[Scene, VideoTrackResult]) -
     assert (est.pose_code[lost] == Status.TOO_FEW_POINTS).all()
     assert est.pose_ok[~lost].all()
     assert np.isnan(est.p_w_b[lost]).all()
+
+
+def test_tracks_in_batches_equal_the_whole_run(sweep: tuple[Scene, VideoTrackResult]) -> None:
+    """Batches of 7 frames (the pad leaves the view in between) give, joined, exactly the tracks
+    and image velocities of one pass over the whole video: each batch holds whole frames, and the
+    velocities at its edges use the neighbouring batches' frames."""
+    from vislog.estimation.stacking import concat_tracks
+    from vislog.video.pipeline import TrackingRun
+    from vislog.video.reader import VideoReader
+
+    scene, whole = sweep
+    run = TrackingRun(VideoReader(scene.video), scene.camera, scene.reference)
+    parts = list(run.batches(batch_frames=7))
+    assert len(parts) == -(-whole.frame.size // 7)
+    for a, b in itertools.pairwise(parts):
+        assert a.frame[-1] < b.frame[0]  # whole frames, in order
+    joined = concat_tracks(parts)
+    for name in ("t_ns", "frame", "feature_id", "u_px", "v_px", "du_pxps", "dv_pxps"):
+        np.testing.assert_array_equal(getattr(joined, name), getattr(whole.tracks, name), name)
+    res = run.result(joined)
+    np.testing.assert_array_equal(res.status, whole.status)
+    np.testing.assert_array_equal(res.n_tracks, whole.n_tracks)

@@ -193,15 +193,19 @@ def _check_size(source: FrameSource, width: int, height: int, camera: CameraMode
 
 
 class _FrameLog:
-    """Per-frame results of :func:`track_frames`, assembled into a :class:`VideoTrackResult`."""
+    """Per-frame results of a :class:`TrackingRun`: the per-frame arrays of the whole run, and
+    the observations of the frames not yet handed out as a batch of tracks."""
 
     def __init__(self) -> None:
         self.frames: list[int] = []
         self.times: list[int] = []
         self.codes: list[int] = []
         self.dets: list[bool] = []
-        self.ids_parts: list[NDArray[np.int64]] = []
-        self.uv_parts: list[NDArray[np.float64]] = []
+        self.counts: list[int] = []
+        # Pending frames' (frame, t_ns, ids, uv); ``prev`` is the last frame handed out, kept as
+        # the backward neighbour of the next batch's first frame.
+        self.pending: list[tuple[int, int, NDArray[np.int64], NDArray[np.float64]]] = []
+        self.prev: tuple[int, int, NDArray[np.int64], NDArray[np.float64]] | None = None
 
     def add(
         self,
@@ -217,41 +221,54 @@ class _FrameLog:
         self.times.append(t_ns)
         self.codes.append(code)
         self.dets.append(detected)
-        if code == STATUS_OK and ids is not None and uv is not None:
-            self.ids_parts.append(ids)
-            self.uv_parts.append(uv)
-        else:
-            self.ids_parts.append(np.array([NO_FEATURE_ID], dtype=np.int64))
-            self.uv_parts.append(np.full((1, 2), np.nan))
+        if not (code == STATUS_OK and ids is not None and uv is not None):
+            ids, uv = np.array([NO_FEATURE_ID], dtype=np.int64), np.full((1, 2), np.nan)
+        self.counts.append(int(ids.size))
+        self.pending.append((i, t_ns, ids, uv))
 
-    def result(
-        self, ref: Reference, detected_features: bool, source: FrameSource
-    ) -> VideoTrackResult:
-        """The tracks with image velocities and the per-frame arrays."""
-        counts = np.array([a.size for a in self.ids_parts], dtype=np.int64)
-        frame = np.asarray(self.frames, dtype=np.int64)
-        t = np.asarray(self.times, dtype=np.int64)
-        status_code = np.asarray(self.codes, dtype=np.int64)
-        obs_frame = np.repeat(frame, counts)
-        obs_t = np.repeat(t, counts)
-        fid = np.concatenate(self.ids_parts)
-        uv = np.concatenate(self.uv_parts)
+    def take(self, final: bool) -> TrackLog:
+        """The pending frames' tracks with image velocities; all of them when ``final``, else
+        all but the last, which stays as the forward neighbour of the batch's last frame.
+
+        Velocities use only a frame's two neighbours
+        (:func:`~vislog.estimation.flow.velocities_from_tracks`), so batch by batch they equal
+        those of the whole log, bit for bit.
+        """
         from vislog.estimation.flow import velocities_from_tracks
 
+        out = self.pending if final else self.pending[:-1]
+        ctx = ([self.prev] if self.prev is not None else []) + self.pending
+        counts = np.array([p[2].size for p in ctx], dtype=np.int64)
+        obs_frame = np.repeat(np.array([p[0] for p in ctx], dtype=np.int64), counts)
+        obs_t = np.repeat(np.array([p[1] for p in ctx], dtype=np.int64), counts)
+        fid = np.concatenate([p[2] for p in ctx])
+        uv = np.concatenate([p[3] for p in ctx])
         du, dv = velocities_from_tracks(obs_t, obs_frame, fid, uv[:, 0], uv[:, 1])
-        tracks = TrackLog(
-            t_ns=obs_t, frame=obs_frame, feature_id=fid, u_px=uv[:, 0], v_px=uv[:, 1],
-            du_pxps=du, dv_pxps=dv,
+        lo = int(counts[0]) if self.prev is not None else 0
+        hi = lo + int(sum(p[2].size for p in out))
+        sel = slice(lo, hi)
+        if out:
+            self.prev = out[-1]
+        self.pending = [] if final else self.pending[-1:]
+        return TrackLog(
+            t_ns=obs_t[sel], frame=obs_frame[sel], feature_id=fid[sel], u_px=uv[sel, 0],
+            v_px=uv[sel, 1], du_pxps=du[sel], dv_pxps=dv[sel],
         )  # fmt: skip
-        n_tracks = np.where(status_code == STATUS_OK, counts, 0)
+
+    def result(
+        self, tracks: TrackLog, ref: Reference, detected_features: bool, source: FrameSource
+    ) -> VideoTrackResult:
+        """``tracks`` (all batches, joined) with the per-frame arrays."""
+        status_code = np.asarray(self.codes, dtype=np.int64)
+        counts = np.asarray(self.counts, dtype=np.int64)
         return VideoTrackResult(
             tracks=tracks,
             reference=ref,
             features_detected=detected_features,
-            frame=frame,
-            t_ns=t,
+            frame=np.asarray(self.frames, dtype=np.int64),
+            t_ns=np.asarray(self.times, dtype=np.int64),
             status=np.asarray(STATUS_NAMES)[status_code],
-            n_tracks=n_tracks,
+            n_tracks=np.where(status_code == STATUS_OK, counts, 0),
             detected=np.asarray(self.dets, dtype=bool),
             truncated=source.truncated,
             warnings=list(source.warnings),
@@ -319,59 +336,122 @@ def track_frames(
     ConfigError
         No usable reference image.
     """
-    cfg = config or FrontEndConfig()
-    tracker: PadTracker | BoardTracker
-    if reference.board is not None:  # a fiducial board: its markers, no reference image
-        from vislog.video.board_frontend import BoardTracker, board_reference
+    run = TrackingRun(
+        source, camera, reference, reference_where=reference_where, config=config,
+        annotate=annotate, progress=progress,
+    )  # fmt: skip
+    from vislog.estimation.stacking import concat_tracks
 
-        ref, detected_features = board_reference(reference, camera), False
-        tracker = BoardTracker(ref, camera, cfg)
-    else:
-        image = load_reference_image(reference, reference_where)
-        if camera.width and camera.height and image.shape != (camera.height, camera.width):
-            raise ConfigError(
-                f"reference {reference_where}: image is {image.shape[1]}x{image.shape[0]} px "
-                f"but the calibration is for {camera.width}x{camera.height}; the reference "
-                "image must come from the calibrated camera"
+    return run.result(concat_tracks(list(run.batches())))
+
+
+class TrackingRun:
+    """One pass of the front end over a :class:`FrameSource`, its tracks handed out in batches.
+
+    The set-up (reference image or board, its features, the tracker, the annotation writer)
+    happens here, so :attr:`reference` is known before the first frame; :meth:`batches` then
+    tracks the frames and yields their tracks every ``batch_frames`` frames, holding no more
+    than one batch of observations (memory flat in the input's length, apart from a few
+    numbers per frame). After the batches, :meth:`result` gives the per-frame arrays.
+
+    Parameters
+    ----------
+    source, camera, reference, reference_where, config, annotate, progress
+        As :func:`track_frames`.
+
+    Attributes
+    ----------
+    reference : Reference
+        The input reference with ``feature_ids``/``uv_px`` set to the tracked features.
+    features_detected : bool
+        True when the features were detected in the reference image.
+    """
+
+    def __init__(
+        self,
+        source: FrameSource,
+        camera: CameraModel,
+        reference: Reference,
+        *,
+        reference_where: str = "<reference>",
+        config: FrontEndConfig | None = None,
+        annotate: str | os.PathLike[str] | None = None,
+        progress: Callable[[int, int], None] | None = None,
+    ) -> None:
+        cfg = config or FrontEndConfig()
+        self.tracker: PadTracker | BoardTracker
+        if reference.board is not None:  # a fiducial board: its markers, no reference image
+            from vislog.video.board_frontend import BoardTracker, board_reference
+
+            self.reference, self.features_detected = board_reference(reference, camera), False
+            self.tracker = BoardTracker(self.reference, camera, cfg)
+        else:
+            image = load_reference_image(reference, reference_where)
+            if camera.width and camera.height and image.shape != (camera.height, camera.width):
+                raise ConfigError(
+                    f"reference {reference_where}: image is {image.shape[1]}x{image.shape[0]} "
+                    f"px but the calibration is for {camera.width}x{camera.height}; the "
+                    "reference image must come from the calibrated camera"
+                )
+            self.reference, self.features_detected = reference_features(reference, image, cfg)
+            self.tracker = PadTracker(
+                image, self.reference.feature_ids, self.reference.uv_px, camera, cfg
             )
-        ref, detected_features = reference_features(reference, image, cfg)
-        tracker = PadTracker(image, ref.feature_ids, ref.uv_px, camera, cfg)
-    if source.width and source.height:
-        _check_size(source, source.width, source.height, camera)
-    writer = None
-    if annotate is not None:
-        from vislog.video.annotate import AnnotationWriter
+        if source.width and source.height:
+            _check_size(source, source.width, source.height, camera)
+        self.source = source
+        self.camera = camera
+        self.annotate = annotate
+        self.progress = progress
+        self.log = _FrameLog()
 
-        writer = AnnotationWriter(annotate)
-    log = _FrameLog()
-    decoded = 0
-    try:
-        for n, (i, t_ns, gray) in enumerate(source.frames(), start=1):
-            if gray is None:
-                log.add(i, t_ns, STATUS_DECODE_FAILED, False, None, None)
-            else:
-                if decoded == 0 and not (source.width and source.height):
-                    _check_size(source, gray.shape[1], gray.shape[0], camera)
-                decoded += 1
-                ft = tracker.track(gray)
-                log.add(i, t_ns, ft.status, ft.detected, ft.feature_id, ft.uv_px)
-                if writer is not None:
-                    writer.add(t_ns, gray, ft.feature_id, ft.uv_px, STATUS_NAMES[ft.status])
-            if progress is not None and n % 32 == 0:
-                progress(n, source.frame_count)
-    except BaseException:
+    def batches(self, batch_frames: int = 512) -> Iterator[TrackLog]:
+        """The tracks of every ``batch_frames`` frames (the last batch may be shorter), with
+        image velocities; whole frames in frame order.
+
+        Raises
+        ------
+        InputError
+            No frame could be decoded, or the frames' size is not the calibration's.
+        """
+        source, log, writer = self.source, self.log, None
+        if self.annotate is not None:
+            from vislog.video.annotate import AnnotationWriter
+
+            writer = AnnotationWriter(self.annotate)
+        decoded = 0
+        try:
+            for n, (i, t_ns, gray) in enumerate(source.frames(), start=1):
+                if gray is None:
+                    log.add(i, t_ns, STATUS_DECODE_FAILED, False, None, None)
+                else:
+                    if decoded == 0 and not (source.width and source.height):
+                        _check_size(source, gray.shape[1], gray.shape[0], self.camera)
+                    decoded += 1
+                    ft = self.tracker.track(gray)
+                    log.add(i, t_ns, ft.status, ft.detected, ft.feature_id, ft.uv_px)
+                    if writer is not None:
+                        writer.add(t_ns, gray, ft.feature_id, ft.uv_px, STATUS_NAMES[ft.status])
+                if self.progress is not None and n % 32 == 0:
+                    self.progress(n, source.frame_count)
+                if len(log.pending) > batch_frames:
+                    yield log.take(final=False)
+            if not decoded:
+                raise InputError(
+                    f"{source.name}: no frame could be decoded (empty, damaged or cut before its "
+                    "first frame); check the file"
+                )
+        except BaseException:
+            if writer is not None:
+                writer.abort()
+            raise
         if writer is not None:
-            writer.abort()
-        raise
-    if not decoded:
-        if writer is not None:
-            writer.abort()
-        raise InputError(
-            f"{source.name}: no frame could be decoded (empty, damaged or cut before its first "
-            "frame); check the file"
-        )
-    if writer is not None:
-        writer.close()
-    if progress is not None:
-        progress(len(log.frames), source.frame_count)
-    return log.result(ref, detected_features, source)
+            writer.close()
+        if self.progress is not None:
+            self.progress(len(log.frames), source.frame_count)
+        if log.pending:
+            yield log.take(final=True)
+
+    def result(self, tracks: TrackLog) -> VideoTrackResult:
+        """The run's :class:`VideoTrackResult`, given its tracks (all batches, joined)."""
+        return self.log.result(tracks, self.reference, self.features_detected, self.source)
