@@ -100,7 +100,7 @@ def _open_log(
     or recording."""
     from vislog.cli.track import (  # type: ignore[import-not-found,unused-ignore]
         check_topic_flags,
-        video_tracks,
+        video_track_batches,
     )
     from vislog.io.inputs import TRACK_LOG, InputKind, open_input
 
@@ -112,15 +112,24 @@ def _open_log(
     if not recording:
         check_topic_flags(opened.name, image_topic, calib_topic)
     info: dict[str, Any] = {}
-    tracks, camera, ref = video_tracks(
+    batches, camera, ref = video_track_batches(
         log, calib=calib, reference=reference, info=info, image_topic=image_topic,
         calib_topic=calib_topic, recording=recording,
     )  # fmt: skip
     loaded = LoadedLog(
-        tracks=tracks, camera=camera, reference=ref,
-        truncated=bool(info.get("truncated", False)), warnings=list(info.get("warnings", [])),
-        mcap=None, source=log, decode_failed=info.get("decode_failed"),
+        tracks=None, camera=camera, reference=ref, truncated=False, warnings=[], mcap=None,
+        source=log,
     )  # fmt: skip
+
+    def tracked() -> Iterator[TrackLog]:
+        # Tracked batch by batch while the estimator works on the one before; what the run
+        # found out (truncation, warnings, undecodable frames) is known once all are drawn.
+        yield from batches
+        loaded.truncated = bool(info["truncated"])
+        loaded.warnings.extend(info["warnings"])
+        loaded.decode_failed = info["decode_failed"]
+
+    loaded.batches = tracked()
     return loaded, True
 
 

@@ -1,13 +1,15 @@
 """``vislog track``: feature tracks from a camera video or a flight recording's images and the
 reference image of the pad.
 
-Also provides :func:`video_tracks`, through which ``vislog estimate VIDEO`` (and ``vislog
-estimate REC`` for a recording) tracks and estimates in one pass. Only typer is imported at module level; OpenCV, numpy and the front end
-are imported inside the functions so that ``vislog --help`` stays fast.
+Also provides :func:`video_track_batches`, through which ``vislog estimate VIDEO`` (and ``vislog
+estimate REC`` for a recording) tracks and estimates in one pass, batch by batch. Only typer is
+imported at module level; OpenCV, numpy and the front end are imported inside the functions so
+that ``vislog --help`` stays fast.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -17,18 +19,21 @@ import typer
 from vislog.cli._common import echo_err, error_gate, stderr_is_terminal, warn
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
+    from collections.abc import Callable, Iterator
 
     from vislog.data import Reference, TrackLog
     from vislog.geometry.camera import CameraModel
-    from vislog.video.pipeline import VideoTrackResult
+    from vislog.io.recording import Recording
+    from vislog.video.pipeline import TrackingRun, VideoTrackResult
 
 __all__ = [
     "check_topic_flags",
     "is_recording_path",
+    "open_tracking",
     "register",
     "run_track",
     "track_result",
+    "video_track_batches",
     "video_tracks",
 ]
 
@@ -139,9 +144,45 @@ def track_result(
     InputError, ConfigError
         Bad video, recording, calibration, reference or reference image.
     """
+    from vislog.estimation.stacking import concat_tracks
+
+    run, camera, rec = open_tracking(
+        video, calib=calib, reference=reference, max_features=max_features, annotate=annotate,
+        progress=progress, image_topic=image_topic, calib_topic=calib_topic, recording=recording,
+    )  # fmt: skip
+    try:
+        result = run.result(concat_tracks(list(run.batches())))
+    finally:
+        if rec is not None:
+            rec.close()
+    return dataclasses.replace(result, warnings=_warnings(run, rec)), camera
+
+
+def open_tracking(
+    video: str,
+    *,
+    calib: str | None,
+    reference: str | None,
+    max_features: int = 50,
+    annotate: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    image_topic: str | None = None,
+    calib_topic: str | None = None,
+    recording: bool | None = None,
+) -> tuple[TrackingRun, CameraModel, Recording | None]:
+    """Set up the tracking of a video or a recording (the arguments as :func:`track_result`):
+    ``(run, camera, recording)``. Iterate ``run.batches()``, then close the recording (None
+    for a video).
+
+    Raises
+    ------
+    UsageError, InputError, ConfigError
+        As :func:`track_result`.
+    """
     from vislog.errors import UsageError
     from vislog.video.frontend import FrontEndConfig
-    from vislog.video.pipeline import track_video
+    from vislog.video.pipeline import TrackingRun
+    from vislog.video.reader import VideoReader
 
     if max_features < 4:
         raise UsageError(f"--max-features must be at least 4, got {max_features}")
@@ -149,18 +190,25 @@ def track_result(
     if recording is None:
         recording = is_recording_path(video)
     if recording:
-        return _track_recording(
+        return _open_recording(
             video, calib=calib, reference=reference, config=cfg, annotate=annotate,
             progress=progress, image_topic=image_topic, calib_topic=calib_topic,
         )  # fmt: skip
     check_topic_flags(video, image_topic, calib_topic)
     camera, ref = _load_inputs(calib, reference)
     assert reference is not None
-    result = track_video(
-        video, camera, ref, reference_where=reference, config=cfg, annotate=annotate,
-        progress=progress,
+    run = TrackingRun(
+        VideoReader(video), camera, ref, reference_where=reference, config=cfg,
+        annotate=annotate, progress=progress,
     )  # fmt: skip
-    return result, camera
+    return run, camera, None
+
+
+def _warnings(run: TrackingRun, rec: Recording | None) -> list[str]:
+    """The recording's notes first, then the frame source's warnings (each once)."""
+    notes = list(rec.notes) if rec is not None else []
+    seen = set(notes)
+    return notes + [w for w in run.source.warnings if w not in seen]
 
 
 def is_recording_path(path: str) -> bool:
@@ -190,7 +238,7 @@ def check_topic_flags(name: str, image_topic: str | None, calib_topic: str | Non
         )
 
 
-def _track_recording(
+def _open_recording(
     path: str,
     *,
     calib: str | None,
@@ -200,15 +248,13 @@ def _track_recording(
     progress: Callable[[int, int], None] | None,
     image_topic: str | None,
     calib_topic: str | None,
-) -> tuple[VideoTrackResult, CameraModel]:
-    """Track a recording's image topic (:func:`track_result`)."""
-    import dataclasses
-
+) -> tuple[TrackingRun, CameraModel, Recording]:
+    """Set up the tracking of a recording's image topic (:func:`open_tracking`)."""
     from vislog.errors import UsageError
     from vislog.io.calibration import load_calibration
     from vislog.io.recording import open_recording, require_camera
     from vislog.io.reference import load_reference
-    from vislog.video.pipeline import track_frames
+    from vislog.video.pipeline import TrackingRun
     from vislog.video.recording_frames import RecordingFrames
 
     if reference is None:
@@ -217,17 +263,17 @@ def _track_recording(
             "distance_m and normal_c0)"
         )
     ref = load_reference(reference)
-    with open_recording(path, image_topic=image_topic, calib_topic=calib_topic) as rec:
+    rec = open_recording(path, image_topic=image_topic, calib_topic=calib_topic)
+    try:
         camera = load_calibration(calib) if calib is not None else require_camera(rec)
-        frames = RecordingFrames(rec)
-        result = track_frames(
-            frames, camera, ref, reference_where=reference, config=config, annotate=annotate,
-            progress=progress,
+        run = TrackingRun(
+            RecordingFrames(rec), camera, ref, reference_where=reference, config=config,
+            annotate=annotate, progress=progress,
         )  # fmt: skip
-        notes = list(rec.notes)
-    seen = set(notes)
-    warnings = notes + [w for w in result.warnings if w not in seen]
-    return dataclasses.replace(result, warnings=warnings), camera
+    except BaseException:
+        rec.close()
+        raise
+    return run, camera, rec
 
 
 def video_tracks(
@@ -240,34 +286,68 @@ def video_tracks(
     calib_topic: str | None = None,
     recording: bool | None = None,
 ) -> tuple[TrackLog, CameraModel, Reference]:
-    """Tracks of a video or a recording for ``vislog estimate``: ``(tracks, camera, reference)``.
+    """Tracks of a video or a recording, whole: ``(tracks, camera, reference)``; the arguments
+    and ``info`` as :func:`video_track_batches` (warnings go to stderr without ``info``)."""
+    from vislog.estimation.stacking import concat_tracks
 
-    The returned reference carries the tracked features (detected in the reference image when
-    the YAML lists none). ``image_topic``, ``calib_topic`` and ``recording`` are as in
-    :func:`track_result`. Warnings (truncated video, missing time stamps, the recording's
-    notes) go to stderr, unless ``info`` is given: then ``info["truncated"]`` (bool),
-    ``info["warnings"]`` (list of str) and ``info["decode_failed"]`` (``(K,) int64``, the
-    frames whose image could not be decoded) are set for the caller to report.
+    sink: dict[str, Any] = {} if info is None else info
+    batches, camera, ref = video_track_batches(
+        path, calib=calib, reference=reference, info=sink, image_topic=image_topic,
+        calib_topic=calib_topic, recording=recording,
+    )  # fmt: skip
+    tracks = concat_tracks(list(batches))
+    if info is None:
+        for w in sink["warnings"]:
+            warn(w)
+    return tracks, camera, ref
+
+
+def video_track_batches(
+    path: str,
+    *,
+    calib: str | None,
+    reference: str | None,
+    info: dict[str, Any],
+    image_topic: str | None = None,
+    calib_topic: str | None = None,
+    recording: bool | None = None,
+    batch_frames: int = 512,
+) -> tuple[Iterator[TrackLog], CameraModel, Reference]:
+    """Tracks of a video or a recording for ``vislog estimate``, batch by batch:
+    ``(batches, camera, reference)``.
+
+    The batches (``batch_frames`` whole frames each, with image velocities) are tracked as they
+    are drawn, so the estimator works on one batch while the next is tracked, and memory stays
+    flat in the input's length. The reference carries the tracked features (detected in the
+    reference image when the YAML lists none). ``image_topic``, ``calib_topic`` and
+    ``recording`` are as in :func:`track_result`. When the batches are exhausted,
+    ``info["truncated"]`` (bool), ``info["warnings"]`` (list of str: the recording's notes,
+    truncation, missing time stamps, undecodable images) and ``info["decode_failed"]``
+    (``(K,) int64``, the frames whose image could not be decoded) are set for the caller.
 
     Raises
     ------
     UsageError
         ``--calib`` or ``--reference`` missing.
     InputError, ConfigError
-        Bad video or bad files.
+        Bad video, recording or files (also while the batches are drawn).
     """
-    result, camera = track_result(
+    run, camera, rec = open_tracking(
         path, calib=calib, reference=reference, image_topic=image_topic,
         calib_topic=calib_topic, recording=recording,
     )  # fmt: skip
-    if info is not None:
-        info["truncated"] = result.truncated
-        info["warnings"] = list(result.warnings)
-        info["decode_failed"] = result.frame[result.status == "image_decode_failed"]
-    else:
-        for w in result.warnings:
-            warn(w)
-    return result.tracks, camera, result.reference
+
+    def batches() -> Iterator[TrackLog]:
+        try:
+            yield from run.batches(batch_frames)
+            info["truncated"] = run.source.truncated
+            info["warnings"] = _warnings(run, rec)
+            info["decode_failed"] = run.frames_with_status("image_decode_failed")
+        finally:
+            if rec is not None:
+                rec.close()
+
+    return batches(), camera, run.reference
 
 
 def _reference_png(reference: Reference) -> bytes | None:

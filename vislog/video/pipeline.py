@@ -452,6 +452,11 @@ class TrackingRun:
         if log.pending:
             yield log.take(final=True)
 
+    def frames_with_status(self, status: str) -> NDArray[np.int64]:
+        """The frames tracked so far whose status is ``status`` (``"image_decode_failed"``...)."""
+        codes = np.asarray(self.log.codes, dtype=np.int64)
+        return np.asarray(self.log.frames, dtype=np.int64)[codes == STATUS_NAMES.index(status)]
+
     def result(self, tracks: TrackLog) -> VideoTrackResult:
         """The run's :class:`VideoTrackResult`, given its tracks (all batches, joined)."""
         return self.log.result(tracks, self.reference, self.features_detected, self.source)
