@@ -35,7 +35,9 @@ memory: the rest of the bag adds nothing). The stream must use the same peak wha
 length; the whole chain also holds its output (the track log, 7 float64/int64 columns per
 observation, its per-frame parts while tracking, and the estimates) and the estimators'
 temporaries of one chunk of frames (``estimate_tracks(chunk_frames=4096)``), which grow with
-the length up to 4,096 frames.
+the length up to 4,096 frames. The ``cli`` case is ``vislog estimate BAG`` itself
+(``run_estimate``), which streams the tracks batch by batch (512 frames) into the estimator and
+holds only the estimates of the whole bag (about 0.4 kB a frame).
 
 Results are also written to ``benchmarks/out/bench_recording.json``.
 Target (issue "Real flight recordings"): >= 200 frames/s end to end on the 2-core machine.
@@ -205,6 +207,17 @@ def vislog_recording(
             "frames": int(res.frame.size), "result": res, "pose_ok": int(est.pose_ok.sum()), "hwm_track_kib": hwm_track}  # fmt: skip
 
 
+def cli_recording(bag: Path, reference: Path, out_csv: Path) -> dict:
+    """``vislog estimate BAG --reference REF -o OUT.csv`` itself (``run_estimate``: tracking
+    streamed batch by batch into the estimator); time in s."""
+    from vislog.cli.estimate import run_estimate
+
+    t0 = time.perf_counter()
+    code = run_estimate(str(bag), reference=str(reference), out=str(out_csv), quiet=True)
+    assert code == 0, code
+    return {"total": time.perf_counter() - t0}
+
+
 class _AnyReaderFrames:
     """The loop a user would write: rosbags AnyReader, deserialize, cv2.imdecode, in turn."""
 
@@ -322,7 +335,7 @@ def child(mode: str, bag: Path, reference: Path) -> None:
     import vislog.estimation.pipeline
     import vislog.io.recording
     import vislog.video.pipeline
-    import vislog.video.recording_frames  # noqa: F401
+    import vislog.video.recording_frames
 
     base = _status_kib("VmRSS")
     tenth: list[int] = []
@@ -342,6 +355,14 @@ def child(mode: str, bag: Path, reference: Path) -> None:
                 n += g is not None
                 watch(n, frames.frame_count)
         tracked = _status_kib("VmHWM")
+    elif mode == "cli":
+        import vislog.cli.estimate  # noqa: F401  (imported before the baseline is read)
+
+        with tempfile.TemporaryDirectory() as tmp:
+            cli_recording(bag, reference, Path(tmp) / "est.csv")
+            n = (Path(tmp) / "est.csv").read_text().count("\n") - 1
+        tracked = _status_kib("VmHWM")
+        tenth.append(tracked)  # no progress hook in the command's quiet run
     else:
         with tempfile.TemporaryDirectory() as tmp:
             r = vislog_recording(bag, reference, Path(tmp) / "est.csv", progress=watch)
@@ -355,7 +376,7 @@ def memory(paths: dict[str, Path], repeat: int) -> dict:
     the threads' timing and glibc's arenas)."""
     out: dict[str, Any] = {}
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
-    for mode in ("stream", "e2e"):
+    for mode in ("stream", "e2e", "cli"):
         for key in ("short", "long"):
             cmd = [sys.executable, __file__, "--child", mode, str(paths[key]),
                    str(paths["reference"])]  # fmt: skip
@@ -405,6 +426,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         csv = Path(tmp) / "est.csv"
         e2e = _best(lambda: vislog_recording(bag, ref, csv), args.repeat)
+        cli = _best(lambda: cli_recording(bag, ref, csv), args.repeat)
         stages = _best(lambda: _stages(bag, ref), args.repeat)
         loop = _best(lambda: user_loop(bag, calib, ref, csv), args.repeat)
         vid = _best(lambda: video_cli(video, calib, ref, csv), args.repeat)
@@ -418,6 +440,7 @@ def main() -> None:
           f"chunks {args.compression}; pose ok {e2e['pose_ok']}")  # fmt: skip
     rate = {
         "end_to_end": F / e2e["total"],
+        "cli": F / cli["total"],
         "user_loop": F / loop["total"],
         "video_cli": F / vid["total"],
         "read": stages["frames"] / stages["read"],
@@ -428,6 +451,7 @@ def main() -> None:
     }
     print(f"end to end (bag -> est.csv): {rate['end_to_end']:8.0f} frames/s "
           f"(target >= 200: {'met' if rate['end_to_end'] >= 200 else 'NOT met'})")  # fmt: skip
+    print(f"  vislog estimate BAG itself (run_estimate, streamed): {rate['cli']:6.0f} frames/s")
     print(f"  user loop (AnyReader + imdecode + same tracker): {rate['user_loop']:6.0f} frames/s"
           f"  -> vislog {rate['end_to_end'] / rate['user_loop']:.2f}x; tracks equal: {same}")  # fmt: skip
     print(f"  vislog estimate VIDEO (mp4v):                   {rate['video_cli']:6.0f} frames/s"

@@ -290,6 +290,46 @@ def test_batches_fall_back_to_the_whole_log_when_not_independent() -> None:
     np.testing.assert_array_equal(shuffled.p_w_b, ref.p_w_b)
 
 
+def test_promised_independent_batches_are_not_kept_and_checked() -> None:
+    """``independent_batches=True`` (the video/recording front ends): same result as the
+    default, no batch kept (a batch is freed once estimated), a broken promise raises."""
+    import gc
+    import weakref
+
+    from vislog.estimation.planar import estimate_track_batches
+
+    fl = synthetic_flight(200, noise_px=1.0, flow_noise_pxps=2.0, rng=np.random.default_rng(5))
+    default = estimate_track_batches(_batches(fl.tracks, 50), fl.camera, fl.reference)
+
+    def watched(alive: list[int]):
+        refs: list[weakref.ref] = []
+        for b in _batches(fl.tracks, 50):
+            gc.collect()
+            # Batches handed out two or more steps ago that something still holds.
+            alive.append(sum(r() is not None for r in refs[:-1]))
+            refs.append(weakref.ref(b.u_px))
+            yield b
+
+    alive_default: list[int] = []
+    estimate_track_batches(watched(alive_default), fl.camera, fl.reference, workers=1)
+    assert alive_default == [0, 0, 1, 2]  # the default keeps every batch for its fallback
+    alive: list[int] = []
+    promised = estimate_track_batches(
+        watched(alive), fl.camera, fl.reference, independent_batches=True, workers=1
+    )
+    assert alive == [0, 0, 0, 0]
+    np.testing.assert_array_equal(promised.p_w_b, default.p_w_b)
+    np.testing.assert_array_equal(promised.v_b, default.v_b)
+    tr = fl.tracks
+    no_vel = TrackLog(
+        t_ns=tr.t_ns, frame=tr.frame, feature_id=tr.feature_id, u_px=tr.u_px, v_px=tr.v_px
+    )
+    with pytest.raises(ValueError, match="not independent"):
+        estimate_track_batches(
+            _batches(no_vel, 50), fl.camera, fl.reference, independent_batches=True
+        )
+
+
 def test_streamed_mcap_tracks_equal_the_whole_decode(tmp_path) -> None:
     from vislog.estimation.planar import concat_tracks
     from vislog.io.mcap_log import read_log, write_log

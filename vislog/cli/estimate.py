@@ -271,9 +271,12 @@ def run_estimate(
         est = _estimate_with_progress(estimate_tracks, loaded.tracks, camera, ref, show=show, **kw)
     else:
         assert loaded.batches is not None
+        # The front end's batches are independent by construction: not kept for a fallback.
+        batch_kw = {"independent_batches": True} if from_video else {}
         est = _estimate_with_progress(
-            estimate_track_batches, stats.watch(loaded.batches), camera, ref, show=show, **kw
-        )
+            estimate_track_batches, stats.watch(loaded.batches), camera, ref, show=show, **kw,
+            **batch_kw,
+        )  # fmt: skip
         stats.check(ref, loaded.source)
         _warn_input(loaded, stats)
     est = _mark_decode_failed(est, loaded.decode_failed)

@@ -598,6 +598,7 @@ def estimate_track_batches(
     seed: int = 0,
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    independent_batches: bool = False,
 ) -> FrameEstimates:
     """:func:`estimate_tracks` over a log that arrives in batches of whole frames.
 
@@ -610,6 +611,11 @@ def estimate_track_batches(
     :func:`estimate_tracks` with its default ``chunk_frames``.
 
     ``progress`` is called as ``progress(done_frames, 0)`` (the total is not known in advance).
+
+    ``independent_batches=True`` is the producer's promise that every batch holds whole frames
+    in increasing frame order with image velocities (the video and recording front ends'
+    batches): the batches are then not kept for the fallback, so memory does not grow with the
+    log's tracks, and a batch that breaks the promise raises ``ValueError``.
     """
     n_workers = default_workers() if workers is None else max(1, int(workers))
     kept: list[TrackLog] = []
@@ -624,12 +630,18 @@ def estimate_track_batches(
     }
     with ThreadPoolExecutor(max_workers=n_workers) as pool:
         for i, batch in enumerate(batches):
-            kept.append(batch)
+            if not independent_batches:
+                kept.append(batch)
             if batch.n_observations == 0:
                 continue
             if not batch.has_velocities or (
                 last_frame is not None and batch.frame[0] <= last_frame
             ):
+                if independent_batches:
+                    raise ValueError(
+                        f"batch {i} is not independent (no image velocities, or frames not after "
+                        "the previous batch's) though independent_batches was promised"
+                    )
                 independent = False
             last_frame = int(batch.frame[-1])
             if independent:
