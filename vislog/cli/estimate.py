@@ -211,7 +211,6 @@ def run_estimate(
     ``image_topic``/``calib_topic`` choose a recording's topics (a usage error for other
     inputs); ``ros2`` writes ``out`` as a rosbag2 directory
     (:func:`vislog.io.ros2_estimates.write_ros2_estimates`)."""
-    import numpy as np
 
     from vislog.errors import EXIT_OK, EXIT_TRUNCATED, UsageError
     from vislog.estimation.pipeline import (
@@ -219,7 +218,6 @@ def run_estimate(
         estimate_track_batches,
         estimate_tracks,
     )
-    from vislog.estimation.status import Status
 
     if velocity_method not in VELOCITY_METHODS:
         raise UsageError(
@@ -284,26 +282,7 @@ def run_estimate(
     _write_output(out, out_fmt, est, loaded)
     t_end = time.perf_counter()
     if not quiet:
-        n = len(est)
-        pose_ok = int(est.pose_ok.sum())
-        vel_ok = int(est.velocity_ok.sum())
-        failed = est.pose_code[~est.pose_ok]
-        reasons = ", ".join(
-            f"{Status(c).name.lower()}: {k}"
-            for c, k in zip(*np.unique(failed, return_counts=True), strict=True)
-        )
-        rate = n / max(t_end - t_start, 1e-9)
-        echo_err(
-            f"vislog estimate: {n} frames, pose ok {pose_ok}, velocity ok {vel_ok}"
-            + (f", pose failed {n - pose_ok} ({reasons})" if n - pose_ok else "")
-            + f"; {rate:,.0f} frames/s ("
-            + (
-                f"read and estimate, overlapped, {t_est - t_start:.2f} s"
-                if streamed
-                else f"read {t_read - t_start:.2f} s, estimate {t_est - t_read:.2f} s"
-            )
-            + f", write {t_end - t_est:.2f} s)"
-        )
+        _echo_summary(est, streamed, (t_start, t_read, t_est, t_end))
     if loaded.truncated:
         warn(f"{loaded.source}: the input was truncated or damaged; estimated every complete frame")
         return EXIT_TRUNCATED
@@ -325,6 +304,35 @@ def _warn_input(loaded: LoadedLog, stats: _TrackStats) -> None:
             f"{loaded.source}: {stats.nonfinite} observations have NaN/inf pixel coordinates; "
             "they are ignored (frames left with too few points get a status)"
         )
+
+
+def _echo_summary(est: FrameEstimates, streamed: bool, times: tuple[float, ...]) -> None:
+    """The one-line summary of ``vislog estimate`` on stderr."""
+    import numpy as np
+
+    from vislog.estimation.status import Status
+
+    t_start, t_read, t_est, t_end = times
+    n = len(est)
+    pose_ok = int(est.pose_ok.sum())
+    vel_ok = int(est.velocity_ok.sum())
+    failed = est.pose_code[~est.pose_ok]
+    reasons = ", ".join(
+        f"{Status(c).name.lower()}: {k}"
+        for c, k in zip(*np.unique(failed, return_counts=True), strict=True)
+    )
+    rate = n / max(t_end - t_start, 1e-9)
+    echo_err(
+        f"vislog estimate: {n} frames, pose ok {pose_ok}, velocity ok {vel_ok}"
+        + (f", pose failed {n - pose_ok} ({reasons})" if n - pose_ok else "")
+        + f"; {rate:,.0f} frames/s ("
+        + (
+            f"read and estimate, overlapped, {t_est - t_start:.2f} s"
+            if streamed
+            else f"read {t_read - t_start:.2f} s, estimate {t_est - t_read:.2f} s"
+        )
+        + f", write {t_end - t_est:.2f} s)"
+    )
 
 
 def _estimate_with_progress(
