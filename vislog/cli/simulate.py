@@ -52,6 +52,8 @@ Examples:
   vislog simulate scenarios/noisy_4px.toml -o run.mcap --video run.mp4
   vislog simulate -o short.mcap --seed 1 --csv-dir short/ \\
       --duration 12 --camera-hz 15
+  vislog pad pad.png --dictionary DICT_APRILTAG_36h11 --size-m 3
+  vislog simulate -o board.mcap --pad pad.yaml --video board.mp4
 
 With --csv-dir DIR, the flight can be re-estimated offline:
 
@@ -114,8 +116,11 @@ def run_simulate(
         State source of the controller (:data:`vislog.sim.observers.OBSERVER_KINDS`).
     feature_dropout : float
         Probability a feature is missing per frame.
-    pad_name : {"default", "h"}
-        The landing pad.
+    pad_name : str
+        The landing pad: ``"default"``, ``"h"``, or a board reference ``.yaml`` (``board:``,
+        e.g. from ``vislog pad``): the camera sees its marker corners (ids ``4 * marker_id +
+        corner``), the log's reference is the file's (through the simulated camera) and
+        ``video`` renders the markers.
 
     Returns
     -------
@@ -123,8 +128,8 @@ def run_simulate(
         The exit code, 0 (a failed landing is a result, not an error). Bad options raise
         :class:`vislog.errors.UsageError`, a bad scenario :class:`vislog.errors.ConfigError`.
     """
-    from vislog.sim.observers import build_observer
-    from vislog.sim.pad import default_pad, h_pattern_pad
+    from vislog.sim.observers import build_observer, camera_config_from_scenario
+    from vislog.sim.pad import board_pad, default_pad, h_pattern_pad
 
     _check_options(
         out=out, noise_px=noise_px, flow_noise=flow_noise, duration=duration, observer=observer,
@@ -134,18 +139,27 @@ def run_simulate(
         scenario_path, seed=seed, noise_px=noise_px, flow_noise=flow_noise, duration=duration,
         camera_hz=camera_hz,
     )  # fmt: skip
+    board = reference = None
+    if pad_name in PADS:
+        pad = default_pad() if pad_name == "default" else h_pattern_pad()
+    else:
+        camera = camera_config_from_scenario(scenario).camera
+        board, reference = _board_reference(Path(pad_name), camera)
+        pad = board_pad(board)
     setup = build_observer(
         observer,
         scenario,
         seed=scenario.seed,
         flow_noise_pxps=flow,
         feature_dropout_prob=feature_dropout,
-        pad=default_pad() if pad_name == "default" else h_pattern_pad(),
+        pad=pad,
+        reference=reference,
     )
     result = _fly(scenario, setup.observer)
     summary = _write_outputs(
-        result, setup, scenario=scenario, observer=observer, out=out, csv_dir=csv_dir, video=video
-    )
+        result, setup, scenario=scenario, observer=observer, out=out, csv_dir=csv_dir, video=video,
+        board=board,
+    )  # fmt: skip
     echo_err(_verdict(summary, out, csv_dir, video))
     return 0
 
@@ -178,8 +192,10 @@ def _check_options(
         if not math.isfinite(value) or (value < lo if lo is not None else value <= 0):
             bound = ">= 0" if lo is not None else "> 0"
             raise UsageError(f"{name} must be a finite number {bound}, got {value}")
-    if pad_name not in PADS:
-        raise UsageError(f"--pad must be one of {', '.join(PADS)}, got {pad_name!r}")
+    if pad_name not in PADS and Path(pad_name).suffix.lower() not in (".yaml", ".yml"):
+        raise UsageError(
+            f"--pad must be one of {', '.join(PADS)} or a board .yaml file, got {pad_name!r}"
+        )
     if not 0.0 <= feature_dropout < 1.0:
         raise UsageError(f"--feature-dropout must be in [0, 1), got {feature_dropout}")
     if video is not None and video.suffix.lower() != ".mp4":
@@ -188,6 +204,31 @@ def _check_options(
         raise UsageError("give the output log with -o/--out, e.g. -o landing.mcap (see --help)")
     if out != "-" and Path(out).is_dir():
         raise UsageError(f"-o/--out {out} is a directory; give a file name such as landing.mcap")
+
+
+def _board_reference(path: Path, camera: Any) -> tuple[Any, Any]:
+    """The board of ``--pad board.yaml`` and its reference with ``camera``'s pixels.
+
+    Raises :class:`vislog.errors.ConfigError` for a missing or bad file, or a reference with no
+    ``board:`` key, or a camera mount that is not the simulator's (straight down)."""
+    import numpy as np
+
+    from vislog.errors import ConfigError
+    from vislog.geometry.frames import R_B_C_DOWN
+    from vislog.io.reference import load_reference
+
+    ref = load_reference(path)
+    if ref.board is None:
+        raise ConfigError(
+            f"--pad {path}: not a board reference (it has no board: key); give a board YAML "
+            "such as the one vislog pad writes beside the pad"
+        )
+    if not (np.allclose(ref.R_b_c, R_B_C_DOWN) and np.allclose(ref.p_b_c, 0.0)):
+        raise ConfigError(
+            f"--pad {path}: the simulated camera looks straight down from the body origin; "
+            "remove mount / camera_mount from the file"
+        )
+    return ref.board, ref.with_pixels(camera)
 
 
 def _scenario_with_overrides(
@@ -251,13 +292,17 @@ def _write_outputs(
     out: str,
     csv_dir: Path | None,
     video: Path | None,
+    board: Any = None,
 ) -> dict[str, Any]:
-    """Write the MCAP log (and the CSV folder, the video); return the flight summary."""
+    """Write the MCAP log (and the CSV folder, the video); return the flight summary.
+
+    ``board`` (a :class:`vislog.geometry.board.Board`) renders its markers as the pad."""
     import numpy as np
 
     from vislog.errors import UsageError
     from vislog.io.sim_outputs import (
         CameraRenderer,
+        board_texture,
         reference_png,
         write_csv_dir,
         write_sim_mcap,
@@ -282,7 +327,9 @@ def _write_outputs(
 
     camera = setup.camera_config.camera
     # The reference image (2 m up: 5 mm per pixel) needs a 1024 px texture; video goes to 0.3 m.
-    renderer = CameraRenderer(camera, setup.pad, texture_px=4096 if video is not None else 1024)
+    texture_px = 4096 if video is not None else 1024
+    texture = None if board is None else board_texture(board, texture_px)
+    renderer = CameraRenderer(camera, setup.pad, texture_px=texture_px, texture=texture)
     ref_png = reference_png(renderer, setup.reference)
     write_sim_mcap(
         out,
@@ -414,8 +461,9 @@ def register(app: typer.Typer) -> None:
             str,
             typer.Option(
                 "--pad",
-                help="Landing pad: 'default' (H + 24 texture corners) or 'h' (the 12 H corners "
-                "only; ill-conditioned far from the pad).",
+                help="Landing pad: 'default' (H + 24 texture corners), 'h' (the 12 H corners "
+                "only; ill-conditioned far from the pad), or a board reference .yaml (e.g. from "
+                "vislog pad): the camera sees its marker corners, --video renders the markers.",
             ),
         ] = "default",
     ) -> None:

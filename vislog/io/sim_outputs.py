@@ -34,6 +34,7 @@ import orjson
 from numpy.typing import NDArray
 
 from vislog.data import Reference, TrackLog, Trajectory
+from vislog.geometry.board import Board
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import quat_wxyz_from_matrix
 from vislog.io.atomic import atomic_output, atomic_path
@@ -43,6 +44,7 @@ from vislog.sim.pad import Pad, TextureMapping, render_pad_texture
 
 __all__ = [
     "CameraRenderer",
+    "board_texture",
     "estimate_columns",
     "estimate_trajectory",
     "reference_png",
@@ -186,14 +188,30 @@ class CameraRenderer:
     pad : Pad
     texture_px : int
         Side of the finest texture level, px (default 4096: 0.9 mm per texel on the 3.6 m pad).
+    texture : (N, N) uint8, optional
+        The pad's top view to render instead of :func:`vislog.sim.pad.render_pad_texture`
+        (e.g. :func:`board_texture`), covering ``|x|, |y| <= pad.half_extent_m`` with the
+        :class:`~vislog.sim.pad.TextureMapping` convention; resized to ``texture_px``.
     """
 
-    def __init__(self, camera: CameraModel, pad: Pad, texture_px: int = 4096) -> None:
+    def __init__(
+        self,
+        camera: CameraModel,
+        pad: Pad,
+        texture_px: int = 4096,
+        texture: NDArray[np.uint8] | None = None,
+    ) -> None:
         import cv2
 
         self.camera = camera
         self.pad = pad
-        level0 = render_pad_texture(texture_px, pad, supersample=2)
+        if texture is None:
+            level0 = render_pad_texture(texture_px, pad, supersample=2)
+        else:
+            level0 = np.asarray(
+                cv2.resize(texture, (texture_px, texture_px), interpolation=cv2.INTER_AREA),
+                dtype=np.uint8,
+            )
         self.levels: list[NDArray[np.uint8]] = [level0]
         while self.levels[-1].shape[0] > 64:
             self.levels.append(np.asarray(cv2.pyrDown(self.levels[-1]), dtype=np.uint8))
@@ -235,6 +253,32 @@ class CameraRenderer:
             borderValue=GROUND_GREY,
         )
         return np.asarray(out, dtype=np.uint8)
+
+
+def board_texture(board: Board, size_px: int) -> NDArray[np.uint8]:
+    """Top view of a printed fiducial board, ``(size_px, size_px)`` uint8 (white paper).
+
+    Covers the board's pad (``|x|, |y| <= board.pad_size_m / 2``, image top north, right east:
+    :class:`~vislog.sim.pad.TextureMapping`); each marker is OpenCV's
+    ``cv2.aruco.generateImageMarker`` bitmap (its black border is the marker's side
+    ``size_m``) upright at its centre, so its corners TL, TR, BR, BL lie at the pinned layout's
+    corners (``docs/conventions.md``) to half a texel.
+    """
+    import cv2
+
+    from vislog.geometry.board import DICTIONARIES
+
+    code, _, bits = DICTIONARIES[board.dictionary]
+    dictionary = cv2.aruco.getPredefinedDictionary(code)
+    out = np.full((size_px, size_px), 255, dtype=np.uint8)
+    mapping = TextureMapping(size_px, board.pad_size_m / 2.0)
+    for mid, (x, y), side in zip(board.marker_ids, board.centres_m, board.sizes_m, strict=True):
+        # texel edges of the marker's square: u from its west edge, v from its north edge
+        u0, v0 = np.rint(mapping.pixel_from_pad([x + side / 2, y - side / 2]) + 0.5).astype(int)
+        u1, v1 = np.rint(mapping.pixel_from_pad([x - side / 2, y + side / 2]) + 0.5).astype(int)
+        cells = np.asarray(cv2.aruco.generateImageMarker(dictionary, int(mid), bits + 2))
+        out[v0:v1, u0:u1] = cv2.resize(cells, (u1 - u0, v1 - v0), interpolation=cv2.INTER_NEAREST)
+    return out
 
 
 def reference_png(renderer: CameraRenderer, reference: Reference) -> bytes:

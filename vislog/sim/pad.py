@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from vislog.geometry.board import Board
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
@@ -112,6 +114,26 @@ def default_pad() -> Pad:
 def h_pattern_pad() -> Pad:
     """Only the 12 H corners (the paper's minimal pad; ill-conditioned far from the pad)."""
     return Pad(feature_ids=np.arange(12), points_w=h_corners(), marker_half_m=np.zeros(12))
+
+
+def board_pad(board: Board) -> Pad:
+    """The corners of a fiducial board's markers as a simulated pad (``vislog simulate --pad``).
+
+    Feature ids are the board's corner ids ``4 * marker_id + corner`` (corner 0..3: TL, TR, BR,
+    BL, :func:`vislog.geometry.board.corner_feature_ids`), points at the pinned layout's corner
+    positions (:meth:`vislog.geometry.board.Board.corners_m`) on ``z = 0``; the textured square
+    is the board's pad (``half_extent_m = pad_size_m / 2``). No checkers are painted
+    (``marker_half_m = 0``): the video renders the markers themselves
+    (:func:`vislog.io.sim_outputs.board_texture`).
+    """
+    xy = board.corners_m().reshape(-1, 2)
+    ids = board.feature_ids().ravel()
+    return Pad(
+        feature_ids=ids,
+        points_w=np.column_stack([xy, np.zeros(len(xy))]),
+        marker_half_m=np.zeros(len(ids)),
+        half_extent_m=float(board.pad_size_m) / 2.0,
+    )
 
 
 # --------------------------------------------------------------------------------------------

@@ -126,13 +126,16 @@ def build_observer(
     feature_dropout_prob: float = 0.0,
     pad: Pad | None = None,
     imu: ImuConfig | None = None,
+    reference: Reference | None = None,
 ) -> VisionSetup:
     """Make the observer ``kind`` (:data:`OBSERVER_KINDS`) for a scenario, seeded.
 
     The camera and the IMU draw from independent streams spawned from ``seed``
     (:class:`numpy.random.SeedSequence`), so a seed gives the same camera noise whatever the
     observer. ``kalman`` uses the vision attitude (pure vision, filtered); the reference image
-    is taken at the scenario's ``p_d_m`` and ``psi_d_rad``.
+    is taken at the scenario's ``p_d_m`` and ``psi_d_rad`` unless ``reference`` is given (with
+    pixels for the scenario's camera, e.g. a board reference's
+    :meth:`~vislog.data.Reference.with_pixels`; ``vislog simulate --pad board.yaml``).
     """
     if kind not in OBSERVER_KINDS:
         raise ValueError(f"unknown observer {kind!r}; expected one of {', '.join(OBSERVER_KINDS)}")
@@ -142,14 +145,15 @@ def build_observer(
     )
     cam_seq, imu_seq = np.random.SeedSequence(int(seed)).spawn(2)
     cam = CameraSim(cfg, np.random.default_rng(cam_seq), pad=pad)
-    reference = make_reference(
-        cfg.camera,
-        pad,
-        R_b_c=cfg.R_b_c,
-        p_b_c=cfg.p_b_c,
-        p_d_w=np.asarray(scenario.p_d_m, dtype=np.float64),
-        yaw_d=float(scenario.psi_d_rad),
-    )
+    if reference is None:
+        reference = make_reference(
+            cfg.camera,
+            pad,
+            R_b_c=cfg.R_b_c,
+            p_b_c=cfg.p_b_c,
+            p_d_w=np.asarray(scenario.p_d_m, dtype=np.float64),
+            yaw_d=float(scenario.psi_d_rad),
+        )
     imu_cfg = ImuConfig() if imu is None else imu
     vision: VisionObserverBase | None
     if kind == "truth":
