@@ -52,7 +52,7 @@ Examples:
   vislog simulate scenarios/noisy_4px.toml -o run.mcap --video run.mp4
   vislog simulate -o short.mcap --seed 1 --csv-dir short/ \\
       --duration 12 --camera-hz 15
-  vislog pad pad.png --dictionary DICT_APRILTAG_36h11 --size-m 3
+  vislog pad pad.pdf --dictionary DICT_APRILTAG_36h11 --size-m 3
   vislog simulate -o board.mcap --pad pad.yaml --video board.mp4
 
 With --csv-dir DIR, the flight can be re-estimated offline:
