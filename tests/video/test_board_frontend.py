@@ -20,6 +20,8 @@ from _cli import CliRunner
 from vislog.cli.main import app
 from vislog.estimation.pipeline import estimate_tracks
 from vislog.geometry.board import DICTIONARIES
+from vislog.geometry.frames import R_B_C_DOWN
+from vislog.geometry.so3 import matrix_from_euler_zyx
 from vislog.io.reference import reference_from_mapping
 from vislog.video.board_frontend import BoardConfig, BoardTracker
 from vislog.video.frontend import FrontEndConfig
@@ -141,7 +143,7 @@ def test_estimates_at_least_as_accurate_as_the_opencv_peer(flight: dict) -> None
     # the whole flight, and its high (tilt and translation nearly ambiguous) and low halves
     for part in (h > 0, h > 2.0, h <= 2.0):
         rms, rms_peer = np.sqrt(np.mean(err[part] ** 2)), np.sqrt(np.mean(peer[part] ** 2))
-        assert rms <= 1.1 * rms_peer, (rms, rms_peer)
+        assert rms <= rms_peer, (rms, rms_peer)  # at least as accurate, in every part
 
 
 def test_cli_estimate_video_over_the_printed_pad(flight: dict, tmp_path: Path) -> None:
@@ -194,3 +196,27 @@ def test_cli_track_to_mcap_without_reference_image(flight: dict, tmp_path: Path)
     res = runner.invoke(app, ["estimate", str(out), "-o", "-"])
     assert res.exit_code == 0, res.stderr
     assert all(",ok," in r for r in res.stdout.strip().splitlines()[1:])
+
+
+def test_the_default_pad_works_from_ten_metres(flight: dict) -> None:
+    """The default (nested) 1.2 m pad is laid out for a 640x480, 60 degree camera from 10 m
+    (docs/cli.md, "vislog pad"): at 10 m every frame has a pose, from the four large markers."""
+    s = np.linspace(0.0, 1.0, 6)
+    p = np.column_stack([0.3 * s, -0.2 * s, np.full(6, -10.0)])
+    R = matrix_from_euler_zyx(0.02 * s, -0.02 * s, 0.3 * s) @ R_B_C_DOWN
+    tex, _ = board_texture(flight["dict"], SIZE_M)
+    rng = np.random.default_rng(2)
+    images = [render(tex, SIZE_M, flight["cam"], pi, Ri, rng) for pi, Ri in zip(p, R, strict=True)]
+    res = track_frames(Frames(images), flight["cam"], flight["ref"])
+    assert (res.status == "ok").all()
+    seen = {int(i) // 4 for i in res.tracks.feature_id}
+    assert {0, 1, 2, 3} <= seen, seen
+    est = estimate_tracks(res.tracks, flight["cam"], res.reference)
+    assert est.pose_ok.all()
+    # At 10 m tilt and lateral translation are nearly ambiguous for a 1.2 m pad (decimetres of
+    # error): at least as accurate as the per-frame OpenCV peer on the same frames.
+    rms = np.sqrt(np.mean(np.sum((est.p_w_b - p) ** 2, axis=1)))
+    peer = _peer_positions({**flight, "images": images})
+    assert np.isfinite(peer).all()
+    rms_peer = np.sqrt(np.mean(np.sum((peer - p) ** 2, axis=1)))
+    assert rms <= rms_peer, (rms, rms_peer)
