@@ -120,7 +120,7 @@ def test_video_estimated_with_the_board_yaml_matches_truth(flight: Path) -> None
     for part in (h > 0, h > 2.0, h <= 2.0):
         assert part.sum() > 10
         rms, rms_peer = np.sqrt(np.mean(err[part] ** 2)), np.sqrt(np.mean(peer[part] ** 2))
-        assert rms <= 1.1 * rms_peer, (rms, rms_peer)
+        assert rms <= rms_peer, (rms, rms_peer)  # at least as accurate, in every part
 
 
 @pytest.mark.parametrize(
