@@ -220,3 +220,34 @@ def test_the_default_pad_works_from_ten_metres(flight: dict) -> None:
     assert np.isfinite(peer).all()
     rms_peer = np.sqrt(np.mean(np.sum((peer - p) ** 2, axis=1)))
     assert rms <= rms_peer, (rms, rms_peer)
+
+
+def test_cli_estimate_bag_over_the_printed_pad(flight: dict, tmp_path: Path) -> None:
+    """``vislog estimate BAG --reference pad.yaml``: a rosbag2 (written by rosbags) of JPEG frames
+    over the board with its CameraInfo; every frame has a pose, at least as accurate as the
+    per-frame OpenCV peer on the same decoded frames."""
+    import _flight_bags  # noqa: F401  (puts tests/io on the path for the bag writers)
+    from _bag_fixtures import flight_messages, write_rosbag2
+    from _flight_bags import jpeg
+
+    from vislog.io.tables import read_table
+
+    t0 = 1_700_000_000_000_000_000
+    frames = flight["images"][::2]
+    jpegs = [(t0 + k * 33_333_333, jpeg(img)) for k, img in enumerate(frames)]
+    bag = write_rosbag2(tmp_path / "bag", flight_messages(jpegs, camera=flight["cam"]))
+    (tmp_path / "pad.yaml").write_text(flight["text"])
+    out = tmp_path / "est.csv"
+    res = CliRunner().invoke(
+        app, ["estimate", str(bag), "--reference", str(tmp_path / "pad.yaml"), "-o", str(out)]
+    )
+    assert res.exit_code == 0, res.stderr
+    est = read_table(out)
+    assert (est["pose_status"] == "ok").all() and len(est["frame"]) == len(frames)
+    P = flight["P"][::2]
+    p = np.column_stack([est[k] for k in ("x_m", "y_m", "z_m")])
+    rms = np.sqrt(np.mean(np.sum((p - P) ** 2, axis=1)))
+    decoded = [cv2.imdecode(np.frombuffer(b, np.uint8), cv2.IMREAD_GRAYSCALE) for _, b in jpegs]
+    peer = _peer_positions({**flight, "images": decoded})
+    rms_peer = np.sqrt(np.mean(np.sum((peer - P) ** 2, axis=1)))
+    assert rms <= rms_peer, (rms, rms_peer)
