@@ -10,6 +10,7 @@ import os
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
+from typing import Annotated
 
 import typer
 
@@ -52,3 +53,39 @@ def stderr_is_terminal() -> bool:
         return sys.stderr.isatty()
     except (AttributeError, ValueError):
         return False
+
+
+#: The topic options of every command that reads a flight recording (estimate, track, info,
+#: export, report): one spelling, metavar and meaning everywhere.
+ImageTopicOption = Annotated[
+    str | None,
+    typer.Option(
+        "--image-topic",
+        metavar="TOPIC",
+        help="Recordings: the image topic (needed when there are several).",
+    ),
+]
+CalibTopicOption = Annotated[
+    str | None,
+    typer.Option(
+        "--calib-topic",
+        metavar="TOPIC",
+        help="Recordings: the CameraInfo topic (default: paired by ROS naming).",
+    ),
+]
+TruthTopicOption = Annotated[
+    str | None,
+    typer.Option(
+        "--truth-topic",
+        metavar="TOPIC",
+        help="Recordings: the truth topic (needed when there are several).",
+    ),
+]
+TruthFrameOption = Annotated[
+    str | None,
+    typer.Option(
+        "--truth-frame",
+        metavar="FRAME",
+        help="Recordings: the child frame whose /tf transforms are the truth.",
+    ),
+]

@@ -15,8 +15,14 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from vislog.cli._common import echo_err, error_gate, stderr_is_terminal, warn
-from vislog.cli.track import CalibTopicOption, ImageTopicOption
+from vislog.cli._common import (
+    CalibTopicOption,
+    ImageTopicOption,
+    echo_err,
+    error_gate,
+    stderr_is_terminal,
+    warn,
+)
 
 if TYPE_CHECKING:
     from vislog.data import Reference, TrackLog

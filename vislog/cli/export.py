@@ -7,7 +7,15 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from vislog.cli._common import echo_err, error_gate, warn
+from vislog.cli._common import (
+    CalibTopicOption,
+    ImageTopicOption,
+    TruthFrameOption,
+    TruthTopicOption,
+    echo_err,
+    error_gate,
+    warn,
+)
 
 if TYPE_CHECKING:
     import numpy as np
@@ -273,23 +281,10 @@ def register(app: typer.Typer) -> None:
             str | None,
             typer.Option("--truth", help="Ground truth for CSV input: truth.csv (or TUM) columns."),
         ] = None,
-        image_topic: Annotated[
-            str | None,
-            typer.Option("--image-topic", help="Recording: the image topic (pairs calibration)."),
-        ] = None,
-        calib_topic: Annotated[
-            str | None,
-            typer.Option("--calib-topic", help="Recording: the CameraInfo topic to export."),
-        ] = None,
-        truth_topic: Annotated[
-            str | None, typer.Option("--truth-topic", help="Recording: the truth topic to export.")
-        ] = None,
-        truth_frame: Annotated[
-            str | None,
-            typer.Option(
-                "--truth-frame", help="Recording: the child frame whose /tf transforms are truth."
-            ),
-        ] = None,
+        image_topic: ImageTopicOption = None,
+        calib_topic: CalibTopicOption = None,
+        truth_topic: TruthTopicOption = None,
+        truth_frame: TruthFrameOption = None,
     ) -> None:
         """Convert between MCAP logs and plain files.
 

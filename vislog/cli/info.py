@@ -6,7 +6,14 @@ from typing import Annotated, Any
 
 import typer
 
-from vislog.cli._common import error_gate, warn
+from vislog.cli._common import (
+    CalibTopicOption,
+    ImageTopicOption,
+    TruthFrameOption,
+    TruthTopicOption,
+    error_gate,
+    warn,
+)
 
 
 def _fmt_s(x: float | None) -> str:
@@ -147,24 +154,18 @@ def register(app: typer.Typer) -> None:
 
     @app.command("info")
     def info_command(
-        log: Annotated[str, typer.Argument(metavar="LOG", help="MCAP log, or - for stdin.")],
-        as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
-        image_topic: Annotated[
-            str | None, typer.Option("--image-topic", help="Recording: the image topic to use.")
-        ] = None,
-        calib_topic: Annotated[
-            str | None,
-            typer.Option("--calib-topic", help="Recording: the CameraInfo topic to use."),
-        ] = None,
-        truth_topic: Annotated[
-            str | None, typer.Option("--truth-topic", help="Recording: the truth topic to use.")
-        ] = None,
-        truth_frame: Annotated[
-            str | None,
-            typer.Option(
-                "--truth-frame", help="Recording: the child frame whose /tf transforms are truth."
+        log: Annotated[
+            str,
+            typer.Argument(
+                metavar="LOG",
+                help="MCAP log, flight recording (rosbag2 directory, .mcap, .db3, ROS 1 .bag), or - for stdin.",
             ),
-        ] = None,
+        ],
+        as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+        image_topic: ImageTopicOption = None,
+        calib_topic: CalibTopicOption = None,
+        truth_topic: TruthTopicOption = None,
+        truth_frame: TruthFrameOption = None,
     ) -> None:
         """Summarise an MCAP log: topics, schemas, message counts, duration, frames with
         tracks, and whether calibration, reference and truth are present.

@@ -13,7 +13,13 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from vislog.cli._common import echo_err, error_gate, warn
+from vislog.cli._common import (
+    TruthFrameOption,
+    TruthTopicOption,
+    echo_err,
+    error_gate,
+    warn,
+)
 
 if TYPE_CHECKING:
     from vislog.evaluation.metrics import Report
@@ -342,19 +348,8 @@ def report(
     plots: Annotated[
         bool, typer.Option("--plots/--no-plots", help="Write plots into --out.")
     ] = True,
-    truth_topic: Annotated[
-        str | None,
-        typer.Option(
-            "--truth-topic", help="Recording as --truth: its truth topic (when it has several)."
-        ),
-    ] = None,
-    truth_frame: Annotated[
-        str | None,
-        typer.Option(
-            "--truth-frame",
-            help="Recording as --truth: the child frame whose /tf transforms are the truth.",
-        ),
-    ] = None,
+    truth_topic: TruthTopicOption = None,
+    truth_frame: TruthFrameOption = None,
 ) -> None:
     """Compare estimates with ground truth: errors, summaries, plots, TUM export, CI gates.
 

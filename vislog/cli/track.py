@@ -16,7 +16,14 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from vislog.cli._common import echo_err, error_gate, stderr_is_terminal, warn
+from vislog.cli._common import (
+    CalibTopicOption,
+    ImageTopicOption,
+    echo_err,
+    error_gate,
+    stderr_is_terminal,
+    warn,
+)
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterator
@@ -75,25 +82,6 @@ Examples:
   vislog track flight.bag --reference pad.yaml --image-topic /cam/image_raw/compressed \\
       -o tracks.csv
 """
-
-
-#: ``--image-topic`` and ``--calib-topic`` (recordings), shared with ``vislog estimate``.
-ImageTopicOption = Annotated[
-    str | None,
-    typer.Option(
-        "--image-topic",
-        metavar="TOPIC",
-        help="Recordings: the image topic (needed when there are several).",
-    ),
-]
-CalibTopicOption = Annotated[
-    str | None,
-    typer.Option(
-        "--calib-topic",
-        metavar="TOPIC",
-        help="Recordings: the CameraInfo topic (default: paired by ROS naming).",
-    ),
-]
 
 
 def _load_inputs(calib: str | None, reference: str | None) -> tuple[CameraModel, Reference]:
