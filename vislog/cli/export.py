@@ -216,11 +216,9 @@ def _tracks_to_mcap(
     )
 
 
-def _run_recording_export(
-    path: Path, name: str, output: str, topics: dict[str, str | None]
-) -> None:
+def _run_recording_export(path: Path, name: str, output: str, topics: dict[str, str | None]) -> int:
     """``vislog export REC -o DIR``: the files, the note on tracks, exit 3 when truncated."""
-    from vislog.errors import EXIT_TRUNCATED
+    from vislog.errors import EXIT_OK, EXIT_TRUNCATED
 
     written, truncated = _export_recording(path, Path(output), topics)
     typer.echo(f"wrote {', '.join(written) or 'nothing'} to {output}", err=True)
@@ -231,7 +229,8 @@ def _run_recording_export(
     )
     if truncated:
         warn(f"{name} is truncated or damaged; exported every complete message")
-        raise typer.Exit(code=EXIT_TRUNCATED)
+        return EXIT_TRUNCATED
+    return EXIT_OK
 
 
 def _check_recording_options(
@@ -246,6 +245,66 @@ def _check_recording_options(
         raise UsageError(f"{', '.join(given)} apply to tracks CSV input; {name} is a recording")
     if output == "-":
         raise UsageError("a recording exports to a directory; give -o DIR")
+
+
+def run_export(
+    source: str,
+    *,
+    output: str,
+    calib: str | None = None,
+    reference: str | None = None,
+    truth: str | None = None,
+    image_topic: str | None = None,
+    calib_topic: str | None = None,
+    truth_topic: str | None = None,
+    truth_frame: str | None = None,
+) -> int:
+    """Run ``vislog export`` (the arguments are its options); returns the exit code (0, or 3 for
+    a truncated or damaged input, of which every complete message was exported).
+
+    Raises
+    ------
+    UsageError
+        Options that do not apply to the input's kind, or an output of the wrong kind.
+    InputError, ConfigError
+        Bad input, calibration, reference or truth files.
+    """
+    from vislog.errors import EXIT_OK, EXIT_TRUNCATED, UsageError
+    from vislog.io.inputs import INPUT, InputKind, open_input
+
+    opened = open_input(source, wording=INPUT)
+    name = opened.name
+    topics = {
+        "image_topic": image_topic,
+        "calib_topic": calib_topic,
+        "truth_topic": truth_topic,
+        "truth_frame": truth_frame,
+    }
+    given_topics = ["--" + k.replace("_", "-") for k, v in topics.items() if v is not None]
+    if given_topics and opened.kind is not InputKind.RECORDING:
+        raise UsageError(f"{', '.join(given_topics)} apply to a recording (bag); {name} is not one")
+    if opened.kind is InputKind.RECORDING:
+        _check_recording_options(name, output, calib, reference, truth)
+        assert opened.path is not None
+        return _run_recording_export(opened.path, name, output, topics)
+    if opened.kind is InputKind.MCAP:
+        given = [
+            o for o, v in (("--calib", calib), ("--reference", reference), ("--truth", truth)) if v
+        ]
+        if given:
+            raise UsageError(f"{', '.join(given)} apply to tracks CSV input; {name} is an MCAP log")
+        if output == "-":
+            raise UsageError("MCAP input exports to a directory; give -o DIR")
+        written, truncated = _export_mcap(opened.content(), name, Path(output))
+        typer.echo(f"wrote {', '.join(written) or 'nothing'} to {output}", err=True)
+        if truncated:
+            warn(f"{name} is truncated or damaged; exported every complete message")
+            return EXIT_TRUNCATED
+        return EXIT_OK
+    if Path(output).is_dir():
+        raise UsageError(f"tracks CSV input exports to an MCAP file; {output} is a directory")
+    _tracks_to_mcap(opened.source(), name, calib, reference, truth, output)
+    return EXIT_OK
 
 
 def register(app: typer.Typer) -> None:
@@ -308,46 +367,10 @@ def register(app: typer.Typer) -> None:
           vislog export flight.bag --truth-frame base_link -o flight_files/
         """
         with error_gate():
-            from vislog.errors import EXIT_TRUNCATED, UsageError
-            from vislog.io.inputs import INPUT, InputKind, open_input
-
-            opened = open_input(source, wording=INPUT)
-            name = opened.name
-            topics = {
-                "image_topic": image_topic,
-                "calib_topic": calib_topic,
-                "truth_topic": truth_topic,
-                "truth_frame": truth_frame,
-            }
-            given_topics = ["--" + k.replace("_", "-") for k, v in topics.items() if v is not None]
-            if given_topics and opened.kind is not InputKind.RECORDING:
-                raise UsageError(
-                    f"{', '.join(given_topics)} apply to a recording (bag); {name} is not one"
-                )
-            if opened.kind is InputKind.RECORDING:
-                _check_recording_options(name, output, calib, reference, truth)
-                assert opened.path is not None
-                _run_recording_export(opened.path, name, output, topics)
-            elif opened.kind is InputKind.MCAP:
-                given = [
-                    o
-                    for o, v in (("--calib", calib), ("--reference", reference), ("--truth", truth))
-                    if v
-                ]
-                if given:
-                    raise UsageError(
-                        f"{', '.join(given)} apply to tracks CSV input; {name} is an MCAP log"
-                    )
-                if output == "-":
-                    raise UsageError("MCAP input exports to a directory; give -o DIR")
-                written, truncated = _export_mcap(opened.content(), name, Path(output))
-                typer.echo(f"wrote {', '.join(written) or 'nothing'} to {output}", err=True)
-                if truncated:
-                    warn(f"{name} is truncated or damaged; exported every complete message")
-                    raise typer.Exit(code=EXIT_TRUNCATED)
-            else:
-                if Path(output).is_dir():
-                    raise UsageError(
-                        f"tracks CSV input exports to an MCAP file; {output} is a directory"
-                    )
-                _tracks_to_mcap(opened.source(), name, calib, reference, truth, output)
+            code = run_export(
+                source, output=output, calib=calib, reference=reference, truth=truth,
+                image_topic=image_topic, calib_topic=calib_topic, truth_topic=truth_topic,
+                truth_frame=truth_frame,
+            )  # fmt: skip
+        if code:
+            raise typer.Exit(code=code)
