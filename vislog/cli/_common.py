@@ -89,3 +89,12 @@ TruthFrameOption = Annotated[
         help="Recordings: the child frame whose /tf transforms are the truth.",
     ),
 ]
+
+#: ``--progress/--no-progress`` of the commands with long work (estimate, track).
+ProgressOption = Annotated[
+    bool | None,
+    typer.Option(
+        "--progress/--no-progress",
+        help="Progress bar on stderr (default: only on a terminal).",
+    ),
+]

@@ -18,6 +18,7 @@ import typer
 from vislog.cli._common import (
     CalibTopicOption,
     ImageTopicOption,
+    ProgressOption,
     echo_err,
     error_gate,
     stderr_is_terminal,
@@ -541,13 +542,7 @@ def register(app: typer.Typer) -> None:
                 help="Threads estimating chunks of frames (default: all cores; results are identical).",
             ),
         ] = None,
-        progress: Annotated[
-            bool | None,
-            typer.Option(
-                "--progress/--no-progress",
-                help="Progress bar on stderr (default: only on a terminal).",
-            ),
-        ] = None,
+        progress: ProgressOption = None,
     ) -> None:
         with error_gate():
             code = run_estimate(

@@ -19,6 +19,7 @@ import typer
 from vislog.cli._common import (
     CalibTopicOption,
     ImageTopicOption,
+    ProgressOption,
     echo_err,
     error_gate,
     stderr_is_terminal,
@@ -513,13 +514,7 @@ def register(app: typer.Typer) -> None:
                 help="Features detected in the reference image / tracked per frame.",
             ),
         ] = 50,
-        progress: Annotated[
-            bool | None,
-            typer.Option(
-                "--progress/--no-progress",
-                help="Progress bar on stderr (default: only on a terminal).",
-            ),
-        ] = None,
+        progress: ProgressOption = None,
     ) -> None:
         with error_gate():
             code = run_track(
