@@ -98,6 +98,48 @@ METRICS: tuple[Metric, ...] = (
     Metric("dist", "m", "err_d_m", "camera-to-pad-plane distance error d_est - d_true (signed)"),
 )
 
+#: Alignments of ``vislog report --align`` other than ``none`` (vislog.evaluation.alignment).
+ALIGN_METHODS: tuple[str, ...] = ("origin", "se3", "sim3")
+
+
+def _aligned(m: Metric, method: str) -> Metric:
+    base, unit = m.column.rsplit("_", 1)
+    return Metric(
+        f"{m.name}_{method}",
+        m.unit,
+        f"{base}_{method}_{unit}",
+        f"{m.description}, {method}-aligned",
+    )
+
+
+#: Errors after ``--align METHOD``: ``pos_se3_err_m`` … (columns ``err_3d_se3_m`` …).
+ALIGNED_METRICS: tuple[Metric, ...] = tuple(
+    _aligned(m, method)
+    for method in ALIGN_METHODS
+    for m in METRICS
+    if m.name in ("pos", "horiz", "vert", "att")
+)
+
+#: Relative pose errors of ``vislog report --rpe`` (vislog.evaluation.rpe), per pose pair.
+RPE_METRICS: tuple[Metric, ...] = (
+    Metric("rpe_trans", "m", "rpe_trans_m", "relative pose error, translation part (evo_rpe)"),
+    Metric(
+        "rpe_rot",
+        "deg",
+        "rpe_rot_deg",
+        "relative pose error, rotation angle (evo_rpe -r angle_deg)",
+    ),
+)
+
+#: Every metric a summary may hold: :data:`METRICS` always, the others when asked for.
+ALL_METRICS: tuple[Metric, ...] = METRICS + ALIGNED_METRICS + RPE_METRICS
+
+
+def summary_metrics(summary: Mapping[str, Any]) -> list[Metric]:
+    """The metrics of ``summary`` in output order (:data:`METRICS` and those it holds)."""
+    return [*METRICS, *(m for m in ALIGNED_METRICS + RPE_METRICS if m.key in summary)]
+
+
 #: Gates that are not ``<metric>_<stat>_<unit>``: name -> description.
 EXTRA_GATES: dict[str, str] = {
     "pose_fail_ratio": "fraction of estimate frames without a valid pose (0..1)",
@@ -110,7 +152,8 @@ EXTRA_GATES: dict[str, str] = {
 def gate_names() -> list[str]:
     """Every valid ``--fail-above`` metric name, in documentation order."""
     names = [m.gate(s) for m in METRICS for s in STAT_NAMES]
-    return [*names, *EXTRA_GATES]
+    extra = [m.gate(s) for m in ALIGNED_METRICS + RPE_METRICS for s in STAT_NAMES]
+    return [*names, *EXTRA_GATES, *extra]
 
 
 def summarize(values: ArrayLike) -> dict[str, float | int]:
@@ -528,9 +571,11 @@ def gate_value(summary: Mapping[str, Any], name: str) -> float:
             else frames["velocity_valid_ratio"]
         )
         return math.nan if ratio is None else 1.0 - float(ratio)
-    for metric in METRICS:
+    for metric in ALL_METRICS:
         for stat in STAT_NAMES:
             if metric.gate(stat) == name:
+                if metric.key not in summary:  # an --align / --rpe metric not computed
+                    return math.nan
                 return float(summary[metric.key][stat])
     raise ValueError(f"unknown gate {name!r}")
 
