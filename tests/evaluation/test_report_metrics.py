@@ -11,6 +11,7 @@ import pytest
 from vislog.errors import InputError, UsageError
 from vislog.evaluation import PoseSeries, evaluate, frame_errors, summarize
 from vislog.evaluation.metrics import (
+    ALL_METRICS,
     METRICS,
     check_gates,
     errors_by_height,
@@ -217,7 +218,7 @@ def test_gate_names_parse_and_check() -> None:
         "pose_fail_ratio",
     ):
         assert n in names
-    assert len(names) == len(set(names)) == 7 * len(METRICS) + 4
+    assert len(names) == len(set(names)) == 7 * len(ALL_METRICS) + 4
     with pytest.raises(UsageError, match=r"unknown metric 'pos_rms_m'.*pos_rmse_m"):
         parse_gates(["pos_rms_m=1"])
     with pytest.raises(UsageError, match="METRIC=VALUE"):

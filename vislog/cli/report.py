@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -26,6 +28,8 @@ if TYPE_CHECKING:
 
 FORMATS = ("text", "json", "csv")
 MOUNTS = ("down", "paper")
+#: Plot frames of ``--frame``: pad NED (default) or ENU for ROS users.
+PLOT_FRAMES = ("ned", "enu")
 #: Below this fraction of matched estimate frames a warning goes to stderr.
 LOW_MATCH_RATIO = 0.9
 
@@ -66,7 +70,7 @@ def _num(v: Any, width: int = 10) -> str:
 
 def summary_text(summary: dict[str, Any]) -> str:
     """A readable report: association, valid frames, statuses, a metric table, touchdown."""
-    from vislog.evaluation.metrics import METRICS, STAT_NAMES
+    from vislog.evaluation.metrics import STAT_NAMES, summary_metrics
 
     a = summary["association"]
     fr = summary["frames"]
@@ -100,7 +104,7 @@ def summary_text(summary: dict[str, Any]) -> str:
     lines.append(header)
     lines.append("-" * len(header))
     empty: list[str] = []
-    for m in METRICS:
+    for m in summary_metrics(summary):
         st = summary[m.key]
         if st["n"] == 0:
             empty.append(m.key)
@@ -108,6 +112,7 @@ def summary_text(summary: dict[str, Any]) -> str:
         lines.append(f"{m.key:<18}{st['n']:>7}" + "".join(_num(st[s]) for s in STAT_NAMES))
     if empty:
         lines.append(f"no data: {', '.join(empty)}")
+    lines += _odometry_lines(summary)
     td = summary.get("touchdown")
     if td is not None:
         where = "first contact" if td["kind"] == "first_contact" else "last truth sample"
@@ -123,17 +128,47 @@ def summary_text(summary: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _odometry_lines(summary: dict[str, Any]) -> list[str]:
+    """The ``--align`` numbers side by side with the unaligned ones, and the RPE settings."""
+    lines: list[str] = []
+    al = summary.get("alignment")
+    if al is not None:
+        meth = al["method"]
+        how = "first pose on the first true pose" if meth == "origin" else "Umeyama, positions"
+        lines += [
+            "",
+            f"alignment {meth} ({how}; {al['n']} poses): scale {al['scale']:.6g}, rotation "
+            f"{al['rotation_deg']:.4g} deg, translation {al['translation_m']:.4g} m",
+        ]
+        head = f"{'metric':<18}{'rmse':>12}{meth + ' rmse':>12}{'max':>12}{meth + ' max':>12}"
+        lines += [head, "-" * len(head)]
+        for name, unit in (("pos", "m"), ("horiz", "m"), ("vert", "m"), ("att", "deg")):
+            u, a = summary[f"{name}_err_{unit}"], summary[f"{name}_{meth}_err_{unit}"]
+            lines.append(
+                f"{name + '_err_' + unit:<18}"
+                + "".join(_num(v, 12) for v in (u["rmse"], a["rmse"], u["max"], a["max"]))
+            )
+    rpe = summary.get("rpe")
+    if rpe is not None:
+        pairs = "all pairs" if rpe["all_pairs"] else "consecutive pairs"
+        lines.append(
+            f"rpe: delta {rpe['delta']:g} {rpe['unit']}, {rpe['n_pairs']} {pairs} of "
+            f"{rpe['n_poses']} poses (rows rpe_trans_err_m, rpe_rot_err_deg)"
+        )
+    return lines
+
+
 def summary_csv(summary: dict[str, Any]) -> str:
     """One CSV row per metric: ``metric,unit,n,rmse,mean,median,std,min,max,p95,description``."""
     import csv
     import io
 
-    from vislog.evaluation.metrics import METRICS, STAT_NAMES
+    from vislog.evaluation.metrics import STAT_NAMES, summary_metrics
 
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["metric", "unit", "n", *STAT_NAMES, "description"])
-    for m in METRICS:
+    for m in summary_metrics(summary):
         st = summary[m.key]
         vals = ["" if not math.isfinite(st[s]) else repr(float(st[s])) for s in STAT_NAMES]
         w.writerow([m.key, m.unit, st["n"], *vals, m.description])
@@ -169,8 +204,152 @@ def write_tum_pair(out_dir: Path, report: Report) -> tuple[int, int]:
     return n_e, n_t
 
 
+@dataclass(frozen=True, slots=True)
+class _Options:
+    """The evaluation options of one ``vislog report`` run (validated)."""
+
+    sync: str
+    t_max_diff: float
+    t_offset: float
+    mount: str
+    align: str
+    rpe_delta: float | None
+    rpe_unit: str
+    rpe_all_pairs: bool
+
+
+def _check_gates_options(gates: list[tuple[str, float]], opts: _Options) -> None:
+    """Gates on ``--align``/``--rpe`` metrics need those options (usage error otherwise)."""
+    from vislog.errors import UsageError
+    from vislog.evaluation.metrics import ALIGNED_METRICS, RPE_METRICS, STAT_NAMES
+
+    for name, _ in gates:
+        for m in ALIGNED_METRICS:
+            method = m.name.rpartition("_")[2]
+            if name in {m.gate(st) for st in STAT_NAMES} and method != opts.align:
+                raise UsageError(f"--fail-above {name}: needs --align {method}")
+        for m in RPE_METRICS:
+            if name in {m.gate(st) for st in STAT_NAMES} and opts.rpe_delta is None:
+                raise UsageError(f"--fail-above {name}: needs --rpe")
+
+
+def _evaluate_one(
+    estimates: Path, truth: Path, tru: Any, opts: _Options, *, name_file: bool = False
+) -> tuple[dict[str, Any], Report, Any, Any]:
+    """Summary, report, estimate series and odometry metrics of one estimate table."""
+    from vislog.evaluation.metrics import compare_to_truth
+    from vislog.evaluation.odometry import odometry_metrics
+    from vislog.geometry.frames import R_B_C_DOWN, R_B_C_PAPER
+    from vislog.io.pose_files import read_estimates
+
+    est = read_estimates(estimates)
+    rep = compare_to_truth(
+        est,
+        tru,
+        method=opts.sync,
+        t_max_diff_s=opts.t_max_diff,
+        t_offset_s=opts.t_offset,
+        R_b_c=R_B_C_DOWN if opts.mount == "down" else R_B_C_PAPER,
+    )
+    a = rep.summary["association"]
+    if a["matched_ratio"] < LOW_MATCH_RATIO:
+        warn(
+            (f"{estimates}: " if name_file else "")
+            + f"only {a['n_matched']} of {a['n_estimates']} estimate frames have a "
+            f"truth match; estimates span {a['t_estimates_s'][0]:.6g}..{a['t_estimates_s'][1]:.6g}"
+            f" s, truth {a['t_truth_s'][0]:.6g}..{a['t_truth_s'][1]:.6g} s: check --t-offset"
+        )
+    odo = odometry_metrics(
+        rep,
+        align_method=opts.align,
+        rpe_delta=opts.rpe_delta,
+        rpe_unit=opts.rpe_unit,
+        rpe_all_pairs=opts.rpe_all_pairs,
+    )
+    rep.errors.update(odo.columns)
+    summary: dict[str, Any] = {"estimates": str(estimates), "truth": str(truth)}
+    summary["mount"] = opts.mount
+    summary.update(rep.summary)
+    summary.update(odo.summary)
+    return summary, rep, est, odo
+
+
+def _apply_gates(summary: dict[str, Any], gates: list[tuple[str, float]]) -> list[str]:
+    from vislog.evaluation.metrics import check_gates
+
+    if not gates:
+        return []
+    breaches = check_gates(summary, gates)
+    summary["gates"] = {
+        "checked": [{"metric": n, "threshold": v} for n, v in gates],
+        "breached": breaches,
+    }
+    return breaches
+
+
+def _write_outputs(
+    out: Path | None,
+    tum: Path | None,
+    one: tuple[dict[str, Any], Report, Any, Any],
+    tru: Any,
+    *,
+    plots: bool,
+    plot_format: str,
+    label: str,
+    frame: str,
+) -> None:
+    """``errors.csv``, ``summary.json``, ``rpe.csv`` and the plots into ``out``; TUM into ``tum``."""
+    from vislog.io.atomic import write_bytes_atomic
+
+    summary, rep, est, odo = one
+    if out is not None:
+        from vislog.io.pose_files import write_columns_csv
+
+        _ensure_dir(out, "--out")
+        write_columns_csv(out / "errors.csv", rep.errors)
+        write_bytes_atomic(out / "summary.json", summary_json(summary).encode("utf-8"))
+        if odo.rpe_table is not None:
+            write_columns_csv(out / "rpe.csv", odo.rpe_table)
+        if plots:
+            from vislog.viz.plots import write_report_plots
+
+            kw = {"frame": frame} if frame != "ned" else {}
+            write_report_plots(out, rep, est, tru, fmt=plot_format, label=label, **kw)
+    if tum is not None:
+        _ensure_dir(tum, "--tum")
+        write_tum_pair(tum, rep)
+
+
+def _run_many(
+    paths: list[Path],
+    truth: Path,
+    tru: Any,
+    opts: _Options,
+    gates: list[tuple[str, float]],
+    out: Path | None,
+    tum: Path | None,
+    fmt: str,
+    **kw: Any,
+) -> tuple[str, list[str]]:
+    """Several estimate files: each file's outputs in ``out/<label>``, the comparison in
+    ``out``; returns the stdout text and the breached gates (prefixed by the label)."""
+    from vislog.cli import report_multi as rm
+
+    labels = rm.unique_labels(paths)
+    runs = [_evaluate_one(p, truth, tru, opts, name_file=True) for p in paths]
+    breaches: list[str] = []
+    for lab, one in zip(labels, runs, strict=True):
+        one[0]["label"] = lab
+        breaches += [f"{lab}: {b}" for b in _apply_gates(one[0], gates)]
+        sub_out = None if out is None else out / lab
+        _write_outputs(sub_out, None if tum is None else tum / lab, one, tru, label=lab, **kw)
+    if out is not None:
+        rm.write_comparison(out, str(truth), labels, runs, plots=kw["plots"], fmt=kw["plot_format"])
+    return rm.render(fmt, str(truth), labels, [r[0] for r in runs]), breaches
+
+
 def run_report(
-    estimates: Path,
+    estimates: Path | Sequence[Path],
     truth: Path,
     *,
     out: Path | None = None,
@@ -186,94 +365,94 @@ def run_report(
     plots: bool = True,
     truth_topic: str | None = None,
     truth_frame: str | None = None,
+    align: str = "none",
+    rpe: bool = False,
+    rpe_delta: float | None = None,
+    rpe_unit: str = "frames",
+    rpe_all_pairs: bool = False,
+    frame: str = "ned",
 ) -> int:
-    """Compare an estimate table with ground truth (the body of ``vislog report``).
+    """Compare estimate tables with ground truth (the body of ``vislog report``).
 
-    Writes the summary to stdout in ``fmt``; with ``out`` also ``errors.csv``, ``summary.json``
-    and (``plots``) the plots; with ``tum`` the TUM pair for evo.
+    Writes the summary to stdout in ``fmt``; with ``out`` also ``errors.csv``, ``summary.json``,
+    ``rpe.csv`` (``rpe``) and (``plots``) the plots; with ``tum`` the TUM pair for evo. With
+    several ``estimates``, one comparison table (one row per file) and figure, and each file's
+    outputs in ``out/<label>/`` (:mod:`vislog.cli.report_multi`).
 
     Parameters
     ----------
-    estimates, truth : Path
-        vislog's estimate table; the truth (same columns, TUM, an MCAP with truth, or a flight
-        recording whose truth topic is read at its ``header.stamp``).
+    estimates : Path or sequence of Path
+        vislog's estimate tables (one or more).
+    truth : Path
+        The truth (same columns, TUM, an MCAP with truth, or a flight recording whose truth
+        topic is read at its ``header.stamp``).
     out, fmt, tum, fail_above, sync, t_max_diff, t_offset, mount, plot_format, label, plots :
         The command's options (``vislog report --help``, ``docs/cli.md``); times in s.
     truth_topic, truth_frame : str, optional
         A recording's truth topic and transform child frame (``--truth-topic``,
         ``--truth-frame``).
+    align, rpe, rpe_delta, rpe_unit, rpe_all_pairs : optional
+        ``--align`` (none, origin, se3, sim3) and the RPE (``--rpe``, delta default 1 frame;
+        a ``rpe_delta`` implies ``rpe``), :mod:`vislog.evaluation.odometry`.
+    frame : str
+        Plot frame: ``ned`` (default) or ``enu`` (ROS: x east, y north, z up).
 
     Returns
     -------
     int
         The exit code: 0, :data:`vislog.errors.EXIT_THRESHOLD` when a ``fail_above`` gate
         was breached, else :data:`vislog.errors.EXIT_TRUNCATED` when the truth recording was
-        truncated or damaged (the report covers its complete messages). Bad options raise :class:`vislog.errors.UsageError`, bad files
-        :class:`vislog.errors.InputError`.
+        truncated or damaged (the report covers its complete messages). Bad options raise
+        :class:`vislog.errors.UsageError`, bad files :class:`vislog.errors.InputError`.
     """
     from vislog.errors import EXIT_THRESHOLD, EXIT_TRUNCATED, UsageError
-    from vislog.evaluation.metrics import check_gates, compare_to_truth, parse_gates
-    from vislog.geometry.frames import R_B_C_DOWN, R_B_C_PAPER
-    from vislog.io.atomic import write_bytes_atomic
-    from vislog.io.pose_files import ReadNotes, read_estimates, read_truth
+    from vislog.evaluation.alignment import ALIGN_CHOICES
+    from vislog.evaluation.metrics import parse_gates
+    from vislog.evaluation.odometry import check_rpe_delta
+    from vislog.evaluation.rpe import RPE_UNITS
+    from vislog.io.pose_files import ReadNotes, read_truth
 
+    paths = [estimates] if isinstance(estimates, Path | str) else list(estimates)
+    paths = [Path(p) for p in paths]
+    if not paths:
+        raise UsageError("ESTIMATES: give at least one estimate table")
     _choice("--format", fmt, FORMATS)
     _choice("--sync", sync, ("nearest", "interp"))
     _choice("--mount", mount, MOUNTS)
+    _choice("--align", align, ALIGN_CHOICES)
+    _choice("--rpe-unit", rpe_unit, RPE_UNITS)
+    _choice("--frame", frame, PLOT_FRAMES)
     if plot_format not in ("png", "svg", "pdf"):
         raise UsageError(f"--plot-format {plot_format!r}: expected one of png, svg, pdf")
     if not math.isfinite(t_max_diff) or t_max_diff < 0:
         raise UsageError(f"--t-max-diff {t_max_diff}: expected a number of seconds >= 0")
     if not math.isfinite(t_offset):
         raise UsageError(f"--t-offset {t_offset}: expected a finite number of seconds")
+    if rpe_delta is not None or rpe:
+        rpe_delta = 1.0 if rpe_delta is None else rpe_delta
+        why = check_rpe_delta(rpe_delta, rpe_unit)
+        if why is not None:
+            raise UsageError(f"--rpe-delta {rpe_delta:g}: {why}")
+    if len(paths) > 1 and label is not None:
+        raise UsageError("--label names one estimate; with several ESTIMATES the labels are "
+                         "the file stems")  # fmt: skip
+    opts = _Options(sync, t_max_diff, t_offset, mount, align, rpe_delta, rpe_unit, rpe_all_pairs)
     gates = parse_gates(fail_above or [])
+    _check_gates_options(gates, opts)
 
-    est = read_estimates(estimates)
     notes = ReadNotes()
     tru = read_truth(truth, truth_topic=truth_topic, truth_frame=truth_frame, notes=notes)
     for n in notes.messages:
         warn(n)
-    rep = compare_to_truth(
-        est,
-        tru,
-        method=sync,
-        t_max_diff_s=t_max_diff,
-        t_offset_s=t_offset,
-        R_b_c=R_B_C_DOWN if mount == "down" else R_B_C_PAPER,
-    )
-    a = rep.summary["association"]
-    if a["matched_ratio"] < LOW_MATCH_RATIO:
-        warn(
-            f"only {a['n_matched']} of {a['n_estimates']} estimate frames have a truth match; "
-            f"estimates span {a['t_estimates_s'][0]:.6g}..{a['t_estimates_s'][1]:.6g} s, "
-            f"truth {a['t_truth_s'][0]:.6g}..{a['t_truth_s'][1]:.6g} s: check --t-offset"
-        )
-    summary: dict[str, Any] = {"estimates": str(estimates), "truth": str(truth), "mount": mount}
-    summary.update(rep.summary)
-    if gates:
-        breaches = check_gates(summary, gates)
-        summary["gates"] = {
-            "checked": [{"metric": n, "threshold": v} for n, v in gates],
-            "breached": breaches,
-        }
+    kw: dict[str, Any] = {"plots": plots, "plot_format": plot_format, "frame": frame}
+    if len(paths) == 1:
+        one = _evaluate_one(paths[0], truth, tru, opts)
+        breaches = _apply_gates(one[0], gates)
+        _write_outputs(out, tum, one, tru, label=label or paths[0].stem, **kw)
+        text = {"text": summary_text, "json": summary_json, "csv": summary_csv}[fmt](one[0])
     else:
-        breaches = []
+        text, breaches = _run_many(paths, truth, tru, opts, gates, out, tum, fmt, **kw)
 
-    if out is not None:
-        from vislog.io.pose_files import write_columns_csv
-
-        _ensure_dir(out, "--out")
-        write_columns_csv(out / "errors.csv", rep.errors)
-        write_bytes_atomic(out / "summary.json", summary_json(summary).encode("utf-8"))
-        if plots:
-            from vislog.viz.plots import write_report_plots
-
-            write_report_plots(out, rep, est, tru, fmt=plot_format, label=label or estimates.stem)
-    if tum is not None:
-        _ensure_dir(tum, "--tum")
-        write_tum_pair(tum, rep)
-
-    text = {"text": summary_text, "json": summary_json, "csv": summary_csv}[fmt](summary)
     sys.stdout.write(text)
     sys.stdout.flush()
     for b in breaches:
@@ -283,12 +462,51 @@ def run_report(
     return EXIT_TRUNCATED if notes.truncated else 0
 
 
+AlignOption = Annotated[
+    str,
+    typer.Option(
+        "--align",
+        metavar="none|origin|se3|sim3",
+        help="Also report errors after aligning the estimate to the truth: origin (first "
+        "pose), se3 or sim3 (Umeyama, like evo_ape -a / -as), beside the unaligned ones.",
+    ),
+]
+
+RpeOption = Annotated[
+    bool, typer.Option("--rpe", help="Also report the relative pose error (like evo_rpe).")
+]
+
+RpeDeltaOption = Annotated[
+    float | None,
+    typer.Option("--rpe-delta", help="RPE delta in --rpe-unit (default 1; implies --rpe)."),
+]
+
+RpeUnitOption = Annotated[
+    str,
+    typer.Option("--rpe-unit", metavar="frames|s", help="Unit of --rpe-delta: frames or s."),
+]
+
+RpeAllPairsOption = Annotated[
+    bool,
+    typer.Option("--rpe-all-pairs", help="RPE over every pair at the delta (evo --all_pairs)."),
+]
+
+FrameOption = Annotated[
+    str,
+    typer.Option(
+        "--frame",
+        metavar="ned|enu",
+        help="Plot frame: ned (pad frame, default) or enu (ROS: x east, y north, z up).",
+    ),
+]
+
+
 def report(
     estimates: Annotated[
-        Path,
+        list[Path],
         typer.Argument(
-            metavar="ESTIMATES",
-            help="Estimate table (CSV/Parquet) or TUM file.",
+            metavar="ESTIMATES...",
+            help="Estimate table (CSV/Parquet) or TUM file; several compare them in one table.",
             show_default=False,
         ),
     ],
@@ -350,6 +568,12 @@ def report(
     ] = True,
     truth_topic: TruthTopicOption = None,
     truth_frame: TruthFrameOption = None,
+    align: AlignOption = "none",
+    rpe: RpeOption = False,
+    rpe_delta: RpeDeltaOption = None,
+    rpe_unit: RpeUnitOption = "frames",
+    rpe_all_pairs: RpeAllPairsOption = False,
+    frame: FrameOption = "ned",
 ) -> None:
     """Compare estimates with ground truth: errors, summaries, plots, TUM export, CI gates.
 
@@ -359,7 +583,10 @@ def report(
     directory, .bag, .db3, MCAP of images): its truth topic (PoseStamped, Odometry, /tf with
     --truth-frame, PoseInFrame) in ENU/FLU becomes NED/FRD, matched by header.stamp. Stdout
     gets the summary; with -o DIR also DIR/errors.csv (per frame), DIR/summary.json and
-    plots. Exit codes: 0 ok, 1 bad input, 2 usage (e.g. an unknown --fail-above metric),
+    plots. --align adds aligned errors beside the unaligned ones, --rpe the relative pose
+    error (docs/report.md); several ESTIMATES give one table with a row per file (and with -o
+    DIR, DIR/comparison.csv, DIR/comparison.png and each file's outputs in DIR/LABEL/).
+    Exit codes: 0 ok, 1 bad input, 2 usage (e.g. an unknown --fail-above metric),
     3 the truth recording was truncated, 4 a threshold was breached.
 
     Examples:
@@ -373,12 +600,17 @@ def report(
       vislog report est.csv -t truth.csv --fail-above pos_rmse_m=0.1 --fail-above att_p95_deg=2
       vislog report est.csv --truth flight_bag/ --truth-topic /mocap/pose
       vislog report est.csv --truth flight.bag --truth-frame base_link
+      vislog report est.csv -t truth.csv --align se3 --rpe --rpe-delta 1 --rpe-unit s
+      vislog report a.csv b.csv c.csv -t truth.csv -o compare/
+      vislog report est.csv -t truth.csv -o report/ --frame enu
     """
     with error_gate():
         code = run_report(
             estimates, truth, out=out, fmt=fmt, tum=tum, fail_above=fail_above, sync=sync,
             t_max_diff=t_max_diff, t_offset=t_offset, mount=mount, plot_format=plot_format,
             label=label, plots=plots, truth_topic=truth_topic, truth_frame=truth_frame,
+            align=align, rpe=rpe, rpe_delta=rpe_delta, rpe_unit=rpe_unit,
+            rpe_all_pairs=rpe_all_pairs, frame=frame,
         )  # fmt: skip
     if code:
         raise typer.Exit(code=code)

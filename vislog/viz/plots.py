@@ -76,14 +76,22 @@ def _mark_failures(ax: Axes, t: FloatArray, failed: NDArray[np.bool_], label: bo
 
 
 def figure_states(
-    truth: PoseSeries, est: PoseSeries, *, t_offset_s: float = 0.0, label: str = "estimate"
+    truth: PoseSeries,
+    est: PoseSeries,
+    *,
+    t_offset_s: float = 0.0,
+    label: str = "estimate",
+    frame: str = "ned",
 ) -> Figure:
     """x, y, z and yaw of the estimates against the truth over time (the paper's Fig. 4, top).
 
     Estimate times are shifted by ``t_offset_s`` into the truth's time base. Yaw is in degrees;
     the truth is unwrapped and each estimate is drawn within ±180° of the truth at its time.
-    Frames without a pose are marked by red ticks at the bottom of each panel.
+    Frames without a pose are marked by red ticks at the bottom of each panel. ``frame``
+    names the axes (``ned``, or ``enu`` for series converted by :func:`vislog.viz.enu.to_enu`).
     """
+    from vislog.viz.enu import WORLD_AXES
+
     truth = _sorted(truth)
     est = _sorted(est)
     te = est.t_s + t_offset_s
@@ -96,9 +104,7 @@ def figure_states(
         ref = np.interp(te, truth.t_s, yaw_t)
         yaw_e = ref + (np.mod(yaw_e - ref + 180.0, 360.0) - 180.0)
     panels = (
-        ("x (north) [m]", truth.p_w_b[:, 0], est.p_w_b[:, 0]),
-        ("y (east) [m]", truth.p_w_b[:, 1], est.p_w_b[:, 1]),
-        ("z (down) [m]", truth.p_w_b[:, 2], est.p_w_b[:, 2]),
+        *((f"{WORLD_AXES[frame][i]} [m]", truth.p_w_b[:, i], est.p_w_b[:, i]) for i in range(3)),
         ("yaw [deg]", yaw_t, yaw_e),
     )
     for i, (ax, (ylabel, yt, ye)) in enumerate(zip(axes, panels, strict=True)):
@@ -109,25 +115,32 @@ def figure_states(
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc="best", fontsize="small")
     axes[-1].set_xlabel("time [s]")
-    fig.suptitle("Estimated pose against truth (pad frame, NED)")
+    fig.suptitle(f"Estimated pose against truth (pad frame, {frame.upper()})")
     return fig
 
 
 def figure_velocities(
-    truth: PoseSeries, est: PoseSeries, *, t_offset_s: float = 0.0, label: str = "estimate"
+    truth: PoseSeries,
+    est: PoseSeries,
+    *,
+    t_offset_s: float = 0.0,
+    label: str = "estimate",
+    frame: str = "ned",
 ) -> Figure:
     """Body linear and angular velocity of the estimates against the truth over time.
 
     Panels without data on either side say so. Frames without a velocity estimate are marked
-    by red ticks.
+    by red ticks. ``frame``: body axes FRD (``ned``) or FLU (``enu``, converted series).
     """
+    from vislog.viz.enu import BODY_AXES, BODY_NAME
+
     truth = _sorted(truth)
     est = _sorted(est)
     te = est.t_s + t_offset_s
     fig = _new_figure(12.0, 8.0)
     axes = fig.subplots(3, 2, sharex=True)
     groups = (
-        (0, "v", "m/s", truth.v_b, est.v_b, ("forward", "right", "down")),
+        (0, "v", "m/s", truth.v_b, est.v_b, BODY_AXES[frame]),
         (1, "ω", "rad/s", truth.omega_b, est.omega_b, ("roll rate", "pitch rate", "yaw rate")),
     )
     for col, sym, unit, vt, ve, names in groups:
@@ -155,16 +168,19 @@ def figure_velocities(
         if axes[0, col].get_legend_handles_labels()[0]:
             axes[0, col].legend(loc="best", fontsize="small")
         axes[2, col].set_xlabel("time [s]")
-    axes[0, 0].set_title("linear velocity (body frame, FRD)")
+    axes[0, 0].set_title(f"linear velocity (body frame, {BODY_NAME[frame]})")
     axes[0, 1].set_title("angular velocity (body frame)")
     fig.suptitle("Estimated body velocities against truth")
     return fig
 
 
-def figure_trajectory(truth: PoseSeries, est: PoseSeries, *, label: str = "estimate") -> Figure:
+def figure_trajectory(
+    truth: PoseSeries, est: PoseSeries, *, label: str = "estimate", frame: str = "ned"
+) -> Figure:
     """Top view (east vs north, equal scale) and side view (horizontal distance vs height).
 
-    The pad centre is the origin; start and end of the truth are marked.
+    The pad centre is the origin; start and end of the truth are marked. The series are NED;
+    ``frame="enu"`` labels the (same) top view as ROS does: x east, y north, height z up.
     """
     truth = _sorted(truth)
     est = _sorted(est)
@@ -198,11 +214,13 @@ def figure_trajectory(truth: PoseSeries, est: PoseSeries, *, label: str = "estim
         )
         ax.grid(True, alpha=0.3)
     top.set_aspect("equal", adjustable="datalim")
-    top.set_xlabel("y (east) [m]")
-    top.set_ylabel("x (north) [m]")
+    top.set_xlabel("x (east) [m]" if frame == "enu" else "y (east) [m]")
+    top.set_ylabel("y (north) [m]" if frame == "enu" else "x (north) [m]")
     top.set_title("top view")
     side.set_xlabel("horizontal distance to the pad centre [m]")
-    side.set_ylabel("height above the pad (−z) [m]")
+    side.set_ylabel(
+        "height above the pad (z up) [m]" if frame == "enu" else "height above the pad (−z) [m]"
+    )
     side.set_title("side view")
     side.axhline(0.0, color="tab:brown", linewidth=2.0, label="pad plane")
     side.legend(loc="best", fontsize="small")
@@ -227,15 +245,18 @@ def _finite_any(errors: Mapping[str, NDArray[Any]], keys: Sequence[str]) -> bool
     return any(np.any(np.isfinite(np.asarray(errors[k], dtype=np.float64))) for k in keys)
 
 
-def figure_errors_time(errors: Mapping[str, NDArray[Any]]) -> Figure:
+def figure_errors_time(errors: Mapping[str, NDArray[Any]], *, frame: str = "ned") -> Figure:
     """Per-axis errors (estimate − truth) over time: position, attitude and, where present,
-    linear and angular velocity. ``errors`` are the per-frame columns of a :class:`Report`."""
+    linear and angular velocity. ``errors`` are the per-frame columns of a :class:`Report`
+    (for ``frame="enu"`` converted by :func:`vislog.viz.enu.enu_errors`)."""
+    from vislog.viz.enu import WORLD_AXES
+
     t = np.asarray(errors["t_truth_s"], dtype=np.float64)
     rows: list[tuple[str, tuple[str, ...], tuple[str, ...]]] = [
         (
             "position error [m]",
             ("err_x_m", "err_y_m", "err_z_m"),
-            ("x (north)", "y (east)", "z (down)"),
+            WORLD_AXES[frame],
         ),
         (
             "attitude error [deg]",
@@ -438,24 +459,35 @@ def write_report_plots(
     *,
     fmt: str = "png",
     label: str = "estimate",
+    frame: str = "ned",
 ) -> list[Path]:
     """Write every report plot into ``out_dir``; returns the paths written.
+
+    ``frame="enu"`` draws positions in ENU and body velocities in FLU (:mod:`vislog.viz.enu`).
 
     Files: ``states``, ``velocities`` (when either side has velocities), ``trajectory``,
     ``errors_time``, ``error_vs_height``, ``error_cdf`` (``.png`` or ``fmt``).
     """
     out = Path(out_dir)
     t_off = report.association.t_offset_s
+    ned_truth, ned_est, errors = truth, estimates, report.errors
+    if frame == "enu":
+        from vislog.viz.enu import enu_errors, to_enu
+
+        truth, estimates, errors = to_enu(truth), to_enu(estimates), enu_errors(errors)
     figures: list[tuple[str, Figure]] = [
-        ("states", figure_states(truth, estimates, t_offset_s=t_off, label=label)),
+        ("states", figure_states(truth, estimates, t_offset_s=t_off, label=label, frame=frame)),
     ]
     if any(a is not None for a in (truth.v_b, truth.omega_b, estimates.v_b, estimates.omega_b)):
         figures.append(
-            ("velocities", figure_velocities(truth, estimates, t_offset_s=t_off, label=label))
+            (
+                "velocities",
+                figure_velocities(truth, estimates, t_offset_s=t_off, label=label, frame=frame),
+            )
         )
     figures += [
-        ("trajectory", figure_trajectory(truth, estimates, label=label)),
-        ("errors_time", figure_errors_time(report.errors)),
+        ("trajectory", figure_trajectory(ned_truth, ned_est, label=label, frame=frame)),
+        ("errors_time", figure_errors_time(errors, frame=frame)),
         ("error_vs_height", figure_error_vs_height(report.errors)),
         ("error_cdf", figure_error_cdf(report.errors, label=label)),
     ]
