@@ -331,8 +331,8 @@ def _run_many(
     fmt: str,
     **kw: Any,
 ) -> tuple[str, list[str]]:
-    """Several estimate files: each file's outputs in ``out/<label>``, the comparison in
-    ``out``; returns the stdout text and the breached gates (prefixed by the label)."""
+    """Several estimate files: each file's tables in ``out/<label>`` (no plots there), the
+    comparison (one figure) in ``out``; returns the stdout text and the breached gates (prefixed by the label)."""
     from vislog.cli import report_multi as rm
 
     labels = rm.unique_labels(paths)
@@ -342,7 +342,8 @@ def _run_many(
         one[0]["label"] = lab
         breaches += [f"{lab}: {b}" for b in _apply_gates(one[0], gates)]
         sub_out = None if out is None else out / lab
-        _write_outputs(sub_out, None if tum is None else tum / lab, one, tru, label=lab, **kw)
+        sub_tum = None if tum is None else tum / lab
+        _write_outputs(sub_out, sub_tum, one, tru, label=lab, **{**kw, "plots": False})
     if out is not None:
         rm.write_comparison(out, str(truth), labels, runs, plots=kw["plots"], fmt=kw["plot_format"])
     return rm.render(fmt, str(truth), labels, [r[0] for r in runs]), breaches
@@ -377,7 +378,7 @@ def run_report(
     Writes the summary to stdout in ``fmt``; with ``out`` also ``errors.csv``, ``summary.json``,
     ``rpe.csv`` (``rpe``) and (``plots``) the plots; with ``tum`` the TUM pair for evo. With
     several ``estimates``, one comparison table (one row per file) and figure, and each file's
-    outputs in ``out/<label>/`` (:mod:`vislog.cli.report_multi`).
+    tables in ``out/<label>/`` (:mod:`vislog.cli.report_multi`).
 
     Parameters
     ----------
@@ -585,7 +586,7 @@ def report(
     gets the summary; with -o DIR also DIR/errors.csv (per frame), DIR/summary.json and
     plots. --align adds aligned errors beside the unaligned ones, --rpe the relative pose
     error (docs/report.md); several ESTIMATES give one table with a row per file (and with -o
-    DIR, DIR/comparison.csv, DIR/comparison.png and each file's outputs in DIR/LABEL/).
+    DIR, DIR/comparison.csv, DIR/comparison.png and each file's tables in DIR/LABEL/).
     Exit codes: 0 ok, 1 bad input, 2 usage (e.g. an unknown --fail-above metric),
     3 the truth recording was truncated, 4 a threshold was breached.
 

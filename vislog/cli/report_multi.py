@@ -2,7 +2,8 @@
 
 One table (stdout; ``comparison.csv``), one figure (``comparison.png``) and one JSON
 (``summary.json``: ``{"truth", "estimates": [each file's summary, with its "label"]}``);
-each file's own outputs go to ``DIR/<label>/`` with the single-file names. Labels are the file
+each file's tables go to ``DIR/<label>/`` with the single-file names (``errors.csv``,
+``summary.json``, ``rpe.csv``; no per-file plots). Labels are the file
 stems, made unique with the parent directory's name and then a number.
 """
 
