@@ -400,14 +400,18 @@ def _write_output(out: str | None, fmt: str, est: FrameEstimates, loaded: Loaded
             t_ns=est.t_ns, p_w_b=est.p_w_b, q_w_b=est.q_w_b, v_b=est.v_b, omega_b=est.omega_b
         )
         status = (est.frame, est.pose_status, est.velocity_status)
+        ref = loaded.reference
+        tf: dict[str, Any] = {"estimate_tf": True}  # foxglove.FrameTransforms, docs/log-format.md
+        tf["camera_mount"] = None if ref is None else (ref.R_b_c, ref.p_b_c)
         if loaded.mcap is not None:
             write_log(
-                target, tracks=None, estimates=traj, estimate_status=status, passthrough=loaded.mcap
-            )
+                target, tracks=None, estimates=traj, estimate_status=status,
+                passthrough=loaded.mcap, **tf,
+            )  # fmt: skip
         else:
             write_log(
                 target, tracks=loaded.tracks, camera=None, reference=None,
-                estimates=traj, estimate_status=status,
+                estimates=traj, estimate_status=status, **tf,
             )  # fmt: skip
         return
     from vislog.io.tables import write_table

@@ -18,6 +18,7 @@ __all__ = [
     "TOPIC_CONTROLS",
     "TOPIC_ESTIMATE_POSE",
     "TOPIC_ESTIMATE_STATUS",
+    "TOPIC_ESTIMATE_TF",
     "TOPIC_ESTIMATE_TWIST",
     "TOPIC_REFERENCE",
     "TOPIC_SCHEMAS",
@@ -36,10 +37,14 @@ TOPIC_ESTIMATE_POSE = "/vislog/estimate/pose"
 TOPIC_ESTIMATE_TWIST = "/vislog/estimate/twist"
 TOPIC_ESTIMATE_STATUS = "/vislog/estimate/status"
 TOPIC_CONTROLS = "/vislog/controls"
+#: ``foxglove.FrameTransforms`` of the estimate MCAP: pad -> body -> camera.
+TOPIC_ESTIMATE_TF = "/vislog/estimate/tf"
 
 #: Frame ids written in PoseInFrame / TwistInFrame messages.
 FRAME_PAD = "pad_ned"
 FRAME_BODY = "body_frd"
+#: The camera frame (x right, y down, z along the optical axis), as in CameraCalibration.
+FRAME_CAMERA = "camera_optical"
 
 _TIME: dict[str, Any] = {
     "type": "object",
@@ -91,6 +96,34 @@ _POSE_IN_FRAME: dict[str, Any] = {
                 "orientation": _xyz("Quaternion denoting orientation in 3D space", w=True),
             },
         },
+    },
+}
+
+_FRAME_TRANSFORMS: dict[str, Any] = {
+    "title": "foxglove.FrameTransforms",
+    "description": "An array of FrameTransform messages",
+    "$comment": "Field names from foxglove-sdk schemas/jsonschema (MIT, Foxglove Technologies)",
+    "type": "object",
+    "properties": {
+        "transforms": {
+            "type": "array",
+            "description": "Array of transforms",
+            "items": {
+                "title": "foxglove.FrameTransform",
+                "description": "A transform between two reference frames in 3D space",
+                "type": "object",
+                "properties": {
+                    "timestamp": _TIME,
+                    "parent_frame_id": {
+                        "type": "string",
+                        "description": "Name of the parent frame",
+                    },
+                    "child_frame_id": {"type": "string", "description": "Name of the child frame"},
+                    "translation": _xyz("Child frame origin in the parent frame (m)"),
+                    "rotation": _xyz("Rotation from the child frame to the parent frame", w=True),
+                },
+            },
+        }
     },
 }
 
@@ -202,6 +235,7 @@ SCHEMAS: dict[str, dict[str, Any]] = {
     "vislog.TwistInFrame": _TWIST_IN_FRAME,
     "vislog.EstimateStatus": _ESTIMATE_STATUS,
     "vislog.HelicopterControls": _CONTROLS,
+    "foxglove.FrameTransforms": _FRAME_TRANSFORMS,
 }
 
 #: Topic -> schema name (a contract of vislog's MCAP layout).
@@ -215,6 +249,7 @@ TOPIC_SCHEMAS: dict[str, str] = {
     TOPIC_ESTIMATE_TWIST: "vislog.TwistInFrame",
     TOPIC_ESTIMATE_STATUS: "vislog.EstimateStatus",
     TOPIC_CONTROLS: "vislog.HelicopterControls",
+    TOPIC_ESTIMATE_TF: "foxglove.FrameTransforms",
 }
 
 

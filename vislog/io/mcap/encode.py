@@ -102,6 +102,47 @@ def twist_payloads(traj: Trajectory) -> list[bytes]:
     ]
 
 
+def frame_transform_payloads(
+    traj: Trajectory, R_b_c: np.ndarray | None, p_b_c: np.ndarray | None
+) -> tuple[np.ndarray, list[bytes]]:
+    """``foxglove.FrameTransforms`` at each time with a finite pose: ``pad_ned -> body_frd``
+    (the pose ``p_w_b``, ``q_w_b``) and, with a mount, ``body_frd -> camera_optical``
+    (``p_b_c``, ``R_b_c``). Returns the times (ns) and the payloads."""
+    from vislog.geometry.so3 import quat_wxyz_from_matrix
+
+    pose = np.column_stack([traj.p_w_b, traj.q_w_b])
+    ok = np.all(np.isfinite(pose), axis=1)
+    t_ns = np.asarray(traj.t_ns, dtype=np.int64)[ok]
+    rows = pose[ok].tolist()
+    secs, nsecs = _sec_nsec(t_ns)
+    cam: dict[str, Any] | None = None
+    if R_b_c is not None:
+        qc = quat_wxyz_from_matrix(np.asarray(R_b_c, dtype=np.float64)).tolist()
+        pc = np.zeros(3) if p_b_c is None else np.asarray(p_b_c, dtype=np.float64)
+        cam = {
+            "parent_frame_id": S.FRAME_BODY,
+            "child_frame_id": S.FRAME_CAMERA,
+            "translation": {"x": float(pc[0]), "y": float(pc[1]), "z": float(pc[2])},
+            "rotation": {"x": qc[1], "y": qc[2], "z": qc[3], "w": qc[0]},
+        }
+    payloads = []
+    for sec, nsec, r in zip(secs, nsecs, rows, strict=True):
+        ts = {"sec": sec, "nsec": nsec}
+        tfs: list[dict[str, Any]] = [
+            {
+                "timestamp": ts,
+                "parent_frame_id": S.FRAME_PAD,
+                "child_frame_id": S.FRAME_BODY,
+                "translation": {"x": r[0], "y": r[1], "z": r[2]},
+                "rotation": {"x": r[4], "y": r[5], "z": r[6], "w": r[3]},
+            }
+        ]
+        if cam is not None:
+            tfs.append({"timestamp": ts, **cam})
+        payloads.append(orjson.dumps({"transforms": tfs}))
+    return t_ns, payloads
+
+
 def camera_payload(camera: CameraModel, t_ns: int) -> bytes:
     model = {"none": "plumb_bob", "equidistant": "kannala_brandt"}.get(camera.model, camera.model)
     D = camera.D if camera.model != "none" else np.zeros(5)

@@ -462,6 +462,8 @@ def write_log(
     metadata: Mapping[str, Mapping[str, str]] | None = None,
     reference_image_png: bytes | None = None,
     passthrough: Passthrough | LogData | None = None,
+    estimate_tf: bool = False,
+    camera_mount: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> None:
     """Write a vislog MCAP log (module docstring for the layout).
 
@@ -491,6 +493,12 @@ def write_log(
         topics (and same-named attachments/metadata) that the typed arguments replace. For
         ``vislog estimate in.mcap -o out.mcap`` pass ``tracks=None, passthrough=read_log(...)``:
         the input's tracks are then copied without re-encoding (fast).
+    estimate_tf : bool
+        Also write ``/vislog/estimate/tf`` (``foxglove.FrameTransforms``: ``pad_ned ->
+        body_frd`` from ``estimates`` at each time with a valid pose, and ``body_frd ->
+        camera_optical`` from ``camera_mount``), for Foxglove's 3D panel.
+    camera_mount : (R_b_c (3, 3), p_b_c (3,) m), optional
+        The camera in the body frame, for ``estimate_tf``.
     """
     out = _Out()
     t0 = _first_time(tracks, truth, estimates, controls)
@@ -516,6 +524,11 @@ def write_log(
         if traj.v_b is not None or traj.omega_b is not None:
             out.messages(out.json_channel(tt), traj.t_ns, E.twist_payloads(traj))
             written.add(tt)
+    if estimate_tf and estimates is not None:
+        R_b_c, p_b_c = camera_mount if camera_mount is not None else (None, None)
+        t_tf, tf_payloads = E.frame_transform_payloads(estimates, R_b_c, p_b_c)
+        out.messages(out.json_channel(S.TOPIC_ESTIMATE_TF), t_tf, tf_payloads)
+        written.add(S.TOPIC_ESTIMATE_TF)
     if estimate_status is not None:
         frames = np.asarray(estimate_status[0], dtype=np.int64)
         time_base = tracks
