@@ -79,3 +79,21 @@ def test_frame_transforms_at_every_estimate_time(outputs: tuple[Path, Path]) -> 
         np.testing.assert_allclose(R_b_c, ref.R_b_c, atol=1e-12)
         ct = cam["translation"]
         np.testing.assert_allclose([ct["x"], ct["y"], ct["z"]], ref.p_b_c, atol=1e-12)
+
+
+def test_field_names_are_foxglove_sdk_s(outputs: tuple[Path, Path]) -> None:
+    """The JSON keys are the fields of foxglove-sdk's own FrameTransforms schema (protobuf)."""
+    from foxglove.messages import FrameTransforms
+    from google.protobuf import descriptor_pb2
+
+    schema = FrameTransforms.get_schema()
+    fds = descriptor_pb2.FileDescriptorSet.FromString(bytes(schema.data))
+    fields = {m.name: [f.name for f in m.field] for fd in fds.file for m in fd.message_type}
+    with outputs[0].open("rb") as fh:
+        _, _, msg = next(make_reader(fh).iter_messages(topics=["/vislog/estimate/tf"]))
+    m = json.loads(msg.data)
+    assert list(m) == fields["FrameTransforms"]
+    for tf in m["transforms"]:
+        assert list(tf) == fields["FrameTransform"]
+        assert list(tf["translation"]) == fields["Vector3"]
+        assert list(tf["rotation"]) == fields["Quaternion"]

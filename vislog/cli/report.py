@@ -313,8 +313,7 @@ def _write_outputs(
         if plots:
             from vislog.viz.plots import write_report_plots
 
-            kw = {"frame": frame} if frame != "ned" else {}
-            write_report_plots(out, rep, est, tru, fmt=plot_format, label=label, **kw)
+            write_report_plots(out, rep, est, tru, fmt=plot_format, label=label, frame=frame)
     if tum is not None:
         _ensure_dir(tum, "--tum")
         write_tum_pair(tum, rep)
