@@ -128,8 +128,11 @@ def test_rpe_closed_form_frames_and_seconds(case: Path, tmp_path: Path) -> None:
 
 def test_several_estimates_one_table(case: Path, tmp_path: Path) -> None:
     files = (case / "rigid.tum", case / "drift.tum")
-    rc, out, err = _run(*files, "-t", case / "truth.tum", "--align", "se3", "--rpe", "-o", tmp_path)
+    args = ("--align", "se3", "--rpe", "-o", tmp_path, "--tum", tmp_path / "evo")
+    rc, out, err = _run(*files, "-t", case / "truth.tum", *args)
     assert rc == 0, err
+    for lab in ("rigid", "drift"):
+        assert len(np.loadtxt(tmp_path / "evo" / lab / "estimate.tum")) == N
     lines = out.splitlines()
     assert sum(line.startswith(("rigid ", "drift ")) for line in lines) == 2
     table = pd.read_csv(tmp_path / "comparison.csv")

@@ -505,7 +505,7 @@ def report(
     estimates: Annotated[
         list[Path],
         typer.Argument(
-            metavar="ESTIMATES...",
+            metavar="ESTIMATES",
             help="Estimate table (CSV/Parquet) or TUM file; several compare them in one table.",
             show_default=False,
         ),
