@@ -147,3 +147,13 @@ def test_report_summary_side_by_side() -> None:
     assert odo.summary["rpe"]["n_pairs"] == len(t) - 1
     assert np.allclose(matrix_from_quat_wxyz(q_est), R_est)
     assert np.all(odo.columns["err_3d_se3_m"] < 1e-9)
+
+
+def test_collinear_positions_are_flagged() -> None:
+    """On a straight line the rotation about it is free: the alignment says it is ill-posed."""
+    k = np.arange(30.0)
+    p = np.column_stack([0.1 * k, 0.05 * k, -5 + 0.2 * k])
+    R = np.broadcast_to(np.eye(3), (30, 3, 3))
+    assert not align("se3", p + 1.0, R, p, R).well_posed
+    _t, p2, R2 = _truth()
+    assert align("se3", p2, R2, p2, R2).well_posed

@@ -267,6 +267,13 @@ def _evaluate_one(
         rpe_all_pairs=opts.rpe_all_pairs,
     )
     rep.errors.update(odo.columns)
+    al = odo.summary.get("alignment")
+    if al is not None and not al["well_posed"]:
+        warn(
+            (f"{estimates}: " if name_file else "") + f"--align {opts.align}: the true "
+            "positions are (nearly) on a line, so the rotation about it is not determined; "
+            "the aligned errors are a lower bound (use --align origin, or none)"
+        )
     summary: dict[str, Any] = {"estimates": str(estimates), "truth": str(truth)}
     summary["mount"] = opts.mount
     summary.update(rep.summary)

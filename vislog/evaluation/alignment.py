@@ -26,6 +26,9 @@ from vislog.errors import InputError
 
 FloatArray = NDArray[np.float64]
 
+#: Below this ratio of the centred positions' singular values an alignment is ill-posed.
+COLLINEAR_RATIO = 1e-3
+
 #: Choices of ``vislog report --align``.
 ALIGN_CHOICES: tuple[str, ...] = ("none", "origin", "se3", "sim3")
 
@@ -46,6 +49,10 @@ class Alignment:
         Scale (1 except for ``sim3``).
     n : int
         Number of pose pairs used.
+    well_posed : bool
+        False for ``se3``/``sim3`` when the true positions are (nearly) collinear (second
+        singular value of the centred positions below :data:`COLLINEAR_RATIO` of the first):
+        the rotation about that line is then not determined by the positions.
     """
 
     method: str
@@ -53,6 +60,7 @@ class Alignment:
     t: FloatArray
     s: float
     n: int
+    well_posed: bool = True
 
     def apply(self, p_w_b: ArrayLike, R_w_b: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Aligned ``(N, 3)`` positions ``s R p + t`` and ``(N, 3, 3)`` rotations ``R R_w_b``."""
@@ -73,6 +81,7 @@ class Alignment:
             "translation_m": float(np.linalg.norm(self.t)),
             "R": self.R.tolist(),
             "t": self.t.tolist(),
+            "well_posed": self.well_posed,
         }
 
 
@@ -154,5 +163,7 @@ def align(
         return Alignment(method, R, p_t[0] - R @ p_e[0], 1.0, n)
     if method in ("se3", "sim3"):
         R, t, s = umeyama(p_e, p_t, with_scale=method == "sim3")
-        return Alignment(method, R, t, s, n)
+        sv = np.linalg.svd(p_t - p_t.mean(axis=0), compute_uv=False)
+        well_posed = bool(sv[0] > 0 and sv[1] > COLLINEAR_RATIO * sv[0])
+        return Alignment(method, R, t, s, n, well_posed)
     raise ValueError(f"unknown alignment {method!r}; expected one of {ALIGN_CHOICES}")
