@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager, suppress
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -29,9 +29,15 @@ def warn(message: str) -> None:
 
 @contextmanager
 def error_gate() -> Iterator[None]:
-    """Map user-facing errors to one stderr line and an exit code."""
+    """Map user-facing errors to one stderr line and an exit code.
+
+    Inside it, every output's missing parent directories are created (one rule for every
+    command, docs/cli.md; removed again when the output is not written)."""
+    from vislog.io.atomic import create_parents
+
     try:
-        yield
+        with create_parents():
+            yield
     except VislogError as err:
         echo_err(f"vislog: error: {err}")
         raise typer.Exit(code=err.exit_code) from None
@@ -98,3 +104,85 @@ ProgressOption = Annotated[
         help="Progress bar on stderr (default: only on a terminal).",
     ),
 ]
+
+
+# --- One command line (issue 14): shared declarations of the output, workers and format flags.
+#
+# Placeholder (metavar) style, the same on every command (docs/cli.md, "Conventions"): a value is
+# an UPPERCASE word that says what it is (FILE, DIR, OUT, N, S, PX, TOPIC, METRIC=VALUE), a
+# choice lists its values separated by "|" (csv|parquet|jsonl). tests/cli/test_cli_flags.py
+# walks the command tree and checks every option against these rules.
+
+
+def output_option(help: str, *, metavar: str = "OUT") -> Any:
+    """``-o/--output/--out``: every command that writes an output spells it so."""
+    return typer.Option(
+        "-o",
+        "--output",
+        "--out",
+        metavar=metavar,
+        help=help,
+        show_default=False,
+    )
+
+
+def workers_option(help: str, *, min: int = 1) -> Any:
+    """``--workers`` (alias ``--jobs``, ``-j``): the one name for parallelism."""
+    return typer.Option("--workers", "--jobs", "-j", metavar="N", min=min, help=help)
+
+
+def format_option(choices: tuple[str, ...], help: str) -> Any:
+    """``-f/--format`` with its choices listed in ``--help``."""
+    return typer.Option("-f", "--format", metavar="|".join(choices), help=help)
+
+
+def output_format(
+    out: str | os.PathLike[str] | None,
+    fmt: str | None,
+    extensions: Mapping[str, str],
+    *,
+    default: str = "csv",
+    option: str = "-o",
+) -> str:
+    """The format of an output file: from ``--format`` and the file's extension, which must agree.
+
+    Parameters
+    ----------
+    out : str or PathLike, optional
+        The output name; ``None`` or ``-`` is stdout (``fmt`` or ``default``).
+    fmt : str, optional
+        ``--format`` as given (already one of the choices).
+    extensions : Mapping[str, str]
+        Known extensions (lower case, with the dot) -> format.
+    default : str
+        The format of stdout and of a name without an extension when ``fmt`` is not given.
+
+    Raises
+    ------
+    vislog.errors.UsageError
+        An extension vislog does not know (the message lists the known ones), or a ``--format``
+        that contradicts the extension (exit 2).
+    """
+    from pathlib import PurePath
+
+    from vislog.errors import UsageError
+
+    if out is None or str(out) == "-":
+        return fmt or default
+    suffix = PurePath(str(out)).suffix.lower()
+    known = ", ".join(sorted(extensions))
+    if not suffix:
+        return fmt or default
+    by_ext = extensions.get(suffix)
+    if by_ext is None:
+        formats = ", ".join(dict.fromkeys(extensions.values()))
+        raise UsageError(
+            f"{option} {out}: unknown extension {suffix!r}; vislog writes {formats} "
+            f"(extensions {known})"
+        )
+    if fmt is not None and fmt != by_ext:
+        raise UsageError(
+            f"{option} {out}: --format {fmt} contradicts the extension {suffix} ({by_ext}); "
+            "drop --format or rename the file"
+        )
+    return by_ext

@@ -21,8 +21,12 @@ from vislog.cli._common import (
     ProgressOption,
     echo_err,
     error_gate,
+    format_option,
+    output_format,
+    output_option,
     stderr_is_terminal,
     warn,
+    workers_option,
 )
 
 if TYPE_CHECKING:
@@ -170,7 +174,7 @@ def _loaded(opened: OpenedInput) -> LoadedLog:
 
 def _output_format(out: str | None, fmt: str | None, ros2: bool = False) -> str:
     from vislog.errors import UsageError
-    from vislog.io.tables import infer_format
+    from vislog.io.tables import TABLE_EXTENSIONS
 
     if ros2:
         if out is None or out == "-":
@@ -183,15 +187,9 @@ def _output_format(out: str | None, fmt: str | None, ros2: bool = False) -> str:
 
         check_target(out)  # before the work: an existing bag is never replaced
         return "ros2"
-    if fmt is not None:
-        if fmt not in FORMATS:
-            raise UsageError(f"--format {fmt!r}: expected one of {', '.join(FORMATS)}")
-        return fmt
-    if out is None or out == "-":
-        return "csv"
-    if out.lower().endswith(".mcap"):
-        return "mcap"
-    return infer_format(out)
+    if fmt is not None and fmt not in FORMATS:
+        raise UsageError(f"--format {fmt!r}: expected one of {', '.join(FORMATS)}")
+    return output_format(out, fmt, {**TABLE_EXTENSIONS, ".mcap": "mcap"})
 
 
 def run_estimate(
@@ -480,12 +478,9 @@ def register(app: typer.Typer) -> None:
         ] = None,
         out: Annotated[
             str | None,
-            typer.Option(
-                "-o",
-                "--output",
-                metavar="OUT",
-                help="Output file (.csv, .parquet, .jsonl, .mcap); default stdout. With --ros2: "
-                "the rosbag2 directory to create.",
+            output_option(
+                "Output file (.csv, .parquet/.pq, .jsonl/.ndjson, .mcap; another extension is "
+                "a usage error); default stdout. With --ros2: the rosbag2 directory to create.",
             ),
         ] = None,
         ros2: Annotated[
@@ -498,10 +493,10 @@ def register(app: typer.Typer) -> None:
         ] = False,
         fmt: Annotated[
             str | None,
-            typer.Option(
-                "--format",
-                metavar="csv|parquet|jsonl|mcap",
-                help="Output format (default: from OUT's extension, else csv).",
+            format_option(
+                FORMATS,
+                "Output format (default: from OUT's extension, else csv); it must agree with "
+                "OUT's extension.",
             ),
         ] = None,
         no_refine: Annotated[
@@ -519,6 +514,7 @@ def register(app: typer.Typer) -> None:
             float,
             typer.Option(
                 "--robust-threshold-px",
+                metavar="PX",
                 help="RANSAC inlier threshold on the transfer error in the current image, px "
                 "(at least 3*sqrt(2) times the image noise; it adapts upward to the measured noise).",
             ),
@@ -532,14 +528,12 @@ def register(app: typer.Typer) -> None:
             ),
         ] = "planar",
         seed: Annotated[
-            int, typer.Option("--seed", help="Seed of the RANSAC sampler (--robust).")
+            int, typer.Option("--seed", metavar="N", help="Seed of the RANSAC sampler (--robust).")
         ] = 0,
         workers: Annotated[
             int | None,
-            typer.Option(
-                "--workers",
-                min=1,
-                help="Threads estimating chunks of frames (default: all cores; results are identical).",
+            workers_option(
+                "Threads estimating chunks of frames (default: all cores; results are identical)."
             ),
         ] = None,
         progress: ProgressOption = None,

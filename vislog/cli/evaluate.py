@@ -16,33 +16,47 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from vislog.cli._common import echo_err, error_gate, stderr_is_terminal
+from vislog.cli._common import echo_err, error_gate, stderr_is_terminal, workers_option
 
 if TYPE_CHECKING:
     from vislog.evaluation.montecarlo import EvaluationResult
 
 OutDir = Annotated[
     Path,
-    typer.Option("-o", "--out", help="Output folder (created if missing).", file_okay=False),
-]
-Trials = Annotated[int, typer.Option("--trials", min=1, help="Monte Carlo trials per case.")]
-Seed = Annotated[int, typer.Option("--seed", min=0, help="Root seed (numpy SeedSequence).")]
-Jobs = Annotated[
-    int,
     typer.Option(
-        "--jobs", "-j", min=0, help="Worker processes; 0 = all cores. Results do not depend on it."
+        "-o",
+        "--output",
+        "--out",
+        metavar="DIR",
+        help="Output folder (created if missing).",
+        file_okay=False,
     ),
 ]
+Trials = Annotated[
+    int, typer.Option("--trials", metavar="N", min=1, help="Monte Carlo trials per case.")
+]
+Seed = Annotated[
+    int, typer.Option("--seed", metavar="N", min=0, help="Root seed (numpy SeedSequence).")
+]
+Jobs = Annotated[
+    int,
+    workers_option("Worker processes; 0 = all cores. Results do not depend on it.", min=0),
+]
 Prefix = Annotated[
-    str, typer.Option("--prefix", help="File name prefix, e.g. 'eval_' gives eval_noise.csv.")
+    str,
+    typer.Option(
+        "--prefix", metavar="PREFIX", help="File name prefix, e.g. 'eval_' gives eval_noise.csv."
+    ),
 ]
 Speed = Annotated[
     tuple[float, float] | None,
-    typer.Option("--speed", help="|v| range, focal lengths per frame [default: 10 20]."),
+    typer.Option(
+        "--speed", metavar="MIN MAX", help="|v| range, focal lengths per frame [default: 10 20]."
+    ),
 ]
 Rate = Annotated[
     tuple[float, float] | None,
-    typer.Option("--rate", help="|ω| range, degrees per frame [default: 2 4]."),
+    typer.Option("--rate", metavar="MIN MAX", help="|ω| range, degrees per frame [default: 2 4]."),
 ]
 
 DEFAULT_OUT = Path("out/evaluate")
@@ -189,7 +203,9 @@ def register(app: typer.Typer) -> None:
         no_args_is_help=True,
         help=(
             "Monte Carlo performance evaluation of the estimators (paper §4). Writes "
-            "DIR/<experiment>.csv, .png and .json (protocol parameters)."
+            "DIR/<experiment>.csv, .png and .json (protocol parameters).\n\n"
+            "Examples:\n\n\b\n  vislog evaluate noise -o out/ --trials 200\n"
+            "  vislog evaluate motion -o out/ -j 2\n  vislog evaluate discrete -o out/"
         ),
     )
 
@@ -203,7 +219,14 @@ def register(app: typer.Typer) -> None:
         speed: Speed = None,
         rate: Rate = None,
     ) -> None:
-        """Error against noise (0-5 px): planar differential vs differential 8-point (paper Fig 2)."""
+        """Error against noise (0-5 px): planar differential vs differential 8-point (paper Fig 2).
+
+        Examples:
+
+        \b
+          vislog evaluate noise -o out/ --trials 200 --seed 1
+          vislog evaluate noise -o out/ --speed 5 10 --rate 1 2 -j 4 --prefix slow_
+        """
         with error_gate():
             run_evaluate(
                 "noise",
@@ -226,7 +249,14 @@ def register(app: typer.Typer) -> None:
         speed: Speed = None,
         rate: Rate = None,
     ) -> None:
-        """Errors over translation axis x rotation axis at 3 px noise (paper Fig 3)."""
+        """Errors over translation axis x rotation axis at 3 px noise (paper Fig 3).
+
+        Examples:
+
+        \b
+          vislog evaluate motion -o out/ --trials 200
+          vislog evaluate motion -o out/ --workers 2 --seed 3
+        """
         with error_gate():
             run_evaluate(
                 "motion",
@@ -247,7 +277,14 @@ def register(app: typer.Typer) -> None:
         jobs: Jobs = 0,
         prefix: Prefix = "",
     ) -> None:
-        """Discrete (reference-image) pose estimator against noise: linear vs refined."""
+        """Discrete (reference-image) pose estimator against noise: linear vs refined.
+
+        Examples:
+
+        \b
+          vislog evaluate discrete -o out/ --trials 200
+          vislog evaluate discrete -o out/ --prefix eval_ -j 1
+        """
         with error_gate():
             run_evaluate("discrete", out, trials=trials, seed=seed, jobs=jobs, prefix=prefix)
 

@@ -14,6 +14,8 @@ from vislog.cli._common import (
     TruthTopicOption,
     echo_err,
     error_gate,
+    output_format,
+    output_option,
     warn,
 )
 
@@ -303,7 +305,12 @@ def run_export(
         return EXIT_OK
     if Path(output).is_dir():
         raise UsageError(f"tracks CSV input exports to an MCAP file; {output} is a directory")
+    output_format(output, None, {".mcap": "mcap"}, default="mcap")  # another extension: exit 2
     _tracks_to_mcap(opened.source(), name, calib, reference, truth, output)
+    parts = ["tracks", *(n for n, v in (("camera", calib), ("reference", reference),
+                                        ("truth", truth)) if v)]  # fmt: skip
+    where = "stdout" if output == "-" else output
+    echo_err(f"vislog export: wrote {where} (MCAP log: {', '.join(parts)})")
     return EXIT_OK
 
 
@@ -318,27 +325,34 @@ def register(app: typer.Typer) -> None:
         ],
         output: Annotated[
             str,
-            typer.Option(
-                "-o",
-                "--output",
-                help="MCAP input: the output directory. CSV input: the MCAP file (- for stdout).",
+            output_option(
+                "MCAP input: the output directory (created). CSV input: the .mcap file "
+                "(- for stdout).",
             ),
         ],
         calib: Annotated[
             str | None,
             typer.Option(
-                "--calib", help="Camera calibration for CSV input (ROS/OpenCV/Kalibr/Foxglove)."
+                "--calib",
+                metavar="FILE",
+                help="Camera calibration for CSV input (ROS/OpenCV/Kalibr/Foxglove).",
             ),
         ] = None,
         reference: Annotated[
             str | None,
             typer.Option(
-                "--reference", help="reference.yaml for CSV input (its PNG image is attached)."
+                "--reference",
+                metavar="FILE",
+                help="reference.yaml for CSV input (its PNG image is attached).",
             ),
         ] = None,
         truth: Annotated[
             str | None,
-            typer.Option("--truth", help="Ground truth for CSV input: truth.csv (or TUM) columns."),
+            typer.Option(
+                "--truth",
+                metavar="FILE",
+                help="Ground truth for CSV input: truth.csv (or TUM) columns.",
+            ),
         ] = None,
         image_topic: ImageTopicOption = None,
         calib_topic: CalibTopicOption = None,

@@ -11,7 +11,7 @@ from typing import Annotated
 
 import typer
 
-from vislog.cli._common import echo_err, error_gate
+from vislog.cli._common import echo_err, error_gate, output_option
 
 __all__ = ["register", "run_pad"]
 
@@ -34,6 +34,7 @@ Examples:
   vislog pad pad.pdf --dictionary DICT_APRILTAG_36h11 --size-m 1.2
   vislog pad pad.svg --dictionary DICT_4X4_50 --size-m 1.0 --layout grid
   vislog pad pad.png --dictionary DICT_ARUCO_MIP_36h12 --size-m 0.6 --dpi 200
+  vislog pad -o pads/pad.pdf --dictionary DICT_4X4_50 --size-m 0.8
 """
 
 #: Largest PNG side vislog writes, px.
@@ -111,15 +112,30 @@ def run_pad(
     return 0
 
 
+def _one_output(out: str | None, output: str | None) -> str:
+    """OUT given as the argument or as -o/--output/--out (the same on every command)."""
+    from vislog.errors import UsageError
+
+    if out is not None and output is not None:
+        raise UsageError(f"give the page once: OUT ({out}) or -o ({output}), not both")
+    if out is None and output is None:
+        raise UsageError("give the page: vislog pad OUT.pdf (or -o OUT.pdf)")
+    return out if out is not None else str(output)
+
+
 def register(app: typer.Typer) -> None:
     """Add ``vislog pad`` to ``app``."""
 
     @app.command("pad", help=HELP)
     def pad_command(
         out: Annotated[
-            str, typer.Argument(metavar="OUT", help="The page: OUT.pdf, OUT.svg or OUT.png.")
-        ],
+            str | None,
+            typer.Argument(metavar="OUT", help="The page: OUT.pdf, OUT.svg or OUT.png."),
+        ] = None,
         *,
+        output: Annotated[
+            str | None, output_option("The page, as OUT (give one of the two).")
+        ] = None,
         dictionary: Annotated[
             str,
             typer.Option(
@@ -150,6 +166,7 @@ def register(app: typer.Typer) -> None:
         quiet: Annotated[bool, typer.Option("--quiet", help="No summary on stderr.")] = False,
     ) -> None:
         with error_gate():
+            out = _one_output(out, output)
             run_pad(
                 out, dictionary=dictionary, size_m=size_m, layout=layout, dpi=dpi,
                 distance_m=distance_m, quiet=quiet,

@@ -18,6 +18,8 @@ from vislog.cli._common import (
     TruthTopicOption,
     echo_err,
     error_gate,
+    format_option,
+    output_option,
     warn,
 )
 
@@ -297,22 +299,21 @@ def report(
         typer.Option(
             "--truth",
             "-t",
+            metavar="TRUTH",
             help="Ground truth: CSV with the estimate table's names, TUM, or MCAP with truth.",
             show_default=False,
         ),
     ],
     out: Annotated[
         Path | None,
-        typer.Option(
-            "--out", "-o", help="Directory for plots, errors.csv and summary.json (created)."
-        ),
+        output_option("Directory for plots, errors.csv and summary.json (created).", metavar="DIR"),
     ] = None,
-    fmt: Annotated[
-        str, typer.Option("--format", "-f", help="Stdout format: text, json or csv.")
-    ] = "text",
+    fmt: Annotated[str, format_option(FORMATS, "Stdout format: text, json or csv.")] = "text",
     tum: Annotated[
         Path | None,
-        typer.Option("--tum", help="Directory for estimate.tum and truth.tum (for evo)."),
+        typer.Option(
+            "--tum", metavar="DIR", help="Directory for estimate.tum and truth.tum (for evo)."
+        ),
     ] = None,
     fail_above: Annotated[
         list[str] | None,
@@ -325,25 +326,43 @@ def report(
     ] = None,
     sync: Annotated[
         str,
-        typer.Option("--sync", help="Time association: nearest (within --t-max-diff) or interp."),
+        typer.Option(
+            "--sync",
+            metavar="nearest|interp",
+            help="Time association: nearest (within --t-max-diff) or interp.",
+        ),
     ] = "nearest",
     t_max_diff: Annotated[
-        float, typer.Option("--t-max-diff", help="Largest time difference for --sync nearest, s.")
+        float,
+        typer.Option(
+            "--t-max-diff", metavar="S", help="Largest time difference for --sync nearest, s."
+        ),
     ] = 0.01,
     t_offset: Annotated[
         float,
-        typer.Option("--t-offset", help="Seconds added to the estimate times before matching."),
+        typer.Option(
+            "--t-offset", metavar="S", help="Seconds added to the estimate times before matching."
+        ),
     ] = 0.0,
     mount: Annotated[
         str,
-        typer.Option("--mount", help="Camera mount for the normal/distance truth: down or paper."),
+        typer.Option(
+            "--mount",
+            metavar="down|paper",
+            help="Camera mount for the normal/distance truth: down or paper.",
+        ),
     ] = "down",
     plot_format: Annotated[
-        str, typer.Option("--plot-format", help="Plot files: png, svg or pdf.")
+        str,
+        typer.Option("--plot-format", metavar="png|svg|pdf", help="Plot files: png, svg or pdf."),
     ] = "png",
     label: Annotated[
         str | None,
-        typer.Option("--label", help="Estimator name in the plots (default: the file's stem)."),
+        typer.Option(
+            "--label",
+            metavar="NAME",
+            help="Estimator name in the plots (default: the file's stem).",
+        ),
     ] = None,
     plots: Annotated[
         bool, typer.Option("--plots/--no-plots", help="Write plots into --out.")

@@ -13,7 +13,13 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from vislog.cli._common import echo_err, error_gate, stderr_is_terminal
+from vislog.cli._common import (
+    echo_err,
+    error_gate,
+    output_format,
+    output_option,
+    stderr_is_terminal,
+)
 
 if TYPE_CHECKING:
     from vislog.sim.closed_loop import SimResult
@@ -54,6 +60,15 @@ Examples:
       --duration 12 --camera-hz 15
   vislog pad pad.pdf --dictionary DICT_APRILTAG_36h11 --size-m 3
   vislog simulate -o board.mcap --pad pad.yaml --video board.mp4
+
+Files written: OUT (-o, an MCAP log: tracks, calibration, reference and its PNG, truth, the
+in-loop estimates, controls and the summary); with --csv-dir DIR: DIR/truth.csv (true pose and
+body velocities per frame), DIR/tracks.csv, DIR/camera.yaml, DIR/reference.yaml and
+DIR/reference.png, DIR/estimates.csv (what the controller used: the --observer's state per frame,
+truth.csv's columns plus valid; compare it with truth.csv), DIR/vision_estimates.csv (with the
+vision-based observers: the planar estimator's own table, the columns of `vislog estimate`, i.e.
+statuses and diagnostics too) and DIR/summary.json (outcome, touchdown, errors); with --video
+FILE.mp4: the video and FILE_reference.png.
 
 With --csv-dir DIR, the flight can be re-estimated offline:
 
@@ -204,6 +219,7 @@ def _check_options(
         raise UsageError("give the output log with -o/--out, e.g. -o landing.mcap (see --help)")
     if out != "-" and Path(out).is_dir():
         raise UsageError(f"-o/--out {out} is a directory; give a file name such as landing.mcap")
+    output_format(out, None, {".mcap": "mcap"}, default="mcap")  # another extension: exit 2
 
 
 def _board_reference(path: Path, camera: Any) -> tuple[Any, Any]:
@@ -406,22 +422,29 @@ def register(app: typer.Typer) -> None:
     def simulate(
         scenario: Annotated[
             Path | None,
-            typer.Argument(help="Scenario TOML file (optional; defaults: the paper's Fig. 4)."),
+            typer.Argument(
+                metavar="SCENARIO",
+                help="Scenario TOML file (optional; defaults: the paper's Fig. 4).",
+            ),
         ] = None,
         out: Annotated[
-            str, typer.Option("-o", "--out", help="Output MCAP log ('-' for stdout). Required.")
+            str, output_option("Output MCAP log (.mcap, or '-' for stdout). Required.")
         ] = "",
         seed: Annotated[
-            int | None, typer.Option("--seed", min=0, help="Seed of all noise [default: 0].")
+            int | None,
+            typer.Option("--seed", metavar="N", min=0, help="Seed of all noise [default: 0]."),
         ] = None,
         noise_px: Annotated[
             float | None,
-            typer.Option("--noise-px", help="Pixel noise std, px [default: 2, the paper's]."),
+            typer.Option(
+                "--noise-px", metavar="PX", help="Pixel noise std, px [default: 2, the paper's]."
+            ),
         ] = None,
         flow_noise: Annotated[
             float | None,
             typer.Option(
                 "--flow-noise",
+                metavar="PXPS",
                 help="Image-velocity noise std, px/s [default: the --noise-px value, in px/s].",
             ),
         ] = None,
@@ -429,38 +452,50 @@ def register(app: typer.Typer) -> None:
             Path | None,
             typer.Option(
                 "--csv-dir",
-                help="Also write truth.csv, tracks.csv, camera.yaml, reference.yaml, "
-                "estimates.csv and summary.json here.",
+                metavar="DIR",
+                help="Also write truth.csv, tracks.csv, camera.yaml, reference.yaml (+ .png), "
+                "estimates.csv (the controller's in-loop state, truth.csv's columns + valid), "
+                "vision_estimates.csv (the planar estimator's rows, vislog estimate's columns) "
+                "and summary.json here (created).",
             ),
         ] = None,
         duration: Annotated[
             float | None,
-            typer.Option("--duration", help="Simulated time limit, s [default: 30]."),
+            typer.Option("--duration", metavar="S", help="Simulated time limit, s [default: 30]."),
         ] = None,
         observer: Annotated[
             str,
             typer.Option(
-                "--observer", help="State source of the controller: " + "|".join(OBSERVERS)
+                "--observer",
+                metavar="|".join(OBSERVERS),
+                help="State source of the controller.",
             ),
         ] = "vision",
         camera_hz: Annotated[
             float | None,
-            typer.Option("--camera-hz", help="Camera (and log) rate, Hz [default: 30]."),
+            typer.Option(
+                "--camera-hz", metavar="HZ", help="Camera (and log) rate, Hz [default: 30]."
+            ),
         ] = None,
         feature_dropout: Annotated[
             float,
-            typer.Option("--feature-dropout", help="Probability a feature is missing per frame."),
+            typer.Option(
+                "--feature-dropout", metavar="P", help="Probability a feature is missing per frame."
+            ),
         ] = 0.0,
         video: Annotated[
             Path | None,
             typer.Option(
-                "--video", help="Also render the camera video (.mp4, mp4v) + reference PNG."
+                "--video",
+                metavar="FILE.mp4",
+                help="Also render the camera video (.mp4, mp4v) + FILE_reference.png.",
             ),
         ] = None,
         pad: Annotated[
             str,
             typer.Option(
                 "--pad",
+                metavar="default|h|BOARD.yaml",
                 help="Landing pad: 'default' (H + 24 texture corners), 'h' (the 12 H corners "
                 "only; ill-conditioned far from the pad), or a board reference .yaml (e.g. from "
                 "vislog pad): the camera sees its marker corners, --video renders the markers.",

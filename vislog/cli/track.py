@@ -22,6 +22,8 @@ from vislog.cli._common import (
     ProgressOption,
     echo_err,
     error_gate,
+    output_format,
+    output_option,
     stderr_is_terminal,
     warn,
 )
@@ -63,7 +65,7 @@ image velocities come from the tracks and the frame time stamps. Frames where th
 of view or too little of it is visible are kept with the status too_few_features.
 
 OUT ending in .mcap: a vislog log with the tracks, the calibration and the reference (with its
-image), ready for `vislog estimate OUT`. Any other name: tracks CSV
+image), ready for `vislog estimate OUT`. OUT ending in .csv (or - for stdout): tracks CSV
 (t_s,frame,feature_id,u_px,v_px,du_pxps,dv_pxps; a frame without tracks is one row with
 feature_id -1 and empty pixels) plus OUT_STEM_reference.yaml with the tracked features' ids.
 --annotate also writes an MCAP with the frames (foxglove.CompressedImage) and the tracks
@@ -378,8 +380,7 @@ def run_track(
         raise UsageError("give the output with -o/--output, e.g. -o tracks.mcap")
     if out != "-" and Path(out).is_dir():
         raise UsageError(f"-o/--output {out} is a directory; give a file name")
-    if out != "-" and not (Path(out).parent if str(Path(out).parent) else Path(".")).is_dir():
-        raise UsageError(f"-o/--output {out}: directory {Path(out).parent} does not exist")
+    output_format(out, None, {".mcap": "mcap", ".csv": "csv"})  # another extension: exit 2
     if annotate is not None and not annotate.lower().endswith(".mcap"):
         raise UsageError(f"--annotate must name an .mcap file, got {annotate}")
     t0 = time.perf_counter()
@@ -491,11 +492,9 @@ def register(app: typer.Typer) -> None:
         ] = None,
         out: Annotated[
             str,
-            typer.Option(
-                "-o",
-                "--output",
-                metavar="OUT",
-                help="Tracks: .mcap log, or CSV (+ OUT_STEM_reference.yaml).",
+            output_option(
+                "Tracks: .mcap log, or .csv (+ OUT_STEM_reference.yaml); another extension is a "
+                "usage error."
             ),
         ],
         annotate: Annotated[

@@ -20,6 +20,10 @@ Every file vislog writes (tables, logs, YAML, TUM, plots, videos, annotated logs
   directory beside the target, every file and the directory ``fsync``-ed, then renamed into
   place; an existing target is never replaced (like ``ros2 bag record``), and nothing is left
   behind on an exception.
+- **Missing parent directories** are created when :func:`create_parents` is on (every ``vislog``
+  command turns it on: one rule for the command line, docs/cli.md); the directories created for
+  an output that is then not committed are removed again. Off (the library's default), a
+  missing target directory is an error.
 - **Errors.** A missing target directory, a target that is a directory, or a directory that
   cannot be written to raise :class:`vislog.errors.InputError` (one line, what to do).
 
@@ -35,6 +39,7 @@ import shutil
 import sys
 import tempfile
 from collections.abc import Iterator
+from contextvars import ContextVar
 from pathlib import Path
 from typing import IO, Any
 
@@ -46,11 +51,51 @@ __all__ = [
     "atomic_directory",
     "atomic_output",
     "atomic_path",
+    "create_parents",
     "file_mode",
     "is_stdio",
     "write_bytes_atomic",
     "write_text_atomic",
 ]
+
+
+#: Whether a missing target directory is created (:func:`create_parents`).
+_CREATE_PARENTS: ContextVar[bool] = ContextVar("vislog_create_parents", default=False)
+
+
+@contextlib.contextmanager
+def create_parents(on: bool = True) -> Iterator[None]:
+    """Within the block, create the missing parent directories of every output (the CLI's rule)."""
+    token = _CREATE_PARENTS.set(on)
+    try:
+        yield
+    finally:
+        _CREATE_PARENTS.reset(token)
+
+
+def _make_parents(directory: Path, target: Path) -> list[Path]:
+    """Create ``directory`` and its missing parents when the policy is on; the created ones,
+    deepest first (to remove if the output is not committed)."""
+    if directory.is_dir() or not _CREATE_PARENTS.get():
+        return []
+    missing = [d for d in (directory, *directory.parents) if not d.exists()]
+    try:
+        directory.mkdir(parents=True)
+    except OSError as err:
+        for d in missing:  # deepest first: undo what this call created
+            with contextlib.suppress(OSError):
+                d.rmdir()
+        raise InputError(
+            f"cannot write {target}: cannot create the directory {directory} "
+            f"({err.strerror or err}); choose another place"
+        ) from None
+    return missing
+
+
+def _remove_created(created: list[Path]) -> None:
+    for d in created:  # deepest first; only if still empty
+        with contextlib.suppress(OSError):
+            d.rmdir()
 
 
 def is_stdio(path: str | os.PathLike[str]) -> bool:
@@ -133,6 +178,7 @@ class AtomicFile:
     def __init__(self, path: str | os.PathLike[str], *, suffix: str = ".tmp") -> None:
         target = Path(path)
         directory = target.parent if str(target.parent) else Path(".")
+        self._created = _make_parents(directory, target)
         if not directory.is_dir():
             raise InputError(
                 f"cannot write {target}: directory {directory} does not exist; create it first"
@@ -142,6 +188,7 @@ class AtomicFile:
         try:
             fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=directory)
         except OSError as err:
+            _remove_created(self._created)
             raise InputError(
                 f"cannot write {target}: {err.strerror}; check the permissions"
             ) from None
@@ -196,6 +243,7 @@ class AtomicFile:
         finally:
             with contextlib.suppress(OSError):
                 self.tmp.unlink()
+            _remove_created(self._created)
 
 
 @contextlib.contextmanager
@@ -312,11 +360,13 @@ def atomic_directory(path: str | os.PathLike[str]) -> Iterator[Path]:
     target = Path(path)
     if target.exists():
         raise InputError(f"cannot write {target}: it exists; remove it or choose another name")
+    created = _make_parents(target.parent, target)
     if not target.parent.is_dir():
         raise InputError(
             f"cannot write {target}: directory {target.parent} does not exist; create it first"
         )
     tmp_root = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    committed = False
     try:
         staged = tmp_root / target.name
         yield staged
@@ -324,5 +374,8 @@ def atomic_directory(path: str | os.PathLike[str]) -> Iterator[Path]:
         if target.exists():
             raise InputError(f"cannot write {target}: it appeared while writing")
         os.rename(staged, target)
+        committed = True
     finally:
         shutil.rmtree(tmp_root, ignore_errors=True)
+        if not committed:
+            _remove_created(created)

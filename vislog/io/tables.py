@@ -37,6 +37,10 @@ _EXTENSIONS = {
     ".ndjson": "jsonl",
 }
 
+#: The table extensions vislog writes and reads (lower case) -> format; an output name with
+#: another extension is refused by the CLI (``vislog.cli._common.output_format``).
+TABLE_EXTENSIONS = _EXTENSIONS
+
 
 def infer_format(path: str | os.PathLike[str]) -> str:
     """Table format from a file name's extension: ``csv`` (default), ``parquet`` or ``jsonl``."""
