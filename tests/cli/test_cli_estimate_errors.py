@@ -351,6 +351,12 @@ def test_failed_run_leaves_no_output_and_keeps_an_existing_one(files: Files) -> 
 
 
 def test_output_into_a_missing_directory(files: Files) -> None:
-    out = files.dir / "no_such_dir" / "est.csv"
-    _fails(_vislog("estimate", files.mcap, "-o", out), 1, "no_such_dir")
-    assert not out.parent.exists()
+    # One rule for every command (docs/cli.md): an output's missing parents are created...
+    out = files.dir / "no_such_dir" / "deeper" / "est.csv"
+    res = _vislog("estimate", files.mcap, "-o", out)
+    assert res.returncode == 0, res.stderr
+    assert out.read_text().startswith("t_s,frame,n_features,pose_status")
+    # ... and removed again when the run fails before writing.
+    bad = files.dir / "not_made" / "x" / "est.csv"
+    _fails(_vislog("estimate", files.mcap, "-o", bad, "--calib", files.dir / "nope.yaml"), 1)
+    assert not (files.dir / "not_made").exists()

@@ -138,19 +138,21 @@ def test_yaml_reference_matches_the_board(tmp_path: Path) -> None:
          "--layout 'ring': expected one of nested, grid"),
         (["pad.png", "--dictionary", "DICT_4X4_50", "--size-m", "5", "--dpi", "600"], 2,
          "px PNG; choose a --dpi"),
-        (["nodir/pad.pdf", "--dictionary", "DICT_4X4_50", "--size-m", "1"], 1, "nodir"),
+        (["afile/pad.pdf", "--dictionary", "DICT_4X4_50", "--size-m", "1"], 1, "afile"),
     ],
 )  # fmt: skip
 def test_bad_input_is_one_line(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, args: list[str], code: int, pattern: str
 ) -> None:
     monkeypatch.chdir(tmp_path)
+    if args[0].startswith("afile/"):  # an output under a regular file
+        (tmp_path / "afile").write_text("a regular file, not a directory\n")
     res = CliRunner().invoke(app, ["pad", *args])
     assert res.exit_code == code, res.stderr
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("vislog: error: "), res.stderr
     assert re.search(pattern, lines[0]), lines[0]
-    assert list(tmp_path.iterdir()) == []  # nothing written
+    assert [p.name for p in tmp_path.iterdir() if p.name != "afile"] == []  # nothing written
 
 
 def test_help_has_examples() -> None:
@@ -218,3 +220,12 @@ def test_estimate_takes_the_written_yaml(tmp_path: Path) -> None:
     for part in (h > 4.5, h <= 4.5):  # far (tilt and translation nearly ambiguous) and near
         rms, rms_peer = np.sqrt(np.mean(err[part] ** 2)), np.sqrt(np.mean(peer[part] ** 2))
         assert rms <= 1.1 * rms_peer, (rms, rms_peer)
+
+
+def test_missing_output_directories_are_created(tmp_path: Path) -> None:
+    """One rule for every command (docs/cli.md): an output's missing parents are created."""
+    out = tmp_path / "a" / "b" / "pad.svg"
+    res = CliRunner().invoke(app, ["pad", "-o", str(out), "--dictionary", "DICT_4X4_50",
+                                   "--size-m", "1", "--quiet"])  # fmt: skip
+    assert res.exit_code == 0, res.stderr
+    assert out.read_text().lstrip().startswith("<") and out.with_suffix(".yaml").is_file()

@@ -204,7 +204,8 @@ def test_fail_above_gates(tmp_path: Path) -> None:
     assert rc == 0 and err == ""
     rc, _, err = _run(*args, "--fail-above", "pos_rmse=0.1")
     assert rc == 2
-    assert "unknown metric 'pos_rmse'" in err and "pos_rmse_m" in err and "angvel_rmse_radps" in err
+    assert "unknown metric 'pos_rmse'" in err and "did you mean pos_rmse_m" in err
+    assert "angvel_rmse_radps" not in err and len(err) < 400  # the closest few, not all names
     assert "Traceback" not in err
 
 

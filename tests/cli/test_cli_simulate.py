@@ -265,7 +265,9 @@ def test_bad_scenario_key_and_missing_output(tmp_path: Path) -> None:
     rc, _, err = _run()
     assert rc == 2 and "-o/--out" in err
     rc, _, err = _run("-o", tmp_path / "no" / "such" / "dir.mcap", "--duration", 0.1)
-    assert rc == 1 and "does not exist" in err and err.count("\n") == 1
+    assert rc == 0 and (tmp_path / "no" / "such" / "dir.mcap").stat().st_size > 0  # created
+    rc, _, err = _run("-o", tmp_path / "run.csv", "--duration", 0.1)
+    assert rc == 2 and "unknown extension '.csv'" in err and err.count("\n") == 1
 
 
 def test_help_has_examples() -> None:

@@ -215,8 +215,9 @@ def test_errors(flight: Path, tmp_path: Path) -> None:
                         "-o", tmp_path / "t.csv", "--max-features", "2")  # fmt: skip
     _one_line_error(code, err, 2, "--max-features")
     code, _, err = _run("track", video, "--calib", cam, "--reference", ref,
-                        "-o", tmp_path / "no_dir" / "t.csv")  # fmt: skip
-    _one_line_error(code, err, 2, "no_dir", "does not exist")
+                        "-o", tmp_path / "no_dir" / "t.json")  # fmt: skip
+    _one_line_error(code, err, 2, "t.json", "unknown extension")
+    assert not (tmp_path / "no_dir").exists()
     assert not (tmp_path / "t.csv").exists()
 
 

@@ -22,6 +22,10 @@ app = typer.Typer(
         "Vision-guided landing research, offline (Shakernia, Ma, Koo, Sastry, CDC 1999).\n\n"
         "Data goes to stdout, messages to stderr. Exit codes: 0 ok, 1 bad input, 2 usage, "
         "3 finished from a truncated or damaged input, 4 a --fail-above threshold was breached."
+        "\n\nExamples:\n\n\b\n  vislog simulate -o run.mcap --csv-dir run/ --duration 12\n"
+        "  vislog estimate run.mcap -o run/est.csv\n"
+        "  vislog report run/est.csv --truth run/truth.csv -o run/report/\n"
+        "  vislog COMMAND --help"
     ),
 )
 

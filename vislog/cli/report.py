@@ -153,6 +153,19 @@ def _ensure_dir(path: Path, option: str) -> None:
         raise InputError(f"{option} {path}: cannot create the directory ({err.strerror})") from None
 
 
+def _warn_time_offset(est: Any, tru: Any, t_offset: float) -> None:
+    """Warn when the truth matches far better after a time shift (another clock, a delay)."""
+    from vislog.evaluation.time_offset import suggest_time_offset
+
+    sug = suggest_time_offset(est.t_s, est.p_w_b, tru.t_s, tru.p_w_b, t_offset_s=t_offset)
+    if sug is not None and sug.is_better(t_offset):
+        warn(
+            f"the estimates match the truth best after a time shift: try --t-offset "
+            f"{sug.t_offset_s:.3f} (median position error {sug.residual_m:.3g} m there, "
+            f"{sug.residual_given_m:.3g} m at --t-offset {t_offset:g}); check the time bases"
+        )
+
+
 def write_tum_pair(out_dir: Path, report: Report) -> tuple[int, int]:
     """``estimate.tum`` and ``truth.tum`` of the matched frames with a valid pose.
 
@@ -243,6 +256,7 @@ def run_report(
         t_offset_s=t_offset,
         R_b_c=R_B_C_DOWN if mount == "down" else R_B_C_PAPER,
     )
+    _warn_time_offset(est, tru, t_offset)
     a = rep.summary["association"]
     if a["matched_ratio"] < LOW_MATCH_RATIO:
         warn(

@@ -113,6 +113,30 @@ def gate_names() -> list[str]:
     return [*names, *EXTRA_GATES]
 
 
+def gate_aliases() -> dict[str, str]:
+    """The names the report prints, ``<metric key>.<stat>`` (``pos_err_m.rmse``), -> gate name
+    (``pos_rmse_m``): ``--fail-above`` accepts both."""
+    return {f"{m.key}.{s}": m.gate(s) for m in METRICS for s in STAT_NAMES}
+
+
+def canonical_gate(name: str) -> str | None:
+    """The gate name of ``name`` (a gate name or a printed ``<metric key>.<stat>``), or None."""
+    if name in gate_names():
+        return name
+    return gate_aliases().get(name)
+
+
+def _did_you_mean(name: str) -> str:
+    import difflib
+
+    pool = [*gate_names(), *gate_aliases()]
+    close = difflib.get_close_matches(name, pool, n=4, cutoff=0.5)
+    if not close:  # e.g. a bare metric key: the gates that start with it
+        close = [g for g in pool if g.startswith(name.split(".")[0].split("_")[0] + "_")][:4]
+    hint = f"did you mean {', '.join(close)}? " if close else ""
+    return f"{hint}names: <metric>_<stat>_<unit> (pos_rmse_m) or <metric>_err_<unit>.<stat> (pos_err_m.rmse), listed in docs/report.md"
+
+
 def summarize(values: ArrayLike) -> dict[str, float | int]:
     """Statistics of the finite entries of ``values``.
 
@@ -514,7 +538,9 @@ evaluate = compare_to_truth
 
 
 def gate_value(summary: Mapping[str, Any], name: str) -> float:
-    """The summary value a gate name refers to (NaN when the metric has no data)."""
+    """The summary value a gate name (or printed ``<metric key>.<stat>`` name) refers to (NaN
+    when the metric has no data)."""
+    name = canonical_gate(name) or name
     if name in EXTRA_GATES:
         if name == "touchdown_horiz_m":
             td = summary.get("touchdown")
@@ -544,10 +570,8 @@ def parse_gates(specs: Sequence[str]) -> list[tuple[str, float]]:
         name = name.strip()
         if not sep:
             raise UsageError(f"--fail-above {spec!r}: expected METRIC=VALUE, e.g. pos_rmse_m=0.1")
-        if name not in valid:
-            raise UsageError(
-                f"--fail-above: unknown metric {name!r}; valid names: {', '.join(valid)}"
-            )
+        if name not in valid and canonical_gate(name) is None:
+            raise UsageError(f"--fail-above: unknown metric {name!r}; {_did_you_mean(name)}")
         try:
             threshold = float(value)
         except ValueError:
