@@ -4,8 +4,9 @@ An estimate table whose stamps are late or early against the truth (another cloc
 processing delay) matches the truth only after a shift. The shift is found as the minimum of
 the association residual over candidate offsets: for each candidate ``s`` the median over the
 frames of ``||p_est(t) - p_true(t + t_offset + s)||`` (truth positions interpolated linearly),
-on a grid of one estimate frame period over ``±max_shift_s``, refined on a grid ten times finer
-around the best candidate. Pure numpy.
+on a grid over ``±max_shift_s`` (step: one estimate frame period, or ``max_shift_s / 50`` when
+coarser), refined around the best candidate on grids ten times finer until the step is under
+a twentieth of the frame period. Pure numpy.
 """
 
 from __future__ import annotations
@@ -18,6 +19,11 @@ from numpy.typing import NDArray
 __all__ = ["OffsetSuggestion", "suggest_time_offset"]
 
 FloatArray = NDArray[np.float64]
+
+#: At most this many estimate frames enter the search (evenly subsampled beyond it).
+MAX_FRAMES = 4000
+#: Coarse grid: steps over each side of the reach (one frame period when that is coarser).
+COARSE_STEPS = 50
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,22 +116,26 @@ def suggest_time_offset(
     t0 = t_t[0]  # a common origin: epoch stamps keep their resolution
     t_e, p_e, t_t = t_e[ok] - t0 + t_offset_s, p_e[ok], t_t - t0
     period = float(np.median(np.diff(np.sort(t_e))))
+    step = max(1, t_e.size // MAX_FRAMES)  # a long table: every step-th frame is enough
+    t_e, p_e = t_e[::step], p_e[::step]
     if not period > 0:
         return None
     span = float(t_e.max() - t_e.min())
     reach = min(max_shift_s, 0.5 * span)
-    coarse = np.arange(-reach, reach + 0.5 * period, period)
-    res = _residuals(t_e, p_e, t_t, p_t, coarse)
+    h = max(period, reach / COARSE_STEPS)  # the coarse grid's step
+    grid = np.arange(-reach, reach + 0.5 * h, h)
+    res = _residuals(t_e, p_e, t_t, p_t, grid)
     given = float(_residuals(t_e, p_e, t_t, p_t, np.zeros(1))[0])
     if not np.isfinite(res).any():
         return None
-    best = float(coarse[int(np.argmin(res))])
-    fine = best + np.linspace(-period, period, 21)
-    res_f = _residuals(t_e, p_e, t_t, p_t, fine)
-    j = int(np.argmin(res_f))
+    j = int(np.argmin(res))
+    while h > 0.05 * period:  # refine around the best: 21 points over ±h, step h / 10
+        grid = grid[j] + np.linspace(-h, h, 21)
+        res = _residuals(t_e, p_e, t_t, p_t, grid)
+        j, h = int(np.argmin(res)), h / 10
     return OffsetSuggestion(
-        t_offset_s=t_offset_s + float(fine[j]),
-        residual_m=float(res_f[j]),
+        t_offset_s=t_offset_s + float(grid[j]),
+        residual_m=float(res[j]),
         residual_given_m=given,
         frame_period_s=period,
     )

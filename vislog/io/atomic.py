@@ -52,6 +52,7 @@ __all__ = [
     "atomic_output",
     "atomic_path",
     "create_parents",
+    "creates_parents",
     "file_mode",
     "is_stdio",
     "write_bytes_atomic",
@@ -71,6 +72,11 @@ def create_parents(on: bool = True) -> Iterator[None]:
         yield
     finally:
         _CREATE_PARENTS.reset(token)
+
+
+def creates_parents() -> bool:
+    """Whether missing parent directories of outputs are created here (:func:`create_parents`)."""
+    return _CREATE_PARENTS.get()
 
 
 def _make_parents(directory: Path, target: Path) -> list[Path]:

@@ -54,7 +54,7 @@ from vislog.errors import InputError
 from vislog.estimation.status import USABLE, status_names
 from vislog.geometry.frames import R_FRD_FLU, R_NED_ENU
 from vislog.geometry.so3 import matrix_from_quat_wxyz, quat_wxyz_from_matrix
-from vislog.io.atomic import atomic_directory
+from vislog.io.atomic import atomic_directory, creates_parents
 
 __all__ = [
     "BODY_FRAME",
@@ -158,7 +158,7 @@ def check_target(target: str | os.PathLike[str]) -> None:
             "another name (an existing bag is never replaced)"
         )
     parent = target.parent
-    if not parent.is_dir():
+    if not parent.is_dir() and not creates_parents():  # the CLI creates missing parents
         raise InputError(
             f"cannot write {target}: directory {parent} does not exist; create it first"
         )
