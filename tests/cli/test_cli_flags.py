@@ -211,3 +211,32 @@ def test_suggest_time_offset_closed_form() -> None:
     assert s is not None and abs(s.t_offset_s + 0.37) < 0.04 / 5
     assert s.residual_m < 0.01 * s.residual_given_m and s.is_better(0.0)
     assert not s.is_better(s.t_offset_s)  # at the suggestion: nothing better to suggest
+
+
+@pytest.mark.parametrize(
+    ("args", "option"),
+    [
+        (["estimate", SAMPLE, "--format", "xml"], "--format"),
+        (["estimate", SAMPLE, "--velocity-method", "fast"], "--velocity-method"),
+        (["report", SAMPLE, "-t", SAMPLE, "-f", "yaml"], "--format"),
+        (["report", SAMPLE, "-t", SAMPLE, "--sync", "spline"], "--sync"),
+        (["report", SAMPLE, "-t", SAMPLE, "--mount", "up"], "--mount"),
+        (["report", SAMPLE, "-t", SAMPLE, "--plot-format", "gif"], "--plot-format"),
+        (["simulate", "-o", "x.mcap", "--observer", "oracle"], "--observer"),
+        (["pad", "p.pdf", "--dictionary", "DICT_4X4_50", "--size-m", "1", "--layout", "x"],
+         "--layout"),
+    ],
+)  # fmt: skip
+def test_listed_choices_are_enforced(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, args: list[Any], option: str
+) -> None:
+    """A choice flag's metavar lists its values; any other value is a usage error naming it."""
+    monkeypatch.chdir(tmp_path)
+    cmd = LEAVES[args[0]]
+    opt = next(p for p in _options(cmd) if option in p.opts)
+    choices = opt.metavar.split("|")
+    assert len(choices) > 1 and args[-1] not in choices
+    code, _, err = _invoke(*args)
+    assert code == 2 and option in err and "Traceback" not in err
+    assert all(c in err for c in choices), err  # the message lists what is valid
+    assert list(tmp_path.iterdir()) == []
