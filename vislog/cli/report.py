@@ -20,6 +20,8 @@ from vislog.cli._common import (
     TruthTopicOption,
     echo_err,
     error_gate,
+    format_option,
+    output_option,
     warn,
 )
 
@@ -186,6 +188,19 @@ def _ensure_dir(path: Path, option: str) -> None:
         raise InputError(f"{option} {path}: cannot create the directory ({err.strerror})") from None
 
 
+def _warn_time_offset(est: Any, tru: Any, t_offset: float) -> None:
+    """Warn when the truth matches far better after a time shift (another clock, a delay)."""
+    from vislog.evaluation.time_offset import suggest_time_offset
+
+    sug = suggest_time_offset(est.t_s, est.p_w_b, tru.t_s, tru.p_w_b, t_offset_s=t_offset)
+    if sug is not None and sug.is_better(t_offset):
+        warn(
+            f"the estimates match the truth best after a time shift: try --t-offset "
+            f"{sug.t_offset_s:.3f} (median position error {sug.residual_m:.3g} m there, "
+            f"{sug.residual_given_m:.3g} m at --t-offset {t_offset:g}); check the time bases"
+        )
+
+
 def write_tum_pair(out_dir: Path, report: Report) -> tuple[int, int]:
     """``estimate.tum`` and ``truth.tum`` of the matched frames with a valid pose.
 
@@ -251,6 +266,7 @@ def _evaluate_one(
         t_offset_s=opts.t_offset,
         R_b_c=R_B_C_DOWN if opts.mount == "down" else R_B_C_PAPER,
     )
+    _warn_time_offset(est, tru, opts.t_offset)
     a = rep.summary["association"]
     if a["matched_ratio"] < LOW_MATCH_RATIO:
         warn(
@@ -522,22 +538,21 @@ def report(
         typer.Option(
             "--truth",
             "-t",
+            metavar="TRUTH",
             help="Ground truth: CSV with the estimate table's names, TUM, or MCAP with truth.",
             show_default=False,
         ),
     ],
     out: Annotated[
         Path | None,
-        typer.Option(
-            "--out", "-o", help="Directory for plots, errors.csv and summary.json (created)."
-        ),
+        output_option("Directory for plots, errors.csv and summary.json (created).", metavar="DIR"),
     ] = None,
-    fmt: Annotated[
-        str, typer.Option("--format", "-f", help="Stdout format: text, json or csv.")
-    ] = "text",
+    fmt: Annotated[str, format_option(FORMATS, "Stdout format: text, json or csv.")] = "text",
     tum: Annotated[
         Path | None,
-        typer.Option("--tum", help="Directory for estimate.tum and truth.tum (for evo)."),
+        typer.Option(
+            "--tum", metavar="DIR", help="Directory for estimate.tum and truth.tum (for evo)."
+        ),
     ] = None,
     fail_above: Annotated[
         list[str] | None,
@@ -550,25 +565,43 @@ def report(
     ] = None,
     sync: Annotated[
         str,
-        typer.Option("--sync", help="Time association: nearest (within --t-max-diff) or interp."),
+        typer.Option(
+            "--sync",
+            metavar="nearest|interp",
+            help="Time association: nearest (within --t-max-diff) or interp.",
+        ),
     ] = "nearest",
     t_max_diff: Annotated[
-        float, typer.Option("--t-max-diff", help="Largest time difference for --sync nearest, s.")
+        float,
+        typer.Option(
+            "--t-max-diff", metavar="S", help="Largest time difference for --sync nearest, s."
+        ),
     ] = 0.01,
     t_offset: Annotated[
         float,
-        typer.Option("--t-offset", help="Seconds added to the estimate times before matching."),
+        typer.Option(
+            "--t-offset", metavar="S", help="Seconds added to the estimate times before matching."
+        ),
     ] = 0.0,
     mount: Annotated[
         str,
-        typer.Option("--mount", help="Camera mount for the normal/distance truth: down or paper."),
+        typer.Option(
+            "--mount",
+            metavar="down|paper",
+            help="Camera mount for the normal/distance truth: down or paper.",
+        ),
     ] = "down",
     plot_format: Annotated[
-        str, typer.Option("--plot-format", help="Plot files: png, svg or pdf.")
+        str,
+        typer.Option("--plot-format", metavar="png|svg|pdf", help="Plot files: png, svg or pdf."),
     ] = "png",
     label: Annotated[
         str | None,
-        typer.Option("--label", help="Estimator name in the plots (default: the file's stem)."),
+        typer.Option(
+            "--label",
+            metavar="NAME",
+            help="Estimator name in the plots (default: the file's stem).",
+        ),
     ] = None,
     plots: Annotated[
         bool, typer.Option("--plots/--no-plots", help="Write plots into --out.")
