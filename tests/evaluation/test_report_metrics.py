@@ -255,3 +255,13 @@ def test_docs_list_every_summary_key_and_extra_gate() -> None:
         assert f"`{m.key}`" in text, m.key
     for name in EXTRA_GATES:
         assert f"`{name}`" in text, name
+
+
+def test_printed_names_of_aligned_and_rpe_metrics_are_gate_aliases() -> None:
+    # The report prints <metric key>.<stat> for the aligned and RPE blocks too; --fail-above
+    # takes those names (the gate name is <metric>_<stat>_<unit>, docs/report.md).
+    from vislog.evaluation.metrics import canonical_gate
+
+    assert canonical_gate("pos_se3_err_m.rmse") == "pos_se3_rmse_m"
+    assert canonical_gate("rpe_trans_err_m.max") == "rpe_trans_max_m"
+    assert canonical_gate("rpe_rot_err_deg.rmse") == "rpe_rot_rmse_deg"

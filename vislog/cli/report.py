@@ -485,6 +485,38 @@ def run_report(
     return EXIT_TRUNCATED if notes.truncated else 0
 
 
+SyncOption = Annotated[
+    str,
+    typer.Option(
+        "--sync",
+        metavar="nearest|interp",
+        help="Time association: nearest (within --t-max-diff) or interp.",
+    ),
+]
+
+TMaxDiffOption = Annotated[
+    float,
+    typer.Option(
+        "--t-max-diff", metavar="S", help="Largest time difference for --sync nearest, s."
+    ),
+]
+
+TOffsetOption = Annotated[
+    float,
+    typer.Option(
+        "--t-offset", metavar="S", help="Seconds added to the estimate times before matching."
+    ),
+]
+
+MountOption = Annotated[
+    str,
+    typer.Option(
+        "--mount",
+        metavar="down|paper",
+        help="Camera mount for the normal/distance truth: down or paper.",
+    ),
+]
+
 AlignOption = Annotated[
     str,
     typer.Option(
@@ -501,7 +533,9 @@ RpeOption = Annotated[
 
 RpeDeltaOption = Annotated[
     float | None,
-    typer.Option("--rpe-delta", help="RPE delta in --rpe-unit (default 1; implies --rpe)."),
+    typer.Option(
+        "--rpe-delta", metavar="N", help="RPE delta in --rpe-unit (default 1; implies --rpe)."
+    ),
 ]
 
 RpeUnitOption = Annotated[
@@ -563,34 +597,10 @@ def report(
             "names in docs/report.md.",
         ),
     ] = None,
-    sync: Annotated[
-        str,
-        typer.Option(
-            "--sync",
-            metavar="nearest|interp",
-            help="Time association: nearest (within --t-max-diff) or interp.",
-        ),
-    ] = "nearest",
-    t_max_diff: Annotated[
-        float,
-        typer.Option(
-            "--t-max-diff", metavar="S", help="Largest time difference for --sync nearest, s."
-        ),
-    ] = 0.01,
-    t_offset: Annotated[
-        float,
-        typer.Option(
-            "--t-offset", metavar="S", help="Seconds added to the estimate times before matching."
-        ),
-    ] = 0.0,
-    mount: Annotated[
-        str,
-        typer.Option(
-            "--mount",
-            metavar="down|paper",
-            help="Camera mount for the normal/distance truth: down or paper.",
-        ),
-    ] = "down",
+    sync: SyncOption = "nearest",
+    t_max_diff: TMaxDiffOption = 0.01,
+    t_offset: TOffsetOption = 0.0,
+    mount: MountOption = "down",
     plot_format: Annotated[
         str,
         typer.Option("--plot-format", metavar="png|svg|pdf", help="Plot files: png, svg or pdf."),

@@ -159,7 +159,7 @@ def gate_names() -> list[str]:
 def gate_aliases() -> dict[str, str]:
     """The names the report prints, ``<metric key>.<stat>`` (``pos_err_m.rmse``), -> gate name
     (``pos_rmse_m``): ``--fail-above`` accepts both."""
-    return {f"{m.key}.{s}": m.gate(s) for m in METRICS for s in STAT_NAMES}
+    return {f"{m.key}.{s}": m.gate(s) for m in ALL_METRICS for s in STAT_NAMES}
 
 
 def canonical_gate(name: str) -> str | None:
