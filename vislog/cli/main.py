@@ -48,7 +48,18 @@ def _root(
 
 
 #: Every ``vislog`` command, in the order of ``vislog --help`` (docs/cli.md documents each).
-COMMANDS = ("estimate", "info", "export", "simulate", "report", "evaluate", "track", "pad")
+COMMANDS = (
+    "estimate",
+    "info",
+    "export",
+    "simulate",
+    "report",
+    "evaluate",
+    "track",
+    "pad",
+    "campaign",
+    "batch",
+)
 
 
 def _register() -> None:

@@ -6,7 +6,6 @@ the command body so that ``vislog --help`` stays fast.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -62,18 +61,17 @@ With --csv-dir DIR, the flight can be re-estimated offline:
 """
 
 
-def _scenario(path: Path | None) -> tuple[Any, set[str]]:
-    """The scenario (defaults or TOML) and the keys the TOML file set."""
+def _scenario_data(path: Path | None) -> dict[str, Any] | None:
+    """The top-level keys of the scenario TOML file (``None`` without a file)."""
     import tomllib
 
     from vislog.errors import ConfigError
-    from vislog.sim.scenario import Scenario, scenario_from_mapping
 
     if path is None:
-        return Scenario(), set()
+        return None
     try:
         with path.open("rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except FileNotFoundError:
         raise ConfigError(f"{path}: scenario file not found; check the path") from None
     except IsADirectoryError:
@@ -82,6 +80,15 @@ def _scenario(path: Path | None) -> tuple[Any, set[str]]:
         raise ConfigError(f"{path}: cannot read scenario file ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc}); fix the file") from None
+
+
+def _scenario(path: Path | None) -> tuple[Any, set[str]]:
+    """The scenario (defaults or TOML) and the keys the TOML file set."""
+    from vislog.sim.scenario import Scenario, scenario_from_mapping
+
+    data = _scenario_data(path)
+    if data is None:
+        return Scenario(), set()
     return scenario_from_mapping(data, source=str(path)), set(data)
 
 
@@ -241,32 +248,12 @@ def _scenario_with_overrides(
     camera_hz: float | None,
 ) -> tuple[Scenario, float]:
     """The scenario with the command's overrides, and its image-velocity noise (px/s)."""
-    from vislog.errors import ConfigError
+    from vislog.sim.overrides import scenario_with_overrides
 
-    scenario, toml_keys = _scenario(scenario_path)
-    overrides: dict[str, Any] = {}
-    if seed is not None:
-        overrides["seed"] = int(seed)
-    if noise_px is not None:
-        overrides["noise_px"] = float(noise_px)
-    if duration is not None:
-        overrides["duration_s"] = float(duration)
-    if camera_hz is not None:
-        overrides["camera_hz"] = float(camera_hz)
-    # Image-velocity noise: the option, else the TOML's flow_noise_pxps, else noise_px in px/s
-    # (vislog.sim.camera_sim explains this default).
-    if flow_noise is not None:
-        flow = float(flow_noise)
-    elif "flow_noise_pxps" in toml_keys:
-        flow = float(scenario.flow_noise_pxps)
-    else:
-        flow = float(overrides.get("noise_px", scenario.noise_px))
-    overrides["flow_noise_pxps"] = flow
-    try:
-        scenario = dataclasses.replace(scenario, **overrides)
-    except ValueError as exc:
-        raise ConfigError(f"scenario: {exc}") from None
-    return scenario, flow
+    return scenario_with_overrides(
+        _scenario_data(scenario_path), source=str(scenario_path), seed=seed, noise_px=noise_px,
+        flow_noise=flow_noise, duration=duration, camera_hz=camera_hz,
+    )  # fmt: skip
 
 
 def _fly(scenario: Scenario, observer: Observer) -> SimResult:
