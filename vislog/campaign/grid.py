@@ -108,9 +108,12 @@ def parse_sets(options: Sequence[str]) -> dict[str, list[Any]]:
                 raise UsageError(f"--set {key}: unknown key; allowed: {', '.join(allowed)}")
             if key in out:
                 raise UsageError(f"--set {key}: given twice; list its values as {key}=V1|V2")
-            out[key] = list(
-                dict.fromkeys(_value(v.strip()) for v in _split_outside_brackets(rest, "|"))
-            )
+            values: list[Any] = []
+            for text in _split_outside_brackets(rest, "|"):
+                v = _value(text.strip())
+                if v not in values:
+                    values.append(v)
+            out[key] = values
     for v in out.get("observer", []):
         if v not in OBSERVERS:
             raise UsageError(f"--set observer={v}: expected one of {', '.join(OBSERVERS)}")

@@ -34,7 +34,9 @@ def wilson_interval(successes: int, runs: int, z: float = Z95) -> tuple[float, f
     denom = 1.0 + z2 / n
     centre = (p + z2 / (2.0 * n)) / denom
     half = z * math.sqrt(p * (1.0 - p) / n + z2 / (4.0 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)
+    hi = 1.0 if successes == runs else min(1.0, centre + half)
+    return lo, hi
 
 
 def _median(values: Sequence[float]) -> float:

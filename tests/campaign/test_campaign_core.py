@@ -1,0 +1,124 @@
+"""The pure campaign layer: Wilson intervals against the closed form, the grid, chunks, hashes."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from vislog.campaign import grid
+from vislog.campaign.stats import Z95, condition_summary, wilson_interval
+from vislog.errors import UsageError
+
+
+def _wilson_by_roots(k: int, n: int, z: float) -> tuple[float, float]:
+    """The Wilson bounds as the roots of (k/n - p)^2 = z^2 p (1 - p) / n (its definition)."""
+    ph = k / n
+    # (1 + z^2/n) p^2 - (2 ph + z^2/n) p + ph^2 = 0
+    roots = np.roots([1.0 + z * z / n, -(2.0 * ph + z * z / n), ph * ph])
+    lo, hi = sorted(float(np.real(r)) for r in roots)
+    return lo, hi
+
+
+@pytest.mark.parametrize(("k", "n"), [(0, 10), (10, 10), (3, 10), (1, 2), (47, 100), (0, 1)])
+def test_wilson_matches_the_roots_of_its_defining_quadratic(k: int, n: int) -> None:
+    lo, hi = wilson_interval(k, n)
+    rlo, rhi = _wilson_by_roots(k, n, Z95)
+    assert lo == pytest.approx(max(0.0, rlo), abs=1e-12)
+    assert hi == pytest.approx(min(1.0, rhi), abs=1e-12)
+    assert 0.0 <= lo <= k / n <= hi <= 1.0
+
+
+def test_wilson_textbook_values() -> None:
+    # k = 0: the upper bound is z^2 / (n + z^2) (e.g. 0.2775 for n = 10, Brown, Cai & DasGupta 2001)
+    assert wilson_interval(0, 10)[1] == pytest.approx(Z95**2 / (10 + Z95**2), rel=1e-12)
+    assert wilson_interval(0, 10)[1] == pytest.approx(0.2775, abs=5e-5)
+    assert wilson_interval(10, 10)[0] == pytest.approx(10 / (10 + Z95**2), rel=1e-12)
+    assert Z95 == pytest.approx(
+        math.sqrt(2) * 1.3859038243496777, rel=1e-12
+    )  # sqrt(2) erfinv(0.95)
+    assert all(math.isnan(v) for v in wilson_interval(0, 0))
+
+
+def test_wilson_against_scipy_when_installed() -> None:
+    stats = pytest.importorskip("scipy.stats")
+    for k, n in [(0, 7), (3, 10), (19, 20), (50, 100)]:
+        ci = stats.binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+        assert wilson_interval(k, n) == pytest.approx((ci.low, ci.high), abs=1e-9)
+
+
+def test_condition_summary_counts_and_medians() -> None:
+    nan = math.nan
+    rows = [
+        {"success": True, "time_s": 3.0, "horizontal_error_m": 0.1, "vertical_speed_mps": 0.4, "tilt_deg": 1.0},
+        {"success": False, "time_s": 5.0, "horizontal_error_m": 0.3, "vertical_speed_mps": 0.6, "tilt_deg": 3.0},
+        {"success": False, "time_s": nan, "horizontal_error_m": nan, "vertical_speed_mps": nan, "tilt_deg": nan},
+    ]  # fmt: skip
+    s = condition_summary(rows)
+    assert (s["runs"], s["successes"]) == (3, 1)
+    assert s["success_rate"] == pytest.approx(1 / 3)
+    assert (s["ci_low"], s["ci_high"]) == wilson_interval(1, 3)
+    assert s["median_time_s"] == 4.0  # over the two touchdowns
+    assert s["median_tilt_deg"] == 2.0
+
+
+def test_seeds_noise_and_sets_parse() -> None:
+    assert grid.parse_seeds("0-3") == [0, 1, 2, 3]
+    assert grid.parse_seeds("5,1-2") == [1, 2, 5]
+    assert grid.parse_noise("1,2,4") == [1.0, 2.0, 4.0]
+    sets = grid.parse_sets(
+        ["approach_s=2|4,start_offset_m=[0.3, 0.2, -0.5]", "observer=vision|kalman"]
+    )
+    assert sets == {
+        "approach_s": [2, 4],
+        "start_offset_m": [[0.3, 0.2, -0.5]],
+        "observer": ["vision", "kalman"],
+    }
+    for bad in (["noise_px=1"], ["seed=3"], ["nope=1"], ["approach_s"], ["observer=x"],
+                ["feature_dropout=1.5"], ["approach_s=1", "approach_s=2"]):  # fmt: skip
+        with pytest.raises(UsageError):
+            grid.parse_sets(bad)
+    for bad_seeds in ("3-1", "a", "-1"):
+        with pytest.raises(UsageError):
+            grid.parse_seeds(bad_seeds)
+    with pytest.raises(UsageError):
+        grid.parse_noise("1,-2")
+
+
+def test_grid_order_chunks_and_hashes() -> None:
+    conds = grid.conditions([1.0, 4.0], {"approach_s": [2, 4], "observer": ["vision", "kalman"]})
+    assert len(conds) == 8
+    assert conds[0].values == {"noise_px": 1.0, "approach_s": 2, "observer": "vision"}
+    assert conds[-1].values == {"noise_px": 4.0, "approach_s": 4, "observer": "kalman"}
+    specs = grid.run_specs(conds, [0, 1, 2], {"duration_s": 5.0})
+    assert len(specs) == 24
+    assert [s.seed for s in specs[:3]] == [0, 1, 2]
+    assert specs[1].scenario == {"duration_s": 5.0, "approach_s": 2}
+    assert specs[-1].observer == "kalman"
+    hashes = [s.run_hash for s in specs]
+    assert len(set(hashes)) == 24  # every run is distinct
+    again = grid.run_specs(
+        grid.conditions([1.0, 4.0], {"approach_s": [2, 4], "observer": ["vision", "kalman"]}),
+        [0, 1, 2],
+        {"duration_s": 5.0},
+    )
+    assert [s.run_hash for s in again] == hashes  # and stable
+    parts = grid.chunks(specs, 2)
+    assert [len(p) for p in parts] == [2, 1] * 8
+    assert all(len({s.condition for s in p}) == 1 for p in parts)
+    assert [s for p in parts for s in p] == specs
+    assert grid.default_chunk_size(1000, 2) == 16 and grid.default_chunk_size(8, 2) == 1
+
+
+def test_commands_other_than_campaign_do_not_import_dask() -> None:
+    code = (
+        "import sys\n"
+        "from vislog.cli import main\n"
+        "import vislog.cli.campaign, vislog.cli.batch\n"
+        "print(','.join(m for m in ('dask', 'distributed') if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""

@@ -1,0 +1,296 @@
+"""``vislog campaign`` and ``vislog batch`` end to end, on embedded and on real Dask clusters.
+
+Short flights (a 3.5 s landing from 1.5 m) keep each run under a second; every campaign here is
+the same 8-run grid (2 seeds x 2 noise levels x 2 descent rates), so its ``runs.csv`` must be
+byte-identical whatever the cluster, the worker count, a dead worker or a resume.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO
+
+import pytest
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[2]
+TINY = """\
+p_d_m = [0.0, 0.0, -1.0]
+start_offset_m = [0.3, 0.2, -0.5]
+approach_s = 1.5
+hover_until_s = 1.5
+duration_s = 6.0
+"""
+N_RUNS = 8
+
+
+def _env(**extra: str) -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")])
+    env.update(extra)
+    return env
+
+
+def _vislog(*args: object, **env: str) -> subprocess.CompletedProcess[str]:
+    cmd = [sys.executable, "-m", "vislog", *map(str, args)]
+    return subprocess.run(cmd, capture_output=True, text=True, env=_env(**env), timeout=300)
+
+
+def _args(scenario: Path, out: Path) -> list[object]:
+    return ["campaign", "-o", out, "--seeds", "0-1", "--noise-px", "1,4", "--scenario", scenario,
+            "--set", "descent_rate_mps=0.45|0.6", "--chunk-size", "1"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def scenario(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("scen") / "tiny.toml"
+    path.write_text(TINY)
+    return path
+
+
+@pytest.fixture(scope="module")
+def one_worker(scenario: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("c1") / "camp"
+    res = _vislog(*_args(scenario, out), "--workers", "1")
+    assert res.returncode == 0, res.stderr
+    assert f"ran {N_RUNS}, reused 0" in res.stderr
+    return out
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Cluster:
+    """``dask scheduler`` + ``dask worker`` subprocesses on 127.0.0.1 (killed on close)."""
+
+    def __init__(self) -> None:
+        self.procs: list[subprocess.Popen[bytes]] = []
+        self.workers: list[subprocess.Popen[bytes]] = []
+        self.logs: list[IO[bytes]] = []
+        self.address = ""
+
+    def start(self, tmp: Path, n_workers: int) -> None:
+        port = _free_port()
+        self.address = f"tcp://127.0.0.1:{port}"
+        dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+        self._start(
+            [*dask, "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+            tmp / "scheduler.log",
+        )
+        for i in range(n_workers):
+            cmd = [sys.executable, "-m", "distributed.cli.dask_worker", self.address, "--nworkers", "1",
+                   "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"]  # fmt: skip
+            self.workers.append(self._start(cmd, tmp / f"worker{i}.log"))
+        self._wait_for_workers(n_workers)
+
+    def _start(self, cmd: list[str], log: Path) -> subprocess.Popen[bytes]:
+        fh = log.open("wb")
+        self.logs.append(fh)
+        proc = subprocess.Popen(
+            cmd, stdout=fh, stderr=subprocess.STDOUT, env=_env(), start_new_session=True
+        )
+        self.procs.append(proc)
+        return proc
+
+    def _wait_for_workers(self, n: int) -> None:
+        code = (
+            "import sys; from distributed import Client\n"
+            f"c = Client({self.address!r}, timeout=60); c.wait_for_workers({n}, timeout=90); c.close()\n"
+        )
+        subprocess.run(
+            [sys.executable, "-c", code], check=True, env=_env(), timeout=150, capture_output=True
+        )
+
+    def kill_worker(self, i: int) -> None:
+        os.killpg(self.workers[i].pid, signal.SIGKILL)  # the nanny and its worker, no goodbye
+
+    def close(self) -> None:
+        for p in reversed(self.procs):
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+            p.wait(timeout=30)
+        for fh in self.logs:
+            fh.close()
+
+
+@pytest.fixture
+def cluster(tmp_path: Path) -> Iterator[Cluster]:
+    c = Cluster()
+    try:
+        c.start(tmp_path, 2)
+        yield c
+    finally:
+        c.close()
+
+
+def test_rows_equal_single_simulate_runs(one_worker: Path, scenario: Path, tmp_path: Path) -> None:
+    from vislog.cli.simulate import run_simulate
+
+    rows = _rows(one_worker / "runs.csv")
+    assert len(rows) == N_RUNS
+    assert list(rows[0])[:4] == ["seed", "noise_px", "descent_rate_mps", "success"]
+    assert {r["success"] for r in rows} == {"true", "false"}  # 0.6 m/s lands too hard
+    for r in (rows[0], rows[-1]):  # (seed 0, 1 px, 0.45 m/s) and (seed 1, 4 px, 0.6 m/s)
+        toml = tmp_path / f"s{r['seed']}.toml"
+        toml.write_text(scenario.read_text() + f"descent_rate_mps = {r['descent_rate_mps']}\n")
+        out = tmp_path / f"run{r['seed']}"
+        run_simulate(
+            toml,
+            str(out) + ".mcap",
+            seed=int(r["seed"]),
+            noise_px=float(r["noise_px"]),
+            csv_dir=out,
+        )
+        s = json.loads((out / "summary.json").read_text())
+        td = s["touchdown"]
+        assert (r["success"] == "true") is s["success"]
+        for key in ("time_s", "horizontal_error_m", "vertical_speed_mps", "tilt_deg"):
+            assert float(r[key]) == td[key]  # exactly
+        assert [float(r[f"position_{a}_m"]) for a in "xyz"] == td["position_m"]
+        assert r["reason"] == td["reason"] and r["outcome"] == s["outcome"]
+        assert float(r["position_rms_m"]) == s["estimate_error"]["position_rms_m"]
+        assert float(r["noise_px"]) == s["simulation"]["noise_px"]
+
+
+def test_summary_counts_and_wilson(one_worker: Path) -> None:
+    rows = _rows(one_worker / "runs.csv")
+    summ = _rows(one_worker / "summary.csv")
+    assert len(summ) == 4
+    z = 1.959963984540054
+    for s in summ:
+        mine = [
+            r
+            for r in rows
+            if (r["noise_px"], r["descent_rate_mps"]) == (s["noise_px"], s["descent_rate_mps"])
+        ]
+        k, n = sum(r["success"] == "true" for r in mine), len(mine)
+        assert (int(s["successes"]), int(s["runs"])) == (k, n) == (k, 2)
+        p = k / n  # Wilson (1927), written out independently of vislog.campaign.stats
+        c, h = (
+            (p + z * z / (2 * n)) / (1 + z * z / n),
+            z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)),
+        )
+        assert float(s["ci_low"]) == pytest.approx(max(0.0, c - h), abs=1e-12)
+        assert float(s["ci_high"]) == pytest.approx(min(1.0, c + h), abs=1e-12)
+    for name in ("success_rate.png", "touchdowns.png"):
+        assert (one_worker / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_two_workers_give_identical_runs(one_worker: Path, scenario: Path, tmp_path: Path) -> None:
+    res = _vislog(*_args(scenario, tmp_path / "c2"), "--workers", "2")
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "c2" / "runs.csv").read_bytes() == (one_worker / "runs.csv").read_bytes()
+    assert (tmp_path / "c2" / "summary.csv").read_bytes() == (
+        one_worker / "summary.csv"
+    ).read_bytes()
+
+
+def test_resume_redoes_nothing_and_fills_gaps(one_worker: Path, scenario: Path) -> None:
+    before = (one_worker / "runs.csv").read_bytes()
+    res = _vislog(*_args(scenario, one_worker), "--workers", "1")
+    assert res.returncode == 0, res.stderr
+    assert f"ran 0, reused {N_RUNS}" in res.stderr
+    chunks = sorted((one_worker / "runs").glob("chunk-*.csv"))
+    assert len(chunks) == N_RUNS
+    chunks[3].unlink()  # an interrupted campaign: one chunk missing
+    res = _vislog(*_args(scenario, one_worker), "--workers", "1")
+    assert f"ran 1, reused {N_RUNS - 1}" in res.stderr
+    assert (one_worker / "runs.csv").read_bytes() == before
+
+
+def test_external_cluster_and_a_dying_worker(
+    one_worker: Path, scenario: Path, cluster: Cluster, tmp_path: Path
+) -> None:
+    ref = (one_worker / "runs.csv").read_bytes()
+    res = _vislog(*_args(scenario, tmp_path / "ext"), "--scheduler", cluster.address)
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "ext" / "runs.csv").read_bytes() == ref
+    # Again from scratch; kill one of the two workers as soon as the first chunk is stored.
+    out = tmp_path / "kill"
+    cmd = [
+        sys.executable,
+        "-m",
+        "vislog",
+        *map(str, _args(scenario, out)),
+        "--scheduler",
+        cluster.address,
+    ]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env()
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while not list((out / "runs").glob("chunk-*.csv")) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert proc.poll() is None, "the campaign ended before a worker could be killed"
+        stored = len(list((out / "runs").glob("chunk-*.csv")))
+        assert stored < N_RUNS
+        cluster.kill_worker(0)
+        _, err = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert cluster.workers[0].poll() is not None  # it really died
+    assert (out / "runs.csv").read_bytes() == ref
+
+
+def test_unreachable_scheduler_is_one_error_line(scenario: Path, tmp_path: Path) -> None:
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    res = _vislog(*_args(scenario, tmp_path / "x"), "--scheduler", address,
+                  DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT="1s")  # fmt: skip
+    assert res.returncode == 5
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("vislog: error: ") and address in lines[0]
+
+
+def test_bad_campaign_options_are_usage_errors(scenario: Path, tmp_path: Path) -> None:
+    for extra in (["--set", "nope=1"], ["--set", "approach_s=-1"], ["--workers", "0"]):
+        res = _vislog(
+            "campaign", "-o", tmp_path / "y", "--seeds", "0-1", "--scenario", scenario, *extra
+        )
+        assert res.returncode in (1, 2), res.stderr
+        assert res.stderr.startswith("vislog: error: ") and "Traceback" not in res.stderr
+
+
+def test_batch_with_a_corrupt_log(tmp_path: Path, scenario: Path) -> None:
+    from vislog.cli.simulate import run_simulate
+
+    good = tmp_path / "good.mcap"
+    run_simulate(scenario, str(good), seed=2)
+    corrupt = tmp_path / "corrupt.mcap"
+    corrupt.write_bytes(good.read_bytes()[:2000])
+    out = tmp_path / "batch"
+    res = _vislog("batch", good, corrupt, "-o", out, "--workers", "1")
+    assert res.returncode == 1, res.stderr  # a log failed (docs/cli.md)
+    rows = _rows(out / "summary.csv")
+    assert [r["log"] for r in rows] == [str(good), str(corrupt)]
+    ok, bad = rows
+    assert ok["status"] == "ok" and ok["error"] == ""
+    est = _rows(out / "good" / "estimates.csv")
+    assert int(ok["frames"]) == len(est) > 0
+    assert int(ok["pose_ok"]) == sum(r["pose_status"] == "ok" for r in est)
+    rep = json.loads((out / "good" / "report" / "summary.json").read_text())
+    assert float(ok["pos_rmse_m"]) == rep["pos_err_m"]["rmse"]
+    assert float(ok["att_rmse_deg"]) == rep["att_err_deg"]["rmse"]
+    assert bad["status"] == "failed" and str(corrupt) in bad["error"] and bad["frames"] == ""
+    assert "Traceback" not in res.stderr
