@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+from statistics import NormalDist
 
 import numpy as np
 import pytest
@@ -37,9 +38,7 @@ def test_wilson_textbook_values() -> None:
     assert wilson_interval(0, 10)[1] == pytest.approx(Z95**2 / (10 + Z95**2), rel=1e-12)
     assert wilson_interval(0, 10)[1] == pytest.approx(0.2775, abs=5e-5)
     assert wilson_interval(10, 10)[0] == pytest.approx(10 / (10 + Z95**2), rel=1e-12)
-    assert Z95 == pytest.approx(
-        math.sqrt(2) * 1.3859038243496777, rel=1e-12
-    )  # sqrt(2) erfinv(0.95)
+    assert NormalDist().inv_cdf(0.975) == pytest.approx(Z95, rel=1e-12)
     assert all(math.isnan(v) for v in wilson_interval(0, 0))
 
 
