@@ -23,7 +23,7 @@ def success_rate_figure(summaries: list[dict[str, Any]]) -> Figure:
     ``runs``.
     """
     n = len(summaries)
-    fig = Figure(figsize=(max(5.0, 0.9 * n + 2.5), 4.0), layout="constrained")
+    fig = Figure(figsize=(max(5.0, 1.7 * n + 1.5), 4.0), layout="constrained")
     ax = fig.add_subplot()
     xs = list(range(n))
     rate = [s["success_rate"] for s in summaries]
@@ -33,12 +33,11 @@ def success_rate_figure(summaries: list[dict[str, Any]]) -> Figure:
     for x, s in zip(xs, summaries, strict=True):
         ax.annotate(f"{s['successes']}/{s['runs']}", (x, s["ci_high"]), textcoords="offset points",
                     xytext=(0, 4), ha="center", fontsize=8)  # fmt: skip
-    ax.set_xticks(
-        xs,
-        [s["condition"] for s in summaries],
-        rotation=30 if n > 4 else 0,
-        ha="right" if n > 4 else "center",
-    )
+    labels = [s["condition"].replace(", ", "\n") for s in summaries]
+    if n > 6:
+        ax.set_xticks(xs, labels, rotation=60, ha="right", fontsize=7)
+    else:
+        ax.set_xticks(xs, labels, fontsize=8)
     ax.set_ylim(-0.05, 1.12)
     ax.set_xlim(-0.6, n - 0.4)
     ax.set_ylabel("success rate (Wilson 95 % interval)")
@@ -57,10 +56,8 @@ def touchdown_figure(
     filled markers succeeded, crosses failed. The circle is the success radius, the square
     the textured pad.
     """
-    fig = Figure(figsize=(6.0, 5.5), layout="constrained")
+    fig = Figure(figsize=(8.5, 5.5), layout="constrained")
     ax = fig.add_subplot()
-    ax.add_patch(Rectangle((-pad_half_m, -pad_half_m), 2 * pad_half_m, 2 * pad_half_m,
-                           fill=False, color="0.6", lw=1, label="pad"))  # fmt: skip
     ax.add_patch(Circle((0.0, 0.0), success_radius_m, fill=False, color="k", ls="--",
                         label=f"success radius {success_radius_m:g} m"))  # fmt: skip
     extent = success_radius_m * 1.5
@@ -76,13 +73,16 @@ def touchdown_figure(
             ax.scatter(xs, ys, marker=marker, color=f"C{i % 10}", s=25,
                        label=label if ok or not any(r["success"] for r in pts) else None)  # fmt: skip
     extent = min(extent, pad_half_m * 1.2)
+    if extent >= pad_half_m:
+        ax.add_patch(Rectangle((-pad_half_m, -pad_half_m), 2 * pad_half_m, 2 * pad_half_m,
+                               fill=False, color="0.6", lw=1, label="textured pad"))  # fmt: skip
     ax.set_xlim(-extent, extent)
     ax.set_ylim(-extent, extent)
     ax.set_aspect("equal")
     ax.set_xlabel("touchdown x (pad frame), m")
     ax.set_ylabel("touchdown y (pad frame), m")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     ax.set_title("Touchdown points (o landed, x failed)")
     return fig
 
