@@ -33,6 +33,9 @@ hover_until_s = 1.5
 duration_s = 6.0
 """
 N_RUNS = 8
+#: The ``dask`` command installed with distributed, beside this Python (as a user runs it).
+_DASK_EXE = Path(sys.executable).with_name("dask")
+DASK = [str(_DASK_EXE)] if _DASK_EXE.exists() else [sys.executable, "-m", "dask"]
 
 
 def _env(**extra: str) -> dict[str, str]:
@@ -97,7 +100,7 @@ class Cluster:
             tmp / "scheduler.log",
         )
         for i in range(n_workers):
-            cmd = [sys.executable, "-m", "distributed.cli.dask_worker", self.address, "--nworkers", "1",
+            cmd = [*DASK, "worker", self.address, "--nworkers", "1",
                    "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"]  # fmt: skip
             self.workers.append(self._start(cmd, tmp / f"worker{i}.log"))
         self._wait_for_workers(n_workers)

@@ -35,7 +35,7 @@ def _registered() -> dict[str, set[str]]:
 def test_every_documented_command_is_registered() -> None:
     documented = _documented()
     registered = _registered()
-    # The table lists the eight commands; a parse that finds fewer would make this test vacuous.
+    # The table lists the ten commands; a parse that finds fewer would make this test vacuous.
     assert set(documented) == {
         "estimate",
         "info",
@@ -45,6 +45,8 @@ def test_every_documented_command_is_registered() -> None:
         "evaluate",
         "track",
         "pad",
+        "campaign",
+        "batch",
     }
     assert set(registered) == set(documented) == set(COMMANDS)
     assert documented["evaluate"] == {"noise", "motion", "discrete"}
