@@ -1,6 +1,6 @@
 """``vislog campaign`` and ``vislog batch`` end to end, on embedded and on real Dask clusters.
 
-Short flights (a 3.5 s landing from 1.5 m) keep each run under a second; every campaign here is
+Short flights (a 2.3 s landing from 1 m) keep each run under a second; every campaign here is
 the same 8-run grid (2 seeds x 2 noise levels x 2 descent rates), so its ``runs.csv`` must be
 byte-identical whatever the cluster, the worker count, a dead worker or a resume.
 """
@@ -26,11 +26,11 @@ pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = """\
-p_d_m = [0.0, 0.0, -1.0]
-start_offset_m = [0.3, 0.2, -0.5]
-approach_s = 1.5
-hover_until_s = 1.5
-duration_s = 6.0
+p_d_m = [0.0, 0.0, -0.7]
+start_offset_m = [0.2, 0.1, -0.3]
+approach_s = 1.0
+hover_until_s = 1.0
+duration_s = 5.0
 """
 N_RUNS = 8
 #: The ``dask`` command installed with distributed, beside this Python (as a user runs it).
@@ -94,9 +94,8 @@ class Cluster:
     def start(self, tmp: Path, n_workers: int) -> None:
         port = _free_port()
         self.address = f"tcp://127.0.0.1:{port}"
-        dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
         self._start(
-            [*dask, "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+            [*DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
             tmp / "scheduler.log",
         )
         for i in range(n_workers):
