@@ -134,6 +134,8 @@ def run_unordered(
     as is, so keep them small (paths, parameters). A job's own exception is raised here; a job
     that killed too many workers raises :class:`ClusterError`.
     """
+    from concurrent.futures import CancelledError
+
     from distributed import as_completed
     from distributed.scheduler import KilledWorker
 
@@ -146,6 +148,11 @@ def run_unordered(
         raise ClusterError(
             f"a job was lost with {ALLOWED_FAILURES} dead workers ({exc}); check the workers' "
             "memory and logs, then rerun the same command to resume"
+        ) from None
+    except (CancelledError, OSError) as exc:  # includes distributed's CommClosedError
+        raise ClusterError(
+            f"lost the Dask scheduler or the job was cancelled ({type(exc).__name__}); restart "
+            "the cluster and rerun the same command to resume"
         ) from None
     finally:
         client.cancel(futures)
