@@ -6,7 +6,7 @@ job on any worker computes the same flight, and its :attr:`RunSpec.run_hash` ide
 result on resume.
 
 ``--set`` syntax: ``KEY=V1|V2|...`` (one or more values, ``|``-separated), several pairs per
-option separated by commas outside brackets (``--set approach_s=2|4,descent_rate_mps=0.3``), and
+option separated by commas outside brackets (``--set 'approach_s=2|4,descent_rate_mps=0.3'``: quoted, ``|`` is the shell's pipe), and
 the option may be repeated. Each value is a TOML value (``0.4``, ``7``, ``[0.3, 0.2, -0.5]``,
 ``true``); a bare word that is not TOML is a string (``observer=vision|kalman``). Keys are the
 scenario keys (:data:`vislog.sim.scenario.SCENARIO_KEYS`, as in a scenario file, except ``seed``
@@ -100,7 +100,7 @@ def parse_sets(options: Sequence[str]) -> dict[str, list[Any]]:
             key = key.strip()
             if not eq or not key or not rest.strip():
                 raise UsageError(
-                    f"--set {pair!r}: expected KEY=VALUE[|VALUE...], e.g. approach_s=2|4"
+                    f"--set {pair!r}: expected KEY=VALUE[|VALUE...], e.g. 'approach_s=2|4'"
                 )
             if key in ("seed", "noise_px"):
                 raise UsageError(f"--set {key}: use --{'seeds' if key == 'seed' else 'noise-px'}")

@@ -125,7 +125,7 @@ def _output_names(logs: list[Path]) -> list[str]:
 
 def run_batch(
     logs: list[Path],
-    out_dir: Path,
+    out_dir: Path | None,
     *,
     scheduler: str | None = None,
     scheduler_file: Path | None = None,
@@ -147,7 +147,7 @@ def run_batch(
 
     if not logs:
         raise UsageError("give one or more logs, e.g. vislog batch flights/*.mcap -o out/")
-    _check_out_dir(out_dir)
+    out_dir = _check_out_dir(out_dir)
     if scheduler is not None and scheduler_file is not None:
         raise UsageError("give --scheduler or --scheduler-file, not both")
     if workers is not None and workers < 1:
@@ -202,7 +202,7 @@ def register(app: typer.Typer) -> None:
     @app.command("batch", help=HELP, no_args_is_help=True)
     def batch(
         logs: Annotated[list[Path] | None, typer.Argument(help="Logs (MCAP, CSV track logs, videos, recordings).")] = None,
-        out: Annotated[Path, typer.Option("-o", "--out", "--output", help="Output folder (created).")] = Path(""),
+        out: Annotated[Path | None, typer.Option("-o", "--out", "--output", help="Output folder (created). Required.")] = None,
         scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address, tcp://HOST:PORT.")] = None,
         scheduler_file: Annotated[Path | None, typer.Option("--scheduler-file", help="Scheduler file of dask scheduler --scheduler-file.")] = None,
         workers: Annotated[int | None, typer.Option("--workers", "-j", help="Local cluster worker processes [default: one per core].")] = None,

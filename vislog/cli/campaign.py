@@ -30,7 +30,8 @@ so a row of runs.csv equals that command's summary.json. Writes into DIR:
   runs/              one file per finished chunk of runs: rerunning the same command skips
                      every run already there (resume), and redoes nothing when complete
 
---set takes KEY=V1|V2|... (TOML values; several pairs comma-separated, or repeat --set); keys
+--set takes 'KEY=V1|V2|...' (quote it for the shell; TOML values; several pairs
+comma-separated, or repeat --set); keys
 are the scenario keys of docs/simulation.md (not seed, noise_px) plus observer and
 feature_dropout. Without --scheduler the runs go to a local cluster of --workers processes
 (default: one per core); with --scheduler tcp://HOST:PORT (or --scheduler-file) to a cluster
@@ -41,14 +42,14 @@ Examples:
 
 \b
   vislog campaign -o sweep/ --seeds 0-99 --noise-px 1,2,4
-  vislog campaign -o drop/ --seeds 0-49 --set feature_dropout=0|0.2|0.4 --workers 2
-  vislog campaign -o obs/ --seeds 0-19 --set observer=vision|kalman,approach_s=8|12
+  vislog campaign -o drop/ --seeds 0-49 --set 'feature_dropout=0|0.2|0.4' --workers 2
+  vislog campaign -o obs/ --seeds 0-19 --set 'observer=vision|kalman,approach_s=8|12'
   vislog campaign -o big/ --seeds 0-999 --noise-px 2,4 --scheduler tcp://10.0.0.5:8786
 """
 
 
 def run_campaign(
-    out_dir: Path,
+    out_dir: Path | None,
     seeds: str,
     *,
     noise_px: str | None = None,
@@ -86,7 +87,7 @@ def run_campaign(
     from vislog.errors import UsageError
     from vislog.sim.overrides import scenario_with_overrides
 
-    _check_out_dir(out_dir)
+    out_dir = _check_out_dir(out_dir)
     if scheduler is not None and scheduler_file is not None:
         raise UsageError("give --scheduler or --scheduler-file, not both")
     if workers is not None and workers < 1:
@@ -125,13 +126,14 @@ def run_campaign(
     return 0
 
 
-def _check_out_dir(out_dir: Path) -> None:
+def _check_out_dir(out_dir: Path | None) -> Path:
     from vislog.errors import UsageError
 
-    if not str(out_dir):
-        raise UsageError("give the campaign folder with -o DIR (see --help)")
+    if out_dir is None or not str(out_dir):
+        raise UsageError("give the output folder with -o DIR (see --help)")
     if out_dir.exists() and not out_dir.is_dir():
         raise UsageError(f"-o {out_dir} exists and is not a folder; give a folder name")
+    return out_dir
 
 
 def _execute(
@@ -201,7 +203,7 @@ def register(app: typer.Typer) -> None:
 
     @app.command("campaign", help=HELP, no_args_is_help=True)
     def campaign(
-        out: Annotated[Path, typer.Option("-o", "--out", "--output", help="Campaign folder (created).")] = Path(""),
+        out: Annotated[Path | None, typer.Option("-o", "--out", "--output", help="Campaign folder (created). Required.")] = None,
         seeds: Annotated[str, typer.Option("--seeds", help="Seeds: A-B (inclusive), K, or a comma list.")] = "",
         noise_px: Annotated[str | None, typer.Option("--noise-px", help="Pixel noise values, px, e.g. 1,2,4 [default: the scenario's].")] = None,
         scenario: Annotated[Path | None, typer.Option("--scenario", help="Scenario TOML (as for vislog simulate).")] = None,
