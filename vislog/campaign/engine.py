@@ -121,8 +121,8 @@ def connect(
 
 
 def n_workers(client: Any) -> int:
-    """Workers connected to the client's scheduler now (at least 1)."""
-    return max(1, len(client.scheduler_info().get("workers", {})))
+    """Worker threads (job slots) connected to the client's scheduler now (0 if none yet)."""
+    return int(sum(client.nthreads().values()))
 
 
 def run_unordered(

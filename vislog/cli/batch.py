@@ -188,7 +188,7 @@ def run_batch(
     for r in failed:
         echo_err(f"vislog batch: {r['log']}: failed: {r['error']}")
     echo_err(
-        f"vislog batch: {len(rows)} logs, {len(rows) - len(failed)} processed, {len(failed)} "
+        f"vislog batch: {len(rows)} log(s), {len(rows) - len(failed)} processed, {len(failed)} "
         f"failed; wrote {out_dir}/summary.csv"
     )
     if failed:

@@ -11,7 +11,7 @@ from typing import Annotated, Any
 
 import typer
 
-from vislog.cli._common import echo_err, error_gate, stderr_is_terminal
+from vislog.cli._common import echo_err, error_gate, stderr_is_terminal, warn
 
 HELP = """Fly the closed-loop landing for every seed x condition and summarise the outcomes.
 
@@ -151,7 +151,10 @@ def _execute(
     from vislog.campaign import engine, grid, jobs, store
 
     with engine.connect(scheduler, scheduler_file, workers) as client:
-        size = chunk_size or grid.default_chunk_size(len(todo), engine.n_workers(client))
+        slots = engine.n_workers(client)
+        if slots == 0:
+            warn("the Dask scheduler has no workers yet; the runs wait for dask worker ADDRESS")
+        size = chunk_size or grid.default_chunk_size(len(todo), slots)
         parts = grid.chunks(todo, size)
         with _progress(show, len(todo)) as advance:
             for _, results in engine.run_unordered(client, jobs.run_chunk, parts):
