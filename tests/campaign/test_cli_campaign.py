@@ -278,21 +278,28 @@ def test_batch_with_a_corrupt_log(tmp_path: Path, scenario: Path) -> None:
     from vislog.cli.simulate import run_simulate
 
     good = tmp_path / "good.mcap"
-    run_simulate(scenario, str(good), seed=2)
+    csv_dir = tmp_path / "flight"
+    run_simulate(scenario, str(good), seed=2, csv_dir=csv_dir)
     corrupt = tmp_path / "corrupt.mcap"
     corrupt.write_bytes(good.read_bytes()[:2000])
+    tracks = csv_dir / "tracks.csv"  # a track log without truth: estimated, not reported
     out = tmp_path / "batch"
-    res = _vislog("batch", good, corrupt, "-o", out, "--workers", "1")
+    res = _vislog("batch", good, corrupt, tracks, "-o", out, "--workers", "1",
+                  "--calib", csv_dir / "camera.yaml", "--reference", csv_dir / "reference.yaml")  # fmt: skip
     assert res.returncode == 1, res.stderr  # a log failed (docs/cli.md)
     rows = _rows(out / "summary.csv")
-    assert [r["log"] for r in rows] == [str(good), str(corrupt)]
-    ok, bad = rows
+    assert [r["log"] for r in rows] == [str(good), str(corrupt), str(tracks)]
+    ok, bad, csv_row = rows
     assert ok["status"] == "ok" and ok["error"] == ""
     est = _rows(out / "good" / "estimates.csv")
     assert int(ok["frames"]) == len(est) > 0
     assert int(ok["pose_ok"]) == sum(r["pose_status"] == "ok" for r in est)
+    assert int(ok["velocity_ok"]) == sum(r["velocity_status"] == "ok" for r in est)
     rep = json.loads((out / "good" / "report" / "summary.json").read_text())
     assert float(ok["pos_rmse_m"]) == rep["pos_err_m"]["rmse"]
     assert float(ok["att_rmse_deg"]) == rep["att_err_deg"]["rmse"]
+    assert float(ok["vel_rmse_mps"]) == rep["vel_err_mps"]["rmse"]
     assert bad["status"] == "failed" and str(corrupt) in bad["error"] and bad["frames"] == ""
+    assert csv_row["status"] == "ok" and csv_row["frames"] == ok["frames"]
+    assert csv_row["pos_rmse_m"] == "" and not (out / "tracks" / "report").exists()
     assert "Traceback" not in res.stderr

@@ -31,7 +31,8 @@ SUMMARY_COLUMNS = (
 
 HELP = """Estimate (and, where the log holds ground truth, report on) every LOG.
 
-Each LOG goes through `vislog estimate LOG -o DIR/NAME/estimates.csv` and, when it carries
+Each LOG goes through `vislog estimate LOG -o DIR/NAME/estimates.csv` (with --calib and
+--reference when given, for every log) and, when it carries
 truth (a vislog simulate MCAP, a recording with a truth topic), through `vislog report
 DIR/NAME/estimates.csv --truth LOG -o DIR/NAME/report/` (summary.json, errors.csv, plots).
 NAME is the log's file name without its extension (-2, -3, ... appended when two logs share
@@ -48,6 +49,7 @@ Examples:
 \b
   vislog batch flights/*.mcap -o processed/
   vislog batch a.mcap b.mcap bag_dir/ -o out/ --workers 2
+  vislog batch run*/tracks.csv -o out/ --calib camera.yaml --reference reference.yaml
   vislog batch season/*.mcap -o out/ --scheduler tcp://10.0.0.5:8786
 """
 
@@ -55,7 +57,8 @@ Examples:
 def batch_one(task: dict[str, str]) -> dict[str, Any]:
     """Estimate and report one log (the job of ``vislog batch``, run on a worker).
 
-    ``task`` holds ``log`` (path) and ``output`` (its output folder). Returns its summary row
+    ``task`` holds ``log`` (path), ``output`` (its output folder) and optionally ``calib`` and
+    ``reference`` (``vislog estimate --calib/--reference``). Returns its summary row
     (:data:`SUMMARY_COLUMNS`); errors become ``status = "failed"`` and the ``error`` text.
     """
     import contextlib
@@ -69,7 +72,9 @@ def batch_one(task: dict[str, str]) -> dict[str, Any]:
     sink = io.StringIO()
     try:
         with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
-            codes = _estimate_and_report(Path(task["log"]), out, row)
+            codes = _estimate_and_report(
+                Path(task["log"]), out, row, task.get("calib"), task.get("reference")
+            )
         if EXIT_TRUNCATED in codes:
             row["status"] = "truncated"
     except VislogError as err:
@@ -79,7 +84,9 @@ def batch_one(task: dict[str, str]) -> dict[str, Any]:
     return row
 
 
-def _estimate_and_report(log: Path, out: Path, row: dict[str, Any]) -> list[int]:
+def _estimate_and_report(
+    log: Path, out: Path, row: dict[str, Any], calib: str | None, reference: str | None
+) -> list[int]:
     import json
 
     import pandas as pd
@@ -91,7 +98,10 @@ def _estimate_and_report(log: Path, out: Path, row: dict[str, Any]) -> list[int]
 
     out.mkdir(parents=True, exist_ok=True)
     est_path = out / "estimates.csv"
-    codes = [run_estimate(str(log), out=str(est_path), quiet=True, progress=False)]
+    est_code = run_estimate(
+        str(log), calib=calib, reference=reference, out=str(est_path), quiet=True, progress=False
+    )
+    codes = [est_code]
     est = pd.read_csv(est_path, usecols=["pose_status", "velocity_status"])
     row["frames"] = len(est)
     row["pose_ok"] = int((est["pose_status"] == "ok").sum())
@@ -131,6 +141,8 @@ def run_batch(
     scheduler_file: Path | None = None,
     workers: int | None = None,
     progress: bool | None = None,
+    calib: Path | None = None,
+    reference: Path | None = None,
 ) -> int:
     """Process every log (the body of ``vislog batch``) and write ``out_dir/summary.csv``.
 
@@ -153,8 +165,9 @@ def run_batch(
     if workers is not None and workers < 1:
         raise UsageError(f"--workers must be >= 1, got {workers}")
     out_dir.mkdir(parents=True, exist_ok=True)
+    extra = {k: str(v.resolve()) for k, v in (("calib", calib), ("reference", reference)) if v}
     tasks = [
-        {"log": str(log.resolve()), "output": str((out_dir / name).resolve())}
+        {"log": str(log.resolve()), "output": str((out_dir / name).resolve()), **extra}
         for log, name in zip(logs, _output_names(logs), strict=True)
     ]
     rows: list[dict[str, Any]] = [{}] * len(tasks)
@@ -207,10 +220,12 @@ def register(app: typer.Typer) -> None:
         scheduler_file: Annotated[Path | None, typer.Option("--scheduler-file", help="Scheduler file of dask scheduler --scheduler-file.")] = None,
         workers: Annotated[int | None, typer.Option("--workers", "-j", help="Local cluster worker processes [default: one per core].")] = None,
         progress: Annotated[bool | None, typer.Option("--progress/--no-progress", help="Progress bar on stderr (default: only on a terminal).")] = None,
+        calib: Annotated[Path | None, typer.Option("--calib", help="Camera calibration for every log (as for vislog estimate).")] = None,
+        reference: Annotated[Path | None, typer.Option("--reference", help="Reference for every log (as for vislog estimate).")] = None,
     ) -> None:  # fmt: skip
         with error_gate():
             code = run_batch(
                 list(logs or []), out, scheduler=scheduler, scheduler_file=scheduler_file,
-                workers=workers, progress=progress,
+                workers=workers, progress=progress, calib=calib, reference=reference,
             )  # fmt: skip
             raise typer.Exit(code)
