@@ -11,6 +11,7 @@ import csv
 import json
 import math
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -217,6 +218,21 @@ def test_resume_redoes_nothing_and_fills_gaps(one_worker: Path, scenario: Path) 
     res = _vislog(*_args(scenario, one_worker), "--workers", "1")
     assert f"ran 1, reused {N_RUNS - 1}" in res.stderr
     assert (one_worker / "runs.csv").read_bytes() == before
+
+
+def test_resume_reuses_only_runs_with_the_same_parameters(
+    one_worker: Path, scenario: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "changed"
+    shutil.copytree(one_worker, out)
+    args = [a if a != "1,4" else "1,2" for a in _args(scenario, out)]  # 4 px -> 2 px
+    res = _vislog(*args, "--workers", "1")
+    assert res.returncode == 0, res.stderr
+    assert f"ran {N_RUNS // 2}, reused {N_RUNS // 2}" in res.stderr
+    old = [r for r in _rows(one_worker / "runs.csv") if r["noise_px"] == "1.0"]
+    new = _rows(out / "runs.csv")
+    assert [r for r in new if r["noise_px"] == "1.0"] == old
+    assert {r["noise_px"] for r in new} == {"1.0", "2.0"}
 
 
 def test_external_cluster_and_a_dying_worker(
