@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+from pathlib import Path
 from statistics import NormalDist
 
 import numpy as np
@@ -121,3 +122,21 @@ def test_commands_other_than_campaign_do_not_import_dask() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_chunk_files_round_trip_exactly_and_foreign_files_are_ignored(tmp_path: Path) -> None:
+    from vislog.campaign import store
+
+    cols = store.run_columns(["observer"])
+    row = dict.fromkeys(cols, math.nan)
+    row.update(seed=3, noise_px=0.1 + 0.2, observer="kalman", success=False, reason="a, b",
+               outcome="timeout", time_s=1 / 3, n_frames=7.0)  # fmt: skip
+    store.write_chunk(tmp_path, [("h1", row)], cols)
+    (tmp_path / "chunk-garbage.csv").write_bytes(b"\xff\xfe not csv \x00")
+    (tmp_path / "chunk-other.csv").write_text("run_hash,seed\nh2,1\n")  # another grid's columns
+    done = store.load_done(tmp_path, cols)
+    assert list(done) == ["h1"]
+    back = store._typed(cols, done["h1"])
+    assert back["time_s"] == 1 / 3 and float(back["noise_px"]) == 0.1 + 0.2  # repr round-trips
+    assert back["success"] is False and back["reason"] == "a, b"
+    assert math.isnan(back["horizontal_error_m"])
