@@ -13,7 +13,13 @@ from typing import Annotated, Any
 
 import typer
 
-from vislog.cli._common import echo_err, error_gate, stderr_is_terminal
+from vislog.cli._common import (
+    echo_err,
+    error_gate,
+    output_option,
+    stderr_is_terminal,
+    workers_option,
+)
 
 #: Columns of ``DIR/summary.csv``, one row per log in the order given.
 SUMMARY_COLUMNS = (
@@ -214,14 +220,14 @@ def register(app: typer.Typer) -> None:
 
     @app.command("batch", help=HELP, no_args_is_help=True)
     def batch(
-        logs: Annotated[list[Path] | None, typer.Argument(help="Logs (MCAP, CSV track logs, videos, recordings).")] = None,
-        out: Annotated[Path | None, typer.Option("-o", "--out", "--output", help="Output folder (created). Required.")] = None,
-        scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address, tcp://HOST:PORT.")] = None,
-        scheduler_file: Annotated[Path | None, typer.Option("--scheduler-file", help="Scheduler file of dask scheduler --scheduler-file.")] = None,
-        workers: Annotated[int | None, typer.Option("--workers", "-j", help="Local cluster worker processes [default: one per core].")] = None,
+        logs: Annotated[list[Path] | None, typer.Argument(metavar="LOGS", help="Logs (MCAP, CSV track logs, videos, recordings).")] = None,
+        out: Annotated[Path | None, output_option("Output folder (created). Required.", metavar="DIR")] = None,
+        scheduler: Annotated[str | None, typer.Option("--scheduler", metavar="ADDRESS", help="Dask scheduler address, tcp://HOST:PORT.")] = None,
+        scheduler_file: Annotated[Path | None, typer.Option("--scheduler-file", metavar="FILE", help="Scheduler file of dask scheduler --scheduler-file.")] = None,
+        workers: Annotated[int | None, workers_option("Local cluster worker processes [default: one per core].")] = None,
         progress: Annotated[bool | None, typer.Option("--progress/--no-progress", help="Progress bar on stderr (default: only on a terminal).")] = None,
-        calib: Annotated[Path | None, typer.Option("--calib", help="Camera calibration for every log (as for vislog estimate).")] = None,
-        reference: Annotated[Path | None, typer.Option("--reference", help="Reference for every log (as for vislog estimate).")] = None,
+        calib: Annotated[Path | None, typer.Option("--calib", metavar="FILE", help="Camera calibration for every log (as for vislog estimate).")] = None,
+        reference: Annotated[Path | None, typer.Option("--reference", metavar="FILE", help="Reference for every log (as for vislog estimate).")] = None,
     ) -> None:  # fmt: skip
         with error_gate():
             code = run_batch(

@@ -11,7 +11,14 @@ from typing import Annotated, Any
 
 import typer
 
-from vislog.cli._common import echo_err, error_gate, stderr_is_terminal, warn
+from vislog.cli._common import (
+    echo_err,
+    error_gate,
+    output_option,
+    stderr_is_terminal,
+    warn,
+    workers_option,
+)
 
 HELP = """Fly the closed-loop landing for every seed x condition and summarise the outcomes.
 
@@ -206,15 +213,15 @@ def register(app: typer.Typer) -> None:
 
     @app.command("campaign", help=HELP, no_args_is_help=True)
     def campaign(
-        out: Annotated[Path | None, typer.Option("-o", "--out", "--output", help="Campaign folder (created). Required.")] = None,
-        seeds: Annotated[str, typer.Option("--seeds", help="Seeds: A-B (inclusive), K, or a comma list.")] = "",
-        noise_px: Annotated[str | None, typer.Option("--noise-px", help="Pixel noise values, px, e.g. 1,2,4 [default: the scenario's].")] = None,
-        scenario: Annotated[Path | None, typer.Option("--scenario", help="Scenario TOML (as for vislog simulate).")] = None,
-        sets: Annotated[list[str] | None, typer.Option("--set", help="KEY=V1|V2|... (repeatable; pairs comma-separated).")] = None,
-        scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address, tcp://HOST:PORT.")] = None,
-        scheduler_file: Annotated[Path | None, typer.Option("--scheduler-file", help="Scheduler file of dask scheduler --scheduler-file.")] = None,
-        workers: Annotated[int | None, typer.Option("--workers", "-j", help="Local cluster worker processes [default: one per core].")] = None,
-        chunk_size: Annotated[int | None, typer.Option("--chunk-size", help="Runs per job [default: about 4 jobs per worker, at most 16].")] = None,
+        out: Annotated[Path | None, output_option("Campaign folder (created). Required.", metavar="DIR")] = None,
+        seeds: Annotated[str, typer.Option("--seeds", metavar="SEEDS", help="Seeds: A-B (inclusive), K, or a comma list.")] = "",
+        noise_px: Annotated[str | None, typer.Option("--noise-px", metavar="PX_LIST", help="Pixel noise values, px, e.g. 1,2,4 [default: the scenario's].")] = None,
+        scenario: Annotated[Path | None, typer.Option("--scenario", metavar="FILE", help="Scenario TOML (as for vislog simulate).")] = None,
+        sets: Annotated[list[str] | None, typer.Option("--set", metavar="KEY=VALUES", help="KEY=V1|V2|... (repeatable; pairs comma-separated).")] = None,
+        scheduler: Annotated[str | None, typer.Option("--scheduler", metavar="ADDRESS", help="Dask scheduler address, tcp://HOST:PORT.")] = None,
+        scheduler_file: Annotated[Path | None, typer.Option("--scheduler-file", metavar="FILE", help="Scheduler file of dask scheduler --scheduler-file.")] = None,
+        workers: Annotated[int | None, workers_option("Local cluster worker processes [default: one per core].")] = None,
+        chunk_size: Annotated[int | None, typer.Option("--chunk-size", metavar="N", help="Runs per job [default: about 4 jobs per worker, at most 16].")] = None,
         progress: Annotated[bool | None, typer.Option("--progress/--no-progress", help="Progress bar on stderr (default: only on a terminal).")] = None,
     ) -> None:  # fmt: skip
         with error_gate():
