@@ -161,3 +161,87 @@ def synthetic_flight(
 
 def _blend(s: FloatArray) -> FloatArray:
     return 10 * s**3 - 15 * s**4 + 6 * s**5
+
+
+def _logistic(t: FloatArray, t0: float, width_s: float) -> FloatArray:
+    return 1.0 / (1.0 + np.exp(-(t - t0) / width_s))
+
+
+def _manoeuvre_path(t: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Position ``(F, 3)`` (m, NED) and ZYX angles ``(F, 3)`` (rad) of the manoeuvring flight."""
+    # Sideways jinks of 0.5-0.6 m in about half a second (peak accelerations near 4 m/s^2), a
+    # slow weave, two descents of 1.2 m, one quick, and sharp yaw steps.
+    x = 0.3 * np.sin(2 * np.pi * t / 6.0) + 0.5 * _logistic(t, 5.0, 0.25)
+    x -= 0.6 * _logistic(t, 11.0, 0.2)
+    y = 0.25 * np.sin(2 * np.pi * t / 4.0) - 0.5 * _logistic(t, 8.0, 0.25)
+    y += 0.5 * _logistic(t, 14.0, 0.2)
+    z = -5.0 + 1.2 * _logistic(t, 7.0, 0.3) + 1.2 * _logistic(t, 12.5, 0.2)
+    yaw = 0.3 * np.sin(2 * np.pi * t / 7.0) + 0.6 * _logistic(t, 4.0, 0.15)
+    yaw -= 0.9 * _logistic(t, 10.0, 0.15)
+    return np.stack([x, y, z], axis=1), yaw
+
+
+def manoeuvring_flight(
+    n_frames: int = 540,
+    *,
+    rate_hz: float = 30.0,
+    noise_px: float = 0.0,
+    flow_noise_pxps: float = 0.0,
+    rng: np.random.Generator | None = None,
+) -> SyntheticFlight:
+    """A hovering multirotor's flight with sharp manoeuvres over a 7 x 7 point pad, exact truth.
+
+    Quick sideways jinks (0.5 m in about 0.5 s), two drops of 1.2 m (5 m down to 2.6 m), yaw steps of 0.6-0.9 rad
+    in a few tenths of a second; roll and pitch follow the horizontal acceleration as a
+    multirotor's do (``roll = a_y / g``, ``pitch = -a_x / g`` in the yaw-rotated frame).
+    Velocities and rates are exact derivatives (central differences, step 1e-5 s, of the
+    analytic path). Noise enters only through ``rng``, as in :func:`synthetic_flight`.
+    """
+    cam = CameraModel.pinhole(400.0, 640, 480)
+    pts = pad_grid(7, 1.5)
+    gen = rng if rng is not None else np.random.default_rng(0)
+    t = np.arange(n_frames) / rate_hz
+    h = 1e-5
+
+    def attitude(tt: FloatArray) -> tuple[FloatArray, FloatArray]:
+        p, yaw = _manoeuvre_path(tt)
+        a = (_manoeuvre_path(tt + 1e-3)[0] - 2 * p + _manoeuvre_path(tt - 1e-3)[0]) / 1e-6
+        c, s = np.cos(yaw), np.sin(yaw)
+        ax_h = c * a[:, 0] + s * a[:, 1]
+        ay_h = -s * a[:, 0] + c * a[:, 1]
+        return p, matrix_from_euler_zyx(ay_h / 9.81, -ax_h / 9.81, yaw)
+
+    p, R = attitude(t)
+    (pp, Rp), (pm, Rm) = attitude(t + h), attitude(t - h)
+    v_w = (pp - pm) / (2 * h)
+    W = np.swapaxes(R, 1, 2) @ (Rp - Rm) / (2 * h)
+    omega_b = 0.5 * np.stack(
+        [W[:, 2, 1] - W[:, 1, 2], W[:, 0, 2] - W[:, 2, 0], W[:, 1, 0] - W[:, 0, 1]], 1
+    )
+    uv, duv, Z = project_points(cam, p, R, pts, v_w, omega_b)
+    assert duv is not None
+    F, N = uv.shape[:2]
+    visible = cam.in_image(uv) & (Z > 0)
+    if noise_px > 0:
+        uv = uv + gen.normal(0.0, noise_px, uv.shape)
+    if flow_noise_pxps > 0:
+        duv = duv + gen.normal(0.0, flow_noise_pxps, duv.shape)
+    fr = np.repeat(np.arange(F), N).reshape(F, N)
+    ids = np.broadcast_to(np.arange(N), (F, N))
+    t_ns = np.round(t * 1e9).astype(np.int64)
+    tn = np.broadcast_to(t_ns[:, None], (F, N))
+    tracks = TrackLog(
+        t_ns=tn[visible], frame=fr[visible], feature_id=ids[visible],
+        u_px=uv[..., 0][visible], v_px=uv[..., 1][visible],
+        du_pxps=duv[..., 0][visible], dv_pxps=duv[..., 1][visible],
+    )  # fmt: skip
+    d0 = 2.0
+    uv0, _, _ = project_points(cam, np.array([[0.0, 0.0, -d0]]), np.eye(3)[None], pts)
+    ref = Reference(distance_m=d0, feature_ids=np.arange(N), uv_px=uv0[0])
+    v_b = np.einsum("fji,fj->fi", R, v_w)
+    truth = StampedPoses(
+        t_ns=t_ns, p_w_b=p, q_w_b=quat_wxyz_from_matrix(R), v_b=v_b, omega_b=omega_b
+    )
+    return SyntheticFlight(
+        tracks=tracks, truth=truth, reference=ref, camera=cam, pad_points_w=pts, R_w_b=R
+    )

@@ -1,0 +1,165 @@
+"""A linear fixed-interval Rauch-Tung-Striebel smoother, batched over independent sequences.
+
+Model (step ``k`` from ``k-1``; ``x`` of dimension ``n``; one sequence of the batch)::
+
+    x_k = A_k x_{k-1} + c_k + w_k,      w_k ~ N(0, Q_k)
+    z_kb = x_k[s_b] + e_kb,             e_kb ~ N(0, R_kb)   (block b selects states 3b..3b+2)
+
+Forward: the Kalman filter, blocks applied one after the other, missing ones skipped.
+Backward (Rauch, Tung & Striebel, AIAA J. 3(8), 1965; Saerkkae, *Bayesian Filtering and
+Smoothing*, 2013, Thm. 8.2)::
+
+    G_k = P_k|k A_k+1^T P_k+1|k^-1
+    x_k|N = x_k|k + G_k (x_k+1|N - x_k+1|k)
+    P_k|N = P_k|k + G_k (P_k+1|N - P_k+1|k) G_k^T
+
+Every step works on all sequences of the batch at once (small fixed-size matrices, ``(C, n, n)``),
+so a long log cut into overlapping chunks (:func:`chunk_index`) costs a few thousand numpy calls
+whatever its length. The gains ``G_k`` are computed for all steps in one batched solve.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+__all__ = ["RtsResult", "chunk_index", "rts_smooth"]
+
+_NU = 4.0  # degrees of freedom of the Student-t innovation likelihood
+
+
+@dataclass(frozen=True, slots=True)
+class RtsResult:
+    """Output of :func:`rts_smooth` (batch ``C`` of sequences of ``L`` steps).
+
+    Attributes
+    ----------
+    x, P : (C, L, n), (C, L, n, n)
+        Smoothed means and covariances (filtered ones when ``smooth=False``).
+    loglik : (C,)
+        Robust log-likelihood of the innovations (up to a constant): a multivariate Student-t
+        with ``nu = 4``, ``-0.5 sum(log det S + (nu + 3) log(1 + NIS / nu))`` over the valid
+        measurements (``NIS = y^T S^-1 y``; smooth in the noise parameters, and an outlier
+        costs only about ``log NIS``).
+    """
+
+    x: FloatArray
+    P: FloatArray
+    loglik: FloatArray
+
+
+def rts_smooth(
+    A: FloatArray,
+    c: FloatArray | None,
+    Q: FloatArray,
+    x0: FloatArray,
+    P0: FloatArray,
+    z: FloatArray,
+    R: FloatArray,
+    valid: BoolArray,
+    *,
+    smooth: bool = True,
+) -> RtsResult:
+    """Filter and smooth a batch of linear Gaussian sequences with three-wide measurements.
+
+    Parameters
+    ----------
+    A : (C, L, n, n)
+        Transitions (``A[:, 0]`` unused: the prior ``x0, P0`` is at step 0).
+    c : (C, L, n) or None
+        Known offsets of the transition.
+    Q : (C, L, n, n)
+        Process noise covariances.
+    x0 : (C, n), P0 : (C, n, n)
+        Priors at step 0.
+    z : (C, L, B, 3), R : (C, L, B, 3, 3), valid : (C, L, B)
+        Measurements of block ``b`` (states ``3b .. 3b+2``); ``valid`` False where missing
+        (``R`` there may hold anything finite).
+    smooth : bool
+        False: the forward filter only (used to fit the noise).
+
+    Returns
+    -------
+    RtsResult
+    """
+    C, L, n = A.shape[0], A.shape[1], A.shape[2]
+    B = z.shape[2]
+    xf = np.empty((C, L, n))
+    Pf = np.empty((C, L, n, n))
+    xp = np.empty((C, L, n))
+    Pp = np.empty((C, L, n, n))
+    x = np.array(x0, dtype=np.float64)
+    P = np.array(P0, dtype=np.float64)
+    ll = np.zeros(C)
+    At = np.swapaxes(A, -1, -2)
+    inv, det = np.linalg.inv, np.linalg.det
+    any_valid = np.asarray(valid.any(axis=0)).tolist()  # (L, B): blocks missing in all
+    for k in range(L):
+        if k > 0:
+            x = np.einsum("cij,cj->ci", A[:, k], x)
+            if c is not None:
+                x += c[:, k]
+            P = A[:, k] @ P @ At[:, k] + Q[:, k]
+        xp[:, k] = x
+        Pp[:, k] = P
+        for b in range(B):
+            if not any_valid[k][b]:
+                continue
+            m = valid[:, k, b]
+            s = slice(3 * b, 3 * b + 3)
+            y = z[:, k, b] - x[:, s]
+            PH = P[:, :, s]
+            Si = inv(PH[:, s] + R[:, k, b])
+            Siy = np.einsum("cij,cj->ci", Si, y)
+            nis = np.einsum("ci,ci->c", y, Siy)
+            ll -= np.where(m, 0.5 * (-np.log(det(Si)) + (_NU + 3) * np.log1p(nis / _NU)), 0.0)
+            K = PH @ Si * m[:, None, None]
+            x = x + np.einsum("cij,cj->ci", K, y)
+            P = P - K @ np.swapaxes(PH, -1, -2)
+        P = 0.5 * (P + np.swapaxes(P, -1, -2))
+        xf[:, k] = x
+        Pf[:, k] = P
+    if not smooth or L < 2:
+        return RtsResult(xf, Pf, ll)
+    # All gains at once: G_k^T = P_k+1|k^-1 A_k+1 P_k|k  (both covariances symmetric).
+    Gt = np.linalg.solve(Pp[:, 1:], A[:, 1:] @ Pf[:, :-1])
+    G = np.swapaxes(Gt, -1, -2)
+    xs = np.empty_like(xf)
+    Ps = np.empty_like(Pf)
+    xs[:, -1] = xf[:, -1]
+    Ps[:, -1] = Pf[:, -1]
+    for k in range(L - 2, -1, -1):
+        xs[:, k] = xf[:, k] + np.einsum("cij,cj->ci", G[:, k], xs[:, k + 1] - xp[:, k + 1])
+        Ps[:, k] = Pf[:, k] + G[:, k] @ (Ps[:, k + 1] - Pp[:, k + 1]) @ Gt[:, k]
+    Ps = 0.5 * (Ps + np.swapaxes(Ps, -1, -2))
+    return RtsResult(xs, Ps, ll)
+
+
+def chunk_index(n: int, core: int, margin: int) -> tuple[NDArray[np.intp], BoolArray, BoolArray]:
+    """Cut ``n`` steps into chunks of ``core`` steps, each padded by ``margin`` on both sides.
+
+    Returns
+    -------
+    idx : (C, L) int
+        Step of each chunk position, clipped to ``[0, n)`` (``L = core + 2 margin``, or ``n``
+        when the whole sequence fits in one chunk).
+    real : (C, L) bool
+        False at positions outside ``[0, n)`` (padding: identity transition, no measurement).
+    keep : (C, L) bool
+        The chunk's own ``core`` steps: each step of ``[0, n)`` is kept in exactly one chunk.
+    """
+    if n <= core + 2 * margin:
+        ar = np.arange(n)[None]
+        ones = np.ones((1, n), dtype=bool)
+        return ar, ones, ones.copy()
+    C = -(-n // core)
+    start = np.arange(C)[:, None] * core - margin
+    pos = start + np.arange(core + 2 * margin)[None]
+    real = (pos >= 0) & (pos < n)
+    keep = (pos >= start + margin) & (pos < start + margin + core) & real
+    return np.clip(pos, 0, n - 1), real, keep

@@ -1,0 +1,548 @@
+"""Fixed-interval smoothing of a log's per-frame poses and body velocities (issue 13).
+
+State and motion model (a flying vehicle; ``docs/smoothing.md``): the attitude ``R_w_b`` on
+SO(3) with the body angular velocity ``omega_b`` as a random walk (white angular acceleration of
+spectral density ``q_g = gyro_std^2``), and the position ``p_w_b`` with the pad-frame velocity
+``v_w`` and acceleration ``a_w`` (constant acceleration with white jerk of spectral density
+``q_j = accel_std^2``)::
+
+    R_k = R_k-1 exp(omega_k-1 dt),   omega_k = omega_k-1 + w_g,
+    [p, v_w, a_w]_k = F(dt) [p, v_w, a_w]_k-1 + w_j         (vislog.fusion.motion)
+
+Attitude is an error state (never Euler angles): ``R = R_ref exp(delta)`` around a reference
+trajectory ``R_ref`` (first: the measured attitudes, slerped across gaps), linearized as
+``delta_k = exp(phi_k)^T delta_k-1 + J_r(phi_k) (omega_k-1 dt - phi_k)`` with
+``phi_k = log(R_ref,k-1^T R_ref,k)`` and ``J_r`` the right Jacobian of SO(3); the linear RTS
+smoother (:mod:`vislog.fusion.rts`) gives ``delta``, the reference moves to
+``R_ref exp(delta)`` and the pass repeats (``iterations``: a Gauss-Newton on the whole log).
+The translation is then linear: ``p`` and ``v_w = R_smoothed v_b`` are its measurements.
+Attitude and translation are smoothed one after the other (their coupling through
+``v_b = R^T v_w`` enters only via the smoothed attitude; cross-covariances are not modelled).
+
+Measurement covariances are those given (contract: ``pose_cov`` in ``[dtheta_b, dp_w]``,
+``R_true = R exp(dtheta_b)``; ``velocity_cov`` in ``[v_b, omega_b]``), else estimated from the
+data (:mod:`vislog.fusion.noise`). Process noise is, unless given, the maximum-likelihood value
+of the innovations on up to ``fit_frames`` frames.
+
+Per-frame ``status`` (:data:`SMOOTH_STATUS`): ``measured`` (its pose was used), ``gated`` (its
+pose was rejected by the chi-square gate: an outlier), ``bridged`` (no usable per-frame pose;
+smoothed from its neighbours), ``unbridged`` (farther than ``max_bridge_s`` in time from any
+measured frame: all outputs NaN).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.fusion.motion import integrator_chain_3d, right_jacobian_so3
+from vislog.fusion.noise import difference_noise_var
+from vislog.fusion.rts import chunk_index, rts_smooth
+from vislog.geometry.so3 import (
+    exp_so3,
+    log_so3,
+    matrix_from_quat_wxyz,
+    quat_wxyz_from_matrix,
+    slerp_wxyz,
+)
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+__all__ = ["SMOOTH_STATUS", "SmoothConfig", "SmoothResult", "smooth_trajectory"]
+
+#: The values of the per-frame ``smooth_status``.
+SMOOTH_STATUS = ("measured", "bridged", "gated", "unbridged")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SmoothConfig:
+    """Settings of :func:`smooth_trajectory`.
+
+    Attributes
+    ----------
+    accel_std_mps2 : float, optional
+        ``sigma_a``: std (m/s^2) of the acceleration's random walk over one second, i.e. the
+        square root of the white-jerk spectral density ``q_j`` ((m/s^3)^2/Hz). None: fitted.
+    gyro_std_radps : float, optional
+        ``sigma_g``: std (rad/s) of the angular velocity's random walk over one second, i.e. the
+        square root of the white angular-acceleration spectral density. None: fitted.
+    gate : float
+        Chi-square gate on the normalized innovation squared (3 dof; 16.27 = 0.1 %).
+    max_bridge_s : float
+        Frames farther than this (s) from any measured frame are NaN (``unbridged``).
+    iterations : int
+        Relinearizations of the attitude (Gauss-Newton passes), >= 1.
+    fit_frames : int
+        Frames used to fit the process noise (three windows spread over longer logs).
+    noise_window : int
+        Samples per rolling median of the data-driven measurement noise.
+    gyro_order : int
+        3: constant angular acceleration with white angular jerk (default); 2: angular
+        velocity random walk.
+    chunk_frames, chunk_margin : int
+        Logs longer than ``chunk_frames + 2 chunk_margin`` are smoothed as overlapping chunks
+        of ``chunk_frames`` frames plus ``chunk_margin`` on each side, all at once
+        (:func:`~vislog.fusion.rts.chunk_index`); the smoother's memory fades within a few
+        seconds, so the margin makes the cut invisible (tests compare with one chunk).
+    """
+
+    accel_std_mps2: float | None = None
+    gyro_std_radps: float | None = None
+    gate: float = 16.27
+    max_bridge_s: float = 0.5
+    iterations: int = 2
+    fit_frames: int = 3000
+    noise_window: int = 61
+    gyro_order: int = 3
+    chunk_frames: int = 1024
+    chunk_margin: int = 256
+
+
+@dataclass(frozen=True, slots=True)
+class SmoothResult:
+    """Smoothed series (``F`` frames); NaN where ``status == "unbridged"``.
+
+    Attributes
+    ----------
+    R_w_b : (F, 3, 3), q_w_b : (F, 4)
+        Attitude (matrix; Hamilton quaternion ``qw >= 0``).
+    p_w_b : (F, 3)
+        Position in the pad frame ``w``, m.
+    v_b, omega_b : (F, 3)
+        Body velocity (m/s) and angular velocity (rad/s), body frame.
+    pose_cov, velocity_cov : (F, 6, 6)
+        Smoothed covariances in the contract's orders ``[dtheta_b, dp_w]``, ``[v_b, omega_b]``
+        (attitude/translation cross terms zero: not modelled).
+    status : (F,) str
+        :data:`SMOOTH_STATUS`.
+    accel_std_mps2, gyro_std_radps : float
+        Process noise used (fitted or given).
+    fitted : dict
+        ``{"accel_std_mps2": bool, "gyro_std_radps": bool}``: True where fitted from the data.
+    counts : dict
+        Frames per status, and ``velocity_gated``.
+    """
+
+    R_w_b: FloatArray
+    q_w_b: FloatArray
+    p_w_b: FloatArray
+    v_b: FloatArray
+    omega_b: FloatArray
+    pose_cov: FloatArray
+    velocity_cov: FloatArray
+    status: NDArray[np.str_]
+    accel_std_mps2: float
+    gyro_std_radps: float
+    fitted: dict[str, bool] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def summary(self) -> dict[str, object]:
+        """Process noise and counts, JSON-ready (``vislog estimate --smooth`` writes it)."""
+        return {
+            "accel_std_mps2": self.accel_std_mps2,
+            "gyro_std_radps": self.gyro_std_radps,
+            "fitted": dict(self.fitted),
+            **{k: int(v) for k, v in self.counts.items()},
+        }
+
+
+def _cov_blocks(cov: FloatArray | None, n: int, sl: slice) -> FloatArray:
+    if cov is None:
+        return np.full((n, 3, 3), np.nan)
+    return np.asarray(cov, dtype=np.float64)[:, sl, sl]
+
+
+def _reference_rotations(t: FloatArray, R: FloatArray, ok: BoolArray) -> FloatArray:
+    """Measured attitudes at ``ok`` frames, slerped between them elsewhere (held at the ends)."""
+    idx = np.flatnonzero(ok)
+    q = quat_wxyz_from_matrix(R[idx])
+    j = np.clip(np.searchsorted(idx, np.arange(len(t)), side="right"), 1, len(idx))
+    i0, i1 = idx[j - 1], idx[np.minimum(j, len(idx) - 1)]
+    span = t[i1] - t[i0]
+    s = np.clip(np.where(span > 0, (t - t[i0]) / np.where(span > 0, span, 1.0), 0.0), 0.0, 1.0)
+    qi = slerp_wxyz(q[j - 1], q[np.minimum(j, len(idx) - 1)], s)
+    out = matrix_from_quat_wxyz(qi)
+    out[idx] = R[idx]
+    return out
+
+
+def _diff_var(values: FloatArray, idx: NDArray[np.intp], n: int, window: int) -> FloatArray:
+    d3 = np.diff(values, 3, axis=0)
+    return difference_noise_var(d3, idx[1:-2] if len(idx) > 3 else idx[:0], n, window=window)
+
+
+def _measurement_vars(
+    R: FloatArray, p: FloatArray, v_b: FloatArray, w_b: FloatArray,
+    pose_ok: BoolArray, vel_ok: BoolArray, window: int,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:  # fmt: skip
+    """Data-driven per-frame variances ``(F, 3)`` of attitude, position, v_b, omega_b."""
+    n = len(R)
+    ip, iv = np.flatnonzero(pose_ok), np.flatnonzero(vel_ok)
+    Rv = R[ip]
+    phi = log_so3(np.swapaxes(Rv[:-1], -1, -2) @ Rv[1:]) if len(ip) > 1 else np.zeros((0, 3))
+    d2 = np.diff(phi, 2, axis=0)
+    var_th = difference_noise_var(d2, ip[1:-2] if len(ip) > 3 else ip[:0], n, window=window)
+    var_p = _diff_var(p[ip], ip, n, window)
+    var_v = _diff_var(v_b[iv], iv, n, window)
+    var_w = _diff_var(w_b[iv], iv, n, window)
+    return var_th, var_p, var_v, var_w
+
+
+def _with_fallback(given: FloatArray, var: FloatArray) -> FloatArray:
+    """Given ``(F, 3, 3)`` covariances where finite, else ``diag(var)``."""
+    diag = var[:, :, None] * np.eye(3)
+    ok = np.all(np.isfinite(given), axis=(1, 2))
+    return np.where(ok[:, None, None], given, diag)
+
+
+@dataclass
+class _Problem:
+    """A linear smoothing problem over the whole log (``F`` frames, blocks of 3 measurements)."""
+
+    A: FloatArray  # (F, n, n)
+    c: FloatArray  # (F, n)
+    Q0: FloatArray  # (F, n, n), unit spectral density
+    z: FloatArray  # (F, B, 3)
+    R: FloatArray  # (F, B, 3, 3)
+    valid: BoolArray  # (F, B)
+    P0: FloatArray  # (n, n)
+
+    def batch(
+        self, idx: NDArray[np.intp], real: BoolArray, exclude: BoolArray | None
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, BoolArray]:
+        """Arrays gathered into chunks ``idx`` (padding: identity, no measurement)."""
+        n = self.A.shape[1]
+        A: FloatArray = np.where(real[..., None, None], self.A[idx], np.eye(n))
+        c: FloatArray = np.where(real[..., None], self.c[idx], 0.0)
+        Q0: FloatArray = np.where(real[..., None, None], self.Q0[idx], 0.0)
+        valid = self.valid if exclude is None else self.valid & ~exclude
+        use: BoolArray = valid[idx] & real[..., None]
+        return A, c, Q0, self.z[idx], self.R[idx], use
+
+    def solve(
+        self, q: float, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray],
+        exclude: BoolArray | None,
+    ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+        """Smoothed ``x (F, n)`` and ``P (F, n, n)`` at process noise ``q``."""
+        idx, real, keep = chunks
+        A, c, Q0, z, R, valid = self.batch(idx, real, exclude)
+        C, n = idx.shape[0], self.A.shape[1]
+        res = rts_smooth(A, c, q * Q0, np.zeros((C, n)), np.broadcast_to(self.P0, (C, n, n)),
+                         z, R, valid)  # fmt: skip
+        x = np.empty((self.A.shape[0], n))
+        P = np.empty((self.A.shape[0], n, n))
+        x[idx[keep]] = res.x[keep]
+        P[idx[keep]] = res.P[keep]
+        return x, P
+
+    def fit_q(self, lo: float, hi: float, fit_frames: int, window: int = 512) -> float:
+        """Maximum-likelihood ``q`` (robust innovation likelihood of the forward filter)."""
+        F = self.A.shape[0]
+        w = min(window, F)
+        nw = max(1, min(fit_frames // w, F // w))
+        starts = np.linspace(0, F - w, nw).astype(np.intp)
+        idx = starts[:, None] + np.arange(w)[None]
+        real = np.ones_like(idx, dtype=bool)
+        A, c, Q0, z, R, valid = self.batch(idx, real, None)
+        n = A.shape[-1]
+
+        def loglik(grid: FloatArray) -> FloatArray:
+            G = grid.size
+            rep = lambda a: np.repeat(a, G, axis=0)  # noqa: E731
+            Qg = rep(Q0) * np.tile(10.0**grid, nw)[:, None, None, None]
+            res = rts_smooth(rep(A), rep(c), Qg, np.zeros((nw * G, n)),
+                             np.broadcast_to(self.P0, (nw * G, n, n)), rep(z), rep(R),
+                             rep(valid), smooth=False)  # fmt: skip
+            return res.loglik.reshape(nw, G).sum(axis=0)
+
+        grid = np.linspace(lo, hi, 12)
+        ll = loglik(grid)
+        step = grid[1] - grid[0]
+        best = grid[int(np.argmax(ll))]
+        fine = best + np.linspace(-step, step, 9)
+        llf = loglik(fine)
+        j = int(np.clip(np.argmax(llf), 1, 7))
+        y0, y1, y2 = llf[j - 1 : j + 2]
+        den = y0 - 2 * y1 + y2
+        h = fine[1] - fine[0]
+        off = 0.5 * h * (y0 - y2) / den if den < 0 else 0.0
+        return float(10.0 ** np.clip(fine[j] + off, lo, hi))
+
+
+def _loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArray | None,
+                  gate: float) -> BoolArray:  # fmt: skip
+    """Two-sided (leave-one-out) chi-square test of every measurement against the smoothed log.
+
+    A used measurement with residual ``r = z - x_s`` is tested with ``r^T (R - P_s)^-1 r``, its
+    normalized innovation against all the other measurements (before and after it); an
+    excluded one with ``r^T (R + P_s)^-1 r``. True where the NIS exceeds ``gate``.
+    """
+    B = prob.z.shape[1]
+    out = np.zeros(prob.valid.shape, dtype=bool)
+    for b in range(B):
+        s = slice(3 * b, 3 * b + 3)
+        r = prob.z[:, b] - x[:, s]
+        Ps = P[:, s, s]
+        ex = np.zeros(len(r), bool) if exclude is None else exclude[:, b]
+        C = np.where(ex[:, None, None], prob.R[:, b] + Ps, prob.R[:, b] - Ps)
+        C = C + np.eye(3) * 1e-12 * np.trace(prob.R[:, b], axis1=-2, axis2=-1)[:, None, None]
+        pd = np.linalg.det(C) > 0
+        Cs = np.where(pd[:, None, None], C, np.eye(3))
+        nis = np.einsum("fi,fi->f", r, np.linalg.solve(Cs, r[..., None])[..., 0])
+        out[:, b] = prob.valid[:, b] & pd & (nis > gate)
+    return out
+
+
+def _smooth_robust(
+    prob: _Problem, q: float, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray],
+    gate: float, relinearize: Callable[[FloatArray], _Problem] | None = None, passes: int = 3,
+) -> tuple[FloatArray, FloatArray, BoolArray, _Problem]:  # fmt: skip
+    """Smooth with every measurement, reject the two-sided outliers, smooth again.
+
+    Repeats (at most ``passes`` smoothings) until the rejected set no longer changes; with
+    ``relinearize`` (the attitude) every pass after the first is linearized at the previous
+    solution, and there are at least two.
+    Returns ``x, P`` (of the returned problem), the excluded measurements ``(F, B)`` and the
+    problem.
+    """
+    exclude = np.zeros_like(prob.valid)
+    for i in range(passes):
+        x, P = prob.solve(q, chunks, exclude)
+        if i + 1 == passes:
+            break
+        flags = _loo_outliers(prob, x, P, exclude, gate)
+        if np.array_equal(flags, exclude) and (relinearize is None or i > 0):
+            break
+        exclude = flags
+        prob = prob if relinearize is None else relinearize(x)
+    return x, P, exclude, prob
+
+
+def _rotation_problem(
+    t: FloatArray, R_ref: FloatArray, R_meas: FloatArray, w_meas: FloatArray,
+    cov_th: FloatArray, cov_w: FloatArray, pose_ok: BoolArray, vel_ok: BoolArray, order: int,
+) -> _Problem:  # fmt: skip
+    """The attitude error-state problem linearized at ``R_ref`` (module docstring)."""
+    n = len(t)
+    dt = np.diff(t, prepend=t[0])
+    A, Q0 = integrator_chain_3d(dt, order)
+    phi = np.zeros((n, 3))
+    phi[1:] = log_so3(np.swapaxes(R_ref[:-1], -1, -2) @ R_ref[1:])
+    Jr = right_jacobian_so3(phi)
+    A[:, :3, :3] = np.swapaxes(exp_so3(phi), -1, -2)
+    A[:, :3, 3:6] = Jr * dt[:, None, None]
+    if order == 3:  # rotation over the step: omega dt + omega_dot dt^2 / 2
+        A[:, :3, 6:9] = Jr * (0.5 * dt**2)[:, None, None]
+    c = np.concatenate([-phi, np.zeros((n, 3 * order - 3))], axis=1)
+    dz = np.zeros((n, 3))
+    dz[pose_ok] = log_so3(np.swapaxes(R_ref[pose_ok], -1, -2) @ R_meas[pose_ok])
+    z = np.stack([dz, np.where(vel_ok[:, None], w_meas, 0.0)], axis=1)
+    P0 = np.diag([1.0] * 3 + [25.0] * (3 * order - 3))
+    return _Problem(A, c, Q0, z, np.stack([cov_th, cov_w], 1), np.stack([pose_ok, vel_ok], 1), P0)
+
+
+def _translation_problem(
+    t: FloatArray, p: FloatArray, v_w: FloatArray, cov_p: FloatArray, cov_v: FloatArray,
+    pos_ok: BoolArray, vel_ok: BoolArray,
+) -> _Problem:  # fmt: skip
+    """The linear translation problem ``[p, v_w, a_w]`` (constant acceleration, white jerk).
+
+    The prior's mean is zero with a wide covariance; positions are taken relative to the
+    first measured one so that the prior does not matter.
+    """
+    dt = np.diff(t, prepend=t[0])
+    A, Q0 = integrator_chain_3d(dt, 3)
+    z = np.stack([np.where(pos_ok[:, None], p, 0.0), np.where(vel_ok[:, None], v_w, 0.0)], 1)
+    P0 = np.diag([100.0] * 3 + [25.0] * 3 + [25.0] * 3)
+    return _Problem(A, np.zeros((len(t), 9)), Q0, z, np.stack([cov_p, cov_v], 1),
+                    np.stack([pos_ok, vel_ok], 1), P0)  # fmt: skip
+
+
+def _status(
+    t: FloatArray, pose_ok: BoolArray, gated: BoolArray, measured: BoolArray, max_bridge_s: float
+) -> NDArray[np.str_]:
+    """Per-frame :data:`SMOOTH_STATUS` (module docstring)."""
+    status = np.where(pose_ok, np.where(gated, "gated", "measured"), "bridged").astype("<U9")
+    tm = t[measured]
+    if tm.size == 0:
+        status[:] = "unbridged"
+        return status
+    j = np.clip(np.searchsorted(tm, t), 0, tm.size - 1)
+    dist = np.minimum(np.abs(t - tm[j]), np.abs(t - tm[np.maximum(j - 1, 0)]))
+    status[(dist > max_bridge_s) & ~measured] = "unbridged"
+    return status
+
+
+def smooth_trajectory(
+    t_s: FloatArray,
+    R_w_b: FloatArray,
+    p_w_b: FloatArray,
+    v_b: FloatArray,
+    omega_b: FloatArray,
+    pose_ok: BoolArray,
+    velocity_ok: BoolArray,
+    *,
+    pose_cov: FloatArray | None = None,
+    velocity_cov: FloatArray | None = None,
+    config: SmoothConfig | None = None,
+) -> SmoothResult:
+    """Smooth a series of per-frame poses and body velocities over the whole log.
+
+    Parameters
+    ----------
+    t_s : (F,) float
+        Frame times, s, non-decreasing (uneven steps and gaps allowed).
+    R_w_b : (F, 3, 3)
+        Measured attitudes (body FRD to pad frame ``w``, NED); used where ``pose_ok``.
+    p_w_b : (F, 3)
+        Measured positions in ``w``, m; used where ``pose_ok``.
+    v_b, omega_b : (F, 3)
+        Measured body velocity (m/s) and angular velocity (rad/s); used where ``velocity_ok``.
+    pose_ok, velocity_ok : (F,) bool
+        Which frames' measurements are usable (NaN elsewhere is fine).
+    pose_cov : (F, 6, 6), optional
+        Pose covariances, order ``[dtheta_b (rad), dp_w (m)]`` with
+        ``R_true = R_w_b exp(dtheta_b)``; frames where NaN (or all, when omitted) use the
+        data-driven estimate (:mod:`vislog.fusion.noise`).
+    velocity_cov : (F, 6, 6), optional
+        Velocity covariances, order ``[v_b (m/s), omega_b (rad/s)]``; as ``pose_cov``.
+    config : SmoothConfig, optional
+
+    Returns
+    -------
+    SmoothResult
+
+    Raises
+    ------
+    ValueError
+        Shapes that do not agree, or decreasing times.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from vislog.fusion import smooth_trajectory
+    >>> t = np.arange(100) / 30.0
+    >>> R = np.repeat(np.eye(3)[None], 100, axis=0)
+    >>> p = np.column_stack([t, 0 * t, -2 + 0 * t])
+    >>> v = np.tile([1.0, 0.0, 0.0], (100, 1))
+    >>> ok = np.ones(100, dtype=bool)
+    >>> res = smooth_trajectory(t, R, p, v, 0 * v, ok, ok)
+    >>> bool(np.allclose(res.p_w_b, p, atol=1e-6)), res.status[0]
+    (True, np.str_('measured'))
+    """
+    cfg = SmoothConfig() if config is None else config
+    t = np.asarray(t_s, dtype=np.float64)
+    n = t.shape[0]
+    R_w_b, p_w_b = np.asarray(R_w_b, np.float64), np.asarray(p_w_b, np.float64)
+    v_b, omega_b = np.asarray(v_b, np.float64), np.asarray(omega_b, np.float64)
+    shapes = (R_w_b.shape, p_w_b.shape, v_b.shape, omega_b.shape)
+    if shapes != ((n, 3, 3), (n, 3), (n, 3), (n, 3)) or np.shape(pose_ok) != (n,):
+        raise ValueError(f"smooth_trajectory: shapes {shapes} do not match {n} frames")
+    if n and np.any(np.diff(t) < 0):
+        raise ValueError("smooth_trajectory: t_s must be non-decreasing")
+    pose_ok = np.asarray(pose_ok, bool) & np.all(np.isfinite(p_w_b), 1)
+    pose_ok &= np.all(np.isfinite(R_w_b), axis=(1, 2))
+    vel_ok = np.asarray(velocity_ok, bool) & np.all(np.isfinite(v_b) & np.isfinite(omega_b), 1)
+    if n == 0 or not pose_ok.any():
+        return _empty(n, cfg)
+    var_th, var_p, var_v, var_w = _measurement_vars(
+        R_w_b, p_w_b, v_b, omega_b, pose_ok, vel_ok, cfg.noise_window
+    )
+    cov_th = _with_fallback(_cov_blocks(pose_cov, n, slice(0, 3)), var_th)
+    cov_p = _with_fallback(_cov_blocks(pose_cov, n, slice(3, 6)), var_p)
+    cov_vb = _with_fallback(_cov_blocks(velocity_cov, n, slice(0, 3)), var_v)
+    cov_w = _with_fallback(_cov_blocks(velocity_cov, n, slice(3, 6)), var_w)
+    for cov in (cov_th, cov_p, cov_vb, cov_w):
+        cov[~np.all(np.isfinite(cov), axis=(1, 2))] = np.eye(3)
+    chunks = chunk_index(n, cfg.chunk_frames, cfg.chunk_margin)
+    # Attitude: error-state RTS passes, each linearized at the previous solution.
+    order = cfg.gyro_order
+
+    def rot_at(R_ref: FloatArray) -> _Problem:
+        return _rotation_problem(t, R_ref, R_w_b, omega_b, cov_th, cov_w, pose_ok, vel_ok, order)
+
+    rot_refs = [_reference_rotations(t, R_w_b, pose_ok)]
+
+    def relinearize(x: FloatArray) -> _Problem:
+        rot_refs.append(project_rotations(rot_refs[-1] @ exp_so3(x[:, :3])))
+        return rot_at(rot_refs[-1])
+
+    rprob = rot_at(rot_refs[0])
+    q_g = cfg.gyro_std_radps**2 if cfg.gyro_std_radps is not None else None
+    if q_g is None:
+        q_g = rprob.fit_q(-8.0, 4.0, cfg.fit_frames)
+    xr, Pr, rex, rprob = _smooth_robust(
+        rprob, q_g, chunks, cfg.gate, relinearize, 1 + cfg.iterations
+    )
+    R_s = project_rotations(rot_refs[-1] @ exp_so3(xr[:, :3]))
+    # Translation: linear, with v_w = R_s v_b (covariance rotated alike), positions relative to
+    # the first measured one.
+    v_w = np.einsum("nij,nj->ni", R_s, np.where(vel_ok[:, None], v_b, 0.0))
+    cov_vw = R_s @ cov_vb @ np.swapaxes(R_s, -1, -2)
+    pos_ok = pose_ok & ~rex[:, 0]  # a rejected attitude rejects its pose
+    p0 = p_w_b[np.argmax(pos_ok)] if pos_ok.any() else np.zeros(3)
+    tprob = _translation_problem(t, p_w_b - p0, v_w, cov_p, cov_vw, pos_ok, vel_ok)
+    q_j = cfg.accel_std_mps2**2 if cfg.accel_std_mps2 is not None else None
+    if q_j is None:
+        q_j = tprob.fit_q(-8.0, 5.0, cfg.fit_frames)
+    xt, Pt, tex, _ = _smooth_robust(tprob, q_j, chunks, cfg.gate)
+    xt[:, :3] += p0
+    gated = pose_ok & (rex[:, 0] | tex[:, 0])
+    measured = pose_ok & ~gated
+    status = _status(t, pose_ok, gated, measured, cfg.max_bridge_s)
+    vel_gated = int(np.count_nonzero(rex[:, 1] | tex[:, 1]))
+    return _assemble(R_s, (xr, Pr), (xt, Pt), status, (q_j, q_g), cfg, vel_gated)
+
+
+def project_rotations(R: FloatArray) -> FloatArray:
+    """Nearest rotation matrices (via unit quaternions); ``(..., 3, 3)``."""
+    return matrix_from_quat_wxyz(quat_wxyz_from_matrix(R))
+
+
+def _assemble(
+    R_s: FloatArray, rot: tuple[FloatArray, FloatArray], tra: tuple[FloatArray, FloatArray],
+    status: NDArray[np.str_], qs: tuple[float, float], cfg: SmoothConfig, vel_gated: int,
+) -> SmoothResult:  # fmt: skip
+    (xr, Pr), (xt, Pt), (q_j, q_g) = rot, tra, qs
+    n = R_s.shape[0]
+    Rt = np.swapaxes(R_s, -1, -2)
+    v_b = np.einsum("nij,nj->ni", Rt, xt[:, 3:6])
+    pose_cov = np.zeros((n, 6, 6))
+    pose_cov[:, :3, :3] = Pr[:, :3, :3]
+    pose_cov[:, 3:, 3:] = Pt[:, :3, :3]
+    vel_cov = np.zeros((n, 6, 6))
+    vel_cov[:, :3, :3] = Rt @ Pt[:, 3:6, 3:6] @ R_s
+    vel_cov[:, 3:, 3:] = Pr[:, 3:6, 3:6]
+    bad = status == "unbridged"
+    out = [R_s.copy(), xt[:, :3].copy(), v_b, xr[:, 3:6].copy(), pose_cov, vel_cov]
+    for a in out:
+        a[bad] = np.nan
+    counts = {s: int(np.count_nonzero(status == s)) for s in SMOOTH_STATUS}
+    counts["velocity_gated"] = vel_gated
+    q = quat_wxyz_from_matrix(np.where(bad[:, None, None], np.eye(3), R_s))
+    q[bad] = np.nan
+    return SmoothResult(
+        R_w_b=out[0], q_w_b=q, p_w_b=out[1], v_b=out[2], omega_b=out[3],
+        pose_cov=out[4], velocity_cov=out[5], status=status,
+        accel_std_mps2=float(np.sqrt(q_j)), gyro_std_radps=float(np.sqrt(q_g)),
+        fitted={"accel_std_mps2": cfg.accel_std_mps2 is None,
+                "gyro_std_radps": cfg.gyro_std_radps is None},
+        counts=counts,
+    )  # fmt: skip
+
+
+def _empty(n: int, cfg: SmoothConfig) -> SmoothResult:
+    nan3 = np.full((n, 3), np.nan)
+    return SmoothResult(
+        R_w_b=np.full((n, 3, 3), np.nan), q_w_b=np.full((n, 4), np.nan), p_w_b=nan3,
+        v_b=nan3.copy(), omega_b=nan3.copy(), pose_cov=np.full((n, 6, 6), np.nan),
+        velocity_cov=np.full((n, 6, 6), np.nan), status=np.full(n, "unbridged", dtype="<U9"),
+        accel_std_mps2=float(cfg.accel_std_mps2 or np.nan),
+        gyro_std_radps=float(cfg.gyro_std_radps or np.nan),
+        fitted={"accel_std_mps2": False, "gyro_std_radps": False},
+        counts={**dict.fromkeys(SMOOTH_STATUS, 0), "unbridged": n, "velocity_gated": 0},
+    )  # fmt: skip
