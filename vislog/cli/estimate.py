@@ -212,12 +212,17 @@ def run_estimate(
     image_topic: str | None = None,
     calib_topic: str | None = None,
     ros2: bool = False,
+    smooth: bool = False,
+    smooth_accel_std: float | None = None,
+    smooth_gyro_std: float | None = None,
+    smooth_max_bridge_s: float = 0.5,
 ) -> int:
     """Run ``vislog estimate``; returns the exit code (0, or 3 for a truncated input).
 
     ``image_topic``/``calib_topic`` choose a recording's topics (a usage error for other
     inputs); ``ros2`` writes ``out`` as a rosbag2 directory
-    (:func:`vislog.io.ros2_estimates.write_ros2_estimates`)."""
+    (:func:`vislog.io.ros2_estimates.write_ros2_estimates`). ``smooth`` smooths the estimates
+    over the whole log (:mod:`vislog.cli._smooth`)."""
 
     from vislog.errors import EXIT_OK, EXIT_TRUNCATED, UsageError
     from vislog.estimation.pipeline import (
@@ -231,6 +236,10 @@ def run_estimate(
             f"--velocity-method {velocity_method!r}: expected one of {', '.join(VELOCITY_METHODS)}"
         )
     out_fmt = _output_format(out, fmt, ros2)
+    if smooth:
+        from vislog.cli._smooth import check_smooth_options
+
+        check_smooth_options(smooth_accel_std, smooth_gyro_std, smooth_max_bridge_s)
     t_start = time.perf_counter()
     loaded, from_video = _open_log(log, calib, reference, image_topic, calib_topic)
     if from_video:  # video_tracks loaded --calib/--reference; its reference has the features
@@ -285,11 +294,24 @@ def run_estimate(
         stats.check(ref, loaded.source)
         _warn_input(loaded, stats)
     est = _mark_decode_failed(est, loaded.decode_failed)
+    extra = smooth_info = None
+    if smooth:
+        from vislog.cli._smooth import smooth_estimates
+
+        raw_est = est
+        est, extra, smooth_info = smooth_estimates(
+            est, accel_std=smooth_accel_std, gyro_std=smooth_gyro_std,
+            max_bridge_s=smooth_max_bridge_s,
+        )  # fmt: skip
     t_est = time.perf_counter()
-    _write_output(out, out_fmt, est, loaded)
+    _write_output(out, out_fmt, est, loaded, extra)
     t_end = time.perf_counter()
     if not quiet:
-        _echo_summary(est, streamed, (t_start, t_read, t_est, t_end))
+        _echo_summary(raw_est if smooth else est, streamed, (t_start, t_read, t_est, t_end))
+        if smooth_info is not None:
+            from vislog.cli._smooth import smooth_summary_line
+
+            echo_err(smooth_summary_line(smooth_info))
     if loaded.truncated:
         warn(f"{loaded.source}: the input was truncated or damaged; estimated every complete frame")
         return EXIT_TRUNCATED
@@ -385,7 +407,9 @@ def _mark_decode_failed(est: FrameEstimates, frames: Any) -> FrameEstimates:
     return dataclasses.replace(est, pose_code=pose, velocity_code=vel)
 
 
-def _write_output(out: str | None, fmt: str, est: FrameEstimates, loaded: LoadedLog) -> None:
+def _write_output(
+    out: str | None, fmt: str, est: FrameEstimates, loaded: LoadedLog, extra: Any = None
+) -> None:
     target = "-" if out is None else out
     if fmt == "ros2":
         from vislog.io.ros2_estimates import write_ros2_estimates
@@ -412,7 +436,10 @@ def _write_output(out: str | None, fmt: str, est: FrameEstimates, loaded: Loaded
         return
     from vislog.io.tables import write_table
 
-    write_table(target, est.columns(), fmt)
+    cols = est.columns()
+    if extra:  # --smooth: raw_* and smooth_status after the standard columns
+        cols.update(extra)
+    write_table(target, cols, fmt)
 
 
 HELP = """Estimate pose and velocity frame by frame from a track log.
@@ -442,6 +469,7 @@ Examples:
   vislog estimate flight_bag/ --reference pad.yaml -o est.csv
   vislog estimate flight.bag --reference pad.yaml --image-topic /cam/image_raw/compressed
   vislog estimate flight_bag/ --reference pad.yaml --ros2 -o est_bag
+  vislog estimate sample_data/landing.mcap --smooth -o est_smooth.csv
 """
 
 
@@ -543,13 +571,51 @@ def register(app: typer.Typer) -> None:
             ),
         ] = None,
         progress: ProgressOption = None,
+        smooth: Annotated[
+            bool,
+            typer.Option(
+                "--smooth",
+                help="Smooth pose and velocity over the whole log (RTS smoother, docs/smoothing.md):"
+                " the standard columns hold smoothed values, the per-frame ones raw_*, and "
+                "smooth_status says measured, bridged, gated or unbridged.",
+            ),
+        ] = False,
+        smooth_accel_std: Annotated[
+            float | None,
+            typer.Option(
+                "--smooth-accel-std",
+                metavar="M/S2",
+                help="With --smooth: std of the acceleration's random walk over 1 s (white "
+                "jerk), m/s^2. Default: fitted to the log (maximum likelihood).",
+            ),
+        ] = None,
+        smooth_gyro_std: Annotated[
+            float | None,
+            typer.Option(
+                "--smooth-gyro-std",
+                metavar="RAD/S2",
+                help="With --smooth: std of the angular acceleration's random walk over 1 s "
+                "(white angular jerk), rad/s^2. Default: fitted to the log.",
+            ),
+        ] = None,
+        smooth_max_bridge_s: Annotated[
+            float,
+            typer.Option(
+                "--smooth-max-bridge-s",
+                metavar="S",
+                help="With --smooth: frames farther than this from any measured frame are NaN "
+                "(smooth_status unbridged), s.",
+            ),
+        ] = 0.5,
     ) -> None:
         with error_gate():
             code = run_estimate(
                 log, calib=calib, reference=reference, out=out, fmt=fmt, refine=not no_refine,
                 robust=robust, robust_threshold_px=robust_threshold_px,
                 velocity_method=velocity_method, seed=seed, workers=workers, progress=progress,
-                image_topic=image_topic, calib_topic=calib_topic, ros2=ros2,
+                image_topic=image_topic, calib_topic=calib_topic, ros2=ros2, smooth=smooth,
+                smooth_accel_std=smooth_accel_std, smooth_gyro_std=smooth_gyro_std,
+                smooth_max_bridge_s=smooth_max_bridge_s,
             )  # fmt: skip
         if code:
             raise typer.Exit(code=code)

@@ -32,6 +32,7 @@ measured frame: all outputs NaN).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -67,7 +68,7 @@ class SmoothConfig:
     accel_std_mps2 : float, optional
         ``sigma_a``: std (m/s^2) of the acceleration's random walk over one second, i.e. the
         square root of the white-jerk spectral density ``q_j`` ((m/s^3)^2/Hz). None: fitted.
-    gyro_std_radps : float, optional
+    gyro_std_radps2 : float, optional
         ``sigma_g``: std (rad/s) of the angular velocity's random walk over one second, i.e. the
         square root of the white angular-acceleration spectral density. None: fitted.
     gate : float
@@ -91,7 +92,7 @@ class SmoothConfig:
     """
 
     accel_std_mps2: float | None = None
-    gyro_std_radps: float | None = None
+    gyro_std_radps2: float | None = None
     gate: float = 16.27
     max_bridge_s: float = 0.5
     iterations: int = 2
@@ -119,10 +120,10 @@ class SmoothResult:
         (attitude/translation cross terms zero: not modelled).
     status : (F,) str
         :data:`SMOOTH_STATUS`.
-    accel_std_mps2, gyro_std_radps : float
+    accel_std_mps2, gyro_std_radps2 : float
         Process noise used (fitted or given).
     fitted : dict
-        ``{"accel_std_mps2": bool, "gyro_std_radps": bool}``: True where fitted from the data.
+        ``{"accel_std_mps2": bool, "gyro_std_radps2": bool}``: True where fitted from the data.
     counts : dict
         Frames per status, and ``velocity_gated``.
     """
@@ -136,7 +137,7 @@ class SmoothResult:
     velocity_cov: FloatArray
     status: NDArray[np.str_]
     accel_std_mps2: float
-    gyro_std_radps: float
+    gyro_std_radps2: float
     fitted: dict[str, bool] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
 
@@ -144,7 +145,7 @@ class SmoothResult:
         """Process noise and counts, JSON-ready (``vislog estimate --smooth`` writes it)."""
         return {
             "accel_std_mps2": self.accel_std_mps2,
-            "gyro_std_radps": self.gyro_std_radps,
+            "gyro_std_radps2": self.gyro_std_radps2,
             "fitted": dict(self.fitted),
             **{k: int(v) for k, v in self.counts.items()},
         }
@@ -239,38 +240,62 @@ class _Problem:
         P[idx[keep]] = res.P[keep]
         return x, P
 
-    def fit_q(self, lo: float, hi: float, fit_frames: int, window: int = 512) -> float:
-        """Maximum-likelihood ``q`` (robust innovation likelihood of the forward filter)."""
-        F = self.A.shape[0]
+    def fit(
+        self, lo: float, hi: float, fit_frames: int, scale_blocks: tuple[bool, ...],
+        window: int = 512,
+    ) -> tuple[float, list[float]]:  # fmt: skip
+        """Maximum-likelihood ``q`` and variance factors of the data-driven measurement blocks.
+
+        Robust innovation likelihood of the forward filter (:mod:`vislog.fusion.rts`) on
+        windows spread over the log; coordinate ascent on log grids: ``q`` in
+        ``[10^lo, 10^hi]``, then each block of ``scale_blocks`` in ``[0.01, 10]`` (a white
+        component of the motion itself inflates the difference-based noise estimate; the
+        likelihood tells it apart from measurement noise), twice.
+        """
+        F, B = self.A.shape[0], self.valid.shape[1]
         w = min(window, F)
         nw = max(1, min(fit_frames // w, F // w))
         starts = np.linspace(0, F - w, nw).astype(np.intp)
         idx = starts[:, None] + np.arange(w)[None]
-        real = np.ones_like(idx, dtype=bool)
-        A, c, Q0, z, R, valid = self.batch(idx, real, None)
+        A, c, Q0, z, R, valid = self.batch(idx, np.ones_like(idx, dtype=bool), None)
         n = A.shape[-1]
+        logq, logs = 0.5 * (lo + hi), [0.0] * B
 
-        def loglik(grid: FloatArray) -> FloatArray:
-            G = grid.size
+        def loglik(lq: FloatArray, ls: list[FloatArray]) -> FloatArray:
+            G = lq.size
             rep = lambda a: np.repeat(a, G, axis=0)  # noqa: E731
-            Qg = rep(Q0) * np.tile(10.0**grid, nw)[:, None, None, None]
+            Qg = rep(Q0) * np.tile(10.0**lq, nw)[:, None, None, None]
+            fac = np.stack([np.tile(10.0 ** np.broadcast_to(x, (G,)), nw) for x in ls], 1)
+            Rg = rep(R) * fac[:, None, :, None, None]
             res = rts_smooth(rep(A), rep(c), Qg, np.zeros((nw * G, n)),
-                             np.broadcast_to(self.P0, (nw * G, n, n)), rep(z), rep(R),
+                             np.broadcast_to(self.P0, (nw * G, n, n)), rep(z), Rg,
                              rep(valid), smooth=False)  # fmt: skip
             return res.loglik.reshape(nw, G).sum(axis=0)
 
-        grid = np.linspace(lo, hi, 12)
-        ll = loglik(grid)
-        step = grid[1] - grid[0]
-        best = grid[int(np.argmax(ll))]
-        fine = best + np.linspace(-step, step, 9)
-        llf = loglik(fine)
-        j = int(np.clip(np.argmax(llf), 1, 7))
-        y0, y1, y2 = llf[j - 1 : j + 2]
-        den = y0 - 2 * y1 + y2
-        h = fine[1] - fine[0]
-        off = 0.5 * h * (y0 - y2) / den if den < 0 else 0.0
-        return float(10.0 ** np.clip(fine[j] + off, lo, hi))
+        def search(f: Callable[[FloatArray], FloatArray], a: float, b: float) -> float:
+            grid = np.linspace(a, b, 10)
+            best = grid[int(np.argmax(f(grid)))]
+            step = grid[1] - grid[0]
+            fine = best + np.linspace(-step, step, 7)
+            return float(np.clip(fine[int(np.argmax(f(fine)))], a, b))
+
+        for _ in range(2 if any(scale_blocks) else 1):
+            logq = search(lambda g: loglik(g, [np.float64(x) for x in logs]), lo, hi)
+            for b in range(B):
+                if scale_blocks[b]:
+
+                    def with_b(g: FloatArray, b: int = b) -> FloatArray:
+                        ls = [np.float64(x) for x in logs]
+                        ls[b] = g
+                        return loglik(np.full(g.size, logq), ls)
+
+                    logs[b] = search(with_b, -2.0, 1.0)
+        return float(10.0**logq), [float(10.0**x) for x in logs]
+
+    def scaled(self, factors: list[float]) -> _Problem:
+        """The problem with block ``b``'s measurement covariances times ``factors[b]``."""
+        f = np.asarray(factors, dtype=np.float64)
+        return dataclasses.replace(self, R=self.R * f[None, :, None, None])
 
 
 def _loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArray | None,
@@ -472,9 +497,12 @@ def smooth_trajectory(
         return rot_at(rot_refs[-1])
 
     rprob = rot_at(rot_refs[0])
-    q_g = cfg.gyro_std_radps**2 if cfg.gyro_std_radps is not None else None
-    if q_g is None:
-        q_g = rprob.fit_q(-8.0, 4.0, cfg.fit_frames)
+    rscale = (pose_cov is None, velocity_cov is None)
+    q_g, rfac = rprob.fit(-8.0, 4.0, cfg.fit_frames, rscale)
+    if cfg.gyro_std_radps2 is not None:
+        q_g = cfg.gyro_std_radps2**2
+    cov_th, cov_w = cov_th * rfac[0], cov_w * rfac[1]
+    rprob = rprob.scaled(rfac)
     xr, Pr, rex, rprob = _smooth_robust(
         rprob, q_g, chunks, cfg.gate, relinearize, 1 + cfg.iterations
     )
@@ -486,9 +514,10 @@ def smooth_trajectory(
     pos_ok = pose_ok & ~rex[:, 0]  # a rejected attitude rejects its pose
     p0 = p_w_b[np.argmax(pos_ok)] if pos_ok.any() else np.zeros(3)
     tprob = _translation_problem(t, p_w_b - p0, v_w, cov_p, cov_vw, pos_ok, vel_ok)
-    q_j = cfg.accel_std_mps2**2 if cfg.accel_std_mps2 is not None else None
-    if q_j is None:
-        q_j = tprob.fit_q(-8.0, 5.0, cfg.fit_frames)
+    q_j, tfac = tprob.fit(-8.0, 5.0, cfg.fit_frames, rscale)
+    if cfg.accel_std_mps2 is not None:
+        q_j = cfg.accel_std_mps2**2
+    tprob = tprob.scaled(tfac)
     xt, Pt, tex, _ = _smooth_robust(tprob, q_j, chunks, cfg.gate)
     xt[:, :3] += p0
     gated = pose_ok & (rex[:, 0] | tex[:, 0])
@@ -528,9 +557,9 @@ def _assemble(
     return SmoothResult(
         R_w_b=out[0], q_w_b=q, p_w_b=out[1], v_b=out[2], omega_b=out[3],
         pose_cov=out[4], velocity_cov=out[5], status=status,
-        accel_std_mps2=float(np.sqrt(q_j)), gyro_std_radps=float(np.sqrt(q_g)),
+        accel_std_mps2=float(np.sqrt(q_j)), gyro_std_radps2=float(np.sqrt(q_g)),
         fitted={"accel_std_mps2": cfg.accel_std_mps2 is None,
-                "gyro_std_radps": cfg.gyro_std_radps is None},
+                "gyro_std_radps2": cfg.gyro_std_radps2 is None},
         counts=counts,
     )  # fmt: skip
 
@@ -542,7 +571,7 @@ def _empty(n: int, cfg: SmoothConfig) -> SmoothResult:
         v_b=nan3.copy(), omega_b=nan3.copy(), pose_cov=np.full((n, 6, 6), np.nan),
         velocity_cov=np.full((n, 6, 6), np.nan), status=np.full(n, "unbridged", dtype="<U9"),
         accel_std_mps2=float(cfg.accel_std_mps2 or np.nan),
-        gyro_std_radps=float(cfg.gyro_std_radps or np.nan),
-        fitted={"accel_std_mps2": False, "gyro_std_radps": False},
+        gyro_std_radps2=float(cfg.gyro_std_radps2 or np.nan),
+        fitted={"accel_std_mps2": False, "gyro_std_radps2": False},
         counts={**dict.fromkeys(SMOOTH_STATUS, 0), "unbridged": n, "velocity_gated": 0},
     )  # fmt: skip

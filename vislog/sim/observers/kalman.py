@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.data import Reference
+from vislog.fusion.motion import integrator_chain_3d
 from vislog.sim.camera_sim import CameraSim
 from vislog.sim.observers.base import StateEstimate, VisionObserverBase
 from vislog.sim.observers.imu import SimulatedImu
@@ -98,9 +99,9 @@ class ConstantVelocityKalman:
         """Propagate by ``dt`` seconds."""
         if dt <= 0:
             return
-        I3 = np.eye(3)
-        F = np.block([[I3, dt * I3], [np.zeros((3, 3)), I3]])
-        Q = self.q * np.block([[dt**3 / 3 * I3, dt**2 / 2 * I3], [dt**2 / 2 * I3, dt * I3]])
+        # The white-acceleration model shared with the offline smoother (vislog.fusion.motion).
+        F, Q0 = integrator_chain_3d(dt, 2)
+        Q = self.q * Q0
         self.x = F @ self.x
         self.P = F @ self.P @ F.T + Q
 
