@@ -280,14 +280,14 @@ class _Problem:
             return float(np.clip(fine[int(np.argmax(f(fine)))], a, b))
 
         for _ in range(2 if any(scale_blocks) else 1):
-            logq = search(lambda g: loglik(g, [np.float64(x) for x in logs]), lo, hi)
+            logq = search(lambda g: loglik(g, [np.full(1, x) for x in logs]), lo, hi)
             for b in range(B):
                 if scale_blocks[b]:
 
-                    def with_b(g: FloatArray, b: int = b) -> FloatArray:
-                        ls = [np.float64(x) for x in logs]
+                    def with_b(g: FloatArray, b: int = b, lq: float = logq) -> FloatArray:
+                        ls = [np.full(1, x) for x in logs]
                         ls[b] = g
-                        return loglik(np.full(g.size, logq), ls)
+                        return loglik(np.full(g.size, lq), ls)
 
                     logs[b] = search(with_b, -2.0, 1.0)
         return float(10.0**logq), [float(10.0**x) for x in logs]
