@@ -12,11 +12,14 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
+import typer
 
 from vislog.errors import UsageError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 #: Columns that hold smoothed values with ``--smooth`` (their per-frame values: ``raw_`` + name).
 SMOOTHED_COLUMNS = (
@@ -26,6 +29,43 @@ SMOOTHED_COLUMNS = (
     "vx_std_mps", "vy_std_mps", "vz_std_mps", "wx_std_radps", "wy_std_radps", "wz_std_radps",
 )  # fmt: skip
 RAW_PREFIX = "raw_"
+
+SmoothOption = Annotated[
+    bool,
+    typer.Option(
+        "--smooth",
+        help="Smooth pose and velocity over the whole log (RTS smoother, docs/smoothing.md): "
+        "the standard columns hold smoothed values, the per-frame ones raw_*, and "
+        "smooth_status says measured, bridged, gated or unbridged.",
+    ),
+]
+SmoothAccelOption = Annotated[
+    float | None,
+    typer.Option(
+        "--smooth-accel-std",
+        metavar="M/S2",
+        help="With --smooth: std of the acceleration's random walk over 1 s (white jerk), "
+        "m/s^2. Default: fitted to the log (maximum likelihood).",
+    ),
+]
+SmoothGyroOption = Annotated[
+    float | None,
+    typer.Option(
+        "--smooth-gyro-std",
+        metavar="RAD/S2",
+        help="With --smooth: std of the angular acceleration's random walk over 1 s (white "
+        "angular jerk), rad/s^2. Default: fitted to the log.",
+    ),
+]
+SmoothBridgeOption = Annotated[
+    float,
+    typer.Option(
+        "--smooth-max-bridge-s",
+        metavar="S",
+        help="With --smooth: frames farther than this from any measured frame are NaN "
+        "(smooth_status unbridged), s.",
+    ),
+]
 
 
 def check_smooth_options(accel_std: float | None, gyro_std: float | None, bridge_s: float) -> None:
@@ -47,6 +87,8 @@ def smooth_estimates(
     The extra columns are ``raw_<name>`` for every :data:`SMOOTHED_COLUMNS` name the table
     has, then ``smooth_status``.
     """
+    import numpy as np
+
     from vislog.fusion import SmoothConfig, smooth_trajectory
     from vislog.geometry.so3 import euler_zyx_from_matrix
 

@@ -24,6 +24,15 @@ from vislog.cli._common import (
     stderr_is_terminal,
     warn,
 )
+from vislog.cli._smooth import (
+    SmoothAccelOption,
+    SmoothBridgeOption,
+    SmoothGyroOption,
+    SmoothOption,
+    check_smooth_options,
+    smooth_estimates,
+    smooth_summary_line,
+)
 
 if TYPE_CHECKING:
     from vislog.data import Reference, TrackLog
@@ -237,8 +246,6 @@ def run_estimate(
         )
     out_fmt = _output_format(out, fmt, ros2)
     if smooth:
-        from vislog.cli._smooth import check_smooth_options
-
         check_smooth_options(smooth_accel_std, smooth_gyro_std, smooth_max_bridge_s)
     t_start = time.perf_counter()
     loaded, from_video = _open_log(log, calib, reference, image_topic, calib_topic)
@@ -293,12 +300,9 @@ def run_estimate(
         )  # fmt: skip
         stats.check(ref, loaded.source)
         _warn_input(loaded, stats)
-    est = _mark_decode_failed(est, loaded.decode_failed)
+    raw_est = est = _mark_decode_failed(est, loaded.decode_failed)
     extra = smooth_info = None
     if smooth:
-        from vislog.cli._smooth import smooth_estimates
-
-        raw_est = est
         est, extra, smooth_info = smooth_estimates(
             est, accel_std=smooth_accel_std, gyro_std=smooth_gyro_std,
             max_bridge_s=smooth_max_bridge_s,
@@ -307,10 +311,8 @@ def run_estimate(
     _write_output(out, out_fmt, est, loaded, extra)
     t_end = time.perf_counter()
     if not quiet:
-        _echo_summary(raw_est if smooth else est, streamed, (t_start, t_read, t_est, t_end))
+        _echo_summary(raw_est, streamed, (t_start, t_read, t_est, t_end))
         if smooth_info is not None:
-            from vislog.cli._smooth import smooth_summary_line
-
             echo_err(smooth_summary_line(smooth_info))
     if loaded.truncated:
         warn(f"{loaded.source}: the input was truncated or damaged; estimated every complete frame")
@@ -571,42 +573,10 @@ def register(app: typer.Typer) -> None:
             ),
         ] = None,
         progress: ProgressOption = None,
-        smooth: Annotated[
-            bool,
-            typer.Option(
-                "--smooth",
-                help="Smooth pose and velocity over the whole log (RTS smoother, docs/smoothing.md):"
-                " the standard columns hold smoothed values, the per-frame ones raw_*, and "
-                "smooth_status says measured, bridged, gated or unbridged.",
-            ),
-        ] = False,
-        smooth_accel_std: Annotated[
-            float | None,
-            typer.Option(
-                "--smooth-accel-std",
-                metavar="M/S2",
-                help="With --smooth: std of the acceleration's random walk over 1 s (white "
-                "jerk), m/s^2. Default: fitted to the log (maximum likelihood).",
-            ),
-        ] = None,
-        smooth_gyro_std: Annotated[
-            float | None,
-            typer.Option(
-                "--smooth-gyro-std",
-                metavar="RAD/S2",
-                help="With --smooth: std of the angular acceleration's random walk over 1 s "
-                "(white angular jerk), rad/s^2. Default: fitted to the log.",
-            ),
-        ] = None,
-        smooth_max_bridge_s: Annotated[
-            float,
-            typer.Option(
-                "--smooth-max-bridge-s",
-                metavar="S",
-                help="With --smooth: frames farther than this from any measured frame are NaN "
-                "(smooth_status unbridged), s.",
-            ),
-        ] = 0.5,
+        smooth: SmoothOption = False,
+        smooth_accel_std: SmoothAccelOption = None,
+        smooth_gyro_std: SmoothGyroOption = None,
+        smooth_max_bridge_s: SmoothBridgeOption = 0.5,
     ) -> None:
         with error_gate():
             code = run_estimate(

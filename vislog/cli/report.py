@@ -266,9 +266,13 @@ def run_report(
         write_columns_csv(out / "errors.csv", rep.errors)
         write_bytes_atomic(out / "summary.json", summary_json(summary).encode("utf-8"))
         if plots:
+            from vislog.io.smooth_tables import read_raw_estimates
             from vislog.viz.plots import write_report_plots
 
-            write_report_plots(out, rep, est, tru, fmt=plot_format, label=label or estimates.stem)
+            write_report_plots(
+                out, rep, est, tru, fmt=plot_format, label=label or estimates.stem,
+                raw=read_raw_estimates(estimates),  # --smooth tables: per-frame values too
+            )  # fmt: skip
     if tum is not None:
         _ensure_dir(tum, "--tum")
         write_tum_pair(tum, rep)

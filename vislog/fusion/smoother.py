@@ -402,6 +402,22 @@ def _status(
     return status
 
 
+def _measurement_covs(
+    R: FloatArray, p: FloatArray, v_b: FloatArray, w_b: FloatArray, pose_ok: BoolArray,
+    vel_ok: BoolArray, pose_cov: FloatArray | None, velocity_cov: FloatArray | None, window: int,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:  # fmt: skip
+    """``(F, 3, 3)`` covariances of attitude, position, ``v_b``, ``omega_b``: given, else data."""
+    n = len(R)
+    var_th, var_p, var_v, var_w = _measurement_vars(R, p, v_b, w_b, pose_ok, vel_ok, window)
+    cov_th = _with_fallback(_cov_blocks(pose_cov, n, slice(0, 3)), var_th)
+    cov_p = _with_fallback(_cov_blocks(pose_cov, n, slice(3, 6)), var_p)
+    cov_vb = _with_fallback(_cov_blocks(velocity_cov, n, slice(0, 3)), var_v)
+    cov_w = _with_fallback(_cov_blocks(velocity_cov, n, slice(3, 6)), var_w)
+    for cov in (cov_th, cov_p, cov_vb, cov_w):
+        cov[~np.all(np.isfinite(cov), axis=(1, 2))] = np.eye(3)
+    return cov_th, cov_p, cov_vb, cov_w
+
+
 def smooth_trajectory(
     t_s: FloatArray,
     R_w_b: FloatArray,
@@ -474,15 +490,9 @@ def smooth_trajectory(
     vel_ok = np.asarray(velocity_ok, bool) & np.all(np.isfinite(v_b) & np.isfinite(omega_b), 1)
     if n == 0 or not pose_ok.any():
         return _empty(n, cfg)
-    var_th, var_p, var_v, var_w = _measurement_vars(
-        R_w_b, p_w_b, v_b, omega_b, pose_ok, vel_ok, cfg.noise_window
+    cov_th, cov_p, cov_vb, cov_w = _measurement_covs(
+        R_w_b, p_w_b, v_b, omega_b, pose_ok, vel_ok, pose_cov, velocity_cov, cfg.noise_window
     )
-    cov_th = _with_fallback(_cov_blocks(pose_cov, n, slice(0, 3)), var_th)
-    cov_p = _with_fallback(_cov_blocks(pose_cov, n, slice(3, 6)), var_p)
-    cov_vb = _with_fallback(_cov_blocks(velocity_cov, n, slice(0, 3)), var_v)
-    cov_w = _with_fallback(_cov_blocks(velocity_cov, n, slice(3, 6)), var_w)
-    for cov in (cov_th, cov_p, cov_vb, cov_w):
-        cov[~np.all(np.isfinite(cov), axis=(1, 2))] = np.eye(3)
     chunks = chunk_index(n, cfg.chunk_frames, cfg.chunk_margin)
     # Attitude: error-state RTS passes, each linearized at the previous solution.
     order = cfg.gyro_order

@@ -40,6 +40,12 @@ EST_STYLE: dict[str, Any] = {
     "label": "estimate",
 }
 AXIS_COLORS = ("tab:red", "tab:green", "tab:blue")
+#: The per-frame values of a smoothed table (``raw_*``), and the smoothed line over them.
+RAW_STYLE: dict[str, Any] = {
+    "color": "tab:orange", "linestyle": "none", "marker": ".", "markersize": 2.5,
+    "alpha": 0.6, "label": "per-frame (raw)", "zorder": 1,
+}  # fmt: skip
+SMOOTH_STYLE: dict[str, Any] = {"marker": "", "linewidth": 1.2, "alpha": 1.0, "zorder": 2}
 
 
 def _new_figure(width_in: float, height_in: float) -> Figure:
@@ -76,17 +82,24 @@ def _mark_failures(ax: Axes, t: FloatArray, failed: NDArray[np.bool_], label: bo
 
 
 def figure_states(
-    truth: PoseSeries, est: PoseSeries, *, t_offset_s: float = 0.0, label: str = "estimate"
+    truth: PoseSeries,
+    est: PoseSeries,
+    *,
+    t_offset_s: float = 0.0,
+    label: str = "estimate",
+    raw: PoseSeries | None = None,
 ) -> Figure:
     """x, y, z and yaw of the estimates against the truth over time (the paper's Fig. 4, top).
 
     Estimate times are shifted by ``t_offset_s`` into the truth's time base. Yaw is in degrees;
     the truth is unwrapped and each estimate is drawn within ±180° of the truth at its time.
-    Frames without a pose are marked by red ticks at the bottom of each panel.
+    Frames without a pose are marked by red ticks at the bottom of each panel. ``raw`` (the
+    per-frame values of a smoothed table) is drawn as light dots, the estimate as smoothed.
     """
     truth = _sorted(truth)
     est = _sorted(est)
     te = est.t_s + t_offset_s
+    raw_panels = _raw_states(truth, raw, t_offset_s)
     failed = ~est.pose_valid
     fig = _new_figure(10.0, 9.0)
     axes = fig.subplots(4, 1, sharex=True)
@@ -103,7 +116,12 @@ def figure_states(
     )
     for i, (ax, (ylabel, yt, ye)) in enumerate(zip(axes, panels, strict=True)):
         ax.plot(truth.t_s, yt, **TRUTH_STYLE)
-        ax.plot(te, ye, **{**EST_STYLE, "label": label})
+        if raw_panels is not None:
+            ax.plot(raw_panels[0], raw_panels[1][i], **RAW_STYLE)
+        if raw_panels is None:
+            ax.plot(te, ye, **{**EST_STYLE, "label": label})
+        else:
+            ax.plot(te, ye, **{**EST_STYLE, **SMOOTH_STYLE, "label": label + " (smoothed)"})
         _mark_failures(ax, te, failed, label=i == 0)
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
@@ -114,15 +132,21 @@ def figure_states(
 
 
 def figure_velocities(
-    truth: PoseSeries, est: PoseSeries, *, t_offset_s: float = 0.0, label: str = "estimate"
+    truth: PoseSeries,
+    est: PoseSeries,
+    *,
+    t_offset_s: float = 0.0,
+    label: str = "estimate",
+    raw: PoseSeries | None = None,
 ) -> Figure:
     """Body linear and angular velocity of the estimates against the truth over time.
 
     Panels without data on either side say so. Frames without a velocity estimate are marked
-    by red ticks.
+    by red ticks. ``raw``: as in :func:`figure_states`.
     """
     truth = _sorted(truth)
     est = _sorted(est)
+    raw = None if raw is None else _sorted(raw)
     te = est.t_s + t_offset_s
     fig = _new_figure(12.0, 8.0)
     axes = fig.subplots(3, 2, sharex=True)
@@ -135,8 +159,14 @@ def figure_velocities(
             ax = axes[row, col]
             if vt is not None:
                 ax.plot(truth.t_s, vt[:, row], **TRUTH_STYLE)
+            vr = None if raw is None else (raw.v_b if col == 0 else raw.omega_b)
+            if raw is not None and vr is not None:
+                ax.plot(raw.t_s + t_offset_s, vr[:, row], **RAW_STYLE)
             if ve is not None:
-                ax.plot(te, ve[:, row], **{**EST_STYLE, "label": label})
+                style = {**EST_STYLE, "label": label}
+                if vr is not None:
+                    style.update(SMOOTH_STYLE, label=label + " (smoothed)")
+                ax.plot(te, ve[:, row], **style)
                 failed = ~np.all(np.isfinite(ve), axis=-1)
                 _mark_failures(ax, te, failed, label=row == 0)
             if vt is None or ve is None:
@@ -159,6 +189,21 @@ def figure_velocities(
     axes[0, 1].set_title("angular velocity (body frame)")
     fig.suptitle("Estimated body velocities against truth")
     return fig
+
+
+def _raw_states(
+    truth: PoseSeries, raw: PoseSeries | None, t_offset_s: float
+) -> tuple[FloatArray, list[FloatArray]] | None:
+    """Times and x, y, z, yaw (deg, within ±180° of the truth) of the raw estimates."""
+    if raw is None:
+        return None
+    raw = _sorted(raw)
+    tr = raw.t_s + t_offset_s
+    yaw = _yaw_deg(raw.q_w_b)
+    if len(truth):
+        ref = np.interp(tr, truth.t_s, np.degrees(np.unwrap(np.radians(_yaw_deg(truth.q_w_b)))))
+        yaw = ref + (np.mod(yaw - ref + 180.0, 360.0) - 180.0)
+    return tr, [raw.p_w_b[:, 0], raw.p_w_b[:, 1], raw.p_w_b[:, 2], yaw]
 
 
 def figure_trajectory(truth: PoseSeries, est: PoseSeries, *, label: str = "estimate") -> Figure:
@@ -438,21 +483,23 @@ def write_report_plots(
     *,
     fmt: str = "png",
     label: str = "estimate",
+    raw: PoseSeries | None = None,
 ) -> list[Path]:
     """Write every report plot into ``out_dir``; returns the paths written.
 
     Files: ``states``, ``velocities`` (when either side has velocities), ``trajectory``,
-    ``errors_time``, ``error_vs_height``, ``error_cdf`` (``.png`` or ``fmt``).
+    ``errors_time``, ``error_vs_height``, ``error_cdf`` (``.png`` or ``fmt``). With ``raw``
+    (the per-frame values of a smoothed table), ``states`` and ``velocities`` show the raw
+    and the smoothed estimates against the truth on the same axes.
     """
     out = Path(out_dir)
     t_off = report.association.t_offset_s
     figures: list[tuple[str, Figure]] = [
-        ("states", figure_states(truth, estimates, t_offset_s=t_off, label=label)),
+        ("states", figure_states(truth, estimates, t_offset_s=t_off, label=label, raw=raw)),
     ]
     if any(a is not None for a in (truth.v_b, truth.omega_b, estimates.v_b, estimates.omega_b)):
-        figures.append(
-            ("velocities", figure_velocities(truth, estimates, t_offset_s=t_off, label=label))
-        )
+        fig = figure_velocities(truth, estimates, t_offset_s=t_off, label=label, raw=raw)
+        figures.append(("velocities", fig))
     figures += [
         ("trajectory", figure_trajectory(truth, estimates, label=label)),
         ("errors_time", figure_errors_time(report.errors)),
