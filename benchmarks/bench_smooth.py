@@ -1,0 +1,104 @@
+"""The offline smoother (``vislog estimate --smooth``): accuracy ratios and speed.
+
+Run::
+
+    python benchmarks/bench_smooth.py ratios [--seeds 3]
+    python benchmarks/bench_smooth.py speed [--frames 100000]
+
+``ratios``: on the synthetic descent (:func:`vislog.testing.synthetic_flight`, 600 frames) and
+the manoeuvring flight (:func:`vislog.testing.manoeuvring_flight`, 540 frames) at 0.5/1/2/4 px
+(image-velocity noise numerically equal, px/s, as in the paper), the smoothed RMSE against the
+truth over the per-frame RMSE, for position, attitude, body velocity and angular velocity; with
+the planar velocities, and with their errors scaled by 0.45 (a per-frame velocity ~2.2x
+better). Means over ``--seeds`` noise draws. Prints a Markdown table (docs/smoothing.md).
+
+``speed``: a ``--frames``-frame synthetic descent at 30 Hz, 25 features, 1 px: the per-frame
+estimation (``estimate_tracks``, all cores) and the smoother (process noise fitted), seconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from vislog.estimation.pipeline import estimate_tracks
+from vislog.fusion import smooth_trajectory
+from vislog.geometry.so3 import log_so3, matrix_from_quat_wxyz
+from vislog.testing import manoeuvring_flight, synthetic_flight
+
+
+def _rmse(e: np.ndarray) -> float:
+    return float(np.sqrt(np.nanmean(np.sum(e * e, axis=1))))
+
+
+def ratios(flight, scale: float) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    est = estimate_tracks(flight.tracks, flight.camera, flight.reference)
+    tr = flight.truth
+    i = np.searchsorted(tr.t_ns, est.t_ns)
+    R, p, v, w = matrix_from_quat_wxyz(tr.q_w_b[i]), tr.p_w_b[i], tr.v_b[i], tr.omega_b[i]
+    vm = v + (est.v_b - v) * scale
+    wm = w + (est.omega_b - w) * scale
+    t = (est.t_ns - est.t_ns[0]) * 1e-9
+    res = smooth_trajectory(t, est.R_w_b, est.p_w_b, vm, wm, est.pose_ok, est.velocity_ok)
+    ok, vok = est.pose_ok, est.velocity_ok
+    att = lambda X: log_so3(np.swapaxes(R, 1, 2) @ X)  # noqa: E731
+    return {
+        "pos": _rmse(res.p_w_b - p) / _rmse((est.p_w_b - p)[ok]),
+        "att": _rmse(att(res.R_w_b)) / _rmse(att(est.R_w_b)[ok]),
+        "vel": _rmse(res.v_b - v) / _rmse((vm - v)[vok]),
+        "omega": _rmse(res.omega_b - w) / _rmse((wm - w)[vok]),
+    }
+
+
+def run_ratios(seeds: int) -> None:
+    print(
+        "| flight | velocities | noise px | position | attitude | body velocity | angular velocity |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for name in ("descent", "manoeuvres"):
+        for scale, vname in ((1.0, "planar"), (0.45, "planar errors x 0.45")):
+            for px in (0.5, 1.0, 2.0, 4.0):
+                rows = []
+                for seed in range(seeds):
+                    rng = np.random.default_rng(1000 * seed + int(px * 10))
+                    if name == "descent":
+                        f = synthetic_flight(600, noise_px=px, flow_noise_pxps=px, rng=rng)
+                    else:
+                        f = manoeuvring_flight(noise_px=px, flow_noise_pxps=px, rng=rng)
+                    rows.append(ratios(f, scale))
+                m = {k: np.mean([r[k] for r in rows]) for k in rows[0]}
+                print(f"| {name} | {vname} | {px:g} | {m['pos']:.2f} | {m['att']:.2f} | "
+                      f"{m['vel']:.2f} | {m['omega']:.2f} |", flush=True)  # fmt: skip
+
+
+def run_speed(frames: int) -> None:
+    f = synthetic_flight(frames, noise_px=1.0, flow_noise_pxps=1.0, rng=np.random.default_rng(0))
+    t0 = time.perf_counter()
+    est = estimate_tracks(f.tracks, f.camera, f.reference)
+    t1 = time.perf_counter()
+    t = (est.t_ns - est.t_ns[0]) * 1e-9
+    res = smooth_trajectory(
+        t, est.R_w_b, est.p_w_b, est.v_b, est.omega_b, est.pose_ok, est.velocity_ok
+    )
+    t2 = time.perf_counter()
+    print(f"frames {frames}: per-frame estimation {t1 - t0:.2f} s, smoother {t2 - t1:.2f} s "
+          f"(ratio {(t2 - t1) / (t1 - t0):.2f}); accel_std {res.accel_std_mps2:.3g} m/s^2, "
+          f"gyro_std {res.gyro_std_radps2:.3g} rad/s^2, {res.counts}")  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("what", choices=["ratios", "speed"])
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--frames", type=int, default=100_000)
+    a = ap.parse_args()
+    if a.what == "ratios":
+        run_ratios(a.seeds)
+    else:
+        run_speed(a.frames)
+
+
+if __name__ == "__main__":
+    main()
