@@ -61,7 +61,15 @@ def difference_noise_var(
     sq = d3 * d3
     w = int(min(window, M))
     half = w // 2
-    med = np.median(sliding_window_view(sq, w, axis=0), axis=-1)  # (M - w + 1, 3)
+    # The rolling median at every (w // 8)-th position, linearly interpolated between them.
+    step = max(1, w // 8)
+    win = sliding_window_view(sq, w, axis=0)  # (M - w + 1, 3, w), a view
+    at = np.arange(0, win.shape[0], step)
+    if at[-1] != win.shape[0] - 1:
+        at = np.append(at, win.shape[0] - 1)
+    coarse = np.median(win[at], axis=-1)
+    pos = np.arange(win.shape[0])
+    med = np.stack([np.interp(pos, at, coarse[:, j]) for j in range(3)], axis=1)
     med = np.concatenate([np.repeat(med[:1], half, 0), med, np.repeat(med[-1:], w - 1 - half, 0)])
     var = np.maximum(med / (_THIRD_DIFF_GAIN * _CHI2_1_MEDIAN), floor)
     frames = np.arange(n_frames)

@@ -5,7 +5,8 @@ Model (step ``k`` from ``k-1``; ``x`` of dimension ``n``; one sequence of the ba
     x_k = A_k x_{k-1} + c_k + w_k,      w_k ~ N(0, Q_k)
     z_kb = x_k[s_b] + e_kb,             e_kb ~ N(0, R_kb)   (block b selects states 3b..3b+2)
 
-Forward: the Kalman filter, blocks applied one after the other, missing ones skipped.
+Forward: the Kalman filter, all blocks in one update (a missing block's rows of ``H`` are
+zero: no innovation, no coupling).
 Backward (Rauch, Tung & Striebel, AIAA J. 3(8), 1965; Saerkkae, *Bayesian Filtering and
 Smoothing*, 2013, Thm. 8.2)::
 
@@ -42,7 +43,7 @@ class RtsResult:
     x, P : (C, L, n), (C, L, n, n)
         Smoothed means and covariances (filtered ones when ``smooth=False``).
     loglik : (C,)
-        Robust log-likelihood of the innovations (up to a constant): a multivariate Student-t
+        Only with ``smooth=False`` (zeros otherwise). Robust log-likelihood of the innovations (up to a constant): a multivariate Student-t
         with ``nu = 4``, ``-0.5 sum(log det S + (nu + 3) log(1 + NIS / nu))`` over the valid
         measurements (``NIS = y^T S^-1 y``; smooth in the noise parameters, and an outlier
         costs only about ``log NIS``).
@@ -89,6 +90,14 @@ def rts_smooth(
     """
     C, L, n = A.shape[0], A.shape[1], A.shape[2]
     B = z.shape[2]
+    m = 3 * B  # all blocks in one update
+    mask = np.repeat(valid, 3, axis=-1).astype(np.float64)  # (C, L, m)
+    zz = np.where(mask > 0, z.reshape(C, L, m), 0.0)
+    RR = np.zeros((C, L, m, m))
+    for b in range(B):
+        s = slice(3 * b, 3 * b + 3)
+        RR[:, :, s, s] = np.where(valid[:, :, b, None, None], R[:, :, b], np.eye(3))
+    n_valid = valid.sum(axis=-1)  # (C, L) blocks present (their log det counts)
     xf = np.empty((C, L, n))
     Pf = np.empty((C, L, n, n))
     xp = np.empty((C, L, n))
@@ -98,7 +107,6 @@ def rts_smooth(
     ll = np.zeros(C)
     At = np.swapaxes(A, -1, -2)
     inv, det = np.linalg.inv, np.linalg.det
-    any_valid = np.asarray(valid.any(axis=0)).tolist()  # (L, B): blocks missing in all
     for k in range(L):
         if k > 0:
             x = np.einsum("cij,cj->ci", A[:, k], x)
@@ -107,20 +115,18 @@ def rts_smooth(
             P = A[:, k] @ P @ At[:, k] + Q[:, k]
         xp[:, k] = x
         Pp[:, k] = P
-        for b in range(B):
-            if not any_valid[k][b]:
-                continue
-            m = valid[:, k, b]
-            s = slice(3 * b, 3 * b + 3)
-            y = z[:, k, b] - x[:, s]
-            PH = P[:, :, s]
-            Si = inv(PH[:, s] + R[:, k, b])
-            Siy = np.einsum("cij,cj->ci", Si, y)
+        mk = mask[:, k]
+        y = (zz[:, k] - x[:, :m]) * mk
+        PH = P[:, :, :m] * mk[:, None, :]  # P H^T, H without the missing rows
+        Si = inv(PH[:, :m] * mk[:, :, None] + RR[:, k])  # missing block: S = I, no coupling
+        Siy = np.einsum("cij,cj->ci", Si, y)
+        if not smooth:
             nis = np.einsum("ci,ci->c", y, Siy)
-            ll -= np.where(m, 0.5 * (-np.log(det(Si)) + (_NU + 3) * np.log1p(nis / _NU)), 0.0)
-            K = PH @ Si * m[:, None, None]
-            x = x + np.einsum("cij,cj->ci", K, y)
-            P = P - K @ np.swapaxes(PH, -1, -2)
+            logdet = -np.log(det(Si))
+            rho = (_NU + 3 * n_valid[:, k]) * np.log1p(nis / _NU)  # Student-t, nu + dim
+            ll -= np.where(n_valid[:, k] > 0, 0.5 * (logdet + rho), 0.0)
+        x = x + np.einsum("cij,cj->ci", PH, Siy)
+        P = P - PH @ Si @ np.swapaxes(PH, -1, -2)
         P = 0.5 * (P + np.swapaxes(P, -1, -2))
         xf[:, k] = x
         Pf[:, k] = P

@@ -78,7 +78,7 @@ class SmoothConfig:
     iterations : int
         Relinearizations of the attitude (Gauss-Newton passes), >= 1.
     fit_frames : int
-        Frames used to fit the process noise (three windows spread over longer logs).
+        Frames used to fit the noise (windows of 384 frames spread over the log).
     noise_window : int
         Samples per rolling median of the data-driven measurement noise.
     gyro_order : int
@@ -95,8 +95,8 @@ class SmoothConfig:
     gyro_std_radps2: float | None = None
     gate: float = 16.27
     max_bridge_s: float = 0.5
-    iterations: int = 2
-    fit_frames: int = 3000
+    iterations: int = 1
+    fit_frames: int = 1536
     noise_window: int = 61
     gyro_order: int = 3
     chunk_frames: int = 1024
@@ -242,7 +242,7 @@ class _Problem:
 
     def fit(
         self, lo: float, hi: float, fit_frames: int, scale_blocks: tuple[bool, ...],
-        window: int = 512,
+        window: int = 384,
     ) -> tuple[float, list[float]]:  # fmt: skip
         """Maximum-likelihood ``q`` and variance factors of the data-driven measurement blocks.
 
@@ -250,7 +250,7 @@ class _Problem:
         windows spread over the log; coordinate ascent on log grids: ``q`` in
         ``[10^lo, 10^hi]``, then each block of ``scale_blocks`` in ``[0.01, 10]`` (a white
         component of the motion itself inflates the difference-based noise estimate; the
-        likelihood tells it apart from measurement noise), twice.
+        likelihood tells it apart from measurement noise).
         """
         F, B = self.A.shape[0], self.valid.shape[1]
         w = min(window, F)
@@ -273,13 +273,13 @@ class _Problem:
             return res.loglik.reshape(nw, G).sum(axis=0)
 
         def search(f: Callable[[FloatArray], FloatArray], a: float, b: float) -> float:
-            grid = np.linspace(a, b, 10)
+            grid = np.linspace(a, b, 8)
             best = grid[int(np.argmax(f(grid)))]
             step = grid[1] - grid[0]
-            fine = best + np.linspace(-step, step, 7)
+            fine = best + np.linspace(-step, step, 5)
             return float(np.clip(fine[int(np.argmax(f(fine)))], a, b))
 
-        for _ in range(2 if any(scale_blocks) else 1):
+        for _ in range(1):
             logq = search(lambda g: loglik(g, [np.full(1, x) for x in logs]), lo, hi)
             for b in range(B):
                 if scale_blocks[b]:
@@ -528,7 +528,7 @@ def smooth_trajectory(
     if cfg.accel_std_mps2 is not None:
         q_j = cfg.accel_std_mps2**2
     tprob = tprob.scaled(tfac)
-    xt, Pt, tex, _ = _smooth_robust(tprob, q_j, chunks, cfg.gate)
+    xt, Pt, tex, _ = _smooth_robust(tprob, q_j, chunks, cfg.gate, passes=2)
     xt[:, :3] += p0
     gated = pose_ok & (rex[:, 0] | tex[:, 0])
     measured = pose_ok & ~gated
