@@ -238,3 +238,31 @@ def test_right_jacobian_first_order() -> None:
     lhs = exp_so3(phi + d)
     rhs = exp_so3(phi) @ exp_so3(right_jacobian_so3(phi) @ d)
     assert np.max(np.abs(lhs - rhs)) < 1e-11
+
+
+def test_frames_the_estimator_fails_on_get_a_pose() -> None:
+    """Frames left with 2 tracks (the estimator fails: too few points) are bridged end to end."""
+    from vislog.data import TrackLog
+
+    f = manoeuvring_flight(noise_px=1.0, flow_noise_pxps=1.0, rng=np.random.default_rng(9))
+    tr = f.tracks
+    starved = np.isin(tr.frame, np.r_[200:208, 330]) & (tr.feature_id > 1)
+    keep = ~starved
+    tracks = TrackLog(
+        t_ns=tr.t_ns[keep], frame=tr.frame[keep], feature_id=tr.feature_id[keep],
+        u_px=tr.u_px[keep], v_px=tr.v_px[keep], du_pxps=tr.du_pxps[keep],
+        dv_pxps=tr.dv_pxps[keep],
+    )  # fmt: skip
+    est = estimate_tracks(tracks, f.camera, f.reference, workers=1)
+    failed = ~est.pose_ok
+    assert failed.sum() == 9
+    t = (est.t_ns - est.t_ns[0]) * 1e-9
+    res = smooth_trajectory(
+        t, est.R_w_b, est.p_w_b, est.v_b, est.omega_b, est.pose_ok, est.velocity_ok
+    )
+    assert set(res.status[failed]) == {"bridged"}
+    assert np.all(np.isfinite(res.p_w_b)) and np.all(np.isfinite(res.q_w_b))
+    i = np.searchsorted(f.truth.t_ns, est.t_ns)
+    err = np.linalg.norm(res.p_w_b[failed] - f.truth.p_w_b[i][failed], axis=1)
+    raw = np.linalg.norm(est.p_w_b[~failed] - f.truth.p_w_b[i][~failed], axis=1)
+    assert np.sqrt(np.mean(err**2)) < 2 * np.sqrt(np.mean(raw**2))
