@@ -402,6 +402,17 @@ def _status(
     return status
 
 
+def _fit_or_given(
+    prob: _Problem, std: float | None, bounds: tuple[float, float], fit_frames: int,
+    scale_blocks: tuple[bool, ...],
+) -> tuple[float, list[float]]:  # fmt: skip
+    """Process noise ``q`` (given ``std**2`` or fitted) and the measurement-block factors."""
+    if std is not None and not any(scale_blocks):
+        return float(std) ** 2, [1.0] * len(scale_blocks)
+    q, fac = prob.fit(bounds[0], bounds[1], fit_frames, scale_blocks)
+    return (q if std is None else float(std) ** 2), fac
+
+
 def _measurement_covs(
     R: FloatArray, p: FloatArray, v_b: FloatArray, w_b: FloatArray, pose_ok: BoolArray,
     vel_ok: BoolArray, pose_cov: FloatArray | None, velocity_cov: FloatArray | None, window: int,
@@ -508,9 +519,7 @@ def smooth_trajectory(
 
     rprob = rot_at(rot_refs[0])
     rscale = (pose_cov is None, velocity_cov is None)
-    q_g, rfac = rprob.fit(-8.0, 4.0, cfg.fit_frames, rscale)
-    if cfg.gyro_std_radps2 is not None:
-        q_g = cfg.gyro_std_radps2**2
+    q_g, rfac = _fit_or_given(rprob, cfg.gyro_std_radps2, (-8.0, 4.0), cfg.fit_frames, rscale)
     cov_th, cov_w = cov_th * rfac[0], cov_w * rfac[1]
     rprob = rprob.scaled(rfac)
     xr, Pr, rex, rprob = _smooth_robust(
@@ -524,9 +533,7 @@ def smooth_trajectory(
     pos_ok = pose_ok & ~rex[:, 0]  # a rejected attitude rejects its pose
     p0 = p_w_b[np.argmax(pos_ok)] if pos_ok.any() else np.zeros(3)
     tprob = _translation_problem(t, p_w_b - p0, v_w, cov_p, cov_vw, pos_ok, vel_ok)
-    q_j, tfac = tprob.fit(-8.0, 5.0, cfg.fit_frames, rscale)
-    if cfg.accel_std_mps2 is not None:
-        q_j = cfg.accel_std_mps2**2
+    q_j, tfac = _fit_or_given(tprob, cfg.accel_std_mps2, (-8.0, 5.0), cfg.fit_frames, rscale)
     tprob = tprob.scaled(tfac)
     xt, Pt, tex, _ = _smooth_robust(tprob, q_j, chunks, cfg.gate, passes=2)
     xt[:, :3] += p0
