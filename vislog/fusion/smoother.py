@@ -1,18 +1,21 @@
 """Fixed-interval smoothing of a log's per-frame poses and body velocities (issue 13).
 
 State and motion model (a flying vehicle; ``docs/smoothing.md``): the attitude ``R_w_b`` on
-SO(3) with the body angular velocity ``omega_b`` as a random walk (white angular acceleration of
-spectral density ``q_g = gyro_std^2``), and the position ``p_w_b`` with the pad-frame velocity
-``v_w`` and acceleration ``a_w`` (constant acceleration with white jerk of spectral density
-``q_j = accel_std^2``)::
+SO(3) with the body angular velocity ``omega_b`` and angular acceleration ``omega_dot_b``
+(constant angular acceleration with white angular jerk of spectral density
+``q_g = gyro_std^2``; ``gyro_order=2``: ``omega_b`` as a random walk), and the position
+``p_w_b`` with the pad-frame velocity ``v_w`` and acceleration ``a_w`` (constant acceleration
+with white jerk of spectral density ``q_j = accel_std^2``)::
 
-    R_k = R_k-1 exp(omega_k-1 dt),   omega_k = omega_k-1 + w_g,
+    R_k = R_k-1 exp(omega_k-1 dt + omega_dot_k-1 dt^2 / 2),
+    [omega, omega_dot]_k = F(dt) [omega, omega_dot]_k-1 + w_g
     [p, v_w, a_w]_k = F(dt) [p, v_w, a_w]_k-1 + w_j         (vislog.fusion.motion)
 
 Attitude is an error state (never Euler angles): ``R = R_ref exp(delta)`` around a reference
 trajectory ``R_ref`` (first: the measured attitudes, slerped across gaps), linearized as
 ``delta_k = exp(phi_k)^T delta_k-1 + J_r(phi_k) (omega_k-1 dt - phi_k)`` with
-``phi_k = log(R_ref,k-1^T R_ref,k)`` and ``J_r`` the right Jacobian of SO(3); the linear RTS
+``phi_k = log(R_ref,k-1^T R_ref,k)`` and ``J_r`` the right Jacobian of SO(3) (plus
+``J_r omega_dot dt^2 / 2`` with the angular acceleration); the linear RTS
 smoother (:mod:`vislog.fusion.rts`) gives ``delta``, the reference moves to
 ``R_ref exp(delta)`` and the pass repeats (``iterations``: a Gauss-Newton on the whole log).
 The translation is then linear: ``p`` and ``v_w = R_smoothed v_b`` are its measurements.
@@ -25,7 +28,7 @@ data (:mod:`vislog.fusion.noise`). Process noise is, unless given, the maximum-l
 of the innovations on up to ``fit_frames`` frames.
 
 Per-frame ``status`` (:data:`SMOOTH_STATUS`): ``measured`` (its pose was used), ``gated`` (its
-pose was rejected by the chi-square gate: an outlier), ``bridged`` (no usable per-frame pose;
+pose was rejected by the two-sided chi-square test, :func:`_loo_outliers`: an outlier), ``bridged`` (no usable per-frame pose;
 smoothed from its neighbours), ``unbridged`` (farther than ``max_bridge_s`` in time from any
 measured frame: all outputs NaN).
 """
@@ -69,8 +72,9 @@ class SmoothConfig:
         ``sigma_a``: std (m/s^2) of the acceleration's random walk over one second, i.e. the
         square root of the white-jerk spectral density ``q_j`` ((m/s^3)^2/Hz). None: fitted.
     gyro_std_radps2 : float, optional
-        ``sigma_g``: std (rad/s) of the angular velocity's random walk over one second, i.e. the
-        square root of the white angular-acceleration spectral density. None: fitted.
+        ``sigma_g``: std (rad/s^2) of the angular acceleration's random walk over one second,
+        i.e. the square root of the white angular-jerk spectral density (with ``gyro_order=2``:
+        rad/s, the angular velocity's random walk). None: fitted.
     gate : float
         Chi-square gate on the normalized innovation squared (3 dof; 16.27 = 0.1 %).
     max_bridge_s : float
