@@ -31,7 +31,7 @@ _THIRD_DIFF_GAIN = 20.0
 
 
 def difference_noise_var(
-    d3: FloatArray, idx: NDArray[np.intp], n_frames: int, *, window: int = 61, floor: float = 1e-12
+    d3: FloatArray, idx: NDArray[np.intp], n_frames: int, *, window: int = 61, floor: float = 1e-10
 ) -> FloatArray:
     """Per-frame, per-axis noise variance from third differences of the measurements.
 

@@ -106,7 +106,7 @@ def rts_smooth(
     P = np.array(P0, dtype=np.float64)
     ll = np.zeros(C)
     At = np.swapaxes(A, -1, -2)
-    inv, det = np.linalg.inv, np.linalg.det
+    inv = np.linalg.inv
     for k in range(L):
         if k > 0:
             x = np.einsum("cij,cj->ci", A[:, k], x)
@@ -122,7 +122,7 @@ def rts_smooth(
         Siy = np.einsum("cij,cj->ci", Si, y)
         if not smooth:
             nis = np.einsum("ci,ci->c", y, Siy)
-            logdet = -np.log(det(Si))
+            logdet = -np.linalg.slogdet(Si)[1]  # log det S, stable for any sign
             rho = (_NU + 3 * n_valid[:, k]) * np.log1p(nis / _NU)  # Student-t, nu + dim
             ll -= np.where(n_valid[:, k] > 0, 0.5 * (logdet + rho), 0.0)
         x = x + np.einsum("cij,cj->ci", PH, Siy)
