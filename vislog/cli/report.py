@@ -320,8 +320,13 @@ def _write_outputs(
     plot_format: str,
     label: str,
     frame: str,
+    source: Path | None = None,
 ) -> None:
-    """``errors.csv``, ``summary.json``, ``rpe.csv`` and the plots into ``out``; TUM into ``tum``."""
+    """``errors.csv``, ``summary.json``, ``rpe.csv`` and the plots into ``out``; TUM into ``tum``.
+
+    ``source`` is the estimate table: a ``--smooth`` table's per-frame (``raw_``) values are
+    plotted beside the smoothed ones.
+    """
     from vislog.io.atomic import write_bytes_atomic
 
     summary, rep, est, odo = one
@@ -334,9 +339,13 @@ def _write_outputs(
         if odo.rpe_table is not None:
             write_columns_csv(out / "rpe.csv", odo.rpe_table)
         if plots:
+            from vislog.io.smooth_tables import read_raw_estimates
             from vislog.viz.plots import write_report_plots
 
-            write_report_plots(out, rep, est, tru, fmt=plot_format, label=label, frame=frame)
+            raw = read_raw_estimates(source) if source is not None else None
+            write_report_plots(
+                out, rep, est, tru, fmt=plot_format, label=label, frame=frame, raw=raw
+            )
     if tum is not None:
         _ensure_dir(tum, "--tum")
         write_tum_pair(tum, rep)
@@ -471,7 +480,7 @@ def run_report(
     if len(paths) == 1:
         one = _evaluate_one(paths[0], truth, tru, opts)
         breaches = _apply_gates(one[0], gates)
-        _write_outputs(out, tum, one, tru, label=label or paths[0].stem, **kw)
+        _write_outputs(out, tum, one, tru, label=label or paths[0].stem, source=paths[0], **kw)
         text = {"text": summary_text, "json": summary_json, "csv": summary_csv}[fmt](one[0])
     else:
         text, breaches = _run_many(paths, truth, tru, opts, gates, out, tum, fmt, **kw)
