@@ -43,7 +43,7 @@ SmoothAccelOption = Annotated[
     float | None,
     typer.Option(
         "--smooth-accel-std",
-        metavar="M/S2",
+        metavar="MPS2",
         help="With --smooth: std of the acceleration's random walk over 1 s (white jerk), "
         "m/s^2. Default: fitted to the log (maximum likelihood).",
     ),
@@ -52,7 +52,7 @@ SmoothGyroOption = Annotated[
     float | None,
     typer.Option(
         "--smooth-gyro-std",
-        metavar="RAD/S2",
+        metavar="RADPS2",
         help="With --smooth: std of the angular acceleration's random walk over 1 s (white "
         "angular jerk), rad/s^2. Default: fitted to the log.",
     ),
