@@ -98,10 +98,15 @@ def rts_smooth(
         s = slice(3 * b, 3 * b + 3)
         RR[:, :, s, s] = np.where(valid[:, :, b, None, None], R[:, :, b], np.eye(3))
     n_valid = valid.sum(axis=-1)  # (C, L) blocks present (their log det counts)
-    xf = np.empty((C, L, n))
-    Pf = np.empty((C, L, n, n))
-    xp = np.empty((C, L, n))
-    Pp = np.empty((C, L, n, n))
+    if smooth:  # what the backward pass needs
+        xp = np.empty((C, L, n))
+        Pp = np.empty((C, L, n, n))
+        Kk = np.empty((C, L, n, m))  # gains P H^T S^-1 (zero columns for missing blocks)
+        Sy = np.empty((C, L, m))  # S^-1 y
+        SI = np.empty((C, L, m, m))  # S^-1 (masked: zero rows/columns for missing blocks)
+    else:
+        xf = np.empty((C, L, n))
+        Pf = np.empty((C, L, n, n))
     x = np.array(x0, dtype=np.float64)
     P = np.array(P0, dtype=np.float64)
     ll = np.zeros(C)
@@ -109,41 +114,78 @@ def rts_smooth(
     inv = np.linalg.inv
     for k in range(L):
         if k > 0:
-            x = np.einsum("cij,cj->ci", A[:, k], x)
+            x = (A[:, k] @ x[..., None])[..., 0]
             if c is not None:
                 x += c[:, k]
             P = A[:, k] @ P @ At[:, k] + Q[:, k]
-        xp[:, k] = x
-        Pp[:, k] = P
+        if smooth:
+            xp[:, k] = x
+            Pp[:, k] = P
         mk = mask[:, k]
         y = (zz[:, k] - x[:, :m]) * mk
         PH = P[:, :, :m] * mk[:, None, :]  # P H^T, H without the missing rows
         Si = inv(PH[:, :m] * mk[:, :, None] + RR[:, k])  # missing block: S = I, no coupling
-        Siy = np.einsum("cij,cj->ci", Si, y)
+        Si = Si * mk[:, :, None] * mk[:, None, :]  # and no information from it
+        Siy = (Si @ y[..., None])[..., 0]
         if not smooth:
-            nis = np.einsum("ci,ci->c", y, Siy)
-            logdet = -np.linalg.slogdet(Si)[1]  # log det S, stable for any sign
+            nis = np.sum(y * Siy, axis=-1)
+            logdet = -np.linalg.slogdet(Si + np.eye(m) * (1.0 - mk)[:, None, :])[1]
             rho = (_NU + 3 * n_valid[:, k]) * np.log1p(nis / _NU)  # Student-t, nu + dim
             ll -= np.where(n_valid[:, k] > 0, 0.5 * (logdet + rho), 0.0)
-        x = x + np.einsum("cij,cj->ci", PH, Siy)
-        P = P - PH @ Si @ np.swapaxes(PH, -1, -2)
+        K = PH @ Si
+        x = x + (K @ y[..., None])[..., 0]
+        P = P - K @ np.swapaxes(PH, -1, -2)
         P = 0.5 * (P + np.swapaxes(P, -1, -2))
-        xf[:, k] = x
-        Pf[:, k] = P
-    if not smooth or L < 2:
+        if smooth:
+            Kk[:, k] = K
+            Sy[:, k] = Siy
+            SI[:, k] = Si
+        else:
+            xf[:, k] = x
+            Pf[:, k] = P
+    if not smooth:
         return RtsResult(xf, Pf, ll)
-    # All gains at once: G_k^T = P_k+1|k^-1 A_k+1 P_k|k  (both covariances symmetric).
-    Gt = np.linalg.solve(Pp[:, 1:], A[:, 1:] @ Pf[:, :-1])
-    G = np.swapaxes(Gt, -1, -2)
-    xs = np.empty_like(xf)
-    Ps = np.empty_like(Pf)
-    xs[:, -1] = xf[:, -1]
-    Ps[:, -1] = Pf[:, -1]
-    for k in range(L - 2, -1, -1):
-        xs[:, k] = xf[:, k] + np.einsum("cij,cj->ci", G[:, k], xs[:, k + 1] - xp[:, k + 1])
-        Ps[:, k] = Pf[:, k] + G[:, k] @ (Ps[:, k + 1] - Pp[:, k + 1]) @ Gt[:, k]
-    Ps = 0.5 * (Ps + np.swapaxes(Ps, -1, -2))
-    return RtsResult(xs, Ps, ll)
+    return RtsResult(*_mbf_backward(A, xp, Pp, Kk, Sy, SI), ll)
+
+
+def _mbf_backward(
+    A: FloatArray, xp: FloatArray, Pp: FloatArray, K: FloatArray, Sy: FloatArray,
+    SI: FloatArray,
+) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+    """The backward pass in Bierman's adjoint form (modified Bryson-Frazier), no inversions.
+
+    With ``lam_N = 0``, ``Lam_N = 0`` and ``M_k = I - K_k H_k``::
+
+        lam^_k = H^T S_k^-1 y_k + M_k^T lam_k,      Lam^_k = H^T S_k^-1 H + M_k^T Lam_k M_k
+        x_k|N = x_k|k-1 + P_k|k-1 lam^_k,          P_k|N = P_k|k-1 - P_k|k-1 Lam^_k P_k|k-1
+        lam_k-1 = A_k^T lam^_k,                    Lam_k-1 = A_k^T Lam^_k A_k
+
+    (Bierman, *Factorization Methods for Discrete Sequential Estimation*, 1977, ch. X); the
+    same ``x_k|N, P_k|N`` as the RTS form, without the ``P_k+1|k^-1`` of its gains.
+    """
+    C, L, n = xp.shape
+    m = K.shape[-1]
+    xs = np.empty_like(xp)
+    Ps = np.empty_like(Pp)
+    lam = np.zeros((C, n, 1))
+    Lam = np.zeros((C, n, n))
+    eye = np.eye(n)
+    for k in range(L - 1, -1, -1):
+        M = eye - np.pad(K[:, k], ((0, 0), (0, 0), (0, n - m)))  # I - K H
+        Mt = np.swapaxes(M, -1, -2)
+        lh = Mt @ lam
+        lh[:, :m, 0] += Sy[:, k]
+        Lh = Mt @ Lam @ M
+        Lh[:, :m, :m] += SI[:, k]
+        PL = Pp[:, k] @ Lh
+        xs[:, k] = xp[:, k] + (Pp[:, k] @ lh)[..., 0]
+        Pk = Pp[:, k] - PL @ Pp[:, k]
+        Ps[:, k] = 0.5 * (Pk + np.swapaxes(Pk, -1, -2))
+        if k > 0:
+            At = np.swapaxes(A[:, k], -1, -2)
+            lam = At @ lh
+            Lam = At @ Lh @ A[:, k]
+    return xs, Ps
 
 
 def chunk_index(n: int, core: int, margin: int) -> tuple[NDArray[np.intp], BoolArray, BoolArray]:

@@ -236,7 +236,7 @@ class _Problem:
         idx, real, keep = chunks
         A, c, Q0, z, R, valid = self.batch(idx, real, exclude)
         C, n = idx.shape[0], self.A.shape[1]
-        res = rts_smooth(A, c, q * Q0, np.zeros((C, n)), np.broadcast_to(self.P0, (C, n, n)),
+        res = rts_smooth(A, c if c.any() else None, q * Q0, np.zeros((C, n)), np.broadcast_to(self.P0, (C, n, n)),
                          z, R, valid)  # fmt: skip
         x = np.empty((self.A.shape[0], n))
         P = np.empty((self.A.shape[0], n, n))
@@ -271,7 +271,7 @@ class _Problem:
             Qg = rep(Q0) * np.tile(10.0**lq, nw)[:, None, None, None]
             fac = np.stack([np.tile(10.0 ** np.broadcast_to(x, (G,)), nw) for x in ls], 1)
             Rg = rep(R) * fac[:, None, :, None, None]
-            res = rts_smooth(rep(A), rep(c), Qg, np.zeros((nw * G, n)),
+            res = rts_smooth(rep(A), rep(c) if c.any() else None, Qg, np.zeros((nw * G, n)),
                              np.broadcast_to(self.P0, (nw * G, n, n)), rep(z), Rg,
                              rep(valid), smooth=False)  # fmt: skip
             return res.loglik.reshape(nw, G).sum(axis=0)
