@@ -47,11 +47,15 @@ class RtsResult:
         with ``nu = 4``, ``-0.5 sum(log det S + (nu + 3) log(1 + NIS / nu))`` over the valid
         measurements (``NIS = y^T S^-1 y``; smooth in the noise parameters, and an outlier
         costs only about ``log NIS``).
+    nis : (C, L, B)
+        Only with ``smooth=False``: each block's own normalized innovation squared
+        ``y_b^T S_bb^-1 y_b`` (chi-square with 3 dof under the model; NaN where missing).
     """
 
     x: FloatArray
     P: FloatArray
     loglik: FloatArray
+    nis: FloatArray | None = None
 
 
 def rts_smooth(
@@ -107,6 +111,7 @@ def rts_smooth(
     else:
         xf = np.empty((C, L, n))
         Pf = np.empty((C, L, n, n))
+        nis_b = np.full((C, L, B), np.nan)
     x = np.array(x0, dtype=np.float64)
     P = np.array(P0, dtype=np.float64)
     ll = np.zeros(C)
@@ -124,7 +129,8 @@ def rts_smooth(
         mk = mask[:, k]
         y = (zz[:, k] - x[:, :m]) * mk
         PH = P[:, :, :m] * mk[:, None, :]  # P H^T, H without the missing rows
-        Si = inv(PH[:, :m] * mk[:, :, None] + RR[:, k])  # missing block: S = I, no coupling
+        S = PH[:, :m] * mk[:, :, None] + RR[:, k]
+        Si = inv(S)  # missing block: S = I, no coupling
         Si = Si * mk[:, :, None] * mk[:, None, :]  # and no information from it
         Siy = (Si @ y[..., None])[..., 0]
         if not smooth:
@@ -132,6 +138,11 @@ def rts_smooth(
             logdet = -np.linalg.slogdet(Si + np.eye(m) * (1.0 - mk)[:, None, :])[1]
             rho = (_NU + 3 * n_valid[:, k]) * np.log1p(nis / _NU)  # Student-t, nu + dim
             ll -= np.where(n_valid[:, k] > 0, 0.5 * (logdet + rho), 0.0)
+            for b in range(B):
+                sb = slice(3 * b, 3 * b + 3)
+                yb = y[:, sb]
+                nb = np.sum(yb * np.linalg.solve(S[:, sb, sb], yb[..., None])[..., 0], -1)
+                nis_b[:, k, b] = np.where(valid[:, k, b], nb, np.nan)
         K = PH @ Si
         x = x + (K @ y[..., None])[..., 0]
         P = P - K @ np.swapaxes(PH, -1, -2)
@@ -144,7 +155,7 @@ def rts_smooth(
             xf[:, k] = x
             Pf[:, k] = P
     if not smooth:
-        return RtsResult(xf, Pf, ll)
+        return RtsResult(xf, Pf, ll, nis_b)
     return RtsResult(*_mbf_backward(A, xp, Pp, Kk, Sy, SI), ll)
 
 

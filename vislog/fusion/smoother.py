@@ -56,6 +56,8 @@ from vislog.geometry.so3 import (
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
+_CHI2_3_MEDIAN = 2.366  # median of chi-square with 3 degrees of freedom
+
 __all__ = ["SMOOTH_STATUS", "SmoothConfig", "SmoothResult", "smooth_trajectory"]
 
 #: The values of the per-frame ``smooth_status``.
@@ -82,7 +84,13 @@ class SmoothConfig:
     iterations : int
         Relinearizations of the attitude (Gauss-Newton passes), >= 1.
     fit_frames : int
-        Frames used to fit the noise (windows of 384 frames spread over the log).
+        Frames used to fit the noise (windows of ``fit_window`` frames spread over the log).
+    fit_window : int
+        Frames per fit window (128: about 4 s at 30 Hz).
+    local_process_noise : bool
+        True: the process noise follows the motion along the log (each fit window's own
+        maximum-likelihood value, interpolated in ``log q`` between windows); False: one
+        value for the whole log.
     noise_window : int
         Samples per rolling median of the data-driven measurement noise.
     gyro_order : int
@@ -101,6 +109,8 @@ class SmoothConfig:
     max_bridge_s: float = 0.5
     iterations: int = 1
     fit_frames: int = 1536
+    fit_window: int = 128
+    local_process_noise: bool = True
     noise_window: int = 61
     gyro_order: int = 3
     chunk_frames: int = 1024
@@ -125,11 +135,14 @@ class SmoothResult:
     status : (F,) str
         :data:`SMOOTH_STATUS`.
     accel_std_mps2, gyro_std_radps2 : float
-        Process noise used (fitted or given).
+        Process noise used (fitted or given; with a process noise that follows the motion,
+        the median over the frames).
     fitted : dict
         ``{"accel_std_mps2": bool, "gyro_std_radps2": bool}``: True where fitted from the data.
     counts : dict
         Frames per status, and ``velocity_gated``.
+    accel_std_range, gyro_std_range : tuple of float
+        Smallest and largest process noise over the frames (equal when one value is used).
     """
 
     R_w_b: FloatArray
@@ -144,6 +157,8 @@ class SmoothResult:
     gyro_std_radps2: float
     fitted: dict[str, bool] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
+    accel_std_range: tuple[float, float] = (np.nan, np.nan)
+    gyro_std_range: tuple[float, float] = (np.nan, np.nan)
 
     def summary(self) -> dict[str, object]:
         """Process noise and counts, JSON-ready (``vislog estimate --smooth`` writes it)."""
@@ -151,6 +166,8 @@ class SmoothResult:
             "accel_std_mps2": self.accel_std_mps2,
             "gyro_std_radps2": self.gyro_std_radps2,
             "fitted": dict(self.fitted),
+            "accel_std_range_mps2": list(self.accel_std_range),
+            "gyro_std_range_radps2": list(self.gyro_std_range),
             **{k: int(v) for k, v in self.counts.items()},
         }
 
@@ -229,14 +246,14 @@ class _Problem:
         return A, c, Q0, self.z[idx], self.R[idx], use
 
     def solve(
-        self, q: float, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray],
+        self, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray],
         exclude: BoolArray | None,
     ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
-        """Smoothed ``x (F, n)`` and ``P (F, n, n)`` at process noise ``q``."""
+        """Smoothed ``x (F, n)`` and ``P (F, n, n)`` at process noise ``q`` ``(F,)`` per step."""
         idx, real, keep = chunks
         A, c, Q0, z, R, valid = self.batch(idx, real, exclude)
         C, n = idx.shape[0], self.A.shape[1]
-        res = rts_smooth(A, c if c.any() else None, q * Q0, np.zeros((C, n)), np.broadcast_to(self.P0, (C, n, n)),
+        res = rts_smooth(A, c if c.any() else None, q[idx][..., None, None] * Q0, np.zeros((C, n)), np.broadcast_to(self.P0, (C, n, n)),
                          z, R, valid)  # fmt: skip
         x = np.empty((self.A.shape[0], n))
         P = np.empty((self.A.shape[0], n, n))
@@ -246,15 +263,38 @@ class _Problem:
 
     def fit(
         self, lo: float, hi: float, fit_frames: int, scale_blocks: tuple[bool, ...],
-        window: int = 384,
-    ) -> tuple[float, list[float]]:  # fmt: skip
+        window: int = 128, local: bool = True, consistent: int | None = None,
+    ) -> tuple[float, list[float], FloatArray, FloatArray, FloatArray]:  # fmt: skip
         """Maximum-likelihood ``q`` and variance factors of the data-driven measurement blocks.
 
         Robust innovation likelihood of the forward filter (:mod:`vislog.fusion.rts`) on
-        windows spread over the log; coordinate ascent on log grids: ``q`` in
-        ``[10^lo, 10^hi]``, then each block of ``scale_blocks`` in ``[0.01, 10]`` (a white
-        component of the motion itself inflates the difference-based noise estimate; the
-        likelihood tells it apart from measurement noise).
+        windows of ``window`` frames spread over the log (at most ``fit_frames`` frames in
+        all); coordinate ascent on log grids: ``q`` in ``[10^lo, 10^hi]``, then each block of
+        ``scale_blocks`` in ``[0.01, 10]`` (a white component of the motion itself inflates
+        the difference-based noise estimate; the likelihood tells it apart from measurement
+        noise). With ``local``, the same again per window (each window's own likelihood):
+        the motion of a landing is not stationary (a controller's transient, then a calm
+        descent), and the difference-based noise estimate takes a violent motion for noise
+        where it happens (third differences of jumpy body rates); one density and one
+        factor for the whole log would smooth the violent part away. Last, per window, the
+        innovations of block ``consistent`` (if given: the body rates) must be consistent with their
+        predicted covariances: where the median of their NIS exceeds the median of
+        chi-square with 3 dof (2.366), the model cannot follow the motion (a robust
+        likelihood takes true jumps of the body rates for outliers), and ``q`` is raised by
+        half decades until it is (Bar-Shalom et al., sec. 5.4: the NIS test).
+
+        Returns
+        -------
+        q : float
+            The whole-log maximum-likelihood density.
+        factors : list of float
+            Per measurement block.
+        centres : (W,) float
+            Frame index of each window's centre.
+        q_local : (W,) float
+            Each window's maximum-likelihood density.
+        factors_local : (W, B) float
+            Each window's measurement-block factors (ones where not fitted).
         """
         F, B = self.A.shape[0], self.valid.shape[1]
         w = min(window, F)
@@ -263,43 +303,75 @@ class _Problem:
         idx = starts[:, None] + np.arange(w)[None]
         A, c, Q0, z, R, valid = self.batch(idx, np.ones_like(idx, dtype=bool), None)
         n = A.shape[-1]
-        logq, logs = 0.5 * (lo + hi), [0.0] * B
+        c_or_none = c if c.any() else None
 
-        def loglik(lq: FloatArray, ls: list[FloatArray]) -> FloatArray:
-            G = lq.size
+        def run(lq: FloatArray, ls: list[FloatArray]) -> tuple[FloatArray, FloatArray]:
+            """Log-likelihood ``(W, G)`` and NIS ``(W, G, w, B)``; arguments (G,) or (W, G)."""
+            G = max(np.shape(x)[-1] for x in [lq, *ls])
             rep = lambda a: np.repeat(a, G, axis=0)  # noqa: E731
-            Qg = rep(Q0) * np.tile(10.0**lq, nw)[:, None, None, None]
-            fac = np.stack([np.tile(10.0 ** np.broadcast_to(x, (G,)), nw) for x in ls], 1)
+            flat = lambda x: 10.0 ** np.broadcast_to(x, (nw, G)).reshape(-1)  # noqa: E731
+            Qg = rep(Q0) * flat(lq)[:, None, None, None]
+            fac = np.stack([flat(x) for x in ls], 1)
             Rg = rep(R) * fac[:, None, :, None, None]
-            res = rts_smooth(rep(A), rep(c) if c.any() else None, Qg, np.zeros((nw * G, n)),
+            cg = None if c_or_none is None else rep(c_or_none)
+            res = rts_smooth(rep(A), cg, Qg, np.zeros((nw * G, n)),
                              np.broadcast_to(self.P0, (nw * G, n, n)), rep(z), Rg,
                              rep(valid), smooth=False)  # fmt: skip
-            return res.loglik.reshape(nw, G).sum(axis=0)
+            assert res.nis is not None
+            return res.loglik.reshape(nw, G), res.nis.reshape(nw, G, w, B)
 
-        def search(f: Callable[[FloatArray], FloatArray], a: float, b: float) -> float:
+        def loglik(lq: FloatArray, ls: list[FloatArray]) -> FloatArray:
+            return run(lq, ls)[0]
+
+        def search(f: Callable[[FloatArray], FloatArray], a: float, b: float) -> FloatArray:
+            """Per window: the best of a coarse grid on [a, b], then of a fine one around it."""
             grid = np.linspace(a, b, 8)
-            best = grid[int(np.argmax(f(grid)))]
+            best = grid[np.argmax(f(np.broadcast_to(grid, (nw, 8))), axis=1)]
             step = grid[1] - grid[0]
-            fine = best + np.linspace(-step, step, 5)
-            return float(np.clip(fine[int(np.argmax(f(fine)))], a, b))
+            fine = best[:, None] + np.linspace(-step, step, 5)[None]
+            return np.clip(fine[np.arange(nw), np.argmax(f(fine), axis=1)], a, b)
 
-        for _ in range(1):
-            logq = search(lambda g: loglik(g, [np.full(1, x) for x in logs]), lo, hi)
+        def ascent(whole: bool) -> tuple[FloatArray, list[FloatArray]]:
+            """Coordinate ascent, for the whole log (summed windows) or per window."""
+            lq, ls = np.full(nw, 0.5 * (lo + hi)), [np.zeros(nw) for _ in range(B)]
+            col = lambda x: x[:, None]  # noqa: E731
+
+            def agg(ll: FloatArray) -> FloatArray:
+                return np.broadcast_to(ll.sum(0), ll.shape) if whole else ll
+
+            lq = search(lambda g: agg(loglik(g, [col(x) for x in ls])), lo, hi)
             for b in range(B):
                 if scale_blocks[b]:
 
-                    def with_b(g: FloatArray, b: int = b, lq: float = logq) -> FloatArray:
-                        ls = [np.full(1, x) for x in logs]
-                        ls[b] = g
-                        return loglik(np.full(g.size, lq), ls)
+                    def with_b(g: FloatArray, b: int = b) -> FloatArray:
+                        lsb = [col(x) for x in ls]
+                        lsb[b] = g
+                        return agg(loglik(col(lq), lsb))
 
-                    logs[b] = search(with_b, -2.0, 1.0)
-        return float(10.0**logq), [float(10.0**x) for x in logs]
+                    ls[b] = search(with_b, -2.0, 1.0)
+            if not whole:  # q again at the window's own factors
+                lq = search(lambda g: loglik(g, [col(x) for x in ls]), lo, hi)
+            return lq, ls
 
-    def scaled(self, factors: list[float]) -> _Problem:
-        """The problem with block ``b``'s measurement covariances times ``factors[b]``."""
-        f = np.asarray(factors, dtype=np.float64)
-        return dataclasses.replace(self, R=self.R * f[None, :, None, None])
+        glq, gls = ascent(True)
+        llq, lls = ascent(False) if local else (glq, gls)
+        if (
+            local and consistent is not None
+        ):  # the innovations' consistency: raise q where the model cannot follow
+            cand = np.minimum(llq[:, None] + np.arange(0.0, 4.01, 0.5)[None], hi)
+            nis = run(cand, [x[:, None] for x in lls])[1][..., min(16, w // 4) :, consistent]
+            med = np.nanmedian(nis, axis=-1)  # (W, G)
+            good = ~(med > _CHI2_3_MEDIAN)  # NaN (no measurement): nothing to raise for
+            first = np.where(good.any(axis=1), np.argmax(good, axis=1), cand.shape[1] - 1)
+            llq = cand[np.arange(nw), first]
+        centres = starts + 0.5 * (w - 1)
+        return (float(10.0 ** glq[0]), [float(10.0 ** x[0]) for x in gls], centres,
+                10.0**llq, np.stack([10.0**x for x in lls], 1))  # fmt: skip
+
+    def scaled(self, factors: FloatArray) -> _Problem:
+        """The problem with block ``b``'s measurement covariances times ``factors[:, b]``."""
+        f = np.broadcast_to(np.asarray(factors, dtype=np.float64), self.valid.shape)
+        return dataclasses.replace(self, R=self.R * f[:, :, None, None])
 
 
 def _loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArray | None,
@@ -327,7 +399,7 @@ def _loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArr
 
 
 def _smooth_robust(
-    prob: _Problem, q: float, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray],
+    prob: _Problem, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray],
     gate: float, relinearize: Callable[[FloatArray], _Problem] | None = None, passes: int = 3,
 ) -> tuple[FloatArray, FloatArray, BoolArray, _Problem]:  # fmt: skip
     """Smooth with every measurement, reject the two-sided outliers, smooth again.
@@ -407,14 +479,28 @@ def _status(
 
 
 def _fit_or_given(
-    prob: _Problem, std: float | None, bounds: tuple[float, float], fit_frames: int,
-    scale_blocks: tuple[bool, ...],
-) -> tuple[float, list[float]]:  # fmt: skip
-    """Process noise ``q`` (given ``std**2`` or fitted) and the measurement-block factors."""
+    prob: _Problem, std: float | None, bounds: tuple[float, float], cfg: SmoothConfig,
+    scale_blocks: tuple[bool, ...], consistent: int | None = None,
+) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+    """Process noise ``q`` per frame ``(F,)`` and the measurement-block factors ``(F, B)``.
+
+    Given ``std``: ``std**2`` everywhere. Fitted: with ``cfg.local_process_noise`` each fit
+    window's own maximum-likelihood ``q``, interpolated in ``log q`` between the windows'
+    centres (held beyond the first and last), else the whole-log one.
+    """
+    F = prob.A.shape[0]
+    B = len(scale_blocks)
     if std is not None and not any(scale_blocks):
-        return float(std) ** 2, [1.0] * len(scale_blocks)
-    q, fac = prob.fit(bounds[0], bounds[1], fit_frames, scale_blocks)
-    return (q if std is None else float(std) ** 2), fac
+        return np.full(F, float(std) ** 2), np.ones((F, B))
+    local = cfg.local_process_noise
+    q, fac, centres, q_local, fac_local = prob.fit(
+        bounds[0], bounds[1], cfg.fit_frames, scale_blocks, cfg.fit_window, local, consistent
+    )
+    if not local:
+        return np.full(F, q if std is None else float(std) ** 2), np.tile(fac, (F, 1))
+    ip = lambda v: 10.0 ** np.interp(np.arange(F), centres, np.log10(v))  # noqa: E731
+    q_f = np.full(F, float(std) ** 2) if std is not None else ip(q_local)
+    return q_f, np.stack([ip(fac_local[:, b]) for b in range(fac_local.shape[1])], 1)
 
 
 def _measurement_covs(
@@ -523,8 +609,8 @@ def smooth_trajectory(
 
     rprob = rot_at(rot_refs[0])
     rscale = (pose_cov is None, velocity_cov is None)
-    q_g, rfac = _fit_or_given(rprob, cfg.gyro_std_radps2, (-8.0, 4.0), cfg.fit_frames, rscale)
-    cov_th, cov_w = cov_th * rfac[0], cov_w * rfac[1]
+    q_g, rfac = _fit_or_given(rprob, cfg.gyro_std_radps2, (-8.0, 4.0), cfg, rscale, 1)
+    cov_th, cov_w = cov_th * rfac[:, 0, None, None], cov_w * rfac[:, 1, None, None]
     rprob = rprob.scaled(rfac)
     xr, Pr, rex, rprob = _smooth_robust(
         rprob, q_g, chunks, cfg.gate, relinearize, 1 + cfg.iterations
@@ -537,7 +623,7 @@ def smooth_trajectory(
     pos_ok = pose_ok & ~rex[:, 0]  # a rejected attitude rejects its pose
     p0 = p_w_b[np.argmax(pos_ok)] if pos_ok.any() else np.zeros(3)
     tprob = _translation_problem(t, p_w_b - p0, v_w, cov_p, cov_vw, pos_ok, vel_ok)
-    q_j, tfac = _fit_or_given(tprob, cfg.accel_std_mps2, (-8.0, 5.0), cfg.fit_frames, rscale)
+    q_j, tfac = _fit_or_given(tprob, cfg.accel_std_mps2, (-8.0, 5.0), cfg, rscale)
     tprob = tprob.scaled(tfac)
     xt, Pt, tex, _ = _smooth_robust(tprob, q_j, chunks, cfg.gate, passes=2)
     xt[:, :3] += p0
@@ -555,7 +641,7 @@ def project_rotations(R: FloatArray) -> FloatArray:
 
 def _assemble(
     R_s: FloatArray, rot: tuple[FloatArray, FloatArray], tra: tuple[FloatArray, FloatArray],
-    status: NDArray[np.str_], qs: tuple[float, float], cfg: SmoothConfig, vel_gated: int,
+    status: NDArray[np.str_], qs: tuple[FloatArray, FloatArray], cfg: SmoothConfig, vel_gated: int,
 ) -> SmoothResult:  # fmt: skip
     (xr, Pr), (xt, Pt), (q_j, q_g) = rot, tra, qs
     n = R_s.shape[0]
@@ -578,7 +664,10 @@ def _assemble(
     return SmoothResult(
         R_w_b=out[0], q_w_b=q, p_w_b=out[1], v_b=out[2], omega_b=out[3],
         pose_cov=out[4], velocity_cov=out[5], status=status,
-        accel_std_mps2=float(np.sqrt(q_j)), gyro_std_radps2=float(np.sqrt(q_g)),
+        accel_std_mps2=float(np.sqrt(np.median(q_j))),
+        gyro_std_radps2=float(np.sqrt(np.median(q_g))),
+        accel_std_range=(float(np.sqrt(q_j.min())), float(np.sqrt(q_j.max()))),
+        gyro_std_range=(float(np.sqrt(q_g.min())), float(np.sqrt(q_g.max()))),
         fitted={"accel_std_mps2": cfg.accel_std_mps2 is None,
                 "gyro_std_radps2": cfg.gyro_std_radps2 is None},
         counts=counts,
