@@ -215,6 +215,8 @@ def _rk4_vec(
     x: list[float], cmd: tuple[float, float, float, float], h: float, k: _K
 ) -> list[float]:
     """One classical RK4 step of the flat state (controls held constant: zero-order hold)."""
+    if k.tau <= 0.0 and len(x) == 18:
+        return _rk4_rigid(x, _wrench(*_saturate4(cmd[0], cmd[1], cmd[2], cmd[3], k), k), h, k)
     h2 = 0.5 * h
     # Without actuator lag the rotor wrench depends on the held controls only: once per step.
     w = None if k.tau > 0.0 else _wrench(*_saturate4(cmd[0], cmd[1], cmd[2], cmd[3], k), k)
@@ -222,6 +224,62 @@ def _rk4_vec(
     k2 = _deriv_vec([xi + h2 * di for xi, di in zip(x, k1, strict=True)], cmd, k, w)
     k3 = _deriv_vec([xi + h2 * di for xi, di in zip(x, k2, strict=True)], cmd, k, w)
     k4 = _deriv_vec([xi + h * di for xi, di in zip(x, k3, strict=True)], cmd, k, w)
+    h6 = h / 6.0
+    return [
+        xi + h6 * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)
+    ]
+
+
+def _deriv_rigid(
+    s: tuple[float, ...], w: tuple[float, float, float, float, float, float], k: _K
+) -> tuple[float, ...]:
+    """:func:`_deriv_vec` without actuator lag, for a known rotor wrench ``w`` (same arithmetic)."""
+    vx, vy, vz, r00, r01, r02, r10, r11, r12, r20, r21, r22, wx, wy, wz = s
+    fx, fy, fz, tx, ty, tz = w
+    im = 1.0 / k.m
+    Jx = k.Ixx * wx - k.Ixz * wz
+    Jy = k.Iyy * wy
+    Jz = k.Izz * wz - k.Ixz * wx
+    mx = tx - (wy * Jz - wz * Jy)
+    my = ty - (wz * Jx - wx * Jz)
+    mz = tz - (wx * Jy - wy * Jx)
+    return (
+        vx,
+        vy,
+        vz,
+        (r00 * fx + r01 * fy + r02 * fz) * im,
+        (r10 * fx + r11 * fy + r12 * fz) * im,
+        (r20 * fx + r21 * fy + r22 * fz) * im + k.g,
+        r01 * wz - r02 * wy,
+        r02 * wx - r00 * wz,
+        r00 * wy - r01 * wx,
+        r11 * wz - r12 * wy,
+        r12 * wx - r10 * wz,
+        r10 * wy - r11 * wx,
+        r21 * wz - r22 * wy,
+        r22 * wx - r20 * wz,
+        r20 * wy - r21 * wx,
+        k.iJxx * mx + k.iJxz * mz,
+        k.iJyy * my,
+        k.iJxz * mx + k.iJzz * mz,
+    )
+
+
+def _rk4_rigid(
+    x: list[float], w: tuple[float, float, float, float, float, float], h: float, k: _K
+) -> list[float]:
+    """:func:`_rk4_vec` of the 18-entry state without lag: the same operations, fused.
+
+    The derivative of ``p`` is ``v``, so the stages only carry the 15 entries ``(v, R, ω)``
+    into :func:`_deriv_rigid`; every sum and product is the one of :func:`_rk4_vec`, in the same
+    order, so the result is bit-identical (``tests/sim/test_dynamics.py``).
+    """
+    h2 = 0.5 * h
+    x15 = x[3:18]
+    k1 = _deriv_rigid(x15, w, k)  # type: ignore[arg-type]
+    k2 = _deriv_rigid(tuple([a + h2 * d for a, d in zip(x15, k1[3:], strict=True)]), w, k)
+    k3 = _deriv_rigid(tuple([a + h2 * d for a, d in zip(x15, k2[3:], strict=True)]), w, k)
+    k4 = _deriv_rigid(tuple([a + h * d for a, d in zip(x15, k3[3:], strict=True)]), w, k)
     h6 = h / 6.0
     return [
         xi + h6 * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)
