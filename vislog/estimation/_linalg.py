@@ -159,7 +159,12 @@ _QQ_INDEX = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])
 def moments_from_rows(sums: FloatArray) -> FloatArray:
     """Weighted monomial sums ``(F, R, 6)`` (``weights @ monomials``) -> ``(F, R, 3, 3)`` matrices."""
     F, R, _ = sums.shape
-    return sums[:, :, _QQ_INDEX].reshape(F, R, 3, 3)
+    Q = sums[:, :, _QQ_INDEX]
+    # The gather's memory order depends on F (C-contiguous for F = 1, frames innermost for
+    # F > 1), and so does the layout of what is computed from it elementwise; matmul then takes
+    # BLAS for one layout and its own loop for the other, which round differently. Contiguous
+    # always: a frame's result does not depend on the other frames of its batch.
+    return np.ascontiguousarray(Q).reshape(F, R, 3, 3)
 
 
 def point_moments(
