@@ -217,3 +217,29 @@ def test_exp_so3_rotation_integration_matches_constant_rate() -> None:
     for _ in range(500):
         s = rk4_step(s, Controls(0.0, 0.0, 0.0, 0.0), 2e-3, params)
     np.testing.assert_allclose(s.R_w_b, s0.R_w_b @ exp_so3(s0.omega_b * 1.0), atol=1e-12)
+
+
+def test_fused_rigid_rk4_is_bit_identical_to_the_general_kernel() -> None:
+    """The closed loop's fused step (no actuator lag) equals textbook RK4 on ``_deriv_vec``."""
+    from vislog.geometry.so3 import project_to_so3
+    from vislog.sim.dynamics import _deriv_vec, _pack, _rk4_vec
+
+    rng = np.random.default_rng(7)
+    P = HelicopterParams()
+    k = _pack(P)
+    for _ in range(50):
+        R = project_to_so3(np.eye(3) + 0.3 * rng.standard_normal((3, 3)))
+        x = [*rng.standard_normal(6), *R.ravel(), *rng.standard_normal(3)]
+        x = [float(v) for v in x]
+        cmd = (float(rng.uniform(30, 90)), float(rng.uniform(-5, 5)), *rng.uniform(-0.1, 0.1, 2))
+        cmd = tuple(float(c) for c in cmd)
+        h = float(rng.choice([1e-3, 2.5e-4, 0.01]))
+        k1 = _deriv_vec(x, cmd, k)
+        k2 = _deriv_vec([a + 0.5 * h * d for a, d in zip(x, k1, strict=True)], cmd, k)
+        k3 = _deriv_vec([a + 0.5 * h * d for a, d in zip(x, k2, strict=True)], cmd, k)
+        k4 = _deriv_vec([a + h * d for a, d in zip(x, k3, strict=True)], cmd, k)
+        ref = [
+            a + h / 6.0 * (p + 2.0 * (q + r) + s)
+            for a, p, q, r, s in zip(x, k1, k2, k3, k4, strict=True)
+        ]
+        assert _rk4_vec(x, cmd, h, k) == ref

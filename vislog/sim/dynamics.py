@@ -230,56 +230,57 @@ def _rk4_vec(
     ]
 
 
-def _deriv_rigid(
-    s: tuple[float, ...], w: tuple[float, float, float, float, float, float], k: _K
-) -> tuple[float, ...]:
-    """:func:`_deriv_vec` without actuator lag, for a known rotor wrench ``w`` (same arithmetic)."""
-    vx, vy, vz, r00, r01, r02, r10, r11, r12, r20, r21, r22, wx, wy, wz = s
-    fx, fy, fz, tx, ty, tz = w
-    im = 1.0 / k.m
-    Jx = k.Ixx * wx - k.Ixz * wz
-    Jy = k.Iyy * wy
-    Jz = k.Izz * wz - k.Ixz * wx
-    mx = tx - (wy * Jz - wz * Jy)
-    my = ty - (wz * Jx - wx * Jz)
-    mz = tz - (wx * Jy - wy * Jx)
-    return (
-        vx,
-        vy,
-        vz,
-        (r00 * fx + r01 * fy + r02 * fz) * im,
-        (r10 * fx + r11 * fy + r12 * fz) * im,
-        (r20 * fx + r21 * fy + r22 * fz) * im + k.g,
-        r01 * wz - r02 * wy,
-        r02 * wx - r00 * wz,
-        r00 * wy - r01 * wx,
-        r11 * wz - r12 * wy,
-        r12 * wx - r10 * wz,
-        r10 * wy - r11 * wx,
-        r21 * wz - r22 * wy,
-        r22 * wx - r20 * wz,
-        r20 * wy - r21 * wx,
-        k.iJxx * mx + k.iJxz * mz,
-        k.iJyy * my,
-        k.iJxz * mx + k.iJzz * mz,
-    )
-
-
 def _rk4_rigid(
     x: list[float], w: tuple[float, float, float, float, float, float], h: float, k: _K
 ) -> list[float]:
-    """:func:`_rk4_vec` of the 18-entry state without lag: the same operations, fused.
+    """:func:`_rk4_vec` of the 18-entry state without lag, for the rotor wrench ``w``; fused.
 
-    The derivative of ``p`` is ``v``, so the stages only carry the 15 entries ``(v, R, ω)``
-    into :func:`_deriv_rigid`; every sum and product is the one of :func:`_rk4_vec`, in the same
-    order, so the result is bit-identical (``tests/sim/test_dynamics.py``).
+    Every sum and product is the one of :func:`_rk4_vec` and :func:`_deriv_vec`, in the same
+    order (only the loop structure and the lookups differ), so the step is bit-identical to the
+    general kernel (``tests/sim/test_dynamics.py``). The derivative of ``p`` is the stage's
+    ``v``, so stages carry only ``(v, R, ω)``.
     """
-    h2 = 0.5 * h
-    x15 = x[3:18]
-    k1 = _deriv_rigid(x15, w, k)  # type: ignore[arg-type]
-    k2 = _deriv_rigid(tuple([a + h2 * d for a, d in zip(x15, k1[3:], strict=True)]), w, k)
-    k3 = _deriv_rigid(tuple([a + h2 * d for a, d in zip(x15, k2[3:], strict=True)]), w, k)
-    k4 = _deriv_rigid(tuple([a + h * d for a, d in zip(x15, k3[3:], strict=True)]), w, k)
+    fx, fy, fz, tx, ty, tz = w
+    im = 1.0 / k.m
+    g, Ixx, Iyy, Izz, Ixz = k.g, k.Ixx, k.Iyy, k.Izz, k.Ixz
+    iJxx, iJyy, iJzz, iJxz = k.iJxx, k.iJyy, k.iJzz, k.iJxz
+    x0 = x[3:18]
+    s = x0
+    ks: list[tuple[float, ...]] = []
+    for c in (0.0, 0.5 * h, 0.5 * h, h):
+        if ks:
+            d = ks[-1]
+            s = [xi + c * di for xi, di in zip(x0, d[3:], strict=True)]
+        vx, vy, vz, r00, r01, r02, r10, r11, r12, r20, r21, r22, wx, wy, wz = s
+        Jx = Ixx * wx - Ixz * wz
+        Jy = Iyy * wy
+        Jz = Izz * wz - Ixz * wx
+        mx = tx - (wy * Jz - wz * Jy)
+        my = ty - (wz * Jx - wx * Jz)
+        mz = tz - (wx * Jy - wy * Jx)
+        ks.append(
+            (
+                vx,
+                vy,
+                vz,
+                (r00 * fx + r01 * fy + r02 * fz) * im,
+                (r10 * fx + r11 * fy + r12 * fz) * im,
+                (r20 * fx + r21 * fy + r22 * fz) * im + g,
+                r01 * wz - r02 * wy,
+                r02 * wx - r00 * wz,
+                r00 * wy - r01 * wx,
+                r11 * wz - r12 * wy,
+                r12 * wx - r10 * wz,
+                r10 * wy - r11 * wx,
+                r21 * wz - r22 * wy,
+                r22 * wx - r20 * wz,
+                r20 * wy - r21 * wx,
+                iJxx * mx + iJxz * mz,
+                iJyy * my,
+                iJxz * mx + iJzz * mz,
+            )
+        )
+    k1, k2, k3, k4 = ks
     h6 = h / 6.0
     return [
         xi + h6 * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)

@@ -15,6 +15,7 @@ per-frame estimator and the logs of tracks, estimator results and outputs.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -136,6 +137,9 @@ class VisionObserverBase:
         self.frames: list[FrameMeasurement] = []
         self.results: list[Any] = []
         self.outputs: list[StateEstimate] = []
+        #: Replaces the per-frame estimator call of :meth:`_planar` when set (same result: the
+        #: lockstep ensemble, :mod:`vislog.sim.ensemble`, estimates many flights' frames at once).
+        self.frame_estimator: Callable[[FrameMeasurement], Any] | None = None
 
     @property
     def camera(self) -> CameraModel:
@@ -156,6 +160,8 @@ class VisionObserverBase:
         """The paper's discrete + differential estimates of one frame (F = 1), or None."""
         if m.n_features == 0:
             return None
+        if self.frame_estimator is not None:
+            return self.frame_estimator(m)
         from vislog.estimation.planar import estimate_tracks
 
         return estimate_tracks(

@@ -1,0 +1,135 @@
+"""Lockstep ensembles (vislog.sim.ensemble): every flight equals its single run, bit for bit.
+
+The oracle is :func:`vislog.sim.closed_loop.run_closed_loop` on the same scenario and a freshly
+built observer with the same seed: the closed loop is chaotic, so any difference in the
+estimator's arithmetic (batch layout, padding, order of the random draws) would show up in the
+trajectory long before touchdown.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields, replace
+
+import numpy as np
+import pytest
+
+from vislog.sim import Scenario, TruthObserver, run_closed_loop
+from vislog.sim.camera_sim import tracklog_from_frames
+from vislog.sim.closed_loop import SimResult
+from vislog.sim.ensemble import run_ensemble, run_lockstep
+from vislog.sim.observers import build_observer
+
+#: A short landing: 1 m hover point, touchdown near 3.3 s; the pad is partly out of view at the
+#: start (9-23 of 36 features), so the frames of one batch see different feature sets.
+SHORT = replace(
+    Scenario(),
+    p_d_m=(0.0, 0.0, -1.0),
+    start_offset_m=(0.3, 0.2, -0.6),
+    approach_s=1.5,
+    hover_until_s=1.5,
+    descent_rate_mps=0.5,
+    duration_s=6.0,
+    flow_noise_pxps=2.0,
+)
+
+_ARRAYS = [f.name for f in fields(SimResult) if f.name not in ("touchdown", "scenario", "params")]
+
+
+def _assert_same(a: SimResult, b: SimResult) -> None:
+    for name in _ARRAYS:
+        va, vb = getattr(a, name), getattr(b, name)
+        if isinstance(va, np.ndarray):
+            assert va.dtype == vb.dtype and va.shape == vb.shape, name
+            assert np.array_equal(va, vb, equal_nan=True), name
+        else:
+            assert va == vb, name
+    assert (a.touchdown is None) == (b.touchdown is None)
+    if a.touchdown is not None and b.touchdown is not None:
+        assert a.touchdown.time_s == b.touchdown.time_s
+        assert np.array_equal(a.touchdown.position_m, b.touchdown.position_m)
+        assert a.touchdown.reason == b.touchdown.reason
+
+
+def _single(scenario: Scenario, seed: int, kind: str = "vision") -> tuple[SimResult, object]:
+    setup = build_observer(kind, scenario, seed=seed)
+    return run_closed_loop(scenario, setup.observer), setup
+
+
+@pytest.mark.slow
+def test_run_ensemble_equals_single_runs_for_several_seeds() -> None:
+    seeds = [0, 1, 5, 11]
+    ens = run_ensemble(SHORT, seeds)
+    assert [r.scenario.seed for r, _ in ens] == seeds
+    ends = set()
+    for k, (res, setup) in zip(seeds, ens, strict=True):
+        single, ssetup = _single(replace(SHORT, seed=k), k)
+        _assert_same(res, single)
+        # The in-loop estimator outputs (what the log stores) are identical too.
+        ec, sc = setup.vision.estimate_columns(), ssetup.vision.estimate_columns()
+        assert ec.keys() == sc.keys()
+        for key in ec:
+            assert np.array_equal(ec[key], sc[key], equal_nan=ec[key].dtype.kind == "f"), key
+        assert res.outcome == "touchdown"
+        ends.add(len(res.t_ns))
+    # The flights end at different frames: finished flights left the ensemble early.
+    assert len(ends) > 1
+
+
+@pytest.mark.slow
+def test_lockstep_mixes_noise_levels_durations_and_observers() -> None:
+    """One ensemble of different conditions: 1 px and 3 px noise, a flight that times out
+    early, a Kalman observer and a truth observer flying alongside."""
+    ref = build_observer("vision", SHORT, seed=0).reference
+    cases = [
+        (replace(SHORT, noise_px=1.0, flow_noise_pxps=1.0, seed=3), "vision"),
+        (replace(SHORT, noise_px=3.0, flow_noise_pxps=3.0, seed=4), "vision"),
+        (replace(SHORT, duration_s=1.0, seed=5), "vision"),
+        (replace(SHORT, seed=6), "kalman"),
+    ]
+    flights = []
+    for sc, kind in cases:
+        obs = build_observer(kind, sc, seed=sc.seed, reference=ref).observer
+        flights.append((sc, obs))
+    flights.append((SHORT, TruthObserver(rate_hz=100.0)))
+    results = run_lockstep(flights)
+    assert len(results) == len(flights)
+    for (sc, kind), res in zip(cases, results, strict=False):
+        single = run_closed_loop(sc, build_observer(kind, sc, seed=sc.seed).observer)
+        _assert_same(res, single)
+    _assert_same(results[-1], run_closed_loop(SHORT, TruthObserver(rate_hz=100.0)))
+    assert results[2].outcome == "timeout" and results[0].outcome == "touchdown"
+
+
+def test_lockstep_needs_distinct_observers() -> None:
+    obs = TruthObserver()
+    with pytest.raises(ValueError, match="distinct observer"):
+        run_lockstep([(SHORT, obs), (SHORT, obs)])
+
+
+def test_estimates_do_not_depend_on_the_other_frames_of_the_batch() -> None:
+    """``estimate_stack`` on F frames with the same features equals F one-frame calls exactly
+    (the property the ensemble's exactness rests on)."""
+    from vislog.estimation.pipeline import estimate_stack
+    from vislog.estimation.stacking import stack_tracks
+
+    sc = replace(SHORT, duration_s=1.2)
+    setup = build_observer("vision", sc, seed=2)
+    run_closed_loop(sc, setup.observer)
+    vis = setup.vision
+    assert vis is not None
+    by_ids: dict[bytes, list] = {}
+    for m in vis.frames:
+        if m.n_features:
+            by_ids.setdefault(m.feature_id.tobytes(), []).append(m)
+    group = max(by_ids.values(), key=len)
+    assert len(group) >= 3
+
+    def est(frames: list) -> dict[str, np.ndarray]:
+        stack = stack_tracks(tracklog_from_frames(frames), vis.reference)
+        return estimate_stack(stack, vis.camera, vis.reference).columns()
+
+    batch = est(group)
+    for j, m in enumerate(group):
+        one = est([m])
+        for key, col in one.items():
+            assert np.array_equal(col, batch[key][j : j + 1], equal_nan=col.dtype.kind == "f"), key
