@@ -133,3 +133,23 @@ def test_estimates_do_not_depend_on_the_other_frames_of_the_batch() -> None:
         one = est([m])
         for key, col in one.items():
             assert np.array_equal(col, batch[key][j : j + 1], equal_nan=col.dtype.kind == "f"), key
+
+
+class _Failing(TruthObserver):
+    def __init__(self, after: int) -> None:
+        super().__init__(rate_hz=30.0)
+        self.left = after
+
+    def observe(self, t_ns: int, truth: object) -> object:  # type: ignore[override]
+        self.left -= 1
+        if self.left < 0:
+            raise RuntimeError("observer broke")
+        return super().observe(t_ns, truth)  # type: ignore[arg-type]
+
+
+def test_an_error_in_one_flight_ends_the_ensemble_and_is_raised() -> None:
+    sc = replace(SHORT, duration_s=1.0)
+    vis = build_observer("vision", sc, seed=0).observer
+    with pytest.raises(RuntimeError, match="observer broke"):
+        run_lockstep([(sc, vis), (sc, _Failing(after=5))])
+    assert vis.frame_estimator is None  # type: ignore[attr-defined]

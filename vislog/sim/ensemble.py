@@ -22,14 +22,14 @@ result of flying it alone (``tests/sim/test_ensemble.py``):
 - randomness stays per flight: each observer draws from its own seeded generator, in the order
   of its own flight.
 
-The flights run in threads that take turns (the GIL): the ensemble is about batching, not about
-cores; for cores run several ensembles in processes (``vislog campaign``).
+The flights are greenlets (:mod:`greenlet`: coroutines that switch without threads, locks or
+the GIL) on one core: the ensemble is about batching, not about cores; for cores run several
+ensembles in processes (``vislog campaign``).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import threading
 from collections.abc import Sequence
 from typing import Any
 
@@ -95,64 +95,6 @@ def _estimate_group(obs: VisionObserverBase, frames: list[FrameMeasurement]) -> 
     return rows
 
 
-class _Batcher:
-    """Collects one frame from every flight in the air, estimates them together, hands back.
-
-    Each flight's thread calls :meth:`estimate` from its observer and blocks until the batch
-    that holds its frame has been estimated; :meth:`leave` when the flight ends. The batch runs
-    in the thread that completes it.
-    """
-
-    def __init__(self, n: int) -> None:
-        self.cond = threading.Condition()
-        self.live = n
-        self.pending: dict[int, tuple[VisionObserverBase, FrameMeasurement]] = {}
-        self.done: dict[int, Any] = {}
-        self.batches = 0
-        self.calls = 0
-        self.error: BaseException | None = None
-
-    def _run_batch(self) -> None:
-        groups: dict[tuple[Any, ...], list[int]] = {}
-        for i, (obs, m) in self.pending.items():
-            key = (
-                id(obs.reference),
-                _camera_key(obs.camera),
-                obs.refine,
-                obs.robust,
-                m.feature_id.tobytes(),
-            )
-            groups.setdefault(key, []).append(i)
-        try:
-            for members in groups.values():
-                obs = self.pending[members[0]][0]
-                rows = _estimate_group(obs, [self.pending[i][1] for i in members])
-                self.done.update(zip(members, rows, strict=True))
-                self.calls += 1
-        except BaseException as exc:  # handed to every waiting flight
-            self.error = exc
-        self.batches += 1
-        self.pending.clear()
-        self.cond.notify_all()
-
-    def estimate(self, i: int, obs: VisionObserverBase, m: FrameMeasurement) -> Any:
-        with self.cond:
-            self.pending[i] = (obs, m)
-            if len(self.pending) == self.live:
-                self._run_batch()
-            while i not in self.done and self.error is None:
-                self.cond.wait()
-            if self.error is not None:
-                raise RuntimeError("ensemble estimation failed") from self.error
-            return self.done.pop(i)
-
-    def leave(self) -> None:
-        with self.cond:
-            self.live -= 1
-            if self.pending and len(self.pending) == self.live:
-                self._run_batch()
-
-
 def run_lockstep(
     flights: Sequence[tuple[Scenario, Observer]],
     params: HelicopterParams = HelicopterParams(),  # noqa: B008 (frozen, immutable default)
@@ -176,47 +118,74 @@ def run_lockstep(
         In the order of ``flights``; bit-identical to ``run_closed_loop(scenario, observer,
         params)`` of each (module docstring).
     """
+    from greenlet import greenlet  # type: ignore[import-untyped]
+
     n = len(flights)
     if len({id(o) for _, o in flights}) != n:
         raise ValueError("run_lockstep needs a distinct observer for every flight")
-    vision = [isinstance(o, VisionObserverBase) for _, o in flights]
-    batcher = _Batcher(sum(vision))
+    hub = greenlet.getcurrent()
     results: list[SimResult | None] = [None] * n
-    errors: list[BaseException | None] = [None] * n
 
     def fly(i: int) -> None:
         scenario, obs = flights[i]
-        try:
-            results[i] = run_closed_loop(scenario, obs, params)
-        except BaseException as exc:  # re-raised in the caller's thread
-            errors[i] = exc
-        finally:
-            if isinstance(obs, VisionObserverBase):
-                obs.frame_estimator = None
-                batcher.leave()
+        results[i] = run_closed_loop(scenario, obs, params)
 
-    for i, (_, obs) in enumerate(flights):
+    def submit(m: FrameMeasurement) -> Any:
+        # Back to the hub with this frame; the hub switches back with its estimate.
+        return hub.switch(m)
+
+    lets = [greenlet(fly) for _ in range(n)]
+    vision: list[VisionObserverBase | None] = []
+    for _, obs in flights:
         if isinstance(obs, VisionObserverBase):
-            obs.frame_estimator = _Submit(batcher, i, obs)
-    threads = [threading.Thread(target=fly, args=(i,), daemon=True) for i in range(n)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    for exc in errors:
-        if exc is not None:
-            raise exc
+            obs.frame_estimator = submit
+            vision.append(obs)
+        else:
+            vision.append(None)
+    try:
+        # Each round: resume every flight in the air with its last estimate (a fresh flight
+        # starts) until it takes its next frame or ends; then estimate the round's frames.
+        reply: dict[int, Any] = {i: i for i in range(n)}
+        while reply:
+            pending: dict[int, FrameMeasurement] = {}
+            for i, value in reply.items():
+                out = lets[i].switch(value)  # a flight's first switch starts fly(i)
+                if isinstance(out, FrameMeasurement):
+                    pending[i] = out
+            reply = _estimate_round(pending, vision)
+    finally:
+        for vo in vision:
+            if vo is not None:
+                vo.frame_estimator = None
+        for g in lets:
+            if g and not g.dead:
+                g.throw()  # GreenletExit: unwinds the flight quietly
     return [r for r in results if r is not None]
 
 
-class _Submit:
-    """The ``frame_estimator`` of flight ``i``: its frames go to the shared batcher."""
-
-    def __init__(self, batcher: _Batcher, i: int, obs: VisionObserverBase) -> None:
-        self.batcher, self.i, self.obs = batcher, i, obs
-
-    def __call__(self, m: FrameMeasurement) -> Any:
-        return self.batcher.estimate(self.i, self.obs, m)
+def _estimate_round(
+    pending: dict[int, FrameMeasurement], vision: list[VisionObserverBase | None]
+) -> dict[int, Any]:
+    """One round's frames, grouped by observer setup and feature ids, estimated group by group."""
+    groups: dict[tuple[Any, ...], list[int]] = {}
+    for i, m in pending.items():
+        obs = vision[i]
+        assert obs is not None
+        key = (
+            id(obs.reference),
+            _camera_key(obs.camera),
+            obs.refine,
+            obs.robust,
+            m.feature_id.tobytes(),
+        )
+        groups.setdefault(key, []).append(i)
+    reply: dict[int, Any] = {}
+    for members in groups.values():
+        obs = vision[members[0]]
+        assert obs is not None
+        rows = _estimate_group(obs, [pending[i] for i in members])
+        reply.update(zip(members, rows, strict=True))
+    return reply
 
 
 def run_ensemble(
