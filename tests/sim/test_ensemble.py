@@ -153,3 +153,17 @@ def test_an_error_in_one_flight_ends_the_ensemble_and_is_raised() -> None:
     with pytest.raises(RuntimeError, match="observer broke"):
         run_lockstep([(sc, vis), (sc, _Failing(after=5))])
     assert vis.frame_estimator is None  # type: ignore[attr-defined]
+
+
+@pytest.mark.slow
+def test_robust_observers_are_estimated_frame_by_frame_and_still_equal() -> None:
+    sc = replace(SHORT, duration_s=1.0)
+
+    def robust(seed: int):  # type: ignore[no-untyped-def]
+        obs = build_observer("vision", sc, seed=seed).observer
+        obs.robust = True  # type: ignore[attr-defined]
+        return obs
+
+    results = run_lockstep([(sc, robust(1)), (sc, robust(2))])
+    for seed, res in zip((1, 2), results, strict=True):
+        _assert_same(res, run_closed_loop(sc, robust(seed)))

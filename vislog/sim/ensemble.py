@@ -163,6 +163,16 @@ def run_lockstep(
     return [r for r in results if r is not None]
 
 
+def _alone(obs: VisionObserverBase | None, m: FrameMeasurement) -> Any:
+    """``obs``'s own single-frame estimate of ``m`` (what it computes outside an ensemble)."""
+    assert obs is not None
+    saved, obs.frame_estimator = obs.frame_estimator, None
+    try:
+        return obs._planar(m)
+    finally:
+        obs.frame_estimator = saved
+
+
 def _estimate_round(
     pending: dict[int, FrameMeasurement], vision: list[VisionObserverBase | None]
 ) -> dict[int, Any]:
@@ -183,7 +193,12 @@ def _estimate_round(
     for members in groups.values():
         obs = vision[members[0]]
         assert obs is not None
-        rows = _estimate_group(obs, [pending[i] for i in members])
+        frames = [pending[i] for i in members]
+        if obs.robust:
+            # RANSAC draws per call: a batch would draw differently; estimate frame by frame.
+            rows = [_alone(vision[i], pending[i]) for i in members]
+        else:
+            rows = _estimate_group(obs, frames)
         reply.update(zip(members, rows, strict=True))
     return reply
 
