@@ -230,58 +230,66 @@ def _rk4_vec(
     ]
 
 
+def _deriv_rigid(
+    s: list[float],
+    w: tuple[float, float, float, float, float, float],
+    c: tuple[float, ...],
+) -> tuple[float, ...]:
+    """``(v̇, Ṙ, ω̇)`` of :func:`_deriv_vec` (15 entries) from the stage ``s = (v, R, ω)``.
+
+    ``w`` is the rotor wrench, ``c = (1/m, g, Ixx, Iyy, Izz, Ixz, iJxx, iJyy, iJzz, iJxz)``; the
+    arithmetic is :func:`_deriv_vec`'s, term by term.
+    """
+    _, _, _, r00, r01, r02, r10, r11, r12, r20, r21, r22, wx, wy, wz = s
+    fx, fy, fz, tx, ty, tz = w
+    im, g, Ixx, Iyy, Izz, Ixz, iJxx, iJyy, iJzz, iJxz = c
+    Jx = Ixx * wx - Ixz * wz
+    Jy = Iyy * wy
+    Jz = Izz * wz - Ixz * wx
+    mx = tx - (wy * Jz - wz * Jy)
+    my = ty - (wz * Jx - wx * Jz)
+    mz = tz - (wx * Jy - wy * Jx)
+    return (
+        (r00 * fx + r01 * fy + r02 * fz) * im,
+        (r10 * fx + r11 * fy + r12 * fz) * im,
+        (r20 * fx + r21 * fy + r22 * fz) * im + g,
+        r01 * wz - r02 * wy,
+        r02 * wx - r00 * wz,
+        r00 * wy - r01 * wx,
+        r11 * wz - r12 * wy,
+        r12 * wx - r10 * wz,
+        r10 * wy - r11 * wx,
+        r21 * wz - r22 * wy,
+        r22 * wx - r20 * wz,
+        r20 * wy - r21 * wx,
+        iJxx * mx + iJxz * mz,
+        iJyy * my,
+        iJxz * mx + iJzz * mz,
+    )
+
+
 def _rk4_rigid(
     x: list[float], w: tuple[float, float, float, float, float, float], h: float, k: _K
 ) -> list[float]:
     """:func:`_rk4_vec` of the 18-entry state without lag, for the rotor wrench ``w``; fused.
 
     Every sum and product is the one of :func:`_rk4_vec` and :func:`_deriv_vec`, in the same
-    order (only the loop structure and the lookups differ), so the step is bit-identical to the
-    general kernel (``tests/sim/test_dynamics.py``). The derivative of ``p`` is the stage's
-    ``v``, so stages carry only ``(v, R, ω)``.
+    order (only the lookups and the list handling differ), so the step is bit-identical to the
+    general kernel (``tests/sim/test_sim_dynamics.py``). The derivative of ``p`` is the stage's
+    ``v``, so the stages carry only ``(v, R, ω)``.
     """
-    fx, fy, fz, tx, ty, tz = w
-    im = 1.0 / k.m
-    g, Ixx, Iyy, Izz, Ixz = k.g, k.Ixx, k.Iyy, k.Izz, k.Ixz
-    iJxx, iJyy, iJzz, iJxz = k.iJxx, k.iJyy, k.iJzz, k.iJxz
-    x0 = x[3:18]
-    s = x0
-    ks: list[tuple[float, ...]] = []
-    for c in (0.0, 0.5 * h, 0.5 * h, h):
-        if ks:
-            d = ks[-1]
-            s = [xi + c * di for xi, di in zip(x0, d[3:], strict=True)]
-        vx, vy, vz, r00, r01, r02, r10, r11, r12, r20, r21, r22, wx, wy, wz = s
-        Jx = Ixx * wx - Ixz * wz
-        Jy = Iyy * wy
-        Jz = Izz * wz - Ixz * wx
-        mx = tx - (wy * Jz - wz * Jy)
-        my = ty - (wz * Jx - wx * Jz)
-        mz = tz - (wx * Jy - wy * Jx)
-        ks.append(
-            (
-                vx,
-                vy,
-                vz,
-                (r00 * fx + r01 * fy + r02 * fz) * im,
-                (r10 * fx + r11 * fy + r12 * fz) * im,
-                (r20 * fx + r21 * fy + r22 * fz) * im + g,
-                r01 * wz - r02 * wy,
-                r02 * wx - r00 * wz,
-                r00 * wy - r01 * wx,
-                r11 * wz - r12 * wy,
-                r12 * wx - r10 * wz,
-                r10 * wy - r11 * wx,
-                r21 * wz - r22 * wy,
-                r22 * wx - r20 * wz,
-                r20 * wy - r21 * wx,
-                iJxx * mx + iJxz * mz,
-                iJyy * my,
-                iJxz * mx + iJzz * mz,
-            )
-        )
-    k1, k2, k3, k4 = ks
+    c = (1.0 / k.m, k.g, k.Ixx, k.Iyy, k.Izz, k.Ixz, k.iJxx, k.iJyy, k.iJzz, k.iJxz)
+    h2 = 0.5 * h
+    s1 = x[3:18]
+    d1 = _deriv_rigid(s1, w, c)
+    s2 = [a + h2 * d for a, d in zip(s1, d1, strict=True)]
+    d2 = _deriv_rigid(s2, w, c)
+    s3 = [a + h2 * d for a, d in zip(s1, d2, strict=True)]
+    d3 = _deriv_rigid(s3, w, c)
+    s4 = [a + h * d for a, d in zip(s1, d3, strict=True)]
+    d4 = _deriv_rigid(s4, w, c)
     h6 = h / 6.0
+    k1, k2, k3, k4 = (*s1[:3], *d1), (*s2[:3], *d2), (*s3[:3], *d3), (*s4[:3], *d4)
     return [
         xi + h6 * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)
     ]
