@@ -78,15 +78,7 @@ def _estimate_group(obs: VisionObserverBase, frames: list[FrameMeasurement]) -> 
     batch = [dataclasses.replace(m, frame=j) for j, m in enumerate(frames)]
     tracks = sort_tracks(with_velocities(tracklog_from_frames(batch)))
     stack = stack_tracks(tracks, obs.reference, width=frames[0].n_features)
-    res = estimate_stack(
-        stack,
-        obs.camera,
-        obs.reference,
-        refine=obs.refine,
-        robust=obs.robust,
-        velocity_method="planar",
-        rng=None,
-    )
+    res = estimate_stack(stack, obs.camera, obs.reference, rng=None, **obs.estimator_options)
     rows = []
     for j, m in enumerate(frames):
         r = _row(res, j)
@@ -184,8 +176,7 @@ def _estimate_round(
         key = (
             id(obs.reference),
             _camera_key(obs.camera),
-            obs.refine,
-            obs.robust,
+            tuple(sorted(obs.estimator_options.items())),
             m.feature_id.tobytes(),
         )
         groups.setdefault(key, []).append(i)

@@ -165,13 +165,13 @@ class VisionObserverBase:
         from vislog.estimation.planar import estimate_tracks
 
         return estimate_tracks(
-            m.as_tracklog(),
-            self.camera,
-            self.reference,
-            refine=self.refine,
-            robust=self.robust,
-            velocity_method="planar",
+            m.as_tracklog(), self.camera, self.reference, **self.estimator_options
         )
+
+    @property
+    def estimator_options(self) -> dict[str, Any]:
+        """Options of the per-frame estimator call (also used by :mod:`vislog.sim.ensemble`)."""
+        return {"refine": self.refine, "robust": self.robust, "velocity_method": "planar"}
 
     def _record(self, est: StateEstimate | None) -> StateEstimate | None:
         if est is not None:
