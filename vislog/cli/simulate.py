@@ -54,6 +54,7 @@ Examples:
       --duration 12 --camera-hz 15
   vislog pad pad.pdf --dictionary DICT_APRILTAG_36h11 --size-m 3
   vislog simulate -o board.mcap --pad pad.yaml --video board.mp4
+  vislog simulate scenarios/ship_deck.toml -o deck.mcap --csv-dir deck/ --deck-sea-state 4
 
 With --csv-dir DIR, the flight can be re-estimated offline:
 
@@ -99,6 +100,7 @@ def run_simulate(
     feature_dropout: float = 0.0,
     video: Path | None = None,
     pad_name: str = "default",
+    deck_sea_state: int | None = None,
 ) -> int:
     """Fly one closed-loop landing and write its log (the body of ``vislog simulate``).
 
@@ -121,6 +123,9 @@ def run_simulate(
         e.g. from ``vislog pad``): the camera sees its marker corners (ids ``4 * marker_id +
         corner``), the log's reference is the file's (through the simulated camera) and
         ``video`` renders the markers.
+    deck_sea_state : int or None
+        Land on a moving ship deck at this WMO sea state (0..6; 0 is the static pad); ``None``
+        keeps the scenario's ``[deck]`` setting.
 
     Returns
     -------
@@ -139,6 +144,7 @@ def run_simulate(
         scenario_path, seed=seed, noise_px=noise_px, flow_noise=flow_noise, duration=duration,
         camera_hz=camera_hz,
     )  # fmt: skip
+    scenario = _with_deck(scenario, deck_sea_state)
     board = reference = None
     if pad_name in PADS:
         pad = default_pad() if pad_name == "default" else h_pattern_pad()
@@ -155,10 +161,10 @@ def run_simulate(
         pad=pad,
         reference=reference,
     )
-    result = _fly(scenario, setup.observer)
+    result, deck_run = _fly_deck(scenario, setup.observer)
     summary = _write_outputs(
         result, setup, scenario=scenario, observer=observer, out=out, csv_dir=csv_dir, video=video,
-        board=board,
+        board=board, deck_run=deck_run,
     )  # fmt: skip
     echo_err(_verdict(summary, out, csv_dir, video))
     return 0
@@ -283,6 +289,32 @@ def _fly(scenario: Scenario, observer: Observer) -> SimResult:
         return run_closed_loop(scenario, observer, progress=lambda f: bar.update(task, completed=f))
 
 
+def _with_deck(scenario: Scenario, sea_state: int | None) -> Scenario:
+    """``scenario`` with ``--deck-sea-state`` applied (``None`` keeps the TOML's)."""
+    from vislog.errors import UsageError
+    from vislog.sim.deck import MAX_SEA_STATE, DeckConfig
+
+    if sea_state is None:
+        return scenario
+    if not 0 <= sea_state <= MAX_SEA_STATE:
+        raise UsageError(f"--deck-sea-state must be 0..{MAX_SEA_STATE}, got {sea_state}")
+    return dataclasses.replace(
+        scenario, deck=dataclasses.replace(scenario.deck or DeckConfig(), sea_state=sea_state)
+    )
+
+
+def _fly_deck(scenario: Scenario, observer: Observer) -> tuple[SimResult, Any]:
+    """The static-pad flight (:func:`_fly`, deck run ``None``) or the ship-deck landing."""
+    from vislog.sim.deck import build_deck
+
+    deck = build_deck(scenario.deck, scenario.seed)
+    if deck is None:
+        return _fly(scenario, observer), None
+    from vislog.sim.deck_loop import run_deck_loop
+
+    return run_deck_loop(scenario, observer, deck)
+
+
 def _write_outputs(
     result: SimResult,
     setup: VisionSetup,
@@ -293,6 +325,7 @@ def _write_outputs(
     csv_dir: Path | None,
     video: Path | None,
     board: Any = None,
+    deck_run: Any = None,
 ) -> dict[str, Any]:
     """Write the MCAP log (and the CSV folder, the video); return the flight summary.
 
@@ -324,6 +357,10 @@ def _write_outputs(
     if vision_cols:
         status = (vision_cols["frame"], vision_cols["pose_status"], vision_cols["velocity_status"])
     summary = flight_summary(result, setup, kind=observer, seed=scenario.seed)
+    if deck_run is not None:
+        from vislog.sim.deck_stats import add_deck_summary
+
+        add_deck_summary(summary, result, deck_run)
 
     camera = setup.camera_config.camera
     # The reference image (2 m up: 5 mm per pixel) needs a 1024 px texture; video goes to 0.3 m.
@@ -341,6 +378,7 @@ def _write_outputs(
         estimate_status=status,
         summary=summary,
         reference_image=ref_png,
+        deck=None if deck_run is None else deck_run.deck,
     )
     if csv_dir is not None:
         if csv_dir.exists() and not csv_dir.is_dir():
@@ -356,6 +394,10 @@ def _write_outputs(
             summary=summary,
             reference_image=ref_png,
         )
+        if deck_run is not None:
+            from vislog.io.sim_outputs import write_deck_csv
+
+            write_deck_csv(csv_dir / "deck.csv", deck_run.deck)
     if video is not None:
         from vislog.io.atomic import atomic_output
 
@@ -466,6 +508,14 @@ def register(app: typer.Typer) -> None:
                 "vislog pad): the camera sees its marker corners, --video renders the markers.",
             ),
         ] = "default",
+        deck_sea_state: Annotated[
+            int | None,
+            typer.Option(
+                "--deck-sea-state",
+                help="Land on a ship deck moving in this WMO sea state, 0..6 (0: the static "
+                "pad); also writes deck.csv and /vislog/deck/pose [default: the scenario's].",
+            ),
+        ] = None,
     ) -> None:
         with error_gate():
             run_simulate(
@@ -481,4 +531,5 @@ def register(app: typer.Typer) -> None:
                 feature_dropout=feature_dropout,
                 video=video,
                 pad_name=pad,
+                deck_sea_state=deck_sea_state,
             )

@@ -221,3 +221,10 @@ TOPIC_SCHEMAS: dict[str, str] = {
 def schema_bytes(name: str) -> bytes:
     """The ``jsonschema`` bytes registered for schema ``name`` (deterministic key order)."""
     return orjson.dumps(SCHEMAS[name], option=orjson.OPT_SORT_KEYS)
+
+
+#: Ship-deck pose of a deck landing (``vislog simulate --deck-sea-state``), in the inertial NED
+#: frame :data:`FRAME_NED`.
+TOPIC_DECK_POSE = "/vislog/deck/pose"
+FRAME_NED = "ned"
+TOPIC_SCHEMAS[TOPIC_DECK_POSE] = "foxglove.PoseInFrame"

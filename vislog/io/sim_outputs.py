@@ -383,8 +383,11 @@ def write_sim_mcap(
     estimate_status: tuple[NDArray[Any], NDArray[Any], NDArray[Any]] | None,
     summary: Mapping[str, Any],
     reference_image: bytes | None,
+    deck: Any = None,
 ) -> None:
-    """Write the simulation log (module docstring for the topics)."""
+    """Write the simulation log (module docstring for the topics).
+
+    ``deck`` (a :class:`vislog.sim.deck.DeckSamples`) adds ``/vislog/deck/pose``."""
     from vislog.io.mcap import write_log
 
     sim_md = {str(k): str(v) for k, v in summary.get("simulation", {}).items()}
@@ -399,7 +402,32 @@ def write_sim_mcap(
         controls=_controls(result),
         metadata={"touchdown": touchdown_metadata(summary), "simulation": sim_md},
         reference_image_png=reference_image,
+        deck=None if deck is None else _deck_pose(deck),
     )
+
+
+def _deck_pose(deck: Any) -> tuple[NDArray[Any], NDArray[Any], NDArray[Any]]:
+    from vislog.geometry.so3 import quat_wxyz_from_matrix
+
+    t_ns = np.round(np.asarray(deck.t_s) * 1e9).astype(np.int64)
+    return t_ns, np.asarray(deck.p_n_d), np.asarray(quat_wxyz_from_matrix(deck.R_n_d))
+
+
+#: Columns of ``deck.csv`` (pose and velocity of the ship deck in NED, ``vislog.sim.deck``).
+DECK_COLUMNS = (
+    "t_s", "x_m", "y_m", "z_m", "qw", "qx", "qy", "qz",
+    "vx_mps", "vy_mps", "vz_mps", "wx_radps", "wy_radps", "wz_radps",
+)  # fmt: skip
+
+
+def write_deck_csv(path: str | os.PathLike[str], deck: Any) -> None:
+    """Write ``deck.csv``: the pad centre (m) and deck attitude (deck to NED) in NED, the
+    pad-centre velocity in NED (m/s) and the deck's angular velocity in the deck frame (rad/s)."""
+    from vislog.io.tables import write_table
+
+    _, p, q = _deck_pose(deck)
+    data = np.column_stack([deck.t_s, p, q, deck.v_n, deck.omega_d])
+    write_table(path, {name: data[:, i] for i, name in enumerate(DECK_COLUMNS)}, "csv")
 
 
 def write_csv_dir(

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.errors import ConfigError
+from vislog.sim.deck import DeckConfig, deck_config_from_mapping
 from vislog.sim.reference_path import BlendTerm, CompositePath, RampTerm
 
 FloatArray = NDArray[np.float64]
@@ -85,6 +86,9 @@ class Scenario:
         Image size of the simulated camera, px (vision side).
     pad_motion : PadMotion or None
         Moving-pad hook (ship deck); ``None`` is the static pad at the origin of ``w``.
+    deck : DeckConfig or None
+        Ship-deck landing (:mod:`vislog.sim.deck`; TOML ``[deck]`` table or ``deck_sea_state``);
+        ``None`` or sea state 0 is the static pad. Positions are then read in the deck frame.
     """
 
     p_d_m: Vec3 = (0.0, 0.0, -2.0)
@@ -108,6 +112,7 @@ class Scenario:
     image_width_px: int = 640
     image_height_px: int = 480
     pad_motion: PadMotion | None = None
+    deck: DeckConfig | None = None
 
     def __post_init__(self) -> None:
         for name in ("p_d_m", "start_offset_m"):
@@ -232,8 +237,12 @@ class Scenario:
         )
 
 
-#: Keys a scenario TOML file may contain (every field except the code-only ``pad_motion``).
-SCENARIO_KEYS: tuple[str, ...] = tuple(f.name for f in fields(Scenario) if f.name != "pad_motion")
+#: Keys a scenario TOML file may contain (every field except the code-only ``pad_motion``;
+#: ``deck`` is a table, ``deck_sea_state`` its short form).
+SCENARIO_KEYS: tuple[str, ...] = (
+    *tuple(f.name for f in fields(Scenario) if f.name != "pad_motion"),
+    "deck_sea_state",
+)
 
 
 def scenario_from_mapping(data: dict[str, object], *, source: str = "scenario") -> Scenario:
@@ -252,7 +261,15 @@ def scenario_from_mapping(data: dict[str, object], *, source: str = "scenario") 
             + f"; allowed keys: {', '.join(SCENARIO_KEYS)}"
         )
     kwargs: dict[str, object] = {}
+    try:
+        deck = _deck_from_mapping(data)
+    except ValueError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+    if deck is not None:
+        kwargs["deck"] = deck
     for key, value in data.items():
+        if key in ("deck", "deck_sea_state"):
+            continue
         if key in ("p_d_m", "start_offset_m"):
             if not isinstance(value, list) or len(value) != 3:
                 raise ConfigError(
@@ -269,6 +286,19 @@ def scenario_from_mapping(data: dict[str, object], *, source: str = "scenario") 
         return Scenario(**kwargs)  # type: ignore[arg-type]
     except ValueError as exc:
         raise ConfigError(f"{source}: {exc}") from None
+
+
+def _deck_from_mapping(data: dict[str, object]) -> DeckConfig | None:
+    """The ``[deck]`` table and/or ``deck_sea_state`` (which wins) of a scenario mapping."""
+    if "deck" not in data and "deck_sea_state" not in data:
+        return None
+    raw = data.get("deck", {})
+    if not isinstance(raw, dict):
+        raise ValueError(f"key 'deck': must be a table such as [deck] sea_state = 4, got {raw!r}")
+    table = dict(raw)
+    if "deck_sea_state" in data:
+        table["sea_state"] = data["deck_sea_state"]
+    return deck_config_from_mapping(table)
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -210,3 +210,25 @@ def controls_payloads(t_ns: np.ndarray, controls: Any) -> list[bytes]:
 
 def _none_if_nan(v: float) -> float | None:
     return v if np.isfinite(v) else None
+
+
+def deck_pose_payloads(t_ns: np.ndarray, p_m: np.ndarray, q_wxyz: np.ndarray) -> list[bytes]:
+    """``foxglove.PoseInFrame`` messages of the deck pose (``/vislog/deck/pose``, frame ``ned``).
+
+    ``t_ns`` (N,), ``p_m`` (N, 3) pad centre in NED, ``q_wxyz`` (N, 4) deck-to-NED rotation.
+    """
+    rows = _finite_rows(np.column_stack([p_m, q_wxyz]))
+    secs, nsecs = _sec_nsec(t_ns)
+    return [
+        orjson.dumps(
+            {
+                "timestamp": {"sec": sec, "nsec": nsec},
+                "frame_id": S.FRAME_NED,
+                "pose": {
+                    "position": {"x": r[0], "y": r[1], "z": r[2]},
+                    "orientation": {"x": r[4], "y": r[5], "z": r[6], "w": r[3]},
+                },
+            }
+        )
+        for sec, nsec, r in zip(secs, nsecs, rows, strict=True)
+    ]

@@ -462,6 +462,7 @@ def write_log(
     metadata: Mapping[str, Mapping[str, str]] | None = None,
     reference_image_png: bytes | None = None,
     passthrough: Passthrough | LogData | None = None,
+    deck: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> None:
     """Write a vislog MCAP log (module docstring for the layout).
 
@@ -491,6 +492,8 @@ def write_log(
         topics (and same-named attachments/metadata) that the typed arguments replace. For
         ``vislog estimate in.mcap -o out.mcap`` pass ``tracks=None, passthrough=read_log(...)``:
         the input's tracks are then copied without re-encoding (fast).
+    deck : (t_ns (N,), p_m (N, 3), q_wxyz (N, 4)), optional
+        Ship-deck pose in NED, written as ``foxglove.PoseInFrame`` on ``/vislog/deck/pose``.
     """
     out = _Out()
     t0 = _first_time(tracks, truth, estimates, controls)
@@ -529,6 +532,10 @@ def write_log(
         tc = np.asarray(controls["t_ns"], dtype=np.int64)
         out.messages(out.json_channel(S.TOPIC_CONTROLS), tc, E.controls_payloads(tc, controls))
         written.add(S.TOPIC_CONTROLS)
+    if deck is not None:
+        td = np.asarray(deck[0], dtype=np.int64)
+        out.messages(out.json_channel(S.TOPIC_DECK_POSE), td, E.deck_pose_payloads(td, *deck[1:]))
+        written.add(S.TOPIC_DECK_POSE)
     pt = passthrough.passthrough if isinstance(passthrough, LogData) else passthrough
     md = _add_passthrough(out, pt, written, attachments)
     md["vislog"] = _vislog_metadata(metadata, md)

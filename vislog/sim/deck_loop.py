@@ -1,0 +1,336 @@
+"""Closed-loop landing on a moving ship deck (:class:`vislog.sim.deck.ShipDeck`).
+
+The plant is integrated in the inertial NED frame ``n`` exactly as in
+:func:`vislog.sim.closed_loop.run_closed_loop` (RK4, zero-order-hold controls, same timing), and
+everything the rest of vislog sees is **relative to the deck frame** ``D``:
+
+- the observer is called with the body state relative to the deck,
+  ``p = R_Dᵀ(p_n − p_D)``, ``R = R_Dᵀ R_n``, ``v = ṗ`` (derivative of the deck-frame coordinates,
+  ``R_Dᵀ(v_n − v_D) − ω_D × p``) and ``ω = ω_b − Rᵀω_D`` (so ``Ṙ = R [ω]×``); its camera
+  therefore sees the pad as it would on the ship, and its estimate is a relative state;
+- the recorded truth (``truth.csv``, ``/vislog/truth/*``), the estimates and the reference are in
+  the deck frame, so ``vislog estimate`` / ``vislog report`` work unchanged.
+
+**Control.** The flatness-based controller (:func:`~vislog.sim.controller.flatness_control`) runs
+in ``n``. The deck attitude is estimated from the IMU's inertial attitude and the vision
+relative attitude, ``R̂_D = R_n R̂ᵀ``; the position and velocity errors are the relative ones
+rotated into ``n`` (``e_p = R̂_D (p̂ − p_r)``, ``e_v = R̂_D (v̂ − v_r)``), the reference
+acceleration and jerk are rotated the same way and the heading is ``ψ̂_D + ψ_r``. The deck's own
+acceleration is not measured; it is rejected by feedback, with a vertical position bandwidth of
+:data:`DECK_VERTICAL_WN_RADPS` (higher than the 1.2 rad/s of the static pad).
+
+**Descent.** The final descent waits for a *quiescent period*: it starts at the first control
+tick after ``hover_until_s`` at which the estimated deck tilt has stayed below
+``quiescent_tilt_deg`` for ``quiescent_window_s`` (or at ``hover_until_s + max_wait_s``). Roll
+is narrow-band (a lightly damped resonance), so its envelope changes slowly and a calm spell
+outlasts the few seconds of the final descent; this needs no deck-motion model in the aircraft.
+
+**Contact.** Touchdown is the first crossing of a landing-gear point through the moving, tilted
+deck plane, located inside the physics step by regula falsi and judged in the deck frame.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.geometry.so3 import quat_wxyz_from_matrix
+from vislog.sim.closed_loop import (
+    SimResult,
+    Touchdown,
+    _finite_estimate,
+    _gear_height_moving,
+    _locate_touchdown,
+    _timing,
+    judge_touchdown,
+)
+from vislog.sim.controller import ControllerGains, flatness_control, initial_controller_state
+from vislog.sim.deck import DeckConfig, DeckSamples, ShipDeck
+from vislog.sim.dynamics import _pack, _reorthonormalize_vec, _rk4_vec, hover_state
+from vislog.sim.observers.base import Observer, StateEstimate, predict_estimate
+from vislog.sim.params import HelicopterParams
+from vislog.sim.reference_path import FlatOutput
+from vislog.sim.scenario import Scenario
+from vislog.sim.state import RigidBodyState
+
+FloatArray = NDArray[np.float64]
+
+#: Vertical position-loop bandwidth on a moving deck, rad/s (ζ = 0.9 as on the static pad).
+DECK_VERTICAL_WN_RADPS = 3.0
+_DIVERGED = 1e6
+
+
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class DeckRun:
+    """The deck side of a deck landing.
+
+    Attributes
+    ----------
+    deck : DeckSamples
+        Deck pose and velocity at the recorded (camera-rate) times of the :class:`SimResult`.
+    descent_start_s : float or None
+        Time the final descent started (after the quiescent wait); ``None`` if it never did.
+    contact : dict or None
+        The deck's own motion at contact (``summary.json`` ``touchdown.deck``), ``None`` without
+        a touchdown.
+    """
+
+    deck: DeckSamples
+    descent_start_s: float | None
+    contact: dict[str, object] | None
+
+
+def relative_state(
+    x: list[float], p_d: FloatArray, R_d: FloatArray, v_d: FloatArray, w_d: FloatArray
+) -> RigidBodyState:
+    """Body state relative to the deck frame (module docstring) from the inertial state ``x``."""
+    p = np.array(x[0:3])
+    v = np.array(x[3:6])
+    R = np.array(x[6:15]).reshape(3, 3)
+    w = np.array(x[15:18])
+    p_rel = R_d.T @ (p - p_d)
+    R_rel = R_d.T @ R
+    v_rel = R_d.T @ (v - v_d) - np.cross(w_d, p_rel)
+    return RigidBodyState(p_w_b=p_rel, v_w=v_rel, R_w_b=R_rel, omega_b=w - R_rel.T @ w_d)
+
+
+def _inertial_inputs(
+    used: StateEstimate, R_n_b: FloatArray, w_b: FloatArray, r: FlatOutput
+) -> tuple[StateEstimate, FlatOutput, FloatArray]:
+    """Estimate and reference in ``n`` axes (relative origin) for the controller; ``R̂_D``."""
+    R_d = R_n_b @ used.R_w_b.T
+    est = StateEstimate(
+        t_ns=used.t_ns, p_w_b=R_d @ used.p_w_b, v_w=R_d @ used.v_w, R_w_b=R_n_b, omega_b=w_b
+    )
+    psi_d = math.atan2(R_d[1, 0], R_d[0, 0])
+    ref = FlatOutput(
+        t_s=r.t_s, p=R_d @ r.p, v=R_d @ r.v, a=R_d @ r.a, j=R_d @ r.j, s=R_d @ r.s,
+        psi=psi_d + r.psi, psi_dot=r.psi_dot, psi_ddot=r.psi_ddot,
+    )  # fmt: skip
+    return est, ref, R_d
+
+
+def deck_gains(params: HelicopterParams) -> ControllerGains:
+    """Static-pad gains with the vertical loop at :data:`DECK_VERTICAL_WN_RADPS`."""
+    g = ControllerGains.from_bandwidths(params)
+    wn = DECK_VERTICAL_WN_RADPS
+    kp = np.array(g.kp_per_s2)
+    kd = np.array(g.kd_per_s)
+    kp[2], kd[2] = wn * wn, 2.0 * 0.9 * wn
+    return replace(g, kp_per_s2=kp, kd_per_s=kd)
+
+
+class _DescentGate:
+    """The relative reference: hover until a quiescent period, then the scenario's descent."""
+
+    def __init__(self, scenario: Scenario, cfg: DeckConfig) -> None:
+        self.scenario = scenario
+        self.cfg = cfg
+        self.traj = replace(scenario, hover_until_s=max(scenario.hover_until_s, 1e9)).reference()
+        self.cos_q = math.cos(math.radians(cfg.quiescent_tilt_deg))
+        self.quiet_since = 0.0
+        self.t_desc: float | None = None
+
+    def reference(self, t_s: float, used: StateEstimate, R_n_b: FloatArray) -> FlatOutput:
+        """Reference at ``t_s`` after updating the gate with the deck tilt ``R_n_b R̂ᵀ``."""
+        if (R_n_b @ used.R_w_b.T)[2, 2] < self.cos_q:
+            self.quiet_since = t_s
+        t0 = self.scenario.hover_until_s
+        if (
+            self.t_desc is None
+            and t_s >= t0
+            and (
+                t_s - self.quiet_since >= self.cfg.quiescent_window_s
+                or t_s >= t0 + self.cfg.max_wait_s
+            )
+        ):
+            self.t_desc = t_s
+            self.traj = replace(self.scenario, hover_until_s=t_s).reference()
+        return self.traj.evaluate(t_s)
+
+
+class _Rows:
+    """Camera-rate rows: time, physics index, relative truth, used estimate, age, reference."""
+
+    def __init__(self, n: int) -> None:
+        self.t = np.zeros(n, dtype=np.int64)
+        self.k = np.zeros(n, dtype=np.int64)
+        self.x = np.full((n, 18), np.nan)
+        self.est = np.full((n, 18), np.nan)
+        self.age = np.full(n, np.nan)
+        self.ref = np.full((n, 4), np.nan)
+        self.i = 0
+
+    def add(self, t_ns: int, k: int, s: RigidBodyState, used: StateEstimate | None,
+            age_s: float, ref: FlatOutput) -> None:  # fmt: skip
+        i = self.i
+        if i >= len(self.t):
+            return
+        self.t[i], self.k[i] = t_ns, k
+        self.x[i] = np.concatenate([s.p_w_b, s.v_w, s.R_w_b.ravel(), s.omega_b])
+        if used is not None:
+            self.est[i] = np.concatenate([used.p_w_b, used.v_w, used.R_w_b.ravel(), used.omega_b])
+            self.age[i] = age_s
+        self.ref[i] = (*ref.p, ref.psi)
+        self.i = i + 1
+
+
+def _result(rows: _Rows, ctl_t: list[int], ctl_u: list[tuple[float, float, float, float]],
+            **kw: object) -> SimResult:  # fmt: skip
+    n = rows.i
+    R = rows.x[:n, 6:15].reshape(-1, 3, 3).copy()
+    v = rows.x[:n, 3:6].copy()
+    u = np.array(ctl_u, dtype=np.float64).reshape(-1, 4)
+    return SimResult(
+        t_ns=rows.t[:n].copy(), p_w_b=rows.x[:n, 0:3].copy(), R_w_b=R,
+        q_w_b=np.asarray(quat_wxyz_from_matrix(R)), v_w=v, v_b=np.einsum("nji,nj->ni", R, v),
+        omega_b=rows.x[:n, 15:18].copy(), est_p_w_b=rows.est[:n, 0:3].copy(),
+        est_v_w=rows.est[:n, 3:6].copy(), est_R_w_b=rows.est[:n, 6:15].reshape(-1, 3, 3).copy(),
+        est_omega_b=rows.est[:n, 15:18].copy(), est_age_s=rows.age[:n].copy(),
+        ref_p_w=rows.ref[:n, 0:3].copy(), ref_psi_rad=rows.ref[:n, 3].copy(),
+        u_t_ns=np.array(ctl_t, dtype=np.int64), T_M_N=u[:, 0].copy(), T_T_N=u[:, 1].copy(),
+        a1s_rad=u[:, 2].copy(), b1s_rad=u[:, 3].copy(), **kw,  # type: ignore[arg-type]
+    )  # fmt: skip
+
+
+def run_deck_loop(
+    scenario: Scenario,
+    observer: Observer,
+    deck: ShipDeck,
+    params: HelicopterParams = HelicopterParams(),  # noqa: B008 (frozen, immutable default)
+    *,
+    progress: Callable[[float], None] | None = None,
+    gains: ControllerGains | None = None,
+) -> tuple[SimResult, DeckRun]:
+    """Simulate the landing of ``scenario`` on ``deck`` (module docstring for frames and control).
+
+    ``scenario``'s positions (start, hover point, reference) are read in the deck frame; the
+    helicopter starts moving with the pad. Returns the :class:`SimResult` (all arrays relative to
+    the deck) and the :class:`DeckRun`.
+    """
+    gains = deck_gains(params) if gains is None else gains
+    k = _pack(params)
+    gear = tuple((float(a), float(b), float(c)) for a, b, c in params.gear_points_b_m)
+    reach = max(math.sqrt(a * a + b * b + c * c) for a, b, c in gear) + 0.05
+    cfg = deck.config
+    dt_ns, dt_s, every, phys_hz, n_max, obs_rate, cam_rate = _timing(scenario, observer)
+    grid = deck.sample(np.arange(n_max + 2, dtype=np.float64) * dt_s)
+    P, Rd, V, W = grid.p_n_d, grid.R_n_d, grid.v_n, grid.omega_d
+    Pl, Nl = P.tolist(), Rd[:, :, 2].tolist()
+
+    gate = _DescentGate(scenario, cfg)
+    chi = math.radians(cfg.ship_heading_deg)
+    state0, u_trim = hover_state(
+        P[0] + Rd[0] @ scenario.start_p_w_b, chi + scenario.psi0_rad, params
+    )
+    x = replace(state0, v_w=V[0].copy()).to_vector()
+    memory = initial_controller_state(u_trim)
+    cmd = u_trim.as_tuple()
+    rows = _Rows(math.floor(scenario.duration_s * cam_rate) + 2)
+    ctl_t: list[int] = []
+    ctl_u: list[tuple[float, float, float, float]] = []
+    obs_k = next_obs = rec_k = next_rec = n_obs = n_drop = 0
+    held: StateEstimate | None = None
+    used: StateEstimate | None = None
+    held_t = 0
+    touchdown: Touchdown | None = None
+    outcome = "timeout"
+    n = 0
+    while True:
+        t_ns = n * dt_ns
+        t_s = t_ns * 1e-9
+        if n in (next_obs, next_rec):
+            rel = relative_state(x, P[n], Rd[n], V[n], W[n])
+        if n == next_obs:
+            est = observer.observe(t_ns, rel)
+            n_obs += 1
+            if est is None or not est.valid or not _finite_estimate(est):
+                n_drop += 1
+            else:
+                held, held_t = est, int(est.t_ns)
+            obs_k += 1
+            next_obs = round(obs_k * phys_hz / obs_rate)
+        if n % every == 0:
+            _reorthonormalize_vec(x)
+            if held is not None:
+                used = predict_estimate(held, t_ns)
+                ref_rel = gate.reference(t_s, used, np.array(x[6:15]).reshape(3, 3))
+                est_n, ref_n, _ = _inertial_inputs(
+                    used, np.array(x[6:15]).reshape(3, 3), np.array(x[15:18]), ref_rel
+                )
+                u, memory = flatness_control(
+                    est_n, ref_n, memory, every * dt_s, params=params, gains=gains
+                )
+                cmd = u.as_tuple()
+            ctl_t.append(t_ns)
+            ctl_u.append(cmd)
+            if progress is not None and n % max(every, n_max // 100) == 0:
+                progress(min(n / n_max, 1.0) if n_max > 0 else 1.0)
+        if n == next_rec:
+            rows.add(t_ns, n, rel, used, (t_ns - held_t) * 1e-9, gate.traj.evaluate(t_s))
+            rec_k += 1
+            next_rec = round(rec_k * phys_hz / cam_rate)
+        if n >= n_max:
+            break
+        x_new = _rk4_vec(x, cmd, dt_s, k)
+        p, q = Pl[n + 1], Nl[n + 1]
+        d = (x_new[0] - p[0]) * q[0] + (x_new[1] - p[1]) * q[1] + (x_new[2] - p[2]) * q[2]
+        if d > -reach:
+            h_new = _gear_height_moving(x_new, gear, P[n + 1], Rd[n + 1])
+            if h_new >= 0.0:
+                touchdown = _touchdown(
+                    x, cmd, n * dt_s, dt_s, x_new, h_new, k, gear, scenario, deck
+                )
+                outcome = "touchdown"
+                break
+        if n % every == 0 and not all(abs(v) < _DIVERGED for v in x_new[:18]):
+            outcome = "diverged"
+            break
+        x = x_new
+        n += 1
+    if progress is not None:
+        progress(1.0)
+    res = _result(
+        rows, ctl_t, ctl_u, touchdown=touchdown, outcome=outcome, n_observations=n_obs,
+        n_dropouts=n_drop, scenario=scenario, params=params,
+    )  # fmt: skip
+    kr = rows.k[: rows.i]
+    samples = DeckSamples(
+        t_s=np.asarray(res.t_ns * 1e-9, dtype=np.float64), p_n_d=P[kr], R_n_d=Rd[kr], v_n=V[kr], omega_d=W[kr],
+        heave_m=grid.heave_m[kr], roll_rad=grid.roll_rad[kr], pitch_rad=grid.pitch_rad[kr],
+        yaw_rad=grid.yaw_rad[kr],
+    )  # fmt: skip
+    contact = None if touchdown is None else deck_motion_at(deck, touchdown.time_s)
+    return res, DeckRun(deck=samples, descent_start_s=gate.t_desc, contact=contact)
+
+
+def _touchdown(x0: list[float], cmd: tuple[float, float, float, float], t0_s: float,
+               dt_s: float, x1: list[float], h1: float, k: object, gear: tuple[tuple[float, float, float], ...],
+               scenario: Scenario, deck: ShipDeck) -> Touchdown:  # fmt: skip
+    """Contact time (regula falsi on the moving plane), judged relative to the deck."""
+    td = _locate_touchdown(x0, cmd, t0_s, dt_s, x1, h1, k, gear, replace(scenario, pad_motion=deck))  # type: ignore[arg-type]
+    tc = td.time_s - t0_s
+    xc = list(x0) if tc <= 0.0 else _rk4_vec(x0, cmd, tc, k)  # type: ignore[arg-type]
+    _reorthonormalize_vec(xc)
+    s = deck.sample(np.array([td.time_s]))
+    rel = relative_state(xc, s.p_n_d[0], s.R_n_d[0], s.v_n[0], s.omega_d[0])
+    return judge_touchdown(td.time_s, rel.p_w_b, rel.v_w, rel.R_w_b)
+
+
+def deck_motion_at(deck: ShipDeck, t_s: float) -> dict[str, object]:
+    """The deck's own motion at ``t_s`` (``summary.json`` ``touchdown.deck``; NED, SI units)."""
+    s = deck.sample(np.array([float(t_s)]))
+    tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(s.R_n_d[0, 2, 2])))))
+    return {
+        "position_m": [float(v) for v in s.p_n_d[0]],
+        "velocity_mps": [float(v) for v in s.v_n[0]],
+        "omega_radps": [float(v) for v in s.omega_d[0]],
+        "heave_rate_mps": float(s.v_n[0, 2]),
+        "roll_deg": math.degrees(float(s.roll_rad[0])),
+        "pitch_deg": math.degrees(float(s.pitch_rad[0])),
+        "tilt_deg": tilt,
+    }
