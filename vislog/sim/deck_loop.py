@@ -38,7 +38,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.geometry.so3 import quat_wxyz_from_matrix
+from vislog.geometry.so3 import project_to_so3, quat_wxyz_from_matrix
 from vislog.sim.closed_loop import (
     SimResult,
     Touchdown,
@@ -61,6 +61,8 @@ FloatArray = NDArray[np.float64]
 
 #: Vertical position-loop bandwidth on a moving deck, rad/s (ζ = 0.9 as on the static pad).
 DECK_VERTICAL_WN_RADPS = 3.0
+#: Time constant of the low-pass filter of the estimated deck attitude, s.
+DECK_ATTITUDE_TAU_S = 0.3
 _DIVERGED = 1e6
 
 
@@ -99,10 +101,9 @@ def relative_state(
 
 
 def _inertial_inputs(
-    used: StateEstimate, R_n_b: FloatArray, w_b: FloatArray, r: FlatOutput
-) -> tuple[StateEstimate, FlatOutput, FloatArray]:
-    """Estimate and reference in ``n`` axes (relative origin) for the controller; ``R̂_D``."""
-    R_d = R_n_b @ used.R_w_b.T
+    used: StateEstimate, R_n_b: FloatArray, w_b: FloatArray, r: FlatOutput, R_d: FloatArray
+) -> tuple[StateEstimate, FlatOutput]:
+    """Estimate and reference in ``n`` axes (relative origin) for the controller, given ``R̂_D``."""
     est = StateEstimate(
         t_ns=used.t_ns, p_w_b=R_d @ used.p_w_b, v_w=R_d @ used.v_w, R_w_b=R_n_b, omega_b=w_b
     )
@@ -111,7 +112,7 @@ def _inertial_inputs(
         t_s=r.t_s, p=R_d @ r.p, v=R_d @ r.v, a=R_d @ r.a, j=R_d @ r.j, s=R_d @ r.s,
         psi=psi_d + r.psi, psi_dot=r.psi_dot, psi_ddot=r.psi_ddot,
     )  # fmt: skip
-    return est, ref, R_d
+    return est, ref
 
 
 def deck_gains(params: HelicopterParams) -> ControllerGains:
@@ -134,10 +135,24 @@ class _DescentGate:
         self.cos_q = math.cos(math.radians(cfg.quiescent_tilt_deg))
         self.quiet_since = 0.0
         self.t_desc: float | None = None
+        self.R_d: FloatArray | None = None
 
-    def reference(self, t_s: float, used: StateEstimate, R_n_b: FloatArray) -> FlatOutput:
-        """Reference at ``t_s`` after updating the gate with the deck tilt ``R_n_b R̂ᵀ``."""
-        if (R_n_b @ used.R_w_b.T)[2, 2] < self.cos_q:
+    def reference(
+        self, t_s: float, used: StateEstimate, R_n_b: FloatArray, dt_s: float
+    ) -> tuple[FlatOutput, FloatArray]:
+        """Reference at ``t_s`` and the filtered deck attitude ``R̂_D``, updating the gate.
+
+        ``R̂_D`` low-passes ``R_n_b R̂ᵀ`` (IMU attitude times the vision relative attitude) with
+        the time constant :data:`DECK_ATTITUDE_TAU_S`, re-projected onto SO(3); the gate watches
+        its tilt.
+        """
+        meas = R_n_b @ used.R_w_b.T
+        if self.R_d is None:
+            self.R_d = meas
+        else:
+            a = min(1.0, dt_s / DECK_ATTITUDE_TAU_S)
+            self.R_d = project_to_so3(self.R_d + a * (meas - self.R_d))
+        if self.R_d[2, 2] < self.cos_q:
             self.quiet_since = t_s
         t0 = self.scenario.hover_until_s
         if (
@@ -150,7 +165,7 @@ class _DescentGate:
         ):
             self.t_desc = t_s
             self.traj = replace(self.scenario, hover_until_s=t_s).reference()
-        return self.traj.evaluate(t_s)
+        return self.traj.evaluate(t_s), self.R_d
 
 
 class _Rows:
@@ -258,10 +273,9 @@ def run_deck_loop(
             _reorthonormalize_vec(x)
             if held is not None:
                 used = predict_estimate(held, t_ns)
-                ref_rel = gate.reference(t_s, used, np.array(x[6:15]).reshape(3, 3))
-                est_n, ref_n, _ = _inertial_inputs(
-                    used, np.array(x[6:15]).reshape(3, 3), np.array(x[15:18]), ref_rel
-                )
+                R_n_b = np.array(x[6:15]).reshape(3, 3)
+                ref_rel, R_d = gate.reference(t_s, used, R_n_b, every * dt_s)
+                est_n, ref_n = _inertial_inputs(used, R_n_b, np.array(x[15:18]), ref_rel, R_d)
                 u, memory = flatness_control(
                     est_n, ref_n, memory, every * dt_s, params=params, gains=gains
                 )
