@@ -61,6 +61,13 @@ FloatArray = NDArray[np.float64]
 
 #: Vertical position-loop bandwidth on a moving deck, rad/s (ζ = 0.9 as on the static pad).
 DECK_VERTICAL_WN_RADPS = 3.0
+#: Horizontal position-loop bandwidth on a moving deck, rad/s.
+DECK_HORIZONTAL_WN_RADPS = 0.7
+#: Deck landing succeeds within this distance of the pad centre (m), speed toward the deck
+#: (m/s) and tilt to the deck normal (degrees) (issue 16; the static pad keeps 0.2 / 0.5 / 5).
+DECK_MAX_HORIZONTAL_M = 0.25
+DECK_MAX_SPEED_TOWARD_DECK_MPS = 0.7
+DECK_MAX_TILT_DEG = 6.0
 #: Time constant of the low-pass filter of the estimated deck attitude, s.
 DECK_ATTITUDE_TAU_S = 0.3
 _DIVERGED = 1e6
@@ -117,7 +124,7 @@ def _inertial_inputs(
 
 def deck_gains(params: HelicopterParams) -> ControllerGains:
     """Static-pad gains with the vertical loop at :data:`DECK_VERTICAL_WN_RADPS`."""
-    g = ControllerGains.from_bandwidths(params)
+    g = ControllerGains.from_bandwidths(params, position_wn_radps=DECK_HORIZONTAL_WN_RADPS)
     wn = DECK_VERTICAL_WN_RADPS
     kp = np.array(g.kp_per_s2)
     kd = np.array(g.kd_per_s)
@@ -332,7 +339,25 @@ def _touchdown(x0: list[float], cmd: tuple[float, float, float, float], t0_s: fl
     _reorthonormalize_vec(xc)
     s = deck.sample(np.array([td.time_s]))
     rel = relative_state(xc, s.p_n_d[0], s.R_n_d[0], s.v_n[0], s.omega_d[0])
-    return judge_touchdown(td.time_s, rel.p_w_b, rel.v_w, rel.R_w_b)
+    return judge_deck_touchdown(judge_touchdown(td.time_s, rel.p_w_b, rel.v_w, rel.R_w_b))
+
+
+def judge_deck_touchdown(td: Touchdown) -> Touchdown:
+    """Re-judge a deck-relative contact against the deck limits :data:`DECK_MAX_HORIZONTAL_M`,
+    :data:`DECK_MAX_SPEED_TOWARD_DECK_MPS` and :data:`DECK_MAX_TILT_DEG`."""
+    failures = []
+    if td.horizontal_error_m > DECK_MAX_HORIZONTAL_M:
+        failures.append(
+            f"horizontal error {td.horizontal_error_m:.3f} m > {DECK_MAX_HORIZONTAL_M} m"
+        )
+    if abs(td.vertical_speed_mps) > DECK_MAX_SPEED_TOWARD_DECK_MPS:
+        failures.append(
+            f"speed toward the deck {td.vertical_speed_mps:.3f} m/s > "
+            f"{DECK_MAX_SPEED_TOWARD_DECK_MPS} m/s"
+        )
+    if td.tilt_deg > DECK_MAX_TILT_DEG:
+        failures.append(f"tilt to the deck {td.tilt_deg:.2f} deg > {DECK_MAX_TILT_DEG} deg")
+    return replace(td, success=not failures, reason="; ".join(failures) if failures else "ok")
 
 
 def deck_motion_at(deck: ShipDeck, t_s: float) -> dict[str, object]:
