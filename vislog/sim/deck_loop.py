@@ -38,7 +38,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.geometry.so3 import project_to_so3, quat_wxyz_from_matrix
+from vislog.geometry.so3 import quat_wxyz_from_matrix
 from vislog.sim.closed_loop import (
     SimResult,
     Touchdown,
@@ -48,7 +48,12 @@ from vislog.sim.closed_loop import (
     _timing,
     judge_touchdown,
 )
-from vislog.sim.controller import ControllerGains, flatness_control, initial_controller_state
+from vislog.sim.controller import (
+    ControllerGains,
+    _cross,
+    flatness_control,
+    initial_controller_state,
+)
 from vislog.sim.deck import DeckConfig, DeckSamples, ShipDeck
 from vislog.sim.dynamics import _pack, _reorthonormalize_vec, _rk4_vec, hover_state
 from vislog.sim.observers.base import Observer, StateEstimate, predict_estimate
@@ -103,7 +108,7 @@ def relative_state(
     w = np.array(x[15:18])
     p_rel = R_d.T @ (p - p_d)
     R_rel = R_d.T @ R
-    v_rel = R_d.T @ (v - v_d) - np.cross(w_d, p_rel)
+    v_rel = R_d.T @ (v - v_d) - _cross(w_d, p_rel)
     return RigidBodyState(p_w_b=p_rel, v_w=v_rel, R_w_b=R_rel, omega_b=w - R_rel.T @ w_d)
 
 
@@ -158,7 +163,10 @@ class _DescentGate:
             self.R_d = meas
         else:
             a = min(1.0, dt_s / DECK_ATTITUDE_TAU_S)
-            self.R_d = project_to_so3(self.R_d + a * (meas - self.R_d))
+            R = self.R_d + a * (meas - self.R_d)
+            for _ in range(2):  # Newton-Schulz steps of the polar decomposition
+                R = R @ (1.5 * np.eye(3) - 0.5 * (R.T @ R))
+            self.R_d = R
         if self.R_d[2, 2] < self.cos_q:
             self.quiet_since = t_s
         t0 = self.scenario.hover_until_s
@@ -173,6 +181,35 @@ class _DescentGate:
             self.t_desc = t_s
             self.traj = replace(self.scenario, hover_until_s=t_s).reference()
         return self.traj.evaluate(t_s), self.R_d
+
+
+class _Grid:
+    """The deck on the physics grid, evaluated in blocks of ``block`` steps as the run reaches
+    them (a landing rarely uses its whole ``duration_s``)."""
+
+    def __init__(self, deck: ShipDeck, n: int, dt_s: float, block: int) -> None:
+        self.deck, self.n, self.dt_s, self.block = deck, n, dt_s, block
+        self.P = np.zeros((n, 3))
+        self.R = np.zeros((n, 3, 3))
+        self.V = np.zeros((n, 3))
+        self.W = np.zeros((n, 3))
+        self.q = np.zeros((n, 6))
+        self.Pl: list[list[float]] = []
+        self.Nl: list[list[float]] = []
+        self.filled = 0
+        self.fill()
+
+    def fill(self) -> None:
+        """Evaluate the next block of steps."""
+        a, b = self.filled, min(self.n, self.filled + self.block)
+        s = self.deck.sample(np.arange(a, b, dtype=np.float64) * self.dt_s)
+        self.P[a:b], self.R[a:b], self.V[a:b], self.W[a:b] = s.p_n_d, s.R_n_d, s.v_n, s.omega_d
+        self.q[a:b] = np.column_stack(
+            [s.heave_m, s.heave_m, s.heave_m, s.roll_rad, s.pitch_rad, s.yaw_rad]
+        )
+        self.Pl.extend(s.p_n_d.tolist())
+        self.Nl.extend(s.R_n_d[:, :, 2].tolist())
+        self.filled = b
 
 
 class _Rows:
@@ -240,9 +277,8 @@ def run_deck_loop(
     reach = max(math.sqrt(a * a + b * b + c * c) for a, b, c in gear) + 0.05
     cfg = deck.config
     dt_ns, dt_s, every, phys_hz, n_max, obs_rate, cam_rate = _timing(scenario, observer)
-    grid = deck.sample(np.arange(n_max + 2, dtype=np.float64) * dt_s)
-    P, Rd, V, W = grid.p_n_d, grid.R_n_d, grid.v_n, grid.omega_d
-    Pl, Nl = P.tolist(), Rd[:, :, 2].tolist()
+    grid = _Grid(deck, n_max + 2, dt_s, max(1, round(phys_hz)))
+    P, Rd, V, W, Pl, Nl = grid.P, grid.R, grid.V, grid.W, grid.Pl, grid.Nl
 
     gate = _DescentGate(scenario, cfg)
     chi = math.radians(cfg.ship_heading_deg)
@@ -298,6 +334,8 @@ def run_deck_loop(
         if n >= n_max:
             break
         x_new = _rk4_vec(x, cmd, dt_s, k)
+        if n + 1 >= grid.filled:
+            grid.fill()
         p, q = Pl[n + 1], Nl[n + 1]
         d = (x_new[0] - p[0]) * q[0] + (x_new[1] - p[1]) * q[1] + (x_new[2] - p[2]) * q[2]
         if d > -reach:
@@ -322,8 +360,8 @@ def run_deck_loop(
     kr = rows.k[: rows.i]
     samples = DeckSamples(
         t_s=np.asarray(res.t_ns * 1e-9, dtype=np.float64), p_n_d=P[kr], R_n_d=Rd[kr], v_n=V[kr], omega_d=W[kr],
-        heave_m=grid.heave_m[kr], roll_rad=grid.roll_rad[kr], pitch_rad=grid.pitch_rad[kr],
-        yaw_rad=grid.yaw_rad[kr],
+        heave_m=grid.q[kr, 2], roll_rad=grid.q[kr, 3], pitch_rad=grid.q[kr, 4],
+        yaw_rad=grid.q[kr, 5],
     )  # fmt: skip
     contact = None if touchdown is None else deck_motion_at(deck, touchdown.time_s)
     return res, DeckRun(deck=samples, descent_start_s=gate.t_desc, contact=contact)
