@@ -43,6 +43,11 @@ def test_deck_velocities_are_the_derivatives_of_the_poses(sea_state: int) -> Non
         np.einsum("nji,njk->nik", s.R_n_d, s.R_n_d), np.broadcast_to(np.eye(3), s.R_n_d.shape),
         atol=1e-12,
     )  # fmt: skip
+    for i in range(0, len(t), 20):  # the scalar fast path is the same closed form
+        for a, b in zip(
+            deck.state_at(float(t[i])), (s.p_n_d, s.R_n_d, s.v_n, s.omega_d), strict=True
+        ):
+            np.testing.assert_allclose(a, b[i], rtol=0, atol=1e-9)
     course = math.atan2(s.p_n_d[-1, 1] - s.p_n_d[0, 1], s.p_n_d[-1, 0] - s.p_n_d[0, 0])
     assert math.degrees(course) == pytest.approx(30.0, abs=1.0)
 

@@ -306,10 +306,51 @@ class ShipDeck:
             pitch_rad=pitch, yaw_rad=yaw,
         )  # fmt: skip
 
+    def state_at(self, t_s: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``(p_n_d (3,), R_n_d (3, 3), v_n (3,), omega_d (3,))`` at one time: the same closed
+        form as :meth:`sample`, with scalar rotations (fast path of the closed loop)."""
+        arg = self.omega_e * float(t_s) + self.phase
+        q = (self.amp * np.sin(arg)).sum(axis=1).tolist()
+        qd = (self.amp * self.omega_e * np.cos(arg)).sum(axis=1).tolist()
+        sr, cr = math.sin(q[3]), math.cos(q[3])
+        sp, cp = math.sin(q[4]), math.cos(q[4])
+        sy, cy = math.sin(self._chi + q[5]), math.cos(self._chi + q[5])
+        R = np.array(
+            [
+                [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                [-sp, cp * sr, cp * cr],
+            ]
+        )
+        w = np.array(
+            [
+                qd[3] - qd[5] * sp,
+                qd[4] * cr + qd[5] * sr * cp,
+                qd[5] * cr * cp - qd[4] * sr,
+            ]
+        )
+        ch, sh = math.cos(self._chi), math.sin(self._chi)
+        r = self._r
+        p = (
+            np.array(
+                [
+                    self._u_n[0] * t_s + ch * q[0] - sh * q[1],
+                    self._u_n[1] * t_s + sh * q[0] + ch * q[1],
+                    q[2],
+                ]
+            )
+            + R @ r
+        )
+        wxr = np.array(
+            [w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2], w[0] * r[1] - w[1] * r[0]]
+        )
+        v = self._u_n + np.array([ch * qd[0] - sh * qd[1], sh * qd[0] + ch * qd[1], qd[2]])
+        return p, R, v + R @ wxr, w
+
     def pose(self, t_s: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``(p_n_d (3,), R_n_d (3, 3), v_n (3,))`` at one time (the ``PadMotion`` protocol)."""
-        s = self.sample(np.array([float(t_s)]))
-        return s.p_n_d[0], s.R_n_d[0], s.v_n[0]
+        p, R, v, _ = self.state_at(t_s)
+        return p, R, v
 
     def rms(self) -> dict[str, float]:
         """RMS of the ship motions (exact for the sum of sinusoids): heave (m), heave rate (m/s),

@@ -184,29 +184,20 @@ class _DescentGate:
 
 
 class _Grid:
-    """The deck on the physics grid, evaluated in blocks of ``block`` steps as the run reaches
-    them (a landing rarely uses its whole ``duration_s``)."""
+    """Pad centre and deck normal at the control ticks, evaluated in blocks of ``block`` ticks
+    as the run reaches them (a landing rarely uses its whole ``duration_s``)."""
 
     def __init__(self, deck: ShipDeck, n: int, dt_s: float, block: int) -> None:
         self.deck, self.n, self.dt_s, self.block = deck, n, dt_s, block
-        self.P = np.zeros((n, 3))
-        self.R = np.zeros((n, 3, 3))
-        self.V = np.zeros((n, 3))
-        self.W = np.zeros((n, 3))
-        self.q = np.zeros((n, 6))
         self.Pl: list[list[float]] = []
         self.Nl: list[list[float]] = []
         self.filled = 0
         self.fill()
 
     def fill(self) -> None:
-        """Evaluate the next block of steps."""
+        """Evaluate the next block of ticks."""
         a, b = self.filled, min(self.n, self.filled + self.block)
         s = self.deck.sample(np.arange(a, b, dtype=np.float64) * self.dt_s)
-        self.P[a:b], self.R[a:b], self.V[a:b], self.W[a:b] = s.p_n_d, s.R_n_d, s.v_n, s.omega_d
-        self.q[a:b] = np.column_stack(
-            [s.heave_m, s.heave_m, s.heave_m, s.roll_rad, s.pitch_rad, s.yaw_rad]
-        )
         self.Pl.extend(s.p_n_d.tolist())
         self.Nl.extend(s.R_n_d[:, :, 2].tolist())
         self.filled = b
@@ -274,18 +265,20 @@ def run_deck_loop(
     gains = deck_gains(params) if gains is None else gains
     k = _pack(params)
     gear = tuple((float(a), float(b), float(c)) for a, b, c in params.gear_points_b_m)
-    reach = max(math.sqrt(a * a + b * b + c * c) for a, b, c in gear) + 0.05
+    # Gear reach from the c.g., plus how far the deck can move in one control period (< 5 cm).
+    reach = max(math.sqrt(a * a + b * b + c * c) for a, b, c in gear) + 0.1
     cfg = deck.config
     dt_ns, dt_s, every, phys_hz, n_max, obs_rate, cam_rate = _timing(scenario, observer)
-    grid = _Grid(deck, n_max + 2, dt_s, max(1, round(phys_hz)))
-    P, Rd, V, W, Pl, Nl = grid.P, grid.R, grid.V, grid.W, grid.Pl, grid.Nl
+    grid = _Grid(deck, n_max // every + 2, every * dt_s, max(1, round(phys_hz / every)))
+    Pl, Nl = grid.Pl, grid.Nl
+    s0 = deck.sample(np.zeros(1))
 
     gate = _DescentGate(scenario, cfg)
     chi = math.radians(cfg.ship_heading_deg)
     state0, u_trim = hover_state(
-        P[0] + Rd[0] @ scenario.start_p_w_b, chi + scenario.psi0_rad, params
+        s0.p_n_d[0] + s0.R_n_d[0] @ scenario.start_p_w_b, chi + scenario.psi0_rad, params
     )
-    x = replace(state0, v_w=V[0].copy()).to_vector()
+    x = replace(state0, v_w=s0.v_n[0].copy()).to_vector()
     memory = initial_controller_state(u_trim)
     cmd = u_trim.as_tuple()
     rows = _Rows(math.floor(scenario.duration_s * cam_rate) + 2)
@@ -302,7 +295,7 @@ def run_deck_loop(
         t_ns = n * dt_ns
         t_s = t_ns * 1e-9
         if n in (next_obs, next_rec):
-            rel = relative_state(x, P[n], Rd[n], V[n], W[n])
+            rel = relative_state(x, *deck.state_at(t_s))
         if n == next_obs:
             est = observer.observe(t_ns, rel)
             n_obs += 1
@@ -334,12 +327,14 @@ def run_deck_loop(
         if n >= n_max:
             break
         x_new = _rk4_vec(x, cmd, dt_s, k)
-        if n + 1 >= grid.filled:
+        j = (n + 1) // every  # the deck at the last control tick: a cheap "far from it" test
+        if j >= grid.filled:
             grid.fill()
-        p, q = Pl[n + 1], Nl[n + 1]
+        p, q = Pl[j], Nl[j]
         d = (x_new[0] - p[0]) * q[0] + (x_new[1] - p[1]) * q[1] + (x_new[2] - p[2]) * q[2]
         if d > -reach:
-            h_new = _gear_height_moving(x_new, gear, P[n + 1], Rd[n + 1])
+            p_pad, R_pad, _ = deck.pose((n + 1) * dt_s)
+            h_new = _gear_height_moving(x_new, gear, p_pad, R_pad)
             if h_new >= 0.0:
                 touchdown = _touchdown(
                     x, cmd, n * dt_s, dt_s, x_new, h_new, k, gear, scenario, deck
@@ -357,12 +352,7 @@ def run_deck_loop(
         rows, ctl_t, ctl_u, touchdown=touchdown, outcome=outcome, n_observations=n_obs,
         n_dropouts=n_drop, scenario=scenario, params=params,
     )  # fmt: skip
-    kr = rows.k[: rows.i]
-    samples = DeckSamples(
-        t_s=np.asarray(res.t_ns * 1e-9, dtype=np.float64), p_n_d=P[kr], R_n_d=Rd[kr], v_n=V[kr], omega_d=W[kr],
-        heave_m=grid.q[kr, 2], roll_rad=grid.q[kr, 3], pitch_rad=grid.q[kr, 4],
-        yaw_rad=grid.q[kr, 5],
-    )  # fmt: skip
+    samples = deck.sample(np.asarray(res.t_ns * 1e-9, dtype=np.float64))
     contact = None if touchdown is None else deck_motion_at(deck, touchdown.time_s)
     return res, DeckRun(deck=samples, descent_start_s=gate.t_desc, contact=contact)
 
@@ -375,8 +365,7 @@ def _touchdown(x0: list[float], cmd: tuple[float, float, float, float], t0_s: fl
     tc = td.time_s - t0_s
     xc = list(x0) if tc <= 0.0 else _rk4_vec(x0, cmd, tc, k)  # type: ignore[arg-type]
     _reorthonormalize_vec(xc)
-    s = deck.sample(np.array([td.time_s]))
-    rel = relative_state(xc, s.p_n_d[0], s.R_n_d[0], s.v_n[0], s.omega_d[0])
+    rel = relative_state(xc, *deck.state_at(td.time_s))
     return judge_deck_touchdown(judge_touchdown(td.time_s, rel.p_w_b, rel.v_w, rel.R_w_b))
 
 
