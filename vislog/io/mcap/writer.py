@@ -464,6 +464,7 @@ def write_log(
     passthrough: Passthrough | LogData | None = None,
     estimate_tf: bool = False,
     camera_mount: tuple[np.ndarray, np.ndarray] | None = None,
+    deck: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> None:
     """Write a vislog MCAP log (module docstring for the layout).
 
@@ -499,6 +500,8 @@ def write_log(
         camera_optical`` from ``camera_mount``), for Foxglove's 3D panel.
     camera_mount : (R_b_c (3, 3), p_b_c (3,) m), optional
         The camera in the body frame, for ``estimate_tf``.
+    deck : (t_ns (N,), p_m (N, 3), q_wxyz (N, 4)), optional
+        Ship-deck pose in NED, written as ``foxglove.PoseInFrame`` on ``/vislog/deck/pose``.
     """
     out = _Out()
     t0 = _first_time(tracks, truth, estimates, controls)
@@ -542,6 +545,10 @@ def write_log(
         tc = np.asarray(controls["t_ns"], dtype=np.int64)
         out.messages(out.json_channel(S.TOPIC_CONTROLS), tc, E.controls_payloads(tc, controls))
         written.add(S.TOPIC_CONTROLS)
+    if deck is not None:
+        td = np.asarray(deck[0], dtype=np.int64)
+        out.messages(out.json_channel(S.TOPIC_DECK_POSE), td, E.deck_pose_payloads(td, *deck[1:]))
+        written.add(S.TOPIC_DECK_POSE)
     pt = passthrough.passthrough if isinstance(passthrough, LogData) else passthrough
     md = _add_passthrough(out, pt, written, attachments)
     md["vislog"] = _vislog_metadata(metadata, md)
