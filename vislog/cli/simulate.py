@@ -535,6 +535,7 @@ def register(app: typer.Typer) -> None:
             int | None,
             typer.Option(
                 "--deck-sea-state",
+                metavar="N",
                 help="Land on a ship deck moving in this WMO sea state, 0..6 (0: the static "
                 "pad); also writes deck.csv and /vislog/deck/pose [default: the scenario's].",
             ),
