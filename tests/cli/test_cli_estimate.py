@@ -69,6 +69,7 @@ POSE_STATUSES = {
     "no_velocities",
     "not_converged",
     "no_solution",
+    "planar_fallback",
 }  # fmt: skip
 USABLE = {"ok", "at_reference", "no_translation"}
 

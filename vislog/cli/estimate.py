@@ -204,7 +204,7 @@ def run_estimate(
     refine: bool = True,
     robust: bool = False,
     robust_threshold_px: float = 8.0,
-    velocity_method: str = "planar",
+    velocity_method: str = "pose-aided",
     seed: int = 0,
     workers: int | None = None,
     progress: bool | None = None,
@@ -418,11 +418,12 @@ def _write_output(out: str | None, fmt: str, est: FrameEstimates, loaded: Loaded
 HELP = """Estimate pose and velocity frame by frame from a track log.
 
 Runs the paper's discrete planar estimator (homography to the stored reference image;
-pose, refined on the reprojection error unless --no-refine) and its differential one
-(image velocities; linear and angular velocity) on every frame, and writes one row per
-frame: the body's pose in the pad frame (NED), velocities in the body frame (FRD),
-distance and normal of the pad in the camera frame, statuses and diagnostics
-(columns in docs/cli.md). A log that carries its calibration and reference needs no
+pose, refined on the reprojection error unless --no-refine) and a differential one
+(image velocities; linear and angular velocity: by default pose-aided, eq. 6 solved
+at the frame's pose; --velocity-method planar is the paper's own) on every frame, and
+writes one row per frame: the body's pose in the pad frame (NED), velocities in the
+body frame (FRD), distance and normal of the pad in the camera frame, statuses,
+diagnostics and 1-sigma uncertainties (columns in docs/cli.md). A log that carries its calibration and reference needs no
 flags. A flight recording (rosbag2 directory, .mcap, .db3 or ROS 1 .bag with camera
 images) is tracked first, like a video: it needs --reference (with the pad's image)
 and brings its own calibration (--calib overrides it); t_s is the image's header.stamp
@@ -439,6 +440,7 @@ Examples:
   vislog estimate tracks.csv --calib camera.yaml --reference reference.yaml -o est.parquet
   cat run.mcap | vislog estimate - --format jsonl | head
   vislog estimate run.mcap --robust -o run_est.mcap
+  vislog estimate run.mcap --velocity-method planar -o est_paper.csv
   vislog estimate flight_bag/ --reference pad.yaml -o est.csv
   vislog estimate flight.bag --reference pad.yaml --image-topic /cam/image_raw/compressed
   vislog estimate flight_bag/ --reference pad.yaml --ros2 -o est_bag
@@ -527,10 +529,12 @@ def register(app: typer.Typer) -> None:
             str,
             typer.Option(
                 "--velocity-method",
-                metavar="planar|eight-point",
-                help="Differential estimator for v and omega.",
+                metavar="pose-aided|planar|eight-point",
+                help="Differential estimator for v and omega: pose-aided (default; eq. 6 solved "
+                "for v and omega at the frame's pose), planar (the paper's B route) or "
+                "eight-point.",
             ),
-        ] = "planar",
+        ] = "pose-aided",
         seed: Annotated[
             int, typer.Option("--seed", help="Seed of the RANSAC sampler (--robust).")
         ] = 0,

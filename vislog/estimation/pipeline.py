@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.data import Reference, TrackLog
-from vislog.estimation import differential, discrete
+from vislog.estimation import discrete
 from vislog.estimation._linalg import cross3, current_points
 from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.stacking import (
@@ -49,6 +49,8 @@ from vislog.estimation.stacking import (
     with_velocities,
 )
 from vislog.estimation.status import Status, reasons, status_names, usable
+from vislog.estimation.uncertainty import pose_cov_body, pose_covariance_c, velocity_cov_body
+from vislog.estimation.velocity import VELOCITY_METHODS, FrameVelocities, frame_velocities
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import euler_zyx_from_matrix, quat_wxyz_from_matrix
 
@@ -59,6 +61,7 @@ BoolArray = NDArray[np.bool_]
 __all__ = [
     "COLUMNS",
     "DIAGNOSTICS",
+    "STD_COLUMNS",
     "VELOCITY_METHODS",
     "FrameEstimates",
     "FrameStack",
@@ -77,8 +80,6 @@ __all__ = [
     "with_velocities",
 ]
 
-#: The velocity estimators: the paper's differential planar one, or the 8-point baseline.
-VELOCITY_METHODS = ("planar", "eight-point")
 
 #: The output table's leading columns, in order (a contract: docs/cli.md).
 COLUMNS = (
@@ -92,6 +93,12 @@ DIAGNOSTICS = (
     "t_ns", "pose_cond", "velocity_cond", "reproj_rms_px", "n_inliers", "n_velocities",
     "pose_solution", "pose_score", "pose_runner_up_score",
     "velocity_solution", "velocity_score", "velocity_runner_up_score", "refine_iterations",
+)  # fmt: skip
+#: 1-sigma columns after the diagnostics: square roots of the diagonals of
+#: :attr:`FrameEstimates.pose_cov` and :attr:`FrameEstimates.velocity_cov`, in their order.
+STD_COLUMNS = (
+    "x_std_m", "y_std_m", "z_std_m", "rx_std_rad", "ry_std_rad", "rz_std_rad",
+    "vx_std_mps", "vy_std_mps", "vz_std_mps", "wx_std_radps", "wy_std_radps", "wz_std_radps",
 )  # fmt: skip
 
 
@@ -120,6 +127,14 @@ class FrameEstimates:
         Distance of the camera to the pad plane (m) and the pad normal in the camera frame.
     diagnostics : dict[str, ndarray]
         See :data:`DIAGNOSTICS`.
+    pose_cov : (F, 6, 6), optional
+        Covariance of the pose error ``[δθ_b (rad), δp_w (m)]`` with
+        ``R_w_b,true = R_w_b exp(δθ_b)`` (body frame FRD, right perturbation) and
+        ``p_w_b,true = p_w_b + δp_w`` (pad frame ``w``, NED); NaN where the pose is not usable
+        (:mod:`vislog.estimation.uncertainty`). None only for directly built instances.
+    velocity_cov : (F, 6, 6), optional
+        Covariance of ``[v_b (m/s), ω_b (rad/s)]`` (body frame); NaN where the velocity is not
+        usable, and with ``velocity_method="eight-point"``.
     """
 
     frame: IntArray
@@ -136,6 +151,8 @@ class FrameEstimates:
     d_m: FloatArray
     n_c: FloatArray
     diagnostics: dict[str, NDArray[np.generic]]
+    pose_cov: FloatArray | None = None
+    velocity_cov: FloatArray | None = None
 
     def __len__(self) -> int:
         return int(self.frame.shape[0])
@@ -182,7 +199,7 @@ class FrameEstimates:
         return np.asarray(out, dtype=np.str_)
 
     def columns(self, t0_ns: int | None = None) -> dict[str, NDArray[np.generic]]:
-        """The output table: :data:`COLUMNS` then :data:`DIAGNOSTICS`.
+        """The output table: :data:`COLUMNS`, :data:`DIAGNOSTICS`, then :data:`STD_COLUMNS`.
 
         Parameters
         ----------
@@ -218,6 +235,17 @@ class FrameEstimates:
         cols["t_ns"] = self.t_ns
         for k in DIAGNOSTICS[1:]:
             cols[k] = self.diagnostics[k]
+        F = len(self)
+        for cov, keys in ((self.pose_cov, STD_COLUMNS[:6]), (self.velocity_cov, STD_COLUMNS[6:])):
+            diag = (
+                np.full((F, 6), np.nan)
+                if cov is None
+                else np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
+            )
+            # pose_cov is ordered [rotation, position]; the table lists x, y, z first.
+            order = (3, 4, 5, 0, 1, 2) if keys[0] == "x_std_m" else range(6)
+            for k, i in zip(keys, order, strict=True):
+                cols[k] = diag[:, i]
         return cols
 
 
@@ -230,7 +258,9 @@ def estimate_stack(
     refine: bool = True,
     robust: bool = False,
     robust_threshold_px: float = 8.0,
-    velocity_method: str = "planar",
+    velocity_method: str = "pose-aided",
+    noise_px: float | None = None,
+    flow_noise_pxps: float | None = None,
     rng: np.random.Generator | None = None,
 ) -> FrameEstimates:
     """Estimate pose and velocity for stacked frames (see the module docstring).
@@ -239,7 +269,8 @@ def estimate_stack(
     ----------
     stack : FrameStack
         Frames matched to the reference (:func:`~vislog.estimation.stacking.stack_tracks`).
-    camera, reference, refine, robust, robust_threshold_px, velocity_method
+    camera, reference, refine, robust, robust_threshold_px, velocity_method, noise_px, \
+flow_noise_pxps
         As in :func:`estimate_tracks`.
     rng : numpy.random.Generator, optional
         RANSAC sampler (``robust=True``); default ``default_rng(0)``.
@@ -297,35 +328,32 @@ def estimate_stack(
     vmask = mask & np.isfinite(xdot[..., 0] + xdot[..., 1])
     n_vel = vmask.sum(axis=1).astype(np.int64)
     n_prior = est.n if refine else np.einsum("fji,j->fi", est.R, n_c0)
-    omega_c, v_c, vel_code, vcond, vchoice, vscore, vrun = _velocities(
-        x, xdot, vmask, est, n_prior, cur, velocity_method
+    pose_cov_c, _ = pose_covariance_c(
+        est.R, est.p, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal, noise_px=noise_px
     )
+    pose_cov_c[~pose_ok] = np.nan
+    vel = frame_velocities(
+        x, xdot, vmask, est, n_prior, cur, velocity_method, pose_ok=pose_ok,
+        pose_cov_c=pose_cov_c, focal=focal, flow_noise_pxps=flow_noise_pxps,
+    )  # fmt: skip
+    vel_code = vel.code
     no_vel = (n_vel == 0) & (n_features > 0)
     vel_code[no_vel] = Status.NO_VELOCITIES
     vel_code[stack.duplicate] = Status.DUPLICATE_IDS
     needs_pose = usable(vel_code) & ~pose_ok
     vel_code[needs_pose] = Status.NO_POSE
     vel_ok = usable(vel_code)
-    p_w_b, R_w_b, q, eul, omega_b, v_b = _body_frame(est, omega_c, v_c, pose_ok, vel_ok, reference)
+    p_w_b, R_w_b, q, eul, omega_b, v_b = _body_frame(
+        est, vel.omega_c, vel.v_c, pose_ok, vel_ok, reference
+    )
+    pose_cov, velocity_cov = _body_covariances(
+        pose_cov_c, vel.cov_c, est, R_w_b, pose_ok, vel_ok, reference
+    )
     d = est.d.copy()
     n = est.n.copy()
     d[~pose_ok] = np.nan
     n[~pose_ok] = np.nan
-    pose_cond = np.asarray(est.eig_ratio, dtype=np.float64).copy()
-    diagnostics: dict[str, NDArray[np.generic]] = {
-        "pose_cond": pose_cond,
-        "velocity_cond": np.asarray(vcond, dtype=np.float64),
-        "reproj_rms_px": rms,
-        "n_inliers": mask.sum(axis=1).astype(np.int64),
-        "n_velocities": n_vel,
-        "pose_solution": est.choice,
-        "pose_score": est.score,
-        "pose_runner_up_score": est.runner_up_score,
-        "velocity_solution": vchoice,
-        "velocity_score": vscore,
-        "velocity_runner_up_score": vrun,
-        "refine_iterations": est.iterations,
-    }
+    diagnostics = _diagnostics(est, vel, rms, mask, n_vel)
     return FrameEstimates(
         frame=stack.frame,
         t_ns=stack.t_ns,
@@ -341,42 +369,55 @@ def estimate_stack(
         d_m=d,
         n_c=n,
         diagnostics=diagnostics,
+        pose_cov=pose_cov,
+        velocity_cov=velocity_cov,
     )
 
 
-def _velocities(
-    x: FloatArray,
-    xdot: FloatArray,
-    vmask: BoolArray,
+def _diagnostics(
     est: discrete.DiscreteEstimate,
-    n_prior: FloatArray,
-    cur: Any,
-    velocity_method: str,
-) -> tuple[FloatArray, FloatArray, NDArray[np.int8], FloatArray, IntArray, FloatArray, FloatArray]:
-    """The velocity estimator of :func:`estimate_stack`: ``ω_c`` (rad/s), ``v_c`` (m/s), the
-    status codes, the ``velocity_cond`` column and the choice and its scores."""
-    F = x.shape[0]
-    vel_code: NDArray[np.int8]
-    if velocity_method == "planar":
-        vel = differential._velocity_planar(x, xdot, vmask, n_prior=n_prior, current=cur)
-        omega_c = vel.omega
-        v_c = vel.v_over_d * est.d[:, None]
-        vel_code = vel.status.copy()
-        vcond = vel.schur_min_eig
-        vchoice = vel.choice
-        vscore, vrun = vel.score, vel.runner_up_score
-    else:
-        from vislog.estimation.eight_point import estimate_velocity_eight_point
+    vel: FrameVelocities,
+    rms: FloatArray,
+    mask: BoolArray,
+    n_vel: IntArray,
+) -> dict[str, NDArray[np.generic]]:
+    """The :data:`DIAGNOSTICS` columns (but ``t_ns``) of :func:`estimate_stack`."""
+    pose_cond = np.asarray(est.eig_ratio, dtype=np.float64).copy()
+    return {
+        "pose_cond": pose_cond,
+        "velocity_cond": np.asarray(vel.cond, dtype=np.float64),
+        "reproj_rms_px": rms,
+        "n_inliers": mask.sum(axis=1).astype(np.int64),
+        "n_velocities": n_vel,
+        "pose_solution": est.choice,
+        "pose_score": est.score,
+        "pose_runner_up_score": est.runner_up_score,
+        "velocity_solution": vel.choice,
+        "velocity_score": vel.score,
+        "velocity_runner_up_score": vel.runner_up,
+        "refine_iterations": est.iterations,
+    }
 
-        ep = estimate_velocity_eight_point(x, xdot, vmask)
-        omega_c = ep.omega
-        v_c = _metric_velocity_from_direction(x, xdot, vmask, ep.omega, ep.v_dir, est)
-        vel_code = np.asarray(ep.status, dtype=np.int8).copy()
-        vcond = np.asarray(ep.cond, dtype=np.float64)
-        vchoice = np.zeros(F, dtype=np.int64)
-        vscore = np.full(F, np.nan)
-        vrun = np.full(F, np.nan)
-    return omega_c, v_c, vel_code, vcond, vchoice, vscore, vrun
+
+def _body_covariances(
+    pose_cov_c: FloatArray,
+    vel_cov_c: FloatArray,
+    est: discrete.DiscreteEstimate,
+    R_w_b: FloatArray,
+    pose_ok: BoolArray,
+    vel_ok: BoolArray,
+    reference: Reference,
+) -> tuple[FloatArray, FloatArray]:
+    """``pose_cov`` and ``velocity_cov`` of :class:`FrameEstimates` from the camera-frame ones
+    (:func:`~vislog.estimation.uncertainty.pose_cov_body`, ``velocity_cov_body``), NaN where
+    the pose (velocity) is not usable."""
+    assert reference.R_w_c0 is not None
+    R_w_c = reference.R_w_c0 @ est.R
+    pose_cov = pose_cov_body(pose_cov_c, R_w_c, R_w_b, reference.R_b_c, reference.p_b_c)
+    pose_cov[~pose_ok] = np.nan
+    velocity_cov = velocity_cov_body(vel_cov_c, reference.R_b_c, reference.p_b_c)
+    velocity_cov[~vel_ok] = np.nan
+    return pose_cov, velocity_cov
 
 
 def _body_frame(
@@ -412,36 +453,6 @@ def _body_frame(
     return p_w_b, R_w_b, q, eul, omega_b, v_b
 
 
-@_quiet
-def _metric_velocity_from_direction(
-    x: FloatArray,
-    xdot: FloatArray,
-    mask: BoolArray,
-    omega: FloatArray,
-    v_dir: FloatArray,
-    pose: discrete.DiscreteEstimate,
-) -> FloatArray:
-    """Scale a unit translation direction to m/s with the depths known from the pose.
-
-    With ``Z_j = d / (n^T x_j)`` the flow is ``ẋ = -(I - x e3^T)(ω̂ x + s v̂ / Z)``; the scale ``s``
-    is its 1-D least-squares solution.
-    """
-    xh = np.concatenate([x, np.ones_like(x[..., :1])], axis=2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv_z = np.einsum("fnk,fk->fn", xh, pose.n) / pose.d[:, None]
-    rot = cross3(omega[:, None, :], xh)
-    rot_img = rot[..., :2] - x * rot[..., 2:3]
-    tr = v_dir[:, None, :2] - x * v_dir[:, None, 2:3]
-    tr = tr * inv_z[..., None]
-    resid = -xdot - rot_img
-    m = mask & np.isfinite(resid).all(axis=2) & np.isfinite(tr).all(axis=2)
-    num = np.where(m, (resid * tr).sum(axis=2), 0.0).sum(axis=1)
-    den = np.where(m, (tr * tr).sum(axis=2), 0.0).sum(axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = num / den
-    return v_dir * s[:, None]
-
-
 def concat_estimates(parts: list[FrameEstimates]) -> FrameEstimates:
     """Concatenate chunked results along frames."""
     if len(parts) == 1:
@@ -462,6 +473,17 @@ def concat_estimates(parts: list[FrameEstimates]) -> FrameEstimates:
         d_m=np.concatenate([p.d_m for p in parts]),
         n_c=np.concatenate([p.n_c for p in parts]),
         diagnostics=diag,
+        pose_cov=_concat_cov([p.pose_cov for p in parts], [len(p) for p in parts]),
+        velocity_cov=_concat_cov([p.velocity_cov for p in parts], [len(p) for p in parts]),
+    )
+
+
+def _concat_cov(covs: list[FloatArray | None], sizes: list[int]) -> FloatArray | None:
+    """Concatenate per-part covariances (a part without one contributes NaN)."""
+    if all(c is None for c in covs):
+        return None
+    return np.concatenate(
+        [np.full((k, 6, 6), np.nan) if c is None else c for c, k in zip(covs, sizes, strict=True)]
     )
 
 
@@ -486,7 +508,9 @@ def estimate_tracks(
     refine: bool = True,
     robust: bool = False,
     robust_threshold_px: float = 8.0,
-    velocity_method: str = "planar",
+    velocity_method: str = "pose-aided",
+    noise_px: float | None = None,
+    flow_noise_pxps: float | None = None,
     chunk_frames: int = 4096,
     seed: int = 0,
     workers: int | None = None,
@@ -507,9 +531,17 @@ def estimate_tracks(
         linear algorithm.
     robust : bool
         Reject outlier tracks by RANSAC on the homography before estimating.
-    velocity_method : {"planar", "eight-point"}
-        The paper's differential planar algorithm, or the differential 8-point baseline (scaled
-        to m/s with the depths from the pose).
+    velocity_method : {"pose-aided", "planar", "eight-point"}
+        ``"pose-aided"`` (default): eq. (6) solved for ``(v, ω)`` at the frame's pose (its
+        normal and distance; :mod:`vislog.estimation.pose_aided`), frames without a usable pose
+        falling back to the planar route (status ``planar_fallback``). ``"planar"``: the
+        paper's differential planar algorithm exactly (``B``, eq. (10), scaled by ``d``).
+        ``"eight-point"``: the differential 8-point baseline (scaled to m/s with the depths from
+        the pose; no velocity covariance).
+    noise_px, flow_noise_pxps : float, optional
+        Known standard deviations of the pixel noise (px) and of the image-velocity noise
+        (px/s) for the covariances ``pose_cov`` and ``velocity_cov``; by default each frame's
+        noise level is estimated from its residuals (:mod:`vislog.estimation.uncertainty`).
     chunk_frames : int
         Frames per batch (bounds memory; 4,096 keeps the temporaries in cache).
     seed : int
@@ -566,6 +598,8 @@ def estimate_tracks(
             robust=robust,
             robust_threshold_px=robust_threshold_px,
             velocity_method=velocity_method,
+            noise_px=noise_px,
+            flow_noise_pxps=flow_noise_pxps,
             rng=rng,
         )
 
@@ -594,7 +628,9 @@ def estimate_track_batches(
     refine: bool = True,
     robust: bool = False,
     robust_threshold_px: float = 8.0,
-    velocity_method: str = "planar",
+    velocity_method: str = "pose-aided",
+    noise_px: float | None = None,
+    flow_noise_pxps: float | None = None,
     seed: int = 0,
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
@@ -627,6 +663,8 @@ def estimate_track_batches(
         "robust": robust,
         "robust_threshold_px": robust_threshold_px,
         "velocity_method": velocity_method,
+        "noise_px": noise_px,
+        "flow_noise_pxps": flow_noise_pxps,
     }
     with ThreadPoolExecutor(max_workers=n_workers) as pool:
         for i, batch in enumerate(batches):

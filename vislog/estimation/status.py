@@ -60,10 +60,13 @@ class Status(int):
     Attributes
     ----------
     OK, TOO_FEW_POINTS, NONFINITE, DUPLICATE_IDS, DEGENERATE, AT_REFERENCE, NO_TRANSLATION, \
-NO_POSE, NO_VELOCITIES, NOT_CONVERGED, NO_SOLUTION, IMAGE_DECODE_FAILED : int
-        The codes 0 ... 11 (see :func:`reason` for what each means). ``IMAGE_DECODE_FAILED``
+NO_POSE, NO_VELOCITIES, NOT_CONVERGED, NO_SOLUTION, IMAGE_DECODE_FAILED, \
+PLANAR_FALLBACK : int
+        The codes 0 ... 12 (see :func:`reason` for what each means). ``IMAGE_DECODE_FAILED``
         is not set by an estimator: the camera-image front ends give it to a frame whose image
         could not be decoded (a damaged or unsupported message of a recording).
+        ``PLANAR_FALLBACK`` is the velocity status of the pose-aided method in a frame without
+        a usable pose: it fell back to the paper's planar route, which needs the pose too.
     """
 
     OK: Final = 0
@@ -78,12 +81,13 @@ NO_POSE, NO_VELOCITIES, NOT_CONVERGED, NO_SOLUTION, IMAGE_DECODE_FAILED : int
     NOT_CONVERGED: Final = 9
     NO_SOLUTION: Final = 10
     IMAGE_DECODE_FAILED: Final = 11
+    PLANAR_FALLBACK: Final = 12
 
     #: Names by code (index = code).
     NAMES: ClassVar[tuple[str, ...]] = (
         "OK", "TOO_FEW_POINTS", "NONFINITE", "DUPLICATE_IDS", "DEGENERATE", "AT_REFERENCE",
         "NO_TRANSLATION", "NO_POSE", "NO_VELOCITIES", "NOT_CONVERGED", "NO_SOLUTION",
-        "IMAGE_DECODE_FAILED",
+        "IMAGE_DECODE_FAILED", "PLANAR_FALLBACK",
     )  # fmt: skip
 
     __slots__ = ()
@@ -127,6 +131,8 @@ _REASONS: tuple[str, ...] = (
     "the nonlinear refinement did not converge",
     "no decomposition candidate has positive depth",
     "the frame's camera image could not be decoded (damaged or unsupported image message)",
+    "no usable pose for the pose-aided velocity; the fallback, the paper's planar route, also "
+    "needs the pose (d and the disambiguation)",
 )
 _NAMES_LOWER = np.array([n.lower() for n in Status.NAMES])
 _REASONS_ARRAY = np.array(_REASONS)

@@ -1,0 +1,269 @@
+r"""Pose-aided differential estimator: ``(v, ω)`` from image velocities at a known plane.
+
+When the frame's discrete pose is known, so are the pad plane's unit normal ``n`` and distance
+``d`` in the current camera frame, and the planar differential epipolar constraint (paper
+eq. (6) with eq. (5), ``B = ω̂ + v n^T / d``) is **linear in the six unknowns** ``(v, ω)``.
+With ``x = (a, b, 1)`` a normalized image point and ``ρ = n^T x / d`` its inverse depth
+(eq. (3) on the plane ``n^T X = d``), eq. (6) reads
+
+.. math::
+
+   \dot a = a b\,\omega_1 - (1 + a^2)\,\omega_2 + b\,\omega_3 - \rho\,(v_1 - a v_3), \qquad
+   \dot b = (1 + b^2)\,\omega_1 - a b\,\omega_2 - a\,\omega_3 - \rho\,(v_2 - b v_3),
+
+two rows per point of a ``2N × 6`` linear system ``J θ = ẋ`` with ``θ = (v, ω)`` (camera frame,
+m/s and rad/s), solved here by least squares with the rows in pixels (``f_x``, ``f_y``: the image
+noise is isotropic in pixels), batched over frames. Unlike the paper's route (the 8-dof ``B``
+of eq. (7), decomposed by eq. (10), then scaled by ``d``), nothing is decomposed and no candidate
+has to be chosen: the normal is not re-estimated from the flow, which removes two unknowns and
+the ill-conditioning of the decomposition. With independent Gaussian flow noise the solution is
+the maximum-likelihood one given the pose (the problem is linear: Gauss-Newton would not move
+it), and its covariance is ``σ² (J^T J)^{-1}``.
+
+The covariance also carries, to first order, the pose's own uncertainty (``n`` and ``d`` enter
+``J``): with the pose error ``(δ, ε)`` of :func:`vislog.estimation.uncertainty.pose_covariance_c`
+(``n ← exp(δ) n``, ``d ← d + n^T ε``), ``dρ_j = (δ·(n × x_j) - ρ_j n^T ε) / d`` and
+``dθ = (J^T J)^{-1} Σ_j J_j^T (P_j v) dρ_j`` with ``P_j = [[1, 0, -a], [0, 1, -b]]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.estimation._linalg import cross3
+from vislog.estimation._linalg import quiet as _quiet
+from vislog.estimation.status import Status, StatusResult
+
+__all__ = [
+    "COND_TOL",
+    "MIN_POINTS",
+    "PoseAidedVelocityEstimate",
+    "estimate_velocity_pose_aided",
+    "flow_design",
+]
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+#: Minimum number of points (6 unknowns, 2 rows per point; 4 as for the other planar estimators).
+MIN_POINTS = 4
+#: Frames whose trace-normalized ``J^T J`` has a smallest eigenvalue below this are degenerate.
+COND_TOL = 1e-12
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PoseAidedVelocityEstimate(StatusResult):
+    """Result of :func:`estimate_velocity_pose_aided`; arrays over frames ``F``.
+
+    Attributes
+    ----------
+    status : (F,) int8
+        :class:`~vislog.estimation.status.Status` codes (``OK``, ``TOO_FEW_POINTS``,
+        ``NONFINITE``, ``DEGENERATE``, ``NO_POSE`` where ``n`` or ``d`` is not finite).
+    v, omega : (F, 3)
+        Linear (m/s) and angular (rad/s) velocity of the camera in the camera frame (paper
+        convention ``Ẋ = -(ω̂ X + v)``); NaN where the status is not OK.
+    cov : (F, 6, 6)
+        Covariance of ``(v, ω)`` (camera frame; (m/s)², (rad/s)²): ``σ² (J^T J)^{-1}`` plus the
+        pose's share when ``pose_cov`` was given; NaN where the status is not OK.
+    sigma2_px : (F,)
+        The flow noise variance used, (px/s)²: the given one, or ``||r||² / (2N - 6)`` of the
+        residuals.
+    cond : (F,)
+        Smallest eigenvalue of ``J^T J / tr(J^T J)`` (0 degenerate; the ``velocity_cond``
+        column with ``--velocity-method pose-aided``).
+    n_points : (F,) int64
+        Points used.
+    """
+
+    status: NDArray[np.int8]
+    v: FloatArray
+    omega: FloatArray
+    cov: FloatArray
+    sigma2_px: FloatArray
+    cond: FloatArray
+    n_points: NDArray[np.int64]
+
+
+def flow_design(
+    x: FloatArray, rho: FloatArray, focal_px: tuple[float, float] = (1.0, 1.0)
+) -> FloatArray:
+    """Rows of eq. (6) in ``θ = (v, ω)`` at inverse depths ``rho``: ``(F, N, 2, 6)``.
+
+    Parameters
+    ----------
+    x : (F, N, 2)
+        Normalized image points ``(a, b)``.
+    rho : (F, N)
+        Inverse depths ``n^T x / d``, 1/m.
+    focal_px : (float, float)
+        ``(f_x, f_y)``: the rows are scaled to pixels (px/s per unit of ``θ``).
+    """
+    a = x[..., 0]
+    b = x[..., 1]
+    J = np.zeros((*a.shape, 2, 6))
+    J[..., 0, 0] = -rho
+    J[..., 0, 2] = rho * a
+    J[..., 0, 3] = a * b
+    J[..., 0, 4] = -(1.0 + a * a)
+    J[..., 0, 5] = b
+    J[..., 1, 1] = -rho
+    J[..., 1, 2] = rho * b
+    J[..., 1, 3] = 1.0 + b * b
+    J[..., 1, 4] = -a * b
+    J[..., 1, 5] = -a
+    J[..., 0, :] *= focal_px[0]
+    J[..., 1, :] *= focal_px[1]
+    return J
+
+
+def _pose_share(
+    J: FloatArray,
+    x: FloatArray,
+    w: FloatArray,
+    rho: FloatArray,
+    theta: FloatArray,
+    n: FloatArray,
+    d: FloatArray,
+    Hinv: FloatArray,
+    pose_cov: FloatArray,
+    focal_px: tuple[float, float],
+) -> FloatArray:
+    """``G Σ_pose G^T``: the velocity covariance inherited from the pose (module docstring)."""
+    a = x[..., 0]
+    b = x[..., 1]
+    v = theta[:, :3]
+    # c_j = P_j v in pixels: the change of the predicted flow per unit of -dρ_j.
+    c = np.stack([(v[:, None, 0] - a * v[:, None, 2]) * focal_px[0],
+                  (v[:, None, 1] - b * v[:, None, 2]) * focal_px[1]], axis=-1)  # fmt: skip
+    c = c * w[..., None]
+    xh = np.concatenate([x, np.ones_like(x[..., :1])], axis=-1)
+    # dρ_j / d(δ, ε): ((n × x_j)^T, -ρ_j n^T) / d, (F, N, 6).
+    drho = (
+        np.concatenate([cross3(n[:, None, :], xh), -rho[..., None] * n[:, None, :]], axis=-1)
+        / d[:, None, None]
+    )
+    A = np.einsum("fnki,fnk,fnj->fij", J, c, drho)  # Σ_j J_j^T c_j dρ_j/d(δ, ε)
+    G = Hinv @ A
+    return np.asarray(G @ pose_cov @ np.swapaxes(G, 1, 2), dtype=np.float64)
+
+
+@_quiet
+def estimate_velocity_pose_aided(
+    x: FloatArray,
+    xdot: FloatArray,
+    mask: BoolArray | None = None,
+    *,
+    n: FloatArray,
+    d: FloatArray,
+    focal_px: tuple[float, float] = (1.0, 1.0),
+    flow_noise_pxps: float | None = None,
+    pose_cov: FloatArray | None = None,
+) -> PoseAidedVelocityEstimate:
+    """Linear least squares for ``(v, ω)`` from eq. (6) at a known plane (module docstring).
+
+    Parameters
+    ----------
+    x, xdot : (F, N, 2)
+        Normalized image points and their velocities (1/s).
+    mask : (F, N) bool, optional
+        Valid points; non-finite points or velocities are dropped automatically.
+    n : (F, 3)
+        Unit pad normal in the current camera frame (from the discrete pose).
+    d : (F,)
+        Distance of the camera to the pad plane, m (from the discrete pose).
+    focal_px : (float, float)
+        ``(f_x, f_y)``: residuals in pixels (px/s) for the weighting and ``σ²``.
+    flow_noise_pxps : float, optional
+        Known standard deviation of the image-velocity noise, px/s; default: estimated per
+        frame from the residuals (``2N - 6`` degrees of freedom).
+    pose_cov : (F, 6, 6), optional
+        Covariance of the pose error ``(δ, ε)`` of
+        :func:`~vislog.estimation.uncertainty.pose_covariance_c`; its first-order effect on
+        ``(v, ω)`` is added to ``cov``.
+
+    Returns
+    -------
+    PoseAidedVelocityEstimate
+
+    Examples
+    --------
+    A camera 2 m above a level pad moving at 0.3 m/s along ``x`` and 0.5 m/s toward the pad
+    while yawing at 0.2 rad/s (noise-free: exact):
+
+    >>> import numpy as np
+    >>> from vislog.estimation.pose_aided import estimate_velocity_pose_aided
+    >>> x = np.array([[-0.2, -0.1], [0.3, -0.2], [0.1, 0.25], [-0.25, 0.2], [0.0, 0.05]])
+    >>> X = 2.0 * np.column_stack([x, np.ones(5)])
+    >>> omega, v = np.array([0.0, 0.0, 0.2]), np.array([0.3, 0.0, 0.5])
+    >>> Xdot = -(np.cross(omega, X) + v)
+    >>> xdot = (Xdot[:, :2] - x * Xdot[:, 2:]) / X[:, 2:]
+    >>> est = estimate_velocity_pose_aided(
+    ...     x[None], xdot[None], n=np.array([[0.0, 0.0, 1.0]]), d=np.array([2.0]))
+    >>> est.ok.tolist(), (np.round(est.v[0], 9) + 0.0).tolist()
+    ([True], [0.3, 0.0, 0.5])
+    >>> (np.round(est.omega[0], 9) + 0.0).tolist()
+    [0.0, 0.0, 0.2]
+    """
+    x = np.asarray(x, dtype=np.float64)
+    xdot = np.asarray(xdot, dtype=np.float64)
+    if x.ndim != 3 or x.shape[-1] != 2 or xdot.shape != x.shape:
+        raise ValueError(f"x and xdot must both have shape (F, N, 2); got {x.shape}, {xdot.shape}")
+    F, N, _ = x.shape
+    m = np.ones((F, N), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+    finite = np.isfinite(x[..., 0] + x[..., 1]) & np.isfinite(xdot[..., 0] + xdot[..., 1])
+    dropped = (m & ~finite).any(axis=1)
+    m = m & finite
+    count = m.sum(axis=1).astype(np.int64)
+    n = np.broadcast_to(np.asarray(n, dtype=np.float64), (F, 3))
+    d = np.broadcast_to(np.asarray(d, dtype=np.float64), (F,))
+    status = np.zeros(F, dtype=np.int8)
+    few = count < MIN_POINTS
+    status[few & dropped] = Status.NONFINITE
+    status[few & ~dropped] = Status.TOO_FEW_POINTS
+    no_pose = ~(np.isfinite(n).all(axis=1) & np.isfinite(d) & (d > 0))
+    status[(status == Status.OK) & no_pose] = Status.NO_POSE
+    xs = np.where(m[..., None], x, 0.0)
+    w = m.astype(np.float64)
+    nn = np.where(no_pose[:, None], 0.0, n)
+    dd = np.where(no_pose, 1.0, d)
+    rho = (xs[..., 0] * nn[:, None, 0] + xs[..., 1] * nn[:, None, 1] + nn[:, None, 2]) / dd[:, None]
+    J = flow_design(xs, rho, focal_px) * w[..., None, None]
+    y = np.where(m[..., None], xdot, 0.0) * np.asarray(focal_px)
+    H = np.einsum("fnki,fnkj->fij", J, J)
+    g = np.einsum("fnki,fnk->fi", J, y)
+    tr = np.trace(H, axis1=1, axis2=2)
+    sc = np.where(tr > 0, tr, 1.0)
+    cond = np.linalg.eigvalsh(H / sc[:, None, None])[:, 0]
+    status[(status == Status.OK) & ~(cond > COND_TOL)] = Status.DEGENERATE
+    ok = status == Status.OK
+    Hs = np.where(ok[:, None, None], H, np.eye(6))
+    Hinv = np.linalg.inv(Hs)
+    theta = np.einsum("fij,fj->fi", Hinv, np.where(ok[:, None], g, 0.0))
+    r = y - np.einsum("fnki,fi->fnk", J, theta)
+    dof = np.maximum(2 * count - 6, 1)
+    if flow_noise_pxps is None:
+        sigma2 = np.einsum("fnk,fnk->f", r, r) / dof
+    else:
+        sigma2 = np.full(F, float(flow_noise_pxps) ** 2)
+    cov = sigma2[:, None, None] * Hinv
+    if pose_cov is not None:
+        pc = np.where(ok[:, None, None], np.asarray(pose_cov, dtype=np.float64), 0.0)
+        pc = np.where(np.isfinite(pc), pc, 0.0)
+        cov = cov + _pose_share(J, xs, w, rho, theta, nn, dd, Hinv, pc, focal_px)
+    theta[~ok] = np.nan
+    cov[~ok] = np.nan
+    cond[few] = np.nan
+    sigma2 = np.where(ok, sigma2, np.nan)
+    return PoseAidedVelocityEstimate(
+        status=status,
+        v=theta[:, :3].copy(),
+        omega=theta[:, 3:].copy(),
+        cov=cov,
+        sigma2_px=sigma2,
+        cond=cond,
+        n_points=count,
+    )

@@ -1,0 +1,246 @@
+r"""Per-frame covariances of the discrete pose and the differential velocities (first order).
+
+**Pose** (:func:`pose_covariance_c`). The refined pose minimizes the reprojection error of the
+pad's reference points (:func:`~vislog.estimation.refine.refine_pose`): ``X = R_c_c0 X0 + t``,
+perturbed on the left, ``R_c_c0 ← exp(δ) R_c_c0``, ``t ← exp(δ) t + ε`` (camera frame). With
+``J`` the ``2N × 6`` Jacobian of the pixel residuals ``f ⊙ (π(X_j) - x_j)`` (eq. (3)) in
+``(δ, ε)`` at the estimate, the covariance is the Gauss-Newton one, ``σ² (J^T J)^{-1}``, with
+``σ²`` the known pixel noise variance or ``||r||² / (2N - 6)`` of the residuals. (For the linear
+pose of ``refine=False`` the same expression is the bound it would attain if it were efficient:
+optimistic.)
+
+**Velocity, paper's route** (:func:`planar_velocity_cov`). The 8-dof ``B`` of eq. (7) is a local
+reparametrization of ``(v, ω, n)`` (``n`` a unit vector, 2 dof) through eq. (5), so to first
+order the planar estimator's ``(v, ω)`` has the covariance of the 8-parameter least squares of
+eq. (6) in ``(v, ω, n)`` at its estimate, marginalized over ``n``; ``σ²`` from the residuals
+has ``2N - 8`` degrees of freedom. The distance ``d`` of the pose scales ``v = d (v/d)``: its
+variance ``n^T Σ_ε n`` adds ``(v/d)(v/d)^T var(d)``.
+
+**Frames** (:func:`pose_cov_body`, :func:`velocity_cov_body`). The output's error states are
+``[δθ_b, δp_w]`` with ``R_w_b,true = R_w_b exp(δθ_b)`` and ``p_w_b,true = p_w_b + δp_w``, and
+``[v_b, ω_b]``: from ``R_w_b = R_w_c0 R_c_c0^T R_b_c^T`` and ``p_w_b = R_w_c0 p_c0_c + p_w_c0 -
+R_w_b p_b_c``, ``δθ_b = -R_b_c δ`` and ``δp_w = -R_w_c ε - R_w_b [p_b_c]_× R_b_c δ``; from
+``ω_b = R_b_c ω_c`` and ``v_b = R_b_c v_c - ω_b × p_b_c``, ``[v_b, ω_b] = T [v_c, ω_c]`` with
+``T = [[R_b_c, [p_b_c]_× R_b_c], [0, R_b_c]]``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.estimation._linalg import cross3
+from vislog.estimation._linalg import quiet as _quiet
+from vislog.estimation.pose_aided import flow_design
+from vislog.estimation.reprojection import reference_points_3d
+from vislog.geometry.so3 import hat
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+__all__ = ["planar_velocity_cov", "pose_cov_body", "pose_covariance_c", "velocity_cov_body"]
+
+
+@_quiet
+def pose_covariance_c(
+    R_c0_c: FloatArray,
+    p_c0_c: FloatArray,
+    x: FloatArray,
+    x0: FloatArray,
+    mask: BoolArray,
+    *,
+    n_c0: FloatArray,
+    d0: float,
+    focal_px: tuple[float, float],
+    noise_px: float | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """Gauss-Newton covariance of the pose error ``(δ, ε)`` (module docstring).
+
+    Parameters
+    ----------
+    R_c0_c : (F, 3, 3), p_c0_c : (F, 3)
+        The estimated pose of the current camera in ``c0`` (eq. (1)), m.
+    x, x0 : (F, N, 2)
+        Normalized current and reference image points (``x0`` may be ``(N, 2)``).
+    mask : (F, N) bool
+        The correspondences used.
+    n_c0 : (3,)
+        Pad normal in ``c0``.
+    d0 : float
+        Reference distance, m.
+    focal_px : (float, float)
+        ``(f_x, f_y)``: residuals in pixels.
+    noise_px : float, optional
+        Known pixel noise standard deviation; default: from the residuals, ``2N - 6`` dof.
+
+    Returns
+    -------
+    cov : (F, 6, 6)
+        Covariance of ``(δ, ε)``: rad² and m²; NaN where the pose is not finite or fewer than 4
+        points were used.
+    sigma2 : (F,)
+        The pixel noise variance used, px².
+    """
+    n_ref = np.asarray(n_c0, dtype=np.float64)
+    n_ref = n_ref / np.linalg.norm(n_ref)
+    x0 = np.broadcast_to(np.asarray(x0, dtype=np.float64), x.shape)
+    m = np.asarray(mask, dtype=bool) & np.isfinite(x).all(axis=2) & np.isfinite(x0).all(axis=2)
+    good = np.isfinite(R_c0_c).all(axis=(1, 2)) & np.isfinite(p_c0_c).all(axis=1)
+    count = m.sum(axis=1)
+    good &= count >= 4
+    Rs = np.where(good[:, None, None], R_c0_c, np.eye(3))
+    ps = np.where(good[:, None], p_c0_c, 0.0)
+    X0 = reference_points_3d(np.where(m[..., None], x0, 0.0), n_ref, d0)
+    Rcc0 = np.swapaxes(Rs, 1, 2)
+    t = -np.einsum("fij,fj->fi", Rcc0, ps)
+    X = np.einsum("fij,fnj->fni", Rcc0, X0) + t[:, None, :]
+    Z = X[..., 2]
+    iz = 1.0 / np.where(np.abs(Z) > 1e-12, Z, 1e-12)
+    u = X[..., 0] * iz
+    v = X[..., 1] * iz
+    fx, fy = float(focal_px[0]), float(focal_px[1])
+    w = m.astype(np.float64)
+    J = np.zeros((*u.shape, 2, 6))
+    J[..., 0, 0] = -u * v
+    J[..., 0, 1] = 1.0 + u * u
+    J[..., 0, 2] = -v
+    J[..., 0, 3] = iz
+    J[..., 0, 5] = -u * iz
+    J[..., 1, 0] = -(1.0 + v * v)
+    J[..., 1, 1] = u * v
+    J[..., 1, 2] = u
+    J[..., 1, 4] = iz
+    J[..., 1, 5] = -v * iz
+    J[..., 0, :] *= (fx * w)[..., None]
+    J[..., 1, :] *= (fy * w)[..., None]
+    H = np.einsum("fnki,fnkj->fij", J, J)
+    H = np.where(good[:, None, None], H, np.eye(6))
+    if noise_px is None:
+        xs = np.where(m[..., None], x, 0.0)
+        r = np.stack([(u - xs[..., 0]) * fx, (v - xs[..., 1]) * fy], axis=-1) * w[..., None]
+        sigma2 = np.einsum("fnk,fnk->f", r, r) / np.maximum(2 * count - 6, 1)
+    else:
+        sigma2 = np.full(x.shape[0], float(noise_px) ** 2)
+    cov = sigma2[:, None, None] * np.linalg.inv(H)
+    cov[~good] = np.nan
+    sigma2 = np.where(good, sigma2, np.nan)
+    return cov, sigma2
+
+
+@_quiet
+def planar_velocity_cov(
+    x: FloatArray,
+    xdot: FloatArray,
+    mask: BoolArray,
+    *,
+    omega: FloatArray,
+    v_over_d: FloatArray,
+    n: FloatArray,
+    d: FloatArray,
+    focal_px: tuple[float, float],
+    flow_noise_pxps: float | None = None,
+    pose_cov: FloatArray | None = None,
+) -> FloatArray:
+    """First-order covariance of the paper's planar ``(v, ω)`` (camera frame), ``(F, 6, 6)``.
+
+    Parameters
+    ----------
+    x, xdot : (F, N, 2)
+        Normalized image points and velocities (1/s).
+    mask : (F, N) bool
+        The points used.
+    omega, v_over_d, n : (F, 3)
+        The planar estimate (:func:`~vislog.estimation.differential.estimate_velocity_planar`):
+        rad/s, 1/s and its unit normal (NaN when ``v ≈ 0``: then the normal's two columns are
+        dropped and ``(v, ω)`` come from the 6-parameter system at ``n = 0``).
+    d : (F,)
+        The pose's distance to the plane, m.
+    focal_px : (float, float)
+        ``(f_x, f_y)``.
+    flow_noise_pxps : float, optional
+        Known flow noise (px/s); default from the residuals with ``2N - 8`` dof.
+    pose_cov : (F, 6, 6), optional
+        Pose error covariance ``(δ, ε)``: adds the share of ``var(d) = n^T Σ_ε n``.
+
+    Returns
+    -------
+    (F, 6, 6)
+        Covariance of ``(v, ω)``, (m/s)², (rad/s)²; NaN where the inputs are not finite.
+    """
+    F = x.shape[0]
+    m = np.asarray(mask, dtype=bool) & np.isfinite(x).all(axis=2) & np.isfinite(xdot).all(axis=2)
+    count = m.sum(axis=1)
+    good: BoolArray = np.asarray(
+        np.isfinite(omega).all(axis=1)
+        & np.isfinite(v_over_d).all(axis=1)
+        & np.isfinite(d)
+        & (count >= 4)
+    )
+    no_n: BoolArray = np.asarray(~np.isfinite(n).all(axis=1))
+    nn = np.where(no_n[:, None], 0.0, n)
+    dd = np.where(good, d, 1.0)
+    v = np.where(good[:, None], v_over_d, 0.0) * dd[:, None]
+    om = np.where(good[:, None], omega, 0.0)
+    xs = np.where(m[..., None], x, 0.0)
+    w = m.astype(np.float64)
+    xh = np.concatenate([xs, np.ones_like(xs[..., :1])], axis=-1)
+    rho = np.einsum("fnk,fk->fn", xh, nn) / dd[:, None]
+    J6 = flow_design(xs, rho, focal_px)
+    # Normal tangent directions t1, t2 ⟂ n: ∂flow/∂α = -P_j v (t^T x_j) / d.
+    ref = np.where(np.abs(nn[:, 2:3]) < 0.9, np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
+    t1 = cross3(nn, ref)
+    t1 = t1 / np.maximum(np.linalg.norm(t1, axis=1), 1e-300)[:, None]
+    t2 = cross3(nn, t1)
+    f = np.asarray(focal_px, dtype=np.float64)
+    Pv = np.stack([v[:, None, 0] - xs[..., 0] * v[:, None, 2],
+                   v[:, None, 1] - xs[..., 1] * v[:, None, 2]], axis=-1) * f  # fmt: skip
+    Jn = np.stack(
+        [-Pv * (np.einsum("fnk,fk->fn", xh, t)[..., None] / dd[:, None, None]) for t in (t1, t2)],
+        axis=-1,
+    )
+    J = np.concatenate([J6, Jn], axis=-1) * w[..., None, None]  # (F, N, 2, 8)
+    H = np.einsum("fnki,fnkj->fij", J, J)
+    pred = np.einsum("fnki,fi->fnk", J6, np.concatenate([v, om], axis=1))
+    r = (np.where(m[..., None], xdot, 0.0) * f - pred) * w[..., None]
+    if flow_noise_pxps is None:
+        sigma2 = np.einsum("fnk,fnk->f", r, r) / np.maximum(2 * count - 8, 1)
+    else:
+        sigma2 = np.full(F, float(flow_noise_pxps) ** 2)
+    H6 = H[:, :6, :6]
+    H = np.where(good[:, None, None] & ~no_n[:, None, None], H, np.eye(8))
+    cov = np.linalg.inv(H)[:, :6, :6]
+    if np.any(no_n):
+        cov[no_n] = np.linalg.inv(np.where(good[no_n, None, None], H6[no_n], np.eye(6)))
+    cov = sigma2[:, None, None] * cov
+    if pose_cov is not None:
+        Se = np.asarray(pose_cov, dtype=np.float64)[:, 3:, 3:]
+        var_d = np.einsum("fi,fij,fj->f", nn, Se, nn)
+        var_d = np.where(np.isfinite(var_d), var_d, 0.0)
+        vd = np.where(good[:, None], v_over_d, 0.0)
+        cov[:, :3, :3] += var_d[:, None, None] * np.einsum("fi,fj->fij", vd, vd)
+    cov[~good] = np.nan
+    return np.asarray(cov, dtype=np.float64)
+
+
+def pose_cov_body(
+    cov_c: FloatArray, R_w_c: FloatArray, R_w_b: FloatArray, R_b_c: FloatArray, p_b_c: FloatArray
+) -> FloatArray:
+    """``[δθ_b, δp_w]`` covariance from the ``(δ, ε)`` one (module docstring), ``(F, 6, 6)``.
+
+    ``R_w_c, R_w_b`` are ``(F, 3, 3)``; the mount ``R_b_c (3, 3)``, ``p_b_c (3,)`` (m).
+    """
+    F = cov_c.shape[0]
+    M = np.zeros((F, 6, 6))
+    M[:, :3, :3] = -R_b_c
+    M[:, 3:, :3] = -R_w_b @ (hat(np.asarray(p_b_c, dtype=np.float64)) @ R_b_c)
+    M[:, 3:, 3:] = -R_w_c
+    return np.asarray(M @ cov_c @ np.swapaxes(M, 1, 2), dtype=np.float64)
+
+
+def velocity_cov_body(cov_c: FloatArray, R_b_c: FloatArray, p_b_c: FloatArray) -> FloatArray:
+    """``[v_b, ω_b]`` covariance from the camera-frame ``[v_c, ω_c]`` one, ``(F, 6, 6)``."""
+    T = np.zeros((6, 6))
+    T[:3, :3] = R_b_c
+    T[:3, 3:] = hat(np.asarray(p_b_c, dtype=np.float64)) @ R_b_c
+    T[3:, 3:] = R_b_c
+    return np.asarray(T @ cov_c @ T.T, dtype=np.float64)
