@@ -17,16 +17,23 @@ The two planar estimators of the paper
     eq. (10) as corrected in :mod:`vislog.estimation.differential`). Result:
     :class:`PlanarVelocityEstimate`.
 
+Pose-aided velocity
+    :func:`estimate_velocity_pose_aided`: with the discrete pose known, eq. (6) is linear in
+    ``(v, ω)``; least squares for the six unknowns, with covariance
+    (:mod:`vislog.estimation.pose_aided`; the pipeline's default). Result:
+    :class:`PoseAidedVelocityEstimate`.
+
 The 8-point baseline
     :func:`estimate_velocity_eight_point`: the differential 8-point algorithm (Ma, Košecká,
     Sastry, IJCV 2000) for general scenes, the paper's comparison (§4); ``ω`` and the direction
     of ``v``. Result: :class:`EightPointEstimate`.
 
 The per-log pipeline
-    :func:`estimate_tracks` runs both planar estimators (or the 8-point baseline for velocity)
-    over every frame of a :class:`~vislog.data.TrackLog`, matched to a
+    :func:`estimate_tracks` runs the discrete estimator and a differential one (pose-aided by
+    default; the paper's planar one or the 8-point baseline on request) over every frame of a :class:`~vislog.data.TrackLog`, matched to a
     :class:`~vislog.data.Reference` by feature id, and expresses pose and velocity for the body
-    in the pad frame (:mod:`vislog.estimation.pipeline`). Result: :class:`FrameEstimates`,
+    in the pad frame, with per-frame covariances (:mod:`vislog.estimation.pipeline`,
+    :mod:`vislog.estimation.uncertainty`). Result: :class:`FrameEstimates`,
     whose :meth:`~FrameEstimates.columns` is the ``vislog estimate`` output table
     (``docs/cli.md``).
 
@@ -67,6 +74,10 @@ if TYPE_CHECKING:
     )
     from vislog.estimation.eight_point import EightPointEstimate, estimate_velocity_eight_point
     from vislog.estimation.pipeline import FrameEstimates, estimate_track_batches, estimate_tracks
+    from vislog.estimation.pose_aided import (
+        PoseAidedVelocityEstimate,
+        estimate_velocity_pose_aided,
+    )
     from vislog.estimation.reprojection import reference_points_3d, transfer_rms
     from vislog.estimation.status import USABLE, Status, reason, status_names, usable
 
@@ -85,6 +96,8 @@ _WHERE = {
     "FrameEstimates": "pipeline",
     "estimate_track_batches": "pipeline",
     "estimate_tracks": "pipeline",
+    "PoseAidedVelocityEstimate": "pose_aided",
+    "estimate_velocity_pose_aided": "pose_aided",
     "reference_points_3d": "reprojection",
     "transfer_rms": "reprojection",
     "USABLE": "status",
@@ -114,6 +127,7 @@ __all__ = [
     "EightPointEstimate",
     "FrameEstimates",
     "PlanarVelocityEstimate",
+    "PoseAidedVelocityEstimate",
     "Status",
     "estimate_continuous_homography",
     "estimate_homography",
@@ -122,6 +136,7 @@ __all__ = [
     "estimate_tracks",
     "estimate_velocity_eight_point",
     "estimate_velocity_planar",
+    "estimate_velocity_pose_aided",
     "reason",
     "reference_points_3d",
     "refine_pose",

@@ -4,9 +4,13 @@ For every camera frame: match the observed features to the reference image by id
 (:mod:`vislog.estimation.stacking`), normalize (undistort) points and image velocities, run the
 discrete estimator (pose from the homography to the reference image,
 :func:`~vislog.estimation.discrete.estimate_pose_linear`; refined on the reprojection error
-unless ``refine=False``), then the differential one (linear and angular velocity,
+unless ``refine=False``), then a differential one for the linear and angular velocity
+(:mod:`vislog.estimation.velocity`: by default pose-aided,
+:func:`~vislog.estimation.pose_aided.estimate_velocity_pose_aided`, eq. (6) solved for
+``(v, ω)`` at the discrete pose's normal and distance; or the paper's
 :func:`~vislog.estimation.differential.estimate_velocity_planar`, disambiguated with the
-discrete pose's normal; or the 8-point baseline), and express everything for the body in the pad
+discrete pose's normal; or the 8-point baseline), with per-frame covariances
+(:mod:`vislog.estimation.uncertainty`), and express everything for the body in the pad
 frame ``w`` (``docs/conventions.md``):
 
 - ``R_w_c = R_w_c0 R_c0_c``, ``p_w_c = R_w_c0 p_c0_c + p_w_c0``;
@@ -647,6 +651,8 @@ def estimate_track_batches(
     :func:`estimate_tracks` with its default ``chunk_frames``.
 
     ``progress`` is called as ``progress(done_frames, 0)`` (the total is not known in advance).
+    The keyword arguments and their defaults are :func:`estimate_tracks`'s (``velocity_method``
+    ``"pose-aided"``; ``noise_px``, ``flow_noise_pxps`` None: estimated from the residuals).
 
     ``independent_batches=True`` is the producer's promise that every batch holds whole frames
     in increasing frame order with image velocities (the video and recording front ends'
