@@ -40,8 +40,9 @@ from numpy.typing import NDArray
 
 from vislog.data import Reference, TrackLog
 from vislog.estimation import discrete
-from vislog.estimation._linalg import cross3, current_points
+from vislog.estimation._linalg import current_points
 from vislog.estimation._linalg import quiet as _quiet
+from vislog.estimation.body import body_covariances, body_frame
 from vislog.estimation.stacking import (
     FrameStack,
     concat_tracks,
@@ -53,10 +54,9 @@ from vislog.estimation.stacking import (
     with_velocities,
 )
 from vislog.estimation.status import Status, reasons, status_names, usable
-from vislog.estimation.uncertainty import pose_cov_body, pose_covariance_c, velocity_cov_body
+from vislog.estimation.uncertainty import pose_covariance_c
 from vislog.estimation.velocity import VELOCITY_METHODS, FrameVelocities, frame_velocities
 from vislog.geometry.camera import CameraModel
-from vislog.geometry.so3 import euler_zyx_from_matrix, quat_wxyz_from_matrix
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -341,16 +341,14 @@ flow_noise_pxps
         pose_cov_c=pose_cov_c, focal=focal, flow_noise_pxps=flow_noise_pxps,
     )  # fmt: skip
     vel_code = vel.code
-    no_vel = (n_vel == 0) & (n_features > 0)
-    vel_code[no_vel] = Status.NO_VELOCITIES
+    vel_code[(n_vel == 0) & (n_features > 0)] = Status.NO_VELOCITIES
     vel_code[stack.duplicate] = Status.DUPLICATE_IDS
-    needs_pose = usable(vel_code) & ~pose_ok
-    vel_code[needs_pose] = Status.NO_POSE
+    vel_code[usable(vel_code) & ~pose_ok] = Status.NO_POSE  # a velocity needs the pose's d
     vel_ok = usable(vel_code)
-    p_w_b, R_w_b, q, eul, omega_b, v_b = _body_frame(
+    p_w_b, R_w_b, q, eul, omega_b, v_b = body_frame(
         est, vel.omega_c, vel.v_c, pose_ok, vel_ok, reference
     )
-    pose_cov, velocity_cov = _body_covariances(
+    pose_cov, velocity_cov = body_covariances(
         pose_cov_c, vel.cov_c, est, R_w_b, pose_ok, vel_ok, reference
     )
     d = est.d.copy()
@@ -401,60 +399,6 @@ def _diagnostics(
         "velocity_runner_up_score": vel.runner_up,
         "refine_iterations": est.iterations,
     }
-
-
-def _body_covariances(
-    pose_cov_c: FloatArray,
-    vel_cov_c: FloatArray,
-    est: discrete.DiscreteEstimate,
-    R_w_b: FloatArray,
-    pose_ok: BoolArray,
-    vel_ok: BoolArray,
-    reference: Reference,
-) -> tuple[FloatArray, FloatArray]:
-    """``pose_cov`` and ``velocity_cov`` of :class:`FrameEstimates` from the camera-frame ones
-    (:func:`~vislog.estimation.uncertainty.pose_cov_body`, ``velocity_cov_body``), NaN where
-    the pose (velocity) is not usable."""
-    assert reference.R_w_c0 is not None
-    R_w_c = reference.R_w_c0 @ est.R
-    pose_cov = pose_cov_body(pose_cov_c, R_w_c, R_w_b, reference.R_b_c, reference.p_b_c)
-    pose_cov[~pose_ok] = np.nan
-    velocity_cov = velocity_cov_body(vel_cov_c, reference.R_b_c, reference.p_b_c)
-    velocity_cov[~vel_ok] = np.nan
-    return pose_cov, velocity_cov
-
-
-def _body_frame(
-    est: discrete.DiscreteEstimate,
-    omega_c: FloatArray,
-    v_c: FloatArray,
-    pose_ok: BoolArray,
-    vel_ok: BoolArray,
-    reference: Reference,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Camera estimates to the body in ``w`` (module docstring): ``p_w_b, R_w_b, q_w_b,
-    euler_zyx, ω_b, v_b``, NaN where the pose (or the velocity) is not usable."""
-    R_w_c0 = reference.R_w_c0
-    p_w_c0 = reference.p_w_c0
-    R_b_c = reference.R_b_c
-    p_b_c = reference.p_b_c
-    assert R_w_c0 is not None and p_w_c0 is not None
-    R_w_c = R_w_c0 @ est.R
-    p_w_c = est.p @ R_w_c0.T + p_w_c0
-    R_w_b = R_w_c @ R_b_c.T
-    p_w_b = p_w_c - np.einsum("fij,j->fi", R_w_b, p_b_c)
-    omega_b = omega_c @ R_b_c.T
-    v_b = v_c @ R_b_c.T - cross3(omega_b, p_b_c)
-    for arr in (R_w_b, p_w_b):
-        arr[~pose_ok] = np.nan
-    for arr in (omega_b, v_b):
-        arr[~vel_ok] = np.nan
-    R_valid = R_w_b if pose_ok.all() else np.where(pose_ok[:, None, None], R_w_b, np.eye(3))
-    q = quat_wxyz_from_matrix(R_valid)
-    q[~pose_ok] = np.nan
-    eul = euler_zyx_from_matrix(R_valid)
-    eul[~pose_ok] = np.nan
-    return p_w_b, R_w_b, q, eul, omega_b, v_b
 
 
 def concat_estimates(parts: list[FrameEstimates]) -> FrameEstimates:
