@@ -91,7 +91,10 @@ class PoseAidedVelocityEstimate(StatusResult):
 def flow_design(
     x: FloatArray, rho: FloatArray, focal_px: tuple[float, float] = (1.0, 1.0)
 ) -> FloatArray:
-    """Rows of eq. (6) in ``θ = (v, ω)`` at inverse depths ``rho``: ``(F, N, 2, 6)``.
+    """Eq. (6) in ``θ = (v, ω)`` at inverse depths ``rho``, transposed: ``(F, 6, 2N)``.
+
+    Column block ``[:, :, :N]`` holds the ``ȧ`` rows of the ``N`` points, ``[:, :, N:]`` the
+    ``ḃ`` rows (``J^T`` in the module docstring's notation, so ``J^T J`` is ``D @ D^T``).
 
     Parameters
     ----------
@@ -104,24 +107,24 @@ def flow_design(
     """
     a = x[..., 0]
     b = x[..., 1]
-    J = np.zeros((*a.shape, 2, 6))
-    J[..., 0, 0] = -rho
-    J[..., 0, 2] = rho * a
-    J[..., 0, 3] = a * b
-    J[..., 0, 4] = -(1.0 + a * a)
-    J[..., 0, 5] = b
-    J[..., 1, 1] = -rho
-    J[..., 1, 2] = rho * b
-    J[..., 1, 3] = 1.0 + b * b
-    J[..., 1, 4] = -a * b
-    J[..., 1, 5] = -a
-    J[..., 0, :] *= focal_px[0]
-    J[..., 1, :] *= focal_px[1]
-    return J
+    F, N = a.shape
+    fx, fy = float(focal_px[0]), float(focal_px[1])
+    D = np.zeros((F, 6, 2 * N))
+    D[:, 0, :N] = -fx * rho
+    D[:, 2, :N] = fx * rho * a
+    D[:, 3, :N] = fx * a * b
+    D[:, 4, :N] = -fx * (1.0 + a * a)
+    D[:, 5, :N] = fx * b
+    D[:, 1, N:] = -fy * rho
+    D[:, 2, N:] = fy * rho * b
+    D[:, 3, N:] = fy * (1.0 + b * b)
+    D[:, 4, N:] = -fy * a * b
+    D[:, 5, N:] = -fy * a
+    return D
 
 
 def _pose_share(
-    J: FloatArray,
+    D: FloatArray,
     x: FloatArray,
     w: FloatArray,
     rho: FloatArray,
@@ -137,16 +140,20 @@ def _pose_share(
     b = x[..., 1]
     v = theta[:, :3]
     # c_j = P_j v in pixels: the change of the predicted flow per unit of -dρ_j.
-    c = np.stack([(v[:, None, 0] - a * v[:, None, 2]) * focal_px[0],
-                  (v[:, None, 1] - b * v[:, None, 2]) * focal_px[1]], axis=-1)  # fmt: skip
-    c = c * w[..., None]
+    c = np.concatenate(
+        [
+            (v[:, 0:1] - a * v[:, 2:3]) * (focal_px[0] * w),
+            (v[:, 1:2] - b * v[:, 2:3]) * (focal_px[1] * w),
+        ],
+        axis=1,
+    )
     xh = np.concatenate([x, np.ones_like(x[..., :1])], axis=-1)
-    # dρ_j / d(δ, ε): ((n × x_j)^T, -ρ_j n^T) / d, (F, N, 6).
+    # dρ_j / d(δ, ε): ((n × x_j)^T, -ρ_j n^T) / d, (F, N, 6), repeated for the two rows.
     drho = (
         np.concatenate([cross3(n[:, None, :], xh), -rho[..., None] * n[:, None, :]], axis=-1)
         / d[:, None, None]
     )
-    A = np.einsum("fnki,fnk,fnj->fij", J, c, drho)  # Σ_j J_j^T c_j dρ_j/d(δ, ε)
+    A = (D * c[:, None, :]) @ np.concatenate([drho, drho], axis=1)  # Σ_j J_j^T c_j dρ_j
     G = Hinv @ A
     return np.asarray(G @ pose_cov @ np.swapaxes(G, 1, 2), dtype=np.float64)
 
@@ -231,10 +238,12 @@ def estimate_velocity_pose_aided(
     nn = np.where(no_pose[:, None], 0.0, n)
     dd = np.where(no_pose, 1.0, d)
     rho = (xs[..., 0] * nn[:, None, 0] + xs[..., 1] * nn[:, None, 1] + nn[:, None, 2]) / dd[:, None]
-    J = flow_design(xs, rho, focal_px) * w[..., None, None]
-    y = np.where(m[..., None], xdot, 0.0) * np.asarray(focal_px)
-    H = np.einsum("fnki,fnkj->fij", J, J)
-    g = np.einsum("fnki,fnk->fi", J, y)
+    w2 = np.concatenate([w, w], axis=1)
+    D = flow_design(xs, rho, focal_px) * w2[:, None, :]
+    y = np.concatenate([xdot[..., 0] * focal_px[0], xdot[..., 1] * focal_px[1]], axis=1)
+    y = np.where(w2 > 0, y, 0.0)
+    H = D @ np.swapaxes(D, 1, 2)
+    g = (D @ y[..., None])[..., 0]
     tr = np.trace(H, axis1=1, axis2=2)
     sc = np.where(tr > 0, tr, 1.0)
     cond = np.linalg.eigvalsh(H / sc[:, None, None])[:, 0]
@@ -242,18 +251,18 @@ def estimate_velocity_pose_aided(
     ok = status == Status.OK
     Hs = np.where(ok[:, None, None], H, np.eye(6))
     Hinv = np.linalg.inv(Hs)
-    theta = np.einsum("fij,fj->fi", Hinv, np.where(ok[:, None], g, 0.0))
-    r = y - np.einsum("fnki,fi->fnk", J, theta)
+    theta = (Hinv @ np.where(ok[:, None], g, 0.0)[..., None])[..., 0]
+    r = y - (theta[:, None, :] @ D)[:, 0]
     dof = np.maximum(2 * count - 6, 1)
     if flow_noise_pxps is None:
-        sigma2 = np.einsum("fnk,fnk->f", r, r) / dof
+        sigma2 = np.einsum("fk,fk->f", r, r) / dof
     else:
         sigma2 = np.full(F, float(flow_noise_pxps) ** 2)
     cov = sigma2[:, None, None] * Hinv
     if pose_cov is not None:
         pc = np.where(ok[:, None, None], np.asarray(pose_cov, dtype=np.float64), 0.0)
         pc = np.where(np.isfinite(pc), pc, 0.0)
-        cov = cov + _pose_share(J, xs, w, rho, theta, nn, dd, Hinv, pc, focal_px)
+        cov = cov + _pose_share(D, xs, w, rho, theta, nn, dd, Hinv, pc, focal_px)
     theta[~ok] = np.nan
     cov[~ok] = np.nan
     cond[few] = np.nan

@@ -100,20 +100,21 @@ def pose_covariance_c(
     v = X[..., 1] * iz
     fx, fy = float(focal_px[0]), float(focal_px[1])
     w = m.astype(np.float64)
-    J = np.zeros((*u.shape, 2, 6))
-    J[..., 0, 0] = -u * v
-    J[..., 0, 1] = 1.0 + u * u
-    J[..., 0, 2] = -v
-    J[..., 0, 3] = iz
-    J[..., 0, 5] = -u * iz
-    J[..., 1, 0] = -(1.0 + v * v)
-    J[..., 1, 1] = u * v
-    J[..., 1, 2] = u
-    J[..., 1, 4] = iz
-    J[..., 1, 5] = -v * iz
-    J[..., 0, :] *= (fx * w)[..., None]
-    J[..., 1, :] *= (fy * w)[..., None]
-    H = np.einsum("fnki,fnkj->fij", J, J)
+    N = u.shape[1]
+    fxw, fyw = fx * w, fy * w
+    D = np.zeros((u.shape[0], 6, 2 * N))  # J^T: the x rows, then the y rows
+    uv_ = u * v
+    D[:, 0, :N] = -uv_ * fxw
+    D[:, 1, :N] = (1.0 + u * u) * fxw
+    D[:, 2, :N] = -v * fxw
+    D[:, 3, :N] = iz * fxw
+    D[:, 5, :N] = -u * iz * fxw
+    D[:, 0, N:] = -(1.0 + v * v) * fyw
+    D[:, 1, N:] = uv_ * fyw
+    D[:, 2, N:] = u * fyw
+    D[:, 4, N:] = iz * fyw
+    D[:, 5, N:] = -v * iz * fyw
+    H = D @ np.swapaxes(D, 1, 2)
     H = np.where(good[:, None, None], H, np.eye(6))
     if noise_px is None:
         xs = np.where(m[..., None], x, 0.0)
@@ -185,25 +186,27 @@ def planar_velocity_cov(
     w = m.astype(np.float64)
     xh = np.concatenate([xs, np.ones_like(xs[..., :1])], axis=-1)
     rho = np.einsum("fnk,fk->fn", xh, nn) / dd[:, None]
-    J6 = flow_design(xs, rho, focal_px)
+    w2 = np.concatenate([w, w], axis=1)
+    D6 = flow_design(xs, rho, focal_px)
     # Normal tangent directions t1, t2 ⟂ n: ∂flow/∂α = -P_j v (t^T x_j) / d.
     ref = np.where(np.abs(nn[:, 2:3]) < 0.9, np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
     t1 = cross3(nn, ref)
     t1 = t1 / np.maximum(np.linalg.norm(t1, axis=1), 1e-300)[:, None]
     t2 = cross3(nn, t1)
     f = np.asarray(focal_px, dtype=np.float64)
-    Pv = np.stack([v[:, None, 0] - xs[..., 0] * v[:, None, 2],
-                   v[:, None, 1] - xs[..., 1] * v[:, None, 2]], axis=-1) * f  # fmt: skip
-    Jn = np.stack(
-        [-Pv * (np.einsum("fnk,fk->fn", xh, t)[..., None] / dd[:, None, None]) for t in (t1, t2)],
-        axis=-1,
+    Pv = np.concatenate([(v[:, 0:1] - xs[..., 0] * v[:, 2:3]) * f[0],
+                         (v[:, 1:2] - xs[..., 1] * v[:, 2:3]) * f[1]], axis=1)  # fmt: skip
+    Dn = np.stack(
+        [-Pv * np.tile(np.einsum("fnk,fk->fn", xh, t), 2) / dd[:, None] for t in (t1, t2)],
+        axis=1,
     )
-    J = np.concatenate([J6, Jn], axis=-1) * w[..., None, None]  # (F, N, 2, 8)
-    H = np.einsum("fnki,fnkj->fij", J, J)
-    pred = np.einsum("fnki,fi->fnk", J6, np.concatenate([v, om], axis=1))
-    r = (np.where(m[..., None], xdot, 0.0) * f - pred) * w[..., None]
+    D = np.concatenate([D6, Dn], axis=1) * w2[:, None, :]  # (F, 8, 2N)
+    H = D @ np.swapaxes(D, 1, 2)
+    pred = (np.concatenate([v, om], axis=1)[:, None, :] @ D6)[:, 0]
+    y = np.concatenate([xdot[..., 0] * f[0], xdot[..., 1] * f[1]], axis=1)
+    r = np.where(w2 > 0, y - pred, 0.0)
     if flow_noise_pxps is None:
-        sigma2 = np.einsum("fnk,fnk->f", r, r) / np.maximum(2 * count - 8, 1)
+        sigma2 = np.einsum("fk,fk->f", r, r) / np.maximum(2 * count - 8, 1)
     else:
         sigma2 = np.full(F, float(flow_noise_pxps) ** 2)
     H6 = H[:, :6, :6]
