@@ -496,3 +496,21 @@ def sym3_eigh(S: FloatArray) -> tuple[FloatArray, FloatArray]:
         evals[flat] = q[flat, None]
         V[flat] = np.eye(3)
     return evals, V
+
+
+def safe_inv(H: FloatArray) -> tuple[FloatArray, BoolArray]:
+    """Batched inverse of symmetric PSD matrices ``(F, k, k)`` that never raises.
+
+    Each matrix is trace-normalized and given a ``1e-15`` ridge (so none is exactly
+    singular); a non-finite or zero matrix gives NaN. Returns the inverses and a mask of the
+    frames whose inverse is finite.
+    """
+    k = H.shape[-1]
+    tr = np.trace(H, axis1=1, axis2=2)
+    fine = np.isfinite(H).all(axis=(1, 2)) & (tr > 0)
+    sc = np.where(fine, tr, 1.0)
+    Hn = np.where(fine[:, None, None], H / sc[:, None, None], np.eye(k)) + 1e-15 * np.eye(k)
+    inv = np.linalg.inv(Hn) / sc[:, None, None]
+    fine &= np.isfinite(inv).all(axis=(1, 2))
+    inv[~fine] = np.nan
+    return inv, fine

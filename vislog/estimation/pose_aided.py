@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.estimation._linalg import cross3
+from vislog.estimation._linalg import cross3, safe_inv
 from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.status import Status, StatusResult
 
@@ -50,7 +50,7 @@ BoolArray = NDArray[np.bool_]
 
 #: Minimum number of points (6 unknowns, 2 rows per point; 4 as for the other planar estimators).
 MIN_POINTS = 4
-#: Frames whose trace-normalized ``J^T J`` has a smallest eigenvalue below this are degenerate.
+#: Frames whose trace-normalized ``J^T J`` has ``1 / tr(inverse)`` below this are degenerate.
 COND_TOL = 1e-12
 
 
@@ -73,8 +73,9 @@ class PoseAidedVelocityEstimate(StatusResult):
         The flow noise variance used, (px/s)²: the given one, or ``||r||² / (2N - 6)`` of the
         residuals.
     cond : (F,)
-        Smallest eigenvalue of ``J^T J / tr(J^T J)`` (0 degenerate; the ``velocity_cond``
-        column with ``--velocity-method pose-aided``).
+        ``1 / tr(M^{-1})`` of ``M = J^T J / tr(J^T J)``, between ``λmin(M) / 6`` and
+        ``λmin(M)`` (0 degenerate, below :data:`COND_TOL` the frame is ``DEGENERATE``; the
+        ``velocity_cond`` column with ``--velocity-method pose-aided``).
     n_points : (F,) int64
         Points used.
     """
@@ -149,11 +150,14 @@ def _pose_share(
     )
     xh = np.concatenate([x, np.ones_like(x[..., :1])], axis=-1)
     # dρ_j / d(δ, ε): ((n × x_j)^T, -ρ_j n^T) / d, (F, N, 6), repeated for the two rows.
-    drho = (
-        np.concatenate([cross3(n[:, None, :], xh), -rho[..., None] * n[:, None, :]], axis=-1)
-        / d[:, None, None]
-    )
-    A = (D * c[:, None, :]) @ np.concatenate([drho, drho], axis=1)  # Σ_j J_j^T c_j dρ_j
+    N = x.shape[1]
+    E = np.empty((x.shape[0], 2 * N, 6))
+    E[:, :N, :3] = cross3(n[:, None, :], xh)
+    np.multiply(rho[..., None], -n[:, None, :], out=E[:, :N, 3:])
+    E[:, :N] *= (1.0 / d)[:, None, None]
+    E[:, N:] = E[:, :N]
+    E *= c[..., None]
+    A = D @ E  # Σ_j J_j^T c_j dρ_j/d(δ, ε)
     G = Hinv @ A
     return np.asarray(G @ pose_cov @ np.swapaxes(G, 1, 2), dtype=np.float64)
 
@@ -244,13 +248,14 @@ def estimate_velocity_pose_aided(
     y = np.where(w2 > 0, y, 0.0)
     H = D @ np.swapaxes(D, 1, 2)
     g = (D @ y[..., None])[..., 0]
+    # Trace-normalized with a 1e-15 ridge (safe_inv): 1 / tr(M^-1), between λmin/6 and λmin of
+    # the normalized M, measures the conditioning for free.
+    Hinv, fine = safe_inv(H)
     tr = np.trace(H, axis1=1, axis2=2)
-    sc = np.where(tr > 0, tr, 1.0)
-    cond = np.linalg.eigvalsh(H / sc[:, None, None])[:, 0]
+    cond = np.where(fine, 1.0 / (tr * np.trace(Hinv, axis1=1, axis2=2)), 0.0)
     status[(status == Status.OK) & ~(cond > COND_TOL)] = Status.DEGENERATE
     ok = status == Status.OK
-    Hs = np.where(ok[:, None, None], H, np.eye(6))
-    Hinv = np.linalg.inv(Hs)
+    Hinv = np.where(ok[:, None, None], Hinv, np.eye(6))
     theta = (Hinv @ np.where(ok[:, None], g, 0.0)[..., None])[..., 0]
     r = y - (theta[:, None, :] @ D)[:, 0]
     dof = np.maximum(2 * count - 6, 1)

@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.estimation._linalg import cross3
+from vislog.estimation._linalg import cross3, safe_inv
 from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.pose_aided import flow_design
 from vislog.estimation.reprojection import reference_points_3d
@@ -115,14 +115,15 @@ def pose_covariance_c(
     D[:, 4, N:] = iz * fyw
     D[:, 5, N:] = -v * iz * fyw
     H = D @ np.swapaxes(D, 1, 2)
-    H = np.where(good[:, None, None], H, np.eye(6))
     if noise_px is None:
         xs = np.where(m[..., None], x, 0.0)
         r = np.stack([(u - xs[..., 0]) * fx, (v - xs[..., 1]) * fy], axis=-1) * w[..., None]
         sigma2 = np.einsum("fnk,fnk->f", r, r) / np.maximum(2 * count - 6, 1)
     else:
         sigma2 = np.full(x.shape[0], float(noise_px) ** 2)
-    cov = sigma2[:, None, None] * np.linalg.inv(H)
+    Hinv, fine = safe_inv(H)
+    good &= fine
+    cov = sigma2[:, None, None] * Hinv
     cov[~good] = np.nan
     sigma2 = np.where(good, sigma2, np.nan)
     return cov, sigma2
@@ -209,11 +210,9 @@ def planar_velocity_cov(
         sigma2 = np.einsum("fk,fk->f", r, r) / np.maximum(2 * count - 8, 1)
     else:
         sigma2 = np.full(F, float(flow_noise_pxps) ** 2)
-    H6 = H[:, :6, :6]
-    H = np.where(good[:, None, None] & ~no_n[:, None, None], H, np.eye(8))
-    cov = np.linalg.inv(H)[:, :6, :6]
+    cov = safe_inv(H)[0][:, :6, :6]
     if np.any(no_n):
-        cov[no_n] = np.linalg.inv(np.where(good[no_n, None, None], H6[no_n], np.eye(6)))
+        cov[no_n] = safe_inv(H[no_n, :6, :6])[0]
     cov = sigma2[:, None, None] * cov
     if pose_cov is not None:
         Se = np.asarray(pose_cov, dtype=np.float64)[:, 3:, 3:]
