@@ -233,9 +233,9 @@ def test_mcap_input_attains_the_pose_bound(
     # P(chi²(1) > 4.5²) ~ 7e-6, so over 361 frames a 4.5 x sqrt(tr C) bound fails by chance
     # with probability ~0.3 %; a wrong decomposition branch (metres off) fails it surely.
     assert np.all(e.pos < 4.5 * np.sqrt(flight.crlb["pose_lin"][e.index]))
-    # Velocities: the bound is for known pose and the ML estimate; the paper's differential
-    # algorithm is linear (an algebraic least squares, not efficient) and inherits the depth
-    # error of d, so it gets a band of [0.8, 2.5] x the bound.
+    # Velocities: the bound is for known pose and the ML estimate; the default (pose-aided)
+    # estimator is that least squares at the estimated pose, so it inherits the pose's error
+    # (and the paper's planar route is not efficient): a band of [0.8, 2.5] x the bound.
     bound_v = math.sqrt(float(flight.crlb["vel_lin"].mean()))
     bound_w = math.sqrt(float(flight.crlb["vel_rot"].mean()))
     assert 0.8 * bound_v < _rms(e.vel) < 2.5 * bound_v
@@ -293,7 +293,10 @@ def test_eight_point_velocity_is_worse_than_planar_on_a_planar_scene(
     est = _run_table([flight.mcap, "--velocity-method", "eight-point"], flight.dir / "est_8.csv")
     _status_consistent(est)
     e = _errors(est, flight.truth)
-    planar = _errors(default_mcap, flight.truth)
+    planar_est = _run_table(
+        [flight.mcap, "--velocity-method", "planar"], flight.dir / "est_planar.csv"
+    )
+    planar = _errors(planar_est, flight.truth)
     # The pose does not depend on the velocity method.
     np.testing.assert_array_equal(est["x_m"], default_mcap["x_m"])
     ok = e.vel_ok & planar.vel_ok
@@ -303,6 +306,52 @@ def test_eight_point_velocity_is_worse_than_planar_on_a_planar_scene(
     # Velocities reported usable are finite and not absurd (honest status): < 10 x the bound.
     bound_v = math.sqrt(float(flight.crlb["vel_lin"].mean()))
     assert _rms(e.vel[e.vel_ok]) < 10 * bound_v
+
+
+STD = {
+    "pos": ("x_std_m", "y_std_m", "z_std_m"),
+    "rot": ("rx_std_rad", "ry_std_rad", "rz_std_rad"),
+    "vel": ("vx_std_mps", "vy_std_mps", "vz_std_mps"),
+    "omega": ("wx_std_radps", "wy_std_radps", "wz_std_radps"),
+}
+
+
+def test_default_velocity_method_is_pose_aided_with_std_columns(
+    flight: Flight, default_mcap: dict[str, NDArray[np.generic]]
+) -> None:
+    """The default is ``--velocity-method pose-aided``; the table ends with the 1-sigma columns.
+
+    On this flight (2 px, 2 px/s, independent per frame) each error coordinate divided by its
+    reported 1-sigma has unit RMS if the covariances are right: with 361 frames the RMS of a
+    unit normal sample has a relative spread of about 4 %, so [0.75, 1.33] is a wide band that
+    still catches a covariance off by a third.
+    """
+    explicit = _run_table([flight.mcap, "--velocity-method", "pose-aided"], flight.dir / "pa.csv")
+    planar = _run_table([flight.mcap, "--velocity-method", "planar"], flight.dir / "pl.csv")
+    for k in ("vx_mps", "wz_radps", "vx_std_mps", "x_std_m"):
+        np.testing.assert_array_equal(default_mcap[k], explicit[k])
+    assert not np.array_equal(default_mcap["vx_mps"], planar["vx_mps"])
+    np.testing.assert_array_equal(default_mcap["x_m"], planar["x_m"])  # same pose
+    assert list(default_mcap)[-12:] == [k for ks in STD.values() for k in ks]
+    e, ep = _errors(default_mcap, flight.truth), _errors(planar, flight.truth)
+    assert e.vel_ok.all() and ep.vel_ok.all()
+    assert _rms(e.vel) < _rms(ep.vel) and _rms(e.omega) < _rms(ep.omega)
+    i = e.index
+    t = flight.truth
+    err = {
+        "pos": _xyz(default_mcap, ("x_m", "y_m", "z_m")) - _xyz(t, ("x_m", "y_m", "z_m"))[i],
+        "vel": _xyz(default_mcap, ("vx_mps", "vy_mps", "vz_mps"))
+        - _xyz(t, ("vx_mps", "vy_mps", "vz_mps"))[i],
+        "omega": _xyz(default_mcap, ("wx_radps", "wy_radps", "wz_radps"))
+        - _xyz(t, ("wx_radps", "wy_radps", "wz_radps"))[i],
+    }
+    for name, ev in err.items():
+        sd = _xyz(default_mcap, STD[name])  # type: ignore[arg-type]
+        assert np.isfinite(sd).all() and (sd > 0).all()
+        z = np.sqrt(np.mean((ev / sd) ** 2, axis=0))
+        assert np.all((z > 0.75) & (z < 1.33)), (name, z)
+    sd_rot = _xyz(default_mcap, STD["rot"])  # type: ignore[arg-type]
+    assert np.isfinite(sd_rot).all() and (sd_rot > 0).all()
 
 
 def test_velocities_from_tracks_without_image_velocities(
