@@ -43,6 +43,7 @@ from vislog.estimation import discrete
 from vislog.estimation._linalg import current_points
 from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.body import body_covariances, body_frame
+from vislog.estimation.refine import refine_pose_information
 from vislog.estimation.stacking import (
     FrameStack,
     concat_tracks,
@@ -54,7 +55,7 @@ from vislog.estimation.stacking import (
     with_velocities,
 )
 from vislog.estimation.status import Status, reasons, status_names, usable
-from vislog.estimation.uncertainty import pose_covariance_c
+from vislog.estimation.uncertainty import pose_covariance
 from vislog.estimation.velocity import VELOCITY_METHODS, FrameVelocities, frame_velocities
 from vislog.geometry.camera import CameraModel
 
@@ -320,8 +321,11 @@ flow_noise_pxps
     # (the differential one recomputes them if some points lack velocities).
     cur = current_points(x, mask)
     est = discrete._pose_linear(x, x0, mask, n_c0=n_c0, d0=d0, current=cur)
+    info = cost = None  # the refinement's Gauss-Newton information, for the pose covariance
     if refine:
-        est = discrete.refine_pose(est, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal)
+        est, info, cost = refine_pose_information(
+            est, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal
+        )
     pose_code = est.status.copy()
     pose_code[stack.duplicate] = Status.DUPLICATE_IDS
     pose_ok = usable(pose_code)
@@ -332,18 +336,15 @@ flow_noise_pxps
     vmask = mask & np.isfinite(xdot[..., 0] + xdot[..., 1])
     n_vel = vmask.sum(axis=1).astype(np.int64)
     n_prior = est.n if refine else np.einsum("fji,j->fi", est.R, n_c0)
-    pose_cov_c, _ = pose_covariance_c(
-        est.R, est.p, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal, noise_px=noise_px
-    )
-    pose_cov_c[~pose_ok] = np.nan
+    pose_cov_c = pose_covariance(
+        est.R, est.p, x, x0, mask, pose_ok, n_c0=n_c0, d0=d0, focal_px=focal,
+        noise_px=noise_px, information=info, cost=cost,
+    )  # fmt: skip
     vel = frame_velocities(
         x, xdot, vmask, est, n_prior, cur, velocity_method, pose_ok=pose_ok,
         pose_cov_c=pose_cov_c, focal=focal, flow_noise_pxps=flow_noise_pxps,
     )  # fmt: skip
-    vel_code = vel.code
-    vel_code[(n_vel == 0) & (n_features > 0)] = Status.NO_VELOCITIES
-    vel_code[stack.duplicate] = Status.DUPLICATE_IDS
-    vel_code[usable(vel_code) & ~pose_ok] = Status.NO_POSE  # a velocity needs the pose's d
+    vel_code = _velocity_codes(vel.code, n_vel, n_features, stack.duplicate, pose_ok)
     vel_ok = usable(vel_code)
     p_w_b, R_w_b, q, eul, omega_b, v_b = body_frame(
         est, vel.omega_c, vel.v_c, pose_ok, vel_ok, reference
@@ -351,10 +352,8 @@ flow_noise_pxps
     pose_cov, velocity_cov = body_covariances(
         pose_cov_c, vel.cov_c, est, R_w_b, pose_ok, vel_ok, reference
     )
-    d = est.d.copy()
-    n = est.n.copy()
-    d[~pose_ok] = np.nan
-    n[~pose_ok] = np.nan
+    d = np.where(pose_ok, est.d, np.nan)
+    n = np.where(pose_ok[:, None], est.n, np.nan)
     diagnostics = _diagnostics(est, vel, rms, mask, n_vel)
     return FrameEstimates(
         frame=stack.frame,
@@ -374,6 +373,20 @@ flow_noise_pxps
         pose_cov=pose_cov,
         velocity_cov=velocity_cov,
     )
+
+
+def _velocity_codes(
+    code: NDArray[np.int8],
+    n_vel: IntArray,
+    n_features: IntArray,
+    duplicate: BoolArray,
+    pose_ok: BoolArray,
+) -> NDArray[np.int8]:
+    """The pipeline's own velocity statuses on top of the estimator's (module docstring)."""
+    code[(n_vel == 0) & (n_features > 0)] = Status.NO_VELOCITIES
+    code[duplicate] = Status.DUPLICATE_IDS
+    code[usable(code) & ~pose_ok] = Status.NO_POSE  # a velocity needs the pose's d
+    return code
 
 
 def _diagnostics(

@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["REFINE_COST_TOL", "REFINE_STEP_TOL", "refine_pose"]
+__all__ = ["REFINE_COST_TOL", "REFINE_STEP_TOL", "refine_pose", "refine_pose_information"]
 
 #: Gauss-Newton stops for a frame once a step lowers its cost by less than this fraction, or once
 #: the step itself is below ``REFINE_STEP_TOL`` (rad for rotation, m for translation).
@@ -41,12 +41,14 @@ def _gauss_newton(
     Rcc0: FloatArray,
     t: FloatArray,
     max_iterations: int,
-) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
+) -> tuple[FloatArray, FloatArray, NDArray[np.int64], FloatArray, FloatArray]:
     """Gauss-Newton steps of :func:`refine_pose` from ``(Rcc0, t)`` (updated in place).
 
     ``X0 (F, N, 3)`` reference points in ``c0``, ``xs (F, N, 2)`` observed points (0 where
-    masked out), ``w (F, N)`` 0/1 weights. Returns the refined ``R_c_c0 (F, 3, 3)``, ``t (F, 3)``
-    and the iterations per frame (0 where the linear pose was kept).
+    masked out), ``w (F, N)`` 0/1 weights. Returns the refined ``R_c_c0 (F, 3, 3)``, ``t (F, 3)``,
+    the iterations per frame (0 where the linear pose was kept), the Gauss-Newton normal matrix
+    ``J^T J`` ``(F, 6, 6)`` of each frame's last step (px², undamped; the pose covariance's
+    information, :mod:`vislog.estimation.uncertainty`) and the final cost ``(F,)`` (px²).
     """
     N = xs.shape[1]
     fx, fy = float(focal_px[0]), float(focal_px[1])
@@ -90,11 +92,13 @@ def _gauss_newton(
     R_lin, t_lin, cost_lin = Rcc0.copy(), t.copy(), cost.copy()
     eye6 = np.eye(6)
     iters = np.zeros(F_, dtype=np.int64)
+    H_last = np.zeros((F_, 6, 6))
     sel = np.arange(F_)
     c_prev = cost.copy()
     for step in range(max_iterations):
         J = jacobian(uvz[0][sel], uvz[1][sel], uvz[2][sel], fxw[sel], fyw[sel])
         H = J @ np.swapaxes(J, 1, 2)
+        H_last[sel] = H
         g = matvec(J, r[sel])
         # Gauss-Newton with a tiny relative damping (keeps near-singular frames finite).
         H += (1e-12 * np.trace(H, axis1=1, axis2=2))[:, None, None] * eye6
@@ -131,7 +135,8 @@ def _gauss_newton(
     Rcc0[worse] = R_lin[worse]
     t[worse] = t_lin[worse]
     iters[worse] = 0
-    return Rcc0, t, iters
+    cost = np.where(worse, cost_lin, cost)
+    return Rcc0, t, iters, H_last, cost
 
 
 @_quiet
@@ -196,6 +201,36 @@ def refine_pose(
     >>> ref.ok.tolist(), bool(ref.iterations[0] >= 2), bool(abs(ref.d[0] - 1.0) < 1e-3)
     ([True], True, True)
     """
+    return refine_pose_information(
+        est, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal_px, max_iterations=max_iterations
+    )[0]
+
+
+@_quiet
+def refine_pose_information(
+    est: DiscreteEstimate,
+    x: FloatArray,
+    x0: FloatArray,
+    mask: BoolArray | None = None,
+    *,
+    n_c0: FloatArray,
+    d0: float,
+    focal_px: tuple[float, float] = (1.0, 1.0),
+    max_iterations: int = 10,
+) -> tuple[DiscreteEstimate, FloatArray, FloatArray]:
+    """:func:`refine_pose`, also returning each frame's Gauss-Newton information and cost.
+
+    Returns
+    -------
+    est : DiscreteEstimate
+        As :func:`refine_pose`.
+    information : (F, 6, 6)
+        ``J^T J`` (px², undamped) of the frame's last Gauss-Newton step, in the left
+        perturbation ``(δ, ε)`` of ``R_c_c0, t`` (:func:`refine_pose`); NaN for frames not
+        refined (not usable, or whose linear pose was kept: ``iterations == 0``).
+    cost : (F,)
+        Final sum of squared pixel residuals, px² (NaN where not refined).
+    """
     n_ref = np.asarray(n_c0, dtype=np.float64)
     n_ref = n_ref / np.linalg.norm(n_ref)
     x = np.asarray(x, dtype=np.float64)
@@ -207,14 +242,15 @@ def refine_pose(
         m &= np.asarray(mask, dtype=bool)
     ok = (est.status == Status.OK) | (est.status == Status.AT_REFERENCE)
     if not np.any(ok):
-        return est
+        F = est.R.shape[0]
+        return est, np.full((F, 6, 6), np.nan), np.full(F, np.nan)
     idx = np.flatnonzero(ok)
     X0 = reference_points_3d(np.where(m[idx, :, None], x0[idx], 0.0), n_ref, d0)
     xs = np.where(m[idx, :, None], x[idx], 0.0)
     w = m[idx].astype(np.float64)
     Rcc0 = np.swapaxes(est.R[idx], 1, 2).copy()
     t = -np.einsum("fij,fj->fi", Rcc0, est.p[idx])
-    Rcc0, t, iters = _gauss_newton(X0, xs, w, focal_px, Rcc0, t, max_iterations)
+    Rcc0, t, iters, H, cost = _gauss_newton(X0, xs, w, focal_px, Rcc0, t, max_iterations)
     R_c0_c = np.swapaxes(Rcc0, 1, 2)
     p = -np.einsum("fij,fj->fi", R_c0_c, t)
     n = np.einsum("fji,j->fi", R_c0_c, n_ref)
@@ -234,7 +270,12 @@ def refine_pose(
     out_d[idx] = d
     it = est.iterations.copy()
     it[idx] = iters
-    return replace(
+    info = np.full((est.R.shape[0], 6, 6), np.nan)
+    cost_all = np.full(est.R.shape[0], np.nan)
+    kept = iters > 0
+    info[idx[kept]] = H[kept]
+    cost_all[idx[kept]] = cost[kept]
+    out = replace(
         est,
         status=status,
         R=out_R,
@@ -246,3 +287,4 @@ def refine_pose(
         n_all=n_all,
         iterations=it,
     )
+    return out, info, cost_all

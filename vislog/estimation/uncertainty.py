@@ -38,7 +38,13 @@ from vislog.geometry.so3 import hat
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["planar_velocity_cov", "pose_cov_body", "pose_covariance_c", "velocity_cov_body"]
+__all__ = [
+    "planar_velocity_cov",
+    "pose_cov_body",
+    "pose_covariance",
+    "pose_covariance_c",
+    "velocity_cov_body",
+]
 
 
 @_quiet
@@ -127,6 +133,49 @@ def pose_covariance_c(
     cov[~good] = np.nan
     sigma2 = np.where(good, sigma2, np.nan)
     return cov, sigma2
+
+
+def pose_covariance(
+    R_c0_c: FloatArray,
+    p_c0_c: FloatArray,
+    x: FloatArray,
+    x0: FloatArray,
+    mask: BoolArray,
+    usable: BoolArray,
+    *,
+    n_c0: FloatArray,
+    d0: float,
+    focal_px: tuple[float, float],
+    noise_px: float | None = None,
+    information: FloatArray | None = None,
+    cost: FloatArray | None = None,
+) -> FloatArray:
+    """:func:`pose_covariance_c` of the ``usable`` frames, reusing the refinement's information.
+
+    ``information`` and ``cost`` are :func:`~vislog.estimation.refine.refine_pose_information`'s
+    (``J^T J`` of the last Gauss-Newton step, the final cost): where finite, the covariance is
+    ``σ² (J^T J)^{-1}`` with ``σ² = cost / (2N - 6)`` (or ``noise_px²``) at no extra cost; the
+    other usable frames (``refine=False``, or a kept linear pose) get :func:`pose_covariance_c`.
+    Returns ``(F, 6, 6)``, NaN where not ``usable``.
+    """
+    F = x.shape[0]
+    cov = np.full((F, 6, 6), np.nan)
+    if information is not None and cost is not None:
+        count = np.asarray(mask, dtype=bool).sum(axis=1)
+        if noise_px is None:
+            sigma2 = cost / np.maximum(2 * count - 6, 1)
+        else:
+            sigma2 = np.full(F, float(noise_px) ** 2)
+        cov = sigma2[:, None, None] * safe_inv(information)[0]
+    cov[~usable] = np.nan
+    redo = np.flatnonzero(usable & ~np.isfinite(cov).all(axis=(1, 2)))
+    if redo.size:
+        x0r = x0 if np.ndim(x0) == 2 else x0[redo]
+        cov[redo] = pose_covariance_c(
+            R_c0_c[redo], p_c0_c[redo], x[redo], x0r, mask[redo], n_c0=n_c0, d0=d0,
+            focal_px=focal_px, noise_px=noise_px,
+        )[0]  # fmt: skip
+    return cov
 
 
 @_quiet
