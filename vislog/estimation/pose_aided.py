@@ -137,27 +137,20 @@ def _pose_share(
     focal_px: tuple[float, float],
 ) -> FloatArray:
     """``G Σ_pose G^T``: the velocity covariance inherited from the pose (module docstring)."""
-    a = x[..., 0]
-    b = x[..., 1]
-    v = theta[:, :3]
-    # c_j = P_j v in pixels: the change of the predicted flow per unit of -dρ_j.
-    c = np.concatenate(
-        [
-            (v[:, 0:1] - a * v[:, 2:3]) * (focal_px[0] * w),
-            (v[:, 1:2] - b * v[:, 2:3]) * (focal_px[1] * w),
-        ],
-        axis=1,
-    )
-    xh = np.concatenate([x, np.ones_like(x[..., :1])], axis=-1)
-    # dρ_j / d(δ, ε): ((n × x_j)^T, -ρ_j n^T) / d, (F, N, 6), repeated for the two rows.
     N = x.shape[1]
-    E = np.empty((x.shape[0], 2 * N, 6))
-    E[:, :N, :3] = cross3(n[:, None, :], xh)
-    np.multiply(rho[..., None], -n[:, None, :], out=E[:, :N, 3:])
-    E[:, :N] *= (1.0 / d)[:, None, None]
-    E[:, N:] = E[:, :N]
-    E *= c[..., None]
-    A = D @ E  # Σ_j J_j^T c_j dρ_j/d(δ, ε)
+    v = theta[:, :3]
+    # c_j = P_j v in pixels (the change of the predicted flow per unit of -dρ_j), and
+    # s_j = J_j^T c_j = D[:, :, j] c_j^a + D[:, :, N + j] c_j^b: (F, 6, N).
+    ca = (v[:, 0:1] - x[..., 0] * v[:, 2:3]) * (focal_px[0] * w)
+    cb = (v[:, 1:2] - x[..., 1] * v[:, 2:3]) * (focal_px[1] * w)
+    sj = D[:, :, :N] * ca[:, None, :] + D[:, :, N:] * cb[:, None, :]
+    # dρ_j / d(δ, ε) = ((n × x_j)^T, -ρ_j n^T) / d: (F, N, 6).
+    xh = np.concatenate([x, np.ones_like(x[..., :1])], axis=-1)
+    E = np.empty((x.shape[0], N, 6))
+    E[..., :3] = cross3(n[:, None, :], xh)
+    np.multiply(rho[..., None], -n[:, None, :], out=E[..., 3:])
+    E *= (1.0 / d)[:, None, None]
+    A = sj @ E  # Σ_j J_j^T c_j dρ_j/d(δ, ε)
     G = Hinv @ A
     return np.asarray(G @ pose_cov @ np.swapaxes(G, 1, 2), dtype=np.float64)
 
