@@ -1,6 +1,7 @@
 """Velocity accuracy: pose-aided (the default) against the paper's B route (``planar``).
 
 Run: ``python benchmarks/bench_velocity.py [--noise 0.5 1 2 4] [--seeds 3] [--duration 30]``
+or ``python benchmarks/bench_velocity.py --speed 20000`` (throughput only, below).
 
 For every noise level and seed, ``vislog simulate --seed S --noise-px σ --csv-dir DIR`` flies a
 closed-loop landing (the simulator's defaults: 36 pad features, f = 400 px, 30 Hz, image-velocity
@@ -12,6 +13,10 @@ Errors are taken against ``truth.csv`` at the frame times, over the frames where
 have a usable velocity. Printed: a Markdown table of the RMS of ``|v_b - v_true|`` (m/s) and
 ``|ω_b - ω_true|`` (rad/s) over all seeds, and the ratio planar / pose-aided
 (``docs/evaluation.md`` has the committed numbers).
+
+``--speed F``: frames/s of ``estimate_tracks`` (one worker, CPU time of the process, best of 5)
+per velocity method on a synthetic flight of ``F`` frames (25 pad points, 1 px and 1 px/s
+noise; :func:`vislog.testing.synthetic_flight`), covariances included (``docs/performance.md``).
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ import dataclasses
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -62,12 +68,30 @@ def _errors(run: Path, flow: str) -> dict[str, tuple[FloatArray, FloatArray]]:
     return out
 
 
+def speed(frames: int) -> None:
+    """Print frames/s of each velocity method (module docstring)."""
+    from vislog.testing import synthetic_flight
+
+    fl = synthetic_flight(frames, noise_px=1.0, flow_noise_pxps=1.0, rng=np.random.default_rng(0))
+    for m in ("planar", "pose-aided", "eight-point"):
+        best = np.inf
+        for _ in range(5):
+            t0 = time.process_time()
+            estimate_tracks(fl.tracks, fl.camera, fl.reference, velocity_method=m, workers=1)
+            best = min(best, time.process_time() - t0)
+        print(f"{m:12s} {frames / best:9.0f} frames/s")
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--noise", type=float, nargs="+", default=[0.5, 1.0, 2.0, 4.0])
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--duration", type=float, default=30.0)
+    ap.add_argument("--speed", type=int, default=0, metavar="FRAMES")
     args = ap.parse_args(argv)
+    if args.speed:
+        speed(args.speed)
+        return
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for sigma in args.noise:
