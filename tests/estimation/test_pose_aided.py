@@ -195,3 +195,18 @@ def test_frame_without_pose_falls_back_with_a_status() -> None:
     # The paper's method keeps its own status for the same frame.
     planar = estimate_tracks(tk, fl.camera, fl.reference, velocity_method="planar")
     assert planar.velocity_code[10] == Status.NO_POSE
+
+
+@pytest.mark.parametrize("method", ["pose-aided", "planar"])
+def test_covariances_off_changes_no_estimate(noisy: SyntheticFlight, method: str) -> None:
+    on = estimate_tracks(noisy.tracks, noisy.camera, noisy.reference, velocity_method=method)
+    off = estimate_tracks(
+        noisy.tracks, noisy.camera, noisy.reference, velocity_method=method, covariances=False
+    )
+    assert off.pose_cov is None and off.velocity_cov is None
+    assert on.pose_cov is not None and np.isfinite(on.pose_cov).all()
+    a, b = on.columns(), off.columns()
+    assert list(a) == list(b)
+    for k in ("x_m", "qw", "vx_mps", "wz_radps", "velocity_cond", "reproj_rms_px"):
+        np.testing.assert_array_equal(a[k], b[k])
+    assert np.isnan(b["x_std_m"]).all() and np.isnan(b["wz_std_radps"]).all()

@@ -25,17 +25,19 @@ __all__ = ["body_covariances", "body_frame"]
 
 
 def body_covariances(
-    pose_cov_c: FloatArray,
+    pose_cov_c: FloatArray | None,
     vel_cov_c: FloatArray,
     est: discrete.DiscreteEstimate,
     R_w_b: FloatArray,
     pose_ok: BoolArray,
     vel_ok: BoolArray,
     reference: Reference,
-) -> tuple[FloatArray, FloatArray]:
+) -> tuple[FloatArray | None, FloatArray | None]:
     """``pose_cov`` and ``velocity_cov`` of :class:`FrameEstimates` from the camera-frame ones
     (:func:`~vislog.estimation.uncertainty.pose_cov_body`, ``velocity_cov_body``), NaN where
     the pose (velocity) is not usable."""
+    if pose_cov_c is None:  # no covariances asked for
+        return None, None
     assert reference.R_w_c0 is not None
     R_w_c = reference.R_w_c0 @ est.R
     pose_cov = pose_cov_body(pose_cov_c, R_w_c, R_w_b, reference.R_b_c, reference.p_b_c)

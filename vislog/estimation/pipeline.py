@@ -266,6 +266,7 @@ def estimate_stack(
     velocity_method: str = "pose-aided",
     noise_px: float | None = None,
     flow_noise_pxps: float | None = None,
+    covariances: bool = True,
     rng: np.random.Generator | None = None,
 ) -> FrameEstimates:
     """Estimate pose and velocity for stacked frames (see the module docstring).
@@ -275,7 +276,7 @@ def estimate_stack(
     stack : FrameStack
         Frames matched to the reference (:func:`~vislog.estimation.stacking.stack_tracks`).
     camera, reference, refine, robust, robust_threshold_px, velocity_method, noise_px, \
-flow_noise_pxps
+flow_noise_pxps, covariances
         As in :func:`estimate_tracks`.
     rng : numpy.random.Generator, optional
         RANSAC sampler (``robust=True``); default ``default_rng(0)``.
@@ -321,7 +322,7 @@ flow_noise_pxps
     # (the differential one recomputes them if some points lack velocities).
     cur = current_points(x, mask)
     est = discrete._pose_linear(x, x0, mask, n_c0=n_c0, d0=d0, current=cur)
-    info = cost = None  # the refinement's Gauss-Newton information, for the pose covariance
+    info = cost = None  # the refinement's Gauss-Newton information (the pose covariance's)
     if refine:
         est, info, cost = refine_pose_information(
             est, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal
@@ -336,10 +337,12 @@ flow_noise_pxps
     vmask = mask & np.isfinite(xdot[..., 0] + xdot[..., 1])
     n_vel = vmask.sum(axis=1).astype(np.int64)
     n_prior = est.n if refine else np.einsum("fji,j->fi", est.R, n_c0)
-    pose_cov_c = pose_covariance(
-        est.R, est.p, x, x0, mask, pose_ok, n_c0=n_c0, d0=d0, focal_px=focal,
-        noise_px=noise_px, information=info, cost=cost,
-    )  # fmt: skip
+    pose_cov_c = None
+    if covariances:
+        pose_cov_c = pose_covariance(
+            est.R, est.p, x, x0, mask, pose_ok, n_c0=n_c0, d0=d0, focal_px=focal,
+            noise_px=noise_px, information=info, cost=cost,
+        )  # fmt: skip
     vel = frame_velocities(
         x, xdot, vmask, est, n_prior, cur, velocity_method, pose_ok=pose_ok,
         pose_cov_c=pose_cov_c, focal=focal, flow_noise_pxps=flow_noise_pxps,
@@ -352,8 +355,6 @@ flow_noise_pxps
     pose_cov, velocity_cov = body_covariances(
         pose_cov_c, vel.cov_c, est, R_w_b, pose_ok, vel_ok, reference
     )
-    d = np.where(pose_ok, est.d, np.nan)
-    n = np.where(pose_ok[:, None], est.n, np.nan)
     diagnostics = _diagnostics(est, vel, rms, mask, n_vel)
     return FrameEstimates(
         frame=stack.frame,
@@ -367,8 +368,8 @@ flow_noise_pxps
         euler_zyx=eul,
         v_b=v_b,
         omega_b=omega_b,
-        d_m=d,
-        n_c=n,
+        d_m=np.where(pose_ok, est.d, np.nan),
+        n_c=np.where(pose_ok[:, None], est.n, np.nan),
         diagnostics=diagnostics,
         pose_cov=pose_cov,
         velocity_cov=velocity_cov,
@@ -472,6 +473,7 @@ def estimate_tracks(
     velocity_method: str = "pose-aided",
     noise_px: float | None = None,
     flow_noise_pxps: float | None = None,
+    covariances: bool = True,
     chunk_frames: int = 4096,
     seed: int = 0,
     workers: int | None = None,
@@ -493,16 +495,16 @@ def estimate_tracks(
     robust : bool
         Reject outlier tracks by RANSAC on the homography before estimating.
     velocity_method : {"pose-aided", "planar", "eight-point"}
-        ``"pose-aided"`` (default): eq. (6) solved for ``(v, ω)`` at the frame's pose (its
-        normal and distance; :mod:`vislog.estimation.pose_aided`), frames without a usable pose
-        falling back to the planar route (status ``planar_fallback``). ``"planar"``: the
-        paper's differential planar algorithm exactly (``B``, eq. (10), scaled by ``d``).
-        ``"eight-point"``: the differential 8-point baseline (scaled to m/s with the depths from
-        the pose; no velocity covariance).
+        Default ``"pose-aided"``: eq. (6) solved for ``(v, ω)`` at the frame's pose
+        (:mod:`vislog.estimation.velocity`; no pose: status ``planar_fallback``). ``"planar"``:
+        the paper's algorithm exactly. ``"eight-point"``: the 8-point baseline (scaled to m/s
+        with the pose's depths; no velocity covariance).
     noise_px, flow_noise_pxps : float, optional
-        Known standard deviations of the pixel noise (px) and of the image-velocity noise
-        (px/s) for the covariances ``pose_cov`` and ``velocity_cov``; by default each frame's
-        noise level is estimated from its residuals (:mod:`vislog.estimation.uncertainty`).
+        Known pixel (px) and image-velocity (px/s) noise for ``pose_cov`` and ``velocity_cov``;
+        default: estimated per frame from the residuals (:mod:`vislog.estimation.uncertainty`).
+    covariances : bool
+        ``False``: no ``pose_cov``/``velocity_cov`` (None; ``*_std_*`` columns NaN), saving
+        their time; the estimates do not depend on it.
     chunk_frames : int
         Frames per batch (bounds memory; 4,096 keeps the temporaries in cache).
     seed : int
@@ -561,6 +563,7 @@ def estimate_tracks(
             velocity_method=velocity_method,
             noise_px=noise_px,
             flow_noise_pxps=flow_noise_pxps,
+            covariances=covariances,
             rng=rng,
         )
 
@@ -592,6 +595,7 @@ def estimate_track_batches(
     velocity_method: str = "pose-aided",
     noise_px: float | None = None,
     flow_noise_pxps: float | None = None,
+    covariances: bool = True,
     seed: int = 0,
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
@@ -609,7 +613,8 @@ def estimate_track_batches(
 
     ``progress`` is called as ``progress(done_frames, 0)`` (the total is not known in advance).
     The keyword arguments and their defaults are :func:`estimate_tracks`'s (``velocity_method``
-    ``"pose-aided"``; ``noise_px``, ``flow_noise_pxps`` None: estimated from the residuals).
+    ``"pose-aided"``; ``noise_px``, ``flow_noise_pxps`` None: estimated from the residuals;
+    ``covariances`` True).
 
     ``independent_batches=True`` is the producer's promise that every batch holds whole frames
     in increasing frame order with image velocities (the video and recording front ends'
@@ -628,6 +633,7 @@ def estimate_track_batches(
         "velocity_method": velocity_method,
         "noise_px": noise_px,
         "flow_noise_pxps": flow_noise_pxps,
+        "covariances": covariances,
     }
     with ThreadPoolExecutor(max_workers=n_workers) as pool:
         for i, batch in enumerate(batches):

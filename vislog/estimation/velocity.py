@@ -70,13 +70,16 @@ def _planar(
     cur: Any,
     focal: tuple[float, float],
     flow_noise_pxps: float | None,
-    pose_cov_c: FloatArray,
+    pose_cov_c: FloatArray | None,
 ) -> FrameVelocities:
     vel = differential._velocity_planar(x, xdot, vmask, n_prior=n_prior, current=cur)
-    cov = planar_velocity_cov(
-        x, xdot, vmask, omega=vel.omega, v_over_d=vel.v_over_d, n=vel.n, d=d, focal_px=focal,
-        flow_noise_pxps=flow_noise_pxps, pose_cov=pose_cov_c,
-    )  # fmt: skip
+    if pose_cov_c is None:  # no covariances asked for
+        cov = np.full((x.shape[0], 6, 6), np.nan)
+    else:
+        cov = planar_velocity_cov(
+            x, xdot, vmask, omega=vel.omega, v_over_d=vel.v_over_d, n=vel.n, d=d,
+            focal_px=focal, flow_noise_pxps=flow_noise_pxps, pose_cov=pose_cov_c,
+        )  # fmt: skip
     return FrameVelocities(
         omega_c=vel.omega,
         v_c=vel.v_over_d * d[:, None],
@@ -99,7 +102,7 @@ def frame_velocities(
     method: str,
     *,
     pose_ok: BoolArray,
-    pose_cov_c: FloatArray,
+    pose_cov_c: FloatArray | None,
     focal: tuple[float, float],
     flow_noise_pxps: float | None = None,
 ) -> FrameVelocities:
@@ -116,7 +119,8 @@ def frame_velocities(
     method : {"pose-aided", "planar", "eight-point"}
     pose_ok : (F,) bool
         Frames whose pose is usable; ``pose_cov_c (F, 6, 6)`` its ``(δ, ε)`` covariance
-        (:func:`~vislog.estimation.uncertainty.pose_covariance_c`).
+        (:func:`~vislog.estimation.uncertainty.pose_covariance_c`), or None to compute no
+        covariances (``cov_c`` NaN).
     focal : (float, float)
         ``(f_x, f_y)``, px.
     flow_noise_pxps : float, optional
@@ -159,7 +163,7 @@ def frame_velocities(
     if fb.size:
         pl = _planar(
             x[fb], xdot[fb], vmask[fb], est.d[fb], n_prior[fb], None, focal, flow_noise_pxps,
-            pose_cov_c[fb],
+            None,
         )  # fmt: skip
         code = pl.code.copy()
         code[(code == Status.NO_POSE) | (code == Status.OK) | (code == Status.NO_TRANSLATION)] = (
