@@ -113,9 +113,11 @@ def test_offline_re_estimation_reproduces_the_flight(landing: Path) -> None:
     d = landing / "run"
     tracks = read_tracks_csv(d / "tracks.csv")
     assert tracks.has_velocities
+    # The simulator's vision observer runs the paper's velocity algorithm (planar).
     est = estimate_tracks(
-        tracks, load_calibration(d / "camera.yaml"), load_reference(d / "reference.yaml")
-    )
+        tracks, load_calibration(d / "camera.yaml"), load_reference(d / "reference.yaml"),
+        velocity_method="planar",
+    )  # fmt: skip
     cols = est.columns()
     # The logged tracks are exactly what the loop saw: the same estimates, frame by frame.
     inloop = _read_csv(d / "vision_estimates.csv")
@@ -146,7 +148,11 @@ def test_vislog_estimate_re_estimates_the_csv_folder_and_the_mcap(landing: Path)
         [landing / "run.mcap"],  # the log carries its calibration and reference
     ):
         out = landing / "re.csv"
-        res = CliRunner().invoke(app, ["estimate", *[str(a) for a in args], "-o", str(out)])
+        # --velocity-method planar: the simulator's vision observer runs the paper's algorithm.
+        res = CliRunner().invoke(
+            app,
+            ["estimate", *[str(a) for a in args], "--velocity-method", "planar", "-o", str(out)],
+        )
         assert res.exit_code == 0, res.stderr
         cols = _read_csv(out)
         np.testing.assert_array_equal(cols["frame"], inloop["frame"])
