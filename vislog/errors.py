@@ -28,6 +28,11 @@ class ConfigError(VislogError):
     """A calibration, reference or scenario file is missing keys or has invalid values."""
 
 
+class OutputError(InputError):
+    """An output file or directory cannot be written: a part of its path is a file, the
+    directory is read-only or missing, the disk is full. Exit code 1, like every bad path."""
+
+
 class UsageError(VislogError):
     """Options that do not fit together."""
 

@@ -57,7 +57,8 @@ def test_bad_input_gives_one_error_line_and_no_traceback(
     assert "Traceback" not in res.stderr, res.stderr
     assert res.returncode == code, res.stderr
     assert needle in res.stderr
-    if code != 2:  # usage errors are click's own few lines (usage, hint, error)
-        lines = res.stderr.strip().splitlines()
-        assert len(lines) == 1 and lines[0].startswith("vislog: error: "), res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert lines[0].startswith("vislog: error: "), res.stderr
+    # click's usage errors add one hint line, which is not an error line
+    assert len(lines) == 1 or (code == 2 and len(lines) == 2 and lines[1].startswith("Try "))
     assert not (tmp_path / "out").exists() and not (tmp_path / "x.mcap").exists()

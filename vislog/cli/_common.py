@@ -46,6 +46,27 @@ def error_gate() -> Iterator[None]:
     except MemoryError:
         echo_err("vislog: error: out of memory; process the input in smaller pieces")
         raise typer.Exit(code=EXIT_BAD_INPUT) from None
+    except OSError as err:
+        # The last net under the readers' and writers' own errors: a file the OS refused
+        # (a full disk, a read-only or vanished directory) is one line naming it, exit 1.
+        echo_err(f"vislog: error: {os_error_message(err)}")
+        raise typer.Exit(code=EXIT_BAD_INPUT) from None
+
+
+def os_error_message(err: OSError) -> str:
+    """``<path>: <reason>; <what to do>`` for an ``OSError`` that no reader or writer turned
+    into a :class:`vislog.errors.VislogError` (docs/cli.md, "Errors")."""
+    import errno
+
+    reason = err.strerror or type(err).__name__
+    where = f"{err.filename}: " if err.filename is not None else ""
+    if err.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+        todo = "free some space or write elsewhere"
+    elif err.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        todo = "check the permissions or use another path"
+    else:
+        todo = "check the path"
+    return f"{where}{reason}; {todo}"
 
 
 def stderr_is_terminal() -> bool:

@@ -231,6 +231,10 @@ def run_estimate(
             f"--velocity-method {velocity_method!r}: expected one of {', '.join(VELOCITY_METHODS)}"
         )
     out_fmt = _output_format(out, fmt, ros2)
+    if out is not None and out_fmt != "ros2":
+        from vislog.io.atomic import check_output_file
+
+        check_output_file(out, option="-o")  # before the work: one line, nothing written
     t_start = time.perf_counter()
     loaded, from_video = _open_log(log, calib, reference, image_topic, calib_topic)
     if from_video:  # video_tracks loaded --calib/--reference; its reference has the features

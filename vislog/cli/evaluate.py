@@ -80,6 +80,9 @@ def _prepare_out(out: Path) -> None:
         raise InputError(
             f"cannot create output folder {out}: {err.strerror}; pick another -o DIR"
         ) from None
+    from vislog.io.atomic import ensure_directory
+
+    ensure_directory(out, option="-o")  # writable: before the trials, not after
 
 
 def run_evaluate(

@@ -59,6 +59,7 @@ def _export_mcap(data: bytes, name: str, out_dir: Path) -> tuple[list[str], bool
     import numpy as np
 
     from vislog.errors import InputError
+    from vislog.io.atomic import ensure_directory
     from vislog.io.calibration import write_camera_yaml
     from vislog.io.mcap import read_log
     from vislog.io.pose_files import write_tum
@@ -69,7 +70,7 @@ def _export_mcap(data: bytes, name: str, out_dir: Path) -> tuple[list[str], bool
     log = read_log(data, require_tracks=False, name=name)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"output {out_dir} exists and is not a directory; give a directory")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    ensure_directory(out_dir, option="-o")
     written: list[str] = []
     if log.tracks is not None:
         write_tracks_csv(out_dir / "tracks.csv", log.tracks)
@@ -130,6 +131,7 @@ def _export_recording(
     recording was truncated; the recording's notes go to stderr.
     """
     from vislog.errors import InputError
+    from vislog.io.atomic import ensure_directory
     from vislog.io.calibration import write_camera_yaml
     from vislog.io.pose_files import write_tum
     from vislog.io.recording import open_recording
@@ -142,7 +144,7 @@ def _export_recording(
         try:
             camera = rec.camera() if rec.calib_topic is not None else None
             truth = rec.truth()
-            out_dir.mkdir(parents=True, exist_ok=True)
+            ensure_directory(out_dir, option="-o")
             if camera is not None:
                 write_camera_yaml(out_dir / "camera.yaml", camera)
                 written.append("camera.yaml")

@@ -6,13 +6,68 @@ inside its body, so ``vislog --help`` stays fast.
 
 from __future__ import annotations
 
-from typing import Annotated
+import os
+import sys
+from typing import Annotated, Any
 
 import typer
+from typer.core import TyperGroup
+
+try:  # typer vendors click (typer._click) since 0.2x; older releases use click itself
+    from typer._click import exceptions as _click_errors
+except ImportError:  # pragma: no cover
+    from click import exceptions as _click_errors  # type: ignore[no-redef]
 
 from vislog import __version__
 
+# OpenCV and its FFmpeg backend print their own log lines on stderr (codec probing, damaged
+# frames); vislog reports what matters in its own words. Read by OpenCV when it is imported (in
+# a command's body, after this); a user may still set them to debug.
+os.environ.setdefault("OPENCV_LOG_LEVEL", "OFF")
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # AV_LOG_QUIET
+
+
+def _command_path(ctx: Any) -> str:
+    """``vislog CMD [SUB]`` of the context a usage error came from (whatever the program name
+    was: ``python -m vislog``, a test runner)."""
+    names: list[str] = []
+    while ctx is not None and ctx.parent is not None:
+        names.append(ctx.info_name or "")
+        ctx = ctx.parent
+    return " ".join(["vislog", *reversed(names)])
+
+
+class VislogGroup(TyperGroup):
+    """The root group: click's own errors (unknown option, missing argument, bad choice or
+    number) are printed in vislog's ``vislog: error: ...`` form (one line, then a hint line
+    ``Try 'vislog CMD --help'.``), exit code 2 kept; ``--help`` output is click's, unchanged."""
+
+    def main(  # type: ignore[override]
+        self, args: Any = None, prog_name: str | None = None, **kwargs: Any
+    ) -> Any:
+        if not kwargs.pop("standalone_mode", True):
+            return super().main(args, prog_name, standalone_mode=False, **kwargs)
+        try:
+            rv = super().main(args, prog_name, standalone_mode=False, **kwargs)
+        except _click_errors.UsageError as err:
+            if type(err).__name__ == "NoArgsIsHelpError":  # bare `vislog`: the help, as click
+                err.show()
+                sys.exit(err.exit_code)
+            message = " ".join(err.format_message().split())
+            where = _command_path(err.ctx)
+            sys.stderr.write(f"vislog: error: {message}\nTry '{where} --help'.\n")
+            sys.exit(err.exit_code)
+        except _click_errors.ClickException as err:
+            sys.stderr.write(f"vislog: error: {' '.join(err.format_message().split())}\n")
+            sys.exit(err.exit_code)
+        except typer.Abort:
+            sys.stderr.write("vislog: interrupted\n")
+            sys.exit(130)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
 app = typer.Typer(
+    cls=VislogGroup,
     name="vislog",
     no_args_is_help=True,
     add_completion=False,

@@ -61,7 +61,7 @@ def run_pad(
 
     from vislog.errors import UsageError
     from vislog.geometry.board import LAYOUTS, dictionary_name, pad_layout
-    from vislog.io.atomic import write_bytes_atomic, write_text_atomic
+    from vislog.io.atomic import check_output_file, write_bytes_atomic, write_text_atomic
     from vislog.io.reference import board_reference_yaml
     from vislog.viz.pad_page import PAGE_FORMATS, pad_page, render_pdf, render_png, render_svg
 
@@ -87,6 +87,8 @@ def run_pad(
             f"--size-m {size_m:g} at --dpi {dpi:g} gives a {n_px} px PNG; choose a --dpi for "
             f"16 to {MAX_PNG_PX} px, or write .pdf/.svg"
         )
+    for target in (path, path.with_suffix(".yaml")):
+        check_output_file(target)
     lay = pad_layout(layout, size_m, name)
     page = pad_page(lay)
     if suffix == ".png":

@@ -140,15 +140,17 @@ def summary_csv(summary: dict[str, Any]) -> str:
     return buf.getvalue()
 
 
-def _ensure_dir(path: Path, option: str) -> None:
+def _ensure_dir(path: Path | None, option: str, *, create: bool = True) -> None:
+    """Create the output directory (or, ``create=False``, only check it could be: before the
+    work, so that a bad ``--tum`` does not leave ``--out`` written)."""
     from vislog.errors import InputError
+    from vislog.io.atomic import ensure_directory
 
+    if path is None:
+        return
     if path.exists() and not path.is_dir():
         raise InputError(f"{option} {path} exists and is not a directory")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise InputError(f"{option} {path}: cannot create the directory ({err.strerror})") from None
+    ensure_directory(path, option=option, create=create)
 
 
 def write_tum_pair(out_dir: Path, report: Report) -> tuple[int, int]:
@@ -227,6 +229,8 @@ def run_report(
     if not math.isfinite(t_offset):
         raise UsageError(f"--t-offset {t_offset}: expected a finite number of seconds")
     gates = parse_gates(fail_above or [])
+    for folder, option in ((out, "--out"), (tum, "--tum")):
+        _ensure_dir(folder, option, create=False)
 
     est = read_estimates(estimates)
     notes = ReadNotes()

@@ -135,6 +135,7 @@ def run_simulate(
         out=out, noise_px=noise_px, flow_noise=flow_noise, duration=duration, observer=observer,
         camera_hz=camera_hz, feature_dropout=feature_dropout, video=video, pad_name=pad_name,
     )  # fmt: skip
+    _check_outputs(out, csv_dir, video)
     scenario, flow = _scenario_with_overrides(
         scenario_path, seed=seed, noise_px=noise_px, flow_noise=flow_noise, duration=duration,
         camera_hz=camera_hz,
@@ -162,6 +163,18 @@ def run_simulate(
     )  # fmt: skip
     echo_err(_verdict(summary, out, csv_dir, video))
     return 0
+
+
+def _check_outputs(out: str, csv_dir: Path | None, video: Path | None) -> None:
+    """Raise the :class:`vislog.errors.OutputError` a bad output path would meet, before the
+    flight (so that a bad ``--csv-dir`` does not leave the log written)."""
+    from vislog.io.atomic import check_output_file, ensure_directory
+
+    check_output_file(out, option="-o")
+    if video is not None:
+        check_output_file(video, option="--video")
+    if csv_dir is not None:
+        ensure_directory(csv_dir, option="--csv-dir", create=False)
 
 
 def _check_options(

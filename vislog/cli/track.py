@@ -378,10 +378,15 @@ def run_track(
         raise UsageError("give the output with -o/--output, e.g. -o tracks.mcap")
     if out != "-" and Path(out).is_dir():
         raise UsageError(f"-o/--output {out} is a directory; give a file name")
-    if out != "-" and not (Path(out).parent if str(Path(out).parent) else Path(".")).is_dir():
+    if out != "-" and not (Path(out).parent if str(Path(out).parent) else Path(".")).exists():
         raise UsageError(f"-o/--output {out}: directory {Path(out).parent} does not exist")
     if annotate is not None and not annotate.lower().endswith(".mcap"):
         raise UsageError(f"--annotate must name an .mcap file, got {annotate}")
+    from vislog.io.atomic import check_output_file
+
+    check_output_file(out, option="-o/--output")
+    if annotate is not None:
+        check_output_file(annotate, option="--annotate")
     t0 = time.perf_counter()
     recording = is_recording_path(video)
     topics: dict[str, Any] = {

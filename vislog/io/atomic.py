@@ -20,8 +20,13 @@ Every file vislog writes (tables, logs, YAML, TUM, plots, videos, annotated logs
   directory beside the target, every file and the directory ``fsync``-ed, then renamed into
   place; an existing target is never replaced (like ``ros2 bag record``), and nothing is left
   behind on an exception.
-- **Errors.** A missing target directory, a target that is a directory, or a directory that
-  cannot be written to raise :class:`vislog.errors.InputError` (one line, what to do).
+- **Errors.** A missing target directory, a path through a regular file (``FILE/sub``), a target
+  that is a directory, a directory that cannot be written to, and a write that fails (a full
+  disk, a read-only file system) raise :class:`vislog.errors.OutputError` (an ``InputError``:
+  one line naming the path and what to do, exit code 1), never a bare ``OSError``; the file being
+  written is removed. :func:`check_output_file` and :func:`ensure_directory` run the same checks
+  before a command starts its work, so that a bad second output fails before the first is
+  written.
 
 ``-`` means standard output (:func:`atomic_output`); the stream is wrapped so that ``tell()``
 counts the bytes written, which the MCAP writer needs (a pipe cannot ``tell``).
@@ -30,6 +35,7 @@ counts the bytes written, which the MCAP writer needs (a pipe cannot ``tell``).
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import shutil
 import sys
@@ -38,7 +44,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
-from vislog.errors import InputError
+from vislog.errors import InputError, OutputError
 
 __all__ = [
     "AtomicFile",
@@ -46,8 +52,11 @@ __all__ = [
     "atomic_directory",
     "atomic_output",
     "atomic_path",
+    "check_output_file",
+    "ensure_directory",
     "file_mode",
     "is_stdio",
+    "output_error",
     "write_bytes_atomic",
     "write_text_atomic",
 ]
@@ -63,6 +72,141 @@ def file_mode() -> int:
     umask = os.umask(0)
     os.umask(umask)
     return 0o666 & ~umask
+
+
+#: ``errno`` values of a write that fails because of where it writes, not what it writes.
+_WRITE_ERRNOS = frozenset(
+    {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO, errno.EACCES, errno.EPERM}
+)
+
+
+def _hint(err: OSError) -> str:
+    if err.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+        return "free some space or choose another place"
+    if err.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        return "check the permissions or choose another place"
+    if err.errno == errno.ENOTDIR:
+        return "a part of the path is a file, not a directory; choose another path"
+    return "choose another path"
+
+
+def output_error(path: str | os.PathLike[str], err: OSError, *, verb: str = "write") -> OutputError:
+    """The one-line :class:`OutputError` for an ``OSError`` met writing ``path``.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The output the user named (not a temporary file).
+    err : OSError
+        What the operating system said.
+    verb : str
+        ``"write"`` or ``"create"`` (a directory).
+    """
+    reason = err.strerror or type(err).__name__
+    return OutputError(f"cannot {verb} {path}: {reason}; {_hint(err)}")
+
+
+def _file_in_path(directory: Path) -> Path | None:
+    """The first existing ancestor of ``directory`` (itself included) when it is not a
+    directory (a regular file, a dangling link), else ``None``."""
+    for part in (directory, *directory.parents):
+        if part.is_dir():
+            return None
+        if part.exists() or part.is_symlink():
+            return part
+    return None
+
+
+def _check_directory(target: Path, directory: Path, *, verb: str = "write") -> None:
+    if not directory.is_dir():
+        blocker = _file_in_path(directory)
+        if blocker is not None:
+            raise OutputError(
+                f"cannot {verb} {target}: {blocker} is a file, not a directory; choose another path"
+            )
+        raise OutputError(
+            f"cannot {verb} {target}: directory {directory} does not exist; create it first"
+        )
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise OutputError(
+            f"cannot {verb} {target}: directory {directory} is not writable; "
+            "check the permissions or choose another place"
+        )
+
+
+def check_output_file(path: str | os.PathLike[str], *, option: str | None = None) -> None:
+    """Raise the :class:`OutputError` that writing the file ``path`` would meet, before any
+    work is done (``-`` always passes).
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The output file.
+    option : str, optional
+        The option that named it (``"--video"``), for the message.
+    """
+    if is_stdio(path):
+        return
+    target = Path(path)
+    label = Path(f"{option} {target}") if option else target
+    if target.is_dir():
+        raise OutputError(f"cannot write {label}: it is a directory; give a file name")
+    _check_directory(label, target.parent if str(target.parent) else Path("."))
+
+
+def ensure_directory(
+    path: str | os.PathLike[str], *, option: str | None = None, create: bool = True
+) -> Path:
+    """Create the output directory ``path`` (and its parents) if missing, or raise one
+    :class:`OutputError` saying why it cannot be used.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The output directory.
+    option : str, optional
+        The option that named it (``"--csv-dir"``), for the message.
+    create : bool
+        Create it (default), or only check that it could be created (a preflight).
+
+    Returns
+    -------
+    Path
+        ``path``, which now exists (unless ``create`` is false) and is writable.
+    """
+    d = Path(path)
+    label = Path(f"{option} {d}") if option else d
+    if not d.is_dir() and (d.exists() or d.is_symlink()):
+        raise OutputError(f"cannot use {label}: it is a file, not a directory; give a directory")
+    if not d.is_dir():
+        parent = d.parent if str(d.parent) else Path(".")
+        blocker = _file_in_path(parent)
+        if blocker is not None:
+            raise OutputError(
+                f"cannot create {label}: {blocker} is a file, not a directory; choose another path"
+            )
+        if not create:
+            existing = next(p for p in (parent, *parent.parents, Path(".")) if p.is_dir())
+            _check_directory(label, existing, verb="create")
+            return d
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise output_error(label, err, verb="create") from None
+    if not os.access(d, os.W_OK | os.X_OK):
+        raise OutputError(
+            f"cannot write into {label}: it is not writable; "
+            "check the permissions or choose another directory"
+        )
+    return d
+
+
+def _is_write_failure(err: OSError, tmp: Path) -> bool:
+    """Whether ``err``, raised inside a writer's block, is the output's (a full disk, a
+    read-only file system) rather than, say, an input file's."""
+    if err.filename is not None:
+        return str(err.filename) == str(tmp)
+    return err.errno in _WRITE_ERRNOS
 
 
 class CountingWriter:
@@ -133,18 +277,11 @@ class AtomicFile:
     def __init__(self, path: str | os.PathLike[str], *, suffix: str = ".tmp") -> None:
         target = Path(path)
         directory = target.parent if str(target.parent) else Path(".")
-        if not directory.is_dir():
-            raise InputError(
-                f"cannot write {target}: directory {directory} does not exist; create it first"
-            )
-        if target.is_dir():
-            raise InputError(f"cannot write {target}: it is a directory; give a file name")
+        check_output_file(target)
         try:
             fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=directory)
         except OSError as err:
-            raise InputError(
-                f"cannot write {target}: {err.strerror}; check the permissions"
-            ) from None
+            raise output_error(target, err) from None
         self.target = target
         self.tmp = Path(tmp_name)
         self._fd: int | None = fd
@@ -169,7 +306,19 @@ class AtomicFile:
         return self.tmp
 
     def commit(self) -> Path:
-        """Flush, fsync, set the mode and rename the file over the target; returns the target."""
+        """Flush, fsync, set the mode and rename the file over the target; returns the target.
+
+        Raises
+        ------
+        OutputError
+            Any of these steps failed (a full disk shows at the flush or the fsync).
+        """
+        try:
+            return self._commit()
+        except OSError as err:
+            raise output_error(self.target, err) from None
+
+    def _commit(self) -> Path:
         if self._fh is not None:
             self._fh.flush()
             os.fsync(self._fh.fileno())
@@ -235,6 +384,11 @@ def _file_output(path: str | os.PathLike[str], *, binary: bool) -> Iterator[IO[A
     try:
         yield out.open(binary=binary)
         out.commit()
+    except OSError as err:
+        out.abort()
+        if _is_write_failure(err, out.tmp):
+            raise output_error(out.target, err) from None
+        raise
     except BaseException:
         out.abort()
         raise
@@ -261,6 +415,11 @@ def atomic_path(path: str | os.PathLike[str], *, suffix: str = ".tmp") -> Iterat
     try:
         yield out.release()
         out.commit()
+    except OSError as err:
+        out.abort()
+        if _is_write_failure(err, out.tmp):
+            raise output_error(out.target, err) from None
+        raise
     except BaseException:
         out.abort()
         raise
@@ -312,17 +471,25 @@ def atomic_directory(path: str | os.PathLike[str]) -> Iterator[Path]:
     target = Path(path)
     if target.exists():
         raise InputError(f"cannot write {target}: it exists; remove it or choose another name")
-    if not target.parent.is_dir():
-        raise InputError(
-            f"cannot write {target}: directory {target.parent} does not exist; create it first"
+    _check_directory(target, target.parent if str(target.parent) else Path("."))
+    try:
+        tmp_root = Path(
+            tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
         )
-    tmp_root = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    except OSError as err:
+        raise output_error(target, err) from None
     try:
         staged = tmp_root / target.name
-        yield staged
-        _fsync_tree(staged)
-        if target.exists():
-            raise InputError(f"cannot write {target}: it appeared while writing")
-        os.rename(staged, target)
+        try:
+            yield staged
+            _fsync_tree(staged)
+            if target.exists():
+                raise InputError(f"cannot write {target}: it appeared while writing")
+            os.rename(staged, target)
+        except OSError as err:
+            ours = str(err.filename).startswith(str(tmp_root))  # a file of the bag
+            if ours or (err.filename is None and err.errno in _WRITE_ERRNOS):
+                raise output_error(target, err) from None
+            raise
     finally:
         shutil.rmtree(tmp_root, ignore_errors=True)

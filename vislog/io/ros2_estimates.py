@@ -157,6 +157,9 @@ def check_target(target: str | os.PathLike[str]) -> None:
             f"cannot write the ROS 2 bag {target}: it exists already; remove it or choose "
             "another name (an existing bag is never replaced)"
         )
+    from vislog.io.atomic import ensure_directory
+
+    ensure_directory(target, option="-o", create=False)  # a file in the path, read-only
     parent = target.parent
     if not parent.is_dir():
         raise InputError(

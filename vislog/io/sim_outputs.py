@@ -37,7 +37,7 @@ from vislog.data import Reference, TrackLog, Trajectory
 from vislog.geometry.board import Board
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import quat_wxyz_from_matrix
-from vislog.io.atomic import atomic_output, atomic_path
+from vislog.io.atomic import atomic_output, atomic_path, ensure_directory
 from vislog.sim.camera_sim import camera_pose
 from vislog.sim.observers.base import StateEstimate
 from vislog.sim.pad import Pad, TextureMapping, render_pad_texture
@@ -420,8 +420,7 @@ def write_csv_dir(
     from vislog.io.tables import write_table
     from vislog.io.tracks_csv import write_tracks_csv
 
-    d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
+    d = ensure_directory(directory, option="--csv-dir")
     written = []
     write_table(d / "truth.csv", truth_columns(result), "csv")
     written.append(d / "truth.csv")
