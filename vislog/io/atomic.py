@@ -339,8 +339,9 @@ class AtomicFile:
         """Close and remove the temporary file (the target is left as it was)."""
         try:
             if self._fh is not None:
-                self._fh.close()
-                self._fh = None
+                fh, self._fh = self._fh, None
+                with contextlib.suppress(OSError):  # its flush fails again on a full disk
+                    fh.close()
             self.release()
         finally:
             with contextlib.suppress(OSError):
@@ -440,12 +441,17 @@ def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
 def _fsync_tree(root: Path) -> None:
     for path in (*sorted(root.rglob("*")), root):
         flags = os.O_RDONLY | (os.O_DIRECTORY if path.is_dir() else 0)
-        with contextlib.suppress(OSError):
+        try:
             fd = os.open(path, flags)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
+        except OSError:
+            continue
+        try:
+            os.fsync(fd)  # a full disk or an I/O error shows here: raised, not suppressed
+        except OSError as err:
+            if err.errno in _WRITE_ERRNOS:
+                raise
+        finally:
+            os.close(fd)
 
 
 @contextlib.contextmanager

@@ -323,7 +323,7 @@ def write_video(
     """
     import cv2
 
-    from vislog.errors import InputError
+    from vislog.errors import InputError, OutputError
 
     target = Path(path)
     with atomic_path(target, suffix=".mp4") as tmp:  # OpenCV picks the container by suffix
@@ -332,6 +332,13 @@ def write_video(
             str(tmp), cv2.VideoWriter.fourcc(*"mp4v"), float(rate_hz), size, False
         )
         if not writer.isOpened():
+            import shutil
+
+            if shutil.disk_usage(tmp.parent).free < 1 << 20:
+                raise OutputError(
+                    f"cannot write {target}: No space left on device; "
+                    "free some space or choose another place"
+                )
             raise InputError(f"cannot write {target}: OpenCV has no mp4v video encoder here")
         n = len(result.t_ns)
         for i in range(n):
@@ -344,6 +351,27 @@ def write_video(
             if progress is not None:
                 progress(i + 1, n)
         writer.release()
+        _check_video(tmp, target, n)
+
+
+def _check_video(tmp: Path, target: Path, n_frames: int) -> None:
+    """Raise :class:`vislog.errors.OutputError` when OpenCV's writer left a video that does not
+    open with ``n_frames`` frames: its writer drops write errors (a full disk) silently, and the
+    mp4's index is written last."""
+    import cv2
+
+    from vislog.errors import OutputError
+
+    cap = cv2.VideoCapture(str(tmp))
+    try:
+        count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if cap.isOpened() else 0
+    finally:
+        cap.release()
+    if count != n_frames:
+        raise OutputError(
+            f"cannot write {target}: the video encoder left {count} of {n_frames} frames "
+            "(a full disk?); free some space or choose another place"
+        )
 
 
 # --------------------------------------------------------------------------------------------

@@ -247,17 +247,32 @@ class AnnotationWriter:
             "metadata": [],
         }
         t = int(t_ns)
-        self._writer.add_message(self._ch_img, t, orjson.dumps(img), t, self._seq)
-        self._writer.add_message(self._ch_ann, t, orjson.dumps(ann), t, self._seq)
+        try:
+            self._writer.add_message(self._ch_img, t, orjson.dumps(img), t, self._seq)
+            self._writer.add_message(self._ch_ann, t, orjson.dumps(ann), t, self._seq)
+        except OSError as err:  # a full disk: the caller aborts
+            from vislog.io.atomic import output_error
+
+            raise output_error(self._out.target, err) from None
         self._seq += 1
         self.frames += 1
         self._prev = dict(zip(ids, pts, strict=True))
         self._prev_t = t
 
     def close(self) -> None:
-        """Finish the file and move it into place."""
-        self._writer.finish()
-        self._out.commit()
+        """Finish the file and move it into place (on an error: remove it, raise
+        :class:`vislog.errors.OutputError` for a failed write)."""
+        from vislog.io.atomic import output_error
+
+        try:
+            self._writer.finish()
+            self._out.commit()
+        except OSError as err:
+            self.abort()
+            raise output_error(self._out.target, err) from None
+        except BaseException:
+            self.abort()
+            raise
 
     def abort(self) -> None:
         """Drop the partial file."""
