@@ -37,3 +37,25 @@ class UsageError(VislogError):
     """Options that do not fit together."""
 
     exit_code = EXIT_USAGE
+
+
+def printable(text: str, *, limit: int = 60) -> str:
+    """``text`` for a one-line message: cut before its first character that is not printable
+    ASCII (raw bytes of a damaged or binary file never reach the terminal) and after ``limit``
+    characters, with ``...`` where it was cut."""
+    n = 0
+    for ch in text:
+        if not " " <= ch <= "~":
+            break
+        n += 1
+    shown = text[: min(n, limit)]
+    return shown + ("..." if len(shown) < len(text) else "")
+
+
+def shown_value(value: object, *, limit: int = 40) -> str:
+    """``repr`` of a file's value for a message, or a description of it when it holds bytes
+    that are not printable ASCII (or is longer than ``limit``)."""
+    text = value.decode("utf-8", "replace") if isinstance(value, bytes) else str(value)
+    if printable(text, limit=limit) == text:
+        return repr(text)
+    return f"a value of {len(text)} characters with binary or non-ASCII bytes"

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from vislog.errors import InputError
+from vislog.errors import InputError, shown_value
 from vislog.evaluation.series import PoseSeries
 from vislog.io.atomic import write_bytes_atomic
 from vislog.io.inputs import HEAD_BYTES, InputKind, sniff_input
@@ -204,7 +204,7 @@ def _numeric(cols: Mapping[str, NDArray[Any]], name: str, where: Path) -> NDArra
     except (TypeError, ValueError):
         bad = next((v for v in arr if not _is_number(v)), None)
         raise InputError(
-            f"{where}: column {name} has a non-numeric value {bad!r}; expected numbers "
+            f"{where}: column {name} has a non-numeric value {shown_value(bad)}; expected numbers "
             "(empty for NaN)"
         ) from None
 

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import orjson
 
-from vislog.errors import InputError
+from vislog.errors import InputError, printable
 from vislog.io._arrow import csv_threads, from_numpy, to_numpy
 from vislog.io.atomic import atomic_output, is_stdio
 
@@ -199,6 +199,11 @@ def read_table(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
         raise InputError(f"table {name} is empty; expected a header line and rows")
     ext = "" if is_stdio(path) else Path(path).suffix.lower()
     fmt = _EXTENSIONS.get(ext) or sniff_format(data[:64])
+    if fmt == "csv" and _binary(data):
+        raise InputError(
+            f"table {name} is not a CSV (binary data); expected a text table with a header "
+            "line (CSV), or a Parquet or JSON Lines file"
+        )
     try:
         if fmt == "parquet":
             import pyarrow.parquet as pq
@@ -219,5 +224,17 @@ def read_table(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
             )
     except (pa.ArrowInvalid, OSError) as err:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise InputError(f"cannot read {fmt} table {name}: {first}") from None
+        raise InputError(f"cannot read {fmt} table {name}: {printable(first)}") from None
     return _columns_from_arrow(table)
+
+
+def _binary(data: bytes) -> bool:
+    """Whether a would-be CSV is binary data: the input sniffer's verdict on its head (a NUL
+    byte, an MCAP or Parquet magic, bytes that are not text)."""
+    from vislog.io.inputs import HEAD_BYTES, InputKind, sniff_input
+
+    return sniff_input(bytes(data[:HEAD_BYTES])) in (
+        InputKind.BINARY,
+        InputKind.MCAP,
+        InputKind.PARQUET,
+    )

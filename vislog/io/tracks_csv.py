@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from vislog.data import TrackLog, in_frame_order
-from vislog.errors import InputError
+from vislog.errors import InputError, printable, shown_value
 from vislog.io._arrow import csv_threads, to_numpy
 from vislog.io.atomic import is_stdio
 from vislog.io.inputs import HEAD_BYTES, InputKind, sniff_input
@@ -112,8 +112,14 @@ def _numeric_column(table: Any, col: str, name: str, *, integer: bool) -> np.nda
                 f"tracks file {name}: column {col} at {_where(i)} is {what}; {col} must be {need}"
             )
         return values.astype(np.int64) if integer else values
-    # Strings: some entry is not a number; find it for the message.
-    strings = arr.cast(pa.string()).to_pylist()
+    # Strings: some entry is not a number; find it for the message. Invalid UTF-8 makes arrow
+    # read the column as binary: decoded with replacement characters, never cast.
+    if pa.types.is_binary(kind) or pa.types.is_large_binary(kind):
+        strings: list[Any] = [
+            None if b is None else b.decode("utf-8", "replace") for b in arr.to_pylist()
+        ]
+    else:
+        strings = arr.cast(pa.string()).to_pylist()
     bad_row = _first_bad_number(strings, integer)
     if bad_row is None:  # pragma: no cover - arrow keeps numbers numeric
         values = np.array([float(s) for s in strings])
@@ -121,7 +127,7 @@ def _numeric_column(table: Any, col: str, name: str, *, integer: bool) -> np.nda
     need = "integers" if integer else "numbers"
     raise InputError(
         f"tracks file {name}: column {col} at {_where(bad_row)} has non-numeric value "
-        f"{strings[bad_row]!r}; {col} must hold {need}"
+        f"{shown_value(strings[bad_row])}; {col} must hold {need}"
     )
 
 
@@ -225,7 +231,7 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
     except (pa.ArrowInvalid, UnicodeDecodeError) as err:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise InputError(
-            f"tracks file {name} is not a valid CSV ({first}); expected comma-separated "
+            f"tracks file {name} is not a valid CSV ({printable(first)}); expected comma-separated "
             f"columns {','.join(REQUIRED_COLUMNS)}"
         ) from None
     found = [c.strip() for c in table.column_names]
