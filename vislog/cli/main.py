@@ -47,8 +47,11 @@ class VislogGroup(TyperGroup):
     ) -> Any:
         if not kwargs.pop("standalone_mode", True):
             return super().main(args, prog_name, standalone_mode=False, **kwargs)
+        from vislog.cli._stderr import native_stderr
+
         try:
-            rv = super().main(args, prog_name, standalone_mode=False, **kwargs)
+            with native_stderr():  # libjpeg's raw lines: counted, one warning
+                rv = super().main(args, prog_name, standalone_mode=False, **kwargs)
         except _click_errors.UsageError as err:
             if type(err).__name__ == "NoArgsIsHelpError":  # bare `vislog`: the help, as click
                 err.show()
