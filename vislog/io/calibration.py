@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from vislog.errors import ConfigError
+from vislog.errors import ConfigError, printable
 from vislog.geometry.camera import CameraModel
 from vislog.io.atomic import atomic_output
 
@@ -175,6 +175,12 @@ def _from_filestorage(path: Path) -> CameraModel:
         h = fs.getNode("image_height")
         width = None if w.isNone() else int(w.real())
         height = None if h.isNone() else int(h.real())
+    except (cv2.error, SystemError, ValueError, OverflowError) as err:  # a damaged node
+        first = str(err).strip().splitlines()[-1] if str(err).strip() else type(err).__name__
+        raise ConfigError(
+            f"calibration {path} ({fmt}) has a malformed value: {printable(first)}; "
+            "check the camera_matrix and distortion_coefficients nodes"
+        ) from None
     finally:
         fs.release()
     return _build(path, fmt, K, D, model, width, height)
@@ -223,7 +229,7 @@ def load_calibration(path: str | os.PathLike[str]) -> CameraModel:
             raise ConfigError(f"calibration {p} is not valid JSON: {err}") from None
         if not isinstance(doc, Mapping):
             raise ConfigError(f"calibration {p}: expected a JSON object")
-        return _from_mapping(p, doc)
+        return _checked(p, doc)
     if head.startswith(("%YAML", "<?xml", "<opencv_storage")) or "!!opencv-matrix" in text:
         return _from_filestorage(p)
     import yaml
@@ -238,7 +244,19 @@ def load_calibration(path: str | os.PathLike[str]) -> CameraModel:
             f"calibration file {p} is not a mapping of keys; expected ROS camera_info YAML, "
             "OpenCV FileStorage, Kalibr camchain or Foxglove CameraCalibration JSON"
         )
-    return _from_mapping(p, doc)
+    return _checked(p, doc)
+
+
+def _checked(path: Path, doc: Mapping[str, Any]) -> CameraModel:
+    """:func:`_from_mapping`, with a value of the wrong type anywhere (a damaged or hand-edited
+    file: a string where a number belongs, a nested list) as one :class:`ConfigError`."""
+    try:
+        return _from_mapping(path, doc)
+    except (TypeError, ValueError, KeyError, IndexError, AttributeError, OverflowError) as err:
+        raise ConfigError(
+            f"calibration {path} has a malformed value ({printable(str(err)) or type(err).__name__}); "
+            "check it against the ROS camera_info, OpenCV, Kalibr or Foxglove format"
+        ) from None
 
 
 def _flow(values: Any) -> str:

@@ -225,7 +225,13 @@ def read_table(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     except (pa.ArrowInvalid, OSError) as err:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise InputError(f"cannot read {fmt} table {name}: {printable(first)}") from None
-    return _columns_from_arrow(table)
+    try:
+        return _columns_from_arrow(table)
+    except UnicodeDecodeError:
+        raise InputError(
+            f"table {name}: its header line is not UTF-8 text; expected column names such as "
+            "t_s,x_m,y_m,z_m"
+        ) from None
 
 
 def _binary(data: bytes) -> bool:

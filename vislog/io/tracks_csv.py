@@ -234,7 +234,13 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
             f"tracks file {name} is not a valid CSV ({printable(first)}); expected comma-separated "
             f"columns {','.join(REQUIRED_COLUMNS)}"
         ) from None
-    found = [c.strip() for c in table.column_names]
+    try:
+        found = [c.strip() for c in table.column_names]
+    except UnicodeDecodeError:
+        raise InputError(
+            f"tracks file {name}: its header line is not UTF-8 text; expected comma-separated "
+            f"columns {','.join(REQUIRED_COLUMNS)}"
+        ) from None
     table = table.rename_columns(found)
     missing = [c for c in REQUIRED_COLUMNS if c not in found]
     if missing:

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from vislog.data import Trajectory
-from vislog.errors import InputError
+from vislog.errors import InputError, VislogError, printable
 from vislog.geometry.camera import CameraModel
 from vislog.io.recording._messages import (
     CALIB_TYPES,
@@ -123,6 +123,11 @@ def _info_topic(image_topic: str) -> tuple[str, str]:
     return ns, f"{ns}/camera_info"
 
 
+#: The fields of an image message that could not be deserialized: it fails to decode.
+_NO_IMAGE: dict[str, Any] = {"format": "", "encoding": "", "width": 0, "height": 0, "step": 0,
+                             "is_bigendian": False, "frame_id": "", "data": b""}  # fmt: skip
+
+
 class Recording:
     """A recording opened by :func:`open_recording` (use as a context manager, or close it).
 
@@ -165,6 +170,7 @@ class Recording:
             )
         self._calib_reason = ""
         self._calib_resolved = False
+        self._damaged: set[str] = set()  # topics with a message that cannot be deserialized
 
     # ---------------------------------------------------------------------------- inventory
 
@@ -322,11 +328,30 @@ class Recording:
 
     # ---------------------------------------------------------------------------- streams
 
+    def _decode(self, topic: str, raw: Any) -> Any:
+        """The message, or ``None`` (noted once per topic) when a damaged message cannot be
+        deserialized: skipped, or (an image) a frame with status ``image_decode_failed``."""
+        try:
+            return self._src.decode(topic, raw)
+        except VislogError:
+            raise
+        except Exception as err:  # rosbags/struct/unicode errors of damaged bytes: no common base
+            if topic not in self._damaged:
+                self._damaged.add(topic)
+                why = printable(str(err).strip().splitlines()[0]) if str(err).strip() else ""
+                self.notes.append(
+                    f"{topic}: damaged messages that cannot be deserialized "
+                    f"({why or type(err).__name__}) are skipped"
+                )
+            return None
+
     def _first(self, topic: str) -> Any:
         it = self._src.iter_raw({topic})
         try:
             for _t, _lt, raw in it:
-                return self._src.decode(topic, raw)
+                msg = self._decode(topic, raw)
+                if msg is not None:
+                    return msg
         finally:
             it.close()  # type: ignore[attr-defined]
         return None
@@ -336,7 +361,8 @@ class Recording:
         out: list[int] = []
         for _t, _lt, raw in self._src.iter_raw({topic}):
             s = raw_stamp_ns(enc, raw)
-            out.append(s if s is not None else stamp_ns(self._src.decode(topic, raw)))
+            msg = self._decode(topic, raw) if s is None else None
+            out.append(s if s is not None else stamp_ns(msg) if msg is not None else _lt)
         return np.asarray(out, dtype=np.int64)
 
     def iter_images(self) -> Iterator[ImageMessage]:
@@ -371,7 +397,8 @@ class Recording:
         for i, (_t, log_time, raw) in enumerate(self._src.iter_raw({topic})):
             if i >= n:  # cannot happen: the second pass reads what the first read
                 break
-            f = image_fields(self._src.decode(topic, raw))
+            decoded = self._decode(topic, raw)
+            f = image_fields(decoded) if decoded is not None else _NO_IMAGE
             r = int(rank[i])
             msg = ImageMessage(
                 frame=r,
@@ -398,7 +425,8 @@ class Recording:
         if topic is None:
             return None
         for _t, _lt, raw in self._src.iter_raw({topic}):
-            cam = camera_from_message(self._src.decode(topic, raw), topic, self.notes)
+            msg = self._decode(topic, raw)
+            cam = None if msg is None else camera_from_message(msg, topic, self.notes)
             if cam is not None:
                 return cam
         return None
@@ -421,7 +449,9 @@ class Recording:
         samples = []
         children: set[str] = set()
         for _t, _lt, raw in self._src.iter_raw({topic}):
-            msg = self._src.decode(topic, raw)
+            msg = self._decode(topic, raw)
+            if msg is None:
+                continue
             got = list(truth_samples(msgtype, msg, self.truth_frame))
             if not got and msgtype in TF_TYPES:
                 children.update(child_frames(msgtype, msg))
