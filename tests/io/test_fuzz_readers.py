@@ -15,6 +15,7 @@ deadline; a few subprocess cases check the stderr shape of the real ``python -m 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import subprocess
@@ -203,10 +204,8 @@ def test_damaged_file_gives_only_vislog_errors(seeds: dict[str, Path], kind: str
     def check(mutation: tuple[Any, ...]) -> None:
         with tempfile.TemporaryDirectory() as tmp:
             path = _damaged_copy(seed, mutation, Path(tmp))
-            try:
+            with contextlib.suppress(VislogError):  # vislog's own error: allowed
                 reader(path)
-            except VislogError:
-                pass
 
     check()
 
