@@ -259,3 +259,25 @@ def test_full_disk(
     code, err = _subprocess(_argv(template, full_disk / "out", flight), tmp_path)
     _check(code, err, str(full_disk / "out"), "space")
     assert _files(full_disk) == {"filler"} and _files(tmp_path) == set()
+
+
+@pytest.mark.parametrize(
+    ("err", "needles"),
+    [
+        (OSError(errno.EIO, os.strerror(errno.EIO), "disk.bin"), ("disk.bin", "check the path")),
+        (OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)), ("No space left", "free some space")),
+        (PermissionError(errno.EACCES, os.strerror(errno.EACCES), "x"), ("x:", "permissions")),
+    ],
+)
+def test_error_gate_turns_any_oserror_into_one_line(
+    capsys: pytest.CaptureFixture[str], err: OSError, needles: tuple[str, ...]
+) -> None:
+    """The last net: an ``OSError`` no reader or writer converted is one line, exit 1."""
+    import typer
+
+    from vislog.cli._common import error_gate
+
+    with pytest.raises(typer.Exit) as exit_info, error_gate():
+        raise err
+    assert exit_info.value.exit_code == 1
+    _check(1, capsys.readouterr().err, *needles)

@@ -160,3 +160,17 @@ def test_binary_or_garbled_table_is_one_clean_line(
     assert len(lines) == 1 and lines[0].startswith("vislog: error: ") and names in lines[0], err
     assert "Traceback" not in err
     assert not (tmp_path / "x.mcap").exists() and not (tmp_path / "e.csv").exists()
+
+
+def test_captured_native_lines_are_sorted_out() -> None:
+    """libjpeg warnings are counted, OpenCV/FFmpeg log lines dropped, anything else kept."""
+    from vislog.cli._stderr import _summary
+
+    captured = (
+        b"Corrupt JPEG data: 48 extraneous bytes before marker 0xd9\n"
+        b"Premature end of JPEG file\n"
+        b"[ WARN:0@0.123] global cap_ffmpeg_impl.hpp:1234 open: something\n"
+        b"[h264 @ 0x55d0c0ffee00] error while decoding MB 3 4\n"
+        b"Fatal Python error: Segmentation fault\n"
+    )
+    assert _summary(captured) == (2, ["Fatal Python error: Segmentation fault"])
