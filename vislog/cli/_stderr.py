@@ -57,12 +57,16 @@ def native_stderr() -> Iterator[None]:
         yield
         return
     sys.stderr.flush()
-    real = os.dup(2)
     python_stderr = sys.stderr
+    try:  # no room for the capture file (a full /tmp): run uncaptured rather than fail
+        capture = tempfile.TemporaryFile()  # noqa: SIM115 - closed in finally
+    except OSError:
+        yield
+        return
+    real = os.dup(2)
     own = open(  # noqa: SIM115 - closed in finally
         os.dup(real), "w", encoding=python_stderr.encoding, errors="backslashreplace", buffering=1
     )
-    capture = tempfile.TemporaryFile()  # noqa: SIM115 - closed in finally
     os.dup2(capture.fileno(), 2)
     sys.stderr = own
     try:
@@ -78,12 +82,13 @@ def native_stderr() -> Iterator[None]:
         capture.seek(0)
         n_jpeg, other = _summary(capture.read())
         capture.close()
-        if n_jpeg:
-            python_stderr.write(
-                f"vislog: warning: libjpeg found corrupt data {n_jpeg} time(s) while decoding "
-                "camera frames (decoded with damage where possible; undecodable frames have "
-                "status image_decode_failed)\n"
-            )
-        for line in other:
-            python_stderr.write(line + "\n")
-        python_stderr.flush()
+        with suppress(OSError, ValueError):  # stderr itself gone: nothing left to tell
+            if n_jpeg:
+                python_stderr.write(
+                    f"vislog: warning: libjpeg found corrupt data {n_jpeg} time(s) while "
+                    "decoding camera frames (decoded with damage where possible; undecodable "
+                    "frames have status image_decode_failed)\n"
+                )
+            for line in other:
+                python_stderr.write(line + "\n")
+            python_stderr.flush()
