@@ -226,11 +226,11 @@ def run_report(
         raise UsageError(f"--plot-format {plot_format!r}: expected one of png, svg, pdf")
     if not math.isfinite(t_max_diff) or t_max_diff < 0:
         raise UsageError(f"--t-max-diff {t_max_diff}: expected a number of seconds >= 0")
+    for folder, option in ((out, "--out"), (tum, "--tum")):
+        _ensure_dir(folder, option, create=False)  # before the work: nothing half written
     if not math.isfinite(t_offset):
         raise UsageError(f"--t-offset {t_offset}: expected a finite number of seconds")
     gates = parse_gates(fail_above or [])
-    for folder, option in ((out, "--out"), (tum, "--tum")):
-        _ensure_dir(folder, option, create=False)
 
     est = read_estimates(estimates)
     notes = ReadNotes()

@@ -376,17 +376,17 @@ def run_track(
 
     if not out:
         raise UsageError("give the output with -o/--output, e.g. -o tracks.mcap")
+    from vislog.io.atomic import check_output_file
+
+    for option, path in (("-o/--output", out), ("--annotate", annotate)):
+        if path is not None and not Path(path).is_dir():  # a directory: the usage error below
+            check_output_file(path, option=option)  # a file in the path, read-only: exit 1
     if out != "-" and Path(out).is_dir():
         raise UsageError(f"-o/--output {out} is a directory; give a file name")
-    if out != "-" and not (Path(out).parent if str(Path(out).parent) else Path(".")).exists():
+    if out != "-" and not (Path(out).parent if str(Path(out).parent) else Path(".")).is_dir():
         raise UsageError(f"-o/--output {out}: directory {Path(out).parent} does not exist")
     if annotate is not None and not annotate.lower().endswith(".mcap"):
         raise UsageError(f"--annotate must name an .mcap file, got {annotate}")
-    from vislog.io.atomic import check_output_file
-
-    check_output_file(out, option="-o/--output")
-    if annotate is not None:
-        check_output_file(annotate, option="--annotate")
     t0 = time.perf_counter()
     recording = is_recording_path(video)
     topics: dict[str, Any] = {

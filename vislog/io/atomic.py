@@ -20,13 +20,14 @@ Every file vislog writes (tables, logs, YAML, TUM, plots, videos, annotated logs
   directory beside the target, every file and the directory ``fsync``-ed, then renamed into
   place; an existing target is never replaced (like ``ros2 bag record``), and nothing is left
   behind on an exception.
-- **Errors.** A missing target directory, a path through a regular file (``FILE/sub``), a target
-  that is a directory, a directory that cannot be written to, and a write that fails (a full
-  disk, a read-only file system) raise :class:`vislog.errors.OutputError` (an ``InputError``:
-  one line naming the path and what to do, exit code 1), never a bare ``OSError``; the file being
-  written is removed. :func:`check_output_file` and :func:`ensure_directory` run the same checks
-  before a command starts its work, so that a bad second output fails before the first is
-  written.
+- **Errors.** A missing target directory, a target that is a directory, or a directory that
+  cannot be written to raise :class:`vislog.errors.InputError` (one line, what to do).
+- **Unusable paths and failed writes** (a path through a regular file, ``FILE/sub``; a read-only
+  directory; a full disk, a read-only file system) raise :class:`vislog.errors.OutputError` (an
+  ``InputError``: one line naming the path and what to do, exit code 1), never a bare
+  ``OSError``; the file being written is removed. :func:`check_output_file` and
+  :func:`ensure_directory` run these checks before a command starts its work, so that a bad
+  second output fails before the first is written.
 
 ``-`` means standard output (:func:`atomic_output`); the stream is wrapped so that ``tell()``
 counts the bytes written, which the MCAP writer needs (a pipe cannot ``tell``).
@@ -52,8 +53,6 @@ __all__ = [
     "atomic_directory",
     "atomic_output",
     "atomic_path",
-    "check_output_file",
-    "ensure_directory",
     "file_mode",
     "is_stdio",
     "output_error",
@@ -136,7 +135,8 @@ def _check_directory(target: Path, directory: Path, *, verb: str = "write") -> N
 
 def check_output_file(path: str | os.PathLike[str], *, option: str | None = None) -> None:
     """Raise the :class:`OutputError` that writing the file ``path`` would meet, before any
-    work is done (``-`` always passes).
+    work is done (``-`` always passes): a target that is a directory, a regular file in its
+    path, a directory that is not writable (the nearest existing one, when some are missing).
 
     Parameters
     ----------
@@ -151,7 +151,11 @@ def check_output_file(path: str | os.PathLike[str], *, option: str | None = None
     label = Path(f"{option} {target}") if option else target
     if target.is_dir():
         raise OutputError(f"cannot write {label}: it is a directory; give a file name")
-    _check_directory(label, target.parent if str(target.parent) else Path("."))
+    directory = target.parent if str(target.parent) else Path(".")
+    if not directory.is_dir() and _file_in_path(directory) is None:
+        # Missing directories: the writer creates them or says so; check where they would go.
+        directory = next(p for p in (*directory.parents, Path(".")) if p.is_dir())
+    _check_directory(label, directory)
 
 
 def ensure_directory(
@@ -275,13 +279,21 @@ class AtomicFile:
     """
 
     def __init__(self, path: str | os.PathLike[str], *, suffix: str = ".tmp") -> None:
+        check_output_file(path)  # a file in the path, a read-only directory: OutputError
         target = Path(path)
         directory = target.parent if str(target.parent) else Path(".")
-        check_output_file(target)
+        if not directory.is_dir():
+            raise InputError(
+                f"cannot write {target}: directory {directory} does not exist; create it first"
+            )
+        if target.is_dir():
+            raise InputError(f"cannot write {target}: it is a directory; give a file name")
         try:
             fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=directory)
         except OSError as err:
-            raise output_error(target, err) from None
+            raise InputError(
+                f"cannot write {target}: {err.strerror}; check the permissions"
+            ) from None
         self.target = target
         self.tmp = Path(tmp_name)
         self._fd: int | None = fd
@@ -477,25 +489,17 @@ def atomic_directory(path: str | os.PathLike[str]) -> Iterator[Path]:
     target = Path(path)
     if target.exists():
         raise InputError(f"cannot write {target}: it exists; remove it or choose another name")
-    _check_directory(target, target.parent if str(target.parent) else Path("."))
-    try:
-        tmp_root = Path(
-            tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    if not target.parent.is_dir():
+        raise InputError(
+            f"cannot write {target}: directory {target.parent} does not exist; create it first"
         )
-    except OSError as err:
-        raise output_error(target, err) from None
+    tmp_root = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
     try:
         staged = tmp_root / target.name
-        try:
-            yield staged
-            _fsync_tree(staged)
-            if target.exists():
-                raise InputError(f"cannot write {target}: it appeared while writing")
-            os.rename(staged, target)
-        except OSError as err:
-            ours = str(err.filename).startswith(str(tmp_root))  # a file of the bag
-            if ours or (err.filename is None and err.errno in _WRITE_ERRNOS):
-                raise output_error(target, err) from None
-            raise
+        yield staged
+        _fsync_tree(staged)
+        if target.exists():
+            raise InputError(f"cannot write {target}: it appeared while writing")
+        os.rename(staged, target)
     finally:
         shutil.rmtree(tmp_root, ignore_errors=True)

@@ -228,11 +228,16 @@ def write_ros2_estimates(
     flip = np.diag(R_FRD_FLU)
     v_flu, w_flu = v * flip, w * flip
 
-    with atomic_directory(target) as staged:  # rosbags names the .mcap after this directory
-        _write_bag(
-            staged, t_ns, pose_ok, vel_ok, p_enu, q_enu, v_flu, w_flu, _typestore(distro),
-            (pose_topic, twist_topic, world_frame, body_frame),
-        )  # fmt: skip
+    try:
+        with atomic_directory(target) as staged:  # rosbags names the .mcap after this directory
+            _write_bag(
+                staged, t_ns, pose_ok, vel_ok, p_enu, q_enu, v_flu, w_flu, _typestore(distro),
+                (pose_topic, twist_topic, world_frame, body_frame),
+            )  # fmt: skip
+    except OSError as err:  # a full disk, a read-only file system: nothing is left behind
+        from vislog.io.atomic import output_error
+
+        raise output_error(target, err) from None
     return Ros2BagSummary(target, int(pose_ok.sum()), int(vel_ok.sum()), int(t_ns.size))
 
 
