@@ -16,9 +16,10 @@ import io
 import os
 import re
 import sys
-import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
+
+from vislog.io.atomic import scratch_file
 
 #: libjpeg's warnings on damaged data (jerror.h's JWRN_* texts), counted, not printed.
 _LIBJPEG = re.compile(
@@ -59,7 +60,7 @@ def native_stderr() -> Iterator[None]:
     sys.stderr.flush()
     python_stderr = sys.stderr
     try:  # no room for the capture file (a full /tmp): run uncaptured rather than fail
-        capture = tempfile.TemporaryFile()  # noqa: SIM115 - closed in finally
+        capture = scratch_file()  # closed in finally
     except OSError:
         yield
         return

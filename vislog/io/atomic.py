@@ -73,6 +73,12 @@ def file_mode() -> int:
     return 0o666 & ~umask
 
 
+def scratch_file() -> IO[bytes]:
+    """An anonymous temporary file (removed when closed, never renamed into place): scratch
+    space such as the CLI's capture of what C libraries print on stderr, not an output."""
+    return tempfile.TemporaryFile()
+
+
 #: ``errno`` values of a write that fails because of where it writes, not what it writes.
 _WRITE_ERRNOS = frozenset(
     {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO, errno.EACCES, errno.EPERM}
