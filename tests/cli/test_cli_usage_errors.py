@@ -26,7 +26,6 @@ CASES = [
     ("export", ["in.mcap"], "--output"),
     ("report", ["est.csv"], "--truth"),
     ("track", [], "VIDEO"),
-    ("pad", [], "OUT"),
     ("pad", ["p.pdf", "--size-m", "0.5"], "--dictionary"),
     ("estimate", ["x.mcap", "--workers", "many"], "--workers"),
     ("track", ["v.mp4", "--max-features", "lots"], "--max-features"),
@@ -59,7 +58,11 @@ def test_usage_error_in_vislog_form(cmd: str, args: list[str], needle: str) -> N
 
 @pytest.mark.parametrize(
     ("cmd", "args", "needle"),
-    [("estimate", ["--no-such-option"], "--no-such-option"), ("pad", [], "OUT"), *CASES[-3:]],
+    [
+        ("estimate", ["--no-such-option"], "--no-such-option"),
+        ("pad", ["p.pdf", "--size-m", "0.5"], "--dictionary"),
+        *CASES[-3:],
+    ],
     ids=lambda v: str(v),
 )
 def test_usage_error_through_the_real_entry_point(cmd: str, args: list[str], needle: str) -> None:
