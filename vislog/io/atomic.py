@@ -127,7 +127,8 @@ def _check_directory(target: Path, directory: Path, *, verb: str = "write") -> N
         blocker = _file_in_path(directory)
         if blocker is not None:
             raise OutputError(
-                f"cannot {verb} {target}: {blocker} is a file, not a directory; choose another path"
+                f"cannot {verb} {target}: cannot create the directory {directory} ({blocker} is "
+                "a file, not a directory); choose another path"
             )
         raise OutputError(
             f"cannot {verb} {target}: directory {directory} does not exist; create it first"
