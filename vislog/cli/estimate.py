@@ -230,11 +230,11 @@ def run_estimate(
         raise UsageError(
             f"--velocity-method {velocity_method!r}: expected one of {', '.join(VELOCITY_METHODS)}"
         )
-    out_fmt = _output_format(out, fmt, ros2)
-    if out is not None and out_fmt != "ros2":
+    if out is not None and not ros2:
         from vislog.io.atomic import check_output_file
 
         check_output_file(out, option="-o")  # before the work: one line, nothing written
+    out_fmt = _output_format(out, fmt, ros2)
     t_start = time.perf_counter()
     loaded, from_video = _open_log(log, calib, reference, image_topic, calib_topic)
     if from_video:  # video_tracks loaded --calib/--reference; its reference has the features
