@@ -242,6 +242,10 @@ def run_estimate(
         raise UsageError(
             f"--velocity-method {velocity_method!r}: expected one of {', '.join(VELOCITY_METHODS)}"
         )
+    if out is not None and not ros2:
+        from vislog.io.atomic import check_output_file
+
+        check_output_file(out, option="-o")  # before the work: one line, nothing written
     out_fmt = _output_format(out, fmt, ros2)
     if smooth:
         check_smooth_options(smooth_accel_std, smooth_gyro_std, smooth_max_bridge_s)

@@ -378,6 +378,11 @@ def run_track(
 
     if not out:
         raise UsageError("give the output with -o/--output, e.g. -o tracks.mcap")
+    from vislog.io.atomic import check_output_file
+
+    for option, path in (("-o/--output", out), ("--annotate", annotate)):
+        if path is not None and not Path(path).is_dir():  # a directory: the usage error below
+            check_output_file(path, option=option)  # a file in the path, read-only: exit 1
     if out != "-" and Path(out).is_dir():
         raise UsageError(f"-o/--output {out} is a directory; give a file name")
     output_format(out, None, {".mcap": "mcap", ".csv": "csv"})  # another extension: exit 2
