@@ -6,7 +6,8 @@ pipeline such as ``... | head`` counts by its last command), in one temporary di
 by all blocks (later blocks use the files earlier ones made). Blocks meant only to be read
 (flight recordings of your own, install or cluster commands) are fenced ```text, or live outside
 "## Usage": they are not run. ``vislog`` is this checkout's, through a wrapper script on PATH that
-runs ``sys.executable -m vislog``; ``sample_data/`` is linked into the directory.
+runs ``sys.executable -m vislog``; ``sample_data/`` and ``scenarios/`` are linked into the
+directory.
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ def test_readme_usage_runs_in_order(tmp_path: Path) -> None:
     work = tmp_path / "work"
     work.mkdir()
     (work / "sample_data").symlink_to(ROOT / "sample_data")
+    (work / "scenarios").symlink_to(ROOT / "scenarios")
     env = {
         **os.environ,
         "PATH": f"{bindir}{os.pathsep}{os.environ.get('PATH', '')}",

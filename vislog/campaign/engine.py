@@ -112,7 +112,7 @@ def connect(
             threads_per_worker=1,
             processes=True,
             host="127.0.0.1",
-            dashboard_address=None,
+            dashboard_address=":0",  # a free port: no "port 8787 in use" warning on stderr
             silence_logs=logging.ERROR,
             env=dict(THREAD_ENV),
         )
