@@ -177,15 +177,17 @@ def summary_csv(summary: dict[str, Any]) -> str:
     return buf.getvalue()
 
 
-def _ensure_dir(path: Path, option: str) -> None:
+def _ensure_dir(path: Path | None, option: str, *, create: bool = True) -> None:
+    """Create the output directory (or, ``create=False``, only check it could be: before the
+    work, so that a bad ``--tum`` does not leave ``--out`` written)."""
     from vislog.errors import InputError
+    from vislog.io.atomic import ensure_directory
 
+    if path is None:
+        return
     if path.exists() and not path.is_dir():
         raise InputError(f"{option} {path} exists and is not a directory")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise InputError(f"{option} {path}: cannot create the directory ({err.strerror})") from None
+    ensure_directory(path, option=option, create=create)
 
 
 def _warn_time_offset(est: Any, tru: Any, t_offset: float) -> None:
@@ -458,6 +460,8 @@ def run_report(
         raise UsageError(f"--plot-format {plot_format!r}: expected one of png, svg, pdf")
     if not math.isfinite(t_max_diff) or t_max_diff < 0:
         raise UsageError(f"--t-max-diff {t_max_diff}: expected a number of seconds >= 0")
+    for folder, option in ((out, "--out"), (tum, "--tum")):
+        _ensure_dir(folder, option, create=False)  # before the work: nothing half written
     if not math.isfinite(t_offset):
         raise UsageError(f"--t-offset {t_offset}: expected a finite number of seconds")
     if rpe_delta is not None or rpe:

@@ -159,7 +159,12 @@ _QQ_INDEX = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])
 def moments_from_rows(sums: FloatArray) -> FloatArray:
     """Weighted monomial sums ``(F, R, 6)`` (``weights @ monomials``) -> ``(F, R, 3, 3)`` matrices."""
     F, R, _ = sums.shape
-    return sums[:, :, _QQ_INDEX].reshape(F, R, 3, 3)
+    Q = sums[:, :, _QQ_INDEX]
+    # The gather's memory order depends on F (C-contiguous for F = 1, frames innermost for
+    # F > 1), and so does the layout of what is computed from it elementwise; matmul then takes
+    # BLAS for one layout and its own loop for the other, which round differently. Contiguous
+    # always: a frame's result does not depend on the other frames of its batch.
+    return np.ascontiguousarray(Q).reshape(F, R, 3, 3)
 
 
 def point_moments(
@@ -496,3 +501,21 @@ def sym3_eigh(S: FloatArray) -> tuple[FloatArray, FloatArray]:
         evals[flat] = q[flat, None]
         V[flat] = np.eye(3)
     return evals, V
+
+
+def safe_inv(H: FloatArray) -> tuple[FloatArray, BoolArray]:
+    """Batched inverse of symmetric PSD matrices ``(F, k, k)`` that never raises.
+
+    Each matrix is trace-normalized and given a ``1e-15`` ridge (so none is exactly
+    singular); a non-finite or zero matrix gives NaN. Returns the inverses and a mask of the
+    frames whose inverse is finite.
+    """
+    k = H.shape[-1]
+    tr = np.trace(H, axis1=1, axis2=2)
+    fine = np.isfinite(H).all(axis=(1, 2)) & (tr > 0)
+    sc = np.where(fine, tr, 1.0)
+    Hn = np.where(fine[:, None, None], H / sc[:, None, None], np.eye(k)) + 1e-15 * np.eye(k)
+    inv = np.linalg.inv(Hn) / sc[:, None, None]
+    fine &= np.isfinite(inv).all(axis=(1, 2))
+    inv[~fine] = np.nan
+    return inv, fine

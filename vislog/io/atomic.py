@@ -26,6 +26,12 @@ Every file vislog writes (tables, logs, YAML, TUM, plots, videos, annotated logs
   missing target directory is an error.
 - **Errors.** A missing target directory, a target that is a directory, or a directory that
   cannot be written to raise :class:`vislog.errors.InputError` (one line, what to do).
+- **Unusable paths and failed writes** (a path through a regular file, ``FILE/sub``; a read-only
+  directory; a full disk, a read-only file system) raise :class:`vislog.errors.OutputError` (an
+  ``InputError``: one line naming the path and what to do, exit code 1), never a bare
+  ``OSError``; the file being written is removed. :func:`check_output_file` and
+  :func:`ensure_directory` run these checks before a command starts its work, so that a bad
+  second output fails before the first is written.
 
 ``-`` means standard output (:func:`atomic_output`); the stream is wrapped so that ``tell()``
 counts the bytes written, which the MCAP writer needs (a pipe cannot ``tell``).
@@ -34,6 +40,7 @@ counts the bytes written, which the MCAP writer needs (a pipe cannot ``tell``).
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import shutil
 import sys
@@ -43,7 +50,7 @@ from contextvars import ContextVar
 from pathlib import Path
 from typing import IO, Any
 
-from vislog.errors import InputError
+from vislog.errors import InputError, OutputError
 
 __all__ = [
     "AtomicFile",
@@ -55,6 +62,7 @@ __all__ = [
     "creates_parents",
     "file_mode",
     "is_stdio",
+    "output_error",
     "write_bytes_atomic",
     "write_text_atomic",
 ]
@@ -114,6 +122,153 @@ def file_mode() -> int:
     umask = os.umask(0)
     os.umask(umask)
     return 0o666 & ~umask
+
+
+def scratch_file() -> IO[bytes]:
+    """An anonymous temporary file (removed when closed, never renamed into place): scratch
+    space such as the CLI's capture of what C libraries print on stderr, not an output."""
+    return tempfile.TemporaryFile()
+
+
+#: ``errno`` values of a write that fails because of where it writes, not what it writes.
+_WRITE_ERRNOS = frozenset(
+    {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO, errno.EACCES, errno.EPERM}
+)
+
+
+def _hint(err: OSError) -> str:
+    if err.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+        return "free some space or choose another place"
+    if err.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        return "check the permissions or choose another place"
+    if err.errno == errno.ENOTDIR:
+        return "a part of the path is a file, not a directory; choose another path"
+    return "choose another path"
+
+
+def output_error(path: str | os.PathLike[str], err: OSError, *, verb: str = "write") -> OutputError:
+    """The one-line :class:`OutputError` for an ``OSError`` met writing ``path``.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The output the user named (not a temporary file).
+    err : OSError
+        What the operating system said.
+    verb : str
+        ``"write"`` or ``"create"`` (a directory).
+    """
+    reason = err.strerror or type(err).__name__
+    return OutputError(f"cannot {verb} {path}: {reason}; {_hint(err)}")
+
+
+def _file_in_path(directory: Path) -> Path | None:
+    """The first existing ancestor of ``directory`` (itself included) when it is not a
+    directory (a regular file, a dangling link), else ``None``."""
+    for part in (directory, *directory.parents):
+        if part.is_dir():
+            return None
+        if part.exists() or part.is_symlink():
+            return part
+    return None
+
+
+def _check_directory(target: Path, directory: Path, *, verb: str = "write") -> None:
+    if not directory.is_dir():
+        blocker = _file_in_path(directory)
+        if blocker is not None:
+            raise OutputError(
+                f"cannot {verb} {target}: cannot create the directory {directory} ({blocker} is "
+                "a file, not a directory); choose another path"
+            )
+        raise OutputError(
+            f"cannot {verb} {target}: directory {directory} does not exist; create it first"
+        )
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise OutputError(
+            f"cannot {verb} {target}: directory {directory} is not writable; "
+            "check the permissions or choose another place"
+        )
+
+
+def check_output_file(path: str | os.PathLike[str], *, option: str | None = None) -> None:
+    """Raise the :class:`OutputError` that writing the file ``path`` would meet, before any
+    work is done (``-`` always passes): a target that is a directory, a regular file in its
+    path, a directory that is not writable (the nearest existing one, when some are missing).
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The output file.
+    option : str, optional
+        The option that named it (``"--video"``), for the message.
+    """
+    if is_stdio(path):
+        return
+    target = Path(path)
+    label = Path(f"{option} {target}") if option else target
+    if target.is_dir():
+        raise OutputError(f"cannot write {label}: it is a directory; give a file name")
+    directory = target.parent if str(target.parent) else Path(".")
+    if not directory.is_dir() and _file_in_path(directory) is None:
+        # Missing directories: the writer creates them or says so; check where they would go.
+        directory = next(p for p in (*directory.parents, Path(".")) if p.is_dir())
+    _check_directory(label, directory)
+
+
+def ensure_directory(
+    path: str | os.PathLike[str], *, option: str | None = None, create: bool = True
+) -> Path:
+    """Create the output directory ``path`` (and its parents) if missing, or raise one
+    :class:`OutputError` saying why it cannot be used.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The output directory.
+    option : str, optional
+        The option that named it (``"--csv-dir"``), for the message.
+    create : bool
+        Create it (default), or only check that it could be created (a preflight).
+
+    Returns
+    -------
+    Path
+        ``path``, which now exists (unless ``create`` is false) and is writable.
+    """
+    d = Path(path)
+    label = Path(f"{option} {d}") if option else d
+    if not d.is_dir() and (d.exists() or d.is_symlink()):
+        raise OutputError(f"cannot use {label}: it is a file, not a directory; give a directory")
+    if not d.is_dir():
+        parent = d.parent if str(d.parent) else Path(".")
+        blocker = _file_in_path(parent)
+        if blocker is not None:
+            raise OutputError(
+                f"cannot create {label}: {blocker} is a file, not a directory; choose another path"
+            )
+        if not create:
+            existing = next(p for p in (parent, *parent.parents, Path(".")) if p.is_dir())
+            _check_directory(label, existing, verb="create")
+            return d
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise output_error(label, err, verb="create") from None
+    if not os.access(d, os.W_OK | os.X_OK):
+        raise OutputError(
+            f"cannot write into {label}: it is not writable; "
+            "check the permissions or choose another directory"
+        )
+    return d
+
+
+def _is_write_failure(err: OSError, tmp: Path) -> bool:
+    """Whether ``err``, raised inside a writer's block, is the output's (a full disk, a
+    read-only file system) rather than, say, an input file's."""
+    if err.filename is not None:
+        return str(err.filename) == str(tmp)
+    return err.errno in _WRITE_ERRNOS
 
 
 class CountingWriter:
@@ -182,6 +337,7 @@ class AtomicFile:
     """
 
     def __init__(self, path: str | os.PathLike[str], *, suffix: str = ".tmp") -> None:
+        check_output_file(path)  # a file in the path, a read-only directory: OutputError
         target = Path(path)
         directory = target.parent if str(target.parent) else Path(".")
         self._created = _make_parents(directory, target)
@@ -222,7 +378,19 @@ class AtomicFile:
         return self.tmp
 
     def commit(self) -> Path:
-        """Flush, fsync, set the mode and rename the file over the target; returns the target."""
+        """Flush, fsync, set the mode and rename the file over the target; returns the target.
+
+        Raises
+        ------
+        OutputError
+            Any of these steps failed (a full disk shows at the flush or the fsync).
+        """
+        try:
+            return self._commit()
+        except OSError as err:
+            raise output_error(self.target, err) from None
+
+    def _commit(self) -> Path:
         if self._fh is not None:
             self._fh.flush()
             os.fsync(self._fh.fileno())
@@ -243,8 +411,9 @@ class AtomicFile:
         """Close and remove the temporary file (the target is left as it was)."""
         try:
             if self._fh is not None:
-                self._fh.close()
-                self._fh = None
+                fh, self._fh = self._fh, None
+                with contextlib.suppress(OSError):  # its flush fails again on a full disk
+                    fh.close()
             self.release()
         finally:
             with contextlib.suppress(OSError):
@@ -289,6 +458,11 @@ def _file_output(path: str | os.PathLike[str], *, binary: bool) -> Iterator[IO[A
     try:
         yield out.open(binary=binary)
         out.commit()
+    except OSError as err:
+        out.abort()
+        if _is_write_failure(err, out.tmp):
+            raise output_error(out.target, err) from None
+        raise
     except BaseException:
         out.abort()
         raise
@@ -315,6 +489,11 @@ def atomic_path(path: str | os.PathLike[str], *, suffix: str = ".tmp") -> Iterat
     try:
         yield out.release()
         out.commit()
+    except OSError as err:
+        out.abort()
+        if _is_write_failure(err, out.tmp):
+            raise output_error(out.target, err) from None
+        raise
     except BaseException:
         out.abort()
         raise
@@ -335,12 +514,17 @@ def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
 def _fsync_tree(root: Path) -> None:
     for path in (*sorted(root.rglob("*")), root):
         flags = os.O_RDONLY | (os.O_DIRECTORY if path.is_dir() else 0)
-        with contextlib.suppress(OSError):
+        try:
             fd = os.open(path, flags)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
+        except OSError:
+            continue
+        try:
+            os.fsync(fd)  # a full disk or an I/O error shows here: raised, not suppressed
+        except OSError as err:
+            if err.errno in _WRITE_ERRNOS:
+                raise
+        finally:
+            os.close(fd)
 
 
 @contextlib.contextmanager

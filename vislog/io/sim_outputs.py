@@ -37,7 +37,7 @@ from vislog.data import Reference, TrackLog, Trajectory
 from vislog.geometry.board import Board
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import quat_wxyz_from_matrix
-from vislog.io.atomic import atomic_output, atomic_path
+from vislog.io.atomic import atomic_output, atomic_path, ensure_directory
 from vislog.sim.camera_sim import camera_pose
 from vislog.sim.observers.base import StateEstimate
 from vislog.sim.pad import Pad, TextureMapping, render_pad_texture
@@ -323,7 +323,7 @@ def write_video(
     """
     import cv2
 
-    from vislog.errors import InputError
+    from vislog.errors import InputError, OutputError
 
     target = Path(path)
     with atomic_path(target, suffix=".mp4") as tmp:  # OpenCV picks the container by suffix
@@ -332,6 +332,13 @@ def write_video(
             str(tmp), cv2.VideoWriter.fourcc(*"mp4v"), float(rate_hz), size, False
         )
         if not writer.isOpened():
+            import shutil
+
+            if shutil.disk_usage(tmp.parent).free < 1 << 20:
+                raise OutputError(
+                    f"cannot write {target}: No space left on device; "
+                    "free some space or choose another place"
+                )
             raise InputError(f"cannot write {target}: OpenCV has no mp4v video encoder here")
         n = len(result.t_ns)
         for i in range(n):
@@ -344,6 +351,27 @@ def write_video(
             if progress is not None:
                 progress(i + 1, n)
         writer.release()
+        _check_video(tmp, target, n)
+
+
+def _check_video(tmp: Path, target: Path, n_frames: int) -> None:
+    """Raise :class:`vislog.errors.OutputError` when OpenCV's writer left a video that does not
+    open with ``n_frames`` frames: its writer drops write errors (a full disk) silently, and the
+    mp4's index is written last."""
+    import cv2
+
+    from vislog.errors import OutputError
+
+    cap = cv2.VideoCapture(str(tmp))
+    try:
+        count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if cap.isOpened() else 0
+    finally:
+        cap.release()
+    if count != n_frames:
+        raise OutputError(
+            f"cannot write {target}: the video encoder left {count} of {n_frames} frames "
+            "(a full disk?); free some space or choose another place"
+        )
 
 
 # --------------------------------------------------------------------------------------------
@@ -383,8 +411,11 @@ def write_sim_mcap(
     estimate_status: tuple[NDArray[Any], NDArray[Any], NDArray[Any]] | None,
     summary: Mapping[str, Any],
     reference_image: bytes | None,
+    deck: Any = None,
 ) -> None:
-    """Write the simulation log (module docstring for the topics)."""
+    """Write the simulation log (module docstring for the topics).
+
+    ``deck`` (a :class:`vislog.sim.deck.DeckSamples`) adds ``/vislog/deck/pose``."""
     from vislog.io.mcap import write_log
 
     sim_md = {str(k): str(v) for k, v in summary.get("simulation", {}).items()}
@@ -399,7 +430,32 @@ def write_sim_mcap(
         controls=_controls(result),
         metadata={"touchdown": touchdown_metadata(summary), "simulation": sim_md},
         reference_image_png=reference_image,
+        deck=None if deck is None else _deck_pose(deck),
     )
+
+
+def _deck_pose(deck: Any) -> tuple[NDArray[Any], NDArray[Any], NDArray[Any]]:
+    from vislog.geometry.so3 import quat_wxyz_from_matrix
+
+    t_ns = np.round(np.asarray(deck.t_s) * 1e9).astype(np.int64)
+    return t_ns, np.asarray(deck.p_n_d), np.asarray(quat_wxyz_from_matrix(deck.R_n_d))
+
+
+#: Columns of ``deck.csv`` (pose and velocity of the ship deck in NED, ``vislog.sim.deck``).
+DECK_COLUMNS = (
+    "t_s", "x_m", "y_m", "z_m", "qw", "qx", "qy", "qz",
+    "vx_mps", "vy_mps", "vz_mps", "wx_radps", "wy_radps", "wz_radps",
+)  # fmt: skip
+
+
+def write_deck_csv(path: str | os.PathLike[str], deck: Any) -> None:
+    """Write ``deck.csv``: the pad centre (m) and deck attitude (deck to NED) in NED, the
+    pad-centre velocity in NED (m/s) and the deck's angular velocity in the deck frame (rad/s)."""
+    from vislog.io.tables import write_table
+
+    _, p, q = _deck_pose(deck)
+    data = np.column_stack([deck.t_s, p, q, deck.v_n, deck.omega_d])
+    write_table(path, {name: data[:, i] for i, name in enumerate(DECK_COLUMNS)}, "csv")
 
 
 def write_csv_dir(
@@ -420,8 +476,7 @@ def write_csv_dir(
     from vislog.io.tables import write_table
     from vislog.io.tracks_csv import write_tracks_csv
 
-    d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
+    d = ensure_directory(directory, option="--csv-dir")
     written = []
     write_table(d / "truth.csv", truth_columns(result), "csv")
     written.append(d / "truth.csv")
