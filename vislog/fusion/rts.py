@@ -69,6 +69,7 @@ def rts_smooth(
     valid: BoolArray,
     *,
     smooth: bool = True,
+    loglik_from: int = 0,
 ) -> RtsResult:
     """Filter and smooth a batch of linear Gaussian sequences with three-wide measurements.
 
@@ -87,6 +88,8 @@ def rts_smooth(
         (``R`` there may hold anything finite).
     smooth : bool
         False: the forward filter only (used to fit the noise).
+    loglik_from : int
+        Steps before this one do not count in ``loglik`` (the prior's transient).
 
     Returns
     -------
@@ -137,7 +140,8 @@ def rts_smooth(
             nis = np.sum(y * Siy, axis=-1)
             logdet = -np.linalg.slogdet(Si + np.eye(m) * (1.0 - mk)[:, None, :])[1]
             rho = (_NU + 3 * n_valid[:, k]) * np.log1p(nis / _NU)  # Student-t, nu + dim
-            ll -= np.where(n_valid[:, k] > 0, 0.5 * (logdet + rho), 0.0)
+            if k >= loglik_from:
+                ll -= np.where(n_valid[:, k] > 0, 0.5 * (logdet + rho), 0.0)
             for b in range(B):
                 sb = slice(3 * b, 3 * b + 3)
                 yb = y[:, sb]

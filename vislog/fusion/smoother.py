@@ -94,8 +94,10 @@ class SmoothConfig:
     noise_window : int
         Samples per rolling median of the data-driven measurement noise.
     gyro_order : int
-        3: constant angular acceleration with white angular jerk (default); 2: angular
-        velocity random walk.
+        3: constant angular acceleration with white angular jerk; 2: angular velocity
+        random walk (white angular acceleration: a controller that changes its torque at
+        every frame); 0 (default): the one of the higher likelihood (3 when
+        ``gyro_std_radps2`` is given: its unit depends on the order).
     chunk_frames, chunk_margin : int
         Logs longer than ``chunk_frames + 2 chunk_margin`` are smoothed as overlapping chunks
         of ``chunk_frames`` frames plus ``chunk_margin`` on each side, all at once
@@ -112,7 +114,7 @@ class SmoothConfig:
     fit_window: int = 128
     local_process_noise: bool = True
     noise_window: int = 61
-    gyro_order: int = 3
+    gyro_order: int = 0
     chunk_frames: int = 1024
     chunk_margin: int = 256
 
@@ -143,6 +145,8 @@ class SmoothResult:
         Frames per status, and ``velocity_gated``.
     accel_std_range, gyro_std_range : tuple of float
         Smallest and largest process noise over the frames (equal when one value is used).
+    gyro_order : int
+        The angular motion model used (:attr:`SmoothConfig.gyro_order`).
     """
 
     R_w_b: FloatArray
@@ -159,6 +163,7 @@ class SmoothResult:
     counts: dict[str, int] = field(default_factory=dict)
     accel_std_range: tuple[float, float] = (np.nan, np.nan)
     gyro_std_range: tuple[float, float] = (np.nan, np.nan)
+    gyro_order: int = 3
 
     def summary(self) -> dict[str, object]:
         """Process noise and counts, JSON-ready (``vislog estimate --smooth`` writes it)."""
@@ -168,6 +173,7 @@ class SmoothResult:
             "fitted": dict(self.fitted),
             "accel_std_range_mps2": list(self.accel_std_range),
             "gyro_std_range_radps2": list(self.gyro_std_range),
+            "gyro_order": self.gyro_order,
             **{k: int(v) for k, v in self.counts.items()},
         }
 
@@ -232,6 +238,7 @@ class _Problem:
     R: FloatArray  # (F, B, 3, 3)
     valid: BoolArray  # (F, B)
     P0: FloatArray  # (n, n)
+    loglik: float = np.nan  # of the data at the fitted noise (set by fit)
 
     def batch(
         self, idx: NDArray[np.intp], real: BoolArray, exclude: BoolArray | None
@@ -292,7 +299,8 @@ class _Problem:
         centres : (W,) float
             Frame index of each window's centre.
         q_local : (W,) float
-            Each window's maximum-likelihood density.
+            Each window's maximum-likelihood density (``self.loglik``: the data's
+            log-likelihood at these, before the consistency step).
         factors_local : (W, B) float
             Each window's measurement-block factors (ones where not fitted).
         """
@@ -304,6 +312,7 @@ class _Problem:
         A, c, Q0, z, R, valid = self.batch(idx, np.ones_like(idx, dtype=bool), None)
         n = A.shape[-1]
         c_or_none = c if c.any() else None
+        burn = min(16, w // 4)  # the diffuse prior's transient: not in the likelihood
 
         def run(lq: FloatArray, ls: list[FloatArray]) -> tuple[FloatArray, FloatArray]:
             """Log-likelihood ``(W, G)`` and NIS ``(W, G, w, B)``; arguments (G,) or (W, G)."""
@@ -316,7 +325,7 @@ class _Problem:
             cg = None if c_or_none is None else rep(c_or_none)
             res = rts_smooth(rep(A), cg, Qg, np.zeros((nw * G, n)),
                              np.broadcast_to(self.P0, (nw * G, n, n)), rep(z), Rg,
-                             rep(valid), smooth=False)  # fmt: skip
+                             rep(valid), smooth=False, loglik_from=burn)  # fmt: skip
             assert res.nis is not None
             return res.loglik.reshape(nw, G), res.nis.reshape(nw, G, w, B)
 
@@ -355,11 +364,12 @@ class _Problem:
 
         glq, gls = ascent(True)
         llq, lls = ascent(False) if local else (glq, gls)
+        self.loglik = float(loglik(llq[:, None], [x[:, None] for x in lls]).sum())
         if (
             local and consistent is not None
         ):  # the innovations' consistency: raise q where the model cannot follow
             cand = np.minimum(llq[:, None] + np.arange(0.0, 4.01, 0.5)[None], hi)
-            nis = run(cand, [x[:, None] for x in lls])[1][..., min(16, w // 4) :, consistent]
+            nis = run(cand, [x[:, None] for x in lls])[1][..., burn:, consistent]
             med = np.nanmedian(nis, axis=-1)  # (W, G)
             good = ~(med > _CHI2_3_MEDIAN)  # NaN (no measurement): nothing to raise for
             first = np.where(good.any(axis=1), np.argmax(good, axis=1), cand.shape[1] - 1)
@@ -596,20 +606,26 @@ def smooth_trajectory(
     )
     chunks = chunk_index(n, cfg.chunk_frames, cfg.chunk_margin)
     # Attitude: error-state RTS passes, each linearized at the previous solution.
-    order = cfg.gyro_order
-
-    def rot_at(R_ref: FloatArray) -> _Problem:
-        return _rotation_problem(t, R_ref, R_w_b, omega_b, cov_th, cov_w, pose_ok, vel_ok, order)
-
     rot_refs = [_reference_rotations(t, R_w_b, pose_ok)]
+    rscale = (pose_cov is None, velocity_cov is None)
+    auto = (3,) if cfg.gyro_std_radps2 is not None else (3, 2)
+    orders = (cfg.gyro_order,) if cfg.gyro_order else auto
+    fits = []
+    for order in orders:  # auto: the angular motion model of the higher likelihood
+        prob = _rotation_problem(
+            t, rot_refs[0], R_w_b, omega_b, cov_th, cov_w, pose_ok, vel_ok, order
+        )
+        fits.append((prob, *_fit_or_given(prob, cfg.gyro_std_radps2, (-8.0, 4.0), cfg, rscale, 1)))
+    best = int(np.argmax([-np.inf if np.isnan(f[0].loglik) else f[0].loglik for f in fits]))
+    rprob, q_g, rfac = fits[best]
+    order = orders[best]
 
     def relinearize(x: FloatArray) -> _Problem:
         rot_refs.append(project_rotations(rot_refs[-1] @ exp_so3(x[:, :3])))
-        return rot_at(rot_refs[-1])
+        return _rotation_problem(
+            t, rot_refs[-1], R_w_b, omega_b, cov_th, cov_w, pose_ok, vel_ok, order
+        )
 
-    rprob = rot_at(rot_refs[0])
-    rscale = (pose_cov is None, velocity_cov is None)
-    q_g, rfac = _fit_or_given(rprob, cfg.gyro_std_radps2, (-8.0, 4.0), cfg, rscale, 1)
     cov_th, cov_w = cov_th * rfac[:, 0, None, None], cov_w * rfac[:, 1, None, None]
     rprob = rprob.scaled(rfac)
     xr, Pr, rex, rprob = _smooth_robust(
@@ -631,7 +647,8 @@ def smooth_trajectory(
     measured = pose_ok & ~gated
     status = _status(t, pose_ok, gated, measured, cfg.max_bridge_s)
     vel_gated = int(np.count_nonzero(rex[:, 1] | tex[:, 1]))
-    return _assemble(R_s, (xr, Pr), (xt, Pt), status, (q_j, q_g), cfg, vel_gated)
+    res = _assemble(R_s, (xr, Pr), (xt, Pt), status, (q_j, q_g), cfg, vel_gated)
+    return dataclasses.replace(res, gyro_order=order)
 
 
 def project_rotations(R: FloatArray) -> FloatArray:
