@@ -266,3 +266,79 @@ def test_frames_the_estimator_fails_on_get_a_pose() -> None:
     err = np.linalg.norm(res.p_w_b[failed] - f.truth.p_w_b[i][failed], axis=1)
     raw = np.linalg.norm(est.p_w_b[~failed] - f.truth.p_w_b[i][~failed], axis=1)
     assert np.sqrt(np.mean(err**2)) < 2 * np.sqrt(np.mean(raw**2))
+
+
+def _rate_series(omega: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+    """Attitudes integrated from body rates ``omega`` (30 Hz), measured with white noise."""
+    n, dt = len(omega), 1.0 / 30.0
+    R = np.empty((n, 3, 3))
+    R[0] = np.eye(3)
+    for k in range(1, n):
+        R[k] = R[k - 1] @ exp_so3(omega[k - 1] * dt)
+    Rm = R @ exp_so3(rng.normal(0.0, 0.01, (n, 3)))
+    wm = omega + rng.normal(0.0, 0.02, (n, 3))
+    t = np.arange(n) * dt
+    p = np.zeros((n, 3))
+    return t, Rm, p, p.copy(), wm
+
+
+@pytest.mark.parametrize("kind", ["random-walk", "smooth"])
+def test_angular_model_chosen_by_likelihood(kind: str) -> None:
+    """Body rates with white angular acceleration (a controller changing its torque every
+    frame) get the random-walk model; smooth rates the white-angular-jerk one."""
+    rng = np.random.default_rng(21)
+    n = 600
+    if kind == "random-walk":
+        omega = np.cumsum(rng.normal(0.0, 0.02, (n, 3)), axis=0)
+    else:
+        tt = np.arange(n) / 30.0
+        omega = 0.5 * np.column_stack([np.sin(1.3 * tt), np.cos(0.9 * tt), np.sin(0.5 * tt)])
+    t, R, p, v, w = _rate_series(omega, rng)
+    ok = np.ones(n, dtype=bool)
+    res = smooth_trajectory(t, R, p, v, w, ok, ok)
+    assert res.gyro_order == (2 if kind == "random-walk" else 3)
+    assert _rmse(res.omega_b - omega) < _rmse(w - omega)
+
+
+@pytest.fixture(scope="module")
+def sim_landing() -> tuple[object, object]:
+    """The simulator's closed-loop landing (sample_data), per-frame estimates with covariances."""
+    from pathlib import Path
+
+    from vislog.io.mcap_log import read_log
+
+    log = read_log(Path(__file__).resolve().parents[2] / "sample_data" / "landing.mcap")
+    est = estimate_tracks(log.tracks, log.camera, log.reference, workers=1)
+    return log, est
+
+
+def test_sim_landing_ratios(sim_landing: tuple[object, object]) -> None:
+    """Issue 13's ratios on the simulator's landing, with the per-frame covariances.
+
+    Position, attitude and body velocity meet them. The angular velocity cannot: the true body
+    rates of the closed loop change from frame to frame by more than the per-frame error (its
+    controller reacts to each frame's estimate), so no motion model predicts a frame's rate
+    from its neighbours better than it is measured (docs/smoothing.md); the test checks that
+    physical fact instead, and that the smoother picked the random-walk rate model for it.
+    """
+    log, est = sim_landing
+    tr = log.truth  # type: ignore[attr-defined]
+    e = est  # type: ignore[assignment]
+    i = np.searchsorted(tr.t_ns, e.t_ns)  # type: ignore[attr-defined]
+    Rt = matrix_from_quat_wxyz(tr.q_w_b[i])
+    t = (e.t_ns - e.t_ns[0]) * 1e-9  # type: ignore[attr-defined]
+    res = smooth_trajectory(
+        t, e.R_w_b, e.p_w_b, e.v_b, e.omega_b, e.pose_ok, e.velocity_ok,  # type: ignore[attr-defined]
+        pose_cov=e.pose_cov, velocity_cov=e.velocity_cov,  # type: ignore[attr-defined]
+    )  # fmt: skip
+    att = lambda R: log_so3(np.swapaxes(Rt, 1, 2) @ R)  # noqa: E731
+    r = {
+        "pos": _rmse(res.p_w_b - tr.p_w_b[i]) / _rmse(e.p_w_b - tr.p_w_b[i]),  # type: ignore[attr-defined]
+        "att": _rmse(att(res.R_w_b)) / _rmse(att(e.R_w_b)),  # type: ignore[attr-defined]
+        "vel": _rmse(res.v_b - tr.v_b[i]) / _rmse(e.v_b - tr.v_b[i]),  # type: ignore[attr-defined]
+    }
+    assert all(r[k] <= LIMITS[k] for k in r), r
+    w_true = tr.omega_b[i]
+    step = _rmse(np.diff(w_true, axis=0))
+    assert step > 2 * _rmse(e.omega_b - w_true)  # type: ignore[attr-defined]
+    assert res.gyro_order == 2

@@ -48,7 +48,7 @@ class RtsResult:
         measurements (``NIS = y^T S^-1 y``; smooth in the noise parameters, and an outlier
         costs only about ``log NIS``).
     nis : (C, L, B)
-        Only with ``smooth=False``: each block's own normalized innovation squared
+        Only with ``smooth=False`` and ``block_nis``: each block's own normalized innovation squared
         ``y_b^T S_bb^-1 y_b`` (chi-square with 3 dof under the model; NaN where missing).
     """
 
@@ -70,6 +70,7 @@ def rts_smooth(
     *,
     smooth: bool = True,
     loglik_from: int = 0,
+    block_nis: bool = False,
 ) -> RtsResult:
     """Filter and smooth a batch of linear Gaussian sequences with three-wide measurements.
 
@@ -90,6 +91,8 @@ def rts_smooth(
         False: the forward filter only (used to fit the noise).
     loglik_from : int
         Steps before this one do not count in ``loglik`` (the prior's transient).
+    block_nis : bool
+        With ``smooth=False``: also each block's NIS (:attr:`RtsResult.nis`).
 
     Returns
     -------
@@ -142,7 +145,7 @@ def rts_smooth(
             rho = (_NU + 3 * n_valid[:, k]) * np.log1p(nis / _NU)  # Student-t, nu + dim
             if k >= loglik_from:
                 ll -= np.where(n_valid[:, k] > 0, 0.5 * (logdet + rho), 0.0)
-            for b in range(B):
+            for b in range(B if block_nis else 0):
                 sb = slice(3 * b, 3 * b + 3)
                 yb = y[:, sb]
                 nb = np.sum(yb * np.linalg.solve(S[:, sb, sb], yb[..., None])[..., 0], -1)
@@ -184,9 +187,10 @@ def _mbf_backward(
     Ps = np.empty_like(Pp)
     lam = np.zeros((C, n, 1))
     Lam = np.zeros((C, n, n))
-    eye = np.eye(n)
+    eye = np.broadcast_to(np.eye(n), (C, n, n))
     for k in range(L - 1, -1, -1):
-        M = eye - np.pad(K[:, k], ((0, 0), (0, 0), (0, n - m)))  # I - K H
+        M = eye.copy()
+        M[:, :, :m] -= K[:, k]  # I - K H
         Mt = np.swapaxes(M, -1, -2)
         lh = Mt @ lam
         lh[:, :m, 0] += Sy[:, k]

@@ -293,9 +293,9 @@ class _Problem:
         Returns
         -------
         q : float
-            The whole-log maximum-likelihood density.
+            The whole-log maximum-likelihood density (with ``local``: the windows' median).
         factors : list of float
-            Per measurement block.
+            Per measurement block (alike).
         centres : (W,) float
             Frame index of each window's centre.
         q_local : (W,) float
@@ -314,7 +314,9 @@ class _Problem:
         c_or_none = c if c.any() else None
         burn = min(16, w // 4)  # the diffuse prior's transient: not in the likelihood
 
-        def run(lq: FloatArray, ls: list[FloatArray]) -> tuple[FloatArray, FloatArray]:
+        def run(
+            lq: FloatArray, ls: list[FloatArray], with_nis: bool = False
+        ) -> tuple[FloatArray, FloatArray]:
             """Log-likelihood ``(W, G)`` and NIS ``(W, G, w, B)``; arguments (G,) or (W, G)."""
             G = max(np.shape(x)[-1] for x in [lq, *ls])
             rep = lambda a: np.repeat(a, G, axis=0)  # noqa: E731
@@ -325,7 +327,8 @@ class _Problem:
             cg = None if c_or_none is None else rep(c_or_none)
             res = rts_smooth(rep(A), cg, Qg, np.zeros((nw * G, n)),
                              np.broadcast_to(self.P0, (nw * G, n, n)), rep(z), Rg,
-                             rep(valid), smooth=False, loglik_from=burn)  # fmt: skip
+                             rep(valid), smooth=False, loglik_from=burn,
+                             block_nis=with_nis)  # fmt: skip
             assert res.nis is not None
             return res.loglik.reshape(nw, G), res.nis.reshape(nw, G, w, B)
 
@@ -362,14 +365,18 @@ class _Problem:
                 lq = search(lambda g: loglik(g, [col(x) for x in ls]), lo, hi)
             return lq, ls
 
-        glq, gls = ascent(True)
-        llq, lls = ascent(False) if local else (glq, gls)
+        if local:
+            llq, lls = ascent(False)
+            glq, gls = np.full(1, np.median(llq)), [np.full(1, np.median(x)) for x in lls]
+        else:
+            glq, gls = ascent(True)
+            llq, lls = glq, gls
         self.loglik = float(loglik(llq[:, None], [x[:, None] for x in lls]).sum())
         if (
             local and consistent is not None
         ):  # the innovations' consistency: raise q where the model cannot follow
             cand = np.minimum(llq[:, None] + np.arange(0.0, 4.01, 0.5)[None], hi)
-            nis = run(cand, [x[:, None] for x in lls])[1][..., burn:, consistent]
+            nis = run(cand, [x[:, None] for x in lls], True)[1][..., burn:, consistent]
             med = np.nanmedian(nis, axis=-1)  # (W, G)
             good = ~(med > _CHI2_3_MEDIAN)  # NaN (no measurement): nothing to raise for
             first = np.where(good.any(axis=1), np.argmax(good, axis=1), cand.shape[1] - 1)
