@@ -13,12 +13,15 @@ the planar velocities, and with their errors scaled by 0.45 (a per-frame velocit
 better). Means over ``--seeds`` noise draws. Prints a Markdown table (docs/smoothing.md).
 
 ``speed``: a ``--frames``-frame synthetic descent at 30 Hz, 25 features, 1 px: the per-frame
-estimation (``estimate_tracks``, all cores) and the smoother (process noise fitted), seconds.
+estimation (``estimate_tracks``, all cores) and the smoother on it with its per-frame
+covariances (what ``vislog estimate --smooth`` does; process noise fitted), wall and CPU
+seconds (CPU time is steadier on a shared machine).
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
 import time
 
 import numpy as np
@@ -33,15 +36,15 @@ def _rmse(e: np.ndarray) -> float:
     return float(np.sqrt(np.nanmean(np.sum(e * e, axis=1))))
 
 
-def ratios(flight, scale: float) -> dict[str, float]:  # type: ignore[no-untyped-def]
-    est = estimate_tracks(flight.tracks, flight.camera, flight.reference)
+def ratios(flight, method: str, covs: bool) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    est = estimate_tracks(flight.tracks, flight.camera, flight.reference, velocity_method=method)
     tr = flight.truth
     i = np.searchsorted(tr.t_ns, est.t_ns)
     R, p, v, w = matrix_from_quat_wxyz(tr.q_w_b[i]), tr.p_w_b[i], tr.v_b[i], tr.omega_b[i]
-    vm = v + (est.v_b - v) * scale
-    wm = w + (est.omega_b - w) * scale
+    vm, wm = est.v_b, est.omega_b
     t = (est.t_ns - est.t_ns[0]) * 1e-9
-    res = smooth_trajectory(t, est.R_w_b, est.p_w_b, vm, wm, est.pose_ok, est.velocity_ok)
+    kw = {"pose_cov": est.pose_cov, "velocity_cov": est.velocity_cov} if covs else {}
+    res = smooth_trajectory(t, est.R_w_b, est.p_w_b, vm, wm, est.pose_ok, est.velocity_ok, **kw)
     ok, vok = est.pose_ok, est.velocity_ok
     att = lambda X: log_so3(np.swapaxes(R, 1, 2) @ X)  # noqa: E731
     return {
@@ -58,7 +61,10 @@ def run_ratios(seeds: int) -> None:
     )
     print("|---|---|---|---|---|---|---|")
     for name in ("descent", "manoeuvres"):
-        for scale, vname in ((1.0, "planar"), (0.45, "planar errors x 0.45")):
+        for method, covs, vname in (
+            ("pose-aided", True, "pose-aided, covariances"),
+            ("planar", False, "planar, noise from the data"),
+        ):
             for px in (0.5, 1.0, 2.0, 4.0):
                 rows = []
                 for seed in range(seeds):
@@ -67,24 +73,33 @@ def run_ratios(seeds: int) -> None:
                         f = synthetic_flight(600, noise_px=px, flow_noise_pxps=px, rng=rng)
                     else:
                         f = manoeuvring_flight(noise_px=px, flow_noise_pxps=px, rng=rng)
-                    rows.append(ratios(f, scale))
+                    rows.append(ratios(f, method, covs))
                 m = {k: np.mean([r[k] for r in rows]) for k in rows[0]}
                 print(f"| {name} | {vname} | {px:g} | {m['pos']:.2f} | {m['att']:.2f} | "
                       f"{m['vel']:.2f} | {m['omega']:.2f} |", flush=True)  # fmt: skip
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (the estimation's workers)."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def run_speed(frames: int) -> None:
     f = synthetic_flight(frames, noise_px=1.0, flow_noise_pxps=1.0, rng=np.random.default_rng(0))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), _cpu()
     est = estimate_tracks(f.tracks, f.camera, f.reference)
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), _cpu()
     t = (est.t_ns - est.t_ns[0]) * 1e-9
     res = smooth_trajectory(
-        t, est.R_w_b, est.p_w_b, est.v_b, est.omega_b, est.pose_ok, est.velocity_ok
-    )
-    t2 = time.perf_counter()
-    print(f"frames {frames}: per-frame estimation {t1 - t0:.2f} s, smoother {t2 - t1:.2f} s "
-          f"(ratio {(t2 - t1) / (t1 - t0):.2f}); accel_std {res.accel_std_mps2:.3g} m/s^2, "
+        t, est.R_w_b, est.p_w_b, est.v_b, est.omega_b, est.pose_ok, est.velocity_ok,
+        pose_cov=est.pose_cov, velocity_cov=est.velocity_cov,
+    )  # fmt: skip
+    t2, c2 = time.perf_counter(), _cpu()
+    print(f"frames {frames}: per-frame estimation {t1 - t0:.2f} s (CPU {c1 - c0:.2f} s), smoother "
+          f"{t2 - t1:.2f} s (CPU {c2 - c1:.2f} s) (ratio {(t2 - t1) / (t1 - t0):.2f}, CPU "
+          f"{(c2 - c1) / (c1 - c0):.2f}); accel_std {res.accel_std_mps2:.3g} m/s^2, "
           f"gyro_std {res.gyro_std_radps2:.3g} rad/s^2, {res.counts}")  # fmt: skip
 
 

@@ -134,6 +134,7 @@ def smooth_summary_line(summary: dict[str, Any]) -> str:
         f"gated {s['gated']}, unbridged {s['unbridged']} (velocities gated "
         f"{s['velocity_gated']}); accel_std {s['accel_std_mps2']:.4g} m/s^2"
         f" ({'fitted' if fit['accel_std_mps2'] else 'given'}), gyro_std "
-        f"{s['gyro_std_radps2']:.4g} rad/s^2 ({'fitted' if fit['gyro_std_radps2'] else 'given'});"
+        f"{s['gyro_std_radps2']:.4g} rad/s^2 ({'fitted' if fit['gyro_std_radps2'] else 'given'}"
+        f"{', rates as a random walk' if s.get('gyro_order') == 2 else ''});"
         f" {summary['smooth_s']:.2f} s"
     )

@@ -361,7 +361,7 @@ class _Problem:
                         return agg(loglik(col(lq), lsb))
 
                     ls[b] = search(with_b, -2.0, 1.0)
-            if not whole:  # q again at the window's own factors
+            if not whole and any(scale_blocks):  # q again at the window's own factors
                 lq = search(lambda g: loglik(g, [col(x) for x in ls]), lo, hi)
             return lq, ls
 
