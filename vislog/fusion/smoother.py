@@ -44,7 +44,8 @@ from numpy.typing import NDArray
 
 from vislog.fusion.motion import integrator_chain_3d, right_jacobian_so3
 from vislog.fusion.noise import difference_noise_var
-from vislog.fusion.rts import chunk_index, rts_smooth
+from vislog.fusion.problem import _Problem
+from vislog.fusion.rts import chunk_index
 from vislog.geometry.so3 import (
     exp_so3,
     log_so3,
@@ -55,8 +56,6 @@ from vislog.geometry.so3 import (
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
-
-_CHI2_3_MEDIAN = 2.366  # median of chi-square with 3 degrees of freedom
 
 __all__ = ["SMOOTH_STATUS", "SmoothConfig", "SmoothResult", "smooth_trajectory"]
 
@@ -225,170 +224,6 @@ def _with_fallback(given: FloatArray, var: FloatArray) -> FloatArray:
     diag = var[:, :, None] * np.eye(3)
     ok = np.all(np.isfinite(given), axis=(1, 2))
     return np.where(ok[:, None, None], given, diag)
-
-
-@dataclass
-class _Problem:
-    """A linear smoothing problem over the whole log (``F`` frames, blocks of 3 measurements)."""
-
-    A: FloatArray  # (F, n, n)
-    c: FloatArray  # (F, n)
-    Q0: FloatArray  # (F, n, n), unit spectral density
-    z: FloatArray  # (F, B, 3)
-    R: FloatArray  # (F, B, 3, 3)
-    valid: BoolArray  # (F, B)
-    P0: FloatArray  # (n, n)
-    loglik: float = np.nan  # of the data at the fitted noise (set by fit)
-
-    def batch(
-        self, idx: NDArray[np.intp], real: BoolArray, exclude: BoolArray | None
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, BoolArray]:
-        """Arrays gathered into chunks ``idx`` (padding: identity, no measurement)."""
-        n = self.A.shape[1]
-        A: FloatArray = np.where(real[..., None, None], self.A[idx], np.eye(n))
-        c: FloatArray = np.where(real[..., None], self.c[idx], 0.0)
-        Q0: FloatArray = np.where(real[..., None, None], self.Q0[idx], 0.0)
-        valid = self.valid if exclude is None else self.valid & ~exclude
-        use: BoolArray = valid[idx] & real[..., None]
-        return A, c, Q0, self.z[idx], self.R[idx], use
-
-    def solve(
-        self, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray],
-        exclude: BoolArray | None,
-    ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
-        """Smoothed ``x (F, n)`` and ``P (F, n, n)`` at process noise ``q`` ``(F,)`` per step."""
-        idx, real, keep = chunks
-        A, c, Q0, z, R, valid = self.batch(idx, real, exclude)
-        C, n = idx.shape[0], self.A.shape[1]
-        res = rts_smooth(A, c if c.any() else None, q[idx][..., None, None] * Q0, np.zeros((C, n)), np.broadcast_to(self.P0, (C, n, n)),
-                         z, R, valid)  # fmt: skip
-        x = np.empty((self.A.shape[0], n))
-        P = np.empty((self.A.shape[0], n, n))
-        x[idx[keep]] = res.x[keep]
-        P[idx[keep]] = res.P[keep]
-        return x, P
-
-    def fit(
-        self, lo: float, hi: float, fit_frames: int, scale_blocks: tuple[bool, ...],
-        window: int = 128, local: bool = True, consistent: int | None = None,
-    ) -> tuple[float, list[float], FloatArray, FloatArray, FloatArray]:  # fmt: skip
-        """Maximum-likelihood ``q`` and variance factors of the data-driven measurement blocks.
-
-        Robust innovation likelihood of the forward filter (:mod:`vislog.fusion.rts`) on
-        windows of ``window`` frames spread over the log (at most ``fit_frames`` frames in
-        all); coordinate ascent on log grids: ``q`` in ``[10^lo, 10^hi]``, then each block of
-        ``scale_blocks`` in ``[0.01, 10]`` (a white component of the motion itself inflates
-        the difference-based noise estimate; the likelihood tells it apart from measurement
-        noise). With ``local``, the same again per window (each window's own likelihood):
-        the motion of a landing is not stationary (a controller's transient, then a calm
-        descent), and the difference-based noise estimate takes a violent motion for noise
-        where it happens (third differences of jumpy body rates); one density and one
-        factor for the whole log would smooth the violent part away. Last, per window, the
-        innovations of block ``consistent`` (if given: the body rates) must be consistent with their
-        predicted covariances: where the median of their NIS exceeds the median of
-        chi-square with 3 dof (2.366), the model cannot follow the motion (a robust
-        likelihood takes true jumps of the body rates for outliers), and ``q`` is raised by
-        half decades until it is (Bar-Shalom et al., sec. 5.4: the NIS test).
-
-        Returns
-        -------
-        q : float
-            The whole-log maximum-likelihood density (with ``local``: the windows' median).
-        factors : list of float
-            Per measurement block (alike).
-        centres : (W,) float
-            Frame index of each window's centre.
-        q_local : (W,) float
-            Each window's maximum-likelihood density (``self.loglik``: the data's
-            log-likelihood at these, before the consistency step).
-        factors_local : (W, B) float
-            Each window's measurement-block factors (ones where not fitted).
-        """
-        F, B = self.A.shape[0], self.valid.shape[1]
-        w = min(window, F)
-        nw = max(1, min(fit_frames // w, F // w))
-        starts = np.linspace(0, F - w, nw).astype(np.intp)
-        idx = starts[:, None] + np.arange(w)[None]
-        A, c, Q0, z, R, valid = self.batch(idx, np.ones_like(idx, dtype=bool), None)
-        n = A.shape[-1]
-        c_or_none = c if c.any() else None
-        burn = min(16, w // 4)  # the diffuse prior's transient: not in the likelihood
-
-        def run(
-            lq: FloatArray, ls: list[FloatArray], with_nis: bool = False
-        ) -> tuple[FloatArray, FloatArray]:
-            """Log-likelihood ``(W, G)`` and NIS ``(W, G, w, B)``; arguments (G,) or (W, G)."""
-            G = max(np.shape(x)[-1] for x in [lq, *ls])
-            rep = lambda a: np.repeat(a, G, axis=0)  # noqa: E731
-            flat = lambda x: 10.0 ** np.broadcast_to(x, (nw, G)).reshape(-1)  # noqa: E731
-            Qg = rep(Q0) * flat(lq)[:, None, None, None]
-            fac = np.stack([flat(x) for x in ls], 1)
-            Rg = rep(R) * fac[:, None, :, None, None]
-            cg = None if c_or_none is None else rep(c_or_none)
-            res = rts_smooth(rep(A), cg, Qg, np.zeros((nw * G, n)),
-                             np.broadcast_to(self.P0, (nw * G, n, n)), rep(z), Rg,
-                             rep(valid), smooth=False, loglik_from=burn,
-                             block_nis=with_nis)  # fmt: skip
-            assert res.nis is not None
-            return res.loglik.reshape(nw, G), res.nis.reshape(nw, G, w, B)
-
-        def loglik(lq: FloatArray, ls: list[FloatArray]) -> FloatArray:
-            return run(lq, ls)[0]
-
-        def search(f: Callable[[FloatArray], FloatArray], a: float, b: float) -> FloatArray:
-            """Per window: the best of a coarse grid on [a, b], then of a fine one around it."""
-            grid = np.linspace(a, b, 8)
-            best = grid[np.argmax(f(np.broadcast_to(grid, (nw, 8))), axis=1)]
-            step = grid[1] - grid[0]
-            fine = best[:, None] + np.linspace(-step, step, 5)[None]
-            return np.clip(fine[np.arange(nw), np.argmax(f(fine), axis=1)], a, b)
-
-        def ascent(whole: bool) -> tuple[FloatArray, list[FloatArray]]:
-            """Coordinate ascent, for the whole log (summed windows) or per window."""
-            lq, ls = np.full(nw, 0.5 * (lo + hi)), [np.zeros(nw) for _ in range(B)]
-            col = lambda x: x[:, None]  # noqa: E731
-
-            def agg(ll: FloatArray) -> FloatArray:
-                return np.broadcast_to(ll.sum(0), ll.shape) if whole else ll
-
-            lq = search(lambda g: agg(loglik(g, [col(x) for x in ls])), lo, hi)
-            for b in range(B):
-                if scale_blocks[b]:
-
-                    def with_b(g: FloatArray, b: int = b) -> FloatArray:
-                        lsb = [col(x) for x in ls]
-                        lsb[b] = g
-                        return agg(loglik(col(lq), lsb))
-
-                    ls[b] = search(with_b, -2.0, 1.0)
-            if not whole and any(scale_blocks):  # q again at the window's own factors
-                lq = search(lambda g: loglik(g, [col(x) for x in ls]), lo, hi)
-            return lq, ls
-
-        if local:
-            llq, lls = ascent(False)
-            glq, gls = np.full(1, np.median(llq)), [np.full(1, np.median(x)) for x in lls]
-        else:
-            glq, gls = ascent(True)
-            llq, lls = glq, gls
-        self.loglik = float(loglik(llq[:, None], [x[:, None] for x in lls]).sum())
-        if (
-            local and consistent is not None
-        ):  # the innovations' consistency: raise q where the model cannot follow
-            cand = np.minimum(llq[:, None] + np.arange(0.0, 4.01, 0.5)[None], hi)
-            nis = run(cand, [x[:, None] for x in lls], True)[1][..., burn:, consistent]
-            med = np.nanmedian(nis, axis=-1)  # (W, G)
-            good = ~(med > _CHI2_3_MEDIAN)  # NaN (no measurement): nothing to raise for
-            first = np.where(good.any(axis=1), np.argmax(good, axis=1), cand.shape[1] - 1)
-            llq = cand[np.arange(nw), first]
-        centres = starts + 0.5 * (w - 1)
-        return (float(10.0 ** glq[0]), [float(10.0 ** x[0]) for x in gls], centres,
-                10.0**llq, np.stack([10.0**x for x in lls], 1))  # fmt: skip
-
-    def scaled(self, factors: FloatArray) -> _Problem:
-        """The problem with block ``b``'s measurement covariances times ``factors[:, b]``."""
-        f = np.broadcast_to(np.asarray(factors, dtype=np.float64), self.valid.shape)
-        return dataclasses.replace(self, R=self.R * f[:, :, None, None])
 
 
 def _loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArray | None,
