@@ -342,3 +342,23 @@ def test_sim_landing_ratios(sim_landing: tuple[object, object]) -> None:
     step = _rmse(np.diff(w_true, axis=0))
     assert step > 2 * _rmse(e.omega_b - w_true)  # type: ignore[attr-defined]
     assert res.gyro_order == 2
+
+
+def test_process_noise_follows_the_motion() -> None:
+    """Violent rates, then calm ones: each part gets its own process noise, and both parts
+    are smoothed below their measurement error (one density for the whole log would
+    smooth the violent part away or leave the calm part noisy)."""
+    rng = np.random.default_rng(4)
+    n = 1024
+    steps = rng.normal(0.0, 1.0, (n, 3)) * np.where(np.arange(n) < n // 2, 0.03, 0.001)[:, None]
+    omega = np.cumsum(steps, axis=0)
+    t, R, p, v, w = _rate_series(omega, rng)
+    ok = np.ones(n, dtype=bool)
+    res = smooth_trajectory(t, R, p, v, w, ok, ok, config=SmoothConfig(gyro_order=2))
+    one = smooth_trajectory(
+        t, R, p, v, w, ok, ok, config=SmoothConfig(gyro_order=2, local_process_noise=False)
+    )
+    for part in (slice(0, n // 2), slice(n // 2, n)):
+        err = _rmse((res.omega_b - omega)[part])
+        assert err < _rmse((w - omega)[part]), part
+        assert err < _rmse((one.omega_b - omega)[part]), part
