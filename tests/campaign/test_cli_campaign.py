@@ -319,3 +319,54 @@ def test_batch_with_a_corrupt_log(tmp_path: Path, scenario: Path) -> None:
     assert csv_row["status"] == "ok" and csv_row["frames"] == ok["frames"]
     assert csv_row["pos_rmse_m"] == "" and not (out / "tracks" / "report").exists()
     assert "Traceback" not in res.stderr
+
+
+#: The tiny landing on a ship deck: a short quiescent wait, so the descent starts by 1.5 s.
+DECK_TABLE = "\n[deck]\nquiescent_window_s = 0.5\nmax_wait_s = 0.5\n"
+
+
+def test_sea_state_campaign_rows_equal_simulate_deck_runs(scenario: Path, tmp_path: Path) -> None:
+    """2 seeds x sea states 0|3 in chunks of 2: the static chunk flies in lockstep, the deck
+    chunk through the deck loop; every row equals `vislog simulate --deck-sea-state N`."""
+    from vislog.campaign.jobs import DECK_COLUMNS, RESULT_COLUMNS
+    from vislog.cli.simulate import run_simulate
+
+    deck_toml = tmp_path / "deck.toml"
+    deck_toml.write_text(scenario.read_text() + DECK_TABLE)
+    out = tmp_path / "sea"
+    res = _vislog("campaign", "-o", out, "--seeds", "0-1", "--scenario", deck_toml,
+                  "--set", "deck_sea_state=0|3", "--chunk-size", "2", "--workers", "1")  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    rows = _rows(out / "runs.csv")
+    assert list(rows[0]) == [
+        "seed", "noise_px", "deck_sea_state", *RESULT_COLUMNS, *DECK_COLUMNS[1:]
+    ]  # fmt: skip
+    assert [(r["seed"], r["deck_sea_state"]) for r in rows] == [
+        ("0", "0"), ("1", "0"), ("0", "3"), ("1", "3")
+    ]  # fmt: skip
+    for r in rows:
+        sea = int(r["deck_sea_state"])
+        run = tmp_path / f"run{r['seed']}_{sea}"
+        run_simulate(deck_toml, f"{run}.mcap", seed=int(r["seed"]), csv_dir=run,
+                     deck_sea_state=sea)  # fmt: skip
+        s = json.loads((run / "summary.json").read_text())
+        td = s["touchdown"]
+        assert td is not None and (r["success"] == "true") is s["success"]
+        for key in ("time_s", "horizontal_error_m", "vertical_speed_mps", "tilt_deg"):
+            assert float(r[key]) == td[key]  # exactly
+        assert [float(r[f"position_{a}_m"]) for a in "xyz"] == td["position_m"]
+        assert float(r["velocity_rms_mps"]) == s["estimate_error"]["velocity_rms_mps"]
+        if sea == 0:  # the static pad: no deck keys in summary.json, empty deck cells
+            assert "deck" not in s and all(r[c] == "" for c in DECK_COLUMNS[1:])
+            continue
+        assert s["deck"]["sea_state"] == sea
+        assert float(r["descent_start_s"]) == s["deck"]["descent_start_s"]
+        assert [float(r["position_on_pad_x_m"]), float(r["position_on_pad_y_m"])] == td[
+            "position_on_pad_m"
+        ]
+        assert float(r["speed_toward_deck_mps"]) == td["speed_toward_deck_mps"]
+        assert float(r["tilt_relative_deck_deg"]) == td["tilt_relative_deck_deg"]
+        for c in ("heave_rate_mps", "roll_deg", "pitch_deg", "tilt_deg"):
+            assert float(r[f"deck_{c}"]) == td["deck"][c]
+    # The deck moves: the deck-relative touchdowns differ from the static ones.
+    assert rows[0]["horizontal_error_m"] != rows[2]["horizontal_error_m"]

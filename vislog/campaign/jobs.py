@@ -4,8 +4,10 @@ Every run is built exactly as ``vislog simulate`` builds its flight (the scenari
 :func:`vislog.sim.overrides.scenario_with_overrides`, the observer through
 :func:`vislog.sim.observers.build_observer` on the default pad, the closed loop, then
 :func:`vislog.sim.flight_stats.flight_summary`), so a row equals what ``vislog simulate --seed K``
-with the same settings writes to ``summary.json``. The chunk is the one place to switch to a
-lockstep ensemble of seeds later.
+with the same settings writes to ``summary.json``. A chunk's static-pad runs fly as one
+lockstep ensemble (:func:`vislog.sim.ensemble.run_lockstep`), bit-identical to single runs;
+ship-deck runs fly through the deck loop, as ``vislog simulate --deck-sea-state N`` does
+(:mod:`vislog.sim.landing`).
 """
 
 from __future__ import annotations
@@ -34,6 +36,29 @@ RESULT_COLUMNS = (
     "velocity_rms_mps",
     "attitude_rms_deg",
 )
+#: Extra columns of ``runs.csv`` when the campaign lands on a ship deck (a scenario ``[deck]``
+#: table or ``deck_sea_state``; ``vislog simulate --deck-sea-state``): ``summary.json``'s
+#: ``deck.sea_state`` and ``deck.descent_start_s`` (s), the deck-relative touchdown
+#: (``touchdown.position_on_pad_m`` split into x, y, deck frame, m; ``speed_toward_deck_mps``;
+#: ``tilt_relative_deck_deg``) and the deck's own motion at contact (``touchdown.deck``:
+#: ``heave_rate_mps``, NED down positive; ``roll_deg``, ``pitch_deg``, ``tilt_deg``).
+DECK_COLUMNS = (
+    "deck_sea_state",
+    "descent_start_s",
+    "position_on_pad_x_m",
+    "position_on_pad_y_m",
+    "speed_toward_deck_mps",
+    "tilt_relative_deck_deg",
+    "deck_heave_rate_mps",
+    "deck_roll_deg",
+    "deck_pitch_deg",
+    "deck_tilt_deg",
+)
+
+
+def has_deck(specs: list[RunSpec]) -> bool:
+    """Whether any run sets a ship deck (``[deck]`` or ``deck_sea_state``: the deck columns)."""
+    return any("deck" in s.scenario or "deck_sea_state" in s.scenario for s in specs)
 
 
 def row_from_summary(summary: dict[str, Any]) -> dict[str, Any]:
@@ -56,13 +81,43 @@ def row_from_summary(summary: dict[str, Any]) -> dict[str, Any]:
     row["n_frames"] = int(summary["n_frames"])
     for key in ("position_rms_m", "velocity_rms_mps", "attitude_rms_deg"):
         row[key] = float(err[key])
+    row.update(deck_row(summary))
     return row
 
 
-def run_one(spec: RunSpec) -> dict[str, Any]:
-    """Fly one run and return its ``summary.json`` dict (as ``vislog simulate`` computes it)."""
-    from vislog.sim.closed_loop import run_closed_loop
-    from vislog.sim.flight_stats import flight_summary
+def deck_row(summary: dict[str, Any]) -> dict[str, Any]:
+    """The :data:`DECK_COLUMNS` of one run from its ``summary.json`` dict.
+
+    ``deck_sea_state`` is 0 on the static pad (no ``deck`` key in the summary); the other
+    columns are NaN without a deck or without a touchdown.
+    """
+    nan = math.nan
+    deck = summary.get("deck")
+    td = summary["touchdown"] if deck is not None else None
+    contact = (td or {}).get("deck") or {}
+    start = deck.get("descent_start_s") if deck is not None else None
+    on_pad = td["position_on_pad_m"] if td is not None else [nan, nan]
+    return {
+        "deck_sea_state": int(deck["sea_state"]) if deck is not None else 0,
+        "descent_start_s": float(start) if start is not None else nan,
+        "position_on_pad_x_m": float(on_pad[0]),
+        "position_on_pad_y_m": float(on_pad[1]),
+        "speed_toward_deck_mps": float(td["speed_toward_deck_mps"]) if td is not None else nan,
+        "tilt_relative_deck_deg": float(td["tilt_relative_deck_deg"]) if td is not None else nan,
+        "deck_heave_rate_mps": float(contact.get("heave_rate_mps", nan)),
+        "deck_roll_deg": float(contact.get("roll_deg", nan)),
+        "deck_pitch_deg": float(contact.get("pitch_deg", nan)),
+        "deck_tilt_deg": float(contact.get("tilt_deg", nan)),
+    }
+
+
+def _flight(spec: RunSpec, reference: Any = None, pad: Any = None) -> tuple[Any, Any]:
+    """The scenario and observer setup of one run, built as ``vislog simulate`` builds them.
+
+    ``reference`` / ``pad``: those of another run of the same condition (the reference image
+    depends on the scenario, not on the seed), shared so that a lockstep ensemble batches the
+    runs' frames; ``None`` builds them as a single run does.
+    """
     from vislog.sim.observers import build_observer
     from vislog.sim.overrides import scenario_with_overrides
     from vislog.sim.pad import default_pad
@@ -76,25 +131,64 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         seed=scenario.seed,
         flow_noise_pxps=flow,
         feature_dropout_prob=spec.feature_dropout,
-        pad=default_pad(),
-        reference=None,
+        pad=default_pad() if pad is None else pad,
+        reference=reference,
     )
-    result = run_closed_loop(scenario, setup.observer)
-    return flight_summary(result, setup, kind=spec.observer, seed=scenario.seed)
+    return scenario, setup
+
+
+def run_one(spec: RunSpec) -> dict[str, Any]:
+    """Fly one run alone and return its ``summary.json`` dict (as ``vislog simulate`` does)."""
+    from vislog.sim.landing import fly_landing, landing_summary
+
+    scenario, setup = _flight(spec)
+    result, deck_run = fly_landing(scenario, setup.observer)
+    return landing_summary(result, setup, kind=spec.observer, seed=scenario.seed, deck_run=deck_run)
+
+
+def run_summaries(specs: list[RunSpec]) -> list[dict[str, Any]]:
+    """Fly a chunk of runs of one condition; their ``summary.json`` dicts, in order.
+
+    Static-pad runs fly together in lockstep (:func:`vislog.sim.ensemble.run_lockstep`, their
+    vision observers sharing one reference so that their frames are estimated as one batch);
+    each result is bit-identical to the run flown alone. Runs on a moving deck fly one by one
+    through the deck loop (:func:`vislog.sim.landing.fly_landing`).
+    """
+    from vislog.sim.ensemble import run_lockstep
+    from vislog.sim.landing import fly_landing, landing_deck, landing_summary
+
+    out: list[dict[str, Any] | None] = [None] * len(specs)
+    flights: list[tuple[int, Any, Any]] = []
+    reference = pad = None
+    for i, spec in enumerate(specs):
+        scenario, setup = _flight(spec, reference, pad)
+        if landing_deck(scenario) is not None:
+            result, deck_run = fly_landing(scenario, setup.observer)
+            out[i] = landing_summary(
+                result, setup, kind=spec.observer, seed=scenario.seed, deck_run=deck_run
+            )
+            continue
+        reference, pad = setup.reference, setup.pad
+        flights.append((i, scenario, setup))
+    results = run_lockstep([(sc, setup.observer) for _, sc, setup in flights])
+    for (i, scenario, setup), result in zip(flights, results, strict=True):
+        out[i] = landing_summary(
+            result, setup, kind=specs[i].observer, seed=scenario.seed, deck_run=None
+        )
+    return [s for s in out if s is not None]
 
 
 def run_chunk(specs: list[RunSpec]) -> list[tuple[str, dict[str, Any]]]:
-    """Fly a chunk of runs (one condition); ``(run_hash, row)`` per run, in order.
+    """Fly a chunk of runs (one condition, :func:`run_summaries`); ``(run_hash, row)`` per run.
 
-    Rows hold ``seed``, ``noise_px``, the condition's ``--set`` values and
-    :data:`RESULT_COLUMNS`.
+    Rows hold ``seed``, ``noise_px``, the condition's ``--set`` values,
+    :data:`RESULT_COLUMNS` and :data:`DECK_COLUMNS` (those not already a ``--set`` key).
     """
     out = []
-    for spec in specs:
-        summary = run_one(spec)
+    for spec, summary in zip(specs, run_summaries(specs), strict=True):
         row = row_from_summary(summary)
         res = {k: row[k] for k in ("seed", "noise_px")}
         res.update(spec.params)
-        res.update({k: row[k] for k in RESULT_COLUMNS})
+        res.update({k: row[k] for k in (*RESULT_COLUMNS, *DECK_COLUMNS) if k not in res})
         out.append((spec.run_hash, res))
     return out

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from vislog.campaign.grid import Condition, RunSpec, format_value
-from vislog.campaign.jobs import RESULT_COLUMNS
+from vislog.campaign.jobs import DECK_COLUMNS, RESULT_COLUMNS
 from vislog.campaign.stats import MEDIAN_COLUMNS, condition_summary
 from vislog.io.atomic import write_text_atomic
 
@@ -39,9 +39,12 @@ SUMMARY_STATS = (
 _TEXT_COLUMNS = {"reason", "outcome"}
 
 
-def run_columns(set_keys: list[str]) -> list[str]:
-    """Columns of ``runs.csv``: ``seed, noise_px``, the ``--set`` keys, the result columns."""
-    return ["seed", "noise_px", *set_keys, *RESULT_COLUMNS]
+def run_columns(set_keys: list[str], deck: bool = False) -> list[str]:
+    """Columns of ``runs.csv``: ``seed, noise_px``, the ``--set`` keys, the result columns,
+    then with ``deck`` the :data:`~vislog.campaign.jobs.DECK_COLUMNS` not already a ``--set``
+    key (``--set deck_sea_state=0|4`` keeps its place)."""
+    extra = [c for c in DECK_COLUMNS if c not in set_keys] if deck else []
+    return ["seed", "noise_px", *set_keys, *RESULT_COLUMNS, *extra]
 
 
 def cell(v: Any) -> str:
@@ -97,7 +100,7 @@ def _typed(cols: list[str], cells: list[str]) -> dict[str, Any]:
     for c, v in zip(cols, cells, strict=True):
         if c == "success":
             row[c] = v == "true"
-        elif c in RESULT_COLUMNS and c not in _TEXT_COLUMNS:
+        elif (c in RESULT_COLUMNS or c in DECK_COLUMNS) and c not in _TEXT_COLUMNS:
             row[c] = float(v) if v != "" else math.nan
         else:
             row[c] = v
@@ -110,13 +113,14 @@ def write_results(
     conds: list[Condition],
     done: dict[str, list[str]],
     set_keys: list[str],
+    deck: bool = False,
 ) -> list[dict[str, Any]]:
     """Write ``runs.csv`` and ``summary.csv`` from the stored rows; return the summary rows.
 
-    Every spec must be in ``done``. Summary rows hold the condition's values and
-    :data:`SUMMARY_STATS`.
+    Every spec must be in ``done`` (rows of :func:`run_columns` ``(set_keys, deck)``). Summary
+    rows hold the condition's values and :data:`SUMMARY_STATS`.
     """
-    cols = run_columns(set_keys)
+    cols = run_columns(set_keys, deck)
     write_text_atomic(out_dir / "runs.csv", _csv_text(cols, [done[s.run_hash] for s in specs]))
     by_cond: dict[int, list[dict[str, Any]]] = {c.index: [] for c in conds}
     for s in specs:
@@ -138,8 +142,8 @@ def write_results(
 
 
 def typed_rows(
-    specs: list[RunSpec], done: dict[str, list[str]], set_keys: list[str]
+    specs: list[RunSpec], done: dict[str, list[str]], set_keys: list[str], deck: bool = False
 ) -> list[dict[str, Any]]:
     """Every run's stored row as typed values, with its ``condition`` index (for the plots)."""
-    cols = run_columns(set_keys)
+    cols = run_columns(set_keys, deck)
     return [{**_typed(cols, done[s.run_hash]), "condition": s.condition} for s in specs]

@@ -29,7 +29,10 @@ so a row of runs.csv equals that command's summary.json. Writes into DIR:
 
 \b
   runs.csv           one row per run: seed, noise_px, the --set keys, success, touchdown
-                     time, errors, speed, tilt, position, reason, estimate RMS errors
+                     time, errors, speed, tilt, position, reason, estimate RMS errors;
+                     on a ship deck also deck_sea_state, descent_start_s,
+                     position_on_pad_x_m/_y_m, speed_toward_deck_mps,
+                     tilt_relative_deck_deg and the deck's heave rate, roll, pitch, tilt
   summary.csv        one row per condition: runs, successes, success_rate, ci_low, ci_high
                      (Wilson 95 %), medians of the touchdown values
   success_rate.png   success rate per condition with its interval
@@ -52,6 +55,8 @@ Examples:
   vislog campaign -o drop/ --seeds 0-49 --set 'feature_dropout=0|0.2|0.4' --workers 2
   vislog campaign -o obs/ --seeds 0-19 --set 'observer=vision|kalman,approach_s=8|12'
   vislog campaign -o big/ --seeds 0-999 --noise-px 2,4 --scheduler tcp://10.0.0.5:8786
+  vislog campaign -o sea/ --seeds 0-19 --scenario scenarios/ship_deck.toml \
+      --set 'deck_sea_state=0|2|4'
 """
 
 
@@ -89,7 +94,7 @@ def run_campaign(
     UsageError, ConfigError, ClusterError
         Bad options, a bad scenario, an unreachable scheduler.
     """
-    from vislog.campaign import grid, store
+    from vislog.campaign import grid, jobs, store
     from vislog.cli.simulate import _scenario_data
     from vislog.errors import UsageError
     from vislog.sim.overrides import scenario_with_overrides
@@ -113,7 +118,8 @@ def run_campaign(
         s = next(sp for sp in specs if sp.condition == c.index)
         scenario_with_overrides(s.scenario or None, source=source, seed=s.seed, noise_px=s.noise_px)
     set_keys = list(set_values)
-    cols = store.run_columns(set_keys)
+    deck = jobs.has_deck(specs)
+    cols = store.run_columns(set_keys, deck)
     out_dir.mkdir(parents=True, exist_ok=True)
     runs_dir = out_dir / "runs"
     runs_dir.mkdir(exist_ok=True)
@@ -122,8 +128,8 @@ def run_campaign(
     if todo:
         show = stderr_is_terminal() if progress is None else progress
         _execute(todo, runs_dir, cols, scheduler, scheduler_file, workers, chunk_size, show, done)
-    summaries = store.write_results(out_dir, specs, conds, done, set_keys)
-    _plots(out_dir, summaries, store.typed_rows(specs, done, set_keys))
+    summaries = store.write_results(out_dir, specs, conds, done, set_keys, deck)
+    _plots(out_dir, summaries, store.typed_rows(specs, done, set_keys, deck))
     ok = sum(s["successes"] for s in summaries)
     echo_err(
         f"vislog campaign: {len(specs)} runs in {len(conds)} condition(s), ran {len(todo)}, "

@@ -6,7 +6,6 @@ the command body so that ``vislog --help`` stays fast.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -184,7 +183,7 @@ def run_simulate(
         pad=pad,
         reference=reference,
     )
-    result, deck_run = _fly_deck(scenario, setup.observer)
+    result, deck_run = _fly(scenario, setup.observer)
     summary = _write_outputs(
         result, setup, scenario=scenario, observer=observer, out=out, csv_dir=csv_dir, video=video,
         board=board, deck_run=deck_run,
@@ -279,44 +278,30 @@ def _scenario_with_overrides(
     )  # fmt: skip
 
 
-def _fly(scenario: Scenario, observer: Observer) -> SimResult:
-    """Run the closed loop, with a progress bar when stderr is a terminal."""
-    from vislog.sim.closed_loop import run_closed_loop
+def _fly(scenario: Scenario, observer: Observer) -> tuple[SimResult, Any]:
+    """Fly the landing (:func:`vislog.sim.landing.fly_landing`: static pad or ship deck), with a
+    progress bar when stderr is a terminal; the result and the deck run (``None``: no deck)."""
+    from vislog.sim.landing import fly_landing
 
     if not stderr_is_terminal():
-        return run_closed_loop(scenario, observer)
+        return fly_landing(scenario, observer)
     from rich.console import Console
     from rich.progress import Progress
 
     with Progress(console=Console(stderr=True), transient=True) as bar:
         task = bar.add_task("simulating", total=1.0)
-        return run_closed_loop(scenario, observer, progress=lambda f: bar.update(task, completed=f))
+        return fly_landing(scenario, observer, progress=lambda f: bar.update(task, completed=f))
 
 
 def _with_deck(scenario: Scenario, sea_state: int | None) -> Scenario:
     """``scenario`` with ``--deck-sea-state`` applied (``None`` keeps the TOML's)."""
     from vislog.errors import UsageError
-    from vislog.sim.deck import MAX_SEA_STATE, DeckConfig
+    from vislog.sim.landing import with_deck_sea_state
 
-    if sea_state is None:
-        return scenario
-    if not 0 <= sea_state <= MAX_SEA_STATE:
-        raise UsageError(f"--deck-sea-state must be 0..{MAX_SEA_STATE}, got {sea_state}")
-    return dataclasses.replace(
-        scenario, deck=dataclasses.replace(scenario.deck or DeckConfig(), sea_state=sea_state)
-    )
-
-
-def _fly_deck(scenario: Scenario, observer: Observer) -> tuple[SimResult, Any]:
-    """The static-pad flight (:func:`_fly`, deck run ``None``) or the ship-deck landing."""
-    from vislog.sim.deck import build_deck
-
-    deck = build_deck(scenario.deck, scenario.seed)
-    if deck is None:
-        return _fly(scenario, observer), None
-    from vislog.sim.deck_loop import run_deck_loop
-
-    return run_deck_loop(scenario, observer, deck)
+    try:
+        return with_deck_sea_state(scenario, sea_state)
+    except ValueError as exc:
+        raise UsageError(f"--deck-sea-state {exc}") from None
 
 
 def _write_outputs(
@@ -346,7 +331,8 @@ def _write_outputs(
         write_video,
     )
     from vislog.sim.camera_sim import tracklog_from_frames
-    from vislog.sim.flight_stats import flight_summary, shadow_frames
+    from vislog.sim.flight_stats import shadow_frames
+    from vislog.sim.landing import landing_summary
 
     if setup.vision is not None:
         tracks = setup.vision.tracks()
@@ -360,11 +346,7 @@ def _write_outputs(
     status = None
     if vision_cols:
         status = (vision_cols["frame"], vision_cols["pose_status"], vision_cols["velocity_status"])
-    summary = flight_summary(result, setup, kind=observer, seed=scenario.seed)
-    if deck_run is not None:
-        from vislog.sim.deck_stats import add_deck_summary
-
-        add_deck_summary(summary, result, deck_run)
+    summary = landing_summary(result, setup, kind=observer, seed=scenario.seed, deck_run=deck_run)
 
     camera = setup.camera_config.camera
     # The reference image (2 m up: 5 mm per pixel) needs a 1024 px texture; video goes to 0.3 m.
