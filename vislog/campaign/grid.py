@@ -234,8 +234,13 @@ def run_specs(
 
 
 def default_chunk_size(n_runs: int, n_workers: int) -> int:
-    """Runs per job: about 4 jobs per worker (load balance, loss on a dead worker), 1..16."""
-    return max(1, min(16, math.ceil(n_runs / max(1, 4 * n_workers))))
+    """Runs per job: about 2 jobs per worker, 1..16.
+
+    A job flies its static-pad runs as one lockstep ensemble (:mod:`vislog.campaign.jobs`),
+    which costs less per run the more runs it holds (``docs/performance.md`` section 8);
+    2 jobs per worker still balance the load, and a dead worker loses at most 16 runs.
+    """
+    return max(1, min(16, math.ceil(n_runs / max(1, 2 * n_workers))))
 
 
 def chunks(specs: list[RunSpec], size: int) -> list[list[RunSpec]]:
