@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.geometry.so3 import hat, vee
+from vislog.geometry.so3 import vee
 from vislog.sim.dynamics import _K, _pack, _saturate4, _wrench
 from vislog.sim.observers.base import StateEstimate
 from vislog.sim.params import HelicopterParams
@@ -196,6 +196,71 @@ def nominal_attitude(
     return R, np.asarray(omega), t_norm
 
 
+def _floats3(v: object) -> tuple[float, float, float]:
+    """A 3-vector as three Python floats (one ``tolist``, no per-element numpy call)."""
+    x, y, z = np.asarray(v, dtype=np.float64).tolist()
+    return x, y, z
+
+
+def _rows3(M: object) -> list[list[float]]:
+    """The rows of a 3×3 matrix as lists of Python floats."""
+    rows: list[list[float]] = np.asarray(M, dtype=np.float64).tolist()
+    return rows
+
+
+def _dot3(a: tuple[float, float, float], b: tuple[float, float, float]) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross3(
+    a: tuple[float, float, float], b: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _nominal_rate(
+    a_w: tuple[float, float, float],
+    j_w: tuple[float, float, float],
+    psi_rad: float,
+    psi_dot_radps: float,
+    g_mps2: float,
+) -> tuple[float, float, float]:
+    """The body rate ``ω`` of :func:`nominal_attitude`, in plain floats (the controller's path).
+
+    Same flat map as :func:`nominal_attitude` (``b3 = −t/|t|``, ``t = p̈ − g e3``, heading
+    ``c1``), with ``ω = vee(RᵀṘ)`` written out as ``ω_x = ½(b3·ḃ2 − b2·ḃ3)`` and cyclic.
+    Raises ``ValueError`` where :func:`nominal_attitude` does (``|t|`` or ``|b3 × c1|`` below
+    1e-12).
+    """
+    nx, ny, nz = -a_w[0], -a_w[1], -(a_w[2] - g_mps2)
+    tn = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if tn < 1e-12:
+        raise ValueError("cannot normalise a zero vector")
+    b3 = (nx / tn, ny / tn, nz / tn)
+    d = _dot3(b3, j_w)
+    b3_dot = (-(j_w[0] - b3[0] * d) / tn, -(j_w[1] - b3[1] * d) / tn, -(j_w[2] - b3[2] * d) / tn)
+    cp, sp = math.cos(psi_rad), math.sin(psi_rad)
+    c1 = (cp, sp, 0.0)
+    c1_dot = (-psi_dot_radps * sp, psi_dot_radps * cp, 0.0)
+    u = _cross3(b3, c1)
+    un = math.sqrt(_dot3(u, u))
+    if un < 1e-12:
+        raise ValueError("cannot normalise a zero vector")
+    b2 = (u[0] / un, u[1] / un, u[2] / un)
+    ud1, ud2 = _cross3(b3_dot, c1), _cross3(b3, c1_dot)
+    u_dot = (ud1[0] + ud2[0], ud1[1] + ud2[1], ud1[2] + ud2[2])
+    e = _dot3(b2, u_dot)
+    b2_dot = ((u_dot[0] - b2[0] * e) / un, (u_dot[1] - b2[1] * e) / un, (u_dot[2] - b2[2] * e) / un)
+    b1 = _cross3(b2, b3)
+    bd1, bd2 = _cross3(b2_dot, b3), _cross3(b2, b3_dot)
+    b1_dot = (bd1[0] + bd2[0], bd1[1] + bd2[1], bd1[2] + bd2[2])
+    return (
+        0.5 * (_dot3(b3, b2_dot) - _dot3(b2, b3_dot)),
+        0.5 * (_dot3(b1, b3_dot) - _dot3(b3, b1_dot)),
+        0.5 * (_dot3(b2, b1_dot) - _dot3(b1, b2_dot)),
+    )
+
+
 def _moment_jacobian(
     TM: float, TT: float, a: float, b: float, k: _K
 ) -> tuple[tuple[float, float, float], ...]:
@@ -319,43 +384,73 @@ def flatness_control(
         Updated controller memory.
     """
     k = _pack(params)
-    p = estimate.p_w_b
-    v = estimate.v_w
-    R = estimate.R_w_b
-    w = estimate.omega_b
-    e_p = p - ref.p
-    e_v = v - ref.v
+    px, py, pz = _floats3(estimate.p_w_b)
+    vx, vy, vz = _floats3(estimate.v_w)
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rows3(estimate.R_w_b)
+    wx, wy, wz = _floats3(estimate.omega_b)
+    rpx, rpy, rpz = _floats3(ref.p)
+    rvx, rvy, rvz = _floats3(ref.v)
+    rax, ray, raz = _floats3(ref.a)
+    epx, epy, epz = px - rpx, py - rpy, pz - rpz
+    evx, evy, evz = vx - rvx, vy - rvy, vz - rvz
     lim = gains.integral_limit_ms
-    integral = np.clip(memory.integral_ms + e_p * dt_s, -lim, lim)
-    a_des = ref.a - gains.kp_per_s2 * e_p - gains.kd_per_s * e_v - gains.ki_per_s3 * integral
+    ix, iy, iz = _floats3(memory.integral_ms)
+    ix = min(max(ix + epx * dt_s, -lim), lim)
+    iy = min(max(iy + epy * dt_s, -lim), lim)
+    iz = min(max(iz + epz * dt_s, -lim), lim)
+    kp, kd, ki = _floats3(gains.kp_per_s2), _floats3(gains.kd_per_s), _floats3(gains.ki_per_s3)
+    m, g = k.m, k.g
+    Fx = m * (rax - kp[0] * epx - kd[0] * evx - ki[0] * ix)
+    Fy = m * (ray - kp[1] * epy - kd[1] * evy - ki[1] * iy)
+    Fz = m * (raz - kp[2] * epz - kd[2] * evz - ki[2] * iz - g)
     TMp, TTp, ap, bp = memory.u_prev.as_tuple()
-    F = k.m * (a_des - k.g * _E3)
     if gains.compensate_parasitic:
-        f_par = np.array([-TMp * math.sin(ap), TMp * math.sin(bp) - TTp, 0.0])
-        F = F - R @ f_par
+        f0, f1 = -TMp * math.sin(ap), TMp * math.sin(bp) - TTp
+        Fx -= r00 * f0 + r01 * f1
+        Fy -= r10 * f0 + r11 * f1
+        Fz -= r20 * f0 + r21 * f1
     # Degenerate cases are handled, not raised: no thrust demanded (keep the current thrust
     # axis), thrust axis along the heading vector (keep the current b1), singular flat map
     # (no rate feed-forward).
-    b3d = -F / float(np.linalg.norm(F)) if float(F @ F) > 1e-18 else R[:, 2].copy()
-    thrust = max(float(-(F @ R[:, 2])), 0.0)
-    c1 = np.array([math.cos(ref.psi), math.sin(ref.psi), 0.0])
-    u2 = _cross(b3d, c1)
-    if float(u2 @ u2) < 1e-18:
-        u2 = _cross(b3d, R[:, 0])
-    b2d = u2 / float(np.linalg.norm(u2))
-    b1d = _cross(b2d, b3d)
-    R_d = np.column_stack([b1d, b2d, b3d])
+    FF = Fx * Fx + Fy * Fy + Fz * Fz
+    if FF > 1e-18:
+        nF = math.sqrt(FF)
+        b3d = (-Fx / nF, -Fy / nF, -Fz / nF)
+    else:
+        b3d = (r02, r12, r22)
+    thrust = max(-(Fx * r02 + Fy * r12 + Fz * r22), 0.0)
+    u2 = _cross3(b3d, (math.cos(ref.psi), math.sin(ref.psi), 0.0))
+    if u2[0] * u2[0] + u2[1] * u2[1] + u2[2] * u2[2] < 1e-18:
+        u2 = _cross3(b3d, (r00, r10, r20))
+    n2 = math.sqrt(u2[0] * u2[0] + u2[1] * u2[1] + u2[2] * u2[2])
+    b2d = (u2[0] / n2, u2[1] / n2, u2[2] / n2)
+    b1d = _cross3(b2d, b3d)
     try:
-        _, omega_ref, _ = nominal_attitude(ref.a, ref.j, ref.psi, ref.psi_dot, k.g)
+        o0, o1, o2 = _nominal_rate(_floats3(ref.a), _floats3(ref.j), ref.psi, ref.psi_dot, g)
     except ValueError:
-        omega_ref = np.zeros(3)
-    e_R = 0.5 * vee(R_d.T @ R - R.T @ R_d)
-    e_W = w - R.T @ (R_d @ omega_ref)
-    J = params.inertia_kgm2
-    tau_d = -gains.k_R_Nm_per_rad * e_R - gains.k_Omega_Nms_per_rad * e_W + hat(w) @ (J @ w)
+        o0 = o1 = o2 = 0.0
+    # e_R = ½ vee(R_dᵀR − RᵀR_d) = ½ (N21 − N12, N02 − N20, N10 − N01), N = R_dᵀR
+    c0, c1, c2 = (r00, r10, r20), (r01, r11, r21), (r02, r12, r22)
+    eRx = 0.5 * (_dot3(b3d, c1) - _dot3(b2d, c2))
+    eRy = 0.5 * (_dot3(b1d, c2) - _dot3(b3d, c0))
+    eRz = 0.5 * (_dot3(b2d, c0) - _dot3(b1d, c1))
+    # e_Ω = ω − Rᵀ(R_d ω_d)
+    q = (
+        b1d[0] * o0 + b2d[0] * o1 + b3d[0] * o2,
+        b1d[1] * o0 + b2d[1] * o1 + b3d[1] * o2,
+        b1d[2] * o0 + b2d[2] * o1 + b3d[2] * o2,
+    )
+    eWx, eWy, eWz = wx - _dot3(c0, q), wy - _dot3(c1, q), wz - _dot3(c2, q)
+    Jw = (k.Ixx * wx - k.Ixz * wz, k.Iyy * wy, k.Izz * wz - k.Ixz * wx)
+    gx, gy, gz = _cross3((wx, wy, wz), Jw)
+    kR, kW = _floats3(gains.k_R_Nm_per_rad), _floats3(gains.k_Omega_Nms_per_rad)
+    tau = (
+        -kR[0] * eRx - kW[0] * eWx + gx,
+        -kR[1] * eRy - kW[1] * eWy + gy,
+        -kR[2] * eRz - kW[2] * eWz + gz,
+    )
     TM = thrust / (math.cos(ap) * math.cos(bp))
     TM = min(max(TM, 0.0), k.TMmax)
-    tau = (float(tau_d[0]), float(tau_d[1]), float(tau_d[2]))
     try:
         TT, a, b, _ = _invert(tau, TM, (TTp, ap, bp), k, gains.newton_iters)
     except ZeroDivisionError:
@@ -363,4 +458,4 @@ def flatness_control(
     if not (math.isfinite(TT) and math.isfinite(a) and math.isfinite(b)):
         TT, a, b = TTp, ap, bp
     u = Controls(*_saturate4(TM, TT, a, b, k))
-    return u, ControllerState(integral_ms=integral, u_prev=u)
+    return u, ControllerState(integral_ms=np.array([ix, iy, iz]), u_prev=u)
