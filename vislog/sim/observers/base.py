@@ -15,6 +15,7 @@ per-frame estimator and the logs of tracks, estimator results and outputs.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -24,7 +25,6 @@ from numpy.typing import NDArray
 
 from vislog.data import Reference, TrackLog
 from vislog.geometry.camera import CameraModel
-from vislog.geometry.so3 import exp_so3
 from vislog.sim.camera_sim import CameraSim, FrameMeasurement, tracklog_from_frames
 from vislog.sim.state import RigidBodyState
 
@@ -104,7 +104,11 @@ def predict_estimate(estimate: StateEstimate, t_ns: int) -> StateEstimate:
     dt = (int(t_ns) - int(estimate.t_ns)) * 1e-9
     if dt == 0.0:
         return estimate
-    R = estimate.R_w_b @ exp_so3(estimate.omega_b * dt)
+    # Plain floats: numpy's per-call cost dominates on 3-vectors (this runs at every control tick).
+    wx, wy, wz = (np.asarray(estimate.omega_b, dtype=np.float64) * dt).tolist()
+    E = _exp_so3_rows(wx, wy, wz)
+    Rr = np.asarray(estimate.R_w_b, dtype=np.float64).tolist()
+    R = np.array([[r[0] * E[0][j] + r[1] * E[1][j] + r[2] * E[2][j] for j in range(3)] for r in Rr])
     return StateEstimate(
         t_ns=int(t_ns),
         p_w_b=estimate.p_w_b + estimate.v_w * dt,
@@ -113,6 +117,28 @@ def predict_estimate(estimate: StateEstimate, t_ns: int) -> StateEstimate:
         omega_b=estimate.omega_b,
         valid=estimate.valid,
     )
+
+
+def _exp_so3_rows(wx: float, wy: float, wz: float) -> list[list[float]]:
+    """Rodrigues' formula of :func:`vislog.geometry.so3.exp_so3` on three floats: rows of ``R``.
+
+    ``R = I + a W + b W²`` with ``W = hat(w)``, ``a = sin θ/θ``, ``b = (1 − cos θ)/θ²`` and the
+    same series below ``θ² = 1e-12``; ``W² = w wᵀ − θ² I`` written out.
+    """
+    xx, yy, zz = wx * wx, wy * wy, wz * wz
+    theta2 = xx + yy + zz
+    if theta2 < 1e-12:
+        a, b = 1.0 - theta2 / 6.0, 0.5 - theta2 / 24.0
+    else:
+        theta = math.sqrt(theta2)
+        a, b = math.sin(theta) / theta, (1.0 - math.cos(theta)) / (theta * theta)
+    bxy, bxz, byz = b * wx * wy, b * wx * wz, b * wy * wz
+    ax, ay, az = a * wx, a * wy, a * wz
+    return [
+        [1.0 - b * (yy + zz), bxy - az, bxz + ay],
+        [bxy + az, 1.0 - b * (xx + zz), byz - ax],
+        [bxz - ay, byz + ax, 1.0 - b * (xx + yy)],
+    ]
 
 
 class VisionObserverBase:
