@@ -89,3 +89,52 @@ def test_reads_only_the_upper_triangle_and_propagates_nan() -> None:
     ev, V = sym3_eigh(S)
     assert np.isnan(ev[0]).all() and not np.isfinite(V[0]).all()
     assert np.isfinite(ev[1:]).all() and np.isfinite(V[1:]).all()
+
+
+def _hard_matrices(rng: np.random.Generator) -> np.ndarray:
+    """Random, repeated, nearly repeated, scalar, zero, rank-1, integer, tiny, huge, NaN, inf."""
+    F = 60
+    A = rng.normal(size=(F, 3, 3))
+    Q = _rotations(rng, F)
+    d = rng.choice([0.0, 1e-12, 1e-8], F)
+    lam = np.stack([np.ones(F), 1.0 + d, rng.normal(size=F)], axis=1)
+    v = rng.normal(size=(F, 3))
+    nonfinite = A + np.swapaxes(A, 1, 2)
+    nonfinite[::3, 0, 1] = np.nan
+    nonfinite[1::3, 2, 2] = np.inf
+    sets = [
+        A + np.swapaxes(A, 1, 2),
+        _from_spectrum(Q, lam),
+        rng.normal(size=(F, 1, 1)) * np.eye(3),
+        np.zeros((F, 3, 3)),
+        v[:, :, None] * v[:, None, :],
+        np.round(3.0 * (A + np.swapaxes(A, 1, 2))),
+        1e-300 * (A + np.swapaxes(A, 1, 2)),
+        1e300 * (A + np.swapaxes(A, 1, 2)),
+        np.full((F, 3, 3), np.inf),
+        nonfinite,
+    ]
+    return np.concatenate([np.broadcast_to(s, (F, 3, 3)) for s in sets])
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_one_matrix_gives_the_batched_numbers_bit_for_bit() -> None:
+    """The one-matrix path (plain floats) equals the batched path exactly, NaN and inf included.
+
+    The lockstep ensemble estimates many flights' frames in one batch and must reproduce each
+    flight's single run, which estimates one frame at a time.
+    """
+    S = _hard_matrices(np.random.default_rng(7))
+    ev, V = sym3_eigh(S)
+    for i in range(S.shape[0]):
+        ev1, V1 = sym3_eigh(S[i : i + 1].copy())
+        assert ev1.shape == (1, 3) and V1.shape == (1, 3, 3)
+        np.testing.assert_array_equal(ev1, ev[i : i + 1])
+        np.testing.assert_array_equal(V1, V[i : i + 1])
+
+
+def test_one_matrix_against_lapack() -> None:
+    rng = np.random.default_rng(8)
+    for _ in range(50):
+        A = rng.normal(size=(1, 3, 3))
+        _check(A + np.swapaxes(A, 1, 2))
