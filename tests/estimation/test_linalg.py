@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vislog.estimation._linalg import sym3_eigh
+from vislog.estimation._linalg import sym3_eigh, sym3_eigvals, sym3_null_vector
 
 EPS = np.finfo(float).eps
 
@@ -138,3 +138,18 @@ def test_one_matrix_against_lapack() -> None:
     for _ in range(50):
         A = rng.normal(size=(1, 3, 3))
         _check(A + np.swapaxes(A, 1, 2))
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_one_matrix_eigenvalues_and_null_vectors_equal_the_batch() -> None:
+    """``sym3_eigvals`` (reads the full matrix) and ``sym3_null_vector``: one matrix == batch."""
+    rng = np.random.default_rng(9)
+    A = rng.normal(size=(60, 3, 3))
+    S = np.concatenate([_hard_matrices(rng), A])  # A: not symmetric
+    ev = sym3_eigvals(S)
+    nv, nv0 = sym3_null_vector(S, ev[:, 0]), sym3_null_vector(S)
+    for i in range(S.shape[0]):
+        T = S[i : i + 1].copy()
+        np.testing.assert_array_equal(sym3_eigvals(T), ev[i : i + 1])
+        np.testing.assert_array_equal(sym3_null_vector(T, ev[i : i + 1, 0]), nv[i : i + 1])
+        np.testing.assert_array_equal(sym3_null_vector(T), nv0[i : i + 1])

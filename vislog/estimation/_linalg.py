@@ -14,6 +14,8 @@ from typing import Any, TypeVar, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from vislog.estimation._linalg_one import sym3_eigh_one, sym3_eigvals_one, sym3_null_vector_one
+
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
@@ -270,6 +272,11 @@ def adjugate3(M: FloatArray) -> FloatArray:
 
 def sym3_eigvals(S: FloatArray) -> FloatArray:
     """Eigenvalues of symmetric ``(F, 3, 3)`` stacks, ascending, in closed form (Smith 1961)."""
+    if S.shape[0] == 1:
+        try:
+            return sym3_eigvals_one(S)
+        except ZeroDivisionError:  # x/0 of overflowed entries, where numpy gives inf/NaN
+            pass
     q = np.trace(S, axis1=1, axis2=2) / 3.0
     p1 = S[:, 0, 1] ** 2 + S[:, 0, 2] ** 2 + S[:, 1, 2] ** 2
     d0 = S[:, 0, 0] - q
@@ -299,6 +306,8 @@ def sym3_null_vector(S: FloatArray, shift: FloatArray | None = None) -> FloatArr
     vector; the largest column is taken, then sharpened by one power step with the adjugate.
     Only the upper triangle of ``S`` is read (elementwise, per component).
     """
+    if S.shape[0] == 1:
+        return sym3_null_vector_one(S, None if shift is None else shift)
     s00, s01, s02 = S[:, 0, 0], S[:, 0, 1], S[:, 0, 2]
     s11, s12, s22 = S[:, 1, 1], S[:, 1, 2], S[:, 2, 2]
     if shift is not None:
@@ -411,7 +420,7 @@ def sym3_eigh(S: FloatArray) -> tuple[FloatArray, FloatArray]:
     F = S.shape[0]
     if F == 1:
         try:
-            return _sym3_eigh_one(S)
+            return sym3_eigh_one(S)
         except ZeroDivisionError:  # 0/0 or x/0 of overflowed entries, where numpy gives inf/NaN
             pass
     a00, a11, a22 = S[:, 0, 0], S[:, 1, 1], S[:, 2, 2]
@@ -505,114 +514,4 @@ def sym3_eigh(S: FloatArray) -> tuple[FloatArray, FloatArray]:
     if flat.any():
         evals[flat] = q[flat, None]
         V[flat] = np.eye(3)
-    return evals, V
-
-
-def _max_nan(a: float, b: float) -> float:
-    """``np.maximum`` of two floats (NaN propagates)."""
-    return a if (a >= b or a != a) else b
-
-
-def _sym3_eigh_one(S: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """:func:`sym3_eigh` of one matrix ``(1, 3, 3)`` on Python floats: the same numbers.
-
-    numpy's per-call cost dominates on one-element arrays; this is the batched code line by line
-    on floats. Every ``+ - * /`` and ``sqrt`` rounds as numpy's (IEEE, correctly rounded),
-    ``np.where`` becomes a conditional, ``np.maximum`` :func:`_max_nan`, and ``cos``/``arccos``
-    stay numpy's ufuncs (libm's may round differently), so the result equals the batched path
-    bit for bit (``tests/estimation/test_linalg.py``).
-    """
-    (a00, a01, a02), (_, a11, a12), (_, _, a22) = S[0].tolist()
-    q = (a00 + a11 + a22) * (1.0 / 3.0)
-    b00, b11, b22 = a00 - q, a11 - q, a22 - q
-    p2 = b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12)
-    p = float(np.sqrt(p2 * (1.0 / 6.0)))
-    flat = p == 0.0
-    ip = 1.0 / (1.0 if flat else p)
-    b00 *= ip
-    b11 *= ip
-    b22 *= ip
-    c01, c02, c12 = a01 * ip, a02 * ip, a12 * ip
-    det = (
-        b00 * (b11 * b22 - c12 * c12)
-        - c01 * (c01 * b22 - c12 * c02)
-        + c02 * (c01 * c12 - b11 * c02)
-    )
-    top = det >= 0.0
-    sg = 1.0 if top else -1.0
-    b00 *= sg
-    b11 *= sg
-    b22 *= sg
-    c01 *= sg
-    c02 *= sg
-    c12 *= sg
-    hd = abs(0.5 * det)
-    hd = hd if (hd <= 1.0 or hd != hd) else 1.0  # np.minimum(., 1.0)
-    beta = 2.0 * float(np.cos(float(np.arccos(hd)) * (1.0 / 3.0)))
-    r00, r11, r22 = b00 - beta, b11 - beta, b22 - beta
-    x0, y0, z0 = c01 * c12 - c02 * r11, c02 * c01 - r00 * c12, r00 * r11 - c01 * c01
-    x1, y1, z1 = c01 * r22 - c02 * c12, c02 * c02 - r00 * r22, r00 * c12 - c01 * c02
-    x2, y2, z2 = r11 * r22 - c12 * c12, c12 * c02 - c01 * r22, c01 * c12 - r11 * c02
-    n0 = x0 * x0 + y0 * y0 + z0 * z0
-    n1 = x1 * x1 + y1 * y1 + z1 * z1
-    n2 = x2 * x2 + y2 * y2 + z2 * z2
-    wx, wy, wz = (x1, y1, z1) if n1 > n0 else (x0, y0, z0)
-    nw = _max_nan(n0, n1)
-    if n2 > nw:
-        wx, wy, wz = x2, y2, z2
-    nw = _max_nan(nw, n2)
-    ok = nw > 0.0
-    inv = 1.0 / float(np.sqrt(nw if ok else 1.0))
-    wx = wx * inv if ok else 1.0
-    wy *= inv
-    wz *= inv
-    if abs(wx) > abs(wy):
-        ux, uy, uz = -wz, 0.0, wx
-    else:
-        ux, uy, uz = 0.0, wz, -wy
-    iu = 1.0 / float(np.sqrt(ux * ux + uy * uy + uz * uz))
-    ux *= iu
-    uy *= iu
-    uz *= iu
-    vx, vy, vz = wy * uz - wz * uy, wz * ux - wx * uz, wx * uy - wy * ux
-    bu0 = b00 * ux + c01 * uy + c02 * uz
-    bu1 = c01 * ux + b11 * uy + c12 * uz
-    bu2 = c02 * ux + c12 * uy + b22 * uz
-    m00 = ux * bu0 + uy * bu1 + uz * bu2
-    m01 = vx * bu0 + vy * bu1 + vz * bu2
-    m11 = (
-        vx * (b00 * vx + c01 * vy + c02 * vz)
-        + vy * (c01 * vx + b11 * vy + c12 * vz)
-        + vz * (c02 * vx + c12 * vy + b22 * vz)
-    )
-    d = 0.5 * (m00 - m11)
-    r = float(np.sqrt(d * d + m01 * m01))
-    half = 0.5 * (m00 + m11)
-    ad = abs(d)
-    nn = float(np.sqrt(2.0 * r * (r + ad)))
-    rep = not nn > 0.0
-    inn = 1.0 / (1.0 if rep else nn)
-    if rep:
-        c, s = 1.0, 0.0
-    elif d >= 0.0:
-        c, s = (r + ad) * inn, m01 * inn
-    else:
-        c, s = m01 * inn, (r + ad) * inn
-    e_hi = (c * ux + s * vx, c * uy + s * vy, c * uz + s * vz)
-    e_lo = (c * vx - s * ux, c * vy - s * uy, c * vz - s * uz)
-    w = (wx, wy, wz)
-    ps = p * sg
-    if flat:
-        return np.full((1, 3), q), np.eye(3)[None].copy()
-    evals = np.array(
-        [
-            [
-                q + ps * (half - r if top else beta),
-                q + ps * (half + r),
-                q + ps * (beta if top else half - r),
-            ]
-        ]
-    )
-    lo, hi = (e_lo, w) if top else (w, e_lo)
-    V = np.array([[[lo[i], e_hi[i], hi[i]] for i in range(3)]])
     return evals, V
