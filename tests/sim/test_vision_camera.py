@@ -291,3 +291,15 @@ def test_fast_texture_render_equals_the_pointwise_intensity() -> None:
     uu, vv = np.meshgrid(np.arange(size, dtype=float), np.arange(size, dtype=float))
     xy = mapping.pad_from_pixel(np.stack([uu, vv], axis=-1))
     np.testing.assert_array_equal(tex, pad_intensity(pad, xy[..., 0], xy[..., 1]).astype(np.uint8))
+
+
+def test_light_cross_product_equals_numpy_bit_for_bit() -> None:
+    """The camera simulation's cross product (broadcast over the last axis) is ``np.cross``."""
+    from vislog.sim.camera_sim import _cross
+
+    rng = np.random.default_rng(11)
+    for sa, sb in (((3,), (3,)), ((1, 3), (36, 3)), ((5, 1, 3), (5, 36, 3)), ((3,), (4, 3))):
+        for _ in range(50):
+            a = rng.normal(size=sa) * 10.0 ** rng.uniform(-8, 8)
+            b = rng.normal(size=sb) * 10.0 ** rng.uniform(-8, 8)
+            np.testing.assert_array_equal(_cross(a, b), np.cross(a, b))
