@@ -14,6 +14,8 @@ from typing import Any, TypeVar, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from vislog.estimation._linalg_one import sym3_eigh_one, sym3_eigvals_one, sym3_null_vector_one
+
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
@@ -270,6 +272,11 @@ def adjugate3(M: FloatArray) -> FloatArray:
 
 def sym3_eigvals(S: FloatArray) -> FloatArray:
     """Eigenvalues of symmetric ``(F, 3, 3)`` stacks, ascending, in closed form (Smith 1961)."""
+    if S.shape[0] == 1:
+        try:
+            return sym3_eigvals_one(S)
+        except ZeroDivisionError:  # x/0 of overflowed entries, where numpy gives inf/NaN
+            pass
     q = np.trace(S, axis1=1, axis2=2) / 3.0
     p1 = S[:, 0, 1] ** 2 + S[:, 0, 2] ** 2 + S[:, 1, 2] ** 2
     d0 = S[:, 0, 0] - q
@@ -299,6 +306,8 @@ def sym3_null_vector(S: FloatArray, shift: FloatArray | None = None) -> FloatArr
     vector; the largest column is taken, then sharpened by one power step with the adjugate.
     Only the upper triangle of ``S`` is read (elementwise, per component).
     """
+    if S.shape[0] == 1:
+        return sym3_null_vector_one(S, None if shift is None else shift)
     s00, s01, s02 = S[:, 0, 0], S[:, 0, 1], S[:, 0, 2]
     s11, s12, s22 = S[:, 1, 1], S[:, 1, 2], S[:, 2, 2]
     if shift is not None:
@@ -409,6 +418,11 @@ def sym3_eigh(S: FloatArray) -> tuple[FloatArray, FloatArray]:
     matrices (``tests/estimation/test_linalg.py``).
     """
     F = S.shape[0]
+    if F == 1:
+        try:
+            return sym3_eigh_one(S)
+        except ZeroDivisionError:  # 0/0 or x/0 of overflowed entries, where numpy gives inf/NaN
+            pass
     a00, a11, a22 = S[:, 0, 0], S[:, 1, 1], S[:, 2, 2]
     a01, a02, a12 = S[:, 0, 1], S[:, 0, 2], S[:, 1, 2]
     q = (a00 + a11 + a22) * (1.0 / 3.0)
