@@ -196,8 +196,18 @@ class VisionObserverBase:
 
     @property
     def estimator_options(self) -> dict[str, Any]:
-        """Options of the per-frame estimator call (also used by :mod:`vislog.sim.ensemble`)."""
-        return {"refine": self.refine, "robust": self.robust, "velocity_method": "planar"}
+        """Options of the per-frame estimator call (also used by :mod:`vislog.sim.ensemble`).
+
+        The loop uses the paper's planar velocities and skips the per-frame covariances: the
+        controller does not use them, they cost about 15 % of a frame, and their reductions are
+        not batch-invariant in the last bit (the ensemble's frames must equal single runs).
+        """
+        return {
+            "refine": self.refine,
+            "robust": self.robust,
+            "velocity_method": "planar",
+            "covariances": False,
+        }
 
     def _record(self, est: StateEstimate | None) -> StateEstimate | None:
         if est is not None:
