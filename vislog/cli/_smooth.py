@@ -129,12 +129,14 @@ def smooth_summary_line(summary: dict[str, Any]) -> str:
     """The stderr line of ``vislog estimate --smooth``."""
     s = summary["smooth"]
     fit = s["fitted"]
+    walk = s.get("gyro_order") == 2  # then gyro_std is in rad/s per root second (docs/smoothing.md)
+    gyro_unit = "rad/s/sqrt(s)" if walk else "rad/s^2"
     return (
         f"vislog estimate: smoothed: measured {s['measured']}, bridged {s['bridged']}, "
         f"gated {s['gated']}, unbridged {s['unbridged']} (velocities gated "
         f"{s['velocity_gated']}); accel_std {s['accel_std_mps2']:.4g} m/s^2"
         f" ({'fitted' if fit['accel_std_mps2'] else 'given'}), gyro_std "
-        f"{s['gyro_std_radps2']:.4g} rad/s^2 ({'fitted' if fit['gyro_std_radps2'] else 'given'}"
-        f"{', rates as a random walk' if s.get('gyro_order') == 2 else ''});"
+        f"{s['gyro_std_radps2']:.4g} {gyro_unit} ({'fitted' if fit['gyro_std_radps2'] else 'given'}"
+        f"{', rates as a random walk' if walk else ''});"
         f" {summary['smooth_s']:.2f} s"
     )
