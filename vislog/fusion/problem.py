@@ -41,14 +41,22 @@ class _Problem:
     def batch(
         self, idx: NDArray[np.intp], real: BoolArray, exclude: BoolArray | None
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, BoolArray]:
-        """Arrays gathered into chunks ``idx`` (padding: identity, no measurement)."""
+        """Arrays gathered into chunks ``idx`` ``(C, L)``, time-major ``(L, C, ...)``.
+
+        Padding (``~real``): identity transition, no process noise, no measurement.
+        """
         n = self.A.shape[1]
-        A: FloatArray = np.where(real[..., None, None], self.A[idx], np.eye(n))
-        c: FloatArray = np.where(real[..., None], self.c[idx], 0.0)
-        Q0: FloatArray = np.where(real[..., None, None], self.Q0[idx], 0.0)
+        it, rt = idx.T, real.T
+        A: FloatArray = self.A[it]
+        c: FloatArray = self.c[it]
+        Q0: FloatArray = self.Q0[it]
+        if not rt.all():
+            A[~rt] = np.eye(n)
+            c[~rt] = 0.0
+            Q0[~rt] = 0.0
         valid = self.valid if exclude is None else self.valid & ~exclude
-        use: BoolArray = valid[idx] & real[..., None]
-        return A, c, Q0, self.z[idx], self.R[idx], use
+        use: BoolArray = valid[it] & rt[..., None]
+        return A, c, Q0, self.z[it], self.R[it], use
 
     def solve(
         self, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray],
@@ -56,14 +64,16 @@ class _Problem:
     ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
         """Smoothed ``x (F, n)`` and ``P (F, n, n)`` at process noise ``q`` ``(F,)`` per step."""
         idx, real, keep = chunks
-        A, c, Q0, z, R, valid = self.batch(idx, real, exclude)
+        A, c, Q, z, R, valid = self.batch(idx, real, exclude)
+        Q *= q[idx.T][..., None, None]
         C, n = idx.shape[0], self.A.shape[1]
-        res = rts_smooth(A, c if c.any() else None, q[idx][..., None, None] * Q0, np.zeros((C, n)), np.broadcast_to(self.P0, (C, n, n)),
+        res = rts_smooth(A, c if c.any() else None, Q, np.zeros((C, n)), np.broadcast_to(self.P0, (C, n, n)),
                          z, R, valid)  # fmt: skip
         x = np.empty((self.A.shape[0], n))
         P = np.empty((self.A.shape[0], n, n))
-        x[idx[keep]] = res.x[keep]
-        P[idx[keep]] = res.P[keep]
+        kt = keep.T
+        x[idx.T[kt]] = res.x[kt]
+        P[idx.T[kt]] = res.P[kt]
         return x, P
 
     def fit(
@@ -117,18 +127,19 @@ class _Problem:
         ) -> tuple[FloatArray, FloatArray]:
             """Log-likelihood ``(W, G)`` and NIS ``(W, G, w, B)``; arguments (G,) or (W, G)."""
             G = max(np.shape(x)[-1] for x in [lq, *ls])
-            rep = lambda a: np.repeat(a, G, axis=0)  # noqa: E731
+            rep = lambda a: np.repeat(a, G, axis=1)  # noqa: E731 (time-major)
             flat = lambda x: 10.0 ** np.broadcast_to(x, (nw, G)).reshape(-1)  # noqa: E731
-            Qg = rep(Q0) * flat(lq)[:, None, None, None]
+            Qg = rep(Q0) * flat(lq)[:, None, None]
             fac = np.stack([flat(x) for x in ls], 1)
-            Rg = rep(R) * fac[:, None, :, None, None]
+            Rg = rep(R) * fac[:, :, None, None]
             cg = None if c_or_none is None else rep(c_or_none)
             res = rts_smooth(rep(A), cg, Qg, np.zeros((nw * G, n)),
                              np.broadcast_to(self.P0, (nw * G, n, n)), rep(z), Rg,
                              rep(valid), smooth=False, loglik_from=burn,
                              block_nis=with_nis)  # fmt: skip
             assert res.nis is not None
-            return res.loglik.reshape(nw, G), res.nis.reshape(nw, G, w, B)
+            nis = res.nis.reshape(w, nw, G, B).transpose(1, 2, 0, 3)
+            return res.loglik.reshape(nw, G), nis
 
         def loglik(lq: FloatArray, ls: list[FloatArray]) -> FloatArray:
             return run(lq, ls)[0]

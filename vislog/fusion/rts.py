@@ -14,9 +14,10 @@ Smoothing*, 2013, Thm. 8.2)::
     x_k|N = x_k|k + G_k (x_k+1|N - x_k+1|k)
     P_k|N = P_k|k + G_k (P_k+1|N - P_k+1|k) G_k^T
 
-Every step works on all sequences of the batch at once (small fixed-size matrices, ``(C, n, n)``),
+Every step works on all sequences of the batch at once (small fixed-size matrices, ``(C, n, n)``,
+contiguous: the arrays are time-major, ``(L, C, ...)``),
 so a long log cut into overlapping chunks (:func:`chunk_index`) costs a few thousand numpy calls
-whatever its length. The gains ``G_k`` are computed for all steps in one batched solve.
+whatever its length (the backward pass in Bierman's adjoint form, :func:`_mbf_backward`).
 """
 
 from __future__ import annotations
@@ -40,14 +41,14 @@ class RtsResult:
 
     Attributes
     ----------
-    x, P : (C, L, n), (C, L, n, n)
+    x, P : (L, C, n), (L, C, n, n)
         Smoothed means and covariances (filtered ones when ``smooth=False``).
     loglik : (C,)
         Only with ``smooth=False`` (zeros otherwise). Robust log-likelihood of the innovations (up to a constant): a multivariate Student-t
         with ``nu = 4``, ``-0.5 sum(log det S + (nu + 3) log(1 + NIS / nu))`` over the valid
         measurements (``NIS = y^T S^-1 y``; smooth in the noise parameters, and an outlier
         costs only about ``log NIS``).
-    nis : (C, L, B)
+    nis : (L, C, B)
         Only with ``smooth=False`` and ``block_nis``: each block's own normalized innovation squared
         ``y_b^T S_bb^-1 y_b`` (chi-square with 3 dof under the model; NaN where missing).
     """
@@ -76,15 +77,16 @@ def rts_smooth(
 
     Parameters
     ----------
-    A : (C, L, n, n)
-        Transitions (``A[:, 0]`` unused: the prior ``x0, P0`` is at step 0).
-    c : (C, L, n) or None
+    A : (L, C, n, n)
+        Transitions (``A[0]`` unused: the prior ``x0, P0`` is at step 0). All arrays are
+        time-major (step first): each step's matrices of all sequences are contiguous.
+    c : (L, C, n) or None
         Known offsets of the transition.
-    Q : (C, L, n, n)
+    Q : (L, C, n, n)
         Process noise covariances.
     x0 : (C, n), P0 : (C, n, n)
         Priors at step 0.
-    z : (C, L, B, 3), R : (C, L, B, 3, 3), valid : (C, L, B)
+    z : (L, C, B, 3), R : (L, C, B, 3, 3), valid : (L, C, B)
         Measurements of block ``b`` (states ``3b .. 3b+2``); ``valid`` False where missing
         (``R`` there may hold anything finite).
     smooth : bool
@@ -98,69 +100,70 @@ def rts_smooth(
     -------
     RtsResult
     """
-    C, L, n = A.shape[0], A.shape[1], A.shape[2]
+    L, C, n = A.shape[0], A.shape[1], A.shape[2]
     B = z.shape[2]
     m = 3 * B  # all blocks in one update
-    mask = np.repeat(valid, 3, axis=-1).astype(np.float64)  # (C, L, m)
-    zz = np.where(mask > 0, z.reshape(C, L, m), 0.0)
-    RR = np.zeros((C, L, m, m))
+    mask = np.repeat(valid, 3, axis=-1).astype(np.float64)  # (L, C, m)
+    zz = np.where(mask > 0, z.reshape(L, C, m), 0.0)
+    RR = np.zeros((L, C, m, m))
     for b in range(B):
         s = slice(3 * b, 3 * b + 3)
         RR[:, :, s, s] = np.where(valid[:, :, b, None, None], R[:, :, b], np.eye(3))
-    n_valid = valid.sum(axis=-1)  # (C, L) blocks present (their log det counts)
+    n_valid = valid.sum(axis=-1)  # (L, C) blocks present (their log det counts)
     if smooth:  # what the backward pass needs
-        xp = np.empty((C, L, n))
-        Pp = np.empty((C, L, n, n))
-        Kk = np.empty((C, L, n, m))  # gains P H^T S^-1 (zero columns for missing blocks)
-        Sy = np.empty((C, L, m))  # S^-1 y
-        SI = np.empty((C, L, m, m))  # S^-1 (masked: zero rows/columns for missing blocks)
+        xp = np.empty((L, C, n))
+        Pp = np.empty((L, C, n, n))
+        Kk = np.empty((L, C, n, m))  # gains P H^T S^-1 (zero columns for missing blocks)
+        Sy = np.empty((L, C, m))  # S^-1 y
+        SI = np.empty((L, C, m, m))  # S^-1 (masked: zero rows/columns for missing blocks)
     else:
-        xf = np.empty((C, L, n))
-        Pf = np.empty((C, L, n, n))
-        nis_b = np.full((C, L, B), np.nan)
+        xf = np.empty((L, C, n))
+        Pf = np.empty((L, C, n, n))
+        nis_b = np.full((L, C, B), np.nan)
     x = np.array(x0, dtype=np.float64)
     P = np.array(P0, dtype=np.float64)
     ll = np.zeros(C)
-    At = np.swapaxes(A, -1, -2)
     inv = np.linalg.inv
     for k in range(L):
         if k > 0:
-            x = (A[:, k] @ x[..., None])[..., 0]
+            Ak = A[k]
+            x = (Ak @ x[..., None])[..., 0]
             if c is not None:
-                x += c[:, k]
-            P = A[:, k] @ P @ At[:, k] + Q[:, k]
+                x += c[k]
+            P = Ak @ P @ np.swapaxes(Ak, -1, -2)
+            P += Q[k]
         if smooth:
-            xp[:, k] = x
-            Pp[:, k] = P
-        mk = mask[:, k]
-        y = (zz[:, k] - x[:, :m]) * mk
+            xp[k] = x
+            Pp[k] = P
+        mk = mask[k]
+        y = (zz[k] - x[:, :m]) * mk
         PH = P[:, :, :m] * mk[:, None, :]  # P H^T, H without the missing rows
-        S = PH[:, :m] * mk[:, :, None] + RR[:, k]
+        S = PH[:, :m] * mk[:, :, None] + RR[k]
         Si = inv(S)  # missing block: S = I, no coupling
-        Si = Si * mk[:, :, None] * mk[:, None, :]  # and no information from it
+        Si *= mk[:, :, None] * mk[:, None, :]  # and no information from it
         Siy = (Si @ y[..., None])[..., 0]
         if not smooth:
             nis = np.sum(y * Siy, axis=-1)
             logdet = -np.linalg.slogdet(Si + np.eye(m) * (1.0 - mk)[:, None, :])[1]
-            rho = (_NU + 3 * n_valid[:, k]) * np.log1p(nis / _NU)  # Student-t, nu + dim
+            rho = (_NU + 3 * n_valid[k]) * np.log1p(nis / _NU)  # Student-t, nu + dim
             if k >= loglik_from:
-                ll -= np.where(n_valid[:, k] > 0, 0.5 * (logdet + rho), 0.0)
+                ll -= np.where(n_valid[k] > 0, 0.5 * (logdet + rho), 0.0)
             for b in range(B if block_nis else 0):
                 sb = slice(3 * b, 3 * b + 3)
                 yb = y[:, sb]
                 nb = np.sum(yb * np.linalg.solve(S[:, sb, sb], yb[..., None])[..., 0], -1)
-                nis_b[:, k, b] = np.where(valid[:, k, b], nb, np.nan)
+                nis_b[k, :, b] = np.where(valid[k, :, b], nb, np.nan)
         K = PH @ Si
         x = x + (K @ y[..., None])[..., 0]
         P = P - K @ np.swapaxes(PH, -1, -2)
         P = 0.5 * (P + np.swapaxes(P, -1, -2))
         if smooth:
-            Kk[:, k] = K
-            Sy[:, k] = Siy
-            SI[:, k] = Si
+            Kk[k] = K
+            Sy[k] = Siy
+            SI[k] = Si
         else:
-            xf[:, k] = x
-            Pf[:, k] = P
+            xf[k] = x
+            Pf[k] = P
     if not smooth:
         return RtsResult(xf, Pf, ll, nis_b)
     return RtsResult(*_mbf_backward(A, xp, Pp, Kk, Sy, SI), ll)
@@ -180,30 +183,32 @@ def _mbf_backward(
 
     (Bierman, *Factorization Methods for Discrete Sequential Estimation*, 1977, ch. X); the
     same ``x_k|N, P_k|N`` as the RTS form, without the ``P_k+1|k^-1`` of its gains.
+    Arrays are time-major (``(L, C, ...)``, as :func:`rts_smooth`'s).
     """
-    C, L, n = xp.shape
+    L, C, n = xp.shape
     m = K.shape[-1]
     xs = np.empty_like(xp)
     Ps = np.empty_like(Pp)
     lam = np.zeros((C, n, 1))
     Lam = np.zeros((C, n, n))
-    eye = np.broadcast_to(np.eye(n), (C, n, n))
+    M = np.broadcast_to(np.eye(n), (C, n, n)).copy()
+    eye_m = np.eye(n)[:, :m]
     for k in range(L - 1, -1, -1):
-        M = eye.copy()
-        M[:, :, :m] -= K[:, k]  # I - K H
+        np.subtract(eye_m, K[k], out=M[:, :, :m])  # I - K H
         Mt = np.swapaxes(M, -1, -2)
         lh = Mt @ lam
-        lh[:, :m, 0] += Sy[:, k]
+        lh[:, :m, 0] += Sy[k]
         Lh = Mt @ Lam @ M
-        Lh[:, :m, :m] += SI[:, k]
-        PL = Pp[:, k] @ Lh
-        xs[:, k] = xp[:, k] + (Pp[:, k] @ lh)[..., 0]
-        Pk = Pp[:, k] - PL @ Pp[:, k]
-        Ps[:, k] = 0.5 * (Pk + np.swapaxes(Pk, -1, -2))
+        Lh[:, :m, :m] += SI[k]
+        Pk = Pp[k]
+        xs[k] = xp[k] + (Pk @ lh)[..., 0]
+        Pk = Pk - Pk @ Lh @ Pk
+        np.add(Pk, np.swapaxes(Pk, -1, -2), out=Ps[k])
+        Ps[k] *= 0.5
         if k > 0:
-            At = np.swapaxes(A[:, k], -1, -2)
+            At = np.swapaxes(A[k], -1, -2)
             lam = At @ lh
-            Lam = At @ Lh @ A[:, k]
+            Lam = At @ Lh @ A[k]
     return xs, Ps
 
 
