@@ -114,7 +114,7 @@ class SmoothConfig:
     local_process_noise: bool = True
     noise_window: int = 61
     gyro_order: int = 0
-    chunk_frames: int = 1024
+    chunk_frames: int = 2048
     chunk_margin: int = 256
 
 
