@@ -154,8 +154,10 @@ def rts_smooth(
                 nb = np.sum(yb * np.linalg.solve(S[:, sb, sb], yb[..., None])[..., 0], -1)
                 nis_b[k, :, b] = np.where(valid[k, :, b], nb, np.nan)
         K = PH @ Si
-        x = x + (K @ y[..., None])[..., 0]
-        P = P - K @ np.swapaxes(PH, -1, -2)
+        PHy = np.concatenate([np.swapaxes(PH, -1, -2), y[..., None]], axis=-1)  # (C, m, n+1)
+        KPy = K @ PHy  # [K H P | K y]: one matmul for both
+        x = x + KPy[..., n]
+        P = P - KPy[..., :n]
         P = 0.5 * (P + np.swapaxes(P, -1, -2))
         if smooth:
             Kk[k] = K
@@ -189,26 +191,29 @@ def _mbf_backward(
     m = K.shape[-1]
     xs = np.empty_like(xp)
     Ps = np.empty_like(Pp)
-    lam = np.zeros((C, n, 1))
-    Lam = np.zeros((C, n, n))
+    W = np.zeros((C, n, n + 1))  # [Lam | lam]: one matmul for both
     M = np.broadcast_to(np.eye(n), (C, n, n)).copy()
     eye_m = np.eye(n)[:, :m]
     for k in range(L - 1, -1, -1):
         np.subtract(eye_m, K[k], out=M[:, :, :m])  # I - K H
         Mt = np.swapaxes(M, -1, -2)
-        lh = Mt @ lam
-        lh[:, :m, 0] += Sy[k]
-        Lh = Mt @ Lam @ M
-        Lh[:, :m, :m] += SI[k]
+        MW = Mt @ W  # [M^T Lam | M^T lam]
+        Wh = np.empty_like(W)  # [Lam^ | lam^]
+        np.matmul(MW[..., :n], M, out=Wh[..., :n])
+        Wh[..., n] = MW[..., n]
+        Wh[:, :m, n] += Sy[k]
+        Wh[:, :m, :m] += SI[k]
         Pk = Pp[k]
-        xs[k] = xp[k] + (Pk @ lh)[..., 0]
-        Pk = Pk - Pk @ Lh @ Pk
+        PW = Pk @ Wh  # [P Lam^ | P lam^]
+        xs[k] = xp[k] + PW[..., n]
+        Pk = Pk - PW[..., :n] @ Pk
         np.add(Pk, np.swapaxes(Pk, -1, -2), out=Ps[k])
         Ps[k] *= 0.5
         if k > 0:
-            At = np.swapaxes(A[k], -1, -2)
-            lam = At @ lh
-            Lam = At @ Lh @ A[k]
+            AW = np.swapaxes(A[k], -1, -2) @ Wh  # [A^T Lam^ | A^T lam^]
+            W = np.empty_like(W)
+            np.matmul(AW[..., :n], A[k], out=W[..., :n])
+            W[..., n] = AW[..., n]
     return xs, Ps
 
 
