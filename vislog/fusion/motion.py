@@ -60,10 +60,13 @@ def integrator_chain(dt: FloatArray | float, order: int) -> tuple[FloatArray, Fl
 def integrator_chain_3d(dt: FloatArray | float, order: int) -> tuple[FloatArray, FloatArray]:
     """:func:`integrator_chain` for three independent axes: ``(..., 3n, 3n)`` ``F`` and ``Q0``."""
     F, Q0 = integrator_chain(dt, order)
-    eye = np.eye(3)
-    kF = np.einsum("...ij,kl->...ikjl", F, eye).reshape(*F.shape[:-2], 3 * order, 3 * order)
-    kQ = np.einsum("...ij,kl->...ikjl", Q0, eye).reshape(*F.shape[:-2], 3 * order, 3 * order)
-    return kF, kQ
+    lead, n = F.shape[:-2], order
+    kF = np.zeros((*lead, n, 3, n, 3))
+    kQ = np.zeros((*lead, n, 3, n, 3))
+    for k in range(3):  # kron(F, I3): element (3i + k, 3j + k) is F[i, j]
+        kF[..., :, k, :, k] = F
+        kQ[..., :, k, :, k] = Q0
+    return kF.reshape(*lead, 3 * n, 3 * n), kQ.reshape(*lead, 3 * n, 3 * n)
 
 
 def right_jacobian_so3(phi: FloatArray) -> FloatArray:

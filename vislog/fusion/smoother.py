@@ -275,24 +275,39 @@ def _smooth_robust(
     return x, P, exclude, prob
 
 
-def _rotation_problem(
-    t: FloatArray, R_ref: FloatArray, R_meas: FloatArray, w_meas: FloatArray,
-    cov_th: FloatArray, cov_w: FloatArray, pose_ok: BoolArray, vel_ok: BoolArray, order: int,
-) -> _Problem:  # fmt: skip
-    """The attitude error-state problem linearized at ``R_ref`` (module docstring)."""
+def _rotation_geometry(
+    t: FloatArray, R_ref: FloatArray, R_meas: FloatArray, pose_ok: BoolArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """What the attitude problem at ``R_ref`` needs whatever its angular model (``(F, ...)``).
+
+    Returns ``dt``, ``phi_k = log(R_ref,k-1^T R_ref,k)``, ``exp(phi_k)^T``, ``J_r(phi_k)`` and
+    the measured attitudes' errors ``log(R_ref^T R_meas)`` (zero where not ``pose_ok``).
+    """
     n = len(t)
     dt = np.diff(t, prepend=t[0])
-    A, Q0 = integrator_chain_3d(dt, order)
     phi = np.zeros((n, 3))
     phi[1:] = log_so3(np.swapaxes(R_ref[:-1], -1, -2) @ R_ref[1:])
-    Jr = right_jacobian_so3(phi)
-    A[:, :3, :3] = np.swapaxes(exp_so3(phi), -1, -2)
+    dz = np.zeros((n, 3))
+    dz[pose_ok] = log_so3(np.swapaxes(R_ref[pose_ok], -1, -2) @ R_meas[pose_ok])
+    return dt, phi, np.swapaxes(exp_so3(phi), -1, -2), right_jacobian_so3(phi), dz
+
+
+def _rotation_problem(
+    geom: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray], w_meas: FloatArray,
+    cov_th: FloatArray, cov_w: FloatArray, pose_ok: BoolArray, vel_ok: BoolArray, order: int,
+) -> _Problem:  # fmt: skip
+    """The attitude error-state problem linearized at ``R_ref`` (module docstring).
+
+    ``geom``: :func:`_rotation_geometry` at ``R_ref`` (shared by both angular models).
+    """
+    dt, phi, Et, Jr, dz = geom
+    n = len(dt)
+    A, Q0 = integrator_chain_3d(dt, order)
+    A[:, :3, :3] = Et
     A[:, :3, 3:6] = Jr * dt[:, None, None]
     if order == 3:  # rotation over the step: omega dt + omega_dot dt^2 / 2
         A[:, :3, 6:9] = Jr * (0.5 * dt**2)[:, None, None]
     c = np.concatenate([-phi, np.zeros((n, 3 * order - 3))], axis=1)
-    dz = np.zeros((n, 3))
-    dz[pose_ok] = log_so3(np.swapaxes(R_ref[pose_ok], -1, -2) @ R_meas[pose_ok])
     z = np.stack([dz, np.where(vel_ok[:, None], w_meas, 0.0)], axis=1)
     P0 = np.diag([1.0] * 3 + [25.0] * (3 * order - 3))
     return _Problem(A, c, Q0, z, np.stack([cov_th, cov_w], 1), np.stack([pose_ok, vel_ok], 1), P0)
@@ -453,10 +468,9 @@ def smooth_trajectory(
     auto = (3,) if cfg.gyro_std_radps2 is not None else (3, 2)
     orders = (cfg.gyro_order,) if cfg.gyro_order else auto
     fits = []
+    geom = _rotation_geometry(t, rot_refs[0], R_w_b, pose_ok)
     for order in orders:  # auto: the angular motion model of the higher likelihood
-        prob = _rotation_problem(
-            t, rot_refs[0], R_w_b, omega_b, cov_th, cov_w, pose_ok, vel_ok, order
-        )
+        prob = _rotation_problem(geom, omega_b, cov_th, cov_w, pose_ok, vel_ok, order)
         fits.append((prob, *_fit_or_given(prob, cfg.gyro_std_radps2, (-8.0, 4.0), cfg, rscale, 1)))
     best = int(np.argmax([-np.inf if np.isnan(f[0].loglik) else f[0].loglik for f in fits]))
     rprob, q_g, rfac = fits[best]
@@ -464,9 +478,8 @@ def smooth_trajectory(
 
     def relinearize(x: FloatArray) -> _Problem:
         rot_refs.append(project_rotations(rot_refs[-1] @ exp_so3(x[:, :3])))
-        return _rotation_problem(
-            t, rot_refs[-1], R_w_b, omega_b, cov_th, cov_w, pose_ok, vel_ok, order
-        )
+        geom = _rotation_geometry(t, rot_refs[-1], R_w_b, pose_ok)
+        return _rotation_problem(geom, omega_b, cov_th, cov_w, pose_ok, vel_ok, order)
 
     cov_th, cov_w = cov_th * rfac[:, 0, None, None], cov_w * rfac[:, 1, None, None]
     rprob = rprob.scaled(rfac)
