@@ -59,6 +59,12 @@ def integrator_chain(dt: FloatArray | float, order: int) -> tuple[FloatArray, Fl
 
 def integrator_chain_3d(dt: FloatArray | float, order: int) -> tuple[FloatArray, FloatArray]:
     """:func:`integrator_chain` for three independent axes: ``(..., 3n, 3n)`` ``F`` and ``Q0``."""
+    dt = np.asarray(dt, dtype=np.float64)
+    if dt.ndim == 1 and dt.size > 64:  # a log's steps: few distinct values (a constant rate)
+        u, inv = np.unique(dt, return_inverse=True)
+        if 4 * u.size < dt.size:
+            kF, kQ = integrator_chain_3d(u[None], order)
+            return kF[0, inv], kQ[0, inv]
     F, Q0 = integrator_chain(dt, order)
     lead, n = F.shape[:-2], order
     kF = np.zeros((*lead, n, 3, n, 3))

@@ -68,7 +68,7 @@ class _Problem:
         Q *= q[idx.T][..., None, None]
         C, n = idx.shape[0], self.A.shape[1]
         res = rts_smooth(A, c if c.any() else None, Q, np.zeros((C, n)), np.broadcast_to(self.P0, (C, n, n)),
-                         z, R, valid)  # fmt: skip
+                         z, R, valid, needed=np.asarray(keep.any(axis=0), dtype=bool))  # fmt: skip
         x = np.empty((self.A.shape[0], n))
         P = np.empty((self.A.shape[0], n, n))
         kt = keep.T

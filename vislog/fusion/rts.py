@@ -72,6 +72,7 @@ def rts_smooth(
     smooth: bool = True,
     loglik_from: int = 0,
     block_nis: bool = False,
+    needed: BoolArray | None = None,
 ) -> RtsResult:
     """Filter and smooth a batch of linear Gaussian sequences with three-wide measurements.
 
@@ -95,6 +96,9 @@ def rts_smooth(
         Steps before this one do not count in ``loglik`` (the prior's transient).
     block_nis : bool
         With ``smooth=False``: also each block's NIS (:attr:`RtsResult.nis`).
+    needed : (L,) bool, optional
+        Steps whose smoothed ``x, P`` are wanted (others NaN, e.g. the margins of chunks that
+        overlap: only the recursion runs through them); None: all.
 
     Returns
     -------
@@ -168,12 +172,12 @@ def rts_smooth(
             Pf[k] = P
     if not smooth:
         return RtsResult(xf, Pf, ll, nis_b)
-    return RtsResult(*_mbf_backward(A, xp, Pp, Kk, Sy, SI), ll)
+    return RtsResult(*_mbf_backward(A, xp, Pp, Kk, Sy, SI, needed), ll)
 
 
 def _mbf_backward(
     A: FloatArray, xp: FloatArray, Pp: FloatArray, K: FloatArray, Sy: FloatArray,
-    SI: FloatArray,
+    SI: FloatArray, needed: BoolArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
     """The backward pass in Bierman's adjoint form (modified Bryson-Frazier), no inversions.
 
@@ -203,12 +207,16 @@ def _mbf_backward(
         Wh[..., n] = MW[..., n]
         Wh[:, :m, n] += Sy[k]
         Wh[:, :m, :m] += SI[k]
-        Pk = Pp[k]
-        PW = Pk @ Wh  # [P Lam^ | P lam^]
-        xs[k] = xp[k] + PW[..., n]
-        Pk = Pk - PW[..., :n] @ Pk
-        np.add(Pk, np.swapaxes(Pk, -1, -2), out=Ps[k])
-        Ps[k] *= 0.5
+        if needed is None or needed[k]:
+            Pk = Pp[k]
+            PW = Pk @ Wh  # [P Lam^ | P lam^]
+            xs[k] = xp[k] + PW[..., n]
+            Pk = Pk - PW[..., :n] @ Pk
+            np.add(Pk, np.swapaxes(Pk, -1, -2), out=Ps[k])
+            Ps[k] *= 0.5
+        else:
+            xs[k] = np.nan
+            Ps[k] = np.nan
         if k > 0:
             AW = np.swapaxes(A[k], -1, -2) @ Wh  # [A^T Lam^ | A^T lam^]
             W = np.empty_like(W)
