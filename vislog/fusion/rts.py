@@ -114,6 +114,7 @@ def rts_smooth(
         s = slice(3 * b, 3 * b + 3)
         RR[:, :, s, s] = np.where(valid[:, :, b, None, None], R[:, :, b], np.eye(3))
     n_valid = valid.sum(axis=-1)  # (L, C) blocks present (their log det counts)
+    full: BoolArray = np.asarray(valid.all(axis=(1, 2)), dtype=bool)  # (L,)
     if smooth:  # what the backward pass needs
         xp = np.empty((L, C, n))
         Pp = np.empty((L, C, n, n))
@@ -140,13 +141,18 @@ def rts_smooth(
             xp[k] = x
             Pp[k] = P
         mk = mask[k]
-        y = (zz[k] - x[:, :m]) * mk
-        PH = P[:, :, :m] * mk[:, None, :]  # P H^T, H without the missing rows
-        S = PH[:, :m] * mk[:, :, None] + RR[k]
-        Si = inv(S)  # missing block: S = I, no coupling
-        Si *= mk[:, :, None] * mk[:, None, :]  # and no information from it
+        if full[k]:  # every block of every sequence present: no masking (the same numbers)
+            y = zz[k] - x[:, :m]
+            PH = P[:, :, :m]
+            Si = inv(PH[:, :m] + RR[k])
+        else:
+            y = (zz[k] - x[:, :m]) * mk
+            PH = P[:, :, :m] * mk[:, None, :]  # P H^T, H without the missing rows
+            Si = inv(PH[:, :m] * mk[:, :, None] + RR[k])  # missing block: S = I, no coupling
+            Si *= mk[:, :, None] * mk[:, None, :]  # and no information from it
         Siy = (Si @ y[..., None])[..., 0]
         if not smooth:
+            S = PH[:, :m] * mk[:, :, None] + RR[k]
             nis = np.sum(y * Siy, axis=-1)
             logdet = -np.linalg.slogdet(Si + np.eye(m) * (1.0 - mk)[:, None, :])[1]
             rho = (_NU + 3 * n_valid[k]) * np.log1p(nis / _NU)  # Student-t, nu + dim
