@@ -204,18 +204,23 @@ def _diff_var(values: FloatArray, idx: NDArray[np.intp], n: int, window: int) ->
 
 def _measurement_vars(
     R: FloatArray, p: FloatArray, v_b: FloatArray, w_b: FloatArray,
-    pose_ok: BoolArray, vel_ok: BoolArray, window: int,
+    pose_ok: BoolArray, vel_ok: BoolArray, window: int, need: tuple[bool, bool, bool, bool],
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:  # fmt: skip
-    """Data-driven per-frame variances ``(F, 3)`` of attitude, position, v_b, omega_b."""
+    """Data-driven per-frame variances ``(F, 3)`` of attitude, position, v_b, omega_b.
+
+    Only those of ``need`` are computed (the others NaN: given covariances cover every frame).
+    """
     n = len(R)
     ip, iv = np.flatnonzero(pose_ok), np.flatnonzero(vel_ok)
-    Rv = R[ip]
-    phi = log_so3(np.swapaxes(Rv[:-1], -1, -2) @ Rv[1:]) if len(ip) > 1 else np.zeros((0, 3))
-    d2 = np.diff(phi, 2, axis=0)
-    var_th = difference_noise_var(d2, ip[1:-2] if len(ip) > 3 else ip[:0], n, window=window)
-    var_p = _diff_var(p[ip], ip, n, window)
-    var_v = _diff_var(v_b[iv], iv, n, window)
-    var_w = _diff_var(w_b[iv], iv, n, window)
+    var_th = np.full((n, 3), np.nan)
+    if need[0]:
+        Rv = R[ip]
+        phi = log_so3(np.swapaxes(Rv[:-1], -1, -2) @ Rv[1:]) if len(ip) > 1 else np.zeros((0, 3))
+        d2 = np.diff(phi, 2, axis=0)
+        var_th = difference_noise_var(d2, ip[1:-2] if len(ip) > 3 else ip[:0], n, window=window)
+    series = ((p, ip), (v_b, iv), (w_b, iv))
+    var_p, var_v, var_w = (_diff_var(x[i], i, n, window) if nd else np.full((n, 3), np.nan)
+                           for (x, i), nd in zip(series, need[1:], strict=True))  # fmt: skip
     return var_th, var_p, var_v, var_w
 
 
@@ -376,14 +381,21 @@ def _measurement_covs(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:  # fmt: skip
     """``(F, 3, 3)`` covariances of attitude, position, ``v_b``, ``omega_b``: given, else data."""
     n = len(R)
-    var_th, var_p, var_v, var_w = _measurement_vars(R, p, v_b, w_b, pose_ok, vel_ok, window)
-    cov_th = _with_fallback(_cov_blocks(pose_cov, n, slice(0, 3)), var_th)
-    cov_p = _with_fallback(_cov_blocks(pose_cov, n, slice(3, 6)), var_p)
-    cov_vb = _with_fallback(_cov_blocks(velocity_cov, n, slice(0, 3)), var_v)
-    cov_w = _with_fallback(_cov_blocks(velocity_cov, n, slice(3, 6)), var_w)
-    for cov in (cov_th, cov_p, cov_vb, cov_w):
+    given = (_cov_blocks(pose_cov, n, slice(0, 3)), _cov_blocks(pose_cov, n, slice(3, 6)),
+             _cov_blocks(velocity_cov, n, slice(0, 3)), _cov_blocks(velocity_cov, n, slice(3, 6)))  # fmt: skip
+    # The data-driven variances only where a used measurement lacks its covariance (those of
+    # unused measurements are never read).
+    used = (pose_ok, pose_ok, vel_ok, vel_ok)
+    lacks = [
+        bool(np.any(~np.all(np.isfinite(g[u]), axis=(1, 2))))
+        for g, u in zip(given, used, strict=True)
+    ]
+    need = (lacks[0], lacks[1], lacks[2], lacks[3])
+    var = _measurement_vars(R, p, v_b, w_b, pose_ok, vel_ok, window, need)
+    covs = [_with_fallback(g, v) for g, v in zip(given, var, strict=True)]
+    for cov in covs:
         cov[~np.all(np.isfinite(cov), axis=(1, 2))] = np.eye(3)
-    return cov_th, cov_p, cov_vb, cov_w
+    return covs[0], covs[1], covs[2], covs[3]
 
 
 def smooth_trajectory(
