@@ -114,7 +114,7 @@ class SmoothConfig:
     local_process_noise: bool = True
     noise_window: int = 61
     gyro_order: int = 0
-    chunk_frames: int = 1024
+    chunk_frames: int = 2048
     chunk_margin: int = 256
 
 
@@ -204,18 +204,23 @@ def _diff_var(values: FloatArray, idx: NDArray[np.intp], n: int, window: int) ->
 
 def _measurement_vars(
     R: FloatArray, p: FloatArray, v_b: FloatArray, w_b: FloatArray,
-    pose_ok: BoolArray, vel_ok: BoolArray, window: int,
+    pose_ok: BoolArray, vel_ok: BoolArray, window: int, need: tuple[bool, bool, bool, bool],
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:  # fmt: skip
-    """Data-driven per-frame variances ``(F, 3)`` of attitude, position, v_b, omega_b."""
+    """Data-driven per-frame variances ``(F, 3)`` of attitude, position, v_b, omega_b.
+
+    Only those of ``need`` are computed (the others NaN: given covariances cover every frame).
+    """
     n = len(R)
     ip, iv = np.flatnonzero(pose_ok), np.flatnonzero(vel_ok)
-    Rv = R[ip]
-    phi = log_so3(np.swapaxes(Rv[:-1], -1, -2) @ Rv[1:]) if len(ip) > 1 else np.zeros((0, 3))
-    d2 = np.diff(phi, 2, axis=0)
-    var_th = difference_noise_var(d2, ip[1:-2] if len(ip) > 3 else ip[:0], n, window=window)
-    var_p = _diff_var(p[ip], ip, n, window)
-    var_v = _diff_var(v_b[iv], iv, n, window)
-    var_w = _diff_var(w_b[iv], iv, n, window)
+    var_th = np.full((n, 3), np.nan)
+    if need[0]:
+        Rv = R[ip]
+        phi = log_so3(np.swapaxes(Rv[:-1], -1, -2) @ Rv[1:]) if len(ip) > 1 else np.zeros((0, 3))
+        d2 = np.diff(phi, 2, axis=0)
+        var_th = difference_noise_var(d2, ip[1:-2] if len(ip) > 3 else ip[:0], n, window=window)
+    series = ((p, ip), (v_b, iv), (w_b, iv))
+    var_p, var_v, var_w = (_diff_var(x[i], i, n, window) if nd else np.full((n, 3), np.nan)
+                           for (x, i), nd in zip(series, need[1:], strict=True))  # fmt: skip
     return var_th, var_p, var_v, var_w
 
 
@@ -275,24 +280,39 @@ def _smooth_robust(
     return x, P, exclude, prob
 
 
-def _rotation_problem(
-    t: FloatArray, R_ref: FloatArray, R_meas: FloatArray, w_meas: FloatArray,
-    cov_th: FloatArray, cov_w: FloatArray, pose_ok: BoolArray, vel_ok: BoolArray, order: int,
-) -> _Problem:  # fmt: skip
-    """The attitude error-state problem linearized at ``R_ref`` (module docstring)."""
+def _rotation_geometry(
+    t: FloatArray, R_ref: FloatArray, R_meas: FloatArray, pose_ok: BoolArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """What the attitude problem at ``R_ref`` needs whatever its angular model (``(F, ...)``).
+
+    Returns ``dt``, ``phi_k = log(R_ref,k-1^T R_ref,k)``, ``exp(phi_k)^T``, ``J_r(phi_k)`` and
+    the measured attitudes' errors ``log(R_ref^T R_meas)`` (zero where not ``pose_ok``).
+    """
     n = len(t)
     dt = np.diff(t, prepend=t[0])
-    A, Q0 = integrator_chain_3d(dt, order)
     phi = np.zeros((n, 3))
     phi[1:] = log_so3(np.swapaxes(R_ref[:-1], -1, -2) @ R_ref[1:])
-    Jr = right_jacobian_so3(phi)
-    A[:, :3, :3] = np.swapaxes(exp_so3(phi), -1, -2)
+    dz = np.zeros((n, 3))
+    dz[pose_ok] = log_so3(np.swapaxes(R_ref[pose_ok], -1, -2) @ R_meas[pose_ok])
+    return dt, phi, np.swapaxes(exp_so3(phi), -1, -2), right_jacobian_so3(phi), dz
+
+
+def _rotation_problem(
+    geom: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray], w_meas: FloatArray,
+    cov_th: FloatArray, cov_w: FloatArray, pose_ok: BoolArray, vel_ok: BoolArray, order: int,
+) -> _Problem:  # fmt: skip
+    """The attitude error-state problem linearized at ``R_ref`` (module docstring).
+
+    ``geom``: :func:`_rotation_geometry` at ``R_ref`` (shared by both angular models).
+    """
+    dt, phi, Et, Jr, dz = geom
+    n = len(dt)
+    A, Q0 = integrator_chain_3d(dt, order)
+    A[:, :3, :3] = Et
     A[:, :3, 3:6] = Jr * dt[:, None, None]
     if order == 3:  # rotation over the step: omega dt + omega_dot dt^2 / 2
         A[:, :3, 6:9] = Jr * (0.5 * dt**2)[:, None, None]
     c = np.concatenate([-phi, np.zeros((n, 3 * order - 3))], axis=1)
-    dz = np.zeros((n, 3))
-    dz[pose_ok] = log_so3(np.swapaxes(R_ref[pose_ok], -1, -2) @ R_meas[pose_ok])
     z = np.stack([dz, np.where(vel_ok[:, None], w_meas, 0.0)], axis=1)
     P0 = np.diag([1.0] * 3 + [25.0] * (3 * order - 3))
     return _Problem(A, c, Q0, z, np.stack([cov_th, cov_w], 1), np.stack([pose_ok, vel_ok], 1), P0)
@@ -361,14 +381,21 @@ def _measurement_covs(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:  # fmt: skip
     """``(F, 3, 3)`` covariances of attitude, position, ``v_b``, ``omega_b``: given, else data."""
     n = len(R)
-    var_th, var_p, var_v, var_w = _measurement_vars(R, p, v_b, w_b, pose_ok, vel_ok, window)
-    cov_th = _with_fallback(_cov_blocks(pose_cov, n, slice(0, 3)), var_th)
-    cov_p = _with_fallback(_cov_blocks(pose_cov, n, slice(3, 6)), var_p)
-    cov_vb = _with_fallback(_cov_blocks(velocity_cov, n, slice(0, 3)), var_v)
-    cov_w = _with_fallback(_cov_blocks(velocity_cov, n, slice(3, 6)), var_w)
-    for cov in (cov_th, cov_p, cov_vb, cov_w):
+    given = (_cov_blocks(pose_cov, n, slice(0, 3)), _cov_blocks(pose_cov, n, slice(3, 6)),
+             _cov_blocks(velocity_cov, n, slice(0, 3)), _cov_blocks(velocity_cov, n, slice(3, 6)))  # fmt: skip
+    # The data-driven variances only where a used measurement lacks its covariance (those of
+    # unused measurements are never read).
+    used = (pose_ok, pose_ok, vel_ok, vel_ok)
+    lacks = [
+        bool(np.any(~np.all(np.isfinite(g[u]), axis=(1, 2))))
+        for g, u in zip(given, used, strict=True)
+    ]
+    need = (lacks[0], lacks[1], lacks[2], lacks[3])
+    var = _measurement_vars(R, p, v_b, w_b, pose_ok, vel_ok, window, need)
+    covs = [_with_fallback(g, v) for g, v in zip(given, var, strict=True)]
+    for cov in covs:
         cov[~np.all(np.isfinite(cov), axis=(1, 2))] = np.eye(3)
-    return cov_th, cov_p, cov_vb, cov_w
+    return covs[0], covs[1], covs[2], covs[3]
 
 
 def smooth_trajectory(
@@ -453,10 +480,9 @@ def smooth_trajectory(
     auto = (3,) if cfg.gyro_std_radps2 is not None else (3, 2)
     orders = (cfg.gyro_order,) if cfg.gyro_order else auto
     fits = []
+    geom = _rotation_geometry(t, rot_refs[0], R_w_b, pose_ok)
     for order in orders:  # auto: the angular motion model of the higher likelihood
-        prob = _rotation_problem(
-            t, rot_refs[0], R_w_b, omega_b, cov_th, cov_w, pose_ok, vel_ok, order
-        )
+        prob = _rotation_problem(geom, omega_b, cov_th, cov_w, pose_ok, vel_ok, order)
         fits.append((prob, *_fit_or_given(prob, cfg.gyro_std_radps2, (-8.0, 4.0), cfg, rscale, 1)))
     best = int(np.argmax([-np.inf if np.isnan(f[0].loglik) else f[0].loglik for f in fits]))
     rprob, q_g, rfac = fits[best]
@@ -464,9 +490,8 @@ def smooth_trajectory(
 
     def relinearize(x: FloatArray) -> _Problem:
         rot_refs.append(project_rotations(rot_refs[-1] @ exp_so3(x[:, :3])))
-        return _rotation_problem(
-            t, rot_refs[-1], R_w_b, omega_b, cov_th, cov_w, pose_ok, vel_ok, order
-        )
+        geom = _rotation_geometry(t, rot_refs[-1], R_w_b, pose_ok)
+        return _rotation_problem(geom, omega_b, cov_th, cov_w, pose_ok, vel_ok, order)
 
     cov_th, cov_w = cov_th * rfac[:, 0, None, None], cov_w * rfac[:, 1, None, None]
     rprob = rprob.scaled(rfac)
