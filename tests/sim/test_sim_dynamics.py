@@ -243,3 +243,22 @@ def test_fused_rigid_rk4_is_bit_identical_to_the_general_kernel() -> None:
             for a, p, q, r, s in zip(x, k1, k2, k3, k4, strict=True)
         ]
         assert _rk4_vec(x, cmd, h, k) == ref
+
+
+def test_rk4_stepper_caches_the_wrench_per_held_command_bit_for_bit() -> None:
+    """The closed loop's stepper (wrench once per held ``cmd``) equals ``_rk4_vec`` exactly,
+    also when a new command with other values replaces the held one (no stale wrench)."""
+    from vislog.geometry.so3 import project_to_so3
+    from vislog.sim.dynamics import _pack, _rk4_vec, rk4_stepper
+
+    rng = np.random.default_rng(11)
+    k = _pack(HelicopterParams())
+    step = rk4_stepper(k)
+    R = project_to_so3(np.eye(3) + 0.2 * rng.standard_normal((3, 3)))
+    x = [float(v) for v in [*rng.standard_normal(6), *R.ravel(), *rng.standard_normal(3)]]
+    y = list(x)
+    for _ in range(12):  # 12 held commands of 5 steps each
+        cmd = tuple(float(c) for c in (rng.uniform(30, 90), rng.uniform(-5, 5), 0.05, -0.02))
+        for _ in range(5):
+            x, y = step(x, cmd, 1e-3), _rk4_vec(y, cmd, 1e-3, k)
+            assert x == y

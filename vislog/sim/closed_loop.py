@@ -38,7 +38,14 @@ from vislog.sim.controller import (
     flatness_control,
     initial_controller_state,
 )
-from vislog.sim.dynamics import _K, _pack, _reorthonormalize_vec, _rk4_vec, hover_state
+from vislog.sim.dynamics import (
+    _K,
+    _pack,
+    _reorthonormalize_vec,
+    _rk4_vec,
+    hover_state,
+    rk4_stepper,
+)
 from vislog.sim.observers.base import Observer, StateEstimate, predict_estimate
 from vislog.sim.params import HelicopterParams
 from vislog.sim.reference_path import ReferencePath
@@ -390,6 +397,7 @@ def run_closed_loop(
     touchdown: Touchdown | None = None
     outcome = "timeout"
 
+    step = rk4_stepper(k)
     n = 0
     while True:
         t_ns = n * dt_ns
@@ -423,7 +431,7 @@ def run_closed_loop(
         if n >= n_max:
             break
 
-        x_new = _rk4_vec(x, cmd, dt_s, k)
+        x_new = step(x, cmd, dt_s)
         if pad is None:
             h_new = _gear_height_static(x_new, gear)
         else:

@@ -36,7 +36,8 @@ second; both evaluate the same code.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -268,6 +269,11 @@ def _deriv_rigid(
     )
 
 
+def _rigid_consts(k: _K) -> tuple[float, ...]:
+    """The constants ``c`` of :func:`_deriv_rigid` for the plant ``k``."""
+    return (1.0 / k.m, k.g, k.Ixx, k.Iyy, k.Izz, k.Ixz, k.iJxx, k.iJyy, k.iJzz, k.iJxz)
+
+
 def _rk4_rigid(
     x: list[float], w: tuple[float, float, float, float, float, float], h: float, k: _K
 ) -> list[float]:
@@ -278,7 +284,16 @@ def _rk4_rigid(
     general kernel (``tests/sim/test_sim_dynamics.py``). The derivative of ``p`` is the stage's
     ``v``, so the stages carry only ``(v, R, ω)``.
     """
-    c = (1.0 / k.m, k.g, k.Ixx, k.Iyy, k.Izz, k.Ixz, k.iJxx, k.iJyy, k.iJzz, k.iJxz)
+    return _rk4_rigid_c(x, w, h, _rigid_consts(k))
+
+
+def _rk4_rigid_c(
+    x: list[float],
+    w: tuple[float, float, float, float, float, float],
+    h: float,
+    c: tuple[float, ...],
+) -> list[float]:
+    """:func:`_rk4_rigid` with the plant constants ``c`` of :func:`_rigid_consts` given."""
     h2 = 0.5 * h
     s1 = x[3:18]
     d1 = _deriv_rigid(s1, w, c)
@@ -293,6 +308,29 @@ def _rk4_rigid(
     return [
         xi + h6 * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)
     ]
+
+
+def rk4_stepper(
+    k: _K,
+) -> Callable[[list[float], tuple[float, float, float, float], float], list[float]]:
+    """``step(x, cmd, h)`` equal to ``_rk4_vec(x, cmd, h, k)`` bit for bit, for a loop.
+
+    Without actuator lag the rotor wrench depends on the held controls only; the closed loop
+    holds ``cmd`` (the same tuple object) for the 10 RK4 steps of a control tick, so the
+    stepper computes the wrench once per new ``cmd`` object, and the plant constants once.
+    """
+    c = _rigid_consts(k)
+    last: list[Any] = [None, None]
+
+    def step(x: list[float], cmd: tuple[float, float, float, float], h: float) -> list[float]:
+        if k.tau > 0.0 or len(x) != 18:
+            return _rk4_vec(x, cmd, h, k)
+        if cmd is not last[0]:
+            last[0] = cmd  # held here, so its id cannot be reused while it is compared
+            last[1] = _wrench(*_saturate4(cmd[0], cmd[1], cmd[2], cmd[3], k), k)
+        return _rk4_rigid_c(x, last[1], h, c)
+
+    return step
 
 
 def _reorthonormalize_vec(x: list[float]) -> None:
