@@ -262,3 +262,18 @@ def test_rk4_stepper_caches_the_wrench_per_held_command_bit_for_bit() -> None:
         for _ in range(5):
             x, y = step(x, cmd, 1e-3), _rk4_vec(y, cmd, 1e-3, k)
             assert x == y
+
+
+def test_static_gear_height_is_the_largest_gear_point_z() -> None:
+    """The written-out maximum equals Python's ``max`` and numpy's max of the gear points' z."""
+    from vislog.geometry.so3 import project_to_so3
+    from vislog.sim.closed_loop import _gear_height_static
+
+    rng = np.random.default_rng(5)
+    gear = tuple(tuple(float(v) for v in g) for g in HelicopterParams().gear_points_b_m)
+    for _ in range(100):
+        R = project_to_so3(np.eye(3) + 0.5 * rng.standard_normal((3, 3)))
+        x = [float(v) for v in [*rng.standard_normal(6), *R.ravel(), *rng.standard_normal(3)]]
+        z = [x[2] + x[12] * gx + x[13] * gy + x[14] * gz for gx, gy, gz in gear]
+        assert _gear_height_static(x, gear) == max(z)
+        assert max(z) == pytest.approx(np.max(np.asarray(gear) @ R[2] + x[2]), abs=1e-12)

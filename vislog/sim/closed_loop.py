@@ -218,7 +218,14 @@ def _finite_estimate(est: StateEstimate) -> bool:
 def _gear_height_static(x: list[float], gear: tuple[tuple[float, float, float], ...]) -> float:
     """Largest z (down) of the gear points in ``w``: ``≥ 0`` means contact with the level pad."""
     pz, r20, r21, r22 = x[2], x[12], x[13], x[14]
-    return max(pz + r20 * gx + r21 * gy + r22 * gz for gx, gy, gz in gear)
+    # ``max`` of the generator, written out (it runs every RK4 step): the first largest value.
+    best = -math.inf
+    first = True
+    for gx, gy, gz in gear:
+        z = pz + r20 * gx + r21 * gy + r22 * gz
+        if first or z > best:
+            best, first = z, False
+    return best
 
 
 def _gear_height_moving(
