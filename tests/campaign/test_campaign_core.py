@@ -110,7 +110,8 @@ def test_grid_order_chunks_and_hashes() -> None:
     assert [len(p) for p in parts] == [2, 1] * 8
     assert all(len({s.condition for s in p}) == 1 for p in parts)
     assert [s for p in parts for s in p] == specs
-    assert grid.default_chunk_size(1000, 2) == 16 and grid.default_chunk_size(8, 2) == 2
+    assert grid.default_chunk_size(1000, 2) == 40 and grid.default_chunk_size(8, 2) == 4
+    assert grid.default_chunk_size(8, 0) == 8 and grid.default_chunk_size(0, 2) == 1
 
 
 def test_commands_other_than_campaign_do_not_import_dask() -> None:

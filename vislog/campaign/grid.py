@@ -234,13 +234,15 @@ def run_specs(
 
 
 def default_chunk_size(n_runs: int, n_workers: int) -> int:
-    """Runs per job: about 2 jobs per worker, 1..16.
+    """Runs per job: one job per worker, 1..40.
 
     A job flies its static-pad runs as one lockstep ensemble (:mod:`vislog.campaign.jobs`),
-    which costs less per run the more runs it holds (``docs/performance.md`` section 8);
-    2 jobs per worker still balance the load, and a dead worker loses at most 16 runs.
+    which costs less per run the more runs it holds (``docs/performance.md`` sections 3 and 8:
+    about 23x real time per CPU second for 10 Fig. 4 landings, 27x for 20, 29x for 40), so
+    the runs are split evenly over the workers; a dead worker loses at most 40 runs, and
+    rerunning the command resumes from the stored chunks.
     """
-    return max(1, min(16, math.ceil(n_runs / max(1, 2 * n_workers))))
+    return max(1, min(40, math.ceil(n_runs / max(1, n_workers))))
 
 
 def chunks(specs: list[RunSpec], size: int) -> list[list[RunSpec]]:

@@ -227,7 +227,7 @@ def register(app: typer.Typer) -> None:
         scheduler: Annotated[str | None, typer.Option("--scheduler", metavar="ADDRESS", help="Dask scheduler address, tcp://HOST:PORT.")] = None,
         scheduler_file: Annotated[Path | None, typer.Option("--scheduler-file", metavar="FILE", help="Scheduler file of dask scheduler --scheduler-file.")] = None,
         workers: Annotated[int | None, workers_option("Local cluster worker processes [default: one per core].")] = None,
-        chunk_size: Annotated[int | None, typer.Option("--chunk-size", metavar="N", help="Runs per job [default: about 2 jobs per worker, at most 16].")] = None,
+        chunk_size: Annotated[int | None, typer.Option("--chunk-size", metavar="N", help="Runs per job [default: one job per worker, at most 40].")] = None,
         progress: Annotated[bool | None, typer.Option("--progress/--no-progress", help="Progress bar on stderr (default: only on a terminal).")] = None,
     ) -> None:  # fmt: skip
         with error_gate():
