@@ -277,3 +277,16 @@ def test_static_gear_height_is_the_largest_gear_point_z() -> None:
         z = [x[2] + x[12] * gx + x[13] * gy + x[14] * gz for gx, gy, gz in gear]
         assert _gear_height_static(x, gear) == max(z)
         assert max(z) == pytest.approx(np.max(np.asarray(gear) @ R[2] + x[2]), abs=1e-12)
+
+
+def test_packed_plant_constants_follow_the_params_object() -> None:
+    """``_pack``'s one-entry cache never hands one plant's constants to another."""
+    import dataclasses
+
+    from vislog.sim.dynamics import _pack, _pack_new
+
+    a = HelicopterParams()
+    b = dataclasses.replace(a, mass_kg=2.0 * a.mass_kg)
+    for p in (a, b, a, a, b):
+        assert _pack(p) == _pack_new(p)
+    assert _pack(b).m == 2.0 * _pack(a).m

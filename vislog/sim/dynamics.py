@@ -81,7 +81,23 @@ class _K(NamedTuple):
     tau: float
 
 
+#: The last plant packed by :func:`_pack` and its constants (the controller packs its plant every
+#: control tick): ``(params, k)``; holding ``params`` keeps its id from being reused.
+_PACKED: tuple[HelicopterParams, _K] | None = None
+
+
 def _pack(params: HelicopterParams) -> _K:
+    """The plant constants of ``params`` (frozen), cached for the last ``params`` object."""
+    global _PACKED
+    last = _PACKED
+    if last is not None and last[0] is params:
+        return last[1]
+    k = _pack_new(params)
+    _PACKED = (params, k)
+    return k
+
+
+def _pack_new(params: HelicopterParams) -> _K:
     det = params.Ixx_kgm2 * params.Izz_kgm2 - params.Ixz_kgm2**2
     return _K(
         m=float(params.mass_kg),
@@ -333,6 +349,12 @@ def rk4_stepper(
     return step
 
 
+_EYE3 = np.eye(3)
+_EYE3.flags.writeable = False
+_EYE3_15 = 1.5 * np.eye(3)
+_EYE3_15.flags.writeable = False
+
+
 def _reorthonormalize_vec(x: list[float]) -> None:
     """Replace the rotation block of the flat state by its closest rotation (in place).
 
@@ -343,8 +365,8 @@ def _reorthonormalize_vec(x: list[float]) -> None:
     """
     R = np.array(x[6:15]).reshape(3, 3)
     E = R.T @ R
-    drift = abs(E - np.eye(3)).max()
-    R = project_to_so3(R) if drift > 1e-6 else R @ (1.5 * np.eye(3) - 0.5 * E)
+    drift = abs(E - _EYE3).max()
+    R = project_to_so3(R) if drift > 1e-6 else R @ (_EYE3_15 - 0.5 * E)
     x[6:15] = R.ravel().tolist()
 
 
