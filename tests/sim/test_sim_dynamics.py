@@ -243,3 +243,50 @@ def test_fused_rigid_rk4_is_bit_identical_to_the_general_kernel() -> None:
             for a, p, q, r, s in zip(x, k1, k2, k3, k4, strict=True)
         ]
         assert _rk4_vec(x, cmd, h, k) == ref
+
+
+def test_rk4_stepper_caches_the_wrench_per_held_command_bit_for_bit() -> None:
+    """The closed loop's stepper (wrench once per held ``cmd``) equals ``_rk4_vec`` exactly,
+    also when a new command with other values replaces the held one (no stale wrench)."""
+    from vislog.geometry.so3 import project_to_so3
+    from vislog.sim.dynamics import _pack, _rk4_vec, rk4_stepper
+
+    rng = np.random.default_rng(11)
+    k = _pack(HelicopterParams())
+    step = rk4_stepper(k)
+    R = project_to_so3(np.eye(3) + 0.2 * rng.standard_normal((3, 3)))
+    x = [float(v) for v in [*rng.standard_normal(6), *R.ravel(), *rng.standard_normal(3)]]
+    y = list(x)
+    for _ in range(12):  # 12 held commands of 5 steps each
+        cmd = tuple(float(c) for c in (rng.uniform(30, 90), rng.uniform(-5, 5), 0.05, -0.02))
+        for _ in range(5):
+            x, y = step(x, cmd, 1e-3), _rk4_vec(y, cmd, 1e-3, k)
+            assert x == y
+
+
+def test_static_gear_height_is_the_largest_gear_point_z() -> None:
+    """The written-out maximum equals Python's ``max`` and numpy's max of the gear points' z."""
+    from vislog.geometry.so3 import project_to_so3
+    from vislog.sim.closed_loop import _gear_height_static
+
+    rng = np.random.default_rng(5)
+    gear = tuple(tuple(float(v) for v in g) for g in HelicopterParams().gear_points_b_m)
+    for _ in range(100):
+        R = project_to_so3(np.eye(3) + 0.5 * rng.standard_normal((3, 3)))
+        x = [float(v) for v in [*rng.standard_normal(6), *R.ravel(), *rng.standard_normal(3)]]
+        z = [x[2] + x[12] * gx + x[13] * gy + x[14] * gz for gx, gy, gz in gear]
+        assert _gear_height_static(x, gear) == max(z)
+        assert max(z) == pytest.approx(np.max(np.asarray(gear) @ R[2] + x[2]), abs=1e-12)
+
+
+def test_packed_plant_constants_follow_the_params_object() -> None:
+    """``_pack``'s one-entry cache never hands one plant's constants to another."""
+    import dataclasses
+
+    from vislog.sim.dynamics import _pack, _pack_new
+
+    a = HelicopterParams()
+    b = dataclasses.replace(a, mass_kg=2.0 * a.mass_kg)
+    for p in (a, b, a, a, b):
+        assert _pack(p) == _pack_new(p)
+    assert _pack(b).m == 2.0 * _pack(a).m

@@ -38,7 +38,14 @@ from vislog.sim.controller import (
     flatness_control,
     initial_controller_state,
 )
-from vislog.sim.dynamics import _K, _pack, _reorthonormalize_vec, _rk4_vec, hover_state
+from vislog.sim.dynamics import (
+    _K,
+    _pack,
+    _reorthonormalize_vec,
+    _rk4_vec,
+    hover_state,
+    rk4_stepper,
+)
 from vislog.sim.observers.base import Observer, StateEstimate, predict_estimate
 from vislog.sim.params import HelicopterParams
 from vislog.sim.reference_path import ReferencePath
@@ -211,7 +218,14 @@ def _finite_estimate(est: StateEstimate) -> bool:
 def _gear_height_static(x: list[float], gear: tuple[tuple[float, float, float], ...]) -> float:
     """Largest z (down) of the gear points in ``w``: ``≥ 0`` means contact with the level pad."""
     pz, r20, r21, r22 = x[2], x[12], x[13], x[14]
-    return max(pz + r20 * gx + r21 * gy + r22 * gz for gx, gy, gz in gear)
+    # ``max`` of the generator, written out (it runs every RK4 step): the first largest value.
+    best = -math.inf
+    first = True
+    for gx, gy, gz in gear:
+        z = pz + r20 * gx + r21 * gy + r22 * gz
+        if first or z > best:
+            best, first = z, False
+    return best
 
 
 def _gear_height_moving(
@@ -390,6 +404,7 @@ def run_closed_loop(
     touchdown: Touchdown | None = None
     outcome = "timeout"
 
+    step = rk4_stepper(k)
     n = 0
     while True:
         t_ns = n * dt_ns
@@ -423,7 +438,7 @@ def run_closed_loop(
         if n >= n_max:
             break
 
-        x_new = _rk4_vec(x, cmd, dt_s, k)
+        x_new = step(x, cmd, dt_s)
         if pad is None:
             h_new = _gear_height_static(x_new, gear)
         else:
