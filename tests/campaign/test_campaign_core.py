@@ -43,8 +43,9 @@ def test_wilson_textbook_values() -> None:
     assert all(math.isnan(v) for v in wilson_interval(0, 0))
 
 
-def test_wilson_against_scipy_when_installed() -> None:
-    stats = pytest.importorskip("scipy.stats")
+def test_wilson_against_scipy() -> None:
+    from scipy import stats  # the test extra's independent oracle
+
     for k, n in [(0, 7), (3, 10), (19, 20), (50, 100)]:
         ci = stats.binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
         assert wilson_interval(k, n) == pytest.approx((ci.low, ci.high), abs=1e-9)
