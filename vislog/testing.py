@@ -122,6 +122,31 @@ def synthetic_flight(
         0.04 * np.cos(2 * np.pi * 0.2 * tm),
         0.4 * (1 - _blend(tm / T)),
     )
+    return _observe(cam, pts, t, p, R, Rp, Rm, h, v_w, d0, noise_px, flow_noise_pxps, gen)
+
+
+def _observe(
+    cam: CameraModel,
+    pts: FloatArray,
+    t: FloatArray,
+    p: FloatArray,
+    R: FloatArray,
+    Rp: FloatArray,
+    Rm: FloatArray,
+    h: float,
+    v_w: FloatArray,
+    d0: float,
+    noise_px: float,
+    flow_noise_pxps: float,
+    gen: np.random.Generator,
+) -> SyntheticFlight:
+    """The tracks, truth and reference of a flight given its path.
+
+    ``t`` (F,) s; ``p`` (F, 3) m and ``R`` (F, 3, 3) the body pose in the pad frame (NED);
+    ``Rp``, ``Rm`` the attitude at ``t +- h`` (``omega_b`` from ``hat(omega_b) = R^T dR/dt`` by
+    central differences); ``v_w`` (F, 3) m/s. Pixel and flow noise are drawn from ``gen`` in
+    that order. The reference is the noise-free view from ``(0, 0, -d0)``, level, yaw 0.
+    """
     W = np.swapaxes(R, 1, 2) @ (Rp - Rm) / (2 * h)
     omega_b = 0.5 * np.stack(
         [W[:, 2, 1] - W[:, 1, 2], W[:, 0, 2] - W[:, 2, 0], W[:, 1, 0] - W[:, 0, 1]], 1
@@ -139,16 +164,11 @@ def synthetic_flight(
     t_ns = np.round(t * 1e9).astype(np.int64)
     tn = np.broadcast_to(t_ns[:, None], (F, N))
     tracks = TrackLog(
-        t_ns=tn[visible],
-        frame=fr[visible],
-        feature_id=ids[visible],
-        u_px=uv[..., 0][visible],
-        v_px=uv[..., 1][visible],
-        du_pxps=duv[..., 0][visible],
-        dv_pxps=duv[..., 1][visible],
-    )
-    # Reference: noise-free projection at the reference pose (level, yaw 0, mount down).
-    uv0, _, _ = project_points(cam, p1[None], np.eye(3)[None], pts)
+        t_ns=tn[visible], frame=fr[visible], feature_id=ids[visible],
+        u_px=uv[..., 0][visible], v_px=uv[..., 1][visible],
+        du_pxps=duv[..., 0][visible], dv_pxps=duv[..., 1][visible],
+    )  # fmt: skip
+    uv0, _, _ = project_points(cam, np.array([[0.0, 0.0, -d0]]), np.eye(3)[None], pts)
     ref = Reference(distance_m=d0, feature_ids=np.arange(N), uv_px=uv0[0])
     v_b = np.einsum("fji,fj->fi", R, v_w)
     truth = StampedPoses(
@@ -214,34 +234,5 @@ def manoeuvring_flight(
     p, R = attitude(t)
     (pp, Rp), (pm, Rm) = attitude(t + h), attitude(t - h)
     v_w = (pp - pm) / (2 * h)
-    W = np.swapaxes(R, 1, 2) @ (Rp - Rm) / (2 * h)
-    omega_b = 0.5 * np.stack(
-        [W[:, 2, 1] - W[:, 1, 2], W[:, 0, 2] - W[:, 2, 0], W[:, 1, 0] - W[:, 0, 1]], 1
-    )
-    uv, duv, Z = project_points(cam, p, R, pts, v_w, omega_b)
-    assert duv is not None
-    F, N = uv.shape[:2]
-    visible = cam.in_image(uv) & (Z > 0)
-    if noise_px > 0:
-        uv = uv + gen.normal(0.0, noise_px, uv.shape)
-    if flow_noise_pxps > 0:
-        duv = duv + gen.normal(0.0, flow_noise_pxps, duv.shape)
-    fr = np.repeat(np.arange(F), N).reshape(F, N)
-    ids = np.broadcast_to(np.arange(N), (F, N))
-    t_ns = np.round(t * 1e9).astype(np.int64)
-    tn = np.broadcast_to(t_ns[:, None], (F, N))
-    tracks = TrackLog(
-        t_ns=tn[visible], frame=fr[visible], feature_id=ids[visible],
-        u_px=uv[..., 0][visible], v_px=uv[..., 1][visible],
-        du_pxps=duv[..., 0][visible], dv_pxps=duv[..., 1][visible],
-    )  # fmt: skip
     d0 = 2.0
-    uv0, _, _ = project_points(cam, np.array([[0.0, 0.0, -d0]]), np.eye(3)[None], pts)
-    ref = Reference(distance_m=d0, feature_ids=np.arange(N), uv_px=uv0[0])
-    v_b = np.einsum("fji,fj->fi", R, v_w)
-    truth = StampedPoses(
-        t_ns=t_ns, p_w_b=p, q_w_b=quat_wxyz_from_matrix(R), v_b=v_b, omega_b=omega_b
-    )
-    return SyntheticFlight(
-        tracks=tracks, truth=truth, reference=ref, camera=cam, pad_points_w=pts, R_w_b=R
-    )
+    return _observe(cam, pts, t, p, R, Rp, Rm, h, v_w, d0, noise_px, flow_noise_pxps, gen)
