@@ -103,6 +103,12 @@ def judge_touchdown(
     p_pad_b: FloatArray,
     v_pad: FloatArray,
     R_pad_b: FloatArray,
+    *,
+    max_horizontal_m: float = SUCCESS_MAX_HORIZONTAL_M,
+    max_speed_mps: float = SUCCESS_MAX_VERTICAL_SPEED_MPS,
+    max_tilt_deg: float = SUCCESS_MAX_TILT_DEG,
+    speed_name: str = "vertical speed",
+    tilt_name: str = "tilt",
 ) -> Touchdown:
     """Verdict on a contact state given in the pad frame.
 
@@ -116,18 +122,23 @@ def judge_touchdown(
         c.g. velocity relative to the pad, in the pad frame, m/s.
     R_pad_b : (3, 3) float64
         Attitude relative to the pad frame.
+    max_horizontal_m, max_speed_mps, max_tilt_deg : float
+        Success limits (m, m/s, degrees); the static pad's by default (a ship deck passes its
+        own, :mod:`vislog.sim.deck_loop`).
+    speed_name, tilt_name : str
+        How the failure reasons name the speed and the tilt.
     """
     p = np.array(p_pad_b, dtype=np.float64)
     horizontal = float(math.hypot(p[0], p[1]))
     vz = float(v_pad[2])
     tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(R_pad_b[2, 2])))))
     failures = []
-    if horizontal > SUCCESS_MAX_HORIZONTAL_M:
-        failures.append(f"horizontal error {horizontal:.3f} m > {SUCCESS_MAX_HORIZONTAL_M} m")
-    if abs(vz) > SUCCESS_MAX_VERTICAL_SPEED_MPS:
-        failures.append(f"vertical speed {vz:.3f} m/s > {SUCCESS_MAX_VERTICAL_SPEED_MPS} m/s")
-    if tilt > SUCCESS_MAX_TILT_DEG:
-        failures.append(f"tilt {tilt:.2f} deg > {SUCCESS_MAX_TILT_DEG} deg")
+    if horizontal > max_horizontal_m:
+        failures.append(f"horizontal error {horizontal:.3f} m > {max_horizontal_m} m")
+    if abs(vz) > max_speed_mps:
+        failures.append(f"{speed_name} {vz:.3f} m/s > {max_speed_mps} m/s")
+    if tilt > max_tilt_deg:
+        failures.append(f"{tilt_name} {tilt:.2f} deg > {max_tilt_deg} deg")
     p.setflags(write=False)
     return Touchdown(
         time_s=float(time_s),

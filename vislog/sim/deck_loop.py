@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 
 from vislog.geometry.so3 import quat_wxyz_from_matrix
 from vislog.sim.closed_loop import (
+    _DIVERGED,
     SimResult,
     Touchdown,
     _finite_estimate,
@@ -75,7 +76,6 @@ DECK_MAX_SPEED_TOWARD_DECK_MPS = 0.7
 DECK_MAX_TILT_DEG = 6.0
 #: Time constant of the low-pass filter of the estimated deck attitude, s.
 DECK_ATTITUDE_TAU_S = 0.3
-_DIVERGED = 1e6
 
 
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
@@ -366,25 +366,12 @@ def _touchdown(x0: list[float], cmd: tuple[float, float, float, float], t0_s: fl
     xc = list(x0) if tc <= 0.0 else _rk4_vec(x0, cmd, tc, k)  # type: ignore[arg-type]
     _reorthonormalize_vec(xc)
     rel = relative_state(xc, *deck.state_at(td.time_s))
-    return judge_deck_touchdown(judge_touchdown(td.time_s, rel.p_w_b, rel.v_w, rel.R_w_b))
-
-
-def judge_deck_touchdown(td: Touchdown) -> Touchdown:
-    """Re-judge a deck-relative contact against the deck limits :data:`DECK_MAX_HORIZONTAL_M`,
-    :data:`DECK_MAX_SPEED_TOWARD_DECK_MPS` and :data:`DECK_MAX_TILT_DEG`."""
-    failures = []
-    if td.horizontal_error_m > DECK_MAX_HORIZONTAL_M:
-        failures.append(
-            f"horizontal error {td.horizontal_error_m:.3f} m > {DECK_MAX_HORIZONTAL_M} m"
-        )
-    if abs(td.vertical_speed_mps) > DECK_MAX_SPEED_TOWARD_DECK_MPS:
-        failures.append(
-            f"speed toward the deck {td.vertical_speed_mps:.3f} m/s > "
-            f"{DECK_MAX_SPEED_TOWARD_DECK_MPS} m/s"
-        )
-    if td.tilt_deg > DECK_MAX_TILT_DEG:
-        failures.append(f"tilt to the deck {td.tilt_deg:.2f} deg > {DECK_MAX_TILT_DEG} deg")
-    return replace(td, success=not failures, reason="; ".join(failures) if failures else "ok")
+    return judge_touchdown(
+        td.time_s, rel.p_w_b, rel.v_w, rel.R_w_b,
+        max_horizontal_m=DECK_MAX_HORIZONTAL_M, max_speed_mps=DECK_MAX_SPEED_TOWARD_DECK_MPS,
+        max_tilt_deg=DECK_MAX_TILT_DEG, speed_name="speed toward the deck",
+        tilt_name="tilt to the deck",
+    )  # fmt: skip
 
 
 def deck_motion_at(deck: ShipDeck, t_s: float) -> dict[str, object]:
