@@ -53,7 +53,8 @@ def cell(v: Any) -> str:
     return format_value(v)
 
 
-def _csv_text(header: list[str], rows: list[list[str]]) -> str:
+def csv_text(header: list[str], rows: list[list[str]]) -> str:
+    """CSV text (``\\n`` line ends) of a header and rows of cells (:func:`cell`)."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
@@ -68,7 +69,7 @@ def write_chunk(runs_dir: Path, results: list[tuple[str, dict[str, Any]]], cols:
     name = hashlib.sha256("".join(h for h, _ in results).encode()).hexdigest()[:16]
     path = runs_dir / f"chunk-{name}.csv"
     rows = [[h, *(cell(row[c]) for c in cols)] for h, row in results]
-    write_text_atomic(path, _csv_text(["run_hash", *cols], rows))
+    write_text_atomic(path, csv_text(["run_hash", *cols], rows))
     return path
 
 
@@ -121,7 +122,7 @@ def write_results(
     rows hold the condition's values and :data:`SUMMARY_STATS`.
     """
     cols = run_columns(set_keys, deck)
-    write_text_atomic(out_dir / "runs.csv", _csv_text(cols, [done[s.run_hash] for s in specs]))
+    write_text_atomic(out_dir / "runs.csv", csv_text(cols, [done[s.run_hash] for s in specs]))
     by_cond: dict[int, list[dict[str, Any]]] = {c.index: [] for c in conds}
     for s in specs:
         by_cond[s.condition].append(_typed(cols, done[s.run_hash]))
@@ -136,7 +137,7 @@ def write_results(
         summaries.append({"condition": c.label(), **values, **stats})
         lines.append([cell(v) for v in (*values.values(), *(stats[k] for k in SUMMARY_STATS))])
     write_text_atomic(
-        out_dir / "summary.csv", _csv_text(["noise_px", *set_keys, *SUMMARY_STATS], lines)
+        out_dir / "summary.csv", csv_text(["noise_px", *set_keys, *SUMMARY_STATS], lines)
     )
     return summaries
 

@@ -158,7 +158,7 @@ def run_batch(
         1 when any log failed, else 3 when one was truncated, else 0.
     """
     from vislog.campaign import engine
-    from vislog.campaign.grid import format_value
+    from vislog.campaign.store import cell, csv_text
     from vislog.cli.campaign import _check_out_dir, _progress
     from vislog.errors import EXIT_BAD_INPUT, EXIT_OK, EXIT_TRUNCATED, UsageError
     from vislog.io.atomic import write_text_atomic
@@ -189,20 +189,8 @@ def run_batch(
                 "output": str(out_dir / Path(row["output"]).name),
             }
             advance(1)
-    import csv
-    import io
-
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(SUMMARY_COLUMNS)
-    for r in rows:
-        w.writerow(
-            [
-                "" if isinstance(r[c], float) and math.isnan(r[c]) else format_value(r[c])
-                for c in SUMMARY_COLUMNS
-            ]
-        )
-    write_text_atomic(out_dir / "summary.csv", buf.getvalue())
+    table = [[cell(r[c]) for c in SUMMARY_COLUMNS] for r in rows]
+    write_text_atomic(out_dir / "summary.csv", csv_text(list(SUMMARY_COLUMNS), table))
     failed = [r for r in rows if r["status"] == "failed"]
     for r in failed:
         echo_err(f"vislog batch: {r['log']}: failed: {r['error']}")
