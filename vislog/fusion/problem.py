@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from vislog.fusion._compiled import filter_loglik, rts_sequence
+from vislog.fusion.motion import integrator_chain_3d
 from vislog.fusion.rts import rts_smooth
 
 FloatArray = NDArray[np.float64]
@@ -25,13 +27,37 @@ __all__: list[str] = []
 _CHI2_3_MEDIAN = 2.366  # median of chi-square with 3 degrees of freedom
 
 
+def full_transitions(
+    E: FloatArray, J: FloatArray, dt: FloatArray, order: int
+) -> tuple[FloatArray, FloatArray]:
+    """``A (..., n, n)`` and unit-density ``Q0`` of the compact form (``n = 3 order``).
+
+    The integrator chain of :func:`~vislog.fusion.motion.integrator_chain_3d` with its first
+    block row ``[E, J dt, J dt^2/2]`` (order 2: ``[E, J dt]``); the same numbers as the
+    compiled kernels' (:func:`vislog.fusion._compiled.rts_sequence`).
+    """
+    A, Q0 = integrator_chain_3d(dt, order)
+    A = np.array(A)  # writable (the chain may share its rows between equal steps)
+    A[..., :3, :3] = E
+    A[..., :3, 3:6] = J * dt[..., None, None]
+    if order == 3:
+        A[..., :3, 6:9] = J * (0.5 * dt**2)[..., None, None]
+    return A, Q0
+
+
 @dataclass
 class _Problem:
-    """A linear smoothing problem over the whole log (``F`` frames, blocks of 3 measurements)."""
+    """A linear smoothing problem over the whole log (``F`` frames, blocks of 3 measurements).
 
-    A: FloatArray  # (F, n, n)
+    Transitions in compact form (:func:`full_transitions`; :func:`rts_sequence`): the
+    integrator chain of ``order`` blocks of 3 with the first block row ``[E, J dt, J dt^2/2]``.
+    """
+
+    E: FloatArray  # (F, 3, 3)
+    J: FloatArray  # (F, 3, 3)
+    dt: FloatArray  # (F,)
+    order: int  # 2 or 3 (n = 3 order)
     c: FloatArray  # (F, n)
-    Q0: FloatArray  # (F, n, n), unit spectral density
     z: FloatArray  # (F, B, 3)
     R: FloatArray  # (F, B, 3, 3)
     valid: BoolArray  # (F, B)
@@ -40,45 +66,59 @@ class _Problem:
 
     def batch(
         self, idx: NDArray[np.intp], real: BoolArray, exclude: BoolArray | None
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, BoolArray]:
-        """Arrays gathered into chunks ``idx`` ``(C, L)``, time-major ``(L, C, ...)``.
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, BoolArray]:
+        """``E, J, dt, c, z, R, valid`` gathered into chunks ``idx`` ``(C, L)``, time-major
+        ``(L, C, ...)``.
 
-        Padding (``~real``): identity transition, no process noise, no measurement.
+        Padding (``~real``): identity transition (``E = I``, ``dt = 0``), no process noise,
+        no measurement.
         """
-        n = self.A.shape[1]
         it, rt = idx.T, real.T
-        A: FloatArray = self.A[it]
+        E: FloatArray = self.E[it]
+        dt: FloatArray = self.dt[it]
         c: FloatArray = self.c[it]
-        Q0: FloatArray = self.Q0[it]
         if not rt.all():
-            A[~rt] = np.eye(n)
+            E[~rt] = np.eye(3)
+            dt[~rt] = 0.0
             c[~rt] = 0.0
-            Q0[~rt] = 0.0
         valid = self.valid if exclude is None else self.valid & ~exclude
         use: BoolArray = valid[it] & rt[..., None]
-        return A, c, Q0, self.z[it], self.R[it], use
+        return E, self.J[it], dt, c, self.z[it], self.R[it], use
 
     def solve(
-        self, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray],
-        exclude: BoolArray | None,
+        self, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray] | None,
+        exclude: BoolArray | None, work: dict[str, FloatArray] | None = None,
     ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
-        """Smoothed ``x (F, n)`` and ``P (F, n, n)`` at process noise ``q`` ``(F,)`` per step."""
+        """Smoothed ``x (F, n)`` and ``P (F, 3B, 3B)`` at process noise ``q`` ``(F,)`` per step.
+
+        ``P``: the covariance of the measured states (the first ``3 B``). ``chunks`` None:
+        the whole log in one compiled recursion (:func:`vislog.fusion._compiled.rts_sequence`);
+        else the batched numpy recursion over those chunks (:func:`chunk_index`). ``work``:
+        scratch arrays shared by the passes over one log (:func:`rts_sequence`).
+        """
+        valid = self.valid if exclude is None else self.valid & ~exclude
+        if chunks is None:
+            return rts_sequence(self.E, self.J, self.dt, self.order, self.c, q, self.P0,
+                                self.z, self.R, valid, work)  # fmt: skip
         idx, real, keep = chunks
-        A, c, Q, z, R, valid = self.batch(idx, real, exclude)
-        Q *= q[idx.T][..., None, None]
-        C, n = idx.shape[0], self.A.shape[1]
+        E, J, dt, c, z, R, valid = self.batch(idx, real, exclude)
+        A, Q = full_transitions(E, J, dt, self.order)
+        Q = Q * q[idx.T][..., None, None]
+        C, n, F = idx.shape[0], 3 * self.order, self.dt.shape[0]
         res = rts_smooth(A, c if c.any() else None, Q, np.zeros((C, n)), np.broadcast_to(self.P0, (C, n, n)),
                          z, R, valid, needed=np.asarray(keep.any(axis=0), dtype=bool))  # fmt: skip
-        x = np.empty((self.A.shape[0], n))
-        P = np.empty((self.A.shape[0], n, n))
+        x = np.empty((F, n))
+        P = np.empty((F, n, n))
         kt = keep.T
         x[idx.T[kt]] = res.x[kt]
         P[idx.T[kt]] = res.P[kt]
-        return x, P
+        m = 3 * self.valid.shape[1]
+        return x, np.ascontiguousarray(P[:, :m, :m])
 
     def fit(
         self, lo: float, hi: float, fit_frames: int, scale_blocks: tuple[bool, ...],
         window: int = 128, local: bool = True, consistent: int | None = None,
+        engine: str = "compiled",
     ) -> tuple[float, list[float], FloatArray, FloatArray, FloatArray]:  # fmt: skip
         """Maximum-likelihood ``q`` and variance factors of the data-driven measurement blocks.
 
@@ -96,7 +136,9 @@ class _Problem:
         predicted covariances: where the median of their NIS exceeds the median of
         chi-square with 3 dof (2.366), the model cannot follow the motion (a robust
         likelihood takes true jumps of the body rates for outliers), and ``q`` is raised by
-        half decades until it is (Bar-Shalom et al., sec. 5.4: the NIS test).
+        half decades until it is (Bar-Shalom et al., sec. 5.4: the NIS test). ``engine``:
+        the windows' filters compiled (:func:`~vislog.fusion._compiled.filter_loglik`) or in
+        batched numpy (:func:`~vislog.fusion.rts.rts_smooth`); the same numbers.
 
         Returns
         -------
@@ -112,34 +154,27 @@ class _Problem:
         factors_local : (W, B) float
             Each window's measurement-block factors (ones where not fitted).
         """
-        F, B = self.A.shape[0], self.valid.shape[1]
+        F, B = self.dt.shape[0], self.valid.shape[1]
         w = min(window, F)
         nw = max(1, min(fit_frames // w, F // w))
         starts = np.linspace(0, F - w, nw).astype(np.intp)
         idx = starts[:, None] + np.arange(w)[None]
-        A, c, Q0, z, R, valid = self.batch(idx, np.ones_like(idx, dtype=bool), None)
-        n = A.shape[-1]
-        c_or_none = c if c.any() else None
+        arrays = self.batch(idx, np.ones_like(idx, dtype=bool), None)
+        wm = lambda a: np.ascontiguousarray(np.swapaxes(a, 0, 1))  # noqa: E731 (window-major)
+        E, J, dt, c, z, R, valid = (wm(a) for a in arrays)
         burn = min(16, w // 4)  # the diffuse prior's transient: not in the likelihood
+        windows = filter_loglik if engine == "compiled" else _filter_loglik_numpy
 
         def run(
             lq: FloatArray, ls: list[FloatArray], with_nis: bool = False
         ) -> tuple[FloatArray, FloatArray]:
             """Log-likelihood ``(W, G)`` and NIS ``(W, G, w, B)``; arguments (G,) or (W, G)."""
             G = max(np.shape(x)[-1] for x in [lq, *ls])
-            rep = lambda a: np.repeat(a, G, axis=1)  # noqa: E731 (time-major)
-            flat = lambda x: 10.0 ** np.broadcast_to(x, (nw, G)).reshape(-1)  # noqa: E731
-            Qg = rep(Q0) * flat(lq)[:, None, None]
-            fac = np.stack([flat(x) for x in ls], 1)
-            Rg = rep(R) * fac[:, :, None, None]
-            cg = None if c_or_none is None else rep(c_or_none)
-            res = rts_smooth(rep(A), cg, Qg, np.zeros((nw * G, n)),
-                             np.broadcast_to(self.P0, (nw * G, n, n)), rep(z), Rg,
-                             rep(valid), smooth=False, loglik_from=burn,
-                             block_nis=with_nis)  # fmt: skip
-            assert res.nis is not None
-            nis = res.nis.reshape(w, nw, G, B).transpose(1, 2, 0, 3)
-            return res.loglik.reshape(nw, G), nis
+            grid = lambda x: 10.0 ** np.broadcast_to(x, (nw, G))  # noqa: E731
+            fac = np.stack([grid(x) for x in ls], -1)
+            ll, nis = windows(E, J, dt, self.order, c, self.P0, z, R, valid, grid(lq), fac,
+                              loglik_from=burn, block_nis=with_nis)  # fmt: skip
+            return ll, (nis if nis is not None else np.empty((nw, G, 0, B)))
 
         def loglik(lq: FloatArray, ls: list[FloatArray]) -> FloatArray:
             return run(lq, ls)[0]
@@ -198,3 +233,27 @@ class _Problem:
         """The problem with block ``b``'s measurement covariances times ``factors[:, b]``."""
         f = np.broadcast_to(np.asarray(factors, dtype=np.float64), self.valid.shape)
         return dataclasses.replace(self, R=self.R * f[:, :, None, None])
+
+
+def _filter_loglik_numpy(
+    E: FloatArray, J: FloatArray, dt: FloatArray, order: int, c: FloatArray, P0: FloatArray,
+    z: FloatArray, R: FloatArray, valid: BoolArray, q: FloatArray, fac: FloatArray, *,
+    loglik_from: int = 0, block_nis: bool = False,
+) -> tuple[FloatArray, FloatArray | None]:  # fmt: skip
+    """:func:`vislog.fusion._compiled.filter_loglik` by the batched numpy filter (same
+    arguments, window-major), all ``C x G`` sequences in one :func:`rts_smooth` call."""
+    C, L = dt.shape
+    n = 3 * order
+    G, B = q.shape[1], valid.shape[-1]
+    A, Q0 = full_transitions(E, J, dt, order)
+    rep = lambda a: np.repeat(np.swapaxes(a, 0, 1), G, axis=1)  # noqa: E731 (time-major, C*G)
+    Qg = rep(Q0) * q.reshape(-1)[:, None, None]
+    Rg = rep(R) * fac.reshape(C * G, B)[:, :, None, None]
+    res = rts_smooth(rep(A), rep(c) if c.any() else None, Qg, np.zeros((C * G, n)),
+                     np.broadcast_to(P0, (C * G, n, n)), rep(z), Rg, rep(valid), smooth=False,
+                     loglik_from=loglik_from, block_nis=block_nis)  # fmt: skip
+    nis = None
+    if block_nis:
+        assert res.nis is not None
+        nis = res.nis.reshape(L, C, G, B).transpose(1, 2, 0, 3)
+    return res.loglik.reshape(C, G), nis

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.fusion.motion import integrator_chain_3d, right_jacobian_so3
+from vislog.fusion.motion import right_jacobian_so3
 from vislog.fusion.noise import difference_noise_var
 from vislog.fusion.problem import _Problem
 from vislog.fusion.rts import chunk_index
@@ -97,8 +97,13 @@ class SmoothConfig:
         random walk (white angular acceleration: a controller that changes its torque at
         every frame); 0 (default): the one of the higher likelihood (3 when
         ``gyro_std_radps2`` is given: its unit depends on the order).
+    engine : str
+        ``"compiled"`` (default): each smoothing pass is one compiled recursion over the whole
+        log (:mod:`vislog.fusion._compiled`); ``"numpy"``: the batched numpy recursion
+        (:func:`~vislog.fusion.rts.rts_smooth`) over chunks (next); the same equations.
     chunk_frames, chunk_margin : int
-        Logs longer than ``chunk_frames + 2 chunk_margin`` are smoothed as overlapping chunks
+        With ``engine="numpy"``: logs longer than ``chunk_frames + 2 chunk_margin`` are
+        smoothed as overlapping chunks
         of ``chunk_frames`` frames plus ``chunk_margin`` on each side, all at once
         (:func:`~vislog.fusion.rts.chunk_index`); the smoother's memory fades within a few
         seconds, so the margin makes the cut invisible (tests compare with one chunk).
@@ -116,6 +121,7 @@ class SmoothConfig:
     gyro_order: int = 0
     chunk_frames: int = 2048
     chunk_margin: int = 256
+    engine: str = "compiled"
 
 
 @dataclass(frozen=True, slots=True)
@@ -185,6 +191,8 @@ def _cov_blocks(cov: FloatArray | None, n: int, sl: slice) -> FloatArray:
 
 def _reference_rotations(t: FloatArray, R: FloatArray, ok: BoolArray) -> FloatArray:
     """Measured attitudes at ``ok`` frames, slerped between them elsewhere (held at the ends)."""
+    if ok.all():
+        return R.copy()
     idx = np.flatnonzero(ok)
     q = quat_wxyz_from_matrix(R[idx])
     j = np.clip(np.searchsorted(idx, np.arange(len(t)), side="right"), 1, len(idx))
@@ -231,6 +239,25 @@ def _with_fallback(given: FloatArray, var: FloatArray) -> FloatArray:
     return np.where(ok[:, None, None], given, diag)
 
 
+def _quadratic_inverse3(C: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``det C`` and ``r^T C^-1 r`` of ``(F, 3, 3)`` matrices and ``(F, 3)`` vectors.
+
+    By the adjugate (cofactors), elementwise over the frames: ``C^-1 = adj(C) / det C``
+    (NaN-free where ``det C`` is 0: the quadratic form is then 0, and callers test ``det``).
+    """
+    a, b, c = C[:, 0, 0], C[:, 0, 1], C[:, 0, 2]
+    d, e, f = C[:, 1, 0], C[:, 1, 1], C[:, 1, 2]
+    g, h, i = C[:, 2, 0], C[:, 2, 1], C[:, 2, 2]
+    A_, B_, C_ = e * i - f * h, f * g - d * i, d * h - e * g  # cofactors of the first row
+    det = a * A_ + b * B_ + c * C_
+    x, y, z = r[:, 0], r[:, 1], r[:, 2]
+    adj_r0 = A_ * x + (c * h - b * i) * y + (b * f - c * e) * z
+    adj_r1 = B_ * x + (a * i - c * g) * y + (c * d - a * f) * z
+    adj_r2 = C_ * x + (b * g - a * h) * y + (a * e - b * d) * z
+    quad = x * adj_r0 + y * adj_r1 + z * adj_r2
+    return det, quad / np.where(det != 0, det, 1.0)
+
+
 def _loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArray | None,
                   gate: float) -> BoolArray:  # fmt: skip
     """Two-sided (leave-one-out) chi-square test of every measurement against the smoothed log.
@@ -248,15 +275,14 @@ def _loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArr
         ex = np.zeros(len(r), bool) if exclude is None else exclude[:, b]
         C = np.where(ex[:, None, None], prob.R[:, b] + Ps, prob.R[:, b] - Ps)
         C = C + np.eye(3) * 1e-12 * np.trace(prob.R[:, b], axis1=-2, axis2=-1)[:, None, None]
-        pd = np.linalg.det(C) > 0
-        Cs = np.where(pd[:, None, None], C, np.eye(3))
-        nis = np.einsum("fi,fi->f", r, np.linalg.solve(Cs, r[..., None])[..., 0])
+        det, nis = _quadratic_inverse3(C, r)
+        pd = det > 0
         out[:, b] = prob.valid[:, b] & pd & (nis > gate)
     return out
 
 
 def _smooth_robust(
-    prob: _Problem, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray],
+    prob: _Problem, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray] | None,
     gate: float, relinearize: Callable[[FloatArray], _Problem] | None = None, passes: int = 3,
 ) -> tuple[FloatArray, FloatArray, BoolArray, _Problem]:  # fmt: skip
     """Smooth with every measurement, reject the two-sided outliers, smooth again.
@@ -268,8 +294,9 @@ def _smooth_robust(
     problem.
     """
     exclude = np.zeros_like(prob.valid)
+    work: dict[str, FloatArray] = {}
     for i in range(passes):
-        x, P = prob.solve(q, chunks, exclude)
+        x, P = prob.solve(q, chunks, exclude, work)
         if i + 1 == passes:
             break
         flags = _loo_outliers(prob, x, P, exclude, gate)
@@ -307,15 +334,13 @@ def _rotation_problem(
     """
     dt, phi, Et, Jr, dz = geom
     n = len(dt)
-    A, Q0 = integrator_chain_3d(dt, order)
-    A[:, :3, :3] = Et
-    A[:, :3, 3:6] = Jr * dt[:, None, None]
-    if order == 3:  # rotation over the step: omega dt + omega_dot dt^2 / 2
-        A[:, :3, 6:9] = Jr * (0.5 * dt**2)[:, None, None]
+    # A's first block row [exp(phi)^T, J_r dt, J_r dt^2/2]: the rotation over the step is
+    # omega dt + omega_dot dt^2 / 2 (problem.full_transitions)
     c = np.concatenate([-phi, np.zeros((n, 3 * order - 3))], axis=1)
     z = np.stack([dz, np.where(vel_ok[:, None], w_meas, 0.0)], axis=1)
     P0 = np.diag([1.0] * 3 + [25.0] * (3 * order - 3))
-    return _Problem(A, c, Q0, z, np.stack([cov_th, cov_w], 1), np.stack([pose_ok, vel_ok], 1), P0)
+    return _Problem(Et, Jr, dt, order, c, z, np.stack([cov_th, cov_w], 1),
+                    np.stack([pose_ok, vel_ok], 1), P0)  # fmt: skip
 
 
 def _translation_problem(
@@ -328,10 +353,10 @@ def _translation_problem(
     first measured one so that the prior does not matter.
     """
     dt = np.diff(t, prepend=t[0])
-    A, Q0 = integrator_chain_3d(dt, 3)
+    eye = np.broadcast_to(np.eye(3), (len(t), 3, 3))  # E = J = I: the chain itself
     z = np.stack([np.where(pos_ok[:, None], p, 0.0), np.where(vel_ok[:, None], v_w, 0.0)], 1)
     P0 = np.diag([100.0] * 3 + [25.0] * 3 + [25.0] * 3)
-    return _Problem(A, np.zeros((len(t), 9)), Q0, z, np.stack([cov_p, cov_v], 1),
+    return _Problem(eye, eye, dt, 3, np.zeros((len(t), 9)), z, np.stack([cov_p, cov_v], 1),
                     np.stack([pos_ok, vel_ok], 1), P0)  # fmt: skip
 
 
@@ -360,13 +385,20 @@ def _fit_or_given(
     window's own maximum-likelihood ``q``, interpolated in ``log q`` between the windows'
     centres (held beyond the first and last), else the whole-log one.
     """
-    F = prob.A.shape[0]
+    F = prob.dt.shape[0]
     B = len(scale_blocks)
     if std is not None and not any(scale_blocks):
         return np.full(F, float(std) ** 2), np.ones((F, B))
     local = cfg.local_process_noise
     q, fac, centres, q_local, fac_local = prob.fit(
-        bounds[0], bounds[1], cfg.fit_frames, scale_blocks, cfg.fit_window, local, consistent
+        bounds[0],
+        bounds[1],
+        cfg.fit_frames,
+        scale_blocks,
+        cfg.fit_window,
+        local,
+        consistent,
+        cfg.engine,
     )
     if not local:
         return np.full(F, q if std is None else float(std) ** 2), np.tile(fac, (F, 1))
@@ -473,7 +505,11 @@ def smooth_trajectory(
     cov_th, cov_p, cov_vb, cov_w = _measurement_covs(
         R_w_b, p_w_b, v_b, omega_b, pose_ok, vel_ok, pose_cov, velocity_cov, cfg.noise_window
     )
-    chunks = chunk_index(n, cfg.chunk_frames, cfg.chunk_margin)
+    if cfg.engine not in ("compiled", "numpy"):
+        raise ValueError(f"smooth_trajectory: engine {cfg.engine!r} is not 'compiled' or 'numpy'")
+    chunks = (
+        None if cfg.engine == "compiled" else chunk_index(n, cfg.chunk_frames, cfg.chunk_margin)
+    )
     # Attitude: error-state RTS passes, each linearized at the previous solution.
     rot_refs = [_reference_rotations(t, R_w_b, pose_ok)]
     rscale = (pose_cov is None, velocity_cov is None)
@@ -519,8 +555,13 @@ def smooth_trajectory(
 
 
 def project_rotations(R: FloatArray) -> FloatArray:
-    """Nearest rotation matrices (via unit quaternions); ``(..., 3, 3)``."""
-    return matrix_from_quat_wxyz(quat_wxyz_from_matrix(R))
+    """Re-orthonormalized rotation matrices ``(..., 3, 3)`` (products of a few rotations).
+
+    One Newton-Schulz step of the polar decomposition, ``R (3 I - R^T R) / 2``: for ``R``
+    within ``eps`` of a rotation, the nearest rotation to ``O(eps^2)`` (the smoother's
+    ``R_ref exp(delta)`` are within about 1e-15).
+    """
+    return 0.5 * R @ (3.0 * np.eye(3) - np.swapaxes(R, -1, -2) @ R)
 
 
 def _assemble(
