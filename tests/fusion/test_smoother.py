@@ -169,10 +169,13 @@ def test_uneven_steps_and_given_noise(descent: _Case) -> None:
 
 
 def test_chunked_equals_one_chunk(descent: _Case) -> None:
-    """Overlapping chunks give the one-chunk smoother's result (the cut is invisible)."""
+    """Overlapping chunks of the numpy engine give the one-piece smoother's result (the cut is
+    invisible; the compiled engine's pieces: tests/fusion/test_compiled.py)."""
     q = {"accel_std_mps2": 0.05, "gyro_std_radps2": 0.2}
     one = descent.smooth(config=SmoothConfig(**q))
-    chunked = descent.smooth(config=SmoothConfig(chunk_frames=100, chunk_margin=256, **q))
+    chunked = descent.smooth(
+        config=SmoothConfig(engine="numpy", chunk_frames=100, chunk_margin=256, **q)
+    )
     assert chunked.status.tolist() == one.status.tolist()
     raw = descent.est
     # The cut changes the result by less than 0.1 % of the per-frame errors.

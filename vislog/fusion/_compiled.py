@@ -54,7 +54,12 @@ def _nonzeros(Ak: FloatArray, idx: IntArray, cnt: IntArray) -> None:
 
 @njit(cache=True, fastmath=_FM, nogil=True)
 def _transition(
-    Ek: FloatArray, Jk: FloatArray, dt: float, order: int, Ak: FloatArray, Qk: FloatArray,
+    Ek: FloatArray,
+    Jk: FloatArray,
+    dt: float,
+    order: int,
+    Ak: FloatArray,
+    Qk: FloatArray,
     last_dt: FloatArray,
 ) -> None:
     """One step's ``A (9, 9)`` and unit-density ``Q0 (9, 9)`` from the compact form.

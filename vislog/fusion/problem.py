@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +44,30 @@ def full_transitions(
     if order == 3:
         A[..., :3, 6:9] = J * (0.5 * dt**2)[..., None, None]
     return A, Q0
+
+
+@dataclass(frozen=True)
+class Pieces:
+    """How the compiled engine cuts a log: pieces of ``core`` frames, ``margin`` on each side.
+
+    The pieces depend on the log's length only (never on ``workers``), so the result is the
+    same on any machine; ``workers`` threads smooth them at once (the compiled kernels
+    release the GIL). A log of at most ``core + 2 margin`` frames is one piece.
+    """
+
+    core: int
+    margin: int
+    workers: int = 1
+
+    def ranges(self, F: int) -> list[tuple[int, int, int, int]]:
+        """``(lo, hi, keep_lo, keep_hi)`` per piece: frames ``lo:hi`` smoothed, ``keep_lo:keep_hi`` kept."""
+        if self.core + 2 * self.margin >= F:
+            return [(0, F, 0, F)]
+        out = []
+        for s in range(0, F, self.core):
+            e = min(F, s + self.core)
+            out.append((max(0, s - self.margin), min(F, e + self.margin), s, e))
+        return out
 
 
 @dataclass
@@ -86,20 +111,20 @@ class _Problem:
         return E, self.J[it], dt, c, self.z[it], self.R[it], use
 
     def solve(
-        self, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray] | None,
-        exclude: BoolArray | None, work: dict[str, FloatArray] | None = None,
+        self, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray] | Pieces,
+        exclude: BoolArray | None, work: dict[int, dict[str, FloatArray]] | None = None,
     ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
         """Smoothed ``x (F, n)`` and ``P (F, 3B, 3B)`` at process noise ``q`` ``(F,)`` per step.
 
-        ``P``: the covariance of the measured states (the first ``3 B``). ``chunks`` None:
-        the whole log in one compiled recursion (:func:`vislog.fusion._compiled.rts_sequence`);
-        else the batched numpy recursion over those chunks (:func:`chunk_index`). ``work``:
-        scratch arrays shared by the passes over one log (:func:`rts_sequence`).
+        ``P``: the covariance of the measured states (the first ``3 B``). ``chunks``
+        :class:`Pieces`: compiled recursions (:func:`vislog.fusion._compiled.rts_sequence`),
+        one per piece, in threads; else the batched numpy recursion over those chunks
+        (:func:`chunk_index`). ``work``: scratch arrays per piece, shared by the passes over
+        one log (:func:`rts_sequence`).
         """
         valid = self.valid if exclude is None else self.valid & ~exclude
-        if chunks is None:
-            return rts_sequence(self.E, self.J, self.dt, self.order, self.c, q, self.P0,
-                                self.z, self.R, valid, work)  # fmt: skip
+        if isinstance(chunks, Pieces):
+            return self._solve_pieces(q, chunks, valid, {} if work is None else work)
         idx, real, keep = chunks
         E, J, dt, c, z, R, valid = self.batch(idx, real, exclude)
         A, Q = full_transitions(E, J, dt, self.order)
@@ -114,6 +139,32 @@ class _Problem:
         P[idx.T[kt]] = res.P[kt]
         m = 3 * self.valid.shape[1]
         return x, np.ascontiguousarray(P[:, :m, :m])
+
+    def _solve_pieces(
+        self, q: FloatArray, pieces: Pieces, valid: BoolArray,
+        work: dict[int, dict[str, FloatArray]],
+    ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+        """:meth:`solve` by compiled recursions over ``pieces`` (threads)."""
+        F = self.dt.shape[0]
+        ranges = pieces.ranges(F)
+
+        def one(i: int) -> tuple[FloatArray, FloatArray]:
+            lo, hi = ranges[i][:2]
+            sl = slice(lo, hi)
+            return rts_sequence(self.E[sl], self.J[sl], self.dt[sl], self.order, self.c[sl],
+                                q[sl], self.P0, self.z[sl], self.R[sl], valid[sl],
+                                work.setdefault(i, {}))  # fmt: skip
+
+        if len(ranges) == 1:
+            return one(0)
+        with ThreadPoolExecutor(max_workers=max(1, min(pieces.workers, len(ranges)))) as ex:
+            parts = list(ex.map(one, range(len(ranges))))
+        x = np.empty((F, 3 * self.order))
+        P = np.empty((F, *parts[0][1].shape[1:]))
+        for (lo, _, k0, k1), (xi, Pi) in zip(ranges, parts, strict=True):
+            x[k0:k1] = xi[k0 - lo : k1 - lo]
+            P[k0:k1] = Pi[k0 - lo : k1 - lo]
+        return x, P
 
     def fit(
         self, lo: float, hi: float, fit_frames: int, scale_blocks: tuple[bool, ...],

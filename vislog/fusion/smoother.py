@@ -36,6 +36,7 @@ measured frame: all outputs NaN).
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -44,7 +45,7 @@ from numpy.typing import NDArray
 
 from vislog.fusion.motion import right_jacobian_so3
 from vislog.fusion.noise import difference_noise_var
-from vislog.fusion.problem import _Problem
+from vislog.fusion.problem import Pieces, _Problem
 from vislog.fusion.rts import chunk_index
 from vislog.geometry.so3 import (
     exp_so3,
@@ -98,9 +99,17 @@ class SmoothConfig:
         every frame); 0 (default): the one of the higher likelihood (3 when
         ``gyro_std_radps2`` is given: its unit depends on the order).
     engine : str
-        ``"compiled"`` (default): each smoothing pass is one compiled recursion over the whole
-        log (:mod:`vislog.fusion._compiled`); ``"numpy"``: the batched numpy recursion
-        (:func:`~vislog.fusion.rts.rts_smooth`) over chunks (next); the same equations.
+        ``"compiled"`` (default): each smoothing pass is a compiled recursion
+        (:mod:`vislog.fusion._compiled`) over pieces of ``piece_frames`` frames with
+        ``chunk_margin`` frames of overlap on each side (a log of at most
+        ``piece_frames + 2 chunk_margin`` frames is one piece), smoothed in ``workers`` threads;
+        ``"numpy"``: the batched numpy recursion (:func:`~vislog.fusion.rts.rts_smooth`) over
+        chunks (next); the same equations.
+    piece_frames : int
+        Frames per piece of the compiled engine. The pieces depend on the log's length only,
+        so the result does not depend on ``workers``.
+    workers : int, optional
+        Threads of the compiled engine; None: every core (``os.cpu_count()``).
     chunk_frames, chunk_margin : int
         With ``engine="numpy"``: logs longer than ``chunk_frames + 2 chunk_margin`` are
         smoothed as overlapping chunks
@@ -122,6 +131,8 @@ class SmoothConfig:
     chunk_frames: int = 2048
     chunk_margin: int = 256
     engine: str = "compiled"
+    piece_frames: int = 16384
+    workers: int | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -282,7 +293,7 @@ def _loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArr
 
 
 def _smooth_robust(
-    prob: _Problem, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray] | None,
+    prob: _Problem, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray] | Pieces,
     gate: float, relinearize: Callable[[FloatArray], _Problem] | None = None, passes: int = 3,
 ) -> tuple[FloatArray, FloatArray, BoolArray, _Problem]:  # fmt: skip
     """Smooth with every measurement, reject the two-sided outliers, smooth again.
@@ -294,7 +305,7 @@ def _smooth_robust(
     problem.
     """
     exclude = np.zeros_like(prob.valid)
-    work: dict[str, FloatArray] = {}
+    work: dict[int, dict[str, FloatArray]] = {}
     for i in range(passes):
         x, P = prob.solve(q, chunks, exclude, work)
         if i + 1 == passes:
@@ -507,8 +518,11 @@ def smooth_trajectory(
     )
     if cfg.engine not in ("compiled", "numpy"):
         raise ValueError(f"smooth_trajectory: engine {cfg.engine!r} is not 'compiled' or 'numpy'")
+    workers = cfg.workers if cfg.workers is not None else (os.cpu_count() or 1)
     chunks = (
-        None if cfg.engine == "compiled" else chunk_index(n, cfg.chunk_frames, cfg.chunk_margin)
+        Pieces(cfg.piece_frames, cfg.chunk_margin, workers)
+        if cfg.engine == "compiled"
+        else chunk_index(n, cfg.chunk_frames, cfg.chunk_margin)
     )
     # Attitude: error-state RTS passes, each linearized at the previous solution.
     rot_refs = [_reference_rotations(t, R_w_b, pose_ok)]
