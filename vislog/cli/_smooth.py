@@ -80,9 +80,12 @@ def check_smooth_options(accel_std: float | None, gyro_std: float | None, bridge
 
 
 def smooth_estimates(
-    est: Any, *, accel_std: float | None, gyro_std: float | None, max_bridge_s: float = 0.5
-) -> tuple[Any, dict[str, np.ndarray], dict[str, Any]]:
+    est: Any, *, accel_std: float | None, gyro_std: float | None, max_bridge_s: float = 0.5,
+    workers: int | None = None,
+) -> tuple[Any, dict[str, np.ndarray], dict[str, Any]]:  # fmt: skip
     """Smooth ``est``; returns the smoothed estimates, the extra columns and a summary dict.
+
+    ``workers``: the smoother's threads (``--workers``; None: every core).
 
     The extra columns are ``raw_<name>`` for every :data:`SMOOTHED_COLUMNS` name the table
     has, then ``smooth_status``.
@@ -101,8 +104,9 @@ def smooth_estimates(
         cov = getattr(est, name, None)
         covs[name] = None if cov is None else np.asarray(cov)[order]
     cfg = SmoothConfig(
-        accel_std_mps2=accel_std, gyro_std_radps2=gyro_std, max_bridge_s=max_bridge_s
-    )
+        accel_std_mps2=accel_std, gyro_std_radps2=gyro_std, max_bridge_s=max_bridge_s,
+        workers=workers,
+    )  # fmt: skip
     res = smooth_trajectory(
         t_s, est.R_w_b[order], est.p_w_b[order], est.v_b[order], est.omega_b[order],
         est.pose_ok[order], est.velocity_ok[order], config=cfg, **covs,

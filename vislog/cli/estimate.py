@@ -307,7 +307,7 @@ def run_estimate(
     if smooth:
         est, extra, smooth_info = smooth_estimates(
             est, accel_std=smooth_accel_std, gyro_std=smooth_gyro_std,
-            max_bridge_s=smooth_max_bridge_s,
+            max_bridge_s=smooth_max_bridge_s, workers=kw.get("workers"),
         )  # fmt: skip
     t_est = time.perf_counter()
     _write_output(out, out_fmt, est, loaded, extra)
