@@ -97,6 +97,10 @@ class SmoothConfig:
         random walk (white angular acceleration: a controller that changes its torque at
         every frame); 0 (default): the one of the higher likelihood (3 when
         ``gyro_std_radps2`` is given: its unit depends on the order).
+    process_dof : float or None
+        ``nu`` of the heavy-tailed (Student-t) weights of the angular process noise per step
+        (:func:`_process_weights`), computed from the first attitude pass and applied in the
+        second; None: off. Not used with a given ``gyro_std_radps2``.
     chunk_frames, chunk_margin : int
         Logs longer than ``chunk_frames + 2 chunk_margin`` are smoothed as overlapping chunks
         of ``chunk_frames`` frames plus ``chunk_margin`` on each side, all at once
@@ -114,6 +118,7 @@ class SmoothConfig:
     local_process_noise: bool = True
     noise_window: int = 61
     gyro_order: int = 0
+    process_dof: float | None = 0.1
     chunk_frames: int = 2048
     chunk_margin: int = 256
 
@@ -258,14 +263,17 @@ def _loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArr
 def _smooth_robust(
     prob: _Problem, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray],
     gate: float, relinearize: Callable[[FloatArray], _Problem] | None = None, passes: int = 3,
-) -> tuple[FloatArray, FloatArray, BoolArray, _Problem]:  # fmt: skip
+    reweight: Callable[[FloatArray, BoolArray], FloatArray] | None = None,
+) -> tuple[FloatArray, FloatArray, BoolArray, _Problem, FloatArray]:  # fmt: skip
     """Smooth with every measurement, reject the two-sided outliers, smooth again.
 
     Repeats (at most ``passes`` smoothings) until the rejected set no longer changes; with
     ``relinearize`` (the attitude) every pass after the first is linearized at the previous
-    solution, and there are at least two.
-    Returns ``x, P`` (of the returned problem), the excluded measurements ``(F, B)`` and the
-    problem.
+    solution, and there are at least two. With ``reweight``, the passes after the first use
+    ``q * reweight(x, exclude)`` (``x`` of the first pass, ``exclude`` its gate's verdict: the
+    gate is decided at the unweighted ``q``).
+    Returns ``x, P`` (of the returned problem), the excluded measurements ``(F, B)``, the
+    problem and the process noise ``q`` of the last pass ``(F,)``.
     """
     exclude = np.zeros_like(prob.valid)
     for i in range(passes):
@@ -275,9 +283,64 @@ def _smooth_robust(
         flags = _loo_outliers(prob, x, P, exclude, gate)
         if np.array_equal(flags, exclude) and (relinearize is None or i > 0):
             break
+        if reweight is not None and i == 0:
+            q = q * reweight(x, flags)
         exclude = flags
         prob = prob if relinearize is None else relinearize(x)
-    return x, P, exclude, prob
+    return x, P, exclude, prob, q
+
+
+def _process_weights(
+    t: FloatArray, q: FloatArray, valid: BoolArray, nu: float, x: FloatArray, exclude: BoolArray,
+    half: int = 2,
+) -> FloatArray:  # fmt: skip
+    """Per-step factors ``(F,)`` in ``(0, 1]`` on the process noise ``q``: Student-t weights.
+
+    A heavy-tailed (Student-t, ``nu`` dof) process noise, by one reweighting step of its
+    variational-Bayes / IRLS scheme (Agamennoni, Nieto & Nebot, IEEE TSP 60(4), 2012; Piche,
+    Saerkkae & Hartikainen, MLSP 2012): the noise of step ``k`` has covariance
+    ``Q_k / lambda_k`` with ``1 / lambda_k = (nu + e_k) / (nu + d)``, ``e_k`` its normalized
+    squared residual. Here ``e_k`` comes from the smoothed means ``x (F, n)`` of the first
+    pass (IRLS: the posterior-covariance term of the variational expectation is left out): the
+    change over the step of the driven state (the last three: angular acceleration, or the
+    rate with ``gyro_order=2``), ``e_k = |x_k - x_k-1|^2 / (q_k dt_k)`` (the white noise
+    enters it with covariance ``q dt I``, ``d = 3``), averaged over ``2 half + 1`` steps (one
+    step's three numbers are too few for a variance). The factor is capped at 1: it lowers a
+    fit window's density where the motion is calmer than the window's compromise and never
+    raises it, so that a jump the gate rejects (decided before, at ``q``) cannot be absorbed
+    by the process noise. Steps that touch a frame without any used measurement
+    (``valid & ~exclude``, ``(F, B)``) keep 1: the means say nothing about the noise there.
+    """
+    F = len(q)
+    if F < 2:
+        return np.ones(F)
+    dt = np.diff(t)
+    step = np.sum(np.diff(x[:, -3:], axis=0) ** 2, axis=1)
+    e = np.zeros(F)
+    e[1:] = np.where(dt > 0, step / (q[1:] * np.where(dt > 0, dt, 1.0)), 0.0)
+    e[0] = e[1]
+    box = np.ones(2 * half + 1)
+    e_avg = np.convolve(e, box, "same") / np.convolve(np.ones(F), box, "same")
+    w = np.minimum((nu + e_avg) / (nu + 3.0), 1.0)
+    used = np.any(valid & ~exclude, axis=1)
+    w[1:][~(used[1:] & used[:-1])] = 1.0
+    if not used[0]:
+        w[0] = 1.0
+    return w
+
+
+def _reweighter(
+    t: FloatArray, q: FloatArray, valid: BoolArray, cfg: SmoothConfig
+) -> Callable[[FloatArray, BoolArray], FloatArray] | None:
+    """The attitude's :func:`_process_weights` at ``q`` for :func:`_smooth_robust` (or None).
+
+    None (no weights) when they are off or the process noise is given (one value, as asked).
+    """
+    nu = cfg.process_dof
+    if nu is None or cfg.gyro_std_radps2 is not None:
+        return None
+    dof = float(nu)
+    return lambda x, exclude: _process_weights(t, q, valid, dof, x, exclude)
 
 
 def _rotation_geometry(
@@ -495,9 +558,10 @@ def smooth_trajectory(
 
     cov_th, cov_w = cov_th * rfac[:, 0, None, None], cov_w * rfac[:, 1, None, None]
     rprob = rprob.scaled(rfac)
-    xr, Pr, rex, rprob = _smooth_robust(
-        rprob, q_g, chunks, cfg.gate, relinearize, 1 + cfg.iterations
-    )
+    xr, Pr, rex, rprob, q_g = _smooth_robust(
+        rprob, q_g, chunks, cfg.gate, relinearize, 1 + cfg.iterations,
+        _reweighter(t, q_g, rprob.valid, cfg),
+    )  # fmt: skip
     R_s = project_rotations(rot_refs[-1] @ exp_so3(xr[:, :3]))
     # Translation: linear, with v_w = R_s v_b (covariance rotated alike), positions relative to
     # the first measured one.
@@ -508,7 +572,7 @@ def smooth_trajectory(
     tprob = _translation_problem(t, p_w_b - p0, v_w, cov_p, cov_vw, pos_ok, vel_ok)
     q_j, tfac = _fit_or_given(tprob, cfg.accel_std_mps2, (-8.0, 5.0), cfg, rscale)
     tprob = tprob.scaled(tfac)
-    xt, Pt, tex, _ = _smooth_robust(tprob, q_j, chunks, cfg.gate, passes=2)
+    xt, Pt, tex, _, _ = _smooth_robust(tprob, q_j, chunks, cfg.gate, passes=2)
     xt[:, :3] += p0
     gated = pose_ok & (rex[:, 0] | tex[:, 0])
     measured = pose_ok & ~gated
