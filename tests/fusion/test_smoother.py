@@ -82,8 +82,9 @@ def test_descent_ratios_at_1px(descent: _Case, scale: float) -> None:
 def test_manoeuvres_ratios_at_1px(manoeuvres: _Case, scale: float) -> None:
     """Sharp jinks, drops and yaw steps: position, attitude and velocity meet their ratios.
 
-    The angular velocity gains less (0.5-0.7x, docs/smoothing.md): its yaw steps take a few
-    frames, and the per-frame rate there is already accurate to a few mrad/s.
+    With the measurement noise from the data (no covariances) the angular velocity gains less
+    (0.5-0.7x): its yaw steps take a few frames, and the per-frame rate there is already
+    accurate to a few mrad/s; with the per-frame covariances it meets 0.5 (next test).
     """
     case = _Case.__new__(_Case)
     case.__dict__.update(manoeuvres.__dict__)
@@ -92,6 +93,34 @@ def test_manoeuvres_ratios_at_1px(manoeuvres: _Case, scale: float) -> None:
     r = case.ratios(case.smooth())
     assert all(r[k] <= LIMITS[k] for k in ("pos", "att", "vel")), r
     assert r["omega"] < 0.8, r
+
+
+def test_manoeuvres_ratios_with_covariances_at_1px(manoeuvres: _Case) -> None:
+    """What ``vislog estimate --smooth`` does (pose-aided velocities with their per-frame
+    covariances): all four of issue 13's ratios, the angular velocity's 0.5 included (the
+    Student-t process weights lower the angular process noise between the yaw steps)."""
+    e = manoeuvres.est
+    r = manoeuvres.ratios(manoeuvres.smooth(pose_cov=e.pose_cov, velocity_cov=e.velocity_cov))
+    assert all(r[k] <= LIMITS[k] for k in LIMITS), r
+
+
+@pytest.mark.parametrize("k", [200, 300])
+def test_wrong_pose_in_manoeuvres_is_gated(manoeuvres: _Case, k: int) -> None:
+    """A wrong pose (tilted 15 deg, shifted 0.3 m) between yaw steps (frame 200) or inside
+    one (frame 300, 1.7 rad/s): gated, not absorbed by the per-step process weights, and
+    its neighbours stay where the clean log puts them."""
+    e = manoeuvres.est
+    covs = {"pose_cov": e.pose_cov, "velocity_cov": e.velocity_cov}
+    R, p = e.R_w_b.copy(), e.p_w_b.copy()
+    R[k] = R[k] @ exp_so3(np.array([0.26, 0.0, 0.0]))
+    p[k] = p[k] + np.array([0.3, -0.1, 0.05])
+    clean = manoeuvres.smooth(**covs)
+    res = manoeuvres.smooth(R=R, p=p, **covs)
+    assert res.status[k] == "gated"
+    near = np.r_[k - 5 : k + 6]
+    d = log_so3(np.swapaxes(clean.R_w_b[near], 1, 2) @ res.R_w_b[near])
+    assert np.max(np.linalg.norm(d, axis=1)) < 0.1 * 0.26
+    assert np.max(np.abs(res.p_w_b[near] - clean.p_w_b[near])) < 0.1 * 0.3
 
 
 def test_failed_frames_are_bridged(manoeuvres: _Case) -> None:

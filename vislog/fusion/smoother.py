@@ -118,7 +118,7 @@ class SmoothConfig:
     local_process_noise: bool = True
     noise_window: int = 61
     gyro_order: int = 0
-    process_dof: float | None = 0.1
+    process_dof: float | None = 0.3
     chunk_frames: int = 2048
     chunk_margin: int = 256
 
