@@ -100,7 +100,7 @@ class SmoothConfig:
     process_dof : float or None
         ``nu`` of the heavy-tailed (Student-t) weights of the angular process noise per step
         (:func:`_process_weights`), computed from the first attitude pass and applied in the
-        second; None: off. Not used with a given ``gyro_std_radps2``.
+        passes after it; None: off. Not used with a given ``gyro_std_radps2``.
     chunk_frames, chunk_margin : int
         Logs longer than ``chunk_frames + 2 chunk_margin`` are smoothed as overlapping chunks
         of ``chunk_frames`` frames plus ``chunk_margin`` on each side, all at once
@@ -263,17 +263,14 @@ def _loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArr
 def _smooth_robust(
     prob: _Problem, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray],
     gate: float, relinearize: Callable[[FloatArray], _Problem] | None = None, passes: int = 3,
-    reweight: Callable[[FloatArray, BoolArray], FloatArray] | None = None,
-) -> tuple[FloatArray, FloatArray, BoolArray, _Problem, FloatArray]:  # fmt: skip
+) -> tuple[FloatArray, FloatArray, BoolArray, _Problem]:  # fmt: skip
     """Smooth with every measurement, reject the two-sided outliers, smooth again.
 
     Repeats (at most ``passes`` smoothings) until the rejected set no longer changes; with
     ``relinearize`` (the attitude) every pass after the first is linearized at the previous
-    solution, and there are at least two. With ``reweight``, the passes after the first use
-    ``q * reweight(x, exclude)`` (``x`` of the first pass, ``exclude`` its gate's verdict: the
-    gate is decided at the unweighted ``q``).
-    Returns ``x, P`` (of the returned problem), the excluded measurements ``(F, B)``, the
-    problem and the process noise ``q`` of the last pass ``(F,)``.
+    solution, and there are at least two.
+    Returns ``x, P`` (of the returned problem), the excluded measurements ``(F, B)`` and the
+    problem.
     """
     exclude = np.zeros_like(prob.valid)
     for i in range(passes):
@@ -283,17 +280,14 @@ def _smooth_robust(
         flags = _loo_outliers(prob, x, P, exclude, gate)
         if np.array_equal(flags, exclude) and (relinearize is None or i > 0):
             break
-        if reweight is not None and i == 0:
-            q = q * reweight(x, flags)
         exclude = flags
         prob = prob if relinearize is None else relinearize(x)
-    return x, P, exclude, prob, q
+    return x, P, exclude, prob
 
 
 def _process_weights(
-    t: FloatArray, q: FloatArray, valid: BoolArray, nu: float, x: FloatArray, exclude: BoolArray,
-    half: int = 2,
-) -> FloatArray:  # fmt: skip
+    t: FloatArray, q: FloatArray, valid: BoolArray, nu: float, x: FloatArray, half: int = 2
+) -> FloatArray:
     """Per-step factors ``(F,)`` in ``(0, 1]`` on the process noise ``q``: Student-t weights.
 
     A heavy-tailed (Student-t, ``nu`` dof) process noise, by one reweighting step of its
@@ -307,9 +301,9 @@ def _process_weights(
     enters it with covariance ``q dt I``, ``d = 3``), averaged over ``2 half + 1`` steps (one
     step's three numbers are too few for a variance). The factor is capped at 1: it lowers a
     fit window's density where the motion is calmer than the window's compromise and never
-    raises it, so that a jump the gate rejects (decided before, at ``q``) cannot be absorbed
-    by the process noise. Steps that touch a frame without any used measurement
-    (``valid & ~exclude``, ``(F, B)``) keep 1: the means say nothing about the noise there.
+    raises it, so that a jump the gate rejects (decided on the first pass, at ``q``) cannot be
+    absorbed by the process noise. Steps that touch a frame without any measurement
+    (``valid``, ``(F, B)``) keep 1: the means say nothing about the noise there.
     """
     F = len(q)
     if F < 2:
@@ -322,25 +316,27 @@ def _process_weights(
     box = np.ones(2 * half + 1)
     e_avg = np.convolve(e, box, "same") / np.convolve(np.ones(F), box, "same")
     w = np.minimum((nu + e_avg) / (nu + 3.0), 1.0)
-    used = np.any(valid & ~exclude, axis=1)
+    used = np.any(valid, axis=1)
     w[1:][~(used[1:] & used[:-1])] = 1.0
     if not used[0]:
         w[0] = 1.0
     return w
 
 
-def _reweighter(
-    t: FloatArray, q: FloatArray, valid: BoolArray, cfg: SmoothConfig
-) -> Callable[[FloatArray, BoolArray], FloatArray] | None:
-    """The attitude's :func:`_process_weights` at ``q`` for :func:`_smooth_robust` (or None).
+def _weighted(
+    prob: _Problem, w_q: list[FloatArray], t: FloatArray, q: FloatArray, cfg: SmoothConfig,
+    x: FloatArray,
+) -> _Problem:  # fmt: skip
+    """``prob`` with its process noise times the :func:`_process_weights` (each step's ``Q0``).
 
-    None (no weights) when they are off or the process noise is given (one value, as asked).
+    The weights are computed once, from the first pass's ``x``, and kept in ``w_q`` for the
+    passes after it; none when ``cfg.process_dof`` is None or the process noise is given
+    (``gyro_std_radps2``: one value for the whole log, as asked).
     """
-    nu = cfg.process_dof
-    if nu is None or cfg.gyro_std_radps2 is not None:
-        return None
-    dof = float(nu)
-    return lambda x, exclude: _process_weights(t, q, valid, dof, x, exclude)
+    nu = None if cfg.gyro_std_radps2 is not None else cfg.process_dof
+    if nu is not None and not w_q:
+        w_q.append(_process_weights(t, q, prob.valid, float(nu), x))
+    return dataclasses.replace(prob, Q0=prob.Q0 * w_q[0][:, None, None]) if w_q else prob
 
 
 def _rotation_geometry(
@@ -550,18 +546,19 @@ def smooth_trajectory(
     best = int(np.argmax([-np.inf if np.isnan(f[0].loglik) else f[0].loglik for f in fits]))
     rprob, q_g, rfac = fits[best]
     order = orders[best]
+    w_q: list[FloatArray] = []  # the process weights, from the first pass
 
     def relinearize(x: FloatArray) -> _Problem:
         rot_refs.append(project_rotations(rot_refs[-1] @ exp_so3(x[:, :3])))
         geom = _rotation_geometry(t, rot_refs[-1], R_w_b, pose_ok)
-        return _rotation_problem(geom, omega_b, cov_th, cov_w, pose_ok, vel_ok, order)
+        prob = _rotation_problem(geom, omega_b, cov_th, cov_w, pose_ok, vel_ok, order)
+        return _weighted(prob, w_q, t, q_g, cfg, x)
 
     cov_th, cov_w = cov_th * rfac[:, 0, None, None], cov_w * rfac[:, 1, None, None]
     rprob = rprob.scaled(rfac)
-    xr, Pr, rex, rprob, q_g = _smooth_robust(
-        rprob, q_g, chunks, cfg.gate, relinearize, 1 + cfg.iterations,
-        _reweighter(t, q_g, rprob.valid, cfg),
-    )  # fmt: skip
+    xr, Pr, rex, rprob = _smooth_robust(
+        rprob, q_g, chunks, cfg.gate, relinearize, 1 + cfg.iterations
+    )
     R_s = project_rotations(rot_refs[-1] @ exp_so3(xr[:, :3]))
     # Translation: linear, with v_w = R_s v_b (covariance rotated alike), positions relative to
     # the first measured one.
@@ -572,13 +569,13 @@ def smooth_trajectory(
     tprob = _translation_problem(t, p_w_b - p0, v_w, cov_p, cov_vw, pos_ok, vel_ok)
     q_j, tfac = _fit_or_given(tprob, cfg.accel_std_mps2, (-8.0, 5.0), cfg, rscale)
     tprob = tprob.scaled(tfac)
-    xt, Pt, tex, _, _ = _smooth_robust(tprob, q_j, chunks, cfg.gate, passes=2)
+    xt, Pt, tex, _ = _smooth_robust(tprob, q_j, chunks, cfg.gate, passes=2)
     xt[:, :3] += p0
     gated = pose_ok & (rex[:, 0] | tex[:, 0])
     measured = pose_ok & ~gated
     status = _status(t, pose_ok, gated, measured, cfg.max_bridge_s)
     vel_gated = int(np.count_nonzero(rex[:, 1] | tex[:, 1]))
-    res = _assemble(R_s, (xr, Pr), (xt, Pt), status, (q_j, q_g), cfg, vel_gated)
+    res = _assemble(R_s, (xr, Pr), (xt, Pt), status, (q_j, q_g * np.prod(w_q, 0)), cfg, vel_gated)
     return dataclasses.replace(res, gyro_order=order)
 
 
