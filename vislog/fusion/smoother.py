@@ -90,6 +90,10 @@ class SmoothConfig:
         True: the process noise follows the motion along the log (each fit window's own
         maximum-likelihood value, interpolated in ``log q`` between windows); False: one
         value for the whole log.
+    process_dof : float or None
+        ``nu`` of the heavy-tailed (Student-t) weights of the angular process noise per step
+        (:func:`_process_weights`), computed from the first attitude pass and applied in the
+        passes after it; None: off. Not used with a given ``gyro_std_radps2``.
     noise_window : int
         Samples per rolling median of the data-driven measurement noise.
     gyro_order : int
@@ -97,10 +101,6 @@ class SmoothConfig:
         random walk (white angular acceleration: a controller that changes its torque at
         every frame); 0 (default): the one of the higher likelihood (3 when
         ``gyro_std_radps2`` is given: its unit depends on the order).
-    process_dof : float or None
-        ``nu`` of the heavy-tailed (Student-t) weights of the angular process noise per step
-        (:func:`_process_weights`), computed from the first attitude pass and applied in the
-        passes after it; None: off. Not used with a given ``gyro_std_radps2``.
     chunk_frames, chunk_margin : int
         Logs longer than ``chunk_frames + 2 chunk_margin`` are smoothed as overlapping chunks
         of ``chunk_frames`` frames plus ``chunk_margin`` on each side, all at once
@@ -116,9 +116,9 @@ class SmoothConfig:
     fit_frames: int = 1536
     fit_window: int = 128
     local_process_noise: bool = True
+    process_dof: float | None = 0.3
     noise_window: int = 61
     gyro_order: int = 0
-    process_dof: float | None = 0.3
     chunk_frames: int = 2048
     chunk_margin: int = 256
 
@@ -263,12 +263,14 @@ def _loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArr
 def _smooth_robust(
     prob: _Problem, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray],
     gate: float, relinearize: Callable[[FloatArray], _Problem] | None = None, passes: int = 3,
+    reweight: Callable[[FloatArray, BoolArray], FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray, BoolArray, _Problem]:  # fmt: skip
     """Smooth with every measurement, reject the two-sided outliers, smooth again.
 
     Repeats (at most ``passes`` smoothings) until the rejected set no longer changes; with
     ``relinearize`` (the attitude) every pass after the first is linearized at the previous
-    solution, and there are at least two.
+    solution, and there are at least two. With ``reweight``, the passes after the first use
+    ``q * reweight(x, rejected)`` (``x`` of the first pass; its gate decided at ``q``).
     Returns ``x, P`` (of the returned problem), the excluded measurements ``(F, B)`` and the
     problem.
     """
@@ -280,14 +282,17 @@ def _smooth_robust(
         flags = _loo_outliers(prob, x, P, exclude, gate)
         if np.array_equal(flags, exclude) and (relinearize is None or i > 0):
             break
+        if reweight is not None and i == 0:
+            q = q * reweight(x, flags)
         exclude = flags
         prob = prob if relinearize is None else relinearize(x)
     return x, P, exclude, prob
 
 
 def _process_weights(
-    t: FloatArray, q: FloatArray, valid: BoolArray, nu: float, x: FloatArray, half: int = 2
-) -> FloatArray:
+    t: FloatArray, q: FloatArray, valid: BoolArray, nu: float, x: FloatArray, exclude: BoolArray,
+    half: int = 2,
+) -> FloatArray:  # fmt: skip
     """Per-step factors ``(F,)`` in ``(0, 1]`` on the process noise ``q``: Student-t weights.
 
     A heavy-tailed (Student-t, ``nu`` dof) process noise, by one reweighting step of its
@@ -302,8 +307,8 @@ def _process_weights(
     step's three numbers are too few for a variance). The factor is capped at 1: it lowers a
     fit window's density where the motion is calmer than the window's compromise and never
     raises it, so that a jump the gate rejects (decided on the first pass, at ``q``) cannot be
-    absorbed by the process noise. Steps that touch a frame without any measurement
-    (``valid``, ``(F, B)``) keep 1: the means say nothing about the noise there.
+    absorbed by the process noise. Steps that touch a frame without any used measurement
+    (``valid & ~exclude``, ``(F, B)``) keep 1: the means say nothing about the noise there.
     """
     F = len(q)
     if F < 2:
@@ -316,27 +321,32 @@ def _process_weights(
     box = np.ones(2 * half + 1)
     e_avg = np.convolve(e, box, "same") / np.convolve(np.ones(F), box, "same")
     w = np.minimum((nu + e_avg) / (nu + 3.0), 1.0)
-    used = np.any(valid, axis=1)
+    used = np.any(valid & ~exclude, axis=1)
     w[1:][~(used[1:] & used[:-1])] = 1.0
     if not used[0]:
         w[0] = 1.0
     return w
 
 
-def _weighted(
-    prob: _Problem, w_q: list[FloatArray], t: FloatArray, q: FloatArray, cfg: SmoothConfig,
-    x: FloatArray,
-) -> _Problem:  # fmt: skip
-    """``prob`` with its process noise times the :func:`_process_weights` (each step's ``Q0``).
+def _reweighter(
+    t: FloatArray, q: FloatArray, valid: BoolArray, cfg: SmoothConfig, w_q: list[FloatArray]
+) -> Callable[[FloatArray, BoolArray], FloatArray] | None:
+    """The attitude's :func:`_process_weights` at ``q`` for :func:`_smooth_robust`.
 
-    The weights are computed once, from the first pass's ``x``, and kept in ``w_q`` for the
-    passes after it; none when ``cfg.process_dof`` is None or the process noise is given
-    (``gyro_std_radps2``: one value for the whole log, as asked).
+    None (no weights) when ``cfg.process_dof`` is None or the process noise is given
+    (``gyro_std_radps2``: one value for the whole log, as asked). The weights computed are
+    appended to ``w_q``.
     """
-    nu = None if cfg.gyro_std_radps2 is not None else cfg.process_dof
-    if nu is not None and not w_q:
-        w_q.append(_process_weights(t, q, prob.valid, float(nu), x))
-    return dataclasses.replace(prob, Q0=prob.Q0 * w_q[0][:, None, None]) if w_q else prob
+    nu = cfg.process_dof
+    if nu is None or cfg.gyro_std_radps2 is not None:
+        return None
+    dof = float(nu)
+
+    def reweight(x: FloatArray, exclude: BoolArray) -> FloatArray:
+        w_q.append(_process_weights(t, q, valid, dof, x, exclude))
+        return w_q[-1]
+
+    return reweight
 
 
 def _rotation_geometry(
@@ -551,14 +561,14 @@ def smooth_trajectory(
     def relinearize(x: FloatArray) -> _Problem:
         rot_refs.append(project_rotations(rot_refs[-1] @ exp_so3(x[:, :3])))
         geom = _rotation_geometry(t, rot_refs[-1], R_w_b, pose_ok)
-        prob = _rotation_problem(geom, omega_b, cov_th, cov_w, pose_ok, vel_ok, order)
-        return _weighted(prob, w_q, t, q_g, cfg, x)
+        return _rotation_problem(geom, omega_b, cov_th, cov_w, pose_ok, vel_ok, order)
 
     cov_th, cov_w = cov_th * rfac[:, 0, None, None], cov_w * rfac[:, 1, None, None]
     rprob = rprob.scaled(rfac)
     xr, Pr, rex, rprob = _smooth_robust(
-        rprob, q_g, chunks, cfg.gate, relinearize, 1 + cfg.iterations
-    )
+        rprob, q_g, chunks, cfg.gate, relinearize, 1 + cfg.iterations,
+        _reweighter(t, q_g, rprob.valid, cfg, w_q),
+    )  # fmt: skip
     R_s = project_rotations(rot_refs[-1] @ exp_so3(xr[:, :3]))
     # Translation: linear, with v_w = R_s v_b (covariance rotated alike), positions relative to
     # the first measured one.
