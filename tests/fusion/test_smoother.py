@@ -104,6 +104,19 @@ def test_manoeuvres_ratios_with_covariances_at_1px(manoeuvres: _Case) -> None:
     assert all(r[k] <= LIMITS[k] for k in LIMITS), r
 
 
+def test_manoeuvres_smoothed_covariances_are_consistent(manoeuvres: _Case) -> None:
+    """The smoothed rate and attitude covariances against the truth: the mean normalized
+    error squared is near 3 (chi-square, 3 dof), within a factor 2 either way; lowering the
+    process noise between the yaw steps must not make them overconfident."""
+    e = manoeuvres.est
+    res = manoeuvres.smooth(pose_cov=e.pose_cov, velocity_cov=e.velocity_cov)
+    ew = res.omega_b - manoeuvres.w
+    ea = log_so3(np.swapaxes(manoeuvres.R, 1, 2) @ res.R_w_b)
+    for err, cov in ((ew, res.velocity_cov[:, 3:, 3:]), (ea, res.pose_cov[:, :3, :3])):
+        nees = np.einsum("fi,fi->f", err, np.linalg.solve(cov, err[..., None])[..., 0])
+        assert 1.5 < nees.mean() < 6.0, nees.mean()
+
+
 @pytest.mark.parametrize("k", [200, 300])
 def test_wrong_pose_in_manoeuvres_is_gated(manoeuvres: _Case, k: int) -> None:
     """A wrong pose (tilted 15 deg, shifted 0.3 m) between yaw steps (frame 200) or inside

@@ -25,7 +25,8 @@ Attitude and translation are smoothed one after the other (their coupling throug
 Measurement covariances are those given (contract: ``pose_cov`` in ``[dtheta_b, dp_w]``,
 ``R_true = R exp(dtheta_b)``; ``velocity_cov`` in ``[v_b, omega_b]``), else estimated from the
 data (:mod:`vislog.fusion.noise`). Process noise is, unless given, the maximum-likelihood value
-of the innovations on up to ``fit_frames`` frames.
+of the innovations on up to ``fit_frames`` frames; the angular one is then a Student-t per step
+(:func:`_process_weights`: weights from the first attitude pass, applied in the next).
 
 Per-frame ``status`` (:data:`SMOOTH_STATUS`): ``measured`` (its pose was used), ``gated`` (its
 pose was rejected by the two-sided chi-square test, :func:`_loo_outliers`: an outlier), ``bridged`` (no usable per-frame pose;
