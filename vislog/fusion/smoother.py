@@ -25,7 +25,8 @@ Attitude and translation are smoothed one after the other (their coupling throug
 Measurement covariances are those given (contract: ``pose_cov`` in ``[dtheta_b, dp_w]``,
 ``R_true = R exp(dtheta_b)``; ``velocity_cov`` in ``[v_b, omega_b]``), else estimated from the
 data (:mod:`vislog.fusion.noise`). Process noise is, unless given, the maximum-likelihood value
-of the innovations on up to ``fit_frames`` frames.
+of the innovations on up to ``fit_frames`` frames; the angular one is then a Student-t per step
+(:func:`_process_weights`: weights from the first attitude pass, applied in the next).
 
 Per-frame ``status`` (:data:`SMOOTH_STATUS`): ``measured`` (its pose was used), ``gated`` (its
 pose was rejected by the two-sided chi-square test, :func:`_loo_outliers`: an outlier), ``bridged`` (no usable per-frame pose;
@@ -91,6 +92,10 @@ class SmoothConfig:
         True: the process noise follows the motion along the log (each fit window's own
         maximum-likelihood value, interpolated in ``log q`` between windows); False: one
         value for the whole log.
+    process_dof : float or None
+        ``nu`` of the heavy-tailed (Student-t) weights of the angular process noise per step
+        (:func:`_process_weights`), computed from the first attitude pass and applied in the
+        passes after it; None: off. Not used with a given ``gyro_std_radps2``.
     noise_window : int
         Samples per rolling median of the data-driven measurement noise.
     gyro_order : int
@@ -126,6 +131,7 @@ class SmoothConfig:
     fit_frames: int = 1536
     fit_window: int = 128
     local_process_noise: bool = True
+    process_dof: float | None = 0.3
     noise_window: int = 61
     gyro_order: int = 0
     chunk_frames: int = 2048
@@ -295,12 +301,14 @@ def _loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArr
 def _smooth_robust(
     prob: _Problem, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray] | Pieces,
     gate: float, relinearize: Callable[[FloatArray], _Problem] | None = None, passes: int = 3,
+    reweight: Callable[[FloatArray, BoolArray], FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray, BoolArray, _Problem]:  # fmt: skip
     """Smooth with every measurement, reject the two-sided outliers, smooth again.
 
     Repeats (at most ``passes`` smoothings) until the rejected set no longer changes; with
     ``relinearize`` (the attitude) every pass after the first is linearized at the previous
-    solution, and there are at least two.
+    solution, and there are at least two. With ``reweight``, the passes after the first use
+    ``q * reweight(x, rejected)`` (``x`` of the first pass; its gate decided at ``q``).
     Returns ``x, P`` (of the returned problem), the excluded measurements ``(F, B)`` and the
     problem.
     """
@@ -313,9 +321,71 @@ def _smooth_robust(
         flags = _loo_outliers(prob, x, P, exclude, gate)
         if np.array_equal(flags, exclude) and (relinearize is None or i > 0):
             break
+        if reweight is not None and i == 0:
+            q = q * reweight(x, flags)
         exclude = flags
         prob = prob if relinearize is None else relinearize(x)
     return x, P, exclude, prob
+
+
+def _process_weights(
+    t: FloatArray, q: FloatArray, valid: BoolArray, nu: float, x: FloatArray, exclude: BoolArray,
+    half: int = 2,
+) -> FloatArray:  # fmt: skip
+    """Per-step factors ``(F,)`` in ``(0, 1]`` on the process noise ``q``: Student-t weights.
+
+    A heavy-tailed (Student-t, ``nu`` dof) process noise, by one reweighting step of its
+    variational-Bayes / IRLS scheme (Agamennoni, Nieto & Nebot, IEEE TSP 60(4), 2012; Piche,
+    Saerkkae & Hartikainen, MLSP 2012): the noise of step ``k`` has covariance
+    ``Q_k / lambda_k`` with ``1 / lambda_k = (nu + e_k) / (nu + d)``, ``e_k`` its normalized
+    squared residual. Here ``e_k`` comes from the smoothed means ``x (F, n)`` of the first
+    pass (IRLS: the posterior-covariance term of the variational expectation is left out): the
+    change over the step of the driven state (the last three: angular acceleration, or the
+    rate with ``gyro_order=2``), ``e_k = |x_k - x_k-1|^2 / (q_k dt_k)`` (the white noise
+    enters it with covariance ``q dt I``, ``d = 3``), averaged over ``2 half + 1`` steps (one
+    step's three numbers are too few for a variance). The factor is capped at 1: it lowers a
+    fit window's density where the motion is calmer than the window's compromise and never
+    raises it, so that a jump the gate rejects (decided on the first pass, at ``q``) cannot be
+    absorbed by the process noise. Steps that touch a frame without any used measurement
+    (``valid & ~exclude``, ``(F, B)``) keep 1: the means say nothing about the noise there.
+    """
+    F = len(q)
+    if F < 2:
+        return np.ones(F)
+    dt = np.diff(t)
+    step = np.sum(np.diff(x[:, -3:], axis=0) ** 2, axis=1)
+    e = np.zeros(F)
+    e[1:] = np.where(dt > 0, step / (q[1:] * np.where(dt > 0, dt, 1.0)), 0.0)
+    e[0] = e[1]
+    box = np.ones(2 * half + 1)
+    e_avg = np.convolve(e, box, "same") / np.convolve(np.ones(F), box, "same")
+    w = np.minimum((nu + e_avg) / (nu + 3.0), 1.0)
+    used = np.any(valid & ~exclude, axis=1)
+    w[1:][~(used[1:] & used[:-1])] = 1.0
+    if not used[0]:
+        w[0] = 1.0
+    return w
+
+
+def _reweighter(
+    t: FloatArray, q: FloatArray, valid: BoolArray, cfg: SmoothConfig, w_q: list[FloatArray]
+) -> Callable[[FloatArray, BoolArray], FloatArray] | None:
+    """The attitude's :func:`_process_weights` at ``q`` for :func:`_smooth_robust`.
+
+    None (no weights) when ``cfg.process_dof`` is None or the process noise is given
+    (``gyro_std_radps2``: one value for the whole log, as asked). The weights computed are
+    appended to ``w_q``.
+    """
+    nu = cfg.process_dof
+    if nu is None or cfg.gyro_std_radps2 is not None:
+        return None
+    dof = float(nu)
+
+    def reweight(x: FloatArray, exclude: BoolArray) -> FloatArray:
+        w_q.append(_process_weights(t, q, valid, dof, x, exclude))
+        return w_q[-1]
+
+    return reweight
 
 
 def _rotation_geometry(
@@ -537,6 +607,7 @@ def smooth_trajectory(
     best = int(np.argmax([-np.inf if np.isnan(f[0].loglik) else f[0].loglik for f in fits]))
     rprob, q_g, rfac = fits[best]
     order = orders[best]
+    w_q: list[FloatArray] = []  # the process weights, from the first pass
 
     def relinearize(x: FloatArray) -> _Problem:
         rot_refs.append(project_rotations(rot_refs[-1] @ exp_so3(x[:, :3])))
@@ -546,8 +617,9 @@ def smooth_trajectory(
     cov_th, cov_w = cov_th * rfac[:, 0, None, None], cov_w * rfac[:, 1, None, None]
     rprob = rprob.scaled(rfac)
     xr, Pr, rex, rprob = _smooth_robust(
-        rprob, q_g, chunks, cfg.gate, relinearize, 1 + cfg.iterations
-    )
+        rprob, q_g, chunks, cfg.gate, relinearize, 1 + cfg.iterations,
+        _reweighter(t, q_g, rprob.valid, cfg, w_q),
+    )  # fmt: skip
     R_s = project_rotations(rot_refs[-1] @ exp_so3(xr[:, :3]))
     # Translation: linear, with v_w = R_s v_b (covariance rotated alike), positions relative to
     # the first measured one.
@@ -564,7 +636,7 @@ def smooth_trajectory(
     measured = pose_ok & ~gated
     status = _status(t, pose_ok, gated, measured, cfg.max_bridge_s)
     vel_gated = int(np.count_nonzero(rex[:, 1] | tex[:, 1]))
-    res = _assemble(R_s, (xr, Pr), (xt, Pt), status, (q_j, q_g), cfg, vel_gated)
+    res = _assemble(R_s, (xr, Pr), (xt, Pt), status, (q_j, q_g * np.prod(w_q, 0)), cfg, vel_gated)
     return dataclasses.replace(res, gyro_order=order)
 
 
