@@ -29,7 +29,7 @@ of the innovations on up to ``fit_frames`` frames; the angular one is then a Stu
 (:func:`_process_weights`: weights from the first attitude pass, applied in the next).
 
 Per-frame ``status`` (:data:`SMOOTH_STATUS`): ``measured`` (its pose was used), ``gated`` (its
-pose was rejected by the two-sided chi-square test, :func:`_loo_outliers`: an outlier), ``bridged`` (no usable per-frame pose;
+pose was rejected by the two-sided chi-square test, :func:`~vislog.fusion.gating.loo_outliers`: an outlier), ``bridged`` (no usable per-frame pose;
 smoothed from its neighbours), ``unbridged`` (farther than ``max_bridge_s`` in time from any
 measured frame: all outputs NaN).
 """
@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from vislog.fusion.gating import loo_outliers
 from vislog.fusion.motion import right_jacobian_so3
 from vislog.fusion.noise import difference_noise_var
 from vislog.fusion.problem import Pieces, _Problem
@@ -256,48 +257,6 @@ def _with_fallback(given: FloatArray, var: FloatArray) -> FloatArray:
     return np.where(ok[:, None, None], given, diag)
 
 
-def _quadratic_inverse3(C: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """``det C`` and ``r^T C^-1 r`` of ``(F, 3, 3)`` matrices and ``(F, 3)`` vectors.
-
-    By the adjugate (cofactors), elementwise over the frames: ``C^-1 = adj(C) / det C``
-    (NaN-free where ``det C`` is 0: the quadratic form is then 0, and callers test ``det``).
-    """
-    a, b, c = C[:, 0, 0], C[:, 0, 1], C[:, 0, 2]
-    d, e, f = C[:, 1, 0], C[:, 1, 1], C[:, 1, 2]
-    g, h, i = C[:, 2, 0], C[:, 2, 1], C[:, 2, 2]
-    A_, B_, C_ = e * i - f * h, f * g - d * i, d * h - e * g  # cofactors of the first row
-    det = a * A_ + b * B_ + c * C_
-    x, y, z = r[:, 0], r[:, 1], r[:, 2]
-    adj_r0 = A_ * x + (c * h - b * i) * y + (b * f - c * e) * z
-    adj_r1 = B_ * x + (a * i - c * g) * y + (c * d - a * f) * z
-    adj_r2 = C_ * x + (b * g - a * h) * y + (a * e - b * d) * z
-    quad = x * adj_r0 + y * adj_r1 + z * adj_r2
-    return det, quad / np.where(det != 0, det, 1.0)
-
-
-def _loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArray | None,
-                  gate: float) -> BoolArray:  # fmt: skip
-    """Two-sided (leave-one-out) chi-square test of every measurement against the smoothed log.
-
-    A used measurement with residual ``r = z - x_s`` is tested with ``r^T (R - P_s)^-1 r``, its
-    normalized innovation against all the other measurements (before and after it); an
-    excluded one with ``r^T (R + P_s)^-1 r``. True where the NIS exceeds ``gate``.
-    """
-    B = prob.z.shape[1]
-    out = np.zeros(prob.valid.shape, dtype=bool)
-    for b in range(B):
-        s = slice(3 * b, 3 * b + 3)
-        r = prob.z[:, b] - x[:, s]
-        Ps = P[:, s, s]
-        ex = np.zeros(len(r), bool) if exclude is None else exclude[:, b]
-        C = np.where(ex[:, None, None], prob.R[:, b] + Ps, prob.R[:, b] - Ps)
-        C = C + np.eye(3) * 1e-12 * np.trace(prob.R[:, b], axis1=-2, axis2=-1)[:, None, None]
-        det, nis = _quadratic_inverse3(C, r)
-        pd = det > 0
-        out[:, b] = prob.valid[:, b] & pd & (nis > gate)
-    return out
-
-
 def _smooth_robust(
     prob: _Problem, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray] | Pieces,
     gate: float, relinearize: Callable[[FloatArray], _Problem] | None = None, passes: int = 3,
@@ -318,7 +277,7 @@ def _smooth_robust(
         x, P = prob.solve(q, chunks, exclude, work)
         if i + 1 == passes:
             break
-        flags = _loo_outliers(prob, x, P, exclude, gate)
+        flags = loo_outliers(prob, x, P, exclude, gate)
         if np.array_equal(flags, exclude) and (relinearize is None or i > 0):
             break
         if reweight is not None and i == 0:
@@ -511,6 +470,16 @@ def _measurement_covs(
     return covs[0], covs[1], covs[2], covs[3]
 
 
+def _plan(cfg: SmoothConfig, n: int) -> Pieces | tuple[NDArray[np.intp], BoolArray, BoolArray]:
+    """How the passes cut the log: the compiled engine's pieces, or the numpy engine's chunks."""
+    if cfg.engine not in ("compiled", "numpy"):
+        raise ValueError(f"smooth_trajectory: engine {cfg.engine!r} is not 'compiled' or 'numpy'")
+    if cfg.engine == "numpy":
+        return chunk_index(n, cfg.chunk_frames, cfg.chunk_margin)
+    workers = cfg.workers if cfg.workers is not None else (os.cpu_count() or 1)
+    return Pieces(cfg.piece_frames, cfg.chunk_margin, workers)
+
+
 def smooth_trajectory(
     t_s: FloatArray,
     R_w_b: FloatArray,
@@ -586,14 +555,7 @@ def smooth_trajectory(
     cov_th, cov_p, cov_vb, cov_w = _measurement_covs(
         R_w_b, p_w_b, v_b, omega_b, pose_ok, vel_ok, pose_cov, velocity_cov, cfg.noise_window
     )
-    if cfg.engine not in ("compiled", "numpy"):
-        raise ValueError(f"smooth_trajectory: engine {cfg.engine!r} is not 'compiled' or 'numpy'")
-    workers = cfg.workers if cfg.workers is not None else (os.cpu_count() or 1)
-    chunks = (
-        Pieces(cfg.piece_frames, cfg.chunk_margin, workers)
-        if cfg.engine == "compiled"
-        else chunk_index(n, cfg.chunk_frames, cfg.chunk_margin)
-    )
+    chunks = _plan(cfg, n)
     # Attitude: error-state RTS passes, each linearized at the previous solution.
     rot_refs = [_reference_rotations(t, R_w_b, pose_ok)]
     rscale = (pose_cov is None, velocity_cov is None)
