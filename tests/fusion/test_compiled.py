@@ -141,3 +141,22 @@ def test_pieces_are_invisible_and_independent_of_threads(flight: tuple[object, o
     err_w = np.sqrt(np.mean(np.sum((est.omega_b - tr.omega_b[i]) ** 2, 1)))  # type: ignore[attr-defined]
     assert np.max(np.abs(cut1.p_w_b - one.p_w_b)) < 1e-3 * err_p
     assert np.max(np.abs(cut1.omega_b - one.omega_b)) < 1e-3 * err_w
+
+
+def test_loo_gate_statistics_equal_numpy() -> None:
+    """The compiled two-sided gate flags exactly the frames the numpy one does."""
+    from vislog.fusion.gating import loo_outliers
+    from vislog.fusion.problem import _Problem
+
+    rng = np.random.default_rng(4)
+    F = 500
+    p = _problem(rng, F, 3)
+    prob = _Problem(p["E"], p["J"], p["dt"], 3, p["c"], p["z"], p["R"], p["valid"], p["P0"])
+    x = rng.normal(0.0, 1.0, (F, 9))
+    G = rng.normal(0.0, 0.2, (F, 6, 6))
+    P = G @ np.swapaxes(G, -1, -2)
+    exclude = rng.random((F, 2)) > 0.8
+    for gate in (1.0, 4.0, 16.27):
+        a = loo_outliers(prob, x, P, exclude, gate, compiled=True)
+        b = loo_outliers(prob, x, P, exclude, gate, compiled=False)
+        assert np.array_equal(a, b) and 0 < a.sum() < a.size

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from vislog.fusion._compiled import loo_nis
 from vislog.fusion.problem import _Problem
 
 FloatArray = NDArray[np.float64]
@@ -33,23 +34,26 @@ def _quadratic_inverse3(C: FloatArray, r: FloatArray) -> tuple[FloatArray, Float
 
 
 def loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArray | None,
-                  gate: float) -> BoolArray:  # fmt: skip
+                 gate: float, compiled: bool = True) -> BoolArray:  # fmt: skip
     """Two-sided (leave-one-out) chi-square test of every measurement against the smoothed log.
 
     A used measurement with residual ``r = z - x_s`` is tested with ``r^T (R - P_s)^-1 r``, its
     normalized innovation against all the other measurements (before and after it); an
     excluded one with ``r^T (R + P_s)^-1 r``. True where the NIS exceeds ``gate``.
+    ``compiled``: by :func:`vislog.fusion._compiled.loo_nis`, else in numpy (the same numbers).
     """
+    ex = np.zeros(prob.valid.shape, bool) if exclude is None else exclude
+    if compiled:
+        nis, pd = loo_nis(prob.z, x, P, prob.R, ex)
+        return prob.valid & pd & (nis > gate)
     B = prob.z.shape[1]
     out = np.zeros(prob.valid.shape, dtype=bool)
     for b in range(B):
         s = slice(3 * b, 3 * b + 3)
         r = prob.z[:, b] - x[:, s]
         Ps = P[:, s, s]
-        ex = np.zeros(len(r), bool) if exclude is None else exclude[:, b]
-        C = np.where(ex[:, None, None], prob.R[:, b] + Ps, prob.R[:, b] - Ps)
+        C = np.where(ex[:, b, None, None], prob.R[:, b] + Ps, prob.R[:, b] - Ps)
         C = C + np.eye(3) * 1e-12 * np.trace(prob.R[:, b], axis1=-2, axis2=-1)[:, None, None]
-        det, nis = _quadratic_inverse3(C, r)
-        pd = det > 0
-        out[:, b] = prob.valid[:, b] & pd & (nis > gate)
+        det, nis_b = _quadratic_inverse3(C, r)
+        out[:, b] = prob.valid[:, b] & (det > 0) & (nis_b > gate)
     return out

@@ -277,7 +277,7 @@ def _smooth_robust(
         x, P = prob.solve(q, chunks, exclude, work)
         if i + 1 == passes:
             break
-        flags = loo_outliers(prob, x, P, exclude, gate)
+        flags = loo_outliers(prob, x, P, exclude, gate, isinstance(chunks, Pieces))
         if np.array_equal(flags, exclude) and (relinearize is None or i > 0):
             break
         if reweight is not None and i == 0:
