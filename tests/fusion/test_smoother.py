@@ -363,8 +363,10 @@ def test_sim_landing_ratios(sim_landing: tuple[object, object]) -> None:
     Position, attitude and body velocity meet them. The angular velocity cannot: the true body
     rates of the closed loop change from frame to frame by more than the per-frame error (its
     controller reacts to each frame's estimate), so no motion model predicts a frame's rate
-    from its neighbours better than it is measured (docs/smoothing.md); the test checks that
-    physical fact instead, and that the smoother picked the random-walk rate model for it.
+    from its neighbours much better than it is measured (docs/smoothing.md); the test checks
+    that physical fact instead, that the smoother picked the random-walk rate model for it,
+    and that the smoothed rates are never worse than the per-frame ones (a smoother on a log
+    its model fits: true rate jumps are not gated as outliers).
     """
     log, est = sim_landing
     tr = log.truth  # type: ignore[attr-defined]
@@ -387,6 +389,33 @@ def test_sim_landing_ratios(sim_landing: tuple[object, object]) -> None:
     step = _rmse(np.diff(w_true, axis=0))
     assert step > 2 * _rmse(e.omega_b - w_true)  # type: ignore[attr-defined]
     assert res.gyro_order == 2
+    assert _rmse(res.omega_b - w_true) <= 1.0 * _rmse(e.omega_b - w_true)  # type: ignore[attr-defined]
+
+
+def test_wrong_pose_in_sim_landing_is_gated(sim_landing: tuple[object, object]) -> None:
+    """With the rates as a random walk (the simulator's landing) a wrong pose (tilted 15 deg,
+    shifted 0.3 m) in the violent first seconds is still gated, and its frame's rate with it
+    when that rate is wrong too (a faulty frame fails both tests); the neighbours stay where
+    the clean log puts them."""
+    _log, e = sim_landing
+    t = (e.t_ns - e.t_ns[0]) * 1e-9  # type: ignore[attr-defined]
+    covs = {"pose_cov": e.pose_cov, "velocity_cov": e.velocity_cov}  # type: ignore[attr-defined]
+    args = (e.v_b, e.omega_b, e.pose_ok, e.velocity_ok)  # type: ignore[attr-defined]
+    clean = smooth_trajectory(t, e.R_w_b, e.p_w_b, *args, **covs)  # type: ignore[attr-defined]
+    for k in (60, 400):
+        R, p, w = e.R_w_b.copy(), e.p_w_b.copy(), e.omega_b.copy()  # type: ignore[attr-defined]
+        R[k] = R[k] @ exp_so3(np.array([0.26, 0.0, 0.0]))
+        p[k] = p[k] + np.array([0.3, -0.1, 0.05])
+        w[k] = w[k] + np.array([0.0, 1.5, 0.0])
+        res = smooth_trajectory(t, R, p, e.v_b, w, *args[2:], **covs)  # type: ignore[attr-defined]
+        assert res.gyro_order == 2
+        assert res.status[k] == "gated"
+        assert res.counts["velocity_gated"] >= clean.counts["velocity_gated"] + 1
+        near = np.r_[k - 5 : k + 6]
+        d = log_so3(np.swapaxes(clean.R_w_b[near], 1, 2) @ res.R_w_b[near])
+        assert np.max(np.linalg.norm(d, axis=1)) < 0.1 * 0.26
+        assert np.max(np.abs(res.p_w_b[near] - clean.p_w_b[near])) < 0.1 * 0.3
+        assert np.max(np.abs(res.omega_b[near] - clean.omega_b[near])) < 0.1 * 1.5
 
 
 def test_process_noise_follows_the_motion() -> None:

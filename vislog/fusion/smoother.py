@@ -65,6 +65,11 @@ __all__ = ["SMOOTH_STATUS", "SmoothConfig", "SmoothResult", "smooth_trajectory"]
 #: The values of the per-frame ``smooth_status``.
 SMOOTH_STATUS = ("measured", "bridged", "gated", "unbridged")
 
+#: Largest process weight (:func:`_process_weights`) with the body rates as a random walk: the
+#: controller's rates jump at the frame rate, and a fit window's density is too low for its
+#: violent frames (the simulator's landing: angular velocity 0.97x -> 0.95x; 2 to 100 alike).
+_RANDOM_WALK_CAP = 3.0
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class SmoothConfig:
@@ -261,6 +266,7 @@ def _smooth_robust(
     prob: _Problem, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray] | Pieces,
     gate: float, relinearize: Callable[[FloatArray], _Problem] | None = None, passes: int = 3,
     reweight: Callable[[FloatArray, BoolArray], FloatArray] | None = None,
+    joint: tuple[int, int] | None = None,
 ) -> tuple[FloatArray, FloatArray, BoolArray, _Problem]:  # fmt: skip
     """Smooth with every measurement, reject the two-sided outliers, smooth again.
 
@@ -268,6 +274,7 @@ def _smooth_robust(
     ``relinearize`` (the attitude) every pass after the first is linearized at the previous
     solution, and there are at least two. With ``reweight``, the passes after the first use
     ``q * reweight(x, rejected)`` (``x`` of the first pass; its gate decided at ``q``).
+    ``joint``: the gate's joint blocks (:func:`~vislog.fusion.gating.loo_outliers`).
     Returns ``x, P`` (of the returned problem), the excluded measurements ``(F, B)`` and the
     problem.
     """
@@ -277,7 +284,7 @@ def _smooth_robust(
         x, P = prob.solve(q, chunks, exclude, work)
         if i + 1 == passes:
             break
-        flags = loo_outliers(prob, x, P, exclude, gate)
+        flags = loo_outliers(prob, x, P, exclude, gate, joint)
         if np.array_equal(flags, exclude) and (relinearize is None or i > 0):
             break
         if reweight is not None and i == 0:
@@ -289,9 +296,9 @@ def _smooth_robust(
 
 def _process_weights(
     t: FloatArray, q: FloatArray, valid: BoolArray, nu: float, x: FloatArray, exclude: BoolArray,
-    half: int = 2,
+    half: int = 2, cap: float = 1.0,
 ) -> FloatArray:  # fmt: skip
-    """Per-step factors ``(F,)`` in ``(0, 1]`` on the process noise ``q``: Student-t weights.
+    """Per-step factors ``(F,)`` in ``(0, cap]`` on the process noise ``q``: Student-t weights.
 
     A heavy-tailed (Student-t, ``nu`` dof) process noise, by one reweighting step of its
     variational-Bayes / IRLS scheme (Agamennoni, Nieto & Nebot, IEEE TSP 60(4), 2012; Piche,
@@ -302,11 +309,14 @@ def _process_weights(
     change over the step of the driven state (the last three: angular acceleration, or the
     rate with ``gyro_order=2``), ``e_k = |x_k - x_k-1|^2 / (q_k dt_k)`` (the white noise
     enters it with covariance ``q dt I``, ``d = 3``), averaged over ``2 half + 1`` steps (one
-    step's three numbers are too few for a variance). The factor is capped at 1: it lowers a
-    fit window's density where the motion is calmer than the window's compromise and never
-    raises it, so that a jump the gate rejects (decided on the first pass, at ``q``) cannot be
-    absorbed by the process noise. Steps that touch a frame without any used measurement
-    (``valid & ~exclude``, ``(F, B)``) keep 1: the means say nothing about the noise there.
+    step's three numbers are too few for a variance). The factor is capped at ``cap``: 1 (the
+    constant angular acceleration) lowers a fit window's density where the motion is calmer
+    than the window's compromise and never raises it, so that a jump the gate rejects (decided
+    on the first pass, at ``q``) cannot be absorbed by the process noise; the random-walk
+    model (:data:`_RANDOM_WALK_CAP`) may raise it too, where the rates truly jump (the gate
+    has decided on the first pass all the same, and a rejected pose stays rejected). Steps
+    that touch a frame without any used measurement (``valid & ~exclude``, ``(F, B)``) keep 1:
+    the means say nothing about the noise there.
     """
     F = len(q)
     if F < 2:
@@ -318,7 +328,7 @@ def _process_weights(
     e[0] = e[1]
     box = np.ones(2 * half + 1)
     e_avg = np.convolve(e, box, "same") / np.convolve(np.ones(F), box, "same")
-    w = np.minimum((nu + e_avg) / (nu + 3.0), 1.0)
+    w = np.minimum((nu + e_avg) / (nu + 3.0), cap)
     used = np.any(valid & ~exclude, axis=1)
     w[1:][~(used[1:] & used[:-1])] = 1.0
     if not used[0]:
@@ -327,9 +337,16 @@ def _process_weights(
 
 
 def _reweighter(
-    t: FloatArray, q: FloatArray, valid: BoolArray, cfg: SmoothConfig, w_q: list[FloatArray]
+    t: FloatArray,
+    q: FloatArray,
+    valid: BoolArray,
+    cfg: SmoothConfig,
+    w_q: list[FloatArray],
+    order: int = 3,
 ) -> Callable[[FloatArray, BoolArray], FloatArray] | None:
     """The attitude's :func:`_process_weights` at ``q`` for :func:`_smooth_robust`.
+
+    ``order``: the angular model (2, the random walk: weights up to :data:`_RANDOM_WALK_CAP`).
 
     None (no weights) when ``cfg.process_dof`` is None or the process noise is given
     (``gyro_std_radps2``: one value for the whole log, as asked). The weights computed are
@@ -339,9 +356,10 @@ def _reweighter(
     if nu is None or cfg.gyro_std_radps2 is not None:
         return None
     dof = float(nu)
+    cap = _RANDOM_WALK_CAP if order == 2 else 1.0
 
     def reweight(x: FloatArray, exclude: BoolArray) -> FloatArray:
-        w_q.append(_process_weights(t, q, valid, dof, x, exclude))
+        w_q.append(_process_weights(t, q, valid, dof, x, exclude, cap=cap))
         return w_q[-1]
 
     return reweight
@@ -580,7 +598,7 @@ def smooth_trajectory(
     rprob = rprob.scaled(rfac)
     xr, Pr, rex, rprob = _smooth_robust(
         rprob, q_g, chunks, cfg.gate, relinearize, 1 + cfg.iterations,
-        _reweighter(t, q_g, rprob.valid, cfg, w_q),
+        _reweighter(t, q_g, rprob.valid, cfg, w_q, order), (1, 0) if order == 2 else None,
     )  # fmt: skip
     R_s = project_rotations(rot_refs[-1] @ exp_so3(xr[:, :3]))
     # Translation: linear, with v_w = R_s v_b (covariance rotated alike), positions relative to
