@@ -67,8 +67,9 @@ SMOOTH_STATUS = ("measured", "bridged", "gated", "unbridged")
 
 #: Largest process weight (:func:`_process_weights`) with the body rates as a random walk: the
 #: controller's rates jump at the frame rate, and a fit window's density is too low for its
-#: violent frames (the simulator's landing: angular velocity 0.97x -> 0.95x; 2 to 100 alike).
-_RANDOM_WALK_CAP = 3.0
+#: violent frames (the simulator's landing, seeds 0-3: angular velocity 0.90 / 0.95 / 0.85 /
+#: 0.88x the per-frame at 10; at 3: 0.91 / 1.02 / 0.87 / 0.88; at 30: 0.91 / 0.94 / 0.84 / 0.88).
+_RANDOM_WALK_CAP = 10.0
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -296,7 +297,7 @@ def _smooth_robust(
 
 def _process_weights(
     t: FloatArray, q: FloatArray, valid: BoolArray, nu: float, x: FloatArray, exclude: BoolArray,
-    half: int = 2, cap: float = 1.0,
+    half: int = 2, cap: float = 1.0, rates: tuple[FloatArray, FloatArray] | None = None,
 ) -> FloatArray:  # fmt: skip
     """Per-step factors ``(F,)`` in ``(0, cap]`` on the process noise ``q``: Student-t weights.
 
@@ -314,9 +315,13 @@ def _process_weights(
     than the window's compromise and never raises it, so that a jump the gate rejects (decided
     on the first pass, at ``q``) cannot be absorbed by the process noise; the random-walk
     model (:data:`_RANDOM_WALK_CAP`) may raise it too, where the rates truly jump (the gate
-    has decided on the first pass all the same, and a rejected pose stays rejected). Steps
-    that touch a frame without any used measurement (``valid & ~exclude``, ``(F, B)``) keep 1:
-    the means say nothing about the noise there.
+    has decided on the first pass all the same, and a rejected pose stays rejected). There the
+    first pass, at a density too low for a violent second, smooths the jumps away and its
+    means understate them; ``rates`` (the measured rates ``(F, 3)`` and their covariances
+    ``(F, 3, 3)``, both used at both ends of a step) give the method-of-moments value
+    ``(|z_k - z_k-1|^2 - tr(R_k + R_k-1)) / (q_k dt_k)`` too, and the larger of the two is
+    used. Steps that touch a frame without any used measurement (``valid & ~exclude``,
+    ``(F, B)``) keep 1: the means say nothing about the noise there.
     """
     F = len(q)
     if F < 2:
@@ -328,8 +333,18 @@ def _process_weights(
     e[0] = e[1]
     box = np.ones(2 * half + 1)
     e_avg = np.convolve(e, box, "same") / np.convolve(np.ones(F), box, "same")
+    use = valid & ~exclude
+    if rates is not None:
+        z, R = rates
+        dz = np.sum(np.diff(z, axis=0) ** 2, 1) - np.trace(R[1:] + R[:-1], axis1=1, axis2=2)
+        ok = np.zeros(F)
+        ok[1:] = use[1:, 1] & use[:-1, 1] & (dt > 0)
+        em = np.zeros(F)
+        em[1:] = np.where(ok[1:] > 0, dz / (q[1:] * np.where(dt > 0, dt, 1.0)), 0.0)
+        n_ok = np.maximum(np.convolve(ok, box, "same"), 1.0)
+        e_avg = np.maximum(e_avg, np.convolve(em, box, "same") / n_ok)
     w = np.minimum((nu + e_avg) / (nu + 3.0), cap)
-    used = np.any(valid & ~exclude, axis=1)
+    used = np.any(use, axis=1)
     w[1:][~(used[1:] & used[:-1])] = 1.0
     if not used[0]:
         w[0] = 1.0
@@ -339,14 +354,15 @@ def _process_weights(
 def _reweighter(
     t: FloatArray,
     q: FloatArray,
-    valid: BoolArray,
+    prob: _Problem,
     cfg: SmoothConfig,
     w_q: list[FloatArray],
     order: int = 3,
 ) -> Callable[[FloatArray, BoolArray], FloatArray] | None:
     """The attitude's :func:`_process_weights` at ``q`` for :func:`_smooth_robust`.
 
-    ``order``: the angular model (2, the random walk: weights up to :data:`_RANDOM_WALK_CAP`).
+    ``prob``: the attitude problem; with the random-walk model (``order`` 2) its measured
+    rates and their covariances enter the weights too, up to :data:`_RANDOM_WALK_CAP`.
 
     None (no weights) when ``cfg.process_dof`` is None or the process noise is given
     (``gyro_std_radps2``: one value for the whole log, as asked). The weights computed are
@@ -357,9 +373,11 @@ def _reweighter(
         return None
     dof = float(nu)
     cap = _RANDOM_WALK_CAP if order == 2 else 1.0
+    rates = (prob.z[:, 1], prob.R[:, 1]) if order == 2 else None
+    valid = prob.valid
 
     def reweight(x: FloatArray, exclude: BoolArray) -> FloatArray:
-        w_q.append(_process_weights(t, q, valid, dof, x, exclude, cap=cap))
+        w_q.append(_process_weights(t, q, valid, dof, x, exclude, cap=cap, rates=rates))
         return w_q[-1]
 
     return reweight
@@ -596,9 +614,9 @@ def smooth_trajectory(
 
     cov_th, cov_w = cov_th * rfac[:, 0, None, None], cov_w * rfac[:, 1, None, None]
     rprob = rprob.scaled(rfac)
-    xr, Pr, rex, rprob = _smooth_robust(
+    xr, Pr, rex, rprob = _smooth_robust(  # order 2: rates gated only with their pose
         rprob, q_g, chunks, cfg.gate, relinearize, 1 + cfg.iterations,
-        _reweighter(t, q_g, rprob.valid, cfg, w_q, order), (1, 0) if order == 2 else None,
+        _reweighter(t, q_g, rprob, cfg, w_q, order), (1, 0) if order == 2 else None,
     )  # fmt: skip
     R_s = project_rotations(rot_refs[-1] @ exp_so3(xr[:, :3]))
     # Translation: linear, with v_w = R_s v_b (covariance rotated alike), positions relative to
