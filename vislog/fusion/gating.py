@@ -33,15 +33,12 @@ def _quadratic_inverse3(C: FloatArray, r: FloatArray) -> tuple[FloatArray, Float
 
 
 def loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArray | None,
-                  gate: float, joint: tuple[int, int] | None = None) -> BoolArray:  # fmt: skip
+                  gate: float) -> BoolArray:  # fmt: skip
     """Two-sided (leave-one-out) chi-square test of every measurement against the smoothed log.
 
     A used measurement with residual ``r = z - x_s`` is tested with ``r^T (R - P_s)^-1 r``, its
     normalized innovation against all the other measurements (before and after it); an
-    excluded one with ``r^T (R + P_s)^-1 r``. True where the NIS exceeds ``gate``. With
-    ``joint = (b, a)``, block ``b`` is flagged only where block ``a`` of the same frame is
-    flagged too (the smoother's body rates in the random-walk model: a true jump of the rate
-    fails its own test, a faulty frame fails its pose's too).
+    excluded one with ``r^T (R + P_s)^-1 r``. True where the NIS exceeds ``gate``.
     """
     B = prob.z.shape[1]
     out = np.zeros(prob.valid.shape, dtype=bool)
@@ -55,6 +52,4 @@ def loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArra
         det, nis = _quadratic_inverse3(C, r)
         pd = det > 0
         out[:, b] = prob.valid[:, b] & pd & (nis > gate)
-    if joint is not None:
-        out[:, joint[0]] &= out[:, joint[1]]
     return out

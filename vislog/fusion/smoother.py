@@ -275,7 +275,9 @@ def _smooth_robust(
     ``relinearize`` (the attitude) every pass after the first is linearized at the previous
     solution, and there are at least two. With ``reweight``, the passes after the first use
     ``q * reweight(x, rejected)`` (``x`` of the first pass; its gate decided at ``q``).
-    ``joint``: the gate's joint blocks (:func:`~vislog.fusion.gating.loo_outliers`).
+    With ``joint = (b, a)``, block ``b`` is rejected only where block ``a`` of the same frame is
+    rejected too (the body rates in the random-walk model: a true jump of the rate fails its own
+    test, a faulty frame fails its attitude's too).
     Returns ``x, P`` (of the returned problem), the excluded measurements ``(F, B)`` and the
     problem.
     """
@@ -285,7 +287,9 @@ def _smooth_robust(
         x, P = prob.solve(q, chunks, exclude, work)
         if i + 1 == passes:
             break
-        flags = loo_outliers(prob, x, P, exclude, gate, joint)
+        flags = loo_outliers(prob, x, P, exclude, gate)
+        if joint is not None:
+            flags[:, joint[0]] &= flags[:, joint[1]]
         if np.array_equal(flags, exclude) and (relinearize is None or i > 0):
             break
         if reweight is not None and i == 0:
