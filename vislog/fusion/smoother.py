@@ -65,10 +65,8 @@ __all__ = ["SMOOTH_STATUS", "SmoothConfig", "SmoothResult", "smooth_trajectory"]
 #: The values of the per-frame ``smooth_status``.
 SMOOTH_STATUS = ("measured", "bridged", "gated", "unbridged")
 
-#: Largest process weight (:func:`_process_weights`) with the body rates as a random walk: the
-#: controller's rates jump at the frame rate, and a fit window's density is too low for its
-#: violent frames (the simulator's landing, seeds 0-3: angular velocity 0.90 / 0.95 / 0.85 /
-#: 0.88x the per-frame at 10; at 3: 0.91 / 1.02 / 0.87 / 0.88; at 30: 0.91 / 0.94 / 0.84 / 0.88).
+#: Largest process weight (:func:`_process_weights`) with the body rates as a random walk (the
+#: simulator's landings, seeds 0-3: rates 0.90/0.95/0.85/0.88x; cap 3: 0.91/1.02/0.87/0.88x).
 _RANDOM_WALK_CAP = 10.0
 
 
