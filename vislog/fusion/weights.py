@@ -1,0 +1,71 @@
+"""Student-t process weights of the smoother's second attitude pass (:mod:`vislog.fusion.smoother`)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+__all__ = ["RANDOM_WALK_CAP", "process_weights"]
+
+#: Largest process weight (:func:`process_weights`) with the body rates as a random walk (the
+#: simulator's landings, seeds 0-3: rates 0.90/0.95/0.85/0.88x; cap 3: 0.91/1.02/0.87/0.88x).
+RANDOM_WALK_CAP = 10.0
+
+
+def process_weights(
+    t: FloatArray, q: FloatArray, valid: BoolArray, nu: float, x: FloatArray, exclude: BoolArray,
+    half: int = 2, cap: float = 1.0, rates: tuple[FloatArray, FloatArray] | None = None,
+) -> FloatArray:  # fmt: skip
+    """Per-step factors ``(F,)`` in ``(0, cap]`` on the process noise ``q``: Student-t weights.
+
+    A heavy-tailed (Student-t, ``nu`` dof) process noise, by one reweighting step of its
+    variational-Bayes / IRLS scheme (Agamennoni, Nieto & Nebot, IEEE TSP 60(4), 2012; Piche,
+    Saerkkae & Hartikainen, MLSP 2012): the noise of step ``k`` has covariance
+    ``Q_k / lambda_k`` with ``1 / lambda_k = (nu + e_k) / (nu + d)``, ``e_k`` its normalized
+    squared residual. Here ``e_k`` comes from the smoothed means ``x (F, n)`` of the first
+    pass (IRLS: the posterior-covariance term of the variational expectation is left out): the
+    change over the step of the driven state (the last three: angular acceleration, or the
+    rate with ``gyro_order=2``), ``e_k = |x_k - x_k-1|^2 / (q_k dt_k)`` (the white noise
+    enters it with covariance ``q dt I``, ``d = 3``), averaged over ``2 half + 1`` steps (one
+    step's three numbers are too few for a variance). The factor is capped at ``cap``: 1 (the
+    constant angular acceleration) lowers a fit window's density where the motion is calmer
+    than the window's compromise and never raises it, so that a jump the gate rejects (decided
+    on the first pass, at ``q``) cannot be absorbed by the process noise; the random-walk
+    model (:data:`RANDOM_WALK_CAP`) may raise it too, where the rates truly jump (the gate
+    has decided on the first pass all the same, and a rejected pose stays rejected). There the
+    first pass, at a density too low for a violent second, smooths the jumps away and its
+    means understate them; ``rates`` (the measured rates ``(F, 3)`` and their covariances
+    ``(F, 3, 3)``, both used at both ends of a step) give the method-of-moments value
+    ``(|z_k - z_k-1|^2 - tr(R_k + R_k-1)) / (q_k dt_k)`` too, and the larger of the two is
+    used. Steps that touch a frame without any used measurement (``valid & ~exclude``,
+    ``(F, B)``) keep 1: the means say nothing about the noise there.
+    """
+    F = len(q)
+    if F < 2:
+        return np.ones(F)
+    dt = np.diff(t)
+    step = np.sum(np.diff(x[:, -3:], axis=0) ** 2, axis=1)
+    e = np.zeros(F)
+    e[1:] = np.where(dt > 0, step / (q[1:] * np.where(dt > 0, dt, 1.0)), 0.0)
+    e[0] = e[1]
+    box = np.ones(2 * half + 1)
+    e_avg = np.convolve(e, box, "same") / np.convolve(np.ones(F), box, "same")
+    use = valid & ~exclude
+    if rates is not None:
+        z, R = rates
+        dz = np.sum(np.diff(z, axis=0) ** 2, 1) - np.trace(R[1:] + R[:-1], axis1=1, axis2=2)
+        ok = np.zeros(F)
+        ok[1:] = use[1:, 1] & use[:-1, 1] & (dt > 0)
+        em = np.zeros(F)
+        em[1:] = np.where(ok[1:] > 0, dz / (q[1:] * np.where(dt > 0, dt, 1.0)), 0.0)
+        n_ok = np.maximum(np.convolve(ok, box, "same"), 1.0)
+        e_avg = np.maximum(e_avg, np.convolve(em, box, "same") / n_ok)
+    w = np.minimum((nu + e_avg) / (nu + 3.0), cap)
+    used = np.any(use, axis=1)
+    w[1:][~(used[1:] & used[:-1])] = 1.0
+    if not used[0]:
+        w[0] = 1.0
+    return w
