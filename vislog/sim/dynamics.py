@@ -248,16 +248,29 @@ def _rk4_vec(
 
 
 def _deriv_rigid(
-    s: list[float],
+    vx: float,
+    vy: float,
+    vz: float,
+    r00: float,
+    r01: float,
+    r02: float,
+    r10: float,
+    r11: float,
+    r12: float,
+    r20: float,
+    r21: float,
+    r22: float,
+    wx: float,
+    wy: float,
+    wz: float,
     w: tuple[float, float, float, float, float, float],
     c: tuple[float, ...],
 ) -> tuple[float, ...]:
-    """``(v̇, Ṙ, ω̇)`` of :func:`_deriv_vec` (15 entries) from the stage ``s = (v, R, ω)``.
+    """The RK4 slope ``(ṗ, v̇, Ṙ, ω̇)`` of :func:`_deriv_vec` (18 entries) at the stage ``(v, R, ω)``.
 
-    ``w`` is the rotor wrench, ``c = (1/m, g, Ixx, Iyy, Izz, Ixz, iJxx, iJyy, iJzz, iJxz)``; the
-    arithmetic is :func:`_deriv_vec`'s, term by term.
+    ``ṗ`` is the stage's ``v``; ``w`` is the rotor wrench, ``c = (1/m, g, Ixx, Iyy, Izz, Ixz,
+    iJxx, iJyy, iJzz, iJxz)``; the arithmetic is :func:`_deriv_vec`'s, term by term.
     """
-    _, _, _, r00, r01, r02, r10, r11, r12, r20, r21, r22, wx, wy, wz = s
     fx, fy, fz, tx, ty, tz = w
     im, g, Ixx, Iyy, Izz, Ixz, iJxx, iJyy, iJzz, iJxz = c
     Jx = Ixx * wx - Ixz * wz
@@ -267,6 +280,9 @@ def _deriv_rigid(
     my = ty - (wz * Jx - wx * Jz)
     mz = tz - (wx * Jy - wy * Jx)
     return (
+        vx,
+        vy,
+        vz,
         (r00 * fx + r01 * fy + r02 * fz) * im,
         (r10 * fx + r11 * fy + r12 * fz) * im,
         (r20 * fx + r21 * fy + r22 * fz) * im + g,
@@ -282,6 +298,35 @@ def _deriv_rigid(
         iJxx * mx + iJxz * mz,
         iJyy * my,
         iJxz * mx + iJzz * mz,
+    )
+
+
+def _slope_at_stage(
+    x: list[float],
+    k: tuple[float, ...],
+    hh: float,
+    w: tuple[float, float, float, float, float, float],
+    c: tuple[float, ...],
+) -> tuple[float, ...]:
+    """:func:`_deriv_rigid` at the RK4 stage ``x + hh k`` (entries 3..17; ``x[i] + hh * k[i]``)."""
+    return _deriv_rigid(
+        x[3] + hh * k[3],
+        x[4] + hh * k[4],
+        x[5] + hh * k[5],
+        x[6] + hh * k[6],
+        x[7] + hh * k[7],
+        x[8] + hh * k[8],
+        x[9] + hh * k[9],
+        x[10] + hh * k[10],
+        x[11] + hh * k[11],
+        x[12] + hh * k[12],
+        x[13] + hh * k[13],
+        x[14] + hh * k[14],
+        x[15] + hh * k[15],
+        x[16] + hh * k[16],
+        x[17] + hh * k[17],
+        w,
+        c,
     )
 
 
@@ -309,20 +354,54 @@ def _rk4_rigid_c(
     h: float,
     c: tuple[float, ...],
 ) -> list[float]:
-    """:func:`_rk4_rigid` with the plant constants ``c`` of :func:`_rigid_consts` given."""
+    """:func:`_rk4_rigid` with the plant constants ``c`` of :func:`_rigid_consts` given.
+
+    Written out (no per-entry loops or zips: this runs 1,000 times per simulated second); the
+    sums and products are those of :func:`_rk4_vec`, in its order.
+    """
     h2 = 0.5 * h
-    s1 = x[3:18]
-    d1 = _deriv_rigid(s1, w, c)
-    s2 = [a + h2 * d for a, d in zip(s1, d1, strict=True)]
-    d2 = _deriv_rigid(s2, w, c)
-    s3 = [a + h2 * d for a, d in zip(s1, d2, strict=True)]
-    d3 = _deriv_rigid(s3, w, c)
-    s4 = [a + h * d for a, d in zip(s1, d3, strict=True)]
-    d4 = _deriv_rigid(s4, w, c)
+    k1 = _deriv_rigid(
+        x[3],
+        x[4],
+        x[5],
+        x[6],
+        x[7],
+        x[8],
+        x[9],
+        x[10],
+        x[11],
+        x[12],
+        x[13],
+        x[14],
+        x[15],
+        x[16],
+        x[17],
+        w,
+        c,
+    )
+    k2 = _slope_at_stage(x, k1, h2, w, c)
+    k3 = _slope_at_stage(x, k2, h2, w, c)
+    k4 = _slope_at_stage(x, k3, h, w, c)
     h6 = h / 6.0
-    k1, k2, k3, k4 = (*s1[:3], *d1), (*s2[:3], *d2), (*s3[:3], *d3), (*s4[:3], *d4)
     return [
-        xi + h6 * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)
+        x[0] + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
+        x[1] + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
+        x[2] + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
+        x[3] + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
+        x[4] + h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4]),
+        x[5] + h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5]),
+        x[6] + h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6]),
+        x[7] + h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7]),
+        x[8] + h6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8]),
+        x[9] + h6 * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9]),
+        x[10] + h6 * (k1[10] + 2.0 * (k2[10] + k3[10]) + k4[10]),
+        x[11] + h6 * (k1[11] + 2.0 * (k2[11] + k3[11]) + k4[11]),
+        x[12] + h6 * (k1[12] + 2.0 * (k2[12] + k3[12]) + k4[12]),
+        x[13] + h6 * (k1[13] + 2.0 * (k2[13] + k3[13]) + k4[13]),
+        x[14] + h6 * (k1[14] + 2.0 * (k2[14] + k3[14]) + k4[14]),
+        x[15] + h6 * (k1[15] + 2.0 * (k2[15] + k3[15]) + k4[15]),
+        x[16] + h6 * (k1[16] + 2.0 * (k2[16] + k3[16]) + k4[16]),
+        x[17] + h6 * (k1[17] + 2.0 * (k2[17] + k3[17]) + k4[17]),
     ]
 
 
