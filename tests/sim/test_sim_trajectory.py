@@ -113,3 +113,36 @@ def test_terms_validate() -> None:
         RampTerm(t0_s=0.0, duration_s=1.0, velocity_mps=np.zeros(3), order=6)
     with pytest.raises(ValueError, match="3-vector"):
         BlendTerm(t0_s=0.0, duration_s=1.0, delta_p_m=np.zeros(2))
+
+
+def test_path_is_the_sum_of_its_terms_in_order_bit_for_bit() -> None:
+    """``evaluate`` (plain floats) equals numpy's elementwise sum of the terms' contributions,
+    taken in term order from ``p0`` (position, ψ) and from zero (derivatives): the same bits."""
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        terms: list[BlendTerm | RampTerm] = []
+        for _ in range(int(rng.integers(1, 5))):
+            t0, dur = float(rng.uniform(-2.0, 10.0)), float(rng.uniform(0.1, 5.0))
+            vec, yaw = rng.standard_normal(3), float(rng.standard_normal())
+            if rng.random() < 0.5:
+                terms.append(BlendTerm(t0_s=t0, duration_s=dur, delta_p_m=vec, delta_psi_rad=yaw))
+            else:
+                terms.append(
+                    RampTerm(t0_s=t0, duration_s=dur, velocity_mps=vec, yaw_rate_radps=yaw)
+                )
+        p0, psi0 = rng.standard_normal(3), float(rng.standard_normal())
+        path = CompositeTrajectory(p0_m=p0, psi0_rad=psi0, terms=tuple(terms))
+        for t in rng.uniform(-3.0, 20.0, 50):
+            p, d, psi = p0.copy(), np.zeros((4, 3)), np.array([psi0, 0.0, 0.0])
+            for term in terms:
+                f, fy = term.contribution(float(t))
+                is_blend = isinstance(term, BlendTerm)
+                vec = term.delta_p_m if is_blend else term.velocity_mps
+                yaw = term.delta_psi_rad if is_blend else term.yaw_rate_radps
+                p = p + f[0] * vec
+                d = d + np.array(f[1:])[:, None] * vec
+                psi = psi + np.array(fy) * yaw
+            r = path.evaluate(float(t))
+            assert r.p.tolist() == p.tolist()
+            assert [r.v.tolist(), r.a.tolist(), r.j.tolist(), r.s.tolist()] == d.tolist()
+            assert [r.psi, r.psi_dot, r.psi_ddot] == psi.tolist()

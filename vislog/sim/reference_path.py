@@ -209,22 +209,27 @@ class CompositePath:
 
     def evaluate(self, t_s: float) -> FlatOutput:
         """Reference position and heading with derivatives at ``t_s`` seconds."""
-        p = [float(x) for x in self.p0_m]
+        # Plain floats (``tolist``: the same doubles), summed term by term in a fixed order.
+        p: list[float] = self.p0_m.tolist()
         d = [[0.0, 0.0, 0.0] for _ in range(4)]
         psi = [float(self.psi0_rad), 0.0, 0.0]
         for term in self.terms:
             f, fy = term.contribution(t_s)
             if isinstance(term, BlendTerm):
-                vec = term.delta_p_m
+                vec: list[float] = term.delta_p_m.tolist()
                 yaw = term.delta_psi_rad
             else:
-                vec = term.velocity_mps
+                vec = term.velocity_mps.tolist()
                 yaw = term.yaw_rate_radps
+            f0, f1, f2, f3, f4 = f
+            d0, d1, d2, d3 = d
             for i in range(3):
-                vi = float(vec[i])
-                p[i] += f[0] * vi
-                for n in range(4):
-                    d[n][i] += f[n + 1] * vi
+                vi = vec[i]
+                p[i] += f0 * vi
+                d0[i] += f1 * vi
+                d1[i] += f2 * vi
+                d2[i] += f3 * vi
+                d3[i] += f4 * vi
             for n in range(3):
                 psi[n] += fy[n] * yaw
         return FlatOutput(
