@@ -351,6 +351,31 @@ def invert_moment_map(
     return _invert(tau, float(T_M_N), guess, k, iters)
 
 
+#: The last gains unpacked by :func:`_gain_floats` and their floats: ``(gains, floats)``;
+#: holding ``gains`` keeps its id from being reused (its arrays are read-only).
+_GAINS: tuple[ControllerGains, tuple[tuple[float, float, float], ...]] | None = None
+
+
+def _gain_floats(gains: ControllerGains) -> tuple[tuple[float, float, float], ...]:
+    """``(kp, kd, ki, k_R, k_Ω)`` of ``gains`` as float triples, cached for the last gains."""
+    global _GAINS
+    last = _GAINS
+    if last is not None and last[0] is gains:
+        return last[1]
+    floats = tuple(
+        _floats3(v)
+        for v in (
+            gains.kp_per_s2,
+            gains.kd_per_s,
+            gains.ki_per_s3,
+            gains.k_R_Nm_per_rad,
+            gains.k_Omega_Nms_per_rad,
+        )
+    )
+    _GAINS = (gains, floats)
+    return floats
+
+
 def flatness_control(
     estimate: StateEstimate,
     ref: FlatOutput,
@@ -398,7 +423,7 @@ def flatness_control(
     ix = min(max(ix + epx * dt_s, -lim), lim)
     iy = min(max(iy + epy * dt_s, -lim), lim)
     iz = min(max(iz + epz * dt_s, -lim), lim)
-    kp, kd, ki = _floats3(gains.kp_per_s2), _floats3(gains.kd_per_s), _floats3(gains.ki_per_s3)
+    kp, kd, ki, kR, kW = _gain_floats(gains)
     m, g = k.m, k.g
     Fx = m * (rax - kp[0] * epx - kd[0] * evx - ki[0] * ix)
     Fy = m * (ray - kp[1] * epy - kd[1] * evy - ki[1] * iy)
@@ -426,7 +451,7 @@ def flatness_control(
     b2d = (u2[0] / n2, u2[1] / n2, u2[2] / n2)
     b1d = _cross3(b2d, b3d)
     try:
-        o0, o1, o2 = _nominal_rate(_floats3(ref.a), _floats3(ref.j), ref.psi, ref.psi_dot, g)
+        o0, o1, o2 = _nominal_rate((rax, ray, raz), _floats3(ref.j), ref.psi, ref.psi_dot, g)
     except ValueError:
         o0 = o1 = o2 = 0.0
     # e_R = ½ vee(R_dᵀR − RᵀR_d) = ½ (N21 − N12, N02 − N20, N10 − N01), N = R_dᵀR
@@ -443,7 +468,6 @@ def flatness_control(
     eWx, eWy, eWz = wx - _dot3(c0, q), wy - _dot3(c1, q), wz - _dot3(c2, q)
     Jw = (k.Ixx * wx - k.Ixz * wz, k.Iyy * wy, k.Izz * wz - k.Ixz * wx)
     gx, gy, gz = _cross3((wx, wy, wz), Jw)
-    kR, kW = _floats3(gains.k_R_Nm_per_rad), _floats3(gains.k_Omega_Nms_per_rad)
     tau = (
         -kR[0] * eRx - kW[0] * eWx + gx,
         -kR[1] * eRy - kW[1] * eWy + gy,
