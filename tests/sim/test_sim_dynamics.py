@@ -290,3 +290,26 @@ def test_packed_plant_constants_follow_the_params_object() -> None:
     for p in (a, b, a, a, b):
         assert _pack(p) == _pack_new(p)
     assert _pack(b).m == 2.0 * _pack(a).m
+
+
+def test_compiled_rk4_step_is_bit_identical_to_the_python_step() -> None:
+    """The ensemble's numba step equals the Python stepper exactly: random states over several
+    magnitudes, commands (with saturation), step sizes; held and replaced commands."""
+    from vislog.geometry.so3 import project_to_so3
+    from vislog.sim.dynamics import _pack, rk4_stepper
+
+    rng = np.random.default_rng(13)
+    k = _pack(HelicopterParams())
+    py, nb = rk4_stepper(k), rk4_stepper(k, compiled=True)
+    for _ in range(300):
+        R = project_to_so3(np.eye(3) + 0.5 * rng.standard_normal((3, 3)))
+        scale = 10.0 ** rng.uniform(-3.0, 2.0, 9)
+        x = [float(v) for v in [*(rng.standard_normal(6) * scale[:6]), *R.ravel()]]
+        x += [float(v) for v in rng.standard_normal(3) * scale[6:]]
+        cmd = (float(rng.uniform(-10, 150)), float(rng.uniform(-9, 9)), *rng.uniform(-0.3, 0.3, 2))
+        cmd = tuple(float(c) for c in cmd)
+        h = float(rng.choice([1e-3, 2.5e-4, 0.01, rng.uniform(0.0, 1e-3)]))
+        y = list(x)
+        for _ in range(3):  # the same held command object, then the next draw replaces it
+            x, y = py(x, cmd, h), nb(y, cmd, h)
+            assert x == y

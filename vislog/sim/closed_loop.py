@@ -366,6 +366,7 @@ def run_closed_loop(
     progress: Callable[[float], None] | None = None,
     gains: ControllerGains | None = None,
     controller_params: HelicopterParams | None = None,
+    compiled: bool = False,
 ) -> SimResult:
     """Simulate the landing of ``scenario`` with ``observer`` in the feedback loop.
 
@@ -385,6 +386,8 @@ def run_closed_loop(
     controller_params : HelicopterParams or None
         Design model of the controller (default: ``params``); differ from ``params`` to test
         robustness to model error.
+    compiled : bool
+        RK4 by the numba kernel (:func:`~vislog.sim.dynamics.rk4_stepper`; same bits; ensembles).
 
     Returns
     -------
@@ -415,7 +418,7 @@ def run_closed_loop(
     touchdown: Touchdown | None = None
     outcome = "timeout"
 
-    step = rk4_stepper(k)
+    step = rk4_stepper(k, compiled=compiled)
     n = 0
     while True:
         t_ns = n * dt_ns

@@ -90,6 +90,8 @@ def _estimate_group(obs: VisionObserverBase, frames: list[FrameMeasurement]) -> 
 def run_lockstep(
     flights: Sequence[tuple[Scenario, Observer]],
     params: HelicopterParams = HelicopterParams(),  # noqa: B008 (frozen, immutable default)
+    *,
+    compiled: bool = True,
 ) -> list[SimResult]:
     """Fly ``flights`` (scenario, observer) in lockstep; each result equals its single run.
 
@@ -103,6 +105,9 @@ def run_lockstep(
         simply fly alongside.
     params : HelicopterParams
         Plant of every flight.
+    compiled : bool
+        RK4 steps by the compiled kernel (``run_closed_loop(..., compiled=True)``: the same
+        bits, about 3x faster a step; default), or by the Python step of single runs.
 
     Returns
     -------
@@ -120,7 +125,7 @@ def run_lockstep(
 
     def fly(i: int) -> None:
         scenario, obs = flights[i]
-        results[i] = run_closed_loop(scenario, obs, params)
+        results[i] = run_closed_loop(scenario, obs, params, compiled=compiled)
 
     def submit(m: FrameMeasurement) -> Any:
         # Back to the hub with this frame; the hub switches back with its estimate.
