@@ -252,3 +252,33 @@ def test_pure_flat_approximation_tracks_with_a_bounded_offset() -> None:
     assert res.touchdown is not None
     assert 0.136 / 1.5 < res.touchdown.horizontal_error_m < 0.136 * 1.5
     assert res.outcome == "touchdown" and res.touchdown.vertical_speed_mps < 0.45
+
+
+def test_compiled_bursts_equal_python_steps_to_the_contact() -> None:
+    """The ensemble's compiled bursts of RK4 steps (gear check inside) return what the Python
+    steps return, bit for bit, in bursts of every length and at the step that reaches the pad."""
+    from vislog.sim.closed_loop import _advancer
+    from vislog.sim.dynamics import _pack, hover_state
+
+    params = HelicopterParams()
+    k = _pack(params)
+    gear = tuple((float(a), float(b), float(c)) for a, b, c in params.gear_points_b_m)
+    rng = np.random.default_rng(17)
+    py = _advancer(k, gear, None, 1e-3, False)
+    nb = _advancer(k, gear, None, 1e-3, True)
+    for _ in range(5):
+        state, u = hover_state(np.array([0.1, -0.2, -0.8]), float(rng.uniform(-3, 3)), params)
+        x = state.to_vector()
+        x[3:6] = [float(v) for v in rng.normal(0.0, 0.2, 3)]
+        x[5] = float(rng.uniform(0.3, 1.5))  # descending toward the pad (NED: +z is down)
+        cmd = (u.T_M_N * float(rng.uniform(0.7, 1.0)), u.T_T_N, u.a1s_rad, u.b1s_rad)
+        n, hit = 0, False
+        while not hit and n < 5000:
+            n_stop = n + int(rng.integers(1, 12))
+            a, b = py(x, cmd, n, n_stop), nb(x, cmd, n, n_stop)
+            assert a == b
+            _, x_new, n_last, h = a
+            assert n <= n_last < max(n_stop, n + 1)
+            hit = h >= 0.0
+            x, n = x_new, n_last + 1
+        assert hit  # it did reach the pad

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["rk4_rigid"]
+__all__ = ["free_steps", "gear_height", "rk4_rigid"]
 
 
 @njit(cache=True, nogil=True)
@@ -97,3 +97,36 @@ def rk4_rigid(x, w, h, c):  # type: ignore[no-untyped-def]
     for i in range(18):
         out[i] = x[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
     return out
+
+
+@njit(cache=True, nogil=True)
+def gear_height(x, gear):  # type: ignore[no-untyped-def]
+    """:func:`vislog.sim.closed_loop._gear_height_static` of the state ``x`` (18,) and the gear
+    points ``gear`` (G, 3): the largest ``z`` (down) of the points in ``w``, the same sums."""
+    pz, r20, r21, r22 = x[2], x[12], x[13], x[14]
+    best = -np.inf
+    for j in range(gear.shape[0]):
+        z = pz + r20 * gear[j, 0] + r21 * gear[j, 1] + r22 * gear[j, 2]
+        if j == 0 or z > best:
+            best = z
+    return best
+
+
+@njit(cache=True, nogil=True)
+def free_steps(x, w, h, c, gear, n_steps):  # type: ignore[no-untyped-def]
+    """Up to ``n_steps`` (>= 1) steps of :func:`rk4_rigid` over the level pad, stopping at the
+    first whose gear height (:func:`gear_height`) is ``>= 0``.
+
+    Returns ``(x_prev, x_new, i, height)``: the last step taken (0-based ``i``) went from
+    ``x_prev`` to ``x_new``, whose gear height is ``height``.
+    """
+    x_prev = x
+    x_new = rk4_rigid(x_prev, w, h, c)
+    height = gear_height(x_new, gear)
+    i = 0
+    while height < 0.0 and i + 1 < n_steps:
+        x_prev = x_new
+        x_new = rk4_rigid(x_prev, w, h, c)
+        height = gear_height(x_new, gear)
+        i += 1
+    return x_prev, x_new, i, height

@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,7 +43,10 @@ from vislog.sim.dynamics import (
     _K,
     _pack,
     _reorthonormalize_vec,
+    _rigid_consts,
     _rk4_vec,
+    _saturate4,
+    _wrench,
     hover_state,
     rk4_stepper,
 )
@@ -418,7 +422,7 @@ def run_closed_loop(
     touchdown: Touchdown | None = None
     outcome = "timeout"
 
-    step = rk4_stepper(k, compiled=compiled)
+    advance = _advancer(k, gear, pad, dt_s, compiled)
     n = 0
     while True:
         t_ns = n * dt_ns
@@ -452,11 +456,9 @@ def run_closed_loop(
         if n >= n_max:
             break
 
-        x_new = step(x, cmd, dt_s)
-        if pad is None:
-            h_new = _gear_height_static(x_new, gear)
-        else:
-            h_new = _gear_height_moving(x_new, gear, *pad.pose((n + 1) * dt_s)[:2])
+        # The steps up to the next event (observation, tick, record, limit) in one call.
+        n_stop = n + 1 if n % every == 0 else min(next_obs, next_rec, n_max, -(-n // every) * every)
+        x, x_new, n, h_new = advance(x, cmd, n, n_stop)
         if h_new >= 0.0:
             touchdown = _locate_touchdown(x, cmd, n * dt_s, dt_s, x_new, h_new, k, gear, scenario)
             outcome = "touchdown"
@@ -478,6 +480,56 @@ def run_closed_loop(
         scenario=scenario,
         params=params,
     )
+
+
+def _advancer(
+    k: _K, gear: tuple[tuple[float, float, float], ...], pad: Any, dt_s: float, compiled: bool
+) -> Callable[
+    [list[float], tuple[float, float, float, float], int, int],
+    tuple[list[float], list[float], int, float],
+]:
+    """``advance(x, cmd, n, n_stop)``: the RK4 steps ``n .. n_stop - 1`` of the loop, stopping
+    at the first whose gear reaches the pad; returns ``(x_prev, x_new, n_last, h_new)`` of the
+    last step taken (``n_last``: its index; ``h_new``: the gear height after it, ``>= 0`` at
+    contact). Each step is the one :func:`rk4_stepper` takes, so a burst equals single steps.
+    ``compiled`` on the level pad: the burst runs in the numba kernel
+    (:func:`vislog.sim._rk4_compiled.free_steps`, the same bits).
+    """
+    if compiled and pad is None and k.tau <= 0.0:
+        from vislog.sim._rk4_compiled import free_steps
+
+        c_arr, gear_arr = np.array(_rigid_consts(k)), np.array(gear, dtype=np.float64)
+        last: list[Any] = [None, None]
+
+        def advance_compiled(
+            x: list[float], cmd: tuple[float, float, float, float], n: int, n_stop: int
+        ) -> tuple[list[float], list[float], int, float]:
+            if len(x) != 18:
+                raise ValueError("the compiled loop needs the 18-entry state (no actuator lag)")
+            if cmd is not last[0]:
+                last[0] = cmd  # held here, so its id cannot be reused while it is compared
+                last[1] = np.array(_wrench(*_saturate4(cmd[0], cmd[1], cmd[2], cmd[3], k), k))
+            xp, xn, i, h = free_steps(np.array(x), last[1], dt_s, c_arr, gear_arr, n_stop - n)
+            return xp.tolist(), xn.tolist(), n + int(i), float(h)
+
+        return advance_compiled
+    step = rk4_stepper(k)
+
+    def advance(
+        x: list[float], cmd: tuple[float, float, float, float], n: int, n_stop: int
+    ) -> tuple[list[float], list[float], int, float]:
+        while True:
+            x_new = step(x, cmd, dt_s)
+            if pad is None:
+                h_new = _gear_height_static(x_new, gear)
+            else:
+                h_new = _gear_height_moving(x_new, gear, *pad.pose((n + 1) * dt_s)[:2])
+            if h_new >= 0.0 or n + 1 >= n_stop:
+                return x, x_new, n, h_new
+            x = x_new
+            n += 1
+
+    return advance
 
 
 def _locate_touchdown(
