@@ -24,7 +24,10 @@ result of flying it alone (``tests/sim/test_ensemble.py``):
 
 The flights are greenlets (:mod:`greenlet`: coroutines that switch without threads, locks or
 the GIL) on one core: the ensemble is about batching, not about cores; for cores run several
-ensembles in processes (``vislog campaign``).
+ensembles in processes (``vislog campaign``). Their RK4 steps run in the numba kernel
+(``run_closed_loop(..., compiled=True)``, :mod:`vislog.sim._rk4_compiled`): the same operations
+in the same order, so the same bits as the Python steps of a single run, at a fraction of their
+cost; loading it costs about 0.5 s once per process.
 """
 
 from __future__ import annotations
