@@ -296,11 +296,19 @@ def test_compiled_rk4_step_is_bit_identical_to_the_python_step() -> None:
     """The ensemble's numba step equals the Python stepper exactly: random states over several
     magnitudes, commands (with saturation), step sizes; held and replaced commands."""
     from vislog.geometry.so3 import project_to_so3
-    from vislog.sim.dynamics import _pack, rk4_stepper
+    from vislog.sim._rk4_compiled import rk4_rigid
+    from vislog.sim.dynamics import _pack, _rigid_consts, _saturate4, _wrench, rk4_stepper
 
     rng = np.random.default_rng(13)
     k = _pack(HelicopterParams())
-    py, nb = rk4_stepper(k), rk4_stepper(k, compiled=True)
+    py = rk4_stepper(k)
+    c = np.array(_rigid_consts(k))
+
+    def nb(x: list[float], cmd: tuple[float, ...], h: float) -> list[float]:
+        w = np.array(_wrench(*_saturate4(cmd[0], cmd[1], cmd[2], cmd[3], k), k))
+        out: list[float] = rk4_rigid(np.array(x), w, h, c).tolist()
+        return out
+
     for _ in range(300):
         R = project_to_so3(np.eye(3) + 0.5 * rng.standard_normal((3, 3)))
         scale = 10.0 ** rng.uniform(-3.0, 2.0, 9)

@@ -4,17 +4,19 @@
 actuator lag) on float64 arrays: the same sums and products in the same order, as IEEE double
 operations. numba compiles without ``fastmath``, so LLVM neither reassociates nor contracts a
 product and a sum into an FMA, and every step equals the Python step bit for bit
-(``tests/sim/test_sim_dynamics.py`` compares them on random states and step sizes; the lockstep
+(``tests/sim/test_sim_dynamics.py`` and, for bursts of steps to the contact,
+``tests/sim/test_sim_closed_loop.py`` compare them on random states and step sizes; the lockstep
 ensemble, which uses this kernel, is compared with single runs, which do not, in
 ``tests/sim/test_ensemble.py``). The rotor wrench (``sin``/``cos``) stays in Python
-(:func:`vislog.sim.dynamics._wrench`): libm's transcendental functions are not what LLVM
-would call.
+(:func:`vislog.sim.dynamics._wrench`), so no transcendental function moves from libm to
+compiled code. :func:`free_steps` runs the steps between two events of the closed loop with
+its gear-contact check (:func:`gear_height`) in one call.
 
 A step costs about 1.8 us from Python (list in, list out) against about 5.5 us for the Python
-step; importing numba and loading the cached machine code costs about 0.3-0.5 s per process
-(the first call of a fresh installation compiles, about 1 s, and caches the code in
-``__pycache__`` beside this file or in ``NUMBA_CACHE_DIR``), so single runs keep the Python
-step and only ensembles (many flights per process) use this one.
+step, less inside a burst; importing numba and loading the cached machine code costs about
+0.5-0.7 s CPU per process (the first call of a fresh installation compiles, a few seconds, and
+caches the code in ``__pycache__`` beside this file or numba's user-wide cache), so single runs
+keep the Python step and only ensembles (many flights per process) use this one.
 """
 
 from __future__ import annotations

@@ -391,7 +391,7 @@ def run_closed_loop(
         Design model of the controller (default: ``params``); differ from ``params`` to test
         robustness to model error.
     compiled : bool
-        RK4 by the numba kernel (:func:`~vislog.sim.dynamics.rk4_stepper`; same bits; ensembles).
+        RK4 by the numba kernel (:mod:`vislog.sim._rk4_compiled`; the same bits; ensembles).
 
     Returns
     -------

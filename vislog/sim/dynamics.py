@@ -406,36 +406,17 @@ def _rk4_rigid_c(
 
 
 def rk4_stepper(
-    k: _K, *, compiled: bool = False
+    k: _K,
 ) -> Callable[[list[float], tuple[float, float, float, float], float], list[float]]:
     """``step(x, cmd, h)`` equal to ``_rk4_vec(x, cmd, h, k)`` bit for bit, for a loop.
 
     Without actuator lag the rotor wrench depends on the held controls only; the closed loop
     holds ``cmd`` (the same tuple object) for the 10 RK4 steps of a control tick, so the
     stepper computes the wrench once per new ``cmd`` object, and the plant constants once.
-    ``compiled``: the rigid-body steps by the numba kernel
-    :func:`vislog.sim._rk4_compiled.rk4_rigid` (the same bits, about 3x faster a step, about
-    0.3-0.5 s per process to load: for ensembles).
+    (Ensembles step with the compiled kernel instead, :mod:`vislog.sim._rk4_compiled`.)
     """
     c = _rigid_consts(k)
     last: list[Any] = [None, None]
-    if compiled and k.tau <= 0.0:
-        from vislog.sim._rk4_compiled import rk4_rigid
-
-        c_arr = np.array(c)
-
-        def step_compiled(
-            x: list[float], cmd: tuple[float, float, float, float], h: float
-        ) -> list[float]:
-            if len(x) != 18:
-                return _rk4_vec(x, cmd, h, k)
-            if cmd is not last[0]:
-                last[0] = cmd  # held here, so its id cannot be reused while it is compared
-                last[1] = np.array(_wrench(*_saturate4(cmd[0], cmd[1], cmd[2], cmd[3], k), k))
-            out: list[float] = rk4_rigid(np.array(x), last[1], h, c_arr).tolist()
-            return out
-
-        return step_compiled
 
     def step(x: list[float], cmd: tuple[float, float, float, float], h: float) -> list[float]:
         if k.tau > 0.0 or len(x) != 18:
