@@ -24,7 +24,10 @@ result of flying it alone (``tests/sim/test_ensemble.py``):
 
 The flights are greenlets (:mod:`greenlet`: coroutines that switch without threads, locks or
 the GIL) on one core: the ensemble is about batching, not about cores; for cores run several
-ensembles in processes (``vislog campaign``).
+ensembles in processes (``vislog campaign``). Their RK4 steps run in the numba kernel
+(``run_closed_loop(..., compiled=True)``, :mod:`vislog.sim._rk4_compiled`): the same operations
+in the same order, so the same bits as the Python steps of a single run, at a fraction of their
+cost; loading it costs about 0.5 s once per process.
 """
 
 from __future__ import annotations
@@ -90,6 +93,8 @@ def _estimate_group(obs: VisionObserverBase, frames: list[FrameMeasurement]) -> 
 def run_lockstep(
     flights: Sequence[tuple[Scenario, Observer]],
     params: HelicopterParams = HelicopterParams(),  # noqa: B008 (frozen, immutable default)
+    *,
+    compiled: bool = True,
 ) -> list[SimResult]:
     """Fly ``flights`` (scenario, observer) in lockstep; each result equals its single run.
 
@@ -103,6 +108,9 @@ def run_lockstep(
         simply fly alongside.
     params : HelicopterParams
         Plant of every flight.
+    compiled : bool
+        RK4 steps by the compiled kernel (``run_closed_loop(..., compiled=True)``: the same
+        bits, about 3x faster a step; default), or by the Python step of single runs.
 
     Returns
     -------
@@ -120,7 +128,7 @@ def run_lockstep(
 
     def fly(i: int) -> None:
         scenario, obs = flights[i]
-        results[i] = run_closed_loop(scenario, obs, params)
+        results[i] = run_closed_loop(scenario, obs, params, compiled=compiled)
 
     def submit(m: FrameMeasurement) -> Any:
         # Back to the hub with this frame; the hub switches back with its estimate.
