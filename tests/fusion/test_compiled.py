@@ -160,3 +160,53 @@ def test_loo_gate_statistics_equal_numpy() -> None:
         a = loo_outliers(prob, x, P, exclude, gate, compiled=True)
         b = loo_outliers(prob, x, P, exclude, gate, compiled=False)
         assert np.array_equal(a, b) and 0 < a.sum() < a.size
+
+
+def test_rotation_geometry_equals_numpy() -> None:
+    """log/exp/J_r frame by frame against vislog.geometry.so3 and motion.right_jacobian_so3,
+    including identical frames, tiny steps and rotations within 1e-7 of pi."""
+    from vislog.fusion._compiled_frames import rotation_geometry
+    from vislog.fusion.motion import right_jacobian_so3
+    from vislog.geometry.so3 import log_so3
+
+    rng = np.random.default_rng(8)
+    F = 400
+    w = rng.normal(0.0, 1.0, (F, 3))
+    w[::7] *= 1e-9  # tiny
+    axis = w[::11] / np.linalg.norm(w[::11], axis=1, keepdims=True)
+    w[::11] = axis * (np.pi - 1e-7)  # near pi
+    w[5] = 0.0  # a zero step
+    steps = exp_so3(w)
+    R_ref = np.empty((F, 3, 3))
+    R_ref[0] = steps[0]
+    for k in range(1, F):  # R_ref,k-1^T R_ref,k = exp(w_k): the steps include all the cases
+        R_ref[k] = R_ref[k - 1] @ steps[k]
+    R_meas = R_ref @ exp_so3(w[::-1])
+    ok = rng.random(F) > 0.2
+    phi, Et, Jr, dz = rotation_geometry(R_ref, R_meas, ok)
+    phi_ref = np.zeros((F, 3))
+    phi_ref[1:] = log_so3(np.swapaxes(R_ref[:-1], -1, -2) @ R_ref[1:])
+    dz_ref = np.zeros((F, 3))
+    dz_ref[ok] = log_so3(np.swapaxes(R_ref[ok], -1, -2) @ R_meas[ok])
+    np.testing.assert_allclose(phi, phi_ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(dz, dz_ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(Et, np.swapaxes(exp_so3(phi_ref), -1, -2), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(Jr, right_jacobian_so3(phi_ref), rtol=0, atol=1e-12)
+
+
+def test_numba_is_loaded_only_by_a_compiled_pass() -> None:
+    """Importing the fusion package (the simulator's Kalman observer shares its motion model)
+    and the simulator does not load numba (about 0.3 s a process); a compiled smoothing does."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\nimport vislog.fusion, vislog.sim.closed_loop, vislog.sim.observers.kalman\n"
+        "print('numba' in sys.modules)\n"
+        "import numpy as np\nfrom vislog.fusion import smooth_trajectory\n"
+        "t = np.arange(50) / 30.0\nR = np.repeat(np.eye(3)[None], 50, axis=0)\n"
+        "z = np.zeros((50, 3))\nok = np.ones(50, bool)\n"
+        "smooth_trajectory(t, R, z, z, z, ok, ok)\nprint('numba' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "True"]

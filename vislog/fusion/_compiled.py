@@ -11,7 +11,8 @@ piece (no chunks, no cuts).
 
 The kernels are compiled for ``n = 9`` states and ``B = 2`` measurement blocks (the
 smoother's attitude and translation problems; the 6-state attitude model is padded with 3
-states that stay exactly zero), so that numba can unroll the small loops. Structure used: the
+states that stay exactly zero), so that numba can unroll the small loops; the per-step helpers
+are inlined into them. Structure used: the
 transitions are sparse (the integrator chains of :mod:`vislog.fusion.motion`: 18 or 36 of 81
 entries nonzero), so products with ``A`` skip its zeros; only the covariances of the measured
 states (the first ``3 B``) are formed. ``fastmath`` allows reassociation and fused
@@ -30,7 +31,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["filter_loglik", "loo_nis", "rts_sequence"]
+__all__ = ["filter_loglik", "rts_sequence"]
 
 _N = 9  # states the kernels are compiled for
 _B = 2  # measurement blocks of 3
@@ -39,7 +40,7 @@ _FM = {"reassoc", "contract"}
 _NU = 4.0  # degrees of freedom of the Student-t innovation likelihood (as vislog.fusion.rts)
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
+@njit(cache=True, fastmath=_FM, nogil=True, inline="always")
 def _nonzeros(Ak: FloatArray, idx: IntArray, cnt: IntArray) -> None:
     """Column indices ``idx[i, :cnt[i]]`` of the nonzeros of each row of ``Ak`` ``(n, n)``."""
     n = _N
@@ -52,7 +53,7 @@ def _nonzeros(Ak: FloatArray, idx: IntArray, cnt: IntArray) -> None:
         cnt[i] = c
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
+@njit(cache=True, fastmath=_FM, nogil=True, inline="always")
 def _transition(
     Ek: FloatArray,
     Jk: FloatArray,
@@ -98,7 +99,7 @@ def _transition(
                 Ak[i, 6 + j] = Jk[i, j] * h
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
+@njit(cache=True, fastmath=_FM, nogil=True, inline="always")
 def _inverse(S: FloatArray, mv: int, W: FloatArray, Si: FloatArray) -> float:
     """``Si[:mv, :mv] = S[:mv, :mv]^-1`` by Gauss-Jordan elimination with partial pivoting.
 
@@ -148,7 +149,7 @@ def _inverse(S: FloatArray, mv: int, W: FloatArray, Si: FloatArray) -> float:
     return logdet
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
+@njit(cache=True, fastmath=_FM, nogil=True, inline="always")
 def _predict(
     Ak: FloatArray, ck: FloatArray, Qk: FloatArray, qk: float, x: FloatArray, P: FloatArray,
     AP: FloatArray, xn: FloatArray, idx: IntArray, cnt: IntArray,
@@ -179,7 +180,7 @@ def _predict(
             P[j, i] = s
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
+@njit(cache=True, fastmath=_FM, nogil=True, inline="always")
 def _innovation(
     x: FloatArray, P: FloatArray, zk: FloatArray, Rk: FloatArray, valid_k: BoolArray,
     fac: FloatArray, rows: IntArray, S: FloatArray, y: FloatArray,
@@ -203,7 +204,7 @@ def _innovation(
     return mv
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
+@njit(cache=True, fastmath=_FM, nogil=True, inline="always")
 def _update(
     x: FloatArray, P: FloatArray, rows: IntArray, mv: int, Si: FloatArray, y: FloatArray,
     Kv: FloatArray, KHP: FloatArray,
@@ -473,71 +474,6 @@ def _backward(
                     v = 0.5 * (Lam[i, j] + Lam[j, i])
                     Lam[i, j] = v
                     Lam[j, i] = v
-
-
-@njit(cache=True, fastmath=_FM, nogil=True)
-def _loo_nis(
-    z: FloatArray, x: FloatArray, P: FloatArray, R: FloatArray, exclude: BoolArray,
-    nis: FloatArray, pd: BoolArray,
-) -> None:  # fmt: skip
-    """Per frame and block: ``r^T C^-1 r`` with ``r = z - x_b`` and ``C = R -+ P_s`` (+ for
-    excluded), ``C`` plus ``1e-12 trace(R)`` on its diagonal; by cofactors (``pd``: det > 0)."""
-    F, B = z.shape[0], z.shape[1]
-    C = np.empty((3, 3))
-    r = np.empty(3)
-    for f in range(F):
-        for b in range(B):
-            sgn = 1.0 if exclude[f, b] else -1.0
-            tr = 1e-12 * (R[f, b, 0, 0] + R[f, b, 1, 1] + R[f, b, 2, 2])
-            for i in range(3):
-                r[i] = z[f, b, i] - x[f, 3 * b + i]
-                for j in range(3):
-                    C[i, j] = R[f, b, i, j] + sgn * P[f, 3 * b + i, 3 * b + j]
-                C[i, i] += tr
-            c00 = C[1, 1] * C[2, 2] - C[1, 2] * C[2, 1]
-            c01 = C[1, 2] * C[2, 0] - C[1, 0] * C[2, 2]
-            c02 = C[1, 0] * C[2, 1] - C[1, 1] * C[2, 0]
-            det = C[0, 0] * c00 + C[0, 1] * c01 + C[0, 2] * c02
-            a0 = c00 * r[0] + (C[0, 2] * C[2, 1] - C[0, 1] * C[2, 2]) * r[1]
-            a0 += (C[0, 1] * C[1, 2] - C[0, 2] * C[1, 1]) * r[2]
-            a1 = c01 * r[0] + (C[0, 0] * C[2, 2] - C[0, 2] * C[2, 0]) * r[1]
-            a1 += (C[0, 2] * C[1, 0] - C[0, 0] * C[1, 2]) * r[2]
-            a2 = c02 * r[0] + (C[0, 1] * C[2, 0] - C[0, 0] * C[2, 1]) * r[1]
-            a2 += (C[0, 0] * C[1, 1] - C[0, 1] * C[1, 0]) * r[2]
-            quad = r[0] * a0 + r[1] * a1 + r[2] * a2
-            pd[f, b] = det > 0.0
-            nis[f, b] = quad / det if det != 0.0 else 0.0
-
-
-def loo_nis(
-    z: FloatArray, x: FloatArray, P: FloatArray, R: FloatArray, exclude: BoolArray
-) -> tuple[FloatArray, BoolArray]:
-    """The two-sided gate's statistics (:func:`vislog.fusion.gating.loo_outliers`), compiled.
-
-    Parameters
-    ----------
-    z : (F, B, 3), R : (F, B, 3, 3)
-        Measurement blocks and their covariances.
-    x : (F, n), P : (F, >= 3B, >= 3B)
-        Smoothed states and covariances (block ``b``: states ``3b .. 3b+2``).
-    exclude : (F, B) bool
-        Measurements left out of the smoothing (tested with ``R + P_s``, the others with
-        ``R - P_s``).
-
-    Returns
-    -------
-    nis : (F, B)
-        ``r^T C^-1 r`` (0 where ``det C`` is 0).
-    pd : (F, B) bool
-        ``det C > 0``.
-    """
-    F, B = z.shape[0], z.shape[1]
-    nis = np.empty((F, B))
-    pd = np.empty((F, B), dtype=np.bool_)
-    c_ = np.ascontiguousarray
-    _loo_nis(c_(z, dtype=np.float64), c_(x, dtype=np.float64), c_(P, dtype=np.float64),
-             c_(R, dtype=np.float64), c_(exclude, dtype=np.bool_), nis, pd)  # fmt: skip
-    return nis, pd
 
 
 def _compact(

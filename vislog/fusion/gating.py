@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.fusion._compiled import loo_nis
 from vislog.fusion.problem import _Problem
 
 FloatArray = NDArray[np.float64]
@@ -40,10 +39,12 @@ def loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArra
     A used measurement with residual ``r = z - x_s`` is tested with ``r^T (R - P_s)^-1 r``, its
     normalized innovation against all the other measurements (before and after it); an
     excluded one with ``r^T (R + P_s)^-1 r``. True where the NIS exceeds ``gate``.
-    ``compiled``: by :func:`vislog.fusion._compiled.loo_nis`, else in numpy (the same numbers).
+    ``compiled``: by :func:`vislog.fusion._compiled_frames.loo_nis`, else in numpy (the same numbers).
     """
     ex = np.zeros(prob.valid.shape, bool) if exclude is None else exclude
     if compiled:
+        from vislog.fusion._compiled_frames import loo_nis  # numba: loaded when first used
+
         nis, pd = loo_nis(prob.z, x, P, prob.R, ex)
         return prob.valid & pd & (nis > gate)
     B = prob.z.shape[1]

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.fusion._compiled import filter_loglik, rts_sequence
 from vislog.fusion.motion import integrator_chain_3d
 from vislog.fusion.rts import rts_smooth
 
@@ -148,6 +147,8 @@ class _Problem:
         F = self.dt.shape[0]
         ranges = pieces.ranges(F)
 
+        from vislog.fusion._compiled import rts_sequence  # numba: loaded when first used
+
         def one(i: int) -> tuple[FloatArray, FloatArray]:
             lo, hi = ranges[i][:2]
             sl = slice(lo, hi)
@@ -214,7 +215,10 @@ class _Problem:
         wm = lambda a: np.ascontiguousarray(np.swapaxes(a, 0, 1))  # noqa: E731 (window-major)
         E, J, dt, c, z, R, valid = (wm(a) for a in arrays)
         burn = min(16, w // 4)  # the diffuse prior's transient: not in the likelihood
-        windows = filter_loglik if engine == "compiled" else _filter_loglik_numpy
+        if engine == "compiled":
+            from vislog.fusion._compiled import filter_loglik as windows
+        else:
+            windows = _filter_loglik_numpy
 
         def run(
             lq: FloatArray, ls: list[FloatArray], with_nis: bool = False

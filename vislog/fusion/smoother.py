@@ -327,15 +327,25 @@ def _reweighter(
 
 
 def _rotation_geometry(
-    t: FloatArray, R_ref: FloatArray, R_meas: FloatArray, pose_ok: BoolArray
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    t: FloatArray, R_ref: FloatArray, R_meas: FloatArray, pose_ok: BoolArray,
+    compiled: bool = True,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:  # fmt: skip
     """What the attitude problem at ``R_ref`` needs whatever its angular model (``(F, ...)``).
 
     Returns ``dt``, ``phi_k = log(R_ref,k-1^T R_ref,k)``, ``exp(phi_k)^T``, ``J_r(phi_k)`` and
-    the measured attitudes' errors ``log(R_ref^T R_meas)`` (zero where not ``pose_ok``).
+    the measured attitudes' errors ``log(R_ref^T R_meas)`` (zero where not ``pose_ok``);
+    ``compiled``: frame by frame (:func:`vislog.fusion._compiled_frames.rotation_geometry`), else
+    batched numpy.
     """
     n = len(t)
     dt = np.diff(t, prepend=t[0])
+    if compiled:
+        from vislog.fusion._compiled_frames import (
+            rotation_geometry,  # numba: loaded when first used
+        )
+
+        phi, Et, Jr, dz = rotation_geometry(R_ref, R_meas, pose_ok)
+        return dt, phi, Et, Jr, dz
     phi = np.zeros((n, 3))
     phi[1:] = log_so3(np.swapaxes(R_ref[:-1], -1, -2) @ R_ref[1:])
     dz = np.zeros((n, 3))
@@ -449,6 +459,27 @@ def _measurement_covs(
     return covs[0], covs[1], covs[2], covs[3]
 
 
+def _checked(
+    t_s: FloatArray, R_w_b: FloatArray, p_w_b: FloatArray, v_b: FloatArray,
+    omega_b: FloatArray, pose_ok: BoolArray, velocity_ok: BoolArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, BoolArray, BoolArray]:  # fmt: skip
+    """:func:`smooth_trajectory`'s inputs as float64, shapes and times checked; ``pose_ok``
+    and ``velocity_ok`` also False where the measurements are not finite."""
+    t = np.asarray(t_s, dtype=np.float64)
+    n = t.shape[0]
+    R_w_b, p_w_b = np.asarray(R_w_b, np.float64), np.asarray(p_w_b, np.float64)
+    v_b, omega_b = np.asarray(v_b, np.float64), np.asarray(omega_b, np.float64)
+    shapes = (R_w_b.shape, p_w_b.shape, v_b.shape, omega_b.shape)
+    if shapes != ((n, 3, 3), (n, 3), (n, 3), (n, 3)) or np.shape(pose_ok) != (n,):
+        raise ValueError(f"smooth_trajectory: shapes {shapes} do not match {n} frames")
+    if n and np.any(np.diff(t) < 0):
+        raise ValueError("smooth_trajectory: t_s must be non-decreasing")
+    ok = np.asarray(pose_ok, bool) & np.all(np.isfinite(p_w_b), 1)
+    ok &= np.all(np.isfinite(R_w_b), axis=(1, 2))
+    vel_ok = np.asarray(velocity_ok, bool) & np.all(np.isfinite(v_b) & np.isfinite(omega_b), 1)
+    return t, R_w_b, p_w_b, v_b, omega_b, ok, vel_ok
+
+
 def _plan(cfg: SmoothConfig, n: int) -> Pieces | tuple[NDArray[np.intp], BoolArray, BoolArray]:
     """How the passes cut the log: the compiled engine's pieces, or the numpy engine's chunks."""
     if cfg.engine not in ("compiled", "numpy"):
@@ -517,18 +548,10 @@ def smooth_trajectory(
     (True, np.str_('measured'))
     """
     cfg = SmoothConfig() if config is None else config
-    t = np.asarray(t_s, dtype=np.float64)
+    t, R_w_b, p_w_b, v_b, omega_b, pose_ok, vel_ok = _checked(
+        t_s, R_w_b, p_w_b, v_b, omega_b, pose_ok, velocity_ok
+    )
     n = t.shape[0]
-    R_w_b, p_w_b = np.asarray(R_w_b, np.float64), np.asarray(p_w_b, np.float64)
-    v_b, omega_b = np.asarray(v_b, np.float64), np.asarray(omega_b, np.float64)
-    shapes = (R_w_b.shape, p_w_b.shape, v_b.shape, omega_b.shape)
-    if shapes != ((n, 3, 3), (n, 3), (n, 3), (n, 3)) or np.shape(pose_ok) != (n,):
-        raise ValueError(f"smooth_trajectory: shapes {shapes} do not match {n} frames")
-    if n and np.any(np.diff(t) < 0):
-        raise ValueError("smooth_trajectory: t_s must be non-decreasing")
-    pose_ok = np.asarray(pose_ok, bool) & np.all(np.isfinite(p_w_b), 1)
-    pose_ok &= np.all(np.isfinite(R_w_b), axis=(1, 2))
-    vel_ok = np.asarray(velocity_ok, bool) & np.all(np.isfinite(v_b) & np.isfinite(omega_b), 1)
     if n == 0 or not pose_ok.any():
         return _empty(n, cfg)
     cov_th, cov_p, cov_vb, cov_w = _measurement_covs(
@@ -541,7 +564,8 @@ def smooth_trajectory(
     auto = (3,) if cfg.gyro_std_radps2 is not None else (3, 2)
     orders = (cfg.gyro_order,) if cfg.gyro_order else auto
     fits = []
-    geom = _rotation_geometry(t, rot_refs[0], R_w_b, pose_ok)
+    compiled = isinstance(chunks, Pieces)
+    geom = _rotation_geometry(t, rot_refs[0], R_w_b, pose_ok, compiled)
     for order in orders:  # auto: the angular motion model of the higher likelihood
         prob = _rotation_problem(geom, omega_b, cov_th, cov_w, pose_ok, vel_ok, order)
         fits.append((prob, *_fit_or_given(prob, cfg.gyro_std_radps2, (-8.0, 4.0), cfg, rscale, 1)))
@@ -552,7 +576,7 @@ def smooth_trajectory(
 
     def relinearize(x: FloatArray) -> _Problem:
         rot_refs.append(project_rotations(rot_refs[-1] @ exp_so3(x[:, :3])))
-        geom = _rotation_geometry(t, rot_refs[-1], R_w_b, pose_ok)
+        geom = _rotation_geometry(t, rot_refs[-1], R_w_b, pose_ok, compiled)
         return _rotation_problem(geom, omega_b, cov_th, cov_w, pose_ok, vel_ok, order)
 
     cov_th, cov_w = cov_th * rfac[:, 0, None, None], cov_w * rfac[:, 1, None, None]
