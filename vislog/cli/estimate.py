@@ -304,16 +304,17 @@ def run_estimate(
         _warn_input(loaded, stats)
     raw_est = est = _mark_decode_failed(est, loaded.decode_failed)
     extra = smooth_info = None
+    t_est = time.perf_counter()
     if smooth:
         est, extra, smooth_info = smooth_estimates(
             est, accel_std=smooth_accel_std, gyro_std=smooth_gyro_std,
             max_bridge_s=smooth_max_bridge_s, workers=kw.get("workers"),
         )  # fmt: skip
-    t_est = time.perf_counter()
+    t_smoothed = time.perf_counter()
     _write_output(out, out_fmt, est, loaded, extra)
     t_end = time.perf_counter()
     if not quiet:
-        _echo_summary(raw_est, streamed, (t_start, t_read, t_est, t_end))
+        _echo_summary(raw_est, streamed, (t_start, t_read, t_est, t_end - (t_smoothed - t_est)))
         if smooth_info is not None:
             echo_err(smooth_summary_line(smooth_info))
     if loaded.truncated:
