@@ -14,8 +14,11 @@ better). Means over ``--seeds`` noise draws. Prints a Markdown table (docs/smoot
 
 ``speed``: a ``--frames``-frame synthetic descent at 30 Hz, 25 features, 1 px: the per-frame
 estimation (``estimate_tracks``, all cores) and the smoother on it with its per-frame
-covariances (what ``vislog estimate --smooth`` does; process noise fitted), wall and CPU
-seconds (CPU time is steadier on a shared machine).
+covariances (what ``vislog estimate --smooth`` does; process noise fitted): first in the
+process (what a ``vislog estimate --smooth`` run pays: numba's import and load included),
+again (the compiled code loaded), and with ``SmoothConfig(engine="numpy")`` (the batched numpy
+recursion, the same equations: the peer; ``--no-numpy`` skips it); wall and CPU seconds (CPU
+time is steadier on a shared machine).
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ import time
 import numpy as np
 
 from vislog.estimation.pipeline import estimate_tracks
-from vislog.fusion import smooth_trajectory
+from vislog.fusion import SmoothConfig, smooth_trajectory
 from vislog.geometry.so3 import log_so3, matrix_from_quat_wxyz
 from vislog.testing import manoeuvring_flight, synthetic_flight
 
@@ -86,21 +89,27 @@ def _cpu() -> float:
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def run_speed(frames: int) -> None:
+def run_speed(frames: int, numpy_engine: bool = True) -> None:
     f = synthetic_flight(frames, noise_px=1.0, flow_noise_pxps=1.0, rng=np.random.default_rng(0))
     t0, c0 = time.perf_counter(), _cpu()
     est = estimate_tracks(f.tracks, f.camera, f.reference)
     t1, c1 = time.perf_counter(), _cpu()
     t = (est.t_ns - est.t_ns[0]) * 1e-9
-    res = smooth_trajectory(
-        t, est.R_w_b, est.p_w_b, est.v_b, est.omega_b, est.pose_ok, est.velocity_ok,
-        pose_cov=est.pose_cov, velocity_cov=est.velocity_cov,
-    )  # fmt: skip
-    t2, c2 = time.perf_counter(), _cpu()
-    print(f"frames {frames}: per-frame estimation {t1 - t0:.2f} s (CPU {c1 - c0:.2f} s), smoother "
-          f"{t2 - t1:.2f} s (CPU {c2 - c1:.2f} s) (ratio {(t2 - t1) / (t1 - t0):.2f}, CPU "
-          f"{(c2 - c1) / (c1 - c0):.2f}); accel_std {res.accel_std_mps2:.3g} m/s^2, "
-          f"gyro_std {res.gyro_std_radps2:.3g} rad/s^2, {res.counts}")  # fmt: skip
+    args = (t, est.R_w_b, est.p_w_b, est.v_b, est.omega_b, est.pose_ok, est.velocity_ok)
+    kw = {"pose_cov": est.pose_cov, "velocity_cov": est.velocity_cov}
+    print(f"frames {frames}: per-frame estimation {t1 - t0:.2f} s (CPU {c1 - c0:.2f} s)")
+    runs = [("smoother, first in the process (numba's import and load)", SmoothConfig()),
+            ("smoother, again", SmoothConfig())]  # fmt: skip
+    if numpy_engine:
+        runs.append(("smoother, engine numpy (the reference)", SmoothConfig(engine="numpy")))
+    for name, cfg in runs:
+        t2, c2 = time.perf_counter(), _cpu()
+        res = smooth_trajectory(*args, config=cfg, **kw)
+        t3, c3 = time.perf_counter(), _cpu()
+        print(f"  {name}: {t3 - t2:.2f} s (CPU {c3 - c2:.2f} s), ratio to the estimation "
+              f"{(t3 - t2) / (t1 - t0):.2f} (CPU {(c3 - c2) / (c1 - c0):.2f}); accel_std "
+              f"{res.accel_std_mps2:.3g} m/s^2, gyro_std {res.gyro_std_radps2:.3g} rad/s^2, "
+              f"{res.counts}")  # fmt: skip
 
 
 def main() -> None:
@@ -108,11 +117,12 @@ def main() -> None:
     ap.add_argument("what", choices=["ratios", "speed"])
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--frames", type=int, default=100_000)
+    ap.add_argument("--no-numpy", action="store_true", help="speed: skip the numpy engine's run")
     a = ap.parse_args()
     if a.what == "ratios":
         run_ratios(a.seeds)
     else:
-        run_speed(a.frames)
+        run_speed(a.frames, not a.no_numpy)
 
 
 if __name__ == "__main__":
