@@ -235,6 +235,19 @@ def _update(
             P[j, i] = v
 
 
+@njit(cache=True, fastmath=_FM, nogil=True, inline="always")
+def _scratch() -> tuple[
+    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, IntArray, IntArray,
+    IntArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+]:  # fmt: skip
+    """The filters' work arrays: ``x, xn, AP, Ak, Qk, last_dt, idx, cnt, rows, S, W, Si, y, Kv``."""
+    n, m = _N, _M
+    return (np.zeros(n), np.zeros(n), np.empty((n, n)), np.empty((n, n)), np.empty((n, n)),
+            np.full(1, np.nan), np.empty((n, n), dtype=np.int64), np.empty(n, dtype=np.int64),
+            np.empty(m, dtype=np.int64), np.empty((m, m)), np.empty((m, m)), np.empty((m, m)),
+            np.empty(m), np.empty((n, m)))  # fmt: skip
+
+
 @njit(cache=True, fastmath=_FM, nogil=True)
 def _forward(
     E: FloatArray, J: FloatArray, dt: FloatArray, order: int, c: FloatArray, q: FloatArray,
@@ -249,22 +262,9 @@ def _forward(
     columns for missing blocks); ``S^-1`` by :func:`_inverse`.
     """
     F = dt.shape[0]
-    n, m = _N, _M
-    x = np.zeros(n)
-    xn = np.zeros(n)
+    n = _N
+    x, xn, AP, Ak, Qk, last_dt, idx, cnt, rows, S, W, Si, y, Kv = _scratch()
     P = P0.copy()
-    AP = np.empty((n, n))
-    Ak = np.empty((n, n))
-    Qk = np.empty((n, n))
-    last_dt = np.full(1, np.nan)  # no step built yet
-    idx = np.empty((n, n), dtype=np.int64)
-    cnt = np.empty(n, dtype=np.int64)
-    rows = np.empty(m, dtype=np.int64)
-    S = np.empty((m, m))
-    W = np.empty((m, m))
-    Si = np.empty((m, m))
-    y = np.empty(m)
-    Kv = np.empty((n, m))
     ones = np.ones(_B)
     for k in range(F):
         if k > 0:
@@ -308,24 +308,10 @@ def _filter_loglik(
     """
     C, L = dt.shape[0], dt.shape[1]
     G = q.shape[1]
-    n, m = _N, _M
-    x = np.zeros(n)
-    xn = np.zeros(n)
-    P = np.empty((n, n))
-    AP = np.empty((n, n))
-    Ak = np.empty((n, n))
-    Qk = np.empty((n, n))
-    last_dt = np.full(1, np.nan)  # no step built yet
-    idx = np.empty((n, n), dtype=np.int64)
-    cnt = np.empty(n, dtype=np.int64)
-    rows = np.empty(m, dtype=np.int64)
-    S = np.empty((m, m))
-    W = np.empty((m, m))
-    Si = np.empty((m, m))
+    x, xn, AP, Ak, Qk, last_dt, idx, cnt, rows, S, W, Si, y, Kv = _scratch()
+    P = np.empty((_N, _N))
     Sb = np.empty((3, 3))
     Sbi = np.empty((3, 3))
-    y = np.empty(m)
-    Kv = np.empty((n, m))
     with_nis = nis.shape[2] == L
     for ci in range(C):
         for g in range(G):
