@@ -354,12 +354,14 @@ def _filter_loglik(
 def _backward(
     E: FloatArray, J: FloatArray, dt: FloatArray, order: int, xp: FloatArray, Pp: FloatArray,
     K: FloatArray, Sy: FloatArray, SI: FloatArray, xs: FloatArray, Ps: FloatArray,
+    keep_lo: int,
 ) -> None:  # fmt: skip
     """Bierman's adjoint backward pass (:func:`vislog.fusion.rts._mbf_backward`'s equations).
 
     With ``M_k = I - K_k H``: ``Lam^ = M^T Lam M + H^T S^-1 H``, ``lam^ = M^T lam + H^T S^-1 y``,
     ``x_k|N = x_k|k-1 + P lam^``, ``P_k|N = P - P Lam^ P`` (only its first ``m`` rows and
-    columns, written to ``Ps (F, m, m)``), then ``lam = A^T lam^``, ``Lam = A^T Lam^ A``.
+    columns), then ``lam = A^T lam^``, ``Lam = A^T Lam^ A``. Only steps ``keep_lo ..
+    keep_lo + len(xs) - 1`` are written, to ``xs[k - keep_lo]`` and ``Ps[k - keep_lo]``.
     """
     F = dt.shape[0]
     n = _N
@@ -410,21 +412,22 @@ def _backward(
             for u in range(n):
                 s += Kk[u, i] * lam[u]
             wh[i] += Sy[k, i] - s
-        xsk = xs[k]
-        for i in range(n):  # x_k|N = x_k|k-1 + P lam^
+        kept = keep_lo <= k < keep_lo + xs.shape[0]
+        xsk = xs[k - keep_lo] if kept else wh  # wh: a placeholder, not written when not kept
+        for i in range(n if kept else 0):  # x_k|N = x_k|k-1 + P lam^
             s = xp[k, i]
             for u in range(n):
                 s += Ppk[i, u] * wh[u]
             xsk[i] = s
-        for i in range(m):  # PW = P[:m] Lam^
+        for i in range(m if kept else 0):  # PW = P[:m] Lam^
             for j in range(n):
                 PW[i, j] = 0.0
             for u in range(n):
                 a = Ppk[i, u]
                 for j in range(n):
                     PW[i, j] += a * Wh[u, j]
-        Psk = Ps[k]
-        for i in range(m):  # P_k|N (first m states) = P - P Lam^ P
+        Psk = Ps[k - keep_lo] if kept else PW
+        for i in range(m if kept else 0):  # P_k|N (first m states) = P - P Lam^ P
             for j in range(i, m):
                 s = 0.0
                 for u in range(n):
@@ -531,7 +534,8 @@ def filter_loglik(
 def rts_sequence(
     E: FloatArray, J: FloatArray, dt: FloatArray, order: int, c: FloatArray, q: FloatArray,
     P0: FloatArray, z: FloatArray, R: FloatArray, valid: BoolArray,
-    work: dict[str, FloatArray] | None = None,
+    work: dict[str, FloatArray] | None = None, out: tuple[FloatArray, FloatArray] | None = None,
+    keep: tuple[int, int] | None = None,
 ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
     """Smooth one linear Gaussian sequence with three-wide measurement blocks (prior mean 0).
 
@@ -561,9 +565,15 @@ def rts_sequence(
         The two measurement blocks (states 0-2 and 3-5), their covariances, and False where
         missing.
     work : dict, optional
-        Scratch arrays kept between calls on sequences of the same length (the filter's
-        stored predictions and gains, about 1.4 kB a step): a smoother that runs several
-        passes over one log passes the same dict and does not fault in fresh memory each time.
+        Scratch arrays kept between calls (the filter's stored predictions and gains, about
+        1.4 kB a step; grown when a longer sequence comes): a smoother that runs several
+        passes and pieces passes the same dict (one per thread) and does not fault in fresh
+        memory each time.
+    out : tuple of arrays, optional
+        ``(x (K, 9), P (K, 6, 6))`` to write the smoothed steps ``keep[0] .. keep[1] - 1``
+        into (e.g. views of a whole log's arrays, one piece's rows each); then returns them.
+    keep : tuple of int, optional
+        With ``out``: the steps written; default all.
 
     Returns
     -------
@@ -587,15 +597,17 @@ def rts_sequence(
     F, n = np.shape(dt)[0], 3 * int(order)
     E, J, dt, cc, P0p = _compact(E, J, dt, order, c, P0, z, "rts_sequence")
     work = {} if work is None else work
-    shapes = {"xp": (F, _N), "Pp": (F, _N, _N), "K": (F, _N, _M), "Sy": (F, _M), "SI": (F, _M, _M)}
+    shapes = {"xp": (_N,), "Pp": (_N, _N), "K": (_N, _M), "Sy": (_M,), "SI": (_M, _M)}
     for key, shape in shapes.items():
-        if key not in work or work[key].shape != shape:
-            work[key] = np.empty(shape)
-    xp, Pp, K, Sy, SI = (work[key] for key in shapes)
+        if key not in work or work[key].shape[0] < F:
+            work[key] = np.empty((F, *shape))
+    xp, Pp, K, Sy, SI = (work[key][:F] for key in shapes)
     c_ = np.ascontiguousarray
     _forward(E, J, dt, int(order), cc, c_(q, dtype=np.float64), P0p, c_(z, dtype=np.float64),
              c_(R, dtype=np.float64), c_(valid, dtype=np.bool_), xp, Pp, K, Sy, SI)  # fmt: skip
-    xs = np.empty((F, _N))
-    Ps = np.empty((F, _M, _M))
-    _backward(E, J, dt, int(order), xp, Pp, K, Sy, SI, xs, Ps)
-    return xs[:, :n], Ps
+    lo, hi = (0, F) if keep is None else keep
+    xs, Ps = (np.empty((hi - lo, _N)), np.empty((hi - lo, _M, _M))) if out is None else out
+    if xs.shape != (hi - lo, _N) or Ps.shape != (hi - lo, _M, _M):
+        raise ValueError(f"rts_sequence: out {xs.shape}, {Ps.shape} for {hi - lo} steps")
+    _backward(E, J, dt, int(order), xp, Pp, K, Sy, SI, xs, Ps, lo)
+    return (xs[:, :n], Ps) if out is None else (xs, Ps)

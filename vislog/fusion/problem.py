@@ -9,9 +9,10 @@ process noise and the measurement factors by maximum likelihood (:meth:`_Problem
 from __future__ import annotations
 
 import dataclasses
+import queue
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,18 +46,43 @@ def full_transitions(
     return A, Q0
 
 
+class Scratch:
+    """The compiled passes' work arrays, one set per thread at a time, kept between passes.
+
+    The sets (:func:`vislog.fusion._compiled.rts_sequence`'s ``work``, about 1.4 kB a frame of
+    a piece) are handed out and back: a log's passes and pieces fault in at most one set per
+    thread, whatever their number.
+    """
+
+    def __init__(self) -> None:
+        self._free: queue.SimpleQueue[dict[str, FloatArray]] = queue.SimpleQueue()
+
+    def take(self) -> dict[str, FloatArray]:
+        """A free set (empty the first time)."""
+        try:
+            return self._free.get_nowait()
+        except queue.Empty:
+            return {}
+
+    def give(self, scratch: dict[str, FloatArray]) -> None:
+        """Hand a set back."""
+        self._free.put(scratch)
+
+
 @dataclass(frozen=True)
 class Pieces:
     """How the compiled engine cuts a log: pieces of ``core`` frames, ``margin`` on each side.
 
     The pieces depend on the log's length only (never on ``workers``), so the result is the
     same on any machine; ``workers`` threads smooth them at once (the compiled kernels
-    release the GIL). A log of at most ``core + 2 margin`` frames is one piece.
+    release the GIL). A log of at most ``core + 2 margin`` frames is one piece. ``scratch``:
+    the passes' work arrays, shared by every pass that uses these pieces.
     """
 
     core: int
     margin: int
     workers: int = 1
+    scratch: Scratch = field(default_factory=Scratch, compare=False, repr=False)
 
     def ranges(self, F: int) -> list[tuple[int, int, int, int]]:
         """``(lo, hi, keep_lo, keep_hi)`` per piece: frames ``lo:hi`` smoothed, ``keep_lo:keep_hi`` kept."""
@@ -111,19 +137,19 @@ class _Problem:
 
     def solve(
         self, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray] | Pieces,
-        exclude: BoolArray | None, work: dict[int, dict[str, FloatArray]] | None = None,
+        exclude: BoolArray | None, work: Scratch | None = None,
     ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
         """Smoothed ``x (F, n)`` and ``P (F, 3B, 3B)`` at process noise ``q`` ``(F,)`` per step.
 
         ``P``: the covariance of the measured states (the first ``3 B``). ``chunks``
         :class:`Pieces`: compiled recursions (:func:`vislog.fusion._compiled.rts_sequence`),
         one per piece, in threads; else the batched numpy recursion over those chunks
-        (:func:`chunk_index`). ``work``: scratch arrays per piece, shared by the passes over
-        one log (:func:`rts_sequence`).
+        (:func:`chunk_index`). ``work``: the compiled passes' scratch arrays, shared by all the
+        passes over one log (:class:`Scratch`).
         """
         valid = self.valid if exclude is None else self.valid & ~exclude
         if isinstance(chunks, Pieces):
-            return self._solve_pieces(q, chunks, valid, {} if work is None else work)
+            return self._solve_pieces(q, chunks, valid, chunks.scratch if work is None else work)
         idx, real, keep = chunks
         E, J, dt, c, z, R, valid = self.batch(idx, real, exclude)
         A, Q = full_transitions(E, J, dt, self.order)
@@ -140,32 +166,34 @@ class _Problem:
         return x, np.ascontiguousarray(P[:, :m, :m])
 
     def _solve_pieces(
-        self, q: FloatArray, pieces: Pieces, valid: BoolArray,
-        work: dict[int, dict[str, FloatArray]],
-    ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
-        """:meth:`solve` by compiled recursions over ``pieces`` (threads)."""
-        F = self.dt.shape[0]
-        ranges = pieces.ranges(F)
-
+        self, q: FloatArray, pieces: Pieces, valid: BoolArray, work: Scratch
+    ) -> tuple[FloatArray, FloatArray]:
+        """:meth:`solve` by compiled recursions over ``pieces`` (threads), each writing its
+        kept rows into the whole log's arrays (disjoint rows: no copies, no races)."""
         from vislog.fusion._compiled import rts_sequence  # numba: loaded when first used
 
-        def one(i: int) -> tuple[FloatArray, FloatArray]:
-            lo, hi = ranges[i][:2]
+        F = self.dt.shape[0]
+        ranges = pieces.ranges(F)
+        x = np.empty((F, 9))
+        P = np.empty((F, 6, 6))
+
+        def one(i: int) -> None:
+            lo, hi, k0, k1 = ranges[i]
             sl = slice(lo, hi)
-            return rts_sequence(self.E[sl], self.J[sl], self.dt[sl], self.order, self.c[sl],
-                                q[sl], self.P0, self.z[sl], self.R[sl], valid[sl],
-                                work.setdefault(i, {}))  # fmt: skip
+            scratch = work.take()
+            try:
+                rts_sequence(self.E[sl], self.J[sl], self.dt[sl], self.order, self.c[sl], q[sl],
+                             self.P0, self.z[sl], self.R[sl], valid[sl], scratch,
+                             out=(x[k0:k1], P[k0:k1]), keep=(k0 - lo, k1 - lo))  # fmt: skip
+            finally:
+                work.give(scratch)
 
         if len(ranges) == 1:
-            return one(0)
-        with ThreadPoolExecutor(max_workers=max(1, min(pieces.workers, len(ranges)))) as ex:
-            parts = list(ex.map(one, range(len(ranges))))
-        x = np.empty((F, 3 * self.order))
-        P = np.empty((F, *parts[0][1].shape[1:]))
-        for (lo, _, k0, k1), (xi, Pi) in zip(ranges, parts, strict=True):
-            x[k0:k1] = xi[k0 - lo : k1 - lo]
-            P[k0:k1] = Pi[k0 - lo : k1 - lo]
-        return x, P
+            one(0)
+        else:
+            with ThreadPoolExecutor(max_workers=max(1, min(pieces.workers, len(ranges)))) as ex:
+                list(ex.map(one, range(len(ranges))))
+        return x[:, : 3 * self.order], P
 
     def fit(
         self, lo: float, hi: float, fit_frames: int, scale_blocks: tuple[bool, ...],

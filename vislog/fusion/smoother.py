@@ -277,9 +277,8 @@ def _smooth_robust(
     problem.
     """
     exclude = np.zeros_like(prob.valid)
-    work: dict[int, dict[str, FloatArray]] = {}
     for i in range(passes):
-        x, P = prob.solve(q, chunks, exclude, work)
+        x, P = prob.solve(q, chunks, exclude)
         if i + 1 == passes:
             break
         flags = loo_outliers(prob, x, P, exclude, gate, isinstance(chunks, Pieces))
