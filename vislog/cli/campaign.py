@@ -202,15 +202,19 @@ class _progress:
 
 def _plots(out_dir: Path, summaries: list[dict[str, Any]], rows: list[dict[str, Any]]) -> None:
     from vislog.sim.closed_loop import SUCCESS_MAX_HORIZONTAL_M
+    from vislog.sim.deck_loop import DECK_MAX_HORIZONTAL_M
     from vislog.sim.pad import default_pad
     from vislog.viz.campaign_plots import write_campaign_plots
 
+    # A moving deck (sea state > 0) is judged at its own radius; sea state 0 is the static pad.
+    on_deck = {r["condition"] for r in rows if float(r.get("deck_sea_state") or 0) > 0}
     write_campaign_plots(
         out_dir,
         summaries,
         rows,
         success_radius_m=SUCCESS_MAX_HORIZONTAL_M,
         pad_half_m=float(default_pad().half_extent_m),
+        radii_m=dict.fromkeys(on_deck, DECK_MAX_HORIZONTAL_M),
     )
 
 

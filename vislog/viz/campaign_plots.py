@@ -48,19 +48,25 @@ def success_rate_figure(summaries: list[dict[str, Any]]) -> Figure:
 
 
 def touchdown_figure(
-    rows: list[dict[str, Any]], labels: dict[int, str], success_radius_m: float, pad_half_m: float
-) -> Figure:
+    rows: list[dict[str, Any]], labels: dict[int, str], success_radius_m: float, pad_half_m: float,
+    radii_m: dict[int, float] | None = None,
+) -> Figure:  # fmt: skip
     """Touchdown points ``(position_x_m, position_y_m)`` on the pad (pad frame, m), per condition.
 
     ``rows`` carry ``condition`` (index), ``success`` and the touchdown position (NaN: none);
-    filled markers succeeded, crosses failed. The circle is the success radius, the square
-    the textured pad.
+    filled markers succeeded, crosses failed. The circles are the success radii (``radii_m``
+    per condition where they differ, e.g. a moving deck's 0.25 m beside the static pad's 0.2 m;
+    else ``success_radius_m``), the square the textured pad.
     """
     fig = Figure(figsize=(8.5, 5.5), layout="constrained")
     ax = fig.add_subplot()
-    ax.add_patch(Circle((0.0, 0.0), success_radius_m, fill=False, color="k", ls="--",
-                        label=f"success radius {success_radius_m:g} m"))  # fmt: skip
-    extent = success_radius_m * 1.5
+    radius = {c: (radii_m or {}).get(c, success_radius_m) for c in labels}
+    radii = sorted(set(radius.values()) or {success_radius_m})
+    for k, r in enumerate(radii):
+        which = ", ".join(labels[c] for c in labels if radius[c] == r)
+        ax.add_patch(Circle((0.0, 0.0), r, fill=False, color="k", ls=("--", ":", "-.")[k % 3],
+                            label=f"success radius {r:g} m" + (f" ({which})" if len(radii) > 1 else "")))  # fmt: skip
+    extent = max(radii) * 1.5
     for i, (cond, label) in enumerate(labels.items()):
         pts = [r for r in rows if r["condition"] == cond and math.isfinite(r["position_x_m"])]
         for ok, marker in ((True, "o"), (False, "x")):
@@ -94,10 +100,14 @@ def write_campaign_plots(
     *,
     success_radius_m: float,
     pad_half_m: float,
+    radii_m: dict[int, float] | None = None,
 ) -> list[Path]:
-    """Write ``success_rate.png`` and ``touchdowns.png`` into ``out_dir``; return their paths."""
+    """Write ``success_rate.png`` and ``touchdowns.png`` into ``out_dir``; return their paths.
+
+    ``radii_m``: the success radius per condition index where it is not ``success_radius_m``.
+    """
     labels = {i: s["condition"] for i, s in enumerate(summaries)}
     paths = [out_dir / "success_rate.png", out_dir / "touchdowns.png"]
     save_figure(success_rate_figure(summaries), paths[0])
-    save_figure(touchdown_figure(rows, labels, success_radius_m, pad_half_m), paths[1])
+    save_figure(touchdown_figure(rows, labels, success_radius_m, pad_half_m, radii_m), paths[1])
     return paths
