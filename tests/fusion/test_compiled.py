@@ -210,3 +210,19 @@ def test_numba_is_loaded_only_by_a_compiled_pass() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "True"]
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5])
+@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+def test_very_short_logs(n: int, engine: str) -> None:
+    """A few frames (shorter than the process weights' 5-step box): smoothed, not an error."""
+    t = np.arange(n) / 30.0
+    R = np.repeat(np.eye(3)[None], n, axis=0)
+    p = np.column_stack([0.5 * t, 0 * t, -2.0 + 0 * t])
+    v = np.tile([0.5, 0.0, 0.0], (n, 1))
+    ok = np.ones(n, dtype=bool)
+    for order in (2, 3):
+        res = smooth_trajectory(t, R, p, v, 0 * v, ok, ok,
+                                config=SmoothConfig(engine=engine, gyro_order=order))  # fmt: skip
+        assert res.status.tolist() == ["measured"] * n
+        np.testing.assert_allclose(res.p_w_b, p, atol=1e-4)  # a noise-free line, to 0.1 mm

@@ -52,7 +52,13 @@ def process_weights(
     e[1:] = np.where(dt > 0, step / (q[1:] * np.where(dt > 0, dt, 1.0)), 0.0)
     e[0] = e[1]
     box = np.ones(2 * half + 1)
-    e_avg = np.convolve(e, box, "same") / np.convolve(np.ones(F), box, "same")
+
+    def boxsum(a: FloatArray) -> FloatArray:
+        """Sums over the ``2 half + 1`` steps centred on each (numpy's "same", but of length
+        ``F`` also when ``F`` is shorter than the box)."""
+        return np.convolve(a, box, "full")[half : half + F]
+
+    e_avg = boxsum(e) / boxsum(np.ones(F))
     use = valid & ~exclude
     if rates is not None:
         z, R = rates
@@ -61,8 +67,8 @@ def process_weights(
         ok[1:] = use[1:, 1] & use[:-1, 1] & (dt > 0)
         em = np.zeros(F)
         em[1:] = np.where(ok[1:] > 0, dz / (q[1:] * np.where(dt > 0, dt, 1.0)), 0.0)
-        n_ok = np.maximum(np.convolve(ok, box, "same"), 1.0)
-        e_avg = np.maximum(e_avg, np.convolve(em, box, "same") / n_ok)
+        n_ok = np.maximum(boxsum(ok), 1.0)
+        e_avg = np.maximum(e_avg, boxsum(em) / n_ok)
     w = np.minimum((nu + e_avg) / (nu + 3.0), cap)
     used = np.any(use, axis=1)
     w[1:][~(used[1:] & used[:-1])] = 1.0
