@@ -6,8 +6,8 @@ the backward pass, the modified Bryson-Frazier smoother) on one sequence of any 
 recursion cannot be batched over its own steps: the batched numpy version pays numpy's
 per-call cost at every step (about 1 us per small inverse and a few us per step and
 operation, whatever the batch), so it cuts a long log into overlapping chunks to share the
-calls. Compiled, a step costs a few microseconds in all, and the whole log is smoothed in one
-piece (no chunks, no cuts).
+calls. Compiled, a step costs about 3 us in all (filter and backward pass), and a log is
+smoothed in long pieces (:class:`vislog.fusion.problem.Pieces`: 16,384 frames, in threads).
 
 The kernels are compiled for ``n = 9`` states and ``B = 2`` measurement blocks (the
 smoother's attitude and translation problems; the 6-state attitude model is padded with 3
@@ -17,8 +17,9 @@ transitions are sparse (the integrator chains of :mod:`vislog.fusion.motion`: 18
 entries nonzero), so products with ``A`` skip its zeros; only the covariances of the measured
 states (the first ``3 B``) are formed. ``fastmath`` allows reassociation and fused
 multiply-adds only (no finite-math assumptions: NaN propagates). The first call in a new
-environment compiles (a few seconds; numba caches the machine code in ``__pycache__`` beside
-this file, or in ``NUMBA_CACHE_DIR``).
+environment compiles (about 15 s for the smoother's kernels; numba caches the machine code in
+``__pycache__`` beside this file, or in its user-wide cache where that is not writable, or in
+``NUMBA_CACHE_DIR``); later processes load it (about 0.5 s with numba's import).
 """
 
 from __future__ import annotations
