@@ -126,12 +126,14 @@ def test_engines_agree_on_a_flight(flight: tuple[object, object], given: bool) -
 
 
 def test_pieces_are_invisible_and_independent_of_threads(flight: tuple[object, object]) -> None:
-    """Pieces of 100 frames (256 of overlap) against one piece; 1 and 3 threads bit for bit."""
+    """Pieces of 100 frames (200 of overlap) against one piece; 1 and 3 threads bit for bit."""
     f, est = flight
-    drop = np.zeros(len(est.t_ns), bool)  # type: ignore[attr-defined]
+    n = len(est.t_ns)  # type: ignore[attr-defined]
+    assert len(Pieces(100, 200).ranges(n)) >= 5  # the log is really cut
+    drop = np.zeros(n, bool)
     one = _smooth(est, drop)
-    cut1 = _smooth(est, drop, piece_frames=100, workers=1)
-    cut3 = _smooth(est, drop, piece_frames=100, workers=3)
+    cut1 = _smooth(est, drop, piece_frames=100, chunk_margin=200, workers=1)
+    cut3 = _smooth(est, drop, piece_frames=100, chunk_margin=200, workers=3)
     for name in ("p_w_b", "v_b", "omega_b", "R_w_b", "pose_cov", "velocity_cov"):
         assert np.array_equal(getattr(cut1, name), getattr(cut3, name), equal_nan=True)
     assert cut1.status.tolist() == one.status.tolist()
@@ -160,6 +162,20 @@ def test_loo_gate_statistics_equal_numpy() -> None:
         a = loo_outliers(prob, x, P, exclude, gate, compiled=True)
         b = loo_outliers(prob, x, P, exclude, gate, compiled=False)
         assert np.array_equal(a, b) and 0 < a.sum() < a.size
+    # The statistic itself against LAPACK (independent of both cofactor paths).
+    from vislog.fusion._compiled_frames import loo_nis
+
+    nis, pd = loo_nis(prob.z, x, P, prob.R, exclude)
+    for b in range(2):
+        s = slice(3 * b, 3 * b + 3)
+        sign = np.where(exclude[:, b], 1.0, -1.0)[:, None, None]
+        C = prob.R[:, b] + sign * P[:, s, s]
+        C = C + np.eye(3) * 1e-12 * np.trace(prob.R[:, b], axis1=1, axis2=2)[:, None, None]
+        r = prob.z[:, b] - x[:, s]
+        ok = np.linalg.det(C) > 0
+        assert np.array_equal(pd[:, b], ok)
+        ref = np.einsum("fi,fi->f", r[ok], np.linalg.solve(C[ok], r[ok][..., None])[..., 0])
+        np.testing.assert_allclose(nis[ok, b], ref, rtol=1e-8)
 
 
 def test_rotation_geometry_equals_numpy() -> None:
@@ -226,3 +242,18 @@ def test_very_short_logs(n: int, engine: str) -> None:
                                 config=SmoothConfig(engine=engine, gyro_order=order))  # fmt: skip
         assert res.status.tolist() == ["measured"] * n
         np.testing.assert_allclose(res.p_w_b, p, atol=1e-4)  # a noise-free line, to 0.1 mm
+
+
+def test_attitudes_a_little_off_so3_come_out_rotations() -> None:
+    """Measured matrices scaled by 1.001 (not rotations): the smoothed ones are, to 1e-12."""
+    n = 120
+    t = np.arange(n) / 30.0
+    R = exp_so3(np.column_stack([0.1 * np.sin(t), 0.05 * t, 0.2 * np.cos(t)])) * 1.001
+    p = np.column_stack([0.2 * t, 0 * t, -2.0 + 0 * t])
+    ok = np.ones(n, dtype=bool)
+    ok[40:45] = False  # some slerped
+    for iterations in (0, 1):
+        res = smooth_trajectory(t, R, p, 0 * p, 0 * p, ok, ok,
+                                config=SmoothConfig(iterations=iterations))  # fmt: skip
+        err = np.swapaxes(res.R_w_b, 1, 2) @ res.R_w_b - np.eye(3)
+        assert np.abs(err).max() < 1e-12

@@ -8,6 +8,7 @@ import pytest
 from vislog.estimation.pipeline import estimate_tracks
 from vislog.fusion import SmoothConfig, smooth_trajectory
 from vislog.fusion.motion import integrator_chain, right_jacobian_so3
+from vislog.fusion.rts import chunk_index
 from vislog.geometry.so3 import exp_so3, log_so3, matrix_from_quat_wxyz
 from vislog.testing import manoeuvring_flight, synthetic_flight
 
@@ -215,8 +216,9 @@ def test_chunked_equals_one_chunk(descent: _Case) -> None:
     invisible; the compiled engine's pieces: tests/fusion/test_compiled.py)."""
     q = {"accel_std_mps2": 0.05, "gyro_std_radps2": 0.2}
     one = descent.smooth(config=SmoothConfig(**q))
+    assert chunk_index(len(descent.t), 100, 200)[0].shape[0] >= 5  # the log is really cut
     chunked = descent.smooth(
-        config=SmoothConfig(engine="numpy", chunk_frames=100, chunk_margin=256, **q)
+        config=SmoothConfig(engine="numpy", chunk_frames=100, chunk_margin=200, **q)
     )
     assert chunked.status.tolist() == one.status.tolist()
     raw = descent.est

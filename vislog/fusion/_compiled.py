@@ -13,8 +13,8 @@ The kernels are compiled for ``n = 9`` states and ``B = 2`` measurement blocks (
 smoother's attitude and translation problems; the 6-state attitude model is padded with 3
 states that stay exactly zero), so that numba can unroll the small loops; the per-step helpers
 are inlined into them. Structure used: the
-transitions are sparse (the integrator chains of :mod:`vislog.fusion.motion`: 18 or 36 of 81
-entries nonzero), so products with ``A`` skip its zeros; only the covariances of the measured
+transitions are sparse (the integrator chains of :mod:`vislog.fusion.motion`: 18, 24 (the padded
+6-state model) or 36 of 81 entries nonzero), so products with ``A`` skip its zeros; only the covariances of the measured
 states (the first ``3 B``) are formed. ``fastmath`` allows reassociation and fused
 multiply-adds only (no finite-math assumptions: NaN propagates). The first call in a new
 environment compiles (about 15 s for the smoother's kernels; numba caches the machine code in
@@ -23,6 +23,8 @@ environment compiles (about 15 s for the smoother's kernels; numba caches the ma
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -466,26 +468,46 @@ def _backward(
                     Lam[j, i] = v
 
 
+def _arr(a: NDArray[Any], dtype: type) -> NDArray[Any]:
+    """``a`` as a C-contiguous, writable array of ``dtype`` (copied only where needed).
+
+    Writable also for inputs the kernels only read: numba compiles a second version of a kernel
+    for read-only arrays (a broadcast identity, say), another first-call compile.
+    """
+    return np.require(a, dtype=dtype, requirements=["C", "W"])
+
+
+def _check_shapes(who: str, **arrays: tuple[tuple[int, ...], tuple[int, ...]]) -> None:
+    """Raise unless each array's shape (first) equals the expected one (second): the kernels
+    check no bounds."""
+    for name, (got, want) in arrays.items():
+        if got != want:
+            raise ValueError(f"{who}: {name} has shape {got}, expected {want}")
+
+
 def _compact(
-    E: FloatArray,
-    J: FloatArray,
-    dt: FloatArray,
-    order: int,
-    c: FloatArray,
-    P0: FloatArray,
-    z: FloatArray,
-    who: str,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Contiguous float64 ``E, J, dt``, ``c`` and ``P0`` padded to the kernels' ``_N`` states."""
+    E: FloatArray, J: FloatArray, dt: FloatArray, order: int, c: FloatArray, P0: FloatArray,
+    z: FloatArray, who: str, lead: tuple[int, ...],
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:  # fmt: skip
+    """``E, J, dt`` as the kernels take them, ``c`` and ``P0`` padded to their ``_N`` states.
+
+    ``lead``: the leading shape every per-step input must have (``(F,)`` or ``(C, L)``); the
+    kernels check no bounds, so a wrong length is an error here.
+    """
     n = 3 * int(order)
-    if order not in (2, 3) or z.shape[-2:] != (_B, 3) or np.shape(c)[-1] != n:
-        raise ValueError(f"{who}: order {order}, {z.shape[-2]} blocks, {np.shape(c)[-1]} states")
-    c_ = np.ascontiguousarray
-    cc = np.zeros((*np.shape(c)[:-1], _N))
+    if order not in (2, 3) or np.shape(z)[-2:] != (_B, 3) or np.shape(c)[-1] != n:
+        raise ValueError(
+            f"{who}: order {order}, {np.shape(z)[-2]} blocks, {np.shape(c)[-1]} states"
+        )
+    shapes = {"E": (np.shape(E), (*lead, 3, 3)), "J": (np.shape(J), (*lead, 3, 3)),
+              "dt": (np.shape(dt), lead), "c": (np.shape(c)[:-1], lead),
+              "z": (np.shape(z), (*lead, _B, 3)), "P0": (np.shape(P0), (n, n))}  # fmt: skip
+    _check_shapes(who, **shapes)
+    cc = np.zeros((*lead, _N))
     cc[..., :n] = c
     P0p = np.zeros((_N, _N))
     P0p[:n, :n] = P0
-    return c_(E, dtype=np.float64), c_(J, dtype=np.float64), c_(dt, dtype=np.float64), cc, P0p
+    return _arr(E, np.float64), _arr(J, np.float64), _arr(dt, np.float64), cc, P0p
 
 
 def filter_loglik(
@@ -521,14 +543,16 @@ def filter_loglik(
     nis : (C, G, L, 2) or None
     """
     C, L = np.shape(dt)
-    G = q.shape[1]
-    E, J, dt, cc, P0p = _compact(E, J, dt, order, c, P0, z, "filter_loglik")
+    G = np.shape(q)[1]
+    E, J, dt, cc, P0p = _compact(E, J, dt, order, c, P0, z, "filter_loglik", (C, L))
+    _check_shapes("filter_loglik", R=(np.shape(R), (C, L, _B, 3, 3)),
+                valid=(np.shape(valid), (C, L, _B)), q=(np.shape(q), (C, G)),
+                fac=(np.shape(fac), (C, G, _B)))  # fmt: skip
     ll = np.empty((C, G))
     nis = np.empty((C, G, L if block_nis else 0, _B))
-    c_ = np.ascontiguousarray
-    _filter_loglik(E, J, dt, int(order), cc, c_(q, dtype=np.float64), c_(fac, dtype=np.float64),
-                   P0p, c_(z, dtype=np.float64), c_(R, dtype=np.float64),
-                   c_(valid, dtype=np.bool_), int(loglik_from), ll, nis)  # fmt: skip
+    _filter_loglik(E, J, dt, int(order), cc, _arr(q, np.float64), _arr(fac, np.float64), P0p,
+                   _arr(z, np.float64), _arr(R, np.float64), _arr(valid, np.bool_),
+                   int(loglik_from), ll, nis)  # fmt: skip
     return ll, (nis if block_nis else None)
 
 
@@ -596,17 +620,20 @@ def rts_sequence(
     (True, (50, 6, 6))
     """
     F, n = np.shape(dt)[0], 3 * int(order)
-    E, J, dt, cc, P0p = _compact(E, J, dt, order, c, P0, z, "rts_sequence")
+    E, J, dt, cc, P0p = _compact(E, J, dt, order, c, P0, z, "rts_sequence", (F,))
+    _check_shapes("rts_sequence", q=(np.shape(q), (F,)), R=(np.shape(R), (F, _B, 3, 3)),
+                valid=(np.shape(valid), (F, _B)))  # fmt: skip
+    lo, hi = (0, F) if keep is None else keep
+    if not 0 <= lo <= hi <= F:
+        raise ValueError(f"rts_sequence: keep ({lo}, {hi}) is not within the {F} steps")
     work = {} if work is None else work
     shapes = {"xp": (_N,), "Pp": (_N, _N), "K": (_N, _M), "Sy": (_M,), "SI": (_M, _M)}
     for key, shape in shapes.items():
         if key not in work or work[key].shape[0] < F:
             work[key] = np.empty((F, *shape))
     xp, Pp, K, Sy, SI = (work[key][:F] for key in shapes)
-    c_ = np.ascontiguousarray
-    _forward(E, J, dt, int(order), cc, c_(q, dtype=np.float64), P0p, c_(z, dtype=np.float64),
-             c_(R, dtype=np.float64), c_(valid, dtype=np.bool_), xp, Pp, K, Sy, SI)  # fmt: skip
-    lo, hi = (0, F) if keep is None else keep
+    _forward(E, J, dt, int(order), cc, _arr(q, np.float64), P0p, _arr(z, np.float64),
+             _arr(R, np.float64), _arr(valid, np.bool_), xp, Pp, K, Sy, SI)  # fmt: skip
     xs, Ps = (np.empty((hi - lo, _N)), np.empty((hi - lo, _M, _M))) if out is None else out
     if xs.shape != (hi - lo, _N) or Ps.shape != (hi - lo, _M, _M):
         raise ValueError(f"rts_sequence: out {xs.shape}, {Ps.shape} for {hi - lo} steps")

@@ -29,7 +29,7 @@ def _quadratic_inverse3(C: FloatArray, r: FloatArray) -> tuple[FloatArray, Float
     adj_r1 = B_ * x + (a * i - c * g) * y + (c * d - a * f) * z
     adj_r2 = C_ * x + (b * g - a * h) * y + (a * e - b * d) * z
     quad = x * adj_r0 + y * adj_r1 + z * adj_r2
-    return det, quad / np.where(det != 0, det, 1.0)
+    return det, np.where(det != 0, quad, 0.0) / np.where(det != 0, det, 1.0)
 
 
 def loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArray | None,

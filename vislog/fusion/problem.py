@@ -73,8 +73,9 @@ class Scratch:
 class Pieces:
     """How the compiled engine cuts a log: pieces of ``core`` frames, ``margin`` on each side.
 
-    The pieces depend on the log's length only (never on ``workers``), so the result is the
-    same on any machine; ``workers`` threads smooth them at once (the compiled kernels
+    The pieces depend on the log's length only (never on ``workers``): the result is the same
+    bit for bit for any number of threads (and, on another CPU, to rounding: the kernels may
+    fuse multiply-adds); ``workers`` threads smooth them at once (the compiled kernels
     release the GIL). A log of at most ``core + 2 margin`` frames is one piece. ``scratch``:
     the passes' work arrays, shared by every pass that uses these pieces.
     """
@@ -137,19 +138,18 @@ class _Problem:
 
     def solve(
         self, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray] | Pieces,
-        exclude: BoolArray | None, work: Scratch | None = None,
+        exclude: BoolArray | None,
     ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
         """Smoothed ``x (F, n)`` and ``P (F, 3B, 3B)`` at process noise ``q`` ``(F,)`` per step.
 
         ``P``: the covariance of the measured states (the first ``3 B``). ``chunks``
         :class:`Pieces`: compiled recursions (:func:`vislog.fusion._compiled.rts_sequence`),
         one per piece, in threads; else the batched numpy recursion over those chunks
-        (:func:`chunk_index`). ``work``: the compiled passes' scratch arrays, shared by all the
-        passes over one log (:class:`Scratch`).
+        (:func:`chunk_index`).
         """
         valid = self.valid if exclude is None else self.valid & ~exclude
         if isinstance(chunks, Pieces):
-            return self._solve_pieces(q, chunks, valid, chunks.scratch if work is None else work)
+            return self._solve_pieces(q, chunks, valid, chunks.scratch)
         idx, real, keep = chunks
         E, J, dt, c, z, R, valid = self.batch(idx, real, exclude)
         A, Q = full_transitions(E, J, dt, self.order)

@@ -111,12 +111,13 @@ class SmoothConfig:
         ``chunk_margin`` frames of overlap on each side (a log of at most
         ``piece_frames + 2 chunk_margin`` frames is one piece), smoothed in ``workers`` threads;
         ``"numpy"``: the batched numpy recursion (:func:`~vislog.fusion.rts.rts_smooth`) over
-        chunks (next); the same equations.
+        chunks (next); the same equations (but a singular innovation covariance, from rounding:
+        NaN from that step on compiled, ``LinAlgError`` in numpy).
     piece_frames : int
         Frames per piece of the compiled engine. The pieces depend on the log's length only,
         so the result does not depend on ``workers``.
     workers : int, optional
-        Threads of the compiled engine; None: every core (``os.cpu_count()``).
+        Threads of the compiled engine; None: the cores this process may use (its affinity).
     chunk_frames, chunk_margin : int
         With ``engine="numpy"``: logs longer than ``chunk_frames + 2 chunk_margin`` are
         smoothed as overlapping chunks
@@ -209,9 +210,11 @@ def _cov_blocks(cov: FloatArray | None, n: int, sl: slice) -> FloatArray:
 
 
 def _reference_rotations(t: FloatArray, R: FloatArray, ok: BoolArray) -> FloatArray:
-    """Measured attitudes at ``ok`` frames, slerped between them elsewhere (held at the ends)."""
-    if ok.all():
-        return R.copy()
+    """Measured attitudes at ``ok`` frames, slerped between them elsewhere (held at the ends);
+    all projected on SO(3) through unit quaternions, so that an input a little off a rotation
+    does not become the reference."""
+    if ok.all():  # nothing to interpolate
+        return matrix_from_quat_wxyz(quat_wxyz_from_matrix(R))
     idx = np.flatnonzero(ok)
     q = quat_wxyz_from_matrix(R[idx])
     j = np.clip(np.searchsorted(idx, np.arange(len(t)), side="right"), 1, len(idx))
@@ -220,7 +223,7 @@ def _reference_rotations(t: FloatArray, R: FloatArray, ok: BoolArray) -> FloatAr
     s = np.clip(np.where(span > 0, (t - t[i0]) / np.where(span > 0, span, 1.0), 0.0), 0.0, 1.0)
     qi = slerp_wxyz(q[j - 1], q[np.minimum(j, len(idx) - 1)], s)
     out = matrix_from_quat_wxyz(qi)
-    out[idx] = R[idx]
+    out[idx] = matrix_from_quat_wxyz(q)
     return out
 
 
@@ -479,14 +482,21 @@ def _checked(
     return t, R_w_b, p_w_b, v_b, omega_b, ok, vel_ok
 
 
+def _usable_cores() -> int:
+    """The cores this process may use (its CPU affinity; a container's limit), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
 def _plan(cfg: SmoothConfig, n: int) -> Pieces | tuple[NDArray[np.intp], BoolArray, BoolArray]:
     """How the passes cut the log: the compiled engine's pieces, or the numpy engine's chunks."""
     if cfg.engine not in ("compiled", "numpy"):
         raise ValueError(f"smooth_trajectory: engine {cfg.engine!r} is not 'compiled' or 'numpy'")
     if cfg.engine == "numpy":
         return chunk_index(n, cfg.chunk_frames, cfg.chunk_margin)
-    workers = cfg.workers if cfg.workers is not None else (os.cpu_count() or 1)
-    return Pieces(cfg.piece_frames, cfg.chunk_margin, workers)
+    return Pieces(cfg.piece_frames, cfg.chunk_margin, cfg.workers or _usable_cores())
 
 
 def smooth_trajectory(
