@@ -36,3 +36,17 @@ class CliRunner(_TyperCliRunner):
         return super().invoke(
             app, args, input=input, env=env, catch_exceptions=False, color=color, **extra
         )
+
+
+def app_with(*registers: Any) -> typer.Typer:
+    """A ``typer`` app with the commands that each ``register(app)`` adds (a test's own
+    ``vislog``, without the rest of the command tree)."""
+    app = typer.Typer()
+
+    @app.callback()
+    def _root() -> None:
+        """test app"""
+
+    for register in registers:
+        register(app)
+    return app

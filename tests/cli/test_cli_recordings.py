@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import typer
-from _cli import CliRunner
+from _cli import CliRunner, app_with
 from _flight_bags import (
     CAMERA,
     IMAGE_TOPIC,
@@ -57,16 +57,7 @@ Table = dict[str, np.ndarray]
 
 
 def _app() -> typer.Typer:
-    app = typer.Typer()
-
-    @app.callback()
-    def _root() -> None:
-        """test app"""
-
-    register_estimate(app)
-    register_track(app)
-    register_report(app)
-    return app
+    return app_with(register_estimate, register_track, register_report)
 
 
 def _run(*args: object) -> tuple[int, str, str]:

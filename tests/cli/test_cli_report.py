@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import typer
-from _cli import CliRunner
+from _cli import CliRunner, app_with
 
 from vislog.cli.report import register
 from vislog.geometry.so3 import matrix_from_euler_zyx, quat_wxyz_from_matrix
@@ -26,14 +26,7 @@ TRUTH_COLUMNS = [
 
 
 def _app() -> typer.Typer:
-    app = typer.Typer()
-
-    @app.callback()
-    def _root() -> None:
-        """test app"""
-
-    register(app)
-    return app
+    return app_with(register)
 
 
 def _run(*args: str) -> tuple[int, str, str]:

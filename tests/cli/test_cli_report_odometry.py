@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import typer
-from _cli import CliRunner
+from _cli import CliRunner, app_with
 
 from vislog.cli.report import register
 from vislog.evaluation import PoseSeries, compare_to_truth
@@ -25,14 +25,7 @@ from vislog.viz.plots import figure_errors_time, figure_states, figure_trajector
 
 
 def _app() -> typer.Typer:
-    app = typer.Typer()
-
-    @app.callback()
-    def _root() -> None:
-        """test app"""
-
-    register(app)
-    return app
+    return app_with(register)
 
 
 def _run(*args: object) -> tuple[int, str, str]:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import typer
-from _cli import CliRunner
+from _cli import CliRunner, app_with
 
 from vislog.cli.simulate import register
 
@@ -19,14 +19,7 @@ TRUTH_COLUMNS = [
 
 
 def _app() -> typer.Typer:
-    app = typer.Typer()
-
-    @app.callback()
-    def _root() -> None:
-        """test app"""
-
-    register(app)
-    return app
+    return app_with(register)
 
 
 def _run(*args: object) -> tuple[int, str, str]:

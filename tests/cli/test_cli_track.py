@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 import typer
-from _cli import CliRunner
+from _cli import CliRunner, app_with
 
 from vislog.cli.estimate import register as register_estimate
 from vislog.cli.simulate import register as register_simulate
@@ -21,16 +21,7 @@ from vislog.io.tracks_csv import read_tracks_csv
 
 
 def _app() -> typer.Typer:
-    app = typer.Typer()
-
-    @app.callback()
-    def _root() -> None:
-        """test app"""
-
-    register_simulate(app)
-    register_track(app)
-    register_estimate(app)
-    return app
+    return app_with(register_simulate, register_track, register_estimate)
 
 
 def _run(*args: object) -> tuple[int, str, str]:
