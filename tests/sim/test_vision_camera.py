@@ -294,8 +294,9 @@ def test_fast_texture_render_equals_the_pointwise_intensity() -> None:
 
 
 def test_light_cross_product_equals_numpy_bit_for_bit() -> None:
-    """The camera simulation's cross product (broadcast over the last axis) is ``np.cross``."""
-    from vislog.sim.camera_sim import _cross
+    """The camera simulation's cross product (``cross3``, broadcast over the last axis) is
+    ``np.cross``."""
+    from vislog.estimation._linalg import cross3 as _cross
 
     rng = np.random.default_rng(11)
     for sa, sb in (((3,), (3,)), ((1, 3), (36, 3)), ((5, 1, 3), (5, 36, 3)), ((3,), (4, 3))):

@@ -48,6 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vislog.data import Reference, TrackLog
+from vislog.estimation._linalg import cross3
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import N_W_LEVEL, R_B_C_DOWN
 from vislog.geometry.so3 import matrix_from_euler_zyx
@@ -125,20 +126,6 @@ def project_points(
     return uv, Z
 
 
-def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    """``np.cross`` of 3-vectors over the last axis (broadcast), without its ``moveaxis`` cost.
-
-    The same products and differences as ``np.cross`` (``a1 b2 − a2 b1``, ...), so the same bits.
-    """
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a1 * b2 - a2 * b1
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
-    return out
-
-
 def project_velocities(
     camera: CameraModel,
     points_w: ArrayLike,
@@ -180,11 +167,11 @@ def project_velocities(
     p_w_c, R_w_c = camera_pose(p_w_b, R_w_b, R_b_c, p_b_c)
     X = points_in_camera(points_w, p_w_c, R_w_c)
     pdot_w_c = np.asarray(v_w, dtype=np.float64) + np.einsum(
-        "...ij,...j->...i", R_w_b, _cross(omega_b, p_b_c)
+        "...ij,...j->...i", R_w_b, cross3(omega_b, p_b_c)
     )
     v_c = np.einsum("...ji,...j->...i", R_w_c, pdot_w_c)
     omega_c = omega_b @ R_b_c  # R_b_c^T omega_b, batch-safe
-    Xdot = -_cross(omega_c[..., None, :], X) - v_c[..., None, :]
+    Xdot = -cross3(omega_c[..., None, :], X) - v_c[..., None, :]
     Z = X[..., 2]
     safe = np.where(Z > 1e-12, Z, np.nan)[..., None]
     x = X[..., :2] / safe
