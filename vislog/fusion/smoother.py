@@ -384,7 +384,8 @@ def _translation_problem(
     first measured one so that the prior does not matter.
     """
     dt = np.diff(t, prepend=t[0])
-    eye = np.broadcast_to(np.eye(3), (len(t), 3, 3))  # E = J = I: the chain itself
+    eye = np.tile(np.eye(3), (len(t), 1, 1))  # E = J = I: the chain itself (a real array: no
+    # copy of a broadcast in every compiled pass)
     z = np.stack([np.where(pos_ok[:, None], p, 0.0), np.where(vel_ok[:, None], v_w, 0.0)], 1)
     P0 = np.diag([100.0] * 3 + [25.0] * 3 + [25.0] * 3)
     return _Problem(eye, eye, dt, 3, np.zeros((len(t), 9)), z, np.stack([cov_p, cov_v], 1),
