@@ -15,6 +15,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from vislog.cli._report_summary import ensure_dir, summary_json
 from vislog.evaluation.metrics import STAT_NAMES, summary_metrics
 
 
@@ -103,8 +104,6 @@ def comparison_csv(labels: list[str], summaries: list[dict[str, Any]]) -> str:
 
 
 def comparison_json(truth: str, labels: list[str], summaries: list[dict[str, Any]]) -> str:
-    from vislog.cli.report import summary_json
-
     return summary_json({"truth": truth, "labels": labels, "estimates": summaries})
 
 
@@ -121,10 +120,9 @@ def write_comparison(
     out: Path, truth: str, labels: list[str], runs: list[Any], *, plots: bool, fmt: str
 ) -> None:
     """``comparison.csv``, ``summary.json`` and (``plots``) ``comparison.<fmt>`` into ``out``."""
-    from vislog.cli.report import _ensure_dir
     from vislog.io.atomic import write_bytes_atomic
 
-    _ensure_dir(out, "--out")
+    ensure_dir(out, "--out")
     summaries = [r[0] for r in runs]
     write_bytes_atomic(out / "comparison.csv", comparison_csv(labels, summaries).encode())
     write_bytes_atomic(out / "summary.json", comparison_json(truth, labels, summaries).encode())

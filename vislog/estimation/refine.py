@@ -8,19 +8,16 @@ of the pad's reference points (:mod:`vislog.estimation.reprojection`) by batched
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from vislog.estimation._linalg import matvec
 from vislog.estimation._linalg import quiet as _quiet
+from vislog.estimation.discrete_result import DiscreteEstimate
 from vislog.estimation.reprojection import reference_points_3d
 from vislog.estimation.status import Status
 from vislog.geometry.so3 import exp_so3
-
-if TYPE_CHECKING:
-    from vislog.estimation.discrete import DiscreteEstimate
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

@@ -24,7 +24,7 @@ StrArray = NDArray[np.str_]
 _G = TypeVar("_G", bound=np.generic)
 
 
-def _sub(a: NDArray[_G] | None, ix: NDArray[np.generic]) -> NDArray[_G] | None:
+def _sub(a: NDArray[_G] | None, ix: NDArray[np.intp] | NDArray[np.bool_]) -> NDArray[_G] | None:
     return None if a is None else a[ix]
 
 

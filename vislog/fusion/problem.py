@@ -309,7 +309,8 @@ class _Problem:
             first = np.where(good.any(axis=1), np.argmax(good, axis=1), cand.shape[1] - 1)
             llq = cand[np.arange(nw), first]
         centres = starts + 0.5 * (w - 1)
-        return (float(10.0 ** glq[0]), [float(10.0 ** x[0]) for x in gls], centres,
+        centres_f: FloatArray = np.asarray(centres, dtype=np.float64)
+        return (float(10.0 ** glq[0]), [float(10.0 ** x[0]) for x in gls], centres_f,
                 10.0**llq, np.stack([10.0**x for x in lls], 1))  # fmt: skip
 
     def scaled(self, factors: FloatArray) -> _Problem:
