@@ -81,7 +81,9 @@ def test_no_module_imports_itself_around_a_circle() -> None:
 
 
 def test_the_check_finds_a_direct_and_a_longer_circle(tmp_path: Path) -> None:
-    shutil.copytree(ROOT / "vislog", tmp_path / "vislog", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(
+        ROOT / "vislog", tmp_path / "vislog", ignore=shutil.ignore_patterns("__pycache__")
+    )
     assert _cycles(tmp_path) == []  # the copy is clean
     geo = tmp_path / "vislog" / "geometry"
     # a direct pair, the import deferred into a function (still an edge)
