@@ -35,8 +35,8 @@ from vislog.geometry.board import DICTIONARIES, pad_layout
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_B_C_DOWN
 from vislog.geometry.so3 import matrix_from_euler_zyx
-from vislog.io.calibration import write_camera_yaml
-from vislog.io.reference import board_reference_yaml, reference_from_mapping
+from vislog.io.config.calibration import write_camera_yaml
+from vislog.io.config.reference import board_reference_yaml, reference_from_mapping
 from vislog.viz.pad_page import pad_page, render_png
 
 SIZE_M = 1.2

@@ -9,7 +9,7 @@ and the same content as ``log.mcap``.
 
 For each case (CSV or MCAP in; CSV or Parquet out; ``--no-refine`` or the refined default) the
 stages the command runs are timed separately by calling the same functions
-``vislog.cli.estimate.run_estimate`` calls (``vislog.io.inputs.read_input`` +
+``vislog.cli.estimate.run_estimate`` calls (``vislog.io.logs.read.read_input`` +
 ``load_calibration`` / ``load_reference``, ``estimate_tracks``, ``write_table``), best of
 ``--repeats``. The real CLI
 is also timed once per input via subprocess (interpreter start and imports included). In the
@@ -57,10 +57,10 @@ def _paths(frames: int) -> dict[str, Path]:
 
 def make_logs(frames: int) -> dict[str, Path]:
     """Generate (or reuse) the cached CSV and MCAP logs; returns their paths."""
-    from vislog.io.calibration import write_camera_yaml
-    from vislog.io.mcap import write_log
-    from vislog.io.reference import write_reference_yaml
-    from vislog.io.tracks_csv import write_tracks_csv
+    from vislog.io.config.calibration import write_camera_yaml
+    from vislog.io.config.reference import write_reference_yaml
+    from vislog.io.logs.mcap import write_log
+    from vislog.io.logs.tracks_csv import write_tracks_csv
     from vislog.testing import pad_grid, synthetic_flight
 
     p = _paths(frames)
@@ -112,10 +112,10 @@ def run_case(
     the other (full decode, then estimation) to report their split.
     """
     from vislog.estimation.pipeline import estimate_track_batches, estimate_tracks
-    from vislog.io.calibration import load_calibration
-    from vislog.io.inputs import read_input
-    from vislog.io.mcap import read_log
-    from vislog.io.reference import load_reference
+    from vislog.io.config.calibration import load_calibration
+    from vislog.io.config.reference import load_reference
+    from vislog.io.logs.mcap import read_log
+    from vislog.io.logs.read import read_input
     from vislog.io.tables import write_table
 
     log = str(p[source])
@@ -192,8 +192,8 @@ def opencv_loop(p: dict[str, Path], cv_frames: int) -> dict[str, Any]:
     import cv2
     import pandas as pd
 
-    from vislog.io.calibration import load_calibration
-    from vislog.io.reference import load_reference
+    from vislog.io.config.calibration import load_calibration
+    from vislog.io.config.reference import load_reference
 
     cam = load_calibration(p["calib"])
     ref = load_reference(p["reference"])
@@ -230,7 +230,7 @@ def opencv_loop(p: dict[str, Path], cv_frames: int) -> dict[str, Any]:
 
 def profile_estimate(p: dict[str, Path], refine: bool, top: int = 12) -> str:
     from vislog.estimation.pipeline import estimate_tracks
-    from vislog.io.mcap import read_log
+    from vislog.io.logs.mcap import read_log
 
     loaded = read_log(str(p["mcap"]))
     prof = cProfile.Profile()
@@ -245,8 +245,8 @@ def profile_estimate(p: dict[str, Path], refine: bool, top: int = 12) -> str:
 
 
 def profile_read(p: dict[str, Path], source: str, top: int = 8) -> str:
-    from vislog.io.inputs import read_input
-    from vislog.io.mcap import read_log
+    from vislog.io.logs.mcap import read_log
+    from vislog.io.logs.read import read_input
 
     prof = cProfile.Profile()
     prof.enable()

@@ -5,9 +5,9 @@ Renders ``--frames`` 640x480 views of the simulator's pad (blur and sensor noise
 ``sensor_msgs/msg/CompressedImage`` from image_transport would carry them), then times, best of
 ``--repeat``, frames/s of:
 
-- sequential decode (:func:`vislog.io.images.decode_compressed`), to gray (the tracker's input)
+- sequential decode (:func:`vislog.io.recording.images.decode_compressed`), to gray (the tracker's input)
   and to BGR;
-- :func:`vislog.io.images.decode_many` with 1 and 2 decoding threads (gray);
+- :func:`vislog.io.recording.images.decode_many` with 1 and 2 decoding threads (gray);
 - decode + a stand-in for tracking (pyramidal KLT of 100 points against the previous frame),
   sequential and pipelined with ``decode_many`` (decode of batch k + 1 overlapping batch k).
 """
@@ -25,8 +25,8 @@ from vislog.data import Reference
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_B_C_DOWN
 from vislog.geometry.so3 import rot_z
-from vislog.io.images import CompressedImageFields, decode_compressed, decode_many
-from vislog.io.sim_outputs import CameraRenderer
+from vislog.io.outputs.simulation import CameraRenderer
+from vislog.io.recording.images import CompressedImageFields, decode_compressed, decode_many
 from vislog.sim.pad import default_pad
 
 

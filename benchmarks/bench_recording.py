@@ -123,8 +123,8 @@ def make_data(frames: int, quality: int, compression: str, mem_frames: int) -> d
 
     from vislog.data import Reference
     from vislog.geometry.camera import CameraModel
-    from vislog.io.calibration import write_camera_yaml
-    from vislog.io.sim_outputs import CameraRenderer, reference_png
+    from vislog.io.config.calibration import write_camera_yaml
+    from vislog.io.outputs.simulation import CameraRenderer, reference_png
     from vislog.sim.pad import default_pad
 
     d = OUT / f"recording_{frames}f_q{quality}_{compression}"
@@ -180,8 +180,8 @@ def vislog_recording(
 ) -> dict:
     """What ``vislog estimate BAG --reference REF -o OUT.csv`` runs; stage times in s."""
     from vislog.estimation.pipeline import estimate_tracks
+    from vislog.io.config.reference import load_reference
     from vislog.io.recording import open_recording, require_camera
-    from vislog.io.reference import load_reference
     from vislog.io.tables import write_table
     from vislog.video.pipeline import track_frames
     from vislog.video.recording_frames import RecordingFrames
@@ -240,8 +240,8 @@ class _AnyReaderFrames:
 
 def user_loop(bag: Path, calib: Path, reference: Path, out_csv: Path) -> dict:
     from vislog.estimation.pipeline import estimate_tracks
-    from vislog.io.calibration import load_calibration
-    from vislog.io.reference import load_reference
+    from vislog.io.config.calibration import load_calibration
+    from vislog.io.config.reference import load_reference
     from vislog.io.tables import write_table
     from vislog.video.pipeline import track_frames
 
@@ -264,9 +264,9 @@ def video_cli(video: Path, calib: Path, reference: Path, out_csv: Path) -> dict:
 
 
 def _stages(bag: Path, reference: Path) -> dict:
-    from vislog.io.images import decode
+    from vislog.io.config.reference import load_reference
     from vislog.io.recording import open_recording, require_camera
-    from vislog.io.reference import load_reference
+    from vislog.io.recording.images import decode
     from vislog.video.frontend import FrontEndConfig, PadTracker
     from vislog.video.pipeline import load_reference_image, reference_features
     from vislog.video.recording_frames import image_fields

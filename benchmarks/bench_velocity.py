@@ -33,10 +33,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.estimation.pipeline import estimate_tracks
-from vislog.io.calibration import load_calibration
-from vislog.io.reference import load_reference
+from vislog.io.config.calibration import load_calibration
+from vislog.io.config.reference import load_reference
+from vislog.io.logs.tracks_csv import read_tracks_csv
 from vislog.io.tables import read_table
-from vislog.io.tracks_csv import read_tracks_csv
 
 FloatArray = NDArray[np.float64]
 METHODS = ("planar", "pose-aided")

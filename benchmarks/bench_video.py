@@ -29,7 +29,7 @@ from vislog.estimation.pipeline import estimate_tracks
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_B_C_DOWN
 from vislog.geometry.so3 import rot_z
-from vislog.io.sim_outputs import CameraRenderer, reference_png
+from vislog.io.outputs.simulation import CameraRenderer, reference_png
 from vislog.sim.camera_sim import project_points
 from vislog.sim.pad import default_pad
 from vislog.video.frontend import FrontEndConfig

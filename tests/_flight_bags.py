@@ -4,7 +4,7 @@ The flight: a 2.4 s descent (72 frames at 30 Hz) from 4.0 m to 2.6 m above the p
 sideways and yawing 5 -> 25 deg, in closed form (positions, velocities and yaw rate are exact
 derivatives). The camera looks straight down from the body origin (``R_B_C_DOWN``, as the
 reference YAML's default extrinsics) through a plumb_bob lens with real distortion: the
-simulator's renderer (:class:`vislog.io.sim_outputs.CameraRenderer`) back-projects every pixel
+simulator's renderer (:class:`vislog.io.outputs.simulation.CameraRenderer`) back-projects every pixel
 through the :class:`~vislog.geometry.camera.CameraModel`, so the frames are distorted as that
 lens would make them, and the coefficients travel in the bags' CameraInfo.
 
@@ -36,8 +36,8 @@ from vislog.data import Reference, Trajectory
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_B_C_DOWN
 from vislog.geometry.so3 import matrix_from_quat_wxyz, quat_wxyz_from_matrix, rot_z
-from vislog.io.calibration import write_camera_yaml
-from vislog.io.sim_outputs import CameraRenderer, reference_png
+from vislog.io.config.calibration import write_camera_yaml
+from vislog.io.outputs.simulation import CameraRenderer, reference_png
 from vislog.sim.pad import default_pad
 from vislog.video.reader import VideoReader
 

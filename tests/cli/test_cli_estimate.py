@@ -116,9 +116,9 @@ def _crlb(
     tracks_csv: Path, calib: Path, reference: Path, truth: Mapping[str, NDArray[np.generic]]
 ) -> dict[str, FloatArray]:
     """Per-frame Cramér-Rao bounds of pose and velocity (:func:`_crlb.pose_velocity_crlb`)."""
-    from vislog.io.calibration import load_calibration
-    from vislog.io.reference import load_reference
-    from vislog.io.tracks_csv import read_tracks_csv
+    from vislog.io.config.calibration import load_calibration
+    from vislog.io.config.reference import load_reference
+    from vislog.io.logs.tracks_csv import read_tracks_csv
 
     return pose_velocity_crlb(
         read_tracks_csv(str(tracks_csv)), load_calibration(calib), load_reference(reference),
@@ -392,7 +392,7 @@ def test_velocities_from_tracks_without_image_velocities(
 def _with_outliers(flight: Flight, rng: np.random.Generator) -> Path:
     """The flight's tracks with 4 of 36 features per frame displaced by 60-120 px."""
     from vislog.data import TrackLog
-    from vislog.io.tracks_csv import read_tracks_csv, write_tracks_csv
+    from vislog.io.logs.tracks_csv import read_tracks_csv, write_tracks_csv
 
     tk = read_tracks_csv(str(flight.tracks))
     bad = np.zeros(tk.n_observations, dtype=bool)
@@ -447,7 +447,7 @@ def test_robust_on_clean_data_reports_honest_statuses(flight: Flight) -> None:
     # How many frames must be usable, from the data: the flight has no outliers, so every
     # frame with at least 4 tracked features (the minimum for a homography, 8 DOF from 2
     # equations per point) must be estimated; RANSAC may reject none of them.
-    from vislog.io.tracks_csv import read_tracks_csv
+    from vislog.io.logs.tracks_csv import read_tracks_csv
 
     tk = read_tracks_csv(str(flight.tracks))
     t_ns, n_obs = np.unique(tk.t_ns, return_counts=True)
@@ -657,7 +657,7 @@ def test_estimate_mcap_passes_input_channels_through(
 
 
 def test_csv_to_mcap_to_csv_via_export_is_lossless(flight: Flight, tmp_path: Path) -> None:
-    from vislog.io.tracks_csv import read_tracks_csv
+    from vislog.io.logs.tracks_csv import read_tracks_csv
 
     log = tmp_path / "from_csv.mcap"
     res = _vislog(

@@ -74,10 +74,10 @@ class Files:
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory: pytest.TempPathFactory) -> Files:
-    from vislog.io.calibration import write_camera_yaml
+    from vislog.io.config.calibration import write_camera_yaml
+    from vislog.io.config.reference import write_reference_yaml
+    from vislog.io.logs.tracks_csv import write_tracks_csv
     from vislog.io.mcap_log import write_log
-    from vislog.io.reference import write_reference_yaml
-    from vislog.io.tracks_csv import write_tracks_csv
 
     d = tmp_path_factory.mktemp("bad")
     fl = synthetic_flight(N_FRAMES, noise_px=0.5, rng=np.random.default_rng(5))

@@ -13,7 +13,7 @@ from _cli import CliRunner
 
 from vislog.cli.main import app
 from vislog.geometry.board import DICTIONARIES
-from vislog.io.reference import load_reference
+from vislog.io.config.reference import load_reference
 
 PT_PER_M = 72 / 0.0254
 
@@ -170,8 +170,8 @@ def test_estimate_takes_the_written_yaml(tmp_path: Path) -> None:
     from vislog.data import TrackLog
     from vislog.geometry.camera import CameraModel
     from vislog.geometry.so3 import matrix_from_euler_zyx
-    from vislog.io.calibration import write_camera_yaml
-    from vislog.io.tracks_csv import write_tracks_csv
+    from vislog.io.config.calibration import write_camera_yaml
+    from vislog.io.logs.tracks_csv import write_tracks_csv
     from vislog.testing import project_points
 
     _pad(tmp_path, "pad.pdf", "--dictionary", "DICT_APRILTAG_36h11", "--size-m", "1.2")

@@ -37,9 +37,9 @@ from vislog.cli.track import register as register_track
 from vislog.errors import EXIT_BAD_INPUT, EXIT_OK, EXIT_TRUNCATED, EXIT_USAGE
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import angle_between_rotations, matrix_from_quat_wxyz
-from vislog.io.calibration import write_camera_yaml
+from vislog.io.config.calibration import write_camera_yaml
+from vislog.io.logs.tracks_csv import read_tracks_csv
 from vislog.io.tables import read_table
-from vislog.io.tracks_csv import read_tracks_csv
 
 #: 1.5 x the errors measured now (module docstring) | the video test's bounds at 7 m.
 BOUNDS = {

@@ -337,7 +337,7 @@ def test_info_truncated_recording_exits_3(tmp_path: Path) -> None:
 def test_info_topic_flags_on_an_mcap_log_are_a_usage_error(tmp_path: Path) -> None:
     from _io_fixtures import make_tracks
 
-    from vislog.io.mcap import write_log
+    from vislog.io.logs.mcap import write_log
 
     log = tmp_path / "run.mcap"
     write_log(log, tracks=make_tracks(np.random.default_rng(0), 3, 4))
@@ -355,9 +355,9 @@ def test_info_topic_flags_on_an_mcap_log_are_a_usage_error(tmp_path: Path) -> No
 def test_export_recording_matches_the_export_of_an_mcap_log(tmp_path: Path, container: str) -> None:
     from _io_fixtures import make_camera
 
-    from vislog.io.calibration import load_calibration
-    from vislog.io.mcap import write_log
-    from vislog.io.pose_files import read_tum
+    from vislog.io.config.calibration import load_calibration
+    from vislog.io.logs.mcap import write_log
+    from vislog.io.poses.files import read_tum
     from vislog.io.tables import read_table
 
     bag, truth = _flight(tmp_path, container)

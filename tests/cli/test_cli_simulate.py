@@ -99,9 +99,9 @@ def test_summary_and_truth_agree(landing: Path) -> None:
 
 def test_offline_re_estimation_reproduces_the_flight(landing: Path) -> None:
     from vislog.estimation.planar import estimate_tracks
-    from vislog.io.calibration import load_calibration
-    from vislog.io.reference import load_reference
-    from vislog.io.tracks_csv import read_tracks_csv
+    from vislog.io.config.calibration import load_calibration
+    from vislog.io.config.reference import load_reference
+    from vislog.io.logs.tracks_csv import read_tracks_csv
 
     d = landing / "run"
     tracks = read_tracks_csv(d / "tracks.csv")
@@ -154,8 +154,8 @@ def test_vislog_estimate_re_estimates_the_csv_folder_and_the_mcap(landing: Path)
 
 
 def test_mcap_holds_the_same_flight(landing: Path) -> None:
+    from vislog.io.logs.tracks_csv import read_tracks_csv
     from vislog.io.mcap_log import read_log
-    from vislog.io.tracks_csv import read_tracks_csv
 
     log = read_log(landing / "run.mcap")
     assert not log.truncated

@@ -19,7 +19,7 @@ from _cli import CliRunner
 
 from vislog.cli.main import app
 from vislog.geometry.board import DICTIONARIES, board_corners_m
-from vislog.io.calibration import load_calibration
+from vislog.io.config.calibration import load_calibration
 
 DICT = "DICT_APRILTAG_36h11"
 

@@ -28,8 +28,8 @@ from _flight_bags import (
 )
 
 from vislog.data import Reference
-from vislog.io.calibration import write_camera_yaml
-from vislog.io.sim_outputs import CameraRenderer, reference_png
+from vislog.io.config.calibration import write_camera_yaml
+from vislog.io.outputs.simulation import CameraRenderer, reference_png
 from vislog.sim.pad import default_pad
 
 N = 10

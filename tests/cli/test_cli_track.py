@@ -14,10 +14,10 @@ from vislog.cli.estimate import register as register_estimate
 from vislog.cli.simulate import register as register_simulate
 from vislog.cli.track import register as register_track
 from vislog.errors import EXIT_TRUNCATED
+from vislog.io.config.reference import load_reference
+from vislog.io.logs.tracks_csv import read_tracks_csv
 from vislog.io.mcap_log import read_log
-from vislog.io.reference import load_reference
 from vislog.io.tables import read_table
-from vislog.io.tracks_csv import read_tracks_csv
 
 
 def _app() -> typer.Typer:

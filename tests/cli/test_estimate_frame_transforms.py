@@ -18,7 +18,7 @@ import pytest
 from mcap.reader import make_reader
 
 from vislog.geometry.so3 import matrix_from_quat_wxyz
-from vislog.io.mcap import read_log
+from vislog.io.logs.mcap import read_log
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE = REPO / "sample_data" / "landing.mcap"

@@ -108,39 +108,39 @@ def seeds(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 def _read_log(path: Path) -> None:
-    from vislog.io.mcap import read_log
-    from vislog.io.mcap.info import log_info
+    from vislog.io.logs.mcap import read_log
+    from vislog.io.logs.mcap.info import log_info
 
     log_info(path.read_bytes(), name=path.name)
     read_log(str(path), require_tracks=False)
 
 
 def _read_tracks(path: Path) -> None:
-    from vislog.io.tracks_csv import read_tracks_csv
+    from vislog.io.logs.tracks_csv import read_tracks_csv
 
     read_tracks_csv(str(path))
 
 
 def _read_calibration(path: Path) -> None:
-    from vislog.io.calibration import load_calibration
+    from vislog.io.config.calibration import load_calibration
 
     load_calibration(path)
 
 
 def _read_reference(path: Path) -> None:
-    from vislog.io.reference import load_reference
+    from vislog.io.config.reference import load_reference
 
     load_reference(path)
 
 
 def _read_truth(path: Path) -> None:
-    from vislog.io.pose_files import read_truth
+    from vislog.io.poses.files import read_truth
 
     read_truth(path)
 
 
 def _read_estimates(path: Path) -> None:
-    from vislog.io.pose_files import read_estimates
+    from vislog.io.poses.files import read_estimates
 
     read_estimates(path)
 

@@ -1,4 +1,4 @@
-"""Image message decoding (vislog.io.images) against independent references.
+"""Image message decoding (vislog.io.recording.images) against independent references.
 
 References: images encoded and decoded by Pillow (an independent codec library), pixel layouts
 built with numpy slicing from a known image, and Bayer mosaics built from the ROS definition of
@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from vislog.io.images import (
+from vislog.io.recording.images import (
     CompressedImageFields,
     ImageDecodeError,
     RawImageFields,

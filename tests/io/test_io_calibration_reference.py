@@ -15,8 +15,8 @@ from vislog.errors import ConfigError
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_B_C_DOWN
 from vislog.geometry.so3 import matrix_from_quat_wxyz, rot_z
-from vislog.io.calibration import load_calibration, write_camera_yaml
-from vislog.io.reference import load_reference, write_reference_yaml
+from vislog.io.config.calibration import load_calibration, write_camera_yaml
+from vislog.io.config.reference import load_reference, write_reference_yaml
 
 K = np.array([[612.5, 0.0, 318.25], [0.0, 611.0, 241.75], [0.0, 0.0, 1.0]])
 D5 = np.array([-0.21, 0.07, 0.0012, -0.0008, -0.011])

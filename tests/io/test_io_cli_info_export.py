@@ -14,11 +14,11 @@ from _cli import CliRunner
 from _io_fixtures import make_camera, make_reference, make_tracks, make_trajectory
 
 from vislog.cli.main import app
-from vislog.io.calibration import load_calibration, write_camera_yaml
+from vislog.io.config.calibration import load_calibration, write_camera_yaml
+from vislog.io.config.reference import load_reference, write_reference_yaml
+from vislog.io.logs.tracks_csv import read_tracks_csv, write_tracks_csv
 from vislog.io.mcap_log import read_log, write_log
-from vislog.io.reference import load_reference, write_reference_yaml
 from vislog.io.tables import read_table
-from vislog.io.tracks_csv import read_tracks_csv, write_tracks_csv
 
 runner = CliRunner()
 

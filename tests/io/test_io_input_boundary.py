@@ -23,8 +23,8 @@ from vislog.io.inputs import (
     read_input,
     sniff_input,
 )
-from vislog.io.mcap import MCAP_MAGIC, read_log, write_log
-from vislog.io.tracks_csv import write_tracks_csv
+from vislog.io.logs.mcap import MCAP_MAGIC, read_log, write_log
+from vislog.io.logs.tracks_csv import write_tracks_csv
 
 FIELDS = ("t_ns", "frame", "feature_id", "u_px", "v_px", "du_pxps", "dv_pxps")
 
@@ -170,4 +170,4 @@ def test_sniffing_lives_in_one_module() -> None:
         if sniffs.search(path.read_text(encoding="utf-8"))
     )
     # inputs.py sniffs; records.py defines is_mcap (and nothing calls it elsewhere).
-    assert hits == ["io/inputs.py", "io/mcap/records.py"], hits
+    assert hits == ["io/inputs.py", "io/logs/mcap/records.py"], hits

@@ -11,9 +11,9 @@ import pytest
 from _io_fixtures import make_camera, make_tracks
 
 from vislog.errors import InputError
-from vislog.io.inputs import read_input
+from vislog.io.logs.read import read_input
+from vislog.io.logs.tracks_csv import write_tracks_csv
 from vislog.io.mcap_log import write_log
-from vislog.io.tracks_csv import write_tracks_csv
 
 
 def test_csv_and_mcap_give_the_same_tracks(tmp_path: Path) -> None:
@@ -32,7 +32,9 @@ def test_stdin_is_sniffed(tmp_path: Path) -> None:
     tracks = make_tracks(np.random.default_rng(4), 12, 3)
     write_log(tmp_path / "t.mcap", tracks=tracks)
     write_tracks_csv(tmp_path / "t.csv", tracks)
-    code = "from vislog.io.inputs import read_input; print(read_input('-').tracks.n_observations)"
+    code = (
+        "from vislog.io.logs.read import read_input; print(read_input('-').tracks.n_observations)"
+    )
     for f in ("t.mcap", "t.csv"):
         out = subprocess.run(
             [sys.executable, "-c", code],

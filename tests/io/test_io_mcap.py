@@ -19,8 +19,8 @@ from mcap.writer import Writer as McapWriter
 from vislog.data import TrackLog, Trajectory
 from vislog.errors import InputError
 from vislog.geometry.so3 import matrix_from_quat_wxyz, rot_z
+from vislog.io.logs.tracks_csv import read_tracks_csv, write_tracks_csv
 from vislog.io.mcap_log import LogData, is_mcap, log_info, read_log, write_log
-from vislog.io.tracks_csv import read_tracks_csv, write_tracks_csv
 
 
 def _same_tracks(a: TrackLog | None, b: TrackLog | None) -> None:
@@ -308,7 +308,7 @@ def test_writing_to_an_os_pipe(content: dict) -> None:
 def test_writing_to_stdout_of_a_subprocess(tmp_path: Path, content: dict) -> None:
     write_tracks_csv(tmp_path / "t.csv", content["tracks"])
     code = (
-        "import sys; from vislog.io.tracks_csv import read_tracks_csv;"
+        "import sys; from vislog.io.logs.tracks_csv import read_tracks_csv;"
         "from vislog.io.mcap_log import write_log;"
         f"write_log('-', tracks=read_tracks_csv({str(tmp_path / 't.csv')!r}))"
     )

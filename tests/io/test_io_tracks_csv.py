@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from vislog.data import TrackLog
 from vislog.errors import InputError
-from vislog.io.tracks_csv import count_nonfinite, read_tracks_csv, write_tracks_csv
+from vislog.io.logs.tracks_csv import count_nonfinite, read_tracks_csv, write_tracks_csv
 
 HEADER = "t_s,frame,feature_id,u_px,v_px\n"
 

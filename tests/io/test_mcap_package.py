@@ -1,4 +1,4 @@
-"""House rules of the ``vislog.io.mcap`` package: one MCAP magic, the old import path works."""
+"""House rules of the ``vislog.io.logs.mcap`` package: one MCAP magic, the old import path works."""
 
 from __future__ import annotations
 
@@ -22,13 +22,13 @@ def test_one_mcap_magic_in_the_package() -> None:
         if MAGIC_LITERAL.search(line)
     ]
     assert len(hits) == 1, hits
-    assert hits[0].startswith("io/mcap/records.py:")
+    assert hits[0].startswith("io/logs/mcap/records.py:")
 
 
 def test_the_magic_is_the_mcap_librarys() -> None:
     from mcap.writer import MCAP0_MAGIC
 
-    from vislog.io.mcap import MCAP_MAGIC, is_mcap
+    from vislog.io.logs.mcap import MCAP_MAGIC, is_mcap
 
     assert MCAP_MAGIC == MCAP0_MAGIC
     assert is_mcap(MCAP0_MAGIC + b"rest") and not is_mcap(MCAP0_MAGIC[:7])
@@ -36,7 +36,8 @@ def test_the_magic_is_the_mcap_librarys() -> None:
 
 
 def test_old_import_path_is_the_package() -> None:
-    from vislog.io import mcap, mcap_log
+    from vislog.io import mcap_log
+    from vislog.io.logs import mcap
 
     for name in mcap.__all__:
         assert getattr(mcap_log, name) is getattr(mcap, name), name
@@ -52,7 +53,7 @@ def test_a_log_cut_mid_chunk_yields_what_the_mcap_stream_reader_yields(tmp_path:
     from mcap.records import Message
     from mcap.stream_reader import StreamReader
 
-    from vislog.io.mcap import read_log, write_log
+    from vislog.io.logs.mcap import read_log, write_log
 
     tracks = make_tracks(np.random.default_rng(11), 4000, 25)
     write_log(tmp_path / "ok.mcap", tracks=tracks)

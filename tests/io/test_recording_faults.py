@@ -152,7 +152,7 @@ def test_truncated_sqlite3_bag_is_a_clear_error(tmp_path: Path) -> None:
 def test_is_recording_tells_bags_from_vislog_logs(tmp_path: Path) -> None:
     from _io_fixtures import make_tracks
 
-    from vislog.io.mcap import write_log
+    from vislog.io.logs.mcap import write_log
 
     imgs = image_stream("/cam/image_raw/compressed", 3)
     write_log(tmp_path / "tracks.mcap", tracks=make_tracks(np.random.default_rng(0), 3, 4))

@@ -16,8 +16,8 @@ from vislog.cli.main import app
 from vislog.errors import ConfigError
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_B_C_DOWN
-from vislog.io.mcap import read_log
-from vislog.io.reference import load_reference
+from vislog.io.config.reference import load_reference
+from vislog.io.logs.mcap import read_log
 from vislog.sim.pad import default_pad
 
 REPO = Path(__file__).resolve().parents[2]

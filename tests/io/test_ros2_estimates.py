@@ -1,4 +1,4 @@
-"""Estimates as a ROS 2 bag (vislog.io.ros2_estimates), read back with rosbags' AnyReader.
+"""Estimates as a ROS 2 bag (vislog.io.outputs.ros2_bag), read back with rosbags' AnyReader.
 
 Values are checked against the NED -> ENU closed form written out here (x_enu = y_ned,
 y_enu = x_ned, z_enu = -z_ned; FRD -> FLU flips y and z), against vislog's own ENU -> NED reader
@@ -17,9 +17,9 @@ from vislog.errors import InputError
 from vislog.estimation.pipeline import estimate_tracks
 from vislog.estimation.status import USABLE, Status
 from vislog.geometry.so3 import exp_so3, matrix_from_quat_wxyz, quat_wxyz_from_matrix
-from vislog.io import ros2_estimates
-from vislog.io.mcap.decode import to_ned
-from vislog.io.ros2_estimates import POSE_USABLE, VELOCITY_USABLE, write_ros2_estimates
+from vislog.io.logs.mcap.decode import to_ned
+from vislog.io.outputs import ros2_bag as ros2_estimates
+from vislog.io.outputs.ros2_bag import POSE_USABLE, VELOCITY_USABLE, write_ros2_estimates
 from vislog.testing import synthetic_flight
 
 # REP-103: ENU <- NED and FRD <- FLU, written out (each its own inverse).

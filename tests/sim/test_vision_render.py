@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from vislog.geometry.so3 import matrix_from_euler_zyx
-from vislog.io.sim_outputs import CameraRenderer
+from vislog.io.outputs.simulation import CameraRenderer
 from vislog.sim.camera_sim import camera_pose, default_camera, project_points
 from vislog.sim.pad import TextureMapping, default_pad
 

@@ -19,7 +19,7 @@ from vislog.geometry.board import pad_layout
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_B_C_DOWN
 from vislog.geometry.so3 import matrix_from_euler_zyx
-from vislog.io.reference import board_reference_yaml
+from vislog.io.config.reference import board_reference_yaml
 from vislog.viz.pad_page import pad_page, render_png
 
 

@@ -1,6 +1,6 @@
 """Rendered test videos with exact truth for the video front end (helpers, not tests).
 
-The simulator's renderer (:class:`vislog.io.sim_outputs.CameraRenderer`) draws the pad as seen
+The simulator's renderer (:class:`vislog.io.outputs.simulation.CameraRenderer`) draws the pad as seen
 from given camera poses; the truth pixel of a reference feature in a frame is the projection of
 its pad point (the reference pixel back-projected from ``c0`` onto the pad plane ``z = 0``).
 """
@@ -18,7 +18,7 @@ from vislog.data import Reference
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_B_C_DOWN
 from vislog.geometry.so3 import rot_z
-from vislog.io.sim_outputs import CameraRenderer, reference_png
+from vislog.io.outputs.simulation import CameraRenderer, reference_png
 from vislog.sim.camera_sim import project_points
 from vislog.sim.pad import default_pad
 

@@ -22,7 +22,7 @@ from vislog.estimation.pipeline import estimate_tracks
 from vislog.geometry.board import DICTIONARIES
 from vislog.geometry.frames import R_B_C_DOWN
 from vislog.geometry.so3 import matrix_from_euler_zyx
-from vislog.io.reference import reference_from_mapping
+from vislog.io.config.reference import reference_from_mapping
 from vislog.video.board_frontend import BoardConfig, BoardTracker
 from vislog.video.frontend import FrontEndConfig
 from vislog.video.pipeline import track_frames
@@ -147,7 +147,7 @@ def test_estimates_at_least_as_accurate_as_the_opencv_peer(flight: dict) -> None
 
 
 def test_cli_estimate_video_over_the_printed_pad(flight: dict, tmp_path: Path) -> None:
-    from vislog.io.calibration import write_camera_yaml
+    from vislog.io.config.calibration import write_camera_yaml
 
     video = tmp_path / "flight.avi"
     w = cv2.VideoWriter(str(video), cv2.VideoWriter.fourcc(*"MJPG"), 30.0, (640, 480), False)
@@ -169,8 +169,8 @@ def test_cli_estimate_video_over_the_printed_pad(flight: dict, tmp_path: Path) -
 
 
 def test_cli_track_to_mcap_without_reference_image(flight: dict, tmp_path: Path) -> None:
-    from vislog.io.calibration import write_camera_yaml
-    from vislog.io.mcap import read_log
+    from vislog.io.config.calibration import write_camera_yaml
+    from vislog.io.logs.mcap import read_log
 
     video = tmp_path / "flight.avi"
     w = cv2.VideoWriter(str(video), cv2.VideoWriter.fourcc(*"MJPG"), 30.0, (640, 480), False)

@@ -24,10 +24,10 @@ from vislog.cli.simulate import register as register_simulate
 from vislog.cli.track import track_result
 from vislog.estimation.planar import FrameEstimates, estimate_tracks
 from vislog.geometry.so3 import angle_between_rotations, matrix_from_quat_wxyz
-from vislog.io.calibration import load_calibration
-from vislog.io.reference import load_reference
+from vislog.io.config.calibration import load_calibration
+from vislog.io.config.reference import load_reference
+from vislog.io.logs.tracks_csv import read_tracks_csv
 from vislog.io.tables import read_table
-from vislog.io.tracks_csv import read_tracks_csv
 from vislog.video.pipeline import VideoTrackResult
 
 

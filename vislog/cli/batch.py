@@ -100,7 +100,7 @@ def _estimate_and_report(
     from vislog.cli.estimate import run_estimate
     from vislog.cli.report import run_report
     from vislog.errors import InputError
-    from vislog.io.pose_files import read_truth
+    from vislog.io.poses.files import read_truth
 
     out.mkdir(parents=True, exist_ok=True)
     est_path = out / "estimates.csv"

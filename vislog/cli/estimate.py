@@ -43,7 +43,7 @@ if TYPE_CHECKING:
     from vislog.estimation.pipeline import FrameEstimates
     from vislog.geometry.camera import CameraModel
     from vislog.io.inputs import OpenedInput
-    from vislog.io.mcap import LogData
+    from vislog.io.logs.mcap import LogData
 
 FORMATS = ("csv", "parquet", "jsonl", "mcap")
 
@@ -154,9 +154,10 @@ def _open_log(
 
 
 def _loaded(opened: OpenedInput) -> LoadedLog:
-    """Read an opened MCAP or CSV input (:func:`vislog.io.inputs.read_input`); an MCAP log's
+    """Read an opened MCAP or CSV input (:func:`vislog.io.logs.read.read_input`); an MCAP log's
     tracks stay undecoded, to arrive batch by batch."""
-    from vislog.io.inputs import InputKind, read_input
+    from vislog.io.inputs import InputKind
+    from vislog.io.logs.read import read_input
 
     ld = read_input(opened, stream_tracks=True)
     if opened.kind is InputKind.MCAP:
@@ -192,7 +193,7 @@ def _output_format(out: str | None, fmt: str | None, ros2: bool = False) -> str:
             )
         if fmt is not None:
             raise UsageError(f"--ros2 writes a rosbag2 directory; drop --format {fmt}")
-        from vislog.io.ros2_estimates import check_target
+        from vislog.io.outputs.ros2_bag import check_target
 
         check_target(out)  # before the work: an existing bag is never replaced
         return "ros2"
@@ -228,7 +229,7 @@ def run_estimate(
 
     ``image_topic``/``calib_topic`` choose a recording's topics (a usage error for other
     inputs); ``ros2`` writes ``out`` as a rosbag2 directory
-    (:func:`vislog.io.ros2_estimates.write_ros2_estimates`). ``smooth`` smooths the estimates
+    (:func:`vislog.io.outputs.ros2_bag.write_ros2_estimates`). ``smooth`` smooths the estimates
     over the whole log (:mod:`vislog.cli._smooth`)."""
 
     from vislog.errors import EXIT_OK, EXIT_TRUNCATED, UsageError
@@ -255,7 +256,7 @@ def run_estimate(
         calib = reference = None
     t_read = time.perf_counter()
     if calib is not None:
-        from vislog.io.calibration import load_calibration
+        from vislog.io.config.calibration import load_calibration
 
         camera = load_calibration(calib)
     elif loaded.camera is not None:
@@ -266,7 +267,7 @@ def run_estimate(
             "(ROS camera_info YAML, OpenCV FileStorage YAML/XML, or Kalibr camchain)"
         )
     if reference is not None:
-        from vislog.io.reference import load_reference
+        from vislog.io.config.reference import load_reference
 
         ref = load_reference(reference)
     elif loaded.reference is not None:
@@ -417,13 +418,13 @@ def _write_output(
 ) -> None:
     target = "-" if out is None else out
     if fmt == "ros2":
-        from vislog.io.ros2_estimates import write_ros2_estimates
+        from vislog.io.outputs.ros2_bag import write_ros2_estimates
 
         write_ros2_estimates(target, est.columns())
         return
     if fmt == "mcap":
         from vislog.data import Trajectory
-        from vislog.io.mcap import write_log
+        from vislog.io.logs.mcap import write_log
 
         traj = Trajectory(
             t_ns=est.t_ns, p_w_b=est.p_w_b, q_w_b=est.q_w_b, v_b=est.v_b, omega_b=est.omega_b

@@ -62,12 +62,12 @@ def _export_mcap(data: bytes, name: str, out_dir: Path) -> tuple[list[str], bool
 
     from vislog.errors import InputError
     from vislog.io.atomic import ensure_directory
-    from vislog.io.calibration import write_camera_yaml
-    from vislog.io.mcap import read_log
-    from vislog.io.pose_files import write_tum
-    from vislog.io.reference import write_reference_yaml
+    from vislog.io.config.calibration import write_camera_yaml
+    from vislog.io.config.reference import write_reference_yaml
+    from vislog.io.logs.mcap import read_log
+    from vislog.io.logs.tracks_csv import write_tracks_csv
+    from vislog.io.poses.files import write_tum
     from vislog.io.tables import write_table
-    from vislog.io.tracks_csv import write_tracks_csv
 
     log = read_log(data, require_tracks=False, name=name)
     if out_dir.exists() and not out_dir.is_dir():
@@ -134,8 +134,8 @@ def _export_recording(
     """
     from vislog.errors import InputError
     from vislog.io.atomic import ensure_directory
-    from vislog.io.calibration import write_camera_yaml
-    from vislog.io.pose_files import write_tum
+    from vislog.io.config.calibration import write_camera_yaml
+    from vislog.io.poses.files import write_tum
     from vislog.io.recording import open_recording
     from vislog.io.tables import write_table
 
@@ -170,7 +170,7 @@ def _truth_trajectory(path: str) -> Trajectory:
     import numpy as np
 
     from vislog.data import Trajectory
-    from vislog.io.pose_files import read_truth
+    from vislog.io.poses.files import read_truth
 
     series = read_truth(path)
     t_ns = np.rint(np.asarray(series.t_s) * 1e9).astype(np.int64)
@@ -188,10 +188,10 @@ def _tracks_to_mcap(
     out: str,
 ) -> None:
     from vislog import __version__
-    from vislog.io.calibration import load_calibration
-    from vislog.io.mcap import write_log
-    from vislog.io.reference import load_reference
-    from vislog.io.tracks_csv import count_nonfinite, read_tracks_csv
+    from vislog.io.config.calibration import load_calibration
+    from vislog.io.config.reference import load_reference
+    from vislog.io.logs.mcap import write_log
+    from vislog.io.logs.tracks_csv import count_nonfinite, read_tracks_csv
 
     tracks = read_tracks_csv(data, name=name)
     bad = count_nonfinite(tracks)

@@ -21,7 +21,7 @@ def _fmt_s(x: float | None) -> str:
 
 
 def format_info(info: dict[str, Any]) -> str:
-    """Human-readable summary of :func:`vislog.io.mcap.log_info`'s dict."""
+    """Human-readable summary of :func:`vislog.io.logs.mcap.log_info`'s dict."""
     yes = {True: "yes", False: "no"}
     lines = [
         f"file:        {info['file']} ({info['size_bytes']} bytes)",
@@ -135,7 +135,7 @@ def run_info(log: str, *, as_json: bool = False) -> int:
     import orjson
 
     from vislog.errors import EXIT_TRUNCATED
-    from vislog.io.mcap import log_info
+    from vislog.io.logs.mcap import log_info
 
     info = log_info(log)
     typer.echo(

@@ -63,7 +63,7 @@ def run_pad(
     from vislog.errors import UsageError
     from vislog.geometry.board import LAYOUTS, dictionary_name, pad_layout
     from vislog.io.atomic import check_output_file, write_bytes_atomic, write_text_atomic
-    from vislog.io.reference import board_reference_yaml
+    from vislog.io.config.reference import board_reference_yaml
     from vislog.viz.pad_page import PAGE_FORMATS, pad_page, render_pdf, render_png, render_svg
 
     path = Path(out)

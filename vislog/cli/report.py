@@ -72,7 +72,7 @@ def write_tum_pair(out_dir: Path, report: Report) -> tuple[int, int]:
     rows exactly as vislog did; the truth rows are the associated (nearest or interpolated)
     truth poses.
     """
-    from vislog.io.pose_files import write_tum
+    from vislog.io.poses.files import write_tum
 
     ok = report.estimate.pose_valid
     t = report.estimate.t_s[ok] + report.association.t_offset_s
@@ -119,7 +119,7 @@ def _evaluate_one(
     from vislog.evaluation.metrics import compare_to_truth
     from vislog.evaluation.odometry import odometry_metrics
     from vislog.geometry.frames import R_B_C_DOWN, R_B_C_PAPER
-    from vislog.io.pose_files import read_estimates
+    from vislog.io.poses.files import read_estimates
 
     est = read_estimates(estimates)
     rep = compare_to_truth(
@@ -195,7 +195,7 @@ def _write_outputs(
 
     summary, rep, est, odo = one
     if out is not None:
-        from vislog.io.pose_files import write_columns_csv
+        from vislog.io.poses.files import write_columns_csv
 
         _ensure_dir(out, "--out")
         write_columns_csv(out / "errors.csv", rep.errors)
@@ -203,7 +203,7 @@ def _write_outputs(
         if odo.rpe_table is not None:
             write_columns_csv(out / "rpe.csv", odo.rpe_table)
         if plots:
-            from vislog.io.smooth_tables import read_raw_estimates
+            from vislog.io.poses.smoothed import read_raw_estimates
             from vislog.viz.plots import write_report_plots
 
             raw = read_raw_estimates(source) if source is not None else None
@@ -306,7 +306,7 @@ def run_report(
     from vislog.evaluation.metrics import parse_gates
     from vislog.evaluation.odometry import check_rpe_delta
     from vislog.evaluation.rpe import RPE_UNITS
-    from vislog.io.pose_files import ReadNotes, read_truth
+    from vislog.io.poses.files import ReadNotes, read_truth
 
     paths = [estimates] if isinstance(estimates, Path | str) else list(estimates)
     paths = [Path(p) for p in paths]

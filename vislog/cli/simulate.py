@@ -257,7 +257,7 @@ def _board_reference(path: Path, camera: Any) -> tuple[Any, Any]:
 
     from vislog.errors import ConfigError
     from vislog.geometry.frames import R_B_C_DOWN
-    from vislog.io.reference import load_reference
+    from vislog.io.config.reference import load_reference
 
     ref = load_reference(path)
     if ref.board is None:
@@ -335,7 +335,7 @@ def _write_outputs(
     import numpy as np
 
     from vislog.errors import UsageError
-    from vislog.io.sim_outputs import (
+    from vislog.io.outputs.simulation import (
         CameraRenderer,
         board_texture,
         reference_png,
@@ -394,7 +394,7 @@ def _write_outputs(
             reference_image=ref_png,
         )
         if deck_run is not None:
-            from vislog.io.sim_outputs import write_deck_csv
+            from vislog.io.outputs.simulation import write_deck_csv
 
             write_deck_csv(csv_dir / "deck.csv", deck_run.deck)
     if video is not None:

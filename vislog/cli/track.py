@@ -89,8 +89,8 @@ Examples:
 
 def _load_inputs(calib: str | None, reference: str | None) -> tuple[CameraModel, Reference]:
     from vislog.errors import UsageError
-    from vislog.io.calibration import load_calibration
-    from vislog.io.reference import load_reference
+    from vislog.io.config.calibration import load_calibration
+    from vislog.io.config.reference import load_reference
 
     if calib is None:
         raise UsageError(
@@ -242,9 +242,9 @@ def _open_recording(
 ) -> tuple[TrackingRun, CameraModel, Recording]:
     """Set up the tracking of a recording's image topic (:func:`open_tracking`)."""
     from vislog.errors import UsageError
-    from vislog.io.calibration import load_calibration
+    from vislog.io.config.calibration import load_calibration
+    from vislog.io.config.reference import load_reference
     from vislog.io.recording import open_recording, require_camera
-    from vislog.io.reference import load_reference
     from vislog.video.pipeline import TrackingRun
     from vislog.video.recording_frames import RecordingFrames
 
@@ -416,7 +416,7 @@ def run_track(
     t_track = time.perf_counter()
     wrote = [out]
     if out.lower().endswith(".mcap"):
-        from vislog.io.mcap import write_log
+        from vislog.io.logs.mcap import write_log
 
         write_log(
             out,
@@ -429,8 +429,8 @@ def run_track(
             },
         )
     else:
-        from vislog.io.reference import write_reference_yaml
-        from vislog.io.tracks_csv import write_tracks_csv
+        from vislog.io.config.reference import write_reference_yaml
+        from vislog.io.logs.tracks_csv import write_tracks_csv
 
         write_tracks_csv(out, result.tracks)
         if out != "-":

@@ -1,8 +1,8 @@
-"""The one input boundary: what kind an input is, opening it, and reading it.
+"""The one input boundary: what kind an input is, and opening it.
 
 Every command that takes an input file opens it here (``vislog estimate``, ``export``,
-``info``, ``report --truth``), and so do :func:`vislog.io.mcap.read_log` and
-:func:`~vislog.io.mcap.log_info` when given a path:
+``info``, ``report --truth``), and so do :func:`vislog.io.logs.mcap.read_log` and
+:func:`~vislog.io.logs.mcap.log_info` when given a path:
 
 - :func:`sniff_input` tells the kind of an input (:class:`InputKind`) from its first bytes and
   its suffix: MCAP by its magic, video by suffix, Parquet by its magic, empty, binary, TUM, or
@@ -14,8 +14,9 @@ Every command that takes an input file opens it here (``vislog estimate``, ``exp
   ``<(cat LOG)`` (readable once only, so it is read whole), a binary stream or bytes. A regular
   file is only sniffed (its first 4 KiB): its reader opens it itself (the tracks CSV reader maps
   it into memory), and a video is not opened at all.
-- :func:`read_input` reads tracks from an MCAP log (also as lazily decoded batches,
-  ``stream_tracks=True``: ``LogData.track_batches``) or from a tracks CSV.
+
+Reading what was opened is the readers' job: :func:`vislog.io.logs.read.read_input` reads feature
+tracks from an MCAP log or a tracks CSV, :mod:`vislog.io.recording` a flight recording.
 
 The commands word their errors differently (``vislog estimate`` says "no such file", ``vislog
 export`` "does not exist"); each wording is an :class:`InputWording`, so the messages stay as
@@ -32,7 +33,7 @@ from pathlib import Path
 from typing import IO
 
 from vislog.errors import InputError
-from vislog.io.mcap.records import LogData, is_mcap
+from vislog.io.logs.mcap.records import is_mcap
 
 __all__ = [
     "HEAD_BYTES",
@@ -44,7 +45,6 @@ __all__ = [
     "InputWording",
     "OpenedInput",
     "open_input",
-    "read_input",
     "sniff_input",
 ]
 
@@ -164,7 +164,7 @@ INPUT = InputWording(
     empty="input {name} is empty; give an MCAP log or a tracks CSV",
     recordings=True,
 )
-#: :func:`vislog.io.mcap.read_log` and ``vislog info``: an MCAP log.
+#: :func:`vislog.io.logs.mcap.read_log` and ``vislog info``: an MCAP log.
 LOG = InputWording(
     stdin_name="stdin",
     missing="log {src} does not exist; check the path",
@@ -297,64 +297,3 @@ def _open_path(path: Path, src: str, wording: InputWording) -> bytes | None:
         return path.read_bytes()
     except OSError as err:
         raise InputError(wording.unreadable.format(src=src, err=err.strerror)) from None
-
-
-def read_input(
-    source: Source | OpenedInput,
-    *,
-    stream_tracks: bool = False,
-    batch_frames: int = 4096,
-    wording: InputWording = INPUT,
-) -> LogData:
-    """Read tracks from an MCAP log or a long-format tracks CSV, told apart by content.
-
-    Parameters
-    ----------
-    source : str, PathLike, binary stream, bytes or OpenedInput
-        A path, ``"-"`` for standard input (read once, then sniffed), a pipe, a stream, bytes,
-        or an input :func:`open_input` opened already.
-    stream_tracks : bool
-        MCAP only: decode the tracks lazily, ``batch_frames`` messages at a time, through
-        ``LogData.track_batches`` (``tracks`` is then None); a CSV is read whole into
-        ``tracks`` (its reader maps a regular file into memory).
-    batch_frames : int
-        Messages per batch with ``stream_tracks``.
-    wording : InputWording
-        The messages of the calling command (for ``source`` not yet opened).
-
-    Returns
-    -------
-    LogData
-        For MCAP, everything :func:`vislog.io.mcap.read_log` found; for CSV, only
-        ``tracks`` (calibration and reference come from their own files).
-
-    Raises
-    ------
-    InputError
-        As :func:`open_input`, :func:`read_log` or :func:`vislog.io.tracks_csv.read_tracks_csv`;
-        for a video (it needs the video front end: ``vislog track``).
-    """
-    opened = source if isinstance(source, OpenedInput) else open_input(source, wording=wording)
-    if opened.kind is InputKind.MCAP:
-        from vislog.io.mcap import read_log
-
-        return read_log(
-            opened.content(),
-            name=opened.name,
-            stream_tracks=stream_tracks,
-            batch_frames=batch_frames,
-        )
-    if opened.kind is InputKind.VIDEO:
-        raise InputError(
-            f"{opened.name} is a video; track it first (`vislog track VIDEO ...`) or give it "
-            "to `vislog estimate` with --calib and --reference"
-        )
-    if opened.kind is InputKind.RECORDING:
-        raise InputError(
-            f"{opened.name} is a flight recording (camera images, no feature tracks); track it "
-            "first (`vislog track REC --reference ...`) or give it to `vislog estimate` with "
-            "--reference"
-        )
-    from vislog.io.tracks_csv import read_tracks_csv
-
-    return LogData(tracks=read_tracks_csv(opened.source(), name=opened.name))

@@ -1,11 +1,11 @@
-"""Old name of :mod:`vislog.io.pose_files` (estimate and truth pose files), kept as an alias.
+"""Old name of :mod:`vislog.io.poses.files` (estimate and truth pose files), kept as an alias.
 
-New code imports from :mod:`vislog.io.pose_files`; the name "trajectory" is
+New code imports from :mod:`vislog.io.poses.files`; the name "trajectory" is
 :class:`vislog.data.Trajectory`'s.
 """
 
 from vislog.io.atomic import write_bytes_atomic
-from vislog.io.pose_files import (
+from vislog.io.poses.files import (
     OPTIONAL_GROUPS,
     REQUIRED_COLUMNS,
     read_estimates,

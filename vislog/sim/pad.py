@@ -124,7 +124,7 @@ def board_pad(board: Board) -> Pad:
     positions (:meth:`vislog.geometry.board.Board.corners_m`) on ``z = 0``; the textured square
     is the board's pad (``half_extent_m = pad_size_m / 2``). No checkers are painted
     (``marker_half_m = 0``): the video renders the markers themselves
-    (:func:`vislog.io.sim_outputs.board_texture`).
+    (:func:`vislog.io.outputs.simulation.board_texture`).
     """
     xy = board.corners_m().reshape(-1, 2)
     ids = board.feature_ids().ravel()

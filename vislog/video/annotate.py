@@ -2,7 +2,7 @@
 
 Channels (JSON encoding, ``jsonschema`` schemas with the field names of foxglove-sdk
 ``schemas/jsonschema``, MIT License, Copyright Foxglove Technologies Inc., as in
-:mod:`vislog.io.schemas`):
+:mod:`vislog.io.logs.mcap.schemas`):
 
 - ``/camera/image/compressed`` -- ``foxglove.CompressedImage``: ``timestamp``, ``frame_id``
   (``camera``), ``data`` (the frame as grayscale JPEG, base64) and ``format`` (``jpeg``).
@@ -153,7 +153,7 @@ class AnnotationWriter:
     ) -> None:
         from mcap.writer import CompressionType, Writer
 
-        from vislog.io.mcap import LIBRARY
+        from vislog.io.logs.mcap import LIBRARY
 
         self._out = AtomicFile(path)
         self._fh = self._out.open()

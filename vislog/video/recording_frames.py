@@ -3,7 +3,7 @@
 :class:`RecordingFrames` streams the chosen image topic of a :class:`~vislog.io.recording.Recording`
 in ``header.stamp`` order (``frame`` = the message's 0-based index on its topic in stamp order,
 ``t_ns`` = its acquisition stamp; the recorder's receive time is never used) and decodes it on a
-thread pool one batch ahead of the tracker (:func:`vislog.io.images.decode_many`:
+thread pool one batch ahead of the tracker (:func:`vislog.io.recording.images.decode_many`:
 ``cv2.imdecode`` releases the GIL, so decoding batch ``k + 1`` overlaps tracking batch ``k``).
 Memory stays bounded by a few batches of images, whatever the recording's length.
 
@@ -20,14 +20,14 @@ from collections.abc import Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.io.images import (
+from vislog.io.recording import ImageMessage, Recording
+from vislog.io.recording.images import (
     CompressedImageFields,
     ImageDecodeError,
     ImageFields,
     RawImageFields,
     decode_many,
 )
-from vislog.io.recording import ImageMessage, Recording
 
 __all__ = ["RecordingFrames", "image_fields"]
 

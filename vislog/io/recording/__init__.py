@@ -7,7 +7,7 @@ stream of undecoded :class:`ImageMessage` in ``header.stamp`` order, the camera 
 The recorder's ``log_time`` is never a time base.
 """
 
-from vislog.io.recording._sources import SourceTopic
+from vislog.io.recording._source import SourceTopic
 from vislog.io.recording.recording import (
     ImageMessage,
     Recording,

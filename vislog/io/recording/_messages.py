@@ -32,8 +32,8 @@ from vislog.errors import InputError
 from vislog.geometry.camera import CameraModel
 
 # Private helpers of the MCAP reader, imported (not copied) so that ROS truth and camera
-# calibration are read exactly as `vislog.io.mcap` reads them from a ROS 2 MCAP log.
-from vislog.io.mcap.decode import decode_camera
+# calibration are read exactly as `vislog.io.logs.mcap` reads them from a ROS 2 MCAP log.
+from vislog.io.logs.mcap.decode import decode_camera
 
 __all__ = [
     "CALIB_TYPES",

@@ -17,7 +17,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
-from vislog.io.recording._sources import ROS1_MAGIC, Source, SourceTopic
+from vislog.io.recording._source import ROS1_MAGIC, Source, SourceTopic
 
 __all__ = ["Ros1LinearSource"]
 

@@ -1,6 +1,6 @@
 """Truth poses from a recording, in the pad frame: REP-103/105 ENU/FLU -> NED/FRD.
 
-The rule is the one :mod:`vislog.io.mcap` applies to ``geometry_msgs/msg/PoseStamped`` in a
+The rule is the one :mod:`vislog.io.logs.mcap` applies to ``geometry_msgs/msg/PoseStamped`` in a
 ROS 2 MCAP log (its helpers are imported, not copied): a world frame id named ``map``, ``odom``,
 ``world``, ``earth``, ``enu`` or ``*_enu`` is ENU with an FLU body and is converted,
 ``p_ned = R_NED_ENU p_enu`` and ``R_ned_frd = R_NED_ENU R_enu_flu R_FRD_FLU``; ``*ned`` is the
@@ -17,7 +17,7 @@ from vislog.data import Trajectory
 from vislog.geometry.frames import R_FRD_FLU
 
 # Private helpers of the MCAP reader (imported so both readers convert identically).
-from vislog.io.mcap.decode import build_trajectory, enu_frame, ned_frame, to_ned
+from vislog.io.logs.mcap.decode import build_trajectory, enu_frame, ned_frame, to_ned
 
 __all__ = ["trajectory_from_samples"]
 

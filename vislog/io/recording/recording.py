@@ -32,6 +32,7 @@ import numpy as np
 from vislog.data import Trajectory
 from vislog.errors import InputError, VislogError, printable
 from vislog.geometry.camera import CameraModel
+from vislog.io.logs.mcap.records import MCAP_MAGIC
 from vislog.io.recording._messages import (
     CALIB_TYPES,
     IMAGE_TYPES,
@@ -44,17 +45,14 @@ from vislog.io.recording._messages import (
     stamp_ns,
     truth_samples,
 )
-from vislog.io.recording._sources import (
-    MCAP_MAGIC,
+from vislog.io.recording._source import (
     ROS1_MAGIC,
     SQLITE_MAGIC,
-    McapSource,
-    RosbagsSource,
     Source,
     SourceTopic,
-    open_source,
     raw_stamp_ns,
 )
+from vislog.io.recording._sources import McapSource, RosbagsSource, open_source
 from vislog.io.recording._truth import trajectory_from_samples
 
 __all__ = ["ImageMessage", "Recording", "is_recording", "open_recording", "require_camera"]

@@ -3,7 +3,7 @@
 Layout (``docs/log-format.md``): profile ``""``, JSON messages with ``jsonschema`` schemas,
 zstd chunks of 1 MiB, ``library = "vislog <version>"``, messages in time order with
 ``log_time = publish_time = t_ns``. The topics and schemas are listed in
-:mod:`vislog.io.schemas`; the payloads are built by :mod:`vislog.io.mcap.encode`.
+:mod:`vislog.io.logs.mcap.schemas`; the payloads are built by :mod:`vislog.io.logs.mcap.encode`.
 
 The record writer (:func:`write_mcap`) produces the same file layout as
 ``mcap.writer.Writer``, 3-5x faster. ``mcap.writer.Writer.add_message`` costs about 15 µs per
@@ -38,10 +38,10 @@ from vislog import __version__
 from vislog.data import Reference, TrackLog, Trajectory
 from vislog.errors import InputError
 from vislog.geometry.camera import CameraModel
-from vislog.io import schemas as S
 from vislog.io.atomic import CountingWriter, atomic_output, is_stdio
-from vislog.io.mcap import encode as E
-from vislog.io.mcap.records import (
+from vislog.io.logs.mcap import encode as E
+from vislog.io.logs.mcap import schemas as S
+from vislog.io.logs.mcap.records import (
     CHUNK_SIZE,
     LIBRARY,
     MCAP_MAGIC,

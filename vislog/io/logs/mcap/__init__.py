@@ -19,28 +19,28 @@ topic                      schema                         content
 ========================== ============================== =======================================
 
 Foxglove quaternions are ``(x, y, z, w)``; vislog's are ``(w, x, y, z)``: the conversion happens
-in :mod:`~vislog.io.mcap.encode` and :mod:`~vislog.io.mcap.decode` only. NaN values are written
+in :mod:`~vislog.io.logs.mcap.encode` and :mod:`~vislog.io.logs.mcap.decode` only. NaN values are written
 as JSON ``null`` and read back as NaN.
 
 Modules:
 
-- :mod:`~vislog.io.mcap.records`: :class:`LogData` and the other records, :data:`MCAP_MAGIC`.
-- :mod:`~vislog.io.mcap.scanner`: one linear pass over the records; a file cut mid-chunk or
+- :mod:`~vislog.io.logs.mcap.records`: :class:`LogData` and the other records, :data:`MCAP_MAGIC`.
+- :mod:`~vislog.io.logs.mcap.scanner`: one linear pass over the records; a file cut mid-chunk or
   never finished still yields every complete message, with ``truncated=True``.
-- :mod:`~vislog.io.mcap.decode` / :mod:`~vislog.io.mcap.encode`: JSON payloads <-> arrays
+- :mod:`~vislog.io.logs.mcap.decode` / :mod:`~vislog.io.logs.mcap.encode`: JSON payloads <-> arrays
   (tracks through pyarrow's JSON reader where they have the plain layout, else orjson).
-- :mod:`~vislog.io.mcap.ros2`: ROS 2 bags in MCAP (``sensor_msgs/msg/CameraInfo``,
+- :mod:`~vislog.io.logs.mcap.ros2`: ROS 2 bags in MCAP (``sensor_msgs/msg/CameraInfo``,
   ``geometry_msgs/msg/PoseStamped``).
-- :mod:`~vislog.io.mcap.reader`: :func:`read_log`; :mod:`~vislog.io.mcap.info`:
-  :func:`log_info`; :mod:`~vislog.io.mcap.writer`: :func:`write_log` and the record writer.
+- :mod:`~vislog.io.logs.mcap.reader`: :func:`read_log`; :mod:`~vislog.io.logs.mcap.info`:
+  :func:`log_info`; :mod:`~vislog.io.logs.mcap.writer`: :func:`write_log` and the record writer.
 
 Opening an input whose kind is not known (MCAP or CSV, a path, stdin or a pipe) is
-:func:`vislog.io.inputs.read_input`'s job.
+:func:`vislog.io.logs.read.read_input`'s job.
 """
 
-from vislog.io.mcap.info import log_info
-from vislog.io.mcap.reader import read_log
-from vislog.io.mcap.records import (
+from vislog.io.logs.mcap.info import log_info
+from vislog.io.logs.mcap.reader import read_log
+from vislog.io.logs.mcap.records import (
     CHUNK_SIZE,
     LIBRARY,
     MCAP_MAGIC,
@@ -51,7 +51,7 @@ from vislog.io.mcap.records import (
     TopicInfo,
     is_mcap,
 )
-from vislog.io.mcap.writer import write_log
+from vislog.io.logs.mcap.writer import write_log
 
 __all__ = [
     "CHUNK_SIZE",

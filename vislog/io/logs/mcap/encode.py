@@ -1,6 +1,6 @@
 """Encoding vislog's values as the JSON payloads of its MCAP messages (``docs/log-format.md``).
 
-The inverse of :mod:`vislog.io.mcap.decode`: one ``bytes`` payload per message, written with
+The inverse of :mod:`vislog.io.logs.mcap.decode`: one ``bytes`` payload per message, written with
 ``orjson`` (NaN and inf as JSON ``null``), Foxglove quaternions in ``(x, y, z, w)`` order.
 """
 
@@ -14,7 +14,7 @@ import orjson
 from vislog.data import Reference, TrackLog, Trajectory
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import quat_wxyz_from_matrix
-from vislog.io import schemas as S
+from vislog.io.logs.mcap import schemas as S
 
 
 def stamp(t_ns: int) -> dict[str, int]:

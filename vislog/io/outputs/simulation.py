@@ -2,7 +2,7 @@
 
 Everything is written atomically (temporary file, then rename) through :mod:`vislog.io.atomic`.
 
-MCAP (:func:`vislog.io.mcap.write_log`): ``/vislog/tracks`` (measured pixels and image
+MCAP (:func:`vislog.io.logs.mcap.write_log`): ``/vislog/tracks`` (measured pixels and image
 velocities), ``/camera/calibration``, ``/vislog/reference`` (+ the rendered reference image as
 the PNG attachment ``pad_reference.png``), ``/vislog/truth/pose|twist``,
 ``/vislog/estimate/pose|twist`` (the in-loop observer outputs), ``/vislog/estimate/status``
@@ -416,7 +416,7 @@ def write_sim_mcap(
     """Write the simulation log (module docstring for the topics).
 
     ``deck`` (a :class:`vislog.sim.deck.DeckSamples`) adds ``/vislog/deck/pose``."""
-    from vislog.io.mcap import write_log
+    from vislog.io.logs.mcap import write_log
 
     sim_md = {str(k): str(v) for k, v in summary.get("simulation", {}).items()}
     write_log(
@@ -471,10 +471,10 @@ def write_csv_dir(
     reference_image: bytes | None,
 ) -> list[Path]:
     """Write the CSV folder (module docstring); returns the files written."""
-    from vislog.io.calibration import write_camera_yaml
-    from vislog.io.reference import write_reference_yaml
+    from vislog.io.config.calibration import write_camera_yaml
+    from vislog.io.config.reference import write_reference_yaml
+    from vislog.io.logs.tracks_csv import write_tracks_csv
     from vislog.io.tables import write_table
-    from vislog.io.tracks_csv import write_tracks_csv
 
     d = ensure_directory(directory, option="--csv-dir")
     written = []

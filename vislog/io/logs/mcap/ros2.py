@@ -13,8 +13,8 @@ import numpy as np
 
 from vislog.data import Trajectory
 from vislog.geometry.camera import CameraModel
-from vislog.io.mcap.decode import build_trajectory, decode_camera, enu_frame, ned_frame, to_ned
-from vislog.io.mcap.scanner import Scan
+from vislog.io.logs.mcap.decode import build_trajectory, decode_camera, enu_frame, ned_frame, to_ned
+from vislog.io.logs.mcap.scanner import Scan
 
 ROS_CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
 ROS_POSE_STAMPED = "geometry_msgs/msg/PoseStamped"

@@ -1,7 +1,7 @@
 """``read_log``: a vislog MCAP log (or a ROS 2 bag in MCAP) as a :class:`LogData`.
 
-One scan of the records (:mod:`vislog.io.mcap.scanner`), then each known topic decoded
-(:mod:`vislog.io.mcap.decode`, :mod:`vislog.io.mcap.ros2`); every channel is also kept raw in
+One scan of the records (:mod:`vislog.io.logs.mcap.scanner`), then each known topic decoded
+(:mod:`vislog.io.logs.mcap.decode`, :mod:`vislog.io.logs.mcap.ros2`); every channel is also kept raw in
 ``LogData.passthrough`` so that a writer can copy it unchanged. The layout is in
 ``docs/log-format.md``.
 """
@@ -17,8 +17,8 @@ import numpy as np
 from vislog.data import Reference, TrackLog, Trajectory
 from vislog.errors import InputError
 from vislog.geometry.camera import CameraModel
-from vislog.io import schemas as S
-from vislog.io.mcap.decode import (
+from vislog.io.logs.mcap import schemas as S
+from vislog.io.logs.mcap.decode import (
     build_trajectory,
     decode_camera,
     decode_poses,
@@ -30,9 +30,9 @@ from vislog.io.mcap.decode import (
     no_gc,
     stamp_ns,
 )
-from vislog.io.mcap.records import LogData, Passthrough, RawChannel, TopicInfo
-from vislog.io.mcap.ros2 import read_ros2
-from vislog.io.mcap.scanner import Scan, scan_source
+from vislog.io.logs.mcap.records import LogData, Passthrough, RawChannel, TopicInfo
+from vislog.io.logs.mcap.ros2 import read_ros2
+from vislog.io.logs.mcap.scanner import Scan, scan_source
 
 __all__ = ["read_log"]
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import os
 from typing import IO, Any
 
-from vislog.io import schemas as S
-from vislog.io.mcap.decode import json_batch
-from vislog.io.mcap.reader import pick_channel, topic_infos
-from vislog.io.mcap.ros2 import ROS_CAMERA_INFO, ROS_POSE_STAMPED
-from vislog.io.mcap.scanner import load_mcap, scan_records
+from vislog.io.logs.mcap import schemas as S
+from vislog.io.logs.mcap.decode import json_batch
+from vislog.io.logs.mcap.reader import pick_channel, topic_infos
+from vislog.io.logs.mcap.ros2 import ROS_CAMERA_INFO, ROS_POSE_STAMPED
+from vislog.io.logs.mcap.scanner import load_mcap, scan_records
 
 __all__ = ["log_info"]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from vislog.evaluation.series import PoseSeries
-from vislog.io.pose_files import _kind, _read_columns, series_from_columns
+from vislog.io.poses.files import _kind, _read_columns, series_from_columns
 
 RAW_PREFIX = "raw_"
 

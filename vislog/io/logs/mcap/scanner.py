@@ -4,7 +4,7 @@ The scan relies on nothing but the records themselves (not on the summary sectio
 chunk indexes), so a file cut mid-chunk, or never finished by its writer, still yields every
 complete message, with ``truncated`` set and a warning. Chunks are unpacked with ``struct``;
 message records are collected per channel as undecoded payloads (:class:`Store`), which the
-decoders (:mod:`vislog.io.mcap.decode`, :mod:`vislog.io.mcap.ros2`) then turn into arrays.
+decoders (:mod:`vislog.io.logs.mcap.decode`, :mod:`vislog.io.logs.mcap.ros2`) then turn into arrays.
 
 Why not the ``mcap`` library's reader
 -------------------------------------
@@ -29,7 +29,7 @@ and a Python-level record parser for the 31-byte message headers that the scanne
 one ``struct`` call), and it passes over a damaged chunk without a sign; ``make_reader`` needs
 the summary section, which a cut file lacks. So the scanner stays: it is the fast path for
 every ``vislog estimate`` of an MCAP log, and it tells the user when a file was cut or damaged.
-The library's record classes are still used to *write* (:mod:`vislog.io.mcap.writer`), and
+The library's record classes are still used to *write* (:mod:`vislog.io.logs.mcap.writer`), and
 its reader is the independent oracle in the tests (``tests/io/test_io_mcap.py``).
 """
 
@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 from typing import IO
 
 from vislog.errors import InputError
-from vislog.io.mcap.records import (
+from vislog.io.logs.mcap.records import (
     MCAP_MAGIC,
     OP_ATTACHMENT,
     OP_CHANNEL,
