@@ -20,10 +20,10 @@ from vislog.io.inputs import (
     TRACK_LOG,
     InputKind,
     open_input,
-    read_input,
     sniff_input,
 )
 from vislog.io.logs.mcap import MCAP_MAGIC, read_log, write_log
+from vislog.io.logs.read import read_input
 from vislog.io.logs.tracks_csv import write_tracks_csv
 
 FIELDS = ("t_ns", "frame", "feature_id", "u_px", "v_px", "du_pxps", "dv_pxps")
