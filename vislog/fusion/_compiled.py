@@ -27,8 +27,9 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
+
+from vislog._jit import njit
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -43,7 +44,7 @@ _FM = {"reassoc", "contract"}
 _NU = 4.0  # degrees of freedom of the Student-t innovation likelihood (as vislog.fusion.rts)
 
 
-@njit(cache=True, fastmath=_FM, nogil=True, inline="always")
+@njit(fastmath=_FM, nogil=True, inline="always")
 def _nonzeros(Ak: FloatArray, idx: IntArray, cnt: IntArray) -> None:
     """Column indices ``idx[i, :cnt[i]]`` of the nonzeros of each row of ``Ak`` ``(n, n)``."""
     n = _N
@@ -56,7 +57,7 @@ def _nonzeros(Ak: FloatArray, idx: IntArray, cnt: IntArray) -> None:
         cnt[i] = c
 
 
-@njit(cache=True, fastmath=_FM, nogil=True, inline="always")
+@njit(fastmath=_FM, nogil=True, inline="always")
 def _transition(
     Ek: FloatArray,
     Jk: FloatArray,
@@ -102,7 +103,7 @@ def _transition(
                 Ak[i, 6 + j] = Jk[i, j] * h
 
 
-@njit(cache=True, fastmath=_FM, nogil=True, inline="always")
+@njit(fastmath=_FM, nogil=True, inline="always")
 def _inverse(S: FloatArray, mv: int, W: FloatArray, Si: FloatArray) -> float:
     """``Si[:mv, :mv] = S[:mv, :mv]^-1`` by Gauss-Jordan elimination with partial pivoting.
 
@@ -152,7 +153,7 @@ def _inverse(S: FloatArray, mv: int, W: FloatArray, Si: FloatArray) -> float:
     return logdet
 
 
-@njit(cache=True, fastmath=_FM, nogil=True, inline="always")
+@njit(fastmath=_FM, nogil=True, inline="always")
 def _predict(
     Ak: FloatArray, ck: FloatArray, Qk: FloatArray, qk: float, x: FloatArray, P: FloatArray,
     AP: FloatArray, xn: FloatArray, idx: IntArray, cnt: IntArray,
@@ -183,7 +184,7 @@ def _predict(
             P[j, i] = s
 
 
-@njit(cache=True, fastmath=_FM, nogil=True, inline="always")
+@njit(fastmath=_FM, nogil=True, inline="always")
 def _innovation(
     x: FloatArray, P: FloatArray, zk: FloatArray, Rk: FloatArray, valid_k: BoolArray,
     fac: FloatArray, rows: IntArray, S: FloatArray, y: FloatArray,
@@ -207,7 +208,7 @@ def _innovation(
     return mv
 
 
-@njit(cache=True, fastmath=_FM, nogil=True, inline="always")
+@njit(fastmath=_FM, nogil=True, inline="always")
 def _update(
     x: FloatArray, P: FloatArray, rows: IntArray, mv: int, Si: FloatArray, y: FloatArray,
     Kv: FloatArray, KHP: FloatArray,
@@ -238,7 +239,7 @@ def _update(
             P[j, i] = v
 
 
-@njit(cache=True, fastmath=_FM, nogil=True, inline="always")
+@njit(fastmath=_FM, nogil=True, inline="always")
 def _scratch() -> tuple[
     FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, IntArray, IntArray,
     IntArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
@@ -251,7 +252,7 @@ def _scratch() -> tuple[
             np.empty(m), np.empty((n, m)))  # fmt: skip
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
+@njit(fastmath=_FM, nogil=True)
 def _forward(
     E: FloatArray, J: FloatArray, dt: FloatArray, order: int, c: FloatArray, q: FloatArray,
     P0: FloatArray, z: FloatArray, R: FloatArray, valid: BoolArray, xp: FloatArray,
@@ -295,7 +296,7 @@ def _forward(
                 Kk[j, rows[i]] = Kv[j, i]
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
+@njit(fastmath=_FM, nogil=True)
 def _filter_loglik(
     E: FloatArray, J: FloatArray, dt: FloatArray, order: int, c: FloatArray, q: FloatArray,
     fac: FloatArray, P0: FloatArray, z: FloatArray, R: FloatArray, valid: BoolArray,
@@ -353,7 +354,7 @@ def _filter_loglik(
             ll[ci, g] = total
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
+@njit(fastmath=_FM, nogil=True)
 def _backward(
     E: FloatArray, J: FloatArray, dt: FloatArray, order: int, xp: FloatArray, Pp: FloatArray,
     K: FloatArray, Sy: FloatArray, SI: FloatArray, xs: FloatArray, Ps: FloatArray,

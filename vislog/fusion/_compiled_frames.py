@@ -10,8 +10,9 @@ which the tests compare them with. Loaded only when the compiled engine runs.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
+
+from vislog._jit import njit
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -21,7 +22,7 @@ __all__ = ["loo_nis", "rotation_geometry"]
 _FM = {"reassoc", "contract"}  # as vislog.fusion._compiled: no finite-math assumptions
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
+@njit(fastmath=_FM, nogil=True)
 def _loo_nis(
     z: FloatArray, x: FloatArray, P: FloatArray, R: FloatArray, exclude: BoolArray,
     nis: FloatArray, pd: BoolArray,
@@ -86,7 +87,7 @@ def loo_nis(
     return nis, pd
 
 
-@njit(cache=True, fastmath=_FM, nogil=True, inline="always")
+@njit(fastmath=_FM, nogil=True, inline="always")
 def _log3(M: FloatArray, out: FloatArray) -> None:
     """``out = log(M)`` (rotation vector, rad), as :func:`vislog.geometry.so3.log_so3`: the
     quaternion by Shepperd's largest-diagonal method, ``qw >= 0``, angle ``2 atan2(|v|, qw)``."""
@@ -116,7 +117,7 @@ def _log3(M: FloatArray, out: FloatArray) -> None:
     out[0], out[1], out[2] = x * scale, y * scale, z * scale
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
+@njit(fastmath=_FM, nogil=True)
 def _rotation_geometry(
     R_ref: FloatArray, R_meas: FloatArray, pose_ok: BoolArray, phi: FloatArray, Et: FloatArray,
     Jr: FloatArray, dz: FloatArray,

@@ -22,15 +22,16 @@ keep the Python step and only ensembles (many flights per process) use this one.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
+
+from vislog._jit import njit
 
 FloatArray = NDArray[np.float64]
 
 __all__ = ["free_steps", "gear_height", "rk4_rigid"]
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _slope(s, w, c, out):  # type: ignore[no-untyped-def]
     """:func:`vislog.sim.dynamics._deriv_rigid` at the stage ``s = (v, R, ω)`` (15) into ``out``
     (18: ``ṗ = v``, ``v̇``, ``Ṙ``, ``ω̇``); ``w`` the wrench (6), ``c`` the plant constants (10)."""
@@ -68,7 +69,7 @@ def _slope(s, w, c, out):  # type: ignore[no-untyped-def]
     out[17] = iJxz * mx + iJzz * mz
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def rk4_rigid(x, w, h, c):  # type: ignore[no-untyped-def]
     """One RK4 step of the 18-entry state ``x`` (p, v, R row-major, ω; float64 array).
 
@@ -101,7 +102,7 @@ def rk4_rigid(x, w, h, c):  # type: ignore[no-untyped-def]
     return out
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def gear_height(x, gear):  # type: ignore[no-untyped-def]
     """:func:`vislog.sim.closed_loop._gear_height_static` of the state ``x`` (18,) and the gear
     points ``gear`` (G, 3): the largest ``z`` (down) of the points in ``w``, the same sums."""
@@ -114,7 +115,7 @@ def gear_height(x, gear):  # type: ignore[no-untyped-def]
     return best
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def free_steps(x, w, h, c, gear, n_steps):  # type: ignore[no-untyped-def]
     """Up to ``n_steps`` (>= 1) steps of :func:`rk4_rigid` over the level pad, stopping at the
     first whose gear height (:func:`gear_height`) is ``>= 0``.
