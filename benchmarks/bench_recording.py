@@ -40,7 +40,7 @@ the length up to 4,096 frames. The ``cli`` case is ``vislog estimate BAG`` itsel
 holds only the estimates of the whole bag (about 0.4 kB a frame).
 
 Results are also written to ``benchmarks/out/bench_recording.json``.
-Target (issue "Real flight recordings"): >= 200 frames/s end to end on the 2-core machine.
+Target: >= 200 frames/s end to end on the 2-core machine.
 """
 
 from __future__ import annotations

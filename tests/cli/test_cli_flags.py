@@ -1,4 +1,4 @@
-"""One command line (issue 14): the same flags mean the same on every command.
+"""One command line: the same flags mean the same on every command.
 
 The rules (docs/cli.md, "Conventions") are checked by walking the click command tree that typer
 builds (``typer.main.get_command``), so a command or option added later is held to them too.

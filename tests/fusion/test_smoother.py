@@ -1,4 +1,4 @@
-"""The offline smoother against exact synthetic truth (issue 13): accuracy ratios, gating, gaps."""
+"""The offline smoother against exact synthetic truth: accuracy ratios, gating, gaps."""
 
 from __future__ import annotations
 
@@ -98,7 +98,7 @@ def test_manoeuvres_ratios_at_1px(manoeuvres: _Case, scale: float) -> None:
 
 def test_manoeuvres_ratios_with_covariances_at_1px(manoeuvres: _Case) -> None:
     """What ``vislog estimate --smooth`` does (pose-aided velocities with their per-frame
-    covariances): all four of issue 13's ratios, the angular velocity's 0.5 included (the
+    covariances): all four target ratios (docs/smoothing.md), the angular velocity's 0.5 included (the
     Student-t process weights lower the angular process noise between the yaw steps)."""
     e = manoeuvres.est
     r = manoeuvres.ratios(manoeuvres.smooth(pose_cov=e.pose_cov, velocity_cov=e.velocity_cov))
@@ -360,7 +360,7 @@ def sim_landing() -> tuple[object, object]:
 
 
 def test_sim_landing_ratios(sim_landing: tuple[object, object]) -> None:
-    """Issue 13's ratios on the simulator's landing, with the per-frame covariances.
+    """The target ratios (docs/smoothing.md) on the simulator's landing, with the per-frame covariances.
 
     Position, attitude and body velocity meet them. The angular velocity cannot: the true body
     rates of the closed loop change from frame to frame by more than the per-frame error (its

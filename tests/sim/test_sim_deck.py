@@ -1,4 +1,4 @@
-"""Ship-deck model and deck landings (issue 16): closed-form kinematics, static deck, landings."""
+"""Ship-deck model and deck landings: closed-form kinematics, static deck, landings."""
 
 from __future__ import annotations
 

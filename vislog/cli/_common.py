@@ -127,7 +127,7 @@ ProgressOption = Annotated[
 ]
 
 
-# --- One command line (issue 14): shared declarations of the output, workers and format flags.
+# --- One command line: shared declarations of the output, workers and format flags.
 #
 # Placeholder (metavar) style, the same on every command (docs/cli.md, "Conventions"): a value is
 # an UPPERCASE word that says what it is (FILE, DIR, OUT, N, S, PX, TOPIC, METRIC=VALUE), a

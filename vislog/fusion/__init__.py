@@ -1,4 +1,4 @@
-"""Offline fusion of per-frame pose and velocity estimates over a whole log (issue 13).
+"""Offline fusion of per-frame pose and velocity estimates over a whole log.
 
 Pure numpy (no file, plot or CLI library): :func:`~vislog.fusion.smoother.smooth_trajectory`
 smooths any series of poses ``(R_w_b, p_w_b)`` and body velocities ``(v_b, omega_b)`` with a

@@ -1,4 +1,4 @@
-"""Fixed-interval smoothing of a log's per-frame poses and body velocities (issue 13).
+"""Fixed-interval smoothing of a log's per-frame poses and body velocities.
 
 State and motion model (a flying vehicle; ``docs/smoothing.md``): the attitude ``R_w_b`` on
 SO(3) with the body angular velocity ``omega_b`` and angular acceleration ``omega_dot_b``

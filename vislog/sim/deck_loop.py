@@ -70,7 +70,7 @@ DECK_VERTICAL_WN_RADPS = 3.0
 #: Horizontal position-loop bandwidth on a moving deck, rad/s.
 DECK_HORIZONTAL_WN_RADPS = 0.7
 #: Deck landing succeeds within this distance of the pad centre (m), speed toward the deck
-#: (m/s) and tilt to the deck normal (degrees) (issue 16; the static pad keeps 0.2 / 0.5 / 5).
+#: (m/s) and tilt to the deck normal (degrees) (the static pad keeps 0.2 / 0.5 / 5).
 DECK_MAX_HORIZONTAL_M = 0.25
 DECK_MAX_SPEED_TOWARD_DECK_MPS = 0.7
 DECK_MAX_TILT_DEG = 6.0
