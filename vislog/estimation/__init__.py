@@ -37,6 +37,13 @@ The per-log pipeline
     whose :meth:`~FrameEstimates.columns` is the ``vislog estimate`` output table
     (``docs/cli.md``).
 
+One frame at a time
+    :func:`estimate_frame`: the same pipeline for one camera frame's tracks (pixels, ids,
+    image velocities) -> a one-frame :class:`FrameEstimates`, written for low per-call
+    overhead (tens to hundreds of microseconds, not milliseconds): what an onboard system, a
+    ROS node or the closed-loop simulator calls at every frame (:mod:`vislog.estimation.frame`;
+    the batched path's numbers to rounding).
+
 Statuses
     Degeneracy is data, not an exception: every result has a ``status`` array of
     :class:`Status` codes (plain ints: ``Status.OK``, ``Status.DEGENERATE``, ...), ``.ok``
@@ -73,6 +80,7 @@ if TYPE_CHECKING:
         refine_pose,
     )
     from vislog.estimation.eight_point import EightPointEstimate, estimate_velocity_eight_point
+    from vislog.estimation.frame import estimate_frame
     from vislog.estimation.pipeline import FrameEstimates, estimate_track_batches, estimate_tracks
     from vislog.estimation.pose_aided import (
         PoseAidedVelocityEstimate,
@@ -93,6 +101,7 @@ _WHERE = {
     "refine_pose": "discrete",
     "EightPointEstimate": "eight_point",
     "estimate_velocity_eight_point": "eight_point",
+    "estimate_frame": "frame",
     "FrameEstimates": "pipeline",
     "estimate_track_batches": "pipeline",
     "estimate_tracks": "pipeline",
@@ -130,6 +139,7 @@ __all__ = [
     "PoseAidedVelocityEstimate",
     "Status",
     "estimate_continuous_homography",
+    "estimate_frame",
     "estimate_homography",
     "estimate_pose_linear",
     "estimate_track_batches",

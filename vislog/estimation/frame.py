@@ -1,0 +1,357 @@
+"""The one-frame path: one camera frame's tracks in, one :class:`FrameEstimates` row out.
+
+:func:`estimate_frame` is what an onboard system, a ROS node or the closed-loop simulator calls
+at every camera frame: the whole per-log pipeline of :mod:`vislog.estimation.pipeline` (match
+to the reference by id, undistort, the discrete pose of eq. (4) with Proposition 5's scale and
+§3.3's disambiguation, its Gauss-Newton refinement, the pose-aided or the paper's planar
+velocity of eqs. (5)-(10), first-order covariances, statuses, the body in the pad frame ``w``)
+for a single frame, written for low overhead: no stacking into ``(F, N)`` arrays, no thread
+pool, no per-frame validation and no masks gathered, ``(n,)`` numpy vectors over the frame's
+points and ``(3, 3)`` matrices or Python floats for the rest (:mod:`vislog.estimation._one_pose`,
+:mod:`vislog.estimation._one_velocity`).
+
+It gives the batched path's numbers to rounding (1e-9 and far below on random frames, the same
+statuses on degenerate ones: too few points, collinear points, a point at infinity, duplicate
+ids; ``tests/estimation/test_frame.py``) and returns the same type, a
+:class:`~vislog.estimation.pipeline.FrameEstimates` of one frame, so its ``.columns()`` is one
+row of the ``vislog estimate`` table. ``robust=True`` and ``velocity_method="eight-point"``
+run the batched :func:`~vislog.estimation.pipeline.estimate_stack` on the frame (the same
+result, at the batched path's cost per call).
+
+Examples
+--------
+>>> import numpy as np
+>>> from vislog.estimation import estimate_frame
+>>> from vislog.testing import synthetic_flight
+>>> fl = synthetic_flight(2)
+>>> first = fl.tracks.frame == 0
+>>> uv = np.column_stack([fl.tracks.u_px[first], fl.tracks.v_px[first]])
+>>> duv = np.column_stack([fl.tracks.du_pxps[first], fl.tracks.dv_pxps[first]])
+>>> est = estimate_frame(uv, fl.tracks.feature_id[first], fl.camera, fl.reference, duv_pxps=duv)
+>>> len(est), bool(est.ok[0]), bool(np.abs(est.p_w_b[0] - fl.truth.p_w_b[0]).max() < 1e-9)
+(1, True, True)
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from vislog.data import Reference
+from vislog.estimation import _one_pose as op
+from vislog.estimation import _one_velocity as ov
+from vislog.estimation.pipeline import FrameEstimates, FrameStack, estimate_stack
+from vislog.estimation.stacking import reference_rows
+from vislog.estimation.status import USABLE, Status
+from vislog.estimation.velocity import VELOCITY_METHODS
+from vislog.geometry.camera import CameraModel
+
+__all__ = ["estimate_frame"]
+
+FloatArray = NDArray[np.float64]
+
+_FALLBACK_CODES = (Status.NO_POSE, Status.OK, Status.NO_TRANSLATION)
+
+
+def estimate_frame(
+    uv_px: ArrayLike,
+    feature_id: ArrayLike,
+    camera: CameraModel,
+    reference: Reference,
+    *,
+    duv_pxps: ArrayLike | None = None,
+    t_ns: int = 0,
+    frame: int = 0,
+    refine: bool = True,
+    robust: bool = False,
+    robust_threshold_px: float = 8.0,
+    velocity_method: str = "pose-aided",
+    noise_px: float | None = None,
+    flow_noise_pxps: float | None = None,
+    covariances: bool = True,
+    rng: np.random.Generator | None = None,
+) -> FrameEstimates:
+    """Estimate pose and velocity of one camera frame (the module docstring).
+
+    Parameters
+    ----------
+    uv_px : (K, 2)
+        The frame's observed pixels ``(u, v)`` (``docs/conventions.md``), one row per feature.
+    feature_id : (K,) int
+        Their feature ids, matched to ``reference.feature_ids`` (ids it lacks are ignored).
+    camera : CameraModel
+        Intrinsics of the camera (and of the reference image).
+    reference : Reference
+        Reference points, ``d0``, ``n_c0``, reference pose and camera mount.
+    duv_pxps : (K, 2), optional
+        Image velocities, px/s; without them the velocity status is ``no_velocities``.
+    t_ns, frame : int
+        The frame's time stamp (ns) and index, copied to the result.
+    refine, robust, robust_threshold_px, velocity_method, noise_px, flow_noise_pxps, \
+covariances
+        As in :func:`~vislog.estimation.pipeline.estimate_tracks`.
+    rng : numpy.random.Generator, optional
+        RANSAC sampler with ``robust=True`` (default ``default_rng(0)``).
+
+    Returns
+    -------
+    FrameEstimates
+        One frame (``len == 1``): what :func:`~vislog.estimation.pipeline.estimate_tracks`
+        gives for this frame alone, to rounding.
+    """
+    if velocity_method not in VELOCITY_METHODS:
+        raise ValueError(
+            f"velocity_method must be one of {VELOCITY_METHODS}, got {velocity_method!r}"
+        )
+    uv = np.asarray(uv_px, dtype=np.float64).reshape(-1, 2)
+    ids = np.asarray(feature_id, dtype=np.int64).reshape(-1)
+    if ids.shape[0] != uv.shape[0]:
+        raise ValueError(f"feature_id has {ids.shape[0]} entries for {uv.shape[0]} points")
+    duv = (
+        np.full(uv.shape, np.nan)
+        if duv_pxps is None
+        else np.asarray(duv_pxps, dtype=np.float64).reshape(uv.shape)
+    )
+    rows = reference_rows(reference.feature_ids, ids)
+    duplicate = bool(np.unique(ids).size != ids.size)
+    if robust or velocity_method == "eight-point":
+        return _batched(uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, {
+            "refine": refine, "robust": robust, "robust_threshold_px": robust_threshold_px,
+            "velocity_method": velocity_method, "noise_px": noise_px,
+            "flow_noise_pxps": flow_noise_pxps, "covariances": covariances,
+        })  # fmt: skip
+    x = camera.normalized_from_pixel(uv)
+    xy_ref = reference.xy_c0
+    if xy_ref is None:
+        xy_ref = camera.normalized_from_pixel(reference.uv_px)
+    matched = rows >= 0
+    x0 = xy_ref[np.where(matched, rows, 0)]
+    mask = matched & np.isfinite(x[:, 0] + x[:, 1]) & np.isfinite(x0[:, 0] + x0[:, 1])
+    count = int(mask.sum())
+    xs, x0s = x[mask], x0[mask]
+    n_ref = np.asarray(reference.normal_c0, dtype=np.float64)
+    n_ref = n_ref / math.sqrt(float(n_ref @ n_ref))
+    d0 = float(reference.distance_m)
+    focal = (float(camera.fx), float(camera.fy))
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        cur = op.current(xs) if count >= 4 else None
+        est = op.failed_pose(Status.TOO_FEW_POINTS)
+        if cur is not None:
+            est = op.pose_linear(cur, x0s, n_ref, d0)
+        if refine and est.status in (Status.OK, Status.AT_REFERENCE):
+            est = op.refine(est, xs, x0s, n_ref, d0, focal)
+        pose_code = Status.DUPLICATE_IDS if duplicate else est.status
+        pose_ok = pose_code in USABLE
+        rms = op.transfer_rms(est.R, est.p, x0s, xs, n_ref, d0, focal) if pose_ok else math.nan
+        xdot = camera.normalized_velocity_from_pixel(uv, duv)
+        vmask = mask & np.isfinite(xdot[:, 0] + xdot[:, 1])
+        n_vel = int(vmask.sum())
+        n_prior = est.n if refine else est.R.T @ n_ref
+        pose_cov = None
+        if covariances:
+            pose_cov = np.full((6, 6), np.nan)
+            if pose_ok:
+                pose_cov = op.pose_covariance(est, xs, x0s, n_ref, d0, focal, noise_px)
+        vel = _velocity(
+            x, xdot, mask, vmask, n_vel, cur, est, n_prior, pose_ok, pose_cov, velocity_method,
+            focal, flow_noise_pxps, covariances,
+        )  # fmt: skip
+        code = vel.status
+        if n_vel == 0 and count > 0:
+            code = Status.NO_VELOCITIES
+        if duplicate:
+            code = Status.DUPLICATE_IDS
+        if code in USABLE and not pose_ok:
+            code = Status.NO_POSE
+        return _result(
+            est, vel, pose_code, code, pose_cov, reference, t_ns, frame,
+            int(matched.sum()) if duplicate else count, count, n_vel, rms,
+        )  # fmt: skip
+
+
+def _velocity(
+    x: FloatArray,
+    xdot: FloatArray,
+    mask: NDArray[np.bool_],
+    vmask: NDArray[np.bool_],
+    n_vel: int,
+    cur: op.Current | None,
+    est: op.OnePose,
+    n_prior: FloatArray,
+    pose_ok: bool,
+    pose_cov: FloatArray | None,
+    method: str,
+    focal: tuple[float, float],
+    flow_noise_pxps: float | None,
+    covariances: bool,
+) -> ov.OneVelocity:
+    """The velocity step (:func:`~vislog.estimation.velocity.frame_velocities`) of one frame."""
+    nan3 = np.full(3, np.nan)
+    if n_vel < 4:
+        return ov.OneVelocity(Status.TOO_FEW_POINTS, nan3, nan3, math.nan)
+    xv, xdv = x[vmask], xdot[vmask]
+    cur_v = cur if (cur is not None and n_vel == int(mask.sum())) else op.current(xv)
+    if method == "pose-aided":
+        if pose_ok:
+            if not (np.isfinite(n_prior).all() and est.d > 0):
+                return ov.OneVelocity(Status.NO_POSE, nan3, nan3, math.nan)
+            return ov.pose_aided(
+                xv, xdv, n_prior, est.d, focal, flow_noise_pxps, pose_cov, covariances
+            )
+        pl, _, _ = ov.planar(cur_v, xdv, n_prior, est.d)
+        code = Status.PLANAR_FALLBACK if pl.status in _FALLBACK_CODES else pl.status
+        return ov.OneVelocity(code, nan3, nan3, pl.cond)
+    vel, vd, n_vel_c = ov.planar(cur_v, xdv, n_prior, est.d)
+    if covariances and vel.status in USABLE:
+        from vislog.estimation.uncertainty import planar_velocity_cov
+
+        pc = None if pose_cov is None else pose_cov[None]
+        vel.cov = planar_velocity_cov(
+            xv[None], xdv[None], np.ones((1, n_vel), dtype=bool), omega=vel.omega[None],
+            v_over_d=vd[None], n=n_vel_c[None], d=np.array([est.d]), focal_px=focal,
+            flow_noise_pxps=flow_noise_pxps, pose_cov=pc,
+        )[0]  # fmt: skip
+    return vel
+
+
+def _result(
+    est: op.OnePose,
+    vel: ov.OneVelocity,
+    pose_code: int,
+    vel_code: int,
+    pose_cov_c: FloatArray | None,
+    reference: Reference,
+    t_ns: int,
+    frame: int,
+    n_features: int,
+    n_inliers: int,
+    n_vel: int,
+    rms: float,
+) -> FrameEstimates:
+    """The :class:`FrameEstimates` of one frame (:func:`~vislog.estimation.body.body_frame`)."""
+    R_w_c0, p_w_c0 = reference.R_w_c0, reference.p_w_c0
+    R_b_c, p_b_c = reference.R_b_c, reference.p_b_c
+    assert R_w_c0 is not None and p_w_c0 is not None
+    pose_ok, vel_ok = pose_code in USABLE, vel_code in USABLE
+    nan3 = np.full(3, np.nan)
+    R_w_c = R_w_c0 @ est.R
+    if pose_ok:
+        R_w_b = R_w_c @ R_b_c.T
+        p_w_b = R_w_c0 @ est.p + p_w_c0 - R_w_b @ p_b_c
+        q, eul = _quat(R_w_b), _euler(R_w_b)
+    else:
+        R_w_b, p_w_b, q, eul = np.full((3, 3), np.nan), nan3, np.full(4, np.nan), nan3
+    if vel_ok:
+        omega_b = R_b_c @ vel.omega
+        v_b = R_b_c @ vel.v - op.cross(omega_b, p_b_c)
+    else:
+        omega_b = v_b = nan3
+    pose_cov = velocity_cov = None
+    if pose_cov_c is not None:
+        pose_cov = np.full((1, 6, 6), np.nan)
+        velocity_cov = np.full((1, 6, 6), np.nan)
+        if pose_ok:
+            M = np.zeros((6, 6))
+            M[:3, :3] = -R_b_c
+            px, py, pz = np.asarray(p_b_c, dtype=np.float64).tolist()
+            P = np.array([[0.0, -pz, py], [pz, 0.0, -px], [-py, px, 0.0]])
+            M[3:, :3] = -R_w_b @ (P @ R_b_c)
+            M[3:, 3:] = -R_w_c
+            pose_cov[0] = M @ pose_cov_c @ M.T
+        if vel_ok and vel.cov is not None:
+            T = np.zeros((6, 6))
+            T[:3, :3] = R_b_c
+            px, py, pz = np.asarray(p_b_c, dtype=np.float64).tolist()
+            T[:3, 3:] = np.array([[0.0, -pz, py], [pz, 0.0, -px], [-py, px, 0.0]]) @ R_b_c
+            T[3:, 3:] = R_b_c
+            velocity_cov[0] = T @ vel.cov @ T.T
+    ok_f = lambda v: v if pose_ok else math.nan  # noqa: E731
+    diagnostics: dict[str, NDArray[np.generic]] = {
+        "pose_cond": np.array([est.eig_ratio]),
+        "velocity_cond": np.array([vel.cond], dtype=np.float64),
+        "reproj_rms_px": np.array([rms]),
+        "n_inliers": np.array([n_inliers], dtype=np.int64),
+        "n_velocities": np.array([n_vel], dtype=np.int64),
+        "pose_solution": np.array([est.choice], dtype=np.int64),
+        "pose_score": np.array([est.score]),
+        "pose_runner_up_score": np.array([est.runner_up]),
+        "velocity_solution": np.array([vel.choice], dtype=np.int64),
+        "velocity_score": np.array([vel.score]),
+        "velocity_runner_up_score": np.array([vel.runner_up]),
+        "refine_iterations": np.array([est.iterations], dtype=np.int64),
+    }
+    return FrameEstimates(
+        frame=np.array([frame], dtype=np.int64),
+        t_ns=np.array([t_ns], dtype=np.int64),
+        n_features=np.array([n_features], dtype=np.int64),
+        pose_code=np.array([pose_code], dtype=np.int8),
+        velocity_code=np.array([vel_code], dtype=np.int8),
+        p_w_b=p_w_b[None],
+        R_w_b=R_w_b[None],
+        q_w_b=q[None],
+        euler_zyx=eul[None],
+        v_b=v_b[None],
+        omega_b=omega_b[None],
+        d_m=np.array([ok_f(est.d)]),
+        n_c=(est.n if pose_ok else nan3)[None],
+        diagnostics=diagnostics,
+        pose_cov=pose_cov,
+        velocity_cov=velocity_cov,
+    )
+
+
+def _quat(R: FloatArray) -> FloatArray:
+    """:func:`~vislog.geometry.so3.quat_wxyz_from_matrix` of one matrix (Shepperd's method)."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = R.tolist()
+    tr = m00 + m11 + m22
+    cands = (
+        (1 + tr, m21 - m12, m02 - m20, m10 - m01),
+        (m21 - m12, 1 + m00 - m11 - m22, m01 + m10, m02 + m20),
+        (m02 - m20, m01 + m10, 1 - m00 + m11 - m22, m12 + m21),
+        (m10 - m01, m02 + m20, m12 + m21, 1 - m00 - m11 + m22),
+    )
+    diag = (tr, m00, m11, m22)
+    q = cands[max(range(4), key=lambda i: (diag[i], -i))]
+    s = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    out = np.array(q) / s
+    return -out if out[0] < 0 else out
+
+
+def _euler(R: FloatArray) -> FloatArray:
+    """:func:`~vislog.geometry.so3.euler_zyx_from_matrix` of one matrix: roll, pitch, yaw (rad)."""
+    r20 = float(R[2, 0])
+    pitch = math.asin(min(max(-r20, -1.0), 1.0))
+    if abs(r20) > 1.0 - 1e-12:
+        return np.array([0.0, pitch, math.atan2(-float(R[0, 1]), float(R[1, 1]))])
+    roll = math.atan2(float(R[2, 1]), float(R[2, 2]))
+    return np.array([roll, pitch, math.atan2(float(R[1, 0]), float(R[0, 0]))])
+
+
+def _batched(
+    uv: FloatArray,
+    ids: NDArray[np.int64],
+    duv: FloatArray,
+    rows: NDArray[np.int64],
+    duplicate: bool,
+    camera: CameraModel,
+    reference: Reference,
+    t_ns: int,
+    frame: int,
+    rng: np.random.Generator | None,
+    kw: dict[str, Any],
+) -> FrameEstimates:
+    """The batched :func:`estimate_stack` on this one frame (robust, eight-point)."""
+    order = np.argsort(ids, kind="stable")
+    stack = FrameStack(
+        frame=np.array([frame], dtype=np.int64),
+        t_ns=np.array([t_ns], dtype=np.int64),
+        uv_px=uv[order][None],
+        ref_index=rows[order][None],
+        duv_pxps=duv[order][None],
+        mask=(rows[order] >= 0)[None],
+        duplicate=np.array([duplicate]),
+    )
+    return estimate_stack(stack, camera, reference, rng=rng, **kw)
