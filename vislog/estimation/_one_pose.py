@@ -46,6 +46,16 @@ _NAN3 = np.full(3, np.nan)
 _NAN33 = np.full((3, 3), np.nan)
 
 
+def finite(a: FloatArray) -> bool:
+    """Every entry of ``a`` finite (its sum is, unless the finite entries overflow it)."""
+    return math.isfinite(float(a.sum()))
+
+
+def trace(M: FloatArray) -> float:
+    """Trace of a square matrix, summed left to right."""
+    return float(sum(M.diagonal().tolist()))
+
+
 @dataclass(slots=True)
 class OnePose:
     """One frame's discrete estimate: the fields of :class:`DiscreteEstimate` for ``F = 1``.
@@ -164,17 +174,39 @@ def current(x: FloatArray) -> Current:
     return Current(u, v, cu, cv, k, P, Q1, spread(sl[0], sl[3], sl[1]))
 
 
+@dataclass(frozen=True, slots=True)
+class ReferenceSide:
+    """The reference points' share of the DLT, the same for every frame that sees them:
+    Hartley weights ``Wt`` ``(3, n)`` (``u0, v0, u0² + v0²``), their spread, ``T0^-1`` and
+    ``T0^-T T0^-1``."""
+
+    Wt: FloatArray
+    spread0: float
+    T0i: FloatArray
+    G0: FloatArray
+
+
+def reference_side(x0: FloatArray) -> ReferenceSide:
+    """:class:`ReferenceSide` of the ``(n, 2)`` reference points ``x0``."""
+    u0n, v0n, c0u, c0v, k0 = hartley(np.ascontiguousarray(x0[:, 0]), np.ascontiguousarray(x0[:, 1]))
+    T0i = _similarity_inv(c0u, c0v, k0)
+    return ReferenceSide(
+        Wt=np.stack([u0n, v0n, u0n * u0n + v0n * v0n]),
+        spread0=spread(float(u0n @ u0n), float(v0n @ v0n), float(u0n @ v0n)),
+        T0i=T0i,
+        G0=T0i.T @ T0i,
+    )
+
+
 def homography(
-    cur: Current, x0: FloatArray
+    cur: Current, ref: ReferenceSide
 ) -> tuple[int, FloatArray, float, FloatArray, FloatArray, FloatArray]:
     """Eq. (4) by the batched DLT's steps: status, ``A`` (``σ2 = 1``, positive depth),
     ``eig_ratio``, ``eigh(A^T A)`` and the mean point ``(cx, cy, 1)``."""
-    u0n, v0n, c0u, c0v, k0 = hartley(np.ascontiguousarray(x0[:, 0]), np.ascontiguousarray(x0[:, 1]))
-    Wt = np.stack([u0n, v0n, u0n * u0n + v0n * v0n])
-    Qw = moments(Wt @ cur.P)
-    spread0 = spread(float(u0n @ u0n), float(v0n @ v0n), float(u0n @ v0n))
+    Qw = moments(ref.Wt @ cur.P)
+    spread0 = ref.spread0
     Q1, Qa, Qb, Qr = cur.Q1, Qw[0], Qw[1], Qw[2]
-    tr = 2.0 * (Q1[0, 0] + Q1[1, 1] + Q1[2, 2]) + (Qr[0, 0] + Qr[1, 1] + Qr[2, 2])
+    tr = 2.0 * trace(Q1) + trace(Qr)
     sc = tr if tr > 0 else 1.0
     Q1, Qa, Qb, Qr = Q1 / sc, Qa / sc, Qb / sc, Qr / sc
     collinear = cur.spread < COLLINEAR_TOL or spread0 < COLLINEAR_TOL
@@ -207,64 +239,77 @@ def homography(
         rank_low = l2f < RANK_TOL
     status = Status.DEGENERATE if (collinear or rank_low or eig_ratio > GAP_TOL) else Status.OK
     An = h.reshape(3, 3)
-    T0i = _similarity_inv(c0u, c0v, k0)
-    A = T0i @ An @ _similarity(cur.cu, cur.cv, cur.k)
-    A = np.where(np.isfinite(A), A, 0.0)
+    A = ref.T0i @ An @ _similarity(cur.cu, cur.cv, cur.k)
+    if not finite(A):
+        A = np.where(np.isfinite(A), A, 0.0)
     ev_A, V_A = sym3_eigh((A.T @ A)[None])
     s2 = float(ev_A[0, 1]) if ev_A[0, 1] > 0 else 1.0
     A = A / math.sqrt(s2)
     # Positive depth: sum_j x0_j^T A x_j > 0 from the cross moments (discrete._homography).
     crossm = np.stack([Qa[:, 2], Qb[:, 2], Q1[:, 2]])
-    sgn = float(((T0i.T @ T0i @ An) * crossm).sum())
+    sgn = float(((ref.G0 @ An) * crossm).sum())
     if sgn < 0:
         A = -A
     xm = np.array([cur.cu, cur.cv, 1.0])
     return status, A, eig_ratio, ev_A[0] / s2, V_A[0], xm
 
 
+def _cross(a: list[float], b: list[float]) -> list[float]:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _mv(M: list[list[float]], v: list[float]) -> list[float]:
+    return [r[0] * v[0] + r[1] * v[1] + r[2] * v[2] for r in M]
+
+
 def decompose(
     A: FloatArray, xm: FloatArray, ev: FloatArray, V: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, bool]:
     """The two positive-depth ``(R, p/d, n)`` of ``A`` (:func:`~vislog.estimation.discrete.
-    decompose_homography`, MASKS Alg. 5.2): ``(2, 3, 3)``, ``(2, 3)``, ``(2, 3)``, at_reference."""
+    decompose_homography`, MASKS Alg. 5.2): ``(2, 3, 3)``, ``(2, 3)``, ``(2, 3)``, at_reference.
+
+    On Python floats (3-vectors and 3×3 products are cheaper so than as numpy calls).
+    """
     w0, w1, w2 = ev.tolist()
     s3sq = w0 / (w1 if w1 > 0 else 1.0)
     s1sq = w2 / (w1 if w1 > 0 else 1.0)
-    v1, v2, v3 = V[:, 2], V[:, 1], V[:, 0]
-    if float(cross(v1, v2) @ v3) < 0:
-        v1, v2, v3 = -v1, -v2, -v3
     spr = s1sq - s3sq
-    at_ref = spr < AT_REFERENCE_TOL
-    den = math.sqrt(max(1.0 if at_ref else spr, 0.0))
+    if spr < AT_REFERENCE_TOL:
+        U_, _, Vt_ = np.linalg.svd(A)
+        Rs = np.broadcast_to(U_ @ Vt_, (2, 3, 3)).copy()
+        return Rs, np.zeros((2, 3)), np.full((2, 3), np.nan), True
+    Vl = V.tolist()
+    v1 = [r[2] for r in Vl]
+    v2 = [r[1] for r in Vl]
+    v3 = [r[0] for r in Vl]
+    c12 = _cross(v1, v2)
+    if c12[0] * v3[0] + c12[1] * v3[1] + c12[2] * v3[2] < 0:
+        v1, v2, v3 = [-e for e in v1], [-e for e in v2], [-e for e in v3]
+    den = math.sqrt(spr)
     a = math.sqrt(max(1.0 - s3sq, 0.0))
     b = math.sqrt(max(s1sq - 1.0, 0.0))
-    Rs = np.empty((2, 3, 3))
-    pds = np.empty((2, 3))
-    ns = np.empty((2, 3))
-    if at_ref:
-        U_, _, Vt_ = np.linalg.svd(A)
-        Rs[:] = U_ @ Vt_
-        pds[:] = 0.0
-        ns[:] = np.nan
-        return Rs, pds, ns, True
-    Av2 = A @ v2
-    for kidx, sg in enumerate((1.0, -1.0)):
-        u = (a * v1 + sg * b * v3) / den
-        Au = A @ u
-        n = cross(v2, u)
-        U = np.column_stack([v2, u, n])
-        W = np.column_stack([Av2, Au, cross(Av2, Au)])
-        R = W @ U.T
-        side = -1.0 if float(n @ xm) < 0 else 1.0
-        Rs[kidx] = R
-        ns[kidx] = n * side
-        pds[kidx] = ((A - R) @ n) * side
-    return Rs, pds, ns, False
+    Al = A.tolist()
+    Av2 = _mv(Al, v2)
+    mx, my, mz = xm.tolist()
+    Rs, pds, ns = [], [], []
+    for sg in (1.0, -1.0):
+        u = [(a * v1[i] + sg * b * v3[i]) / den for i in range(3)]
+        Au = _mv(Al, u)
+        n = _cross(v2, u)
+        c = _cross(Av2, Au)
+        # R = W U^T with W = [A v2, A u, (A v2) × (A u)], U = [v2, u, v2 × u].
+        R = [[Av2[i] * v2[j] + Au[i] * u[j] + c[i] * n[j] for j in range(3)] for i in range(3)]
+        side = -1.0 if n[0] * mx + n[1] * my + n[2] * mz < 0 else 1.0
+        AR = [[Al[i][j] - R[i][j] for j in range(3)] for i in range(3)]
+        Rs.append(R)
+        ns.append([e * side for e in n])
+        pds.append([e * side for e in _mv(AR, n)])
+    return np.array(Rs), np.array(pds), np.array(ns), False
 
 
-def pose_linear(cur: Current, x0: FloatArray, n_ref: FloatArray, d0: float) -> OnePose:
+def pose_linear(cur: Current, ref: ReferenceSide, n_ref: FloatArray, d0: float) -> OnePose:
     """The paper's linear discrete estimate of one frame (:func:`estimate_pose_linear`)."""
-    status, A, eig_ratio, ev_A, V_A, xm = homography(cur, x0)
+    status, A, eig_ratio, ev_A, V_A, xm = homography(cur, ref)
     if status != Status.OK:
         return failed_pose(status, eig_ratio)
     Rs, pds, ns, at_ref = decompose(A, xm, ev_A, V_A)
@@ -315,26 +360,27 @@ def reference_points(x0: FloatArray, n_ref: FloatArray, d0: float) -> FloatArray
 def _project(X0: FloatArray, Rcc0: FloatArray, t: FloatArray) -> tuple[FloatArray, ...]:
     X = X0 @ Rcc0.T + t
     Z = X[:, 2]
-    iz = 1.0 / np.where(np.abs(Z) > 1e-12, Z, 1e-12)
+    if not float(np.abs(Z).min()) > 1e-12:
+        Z = np.where(np.abs(Z) > 1e-12, Z, 1e-12)
+    iz = 1.0 / Z
     return X[:, 0] * iz, X[:, 1] * iz, iz
 
 
+_SIGNS_X = np.array([-1.0, 1.0, -1.0, 1.0, 1.0, -1.0])[:, None]
+_SIGNS_Y = np.array([-1.0, 1.0, 1.0, 1.0, 1.0, -1.0])[:, None]
+
+
 def design(u: FloatArray, v: FloatArray, iz: FloatArray, fx: float, fy: float) -> FloatArray:
-    """``J^T`` ``(6, 2n)`` of the pixel residuals in the left perturbation ``(δ, ε)``."""
-    n = u.shape[0]
-    J = np.zeros((6, 2 * n))
+    """``J^T`` ``(6, 2n)`` of the pixel residuals in the left perturbation ``(δ, ε)``.
+
+    The ``u`` rows ``f_x (-uv, 1 + u², -v, 1/Z, 0, -u/Z)``, then the ``v`` rows
+    ``f_y (-(1 + v²), uv, u, 0, 1/Z, -v/Z)`` (eq. (3) differentiated).
+    """
+    zero = np.zeros_like(u)
     uv_ = u * v
-    J[0, :n] = -uv_ * fx
-    J[1, :n] = (1.0 + u * u) * fx
-    J[2, :n] = -v * fx
-    J[3, :n] = iz * fx
-    J[5, :n] = -u * iz * fx
-    J[0, n:] = -(1.0 + v * v) * fy
-    J[1, n:] = uv_ * fy
-    J[2, n:] = u * fy
-    J[4, n:] = iz * fy
-    J[5, n:] = -v * iz * fy
-    return J
+    Jx = np.array([uv_, 1.0 + u * u, v, iz, zero, u * iz])
+    Jy = np.array([1.0 + v * v, uv_, u, zero, iz, v * iz])
+    return np.concatenate([Jx * (fx * _SIGNS_X), Jy * (fy * _SIGNS_Y)], axis=1)
 
 
 def refine(
@@ -368,7 +414,7 @@ def refine(
         J = design(u, v, iz, fx, fy)
         H = J @ J.T
         g = J @ r
-        Hd = H + (1e-12 * float(np.trace(H))) * _EYE6
+        Hd = H + (1e-12 * trace(H)) * _EYE6
         delta = -np.linalg.solve(Hd, g)
         dl = delta.tolist()
         dR = exp_so3(dl[0], dl[1], dl[2])
@@ -401,12 +447,12 @@ def refine(
 
 def safe_inv(H: FloatArray) -> FloatArray | None:
     """:func:`~vislog.estimation._linalg.safe_inv` of one matrix (None where not finite)."""
-    tr = float(np.trace(H))
-    if not (np.isfinite(H).all() and tr > 0):
+    tr = trace(H)
+    if not (tr > 0 and finite(H)):
         return None
     k = H.shape[0]
     inv = np.linalg.inv(H / tr + 1e-15 * np.eye(k)) / tr
-    return inv if np.isfinite(inv).all() else None
+    return inv if finite(inv) else None
 
 
 def pose_covariance(
@@ -430,9 +476,9 @@ def pose_covariance(
         inv = safe_inv(est.info)
         if inv is not None:
             cov = sigma2 * inv
-            if np.isfinite(cov).all():
+            if finite(cov):
                 return cov
-    if count < 4 or not (np.isfinite(est.R).all() and np.isfinite(est.p).all()):
+    if count < 4 or not (finite(est.R) and finite(est.p)):
         return np.full((6, 6), np.nan)
     fx, fy = float(focal[0]), float(focal[1])
     X0 = reference_points(x0, n_ref, d0)

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.estimation._linalg import COLLINEAR_TOL, RANK_TOL, SCHUR_MIN_EIG, sym3_eigh
-from vislog.estimation._one_pose import Current, cross, inv3, moments, safe_inv
+from vislog.estimation._one_pose import Current, cross, finite, inv3, moments, safe_inv, trace
 from vislog.estimation.differential import NO_TRANSLATION_TOL, _solve_full
 from vislog.estimation.pose_aided import COND_TOL, _pose_share
 from vislog.estimation.status import Status
@@ -66,7 +66,7 @@ def planar(
     Qw = moments(sums[:3])
     G = sums[3:][:, [2, 4, 5]]
     Q1, Qa, Qb, Qr = cur.Q1, Qw[0], Qw[1], Qw[2]
-    tr = 2.0 * (Q1[0, 0] + Q1[1, 1] + Q1[2, 2]) + (Qr[0, 0] + Qr[1, 1] + Qr[2, 2])
+    tr = 2.0 * trace(Q1) + trace(Qr)
     sc = tr if tr > 0 else 1.0
     Q1, Qa, Qb, Qr, G = Q1 / sc, Qa / sc, Qb / sc, Qr / sc, G / sc
     Q1i = inv3(Q1)
@@ -94,8 +94,9 @@ def planar(
     Ti = np.array([[1.0 / k, 0.0, cu], [0.0, 1.0 / k, cv], [0.0, 0.0, 1.0]])
     T = np.array([[k, 0.0, -k * cu], [0.0, k, -k * cv], [0.0, 0.0, 1.0]])
     BL = Ti @ Bn @ T
-    BL = BL - (float(np.trace(BL)) / 3.0) * _EYE3
-    BL = np.where(np.isfinite(BL), BL, 0.0)
+    BL = BL - (trace(BL) / 3.0) * _EYE3
+    if not finite(BL):
+        BL = np.where(np.isfinite(BL), BL, 0.0)
     gam, U = sym3_eigh((BL + BL.T)[None])
     g0, g1, g2 = gam[0].tolist()
     B = BL - (g1 / 2.0) * _EYE3
@@ -118,7 +119,7 @@ def planar(
         omegas.append(omega_B + 0.5 * cross(vv, nn))
         ns.append(n * side)
         vds.append(vv * sn * side)
-    if not np.isfinite(n_prior).all():
+    if not finite(n_prior):
         return OneVelocity(Status.NO_POSE, _NAN3, _NAN3, sme), _NAN3, _NAN3
     scores = [math.sqrt(float((nk - n_prior) @ (nk - n_prior))) for nk in ns]
     scores = [s if math.isfinite(s) else math.inf for s in scores]
@@ -161,7 +162,7 @@ def pose_aided(
     H = D @ D.T
     g = D @ y
     Hinv = safe_inv(H)
-    cond = 1.0 / (float(np.trace(H)) * float(np.trace(Hinv))) if Hinv is not None else 0.0
+    cond = 1.0 / (trace(H) * trace(Hinv)) if Hinv is not None else 0.0
     if not cond > COND_TOL or Hinv is None:
         return OneVelocity(Status.DEGENERATE, _NAN3, _NAN3, cond)
     theta = Hinv @ g

@@ -44,7 +44,6 @@ from vislog.data import Reference
 from vislog.estimation import _one_pose as op
 from vislog.estimation import _one_velocity as ov
 from vislog.estimation.pipeline import FrameEstimates, FrameStack, estimate_stack
-from vislog.estimation.stacking import reference_rows
 from vislog.estimation.status import USABLE, Status
 from vislog.estimation.velocity import VELOCITY_METHODS
 from vislog.geometry.camera import CameraModel
@@ -115,8 +114,10 @@ covariances
         if duv_pxps is None
         else np.asarray(duv_pxps, dtype=np.float64).reshape(uv.shape)
     )
-    rows = reference_rows(reference.feature_ids, ids)
-    duplicate = bool(np.unique(ids).size != ids.size)
+    xy_ref, table = _lookup(reference, camera)
+    id_list = ids.tolist()
+    rows = np.array([table.get(i, -1) for i in id_list], dtype=np.int64)
+    duplicate = len(set(id_list)) != len(id_list)
     if robust or velocity_method == "eight-point":
         return _batched(uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, {
             "refine": refine, "robust": robust, "robust_threshold_px": robust_threshold_px,
@@ -124,9 +125,6 @@ covariances
             "flow_noise_pxps": flow_noise_pxps, "covariances": covariances,
         })  # fmt: skip
     x = camera.normalized_from_pixel(uv)
-    xy_ref = reference.xy_c0
-    if xy_ref is None:
-        xy_ref = camera.normalized_from_pixel(reference.uv_px)
     matched = rows >= 0
     x0 = xy_ref[np.where(matched, rows, 0)]
     mask = matched & np.isfinite(x[:, 0] + x[:, 1]) & np.isfinite(x0[:, 0] + x0[:, 1])
@@ -140,7 +138,7 @@ covariances
         cur = op.current(xs) if count >= 4 else None
         est = op.failed_pose(Status.TOO_FEW_POINTS)
         if cur is not None:
-            est = op.pose_linear(cur, x0s, n_ref, d0)
+            est = op.pose_linear(cur, _reference_side(reference, camera, x0s), n_ref, d0)
         if refine and est.status in (Status.OK, Status.AT_REFERENCE):
             est = op.refine(est, xs, x0s, n_ref, d0, focal)
         pose_code = Status.DUPLICATE_IDS if duplicate else est.status
@@ -170,6 +168,46 @@ covariances
             est, vel, pose_code, code, pose_cov, reference, t_ns, frame,
             int(matched.sum()) if duplicate else count, count, n_vel, rms,
         )  # fmt: skip
+
+
+#: ``(reference, camera)`` -> (the reference's normalized points ``(M, 2)``, row of each id):
+#: computed once per pair, not per frame. Holding both objects keeps their ids valid.
+_LOOKUPS: dict[tuple[int, int], tuple[Reference, CameraModel, FloatArray, dict[int, int]]] = {}
+
+
+def _lookup(reference: Reference, camera: CameraModel) -> tuple[FloatArray, dict[int, int]]:
+    """The reference's normalized points and the row of each of its ids (first occurrence)."""
+    key = (id(reference), id(camera))
+    hit = _LOOKUPS.get(key)
+    if hit is not None and hit[0] is reference and hit[1] is camera:
+        return hit[2], hit[3]
+    xy_ref = reference.xy_c0
+    if xy_ref is None:
+        xy_ref = camera.normalized_from_pixel(reference.uv_px)
+    table: dict[int, int] = {}
+    for row, i in enumerate(np.asarray(reference.feature_ids, dtype=np.int64).tolist()):
+        table.setdefault(i, row)
+    if len(_LOOKUPS) >= 16:
+        _LOOKUPS.clear()
+    _LOOKUPS[key] = (reference, camera, np.asarray(xy_ref, dtype=np.float64), table)
+    return _LOOKUPS[key][2], table
+
+
+#: The reference side of the DLT per set of reference points seen (a pad seen whole gives
+#: the same set in every frame).
+_SIDES: dict[tuple[int, int, bytes], tuple[Reference, CameraModel, op.ReferenceSide]] = {}
+
+
+def _reference_side(reference: Reference, camera: CameraModel, x0: FloatArray) -> op.ReferenceSide:
+    key = (id(reference), id(camera), x0.tobytes())
+    hit = _SIDES.get(key)
+    if hit is not None and hit[0] is reference and hit[1] is camera:
+        return hit[2]
+    side = op.reference_side(x0)
+    if len(_SIDES) >= 64:
+        _SIDES.clear()
+    _SIDES[key] = (reference, camera, side)
+    return side
 
 
 def _velocity(
