@@ -276,8 +276,8 @@ def decompose(
     spr = s1sq - s3sq
     if spr < AT_REFERENCE_TOL:
         U_, _, Vt_ = np.linalg.svd(A)
-        Rs = np.broadcast_to(U_ @ Vt_, (2, 3, 3)).copy()
-        return Rs, np.zeros((2, 3)), np.full((2, 3), np.nan), True
+        R_polar = np.broadcast_to(U_ @ Vt_, (2, 3, 3)).copy()
+        return R_polar, np.zeros((2, 3)), np.full((2, 3), np.nan), True
     Vl = V.tolist()
     v1 = [r[2] for r in Vl]
     v2 = [r[1] for r in Vl]
