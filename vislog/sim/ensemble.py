@@ -1,22 +1,29 @@
-"""Lockstep ensembles: many closed-loop flights side by side on one core.
+"""Lockstep ensembles: many closed-loop flights at once, their camera frames estimated as one batch.
 
-A campaign flies the same landing for many seeds (and conditions). :func:`run_lockstep`
-advances ``S`` flights side by side: each flight is the unchanged
-:func:`vislog.sim.closed_loop.run_closed_loop` (the same dynamics, controller, camera
-simulation and arithmetic as a single run), and whenever every flight still in the air has
-taken its next camera frame, those frames are estimated, each by its observer's one-frame call
-(:func:`vislog.estimation.frame.estimate_frame`, as in a single run). A flight that ends
-(touchdown, time limit, divergence) leaves the ensemble; the others go on without it.
+A campaign flies the same landing for many seeds (and conditions). One flight spends most of its
+time in the planar estimators called on one frame at a time (``docs/performance.md``), where
+numpy's per-call overhead dominates; estimated together, the frames of ``S`` flights cost little
+more than one. :func:`run_lockstep` therefore advances ``S`` flights side by side: each flight
+is the unchanged :func:`vislog.sim.closed_loop.run_closed_loop` (the same dynamics, controller,
+camera simulation and arithmetic as a single run), and whenever every flight still in the air
+has taken its next camera frame, those frames go to the estimators as one batch. A flight that
+ends (touchdown, time limit, divergence) leaves the ensemble; the others go on without it.
 
 **Exactness.** Each flight's :class:`~vislog.sim.closed_loop.SimResult` equals, bit for bit, the
-result of flying it alone (``tests/sim/test_ensemble.py``): its frames are estimated by the same
-call as alone, and randomness stays per flight (each observer draws from its own seeded
-generator, in the order of its own flight). (The frames of a round were once estimated as one
-batch, when a one-frame call cost several times a batch's share; the one-frame path removed
-that difference.)
+result of flying it alone (``tests/sim/test_ensemble.py``):
+
+- the frames of one batch are grouped by their list of visible feature ids, so every group is
+  stacked with exactly the width and the column order a single frame gets (padding would change
+  the summation order of the moments), and every frame of a group shares the reference points
+  like a single frame does;
+- the estimators' arithmetic on a frame does not depend on the other frames of its batch
+  (:func:`vislog.estimation._linalg.moments_from_rows` keeps the memory layout, and so the
+  matmul kernels, independent of the batch size);
+- randomness stays per flight: each observer draws from its own seeded generator, in the order
+  of its own flight.
 
 The flights are greenlets (:mod:`greenlet`: coroutines that switch without threads, locks or
-the GIL) on one core: the ensemble is about the compiled steps, not about cores; for cores run several
+the GIL) on one core: the ensemble is about batching, not about cores; for cores run several
 ensembles in processes (``vislog campaign``). Their RK4 steps run in the numba kernel
 (``run_closed_loop(..., compiled=True)``, :mod:`vislog.sim._rk4_compiled`): the same operations
 in the same order, so the same bits as the Python steps of a single run, at a fraction of their
@@ -29,8 +36,11 @@ import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from vislog.data import Reference
-from vislog.sim.camera_sim import FrameMeasurement
+from vislog.geometry.camera import CameraModel
+from vislog.sim.camera_sim import FrameMeasurement, tracklog_from_frames
 from vislog.sim.closed_loop import SimResult, run_closed_loop
 from vislog.sim.observers import VisionSetup, build_observer
 from vislog.sim.observers.base import Observer, VisionObserverBase
@@ -39,6 +49,45 @@ from vislog.sim.params import HelicopterParams
 from vislog.sim.scenario import Scenario
 
 __all__ = ["run_ensemble", "run_lockstep"]
+
+
+def _camera_key(camera: CameraModel) -> tuple[Any, ...]:
+    return (camera.model, camera.width, camera.height, camera.K.tobytes(), camera.D.tobytes())
+
+
+def _row(res: Any, j: int) -> Any:
+    """Row ``j`` of a :class:`~vislog.estimation.pipeline.FrameEstimates` as a one-frame result."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(res):
+        v = getattr(res, f.name)
+        if isinstance(v, np.ndarray):
+            out[f.name] = v[j : j + 1].copy()
+        elif isinstance(v, dict):
+            out[f.name] = {k: a[j : j + 1].copy() for k, a in v.items()}
+        else:
+            out[f.name] = v
+    return type(res)(**out)
+
+
+def _estimate_group(obs: VisionObserverBase, frames: list[FrameMeasurement]) -> list[Any]:
+    """The planar estimates of frames that see the same feature ids, one batch, split by frame.
+
+    Equals ``obs._planar(m)`` for each frame ``m``: the same stacking (renumbered frames, so
+    frames of different flights never merge), the same estimator call.
+    """
+    from vislog.estimation.pipeline import estimate_stack
+    from vislog.estimation.stacking import sort_tracks, stack_tracks, with_velocities
+
+    batch = [dataclasses.replace(m, frame=j) for j, m in enumerate(frames)]
+    tracks = sort_tracks(with_velocities(tracklog_from_frames(batch)))
+    stack = stack_tracks(tracks, obs.reference, width=frames[0].n_features)
+    res = estimate_stack(stack, obs.camera, obs.reference, rng=None, **obs.estimator_options)
+    rows = []
+    for j, m in enumerate(frames):
+        r = _row(res, j)
+        r.frame[0] = m.frame
+        rows.append(r)
+    return rows
 
 
 def run_lockstep(
@@ -127,13 +176,30 @@ def _alone(obs: VisionObserverBase | None, m: FrameMeasurement) -> Any:
 def _estimate_round(
     pending: dict[int, FrameMeasurement], vision: list[VisionObserverBase | None]
 ) -> dict[int, Any]:
-    """One round's frames, each by its observer's own one-frame call (what it computes alone).
-
-    The one-frame path (:func:`vislog.estimation.frame.estimate_frame`) costs less a frame than
-    a batch's share did, and it keeps every flight bit-identical to its single run by
-    construction.
-    """
-    return {i: _alone(vision[i], m) for i, m in pending.items()}
+    """One round's frames, grouped by observer setup and feature ids, estimated group by group."""
+    groups: dict[tuple[Any, ...], list[int]] = {}
+    for i, m in pending.items():
+        obs = vision[i]
+        assert obs is not None
+        key = (
+            id(obs.reference),
+            _camera_key(obs.camera),
+            tuple(sorted(obs.estimator_options.items())),
+            m.feature_id.tobytes(),
+        )
+        groups.setdefault(key, []).append(i)
+    reply: dict[int, Any] = {}
+    for members in groups.values():
+        obs = vision[members[0]]
+        assert obs is not None
+        frames = [pending[i] for i in members]
+        if obs.robust:
+            # RANSAC draws per call: a batch would draw differently; estimate frame by frame.
+            rows = [_alone(vision[i], pending[i]) for i in members]
+        else:
+            rows = _estimate_group(obs, frames)
+        reply.update(zip(members, rows, strict=True))
+    return reply
 
 
 def run_ensemble(

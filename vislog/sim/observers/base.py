@@ -183,21 +183,16 @@ class VisionObserverBase:
         return {k: np.concatenate([t[k] for t in tables]) for k in tables[0]}
 
     def _planar(self, m: FrameMeasurement) -> Any:
-        """The paper's discrete + differential estimates of one frame, or None.
-
-        By the one-frame path, :func:`vislog.estimation.frame.estimate_frame` (the batched
-        pipeline's numbers to rounding, at a fraction of its per-call cost).
-        """
+        """The paper's discrete + differential estimates of one frame (F = 1), or None."""
         if m.n_features == 0:
             return None
         if self.frame_estimator is not None:
             return self.frame_estimator(m)
-        from vislog.estimation.frame import estimate_frame
+        from vislog.estimation.planar import estimate_tracks
 
-        return estimate_frame(
-            m.uv_px, m.feature_id, self.camera, self.reference, duv_pxps=m.duv_pxps,
-            t_ns=m.t_ns, frame=m.frame, **self.estimator_options,
-        )  # fmt: skip
+        return estimate_tracks(
+            m.as_tracklog(), self.camera, self.reference, **self.estimator_options
+        )
 
     @property
     def estimator_options(self) -> dict[str, Any]:

@@ -2,7 +2,7 @@
 
 :class:`VisionObserver` takes the pose from the discrete (reference homography) estimate and the
 body velocities from the differential estimate, both by
-:func:`vislog.estimation.frame.estimate_frame` on one frame at a time;
+:func:`vislog.estimation.planar.estimate_tracks` on one frame at a time (F = 1);
 ``v_w = R_w_b v_b``. Frames with too few features or an unusable estimate return ``None`` (the
 closed loop keeps its last estimate).
 """
