@@ -1,6 +1,6 @@
-"""The vision observers' in-loop estimates (the one-frame path) against the batched pipeline.
+"""The vision observers' in-loop estimates, one frame at a time, against the batched pipeline.
 
-The closed loop estimates every camera frame alone (``estimate_frame``); the oracle is
+The closed loop estimates every camera frame alone, as it arrives; the oracle is
 ``estimate_tracks`` on the whole flight's tracks, which the observer also logs.
 """
 
