@@ -125,18 +125,22 @@ def test_video_is_told_by_suffix_without_opening_it(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("wording", "missing", "directory", "empty"),
     [
-        (TRACK_LOG, "{p}: no such file", "{p}: is a directory", "{p}: empty input"),
+        # vislog estimate reads a folder as photos (a folder of images): no directory message
+        (TRACK_LOG, "{p}: no such file", None, "{p}: empty input"),
         (INPUT, "input {p} does not exist", "input {p} does not exist", "input {p} is empty"),
         (LOG, "log {p} does not exist", "log {p} is a directory", "log {p} is empty"),
     ],
 )
 def test_each_command_keeps_its_wording(
-    tmp_path: Path, wording: object, missing: str, directory: str, empty: str
+    tmp_path: Path, wording: object, missing: str, directory: str | None, empty: str
 ) -> None:
     for p, expected in (
         (tmp_path / "nope.mcap", missing),
         (tmp_path, directory),
     ):
+        if expected is None:
+            assert open_input(str(p), wording=wording).kind is InputKind.IMAGES  # type: ignore[arg-type]
+            continue
         with pytest.raises(InputError, match=re.escape(expected.format(p=p))):
             open_input(str(p), wording=wording)  # type: ignore[arg-type]
     (tmp_path / "e.csv").write_bytes(b"")

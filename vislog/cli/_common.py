@@ -92,6 +92,16 @@ ImageTopicOption = Annotated[
         help="Recordings: the image topic (needed when there are several).",
     ),
 ]
+FpsOption = Annotated[
+    float | None,
+    typer.Option(
+        "--fps",
+        metavar="HZ",
+        help="Photos: frame rate for images whose times neither their names (integer ns), a "
+        "EuRoC data.csv nor a TUM rgb.txt give; without any, t_s is the frame number and "
+        "velocities have the status time_unknown. E.g. --fps 20.",
+    ),
+]
 CalibTopicOption = Annotated[
     str | None,
     typer.Option(

@@ -17,6 +17,7 @@ import typer
 
 from vislog.cli._common import (
     CalibTopicOption,
+    FpsOption,
     ImageTopicOption,
     ProgressOption,
     echo_err,
@@ -65,6 +66,7 @@ class LoadedLog:
     source: str
     batches: Iterator[TrackLog] | None = None
     decode_failed: Any = None  # (K,) int64 frames whose image could not be decoded
+    times_unknown: bool = False  # photos without times: t_s is the frame number
 
 
 class _TrackStats:
@@ -113,11 +115,13 @@ def _open_log(
     reference: str | None,
     image_topic: str | None = None,
     calib_topic: str | None = None,
+    fps: float | None = None,
 ) -> tuple[LoadedLog, bool]:
-    """LOG through the one input boundary (:func:`vislog.io.inputs.open_input`): a video or a
-    recording is tracked (with ``calib`` and ``reference``; a recording's calibration defaults
-    to its own, its image topic to ``image_topic``), an MCAP or CSV log read; True for a video
-    or recording."""
+    """LOG through the one input boundary (:func:`vislog.io.inputs.open_input`): a video, a
+    recording or photos (an image, a folder of images, a glob; timed with ``fps`` where their
+    times are not otherwise known) are tracked (with ``calib`` and ``reference``; a
+    recording's calibration defaults to its own, its image topic to ``image_topic``), an MCAP
+    or CSV log read; True for a video, recording or photos."""
     from vislog.cli.track import (  # type: ignore[import-not-found,unused-ignore]
         check_topic_flags,
         video_track_batches,
@@ -125,7 +129,14 @@ def _open_log(
     from vislog.io.inputs import TRACK_LOG, InputKind, open_input
 
     opened = open_input(log, wording=TRACK_LOG)
-    if opened.kind not in (InputKind.VIDEO, InputKind.RECORDING):
+    if fps is not None and opened.kind is not InputKind.IMAGES:
+        from vislog.errors import UsageError
+
+        raise UsageError(
+            f"--fps applies to images (a photo, a folder of images or a glob); {opened.name} "
+            "is not one (a log, video or recording has its own times)"
+        )
+    if opened.kind not in (InputKind.VIDEO, InputKind.RECORDING, InputKind.IMAGES):
         check_topic_flags(opened.name, image_topic, calib_topic)
         return _loaded(opened), False
     recording = opened.kind is InputKind.RECORDING
@@ -134,11 +145,11 @@ def _open_log(
     info: dict[str, Any] = {}
     batches, camera, ref = video_track_batches(
         log, calib=calib, reference=reference, info=info, image_topic=image_topic,
-        calib_topic=calib_topic, recording=recording,
+        calib_topic=calib_topic, recording=recording, fps=fps,
     )  # fmt: skip
     loaded = LoadedLog(
         tracks=None, camera=camera, reference=ref, truncated=False, warnings=[], mcap=None,
-        source=log,
+        source=log, times_unknown=info["time_source"] == "unknown",
     )  # fmt: skip
 
     def tracked() -> Iterator[TrackLog]:
@@ -224,20 +235,17 @@ def run_estimate(
     smooth_accel_std: float | None = None,
     smooth_gyro_std: float | None = None,
     smooth_max_bridge_s: float = 0.5,
+    fps: float | None = None,
 ) -> int:
     """Run ``vislog estimate``; returns the exit code (0, or 3 for a truncated input).
 
     ``image_topic``/``calib_topic`` choose a recording's topics (a usage error for other
     inputs); ``ros2`` writes ``out`` as a rosbag2 directory
     (:func:`vislog.io.outputs.ros2_bag.write_ros2_estimates`). ``smooth`` smooths the estimates
-    over the whole log (:mod:`vislog.cli._smooth`)."""
-
+    over the whole log (:mod:`vislog.cli._smooth`). ``fps`` times photos whose times are not
+    otherwise known; without any times their velocities get the status ``time_unknown``."""
     from vislog.errors import EXIT_OK, EXIT_TRUNCATED, UsageError
-    from vislog.estimation.pipeline import (
-        VELOCITY_METHODS,
-        estimate_track_batches,
-        estimate_tracks,
-    )
+    from vislog.estimation.pipeline import VELOCITY_METHODS, estimate_track_batches, estimate_tracks
 
     if velocity_method not in VELOCITY_METHODS:
         raise UsageError(
@@ -251,7 +259,7 @@ def run_estimate(
     if smooth:
         check_smooth_options(smooth_accel_std, smooth_gyro_std, smooth_max_bridge_s)
     t_start = time.perf_counter()
-    loaded, from_video = _open_log(log, calib, reference, image_topic, calib_topic)
+    loaded, from_video = _open_log(log, calib, reference, image_topic, calib_topic, fps)
     if from_video:  # video_tracks loaded --calib/--reference; its reference has the features
         calib = reference = None
     t_read = time.perf_counter()
@@ -301,9 +309,8 @@ def run_estimate(
             estimate_track_batches, stats.watch(loaded.batches), camera, ref, show=show, **kw,
             **batch_kw,
         )  # fmt: skip
-        stats.check(ref, loaded.source)
-        _warn_input(loaded, stats)
-    raw_est = est = _mark_decode_failed(est, loaded.decode_failed)
+        _check_camera_input(loaded, stats, ref)
+    raw_est = est = _mark_camera_statuses(est, loaded)
     extra = smooth_info = None
     t_est = time.perf_counter()
     if smooth:
@@ -395,6 +402,39 @@ def _estimate_with_progress(
         return estimate(source, camera, ref, progress=step, **kwargs)
 
 
+def _check_camera_input(loaded: LoadedLog, stats: _TrackStats, ref: Reference) -> None:
+    """The input checks after a streamed log, but none where every frame of a camera input
+    failed to decode (photos keep such rows: they are the output), then the warnings."""
+    frames = loaded.decode_failed
+    if not (frames is not None and len(frames) > 0 and len(frames) == stats.n_observations):
+        stats.check(ref, loaded.source)
+    _warn_input(loaded, stats)
+
+
+def _mark_camera_statuses(est: FrameEstimates, loaded: LoadedLog) -> FrameEstimates:
+    """``est`` with the statuses only the camera front end knows: ``time_unknown``
+    (:func:`_mark_times_unknown`) and ``image_decode_failed`` (:func:`_mark_decode_failed`)."""
+    est = _mark_times_unknown(est) if loaded.times_unknown else est
+    return _mark_decode_failed(est, loaded.decode_failed)
+
+
+def _mark_times_unknown(est: FrameEstimates) -> FrameEstimates:
+    """``est`` with the velocity status ``time_unknown`` and NaN velocities in every frame
+    (photos whose frame times are unknown: their t_s is the frame number)."""
+    import dataclasses
+
+    import numpy as np
+
+    from vislog.estimation.status import Status
+
+    vel = np.full_like(est.velocity_code, Status.TIME_UNKNOWN)
+    nan = np.full_like(est.v_b, np.nan)
+    cov = None if est.velocity_cov is None else np.full_like(est.velocity_cov, np.nan)
+    return dataclasses.replace(
+        est, velocity_code=vel, v_b=nan, omega_b=nan.copy(), velocity_cov=cov
+    )
+
+
 def _mark_decode_failed(est: FrameEstimates, frames: Any) -> FrameEstimates:
     """``est`` with pose and velocity status ``image_decode_failed`` in ``frames`` (the frames
     whose camera image could not be decoded; their numbers are NaN already)."""
@@ -465,7 +505,11 @@ flags. A flight recording (rosbag2 directory, .mcap, .db3 or ROS 1 .bag with cam
 images) is tracked first, like a video: it needs --reference (with the pad's image)
 and brings its own calibration (--calib overrides it); t_s is the image's header.stamp
 and frame its 0-based index on the image topic in stamp order. A frame whose image
-cannot be decoded is a row with the status image_decode_failed. --ros2 writes -o DIR as
+cannot be decoded is a row with the status image_decode_failed. Photos (an image, a
+folder of images, a quoted glob, EuRoC cam0/) are tracked the same way, in name order,
+timed by data.csv, nanosecond names, a TUM rgb.txt or --fps (see vislog track --help);
+without times t_s is the frame number and velocities have the status time_unknown.
+--ros2 writes -o DIR as
 a rosbag2 directory (MCAP storage) with /vislog/estimate/pose (PoseStamped, frame
 pad_enu) and /vislog/estimate/twist (TwistStamped, FLU body). Exit codes: 0 ok, 1 bad
 input, 2 usage, 3 truncated input (every complete frame is still estimated).
@@ -482,6 +526,8 @@ Examples:
   vislog estimate flight.bag --reference pad.yaml --image-topic /cam/image_raw/compressed
   vislog estimate flight_bag/ --reference pad.yaml --ros2 -o est_bag
   vislog estimate sample_data/landing.mcap --smooth -o est_smooth.csv
+  vislog estimate mav0/cam0 --calib camera.yaml --reference pad.yaml -o est.csv
+  vislog estimate 'photos/*.jpg' --fps 10 --calib camera.yaml --reference pad.yaml
 """
 
 
@@ -496,7 +542,8 @@ def register(app: typer.Typer) -> None:
                 metavar="LOG",
                 help="Track log: MCAP or CSV (told apart by content), a video, a flight "
                 "recording (rosbag2 directory, .mcap, .db3, ROS 1 .bag with camera images), "
-                "or - for stdin.",
+                "photos (an image, a folder of images, a quoted glob 'frames/*.png', EuRoC "
+                "cam0/), or - for stdin.",
             ),
         ],
         calib: Annotated[
@@ -585,6 +632,7 @@ def register(app: typer.Typer) -> None:
         smooth_accel_std: SmoothAccelOption = None,
         smooth_gyro_std: SmoothGyroOption = None,
         smooth_max_bridge_s: SmoothBridgeOption = 0.5,
+        fps: FpsOption = None,
     ) -> None:
         with error_gate():
             code = run_estimate(
@@ -593,7 +641,7 @@ def register(app: typer.Typer) -> None:
                 velocity_method=velocity_method, seed=seed, workers=workers, progress=progress,
                 image_topic=image_topic, calib_topic=calib_topic, ros2=ros2, smooth=smooth,
                 smooth_accel_std=smooth_accel_std, smooth_gyro_std=smooth_gyro_std,
-                smooth_max_bridge_s=smooth_max_bridge_s,
+                smooth_max_bridge_s=smooth_max_bridge_s, fps=fps,
             )  # fmt: skip
         if code:
             raise typer.Exit(code=code)

@@ -18,6 +18,7 @@ import typer
 
 from vislog.cli._common import (
     CalibTopicOption,
+    FpsOption,
     ImageTopicOption,
     ProgressOption,
     echo_err,
@@ -38,16 +39,18 @@ if TYPE_CHECKING:
 
 __all__ = [
     "check_topic_flags",
+    "is_image_path",
     "is_recording_path",
     "open_tracking",
     "register",
     "run_track",
+    "time_source",
     "track_result",
     "video_track_batches",
     "video_tracks",
 ]
 
-HELP = """Track the pad's features through a camera video or a flight recording.
+HELP = """Track the pad's features through a camera video, a flight recording or photos.
 
 Needs the camera calibration (--calib) and the reference YAML (--reference) with the reference
 image of the pad (its image: key), distance_m and normal_c0. A flight recording (rosbag2
@@ -63,6 +66,13 @@ frame by the homography, refined by pyramidal KLT against the warped reference i
 (forward-backward check) and verified against the homography to the reference (MAGSAC);
 image velocities come from the tracks and the frame time stamps. Frames where the pad is out
 of view or too little of it is visible are kept with the status too_few_features.
+
+Photos: VIDEO may be one image, a folder of images (.png, .jpg, ...; EuRoC cam0/ reads its
+data/), or a quoted glob; frames in name order (digit runs as numbers). Times from data.csv
+beside a EuRoC data/ folder, else from names that are integer nanoseconds, else from a TUM
+rgb.txt in the folder or its parent, else from --fps; with none of these t_s is the frame
+number (the MCAP's metadata says time_source: unknown). A file that does not decode, or a
+folder without images, keeps its row with the status image_decode_failed.
 
 OUT ending in .mcap: a vislog log with the tracks, the calibration and the reference (with its
 image), ready for `vislog estimate OUT`. OUT ending in .csv (or - for stdout): tracks CSV
@@ -84,6 +94,8 @@ Examples:
   vislog track flight_bag/ --reference pad.yaml -o tracks.mcap
   vislog track flight.bag --reference pad.yaml --image-topic /cam/image_raw/compressed \\
       -o tracks.csv
+  vislog track mav0/cam0 --calib camera.yaml --reference pad.yaml -o tracks.mcap
+  vislog track 'photos/*.jpg' --fps 10 --calib camera.yaml --reference pad.yaml -o tracks.csv
 """
 
 
@@ -116,6 +128,8 @@ def track_result(
     image_topic: str | None = None,
     calib_topic: str | None = None,
     recording: bool | None = None,
+    fps: float | None = None,
+    info: dict[str, Any] | None = None,
 ) -> tuple[VideoTrackResult, CameraModel]:
     """Load the calibration and reference files and track ``video`` (see ``vislog track``).
 
@@ -125,7 +139,9 @@ def track_result(
     (``image_topic`` chooses among several) through
     :class:`~vislog.video.recording_frames.RecordingFrames`; its calibration is ``calib`` when
     given, else the log's (``calib_topic`` names the topic). The recording's notes come first
-    in the result's warnings.
+    in the result's warnings. An image sequence is timed with ``fps`` where its times are not
+    otherwise known (:func:`open_tracking`); ``info["time_source"]`` (:func:`time_source`)
+    is set when ``info`` is given.
 
     Raises
     ------
@@ -140,7 +156,10 @@ def track_result(
     run, camera, rec = open_tracking(
         video, calib=calib, reference=reference, max_features=max_features, annotate=annotate,
         progress=progress, image_topic=image_topic, calib_topic=calib_topic, recording=recording,
+        fps=fps,
     )  # fmt: skip
+    if info is not None:
+        info["time_source"] = time_source(run)
     try:
         result = run.result(concat_tracks(list(run.batches())))
     finally:
@@ -160,10 +179,14 @@ def open_tracking(
     image_topic: str | None = None,
     calib_topic: str | None = None,
     recording: bool | None = None,
+    fps: float | None = None,
 ) -> tuple[TrackingRun, CameraModel, Recording | None]:
     """Set up the tracking of a video or a recording (the arguments as :func:`track_result`):
     ``(run, camera, recording)``. Iterate ``run.batches()``, then close the recording (None
-    for a video).
+    for a video). A path that is neither a video nor a recording but an image, a folder of
+    images or a glob pattern (:func:`is_image_path`) is an image sequence
+    (:func:`vislog.io.recording.image_sequence.list_image_sequence`, with ``fps`` for images
+    whose times are not otherwise known); ``fps`` is a usage error for the other inputs.
 
     Raises
     ------
@@ -186,13 +209,47 @@ def open_tracking(
             progress=progress, image_topic=image_topic, calib_topic=calib_topic,
         )  # fmt: skip
     check_topic_flags(video, image_topic, calib_topic)
+    images = is_image_path(video)
+    if fps is not None and not images:
+        raise UsageError(
+            f"--fps applies to images (a photo, a folder of images or a glob); {video} is not "
+            "one (a video or recording has its own times)"
+        )
     camera, ref = _load_inputs(calib, reference)
     assert reference is not None
+    source: Any
+    if images:
+        from vislog.io.recording.image_sequence import list_image_sequence
+        from vislog.video.image_frames import ImageSequenceFrames
+
+        source = ImageSequenceFrames(list_image_sequence(video, fps=fps))
+    else:
+        source = VideoReader(video)
     run = TrackingRun(
-        VideoReader(video), camera, ref, reference_where=reference, config=cfg,
-        annotate=annotate, progress=progress,
+        source, camera, ref, reference_where=reference, config=cfg, annotate=annotate,
+        progress=progress,
     )  # fmt: skip
     return run, camera, None
+
+
+def is_image_path(path: str) -> bool:
+    """Whether ``path`` is an image input (an image file, a folder of images or a glob
+    pattern: :func:`vislog.io.recording.image_sequence.is_image_input`) and not a video or
+    a flight recording."""
+    from vislog.io.inputs import VIDEO_SUFFIXES
+    from vislog.io.recording.image_sequence import is_image_input
+
+    if Path(path).suffix.lower() in VIDEO_SUFFIXES or is_recording_path(path):
+        return False
+    return is_image_input(path)
+
+
+def time_source(run: TrackingRun) -> str:
+    """Where the frame times of ``run`` come from: an image sequence's
+    :attr:`~vislog.io.recording.image_sequence.ImageSequence.time_source`, else
+    ``"stream"`` (a video's or recording's own time stamps)."""
+    seq = getattr(run.source, "sequence", None)
+    return str(seq.time_source) if seq is not None else "stream"
 
 
 def _warnings(run: TrackingRun, rec: Recording | None) -> list[str]:
@@ -276,6 +333,7 @@ def video_tracks(
     image_topic: str | None = None,
     calib_topic: str | None = None,
     recording: bool | None = None,
+    fps: float | None = None,
 ) -> tuple[TrackLog, CameraModel, Reference]:
     """Tracks of a video or a recording, whole: ``(tracks, camera, reference)``; the arguments
     and ``info`` as :func:`video_track_batches` (warnings go to stderr without ``info``)."""
@@ -284,7 +342,7 @@ def video_tracks(
     sink: dict[str, Any] = {} if info is None else info
     batches, camera, ref = video_track_batches(
         path, calib=calib, reference=reference, info=sink, image_topic=image_topic,
-        calib_topic=calib_topic, recording=recording,
+        calib_topic=calib_topic, recording=recording, fps=fps,
     )  # fmt: skip
     tracks = concat_tracks(list(batches))
     if info is None:
@@ -303,6 +361,7 @@ def video_track_batches(
     calib_topic: str | None = None,
     recording: bool | None = None,
     batch_frames: int = 512,
+    fps: float | None = None,
 ) -> tuple[Iterator[TrackLog], CameraModel, Reference]:
     """Tracks of a video or a recording for ``vislog estimate``, batch by batch:
     ``(batches, camera, reference)``.
@@ -314,7 +373,8 @@ def video_track_batches(
     ``recording`` are as in :func:`track_result`. When the batches are exhausted,
     ``info["truncated"]`` (bool), ``info["warnings"]`` (list of str: the recording's notes,
     truncation, missing time stamps, undecodable images) and ``info["decode_failed"]``
-    (``(K,) int64``, the frames whose image could not be decoded) are set for the caller.
+    (``(K,) int64``, the frames whose image could not be decoded) are set for the caller;
+    ``info["time_source"]`` (:func:`time_source`) is set at once.
 
     Raises
     ------
@@ -325,8 +385,9 @@ def video_track_batches(
     """
     run, camera, rec = open_tracking(
         path, calib=calib, reference=reference, image_topic=image_topic,
-        calib_topic=calib_topic, recording=recording,
+        calib_topic=calib_topic, recording=recording, fps=fps,
     )  # fmt: skip
+    info["time_source"] = time_source(run)
 
     def batches() -> Iterator[TrackLog]:
         try:
@@ -369,9 +430,10 @@ def run_track(
     quiet: bool = False,
     image_topic: str | None = None,
     calib_topic: str | None = None,
+    fps: float | None = None,
 ) -> int:
     """Run ``vislog track``; returns the exit code (0, or 3 for a truncated video or
-    recording)."""
+    recording). ``fps`` times an image sequence whose times are not otherwise known."""
     import numpy as np
 
     from vislog.errors import EXIT_OK, EXIT_TRUNCATED, UsageError
@@ -392,7 +454,9 @@ def run_track(
     recording = is_recording_path(video)
     topics: dict[str, Any] = {
         "image_topic": image_topic, "calib_topic": calib_topic, "recording": recording,
+        "fps": fps,
     }  # fmt: skip
+    info: dict[str, Any] = {}
     show = stderr_is_terminal() if progress is None else progress
     if show:
         from rich.console import Console
@@ -406,12 +470,12 @@ def run_track(
 
             result, camera = track_result(
                 video, calib=calib, reference=reference, max_features=max_features,
-                annotate=annotate, progress=step, **topics,
+                annotate=annotate, progress=step, info=info, **topics,
             )  # fmt: skip
     else:
         result, camera = track_result(
             video, calib=calib, reference=reference, max_features=max_features,
-            annotate=annotate, **topics,
+            annotate=annotate, info=info, **topics,
         )  # fmt: skip
     t_track = time.perf_counter()
     wrote = [out]
@@ -424,9 +488,7 @@ def run_track(
             camera=camera,
             reference=result.reference,
             reference_image_png=_reference_png(result.reference),
-            metadata={
-                "vislog": {("source_recording" if recording else "source_video"): str(video)}
-            },
+            metadata={"vislog": _source_metadata(video, recording, info["time_source"])},
         )
     else:
         from vislog.io.config.reference import write_reference_yaml
@@ -462,6 +524,16 @@ def run_track(
     return EXIT_TRUNCATED if result.truncated else EXIT_OK
 
 
+def _source_metadata(video: str, recording: bool, times: str) -> dict[str, str]:
+    """The track log's ``vislog`` metadata: its source, and for images where their times come
+    from (``time_source``: ``data_csv``, ``names``, ``rgb_txt``, ``fps`` or ``unknown``)."""
+    if recording:
+        return {"source_recording": str(video)}
+    if times == "stream":
+        return {"source_video": str(video)}
+    return {"source_images": str(video), "time_source": times}
+
+
 def register(app: typer.Typer) -> None:
     """Add ``vislog track`` to ``app``."""
 
@@ -471,8 +543,9 @@ def register(app: typer.Typer) -> None:
             str,
             typer.Argument(
                 metavar="VIDEO",
-                help="Camera video (.mp4, .avi, ...) or flight recording (rosbag2 directory, "
-                ".mcap, .db3, ROS 1 .bag).",
+                help="Camera video (.mp4, .avi, ...), flight recording (rosbag2 directory, "
+                ".mcap, .db3, ROS 1 .bag), or photos: an image, a folder of images, a quoted "
+                "glob ('frames/*.png'), EuRoC cam0/ or TUM rgb/.",
             ),
         ],
         *,
@@ -519,12 +592,13 @@ def register(app: typer.Typer) -> None:
             ),
         ] = 50,
         progress: ProgressOption = None,
+        fps: FpsOption = None,
     ) -> None:
         with error_gate():
             code = run_track(
                 video, calib=calib, reference=reference, out=out, annotate=annotate,
                 max_features=max_features, progress=progress, image_topic=image_topic,
-                calib_topic=calib_topic,
+                calib_topic=calib_topic, fps=fps,
             )  # fmt: skip
         if code:
             raise typer.Exit(code=code)

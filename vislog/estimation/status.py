@@ -61,12 +61,15 @@ class Status(int):
     ----------
     OK, TOO_FEW_POINTS, NONFINITE, DUPLICATE_IDS, DEGENERATE, AT_REFERENCE, NO_TRANSLATION, \
 NO_POSE, NO_VELOCITIES, NOT_CONVERGED, NO_SOLUTION, IMAGE_DECODE_FAILED, \
-PLANAR_FALLBACK : int
-        The codes 0 ... 12 (see :func:`reason` for what each means). ``IMAGE_DECODE_FAILED``
+PLANAR_FALLBACK, TIME_UNKNOWN : int
+        The codes 0 ... 13 (see :func:`reason` for what each means). ``IMAGE_DECODE_FAILED``
         is not set by an estimator: the camera-image front ends give it to a frame whose image
         could not be decoded (a damaged or unsupported message of a recording).
         ``PLANAR_FALLBACK`` is the velocity status of the pose-aided method in a frame without
         a usable pose: it fell back to the paper's planar route, which needs the pose too.
+        ``TIME_UNKNOWN`` is not set by an estimator either: the velocity status of photos
+        whose frame times are unknown (no time in their names, no ``data.csv``/``rgb.txt``,
+        no ``--fps``), where a velocity per second cannot be known.
     """
 
     OK: Final = 0
@@ -82,12 +85,13 @@ PLANAR_FALLBACK : int
     NO_SOLUTION: Final = 10
     IMAGE_DECODE_FAILED: Final = 11
     PLANAR_FALLBACK: Final = 12
+    TIME_UNKNOWN: Final = 13
 
     #: Names by code (index = code).
     NAMES: ClassVar[tuple[str, ...]] = (
         "OK", "TOO_FEW_POINTS", "NONFINITE", "DUPLICATE_IDS", "DEGENERATE", "AT_REFERENCE",
         "NO_TRANSLATION", "NO_POSE", "NO_VELOCITIES", "NOT_CONVERGED", "NO_SOLUTION",
-        "IMAGE_DECODE_FAILED", "PLANAR_FALLBACK",
+        "IMAGE_DECODE_FAILED", "PLANAR_FALLBACK", "TIME_UNKNOWN",
     )  # fmt: skip
 
     __slots__ = ()
@@ -133,6 +137,8 @@ _REASONS: tuple[str, ...] = (
     "the frame's camera image could not be decoded (damaged or unsupported image message)",
     "no usable pose for the pose-aided velocity; the fallback, the paper's planar route, also "
     "needs the pose (d and the disambiguation)",
+    "the frame times are unknown (photos without times in their names, data.csv, rgb.txt or "
+    "--fps), so velocities per second are too",
 )
 _NAMES_LOWER = np.array([n.lower() for n in Status.NAMES])
 _REASONS_ARRAY = np.array(_REASONS)

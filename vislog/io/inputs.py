@@ -9,7 +9,9 @@ Every command that takes an input file opens it here (``vislog estimate``, ``exp
   else a CSV table. Where the command takes one, a path that is a flight recording (a rosbag2
   directory, a ROS 1 ``.bag``, a sqlite3 ``.db3``, or an MCAP of camera images without feature
   tracks: :func:`vislog.io.recording.is_recording`) is :attr:`InputKind.RECORDING`, opened by
-  :func:`vislog.io.recording.open_recording`.
+  :func:`vislog.io.recording.open_recording`; where it takes images, an image file, any other
+  folder, or a glob pattern is :attr:`InputKind.IMAGES`, listed by
+  :func:`vislog.io.recording.image_sequence.list_image_sequence`.
 - :func:`open_input` opens a path, ``-`` (standard input, read once), a pipe such as
   ``<(cat LOG)`` (readable once only, so it is read whole), a binary stream or bytes. A regular
   file is only sniffed (its first 4 KiB): its reader opens it itself (the tracks CSV reader maps
@@ -63,6 +65,8 @@ class InputKind(enum.Enum):
     RECORDING = "recording"  # a flight recording: rosbag2 directory, ROS 1 bag, sqlite3, or an
     # MCAP of camera images (vislog.io.recording.is_recording); only for wordings that take one
     VIDEO = "video"  # by suffix (VIDEO_SUFFIXES)
+    IMAGES = "images"  # an image file, a folder of images or a glob pattern
+    # (vislog.io.recording.image_sequence); only for wordings that take them
     PARQUET = "parquet"  # the Parquet magic PAR1
     EMPTY = "empty"  # nothing but white space
     JSONL = "jsonl"  # starts with a JSON object
@@ -137,6 +141,7 @@ class InputWording:
     raw_names: bool = False  # name a path as given ("./x.csv"), not as a Path prints it
     videos: bool = False  # a path with a video suffix is a video (not opened here)
     recordings: bool = False  # a path that is a flight recording is one (not opened here)
+    images: bool = False  # an image, a folder of images or a glob is an image input (not opened)
 
 
 #: ``vislog estimate``: a track log (MCAP or CSV) or a video.
@@ -154,6 +159,7 @@ TRACK_LOG = InputWording(
     raw_names=True,
     videos=True,
     recordings=True,
+    images=True,
 )
 #: ``vislog export`` and :func:`read_input`: an MCAP log or a tracks CSV.
 INPUT = InputWording(
@@ -247,6 +253,9 @@ def open_input(
             if wording.recordings and _is_recording(path):
                 # The recording reader opens (and checks) it.
                 return OpenedInput(InputKind.RECORDING, name or label, path=path)
+            if wording.images and _is_image_input(source):
+                # The image sequence's lister opens (and checks) it.
+                return OpenedInput(InputKind.IMAGES, name or label, path=path)
             data = _open_path(path, label, wording)
     else:
         data, label = source.read(), str(getattr(source, "name", "<stream>"))
@@ -283,6 +292,14 @@ def _is_recording(path: Path) -> bool:
         return is_recording(path)
     except (OSError, InputError):
         return False  # the track-log path reports it
+
+
+def _is_image_input(source: str | os.PathLike[str]) -> bool:
+    """An image file, a folder (not a recording) or a glob pattern
+    (:func:`vislog.io.recording.image_sequence.is_image_input`)."""
+    from vislog.io.recording.image_sequence import is_image_input
+
+    return is_image_input(os.fspath(source))
 
 
 def _open_path(path: Path, src: str, wording: InputWording) -> bytes | None:

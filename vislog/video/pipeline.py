@@ -412,7 +412,9 @@ class TrackingRun:
         Raises
         ------
         InputError
-            No frame could be decoded, or the frames' size is not the calibration's.
+            No frame could be decoded (unless the source's ``keeps_undecoded`` is True: photos
+            keep their ``image_decode_failed`` rows), or the frames' size is not the
+            calibration's.
         """
         source, log, writer = self.source, self.log, None
         if self.annotate is not None:
@@ -436,7 +438,7 @@ class TrackingRun:
                     self.progress(n, source.frame_count)
                 if len(log.pending) > batch_frames:
                     yield log.take(final=False)
-            if not decoded:
+            if not decoded and not getattr(source, "keeps_undecoded", False):
                 raise InputError(
                     f"{source.name}: no frame could be decoded (empty, damaged or cut before its "
                     "first frame); check the file"

@@ -177,7 +177,7 @@ def _finish(img: NDArray[np.uint8], channels: str, mode: Mode) -> Image:
 
 # --------------------------------------------------------------------------- compressed
 
-_CODECS = ("jpeg", "jpg", "png", "webp", "tiff", "bmp", "avif")
+_CODECS = ("jpeg", "jpg", "png", "webp", "tiff", "bmp", "avif", "pnm")
 
 
 @dataclass(frozen=True, slots=True)
