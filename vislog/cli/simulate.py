@@ -59,6 +59,8 @@ Examples:
       --duration 12 --camera-hz 15
   vislog pad pad.pdf --dictionary DICT_APRILTAG_36h11 --size-m 3
   vislog simulate -o board.mcap --pad pad.yaml --video board.mp4
+  vislog simulate -o real.mcap --duration 6 --video real.mp4 \\
+      --camera-effects 'exposure_s=0.01,full_well_e=5000,read_noise_dn=2,jpeg_quality=80'
   vislog simulate scenarios/ship_deck.toml -o deck.mcap --csv-dir deck/ --deck-sea-state 4
 
 Files written: OUT (-o, an MCAP log: tracks, calibration, reference and its PNG, truth, the
@@ -123,6 +125,7 @@ def run_simulate(
     video: Path | None = None,
     pad_name: str = "default",
     deck_sea_state: int | None = None,
+    camera_effects: str | None = None,
 ) -> int:
     """Fly one closed-loop landing and write its log (the body of ``vislog simulate``).
 
@@ -148,6 +151,10 @@ def run_simulate(
     deck_sea_state : int or None
         Land on a moving ship deck at this WMO sea state (0..6; 0 is the static pad); ``None``
         keeps the scenario's ``[deck]`` setting.
+    camera_effects : str or None
+        ``video``'s camera effects, ``"KEY=VALUE,..."``
+        (:func:`vislog.io.outputs.degradations.parse_degradations`); None: the default 0.7 px
+        blur and 2 grey levels of noise.
 
     Returns
     -------
@@ -163,6 +170,7 @@ def run_simulate(
         camera_hz=camera_hz, feature_dropout=feature_dropout, video=video, pad_name=pad_name,
     )  # fmt: skip
     _check_outputs(out, csv_dir, video)
+    effects = _camera_effects(camera_effects, video)
     scenario, flow = _scenario_with_overrides(
         scenario_path, seed=seed, noise_px=noise_px, flow_noise=flow_noise, duration=duration,
         camera_hz=camera_hz,
@@ -187,10 +195,27 @@ def run_simulate(
     result, deck_run = _fly(scenario, setup.observer)
     summary = _write_outputs(
         result, setup, scenario=scenario, observer=observer, out=out, csv_dir=csv_dir, video=video,
-        board=board, deck_run=deck_run,
+        board=board, deck_run=deck_run, effects=effects,
     )  # fmt: skip
     echo_err(_verdict(summary, out, csv_dir, video))
     return 0
+
+
+def _camera_effects(text: str | None, video: Path | None) -> Any:
+    """``--camera-effects`` parsed (None without it); a usage error without ``--video``."""
+    if text is None:
+        return None
+    from vislog.errors import UsageError
+
+    if video is None:
+        raise UsageError("--camera-effects applies to the rendered video: add --video FILE.mp4")
+    from vislog.errors import ConfigError
+    from vislog.io.outputs.degradations import parse_degradations
+
+    try:
+        return parse_degradations(text)
+    except ConfigError as err:
+        raise UsageError(f"--camera-effects: {err}") from None
 
 
 def _check_outputs(out: str, csv_dir: Path | None, video: Path | None) -> None:
@@ -328,10 +353,13 @@ def _write_outputs(
     video: Path | None,
     board: Any = None,
     deck_run: Any = None,
+    effects: Any = None,
 ) -> dict[str, Any]:
     """Write the MCAP log (and the CSV folder, the video); return the flight summary.
 
-    ``board`` (a :class:`vislog.geometry.board.Board`) renders its markers as the pad."""
+    ``board`` (a :class:`vislog.geometry.board.Board`) renders its markers as the pad;
+    ``effects`` (:class:`vislog.io.outputs.degradations.Degradations`) are the video's camera
+    effects."""
     import numpy as np
 
     from vislog.errors import UsageError
@@ -409,6 +437,7 @@ def _write_outputs(
             p_b_c=setup.camera_config.p_b_c,
             rate_hz=setup.camera_config.rate_hz,
             rng=rng,
+            degradations=effects,
         )
         with atomic_output(video.with_name(video.stem + "_reference.png")) as fh:
             fh.write(ref_png)
@@ -438,6 +467,19 @@ def _verdict(summary: dict[str, Any], out: str, csv_dir: Path | None, video: Pat
     if video is not None:
         wrote.append(str(video))
     return f"vislog simulate: {head}; {errs}; wrote {', '.join(wrote)}"
+
+
+CameraEffectsOption = Annotated[
+    str | None,
+    typer.Option(
+        "--camera-effects",
+        metavar="KEY=VALUE,...",
+        help="Camera effects of --video (docs/simulation.md, 'Camera effects'): exposure_s "
+        "(motion blur), line_delay_s (rolling shutter), defocus_px, full_well_e (shot noise), "
+        "read_noise_dn, exposure_ev, gamma, vignetting (0..1), jpeg_quality (1..100), "
+        "max_blur_step_px. E.g. 'exposure_s=0.01,full_well_e=5000,read_noise_dn=2,jpeg_quality=80'.",
+    ),
+]
 
 
 def register(app: typer.Typer) -> None:
@@ -526,6 +568,7 @@ def register(app: typer.Typer) -> None:
                 "vislog pad): the camera sees its marker corners, --video renders the markers.",
             ),
         ] = "default",
+        camera_effects: CameraEffectsOption = None,
         deck_sea_state: Annotated[
             int | None,
             typer.Option(
@@ -551,4 +594,5 @@ def register(app: typer.Typer) -> None:
                 video=video,
                 pad_name=pad,
                 deck_sea_state=deck_sea_state,
+                camera_effects=camera_effects,
             )

@@ -38,6 +38,7 @@ from vislog.geometry.board import Board
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import quat_wxyz_from_matrix
 from vislog.io.atomic import atomic_output, atomic_path, ensure_directory
+from vislog.io.outputs.degradations import Degradations, PoseAt, constant_twist, sensor_image
 from vislog.sim.camera_sim import camera_pose
 from vislog.sim.observers.base import StateEstimate
 from vislog.sim.pad import Pad, TextureMapping, render_pad_texture
@@ -223,8 +224,6 @@ class CameraRenderer:
 
     def render(self, p_w_c: NDArray[np.float64], R_w_c: NDArray[np.float64]) -> NDArray[np.uint8]:
         """The noise-free image ``(height, width)`` from the camera pose ``(p_w_c, R_w_c)``."""
-        import cv2
-
         rays = self.rays_c @ R_w_c.T  # (H, W, 3) in w
         with np.errstate(divide="ignore", invalid="ignore"):
             t = -p_w_c[2] / rays[..., 2]
@@ -232,8 +231,85 @@ class CameraRenderer:
         t = np.where(hit, t, 0.0)
         x = p_w_c[0] + t * rays[..., 0]
         y = p_w_c[1] + t * rays[..., 1]
+        return self._sample(x, y, hit, -float(p_w_c[2]))
+
+    def render_rows(
+        self, p_w_c: NDArray[np.float64], R_w_c: NDArray[np.float64]
+    ) -> NDArray[np.uint8]:
+        """The noise-free image with one camera pose per image row: ``p_w_c (H, 3)``,
+        ``R_w_c (H, 3, 3)`` (a rolling shutter's rows, each read at its own time)."""
+        rays = np.matmul(self.rays_c, np.transpose(R_w_c, (0, 2, 1)))  # (H, W, 3) in w
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = -p_w_c[:, 2:3] / rays[..., 2]
+        hit = np.isfinite(t) & (t > 0)
+        t = np.where(hit, t, 0.0)
+        x = p_w_c[:, 0:1] + t * rays[..., 0]
+        y = p_w_c[:, 1:2] + t * rays[..., 1]
+        return self._sample(x, y, hit, -float(np.mean(p_w_c[:, 2])))
+
+    def render_frame(
+        self, pose_at: PoseAt, deg: Degradations, rng: np.random.Generator
+    ) -> NDArray[np.uint8]:
+        """One camera frame with the camera effects ``deg``
+        (:mod:`vislog.io.outputs.degradations`).
+
+        ``pose_at(t_s)`` gives the camera poses at times ``t_s`` relative to the frame's stamp,
+        which is the middle of row 0's exposure (e.g.
+        :func:`~vislog.io.outputs.degradations.constant_twist`). Row ``v`` of sub-frame ``k``
+        of ``n`` sees the pose at ``v * line_delay_s + ((k + 1/2) / n - 1/2) * exposure_s``;
+        the sub-frames' radiance is averaged (the exposure integral), ``n`` chosen so that the
+        image moves at most ``max_blur_step_px`` between two, and the sensor model
+        (:func:`~vislog.io.outputs.degradations.sensor_image`) makes the 8-bit image.
+        """
+        H = self.camera.height
+        rows = np.arange(H, dtype=np.float64) * deg.line_delay_s
+        n = self._blur_samples(pose_at, deg) if deg.exposure_s > 0 else 1
+        acc = np.zeros((H, self.camera.width), dtype=np.float32)
+        for k in range(n):
+            dt = ((k + 0.5) / n - 0.5) * deg.exposure_s
+            p, R = pose_at(rows + dt)
+            acc += self.render_rows(p, R)
+        radiance = acc / np.float32(255.0 * n)
+        cam = self.camera
+        return sensor_image(
+            radiance, deg, rng, f_px=float(cam.fx), c_px=(float(cam.K[0, 2]), float(cam.K[1, 2]))
+        )
+
+    def _blur_samples(self, pose_at: PoseAt, deg: Degradations) -> int:
+        """Sub-frames for an image motion of at most ``max_blur_step_px`` between two: the
+        largest motion over the exposure of five pixels (corners, centre) of the pad plane."""
+        cam = self.camera
+        uv = np.array(
+            [[0, 0], [cam.width - 1, 0], [0, cam.height - 1], [cam.width - 1, cam.height - 1],
+             [(cam.width - 1) / 2, (cam.height - 1) / 2]], dtype=np.float64,
+        )  # fmt: skip
+        ends = np.array([-0.5, 0.5]) * deg.exposure_s
+        P, R = pose_at(np.concatenate([ends + uv[i, 1] * deg.line_delay_s for i in range(5)]))
+        xy = cam.normalized_from_pixel(uv)
+        rays = np.column_stack([xy, np.ones(5)])
+        moved = 0.0
+        for i in range(5):
+            (p0, p1), (R0, R1) = P[2 * i : 2 * i + 2], R[2 * i : 2 * i + 2]
+            ray = R0 @ rays[i]
+            if ray[2] * -p0[2] <= 0:
+                continue  # the pixel does not see the pad plane
+            X = p0 + ray * (-p0[2] / ray[2])
+            Xc = R1.T @ (X - p1)
+            if Xc[2] > 0:
+                moved = max(
+                    moved, float(np.hypot(*(cam.pixel_from_normalized(Xc[:2] / Xc[2]) - uv[i])))
+                )
+        return int(np.clip(math.ceil(moved / deg.max_blur_step_px), 1, 256))
+
+    def _sample(
+        self, x: NDArray[np.float64], y: NDArray[np.float64], hit: NDArray[np.bool_], height: float
+    ) -> NDArray[np.uint8]:
+        """The texture at the pad points ``(x, y)`` (m, ``(H, W)`` each; ``hit``: the pixel
+        sees the pad plane), from the pyramid level of a pixel's footprint at ``height`` m."""
+        import cv2
+
         # Ground size of one image pixel at the image centre -> pyramid level.
-        height = max(-float(p_w_c[2]), 1e-3)
+        height = max(height, 1e-3)
         ground_px_m = height / float(self.camera.fx)
         texel_m = 2.0 * self.pad.half_extent_m / self.texture_px
         level = int(
@@ -305,6 +381,7 @@ def write_video(
     blur_sigma_px: float = 0.7,
     noise_grey: float = 2.0,
     progress: Callable[[int, int], None] | None = None,
+    degradations: Degradations | None = None,
 ) -> None:
     """Write the camera video of a run (``mp4v``) atomically.
 
@@ -320,6 +397,10 @@ def write_video(
         Frame rate of the video (the camera rate).
     rng : numpy.random.Generator
         Sensor noise (``noise_grey`` grey levels std after a ``blur_sigma_px`` Gaussian blur).
+    degradations : Degradations, optional
+        The camera effects instead (:meth:`CameraRenderer.render_frame`, ``blur_sigma_px`` and
+        ``noise_grey`` unused): each frame is exposed about its truth pose, the camera moving
+        with the frame's true linear and angular velocity (:func:`frame_motion`).
     """
     import cv2
 
@@ -342,16 +423,32 @@ def write_video(
             raise InputError(f"cannot write {target}: OpenCV has no mp4v video encoder here")
         n = len(result.t_ns)
         for i in range(n):
-            p_w_c, R_w_c = camera_pose(result.p_w_b[i], result.R_w_b[i], R_b_c, p_b_c)
-            img = renderer.render(p_w_c, R_w_c).astype(np.float32)
-            if blur_sigma_px > 0:
-                img = np.asarray(cv2.GaussianBlur(img, (0, 0), blur_sigma_px), dtype=np.float32)
-            img = img + rng.standard_normal(img.shape).astype(np.float32) * noise_grey
-            writer.write(np.clip(np.rint(img), 0, 255).astype(np.uint8))
+            if degradations is not None:
+                pose_at = frame_motion(result, i, R_b_c, p_b_c)
+                writer.write(renderer.render_frame(pose_at, degradations, rng))
+            else:
+                p_w_c, R_w_c = camera_pose(result.p_w_b[i], result.R_w_b[i], R_b_c, p_b_c)
+                img = renderer.render(p_w_c, R_w_c).astype(np.float32)
+                if blur_sigma_px > 0:
+                    img = np.asarray(cv2.GaussianBlur(img, (0, 0), blur_sigma_px), dtype=np.float32)
+                img = img + rng.standard_normal(img.shape).astype(np.float32) * noise_grey
+                writer.write(np.clip(np.rint(img), 0, 255).astype(np.uint8))
             if progress is not None:
                 progress(i + 1, n)
         writer.release()
         _check_video(tmp, target, n)
+
+
+def frame_motion(
+    result: Any, i: int, R_b_c: NDArray[np.float64], p_b_c: NDArray[np.float64]
+) -> PoseAt:
+    """The camera's motion about frame ``i`` of a run: its truth pose, moving with the true
+    body velocities (:func:`~vislog.io.outputs.degradations.constant_twist`): camera
+    ``omega_c = R_b_c^T omega_b`` and ``v_w,c = v_w + R_w_b (omega_b x p_b_c)``."""
+    p_w_c, R_w_c = camera_pose(result.p_w_b[i], result.R_w_b[i], R_b_c, p_b_c)
+    omega_b = np.asarray(result.omega_b[i], dtype=np.float64)
+    v_w_c = result.v_w[i] + result.R_w_b[i] @ np.cross(omega_b, p_b_c)
+    return constant_twist(p_w_c, R_w_c, v_w_c, R_b_c.T @ omega_b)
 
 
 def _check_video(tmp: Path, target: Path, n_frames: int) -> None:
