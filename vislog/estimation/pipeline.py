@@ -44,6 +44,7 @@ from vislog.estimation._linalg import current_points
 from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.body import body_covariances, body_frame
 from vislog.estimation.refine import refine_pose_information
+from vislog.estimation.rolling_shutter import rolling_shutter_corrected
 from vislog.estimation.stacking import (
     FrameStack,
     concat_tracks,
@@ -290,6 +291,7 @@ flow_noise_pxps, covariances
         raise ValueError(
             f"velocity_method must be one of {VELOCITY_METHODS}, got {velocity_method!r}"
         )
+    stack = rolling_shutter_corrected(stack, camera.line_delay_s)  # corners to row 0's time
     F = len(stack)
     x = camera.normalized_from_pixel(stack.uv_px)
     # The reference points are the same in every frame: undistort them once (or take them as

@@ -58,6 +58,10 @@ class CameraModel:
         One of :data:`DISTORTION_MODELS`.
     width, height : int
         Image size in px (0 when unknown).
+    line_delay_s : float
+        Rolling shutter: row ``v`` is read ``v * line_delay_s`` s after row 0 (0: a global
+        shutter); the estimators then correct each observation to row 0's time
+        (:mod:`vislog.estimation.rolling_shutter`).
     """
 
     K: FloatArray
@@ -65,6 +69,7 @@ class CameraModel:
     model: str = "none"
     width: int = 0
     height: int = 0
+    line_delay_s: float = 0.0
 
     def __post_init__(self) -> None:
         K = np.asarray(self.K, dtype=np.float64).reshape(3, 3)
@@ -80,6 +85,13 @@ class CameraModel:
             raise ValueError(f"rational_polynomial distortion needs 8 coefficients, got {D.size}")
         if model == "equidistant" and D.size not in (0, 4):
             raise ValueError(f"equidistant distortion needs 4 coefficients, got {D.size}")
+        delay = float(self.line_delay_s)
+        if not (np.isfinite(delay) and 0.0 <= delay < 1e-3):
+            raise ValueError(
+                f"line delay {self.line_delay_s} s per row: expected 0 <= line_delay_s < 0.001 "
+                "(seconds per row, e.g. 3e-05)"
+            )
+        object.__setattr__(self, "line_delay_s", delay)
         object.__setattr__(self, "K", K)
         object.__setattr__(self, "D", D)
         object.__setattr__(self, "model", model)

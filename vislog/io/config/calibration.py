@@ -16,6 +16,12 @@
 
 A file without a camera matrix, or with ``K[0] == 0`` (ROS/Foxglove: uncalibrated), is a
 :class:`vislog.errors.ConfigError` naming the file.
+
+**Rolling shutter.** Any of the formats may carry the line delay, seconds per image row
+(:data:`LINE_DELAY_KEYS`): ``line_delay_s`` (vislog's key, in ROS/OpenCV YAML and XML;
+:func:`write_camera_yaml` writes it when non-zero) or ``line_delay`` (what Kalibr's
+``kalibr_calibrate_rs_cameras`` writes into ``cam0`` of a camchain). Without one the camera has a
+global shutter; a value that is not a number in ``[0, 0.001)`` s is a ConfigError naming the key.
 """
 
 from __future__ import annotations
@@ -31,7 +37,10 @@ from vislog.errors import ConfigError, printable
 from vislog.geometry.camera import CameraModel
 from vislog.io.atomic import atomic_output
 
-__all__ = ["load_calibration", "write_camera_yaml"]
+__all__ = ["LINE_DELAY_KEYS", "load_calibration", "write_camera_yaml"]
+
+#: Keys of the rolling shutter's line delay, s per row (module docstring), in lookup order.
+LINE_DELAY_KEYS = ("line_delay_s", "line_delay")
 
 _K_KEYS = ("camera_matrix", "cameraMatrix", "K", "k")
 _D_KEYS = ("distortion_coefficients", "distCoeffs", "D", "d")
@@ -42,7 +51,14 @@ def _model_from_size(n: int) -> str:
 
 
 def _build(
-    path: Path, fmt: str, K: Any, D: Any, model: str | None, width: Any, height: Any
+    path: Path,
+    fmt: str,
+    K: Any,
+    D: Any,
+    model: str | None,
+    width: Any,
+    height: Any,
+    line_delay: Any = None,
 ) -> CameraModel:
     try:
         K_arr = np.asarray(K, dtype=np.float64).ravel()
@@ -64,9 +80,32 @@ def _build(
     try:
         w = int(width) if width is not None else 0
         h = int(height) if height is not None else 0
-        return CameraModel(K=K_arr.reshape(3, 3), D=D_arr, model=str(model), width=w, height=h)
     except (TypeError, ValueError) as err:
         raise ConfigError(f"calibration {path} ({fmt}): {err}") from None
+    delay = _line_delay(path, fmt, line_delay)
+    try:
+        return CameraModel(
+            K=K_arr.reshape(3, 3), D=D_arr, model=str(model), width=w, height=h,
+            line_delay_s=delay,
+        )  # fmt: skip
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"calibration {path} ({fmt}): {err}") from None
+
+
+def _line_delay(path: Path, fmt: str, value: Any) -> float:
+    """The rolling shutter's line delay (s per row; :data:`LINE_DELAY_KEYS`), 0 without one."""
+    if value is None:
+        return 0.0
+    try:
+        delay = float(value)
+    except (TypeError, ValueError):
+        delay = float("nan")
+    if isinstance(value, bool) or not (np.isfinite(delay) and 0.0 <= delay < 1e-3):
+        raise ConfigError(
+            f"calibration {path} ({fmt}): line_delay_s {value!r} is not a line delay in "
+            "seconds per row (0 <= value < 0.001, e.g. 3.0e-05 for 30 us); fix the key"
+        )
+    return delay
 
 
 def _first(d: Mapping[str, Any], keys: tuple[str, ...]) -> Any:
@@ -99,7 +138,8 @@ def _from_mapping(path: Path, d: Mapping[str, Any]) -> CameraModel:
         model = "plumb_bob"  # camera_calibration_parsers' default
     width = d.get("image_width", d.get("width"))
     height = d.get("image_height", d.get("height"))
-    return _build(path, fmt, _ros_matrix(K), D, model, width, height)
+    delay = _first(d, LINE_DELAY_KEYS)
+    return _build(path, fmt, _ros_matrix(K), D, model, width, height, delay)
 
 
 def _from_kalibr(path: Path, cam: Any) -> CameraModel:
@@ -121,8 +161,9 @@ def _from_kalibr(path: Path, cam: Any) -> CameraModel:
     if not isinstance(res, list | tuple) or len(res) != 2:
         raise ConfigError(f"calibration {path} ({fmt}): cam0.resolution must be [width, height]")
     return _build(
-        path, fmt, K, cam.get("distortion_coeffs"), cam.get("distortion_model"), res[0], res[1]
-    )
+        path, fmt, K, cam.get("distortion_coeffs"), cam.get("distortion_model"), res[0], res[1],
+        _first(cam, LINE_DELAY_KEYS),
+    )  # fmt: skip
 
 
 def _fs_values(node: Any) -> list[float] | None:
@@ -175,6 +216,12 @@ def _from_filestorage(path: Path) -> CameraModel:
         h = fs.getNode("image_height")
         width = None if w.isNone() else int(w.real())
         height = None if h.isNone() else int(h.real())
+        delay = None
+        for key in LINE_DELAY_KEYS:
+            node = fs.getNode(key)
+            if not node.isNone():
+                delay = node.real() if node.isReal() or node.isInt() else node.string()
+                break
     except (cv2.error, SystemError, ValueError, OverflowError) as err:  # a damaged node
         first = str(err).strip().splitlines()[-1] if str(err).strip() else type(err).__name__
         raise ConfigError(
@@ -183,7 +230,7 @@ def _from_filestorage(path: Path) -> CameraModel:
         ) from None
     finally:
         fs.release()
-    return _build(path, fmt, K, D, model, width, height)
+    return _build(path, fmt, K, D, model, width, height, delay)
 
 
 def load_calibration(path: str | os.PathLike[str]) -> CameraModel:
@@ -288,5 +335,7 @@ def write_camera_yaml(path: str | os.PathLike[str], camera: CameraModel) -> None
         "projection_matrix:\n  rows: 3\n  cols: 4\n"
         f"  data: {_flow(P)}\n"
     )
+    if camera.line_delay_s:
+        text += f"line_delay_s: {camera.line_delay_s!r}\n"
     with atomic_output(path, binary=False) as fh:
         fh.write(text)
