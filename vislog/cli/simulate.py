@@ -473,8 +473,9 @@ CameraEffectsOption = Annotated[
     str | None,
     typer.Option(
         "--camera-effects",
-        metavar="KEY=VALUE,...",
-        help="Camera effects of --video (docs/simulation.md, 'Camera effects'): exposure_s "
+        metavar="KEY=VALUE",
+        help="Camera effects of --video, comma-separated (docs/simulation.md, 'Camera "
+        "effects'): exposure_s "
         "(motion blur), line_delay_s (rolling shutter), defocus_px, full_well_e (shot noise), "
         "read_noise_dn, exposure_ev, gamma, vignetting (0..1), jpeg_quality (1..100), "
         "max_blur_step_px. E.g. 'exposure_s=0.01,full_well_e=5000,read_noise_dn=2,jpeg_quality=80'.",
