@@ -22,6 +22,7 @@ from vislog.cli.main import app
 from vislog.estimation.pipeline import estimate_tracks
 from vislog.io.config.calibration import write_camera_yaml
 from vislog.io.config.reference import reference_from_mapping
+from vislog.io.logs.mcap import read_log
 from vislog.io.recording.image_sequence import list_image_sequence
 from vislog.io.tables import read_table
 from vislog.video.image_frames import ImageSequenceFrames
@@ -116,6 +117,14 @@ def test_track_tum_jpegs_and_frame_numbers(scene: dict, tmp_path: Path) -> None:
     assert np.allclose(table["t_s"], np.arange(len(stamps)), rtol=0, atol=1e-9)  # frame numbers
     assert (table["velocity_status"] == "time_unknown").all() and np.isnan(table["vx_mps"]).all()
     assert (table["pose_status"] == "ok").all()
+    # vislog track records it in the log's metadata
+    log = tmp_path / "plain.mcap"
+    res = CliRunner().invoke(
+        app, ["track", str(tmp_path / "plain"), *_args(scene["root"]), "-o", str(log)]
+    )
+    assert res.exit_code == 0, res.stderr
+    meta = read_log(log).metadata["vislog"]
+    assert meta["time_source"] == "unknown" and meta["source_images"] == str(tmp_path / "plain")
     # with --fps the velocities are back
     res = CliRunner().invoke(
         app,
