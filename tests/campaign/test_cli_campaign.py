@@ -150,7 +150,8 @@ def test_rows_equal_single_simulate_runs(one_worker: Path, scenario: Path, tmp_p
 
     rows = _rows(one_worker / "runs.csv")
     assert len(rows) == N_RUNS
-    assert list(rows[0])[:4] == ["seed", "noise_px", "descent_rate_mps", "success"]
+    assert list(rows[0])[:5] == ["seed", "noise_px", "descent_rate_mps", "vision", "success"]
+    assert {r["vision"] for r in rows} == {"points"}
     assert {r["success"] for r in rows} == {"true", "false"}  # 0.6 m/s lands too hard
     for r in (rows[0], rows[-1]):  # (seed 0, 1 px, 0.45 m/s) and (seed 1, 4 px, 0.6 m/s)
         toml = tmp_path / f"s{r['seed']}.toml"
@@ -339,7 +340,7 @@ def test_sea_state_campaign_rows_equal_simulate_deck_runs(scenario: Path, tmp_pa
     assert res.returncode == 0, res.stderr
     rows = _rows(out / "runs.csv")
     assert list(rows[0]) == [
-        "seed", "noise_px", "deck_sea_state", *RESULT_COLUMNS, *DECK_COLUMNS[1:]
+        "seed", "noise_px", "deck_sea_state", "vision", *RESULT_COLUMNS, *DECK_COLUMNS[1:]
     ]  # fmt: skip
     assert [(r["seed"], r["deck_sea_state"]) for r in rows] == [
         ("0", "0"), ("1", "0"), ("0", "3"), ("1", "3")

@@ -61,6 +61,11 @@ def has_deck(specs: list[RunSpec]) -> bool:
     return any("deck" in s.scenario or "deck_sea_state" in s.scenario for s in specs)
 
 
+#: Settings columns of ``runs.csv`` after the ``--set`` keys (unless one is a ``--set`` key):
+#: ``vision`` (``summary.json``'s ``simulation.vision``, ``points`` or ``images``).
+SETTING_COLUMNS = ("vision",)
+
+
 def row_from_summary(summary: dict[str, Any]) -> dict[str, Any]:
     """The result columns of one run from its ``summary.json`` dict (NaN / ``""`` without a
     touchdown)."""
@@ -72,6 +77,7 @@ def row_from_summary(summary: dict[str, Any]) -> dict[str, Any]:
         "seed": int(summary["simulation"]["seed"]),
         "noise_px": float(summary["simulation"]["noise_px"]),
         "success": bool(summary["success"]),
+        "vision": str(summary["simulation"].get("vision", "points")),
     }
     for key in ("time_s", "horizontal_error_m", "vertical_speed_mps", "tilt_deg"):
         row[key] = float(td[key]) if td is not None else nan
@@ -111,12 +117,18 @@ def deck_row(summary: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def _flight(spec: RunSpec, reference: Any = None, pad: Any = None) -> tuple[Any, Any]:
+def _flight(
+    spec: RunSpec, reference: Any = None, pad: Any = None, images: Any = None
+) -> tuple[Any, Any]:
     """The scenario and observer setup of one run, built as ``vislog simulate`` builds them.
 
     ``reference`` / ``pad``: those of another run of the same condition (the reference image
     depends on the scenario, not on the seed), shared so that a lockstep ensemble batches the
-    runs' frames; ``None`` builds them as a single run does.
+    runs' frames; ``None`` builds them as a single run does. ``images``: the image-based
+    camera factory that ``vision = "images"`` runs need (a
+    :data:`~vislog.sim.camera_sim.MeasurementSourceFactory`, from
+    :mod:`vislog.campaign.chunks`: this module imports no OpenCV), shared by a chunk's runs so
+    that they share its renderer.
     """
     from vislog.sim.observers import build_observer
     from vislog.sim.overrides import scenario_with_overrides
@@ -133,26 +145,29 @@ def _flight(spec: RunSpec, reference: Any = None, pad: Any = None) -> tuple[Any,
         feature_dropout_prob=spec.feature_dropout,
         pad=default_pad() if pad is None else pad,
         reference=reference,
+        measurement_source=images if scenario.vision == "images" else None,
     )
     return scenario, setup
 
 
-def run_one(spec: RunSpec) -> dict[str, Any]:
-    """Fly one run alone and return its ``summary.json`` dict (as ``vislog simulate`` does)."""
+def run_one(spec: RunSpec, images: Any = None) -> dict[str, Any]:
+    """Fly one run alone and return its ``summary.json`` dict (as ``vislog simulate`` does);
+    ``images`` as :func:`_flight`'s."""
     from vislog.sim.landing import fly_landing, landing_summary
 
-    scenario, setup = _flight(spec)
+    scenario, setup = _flight(spec, images=images)
     result, deck_run = fly_landing(scenario, setup.observer)
     return landing_summary(result, setup, kind=spec.observer, seed=scenario.seed, deck_run=deck_run)
 
 
-def run_summaries(specs: list[RunSpec]) -> list[dict[str, Any]]:
+def run_summaries(specs: list[RunSpec], images: Any = None) -> list[dict[str, Any]]:
     """Fly a chunk of runs of one condition; their ``summary.json`` dicts, in order.
 
     Static-pad runs fly together in lockstep (:func:`vislog.sim.ensemble.run_lockstep`, their
     vision observers sharing one reference so that their frames are estimated as one batch);
     each result is bit-identical to the run flown alone. Runs on a moving deck fly one by one
-    through the deck loop (:func:`vislog.sim.landing.fly_landing`).
+    through the deck loop (:func:`vislog.sim.landing.fly_landing`). ``images`` as
+    :func:`_flight`'s.
     """
     from vislog.sim.ensemble import run_lockstep
     from vislog.sim.landing import fly_landing, landing_deck, landing_summary
@@ -161,7 +176,7 @@ def run_summaries(specs: list[RunSpec]) -> list[dict[str, Any]]:
     flights: list[tuple[int, Any, Any]] = []
     reference = pad = None
     for i, spec in enumerate(specs):
-        scenario, setup = _flight(spec, reference, pad)
+        scenario, setup = _flight(spec, reference, pad, images)
         if landing_deck(scenario) is not None:
             result, deck_run = fly_landing(scenario, setup.observer)
             out[i] = landing_summary(
@@ -178,17 +193,21 @@ def run_summaries(specs: list[RunSpec]) -> list[dict[str, Any]]:
     return [s for s in out if s is not None]
 
 
-def run_chunk(specs: list[RunSpec]) -> list[tuple[str, dict[str, Any]]]:
+def run_chunk(specs: list[RunSpec], images: Any = None) -> list[tuple[str, dict[str, Any]]]:
     """Fly a chunk of runs (one condition, :func:`run_summaries`); ``(run_hash, row)`` per run.
 
     Rows hold ``seed``, ``noise_px``, the condition's ``--set`` values,
-    :data:`RESULT_COLUMNS` and :data:`DECK_COLUMNS` (those not already a ``--set`` key).
+    :data:`SETTING_COLUMNS`, :data:`RESULT_COLUMNS` and :data:`DECK_COLUMNS` (those not already
+    a ``--set`` key). ``images`` as :func:`_flight`'s (:func:`vislog.campaign.chunks.run_chunk`
+    passes one).
     """
     out = []
-    for spec, summary in zip(specs, run_summaries(specs), strict=True):
+    for spec, summary in zip(specs, run_summaries(specs, images), strict=True):
         row = row_from_summary(summary)
         res = {k: row[k] for k in ("seed", "noise_px")}
         res.update(spec.params)
-        res.update({k: row[k] for k in (*RESULT_COLUMNS, *DECK_COLUMNS) if k not in res})
+        res.update(
+            {k: row[k] for k in (*SETTING_COLUMNS, *RESULT_COLUMNS, *DECK_COLUMNS) if k not in res}
+        )
         out.append((spec.run_hash, res))
     return out

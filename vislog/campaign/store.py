@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from vislog.campaign.grid import Condition, RunSpec, format_value
-from vislog.campaign.jobs import DECK_COLUMNS, RESULT_COLUMNS
+from vislog.campaign.jobs import DECK_COLUMNS, RESULT_COLUMNS, SETTING_COLUMNS
 from vislog.campaign.stats import MEDIAN_COLUMNS, condition_summary
 from vislog.io.atomic import write_text_atomic
 
@@ -40,11 +40,13 @@ _TEXT_COLUMNS = {"reason", "outcome"}
 
 
 def run_columns(set_keys: list[str], deck: bool = False) -> list[str]:
-    """Columns of ``runs.csv``: ``seed, noise_px``, the ``--set`` keys, the result columns,
-    then with ``deck`` the :data:`~vislog.campaign.jobs.DECK_COLUMNS` not already a ``--set``
-    key (``--set deck_sea_state=0|4`` keeps its place)."""
+    """Columns of ``runs.csv``: ``seed, noise_px``, the ``--set`` keys, the
+    :data:`~vislog.campaign.jobs.SETTING_COLUMNS` not already a ``--set`` key, the result
+    columns, then with ``deck`` the :data:`~vislog.campaign.jobs.DECK_COLUMNS` not already a
+    ``--set`` key (``--set deck_sea_state=0|4`` keeps its place)."""
+    settings = [c for c in SETTING_COLUMNS if c not in set_keys]
     extra = [c for c in DECK_COLUMNS if c not in set_keys] if deck else []
-    return ["seed", "noise_px", *set_keys, *RESULT_COLUMNS, *extra]
+    return ["seed", "noise_px", *set_keys, *settings, *RESULT_COLUMNS, *extra]
 
 
 def cell(v: Any) -> str:

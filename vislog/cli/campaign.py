@@ -161,7 +161,7 @@ def _execute(
     done: dict[str, list[str]],
 ) -> None:
     """Run the missing runs in chunks; store each chunk as it finishes (``done`` is updated)."""
-    from vislog.campaign import engine, grid, jobs, store
+    from vislog.campaign import chunks, engine, grid, store
 
     with engine.connect(scheduler, scheduler_file, workers) as client:
         slots = engine.n_workers(client)
@@ -170,7 +170,7 @@ def _execute(
         size = chunk_size or grid.default_chunk_size(len(todo), slots)
         parts = grid.chunks(todo, size)
         with _progress(show, len(todo)) as advance:
-            for _, results in engine.run_unordered(client, jobs.run_chunk, parts):
+            for _, results in engine.run_unordered(client, chunks.run_chunk, parts):
                 store.write_chunk(runs_dir, results, cols)
                 for h, row in results:
                     done[h] = [store.cell(row[c]) for c in cols]

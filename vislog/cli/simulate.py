@@ -6,6 +6,7 @@ the command body so that ``vislog --help`` stays fast.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -27,6 +28,7 @@ if TYPE_CHECKING:
 
 OBSERVERS = ("vision", "truth", "imu", "kalman")
 PADS = ("default", "h")
+VISION = ("points", "images")
 
 HELP = """Simulate a vision-guided helicopter landing and write its log with ground truth.
 
@@ -44,6 +46,14 @@ controller uses:
   imu     attitude and rates from a simulated IMU, position and velocity from vision
   kalman  a Kalman filter fusing the vision pose and velocity estimates
 
+What the camera measures (--vision, or vision = "images" in the scenario):
+
+\b
+  points  the pad's features projected from the true state, plus the noise [default]
+  images  each frame rendered from the true state (the pad's texture, or a board's
+          markers) and its features found by the front end of `vislog track` (KLT
+          against the reference image, or the marker detector), plus the noise
+
 SCENARIO is an optional TOML file with any keys of the scenario (docs/simulation.md), e.g.
 noise_px = 1.0 or start_offset_m = [2.0, 1.0, -5.0]; options given here override it. A seed
 gives the same run every time. A one-line verdict goes to stderr; the exit code is 0 whether or
@@ -57,6 +67,7 @@ Examples:
   vislog simulate scenarios/noisy_4px.toml -o run.mcap --video run.mp4
   vislog simulate -o short.mcap --seed 1 --csv-dir short/ \\
       --duration 12 --camera-hz 15
+  vislog simulate -o images.mcap --vision images --csv-dir images/
   vislog pad pad.pdf --dictionary DICT_APRILTAG_36h11 --size-m 3
   vislog simulate -o board.mcap --pad pad.yaml --video board.mp4
   vislog simulate scenarios/ship_deck.toml -o deck.mcap --csv-dir deck/ --deck-sea-state 4
@@ -123,6 +134,7 @@ def run_simulate(
     video: Path | None = None,
     pad_name: str = "default",
     deck_sea_state: int | None = None,
+    vision: str | None = None,
 ) -> int:
     """Fly one closed-loop landing and write its log (the body of ``vislog simulate``).
 
@@ -148,6 +160,8 @@ def run_simulate(
     deck_sea_state : int or None
         Land on a moving ship deck at this WMO sea state (0..6; 0 is the static pad); ``None``
         keeps the scenario's ``[deck]`` setting.
+    vision : {"points", "images"} or None
+        What the camera measures (``Scenario.vision``); ``None`` keeps the scenario's.
 
     Returns
     -------
@@ -161,6 +175,7 @@ def run_simulate(
     _check_options(
         out=out, noise_px=noise_px, flow_noise=flow_noise, duration=duration, observer=observer,
         camera_hz=camera_hz, feature_dropout=feature_dropout, video=video, pad_name=pad_name,
+        vision=vision,
     )  # fmt: skip
     _check_outputs(out, csv_dir, video)
     scenario, flow = _scenario_with_overrides(
@@ -168,6 +183,8 @@ def run_simulate(
         camera_hz=camera_hz,
     )  # fmt: skip
     scenario = _with_deck(scenario, deck_sea_state)
+    if vision is not None:
+        scenario = dataclasses.replace(scenario, vision=vision)
     board = reference = None
     if pad_name in PADS:
         pad = default_pad() if pad_name == "default" else h_pattern_pad()
@@ -183,6 +200,7 @@ def run_simulate(
         feature_dropout_prob=feature_dropout,
         pad=pad,
         reference=reference,
+        measurement_source=_measurement_source(scenario, board),
     )
     result, deck_run = _fly(scenario, setup.observer)
     summary = _write_outputs(
@@ -216,12 +234,15 @@ def _check_options(
     feature_dropout: float,
     video: Path | None,
     pad_name: str,
+    vision: str | None = None,
 ) -> None:
     """Raise :class:`vislog.errors.UsageError` for the first bad option (before any work)."""
     from vislog.errors import UsageError
 
     if observer not in OBSERVERS:
         raise UsageError(f"--observer must be one of {', '.join(OBSERVERS)}, got {observer!r}")
+    if vision is not None and vision not in VISION:
+        raise UsageError(f"--vision must be one of {', '.join(VISION)}, got {vision!r}")
     for name, value, lo in (
         ("--noise-px", noise_px, 0.0),
         ("--flow-noise", flow_noise, 0.0),
@@ -246,6 +267,16 @@ def _check_options(
     if out != "-" and Path(out).is_dir():
         raise UsageError(f"-o/--out {out} is a directory; give a file name such as landing.mcap")
     output_format(out, None, {".mcap": "mcap"}, default="mcap")  # another extension: exit 2
+
+
+def _measurement_source(scenario: Scenario, board: Any) -> Any:
+    """The image-based camera of ``vision = "images"`` (rendering ``board``'s markers when
+    given), ``None`` for points."""
+    if scenario.vision != "images":
+        return None
+    from vislog.video.sim_camera import image_measurement_source
+
+    return image_measurement_source(board=board)
 
 
 def _board_reference(path: Path, camera: Any) -> tuple[Any, Any]:
@@ -360,6 +391,8 @@ def _write_outputs(
     if vision_cols:
         status = (vision_cols["frame"], vision_cols["pose_status"], vision_cols["velocity_status"])
     summary = landing_summary(result, setup, kind=observer, seed=scenario.seed, deck_run=deck_run)
+    if setup.vision is not None and scenario.vision == "images":
+        summary["image_tracking"] = setup.vision.camera_sim.stats()  # type: ignore[attr-defined]
 
     camera = setup.camera_config.camera
     # The reference image (2 m up: 5 mm per pixel) needs a 1024 px texture; video goes to 0.3 m.
@@ -438,6 +471,18 @@ def _verdict(summary: dict[str, Any], out: str, csv_dir: Path | None, video: Pat
     if video is not None:
         wrote.append(str(video))
     return f"vislog simulate: {head}; {errs}; wrote {', '.join(wrote)}"
+
+
+_VisionOption = Annotated[
+    str | None,
+    typer.Option(
+        "--vision",
+        metavar="|".join(VISION),
+        help="What the camera measures: 'points' (projected features plus noise) or 'images' "
+        "(each frame rendered and its features found by the `vislog track` front end, plus the "
+        "noise; e.g. --vision images --csv-dir run/) [default: the scenario's vision, points].",
+    ),
+]
 
 
 def register(app: typer.Typer) -> None:
@@ -535,6 +580,7 @@ def register(app: typer.Typer) -> None:
                 "pad); also writes deck.csv and /vislog/deck/pose [default: the scenario's].",
             ),
         ] = None,
+        vision: _VisionOption = None,
     ) -> None:
         with error_gate():
             run_simulate(
@@ -551,4 +597,5 @@ def register(app: typer.Typer) -> None:
                 video=video,
                 pad_name=pad,
                 deck_sea_state=deck_sea_state,
+                vision=vision,
             )

@@ -41,6 +41,7 @@ measured pixels lie inside the image.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -393,11 +394,51 @@ class CameraSim:
         )
 
 
-def _quantize(a: FloatArray, quantum: float) -> FloatArray:
-    """Round to multiples of ``quantum`` (``round(a / quantum) * quantum``)."""
+class MeasurementSource(Protocol):
+    """What a vision observer measures a camera frame with (``Scenario.vision``).
+
+    :class:`CameraSim` (``vision = "points"``: projected pad features plus noise) is one; the
+    image-based source of ``vision = "images"`` (a rendered image whose features the video front
+    end finds) lives above the core, in :mod:`vislog.video.sim_camera`, because it needs OpenCV,
+    and reaches the observers through :func:`vislog.sim.observers.build_observer`'s
+    ``measurement_source``.
+
+    Attributes
+    ----------
+    config : CameraSimConfig
+        The camera (intrinsics, mount, rate) and the additive noise model.
+    pad : Pad
+        The pad whose features are measured (ids and positions in ``w``).
+    """
+
+    config: CameraSimConfig
+    pad: Pad
+
+    @property
+    def camera(self) -> CameraModel: ...
+
+    def measure(self, t_ns: int, truth: _BodyState) -> FrameMeasurement:
+        """The features found in the frame taken at ``t_ns`` (ns) from the true state ``truth``
+        (pixels ``(K, 2)``, image velocities ``(K, 2)`` px/s, by feature id)."""
+        ...
+
+
+#: Builds the measurement source of ``vision = "images"``: ``(config, rng, pad, reference) ->
+#: MeasurementSource``, with ``rng`` the camera's seeded generator and ``reference`` the stored
+#: reference the estimators use (:func:`vislog.sim.observers.build_observer`).
+MeasurementSourceFactory = Callable[
+    [CameraSimConfig, np.random.Generator, Pad, Reference], MeasurementSource
+]
+
+
+def quantize(a: FloatArray, quantum: float) -> FloatArray:
+    """Round to multiples of ``quantum`` (``round(a / quantum) * quantum``; 0: unchanged)."""
     if quantum <= 0:
         return a
     return np.round(a / quantum) * quantum
+
+
+_quantize = quantize
 
 
 def make_reference(

@@ -164,6 +164,7 @@ def flight_summary(
         "n_dropouts": int(result.n_dropouts),
         "simulation": {
             "observer": kind,
+            "vision": str(sc.vision),
             "seed": int(seed),
             "noise_px": float(cfg.noise_px),
             "flow_noise_pxps": float(cfg.flow_sigma_pxps),

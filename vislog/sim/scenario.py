@@ -29,6 +29,10 @@ from vislog.sim.reference_path import BlendTerm, CompositePath, RampTerm
 FloatArray = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
 
+#: Values of :attr:`Scenario.vision`: projected points plus noise, or rendered images whose
+#: features the video front end finds (``docs/simulation-vision.md``, section 7).
+VISION_MODES = ("points", "images")
+
 
 class PadMotion(Protocol):
     """Pose of a moving pad (e.g. a ship deck) in the world frame ``w`` at time ``t_s``.
@@ -89,6 +93,11 @@ class Scenario:
     deck : DeckConfig or None
         Ship-deck landing (:mod:`vislog.sim.deck`; TOML ``[deck]`` table or ``deck_sea_state``);
         ``None`` or sea state 0 is the static pad. Positions are then read in the deck frame.
+    vision : {"points", "images"}
+        What the vision observers measure (:data:`VISION_MODES`): ``"points"`` projects the pad
+        features and adds noise (:class:`vislog.sim.camera_sim.CameraSim`); ``"images"`` renders
+        each camera frame and finds its features with the video front end (a measurement
+        source wired from a layer above the core: :mod:`vislog.video.sim_camera`).
     """
 
     p_d_m: Vec3 = (0.0, 0.0, -2.0)
@@ -113,8 +122,13 @@ class Scenario:
     image_height_px: int = 480
     pad_motion: PadMotion | None = None
     deck: DeckConfig | None = None
+    vision: str = "points"
 
     def __post_init__(self) -> None:
+        if self.vision not in VISION_MODES:
+            raise ValueError(
+                f"key 'vision': must be one of {', '.join(VISION_MODES)}, got {self.vision!r}"
+            )
         for name in ("p_d_m", "start_offset_m"):
             value = getattr(self, name)
             try:

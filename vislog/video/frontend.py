@@ -107,6 +107,11 @@ class FrontEndConfig:
         detected homography (photometric check of a detection).
     max_turn_deg : float
         A re-detection may differ from the last tracked in-plane rotation by at most this.
+    heading_prior : bool
+        Hold the first detection to ``max_turn_deg`` of the reference image's in-plane rotation
+        too (the camera's heading relative to the pad is roughly known at the start, e.g. from
+        a compass). Without it (the default) the first detection may take any rotation, and on
+        a pad with a 180-degree symmetry it can lock onto the mirror solution.
     feature_quality, feature_min_distance_px : float
         ``cv2.goodFeaturesToTrack`` parameters of the reference feature detection.
     """
@@ -121,6 +126,7 @@ class FrontEndConfig:
     redetect_every: int = 1
     min_zncc: float = 0.6
     max_turn_deg: float = 90.0
+    heading_prior: bool = False
     feature_quality: float = 0.01
     feature_min_distance_px: float = 20.0
 
@@ -528,7 +534,7 @@ class PadTracker:
             d = _rotation_angle(H, self._ref_center) - self._last_angle
             return abs(math.atan2(math.sin(d), math.cos(d)))
 
-        if self._tracked_before:
+        if self._tracked_before or self.config.heading_prior:
             # Re-detection: the pad cannot have turned by more than max_turn_deg since it
             # was last tracked (this rejects the mirror solution of a symmetric pad).
             lim = math.radians(self.config.max_turn_deg)

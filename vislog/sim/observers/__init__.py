@@ -22,7 +22,13 @@ import numpy as np
 
 from vislog.data import Reference
 from vislog.geometry.camera import CameraModel
-from vislog.sim.camera_sim import CameraSim, CameraSimConfig, make_reference
+from vislog.sim.camera_sim import (
+    CameraSim,
+    CameraSimConfig,
+    MeasurementSource,
+    MeasurementSourceFactory,
+    make_reference,
+)
 from vislog.sim.observers.base import (
     Observer,
     StateEstimate,
@@ -127,6 +133,7 @@ def build_observer(
     pad: Pad | None = None,
     imu: ImuConfig | None = None,
     reference: Reference | None = None,
+    measurement_source: MeasurementSourceFactory | None = None,
 ) -> VisionSetup:
     """Make the observer ``kind`` (:data:`OBSERVER_KINDS`) for a scenario, seeded.
 
@@ -136,15 +143,26 @@ def build_observer(
     is taken at the scenario's ``p_d_m`` and ``psi_d_rad`` unless ``reference`` is given (with
     pixels for the scenario's camera, e.g. a board reference's
     :meth:`~vislog.data.Reference.with_pixels`; ``vislog simulate --pad board.yaml``).
+
+    With ``scenario.vision == "images"`` the camera of the vision observers is
+    ``measurement_source(config, rng, pad, reference)`` (required then; the image-based source
+    of :mod:`vislog.video.sim_camera`, which the core cannot import), drawing from the same
+    seeded camera stream; ``truth`` keeps the point camera for the log's tracks.
     """
     if kind not in OBSERVER_KINDS:
         raise ValueError(f"unknown observer {kind!r}; expected one of {', '.join(OBSERVER_KINDS)}")
+    images = scenario.vision == "images" and kind != "truth"
+    if images and measurement_source is None:
+        raise ValueError(
+            "vision = 'images' needs an image measurement source "
+            "(vislog.video.sim_camera.image_measurement_source)"
+        )
     pad = default_pad() if pad is None else pad
     cfg = camera_config_from_scenario(
         scenario, flow_noise_pxps=flow_noise_pxps, feature_dropout_prob=feature_dropout_prob
     )
     cam_seq, imu_seq = np.random.SeedSequence(int(seed)).spawn(2)
-    cam = CameraSim(cfg, np.random.default_rng(cam_seq), pad=pad)
+    cam_rng = np.random.default_rng(cam_seq)
     if reference is None:
         reference = make_reference(
             cfg.camera,
@@ -163,8 +181,14 @@ def build_observer(
             reference=reference,
             pad=pad,
             vision=None,
-            shadow_camera=cam,
+            shadow_camera=CameraSim(cfg, cam_rng, pad=pad),
         )
+    cam: MeasurementSource
+    if images:
+        assert measurement_source is not None
+        cam = measurement_source(cfg, cam_rng, pad, reference)
+    else:
+        cam = CameraSim(cfg, cam_rng, pad=pad)
     if kind == "vision":
         vision = VisionObserver(cam, reference)
     elif kind == "imu":

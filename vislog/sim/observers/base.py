@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from vislog.data import Reference, TrackLog
 from vislog.geometry.camera import CameraModel
-from vislog.sim.camera_sim import CameraSim, FrameMeasurement, tracklog_from_frames
+from vislog.sim.camera_sim import FrameMeasurement, MeasurementSource, tracklog_from_frames
 from vislog.sim.state import RigidBodyState
 
 FloatArray = NDArray[np.float64]
@@ -149,7 +149,7 @@ class VisionObserverBase:
 
     def __init__(
         self,
-        camera_sim: CameraSim,
+        camera_sim: MeasurementSource,
         reference: Reference,
         *,
         refine: bool = True,

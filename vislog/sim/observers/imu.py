@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from vislog.data import Reference
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import exp_so3, hat
-from vislog.sim.camera_sim import CameraSim, FrameMeasurement
+from vislog.sim.camera_sim import FrameMeasurement, MeasurementSource
 from vislog.sim.observers.base import StateEstimate, VisionObserverBase
 from vislog.sim.state import RigidBodyState
 
@@ -173,7 +173,7 @@ class ImuAidedObserver(VisionObserverBase):
 
     def __init__(
         self,
-        camera_sim: CameraSim,
+        camera_sim: MeasurementSource,
         reference: Reference,
         imu: SimulatedImu,
         *,

@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 
 from vislog.data import Reference
 from vislog.fusion.motion import integrator_chain_3d
-from vislog.sim.camera_sim import CameraSim
+from vislog.sim.camera_sim import MeasurementSource
 from vislog.sim.observers.base import StateEstimate, VisionObserverBase
 from vislog.sim.observers.imu import SimulatedImu
 from vislog.sim.state import RigidBodyState
@@ -144,7 +144,7 @@ class KalmanObserver(VisionObserverBase):
 
     def __init__(
         self,
-        camera_sim: CameraSim,
+        camera_sim: MeasurementSource,
         reference: Reference,
         config: KalmanConfig | None = None,
         *,
