@@ -175,3 +175,27 @@ def test_points_mode_ignores_the_image_source() -> None:
 def test_images_without_a_source_is_a_clear_error() -> None:
     with pytest.raises(ValueError, match="image measurement source"):
         build_observer("vision", replace(Scenario(), vision="images"), seed=0)
+
+
+def test_sensor_image_is_the_blurred_render_plus_noise_of_the_stated_std() -> None:
+    """Against the formula written out: GaussianBlur(sigma) of the render, plus N(0, sigma_n²),
+    rounded and clipped to 8 bits."""
+    import cv2
+
+    from vislog.geometry.frames import R_B_C_DOWN
+    from vislog.video.sim_camera import SensorImage
+
+    rng = np.random.default_rng(0)
+    scene = cv2.GaussianBlur((rng.random((480, 640)) * 200 + 20).astype(np.uint8), (0, 0), 2)
+    s = _State(np.zeros(3), np.zeros(3), np.eye(3), np.zeros(3))
+    quiet = SensorImage(R_b_c=R_B_C_DOWN, p_b_c=np.zeros(3), noise_grey=0.0)
+    img = quiet.image(lambda p, R: scene, 0, s, rng)
+    want = np.clip(np.rint(cv2.GaussianBlur(scene.astype(np.float32), (0, 0), 0.7)), 0, 255)
+    np.testing.assert_array_equal(img, want.astype(np.uint8))
+    noisy = SensorImage(R_b_c=R_B_C_DOWN, p_b_c=np.zeros(3), noise_grey=2.0)
+    diffs = [noisy.image(lambda p, R: scene, k, s, rng).astype(float) - want for k in range(20)]
+    d = np.array(diffs)
+    # rounding adds 1/12 grey² to the variance
+    assert abs(d.std() - np.sqrt(4 + 1 / 12)) < 0.05 and abs(d.mean()) < 0.02
+    # frames are independent at a pixel (correlation of two frames' noise)
+    assert abs(np.corrcoef(d[0].ravel(), d[1].ravel())[0, 1]) < 0.02

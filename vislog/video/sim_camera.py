@@ -150,18 +150,27 @@ class SensorImage:
         import cv2
 
         p_w_c, R_w_c = camera_pose(truth.p_w_b, truth.R_w_b, self.R_b_c, self.p_b_c)
-        img = render(p_w_c, R_w_c).astype(np.float32)
+        img = render(p_w_c, R_w_c)
+        h, w = img.shape
         if self.blur_sigma_px > 0:
-            img = np.asarray(cv2.GaussianBlur(img, (0, 0), self.blur_sigma_px), np.float32)
+            # cv2.GaussianBlur of the float image (its kernel: 4 sigma each side for floats),
+            # 8 bits in, float32 out, in one call
+            k = cv2.getGaussianKernel(round(8 * self.blur_sigma_px + 1) | 1,
+                                      self.blur_sigma_px, cv2.CV_32F)  # fmt: skip
+            blurred = cv2.sepFilter2D(img, cv2.CV_32F, k, k, borderType=cv2.BORDER_REFLECT_101)
+        else:
+            blurred = img.astype(np.float32)
         if self.noise_grey > 0:
-            h, w = img.shape
             if self._field is None:
                 self._field = rng.standard_normal((2 * h, 2 * w), dtype=np.float32) * np.float32(
                     self.noise_grey
                 )
             oy, ox = (int(v) for v in rng.integers(0, (h, w), endpoint=True))
-            img += self._field[oy : oy + h, ox : ox + w]
-        return np.clip(np.rint(img), 0, 255).astype(np.uint8)
+            noise = self._field[oy : oy + h, ox : ox + w]
+        else:
+            noise = np.zeros((h, w), np.float32)
+        # sum, rounded to nearest and saturated to 0..255
+        return np.asarray(cv2.add(blurred, noise, dtype=cv2.CV_8U), dtype=np.uint8)
 
 
 def render_pinhole(renderer: CameraRenderer, p_w_c: FloatArray, R_w_c: FloatArray) -> Image:
