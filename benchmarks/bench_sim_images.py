@@ -49,17 +49,22 @@ def _fly(vision: str, seed: int) -> tuple[float, float, float, bool]:
     return sim_s, wall, cpu, bool(res.success)
 
 
-def _process(cpu: int | None) -> tuple[float, float]:
-    """``vislog simulate --vision images`` in a fresh process: (simulated s, wall s)."""
+def _process(cpu: int | None) -> tuple[float, float, float]:
+    """``vislog simulate --vision images`` in a fresh process: (simulated s, wall s, CPU s)."""
+    import resource
+
     with tempfile.TemporaryDirectory() as d:
         cmd = [sys.executable, "-m", "vislog", "simulate", "-o", f"{d}/run.mcap",
                "--csv-dir", f"{d}/run", "--vision", "images"]  # fmt: skip
         pin = None if cpu is None else (lambda: os.sched_setaffinity(0, {cpu}))
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         subprocess.run(cmd, check=True, capture_output=True, preexec_fn=pin)
         wall = time.perf_counter() - t0
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu_s = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
         summary = json.loads(Path(f"{d}/run/summary.json").read_text())
-    return float(summary["touchdown"]["time_s"]), wall
+    return float(summary["touchdown"]["time_s"]), wall, cpu_s
 
 
 def main() -> None:
@@ -93,9 +98,10 @@ def main() -> None:
         f"images / points CPU time per simulated second: {statistics.median(i) / statistics.median(p):.2f}x"
     )
     if args.process:
-        sim_s, wall = _process(cpu)
+        sim_s, wall, cpu_s = _process(cpu)
         print(f"vislog simulate --vision images (whole process): {sim_s:.1f} s simulated in "
-              f"{wall:.1f} s wall -> {sim_s / wall:.2f}x real time")  # fmt: skip
+              f"{wall:.1f} s wall, {cpu_s:.1f} s CPU -> {sim_s / wall:.2f}x real time by wall, "
+              f"{sim_s / cpu_s:.2f}x by CPU")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -181,3 +181,32 @@ def test_campaign_rows_with_images_equal_simulate_runs(tmp_path: Path) -> None:
         for key in ("position_rms_m", "velocity_rms_mps", "attitude_rms_deg"):
             assert float(r[key]) == s["estimate_error"][key]  # exactly
         assert int(r["n_frames"]) == s["n_frames"]
+
+
+def test_board_pad_with_images_in_the_loop(tmp_path: Path) -> None:
+    """Over a printed board (`vislog pad`), the loop renders its markers and the marker
+    detector finds their corners: ids ``4 * marker + corner``, where the camera projects them."""
+    import yaml
+
+    from vislog.cli.main import app
+
+    runner = CliRunner()
+    res = runner.invoke(
+        app, ["pad", str(tmp_path / "pad.png"), "--dictionary", "DICT_APRILTAG_36h11",
+              "--size-m", "3", "--dpi", "100"],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.stderr
+    res = runner.invoke(
+        app, ["simulate", "-o", str(tmp_path / "b.mcap"), "--pad", str(tmp_path / "pad.yaml"),
+              "--vision", "images", "--duration", "2", "--csv-dir", str(tmp_path / "b")],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.stderr
+    s = json.loads((tmp_path / "b" / "summary.json").read_text())
+    it = s["image_tracking"]
+    assert it["frames_tracked"] >= it["frames"] - 2 and it["detector_error_median_px"] < 0.5
+    markers = yaml.safe_load((tmp_path / "pad.yaml").read_text())["board"]["markers"]
+    ids = {4 * m["id"] + k for m in markers for k in range(4)}
+    from vislog.io.logs.tracks_csv import read_tracks_csv
+
+    tracks = read_tracks_csv(tmp_path / "b" / "tracks.csv")
+    assert set(np.unique(tracks.feature_id)) <= ids

@@ -80,11 +80,11 @@ Render = Callable[[FloatArray, FloatArray], Image]
 TEXTURE_PX = 2048
 
 
-#: The front end of the loop: ``vislog track``'s settings except two. ``min_features = 6``
+#: The front end of the loop: ``vislog track``'s settings except three. ``min_features = 6``
 #: (not 8): below 0.37 m camera height only the centre marker's 8 X-corners and a few of the
 #: H's are in view, magnified about 6x against the reference image taken at 2 m, and KLT
 #: against that blurred reference keeps 6 to 8 of them; with 8 the pad is lost for the last
-#: frames before touchdown (0.17 s open loop, enough to tip the landing past 5 deg). And
+#: 5 frames before touchdown on seed 0 (0.17 s open loop, which tipped it past 5 deg). And
 #: ``lk_levels = 2`` (not 3): between frames 1/30 s apart the constant-motion prediction is
 #: within a few pixels, so the third pyramid level only costs time (a quarter of the
 #: tracking's). And ``heading_prior``: the default pad looks the same turned by 180 deg, and
