@@ -28,7 +28,7 @@ scenario file (observer and feature_dropout are simulate's --observer and --feat
 so a row of runs.csv equals that command's summary.json. Writes into DIR:
 
 \b
-  runs.csv           one row per run: seed, noise_px, the --set keys, success, touchdown
+  runs.csv           one row per run: seed, noise_px, the --set keys, vision, success, touchdown
                      time, errors, speed, tilt, position, reason, estimate RMS errors;
                      on a ship deck also deck_sea_state, descent_start_s,
                      position_on_pad_x_m/_y_m, speed_toward_deck_mps,
@@ -54,6 +54,7 @@ Examples:
   vislog campaign -o sweep/ --seeds 0-99 --noise-px 1,2,4
   vislog campaign -o drop/ --seeds 0-49 --set 'feature_dropout=0|0.2|0.4' --workers 2
   vislog campaign -o obs/ --seeds 0-19 --set 'observer=vision|kalman,approach_s=8|12'
+  vislog campaign -o vision_cmp/ --seeds 0-9 --set 'vision=points|images'
   vislog campaign -o big/ --seeds 0-999 --noise-px 2,4 --scheduler tcp://10.0.0.5:8786
   vislog campaign -o sea/ --seeds 0-19 --scenario scenarios/ship_deck.toml \
       --set 'deck_sea_state=0|2|4'

@@ -398,8 +398,9 @@ def image_measurement_source(
         pyramid) and the reference image are built once per camera, pad and reference object and
         shared by the sources it makes (the flights of a campaign chunk).
     """
-    renderers: dict[tuple[Any, ...], CameraRenderer] = {}
-    ref_images: dict[tuple[int, tuple[Any, ...]], Image] = {}
+    renderers: dict[tuple[Any, ...], CameraRenderer] = {}  # a renderer keeps its pad alive
+    # the reference is kept with its image, so that its id is not reused while cached
+    ref_images: dict[tuple[int, tuple[Any, ...]], tuple[Reference, Image]] = {}
 
     def make(
         config: CameraSimConfig, rng: np.random.Generator, pad: Pad, reference: Reference
@@ -416,8 +417,9 @@ def image_measurement_source(
             rkey = (id(reference), key)
             if rkey not in ref_images:
                 assert reference.p_w_c0 is not None and reference.R_w_c0 is not None
-                ref_images[rkey] = render_pinhole(renderer, reference.p_w_c0, reference.R_w_c0)
-            ref_image = ref_images[rkey]
+                image = render_pinhole(renderer, reference.p_w_c0, reference.R_w_c0)
+                ref_images[rkey] = (reference, image)
+            ref_image = ref_images[rkey][1]
         return ImageCameraSim(
             config, rng, pad, reference, renderer=renderer, frontend=frontend,
             image_model=None if image_model is None else image_model(config),
