@@ -210,3 +210,19 @@ def test_board_pad_with_images_in_the_loop(tmp_path: Path) -> None:
 
     tracks = read_tracks_csv(tmp_path / "b" / "tracks.csv")
     assert set(np.unique(tracks.feature_id)) <= ids
+
+
+@pytest.mark.parametrize("observer", ["imu", "kalman"])
+def test_other_observers_with_images_in_the_loop(tmp_path: Path, observer: str) -> None:
+    """The IMU-aided observer removes the rotational flow with the gyro rate of the interval the
+    backward differences measure (with the rate at the frame's instant its velocity error grew
+    to 6.6 m/s RMS within 4 s); the Kalman filter takes the vision estimates."""
+    rc, _, err = _run("-o", tmp_path / "o.mcap", "--csv-dir", tmp_path / "o", "--observer",
+                      observer, "--vision", "images", "--duration", 4)  # fmt: skip
+    assert rc == 0, err
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["simulation"]["vision"] == "images" and s["observer"] == observer
+    assert s["estimate_error"]["velocity_rms_mps"] < 0.4
+    truth = _csv(tmp_path / "o" / "truth.csv")
+    rates = np.column_stack([truth[k] for k in ("wx_radps", "wy_radps", "wz_radps")])
+    assert np.abs(rates).max() < 1.0  # a calm approach, no oscillation

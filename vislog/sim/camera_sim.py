@@ -275,6 +275,10 @@ class FrameMeasurement:
         Measured (noisy) pixels and image velocities.
     uv_true_px, duv_true_pxps : (K, 2) float64
         The noise-free values, for evaluation.
+    velocity_lag_s : float
+        How much older than ``t_ns`` the image velocities are, s: 0 for the exact derivatives
+        of points mode; half the frame interval for the backward differences of images in the
+        loop (:mod:`vislog.video.sim_camera`), which measure the motion between the two frames.
     """
 
     t_ns: int
@@ -284,6 +288,7 @@ class FrameMeasurement:
     duv_pxps: FloatArray
     uv_true_px: FloatArray
     duv_true_pxps: FloatArray
+    velocity_lag_s: float = 0.0
 
     @property
     def n_features(self) -> int:

@@ -321,6 +321,7 @@ class ImageCameraSim:
         return FrameMeasurement(
             t_ns=int(t_ns), frame=frame, feature_id=fid[keep], uv_px=uv_meas[keep],
             duv_pxps=duv_meas[keep], uv_true_px=uv_true[keep], duv_true_pxps=duv_true[keep],
+            velocity_lag_s=0.5 / cfg.rate_hz,
         )  # fmt: skip
 
     def _empty(self, t_ns: int, frame: int) -> FrameMeasurement:

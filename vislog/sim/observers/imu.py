@@ -187,12 +187,14 @@ class ImuAidedObserver(VisionObserverBase):
         self.imu = imu
         self.method = method
         self._ids, self._points_w = pad_points_from_reference(reference, self.camera)
+        self._last_rate: tuple[int, FloatArray] | None = None  # (t_ns, omega_b) of the IMU
 
     def observe(self, t_ns: int, truth: RigidBodyState) -> StateEstimate | None:
         """Simulate one frame and an IMU sample; fuse them into a state estimate."""
         m = self.camera_sim.measure(t_ns, truth)
         self.frames.append(m)
         R_w_b, omega_b = self.imu.measure(truth)
+        flow_omega_b = self._rate_at(int(t_ns), omega_b, m.velocity_lag_s)
         if self.method == "planar":
             res = self._planar(m)
             self.results.append(res)
@@ -202,13 +204,27 @@ class ImuAidedObserver(VisionObserverBase):
             v_w = R_w_b @ np.asarray(res.v_b[0])
         else:
             self.results.append(None)
-            pv = self._aided(m, R_w_b, omega_b)
+            pv = self._aided(m, R_w_b, flow_omega_b)
             if pv is None:
                 return None
             p_w_b, v_w = pv
         return self._record(
             StateEstimate(t_ns=int(t_ns), p_w_b=p_w_b, v_w=v_w, R_w_b=R_w_b, omega_b=omega_b)
         )
+
+    def _rate_at(self, t_ns: int, omega_b: FloatArray, lag_s: float) -> FloatArray:
+        """The gyro rate ``lag_s`` before ``t_ns``, when the image velocities are that old:
+        linear between the last two IMU samples (rad/s; with no lag, ``omega_b`` itself).
+
+        Images in the loop give backward differences, the motion between the last two frames;
+        their rotational part must be removed with the rate of that interval, not of its end
+        (with the end's the loop diverged within 4 s at 2 px)."""
+        prev = self._last_rate
+        self._last_rate = (t_ns, omega_b)
+        if lag_s <= 0.0 or prev is None or t_ns <= prev[0]:
+            return omega_b
+        frac = min(lag_s / ((t_ns - prev[0]) * 1e-9), 1.0)
+        return np.asarray(omega_b + frac * (prev[1] - omega_b), dtype=np.float64)
 
     def _aided(
         self, m: FrameMeasurement, R_w_b: FloatArray, omega_b: FloatArray
@@ -229,7 +245,12 @@ class ImuAidedObserver(VisionObserverBase):
         if np.any(depth <= 0):
             return None
         omega_c = cfg.R_b_c.T @ omega_b
-        v_c = attitude_aided_velocity(x, xdot, depth, omega_c)
+        # a feature without an image velocity (first seen in this frame, images in the loop)
+        # still places the camera but cannot enter the velocity solve
+        flow = np.all(np.isfinite(xdot), axis=1)
+        if int(flow.sum()) < MIN_AIDED_POINTS:
+            return None
+        v_c = attitude_aided_velocity(x[flow], xdot[flow], depth[flow], omega_c)
         p_w_b = p_w_c - R_w_b @ cfg.p_b_c
         # dp_w_c/dt = v_w + R_w_b (omega_b x p_b_c)
         v_w = R_w_c @ v_c - R_w_b @ np.cross(omega_b, cfg.p_b_c)
