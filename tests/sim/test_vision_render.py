@@ -36,9 +36,7 @@ def test_ray_cast_equals_the_plane_homography_warp(renderer: CameraRenderer, p_w
     texel = 2 * renderer.pad.half_extent_m / renderer.texture_px
     level = int(np.floor(np.log2(max(height / cam.fx / texel, 1.0))))
     tex = renderer.levels[level]
-    # cv2.pyrDown centres level-k texel j on level-0 texel 2^k j
-    M0 = TextureMapping(renderer.texture_px, renderer.pad.half_extent_m).matrix_pixel_from_pad()
-    M = np.diag([0.5**level, 0.5**level, 1.0]) @ M0
+    M = TextureMapping(tex.shape[0], renderer.pad.half_extent_m).matrix_pixel_from_pad()
     H = H_img_pad @ np.linalg.inv(M)
     oracle = cv2.warpPerspective(tex, H, (cam.width, cam.height), flags=cv2.INTER_LINEAR,
                                  borderMode=cv2.BORDER_CONSTANT, borderValue=110)  # fmt: skip

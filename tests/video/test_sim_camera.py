@@ -58,9 +58,10 @@ def _source(
 
 
 def test_homography_render_equals_the_ray_cast_renderer() -> None:
-    """The fast warp is the renderer's own image: same texture level, same mapping."""
+    """On the finest texture level the fast warp is the renderer's own image (a coarse 256 px
+    texture keeps every pose of the descent on it; coarser levels: the next test)."""
     cfg = camera_config_from_scenario(Scenario())
-    renderer = CameraRenderer(cfg.camera, default_pad(), texture_px=1024)
+    renderer = CameraRenderer(cfg.camera, default_pad(), texture_px=256)
     for _, s in _descent(90)[::20]:
         p_w_c, R_w_c = camera_pose(s.p_w_b, s.R_w_b, cfg.R_b_c, cfg.p_b_c)
         a = renderer.render(p_w_c, R_w_c).astype(int)
@@ -73,7 +74,8 @@ def test_homography_render_equals_the_ray_cast_renderer() -> None:
 def test_rendered_corners_are_where_they_project_at_every_pyramid_level(height_m: float) -> None:
     """The texture level changes with the height (levels 1-3 here); every level puts the
     X-corners at their projections (``cv2.cornerSubPix`` on the rendered image against the
-    camera model). A pyramid misaligned by half a finest texel per level was 0.22-0.51 px off."""
+    camera model). A pyramid misaligned by half a finest texel per level, as the ray cast of
+    ``CameraRenderer.render`` maps it, is 0.22-0.51 px off."""
     import cv2
 
     from vislog.geometry.so3 import matrix_from_euler_zyx

@@ -179,8 +179,12 @@ def render_pinhole(renderer: CameraRenderer, p_w_c: FloatArray, R_w_c: FloatArra
     The pad plane ``z = 0`` maps to a distortion-free image by the homography
     ``u ~ K R_w_c^T [e1 e2 -p_w_c]`` (pad metres, camera pose in ``w``), so one
     :func:`cv2.warpPerspective` (bilinear, from the same pyramid level the renderer picks, in
-    the renderer's texture mapping) replaces its per-pixel ray cast, several times faster. A
-    camera with distortion, or a view that reaches the horizon, falls back to the ray cast.
+    the renderer's texture mapping) replaces its per-pixel ray cast, 10-30 times faster. On the
+    finest level the two images are equal. On a coarser level ``k`` the texel ``j`` is centred
+    on finest texel ``2^k j``, as :func:`cv2.pyrDown` made it; the ray cast (of ``vislog
+    simulate --video``) maps it as a texture of its own size, half a finest texel off per level
+    (0.2-0.5 px in the image at 2-6 m). A camera with distortion, or a view that reaches the
+    horizon, falls back to the ray cast.
     """
     import cv2
 

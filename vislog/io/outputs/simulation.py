@@ -240,11 +240,8 @@ class CameraRenderer:
             np.clip(np.floor(np.log2(max(ground_px_m / texel_m, 1.0))), 0, len(self.levels) - 1)
         )
         tex = self.levels[level]
-        # cv2.pyrDown centres level-k pixel j on level-0 pixel 2^k j: the finest level's
-        # mapping scaled by 2^-k (not the mapping of a texture of the coarser size, which is
-        # half a level-0 texel off per level).
-        mapping = TextureMapping(self.texture_px, self.pad.half_extent_m)
-        uv = mapping.pixel_from_pad(np.stack([x, y], axis=-1)) / float(2**level)
+        mapping = TextureMapping(tex.shape[0], self.pad.half_extent_m)
+        uv = mapping.pixel_from_pad(np.stack([x, y], axis=-1))
         map_u = np.where(hit, uv[..., 0], -1e4).astype(np.float32)
         map_v = np.where(hit, uv[..., 1], -1e4).astype(np.float32)
         out = cv2.remap(
