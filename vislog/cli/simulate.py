@@ -6,6 +6,7 @@ the command body so that ``vislog --help`` stays fast.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -27,6 +28,7 @@ if TYPE_CHECKING:
 
 OBSERVERS = ("vision", "truth", "imu", "kalman")
 PADS = ("default", "h")
+VISION = ("points", "images")
 
 HELP = """Simulate a vision-guided helicopter landing and write its log with ground truth.
 
@@ -44,6 +46,14 @@ controller uses:
   imu     attitude and rates from a simulated IMU, position and velocity from vision
   kalman  a Kalman filter fusing the vision pose and velocity estimates
 
+What the camera measures (--vision, or vision = "images" in the scenario):
+
+\b
+  points  the pad's features projected from the true state, plus the noise [default]
+  images  each frame rendered from the true state (the pad's texture, or a board's
+          markers) and its features found by the front end of `vislog track` (KLT
+          against the reference image, or the marker detector), plus the noise
+
 SCENARIO is an optional TOML file with any keys of the scenario (docs/simulation.md), e.g.
 noise_px = 1.0 or start_offset_m = [2.0, 1.0, -5.0]; options given here override it. A seed
 gives the same run every time. A one-line verdict goes to stderr; the exit code is 0 whether or
@@ -57,6 +67,7 @@ Examples:
   vislog simulate scenarios/noisy_4px.toml -o run.mcap --video run.mp4
   vislog simulate -o short.mcap --seed 1 --csv-dir short/ \\
       --duration 12 --camera-hz 15
+  vislog simulate -o images.mcap --vision images --csv-dir images/
   vislog pad pad.pdf --dictionary DICT_APRILTAG_36h11 --size-m 3
   vislog simulate -o board.mcap --pad pad.yaml --video board.mp4
   vislog simulate -o real.mcap --duration 6 --video real.mp4 \\
@@ -126,6 +137,7 @@ def run_simulate(
     pad_name: str = "default",
     deck_sea_state: int | None = None,
     camera_effects: str | None = None,
+    vision: str | None = None,
 ) -> int:
     """Fly one closed-loop landing and write its log (the body of ``vislog simulate``).
 
@@ -156,6 +168,9 @@ def run_simulate(
         (:func:`vislog.io.outputs.degradations.parse_degradations`); None: the default 0.7 px
         blur and 2 grey levels of noise.
 
+    vision : {"points", "images"} or None
+        What the camera measures (``Scenario.vision``); ``None`` keeps the scenario's.
+
     Returns
     -------
     int
@@ -168,6 +183,7 @@ def run_simulate(
     _check_options(
         out=out, noise_px=noise_px, flow_noise=flow_noise, duration=duration, observer=observer,
         camera_hz=camera_hz, feature_dropout=feature_dropout, video=video, pad_name=pad_name,
+        vision=vision,
     )  # fmt: skip
     _check_outputs(out, csv_dir, video)
     effects = _camera_effects(camera_effects, video)
@@ -176,6 +192,8 @@ def run_simulate(
         camera_hz=camera_hz,
     )  # fmt: skip
     scenario = _with_deck(scenario, deck_sea_state)
+    if vision is not None:
+        scenario = dataclasses.replace(scenario, vision=vision)
     board = reference = None
     if pad_name in PADS:
         pad = default_pad() if pad_name == "default" else h_pattern_pad()
@@ -191,6 +209,7 @@ def run_simulate(
         feature_dropout_prob=feature_dropout,
         pad=pad,
         reference=reference,
+        measurement_source=_measurement_source(scenario, board),
     )
     result, deck_run = _fly(scenario, setup.observer)
     summary = _write_outputs(
@@ -241,12 +260,15 @@ def _check_options(
     feature_dropout: float,
     video: Path | None,
     pad_name: str,
+    vision: str | None = None,
 ) -> None:
     """Raise :class:`vislog.errors.UsageError` for the first bad option (before any work)."""
     from vislog.errors import UsageError
 
     if observer not in OBSERVERS:
         raise UsageError(f"--observer must be one of {', '.join(OBSERVERS)}, got {observer!r}")
+    if vision is not None and vision not in VISION:
+        raise UsageError(f"--vision must be one of {', '.join(VISION)}, got {vision!r}")
     for name, value, lo in (
         ("--noise-px", noise_px, 0.0),
         ("--flow-noise", flow_noise, 0.0),
@@ -271,6 +293,16 @@ def _check_options(
     if out != "-" and Path(out).is_dir():
         raise UsageError(f"-o/--out {out} is a directory; give a file name such as landing.mcap")
     output_format(out, None, {".mcap": "mcap"}, default="mcap")  # another extension: exit 2
+
+
+def _measurement_source(scenario: Scenario, board: Any) -> Any:
+    """The image-based camera of ``vision = "images"`` (rendering ``board``'s markers when
+    given), ``None`` for points."""
+    if scenario.vision != "images":
+        return None
+    from vislog.video.sim_camera import image_measurement_source
+
+    return image_measurement_source(board=board)
 
 
 def _board_reference(path: Path, camera: Any) -> tuple[Any, Any]:
@@ -388,6 +420,8 @@ def _write_outputs(
     if vision_cols:
         status = (vision_cols["frame"], vision_cols["pose_status"], vision_cols["velocity_status"])
     summary = landing_summary(result, setup, kind=observer, seed=scenario.seed, deck_run=deck_run)
+    if setup.vision is not None and scenario.vision == "images":
+        summary["image_tracking"] = setup.vision.camera_sim.stats()  # type: ignore[attr-defined]
 
     camera = setup.camera_config.camera
     # The reference image (2 m up: 5 mm per pixel) needs a 1024 px texture; video goes to 0.3 m.
@@ -479,6 +513,17 @@ CameraEffectsOption = Annotated[
         "(motion blur), line_delay_s (rolling shutter), defocus_px, full_well_e (shot noise), "
         "read_noise_dn, exposure_ev, gamma, vignetting (0..1), jpeg_quality (1..100), "
         "max_blur_step_px. E.g. 'exposure_s=0.01,full_well_e=5000,read_noise_dn=2,jpeg_quality=80'.",
+    ),
+]
+
+_VisionOption = Annotated[
+    str | None,
+    typer.Option(
+        "--vision",
+        metavar="|".join(VISION),
+        help="What the camera measures: 'points' (projected features plus noise) or 'images' "
+        "(each frame rendered and its features found by the `vislog track` front end, plus the "
+        "noise; e.g. --vision images --csv-dir run/) [default: the scenario's vision, points].",
     ),
 ]
 
@@ -579,6 +624,7 @@ def register(app: typer.Typer) -> None:
                 "pad); also writes deck.csv and /vislog/deck/pose [default: the scenario's].",
             ),
         ] = None,
+        vision: _VisionOption = None,
     ) -> None:
         with error_gate():
             run_simulate(
@@ -596,4 +642,5 @@ def register(app: typer.Typer) -> None:
                 pad_name=pad,
                 deck_sea_state=deck_sea_state,
                 camera_effects=camera_effects,
+                vision=vision,
             )
