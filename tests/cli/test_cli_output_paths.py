@@ -50,6 +50,7 @@ CASES: list[tuple[str, list[str]]] = [
     ),
     ("report-out", ["report", str(LOG), "-t", str(LOG), "--no-plots", "--out", "{OUT}"]),
     ("report-tum", ["report", str(LOG), "-t", str(LOG), "--tum", "{OUT}"]),
+    ("report-html", ["report", str(LOG), "-t", str(LOG), "--html-only", "--out", "{OUT}"]),
     ("simulate-o", ["simulate", "-o", "{OUT}.mcap", "--duration", "0.3"]),
     ("simulate-csv-dir", ["simulate", "-o", "-", "--csv-dir", "{OUT}", "--duration", "0.3"]),
     ("simulate-video", ["simulate", "-o", "-", "--video", "{OUT}.mp4", "--duration", "0.3"]),

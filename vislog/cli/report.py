@@ -52,8 +52,9 @@ def _choice(option: str, value: str, choices: tuple[str, ...]) -> str:
     return value
 
 
-def _warn_time_offset(est: Any, tru: Any, t_offset: float) -> None:
-    """Warn when the truth matches far better after a time shift (another clock, a delay)."""
+def _warn_time_offset(est: Any, tru: Any, t_offset: float) -> Any:
+    """Warn when the truth matches far better after a time shift (another clock, a delay);
+    returns the search's :class:`~vislog.evaluation.time_offset.OffsetSuggestion` (or None)."""
     from vislog.evaluation.time_offset import suggest_time_offset
 
     sug = suggest_time_offset(est.t_s, est.p_w_b, tru.t_s, tru.p_w_b, t_offset_s=t_offset)
@@ -63,6 +64,7 @@ def _warn_time_offset(est: Any, tru: Any, t_offset: float) -> None:
             f"{sug.t_offset_s:.3f} (median position error {sug.residual_m:.3g} m there, "
             f"{sug.residual_given_m:.3g} m at --t-offset {t_offset:g}); check the time bases"
         )
+    return sug
 
 
 def write_tum_pair(out_dir: Path, report: Report) -> tuple[int, int]:
@@ -114,8 +116,9 @@ def _check_gates_options(gates: list[tuple[str, float]], opts: _Options) -> None
 
 def _evaluate_one(
     estimates: Path, truth: Path, tru: Any, opts: _Options, *, name_file: bool = False
-) -> tuple[dict[str, Any], Report, Any, Any]:
-    """Summary, report, estimate series and odometry metrics of one estimate table."""
+) -> tuple[dict[str, Any], Report, Any, Any, Any]:
+    """Summary, report, estimate series, odometry metrics and time-offset suggestion of one
+    estimate table."""
     from vislog.evaluation.metrics import compare_to_truth
     from vislog.evaluation.odometry import odometry_metrics
     from vislog.geometry.frames import R_B_C_DOWN, R_B_C_PAPER
@@ -130,7 +133,7 @@ def _evaluate_one(
         t_offset_s=opts.t_offset,
         R_b_c=R_B_C_DOWN if opts.mount == "down" else R_B_C_PAPER,
     )
-    _warn_time_offset(est, tru, opts.t_offset)
+    suggestion = _warn_time_offset(est, tru, opts.t_offset)
     a = rep.summary["association"]
     if a["matched_ratio"] < LOW_MATCH_RATIO:
         warn(
@@ -158,7 +161,7 @@ def _evaluate_one(
     summary["mount"] = opts.mount
     summary.update(rep.summary)
     summary.update(odo.summary)
-    return summary, rep, est, odo
+    return summary, rep, est, odo, suggestion
 
 
 def _apply_gates(summary: dict[str, Any], gates: list[tuple[str, float]]) -> list[str]:
@@ -177,7 +180,7 @@ def _apply_gates(summary: dict[str, Any], gates: list[tuple[str, float]]) -> lis
 def _write_outputs(
     out: Path | None,
     tum: Path | None,
-    one: tuple[dict[str, Any], Report, Any, Any],
+    one: tuple[dict[str, Any], Report, Any, Any, Any],
     tru: Any,
     *,
     plots: bool,
@@ -185,15 +188,17 @@ def _write_outputs(
     label: str,
     frame: str,
     source: Path | None = None,
+    html: bool = False,
 ) -> None:
-    """``errors.csv``, ``summary.json``, ``rpe.csv`` and the plots into ``out``; TUM into ``tum``.
+    """``errors.csv``, ``summary.json``, ``rpe.csv``, the plots and (``html``) ``index.html``
+    into ``out``; TUM into ``tum``.
 
     ``source`` is the estimate table: a ``--smooth`` table's per-frame (``raw_``) values are
     plotted beside the smoothed ones.
     """
     from vislog.io.atomic import write_bytes_atomic
 
-    summary, rep, est, odo = one
+    summary, rep, est, odo, _ = one
     if out is not None:
         from vislog.io.poses.files import write_columns_csv
 
@@ -210,6 +215,10 @@ def _write_outputs(
             write_report_plots(
                 out, rep, est, tru, fmt=plot_format, label=label, frame=frame, raw=raw
             )
+        if html:
+            from vislog.cli.report_html import write_flight_html
+
+            write_flight_html(out, one, tru, label=label, frame=frame, source=source)
     if tum is not None:
         _ensure_dir(tum, "--tum")
         write_tum_pair(tum, rep)
@@ -238,10 +247,28 @@ def _run_many(
         breaches += [f"{lab}: {b}" for b in _apply_gates(one[0], gates)]
         sub_out = None if out is None else out / lab
         sub_tum = None if tum is None else tum / lab
-        _write_outputs(sub_out, sub_tum, one, tru, label=lab, **{**kw, "plots": False})
+        _write_outputs(
+            sub_out, sub_tum, one, tru, label=lab, **{**kw, "plots": False, "html": False}
+        )
     if out is not None:
         rm.write_comparison(out, str(truth), labels, runs, plots=kw["plots"], fmt=kw["plot_format"])
+        if kw["html"]:
+            from vislog.cli.report_html import write_comparison_html
+
+            table = rm.comparison_rows(labels, [r[0] for r in runs])
+            write_comparison_html(
+                out, str(truth), tru, labels, paths, runs, table, frame=kw["frame"]
+            )
     return rm.render(fmt, str(truth), labels, [r[0] for r in runs]), breaches
+
+
+def _html_flags(html: bool, html_only: bool, plots: bool) -> bool:
+    """Whether the plot files are written: not with ``--html-only`` (which needs the page)."""
+    from vislog.errors import UsageError
+
+    if html_only and not html:
+        raise UsageError("--html-only writes only the page: it cannot go with --no-html")
+    return plots and not html_only
 
 
 def run_report(
@@ -267,11 +294,13 @@ def run_report(
     rpe_unit: str = "frames",
     rpe_all_pairs: bool = False,
     frame: str = "ned",
+    html: bool = True,
+    html_only: bool = False,
 ) -> int:
     """Compare estimate tables with ground truth (the body of ``vislog report``).
 
     Writes the summary to stdout in ``fmt``; with ``out`` also ``errors.csv``, ``summary.json``,
-    ``rpe.csv`` (``rpe``) and (``plots``) the plots; with ``tum`` the TUM pair for evo. With
+    ``rpe.csv`` (``rpe``), the plots and ``index.html``; with ``tum`` the TUM pair for evo. With
     several ``estimates``, one comparison table (one row per file) and figure, and each file's
     tables in ``out/<label>/`` (:mod:`vislog.cli.report_multi`).
 
@@ -292,6 +321,8 @@ def run_report(
         a ``rpe_delta`` implies ``rpe``), :mod:`vislog.evaluation.odometry`.
     frame : str
         Plot frame: ``ned`` (default) or ``enu`` (ROS: x east, y north, z up).
+    html, html_only : bool
+        ``--html/--no-html`` and ``--html-only`` (:mod:`vislog.cli.report_html`).
 
     Returns
     -------
@@ -334,6 +365,7 @@ def run_report(
     if len(paths) > 1 and label is not None:
         raise UsageError("--label names one estimate; with several ESTIMATES the labels are "
                          "the file stems")  # fmt: skip
+    plots = _html_flags(html, html_only, plots)
     opts = _Options(sync, t_max_diff, t_offset, mount, align, rpe_delta, rpe_unit, rpe_all_pairs)
     gates = parse_gates(fail_above or [])
     _check_gates_options(gates, opts)
@@ -342,7 +374,7 @@ def run_report(
     tru = read_truth(truth, truth_topic=truth_topic, truth_frame=truth_frame, notes=notes)
     for n in notes.messages:
         warn(n)
-    kw: dict[str, Any] = {"plots": plots, "plot_format": plot_format, "frame": frame}
+    kw: dict[str, Any] = {"plots": plots, "plot_format": plot_format, "frame": frame, "html": html}
     if len(paths) == 1:
         one = _evaluate_one(paths[0], truth, tru, opts)
         breaches = _apply_gates(one[0], gates)
@@ -432,6 +464,19 @@ FrameOption = Annotated[
     ),
 ]
 
+HtmlOption = Annotated[
+    bool,
+    typer.Option(
+        "--html/--no-html",
+        help="Write DIR/index.html, one self-contained interactive page (opens offline).",
+    ),
+]
+
+HtmlOnlyOption = Annotated[
+    bool,
+    typer.Option("--html-only", help="Write DIR/index.html and the tables, but no plot files."),
+]
+
 
 def report(
     estimates: Annotated[
@@ -499,6 +544,8 @@ def report(
     rpe_unit: RpeUnitOption = "frames",
     rpe_all_pairs: RpeAllPairsOption = False,
     frame: FrameOption = "ned",
+    html: HtmlOption = True,
+    html_only: HtmlOnlyOption = False,
 ) -> None:
     """Compare estimates with ground truth: errors, summaries, plots, TUM export, CI gates.
 
@@ -507,8 +554,10 @@ def report(
     or is TUM ("t x y z qx qy qz qw"), an MCAP with truth, or a flight recording (rosbag2
     directory, .bag, .db3, MCAP of images): its truth topic (PoseStamped, Odometry, /tf with
     --truth-frame, PoseInFrame) in ENU/FLU becomes NED/FRD, matched by header.stamp. Stdout
-    gets the summary; with -o DIR also DIR/errors.csv (per frame), DIR/summary.json and
-    plots. --align adds aligned errors beside the unaligned ones, --rpe the relative pose
+    gets the summary; with -o DIR also DIR/errors.csv (per frame), DIR/summary.json,
+    plots and DIR/index.html: one interactive page with everything (plotly.js inlined: it
+    opens offline, from a USB stick or a CI artifact; --no-html skips it, --html-only skips
+    the plot files). --align adds aligned errors beside the unaligned ones, --rpe the relative pose
     error (docs/report.md); several ESTIMATES give one table with a row per file (and with -o
     DIR, DIR/comparison.csv, DIR/comparison.png and each file's tables in DIR/LABEL/).
     Exit codes: 0 ok, 1 bad input, 2 usage (e.g. an unknown --fail-above metric),
@@ -528,6 +577,8 @@ def report(
       vislog report est.csv -t truth.csv --align se3 --rpe --rpe-delta 1 --rpe-unit s
       vislog report a.csv b.csv c.csv -t truth.csv -o compare/
       vislog report est.csv -t truth.csv -o report/ --frame enu
+      vislog report est.csv -t truth.csv -o report/ --html-only   # then open report/index.html
+      vislog report est.csv -t truth.csv -o report/ --no-html
     """
     with error_gate():
         code = run_report(
@@ -535,7 +586,7 @@ def report(
             t_max_diff=t_max_diff, t_offset=t_offset, mount=mount, plot_format=plot_format,
             label=label, plots=plots, truth_topic=truth_topic, truth_frame=truth_frame,
             align=align, rpe=rpe, rpe_delta=rpe_delta, rpe_unit=rpe_unit,
-            rpe_all_pairs=rpe_all_pairs, frame=frame,
+            rpe_all_pairs=rpe_all_pairs, frame=frame, html=html, html_only=html_only,
         )  # fmt: skip
     if code:
         raise typer.Exit(code=code)
