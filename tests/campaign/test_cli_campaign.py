@@ -11,6 +11,7 @@ import csv
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import socket
@@ -198,6 +199,30 @@ def test_summary_counts_and_wilson(one_worker: Path) -> None:
         assert (one_worker / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_index_page_shows_summary_csv(one_worker: Path) -> None:
+    """index.html: the success rate and Wilson interval of summary.csv, every run, offline."""
+    from _plotly_pages import page_figures
+    from plotly.offline import get_plotlyjs
+
+    page = one_worker / "index.html"
+    text = page.read_text(encoding="utf-8")
+    assert get_plotlyjs() in text and not re.search(r"<script[^>]+src=", text)
+    summ = _rows(one_worker / "summary.csv")
+    (trace,) = page_figures(page)["fig-success"]
+    rate = [float(s["success_rate"]) for s in summ]
+    assert list(trace["y"]) == pytest.approx(rate, abs=1e-15)
+    hi = [float(s["ci_high"]) - r for s, r in zip(summ, rate, strict=True)]
+    lo = [r - float(s["ci_low"]) for s, r in zip(summ, rate, strict=True)]
+    assert list(trace["error_y"]["array"]) == pytest.approx(hi, abs=1e-12)
+    assert list(trace["error_y"]["arrayminus"]) == pytest.approx(lo, abs=1e-12)
+    touch = page_figures(page)["fig-touchdown"]
+    rows = _rows(one_worker / "runs.csv")
+    landed = sorted(float(r["position_x_m"]) for r in rows if r["position_x_m"])
+    assert sorted(y for tr in touch for y in tr["y"]) == pytest.approx(landed, abs=1e-15)
+    body = text[text.index('<table class="sortable">') :]
+    assert body.count("<tr>") == len(rows) + 1  # the header and one row per run
+
+
 def test_two_workers_give_identical_runs(one_worker: Path, scenario: Path, tmp_path: Path) -> None:
     res = _vislog(*_args(scenario, tmp_path / "c2"), "--workers", "2")
     assert res.returncode == 0, res.stderr
@@ -319,6 +344,10 @@ def test_batch_with_a_corrupt_log(tmp_path: Path, scenario: Path) -> None:
     assert csv_row["status"] == "ok" and csv_row["frames"] == ok["frames"]
     assert csv_row["pos_rmse_m"] == "" and not (out / "tracks" / "report").exists()
     assert "Traceback" not in res.stderr
+    page = (out / "index.html").read_text(encoding="utf-8")  # links to the reports there are
+    table = page[page.index('<table class="sortable">') :]
+    assert table.count('<a href="') == 1 and '<a href="good/report/index.html">' in table
+    assert (out / "good" / "report" / "index.html").is_file()
 
 
 #: The tiny landing on a ship deck: a short quiescent wait, so the descent starts by 1.5 s.

@@ -44,7 +44,9 @@ DIR/NAME/estimates.csv --truth LOG -o DIR/NAME/report/` (summary.json, errors.cs
 NAME is the log's file name without its extension (-2, -3, ... appended when two logs share
 one). DIR/summary.csv has one row per log: log, status (ok, truncated or failed), frames,
 pose_ok, velocity_ok, pos_rmse_m, att_rmse_deg, vel_rmse_mps (blank without truth), error
-(the one-line error of a failed log) and output (its folder).
+(the one-line error of a failed log) and output (its folder). DIR/index.html is one
+interactive page (opens offline): the processed rate with its Wilson interval and the
+sortable table of logs, each linked to its report page (DIR/NAME/report/index.html).
 
 A log that fails is a row, not the end of the batch. Exit codes: 0 every log ok, 1 at least
 one log failed, 3 none failed but one was truncated or damaged, 2 bad options, 5 scheduler
@@ -191,12 +193,15 @@ def run_batch(
             advance(1)
     table = [[cell(r[c]) for c in SUMMARY_COLUMNS] for r in rows]
     write_text_atomic(out_dir / "summary.csv", csv_text(list(SUMMARY_COLUMNS), table))
+    from vislog.cli.runs_html import write_batch_index
+
+    write_batch_index(out_dir, rows, SUMMARY_COLUMNS)
     failed = [r for r in rows if r["status"] == "failed"]
     for r in failed:
         echo_err(f"vislog batch: {r['log']}: failed: {r['error']}")
     echo_err(
         f"vislog batch: {len(rows)} log(s), {len(rows) - len(failed)} processed, {len(failed)} "
-        f"failed; wrote {out_dir}/summary.csv"
+        f"failed; wrote {out_dir}/summary.csv and index.html"
     )
     if failed:
         return EXIT_BAD_INPUT

@@ -37,6 +37,8 @@ so a row of runs.csv equals that command's summary.json. Writes into DIR:
                      (Wilson 95 %), medians of the touchdown values
   success_rate.png   success rate per condition with its interval
   touchdowns.png     touchdown points on the pad
+  index.html         one interactive page (opens offline): success rate per condition
+                     with its interval, touchdown points, the runs table (sortable)
   runs/              one file per finished chunk of runs: rerunning the same command skips
                      every run already there (resume), and redoes nothing when complete
 
@@ -129,12 +131,17 @@ def run_campaign(
         show = stderr_is_terminal() if progress is None else progress
         _execute(todo, runs_dir, cols, scheduler, scheduler_file, workers, chunk_size, show, done)
     summaries = store.write_results(out_dir, specs, conds, done, set_keys, deck)
-    _plots(out_dir, summaries, store.typed_rows(specs, done, set_keys, deck))
+    typed = store.typed_rows(specs, done, set_keys, deck)
+    _plots(out_dir, summaries, typed)
+    from vislog.cli.runs_html import write_campaign_index
+    from vislog.sim.closed_loop import SUCCESS_MAX_HORIZONTAL_M
+
+    write_campaign_index(out_dir, summaries, typed, cols, radius_m=SUCCESS_MAX_HORIZONTAL_M)
     ok = sum(s["successes"] for s in summaries)
     echo_err(
         f"vislog campaign: {len(specs)} runs in {len(conds)} condition(s), ran {len(todo)}, "
         f"reused {len(specs) - len(todo)}; {ok}/{len(specs)} landed; wrote {out_dir}/runs.csv, "
-        f"summary.csv, success_rate.png, touchdowns.png"
+        f"summary.csv, success_rate.png, touchdowns.png, index.html"
     )
     return 0
 
