@@ -276,6 +276,7 @@ class _TimeFigure:
         for r in range(1, self.n_rows + 1):
             self.fig.update_yaxes(title_text=self._ylabel(r), title_font={"size": 10}, row=r, col=1)
         self.fig.update_xaxes(title_text="time [s]", row=self.n_rows, col=1)
+        self.fig.update_yaxes(exponentformat="e")  # not SI prefixes: "6f" is 6e-15, not feet
         return self.fig
 
     def _statuses(self, row: int) -> None:
@@ -414,5 +415,6 @@ def height_figure(tracks: list[Track], counts: Counts, *, n_out: int = DEFAULT_P
     for col, ylab in ((1, "position error [m]"), (2, "attitude error [deg]")):
         fig.update_xaxes(title_text="height above the pad (truth −z) [m]", row=1, col=col)
         fig.update_yaxes(title_text=ylab, rangemode="tozero", row=1, col=col)
+    fig.update_yaxes(exponentformat="e")
     fig.update_layout(height=420, margin={"l": 60, "r": 20, "t": 60, "b": 40})
     return fig
