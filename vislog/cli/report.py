@@ -559,7 +559,8 @@ def report(
     opens offline, from a USB stick or a CI artifact; --no-html skips it, --html-only skips
     the plot files). --align adds aligned errors beside the unaligned ones, --rpe the relative pose
     error (docs/report.md); several ESTIMATES give one table with a row per file (and with -o
-    DIR, DIR/comparison.csv, DIR/comparison.png and each file's tables in DIR/LABEL/).
+    DIR, DIR/comparison.csv, DIR/comparison.png, DIR/index.html with the files overlaid and
+    each file's tables in DIR/LABEL/).
     Exit codes: 0 ok, 1 bad input, 2 usage (e.g. an unknown --fail-above metric),
     3 the truth recording was truncated, 4 a threshold was breached.
 

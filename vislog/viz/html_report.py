@@ -97,7 +97,7 @@ def _offset_html(res: OffsetResult | None) -> str:
             "The time-offset search did not run (too few matched frames with a pose).", "note"
         )
     text = (
-        f"The estimates match the truth best at t_offset = {res.t_offset_best_s:.4g} s (median "
+        f"The estimates match the truth best at t_offset = {res.t_offset_best_s:.4f} s (median "
         f"position residual {res.residual_best_m:.3g} m), against {res.residual_given_m:.3g} m "
         f"at the --t-offset used, {res.t_offset_given_s:g} s."
     )
