@@ -31,10 +31,14 @@ def write_case(
     name: str = "est",
     spike: tuple[int, float] | None = None,
     all_failed: bool = False,
+    t_shift_s: float = 0.0,
+    raw_offset_m: float | None = None,
 ) -> tuple[Path, Path]:
     """``tmp/truth.csv`` and ``tmp/<name>.csv``; returns their paths.
 
-    ``spike = (k, dx_m)`` adds ``dx_m`` to the north position of estimate frame ``k``.
+    ``spike = (k, dx_m)`` adds ``dx_m`` to the north position of estimate frame ``k``;
+    ``t_shift_s`` is added to the estimate stamps (a late clock); ``raw_offset_m`` adds the
+    ``raw_*`` pose columns of a smoothed table: the positions plus that offset.
     """
     rng = np.random.default_rng(seed)
     n_truth = 4 * n_est
@@ -64,7 +68,7 @@ def write_case(
     for arr in (pe, qe, ve, we):
         arr[fail] = np.nan
     est: dict[str, Any] = {
-        "t_s": t[k], "frame": np.arange(n_est), "n_features": np.full(n_est, 16),
+        "t_s": t[k] + t_shift_s, "frame": np.arange(n_est), "n_features": np.full(n_est, 16),
         "pose_status": np.where(fail, "too_few_points", "ok"),
         "velocity_status": np.where(fail, "too_few_points", "ok"),
         "x_m": pe[:, 0], "y_m": pe[:, 1], "z_m": pe[:, 2],
@@ -76,6 +80,11 @@ def write_case(
         est[c] = np.where(fail, np.nan, SIGMA_P_M)
     for c in ("vx_std_mps", "vy_std_mps", "vz_std_mps"):
         est[c] = np.where(fail, np.nan, SIGMA_V_MPS)
+    if raw_offset_m is not None:
+        for c in ("x_m", "y_m", "z_m"):
+            est["raw_" + c] = est[c] + raw_offset_m
+        for c in ("qw", "qx", "qy", "qz"):
+            est["raw_" + c] = est[c]
     path = tmp / f"{name}.csv"
     pd.DataFrame(est).to_csv(path, index=False)
     return truth, path

@@ -120,6 +120,34 @@ def test_bands_are_the_table_s_one_sigma(tmp_path: Path) -> None:
     assert north["mode"] == "lines+markers"
 
 
+def test_smoothed_table_draws_raw_beside_smoothed(tmp_path: Path) -> None:
+    truth, est = write_case(tmp_path, raw_offset_m=0.5)
+    out = tmp_path / "rep"
+    assert _run(est, "-t", truth, "-o", out, "--html-only")[0] == 0
+    figs = page_figures(out / "index.html")["fig-time"]
+    north = {tr.get("name"): tr for tr in figs if tr.get("yaxis", "y") == "y"}
+    smooth, raw = north["est (smoothed)"], north["est (per-frame raw)"]
+    np.testing.assert_allclose(
+        np.asarray(raw["y"], float) - np.asarray(smooth["y"], float), 0.5, atol=1e-6
+    )
+
+
+def test_a_late_clock_is_named_on_the_page(tmp_path: Path) -> None:
+    """Estimate stamps 0.4 s late: the page gives the offset found (within a frame period of
+    -0.4 s, at 25 Hz) as a warning, the same value as stderr."""
+    truth, est = write_case(tmp_path, t_shift_s=0.4)
+    out = tmp_path / "rep"
+    code, _, err = _run(est, "-t", truth, "-o", out, "--html-only", "--t-max-diff", "0.05")
+    assert code == 0
+    text = (out / "index.html").read_text()
+    m = re.search(
+        r'<p class="warning">The estimates match the truth best at t_offset = (-?[\d.]+) s', text
+    )
+    assert m is not None and abs(float(m.group(1)) + 0.4) < 0.04
+    said = re.search(r"try --t-offset (-?[\d.]+)", err)
+    assert said is not None and f"try --t-offset {said.group(1)}." in text
+
+
 def test_comparison_page_overlays_every_table(tmp_path: Path) -> None:
     truth, a = write_case(tmp_path, name="a", seed=1)
     _, b = write_case(tmp_path, name="b", seed=2)
