@@ -40,6 +40,13 @@ def _enu_std(std: dict[str, Any] | None) -> dict[str, Any] | None:
     return out
 
 
+def _aligned(std: dict[str, Any] | None, n: int) -> dict[str, Any] | None:
+    """The 1σ columns when they have one entry per estimate row (else None: no bands)."""
+    if std is None or any(len(v) != n for v in std.values()):
+        return None
+    return std
+
+
 def _views(frame: str, tru: Any, est: Any, errors: Any, std: Any, raw: Any) -> tuple[Any, ...]:
     if frame != "enu":
         return tru, est, errors, std, raw
@@ -61,7 +68,7 @@ def write_flight_html(
 
     summary, rep, est, _odo, suggestion = one
     raw = read_raw_estimates(source) if source is not None else None
-    std = read_std_columns(source) if source is not None else None
+    std = _aligned(read_std_columns(source) if source is not None else None, len(est))
     t_off = rep.association.t_offset_s
     tru_v, est_v, err_v, std_v, raw_v = _views(frame, tru, est, rep.errors, std, raw)
     return write_flight_page(
@@ -88,9 +95,8 @@ def write_comparison_html(
     tracks = []
     tru_v = tru
     for lab, path, (_s, rep, est, _o, _sug) in zip(labels, paths, runs, strict=True):
-        tru_v, est_v, err_v, std_v, _ = _views(
-            frame, tru, est, rep.errors, read_std_columns(path), None
-        )
+        std = _aligned(read_std_columns(path), len(est))
+        tru_v, est_v, err_v, std_v, _ = _views(frame, tru, est, rep.errors, std, None)
         tracks.append(Track(label=lab, est=est_v, t_offset_s=rep.association.t_offset_s,
                             errors=err_v, std=std_v))  # fmt: skip
     return write_comparison_page(
