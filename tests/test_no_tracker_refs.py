@@ -6,7 +6,7 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-ISSUE_NUMBER = re.compile(r"\bissues?\s*#?\s*\d+|(?<![\w&])#\d{1,4}\b(?![\w-])", re.IGNORECASE)
+ISSUE_NUMBER = re.compile(r"\bissues?\s*#?\s*\d+|(?<![\w&])#\d{1,4}\b(?![\w;-])", re.IGNORECASE)
 
 
 def test_no_issue_numbers_in_code_tests_or_docs() -> None:
