@@ -26,6 +26,7 @@ judged against :data:`SUCCESS_MAX_HORIZONTAL_M`, :data:`SUCCESS_MAX_VERTICAL_SPE
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -52,8 +53,9 @@ from vislog.sim.dynamics import (
 )
 from vislog.sim.observers.base import Observer, StateEstimate, predict_estimate
 from vislog.sim.params import HelicopterParams
+from vislog.sim.plant import Plant
 from vislog.sim.reference_path import ReferencePath
-from vislog.sim.scenario import Scenario
+from vislog.sim.scenario import Scenario, has_plant_conditions
 from vislog.sim.state import RigidBodyState
 
 FloatArray = NDArray[np.float64]
@@ -349,6 +351,53 @@ class _Recorder:
         )
 
 
+class _CameraClock:
+    """When the observer is called and when its estimates reach the controller.
+
+    Frame ``k`` is exposed from ``k / rate`` for ``exposure_s``: the observer sees the state at
+    mid-exposure (the physics step nearest to ``k / rate + exposure_s / 2``), and its estimate
+    reaches the controller ``exposure_s / 2 + camera_latency_s`` later, at the first control
+    tick at or after that step. With both 0 (the default) an estimate is used at once, as in the
+    paper's loop.
+    """
+
+    def __init__(self, scenario: Scenario, phys_hz: float, obs_rate: float) -> None:
+        self.phys_hz, self.obs_rate = phys_hz, obs_rate
+        self.mid_steps = 0.5 * scenario.exposure_s * phys_hz
+        self.delay_steps = round(self.mid_steps + scenario.camera_latency_s * phys_hz)
+        self.queue: deque[tuple[int, StateEstimate]] = deque()
+        self.k = self.n_obs = self.n_drop = 0
+        self.next_obs = round(self.mid_steps)
+
+    def observe(
+        self, observer: Observer, n: int, t_ns: int, x: list[float]
+    ) -> StateEstimate | None:
+        """Call ``observer`` at step ``n`` (state ``x``) and schedule the next frame.
+
+        Returns the estimate if it is valid and the loop has no delay (used at once); a valid
+        estimate with a delay is queued for :meth:`receive`; ``None``, invalid or non-finite
+        estimates are dropouts.
+        """
+        est = observer.observe(t_ns, RigidBodyState.from_vector(x))
+        self.n_obs += 1
+        self.k += 1
+        self.next_obs = round(self.k * self.phys_hz / self.obs_rate + self.mid_steps)
+        if est is None or not est.valid or not _finite_estimate(est):
+            self.n_drop += 1
+            return None
+        if self.delay_steps > 0:
+            self.queue.append((n + self.delay_steps, est))
+            return None
+        return est
+
+    def receive(self, n: int) -> StateEstimate | None:
+        """The newest estimate that has arrived by step ``n`` (``None``: none new)."""
+        out = None
+        while self.queue and self.queue[0][0] <= n:
+            out = self.queue.popleft()[1]
+        return out
+
+
 def _timing(
     scenario: Scenario, observer: Observer
 ) -> tuple[int, float, int, float, int, float, float]:
@@ -413,8 +462,10 @@ def run_closed_loop(
     memory = initial_controller_state(u_trim)
     cmd = u_trim.as_tuple()
 
+    plant = Plant(scenario, params, k, cmd) if has_plant_conditions(scenario) else None
+    clock = _CameraClock(scenario, phys_hz, obs_rate)
     rec = _Recorder(math.floor(scenario.duration_s * cam_rate) + 2, n_max // every + 2)
-    obs_k = next_obs = rec_k = next_rec = n_obs = n_drop = 0
+    rec_k = next_rec = 0
     held: StateEstimate | None = None
     used: StateEstimate | None = None
     held_obs_t_ns = 0
@@ -422,23 +473,19 @@ def run_closed_loop(
     touchdown: Touchdown | None = None
     outcome = "timeout"
 
-    advance = _advancer(k, gear, pad, dt_s, compiled)
+    advance = _advancer(k, gear, pad, dt_s, compiled, plant)
     n = 0
     while True:
         t_ns = n * dt_ns
-        if n == next_obs:
-            truth = RigidBodyState.from_vector(x)
-            est = observer.observe(t_ns, truth)
-            n_obs += 1
-            if est is None or not est.valid or not _finite_estimate(est):
-                n_drop += 1
-            else:
-                held = est
-                held_obs_t_ns = int(est.t_ns)
-            obs_k += 1
-            next_obs = round(obs_k * phys_hz / obs_rate)
+        if n == clock.next_obs:
+            est = clock.observe(observer, n, t_ns, x)
+            if est is not None:
+                held, held_obs_t_ns = est, int(est.t_ns)
         if n % every == 0:
             _reorthonormalize_vec(x)
+            arrived = clock.receive(n)
+            if arrived is not None:
+                held, held_obs_t_ns = arrived, int(arrived.t_ns)
             if held is not None:
                 used = predict_estimate(held, t_ns)
                 ref = traj.evaluate(t_ns * 1e-9)
@@ -457,10 +504,14 @@ def run_closed_loop(
             break
 
         # The steps up to the next event (observation, tick, record, limit) in one call.
-        n_stop = n + 1 if n % every == 0 else min(next_obs, next_rec, n_max, -(-n // every) * every)
+        n_event = min(clock.next_obs, next_rec, n_max, -(-n // every) * every)
+        n_stop = n + 1 if n % every == 0 else n_event
         x, x_new, n, h_new = advance(x, cmd, n, n_stop)
         if h_new >= 0.0:
-            touchdown = _locate_touchdown(x, cmd, n * dt_s, dt_s, x_new, h_new, k, gear, scenario)
+            sub = None if plant is None else plant.substep(x)
+            touchdown = _locate_touchdown(
+                x, cmd, n * dt_s, dt_s, x_new, h_new, k, gear, scenario, sub
+            )
             outcome = "touchdown"
             break
         if n % every == 0 and not all(abs(v) < _DIVERGED for v in x_new[:18]):
@@ -475,15 +526,20 @@ def run_closed_loop(
     return rec.result(
         touchdown=touchdown,
         outcome=outcome,
-        n_observations=n_obs,
-        n_dropouts=n_drop,
+        n_observations=clock.n_obs,
+        n_dropouts=clock.n_drop,
         scenario=scenario,
         params=params,
     )
 
 
 def _advancer(
-    k: _K, gear: tuple[tuple[float, float, float], ...], pad: Any, dt_s: float, compiled: bool
+    k: _K,
+    gear: tuple[tuple[float, float, float], ...],
+    pad: Any,
+    dt_s: float,
+    compiled: bool,
+    plant: Plant | None = None,
 ) -> Callable[
     [list[float], tuple[float, float, float, float], int, int],
     tuple[list[float], list[float], int, float],
@@ -493,8 +549,11 @@ def _advancer(
     last step taken (``n_last``: its index; ``h_new``: the gear height after it, ``>= 0`` at
     contact). Each step is the one :func:`rk4_stepper` takes, so a burst equals single steps.
     ``compiled`` on the level pad: the burst runs in the numba kernel
-    (:func:`vislog.sim._rk4_compiled.free_steps`, the same bits).
+    (:func:`vislog.sim._rk4_compiled.free_steps`, the same bits). With a ``plant`` (flight
+    conditions) every step is :meth:`Plant.step <vislog.sim.plant.Plant.step>` in Python.
     """
+    if plant is not None:
+        return _plant_advancer(plant, gear, pad)
     if compiled and pad is None and k.tau <= 0.0:
         from vislog.sim._rk4_compiled import free_steps
 
@@ -532,6 +591,32 @@ def _advancer(
     return advance
 
 
+def _plant_advancer(
+    plant: Plant, gear: tuple[tuple[float, float, float], ...], pad: Any
+) -> Callable[
+    [list[float], tuple[float, float, float, float], int, int],
+    tuple[list[float], list[float], int, float],
+]:
+    """:func:`_advancer`'s ``advance`` with the steps of ``plant``."""
+    dt_s = plant.dt_s
+
+    def advance(
+        x: list[float], cmd: tuple[float, float, float, float], n: int, n_stop: int
+    ) -> tuple[list[float], list[float], int, float]:
+        while True:
+            x_new = plant.advance(x, cmd, n)
+            if pad is None:
+                h_new = _gear_height_static(x_new, gear)
+            else:
+                h_new = _gear_height_moving(x_new, gear, *pad.pose((n + 1) * dt_s)[:2])
+            if h_new >= 0.0 or n + 1 >= n_stop:
+                return x, x_new, n, h_new
+            x = x_new
+            n += 1
+
+    return advance
+
+
 def _locate_touchdown(
     x0: list[float],
     cmd: tuple[float, float, float, float],
@@ -542,8 +627,13 @@ def _locate_touchdown(
     k: _K,
     gear: tuple[tuple[float, float, float], ...],
     scenario: Scenario,
+    substep: Callable[[float], list[float]] | None = None,
 ) -> Touchdown:
-    """Find the contact inside the step ``[t0, t0 + dt]`` (regula falsi) and judge it."""
+    """Find the contact inside the step ``[t0, t0 + dt]`` (regula falsi) and judge it.
+
+    ``substep(tc)``: the state ``tc`` seconds into the step from ``x0`` (default: RK4 with
+    ``cmd`` held; a :class:`~vislog.sim.plant.Plant` gives its held wrench's).
+    """
     pad = scenario.pad_motion
 
     def height(x: list[float], t_s: float) -> float:
@@ -562,7 +652,7 @@ def _locate_touchdown(
         if tc <= 0.0:
             xc, tc = x0, 0.0
             break
-        xc = _rk4_vec(x0, cmd, tc, k)
+        xc = _rk4_vec(x0, cmd, tc, k) if substep is None else substep(tc)
         hc = height(xc, t0_s + tc)
         if abs(hc) < 1e-9:
             break

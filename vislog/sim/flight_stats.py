@@ -18,6 +18,7 @@ from vislog.sim.camera_sim import CameraSim, FrameMeasurement
 from vislog.sim.closed_loop import SimResult
 from vislog.sim.observers import VisionSetup
 from vislog.sim.observers.base import StateEstimate
+from vislog.sim.scenario import CONDITION_KEYS, Scenario
 from vislog.sim.state import RigidBodyState
 
 FloatArray = NDArray[np.float64]
@@ -177,5 +178,15 @@ def flight_summary(
             "start_offset_m": [float(v) for v in sc.start_offset_m],
             "p_d_m": [float(v) for v in sc.p_d_m],
             "psi0_rad": float(sc.psi0_rad),
+            **flight_conditions(sc),
         },
     }
+
+
+def flight_conditions(sc: Scenario) -> dict[str, Any]:
+    """The scenario's flight-condition keys (``docs/simulation.md`` §9) for ``summary.json``."""
+    out: dict[str, Any] = {}
+    for key in CONDITION_KEYS:
+        v = getattr(sc, key)
+        out[key] = v if isinstance(v, bool | str) else float(v)
+    return out

@@ -20,6 +20,7 @@ import dataclasses
 from collections.abc import Callable
 from typing import Any
 
+from vislog.errors import ConfigError
 from vislog.sim.closed_loop import SimResult, run_closed_loop
 from vislog.sim.deck import MAX_SEA_STATE, DeckConfig, ShipDeck, build_deck
 from vislog.sim.deck_loop import DeckRun, run_deck_loop
@@ -27,7 +28,7 @@ from vislog.sim.deck_stats import add_deck_summary
 from vislog.sim.flight_stats import flight_summary
 from vislog.sim.observers import Observer, VisionSetup
 from vislog.sim.params import HelicopterParams
-from vislog.sim.scenario import Scenario
+from vislog.sim.scenario import Scenario, has_flight_conditions
 
 __all__ = ["fly_landing", "landing_deck", "landing_summary", "with_deck_sea_state"]
 
@@ -78,8 +79,19 @@ def fly_landing(
     deck_run : DeckRun or None
         The deck's samples, the descent start and the deck motion at contact; ``None`` on the
         static pad.
+
+    Raises
+    ------
+    ConfigError
+        For flight conditions (wind, servos, latency...) on a moving deck (static pad only).
     """
     deck = landing_deck(scenario)
+    if deck is not None and has_flight_conditions(scenario):
+        raise ConfigError(
+            "scenario: wind, turbulence, gust, ground effect, servos, rotor lag, camera latency "
+            "and exposure are modelled on the static pad only; set deck_sea_state = 0 or "
+            "remove those keys"
+        )
     if deck is None:
         return run_closed_loop(scenario, observer, params, progress=progress), None
     return run_deck_loop(scenario, observer, deck, params, progress=progress)

@@ -83,6 +83,14 @@ class HelicopterParams:
     gear_points_b_m : tuple of (x, y, z) tuples
         Landing-gear contact points in ``b`` (FRD), m; touchdown is the first time one of them
         reaches the pad plane [E].
+    rotor_radius_m : float
+        Main-rotor radius ``R``, 0.775 m [S: RobotZoo.jl / Gavrilets]; sets the ground effect.
+    air_density_kgpm3 : float
+        Air density ``ρ``, 1.204 kg/m³ [S: RobotZoo.jl / Gavrilets].
+    fuselage_area_m2 : (S_x, S_y, S_z)
+        Fuselage drag areas along the body axes for the relative wind,
+        ``F_i = −½ ρ S_i v_i |v|``: 0.1, 0.22, 0.15 m² [R: Gavrilets, Mettler & Feron 2001,
+        X-Cell 60].
     """
 
     mass_kg: float = 8.2
@@ -109,6 +117,9 @@ class HelicopterParams:
     T_T_max_N: float = 30.0
     actuator_tau_s: float = 0.0
     gear_points_b_m: tuple[tuple[float, float, float], ...] = DEFAULT_GEAR_POINTS_B_M
+    rotor_radius_m: float = 0.775
+    air_density_kgpm3: float = 1.204
+    fuselage_area_m2: tuple[float, float, float] = (0.1, 0.22, 0.15)
 
     def __post_init__(self) -> None:
         positive = ("mass_kg", "Ixx_kgm2", "Iyy_kgm2", "Izz_kgm2", "flap_max_rad", "T_M_max_N")

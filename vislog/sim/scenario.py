@@ -89,6 +89,29 @@ class Scenario:
     deck : DeckConfig or None
         Ship-deck landing (:mod:`vislog.sim.deck`; TOML ``[deck]`` table or ``deck_sea_state``);
         ``None`` or sea state 0 is the static pad. Positions are then read in the deck frame.
+
+    The flight conditions (``docs/simulation.md`` §9; every default is the paper's setup: calm
+    air, instantaneous controls, no camera delay):
+
+    wind_speed_mps, wind_from_deg : float
+        Mean wind, m/s (at most :data:`MAX_WIND_MPS`), and the direction it blows FROM,
+        degrees clockwise from north (``w``'s x axis).
+    turbulence : str
+        Dryden turbulence level: ``none``, ``light``, ``moderate`` or ``severe``
+        (:mod:`vislog.sim.air`).
+    gust_mps, gust_start_s, gust_length_m : float
+        1-cosine gust along the mean wind: amplitude (m/s), start time (s), gust length ``d_m``
+        (m).
+    ground_effect : bool
+        Cheeseman-Bennett ground effect on the main-rotor thrust near the pad.
+    camera_latency_s : float
+        Delay from the end of a frame's exposure to its estimate reaching the controller, s.
+    exposure_s : float
+        Exposure time, s (less than a frame period): the frame sees the state at mid-exposure.
+    servo_tau_s, servo_speed_s_per_60deg : float
+        Collective and cyclic servos: lag time constant (s; 0 = off) and slew (s per 60°).
+    rotor_thrust_tau_s, flapping_tau_s : float
+        Lag of the main-rotor thrust and of the flapping behind their servos, s (0 = off).
     """
 
     p_d_m: Vec3 = (0.0, 0.0, -2.0)
@@ -113,8 +136,22 @@ class Scenario:
     image_height_px: int = 480
     pad_motion: PadMotion | None = None
     deck: DeckConfig | None = None
+    wind_speed_mps: float = 0.0
+    wind_from_deg: float = 0.0
+    turbulence: str = "none"
+    gust_mps: float = 0.0
+    gust_start_s: float = 20.0
+    gust_length_m: float = 20.0
+    ground_effect: bool = False
+    camera_latency_s: float = 0.0
+    exposure_s: float = 0.0
+    servo_tau_s: float = 0.0
+    servo_speed_s_per_60deg: float = 0.10
+    rotor_thrust_tau_s: float = 0.0
+    flapping_tau_s: float = 0.0
 
     def __post_init__(self) -> None:
+        _check_conditions(self)
         for name in ("p_d_m", "start_offset_m"):
             value = getattr(self, name)
             try:
@@ -197,6 +234,11 @@ class Scenario:
             raise ValueError(
                 f"key 'camera_hz': must be <= physics_hz ({self.physics_hz}), got {self.camera_hz!r}"
             )
+        if self.exposure_s >= 1.0 / self.camera_hz:
+            raise ValueError(
+                f"key 'exposure_s': must be shorter than a frame (1 / camera_hz = "
+                f"{1.0 / self.camera_hz:.4g} s), got {self.exposure_s!r}"
+            )
 
     @property
     def start_p_w_b(self) -> FloatArray:
@@ -235,6 +277,94 @@ class Scenario:
                 ),
             ),
         )
+
+
+#: Largest mean wind (and wind plus gust) the model is stated for, m/s: advance ratio
+#: ``V / (Ω R) ≤ 0.1`` of the X-Cell rotor (ΩR ≈ 129 m/s), below which the model's neglect of
+#: blade flapping with airspeed and of translational lift holds [E].
+MAX_WIND_MPS = 12.0
+#: Largest camera latency accepted, s (a late estimate is still a frame, not a stall).
+MAX_CAMERA_LATENCY_S = 1.0
+#: Turbulence levels (:data:`vislog.sim.air.TURBULENCE_LEVELS`).
+TURBULENCE_LEVELS = ("none", "light", "moderate", "severe")
+#: The flight-condition keys (``docs/simulation.md`` §9), in their documented order.
+CONDITION_KEYS = (
+    "wind_speed_mps",
+    "wind_from_deg",
+    "turbulence",
+    "gust_mps",
+    "gust_start_s",
+    "gust_length_m",
+    "ground_effect",
+    "camera_latency_s",
+    "exposure_s",
+    "servo_tau_s",
+    "servo_speed_s_per_60deg",
+    "rotor_thrust_tau_s",
+    "flapping_tau_s",
+)
+
+
+def _check_conditions(sc: Scenario) -> None:
+    """Validate the flight-condition fields (errors name the key; ``ValueError``)."""
+    for name in CONDITION_KEYS:
+        value = getattr(sc, name)
+        if name == "turbulence":
+            if value not in TURBULENCE_LEVELS:
+                raise ValueError(
+                    f"key 'turbulence': must be one of {', '.join(TURBULENCE_LEVELS)}, "
+                    f"got {value!r}"
+                )
+            continue
+        if name == "ground_effect":
+            if not isinstance(value, bool):
+                raise ValueError(f"key 'ground_effect': must be true or false, got {value!r}")
+            continue
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(f"key '{name}': must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ValueError(f"key '{name}': must be finite, got {value!r}")
+        if name != "wind_from_deg" and value < 0:
+            raise ValueError(f"key '{name}': must be >= 0, got {value!r}")
+        object.__setattr__(sc, name, float(value))
+    for name in ("gust_length_m", "servo_speed_s_per_60deg"):
+        if not getattr(sc, name) > 0:
+            raise ValueError(f"key '{name}': must be > 0, got {getattr(sc, name)!r}")
+    for name in ("wind_speed_mps", "gust_mps"):
+        if getattr(sc, name) > MAX_WIND_MPS:
+            raise ValueError(
+                f"key '{name}': {getattr(sc, name)} m/s is above the {MAX_WIND_MPS} m/s the "
+                "helicopter model is stated for (docs/simulation.md section 9)"
+            )
+    if sc.wind_speed_mps + sc.gust_mps > MAX_WIND_MPS:
+        raise ValueError(
+            f"key 'gust_mps': wind_speed_mps + gust_mps = {sc.wind_speed_mps + sc.gust_mps} m/s "
+            f"is above the {MAX_WIND_MPS} m/s the helicopter model is stated for"
+        )
+    if sc.camera_latency_s > MAX_CAMERA_LATENCY_S:
+        raise ValueError(
+            f"key 'camera_latency_s': must be <= {MAX_CAMERA_LATENCY_S} s, "
+            f"got {sc.camera_latency_s!r}"
+        )
+
+
+def has_plant_conditions(sc: Scenario) -> bool:
+    """Whether the plant differs from the paper's (air, ground effect, servos or rotor lag)."""
+    return (
+        sc.wind_speed_mps > 0.0
+        or sc.turbulence != "none"
+        or sc.gust_mps > 0.0
+        or sc.ground_effect
+        or sc.servo_tau_s > 0.0
+        or sc.rotor_thrust_tau_s > 0.0
+        or sc.flapping_tau_s > 0.0
+    )
+
+
+def has_flight_conditions(sc: Scenario) -> bool:
+    """Whether any flight condition differs from the paper's setup (the default)."""
+    base = Scenario()
+    return any(getattr(sc, k) != getattr(base, k) for k in CONDITION_KEYS)
 
 
 #: Keys a scenario TOML file may contain (every field except the code-only ``pad_motion``;
