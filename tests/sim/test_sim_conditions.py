@@ -177,3 +177,24 @@ def test_conditions_are_recorded_in_summary_json(tmp_path: Path) -> None:
     assert sim["turbulence"] == "light" and sim["servo_tau_s"] == 0.03
     assert sim["camera_latency_s"] == 0.0 and sim["ground_effect"] is False
     assert math.isfinite(sim["gust_length_m"])
+
+
+def test_with_latency_the_imu_attitude_is_fresh_and_the_position_is_late() -> None:
+    """The ``imu`` observer's attitude and rates do not wait for the camera: with 200 ms of
+    latency the attitude the controller uses is as close to the truth as without latency
+    (a fresh IMU sample at every tick), while its position is 200 ms old (the frame's)."""
+    from vislog.geometry.so3 import log_so3
+    from vislog.sim.observers import build_observer
+
+    def att_err(latency_s: float) -> tuple[float, np.ndarray]:
+        sc = replace(SHORT, camera_latency_s=latency_s, duration_s=6.0)
+        obs = build_observer("imu", sc, seed=sc.seed, flow_noise_pxps=2.0).observer
+        res = run_closed_loop(sc, obs)
+        ok = np.isfinite(res.est_age_s)
+        dR = np.swapaxes(res.R_w_b[ok], 1, 2) @ res.est_R_w_b[ok]
+        return float(np.median(np.linalg.norm(log_so3(dR), axis=1))), res.est_age_s[ok]
+
+    fresh, age0 = att_err(0.0)
+    late, age = att_err(0.2)
+    assert age.min() >= 0.2 - 1e-9 and age0.max() <= 1 / 30 + 0.01 + 1e-9
+    assert late <= 1.5 * fresh

@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -390,6 +390,18 @@ class _CameraClock:
             return None
         return est
 
+    def current_attitude(
+        self, used: StateEstimate, observer: Observer, x: list[float]
+    ) -> StateEstimate:
+        """``used`` with the attitude and rates of a fresh IMU sample of the state ``x`` when
+        the camera is delayed and the observer has an IMU (its ``attitude_now``): the IMU's
+        data do not wait for the camera's frame; otherwise ``used`` unchanged."""
+        now = getattr(observer, "attitude_now", None)
+        if self.delay_steps == 0 or now is None:
+            return used
+        R_w_b, omega_b = now(RigidBodyState.from_vector(x))
+        return replace(used, R_w_b=R_w_b, omega_b=omega_b)
+
     def receive(self, n: int) -> StateEstimate | None:
         """The newest estimate that has arrived by step ``n`` (``None``: none new)."""
         out = None
@@ -487,7 +499,7 @@ def run_closed_loop(
             if arrived is not None:
                 held, held_obs_t_ns = arrived, int(arrived.t_ns)
             if held is not None:
-                used = predict_estimate(held, t_ns)
+                used = clock.current_attitude(predict_estimate(held, t_ns), observer, x)
                 ref = traj.evaluate(t_ns * 1e-9)
                 u, memory = flatness_control(
                     used, ref, memory, control_dt_s, params=design, gains=gains

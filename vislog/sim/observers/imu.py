@@ -210,6 +210,12 @@ class ImuAidedObserver(VisionObserverBase):
             StateEstimate(t_ns=int(t_ns), p_w_b=p_w_b, v_w=v_w, R_w_b=R_w_b, omega_b=omega_b)
         )
 
+    def attitude_now(self, truth: RigidBodyState) -> tuple[FloatArray, FloatArray]:
+        """A fresh IMU sample ``(R_w_b, omega_b)`` of ``truth``: with a camera latency the
+        closed loop takes the attitude and rates from here at each control tick, since the IMU
+        does not wait for the camera (``docs/simulation.md`` §9)."""
+        return self.imu.measure(truth)
+
     def _aided(
         self, m: FrameMeasurement, R_w_b: FloatArray, omega_b: FloatArray
     ) -> tuple[FloatArray, FloatArray] | None:
