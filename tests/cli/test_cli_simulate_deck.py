@@ -94,7 +94,9 @@ def test_summary_touchdown_is_relative_to_the_deck(deck_flight: Path) -> None:
     for key in ("time_s", "position_m", "vertical_speed_mps", "tilt_deg", "horizontal_error_m"):
         assert key in td  # existing keys kept
     assert td["position_on_pad_m"] == td["position_m"][:2]
-    assert td["speed_toward_deck_mps"] == td["vertical_speed_mps"]
+    # The instant of contact is the verdict's speed; speed_toward_deck_mps is the mean over
+    # the last 0.1 s (test_fig4_on_sea_state_4_lands_gently_by_the_recorded_truth).
+    assert td["speed_toward_deck_at_contact_mps"] == td["vertical_speed_mps"]
     assert set(td["deck"]) >= {
         "velocity_mps",
         "heave_rate_mps",
@@ -184,3 +186,37 @@ def test_sea_state_4_landings_on_the_pad_gently_and_level(
         contact_ok = r[3] <= 0.25 and r[4] <= 0.7 and r[5] <= 6.0  # at the contact instant
         good += rows_ok and contact_ok
     assert good >= 19, sea_state_4_landings
+
+
+def _fig4_on_sea_state_4(args: tuple[int, str]) -> tuple[dict[str, object], dict[str, np.ndarray]]:
+    """``vislog simulate --deck-sea-state 4 --seed K`` (the Fig. 4 scenario, calm air)."""
+    seed, out = args
+    d = Path(out) / f"s{seed}"
+    code, err = _run("simulate", "-o", d / "run.mcap", "--csv-dir", d, "--seed", seed,
+                     "--deck-sea-state", 4)  # fmt: skip
+    assert code == 0, err
+    summary = json.loads((d / "summary.json").read_text())
+    return summary, _read_csv(d / "truth.csv")
+
+
+@pytest.mark.slow
+def test_fig4_on_sea_state_4_lands_gently_by_the_recorded_truth(tmp_path: Path) -> None:
+    """Seeds 1-5: within 0.25 m of the pad centre and at most 0.6 m/s toward the deck over the
+    last 0.1 s before contact, by ``summary.json`` and by a finite difference of ``truth.csv``
+    (its last row and the row 0.1 s before). The two windows differ by less than one frame
+    (1/30 s), so they agree to within the change of the relative speed over a frame: below
+    0.05 m/s for relative accelerations under 1.5 m/s^2."""
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        runs = list(pool.map(_fig4_on_sea_state_4, [(s, str(tmp_path)) for s in range(1, 6)]))
+    for summary, truth in runs:
+        td = summary["touchdown"]
+        assert isinstance(td, dict) and summary["outcome"] == "touchdown"
+        assert "0.1 s before contact" in td["speed_toward_deck_method"]
+        assert math.hypot(*td["position_on_pad_m"]) <= 0.25
+        assert td["speed_toward_deck_mps"] <= 0.6
+        t, z = truth["t_s"], truth["z_m"]
+        j = int(np.searchsorted(t, t[-1] - 0.1 - 1e-9))
+        fd = (z[-1] - z[j]) / (t[-1] - t[j])
+        assert t[-1] - t[j] == pytest.approx(0.1, abs=1e-6)
+        assert fd <= 0.6
+        assert abs(fd - td["speed_toward_deck_mps"]) <= 0.05, (fd, td)

@@ -59,7 +59,7 @@ from vislog.sim.deck import DeckConfig, DeckSamples, ShipDeck
 from vislog.sim.dynamics import _pack, _reorthonormalize_vec, _rk4_vec, hover_state
 from vislog.sim.observers.base import Observer, StateEstimate, predict_estimate
 from vislog.sim.params import HelicopterParams
-from vislog.sim.reference_path import FlatOutput
+from vislog.sim.reference_path import CompositePath, FlatOutput, RampTerm
 from vislog.sim.scenario import Scenario
 from vislog.sim.state import RigidBodyState
 
@@ -76,6 +76,13 @@ DECK_MAX_SPEED_TOWARD_DECK_MPS = 0.7
 DECK_MAX_TILT_DEG = 6.0
 #: Time constant of the low-pass filter of the estimated deck attitude, s.
 DECK_ATTITUDE_TAU_S = 0.3
+#: Flare: once the estimated gear height above the deck is below this (m), a relative descent
+#: faster than :data:`DECK_FLARE_RATE_MPS` slows to it, ramped smoothly over
+#: :data:`DECK_FLARE_RAMP_S` (a heaving deck adds its own speed at contact; a slower final
+#: descent leaves more time for the deck to roll, so the flare is no slower than needed).
+DECK_FLARE_HEIGHT_M = 0.6
+DECK_FLARE_RATE_MPS = 0.3
+DECK_FLARE_RAMP_S = 0.5
 
 
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
@@ -140,8 +147,10 @@ def deck_gains(params: HelicopterParams) -> ControllerGains:
 class _DescentGate:
     """The relative reference: hover until a quiescent period, then the scenario's descent."""
 
-    def __init__(self, scenario: Scenario, cfg: DeckConfig) -> None:
+    def __init__(self, scenario: Scenario, cfg: DeckConfig, gear_depth_m: float = 0.0) -> None:
         self.scenario = scenario
+        self.gear_depth_m = gear_depth_m
+        self.t_flare: float | None = None
         self.cfg = cfg
         self.traj = replace(scenario, hover_until_s=max(scenario.hover_until_s, 1e9)).reference()
         self.cos_q = math.cos(math.radians(cfg.quiescent_tilt_deg))
@@ -180,6 +189,24 @@ class _DescentGate:
         ):
             self.t_desc = t_s
             self.traj = replace(self.scenario, hover_until_s=t_s).reference()
+        slower = self.scenario.descent_rate_mps - DECK_FLARE_RATE_MPS
+        if (
+            slower > 0.0
+            and self.t_desc is not None
+            and self.t_flare is None
+            and -used.p_w_b[2] - self.gear_depth_m <= DECK_FLARE_HEIGHT_M
+        ):
+            self.t_flare = t_s
+            flare = RampTerm(
+                t0_s=t_s,
+                duration_s=DECK_FLARE_RAMP_S,
+                velocity_mps=np.array([0.0, 0.0, -slower]),
+                order=self.scenario.trajectory_order,
+            )
+            base = self.traj
+            self.traj = CompositePath(
+                p0_m=base.p0_m, psi0_rad=base.psi0_rad, terms=(*base.terms, flare)
+            )
         return self.traj.evaluate(t_s), self.R_d
 
 
@@ -273,7 +300,7 @@ def run_deck_loop(
     Pl, Nl = grid.Pl, grid.Nl
     s0 = deck.sample(np.zeros(1))
 
-    gate = _DescentGate(scenario, cfg)
+    gate = _DescentGate(scenario, cfg, max(c for _, _, c in gear))
     chi = math.radians(cfg.ship_heading_deg)
     state0, u_trim = hover_state(
         s0.p_n_d[0] + s0.R_n_d[0] @ scenario.start_p_w_b, chi + scenario.psi0_rad, params
