@@ -56,8 +56,8 @@ def test_dryden_series_match_the_spectra_and_the_variance() -> None:
     """64 independent series of 1,000 s at 20 Hz (moderate, 2 m, V = 5 m/s; about 200
     correlation times of u each). Tolerances: variance within 5 % (its standard error here is
     about 1 %); PSD averaged over each of 6 log-spaced bands between 0.01 and 2 Hz within 10 %
-    of the analytic Dryden form (Welch over ~600 segments: about 1.5 % standard error per band,
-    below 1.2 % aliasing at 2 Hz)."""
+    of the analytic Dryden form (Welch over ~560 segments: 4 % standard error per bin, 1-3 %
+    per band of 3 to 100 bins; aliasing below 1.2 % at 2 Hz)."""
     sigma, L = dryden_low_altitude(2.0, "moderate")
     V, dt = 5.0, 0.05
     gen = DrydenTurbulence(sigma, L, V, dt, np.random.default_rng(7), n_series=64)
