@@ -370,3 +370,33 @@ def test_sea_state_campaign_rows_equal_simulate_deck_runs(scenario: Path, tmp_pa
             assert float(r[f"deck_{c}"]) == td["deck"][c]
     # The deck moves: the deck-relative touchdowns differ from the static ones.
     assert rows[0]["horizontal_error_m"] != rows[2]["horizontal_error_m"]
+
+
+def test_flight_condition_campaign_records_the_conditions(scenario: Path, tmp_path: Path) -> None:
+    """A scenario with wind and servos, swept over camera latency: runs.csv has every flight
+    condition of summary.json as a column (a --set key keeps its place), equal to what
+    `vislog simulate` records for the same run."""
+    from vislog.campaign.jobs import CONDITION_COLUMNS, RESULT_COLUMNS
+    from vislog.cli.simulate import run_simulate
+    from vislog.sim.scenario import CONDITION_KEYS
+
+    assert CONDITION_COLUMNS == CONDITION_KEYS
+    toml = tmp_path / "air.toml"
+    toml.write_text(scenario.read_text() + "wind_speed_mps = 2.0\nservo_tau_s = 0.03\n")
+    out = tmp_path / "air"
+    res = _vislog("campaign", "-o", out, "--seeds", "0", "--scenario", toml,
+                  "--set", "camera_latency_s=0|0.02", "--workers", "1")  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    rows = _rows(out / "runs.csv")
+    rest = [c for c in CONDITION_COLUMNS if c != "camera_latency_s"]
+    assert list(rows[0]) == ["seed", "noise_px", "camera_latency_s", *RESULT_COLUMNS, *rest]
+    for r in rows:
+        assert (r["wind_speed_mps"], r["servo_tau_s"], r["turbulence"]) == ("2.0", "0.03", "none")
+        assert r["ground_effect"] == "false"
+        run = tmp_path / f"run{r['camera_latency_s']}"
+        lat = tmp_path / f"lat{r['camera_latency_s']}.toml"
+        lat.write_text(toml.read_text() + f"camera_latency_s = {r['camera_latency_s']}\n")
+        run_simulate(lat, f"{run}.mcap", seed=0, csv_dir=run)
+        s = json.loads((run / "summary.json").read_text())
+        assert float(r["camera_latency_s"]) == s["simulation"]["camera_latency_s"]
+        assert float(r["time_s"]) == s["touchdown"]["time_s"]  # the same flight, exactly

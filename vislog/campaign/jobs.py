@@ -56,6 +56,32 @@ DECK_COLUMNS = (
 )
 
 
+#: Extra columns of ``runs.csv`` when a run of the campaign sets a flight condition (its
+#: scenario file or a ``--set``; ``docs/simulation.md`` §9): ``summary.json``'s
+#: ``simulation`` values of these keys (the scenario keys ``vislog.sim.scenario.CONDITION_KEYS``,
+#: spelled out here so that the command line does not load the simulator to list them).
+CONDITION_COLUMNS = (
+    "wind_speed_mps",
+    "wind_from_deg",
+    "turbulence",
+    "gust_mps",
+    "gust_start_s",
+    "gust_length_m",
+    "ground_effect",
+    "camera_latency_s",
+    "exposure_s",
+    "servo_tau_s",
+    "servo_speed_s_per_60deg",
+    "rotor_thrust_tau_s",
+    "flapping_tau_s",
+)
+
+
+def has_conditions(specs: list[RunSpec]) -> bool:
+    """Whether any run sets a flight condition (the :data:`CONDITION_COLUMNS`)."""
+    return any(k in s.scenario for s in specs for k in CONDITION_COLUMNS)
+
+
 def has_deck(specs: list[RunSpec]) -> bool:
     """Whether any run sets a ship deck (``[deck]`` or ``deck_sea_state``: the deck columns)."""
     return any("deck" in s.scenario or "deck_sea_state" in s.scenario for s in specs)
@@ -82,6 +108,8 @@ def row_from_summary(summary: dict[str, Any]) -> dict[str, Any]:
     for key in ("position_rms_m", "velocity_rms_mps", "attitude_rms_deg"):
         row[key] = float(err[key])
     row.update(deck_row(summary))
+    sim = summary["simulation"]
+    row.update({k: sim[k] for k in CONDITION_COLUMNS if k in sim})
     return row
 
 
@@ -182,13 +210,15 @@ def run_chunk(specs: list[RunSpec]) -> list[tuple[str, dict[str, Any]]]:
     """Fly a chunk of runs (one condition, :func:`run_summaries`); ``(run_hash, row)`` per run.
 
     Rows hold ``seed``, ``noise_px``, the condition's ``--set`` values,
-    :data:`RESULT_COLUMNS` and :data:`DECK_COLUMNS` (those not already a ``--set`` key).
+    :data:`RESULT_COLUMNS`, :data:`DECK_COLUMNS` and :data:`CONDITION_COLUMNS` (those not
+    already a ``--set`` key).
     """
     out = []
     for spec, summary in zip(specs, run_summaries(specs), strict=True):
         row = row_from_summary(summary)
         res = {k: row[k] for k in ("seed", "noise_px")}
         res.update(spec.params)
-        res.update({k: row[k] for k in (*RESULT_COLUMNS, *DECK_COLUMNS) if k not in res})
+        cols = (*RESULT_COLUMNS, *DECK_COLUMNS, *CONDITION_COLUMNS)
+        res.update({k: row[k] for k in cols if k not in res})
         out.append((spec.run_hash, res))
     return out

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from vislog.campaign.grid import Condition, RunSpec, format_value
-from vislog.campaign.jobs import DECK_COLUMNS, RESULT_COLUMNS
+from vislog.campaign.jobs import CONDITION_COLUMNS, DECK_COLUMNS, RESULT_COLUMNS
 from vislog.campaign.stats import MEDIAN_COLUMNS, condition_summary
 from vislog.io.atomic import write_text_atomic
 
@@ -39,11 +39,13 @@ SUMMARY_STATS = (
 _TEXT_COLUMNS = {"reason", "outcome"}
 
 
-def run_columns(set_keys: list[str], deck: bool = False) -> list[str]:
+def run_columns(set_keys: list[str], deck: bool = False, conditions: bool = False) -> list[str]:
     """Columns of ``runs.csv``: ``seed, noise_px``, the ``--set`` keys, the result columns,
-    then with ``deck`` the :data:`~vislog.campaign.jobs.DECK_COLUMNS` not already a ``--set``
-    key (``--set deck_sea_state=0|4`` keeps its place)."""
+    then with ``deck`` the :data:`~vislog.campaign.jobs.DECK_COLUMNS` and with ``conditions``
+    the :data:`~vislog.campaign.jobs.CONDITION_COLUMNS` not already a ``--set`` key
+    (``--set deck_sea_state=0|4`` keeps its place)."""
     extra = [c for c in DECK_COLUMNS if c not in set_keys] if deck else []
+    extra += [c for c in CONDITION_COLUMNS if c not in set_keys] if conditions else []
     return ["seed", "noise_px", *set_keys, *RESULT_COLUMNS, *extra]
 
 
@@ -115,13 +117,14 @@ def write_results(
     done: dict[str, list[str]],
     set_keys: list[str],
     deck: bool = False,
+    conditions: bool = False,
 ) -> list[dict[str, Any]]:
     """Write ``runs.csv`` and ``summary.csv`` from the stored rows; return the summary rows.
 
     Every spec must be in ``done`` (rows of :func:`run_columns` ``(set_keys, deck)``). Summary
     rows hold the condition's values and :data:`SUMMARY_STATS`.
     """
-    cols = run_columns(set_keys, deck)
+    cols = run_columns(set_keys, deck, conditions)
     write_text_atomic(out_dir / "runs.csv", csv_text(cols, [done[s.run_hash] for s in specs]))
     by_cond: dict[int, list[dict[str, Any]]] = {c.index: [] for c in conds}
     for s in specs:
@@ -143,8 +146,12 @@ def write_results(
 
 
 def typed_rows(
-    specs: list[RunSpec], done: dict[str, list[str]], set_keys: list[str], deck: bool = False
+    specs: list[RunSpec],
+    done: dict[str, list[str]],
+    set_keys: list[str],
+    deck: bool = False,
+    conditions: bool = False,
 ) -> list[dict[str, Any]]:
     """Every run's stored row as typed values, with its ``condition`` index (for the plots)."""
-    cols = run_columns(set_keys, deck)
+    cols = run_columns(set_keys, deck, conditions)
     return [{**_typed(cols, done[s.run_hash]), "condition": s.condition} for s in specs]

@@ -119,7 +119,8 @@ def run_campaign(
         scenario_with_overrides(s.scenario or None, source=source, seed=s.seed, noise_px=s.noise_px)
     set_keys = list(set_values)
     deck = jobs.has_deck(specs)
-    cols = store.run_columns(set_keys, deck)
+    air = jobs.has_conditions(specs)
+    cols = store.run_columns(set_keys, deck, air)
     out_dir.mkdir(parents=True, exist_ok=True)
     runs_dir = out_dir / "runs"
     runs_dir.mkdir(exist_ok=True)
@@ -128,8 +129,8 @@ def run_campaign(
     if todo:
         show = stderr_is_terminal() if progress is None else progress
         _execute(todo, runs_dir, cols, scheduler, scheduler_file, workers, chunk_size, show, done)
-    summaries = store.write_results(out_dir, specs, conds, done, set_keys, deck)
-    _plots(out_dir, summaries, store.typed_rows(specs, done, set_keys, deck))
+    summaries = store.write_results(out_dir, specs, conds, done, set_keys, deck, air)
+    _plots(out_dir, summaries, store.typed_rows(specs, done, set_keys, deck, air))
     ok = sum(s["successes"] for s in summaries)
     echo_err(
         f"vislog campaign: {len(specs)} runs in {len(conds)} condition(s), ran {len(todo)}, "
