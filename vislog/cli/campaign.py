@@ -122,7 +122,8 @@ def run_campaign(
         scenario_with_overrides(s.scenario or None, source=source, seed=s.seed, noise_px=s.noise_px)
     set_keys = list(set_values)
     deck = jobs.has_deck(specs)
-    cols = store.run_columns(set_keys, deck)
+    air = jobs.has_conditions(specs)
+    cols = store.run_columns(set_keys, deck, air)
     out_dir.mkdir(parents=True, exist_ok=True)
     runs_dir = out_dir / "runs"
     runs_dir.mkdir(exist_ok=True)
@@ -131,8 +132,8 @@ def run_campaign(
     if todo:
         show = stderr_is_terminal() if progress is None else progress
         _execute(todo, runs_dir, cols, scheduler, scheduler_file, workers, chunk_size, show, done)
-    summaries = store.write_results(out_dir, specs, conds, done, set_keys, deck)
-    typed = store.typed_rows(specs, done, set_keys, deck)
+    summaries = store.write_results(out_dir, specs, conds, done, set_keys, deck, air)
+    typed = store.typed_rows(specs, done, set_keys, deck, air)
     _plots(out_dir, summaries, typed)
     from vislog.cli.runs_html import write_campaign_index
     from vislog.sim.closed_loop import SUCCESS_MAX_HORIZONTAL_M

@@ -226,6 +226,12 @@ class ImuAidedObserver(VisionObserverBase):
         frac = min(lag_s / ((t_ns - prev[0]) * 1e-9), 1.0)
         return np.asarray(omega_b + frac * (prev[1] - omega_b), dtype=np.float64)
 
+    def attitude_now(self, truth: RigidBodyState) -> tuple[FloatArray, FloatArray]:
+        """A fresh IMU sample ``(R_w_b, omega_b)`` of ``truth``: with a camera latency the
+        closed loop takes the attitude and rates from here at each control tick, since the IMU
+        does not wait for the camera (``docs/simulation.md`` §9)."""
+        return self.imu.measure(truth)
+
     def _aided(
         self, m: FrameMeasurement, R_w_b: FloatArray, omega_b: FloatArray
     ) -> tuple[FloatArray, FloatArray] | None:
