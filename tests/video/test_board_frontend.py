@@ -3,7 +3,8 @@
 Truth: the board corners projected from the rendering poses. Tolerances: OpenCV's subpixel
 corner refinement on a 0.7 px blurred, 2 grey-level noisy image is good to a few tenths of a
 pixel; a half-pixel convention error would put the median at >= 0.5 px and a wrong corner order
-or id scheme errors of a marker's size, so median < 0.5 px and max < 2 px separate them.
+or id scheme errors of a marker's size, so median < 0.5 px and max < 2 px (half the marker's
+side for markers with cells under 2 px, which are kept too) separate them.
 """
 
 from __future__ import annotations
@@ -67,11 +68,27 @@ def _errors(flight: dict, tracks) -> np.ndarray:  # type: ignore[no-untyped-def]
     return np.linalg.norm(uv - _truth(flight, tracks.frame[ok], tracks.feature_id[ok]), axis=1)
 
 
+def _assert_corner_errors(
+    flight: dict, frame: np.ndarray, fid: np.ndarray, err: np.ndarray
+) -> None:
+    """Median < 0.5 px; markers with cells of 2 px or more within 2 px; the smaller ones (kept:
+    every marker that decodes) within half their side, where a wrong corner order or id is off
+    by a whole side or more."""
+    assert np.median(err) < 0.5, np.median(err)
+    base = fid - fid % 4
+    corners = np.stack([_truth(flight, frame, base + k) for k in range(4)])  # (4, n, 2)
+    side = np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=2).mean(axis=0)
+    big = side >= 2.0 * (DICTIONARIES[flight["dict"]][2] + 2)
+    assert err[big].max() < 2.0, (err[big].max(), side[big][np.argmax(err[big])])
+    assert np.all(err[~big] < side[~big] / 2), np.max(err[~big] / side[~big])
+
+
 def test_corners_match_truth_at_every_height(flight: dict) -> None:
     res = track_frames(Frames(flight["images"]), flight["cam"], flight["ref"])
     assert (res.status == "ok").all()
-    err = _errors(flight, res.tracks)
-    assert np.median(err) < 0.5 and err.max() < 2.0, (np.median(err), err.max())
+    tr = res.tracks
+    ok = tr.feature_id >= 0
+    _assert_corner_errors(flight, tr.frame[ok], tr.feature_id[ok], _errors(flight, tr))
     tr = res.tracks
     h = -flight["P"][:, 2]
     markers = {f: set((tr.feature_id[tr.frame == f] // 4).tolist()) for f in range(len(h))}
@@ -90,11 +107,14 @@ def test_klt_between_detections(flight: dict) -> None:
         flight["ref"].with_pixels(flight["cam"]), flight["cam"], FrontEndConfig(),
         BoardConfig(detect_every=3),
     )  # fmt: skip
-    errs, detected = [], []
+    errs, detected, frames, fids = [], [], [], []
     for f, img in enumerate(flight["images"][:45]):
         ft = tracker.track(img)
         assert ft.status == 0
         detected.append(ft.detected)
+        if not ft.detected:
+            frames.append(np.full(ft.feature_id.size, f))
+            fids.append(ft.feature_id)
         errs.append(
             np.linalg.norm(
                 ft.uv_px - _truth(flight, np.full(ft.feature_id.size, f), ft.feature_id), axis=1
@@ -102,7 +122,7 @@ def test_klt_between_detections(flight: dict) -> None:
         )
     assert detected == [f % 3 == 0 for f in range(45)]
     klt = np.concatenate([e for e, d in zip(errs, detected, strict=True) if not d])
-    assert np.median(klt) < 0.5 and klt.max() < 2.0, (np.median(klt), klt.max())
+    _assert_corner_errors(flight, np.concatenate(frames), np.concatenate(fids), klt)
 
 
 def _peer_positions(flight: dict) -> np.ndarray:

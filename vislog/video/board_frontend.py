@@ -12,7 +12,8 @@ Used by :func:`vislog.video.pipeline.track_frames` when the reference is a ``boa
 2. **Track** with pyramidal KLT (``cv2.calcOpticalFlowPyrLK``, forward-backward check within
    ``fb_threshold_px``) the previous frame's corners of markers that the detector did not
    return in this frame (all of them between detections), for at most ``max_klt_frames``
-   frames in a row since the marker was last detected, so that a marker missed for a frame or
+   frames in a row since the marker was last detected, and only markers at least a KLT window
+   (``lk_window_px``) wide, so that a marker missed for a frame or
    two keeps its tracks and the image velocities come from continuous tracks.
 3. **Verify**: the homography from the reference points (``Reference.xy_c0``) to the frame's
    undistorted pixels (``cv2.findHomography`` with MAGSAC, ``ransac_threshold_px``) keeps the
@@ -58,8 +59,12 @@ class BoardConfig:
         fraction of the image's larger side (0.02: 12.8 px perimeter at 640 px).
     min_cell_px : float
         Markers whose cells span fewer pixels in the frame (mean side / (bits + 2)) are not
-        used: their corners are off by a pixel or more (refineDetectedMarkers and KLT can still
-        return markers too small to decode).
+        used. Default 0: every marker that decodes, and whose corners pass the verification, is
+        kept. At altitude the middle markers of a multi-size pad decode with cells of about
+        1.5 px; their corners are less precise than a large marker's, but dropping them
+        leaves a single square, whose pose is nearly two-fold ambiguous (on a rendered descent
+        from 7 m: 1.5 m RMS at 6-7 m with them dropped, 0.24 m kept, against 1.07 m for
+        ``ArucoDetector`` + ``solvePnP`` IPPE; ``tests/video/test_board_altitude.py``).
     ransac_threshold_px : float
         Homography inlier threshold of the verification, px. Looser than the image front end's:
         the corners of a marker 25 px wide are good to about a pixel, and a wrong marker (the
@@ -69,7 +74,7 @@ class BoardConfig:
     detect_every: int = 1
     max_klt_frames: int = 5
     min_perimeter_rate: float = 0.02
-    min_cell_px: float = 2.0
+    min_cell_px: float = 0.0
     ransac_threshold_px: float = 3.0
 
     def __post_init__(self) -> None:
@@ -80,6 +85,11 @@ class BoardConfig:
 def board_reference(reference: Reference, camera: CameraModel) -> Reference:
     """The board reference with its reference pixels through ``camera`` (``with_pixels``)."""
     return reference.with_pixels(camera)
+
+
+def _side_px(corners: FloatArray) -> float:
+    """Mean side of a marker from its corners ``(4, 2)``, px."""
+    return float(np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=1).mean())
 
 
 class BoardTracker:
@@ -200,8 +210,14 @@ class BoardTracker:
         detect = self._n % self.bcfg.detect_every == 0 or not self._prev
         self._n += 1
         found = self._detect(gray) if detect else {}
+        # KLT's translation model holds over its window only for a marker at least as wide:
+        # smaller ones (kept when detected) wait for their next detection.
         stale = [
-            m for m in self._prev if m not in found and self._age[m] < self.bcfg.max_klt_frames
+            m
+            for m in self._prev
+            if m not in found
+            and self._age[m] < self.bcfg.max_klt_frames
+            and _side_px(self._prev[m]) >= self.cfg.lk_window_px
         ]
         tracked = self._klt(gray, stale)
         for m in found:
@@ -211,8 +227,7 @@ class BoardTracker:
         uv_all = {
             m: c
             for m, c in {**tracked, **found}.items()
-            if np.linalg.norm(c - np.roll(c, 1, axis=0), axis=1).mean()
-            >= self.bcfg.min_cell_px * self._cells
+            if _side_px(c) >= self.bcfg.min_cell_px * self._cells
         }
         markers = sorted(uv_all)
         fid = np.repeat(np.array(markers, dtype=np.int64) * 4, 4) + np.tile(
