@@ -11,7 +11,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.geometry.board import Board
+from vislog.geometry.board import Board, Chessboard
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_B_C_DOWN
 
@@ -122,6 +122,8 @@ class Reference:
         The features' positions on the pad plane ``z = 0`` of ``w`` (north, east), m, when known.
     board : vislog.geometry.board.Board or None
         The fiducial board the features are the corners of (``docs/conventions.md``).
+    chessboard : vislog.geometry.board.Chessboard or None
+        The chessboard target the features are the inner corners of (``docs/conventions.md``).
     """
 
     distance_m: float
@@ -136,6 +138,7 @@ class Reference:
     xy_c0: FloatArray | None = None
     pad_xy_m: FloatArray | None = None
     board: Board | None = None
+    chessboard: Chessboard | None = None
 
     def __post_init__(self) -> None:
         d0 = float(self.distance_m)

@@ -38,6 +38,7 @@ __all__ = [
     "DICTIONARIES",
     "LAYOUTS",
     "Board",
+    "Chessboard",
     "PadLayout",
     "board_corners_m",
     "corner_feature_ids",
@@ -176,6 +177,57 @@ class Board:
     def feature_ids(self) -> IntArray:
         """Feature ids of the corners, ``(K, 4)`` (:func:`corner_feature_ids`)."""
         return corner_feature_ids(self.marker_ids)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Chessboard:
+    """A chessboard target: ``cols x rows`` inner corners (OpenCV's ``patternSize``), square side.
+
+    Laid by the pinned convention (module docstring): the printed board's top edge toward north
+    (+x of ``w``), its centre at the origin. Corner ``(r, c)`` (row ``r`` from the top, column
+    ``c`` from the left, OpenCV's order: row by row, left to right) is the feature
+    ``r * cols + c`` at ``x = ((rows - 1) / 2 - r) s``, ``y = (c - (cols - 1) / 2) s``.
+
+    Attributes
+    ----------
+    cols, rows : int
+        Inner corners per row and per column (a board of 10 x 7 squares is 9 x 6), each >= 2.
+    square_m : float
+        Side of one square, m (> 0).
+
+    Raises
+    ------
+    ValueError
+        Fewer than 2 corners along a side, or a non-positive square (the message names it).
+    """
+
+    cols: int
+    rows: int
+    square_m: float
+
+    def __post_init__(self) -> None:
+        for name in ("cols", "rows"):
+            if int(getattr(self, name)) < 2:
+                raise ValueError(f"{name} must be at least 2 inner corners")
+        if not np.isfinite(self.square_m) or self.square_m <= 0:
+            raise ValueError("square_m must be a positive number of metres")
+
+    @property
+    def symmetric(self) -> bool:
+        """True when the board looks the same turned by 180 degrees (``cols + rows`` even):
+        its corners then fit two poses, and the detector's order may start at either end."""
+        return (self.cols + self.rows) % 2 == 0
+
+    def feature_ids(self) -> IntArray:
+        """Feature ids ``0 .. cols * rows - 1``, ``(N,)`` int64, in OpenCV's corner order."""
+        return np.arange(self.cols * self.rows, dtype=np.int64)
+
+    def corners_m(self) -> FloatArray:
+        """Corner positions in ``w``, ``(N, 2)`` m (north, east), in OpenCV's order."""
+        r, c = np.divmod(self.feature_ids(), self.cols)
+        x = ((self.rows - 1) / 2 - r) * self.square_m
+        y = (c - (self.cols - 1) / 2) * self.square_m
+        return np.stack([x, y], axis=1).astype(np.float64)
 
 
 def _check_overlap(ids: IntArray, c: FloatArray, s: FloatArray) -> None:

@@ -26,6 +26,10 @@ Instead of ``features`` (pixels of a stored image) a reference may give the pad'
       size_m: 1.0                # optional: side of the square pad; default the markers' bounds
       markers:
         - {id: 0, x_m: 0.0, y_m: 0.0, size_m: 0.5}   # centre (north, east) and black-square side
+    chessboard:                  # OpenCV's chessboard (vislog.geometry.board.Chessboard)
+      cols: 9                    # inner corners per row, and per column; corner (r, c) is
+      rows: 6                    # feature r * cols + c (OpenCV's order)
+      square_m: 0.025
 
 ``c0`` is then placed by :func:`vislog.geometry.board.place_c0` (unless ``R_w_c0``/``p_w_c0_m``
 are given, which must agree with ``normal_c0``/``distance_m``) and the reference points ``x0``
@@ -44,7 +48,7 @@ import numpy as np
 
 from vislog.data import Reference
 from vislog.errors import ConfigError
-from vislog.geometry.board import Board, place_c0, project_pad_points
+from vislog.geometry.board import Board, Chessboard, place_c0, project_pad_points
 from vislog.geometry.frames import N_W_LEVEL, R_B_C_DOWN, R_B_C_PAPER
 from vislog.geometry.so3 import matrix_from_quat_wxyz
 from vislog.io.atomic import atomic_output
@@ -69,6 +73,7 @@ KNOWN_KEYS = (
     "mount",
     "pad_points",
     "board",
+    "chessboard",
 )
 _MIN_POINTS = 4
 _MOUNTS = {"down": R_B_C_DOWN, "paper": R_B_C_PAPER}
@@ -212,19 +217,57 @@ def _board(where: str, value: Any) -> Board:
         raise ConfigError(f"reference {where}: board: {err}") from None
 
 
+_CHESSBOARD_KEYS = ("cols", "rows", "square_m")
+
+
+def _chessboard(where: str, value: Any) -> Chessboard:
+    """``chessboard: {cols, rows, square_m}``; a missing, unknown or bad key names itself."""
+    if not isinstance(value, Mapping):
+        raise ConfigError(
+            f"reference {where}: chessboard must be a mapping with cols, rows, square_m"
+        )
+    bad = [str(k) for k in value if k not in _CHESSBOARD_KEYS]
+    if bad:
+        raise ConfigError(
+            f"reference {where}: chessboard: unknown key {bad[0]!r}; known: cols, rows, square_m"
+        )
+    for key in _CHESSBOARD_KEYS:
+        if key not in value:
+            raise ConfigError(
+                f"reference {where}: chessboard.{key} is missing (cols, rows: inner corners; "
+                "square_m: the side of a square, m)"
+            )
+    cols = _integer(where, "chessboard.cols", value["cols"])
+    rows = _integer(where, "chessboard.rows", value["rows"])
+    square = _number(where, "chessboard.square_m", value["square_m"])
+    for key, n in (("cols", cols), ("rows", rows)):
+        if n < 2:
+            raise ConfigError(
+                f"reference {where}: chessboard.{key} must be at least 2 (it counts inner "
+                "corners: a board of 10 x 7 squares is cols 9, rows 6)"
+            )
+    if square <= 0:
+        raise ConfigError(f"reference {where}: chessboard.square_m must be a positive number")
+    return Chessboard(cols=cols, rows=rows, square_m=square)
+
+
 def _geometry(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
-    """Feature ids ``(M,)`` and the Reference's geometry fields from ``pad_points``/``board``."""
-    given = [k for k in ("features", "pad_points", "board") if k in doc]
+    """Feature ids ``(M,)`` and the Reference's geometry fields from ``pad_points``/``board``/
+    ``chessboard``."""
+    given = [k for k in ("features", "pad_points", "board", "chessboard") if k in doc]
     if len(given) > 1:
         raise ConfigError(
-            f"reference {where}: give only one of features, pad_points, board (got "
+            f"reference {where}: give only one of features, pad_points, board, chessboard (got "
             f"{' and '.join(given)})"
         )
-    board = None
+    board = chess = None
     if "board" in doc:
         board = _board(where, doc["board"])
         ids = board.feature_ids().ravel()
         xy = board.corners_m().reshape(-1, 2)
+    elif "chessboard" in doc:
+        chess = _chessboard(where, doc["chessboard"])
+        ids, xy = chess.feature_ids(), chess.corners_m()
     else:
         ids, xy = _pad_points(where, doc["pad_points"])
         uniq, counts = np.unique(ids, return_counts=True)
@@ -238,7 +281,7 @@ def _geometry(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, dict[str,
             f"reference {where}: pad_points has {ids.size} points; the homography needs at "
             f"least {_MIN_POINTS}"
         )
-    return ids, {"pad_xy_m": xy, "board": board}
+    return ids, {"pad_xy_m": xy, "board": board, "chessboard": chess}
 
 
 def _place_c0(
@@ -340,7 +383,7 @@ def reference_from_mapping(
             img = base_dir / img
         image_path = str(img)
     geometry: dict[str, Any] = {}
-    if "pad_points" in doc or "board" in doc:
+    if "pad_points" in doc or "board" in doc or "chessboard" in doc:
         ids, geometry = _geometry(where, doc)
         uv = np.zeros((0, 2))
         R_w_c0, p_w_c0, normal = _place_c0(where, doc, d0, normal, R_w_c0, p_w_c0, R_b_c)

@@ -1,0 +1,120 @@
+"""Video front end for a chessboard target: OpenCV's chessboard detector, corner ids by a rule.
+
+Used by :func:`vislog.video.pipeline.track_frames` when the reference is a ``chessboard:``
+(``docs/conventions.md``, "Chessboards"); no reference image is needed. Per frame:
+
+1. **Detect**: ``cv2.findChessboardCorners`` with ``patternSize = (cols, rows)`` (inner
+   corners; adaptive threshold, normalized image, fast check), then ``cv2.cornerSubPix`` (a
+   window of half a square's side in the frame, at most 11 px across, zero zone off), as
+   OpenCV's calibration tutorial does. The detector needs the whole board in view; a frame
+   without it gets the status ``too_few_features`` (its row in ``vislog estimate`` has NaN).
+2. **Name the corners**: the detector returns them row by row, but it may start at either end
+   of the board (always for a board with a 180-degree symmetry, ``cols + rows`` even; and the
+   two OpenCV detectors start at different corners of the others), so the order and its
+   reverse are both candidates (the reverse is the board turned by 180 degrees). The rule, the
+   same for every board: the candidate whose board north (row 0 minus the last row, in the
+   image) is within 90 degrees of the previous tracked frame's is kept; in the first frame (or
+   after the board was lost) the one within 90 degrees of the reference view's (``c0``: north
+   up in the image with the default mount). So a flight must first see the board less than 90
+   degrees from its reference orientation, and may then turn any amount while the board stays
+   in view.
+3. **Verify**: the homography from the reference points to the frame's undistorted pixels
+   (``cv2.findHomography``, MAGSAC, ``ransac_threshold_px``) drops inconsistent corners.
+
+Features are the inner corners, id ``r * cols + c`` (:class:`vislog.geometry.board.Chessboard`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.data import Reference
+from vislog.geometry.camera import CameraModel
+from vislog.video.frontend import STATUS_OK, STATUS_TOO_FEW, FrameTracks, FrontEndConfig
+
+__all__ = ["ChessboardTracker"]
+
+FloatArray = NDArray[np.float64]
+
+#: Homography inlier threshold of the verification, px.
+RANSAC_THRESHOLD_PX = 2.0
+
+
+class ChessboardTracker:
+    """Inner corners of a chessboard through a sequence of frames (module docstring).
+
+    Parameters
+    ----------
+    reference : Reference
+        With ``chessboard`` and ``xy_c0`` set (a ``chessboard:`` reference YAML).
+    camera : CameraModel
+        Calibration of the frames.
+    config : FrontEndConfig
+        Only its type is shared with the other trackers; the chessboard needs none of it.
+    """
+
+    def __init__(self, reference: Reference, camera: CameraModel, config: FrontEndConfig) -> None:
+        if reference.chessboard is None or reference.xy_c0 is None:
+            raise ValueError("ChessboardTracker needs a chessboard reference (chessboard:)")
+        self.board = reference.chessboard
+        self.camera = camera
+        self.cfg = config
+        order = np.argsort(reference.feature_ids)
+        self._ref_xy = np.asarray(reference.xy_c0, dtype=np.float64)[order]
+        self._ids = np.asarray(reference.feature_ids, dtype=np.int64)[order]
+        self._north_ref = self._north(self._ref_xy)
+        self._north_prev: FloatArray | None = None
+
+    def _north(self, pts: FloatArray) -> FloatArray:
+        """The board's north in the image, ``(2,)``: row 0's mean minus the last row's."""
+        c = self.board.cols
+        return np.asarray(pts[:c].mean(axis=0) - pts[-c:].mean(axis=0), dtype=np.float64)
+
+    def _detect(self, gray: NDArray[np.uint8]) -> FloatArray | None:
+        import cv2
+
+        size = (self.board.cols, self.board.rows)
+        flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+        found, corners = cv2.findChessboardCorners(
+            gray, size, flags=flags | cv2.CALIB_CB_FAST_CHECK
+        )
+        if not found or corners is None:
+            return None
+        pts = np.asarray(corners, dtype=np.float32).reshape(-1, 2)
+        # half a square's side in the frame (the closest two corners), 2 .. 5 px half-window
+        d = np.linalg.norm(np.diff(pts[: self.board.cols], axis=0), axis=1)
+        half = int(np.clip(np.floor(0.5 * float(np.min(d))), 2, 5))
+        crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01)
+        refined = cv2.cornerSubPix(gray, pts.reshape(-1, 1, 2), (half, half), (-1, -1), crit)
+        return np.asarray(refined, dtype=np.float64).reshape(-1, 2)
+
+    def track(self, gray: NDArray[np.uint8]) -> FrameTracks:
+        """The verified inner corners in ``gray`` (8-bit, the calibration's size)."""
+        import cv2
+
+        nan_h = np.full((3, 3), np.nan)
+        lost = FrameTracks(
+            feature_id=np.zeros(0, np.int64), uv_px=np.zeros((0, 2)), status=STATUS_TOO_FEW,
+            H=nan_h, detected=True,
+        )  # fmt: skip
+        uv = self._detect(gray)
+        if uv is None:
+            self._north_prev = None
+            return lost
+        xu = self.camera.normalized_from_pixel(uv)
+        prior = self._north_prev if self._north_prev is not None else self._north_ref
+        if float(self._north(xu) @ prior) < 0:  # the detector started at the other end
+            uv, xu = uv[::-1].copy(), xu[::-1].copy()
+        f = float(np.sqrt(self.camera.fx * self.camera.fy))
+        _, inl = cv2.findHomography(
+            self._ref_xy * f, xu * f, cv2.USAC_MAGSAC, RANSAC_THRESHOLD_PX, maxIters=200
+        )
+        keep = np.zeros(uv.shape[0], bool) if inl is None else np.asarray(inl, bool).ravel()
+        if int(keep.sum()) < 4:
+            self._north_prev = None
+            return lost
+        self._north_prev = self._north(xu)
+        return FrameTracks(
+            feature_id=self._ids[keep], uv_px=uv[keep], status=STATUS_OK, H=nan_h, detected=True
+        )
