@@ -186,14 +186,18 @@ class Chessboard:
     Laid by the pinned convention (module docstring): the printed board's top edge toward north
     (+x of ``w``), its centre at the origin. Corner ``(r, c)`` (row ``r`` from the top, column
     ``c`` from the left, OpenCV's order: row by row, left to right) is the feature
-    ``r * cols + c`` at ``x = ((rows - 1) / 2 - r) s``, ``y = (c - (cols - 1) / 2) s``.
+    ``r * cols + c`` at ``x = ((rows - 1) / 2 - r) s_row``, ``y = (c - (cols - 1) / 2) s``
+    (``s = square_m``, ``s_row = row_spacing_m``, the same by default).
 
     Attributes
     ----------
     cols, rows : int
         Inner corners per row and per column (a board of 10 x 7 squares is 9 x 6), each >= 2.
     square_m : float
-        Side of one square, m (> 0).
+        Side of one square, m (> 0): the spacing of the corners along a row (east).
+    row_spacing_m : float
+        Spacing of the rows (along north), m; 0 (default): ``square_m`` (square cells; Kalibr's
+        ``rowSpacingMeters`` may differ from its ``colSpacingMeters``).
 
     Raises
     ------
@@ -204,6 +208,7 @@ class Chessboard:
     cols: int
     rows: int
     square_m: float
+    row_spacing_m: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("cols", "rows"):
@@ -211,6 +216,10 @@ class Chessboard:
                 raise ValueError(f"{name} must be at least 2 inner corners")
         if not np.isfinite(self.square_m) or self.square_m <= 0:
             raise ValueError("square_m must be a positive number of metres")
+        if not self.row_spacing_m:
+            object.__setattr__(self, "row_spacing_m", float(self.square_m))
+        if not np.isfinite(self.row_spacing_m) or self.row_spacing_m <= 0:
+            raise ValueError("row_spacing_m must be a positive number of metres")
 
     @property
     def symmetric(self) -> bool:
@@ -225,7 +234,7 @@ class Chessboard:
     def corners_m(self) -> FloatArray:
         """Corner positions in ``w``, ``(N, 2)`` m (north, east), in OpenCV's order."""
         r, c = np.divmod(self.feature_ids(), self.cols)
-        x = ((self.rows - 1) / 2 - r) * self.square_m
+        x = ((self.rows - 1) / 2 - r) * self.row_spacing_m
         y = (c - (self.cols - 1) / 2) * self.square_m
         return np.stack([x, y], axis=1).astype(np.float64)
 

@@ -217,7 +217,7 @@ def _board(where: str, value: Any) -> Board:
         raise ConfigError(f"reference {where}: board: {err}") from None
 
 
-_CHESSBOARD_KEYS = ("cols", "rows", "square_m")
+_CHESSBOARD_KEYS = ("cols", "rows", "square_m", "row_spacing_m")
 
 
 def _chessboard(where: str, value: Any) -> Chessboard:
@@ -229,9 +229,10 @@ def _chessboard(where: str, value: Any) -> Chessboard:
     bad = [str(k) for k in value if k not in _CHESSBOARD_KEYS]
     if bad:
         raise ConfigError(
-            f"reference {where}: chessboard: unknown key {bad[0]!r}; known: cols, rows, square_m"
+            f"reference {where}: chessboard: unknown key {bad[0]!r}; known: "
+            f"{', '.join(_CHESSBOARD_KEYS)}"
         )
-    for key in _CHESSBOARD_KEYS:
+    for key in _CHESSBOARD_KEYS[:3]:
         if key not in value:
             raise ConfigError(
                 f"reference {where}: chessboard.{key} is missing (cols, rows: inner corners; "
@@ -246,9 +247,11 @@ def _chessboard(where: str, value: Any) -> Chessboard:
                 f"reference {where}: chessboard.{key} must be at least 2 (it counts inner "
                 "corners: a board of 10 x 7 squares is cols 9, rows 6)"
             )
-    if square <= 0:
-        raise ConfigError(f"reference {where}: chessboard.square_m must be a positive number")
-    return Chessboard(cols=cols, rows=rows, square_m=square)
+    row = _number(where, "chessboard.row_spacing_m", value.get("row_spacing_m", square))
+    for key, x in (("square_m", square), ("row_spacing_m", row)):
+        if x <= 0:
+            raise ConfigError(f"reference {where}: chessboard.{key} must be a positive number")
+    return Chessboard(cols=cols, rows=rows, square_m=square, row_spacing_m=row)
 
 
 def _geometry(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
@@ -316,15 +319,69 @@ def _place_c0(
     return R_w_c0, p_w_c0, normal
 
 
+#: The keys of a Kalibr target YAML, per ``target_type`` (Kalibr's ``ConfigReader.py``).
+KALIBR_TARGET_KEYS = {
+    "checkerboard": ("targetCols", "targetRows", "rowSpacingMeters", "colSpacingMeters"),
+    "aprilgrid": ("tagCols", "tagRows", "tagSize", "tagSpacing"),
+    "circlegrid": ("targetCols", "targetRows", "spacingMeters", "asymmetricGrid"),
+}
+#: ``distance_m`` of the reference made from a Kalibr target file (which has none), m.
+KALIBR_DISTANCE_M = 1.0
+
+
+def _kalibr_target(where: str, doc: Mapping[str, Any]) -> dict[str, Any]:
+    """A Kalibr target YAML as the reference mapping it describes (``docs/log-format.md``).
+
+    ``checkerboard``: ``targetCols`` x ``targetRows`` inner corners (Kalibr passes them to
+    ``cv::findChessboardCorners`` as they are), ``colSpacingMeters`` along a row and
+    ``rowSpacingMeters`` between rows: a ``chessboard:`` with ``distance_m``
+    :data:`KALIBR_DISTANCE_M`. Other target types are named in the error.
+    """
+    kind = str(doc.get("target_type", "")).strip().strip("'\"")
+    if kind not in KALIBR_TARGET_KEYS:
+        raise ConfigError(
+            f"Kalibr target {where}: target_type {kind!r} is unknown; expected one of "
+            f"{', '.join(KALIBR_TARGET_KEYS)}"
+        )
+    for key in KALIBR_TARGET_KEYS[kind]:
+        if key not in doc:
+            raise ConfigError(
+                f"Kalibr target {where}: {key} is missing (target_type {kind} needs "
+                f"{', '.join(KALIBR_TARGET_KEYS[kind])})"
+            )
+    if kind != "checkerboard":
+        raise ConfigError(
+            f"Kalibr target {where}: target_type {kind} is not read by vislog; describe the "
+            "target as a board: in a reference YAML (docs/log-format.md), or use a checkerboard"
+        )
+    cols = _integer(f"{where} (Kalibr)", "targetCols", doc["targetCols"])
+    rows = _integer(f"{where} (Kalibr)", "targetRows", doc["targetRows"])
+    col_m = _number(f"{where} (Kalibr)", "colSpacingMeters", doc["colSpacingMeters"])
+    row_m = _number(f"{where} (Kalibr)", "rowSpacingMeters", doc["rowSpacingMeters"])
+    for key, v in (("targetCols", cols), ("targetRows", rows)):
+        if v < 2:
+            raise ConfigError(f"Kalibr target {where}: {key} must be at least 2 inner corners")
+    for key, x in (("colSpacingMeters", col_m), ("rowSpacingMeters", row_m)):
+        if x <= 0:
+            raise ConfigError(f"Kalibr target {where}: {key} must be a positive number")
+    return {
+        "distance_m": KALIBR_DISTANCE_M,
+        "chessboard": {"cols": cols, "rows": rows, "square_m": col_m, "row_spacing_m": row_m},
+    }
+
+
 def reference_from_mapping(
     doc: Any, *, where: str = "<mapping>", base_dir: Path | None = None
 ) -> Reference:
     """Build a :class:`Reference` from a parsed ``reference.yaml`` mapping.
 
     ``where`` names the source in error messages; ``image`` is resolved against ``base_dir``.
+    A mapping with ``target_type`` is a Kalibr target YAML (:func:`_kalibr_target`).
     """
     if not isinstance(doc, Mapping):
         raise ConfigError(f"reference {where} must be a YAML mapping with at least distance_m")
+    if "target_type" in doc:  # a Kalibr target YAML, as Kalibr writes it
+        doc = _kalibr_target(where, doc)
     unknown = [str(k) for k in doc if k not in KNOWN_KEYS]
     if unknown:
         raise ConfigError(
