@@ -117,6 +117,22 @@ def test_chessboard_pose_through_a_turn_past_90_degrees(cols: int, rows: int, tu
     assert np.median(e) < 0.3 and e.max() < 1.0, (np.median(e), e.max())
 
 
+@pytest.mark.parametrize("yaw", [0.0, 1.5, 2.6, -2.0, 3.1])
+def test_an_asymmetric_board_is_named_by_its_colours_at_any_yaw(yaw: float) -> None:
+    """8 x 5 inner corners (cols + rows odd): OpenCV's order starts at the top-left inner corner
+    whatever the view's rotation, so one photo at any yaw gives the true yaw."""
+    d = flight(8, 5, 0.0)
+    R = matrix_from_euler_zyx(0.03, -0.02, yaw) @ R_B_C_DOWN
+    p = np.array([0.02, -0.01, -0.9])
+    tex, size = texture(8, 5)
+    img = render(tex, size, d["cam"], p, R, np.random.default_rng(7))
+    res = track_frames(Frames([img]), d["cam"], d["ref"])
+    est = estimate_tracks(res.tracks, d["cam"], res.reference)
+    assert est.pose_ok.all()
+    assert abs(np.angle(np.exp(1j * (est.euler_zyx[0, 2] - yaw)))) < 0.02
+    assert np.linalg.norm(est.p_w_b[0] - p) < 0.01
+
+
 def test_a_frame_without_the_board_is_a_row_with_nan(tmp_path: Path) -> None:
     """A photo without the target: its row, status too_few_points, NaN numbers; exit 0."""
     from vislog.io.config.calibration import write_camera_yaml

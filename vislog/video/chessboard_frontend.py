@@ -8,16 +8,19 @@ Used by :func:`vislog.video.pipeline.track_frames` when the reference is a ``che
    window of half a square's side in the frame, at most 11 px across, zero zone off), as
    OpenCV's calibration tutorial does. The detector needs the whole board in view; a frame
    without it gets the status ``too_few_features`` (its row in ``vislog estimate`` has NaN).
-2. **Name the corners**: the detector returns them row by row, but it may start at either end
-   of the board (always for a board with a 180-degree symmetry, ``cols + rows`` even; and the
-   two OpenCV detectors start at different corners of the others), so the order and its
-   reverse are both candidates (the reverse is the board turned by 180 degrees). The rule, the
-   same for every board: the candidate whose board north (row 0 minus the last row, in the
-   image) is within 90 degrees of the previous tracked frame's is kept; in the first frame (or
-   after the board was lost) the one within 90 degrees of the reference view's (``c0``: north
-   up in the image with the default mount). So a flight must first see the board less than 90
-   degrees from its reference orientation, and may then turn any amount while the board stays
-   in view.
+2. **Name the corners**: the detector returns them row by row. On a board without a 180-degree
+   symmetry (``cols + rows`` odd) the squares' colours fix where it starts, the top-left inner
+   corner of the printed board (feature 0; verified on rendered boards turned by any amount and
+   on OpenCV's own calibration photographs, ``tests/video/test_chessboard_photos.py``), and the
+   order is taken as it is. A board with the symmetry (``cols + rows`` even) looks the same
+   turned by 180 degrees, so the order and its reverse are both candidates (the reverse is the
+   board turned by 180 degrees). The rule: the candidate whose board north (row 0 minus the
+   last row, in the image) is within 90 degrees of the previous tracked frame's is kept; in the
+   first frame (or after the board was lost) the one within 90 degrees of the reference view's
+   (``c0``: north up in the image with the default mount). So a flight must first see such a
+   board less than 90 degrees from its reference orientation, and may then turn any amount
+   while the board stays in view. (The sector-based ``findChessboardCornersSB`` starts at
+   another corner; vislog does not use it.)
 3. **Verify**: the homography from the reference points to the frame's undistorted pixels
    (``cv2.findHomography``, MAGSAC, ``ransac_threshold_px``) drops inconsistent corners.
 
@@ -104,7 +107,7 @@ class ChessboardTracker:
             return lost
         xu = self.camera.normalized_from_pixel(uv)
         prior = self._north_prev if self._north_prev is not None else self._north_ref
-        if float(self._north(xu) @ prior) < 0:  # the detector started at the other end
+        if self.board.symmetric and float(self._north(xu) @ prior) < 0:  # the other end
             uv, xu = uv[::-1].copy(), xu[::-1].copy()
         f = float(np.sqrt(self.camera.fx * self.camera.fy))
         _, inl = cv2.findHomography(
