@@ -203,7 +203,40 @@ class BoardTracker:
         )
         if inl is None:
             return np.zeros(fid.size, dtype=bool)
-        return np.asarray(inl, dtype=bool).ravel()
+        keep = np.asarray(inl, dtype=bool).ravel()
+        return keep & self._consistent(fid, x0 * f, xu * f, keep)
+
+    def _consistent(
+        self, fid: IntArray, a: FloatArray, b: FloatArray, keep: NDArray[np.bool_]
+    ) -> NDArray[np.bool_]:
+        """False on the corners of a marker that the other markers' homography does not place.
+
+        Leave one marker out: the least-squares homography of the other kept markers' corners
+        ``a -> b`` (reference -> frame, px) predicts its corners; its worst corner residual
+        ``e_m`` is compared with the markers' median ``e_med``. A marker with ``e_m > 3 e_med``
+        and ``e_m > 1 px`` is dropped (a marker whose quad followed an occluder's edge, or a
+        corner that KLT carried off: a few pixels, within MAGSAC's threshold but not with the
+        rest of the board). Needs three markers (with two, neither can be told wrong).
+        """
+        import cv2
+
+        marker = fid // 4
+        ms = np.unique(marker[keep])
+        out = np.ones(fid.size, dtype=bool)
+        if ms.size < 3:
+            return out
+        worst = np.empty(ms.size)
+        for k, m in enumerate(ms):
+            rest = keep & (marker != m)
+            H, _ = cv2.findHomography(a[rest], b[rest], 0)
+            if H is None:
+                return out
+            own = keep & (marker == m)
+            pa = np.column_stack([a[own], np.ones(int(own.sum()))]) @ H.T
+            worst[k] = float(np.max(np.linalg.norm(pa[:, :2] / pa[:, 2:3] - b[own], axis=1)))
+        bad = ms[(worst > 3.0 * np.median(worst)) & (worst > 1.0)]
+        out[np.isin(marker, bad)] = False
+        return out
 
     def track(self, gray: NDArray[np.uint8]) -> FrameTracks:
         """The verified marker corners in ``gray`` (8-bit, the calibration's size)."""

@@ -26,6 +26,9 @@ Instead of ``features`` (pixels of a stored image) a reference may give the pad'
       size_m: 1.0                # optional: side of the square pad; default the markers' bounds
       markers:
         - {id: 0, x_m: 0.0, y_m: 0.0, size_m: 0.5}   # centre (north, east) and black-square side
+    gridboard:                   # OpenCV's aruco GridBoard (gridboard_board), as a board
+      {dictionary: DICT_6X6_250, markers_x: 5, markers_y: 7, marker_length_m: 0.04,
+       separation_m: 0.01}
     chessboard:                  # OpenCV's chessboard (vislog.geometry.board.Chessboard)
       cols: 9                    # inner corners per row, and per column; corner (r, c) is
       rows: 6                    # feature r * cols + c (OpenCV's order)
@@ -56,6 +59,7 @@ from vislog.io.atomic import atomic_output
 __all__ = [
     "KNOWN_KEYS",
     "board_reference_yaml",
+    "gridboard_board",
     "load_reference",
     "reference_from_mapping",
     "write_reference_yaml",
@@ -73,6 +77,7 @@ KNOWN_KEYS = (
     "mount",
     "pad_points",
     "board",
+    "gridboard",
     "chessboard",
 )
 _MIN_POINTS = 4
@@ -217,6 +222,97 @@ def _board(where: str, value: Any) -> Board:
         raise ConfigError(f"reference {where}: board: {err}") from None
 
 
+_GRIDBOARD_KEYS = ("dictionary", "markers_x", "markers_y", "marker_length_m", "separation_m")
+
+
+def gridboard_board(
+    dictionary: str,
+    markers_x: int,
+    markers_y: int,
+    marker_length_m: float,
+    separation_m: float,
+    ids: list[int] | None = None,
+) -> Board:
+    """OpenCV's ``cv2.aruco.GridBoard((markers_x, markers_y), marker_length_m, separation_m,
+    dictionary, ids)`` as a :class:`~vislog.geometry.board.Board`.
+
+    OpenCV's board frame has x along a row, y down the printed board, its origin at marker 0's
+    top-left corner; marker ``k`` (ids row by row, default ``0 .. n - 1``) is in row
+    ``k // markers_x`` and column ``k % markers_x`` with its top-left corner at
+    ``(c (L + sep), r (L + sep))``. In ``w`` (north up the printed board, centred):
+    ``x = h/2 - (r (L + sep) + L/2)``, ``y = c (L + sep) + L/2 - w/2`` with ``w``, ``h`` the
+    board's extent, and the corners keep OpenCV's order TL, TR, BR, BL.
+
+    Raises
+    ------
+    ValueError
+        Counts below 1, a non-positive length, a negative separation, ids of the wrong count,
+        or what :class:`~vislog.geometry.board.Board` refuses.
+    """
+    if markers_x < 1 or markers_y < 1:
+        raise ValueError("markers_x and markers_y must be at least 1")
+    if not marker_length_m > 0:
+        raise ValueError("marker_length_m must be a positive number of metres")
+    if not separation_m >= 0:
+        raise ValueError("separation_m must be a non-negative number of metres")
+    n = markers_x * markers_y
+    marker_ids = np.arange(n) if ids is None else np.asarray(ids, dtype=np.int64)
+    if marker_ids.size != n:
+        raise ValueError(f"ids has {marker_ids.size} entries; the grid has {n} markers")
+    r, c = np.divmod(np.arange(n), markers_x)
+    pitch = marker_length_m + separation_m
+    width = markers_x * marker_length_m + (markers_x - 1) * separation_m
+    height = markers_y * marker_length_m + (markers_y - 1) * separation_m
+    centres = np.stack(
+        [
+            height / 2 - (r * pitch + marker_length_m / 2),
+            c * pitch + marker_length_m / 2 - width / 2,
+        ],
+        axis=1,
+    )
+    return Board(
+        dictionary=dictionary, marker_ids=marker_ids, centres_m=centres,
+        sizes_m=np.full(n, float(marker_length_m)),
+    )  # fmt: skip
+
+
+def _gridboard(where: str, value: Any) -> Board:
+    """``gridboard: {dictionary, markers_x, markers_y, marker_length_m, separation_m[, ids]}``."""
+    if not isinstance(value, Mapping):
+        raise ConfigError(
+            f"reference {where}: gridboard must be a mapping with {', '.join(_GRIDBOARD_KEYS)}"
+        )
+    bad = [str(k) for k in value if k not in (*_GRIDBOARD_KEYS, "ids")]
+    if bad:
+        raise ConfigError(
+            f"reference {where}: gridboard: unknown key {bad[0]!r}; known: "
+            f"{', '.join(_GRIDBOARD_KEYS)}, ids"
+        )
+    for key in _GRIDBOARD_KEYS:
+        if key not in value:
+            raise ConfigError(f"reference {where}: gridboard.{key} is missing")
+    nx = _integer(where, "gridboard.markers_x", value["markers_x"])
+    ny = _integer(where, "gridboard.markers_y", value["markers_y"])
+    length = _number(where, "gridboard.marker_length_m", value["marker_length_m"])
+    sep = _number(where, "gridboard.separation_m", value["separation_m"])
+    ids = None
+    if "ids" in value:
+        if not isinstance(value["ids"], list):
+            raise ConfigError(f"reference {where}: gridboard.ids must be a list of marker ids")
+        ids = [_integer(where, f"gridboard.ids[{i}]", v) for i, v in enumerate(value["ids"])]
+    for key, n in (("markers_x", nx), ("markers_y", ny)):
+        if n < 1:
+            raise ConfigError(f"reference {where}: gridboard.{key} must be at least 1")
+    if length <= 0:
+        raise ConfigError(f"reference {where}: gridboard.marker_length_m must be positive, m")
+    if sep < 0:
+        raise ConfigError(f"reference {where}: gridboard.separation_m must be 0 or more, m")
+    try:
+        return gridboard_board(str(value["dictionary"]), nx, ny, length, sep, ids)
+    except ValueError as err:
+        raise ConfigError(f"reference {where}: gridboard: {err}") from None
+
+
 _CHESSBOARD_KEYS = ("cols", "rows", "square_m", "row_spacing_m")
 
 
@@ -257,15 +353,20 @@ def _chessboard(where: str, value: Any) -> Chessboard:
 def _geometry(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
     """Feature ids ``(M,)`` and the Reference's geometry fields from ``pad_points``/``board``/
     ``chessboard``."""
-    given = [k for k in ("features", "pad_points", "board", "chessboard") if k in doc]
+    given = [k for k in ("features", "pad_points", "board", "gridboard", "chessboard") if k in doc]
     if len(given) > 1:
         raise ConfigError(
-            f"reference {where}: give only one of features, pad_points, board, chessboard (got "
+            f"reference {where}: give only one of features, pad_points, board, gridboard, "
+            f"chessboard (got "
             f"{' and '.join(given)})"
         )
     board = chess = None
     if "board" in doc:
         board = _board(where, doc["board"])
+        ids = board.feature_ids().ravel()
+        xy = board.corners_m().reshape(-1, 2)
+    elif "gridboard" in doc:
+        board = _gridboard(where, doc["gridboard"])
         ids = board.feature_ids().ravel()
         xy = board.corners_m().reshape(-1, 2)
     elif "chessboard" in doc:
@@ -440,7 +541,7 @@ def reference_from_mapping(
             img = base_dir / img
         image_path = str(img)
     geometry: dict[str, Any] = {}
-    if "pad_points" in doc or "board" in doc or "chessboard" in doc:
+    if any(k in doc for k in ("pad_points", "board", "gridboard", "chessboard")):
         ids, geometry = _geometry(where, doc)
         uv = np.zeros((0, 2))
         R_w_c0, p_w_c0, normal = _place_c0(where, doc, d0, normal, R_w_c0, p_w_c0, R_b_c)
