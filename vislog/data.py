@@ -11,7 +11,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.geometry.board import Board, Chessboard
+from vislog.geometry.board import Board, Charuco, Chessboard
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_B_C_DOWN
 
@@ -124,6 +124,8 @@ class Reference:
         The fiducial board the features are the corners of (``docs/conventions.md``).
     chessboard : vislog.geometry.board.Chessboard or None
         The chessboard target the features are the inner corners of (``docs/conventions.md``).
+    charuco : vislog.geometry.board.Charuco or None
+        The ChArUco board the features are the ChArUco corners of (``docs/conventions.md``).
     """
 
     distance_m: float
@@ -139,6 +141,7 @@ class Reference:
     pad_xy_m: FloatArray | None = None
     board: Board | None = None
     chessboard: Chessboard | None = None
+    charuco: Charuco | None = None
 
     def __post_init__(self) -> None:
         d0 = float(self.distance_m)

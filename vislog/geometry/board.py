@@ -38,6 +38,7 @@ __all__ = [
     "DICTIONARIES",
     "LAYOUTS",
     "Board",
+    "Charuco",
     "Chessboard",
     "PadLayout",
     "board_corners_m",
@@ -236,6 +237,60 @@ class Chessboard:
         r, c = np.divmod(self.feature_ids(), self.cols)
         x = ((self.rows - 1) / 2 - r) * self.row_spacing_m
         y = (c - (self.cols - 1) / 2) * self.square_m
+        return np.stack([x, y], axis=1).astype(np.float64)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Charuco:
+    """OpenCV's ChArUco board: ``squares_x x squares_y`` chessboard squares, markers in the white.
+
+    As ``cv2.aruco.CharucoBoard((squares_x, squares_y), square_m, marker_m, dictionary)``
+    (``setLegacyPattern(legacy)``: the layout of OpenCV before 4.6 for an even number of rows).
+    Laid by the pinned convention (module docstring), centred. The features are the ChArUco
+    corners, the ``(squares_x - 1) (squares_y - 1)`` inner chessboard corners: id ``k`` in row
+    ``r = k // (squares_x - 1)`` from the top and column ``c = k % (squares_x - 1)`` (OpenCV's
+    ids: id 0 at ``(square, square)`` of OpenCV's board frame, x right, y down), at
+    ``x = h/2 - (r + 1) s``, ``y = (c + 1) s - w/2`` (``w = squares_x s``, ``h = squares_y s``).
+
+    Raises
+    ------
+    ValueError
+        Fewer than 2 squares along a side, non-positive lengths, a marker not smaller than its
+        square, or an unknown dictionary (the message names the field).
+    """
+
+    squares_x: int
+    squares_y: int
+    square_m: float
+    marker_m: float
+    dictionary: str
+    legacy: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("squares_x", "squares_y"):
+            if int(getattr(self, name)) < 2:
+                raise ValueError(f"{name} must be at least 2 squares")
+        if not (np.isfinite(self.square_m) and self.square_m > 0):
+            raise ValueError("square_m must be a positive number of metres")
+        if not (np.isfinite(self.marker_m) and self.marker_m > 0):
+            raise ValueError("marker_m must be a positive number of metres")
+        if self.marker_m >= self.square_m:
+            raise ValueError(
+                f"marker_m {self.marker_m:g} must be smaller than square_m {self.square_m:g} "
+                "(a marker lies inside a white square)"
+            )
+        object.__setattr__(self, "dictionary", dictionary_name(self.dictionary))
+
+    def feature_ids(self) -> IntArray:
+        """ChArUco corner ids ``0 .. (squares_x - 1) (squares_y - 1) - 1``, ``(N,)`` int64."""
+        return np.arange((self.squares_x - 1) * (self.squares_y - 1), dtype=np.int64)
+
+    def corners_m(self) -> FloatArray:
+        """ChArUco corner positions in ``w``, ``(N, 2)`` m (north, east)."""
+        r, c = np.divmod(self.feature_ids(), self.squares_x - 1)
+        s = self.square_m
+        x = self.squares_y * s / 2 - (r + 1) * s
+        y = (c + 1) * s - self.squares_x * s / 2
         return np.stack([x, y], axis=1).astype(np.float64)
 
 

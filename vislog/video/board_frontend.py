@@ -211,29 +211,44 @@ class BoardTracker:
     ) -> NDArray[np.bool_]:
         """False on the corners of a marker that the other markers' homography does not place.
 
-        Leave one marker out: the least-squares homography of the other kept markers' corners
-        ``a -> b`` (reference -> frame, px) predicts its corners; its worst corner residual
-        ``e_m`` is compared with the markers' median ``e_med``. A marker with ``e_m > 3 e_med``
-        and ``e_m > 1 px`` is dropped (a marker whose quad followed an occluder's edge, or a
-        corner that KLT carried off: a few pixels, within MAGSAC's threshold but not with the
-        rest of the board). Needs three markers (with two, neither can be told wrong).
+        Leave one marker out: the least-squares homography (normalized DLT with ``h33 = 1``,
+        Hartley & Zisserman Alg. 4.2; every marker's fit at once from the shared normal
+        equations, the whole board's minus the marker's own) of the other kept
+        markers' corners ``a -> b`` (reference -> frame, px) predicts its corners; its worst
+        corner residual ``e_m`` is compared with the markers' median ``e_med``. A marker with
+        ``e_m > 3 e_med`` and ``e_m > 1 px`` is dropped (a marker whose quad followed an
+        occluder's edge, or a corner that KLT carried off: a few pixels, within MAGSAC's
+        threshold but not with the rest of the board). Needs three markers (with two, neither
+        can be told wrong).
         """
-        import cv2
-
         marker = fid // 4
-        ms = np.unique(marker[keep])
+        ms, inv = np.unique(marker[keep], return_inverse=True)
         out = np.ones(fid.size, dtype=bool)
         if ms.size < 3:
             return out
-        worst = np.empty(ms.size)
-        for k, m in enumerate(ms):
-            rest = keep & (marker != m)
-            H, _ = cv2.findHomography(a[rest], b[rest], 0)
-            if H is None:
-                return out
-            own = keep & (marker == m)
-            pa = np.column_stack([a[own], np.ones(int(own.sum()))]) @ H.T
-            worst[k] = float(np.max(np.linalg.norm(pa[:, :2] / pa[:, 2:3] - b[own], axis=1)))
+        pa, pb = a[keep], b[keep]
+        ca, cb = pa.mean(axis=0), pb.mean(axis=0)
+        sa = np.sqrt(2.0) / max(float(np.linalg.norm(pa - ca, axis=1).mean()), 1e-12)
+        sb = np.sqrt(2.0) / max(float(np.linalg.norm(pb - cb, axis=1).mean()), 1e-12)
+        x, y = ((pa - ca) * sa).T
+        u, v = ((pb - cb) * sb).T
+        one, zero = np.ones_like(x), np.zeros_like(x)
+        # h33 = 1 (the normalized centroid maps near the normalized centroid)
+        r1 = np.stack([x, y, one, zero, zero, zero, -u * x, -u * y], axis=1)
+        r2 = np.stack([zero, zero, zero, x, y, one, -v * x, -v * y], axis=1)
+        N = r1[:, :, None] * r1[:, None, :] + r2[:, :, None] * r2[:, None, :]  # (n, 8, 8)
+        c = r1 * u[:, None] + r2 * v[:, None]  # (n, 8)
+        onehot = (inv[None, :] == np.arange(ms.size)[:, None]).astype(np.float64)  # (K, n)
+        N_m = (onehot @ N.reshape(-1, 64)).reshape(-1, 8, 8)
+        c_m = onehot @ c
+        h = np.linalg.solve(N.sum(axis=0)[None] - N_m, (c.sum(axis=0)[None] - c_m)[..., None])
+        H = np.concatenate([h[..., 0], np.ones((ms.size, 1))], axis=1).reshape(-1, 3, 3)[inv]
+        q = np.einsum("nij,nj->ni", H, np.column_stack([x, y, one]))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            e = np.linalg.norm(q[:, :2] / q[:, 2:3] - np.column_stack([u, v]), axis=1) / sb
+        worst = np.full(ms.size, np.inf)
+        np.minimum.at(worst, inv, -np.nan_to_num(e, nan=np.inf))
+        worst = -worst
         bad = ms[(worst > 3.0 * np.median(worst)) & (worst > 1.0)]
         out[np.isin(marker, bad)] = False
         return out

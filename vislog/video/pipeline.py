@@ -41,6 +41,7 @@ from vislog.video.reader import VideoReader
 
 if TYPE_CHECKING:
     from vislog.video.board_frontend import BoardTracker
+    from vislog.video.charuco_frontend import CharucoTracker
     from vislog.video.chessboard_frontend import ChessboardTracker
 
 __all__ = [
@@ -380,12 +381,17 @@ class TrackingRun:
         progress: Callable[[int, int], None] | None = None,
     ) -> None:
         cfg = config or FrontEndConfig()
-        self.tracker: PadTracker | BoardTracker | ChessboardTracker
+        self.tracker: PadTracker | BoardTracker | ChessboardTracker | CharucoTracker
         if reference.board is not None:  # a fiducial board: its markers, no reference image
             from vislog.video.board_frontend import BoardTracker, board_reference
 
             self.reference, self.features_detected = board_reference(reference, camera), False
             self.tracker = BoardTracker(self.reference, camera, cfg)
+        elif reference.charuco is not None:  # its ChArUco corners, no reference image
+            from vislog.video.charuco_frontend import CharucoTracker
+
+            self.reference, self.features_detected = reference.with_pixels(camera), False
+            self.tracker = CharucoTracker(self.reference, camera, cfg)
         elif reference.chessboard is not None:  # its inner corners, no reference image
             from vislog.video.chessboard_frontend import ChessboardTracker
 

@@ -29,6 +29,8 @@ Instead of ``features`` (pixels of a stored image) a reference may give the pad'
     gridboard:                   # OpenCV's aruco GridBoard (gridboard_board), as a board
       {dictionary: DICT_6X6_250, markers_x: 5, markers_y: 7, marker_length_m: 0.04,
        separation_m: 0.01}
+    charuco:                     # OpenCV's CharucoBoard (vislog.geometry.board.Charuco)
+      {squares_x: 5, squares_y: 7, square_m: 0.04, marker_m: 0.02, dictionary: DICT_6X6_250}
     chessboard:                  # OpenCV's chessboard (vislog.geometry.board.Chessboard)
       cols: 9                    # inner corners per row, and per column; corner (r, c) is
       rows: 6                    # feature r * cols + c (OpenCV's order)
@@ -51,10 +53,19 @@ import numpy as np
 
 from vislog.data import Reference
 from vislog.errors import ConfigError
-from vislog.geometry.board import Board, Chessboard, place_c0, project_pad_points
+from vislog.geometry.board import Board, place_c0, project_pad_points
 from vislog.geometry.frames import N_W_LEVEL, R_B_C_DOWN, R_B_C_PAPER
 from vislog.geometry.so3 import matrix_from_quat_wxyz
 from vislog.io.atomic import atomic_output
+from vislog.io.config.targets import (
+    charuco_target,
+    chessboard_target,
+    gridboard_board,
+    gridboard_target,
+    kalibr_target,
+)
+from vislog.io.config.targets import integer_value as _integer
+from vislog.io.config.targets import number_value as _number
 
 __all__ = [
     "KNOWN_KEYS",
@@ -79,6 +90,7 @@ KNOWN_KEYS = (
     "board",
     "gridboard",
     "chessboard",
+    "charuco",
 )
 _MIN_POINTS = 4
 _MOUNTS = {"down": R_B_C_DOWN, "paper": R_B_C_PAPER}
@@ -147,27 +159,6 @@ def _features(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarra
     return ids, uv
 
 
-def _number(where: str, key: str, value: Any) -> float:
-    try:
-        if isinstance(value, bool):
-            raise TypeError
-        x = float(value)
-    except (TypeError, ValueError):
-        x = float("nan")
-    if not np.isfinite(x):
-        raise ConfigError(f"reference {where}: {key} must be a finite number")
-    return x
-
-
-def _integer(where: str, key: str, value: Any) -> int:
-    try:
-        if isinstance(value, bool) or float(value) != int(value):
-            raise ValueError
-        return int(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"reference {where}: {key} must be an integer") from None
-
-
 def _entries(where: str, key: str, value: Any, keys: tuple[str, ...]) -> list[Mapping[str, Any]]:
     shape = "{" + ", ".join(keys) + "}"
     if not isinstance(value, list):
@@ -222,134 +213,6 @@ def _board(where: str, value: Any) -> Board:
         raise ConfigError(f"reference {where}: board: {err}") from None
 
 
-_GRIDBOARD_KEYS = ("dictionary", "markers_x", "markers_y", "marker_length_m", "separation_m")
-
-
-def gridboard_board(
-    dictionary: str,
-    markers_x: int,
-    markers_y: int,
-    marker_length_m: float,
-    separation_m: float,
-    ids: list[int] | None = None,
-) -> Board:
-    """OpenCV's ``cv2.aruco.GridBoard((markers_x, markers_y), marker_length_m, separation_m,
-    dictionary, ids)`` as a :class:`~vislog.geometry.board.Board`.
-
-    OpenCV's board frame has x along a row, y down the printed board, its origin at marker 0's
-    top-left corner; marker ``k`` (ids row by row, default ``0 .. n - 1``) is in row
-    ``k // markers_x`` and column ``k % markers_x`` with its top-left corner at
-    ``(c (L + sep), r (L + sep))``. In ``w`` (north up the printed board, centred):
-    ``x = h/2 - (r (L + sep) + L/2)``, ``y = c (L + sep) + L/2 - w/2`` with ``w``, ``h`` the
-    board's extent, and the corners keep OpenCV's order TL, TR, BR, BL.
-
-    Raises
-    ------
-    ValueError
-        Counts below 1, a non-positive length, a negative separation, ids of the wrong count,
-        or what :class:`~vislog.geometry.board.Board` refuses.
-    """
-    if markers_x < 1 or markers_y < 1:
-        raise ValueError("markers_x and markers_y must be at least 1")
-    if not marker_length_m > 0:
-        raise ValueError("marker_length_m must be a positive number of metres")
-    if not separation_m >= 0:
-        raise ValueError("separation_m must be a non-negative number of metres")
-    n = markers_x * markers_y
-    marker_ids = np.arange(n) if ids is None else np.asarray(ids, dtype=np.int64)
-    if marker_ids.size != n:
-        raise ValueError(f"ids has {marker_ids.size} entries; the grid has {n} markers")
-    r, c = np.divmod(np.arange(n), markers_x)
-    pitch = marker_length_m + separation_m
-    width = markers_x * marker_length_m + (markers_x - 1) * separation_m
-    height = markers_y * marker_length_m + (markers_y - 1) * separation_m
-    centres = np.stack(
-        [
-            height / 2 - (r * pitch + marker_length_m / 2),
-            c * pitch + marker_length_m / 2 - width / 2,
-        ],
-        axis=1,
-    )
-    return Board(
-        dictionary=dictionary, marker_ids=marker_ids, centres_m=centres,
-        sizes_m=np.full(n, float(marker_length_m)),
-    )  # fmt: skip
-
-
-def _gridboard(where: str, value: Any) -> Board:
-    """``gridboard: {dictionary, markers_x, markers_y, marker_length_m, separation_m[, ids]}``."""
-    if not isinstance(value, Mapping):
-        raise ConfigError(
-            f"reference {where}: gridboard must be a mapping with {', '.join(_GRIDBOARD_KEYS)}"
-        )
-    bad = [str(k) for k in value if k not in (*_GRIDBOARD_KEYS, "ids")]
-    if bad:
-        raise ConfigError(
-            f"reference {where}: gridboard: unknown key {bad[0]!r}; known: "
-            f"{', '.join(_GRIDBOARD_KEYS)}, ids"
-        )
-    for key in _GRIDBOARD_KEYS:
-        if key not in value:
-            raise ConfigError(f"reference {where}: gridboard.{key} is missing")
-    nx = _integer(where, "gridboard.markers_x", value["markers_x"])
-    ny = _integer(where, "gridboard.markers_y", value["markers_y"])
-    length = _number(where, "gridboard.marker_length_m", value["marker_length_m"])
-    sep = _number(where, "gridboard.separation_m", value["separation_m"])
-    ids = None
-    if "ids" in value:
-        if not isinstance(value["ids"], list):
-            raise ConfigError(f"reference {where}: gridboard.ids must be a list of marker ids")
-        ids = [_integer(where, f"gridboard.ids[{i}]", v) for i, v in enumerate(value["ids"])]
-    for key, n in (("markers_x", nx), ("markers_y", ny)):
-        if n < 1:
-            raise ConfigError(f"reference {where}: gridboard.{key} must be at least 1")
-    if length <= 0:
-        raise ConfigError(f"reference {where}: gridboard.marker_length_m must be positive, m")
-    if sep < 0:
-        raise ConfigError(f"reference {where}: gridboard.separation_m must be 0 or more, m")
-    try:
-        return gridboard_board(str(value["dictionary"]), nx, ny, length, sep, ids)
-    except ValueError as err:
-        raise ConfigError(f"reference {where}: gridboard: {err}") from None
-
-
-_CHESSBOARD_KEYS = ("cols", "rows", "square_m", "row_spacing_m")
-
-
-def _chessboard(where: str, value: Any) -> Chessboard:
-    """``chessboard: {cols, rows, square_m}``; a missing, unknown or bad key names itself."""
-    if not isinstance(value, Mapping):
-        raise ConfigError(
-            f"reference {where}: chessboard must be a mapping with cols, rows, square_m"
-        )
-    bad = [str(k) for k in value if k not in _CHESSBOARD_KEYS]
-    if bad:
-        raise ConfigError(
-            f"reference {where}: chessboard: unknown key {bad[0]!r}; known: "
-            f"{', '.join(_CHESSBOARD_KEYS)}"
-        )
-    for key in _CHESSBOARD_KEYS[:3]:
-        if key not in value:
-            raise ConfigError(
-                f"reference {where}: chessboard.{key} is missing (cols, rows: inner corners; "
-                "square_m: the side of a square, m)"
-            )
-    cols = _integer(where, "chessboard.cols", value["cols"])
-    rows = _integer(where, "chessboard.rows", value["rows"])
-    square = _number(where, "chessboard.square_m", value["square_m"])
-    for key, n in (("cols", cols), ("rows", rows)):
-        if n < 2:
-            raise ConfigError(
-                f"reference {where}: chessboard.{key} must be at least 2 (it counts inner "
-                "corners: a board of 10 x 7 squares is cols 9, rows 6)"
-            )
-    row = _number(where, "chessboard.row_spacing_m", value.get("row_spacing_m", square))
-    for key, x in (("square_m", square), ("row_spacing_m", row)):
-        if x <= 0:
-            raise ConfigError(f"reference {where}: chessboard.{key} must be a positive number")
-    return Chessboard(cols=cols, rows=rows, square_m=square, row_spacing_m=row)
-
-
 def _geometry(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
     """Feature ids ``(M,)`` and the Reference's geometry fields from ``pad_points``/``board``/
     ``chessboard``."""
@@ -357,21 +220,24 @@ def _geometry(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, dict[str,
     if len(given) > 1:
         raise ConfigError(
             f"reference {where}: give only one of features, pad_points, board, gridboard, "
-            f"chessboard (got "
+            f"chessboard, charuco (got "
             f"{' and '.join(given)})"
         )
-    board = chess = None
+    board = chess = charuco = None
     if "board" in doc:
         board = _board(where, doc["board"])
         ids = board.feature_ids().ravel()
         xy = board.corners_m().reshape(-1, 2)
     elif "gridboard" in doc:
-        board = _gridboard(where, doc["gridboard"])
+        board = gridboard_target(where, doc["gridboard"])
         ids = board.feature_ids().ravel()
         xy = board.corners_m().reshape(-1, 2)
     elif "chessboard" in doc:
-        chess = _chessboard(where, doc["chessboard"])
+        chess = chessboard_target(where, doc["chessboard"])
         ids, xy = chess.feature_ids(), chess.corners_m()
+    elif "charuco" in doc:
+        charuco = charuco_target(where, doc["charuco"])
+        ids, xy = charuco.feature_ids(), charuco.corners_m()
     else:
         ids, xy = _pad_points(where, doc["pad_points"])
         uniq, counts = np.unique(ids, return_counts=True)
@@ -385,7 +251,7 @@ def _geometry(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, dict[str,
             f"reference {where}: pad_points has {ids.size} points; the homography needs at "
             f"least {_MIN_POINTS}"
         )
-    return ids, {"pad_xy_m": xy, "board": board, "chessboard": chess}
+    return ids, {"pad_xy_m": xy, "board": board, "chessboard": chess, "charuco": charuco}
 
 
 def _place_c0(
@@ -420,69 +286,19 @@ def _place_c0(
     return R_w_c0, p_w_c0, normal
 
 
-#: The keys of a Kalibr target YAML, per ``target_type`` (Kalibr's ``ConfigReader.py``).
-KALIBR_TARGET_KEYS = {
-    "checkerboard": ("targetCols", "targetRows", "rowSpacingMeters", "colSpacingMeters"),
-    "aprilgrid": ("tagCols", "tagRows", "tagSize", "tagSpacing"),
-    "circlegrid": ("targetCols", "targetRows", "spacingMeters", "asymmetricGrid"),
-}
-#: ``distance_m`` of the reference made from a Kalibr target file (which has none), m.
-KALIBR_DISTANCE_M = 1.0
-
-
-def _kalibr_target(where: str, doc: Mapping[str, Any]) -> dict[str, Any]:
-    """A Kalibr target YAML as the reference mapping it describes (``docs/log-format.md``).
-
-    ``checkerboard``: ``targetCols`` x ``targetRows`` inner corners (Kalibr passes them to
-    ``cv::findChessboardCorners`` as they are), ``colSpacingMeters`` along a row and
-    ``rowSpacingMeters`` between rows: a ``chessboard:`` with ``distance_m``
-    :data:`KALIBR_DISTANCE_M`. Other target types are named in the error.
-    """
-    kind = str(doc.get("target_type", "")).strip().strip("'\"")
-    if kind not in KALIBR_TARGET_KEYS:
-        raise ConfigError(
-            f"Kalibr target {where}: target_type {kind!r} is unknown; expected one of "
-            f"{', '.join(KALIBR_TARGET_KEYS)}"
-        )
-    for key in KALIBR_TARGET_KEYS[kind]:
-        if key not in doc:
-            raise ConfigError(
-                f"Kalibr target {where}: {key} is missing (target_type {kind} needs "
-                f"{', '.join(KALIBR_TARGET_KEYS[kind])})"
-            )
-    if kind != "checkerboard":
-        raise ConfigError(
-            f"Kalibr target {where}: target_type {kind} is not read by vislog; describe the "
-            "target as a board: in a reference YAML (docs/log-format.md), or use a checkerboard"
-        )
-    cols = _integer(f"{where} (Kalibr)", "targetCols", doc["targetCols"])
-    rows = _integer(f"{where} (Kalibr)", "targetRows", doc["targetRows"])
-    col_m = _number(f"{where} (Kalibr)", "colSpacingMeters", doc["colSpacingMeters"])
-    row_m = _number(f"{where} (Kalibr)", "rowSpacingMeters", doc["rowSpacingMeters"])
-    for key, v in (("targetCols", cols), ("targetRows", rows)):
-        if v < 2:
-            raise ConfigError(f"Kalibr target {where}: {key} must be at least 2 inner corners")
-    for key, x in (("colSpacingMeters", col_m), ("rowSpacingMeters", row_m)):
-        if x <= 0:
-            raise ConfigError(f"Kalibr target {where}: {key} must be a positive number")
-    return {
-        "distance_m": KALIBR_DISTANCE_M,
-        "chessboard": {"cols": cols, "rows": rows, "square_m": col_m, "row_spacing_m": row_m},
-    }
-
-
 def reference_from_mapping(
     doc: Any, *, where: str = "<mapping>", base_dir: Path | None = None
 ) -> Reference:
     """Build a :class:`Reference` from a parsed ``reference.yaml`` mapping.
 
     ``where`` names the source in error messages; ``image`` is resolved against ``base_dir``.
-    A mapping with ``target_type`` is a Kalibr target YAML (:func:`_kalibr_target`).
+    A mapping with ``target_type`` is a Kalibr target YAML
+    (:func:`vislog.io.config.targets.kalibr_target`).
     """
     if not isinstance(doc, Mapping):
         raise ConfigError(f"reference {where} must be a YAML mapping with at least distance_m")
     if "target_type" in doc:  # a Kalibr target YAML, as Kalibr writes it
-        doc = _kalibr_target(where, doc)
+        doc = kalibr_target(where, doc)
     unknown = [str(k) for k in doc if k not in KNOWN_KEYS]
     if unknown:
         raise ConfigError(
@@ -541,7 +357,7 @@ def reference_from_mapping(
             img = base_dir / img
         image_path = str(img)
     geometry: dict[str, Any] = {}
-    if any(k in doc for k in ("pad_points", "board", "gridboard", "chessboard")):
+    if any(k in doc for k in ("pad_points", "board", "gridboard", "chessboard", "charuco")):
         ids, geometry = _geometry(where, doc)
         uv = np.zeros((0, 2))
         R_w_c0, p_w_c0, normal = _place_c0(where, doc, d0, normal, R_w_c0, p_w_c0, R_b_c)

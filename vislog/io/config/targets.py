@@ -1,0 +1,263 @@
+"""Calibration targets of ``reference.yaml`` (``docs/log-format.md``, "Reference from pad geometry").
+
+``gridboard:`` (OpenCV's GridBoard, as a :class:`~vislog.geometry.board.Board`), ``charuco:``,
+``chessboard:`` and a Kalibr target YAML, parsed into the geometry types of
+:mod:`vislog.geometry.board`; every bad value is a :class:`~vislog.errors.ConfigError` that
+names its field. :mod:`vislog.io.config.reference` builds the reference from them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from vislog.errors import ConfigError
+from vislog.geometry.board import Board, Charuco, Chessboard
+
+__all__ = [
+    "KALIBR_DISTANCE_M",
+    "KALIBR_TARGET_KEYS",
+    "charuco_target",
+    "chessboard_target",
+    "gridboard_board",
+    "gridboard_target",
+    "integer_value",
+    "kalibr_target",
+    "number_value",
+]
+
+
+def number_value(where: str, key: str, value: Any) -> float:
+    try:
+        if isinstance(value, bool):
+            raise TypeError
+        x = float(value)
+    except (TypeError, ValueError):
+        x = float("nan")
+    if not np.isfinite(x):
+        raise ConfigError(f"reference {where}: {key} must be a finite number")
+    return x
+
+
+def integer_value(where: str, key: str, value: Any) -> int:
+    try:
+        if isinstance(value, bool) or float(value) != int(value):
+            raise ValueError
+        return int(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"reference {where}: {key} must be an integer") from None
+
+
+_GRIDBOARD_KEYS = ("dictionary", "markers_x", "markers_y", "marker_length_m", "separation_m")
+
+
+def gridboard_board(
+    dictionary: str,
+    markers_x: int,
+    markers_y: int,
+    marker_length_m: float,
+    separation_m: float,
+    ids: list[int] | None = None,
+) -> Board:
+    """OpenCV's ``cv2.aruco.GridBoard((markers_x, markers_y), marker_length_m, separation_m,
+    dictionary, ids)`` as a :class:`~vislog.geometry.board.Board`.
+
+    OpenCV's board frame has x along a row, y down the printed board, its origin at marker 0's
+    top-left corner; marker ``k`` (ids row by row, default ``0 .. n - 1``) is in row
+    ``k // markers_x`` and column ``k % markers_x`` with its top-left corner at
+    ``(c (L + sep), r (L + sep))``. In ``w`` (north up the printed board, centred):
+    ``x = h/2 - (r (L + sep) + L/2)``, ``y = c (L + sep) + L/2 - w/2`` with ``w``, ``h`` the
+    board's extent, and the corners keep OpenCV's order TL, TR, BR, BL.
+
+    Raises
+    ------
+    ValueError
+        Counts below 1, a non-positive length, a negative separation, ids of the wrong count,
+        or what :class:`~vislog.geometry.board.Board` refuses.
+    """
+    if markers_x < 1 or markers_y < 1:
+        raise ValueError("markers_x and markers_y must be at least 1")
+    if not marker_length_m > 0:
+        raise ValueError("marker_length_m must be a positive number of metres")
+    if not separation_m >= 0:
+        raise ValueError("separation_m must be a non-negative number of metres")
+    n = markers_x * markers_y
+    marker_ids = np.arange(n) if ids is None else np.asarray(ids, dtype=np.int64)
+    if marker_ids.size != n:
+        raise ValueError(f"ids has {marker_ids.size} entries; the grid has {n} markers")
+    r, c = np.divmod(np.arange(n), markers_x)
+    pitch = marker_length_m + separation_m
+    width = markers_x * marker_length_m + (markers_x - 1) * separation_m
+    height = markers_y * marker_length_m + (markers_y - 1) * separation_m
+    centres = np.stack(
+        [
+            height / 2 - (r * pitch + marker_length_m / 2),
+            c * pitch + marker_length_m / 2 - width / 2,
+        ],
+        axis=1,
+    )
+    return Board(
+        dictionary=dictionary, marker_ids=marker_ids, centres_m=centres,
+        sizes_m=np.full(n, float(marker_length_m)),
+    )  # fmt: skip
+
+
+def gridboard_target(where: str, value: Any) -> Board:
+    """``gridboard: {dictionary, markers_x, markers_y, marker_length_m, separation_m[, ids]}``."""
+    if not isinstance(value, Mapping):
+        raise ConfigError(
+            f"reference {where}: gridboard must be a mapping with {', '.join(_GRIDBOARD_KEYS)}"
+        )
+    bad = [str(k) for k in value if k not in (*_GRIDBOARD_KEYS, "ids")]
+    if bad:
+        raise ConfigError(
+            f"reference {where}: gridboard: unknown key {bad[0]!r}; known: "
+            f"{', '.join(_GRIDBOARD_KEYS)}, ids"
+        )
+    for key in _GRIDBOARD_KEYS:
+        if key not in value:
+            raise ConfigError(f"reference {where}: gridboard.{key} is missing")
+    nx = integer_value(where, "gridboard.markers_x", value["markers_x"])
+    ny = integer_value(where, "gridboard.markers_y", value["markers_y"])
+    length = number_value(where, "gridboard.marker_length_m", value["marker_length_m"])
+    sep = number_value(where, "gridboard.separation_m", value["separation_m"])
+    ids = None
+    if "ids" in value:
+        if not isinstance(value["ids"], list):
+            raise ConfigError(f"reference {where}: gridboard.ids must be a list of marker ids")
+        ids = [integer_value(where, f"gridboard.ids[{i}]", v) for i, v in enumerate(value["ids"])]
+    for key, n in (("markers_x", nx), ("markers_y", ny)):
+        if n < 1:
+            raise ConfigError(f"reference {where}: gridboard.{key} must be at least 1")
+    if length <= 0:
+        raise ConfigError(f"reference {where}: gridboard.marker_length_m must be positive, m")
+    if sep < 0:
+        raise ConfigError(f"reference {where}: gridboard.separation_m must be 0 or more, m")
+    try:
+        return gridboard_board(str(value["dictionary"]), nx, ny, length, sep, ids)
+    except ValueError as err:
+        raise ConfigError(f"reference {where}: gridboard: {err}") from None
+
+
+_CHARUCO_KEYS = ("squares_x", "squares_y", "square_m", "marker_m", "dictionary")
+
+
+def charuco_target(where: str, value: Any) -> Charuco:
+    """``charuco: {squares_x, squares_y, square_m, marker_m, dictionary[, legacy]}``."""
+    if not isinstance(value, Mapping):
+        raise ConfigError(
+            f"reference {where}: charuco must be a mapping with {', '.join(_CHARUCO_KEYS)}"
+        )
+    bad = [str(k) for k in value if k not in (*_CHARUCO_KEYS, "legacy")]
+    if bad:
+        raise ConfigError(
+            f"reference {where}: charuco: unknown key {bad[0]!r}; known: "
+            f"{', '.join(_CHARUCO_KEYS)}, legacy"
+        )
+    for key in _CHARUCO_KEYS:
+        if key not in value:
+            raise ConfigError(f"reference {where}: charuco.{key} is missing")
+    legacy = value.get("legacy", False)
+    if not isinstance(legacy, bool):
+        raise ConfigError(f"reference {where}: charuco.legacy must be true or false")
+    try:
+        return Charuco(
+            squares_x=integer_value(where, "charuco.squares_x", value["squares_x"]),
+            squares_y=integer_value(where, "charuco.squares_y", value["squares_y"]),
+            square_m=number_value(where, "charuco.square_m", value["square_m"]),
+            marker_m=number_value(where, "charuco.marker_m", value["marker_m"]),
+            dictionary=str(value["dictionary"]),
+            legacy=legacy,
+        )
+    except ValueError as err:
+        raise ConfigError(f"reference {where}: charuco: {err}") from None
+
+
+_CHESSBOARD_KEYS = ("cols", "rows", "square_m", "row_spacing_m")
+
+
+def chessboard_target(where: str, value: Any) -> Chessboard:
+    """``chessboard: {cols, rows, square_m}``; a missing, unknown or bad key names itself."""
+    if not isinstance(value, Mapping):
+        raise ConfigError(
+            f"reference {where}: chessboard must be a mapping with cols, rows, square_m"
+        )
+    bad = [str(k) for k in value if k not in _CHESSBOARD_KEYS]
+    if bad:
+        raise ConfigError(
+            f"reference {where}: chessboard: unknown key {bad[0]!r}; known: "
+            f"{', '.join(_CHESSBOARD_KEYS)}"
+        )
+    for key in _CHESSBOARD_KEYS[:3]:
+        if key not in value:
+            raise ConfigError(
+                f"reference {where}: chessboard.{key} is missing (cols, rows: inner corners; "
+                "square_m: the side of a square, m)"
+            )
+    cols = integer_value(where, "chessboard.cols", value["cols"])
+    rows = integer_value(where, "chessboard.rows", value["rows"])
+    square = number_value(where, "chessboard.square_m", value["square_m"])
+    for key, n in (("cols", cols), ("rows", rows)):
+        if n < 2:
+            raise ConfigError(
+                f"reference {where}: chessboard.{key} must be at least 2 (it counts inner "
+                "corners: a board of 10 x 7 squares is cols 9, rows 6)"
+            )
+    row = number_value(where, "chessboard.row_spacing_m", value.get("row_spacing_m", square))
+    for key, x in (("square_m", square), ("row_spacing_m", row)):
+        if x <= 0:
+            raise ConfigError(f"reference {where}: chessboard.{key} must be a positive number")
+    return Chessboard(cols=cols, rows=rows, square_m=square, row_spacing_m=row)
+
+
+#: The keys of a Kalibr target YAML, per ``target_type`` (Kalibr's ``ConfigReader.py``).
+KALIBR_TARGET_KEYS = {
+    "checkerboard": ("targetCols", "targetRows", "rowSpacingMeters", "colSpacingMeters"),
+    "aprilgrid": ("tagCols", "tagRows", "tagSize", "tagSpacing"),
+    "circlegrid": ("targetCols", "targetRows", "spacingMeters", "asymmetricGrid"),
+}
+#: ``distance_m`` of the reference made from a Kalibr target file (which has none), m.
+KALIBR_DISTANCE_M = 1.0
+
+
+def kalibr_target(where: str, doc: Mapping[str, Any]) -> dict[str, Any]:
+    """A Kalibr target YAML as the reference mapping it describes (``docs/log-format.md``).
+
+    ``checkerboard``: ``targetCols`` x ``targetRows`` inner corners (Kalibr passes them to
+    ``cv::findChessboardCorners`` as they are), ``colSpacingMeters`` along a row and
+    ``rowSpacingMeters`` between rows: a ``chessboard:`` with ``distance_m``
+    :data:`KALIBR_DISTANCE_M`. Other target types are named in the error.
+    """
+    kind = str(doc.get("target_type", "")).strip().strip("'\"")
+    if kind not in KALIBR_TARGET_KEYS:
+        raise ConfigError(
+            f"Kalibr target {where}: target_type {kind!r} is unknown; expected one of "
+            f"{', '.join(KALIBR_TARGET_KEYS)}"
+        )
+    for key in KALIBR_TARGET_KEYS[kind]:
+        if key not in doc:
+            raise ConfigError(
+                f"Kalibr target {where}: {key} is missing (target_type {kind} needs "
+                f"{', '.join(KALIBR_TARGET_KEYS[kind])})"
+            )
+    if kind != "checkerboard":
+        raise ConfigError(
+            f"Kalibr target {where}: target_type {kind} is not read by vislog; describe the "
+            "target as a board: in a reference YAML (docs/log-format.md), or use a checkerboard"
+        )
+    cols = integer_value(f"{where} (Kalibr)", "targetCols", doc["targetCols"])
+    rows = integer_value(f"{where} (Kalibr)", "targetRows", doc["targetRows"])
+    col_m = number_value(f"{where} (Kalibr)", "colSpacingMeters", doc["colSpacingMeters"])
+    row_m = number_value(f"{where} (Kalibr)", "rowSpacingMeters", doc["rowSpacingMeters"])
+    for key, v in (("targetCols", cols), ("targetRows", rows)):
+        if v < 2:
+            raise ConfigError(f"Kalibr target {where}: {key} must be at least 2 inner corners")
+    for key, x in (("colSpacingMeters", col_m), ("rowSpacingMeters", row_m)):
+        if x <= 0:
+            raise ConfigError(f"Kalibr target {where}: {key} must be a positive number")
+    return {
+        "distance_m": KALIBR_DISTANCE_M,
+        "chessboard": {"cols": cols, "rows": rows, "square_m": col_m, "row_spacing_m": row_m},
+    }

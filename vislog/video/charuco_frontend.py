@@ -1,0 +1,88 @@
+"""Video front end for a ChArUco board: OpenCV's ``CharucoDetector``, its corner ids as features.
+
+Used by :func:`vislog.video.pipeline.track_frames` when the reference is a ``charuco:``
+(``docs/conventions.md``, "Chessboards"). Per frame ``cv2.aruco.CharucoDetector.detectBoard``
+finds the board's markers (each decoded id names the squares around it, so the corner ids need
+no rule, and a board partly out of view or occluded still gives its visible corners) and
+interpolates and refines the ChArUco corners between them; then a homography from the reference
+points to the frame's undistorted pixels (MAGSAC, :data:`RANSAC_THRESHOLD_PX`) drops
+inconsistent corners. Fewer than 4 corners give ``too_few_features``.
+
+Features are the ChArUco corner ids (:class:`vislog.geometry.board.Charuco`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.data import Reference
+from vislog.geometry.board import DICTIONARIES
+from vislog.geometry.camera import CameraModel
+from vislog.video.frontend import STATUS_OK, STATUS_TOO_FEW, FrameTracks, FrontEndConfig
+
+__all__ = ["CharucoTracker"]
+
+#: Homography inlier threshold of the verification, px.
+RANSAC_THRESHOLD_PX = 2.0
+
+
+class CharucoTracker:
+    """ChArUco corners of a board through a sequence of frames (module docstring).
+
+    Parameters
+    ----------
+    reference : Reference
+        With ``charuco`` and ``xy_c0`` set (a ``charuco:`` reference YAML).
+    camera : CameraModel
+        Calibration of the frames.
+    config : FrontEndConfig
+        Only its type is shared with the other trackers.
+    """
+
+    def __init__(self, reference: Reference, camera: CameraModel, config: FrontEndConfig) -> None:
+        import cv2
+
+        if reference.charuco is None or reference.xy_c0 is None:
+            raise ValueError("CharucoTracker needs a charuco reference (charuco:)")
+        b = reference.charuco
+        self.camera = camera
+        self.cfg = config
+        dic = cv2.aruco.getPredefinedDictionary(DICTIONARIES[b.dictionary][0])
+        board = cv2.aruco.CharucoBoard((b.squares_x, b.squares_y), b.square_m, b.marker_m, dic)
+        board.setLegacyPattern(b.legacy)
+        self._detector = cv2.aruco.CharucoDetector(board)
+        self._ref_xy = dict(zip(reference.feature_ids.tolist(), reference.xy_c0, strict=True))
+
+    def track(self, gray: NDArray[np.uint8]) -> FrameTracks:
+        """The verified ChArUco corners in ``gray`` (8-bit, the calibration's size)."""
+        import cv2
+
+        nan_h = np.full((3, 3), np.nan)
+        lost = FrameTracks(
+            feature_id=np.zeros(0, np.int64), uv_px=np.zeros((0, 2)), status=STATUS_TOO_FEW,
+            H=nan_h, detected=True,
+        )  # fmt: skip
+        corners, ids, _, _ = self._detector.detectBoard(gray)
+        if ids is None or len(ids) < 4:
+            return lost
+        fid = np.asarray(ids, dtype=np.int64).ravel()
+        uv = np.asarray(corners, dtype=np.float64).reshape(-1, 2)
+        known = np.isin(fid, list(self._ref_xy))
+        fid, uv = fid[known], uv[known]
+        if fid.size < 4:
+            return lost
+        x0 = np.array([self._ref_xy[int(i)] for i in fid])
+        f = float(np.sqrt(self.camera.fx * self.camera.fy))
+        xu = self.camera.normalized_from_pixel(uv)
+        _, inl = cv2.findHomography(
+            x0 * f, xu * f, cv2.USAC_MAGSAC, RANSAC_THRESHOLD_PX, maxIters=200
+        )
+        keep = np.zeros(fid.size, bool) if inl is None else np.asarray(inl, bool).ravel()
+        if int(keep.sum()) < 4:
+            return lost
+        order = np.argsort(fid[keep])
+        return FrameTracks(
+            feature_id=fid[keep][order], uv_px=uv[keep][order], status=STATUS_OK, H=nan_h,
+            detected=True,
+        )  # fmt: skip
