@@ -17,7 +17,9 @@ Used by :func:`vislog.video.pipeline.track_frames` when the reference is a ``boa
    two keeps its tracks and the image velocities come from continuous tracks.
 3. **Verify**: the homography from the reference points (``Reference.xy_c0``) to the frame's
    undistorted pixels (``cv2.findHomography`` with MAGSAC, ``ransac_threshold_px``) keeps the
-   inliers. Fewer than 4 corners (one marker) give the status ``too_few_features``.
+   inliers; then each marker is checked against the homography of the others
+   (:meth:`BoardTracker._consistent`). Fewer than 4 corners (one marker) give the status
+   ``too_few_features``.
 
 Features are the marker corners, id ``4 * marker_id + corner`` (TL, TR, BR, BL), so a pad with
 markers of several sizes is used at every height with whichever markers are in view.
