@@ -12,11 +12,14 @@ Used by :func:`vislog.video.pipeline.track_frames` when the reference is a ``boa
 2. **Track** with pyramidal KLT (``cv2.calcOpticalFlowPyrLK``, forward-backward check within
    ``fb_threshold_px``) the previous frame's corners of markers that the detector did not
    return in this frame (all of them between detections), for at most ``max_klt_frames``
-   frames in a row since the marker was last detected, so that a marker missed for a frame or
+   frames in a row since the marker was last detected, and only markers at least a KLT window
+   (``lk_window_px``) wide, so that a marker missed for a frame or
    two keeps its tracks and the image velocities come from continuous tracks.
 3. **Verify**: the homography from the reference points (``Reference.xy_c0``) to the frame's
    undistorted pixels (``cv2.findHomography`` with MAGSAC, ``ransac_threshold_px``) keeps the
-   inliers. Fewer than 4 corners (one marker) give the status ``too_few_features``.
+   inliers; then each marker is checked against the homography of the others
+   (:meth:`BoardTracker._consistent`). Fewer than 4 corners (one marker) give the status
+   ``too_few_features``.
 
 Features are the marker corners, id ``4 * marker_id + corner`` (TL, TR, BR, BL), so a pad with
 markers of several sizes is used at every height with whichever markers are in view.
@@ -58,8 +61,12 @@ class BoardConfig:
         fraction of the image's larger side (0.02: 12.8 px perimeter at 640 px).
     min_cell_px : float
         Markers whose cells span fewer pixels in the frame (mean side / (bits + 2)) are not
-        used: their corners are off by a pixel or more (refineDetectedMarkers and KLT can still
-        return markers too small to decode).
+        used. Default 0: every marker that decodes, and whose corners pass the verification, is
+        kept. At altitude the middle markers of a multi-size pad decode with cells of about
+        1.5 px; their corners are less precise than a large marker's, but dropping them
+        leaves a single square, whose pose is nearly two-fold ambiguous (on a rendered descent
+        from 7 m: 1.5 m RMS at 6-7 m with them dropped, 0.24 m kept, against 1.07 m for
+        ``ArucoDetector`` + ``solvePnP`` IPPE; ``tests/video/test_board_altitude.py``).
     ransac_threshold_px : float
         Homography inlier threshold of the verification, px. Looser than the image front end's:
         the corners of a marker 25 px wide are good to about a pixel, and a wrong marker (the
@@ -69,7 +76,7 @@ class BoardConfig:
     detect_every: int = 1
     max_klt_frames: int = 5
     min_perimeter_rate: float = 0.02
-    min_cell_px: float = 2.0
+    min_cell_px: float = 0.0
     ransac_threshold_px: float = 3.0
 
     def __post_init__(self) -> None:
@@ -80,6 +87,11 @@ class BoardConfig:
 def board_reference(reference: Reference, camera: CameraModel) -> Reference:
     """The board reference with its reference pixels through ``camera`` (``with_pixels``)."""
     return reference.with_pixels(camera)
+
+
+def _side_px(corners: FloatArray) -> float:
+    """Mean side of a marker from its corners ``(4, 2)``, px."""
+    return float(np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=1).mean())
 
 
 class BoardTracker:
@@ -193,15 +205,69 @@ class BoardTracker:
         )
         if inl is None:
             return np.zeros(fid.size, dtype=bool)
-        return np.asarray(inl, dtype=bool).ravel()
+        keep = np.asarray(inl, dtype=bool).ravel()
+        return keep & self._consistent(fid, x0 * f, xu * f, keep)
+
+    def _consistent(
+        self, fid: IntArray, a: FloatArray, b: FloatArray, keep: NDArray[np.bool_]
+    ) -> NDArray[np.bool_]:
+        """False on the corners of a marker that the other markers' homography does not place.
+
+        Leave one marker out: the least-squares homography (normalized DLT with ``h33 = 1``,
+        Hartley & Zisserman Alg. 4.2; every marker's fit at once from the shared normal
+        equations, the whole board's minus the marker's own) of the other kept
+        markers' corners ``a -> b`` (reference -> frame, px) predicts its corners; its worst
+        corner residual ``e_m`` is compared with the markers' median ``e_med``. A marker with
+        ``e_m > 3 e_med`` and ``e_m > 1 px`` is dropped (a marker whose quad followed an
+        occluder's edge, or a corner that KLT carried off: a few pixels, within MAGSAC's
+        threshold but not with the rest of the board). Needs three markers (with two, neither
+        can be told wrong).
+        """
+        marker = fid // 4
+        ms, inv = np.unique(marker[keep], return_inverse=True)
+        out = np.ones(fid.size, dtype=bool)
+        if ms.size < 3:
+            return out
+        pa, pb = a[keep], b[keep]
+        ca, cb = pa.mean(axis=0), pb.mean(axis=0)
+        sa = np.sqrt(2.0) / max(float(np.linalg.norm(pa - ca, axis=1).mean()), 1e-12)
+        sb = np.sqrt(2.0) / max(float(np.linalg.norm(pb - cb, axis=1).mean()), 1e-12)
+        x, y = ((pa - ca) * sa).T
+        u, v = ((pb - cb) * sb).T
+        one, zero = np.ones_like(x), np.zeros_like(x)
+        # h33 = 1 (the normalized centroid maps near the normalized centroid)
+        r1 = np.stack([x, y, one, zero, zero, zero, -u * x, -u * y], axis=1)
+        r2 = np.stack([zero, zero, zero, x, y, one, -v * x, -v * y], axis=1)
+        N = r1[:, :, None] * r1[:, None, :] + r2[:, :, None] * r2[:, None, :]  # (n, 8, 8)
+        c = r1 * u[:, None] + r2 * v[:, None]  # (n, 8)
+        onehot = (inv[None, :] == np.arange(ms.size)[:, None]).astype(np.float64)  # (K, n)
+        N_m = (onehot @ N.reshape(-1, 64)).reshape(-1, 8, 8)
+        c_m = onehot @ c
+        h = np.linalg.solve(N.sum(axis=0)[None] - N_m, (c.sum(axis=0)[None] - c_m)[..., None])
+        H = np.concatenate([h[..., 0], np.ones((ms.size, 1))], axis=1).reshape(-1, 3, 3)[inv]
+        q = np.einsum("nij,nj->ni", H, np.column_stack([x, y, one]))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            e = np.linalg.norm(q[:, :2] / q[:, 2:3] - np.column_stack([u, v]), axis=1) / sb
+        worst = np.full(ms.size, np.inf)
+        np.minimum.at(worst, inv, -np.nan_to_num(e, nan=np.inf))
+        worst = -worst
+        bad = ms[(worst > 3.0 * np.median(worst)) & (worst > 1.0)]
+        out[np.isin(marker, bad)] = False
+        return out
 
     def track(self, gray: NDArray[np.uint8]) -> FrameTracks:
         """The verified marker corners in ``gray`` (8-bit, the calibration's size)."""
         detect = self._n % self.bcfg.detect_every == 0 or not self._prev
         self._n += 1
         found = self._detect(gray) if detect else {}
+        # KLT's translation model holds over its window only for a marker at least as wide:
+        # smaller ones (kept when detected) wait for their next detection.
         stale = [
-            m for m in self._prev if m not in found and self._age[m] < self.bcfg.max_klt_frames
+            m
+            for m in self._prev
+            if m not in found
+            and self._age[m] < self.bcfg.max_klt_frames
+            and _side_px(self._prev[m]) >= self.cfg.lk_window_px
         ]
         tracked = self._klt(gray, stale)
         for m in found:
@@ -211,8 +277,7 @@ class BoardTracker:
         uv_all = {
             m: c
             for m, c in {**tracked, **found}.items()
-            if np.linalg.norm(c - np.roll(c, 1, axis=0), axis=1).mean()
-            >= self.bcfg.min_cell_px * self._cells
+            if _side_px(c) >= self.bcfg.min_cell_px * self._cells
         }
         markers = sorted(uv_all)
         fid = np.repeat(np.array(markers, dtype=np.int64) * 4, 4) + np.tile(

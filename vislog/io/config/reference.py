@@ -26,6 +26,15 @@ Instead of ``features`` (pixels of a stored image) a reference may give the pad'
       size_m: 1.0                # optional: side of the square pad; default the markers' bounds
       markers:
         - {id: 0, x_m: 0.0, y_m: 0.0, size_m: 0.5}   # centre (north, east) and black-square side
+    gridboard:                   # OpenCV's aruco GridBoard (gridboard_board), as a board
+      {dictionary: DICT_6X6_250, markers_x: 5, markers_y: 7, marker_length_m: 0.04,
+       separation_m: 0.01}
+    charuco:                     # OpenCV's CharucoBoard (vislog.geometry.board.Charuco)
+      {squares_x: 5, squares_y: 7, square_m: 0.04, marker_m: 0.02, dictionary: DICT_6X6_250}
+    chessboard:                  # OpenCV's chessboard (vislog.geometry.board.Chessboard)
+      cols: 9                    # inner corners per row, and per column; corner (r, c) is
+      rows: 6                    # feature r * cols + c (OpenCV's order)
+      square_m: 0.025
 
 ``c0`` is then placed by :func:`vislog.geometry.board.place_c0` (unless ``R_w_c0``/``p_w_c0_m``
 are given, which must agree with ``normal_c0``/``distance_m``) and the reference points ``x0``
@@ -48,10 +57,20 @@ from vislog.geometry.board import Board, place_c0, project_pad_points
 from vislog.geometry.frames import N_W_LEVEL, R_B_C_DOWN, R_B_C_PAPER
 from vislog.geometry.so3 import matrix_from_quat_wxyz
 from vislog.io.atomic import atomic_output
+from vislog.io.config.targets import (
+    charuco_target,
+    chessboard_target,
+    gridboard_board,
+    gridboard_target,
+    kalibr_target,
+)
+from vislog.io.config.targets import integer_value as _integer
+from vislog.io.config.targets import number_value as _number
 
 __all__ = [
     "KNOWN_KEYS",
     "board_reference_yaml",
+    "gridboard_board",
     "load_reference",
     "reference_from_mapping",
     "write_reference_yaml",
@@ -69,6 +88,9 @@ KNOWN_KEYS = (
     "mount",
     "pad_points",
     "board",
+    "gridboard",
+    "chessboard",
+    "charuco",
 )
 _MIN_POINTS = 4
 _MOUNTS = {"down": R_B_C_DOWN, "paper": R_B_C_PAPER}
@@ -137,27 +159,6 @@ def _features(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarra
     return ids, uv
 
 
-def _number(where: str, key: str, value: Any) -> float:
-    try:
-        if isinstance(value, bool):
-            raise TypeError
-        x = float(value)
-    except (TypeError, ValueError):
-        x = float("nan")
-    if not np.isfinite(x):
-        raise ConfigError(f"reference {where}: {key} must be a finite number")
-    return x
-
-
-def _integer(where: str, key: str, value: Any) -> int:
-    try:
-        if isinstance(value, bool) or float(value) != int(value):
-            raise ValueError
-        return int(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"reference {where}: {key} must be an integer") from None
-
-
 def _entries(where: str, key: str, value: Any, keys: tuple[str, ...]) -> list[Mapping[str, Any]]:
     shape = "{" + ", ".join(keys) + "}"
     if not isinstance(value, list):
@@ -213,18 +214,30 @@ def _board(where: str, value: Any) -> Board:
 
 
 def _geometry(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
-    """Feature ids ``(M,)`` and the Reference's geometry fields from ``pad_points``/``board``."""
-    given = [k for k in ("features", "pad_points", "board") if k in doc]
+    """Feature ids ``(M,)`` and the Reference's geometry fields from ``pad_points``/``board``/
+    ``chessboard``."""
+    given = [k for k in ("features", "pad_points", "board", "gridboard", "chessboard") if k in doc]
     if len(given) > 1:
         raise ConfigError(
-            f"reference {where}: give only one of features, pad_points, board (got "
+            f"reference {where}: give only one of features, pad_points, board, gridboard, "
+            f"chessboard, charuco (got "
             f"{' and '.join(given)})"
         )
-    board = None
+    board = chess = charuco = None
     if "board" in doc:
         board = _board(where, doc["board"])
         ids = board.feature_ids().ravel()
         xy = board.corners_m().reshape(-1, 2)
+    elif "gridboard" in doc:
+        board = gridboard_target(where, doc["gridboard"])
+        ids = board.feature_ids().ravel()
+        xy = board.corners_m().reshape(-1, 2)
+    elif "chessboard" in doc:
+        chess = chessboard_target(where, doc["chessboard"])
+        ids, xy = chess.feature_ids(), chess.corners_m()
+    elif "charuco" in doc:
+        charuco = charuco_target(where, doc["charuco"])
+        ids, xy = charuco.feature_ids(), charuco.corners_m()
     else:
         ids, xy = _pad_points(where, doc["pad_points"])
         uniq, counts = np.unique(ids, return_counts=True)
@@ -238,7 +251,7 @@ def _geometry(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, dict[str,
             f"reference {where}: pad_points has {ids.size} points; the homography needs at "
             f"least {_MIN_POINTS}"
         )
-    return ids, {"pad_xy_m": xy, "board": board}
+    return ids, {"pad_xy_m": xy, "board": board, "chessboard": chess, "charuco": charuco}
 
 
 def _place_c0(
@@ -279,9 +292,13 @@ def reference_from_mapping(
     """Build a :class:`Reference` from a parsed ``reference.yaml`` mapping.
 
     ``where`` names the source in error messages; ``image`` is resolved against ``base_dir``.
+    A mapping with ``target_type`` is a Kalibr target YAML
+    (:func:`vislog.io.config.targets.kalibr_target`).
     """
     if not isinstance(doc, Mapping):
         raise ConfigError(f"reference {where} must be a YAML mapping with at least distance_m")
+    if "target_type" in doc:  # a Kalibr target YAML, as Kalibr writes it
+        doc = kalibr_target(where, doc)
     unknown = [str(k) for k in doc if k not in KNOWN_KEYS]
     if unknown:
         raise ConfigError(
@@ -340,7 +357,7 @@ def reference_from_mapping(
             img = base_dir / img
         image_path = str(img)
     geometry: dict[str, Any] = {}
-    if "pad_points" in doc or "board" in doc:
+    if any(k in doc for k in ("pad_points", "board", "gridboard", "chessboard", "charuco")):
         ids, geometry = _geometry(where, doc)
         uv = np.zeros((0, 2))
         R_w_c0, p_w_c0, normal = _place_c0(where, doc, d0, normal, R_w_c0, p_w_c0, R_b_c)
