@@ -419,7 +419,14 @@ def test_flight_condition_campaign_records_the_conditions(scenario: Path, tmp_pa
     assert res.returncode == 0, res.stderr
     rows = _rows(out / "runs.csv")
     rest = [c for c in CONDITION_COLUMNS if c != "camera_latency_s"]
-    assert list(rows[0]) == ["seed", "noise_px", "camera_latency_s", *RESULT_COLUMNS, *rest]
+    assert list(rows[0]) == [
+        "seed",
+        "noise_px",
+        "camera_latency_s",
+        "vision",
+        *RESULT_COLUMNS,
+        *rest,
+    ]
     for r in rows:
         assert (r["wind_speed_mps"], r["servo_tau_s"], r["turbulence"]) == ("2.0", "0.03", "none")
         assert r["ground_effect"] == "false"

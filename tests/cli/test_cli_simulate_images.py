@@ -203,7 +203,12 @@ def test_board_pad_with_images_in_the_loop(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.stderr
     s = json.loads((tmp_path / "b" / "summary.json").read_text())
     it = s["image_tracking"]
-    assert it["frames_tracked"] >= it["frames"] - 2 and it["detector_error_median_px"] < 0.5
+    # The board front end keeps every marker that decodes, down to cells of about 2 px at the
+    # start of the descent, whose refined corners are good to a few tenths of a pixel only; so
+    # the bound is the sub-pixel one (half a pixel was for the large markers alone). How its
+    # corners compare with OpenCV's detector at altitude: tests/video/test_board_altitude.py.
+    assert it["frames_tracked"] >= it["frames"] - 2
+    assert it["detector_error_median_px"] < 1.0 and it["detector_error_p95_px"] < 2.0
     markers = yaml.safe_load((tmp_path / "pad.yaml").read_text())["board"]["markers"]
     ids = {4 * m["id"] + k for m in markers for k in range(4)}
     from vislog.io.logs.tracks_csv import read_tracks_csv
