@@ -16,7 +16,14 @@ from _plotly_pages import page_figures
 
 from vislog.geometry.so3 import matrix_from_euler_zyx, quat_wxyz_from_matrix
 
-__all__ = ["FAILED", "page_figures", "write_case"]
+__all__ = [
+    "FAILED",
+    "TRACK_PX",
+    "frame_gray",
+    "page_figures",
+    "write_case",
+    "write_video_and_tracks",
+]
 
 SIGMA_P_M = 0.05
 SIGMA_V_MPS = 0.1
@@ -88,3 +95,31 @@ def write_case(
     path = tmp / f"{name}.csv"
     pd.DataFrame(est).to_csv(path, index=False)
     return truth, path
+
+
+#: The tracks of :func:`write_video_and_tracks`: feature id -> pixel (column, row), every frame.
+TRACK_PX = {7: (40.0, 30.0), 8: (120.0, 30.0), 9: (40.0, 90.0), 10: (120.0, 90.0)}
+
+
+def frame_gray(k: int) -> int:
+    """The uniform gray level of video frame ``k``: distinct per frame, away from 0 and 255."""
+    return 30 + (k * 7) % 190
+
+
+def write_video_and_tracks(tmp: Path, n_frames: int = 200) -> tuple[Path, Path]:
+    """``tmp/video.avi`` (MJPG, 160x120, frame ``k`` uniformly :func:`frame_gray` ``(k)``),
+    written by OpenCV's VideoWriter, and ``tmp/tracks.csv`` (every frame: the features of
+    :data:`TRACK_PX`) written by pandas; returns both paths."""
+    import cv2
+
+    video = tmp / "video.avi"
+    wr = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 25.0, (160, 120))
+    for k in range(n_frames):
+        wr.write(np.full((120, 160, 3), frame_gray(k), dtype=np.uint8))
+    wr.release()
+    rows = [(0.04 * k, k, fid, u, v) for k in range(n_frames) for fid, (u, v) in TRACK_PX.items()]
+    tracks = tmp / "tracks.csv"
+    pd.DataFrame(rows, columns=["t_s", "frame", "feature_id", "u_px", "v_px"]).to_csv(
+        tracks, index=False
+    )
+    return video, tracks

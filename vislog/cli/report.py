@@ -189,12 +189,13 @@ def _write_outputs(
     frame: str,
     source: Path | None = None,
     html: bool = False,
+    thumbs: tuple[list[Any], str] | None = None,
 ) -> None:
     """``errors.csv``, ``summary.json``, ``rpe.csv``, the plots and (``html``) ``index.html``
     into ``out``; TUM into ``tum``.
 
     ``source`` is the estimate table: a ``--smooth`` table's per-frame (``raw_``) values are
-    plotted beside the smoothed ones.
+    plotted beside the smoothed ones. ``thumbs``: the page's frame thumbnails (``--source``).
     """
     from vislog.io.atomic import write_bytes_atomic
 
@@ -218,7 +219,7 @@ def _write_outputs(
         if html:
             from vislog.cli.report_html import write_flight_html
 
-            write_flight_html(out, one, tru, label=label, frame=frame, source=source)
+            write_flight_html(out, one, tru, label=label, frame=frame, source=source, thumbs=thumbs)
     if tum is not None:
         _ensure_dir(tum, "--tum")
         write_tum_pair(tum, rep)
@@ -271,6 +272,23 @@ def _html_flags(html: bool, html_only: bool, plots: bool) -> bool:
     return plots and not html_only
 
 
+def _check_source_flags(
+    source: Path | None, tracks: Path | None, topic: str | None, *, html: bool, many: bool
+) -> None:
+    """Usage errors of ``--source``, ``--tracks`` and ``--image-topic`` (page thumbnails)."""
+    from vislog.errors import UsageError
+
+    if source is None:
+        if tracks is not None or topic is not None:
+            raise UsageError("--tracks and --image-topic go with --source VIDEO|IMAGES|RECORDING")
+        return
+    if many:
+        raise UsageError("--source gives one estimate table's frames; give one ESTIMATES file")
+    if not html:
+        raise UsageError("--source puts thumbnails on the page: it needs -o DIR and the page "
+                         "(not --no-html)")  # fmt: skip
+
+
 def run_report(
     estimates: Path | Sequence[Path],
     truth: Path,
@@ -296,6 +314,9 @@ def run_report(
     frame: str = "ned",
     html: bool = True,
     html_only: bool = False,
+    frames_source: Path | None = None,
+    tracks: Path | None = None,
+    image_topic: str | None = None,
 ) -> int:
     """Compare estimate tables with ground truth (the body of ``vislog report``).
 
@@ -323,6 +344,10 @@ def run_report(
         Plot frame: ``ned`` (default) or ``enu`` (ROS: x east, y north, z up).
     html, html_only : bool
         ``--html/--no-html`` and ``--html-only`` (:mod:`vislog.cli.report_html`).
+    frames_source, tracks, image_topic : optional
+        ``--source`` (the video, images or recording of the estimates), ``--tracks`` (the
+        track log whose features are drawn) and ``--image-topic``: thumbnails of the worst and
+        failed frames on the page (:mod:`vislog.cli.report_thumbs`).
 
     Returns
     -------
@@ -366,6 +391,8 @@ def run_report(
         raise UsageError("--label names one estimate; with several ESTIMATES the labels are "
                          "the file stems")  # fmt: skip
     plots = _html_flags(html, html_only, plots)
+    _check_source_flags(frames_source, tracks, image_topic, html=html and out is not None,
+                        many=len(paths) > 1)  # fmt: skip
     opts = _Options(sync, t_max_diff, t_offset, mount, align, rpe_delta, rpe_unit, rpe_all_pairs)
     gates = parse_gates(fail_above or [])
     _check_gates_options(gates, opts)
@@ -378,6 +405,13 @@ def run_report(
     if len(paths) == 1:
         one = _evaluate_one(paths[0], truth, tru, opts)
         breaches = _apply_gates(one[0], gates)
+        if frames_source is not None:  # read before anything is written
+            from vislog.cli.report_thumbs import frame_thumbs
+
+            kw["thumbs"] = frame_thumbs(
+                paths[0], one[2], one[1].errors, source=frames_source, tracks=tracks,
+                image_topic=image_topic,
+            )  # fmt: skip
         _write_outputs(out, tum, one, tru, label=label or paths[0].stem, source=paths[0], **kw)
         text = {"text": summary_text, "json": summary_json, "csv": summary_csv}[fmt](one[0])
     else:
@@ -477,6 +511,28 @@ HtmlOnlyOption = Annotated[
     typer.Option("--html-only", help="Write DIR/index.html and the tables, but no plot files."),
 ]
 
+SourceOption = Annotated[
+    Path | None,
+    typer.Option(
+        "--source", metavar="VIDEO|IMAGES|RECORDING",
+        help="The estimates' camera frames: the page shows the worst and failed ones "
+        "(e.g. --source flight.mp4).",
+    ),
+]  # fmt: skip
+
+TracksOption = Annotated[
+    Path | None,
+    typer.Option(
+        "--tracks", metavar="LOG",
+        help="Track log (vislog track's MCAP/CSV) whose features are drawn on the thumbnails.",
+    ),
+]  # fmt: skip
+
+ImageTopicOption = Annotated[
+    str | None,
+    typer.Option("--image-topic", metavar="TOPIC", help="--source recording's image topic."),
+]
+
 
 def report(
     estimates: Annotated[
@@ -546,6 +602,9 @@ def report(
     frame: FrameOption = "ned",
     html: HtmlOption = True,
     html_only: HtmlOnlyOption = False,
+    frames_source: SourceOption = None,
+    tracks: TracksOption = None,
+    image_topic: ImageTopicOption = None,
 ) -> None:
     """Compare estimates with ground truth: errors, summaries, plots, TUM export, CI gates.
 
@@ -560,7 +619,9 @@ def report(
     the plot files). --align adds aligned errors beside the unaligned ones, --rpe the relative pose
     error (docs/report.md); several ESTIMATES give one table with a row per file (and with -o
     DIR, DIR/comparison.csv, DIR/comparison.png, DIR/index.html with the files overlaid and
-    each file's tables in DIR/LABEL/).
+    each file's tables in DIR/LABEL/). --source VIDEO (or images, a recording) adds thumbnails
+    of the frames with the largest error and of failed frames to the page, with the features
+    of --tracks drawn over them.
     Exit codes: 0 ok, 1 bad input, 2 usage (e.g. an unknown --fail-above metric),
     3 the truth recording was truncated, 4 a threshold was breached.
 
@@ -580,6 +641,8 @@ def report(
       vislog report est.csv -t truth.csv -o report/ --frame enu
       vislog report est.csv -t truth.csv -o report/ --html-only   # then open report/index.html
       vislog report est.csv -t truth.csv -o report/ --no-html
+      vislog report est.csv -t truth.csv -o report/ --source flight.mp4 --tracks tracks.mcap
+      vislog report est.csv -t flight_bag/ -o report/ --source flight_bag/
     """
     with error_gate():
         code = run_report(
@@ -588,6 +651,7 @@ def report(
             label=label, plots=plots, truth_topic=truth_topic, truth_frame=truth_frame,
             align=align, rpe=rpe, rpe_delta=rpe_delta, rpe_unit=rpe_unit,
             rpe_all_pairs=rpe_all_pairs, frame=frame, html=html, html_only=html_only,
+            frames_source=frames_source, tracks=tracks, image_topic=image_topic,
         )  # fmt: skip
     if code:
         raise typer.Exit(code=code)

@@ -57,11 +57,18 @@ def _views(frame: str, tru: Any, est: Any, errors: Any, std: Any, raw: Any) -> t
 
 
 def write_flight_html(
-    out: Path, one: tuple[Any, ...], tru: Any, *, label: str, frame: str, source: Path | None
+    out: Path,
+    one: tuple[Any, ...],
+    tru: Any,
+    *,
+    label: str,
+    frame: str,
+    source: Path | None,
+    thumbs: tuple[list[Any], str] | None = None,
 ) -> int:
     """``out/index.html`` of one estimate table (``one`` from ``vislog.cli.report``'s
-    ``_evaluate_one``: summary, report, estimates, odometry, time-offset suggestion); returns
-    the page's size in bytes."""
+    ``_evaluate_one``: summary, report, estimates, odometry, time-offset suggestion; ``thumbs``
+    from :func:`vislog.cli.report_thumbs.frame_thumbs`); returns the page's size in bytes."""
     from vislog.io.poses.smoothed import read_raw_estimates
     from vislog.io.poses.uncertainty import read_std_columns
     from vislog.viz.html_report import write_flight_page
@@ -73,7 +80,7 @@ def write_flight_html(
     tru_v, est_v, err_v, std_v, raw_v = _views(frame, tru, est, rep.errors, std, raw)
     return write_flight_page(
         out / PAGE_NAME, summary, tru_v, est_v, label=label, t_offset_s=t_off, errors=err_v,
-        std=std_v, raw=raw_v, offset=offset_result(suggestion, t_off), frame=frame,
+        std=std_v, raw=raw_v, offset=offset_result(suggestion, t_off), frame=frame, thumbs=thumbs,
     )  # fmt: skip
 
 

@@ -35,7 +35,8 @@ th, td { border: 1px solid #ccc; padding: 2px 8px; text-align: right; }
 th { background: #f0f0f0; } td.text, th.text { text-align: left; }
 table.sortable th { cursor: pointer; } .pass { color: #1a7f37; } .fail { color: #c62828; font-weight: bold; }
 .note { color: #555; } .warning { color: #b35900; font-weight: bold; font-size: 1.1em; }
-figure.thumb { display: inline-block; margin: 4px; font-size: 0.8em; }
+figure.thumb { display: inline-block; margin: 4px; font-size: 0.8em; vertical-align: top; }
+figure.thumb figcaption { max-width: 320px; } .nothumb { width: 320px; padding: 2em 0; background: #eee; text-align: center; }
 """
 
 #: Sorting of ``<table class="sortable">`` on a header click (numbers as numbers, blanks last).

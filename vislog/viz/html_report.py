@@ -33,8 +33,9 @@ from vislog.viz.html_figures import (
     trajectory_figure,
 )
 from vislog.viz.html_page import esc, figure_div, table_html, write_page
+from vislog.viz.html_thumbs import FrameThumb, thumbnails_html
 
-__all__ = ["OffsetResult", "Track", "write_comparison_page", "write_flight_page"]
+__all__ = ["FrameThumb", "OffsetResult", "Track", "write_comparison_page", "write_flight_page"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -213,6 +214,7 @@ def write_flight_page(
     offset: OffsetResult | None = None,
     frame: str = "ned",
     n_out: int = DEFAULT_POINTS,
+    thumbs: tuple[Sequence[FrameThumb], str] | None = None,
 ) -> int:
     """Write one flight's page to ``path`` (atomically); returns its size in bytes.
 
@@ -235,6 +237,9 @@ def write_flight_page(
         A smoothed table's per-frame values: drawn as a second track.
     offset : OffsetResult, optional
         The time-offset search.
+    thumbs : (sequence of FrameThumb, str), optional
+        Thumbnails of the source's worst and failed frames and the section's note
+        (``vislog report --source``).
     """
     body = _h2("Summary", "summary") + _overview(summary)
     body += _h2("Metrics", "metrics") + metrics_table(summary)
@@ -256,7 +261,12 @@ def write_flight_page(
         else:
             tracks = [Track(label=label, est=est, t_offset_s=t_offset_s, errors=errors, std=std)]
         figs, counts = _figures(truth, tracks, frame, n_out)
-        body += figs + _counts_html(counts, n_out)
+        body += figs
+        if thumbs is not None:
+            body += _h2("Frames", "frames") + thumbnails_html(*thumbs)
+        body += _counts_html(counts, n_out)
+    if thumbs is not None and not has_valid_frame(est):
+        body += _h2("Frames", "frames") + thumbnails_html(*thumbs)
     return write_page(path, f"vislog report: {label}", body)
 
 
