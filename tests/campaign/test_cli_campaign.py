@@ -430,3 +430,33 @@ def test_flight_condition_campaign_records_the_conditions(scenario: Path, tmp_pa
         s = json.loads((run / "summary.json").read_text())
         assert float(r["camera_latency_s"]) == s["simulation"]["camera_latency_s"]
         assert float(r["time_s"]) == s["touchdown"]["time_s"]  # the same flight, exactly
+
+
+def test_run_pages_are_linked_from_the_index(
+    one_worker: Path, scenario: Path, tmp_path: Path
+) -> None:
+    """--run-pages: one run of the campaign (reused, not rerun) gets its own report page, linked
+    from the index by a relative path; the page's position RMSE (vislog report on the run
+    flown again) equals the row's (the simulator's own statistic); a rerun keeps the page."""
+    out = tmp_path / "pages"
+    shutil.copytree(one_worker, out)
+    args = ["campaign", "-o", out, "--seeds", "0", "--noise-px", "1", "--scenario", scenario,
+            "--set", "descent_rate_mps=0.45", "--workers", "1", "--run-pages"]  # fmt: skip
+    res = _vislog(*args)
+    assert res.returncode == 0, res.stderr
+    assert "ran 0, reused 1" in res.stderr and "pages/ (1 run pages)" in res.stderr
+    links = re.findall(r'<a href="([^"]+)">open</a>', (out / "index.html").read_text())
+    assert len(links) == 1 and re.fullmatch(r"pages/[0-9a-f]{16}/index\.html", links[0])
+    page = out / links[0]
+    assert page.is_file() and "vislog report: seed 0" in page.read_text(encoding="utf-8")
+    assert {p.name for p in page.parent.iterdir()} == {
+        "index.html", "errors.csv", "summary.json", "truth.csv", "vision_estimates.csv"
+    }  # fmt: skip
+    (row,) = _rows(out / "runs.csv")
+    summary = json.loads((page.parent / "summary.json").read_text())
+    assert summary["pos_err_m"]["rmse"] == pytest.approx(float(row["position_rms_m"]), rel=1e-9)
+    assert summary["frames"]["n"] == int(row["n_frames"])
+    mtime = page.stat().st_mtime_ns
+    res = _vislog(*args)
+    assert res.returncode == 0, res.stderr
+    assert page.stat().st_mtime_ns == mtime  # kept, not rewritten

@@ -145,7 +145,7 @@ def deck_row(summary: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def _flight(
+def flight(
     spec: RunSpec, reference: Any = None, pad: Any = None, images: Any = None
 ) -> tuple[Any, Any]:
     """The scenario and observer setup of one run, built as ``vislog simulate`` builds them.
@@ -180,10 +180,10 @@ def _flight(
 
 def run_one(spec: RunSpec, images: Any = None) -> dict[str, Any]:
     """Fly one run alone and return its ``summary.json`` dict (as ``vislog simulate`` does);
-    ``images`` as :func:`_flight`'s."""
+    ``images`` as :func:`flight`'s."""
     from vislog.sim.landing import fly_landing, landing_summary
 
-    scenario, setup = _flight(spec, images=images)
+    scenario, setup = flight(spec, images=images)
     result, deck_run = fly_landing(scenario, setup.observer)
     return landing_summary(result, setup, kind=spec.observer, seed=scenario.seed, deck_run=deck_run)
 
@@ -195,7 +195,7 @@ def run_summaries(specs: list[RunSpec], images: Any = None) -> list[dict[str, An
     vision observers sharing one reference so that their frames are estimated as one batch);
     each result is bit-identical to the run flown alone. Runs on a moving deck fly one by one
     through the deck loop (:func:`vislog.sim.landing.fly_landing`). ``images`` as
-    :func:`_flight`'s.
+    :func:`flight`'s.
     """
     from vislog.sim.ensemble import run_lockstep
     from vislog.sim.landing import fly_landing, landing_deck, landing_summary
@@ -204,7 +204,7 @@ def run_summaries(specs: list[RunSpec], images: Any = None) -> list[dict[str, An
     flights: list[tuple[int, Any, Any]] = []
     reference = pad = None
     for i, spec in enumerate(specs):
-        scenario, setup = _flight(spec, reference, pad, images)
+        scenario, setup = flight(spec, reference, pad, images)
         if landing_deck(scenario) is not None:
             result, deck_run = fly_landing(scenario, setup.observer)
             out[i] = landing_summary(
@@ -226,7 +226,7 @@ def run_chunk(specs: list[RunSpec], images: Any = None) -> list[tuple[str, dict[
 
     Rows hold ``seed``, ``noise_px``, the condition's ``--set`` values,
     :data:`SETTING_COLUMNS`, :data:`RESULT_COLUMNS`, :data:`DECK_COLUMNS` and
-    :data:`CONDITION_COLUMNS` (those not already a ``--set`` key). ``images`` as :func:`_flight`'s
+    :data:`CONDITION_COLUMNS` (those not already a ``--set`` key). ``images`` as :func:`flight`'s
     (:func:`vislog.campaign.chunks.run_chunk` passes one).
     """
     out = []

@@ -41,6 +41,9 @@ so a row of runs.csv equals that command's summary.json. Writes into DIR:
                      with its interval, touchdown points, the runs table (sortable)
   runs/              one file per finished chunk of runs: rerunning the same command skips
                      every run already there (resume), and redoes nothing when complete
+  pages/RUN/         with --run-pages: each run flown again alone (identical), its truth.csv,
+                     vision_estimates.csv and vislog report page (index.html, about 5 MB),
+                     linked from the runs table of index.html; kept on a rerun
 
 --set takes 'KEY=V1|V2|...' (quote it for the shell; TOML values; several pairs
 comma-separated, or repeat --set); keys
@@ -57,6 +60,7 @@ Examples:
   vislog campaign -o drop/ --seeds 0-49 --set 'feature_dropout=0|0.2|0.4' --workers 2
   vislog campaign -o obs/ --seeds 0-19 --set 'observer=vision|kalman,approach_s=8|12'
   vislog campaign -o vision_cmp/ --seeds 0-9 --set 'vision=points|images'
+  vislog campaign -o small/ --seeds 0-9 --noise-px 1,4 --run-pages
   vislog campaign -o big/ --seeds 0-999 --noise-px 2,4 --scheduler tcp://10.0.0.5:8786
   vislog campaign -o sea/ --seeds 0-19 --scenario scenarios/ship_deck.toml \
       --set 'deck_sea_state=0|2|4'
@@ -75,6 +79,7 @@ def run_campaign(
     workers: int | None = None,
     chunk_size: int | None = None,
     progress: bool | None = None,
+    run_pages: bool = False,
 ) -> int:
     """Run a campaign (the body of ``vislog campaign``); returns the exit code 0.
 
@@ -91,6 +96,8 @@ def run_campaign(
         The cluster (:func:`vislog.campaign.engine.connect`).
     chunk_size : int, optional
         Runs per job (default :func:`vislog.campaign.grid.default_chunk_size`).
+    run_pages : bool
+        ``--run-pages``: each run's report page in ``DIR/pages/`` (:mod:`vislog.cli.campaign_pages`).
 
     Raises
     ------
@@ -138,12 +145,20 @@ def run_campaign(
     from vislog.cli.runs_html import write_campaign_index
     from vislog.sim.closed_loop import SUCCESS_MAX_HORIZONTAL_M
 
-    write_campaign_index(out_dir, summaries, typed, cols, radius_m=SUCCESS_MAX_HORIZONTAL_M)
+    links = None
+    if run_pages:
+        from vislog.cli.campaign_pages import write_run_pages
+
+        links = write_run_pages(out_dir, specs)
+    write_campaign_index(
+        out_dir, summaries, typed, cols, radius_m=SUCCESS_MAX_HORIZONTAL_M, links=links
+    )
     ok = sum(s["successes"] for s in summaries)
     echo_err(
         f"vislog campaign: {len(specs)} runs in {len(conds)} condition(s), ran {len(todo)}, "
         f"reused {len(specs) - len(todo)}; {ok}/{len(specs)} landed; wrote {out_dir}/runs.csv, "
         f"summary.csv, success_rate.png, touchdowns.png, index.html"
+        + (f", pages/ ({sum(x is not None for x in links)} run pages)" if links is not None else "")
     )
     return 0
 
@@ -242,6 +257,7 @@ def register(app: typer.Typer) -> None:
         workers: Annotated[int | None, workers_option("Local cluster worker processes [default: one per core].")] = None,
         chunk_size: Annotated[int | None, typer.Option("--chunk-size", metavar="N", help="Runs per job [default: one job per worker, at most 40].")] = None,
         progress: Annotated[bool | None, typer.Option("--progress/--no-progress", help="Progress bar on stderr (default: only on a terminal).")] = None,
+        run_pages: Annotated[bool, typer.Option("--run-pages", help="Also write each run's report page, DIR/pages/RUN/index.html (about 5 MB each), linked from DIR/index.html; e.g. --seeds 0-9 --run-pages.")] = False,
     ) -> None:  # fmt: skip
         with error_gate():
             from vislog.errors import UsageError
@@ -251,6 +267,6 @@ def register(app: typer.Typer) -> None:
             code = run_campaign(
                 out, seeds, noise_px=noise_px, scenario=scenario, sets=sets, scheduler=scheduler,
                 scheduler_file=scheduler_file, workers=workers, chunk_size=chunk_size,
-                progress=progress,
+                progress=progress, run_pages=run_pages,
             )  # fmt: skip
             raise typer.Exit(code)

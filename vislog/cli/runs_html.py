@@ -35,12 +35,14 @@ def write_campaign_index(
     columns: list[str],
     *,
     radius_m: float,
+    links: list[str | None] | None = None,
 ) -> int:
     """``out_dir/index.html`` of a campaign; returns its size in bytes.
 
     ``summaries``: one per condition (``condition``, ``runs``, ``successes``, ``ci_low``,
     ``ci_high``); ``rows``: every run, typed, with its ``condition`` index; ``columns``: those
-    of ``runs.csv``, in order.
+    of ``runs.csv``, in order; ``links``: per row, its page relative to the index
+    (``vislog campaign --run-pages``), or None.
     """
     from vislog.viz.html_campaign import Scenario, write_runs_page
 
@@ -65,12 +67,14 @@ def write_campaign_index(
     intro = [
         f"{len(rows)} landings in {len(scenarios)} scenario(s); {n_ok} landed. The numbers are "
         "those of runs.csv and summary.csv beside this page.",
-        "A run is vislog simulate [SCENARIO] --seed K with its scenario's values: run that "
-        "command with --csv-dir and vislog report for the run's own page.",
-    ]
+        "A run is vislog simulate [SCENARIO] --seed K with its scenario's values"
+        + (": the page column opens the run's own report page (truth and estimates of the run, "
+           "flown again alone)." if links is not None else
+           "; vislog campaign ... --run-pages writes each run's own report page, linked here."),
+    ]  # fmt: skip
     return write_runs_page(
         out_dir / PAGE_NAME, title=f"vislog campaign: {out_dir.name or out_dir}", intro=intro,
-        scenarios=scenarios, header=header, rows=table, radius_m=radius_m,
+        scenarios=scenarios, header=header, rows=table, radius_m=radius_m, links=links,
         touchdown_note="Touchdown points in the pad frame (x north, y east, m); the dashed "
         f"circle is the success radius, {radius_m:g} m.",
     )  # fmt: skip
