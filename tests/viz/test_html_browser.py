@@ -6,7 +6,9 @@ is not a ``file:`` URL, so a page that needed the network would fail. For a sing
 report, a comparison of two tables and a campaign index: no console or page error, every plot
 container holds Plotly's drawn graph with data, a hover on the status timeline shows a frame
 number, zooming one time panel zooms the status timeline too, a legend click hides an
-estimator, and the screenshot is not blank (many distinct pixel values). Screenshots go to
+estimator, and the screenshot is not blank (many distinct pixel values). The campaign index's
+run link opens that run's page (a report with ``--source``: its thumbnails decoded, with
+``naturalWidth`` > 0) from the index, by its relative path. Screenshots go to
 ``$VISLOG_ARTIFACTS`` (kept by CI) or else the test's temporary folder. With ``CI`` set, a
 missing chromium or Playwright is a failure, not a skip.
 """
@@ -22,7 +24,7 @@ from typing import Any
 
 import pytest
 from _cli import CliRunner, app_with
-from _report_pages import write_case
+from _report_pages import FAILED, write_case, write_video_and_tracks
 
 from vislog.cli.report import register
 
@@ -62,9 +64,9 @@ def _unavailable(why: str) -> None:
     pytest.skip(why)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def browser() -> Iterator[Any]:
-    """One Chromium for the module's tests."""
+    """One Chromium for every browser test."""
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
@@ -87,15 +89,20 @@ def artifacts(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def pages(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """A single-flight page (smoothed-like: 1σ bands), a comparison page, a campaign index."""
+    """A single-flight page (smoothed-like: 1σ bands), a comparison page, a page with the
+    thumbnails of a video's frames, and a campaign index whose first run links to its page
+    (``pages/r0/index.html``, a copy of the page with thumbnails)."""
     from vislog.cli.runs_html import write_campaign_index
 
     d = tmp_path_factory.mktemp("pages")
     truth, a = write_case(d, name="a", seed=1)
     _, b = write_case(d, name="b", seed=2)
+    video, tracks = write_video_and_tracks(d)
     runner, app = CliRunner(), app_with(register)
     for args in ([a, "-t", truth, "-o", d / "one", "--html-only"],
-                 [a, b, "-t", truth, "-o", d / "two", "--no-plots"]):  # fmt: skip
+                 [a, b, "-t", truth, "-o", d / "two", "--no-plots"],
+                 [a, "-t", truth, "-o", d / "vid", "--html-only", "--source", video,
+                  "--tracks", tracks]):  # fmt: skip
         res = runner.invoke(app, ["report", *map(str, args)])
         assert res.exit_code == 0, res.stderr
     summaries, rows = [], []
@@ -106,11 +113,20 @@ def pages(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
             rows.append({"condition": c, "seed": seed, "noise_px": [1.0, 4.0][c],
                          "success": seed < ok, "position_x_m": 0.05 * seed - 0.1 * c,
                          "position_y_m": 0.03 * seed * (-1) ** seed, "reason": ""})  # fmt: skip
-    (d / "camp").mkdir()
+    (d / "camp" / "pages" / "r0").mkdir(parents=True)
+    shutil.copy(d / "vid" / "index.html", d / "camp" / "pages" / "r0" / "index.html")
+    links = ["pages/r0/index.html"] + [None] * (len(rows) - 1)
     write_campaign_index(d / "camp", summaries, rows, ["seed", "noise_px", "success",
-                         "position_x_m", "position_y_m", "reason"], radius_m=0.2)  # fmt: skip
+                         "position_x_m", "position_y_m", "reason"], radius_m=0.2,
+                         links=links)  # fmt: skip
     return {"one": d / "one" / "index.html", "two": d / "two" / "index.html",
             "campaign": d / "camp" / "index.html"}  # fmt: skip
+
+
+_PLOTS_READY = (
+    "() => typeof Plotly !== 'undefined' && Array.from("
+    "document.querySelectorAll('.plotly-graph-div')).every(d => d._fullLayout)"
+)
 
 
 def _open(browser: Any, path: Path) -> tuple[Any, list[str], list[str]]:
@@ -123,11 +139,7 @@ def _open(browser: Any, path: Path) -> tuple[Any, list[str], list[str]]:
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.goto(path.as_uri(), wait_until="domcontentloaded", timeout=LOAD_TIMEOUT_MS)
-    page.wait_for_function(
-        "() => typeof Plotly !== 'undefined' && Array.from("
-        "document.querySelectorAll('.plotly-graph-div')).every(d => d._fullLayout)",
-        timeout=LOAD_TIMEOUT_MS,
-    )
+    page.wait_for_function(_PLOTS_READY, timeout=LOAD_TIMEOUT_MS)
     return page, errors, refused
 
 
@@ -153,6 +165,22 @@ def _hover_status(page: Any) -> str:
     page.mouse.move(x, y)
     page.wait_for_selector(".hoverlayer .hovertext", timeout=10_000)
     return str(page.locator(".hoverlayer .hovertext").first.text_content())
+
+
+def _check_thumbnails(page: Any, artifacts: Path) -> None:
+    """The page of a report with --source: every thumbnail is an image the browser decoded
+    (natural size 160x120, the video's), the failed frames among them."""
+    page.wait_for_function(
+        "() => Array.from(document.querySelectorAll('figure.thumb img')).every(i => i.complete)",
+        timeout=60_000,
+    )
+    imgs = page.evaluate("""() => Array.from(document.querySelectorAll('figure.thumb img'))
+      .map(i => [Number(i.dataset.frame), i.naturalWidth, i.naturalHeight])""")
+    assert len(imgs) == len(FAILED) + 8
+    assert set(FAILED) <= {f for f, _, _ in imgs}
+    assert all(w == 160 and h == 120 for _, w, h in imgs), imgs
+    page.locator("div.thumbs").scroll_into_view_if_needed()
+    page.locator("div.thumbs").screenshot(path=str(artifacts / "report_thumbnails.png"))
 
 
 def test_single_flight_page(browser: Any, pages: dict[str, Path], artifacts: Path) -> None:
@@ -207,5 +235,15 @@ def test_campaign_index(browser: Any, pages: dict[str, Path], artifacts: Path) -
         assert page.locator(first).text_content() == "5"
         _screenshot_not_blank(page, artifacts / "campaign_index.png")
         assert errors == []
+        links = page.locator("table.sortable a", has_text="open")
+        assert links.count() == 1
+        with page.expect_navigation(wait_until="domcontentloaded", timeout=LOAD_TIMEOUT_MS):
+            links.first.click()
+        assert page.url == (pages["campaign"].parent / "pages" / "r0" / "index.html").as_uri()
+        page.wait_for_function(_PLOTS_READY, timeout=LOAD_TIMEOUT_MS)
+        _check_drawn(page, {"fig-trajectory", "fig-time", "fig-height"})
+        _check_thumbnails(page, artifacts)
+        _screenshot_not_blank(page, artifacts / "campaign_run_page.png")
+        assert errors == [] and refused == []
     finally:
         page.context.close()
