@@ -11,7 +11,12 @@ the ``*_std_*`` columns, 1 % failed frames, one spike) and its truth are compare
 (:func:`vislog.viz.html_report.write_flight_page`, what ``-o DIR`` adds), alternately,
 ``--repeat`` times each; the best CPU time of each (steadier than wall time on a shared
 machine; both are one thread) and their ratio, the best wall times, and the page's size.
-Prints a Markdown table (docs/performance.md, "The report page").
+Then the page of ``vislog report --source``: the same page with the thumbnails of the 8 worst
+and 8 failed frames (:data:`vislog.cli.report_thumbs.N_WORST`, ``N_FAILED``), made from
+640x480 frames (a seeded blurred-noise texture with 36 features drawn: denser than a pad, so
+larger JPEGs) by :func:`vislog.video.thumbnails.thumbnail_jpeg`; its size and its best CPU
+time, encoding included (reading the frames from the video is not: it is a decoding pass,
+docs/video.md). Prints a Markdown table (docs/performance.md, "The report page").
 """
 
 from __future__ import annotations
@@ -23,10 +28,13 @@ from pathlib import Path
 
 import numpy as np
 
+from vislog.cli.report_thumbs import N_FAILED, N_WORST
 from vislog.evaluation.metrics import compare_to_truth
 from vislog.evaluation.series import PoseSeries
 from vislog.geometry.so3 import matrix_from_euler_zyx, quat_wxyz_from_matrix
+from vislog.video.thumbnails import thumbnail_jpeg
 from vislog.viz.html_report import write_flight_page
+from vislog.viz.html_thumbs import FrameThumb
 from vislog.viz.plots import write_report_plots
 
 
@@ -55,19 +63,45 @@ def _case(n: int, seed: int = 0) -> tuple[PoseSeries, PoseSeries, dict[str, np.n
     return truth, est, std
 
 
+def _frames(k: int, seed: int = 1) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``k`` 640x480 gray frames (blurred seeded noise) and 36 feature pixels each."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(k):
+        img = cv2.GaussianBlur(rng.integers(0, 256, (480, 640), dtype=np.uint8), (0, 0), 2.0)
+        out.append((img, rng.uniform([20, 20], [620, 460], size=(36, 2))))
+    return out
+
+
+def _thumbs(frames: list[tuple[np.ndarray, np.ndarray]], est: PoseSeries) -> list[FrameThumb]:
+    out = []
+    for k, (img, uv) in enumerate(frames):
+        th = thumbnail_jpeg(img, uv, np.arange(36), frame=k)
+        out.append(FrameThumb(frame=k, t_s=float(est.t_s[k]), why="largest error",
+                              pose_status="ok", velocity_status="ok", err_3d_m=0.1,
+                              n_features=36, n_drawn=th.n_drawn, jpeg=th.jpeg, width=th.width,
+                              height=th.height))  # fmt: skip
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", default="1000,10000,100000")
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     print(
-        "| frames | page size (MB) | page CPU (s) | PNG figures CPU (s) | PNG / page | page wall (s) | PNGs wall (s) |"
+        "| frames | page size (MB) | page CPU (s) | PNG figures CPU (s) | PNG / page | page wall (s) | PNGs wall (s) "
+        f"| with {N_WORST + N_FAILED} thumbnails (MB) | with thumbnails CPU (s) |"
     )
-    print("|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    frames = _frames(N_WORST + N_FAILED)
+    rows: list[str] = []
     for n in (int(x) for x in args.frames.split(",")):
         truth, est, std = _case(n)
         rep = compare_to_truth(est, truth)
-        t_page, t_png, w_page, w_png, size = [], [], [], [], 0
+        t_page, t_png, w_page, w_png, t_thumb, size, size_t = [], [], [], [], [], 0, 0
         with tempfile.TemporaryDirectory() as d:
             for _ in range(args.repeat):
                 c0, t0 = time.process_time(), time.perf_counter()
@@ -79,9 +113,17 @@ def main() -> None:
                                          label="est", t_offset_s=0.0, errors=rep.errors, std=std)  # fmt: skip
                 t_page.append(time.process_time() - c0)
                 w_page.append(time.perf_counter() - t0)
+                c0 = time.process_time()
+                note = "benchmark thumbnails"
+                size_t = write_flight_page(Path(d) / "thumbs.html", rep.summary, truth, est,
+                                           label="est", t_offset_s=0.0, errors=rep.errors,
+                                           std=std, thumbs=(_thumbs(frames, est), note))  # fmt: skip
+                t_thumb.append(time.process_time() - c0)
         page, png = min(t_page), min(t_png)
-        print(f"| {n:,} | {size / 1e6:.2f} | {page:.2f} | {png:.2f} | {png / page:.1f}× "
-              f"| {min(w_page):.2f} | {min(w_png):.2f} |")  # fmt: skip
+        rows.append(f"| {n:,} | {size / 1e6:.2f} | {page:.2f} | {png:.2f} | {png / page:.1f}× "
+                    f"| {min(w_page):.2f} | {min(w_png):.2f} | {size_t / 1e6:.2f} "
+                    f"| {min(t_thumb):.2f} |")  # fmt: skip
+        print(rows[-1], flush=True)
 
 
 if __name__ == "__main__":

@@ -380,3 +380,46 @@ def test_report_against_the_bags_own_truth_reproduces_the_errors(
     np.testing.assert_allclose(
         summary["att_err_deg"]["rmse"], expected["att_rms_deg"], rtol=1e-6, atol=1e-9
     )
+
+
+def test_report_source_thumbnails_are_the_recording_s_frames(
+    flight: FlightData, tmp_path: Path
+) -> None:
+    """``vislog report --source BAG``: each thumbnail is the image message its ``frame`` names
+    (the index on the topic in stamp order): of the JPEGs written into the bag, its own frame's
+    is the closest, not a neighbour's."""
+    import base64
+    import re
+
+    import cv2
+    import pandas as pd
+
+    tr = flight.truth
+    k = np.arange(len(tr.t_ns))
+    t_s = tr.t_ns * 1e-9
+    cols = {"t_s": t_s, "x_m": tr.p_w_b[:, 0], "y_m": tr.p_w_b[:, 1], "z_m": tr.p_w_b[:, 2],
+            "qw": tr.q_w_b[:, 0], "qx": tr.q_w_b[:, 1], "qy": tr.q_w_b[:, 2], "qz": tr.q_w_b[:, 3]}  # fmt: skip
+    pd.DataFrame(cols).to_csv(tmp_path / "truth.csv", index=False)
+    est = dict(cols, frame=k, pose_status=np.where(k == 10, "too_few_points", "ok"))
+    est["x_m"] = tr.p_w_b[:, 0] + 0.001 * k + np.where(k == 30, 1.0, 0.0)  # worst: 30, 65..71
+    est["x_m"] = np.where(k == 10, np.nan, est["x_m"])
+    est["velocity_status"] = est["pose_status"]
+    pd.DataFrame(est).to_csv(tmp_path / "est.csv", index=False)
+    out = tmp_path / "rep"
+    code, _, err = _run("report", tmp_path / "est.csv", "-t", tmp_path / "truth.csv", "-o", out,
+                        "--html-only", "--source", flight.bags["rosbag2-mcap"])  # fmt: skip
+    assert code == EXIT_OK, err
+    found = re.findall(r'data-frame="(\d+)"><img src="data:image/jpeg;base64,([^"]+)"',
+                       (out / "index.html").read_text(encoding="utf-8"))  # fmt: skip
+    assert {int(f) for f, _ in found} == {10, 30, *range(65, 72)}
+
+    def frame(f: int) -> np.ndarray:
+        img = cv2.imdecode(np.frombuffer(flight.jpegs[f][1], np.uint8), cv2.IMREAD_GRAYSCALE)
+        return cv2.resize(img, (320, 240), interpolation=cv2.INTER_AREA).astype(float)
+
+    for f, b64 in found:
+        thumb = cv2.imdecode(np.frombuffer(base64.b64decode(b64), np.uint8), cv2.IMREAD_GRAYSCALE)
+        assert thumb.shape == (240, 320)  # 640 px wide, halved
+        near = range(max(0, int(f) - 3), min(N_FRAMES, int(f) + 4))
+        diff = {g: float(np.abs(thumb - frame(g)).mean()) for g in near}
+        assert min(diff, key=diff.__getitem__) == int(f) and diff[int(f)] < 3.0, (f, diff)

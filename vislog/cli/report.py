@@ -289,6 +289,35 @@ def _check_source_flags(
                          "(not --no-html)")  # fmt: skip
 
 
+def _check_values(**v: Any) -> None:
+    """Usage errors of the choice options and the two times (``run_report``'s arguments)."""
+    from vislog.errors import UsageError
+    from vislog.evaluation.alignment import ALIGN_CHOICES
+    from vislog.evaluation.rpe import RPE_UNITS
+
+    for option, value, choices in (
+        ("--format", v["fmt"], FORMATS), ("--sync", v["sync"], ("nearest", "interp")),
+        ("--mount", v["mount"], MOUNTS), ("--align", v["align"], ALIGN_CHOICES),
+        ("--rpe-unit", v["rpe_unit"], RPE_UNITS), ("--frame", v["frame"], PLOT_FRAMES),
+        ("--plot-format", v["plot_format"], ("png", "svg", "pdf")),
+    ):  # fmt: skip
+        _choice(option, value, choices)
+    if not math.isfinite(v["t_max_diff"]) or v["t_max_diff"] < 0:
+        raise UsageError(f"--t-max-diff {v['t_max_diff']}: expected a number of seconds >= 0")
+    if not math.isfinite(v["t_offset"]):
+        raise UsageError(f"--t-offset {v['t_offset']}: expected a finite number of seconds")
+
+
+def _thumbs(
+    table: Path, one: tuple[Any, ...], source: Path, tracks: Path | None, topic: str | None
+) -> tuple[list[Any], str]:
+    """The page's thumbnails of ``--source`` (:func:`vislog.cli.report_thumbs.frame_thumbs`)."""
+    from vislog.cli.report_thumbs import frame_thumbs
+
+    return frame_thumbs(table, one[2], one[1].errors, source=source, tracks=tracks,
+                        image_topic=topic)  # fmt: skip
+
+
 def run_report(
     estimates: Path | Sequence[Path],
     truth: Path,
@@ -358,30 +387,18 @@ def run_report(
         :class:`vislog.errors.UsageError`, bad files :class:`vislog.errors.InputError`.
     """
     from vislog.errors import EXIT_THRESHOLD, EXIT_TRUNCATED, UsageError
-    from vislog.evaluation.alignment import ALIGN_CHOICES
     from vislog.evaluation.metrics import parse_gates
     from vislog.evaluation.odometry import check_rpe_delta
-    from vislog.evaluation.rpe import RPE_UNITS
     from vislog.io.poses.files import ReadNotes, read_truth
 
     paths = [estimates] if isinstance(estimates, Path | str) else list(estimates)
     paths = [Path(p) for p in paths]
     if not paths:
         raise UsageError("ESTIMATES: give at least one estimate table")
-    _choice("--format", fmt, FORMATS)
-    _choice("--sync", sync, ("nearest", "interp"))
-    _choice("--mount", mount, MOUNTS)
-    _choice("--align", align, ALIGN_CHOICES)
-    _choice("--rpe-unit", rpe_unit, RPE_UNITS)
-    _choice("--frame", frame, PLOT_FRAMES)
-    if plot_format not in ("png", "svg", "pdf"):
-        raise UsageError(f"--plot-format {plot_format!r}: expected one of png, svg, pdf")
-    if not math.isfinite(t_max_diff) or t_max_diff < 0:
-        raise UsageError(f"--t-max-diff {t_max_diff}: expected a number of seconds >= 0")
+    _check_values(fmt=fmt, sync=sync, mount=mount, align=align, rpe_unit=rpe_unit, frame=frame,
+                  plot_format=plot_format, t_max_diff=t_max_diff, t_offset=t_offset)  # fmt: skip
     for folder, option in ((out, "--out"), (tum, "--tum")):
         _ensure_dir(folder, option, create=False)  # before the work: nothing half written
-    if not math.isfinite(t_offset):
-        raise UsageError(f"--t-offset {t_offset}: expected a finite number of seconds")
     if rpe_delta is not None or rpe:
         rpe_delta = 1.0 if rpe_delta is None else rpe_delta
         why = check_rpe_delta(rpe_delta, rpe_unit)
@@ -406,12 +423,7 @@ def run_report(
         one = _evaluate_one(paths[0], truth, tru, opts)
         breaches = _apply_gates(one[0], gates)
         if frames_source is not None:  # read before anything is written
-            from vislog.cli.report_thumbs import frame_thumbs
-
-            kw["thumbs"] = frame_thumbs(
-                paths[0], one[2], one[1].errors, source=frames_source, tracks=tracks,
-                image_topic=image_topic,
-            )  # fmt: skip
+            kw["thumbs"] = _thumbs(paths[0], one, frames_source, tracks, image_topic)
         _write_outputs(out, tum, one, tru, label=label or paths[0].stem, source=paths[0], **kw)
         text = {"text": summary_text, "json": summary_json, "csv": summary_csv}[fmt](one[0])
     else:
@@ -619,9 +631,8 @@ def report(
     the plot files). --align adds aligned errors beside the unaligned ones, --rpe the relative pose
     error (docs/report.md); several ESTIMATES give one table with a row per file (and with -o
     DIR, DIR/comparison.csv, DIR/comparison.png, DIR/index.html with the files overlaid and
-    each file's tables in DIR/LABEL/). --source VIDEO (or images, a recording) adds thumbnails
-    of the frames with the largest error and of failed frames to the page, with the features
-    of --tracks drawn over them.
+    each file's tables in DIR/LABEL/). --source VIDEO|IMAGES|RECORDING puts the worst and the
+    failed frames on the page, with the features of --tracks drawn over them.
     Exit codes: 0 ok, 1 bad input, 2 usage (e.g. an unknown --fail-above metric),
     3 the truth recording was truncated, 4 a threshold was breached.
 
