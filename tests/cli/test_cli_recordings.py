@@ -423,3 +423,24 @@ def test_report_source_thumbnails_are_the_recording_s_frames(
         near = range(max(0, int(f) - 3), min(N_FRAMES, int(f) + 4))
         diff = {g: float(np.abs(thumb - frame(g)).mean()) for g in near}
         assert min(diff, key=diff.__getitem__) == int(f) and diff[int(f)] < 3.0, (f, diff)
+
+
+def test_batch_report_page_of_a_recording_shows_its_frames(
+    flight: FlightData, tmp_path: Path
+) -> None:
+    """``vislog batch``'s job on a recording with truth: its report page carries the
+    recording's frames (``--source``): the 8 with the largest error of its ``errors.csv``."""
+    import re
+
+    from vislog.cli.batch import batch_one
+
+    out = tmp_path / "flight"
+    row = batch_one({"log": str(flight.bags["rosbag2-mcap"]), "output": str(out),
+                     "reference": str(flight.reference_yaml)})  # fmt: skip
+    assert row["status"] == "ok", row
+    page = (out / "report" / "index.html").read_text(encoding="utf-8")
+    frames = {int(f) for f in re.findall(r'<img src="data:image/jpeg;base64,[^"]+"[^>]* '
+                                         r'data-frame="(\d+)"', page)}  # fmt: skip
+    err = read_table(out / "report" / "errors.csv")
+    order = np.argsort(-err["err_3d_m"], kind="stable")[:8]  # every frame of this flight is ok
+    assert frames == set(err["frame"][order].tolist())

@@ -41,6 +41,7 @@ Each LOG goes through `vislog estimate LOG -o DIR/NAME/estimates.csv` (with --ca
 --reference when given, for every log) and, when it carries
 truth (a vislog simulate MCAP, a recording with a truth topic), through `vislog report
 DIR/NAME/estimates.csv --truth LOG -o DIR/NAME/report/` (summary.json, errors.csv, plots).
+A recording's report page also shows its worst and failed frames (vislog report --source).
 NAME is the log's file name without its extension (-2, -3, ... appended when two logs share
 one). DIR/summary.csv has one row per log: log, status (ok, truncated or failed), frames,
 pose_ok, velocity_ok, pos_rmse_m, att_rmse_deg, vel_rmse_mps (blank without truth), error
@@ -118,7 +119,11 @@ def _estimate_and_report(
         read_truth(log)
     except InputError:
         return codes  # no truth in this log: estimates only
-    codes.append(run_report(est_path, log, out=out / "report", fmt="json"))
+    from vislog.cli.track import is_recording_path
+
+    # a recording's images: the report page shows its worst and failed frames
+    frames = log if is_recording_path(str(log)) else None
+    codes.append(run_report(est_path, log, out=out / "report", fmt="json", frames_source=frames))
     summary = json.loads((out / "report" / "summary.json").read_text())
     for col, key in (
         ("pos_rmse_m", "pos_err_m"),
