@@ -137,6 +137,18 @@ def test_a_missing_source_is_one_line_and_no_output(case: dict[str, Path], tmp_p
     assert not out.exists() or not any(out.iterdir())  # read before anything is written
 
 
+def test_a_missing_track_log_is_one_line_naming_the_option(
+    case: dict[str, Path], tmp_path: Path
+) -> None:
+    out = tmp_path / "rep"
+    code, _, err = _run(case["est"], "-t", case["truth"], "-o", out, "--source", case["video"],
+                        "--tracks", tmp_path / "none.mcap")  # fmt: skip
+    lines = err.strip().splitlines()
+    assert code == 1 and len(lines) == 1, err
+    assert lines[0].startswith("vislog: error: --tracks ") and "none.mcap: no such file" in lines[0]
+    assert not out.exists() or not any(out.iterdir())
+
+
 def test_pick_frames_one_of_each_failure_first_then_spread() -> None:
     n = 100
     status = np.array(["ok"] * n, dtype=object)

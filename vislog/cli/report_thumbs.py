@@ -98,9 +98,17 @@ def _tracks_by_frame(tracks: Path | None, wanted: set[int]) -> dict[int, tuple[A
     if tracks is None:
         return None
     from vislog.errors import InputError
+    from vislog.io.inputs import InputWording
     from vislog.io.logs.read import read_input
 
-    tl = read_input(str(tracks)).tracks
+    what = "the track log (MCAP or CSV) of vislog track or vislog simulate"
+    wording = InputWording(
+        stdin_name="stdin", missing=f"--tracks {{src}}: no such file; give {what}",
+        directory=f"--tracks {{src}}: is a directory; give {what}",
+        unreadable="cannot read --tracks {src}: {err}; check the permissions",
+        empty=f"--tracks {{name}} is empty; give {what}",
+    )  # fmt: skip
+    tl = read_input(str(tracks), wording=wording).tracks
     if tl is None:
         raise InputError(f"--tracks {tracks}: the log holds no feature tracks; give the MCAP "
                          "or CSV that vislog track (or vislog simulate) wrote")  # fmt: skip
