@@ -56,11 +56,17 @@ def read_frames(source: Any, wanted: Iterable[int]) -> dict[int, NDArray[np.uint
     if not want:
         return out
     last = max(want)
-    for frame, _t_ns, gray in source.frames():
-        if frame in want:
-            out[int(frame)] = None if gray is None else np.array(gray, dtype=np.uint8, copy=True)
-        if frame >= last or len(out) == len(want):
-            break
+    frames = source.frames()
+    try:
+        for frame, _t_ns, gray in frames:
+            if frame in want:
+                out[int(frame)] = None if gray is None else np.array(gray, dtype=np.uint8)
+            if frame >= last or len(out) == len(want):
+                break
+    finally:  # a video's capture, a recording's decoding threads: released now
+        close = getattr(frames, "close", None)
+        if close is not None:
+            close()
     return out
 
 
