@@ -42,7 +42,7 @@ def pick_frames(
         status = np.asarray(est.pose_status if est.pose_status is not None else [""] * len(frames))
         first = [int(bad[np.flatnonzero(status[bad] == s)[0]]) for s in dict.fromkeys(status[bad])]
         chosen = first[:n_failed]
-        rest = [int(r) for r in bad if int(r) not in set(chosen)]
+        rest = np.setdiff1d(bad, chosen).tolist()  # sorted, as bad
         k = n_failed - len(chosen)
         if k > 0 and rest:
             chosen += [
