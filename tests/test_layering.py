@@ -80,3 +80,21 @@ def test_cli_help_imports_no_heavy_module() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "", f"`vislog --help` imports: {out.stdout.strip()}"
+
+
+def test_cli_help_path_skips_the_stderr_capture_and_logging() -> None:
+    """`vislog --help` runs no command: neither the C-library stderr capture (tempfile) nor
+    logging is imported on its path (start-up, docs/performance.md section 5)."""
+    code = (
+        "import sys\n"
+        "from vislog.cli.main import app\n"
+        "try:\n"
+        "    app(['--help'], prog_name='vislog')\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "names = ('logging', 'tempfile', 'vislog.io.atomic', 'vislog.cli._stderr')\n"
+        "print(','.join(m for m in names if m in sys.modules), file=sys.stderr)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "Usage: vislog" in out.stdout
+    assert out.stderr.strip() == "", f"`vislog --help` imports: {out.stderr.strip()}"

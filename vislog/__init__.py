@@ -11,10 +11,6 @@ The package is layered:
 Conventions (frames, units, rotation order, time base) are in ``docs/conventions.md``.
 """
 
-import logging
-
 __version__ = "0.1.0"
-
-logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = ["__version__"]

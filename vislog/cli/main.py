@@ -6,6 +6,7 @@ inside its body, so ``vislog --help`` stays fast.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 from typing import Annotated, Any
@@ -37,6 +38,18 @@ def _command_path(ctx: Any) -> str:
     return " ".join(["vislog", *reversed(names)])
 
 
+def _stderr_capture(args: Any) -> Any:
+    """:func:`vislog.cli._stderr.native_stderr` around a command; nothing around a request for
+    help or the version (bare ``vislog``, ``--help``, ``--version``), where no C library runs:
+    the help path then imports neither the capture nor :mod:`tempfile`."""
+    argv = sys.argv[1:] if args is None else [str(a) for a in args]
+    if not argv or "--help" in argv or "--version" in argv:
+        return contextlib.nullcontext()
+    from vislog.cli._stderr import native_stderr
+
+    return native_stderr()
+
+
 class VislogGroup(TyperGroup):
     """The root group: click's own errors (unknown option, missing argument, bad choice or
     number) are printed in vislog's ``vislog: error: ...`` form (one line, then a hint line
@@ -47,10 +60,8 @@ class VislogGroup(TyperGroup):
     ) -> Any:
         if not kwargs.pop("standalone_mode", True):
             return super().main(args, prog_name, standalone_mode=False, **kwargs)
-        from vislog.cli._stderr import native_stderr
-
         try:
-            with native_stderr():  # libjpeg's raw lines: counted, one warning
+            with _stderr_capture(args):  # libjpeg's raw lines: counted, one warning
                 rv = super().main(args, prog_name, standalone_mode=False, **kwargs)
         except _click_errors.UsageError as err:
             if type(err).__name__ == "NoArgsIsHelpError":  # bare `vislog`: the help, as click
