@@ -89,17 +89,21 @@ def pose_covariance_c(
     """
     n_ref = np.asarray(n_c0, dtype=np.float64)
     n_ref = n_ref / np.linalg.norm(n_ref)
-    x0 = np.broadcast_to(np.asarray(x0, dtype=np.float64), x.shape)
-    m = np.asarray(mask, dtype=bool) & np.isfinite(x).all(axis=2) & np.isfinite(x0).all(axis=2)
+    x0 = np.asarray(x0, dtype=np.float64)
+    # Finiteness of the reference points once (x0 may be one (N, 2) set for every frame).
+    fin0 = np.isfinite(x0[..., 0] + x0[..., 1])
+    m = np.asarray(mask, dtype=bool) & np.isfinite(x[..., 0] + x[..., 1]) & fin0
+    x0 = np.broadcast_to(x0, x.shape)
     good = np.isfinite(R_c0_c).all(axis=(1, 2)) & np.isfinite(p_c0_c).all(axis=1)
     count = m.sum(axis=1)
     good &= count >= 4
     Rs = np.where(good[:, None, None], R_c0_c, np.eye(3))
     ps = np.where(good[:, None], p_c0_c, 0.0)
     X0 = reference_points_3d(np.where(m[..., None], x0, 0.0), n_ref, d0)
-    Rcc0 = np.swapaxes(Rs, 1, 2)
-    t = -np.einsum("fij,fj->fi", Rcc0, ps)
-    X = np.einsum("fij,fnj->fni", Rcc0, X0) + t[:, None, :]
+    # X = R_c_c0 X0 + t with R_c_c0 = R_c0_c^T, t = -R_c_c0 p: row vectors times R_c0_c
+    # (stacked matmuls; einsum without optimize is several times slower here).
+    t = -(ps[:, None, :] @ Rs)
+    X = X0 @ Rs + t
     Z = X[..., 2]
     iz = 1.0 / np.where(np.abs(Z) > 1e-12, Z, 1e-12)
     u = X[..., 0] * iz
@@ -122,9 +126,11 @@ def pose_covariance_c(
     D[:, 5, N:] = -v * iz * fyw
     H = D @ np.swapaxes(D, 1, 2)
     if noise_px is None:
-        xs = np.where(m[..., None], x, 0.0)
-        r = np.stack([(u - xs[..., 0]) * fx, (v - xs[..., 1]) * fy], axis=-1) * w[..., None]
-        sigma2 = np.einsum("fnk,fnk->f", r, r) / np.maximum(2 * count - 6, 1)
+        ru = np.where(m, u - x[..., 0], 0.0) * fx
+        rv = np.where(m, v - x[..., 1], 0.0) * fy
+        sigma2 = (np.einsum("fn,fn->f", ru, ru) + np.einsum("fn,fn->f", rv, rv)) / np.maximum(
+            2 * count - 6, 1
+        )
     else:
         sigma2 = np.full(x.shape[0], float(noise_px) ** 2)
     Hinv, fine = safe_inv(H)
