@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.estimation._linalg import cross3, safe_inv
+from vislog.estimation._linalg import safe_inv
 from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.status import Status, StatusResult
 
@@ -144,13 +144,19 @@ def _pose_share(
     ca = (v[:, 0:1] - x[..., 0] * v[:, 2:3]) * (focal_px[0] * w)
     cb = (v[:, 1:2] - x[..., 1] * v[:, 2:3]) * (focal_px[1] * w)
     sj = D[:, :, :N] * ca[:, None, :] + D[:, :, N:] * cb[:, None, :]
-    # dρ_j / d(δ, ε) = ((n × x_j)^T, -ρ_j n^T) / d: (F, N, 6).
-    xh = np.concatenate([x, np.ones_like(x[..., :1])], axis=-1)
-    E = np.empty((x.shape[0], N, 6))
-    E[..., :3] = cross3(n[:, None, :], xh)
-    np.multiply(rho[..., None], -n[:, None, :], out=E[..., 3:])
-    E *= (1.0 / d)[:, None, None]
-    A = sj @ E  # Σ_j J_j^T c_j dρ_j/d(δ, ε)
+    # dρ_j / d(δ, ε) = ((n × x_j)^T, -ρ_j n^T) / d, as rows over the points: (F, 6, N), with
+    # n × (a, b, 1) = (n1 - n2 b, n2 a - n0, n0 b - n1 a) written out (contiguous (F, N) rows;
+    # a cross product over a last axis of 3 is strided and several times slower).
+    a, b = x[..., 0], x[..., 1]
+    n0, n1, n2 = n[:, 0:1], n[:, 1:2], n[:, 2:3]
+    inv_d = (1.0 / d)[:, None]
+    Et = np.empty((x.shape[0], 6, N))
+    Et[:, 0] = (n1 - n2 * b) * inv_d
+    Et[:, 1] = (n2 * a - n0) * inv_d
+    Et[:, 2] = (n0 * b - n1 * a) * inv_d
+    for k in range(3):
+        Et[:, 3 + k] = (rho * -n[:, k : k + 1]) * inv_d
+    A = sj @ np.swapaxes(Et, 1, 2)  # Σ_j J_j^T c_j dρ_j/d(δ, ε)
     G = Hinv @ A
     return np.asarray(G @ pose_cov @ np.swapaxes(G, 1, 2), dtype=np.float64)
 
