@@ -368,3 +368,53 @@ def test_reference_rows_matches_a_dictionary(ref_ids: list[int]) -> None:
     got = reference_rows(np.asarray(ref_ids, dtype=np.int64), ids)
     np.testing.assert_array_equal(got, want)
     assert got.dtype == np.int64
+
+
+def _one_frame_log(uv: np.ndarray, duv: np.ndarray, ids: np.ndarray, frame: int) -> TrackLog:
+    k = ids.size
+    return TrackLog(
+        t_ns=np.full(k, 1000 * frame, dtype=np.int64), frame=np.full(k, frame, dtype=np.int64),
+        feature_id=ids, u_px=uv[:, 0], v_px=uv[:, 1], du_pxps=duv[:, 0], dv_pxps=duv[:, 1],
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("robust", [False, True])
+def test_stack_frame_is_the_one_frame_log_stack_bit_for_bit(robust: bool) -> None:
+    """stack_frame (the closed loop's per-frame call) makes the arrays stack_tracks makes of a
+    one-frame log, so estimate_stack on it gives estimate_tracks' results to the last bit:
+    shuffled ids, an id the reference lacks, a duplicate id, NaN velocities, three points."""
+    from vislog.estimation.pipeline import chunk_rng, estimate_stack
+    from vislog.estimation.stacking import stack_frame
+
+    fl = synthetic_flight(6, noise_px=1.0, flow_noise_pxps=2.0, rng=np.random.default_rng(3))
+    rng = np.random.default_rng(4)
+    for f in range(6):
+        sel = fl.tracks.frame == f
+        uv = np.column_stack([fl.tracks.u_px[sel], fl.tracks.v_px[sel]])
+        duv = np.column_stack([fl.tracks.du_pxps[sel], fl.tracks.dv_pxps[sel]])
+        ids = fl.tracks.feature_id[sel].copy()
+        if f == 1:
+            ids[0] = 10_000  # not in the reference
+        if f == 2:
+            ids[1] = ids[2]  # duplicate id
+        if f == 3:
+            duv[::2] = np.nan
+        if f == 4:
+            uv, duv, ids = uv[:3], duv[:3], ids[:3]
+        p = rng.permutation(ids.size)
+        uv, duv, ids = uv[p], duv[p], ids[p]
+        log = _one_frame_log(uv, duv, ids, f)
+        want = stack_tracks(log, fl.reference, width=ids.size)
+        got = stack_frame(uv, ids, duv, fl.reference, frame=f, t_ns=1000 * f)
+        for name in ("frame", "t_ns", "uv_px", "ref_index", "duv_pxps", "mask", "duplicate"):
+            a, b = getattr(want, name), getattr(got, name)
+            assert a.dtype == b.dtype and a.shape == b.shape and a.flags.c_contiguous
+            assert b.flags.c_contiguous
+            np.testing.assert_array_equal(a, b, err_msg=name)
+        opts = {"refine": True, "robust": robust, "velocity_method": "planar", "covariances": False}
+        ref_cols = estimate_tracks(log, fl.camera, fl.reference, **opts).columns()  # type: ignore[arg-type]
+        gen = chunk_rng(0, 0) if robust else None
+        cols = estimate_stack(got, fl.camera, fl.reference, rng=gen, **opts).columns()  # type: ignore[arg-type]
+        assert list(cols) == list(ref_cols)
+        for k, v in ref_cols.items():
+            np.testing.assert_array_equal(np.asarray(cols[k]), np.asarray(v), err_msg=k)

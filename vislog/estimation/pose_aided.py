@@ -33,8 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.estimation._linalg import safe_inv
 from vislog.estimation._linalg import quiet as _quiet
+from vislog.estimation._linalg import safe_inv
 from vislog.estimation.status import Status, StatusResult
 
 __all__ = [

@@ -28,6 +28,7 @@ __all__ = [
     "reference_rows",
     "slice_tracks",
     "sort_tracks",
+    "stack_frame",
     "stack_tracks",
     "with_velocities",
 ]
@@ -223,6 +224,40 @@ def stack_tracks(tracks: TrackLog, reference: Reference, *, width: int = 0) -> F
         duv_pxps=duv,
         mask=mask,
         duplicate=duplicate,
+    )
+
+
+def stack_frame(
+    uv_px: FloatArray,
+    feature_id: IntArray,
+    duv_pxps: FloatArray,
+    reference: Reference,
+    *,
+    frame: int = 0,
+    t_ns: int = 0,
+) -> FrameStack:
+    """One frame's :class:`FrameStack` (``F = 1``), without building a :class:`TrackLog`.
+
+    ``uv_px, duv_pxps (K, 2)`` (px, px/s; NaN velocities where unknown) and ``feature_id (K,)``
+    of one frame: the same arrays, in the same layout, as :func:`stack_tracks` makes of the
+    one-frame log (features in id order, stable; every observation kept, those the reference
+    lacks masked), so :func:`~vislog.estimation.pipeline.estimate_stack` gives the same bits
+    (``tests/estimation/test_planar_pipeline.py``). The closed loop's per-frame call.
+    """
+    ids = np.asarray(feature_id, dtype=np.int64).reshape(-1)
+    order = np.argsort(ids, kind="stable")
+    ids_o = ids[order]
+    rows = reference_rows(reference.feature_ids, ids_o)
+    uv = np.asarray(uv_px, dtype=np.float64).reshape(-1, 2)
+    duv = np.asarray(duv_pxps, dtype=np.float64).reshape(-1, 2)
+    return FrameStack(
+        frame=np.array([frame], dtype=np.int64),
+        t_ns=np.array([t_ns], dtype=np.int64),
+        uv_px=np.ascontiguousarray(uv[order])[None],
+        ref_index=rows[None],
+        duv_pxps=np.ascontiguousarray(duv[order])[None],
+        mask=(rows >= 0)[None],
+        duplicate=np.array([bool(ids_o.size > 1 and (ids_o[1:] == ids_o[:-1]).any())]),
     )
 
 

@@ -188,11 +188,16 @@ class VisionObserverBase:
             return None
         if self.frame_estimator is not None:
             return self.frame_estimator(m)
-        from vislog.estimation.planar import estimate_tracks
+        from vislog.estimation.pipeline import chunk_rng, estimate_stack
+        from vislog.estimation.stacking import stack_frame
 
-        return estimate_tracks(
-            m.as_tracklog(), self.camera, self.reference, **self.estimator_options
+        # estimate_tracks on the one-frame log without building the log: the same stack, the
+        # same RANSAC sampler (its first chunk's), so the same bits.
+        stack = stack_frame(
+            m.uv_px, m.feature_id, m.duv_pxps, self.reference, frame=m.frame, t_ns=m.t_ns
         )
+        rng = chunk_rng(0, 0) if self.robust else None
+        return estimate_stack(stack, self.camera, self.reference, rng=rng, **self.estimator_options)
 
     @property
     def estimator_options(self) -> dict[str, Any]:
