@@ -19,6 +19,11 @@ on the first ``--cv-frames`` frames, and the ratio to vislog's end-to-end rate i
 A short cProfile of the estimation stage shows where its time goes. Results are also written to
 ``benchmarks/out/bench_estimate_e2e.json``.
 
+``--outputs`` runs only the CSV -> Parquet ``--no-refine`` case, once per set of outputs (the
+defaults; covariances off; the planar velocity without covariances, the defaults before the
+pose-aided velocity), each phase timed (wall and CPU) beside the OpenCV loop, with the read +
+write limit: what each default output costs.
+
 Targets: >= 25,000 frames/s end to end from CSV (``--no-refine``, Parquet out), >= 40,000
 frames/s from MCAP, estimation no more than a third of the total.
 """
@@ -262,15 +267,71 @@ def profile_read(p: dict[str, Path], source: str, top: int = 8) -> str:
     return "\n".join(lines[start : start + top + 1])
 
 
+#: ``--outputs``: what each of the command's default outputs costs (CSV in, ``--no-refine``).
+OUTPUT_SETS = (
+    ("defaults (pose-aided velocity, covariances)", {}),
+    ("pose-aided velocity, --no-covariances", {"covariances": False}),
+    ("planar velocity, no covariances (the defaults before pose-aided)",
+     {"velocity_method": "planar", "covariances": False}),
+)  # fmt: skip
+
+
+def outputs_split(p: dict[str, Path], repeats: int, cv_frames: int) -> None:
+    """Per phase, CSV -> Parquet ``--no-refine``: read once, then estimate and write with each
+    of :data:`OUTPUT_SETS` (best of ``repeats``, wall and CPU, the default worker threads),
+    the read + write limit, and the OpenCV per-frame loop of the same run as the peer."""
+    from vislog.estimation.pipeline import estimate_tracks
+    from vislog.io.config.calibration import load_calibration
+    from vislog.io.config.reference import load_reference
+    from vislog.io.logs.read import read_input
+    from vislog.io.tables import write_table
+
+    def timed(fn: Callable[[], Any]) -> tuple[float, float, Any]:
+        wall, cpu, out = np.inf, np.inf, None
+        for _ in range(repeats):
+            t, c = time.perf_counter(), time.process_time()
+            out = fn()
+            wall, cpu = min(wall, time.perf_counter() - t), min(cpu, time.process_time() - c)
+        return wall, cpu, out
+
+    t_read, c_read, loaded = timed(lambda: read_input(str(p["csv"])))
+    camera, ref = load_calibration(p["calib"]), load_reference(p["reference"])
+    print(f"read: {t_read:.2f} s wall, {c_read:.2f} s CPU")
+    cv = opencv_loop(p, cv_frames)
+    peer = cv["extrapolated_frames_per_s"]
+    print(f"OpenCV per-frame loop (the peer), end to end extrapolated: {peer:,.0f} frames/s")
+    for label, kw in OUTPUT_SETS:
+        t_est, c_est, est = timed(
+            lambda kw=kw: estimate_tracks(loaded.tracks, camera, ref, refine=False, **kw)
+        )
+        cols = est.columns()
+        target = str(p["dir"] / "est_outputs.parquet")
+        t_w, c_w, _ = timed(lambda cols=cols, target=target: write_table(target, cols, "parquet"))
+        n = len(est)
+        total = t_read + t_est + t_w
+        print(
+            f"{label}:\n    estimate {t_est:.2f} s wall / {c_est:.2f} s CPU, write {t_w:.2f} s "
+            f"wall / {c_w:.2f} s CPU; total {total:.2f} s -> {n / total:,.0f} frames/s = "
+            f"{n / total / peer:.1f}x the OpenCV loop; read + write alone "
+            f"{n / (t_read + t_w):,.0f} frames/s ({(t_read + t_w) / total:.0%} of the total)"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=100_000)
     ap.add_argument("--cv-frames", type=int, default=3000)
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--no-profile", action="store_true")
+    ap.add_argument(
+        "--outputs", action="store_true", help="only the per-output split (outputs_split)"
+    )
     args = ap.parse_args()
 
     p = make_logs(args.frames)
+    if args.outputs:
+        outputs_split(p, args.repeats, args.cv_frames)
+        return
     print(
         f"machine: {os.cpu_count()} CPUs; numpy {np.__version__}; python {sys.version.split()[0]}"
     )
