@@ -208,7 +208,7 @@ def opencv_loop(p: dict[str, Path], cv_frames: int) -> dict[str, Any]:
     df = pd.read_csv(p["csv"])
     t_read = time.perf_counter() - t0
     sub = df[df["frame"] < cv_frames]
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     n_solutions = 0
     for _, g in sub.groupby("frame", sort=True):
         cur = g[["u_px", "v_px"]].to_numpy(dtype=np.float64)
@@ -218,7 +218,7 @@ def opencv_loop(p: dict[str, Path], cv_frames: int) -> dict[str, Any]:
             continue
         n, _, _, _ = cv2.decomposeHomographyMat(H, K)
         n_solutions += n
-    t_loop = time.perf_counter() - t1
+    t_loop, c_loop = time.perf_counter() - t1, time.process_time() - c1
     n_frames = int(sub["frame"].nunique())
     per_frame = t_loop / n_frames
     n_all = int(df["frame"].nunique())
@@ -227,6 +227,7 @@ def opencv_loop(p: dict[str, Path], cv_frames: int) -> dict[str, Any]:
         "read_csv_s": t_read,
         "loop_s": t_loop,
         "loop_frames_per_s": n_frames / t_loop,
+        "loop_frames_per_cpu_s": n_frames / c_loop,
         "extrapolated_total_s": t_read + per_frame * n_all,
         "extrapolated_frames_per_s": n_all / (t_read + per_frame * n_all),
         "solutions": n_solutions,
@@ -279,7 +280,8 @@ OUTPUT_SETS = (
 def outputs_split(p: dict[str, Path], repeats: int, cv_frames: int) -> None:
     """Per phase, CSV -> Parquet ``--no-refine``: read once, then estimate and write with each
     of :data:`OUTPUT_SETS` (best of ``repeats``, wall and CPU, the default worker threads),
-    the read + write limit, and the OpenCV per-frame loop of the same run as the peer."""
+    the read + write limit, and the OpenCV per-frame loop of the same run as the peer (its
+    frames/s in the loop, pandas' read excluded: the ratio the 15x target is stated in)."""
     from vislog.estimation.pipeline import estimate_tracks
     from vislog.io.config.calibration import load_calibration
     from vislog.io.config.reference import load_reference
@@ -298,8 +300,13 @@ def outputs_split(p: dict[str, Path], repeats: int, cv_frames: int) -> None:
     camera, ref = load_calibration(p["calib"]), load_reference(p["reference"])
     print(f"read: {t_read:.2f} s wall, {c_read:.2f} s CPU")
     cv = opencv_loop(p, cv_frames)
-    peer = cv["extrapolated_frames_per_s"]
-    print(f"OpenCV per-frame loop (the peer), end to end extrapolated: {peer:,.0f} frames/s")
+    peer = cv["loop_frames_per_s"]
+    print(
+        f"OpenCV per-frame loop (the peer, findHomography + decomposeHomographyMat on "
+        f"{cv['frames_timed']} frames): {peer:,.0f} frames/s in the loop, "
+        f"{cv['extrapolated_frames_per_s']:,.0f} frames/s with pandas.read_csv of the whole log; "
+        f"{cv['loop_frames_per_cpu_s']:,.0f} frames per CPU second in the loop"
+    )
     for label, kw in OUTPUT_SETS:
         t_est, c_est, est = timed(
             lambda kw=kw: estimate_tracks(loaded.tracks, camera, ref, refine=False, **kw)
@@ -308,12 +315,15 @@ def outputs_split(p: dict[str, Path], repeats: int, cv_frames: int) -> None:
         target = str(p["dir"] / "est_outputs.parquet")
         t_w, c_w, _ = timed(lambda cols=cols, target=target: write_table(target, cols, "parquet"))
         n = len(est)
-        total = t_read + t_est + t_w
+        total, cpu = t_read + t_est + t_w, c_read + c_est + c_w
         print(
             f"{label}:\n    estimate {t_est:.2f} s wall / {c_est:.2f} s CPU, write {t_w:.2f} s "
             f"wall / {c_w:.2f} s CPU; total {total:.2f} s -> {n / total:,.0f} frames/s = "
             f"{n / total / peer:.1f}x the OpenCV loop; read + write alone "
-            f"{n / (t_read + t_w):,.0f} frames/s ({(t_read + t_w) / total:.0%} of the total)"
+            f"{n / (t_read + t_w):,.0f} frames/s ({(t_read + t_w) / total:.0%} of the total)\n"
+            f"    by CPU: {cpu:.2f} s -> {n / cpu:,.0f} frames per CPU second = "
+            f"{n / cpu / cv['loop_frames_per_cpu_s']:.1f}x the loop's; read + write alone "
+            f"{n / (c_read + c_w):,.0f} ({(c_read + c_w) / cpu:.0%} of the CPU)"
         )
 
 
