@@ -2,7 +2,9 @@
 
 :class:`VisionObserver` takes the pose from the discrete (reference homography) estimate and the
 body velocities from the differential estimate, both by
-:func:`vislog.estimation.planar.estimate_tracks` on one frame at a time (F = 1);
+:func:`vislog.estimation.pipeline.estimate_stack` on one frame at a time (F = 1, the frame's
+stack from :func:`vislog.estimation.stacking.stack_frame`: what ``estimate_tracks`` gives for a
+one-frame log, bit for bit);
 ``v_w = R_w_b v_b``. Frames with too few features or an unusable estimate return ``None`` (the
 closed loop keeps its last estimate).
 """
