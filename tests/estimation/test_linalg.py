@@ -153,3 +153,40 @@ def test_one_matrix_eigenvalues_and_null_vectors_equal_the_batch() -> None:
         np.testing.assert_array_equal(sym3_eigvals(T), ev[i : i + 1])
         np.testing.assert_array_equal(sym3_null_vector(T, ev[i : i + 1, 0]), nv[i : i + 1])
         np.testing.assert_array_equal(sym3_null_vector(T), nv0[i : i + 1])
+
+
+@pytest.mark.parametrize("k", [6, 8])
+def test_spd_inverse_matches_lapack_and_flags_what_is_not_positive_definite(k: int) -> None:
+    """The elementwise Cholesky inverse (safe_inv's) against LAPACK's on random positive definite
+    stacks, badly conditioned ones (cond 1e10: residual at cond * eps), and the matrices it must
+    refuse (semi-definite, indefinite, NaN), which safe_inv then inverts by LU as before."""
+    from vislog.estimation._linalg import safe_inv, spd_inverse
+
+    rng = np.random.default_rng(11)
+    B = rng.normal(size=(500, k, 3 * k))
+    A = B @ np.swapaxes(B, 1, 2)
+    inv, ok = spd_inverse(A)
+    ref = np.linalg.inv(A)
+    assert ok.all()
+    scale = np.abs(ref).max(axis=(1, 2))[:, None, None]
+    assert np.abs((inv - ref) / scale).max() < 1e-12
+    np.testing.assert_array_equal(inv, np.swapaxes(inv, 1, 2))
+    # Condition number 1e10: eigenvalues 1 .. 1e-10 in a random basis.
+    Q, _ = np.linalg.qr(rng.normal(size=(50, k, k)))
+    lam = np.logspace(0, -10, k)
+    C = (Q * lam[None, None, :]) @ np.swapaxes(Q, 1, 2)
+    Ci, okc = spd_inverse(C)
+    assert okc.all()
+    res = np.abs(Ci @ C - np.eye(k)).max()
+    assert res < 1e-4, res  # cond * eps = 2e-6, with room for k
+    # Not positive definite: refused, and safe_inv falls back to LU.
+    bad = np.stack([np.eye(k), -np.eye(k), np.full((k, k), 1.0), np.full((k, k), np.nan)])
+    bad[0, 0, 0] = -1.0  # indefinite
+    _, okb = spd_inverse(bad)
+    assert not okb.any()
+    H = np.concatenate([A[:3], bad[:1]])
+    Hi, fine = safe_inv(H)
+    assert fine.all()
+    np.testing.assert_allclose(
+        Hi[3], np.linalg.inv(bad[0] / np.trace(bad[0]) + 1e-15 * np.eye(k)) / np.trace(bad[0])
+    )

@@ -529,7 +529,57 @@ def safe_inv(H: FloatArray) -> tuple[FloatArray, BoolArray]:
     fine = np.isfinite(H).all(axis=(1, 2)) & (tr > 0)
     sc = np.where(fine, tr, 1.0)
     Hn = np.where(fine[:, None, None], H / sc[:, None, None], np.eye(k)) + 1e-15 * np.eye(k)
-    inv = np.linalg.inv(Hn) / sc[:, None, None]
+    inv, pd = spd_inverse(Hn)
+    redo = np.flatnonzero(~pd)
+    if redo.size:  # not numerically positive definite: LU with pivoting, as before
+        inv[redo] = np.linalg.inv(Hn[redo])
+    inv /= sc[:, None, None]
     fine &= np.isfinite(inv).all(axis=(1, 2))
     inv[~fine] = np.nan
     return inv, fine
+
+
+def spd_inverse(A: FloatArray) -> tuple[FloatArray, BoolArray]:
+    """Inverse of symmetric positive definite ``(F, k, k)`` stacks by Cholesky, elementwise.
+
+    ``A = L Lᵀ`` column by column, ``Y = L⁻¹`` by forward substitution, ``A⁻¹ = Yᵀ Y``, each
+    entry a contiguous ``(F,)`` array: about ``k³ / 2`` elementwise operations instead of one
+    LAPACK call per matrix (for ``k = 6`` and thousands of frames several times faster than
+    ``np.linalg.inv``; Cholesky is backward stable on positive definite matrices). Only the
+    lower triangle of ``A`` is read. Returns the inverses and a mask of the matrices whose pivots
+    were all positive and finite; the others' entries are garbage for the caller to redo.
+    """
+    F, k = A.shape[0], A.shape[-1]
+    L: list[list[FloatArray]] = [[np.zeros(0)] * k for _ in range(k)]
+    ok = np.ones(F, dtype=bool)
+    for j in range(k):
+        s = np.array(A[:, j, j])
+        for p in range(j):
+            s -= L[j][p] * L[j][p]
+        ok &= s > 0
+        ljj = np.sqrt(np.where(s > 0, s, np.nan))
+        L[j][j] = ljj
+        for i in range(j + 1, k):
+            c = np.array(A[:, i, j])
+            for p in range(j):
+                c -= L[i][p] * L[j][p]
+            L[i][j] = c / ljj
+    # Y = L⁻¹, lower triangular: Y[i][c] = (δ_ic - Σ_{c<=p<i} L[i][p] Y[p][c]) / L[i][i].
+    Y: list[list[FloatArray]] = [[np.zeros(0)] * k for _ in range(k)]
+    for i in range(k):
+        Y[i][i] = 1.0 / L[i][i]
+        for c in range(i):
+            acc = L[i][c] * Y[c][c]
+            for p in range(c + 1, i):
+                acc += L[i][p] * Y[p][c]
+            Y[i][c] = -acc / L[i][i]
+    inv = np.empty((F, k, k))
+    for a in range(k):
+        for b in range(a + 1):
+            acc = Y[a][a] * Y[a][b]  # Σ_{i >= a} Y[i][a] Y[i][b] (Y lower: i >= max(a, b) = a)
+            for i in range(a + 1, k):
+                acc = acc + Y[i][a] * Y[i][b]
+            inv[:, a, b] = acc
+            inv[:, b, a] = acc
+    ok &= np.isfinite(inv).all(axis=(1, 2))
+    return inv, ok
