@@ -560,10 +560,10 @@ def spd_inverse(A: FloatArray) -> tuple[FloatArray, BoolArray]:
         ljj = np.sqrt(np.where(s > 0, s, np.nan))
         L[j][j] = ljj
         for i in range(j + 1, k):
-            c = np.array(A[:, i, j])
+            col = np.array(A[:, i, j])
             for p in range(j):
-                c -= L[i][p] * L[j][p]
-            L[i][j] = c / ljj
+                col -= L[i][p] * L[j][p]
+            L[i][j] = col / ljj
     # Y = L⁻¹, lower triangular: Y[i][c] = (δ_ic - Σ_{c<=p<i} L[i][p] Y[p][c]) / L[i][i].
     Y: list[list[FloatArray]] = [[np.zeros(0)] * k for _ in range(k)]
     for i in range(k):
