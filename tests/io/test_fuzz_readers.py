@@ -153,7 +153,7 @@ def _read_recording(path: Path) -> None:
         rec.describe()
         rec.camera()
         rec.truth()
-        for _ in RecordingFrames(rec, n_threads=0).frames():
+        for _ in RecordingFrames(rec, threads=1).frames():
             pass
 
 

@@ -1,7 +1,8 @@
 """The decoded frame stream of a recording holds a bounded number of frames, whatever its length.
 
-(The reader alone is checked in ``test_recording.py``; here the images are real JPEGs, decoded
-on the thread pool one batch ahead by :class:`~vislog.video.recording_frames.RecordingFrames`.)
+(The reader alone is checked in ``test_recording.py``; here the images are real JPEGs, read and
+decoded ahead of the caller by :class:`~vislog.video.recording_frames.RecordingFrames`'s reader
+thread and decoding threads.)
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ def _peak(path: Path) -> tuple[int, int]:
     try:
         n = 0
         with open_recording(path) as rec:
-            for _i, _t, gray in RecordingFrames(rec, batch_size=8, n_threads=2).frames():
+            for _i, _t, gray in RecordingFrames(rec, ahead=8, threads=3).frames():
                 assert gray is not None and gray.shape == (H, W)
                 n += 1
         peak = tracemalloc.get_traced_memory()[1]

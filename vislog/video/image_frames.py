@@ -3,8 +3,8 @@
 :class:`ImageSequenceFrames` decodes the files of an
 :class:`~vislog.io.recording.image_sequence.ImageSequence` (listed and timed by
 :func:`~vislog.io.recording.image_sequence.list_image_sequence`) to 8-bit gray, in name order,
-on a thread pool one batch ahead of the tracker (:func:`vislog.io.recording.images.decode_many`;
-a JPEG is decoded straight to its luma). ``frame`` is the 0-based index in name order, ``t_ns``
+read and decoded on a reader thread ahead of the tracker
+(:func:`vislog.io.recording.frame_stream.decode_ahead`; a JPEG is decoded straight to its luma). ``frame`` is the 0-based index in name order, ``t_ns``
 the sequence's time stamp.
 
 A file that cannot be read or decoded is delivered as ``None``: the tracker keeps its frame with
@@ -15,15 +15,15 @@ folder or glob gives its status row rather than an error.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from vislog.io.recording.frame_stream import decode_ahead, frame_threads
 from vislog.io.recording.image_sequence import ImageSequence
-from vislog.io.recording.images import CompressedImageFields, ImageDecodeError, decode_many
+from vislog.io.recording.images import CompressedImageFields, ImageDecodeError
 
 __all__ = ["ImageSequenceFrames", "codec_of"]
 
@@ -45,11 +45,12 @@ class ImageSequenceFrames:
     Parameters
     ----------
     sequence : ImageSequence
-    n_threads : int, optional
-        Decoding threads (default: one per core but one, at least 1 and at most 8; 0: in the
-        caller's thread).
-    batch_size : int
-        Files per decoded batch.
+    threads : int, optional
+        Threads of the frame pipeline in all, the caller's included
+        (:func:`~vislog.io.recording.frame_stream.frame_threads`; 1: serial; default
+        ``$VISLOG_FRAME_THREADS``, else the cores, at most 8).
+    ahead : int
+        Decoded images waiting for the tracker, at most.
 
     Attributes
     ----------
@@ -66,7 +67,7 @@ class ImageSequenceFrames:
     keeps_undecoded = True
 
     def __init__(
-        self, sequence: ImageSequence, *, n_threads: int | None = None, batch_size: int = 16
+        self, sequence: ImageSequence, *, threads: int | None = None, ahead: int = 32
     ) -> None:
         self.sequence = sequence
         self.name = sequence.name
@@ -76,9 +77,8 @@ class ImageSequenceFrames:
         self.frame_count = max(len(sequence.paths), 1)
         self.warnings: list[str] = list(sequence.warnings)
         self.decode_failures = 0
-        default = max(1, min(8, (os.cpu_count() or 1) - 1))
-        self._n_threads = default if n_threads is None else n_threads
-        self._batch_size = batch_size
+        self.threads = frame_threads(threads)
+        self._ahead = ahead
 
     @property
     def truncated(self) -> bool:
@@ -104,20 +104,19 @@ class ImageSequenceFrames:
         reasons: list[str] = []
         unreadable = CompressedImageFields(format="png", data=b"")
         try:
-            for batch in decode_many(
+            for (i, msg), img in decode_ahead(
                 self._messages(),
                 fields=lambda m: m[1] if isinstance(m[1], CompressedImageFields) else unreadable,
-                batch_size=self._batch_size, n_threads=self._n_threads,
+                threads=self.threads, ahead=self._ahead,
             ):  # fmt: skip
-                for (i, msg), img in batch:
-                    if isinstance(img, ImageDecodeError):
-                        self.decode_failures += 1
-                        if len(reasons) < _NAMED_FAILURES:
-                            why = msg if isinstance(msg, str) else img.reason
-                            reasons.append(f"{seq.paths[i].name} ({why})")
-                        yield i, int(seq.t_ns[i]), None
-                    else:
-                        yield i, int(seq.t_ns[i]), img
+                if isinstance(img, ImageDecodeError):
+                    self.decode_failures += 1
+                    if len(reasons) < _NAMED_FAILURES:
+                        why = msg if isinstance(msg, str) else img.reason
+                        reasons.append(f"{seq.paths[i].name} ({why})")
+                    yield i, int(seq.t_ns[i]), None
+                else:
+                    yield i, int(seq.t_ns[i]), img
         finally:
             if self.decode_failures:
                 more = self.decode_failures - len(reasons)
