@@ -16,7 +16,10 @@ Then times, best of ``--repeat``, the **whole process**: ``python -m vislog esti
 imports, reading, decoding, the board front end, the estimators, the CSV), frames / wall-clock
 seconds; and, in the same run, the per-frame OpenCV loop a user would write over the same JPEG
 files (``cv2.imread`` gray, ``ArucoDetector.detectMarkers``, ``solvePnP(SOLVEPNP_IPPE)``), in
-process. Prints frames/s of each and the machine's load average.
+process, with OpenCV's own threads and on one core (``cv2.setNumThreads(1)``). Each vislog case
+runs with the frame pipeline's default threads (a reader thread reads and decodes ahead of the
+tracker) and with ``VISLOG_FRAME_THREADS=1`` (serial). Prints frames/s of each, the ratios to
+the loops and the machine's load average.
 """
 
 from __future__ import annotations
@@ -81,14 +84,30 @@ def make_inputs(root: Path, n: int, dictionary: str, quality: int) -> dict:
     }
 
 
-def whole_process(args: list[str]) -> float:
+def whole_process(args: list[str], threads: str | None = None) -> float:
+    """Wall time of ``python -m vislog estimate ARGS`` with ``VISLOG_FRAME_THREADS=threads``
+    (None: unset, the default)."""
+    env = {k: v for k, v in os.environ.items() if k != "VISLOG_FRAME_THREADS"}
+    if threads is not None:
+        env["VISLOG_FRAME_THREADS"] = threads
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "vislog", "estimate", *args, "--no-progress"], check=True,
-                   stderr=subprocess.DEVNULL)  # fmt: skip
+                   stderr=subprocess.DEVNULL, env=env)  # fmt: skip
     return time.perf_counter() - t0
 
 
-def opencv_loop(sc: dict) -> float:
+def opencv_loop(sc: dict, cv_threads: int | None = None) -> float:
+    """The per-frame loop; ``cv_threads``: ``cv2.setNumThreads`` for it (None: OpenCV's own)."""
+    before = cv2.getNumThreads()
+    if cv_threads is not None:
+        cv2.setNumThreads(cv_threads)
+    try:
+        return _opencv_loop(sc)
+    finally:
+        cv2.setNumThreads(before)
+
+
+def _opencv_loop(sc: dict) -> float:
     cam, ref = sc["cam"], sc["ref"]
     corners = dict(zip(ref.feature_ids.tolist(), ref.pad_xy_m.tolist(), strict=True))
     markers = set(sc["board"].marker_ids.tolist())
@@ -126,19 +145,25 @@ def main() -> None:
             ],
         }  # fmt: skip
         load0 = os.getloadavg()[0]
-        best = {name: float("inf") for name in [*cases, "OpenCV loop (in process)"]}
+        loop1, loop = "OpenCV loop, one core (in process)", "OpenCV loop (in process)"
+        best: dict[str, float] = {}
+
+        def keep(name: str, sec: float) -> None:
+            best[name] = min(best.get(name, float("inf")), sec)
+
         for _ in range(args.repeat):
             for name, argv in cases.items():
-                best[name] = min(best[name], whole_process(argv))
-            best["OpenCV loop (in process)"] = min(
-                best["OpenCV loop (in process)"], opencv_loop(sc)
-            )
+                keep(name, whole_process(argv))
+                keep(f"{name}, VISLOG_FRAME_THREADS=1", whole_process(argv, "1"))
+            keep(loop1, opencv_loop(sc, 1))
+            keep(loop, opencv_loop(sc))
         load1 = os.getloadavg()[0]
     print(
         f"{args.frames} frames 640x480 JPEG q{args.quality}, {args.dictionary}; load {load0:.1f} -> {load1:.1f}"
     )
     for name, sec in best.items():
-        print(f"  {name:<32} {args.frames / sec:7.0f} frames/s  ({sec:.2f} s)")
+        ratio = "" if "loop" in name else f"  {best[loop1] / sec:.2f}x the one-core loop"
+        print(f"  {name:<52} {args.frames / sec:7.0f} frames/s  ({sec:.2f} s){ratio}")
 
 
 if __name__ == "__main__":

@@ -41,6 +41,18 @@ holds only the estimates of the whole bag (about 0.4 kB a frame).
 
 Results are also written to ``benchmarks/out/bench_recording.json``.
 Target: >= 200 frames/s end to end on the 2-core machine.
+
+**Whole process** (``--process``; ``python benchmarks/bench_recording.py --frames 3000
+--process``): ``python -m vislog estimate BAG --reference reference.yaml -o est.csv`` in a fresh
+interpreter (start-up and imports included), frames / wall time, with the frame pipeline's
+default threads and with ``VISLOG_FRAME_THREADS=1`` (serial), beside the **plain single-core
+loop** a user would write, timed in the same run and round by round: ``cv2.imdecode`` to gray,
+then ``cv2.calcOpticalFlowPyrLK`` (21x21 window, 3 levels) frame to frame on 100 Shi-Tomasi
+corners (re-detected when fewer than 50 survive), with ``cv2.setNumThreads(1)``, over the bag's
+JPEGs held in memory (no reading, no start-up: the strictest peer). Also the CPU time of each
+(user + system, all threads), and the split per phase (read, decode, track, estimate, write),
+each phase alone on the first ``--split-frames`` frames. Target (the issue): >= 350 frames/s
+whole process on 2 cores over 3,000 frames and >= 1.6x the plain loop.
 """
 
 from __future__ import annotations
@@ -263,7 +275,7 @@ def video_cli(video: Path, calib: Path, reference: Path, out_csv: Path) -> dict:
     return {"total": time.perf_counter() - t0}
 
 
-def _stages(bag: Path, reference: Path) -> dict:
+def _stages(bag: Path, reference: Path, limit: int | None = None) -> dict:
     from vislog.io.config.reference import load_reference
     from vislog.io.recording import open_recording, require_camera
     from vislog.io.recording.images import decode
@@ -274,7 +286,11 @@ def _stages(bag: Path, reference: Path) -> dict:
     t0 = time.perf_counter()
     with open_recording(bag) as rec:
         cam = require_camera(rec)
-        msgs = list(rec.iter_images())
+        msgs = []
+        for m in rec.iter_images():
+            msgs.append(m)
+            if limit is not None and len(msgs) >= limit:
+                break
     t1 = time.perf_counter()
     grays = [decode(image_fields(m)) for m in msgs]
     t2 = time.perf_counter()
@@ -311,6 +327,122 @@ def profile(bag: Path, reference: Path, out_csv: Path, top: int = 6) -> list[tup
 def _best(fn: Callable[[], dict], repeat: int) -> dict:
     """The run with the least ``total`` of ``repeat`` runs."""
     return min((fn() for _ in range(repeat)), key=lambda r: r["total"])
+
+
+# --------------------------------------------------------------------------------------------
+# Whole process beside the plain single-core loop
+
+
+def bag_jpegs(bag: Path) -> list[bytes]:
+    """The bag's JPEG payloads, in stamp order (read once, before any timing)."""
+    from vislog.io.recording import open_recording
+
+    with open_recording(bag) as rec:
+        return [bytes(m.data) for m in rec.iter_images()]
+
+
+def plain_loop(jpegs: list[bytes], cv_threads: int = 1) -> dict:
+    """``imdecode`` to gray + frame-to-frame ``calcOpticalFlowPyrLK`` on 100 corners, one
+    thread (``cv2.setNumThreads(cv_threads)``, restored after); wall and CPU time in s."""
+    import cv2
+
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(cv_threads)
+    try:
+        c0, t0 = time.process_time(), time.perf_counter()
+        prev, pts, alive = None, None, 0
+        for data in jpegs:
+            gray = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+            if prev is not None and pts is not None and len(pts):
+                nxt, st, _err = cv2.calcOpticalFlowPyrLK(
+                    prev, gray, pts, None, winSize=(21, 21), maxLevel=3
+                )
+                pts = nxt[st.ravel() == 1].reshape(-1, 1, 2)
+            if pts is None or len(pts) < 50:
+                pts = cv2.goodFeaturesToTrack(gray, 100, 0.01, 10)
+            alive += 0 if pts is None else len(pts)
+            prev = gray
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    finally:
+        cv2.setNumThreads(before)
+    return {"total": wall, "cpu": cpu, "mean_corners": alive / max(len(jpegs), 1)}
+
+
+def whole_process(bag: Path, reference: Path, out_csv: Path, threads: str | None) -> dict:
+    """``python -m vislog estimate BAG --reference REF -o OUT`` in a fresh interpreter, with
+    ``VISLOG_FRAME_THREADS=threads`` (None: unset); wall and CPU time (children) in s."""
+    env = {k: v for k, v in os.environ.items() if k != "VISLOG_FRAME_THREADS"}
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1])
+    if threads is not None:
+        env["VISLOG_FRAME_THREADS"] = threads
+    cmd = [sys.executable, "-m", "vislog", "estimate", str(bag), "--reference", str(reference),
+           "-o", str(out_csv)]  # fmt: skip
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    return {"total": wall, "cpu": cpu, "summary": p.stderr.strip().splitlines()[-1]}
+
+
+def process_comparison(paths: dict[str, Path], repeat: int, split_frames: int) -> dict:
+    """Rounds of (plain loop, vislog default threads, vislog serial), interleaved; the best of
+    each, the ratios of the bests and the per-round ratios, and the split per phase."""
+    bag, ref = paths["bag"], paths["reference"]
+    jpegs = bag_jpegs(bag)
+    F = len(jpegs)
+    start = subprocess.run([sys.executable, "-c", "import time; t=time.perf_counter(); "
+                            "import vislog.cli.main; print(time.perf_counter()-t)"],
+                           capture_output=True, text=True, check=True)  # fmt: skip
+    rounds: list[dict[str, dict]] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        csv = Path(tmp) / "est.csv"
+        for _ in range(repeat):
+            load0 = os.getloadavg()[0]
+            r = {"plain": plain_loop(jpegs), "vislog": whole_process(bag, ref, csv, None),
+                 "vislog_serial": whole_process(bag, ref, csv, "1")}  # fmt: skip
+            r["load"] = {"start": load0, "end": os.getloadavg()[0]}
+            rounds.append(r)
+            print(f"  round: load {load0:.1f} -> {r['load']['end']:.1f}; "
+                  + ", ".join(f"{k} {F / v['total']:.0f} frames/s (cpu {1e3 * v['cpu'] / F:.2f} ms/frame)"
+                              for k, v in r.items() if k != "load"), flush=True)  # fmt: skip
+        plain_mt = plain_loop(jpegs, cv_threads=cv2_default_threads())
+    split = _stages(bag, ref, limit=split_frames)
+    best = {k: min(r[k]["total"] for r in rounds) for k in ("plain", "vislog", "vislog_serial")}
+    per_round = [r["plain"]["total"] / r["vislog"]["total"] for r in rounds]
+    return {
+        "frames": F, "rounds": rounds, "best_s": best,
+        "fps": {k: F / v for k, v in best.items()},
+        "ratio_best": best["plain"] / best["vislog"], "ratio_rounds": per_round,
+        "serial_ratio_best": best["plain"] / best["vislog_serial"],
+        "plain_opencv_threads_fps": F / plain_mt["total"],
+        "import_s": float(start.stdout.strip()),
+        "split_ms": {k: 1e3 * split[k] / split["frames"] for k in ("read", "decode", "track")},
+        "split_frames": split["frames"],
+    }  # fmt: skip
+
+
+def cv2_default_threads() -> int:
+    import cv2
+
+    return int(cv2.getNumberOfCPUs())
+
+
+def print_process(res: dict) -> None:
+    F, fps = res["frames"], res["fps"]
+    lo, hi = min(res["ratio_rounds"]), max(res["ratio_rounds"])
+    print(f"whole process, {F} frames, best of {len(res['rounds'])} rounds:")
+    print(f"  vislog estimate BAG (default threads): {fps['vislog']:6.0f} frames/s "
+          f"(target >= 350: {'met' if fps['vislog'] >= 350 else 'NOT met'})")  # fmt: skip
+    print(f"  vislog estimate BAG, VISLOG_FRAME_THREADS=1: {fps['vislog_serial']:6.0f} frames/s")
+    print(f"  plain single-core loop (imdecode + LK, 100 corners): {fps['plain']:6.0f} frames/s; "
+          f"with OpenCV's own threads {res['plain_opencv_threads_fps']:.0f}")  # fmt: skip
+    print(f"  vislog / plain: {res['ratio_best']:.2f}x (best vs best; rounds {lo:.2f}-{hi:.2f}x; "
+          f"target >= 1.6x); serial / plain {res['serial_ratio_best']:.2f}x")  # fmt: skip
+    print(f"  start-up (import vislog.cli.main): {res['import_s']:.2f} s")
+    print(f"  split, ms/frame, each phase alone ({res['split_frames']} frames): "
+          + ", ".join(f"{k} {v:.2f}" for k, v in res["split_ms"].items()))  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------
@@ -414,6 +546,13 @@ def main() -> None:
     ap.add_argument("--mem-frames", type=int, default=300, help="short bag of the memory check")
     ap.add_argument("--mem-repeat", type=int, default=3, help="processes per memory case")
     ap.add_argument("--no-memory", action="store_true", help="skip the memory subprocesses")
+    ap.add_argument(
+        "--process",
+        action="store_true",
+        help="only the whole process beside the plain single-core loop",
+    )
+    ap.add_argument("--split-frames", type=int, default=600,
+                    help="frames of the per-phase split of --process")  # fmt: skip
     ap.add_argument("--child", nargs=3, metavar=("MODE", "BAG", "REF"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
@@ -423,6 +562,15 @@ def main() -> None:
     paths = make_data(args.frames, args.quality, args.compression, args.mem_frames)
     print(f"data: {paths['dir']} ({time.perf_counter() - t:.1f} s)")
     bag, ref, calib, video = paths["bag"], paths["reference"], paths["calib"], paths["video"]
+    if args.process:
+        res = process_comparison(paths, args.repeat, args.split_frames)
+        print_process(res)
+        load = os.getloadavg()
+        print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}, {os.cpu_count()} CPUs")
+        OUT.mkdir(parents=True, exist_ok=True)
+        res["loadavg"] = load
+        (OUT / "bench_recording_process.json").write_text(json.dumps(res, indent=2) + "\n")
+        return
     with tempfile.TemporaryDirectory() as tmp:
         csv = Path(tmp) / "est.csv"
         e2e = _best(lambda: vislog_recording(bag, ref, csv), args.repeat)

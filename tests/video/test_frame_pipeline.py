@@ -255,3 +255,25 @@ def test_truncated_bag_gives_every_complete_record_on_every_thread_count(tmp_pat
         for k, (_i, _t, g) in zip(want, got, strict=True):
             oracle = cv2.imdecode(np.frombuffer(data[k], np.uint8), cv2.IMREAD_GRAYSCALE)
             assert g is not None and np.array_equal(g, oracle)
+
+
+def test_cli_bad_thread_count_is_one_usage_line(bags: dict[str, Path], tmp_path: Path) -> None:
+    from _cli import CliRunner
+
+    from vislog.cli.main import app
+
+    out = tmp_path / "est.csv"
+    args = ["estimate", str(bags["clean"]), "--reference", str(bags["reference"]), "-o", str(out)]
+    res = CliRunner().invoke(app, args, env={ENV_FRAME_THREADS: "two"})
+    assert res.exit_code == 2
+    lines = res.stderr.strip().splitlines()
+    assert (
+        len(lines) == 1 and lines[0].startswith("vislog: error:") and ENV_FRAME_THREADS in lines[0]
+    )
+    assert not out.exists()
+    serial = CliRunner().invoke(app, args, env={ENV_FRAME_THREADS: "1"})
+    assert serial.exit_code == 0
+    one = out.read_bytes()
+    default = CliRunner().invoke(app, args, env={ENV_FRAME_THREADS: None})
+    assert default.exit_code == 0
+    assert out.read_bytes() == one  # the same table, byte for byte
