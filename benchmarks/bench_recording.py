@@ -49,7 +49,9 @@ default threads and with ``VISLOG_FRAME_THREADS=1`` (serial), beside the **plain
 loop** a user would write, timed in the same run and round by round: ``cv2.imdecode`` to gray,
 then ``cv2.calcOpticalFlowPyrLK`` (21x21 window, 3 levels) frame to frame on 100 Shi-Tomasi
 corners (re-detected when fewer than 50 survive), with ``cv2.setNumThreads(1)``, over the bag's
-JPEGs held in memory (no reading, no start-up: the strictest peer). Also the CPU time of each
+JPEGs held in memory (no reading, no start-up: the strictest peer); and the same loop on a fixed
+10x10 grid of points (``bench_images.py``'s stand-in for tracking: points in flat regions
+iterate to the limit, so it costs more per frame). Also the CPU time of each
 (user + system, all threads), and the split per phase (read, decode, track, estimate, write),
 each phase alone on the first ``--split-frames`` frames. Target (the issue): >= 350 frames/s
 whole process on 2 cores over 3,000 frames and >= 1.6x the plain loop.
@@ -283,7 +285,7 @@ def _stages(bag: Path, reference: Path, limit: int | None = None) -> dict:
     from vislog.video.pipeline import load_reference_image, reference_features
     from vislog.video.recording_frames import image_fields
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     with open_recording(bag) as rec:
         cam = require_camera(rec)
         msgs = []
@@ -291,19 +293,20 @@ def _stages(bag: Path, reference: Path, limit: int | None = None) -> dict:
             msgs.append(m)
             if limit is not None and len(msgs) >= limit:
                 break
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     grays = [decode(image_fields(m)) for m in msgs]
-    t2 = time.perf_counter()
+    t2, c2 = time.perf_counter(), time.process_time()
     ref = load_reference(reference)
     cfg = FrontEndConfig()
     ref, _ = reference_features(ref, load_reference_image(ref, str(reference)), cfg)
     tracker = PadTracker(load_reference_image(ref, str(reference)), ref.feature_ids, ref.uv_px,
                          cam, cfg)  # fmt: skip
-    t3 = time.perf_counter()
+    t3, c3 = time.perf_counter(), time.process_time()
     for g in grays:
         tracker.track(g)
-    t4 = time.perf_counter()
-    return {"read": t1 - t0, "decode": t2 - t1, "track": t4 - t3, "frames": len(msgs),
+    t4, c4 = time.perf_counter(), time.process_time()
+    cpu = {"read": c1 - c0, "decode": c2 - c1, "track": c4 - c3}
+    return {"read": t1 - t0, "decode": t2 - t1, "track": t4 - t3, "frames": len(msgs), "cpu": cpu,
             "total": t4 - t3 + t2 - t0}  # fmt: skip
 
 
@@ -341,18 +344,28 @@ def bag_jpegs(bag: Path) -> list[bytes]:
         return [bytes(m.data) for m in rec.iter_images()]
 
 
-def plain_loop(jpegs: list[bytes], cv_threads: int = 1) -> dict:
-    """``imdecode`` to gray + frame-to-frame ``calcOpticalFlowPyrLK`` on 100 corners, one
-    thread (``cv2.setNumThreads(cv_threads)``, restored after); wall and CPU time in s."""
+def plain_loop(jpegs: list[bytes], cv_threads: int = 1, points: str = "corners") -> dict:
+    """``imdecode`` to gray + frame-to-frame ``calcOpticalFlowPyrLK`` (21x21, 3 levels) on 100
+    points, one thread (``cv2.setNumThreads(cv_threads)``, restored after): ``points`` is
+    ``"corners"`` (100 Shi-Tomasi corners, tracked on, re-detected when fewer than 50 survive)
+    or ``"grid"`` (a fixed 10x10 grid, each frame from the previous one, as
+    ``bench_images.py``'s stand-in for tracking); wall and CPU time in s."""
     import cv2
 
     before = cv2.getNumThreads()
     cv2.setNumThreads(cv_threads)
+    grid = np.stack(np.meshgrid(np.linspace(100, 540, 10), np.linspace(80, 400, 10)), -1)
+    grid = grid.reshape(-1, 1, 2).astype(np.float32)
     try:
         c0, t0 = time.process_time(), time.perf_counter()
-        prev, pts, alive = None, None, 0
+        prev, pts = None, None
         for data in jpegs:
             gray = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+            if points == "grid":
+                if prev is not None:
+                    cv2.calcOpticalFlowPyrLK(prev, gray, grid, None, winSize=(21, 21), maxLevel=3)
+                prev = gray
+                continue
             if prev is not None and pts is not None and len(pts):
                 nxt, st, _err = cv2.calcOpticalFlowPyrLK(
                     prev, gray, pts, None, winSize=(21, 21), maxLevel=3
@@ -360,19 +373,21 @@ def plain_loop(jpegs: list[bytes], cv_threads: int = 1) -> dict:
                 pts = nxt[st.ravel() == 1].reshape(-1, 1, 2)
             if pts is None or len(pts) < 50:
                 pts = cv2.goodFeaturesToTrack(gray, 100, 0.01, 10)
-            alive += 0 if pts is None else len(pts)
             prev = gray
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     finally:
         cv2.setNumThreads(before)
-    return {"total": wall, "cpu": cpu, "mean_corners": alive / max(len(jpegs), 1)}
+    return {"total": wall, "cpu": cpu}
 
 
-def whole_process(bag: Path, reference: Path, out_csv: Path, threads: str | None) -> dict:
+def whole_process(
+    bag: Path, reference: Path, out_csv: Path, threads: str | None, src: Path | None = None
+) -> dict:
     """``python -m vislog estimate BAG --reference REF -o OUT`` in a fresh interpreter, with
-    ``VISLOG_FRAME_THREADS=threads`` (None: unset); wall and CPU time (children) in s."""
+    ``VISLOG_FRAME_THREADS=threads`` (None: unset) and the ``vislog`` package of ``src`` (None:
+    this checkout's); wall and CPU time (children) in s."""
     env = {k: v for k, v in os.environ.items() if k != "VISLOG_FRAME_THREADS"}
-    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1])
+    env["PYTHONPATH"] = str(src if src is not None else Path(__file__).resolve().parents[1])
     if threads is not None:
         env["VISLOG_FRAME_THREADS"] = threads
     cmd = [sys.executable, "-m", "vislog", "estimate", str(bag), "--reference", str(reference),
@@ -386,9 +401,12 @@ def whole_process(bag: Path, reference: Path, out_csv: Path, threads: str | None
     return {"total": wall, "cpu": cpu, "summary": p.stderr.strip().splitlines()[-1]}
 
 
-def process_comparison(paths: dict[str, Path], repeat: int, split_frames: int) -> dict:
-    """Rounds of (plain loop, vislog default threads, vislog serial), interleaved; the best of
-    each, the ratios of the bests and the per-round ratios, and the split per phase."""
+def process_comparison(
+    paths: dict[str, Path], repeat: int, split_frames: int, before: Path | None = None
+) -> dict:
+    """Rounds of (plain loops, vislog default threads, vislog serial, and vislog of ``before``:
+    a directory holding another version's ``vislog`` package), interleaved; the best of each,
+    the ratios of the bests and the per-round ratios, and the split per phase."""
     bag, ref = paths["bag"], paths["reference"]
     jpegs = bag_jpegs(bag)
     F = len(jpegs)
@@ -400,8 +418,11 @@ def process_comparison(paths: dict[str, Path], repeat: int, split_frames: int) -
         csv = Path(tmp) / "est.csv"
         for _ in range(repeat):
             load0 = os.getloadavg()[0]
-            r = {"plain": plain_loop(jpegs), "vislog": whole_process(bag, ref, csv, None),
+            r = {"plain": plain_loop(jpegs), "plain_grid": plain_loop(jpegs, points="grid"),
+                 "vislog": whole_process(bag, ref, csv, None),
                  "vislog_serial": whole_process(bag, ref, csv, "1")}  # fmt: skip
+            if before is not None:
+                r["vislog_before"] = whole_process(bag, ref, csv, None, before)
             r["load"] = {"start": load0, "end": os.getloadavg()[0]}
             rounds.append(r)
             print(f"  round: load {load0:.1f} -> {r['load']['end']:.1f}; "
@@ -409,16 +430,23 @@ def process_comparison(paths: dict[str, Path], repeat: int, split_frames: int) -
                               for k, v in r.items() if k != "load"), flush=True)  # fmt: skip
         plain_mt = plain_loop(jpegs, cv_threads=cv2_default_threads())
     split = _stages(bag, ref, limit=split_frames)
-    best = {k: min(r[k]["total"] for r in rounds) for k in ("plain", "vislog", "vislog_serial")}
+    cases = ("plain", "plain_grid", "vislog", "vislog_serial") + (
+        ("vislog_before",) if before is not None else ()
+    )
+    best = {k: min(r[k]["total"] for r in rounds) for k in cases}
     per_round = [r["plain"]["total"] / r["vislog"]["total"] for r in rounds]
+    per_round_grid = [r["plain_grid"]["total"] / r["vislog"]["total"] for r in rounds]
     return {
         "frames": F, "rounds": rounds, "best_s": best,
         "fps": {k: F / v for k, v in best.items()},
         "ratio_best": best["plain"] / best["vislog"], "ratio_rounds": per_round,
+        "ratio_grid_best": best["plain_grid"] / best["vislog"], "ratio_grid_rounds": per_round_grid,
+        "cpu_ms": {k: 1e3 * min(r[k]["cpu"] for r in rounds) / F for k in cases},
         "serial_ratio_best": best["plain"] / best["vislog_serial"],
         "plain_opencv_threads_fps": F / plain_mt["total"],
         "import_s": float(start.stdout.strip()),
         "split_ms": {k: 1e3 * split[k] / split["frames"] for k in ("read", "decode", "track")},
+        "split_cpu_ms": {k: 1e3 * v / split["frames"] for k, v in split["cpu"].items()},
         "split_frames": split["frames"],
     }  # fmt: skip
 
@@ -436,13 +464,26 @@ def print_process(res: dict) -> None:
     print(f"  vislog estimate BAG (default threads): {fps['vislog']:6.0f} frames/s "
           f"(target >= 350: {'met' if fps['vislog'] >= 350 else 'NOT met'})")  # fmt: skip
     print(f"  vislog estimate BAG, VISLOG_FRAME_THREADS=1: {fps['vislog_serial']:6.0f} frames/s")
+    if "vislog_before" in fps:
+        print(f"  vislog estimate BAG, the --before version: {fps['vislog_before']:6.0f} frames/s")
     print(f"  plain single-core loop (imdecode + LK, 100 corners): {fps['plain']:6.0f} frames/s; "
           f"with OpenCV's own threads {res['plain_opencv_threads_fps']:.0f}")  # fmt: skip
+    print(f"  plain single-core loop, fixed 10x10 grid (bench_images.py): {fps['plain_grid']:6.0f} "
+          "frames/s")  # fmt: skip
     print(f"  vislog / plain: {res['ratio_best']:.2f}x (best vs best; rounds {lo:.2f}-{hi:.2f}x; "
           f"target >= 1.6x); serial / plain {res['serial_ratio_best']:.2f}x")  # fmt: skip
+    glo, ghi = min(res["ratio_grid_rounds"]), max(res["ratio_grid_rounds"])
+    print(
+        f"  vislog / plain grid loop: {res['ratio_grid_best']:.2f}x (rounds {glo:.2f}-{ghi:.2f}x)"
+    )
+    print("  CPU time, ms/frame (user + system, all threads; least of the rounds): "
+          + ", ".join(f"{k} {v:.2f}" for k, v in res["cpu_ms"].items()))  # fmt: skip
     print(f"  start-up (import vislog.cli.main): {res['import_s']:.2f} s")
+    best = min(res["rounds"], key=lambda r: r["vislog"]["total"])
+    print(f"  the command's own summary (best round): {best['vislog']['summary']}")
     print(f"  split, ms/frame, each phase alone ({res['split_frames']} frames): "
-          + ", ".join(f"{k} {v:.2f}" for k, v in res["split_ms"].items()))  # fmt: skip
+          + ", ".join(f"{k} {v:.2f}" for k, v in res["split_ms"].items())
+          + "; CPU " + ", ".join(f"{k} {v:.2f}" for k, v in res["split_cpu_ms"].items()))  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------
@@ -551,6 +592,14 @@ def main() -> None:
         action="store_true",
         help="only the whole process beside the plain single-core loop",
     )
+    ap.add_argument(
+        "--before",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="--process: also time the vislog package in DIR (e.g. DIR from "
+        "`git archive main vislog | tar -x -C DIR`)",
+    )
     ap.add_argument("--split-frames", type=int, default=600,
                     help="frames of the per-phase split of --process")  # fmt: skip
     ap.add_argument("--child", nargs=3, metavar=("MODE", "BAG", "REF"), help=argparse.SUPPRESS)
@@ -563,7 +612,7 @@ def main() -> None:
     print(f"data: {paths['dir']} ({time.perf_counter() - t:.1f} s)")
     bag, ref, calib, video = paths["bag"], paths["reference"], paths["calib"], paths["video"]
     if args.process:
-        res = process_comparison(paths, args.repeat, args.split_frames)
+        res = process_comparison(paths, args.repeat, args.split_frames, args.before)
         print_process(res)
         load = os.getloadavg()
         print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}, {os.cpu_count()} CPUs")

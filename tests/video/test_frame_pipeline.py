@@ -96,11 +96,11 @@ def test_reader_error_comes_after_the_frames_before_it(threads: int) -> None:
     assert len(seen) == 5 and all(isinstance(s, np.ndarray) for s in seen)
 
 
-def _reader_threads() -> list[str]:
-    return [t.name for t in threading.enumerate() if t.name.startswith("vislog-")]
+def _decoding_threads() -> list[str]:
+    return [t.name for t in threading.enumerate() if t.name.startswith("vislog-decode")]
 
 
-def test_closing_early_stops_the_reader_and_reads_a_bounded_amount() -> None:
+def test_closing_early_stops_the_pool_and_reads_a_bounded_amount() -> None:
     data = _jpegs(3, seed=3)
     pulled = []
 
@@ -112,11 +112,10 @@ def test_closing_early_stops_the_reader_and_reads_a_bounded_amount() -> None:
     gen = decode_ahead(stream(), threads=3, ahead=4)
     for _ in range(3):
         next(gen)
-    assert "vislog-frames" in _reader_threads()
+    assert _decoding_threads()
     gen.close()
-    assert _reader_threads() == []
-    # 3 taken, 4 queued, one held by the blocked reader, one in flight: far from the 1000.
-    assert len(pulled) <= 3 + 4 + 2
+    assert _decoding_threads() == []
+    assert len(pulled) <= 3 + 4  # the frames taken and the window in flight: not the 1000
 
 
 def test_thread_count_from_option_and_environment(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -136,19 +135,25 @@ def test_thread_count_from_option_and_environment(monkeypatch: pytest.MonkeyPatc
         frame_threads(0)
 
 
-@pytest.mark.parametrize(("env", "reader"), [("1", "MainThread"), ("2", "vislog-frames")])
-def test_one_thread_is_serial(monkeypatch: pytest.MonkeyPatch, env: str, reader: str) -> None:
+@pytest.mark.parametrize(("env", "decoders"), [("1", 0), ("2", 1), ("4", 3)])
+def test_one_thread_is_serial(monkeypatch: pytest.MonkeyPatch, env: str, decoders: int) -> None:
+    import vislog.io.recording.frame_stream as fs
+
     monkeypatch.setenv(ENV_FRAME_THREADS, env)
-    data = _jpegs(4, seed=4)
-    readers = []
+    real, where = fs._decode_one, []
 
-    def stream() -> Iterator[CompressedImageFields]:
-        for d in data:
-            readers.append(threading.current_thread().name)
-            yield CompressedImageFields("jpeg", d)
+    def spy(*args: object) -> object:
+        where.append(threading.current_thread().name)
+        return real(*args)  # type: ignore[arg-type]
 
-    assert len(list(decode_ahead(stream()))) == 4
-    assert readers == [reader] * 4  # who pulled the messages from the reader
+    monkeypatch.setattr(fs, "_decode_one", spy)
+    items = [CompressedImageFields("jpeg", d) for d in _jpegs(12, seed=4)]
+    assert len(list(decode_ahead(items))) == 12
+    if decoders == 0:
+        assert where == ["MainThread"] * 12
+    else:
+        assert all(w.startswith("vislog-decode") for w in where)
+        assert 1 <= len(set(where)) <= decoders
 
 
 # --------------------------------------------------------------------------- whole chain

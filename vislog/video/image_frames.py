@@ -3,7 +3,7 @@
 :class:`ImageSequenceFrames` decodes the files of an
 :class:`~vislog.io.recording.image_sequence.ImageSequence` (listed and timed by
 :func:`~vislog.io.recording.image_sequence.list_image_sequence`) to 8-bit gray, in name order,
-read and decoded on a reader thread ahead of the tracker
+decoded on a pool of threads ahead of the tracker
 (:func:`vislog.io.recording.frame_stream.decode_ahead`; a JPEG is decoded straight to its luma). ``frame`` is the 0-based index in name order, ``t_ns``
 the sequence's time stamp.
 

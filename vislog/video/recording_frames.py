@@ -2,10 +2,10 @@
 
 :class:`RecordingFrames` streams the chosen image topic of a :class:`~vislog.io.recording.Recording`
 in ``header.stamp`` order (``frame`` = the message's 0-based index on its topic in stamp order,
-``t_ns`` = its acquisition stamp; the recorder's receive time is never used), read and decoded on
-a reader thread ahead of the tracker (:func:`vislog.io.recording.frame_stream.decode_ahead`:
-``cv2.imdecode`` releases the GIL, so reading and decoding frame ``k + 1`` overlap tracking
-frame ``k``), in order. Memory stays bounded by ``ahead`` decoded frames, whatever the
+``t_ns`` = its acquisition stamp; the recorder's receive time is never used), decoded on a pool
+of threads ahead of the tracker (:func:`vislog.io.recording.frame_stream.decode_ahead`:
+``cv2.imdecode`` releases the GIL, so decoding the next frames overlaps tracking frame ``k``),
+in order. Memory stays bounded by ``ahead`` decoded frames, whatever the
 recording's length.
 
 An image that cannot be decoded is delivered as ``None``: the tracker keeps its frame with the
@@ -56,8 +56,8 @@ class RecordingFrames:
     threads : int, optional
         Threads of the frame pipeline in all, the tracker's (caller's) included
         (:func:`~vislog.io.recording.frame_stream.frame_threads`): 1 reads, decodes and tracks
-        in the caller's thread; 2 (the default on two cores) adds one reader thread that also
-        decodes; more add decoding threads. Default: ``$VISLOG_FRAME_THREADS``, else the
+        in the caller's thread; ``N > 1`` decodes on ``N - 1`` threads (one, the default on two
+        cores). Default: ``$VISLOG_FRAME_THREADS``, else the
         cores (at most 8). Every count gives the same frames.
     ahead : int
         Decoded frames waiting for the tracker, at most.

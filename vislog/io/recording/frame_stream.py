@@ -1,18 +1,19 @@
-"""Read and decode a stream of image messages ahead of the tracker, on other threads, in order.
+"""Decode a stream of image messages ahead of the tracker, on other threads, in order.
 
-:func:`decode_ahead` is the frame pipeline of recordings and image folders: a *reader thread*
-pulls the messages from the caller's iterator (MCAP chunks, CDR deserialization, file reads) and
-decodes them (``cv2.imdecode``, which releases the GIL), or hands them to a pool of decoding
-threads, and puts each frame into a bounded queue; the caller's thread takes them out in input
-order and tracks them. Reading and decoding therefore overlap tracking, frame by frame, and at
-most ``ahead`` decoded frames wait in the queue (memory flat in the stream's length).
+:func:`decode_ahead` is the frame pipeline of recordings and image folders: the caller's thread
+reads the messages (MCAP chunks, CDR deserialization, file reads: Python, under the GIL) and
+hands each to a pool of decoding threads (``cv2.imdecode`` releases the GIL), keeping ``ahead``
+frames in flight; it takes the decoded frames back in input order and tracks them. Decoding
+frame ``k + 1 ... k + ahead`` therefore overlaps tracking frame ``k``, and memory stays flat in
+the stream's length. Reading stays in the caller's thread on purpose: a reading thread holds the
+GIL for its Python and, on a loaded 2-core machine, kept the tracker's thread waiting for it
+(whole process 20-30 % slower than serial, ``docs/performance.md`` section 6).
 
 Thread count (:func:`frame_threads`): the threads of the frame pipeline **in all, the caller's
 (tracking) thread included**:
 
 - ``1``: serial, everything in the caller's thread (no thread is started);
-- ``2``: one reader thread that also decodes, beside the caller's;
-- ``N > 2``: the reader thread and ``N - 1`` decoding threads.
+- ``N > 1``: ``N - 1`` decoding threads beside the caller's.
 
 The default is the environment variable ``VISLOG_FRAME_THREADS`` when it is set, else the cores
 this process may use (at most 8). Decoding is deterministic, so every thread count gives the
@@ -22,11 +23,10 @@ same frames, bit for bit.
 from __future__ import annotations
 
 import os
-import queue
-import threading
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
-from typing import Any, TypeVar, cast
+from typing import TypeVar, cast
 
 from vislog.errors import UsageError
 from vislog.io.recording.images import (
@@ -92,16 +92,6 @@ def _decode_one(msg: ImageFields, mode: Mode, shift: int) -> Decoded:
         return err
 
 
-class _Failure:
-    """An exception raised by the reader thread, carried to the caller's thread."""
-
-    def __init__(self, err: BaseException) -> None:
-        self.err = err
-
-
-_END = object()
-
-
 def decode_ahead(
     messages: Iterable[T],
     *,
@@ -116,9 +106,8 @@ def decode_ahead(
     Parameters
     ----------
     messages : iterable of T
-        The messages, or the reader's own records. It is iterated by one thread only (the
-        reader thread, or the caller's when ``threads`` is 1), so it need not be thread-safe;
-        it must not be touched elsewhere until this generator is exhausted or closed.
+        The messages, or the reader's own records; iterated in the caller's thread only (so it
+        need not be thread-safe), at most ``ahead`` items before the frame being handed out.
     fields : callable, optional
         Maps an item to its :class:`~vislog.io.recording.images.CompressedImageFields` /
         :class:`~vislog.io.recording.images.RawImageFields`; default: the items are the fields.
@@ -134,8 +123,8 @@ def decode_ahead(
     (item, image or ImageDecodeError)
         In input order; an undecodable message comes with its
         :class:`~vislog.io.recording.images.ImageDecodeError` (not raised). An exception of the
-        iterator itself (a damaged file the reader refuses) is raised in the caller's thread
-        after the frames before it.
+        iterator itself (a damaged file the reader refuses) is raised after the frames read
+        before it.
     """
     if ahead <= 0:
         raise ValueError(f"ahead must be positive, got {ahead}")
@@ -156,57 +145,28 @@ def _threaded(
     mode: Mode,
     shift: int,
 ) -> Iterator[tuple[T, Decoded]]:
-    """The reader thread (+ ``decoders`` pool threads when more than one) feeding a queue."""
-    q: queue.Queue[Any] = queue.Queue(maxsize=ahead)
-    stop = threading.Event()
-    pool = (
-        ThreadPoolExecutor(decoders, thread_name_prefix="vislog-decode") if decoders > 1 else None
-    )
-
-    def put(item: object) -> bool:
-        while not stop.is_set():
-            try:
-                q.put(item, timeout=0.05)
-                return True
-            except queue.Full:
-                continue
-        return False
-
-    def read() -> None:
+    """Read in the caller's thread, decode on ``decoders`` pool threads, ``ahead`` in flight."""
+    it = iter(messages)
+    window: deque[tuple[T, Future[Decoded]]] = deque()
+    failure: BaseException | None = None
+    with ThreadPoolExecutor(decoders, thread_name_prefix="vislog-decode") as pool:
         try:
-            for m in messages:
-                if stop.is_set():
-                    return
-                f = get(m)
-                out: Decoded | Future[Decoded] = (
-                    _decode_one(f, mode, shift)
-                    if pool is None
-                    else pool.submit(_decode_one, f, mode, shift)
-                )
-                if not put((m, out)):
-                    return
-        except BaseException as err:  # carried to the caller's thread and raised there
-            put(_Failure(err))
-            return
-        put(_END)
-
-    reader = threading.Thread(target=read, name="vislog-frames", daemon=True)
-    reader.start()
-    try:
-        while True:
-            item = q.get()
-            if item is _END:
-                break
-            if isinstance(item, _Failure):
-                raise item.err
-            m, out = item
-            yield m, (out.result() if isinstance(out, Future) else out)
-    finally:
-        stop.set()
-        while reader.is_alive():  # unblock a reader waiting on a full queue, then wait
-            try:
-                q.get_nowait()
-            except queue.Empty:
-                reader.join(timeout=0.05)
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+            while True:
+                while failure is None and len(window) < ahead:
+                    try:
+                        m = next(it)
+                    except StopIteration:
+                        break
+                    except Exception as err:  # raised after the frames read before it
+                        failure = err
+                        break
+                    window.append((m, pool.submit(_decode_one, get(m), mode, shift)))
+                if not window:
+                    break
+                m, fut = window.popleft()
+                yield m, fut.result()
+            if failure is not None:
+                raise failure
+        finally:
+            for _m, fut in window:
+                fut.cancel()
