@@ -7,7 +7,7 @@ frames in flight; it takes the decoded frames back in input order and tracks the
 frame ``k + 1 ... k + ahead`` therefore overlaps tracking frame ``k``, and memory stays flat in
 the stream's length. Reading stays in the caller's thread on purpose: a reading thread holds the
 GIL for its Python and, on a loaded 2-core machine, kept the tracker's thread waiting for it
-(whole process 20-30 % slower than serial, ``docs/performance.md`` section 6).
+(whole process 17-27 % slower than serial, ``docs/performance.md`` section 6).
 
 Thread count (:func:`frame_threads`): the threads of the frame pipeline **in all, the caller's
 (tracking) thread included**:
