@@ -77,7 +77,7 @@ def test_decode_ahead_equals_imdecode_in_order(threads: int, ahead: int) -> None
 
 
 @pytest.mark.parametrize("threads", [1, 2, 3])
-def test_reader_error_comes_after_the_frames_before_it(threads: int) -> None:
+def test_reader_error_is_raised_in_the_callers_thread(threads: int) -> None:
     data = _jpegs(5, seed=2)
 
     def stream() -> Iterator[CompressedImageFields]:
@@ -88,12 +88,18 @@ def test_reader_error_comes_after_the_frames_before_it(threads: int) -> None:
     seen = []
 
     def drain() -> None:
-        for _msg, img in decode_ahead(stream(), threads=threads):
+        for _msg, img in decode_ahead(stream(), threads=threads, ahead=2):
             seen.append(img)
 
     with pytest.raises(InputError, match="damaged"):
         drain()
-    assert len(seen) == 5 and all(isinstance(s, np.ndarray) for s in seen)
+    # Serial: every frame before the error comes out; threaded: a prefix of them.
+    if threads == 1:
+        assert len(seen) == 5
+    for s, d in zip(seen, data, strict=False):
+        assert np.array_equal(s, cv2.imdecode(np.frombuffer(d, np.uint8), cv2.IMREAD_GRAYSCALE))
+    assert all(isinstance(s, np.ndarray) for s in seen)
+    assert _decoding_threads() == []
 
 
 def _decoding_threads() -> list[str]:
@@ -115,7 +121,7 @@ def test_closing_early_stops_the_pool_and_reads_a_bounded_amount() -> None:
     assert _decoding_threads()
     gen.close()
     assert _decoding_threads() == []
-    assert len(pulled) <= 3 + 4  # the frames taken and the window in flight: not the 1000
+    assert len(pulled) <= 3 * 4  # the batch handed out and two ahead: not the 1000
 
 
 def test_thread_count_from_option_and_environment(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -138,17 +144,19 @@ def test_thread_count_from_option_and_environment(monkeypatch: pytest.MonkeyPatc
 @pytest.mark.parametrize(("env", "decoders"), [("1", 0), ("2", 1), ("4", 3)])
 def test_one_thread_is_serial(monkeypatch: pytest.MonkeyPatch, env: str, decoders: int) -> None:
     import vislog.io.recording.frame_stream as fs
+    import vislog.io.recording.images as images
 
     monkeypatch.setenv(ENV_FRAME_THREADS, env)
-    real, where = fs._decode_one, []
+    real, where = images.decode, []
 
-    def spy(*args: object) -> object:
+    def spy(*args: object, **kw: object) -> object:
         where.append(threading.current_thread().name)
-        return real(*args)  # type: ignore[arg-type]
+        return real(*args, **kw)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(fs, "_decode_one", spy)
+    monkeypatch.setattr(fs, "decode", spy)
+    monkeypatch.setattr(images, "decode", spy)
     items = [CompressedImageFields("jpeg", d) for d in _jpegs(12, seed=4)]
-    assert len(list(decode_ahead(items))) == 12
+    assert len(list(decode_ahead(items, ahead=4))) == 12
     if decoders == 0:
         assert where == ["MainThread"] * 12
     else:

@@ -2,18 +2,19 @@
 
 :func:`decode_ahead` is the frame pipeline of recordings and image folders: the caller's thread
 reads the messages (MCAP chunks, CDR deserialization, file reads: Python, under the GIL) and
-hands each to a pool of decoding threads (``cv2.imdecode`` releases the GIL), keeping ``ahead``
-frames in flight; it takes the decoded frames back in input order and tracks them. Decoding
-frame ``k + 1 ... k + ahead`` therefore overlaps tracking frame ``k``, and memory stays flat in
-the stream's length. Reading stays in the caller's thread on purpose: a reading thread holds the
-GIL for its Python and, on a loaded 2-core machine, kept the tracker's thread waiting for it
-(whole process 17-27 % slower than serial, ``docs/performance.md`` section 6).
+hands them in batches of ``ahead`` to a pool of decoding threads
+(:func:`~vislog.io.recording.images.decode_many`; ``cv2.imdecode`` releases the GIL), one batch
+ahead; it takes the decoded frames back in input order and tracks them. Decoding batch ``k + 1``
+therefore overlaps tracking batch ``k``, and memory stays flat in the stream's length. Two other
+designs measured slower on the loaded 2-core machine (``docs/performance.md`` section 6): a
+reading thread that also decodes (its Python holds the GIL against the tracker's thread: whole
+process 12-37 % slower than serial) and one pool task per frame (14-20 % slower than batches).
 
 Thread count (:func:`frame_threads`): the threads of the frame pipeline **in all, the caller's
 (tracking) thread included**:
 
 - ``1``: serial, everything in the caller's thread (no thread is started);
-- ``N > 1``: ``N - 1`` decoding threads beside the caller's.
+- ``N > 1``: ``N - 1`` decoding threads beside the caller's (each batch split among them).
 
 The default is the environment variable ``VISLOG_FRAME_THREADS`` when it is set, else the cores
 this process may use (at most 8). Decoding is deterministic, so every thread count gives the
@@ -23,9 +24,7 @@ same frames, bit for bit.
 from __future__ import annotations
 
 import os
-from collections import deque
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import Future, ThreadPoolExecutor
 from typing import TypeVar, cast
 
 from vislog.errors import UsageError
@@ -35,6 +34,7 @@ from vislog.io.recording.images import (
     ImageFields,
     Mode,
     decode,
+    decode_many,
 )
 
 __all__ = ["ENV_FRAME_THREADS", "decode_ahead", "frame_threads"]
@@ -85,13 +85,6 @@ def frame_threads(threads: int | None = None) -> int:
     return n
 
 
-def _decode_one(msg: ImageFields, mode: Mode, shift: int) -> Decoded:
-    try:
-        return decode(msg, mode=mode, mono16_shift=shift)
-    except ImageDecodeError as err:
-        return err
-
-
 def decode_ahead(
     messages: Iterable[T],
     *,
@@ -107,14 +100,14 @@ def decode_ahead(
     ----------
     messages : iterable of T
         The messages, or the reader's own records; iterated in the caller's thread only (so it
-        need not be thread-safe), at most ``ahead`` items before the frame being handed out.
+        need not be thread-safe), at most two batches before the frame being handed out.
     fields : callable, optional
         Maps an item to its :class:`~vislog.io.recording.images.CompressedImageFields` /
         :class:`~vislog.io.recording.images.RawImageFields`; default: the items are the fields.
     threads : int, optional
         Threads in all, the caller's included (:func:`frame_threads`; 1: serial).
     ahead : int
-        Frames decoded (or being decoded) and not yet taken, at most (> 0).
+        Frames per decoded batch (> 0); at most two batches are decoded and not yet taken.
     mode, mono16_shift
         As :func:`~vislog.io.recording.images.decode_compressed`.
 
@@ -123,8 +116,9 @@ def decode_ahead(
     (item, image or ImageDecodeError)
         In input order; an undecodable message comes with its
         :class:`~vislog.io.recording.images.ImageDecodeError` (not raised). An exception of the
-        iterator itself (a damaged file the reader refuses) is raised after the frames read
-        before it.
+        iterator itself (a file the reader refuses) is raised in the caller's thread; with
+        threads, the frames of the batch being read go with it (the recording readers end a
+        truncated or damaged file without raising: every complete frame comes out).
     """
     if ahead <= 0:
         raise ValueError(f"ahead must be positive, got {ahead}")
@@ -132,41 +126,14 @@ def decode_ahead(
     n = frame_threads(threads)
     if n == 1:
         for m in messages:
-            yield m, _decode_one(get(m), mode, mono16_shift)
+            try:
+                img: Decoded = decode(get(m), mode=mode, mono16_shift=mono16_shift)
+            except ImageDecodeError as err:
+                img = err
+            yield m, img
         return
-    yield from _threaded(messages, get, n - 1, ahead, mode, mono16_shift)
-
-
-def _threaded(
-    messages: Iterable[T],
-    get: Callable[[T], ImageFields],
-    decoders: int,
-    ahead: int,
-    mode: Mode,
-    shift: int,
-) -> Iterator[tuple[T, Decoded]]:
-    """Read in the caller's thread, decode on ``decoders`` pool threads, ``ahead`` in flight."""
-    it = iter(messages)
-    window: deque[tuple[T, Future[Decoded]]] = deque()
-    failure: BaseException | None = None
-    with ThreadPoolExecutor(decoders, thread_name_prefix="vislog-decode") as pool:
-        try:
-            while True:
-                while failure is None and len(window) < ahead:
-                    try:
-                        m = next(it)
-                    except StopIteration:
-                        break
-                    except Exception as err:  # raised after the frames read before it
-                        failure = err
-                        break
-                    window.append((m, pool.submit(_decode_one, get(m), mode, shift)))
-                if not window:
-                    break
-                m, fut = window.popleft()
-                yield m, fut.result()
-            if failure is not None:
-                raise failure
-        finally:
-            for _m, fut in window:
-                fut.cancel()
+    for batch in decode_many(
+        messages, fields=get, batch_size=ahead, n_threads=n - 1, mode=mode,
+        mono16_shift=mono16_shift,
+    ):  # fmt: skip
+        yield from batch
