@@ -50,7 +50,7 @@ class ImageSequenceFrames:
         (:func:`~vislog.io.recording.frame_stream.frame_threads`; 1: serial; default
         ``$VISLOG_FRAME_THREADS``, else the cores, at most 8).
     ahead : int
-        Decoded images waiting for the tracker, at most.
+        Images per decoded batch (one batch is decoded while the tracker works on the last).
 
     Attributes
     ----------

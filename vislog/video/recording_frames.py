@@ -5,7 +5,7 @@ in ``header.stamp`` order (``frame`` = the message's 0-based index on its topic 
 ``t_ns`` = its acquisition stamp; the recorder's receive time is never used), decoded on a pool
 of threads ahead of the tracker (:func:`vislog.io.recording.frame_stream.decode_ahead`:
 ``cv2.imdecode`` releases the GIL, so decoding the next frames overlaps tracking frame ``k``),
-in order. Memory stays bounded by ``ahead`` decoded frames, whatever the
+in order. Memory stays bounded by a few batches of ``ahead`` decoded frames, whatever the
 recording's length.
 
 An image that cannot be decoded is delivered as ``None``: the tracker keeps its frame with the
@@ -60,7 +60,7 @@ class RecordingFrames:
         cores). Default: ``$VISLOG_FRAME_THREADS``, else the
         cores (at most 8). Every count gives the same frames.
     ahead : int
-        Decoded frames waiting for the tracker, at most.
+        Frames per decoded batch (one batch is decoded while the tracker works on the last).
 
     Attributes
     ----------
