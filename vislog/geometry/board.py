@@ -34,8 +34,10 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 __all__ = [
+    "APRILTAG3_FAMILIES",
     "CORNERS_PER_MARKER",
     "DICTIONARIES",
+    "HOLE_FAMILY",
     "LAYOUTS",
     "Board",
     "Charuco",
@@ -44,6 +46,11 @@ __all__ = [
     "board_corners_m",
     "corner_feature_ids",
     "dictionary_name",
+    "hole_side_m",
+    "is_apriltag3",
+    "marker_cells",
+    "marker_count",
+    "marker_family",
     "pad_layout",
     "place_c0",
     "project_pad_points",
@@ -75,6 +82,27 @@ DICTIONARIES: dict[str, tuple[int, int, int]] = {
     "DICT_ARUCO_MIP_36h12": (21, 250, 6),
 }
 
+#: AprilTag 3 families (the AprilTag C library's ``tag*.c``, decoded through pupil-apriltags):
+#: name -> (number of codes, printed side in cells ``total_width``, side of the detection square
+#: in cells ``width_at_border``). A marker's ``size_m`` is its detection square's side (the
+#: AprilTag convention: the edge between the white and the black border), so its print spans
+#: ``size_m * total_width / width_at_border``; the families with data outside the border
+#: (circle, standard, custom) print wider than their size. ``tests/geometry/test_board.py``
+#: checks the table against the library.
+APRILTAG3_FAMILIES: dict[str, tuple[int, int, int]] = {
+    "tag16h5": (30, 8, 6),
+    "tag25h9": (35, 9, 7),
+    "tag36h11": (587, 10, 8),
+    "tagCircle21h7": (38, 9, 5),
+    "tagCircle49h12": (65535, 11, 5),
+    "tagCustom48h12": (42211, 10, 6),
+    "tagStandard41h12": (2115, 9, 5),
+    "tagStandard52h13": (48714, 10, 6),
+}
+
+#: The one family with a data-free centre: 2 x 2 cells of its 10 x 10, a third of its size.
+HOLE_FAMILY = "tagCustom48h12"
+
 #: Corners of one marker, in OpenCV's order TL, TR, BR, BL.
 CORNERS_PER_MARKER = 4
 
@@ -102,28 +130,97 @@ def dictionary_name(name: str) -> str:
     raise ValueError(f"unknown dictionary {name!r}; closest: {hint}")
 
 
-@dataclass(frozen=True, slots=True, kw_only=True)
-class Board:
-    """A fiducial board: square markers of one OpenCV dictionary laid on the pad plane.
+def is_apriltag3(name: str) -> bool:
+    """True for an AprilTag 3 family name (:data:`APRILTAG3_FAMILIES`, exact spelling)."""
+    return name in APRILTAG3_FAMILIES
 
-    Attributes
-    ----------
-    dictionary : str
-        Canonical OpenCV dictionary name (:data:`DICTIONARIES`).
-    marker_ids : (K,) int64
-        Marker ids, unique, each in ``[0, number of markers of the dictionary)``.
-    centres_m : (K, 2) float64
-        Marker centres ``(x, y)`` in the pad frame ``w`` (NED, north, east), m.
-    sizes_m : (K,) float64
-        Side of each marker's black square, m (> 0).
-    pad_size_m : float
-        Side of the square pad centred on the origin, m; every marker lies on it. Default
-        (0 or None given): the smallest such square holding every marker.
+
+def marker_family(name: str) -> str:
+    """The canonical name of a marker family: an AprilTag 3 family or an OpenCV dictionary.
+
+    AprilTag 3 names match case-insensitively (``tagstandard41h12`` -> ``tagStandard41h12``);
+    anything else goes to :func:`dictionary_name` (a ``DICT_`` name only there).
 
     Raises
     ------
     ValueError
-        An unknown dictionary, an id outside it, duplicate ids, a non-positive size,
+        Neither; the message lists the closest names of both kinds.
+    """
+    key = str(name).strip()
+    for known in APRILTAG3_FAMILIES:
+        if known.lower() == key.lower():
+            return known
+    if key.upper().startswith("DICT_"):
+        return dictionary_name(key)
+    try:
+        return dictionary_name(key)
+    except ValueError:
+        pool = {k.upper(): k for k in (*APRILTAG3_FAMILIES, *DICTIONARIES)}
+        close = difflib.get_close_matches(key.upper(), list(pool), n=3, cutoff=0.5)
+        hint = ", ".join(pool[c] for c in close) if close else ", ".join(APRILTAG3_FAMILIES)
+        raise ValueError(
+            f"unknown marker family {name!r}; closest: {hint} (OpenCV dictionaries DICT_*, "
+            f"AprilTag 3 families {', '.join(APRILTAG3_FAMILIES)})"
+        ) from None
+
+
+def marker_count(family: str) -> int:
+    """Number of markers (codes) of a canonical family."""
+    if is_apriltag3(family):
+        return APRILTAG3_FAMILIES[family][0]
+    return DICTIONARIES[family][1]
+
+
+def marker_cells(family: str) -> tuple[int, int]:
+    """``(printed side, detection-square side)`` of a canonical family's markers, in cells.
+
+    OpenCV dictionaries: both ``bits + 2`` (the black border is the marker's edge). AprilTag 3:
+    ``(total_width, width_at_border)`` (:data:`APRILTAG3_FAMILIES`).
+    """
+    if is_apriltag3(family):
+        return APRILTAG3_FAMILIES[family][1:]
+    side = DICTIONARIES[family][2] + 2
+    return side, side
+
+
+def hole_side_m(family: str, size_m: ArrayLike) -> FloatArray:
+    """Side of the data-free centre of markers of side ``size_m`` (m): ``size / 3`` for
+    :data:`HOLE_FAMILY` (2 of the 6 cells of its detection square), 0 for every other family."""
+    s = np.asarray(size_m, dtype=np.float64)
+    return s / 3.0 if family == HOLE_FAMILY else np.zeros_like(s)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Board:
+    """A fiducial board: square markers of one family laid on the pad plane.
+
+    The family is an OpenCV dictionary (:data:`DICTIONARIES`, decoded by ``cv2.aruco``) or an
+    AprilTag 3 family (:data:`APRILTAG3_FAMILIES`, decoded by the AprilTag C library). A marker's
+    size is the side of its detection square (OpenCV: the black square; AprilTag 3: the edge
+    between the white and the black border), whose corners are the features; an AprilTag 3
+    marker's print reaches ``size * total_width / width_at_border`` (:func:`marker_cells`).
+    Markers' prints may not overlap, except that a marker may lie wholly, print included,
+    inside the data-free centre of a :data:`HOLE_FAMILY` marker (:func:`hole_side_m`): a nested
+    pad.
+
+    Attributes
+    ----------
+    dictionary : str
+        Canonical family name (:func:`marker_family`).
+    marker_ids : (K,) int64
+        Marker ids, unique, each in ``[0, number of markers of the family)``.
+    centres_m : (K, 2) float64
+        Marker centres ``(x, y)`` in the pad frame ``w`` (NED, north, east), m.
+    sizes_m : (K,) float64
+        Side of each marker's detection square, m (> 0).
+    pad_size_m : float
+        Side of the square pad centred on the origin, m; every marker's print lies on it.
+        Default (0 or None given): the smallest such square holding every marker's print.
+
+    Raises
+    ------
+    ValueError
+        An unknown family, an id outside it, duplicate ids, a non-positive size,
         overlapping markers, or a marker off the pad (the message says which).
     """
 
@@ -134,7 +231,7 @@ class Board:
     pad_size_m: float = 0.0
 
     def __post_init__(self) -> None:
-        name = dictionary_name(self.dictionary)
+        name = marker_family(self.dictionary)
         ids = np.asarray(self.marker_ids, dtype=np.int64).ravel()
         c = np.asarray(self.centres_m, dtype=np.float64).reshape(-1, 2)
         s = np.asarray(self.sizes_m, dtype=np.float64).ravel()
@@ -144,7 +241,7 @@ class Board:
             raise ValueError("a board needs at least one marker")
         if not (np.all(np.isfinite(c)) and np.all(np.isfinite(s)) and np.all(s > 0)):
             raise ValueError("board marker centres must be finite and sizes positive")
-        n_markers = DICTIONARIES[name][1]
+        n_markers = marker_count(name)
         out = (ids < 0) | (ids >= n_markers)
         if out.any():
             raise ValueError(
@@ -153,12 +250,14 @@ class Board:
         uniq, counts = np.unique(ids, return_counts=True)
         if np.any(counts > 1):
             raise ValueError(f"marker id {int(uniq[counts > 1][0])} appears more than once")
-        _check_overlap(ids, c, s)
-        reach = float(np.max(np.abs(c) + s[:, None] / 2))
+        printed, border = marker_cells(name)
+        ext = s * printed / border
+        _check_overlap(ids, c, ext, hole_side_m(name, s))
+        reach = float(np.max(np.abs(c) + ext[:, None] / 2))
         size = 2.0 * reach if not self.pad_size_m else float(self.pad_size_m)
         if not np.isfinite(size) or size <= 0:
             raise ValueError("the pad size must be a positive number of metres")
-        off = np.max(np.abs(c) + s[:, None] / 2, axis=1) > size / 2 * (1 + 1e-9)
+        off = np.max(np.abs(c) + ext[:, None] / 2, axis=1) > size / 2 * (1 + 1e-9)
         if off.any():
             k = int(np.flatnonzero(off)[0])
             raise ValueError(
@@ -294,11 +393,15 @@ class Charuco:
         return np.stack([x, y], axis=1).astype(np.float64)
 
 
-def _check_overlap(ids: IntArray, c: FloatArray, s: FloatArray) -> None:
-    """Raise ValueError when two markers' squares share interior points."""
+def _check_overlap(ids: IntArray, c: FloatArray, ext: FloatArray, hole: FloatArray) -> None:
+    """Raise ValueError when two markers' prints (sides ``ext``) share interior points, unless
+    one lies wholly inside the other's data-free centre (side ``hole``, 0 for none)."""
     d = np.abs(c[:, None, :] - c[None, :, :])  # (K, K, 2)
-    reach = (s[:, None] + s[None, :]) / 2
+    reach = (ext[:, None] + ext[None, :]) / 2
     hit = np.all(d < reach[..., None] * (1 - 1e-9), axis=2)
+    # j inside i's hole: |c_j - c_i| + ext_j / 2 <= hole_i / 2 along both axes
+    inside = np.all(d + ext[None, :, None] / 2 <= hole[:, None, None] / 2 * (1 + 1e-9), axis=2)
+    hit &= ~(inside | inside.T)
     np.fill_diagonal(hit, False)
     if hit.any():
         i, j = np.argwhere(hit)[0]

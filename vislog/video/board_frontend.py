@@ -3,7 +3,12 @@
 Used by :func:`vislog.video.pipeline.track_frames` when the reference is a ``board:``
 (``docs/conventions.md``, "Pads and boards"); no reference image is needed. Per frame:
 
-1. **Detect** (every ``detect_every`` frames): ``cv2.aruco.ArucoDetector`` with subpixel corner
+1. **Detect** (every ``detect_every`` frames). An AprilTag 3 family (tagStandard41h12 ...,
+   :data:`vislog.geometry.board.APRILTAG3_FAMILIES`) is decoded by the AprilTag C library
+   (:func:`vislog.io.tags.apriltag_detector`: one detector for the board's family, full
+   resolution, edge refinement), its corners reordered to TL, TR, BR, BL and moved to OpenCV's
+   pixel centres; ids outside the board are dropped. An OpenCV dictionary is decoded by
+   ``cv2.aruco.ArucoDetector`` with subpixel corner
    refinement (``CORNER_REFINE_SUBPIX``, window relative to the marker's size, which OpenCV >= 4.9
    keeps valid for small markers) and a low ``minMarkerPerimeterRate`` so that markers of about
    12 px are still found; only the board's ids are kept. Markers of the board that were not found
@@ -33,8 +38,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.data import Reference
-from vislog.geometry.board import DICTIONARIES, Board
+from vislog.geometry.board import DICTIONARIES, Board, is_apriltag3, marker_cells
 from vislog.geometry.camera import CameraModel
+from vislog.io.tags import APRILTAG_PIXEL_OFFSET, APRILTAG_TO_OPENCV, apriltag_detector
 from vislog.video.frontend import STATUS_OK, STATUS_TOO_FEW, FrameTracks, FrontEndConfig
 
 __all__ = ["BoardConfig", "BoardTracker", "board_reference"]
@@ -123,18 +129,22 @@ class BoardTracker:
         self.camera = camera
         self.cfg = config
         self.bcfg = board_config or BoardConfig()
-        dic = cv2.aruco.getPredefinedDictionary(DICTIONARIES[board.dictionary][0])
-        params = cv2.aruco.DetectorParameters()
-        params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
-        params.minMarkerPerimeterRate = self.bcfg.min_perimeter_rate
-        self._detector = cv2.aruco.ArucoDetector(dic, params, cv2.aruco.RefineParameters())
-        corners = board.corners_m()
-        obj = np.concatenate([corners, np.zeros((*corners.shape[:2], 1))], axis=2)
-        self._board = cv2.aruco.Board(
-            list(obj.astype(np.float32)), dic, board.marker_ids.astype(np.int32).reshape(-1, 1)
+        self._apriltag = (
+            apriltag_detector(board.dictionary) if is_apriltag3(board.dictionary) else None
         )
+        if self._apriltag is None:
+            dic = cv2.aruco.getPredefinedDictionary(DICTIONARIES[board.dictionary][0])
+            params = cv2.aruco.DetectorParameters()
+            params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+            params.minMarkerPerimeterRate = self.bcfg.min_perimeter_rate
+            self._detector = cv2.aruco.ArucoDetector(dic, params, cv2.aruco.RefineParameters())
+            corners = board.corners_m()
+            obj = np.concatenate([corners, np.zeros((*corners.shape[:2], 1))], axis=2)
+            self._board = cv2.aruco.Board(
+                list(obj.astype(np.float32)), dic, board.marker_ids.astype(np.int32).reshape(-1, 1)
+            )
         self._marker_ids = board.marker_ids
-        self._cells = DICTIONARIES[board.dictionary][2] + 2
+        self._cells = marker_cells(board.dictionary)[1]
         self._id_set = set(board.marker_ids.tolist())
         self._ref_xy = dict(zip(reference.feature_ids.tolist(), reference.xy_c0, strict=True))
         self._K = camera.K if camera.model in ("none", "plumb_bob", "rational_polynomial") else None
@@ -144,7 +154,26 @@ class BoardTracker:
         self._age: dict[int, int] = {}  # marker id -> frames since it was last detected
         self._n = 0
 
+    def _detect_apriltag(self, gray: NDArray[np.uint8]) -> dict[int, FloatArray]:
+        """Board markers decoded by the AprilTag library: id -> corners TL, TR, BR, BL (4, 2)."""
+        out: dict[int, FloatArray] = {}
+        seen: set[int] = set()
+        assert self._apriltag is not None
+        for d in self._apriltag.detect(np.ascontiguousarray(gray)):
+            i = int(d.tag_id)
+            if i not in self._id_set:
+                continue
+            if i in seen:  # the same id twice: neither can be told right
+                out.pop(i, None)
+                continue
+            seen.add(i)
+            c = np.asarray(d.corners, dtype=np.float64)[APRILTAG_TO_OPENCV]
+            out[i] = c - APRILTAG_PIXEL_OFFSET
+        return out
+
     def _detect(self, gray: NDArray[np.uint8]) -> dict[int, FloatArray]:
+        if self._apriltag is not None:
+            return self._detect_apriltag(gray)
         corners, ids, rejected = self._detector.detectMarkers(gray)
         if ids is None or not len(ids):
             return {}

@@ -11,8 +11,10 @@ The page is the pad's square, ``S = board.pad_size_m`` on a side, laid by the pi
 - **PNG**: ``N = round(S / 0.0254 * dpi)`` pixels square covering exactly the pad, ``N / S`` pixels
   per metre written in the ``pHYs`` chunk, so that image viewers print it at true size.
 
-Marker bits come from ``cv2.aruco.generateImageMarker`` (one pixel per cell, a one-cell black
-border), so the printed code is OpenCV's. A ruler bar of a round length in mm with its label lies
+Marker bits come from :func:`vislog.io.tags.marker_bitmap` (one pixel per cell): OpenCV's
+``cv2.aruco.generateImageMarker`` for its dictionaries (a one-cell black border), the AprilTag
+library's code table for AprilTag 3 families, whose print is ``total_width / width_at_border``
+times the marker's size; a marker nested in a ``tagCustom48h12``'s white centre is drawn there. A ruler bar of a round length in mm with its label lies
 where :class:`~vislog.geometry.board.PadLayout` leaves room outside every quiet zone.
 """
 
@@ -24,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vislog.geometry.board import DICTIONARIES, PadLayout
+from vislog.geometry.board import PadLayout, marker_cells
+from vislog.io.tags import marker_bitmap
 
 __all__ = ["PAGE_FORMATS", "PadPage", "pad_page", "render_pdf", "render_png", "render_svg"]
 
@@ -64,16 +67,14 @@ class PadPage:
 
 
 def _marker_rects(layout: PadLayout) -> list[tuple[float, float, float, float]]:
-    import cv2
-
     b = layout.board
     S = b.pad_size_m
-    value, _, bits = DICTIONARIES[b.dictionary]
-    dic = cv2.aruco.getPredefinedDictionary(value)
-    cells = bits + 2
+    printed, border = marker_cells(b.dictionary)
     rects = []
-    for mid, (x, y), s in zip(b.marker_ids, b.centres_m, b.sizes_m, strict=True):
-        img = cv2.aruco.generateImageMarker(dic, int(mid), cells, borderBits=1)
+    for mid, (x, y), size in zip(b.marker_ids, b.centres_m, b.sizes_m, strict=True):
+        img = marker_bitmap(b.dictionary, int(mid))
+        cells = img.shape[0]
+        s = size * printed / border  # the print's side
         cell = s / cells
         u0, v0 = y - s / 2 + S / 2, S / 2 - (x + s / 2)
         for i in range(cells):

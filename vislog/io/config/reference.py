@@ -22,13 +22,15 @@ Instead of ``features`` (pixels of a stored image) a reference may give the pad'
     pad_points:                  # metric points on the pad plane z = 0 of w (NED), >= 4
       - {id: 0, x_m: 0.75, y_m: -0.5}
     board:                       # fiducial markers (vislog.geometry.board's layout convention)
-      dictionary: DICT_APRILTAG_36h11
+      dictionary: DICT_APRILTAG_36h11   # or family: tagStandard41h12 (AprilTag 3)
       size_m: 1.0                # optional: side of the square pad; default the markers' bounds
       markers:
         - {id: 0, x_m: 0.0, y_m: 0.0, size_m: 0.5}   # centre (north, east) and black-square side
     gridboard:                   # OpenCV's aruco GridBoard (gridboard_board), as a board
       {dictionary: DICT_6X6_250, markers_x: 5, markers_y: 7, marker_length_m: 0.04,
        separation_m: 0.01}
+    apriltag:                    # a grid of AprilTag 3 tags (apriltag_board), as a board
+      {family: tagStandard41h12, tags_x: 4, tags_y: 3, tag_size_m: 0.05, spacing_m: 0.02}
     charuco:                     # OpenCV's CharucoBoard (vislog.geometry.board.Charuco)
       {squares_x: 5, squares_y: 7, square_m: 0.04, marker_m: 0.02, dictionary: DICT_6X6_250}
     chessboard:                  # OpenCV's chessboard (vislog.geometry.board.Chessboard)
@@ -53,13 +55,15 @@ import numpy as np
 
 from vislog.data import Reference
 from vislog.errors import ConfigError
-from vislog.geometry.board import Board, place_c0, project_pad_points
+from vislog.geometry.board import Board, is_apriltag3, place_c0, project_pad_points
 from vislog.geometry.frames import N_W_LEVEL, R_B_C_DOWN, R_B_C_PAPER
 from vislog.geometry.so3 import matrix_from_quat_wxyz
 from vislog.io.atomic import atomic_output
 from vislog.io.config.targets import (
+    apriltag_target,
     charuco_target,
     chessboard_target,
+    family_value,
     gridboard_board,
     gridboard_target,
     kalibr_target,
@@ -91,7 +95,9 @@ KNOWN_KEYS = (
     "gridboard",
     "chessboard",
     "charuco",
+    "apriltag",
 )
+_GEOMETRY_KEYS = ("pad_points", "board", "gridboard", "apriltag", "chessboard", "charuco")
 _MIN_POINTS = 4
 _MOUNTS = {"down": R_B_C_DOWN, "paper": R_B_C_PAPER}
 
@@ -180,16 +186,23 @@ def _pad_points(where: str, value: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _board(where: str, value: Any) -> Board:
-    if not isinstance(value, Mapping) or not {"dictionary", "markers"} <= set(value):
+    if (
+        not isinstance(value, Mapping)
+        or "markers" not in value
+        or (("dictionary" in value) == ("family" in value))
+    ):
         raise ConfigError(
-            f"reference {where}: board must be a mapping with dictionary, markers "
-            "(and optionally size_m)"
+            f"reference {where}: board must be a mapping with dictionary (OpenCV) or family "
+            "(AprilTag 3), and markers (and optionally size_m)"
         )
-    bad = [str(k) for k in value if k not in ("dictionary", "markers", "size_m")]
+    bad = [str(k) for k in value if k not in ("dictionary", "family", "markers", "size_m")]
     if bad:
         raise ConfigError(
-            f"reference {where}: board: unknown key {bad[0]!r}; known: dictionary, markers, size_m"
+            f"reference {where}: board: unknown key {bad[0]!r}; known: dictionary or family, "
+            "markers, size_m"
         )
+    key = "family" if "family" in value else "dictionary"
+    family = family_value(where, f"board.{key}", value[key])
     marks = _entries(where, "board.markers", value["markers"], ("id", "x_m", "y_m", "size_m"))
     if not marks:
         raise ConfigError(f"reference {where}: board.markers is empty; list at least one marker")
@@ -203,7 +216,7 @@ def _board(where: str, value: Any) -> Board:
         raise ConfigError(f"reference {where}: board.size_m must be a positive number of metres")
     try:
         return Board(
-            dictionary=str(value["dictionary"]),
+            dictionary=family,
             marker_ids=np.array(ids, dtype=np.int64),
             centres_m=np.stack([cols["x_m"], cols["y_m"]], axis=1),
             sizes_m=np.array(cols["size_m"]),
@@ -216,20 +229,22 @@ def _board(where: str, value: Any) -> Board:
 def _geometry(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
     """Feature ids ``(M,)`` and the Reference's geometry fields from ``pad_points``/``board``/
     ``chessboard``."""
-    given = [k for k in ("features", "pad_points", "board", "gridboard", "chessboard") if k in doc]
+    kinds = ("features", "pad_points", "board", "gridboard", "apriltag", "chessboard", "charuco")
+    given = [k for k in kinds if k in doc]
     if len(given) > 1:
         raise ConfigError(
-            f"reference {where}: give only one of features, pad_points, board, gridboard, "
-            f"chessboard, charuco (got "
-            f"{' and '.join(given)})"
+            f"reference {where}: give only one of {', '.join(kinds)} (got {' and '.join(given)})"
         )
     board = chess = charuco = None
     if "board" in doc:
         board = _board(where, doc["board"])
         ids = board.feature_ids().ravel()
         xy = board.corners_m().reshape(-1, 2)
-    elif "gridboard" in doc:
-        board = gridboard_target(where, doc["gridboard"])
+    elif "gridboard" in doc or "apriltag" in doc:
+        if "gridboard" in doc:
+            board = gridboard_target(where, doc["gridboard"])
+        else:
+            board = apriltag_target(where, doc["apriltag"])
         ids = board.feature_ids().ravel()
         xy = board.corners_m().reshape(-1, 2)
     elif "chessboard" in doc:
@@ -357,7 +372,7 @@ def reference_from_mapping(
             img = base_dir / img
         image_path = str(img)
     geometry: dict[str, Any] = {}
-    if any(k in doc for k in ("pad_points", "board", "gridboard", "chessboard", "charuco")):
+    if any(k in doc for k in _GEOMETRY_KEYS):
         ids, geometry = _geometry(where, doc)
         uv = np.zeros((0, 2))
         R_w_c0, p_w_c0, normal = _place_c0(where, doc, d0, normal, R_w_c0, p_w_c0, R_b_c)
@@ -488,7 +503,7 @@ def board_reference_yaml(
         f"distance_m: {float(distance_m)!r}",
         f"normal_c0: {_flow(normal_c0)}",
         "board:",
-        f"  dictionary: {board.dictionary}",
+        f"  {'family' if is_apriltag3(board.dictionary) else 'dictionary'}: {board.dictionary}",
         f"  size_m: {float(board.pad_size_m)!r}",
         "  markers:",
     ]

@@ -1,6 +1,7 @@
 """Calibration targets of ``reference.yaml`` (``docs/log-format.md``, "Reference from pad geometry").
 
-``gridboard:`` (OpenCV's GridBoard, as a :class:`~vislog.geometry.board.Board`), ``charuco:``,
+``gridboard:`` (OpenCV's GridBoard, as a :class:`~vislog.geometry.board.Board`), ``apriltag:``
+(a grid of AprilTag 3 tags, as a Board), ``charuco:``,
 ``chessboard:`` and a Kalibr target YAML, parsed into the geometry types of
 :mod:`vislog.geometry.board`; every bad value is a :class:`~vislog.errors.ConfigError` that
 names its field. :mod:`vislog.io.config.reference` builds the reference from them.
@@ -14,13 +15,24 @@ from typing import Any
 import numpy as np
 
 from vislog.errors import ConfigError
-from vislog.geometry.board import Board, Charuco, Chessboard
+from vislog.geometry.board import (
+    APRILTAG3_FAMILIES,
+    Board,
+    Charuco,
+    Chessboard,
+    is_apriltag3,
+    marker_cells,
+    marker_family,
+)
 
 __all__ = [
     "KALIBR_DISTANCE_M",
     "KALIBR_TARGET_KEYS",
+    "apriltag_board",
+    "apriltag_target",
     "charuco_target",
     "chessboard_target",
+    "family_value",
     "gridboard_board",
     "gridboard_target",
     "integer_value",
@@ -102,6 +114,98 @@ def gridboard_board(
         dictionary=dictionary, marker_ids=marker_ids, centres_m=centres,
         sizes_m=np.full(n, float(marker_length_m)),
     )  # fmt: skip
+
+
+def family_value(where: str, key: str, value: Any) -> str:
+    """A canonical marker family (:func:`vislog.geometry.board.marker_family`), or a
+    :class:`~vislog.errors.ConfigError` naming ``key``."""
+    try:
+        return marker_family(str(value))
+    except ValueError as err:
+        raise ConfigError(f"reference {where}: {key}: {err}") from None
+
+
+_APRILTAG_KEYS = ("family", "tags_x", "tags_y", "tag_size_m", "spacing_m")
+
+
+def apriltag_board(
+    family: str,
+    tags_x: int,
+    tags_y: int,
+    tag_size_m: float,
+    spacing_m: float,
+    ids: list[int] | None = None,
+) -> Board:
+    """A grid of AprilTag 3 tags laid as OpenCV's GridBoard (:func:`gridboard_board`).
+
+    ``tag_size_m`` is the side of each tag's detection square (AprilTag's tag size, the edge
+    between its white and black border); ``spacing_m`` the gap between neighbouring squares, at
+    least the part of two prints outside their squares (``tag_size (total_width /
+    width_at_border - 1)``, :func:`vislog.geometry.board.marker_cells`). Tag ``k`` of ``ids``
+    (default ``0 .. n - 1``) is in row ``k // tags_x`` from the top and column ``k % tags_x``
+    from the left.
+
+    Raises
+    ------
+    ValueError
+        Not an AprilTag 3 family, prints that overlap, or what :func:`gridboard_board` refuses.
+    """
+    name = marker_family(family)
+    if not is_apriltag3(name):
+        raise ValueError(
+            f"family {family!r} is not an AprilTag 3 family (for OpenCV's, use gridboard:)"
+        )
+    printed, border = marker_cells(name)
+    need = tag_size_m * (printed / border - 1)
+    if spacing_m < need * (1 - 1e-9):
+        raise ValueError(
+            f"spacing_m {spacing_m:g} is less than the {need:g} m that two {name} prints "
+            "need between their squares"
+        )
+    return gridboard_board(name, tags_x, tags_y, tag_size_m, spacing_m, ids)
+
+
+def apriltag_target(where: str, value: Any) -> Board:
+    """``apriltag: {family, tags_x, tags_y, tag_size_m, spacing_m[, ids]}``."""
+    if not isinstance(value, Mapping):
+        raise ConfigError(
+            f"reference {where}: apriltag must be a mapping with {', '.join(_APRILTAG_KEYS)}"
+        )
+    bad = [str(k) for k in value if k not in (*_APRILTAG_KEYS, "ids")]
+    if bad:
+        raise ConfigError(
+            f"reference {where}: apriltag: unknown key {bad[0]!r}; known: "
+            f"{', '.join(_APRILTAG_KEYS)}, ids"
+        )
+    for key in _APRILTAG_KEYS:
+        if key not in value:
+            raise ConfigError(f"reference {where}: apriltag.{key} is missing")
+    family = family_value(where, "apriltag.family", value["family"])
+    if not is_apriltag3(family):
+        raise ConfigError(
+            f"reference {where}: apriltag.family {family} is an OpenCV dictionary; expected "
+            f"one of {', '.join(APRILTAG3_FAMILIES)} (or describe the board as gridboard:)"
+        )
+    nx = integer_value(where, "apriltag.tags_x", value["tags_x"])
+    ny = integer_value(where, "apriltag.tags_y", value["tags_y"])
+    size = number_value(where, "apriltag.tag_size_m", value["tag_size_m"])
+    sep = number_value(where, "apriltag.spacing_m", value["spacing_m"])
+    ids = None
+    if "ids" in value:
+        if not isinstance(value["ids"], list):
+            raise ConfigError(f"reference {where}: apriltag.ids must be a list of tag ids")
+        ids = [integer_value(where, f"apriltag.ids[{i}]", v) for i, v in enumerate(value["ids"])]
+    for key, n in (("tags_x", nx), ("tags_y", ny)):
+        if n < 1:
+            raise ConfigError(f"reference {where}: apriltag.{key} must be at least 1")
+    if size <= 0:
+        raise ConfigError(f"reference {where}: apriltag.tag_size_m must be positive, m")
+    if sep < 0:
+        raise ConfigError(f"reference {where}: apriltag.spacing_m must be 0 or more, m")
+    try:
+        return apriltag_board(family, nx, ny, size, sep, ids)
+    except ValueError as err:
+        raise ConfigError(f"reference {where}: apriltag: {err}") from None
 
 
 def gridboard_target(where: str, value: Any) -> Board:

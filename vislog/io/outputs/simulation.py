@@ -335,24 +335,27 @@ def board_texture(board: Board, size_px: int) -> NDArray[np.uint8]:
     """Top view of a printed fiducial board, ``(size_px, size_px)`` uint8 (white paper).
 
     Covers the board's pad (``|x|, |y| <= board.pad_size_m / 2``, image top north, right east:
-    :class:`~vislog.sim.pad.TextureMapping`); each marker is OpenCV's
-    ``cv2.aruco.generateImageMarker`` bitmap (its black border is the marker's side
-    ``size_m``) upright at its centre, so its corners TL, TR, BR, BL lie at the pinned layout's
+    :class:`~vislog.sim.pad.TextureMapping`); each marker is its bitmap
+    (:func:`vislog.io.tags.marker_bitmap`: OpenCV's, whose black border is the marker's side
+    ``size_m``, or an AprilTag 3 tag's, printed ``total_width / width_at_border`` times wider)
+    upright at its centre, larger markers first, so its corners TL, TR, BR, BL lie at the pinned layout's
     corners (``docs/conventions.md``) to half a texel.
     """
     import cv2
 
-    from vislog.geometry.board import DICTIONARIES
+    from vislog.geometry.board import marker_cells
+    from vislog.io.tags import marker_bitmap
 
-    code, _, bits = DICTIONARIES[board.dictionary]
-    dictionary = cv2.aruco.getPredefinedDictionary(code)
+    printed, border = marker_cells(board.dictionary)
     out = np.full((size_px, size_px), 255, dtype=np.uint8)
     mapping = TextureMapping(size_px, board.pad_size_m / 2.0)
-    for mid, (x, y), side in zip(board.marker_ids, board.centres_m, board.sizes_m, strict=True):
-        # texel edges of the marker's square: u from its west edge, v from its north edge
+    order = np.argsort(-board.sizes_m, kind="stable")  # a nested marker over its host's centre
+    for k in order:
+        (x, y), side = board.centres_m[k], board.sizes_m[k] * printed / border
+        # texel edges of the marker's print: u from its west edge, v from its north edge
         u0, v0 = np.rint(mapping.pixel_from_pad([x + side / 2, y - side / 2]) + 0.5).astype(int)
         u1, v1 = np.rint(mapping.pixel_from_pad([x - side / 2, y + side / 2]) + 0.5).astype(int)
-        cells = np.asarray(cv2.aruco.generateImageMarker(dictionary, int(mid), bits + 2))
+        cells = marker_bitmap(board.dictionary, int(board.marker_ids[k]))
         out[v0:v1, u0:u1] = cv2.resize(cells, (u1 - u0, v1 - v0), interpolation=cv2.INTER_NEAREST)
     return out
 

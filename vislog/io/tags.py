@@ -1,0 +1,190 @@
+"""Marker bitmaps and the AprilTag 3 C library (through ``pupil-apriltags``).
+
+One bitmap function for every family a :class:`~vislog.geometry.board.Board` may use
+(:func:`marker_bitmap`): OpenCV dictionaries come from ``cv2.aruco.generateImageMarker``, AprilTag
+3 families are drawn from the library's own code table (``codes``, ``bit_x``, ``bit_y`` of its
+``apriltag_family_t``) by the AprilTag layout rule. The library's ``apriltag_to_image`` gives the
+same bitmaps for the families with data outside the border (checked in
+``tests/io/test_tags.py``), but in pupil-apriltags 1.0.4 it draws the classic ones (tag16h5,
+tag25h9, tag36h11) wrongly (they do not decode), hence the rule here.
+
+Known defects of pupil-apriltags 1.0.4.post11 worked around here (verified against the library):
+
+- ``Detector(families="a b")`` uses only the first family it knows (an ``if/elif`` chain):
+  :func:`apriltag_detector` makes one detector per family.
+- ``decode_sharpening`` is written through ``int()``, so the default 0.25 becomes 0: the field
+  of the C struct is set again here.
+- Every family is added with 2 bits of error correction, whose lookup table costs the large
+  families 15-20 s and 3-6 GB each (tagCustom48h12, tagStandard52h13, tagCircle49h12,
+  measured): :data:`CORRECTED_BITS` gives them 1 bit (0.3 s, about 0.1 GB); the detector is
+  made with the cheap tag16h5, whose family is then replaced by the board's.
+- Its ``__del__`` frees the families before the detector that still points at them (a use
+  after free that corrupts the heap): :func:`_detector_class` detaches them first.
+
+Corner order of an AprilTag detection: bottom-left, bottom-right, top-right, top-left of the
+upright tag (counter-clockwise in the image); :data:`APRILTAG_TO_OPENCV` reorders them to
+OpenCV's TL, TR, BR, BL. Pixel coordinates: the library's pixel centres are at ``+0.5``
+(``uv_opencv = uv_apriltag - 0.5``, :data:`APRILTAG_PIXEL_OFFSET`).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from functools import cache
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vislog.geometry.board import APRILTAG3_FAMILIES, DICTIONARIES, is_apriltag3
+
+__all__ = [
+    "APRILTAG_PIXEL_OFFSET",
+    "APRILTAG_TO_OPENCV",
+    "CORRECTED_BITS",
+    "apriltag_detector",
+    "family_table",
+    "marker_bitmap",
+]
+
+#: Index into an AprilTag detection's corners (BL, BR, TR, TL) for OpenCV's TL, TR, BR, BL.
+APRILTAG_TO_OPENCV = np.array([3, 2, 1, 0])
+
+#: Subtract from the library's pixel coordinates for OpenCV's (pixel centres at integers), px.
+APRILTAG_PIXEL_OFFSET = 0.5
+
+#: The library's default ``decode_sharpening`` (its README), restored after pupil's ``int()``.
+DECODE_SHARPENING = 0.25
+
+
+#: Bits of error correction per family: the library's 2, but 1 for the families whose codes
+#: are so many that the 2-bit table takes gigabytes (module docstring). The minimum Hamming
+#: distances (12, 13, 12) leave 1 corrected bit far from a false decode.
+CORRECTED_BITS = {f: 1 if APRILTAG3_FAMILIES[f][0] > 10000 else 2 for f in APRILTAG3_FAMILIES}
+
+
+@cache
+def _detector_class() -> Any:
+    """``pupil_apriltags.Detector`` whose destruction does not write to freed memory.
+
+    pupil-apriltags 1.0.4's ``__del__`` destroys the families, then the detector, whose
+    ``apriltag_detector_destroy`` clears its families' decode tables through the freed family
+    structs (a use after free, seen by valgrind, that aborts the process later). The families
+    are cleared from the detector first here.
+    """
+    from pupil_apriltags import Detector
+
+    class _Detector(Detector):
+        def __del__(self) -> None:
+            if getattr(self, "tag_detector_ptr", None) is not None:
+                self.libc.apriltag_detector_clear_families(self.tag_detector_ptr)
+            super().__del__()
+
+    return _Detector
+
+
+def apriltag_detector(
+    family: str, *, nthreads: int = 1, quad_decimate: float = 1.0, refine_edges: bool = True
+) -> Any:
+    """A ``pupil_apriltags.Detector`` for one AprilTag 3 family (module docstring).
+
+    ``quad_decimate`` 1 finds the smallest tags (about 8 cells across, more than 2 px per cell)
+    at twice the cost of 2; ``refine_edges`` fits each quad edge to the image gradient.
+
+    Raises
+    ------
+    ValueError
+        ``family`` is not an AprilTag 3 family.
+    """
+    if not is_apriltag3(family):
+        raise ValueError(f"{family!r} is not an AprilTag 3 family")
+    from pupil_apriltags.bindings import _ApriltagFamily
+
+    det = _detector_class()(
+        families="tag16h5", nthreads=nthreads, quad_decimate=quad_decimate,
+        refine_edges=int(refine_edges), decode_sharpening=DECODE_SHARPENING,
+    )  # fmt: skip
+    lib = det.libc
+    lib.apriltag_detector_clear_families(det.tag_detector_ptr)
+    lib.tag16h5_destroy.restype = None
+    lib.tag16h5_destroy(det.tag_families.pop("tag16h5"))
+    create = getattr(lib, f"{family}_create")
+    create.restype = ctypes.POINTER(_ApriltagFamily)
+    det.tag_families[family] = create()  # destroyed with the detector (Detector.__del__)
+    lib.apriltag_detector_add_family_bits.restype = None
+    lib.apriltag_detector_add_family_bits(
+        det.tag_detector_ptr, det.tag_families[family], CORRECTED_BITS[family]
+    )
+    det.tag_detector_ptr.contents.decode_sharpening = DECODE_SHARPENING
+    return det
+
+
+@cache
+def _family(family: str) -> tuple[int, int, bool, NDArray[np.uint64], NDArray[np.int64], Any]:
+    """``(total_width, width_at_border, reversed_border, codes, bit_xy (nbits, 2), detector)``."""
+    det = apriltag_detector(family)
+    fam = det.tag_families[family].contents
+    n = int(fam.nbits)
+    codes = np.ctypeslib.as_array(fam.codes, shape=(int(fam.ncodes),)).astype(np.uint64)
+    xy = np.stack(
+        [
+            np.ctypeslib.as_array(fam.bit_x, shape=(n,)),
+            np.ctypeslib.as_array(fam.bit_y, shape=(n,)),
+        ],
+        axis=1,
+    ).astype(np.int64)
+    xy = np.where(xy >= 2**31, xy - 2**32, xy)  # uint32 fields hold negative offsets
+    return int(fam.total_width), int(fam.width_at_border), bool(fam.reversed_border), codes, xy, det
+
+
+def family_table(family: str) -> tuple[int, int, int]:
+    """``(number of codes, total_width, width_at_border)`` as the library has them."""
+    total, border, _, codes, _, _ = _family(family)
+    return int(codes.size), total, border
+
+
+def marker_bitmap(family: str, marker_id: int) -> NDArray[np.uint8]:
+    """One cell per pixel, 0 black and 255 white, ``(n, n)`` uint8, upright (row 0 north).
+
+    OpenCV dictionaries: ``generateImageMarker(dictionary, id, bits + 2)``, the black square
+    (the marker's size) filling the bitmap. AprilTag 3 families: ``total_width`` cells, the
+    detection square the centre ``width_at_border`` cells; its outer ring black (classic
+    families, with a white ring around it) or white (data outside the border, a black ring
+    around it); data bit ``i`` (most significant first) white when set at cell
+    ``(bit_y[i], bit_x[i])`` from the detection square's corner. Cells that are neither ring
+    nor data (the centre of ``tagCustom48h12``, the corners of the circle families) are white,
+    as the paper under the library's transparent PNGs: the decoder reads none of them, and a
+    nested marker is printed on that white (the library's ``apriltag_to_image`` leaves them
+    black).
+
+    Raises
+    ------
+    ValueError
+        An unknown family or an id outside it.
+    """
+    if not is_apriltag3(family):
+        import cv2
+
+        if family not in DICTIONARIES:
+            raise ValueError(f"unknown marker family {family!r}")
+        code, count, bits = DICTIONARIES[family]
+        if not 0 <= marker_id < count:
+            raise ValueError(f"marker id {marker_id} is not in {family}")
+        dic = cv2.aruco.getPredefinedDictionary(code)
+        return np.asarray(cv2.aruco.generateImageMarker(dic, int(marker_id), bits + 2))
+    if family not in APRILTAG3_FAMILIES:
+        raise ValueError(f"unknown marker family {family!r}")
+    total, border, reversed_border, codes, xy, _ = _family(family)
+    if not 0 <= marker_id < codes.size:
+        raise ValueError(f"marker id {marker_id} is not in {family}")
+    img = np.full((total, total), 255, dtype=np.uint8)
+    b0 = (total - border) // 2
+    white = b0 if reversed_border else b0 - 1
+    for r, value in ((white, 255), (2 * b0 - 1 - white, 0)):  # the white and the black ring
+        img[r, r : total - r] = img[total - 1 - r, r : total - r] = value
+        img[r : total - r, r] = img[r : total - r, total - 1 - r] = value
+    code = int(codes[marker_id])
+    n = xy.shape[0]
+    on = np.array([(code >> (n - 1 - i)) & 1 for i in range(n)], dtype=bool)
+    img[xy[:, 1] + b0, xy[:, 0] + b0] = np.where(on, 255, 0).astype(np.uint8)
+    return img
