@@ -98,6 +98,9 @@ APRILTAG3_FAMILIES: dict[str, tuple[int, int, int]] = {
     "tagCustom48h12": (42211, 10, 6),
     "tagStandard41h12": (2115, 9, 5),
     "tagStandard52h13": (48714, 10, 6),
+    # Kalibr's AprilGrid tags: tag36h11's codes with a black border two cells wide (its
+    # kalibr_create_target_pdf, blackTagBorder 2), 10 cells edge to edge (Kalibr's tagSize)
+    "tag36h11b2": (587, 12, 10),
 }
 
 #: The one family with a data-free centre: 2 x 2 cells of its 10 x 10, a third of its size.

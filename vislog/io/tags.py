@@ -42,6 +42,7 @@ __all__ = [
     "APRILTAG_PIXEL_OFFSET",
     "APRILTAG_TO_OPENCV",
     "CORRECTED_BITS",
+    "WIDE_BORDER",
     "apriltag_detector",
     "family_table",
     "marker_bitmap",
@@ -108,22 +109,69 @@ def apriltag_detector(
     lib.apriltag_detector_clear_families(det.tag_detector_ptr)
     lib.tag16h5_destroy.restype = None
     lib.tag16h5_destroy(det.tag_families.pop("tag16h5"))
-    create = getattr(lib, f"{family}_create")
-    create.restype = ctypes.POINTER(_ApriltagFamily)
-    det.tag_families[family] = create()  # destroyed with the detector (Detector.__del__)
+    if family in WIDE_BORDER:
+        fam = _wide_border_family(det, family)
+    else:
+        create = getattr(lib, f"{family}_create")
+        create.restype = ctypes.POINTER(_ApriltagFamily)
+        fam = det.tag_families[family] = create()  # destroyed with the detector (its __del__)
     lib.apriltag_detector_add_family_bits.restype = None
-    lib.apriltag_detector_add_family_bits(
-        det.tag_detector_ptr, det.tag_families[family], CORRECTED_BITS[family]
-    )
+    lib.apriltag_detector_add_family_bits(det.tag_detector_ptr, fam, CORRECTED_BITS[family])
     det.tag_detector_ptr.contents.decode_sharpening = DECODE_SHARPENING
     return det
+
+
+#: Families drawn and decoded as another's codes with a wider black border: name -> (the
+#: library's family, border cells). Kalibr prints tag36h11 with a border of 2 cells.
+WIDE_BORDER = {"tag36h11b2": ("tag36h11", 2)}
+
+
+class _FamilyStruct(ctypes.Structure):
+    """``apriltag_family_t`` of AprilTag 3.1 (with its ``impl``, which pupil's struct omits)."""
+
+    _fields_ = [
+        ("ncodes", ctypes.c_uint32),
+        ("codes", ctypes.POINTER(ctypes.c_uint64)),
+        ("width_at_border", ctypes.c_int),
+        ("total_width", ctypes.c_int),
+        ("reversed_border", ctypes.c_bool),
+        ("nbits", ctypes.c_uint32),
+        ("bit_x", ctypes.POINTER(ctypes.c_uint32)),
+        ("bit_y", ctypes.POINTER(ctypes.c_uint32)),
+        ("h", ctypes.c_int32),
+        ("name", ctypes.c_char_p),
+        ("impl", ctypes.c_void_p),
+    ]
+
+
+def _wide_border_family(det: Any, family: str) -> Any:
+    """A family struct of ``family`` (:data:`WIDE_BORDER`), owned by ``det``: the base family's
+    codes, its data bits moved inward by the extra border cells, ``width_at_border`` and
+    ``total_width`` grown by twice as many."""
+    base, border = WIDE_BORDER[family]
+    lib = det.libc
+    create = getattr(lib, f"{base}_create")
+    create.restype = ctypes.POINTER(_FamilyStruct)
+    fam = create().contents
+    det.tag_families[base] = ctypes.cast(ctypes.pointer(fam), ctypes.c_void_p)  # freed by pupil
+    n, extra = int(fam.nbits), border - 1
+    bx = (ctypes.c_uint32 * n)(*[(int(fam.bit_x[i]) + extra) % 2**32 for i in range(n)])
+    by = (ctypes.c_uint32 * n)(*[(int(fam.bit_y[i]) + extra) % 2**32 for i in range(n)])
+    name = ctypes.create_string_buffer(family.encode())
+    wide = _FamilyStruct(
+        ncodes=fam.ncodes, codes=fam.codes, width_at_border=fam.width_at_border + 2 * extra,
+        total_width=fam.total_width + 2 * extra, reversed_border=fam.reversed_border, nbits=n,
+        bit_x=bx, bit_y=by, h=fam.h, name=ctypes.cast(name, ctypes.c_char_p), impl=None,
+    )  # fmt: skip
+    det._vislog_keep = (bx, by, name, wide)  # alive as long as the detector
+    return ctypes.pointer(wide)
 
 
 @cache
 def _family(family: str) -> tuple[int, int, bool, NDArray[np.uint64], NDArray[np.int64], Any]:
     """``(total_width, width_at_border, reversed_border, codes, bit_xy (nbits, 2), detector)``."""
     det = apriltag_detector(family)
-    fam = det.tag_families[family].contents
+    fam = det._vislog_keep[3] if family in WIDE_BORDER else det.tag_families[family].contents
     n = int(fam.nbits)
     codes = np.ctypeslib.as_array(fam.codes, shape=(int(fam.ncodes),)).astype(np.uint64)
     xy = np.stack(
@@ -180,7 +228,8 @@ def marker_bitmap(family: str, marker_id: int) -> NDArray[np.uint8]:
     img = np.full((total, total), 255, dtype=np.uint8)
     b0 = (total - border) // 2
     white = b0 if reversed_border else b0 - 1
-    for r, value in ((white, 255), (2 * b0 - 1 - white, 0)):  # the white and the black ring
+    black = [2 * b0 - 1 - white] + ([b0 + 1] if family in WIDE_BORDER else [])
+    for r, value in ((white, 255), *((k, 0) for k in black)):  # the white and black rings
         img[r, r : total - r] = img[total - 1 - r, r : total - r] = value
         img[r : total - r, r] = img[r : total - r, total - 1 - r] = value
     code = int(codes[marker_id])

@@ -7,7 +7,11 @@ Used by :func:`vislog.video.pipeline.track_frames` when the reference is a ``boa
    :data:`vislog.geometry.board.APRILTAG3_FAMILIES`) is decoded by the AprilTag C library
    (:func:`vislog.io.tags.apriltag_detector`: one detector for the board's family, full
    resolution, edge refinement), its corners reordered to TL, TR, BR, BL and moved to OpenCV's
-   pixel centres; ids outside the board are dropped. An OpenCV dictionary is decoded by
+   pixel centres; ids outside the board are dropped. Kalibr's AprilGrid tags (``tag36h11b2``)
+   are decoded on the frame dilated by 3 x 3 (its corner squares touch the tags, which joins
+   the white around a tag that the AprilTag 3 quad finder needs), their corners then refined on
+   the frame by ``cornerSubPix`` (:meth:`BoardTracker._refine_x_corners`). An OpenCV
+   dictionary is decoded by
    ``cv2.aruco.ArucoDetector`` with subpixel corner
    refinement (``CORNER_REFINE_SUBPIX``, window relative to the marker's size, which OpenCV >= 4.9
    keeps valid for small markers) and a low ``minMarkerPerimeterRate`` so that markers of about
@@ -40,7 +44,12 @@ from numpy.typing import NDArray
 from vislog.data import Reference
 from vislog.geometry.board import DICTIONARIES, Board, is_apriltag3, marker_cells
 from vislog.geometry.camera import CameraModel
-from vislog.io.tags import APRILTAG_PIXEL_OFFSET, APRILTAG_TO_OPENCV, apriltag_detector
+from vislog.io.tags import (
+    APRILTAG_PIXEL_OFFSET,
+    APRILTAG_TO_OPENCV,
+    WIDE_BORDER,
+    apriltag_detector,
+)
 from vislog.video.frontend import STATUS_OK, STATUS_TOO_FEW, FrameTracks, FrontEndConfig
 
 __all__ = ["BoardConfig", "BoardTracker", "board_reference"]
@@ -145,6 +154,7 @@ class BoardTracker:
             )
         self._marker_ids = board.marker_ids
         self._cells = marker_cells(board.dictionary)[1]
+        self._wide_border = board.dictionary in WIDE_BORDER
         self._id_set = set(board.marker_ids.tolist())
         self._ref_xy = dict(zip(reference.feature_ids.tolist(), reference.xy_c0, strict=True))
         self._K = camera.K if camera.model in ("none", "plumb_bob", "rational_polynomial") else None
@@ -156,10 +166,15 @@ class BoardTracker:
 
     def _detect_apriltag(self, gray: NDArray[np.uint8]) -> dict[int, FloatArray]:
         """Board markers decoded by the AprilTag library: id -> corners TL, TR, BR, BL (4, 2)."""
+        import cv2
+
         out: dict[int, FloatArray] = {}
         seen: set[int] = set()
         assert self._apriltag is not None
-        for d in self._apriltag.detect(np.ascontiguousarray(gray)):
+        img = np.ascontiguousarray(gray)
+        if self._wide_border:  # Kalibr's corner squares touch the tags: part them first
+            img = np.asarray(cv2.dilate(img, np.ones((3, 3), np.uint8)), dtype=np.uint8)
+        for d in self._apriltag.detect(img):
             i = int(d.tag_id)
             if i not in self._id_set:
                 continue
@@ -169,6 +184,32 @@ class BoardTracker:
             seen.add(i)
             c = np.asarray(d.corners, dtype=np.float64)[APRILTAG_TO_OPENCV]
             out[i] = c - APRILTAG_PIXEL_OFFSET
+        if self._wide_border and out:
+            out = self._refine_x_corners(gray, out)
+        return out
+
+    def _refine_x_corners(
+        self, gray: NDArray[np.uint8], found: dict[int, FloatArray]
+    ) -> dict[int, FloatArray]:
+        """``cv2.cornerSubPix`` of Kalibr tags' corners on the undilated frame.
+
+        A Kalibr tag's corner is the saddle where its black border meets a corner square (what
+        Kalibr refines, with a window of half-side 2 px): found on the dilated frame about a
+        pixel inside, it is refined here in a window of half-side one cell (2 to 5 px). A tag
+        with a corner moved more than a cell (at least 1.5 px) is dropped.
+        """
+        import cv2
+
+        crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01)
+        out: dict[int, FloatArray] = {}
+        for i, c in found.items():
+            cell = _side_px(c) / self._cells
+            half = int(np.clip(round(cell), 2, 5))
+            pts = c.astype(np.float32).reshape(-1, 1, 2).copy()
+            ref = cv2.cornerSubPix(gray, pts, (half, half), (-1, -1), crit)
+            r = np.asarray(ref, dtype=np.float64).reshape(4, 2)
+            if np.max(np.linalg.norm(r - c, axis=1)) <= max(cell, 1.5):
+                out[i] = r
         return out
 
     def _detect(self, gray: NDArray[np.uint8]) -> dict[int, FloatArray]:

@@ -26,6 +26,7 @@ from vislog.geometry.board import (
 )
 
 __all__ = [
+    "KALIBR_APRILGRID_FAMILY",
     "KALIBR_DISTANCE_M",
     "KALIBR_TARGET_KEYS",
     "apriltag_board",
@@ -36,6 +37,8 @@ __all__ = [
     "gridboard_board",
     "gridboard_target",
     "integer_value",
+    "kalibr_aprilgrid",
+    "kalibr_aprilgrid_board",
     "kalibr_target",
     "number_value",
 ]
@@ -326,13 +329,82 @@ KALIBR_TARGET_KEYS = {
 KALIBR_DISTANCE_M = 1.0
 
 
+#: Kalibr's AprilGrid tags as vislog decodes them (:data:`vislog.geometry.board.APRILTAG3_FAMILIES`).
+KALIBR_APRILGRID_FAMILY = "tag36h11b2"
+
+
+def kalibr_aprilgrid_board(cols: int, rows: int, tag_m: float, spacing: float) -> Board:
+    """Kalibr's AprilGrid (``GridCalibrationTargetAprilgrid.cpp``) as a board of
+    :data:`KALIBR_APRILGRID_FAMILY` tags.
+
+    Kalibr's target frame has x right and y up on the print, its origin at the outer corner of
+    tag 0, the bottom-left tag; tag ``id = r cols + c`` (row ``r`` from the bottom, column ``c``
+    from the left) spans ``x`` from ``c (1 + spacing) tag_m``, ``y`` from
+    ``r (1 + spacing) tag_m``, ``tag_m`` wide (``tagSize``: its black square, edge to edge;
+    ``tagSpacing`` is the gap as a fraction of it). In ``w`` (north up the print, centred):
+    ``x = y_k - H/2``, ``y = x_k - W/2`` with ``W``, ``H`` the grid's extent. Kalibr's corners of
+    tag ``id`` are its points ``b, b + 1, b + 2 cols + 1, b + 2 cols`` (bottom-left,
+    bottom-right, top-right, top-left; ``b = (id // cols) 4 cols + (id % cols) 2``); vislog's
+    feature ``4 id + k`` (TL, TR, BR, BL) is Kalibr's point ``b + 2 cols``, ``b + 2 cols + 1``,
+    ``b + 1``, ``b``.
+    """
+    n = cols * rows
+    r, c = np.divmod(np.arange(n), cols)
+    pitch = (1 + spacing) * tag_m
+    width = cols * tag_m + (cols - 1) * spacing * tag_m
+    height = rows * tag_m + (rows - 1) * spacing * tag_m
+    centres = np.stack(
+        [r * pitch + tag_m / 2 - height / 2, c * pitch + tag_m / 2 - width / 2], axis=1
+    )
+    return Board(
+        dictionary=KALIBR_APRILGRID_FAMILY, marker_ids=np.arange(n), centres_m=centres,
+        sizes_m=np.full(n, float(tag_m)),
+    )  # fmt: skip
+
+
+def kalibr_aprilgrid(where: str, doc: Mapping[str, Any]) -> dict[str, Any]:
+    """A Kalibr ``aprilgrid`` file as the reference mapping of its board
+    (:func:`kalibr_aprilgrid_board`), ``distance_m`` :data:`KALIBR_DISTANCE_M`."""
+    at = f"{where} (Kalibr)"
+    cols = integer_value(at, "tagCols", doc["tagCols"])
+    rows = integer_value(at, "tagRows", doc["tagRows"])
+    size = number_value(at, "tagSize", doc["tagSize"])
+    spacing = number_value(at, "tagSpacing", doc["tagSpacing"])
+    for key, v in (("tagCols", cols), ("tagRows", rows)):
+        if v < 1:
+            raise ConfigError(f"Kalibr target {where}: {key} must be at least 1 tag")
+    if cols * rows > APRILTAG3_FAMILIES[KALIBR_APRILGRID_FAMILY][0]:
+        raise ConfigError(
+            f"Kalibr target {where}: tagCols x tagRows is {cols * rows} tags; tag36h11 has 587"
+        )
+    if size <= 0:
+        raise ConfigError(f"Kalibr target {where}: tagSize must be a positive number of metres")
+    # the decoder samples one cell (a tenth of tagSize) of white paper around each tag
+    if spacing < 0.2:
+        raise ConfigError(
+            f"Kalibr target {where}: tagSpacing {spacing:g} is below 0.2 (the gap between tags "
+            "as a fraction of tagSize; the AprilTag decoder needs a white cell around each tag)"
+        )
+    board = kalibr_aprilgrid_board(cols, rows, size, spacing)
+    markers = [
+        {"id": int(i), "x_m": float(x), "y_m": float(y), "size_m": float(s)}
+        for i, (x, y), s in zip(board.marker_ids, board.centres_m, board.sizes_m, strict=True)
+    ]
+    return {
+        "distance_m": KALIBR_DISTANCE_M,
+        "board": {"family": KALIBR_APRILGRID_FAMILY, "markers": markers},
+    }
+
+
 def kalibr_target(where: str, doc: Mapping[str, Any]) -> dict[str, Any]:
     """A Kalibr target YAML as the reference mapping it describes (``docs/log-format.md``).
 
     ``checkerboard``: ``targetCols`` x ``targetRows`` inner corners (Kalibr passes them to
     ``cv::findChessboardCorners`` as they are), ``colSpacingMeters`` along a row and
     ``rowSpacingMeters`` between rows: a ``chessboard:`` with ``distance_m``
-    :data:`KALIBR_DISTANCE_M`. Other target types are named in the error.
+    :data:`KALIBR_DISTANCE_M`. ``aprilgrid``: ``tagCols`` x ``tagRows`` tags of ``tagSize``
+    with gaps of ``tagSpacing`` times it, a ``board:`` (:func:`kalibr_aprilgrid`). Other target
+    types (``circlegrid``) are named in the error.
     """
     kind = str(doc.get("target_type", "")).strip().strip("'\"")
     if kind not in KALIBR_TARGET_KEYS:
@@ -346,10 +418,13 @@ def kalibr_target(where: str, doc: Mapping[str, Any]) -> dict[str, Any]:
                 f"Kalibr target {where}: {key} is missing (target_type {kind} needs "
                 f"{', '.join(KALIBR_TARGET_KEYS[kind])})"
             )
+    if kind == "aprilgrid":
+        return kalibr_aprilgrid(where, doc)
     if kind != "checkerboard":
         raise ConfigError(
             f"Kalibr target {where}: target_type {kind} is not read by vislog; describe the "
-            "target as a board: in a reference YAML (docs/log-format.md), or use a checkerboard"
+            "target as a board: in a reference YAML (docs/log-format.md), or use a checkerboard "
+            "or an aprilgrid"
         )
     cols = integer_value(f"{where} (Kalibr)", "targetCols", doc["targetCols"])
     rows = integer_value(f"{where} (Kalibr)", "targetRows", doc["targetRows"])
