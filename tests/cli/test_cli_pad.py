@@ -229,3 +229,45 @@ def test_missing_output_directories_are_created(tmp_path: Path) -> None:
                                    "--size-m", "1", "--quiet"])  # fmt: skip
     assert res.exit_code == 0, res.stderr
     assert out.read_text().lstrip().startswith("<") and out.with_suffix(".yaml").is_file()
+
+
+@pytest.mark.parametrize(
+    ("family", "args"),
+    [
+        ("tagStandard41h12", ["--layout", "grid"]),
+        ("tagCircle21h7", []),
+        ("tagStandard52h13", ["--layout", "grid"]),
+        ("tagCustom48h12", ["--nested"]),
+    ],
+)
+def test_apriltag3_pads_are_decoded_by_the_library_at_the_yaml_positions(
+    tmp_path: Path, family: str, args: list[str]
+) -> None:
+    from vislog.io.tags import apriltag_detector
+
+    out = _pad(tmp_path, "pad.png", "--family", family, "--size-m", "0.5", "--dpi", "100", *args)
+    ref = load_reference(tmp_path / "pad.yaml")
+    assert ref.board is not None and ref.board.dictionary == family
+    img = cv2.imread(str(out), cv2.IMREAD_GRAYSCALE)
+    border = 40
+    found = {
+        d.tag_id: d.corners[[3, 2, 1, 0]] - 0.5 - border  # the library's BL, BR, TR, TL
+        for d in apriltag_detector(family).detect(np.pad(img, border, constant_values=255))
+    }
+    assert set(found) == set(ref.board.marker_ids.tolist())
+    k = img.shape[0] / 0.5
+    for mid, corners_w in zip(ref.board.marker_ids, ref.board.corners_m(), strict=True):
+        u = (corners_w[:, 1] + 0.25) * k - 0.5
+        v = (0.25 - corners_w[:, 0]) * k - 0.5
+        assert np.abs(found[int(mid)] - np.stack([u, v], axis=1)).max() < 1.0, mid
+
+
+def test_nested_needs_the_family_with_an_empty_centre(tmp_path: Path) -> None:
+    res = CliRunner().invoke(
+        app, ["pad", str(tmp_path / "p.pdf"), "--nested", "--family", "tagStandard41h12",
+              "--size-m", "1"],
+    )  # fmt: skip
+    assert res.exit_code == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--nested needs --dictionary tagCustom48h12" in lines[0]
+    assert list(tmp_path.iterdir()) == []

@@ -23,9 +23,13 @@ with .yaml (pad.pdf -> pad.yaml) is a complete reference file (board: with every
 distance_m, normal_c0) that `vislog estimate ... --reference pad.yaml` takes as it is.
 
 The page's top edge is north (+x of the pad frame), its right edge east; the pad frame's
-origin is the page centre. --layout nested (default) puts four large markers around the
-centre for altitude and small ones along the centre lines for the last metre; grid lays 4 x 4
-equal markers. docs/cli.md ("vislog pad") gives the marker sizes and the heights they serve.
+origin is the page centre. --dictionary takes an OpenCV dictionary (DICT_*) or an AprilTag 3
+family (tagStandard41h12, tagStandard52h13, tagCircle21h7, tagCustom48h12, ...: the AprilTag
+library's own tags). --layout nested (default) puts four large markers around the centre for
+altitude and small ones along the centre lines for the last metre; grid lays 4 x 4 equal
+markers. --nested instead prints tags inside tags: a tagCustom48h12 tag filling the page with a
+smaller one in its empty centre, and a third in that one's, one pad from 20 m to touchdown.
+docs/cli.md ("vislog pad") gives the marker sizes and the heights they serve.
 Print at 100 % (no "fit to page") and check the ruler bar: its length is printed beside it.
 
 Examples:
@@ -34,6 +38,8 @@ Examples:
   vislog pad pad.pdf --dictionary DICT_APRILTAG_36h11 --size-m 1.2
   vislog pad pad.svg --dictionary DICT_4X4_50 --size-m 1.0 --layout grid
   vislog pad pad.png --dictionary DICT_ARUCO_MIP_36h12 --size-m 0.6 --dpi 200
+  vislog pad pad.pdf --dictionary tagStandard41h12 --size-m 1.0 --layout grid
+  vislog pad pad.pdf --nested --size-m 1.2
   vislog pad -o pads/pad.pdf --dictionary DICT_4X4_50 --size-m 0.8
 """
 
@@ -44,24 +50,35 @@ MAX_PNG_PX = 30000
 def run_pad(
     out: str,
     *,
-    dictionary: str,
+    dictionary: str | None,
     size_m: float,
     layout: str = "nested",
     dpi: float = 300.0,
     distance_m: float = 2.0,
     quiet: bool = False,
+    nested: bool = False,
 ) -> int:
     """Write the pad page ``out`` and its reference YAML beside it; returns the exit code 0.
+
+    ``nested``: the recursive tagCustom48h12 pad (:func:`vislog.geometry.board.nested_layout`)
+    instead of ``layout``; ``dictionary`` may then be None or tagCustom48h12.
 
     Raises
     ------
     vislog.errors.UsageError
-        An unknown suffix, dictionary or layout, or a non-positive size, dpi or distance.
+        An unknown suffix, dictionary or layout, a family without an empty centre for
+        ``nested``, no dictionary otherwise, or a non-positive size, dpi or distance.
     """
     import math
 
     from vislog.errors import UsageError
-    from vislog.geometry.board import LAYOUTS, dictionary_name, pad_layout
+    from vislog.geometry.board import (
+        HOLE_FAMILY,
+        LAYOUTS,
+        marker_family,
+        nested_layout,
+        pad_layout,
+    )
     from vislog.io.atomic import check_output_file, write_bytes_atomic, write_text_atomic
     from vislog.io.config.reference import board_reference_yaml
     from vislog.viz.pad_page import PAGE_FORMATS, pad_page, render_pdf, render_png, render_svg
@@ -73,10 +90,19 @@ def run_pad(
             f"{out}: unknown output format {path.suffix or '(no suffix)'!r}; "
             f"name it .png, .pdf or .svg"
         )
+    if dictionary is None and not nested:
+        raise UsageError(
+            "give the markers: --dictionary DICT_... (OpenCV) or an AprilTag 3 family, or --nested"
+        )
     try:
-        name = dictionary_name(dictionary)
+        name = marker_family(dictionary if dictionary is not None else HOLE_FAMILY)
     except ValueError as err:
         raise UsageError(f"--dictionary: {err}") from None
+    if nested and name != HOLE_FAMILY:
+        raise UsageError(
+            f"--nested needs --dictionary {HOLE_FAMILY} (the only family with an empty centre "
+            f"for a nested tag), not {name}"
+        )
     if layout not in LAYOUTS:
         raise UsageError(f"--layout {layout!r}: expected one of {', '.join(LAYOUTS)}")
     for flag, value in (("--size-m", size_m), ("--dpi", dpi), ("--distance-m", distance_m)):
@@ -90,7 +116,7 @@ def run_pad(
         )
     for target in (path, path.with_suffix(".yaml")):
         check_output_file(target)
-    lay = pad_layout(layout, size_m, name)
+    lay = nested_layout(size_m) if nested else pad_layout(layout, size_m, name)
     page = pad_page(lay)
     if suffix == ".png":
         write_bytes_atomic(path, render_png(page, dpi))
@@ -100,7 +126,7 @@ def run_pad(
         write_text_atomic(path, render_svg(page))
     yaml_path = path.with_suffix(".yaml")
     comment = (
-        f"vislog pad {path.name}: {name}, {size_m:g} m, layout {layout}; "
+        f"vislog pad {path.name}: {name}, {size_m:g} m, layout {'nested tags' if nested else layout}; "
         f"print at 100 % and check the {page.ruler_mm} mm ruler"
     )
     write_text_atomic(
@@ -139,13 +165,15 @@ def register(app: typer.Typer) -> None:
             str | None, output_option("The page, as OUT (give one of the two).")
         ] = None,
         dictionary: Annotated[
-            str,
+            str | None,
             typer.Option(
                 "--dictionary",
+                "--family",
                 metavar="DICT",
-                help="OpenCV predefined dictionary, e.g. DICT_APRILTAG_36h11, DICT_4X4_50.",
+                help="OpenCV predefined dictionary (DICT_APRILTAG_36h11, DICT_4X4_50) or "
+                "AprilTag 3 family (tagStandard41h12, tagCustom48h12, ...).",
             ),
-        ],
+        ] = None,
         size_m: Annotated[
             float,
             typer.Option("--size-m", metavar="S", help="Side of the square pad, m."),
@@ -166,10 +194,18 @@ def register(app: typer.Typer) -> None:
             ),
         ] = 2.0,
         quiet: Annotated[bool, typer.Option("--quiet", help="No summary on stderr.")] = False,
+        nested: Annotated[
+            bool,
+            typer.Option(
+                "--nested",
+                help="Tags inside tags (tagCustom48h12, three sizes on one centre) instead of "
+                "--layout, e.g. vislog pad pad.pdf --nested --size-m 1.2.",
+            ),
+        ] = False,
     ) -> None:
         with error_gate():
             out = _one_output(out, output)
             run_pad(
                 out, dictionary=dictionary, size_m=size_m, layout=layout, dpi=dpi,
-                distance_m=distance_m, quiet=quiet,
+                distance_m=distance_m, quiet=quiet, nested=nested,
             )  # fmt: skip

@@ -39,6 +39,7 @@ __all__ = [
     "DICTIONARIES",
     "HOLE_FAMILY",
     "LAYOUTS",
+    "NESTED_LEVELS",
     "Board",
     "Charuco",
     "Chessboard",
@@ -51,6 +52,7 @@ __all__ = [
     "marker_cells",
     "marker_count",
     "marker_family",
+    "nested_layout",
     "pad_layout",
     "place_c0",
     "project_pad_points",
@@ -563,6 +565,10 @@ def pad_layout(layout: str, size_m: float, dictionary: str) -> PadLayout:
     - ``"grid"``: 4 x 4 equal markers of side 0.15 S on a 0.25 S pitch, ids row by row from the
       north-west; the ruler lies in the gap between the middle rows.
 
+    An AprilTag 3 family's tags take the place of the markers with their print where the
+    marker's black square was (the sides above are the prints; the tag sizes are
+    ``width_at_border / total_width`` of them) and its cells for the quiet zones.
+
     ``docs/cli.md`` ("vislog pad") gives the pixel sizes that justify them.
 
     Raises
@@ -575,8 +581,9 @@ def pad_layout(layout: str, size_m: float, dictionary: str) -> PadLayout:
     S = float(size_m)
     if not np.isfinite(S) or S <= 0:
         raise ValueError("the pad size must be a positive number of metres")
-    name = dictionary_name(dictionary)
-    cells = DICTIONARIES[name][2] + 2
+    name = marker_family(dictionary)
+    cells, border = marker_cells(name)
+    shrink = border / cells  # detection square / print (1 for OpenCV's markers)
     if layout == "grid":
         pitch, side = 0.25, 0.15
         g = (np.arange(4) - 1.5) * pitch
@@ -601,7 +608,51 @@ def pad_layout(layout: str, size_m: float, dictionary: str) -> PadLayout:
         dictionary=name,
         marker_ids=np.arange(centres.shape[0], dtype=np.int64),
         centres_m=centres * S,
-        sizes_m=sizes * S,
+        sizes_m=sizes * shrink * S,
         pad_size_m=S,
     )
     return PadLayout(board=board, ruler_x_m=0.0, ruler_y_m=ruler_y * S, ruler_room_m=room * S)
+
+
+#: Levels of :func:`nested_layout`: tags inside tags.
+NESTED_LEVELS = 3
+
+
+def nested_layout(size_m: float, levels: int = NESTED_LEVELS) -> PadLayout:
+    """A recursive pad of :data:`HOLE_FAMILY` tags (``vislog pad --nested``), side ``S``.
+
+    Tag 0's print is ``0.9 S`` wide, centred on the pad's north part (its centre at
+    ``x = 0.05 S``), tag size ``0.54 S``; tag ``k + 1``'s print fills tag ``k``'s data-free
+    centre exactly (a fifth of its print: tag sizes ``0.54 S / 5^k``), all centred on tag 0's
+    centre, ids ``0 .. levels - 1`` from the largest. The ruler lies in the strip of ``0.1 S``
+    south of tag 0. With a 60° 640 px camera (554 px focal length) and at least 2.5 px a cell,
+    a 1.2 m pad's tag 0 (cells of 0.108 m) decodes from 24 m, tag 1 (cells of 2.2 cm) from
+    4.7 m, tag 2 (4.3 mm) from 0.95 m, down to the 0.05 m at which tag 2's print (4.3 cm) still
+    fills a 60° view (``docs/cli.md``, "vislog pad").
+
+    Raises
+    ------
+    ValueError
+        A non-positive size, or fewer than 1 or more than 4 levels.
+    """
+    S = float(size_m)
+    if not np.isfinite(S) or S <= 0:
+        raise ValueError("the pad size must be a positive number of metres")
+    if not 1 <= levels <= 4:
+        raise ValueError("levels must be 1 to 4")
+    printed, border = marker_cells(HOLE_FAMILY)
+    prints = 0.9 * S / 5.0 ** np.arange(levels)
+    centre = np.array([0.05 * S, 0.0])
+    board = Board(
+        dictionary=HOLE_FAMILY,
+        marker_ids=np.arange(levels, dtype=np.int64),
+        centres_m=np.tile(centre, (levels, 1)),
+        sizes_m=prints * border / printed,
+        pad_size_m=S,
+    )
+    return PadLayout(
+        board=board,
+        ruler_x_m=-0.45 * S,
+        ruler_y_m=np.array([-0.4, 0.4]) * S,
+        ruler_room_m=0.09 * S,
+    )
