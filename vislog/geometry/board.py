@@ -89,8 +89,8 @@ DICTIONARIES: dict[str, tuple[int, int, int]] = {
 #: in cells ``width_at_border``). A marker's ``size_m`` is its detection square's side (the
 #: AprilTag convention: the edge between the white and the black border), so its print spans
 #: ``size_m * total_width / width_at_border``; the families with data outside the border
-#: (circle, standard, custom) print wider than their size. ``tests/geometry/test_board.py``
-#: checks the table against the library.
+#: (circle, standard, custom) print wider than their size. ``tests/io/test_tags.py`` checks
+#: the table against the library.
 APRILTAG3_FAMILIES: dict[str, tuple[int, int, int]] = {
     "tag16h5": (30, 8, 6),
     "tag25h9": (35, 9, 7),
