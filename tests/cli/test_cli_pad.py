@@ -271,3 +271,29 @@ def test_nested_needs_the_family_with_an_empty_centre(tmp_path: Path) -> None:
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "--nested needs --dictionary tagCustom48h12" in lines[0]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_printed_chessboard_is_found_by_opencv_at_the_yaml_corners(tmp_path: Path) -> None:
+    out = _pad(tmp_path, "cb.png", "--chessboard", "9x6", "--square-m", "0.03", "--dpi", "100")
+    ref = load_reference(tmp_path / "cb.yaml")
+    assert ref.chessboard is not None and (ref.chessboard.cols, ref.chessboard.rows) == (9, 6)
+    img = cv2.imread(str(out), cv2.IMREAD_GRAYSCALE)
+    ok, corners = cv2.findChessboardCorners(img, (9, 6))
+    assert ok
+    found = corners.reshape(-1, 2)
+    S = (9 + 3) * 0.03  # the page: the board's 10 squares and a margin of one each side
+    k = img.shape[0] / S
+    u = (ref.pad_xy_m[:, 1] + S / 2) * k - 0.5
+    v = (S / 2 - ref.pad_xy_m[:, 0]) * k - 0.5
+    # OpenCV's order from the printed top-left inner corner (cols + rows odd), within a pixel
+    assert np.abs(found - np.stack([u, v], axis=1)).max() < 1.0
+
+
+def test_chessboard_bad_input_is_one_line(tmp_path: Path) -> None:
+    for args in (["--chessboard", "9x1", "--square-m", "0.03"], ["--chessboard", "9x6"],
+                 ["--chessboard", "9x6", "--square-m", "0.03", "--size-m", "1"]):  # fmt: skip
+        res = CliRunner().invoke(app, ["pad", str(tmp_path / "cb.pdf"), *args])
+        assert res.exit_code == 2, res.stderr
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("vislog: error: "), lines
+    assert list(tmp_path.iterdir()) == []

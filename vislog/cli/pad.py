@@ -29,6 +29,8 @@ library's own tags). --layout nested (default) puts four large markers around th
 altitude and small ones along the centre lines for the last metre; grid lays 4 x 4 equal
 markers. --nested instead prints tags inside tags: a tagCustom48h12 tag filling the page with a
 smaller one in its empty centre, and a third in that one's, one pad from 20 m to touchdown.
+--chessboard COLSxROWS (inner corners) with --square-m prints OpenCV's chessboard instead, on a
+page of the size it needs (its YAML: chessboard:).
 docs/cli.md ("vislog pad") gives the marker sizes and the heights they serve.
 Print at 100 % (no "fit to page") and check the ruler bar: its length is printed beside it.
 
@@ -40,11 +42,81 @@ Examples:
   vislog pad pad.png --dictionary DICT_ARUCO_MIP_36h12 --size-m 0.6 --dpi 200
   vislog pad pad.pdf --dictionary tagStandard41h12 --size-m 1.0 --layout grid
   vislog pad pad.pdf --nested --size-m 1.2
+  vislog pad board.pdf --chessboard 9x6 --square-m 0.04
   vislog pad -o pads/pad.pdf --dictionary DICT_4X4_50 --size-m 0.8
 """
 
 #: Largest PNG side vislog writes, px.
 MAX_PNG_PX = 30000
+
+
+def run_chessboard(
+    out: str, *, pattern: str, square_m: float | None, dpi: float, distance_m: float, quiet: bool
+) -> int:
+    """``vislog pad OUT --chessboard COLSxROWS --square-m S``: the page and its YAML."""
+    import math
+    import re
+
+    from vislog.errors import UsageError
+    from vislog.geometry.board import Chessboard
+    from vislog.io.atomic import check_output_file, write_bytes_atomic, write_text_atomic
+    from vislog.io.config.reference import chessboard_reference_yaml
+    from vislog.viz.pad_page import (
+        PAGE_FORMATS,
+        chessboard_page,
+        render_pdf,
+        render_png,
+        render_svg,
+    )
+
+    path = Path(out)
+    suffix = path.suffix.lower()
+    if suffix not in PAGE_FORMATS:
+        raise UsageError(
+            f"{out}: unknown output format {path.suffix or '(no suffix)'!r}; "
+            f"name it .png, .pdf or .svg"
+        )
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", pattern)
+    if m is None or min(int(m[1]), int(m[2])) < 2:
+        raise UsageError(
+            f"--chessboard {pattern!r}: give the inner corners as COLSxROWS, each at least 2 "
+            "(a board of 10 x 7 squares is 9x6)"
+        )
+    if square_m is None or not math.isfinite(square_m) or square_m <= 0:
+        raise UsageError("--chessboard needs --square-m, the side of a square (m, positive)")
+    for flag, value in (("--dpi", dpi), ("--distance-m", distance_m)):
+        if not math.isfinite(value) or value <= 0:
+            raise UsageError(f"{flag} must be a positive number, got {value:g}")
+    board = Chessboard(cols=int(m[1]), rows=int(m[2]), square_m=float(square_m))
+    page = chessboard_page(board)
+    n_px = round(page.size_m / 0.0254 * dpi)
+    if suffix == ".png" and not 16 <= n_px <= MAX_PNG_PX:
+        raise UsageError(
+            f"the page at --dpi {dpi:g} gives a {n_px} px PNG; choose a --dpi for 16 to "
+            f"{MAX_PNG_PX} px, or write .pdf/.svg"
+        )
+    yaml_path = path.with_suffix(".yaml")
+    for target in (path, yaml_path):
+        check_output_file(target)
+    if suffix == ".png":
+        write_bytes_atomic(path, render_png(page, dpi))
+    elif suffix == ".pdf":
+        write_bytes_atomic(path, render_pdf(page))
+    else:
+        write_text_atomic(path, render_svg(page))
+    comment = (
+        f"vislog pad {path.name}: chessboard {board.cols}x{board.rows} inner corners, "
+        f"{square_m:g} m squares; print at 100 % and check the {page.ruler_mm} mm ruler"
+    )
+    write_text_atomic(
+        yaml_path, chessboard_reference_yaml(board, distance_m=distance_m, comment=comment)
+    )
+    if not quiet:
+        echo_err(
+            f"vislog pad: {path} (chessboard {board.cols}x{board.rows}, {page.size_m:g} m page, "
+            f"ruler {page.ruler_mm} mm) and {yaml_path}"
+        )
+    return 0
 
 
 def run_pad(
@@ -175,9 +247,9 @@ def register(app: typer.Typer) -> None:
             ),
         ] = None,
         size_m: Annotated[
-            float,
+            float | None,
             typer.Option("--size-m", metavar="S", help="Side of the square pad, m."),
-        ],
+        ] = None,
         layout: Annotated[
             str,
             typer.Option("--layout", metavar="nested|grid", help="Marker layout."),
@@ -202,9 +274,36 @@ def register(app: typer.Typer) -> None:
                 "--layout, e.g. vislog pad pad.pdf --nested --size-m 1.2.",
             ),
         ] = False,
+        chessboard: Annotated[
+            str | None,
+            typer.Option(
+                "--chessboard",
+                metavar="COLSxROWS",
+                help="Print OpenCV's chessboard of COLSxROWS inner corners instead (with "
+                "--square-m), e.g. --chessboard 9x6 --square-m 0.04.",
+            ),
+        ] = None,
+        square_m: Annotated[
+            float | None,
+            typer.Option("--square-m", metavar="M", help="--chessboard: side of a square, m."),
+        ] = None,
     ) -> None:
         with error_gate():
+            from vislog.errors import UsageError
+
             out = _one_output(out, output)
+            if chessboard is not None:
+                if dictionary is not None or nested or size_m is not None:
+                    raise UsageError(
+                        "--chessboard takes --square-m, not --dictionary, --nested or --size-m"
+                    )
+                run_chessboard(
+                    out, pattern=chessboard, square_m=square_m, dpi=dpi,
+                    distance_m=distance_m, quiet=quiet,
+                )  # fmt: skip
+                return
+            if size_m is None:
+                raise UsageError("give the pad's side: --size-m S (m)")
             run_pad(
                 out, dictionary=dictionary, size_m=size_m, layout=layout, dpi=dpi,
                 distance_m=distance_m, quiet=quiet, nested=nested,

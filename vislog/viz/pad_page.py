@@ -26,10 +26,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vislog.geometry.board import PadLayout, marker_cells
+from vislog.geometry.board import Chessboard, PadLayout, marker_cells
 from vislog.io.tags import marker_bitmap
 
-__all__ = ["PAGE_FORMATS", "PadPage", "pad_page", "render_pdf", "render_png", "render_svg"]
+__all__ = [
+    "PAGE_FORMATS",
+    "PadPage",
+    "chessboard_page",
+    "pad_page",
+    "render_pdf",
+    "render_png",
+    "render_svg",
+]
 
 #: File suffixes ``vislog pad`` writes.
 PAGE_FORMATS = (".png", ".pdf", ".svg")
@@ -87,10 +95,44 @@ def _marker_rects(layout: PadLayout) -> list[tuple[float, float, float, float]]:
 
 def pad_page(layout: PadLayout) -> PadPage:
     """The drawing of ``layout``: marker cells, the ruler (bar, end and 10 mm ticks), its label."""
-    S = layout.board.pad_size_m
-    rects = _marker_rects(layout)
-    avail_mm = float(layout.ruler_y_m[1] - layout.ruler_y_m[0]) * 1000
-    room = layout.ruler_room_m
+    return _with_ruler(
+        layout.board.pad_size_m, _marker_rects(layout), layout.ruler_x_m, layout.ruler_y_m,
+        layout.ruler_room_m,
+    )  # fmt: skip
+
+
+def chessboard_page(board: Chessboard) -> PadPage:
+    """A printable chessboard of ``board`` (OpenCV's pattern), centred on a square page.
+
+    ``(cols + 1) x (rows + 1)`` squares of ``square_m`` (``row_spacing_m`` high), the top-left
+    one black (square ``(i, j)``, row ``i`` from the top, black when ``i + j`` is even), so that
+    the inner corners are :class:`~vislog.geometry.board.Chessboard`'s, centred on the page
+    centre; the page's side is ``max(cols + 3, rows + 5)`` squares (a white margin of at least
+    one square, two below, where the ruler lies).
+    """
+    s, t = board.square_m, board.row_spacing_m
+    nx, ny = board.cols + 1, board.rows + 1
+    S = max((nx + 2) * s, (ny + 4) * t)
+    u0, v0 = (S - nx * s) / 2, (S - ny * t) / 2
+    rects = [
+        (u0 + j * s, v0 + i * t, s, t) for i in range(ny) for j in range(nx) if (i + j) % 2 == 0
+    ]
+    margin = (S - ny * t) / 2
+    return _with_ruler(
+        S, rects, -(ny * t / 2 + margin / 2), np.array([-nx * s / 2, nx * s / 2]), 0.8 * margin
+    )
+
+
+def _with_ruler(
+    S: float,
+    rects: list[tuple[float, float, float, float]],
+    ruler_x_m: float,
+    ruler_y_m: np.ndarray,
+    room: float,
+) -> PadPage:
+    """The page of side ``S`` with ``rects`` and a ruler centred on north ``ruler_x_m``, along
+    the east extent ``ruler_y_m``, in a band ``room`` high (:class:`PadLayout`'s fields)."""
+    avail_mm = float(ruler_y_m[1] - ruler_y_m[0]) * 1000
     fits = [n for n in _RULER_MM if n <= avail_mm * (1 + 1e-9)]
     label, ruler_mm = "", 0
     label_uv = np.zeros(2)
@@ -98,8 +140,8 @@ def pad_page(layout: PadLayout) -> PadPage:
     if fits:
         ruler_mm = fits[0]
         L = ruler_mm / 1000
-        u0 = float(layout.ruler_y_m[0]) + S / 2
-        v_mid = S / 2 - layout.ruler_x_m
+        u0 = float(ruler_y_m[0]) + S / 2
+        v_mid = S / 2 - ruler_x_m
         bar = 0.1 * room
         tick_w = min(0.01 * L + 1e-4, 0.4 * bar)
         bar_top = v_mid + 0.1 * room

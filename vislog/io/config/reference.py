@@ -55,7 +55,7 @@ import numpy as np
 
 from vislog.data import Reference
 from vislog.errors import ConfigError
-from vislog.geometry.board import Board, is_apriltag3, place_c0, project_pad_points
+from vislog.geometry.board import Board, Chessboard, is_apriltag3, place_c0, project_pad_points
 from vislog.geometry.frames import N_W_LEVEL, R_B_C_DOWN, R_B_C_PAPER
 from vislog.geometry.so3 import matrix_from_quat_wxyz
 from vislog.io.atomic import atomic_output
@@ -74,6 +74,7 @@ from vislog.io.config.targets import number_value as _number
 __all__ = [
     "KNOWN_KEYS",
     "board_reference_yaml",
+    "chessboard_reference_yaml",
     "gridboard_board",
     "load_reference",
     "reference_from_mapping",
@@ -511,4 +512,21 @@ def board_reference_yaml(
         lines.append(
             f"    - {{id: {int(mid)}, x_m: {float(x)!r}, y_m: {float(y)!r}, size_m: {float(s)!r}}}"
         )
+    return "\n".join(lines) + "\n"
+
+
+def chessboard_reference_yaml(
+    board: Chessboard, *, distance_m: float = 2.0, comment: str | None = None
+) -> str:
+    """``reference.yaml`` text of a chessboard reference (``chessboard:``, ``normal_c0`` up)."""
+    lines = [f"# {comment}"] if comment else []
+    lines += [
+        f"distance_m: {float(distance_m)!r}",
+        "normal_c0: [0.0, 0.0, 1.0]",
+        "chessboard:",
+        f"  cols: {int(board.cols)}",
+        f"  rows: {int(board.rows)}",
+        f"  square_m: {float(board.square_m)!r}",
+        f"  row_spacing_m: {float(board.row_spacing_m)!r}",
+    ]
     return "\n".join(lines) + "\n"
