@@ -7,7 +7,7 @@ Only typer is imported at module level; numpy, OpenCV and the page renderer are 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, NoReturn
 
 import typer
 
@@ -29,7 +29,7 @@ library's own tags). --layout nested (default) puts four large markers around th
 altitude and small ones along the centre lines for the last metre; grid lays 4 x 4 equal
 markers. --nested instead prints tags inside tags: a tagCustom48h12 tag filling the page with a
 smaller one in its empty centre, and a third in that one's, one pad from 20 m to touchdown.
---chessboard COLSxROWS (inner corners) with --square-m prints OpenCV's chessboard instead, on a
+--chessboard COLSxROWS (inner corners, e.g. 9x6) with --square-m prints OpenCV's chessboard instead, on a
 page of the size it needs (its YAML: chessboard:).
 docs/cli.md ("vislog pad") gives the marker sizes and the heights they serve.
 Print at 100 % (no "fit to page") and check the ruler bar: its length is printed beside it.
@@ -223,6 +223,19 @@ def _one_output(out: str | None, output: str | None) -> str:
     return out if out is not None else str(output)
 
 
+def _missing(hint: str) -> NoReturn:
+    """Raise click's missing-option error (printed as vislog's usage error, exit 2)."""
+    try:  # typer vendors click (typer._click) since 0.2x; older releases use click itself
+        from typer._click import exceptions as _click_errors
+        from typer._click.globals import get_current_context
+    except ImportError:  # pragma: no cover
+        from click import exceptions as _click_errors  # type: ignore[no-redef]
+        from click import get_current_context  # type: ignore[no-redef]
+    raise _click_errors.MissingParameter(
+        ctx=get_current_context(), param_type="option", param_hint=hint
+    )
+
+
 def register(app: typer.Typer) -> None:
     """Add ``vislog pad`` to ``app``."""
 
@@ -278,7 +291,7 @@ def register(app: typer.Typer) -> None:
             str | None,
             typer.Option(
                 "--chessboard",
-                metavar="COLSxROWS",
+                metavar="CORNERS",
                 help="Print OpenCV's chessboard of COLSxROWS inner corners instead (with "
                 "--square-m), e.g. --chessboard 9x6 --square-m 0.04.",
             ),
@@ -302,8 +315,11 @@ def register(app: typer.Typer) -> None:
                     distance_m=distance_m, quiet=quiet,
                 )  # fmt: skip
                 return
+            # as when these options were required: click's own missing-option error
+            if dictionary is None and not nested:
+                _missing("'--dictionary'")
             if size_m is None:
-                raise UsageError("give the pad's side: --size-m S (m)")
+                _missing("'--size-m'")
             run_pad(
                 out, dictionary=dictionary, size_m=size_m, layout=layout, dpi=dpi,
                 distance_m=distance_m, quiet=quiet, nested=nested,
