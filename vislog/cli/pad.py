@@ -7,7 +7,7 @@ Only typer is imported at module level; numpy, OpenCV and the page renderer are 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, NoReturn
 
 import typer
 
@@ -23,9 +23,15 @@ with .yaml (pad.pdf -> pad.yaml) is a complete reference file (board: with every
 distance_m, normal_c0) that `vislog estimate ... --reference pad.yaml` takes as it is.
 
 The page's top edge is north (+x of the pad frame), its right edge east; the pad frame's
-origin is the page centre. --layout nested (default) puts four large markers around the
-centre for altitude and small ones along the centre lines for the last metre; grid lays 4 x 4
-equal markers. docs/cli.md ("vislog pad") gives the marker sizes and the heights they serve.
+origin is the page centre. --dictionary takes an OpenCV dictionary (DICT_*) or an AprilTag 3
+family (tagStandard41h12, tagStandard52h13, tagCircle21h7, tagCustom48h12, ...: the AprilTag
+library's own tags). --layout nested (default) puts four large markers around the centre for
+altitude and small ones along the centre lines for the last metre; grid lays 4 x 4 equal
+markers. --nested instead prints tags inside tags: a tagCustom48h12 tag filling the page with a
+smaller one in its empty centre, and a third in that one's, one pad from 20 m to touchdown.
+--chessboard COLSxROWS (inner corners, e.g. 9x6) with --square-m prints OpenCV's chessboard instead, on a
+page of the size it needs (its YAML: chessboard:).
+docs/cli.md ("vislog pad") gives the marker sizes and the heights they serve.
 Print at 100 % (no "fit to page") and check the ruler bar: its length is printed beside it.
 
 Examples:
@@ -34,6 +40,9 @@ Examples:
   vislog pad pad.pdf --dictionary DICT_APRILTAG_36h11 --size-m 1.2
   vislog pad pad.svg --dictionary DICT_4X4_50 --size-m 1.0 --layout grid
   vislog pad pad.png --dictionary DICT_ARUCO_MIP_36h12 --size-m 0.6 --dpi 200
+  vislog pad pad.pdf --dictionary tagStandard41h12 --size-m 1.0 --layout grid
+  vislog pad pad.pdf --nested --size-m 1.2
+  vislog pad board.pdf --chessboard 9x6 --square-m 0.04
   vislog pad -o pads/pad.pdf --dictionary DICT_4X4_50 --size-m 0.8
 """
 
@@ -41,27 +50,107 @@ Examples:
 MAX_PNG_PX = 30000
 
 
+def run_chessboard(
+    out: str, *, pattern: str, square_m: float | None, dpi: float, distance_m: float, quiet: bool
+) -> int:
+    """``vislog pad OUT --chessboard COLSxROWS --square-m S``: the page and its YAML."""
+    import math
+    import re
+
+    from vislog.errors import UsageError
+    from vislog.geometry.board import Chessboard
+    from vislog.io.atomic import check_output_file, write_bytes_atomic, write_text_atomic
+    from vislog.io.config.reference import chessboard_reference_yaml
+    from vislog.viz.pad_page import (
+        PAGE_FORMATS,
+        chessboard_page,
+        render_pdf,
+        render_png,
+        render_svg,
+    )
+
+    path = Path(out)
+    suffix = path.suffix.lower()
+    if suffix not in PAGE_FORMATS:
+        raise UsageError(
+            f"{out}: unknown output format {path.suffix or '(no suffix)'!r}; "
+            f"name it .png, .pdf or .svg"
+        )
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", pattern)
+    if m is None or min(int(m[1]), int(m[2])) < 2:
+        raise UsageError(
+            f"--chessboard {pattern!r}: give the inner corners as COLSxROWS, each at least 2 "
+            "(a board of 10 x 7 squares is 9x6)"
+        )
+    if square_m is None or not math.isfinite(square_m) or square_m <= 0:
+        raise UsageError("--chessboard needs --square-m, the side of a square (m, positive)")
+    for flag, value in (("--dpi", dpi), ("--distance-m", distance_m)):
+        if not math.isfinite(value) or value <= 0:
+            raise UsageError(f"{flag} must be a positive number, got {value:g}")
+    board = Chessboard(cols=int(m[1]), rows=int(m[2]), square_m=float(square_m))
+    page = chessboard_page(board)
+    n_px = round(page.size_m / 0.0254 * dpi)
+    if suffix == ".png" and not 16 <= n_px <= MAX_PNG_PX:
+        raise UsageError(
+            f"the page at --dpi {dpi:g} gives a {n_px} px PNG; choose a --dpi for 16 to "
+            f"{MAX_PNG_PX} px, or write .pdf/.svg"
+        )
+    yaml_path = path.with_suffix(".yaml")
+    for target in (path, yaml_path):
+        check_output_file(target)
+    if suffix == ".png":
+        write_bytes_atomic(path, render_png(page, dpi))
+    elif suffix == ".pdf":
+        write_bytes_atomic(path, render_pdf(page))
+    else:
+        write_text_atomic(path, render_svg(page))
+    comment = (
+        f"vislog pad {path.name}: chessboard {board.cols}x{board.rows} inner corners, "
+        f"{square_m:g} m squares; print at 100 % and check the {page.ruler_mm} mm ruler"
+    )
+    write_text_atomic(
+        yaml_path, chessboard_reference_yaml(board, distance_m=distance_m, comment=comment)
+    )
+    if not quiet:
+        echo_err(
+            f"vislog pad: {path} (chessboard {board.cols}x{board.rows}, {page.size_m:g} m page, "
+            f"ruler {page.ruler_mm} mm) and {yaml_path}"
+        )
+    return 0
+
+
 def run_pad(
     out: str,
     *,
-    dictionary: str,
+    dictionary: str | None,
     size_m: float,
     layout: str = "nested",
     dpi: float = 300.0,
     distance_m: float = 2.0,
     quiet: bool = False,
+    nested: bool = False,
 ) -> int:
     """Write the pad page ``out`` and its reference YAML beside it; returns the exit code 0.
+
+    ``nested``: the recursive tagCustom48h12 pad (:func:`vislog.geometry.board.nested_layout`)
+    instead of ``layout``; ``dictionary`` may then be None or tagCustom48h12.
 
     Raises
     ------
     vislog.errors.UsageError
-        An unknown suffix, dictionary or layout, or a non-positive size, dpi or distance.
+        An unknown suffix, dictionary or layout, a family without an empty centre for
+        ``nested``, no dictionary otherwise, or a non-positive size, dpi or distance.
     """
     import math
 
     from vislog.errors import UsageError
-    from vislog.geometry.board import LAYOUTS, dictionary_name, pad_layout
+    from vislog.geometry.board import (
+        HOLE_FAMILY,
+        LAYOUTS,
+        marker_family,
+        nested_layout,
+        pad_layout,
+    )
     from vislog.io.atomic import check_output_file, write_bytes_atomic, write_text_atomic
     from vislog.io.config.reference import board_reference_yaml
     from vislog.viz.pad_page import PAGE_FORMATS, pad_page, render_pdf, render_png, render_svg
@@ -73,10 +162,19 @@ def run_pad(
             f"{out}: unknown output format {path.suffix or '(no suffix)'!r}; "
             f"name it .png, .pdf or .svg"
         )
+    if dictionary is None and not nested:
+        raise UsageError(
+            "give the markers: --dictionary DICT_... (OpenCV) or an AprilTag 3 family, or --nested"
+        )
     try:
-        name = dictionary_name(dictionary)
+        name = marker_family(dictionary if dictionary is not None else HOLE_FAMILY)
     except ValueError as err:
         raise UsageError(f"--dictionary: {err}") from None
+    if nested and name != HOLE_FAMILY:
+        raise UsageError(
+            f"--nested needs --dictionary {HOLE_FAMILY} (the only family with an empty centre "
+            f"for a nested tag), not {name}"
+        )
     if layout not in LAYOUTS:
         raise UsageError(f"--layout {layout!r}: expected one of {', '.join(LAYOUTS)}")
     for flag, value in (("--size-m", size_m), ("--dpi", dpi), ("--distance-m", distance_m)):
@@ -90,7 +188,7 @@ def run_pad(
         )
     for target in (path, path.with_suffix(".yaml")):
         check_output_file(target)
-    lay = pad_layout(layout, size_m, name)
+    lay = nested_layout(size_m) if nested else pad_layout(layout, size_m, name)
     page = pad_page(lay)
     if suffix == ".png":
         write_bytes_atomic(path, render_png(page, dpi))
@@ -100,7 +198,7 @@ def run_pad(
         write_text_atomic(path, render_svg(page))
     yaml_path = path.with_suffix(".yaml")
     comment = (
-        f"vislog pad {path.name}: {name}, {size_m:g} m, layout {layout}; "
+        f"vislog pad {path.name}: {name}, {size_m:g} m, layout {'nested tags' if nested else layout}; "
         f"print at 100 % and check the {page.ruler_mm} mm ruler"
     )
     write_text_atomic(
@@ -125,6 +223,19 @@ def _one_output(out: str | None, output: str | None) -> str:
     return out if out is not None else str(output)
 
 
+def _missing(hint: str) -> NoReturn:
+    """Raise click's missing-option error (printed as vislog's usage error, exit 2)."""
+    try:  # typer vendors click (typer._click) since 0.2x; older releases use click itself
+        from typer._click import exceptions as _click_errors
+        from typer._click.globals import get_current_context
+    except ImportError:  # pragma: no cover
+        from click import exceptions as _click_errors  # type: ignore[no-redef]
+        from click import get_current_context  # type: ignore[no-redef]
+    raise _click_errors.MissingParameter(
+        ctx=get_current_context(), param_type="option", param_hint=hint
+    )
+
+
 def register(app: typer.Typer) -> None:
     """Add ``vislog pad`` to ``app``."""
 
@@ -139,17 +250,19 @@ def register(app: typer.Typer) -> None:
             str | None, output_option("The page, as OUT (give one of the two).")
         ] = None,
         dictionary: Annotated[
-            str,
+            str | None,
             typer.Option(
                 "--dictionary",
+                "--family",
                 metavar="DICT",
-                help="OpenCV predefined dictionary, e.g. DICT_APRILTAG_36h11, DICT_4X4_50.",
+                help="OpenCV predefined dictionary (DICT_APRILTAG_36h11, DICT_4X4_50) or "
+                "AprilTag 3 family (tagStandard41h12, tagCustom48h12, ...).",
             ),
-        ],
+        ] = None,
         size_m: Annotated[
-            float,
+            float | None,
             typer.Option("--size-m", metavar="S", help="Side of the square pad, m."),
-        ],
+        ] = None,
         layout: Annotated[
             str,
             typer.Option("--layout", metavar="nested|grid", help="Marker layout."),
@@ -166,10 +279,48 @@ def register(app: typer.Typer) -> None:
             ),
         ] = 2.0,
         quiet: Annotated[bool, typer.Option("--quiet", help="No summary on stderr.")] = False,
+        nested: Annotated[
+            bool,
+            typer.Option(
+                "--nested",
+                help="Tags inside tags (tagCustom48h12, three sizes on one centre) instead of "
+                "--layout, e.g. vislog pad pad.pdf --nested --size-m 1.2.",
+            ),
+        ] = False,
+        chessboard: Annotated[
+            str | None,
+            typer.Option(
+                "--chessboard",
+                metavar="CORNERS",
+                help="Print OpenCV's chessboard of COLSxROWS inner corners instead (with "
+                "--square-m), e.g. --chessboard 9x6 --square-m 0.04.",
+            ),
+        ] = None,
+        square_m: Annotated[
+            float | None,
+            typer.Option("--square-m", metavar="M", help="--chessboard: side of a square, m."),
+        ] = None,
     ) -> None:
         with error_gate():
+            from vislog.errors import UsageError
+
             out = _one_output(out, output)
+            if chessboard is not None:
+                if dictionary is not None or nested or size_m is not None:
+                    raise UsageError(
+                        "--chessboard takes --square-m, not --dictionary, --nested or --size-m"
+                    )
+                run_chessboard(
+                    out, pattern=chessboard, square_m=square_m, dpi=dpi,
+                    distance_m=distance_m, quiet=quiet,
+                )  # fmt: skip
+                return
+            # as when these options were required: click's own missing-option error
+            if dictionary is None and not nested:
+                _missing("'--dictionary'")
+            if size_m is None:
+                _missing("'--size-m'")
             run_pad(
                 out, dictionary=dictionary, size_m=size_m, layout=layout, dpi=dpi,
-                distance_m=distance_m, quiet=quiet,
+                distance_m=distance_m, quiet=quiet, nested=nested,
             )  # fmt: skip

@@ -34,9 +34,12 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 __all__ = [
+    "APRILTAG3_FAMILIES",
     "CORNERS_PER_MARKER",
     "DICTIONARIES",
+    "HOLE_FAMILY",
     "LAYOUTS",
+    "NESTED_LEVELS",
     "Board",
     "Charuco",
     "Chessboard",
@@ -44,6 +47,12 @@ __all__ = [
     "board_corners_m",
     "corner_feature_ids",
     "dictionary_name",
+    "hole_side_m",
+    "is_apriltag3",
+    "marker_cells",
+    "marker_count",
+    "marker_family",
+    "nested_layout",
     "pad_layout",
     "place_c0",
     "project_pad_points",
@@ -75,6 +84,30 @@ DICTIONARIES: dict[str, tuple[int, int, int]] = {
     "DICT_ARUCO_MIP_36h12": (21, 250, 6),
 }
 
+#: AprilTag 3 families (the AprilTag C library's ``tag*.c``, decoded through pupil-apriltags):
+#: name -> (number of codes, printed side in cells ``total_width``, side of the detection square
+#: in cells ``width_at_border``). A marker's ``size_m`` is its detection square's side (the
+#: AprilTag convention: the edge between the white and the black border), so its print spans
+#: ``size_m * total_width / width_at_border``; the families with data outside the border
+#: (circle, standard, custom) print wider than their size. ``tests/io/test_tags.py`` checks
+#: the table against the library.
+APRILTAG3_FAMILIES: dict[str, tuple[int, int, int]] = {
+    "tag16h5": (30, 8, 6),
+    "tag25h9": (35, 9, 7),
+    "tag36h11": (587, 10, 8),
+    "tagCircle21h7": (38, 9, 5),
+    "tagCircle49h12": (65535, 11, 5),
+    "tagCustom48h12": (42211, 10, 6),
+    "tagStandard41h12": (2115, 9, 5),
+    "tagStandard52h13": (48714, 10, 6),
+    # Kalibr's AprilGrid tags: tag36h11's codes with a black border two cells wide (its
+    # kalibr_create_target_pdf, blackTagBorder 2), 10 cells edge to edge (Kalibr's tagSize)
+    "tag36h11b2": (587, 12, 10),
+}
+
+#: The one family with a data-free centre: 2 x 2 cells of its 10 x 10, a third of its size.
+HOLE_FAMILY = "tagCustom48h12"
+
 #: Corners of one marker, in OpenCV's order TL, TR, BR, BL.
 CORNERS_PER_MARKER = 4
 
@@ -102,28 +135,97 @@ def dictionary_name(name: str) -> str:
     raise ValueError(f"unknown dictionary {name!r}; closest: {hint}")
 
 
-@dataclass(frozen=True, slots=True, kw_only=True)
-class Board:
-    """A fiducial board: square markers of one OpenCV dictionary laid on the pad plane.
+def is_apriltag3(name: str) -> bool:
+    """True for an AprilTag 3 family name (:data:`APRILTAG3_FAMILIES`, exact spelling)."""
+    return name in APRILTAG3_FAMILIES
 
-    Attributes
-    ----------
-    dictionary : str
-        Canonical OpenCV dictionary name (:data:`DICTIONARIES`).
-    marker_ids : (K,) int64
-        Marker ids, unique, each in ``[0, number of markers of the dictionary)``.
-    centres_m : (K, 2) float64
-        Marker centres ``(x, y)`` in the pad frame ``w`` (NED, north, east), m.
-    sizes_m : (K,) float64
-        Side of each marker's black square, m (> 0).
-    pad_size_m : float
-        Side of the square pad centred on the origin, m; every marker lies on it. Default
-        (0 or None given): the smallest such square holding every marker.
+
+def marker_family(name: str) -> str:
+    """The canonical name of a marker family: an AprilTag 3 family or an OpenCV dictionary.
+
+    AprilTag 3 names match case-insensitively (``tagstandard41h12`` -> ``tagStandard41h12``);
+    anything else goes to :func:`dictionary_name` (a ``DICT_`` name only there).
 
     Raises
     ------
     ValueError
-        An unknown dictionary, an id outside it, duplicate ids, a non-positive size,
+        Neither; the message lists the closest names of both kinds.
+    """
+    key = str(name).strip()
+    for known in APRILTAG3_FAMILIES:
+        if known.lower() == key.lower():
+            return known
+    if key.upper().startswith("DICT_"):
+        return dictionary_name(key)
+    try:
+        return dictionary_name(key)
+    except ValueError:
+        pool = {k.upper(): k for k in (*APRILTAG3_FAMILIES, *DICTIONARIES)}
+        close = difflib.get_close_matches(key.upper(), list(pool), n=3, cutoff=0.5)
+        hint = ", ".join(pool[c] for c in close) if close else ", ".join(APRILTAG3_FAMILIES)
+        raise ValueError(
+            f"unknown marker family {name!r}; closest: {hint} (OpenCV dictionaries DICT_*, "
+            f"AprilTag 3 families {', '.join(APRILTAG3_FAMILIES)})"
+        ) from None
+
+
+def marker_count(family: str) -> int:
+    """Number of markers (codes) of a canonical family."""
+    if is_apriltag3(family):
+        return APRILTAG3_FAMILIES[family][0]
+    return DICTIONARIES[family][1]
+
+
+def marker_cells(family: str) -> tuple[int, int]:
+    """``(printed side, detection-square side)`` of a canonical family's markers, in cells.
+
+    OpenCV dictionaries: both ``bits + 2`` (the black border is the marker's edge). AprilTag 3:
+    ``(total_width, width_at_border)`` (:data:`APRILTAG3_FAMILIES`).
+    """
+    if is_apriltag3(family):
+        return APRILTAG3_FAMILIES[family][1:]
+    side = DICTIONARIES[family][2] + 2
+    return side, side
+
+
+def hole_side_m(family: str, size_m: ArrayLike) -> FloatArray:
+    """Side of the data-free centre of markers of side ``size_m`` (m): ``size / 3`` for
+    :data:`HOLE_FAMILY` (2 of the 6 cells of its detection square), 0 for every other family."""
+    s = np.asarray(size_m, dtype=np.float64)
+    return s / 3.0 if family == HOLE_FAMILY else np.zeros_like(s)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Board:
+    """A fiducial board: square markers of one family laid on the pad plane.
+
+    The family is an OpenCV dictionary (:data:`DICTIONARIES`, decoded by ``cv2.aruco``) or an
+    AprilTag 3 family (:data:`APRILTAG3_FAMILIES`, decoded by the AprilTag C library). A marker's
+    size is the side of its detection square (OpenCV: the black square; AprilTag 3: the edge
+    between the white and the black border), whose corners are the features; an AprilTag 3
+    marker's print reaches ``size * total_width / width_at_border`` (:func:`marker_cells`).
+    Markers' prints may not overlap, except that a marker may lie wholly, print included,
+    inside the data-free centre of a :data:`HOLE_FAMILY` marker (:func:`hole_side_m`): a nested
+    pad.
+
+    Attributes
+    ----------
+    dictionary : str
+        Canonical family name (:func:`marker_family`).
+    marker_ids : (K,) int64
+        Marker ids, unique, each in ``[0, number of markers of the family)``.
+    centres_m : (K, 2) float64
+        Marker centres ``(x, y)`` in the pad frame ``w`` (NED, north, east), m.
+    sizes_m : (K,) float64
+        Side of each marker's detection square, m (> 0).
+    pad_size_m : float
+        Side of the square pad centred on the origin, m; every marker's print lies on it.
+        Default (0 or None given): the smallest such square holding every marker's print.
+
+    Raises
+    ------
+    ValueError
+        An unknown family, an id outside it, duplicate ids, a non-positive size,
         overlapping markers, or a marker off the pad (the message says which).
     """
 
@@ -134,7 +236,7 @@ class Board:
     pad_size_m: float = 0.0
 
     def __post_init__(self) -> None:
-        name = dictionary_name(self.dictionary)
+        name = marker_family(self.dictionary)
         ids = np.asarray(self.marker_ids, dtype=np.int64).ravel()
         c = np.asarray(self.centres_m, dtype=np.float64).reshape(-1, 2)
         s = np.asarray(self.sizes_m, dtype=np.float64).ravel()
@@ -144,7 +246,7 @@ class Board:
             raise ValueError("a board needs at least one marker")
         if not (np.all(np.isfinite(c)) and np.all(np.isfinite(s)) and np.all(s > 0)):
             raise ValueError("board marker centres must be finite and sizes positive")
-        n_markers = DICTIONARIES[name][1]
+        n_markers = marker_count(name)
         out = (ids < 0) | (ids >= n_markers)
         if out.any():
             raise ValueError(
@@ -153,12 +255,14 @@ class Board:
         uniq, counts = np.unique(ids, return_counts=True)
         if np.any(counts > 1):
             raise ValueError(f"marker id {int(uniq[counts > 1][0])} appears more than once")
-        _check_overlap(ids, c, s)
-        reach = float(np.max(np.abs(c) + s[:, None] / 2))
+        printed, border = marker_cells(name)
+        ext = s * printed / border
+        _check_overlap(ids, c, ext, hole_side_m(name, s))
+        reach = float(np.max(np.abs(c) + ext[:, None] / 2))
         size = 2.0 * reach if not self.pad_size_m else float(self.pad_size_m)
         if not np.isfinite(size) or size <= 0:
             raise ValueError("the pad size must be a positive number of metres")
-        off = np.max(np.abs(c) + s[:, None] / 2, axis=1) > size / 2 * (1 + 1e-9)
+        off = np.max(np.abs(c) + ext[:, None] / 2, axis=1) > size / 2 * (1 + 1e-9)
         if off.any():
             k = int(np.flatnonzero(off)[0])
             raise ValueError(
@@ -294,11 +398,15 @@ class Charuco:
         return np.stack([x, y], axis=1).astype(np.float64)
 
 
-def _check_overlap(ids: IntArray, c: FloatArray, s: FloatArray) -> None:
-    """Raise ValueError when two markers' squares share interior points."""
+def _check_overlap(ids: IntArray, c: FloatArray, ext: FloatArray, hole: FloatArray) -> None:
+    """Raise ValueError when two markers' prints (sides ``ext``) share interior points, unless
+    one lies wholly inside the other's data-free centre (side ``hole``, 0 for none)."""
     d = np.abs(c[:, None, :] - c[None, :, :])  # (K, K, 2)
-    reach = (s[:, None] + s[None, :]) / 2
+    reach = (ext[:, None] + ext[None, :]) / 2
     hit = np.all(d < reach[..., None] * (1 - 1e-9), axis=2)
+    # j inside i's hole: |c_j - c_i| + ext_j / 2 <= hole_i / 2 along both axes
+    inside = np.all(d + ext[None, :, None] / 2 <= hole[:, None, None] / 2 * (1 + 1e-9), axis=2)
+    hit &= ~(inside | inside.T)
     np.fill_diagonal(hit, False)
     if hit.any():
         i, j = np.argwhere(hit)[0]
@@ -457,6 +565,10 @@ def pad_layout(layout: str, size_m: float, dictionary: str) -> PadLayout:
     - ``"grid"``: 4 x 4 equal markers of side 0.15 S on a 0.25 S pitch, ids row by row from the
       north-west; the ruler lies in the gap between the middle rows.
 
+    An AprilTag 3 family's tags take the place of the markers with their print where the
+    marker's black square was (the sides above are the prints; the tag sizes are
+    ``width_at_border / total_width`` of them) and its cells for the quiet zones.
+
     ``docs/cli.md`` ("vislog pad") gives the pixel sizes that justify them.
 
     Raises
@@ -469,8 +581,9 @@ def pad_layout(layout: str, size_m: float, dictionary: str) -> PadLayout:
     S = float(size_m)
     if not np.isfinite(S) or S <= 0:
         raise ValueError("the pad size must be a positive number of metres")
-    name = dictionary_name(dictionary)
-    cells = DICTIONARIES[name][2] + 2
+    name = marker_family(dictionary)
+    cells, border = marker_cells(name)
+    shrink = border / cells  # detection square / print (1 for OpenCV's markers)
     if layout == "grid":
         pitch, side = 0.25, 0.15
         g = (np.arange(4) - 1.5) * pitch
@@ -495,7 +608,51 @@ def pad_layout(layout: str, size_m: float, dictionary: str) -> PadLayout:
         dictionary=name,
         marker_ids=np.arange(centres.shape[0], dtype=np.int64),
         centres_m=centres * S,
-        sizes_m=sizes * S,
+        sizes_m=sizes * shrink * S,
         pad_size_m=S,
     )
     return PadLayout(board=board, ruler_x_m=0.0, ruler_y_m=ruler_y * S, ruler_room_m=room * S)
+
+
+#: Levels of :func:`nested_layout`: tags inside tags.
+NESTED_LEVELS = 3
+
+
+def nested_layout(size_m: float, levels: int = NESTED_LEVELS) -> PadLayout:
+    """A recursive pad of :data:`HOLE_FAMILY` tags (``vislog pad --nested``), side ``S``.
+
+    Tag 0's print is ``0.9 S`` wide, centred on the pad's north part (its centre at
+    ``x = 0.05 S``), tag size ``0.54 S``; tag ``k + 1``'s print fills tag ``k``'s data-free
+    centre exactly (a fifth of its print: tag sizes ``0.54 S / 5^k``), all centred on tag 0's
+    centre, ids ``0 .. levels - 1`` from the largest. The ruler lies in the strip of ``0.1 S``
+    south of tag 0. With a 60° 640 px camera (554 px focal length) and at least 2.5 px a cell,
+    a 1.2 m pad's tag 0 (cells of 0.108 m) decodes from 24 m, tag 1 (cells of 2.2 cm) from
+    4.7 m, tag 2 (4.3 mm) from 0.95 m, down to the 0.05 m at which tag 2's print (4.3 cm) still
+    fills a 60° view (``docs/cli.md``, "vislog pad").
+
+    Raises
+    ------
+    ValueError
+        A non-positive size, or fewer than 1 or more than 4 levels.
+    """
+    S = float(size_m)
+    if not np.isfinite(S) or S <= 0:
+        raise ValueError("the pad size must be a positive number of metres")
+    if not 1 <= levels <= 4:
+        raise ValueError("levels must be 1 to 4")
+    printed, border = marker_cells(HOLE_FAMILY)
+    prints = 0.9 * S / 5.0 ** np.arange(levels)
+    centre = np.array([0.05 * S, 0.0])
+    board = Board(
+        dictionary=HOLE_FAMILY,
+        marker_ids=np.arange(levels, dtype=np.int64),
+        centres_m=np.tile(centre, (levels, 1)),
+        sizes_m=prints * border / printed,
+        pad_size_m=S,
+    )
+    return PadLayout(
+        board=board,
+        ruler_x_m=-0.45 * S,
+        ruler_y_m=np.array([-0.4, 0.4]) * S,
+        ruler_room_m=0.09 * S,
+    )
