@@ -32,7 +32,6 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -43,8 +42,21 @@ from vislog.estimation import discrete
 from vislog.estimation._linalg import current_points
 from vislog.estimation._linalg import quiet as _quiet
 from vislog.estimation.body import body_covariances, body_frame
+from vislog.estimation.estimates import (
+    COLUMNS,
+    DIAGNOSTICS,
+    STD_COLUMNS,
+    FrameEstimates,
+    concat_estimates,
+)
 from vislog.estimation.refine import refine_pose_information
 from vislog.estimation.rolling_shutter import rolling_shutter_corrected
+from vislog.estimation.square_flip import (
+    RULE_NORMAL,
+    RULE_UNRESOLVED,
+    Prior,
+    resolve_single_squares,
+)
 from vislog.estimation.stacking import (
     FrameStack,
     concat_tracks,
@@ -55,7 +67,7 @@ from vislog.estimation.stacking import (
     stack_tracks,
     with_velocities,
 )
-from vislog.estimation.status import Status, reasons, status_names, usable
+from vislog.estimation.status import Status, usable
 from vislog.estimation.uncertainty import pose_covariance
 from vislog.estimation.velocity import VELOCITY_METHODS, FrameVelocities, frame_velocities
 from vislog.geometry.camera import CameraModel
@@ -87,174 +99,6 @@ __all__ = [
 ]
 
 
-#: The output table's leading columns, in order (a contract: docs/cli.md).
-COLUMNS = (
-    "t_s", "frame", "n_features", "pose_status", "velocity_status",
-    "x_m", "y_m", "z_m", "qw", "qx", "qy", "qz", "roll_rad", "pitch_rad", "yaw_rad",
-    "vx_mps", "vy_mps", "vz_mps", "wx_radps", "wy_radps", "wz_radps",
-    "d_m", "nx", "ny", "nz",
-)  # fmt: skip
-#: Diagnostics that follow the leading columns.
-DIAGNOSTICS = (
-    "t_ns", "pose_cond", "velocity_cond", "reproj_rms_px", "n_inliers", "n_velocities",
-    "pose_solution", "pose_score", "pose_runner_up_score",
-    "velocity_solution", "velocity_score", "velocity_runner_up_score", "refine_iterations",
-)  # fmt: skip
-#: 1-sigma columns after the diagnostics: square roots of the diagonals of
-#: :attr:`FrameEstimates.pose_cov` and :attr:`FrameEstimates.velocity_cov`, in their order.
-STD_COLUMNS = (
-    "x_std_m", "y_std_m", "z_std_m", "rx_std_rad", "ry_std_rad", "rz_std_rad",
-    "vx_std_mps", "vy_std_mps", "vz_std_mps", "wx_std_radps", "wy_std_radps", "wz_std_radps",
-)  # fmt: skip
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class FrameEstimates:
-    """Per-frame estimates of a log; arrays over frames ``F``.
-
-    ``.ok`` is True where both the pose and the velocity are usable (``.pose_ok``,
-    ``.velocity_ok`` each alone); ``.reason()`` says why not.
-
-    Attributes
-    ----------
-    frame, t_ns : (F,) int64
-        Frame index and time stamp (ns) of the frame's first observation.
-    n_features : (F,) int64
-        Valid features matched to the reference.
-    pose_code, velocity_code : (F,) int8
-        :class:`~vislog.estimation.status.Status` codes.
-    p_w_b : (F, 3)
-        Body position in the pad frame ``w`` (NED), m.
-    R_w_b : (F, 3, 3), q_w_b : (F, 4), euler_zyx : (F, 3)
-        Body attitude: matrix, quaternion ``(qw, qx, qy, qz)``, ``(roll, pitch, yaw)`` rad.
-    v_b : (F, 3), omega_b : (F, 3)
-        Body linear (m/s) and angular (rad/s) velocity in the body frame (FRD).
-    d_m : (F,), n_c : (F, 3)
-        Distance of the camera to the pad plane (m) and the pad normal in the camera frame.
-    diagnostics : dict[str, ndarray]
-        See :data:`DIAGNOSTICS`.
-    pose_cov : (F, 6, 6), optional
-        Covariance of the pose error ``[δθ_b (rad), δp_w (m)]`` with
-        ``R_w_b,true = R_w_b exp(δθ_b)`` (body frame FRD, right perturbation) and
-        ``p_w_b,true = p_w_b + δp_w`` (pad frame ``w``, NED); NaN where the pose is not usable
-        (:mod:`vislog.estimation.uncertainty`). None only for directly built instances.
-    velocity_cov : (F, 6, 6), optional
-        Covariance of ``[v_b (m/s), ω_b (rad/s)]`` (body frame); NaN where the velocity is not
-        usable, and with ``velocity_method="eight-point"``.
-    """
-
-    frame: IntArray
-    t_ns: IntArray
-    n_features: IntArray
-    pose_code: NDArray[np.int8]
-    velocity_code: NDArray[np.int8]
-    p_w_b: FloatArray
-    R_w_b: FloatArray
-    q_w_b: FloatArray
-    euler_zyx: FloatArray
-    v_b: FloatArray
-    omega_b: FloatArray
-    d_m: FloatArray
-    n_c: FloatArray
-    diagnostics: dict[str, NDArray[np.generic]]
-    pose_cov: FloatArray | None = None
-    velocity_cov: FloatArray | None = None
-
-    def __len__(self) -> int:
-        return int(self.frame.shape[0])
-
-    @property
-    def ok(self) -> BoolArray:
-        """``(F,)`` True where both the pose and the velocity are usable."""
-        return self.pose_ok & self.velocity_ok
-
-    @property
-    def pose_ok(self) -> BoolArray:
-        """``(F,)`` True where the pose status is usable."""
-        return usable(self.pose_code)
-
-    @property
-    def velocity_ok(self) -> BoolArray:
-        """``(F,)`` True where the velocity status is usable."""
-        return usable(self.velocity_code)
-
-    @property
-    def pose_status(self) -> NDArray[np.str_]:
-        """``(F,)`` table strings of the pose statuses (``"ok"``, ...)."""
-        return status_names(self.pose_code)
-
-    @property
-    def velocity_status(self) -> NDArray[np.str_]:
-        """``(F,)`` table strings of the velocity statuses."""
-        return status_names(self.velocity_code)
-
-    def reason(self) -> NDArray[np.str_]:
-        """Why each frame is not :attr:`ok`, in words.
-
-        Returns
-        -------
-        (F,) str
-            ``"ok"``, or ``"pose: <reason>"`` and/or ``"velocity: <reason>"`` (joined by
-            ``"; "``) for the statuses that are not usable.
-        """
-        pose = np.char.add("pose: ", reasons(self.pose_code))
-        vel = np.char.add("velocity: ", reasons(self.velocity_code))
-        p_ok, v_ok = self.pose_ok, self.velocity_ok
-        both = np.char.add(np.char.add(pose, "; "), vel)
-        out = np.where(p_ok, np.where(v_ok, "ok", vel), np.where(v_ok, pose, both))
-        return np.asarray(out, dtype=np.str_)
-
-    def columns(self, t0_ns: int | None = None) -> dict[str, NDArray[np.generic]]:
-        """The output table: :data:`COLUMNS`, :data:`DIAGNOSTICS`, then :data:`STD_COLUMNS`.
-
-        Parameters
-        ----------
-        t0_ns : int, optional
-            Time origin of ``t_s``: ``t_s = (t_ns - t0_ns) * 1e-9``; absolute when omitted.
-
-        Returns
-        -------
-        dict of str to (F,) ndarray
-            One array per column, in table order (``docs/cli.md`` says what each means).
-        """
-        t0 = 0 if t0_ns is None else int(t0_ns)
-        cols: dict[str, NDArray[np.generic]] = {
-            "t_s": (self.t_ns - t0) * 1e-9,
-            "frame": self.frame,
-            "n_features": self.n_features,
-            "pose_status": self.pose_status,
-            "velocity_status": self.velocity_status,
-        }
-        for i, k in enumerate(("x_m", "y_m", "z_m")):
-            cols[k] = self.p_w_b[:, i]
-        for i, k in enumerate(("qw", "qx", "qy", "qz")):
-            cols[k] = self.q_w_b[:, i]
-        for i, k in enumerate(("roll_rad", "pitch_rad", "yaw_rad")):
-            cols[k] = self.euler_zyx[:, i]
-        for i, k in enumerate(("vx_mps", "vy_mps", "vz_mps")):
-            cols[k] = self.v_b[:, i]
-        for i, k in enumerate(("wx_radps", "wy_radps", "wz_radps")):
-            cols[k] = self.omega_b[:, i]
-        cols["d_m"] = self.d_m
-        for i, k in enumerate(("nx", "ny", "nz")):
-            cols[k] = self.n_c[:, i]
-        cols["t_ns"] = self.t_ns
-        for k in DIAGNOSTICS[1:]:
-            cols[k] = self.diagnostics[k]
-        F = len(self)
-        for cov, keys in ((self.pose_cov, STD_COLUMNS[:6]), (self.velocity_cov, STD_COLUMNS[6:])):
-            diag = (
-                np.full((F, 6), np.nan)
-                if cov is None
-                else np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
-            )
-            # pose_cov is ordered [rotation, position]; the table lists x, y, z first.
-            order = (3, 4, 5, 0, 1, 2) if keys[0] == "x_std_m" else range(6)
-            for k, i in zip(keys, order, strict=True):
-                cols[k] = diag[:, i]
-        return cols
-
-
 @_quiet
 def estimate_stack(
     stack: FrameStack,
@@ -269,6 +113,7 @@ def estimate_stack(
     flow_noise_pxps: float | None = None,
     covariances: bool = True,
     rng: np.random.Generator | None = None,
+    prior: Prior | None = None,
 ) -> FrameEstimates:
     """Estimate pose and velocity for stacked frames (see the module docstring).
 
@@ -281,6 +126,8 @@ flow_noise_pxps, covariances
         As in :func:`estimate_tracks`.
     rng : numpy.random.Generator, optional
         RANSAC sampler (``robust=True``); default ``default_rng(0)``.
+    prior : Prior, optional
+        The usable pose of the frame before the first (:mod:`vislog.estimation.square_flip`).
 
     Returns
     -------
@@ -314,20 +161,16 @@ flow_noise_pxps, covariances
     d0 = reference.distance_m
     focal = (camera.fx, camera.fy)
     if robust:
-        from vislog.estimation.robust import ransac_homography_inliers
-
-        gen = rng if rng is not None else np.random.default_rng(0)
-        thr = robust_threshold_px / np.sqrt(camera.fx * camera.fy)
-        inl = ransac_homography_inliers(x, x0_frames, mask, threshold=thr, rng=gen)
-        mask = mask & inl
+        mask = mask & _ransac_inliers(x, x0_frames, mask, camera, robust_threshold_px, rng)
     # Normalized current points and their moments: computed once, used by both estimators
     # (the differential one recomputes them if some points lack velocities).
     cur = current_points(x, mask)
     est = discrete._pose_linear(x, x0, mask, n_c0=n_c0, d0=d0, current=cur)
     info = cost = None  # the refinement's Gauss-Newton information (the pose covariance's)
+    flip_rule = np.zeros(F, dtype=np.int64)
     if refine:
-        est, info, cost = refine_pose_information(
-            est, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal
+        est, info, cost, flip_rule = _refined(
+            est, x, x0, mask, stack.frame, reference, focal, prior
         )
     pose_code = est.status.copy()
     pose_code[stack.duplicate] = Status.DUPLICATE_IDS
@@ -358,6 +201,7 @@ flow_noise_pxps, covariances
         pose_cov_c, vel.cov_c, est, R_w_b, pose_ok, vel_ok, reference
     )
     diagnostics = _diagnostics(est, vel, rms, mask, n_vel)
+    diagnostics["pose_flip_rule"] = flip_rule
     return FrameEstimates(
         frame=stack.frame,
         t_ns=stack.t_ns,
@@ -375,6 +219,42 @@ flow_noise_pxps, covariances
         diagnostics=diagnostics,
         pose_cov=pose_cov,
         velocity_cov=velocity_cov,
+    )
+
+
+def _ransac_inliers(
+    x: FloatArray,
+    x0: FloatArray,
+    mask: BoolArray,
+    camera: CameraModel,
+    threshold_px: float,
+    rng: np.random.Generator | None,
+) -> BoolArray:
+    """RANSAC homography inliers ``(F, N)`` (``robust=True`` of :func:`estimate_stack`)."""
+    from vislog.estimation.robust import ransac_homography_inliers
+
+    gen = rng if rng is not None else np.random.default_rng(0)
+    thr = threshold_px / np.sqrt(camera.fx * camera.fy)
+    return ransac_homography_inliers(x, x0, mask, threshold=thr, rng=gen)
+
+
+def _refined(
+    est: discrete.DiscreteEstimate,
+    x: FloatArray,
+    x0: FloatArray,
+    mask: BoolArray,
+    frame: IntArray,
+    reference: Reference,
+    focal: tuple[float, float],
+    prior: Prior | None,
+) -> tuple[discrete.DiscreteEstimate, FloatArray, FloatArray, IntArray]:
+    """The refined pose (:func:`refine_pose_information`), its information and cost, and where
+    one square alone is seen, the choice between its two poses
+    (:func:`~vislog.estimation.square_flip.resolve_single_squares`; its rule per frame)."""
+    n_c0, d0 = reference.normal_c0, reference.distance_m
+    est, info, cost = refine_pose_information(est, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal)
+    return resolve_single_squares(
+        est, info, cost, x, x0, mask, frame, n_c0=n_c0, d0=d0, focal_px=focal, prior=prior
     )
 
 
@@ -415,40 +295,6 @@ def _diagnostics(
         "velocity_runner_up_score": vel.runner_up,
         "refine_iterations": est.iterations,
     }
-
-
-def concat_estimates(parts: list[FrameEstimates]) -> FrameEstimates:
-    """Concatenate chunked results along frames."""
-    if len(parts) == 1:
-        return parts[0]
-    diag = {k: np.concatenate([p.diagnostics[k] for p in parts]) for k in parts[0].diagnostics}
-    return FrameEstimates(
-        frame=np.concatenate([p.frame for p in parts]),
-        t_ns=np.concatenate([p.t_ns for p in parts]),
-        n_features=np.concatenate([p.n_features for p in parts]),
-        pose_code=np.concatenate([p.pose_code for p in parts]),
-        velocity_code=np.concatenate([p.velocity_code for p in parts]),
-        p_w_b=np.concatenate([p.p_w_b for p in parts]),
-        R_w_b=np.concatenate([p.R_w_b for p in parts]),
-        q_w_b=np.concatenate([p.q_w_b for p in parts]),
-        euler_zyx=np.concatenate([p.euler_zyx for p in parts]),
-        v_b=np.concatenate([p.v_b for p in parts]),
-        omega_b=np.concatenate([p.omega_b for p in parts]),
-        d_m=np.concatenate([p.d_m for p in parts]),
-        n_c=np.concatenate([p.n_c for p in parts]),
-        diagnostics=diag,
-        pose_cov=_concat_cov([p.pose_cov for p in parts], [len(p) for p in parts]),
-        velocity_cov=_concat_cov([p.velocity_cov for p in parts], [len(p) for p in parts]),
-    )
-
-
-def _concat_cov(covs: list[FloatArray | None], sizes: list[int]) -> FloatArray | None:
-    """Concatenate per-part covariances (a part without one contributes NaN)."""
-    if all(c is None for c in covs):
-        return None
-    return np.concatenate(
-        [np.full((k, 6, 6), np.nan) if c is None else c for c, k in zip(covs, sizes, strict=True)]
-    )
 
 
 def chunk_rng(seed: int, index: int) -> np.random.Generator:
@@ -549,28 +395,24 @@ def estimate_tracks(
     F = bounds.size - 1
     width = int(np.diff(bounds).max()) if F else 0
     starts = list(range(0, max(F, 1), chunk_frames))
+    kw: dict[str, Any] = {
+        "refine": refine,
+        "robust": robust,
+        "robust_threshold_px": robust_threshold_px,
+        "velocity_method": velocity_method,
+        "noise_px": noise_px,
+        "flow_noise_pxps": flow_noise_pxps,
+        "covariances": covariances,
+    }
 
-    def run(i: int) -> FrameEstimates:
+    def run(i: int) -> tuple[FrameEstimates, FrameStack | None]:
         f0, f1 = starts[i], min(starts[i] + chunk_frames, F)
         part = slice_tracks(tracks, int(bounds[f0]), int(bounds[f1])) if F else tracks
         chunk = stack_tracks(part, reference, width=width)
-        rng = chunk_rng(seed, i) if robust else None
-        return estimate_stack(
-            chunk,
-            camera,
-            reference,
-            refine=refine,
-            robust=robust,
-            robust_threshold_px=robust_threshold_px,
-            velocity_method=velocity_method,
-            noise_px=noise_px,
-            flow_noise_pxps=flow_noise_pxps,
-            covariances=covariances,
-            rng=rng,
-        )
+        return _estimate_chunk(chunk, camera, reference, seed if robust else None, i, kw)
 
     n_workers = default_workers() if workers is None else max(1, int(workers))
-    parts: list[FrameEstimates] = []
+    parts: list[tuple[FrameEstimates, FrameStack | None]] = []
     if n_workers > 1 and len(starts) > 1:
         with ThreadPoolExecutor(max_workers=min(n_workers, len(starts))) as pool:
             futures = [pool.submit(run, i) for i in range(len(starts))]
@@ -583,7 +425,60 @@ def estimate_tracks(
             parts.append(run(i))
             if progress is not None:
                 progress(min(starts[i] + chunk_frames, F), F)
-    return concat_estimates(parts)
+    return _joined(parts, camera, reference, seed if robust else None, kw)
+
+
+def _estimate_chunk(
+    stack: FrameStack,
+    camera: CameraModel,
+    reference: Reference,
+    seed: int | None,
+    index: int,
+    kw: dict[str, Any],
+    prior: Prior | None = None,
+) -> tuple[FrameEstimates, FrameStack | None]:
+    """:func:`estimate_stack` of chunk ``index`` (RANSAC from ``chunk_rng(seed, index)`` when
+    ``seed`` is given), and the stack itself when its first frame's single-square choice could
+    depend on the frame before the chunk (:func:`_joined`), else None."""
+    rng = chunk_rng(seed, index) if seed is not None else None
+    est = estimate_stack(stack, camera, reference, rng=rng, prior=prior, **kw)
+    wants = len(est) > 0 and int(est.diagnostics["pose_flip_rule"][0]) in (
+        RULE_NORMAL,
+        RULE_UNRESOLVED,
+    )
+    return est, (stack if wants and prior is None else None)
+
+
+def _joined(
+    parts: list[tuple[FrameEstimates, FrameStack | None]],
+    camera: CameraModel,
+    reference: Reference,
+    seed: int | None,
+    kw: dict[str, Any],
+    indices: list[int] | None = None,
+) -> FrameEstimates:
+    """The chunks' estimates joined; a chunk whose first frame sees one square alone and was
+    chosen without its previous frame (:mod:`vislog.estimation.square_flip`) is estimated again
+    with the previous chunk's last pose, so the result does not depend on the chunk size.
+    ``indices``: each part's chunk index (its RANSAC stream), default its position."""
+    out: list[FrameEstimates] = []
+    for k, (est, stack) in enumerate(parts):
+        i = k if indices is None else indices[k]
+        if stack is not None and out and len(out[-1]):
+            prev = out[-1]
+            prior = _last_pose(prev, reference)
+            if prior is not None and prior.frame == int(est.frame[0]) - 1:
+                est = _estimate_chunk(stack, camera, reference, seed, i, kw, prior)[0]
+        out.append(est)
+    return concat_estimates(out)
+
+
+def _last_pose(est: FrameEstimates, reference: Reference) -> Prior | None:
+    """The last frame's attitude ``R_c0_c = R_w_c0^T R_w_b R_b_c``, if its pose is usable."""
+    if not est.pose_ok[-1] or reference.R_w_c0 is None:
+        return None
+    R_c0_c = reference.R_w_c0.T @ est.R_w_b[-1] @ reference.R_b_c
+    return Prior(frame=int(est.frame[-1]), R_c0_c=R_c0_c)
 
 
 def estimate_track_batches(
@@ -654,19 +549,22 @@ def estimate_track_batches(
                 independent = False
             last_frame = int(batch.frame[-1])
             if independent:
-                rng = chunk_rng(seed, i) if robust else None
                 stack = stack_tracks(batch, reference)
-                futures.append(pool.submit(estimate_stack, stack, camera, reference, rng=rng, **kw))
+                s_ = seed if robust else None
+                futures.append(
+                    (i, pool.submit(_estimate_chunk, stack, camera, reference, s_, i, kw))
+                )
         if independent:
             parts = []
             done = 0
-            for fut in futures:
+            for _i, fut in futures:
                 parts.append(fut.result())
-                done += len(parts[-1])
+                done += len(parts[-1][0])
                 if progress is not None:
                     progress(done, 0)
             if parts:
-                return concat_estimates(parts)
+                idx = [i for i, _ in futures]
+                return _joined(parts, camera, reference, seed if robust else None, kw, idx)
     tracks = concat_tracks(kept)
     return estimate_tracks(
         tracks, camera, reference, seed=seed, workers=workers, progress=progress, **kw

@@ -61,8 +61,8 @@ class Status(int):
     ----------
     OK, TOO_FEW_POINTS, NONFINITE, DUPLICATE_IDS, DEGENERATE, AT_REFERENCE, NO_TRANSLATION, \
 NO_POSE, NO_VELOCITIES, NOT_CONVERGED, NO_SOLUTION, IMAGE_DECODE_FAILED, \
-PLANAR_FALLBACK, TIME_UNKNOWN : int
-        The codes 0 ... 13 (see :func:`reason` for what each means). ``IMAGE_DECODE_FAILED``
+PLANAR_FALLBACK, TIME_UNKNOWN, AMBIGUOUS_POSE : int
+        The codes 0 ... 14 (see :func:`reason` for what each means). ``IMAGE_DECODE_FAILED``
         is not set by an estimator: the camera-image front ends give it to a frame whose image
         could not be decoded (a damaged or unsupported message of a recording).
         ``PLANAR_FALLBACK`` is the velocity status of the pose-aided method in a frame without
@@ -70,6 +70,9 @@ PLANAR_FALLBACK, TIME_UNKNOWN : int
         ``TIME_UNKNOWN`` is not set by an estimator either: the velocity status of photos
         whose frame times are unknown (no time in their names, no ``data.csv``/``rgb.txt``,
         no ``--fps``), where a velocity per second cannot be known.
+        ``AMBIGUOUS_POSE``: a frame that sees one square alone (four coplanar points) whose two
+        poses fit equally and that neither the previous frame nor the reference normal tells
+        apart (:mod:`vislog.estimation.square_flip`).
     """
 
     OK: Final = 0
@@ -86,12 +89,13 @@ PLANAR_FALLBACK, TIME_UNKNOWN : int
     IMAGE_DECODE_FAILED: Final = 11
     PLANAR_FALLBACK: Final = 12
     TIME_UNKNOWN: Final = 13
+    AMBIGUOUS_POSE: Final = 14
 
     #: Names by code (index = code).
     NAMES: ClassVar[tuple[str, ...]] = (
         "OK", "TOO_FEW_POINTS", "NONFINITE", "DUPLICATE_IDS", "DEGENERATE", "AT_REFERENCE",
         "NO_TRANSLATION", "NO_POSE", "NO_VELOCITIES", "NOT_CONVERGED", "NO_SOLUTION",
-        "IMAGE_DECODE_FAILED", "PLANAR_FALLBACK", "TIME_UNKNOWN",
+        "IMAGE_DECODE_FAILED", "PLANAR_FALLBACK", "TIME_UNKNOWN", "AMBIGUOUS_POSE",
     )  # fmt: skip
 
     __slots__ = ()
@@ -139,6 +143,8 @@ _REASONS: tuple[str, ...] = (
     "needs the pose (d and the disambiguation)",
     "the frame times are unknown (photos without times in their names, data.csv, rgb.txt or "
     "--fps), so velocities per second are too",
+    "one square seen alone (four coplanar points): its two poses fit the points equally and "
+    "neither the previous frame nor the reference normal tells them apart",
 )
 _NAMES_LOWER = np.array([n.lower() for n in Status.NAMES])
 _REASONS_ARRAY = np.array(_REASONS)

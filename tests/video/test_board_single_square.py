@@ -1,0 +1,112 @@
+"""One square alone: a rendered descent where at altitude only the pad's large marker decodes.
+
+Four coplanar corners that subtend a few degrees fit two poses (the two IPPE solutions), and
+with exactly four points the linear pose takes whichever the noise favours. vislog chooses
+between them by the previous frame's pose and the reference normal, or gives the status
+``ambiguous_pose`` (:mod:`vislog.estimation.square_flip`). The oracle: OpenCV's
+``solvePnPGeneric(SOLVEPNP_IPPE)`` on the same four corners gives both solutions; the one nearer
+the rendering's truth is the right one. No row with status ``ok`` may be nearer the wrong one.
+(Before the choice, 9 of this descent's 23 single-square frames were the wrong one, 13-26 degrees
+off, with status ``ok``.)
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+from _board_scenes import Frames, camera_60deg, render
+
+from vislog.estimation.pipeline import estimate_tracks
+from vislog.geometry.board import Board, PadLayout
+from vislog.geometry.frames import R_B_C_DOWN
+from vislog.geometry.so3 import angle_between_rotations, matrix_from_euler_zyx
+from vislog.io.config.reference import board_reference_yaml, reference_from_mapping
+from vislog.video.pipeline import track_frames
+from vislog.viz.pad_page import pad_page, render_png
+
+SIZE_M = 1.0
+DICT = "DICT_APRILTAG_36h11"
+
+
+def large_and_small() -> Board:
+    """A large marker (0.30 m) at the centre, four small ones (0.05 m) at the corners: from
+    above about 3 m only the large one decodes."""
+    centres = [[0.0, 0.0]] + [[0.35 * a, 0.35 * b] for a in (-1, 1) for b in (-1, 1)]
+    return Board(
+        dictionary=DICT, marker_ids=np.arange(5), centres_m=np.array(centres),
+        sizes_m=np.array([0.30] + [0.05] * 4), pad_size_m=SIZE_M,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def descent() -> dict[str, object]:
+    board = large_and_small()
+    lay = PadLayout(board=board, ruler_x_m=0.0, ruler_y_m=np.zeros(2), ruler_room_m=0.0)
+    tex = cv2.imdecode(np.frombuffer(render_png(pad_page(lay), 200), np.uint8), 0)
+    ref = reference_from_mapping(yaml.safe_load(board_reference_yaml(board)))
+    cam = camera_60deg()
+    n = 60
+    s = np.linspace(0.0, 1.0, n)
+    h = 7.0 * (1.2 / 7.0) ** s  # 7 m -> 1.2 m, geometric
+    # the pad off the optical axis (about 7 degrees at 7 m), so that the two poses differ
+    P = np.column_stack([0.7 * h / 7 + 0.05 * np.sin(4 * s), -0.5 * h / 7, -h])
+    R = matrix_from_euler_zyx(0.03 * np.sin(5 * s), -0.02 * np.cos(4 * s), 0.3 * s) @ R_B_C_DOWN
+    rng = np.random.default_rng(5)
+    images = [render(tex, SIZE_M, cam, p, r, rng) for p, r in zip(P, R, strict=True)]
+    res = track_frames(Frames(images), cam, ref)
+    est = estimate_tracks(res.tracks, cam, res.reference)
+    return {"ref": res.reference, "cam": cam, "P": P, "R": R, "h": h, "res": res, "est": est}
+
+
+def _ippe_pair(d: dict, f: int) -> tuple[np.ndarray, np.ndarray]:
+    """OpenCV's two IPPE solutions (camera attitudes R_w_c, (2, 3, 3)) from frame f's corners."""
+    tr, ref = d["res"].tracks, d["ref"]
+    sel = tr.frame == f
+    pos = dict(zip(ref.feature_ids.tolist(), ref.pad_xy_m, strict=True))
+    obj = np.array([[*pos[int(i)], 0.0] for i in tr.feature_id[sel]])
+    _, rvecs, _, _ = cv2.solvePnPGeneric(
+        obj,
+        np.column_stack([tr.u_px[sel], tr.v_px[sel]]),
+        d["cam"].K,
+        None,
+        flags=cv2.SOLVEPNP_IPPE,
+    )
+    return np.stack([cv2.Rodrigues(r)[0].T for r in rvecs])
+
+
+def test_one_square_is_chosen_right_or_said_ambiguous(descent: dict) -> None:
+    est, R_true = descent["est"], descent["R"]
+    frames = est.frame
+    n_feat = est.n_features
+    square = n_feat == 4
+    assert square.sum() >= 10, n_feat  # the scene: the large marker alone at altitude
+    assert (n_feat > 4).any()  # and the small ones lower down
+    status = est.pose_status
+    assert set(status[square].tolist()) <= {"ok", "ambiguous_pose"}
+    R_w_c = est.R_w_b @ R_B_C_DOWN
+    chosen_ok = 0
+    for k in np.flatnonzero(square):
+        f = int(frames[k])
+        pair = _ippe_pair(descent, f)
+        err = angle_between_rotations(pair, R_true[f][None])
+        right, wrong = pair[np.argmin(err)], pair[np.argmax(err)]
+        if np.degrees(angle_between_rotations(right, wrong)) < 1.0:
+            continue  # the two coincide: no ambiguity to resolve
+        if status[k] == "ok":
+            chosen_ok += 1
+            to_right = angle_between_rotations(R_w_c[k], right)
+            to_wrong = angle_between_rotations(R_w_c[k], wrong)
+            assert to_right < to_wrong, (f, np.degrees(to_right), np.degrees(to_wrong))
+        else:
+            assert np.isnan(est.p_w_b[k]).all() and np.isnan(est.q_w_b[k]).all()
+    assert chosen_ok >= 5  # the choice is made, not only refused
+
+
+def test_the_choice_does_not_depend_on_the_chunks(descent: dict) -> None:
+    """Chunks of 5 frames (a chunk's first frame takes the previous chunk's last pose)."""
+    est = descent["est"]
+    small = estimate_tracks(descent["res"].tracks, descent["cam"], descent["ref"], chunk_frames=5)
+    assert (small.pose_status == est.pose_status).all()
+    np.testing.assert_allclose(small.p_w_b, est.p_w_b, atol=1e-9)
