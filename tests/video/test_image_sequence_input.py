@@ -165,6 +165,30 @@ def test_undecodable_file_and_empty_folder_are_status_rows(scene: dict, tmp_path
         assert np.isnan(table["x_m"]).all()
 
 
+def test_a_photo_without_the_target_is_a_row_with_nan(scene: dict, tmp_path: Path) -> None:
+    """A photo of the bare floor beside one of the pad: its row says too_few_points, NaN; alone,
+    it is still a row (exit 0) and a warning that the target was found in none."""
+    folder = tmp_path / "seq"
+    folder.mkdir()
+    cv2.imwrite(str(folder / "a.png"), scene["images"][0])
+    floor = np.clip(190 + np.random.default_rng(1).normal(0, 3, (480, 640)), 0, 255)
+    cv2.imwrite(str(folder / "b.png"), floor.astype(np.uint8))
+    est = tmp_path / "est.csv"
+    for src, statuses in (
+        (folder, ["ok", "too_few_points"]),
+        (folder / "b.png", ["too_few_points"]),
+    ):
+        res = CliRunner().invoke(app, ["estimate", str(src), *_args(scene["root"]), "-o", str(est)])
+        assert res.exit_code == 0, res.stderr
+        assert "Traceback" not in res.stderr
+        table = read_table(est)
+        assert table["pose_status"].tolist() == statuses
+        last = len(statuses) - 1
+        for col in ("x_m", "y_m", "z_m", "qw", "roll_rad", "d_m"):
+            assert np.isnan(table[col][last]), col
+        assert ("found in none of the photos" in res.stderr) == (len(statuses) == 1)
+
+
 def test_fps_with_an_input_that_is_not_photos_is_a_usage_error(scene: dict) -> None:
     res = CliRunner().invoke(app, ["estimate", str(scene["root"] / "cam.yaml"), "--fps", "5"])
     assert res.exit_code == 2 and "--fps applies to images" in res.stderr

@@ -67,6 +67,7 @@ class LoadedLog:
     batches: Iterator[TrackLog] | None = None
     decode_failed: Any = None  # (K,) int64 frames whose image could not be decoded
     times_unknown: bool = False  # photos without times: t_s is the frame number
+    photos: bool = False  # an image, a folder of images or a glob
 
 
 class _TrackStats:
@@ -92,8 +93,9 @@ class _TrackStats:
             self.add(batch)
             yield batch
 
-    def check(self, ref: Reference, source: str) -> None:
-        """Raise for a log without observations or without any of the reference's ids."""
+    def check(self, ref: Reference, source: str, photos: bool = False) -> None:
+        """Raise for a log without observations or without any of the reference's ids; for
+        photos (``photos``), where a photo without the target is a row, only warn."""
         import numpy as np
 
         from vislog.errors import InputError
@@ -101,7 +103,12 @@ class _TrackStats:
         if self.n_observations == 0:
             raise InputError(f"{source}: the log has no feature observations")
         ids = np.unique(np.concatenate(self.ids)) if self.ids else np.zeros(0, np.int64)
-        if not np.isin(ref.feature_ids, ids).any():
+        if photos and not np.isin(ref.feature_ids, ids).any():
+            warn(
+                f"{source}: the target was found in none of the photos (their rows have the "
+                "status too_few_points); check that --reference describes the target they show"
+            )
+        elif not np.isin(ref.feature_ids, ids).any():
             raise InputError(
                 f"{source}: none of the reference's {ref.feature_ids.size} feature ids "
                 f"({_ids_text(ref.feature_ids)}) appear in the log (it has ids {_ids_text(ids)}); "
@@ -150,6 +157,7 @@ def _open_log(
     loaded = LoadedLog(
         tracks=None, camera=camera, reference=ref, truncated=False, warnings=[], mcap=None,
         source=log, times_unknown=info["time_source"] == "unknown",
+        photos=opened.kind is InputKind.IMAGES,
     )  # fmt: skip
 
     def tracked() -> Iterator[TrackLog]:
@@ -407,7 +415,7 @@ def _check_camera_input(loaded: LoadedLog, stats: _TrackStats, ref: Reference) -
     failed to decode (photos keep such rows: they are the output), then the warnings."""
     frames = loaded.decode_failed
     if not (frames is not None and len(frames) > 0 and len(frames) == stats.n_observations):
-        stats.check(ref, loaded.source)
+        stats.check(ref, loaded.source, photos=loaded.photos)
     _warn_input(loaded, stats)
 
 
