@@ -6,8 +6,8 @@ between them by the previous frame's pose and the reference normal, or gives the
 ``ambiguous_pose`` (:mod:`vislog.estimation.square_flip`). The oracle: OpenCV's
 ``solvePnPGeneric(SOLVEPNP_IPPE)`` on the same four corners gives both solutions; the one nearer
 the rendering's truth is the right one. No row with status ``ok`` may be nearer the wrong one.
-(Before the choice, 9 of this descent's 23 single-square frames were the wrong one, 13-26 degrees
-off, with status ``ok``.)
+(Before the choice, 11 of this descent's 23 single-square frames were the wrong one, 9-22
+degrees off, with status ``ok``.)
 """
 
 from __future__ import annotations

@@ -133,6 +133,27 @@ def test_an_asymmetric_board_is_named_by_its_colours_at_any_yaw(yaw: float) -> N
     assert np.linalg.norm(est.p_w_b[0] - p) < 0.01
 
 
+@pytest.mark.parametrize("yaw", [1.2, 2.6, -2.2])
+def test_a_symmetric_board_seen_once_gives_the_pose_the_rule_names(yaw: float) -> None:
+    """9 x 7 (cols + rows even) in one photo: of its two poses, the documented rule takes the
+    one whose board north is within 90 degrees of the reference view's (docs/conventions.md,
+    "Chessboards"). Within 90 degrees that is the truth; past 90 it is the truth turned by a
+    half turn about the board's centre normal: yaw - pi, and (x, y) -> (-x, -y)."""
+    d = flight(9, 7, 0.0)
+    R = matrix_from_euler_zyx(0.03, -0.02, yaw) @ R_B_C_DOWN
+    p = np.array([0.03, -0.02, -0.9])
+    tex, size = texture(9, 7)
+    img = render(tex, size, d["cam"], p, R, np.random.default_rng(7))
+    res = track_frames(Frames([img]), d["cam"], d["ref"])
+    est = estimate_tracks(res.tracks, d["cam"], res.reference)
+    assert est.pose_ok.all()
+    turned = abs(yaw) > np.pi / 2
+    want_yaw = yaw - np.pi if turned else yaw
+    want_p = p * [-1.0, -1.0, 1.0] if turned else p
+    assert abs(np.angle(np.exp(1j * (est.euler_zyx[0, 2] - want_yaw)))) < 0.02
+    assert np.linalg.norm(est.p_w_b[0] - want_p) < 0.01
+
+
 def test_a_frame_without_the_board_is_a_row_with_nan(tmp_path: Path) -> None:
     """A photo without the target: its row, status too_few_points, NaN numbers; exit 0."""
     from vislog.io.config.calibration import write_camera_yaml

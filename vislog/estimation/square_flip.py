@@ -15,8 +15,11 @@ poses of the known plane.
 :data:`SQUARE_POINTS` valid points:
 
 1. **The mirror**: the refined pose reflected (:func:`mirrored_pose`), refined by the same
-   Gauss-Newton. If it converges to the same pose (attitudes within :data:`SAME_RAD`) or puts
-   the camera behind the pad, there is one solution (rule :data:`RULE_NONE`).
+   Gauss-Newton; and the mirror of that, refined, which replaces the first pose where it fits
+   better (a linear pose far from any minimum, whose refinement stopped short: noisy corners
+   of a marker a few cells wide). If the two converge to the same pose (attitudes within
+   :data:`SAME_RAD`) or the mirror puts the camera behind the pad, there is one solution
+   (rule :data:`RULE_NONE`).
 2. **The data**: if one candidate's reprojection RMS exceeds the other's by more than
    :data:`DATA_DECIDES_PX`, the better fit is taken (:data:`RULE_DATA`; at close range the
    perspective tells the two apart).
@@ -162,6 +165,26 @@ def _pick(a: float, b: float) -> int | None:
     return None
 
 
+def _decide(
+    rms: tuple[float, float], Rs: FloatArray, R_prev: FloatArray | None, n_ref: FloatArray
+) -> tuple[int | None, int]:
+    """Rules 2-4 of the module docstring for one frame: the pick (0, 1 or None) and its rule.
+
+    ``rms``: the two candidates' reprojection RMS, px; ``Rs (2, 3, 3)``: their ``R_c0_c``;
+    ``R_prev``: the previous frame's, if usable; ``n_ref``: the unit pad normal in ``c0``.
+    """
+    if abs(rms[0] - rms[1]) > DATA_DECIDES_PX:
+        return int(rms[0] > rms[1]), RULE_DATA
+    if R_prev is not None:
+        da, db = angle_between_rotations(Rs, R_prev[None])
+        pick = _pick(float(da), float(db))
+        if pick is not None:
+            return pick, RULE_PREVIOUS
+    tilt = np.arccos(np.clip(np.einsum("kji,j,i->k", Rs, n_ref, n_ref), -1.0, 1.0))
+    pick = _pick(float(tilt[0]), float(tilt[1]))
+    return pick, (RULE_NORMAL if pick is not None else RULE_UNRESOLVED)
+
+
 def resolve_single_squares(
     est: DiscreteEstimate,
     information: FloatArray,
@@ -222,43 +245,47 @@ def resolve_single_squares(
     X0 = reference_points_3d(np.where(m[..., None], x0f[idx], 0.0), n_ref, d0)
     w = m.astype(np.float64)
     xs = np.where(m[..., None], x[idx], 0.0)
-    Rb, pb = mirrored_pose(est.R[idx], est.p[idx], X0, w, n_ref, d0)
-    Rcc0 = np.swapaxes(Rb, 1, 2).copy()
-    t = -np.einsum("kij,kj->ki", Rcc0, pb)
-    Rcc0, t, _, H_b, cost_b = _gauss_newton(X0, xs, w, focal_px, Rcc0, t, 10)
-    Rb = np.swapaxes(Rcc0, 1, 2)
-    pb = -np.einsum("kij,kj->ki", Rb, t)
-    rms_a = transfer_rms(est.R[idx], est.p[idx], x0f[idx], x[idx], m, n_ref, d0, focal_px)
-    rms_b = transfer_rms(Rb, pb, x0f[idx], x[idx], m, n_ref, d0, focal_px)
-    distinct = (angle_between_rotations(est.R[idx], Rb) > SAME_RAD) & (d0 - pb @ n_ref > 0)
-    distinct &= np.isfinite(rms_b)
+
+    def refined_mirror(
+        Rk: FloatArray, pk: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        Rm, pm = mirrored_pose(Rk, pk, X0, w, n_ref, d0)
+        Rcc0 = np.swapaxes(Rm, 1, 2).copy()
+        t = -np.einsum("kij,kj->ki", Rcc0, pm)
+        Rcc0, t, _, H, c = _gauss_newton(X0, xs, w, focal_px, Rcc0, t, 10)
+        Rm = np.swapaxes(Rcc0, 1, 2)
+        pm = -np.einsum("kij,kj->ki", Rm, t)
+        return Rm, pm, H, c, transfer_rms(Rm, pm, x0f[idx], x[idx], m, n_ref, d0, focal_px)
+
     R, p, n, d = est.R.copy(), est.p.copy(), est.n.copy(), est.d.copy()
-    status = est.status.copy()
     info = information.copy()
     cost = cost.copy()
+    rms_a = transfer_rms(R[idx], p[idx], x0f[idx], x[idx], m, n_ref, d0, focal_px)
+    Rb, pb, H_b, cost_b, rms_b = refined_mirror(R[idx], p[idx])
+    # A linear pose far from any minimum (its refinement stuck) is replaced by the mirror of the
+    # mirror, refined: then both candidates are minima of the reprojection error.
+    Ra, pa, H_a, cost_a, rms_a2 = refined_mirror(Rb, pb)
+    better = rms_a2 < rms_a
+    j = idx[better]
+    R[j], p[j], info[j], cost[j] = Ra[better], pa[better], H_a[better], cost_a[better]
+    n[j] = np.einsum("kji,j->ki", Ra[better], n_ref)
+    d[j] = d0 - pa[better] @ n_ref
+    rms_a = np.where(better, rms_a2, rms_a)
+    distinct = (angle_between_rotations(R[idx], Rb) > SAME_RAD) & (d0 - pb @ n_ref > 0)
+    distinct &= np.isfinite(rms_b)
+    status = est.status.copy()
     row_of = {int(f): i for i, f in enumerate(frame)}
     for k in np.flatnonzero(distinct):
         i = int(idx[k])
-        pick: int | None
-        if rms_b[k] > rms_a[k] + DATA_DECIDES_PX or rms_a[k] > rms_b[k] + DATA_DECIDES_PX:
-            pick, rule[i] = int(rms_a[k] > rms_b[k]), RULE_DATA
-        else:
-            pick = None
-            j = row_of.get(int(frame[i]) - 1)
-            R_prev = None
-            if j is not None and usable(status[j : j + 1])[0]:
-                R_prev = R[j]
-            elif j is None and prior is not None and prior.frame == int(frame[i]) - 1:
-                R_prev = prior.R_c0_c
-            if R_prev is not None:
-                da, db = angle_between_rotations(np.stack([R[i], Rb[k]]), R_prev[None])
-                pick = _pick(float(da), float(db))
-                rule[i] = RULE_PREVIOUS
-            if pick is None:
-                tilt_a = float(np.arccos(np.clip(n[i] @ n_ref, -1.0, 1.0)))
-                tilt_b = float(np.arccos(np.clip((Rb[k].T @ n_ref) @ n_ref, -1.0, 1.0)))
-                pick = _pick(tilt_a, tilt_b)
-                rule[i] = RULE_NORMAL
+        r_ = row_of.get(int(frame[i]) - 1)
+        R_prev = None
+        if r_ is not None and usable(status[r_ : r_ + 1])[0]:
+            R_prev = R[r_]
+        elif r_ is None and prior is not None and prior.frame == int(frame[i]) - 1:
+            R_prev = prior.R_c0_c
+        pick, rule[i] = _decide(
+            (float(rms_a[k]), float(rms_b[k])), np.stack([R[i], Rb[k]]), R_prev, n_ref
+        )
         if pick is None:
             rule[i] = RULE_UNRESOLVED
             status[i] = Status.AMBIGUOUS_POSE

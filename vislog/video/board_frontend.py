@@ -3,10 +3,12 @@
 Used by :func:`vislog.video.pipeline.track_frames` when the reference is a ``board:``
 (``docs/conventions.md``, "Pads and boards"); no reference image is needed. Per frame:
 
-1. **Detect** (every ``detect_every`` frames): ``cv2.aruco.ArucoDetector`` with subpixel corner
-   refinement (``CORNER_REFINE_SUBPIX``, window relative to the marker's size, which OpenCV >= 4.9
-   keeps valid for small markers) and a low ``minMarkerPerimeterRate`` so that markers of about
-   12 px are still found; only the board's ids are kept. Markers of the board that were not found
+1. **Detect** (every ``detect_every`` frames): ``cv2.aruco.ArucoDetector`` with contour corner
+   refinement (``CORNER_REFINE_CONTOUR``: lines fitted to each edge, intersected) and a low
+   ``minMarkerPerimeterRate`` so that markers of about 12 px are still found; only the board's
+   ids are kept. Each corner is then refined by ``cv2.cornerSubPix`` (OpenCV's
+   ``CORNER_REFINE_SUBPIX`` window, relative to the marker's cells) where that stays within
+   ``SUBPIX_AGREE_PX`` of the contour corner (:meth:`BoardTracker._refined`). Markers of the board that were not found
    are then looked for by ``refineDetectedMarkers`` among the rejected candidates, near where the
    found ones put them (with the calibration when its model is OpenCV's pinhole one).
 2. **Track** with pyramidal KLT (``cv2.calcOpticalFlowPyrLK``, forward-backward check within
@@ -44,6 +46,9 @@ IntArray = NDArray[np.int64]
 
 #: Fewest verified corners for a pose: one marker.
 MIN_CORNERS = 4
+#: ``cornerSubPix`` may move a contour corner this far, px; farther, the contour corner is kept
+#: (about twice the contour corners' largest error on sharp frames).
+SUBPIX_AGREE_PX = 2.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,7 +130,9 @@ class BoardTracker:
         self.bcfg = board_config or BoardConfig()
         dic = cv2.aruco.getPredefinedDictionary(DICTIONARIES[board.dictionary][0])
         params = cv2.aruco.DetectorParameters()
-        params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+        # contour corners (lines fitted to the marker's edges), then cornerSubPix from them
+        # where it agrees (_refined): the saddle refinement drifts on a motion-blurred corner
+        params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_CONTOUR
         params.minMarkerPerimeterRate = self.bcfg.min_perimeter_rate
         self._detector = cv2.aruco.ArucoDetector(dic, params, cv2.aruco.RefineParameters())
         corners = board.corners_m()
@@ -162,11 +169,49 @@ class BoardTracker:
                 )
         if ids is None:
             return {}
-        return {
+        found = {
             int(i): np.asarray(c, dtype=np.float64).reshape(4, 2)
             for c, i in zip(corners, np.asarray(ids).ravel(), strict=True)
             if int(i) in self._id_set
         }
+        return self._refined(gray, found)
+
+    def _refined(
+        self, gray: NDArray[np.uint8], found: dict[int, FloatArray]
+    ) -> dict[int, FloatArray]:
+        """The markers' contour corners refined by ``cv2.cornerSubPix`` where it agrees.
+
+        The window is OpenCV's for ``CORNER_REFINE_SUBPIX`` (half-width
+        ``relativeCornerRefinmentWinSize`` = 0.3 of a cell, 1 to ``cornerRefinementWinSize`` = 5
+        px; 30 iterations, 0.1 px). A corner that the refinement moves more than
+        :data:`SUBPIX_AGREE_PX` from its contour corner keeps the contour corner. On sharp
+        frames the saddle point is the more precise (the rendered 4X4 pad of
+        ``benchmarks/bench_degradations.py``: median error 0.53 px against the contour
+        corners' 0.70 px, whose largest error is 1.1-1.3 px, within the 2 px); on a
+        motion-blurred frame the saddle point of a smeared corner drifts along the blur (10 px
+        of blur: a tenth of the corners more than 3.8 px off), while the edges' intersection
+        holds (a tenth more than 3.2 px, and consistent with one homography: 0.76 px against
+        1.94 px at the 90th percentile of the residuals).
+        """
+        import cv2
+
+        if not found:
+            return found
+        ms = list(found)
+        c0 = np.concatenate([found[m] for m in ms])
+        half = np.repeat(
+            [int(np.clip(round(0.3 * _side_px(found[m]) / self._cells), 1, 5)) for m in ms], 4
+        )
+        out = c0.copy()
+        crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_MAX_ITER, 30, 0.1)
+        for w in np.unique(half):
+            k = half == w
+            sub = cv2.cornerSubPix(
+                gray, c0[k].astype(np.float32).reshape(-1, 1, 2), (int(w), int(w)), (-1, -1), crit
+            ).reshape(-1, 2)
+            agree = np.linalg.norm(sub - c0[k], axis=1) <= SUBPIX_AGREE_PX
+            out[np.flatnonzero(k)[agree]] = sub[agree]
+        return {m: out[4 * j : 4 * j + 4] for j, m in enumerate(ms)}
 
     def _klt(self, gray: NDArray[np.uint8], markers: list[int]) -> dict[int, FloatArray]:
         import cv2
