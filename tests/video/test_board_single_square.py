@@ -18,7 +18,8 @@ import pytest
 import yaml
 from _board_scenes import Frames, camera_60deg, render
 
-from vislog.estimation.pipeline import estimate_tracks
+from vislog.estimation.pipeline import estimate_track_batches, estimate_tracks
+from vislog.estimation.stacking import frame_starts, slice_tracks, sort_tracks, with_velocities
 from vislog.geometry.board import Board, PadLayout
 from vislog.geometry.frames import R_B_C_DOWN
 from vislog.geometry.so3 import angle_between_rotations, matrix_from_euler_zyx
@@ -105,8 +106,20 @@ def test_one_square_is_chosen_right_or_said_ambiguous(descent: dict) -> None:
 
 
 def test_the_choice_does_not_depend_on_the_chunks(descent: dict) -> None:
-    """Chunks of 5 frames (a chunk's first frame takes the previous chunk's last pose)."""
+    """Chunks of 5 frames, and batches of 5 frames as the front end streams them (a chunk's
+    first frame takes the previous chunk's last pose)."""
     est = descent["est"]
     small = estimate_tracks(descent["res"].tracks, descent["cam"], descent["ref"], chunk_frames=5)
     assert (small.pose_status == est.pose_status).all()
     np.testing.assert_allclose(small.p_w_b, est.p_w_b, atol=1e-9)
+    tracks = sort_tracks(with_velocities(descent["res"].tracks))
+    b = frame_starts(tracks.frame)
+    batches = [
+        slice_tracks(tracks, int(b[i]), int(b[min(i + 5, b.size - 1)]))
+        for i in range(0, b.size - 1, 5)
+    ]
+    streamed = estimate_track_batches(
+        iter(batches), descent["cam"], descent["ref"], independent_batches=True
+    )
+    assert (streamed.pose_status == est.pose_status).all()
+    np.testing.assert_allclose(streamed.p_w_b, est.p_w_b, atol=1e-9)
