@@ -76,7 +76,7 @@ def open_frames(path: Path, *, image_topic: str | None, fps: float | None) -> It
 
         rec = open_recording(src, image_topic=image_topic)
         try:
-            yield RecordingFrames(rec, n_threads=0)
+            yield RecordingFrames(rec, threads=1)
         finally:
             rec.close()
         return
@@ -85,7 +85,7 @@ def open_frames(path: Path, *, image_topic: str | None, fps: float | None) -> It
         from vislog.io.recording.image_sequence import list_image_sequence
         from vislog.video.image_frames import ImageSequenceFrames
 
-        yield ImageSequenceFrames(list_image_sequence(src, fps=fps), n_threads=0)
+        yield ImageSequenceFrames(list_image_sequence(src, fps=fps), threads=1)
         return
     from vislog.video.reader import VideoReader
 
