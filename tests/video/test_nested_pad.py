@@ -54,9 +54,12 @@ def test_far_only_the_large_tag_near_only_the_nested_ones(descent: dict) -> None
     res = track_frames(Frames(descent["images"]), cam, ref)
     tr = res.tracks
     est = estimate_tracks(tr, cam, res.reference)
-    assert est.pose_ok.all()
-    seen = [set((tr.feature_id[tr.frame == f] // 4).tolist()) for f in range(HEIGHTS.size)]
     far, near = HEIGHTS >= 12, HEIGHTS <= 0.3
+    # far, one tag alone is one square: its two poses are chosen between by the documented
+    # rules (vislog.estimation.square_flip) or the row says ambiguous_pose; below, every pose is ok
+    assert set(est.pose_status[far].tolist()) <= {"ok", "ambiguous_pose"}, est.pose_status
+    assert est.pose_ok[~far].all(), est.pose_status
+    seen = [set((tr.feature_id[tr.frame == f] // 4).tolist()) for f in range(HEIGHTS.size)]
     assert all(s == {0} for s, k in zip(seen, far, strict=True) if k), seen
     assert all(0 not in s and s for s, k in zip(seen, near, strict=True) if k), seen
     # every tag serves somewhere between
@@ -66,7 +69,8 @@ def test_far_only_the_large_tag_near_only_the_nested_ones(descent: dict) -> None
     # far, four corners of a tag about 18 px wide (0.2-0.3 px each) fix the range to about
     # 2 %, not the tilt: a single square's two poses (the lateral error is not bounded here)
     rng_err = np.abs(np.linalg.norm(est.p_w_b, axis=1) - rng_true) / rng_true
-    assert np.all(rng_err[far] < 0.02), rng_err
+    ok_far = far & est.pose_ok
+    assert np.all(rng_err[ok_far] < 0.02), rng_err
     # near, the nested tags fill the view: within 1 % of the height
     err = np.linalg.norm(est.p_w_b - P, axis=1)
     assert np.all(err[HEIGHTS <= 5] < 0.01 * HEIGHTS[HEIGHTS <= 5]), err

@@ -15,7 +15,7 @@ def _loop_oracle(y: np.ndarray, n_out: int) -> set[int]:
     if len(finite) <= n_out:
         return set(finite)
     nb = n_out // 2 - 1
-    edges = [round(k * len(finite) / nb) for k in range(nb + 1)]
+    edges = [k * len(finite) // nb for k in range(nb + 1)]
     keep = {finite[0], finite[-1]}
     for b in range(nb):
         part = finite[edges[b] : edges[b + 1]]

@@ -41,7 +41,7 @@ def _command_path(ctx: Any) -> str:
 def _stderr_capture(args: Any) -> Any:
     """:func:`vislog.cli._stderr.native_stderr` around a command; nothing around a request for
     help or the version (bare ``vislog``, ``--help``, ``--version``), where no C library runs:
-    the help path then imports neither the capture nor :mod:`tempfile`."""
+    the help path then imports neither the capture nor the temporary-file module."""
     argv = sys.argv[1:] if args is None else [str(a) for a in args]
     if not argv or "--help" in argv or "--version" in argv:
         return contextlib.nullcontext()

@@ -37,8 +37,10 @@ def minmax_indices(y: ArrayLike, n_out: int = DEFAULT_POINTS) -> IndexArray:
     -------
     (K,) intp
         ``K <= n_out``. Every finite index when there are at most ``n_out``; otherwise the first
-        and the last finite sample and, for each of ``n_out // 2 - 1`` buckets of consecutive
-        finite samples, its argmin and argmax. The global minimum and maximum are always kept.
+        and the last finite sample and, for each of ``B = n_out // 2 - 1`` buckets of
+        consecutive finite samples (of ``m``, bucket ``b`` holds ``b m // B`` to
+        ``(b + 1) m // B - 1``), its argmin and argmax. The global minimum and maximum are
+        always kept.
     """
     if n_out < 4:
         raise ValueError(f"n_out must be >= 4, got {n_out}")
@@ -48,7 +50,7 @@ def minmax_indices(y: ArrayLike, n_out: int = DEFAULT_POINTS) -> IndexArray:
     if m <= n_out:
         return finite.astype(np.intp)
     n_buckets = n_out // 2 - 1
-    edges = np.linspace(0, m, n_buckets + 1).round().astype(np.intp)
+    edges = (np.arange(n_buckets + 1, dtype=np.intp) * m) // n_buckets  # exact integers
     bucket = np.repeat(np.arange(n_buckets), np.diff(edges))
     vals = v[finite]
     order = np.lexsort((vals, bucket))  # by bucket, then by value within it
