@@ -74,6 +74,9 @@ CONDITION_COLUMNS = (
     "servo_speed_s_per_60deg",
     "rotor_thrust_tau_s",
     "flapping_tau_s",
+    "imu_rate_hz",
+    "gyro_noise_rad_s_rthz",
+    "gyro_bias_rw_rad_s2_rthz",
 )
 
 

@@ -391,15 +391,16 @@ class _CameraClock:
         return est
 
     def current_attitude(
-        self, used: StateEstimate, observer: Observer, x: list[float]
+        self, used: StateEstimate, observer: Observer, x: list[float], t_ns: int
     ) -> StateEstimate:
-        """``used`` with the attitude and rates of a fresh IMU sample of the state ``x`` when
-        the camera is delayed and the observer has an IMU (its ``attitude_now``): the IMU's
-        data do not wait for the camera's frame; otherwise ``used`` unchanged."""
+        """``used`` with the attitude and rates of the IMU's newest sample at ``t_ns`` (state
+        ``x``) when the observer has an IMU (its ``attitude_now``) that is timed (its own
+        ``imu_rate_hz``) or the camera is delayed: the IMU's data do not wait for the camera's
+        frame; otherwise ``used`` unchanged."""
         now = getattr(observer, "attitude_now", None)
-        if self.delay_steps == 0 or now is None:
+        if now is None or (self.delay_steps == 0 and not getattr(observer, "imu_rate_hz", 0.0)):
             return used
-        R_w_b, omega_b = now(RigidBodyState.from_vector(x))
+        R_w_b, omega_b = now(RigidBodyState.from_vector(x), t_ns)
         return replace(used, R_w_b=R_w_b, omega_b=omega_b)
 
     def receive(self, n: int) -> StateEstimate | None:
@@ -499,7 +500,7 @@ def run_closed_loop(
             if arrived is not None:
                 held, held_obs_t_ns = arrived, int(arrived.t_ns)
             if held is not None:
-                used = clock.current_attitude(predict_estimate(held, t_ns), observer, x)
+                used = clock.current_attitude(predict_estimate(held, t_ns), observer, x, t_ns)
                 ref = traj.evaluate(t_ns * 1e-9)
                 u, memory = flatness_control(
                     used, ref, memory, control_dt_s, params=design, gains=gains

@@ -34,6 +34,14 @@ Vec3 = tuple[float, float, float]
 VISION_MODES = ("points", "images")
 
 
+#: Gyro white noise density, rad/s/sqrt(Hz): the ADIS16448 datasheet's rate noise density,
+#: 0.0135 deg/s/sqrt(Hz) (``docs/simulation.md`` §9, "IMU").
+GYRO_NOISE_RAD_S_RTHZ = 0.0135 * math.pi / 180.0
+#: Gyro bias random walk, rad/s^2/sqrt(Hz): Kalibr's example IMU file for the ADIS16448
+#: (a datasheet gives no rate random walk; ``docs/simulation.md`` §9, "IMU").
+GYRO_BIAS_RW_RAD_S2_RTHZ = 4.0e-6
+
+
 class PadMotion(Protocol):
     """Pose of a moving pad (e.g. a ship deck) in the world frame ``w`` at time ``t_s``.
 
@@ -121,6 +129,11 @@ class Scenario:
         Collective and cyclic servos: lag time constant (s; 0 = off) and slew (s per 60°).
     rotor_thrust_tau_s, flapping_tau_s : float
         Lag of the main-rotor thrust and of the flapping behind their servos, s (0 = off).
+    imu_rate_hz : float
+        Output rate of the ``imu`` observer's IMU, Hz (at most ``physics_hz``).
+    gyro_noise_rad_s_rthz, gyro_bias_rw_rad_s2_rthz : float
+        Its gyro's white noise density (rad/s/sqrt(Hz)) and bias random walk
+        (rad/s^2/sqrt(Hz)); defaults from the ADIS16448 (``docs/simulation.md`` §9, "IMU").
     """
 
     p_d_m: Vec3 = (0.0, 0.0, -2.0)
@@ -159,6 +172,9 @@ class Scenario:
     servo_speed_s_per_60deg: float = 0.10
     rotor_thrust_tau_s: float = 0.0
     flapping_tau_s: float = 0.0
+    imu_rate_hz: float = 200.0
+    gyro_noise_rad_s_rthz: float = GYRO_NOISE_RAD_S_RTHZ
+    gyro_bias_rw_rad_s2_rthz: float = GYRO_BIAS_RW_RAD_S2_RTHZ
 
     def __post_init__(self) -> None:
         if self.vision not in VISION_MODES:
@@ -248,6 +264,11 @@ class Scenario:
             raise ValueError(
                 f"key 'camera_hz': must be <= physics_hz ({self.physics_hz}), got {self.camera_hz!r}"
             )
+        if self.imu_rate_hz > self.physics_hz:
+            raise ValueError(
+                f"key 'imu_rate_hz': must be <= physics_hz ({self.physics_hz}), "
+                f"got {self.imu_rate_hz!r}"
+            )
         if self.exposure_s >= 1.0 / self.camera_hz:
             raise ValueError(
                 f"key 'exposure_s': must be shorter than a frame (1 / camera_hz = "
@@ -316,6 +337,9 @@ CONDITION_KEYS = (
     "servo_speed_s_per_60deg",
     "rotor_thrust_tau_s",
     "flapping_tau_s",
+    "imu_rate_hz",
+    "gyro_noise_rad_s_rthz",
+    "gyro_bias_rw_rad_s2_rthz",
 )
 
 
@@ -341,7 +365,7 @@ def _check_conditions(sc: Scenario) -> None:
         if name != "wind_from_deg" and value < 0:
             raise ValueError(f"key '{name}': must be >= 0, got {value!r}")
         object.__setattr__(sc, name, float(value))
-    for name in ("gust_length_m", "servo_speed_s_per_60deg"):
+    for name in ("gust_length_m", "servo_speed_s_per_60deg", "imu_rate_hz"):
         if not getattr(sc, name) > 0:
             raise ValueError(f"key '{name}': must be > 0, got {getattr(sc, name)!r}")
     for name in ("wind_speed_mps", "gust_mps"):

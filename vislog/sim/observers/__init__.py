@@ -148,6 +148,9 @@ def build_observer(
     ``measurement_source(config, rng, pad, reference)`` (required then; the image-based source
     of :mod:`vislog.video.sim_camera`, which the core cannot import), drawing from the same
     seeded camera stream; ``truth`` keeps the point camera for the log's tracks.
+
+    The ``imu`` observer's IMU is timed from the scenario (``imu_rate_hz``, the gyro's noise
+    density and bias random walk: :meth:`ImuConfig.from_densities`) unless ``imu`` is given.
     """
     if kind not in OBSERVER_KINDS:
         raise ValueError(f"unknown observer {kind!r}; expected one of {', '.join(OBSERVER_KINDS)}")
@@ -172,7 +175,13 @@ def build_observer(
             p_d_w=np.asarray(scenario.p_d_m, dtype=np.float64),
             yaw_d=float(scenario.psi_d_rad),
         )
-    imu_cfg = ImuConfig() if imu is None else imu
+    imu_cfg = (
+        ImuConfig.from_densities(
+            scenario.imu_rate_hz, scenario.gyro_noise_rad_s_rthz, scenario.gyro_bias_rw_rad_s2_rthz
+        )
+        if imu is None
+        else imu
+    )
     vision: VisionObserverBase | None
     if kind == "truth":
         return VisionSetup(

@@ -10,6 +10,7 @@ features or an unusable estimate return ``None`` (the closed loop keeps its last
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -129,32 +130,97 @@ def attitude_aided_velocity(
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class ImuConfig:
-    """Simulated IMU attitude and gyro (white Gaussian errors, no bias).
+    """Simulated IMU: attitude (its own filter's output) and a gyro with bias random walk.
+
+    With ``rate_hz = 0`` (the default here) every call of :meth:`SimulatedImu.measure` is a new
+    sample with white errors and no bias (the untimed model). With ``rate_hz > 0`` the IMU
+    samples at its own rate and the gyro bias performs a random walk (``docs/simulation.md``
+    §9, "IMU"): :meth:`~vislog.sim.observers.build_observer` sets it from the scenario's
+    ``imu_rate_hz``, ``gyro_noise_rad_s_rthz`` and ``gyro_bias_rw_rad_s2_rthz``
+    (:meth:`from_densities`).
 
     Attributes
     ----------
     attitude_noise_rad : float
-        Std of each component of the attitude error rotation vector, rad (default 0.3 deg).
+        Std of each component of the attitude error rotation vector, rad (default 0.3 deg),
+        white from sample to sample.
     gyro_noise_radps : float
-        Std of each gyro component, rad/s.
+        Std of each gyro component's white noise per sample, rad/s (``N sqrt(rate_hz)`` for a
+        noise density ``N``).
+    rate_hz : float
+        Output rate, Hz; 0: untimed (a sample per call, no bias).
+    gyro_bias_rw_radps2_rthz : float
+        Bias random walk ``K``, rad/s^2/sqrt(Hz): each bias component's variance grows as
+        ``K^2 t`` (t in s); the bias is 0 at the first sample (a gyro calibrated at rest).
     """
 
     attitude_noise_rad: float = float(np.deg2rad(0.3))
     gyro_noise_radps: float = 0.005
+    rate_hz: float = 0.0
+    gyro_bias_rw_radps2_rthz: float = 0.0
+
+    @classmethod
+    def from_densities(
+        cls,
+        rate_hz: float,
+        gyro_noise_rad_s_rthz: float,
+        gyro_bias_rw_rad_s2_rthz: float,
+        *,
+        attitude_noise_rad: float = float(np.deg2rad(0.3)),
+    ) -> ImuConfig:
+        """The timed IMU of a noise density ``N`` (rad/s/sqrt(Hz)) and a bias random walk
+        ``K`` (rad/s^2/sqrt(Hz)) at ``rate_hz``: per-sample white std ``N sqrt(rate_hz)``
+        (the discrete form of a continuous white noise averaged over one sample period; Allan
+        deviation ``N / sqrt(tau)``)."""
+        if not rate_hz > 0.0:
+            raise ValueError(f"imu rate must be > 0 Hz, got {rate_hz}")
+        return cls(
+            attitude_noise_rad=attitude_noise_rad,
+            gyro_noise_radps=float(gyro_noise_rad_s_rthz) * math.sqrt(rate_hz),
+            rate_hz=float(rate_hz),
+            gyro_bias_rw_radps2_rthz=float(gyro_bias_rw_rad_s2_rthz),
+        )
 
 
 class SimulatedImu:
-    """``R_meas = R_w_b exp(hat(n_R))``, ``omega_meas = omega_b + n_w`` from a seeded rng."""
+    """``R_meas = R_w_b exp(hat(n_R))``, ``omega_meas = omega_b + b_g + n_w`` from a seeded rng.
+
+    Timed (``config.rate_hz > 0``): sample ``k`` belongs to ``[k, k + 1) / rate_hz``; a call
+    at ``t_ns`` returns the sample of its period, measured from the state of the first call
+    that reaches that period (later calls in the same period get the same sample, as from a
+    sensor that has not produced a new one). Between two samples ``m`` periods apart the bias
+    moves by ``N(0, K^2 m / rate_hz)`` per component (the sum of the skipped steps' random-walk
+    increments, one draw).
+    """
 
     def __init__(self, config: ImuConfig, rng: np.random.Generator) -> None:
         self.config = config
         self.rng = rng
+        self.bias_radps = np.zeros(3)
+        self._k: int | None = None
+        self._held: tuple[FloatArray, FloatArray] | None = None
 
-    def measure(self, truth: RigidBodyState) -> tuple[FloatArray, FloatArray]:
-        """``(R_w_b (3, 3), omega_b (3,) rad/s)`` as measured."""
-        n_R = self.rng.standard_normal(3) * self.config.attitude_noise_rad
-        n_w = self.rng.standard_normal(3) * self.config.gyro_noise_radps
-        return truth.R_w_b @ exp_so3(n_R), truth.omega_b + n_w
+    def measure(
+        self, truth: RigidBodyState, t_ns: int | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """``(R_w_b (3, 3), omega_b (3,) rad/s)`` as measured (the sample of ``t_ns``'s period
+        when the IMU is timed; ``t_ns`` is then required)."""
+        cfg = self.config
+        if cfg.rate_hz > 0.0:
+            if t_ns is None:
+                raise ValueError("a timed IMU (rate_hz > 0) needs the time of the call")
+            k = math.floor(int(t_ns) * cfg.rate_hz * 1e-9 + 1e-9)
+            if self._k is not None and k <= self._k and self._held is not None:
+                return self._held
+            if self._k is not None and cfg.gyro_bias_rw_radps2_rthz > 0.0:
+                step = cfg.gyro_bias_rw_radps2_rthz * math.sqrt((k - self._k) / cfg.rate_hz)
+                self.bias_radps = self.bias_radps + step * self.rng.standard_normal(3)
+            self._k = k
+        n_R = self.rng.standard_normal(3) * cfg.attitude_noise_rad
+        n_w = self.rng.standard_normal(3) * cfg.gyro_noise_radps
+        out = (truth.R_w_b @ exp_so3(n_R), truth.omega_b + self.bias_radps + n_w)
+        self._held = out
+        return out
 
 
 class ImuAidedObserver(VisionObserverBase):
@@ -193,7 +259,7 @@ class ImuAidedObserver(VisionObserverBase):
         """Simulate one frame and an IMU sample; fuse them into a state estimate."""
         m = self.camera_sim.measure(t_ns, truth)
         self.frames.append(m)
-        R_w_b, omega_b = self.imu.measure(truth)
+        R_w_b, omega_b = self.imu.measure(truth, int(t_ns))
         flow_omega_b = self._rate_at(int(t_ns), omega_b, m.velocity_lag_s)
         if self.method == "planar":
             res = self._planar(m)
@@ -226,11 +292,17 @@ class ImuAidedObserver(VisionObserverBase):
         frac = min(lag_s / ((t_ns - prev[0]) * 1e-9), 1.0)
         return np.asarray(omega_b + frac * (prev[1] - omega_b), dtype=np.float64)
 
-    def attitude_now(self, truth: RigidBodyState) -> tuple[FloatArray, FloatArray]:
-        """A fresh IMU sample ``(R_w_b, omega_b)`` of ``truth``: with a camera latency the
-        closed loop takes the attitude and rates from here at each control tick, since the IMU
-        does not wait for the camera (``docs/simulation.md`` §9)."""
-        return self.imu.measure(truth)
+    @property
+    def imu_rate_hz(self) -> float:
+        """The IMU's own output rate, Hz (0: untimed, sampled with each camera frame)."""
+        return float(self.imu.config.rate_hz)
+
+    def attitude_now(self, truth: RigidBodyState, t_ns: int) -> tuple[FloatArray, FloatArray]:
+        """The IMU's newest sample ``(R_w_b, omega_b)`` at ``t_ns`` (``truth``: the state
+        there): the closed loop takes the attitude and rates from here at each control tick
+        when the IMU is timed or the camera is delayed, since the IMU does not wait for the
+        camera (``docs/simulation.md`` §9)."""
+        return self.imu.measure(truth, int(t_ns))
 
     def _aided(
         self, m: FrameMeasurement, R_w_b: FloatArray, omega_b: FloatArray

@@ -188,7 +188,7 @@ class KalmanObserver(VisionObserverBase):
         res = self._planar(m)
         self.results.append(res)
         if self.imu is not None and self.attitude == "imu":
-            self._R_w_b, self._omega_b = self.imu.measure(truth)
+            self._R_w_b, self._omega_b = self.imu.measure(truth, int(t_ns))
         pose_ok = res is not None and bool(res.pose_ok[0])
         vel_ok = res is not None and bool(res.velocity_ok[0])
         if self.attitude == "vision" and pose_ok:

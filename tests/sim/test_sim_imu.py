@@ -1,0 +1,141 @@
+"""The timed IMU of the ``imu`` observer: its gyro noise against the closed forms (Allan
+deviation, bias random-walk variance), its sample-and-hold timing, and its scenario keys."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import typer
+from _cli import CliRunner, app_with
+
+from vislog.cli.simulate import register
+from vislog.sim.closed_loop import run_closed_loop
+from vislog.sim.observers import build_observer
+from vislog.sim.observers.imu import ImuConfig, SimulatedImu
+from vislog.sim.scenario import GYRO_NOISE_RAD_S_RTHZ, Scenario
+from vislog.sim.state import RigidBodyState
+
+#: A body at rest: the gyro reads its own errors.
+REST = RigidBodyState(
+    p_w_b=np.array([0.0, 0.0, -2.0]), v_w=np.zeros(3), R_w_b=np.eye(3), omega_b=np.zeros(3)
+)
+
+
+def _allan_variance(rate: np.ndarray, fs: float, m: int) -> float:
+    """Overlapping Allan variance of a rate series (samples at ``fs`` Hz) at ``tau = m / fs``
+    (IEEE Std 952-1997, from the integrated angle: ``sum(theta[k+2m] - 2 theta[k+m] +
+    theta[k])^2 / (2 tau^2 (n - 2m))``)."""
+    theta = np.concatenate([[0.0], np.cumsum(rate)]) / fs
+    tau = m / fs
+    d = theta[2 * m :] - 2.0 * theta[m:-m] + theta[: -2 * m]
+    return float(np.mean(d**2) / (2.0 * tau**2))
+
+
+def test_gyro_allan_deviation_matches_white_noise_plus_bias_random_walk() -> None:
+    """A timed gyro sampled once per period: its Allan variance is ``N^2 / tau + K^2 tau / 3``
+    (angle random walk plus rate random walk) at taus on both sides of the crossover
+    (``sqrt(3) N / K`` = 3.5 s here). 3 axes x 400 s at 100 Hz; the estimator's relative
+    scatter at the longest tau (80 independent clusters per axis) is about 5 %, so 15 % is
+    three of it."""
+    N, K, fs = 0.01, 0.005, 100.0
+    cfg = ImuConfig(
+        attitude_noise_rad=0.0, gyro_noise_radps=N * np.sqrt(fs), rate_hz=fs,
+        gyro_bias_rw_radps2_rthz=K,
+    )  # fmt: skip
+    imu = SimulatedImu(cfg, np.random.default_rng(7))
+    n = 40_000
+    w = np.array([imu.measure(REST, round(i * 1e9 / fs))[1] for i in range(n)])
+    for tau in (0.05, 0.5, 5.0):
+        m = round(tau * fs)
+        avar = np.mean([_allan_variance(w[:, a], fs, m) for a in range(3)])
+        expect = N**2 / tau + K**2 * tau / 3.0
+        assert avar == pytest.approx(expect, rel=0.15), tau
+
+
+def test_gyro_bias_variance_grows_as_k2_t_and_white_noise_is_n_sqrt_rate() -> None:
+    """The bias's increments over disjoint 1 s intervals (a gyro without white noise read once
+    a second, the 199 samples in between skipped: their steps in one draw) have variance
+    ``K^2 * 1 s`` per axis: 3 axes x 9,000 intervals, estimator scatter sqrt(2 / 27000) =
+    0.9 %, limit 5 %. One sample's white noise has std ``N sqrt(rate)`` (4,000 samples x 3
+    axes: scatter 0.6 %, limit 4 %)."""
+    K, fs = 0.02, 200.0
+    cfg = ImuConfig(attitude_noise_rad=0.0, gyro_noise_radps=0.0, rate_hz=fs,
+                    gyro_bias_rw_radps2_rthz=K)  # fmt: skip
+    imu = SimulatedImu(cfg, np.random.default_rng(3))
+    b = np.array([imu.measure(REST, i * 1_000_000_000)[1] for i in range(9001)])
+    assert np.var(np.diff(b, axis=0)) == pytest.approx(K**2 * 1.0, rel=0.05)
+    Nd = GYRO_NOISE_RAD_S_RTHZ
+    white = SimulatedImu(
+        ImuConfig.from_densities(fs, Nd, 0.0, attitude_noise_rad=0.0), np.random.default_rng(0)
+    )
+    w = np.array([white.measure(REST, round(i * 1e9 / fs))[1] for i in range(4000)])
+    assert np.var(w) == pytest.approx(Nd**2 * fs, rel=0.04)
+
+
+def test_a_timed_imu_holds_its_sample_within_a_period() -> None:
+    """Calls inside one sample period return the period's sample (taken at the first call);
+    the next period is a new sample of the state then."""
+    imu = SimulatedImu(ImuConfig.from_densities(200.0, 1e-3, 1e-3), np.random.default_rng(0))
+    a = imu.measure(REST, 10_000_000)  # 10 ms: sample 2 (10..15 ms)
+    spin = replace(REST, omega_b=np.array([1.0, 0.0, 0.0]))
+    b = imu.measure(spin, 14_999_000)
+    assert b[0] is a[0] and b[1] is a[1]
+    c = imu.measure(spin, 15_000_000)
+    assert c[1][0] == pytest.approx(1.0, abs=0.05)
+    with pytest.raises(ValueError, match="time"):
+        imu.measure(REST)
+
+
+SHORT = Scenario(
+    start_offset_m=(1.0, 0.5, -1.0), psi0_rad=0.2, approach_s=4.0, hover_until_s=5.0,
+    duration_s=3.0,
+)  # fmt: skip
+
+
+def test_the_controller_damps_with_the_imu_sample_of_its_tick() -> None:
+    """``imu`` observer, IMU at the control rate without gyro noise or bias: at every recorded
+    row that falls on a control tick (every 100 ms: 30 Hz rows, 100 Hz ticks) the body rate the
+    controller used is the true rate there, not the last camera frame's (up to 33 ms old)."""
+    sc = replace(SHORT, imu_rate_hz=100.0, gyro_noise_rad_s_rthz=0.0, gyro_bias_rw_rad_s2_rthz=0.0)
+    obs = build_observer("imu", sc, seed=1, flow_noise_pxps=2.0).observer
+    res = run_closed_loop(sc, obs)
+    on_tick = (res.t_ns % 10_000_000 == 0) & np.isfinite(res.est_omega_b[:, 0])
+    assert on_tick.sum() >= 25
+    np.testing.assert_allclose(res.est_omega_b[on_tick], res.omega_b[on_tick], atol=1e-12)
+    # the recorded rows between ticks used a sample up to 10 ms old: not equal there
+    between = ~on_tick & np.isfinite(res.est_omega_b[:, 0])
+    assert np.abs(res.est_omega_b[between] - res.omega_b[between]).max() > 1e-6
+
+
+def _simulate(*args: object) -> tuple[int, str]:
+    app: typer.Typer = app_with(register)
+    res = CliRunner().invoke(app, ["simulate", *[str(a) for a in args]])
+    return res.exit_code, res.stderr
+
+
+def test_imu_keys_are_recorded_and_bad_values_name_the_key(tmp_path: Path) -> None:
+    toml = tmp_path / "s.toml"
+    toml.write_text("imu_rate_hz = 400.0\ngyro_bias_rw_rad_s2_rthz = 1e-4\n")
+    rc, err = _simulate(
+        toml, "-o", tmp_path / "x.mcap", "--csv-dir", tmp_path / "c", "--duration", 0.5,
+        "--observer", "imu",
+    )  # fmt: skip
+    assert rc == 0, err
+    sim = json.loads((tmp_path / "c" / "summary.json").read_text())["simulation"]
+    assert sim["imu_rate_hz"] == 400.0 and sim["gyro_bias_rw_rad_s2_rthz"] == 1e-4
+    assert sim["gyro_noise_rad_s_rthz"] == pytest.approx(0.0135 * np.pi / 180)
+    for line, key in (
+        ("imu_rate_hz = 0", "imu_rate_hz"),
+        ("imu_rate_hz = 2000.0", "imu_rate_hz"),
+        ("gyro_noise_rad_s_rthz = -1e-4", "gyro_noise_rad_s_rthz"),
+        ('gyro_bias_rw_rad_s2_rthz = "big"', "gyro_bias_rw_rad_s2_rthz"),
+    ):
+        toml.write_text(line + "\n")
+        rc, err = _simulate(toml, "-o", tmp_path / "y.mcap")
+        assert rc == 1, line
+        assert err.startswith("vislog: error:") and err.count("\n") == 1
+        assert f"key '{key}'" in err and "Traceback" not in err
