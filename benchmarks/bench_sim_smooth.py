@@ -3,6 +3,7 @@
 Usage::
 
     python benchmarks/bench_sim_smooth.py [--seeds 0,1,2] [--conditions calm,lag,lag+turb]
+                                          [--observer vision|imu]
 
 For each seed and condition: fly the Fig. 4 landing with the paper's vision loop (2 px, 30 Hz),
 estimate its recorded tracks frame by frame (what ``vislog estimate TRACKS`` does) and smooth
@@ -11,6 +12,9 @@ per-frame covariances), and print the RMSE ratio smoothed / per-frame against th
 for the body rate and the position. Conditions (``docs/simulation.md`` §9): ``calm`` is the
 paper's loop; ``lag`` adds servos (``servo_tau_s`` 0.033 s, 0.10 s/60°) and the flapping lag
 (``flapping_tau_s`` 0.05 s); ``lag+turb`` also moderate Dryden turbulence in a 3 m/s wind.
+``--observer`` is what flies the landing: ``vision`` (default, the paper's loop: attitude and
+rates from each frame) or ``imu`` (attitude and rates from the simulated IMU, position and
+velocity from vision); the smoother always runs on the camera's tracks alone.
 """
 
 from __future__ import annotations
@@ -43,10 +47,11 @@ def _rmse(e: np.ndarray) -> float:
     return float(np.sqrt((e[ok] ** 2).sum(axis=1).mean()))
 
 
-def ratios(scenario: Scenario) -> dict[str, float]:
-    """Smoothed / per-frame RMSE of the body rate and the position on one simulated landing."""
+def ratios(scenario: Scenario, observer: str = "vision") -> dict[str, float]:
+    """Smoothed / per-frame RMSE of the body rate and the position on one simulated landing
+    flown with ``observer`` in the loop."""
     # The image-velocity noise ``vislog simulate`` uses (vislog.sim.overrides).
-    setup = build_observer("vision", scenario, seed=scenario.seed, flow_noise_pxps=2.0)
+    setup = build_observer(observer, scenario, seed=scenario.seed, flow_noise_pxps=2.0)
     res = run_closed_loop(scenario, setup.observer)
     assert setup.vision is not None
     tracks = setup.vision.tracks()
@@ -71,12 +76,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--conditions", default=",".join(CONDITIONS))
+    ap.add_argument("--observer", default="vision", choices=("vision", "imu"))
     a = ap.parse_args()
     for name in a.conditions.split(","):
         rows = []
         for seed in (int(s) for s in a.seeds.split(",")):
             sc = replace(Scenario(seed=seed), **CONDITIONS[name])  # type: ignore[arg-type]
-            r = ratios(sc)
+            r = ratios(sc, a.observer)
             rows.append(r)
             print(
                 f"{name:9s} seed {seed}: omega {r['omega']:.2f}x  pos {r['pos']:.2f}x  "

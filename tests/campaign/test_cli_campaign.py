@@ -406,7 +406,7 @@ def test_flight_condition_campaign_records_the_conditions(scenario: Path, tmp_pa
     """A scenario with wind and servos, swept over camera latency: runs.csv has every flight
     condition of summary.json as a column (a --set key keeps its place), equal to what
     `vislog simulate` records for the same run."""
-    from vislog.campaign.jobs import CONDITION_COLUMNS, RESULT_COLUMNS
+    from vislog.campaign.jobs import CONDITION_COLUMNS, RESULT_COLUMNS, SETTING_COLUMNS
     from vislog.cli.simulate import run_simulate
     from vislog.sim.scenario import CONDITION_KEYS
 
@@ -419,7 +419,9 @@ def test_flight_condition_campaign_records_the_conditions(scenario: Path, tmp_pa
     assert res.returncode == 0, res.stderr
     rows = _rows(out / "runs.csv")
     rest = [c for c in CONDITION_COLUMNS if c != "camera_latency_s"]
-    assert list(rows[0]) == ["seed", "noise_px", "camera_latency_s", *RESULT_COLUMNS, *rest]
+    assert list(rows[0]) == [
+        "seed", "noise_px", "camera_latency_s", *SETTING_COLUMNS, *RESULT_COLUMNS, *rest
+    ]  # fmt: skip
     for r in rows:
         assert (r["wind_speed_mps"], r["servo_tau_s"], r["turbulence"]) == ("2.0", "0.03", "none")
         assert r["ground_effect"] == "false"

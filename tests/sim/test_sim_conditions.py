@@ -198,3 +198,18 @@ def test_with_latency_the_imu_attitude_is_fresh_and_the_position_is_late() -> No
     late, age = att_err(0.2)
     assert age.min() >= 0.2 - 1e-9 and age0.max() <= 1 / 30 + 0.01 + 1e-9
     assert late <= 1.5 * fresh
+
+
+@pytest.mark.parametrize("line", ["wind_speed_mps = 3.0", "camera_latency_s = 0.02"])
+def test_flight_conditions_on_a_ship_deck_are_refused_naming_the_key(
+    tmp_path: Path, line: str
+) -> None:
+    """The deck loop models none of the flight conditions (docs/simulation.md §9): one line
+    naming the key, exit 1, nothing written."""
+    toml = tmp_path / "deck.toml"
+    toml.write_text(line + "\n")
+    rc, err = _simulate(toml, "-o", tmp_path / "x.mcap", "--deck-sea-state", 4)
+    assert rc == 1
+    assert err.startswith("vislog: error:") and err.count("\n") == 1
+    assert f"key '{line.split()[0]}'" in err and "static pad" in err
+    assert not (tmp_path / "x.mcap").exists()

@@ -28,7 +28,7 @@ from vislog.sim.deck_stats import add_deck_summary
 from vislog.sim.flight_stats import flight_summary
 from vislog.sim.observers import Observer, VisionSetup
 from vislog.sim.params import HelicopterParams
-from vislog.sim.scenario import Scenario, has_flight_conditions
+from vislog.sim.scenario import CONDITION_KEYS, Scenario, has_flight_conditions
 
 __all__ = ["fly_landing", "landing_deck", "landing_summary", "with_deck_sea_state"]
 
@@ -87,10 +87,12 @@ def fly_landing(
     """
     deck = landing_deck(scenario)
     if deck is not None and has_flight_conditions(scenario):
+        key = next(k for k in CONDITION_KEYS if getattr(scenario, k) != getattr(Scenario(), k))
         raise ConfigError(
-            "scenario: wind, turbulence, gust, ground effect, servos, rotor lag, camera latency "
-            "and exposure are modelled on the static pad only; set deck_sea_state = 0 or "
-            "remove those keys"
+            f"scenario: key '{key}': the flight conditions (docs/simulation.md section 9) are "
+            "modelled on the static pad only (the deck loop has no servo, rotor, camera-delay, "
+            "IMU or air model, and the air over a ship's deck is its airwake, which free-air "
+            "Dryden turbulence does not describe); set deck_sea_state = 0 or remove the key"
         )
     if deck is None:
         return run_closed_loop(scenario, observer, params, progress=progress), None

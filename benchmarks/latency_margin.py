@@ -1,0 +1,102 @@
+"""Why camera latency breaks the pure-vision loop once the actuators lag: the attitude loop's
+phase margin, and the closed loop flown with the true state and with vision.
+
+Usage::
+
+    python benchmarks/latency_margin.py [--seeds 3] [--no-fly]
+
+Part 1 (instant): the linearised roll loop of the controller (``docs/simulation.md`` §3,
+``k_R = J ω_n²``, ``k_Ω = 2ζJω_n``, the default gains) on ``J s²``, behind the servo
+(``servo_tau_s``) and flapping (``flapping_tau_s``) first-order lags, the 100 Hz control hold
+(half a tick of delay) and a camera estimate of age ``a`` uniform over
+``[L, L + 1/camera_hz]`` (``L`` the latency): the proportional term sees the attitude
+predicted with the frame's rate, ``θ(t − a) + a θ̇(t − a)``, the damping term the frame's rate
+``θ̇(t − a)``. It prints the crossover and the phase margin against the latency, with and
+without the lags. The loop averages the age over the frame (a describing-function view of the
+sampled loop) and leaves out the rotor's own damping: it is pessimistic against the simulation
+(its zero margin with the lags lies near 3 ms of latency, where the flights lose the roll loop
+between 15 and 20 ms), so read it for the trend, not the threshold.
+
+Part 2 (minutes on a loaded 2-core machine): the Fig. 4 landing flown (a) with the true state
+sampled at 30 Hz, servo 0.033 s and flapping 0.05 s on, at 0-30 ms of latency (no estimation
+noise at all: what remains is the loop), and (b) with pure vision (2 px, points) without the
+actuator lags, the paper's own plant, at 20-100 ms, over ``--seeds`` seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+
+import numpy as np
+
+from vislog.sim import Scenario
+from vislog.sim.closed_loop import run_closed_loop
+from vislog.sim.controller import ControllerGains
+from vislog.sim.observers import TruthObserver, build_observer
+from vislog.sim.params import HelicopterParams
+
+LAG = {"servo_tau_s": 0.033, "flapping_tau_s": 0.05}
+
+
+def roll_loop(
+    w: np.ndarray, latency_s: float, *, servo_s: float, flap_s: float, frame_s: float = 1 / 30
+) -> np.ndarray:
+    """Open-loop frequency response of the roll loop at ``w`` (rad/s), module docstring."""
+    gains = ControllerGains.from_bandwidths(HelicopterParams())
+    J = HelicopterParams().Ixx_kgm2
+    kR, kW = float(gains.k_R_Nm_per_rad[0]), float(gains.k_Omega_Nms_per_rad[0])
+    a = np.linspace(latency_s, latency_s + frame_s, 201)[None, :]
+    s = 1j * w[:, None]
+    e_p = np.mean(np.exp(-s * a) * (1.0 + s * a), axis=1)
+    e_d = np.mean(np.exp(-s * a), axis=1)
+    s1 = 1j * w
+    hold = np.exp(-s1 * 0.005)
+    lags = 1.0 / ((servo_s * s1 + 1.0) * (flap_s * s1 + 1.0))
+    return np.asarray((kR * e_p + kW * s1 * e_d) * hold * lags / (J * s1**2))
+
+
+def margin(latency_s: float, servo_s: float, flap_s: float) -> tuple[float, float]:
+    """``(crossover rad/s, phase margin deg)`` of :func:`roll_loop`."""
+    w = np.linspace(0.5, 60.0, 20000)
+    G = roll_loop(w, latency_s, servo_s=servo_s, flap_s=flap_s)
+    i = int(np.argmin(np.abs(np.abs(G) - 1.0)))
+    pm = (np.degrees(np.angle(G[i])) + 360.0) % 360.0 - 180.0
+    return float(w[i]), float(pm)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--no-fly", action="store_true")
+    a = ap.parse_args()
+    print("latency ms | with servo+flapping lag: crossover rad/s, PM deg | without lags")
+    for L in (0.0, 0.01, 0.02, 0.05, 0.1):
+        wl, pl = margin(L, 0.033, 0.05)
+        w0, p0 = margin(L, 0.0, 0.0)
+        print(
+            f"{L * 1e3:6.0f}     | {wl:5.1f}, {pl:6.1f}                          | {w0:5.1f}, {p0:6.1f}"
+        )
+    if a.no_fly:
+        return
+    base = replace(Scenario(), **LAG)  # type: ignore[arg-type]
+    for L in (0.0, 0.01, 0.015, 0.02, 0.03):
+        res = run_closed_loop(replace(base, camera_latency_s=L), TruthObserver(30.0))
+        t = res.t_ns * 1e-9
+        late = (t > 10.0) & (t < 18.0)
+        print(
+            f"true state 30 Hz, lags, {L * 1e3:4.0f} ms: {res.outcome}, success {res.success}, "
+            f"max |omega| 10-18 s {np.abs(res.omega_b[late]).max():.3f} rad/s",
+            flush=True,
+        )
+    for L in (0.02, 0.05, 0.1):
+        ok = 0
+        for seed in range(a.seeds):
+            sc = replace(Scenario(seed=seed), camera_latency_s=L)
+            obs = build_observer("vision", sc, seed=seed, flow_noise_pxps=2.0).observer
+            ok += int(run_closed_loop(sc, obs).success)
+        print(f"pure vision 2 px, no lags, {L * 1e3:4.0f} ms: {ok}/{a.seeds} landed", flush=True)
+
+
+if __name__ == "__main__":
+    main()
