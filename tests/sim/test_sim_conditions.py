@@ -213,3 +213,30 @@ def test_flight_conditions_on_a_ship_deck_are_refused_naming_the_key(
     assert err.startswith("vislog: error:") and err.count("\n") == 1
     assert f"key '{line.split()[0]}'" in err and "static pad" in err
     assert not (tmp_path / "x.mcap").exists()
+
+
+@pytest.mark.parametrize(
+    ("setting", "key"),
+    [
+        ("camera_latency_s=0|-0.05", "camera_latency_s"),
+        ("turbulence=none|stormy", "turbulence"),
+        ("wind_speed_mps=3|15", "wind_speed_mps"),
+        ("imu_rate_hz=0", "imu_rate_hz"),
+    ],
+)
+def test_campaign_bad_condition_is_one_line_naming_the_key_exit_1(
+    tmp_path: Path, setting: str, key: str
+) -> None:
+    """``vislog campaign --set`` with a bad flight-condition value: one line naming the key,
+    exit 1, before any run is flown (no runs.csv)."""
+    from vislog.cli.campaign import register as register_campaign
+
+    app: typer.Typer = app_with(register_campaign)
+    out = tmp_path / "camp"
+    res = CliRunner().invoke(
+        app, ["campaign", "-o", str(out), "--seeds", "0", "--set", setting, "--workers", "1"]
+    )
+    assert res.exit_code == 1, res.stderr
+    assert res.stderr.startswith("vislog: error:") and res.stderr.count("\n") == 1
+    assert f"key '{key}'" in res.stderr and "Traceback" not in res.stderr
+    assert not (out / "runs.csv").exists()
