@@ -16,7 +16,7 @@ from vislog.cli.simulate import register
 from vislog.sim.closed_loop import run_closed_loop
 from vislog.sim.observers import build_observer
 from vislog.sim.observers.imu import ImuConfig, SimulatedImu
-from vislog.sim.scenario import GYRO_NOISE_RAD_S_RTHZ, Scenario
+from vislog.sim.scenario import ACCEL_NOISE_MPS2_RTHZ, GYRO_NOISE_RAD_S_RTHZ, Scenario
 from vislog.sim.state import RigidBodyState
 
 #: A body at rest: the gyro reads its own errors.
@@ -74,6 +74,53 @@ def test_gyro_bias_variance_grows_as_k2_t_and_white_noise_is_n_sqrt_rate() -> No
     )
     w = np.array([white.measure(REST, round(i * 1e9 / fs))[1] for i in range(4000)])
     assert np.var(w) == pytest.approx(Nd**2 * fs, rel=0.04)
+
+
+def test_accelerometer_bias_variance_grows_as_k2_t_and_white_noise_is_n_sqrt_rate() -> None:
+    """The accelerometer's errors at rest (attitude exact): the measured acceleration in ``w``
+    is ``b_a + n_a``; its bias increments over 1 s have variance ``K^2 * 1 s`` and one
+    sample's white noise std ``N sqrt(rate)`` (scatter and limits as for the gyro)."""
+    K, fs = 0.05, 200.0
+    cfg = ImuConfig(attitude_noise_rad=0.0, gyro_noise_radps=0.0, rate_hz=fs,
+                    accel_bias_rw_mps3_rthz=K)  # fmt: skip
+    imu = SimulatedImu(cfg, np.random.default_rng(4))
+    for i in range(9001):
+        imu.measure(REST, i * 1_000_000_000)
+    b = np.array(imu.history_a_w)
+    assert np.var(np.diff(b, axis=0)) == pytest.approx(K**2 * 1.0, rel=0.05)
+    Nd = ACCEL_NOISE_MPS2_RTHZ
+    white = SimulatedImu(
+        ImuConfig.from_densities(fs, 0.0, 0.0, accel_noise_mps2_rthz=Nd, attitude_noise_rad=0.0),
+        np.random.default_rng(0),
+    )
+    for i in range(4000):
+        white.measure(REST, round(i * 1e9 / fs))
+    assert np.var(np.array(white.history_a_w)) == pytest.approx(Nd**2 * fs, rel=0.04)
+
+
+def test_dead_reckoning_is_exact_for_a_constant_acceleration() -> None:
+    """A body under a constant acceleration ``a`` (v = v0 + a t), an error-free IMU sampled at
+    uneven times: :meth:`SimulatedImu.integrate` from a sample time to a later one gives
+    ``p0 + v0 dt + a dt^2 / 2`` and ``v0 + a dt`` (closed form, to 1e-12); past the newest
+    sample it goes on at constant velocity."""
+    acc, v0 = np.array([0.3, -0.2, 0.5]), np.array([1.0, 0.5, -0.1])
+    imu = SimulatedImu(
+        ImuConfig(attitude_noise_rad=0.0, gyro_noise_radps=0.0, rate_hz=1000.0),
+        np.random.default_rng(0),
+    )
+    times = [0, 3_000_000, 10_000_000, 11_000_000, 25_000_000, 40_000_000]
+    for t in times:
+        ts = t * 1e-9
+        imu.measure(replace(REST, v_w=v0 + acc * ts), t)
+    t0, t1 = 10_000_000, 40_000_000
+    p0, va = np.array([0.1, 0.2, -2.0]), v0 + acc * 0.01
+    p, v = imu.integrate(p0, va, t0, t1)
+    dt = (t1 - t0) * 1e-9
+    np.testing.assert_allclose(p, p0 + va * dt + 0.5 * acc * dt**2, atol=1e-12)
+    np.testing.assert_allclose(v, va + acc * dt, atol=1e-12)
+    p2, v2 = imu.integrate(p0, va, t0, t1 + 5_000_000)
+    np.testing.assert_allclose(v2, v, atol=1e-15)
+    np.testing.assert_allclose(p2, p + v * 0.005, atol=1e-12)
 
 
 def test_a_timed_imu_holds_its_sample_within_a_period() -> None:
@@ -139,3 +186,17 @@ def test_imu_keys_are_recorded_and_bad_values_name_the_key(tmp_path: Path) -> No
         assert rc == 1, line
         assert err.startswith("vislog: error:") and err.count("\n") == 1
         assert f"key '{key}'" in err and "Traceback" not in err
+
+
+def test_the_accelerometer_carries_the_position_through_800_ms_of_latency() -> None:
+    """``imu`` observer, servo and flapping lag, every camera estimate 0.8 s late: the loop
+    dead-reckons position and velocity through the latency with the accelerometer and lands
+    (with the constant-velocity prediction alone it was lost within 10 s at 0.8 s,
+    ``docs/simulation.md`` §9)."""
+    sc = replace(SHORT, duration_s=15.0, camera_latency_s=0.8, servo_tau_s=0.033,
+                 flapping_tau_s=0.05)  # fmt: skip
+    obs = build_observer("imu", sc, seed=2, flow_noise_pxps=2.0).observer
+    res = run_closed_loop(sc, obs)
+    ok = np.isfinite(res.est_age_s)
+    assert res.est_age_s[ok].min() >= 0.8 - 1e-9
+    assert res.success, res.touchdown

@@ -77,6 +77,8 @@ CONDITION_COLUMNS = (
     "imu_rate_hz",
     "gyro_noise_rad_s_rthz",
     "gyro_bias_rw_rad_s2_rthz",
+    "accel_noise_mps2_rthz",
+    "accel_bias_rw_mps3_rthz",
 )
 
 

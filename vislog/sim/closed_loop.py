@@ -500,7 +500,13 @@ def run_closed_loop(
             if arrived is not None:
                 held, held_obs_t_ns = arrived, int(arrived.t_ns)
             if held is not None:
-                used = clock.current_attitude(predict_estimate(held, t_ns), observer, x, t_ns)
+                predict = getattr(observer, "predict", None)  # an observer's own (an INS)
+                pred = (
+                    predict_estimate(held, t_ns)
+                    if predict is None
+                    else predict(held, t_ns, RigidBodyState.from_vector(x))
+                )
+                used = clock.current_attitude(pred, observer, x, t_ns)
                 ref = traj.evaluate(t_ns * 1e-9)
                 u, memory = flatness_control(
                     used, ref, memory, control_dt_s, params=design, gains=gains

@@ -40,6 +40,10 @@ GYRO_NOISE_RAD_S_RTHZ = 0.0135 * math.pi / 180.0
 #: Gyro bias random walk, rad/s^2/sqrt(Hz): Kalibr's example IMU file for the ADIS16448
 #: (a datasheet gives no rate random walk; ``docs/simulation.md`` §9, "IMU").
 GYRO_BIAS_RW_RAD_S2_RTHZ = 4.0e-6
+#: Accelerometer white noise density, m/s^2/sqrt(Hz): the ADIS16448 datasheet's 0.23 mg/sqrt(Hz).
+ACCEL_NOISE_MPS2_RTHZ = 0.23e-3 * 9.80665
+#: Accelerometer bias random walk, m/s^3/sqrt(Hz): Kalibr's example IMU file for the ADIS16448.
+ACCEL_BIAS_RW_MPS3_RTHZ = 2.0e-4
 
 
 class PadMotion(Protocol):
@@ -134,6 +138,9 @@ class Scenario:
     gyro_noise_rad_s_rthz, gyro_bias_rw_rad_s2_rthz : float
         Its gyro's white noise density (rad/s/sqrt(Hz)) and bias random walk
         (rad/s^2/sqrt(Hz)); defaults from the ADIS16448 (``docs/simulation.md`` §9, "IMU").
+    accel_noise_mps2_rthz, accel_bias_rw_mps3_rthz : float
+        Its accelerometer's white noise density (m/s^2/sqrt(Hz)) and bias random walk
+        (m/s^3/sqrt(Hz)), likewise.
     """
 
     p_d_m: Vec3 = (0.0, 0.0, -2.0)
@@ -175,6 +182,8 @@ class Scenario:
     imu_rate_hz: float = 200.0
     gyro_noise_rad_s_rthz: float = GYRO_NOISE_RAD_S_RTHZ
     gyro_bias_rw_rad_s2_rthz: float = GYRO_BIAS_RW_RAD_S2_RTHZ
+    accel_noise_mps2_rthz: float = ACCEL_NOISE_MPS2_RTHZ
+    accel_bias_rw_mps3_rthz: float = ACCEL_BIAS_RW_MPS3_RTHZ
 
     def __post_init__(self) -> None:
         if self.vision not in VISION_MODES:
@@ -340,6 +349,8 @@ CONDITION_KEYS = (
     "imu_rate_hz",
     "gyro_noise_rad_s_rthz",
     "gyro_bias_rw_rad_s2_rthz",
+    "accel_noise_mps2_rthz",
+    "accel_bias_rw_mps3_rthz",
 )
 
 

@@ -149,8 +149,8 @@ def build_observer(
     of :mod:`vislog.video.sim_camera`, which the core cannot import), drawing from the same
     seeded camera stream; ``truth`` keeps the point camera for the log's tracks.
 
-    The ``imu`` observer's IMU is timed from the scenario (``imu_rate_hz``, the gyro's noise
-    density and bias random walk: :meth:`ImuConfig.from_densities`) unless ``imu`` is given.
+    The ``imu`` observer's IMU is timed from the scenario (``imu_rate_hz``, the gyro's and the
+    accelerometer's noise densities and bias random walks: :meth:`ImuConfig.from_densities`) unless ``imu`` is given.
     """
     if kind not in OBSERVER_KINDS:
         raise ValueError(f"unknown observer {kind!r}; expected one of {', '.join(OBSERVER_KINDS)}")
@@ -177,7 +177,11 @@ def build_observer(
         )
     imu_cfg = (
         ImuConfig.from_densities(
-            scenario.imu_rate_hz, scenario.gyro_noise_rad_s_rthz, scenario.gyro_bias_rw_rad_s2_rthz
+            scenario.imu_rate_hz,
+            scenario.gyro_noise_rad_s_rthz,
+            scenario.gyro_bias_rw_rad_s2_rthz,
+            accel_noise_mps2_rthz=scenario.accel_noise_mps2_rthz,
+            accel_bias_rw_mps3_rthz=scenario.accel_bias_rw_mps3_rthz,
         )
         if imu is None
         else imu

@@ -10,6 +10,7 @@ features or an unusable estimate return ``None`` (the closed loop keeps its last
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -20,7 +21,8 @@ from vislog.data import Reference
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import exp_so3, hat
 from vislog.sim.camera_sim import FrameMeasurement, MeasurementSource
-from vislog.sim.observers.base import StateEstimate, VisionObserverBase
+from vislog.sim.observers.base import StateEstimate, VisionObserverBase, predict_estimate
+from vislog.sim.params import G_MPS2
 from vislog.sim.state import RigidBodyState
 
 FloatArray = NDArray[np.float64]
@@ -158,6 +160,8 @@ class ImuConfig:
     gyro_noise_radps: float = 0.005
     rate_hz: float = 0.0
     gyro_bias_rw_radps2_rthz: float = 0.0
+    accel_noise_mps2: float = 0.0
+    accel_bias_rw_mps3_rthz: float = 0.0
 
     @classmethod
     def from_densities(
@@ -166,12 +170,15 @@ class ImuConfig:
         gyro_noise_rad_s_rthz: float,
         gyro_bias_rw_rad_s2_rthz: float,
         *,
+        accel_noise_mps2_rthz: float = 0.0,
+        accel_bias_rw_mps3_rthz: float = 0.0,
         attitude_noise_rad: float = float(np.deg2rad(0.3)),
     ) -> ImuConfig:
-        """The timed IMU of a noise density ``N`` (rad/s/sqrt(Hz)) and a bias random walk
-        ``K`` (rad/s^2/sqrt(Hz)) at ``rate_hz``: per-sample white std ``N sqrt(rate_hz)``
-        (the discrete form of a continuous white noise averaged over one sample period; Allan
-        deviation ``N / sqrt(tau)``)."""
+        """The timed IMU of noise densities ``N`` (gyro rad/s/sqrt(Hz), accelerometer
+        m/s^2/sqrt(Hz)) and bias random walks ``K`` (rad/s^2/sqrt(Hz), m/s^3/sqrt(Hz)) at
+        ``rate_hz``: per-sample white std ``N sqrt(rate_hz)`` (the discrete form of a
+        continuous white noise averaged over one sample period; Allan deviation
+        ``N / sqrt(tau)``)."""
         if not rate_hz > 0.0:
             raise ValueError(f"imu rate must be > 0 Hz, got {rate_hz}")
         return cls(
@@ -179,6 +186,8 @@ class ImuConfig:
             gyro_noise_radps=float(gyro_noise_rad_s_rthz) * math.sqrt(rate_hz),
             rate_hz=float(rate_hz),
             gyro_bias_rw_radps2_rthz=float(gyro_bias_rw_rad_s2_rthz),
+            accel_noise_mps2=float(accel_noise_mps2_rthz) * math.sqrt(rate_hz),
+            accel_bias_rw_mps3_rthz=float(accel_bias_rw_mps3_rthz),
         )
 
 
@@ -188,17 +197,25 @@ class SimulatedImu:
     Timed (``config.rate_hz > 0``): sample ``k`` belongs to ``[k, k + 1) / rate_hz``; a call
     at ``t_ns`` returns the sample of its period, measured from the state of the first call
     that reaches that period (later calls in the same period get the same sample, as from a
-    sensor that has not produced a new one). Between two samples ``m`` periods apart the bias
+    sensor that has not produced a new one). Between two samples ``m`` periods apart each bias
     moves by ``N(0, K^2 m / rate_hz)`` per component (the sum of the skipped steps' random-walk
-    increments, one draw).
+    increments, one draw). A timed IMU also has an accelerometer: the specific force
+    ``f_b = R_w_b^T (a_w - g e3) + b_a + n_a``, ``a_w`` the mean acceleration since the previous
+    sample (a delta-velocity sensor; the first sample is taken at rest). Each new sample appends
+    ``t_ns`` to :attr:`history_t_ns` and ``a_w_meas`` to :attr:`history_a_w`, ``a_w_meas = R_meas f_b + g e3`` the acceleration
+    in ``w`` that the IMU's own attitude gives (m/s^2; what an INS integrates).
     """
 
     def __init__(self, config: ImuConfig, rng: np.random.Generator) -> None:
         self.config = config
         self.rng = rng
         self.bias_radps = np.zeros(3)
+        self.accel_bias_mps2 = np.zeros(3)
+        self.history_t_ns: list[int] = []
+        self.history_a_w: list[FloatArray] = []
         self._k: int | None = None
         self._held: tuple[FloatArray, FloatArray] | None = None
+        self._last_v: tuple[int, FloatArray] | None = None
 
     def measure(
         self, truth: RigidBodyState, t_ns: int | None = None
@@ -206,21 +223,64 @@ class SimulatedImu:
         """``(R_w_b (3, 3), omega_b (3,) rad/s)`` as measured (the sample of ``t_ns``'s period
         when the IMU is timed; ``t_ns`` is then required)."""
         cfg = self.config
-        if cfg.rate_hz > 0.0:
-            if t_ns is None:
-                raise ValueError("a timed IMU (rate_hz > 0) needs the time of the call")
-            k = math.floor(int(t_ns) * cfg.rate_hz * 1e-9 + 1e-9)
-            if self._k is not None and k <= self._k and self._held is not None:
-                return self._held
-            if self._k is not None and cfg.gyro_bias_rw_radps2_rthz > 0.0:
-                step = cfg.gyro_bias_rw_radps2_rthz * math.sqrt((k - self._k) / cfg.rate_hz)
+        if cfg.rate_hz <= 0.0:
+            n_R = self.rng.standard_normal(3) * cfg.attitude_noise_rad
+            n_w = self.rng.standard_normal(3) * cfg.gyro_noise_radps
+            return truth.R_w_b @ exp_so3(n_R), truth.omega_b + self.bias_radps + n_w
+        if t_ns is None:
+            raise ValueError("a timed IMU (rate_hz > 0) needs the time of the call")
+        k = math.floor(int(t_ns) * cfg.rate_hz * 1e-9 + 1e-9)
+        if self._k is not None and k <= self._k and self._held is not None:
+            return self._held
+        accel = cfg.accel_noise_mps2 > 0.0 or cfg.accel_bias_rw_mps3_rthz > 0.0
+        if self._k is not None:
+            periods = math.sqrt((k - self._k) / cfg.rate_hz)
+            if cfg.gyro_bias_rw_radps2_rthz > 0.0:
+                step = cfg.gyro_bias_rw_radps2_rthz * periods
                 self.bias_radps = self.bias_radps + step * self.rng.standard_normal(3)
-            self._k = k
+            if cfg.accel_bias_rw_mps3_rthz > 0.0:
+                step = cfg.accel_bias_rw_mps3_rthz * periods
+                self.accel_bias_mps2 = self.accel_bias_mps2 + step * self.rng.standard_normal(3)
+        self._k = k
         n_R = self.rng.standard_normal(3) * cfg.attitude_noise_rad
         n_w = self.rng.standard_normal(3) * cfg.gyro_noise_radps
-        out = (truth.R_w_b @ exp_so3(n_R), truth.omega_b + self.bias_radps + n_w)
+        R_meas = truth.R_w_b @ exp_so3(n_R)
+        out = (R_meas, truth.omega_b + self.bias_radps + n_w)
         self._held = out
+        a_w = np.zeros(3)
+        if self._last_v is not None and int(t_ns) > self._last_v[0]:
+            a_w = (truth.v_w - self._last_v[1]) / ((int(t_ns) - self._last_v[0]) * 1e-9)
+        self._last_v = (int(t_ns), np.array(truth.v_w, dtype=np.float64))
+        g = np.array([0.0, 0.0, G_MPS2])
+        f_b = truth.R_w_b.T @ (a_w - g) + self.accel_bias_mps2
+        if accel:
+            f_b = f_b + self.rng.standard_normal(3) * cfg.accel_noise_mps2
+        self.history_t_ns.append(int(t_ns))
+        self.history_a_w.append(R_meas @ f_b + g)
         return out
+
+    def integrate(self, p_w: FloatArray, v_w: FloatArray, t0_ns: int, t1_ns: int
+                  ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+        """Dead reckoning of ``(p_w, v_w)`` (m, m/s) from ``t0_ns`` to ``t1_ns`` with the
+        measured accelerations of :attr:`history_a_w`: each sample's ``a_w_meas`` held over the
+        interval it averages (from the previous sample to its own time), constant velocity
+        after the newest sample. Returns the new ``(p_w, v_w)``."""
+        p = np.array(p_w, dtype=np.float64)
+        v = np.array(v_w, dtype=np.float64)
+        ts = self.history_t_ns
+        t = int(t0_ns)
+        j = bisect.bisect_right(ts, t)
+        while j < len(ts) and t < t1_ns:
+            end = min(ts[j], int(t1_ns))
+            d = (end - t) * 1e-9
+            a = self.history_a_w[j]
+            p += v * d + 0.5 * a * d * d
+            v += a * d
+            t = end
+            j += 1
+        if t < t1_ns:
+            p += v * ((int(t1_ns) - t) * 1e-9)
+        return p, v
 
 
 class ImuAidedObserver(VisionObserverBase):
@@ -296,6 +356,23 @@ class ImuAidedObserver(VisionObserverBase):
     def imu_rate_hz(self) -> float:
         """The IMU's own output rate, Hz (0: untimed, sampled with each camera frame)."""
         return float(self.imu.config.rate_hz)
+
+    def predict(self, held: StateEstimate, t_ns: int, truth: RigidBodyState) -> StateEstimate:
+        """``held`` (a frame's estimate) brought to the control tick ``t_ns`` (``truth``: the
+        state there, sampled by the IMU first): with a timed IMU its position and velocity are
+        dead-reckoned through the frame's age with the accelerometer
+        (:meth:`SimulatedImu.integrate`); untimed, the constant-velocity
+        :func:`~vislog.sim.observers.base.predict_estimate`. The attitude is predicted with the
+        frame's rate (the loop then replaces it with the IMU's, :meth:`attitude_now`)."""
+        base = predict_estimate(held, t_ns)
+        if self.imu.config.rate_hz <= 0.0:
+            return base
+        self.imu.measure(truth, int(t_ns))
+        p, v = self.imu.integrate(held.p_w_b, held.v_w, int(held.t_ns), int(t_ns))
+        return StateEstimate(
+            t_ns=int(t_ns), p_w_b=p, v_w=v, R_w_b=base.R_w_b, omega_b=base.omega_b,
+            valid=held.valid,
+        )  # fmt: skip
 
     def attitude_now(self, truth: RigidBodyState, t_ns: int) -> tuple[FloatArray, FloatArray]:
         """The IMU's newest sample ``(R_w_b, omega_b)`` at ``t_ns`` (``truth``: the state
