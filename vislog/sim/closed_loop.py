@@ -61,6 +61,7 @@ from vislog.sim.state import RigidBodyState
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
+_st = RigidBodyState.from_vector  # a flat state vector as a RigidBodyState
 
 #: Touchdown succeeds if the c.g. is at most this far (horizontally) from the pad centre, m.
 SUCCESS_MAX_HORIZONTAL_M = 0.2
@@ -390,17 +391,24 @@ class _CameraClock:
             return None
         return est
 
+    def used_estimate(
+        self, held: StateEstimate, observer: Observer, x: list[float], t_ns: int
+    ) -> StateEstimate:
+        """``held`` at the tick ``t_ns``: the observer's ``predict`` (``imu``) or constant velocity."""
+        predict = getattr(observer, "predict", None)
+        at = predict_estimate(held, t_ns) if predict is None else predict(held, t_ns, _st(x))
+        return self.current_attitude(at, observer, x, t_ns)
+
     def current_attitude(
         self, used: StateEstimate, observer: Observer, x: list[float], t_ns: int
     ) -> StateEstimate:
         """``used`` with the attitude and rates of the IMU's newest sample at ``t_ns`` (state
-        ``x``) when the observer has an IMU (its ``attitude_now``) that is timed (its own
-        ``imu_rate_hz``) or the camera is delayed: the IMU's data do not wait for the camera's
-        frame; otherwise ``used`` unchanged."""
+        ``x``) when the observer has an IMU (``attitude_now``) that is timed (``imu_rate_hz``)
+        or the camera is delayed (the IMU does not wait for the frame); else ``used``."""
         now = getattr(observer, "attitude_now", None)
         if now is None or (self.delay_steps == 0 and not getattr(observer, "imu_rate_hz", 0.0)):
             return used
-        R_w_b, omega_b = now(RigidBodyState.from_vector(x), t_ns)
+        R_w_b, omega_b = now(_st(x), t_ns)
         return replace(used, R_w_b=R_w_b, omega_b=omega_b)
 
     def receive(self, n: int) -> StateEstimate | None:
@@ -500,13 +508,7 @@ def run_closed_loop(
             if arrived is not None:
                 held, held_obs_t_ns = arrived, int(arrived.t_ns)
             if held is not None:
-                predict = getattr(observer, "predict", None)  # an observer's own (an INS)
-                pred = (
-                    predict_estimate(held, t_ns)
-                    if predict is None
-                    else predict(held, t_ns, RigidBodyState.from_vector(x))
-                )
-                used = clock.current_attitude(pred, observer, x, t_ns)
+                used = clock.used_estimate(held, observer, x, t_ns)
                 ref = traj.evaluate(t_ns * 1e-9)
                 u, memory = flatness_control(
                     used, ref, memory, control_dt_s, params=design, gains=gains
