@@ -62,20 +62,13 @@ def run_chessboard(
     from vislog.io.atomic import check_output_file, write_bytes_atomic, write_text_atomic
     from vislog.io.config.reference import chessboard_reference_yaml
     from vislog.viz.pad_page import (
-        PAGE_FORMATS,
         chessboard_page,
         render_pdf,
         render_png,
         render_svg,
     )
 
-    path = Path(out)
-    suffix = path.suffix.lower()
-    if suffix not in PAGE_FORMATS:
-        raise UsageError(
-            f"{out}: unknown output format {path.suffix or '(no suffix)'!r}; "
-            f"name it .png, .pdf or .svg"
-        )
+    path, suffix = _page_path(out)
     m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", pattern)
     if m is None or min(int(m[1]), int(m[2])) < 2:
         raise UsageError(
@@ -153,15 +146,9 @@ def run_pad(
     )
     from vislog.io.atomic import check_output_file, write_bytes_atomic, write_text_atomic
     from vislog.io.config.reference import board_reference_yaml
-    from vislog.viz.pad_page import PAGE_FORMATS, pad_page, render_pdf, render_png, render_svg
+    from vislog.viz.pad_page import pad_page, render_pdf, render_png, render_svg
 
-    path = Path(out)
-    suffix = path.suffix.lower()
-    if suffix not in PAGE_FORMATS:
-        raise UsageError(
-            f"{out}: unknown output format {path.suffix or '(no suffix)'!r}; "
-            f"name it .png, .pdf or .svg"
-        )
+    path, suffix = _page_path(out)
     if dictionary is None and not nested:
         raise UsageError(
             "give the markers: --dictionary DICT_... (OpenCV) or an AprilTag 3 family, or --nested"
@@ -210,6 +197,22 @@ def run_pad(
             f"{size_m:g} m square, ruler {page.ruler_mm} mm) and {yaml_path}"
         )
     return 0
+
+
+def _page_path(out: str) -> tuple[Path, str]:
+    """The page's path and its lower-case suffix (``.png``, ``.pdf`` or ``.svg``; else a usage
+    error naming the file)."""
+    from vislog.errors import UsageError
+    from vislog.viz.pad_page import PAGE_FORMATS
+
+    path = Path(out)
+    suffix = path.suffix.lower()
+    if suffix not in PAGE_FORMATS:
+        raise UsageError(
+            f"{out}: unknown output format {path.suffix or '(no suffix)'!r}; "
+            f"name it .png, .pdf or .svg"
+        )
+    return path, suffix
 
 
 def _one_output(out: str | None, output: str | None) -> str:
