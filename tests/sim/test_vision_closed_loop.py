@@ -15,6 +15,7 @@ from vislog.sim.closed_loop import (
     SimResult,
     run_closed_loop,
 )
+from vislog.sim.ensemble import run_ensemble
 from vislog.sim.scenario import Scenario
 from vislog.sim.vision import build_observer, error_stats, estimate_errors, used_estimate_errors
 
@@ -64,19 +65,42 @@ def test_pure_vision_lands_at_each_noise_level(noise_px: float) -> None:
         assert errs["attitude_rms_deg"] < 1.26 * noise_px
 
 
+@pytest.fixture(scope="module")
+def twenty_seeds() -> list[SimResult]:
+    """The 2 px landing of seeds 0-19, flown as one lockstep ensemble: each flight equals its
+    single run bit for bit (tests/sim/test_ensemble.py), at a fraction of the cost."""
+    scenario = Scenario(noise_px=2.0, flow_noise_pxps=2.0)
+    return [res for res, _ in run_ensemble(scenario, range(20))]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", range(20))
-def test_pure_vision_lands_at_2px_for_20_seeds(seed: int) -> None:
-    result, _ = _land("vision", 2.0, seed=seed)
-    _assert_landed(result)
+def test_pure_vision_lands_at_2px_for_20_seeds(twenty_seeds: list[SimResult], seed: int) -> None:
+    _assert_landed(twenty_seeds[seed])
+
+
+def test_the_ensemble_s_flight_is_the_single_run(twenty_seeds: list[SimResult]) -> None:
+    """The fixture's premise, on one seed here: the ensemble's flight is ``_land``'s."""
+    alone, _ = _land("vision", 2.0, seed=3)
+    np.testing.assert_array_equal(twenty_seeds[3].p_w_b, alone.p_w_b)
+    a, b = twenty_seeds[3].touchdown, alone.touchdown
+    assert a is not None and b is not None
+    assert (a.time_s, a.vertical_speed_mps, a.tilt_deg) == (
+        b.time_s,
+        b.vertical_speed_mps,
+        b.tilt_deg,
+    )
+    np.testing.assert_array_equal(a.position_m, b.position_m)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", ["imu", "kalman"])
-def test_aided_and_filtered_observers_land_and_beat_pure_vision(kind: str) -> None:
+def test_aided_and_filtered_observers_land_and_beat_pure_vision(
+    twenty_seeds: list[SimResult], kind: str
+) -> None:
     result, _ = _land(kind, 2.0, seed=3)
     _assert_landed(result)
-    pure, _ = _land("vision", 2.0, seed=3)
+    pure = twenty_seeds[3]
     e = used_estimate_errors(result)
     e_pure = used_estimate_errors(pure)
     assert e["position_rms_m"] < e_pure["position_rms_m"]
