@@ -178,3 +178,30 @@ def test_bad_arguments_raise() -> None:
         estimate_frame(REFERENCE_UV, np.arange(25), CAMERA, REFERENCE, velocity_method="x")
     with pytest.raises(ValueError, match="feature_id"):
         estimate_frame(REFERENCE_UV, np.arange(24), CAMERA, REFERENCE)
+
+
+def test_one_square_frames_are_the_batched_path_s_alone() -> None:
+    """Four points of one square seen from far (8-15 m): the batched path weighs the mirror pose
+    (vislog.estimation.square_flip) and may take it or say ambiguous_pose; the one-frame path
+    gives exactly what the batched path gives for the frame alone (it has no previous frame)."""
+    rng = np.random.default_rng(5)
+    square = np.array([0, 1, 5, 6])  # one cell of the 5 x 5 grid
+    rules = set()
+    for _ in range(40):
+        p_w_c = np.array([*rng.uniform(-0.5, 0.5, 2), -rng.uniform(8.0, 15.0)])
+        R_w_c = exp_so3(rng.normal(0, 0.05, 3)) @ REFERENCE.R_b_c
+        X = (PAD[square] - p_w_c) @ R_w_c
+        uv = CAMERA.pixel_from_normalized(X[:, :2] / X[:, 2:]) + rng.normal(0, 0.3, (4, 2))
+        duv = rng.normal(0, 2.0, (4, 2))
+        one = estimate_frame(uv, square, CAMERA, REFERENCE, duv_pxps=duv)
+        alone = estimate_tracks(_tracks([(uv, duv, square)]), CAMERA, REFERENCE, workers=1)
+        a, b = one.columns(), alone.columns()
+        assert list(a) == list(b)
+        for k in a:
+            if a[k].dtype.kind == "f":
+                np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+            else:
+                assert a[k].tolist() == b[k].tolist(), k
+        rules.add(int(one.diagnostics["pose_flip_rule"][0]))
+    # The frames exercise the mirror: some are decided by a rule or left ambiguous.
+    assert rules - {0}, rules

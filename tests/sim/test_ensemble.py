@@ -167,3 +167,40 @@ def test_robust_observers_are_estimated_frame_by_frame_and_still_equal() -> None
     results = run_lockstep([(sc, robust(1)), (sc, robust(2))])
     for seed, res in zip((1, 2), results, strict=True):
         _assert_same(res, run_closed_loop(sc, robust(seed)))
+
+
+def test_one_square_frames_of_different_flights_do_not_decide_each_other() -> None:
+    """An ensemble's group of frames seeing the same four points (one square of the pad, from
+    12 m, where the data alone cannot always tell its two poses apart) equals each frame
+    estimated alone: the group's frames are numbered two apart, so that none stands as another
+    flight's previous frame for the single-square rule (vislog.estimation.square_flip)."""
+    from vislog.estimation.reprojection import reference_points_3d
+    from vislog.geometry.so3 import exp_so3
+    from vislog.sim.camera_sim import FrameMeasurement
+    from vislog.sim.ensemble import _alone, _estimate_group
+
+    setup = build_observer("vision", SHORT, seed=2)
+    vis = setup.vision
+    assert vis is not None
+    ref, cam = vis.reference, vis.camera
+    x0 = cam.normalized_from_pixel(ref.uv_px)
+    near = np.argsort(np.linalg.norm(x0 - x0[0], axis=1))[:4]  # four neighbouring features
+    X0 = reference_points_3d(x0[near], ref.normal_c0, ref.distance_m)
+    rng = np.random.default_rng(4)
+    group = []
+    for j in range(16):
+        R = exp_so3(rng.normal(0, 0.04, 3))  # a few degrees from the reference view
+        X = (X0 - X0.mean(axis=0)) @ R.T + np.array([*rng.normal(0, 0.3, 2), 12.0])
+        uv = cam.project(X) + rng.normal(0, 0.3, (4, 2))
+        z = np.zeros((4, 2))
+        group.append(FrameMeasurement(t_ns=j * 33_333_333, frame=j, feature_id=ref.feature_ids[near],
+                                      uv_px=uv, duv_pxps=z, uv_true_px=uv, duv_true_pxps=z))  # fmt: skip
+    rows = _estimate_group(vis, group)
+    rules = set()
+    for m, row in zip(group, rows, strict=True):
+        one = _alone(vis, m)
+        rules.add(int(one.diagnostics["pose_flip_rule"][0]))
+        for key, col in one.columns().items():
+            other = row.columns()[key]
+            assert np.array_equal(col, other, equal_nan=col.dtype.kind == "f"), key
+    assert rules - {0, 1}, rules  # the data did not decide every frame: the priors were asked

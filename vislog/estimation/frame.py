@@ -14,9 +14,11 @@ It gives the batched path's numbers to rounding (1e-9 and far below on random fr
 statuses on degenerate ones: too few points, collinear points, a point at infinity, duplicate
 ids; ``tests/estimation/test_frame.py``) and returns the same type, a
 :class:`~vislog.estimation.pipeline.FrameEstimates` of one frame, so its ``.columns()`` is one
-row of the ``vislog estimate`` table. ``robust=True`` and ``velocity_method="eight-point"``
-run the batched :func:`~vislog.estimation.pipeline.estimate_stack` on the frame (the same
-result, at the batched path's cost per call).
+row of the ``vislog estimate`` table. ``robust=True``, ``velocity_method="eight-point"`` and
+a refined frame with exactly four usable points (one square, whose mirror pose
+:mod:`vislog.estimation.square_flip` weighs) run the batched
+:func:`~vislog.estimation.pipeline.estimate_stack` on the frame (the same result, at the
+batched path's cost per call).
 
 Examples
 --------
@@ -44,6 +46,7 @@ from vislog.data import Reference
 from vislog.estimation import _one_pose as op
 from vislog.estimation import _one_velocity as ov
 from vislog.estimation.pipeline import FrameEstimates, FrameStack, estimate_stack
+from vislog.estimation.square_flip import SQUARE_POINTS
 from vislog.estimation.status import USABLE, Status
 from vislog.estimation.velocity import VELOCITY_METHODS
 from vislog.geometry.camera import CameraModel
@@ -118,17 +121,20 @@ covariances
     id_list = ids.tolist()
     rows = np.array([table.get(i, -1) for i in id_list], dtype=np.int64)
     duplicate = len(set(id_list)) != len(id_list)
+    opts = {
+        "refine": refine, "robust": robust, "robust_threshold_px": robust_threshold_px,
+        "velocity_method": velocity_method, "noise_px": noise_px,
+        "flow_noise_pxps": flow_noise_pxps, "covariances": covariances,
+    }  # fmt: skip
     if robust or velocity_method == "eight-point":
-        return _batched(uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, {
-            "refine": refine, "robust": robust, "robust_threshold_px": robust_threshold_px,
-            "velocity_method": velocity_method, "noise_px": noise_px,
-            "flow_noise_pxps": flow_noise_pxps, "covariances": covariances,
-        })  # fmt: skip
+        return _batched(uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts)
     x = camera.normalized_from_pixel(uv)
     matched = rows >= 0
     x0 = xy_ref[np.where(matched, rows, 0)]
     mask = matched & np.isfinite(x[:, 0] + x[:, 1]) & np.isfinite(x0[:, 0] + x0[:, 1])
     count = int(mask.sum())
+    if refine and count == SQUARE_POINTS:  # one square: its mirror pose is the batched path's
+        return _batched(uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts)
     xs, x0s = x[mask], x0[mask]
     n_ref = np.asarray(reference.normal_c0, dtype=np.float64)
     n_ref = n_ref / math.sqrt(float(n_ref @ n_ref))

@@ -73,12 +73,14 @@ def _estimate_group(obs: VisionObserverBase, frames: list[FrameMeasurement]) -> 
     """The planar estimates of frames that see the same feature ids, one batch, split by frame.
 
     Equals ``obs._planar(m)`` for each frame ``m``: the same stacking (renumbered frames, so
-    frames of different flights never merge), the same estimator call.
+    frames of different flights never merge, two apart, so that no flight's frame is another's
+    ``frame - 1``: the single-square rule of :mod:`vislog.estimation.square_flip` reads that row
+    as the same flight's previous frame), the same estimator call.
     """
     from vislog.estimation.pipeline import estimate_stack
     from vislog.estimation.stacking import sort_tracks, stack_tracks, with_velocities
 
-    batch = [dataclasses.replace(m, frame=j) for j, m in enumerate(frames)]
+    batch = [dataclasses.replace(m, frame=2 * j) for j, m in enumerate(frames)]
     tracks = sort_tracks(with_velocities(tracklog_from_frames(batch)))
     stack = stack_tracks(tracks, obs.reference, width=frames[0].n_features)
     res = estimate_stack(stack, obs.camera, obs.reference, rng=None, **obs.estimator_options)
