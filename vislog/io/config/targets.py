@@ -168,43 +168,55 @@ def apriltag_board(
     return gridboard_board(name, tags_x, tags_y, tag_size_m, spacing_m, ids)
 
 
-def apriltag_target(where: str, value: Any) -> Board:
-    """``apriltag: {family, tags_x, tags_y, tag_size_m, spacing_m[, ids]}``."""
+def _grid_mapping(where: str, kind: str, keys: tuple[str, ...], value: Any) -> None:
+    """``value`` is a mapping with every one of ``keys`` (and optionally ``ids``), nothing else."""
     if not isinstance(value, Mapping):
-        raise ConfigError(
-            f"reference {where}: apriltag must be a mapping with {', '.join(_APRILTAG_KEYS)}"
-        )
-    bad = [str(k) for k in value if k not in (*_APRILTAG_KEYS, "ids")]
+        raise ConfigError(f"reference {where}: {kind} must be a mapping with {', '.join(keys)}")
+    bad = [str(k) for k in value if k not in (*keys, "ids")]
     if bad:
         raise ConfigError(
-            f"reference {where}: apriltag: unknown key {bad[0]!r}; known: "
-            f"{', '.join(_APRILTAG_KEYS)}, ids"
+            f"reference {where}: {kind}: unknown key {bad[0]!r}; known: {', '.join(keys)}, ids"
         )
-    for key in _APRILTAG_KEYS:
+    for key in keys:
         if key not in value:
-            raise ConfigError(f"reference {where}: apriltag.{key} is missing")
+            raise ConfigError(f"reference {where}: {kind}.{key} is missing")
+
+
+def _grid_numbers(
+    where: str, kind: str, keys: tuple[str, ...], value: Any, noun: str
+) -> tuple[int, int, float, float, list[int] | None]:
+    """The counts along x and y (at least 1), the square's side (positive, m), the spacing
+    (0 or more, m) and the optional ``ids`` list of a grid board, named by ``keys[1:]``."""
+    kx, ky, ksize, ksep = keys[1:]
+    nx = integer_value(where, f"{kind}.{kx}", value[kx])
+    ny = integer_value(where, f"{kind}.{ky}", value[ky])
+    size = number_value(where, f"{kind}.{ksize}", value[ksize])
+    sep = number_value(where, f"{kind}.{ksep}", value[ksep])
+    ids = None
+    if "ids" in value:
+        if not isinstance(value["ids"], list):
+            raise ConfigError(f"reference {where}: {kind}.ids must be a list of {noun} ids")
+        ids = [integer_value(where, f"{kind}.ids[{i}]", v) for i, v in enumerate(value["ids"])]
+    for key, n in ((kx, nx), (ky, ny)):
+        if n < 1:
+            raise ConfigError(f"reference {where}: {kind}.{key} must be at least 1")
+    if size <= 0:
+        raise ConfigError(f"reference {where}: {kind}.{ksize} must be positive, m")
+    if sep < 0:
+        raise ConfigError(f"reference {where}: {kind}.{ksep} must be 0 or more, m")
+    return nx, ny, size, sep, ids
+
+
+def apriltag_target(where: str, value: Any) -> Board:
+    """``apriltag: {family, tags_x, tags_y, tag_size_m, spacing_m[, ids]}``."""
+    _grid_mapping(where, "apriltag", _APRILTAG_KEYS, value)
     family = family_value(where, "apriltag.family", value["family"])
     if not is_apriltag3(family):
         raise ConfigError(
             f"reference {where}: apriltag.family {family} is an OpenCV dictionary; expected "
             f"one of {', '.join(APRILTAG3_FAMILIES)} (or describe the board as gridboard:)"
         )
-    nx = integer_value(where, "apriltag.tags_x", value["tags_x"])
-    ny = integer_value(where, "apriltag.tags_y", value["tags_y"])
-    size = number_value(where, "apriltag.tag_size_m", value["tag_size_m"])
-    sep = number_value(where, "apriltag.spacing_m", value["spacing_m"])
-    ids = None
-    if "ids" in value:
-        if not isinstance(value["ids"], list):
-            raise ConfigError(f"reference {where}: apriltag.ids must be a list of tag ids")
-        ids = [integer_value(where, f"apriltag.ids[{i}]", v) for i, v in enumerate(value["ids"])]
-    for key, n in (("tags_x", nx), ("tags_y", ny)):
-        if n < 1:
-            raise ConfigError(f"reference {where}: apriltag.{key} must be at least 1")
-    if size <= 0:
-        raise ConfigError(f"reference {where}: apriltag.tag_size_m must be positive, m")
-    if sep < 0:
-        raise ConfigError(f"reference {where}: apriltag.spacing_m must be 0 or more, m")
+    nx, ny, size, sep, ids = _grid_numbers(where, "apriltag", _APRILTAG_KEYS, value, "tag")
     try:
         return apriltag_board(family, nx, ny, size, sep, ids)
     except ValueError as err:
@@ -213,35 +225,8 @@ def apriltag_target(where: str, value: Any) -> Board:
 
 def gridboard_target(where: str, value: Any) -> Board:
     """``gridboard: {dictionary, markers_x, markers_y, marker_length_m, separation_m[, ids]}``."""
-    if not isinstance(value, Mapping):
-        raise ConfigError(
-            f"reference {where}: gridboard must be a mapping with {', '.join(_GRIDBOARD_KEYS)}"
-        )
-    bad = [str(k) for k in value if k not in (*_GRIDBOARD_KEYS, "ids")]
-    if bad:
-        raise ConfigError(
-            f"reference {where}: gridboard: unknown key {bad[0]!r}; known: "
-            f"{', '.join(_GRIDBOARD_KEYS)}, ids"
-        )
-    for key in _GRIDBOARD_KEYS:
-        if key not in value:
-            raise ConfigError(f"reference {where}: gridboard.{key} is missing")
-    nx = integer_value(where, "gridboard.markers_x", value["markers_x"])
-    ny = integer_value(where, "gridboard.markers_y", value["markers_y"])
-    length = number_value(where, "gridboard.marker_length_m", value["marker_length_m"])
-    sep = number_value(where, "gridboard.separation_m", value["separation_m"])
-    ids = None
-    if "ids" in value:
-        if not isinstance(value["ids"], list):
-            raise ConfigError(f"reference {where}: gridboard.ids must be a list of marker ids")
-        ids = [integer_value(where, f"gridboard.ids[{i}]", v) for i, v in enumerate(value["ids"])]
-    for key, n in (("markers_x", nx), ("markers_y", ny)):
-        if n < 1:
-            raise ConfigError(f"reference {where}: gridboard.{key} must be at least 1")
-    if length <= 0:
-        raise ConfigError(f"reference {where}: gridboard.marker_length_m must be positive, m")
-    if sep < 0:
-        raise ConfigError(f"reference {where}: gridboard.separation_m must be 0 or more, m")
+    _grid_mapping(where, "gridboard", _GRIDBOARD_KEYS, value)
+    nx, ny, length, sep, ids = _grid_numbers(where, "gridboard", _GRIDBOARD_KEYS, value, "marker")
     try:
         return gridboard_board(str(value["dictionary"]), nx, ny, length, sep, ids)
     except ValueError as err:
