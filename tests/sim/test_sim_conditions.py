@@ -200,18 +200,27 @@ def test_with_latency_the_imu_attitude_is_fresh_and_the_position_is_late() -> No
     assert late <= 1.5 * fresh
 
 
-@pytest.mark.parametrize("line", ["wind_speed_mps = 3.0", "camera_latency_s = 0.02"])
-def test_flight_conditions_on_a_ship_deck_are_refused_naming_the_key(
-    tmp_path: Path, line: str
-) -> None:
-    """The deck loop models none of the flight conditions (docs/simulation.md §9): one line
-    naming the key, exit 1, nothing written."""
+@pytest.mark.parametrize(
+    "line",
+    [
+        "wind_speed_mps = 3.0",
+        'turbulence = "light"',
+        "gust_mps = 2.0",
+        "ground_effect = true",
+        "servo_tau_s = 0.033\nwind_from_deg = 90.0",
+    ],
+)
+def test_air_keys_on_a_ship_deck_are_refused_naming_the_key(tmp_path: Path, line: str) -> None:
+    """Over a deck the air is the ship's airwake (docs/simulation.md §9): each air key is one
+    line naming it (the aircraft's keys beside it are not named), exit 1, nothing written."""
     toml = tmp_path / "deck.toml"
     toml.write_text(line + "\n")
     rc, err = _simulate(toml, "-o", tmp_path / "x.mcap", "--deck-sea-state", 4)
     assert rc == 1
     assert err.startswith("vislog: error:") and err.count("\n") == 1
-    assert f"key '{line.split()[0]}'" in err and "static pad" in err
+    key = line.splitlines()[-1].split()[0]
+    assert f"key '{key}'" in err and "static pad" in err and "airwake" in err
+    assert "servo_tau_s" not in err
     assert not (tmp_path / "x.mcap").exists()
 
 

@@ -26,15 +26,16 @@ judged against :data:`SUCCESS_MAX_HORIZONTAL_M`, :data:`SUCCESS_MAX_VERTICAL_SPE
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from vislog.geometry.so3 import quat_wxyz_from_matrix
+from vislog.sim.camera_clock import CameraClock
 from vislog.sim.controller import (
     ControllerGains,
     flatness_control,
@@ -51,7 +52,7 @@ from vislog.sim.dynamics import (
     hover_state,
     rk4_stepper,
 )
-from vislog.sim.observers.base import Observer, StateEstimate, predict_estimate
+from vislog.sim.observers.base import Observer, StateEstimate
 from vislog.sim.params import HelicopterParams
 from vislog.sim.plant import Plant
 from vislog.sim.reference_path import ReferencePath
@@ -223,16 +224,6 @@ class SimResult:
         return self.touchdown is not None and self.touchdown.success
 
 
-def _finite_estimate(est: StateEstimate) -> bool:
-    """A non-finite estimate is treated like ``valid=False`` (a dropout), never used."""
-    return bool(
-        np.isfinite(est.p_w_b).all()
-        and np.isfinite(est.v_w).all()
-        and np.isfinite(est.R_w_b).all()
-        and np.isfinite(est.omega_b).all()
-    )
-
-
 def _gear_height_static(x: list[float], gear: tuple[tuple[float, float, float], ...]) -> float:
     """Largest z (down) of the gear points in ``w``: ``≥ 0`` means contact with the level pad."""
     pz, r20, r21, r22 = x[2], x[12], x[13], x[14]
@@ -352,73 +343,6 @@ class _Recorder:
         )
 
 
-class _CameraClock:
-    """When the observer is called and when its estimates reach the controller.
-
-    Frame ``k`` is exposed from ``k / rate`` for ``exposure_s``: the observer sees the state at
-    mid-exposure (the physics step nearest to ``k / rate + exposure_s / 2``), and its estimate
-    reaches the controller ``exposure_s / 2 + camera_latency_s`` later, at the first control
-    tick at or after that step. With both 0 (the default) an estimate is used at once, as in the
-    paper's loop.
-    """
-
-    def __init__(self, scenario: Scenario, phys_hz: float, obs_rate: float) -> None:
-        self.phys_hz, self.obs_rate = phys_hz, obs_rate
-        self.mid_steps = 0.5 * scenario.exposure_s * phys_hz
-        self.delay_steps = round(self.mid_steps + scenario.camera_latency_s * phys_hz)
-        self.queue: deque[tuple[int, StateEstimate]] = deque()
-        self.k = self.n_obs = self.n_drop = 0
-        self.next_obs = round(self.mid_steps)
-
-    def observe(
-        self, observer: Observer, n: int, t_ns: int, x: list[float]
-    ) -> StateEstimate | None:
-        """Call ``observer`` at step ``n`` (state ``x``) and schedule the next frame.
-
-        Returns the estimate if it is valid and the loop has no delay (used at once); a valid
-        estimate with a delay is queued for :meth:`receive`; ``None``, invalid or non-finite
-        estimates are dropouts.
-        """
-        est = observer.observe(t_ns, RigidBodyState.from_vector(x))
-        self.n_obs += 1
-        self.k += 1
-        self.next_obs = round(self.k * self.phys_hz / self.obs_rate + self.mid_steps)
-        if est is None or not est.valid or not _finite_estimate(est):
-            self.n_drop += 1
-            return None
-        if self.delay_steps > 0:
-            self.queue.append((n + self.delay_steps, est))
-            return None
-        return est
-
-    def used_estimate(
-        self, held: StateEstimate, observer: Observer, x: list[float], t_ns: int
-    ) -> StateEstimate:
-        """``held`` at the tick ``t_ns``: the observer's ``predict`` (``imu``) or constant velocity."""
-        predict = getattr(observer, "predict", None)
-        at = predict_estimate(held, t_ns) if predict is None else predict(held, t_ns, _st(x))
-        return self.current_attitude(at, observer, x, t_ns)
-
-    def current_attitude(
-        self, used: StateEstimate, observer: Observer, x: list[float], t_ns: int
-    ) -> StateEstimate:
-        """``used`` with the attitude and rates of the IMU's newest sample at ``t_ns`` (state
-        ``x``) when the observer has an IMU (``attitude_now``) that is timed (``imu_rate_hz``)
-        or the camera is delayed (the IMU does not wait for the frame); else ``used``."""
-        now = getattr(observer, "attitude_now", None)
-        if now is None or (self.delay_steps == 0 and not getattr(observer, "imu_rate_hz", 0.0)):
-            return used
-        R_w_b, omega_b = now(_st(x), t_ns)
-        return replace(used, R_w_b=R_w_b, omega_b=omega_b)
-
-    def receive(self, n: int) -> StateEstimate | None:
-        """The newest estimate that has arrived by step ``n`` (``None``: none new)."""
-        out = None
-        while self.queue and self.queue[0][0] <= n:
-            out = self.queue.popleft()[1]
-        return out
-
-
 def _timing(
     scenario: Scenario, observer: Observer
 ) -> tuple[int, float, int, float, int, float, float]:
@@ -484,7 +408,7 @@ def run_closed_loop(
     cmd = u_trim.as_tuple()
 
     plant = Plant(scenario, params, k, cmd) if has_plant_conditions(scenario) else None
-    clock = _CameraClock(scenario, phys_hz, obs_rate)
+    clock = CameraClock(scenario, phys_hz, obs_rate)
     rec = _Recorder(math.floor(scenario.duration_s * cam_rate) + 2, n_max // every + 2)
     rec_k = next_rec = 0
     held: StateEstimate | None = None
@@ -499,7 +423,7 @@ def run_closed_loop(
     while True:
         t_ns = n * dt_ns
         if n == clock.next_obs:
-            est = clock.observe(observer, n, t_ns, x)
+            est = clock.observe(observer, n, t_ns, _st(x))
             if est is not None:
                 held, held_obs_t_ns = est, int(est.t_ns)
         if n % every == 0:
@@ -508,7 +432,7 @@ def run_closed_loop(
             if arrived is not None:
                 held, held_obs_t_ns = arrived, int(arrived.t_ns)
             if held is not None:
-                used = clock.used_estimate(held, observer, x, t_ns)
+                used = clock.used_estimate(held, observer, partial(_st, x), t_ns)
                 ref = traj.evaluate(t_ns * 1e-9)
                 u, memory = flatness_control(
                     used, ref, memory, control_dt_s, params=design, gains=gains

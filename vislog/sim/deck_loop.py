@@ -1,8 +1,11 @@
 """Closed-loop landing on a moving ship deck (:class:`vislog.sim.deck.ShipDeck`).
 
 The plant is integrated in the inertial NED frame ``n`` exactly as in
-:func:`vislog.sim.closed_loop.run_closed_loop` (RK4, zero-order-hold controls, same timing), and
-everything the rest of vislog sees is **relative to the deck frame** ``D``:
+:func:`vislog.sim.closed_loop.run_closed_loop` (RK4, zero-order-hold controls, same timing; with
+servo or rotor lag, ``servo_tau_s``, ``flapping_tau_s`` ..., the steps of the same
+:class:`~vislog.sim.plant.Plant`; the camera's exposure, latency and dropped frames by the same
+:class:`~vislog.sim.camera_clock.CameraClock`), and everything the rest of vislog sees is
+**relative to the deck frame** ``D``:
 
 - the observer is called with the body state relative to the deck,
   ``p = R_Dᵀ(p_n − p_D)``, ``R = R_Dᵀ R_n``, ``v = ṗ`` (derivative of the deck-frame coordinates,
@@ -18,6 +21,15 @@ rotated into ``n`` (``e_p = R̂_D (p̂ − p_r)``, ``e_v = R̂_D (v̂ − v_r)``
 acceleration and jerk are rotated the same way and the heading is ``ψ̂_D + ψ_r``. The deck's own
 acceleration is not measured; it is rejected by feedback, with a vertical position bandwidth of
 :data:`DECK_VERTICAL_WN_RADPS` (higher than the 1.2 rad/s of the static pad).
+
+**Attitude.** The controller's inertial attitude and body rates are an INS's: the true ones
+(an ideal INS) for an observer without an IMU (``vision``, ``kalman``, ``truth``), whose own
+attitude is the deck-relative one of the camera. With the ``imu`` observer they are its IMU's:
+its IMU measures the deck-relative state the observer sees (noise, bias random walk, its own
+rate, the newest sample at each tick, :meth:`CameraClock.current_attitude`), and the loop
+carries those errors to the inertial attitude and rates, ``R = R_n R_relᵀ R̂_rel``,
+``ω = ω_b + (ω̂_rel − ω_rel)``. ``R̂_D = R R̂ᵀ`` is then the true deck attitude (both factors
+are the IMU's; a real aircraft would need the vision relative attitude for it).
 
 **Descent.** The final descent waits for a *quiescent period*: it starts at the first control
 tick after ``hover_until_s`` at which the estimated deck tilt has stayed below
@@ -39,11 +51,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.geometry.so3 import quat_wxyz_from_matrix
+from vislog.sim.camera_clock import CameraClock
 from vislog.sim.closed_loop import (
     _DIVERGED,
     SimResult,
     Touchdown,
-    _finite_estimate,
     _gear_height_moving,
     _locate_touchdown,
     _timing,
@@ -56,12 +68,13 @@ from vislog.sim.controller import (
     initial_controller_state,
 )
 from vislog.sim.deck import DeckConfig, DeckSamples, ShipDeck
-from vislog.sim.dynamics import _pack, _reorthonormalize_vec, _rk4_vec, hover_state
-from vislog.sim.observers.base import Observer, StateEstimate, predict_estimate
+from vislog.sim.dynamics import _K, _pack, _reorthonormalize_vec, _rk4_vec, hover_state
+from vislog.sim.observers.base import Observer, StateEstimate
 from vislog.sim.params import HelicopterParams
+from vislog.sim.plant import Plant
 from vislog.sim.reference_path import CompositePath, FlatOutput, RampTerm
-from vislog.sim.scenario import Scenario
-from vislog.sim.state import RigidBodyState
+from vislog.sim.scenario import Scenario, has_plant_conditions
+from vislog.sim.state import Controls, RigidBodyState
 
 FloatArray = NDArray[np.float64]
 
@@ -286,8 +299,11 @@ def run_deck_loop(
     """Simulate the landing of ``scenario`` on ``deck`` (module docstring for frames and control).
 
     ``scenario``'s positions (start, hover point, reference) are read in the deck frame; the
-    helicopter starts moving with the pad. Returns the :class:`SimResult` (all arrays relative to
-    the deck) and the :class:`DeckRun`.
+    helicopter starts moving with the pad. The aircraft's flight conditions apply as on the
+    static pad (servos and rotor lag through :class:`~vislog.sim.plant.Plant`, the camera
+    timing through :class:`~vislog.sim.camera_clock.CameraClock`, the ``imu`` observer's IMU);
+    the air keys are refused before this (:func:`vislog.sim.landing.fly_landing`). Returns the
+    :class:`SimResult` (all arrays relative to the deck) and the :class:`DeckRun`.
     """
     gains = deck_gains(params) if gains is None else gains
     k = _pack(params)
@@ -306,54 +322,40 @@ def run_deck_loop(
         s0.p_n_d[0] + s0.R_n_d[0] @ scenario.start_p_w_b, chi + scenario.psi0_rad, params
     )
     x = replace(state0, v_w=s0.v_n[0].copy()).to_vector()
-    memory = initial_controller_state(u_trim)
-    cmd = u_trim.as_tuple()
+    ctl = _DeckControl(observer, gate, deck, params, gains, every * dt_s, u_trim)
+    plant = Plant(scenario, params, k, ctl.cmd) if has_plant_conditions(scenario) else None
+    clock = ctl.clock = CameraClock(scenario, phys_hz, obs_rate)
     rows = _Rows(math.floor(scenario.duration_s * cam_rate) + 2)
     ctl_t: list[int] = []
     ctl_u: list[tuple[float, float, float, float]] = []
-    obs_k = next_obs = rec_k = next_rec = n_obs = n_drop = 0
-    held: StateEstimate | None = None
-    used: StateEstimate | None = None
-    held_t = 0
+    rec_k = next_rec = 0
     touchdown: Touchdown | None = None
     outcome = "timeout"
     n = 0
     while True:
         t_ns = n * dt_ns
         t_s = t_ns * 1e-9
-        if n in (next_obs, next_rec):
+        if n in (clock.next_obs, next_rec):
             rel = relative_state(x, *deck.state_at(t_s))
-        if n == next_obs:
-            est = observer.observe(t_ns, rel)
-            n_obs += 1
-            if est is None or not est.valid or not _finite_estimate(est):
-                n_drop += 1
-            else:
-                held, held_t = est, int(est.t_ns)
-            obs_k += 1
-            next_obs = round(obs_k * phys_hz / obs_rate)
+        if n == clock.next_obs:
+            ctl.hold(clock.observe(observer, n, t_ns, rel))
         if n % every == 0:
             _reorthonormalize_vec(x)
-            if held is not None:
-                used = predict_estimate(held, t_ns)
-                R_n_b = np.array(x[6:15]).reshape(3, 3)
-                ref_rel, R_d = gate.reference(t_s, used, R_n_b, every * dt_s)
-                est_n, ref_n = _inertial_inputs(used, R_n_b, np.array(x[15:18]), ref_rel, R_d)
-                u, memory = flatness_control(
-                    est_n, ref_n, memory, every * dt_s, params=params, gains=gains
-                )
-                cmd = u.as_tuple()
+            ctl.hold(clock.receive(n))
+            ctl.tick(x, t_ns)
             ctl_t.append(t_ns)
-            ctl_u.append(cmd)
+            ctl_u.append(ctl.cmd)
             if progress is not None and n % max(every, n_max // 100) == 0:
                 progress(min(n / n_max, 1.0) if n_max > 0 else 1.0)
         if n == next_rec:
-            rows.add(t_ns, n, rel, used, (t_ns - held_t) * 1e-9, gate.traj.evaluate(t_s))
+            age = (t_ns - ctl.held_t) * 1e-9
+            rows.add(t_ns, n, rel, ctl.used, age, gate.traj.evaluate(t_s))
             rec_k += 1
             next_rec = round(rec_k * phys_hz / cam_rate)
         if n >= n_max:
             break
-        x_new = _rk4_vec(x, cmd, dt_s, k)
+        cmd = ctl.cmd
+        x_new = _rk4_vec(x, cmd, dt_s, k) if plant is None else plant.advance(x, cmd, n)
         j = (n + 1) // every  # the deck at the last control tick: a cheap "far from it" test
         if j >= grid.filled:
             grid.fill()
@@ -363,8 +365,9 @@ def run_deck_loop(
             p_pad, R_pad, _ = deck.pose((n + 1) * dt_s)
             h_new = _gear_height_moving(x_new, gear, p_pad, R_pad)
             if h_new >= 0.0:
+                sub = None if plant is None else plant.substep(x)
                 touchdown = _touchdown(
-                    x, cmd, n * dt_s, dt_s, x_new, h_new, k, gear, scenario, deck
+                    x, cmd, n * dt_s, dt_s, x_new, h_new, k, gear, scenario, deck, sub
                 )
                 outcome = "touchdown"
                 break
@@ -376,21 +379,91 @@ def run_deck_loop(
     if progress is not None:
         progress(1.0)
     res = _result(
-        rows, ctl_t, ctl_u, touchdown=touchdown, outcome=outcome, n_observations=n_obs,
-        n_dropouts=n_drop, scenario=scenario, params=params,
+        rows, ctl_t, ctl_u, touchdown=touchdown, outcome=outcome, n_observations=clock.n_obs,
+        n_dropouts=clock.n_drop, scenario=scenario, params=params,
     )  # fmt: skip
     samples = deck.sample(np.asarray(res.t_ns * 1e-9, dtype=np.float64))
     contact = None if touchdown is None else deck_motion_at(deck, touchdown.time_s)
     return res, DeckRun(deck=samples, descent_start_s=gate.t_desc, contact=contact)
 
 
+class _DeckControl:
+    """The control side of the deck loop: the held estimate, the used one, the commands.
+
+    At a control tick (:meth:`tick`) the held estimate is brought to the tick by the camera
+    clock (:meth:`CameraClock.used_estimate`: constant velocity, or the ``imu`` observer's dead
+    reckoning and newest IMU sample), the relative reference and ``R̂_D`` come from the
+    :class:`_DescentGate`, and the flatness controller runs in ``n`` with the aircraft's
+    inertial attitude and body rates: the true ones (an ideal INS) for an observer without an
+    IMU, the IMU's for the ``imu`` observer (module docstring, "Attitude").
+    """
+
+    def __init__(self, observer: Observer, gate: _DescentGate, deck: ShipDeck,
+                 params: HelicopterParams, gains: ControllerGains, ctl_dt_s: float,
+                 u_trim: Controls) -> None:  # fmt: skip
+        self.observer, self.gate, self.deck = observer, gate, deck
+        self.params, self.gains, self.dt_s = params, gains, ctl_dt_s
+        self.memory = initial_controller_state(u_trim)
+        self.cmd = u_trim.as_tuple()
+        self.clock: CameraClock | None = None
+        self.held: StateEstimate | None = None
+        self.used: StateEstimate | None = None
+        self.held_t = 0
+
+    def hold(self, est: StateEstimate | None) -> None:
+        """Keep ``est`` (a new valid estimate that reached the controller) as the held one."""
+        if est is not None:
+            self.held, self.held_t = est, int(est.t_ns)
+
+    def tick(self, x: list[float], t_ns: int) -> None:
+        """Run the controller at ``t_ns`` on the inertial state ``x`` (after the held
+        estimate is updated); before the first estimate the trim controls stay."""
+        if self.held is None or self.clock is None:
+            return
+        t_s = t_ns * 1e-9
+        R_n_b = np.array(x[6:15]).reshape(3, 3)
+        w_b = np.array(x[15:18])
+        rel: list[RigidBodyState] = []
+
+        def truth() -> RigidBodyState:
+            if not rel:
+                rel.append(relative_state(x, *self.deck.state_at(t_s)))
+            return rel[0]
+
+        used = self.clock.used_estimate(self.held, self.observer, truth, t_ns)
+        if self.clock.imu_attitude(self.observer):
+            # The IMU's attitude and rate errors, drawn on the deck-relative state the observer
+            # sees, carried to the inertial attitude and rates: R = R_n (R_relᵀ R̂_rel),
+            # ω = ω_b + (ω̂_rel − ω_rel).
+            r = truth()
+            R_n_b = R_n_b @ (r.R_w_b.T @ used.R_w_b)
+            w_b = w_b + (used.omega_b - r.omega_b)
+        self.used = used
+        ref_rel, R_d = self.gate.reference(t_s, used, R_n_b, self.dt_s)
+        est_n, ref_n = _inertial_inputs(used, R_n_b, w_b, ref_rel, R_d)
+        u, self.memory = flatness_control(
+            est_n, ref_n, self.memory, self.dt_s, params=self.params, gains=self.gains
+        )
+        self.cmd = u.as_tuple()
+
+
 def _touchdown(x0: list[float], cmd: tuple[float, float, float, float], t0_s: float,
-               dt_s: float, x1: list[float], h1: float, k: object, gear: tuple[tuple[float, float, float], ...],
-               scenario: Scenario, deck: ShipDeck) -> Touchdown:  # fmt: skip
-    """Contact time (regula falsi on the moving plane), judged relative to the deck."""
-    td = _locate_touchdown(x0, cmd, t0_s, dt_s, x1, h1, k, gear, replace(scenario, pad_motion=deck))  # type: ignore[arg-type]
+               dt_s: float, x1: list[float], h1: float, k: _K,
+               gear: tuple[tuple[float, float, float], ...], scenario: Scenario, deck: ShipDeck,
+               substep: Callable[[float], list[float]] | None = None) -> Touchdown:  # fmt: skip
+    """Contact time (regula falsi on the moving plane), judged relative to the deck.
+
+    ``substep(tc)``: the state ``tc`` s into the step from ``x0`` (a
+    :class:`~vislog.sim.plant.Plant`'s held wrench; default RK4 with ``cmd`` held)."""
+    moving = replace(scenario, pad_motion=deck)
+    td = _locate_touchdown(x0, cmd, t0_s, dt_s, x1, h1, k, gear, moving, substep)
     tc = td.time_s - t0_s
-    xc = list(x0) if tc <= 0.0 else _rk4_vec(x0, cmd, tc, k)  # type: ignore[arg-type]
+    if tc <= 0.0:
+        xc = list(x0)
+    elif substep is None:
+        xc = _rk4_vec(x0, cmd, tc, k)
+    else:
+        xc = substep(tc)
     _reorthonormalize_vec(xc)
     rel = relative_state(xc, *deck.state_at(td.time_s))
     return judge_touchdown(

@@ -28,7 +28,7 @@ from vislog.sim.deck_stats import add_deck_summary
 from vislog.sim.flight_stats import flight_summary
 from vislog.sim.observers import Observer, VisionSetup
 from vislog.sim.params import HelicopterParams
-from vislog.sim.scenario import CONDITION_KEYS, Scenario, has_flight_conditions
+from vislog.sim.scenario import Scenario, air_key_set
 
 __all__ = ["fly_landing", "landing_deck", "landing_summary", "with_deck_sea_state"]
 
@@ -83,16 +83,19 @@ def fly_landing(
     Raises
     ------
     ConfigError
-        For flight conditions (wind, servos, latency...) on a moving deck (static pad only).
+        For an air key (wind, turbulence, gusts, ground effect) on a moving deck (static pad
+        only; the aircraft's keys, servos, rotor lag, camera timing and IMU, fly on both).
     """
     deck = landing_deck(scenario)
-    if deck is not None and has_flight_conditions(scenario):
-        key = next(k for k in CONDITION_KEYS if getattr(scenario, k) != getattr(Scenario(), k))
+    key = None if deck is None else air_key_set(scenario)
+    if key is not None:
         raise ConfigError(
-            f"scenario: key '{key}': the flight conditions (docs/simulation.md section 9) are "
-            "modelled on the static pad only (the deck loop has no servo, rotor, camera-delay, "
-            "IMU or air model, and the air over a ship's deck is its airwake, which free-air "
-            "Dryden turbulence does not describe); set deck_sea_state = 0 or remove the key"
+            f"scenario: key '{key}': the air (wind, turbulence, gusts, ground effect; "
+            "docs/simulation.md section 9) is modelled over the static pad only: the air over a "
+            "ship's deck is its airwake, which free-air Dryden turbulence does not describe, and "
+            "ground effect over a heaving, tilting deck is not that over a pad at rest (the "
+            "aircraft's own keys, servos, rotor lag, camera timing and IMU, do fly on the deck); "
+            "set deck_sea_state = 0 or remove the key"
         )
     if deck is None:
         return run_closed_loop(scenario, observer, params, progress=progress), None

@@ -410,6 +410,25 @@ def has_plant_conditions(sc: Scenario) -> bool:
     )
 
 
+#: The air keys of :data:`CONDITION_KEYS` (wind, turbulence, gusts, ground effect): modelled
+#: over the static pad only; over a ship's deck the air is its airwake (docs/simulation.md §9).
+AIR_KEYS = (
+    "wind_speed_mps",
+    "wind_from_deg",
+    "turbulence",
+    "gust_mps",
+    "gust_start_s",
+    "gust_length_m",
+    "ground_effect",
+)
+
+
+def air_key_set(sc: Scenario) -> str | None:
+    """The first of :data:`AIR_KEYS` that differs from the default, ``None`` if none does."""
+    base = Scenario()
+    return next((k for k in AIR_KEYS if getattr(sc, k) != getattr(base, k)), None)
+
+
 def has_flight_conditions(sc: Scenario) -> bool:
     """Whether any flight condition differs from the paper's setup (the default)."""
     base = Scenario()
