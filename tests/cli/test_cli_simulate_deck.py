@@ -188,11 +188,19 @@ def test_sea_state_4_landings_on_the_pad_gently_and_level(
     assert good >= 19, sea_state_4_landings
 
 
-def _fig4_on_sea_state_4(args: tuple[int, str]) -> tuple[dict[str, object], dict[str, np.ndarray]]:
-    """``vislog simulate --deck-sea-state 4 --seed K`` (the Fig. 4 scenario, calm air)."""
-    seed, out = args
+def _fig4_on_sea_state_4(
+    args: tuple[int, str] | tuple[int, str, str, str],
+) -> tuple[dict[str, object], dict[str, np.ndarray]]:
+    """``vislog simulate [S.toml] --deck-sea-state 4 --seed K [--observer O]`` (the Fig. 4
+    scenario, calm air; ``args`` = ``(seed, out[, toml text, observer])``)."""
+    seed, out = args[0], args[1]
     d = Path(out) / f"s{seed}"
-    code, err = _run("simulate", "-o", d / "run.mcap", "--csv-dir", d, "--seed", seed,
+    extra: list[object] = []
+    if len(args) == 4:
+        d.mkdir(parents=True)
+        (d / "s.toml").write_text(args[2])
+        extra = [d / "s.toml", "--observer", args[3]]
+    code, err = _run("simulate", *extra, "-o", d / "run.mcap", "--csv-dir", d, "--seed", seed,
                      "--deck-sea-state", 4)  # fmt: skip
     assert code == 0, err
     summary = json.loads((d / "summary.json").read_text())
@@ -208,6 +216,12 @@ def test_fig4_on_sea_state_4_lands_gently_by_the_recorded_truth(tmp_path: Path) 
     0.05 m/s for relative accelerations under 1.5 m/s^2."""
     with ProcessPoolExecutor(max_workers=2) as pool:
         runs = list(pool.map(_fig4_on_sea_state_4, [(s, str(tmp_path)) for s in range(1, 6)]))
+    _assert_gentle_by_the_recorded_truth(runs)
+
+
+def _assert_gentle_by_the_recorded_truth(
+    runs: list[tuple[dict[str, object], dict[str, np.ndarray]]],
+) -> None:
     for summary, truth in runs:
         td = summary["touchdown"]
         assert isinstance(td, dict) and summary["outcome"] == "touchdown"
@@ -220,3 +234,32 @@ def test_fig4_on_sea_state_4_lands_gently_by_the_recorded_truth(tmp_path: Path) 
         assert t[-1] - t[j] == pytest.approx(0.1, abs=1e-6)
         assert fd <= 0.6
         assert abs(fd - td["speed_toward_deck_mps"]) <= 0.05, (fd, td)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("toml", "observer"),
+    [
+        ("servo_tau_s = 0.033\nflapping_tau_s = 0.05\n", "imu"),
+        ("camera_latency_s = 0.05\n", "vision"),
+    ],
+    ids=["servo-and-flapping-lag-imu", "latency-50ms-vision"],
+)
+def test_fig4_on_sea_state_4_with_lags_or_latency_lands_gently(
+    tmp_path: Path, toml: str, observer: str
+) -> None:
+    """The aircraft's own lags on the deck (docs/simulation.md §8, table of sea state 4): with
+    the suggested servo (33 ms) and flapping (50 ms) lags and the ``imu`` observer, and
+    separately with 50 ms of camera latency and pure vision, seeds 1 and 2 (1: the thinnest
+    speed margin of the calm landings; 2: the one pure vision loses with the lags) touch down
+    within 0.25 m and at most 0.6 m/s over the last 0.1 s, by ``summary.json`` and
+    ``truth.csv``. Seeds 3-5 are in the table (CI time)."""
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        jobs = [(s, str(tmp_path), toml, observer) for s in (1, 2)]
+        runs = list(pool.map(_fig4_on_sea_state_4, jobs))
+    for summary, _ in runs:
+        sim = summary["simulation"]
+        assert isinstance(sim, dict) and sim["observer"] == observer
+        assert sim["servo_tau_s"] == (0.033 if "servo" in toml else 0.0)
+        assert sim["camera_latency_s"] == (0.05 if "latency" in toml else 0.0)
+    _assert_gentle_by_the_recorded_truth(runs)
