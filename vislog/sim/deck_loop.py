@@ -322,9 +322,9 @@ def run_deck_loop(
         s0.p_n_d[0] + s0.R_n_d[0] @ scenario.start_p_w_b, chi + scenario.psi0_rad, params
     )
     x = replace(state0, v_w=s0.v_n[0].copy()).to_vector()
-    ctl = _DeckControl(observer, gate, deck, params, gains, every * dt_s, u_trim)
+    clock = CameraClock(scenario, phys_hz, obs_rate)
+    ctl = _DeckControl(observer, clock, gate, deck, params, gains, every * dt_s, u_trim)
     plant = Plant(scenario, params, k, ctl.cmd) if has_plant_conditions(scenario) else None
-    clock = ctl.clock = CameraClock(scenario, phys_hz, obs_rate)
     rows = _Rows(math.floor(scenario.duration_s * cam_rate) + 2)
     ctl_t: list[int] = []
     ctl_u: list[tuple[float, float, float, float]] = []
@@ -398,14 +398,13 @@ class _DeckControl:
     IMU, the IMU's for the ``imu`` observer (module docstring, "Attitude").
     """
 
-    def __init__(self, observer: Observer, gate: _DescentGate, deck: ShipDeck,
-                 params: HelicopterParams, gains: ControllerGains, ctl_dt_s: float,
-                 u_trim: Controls) -> None:  # fmt: skip
-        self.observer, self.gate, self.deck = observer, gate, deck
+    def __init__(self, observer: Observer, clock: CameraClock, gate: _DescentGate,
+                 deck: ShipDeck, params: HelicopterParams, gains: ControllerGains,
+                 ctl_dt_s: float, u_trim: Controls) -> None:  # fmt: skip
+        self.observer, self.clock, self.gate, self.deck = observer, clock, gate, deck
         self.params, self.gains, self.dt_s = params, gains, ctl_dt_s
         self.memory = initial_controller_state(u_trim)
         self.cmd = u_trim.as_tuple()
-        self.clock: CameraClock | None = None
         self.held: StateEstimate | None = None
         self.used: StateEstimate | None = None
         self.held_t = 0
@@ -418,7 +417,7 @@ class _DeckControl:
     def tick(self, x: list[float], t_ns: int) -> None:
         """Run the controller at ``t_ns`` on the inertial state ``x`` (after the held
         estimate is updated); before the first estimate the trim controls stay."""
-        if self.held is None or self.clock is None:
+        if self.held is None:
             return
         t_s = t_ns * 1e-9
         R_n_b = np.array(x[6:15]).reshape(3, 3)
