@@ -1,9 +1,10 @@
 """The plant under flight conditions: actuators, relative wind and ground effect around eqs. (11)-(13).
 
-:func:`vislog.sim.closed_loop.run_closed_loop` steps the rigid body of :mod:`vislog.sim.dynamics`
-with the commanded controls held over each physics step. With any flight condition of the
-scenario on (:func:`vislog.sim.scenario.has_flight_conditions`) it steps a :class:`Plant`
-instead, which per physics step ``[t_n, t_n + h]``:
+:func:`vislog.sim.closed_loop.run_closed_loop` (and the ship-deck loop,
+:func:`vislog.sim.deck_loop.run_deck_loop`, whose scenarios have no air keys) steps the rigid
+body of :mod:`vislog.sim.dynamics` with the commanded controls held over each physics step.
+With any plant condition of the scenario on (:func:`vislog.sim.scenario.has_plant_conditions`)
+it steps a :class:`Plant` instead, which per physics step ``[t_n, t_n + h]``:
 
 1. moves the servos and the rotor lags (:class:`vislog.sim.actuators.Actuators`) with the held
    command and takes the applied controls ``(T_M, T_T, a1s, b1s)`` over the step;
