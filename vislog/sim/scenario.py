@@ -429,12 +429,6 @@ def air_key_set(sc: Scenario) -> str | None:
     return next((k for k in AIR_KEYS if getattr(sc, k) != getattr(base, k)), None)
 
 
-def has_flight_conditions(sc: Scenario) -> bool:
-    """Whether any flight condition differs from the paper's setup (the default)."""
-    base = Scenario()
-    return any(getattr(sc, k) != getattr(base, k) for k in CONDITION_KEYS)
-
-
 #: Keys a scenario TOML file may contain (every field except the code-only ``pad_motion``;
 #: ``deck`` is a table, ``deck_sea_state`` its short form).
 SCENARIO_KEYS: tuple[str, ...] = (
