@@ -87,3 +87,35 @@ def descent(n: int = 90) -> tuple[NDArray, NDArray]:
     y = -0.2 * np.cos(2 * s) * h / 8
     R_w_b = matrix_from_euler_zyx(0.03 * np.sin(5 * s), -0.02 * np.cos(4 * s), 0.4 * s)
     return np.column_stack([x, y, -h]), R_w_b @ R_B_C_DOWN
+
+
+def ippe_pair(obj_xy: NDArray, uv: NDArray, K: NDArray, noise_px: float) -> tuple[NDArray, NDArray]:
+    """OpenCV's two IPPE solutions for four coplanar points, each refined by ``solvePnPRefineLM``.
+
+    ``obj_xy (4, 2)`` pad points (m), ``uv (4, 2)`` their pixels. Returns the camera attitudes
+    ``R_pad_c (2, 3, 3)`` and each solution's first-order lateral standard deviation of the camera
+    position in the pad plane (m, the larger axis) at ``noise_px``: ``σ² (J^T J)^{-1}`` of
+    ``(rvec, tvec)`` from ``cv2.projectPoints``'s Jacobian, carried to ``p = -R^T t`` by central
+    differences (an oracle independent of vislog's Gauss-Newton).
+    """
+    obj = np.column_stack([obj_xy, np.zeros(len(obj_xy))])
+    _, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, uv, K, None, flags=cv2.SOLVEPNP_IPPE)
+    Rs, stds = [], []
+    for r0, t0 in zip(rvecs, tvecs, strict=True):
+        r, t = cv2.solvePnPRefineLM(obj, uv, K, None, r0.copy(), t0.copy())
+        J = cv2.projectPoints(obj, r, t, K, None)[1][:, :6]
+        cov = noise_px**2 * np.linalg.inv(J.T @ J)
+
+        def position(x: NDArray) -> NDArray:
+            return -cv2.Rodrigues(x[:3])[0].T @ x[3:]
+
+        x0 = np.concatenate([r.ravel(), t.ravel()])
+        G = np.zeros((3, 6))
+        for j in range(6):
+            e = np.zeros(6)
+            e[j] = 1e-6
+            G[:, j] = (position(x0 + e) - position(x0 - e)) / 2e-6
+        C = (G @ cov @ G.T)[:2, :2]
+        Rs.append(cv2.Rodrigues(r)[0].T)
+        stds.append(float(np.sqrt(np.linalg.eigvalsh(C)[-1])))
+    return np.stack(Rs), np.array(stds)

@@ -2,12 +2,14 @@
 
 Four coplanar corners that subtend a few degrees fit two poses (the two IPPE solutions), and
 with exactly four points the linear pose takes whichever the noise favours. vislog chooses
-between them by the previous frame's pose and the reference normal, or gives the status
-``ambiguous_pose`` (:mod:`vislog.estimation.square_flip`). The oracle: OpenCV's
-``solvePnPGeneric(SOLVEPNP_IPPE)`` on the same four corners gives both solutions; the one nearer
-the rendering's truth is the right one. No row with status ``ok`` may be nearer the wrong one.
-(Before the choice, 11 of this descent's 23 single-square frames were the wrong one, 9-22
-degrees off, with status ``ok``.)
+between them by the data, the previous frame's pose and the reference normal where the four
+corners fix the pose well enough, or gives the status ``ambiguous_pose``
+(:mod:`vislog.estimation.square_flip`). The oracle: OpenCV's ``solvePnPGeneric(SOLVEPNP_IPPE)``
+on the same four corners gives both solutions and, through ``projectPoints``'s Jacobian, their
+precision; the one nearer the rendering's truth is the right one. No row with status ``ok`` may
+be nearer the wrong one or outside the lateral bound. (Before the choice, 11 of this descent's
+23 single-square frames were the wrong one, 9-22 degrees off, with status ``ok``; before the
+precision rule, 18 were ``ok`` and 0.11-0.86 m off at 3.5-6.6 m.)
 """
 
 from __future__ import annotations
@@ -16,9 +18,10 @@ import cv2
 import numpy as np
 import pytest
 import yaml
-from _board_scenes import Frames, camera_60deg, render
+from _board_scenes import Frames, camera_60deg, ippe_pair, render
 
 from vislog.estimation.pipeline import estimate_track_batches, estimate_tracks
+from vislog.estimation.square_flip import LATERAL_STD_FRACTION, NOISE_FLOOR_PX
 from vislog.estimation.stacking import frame_starts, slice_tracks, sort_tracks, with_velocities
 from vislog.geometry.board import Board, PadLayout
 from vislog.geometry.frames import R_B_C_DOWN
@@ -61,24 +64,23 @@ def descent() -> dict[str, object]:
     return {"ref": res.reference, "cam": cam, "P": P, "R": R, "h": h, "res": res, "est": est}
 
 
-def _ippe_pair(d: dict, f: int) -> tuple[np.ndarray, np.ndarray]:
-    """OpenCV's two IPPE solutions (camera attitudes R_w_c, (2, 3, 3)) from frame f's corners."""
+def _ippe_pair(d: dict, f: int, noise_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """OpenCV's two IPPE solutions (camera attitudes R_w_c, (2, 3, 3)) from frame f's corners,
+    and their lateral standard deviations at ``noise_px`` (m; :func:`ippe_pair`)."""
     tr, ref = d["res"].tracks, d["ref"]
     sel = tr.frame == f
     pos = dict(zip(ref.feature_ids.tolist(), ref.pad_xy_m, strict=True))
-    obj = np.array([[*pos[int(i)], 0.0] for i in tr.feature_id[sel]])
-    _, rvecs, _, _ = cv2.solvePnPGeneric(
-        obj,
-        np.column_stack([tr.u_px[sel], tr.v_px[sel]]),
-        d["cam"].K,
-        None,
-        flags=cv2.SOLVEPNP_IPPE,
-    )
-    return np.stack([cv2.Rodrigues(r)[0].T for r in rvecs])
+    obj = np.array([pos[int(i)] for i in tr.feature_id[sel]])
+    return ippe_pair(obj, np.column_stack([tr.u_px[sel], tr.v_px[sel]]), d["cam"].K, noise_px)
 
 
 def test_one_square_is_chosen_right_or_said_ambiguous(descent: dict) -> None:
-    est, R_true = descent["est"], descent["R"]
+    """Every ``ok`` single square is nearer the right solution and within ``4 ·
+    LATERAL_STD_FRACTION`` of the range laterally; a frame whose solutions OpenCV's Jacobian
+    puts above ``LATERAL_STD_FRACTION`` of the range at the noise floor is ``ambiguous_pose``
+    (vislog's noise is at least the floor). Here every one is: the marker, 24-47 px wide about
+    7° off the axis, leaves its tilt to 2-3 % of the range at 0.1 px."""
+    est, R_true, P = descent["est"], descent["R"], descent["P"]
     frames = est.frame
     n_feat = est.n_features
     square = n_feat == 4
@@ -87,22 +89,24 @@ def test_one_square_is_chosen_right_or_said_ambiguous(descent: dict) -> None:
     status = est.pose_status
     assert set(status[square].tolist()) <= {"ok", "ambiguous_pose"}
     R_w_c = est.R_w_b @ R_B_C_DOWN
-    chosen_ok = 0
+    refused = 0
     for k in np.flatnonzero(square):
         f = int(frames[k])
-        pair = _ippe_pair(descent, f)
-        err = angle_between_rotations(pair, R_true[f][None])
-        right, wrong = pair[np.argmin(err)], pair[np.argmax(err)]
-        if np.degrees(angle_between_rotations(right, wrong)) < 1.0:
-            continue  # the two coincide: no ambiguity to resolve
+        pair, lat_std = _ippe_pair(descent, f, NOISE_FLOOR_PX)
+        rng_m = float(np.linalg.norm(P[f]))
+        if lat_std.max() > LATERAL_STD_FRACTION * rng_m:
+            assert status[k] == "ambiguous_pose", (f, lat_std, rng_m)
+            refused += 1
         if status[k] == "ok":
-            chosen_ok += 1
+            err = angle_between_rotations(pair, R_true[f][None])
+            right, wrong = pair[np.argmin(err)], pair[np.argmax(err)]
             to_right = angle_between_rotations(R_w_c[k], right)
-            to_wrong = angle_between_rotations(R_w_c[k], wrong)
-            assert to_right < to_wrong, (f, np.degrees(to_right), np.degrees(to_wrong))
+            assert to_right <= angle_between_rotations(R_w_c[k], wrong), f
+            lateral = np.hypot(*(est.p_w_b[k, :2] - P[f, :2]))
+            assert lateral <= 4 * LATERAL_STD_FRACTION * rng_m, (f, lateral, rng_m)
         else:
             assert np.isnan(est.p_w_b[k]).all() and np.isnan(est.q_w_b[k]).all()
-    assert chosen_ok >= 5  # the choice is made, not only refused
+    assert refused >= 10  # the oracle's precision does refuse them here
 
 
 def test_the_choice_does_not_depend_on_the_chunks(descent: dict) -> None:

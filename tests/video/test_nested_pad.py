@@ -20,6 +20,7 @@ from _cli import CliRunner
 
 from vislog.cli.main import app
 from vislog.estimation.pipeline import estimate_tracks
+from vislog.estimation.square_flip import LATERAL_STD_FRACTION
 from vislog.geometry.frames import R_B_C_DOWN
 from vislog.geometry.so3 import matrix_from_euler_zyx
 from vislog.io.config.reference import load_reference
@@ -55,10 +56,13 @@ def test_far_only_the_large_tag_near_only_the_nested_ones(descent: dict) -> None
     tr = res.tracks
     est = estimate_tracks(tr, cam, res.reference)
     far, near = HEIGHTS >= 12, HEIGHTS <= 0.3
-    # far, one tag alone is one square: its two poses are chosen between by the documented
-    # rules (vislog.estimation.square_flip) or the row says ambiguous_pose; below, every pose is ok
-    assert set(est.pose_status[far].tolist()) <= {"ok", "ambiguous_pose"}, est.pose_status
-    assert est.pose_ok[~far].all(), est.pose_status
+    # one tag alone is one square (far, and at 0.2 m the innermost tag): its two poses are
+    # chosen between by the documented rules (vislog.estimation.square_flip) where its corners
+    # fix the pose, or the row says ambiguous_pose; every frame with more tags is ok
+    square = est.n_features == 4
+    assert square[far].all(), est.n_features
+    assert set(est.pose_status[square].tolist()) <= {"ok", "ambiguous_pose"}, est.pose_status
+    assert est.pose_ok[~square].all(), est.pose_status
     seen = [set((tr.feature_id[tr.frame == f] // 4).tolist()) for f in range(HEIGHTS.size)]
     assert all(s == {0} for s, k in zip(seen, far, strict=True) if k), seen
     assert all(0 not in s and s for s, k in zip(seen, near, strict=True) if k), seen
@@ -66,14 +70,20 @@ def test_far_only_the_large_tag_near_only_the_nested_ones(descent: dict) -> None
     assert set().union(*seen) == {0, 1, 2}
     P = descent["P"]
     rng_true = np.linalg.norm(P, axis=1)
-    # far, four corners of a tag about 18 px wide (0.2-0.3 px each) fix the range to about
-    # 2 %, not the tilt: a single square's two poses (the lateral error is not bounded here)
+    # far, four corners of a tag 18-30 px wide (about 0.05 px each here) fix the range to about
+    # 2 %, and the tilt (the lateral position) only where the tag is seen well off the normal:
+    # an ok single square is within 4 LATERAL_STD_FRACTION (3 %) of the range laterally, the
+    # bound of its precision rule (before it, 1.26 m off at 16 m with status ok)
+    err = est.p_w_b - P
+    lateral = np.hypot(err[:, 0], err[:, 1])
+    ok_square = square & est.pose_ok
+    assert np.all(lateral[ok_square] <= 4 * LATERAL_STD_FRACTION * rng_true[ok_square]), lateral
     rng_err = np.abs(np.linalg.norm(est.p_w_b, axis=1) - rng_true) / rng_true
-    ok_far = far & est.pose_ok
-    assert np.all(rng_err[ok_far] < 0.02), rng_err
+    assert np.all(rng_err[far & est.pose_ok] < 0.02), rng_err
     # near, the nested tags fill the view: within 1 % of the height
-    err = np.linalg.norm(est.p_w_b - P, axis=1)
-    assert np.all(err[HEIGHTS <= 5] < 0.01 * HEIGHTS[HEIGHTS <= 5]), err
+    low = (HEIGHTS <= 5) & est.pose_ok
+    assert np.all(np.linalg.norm(err[low], axis=1) < 0.01 * HEIGHTS[low]), err
+    assert low.sum() >= 6
 
 
 def test_vislog_estimate_takes_the_printed_pads_yaml(descent: dict, tmp_path: Path) -> None:
@@ -93,7 +103,12 @@ def test_vislog_estimate_takes_the_printed_pads_yaml(descent: dict, tmp_path: Pa
     )  # fmt: skip
     assert res.exit_code == 0, res.stderr
     rows = list(csv.DictReader(io.StringIO(res.stdout)))
-    assert len(rows) == low.size and all(r["pose_status"] == "ok" for r in rows)
-    est = np.array([[float(r[c]) for c in ("x_m", "y_m", "z_m")] for r in rows])
+    assert len(rows) == low.size
+    # the frames with two or more tags are ok; one tag alone (0.2 m) may be ambiguous_pose
+    several = np.array([int(r["n_features"]) > 4 for r in rows])
+    ok = np.array([r["pose_status"] == "ok" for r in rows])
+    assert ok[several].all() and several.sum() >= low.size - 1, rows
+    assert {r["pose_status"] for r in rows} <= {"ok", "ambiguous_pose"}
+    est = np.array([[float(r[c] or "nan") for c in ("x_m", "y_m", "z_m")] for r in rows])
     err = np.linalg.norm(est - descent["P"][low], axis=1)
-    assert np.all(err < 0.01 * HEIGHTS[low]), err
+    assert np.all(err[ok] < 0.01 * HEIGHTS[low][ok]), err

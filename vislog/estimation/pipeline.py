@@ -170,7 +170,7 @@ flow_noise_pxps, covariances
     flip_rule = np.zeros(F, dtype=np.int64)
     if refine:
         est, info, cost, flip_rule = _refined(
-            est, x, x0, mask, stack.frame, reference, focal, prior
+            est, x, x0, mask, stack.frame, reference, focal, prior, noise_px
         )
     pose_code = est.status.copy()
     pose_code[stack.duplicate] = Status.DUPLICATE_IDS
@@ -247,15 +247,18 @@ def _refined(
     reference: Reference,
     focal: tuple[float, float],
     prior: Prior | None,
+    noise_px: float | None = None,
 ) -> tuple[discrete.DiscreteEstimate, FloatArray, FloatArray, IntArray]:
     """The refined pose (:func:`refine_pose_information`), its information and cost, and where
     one square alone is seen, the choice between its two poses
-    (:func:`~vislog.estimation.square_flip.resolve_single_squares`; its rule per frame)."""
+    (:func:`~vislog.estimation.square_flip.resolve_single_squares`, with the corner noise
+    ``noise_px`` if known; its rule per frame)."""
     n_c0, d0 = reference.normal_c0, reference.distance_m
     est, info, cost = refine_pose_information(est, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal)
     return resolve_single_squares(
-        est, info, cost, x, x0, mask, frame, n_c0=n_c0, d0=d0, focal_px=focal, prior=prior
-    )
+        est, info, cost, x, x0, mask, frame, n_c0=n_c0, d0=d0, focal_px=focal, prior=prior,
+        noise_px=noise_px,
+    )  # fmt: skip
 
 
 def _velocity_codes(

@@ -20,25 +20,42 @@ poses of the known plane.
    of a marker a few cells wide). If the two converge to the same pose (attitudes within
    :data:`SAME_RAD`) or the mirror puts the camera behind the pad, there is one solution
    (rule :data:`RULE_NONE`).
-2. **The data**: if one candidate's reprojection RMS exceeds the other's by more than
+2. **The precision**: one square fixes its range well (its size) but its tilt only through its
+   foreshortening: under weak perspective the angle ``θ`` between the pad normal and the line
+   of sight enters as ``cos θ``, so a relative corner noise ``ε`` (noise over the square's
+   side) leaves ``δθ ≈ ε / sin θ``, and the camera's lateral position, ``range · δθ``. Where
+   ``θ`` is small the two solutions merge into a continuum of poses that fit alike (a square
+   18 px wide at 0.25 px: ``θ`` undetermined below about 8°, the lateral position to metres at
+   16 m), and neither rule below can make it right. So for each candidate the first-order
+   lateral standard deviation of the camera position, ``sqrt(λmax(P R Σ_ε R^T P))`` with
+   ``Σ_ε = σ² (J^T J)^{-1}`` of the translation, ``P = I - n_c0 n_c0^T``, is compared with
+   :data:`LATERAL_STD_FRACTION` of the range to the square: above it (for either candidate)
+   the frame is ``AMBIGUOUS_POSE`` (:data:`RULE_IMPRECISE`). ``σ`` is the known corner noise
+   (``noise_px``) or else the residual estimate ``sqrt(cost / 2)`` but no less than
+   :data:`NOISE_FLOOR_PX` (four points leave two degrees of freedom: the estimate is below half
+   the noise in one frame of five, so a noise above the floor, not given, can let through a
+   pose outside the bound below).
+3. **The data**: if one candidate's reprojection RMS exceeds the other's by more than
    :data:`DATA_DECIDES_PX`, the better fit is taken (:data:`RULE_DATA`; at close range the
    perspective tells the two apart).
-3. **The previous frame**: else, if the frame before (``frame - 1``) has a usable pose, the
+4. **The previous frame**: else, if the frame before (``frame - 1``) has a usable pose, the
    candidate whose attitude is nearer to it is taken, provided it is at most :data:`MARGIN`
    times as far as the other (:data:`RULE_PREVIOUS`); the rotation between frames is small
-   against the two candidates' separation (twice the angle between the pad's normal and the
-   line of sight).
-4. **The reference normal**: else, the candidate whose pad normal in the camera frame
-   (``n = R^T n_c0``) is nearer to the reference view's, ``n_c0``, provided it is at most
-   :data:`MARGIN` times as far as the other's (:data:`RULE_NORMAL`): the premise that the camera
-   sees the pad about as the reference camera does (a downward camera over a pad, the
-   reference looking straight down), which holds while the camera's tilt from the reference
-   view is small against the marker's angle off the optical axis.
-5. Else the frame's pose status is ``AMBIGUOUS_POSE`` and its numbers are NaN
+   against the two candidates' separation (about twice ``θ``).
+5. **The reference normal**: else, under the premise that the camera is tilted from the
+   reference view (``n = R^T n_c0`` against ``n_c0``) by at most :data:`MAX_TILT_RAD`, a
+   candidate whose tilt exceeds it by more than three of its standard deviations is not the
+   pose; if exactly one candidate is left, it is taken (:data:`RULE_NORMAL`). (The rule of the
+   smaller tilt, which this replaces, is wrong whenever the camera's tilt leans toward the
+   square's direction off the optical axis by 4/3 to 4 times that angle: the mirror's normal,
+   about ``2 r - n`` in the tangent plane of the line of sight ``r``, is then the nearer.)
+6. Else the frame's pose status is ``AMBIGUOUS_POSE`` and its numbers are NaN
    (:data:`RULE_UNRESOLVED`): never a coin toss with status ``ok``.
 
-Frames are resolved in order, so a frame resolved by rule 3 or 4 is the previous frame of the
-next one.
+A pose with status ``ok`` is then within about ``4 · LATERAL_STD_FRACTION`` of the range
+laterally where ``σ`` is the corner noise (the premise of rule 5 and the first-order model
+holding). Frames are resolved in order, so a frame resolved by rule 4 or 5 is the previous
+frame of the next one.
 """
 
 from __future__ import annotations
@@ -48,6 +65,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from vislog.estimation._linalg import safe_inv
 from vislog.estimation.discrete_result import DiscreteEstimate
 from vislog.estimation.refine import _gauss_newton
 from vislog.estimation.reprojection import reference_points_3d, transfer_rms
@@ -60,8 +78,12 @@ BoolArray = NDArray[np.bool_]
 
 __all__ = [
     "DATA_DECIDES_PX",
+    "LATERAL_STD_FRACTION",
     "MARGIN",
+    "MAX_TILT_RAD",
+    "NOISE_FLOOR_PX",
     "RULE_DATA",
+    "RULE_IMPRECISE",
     "RULE_NAMES",
     "RULE_NONE",
     "RULE_NORMAL",
@@ -80,12 +102,22 @@ SQUARE_POINTS = 4
 SAME_RAD = float(np.radians(0.1))
 #: The data decide when one candidate's reprojection RMS exceeds the other's by more, px.
 DATA_DECIDES_PX = 1.0
-#: A prior decides when the chosen candidate is at most this fraction as far as the other.
+#: The previous frame decides when the chosen candidate is at most this fraction as far as the
+#: other.
 MARGIN = 0.5
+#: The premise of the reference-normal rule: the camera's tilt from the reference view, rad.
+MAX_TILT_RAD = float(np.radians(30.0))
+#: A single square's pose is kept where its lateral standard deviation is at most this
+#: fraction of the range (four of them: 3 %).
+LATERAL_STD_FRACTION = 0.0075
+#: Where the corner noise is not given, the residual estimate (px) is taken no lower than this:
+#: four points leave two degrees of freedom, and the estimate is below half the noise in one
+#: frame of five.
+NOISE_FLOOR_PX = 0.1
 
 #: How each frame's pose was chosen (``FrameEstimates.diagnostics["pose_flip_rule"]``).
-RULE_NONE, RULE_DATA, RULE_PREVIOUS, RULE_NORMAL, RULE_UNRESOLVED = 0, 1, 2, 3, 4
-RULE_NAMES = ("none", "data", "previous_frame", "reference_normal", "unresolved")
+RULE_NONE, RULE_DATA, RULE_PREVIOUS, RULE_NORMAL, RULE_UNRESOLVED, RULE_IMPRECISE = range(6)
+RULE_NAMES = ("none", "data", "previous_frame", "reference_normal", "unresolved", "imprecise")
 
 
 @dataclass(frozen=True, slots=True)
@@ -165,13 +197,38 @@ def _pick(a: float, b: float) -> int | None:
     return None
 
 
+def spread(
+    H: FloatArray, sigma2: FloatArray, R_c0_c: FloatArray, n_c0: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """First-order lateral position and attitude standard deviations of refined poses.
+
+    ``H (K, 6, 6)``: the Gauss-Newton information ``J^T J`` (px², in ``(δ, ε)``,
+    :mod:`vislog.estimation.uncertainty`); ``sigma2 (K,)``: the corner noise variance, px²;
+    ``R_c0_c (K, 3, 3)``; ``n_c0 (3,)`` the unit pad normal. The camera position in ``c0`` moves
+    by ``-R_c0_c ε``, so its covariance is ``R Σ_ε R^T``; the lateral part is that projected on
+    the pad plane. Returns ``(K,)`` m (the larger lateral axis) and ``(K,)`` rad (the larger
+    attitude axis); NaN where ``H`` is not invertible.
+    """
+    inv, fine = safe_inv(H)
+    fine &= np.isfinite(sigma2) & np.isfinite(R_c0_c).all(axis=(1, 2))
+    cov = np.where(fine[:, None, None], sigma2[:, None, None] * inv, 0.0)
+    Rs = np.where(fine[:, None, None], R_c0_c, np.eye(3))
+    P = np.eye(3) - np.outer(n_c0, n_c0)
+    C = P @ Rs @ cov[:, 3:, 3:] @ np.swapaxes(Rs, 1, 2) @ P
+    lat = np.sqrt(np.clip(np.linalg.eigvalsh(C)[:, -1], 0.0, None))
+    att = np.sqrt(np.clip(np.linalg.eigvalsh(cov[:, :3, :3])[:, -1], 0.0, None))
+    return np.where(fine, lat, np.nan), np.where(fine, att, np.nan)
+
+
 def _decide(
-    rms: tuple[float, float], Rs: FloatArray, R_prev: FloatArray | None, n_ref: FloatArray
-) -> tuple[int | None, int]:
-    """Rules 2-4 of the module docstring for one frame: the pick (0, 1 or None) and its rule.
+    rms: tuple[float, float], Rs: FloatArray, R_prev: FloatArray | None, n_ref: FloatArray,
+    att_std: tuple[float, float],
+) -> tuple[int | None, int]:  # fmt: skip
+    """Rules 3-5 of the module docstring for one frame: the pick (0, 1 or None) and its rule.
 
     ``rms``: the two candidates' reprojection RMS, px; ``Rs (2, 3, 3)``: their ``R_c0_c``;
-    ``R_prev``: the previous frame's, if usable; ``n_ref``: the unit pad normal in ``c0``.
+    ``R_prev``: the previous frame's, if usable; ``n_ref``: the unit pad normal in ``c0``;
+    ``att_std``: the candidates' attitude standard deviations, rad.
     """
     if abs(rms[0] - rms[1]) > DATA_DECIDES_PX:
         return int(rms[0] > rms[1]), RULE_DATA
@@ -181,8 +238,10 @@ def _decide(
         if pick is not None:
             return pick, RULE_PREVIOUS
     tilt = np.arccos(np.clip(np.einsum("kji,j,i->k", Rs, n_ref, n_ref), -1.0, 1.0))
-    pick = _pick(float(tilt[0]), float(tilt[1]))
-    return pick, (RULE_NORMAL if pick is not None else RULE_UNRESOLVED)
+    out = tilt - 3.0 * np.asarray(att_std) > MAX_TILT_RAD  # not the pose, by the premise
+    if out[0] != out[1]:
+        return int(out[0]), RULE_NORMAL
+    return None, RULE_UNRESOLVED
 
 
 def resolve_single_squares(
@@ -198,6 +257,7 @@ def resolve_single_squares(
     d0: float,
     focal_px: tuple[float, float],
     prior: Prior | None = None,
+    noise_px: float | None = None,
 ) -> tuple[DiscreteEstimate, FloatArray, FloatArray, IntArray]:
     """Choose between a single square's two poses, or mark the frame ambiguous (module docstring).
 
@@ -223,6 +283,9 @@ def resolve_single_squares(
         ``(fx, fy)``, px (residuals in pixels).
     prior : Prior, optional
         The usable pose of the frame before the first row, if any.
+    noise_px : float, optional
+        The corner noise standard deviation, px; default: from the residuals, at least
+        :data:`NOISE_FLOOR_PX` (the precision rule).
 
     Returns
     -------
@@ -273,21 +336,36 @@ def resolve_single_squares(
     rms_a = np.where(better, rms_a2, rms_a)
     distinct = (angle_between_rotations(R[idx], Rb) > SAME_RAD) & (d0 - pb @ n_ref > 0)
     distinct &= np.isfinite(rms_b)
+    if noise_px is None:
+        sigma2 = np.maximum(cost[idx] / (2 * SQUARE_POINTS - 6), NOISE_FLOOR_PX**2)
+    else:
+        sigma2 = np.full(idx.size, float(noise_px) ** 2)
+    lat_a, att_a = spread(info[idx], sigma2, R[idx], n_ref)
+    lat_b, att_b = spread(H_b, sigma2, Rb, n_ref)
+    lat = np.where(distinct, np.fmax(lat_a, lat_b), lat_a)
+    # the range to the square: the distance of the camera to the points' centroid
+    Xbar = np.einsum("kn,kni->ki", w, X0) / w.sum(axis=1)[:, None]
+    rng_m = np.linalg.norm(Xbar - p[idx], axis=1)
+    imprecise = ~(lat <= LATERAL_STD_FRACTION * rng_m)
     status = est.status.copy()
     row_of = {int(f): i for i, f in enumerate(frame)}
-    for k in np.flatnonzero(distinct):
+    for k in range(idx.size):
         i = int(idx[k])
-        r_ = row_of.get(int(frame[i]) - 1)
-        R_prev = None
-        if r_ is not None and usable(status[r_ : r_ + 1])[0]:
-            R_prev = R[r_]
-        elif r_ is None and prior is not None and prior.frame == int(frame[i]) - 1:
-            R_prev = prior.R_c0_c
-        pick, rule[i] = _decide(
-            (float(rms_a[k]), float(rms_b[k])), np.stack([R[i], Rb[k]]), R_prev, n_ref
-        )
+        pick: int | None = 0
+        if imprecise[k]:
+            pick, rule[i] = None, RULE_IMPRECISE
+        elif distinct[k]:
+            r_ = row_of.get(int(frame[i]) - 1)
+            R_prev = None
+            if r_ is not None and usable(status[r_ : r_ + 1])[0]:
+                R_prev = R[r_]
+            elif r_ is None and prior is not None and prior.frame == int(frame[i]) - 1:
+                R_prev = prior.R_c0_c
+            pick, rule[i] = _decide(
+                (float(rms_a[k]), float(rms_b[k])), np.stack([R[i], Rb[k]]), R_prev, n_ref,
+                (float(att_a[k]), float(att_b[k])),
+            )  # fmt: skip
         if pick is None:
-            rule[i] = RULE_UNRESOLVED
             status[i] = Status.AMBIGUOUS_POSE
             R[i], p[i], n[i], d[i] = np.nan, np.nan, np.nan, np.nan
             info[i], cost[i] = np.nan, np.nan
