@@ -99,16 +99,21 @@ def test_pose_from_what_is_seen_and_no_stray_id(occlude: bool) -> None:
         ]
         assert max(counts) < 20, counts
     est = estimate_tracks(res.tracks, cam, res.reference)
-    assert est.pose_ok.all()
+    # one marker alone (four corners, the last occluded frame) is a pose only where its corners
+    # fix it (vislog.estimation.square_flip), else ambiguous_pose; every other frame is ok
+    assert est.pose_ok[est.n_features > 4].all()
+    assert set(est.pose_status.tolist()) <= {"ok", "ambiguous_pose"}
+    ok = est.pose_ok
+    assert ok.sum() >= 11, est.pose_status
     err = np.linalg.norm(est.p_w_b - P, axis=1)
     if not occlude:
         # 0.1-0.3 px corners over a board 200-400 px wide at 0.6-0.9 m: millimetres; a wrong
         # layout or corner order is off by a marker pitch (75 mm) or more
-        assert err.max() < 0.01, err
+        assert ok.all() and err.max() < 0.01, err
     else:  # down to one or two markers: at least as accurate as OpenCV's route per frame
         peer = np.linalg.norm(_peer(images, cam, ref) - P, axis=1)
         assert np.isfinite(peer).all()
-        assert np.sqrt(np.mean(err**2)) <= np.sqrt(np.mean(peer**2)), (err, peer)
+        assert np.sqrt(np.mean(err[ok] ** 2)) <= np.sqrt(np.mean(peer[ok] ** 2)), (err, peer)
 
 
 def _peer(images: list[np.ndarray], cam, ref) -> np.ndarray:  # type: ignore[no-untyped-def]
