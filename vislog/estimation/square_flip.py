@@ -244,6 +244,40 @@ def _decide(
     return None, RULE_UNRESOLVED
 
 
+def _precision(
+    H: tuple[FloatArray, FloatArray], Rs: tuple[FloatArray, FloatArray], cost: FloatArray,
+    range_m: FloatArray, distinct: BoolArray, n_ref: FloatArray, noise_px: float | None,
+) -> tuple[BoolArray, FloatArray, FloatArray]:  # fmt: skip
+    """Rule 2 of the module docstring for ``K`` frames: which are imprecise, and the two
+    candidates' attitude standard deviations (rad, :func:`spread`).
+
+    ``H``: the candidates' information ``(K, 6, 6)`` each; ``Rs``: their ``R_c0_c``; ``cost``:
+    the first's final cost (px²); ``range_m``: the distance to the square; ``distinct``: the
+    second is another solution (else only the first counts).
+    """
+    if noise_px is None:
+        sigma2 = np.maximum(cost / (2 * SQUARE_POINTS - 6), NOISE_FLOOR_PX**2)
+    else:
+        sigma2 = np.full(cost.shape, float(noise_px) ** 2)
+    lat_a, att_a = spread(H[0], sigma2, Rs[0], n_ref)
+    lat_b, att_b = spread(H[1], sigma2, Rs[1], n_ref)
+    lat = np.where(distinct, np.fmax(lat_a, lat_b), lat_a)
+    return ~(lat <= LATERAL_STD_FRACTION * range_m), att_a, att_b
+
+
+def _previous(
+    f: int, row_of: dict[int, int], status: NDArray[np.int8], R: FloatArray, prior: Prior | None
+) -> FloatArray | None:
+    """The attitude of frame ``f - 1``: its row's if usable, else the prior's (a batch's first
+    frame), else None."""
+    r_ = row_of.get(f - 1)
+    if r_ is not None:
+        return R[r_] if usable(status[r_ : r_ + 1])[0] else None
+    if prior is not None and prior.frame == f - 1:
+        return prior.R_c0_c
+    return None
+
+
 def resolve_single_squares(
     est: DiscreteEstimate,
     information: FloatArray,
@@ -284,8 +318,7 @@ def resolve_single_squares(
     prior : Prior, optional
         The usable pose of the frame before the first row, if any.
     noise_px : float, optional
-        The corner noise standard deviation, px; default: from the residuals, at least
-        :data:`NOISE_FLOOR_PX` (the precision rule).
+        The corner noise, px; default: the residuals', at least :data:`NOISE_FLOOR_PX`.
 
     Returns
     -------
@@ -321,8 +354,7 @@ def resolve_single_squares(
         return Rm, pm, H, c, transfer_rms(Rm, pm, x0f[idx], x[idx], m, n_ref, d0, focal_px)
 
     R, p, n, d = est.R.copy(), est.p.copy(), est.n.copy(), est.d.copy()
-    info = information.copy()
-    cost = cost.copy()
+    info, cost = information.copy(), cost.copy()
     rms_a = transfer_rms(R[idx], p[idx], x0f[idx], x[idx], m, n_ref, d0, focal_px)
     Rb, pb, H_b, cost_b, rms_b = refined_mirror(R[idx], p[idx])
     # A linear pose far from any minimum (its refinement stuck) is replaced by the mirror of the
@@ -336,17 +368,12 @@ def resolve_single_squares(
     rms_a = np.where(better, rms_a2, rms_a)
     distinct = (angle_between_rotations(R[idx], Rb) > SAME_RAD) & (d0 - pb @ n_ref > 0)
     distinct &= np.isfinite(rms_b)
-    if noise_px is None:
-        sigma2 = np.maximum(cost[idx] / (2 * SQUARE_POINTS - 6), NOISE_FLOOR_PX**2)
-    else:
-        sigma2 = np.full(idx.size, float(noise_px) ** 2)
-    lat_a, att_a = spread(info[idx], sigma2, R[idx], n_ref)
-    lat_b, att_b = spread(H_b, sigma2, Rb, n_ref)
-    lat = np.where(distinct, np.fmax(lat_a, lat_b), lat_a)
     # the range to the square: the distance of the camera to the points' centroid
     Xbar = np.einsum("kn,kni->ki", w, X0) / w.sum(axis=1)[:, None]
-    rng_m = np.linalg.norm(Xbar - p[idx], axis=1)
-    imprecise = ~(lat <= LATERAL_STD_FRACTION * rng_m)
+    imprecise, att_a, att_b = _precision(
+        (info[idx], H_b), (R[idx], Rb), cost[idx], np.linalg.norm(Xbar - p[idx], axis=1),
+        distinct, n_ref, noise_px,
+    )  # fmt: skip
     status = est.status.copy()
     row_of = {int(f): i for i, f in enumerate(frame)}
     for k in range(idx.size):
@@ -355,12 +382,7 @@ def resolve_single_squares(
         if imprecise[k]:
             pick, rule[i] = None, RULE_IMPRECISE
         elif distinct[k]:
-            r_ = row_of.get(int(frame[i]) - 1)
-            R_prev = None
-            if r_ is not None and usable(status[r_ : r_ + 1])[0]:
-                R_prev = R[r_]
-            elif r_ is None and prior is not None and prior.frame == int(frame[i]) - 1:
-                R_prev = prior.R_c0_c
+            R_prev = _previous(int(frame[i]), row_of, status, R, prior)
             pick, rule[i] = _decide(
                 (float(rms_a[k]), float(rms_b[k])), np.stack([R[i], Rb[k]]), R_prev, n_ref,
                 (float(att_a[k]), float(att_b[k])),
