@@ -297,3 +297,78 @@ def test_chessboard_bad_input_is_one_line(tmp_path: Path) -> None:
         lines = res.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("vislog: error: "), lines
     assert list(tmp_path.iterdir()) == []
+
+
+CHARUCO = ["--square-m", "0.04", "--marker-m", "0.02", "--dictionary", "DICT_6X6_250"]
+
+
+def _cv_charuco(sx: int, sy: int, legacy: bool) -> cv2.aruco.CharucoBoard:
+    dic = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_6X6_250)
+    board = cv2.aruco.CharucoBoard((sx, sy), 0.04, 0.02, dic)
+    board.setLegacyPattern(legacy)
+    return board
+
+
+@pytest.mark.parametrize(("sx", "sy", "legacy"), [(5, 7, False), (6, 4, False), (6, 4, True)])
+def test_a_printed_charuco_is_found_by_opencv_at_the_yaml_corners(
+    tmp_path: Path, sx: int, sy: int, legacy: bool
+) -> None:
+    """OpenCV's CharucoDetector finds every ChArUco corner of the PNG, with its id, within a
+    pixel of where the YAML's corners fall on the page; and the page's board is, pixel for
+    pixel up to the edges' rounding, what ``CharucoBoard.generateImage`` draws."""
+    extra = ["--charuco-legacy"] if legacy else []
+    out = _pad(tmp_path, "ch.png", "--charuco", f"{sx}x{sy}", *CHARUCO, "--dpi", "150", *extra)
+    ref = load_reference(tmp_path / "ch.yaml")
+    assert ref.charuco is not None and ref.charuco.legacy is legacy
+    assert (ref.charuco.squares_x, ref.charuco.squares_y) == (sx, sy)
+    img = cv2.imread(str(out), cv2.IMREAD_GRAYSCALE)
+    board = _cv_charuco(sx, sy, legacy)
+    corners, ids, _, _ = cv2.aruco.CharucoDetector(board).detectBoard(img)
+    assert ids is not None and sorted(ids.ravel().tolist()) == ref.feature_ids.tolist()
+    S = max((sx + 2) * 0.04, (sy + 4) * 0.04)  # the page: a margin of a square, two below
+    k = img.shape[0] / S
+    want = dict(zip(ref.feature_ids.tolist(), ref.pad_xy_m, strict=True))
+    xy = np.array([want[int(i)] for i in ids.ravel()])
+    uv = np.stack([(xy[:, 1] + S / 2) * k - 0.5, (S / 2 - xy[:, 0]) * k - 0.5], axis=1)
+    assert np.abs(corners.reshape(-1, 2) - uv).max() < 1.0
+    # the board drawn by OpenCV at the page's scale, laid where the page puts it
+    W, H = round(sx * 0.04 * k), round(sy * 0.04 * k)
+    drawn = board.generateImage((W, H), marginSize=0)
+    u0, v0 = round((S - sx * 0.04) / 2 * k), round((S - sy * 0.04) / 2 * k)
+    assert (img[v0 : v0 + H, u0 : u0 + W] != drawn).mean() < 0.01
+
+
+def test_a_printed_charuco_pdf_and_svg_are_the_true_size(tmp_path: Path) -> None:
+    pdf = _pad(tmp_path, "ch.pdf", "--charuco", "5x7", *CHARUCO).read_bytes()
+    box = re.findall(rb"/MediaBox\s*\[\s*([-\d.\s]+)\]", pdf)[0].split()
+    assert float(box[2]) == pytest.approx(11 * 0.04 * PT_PER_M, abs=1e-6)  # 7 + 4 squares
+    svg = _pad(tmp_path, "ch.svg", "--charuco", "5x7", *CHARUCO).read_text()
+    m = re.search(r'<svg[^>]*width="([\d.]+)mm" height="([\d.]+)mm"', svg)
+    assert m is not None
+    assert float(m[1]) == pytest.approx(440.0) and float(m[2]) == pytest.approx(440.0)
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "field"),
+    [
+        (["--charuco", "5x7", *CHARUCO[:2], "--marker-m", "0.04", *CHARUCO[4:]], 1, "marker_m"),
+        (["--charuco", "5x7", *CHARUCO[:4], "--dictionary", "DICT_9X9_1"], 1, "dictionary"),
+        (["--charuco", "5x7", *CHARUCO[:4], "--dictionary", "tagStandard41h12"], 1, "dictionary"),
+        (["--charuco", "20x20", *CHARUCO[:4], "--dictionary", "DICT_4X4_50"], 1, "markers"),
+        (["--charuco", "5x", *CHARUCO], 2, "--charuco"),
+        (["--charuco", "5x7", *CHARUCO[:2], *CHARUCO[4:]], 2, "--marker-m"),
+        (["--charuco", "5x7", *CHARUCO[:4]], 2, "--dictionary"),
+        (["--charuco", "5x7", *CHARUCO, "--size-m", "1"], 2, "--size-m"),
+        (["--dictionary", "DICT_4X4_50", "--size-m", "1", "--marker-m", "0.02"], 2, "--charuco"),
+    ],
+)
+def test_charuco_bad_input_is_one_line(
+    tmp_path: Path, args: list[str], code: int, field: str
+) -> None:
+    """A board that contradicts itself is bad input (exit 1), a malformed or incomplete option
+    a usage error (exit 2, as --chessboard's); one line naming the field; nothing written."""
+    res = CliRunner().invoke(app, ["pad", str(tmp_path / "ch.pdf"), *args])
+    assert res.exit_code == code, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("vislog: error: ") and field in lines[0], lines
+    assert list(tmp_path.iterdir()) == []

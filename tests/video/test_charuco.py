@@ -102,3 +102,46 @@ def test_a_contradictory_charuco_is_one_line_naming_the_field(
     err = res.stderr.strip().splitlines()
     assert res.exit_code == 1, res.stderr
     assert len(err) == 1 and err[0].startswith("vislog: error:") and field in err[0], err
+
+
+def test_the_printed_board_gives_the_pose_through_vislog_estimate(tmp_path: Path) -> None:
+    """``vislog pad --charuco`` as a user runs it, its PNG rendered in three views (the pad
+    plane's homography, tests/video/_board_scenes.py), then ``vislog estimate DIR --reference
+    OUT.yaml`` as written: every frame ok, every ChArUco corner used, the camera within 1 % of
+    its range (24 corners about 0.1 px each fix it to a fraction of that)."""
+    import csv
+    import io
+
+    from _board_scenes import camera_60deg, render
+
+    from vislog.geometry.so3 import matrix_from_euler_zyx
+    from vislog.io.config.calibration import write_camera_yaml
+
+    res = CliRunner().invoke(
+        app, ["pad", str(tmp_path / "board.png"), "--charuco", "5x7", "--square-m", "0.04",
+              "--marker-m", "0.02", "--dictionary", "DICT_6X6_250", "--dpi", "200"],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.stderr
+    tex = cv2.imread(str(tmp_path / "board.png"), cv2.IMREAD_GRAYSCALE)
+    page_m = (7 + 4) * 0.04  # the page: the board's 7 squares, a margin of one above, two below
+    cam = camera_60deg()
+    rng = np.random.default_rng(4)
+    P = np.array([[0.02, -0.03, -0.45], [-0.04, 0.05, -0.6], [0.05, 0.02, -0.75]])
+    eul = [(0.1, -0.08, 0.3), (-0.12, 0.05, -0.6), (0.05, 0.15, 1.2)]
+    R = [matrix_from_euler_zyx(*e) @ R_B_C_DOWN for e in eul]
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for k, (p, r) in enumerate(zip(P, R, strict=True)):
+        cv2.imwrite(str(frames / f"{k:03d}.png"), render(tex, page_m, cam, p, r, rng))
+    write_camera_yaml(tmp_path / "cam.yaml", cam)
+    res = CliRunner().invoke(
+        app, ["estimate", str(frames), "--fps", "10", "--calib", str(tmp_path / "cam.yaml"),
+              "--reference", str(tmp_path / "board.yaml"), "-o", "-"],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.stderr
+    rows = list(csv.DictReader(io.StringIO(res.stdout)))
+    assert len(rows) == 3 and all(r["pose_status"] == "ok" for r in rows), rows
+    assert all(int(r["n_features"]) == 24 for r in rows)
+    est = np.array([[float(r[c]) for c in ("x_m", "y_m", "z_m")] for r in rows])
+    err = np.linalg.norm(est - P, axis=1)
+    assert np.all(err < 0.01 * np.linalg.norm(P, axis=1)), err

@@ -7,13 +7,13 @@ Only typer is imported at module level; numpy, OpenCV and the page renderer are 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, NoReturn
+from typing import Annotated, Any, NoReturn
 
 import typer
 
 from vislog.cli._common import echo_err, error_gate, output_option
 
-__all__ = ["register", "run_pad"]
+__all__ = ["register", "run_charuco", "run_chessboard", "run_pad"]
 
 HELP = """Write a printable landing pad of fiducial markers, at true physical size.
 
@@ -30,7 +30,9 @@ altitude and small ones along the centre lines for the last metre; grid lays 4 x
 markers. --nested instead prints tags inside tags: a tagCustom48h12 tag filling the page with a
 smaller one in its empty centre, and a third in that one's, one pad from 20 m to touchdown.
 --chessboard COLSxROWS (inner corners, e.g. 9x6) with --square-m prints OpenCV's chessboard instead, on a
-page of the size it needs (its YAML: chessboard:).
+page of the size it needs (its YAML: chessboard:). --charuco SQUARESxSQUARES (squares, e.g. 5x7)
+with --square-m, --marker-m and --dictionary prints OpenCV's ChArUco board (its YAML: charuco:;
+--charuco-legacy for OpenCV's layout before 4.6).
 docs/cli.md ("vislog pad") gives the marker sizes and the heights they serve.
 Print at 100 % (no "fit to page") and check the ruler bar: its length is printed beside it.
 
@@ -43,6 +45,7 @@ Examples:
   vislog pad pad.pdf --dictionary tagStandard41h12 --size-m 1.0 --layout grid
   vislog pad pad.pdf --nested --size-m 1.2
   vislog pad board.pdf --chessboard 9x6 --square-m 0.04
+  vislog pad charuco.pdf --charuco 5x7 --square-m 0.04 --marker-m 0.02 --dictionary DICT_6X6_250
   vislog pad -o pads/pad.pdf --dictionary DICT_4X4_50 --size-m 0.8
 """
 
@@ -59,14 +62,8 @@ def run_chessboard(
 
     from vislog.errors import UsageError
     from vislog.geometry.board import Chessboard
-    from vislog.io.atomic import check_output_file, write_bytes_atomic, write_text_atomic
     from vislog.io.config.reference import chessboard_reference_yaml
-    from vislog.viz.pad_page import (
-        chessboard_page,
-        render_pdf,
-        render_png,
-        render_svg,
-    )
+    from vislog.viz.pad_page import chessboard_page
 
     path, suffix = _page_path(out)
     m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", pattern)
@@ -82,6 +79,106 @@ def run_chessboard(
             raise UsageError(f"{flag} must be a positive number, got {value:g}")
     board = Chessboard(cols=int(m[1]), rows=int(m[2]), square_m=float(square_m))
     page = chessboard_page(board)
+    comment = (
+        f"vislog pad {path.name}: chessboard {board.cols}x{board.rows} inner corners, "
+        f"{square_m:g} m squares; print at 100 % and check the {page.ruler_mm} mm ruler"
+    )
+    yaml_path = _write_page(
+        path, suffix, page, dpi,
+        chessboard_reference_yaml(board, distance_m=distance_m, comment=comment),
+    )  # fmt: skip
+    if not quiet:
+        echo_err(
+            f"vislog pad: {path} (chessboard {board.cols}x{board.rows}, {page.size_m:g} m page, "
+            f"ruler {page.ruler_mm} mm) and {yaml_path}"
+        )
+    return 0
+
+
+def run_charuco(
+    out: str,
+    *,
+    pattern: str,
+    square_m: float | None,
+    marker_m: float | None,
+    dictionary: str | None,
+    legacy: bool,
+    dpi: float,
+    distance_m: float,
+    quiet: bool,
+) -> int:
+    """``vislog pad OUT --charuco SXxSY --square-m S --marker-m M --dictionary D``: OpenCV's
+    ChArUco board (:func:`~vislog.viz.pad_page.charuco_page`) and its ``charuco:`` YAML.
+
+    Raises
+    ------
+    vislog.errors.UsageError
+        A malformed ``SXxSY``, a missing length or dictionary, a non-positive number (exit 2).
+    vislog.errors.InputError
+        A board that contradicts itself: a marker not smaller than its square, an unknown
+        dictionary, more markers than the dictionary has (exit 1).
+    """
+    import math
+    import re
+
+    from vislog.errors import InputError, UsageError
+    from vislog.geometry.board import Charuco
+    from vislog.io.config.reference import charuco_reference_yaml
+    from vislog.viz.pad_page import charuco_page
+
+    path, suffix = _page_path(out)
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", pattern)
+    if m is None or min(int(m[1]), int(m[2])) < 2:
+        raise UsageError(
+            f"--charuco {pattern!r}: give the squares as SQUARES_XxSQUARES_Y, each at least 2 "
+            "(OpenCV's tutorial board is 5x7)"
+        )
+
+    def length(flag: str, value: float | None) -> float:
+        if value is None or not math.isfinite(value) or value <= 0:
+            raise UsageError(f"--charuco needs {flag}, a positive length in m")
+        return float(value)
+
+    square, marker = length("--square-m", square_m), length("--marker-m", marker_m)
+    if dictionary is None:
+        raise UsageError("--charuco needs --dictionary, the markers' OpenCV dictionary (DICT_...)")
+    for flag, value in (("--dpi", dpi), ("--distance-m", distance_m)):
+        if not math.isfinite(value) or value <= 0:
+            raise UsageError(f"{flag} must be a positive number, got {value:g}")
+    try:
+        board = Charuco(
+            squares_x=int(m[1]), squares_y=int(m[2]), square_m=square, marker_m=marker,
+            dictionary=dictionary, legacy=legacy,
+        )  # fmt: skip
+        page = charuco_page(board)
+    except ValueError as err:
+        raise InputError(f"--charuco {pattern}: {err}") from None
+    comment = (
+        f"vislog pad {path.name}: ChArUco {board.squares_x}x{board.squares_y} squares of "
+        f"{square:g} m, markers {marker:g} m of {board.dictionary}"
+        f"{' (legacy layout)' if legacy else ''}; print at 100 % and check the "
+        f"{page.ruler_mm} mm ruler"
+    )
+    yaml_path = _write_page(
+        path, suffix, page, dpi,
+        charuco_reference_yaml(board, distance_m=distance_m, comment=comment),
+    )  # fmt: skip
+    if not quiet:
+        echo_err(
+            f"vislog pad: {path} (ChArUco {board.squares_x}x{board.squares_y}, "
+            f"{page.size_m:g} m page, ruler {page.ruler_mm} mm) and {yaml_path}"
+        )
+    return 0
+
+
+def _write_page(path: Path, suffix: str, page: Any, dpi: float, yaml_text: str) -> Path:
+    """Write ``page`` (a :class:`~vislog.viz.pad_page.PadPage`) to ``path`` and ``yaml_text``
+    beside it (``.yaml``), atomically, after checking both outputs and the PNG's size; returns
+    the YAML's path."""
+    from vislog.errors import UsageError
+    from vislog.io.atomic import check_output_file, write_bytes_atomic, write_text_atomic
+    from vislog.viz.pad_page import render_pdf, render_png, render_svg
+
     n_px = round(page.size_m / 0.0254 * dpi)
     if suffix == ".png" and not 16 <= n_px <= MAX_PNG_PX:
         raise UsageError(
@@ -97,19 +194,8 @@ def run_chessboard(
         write_bytes_atomic(path, render_pdf(page))
     else:
         write_text_atomic(path, render_svg(page))
-    comment = (
-        f"vislog pad {path.name}: chessboard {board.cols}x{board.rows} inner corners, "
-        f"{square_m:g} m squares; print at 100 % and check the {page.ruler_mm} mm ruler"
-    )
-    write_text_atomic(
-        yaml_path, chessboard_reference_yaml(board, distance_m=distance_m, comment=comment)
-    )
-    if not quiet:
-        echo_err(
-            f"vislog pad: {path} (chessboard {board.cols}x{board.rows}, {page.size_m:g} m page, "
-            f"ruler {page.ruler_mm} mm) and {yaml_path}"
-        )
-    return 0
+    write_text_atomic(yaml_path, yaml_text)
+    return yaml_path
 
 
 def run_pad(
@@ -239,6 +325,48 @@ def _missing(hint: str) -> NoReturn:
     )
 
 
+def _run_target(
+    out: str,
+    *,
+    charuco: str | None,
+    chessboard: str | None,
+    square_m: float | None,
+    marker_m: float | None,
+    legacy: bool,
+    dictionary: str | None,
+    nested: bool,
+    size_m: float | None,
+    dpi: float,
+    distance_m: float,
+    quiet: bool,
+) -> bool:
+    """``--charuco`` or ``--chessboard`` (:func:`run_charuco`, :func:`run_chessboard`): True
+    when one of them was printed, False for a pad of markers; their options checked."""
+    from vislog.errors import UsageError
+
+    if charuco is not None:
+        if chessboard is not None or nested or size_m is not None:
+            raise UsageError(
+                "--charuco takes --square-m, --marker-m and --dictionary, not --chessboard, "
+                "--nested or --size-m"
+            )
+        run_charuco(
+            out, pattern=charuco, square_m=square_m, marker_m=marker_m, dictionary=dictionary,
+            legacy=legacy, dpi=dpi, distance_m=distance_m, quiet=quiet,
+        )  # fmt: skip
+        return True
+    if marker_m is not None or legacy:
+        raise UsageError("--marker-m and --charuco-legacy go with --charuco")
+    if chessboard is None:
+        return False
+    if dictionary is not None or nested or size_m is not None:
+        raise UsageError("--chessboard takes --square-m, not --dictionary, --nested or --size-m")
+    run_chessboard(
+        out, pattern=chessboard, square_m=square_m, dpi=dpi, distance_m=distance_m, quiet=quiet
+    )
+    return True
+
+
 def register(app: typer.Typer) -> None:
     """Add ``vislog pad`` to ``app``."""
 
@@ -301,22 +429,42 @@ def register(app: typer.Typer) -> None:
         ] = None,
         square_m: Annotated[
             float | None,
-            typer.Option("--square-m", metavar="M", help="--chessboard: side of a square, m."),
+            typer.Option(
+                "--square-m", metavar="M", help="--chessboard, --charuco: side of a square, m."
+            ),
         ] = None,
+        charuco: Annotated[
+            str | None,
+            typer.Option(
+                "--charuco",
+                metavar="SQUARES",
+                help="Print OpenCV's ChArUco board of SQUARES_XxSQUARES_Y squares instead (with "
+                "--square-m, --marker-m, --dictionary), e.g. --charuco 5x7 --square-m 0.04 "
+                "--marker-m 0.02 --dictionary DICT_6X6_250.",
+            ),
+        ] = None,
+        marker_m: Annotated[
+            float | None,
+            typer.Option(
+                "--marker-m", metavar="M", help="--charuco: side of a marker, m (< --square-m)."
+            ),
+        ] = None,
+        charuco_legacy: Annotated[
+            bool,
+            typer.Option(
+                "--charuco-legacy",
+                help="--charuco: OpenCV's layout before 4.6 (setLegacyPattern; it differs for "
+                "an even number of rows), e.g. --charuco 5x6 ... --charuco-legacy.",
+            ),
+        ] = False,
     ) -> None:
         with error_gate():
-            from vislog.errors import UsageError
-
             out = _one_output(out, output)
-            if chessboard is not None:
-                if dictionary is not None or nested or size_m is not None:
-                    raise UsageError(
-                        "--chessboard takes --square-m, not --dictionary, --nested or --size-m"
-                    )
-                run_chessboard(
-                    out, pattern=chessboard, square_m=square_m, dpi=dpi,
-                    distance_m=distance_m, quiet=quiet,
-                )  # fmt: skip
+            if _run_target(
+                out, charuco=charuco, chessboard=chessboard, square_m=square_m,
+                marker_m=marker_m, legacy=charuco_legacy, dictionary=dictionary,
+                nested=nested, size_m=size_m, dpi=dpi, distance_m=distance_m, quiet=quiet,
+            ):  # fmt: skip
                 return
             # as when these options were required: click's own missing-option error
             if dictionary is None and not nested:

@@ -26,12 +26,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vislog.geometry.board import Chessboard, PadLayout, marker_cells
+from vislog.geometry.board import DICTIONARIES, Charuco, Chessboard, PadLayout, marker_cells
 from vislog.io.tags import marker_bitmap
 
 __all__ = [
     "PAGE_FORMATS",
     "PadPage",
+    "charuco_page",
     "chessboard_page",
     "pad_page",
     "render_pdf",
@@ -121,6 +122,66 @@ def chessboard_page(board: Chessboard) -> PadPage:
     return _with_ruler(
         S, rects, -(ny * t / 2 + margin / 2), np.array([-nx * s / 2, nx * s / 2]), 0.8 * margin
     )
+
+
+def charuco_page(board: Charuco) -> PadPage:
+    """A printable ChArUco board of ``board`` (OpenCV's layout), centred on a square page.
+
+    The layout is OpenCV's own: ``cv2.aruco.CharucoBoard((squares_x, squares_y), square_m,
+    marker_m, dictionary)`` with ``setLegacyPattern(legacy)``, whose ``getObjPoints`` place each
+    marker (its top-left corner first, in the board frame: x right, y down the print, origin at
+    the board's top-left) and ``getIds`` name them. The squares without a marker are black;
+    each marker is ``cv2.aruco.generateImageMarker``'s (:func:`vislog.io.tags.marker_bitmap`)
+    upright at its place, as ``CharucoBoard.generateImage`` draws it. The board's top-left is at
+    ``((S - W) / 2, (S - H) / 2)`` of the page (``W = squares_x s``, ``H = squares_y s``), so the
+    ChArUco corners are :class:`~vislog.geometry.board.Charuco`'s; the page's side is
+    ``max(W + 2 s, H + 4 s)`` (a white margin of at least one square, two below, where the
+    ruler lies).
+
+    Raises
+    ------
+    ValueError
+        More markers (``squares_x squares_y / 2``, rounded down) than the dictionary has.
+    """
+    import cv2
+
+    s, m = board.square_m, board.marker_m
+    nx, ny = board.squares_x, board.squares_y
+    code, count, _ = DICTIONARIES[board.dictionary]
+    if nx * ny // 2 > count:
+        raise ValueError(
+            f"a {nx} x {ny} ChArUco board has {nx * ny // 2} markers and {board.dictionary} "
+            f"only {count}: fewer squares or a larger dictionary"
+        )
+    cvb = cv2.aruco.CharucoBoard(
+        (nx, ny), s, m, cv2.aruco.getPredefinedDictionary(code)
+    )  # fmt: skip
+    cvb.setLegacyPattern(board.legacy)
+    W, H = nx * s, ny * s
+    S = max(W + 2 * s, H + 4 * s)
+    u0, v0 = (S - W) / 2, (S - H) / 2
+    rects: list[tuple[float, float, float, float]] = []
+    with_marker = set()
+    for mid, obj in zip(np.asarray(cvb.getIds()).ravel(), cvb.getObjPoints(), strict=True):
+        tl = np.asarray(obj, dtype=np.float64).reshape(4, 3)[0, :2]
+        with_marker.add((int((tl[1] + m / 2) // s), int((tl[0] + m / 2) // s)))
+        img = marker_bitmap(board.dictionary, int(mid))
+        cell = m / img.shape[0]
+        for i in range(img.shape[0]):
+            black = np.concatenate([[False], img[i] < 128, [False]])
+            edges = np.flatnonzero(np.diff(black.astype(np.int8)))
+            for j0, j1 in zip(edges[::2], edges[1::2], strict=True):
+                rects.append(
+                    (u0 + tl[0] + j0 * cell, v0 + tl[1] + i * cell, (j1 - j0) * cell, cell)
+                )
+    rects += [
+        (u0 + j * s, v0 + i * s, s, s)
+        for i in range(ny)
+        for j in range(nx)
+        if (i, j) not in with_marker
+    ]
+    margin = (S - H) / 2
+    return _with_ruler(S, rects, -(H / 2 + margin / 2), np.array([-W / 2, W / 2]), 0.8 * margin)
 
 
 def _with_ruler(

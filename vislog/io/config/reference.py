@@ -55,7 +55,14 @@ import numpy as np
 
 from vislog.data import Reference
 from vislog.errors import ConfigError
-from vislog.geometry.board import Board, Chessboard, is_apriltag3, place_c0, project_pad_points
+from vislog.geometry.board import (
+    Board,
+    Charuco,
+    Chessboard,
+    is_apriltag3,
+    place_c0,
+    project_pad_points,
+)
 from vislog.geometry.frames import N_W_LEVEL, R_B_C_DOWN, R_B_C_PAPER
 from vislog.geometry.so3 import matrix_from_quat_wxyz
 from vislog.io.atomic import atomic_output
@@ -74,6 +81,7 @@ from vislog.io.config.targets import number_value as _number
 __all__ = [
     "KNOWN_KEYS",
     "board_reference_yaml",
+    "charuco_reference_yaml",
     "chessboard_reference_yaml",
     "gridboard_board",
     "load_reference",
@@ -528,5 +536,24 @@ def chessboard_reference_yaml(
         f"  rows: {int(board.rows)}",
         f"  square_m: {float(board.square_m)!r}",
         f"  row_spacing_m: {float(board.row_spacing_m)!r}",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def charuco_reference_yaml(
+    board: Charuco, *, distance_m: float = 2.0, comment: str | None = None
+) -> str:
+    """``reference.yaml`` text of a ChArUco reference (``charuco:``, ``normal_c0`` up)."""
+    lines = [f"# {comment}"] if comment else []
+    lines += [
+        f"distance_m: {float(distance_m)!r}",
+        "normal_c0: [0.0, 0.0, 1.0]",
+        "charuco:",
+        f"  squares_x: {int(board.squares_x)}",
+        f"  squares_y: {int(board.squares_y)}",
+        f"  square_m: {float(board.square_m)!r}",
+        f"  marker_m: {float(board.marker_m)!r}",
+        f"  dictionary: {board.dictionary}",
+        f"  legacy: {'true' if board.legacy else 'false'}",
     ]
     return "\n".join(lines) + "\n"
