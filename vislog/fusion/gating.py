@@ -13,12 +13,9 @@ BoolArray = NDArray[np.bool_]
 __all__: list[str] = []
 
 
-def _quadratic_inverse3(C: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """``det C`` and ``r^T C^-1 r`` of ``(F, 3, 3)`` matrices and ``(F, 3)`` vectors.
-
-    By the adjugate (cofactors), elementwise over the frames: ``C^-1 = adj(C) / det C``
-    (NaN-free where ``det C`` is 0: the quadratic form is then 0, and callers test ``det``).
-    """
+def _adjugate_times3(C: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``det C`` ``(F,)`` and ``adj(C) r`` ``(F, 3)`` of ``(F, 3, 3)`` matrices and ``(F, 3)``
+    vectors, by cofactors, elementwise over the frames (``C^-1 r = adj(C) r / det C``)."""
     a, b, c = C[:, 0, 0], C[:, 0, 1], C[:, 0, 2]
     d, e, f = C[:, 1, 0], C[:, 1, 1], C[:, 1, 2]
     g, h, i = C[:, 2, 0], C[:, 2, 1], C[:, 2, 2]
@@ -28,8 +25,72 @@ def _quadratic_inverse3(C: FloatArray, r: FloatArray) -> tuple[FloatArray, Float
     adj_r0 = A_ * x + (c * h - b * i) * y + (b * f - c * e) * z
     adj_r1 = B_ * x + (a * i - c * g) * y + (c * d - a * f) * z
     adj_r2 = C_ * x + (b * g - a * h) * y + (a * e - b * d) * z
-    quad = x * adj_r0 + y * adj_r1 + z * adj_r2
+    return det, np.stack([adj_r0, adj_r1, adj_r2], axis=1)
+
+
+def _quadratic_inverse3(C: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``det C`` and ``r^T C^-1 r`` of ``(F, 3, 3)`` matrices and ``(F, 3)`` vectors.
+
+    By the adjugate (cofactors), elementwise over the frames: ``C^-1 = adj(C) / det C``
+    (NaN-free where ``det C`` is 0: the quadratic form is then 0, and callers test ``det``).
+    """
+    det, adj_r = _adjugate_times3(C, r)
+    quad = np.sum(r * adj_r, axis=1)
     return det, np.where(det != 0, quad, 0.0) / np.where(det != 0, det, 1.0)
+
+
+def loo_errors(
+    prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArray
+) -> tuple[FloatArray, BoolArray]:
+    """Leave-one-out prediction errors of the used measurements, ``(F, B, 3)``, and where
+    they are defined ``(F, B)``.
+
+    A used measurement ``z`` with smoothed ``x_s, P_s`` (this measurement included) and
+    covariance ``R``: the smoother without it predicts ``m`` with covariance ``C``, and
+    ``z - x_s = R (C + R)^-1 (z - m)`` with ``C + R = R (R - P_s)^-1 R``, so
+    ``z - m = R (R - P_s)^-1 (z - x_s)``: every measurement's error against all the
+    others, from one smoothing (the identity behind :func:`loo_outliers`; for a linear
+    smoother, the leave-one-out cross-validation of Wahba, *Spline Models for Observational
+    Data*, SIAM 1990, ch. 4). Defined where the measurement is used and ``R - P_s`` is
+    positive definite (rounding can make it singular where the smoother leans on the
+    measurement alone).
+    """
+    B = prob.z.shape[1]
+    err = np.zeros(prob.z.shape)
+    ok = prob.valid & ~exclude
+    for b in range(B):
+        s = slice(3 * b, 3 * b + 3)
+        R = prob.R[:, b]
+        C = R - P[:, s, s]
+        det, adj_r = _adjugate_times3(C, prob.z[:, b] - x[:, s])
+        pd = (det > 0) & (C[:, 0, 0] > 0) & (C[:, 0, 0] * C[:, 1, 1] > C[:, 0, 1] * C[:, 1, 0])
+        ok[:, b] &= pd
+        sol = adj_r / np.where(pd, det, 1.0)[:, None]
+        err[:, b] = np.where(ok[:, b, None], np.einsum("fij,fj->fi", R, sol), 0.0)
+    return err, ok
+
+
+def loo_score(
+    prob: _Problem, solutions: list[tuple[FloatArray, FloatArray]], exclude: BoolArray,
+    blocks: tuple[int, ...] | None = None,
+) -> FloatArray:  # fmt: skip
+    """Cross-validation score of each smoothing ``(x, P)`` of ``prob`` (lower is better), ``(S,)``.
+
+    Per measurement block (of ``blocks``; None: all), the sum over frames of the squared
+    leave-one-out errors (:func:`loo_errors`) over the sum of ``tr R`` (dimensionless: each
+    block counts alike whatever its unit), summed over the blocks; over the frames where
+    every solution's error is defined, so that all are scored on the same measurements.
+    """
+    errs = [loo_errors(prob, x, P, exclude) for x, P in solutions]
+    ok = np.logical_and.reduce([o for _, o in errs])
+    trR = np.trace(prob.R, axis1=-2, axis2=-1)  # (F, B)
+    den = np.sum(np.where(ok, trR, 0.0), axis=0)
+    den = np.where(den > 0, den, 1.0)
+    sel = list(range(prob.z.shape[1])) if blocks is None else list(blocks)
+    return np.array(
+        [float(np.sum((np.sum(np.where(ok[..., None], e * e, 0.0), axis=(0, 2)) / den)[sel]))
+         for e, _ in errs]
+    )  # fmt: skip
 
 
 def loo_outliers(prob: _Problem, x: FloatArray, P: FloatArray, exclude: BoolArray | None,

@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.fusion.gating import loo_outliers
+from vislog.fusion.gating import loo_outliers, loo_score
 from vislog.fusion.motion import right_jacobian_so3
 from vislog.fusion.noise import difference_noise_var
 from vislog.fusion.problem import Pieces, _Problem
@@ -61,10 +61,14 @@ from vislog.geometry.so3 import (
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["SMOOTH_STATUS", "SmoothConfig", "SmoothResult", "smooth_trajectory"]
+__all__ = ["PROCESS_WEIGHTS", "SMOOTH_STATUS", "SmoothConfig", "SmoothResult", "smooth_trajectory"]
 
 #: The values of the per-frame ``smooth_status``.
 SMOOTH_STATUS = ("measured", "bridged", "gated", "unbridged")
+
+#: The angular process weights' candidates (:func:`_reweighter`), as ``SmoothResult.process_weights``
+#: names the one kept (``"none"``: no weights).
+PROCESS_WEIGHTS = ("means", "corrected")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -172,6 +176,9 @@ class SmoothResult:
         Smallest and largest process noise over the frames (equal when one value is used).
     gyro_order : int
         The angular motion model used (:attr:`SmoothConfig.gyro_order`).
+    process_weights : str
+        The angular process weights used (:data:`PROCESS_WEIGHTS`, the one of the lower
+        leave-one-out cross-validation score; ``"none"``: off or a given ``gyro_std_radps2``).
     """
 
     R_w_b: FloatArray
@@ -189,6 +196,7 @@ class SmoothResult:
     accel_std_range: tuple[float, float] = (np.nan, np.nan)
     gyro_std_range: tuple[float, float] = (np.nan, np.nan)
     gyro_order: int = 3
+    process_weights: str = "none"
 
     def summary(self) -> dict[str, object]:
         """Process noise and counts, JSON-ready (``vislog estimate --smooth`` writes it)."""
@@ -199,6 +207,7 @@ class SmoothResult:
             "accel_std_range_mps2": list(self.accel_std_range),
             "gyro_std_range_radps2": list(self.gyro_std_range),
             "gyro_order": self.gyro_order,
+            "process_weights": self.process_weights,
             **{k: int(v) for k, v in self.counts.items()},
         }
 
@@ -264,24 +273,35 @@ def _with_fallback(given: FloatArray, var: FloatArray) -> FloatArray:
 def _smooth_robust(
     prob: _Problem, q: FloatArray, chunks: tuple[NDArray[np.intp], BoolArray, BoolArray] | Pieces,
     gate: float, relinearize: Callable[[FloatArray], _Problem] | None = None, passes: int = 3,
-    reweight: Callable[[FloatArray, BoolArray], FloatArray] | None = None,
-    joint: tuple[int, int] | None = None,
-) -> tuple[FloatArray, FloatArray, BoolArray, _Problem]:  # fmt: skip
+    reweight: Callable[[FloatArray, BoolArray], list[FloatArray]] | None = None,
+    joint: tuple[int, int] | None = None, score_blocks: tuple[int, ...] | None = None,
+) -> tuple[FloatArray, FloatArray, BoolArray, _Problem, FloatArray, int]:  # fmt: skip
     """Smooth with every measurement, reject the two-sided outliers, smooth again.
 
     Repeats (at most ``passes`` smoothings) until the rejected set no longer changes; with
     ``relinearize`` (the attitude) every pass after the first is linearized at the previous
     solution, and there are at least two. With ``reweight``, the passes after the first use
-    ``q * reweight(x, rejected)`` (``x`` of the first pass; its gate decided at ``q``).
+    ``q * c`` for one of the candidate factors ``c = reweight(x, rejected)`` (``x`` of the
+    first pass; its gate decided at ``q``): with several, the second pass is run with each
+    and the one of the lowest leave-one-out cross-validation score
+    (:func:`~vislog.fusion.gating.loo_score` of the measurement blocks ``score_blocks``) is kept.
     With ``joint = (b, a)``, block ``b`` is rejected only where block ``a`` of the same frame is
     rejected too (the body rates in the random-walk model: a true jump of the rate fails its own
     test, a faulty frame fails its attitude's too).
-    Returns ``x, P`` (of the returned problem), the excluded measurements ``(F, B)`` and the
-    problem.
+    Returns ``x, P`` (of the returned problem), the excluded measurements ``(F, B)``, the
+    problem, the process noise of the last pass ``(F,)`` and the candidate kept (0 without
+    ``reweight``).
     """
     exclude = np.zeros_like(prob.valid)
+    cands: list[FloatArray] = []
+    kept = 0
     for i in range(passes):
-        x, P = prob.solve(q, chunks, exclude)
+        if len(cands) > 1:  # the second pass: one per candidate, the best kept
+            sols = [prob.solve(q * c, chunks, exclude) for c in cands]
+            kept = int(np.argmin(loo_score(prob, sols, exclude, score_blocks)))
+            (x, P), q, cands = sols[kept], q * cands[kept], []
+        else:
+            x, P = prob.solve(q, chunks, exclude)
         if i + 1 == passes:
             break
         flags = loo_outliers(prob, x, P, exclude, gate, isinstance(chunks, Pieces))
@@ -290,10 +310,12 @@ def _smooth_robust(
         if np.array_equal(flags, exclude) and (relinearize is None or i > 0):
             break
         if reweight is not None and i == 0:
-            q = q * reweight(x, flags)
+            cands = reweight(x, flags)
+            if len(cands) == 1:
+                q = q * cands[0]
         exclude = flags
         prob = prob if relinearize is None else relinearize(x)
-    return x, P, exclude, prob
+    return x, P, exclude, prob, q, kept
 
 
 def _reweighter(
@@ -301,17 +323,18 @@ def _reweighter(
     q: FloatArray,
     prob: _Problem,
     cfg: SmoothConfig,
-    w_q: list[FloatArray],
     order: int = 3,
-) -> Callable[[FloatArray, BoolArray], FloatArray] | None:
+) -> Callable[[FloatArray, BoolArray], list[FloatArray]] | None:
     """The attitude's :func:`~vislog.fusion.weights.process_weights` at ``q`` for :func:`_smooth_robust`.
 
-    ``prob``: the attitude problem; with the random-walk model (``order`` 2) its measured
-    rates and their covariances enter the weights too, up to :data:`~vislog.fusion.weights.RANDOM_WALK_CAP`.
+    Two candidates: from the smoothed means alone (:data:`PROCESS_WEIGHTS` ``"means"``), and
+    with the means' expected share of the change divided out (``"corrected"``: the
+    measurement variances of ``prob`` enter, ``meas_var``). ``prob``: the attitude problem;
+    with the random-walk model (``order`` 2) its measured rates and their covariances enter
+    the weights too, up to :data:`~vislog.fusion.weights.RANDOM_WALK_CAP`.
 
     None (no weights) when ``cfg.process_dof`` is None or the process noise is given
-    (``gyro_std_radps2``: one value for the whole log, as asked). The weights computed are
-    appended to ``w_q``.
+    (``gyro_std_radps2``: one value for the whole log, as asked).
     """
     nu = cfg.process_dof
     if nu is None or cfg.gyro_std_radps2 is not None:
@@ -320,10 +343,11 @@ def _reweighter(
     cap = RANDOM_WALK_CAP if order == 2 else 1.0
     rates = (prob.z[:, 1], prob.R[:, 1]) if order == 2 else None
     valid = prob.valid
+    meas_var = np.diagonal(prob.R, axis1=-2, axis2=-1)  # (F, 2, 3): attitude, rates
 
-    def reweight(x: FloatArray, exclude: BoolArray) -> FloatArray:
-        w_q.append(process_weights(t, q, valid, dof, x, exclude, cap=cap, rates=rates))
-        return w_q[-1]
+    def reweight(x: FloatArray, exclude: BoolArray) -> list[FloatArray]:
+        return [process_weights(t, q, valid, dof, x, exclude, cap=cap, rates=rates,
+                                meas_var=mv, order=order) for mv in (None, meas_var)]  # fmt: skip
 
     return reweight
 
@@ -582,7 +606,6 @@ def smooth_trajectory(
     best = int(np.argmax([-np.inf if np.isnan(f[0].loglik) else f[0].loglik for f in fits]))
     rprob, q_g, rfac = fits[best]
     order = orders[best]
-    w_q: list[FloatArray] = []  # the process weights, from the first pass
 
     def relinearize(x: FloatArray) -> _Problem:
         rot_refs.append(project_rotations(rot_refs[-1] @ exp_so3(x[:, :3])))
@@ -591,9 +614,10 @@ def smooth_trajectory(
 
     cov_th, cov_w = cov_th * rfac[:, 0, None, None], cov_w * rfac[:, 1, None, None]
     rprob = rprob.scaled(rfac)
-    xr, Pr, rex, rprob = _smooth_robust(  # order 2: rates gated only with their pose
+    reweight = _reweighter(t, q_g, rprob, cfg, order)
+    xr, Pr, rex, rprob, q_used, kept = _smooth_robust(  # order 2: rates gated with their pose
         rprob, q_g, chunks, cfg.gate, relinearize, 1 + cfg.iterations,
-        _reweighter(t, q_g, rprob, cfg, w_q, order), (1, 0) if order == 2 else None,
+        reweight, (1, 0) if order == 2 else None, score_blocks=(1,),  # the weights: by the rates
     )  # fmt: skip
     R_s = project_rotations(rot_refs[-1] @ exp_so3(xr[:, :3]))
     # Translation: linear, with v_w = R_s v_b (covariance rotated alike), positions relative to
@@ -605,14 +629,15 @@ def smooth_trajectory(
     tprob = _translation_problem(t, p_w_b - p0, v_w, cov_p, cov_vw, pos_ok, vel_ok)
     q_j, tfac = _fit_or_given(tprob, cfg.accel_std_mps2, (-8.0, 5.0), cfg, rscale)
     tprob = tprob.scaled(tfac)
-    xt, Pt, tex, _ = _smooth_robust(tprob, q_j, chunks, cfg.gate, passes=2)
+    xt, Pt, tex, *_ = _smooth_robust(tprob, q_j, chunks, cfg.gate, passes=2)
     xt[:, :3] += p0
     gated = pose_ok & (rex[:, 0] | tex[:, 0])
     measured = pose_ok & ~gated
     status = _status(t, pose_ok, gated, measured, cfg.max_bridge_s)
     vel_gated = int(np.count_nonzero(rex[:, 1] | tex[:, 1]))
-    res = _assemble(R_s, (xr, Pr), (xt, Pt), status, (q_j, q_g * np.prod(w_q, 0)), cfg, vel_gated)
-    return dataclasses.replace(res, gyro_order=order)
+    res = _assemble(R_s, (xr, Pr), (xt, Pt), status, (q_j, q_used), cfg, vel_gated)
+    weights = PROCESS_WEIGHTS[kept] if reweight is not None else "none"
+    return dataclasses.replace(res, gyro_order=order, process_weights=weights)
 
 
 def project_rotations(R: FloatArray) -> FloatArray:

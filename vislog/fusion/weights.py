@@ -5,10 +5,16 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from vislog.fusion.steady import mean_change_fraction
+
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["RANDOM_WALK_CAP", "process_weights"]
+__all__ = ["MIN_FRACTION", "RANDOM_WALK_CAP", "process_weights"]
+
+#: Smallest steady-state fraction of the driven state's change (summed over the axes, over 3)
+#: below which :func:`process_weights` with ``meas_var`` leaves the weight at 1.
+MIN_FRACTION = 0.02
 
 #: Largest process weight (:func:`process_weights`) with the body rates as a random walk (the
 #: simulator's landings, seeds 0-3: rates 0.90/0.95/0.85/0.88x; cap 3: 0.91/1.02/0.87/0.88x).
@@ -18,6 +24,7 @@ RANDOM_WALK_CAP = 10.0
 def process_weights(
     t: FloatArray, q: FloatArray, valid: BoolArray, nu: float, x: FloatArray, exclude: BoolArray,
     half: int = 2, cap: float = 1.0, rates: tuple[FloatArray, FloatArray] | None = None,
+    meas_var: FloatArray | None = None, order: int = 3,
 ) -> FloatArray:  # fmt: skip
     """Per-step factors ``(F,)`` in ``(0, cap]`` on the process noise ``q``: Student-t weights.
 
@@ -42,6 +49,19 @@ def process_weights(
     ``(|z_k - z_k-1|^2 - tr(R_k + R_k-1)) / (q_k dt_k)`` too, and the larger of the two is
     used. Steps that touch a frame without any used measurement (``valid & ~exclude``,
     ``(F, B)``) keep 1: the means say nothing about the noise there.
+
+    ``meas_var`` ``(F, 2, 3)``: the per-axis variances of the measured attitude and rates
+    (rad^2, (rad/s)^2), for the angular model of ``order`` (3 or 2). The smoothed means
+    keep only a fraction of the driven state's true change (the rest is their posterior
+    error, the term IRLS leaves out): at the window's density, where the motion is as the
+    model says, ``E[e_k] = sum_j f_j`` with ``f_j`` the steady-state fraction of axis ``j``
+    (:func:`~vislog.fusion.steady.mean_change_fraction`: 0.2-0.4 on a landing at 2 px), not
+    3, and the weights would lower the window's density by a factor of about 4 even there.
+    With ``meas_var`` the averaged ``e`` is divided by the averaged ``sum_j f_j / 3`` (a
+    ratio of sums over the ``2 half + 1`` steps): an estimate of the local density over the
+    window's, so that the weight is about 1 where the motion is as violent as the window's
+    density says, and lower where it is calmer. Where the means keep less than
+    :data:`MIN_FRACTION` of the change they cannot tell, and the weight stays 1.
     """
     F = len(q)
     if F < 2:
@@ -58,8 +78,12 @@ def process_weights(
         ``F`` also when ``F`` is shorter than the box)."""
         return np.convolve(a, box, "full")[half : half + F]
 
-    e_avg = boxsum(e) / boxsum(np.ones(F))
     use = valid & ~exclude
+    e_avg = boxsum(e) / boxsum(np.ones(F))
+    if meas_var is not None:
+        f = boxsum(_expected_fraction(t, q, meas_var, use, order))
+        informed = f >= 3.0 * MIN_FRACTION * boxsum(np.ones(F))
+        e_avg = np.where(informed, 3.0 * boxsum(e) / np.where(informed, f, 1.0), 3.0)
     if rates is not None:
         z, R = rates
         dz = np.sum(np.diff(z, axis=0) ** 2, 1) - np.trace(R[1:] + R[:-1], axis1=1, axis2=2)
@@ -75,3 +99,24 @@ def process_weights(
     if not used[0]:
         w[0] = 1.0
     return w
+
+
+def _expected_fraction(
+    t: FloatArray, q: FloatArray, meas_var: FloatArray, use: BoolArray, order: int
+) -> FloatArray:
+    """``sum_j f_j`` per step ``(F,)`` (:func:`process_weights`): the steady-state fractions at
+    step ``k``'s density and ``dt``, with each axis's measurement variances averaged over the
+    step's two frames (a measurement not used: infinite); 0 where ``dt`` is 0 (no change)."""
+    F = len(q)
+    out = np.zeros(F)
+    dt = np.diff(t)
+    var = np.where(use[:, :2, None], meas_var, np.inf)
+    v = 0.5 * (var[1:] + var[:-1])  # (F-1, 2, 3)
+    pos = dt > 0
+    d = np.where(pos, dt, 1.0)[:, None]
+    qd = q[1:, None]
+    a = v[:, 0] / (qd * d ** (2 * order - 1))
+    b = v[:, 1] / (qd * d ** (2 * order - 3))
+    out[1:] = np.where(pos, mean_change_fraction(a, b, order).sum(axis=1), 0.0)
+    out[0] = out[1] if F > 1 else 0.0
+    return out
