@@ -44,7 +44,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.fusion.gating import loo_outliers, loo_score
+from vislog.fusion.crossval import cross_validated
+from vislog.fusion.gating import loo_outliers
 from vislog.fusion.motion import right_jacobian_so3
 from vislog.fusion.noise import difference_noise_var
 from vislog.fusion.problem import Pieces, _Problem
@@ -179,6 +180,9 @@ class SmoothResult:
     process_weights : str
         The angular process weights used (:data:`PROCESS_WEIGHTS`, the one of the lower
         leave-one-out cross-validation score; ``"none"``: off or a given ``gyro_std_radps2``).
+    gyro_cv_level : float
+        The factor on the fitted angular density kept by cross-validation
+        (:func:`~vislog.fusion.crossval.cross_validated`; 1: the fitted one, or given).
     """
 
     R_w_b: FloatArray
@@ -197,6 +201,7 @@ class SmoothResult:
     gyro_std_range: tuple[float, float] = (np.nan, np.nan)
     gyro_order: int = 3
     process_weights: str = "none"
+    gyro_cv_level: float = 1.0
 
     def summary(self) -> dict[str, object]:
         """Process noise and counts, JSON-ready (``vislog estimate --smooth`` writes it)."""
@@ -208,6 +213,7 @@ class SmoothResult:
             "gyro_std_range_radps2": list(self.gyro_std_range),
             "gyro_order": self.gyro_order,
             "process_weights": self.process_weights,
+            "gyro_cv_level": self.gyro_cv_level,
             **{k: int(v) for k, v in self.counts.items()},
         }
 
@@ -275,31 +281,30 @@ def _smooth_robust(
     gate: float, relinearize: Callable[[FloatArray], _Problem] | None = None, passes: int = 3,
     reweight: Callable[[FloatArray, BoolArray], list[FloatArray]] | None = None,
     joint: tuple[int, int] | None = None, score_blocks: tuple[int, ...] | None = None,
-) -> tuple[FloatArray, FloatArray, BoolArray, _Problem, FloatArray, int]:  # fmt: skip
+) -> tuple[FloatArray, FloatArray, BoolArray, _Problem, FloatArray, tuple[int, float]]:  # fmt: skip
     """Smooth with every measurement, reject the two-sided outliers, smooth again.
 
     Repeats (at most ``passes`` smoothings) until the rejected set no longer changes; with
     ``relinearize`` (the attitude) every pass after the first is linearized at the previous
-    solution, and there are at least two. With ``reweight``, the passes after the first use
-    ``q * c`` for one of the candidate factors ``c = reweight(x, rejected)`` (``x`` of the
-    first pass; its gate decided at ``q``): with several, the second pass is run with each
-    and the one of the lowest leave-one-out cross-validation score
-    (:func:`~vislog.fusion.gating.loo_score` of the measurement blocks ``score_blocks``) is kept.
+    solution, and there are at least two. With ``reweight``, the second pass's process noise
+    is chosen by cross-validation (:func:`~vislog.fusion.crossval.cross_validated`, scoring
+    the measurement blocks ``score_blocks``) among ``q * c * level`` for the candidate
+    factors ``c = reweight(x, rejected)`` (``x`` of the first pass; its gate decided at
+    ``q``), and the passes after it keep it.
     With ``joint = (b, a)``, block ``b`` is rejected only where block ``a`` of the same frame is
     rejected too (the body rates in the random-walk model: a true jump of the rate fails its own
     test, a faulty frame fails its attitude's too).
     Returns ``x, P`` (of the returned problem), the excluded measurements ``(F, B)``, the
-    problem, the process noise of the last pass ``(F,)`` and the candidate kept (0 without
-    ``reweight``).
+    problem, the process noise of the last pass ``(F,)`` and the candidate and level kept
+    (``(0, 1.0)`` without ``reweight``).
     """
     exclude = np.zeros_like(prob.valid)
     cands: list[FloatArray] = []
-    kept = 0
+    kept: tuple[int, float] = (0, 1.0)
     for i in range(passes):
-        if len(cands) > 1:  # the second pass: one per candidate, the best kept
-            sols = [prob.solve(q * c, chunks, exclude) for c in cands]
-            kept = int(np.argmin(loo_score(prob, sols, exclude, score_blocks)))
-            (x, P), q, cands = sols[kept], q * cands[kept], []
+        if cands:  # the second pass
+            x, P, q, *chosen = cross_validated(prob, q, cands, chunks, exclude, score_blocks)
+            kept, cands = (int(chosen[0]), float(chosen[1])), []
         else:
             x, P = prob.solve(q, chunks, exclude)
         if i + 1 == passes:
@@ -311,8 +316,6 @@ def _smooth_robust(
             break
         if reweight is not None and i == 0:
             cands = reweight(x, flags)
-            if len(cands) == 1:
-                q = q * cands[0]
         exclude = flags
         prob = prob if relinearize is None else relinearize(x)
     return x, P, exclude, prob, q, kept
@@ -337,8 +340,10 @@ def _reweighter(
     (``gyro_std_radps2``: one value for the whole log, as asked).
     """
     nu = cfg.process_dof
-    if nu is None or cfg.gyro_std_radps2 is not None:
+    if cfg.gyro_std_radps2 is not None:
         return None
+    if nu is None:
+        return lambda x, exclude: [np.ones(len(t))]
     dof = float(nu)
     cap = RANDOM_WALK_CAP if order == 2 else 1.0
     rates = (prob.z[:, 1], prob.R[:, 1]) if order == 2 else None
@@ -636,8 +641,8 @@ def smooth_trajectory(
     status = _status(t, pose_ok, gated, measured, cfg.max_bridge_s)
     vel_gated = int(np.count_nonzero(rex[:, 1] | tex[:, 1]))
     res = _assemble(R_s, (xr, Pr), (xt, Pt), status, (q_j, q_used), cfg, vel_gated)
-    weights = PROCESS_WEIGHTS[kept] if reweight is not None else "none"
-    return dataclasses.replace(res, gyro_order=order, process_weights=weights)
+    weights = "none" if reweight is None or cfg.process_dof is None else PROCESS_WEIGHTS[kept[0]]
+    return dataclasses.replace(res, gyro_order=order, process_weights=weights, gyro_cv_level=kept[1])
 
 
 def project_rotations(R: FloatArray) -> FloatArray:
