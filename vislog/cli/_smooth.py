@@ -135,12 +135,14 @@ def smooth_summary_line(summary: dict[str, Any]) -> str:
     fit = s["fitted"]
     walk = s.get("gyro_order") == 2  # then gyro_std is in rad/s per root second (docs/smoothing.md)
     gyro_unit = "rad/s/sqrt(s)" if walk else "rad/s^2"
+    level = float(s.get("gyro_cv_level", 1.0))  # cross-validation's factor on the fitted density
+    cv = f", x{level:g} by cross-validation" if level != 1.0 else ""
     return (
         f"vislog estimate: smoothed: measured {s['measured']}, bridged {s['bridged']}, "
         f"gated {s['gated']}, unbridged {s['unbridged']} (velocities gated "
         f"{s['velocity_gated']}); accel_std {s['accel_std_mps2']:.4g} m/s^2"
         f" ({'fitted' if fit['accel_std_mps2'] else 'given'}), gyro_std "
         f"{s['gyro_std_radps2']:.4g} {gyro_unit} ({'fitted' if fit['gyro_std_radps2'] else 'given'}"
-        f"{', rates as a random walk' if walk else ''});"
+        f"{cv}{', rates as a random walk' if walk else ''});"
         f" {summary['smooth_s']:.2f} s"
     )

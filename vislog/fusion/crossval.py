@@ -14,10 +14,13 @@ spline, of which the RTS smoother of an integrator chain is the state-space form
 each), then moves the kept density by factors of 2 (:data:`LEVEL_STEP`) up, or else down, as
 long as the score falls, at most :data:`LEVEL_STEPS` times: a coordinate search of the
 score over the weights and the density's level. The level scales the whole log's density
-alike (the windows' ratios and the weights' shape are kept).
+alike (the windows' ratios and the weights' shape are kept). A long log is scored on windows
+spread over it (:data:`CV_FRAMES`), and smoothed whole once, at the density kept.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,17 +31,76 @@ from vislog.fusion.problem import Pieces, _Problem
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["LEVEL_STEP", "LEVEL_STEPS", "cross_validated"]
+__all__ = ["CV_FRAMES", "CV_MARGIN", "CV_WINDOW", "CV_WINDOWS", "LEVEL_STEP", "LEVEL_STEPS",
+           "cross_validated"]  # fmt: skip
 
 #: Factor between the density levels tried (:func:`cross_validated`).
 LEVEL_STEP = 2.0
 #: Most steps of the level in one direction: the level stays within ``LEVEL_STEP ** +-2``.
 LEVEL_STEPS = 2
+#: Logs of at most this many frames are scored whole; longer ones on :data:`CV_WINDOWS`
+#: windows of :data:`CV_WINDOW` frames spread over the log, each smoothed with
+#: :data:`CV_MARGIN` more frames on each side (the smoother's memory fades within a few
+#: seconds), so that the search costs the same whatever the log's length.
+CV_FRAMES = 4096
+CV_WINDOWS = 12
+CV_WINDOW = 256
+CV_MARGIN = 64
+
+Chunks = tuple[NDArray[np.intp], BoolArray, BoolArray] | Pieces
+
+
+def _windows(F: int) -> list[tuple[int, int, int, int]]:
+    """``(lo, hi, keep_lo, keep_hi)`` of the scored windows (frames ``lo:hi`` smoothed,
+    ``keep_lo:keep_hi`` of them scored); one, the whole log, up to :data:`CV_FRAMES` frames."""
+    if F <= CV_FRAMES:
+        return [(0, F, 0, F)]
+    starts = np.linspace(CV_MARGIN, F - CV_WINDOW - CV_MARGIN, CV_WINDOWS).astype(np.intp)
+    return [(int(a) - CV_MARGIN, int(a) + CV_WINDOW + CV_MARGIN, CV_MARGIN, CV_MARGIN + CV_WINDOW)
+            for a in starts]  # fmt: skip
+
+
+def _sub(prob: _Problem, lo: int, hi: int) -> _Problem:
+    """Frames ``lo:hi`` of ``prob`` as a problem of their own (its prior at frame ``lo``)."""
+    sl = slice(lo, hi)
+    return dataclasses.replace(prob, E=prob.E[sl], J=prob.J[sl], dt=prob.dt[sl], c=prob.c[sl],
+                               z=prob.z[sl], R=prob.R[sl], valid=prob.valid[sl])  # fmt: skip
+
+
+class _Scorer:
+    """Smooths ``prob`` (or its windows, :func:`_windows`) at a process noise and scores it."""
+
+    def __init__(self, prob: _Problem, chunks: Chunks, exclude: BoolArray,
+                 blocks: tuple[int, ...] | None) -> None:  # fmt: skip
+        F = prob.dt.shape[0]
+        self.wins = _windows(F)
+        self.whole = len(self.wins) == 1
+        self.prob, self.chunks, self.exclude, self.blocks = prob, chunks, exclude, blocks
+        self.subs = [prob] if self.whole else [_sub(prob, lo, hi) for lo, hi, _, _ in self.wins]
+        keep = np.concatenate([np.arange(lo + a, lo + b) for lo, _, a, b in self.wins])
+        # What the scores read (z, R, valid) of the scored frames, in the order solve gives them
+        self.scored = dataclasses.replace(prob, z=prob.z[keep], R=prob.R[keep],
+                                          valid=prob.valid[keep])  # fmt: skip
+        self.ex_scored = exclude[keep]
+
+    def solve(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The scored frames' ``x, P`` at ``q`` ``(F,)`` (the whole log's when it is scored whole)."""
+        if self.whole:
+            return self.prob.solve(q, self.chunks, self.exclude)
+        xs, Ps = [], []
+        for sub, (lo, hi, a, b) in zip(self.subs, self.wins, strict=True):
+            x, P = sub.solve(q[lo:hi], self.chunks, self.exclude[lo:hi])
+            xs.append(x[a:b])
+            Ps.append(P[a:b])
+        return np.concatenate(xs), np.concatenate(Ps)
+
+    def scores(self, sols: list[tuple[FloatArray, FloatArray]]) -> FloatArray:
+        """:func:`~vislog.fusion.gating.loo_score` of solutions from :meth:`solve`."""
+        return loo_score(self.scored, sols, self.ex_scored, self.blocks)
 
 
 def cross_validated(
-    prob: _Problem, q: FloatArray, cands: list[FloatArray],
-    chunks: tuple[NDArray[np.intp], BoolArray, BoolArray] | Pieces, exclude: BoolArray,
+    prob: _Problem, q: FloatArray, cands: list[FloatArray], chunks: Chunks, exclude: BoolArray,
     blocks: tuple[int, ...] | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray, int, float]:  # fmt: skip
     """Smooth ``prob`` at the process noise ``q * c * level`` of the lowest leave-one-out score.
@@ -61,7 +123,7 @@ def cross_validated(
     Returns
     -------
     x, P
-        The smoothing kept (as :meth:`_Problem.solve`).
+        The smoothing kept (as :meth:`_Problem.solve`, the whole log).
     q_used : (F,) float
         Its process noise.
     kept : int
@@ -69,21 +131,22 @@ def cross_validated(
     level : float
         The factor on the density kept (``LEVEL_STEP ** k``, ``|k| <= LEVEL_STEPS``).
     """
-    sols = [prob.solve(q * c, chunks, exclude) for c in cands]
+    sc = _Scorer(prob, chunks, exclude, blocks)
+    sols = [sc.solve(q * c) for c in cands]
     kept = 0
     if len(sols) > 1:
-        kept = int(np.argmin(loo_score(prob, sols, exclude, blocks)))
+        kept = int(np.argmin(sc.scores(sols)))
     base = q * cands[kept]
     best, level = sols[kept], 1.0
     for step in (LEVEL_STEP, 1.0 / LEVEL_STEP):
         moved = False
         for _ in range(LEVEL_STEPS):
-            trial = prob.solve(base * (level * step), chunks, exclude)
-            score = loo_score(prob, [best, trial], exclude, blocks)
+            trial = sc.solve(base * (level * step))
+            score = sc.scores([best, trial])
             if not score[1] < score[0]:
                 break
             best, level, moved = trial, level * step, True
         if moved:  # the score fell going this way: the other way is not tried
             break
-    x, P = best
+    x, P = best if sc.whole else prob.solve(base * level, chunks, exclude)
     return x, P, base * level, kept, level

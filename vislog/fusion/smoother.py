@@ -642,7 +642,9 @@ def smooth_trajectory(
     vel_gated = int(np.count_nonzero(rex[:, 1] | tex[:, 1]))
     res = _assemble(R_s, (xr, Pr), (xt, Pt), status, (q_j, q_used), cfg, vel_gated)
     weights = "none" if reweight is None or cfg.process_dof is None else PROCESS_WEIGHTS[kept[0]]
-    return dataclasses.replace(res, gyro_order=order, process_weights=weights, gyro_cv_level=kept[1])
+    return dataclasses.replace(
+        res, gyro_order=order, process_weights=weights, gyro_cv_level=kept[1]
+    )
 
 
 def project_rotations(R: FloatArray) -> FloatArray:
