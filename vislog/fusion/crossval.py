@@ -25,14 +25,14 @@ import dataclasses
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.fusion.gating import loo_score
+from vislog.fusion.gating import loo_terms
 from vislog.fusion.problem import Pieces, _Problem
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 __all__ = ["CV_FRAMES", "CV_MARGIN", "CV_WINDOW", "CV_WINDOWS", "LEVEL_STEP", "LEVEL_STEPS",
-           "cross_validated"]  # fmt: skip
+           "SE_RULE", "cross_validated"]  # fmt: skip
 
 #: Factor between the density levels tried (:func:`cross_validated`).
 LEVEL_STEP = 2.0
@@ -43,6 +43,12 @@ LEVEL_STEPS = 2
 #: :data:`CV_MARGIN` more frames on each side (the smoother's memory fades within a few
 #: seconds), so that the search costs the same whatever the log's length.
 CV_FRAMES = 4096
+#: A candidate replaces the one kept only where its score is lower by more than this many
+#: standard errors of the paired per-frame difference (the "one-standard-error rule" of
+#: cross-validation, Breiman, Friedman, Olshen & Stone, *Classification and Regression
+#: Trees*, 1984, sec. 3.4.3): the fitted density and the first candidate stand unless the
+#: data clearly say otherwise.
+SE_RULE = 1.0
 CV_WINDOWS = 12
 CV_WINDOW = 256
 CV_MARGIN = 64
@@ -94,9 +100,15 @@ class _Scorer:
             Ps.append(P[a:b])
         return np.concatenate(xs), np.concatenate(Ps)
 
-    def scores(self, sols: list[tuple[FloatArray, FloatArray]]) -> FloatArray:
-        """:func:`~vislog.fusion.gating.loo_score` of solutions from :meth:`solve`."""
-        return loo_score(self.scored, sols, self.ex_scored, self.blocks)
+    def better(
+        self, sol: tuple[FloatArray, FloatArray], than: tuple[FloatArray, FloatArray]
+    ) -> bool:
+        """Whether ``sol``'s score (:func:`~vislog.fusion.gating.loo_terms`) is lower than
+        ``than``'s by more than :data:`SE_RULE` standard errors of their paired per-frame
+        difference."""
+        t = loo_terms(self.scored, [than, sol], self.ex_scored, self.blocks)
+        d = (t[1] - t[0]) * t.shape[1]  # per frame, in units of the mean term
+        return bool(np.mean(d) < -SE_RULE * np.std(d) / np.sqrt(d.size))
 
 
 def cross_validated(
@@ -134,16 +146,16 @@ def cross_validated(
     sc = _Scorer(prob, chunks, exclude, blocks)
     sols = [sc.solve(q * c) for c in cands]
     kept = 0
-    if len(sols) > 1:
-        kept = int(np.argmin(sc.scores(sols)))
+    for i in range(1, len(sols)):  # the first candidate unless another is clearly better
+        if sc.better(sols[i], sols[kept]):
+            kept = i
     base = q * cands[kept]
     best, level = sols[kept], 1.0
     for step in (LEVEL_STEP, 1.0 / LEVEL_STEP):
         moved = False
         for _ in range(LEVEL_STEPS):
             trial = sc.solve(base * (level * step))
-            score = sc.scores([best, trial])
-            if not score[1] < score[0]:
+            if not sc.better(trial, best):
                 break
             best, level, moved = trial, level * step, True
         if moved:  # the score fell going this way: the other way is not tried

@@ -70,16 +70,18 @@ def loo_errors(
     return err, ok
 
 
-def loo_score(
+def loo_terms(
     prob: _Problem, solutions: list[tuple[FloatArray, FloatArray]], exclude: BoolArray,
     blocks: tuple[int, ...] | None = None,
 ) -> FloatArray:  # fmt: skip
-    """Cross-validation score of each smoothing ``(x, P)`` of ``prob`` (lower is better), ``(S,)``.
+    """Per-frame cross-validation terms of each smoothing ``(x, P)`` of ``prob``, ``(S, F)``;
+    their sums are the scores (lower is better).
 
-    Per measurement block (of ``blocks``; None: all), the sum over frames of the squared
-    leave-one-out errors (:func:`loo_errors`) over the sum of ``tr R`` (dimensionless: each
-    block counts alike whatever its unit), summed over the blocks; over the frames where
-    every solution's error is defined, so that all are scored on the same measurements.
+    Per measurement block (of ``blocks``; None: all), the frame's squared leave-one-out
+    error (:func:`loo_errors`) over the sum of the block's ``tr R`` over the frames scored
+    (dimensionless: each block counts alike whatever its unit), summed over the blocks;
+    zero on the frames where some solution's error is not defined, so that all are scored
+    on the same measurements.
     """
     errs = [loo_errors(prob, x, P, exclude) for x, P in solutions]
     ok = np.logical_and.reduce([o for _, o in errs])
@@ -87,8 +89,8 @@ def loo_score(
     den = np.sum(np.where(ok, trR, 0.0), axis=0)
     den = np.where(den > 0, den, 1.0)
     sel = list(range(prob.z.shape[1])) if blocks is None else list(blocks)
-    return np.array(
-        [float(np.sum((np.sum(np.where(ok[..., None], e * e, 0.0), axis=(0, 2)) / den)[sel]))
+    return np.stack(
+        [np.sum((np.where(ok[..., None], e * e, 0.0).sum(axis=2) / den)[:, sel], axis=1)
          for e, _ in errs]
     )  # fmt: skip
 
