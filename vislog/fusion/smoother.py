@@ -26,7 +26,9 @@ Measurement covariances are those given (contract: ``pose_cov`` in ``[dtheta_b, 
 ``R_true = R exp(dtheta_b)``; ``velocity_cov`` in ``[v_b, omega_b]``), else estimated from the
 data (:mod:`vislog.fusion.noise`). Process noise is, unless given, the maximum-likelihood value
 of the innovations on up to ``fit_frames`` frames; the angular one is then a Student-t per step
-(:func:`~vislog.fusion.weights.process_weights`: weights from the first attitude pass, applied in the next).
+(:func:`~vislog.fusion.weights.process_weights`: weights from the first attitude pass, applied in the next;
+two candidate weightings and a common level of the density chosen by leave-one-out
+cross-validation of the rates, :func:`~vislog.fusion.crossval.cross_validated`).
 
 Per-frame ``status`` (:data:`SMOOTH_STATUS`): ``measured`` (its pose was used), ``gated`` (its
 pose was rejected by the two-sided chi-square test, :func:`~vislog.fusion.gating.loo_outliers`: an outlier), ``bridged`` (no usable per-frame pose;
@@ -50,7 +52,7 @@ from vislog.fusion.motion import right_jacobian_so3
 from vislog.fusion.noise import difference_noise_var
 from vislog.fusion.problem import Pieces, _Problem
 from vislog.fusion.rts import chunk_index
-from vislog.fusion.weights import RANDOM_WALK_CAP, process_weights
+from vislog.fusion.weights import weight_candidates
 from vislog.geometry.so3 import (
     exp_so3,
     log_so3,
@@ -322,39 +324,16 @@ def _smooth_robust(
 
 
 def _reweighter(
-    t: FloatArray,
-    q: FloatArray,
-    prob: _Problem,
-    cfg: SmoothConfig,
-    order: int = 3,
+    t: FloatArray, q: FloatArray, prob: _Problem, cfg: SmoothConfig, order: int = 3
 ) -> Callable[[FloatArray, BoolArray], list[FloatArray]] | None:
-    """The attitude's :func:`~vislog.fusion.weights.process_weights` at ``q`` for :func:`_smooth_robust`.
-
-    Two candidates: from the smoothed means alone (:data:`PROCESS_WEIGHTS` ``"means"``), and
-    with the means' expected share of the change divided out (``"corrected"``: the
-    measurement variances of ``prob`` enter, ``meas_var``). ``prob``: the attitude problem;
-    with the random-walk model (``order`` 2) its measured rates and their covariances enter
-    the weights too, up to :data:`~vislog.fusion.weights.RANDOM_WALK_CAP`.
-
-    None (no weights) when ``cfg.process_dof`` is None or the process noise is given
-    (``gyro_std_radps2``: one value for the whole log, as asked).
-    """
-    nu = cfg.process_dof
+    """:func:`~vislog.fusion.weights.weight_candidates` for :func:`_smooth_robust`: None (no
+    weights, no cross-validation) with a given ``gyro_std_radps2`` (one value for the whole
+    log, as asked); one flat candidate with ``process_dof`` None."""
     if cfg.gyro_std_radps2 is not None:
         return None
-    if nu is None:
+    if cfg.process_dof is None:
         return lambda x, exclude: [np.ones(len(t))]
-    dof = float(nu)
-    cap = RANDOM_WALK_CAP if order == 2 else 1.0
-    rates = (prob.z[:, 1], prob.R[:, 1]) if order == 2 else None
-    valid = prob.valid
-    meas_var = np.diagonal(prob.R, axis1=-2, axis2=-1)  # (F, 2, 3): attitude, rates
-
-    def reweight(x: FloatArray, exclude: BoolArray) -> list[FloatArray]:
-        return [process_weights(t, q, valid, dof, x, exclude, cap=cap, rates=rates,
-                                meas_var=mv, order=order) for mv in (None, meas_var)]  # fmt: skip
-
-    return reweight
+    return weight_candidates(t, q, prob.z, prob.R, prob.valid, float(cfg.process_dof), order)
 
 
 def _rotation_geometry(

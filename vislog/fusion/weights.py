@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -10,7 +12,7 @@ from vislog.fusion.steady import mean_change_fraction
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["MIN_FRACTION", "RANDOM_WALK_CAP", "process_weights"]
+__all__ = ["MIN_FRACTION", "RANDOM_WALK_CAP", "process_weights", "weight_candidates"]
 
 #: Smallest steady-state fraction of the driven state's change (summed over the axes, over 3)
 #: below which :func:`process_weights` with ``meas_var`` leaves the weight at 1.
@@ -120,3 +122,29 @@ def _expected_fraction(
     out[1:] = np.where(pos, mean_change_fraction(a, b, order).sum(axis=1), 0.0)
     out[0] = out[1] if F > 1 else 0.0
     return out
+
+
+def weight_candidates(
+    t: FloatArray, q: FloatArray, z: FloatArray, R: FloatArray, valid: BoolArray, nu: float,
+    order: int = 3,
+) -> Callable[[FloatArray, BoolArray], list[FloatArray]]:  # fmt: skip
+    """The attitude problem's two candidate weightings at ``q`` (``(F,)``), as a function of
+    the first pass's means ``x`` and the gate's ``exclude`` (:mod:`vislog.fusion.crossval`
+    keeps one).
+
+    ``z (F, 2, 3)``, ``R (F, 2, 3, 3)``, ``valid (F, 2)``: the problem's attitude and rate
+    measurements. The candidates: :func:`process_weights` from the smoothed means alone
+    (``"means"``) and with the means' expected share of the change divided out
+    (``"corrected"``: ``meas_var``, the diagonals of ``R``). With the random-walk model
+    (``order`` 2) the measured rates and their covariances enter both (up to
+    :data:`RANDOM_WALK_CAP`).
+    """
+    cap = RANDOM_WALK_CAP if order == 2 else 1.0
+    rates = (z[:, 1], R[:, 1]) if order == 2 else None
+    meas_var = np.diagonal(R, axis1=-2, axis2=-1)  # (F, 2, 3): attitude, rates
+
+    def candidates(x: FloatArray, exclude: BoolArray) -> list[FloatArray]:
+        return [process_weights(t, q, valid, nu, x, exclude, cap=cap, rates=rates,
+                                meas_var=mv, order=order) for mv in (None, meas_var)]  # fmt: skip
+
+    return candidates
