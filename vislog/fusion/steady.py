@@ -20,17 +20,17 @@ measurement variances ``a = r_theta / (q dt^(2 order - 1))`` and
 The filter's steady state (the discrete algebraic Riccati equation of the predicted
 covariance) is solved by the structure-preserving doubling algorithm (Chu, Fan, Lin & Wang,
 "Structure-preserving algorithms for periodic discrete-time algebraic Riccati equations",
-Int. J. Control 77(8), 2004; 40 doublings: 2^40 steps of the recursion), the smoother's
+Int. J. Control 77(8), 2004; at most 40 doublings, 2^40 steps of the recursion, until the
+solution no longer changes), the smoother's
 (the RTS recursion's fixed point ``P_s = P_f + G (P_s - P_p) G^T``) as a Stein equation by
 Kronecker vectorization, and the lag-one smoothed covariance is ``G P_s`` (Saerkkae,
 *Bayesian Filtering and Smoothing*, 2013, eq. 12.5 and sec. 8.2). The values are
-tabulated once on a grid of ``log10 a, log10 b`` (:func:`mean_change_table`) and read by
-bilinear interpolation (clamped at the grid's edges, where the fraction no longer changes).
+tabulated on a grid of ``log10 a, log10 b`` (:func:`mean_change_table`) and read by
+bilinear interpolation (clamped at the grid's edges, where the fraction no longer changes);
+only the nodes a log's values fall between are computed, once per process.
 """
 
 from __future__ import annotations
-
-from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -79,9 +79,13 @@ def steady_mean_change(a: FloatArray, b: FloatArray, order: int) -> FloatArray:
         W = np.linalg.inv(eye + Gk @ Hk)
         AW = Ak @ W
         AkT = np.swapaxes(Ak, -1, -2)
-        Gk, Hk = Gk + AW @ Gk @ AkT, Hk + AkT @ Hk @ W @ Ak
-        Hk = 0.5 * (Hk + np.swapaxes(Hk, -1, -2))
+        Gk, Hn = Gk + AW @ Gk @ AkT, Hk + AkT @ Hk @ W @ Ak
+        Hn = 0.5 * (Hn + np.swapaxes(Hn, -1, -2))
         Ak = AW @ Ak
+        done = np.max(np.abs(Hn - Hk) / np.abs(Hn).max(axis=(1, 2))[:, None, None]) < 1e-14
+        Hk = Hn
+        if done:  # converged (quadratically): every system's change below rounding
+            break
     Pp = Hk
     S = Pp[:, :2, :2] + np.linalg.inv(R_inv)
     Pf = Pp - Pp[:, :, :2] @ np.linalg.inv(S) @ Pp[:, :2, :]
@@ -94,21 +98,28 @@ def steady_mean_change(a: FloatArray, b: FloatArray, order: int) -> FloatArray:
     return out
 
 
-@lru_cache(maxsize=2)
-def mean_change_table(order: int) -> FloatArray:
+_TABLES: dict[int, FloatArray] = {}
+
+
+def mean_change_table(order: int, nodes: NDArray[np.intp] | None = None) -> FloatArray:
     """:func:`steady_mean_change` on the grid ``LOG_A x LOG_B`` ``(len(LOG_A), len(LOG_B))``
-    (computed once per order, about 0.1 s)."""
-    la, lb = np.meshgrid(LOG_A, LOG_B, indexing="ij")
-    table = steady_mean_change(10.0 ** la.ravel(), 10.0 ** lb.ravel(), order).reshape(la.shape)
-    table.setflags(write=False)
+    of ``order``, computed where first needed and kept (NaN where not yet): at the flat
+    indices ``nodes``, or everywhere when None (about 0.2 s)."""
+    table = _TABLES.setdefault(int(order), np.full((len(LOG_A), len(LOG_B)), np.nan))
+    flat = table.reshape(-1)
+    want = np.arange(flat.size) if nodes is None else np.unique(nodes)
+    todo = want[np.isnan(flat[want])]
+    if todo.size:
+        ia, ib = np.divmod(todo, len(LOG_B))
+        flat[todo] = steady_mean_change(10.0 ** LOG_A[ia], 10.0 ** LOG_B[ib], int(order))
     return table
 
 
 def mean_change_fraction(a: FloatArray, b: FloatArray, order: int) -> FloatArray:
     """:func:`steady_mean_change` of ``a, b`` (any equal shapes) from the table, by bilinear
     interpolation in ``log10 a, log10 b`` (clamped to the grid; NaN or infinite values, a
-    measurement that is missing, count as the grid's largest)."""
-    table = mean_change_table(int(order))
+    measurement that is missing, count as the grid's largest). Only the grid nodes around
+    the values asked are computed (:func:`mean_change_table`)."""
     big_a, big_b = 10.0 ** LOG_A[-1], 10.0 ** LOG_B[-1]
     a = np.where(np.isfinite(a) & (a > 0), a, big_a)
     b = np.where(np.isfinite(b) & (b > 0), b, big_b)
@@ -116,6 +127,10 @@ def mean_change_fraction(a: FloatArray, b: FloatArray, order: int) -> FloatArray
     ub = (np.clip(np.log10(b), LOG_B[0], LOG_B[-1]) - LOG_B[0]) / (LOG_B[1] - LOG_B[0])
     i = np.minimum(ua.astype(np.intp), len(LOG_A) - 2)
     j = np.minimum(ub.astype(np.intp), len(LOG_B) - 2)
+    nb = len(LOG_B)
+    corners = (i * nb + j).ravel()
+    table = mean_change_table(int(order), np.concatenate([corners, corners + 1, corners + nb,
+                                                          corners + nb + 1]))  # fmt: skip
     fa, fb = ua - i, ub - j
     out: FloatArray = (
         table[i, j] * (1 - fa) * (1 - fb)
