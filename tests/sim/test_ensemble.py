@@ -2,8 +2,8 @@
 
 The oracle is :func:`vislog.sim.closed_loop.run_closed_loop` on the same scenario and a freshly
 built observer with the same seed: the closed loop is chaotic, so any difference in the
-estimator's arithmetic (batch layout, padding, order of the random draws) would show up in the
-trajectory long before touchdown.
+estimator's arithmetic or in the order of the random draws would show up in the trajectory long
+before touchdown.
 """
 
 from __future__ import annotations
@@ -14,13 +14,12 @@ import numpy as np
 import pytest
 
 from vislog.sim import Scenario, TruthObserver, run_closed_loop
-from vislog.sim.camera_sim import tracklog_from_frames
 from vislog.sim.closed_loop import SimResult
 from vislog.sim.ensemble import run_ensemble, run_lockstep
 from vislog.sim.observers import build_observer
 
 #: A short landing: 1 m hover point, touchdown near 3.3 s; the pad is partly out of view at the
-#: start (9-23 of 36 features), so the frames of one batch see different feature sets.
+#: start (9-23 of 36 features).
 SHORT = replace(
     Scenario(),
     p_d_m=(0.0, 0.0, -1.0),
@@ -106,35 +105,6 @@ def test_lockstep_needs_distinct_observers() -> None:
         run_lockstep([(SHORT, obs), (SHORT, obs)])
 
 
-def test_estimates_do_not_depend_on_the_other_frames_of_the_batch() -> None:
-    """``estimate_stack`` on F frames with the same features equals F one-frame calls exactly
-    (the property the ensemble's exactness rests on)."""
-    from vislog.estimation.pipeline import estimate_stack
-    from vislog.estimation.stacking import stack_tracks
-
-    sc = replace(SHORT, duration_s=1.2)
-    setup = build_observer("vision", sc, seed=2)
-    run_closed_loop(sc, setup.observer)
-    vis = setup.vision
-    assert vis is not None
-    by_ids: dict[bytes, list] = {}
-    for m in vis.frames:
-        if m.n_features:
-            by_ids.setdefault(m.feature_id.tobytes(), []).append(m)
-    group = max(by_ids.values(), key=len)
-    assert len(group) >= 3
-
-    def est(frames: list) -> dict[str, np.ndarray]:
-        stack = stack_tracks(tracklog_from_frames(frames), vis.reference)
-        return estimate_stack(stack, vis.camera, vis.reference).columns()
-
-    batch = est(group)
-    for j, m in enumerate(group):
-        one = est([m])
-        for key, col in one.items():
-            assert np.array_equal(col, batch[key][j : j + 1], equal_nan=col.dtype.kind == "f"), key
-
-
 class _Failing(TruthObserver):
     def __init__(self, after: int) -> None:
         super().__init__(rate_hz=30.0)
@@ -152,7 +122,6 @@ def test_an_error_in_one_flight_ends_the_ensemble_and_is_raised() -> None:
     vis = build_observer("vision", sc, seed=0).observer
     with pytest.raises(RuntimeError, match="observer broke"):
         run_lockstep([(sc, vis), (sc, _Failing(after=5))])
-    assert vis.frame_estimator is None  # type: ignore[attr-defined]
 
 
 @pytest.mark.slow
@@ -167,40 +136,3 @@ def test_robust_observers_are_estimated_frame_by_frame_and_still_equal() -> None
     results = run_lockstep([(sc, robust(1)), (sc, robust(2))])
     for seed, res in zip((1, 2), results, strict=True):
         _assert_same(res, run_closed_loop(sc, robust(seed)))
-
-
-def test_one_square_frames_of_different_flights_do_not_decide_each_other() -> None:
-    """An ensemble's group of frames seeing the same four points (one square of the pad, from
-    12 m, where the data alone cannot always tell its two poses apart) equals each frame
-    estimated alone: the group's frames are numbered two apart, so that none stands as another
-    flight's previous frame for the single-square rule (vislog.estimation.square_flip)."""
-    from vislog.estimation.reprojection import reference_points_3d
-    from vislog.geometry.so3 import exp_so3
-    from vislog.sim.camera_sim import FrameMeasurement
-    from vislog.sim.ensemble import _alone, _estimate_group
-
-    setup = build_observer("vision", SHORT, seed=2)
-    vis = setup.vision
-    assert vis is not None
-    ref, cam = vis.reference, vis.camera
-    x0 = cam.normalized_from_pixel(ref.uv_px)
-    near = np.argsort(np.linalg.norm(x0 - x0[0], axis=1))[:4]  # four neighbouring features
-    X0 = reference_points_3d(x0[near], ref.normal_c0, ref.distance_m)
-    rng = np.random.default_rng(4)
-    group = []
-    for j in range(16):
-        R = exp_so3(rng.normal(0, 0.04, 3))  # a few degrees from the reference view
-        X = (X0 - X0.mean(axis=0)) @ R.T + np.array([*rng.normal(0, 0.3, 2), 12.0])
-        uv = cam.project(X) + rng.normal(0, 0.3, (4, 2))
-        z = np.zeros((4, 2))
-        group.append(FrameMeasurement(t_ns=j * 33_333_333, frame=j, feature_id=ref.feature_ids[near],
-                                      uv_px=uv, duv_pxps=z, uv_true_px=uv, duv_true_pxps=z))  # fmt: skip
-    rows = _estimate_group(vis, group)
-    rules = set()
-    for m, row in zip(group, rows, strict=True):
-        one = _alone(vis, m)
-        rules.add(int(one.diagnostics["pose_flip_rule"][0]))
-        for key, col in one.columns().items():
-            other = row.columns()[key]
-            assert np.array_equal(col, other, equal_nan=col.dtype.kind == "f"), key
-    assert rules - {0, 1}, rules  # the data did not decide every frame: the priors were asked

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from vislog.estimation import _floats as fl
 from vislog.estimation._linalg import (
     COLLINEAR_TOL,
     RANK_TOL,
@@ -152,60 +153,149 @@ def _similarity_inv(cu: float, cv: float, k: float) -> FloatArray:
 
 @dataclass(slots=True)
 class Current:
-    """One frame's current points, Hartley-normalized, with their monomials and moment ``Q1``."""
+    """One frame's current points, Hartley-normalized: ``u, v`` ``(n,)``, centroid, scale, the
+    products ``P9`` ``(n, 9)`` of ``h = (u, v, 1)`` (``h_i h_j`` at ``3 i + j``: the monomials of
+    every moment matrix), ``Q1 = Σ h hᵀ`` (rows of floats) and the spread of the points."""
 
     u: FloatArray
     v: FloatArray
     cu: float
     cv: float
     k: float
-    P: FloatArray
-    Q1: FloatArray
+    P9: FloatArray
+    Q1: fl.Mat
     spread: float
 
 
 def current(x: FloatArray) -> Current:
     """:class:`Current` of the ``(n, 2)`` points ``x``."""
+    n = x.shape[0]
     u, v, cu, cv, k = hartley(np.ascontiguousarray(x[:, 0]), np.ascontiguousarray(x[:, 1]))
-    P = monomials(u, v)
-    s = P.sum(axis=0)
-    Q1 = s[_QQ].reshape(3, 3)
-    sl = s.tolist()
-    return Current(u, v, cu, cv, k, P, Q1, spread(sl[0], sl[3], sl[1]))
+    h = np.ones((n, 3))
+    h[:, 0] = u
+    h[:, 1] = v
+    P9 = (h[:, :, None] * h[:, None, :]).reshape(n, 9)
+    Q1 = fl.m3(P9.sum(axis=0).tolist())
+    return Current(h[:, 0], h[:, 1], cu, cv, k, P9, Q1, spread(Q1[0][0], Q1[1][1], Q1[0][1]))
 
 
 @dataclass(frozen=True, slots=True)
 class ReferenceSide:
-    """The reference points' share of the DLT, the same for every frame that sees them:
-    Hartley weights ``Wt`` ``(3, n)`` (``u0, v0, u0² + v0²``), their spread, ``T0^-1`` and
-    ``T0^-T T0^-1``."""
+    """The reference points' share of the DLT and of the refinement, the same for every frame
+    that sees them: Hartley weights ``Wt`` ``(3, n)`` (``u0, v0, u0² + v0²``), their spread,
+    ``T0^-1`` and ``T0^-T T0^-1`` (rows of floats), the homogeneous points ``x0h`` ``(n, 3)``
+    and the pad points in ``c0`` (m, :func:`reference_points`), homogeneous: ``X0h`` ``(n, 4)``."""
 
     Wt: FloatArray
     spread0: float
-    T0i: FloatArray
-    G0: FloatArray
+    T0i: fl.Mat
+    G0: fl.Mat
+    x0h: FloatArray
+    X0h: FloatArray
 
 
-def reference_side(x0: FloatArray) -> ReferenceSide:
-    """:class:`ReferenceSide` of the ``(n, 2)`` reference points ``x0``."""
+def reference_side(x0: FloatArray, n_ref: FloatArray, d0: float) -> ReferenceSide:
+    """:class:`ReferenceSide` of the ``(n, 2)`` reference points ``x0`` (pad normal ``n_ref``
+    ``(3,)`` in ``c0``, distance ``d0`` m)."""
     u0n, v0n, c0u, c0v, k0 = hartley(np.ascontiguousarray(x0[:, 0]), np.ascontiguousarray(x0[:, 1]))
-    T0i = _similarity_inv(c0u, c0v, k0)
+    T0i = [[1.0 / k0, 0.0, c0u], [0.0, 1.0 / k0, c0v], [0.0, 0.0, 1.0]]
     return ReferenceSide(
         Wt=np.stack([u0n, v0n, u0n * u0n + v0n * v0n]),
         spread0=spread(float(u0n @ u0n), float(v0n @ v0n), float(u0n @ v0n)),
         T0i=T0i,
-        G0=T0i.T @ T0i,
+        G0=fl.mtm(T0i, T0i),
+        x0h=np.column_stack([x0, np.ones(x0.shape[0])]),
+        X0h=np.column_stack([reference_points(x0, n_ref, d0), np.ones(x0.shape[0])]),
     )
+
+
+def _schur_step(
+    Q1: fl.Mat, Qa: fl.Mat, Qb: fl.Mat, Qr: fl.Mat, lam: float
+) -> tuple[fl.Mat, fl.Mat, fl.Mat]:
+    """``Ga = (Q1 - λI)^-1 Qa``, ``Gb`` and the Schur complement ``S = Qr - λI - Qa Ga - Qb Gb``."""
+    Q1s = [[Q1[i][j] - (lam if i == j else 0.0) for j in range(3)] for i in range(3)]
+    Q1i = fl.inv3(Q1s)
+    Ga = fl.mm(Q1i, Qa)
+    Gb = fl.mm(Q1i, Qb)
+    QGa, QGb = fl.mm(Qa, Ga), fl.mm(Qb, Gb)
+    S = [
+        [Qr[i][j] - (lam if i == j else 0.0) - QGa[i][j] - QGb[i][j] for j in range(3)]
+        for i in range(3)
+    ]
+    return Ga, Gb, S
 
 
 def homography(
     cur: Current, ref: ReferenceSide
-) -> tuple[int, FloatArray, float, FloatArray, FloatArray, FloatArray]:
+) -> tuple[int, fl.Mat, float, fl.Vec, fl.Mat, fl.Vec]:
     """Eq. (4) by the batched DLT's steps: status, ``A`` (``σ2 = 1``, positive depth),
-    ``eig_ratio``, ``eigh(A^T A)`` and the mean point ``(cx, cy, 1)``."""
-    Qw = moments(ref.Wt @ cur.P)
+    ``eig_ratio``, ``eigh(A^T A)`` (values, vectors as columns) and the mean point
+    ``(cx, cy, 1)``; 3×3 algebra on floats, the frame's sums in one product."""
+    try:
+        return _homography_floats(cur, ref)
+    except fl.FLOAT_ERRORS:  # overflowed or NaN sums: the numpy arithmetic handles them
+        status, A, eig_ratio, ev, V, xm = _homography_arrays(cur, ref)
+        return status, A.tolist(), eig_ratio, ev.tolist(), V.tolist(), xm.tolist()
+
+
+def _homography_floats(
+    cur: Current, ref: ReferenceSide
+) -> tuple[int, fl.Mat, float, fl.Vec, fl.Mat, fl.Vec]:
+    Qw = (ref.Wt @ cur.P9).tolist()
+    Q1, Qa, Qb, Qr = cur.Q1, fl.m3(Qw[0]), fl.m3(Qw[1]), fl.m3(Qw[2])
+    tr = 2.0 * fl.trace(Q1) + fl.trace(Qr)
+    sc = tr if tr > 0 else 1.0
+    Q1, Qa, Qb, Qr = fl.div(Q1, sc), fl.div(Qa, sc), fl.div(Qb, sc), fl.div(Qr, sc)
+    collinear = cur.spread < COLLINEAR_TOL or ref.spread0 < COLLINEAR_TOL
+    lam = 0.0
+    eig_ratio, rank_low, ev_mid = math.nan, False, 1.0
+    h: list[float] = []
+    for it in range(2):
+        Ga, Gb, S = _schur_step(Q1, Qa, Qb, Qr, lam)
+        ev = fl.sym3_eigvals(S)
+        if it == 0:
+            eig_ratio = ev[0] / (ev[1] if ev[1] > 0 else _TINY)
+            rank_low = ev[1] < RANK_TOL
+            ev_mid = ev[1]
+        h3 = fl.sym3_null_vector(S, ev[0])
+        h = fl.mv(Ga, h3) + fl.mv(Gb, h3) + h3
+        hh = sum(e * e for e in h)
+        sh = math.sqrt(hh)
+        h = [e / sh for e in h]
+        lam = max(ev[0] / hh, 0.0)
+    if ev_mid < SCHUR_MIN_EIG:
+        Z = np.zeros((3, 3))
+        q1, qa, qb, qr = np.array(Q1), np.array(Qa), np.array(Qb), np.array(Qr)
+        M = np.block([[q1, Z, -qa], [Z, q1, -qb], [-qa, -qb, qr]])
+        hv, l1, l2 = smallest_eigvecs(M[None])
+        h = hv[0].tolist()
+        l1f, l2f = float(l1[0]), float(l2[0])
+        eig_ratio = l1f / (l2f if l2f > 0 else _TINY)
+        rank_low = l2f < RANK_TOL
+    status = Status.DEGENERATE if (collinear or rank_low or eig_ratio > GAP_TOL) else Status.OK
+    An = fl.m3(h)
+    k, cu, cv = cur.k, cur.cu, cur.cv
+    A = fl.mm(fl.mm(ref.T0i, An), [[k, 0.0, -k * cu], [0.0, k, -k * cv], [0.0, 0.0, 1.0]])
+    if not fl.finite(A):
+        A = [[a if math.isfinite(a) else 0.0 for a in r] for r in A]
+    ev_A, V_A = fl.sym3_eigh(fl.mtm(A, A))
+    s2 = ev_A[1] if ev_A[1] > 0 else 1.0
+    A = fl.div(A, math.sqrt(s2))
+    # Positive depth: sum_j x0_j^T A x_j > 0 from the cross moments (discrete._homography).
+    GA = fl.mm(ref.G0, An)
+    sgn = sum(GA[0][j] * Qa[j][2] + GA[1][j] * Qb[j][2] + GA[2][j] * Q1[j][2] for j in range(3))
+    if sgn < 0:
+        A = fl.scale(A, -1.0)
+    return status, A, eig_ratio, [e / s2 for e in ev_A], V_A, [cu, cv, 1.0]
+
+
+def _homography_arrays(
+    cur: Current, ref: ReferenceSide
+) -> tuple[int, FloatArray, float, FloatArray, FloatArray, FloatArray]:
+    """:func:`homography` in numpy (the frames whose sums overflow or are NaN)."""
+    Qw = moments(ref.Wt @ monomials(cur.u, cur.v))
     spread0 = ref.spread0
-    Q1, Qa, Qb, Qr = cur.Q1, Qw[0], Qw[1], Qw[2]
+    Q1, Qa, Qb, Qr = np.array(cur.Q1), Qw[0], Qw[1], Qw[2]
     tr = 2.0 * trace(Q1) + trace(Qr)
     sc = tr if tr > 0 else 1.0
     Q1, Qa, Qb, Qr = Q1 / sc, Qa / sc, Qb / sc, Qr / sc
@@ -239,72 +329,60 @@ def homography(
         rank_low = l2f < RANK_TOL
     status = Status.DEGENERATE if (collinear or rank_low or eig_ratio > GAP_TOL) else Status.OK
     An = h.reshape(3, 3)
-    A = ref.T0i @ An @ _similarity(cur.cu, cur.cv, cur.k)
+    A = np.array(ref.T0i) @ An @ _similarity(cur.cu, cur.cv, cur.k)
     if not finite(A):
         A = np.where(np.isfinite(A), A, 0.0)
     ev_A, V_A = sym3_eigh((A.T @ A)[None])
     s2 = float(ev_A[0, 1]) if ev_A[0, 1] > 0 else 1.0
     A = A / math.sqrt(s2)
-    # Positive depth: sum_j x0_j^T A x_j > 0 from the cross moments (discrete._homography).
     crossm = np.stack([Qa[:, 2], Qb[:, 2], Q1[:, 2]])
-    sgn = float(((ref.G0 @ An) * crossm).sum())
+    sgn = float(((np.array(ref.G0) @ An) * crossm).sum())
     if sgn < 0:
         A = -A
     xm = np.array([cur.cu, cur.cv, 1.0])
     return status, A, eig_ratio, ev_A[0] / s2, V_A[0], xm
 
 
-def _cross(a: list[float], b: list[float]) -> list[float]:
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-
-
-def _mv(M: list[list[float]], v: list[float]) -> list[float]:
-    return [r[0] * v[0] + r[1] * v[1] + r[2] * v[2] for r in M]
-
-
 def decompose(
-    A: FloatArray, xm: FloatArray, ev: FloatArray, V: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray, bool]:
+    A: fl.Mat, xm: fl.Vec, ev: fl.Vec, V: fl.Mat
+) -> tuple[list[fl.Mat], list[fl.Vec], list[fl.Vec], bool]:
     """The two positive-depth ``(R, p/d, n)`` of ``A`` (:func:`~vislog.estimation.discrete.
-    decompose_homography`, MASKS Alg. 5.2): ``(2, 3, 3)``, ``(2, 3)``, ``(2, 3)``, at_reference.
+    decompose_homography`, MASKS Alg. 5.2): two of each, and at_reference.
 
     On Python floats (3-vectors and 3×3 products are cheaper so than as numpy calls).
     """
-    w0, w1, w2 = ev.tolist()
+    w0, w1, w2 = ev
     s3sq = w0 / (w1 if w1 > 0 else 1.0)
     s1sq = w2 / (w1 if w1 > 0 else 1.0)
     spr = s1sq - s3sq
+    nan3 = [math.nan] * 3
     if spr < AT_REFERENCE_TOL:
-        U_, _, Vt_ = np.linalg.svd(A)
-        R_polar = np.broadcast_to(U_ @ Vt_, (2, 3, 3)).copy()
-        return R_polar, np.zeros((2, 3)), np.full((2, 3), np.nan), True
-    Vl = V.tolist()
-    v1 = [r[2] for r in Vl]
-    v2 = [r[1] for r in Vl]
-    v3 = [r[0] for r in Vl]
-    c12 = _cross(v1, v2)
-    if c12[0] * v3[0] + c12[1] * v3[1] + c12[2] * v3[2] < 0:
+        U_, _, Vt_ = np.linalg.svd(np.array(A))
+        R_polar = (U_ @ Vt_).tolist()
+        return [R_polar, R_polar], [[0.0] * 3, [0.0] * 3], [nan3, nan3], True
+    v1 = [r[2] for r in V]
+    v2 = [r[1] for r in V]
+    v3 = [r[0] for r in V]
+    if fl.dot(fl.cross(v1, v2), v3) < 0:
         v1, v2, v3 = [-e for e in v1], [-e for e in v2], [-e for e in v3]
     den = math.sqrt(spr)
     a = math.sqrt(max(1.0 - s3sq, 0.0))
     b = math.sqrt(max(s1sq - 1.0, 0.0))
-    Al = A.tolist()
-    Av2 = _mv(Al, v2)
-    mx, my, mz = xm.tolist()
+    Av2 = fl.mv(A, v2)
+    mx, my, mz = xm
     Rs, pds, ns = [], [], []
     for sg in (1.0, -1.0):
         u = [(a * v1[i] + sg * b * v3[i]) / den for i in range(3)]
-        Au = _mv(Al, u)
-        n = _cross(v2, u)
-        c = _cross(Av2, Au)
+        Au = fl.mv(A, u)
+        n = fl.cross(v2, u)
+        c = fl.cross(Av2, Au)
         # R = W U^T with W = [A v2, A u, (A v2) × (A u)], U = [v2, u, v2 × u].
         R = [[Av2[i] * v2[j] + Au[i] * u[j] + c[i] * n[j] for j in range(3)] for i in range(3)]
         side = -1.0 if n[0] * mx + n[1] * my + n[2] * mz < 0 else 1.0
-        AR = [[Al[i][j] - R[i][j] for j in range(3)] for i in range(3)]
         Rs.append(R)
         ns.append([e * side for e in n])
-        pds.append([e * side for e in _mv(AR, n)])
-    return np.array(Rs), np.array(pds), np.array(ns), False
+        pds.append([e * side for e in fl.mv(fl.sub(A, R), n)])
+    return Rs, pds, ns, False
 
 
 def pose_linear(cur: Current, ref: ReferenceSide, n_ref: FloatArray, d0: float) -> OnePose:
@@ -313,11 +391,15 @@ def pose_linear(cur: Current, ref: ReferenceSide, n_ref: FloatArray, d0: float) 
     if status != Status.OK:
         return failed_pose(status, eig_ratio)
     Rs, pds, ns, at_ref = decompose(A, xm, ev_A, V_A)
-    detA = float(A[0] @ cross(A[1], A[2]))
+    detA = fl.dot(A[0], fl.cross(A[1], A[2]))
     d = d0 / detA if detA != 0 else math.copysign(math.inf, detA) * d0
-    ps = pds * d
-    scores = np.sqrt(((ns - Rs.transpose(0, 2, 1) @ n_ref) ** 2).sum(axis=1)).tolist()
-    scores = [s if math.isfinite(s) else math.inf for s in scores]
+    ps = [[e * d for e in pd] for pd in pds]
+    nr = n_ref.tolist()
+    scores = []
+    for R, n in zip(Rs, ns, strict=True):
+        Rtn = fl.mtv(R, nr)
+        s = math.sqrt(sum((n[i] - Rtn[i]) ** 2 for i in range(3)))
+        scores.append(s if math.isfinite(s) else math.inf)
     choice = 0 if scores[0] <= scores[1] else 1
     if not d > 0:
         out = failed_pose(Status.NO_SOLUTION, eig_ratio)
@@ -326,14 +408,17 @@ def pose_linear(cur: Current, ref: ReferenceSide, n_ref: FloatArray, d0: float) 
     score, other = scores[choice], scores[1 - choice]
     if at_ref:
         status, score, other = Status.AT_REFERENCE, math.nan, math.nan
+    R_all, p_all, n_all = np.array(Rs), np.array(ps), np.array(ns)
     return OnePose(
-        status=status, R=Rs[choice], p=ps[choice], n=ns[choice], d=d, R_all=Rs, p_all=ps,
-        n_all=ns, choice=choice, score=score, runner_up=other, eig_ratio=eig_ratio,
+        status=status, R=R_all[choice], p=p_all[choice], n=n_all[choice], d=d, R_all=R_all,
+        p_all=p_all, n_all=n_all, choice=choice, score=score, runner_up=other,
+        eig_ratio=eig_ratio,
     )  # fmt: skip
 
 
-def exp_so3(wx: float, wy: float, wz: float) -> FloatArray:
-    """Rodrigues' formula (:func:`vislog.geometry.so3.exp_so3`) of one rotation vector, rad."""
+def exp_so3(wx: float, wy: float, wz: float) -> fl.Mat:
+    """Rodrigues' formula (:func:`vislog.geometry.so3.exp_so3`) of one rotation vector (rad):
+    the rows of ``R``."""
     xx, yy, zz = wx * wx, wy * wy, wz * wz
     t2 = xx + yy + zz
     if t2 < 1e-12:
@@ -342,13 +427,11 @@ def exp_so3(wx: float, wy: float, wz: float) -> FloatArray:
         t = math.sqrt(t2)
         a, b = math.sin(t) / t, (1.0 - math.cos(t)) / t2
     bxy, bxz, byz = b * wx * wy, b * wx * wz, b * wy * wz
-    return np.array(
-        [
-            [1.0 - b * (yy + zz), bxy - a * wz, bxz + a * wy],
-            [bxy + a * wz, 1.0 - b * (xx + zz), byz - a * wx],
-            [bxz - a * wy, byz + a * wx, 1.0 - b * (xx + yy)],
-        ]
-    )
+    return [
+        [1.0 - b * (yy + zz), bxy - a * wz, bxz + a * wy],
+        [bxy + a * wz, 1.0 - b * (xx + zz), byz - a * wx],
+        [bxz - a * wy, byz + a * wx, 1.0 - b * (xx + yy)],
+    ]
 
 
 def reference_points(x0: FloatArray, n_ref: FloatArray, d0: float) -> FloatArray:
@@ -383,10 +466,65 @@ def design(u: FloatArray, v: FloatArray, iz: FloatArray, fx: float, fy: float) -
     return np.concatenate([Jx * (fx * _SIGNS_X), Jy * (fy * _SIGNS_Y)], axis=1)
 
 
+def _combination(fx: float, fy: float) -> FloatArray:
+    """``C`` ``(36, 14)``: the rows of :func:`design` (``u`` then ``v``) and the residuals
+    ``f (u - x)``, ``f (v - y)`` as linear combinations of the products ``b_i b_j`` (column
+    ``6 i + j``) of ``b = (u, v, 1, 1/Z, x, y)``."""
+    U, V, ONE, IZ, X, Y = range(6)
+
+    def col(i: int, j: int) -> int:
+        return 6 * i + j
+
+    C = np.zeros((36, 14))
+    terms = [
+        # u rows: f_x (-uv, 1 + u², -v, 1/Z, 0, -u/Z)
+        (0, [(U, V, -fx)]), (1, [(ONE, ONE, fx), (U, U, fx)]), (2, [(V, ONE, -fx)]),
+        (3, [(IZ, ONE, fx)]), (5, [(U, IZ, -fx)]),
+        # v rows: f_y (-(1 + v²), uv, u, 0, 1/Z, -v/Z)
+        (6, [(ONE, ONE, -fy), (V, V, -fy)]), (7, [(U, V, fy)]), (8, [(U, ONE, fy)]),
+        (10, [(IZ, ONE, fy)]), (11, [(V, IZ, -fy)]),
+        # residuals, px
+        (12, [(U, ONE, fx), (X, ONE, -fx)]), (13, [(V, ONE, fy), (Y, ONE, -fy)]),
+    ]  # fmt: skip
+    for row, products in terms:
+        for i, j, c in products:
+            C[col(i, j), row] = c
+    return C
+
+
+#: ``(fx, fy)`` -> :func:`_combination`.
+_COMBINATIONS: dict[tuple[float, float], FloatArray] = {}
+
+
+def _normal(
+    X0h: FloatArray, Rcc0: fl.Mat, t: fl.Vec, b: FloatArray, C: FloatArray
+) -> tuple[FloatArray, FloatArray, float]:
+    """Gauss-Newton's ``J^T J`` ``(6, 6)``, ``J^T r`` ``(6,)`` and cost ``r^T r`` (px²) at the
+    pose ``(Rcc0, t)`` (``X_c = Rcc0 X0 + t``; ``X0h = (X0, 1)`` ``(n, 4)``).
+
+    ``b`` ``(n, 6)`` holds ``(u, v, 1, 1/Z, x, y)`` per point (its ``u, v, 1/Z`` columns are
+    written here): the rows of :func:`design` and of the residuals are ``(b ⊗ b) C``, and the
+    normal equations come from one product of those 14 rows with themselves.
+    """
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = Rcc0
+    X = X0h @ np.array([[r00, r10, r20], [r01, r11, r21], [r02, r12, r22], t])
+    Z = X[:, 2]
+    if not float(Z.min()) > 1e-12 and not float(np.abs(Z).min()) > 1e-12:
+        Z = np.where(np.abs(Z) > 1e-12, Z, 1e-12)
+    iz = np.divide(1.0, Z, out=b[:, 3])
+    np.multiply(X[:, :2], iz[:, None], out=b[:, :2])
+    n = b.shape[0]
+    F = (b[:, :, None] * b[:, None, :]).reshape(n, 36) @ C
+    G = F.T @ F
+    H = G[:6, :6] + G[6:12, 6:12]
+    g = G[:6, 12] + G[6:12, 13]
+    return H, g, float(G[12, 12] + G[13, 13])
+
+
 def refine(
     est: OnePose,
     x: FloatArray,
-    x0: FloatArray,
+    side: ReferenceSide,
     n_ref: FloatArray,
     d0: float,
     focal: tuple[float, float],
@@ -394,35 +532,35 @@ def refine(
 ) -> OnePose:
     """Gauss-Newton on the reprojection error (:func:`~vislog.estimation.refine.refine_pose`).
 
-    ``est`` must be usable (``OK`` or ``AT_REFERENCE``); returns the refined estimate with the
-    last step's ``J^T J`` (px²) and final cost (px²) where it moved (``iterations > 0``).
+    ``est`` must be usable (``OK`` or ``AT_REFERENCE``); ``side.X0h`` holds the pad points
+    ``(n, 4)`` (homogeneous) of ``x``'s reference points. Returns the refined estimate with the last step's
+    ``J^T J`` (px²) and final cost (px²) where it moved (``iterations > 0``).
     """
     fx, fy = float(focal[0]), float(focal[1])
-    X0 = reference_points(x0, n_ref, d0)
-    xu = x[:, 0]
-    xv = x[:, 1]
-    Rcc0 = est.R.T.copy()
-    t = -(Rcc0 @ est.p)
-    u, v, iz = _project(X0, Rcc0, t)
-    r = np.concatenate([(u - xu) * fx, (v - xv) * fy])
-    cost = float(r @ r)
+    C = _COMBINATIONS.get((fx, fy))
+    if C is None:
+        if len(_COMBINATIONS) >= 16:
+            _COMBINATIONS.clear()
+        C = _COMBINATIONS[(fx, fy)] = _combination(fx, fy)
+    X0h = side.X0h
+    b = np.ones((x.shape[0], 6))
+    b[:, 4:] = x
+    Rcc0 = fl.transpose(est.R.tolist())
+    t = [-e for e in fl.mv(Rcc0, est.p.tolist())]
+    H, g, cost = _normal(X0h, Rcc0, t, b, C)
     R_lin, t_lin, cost_lin = Rcc0, t, cost
     iters = 0
-    H = _EYE6
+    H_used = _EYE6
     c_prev = cost
     for step in range(max_iterations):
-        J = design(u, v, iz, fx, fy)
-        H = J @ J.T
-        g = J @ r
-        Hd = H + (1e-12 * trace(H)) * _EYE6
-        delta = -np.linalg.solve(Hd, g)
-        dl = delta.tolist()
+        H_used = H
+        tr = H[0, 0] + H[1, 1] + H[2, 2] + H[3, 3] + H[4, 4] + H[5, 5]
+        dl = (-np.linalg.solve(H + (1e-12 * tr) * _EYE6, g)).tolist()
         dR = exp_so3(dl[0], dl[1], dl[2])
-        Rcc0 = dR @ Rcc0
-        t = dR @ t + delta[3:]
-        u, v, iz = _project(X0, Rcc0, t)
-        r = np.concatenate([(u - xu) * fx, (v - xv) * fy])
-        cost = float(r @ r)
+        Rcc0 = fl.mm(dR, Rcc0)
+        dt = fl.mv(dR, t)
+        t = [dt[0] + dl[3], dt[1] + dl[4], dt[2] + dl[5]]
+        H, g, cost = _normal(X0h, Rcc0, t, b, C)
         iters = step + 1
         if step >= 1:
             moving = (c_prev - cost) > REFINE_COST_TOL * c_prev and max(map(abs, dl)) > (
@@ -433,15 +571,15 @@ def refine(
         c_prev = cost
     if not cost <= cost_lin * (1.0 + 1e-9) + 1e-300:
         Rcc0, t, iters, cost = R_lin, t_lin, 0, cost_lin
-    R = Rcc0.T
-    p = -(R @ t)
-    n = R.T @ n_ref
-    d = d0 - float(p @ n_ref)
+    R = fl.transpose(Rcc0)
+    p = [-e for e in fl.mv(R, t)]
+    nr = n_ref.tolist()
+    d = d0 - fl.dot(p, nr)
     return OnePose(
-        status=Status.OK if d > 0 else Status.NO_SOLUTION, R=R, p=p, n=n, d=d,
-        R_all=est.R_all, p_all=est.p_all, n_all=est.n_all, choice=est.choice, score=est.score,
-        runner_up=est.runner_up, eig_ratio=est.eig_ratio, iterations=iters,
-        info=H if iters > 0 else None, cost=cost if iters > 0 else None,
+        status=Status.OK if d > 0 else Status.NO_SOLUTION, R=np.array(R), p=np.array(p),
+        n=np.array(fl.mtv(R, nr)), d=d, R_all=est.R_all, p_all=est.p_all, n_all=est.n_all,
+        choice=est.choice, score=est.score, runner_up=est.runner_up, eig_ratio=est.eig_ratio,
+        iterations=iters, info=H_used if iters > 0 else None, cost=cost if iters > 0 else None,
     )  # fmt: skip
 
 
@@ -496,15 +634,18 @@ def pose_covariance(
 
 
 def transfer_rms(
-    R: FloatArray, p: FloatArray, x0: FloatArray, x: FloatArray, n_ref: FloatArray, d0: float,
-    focal: tuple[float, float],
+    R: FloatArray, p: FloatArray, side: ReferenceSide, x: FloatArray, n_ref: FloatArray,
+    d0: float, focal: tuple[float, float],
 ) -> float:  # fmt: skip
-    """RMS transfer error, px (:func:`~vislog.estimation.reprojection.transfer_rms`)."""
-    H = R.T @ (d0 * _EYE3 - np.outer(p, n_ref))
-    XYZ = H @ np.column_stack([x0, np.ones(x0.shape[0])]).T
-    iZ = 1.0 / XYZ[2]
-    ru = (XYZ[0] * iZ - x[:, 0]) * focal[0]
-    rv = (XYZ[1] * iZ - x[:, 1]) * focal[1]
-    sq = ru * ru + rv * rv
+    """RMS transfer error, px (:func:`~vislog.estimation.reprojection.transfer_rms`), of the
+    reference points ``side.x0h`` ``(n, 3)`` to ``x`` ``(n, 2)``."""
+    Rl, pl, nl = R.tolist(), p.tolist(), n_ref.tolist()
+    M = [[(d0 if i == j else 0.0) - pl[i] * nl[j] for j in range(3)] for i in range(3)]
+    XYZ = side.x0h @ np.array(fl.mtm(Rl, M)).T
+    r = (XYZ[:, :2] / XYZ[:, 2:] - x) * focal
+    sq = (r * r).sum(axis=1)
+    total = float(sq.sum())
+    if math.isfinite(total):
+        return math.sqrt(total / sq.shape[0])
     m = np.isfinite(sq)
     return math.sqrt(float(sq[m].sum()) / int(m.sum())) if m.any() else math.nan

@@ -16,8 +16,18 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from vislog.estimation import _floats as fl
 from vislog.estimation._linalg import COLLINEAR_TOL, RANK_TOL, SCHUR_MIN_EIG, sym3_eigh
-from vislog.estimation._one_pose import Current, cross, finite, inv3, moments, safe_inv, trace
+from vislog.estimation._one_pose import (
+    Current,
+    cross,
+    finite,
+    inv3,
+    moments,
+    monomials,
+    safe_inv,
+    trace,
+)
 from vislog.estimation.differential import NO_TRANSLATION_TOL, _solve_full
 from vislog.estimation.pose_aided import COND_TOL, _pose_share
 from vislog.estimation.status import Status
@@ -55,17 +65,109 @@ def planar(
 
     ``cur`` holds the points (at least 4); ``n_prior`` ``(3,)`` the pose's normal in ``c``
     (non-finite: ``NO_POSE``). Returns the estimate (``v = d (v/d)``), ``v/d`` and the chosen
-    candidate's normal (NaN when ``v ≈ 0``).
+    candidate's normal (NaN when ``v ≈ 0``). The frame's sums in one product, the 3×3 algebra
+    on floats (:mod:`vislog.estimation._floats`); sums that overflow take the numpy steps.
     """
+    try:
+        return _planar_floats(cur, xdot, n_prior, d)
+    except fl.FLOAT_ERRORS:
+        return _planar_arrays(cur, xdot, n_prior, d)
+
+
+def _planar_floats(
+    cur: Current, xdot: FloatArray, n_prior: FloatArray, d: float
+) -> tuple[OneVelocity, FloatArray, FloatArray]:
     k = cur.k
-    a, b, P = cur.u, cur.v, cur.P
+    a, b = cur.u, cur.v
+    ad = xdot[:, 0] * k
+    bd = xdot[:, 1] * k
+    # The weights of eq. (7)'s moments, with -ad and -bd negated after the sums (exact).
+    sums = (np.array([a, b, a * a + b * b, ad, bd, a * ad + b * bd]) @ cur.P9).tolist()
+    Q1, Qa, Qb, Qr = cur.Q1, fl.m3(sums[0]), fl.m3(sums[1]), fl.m3(sums[2])
+    G = [[-e for e in sums[3][6:9]], [-e for e in sums[4][6:9]], sums[5][6:9]]
+    tr = 2.0 * fl.trace(Q1) + fl.trace(Qr)
+    sc = tr if tr > 0 else 1.0
+    Q1, Qa, Qb, Qr, G = (fl.div(M, sc) for M in (Q1, Qa, Qb, Qr, G))
+    Q1i = fl.inv3(Q1)
+    Ga = fl.mm(Q1i, Qa)
+    Gb = fl.mm(Q1i, Qb)
+    S = fl.sub(fl.sub(Qr, fl.mm(Qa, Ga)), fl.mm(Qb, Gb))
+    y1 = fl.mv(Q1i, G[0])
+    y2 = fl.mv(Q1i, G[1])
+    qa1, qb2 = fl.mv(Qa, y1), fl.mv(Qb, y2)
+    r3 = [G[2][i] + qa1[i] + qb2[i] for i in range(3)]
+    s11, s12, s22 = S[0][0], S[0][1], S[1][1]
+    det2 = s11 * s22 - s12 * s12
+    half = 0.5 * (s11 + s22)
+    sme = half - math.sqrt(max(half * half - det2, 0.0))
+    safe = det2 if abs(det2) > 0 else _TINY
+    b3 = [(s22 * r3[0] - s12 * r3[1]) / safe, (s11 * r3[1] - s12 * r3[0]) / safe, 0.0]
+    if sme < SCHUR_MIN_EIG:
+        Bn = _solve_full(a[None], b[None], ad[None], bd[None], np.ones((1, a.shape[0])))[0]
+        Bn = Bn.tolist()
+    else:
+        ga, gb = fl.mv(Ga, b3), fl.mv(Gb, b3)
+        Bn = [[y1[i] + ga[i] for i in range(3)], [y2[i] + gb[i] for i in range(3)], b3]
+    if cur.spread < COLLINEAR_TOL:
+        sme = 0.0
+    if sme < RANK_TOL:
+        return OneVelocity(Status.DEGENERATE, _NAN3, _NAN3, sme), _NAN3, _NAN3
+    cu, cv = cur.cu, cur.cv
+    Ti = [[1.0 / k, 0.0, cu], [0.0, 1.0 / k, cv], [0.0, 0.0, 1.0]]
+    T = [[k, 0.0, -k * cu], [0.0, k, -k * cv], [0.0, 0.0, 1.0]]
+    BL = fl.mm(fl.mm(Ti, Bn), T)
+    t3 = fl.trace(BL) / 3.0
+    BL = [[BL[i][j] - (t3 if i == j else 0.0) for j in range(3)] for i in range(3)]
+    if not fl.finite(BL):
+        BL = [[e if math.isfinite(e) else 0.0 for e in r] for r in BL]
+    gam, U = fl.sym3_eigh([[BL[i][j] + BL[j][i] for j in range(3)] for i in range(3)])
+    g0, g1, g2 = gam
+    hg = g1 / 2.0
+    B = [[BL[i][j] - (hg if i == j else 0.0) for j in range(3)] for i in range(3)]
+    l1, l3 = g2 - g1, g0 - g1
+    u1, u3 = [r[2] for r in U], [r[0] for r in U]
+    omega_B = [0.5 * (B[2][1] - B[1][2]), 0.5 * (B[0][2] - B[2][0]), 0.5 * (B[1][0] - B[0][1])]
+    if (l1 - l3) < NO_TRANSLATION_TOL:
+        v0 = np.zeros(3) * d
+        return OneVelocity(Status.NO_TRANSLATION, np.array(omega_B), v0, sme), np.zeros(3), _NAN3
+    sa = math.sqrt(max(l1 / 2.0, 0.0))
+    sb = math.sqrt(max(-l3 / 2.0, 0.0))
+    vt = [sa * u1[i] + sb * u3[i] for i in range(3)]
+    nt = [sa * u1[i] - sb * u3[i] for i in range(3)]
+    omegas, vds, ns = [], [], []
+    for vv, nn in ((vt, nt), (nt, vt)):
+        norm_n = math.sqrt(fl.dot(nn, nn))
+        sn = norm_n if norm_n > 0 else 1.0
+        n = [e / sn for e in nn]
+        side = -1.0 if n[0] * cu + n[1] * cv + n[2] < 0 else 1.0
+        c = fl.cross(vv, nn)
+        omegas.append([omega_B[i] + 0.5 * c[i] for i in range(3)])
+        ns.append([e * side for e in n])
+        vds.append([e * sn * side for e in vv])
+    npr = n_prior.tolist()
+    if not all(math.isfinite(e) for e in npr):
+        return OneVelocity(Status.NO_POSE, _NAN3, _NAN3, sme), _NAN3, _NAN3
+    scores = [math.sqrt(sum((nk[i] - npr[i]) ** 2 for i in range(3))) for nk in ns]
+    scores = [s if math.isfinite(s) else math.inf for s in scores]
+    c = 0 if scores[0] <= scores[1] else 1
+    vd = np.array(vds[c])
+    out = OneVelocity(Status.OK, np.array(omegas[c]), vd * d, sme, c, scores[c], scores[1 - c])
+    return out, vd, np.array(ns[c])
+
+
+def _planar_arrays(
+    cur: Current, xdot: FloatArray, n_prior: FloatArray, d: float
+) -> tuple[OneVelocity, FloatArray, FloatArray]:
+    """:func:`planar` in numpy (the frames whose sums overflow or are NaN)."""
+    k = cur.k
+    a, b, P = cur.u, cur.v, monomials(cur.u, cur.v)
     ad = xdot[:, 0] * k
     bd = xdot[:, 1] * k
     Wt = np.stack([a, b, a * a + b * b, -ad, -bd, a * ad + b * bd])
     sums = Wt @ P
     Qw = moments(sums[:3])
     G = sums[3:][:, [2, 4, 5]]
-    Q1, Qa, Qb, Qr = cur.Q1, Qw[0], Qw[1], Qw[2]
+    Q1, Qa, Qb, Qr = np.array(cur.Q1), Qw[0], Qw[1], Qw[2]
     tr = 2.0 * trace(Q1) + trace(Qr)
     sc = tr if tr > 0 else 1.0
     Q1, Qa, Qb, Qr, G = Q1 / sc, Qa / sc, Qb / sc, Qr / sc, G / sc

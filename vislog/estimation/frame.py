@@ -144,12 +144,13 @@ covariances
         cur = op.current(xs) if count >= 4 else None
         est = op.failed_pose(Status.TOO_FEW_POINTS)
         if cur is not None:
-            est = op.pose_linear(cur, _reference_side(reference, camera, x0s), n_ref, d0)
+            side = _reference_side(reference, camera, x0s, n_ref, d0)
+            est = op.pose_linear(cur, side, n_ref, d0)
         if refine and est.status in (Status.OK, Status.AT_REFERENCE):
-            est = op.refine(est, xs, x0s, n_ref, d0, focal)
+            est = op.refine(est, xs, side, n_ref, d0, focal)
         pose_code = Status.DUPLICATE_IDS if duplicate else est.status
         pose_ok = pose_code in USABLE
-        rms = op.transfer_rms(est.R, est.p, x0s, xs, n_ref, d0, focal) if pose_ok else math.nan
+        rms = op.transfer_rms(est.R, est.p, side, xs, n_ref, d0, focal) if pose_ok else math.nan
         xdot = camera.normalized_velocity_from_pixel(uv, duv)
         vmask = mask & np.isfinite(xdot[:, 0] + xdot[:, 1])
         n_vel = int(vmask.sum())
@@ -204,12 +205,14 @@ def _lookup(reference: Reference, camera: CameraModel) -> tuple[FloatArray, dict
 _SIDES: dict[tuple[int, int, bytes], tuple[Reference, CameraModel, op.ReferenceSide]] = {}
 
 
-def _reference_side(reference: Reference, camera: CameraModel, x0: FloatArray) -> op.ReferenceSide:
+def _reference_side(
+    reference: Reference, camera: CameraModel, x0: FloatArray, n_ref: FloatArray, d0: float
+) -> op.ReferenceSide:
     key = (id(reference), id(camera), x0.tobytes())
     hit = _SIDES.get(key)
     if hit is not None and hit[0] is reference and hit[1] is camera:
         return hit[2]
-    side = op.reference_side(x0)
+    side = op.reference_side(x0, n_ref, d0)
     if len(_SIDES) >= 64:
         _SIDES.clear()
     _SIDES[key] = (reference, camera, side)

@@ -16,7 +16,6 @@ per-frame estimator and the logs of tracks, estimator results and outputs.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -163,9 +162,6 @@ class VisionObserverBase:
         self.frames: list[FrameMeasurement] = []
         self.results: list[Any] = []
         self.outputs: list[StateEstimate] = []
-        #: Replaces the per-frame estimator call of :meth:`_planar` when set (same result: the
-        #: lockstep ensemble, :mod:`vislog.sim.ensemble`, estimates many flights' frames at once).
-        self.frame_estimator: Callable[[FrameMeasurement], Any] | None = None
 
     @property
     def camera(self) -> CameraModel:
@@ -186,18 +182,22 @@ class VisionObserverBase:
         """The paper's discrete + differential estimates of one frame (F = 1), or None."""
         if m.n_features == 0:
             return None
-        if self.frame_estimator is not None:
-            return self.frame_estimator(m)
-        from vislog.estimation.pipeline import chunk_rng, estimate_stack
-        from vislog.estimation.stacking import stack_frame
+        from vislog.estimation.frame import estimate_frame
+        from vislog.estimation.pipeline import chunk_rng
 
-        # estimate_tracks on the one-frame log without building the log: the same stack, the
-        # same RANSAC sampler (its first chunk's), so the same bits.
-        stack = stack_frame(
-            m.uv_px, m.feature_id, m.duv_pxps, self.reference, frame=m.frame, t_ns=m.t_ns
+        # The one-frame path (what an onboard estimator calls); with robust=True it runs the
+        # batched RANSAC on the frame with the sampler of estimate_tracks' first chunk.
+        return estimate_frame(
+            m.uv_px,
+            m.feature_id,
+            self.camera,
+            self.reference,
+            duv_pxps=m.duv_pxps,
+            t_ns=m.t_ns,
+            frame=m.frame,
+            rng=chunk_rng(0, 0) if self.robust else None,
+            **self.estimator_options,
         )
-        rng = chunk_rng(0, 0) if self.robust else None
-        return estimate_stack(stack, self.camera, self.reference, rng=rng, **self.estimator_options)
 
     @property
     def estimator_options(self) -> dict[str, Any]:

@@ -1,10 +1,9 @@
 """Pure vision in the loop (the paper's Fig. 4): every state component from the camera.
 
 :class:`VisionObserver` takes the pose from the discrete (reference homography) estimate and the
-body velocities from the differential estimate, both by
-:func:`vislog.estimation.pipeline.estimate_stack` on one frame at a time (F = 1, the frame's
-stack from :func:`vislog.estimation.stacking.stack_frame`: what ``estimate_tracks`` gives for a
-one-frame log, bit for bit);
+body velocities from the differential estimate, both by the one-frame path
+:func:`vislog.estimation.estimate_frame` at every camera frame (what ``estimate_tracks`` gives
+for the frame, to rounding: ``tests/sim/test_observer_one_frame.py``);
 ``v_w = R_w_b v_b``. Frames with too few features or an unusable estimate return ``None`` (the
 closed loop keeps its last estimate).
 """
