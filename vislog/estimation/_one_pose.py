@@ -213,14 +213,17 @@ def _schur_step(
     Q1: fl.Mat, Qa: fl.Mat, Qb: fl.Mat, Qr: fl.Mat, lam: float
 ) -> tuple[fl.Mat, fl.Mat, fl.Mat]:
     """``Ga = (Q1 - λI)^-1 Qa``, ``Gb`` and the Schur complement ``S = Qr - λI - Qa Ga - Qb Gb``."""
-    Q1s = [[Q1[i][j] - (lam if i == j else 0.0) for j in range(3)] for i in range(3)]
-    Q1i = fl.inv3(Q1s)
+    (a, b, c), (d, e, f), (g, h, i) = Q1
+    Q1i = fl.inv3([[a - lam, b, c], [d, e - lam, f], [g, h, i - lam]])
     Ga = fl.mm(Q1i, Qa)
     Gb = fl.mm(Q1i, Qb)
-    QGa, QGb = fl.mm(Qa, Ga), fl.mm(Qb, Gb)
+    (p0, p1, p2), (p3, p4, p5), (p6, p7, p8) = fl.mm(Qa, Ga)
+    (q0, q1, q2), (q3, q4, q5), (q6, q7, q8) = fl.mm(Qb, Gb)
+    (r0, r1, r2), (r3, r4, r5), (r6, r7, r8) = Qr
     S = [
-        [Qr[i][j] - (lam if i == j else 0.0) - QGa[i][j] - QGb[i][j] for j in range(3)]
-        for i in range(3)
+        [r0 - lam - p0 - q0, r1 - p1 - q1, r2 - p2 - q2],
+        [r3 - p3 - q3, r4 - lam - p4 - q4, r5 - p5 - q5],
+        [r6 - p6 - q6, r7 - p7 - q7, r8 - lam - p8 - q8],
     ]
     return Ga, Gb, S
 
@@ -259,7 +262,9 @@ def _homography_floats(
             ev_mid = ev[1]
         h3 = fl.sym3_null_vector(S, ev[0])
         h = fl.mv(Ga, h3) + fl.mv(Gb, h3) + h3
-        hh = sum(e * e for e in h)
+        hh = 0.0
+        for e in h:
+            hh += e * e
         sh = math.sqrt(hh)
         h = [e / sh for e in h]
         lam = max(ev[0] / hh, 0.0)
@@ -283,7 +288,12 @@ def _homography_floats(
     A = fl.div(A, math.sqrt(s2))
     # Positive depth: sum_j x0_j^T A x_j > 0 from the cross moments (discrete._homography).
     GA = fl.mm(ref.G0, An)
-    sgn = sum(GA[0][j] * Qa[j][2] + GA[1][j] * Qb[j][2] + GA[2][j] * Q1[j][2] for j in range(3))
+    (g0, g1, g2), (g3, g4, g5), (g6, g7, g8) = GA
+    sgn = (
+        (g0 * Qa[0][2] + g3 * Qb[0][2] + g6 * Q1[0][2])
+        + (g1 * Qa[1][2] + g4 * Qb[1][2] + g7 * Q1[1][2])
+        + (g2 * Qa[2][2] + g5 * Qb[2][2] + g8 * Q1[2][2])
+    )
     if sgn < 0:
         A = fl.scale(A, -1.0)
     return status, A, eig_ratio, [e / s2 for e in ev_A], V_A, [cu, cv, 1.0]
@@ -467,8 +477,8 @@ def design(u: FloatArray, v: FloatArray, iz: FloatArray, fx: float, fy: float) -
 
 
 def _combination(fx: float, fy: float) -> FloatArray:
-    """``C`` ``(36, 14)``: the rows of :func:`design` (``u`` then ``v``) and the residuals
-    ``f (u - x)``, ``f (v - y)`` as linear combinations of the products ``b_i b_j`` (column
+    """``C`` ``(36, 14)``: the ``u`` row of :func:`design` and the residual ``f (u - x)``, then
+    the ``v`` row and ``f (v - y)``, as linear combinations of the products ``b_i b_j`` (column
     ``6 i + j``) of ``b = (u, v, 1, 1/Z, x, y)``."""
     U, V, ONE, IZ, X, Y = range(6)
 
@@ -480,11 +490,13 @@ def _combination(fx: float, fy: float) -> FloatArray:
         # u rows: f_x (-uv, 1 + u², -v, 1/Z, 0, -u/Z)
         (0, [(U, V, -fx)]), (1, [(ONE, ONE, fx), (U, U, fx)]), (2, [(V, ONE, -fx)]),
         (3, [(IZ, ONE, fx)]), (5, [(U, IZ, -fx)]),
+        # its residual, px
+        (6, [(U, ONE, fx), (X, ONE, -fx)]),
         # v rows: f_y (-(1 + v²), uv, u, 0, 1/Z, -v/Z)
-        (6, [(ONE, ONE, -fy), (V, V, -fy)]), (7, [(U, V, fy)]), (8, [(U, ONE, fy)]),
-        (10, [(IZ, ONE, fy)]), (11, [(V, IZ, -fy)]),
-        # residuals, px
-        (12, [(U, ONE, fx), (X, ONE, -fx)]), (13, [(V, ONE, fy), (Y, ONE, -fy)]),
+        (7, [(ONE, ONE, -fy), (V, V, -fy)]), (8, [(U, V, fy)]), (9, [(U, ONE, fy)]),
+        (11, [(IZ, ONE, fy)]), (12, [(V, IZ, -fy)]),
+        # its residual, px
+        (13, [(V, ONE, fy), (Y, ONE, -fy)]),
     ]  # fmt: skip
     for row, products in terms:
         for i, j, c in products:
@@ -503,8 +515,9 @@ def _normal(
     pose ``(Rcc0, t)`` (``X_c = Rcc0 X0 + t``; ``X0h = (X0, 1)`` ``(n, 4)``).
 
     ``b`` ``(n, 6)`` holds ``(u, v, 1, 1/Z, x, y)`` per point (its ``u, v, 1/Z`` columns are
-    written here): the rows of :func:`design` and of the residuals are ``(b ⊗ b) C``, and the
-    normal equations come from one product of those 14 rows with themselves.
+    written here): ``(b ⊗ b) C`` holds per point the rows ``[J_u, r_u]`` and ``[J_v, r_v]`` of
+    :func:`design` and the residuals; as ``(2n, 7)`` rows, their product with themselves is
+    ``[[J^T J, J^T r], [r^T J, r^T r]]``.
     """
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = Rcc0
     X = X0h @ np.array([[r00, r10, r20], [r01, r11, r21], [r02, r12, r22], t])
@@ -514,11 +527,9 @@ def _normal(
     iz = np.divide(1.0, Z, out=b[:, 3])
     np.multiply(X[:, :2], iz[:, None], out=b[:, :2])
     n = b.shape[0]
-    F = (b[:, :, None] * b[:, None, :]).reshape(n, 36) @ C
+    F = ((b[:, :, None] * b[:, None, :]).reshape(n, 36) @ C).reshape(2 * n, 7)
     G = F.T @ F
-    H = G[:6, :6] + G[6:12, 6:12]
-    g = G[:6, 12] + G[6:12, 13]
-    return H, g, float(G[12, 12] + G[13, 13])
+    return G[:6, :6], G[:6, 6], float(G[6, 6])
 
 
 def refine(
@@ -554,8 +565,8 @@ def refine(
     c_prev = cost
     for step in range(max_iterations):
         H_used = H
-        tr = H[0, 0] + H[1, 1] + H[2, 2] + H[3, 3] + H[4, 4] + H[5, 5]
-        dl = (-np.linalg.solve(H + (1e-12 * tr) * _EYE6, g)).tolist()
+        tr = float(H.trace())
+        dl = [-e for e in np.linalg.solve(H + (1e-12 * tr) * _EYE6, g).tolist()]
         dR = exp_so3(dl[0], dl[1], dl[2])
         Rcc0 = fl.mm(dR, Rcc0)
         dt = fl.mv(dR, t)

@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vislog.data import Reference
+from vislog.estimation import _floats as fl
 from vislog.estimation import _one_pose as op
 from vislog.estimation import _one_velocity as ov
 from vislog.estimation.pipeline import FrameEstimates, FrameStack, estimate_stack
@@ -135,17 +136,16 @@ covariances
     count = int(mask.sum())
     if refine and count == SQUARE_POINTS:  # one square: its mirror pose is the batched path's
         return _batched(uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts)
-    xs, x0s = x[mask], x0[mask]
-    n_ref = np.asarray(reference.normal_c0, dtype=np.float64)
-    n_ref = n_ref / math.sqrt(float(n_ref @ n_ref))
-    d0 = float(reference.distance_m)
+    xs, x0s = (x, x0) if count == mask.shape[0] else (x[mask], x0[mask])
+    n_ref, d0 = _plane(reference)
     focal = (float(camera.fx), float(camera.fy))
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         cur = op.current(xs) if count >= 4 else None
-        est = op.failed_pose(Status.TOO_FEW_POINTS)
         if cur is not None:
             side = _reference_side(reference, camera, x0s, n_ref, d0)
             est = op.pose_linear(cur, side, n_ref, d0)
+        else:
+            est = op.failed_pose(Status.TOO_FEW_POINTS)
         if refine and est.status in (Status.OK, Status.AT_REFERENCE):
             est = op.refine(est, xs, side, n_ref, d0, focal)
         pose_code = Status.DUPLICATE_IDS if duplicate else est.status
@@ -175,6 +175,46 @@ covariances
             est, vel, pose_code, code, pose_cov, reference, t_ns, frame,
             int(matched.sum()) if duplicate else count, count, n_vel, rms,
         )  # fmt: skip
+
+
+#: ``reference`` -> its ``R_w_c0``, ``p_w_c0``, ``R_b_c``, ``p_b_c`` as floats.
+_MOUNTS: dict[int, tuple[Reference, tuple[fl.Mat, fl.Vec, fl.Mat, fl.Vec]]] = {}
+
+
+def _mount(reference: Reference) -> tuple[fl.Mat, fl.Vec, fl.Mat, fl.Vec]:
+    """The reference pose in ``w`` and the camera mount on the body, as lists of floats."""
+    hit = _MOUNTS.get(id(reference))
+    if hit is not None and hit[0] is reference:
+        return hit[1]
+    R_w_c0, p_w_c0 = reference.R_w_c0, reference.p_w_c0
+    assert R_w_c0 is not None and p_w_c0 is not None
+    out = (
+        np.asarray(R_w_c0, dtype=np.float64).tolist(),
+        np.asarray(p_w_c0, dtype=np.float64).tolist(),
+        np.asarray(reference.R_b_c, dtype=np.float64).tolist(),
+        np.asarray(reference.p_b_c, dtype=np.float64).tolist(),
+    )
+    if len(_MOUNTS) >= 16:
+        _MOUNTS.clear()
+    _MOUNTS[id(reference)] = (reference, out)
+    return out
+
+
+#: ``reference`` -> (its unit pad normal ``(3,)`` in ``c0``, its distance ``d0`` m).
+_PLANES: dict[int, tuple[Reference, FloatArray, float]] = {}
+
+
+def _plane(reference: Reference) -> tuple[FloatArray, float]:
+    """The reference's unit normal and distance (computed once per reference)."""
+    hit = _PLANES.get(id(reference))
+    if hit is not None and hit[0] is reference:
+        return hit[1], hit[2]
+    n_ref = np.asarray(reference.normal_c0, dtype=np.float64)
+    n_ref = n_ref / math.sqrt(float(n_ref @ n_ref))
+    if len(_PLANES) >= 16:
+        _PLANES.clear()
+    _PLANES[id(reference)] = (reference, n_ref, float(reference.distance_m))
+    return n_ref, float(reference.distance_m)
 
 
 #: ``(reference, camera)`` -> (the reference's normalized points ``(M, 2)``, row of each id):
@@ -282,22 +322,36 @@ def _result(
     R_w_c0, p_w_c0 = reference.R_w_c0, reference.p_w_c0
     R_b_c, p_b_c = reference.R_b_c, reference.p_b_c
     assert R_w_c0 is not None and p_w_c0 is not None
+    Rw, pw, Rbc, pbc = _mount(reference)
     pose_ok, vel_ok = pose_code in USABLE, vel_code in USABLE
-    nan3 = np.full(3, np.nan)
-    R_w_c = R_w_c0 @ est.R
+    R_w_c_l = fl.mm(Rw, est.R.tolist())
+    nan = math.nan
+    # Every float of the row in one array, every integer in another; the fields are views.
     if pose_ok:
-        R_w_b = R_w_c @ R_b_c.T
-        p_w_b = R_w_c0 @ est.p + p_w_c0 - R_w_b @ p_b_c
-        q, eul = _quat(R_w_b), _euler(R_w_b)
+        R_w_b_l = fl.mm(R_w_c_l, fl.transpose(Rbc))
+        a, c = fl.mv(Rw, est.p.tolist()), fl.mv(R_w_b_l, pbc)
+        pose = [a[0] + pw[0] - c[0], a[1] + pw[1] - c[1], a[2] + pw[2] - c[2]]
+        pose += R_w_b_l[0] + R_w_b_l[1] + R_w_b_l[2] + _quat(R_w_b_l) + _euler(R_w_b_l)
+        pose += [est.d, *est.n.tolist()]
     else:
-        R_w_b, p_w_b, q, eul = np.full((3, 3), np.nan), nan3, np.full(4, np.nan), nan3
+        pose = [nan] * 23
     if vel_ok:
-        omega_b = R_b_c @ vel.omega
-        v_b = R_b_c @ vel.v - op.cross(omega_b, p_b_c)
+        om = fl.mv(Rbc, vel.omega.tolist())
+        vc, cr = fl.mv(Rbc, vel.v.tolist()), fl.cross(om, pbc)
+        velo = [vc[0] - cr[0], vc[1] - cr[1], vc[2] - cr[2], *om]
     else:
-        omega_b = v_b = nan3
+        velo = [nan] * 6
+    diag = [est.eig_ratio, vel.cond, rms, est.score, est.runner_up, vel.score, vel.runner_up]
+    fv = np.array(pose + velo + diag, dtype=np.float64)
+    iv = np.array(
+        [frame, t_ns, n_features, n_inliers, n_vel, est.choice, vel.choice, est.iterations],
+        dtype=np.int64,
+    )
+    codes = np.array([pose_code, vel_code], dtype=np.int8)
+    R_w_b = fv[3:12].reshape(1, 3, 3)
     pose_cov = velocity_cov = None
     if pose_cov_c is not None:
+        R_w_c = np.array(R_w_c_l)
         pose_cov = np.full((1, 6, 6), np.nan)
         velocity_cov = np.full((1, 6, 6), np.nan)
         if pose_ok:
@@ -305,7 +359,7 @@ def _result(
             M[:3, :3] = -R_b_c
             px, py, pz = np.asarray(p_b_c, dtype=np.float64).tolist()
             P = np.array([[0.0, -pz, py], [pz, 0.0, -px], [-py, px, 0.0]])
-            M[3:, :3] = -R_w_b @ (P @ R_b_c)
+            M[3:, :3] = -R_w_b[0] @ (P @ R_b_c)
             M[3:, 3:] = -R_w_c
             pose_cov[0] = M @ pose_cov_c @ M.T
         if vel_ok and vel.cov is not None:
@@ -315,44 +369,43 @@ def _result(
             T[:3, 3:] = np.array([[0.0, -pz, py], [pz, 0.0, -px], [-py, px, 0.0]]) @ R_b_c
             T[3:, 3:] = R_b_c
             velocity_cov[0] = T @ vel.cov @ T.T
-    ok_f = lambda v: v if pose_ok else math.nan  # noqa: E731
     diagnostics: dict[str, NDArray[np.generic]] = {
-        "pose_cond": np.array([est.eig_ratio]),
-        "velocity_cond": np.array([vel.cond], dtype=np.float64),
-        "reproj_rms_px": np.array([rms]),
-        "n_inliers": np.array([n_inliers], dtype=np.int64),
-        "n_velocities": np.array([n_vel], dtype=np.int64),
-        "pose_solution": np.array([est.choice], dtype=np.int64),
-        "pose_score": np.array([est.score]),
-        "pose_runner_up_score": np.array([est.runner_up]),
-        "velocity_solution": np.array([vel.choice], dtype=np.int64),
-        "velocity_score": np.array([vel.score]),
-        "velocity_runner_up_score": np.array([vel.runner_up]),
-        "refine_iterations": np.array([est.iterations], dtype=np.int64),
+        "pose_cond": fv[29:30],
+        "velocity_cond": fv[30:31],
+        "reproj_rms_px": fv[31:32],
+        "n_inliers": iv[3:4],
+        "n_velocities": iv[4:5],
+        "pose_solution": iv[5:6],
+        "pose_score": fv[32:33],
+        "pose_runner_up_score": fv[33:34],
+        "velocity_solution": iv[6:7],
+        "velocity_score": fv[34:35],
+        "velocity_runner_up_score": fv[35:36],
+        "refine_iterations": iv[7:8],
     }
     return FrameEstimates(
-        frame=np.array([frame], dtype=np.int64),
-        t_ns=np.array([t_ns], dtype=np.int64),
-        n_features=np.array([n_features], dtype=np.int64),
-        pose_code=np.array([pose_code], dtype=np.int8),
-        velocity_code=np.array([vel_code], dtype=np.int8),
-        p_w_b=p_w_b[None],
-        R_w_b=R_w_b[None],
-        q_w_b=q[None],
-        euler_zyx=eul[None],
-        v_b=v_b[None],
-        omega_b=omega_b[None],
-        d_m=np.array([ok_f(est.d)]),
-        n_c=(est.n if pose_ok else nan3)[None],
+        frame=iv[0:1],
+        t_ns=iv[1:2],
+        n_features=iv[2:3],
+        pose_code=codes[0:1],
+        velocity_code=codes[1:2],
+        p_w_b=fv[0:3].reshape(1, 3),
+        R_w_b=R_w_b,
+        q_w_b=fv[12:16].reshape(1, 4),
+        euler_zyx=fv[16:19].reshape(1, 3),
+        v_b=fv[23:26].reshape(1, 3),
+        omega_b=fv[26:29].reshape(1, 3),
+        d_m=fv[19:20],
+        n_c=fv[20:23].reshape(1, 3),
         diagnostics=diagnostics,
         pose_cov=pose_cov,
         velocity_cov=velocity_cov,
     )
 
 
-def _quat(R: FloatArray) -> FloatArray:
+def _quat(R: fl.Mat) -> list[float]:
     """:func:`~vislog.geometry.so3.quat_wxyz_from_matrix` of one matrix (Shepperd's method)."""
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = R.tolist()
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = R
     tr = m00 + m11 + m22
     cands = (
         (1 + tr, m21 - m12, m02 - m20, m10 - m01),
@@ -363,18 +416,17 @@ def _quat(R: FloatArray) -> FloatArray:
     diag = (tr, m00, m11, m22)
     q = cands[max(range(4), key=lambda i: (diag[i], -i))]
     s = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    out = np.array(q) / s
-    return -out if out[0] < 0 else out
+    out = [e / s for e in q]
+    return [-e for e in out] if out[0] < 0 else out
 
 
-def _euler(R: FloatArray) -> FloatArray:
+def _euler(R: fl.Mat) -> list[float]:
     """:func:`~vislog.geometry.so3.euler_zyx_from_matrix` of one matrix: roll, pitch, yaw (rad)."""
-    r20 = float(R[2, 0])
+    r20 = R[2][0]
     pitch = math.asin(min(max(-r20, -1.0), 1.0))
     if abs(r20) > 1.0 - 1e-12:
-        return np.array([0.0, pitch, math.atan2(-float(R[0, 1]), float(R[1, 1]))])
-    roll = math.atan2(float(R[2, 1]), float(R[2, 2]))
-    return np.array([roll, pitch, math.atan2(float(R[1, 0]), float(R[0, 0]))])
+        return [0.0, pitch, math.atan2(-R[0][1], R[1][1])]
+    return [math.atan2(R[2][1], R[2][2]), pitch, math.atan2(R[1][0], R[0][0])]
 
 
 def _batched(
