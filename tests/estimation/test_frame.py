@@ -205,3 +205,30 @@ def test_one_square_frames_are_the_batched_path_s_alone() -> None:
         rules.add(int(one.diagnostics["pose_flip_rule"][0]))
     # The frames exercise the mirror: some are decided by a rule or left ambiguous.
     assert rules - {0}, rules
+
+
+def test_the_table_of_many_one_frame_results_is_their_tables_joined() -> None:
+    """concat_columns (the closed loop's log table) equals joining each result's own table,
+    with frames of the batched path (one square: an extra diagnostic) and failed frames among
+    them, covariances on and off."""
+    from vislog.estimation.estimates import concat_columns
+
+    rng = np.random.default_rng(11)
+    square = np.array([0, 1, 5, 6])
+    for kw in ({}, {"velocity_method": "planar", "covariances": False}):
+        parts = []
+        for j in range(12):
+            if j % 4 == 3:  # one square, or too few points
+                ids = square if j % 8 == 3 else square[:3]
+                uv = REFERENCE_UV[ids] + rng.normal(0, 0.5, (len(ids), 2))
+                duv = rng.normal(0, 2.0, (len(ids), 2))
+            else:
+                uv, duv, ids = _random_frame(rng)
+            parts.append(estimate_frame(uv, ids, CAMERA, REFERENCE, duv_pxps=duv, frame=j, **kw))  # type: ignore[arg-type]
+        tables = [p.columns() for p in parts]
+        joined = concat_columns(parts)
+        assert list(joined) == list(tables[0])
+        for k, col in joined.items():
+            expected = np.concatenate([t[k] for t in tables])
+            assert col.dtype == expected.dtype, k
+            assert np.array_equal(col, expected, equal_nan=col.dtype.kind == "f"), k

@@ -212,6 +212,26 @@ def concat_estimates(parts: list[FrameEstimates]) -> FrameEstimates:
     )
 
 
+def concat_columns(parts: list[FrameEstimates]) -> dict[str, NDArray[np.generic]]:
+    """The table of ``parts`` one after another: ``np.concatenate`` of each part's
+    :meth:`FrameEstimates.columns`, the same arrays, computed on the joined fields at once (a
+    closed loop's hundreds of one-frame results). Extra diagnostics some parts carry are not
+    columns and are left out."""
+    if not parts:
+        return {}
+    fields = ("frame", "t_ns", "n_features", "pose_code", "velocity_code", "p_w_b", "R_w_b",
+              "q_w_b", "euler_zyx", "v_b", "omega_b", "d_m", "n_c")  # fmt: skip
+    joined = {k: np.concatenate([getattr(p, k) for p in parts]) for k in fields}
+    diag = {k: np.concatenate([p.diagnostics[k] for p in parts]) for k in DIAGNOSTICS[1:]}
+    sizes = [len(p) for p in parts]
+    return FrameEstimates(
+        **joined,
+        diagnostics=diag,
+        pose_cov=_concat_cov([p.pose_cov for p in parts], sizes),
+        velocity_cov=_concat_cov([p.velocity_cov for p in parts], sizes),
+    ).columns()
+
+
 def _concat_cov(covs: list[FloatArray | None], sizes: list[int]) -> FloatArray | None:
     """Concatenate per-part covariances (a part without one contributes NaN)."""
     if all(c is None for c in covs):

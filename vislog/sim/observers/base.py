@@ -173,10 +173,9 @@ class VisionObserverBase:
 
     def estimate_columns(self) -> dict[str, np.ndarray]:
         """The estimator's output table of every frame with observations (in-loop, in order)."""
-        tables = [r.columns() for r in self.results if r is not None and len(r.frame)]
-        if not tables:
-            return {}
-        return {k: np.concatenate([t[k] for t in tables]) for k in tables[0]}
+        from vislog.estimation.estimates import concat_columns
+
+        return concat_columns([r for r in self.results if r is not None and len(r.frame)])
 
     def _planar(self, m: FrameMeasurement) -> Any:
         """The paper's discrete + differential estimates of one frame (F = 1), or None."""

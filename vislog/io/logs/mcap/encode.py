@@ -6,6 +6,7 @@ The inverse of :mod:`vislog.io.logs.mcap.decode`: one ``bytes`` payload per mess
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -250,7 +251,7 @@ def controls_payloads(t_ns: np.ndarray, controls: Any) -> list[bytes]:
 
 
 def _none_if_nan(v: float) -> float | None:
-    return v if np.isfinite(v) else None
+    return v if math.isfinite(v) else None
 
 
 def deck_pose_payloads(t_ns: np.ndarray, p_m: np.ndarray, q_wxyz: np.ndarray) -> list[bytes]:
