@@ -236,8 +236,8 @@ def run_specs(
 def default_chunk_size(n_runs: int, n_workers: int) -> int:
     """Runs per job: one job per worker, 1..40.
 
-    A job flies its static-pad runs as one lockstep ensemble (:mod:`vislog.campaign.jobs`),
-    which costs less per run the more runs it holds (``docs/performance.md`` sections 3 and 8:
+    A job flies its static-pad runs as one ensemble (:mod:`vislog.campaign.jobs`), which
+    loads the compiled RK4 once for all of them and so costs less per run the more runs it holds (``docs/performance.md`` sections 3 and 8:
     about 23x real time per CPU second for 10 Fig. 4 landings, 27x for 20, 29x for 40), so
     the runs are split evenly over the workers; a dead worker loses at most 40 runs, and
     rerunning the command resumes from the stored chunks.

@@ -5,7 +5,8 @@ Every run is built exactly as ``vislog simulate`` builds its flight (the scenari
 :func:`vislog.sim.observers.build_observer` on the default pad, the closed loop, then
 :func:`vislog.sim.flight_stats.flight_summary`), so a row equals what ``vislog simulate --seed K``
 with the same settings writes to ``summary.json``. A chunk's static-pad runs fly as one
-lockstep ensemble (:func:`vislog.sim.ensemble.run_lockstep`), bit-identical to single runs;
+ensemble (:func:`vislog.sim.ensemble.run_lockstep`: one process, compiled RK4), bit-identical to
+single runs;
 ship-deck runs fly through the deck loop, as ``vislog simulate --deck-sea-state N`` does
 (:mod:`vislog.sim.landing`).
 """
@@ -156,8 +157,7 @@ def flight(
     """The scenario and observer setup of one run, built as ``vislog simulate`` builds them.
 
     ``reference`` / ``pad``: those of another run of the same condition (the reference image
-    depends on the scenario, not on the seed), shared so that a lockstep ensemble batches the
-    runs' frames; ``None`` builds them as a single run does. ``images``: the image-based
+    depends on the scenario, not on the seed), shared so that an ensemble builds it once; ``None`` builds them as a single run does. ``images``: the image-based
     camera factory that ``vision = "images"`` runs need (a
     :data:`~vislog.sim.camera_sim.MeasurementSourceFactory`, from
     :mod:`vislog.campaign.chunks`: this module imports no OpenCV), shared by a chunk's runs so
@@ -196,8 +196,8 @@ def run_one(spec: RunSpec, images: Any = None) -> dict[str, Any]:
 def run_summaries(specs: list[RunSpec], images: Any = None) -> list[dict[str, Any]]:
     """Fly a chunk of runs of one condition; their ``summary.json`` dicts, in order.
 
-    Static-pad runs fly together in lockstep (:func:`vislog.sim.ensemble.run_lockstep`, their
-    vision observers sharing one reference so that their frames are estimated as one batch);
+    Static-pad runs fly as one ensemble (:func:`vislog.sim.ensemble.run_lockstep`, their
+    vision observers sharing one reference, the RK4 compiled once for all);
     each result is bit-identical to the run flown alone. Runs on a moving deck fly one by one
     through the deck loop (:func:`vislog.sim.landing.fly_landing`). ``images`` as
     :func:`flight`'s.
