@@ -64,7 +64,8 @@ class OnePose:
     ``R`` ``(3, 3)`` is ``R_c0_c``, ``p`` ``(3,)`` ``p_c0_c`` (m), ``n`` ``(3,)`` the normal
     in ``c``, ``d`` m; ``R_all (2, 3, 3)``, ``p_all``, ``n_all`` ``(2, 3)`` the candidates.
     ``info`` ``(6, 6)`` and ``cost`` (px²) are the refinement's last Gauss-Newton normal matrix
-    and final cost (None where not refined).
+    and final cost (None where not refined); ``rms_px`` the RMS reprojection error of the points
+    at the returned pose, px (None where some point was not in front of the camera).
     """
 
     status: int
@@ -82,6 +83,7 @@ class OnePose:
     iterations: int = 0
     info: FloatArray | None = None
     cost: float | None = None
+    rms_px: float | None = None
 
 
 def failed_pose(status: int, eig_ratio: float = math.nan) -> OnePose:
@@ -510,9 +512,10 @@ _COMBINATIONS: dict[tuple[float, float], FloatArray] = {}
 
 def _normal(
     X0h: FloatArray, Rcc0: fl.Mat, t: fl.Vec, b: FloatArray, C: FloatArray
-) -> tuple[FloatArray, FloatArray, float]:
+) -> tuple[FloatArray, FloatArray, float, bool]:
     """Gauss-Newton's ``J^T J`` ``(6, 6)``, ``J^T r`` ``(6,)`` and cost ``r^T r`` (px²) at the
-    pose ``(Rcc0, t)`` (``X_c = Rcc0 X0 + t``; ``X0h = (X0, 1)`` ``(n, 4)``).
+    pose ``(Rcc0, t)`` (``X_c = Rcc0 X0 + t``; ``X0h = (X0, 1)`` ``(n, 4)``), and whether every
+    point is in front of the camera (``Z > 1e-12``: else ``Z`` is clamped, as the batched path).
 
     ``b`` ``(n, 6)`` holds ``(u, v, 1, 1/Z, x, y)`` per point (its ``u, v, 1/Z`` columns are
     written here): ``(b ⊗ b) C`` holds per point the rows ``[J_u, r_u]`` and ``[J_v, r_v]`` of
@@ -522,14 +525,15 @@ def _normal(
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = Rcc0
     X = X0h @ np.array([[r00, r10, r20], [r01, r11, r21], [r02, r12, r22], t])
     Z = X[:, 2]
-    if not float(Z.min()) > 1e-12 and not float(np.abs(Z).min()) > 1e-12:
+    front = float(Z.min()) > 1e-12
+    if not front and not float(np.abs(Z).min()) > 1e-12:
         Z = np.where(np.abs(Z) > 1e-12, Z, 1e-12)
     iz = np.divide(1.0, Z, out=b[:, 3])
     np.multiply(X[:, :2], iz[:, None], out=b[:, :2])
     n = b.shape[0]
     F = ((b[:, :, None] * b[:, None, :]).reshape(n, 36) @ C).reshape(2 * n, 7)
     G = F.T @ F
-    return G[:6, :6], G[:6, 6], float(G[6, 6])
+    return G[:6, :6], G[:6, 6], float(G[6, 6]), front
 
 
 def refine(
@@ -558,8 +562,8 @@ def refine(
     b[:, 4:] = x
     Rcc0 = fl.transpose(est.R.tolist())
     t = [-e for e in fl.mv(Rcc0, est.p.tolist())]
-    H, g, cost = _normal(X0h, Rcc0, t, b, C)
-    R_lin, t_lin, cost_lin = Rcc0, t, cost
+    H, g, cost, front = _normal(X0h, Rcc0, t, b, C)
+    R_lin, t_lin, cost_lin, front_lin = Rcc0, t, cost, front
     iters = 0
     H_used = _EYE6
     c_prev = cost
@@ -571,7 +575,7 @@ def refine(
         Rcc0 = fl.mm(dR, Rcc0)
         dt = fl.mv(dR, t)
         t = [dt[0] + dl[3], dt[1] + dl[4], dt[2] + dl[5]]
-        H, g, cost = _normal(X0h, Rcc0, t, b, C)
+        H, g, cost, front = _normal(X0h, Rcc0, t, b, C)
         iters = step + 1
         if step >= 1:
             moving = (c_prev - cost) > REFINE_COST_TOL * c_prev and max(map(abs, dl)) > (
@@ -581,7 +585,7 @@ def refine(
                 break
         c_prev = cost
     if not cost <= cost_lin * (1.0 + 1e-9) + 1e-300:
-        Rcc0, t, iters, cost = R_lin, t_lin, 0, cost_lin
+        Rcc0, t, iters, cost, front = R_lin, t_lin, 0, cost_lin, front_lin
     R = fl.transpose(Rcc0)
     p = [-e for e in fl.mv(R, t)]
     nr = n_ref.tolist()
@@ -591,6 +595,7 @@ def refine(
         n=np.array(fl.mtv(R, nr)), d=d, R_all=est.R_all, p_all=est.p_all, n_all=est.n_all,
         choice=est.choice, score=est.score, runner_up=est.runner_up, eig_ratio=est.eig_ratio,
         iterations=iters, info=H_used if iters > 0 else None, cost=cost if iters > 0 else None,
+        rms_px=math.sqrt(cost / x.shape[0]) if front else None,
     )  # fmt: skip
 
 

@@ -150,7 +150,13 @@ covariances
             est = op.refine(est, xs, side, n_ref, d0, focal)
         pose_code = Status.DUPLICATE_IDS if duplicate else est.status
         pose_ok = pose_code in USABLE
-        rms = op.transfer_rms(est.R, est.p, side, xs, n_ref, d0, focal) if pose_ok else math.nan
+        rms = math.nan
+        if pose_ok:
+            # A refined pose's reprojection RMS is its transfer RMS (the points lie on the
+            # plane the transfer maps); else the transfer is computed.
+            rms = est.rms_px
+            if rms is None or not math.isfinite(rms):
+                rms = op.transfer_rms(est.R, est.p, side, xs, n_ref, d0, focal)
         xdot = camera.normalized_velocity_from_pixel(uv, duv)
         vmask = mask & np.isfinite(xdot[:, 0] + xdot[:, 1])
         n_vel = int(vmask.sum())
