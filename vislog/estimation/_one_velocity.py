@@ -140,8 +140,8 @@ def _planar_floats(
         sn = norm_n if norm_n > 0 else 1.0
         n = [e / sn for e in nn]
         side = -1.0 if n[0] * cu + n[1] * cv + n[2] < 0 else 1.0
-        c = fl.cross(vv, nn)
-        omegas.append([omega_B[i] + 0.5 * c[i] for i in range(3)])
+        vxn = fl.cross(vv, nn)
+        omegas.append([omega_B[i] + 0.5 * vxn[i] for i in range(3)])
         ns.append([e * side for e in n])
         vds.append([e * sn * side for e in vv])
     npr = n_prior.tolist()

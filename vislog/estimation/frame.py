@@ -154,8 +154,10 @@ covariances
         if pose_ok:
             # A refined pose's reprojection RMS is its transfer RMS (the points lie on the
             # plane the transfer maps); else the transfer is computed.
-            rms = est.rms_px
-            if rms is None or not math.isfinite(rms):
+            fast = est.rms_px
+            if fast is not None and math.isfinite(fast):
+                rms = fast
+            else:
                 rms = op.transfer_rms(est.R, est.p, side, xs, n_ref, d0, focal)
         xdot = camera.normalized_velocity_from_pixel(uv, duv)
         vmask = mask & np.isfinite(xdot[:, 0] + xdot[:, 1])
