@@ -5,9 +5,10 @@ one-element arrays dominates the closed-form solvers. These functions run the ba
 by line on Python floats: every ``+ - * /`` and ``sqrt`` rounds as numpy's (IEEE 754, correctly
 rounded), ``np.where`` becomes a conditional and ``np.maximum`` :func:`_max_nan`, while
 ``cos``/``arccos`` stay numpy's ufuncs (libm's may round differently from numpy's SIMD loops).
-So one matrix gives the batched numbers bit for bit, which the lockstep ensemble
-(:mod:`vislog.sim.ensemble`) needs: it estimates many flights' frames in one batch and must
-reproduce each flight's single run (``tests/estimation/test_linalg.py``).
+So one matrix gives the batched numbers bit for bit: a frame's batched estimate does not depend
+on how many frames share its batch (``tests/estimation/test_linalg.py``). The one-frame path
+(:mod:`vislog.estimation.frame`) uses the float versions of :mod:`vislog.estimation._floats`,
+which agree to rounding.
 """
 
 from __future__ import annotations

@@ -200,11 +200,11 @@ class VisionObserverBase:
 
     @property
     def estimator_options(self) -> dict[str, Any]:
-        """Options of the per-frame estimator call (also used by :mod:`vislog.sim.ensemble`).
+        """Options of the per-frame estimator call (what the batched pipeline needs to give the
+        same table from the flight's tracks).
 
         The loop uses the paper's planar velocities and skips the per-frame covariances: the
-        controller does not use them, they cost about 15 % of a frame, and their reductions are
-        not batch-invariant in the last bit (the ensemble's frames must equal single runs).
+        controller does not use them, and they cost about 15 % of a frame.
         """
         return {
             "refine": self.refine,
