@@ -32,15 +32,25 @@ def m3(flat: Vec) -> Mat:
 
 
 def mm(A: Mat, B: Mat) -> Mat:
-    """``A @ B``."""
+    """``A @ B`` (each entry ``a_i0 b_0j + a_i1 b_1j + a_i2 b_2j``, left to right)."""
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = A
     (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = B
     return [
         [
-            a0 * b00 + a1 * b10 + a2 * b20,
-            a0 * b01 + a1 * b11 + a2 * b21,
-            a0 * b02 + a1 * b12 + a2 * b22,
-        ]
-        for a0, a1, a2 in A
+            a00 * b00 + a01 * b10 + a02 * b20,
+            a00 * b01 + a01 * b11 + a02 * b21,
+            a00 * b02 + a01 * b12 + a02 * b22,
+        ],
+        [
+            a10 * b00 + a11 * b10 + a12 * b20,
+            a10 * b01 + a11 * b11 + a12 * b21,
+            a10 * b02 + a11 * b12 + a12 * b22,
+        ],
+        [
+            a20 * b00 + a21 * b10 + a22 * b20,
+            a20 * b01 + a21 * b11 + a22 * b21,
+            a20 * b02 + a21 * b12 + a22 * b22,
+        ],
     ]
 
 
@@ -51,34 +61,45 @@ def mtm(A: Mat, B: Mat) -> Mat:
 
 def transpose(A: Mat) -> Mat:
     """``A.T``."""
-    return [[A[0][j], A[1][j], A[2][j]] for j in range(3)]
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = A
+    return [[a00, a10, a20], [a01, a11, a21], [a02, a12, a22]]
 
 
 def mv(A: Mat, v: Vec) -> Vec:
     """``A @ v``."""
     x, y, z = v
-    return [r[0] * x + r[1] * y + r[2] * z for r in A]
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = A
+    return [a00 * x + a01 * y + a02 * z, a10 * x + a11 * y + a12 * z, a20 * x + a21 * y + a22 * z]
 
 
 def mtv(A: Mat, v: Vec) -> Vec:
     """``A.T @ v``."""
     x, y, z = v
-    return [A[0][j] * x + A[1][j] * y + A[2][j] * z for j in range(3)]
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = A
+    return [a00 * x + a10 * y + a20 * z, a01 * x + a11 * y + a21 * z, a02 * x + a12 * y + a22 * z]
 
 
 def sub(A: Mat, B: Mat) -> Mat:
     """``A - B``."""
-    return [[a - b for a, b in zip(ra, rb, strict=True)] for ra, rb in zip(A, B, strict=True)]
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = A
+    (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = B
+    return [
+        [a00 - b00, a01 - b01, a02 - b02],
+        [a10 - b10, a11 - b11, a12 - b12],
+        [a20 - b20, a21 - b21, a22 - b22],
+    ]
 
 
 def scale(A: Mat, s: float) -> Mat:
     """``A * s``."""
-    return [[a * s for a in r] for r in A]
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = A
+    return [[a00 * s, a01 * s, a02 * s], [a10 * s, a11 * s, a12 * s], [a20 * s, a21 * s, a22 * s]]
 
 
 def div(A: Mat, s: float) -> Mat:
     """``A / s``."""
-    return [[a / s for a in r] for r in A]
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = A
+    return [[a00 / s, a01 / s, a02 / s], [a10 / s, a11 / s, a12 / s], [a20 / s, a21 / s, a22 / s]]
 
 
 def trace(A: Mat) -> float:
@@ -112,7 +133,8 @@ def inv3(M: Mat) -> Mat:
     ]
     det = a * adj[0][0] + b * adj[1][0] + c * adj[2][0]
     s = det if det != 0 else _TINY
-    return [[x / s for x in r] for r in adj]
+    (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = adj
+    return [[c00 / s, c01 / s, c02 / s], [c10 / s, c11 / s, c12 / s], [c20 / s, c21 / s, c22 / s]]
 
 
 def sym3_eigvals(S: Mat) -> Vec:
