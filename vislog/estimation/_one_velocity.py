@@ -95,7 +95,7 @@ def _planar_floats(
     y1 = fl.mv(Q1i, G[0])
     y2 = fl.mv(Q1i, G[1])
     qa1, qb2 = fl.mv(Qa, y1), fl.mv(Qb, y2)
-    r3 = [G[2][i] + qa1[i] + qb2[i] for i in range(3)]
+    r3 = [G[2][0] + qa1[0] + qb2[0], G[2][1] + qa1[1] + qb2[1], G[2][2] + qa1[2] + qb2[2]]
     s11, s12, s22 = S[0][0], S[0][1], S[1][1]
     det2 = s11 * s22 - s12 * s12
     half = 0.5 * (s11 + s22)
@@ -107,7 +107,11 @@ def _planar_floats(
         Bn = Bn.tolist()
     else:
         ga, gb = fl.mv(Ga, b3), fl.mv(Gb, b3)
-        Bn = [[y1[i] + ga[i] for i in range(3)], [y2[i] + gb[i] for i in range(3)], b3]
+        Bn = [
+            [y1[0] + ga[0], y1[1] + ga[1], y1[2] + ga[2]],
+            [y2[0] + gb[0], y2[1] + gb[1], y2[2] + gb[2]],
+            b3,
+        ]
     if cur.spread < COLLINEAR_TOL:
         sme = 0.0
     if sme < RANK_TOL:
@@ -117,23 +121,31 @@ def _planar_floats(
     T = [[k, 0.0, -k * cu], [0.0, k, -k * cv], [0.0, 0.0, 1.0]]
     BL = fl.mm(fl.mm(Ti, Bn), T)
     t3 = fl.trace(BL) / 3.0
-    BL = [[BL[i][j] - (t3 if i == j else 0.0) for j in range(3)] for i in range(3)]
+    # BL - t3 I (x - 0.0 is x, bit for bit), then BL + BL^T and B = BL - (γ2/2) I.
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = BL
+    m00, m11, m22 = m00 - t3, m11 - t3, m22 - t3
+    BL = [[m00, m01, m02], [m10, m11, m12], [m20, m21, m22]]
     if not fl.finite(BL):
         BL = [[e if math.isfinite(e) else 0.0 for e in r] for r in BL]
-    gam, U = fl.sym3_eigh([[BL[i][j] + BL[j][i] for j in range(3)] for i in range(3)])
+        (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = BL
+    gam, U = fl.sym3_eigh(
+        [
+            [m00 + m00, m01 + m10, m02 + m20],
+            [m10 + m01, m11 + m11, m12 + m21],
+            [m20 + m02, m21 + m12, m22 + m22],
+        ]
+    )
     g0, g1, g2 = gam
-    hg = g1 / 2.0
-    B = [[BL[i][j] - (hg if i == j else 0.0) for j in range(3)] for i in range(3)]
     l1, l3 = g2 - g1, g0 - g1
-    u1, u3 = [r[2] for r in U], [r[0] for r in U]
-    omega_B = [0.5 * (B[2][1] - B[1][2]), 0.5 * (B[0][2] - B[2][0]), 0.5 * (B[1][0] - B[0][1])]
+    u1, u3 = [U[0][2], U[1][2], U[2][2]], [U[0][0], U[1][0], U[2][0]]
+    omega_B = [0.5 * (m21 - m12), 0.5 * (m02 - m20), 0.5 * (m10 - m01)]
     if (l1 - l3) < NO_TRANSLATION_TOL:
         v0 = np.zeros(3) * d
         return OneVelocity(Status.NO_TRANSLATION, np.array(omega_B), v0, sme), np.zeros(3), _NAN3
     sa = math.sqrt(max(l1 / 2.0, 0.0))
     sb = math.sqrt(max(-l3 / 2.0, 0.0))
-    vt = [sa * u1[i] + sb * u3[i] for i in range(3)]
-    nt = [sa * u1[i] - sb * u3[i] for i in range(3)]
+    vt = [sa * u1[0] + sb * u3[0], sa * u1[1] + sb * u3[1], sa * u1[2] + sb * u3[2]]
+    nt = [sa * u1[0] - sb * u3[0], sa * u1[1] - sb * u3[1], sa * u1[2] - sb * u3[2]]
     omegas, vds, ns = [], [], []
     for vv, nn in ((vt, nt), (nt, vt)):
         norm_n = math.sqrt(fl.dot(nn, nn))
