@@ -120,7 +120,8 @@ covariances
     )
     xy_ref, table = _lookup(reference, camera)
     id_list = ids.tolist()
-    rows = np.array([table.get(i, -1) for i in id_list], dtype=np.int64)
+    row_list = [table.get(i, -1) for i in id_list]
+    rows = np.array(row_list, dtype=np.int64)
     duplicate = len(set(id_list)) != len(id_list)
     opts = {
         "refine": refine, "robust": robust, "robust_threshold_px": robust_threshold_px,
@@ -130,10 +131,16 @@ covariances
     if robust or velocity_method == "eight-point":
         return _batched(uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts)
     x = camera.normalized_from_pixel(uv)
-    matched = rows >= 0
-    x0 = xy_ref[np.where(matched, rows, 0)]
-    mask = matched & np.isfinite(x[:, 0] + x[:, 1]) & np.isfinite(x0[:, 0] + x0[:, 1])
-    count = int(mask.sum())
+    if row_list and min(row_list) >= 0 and math.isfinite(float(x.sum())) and _finite_ref(xy_ref):
+        # Every id known and every point finite (the common frame): no masks to gather.
+        x0 = xy_ref[rows]
+        mask = matched = np.ones(len(row_list), dtype=bool)
+        count = len(row_list)
+    else:
+        matched = rows >= 0
+        x0 = xy_ref[np.where(matched, rows, 0)]
+        mask = matched & np.isfinite(x[:, 0] + x[:, 1]) & np.isfinite(x0[:, 0] + x0[:, 1])
+        count = int(mask.sum())
     if refine and count == SQUARE_POINTS:  # one square: its mirror pose is the batched path's
         return _batched(uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts)
     xs, x0s = (x, x0) if count == mask.shape[0] else (x[mask], x0[mask])
@@ -160,8 +167,11 @@ covariances
             else:
                 rms = op.transfer_rms(est.R, est.p, side, xs, n_ref, d0, focal)
         xdot = camera.normalized_velocity_from_pixel(uv, duv)
-        vmask = mask & np.isfinite(xdot[:, 0] + xdot[:, 1])
-        n_vel = int(vmask.sum())
+        if count == mask.shape[0] and math.isfinite(float(xdot.sum())):
+            vmask, n_vel = mask, count
+        else:
+            vmask = mask & np.isfinite(xdot[:, 0] + xdot[:, 1])
+            n_vel = int(vmask.sum())
         n_prior = est.n if refine else est.R.T @ n_ref
         pose_cov = None
         if covariances:
@@ -183,6 +193,22 @@ covariances
             est, vel, pose_code, code, pose_cov, reference, t_ns, frame,
             int(matched.sum()) if duplicate else count, count, n_vel, rms,
         )  # fmt: skip
+
+
+#: id of a reference's normalized points -> (those points, whether all are finite).
+_FINITE: dict[int, tuple[FloatArray, bool]] = {}
+
+
+def _finite_ref(xy_ref: FloatArray) -> bool:
+    """Whether every reference point (the cached array of :func:`_lookup`) is finite."""
+    hit = _FINITE.get(id(xy_ref))
+    if hit is not None and hit[0] is xy_ref:
+        return hit[1]
+    if len(_FINITE) >= 16:
+        _FINITE.clear()
+    ok = bool(np.isfinite(xy_ref).all())
+    _FINITE[id(xy_ref)] = (xy_ref, ok)
+    return ok
 
 
 #: ``reference`` -> its ``R_w_c0``, ``p_w_c0``, ``R_b_c``, ``p_b_c`` as floats.
