@@ -131,16 +131,7 @@ covariances
     if robust or velocity_method == "eight-point":
         return _batched(uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts)
     x = camera.normalized_from_pixel(uv)
-    if row_list and min(row_list) >= 0 and math.isfinite(float(x.sum())) and _finite_ref(xy_ref):
-        # Every id known and every point finite (the common frame): no masks to gather.
-        x0 = xy_ref[rows]
-        mask = matched = np.ones(len(row_list), dtype=bool)
-        count = len(row_list)
-    else:
-        matched = rows >= 0
-        x0 = xy_ref[np.where(matched, rows, 0)]
-        mask = matched & np.isfinite(x[:, 0] + x[:, 1]) & np.isfinite(x0[:, 0] + x0[:, 1])
-        count = int(mask.sum())
+    x0, matched, mask, count = _match(x, xy_ref, rows, row_list)
     if refine and count == SQUARE_POINTS:  # one square: its mirror pose is the batched path's
         return _batched(uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts)
     xs, x0s = (x, x0) if count == mask.shape[0] else (x[mask], x0[mask])
@@ -157,15 +148,7 @@ covariances
             est = op.refine(est, xs, side, n_ref, d0, focal)
         pose_code = Status.DUPLICATE_IDS if duplicate else est.status
         pose_ok = pose_code in USABLE
-        rms = math.nan
-        if pose_ok:
-            # A refined pose's reprojection RMS is its transfer RMS (the points lie on the
-            # plane the transfer maps); else the transfer is computed.
-            fast = est.rms_px
-            if fast is not None and math.isfinite(fast):
-                rms = fast
-            else:
-                rms = op.transfer_rms(est.R, est.p, side, xs, n_ref, d0, focal)
+        rms = _rms(est, side, xs, n_ref, d0, focal) if pose_ok else math.nan
         xdot = camera.normalized_velocity_from_pixel(uv, duv)
         if count == mask.shape[0] and math.isfinite(float(xdot.sum())):
             vmask, n_vel = mask, count
@@ -193,6 +176,38 @@ covariances
             est, vel, pose_code, code, pose_cov, reference, t_ns, frame,
             int(matched.sum()) if duplicate else count, count, n_vel, rms,
         )  # fmt: skip
+
+
+def _rms(
+    est: op.OnePose,
+    side: op.ReferenceSide,
+    xs: FloatArray,
+    n_ref: FloatArray,
+    d0: float,
+    focal: tuple[float, float],
+) -> float:
+    """The ``reproj_rms_px`` of a usable pose: a refined pose's reprojection RMS is its transfer
+    RMS (the points lie on the plane the transfer maps); else the transfer is computed."""
+    fast = est.rms_px
+    if fast is not None and math.isfinite(fast):
+        return fast
+    return op.transfer_rms(est.R, est.p, side, xs, n_ref, d0, focal)
+
+
+def _match(
+    x: FloatArray, xy_ref: FloatArray, rows: NDArray[np.int64], row_list: list[int]
+) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_], int]:
+    """The reference point of each of the frame's ``(K, 2)`` points (``rows``: its row, -1 for
+    an unknown id): ``x0`` ``(K, 2)``, the matched ones, the usable ones (matched, both points
+    finite) and their count."""
+    if row_list and min(row_list) >= 0 and math.isfinite(float(x.sum())) and _finite_ref(xy_ref):
+        # Every id known and every point finite (the common frame): no masks to gather.
+        mask = np.ones(len(row_list), dtype=bool)
+        return xy_ref[rows], mask, mask, len(row_list)
+    matched = rows >= 0
+    x0 = xy_ref[np.where(matched, rows, 0)]
+    mask = matched & np.isfinite(x[:, 0] + x[:, 1]) & np.isfinite(x0[:, 0] + x0[:, 1])
+    return x0, matched, mask, int(mask.sum())
 
 
 #: id of a reference's normalized points -> (those points, whether all are finite).
