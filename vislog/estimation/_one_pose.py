@@ -384,12 +384,23 @@ def decompose(
     mx, my, mz = xm
     Rs, pds, ns = [], [], []
     for sg in (1.0, -1.0):
-        u = [(a * v1[i] + sg * b * v3[i]) / den for i in range(3)]
+        sb = sg * b
+        u = [
+            (a * v1[0] + sb * v3[0]) / den,
+            (a * v1[1] + sb * v3[1]) / den,
+            (a * v1[2] + sb * v3[2]) / den,
+        ]
         Au = fl.mv(A, u)
         n = fl.cross(v2, u)
         c = fl.cross(Av2, Au)
         # R = W U^T with W = [A v2, A u, (A v2) × (A u)], U = [v2, u, v2 × u].
-        R = [[Av2[i] * v2[j] + Au[i] * u[j] + c[i] * n[j] for j in range(3)] for i in range(3)]
+        (p0, p1, p2), (q0, q1, q2), (c0, c1, c2) = Av2, Au, c
+        (e0, e1, e2), (f0, f1, f2), (g0, g1, g2) = v2, u, n
+        R = [
+            [p0 * e0 + q0 * f0 + c0 * g0, p0 * e1 + q0 * f1 + c0 * g1, p0 * e2 + q0 * f2 + c0 * g2],
+            [p1 * e0 + q1 * f0 + c1 * g0, p1 * e1 + q1 * f1 + c1 * g1, p1 * e2 + q1 * f2 + c1 * g2],
+            [p2 * e0 + q2 * f0 + c2 * g0, p2 * e1 + q2 * f1 + c2 * g1, p2 * e2 + q2 * f2 + c2 * g2],
+        ]
         side = -1.0 if n[0] * mx + n[1] * my + n[2] * mz < 0 else 1.0
         Rs.append(R)
         ns.append([e * side for e in n])
