@@ -16,7 +16,6 @@ per-frame estimator and the logs of tracks, estimator results and outputs.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -163,9 +162,6 @@ class VisionObserverBase:
         self.frames: list[FrameMeasurement] = []
         self.results: list[Any] = []
         self.outputs: list[StateEstimate] = []
-        #: Replaces the per-frame estimator call of :meth:`_planar` when set (same result: the
-        #: lockstep ensemble, :mod:`vislog.sim.ensemble`, estimates many flights' frames at once).
-        self.frame_estimator: Callable[[FrameMeasurement], Any] | None = None
 
     @property
     def camera(self) -> CameraModel:
@@ -177,35 +173,38 @@ class VisionObserverBase:
 
     def estimate_columns(self) -> dict[str, np.ndarray]:
         """The estimator's output table of every frame with observations (in-loop, in order)."""
-        tables = [r.columns() for r in self.results if r is not None and len(r.frame)]
-        if not tables:
-            return {}
-        return {k: np.concatenate([t[k] for t in tables]) for k in tables[0]}
+        from vislog.estimation.estimates import concat_columns
+
+        return concat_columns([r for r in self.results if r is not None and len(r.frame)])
 
     def _planar(self, m: FrameMeasurement) -> Any:
         """The paper's discrete + differential estimates of one frame (F = 1), or None."""
         if m.n_features == 0:
             return None
-        if self.frame_estimator is not None:
-            return self.frame_estimator(m)
-        from vislog.estimation.pipeline import chunk_rng, estimate_stack
-        from vislog.estimation.stacking import stack_frame
+        from vislog.estimation.frame import estimate_frame
+        from vislog.estimation.pipeline import chunk_rng
 
-        # estimate_tracks on the one-frame log without building the log: the same stack, the
-        # same RANSAC sampler (its first chunk's), so the same bits.
-        stack = stack_frame(
-            m.uv_px, m.feature_id, m.duv_pxps, self.reference, frame=m.frame, t_ns=m.t_ns
+        # The one-frame path (what an onboard estimator calls); with robust=True it runs the
+        # batched RANSAC on the frame with the sampler of estimate_tracks' first chunk.
+        return estimate_frame(
+            m.uv_px,
+            m.feature_id,
+            self.camera,
+            self.reference,
+            duv_pxps=m.duv_pxps,
+            t_ns=m.t_ns,
+            frame=m.frame,
+            rng=chunk_rng(0, 0) if self.robust else None,
+            **self.estimator_options,
         )
-        rng = chunk_rng(0, 0) if self.robust else None
-        return estimate_stack(stack, self.camera, self.reference, rng=rng, **self.estimator_options)
 
     @property
     def estimator_options(self) -> dict[str, Any]:
-        """Options of the per-frame estimator call (also used by :mod:`vislog.sim.ensemble`).
+        """Options of the per-frame estimator call (what the batched pipeline needs to give the
+        same table from the flight's tracks).
 
         The loop uses the paper's planar velocities and skips the per-frame covariances: the
-        controller does not use them, they cost about 15 % of a frame, and their reductions are
-        not batch-invariant in the last bit (the ensemble's frames must equal single runs).
+        controller does not use them, and they cost about 15 % of a frame.
         """
         return {
             "refine": self.refine,
