@@ -52,6 +52,10 @@ class TrackLog:
         Pixel coordinates (column, row), distorted (as measured).
     du_pxps, dv_pxps : (K,) float64 or None
         Measured image velocities, px/s; ``None`` when the tracker gave none.
+    sigma_px : (K,) float64 or None
+        Standard deviation of each observation's pixel position, px, per image axis (the front
+        ends' corner uncertainty, ``docs/video.md``); NaN where unknown, ``None`` when no entry
+        is known. The refinement weights each corner's residual by ``1 / sigma_px**2``.
     """
 
     t_ns: IntArray
@@ -61,6 +65,7 @@ class TrackLog:
     v_px: FloatArray
     du_pxps: FloatArray | None = None
     dv_pxps: FloatArray | None = None
+    sigma_px: FloatArray | None = None
 
     def __post_init__(self) -> None:
         n = np.asarray(self.frame).shape[0]
@@ -69,7 +74,7 @@ class TrackLog:
             if arr.shape[0] != n:
                 raise ValueError(f"TrackLog.{name} has {arr.shape[0]} entries, expected {n}")
             object.__setattr__(self, name, arr)
-        for name in ("u_px", "v_px", "du_pxps", "dv_pxps"):
+        for name in ("u_px", "v_px", "du_pxps", "dv_pxps", "sigma_px"):
             val = getattr(self, name)
             if val is None:
                 continue
@@ -87,6 +92,11 @@ class TrackLog:
     @property
     def has_velocities(self) -> bool:
         return self.du_pxps is not None
+
+    @property
+    def has_sigma(self) -> bool:
+        """Whether the log carries a per-observation pixel sigma (the ``sigma_px`` column)."""
+        return self.sigma_px is not None
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

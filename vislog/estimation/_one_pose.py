@@ -7,8 +7,9 @@ gather or per-frame validation is paid. Every step computes the same quantity as
 step of the same name (the same Hartley normalization, moment matrices, Schur complement and
 Rayleigh updates for eq. (4), the same decomposition, disambiguation by the reference normal,
 Proposition 5's scale and Gauss-Newton schedule), so the numbers agree with the batched path to
-rounding (``tests/estimation/test_frame.py``). The points enter with 0/1 weights only through
-the sums over points; a per-point weight would enter in the same places.
+rounding (``tests/estimation/test_frame.py``). The DLT takes the points with equal weights; the
+refinement and the pose covariance divide each residual by the point's sigma where the frame
+has them (``scale = 1 / sigma``, :mod:`vislog.estimation.weights`), as the batched path does.
 
 Shapes: ``x, x0`` ``(n, 2)`` normalized current and reference image points (finite, the ones
 used), ``n_ref`` ``(3,)`` the unit pad normal in ``c0``, ``d0`` m.
@@ -370,16 +371,23 @@ _SIGNS_X = np.array([-1.0, 1.0, -1.0, 1.0, 1.0, -1.0])[:, None]
 _SIGNS_Y = np.array([-1.0, 1.0, 1.0, 1.0, 1.0, -1.0])[:, None]
 
 
-def design(u: FloatArray, v: FloatArray, iz: FloatArray, fx: float, fy: float) -> FloatArray:
+def design(
+    u: FloatArray, v: FloatArray, iz: FloatArray, fx: float, fy: float,
+    scale: FloatArray | None = None,
+) -> FloatArray:  # fmt: skip
     """``J^T`` ``(6, 2n)`` of the pixel residuals in the left perturbation ``(δ, ε)``.
 
     The ``u`` rows ``f_x (-uv, 1 + u², -v, 1/Z, 0, -u/Z)``, then the ``v`` rows
-    ``f_y (-(1 + v²), uv, u, 0, 1/Z, -v/Z)`` (eq. (3) differentiated).
+    ``f_y (-(1 + v²), uv, u, 0, 1/Z, -v/Z)`` (eq. (3) differentiated); each point's columns
+    times ``scale (n,)`` (``1 / sigma``, 1/px) where given.
     """
     zero = np.zeros_like(u)
     uv_ = u * v
     Jx = np.array([uv_, 1.0 + u * u, v, iz, zero, u * iz])
     Jy = np.array([1.0 + v * v, uv_, u, zero, iz, v * iz])
+    if scale is not None:
+        Jx = Jx * scale
+        Jy = Jy * scale
     return np.concatenate([Jx * (fx * _SIGNS_X), Jy * (fy * _SIGNS_Y)], axis=1)
 
 
@@ -391,11 +399,14 @@ def refine(
     d0: float,
     focal: tuple[float, float],
     max_iterations: int = 10,
+    scale: FloatArray | None = None,
 ) -> OnePose:
     """Gauss-Newton on the reprojection error (:func:`~vislog.estimation.refine.refine_pose`).
 
     ``est`` must be usable (``OK`` or ``AT_REFERENCE``); returns the refined estimate with the
     last step's ``J^T J`` (px²) and final cost (px²) where it moved (``iterations > 0``).
+    ``scale (n,)``: ``1 / sigma`` of each point (1/px), dividing its residuals (then
+    ``J^T W J`` and the cost are unitless, a χ²); None: residuals in px.
     """
     fx, fy = float(focal[0]), float(focal[1])
     X0 = reference_points(x0, n_ref, d0)
@@ -404,14 +415,19 @@ def refine(
     Rcc0 = est.R.T.copy()
     t = -(Rcc0 @ est.p)
     u, v, iz = _project(X0, Rcc0, t)
-    r = np.concatenate([(u - xu) * fx, (v - xv) * fy])
+    if scale is None:
+        fxs: float | FloatArray = fx
+        fys: float | FloatArray = fy
+    else:
+        fxs, fys = fx * scale, fy * scale
+    r = np.concatenate([(u - xu) * fxs, (v - xv) * fys])
     cost = float(r @ r)
     R_lin, t_lin, cost_lin = Rcc0, t, cost
     iters = 0
     H = _EYE6
     c_prev = cost
     for step in range(max_iterations):
-        J = design(u, v, iz, fx, fy)
+        J = design(u, v, iz, fx, fy, scale)
         H = J @ J.T
         g = J @ r
         Hd = H + (1e-12 * trace(H)) * _EYE6
@@ -421,7 +437,7 @@ def refine(
         Rcc0 = dR @ Rcc0
         t = dR @ t + delta[3:]
         u, v, iz = _project(X0, Rcc0, t)
-        r = np.concatenate([(u - xu) * fx, (v - xv) * fy])
+        r = np.concatenate([(u - xu) * fxs, (v - xv) * fys])
         cost = float(r @ r)
         iters = step + 1
         if step >= 1:
@@ -463,16 +479,20 @@ def pose_covariance(
     d0: float,
     focal: tuple[float, float],
     noise_px: float | None,
+    scale: FloatArray | None = None,
 ) -> FloatArray:
     """Covariance ``(6, 6)`` of the pose error ``(δ, ε)`` (rad², m²), NaN where not finite.
 
     From the refinement's ``J^T J`` and cost when it has them, else at the pose
-    (:func:`~vislog.estimation.uncertainty.pose_covariance`).
+    (:func:`~vislog.estimation.uncertainty.pose_covariance`). With ``scale`` (``1 / sigma``
+    per point, as given to :func:`refine`) the frame is whitened: ``(J^T W J)^{-1}``.
     """
     count = x.shape[0]
     dof = max(2 * count - 6, 1)
     if est.info is not None and est.cost is not None:
         sigma2 = est.cost / dof if noise_px is None else float(noise_px) ** 2
+        if scale is not None:
+            sigma2 = 1.0
         inv = safe_inv(est.info)
         if inv is not None:
             cov = sigma2 * inv
@@ -484,8 +504,10 @@ def pose_covariance(
     X0 = reference_points(x0, n_ref, d0)
     Rcc0 = est.R.T
     u, v, iz = _project(X0, Rcc0, -(Rcc0 @ est.p))
-    J = design(u, v, iz, fx, fy)
-    if noise_px is None:
+    J = design(u, v, iz, fx, fy, scale)
+    if scale is not None:
+        sigma2 = 1.0
+    elif noise_px is None:
         ru = (u - x[:, 0]) * fx
         rv = (v - x[:, 1]) * fy
         sigma2 = float(ru @ ru + rv @ rv) / dof

@@ -49,6 +49,7 @@ from vislog.estimation.pipeline import FrameEstimates, FrameStack, estimate_stac
 from vislog.estimation.square_flip import SQUARE_POINTS
 from vislog.estimation.status import USABLE, Status
 from vislog.estimation.velocity import VELOCITY_METHODS
+from vislog.estimation.weights import effective_sigma
 from vislog.geometry.camera import CameraModel
 
 __all__ = ["estimate_frame"]
@@ -75,6 +76,7 @@ def estimate_frame(
     flow_noise_pxps: float | None = None,
     covariances: bool = True,
     rng: np.random.Generator | None = None,
+    sigma_px: ArrayLike | None = None,
 ) -> FrameEstimates:
     """Estimate pose and velocity of one camera frame (the module docstring).
 
@@ -97,6 +99,9 @@ covariances
         As in :func:`~vislog.estimation.pipeline.estimate_tracks`.
     rng : numpy.random.Generator, optional
         RANSAC sampler with ``robust=True`` (default ``default_rng(0)``).
+    sigma_px : (K,), optional
+        Each point's pixel standard deviation, px (NaN where unknown): the refinement's and the
+        pose covariance's weights ``1 / sigma_px²`` (:mod:`vislog.estimation.weights`).
 
     Returns
     -------
@@ -117,6 +122,9 @@ covariances
         if duv_pxps is None
         else np.asarray(duv_pxps, dtype=np.float64).reshape(uv.shape)
     )
+    sig = None if sigma_px is None else np.asarray(sigma_px, dtype=np.float64).reshape(-1)
+    if sig is not None and sig.shape[0] != uv.shape[0]:
+        raise ValueError(f"sigma_px has {sig.shape[0]} entries for {uv.shape[0]} points")
     xy_ref, table = _lookup(reference, camera)
     id_list = ids.tolist()
     rows = np.array([table.get(i, -1) for i in id_list], dtype=np.int64)
@@ -127,15 +135,21 @@ covariances
         "flow_noise_pxps": flow_noise_pxps, "covariances": covariances,
     }  # fmt: skip
     if robust or velocity_method == "eight-point":
-        return _batched(uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts)
+        return _batched(
+            uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts, sig
+        )
     x = camera.normalized_from_pixel(uv)
     matched = rows >= 0
     x0 = xy_ref[np.where(matched, rows, 0)]
     mask = matched & np.isfinite(x[:, 0] + x[:, 1]) & np.isfinite(x0[:, 0] + x0[:, 1])
     count = int(mask.sum())
     if refine and count == SQUARE_POINTS:  # one square: its mirror pose is the batched path's
-        return _batched(uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts)
+        return _batched(
+            uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts, sig
+        )
     xs, x0s = x[mask], x0[mask]
+    weights = None if sig is None else effective_sigma(sig[None], mask[None], noise_px)
+    scale = None if weights is None else 1.0 / weights[0][0][mask]
     n_ref = np.asarray(reference.normal_c0, dtype=np.float64)
     n_ref = n_ref / math.sqrt(float(n_ref @ n_ref))
     d0 = float(reference.distance_m)
@@ -146,7 +160,7 @@ covariances
         if cur is not None:
             est = op.pose_linear(cur, _reference_side(reference, camera, x0s), n_ref, d0)
         if refine and est.status in (Status.OK, Status.AT_REFERENCE):
-            est = op.refine(est, xs, x0s, n_ref, d0, focal)
+            est = op.refine(est, xs, x0s, n_ref, d0, focal, scale=scale)
         pose_code = Status.DUPLICATE_IDS if duplicate else est.status
         pose_ok = pose_code in USABLE
         rms = op.transfer_rms(est.R, est.p, x0s, xs, n_ref, d0, focal) if pose_ok else math.nan
@@ -158,7 +172,7 @@ covariances
         if covariances:
             pose_cov = np.full((6, 6), np.nan)
             if pose_ok:
-                pose_cov = op.pose_covariance(est, xs, x0s, n_ref, d0, focal, noise_px)
+                pose_cov = op.pose_covariance(est, xs, x0s, n_ref, d0, focal, noise_px, scale)
         vel = _velocity(
             x, xdot, mask, vmask, n_vel, cur, est, n_prior, pose_ok, pose_cov, velocity_method,
             focal, flow_noise_pxps, covariances,
@@ -386,8 +400,9 @@ def _batched(
     frame: int,
     rng: np.random.Generator | None,
     kw: dict[str, Any],
+    sigma_px: FloatArray | None = None,
 ) -> FrameEstimates:
-    """The batched :func:`estimate_stack` on this one frame (robust, eight-point)."""
+    """The batched :func:`estimate_stack` on this one frame (robust, eight-point, a square)."""
     order = np.argsort(ids, kind="stable")
     stack = FrameStack(
         frame=np.array([frame], dtype=np.int64),
@@ -397,5 +412,6 @@ def _batched(
         duv_pxps=duv[order][None],
         mask=(rows[order] >= 0)[None],
         duplicate=np.array([duplicate]),
+        sigma_px=None if sigma_px is None else sigma_px[order][None],
     )
     return estimate_stack(stack, camera, reference, rng=rng, **kw)

@@ -70,6 +70,7 @@ from vislog.estimation.stacking import (
 from vislog.estimation.status import Status, usable
 from vislog.estimation.uncertainty import pose_covariance
 from vislog.estimation.velocity import VELOCITY_METHODS, FrameVelocities, frame_velocities
+from vislog.estimation.weights import effective_sigma
 from vislog.geometry.camera import CameraModel
 
 FloatArray = NDArray[np.float64]
@@ -167,10 +168,13 @@ flow_noise_pxps, covariances
     cur = current_points(x, mask)
     est = discrete._pose_linear(x, x0, mask, n_c0=n_c0, d0=d0, current=cur)
     info = cost = None  # the refinement's Gauss-Newton information (the pose covariance's)
+    # Per-corner sigmas (the front ends'): the refinement's and the covariance's weights.
+    weights = effective_sigma(stack.sigma_px, mask, noise_px)
+    sigma, whitened = (None, None) if weights is None else weights
     flip_rule = np.zeros(F, dtype=np.int64)
     if refine:
         est, info, cost, flip_rule = _refined(
-            est, x, x0, mask, stack.frame, reference, focal, prior
+            est, x, x0, mask, stack.frame, reference, focal, prior, sigma
         )
     pose_code = est.status.copy()
     pose_code[stack.duplicate] = Status.DUPLICATE_IDS
@@ -186,7 +190,7 @@ flow_noise_pxps, covariances
     if covariances:
         pose_cov_c = pose_covariance(
             est.R, est.p, x, x0, mask, pose_ok, n_c0=n_c0, d0=d0, focal_px=focal,
-            noise_px=noise_px, information=info, cost=cost,
+            noise_px=noise_px, information=info, cost=cost, sigma_px=sigma, whitened=whitened,
         )  # fmt: skip
     vel = frame_velocities(
         x, xdot, vmask, est, n_prior, cur, velocity_method, pose_ok=pose_ok,
@@ -247,15 +251,20 @@ def _refined(
     reference: Reference,
     focal: tuple[float, float],
     prior: Prior | None,
+    sigma: FloatArray | None = None,
 ) -> tuple[discrete.DiscreteEstimate, FloatArray, FloatArray, IntArray]:
-    """The refined pose (:func:`refine_pose_information`), its information and cost, and where
-    one square alone is seen, the choice between its two poses
-    (:func:`~vislog.estimation.square_flip.resolve_single_squares`; its rule per frame)."""
+    """The refined pose (:func:`refine_pose_information`, residuals divided by ``sigma (F, N)``
+    px where given), its information and cost, and where one square alone is seen, the choice
+    between its two poses (:func:`~vislog.estimation.square_flip.resolve_single_squares`; its
+    rule per frame)."""
     n_c0, d0 = reference.normal_c0, reference.distance_m
-    est, info, cost = refine_pose_information(est, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal)
-    return resolve_single_squares(
-        est, info, cost, x, x0, mask, frame, n_c0=n_c0, d0=d0, focal_px=focal, prior=prior
+    est, info, cost = refine_pose_information(
+        est, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal, sigma_px=sigma
     )
+    return resolve_single_squares(
+        est, info, cost, x, x0, mask, frame, n_c0=n_c0, d0=d0, focal_px=focal, prior=prior,
+        sigma_px=sigma,
+    )  # fmt: skip
 
 
 def _velocity_codes(
@@ -350,6 +359,9 @@ def estimate_tracks(
     noise_px, flow_noise_pxps : float, optional
         Known pixel (px) and image-velocity (px/s) noise for ``pose_cov`` and ``velocity_cov``;
         default: estimated per frame from the residuals (:mod:`vislog.estimation.uncertainty`).
+        Observations with a ``sigma_px`` (the log's column) are weighted by ``1 / sigma_px²``
+        in the refinement and the pose covariance instead; ``noise_px`` is then the sigma of a
+        frame's corners without one (:mod:`vislog.estimation.weights`).
     covariances : bool
         ``False``: no ``pose_cov``/``velocity_cov`` (None; ``*_std_*`` columns NaN), saving
         their time; the estimates do not depend on it.

@@ -42,10 +42,13 @@ def _gauss_newton(
     """Gauss-Newton steps of :func:`refine_pose` from ``(Rcc0, t)`` (updated in place).
 
     ``X0 (F, N, 3)`` reference points in ``c0``, ``xs (F, N, 2)`` observed points (0 where
-    masked out), ``w (F, N)`` 0/1 weights. Returns the refined ``R_c_c0 (F, 3, 3)``, ``t (F, 3)``,
-    the iterations per frame (0 where the linear pose was kept), the Gauss-Newton normal matrix
-    ``J^T J`` ``(F, 6, 6)`` of each frame's last step (px², undamped; the pose covariance's
-    information, :mod:`vislog.estimation.uncertainty`) and the final cost ``(F,)`` (px²).
+    masked out), ``w (F, N)`` each residual's scale: 0/1 (masked out / used, residuals in px),
+    or ``1 / sigma`` (1/px) on the used points, which weights a squared residual by
+    ``1 / sigma²`` (:mod:`vislog.estimation.weights`). Returns the refined ``R_c_c0 (F, 3, 3)``,
+    ``t (F, 3)``, the iterations per frame (0 where the linear pose was kept), the Gauss-Newton
+    normal matrix ``J^T W J`` ``(F, 6, 6)`` of each frame's last step (px² with 0/1 weights,
+    unitless with ``1 / sigma``; undamped; the pose covariance's information,
+    :mod:`vislog.estimation.uncertainty`) and the final cost ``(F,)`` (px², or a χ²).
     """
     N = xs.shape[1]
     fx, fy = float(focal_px[0]), float(focal_px[1])
@@ -147,6 +150,7 @@ def refine_pose(
     d0: float,
     focal_px: tuple[float, float] = (1.0, 1.0),
     max_iterations: int = 10,
+    sigma_px: FloatArray | None = None,
 ) -> DiscreteEstimate:
     """Refine the pose by batched Gauss-Newton on the reprojection error.
 
@@ -154,8 +158,8 @@ def refine_pose(
     (:func:`reference_points_3d`; eq. (3) with the depth fixed by the plane). Starting from the
     linear solution, the camera pose ``X = R_c_c0 X0 + t`` (eq. (1) inverted) is updated on the
     left, ``R_c_c0 <- exp(dθ) R_c_c0``, ``t <- exp(dθ) t + dt``, minimizing
-    :math:`\\sum_j \\| f \\odot (\\pi(X_j) - x_j) \\|^2` (pixels when ``focal_px = (fx, fy)``;
-    ``π`` is eq. (3)). Every frame takes two Gauss-Newton steps; only frames whose last step
+    :math:`\\sum_j \\| f \\odot (\\pi(X_j) - x_j) \\|^2 / \\sigma_j^2` (pixels when
+    ``focal_px = (fx, fy)``; ``π`` is eq. (3); ``σ_j = 1`` without ``sigma_px``). Every frame takes two Gauss-Newton steps; only frames whose last step
     still lowered the cost by more than ``REFINE_COST_TOL`` (relative) go on, up to
     ``max_iterations``. A frame whose final cost is not lower than the linear solution's keeps
     the linear pose. Afterwards ``n = R_c0_c^T n_c0`` and ``d = d0 - n_c0^T p_c0_c`` are
@@ -178,6 +182,9 @@ def refine_pose(
         ``(fx, fy)``: weights the residuals in pixels (the noise is isotropic in pixels).
     max_iterations : int
         Most Gauss-Newton steps per frame.
+    sigma_px : (F, N), optional
+        Each point's pixel standard deviation (px, finite and positive on the valid points;
+        :func:`~vislog.estimation.weights.effective_sigma`): its residual is divided by it.
 
     Returns
     -------
@@ -199,8 +206,9 @@ def refine_pose(
     ([True], True, True)
     """
     return refine_pose_information(
-        est, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal_px, max_iterations=max_iterations
-    )[0]
+        est, x, x0, mask, n_c0=n_c0, d0=d0, focal_px=focal_px, max_iterations=max_iterations,
+        sigma_px=sigma_px,
+    )[0]  # fmt: skip
 
 
 @_quiet
@@ -214,8 +222,12 @@ def refine_pose_information(
     d0: float,
     focal_px: tuple[float, float] = (1.0, 1.0),
     max_iterations: int = 10,
+    sigma_px: FloatArray | None = None,
 ) -> tuple[DiscreteEstimate, FloatArray, FloatArray]:
     """:func:`refine_pose`, also returning each frame's Gauss-Newton information and cost.
+
+    With ``sigma_px`` the information is ``J^T W J`` (``W = diag(1 / σ²)``, unitless) and the
+    cost a χ²; a frame whose sigmas are all 1 gets the same numbers as without them.
 
     Returns
     -------
@@ -245,6 +257,8 @@ def refine_pose_information(
     X0 = reference_points_3d(np.where(m[idx, :, None], x0[idx], 0.0), n_ref, d0)
     xs = np.where(m[idx, :, None], x[idx], 0.0)
     w = m[idx].astype(np.float64)
+    if sigma_px is not None:
+        w = np.where(m[idx], 1.0 / np.asarray(sigma_px, dtype=np.float64)[idx], 0.0)
     Rcc0 = np.swapaxes(est.R[idx], 1, 2).copy()
     t = -np.einsum("fij,fj->fi", Rcc0, est.p[idx])
     Rcc0, t, iters, H, cost = _gauss_newton(X0, xs, w, focal_px, Rcc0, t, max_iterations)

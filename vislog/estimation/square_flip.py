@@ -198,6 +198,7 @@ def resolve_single_squares(
     d0: float,
     focal_px: tuple[float, float],
     prior: Prior | None = None,
+    sigma_px: FloatArray | None = None,
 ) -> tuple[DiscreteEstimate, FloatArray, FloatArray, IntArray]:
     """Choose between a single square's two poses, or mark the frame ambiguous (module docstring).
 
@@ -223,6 +224,8 @@ def resolve_single_squares(
         ``(fx, fy)``, px (residuals in pixels).
     prior : Prior, optional
         The usable pose of the frame before the first row, if any.
+    sigma_px : (F, N), optional
+        The refinement's per-point sigmas (px): the mirror is refined with the same weights.
 
     Returns
     -------
@@ -244,6 +247,7 @@ def resolve_single_squares(
     m = mask[idx]
     X0 = reference_points_3d(np.where(m[..., None], x0f[idx], 0.0), n_ref, d0)
     w = m.astype(np.float64)
+    wr = w if sigma_px is None else np.where(m, 1.0 / sigma_px[idx], 0.0)
     xs = np.where(m[..., None], x[idx], 0.0)
 
     def refined_mirror(
@@ -252,7 +256,7 @@ def resolve_single_squares(
         Rm, pm = mirrored_pose(Rk, pk, X0, w, n_ref, d0)
         Rcc0 = np.swapaxes(Rm, 1, 2).copy()
         t = -np.einsum("kij,kj->ki", Rcc0, pm)
-        Rcc0, t, _, H, c = _gauss_newton(X0, xs, w, focal_px, Rcc0, t, 10)
+        Rcc0, t, _, H, c = _gauss_newton(X0, xs, wr, focal_px, Rcc0, t, 10)
         Rm = np.swapaxes(Rcc0, 1, 2)
         pm = -np.einsum("kij,kj->ki", Rm, t)
         return Rm, pm, H, c, transfer_rms(Rm, pm, x0f[idx], x[idx], m, n_ref, d0, focal_px)

@@ -52,6 +52,9 @@ class FrameStack:
         True for an observation of a reference feature.
     duplicate : (F,) bool
         A feature id appears twice in the frame.
+    sigma_px : (F, N) or None
+        Pixel standard deviation of each observation, px (NaN where unknown and in the
+        padding); None when the log has none (:attr:`~vislog.data.TrackLog.sigma_px`).
     """
 
     frame: IntArray
@@ -61,6 +64,7 @@ class FrameStack:
     duv_pxps: FloatArray
     mask: BoolArray
     duplicate: BoolArray
+    sigma_px: FloatArray | None = None
 
     def __len__(self) -> int:
         return int(self.frame.shape[0])
@@ -75,6 +79,7 @@ class FrameStack:
             duv_pxps=self.duv_pxps[s],
             mask=self.mask[s],
             duplicate=self.duplicate[s],
+            sigma_px=None if self.sigma_px is None else self.sigma_px[s],
         )
 
 
@@ -106,6 +111,7 @@ def sort_tracks(tracks: TrackLog) -> TrackLog:
         v_px=tracks.v_px[order],
         du_pxps=take(tracks.du_pxps),
         dv_pxps=take(tracks.dv_pxps),
+        sigma_px=take(tracks.sigma_px),
     )
 
 
@@ -128,6 +134,7 @@ def slice_tracks(tracks: TrackLog, start: int, stop: int) -> TrackLog:
         v_px=tracks.v_px[s],
         du_pxps=None if tracks.du_pxps is None else tracks.du_pxps[s],
         dv_pxps=None if tracks.dv_pxps is None else tracks.dv_pxps[s],
+        sigma_px=None if tracks.sigma_px is None else tracks.sigma_px[s],
     )
 
 
@@ -201,6 +208,7 @@ def stack_tracks(tracks: TrackLog, reference: Reference, *, width: int = 0) -> F
         duv = np.stack([take(du), take(dv)], axis=1).reshape(F, N, 2)
         ref_index = ref_idx.reshape(F, N)
         mask = m.reshape(F, N)
+        sig = None if tracks.sigma_px is None else take(tracks.sigma_px).reshape(F, N)
     else:
         row = np.repeat(np.arange(F), counts)
         col = np.arange(K) - start[row]
@@ -216,6 +224,10 @@ def stack_tracks(tracks: TrackLog, reference: Reference, *, width: int = 0) -> F
         duv[row, col, 1] = take(dv)
         mask[row, col] = m
         ref_index[row, col] = ref_idx
+        sig = None
+        if tracks.sigma_px is not None:
+            sig = np.full((F, N), np.nan)
+            sig[row, col] = take(tracks.sigma_px)
     return FrameStack(
         frame=frames.astype(np.int64),
         t_ns=t_first.astype(np.int64),
@@ -224,6 +236,7 @@ def stack_tracks(tracks: TrackLog, reference: Reference, *, width: int = 0) -> F
         duv_pxps=duv,
         mask=mask,
         duplicate=duplicate,
+        sigma_px=sig,
     )
 
 
@@ -235,11 +248,12 @@ def stack_frame(
     *,
     frame: int = 0,
     t_ns: int = 0,
+    sigma_px: FloatArray | None = None,
 ) -> FrameStack:
     """One frame's :class:`FrameStack` (``F = 1``), without building a :class:`TrackLog`.
 
-    ``uv_px, duv_pxps (K, 2)`` (px, px/s; NaN velocities where unknown) and ``feature_id (K,)``
-    of one frame: the same arrays, in the same layout, as :func:`stack_tracks` makes of the
+    ``uv_px, duv_pxps (K, 2)`` (px, px/s; NaN velocities where unknown), ``feature_id (K,)``
+    and optionally ``sigma_px (K,)`` (px, NaN where unknown) of one frame: the same arrays, in the same layout, as :func:`stack_tracks` makes of the
     one-frame log (features in id order, stable; every observation kept, those the reference
     lacks masked), so :func:`~vislog.estimation.pipeline.estimate_stack` gives the same bits
     (``tests/estimation/test_planar_pipeline.py``). The closed loop's per-frame call.
@@ -258,14 +272,24 @@ def stack_frame(
         duv_pxps=np.ascontiguousarray(duv[order])[None],
         mask=(rows >= 0)[None],
         duplicate=np.array([bool(ids_o.size > 1 and (ids_o[1:] == ids_o[:-1]).any())]),
+        sigma_px=None
+        if sigma_px is None
+        else np.asarray(sigma_px, dtype=np.float64).reshape(-1)[order][None],
     )
 
 
 def concat_tracks(parts: list[TrackLog]) -> TrackLog:
-    """Join track logs (in order); image velocities are kept only if every part has them."""
+    """Join track logs (in order); image velocities are kept only if every part has them, pixel
+    sigmas if any part has them (NaN for the others' observations)."""
     if len(parts) == 1:
         return parts[0]
     vel = bool(parts) and all(p.has_velocities for p in parts)
+    sig = None
+    if any(p.has_sigma for p in parts):
+        sig = np.concatenate(
+            [p.sigma_px if p.sigma_px is not None else np.full(p.n_observations, np.nan)
+             for p in parts]
+        )  # fmt: skip
 
     def cat(name: str) -> Any:
         vals = [getattr(p, name) for p in parts]
@@ -279,4 +303,5 @@ def concat_tracks(parts: list[TrackLog]) -> TrackLog:
         v_px=cat("v_px"),
         du_pxps=cat("du_pxps") if vel else None,
         dv_pxps=cat("dv_pxps") if vel else None,
+        sigma_px=sig,
     )

@@ -7,7 +7,10 @@ perturbed on the left, ``R_c_c0 ← exp(δ) R_c_c0``, ``t ← exp(δ) t + ε`` (
 ``(δ, ε)`` at the estimate, the covariance is the Gauss-Newton one, ``σ² (J^T J)^{-1}``, with
 ``σ²`` the known pixel noise variance or ``||r||² / (2N - 6)`` of the residuals. (For the linear
 pose of ``refine=False`` the same expression is the bound it would attain if it were efficient:
-optimistic.)
+optimistic.) Where the points carry pixel standard deviations ``σ_j`` (a *whitened* frame,
+:mod:`vislog.estimation.weights`), the residuals are divided by them and the covariance is
+``(J^T W J)^{-1}``, ``W = diag(1 / σ_j²)``: the same weights as the refinement's, no noise
+level estimated.
 
 **Velocity, paper's route** (:func:`planar_velocity_cov`). The 8-dof ``B`` of eq. (7) is a local
 reparametrization of ``(v, ω, n)`` (``n`` a unit vector, 2 dof) through eq. (5), so to first
@@ -59,6 +62,8 @@ def pose_covariance_c(
     d0: float,
     focal_px: tuple[float, float],
     noise_px: float | None = None,
+    sigma_px: FloatArray | None = None,
+    whitened: BoolArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Gauss-Newton covariance of the pose error ``(δ, ε)`` (module docstring).
 
@@ -78,6 +83,10 @@ def pose_covariance_c(
         ``(f_x, f_y)``: residuals in pixels.
     noise_px : float, optional
         Known pixel noise standard deviation; default: from the residuals, ``2N - 6`` dof.
+    sigma_px, whitened : (F, N), (F,), optional
+        Each point's sigma (px) and the whitened frames
+        (:func:`~vislog.estimation.weights.effective_sigma`): their residuals are divided by
+        the sigmas and their ``σ²`` is 1.
 
     Returns
     -------
@@ -110,6 +119,8 @@ def pose_covariance_c(
     v = X[..., 1] * iz
     fx, fy = float(focal_px[0]), float(focal_px[1])
     w = m.astype(np.float64)
+    if sigma_px is not None:
+        w = np.where(m, 1.0 / np.asarray(sigma_px, dtype=np.float64), 0.0)
     N = u.shape[1]
     fxw, fyw = fx * w, fy * w
     D = np.zeros((u.shape[0], 6, 2 * N))  # J^T: the x rows, then the y rows
@@ -133,6 +144,8 @@ def pose_covariance_c(
         )
     else:
         sigma2 = np.full(x.shape[0], float(noise_px) ** 2)
+    if whitened is not None:
+        sigma2 = np.where(whitened, 1.0, sigma2)
     Hinv, fine = safe_inv(H)
     good &= fine
     cov = sigma2[:, None, None] * Hinv
@@ -155,14 +168,17 @@ def pose_covariance(
     noise_px: float | None = None,
     information: FloatArray | None = None,
     cost: FloatArray | None = None,
+    sigma_px: FloatArray | None = None,
+    whitened: BoolArray | None = None,
 ) -> FloatArray:
     """:func:`pose_covariance_c` of the ``usable`` frames, reusing the refinement's information.
 
     ``information`` and ``cost`` are :func:`~vislog.estimation.refine.refine_pose_information`'s
     (``J^T J`` of the last Gauss-Newton step, the final cost): where finite, the covariance is
-    ``σ² (J^T J)^{-1}`` with ``σ² = cost / (2N - 6)`` (or ``noise_px²``) at no extra cost; the
-    other usable frames (``refine=False``, or a kept linear pose) get :func:`pose_covariance_c`.
-    Returns ``(F, 6, 6)``, NaN where not ``usable``.
+    ``σ² (J^T J)^{-1}`` with ``σ² = cost / (2N - 6)`` (or ``noise_px²``; 1 in the
+    ``whitened`` frames, whose information is ``J^T W J`` with the ``sigma_px`` weights) at no
+    extra cost; the other usable frames (``refine=False``, or a kept linear pose) get
+    :func:`pose_covariance_c`. Returns ``(F, 6, 6)``, NaN where not ``usable``.
     """
     F = x.shape[0]
     cov = np.full((F, 6, 6), np.nan)
@@ -172,6 +188,8 @@ def pose_covariance(
             sigma2 = cost / np.maximum(2 * count - 6, 1)
         else:
             sigma2 = np.full(F, float(noise_px) ** 2)
+        if whitened is not None:
+            sigma2 = np.where(whitened, 1.0, sigma2)
         cov = sigma2[:, None, None] * safe_inv(information)[0]
     cov[~usable] = np.nan
     redo = np.flatnonzero(usable & ~np.isfinite(cov).all(axis=(1, 2)))
@@ -180,6 +198,8 @@ def pose_covariance(
         cov[redo] = pose_covariance_c(
             R_c0_c[redo], p_c0_c[redo], x[redo], x0r, mask[redo], n_c0=n_c0, d0=d0,
             focal_px=focal_px, noise_px=noise_px,
+            sigma_px=None if sigma_px is None else sigma_px[redo],
+            whitened=None if whitened is None else whitened[redo],
         )[0]  # fmt: skip
     return cov
 

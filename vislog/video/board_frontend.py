@@ -32,6 +32,11 @@ Used by :func:`vislog.video.pipeline.track_frames` when the reference is a ``boa
    (:meth:`BoardTracker._consistent`). Fewer than 4 corners (one marker) give the status
    ``too_few_features``.
 
+4. **Uncertainty**: each verified corner gets its pixel standard deviation ``sigma_px``,
+   Förstner's corner covariance from the frame's gradients over the refinement's window and
+   the frame's noise (:mod:`vislog.video.corner_sigma`; the window's half-side
+   :meth:`BoardTracker.window_half`); the refinement weights each corner by ``1 / sigma_px²``.
+
 Features are the marker corners, id ``4 * marker_id + corner`` (TL, TR, BR, BL), so a pad with
 markers of several sizes is used at every height with whichever markers are in view.
 """
@@ -52,6 +57,7 @@ from vislog.io.tags import (
     WIDE_BORDER,
     apriltag_detector,
 )
+from vislog.video.corner_sigma import corner_sigma_px
 from vislog.video.frontend import STATUS_OK, STATUS_TOO_FEW, FrameTracks, FrontEndConfig
 
 __all__ = ["BoardConfig", "BoardTracker", "board_reference"]
@@ -283,6 +289,16 @@ class BoardTracker:
             out[np.flatnonzero(k)[agree]] = sub[agree]
         return {m: out[4 * j : 4 * j + 4] for j, m in enumerate(ms)}
 
+    def window_half(self, corners: FloatArray) -> int:
+        """Half-side (px) of the window a marker's corners are refined in, from its corners
+        ``(4, 2)``: ``cornerSubPix``'s of :meth:`_refined` (0.3 of a cell, 1 to 5 px), or of
+        :meth:`_refine_x_corners` for Kalibr's tags (a cell, 2 to 5 px). The same window
+        gives the corners' ``sigma_px`` (:mod:`vislog.video.corner_sigma`)."""
+        cell = _side_px(corners) / self._cells
+        if self._wide_border:
+            return int(np.clip(round(cell), 2, 5))
+        return int(np.clip(round(0.3 * cell), 1, 5))
+
     def _klt(self, gray: NDArray[np.uint8], markers: list[int]) -> dict[int, FloatArray]:
         import cv2
 
@@ -412,6 +428,9 @@ class BoardTracker:
                 feature_id=np.zeros(0, np.int64), uv_px=np.zeros((0, 2)), status=STATUS_TOO_FEW,
                 H=nan_h, detected=detect,
             )  # fmt: skip
+        half = np.repeat([self.window_half(uv_all[m]) for m in markers], 4)
+        sigma = corner_sigma_px(gray, uv[sel], half[sel])
         return FrameTracks(
-            feature_id=fid[sel], uv_px=uv[sel], status=STATUS_OK, H=nan_h, detected=detect
-        )
+            feature_id=fid[sel], uv_px=uv[sel], status=STATUS_OK, H=nan_h, detected=detect,
+            sigma_px=sigma,
+        )  # fmt: skip

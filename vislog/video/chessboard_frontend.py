@@ -23,6 +23,8 @@ Used by :func:`vislog.video.pipeline.track_frames` when the reference is a ``che
    another corner; vislog does not use it.)
 3. **Verify**: the homography from the reference points to the frame's undistorted pixels
    (``cv2.findHomography``, MAGSAC, ``ransac_threshold_px``) drops inconsistent corners.
+4. **Uncertainty**: each corner's ``sigma_px``, the first-order covariance of ``cornerSubPix``
+   over its window and the frame's noise (:mod:`vislog.video.corner_sigma`).
 
 Features are the inner corners, id ``r * cols + c`` (:class:`vislog.geometry.board.Chessboard`).
 """
@@ -34,6 +36,7 @@ from numpy.typing import NDArray
 
 from vislog.data import Reference
 from vislog.geometry.camera import CameraModel
+from vislog.video.corner_sigma import corner_sigma_px
 from vislog.video.frontend import STATUS_OK, STATUS_TOO_FEW, FrameTracks, FrontEndConfig
 
 __all__ = ["ChessboardTracker"]
@@ -74,7 +77,8 @@ class ChessboardTracker:
         c = self.board.cols
         return np.asarray(pts[:c].mean(axis=0) - pts[-c:].mean(axis=0), dtype=np.float64)
 
-    def _detect(self, gray: NDArray[np.uint8]) -> FloatArray | None:
+    def _detect(self, gray: NDArray[np.uint8]) -> tuple[FloatArray, int] | None:
+        """The refined inner corners ``(n, 2)`` px and ``cornerSubPix``'s half-window, px."""
         import cv2
 
         size = (self.board.cols, self.board.rows)
@@ -90,7 +94,7 @@ class ChessboardTracker:
         half = int(np.clip(np.floor(0.5 * float(np.min(d))), 2, 5))
         crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01)
         refined = cv2.cornerSubPix(gray, pts.reshape(-1, 1, 2), (half, half), (-1, -1), crit)
-        return np.asarray(refined, dtype=np.float64).reshape(-1, 2)
+        return np.asarray(refined, dtype=np.float64).reshape(-1, 2), half
 
     def track(self, gray: NDArray[np.uint8]) -> FrameTracks:
         """The verified inner corners in ``gray`` (8-bit, the calibration's size)."""
@@ -101,10 +105,11 @@ class ChessboardTracker:
             feature_id=np.zeros(0, np.int64), uv_px=np.zeros((0, 2)), status=STATUS_TOO_FEW,
             H=nan_h, detected=True,
         )  # fmt: skip
-        uv = self._detect(gray)
-        if uv is None:
+        found = self._detect(gray)
+        if found is None:
             self._north_prev = None
             return lost
+        uv, half = found
         xu = self.camera.normalized_from_pixel(uv)
         prior = self._north_prev if self._north_prev is not None else self._north_ref
         if self.board.symmetric and float(self._north(xu) @ prior) < 0:  # the other end
@@ -119,5 +124,6 @@ class ChessboardTracker:
             return lost
         self._north_prev = self._north(xu)
         return FrameTracks(
-            feature_id=self._ids[keep], uv_px=uv[keep], status=STATUS_OK, H=nan_h, detected=True
-        )
+            feature_id=self._ids[keep], uv_px=uv[keep], status=STATUS_OK, H=nan_h, detected=True,
+            sigma_px=corner_sigma_px(gray, uv[keep], half),
+        )  # fmt: skip

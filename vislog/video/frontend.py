@@ -155,6 +155,9 @@ class FrameTracks:
         Homography reference -> frame in undistorted pixels (NaN when lost).
     detected : bool
         True when descriptor (re-)detection ran in this frame.
+    sigma_px : (n,) float64 or None
+        Pixel standard deviation of each track, px (:mod:`vislog.video.corner_sigma`); None
+        from a front end that gives none.
     """
 
     feature_id: IntArray
@@ -162,6 +165,7 @@ class FrameTracks:
     status: int
     H: FloatArray
     detected: bool
+    sigma_px: FloatArray | None = None
 
 
 def detect_reference_features(

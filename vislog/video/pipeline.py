@@ -208,6 +208,8 @@ class _FrameLog:
         # the backward neighbour of the next batch's first frame.
         self.pending: list[tuple[int, int, NDArray[np.int64], NDArray[np.float64]]] = []
         self.prev: tuple[int, int, NDArray[np.int64], NDArray[np.float64]] | None = None
+        # Each pending frame's pixel sigmas (None from a front end without them).
+        self.sigmas: list[NDArray[np.float64] | None] = []
 
     def add(
         self,
@@ -217,16 +219,20 @@ class _FrameLog:
         detected: bool,
         ids: NDArray[np.int64] | None,
         uv: NDArray[np.float64] | None,
+        sigma: NDArray[np.float64] | None = None,
     ) -> None:
-        """One frame; a frame that is not ``ok`` keeps one placeholder observation."""
+        """One frame; a frame that is not ``ok`` keeps one placeholder observation. ``sigma``:
+        the tracks' pixel sigmas, px (``FrameTracks.sigma_px``), if the front end gives them."""
         self.frames.append(i)
         self.times.append(t_ns)
         self.codes.append(code)
         self.dets.append(detected)
         if not (code == STATUS_OK and ids is not None and uv is not None):
             ids, uv = np.array([NO_FEATURE_ID], dtype=np.int64), np.full((1, 2), np.nan)
+            sigma = None
         self.counts.append(int(ids.size))
         self.pending.append((i, t_ns, ids, uv))
+        self.sigmas.append(None if sigma is None else np.asarray(sigma, dtype=np.float64))
 
     def take(self, final: bool) -> TrackLog:
         """The pending frames' tracks with image velocities; all of them when ``final``, else
@@ -249,12 +255,21 @@ class _FrameLog:
         lo = int(counts[0]) if self.prev is not None else 0
         hi = lo + int(sum(p[2].size for p in out))
         sel = slice(lo, hi)
+        n_out = len(out)
+        sig_out = self.sigmas[:n_out]
+        sigma = None
+        if any(s is not None for s in sig_out):
+            sigma = np.concatenate(
+                [s if s is not None else np.full(p[2].size, np.nan)
+                 for p, s in zip(out, sig_out, strict=True)]
+            )  # fmt: skip
         if out:
             self.prev = out[-1]
         self.pending = [] if final else self.pending[-1:]
+        self.sigmas = [] if final else self.sigmas[-1:]
         return TrackLog(
             t_ns=obs_t[sel], frame=obs_frame[sel], feature_id=fid[sel], u_px=uv[sel, 0],
-            v_px=uv[sel, 1], du_pxps=du[sel], dv_pxps=dv[sel],
+            v_px=uv[sel, 1], du_pxps=du[sel], dv_pxps=dv[sel], sigma_px=sigma,
         )  # fmt: skip
 
     def result(
@@ -443,7 +458,7 @@ class TrackingRun:
                         _check_size(source, gray.shape[1], gray.shape[0], self.camera)
                     decoded += 1
                     ft = self.tracker.track(gray)
-                    log.add(i, t_ns, ft.status, ft.detected, ft.feature_id, ft.uv_px)
+                    log.add(i, t_ns, ft.status, ft.detected, ft.feature_id, ft.uv_px, ft.sigma_px)
                     if writer is not None:
                         writer.add(t_ns, gray, ft.feature_id, ft.uv_px, STATUS_NAMES[ft.status])
                 if self.progress is not None and n % 32 == 0:

@@ -2,12 +2,14 @@
 
 Columns (``docs/log-format.md``)::
 
-    t_s,frame,feature_id,u_px,v_px[,du_pxps,dv_pxps]
+    t_s,frame,feature_id,u_px,v_px[,du_pxps,dv_pxps][,sigma_px]
 
 ``t_s`` is the acquisition time of the camera frame in seconds (read as ``t_ns =
 round(t_s * 1e9)``), ``frame`` the frame index, ``feature_id`` the id of the feature in the
 reference image, ``u_px, v_px`` the measured (distorted) pixel coordinates (column, row) and the
-optional ``du_pxps, dv_pxps`` the measured image velocities in px/s. Rows may come in any order;
+optional ``du_pxps, dv_pxps`` the measured image velocities in px/s, the optional ``sigma_px``
+the standard deviation of the pixel position per axis in px (empty or NaN: unknown; a log
+without the column has none). Rows may come in any order;
 extra columns are ignored. Empty, ``nan`` or ``inf`` coordinates are kept as NaN: the estimator
 gives such observations a status, they are not an input error.
 """
@@ -33,6 +35,7 @@ from vislog.io.tables import write_table
 __all__ = [
     "OPTIONAL_COLUMNS",
     "REQUIRED_COLUMNS",
+    "SIGMA_COLUMN",
     "count_nonfinite",
     "read_tracks_csv",
     "write_tracks_csv",
@@ -40,6 +43,8 @@ __all__ = [
 
 REQUIRED_COLUMNS = ("t_s", "frame", "feature_id", "u_px", "v_px")
 OPTIONAL_COLUMNS = ("du_pxps", "dv_pxps")
+#: The optional per-observation pixel standard deviation, px.
+SIGMA_COLUMN = "sigma_px"
 
 
 def _load_bytes(source: str | os.PathLike[str] | bytes) -> tuple[bytes | mmap.mmap, str]:
@@ -265,6 +270,9 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
     cols = {c: _numeric_column(table, c, name, integer=False) for c in ("u_px", "v_px")}
     if all(has_vel):
         cols.update({c: _numeric_column(table, c, name, integer=False) for c in OPTIONAL_COLUMNS})
+    has_sigma = SIGMA_COLUMN in found
+    if has_sigma:
+        cols[SIGMA_COLUMN] = _numeric_column(table, SIGMA_COLUMN, name, integer=False)
 
     order, frame_s, fid_s, t_sorted = _sort_and_check(frame, fid, t_s, name)
     t_ns = np.rint(t_sorted * 1e9).astype(np.int64)
@@ -283,6 +291,7 @@ def read_tracks_csv(source: str | os.PathLike[str] | bytes, *, name: str | None 
         v_px=clean(cols["v_px"]),
         du_pxps=clean(cols["du_pxps"]) if all(has_vel) else None,
         dv_pxps=clean(cols["dv_pxps"]) if all(has_vel) else None,
+        sigma_px=clean(cols[SIGMA_COLUMN]) if has_sigma else None,
     )
 
 
@@ -306,6 +315,8 @@ def tracks_columns(tracks: TrackLog) -> dict[str, np.ndarray]:
     if tracks.du_pxps is not None and tracks.dv_pxps is not None:
         cols["du_pxps"] = tracks.du_pxps
         cols["dv_pxps"] = tracks.dv_pxps
+    if tracks.sigma_px is not None:
+        cols[SIGMA_COLUMN] = tracks.sigma_px
     return cols
 
 

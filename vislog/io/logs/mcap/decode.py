@@ -107,7 +107,15 @@ def decode_tracks_orjson(msgs: list[Any], log_time: list[int]) -> TrackLog:
     if msgs and all("du_pxps" in m and "dv_pxps" in m for m in msgs):
         du = _chain_floats(msgs, "du_pxps", total)
         dv = _chain_floats(msgs, "dv_pxps", total)
-    return _track_log(t_msg, counts, frames, ids, u, v, du, dv)
+    sigma = None
+    if any("sigma_px" in m for m in msgs):
+        # a message without the field (or with another length) has unknown sigmas
+        sig = [
+            m["sigma_px"] if len(m.get("sigma_px") or ()) == n else [None] * n
+            for m, n in zip(msgs, counts.tolist(), strict=True)
+        ]
+        sigma = np.array(list(chain.from_iterable(sig)), dtype=np.float64).reshape(-1)
+    return _track_log(t_msg, counts, frames, ids, u, v, du, dv, sigma)
 
 
 def _track_log(
@@ -119,6 +127,7 @@ def _track_log(
     v: np.ndarray,
     du: np.ndarray | None,
     dv: np.ndarray | None,
+    sigma: np.ndarray | None = None,
 ) -> TrackLog:
     """A :class:`TrackLog` from per-message columns (``counts`` observations each), sorted by
     (frame, id) when the messages were not."""
@@ -129,7 +138,12 @@ def _track_log(
         frame, ids, t_ns, u, v = frame[order], ids[order], t_ns[order], u[order], v[order]
         if du is not None and dv is not None:
             du, dv = du[order], dv[order]
-    return TrackLog(t_ns=t_ns, frame=frame, feature_id=ids, u_px=u, v_px=v, du_pxps=du, dv_pxps=dv)
+        if sigma is not None:
+            sigma = sigma[order]
+    return TrackLog(
+        t_ns=t_ns, frame=frame, feature_id=ids, u_px=u, v_px=v, du_pxps=du, dv_pxps=dv,
+        sigma_px=sigma,
+    )  # fmt: skip
 
 
 _ARROW_JSON: tuple[Any, Any] | None = None
@@ -152,6 +166,7 @@ def _arrow_json() -> tuple[Any, Any]:
                 ("v_px", floats),
                 ("du_pxps", floats),
                 ("dv_pxps", floats),
+                ("sigma_px", floats),
             ]
         )
         parse = pj.ParseOptions(
@@ -220,6 +235,15 @@ def arrow_tracks(datas: list[bytes], log_time: list[int]) -> TrackLog | None:
         du, dv = values("du_pxps"), values("dv_pxps")
     elif vel_nulls != 2 * len(datas):  # velocities in some messages only: orjson's rules apply
         return None
+    sigma = None
+    sig_nulls = cols["sigma_px"].null_count
+    if sig_nulls == 0:
+        n = lengths("sigma_px")
+        if n is None or not np.array_equal(n, counts):
+            return None
+        sigma = values("sigma_px")
+    elif sig_nulls != len(datas):  # sigmas in some messages only: orjson's rules apply
+        return None
     ts = cols["timestamp"]
     sec, nsec = ts.field("sec"), ts.field("nsec")
     if ts.null_count or sec.null_count or nsec.null_count:
@@ -227,7 +251,9 @@ def arrow_tracks(datas: list[bytes], log_time: list[int]) -> TrackLog | None:
     else:
         t_msg = to_numpy(sec) * 1_000_000_000 + to_numpy(nsec)
     ids = to_numpy(ids_flat)
-    return _track_log(t_msg, counts, to_numpy(frames), ids, values("u_px"), values("v_px"), du, dv)
+    return _track_log(
+        t_msg, counts, to_numpy(frames), ids, values("u_px"), values("v_px"), du, dv, sigma
+    )
 
 
 def decode_track_payloads(

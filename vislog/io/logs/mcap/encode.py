@@ -35,6 +35,8 @@ def tracks_payloads(tracks: TrackLog) -> tuple[np.ndarray, list[bytes]]:
     if tracks.du_pxps is not None and tracks.dv_pxps is not None:
         cols["du_pxps"] = tracks.du_pxps[order]
         cols["dv_pxps"] = tracks.dv_pxps[order]
+    if tracks.sigma_px is not None:
+        cols["sigma_px"] = tracks.sigma_px[order]
     # Python lists slice and serialise faster than numpy views; orjson writes NaN as null
     # (inf is made NaN first).
     lists = [(k, np.where(np.isfinite(v), v, np.nan).tolist()) for k, v in cols.items()]

@@ -160,6 +160,10 @@ _FEATURE_TRACKS: dict[str, Any] = {
         "v_px": _num_array("Row of each feature, px (null = not finite)"),
         "du_pxps": _num_array("Optional: measured image velocity du/dt, px/s"),
         "dv_pxps": _num_array("Optional: measured image velocity dv/dt, px/s"),
+        "sigma_px": _num_array(
+            "Optional: standard deviation of each feature's pixel position per axis, px "
+            "(null = unknown)"
+        ),
     },
     "required": ["timestamp", "frame", "ids", "u_px", "v_px"],
 }

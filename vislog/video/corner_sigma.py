@@ -1,0 +1,139 @@
+r"""Per-corner pixel uncertainty: Förstner's corner covariance from the image and its noise.
+
+A corner refined by ``cv2.cornerSubPix`` (or by AprilTag's edge fit) is the point ``q`` that
+best agrees with the image gradients ``g_i`` of the pixels ``p_i`` of a window around it: the
+least squares of ``g_i^T (q - p_i)``, whose normal matrix is the structure tensor
+``N = Σ_i g_i g_i^T`` (DN²/px²). With independent image noise of standard deviation
+``σ_n`` (DN), the first-order covariance of the corner is Förstner's (Förstner & Gülch 1987;
+the same expression as least-squares matching of a patch)
+
+.. math:: \Sigma_q = \sigma_n^2 \, N^{-1} \quad (\mathrm{px}^2),
+
+and the scalar the tracks carry, ``sigma_px``, is its RMS per image axis,
+``sqrt(trace(Σ_q) / 2)`` px (the refinement's weights are isotropic per corner).
+
+**Noise** (:func:`image_noise_sigma`): Immerkær's operator (a difference of two Laplacians,
+``[[1, -2, 1], [-2, 4, -2], [1, -2, 1]]``, which cancels any image that is linear over 3 × 3
+pixels and gives ``6 σ_n`` of white noise), with the median of its magnitude instead of the
+mean so that the pad's edges do not count (``σ_n = median|L| / (6 · 0.6745)``, the MAD of a
+Gaussian), on every third pixel of every third row. It is floored at the 8-bit quantization
+noise, ``sqrt(1/12)`` DN.
+
+**Gradients** (:func:`corner_sigma_px`): central differences ``(I[x+1] - I[x-1]) / 2`` at every
+pixel of the ``(2h + 1)²`` window centred on the corner's nearest pixel, ``h`` the refinement's
+half-window (px).
+
+**Assumptions**: the noise is white and the same over the frame (shot noise's dependence on the
+grey level is ignored; a JPEG's blocks are not white); the corner's error is noise-driven (the
+rendering or lens model's own bias, motion blur and a wrong decode are not in it); first order
+(the window's gradients well above the noise, which holds where a corner refines at all). The
+test ``tests/video/test_corner_sigma.py`` compares it with the scatter of the corners of rendered
+markers about their true positions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+__all__ = ["QUANTIZATION_SIGMA", "corner_sigma_px", "image_noise_sigma"]
+
+#: Standard deviation of 8-bit rounding, DN: the floor of :func:`image_noise_sigma`.
+QUANTIZATION_SIGMA = math.sqrt(1.0 / 12.0)
+#: MAD of a unit Gaussian (its median absolute value).
+_MAD_GAUSS = 0.6744897501960817
+
+
+def image_noise_sigma(gray: NDArray[np.uint8], step: int = 3) -> float:
+    """Standard deviation of the image noise, DN (module docstring, "Noise").
+
+    ``gray (H, W)`` 8-bit; ``step``: the stride over rows and columns of the pixels used.
+    """
+    g = np.asarray(gray, dtype=np.float32)
+    if g.ndim != 2 or g.shape[0] < 3 or g.shape[1] < 3:
+        return QUANTIZATION_SIGMA
+    c = g[1:-1:step, 1:-1:step]
+    up, dn = g[0:-2:step, 1:-1:step], g[2::step, 1:-1:step]
+    lf, rt = g[1:-1:step, 0:-2:step], g[1:-1:step, 2::step]
+    d1, d2 = g[0:-2:step, 0:-2:step], g[0:-2:step, 2::step]
+    d3, d4 = g[2::step, 0:-2:step], g[2::step, 2::step]
+    lap = 4.0 * c - 2.0 * (up + dn + lf + rt) + (d1 + d2 + d3 + d4)
+    a = np.abs(lap).ravel()
+    med = float(np.partition(a, a.size // 2)[a.size // 2]) if a.size else 0.0
+    return max(med / (6.0 * _MAD_GAUSS), QUANTIZATION_SIGMA)
+
+
+def corner_sigma_px(
+    gray: NDArray[np.uint8],
+    uv_px: FloatArray,
+    half_px: IntArray | int,
+    noise_sigma: float | None = None,
+) -> FloatArray:
+    """Förstner standard deviation of each corner, px (module docstring).
+
+    Parameters
+    ----------
+    gray : (H, W) uint8
+        The frame the corners were refined on.
+    uv_px : (n, 2)
+        Corner pixels ``(u, v)`` (column, row; OpenCV's pixel centres).
+    half_px : (n,) int or int
+        Half-side of each corner's window, px (the refinement's ``winSize``).
+    noise_sigma : float, optional
+        The frame's noise, DN; default :func:`image_noise_sigma` of ``gray``.
+
+    Returns
+    -------
+    (n,)
+        ``sqrt(trace(σ_n² N^{-1}) / 2)`` px; NaN for a corner whose window leaves the image, a
+        non-finite corner, or a structure tensor without two independent directions.
+    """
+    uv = np.asarray(uv_px, dtype=np.float64).reshape(-1, 2)
+    n = uv.shape[0]
+    out = np.full(n, np.nan)
+    if n == 0:
+        return out
+    sn = image_noise_sigma(gray) if noise_sigma is None else float(noise_sigma)
+    half = np.broadcast_to(np.asarray(half_px, dtype=np.int64), (n,))
+    g = np.asarray(gray, dtype=np.float64)
+    H, W = g.shape[:2]
+    finite = np.isfinite(uv).all(axis=1)
+    c = np.where(finite[:, None], np.rint(uv), 0.0).astype(np.int64)
+    for h in np.unique(half):
+        k = np.flatnonzero((half == h) & finite)
+        # the window's pixels and their two neighbours on each axis must be inside
+        inside = (c[k, 0] - h >= 1) & (c[k, 0] + h <= W - 2) & (c[k, 1] - h >= 1)
+        inside &= c[k, 1] + h <= H - 2
+        k = k[inside]
+        if k.size == 0:
+            continue
+        off = np.arange(-int(h), int(h) + 1)
+        rows = c[k, 1][:, None, None] + off[None, :, None]  # (m, w, 1)
+        cols = c[k, 0][:, None, None] + off[None, None, :]  # (m, 1, w)
+        gx = 0.5 * (g[rows, cols + 1] - g[rows, cols - 1])
+        gy = 0.5 * (g[rows + 1, cols] - g[rows - 1, cols])
+        # cornerSubPix's window weights exp(-(x/h)² - (y/h)²) on the grid offsets
+        e = np.exp(-((off / float(h)) ** 2))
+        wgt = e[:, None] * e[None, :]
+        dx = cols - uv[k, 0][:, None, None]  # pixel minus corner, px
+        dy = rows - uv[k, 1][:, None, None]
+        wa, wb, wd = wgt * gx * gx, wgt * gx * gy, wgt * gy * gy
+        a, b, d = wa.sum(axis=(1, 2)), wb.sum(axis=(1, 2)), wd.sum(axis=(1, 2))
+        # the gradient noise's share: Σ w² |p - q|² g g^T (var of a gradient component σ²/2)
+        r2 = wgt * (dx * dx + dy * dy)
+        ma, mb, md = (r2 * wa).sum(axis=(1, 2)), (r2 * wb).sum(axis=(1, 2)), (r2 * wd).sum(axis=(1, 2))
+        det = a * d - b * b
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # N^-1 M N^-1 with N = [[a, b], [b, d]], M = [[ma, mb], [mb, md]]
+            ia, ib, id_ = d / det, -b / det, a / det
+            c00 = ia * (ma * ia + mb * ib) + ib * (mb * ia + md * ib)
+            c11 = ib * (ma * ib + mb * id_) + id_ * (mb * ib + md * id_)
+            var = 0.5 * sn * sn * (c00 + c11)
+            good = (det > 1e-12 * (a + d) ** 2) & np.isfinite(var) & (var > 0)
+            out[k] = np.where(good, np.sqrt(0.5 * np.where(good, var, 0.0)), np.nan)
+    return out
