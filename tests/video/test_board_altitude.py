@@ -9,6 +9,8 @@ two-fold ambiguous and off by a metre.
 
 from __future__ import annotations
 
+import dataclasses
+
 import cv2
 import numpy as np
 import pytest
@@ -80,8 +82,49 @@ def _peer(d: dict) -> tuple[np.ndarray, np.ndarray]:
     return out, count
 
 
-def test_no_height_where_vislog_is_worse_than_the_opencv_route(descent: dict) -> None:
-    res = track_frames(Frames(descent["images"]), descent["cam"], descent["ref"])
+@pytest.fixture(scope="module")
+def tracked(descent: dict) -> object:
+    return track_frames(Frames(descent["images"]), descent["cam"], descent["ref"])
+
+
+def _band_rms(err: np.ndarray, h: np.ndarray) -> dict[int, float]:
+    """RMS of ``err`` in each 1 m band of height (7 m, the first frame, in the last)."""
+    return {
+        lo: float(np.sqrt(np.mean(err[(h >= lo) & (h < lo + 1)] ** 2)))
+        for lo in range(8)
+        if ((h >= lo) & (h < lo + 1)).any()
+    }
+
+
+def test_weighting_corners_by_their_sigma_lowers_the_error_at_altitude(
+    descent: dict, tracked: object
+) -> None:
+    """The same tracks estimated with their ``sigma_px`` (weights 1/sigma²) and without (the
+    unweighted refinement): over the 27 frames above 3 m, where middle and small markers
+    with cells of 1-3 px join the large one, the weighted position error is lower (measured
+    0.181 m against 0.189 m RMS, 5%, lower in 18 of the 27 frames; asserted: lower, and lower
+    in most of those frames), and at no height above the per-frame OpenCV route."""
+    tr = tracked.tracks
+    assert tr.sigma_px is not None and np.isfinite(tr.sigma_px[tr.feature_id >= 0]).mean() > 0.99
+    P, h = descent["P"], descent["h"]
+    w = estimate_tracks(tr, descent["cam"], tracked.reference)
+    u = estimate_tracks(dataclasses.replace(tr, sigma_px=None), descent["cam"], tracked.reference)
+    assert w.pose_ok.all() and u.pose_ok.all()
+    ew = np.linalg.norm(w.p_w_b - P, axis=1)
+    eu = np.linalg.norm(u.p_w_b - P, axis=1)
+    high = h >= 3.0
+    rms = lambda a: float(np.sqrt(np.mean(a**2)))  # noqa: E731
+    assert rms(ew[high]) < rms(eu[high]), (rms(ew[high]), rms(eu[high]))
+    assert np.mean(ew[high] < eu[high]) > 0.5
+    peer = _band_rms(np.linalg.norm(_peer(descent)[0] - P, axis=1), h)
+    for lo, r in _band_rms(ew, h).items():
+        assert r <= peer[lo], (lo, r, peer[lo])
+
+
+def test_no_height_where_vislog_is_worse_than_the_opencv_route(
+    descent: dict, tracked: object
+) -> None:
+    res = tracked
     est = estimate_tracks(res.tracks, descent["cam"], res.reference)
     assert est.pose_ok.all()
     P, h = descent["P"], descent["h"]

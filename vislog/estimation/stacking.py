@@ -208,7 +208,9 @@ def stack_tracks(tracks: TrackLog, reference: Reference, *, width: int = 0) -> F
         duv = np.stack([take(du), take(dv)], axis=1).reshape(F, N, 2)
         ref_index = ref_idx.reshape(F, N)
         mask = m.reshape(F, N)
-        sig = None if tracks.sigma_px is None else take(tracks.sigma_px).reshape(F, N)
+        sig: FloatArray | None = None
+        if tracks.sigma_px is not None:
+            sig = np.asarray(take(tracks.sigma_px), dtype=np.float64).reshape(F, N)
     else:
         row = np.repeat(np.arange(F), counts)
         col = np.arange(K) - start[row]
@@ -226,7 +228,7 @@ def stack_tracks(tracks: TrackLog, reference: Reference, *, width: int = 0) -> F
         ref_index[row, col] = ref_idx
         sig = None
         if tracks.sigma_px is not None:
-            sig = np.full((F, N), np.nan)
+            sig = np.full((F, N), np.nan, dtype=np.float64)
             sig[row, col] = take(tracks.sigma_px)
     return FrameStack(
         frame=frames.astype(np.int64),

@@ -55,7 +55,7 @@ def effective_sigma(
     s = np.asarray(sigma_px, dtype=np.float64)
     with np.errstate(invalid="ignore"):
         known = mask & np.isfinite(s) & (s > 0)
-    whitened = known.any(axis=1)
+    whitened: BoolArray = np.asarray(known.any(axis=1))
     if not whitened.any():
         return None
     if noise_px is not None:
@@ -65,5 +65,5 @@ def effective_sigma(
         rows = np.flatnonzero(whitened)
         fill[rows] = np.nanmedian(np.where(known[rows], s[rows], np.nan), axis=1)
     out = np.where(known, s, fill[:, None])
-    out = np.where(mask & whitened[:, None], out, 1.0)
+    out = np.where(mask & whitened[:, None], out, 1.0).astype(np.float64)
     return out, whitened

@@ -1,16 +1,20 @@
-r"""Per-corner pixel uncertainty: Förstner's corner covariance from the image and its noise.
+r"""Per-corner pixel uncertainty: the first-order covariance of ``cornerSubPix``'s estimate.
 
-A corner refined by ``cv2.cornerSubPix`` (or by AprilTag's edge fit) is the point ``q`` that
-best agrees with the image gradients ``g_i`` of the pixels ``p_i`` of a window around it: the
-least squares of ``g_i^T (q - p_i)``, whose normal matrix is the structure tensor
-``N = Σ_i g_i g_i^T`` (DN²/px²). With independent image noise of standard deviation
-``σ_n`` (DN), the first-order covariance of the corner is Förstner's (Förstner & Gülch 1987;
-the same expression as least-squares matching of a patch)
+A corner refined by ``cv2.cornerSubPix`` is the point ``q`` with
+``Σ_i w_i g_i g_i^T (q - p_i) = 0`` over the window's pixels ``p_i`` (gradients ``g_i``, DN/px;
+OpenCV's weights ``w_i = exp(-(dx/h)² - (dy/h)²)`` of the offsets from the window's centre,
+``h`` its half-side). The image noise enters through the gradients: with white noise of
+standard deviation ``σ_n`` (DN), a central-difference gradient component has variance
+``σ_n² / 2``, and to first order (at the true corner ``g_i^T (q - p_i) = 0`` on the edges) the
+corner's covariance is the sandwich
 
-.. math:: \Sigma_q = \sigma_n^2 \, N^{-1} \quad (\mathrm{px}^2),
+.. math:: \Sigma_q = \tfrac{\sigma_n^2}{2} N^{-1} M N^{-1}, \quad
+   N = \sum_i w_i g_i g_i^T, \quad M = \sum_i w_i^2 \lVert p_i - q \rVert^2 g_i g_i^T
 
-and the scalar the tracks carry, ``sigma_px``, is its RMS per image axis,
-``sqrt(trace(Σ_q) / 2)`` px (the refinement's weights are isotropic per corner).
+(px²; Förstner's corner covariance for this estimator). The scalar the tracks carry,
+``sigma_px``, is its RMS per image axis, ``sqrt(trace(Σ_q) / 2)`` px (the refinement's weights
+are isotropic per corner). The same expression serves the corners of AprilTag's edge fit and
+of KLT, over the window their marker's corners are refined in.
 
 **Noise** (:func:`image_noise_sigma`): Immerkær's operator (a difference of two Laplacians,
 ``[[1, -2, 1], [-2, 4, -2], [1, -2, 1]]``, which cancels any image that is linear over 3 × 3
@@ -20,15 +24,13 @@ Gaussian), on every third pixel of every third row. It is floored at the 8-bit q
 noise, ``sqrt(1/12)`` DN.
 
 **Gradients** (:func:`corner_sigma_px`): central differences ``(I[x+1] - I[x-1]) / 2`` at every
-pixel of the ``(2h + 1)²`` window centred on the corner's nearest pixel, ``h`` the refinement's
-half-window (px).
+pixel of the ``(2h + 1)²`` window centred on the corner's nearest pixel.
 
 **Assumptions**: the noise is white and the same over the frame (shot noise's dependence on the
-grey level is ignored; a JPEG's blocks are not white); the corner's error is noise-driven (the
-rendering or lens model's own bias, motion blur and a wrong decode are not in it); first order
-(the window's gradients well above the noise, which holds where a corner refines at all). The
-test ``tests/video/test_corner_sigma.py`` compares it with the scatter of the corners of rendered
-markers about their true positions.
+grey level is ignored; saturated pixels have less noise; a JPEG's blocks are not white); the
+corner's error is noise-driven (the blurred corner's fixed offset, the lens model's error and a
+wrong decode are not in it); first order. ``tests/video/test_corner_sigma.py`` compares it with
+the scatter of refined corners of rendered markers over noise draws (``docs/video.md``).
 """
 
 from __future__ import annotations
@@ -102,7 +104,7 @@ def corner_sigma_px(
     half = np.broadcast_to(np.asarray(half_px, dtype=np.int64), (n,))
     g = np.asarray(gray, dtype=np.float64)
     H, W = g.shape[:2]
-    finite = np.isfinite(uv).all(axis=1)
+    finite: NDArray[np.bool_] = np.asarray(np.isfinite(uv).all(axis=1))
     c = np.where(finite[:, None], np.rint(uv), 0.0).astype(np.int64)
     for h in np.unique(half):
         k = np.flatnonzero((half == h) & finite)
@@ -126,7 +128,11 @@ def corner_sigma_px(
         a, b, d = wa.sum(axis=(1, 2)), wb.sum(axis=(1, 2)), wd.sum(axis=(1, 2))
         # the gradient noise's share: Σ w² |p - q|² g g^T (var of a gradient component σ²/2)
         r2 = wgt * (dx * dx + dy * dy)
-        ma, mb, md = (r2 * wa).sum(axis=(1, 2)), (r2 * wb).sum(axis=(1, 2)), (r2 * wd).sum(axis=(1, 2))
+        ma, mb, md = (
+            (r2 * wa).sum(axis=(1, 2)),
+            (r2 * wb).sum(axis=(1, 2)),
+            (r2 * wd).sum(axis=(1, 2)),
+        )
         det = a * d - b * b
         with np.errstate(divide="ignore", invalid="ignore"):
             # N^-1 M N^-1 with N = [[a, b], [b, d]], M = [[ma, mb], [mb, md]]
