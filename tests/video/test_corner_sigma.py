@@ -91,3 +91,83 @@ def test_a_flat_noise_free_frame_gives_the_quantization_floor_and_no_corner() ->
     assert image_noise_sigma(flat) == QUANTIZATION_SIGMA
     s = corner_sigma_px(flat, np.array([[40.0, 30.0], [1.0, 1.0], [np.nan, 3.0]]), 3)
     assert np.isnan(s).all()  # no gradient, window off the image, a NaN corner
+
+
+def _truth(ref, cam, p: np.ndarray, R: np.ndarray, fid: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]
+    pos = dict(zip(ref.feature_ids.tolist(), ref.pad_xy_m, strict=True))
+    X = (np.array([[*pos[int(i)], 0.0] for i in fid]) - p) @ R  # in the camera (rows)
+    return X[:, :2] / X[:, 2:] * cam.fx + cam.K[:2, 2]
+
+
+def _front_end_ratio(clean: np.ndarray, ref, cam, p: np.ndarray, make, draws: int = DRAWS) -> float:  # type: ignore[no-untyped-def]
+    """Scatter over noise draws of the front end's corners about their mean, over the RMS of
+    their predicted ``sigma_px`` (every corner found in at least half the draws)."""
+    rng = np.random.default_rng(0)
+    E: dict[int, list] = {}
+    S: dict[int, list] = {}
+    for _ in range(draws):
+        img = np.clip(np.rint(clean + rng.normal(0.0, NOISE, clean.shape)), 0, 255)
+        ft = make().track(img.astype(np.uint8))
+        if ft.status != 0:
+            continue
+        e = ft.uv_px - _truth(ref, cam, p, R_B_C_DOWN, ft.feature_id)
+        for i, ee, ss in zip(ft.feature_id.tolist(), e, ft.sigma_px, strict=True):
+            E.setdefault(i, []).append(ee)
+            S.setdefault(i, []).append(ss)
+    ids = [i for i in E if len(E[i]) >= draws // 2]
+    assert len(ids) >= 12
+    scatter = np.sqrt(np.mean([np.var(np.array(E[i]), axis=0).mean() for i in ids]))
+    sigma = np.sqrt(np.mean([np.mean(np.array(S[i]) ** 2) for i in ids]))
+    return float(scatter / sigma)
+
+
+@pytest.mark.parametrize("height", [0.6, 1.5])
+def test_the_chessboard_front_ends_sigma_matches_its_corners_scatter(height: float) -> None:
+    """``ChessboardTracker``'s own corners and sigmas (squares of 37 and 15 px): within a
+    factor of 2 (measured 1.5 and 1.0)."""
+    from test_chessboard_frontend import SQUARE_M, texture
+
+    from vislog.video.chessboard_frontend import ChessboardTracker
+    from vislog.video.frontend import FrontEndConfig
+
+    cam = camera_60deg()
+    tex, size = texture(9, 6)
+    doc = {"distance_m": 1.0, "chessboard": {"cols": 9, "rows": 6, "square_m": SQUARE_M}}
+    ref = reference_from_mapping(doc)
+    p = np.array([0.01, 0.02, -height])
+    k = tex.shape[0] / size
+    T = np.array([[0, -1 / k, size / 2 - 0.5 / k], [1 / k, 0, 0.5 / k - size / 2], [0, 0, 1]])
+    R_c_w = R_B_C_DOWN.T
+    H = cam.K @ np.column_stack([R_c_w[:, 0], R_c_w[:, 1], -R_c_w @ p]) @ T
+    warped = cv2.warpPerspective(tex, H, (640, 480), flags=cv2.INTER_AREA, borderValue=200)
+    clean = cv2.GaussianBlur(warped.astype(np.float32), (0, 0), 0.7)
+    cfg = FrontEndConfig()
+    ratio = _front_end_ratio(clean, ref, cam, p, lambda: ChessboardTracker(ref, cam, cfg))
+    assert 0.5 < ratio < 2.0, ratio
+
+
+@pytest.mark.parametrize("height", [1.0, 3.0])
+def test_the_apriltag3_front_ends_sigma_matches_its_corners_scatter(height: float) -> None:
+    """``BoardTracker`` on a tagStandard41h12 board (AprilTag's edge refinement; tags of 83 and
+    28 px; 12 noise draws): optimistic, within a factor of 5 (measured 4.3 and 1.7 over 24
+    draws; docs/video.md)."""
+    from test_apriltag3 import _reference
+
+    from vislog.video.board_frontend import BoardTracker
+    from vislog.video.frontend import FrontEndConfig
+
+    cam = camera_60deg()
+    ref = reference_from_mapping(_reference("tagStandard41h12"))
+    assert ref.board is not None
+    lay = PadLayout(board=ref.board, ruler_x_m=0.0, ruler_y_m=np.zeros(2), ruler_room_m=0.0)
+    tex = cv2.imdecode(np.frombuffer(render_png(pad_page(lay), 100), np.uint8), 0)
+    o = round(tex.shape[0] * (1.0 / ref.board.pad_size_m - 1) / 2)
+    paper = np.pad(tex, o, constant_values=255)
+    pad_m = ref.board.pad_size_m * paper.shape[0] / tex.shape[0]
+    p = np.array([0.02, 0.03, -height])
+    clean = render(paper, pad_m, cam, p, R_B_C_DOWN, np.random.default_rng(0), noise_grey=0.0)
+    cfg = FrontEndConfig()
+    ratio = _front_end_ratio(
+        clean.astype(np.float32), ref, cam, p, lambda: BoardTracker(ref, cam, cfg), draws=12
+    )
+    assert 0.5 < ratio < 5.0, ratio
