@@ -2,7 +2,8 @@
 
 Run: ``python benchmarks/bench_estimators.py [--frames 100000] [--points 25] [--noise-px 1]``
 
-Prints frames/s for the discrete estimator (linear, and with refinement), the differential
+Prints frames/s for the discrete estimator (linear, and with refinement; the last row with each
+point's residual weighted by ``1 / sigma_px²``, as for tracks that carry ``sigma_px``), the differential
 estimator, the linear pipeline (discrete + differential + disambiguation), and, measured in the
 same run on the same data, the per-frame OpenCV loop a user would write
 (``findHomography(0)`` + ``decomposeHomographyMat`` + ``filterHomographyDecompByVisibleRefpoints``)
@@ -90,6 +91,13 @@ def main() -> None:
         for c in chunks:
             e = estimate_pose_linear(x[c], x0[c], n_c0=n_c0, d0=d0)
             refine_pose(e, x[c], x0[c], n_c0=n_c0, d0=d0, focal_px=(F_PX, F_PX))
+
+    sigma = rng.uniform(0.5, 2.0, x.shape[:2])  # per-point sigma_px (weights 1/sigma²)
+
+    def refined_weighted():
+        for c in chunks:
+            e = estimate_pose_linear(x[c], x0[c], n_c0=n_c0, d0=d0)
+            refine_pose(e, x[c], x0[c], n_c0=n_c0, d0=d0, focal_px=(F_PX, F_PX), sigma_px=sigma[c])
 
     def differential():
         for c, e in zip(chunks, lin_res, strict=True):
@@ -179,6 +187,7 @@ def main() -> None:
             Fc,
         ),
         (f"OpenCV loop: solvePnP(IPPE), {args.workers} threads", cv_ippe_mt, Fc),
+        ("discrete + refinement weighted by per-point sigma_px", refined_weighted, F),
     ):
         t = best_of(fn, args.repeats)
         rows.append((name, frames / t))
