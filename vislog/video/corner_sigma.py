@@ -56,15 +56,16 @@ def image_noise_sigma(gray: NDArray[np.uint8], step: int = 3) -> float:
 
     ``gray (H, W)`` 8-bit; ``step``: the stride over rows and columns of the pixels used.
     """
-    g = np.asarray(gray, dtype=np.float32)
+    g = np.asarray(gray)
     if g.ndim != 2 or g.shape[0] < 3 or g.shape[1] < 3:
         return QUANTIZATION_SIGMA
-    c = g[1:-1:step, 1:-1:step]
-    up, dn = g[0:-2:step, 1:-1:step], g[2::step, 1:-1:step]
-    lf, rt = g[1:-1:step, 0:-2:step], g[1:-1:step, 2::step]
-    d1, d2 = g[0:-2:step, 0:-2:step], g[0:-2:step, 2::step]
-    d3, d4 = g[2::step, 0:-2:step], g[2::step, 2::step]
-    lap = 4.0 * c - 2.0 * (up + dn + lf + rt) + (d1 + d2 + d3 + d4)
+
+    def at(r0: int, c0: int) -> NDArray[np.int32]:  # the pixels at offset (r0, c0), as int32
+        return np.asarray(g[r0 : g.shape[0] - 2 + r0 : step, c0 : g.shape[1] - 2 + c0 : step],
+                          dtype=np.int32)  # fmt: skip
+
+    lap = 4 * at(1, 1) - 2 * (at(0, 1) + at(2, 1) + at(1, 0) + at(1, 2))
+    lap += at(0, 0) + at(0, 2) + at(2, 0) + at(2, 2)
     a = np.abs(lap).ravel()
     med = float(np.partition(a, a.size // 2)[a.size // 2]) if a.size else 0.0
     return max(med / (6.0 * _MAD_GAUSS), QUANTIZATION_SIGMA)
@@ -102,44 +103,43 @@ def corner_sigma_px(
         return out
     sn = image_noise_sigma(gray) if noise_sigma is None else float(noise_sigma)
     half = np.broadcast_to(np.asarray(half_px, dtype=np.int64), (n,))
-    g = np.asarray(gray, dtype=np.float64)
+    g = np.asarray(gray)
     H, W = g.shape[:2]
     finite: NDArray[np.bool_] = np.asarray(np.isfinite(uv).all(axis=1))
     c = np.where(finite[:, None], np.rint(uv), 0.0).astype(np.int64)
-    for h in np.unique(half):
-        k = np.flatnonzero((half == h) & finite)
-        # the window's pixels and their two neighbours on each axis must be inside
-        inside = (c[k, 0] - h >= 1) & (c[k, 0] + h <= W - 2) & (c[k, 1] - h >= 1)
-        inside &= c[k, 1] + h <= H - 2
-        k = k[inside]
-        if k.size == 0:
-            continue
-        off = np.arange(-int(h), int(h) + 1)
-        rows = c[k, 1][:, None, None] + off[None, :, None]  # (m, w, 1)
-        cols = c[k, 0][:, None, None] + off[None, None, :]  # (m, 1, w)
-        gx = 0.5 * (g[rows, cols + 1] - g[rows, cols - 1])
-        gy = 0.5 * (g[rows + 1, cols] - g[rows - 1, cols])
-        # cornerSubPix's window weights exp(-(x/h)² - (y/h)²) on the grid offsets
-        e = np.exp(-((off / float(h)) ** 2))
-        wgt = e[:, None] * e[None, :]
-        dx = cols - uv[k, 0][:, None, None]  # pixel minus corner, px
-        dy = rows - uv[k, 1][:, None, None]
-        wa, wb, wd = wgt * gx * gx, wgt * gx * gy, wgt * gy * gy
-        a, b, d = wa.sum(axis=(1, 2)), wb.sum(axis=(1, 2)), wd.sum(axis=(1, 2))
-        # the gradient noise's share: Σ w² |p - q|² g g^T (var of a gradient component σ²/2)
-        r2 = wgt * (dx * dx + dy * dy)
-        ma, mb, md = (
-            (r2 * wa).sum(axis=(1, 2)),
-            (r2 * wb).sum(axis=(1, 2)),
-            (r2 * wd).sum(axis=(1, 2)),
-        )
-        det = a * d - b * b
-        with np.errstate(divide="ignore", invalid="ignore"):
-            # N^-1 M N^-1 with N = [[a, b], [b, d]], M = [[ma, mb], [mb, md]]
-            ia, ib, id_ = d / det, -b / det, a / det
-            c00 = ia * (ma * ia + mb * ib) + ib * (mb * ia + md * ib)
-            c11 = ib * (ma * ib + mb * id_) + id_ * (mb * ib + md * id_)
-            var = 0.5 * sn * sn * (c00 + c11)
-            good = (det > 1e-12 * (a + d) ** 2) & np.isfinite(var) & (var > 0)
-            out[k] = np.where(good, np.sqrt(0.5 * np.where(good, var, 0.0)), np.nan)
+    # every corner on the largest window, its own window's weights (0 outside it): one pass
+    inside = finite & (c[:, 0] - half >= 1) & (c[:, 0] + half <= W - 2) & (c[:, 1] - half >= 1)
+    inside &= (c[:, 1] + half <= H - 2) & (half >= 1)
+    k = np.flatnonzero(inside)
+    if k.size == 0:
+        return out
+    hk = half[k].astype(np.float64)
+    hmax = int(half[k].max())
+    off = np.arange(-hmax, hmax + 1)
+    ext = np.arange(-hmax - 1, hmax + 2)  # the window and a pixel around it
+    r_idx = np.clip(c[k, 1][:, None] + ext[None, :], 0, H - 1)  # (m, w + 2)
+    c_idx = np.clip(c[k, 0][:, None] + ext[None, :], 0, W - 1)
+    patch = g[r_idx[:, :, None], c_idx[:, None, :]].astype(np.float64)
+    gx = 0.5 * (patch[:, 1:-1, 2:] - patch[:, 1:-1, :-2])  # (m, w, w)
+    gy = 0.5 * (patch[:, 2:, 1:-1] - patch[:, :-2, 1:-1])
+    # cornerSubPix's window weights exp(-(x/h)² - (y/h)²) on the grid offsets, |x|, |y| <= h
+    t = off[None, :] / hk[:, None]
+    e = np.where(np.abs(off)[None, :] <= half[k][:, None], np.exp(-t * t), 0.0)  # (m, w)
+    wgt = e[:, :, None] * e[:, None, :]
+    dx = (c[k, 0][:, None] + off[None, :] - uv[k, 0][:, None])[:, None, :]  # pixel - corner
+    dy = (c[k, 1][:, None] + off[None, :] - uv[k, 1][:, None])[:, :, None]
+    wa, wb, wd = wgt * gx * gx, wgt * gx * gy, wgt * gy * gy
+    a, b, d = wa.sum(axis=(1, 2)), wb.sum(axis=(1, 2)), wd.sum(axis=(1, 2))
+    # the gradient noise's share: Σ w² |p - q|² g g^T (var of a gradient component σ²/2)
+    r2 = wgt * (dx * dx + dy * dy)
+    ma, mb, md = (r2 * wa).sum(axis=(1, 2)), (r2 * wb).sum(axis=(1, 2)), (r2 * wd).sum(axis=(1, 2))
+    det = a * d - b * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # N^-1 M N^-1 with N = [[a, b], [b, d]], M = [[ma, mb], [mb, md]]
+        ia, ib, id_ = d / det, -b / det, a / det
+        c00 = ia * (ma * ia + mb * ib) + ib * (mb * ia + md * ib)
+        c11 = ib * (ma * ib + mb * id_) + id_ * (mb * ib + md * id_)
+        var = 0.5 * sn * sn * (c00 + c11)
+        good = (det > 1e-12 * (a + d) ** 2) & np.isfinite(var) & (var > 0)
+        out[k] = np.where(good, np.sqrt(0.5 * np.where(good, var, 0.0)), np.nan)
     return out
