@@ -124,7 +124,7 @@ def _front_end_ratio(clean: np.ndarray, ref, cam, p: np.ndarray, make, draws: in
 @pytest.mark.parametrize("height", [0.6, 1.5])
 def test_the_chessboard_front_ends_sigma_matches_its_corners_scatter(height: float) -> None:
     """``ChessboardTracker``'s own corners and sigmas (squares of 37 and 15 px): within a
-    factor of 2 (measured 1.5 and 1.0)."""
+    factor of 2 (measured 1.54 and 0.97)."""
     from test_chessboard_frontend import SQUARE_M, texture
 
     from vislog.video.chessboard_frontend import ChessboardTracker

@@ -289,15 +289,17 @@ class BoardTracker:
             out[np.flatnonzero(k)[agree]] = sub[agree]
         return {m: out[4 * j : 4 * j + 4] for j, m in enumerate(ms)}
 
-    def window_half(self, corners: FloatArray) -> int:
-        """Half-side (px) of the window a marker's corners are refined in, from its corners
-        ``(4, 2)``: ``cornerSubPix``'s of :meth:`_refined` (0.3 of a cell, 1 to 5 px), or of
-        :meth:`_refine_x_corners` for Kalibr's tags (a cell, 2 to 5 px). The same window
-        gives the corners' ``sigma_px`` (:mod:`vislog.video.corner_sigma`)."""
-        cell = _side_px(corners) / self._cells
+    def window_half(self, corners: FloatArray) -> IntArray:
+        """Half-side (px) of the window each marker's corners are refined in, from the corners
+        ``(K, 4, 2)`` of ``K`` markers: ``cornerSubPix``'s of :meth:`_refined` (0.3 of a cell,
+        1 to 5 px), or of :meth:`_refine_x_corners` for Kalibr's tags (a cell, 2 to 5 px). The
+        same window gives the corners' ``sigma_px`` (:mod:`vislog.video.corner_sigma`)."""
+        c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
+        side = np.sqrt(((c - c[:, [3, 0, 1, 2]]) ** 2).sum(axis=2)).mean(axis=1)
+        cell = side / self._cells
         if self._wide_border:
-            return int(np.clip(round(cell), 2, 5))
-        return int(np.clip(round(0.3 * cell), 1, 5))
+            return np.clip(np.round(cell), 2, 5).astype(np.int64)
+        return np.clip(np.round(0.3 * cell), 1, 5).astype(np.int64)
 
     def _klt(self, gray: NDArray[np.uint8], markers: list[int]) -> dict[int, FloatArray]:
         import cv2
@@ -428,7 +430,7 @@ class BoardTracker:
                 feature_id=np.zeros(0, np.int64), uv_px=np.zeros((0, 2)), status=STATUS_TOO_FEW,
                 H=nan_h, detected=detect,
             )  # fmt: skip
-        half = np.repeat([self.window_half(uv_all[m]) for m in markers], 4)
+        half = np.repeat(self.window_half(uv), 4)  # uv: the markers' corners, four each
         sigma = corner_sigma_px(gray, uv[sel], half[sel])
         return FrameTracks(
             feature_id=fid[sel], uv_px=uv[sel], status=STATUS_OK, H=nan_h, detected=detect,

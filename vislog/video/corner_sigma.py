@@ -20,8 +20,8 @@ of KLT, over the window their marker's corners are refined in.
 ``[[1, -2, 1], [-2, 4, -2], [1, -2, 1]]``, which cancels any image that is linear over 3 × 3
 pixels and gives ``6 σ_n`` of white noise), with the median of its magnitude instead of the
 mean so that the pad's edges do not count (``σ_n = median|L| / (6 · 0.6745)``, the MAD of a
-Gaussian), on every third pixel of every third row. It is floored at the 8-bit quantization
-noise, ``sqrt(1/12)`` DN.
+Gaussian), on every fifth pixel of every fifth row (12,000 pixels of a 640 × 480 frame). It is
+floored at the 8-bit quantization noise, ``sqrt(1/12)`` DN.
 
 **Gradients** (:func:`corner_sigma_px`): central differences ``(I[x+1] - I[x-1]) / 2`` at every
 pixel of the ``(2h + 1)²`` window centred on the corner's nearest pixel.
@@ -51,7 +51,7 @@ QUANTIZATION_SIGMA = math.sqrt(1.0 / 12.0)
 _MAD_GAUSS = 0.6744897501960817
 
 
-def image_noise_sigma(gray: NDArray[np.uint8], step: int = 3) -> float:
+def image_noise_sigma(gray: NDArray[np.uint8], step: int = 5) -> float:
     """Standard deviation of the image noise, DN (module docstring, "Noise").
 
     ``gray (H, W)`` 8-bit; ``step``: the stride over rows and columns of the pixels used.
