@@ -171,3 +171,41 @@ def test_the_apriltag3_front_ends_sigma_matches_its_corners_scatter(height: floa
         clean.astype(np.float32), ref, cam, p, lambda: BoardTracker(ref, cam, cfg), draws=12
     )
     assert 0.5 < ratio < 5.0, ratio
+
+
+def test_vislog_track_writes_sigma_px_to_csv_and_mcap(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """``vislog track`` over a chessboard video: every corner of a tracked frame has a finite
+    positive ``sigma_px``; the frame without the board is its placeholder row, sigma empty."""
+    from _cli import CliRunner
+    from test_chessboard_frontend import SQUARE_M, flight
+
+    from vislog.cli.main import app
+    from vislog.io.config.calibration import write_camera_yaml
+    from vislog.io.logs.tracks_csv import read_tracks_csv
+    from vislog.io.mcap_log import read_log
+
+    d = flight(9, 7, 0.0)
+    images = d["images"][:4]
+    images[2] = np.full_like(images[2], 200)  # the floor only
+    video = tmp_path / "v.avi"
+    w = cv2.VideoWriter(str(video), cv2.VideoWriter.fourcc(*"MJPG"), 30.0, (640, 480), False)
+    for img in images:
+        w.write(img)
+    w.release()
+    write_camera_yaml(tmp_path / "cam.yaml", d["cam"])
+    (tmp_path / "board.yaml").write_text(
+        f"distance_m: 1.0\nchessboard: {{cols: 9, rows: 7, square_m: {SQUARE_M}}}\n"
+    )
+    for out in (tmp_path / "tracks.csv", tmp_path / "tracks.mcap"):
+        res = CliRunner().invoke(
+            app,
+            ["track", str(video), "--calib", str(tmp_path / "cam.yaml"),
+             "--reference", str(tmp_path / "board.yaml"), "-o", str(out)],
+        )  # fmt: skip
+        assert res.exit_code == 0, res.stderr
+        tr = read_tracks_csv(out) if out.suffix == ".csv" else read_log(out).tracks
+        assert tr is not None and tr.sigma_px is not None
+        seen = tr.feature_id >= 0
+        assert np.all(tr.sigma_px[seen] > 0) and np.all(tr.sigma_px[seen] < 0.5)
+        assert np.isnan(tr.sigma_px[~seen]).all() and (tr.frame[~seen] == 2).all()
+        assert seen.sum() == 3 * 63
