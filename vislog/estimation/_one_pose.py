@@ -7,8 +7,9 @@ gather or per-frame validation is paid. Every step computes the same quantity as
 step of the same name (the same Hartley normalization, moment matrices, Schur complement and
 Rayleigh updates for eq. (4), the same decomposition, disambiguation by the reference normal,
 Proposition 5's scale and Gauss-Newton schedule), so the numbers agree with the batched path to
-rounding (``tests/estimation/test_frame.py``). The points enter with 0/1 weights only through
-the sums over points; a per-point weight would enter in the same places.
+rounding (``tests/estimation/test_frame.py``). The DLT takes the points with equal weights; the
+refinement and the pose covariance divide each residual by the point's sigma where the frame
+has them (``scale = 1 / sigma``, :mod:`vislog.estimation.weights`), as the batched path does.
 
 Shapes: ``x, x0`` ``(n, 2)`` normalized current and reference image points (finite, the ones
 used), ``n_ref`` ``(3,)`` the unit pad normal in ``c0``, ``d0`` m.
@@ -476,16 +477,23 @@ _SIGNS_X = np.array([-1.0, 1.0, -1.0, 1.0, 1.0, -1.0])[:, None]
 _SIGNS_Y = np.array([-1.0, 1.0, 1.0, 1.0, 1.0, -1.0])[:, None]
 
 
-def design(u: FloatArray, v: FloatArray, iz: FloatArray, fx: float, fy: float) -> FloatArray:
+def design(
+    u: FloatArray, v: FloatArray, iz: FloatArray, fx: float, fy: float,
+    scale: FloatArray | None = None,
+) -> FloatArray:  # fmt: skip
     """``J^T`` ``(6, 2n)`` of the pixel residuals in the left perturbation ``(δ, ε)``.
 
     The ``u`` rows ``f_x (-uv, 1 + u², -v, 1/Z, 0, -u/Z)``, then the ``v`` rows
-    ``f_y (-(1 + v²), uv, u, 0, 1/Z, -v/Z)`` (eq. (3) differentiated).
+    ``f_y (-(1 + v²), uv, u, 0, 1/Z, -v/Z)`` (eq. (3) differentiated); each point's columns
+    times ``scale (n,)`` (``1 / sigma``, 1/px) where given.
     """
     zero = np.zeros_like(u)
     uv_ = u * v
     Jx = np.array([uv_, 1.0 + u * u, v, iz, zero, u * iz])
     Jy = np.array([1.0 + v * v, uv_, u, zero, iz, v * iz])
+    if scale is not None:
+        Jx = Jx * scale
+        Jy = Jy * scale
     return np.concatenate([Jx * (fx * _SIGNS_X), Jy * (fy * _SIGNS_Y)], axis=1)
 
 
@@ -522,8 +530,9 @@ _COMBINATIONS: dict[tuple[float, float], FloatArray] = {}
 
 
 def _normal(
-    X0h: FloatArray, Rcc0: fl.Mat, t: fl.Vec, b: FloatArray, C: FloatArray
-) -> tuple[FloatArray, FloatArray, float, bool]:
+    X0h: FloatArray, Rcc0: fl.Mat, t: fl.Vec, b: FloatArray, C: FloatArray,
+    scale: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray, float, bool]:  # fmt: skip
     """Gauss-Newton's ``J^T J`` ``(6, 6)``, ``J^T r`` ``(6,)`` and cost ``r^T r`` (px²) at the
     pose ``(Rcc0, t)`` (``X_c = Rcc0 X0 + t``; ``X0h = (X0, 1)`` ``(n, 4)``), and whether every
     point is in front of the camera (``Z > 1e-12``: else ``Z`` is clamped, as the batched path).
@@ -531,7 +540,8 @@ def _normal(
     ``b`` ``(n, 6)`` holds ``(u, v, 1, 1/Z, x, y)`` per point (its ``u, v, 1/Z`` columns are
     written here): ``(b ⊗ b) C`` holds per point the rows ``[J_u, r_u]`` and ``[J_v, r_v]`` of
     :func:`design` and the residuals; as ``(2n, 7)`` rows, their product with themselves is
-    ``[[J^T J, J^T r], [r^T J, r^T r]]``.
+    ``[[J^T J, J^T r], [r^T J, r^T r]]``. ``scale (n,)`` (``1 / sigma``, 1/px) multiplies each
+    point's two rows: then ``J^T W J``, ``J^T W r`` and the χ² ``r^T W r``.
     """
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = Rcc0
     X = X0h @ np.array([[r00, r10, r20], [r01, r11, r21], [r02, r12, r22], t])
@@ -542,7 +552,10 @@ def _normal(
     iz = np.divide(1.0, Z, out=b[:, 3])
     np.multiply(X[:, :2], iz[:, None], out=b[:, :2])
     n = b.shape[0]
-    F = ((b[:, :, None] * b[:, None, :]).reshape(n, 36) @ C).reshape(2 * n, 7)
+    F = (b[:, :, None] * b[:, None, :]).reshape(n, 36) @ C
+    if scale is not None:
+        F *= scale[:, None]
+    F = F.reshape(2 * n, 7)
     G = F.T @ F
     return G[:6, :6], G[:6, 6], float(G[6, 6]), front
 
@@ -555,12 +568,16 @@ def refine(
     d0: float,
     focal: tuple[float, float],
     max_iterations: int = 10,
+    scale: FloatArray | None = None,
 ) -> OnePose:
     """Gauss-Newton on the reprojection error (:func:`~vislog.estimation.refine.refine_pose`).
 
     ``est`` must be usable (``OK`` or ``AT_REFERENCE``); ``side.X0h`` holds the pad points
     ``(n, 4)`` (homogeneous) of ``x``'s reference points. Returns the refined estimate with the last step's
     ``J^T J`` (px²) and final cost (px²) where it moved (``iterations > 0``).
+    ``scale (n,)``: ``1 / sigma`` of each point (1/px), dividing its residuals (then
+    ``J^T W J`` and the cost are unitless, a χ², and the pose's reprojection RMS is left to the
+    caller's transfer); None: residuals in px.
     """
     fx, fy = float(focal[0]), float(focal[1])
     C = _COMBINATIONS.get((fx, fy))
@@ -573,7 +590,7 @@ def refine(
     b[:, 4:] = x
     Rcc0 = fl.transpose(est.R.tolist())
     t = [-e for e in fl.mv(Rcc0, est.p.tolist())]
-    H, g, cost, front = _normal(X0h, Rcc0, t, b, C)
+    H, g, cost, front = _normal(X0h, Rcc0, t, b, C, scale)
     R_lin, t_lin, cost_lin, front_lin = Rcc0, t, cost, front
     iters = 0
     H_used = _EYE6
@@ -586,7 +603,7 @@ def refine(
         Rcc0 = fl.mm(dR, Rcc0)
         dt = fl.mv(dR, t)
         t = [dt[0] + dl[3], dt[1] + dl[4], dt[2] + dl[5]]
-        H, g, cost, front = _normal(X0h, Rcc0, t, b, C)
+        H, g, cost, front = _normal(X0h, Rcc0, t, b, C, scale)
         iters = step + 1
         if step >= 1:
             moving = (c_prev - cost) > REFINE_COST_TOL * c_prev and max(map(abs, dl)) > (
@@ -606,7 +623,7 @@ def refine(
         n=np.array(fl.mtv(R, nr)), d=d, R_all=est.R_all, p_all=est.p_all, n_all=est.n_all,
         choice=est.choice, score=est.score, runner_up=est.runner_up, eig_ratio=est.eig_ratio,
         iterations=iters, info=H_used if iters > 0 else None, cost=cost if iters > 0 else None,
-        rms_px=math.sqrt(cost / x.shape[0]) if front else None,
+        rms_px=math.sqrt(cost / x.shape[0]) if front and scale is None else None,
     )  # fmt: skip
 
 
@@ -628,16 +645,20 @@ def pose_covariance(
     d0: float,
     focal: tuple[float, float],
     noise_px: float | None,
+    scale: FloatArray | None = None,
 ) -> FloatArray:
     """Covariance ``(6, 6)`` of the pose error ``(δ, ε)`` (rad², m²), NaN where not finite.
 
     From the refinement's ``J^T J`` and cost when it has them, else at the pose
-    (:func:`~vislog.estimation.uncertainty.pose_covariance`).
+    (:func:`~vislog.estimation.uncertainty.pose_covariance`). With ``scale`` (``1 / sigma``
+    per point, as given to :func:`refine`) the frame is whitened: ``(J^T W J)^{-1}``.
     """
     count = x.shape[0]
     dof = max(2 * count - 6, 1)
     if est.info is not None and est.cost is not None:
         sigma2 = est.cost / dof if noise_px is None else float(noise_px) ** 2
+        if scale is not None:
+            sigma2 = 1.0
         inv = safe_inv(est.info)
         if inv is not None:
             cov = sigma2 * inv
@@ -649,8 +670,10 @@ def pose_covariance(
     X0 = reference_points(x0, n_ref, d0)
     Rcc0 = est.R.T
     u, v, iz = _project(X0, Rcc0, -(Rcc0 @ est.p))
-    J = design(u, v, iz, fx, fy)
-    if noise_px is None:
+    J = design(u, v, iz, fx, fy, scale)
+    if scale is not None:
+        sigma2 = 1.0
+    elif noise_px is None:
         ru = (u - x[:, 0]) * fx
         rv = (v - x[:, 1]) * fy
         sigma2 = float(ru @ ru + rv @ rv) / dof

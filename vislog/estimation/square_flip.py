@@ -247,16 +247,27 @@ def _decide(
 def _precision(
     H: tuple[FloatArray, FloatArray], Rs: tuple[FloatArray, FloatArray], cost: FloatArray,
     range_m: FloatArray, distinct: BoolArray, n_ref: FloatArray, noise_px: float | None,
+    sigma_med: FloatArray | None = None,
 ) -> tuple[BoolArray, FloatArray, FloatArray]:  # fmt: skip
     """Rule 2 of the module docstring for ``K`` frames: which are imprecise, and the two
     candidates' attitude standard deviations (rad, :func:`spread`).
 
     ``H``: the candidates' information ``(K, 6, 6)`` each; ``Rs``: their ``R_c0_c``; ``cost``:
     the first's final cost (px²); ``range_m``: the distance to the square; ``distinct``: the
-    second is another solution (else only the first counts).
+    second is another solution (else only the first counts). ``sigma_med (K,)``: with per-corner
+    sigmas, the median of each square's (px); ``H`` and ``cost`` are then whitened, and the
+    variance factor multiplying ``H^{-1}`` is the larger of 1 (the sigmas), the residuals'
+    estimate (or ``noise_px² / sigma_med²`` where the noise is given) and
+    ``NOISE_FLOOR_PX² / sigma_med²``: the pixel noise the rule assumes is never below what it
+    assumes without sigmas.
     """
-    if noise_px is None:
-        sigma2 = np.maximum(cost / (2 * SQUARE_POINTS - 6), NOISE_FLOOR_PX**2)
+    dof = 2 * SQUARE_POINTS - 6
+    if sigma_med is not None:
+        s2 = sigma_med**2
+        seen = cost / dof if noise_px is None else float(noise_px) ** 2 / s2
+        sigma2 = np.maximum(np.maximum(seen, NOISE_FLOOR_PX**2 / s2), 1.0)
+    elif noise_px is None:
+        sigma2 = np.maximum(cost / dof, NOISE_FLOOR_PX**2)
     else:
         sigma2 = np.full(cost.shape, float(noise_px) ** 2)
     lat_a, att_a = spread(H[0], sigma2, Rs[0], n_ref)
@@ -292,6 +303,7 @@ def resolve_single_squares(
     focal_px: tuple[float, float],
     prior: Prior | None = None,
     noise_px: float | None = None,
+    sigma_px: FloatArray | None = None,
 ) -> tuple[DiscreteEstimate, FloatArray, FloatArray, IntArray]:
     """Choose between a single square's two poses, or mark the frame ambiguous (module docstring).
 
@@ -319,6 +331,9 @@ def resolve_single_squares(
         The usable pose of the frame before the first row, if any.
     noise_px : float, optional
         The corner noise, px; default: the residuals', at least :data:`NOISE_FLOOR_PX`.
+    sigma_px : (F, N), optional
+        The refinement's per-point sigmas (px): the mirror is refined with the same weights,
+        and ``information`` and ``cost`` are then whitened (unitless).
 
     Returns
     -------
@@ -340,6 +355,7 @@ def resolve_single_squares(
     m = mask[idx]
     X0 = reference_points_3d(np.where(m[..., None], x0f[idx], 0.0), n_ref, d0)
     w = m.astype(np.float64)
+    wr = w if sigma_px is None else np.where(m, 1.0 / sigma_px[idx], 0.0)
     xs = np.where(m[..., None], x[idx], 0.0)
 
     def refined_mirror(
@@ -348,7 +364,7 @@ def resolve_single_squares(
         Rm, pm = mirrored_pose(Rk, pk, X0, w, n_ref, d0)
         Rcc0 = np.swapaxes(Rm, 1, 2).copy()
         t = -np.einsum("kij,kj->ki", Rcc0, pm)
-        Rcc0, t, _, H, c = _gauss_newton(X0, xs, w, focal_px, Rcc0, t, 10)
+        Rcc0, t, _, H, c = _gauss_newton(X0, xs, wr, focal_px, Rcc0, t, 10)
         Rm = np.swapaxes(Rcc0, 1, 2)
         pm = -np.einsum("kij,kj->ki", Rm, t)
         return Rm, pm, H, c, transfer_rms(Rm, pm, x0f[idx], x[idx], m, n_ref, d0, focal_px)
@@ -373,6 +389,7 @@ def resolve_single_squares(
     imprecise, att_a, att_b = _precision(
         (info[idx], H_b), (R[idx], Rb), cost[idx], np.linalg.norm(Xbar - p[idx], axis=1),
         distinct, n_ref, noise_px,
+        None if sigma_px is None else np.nanmedian(np.where(m, sigma_px[idx], np.nan), axis=1),
     )  # fmt: skip
     status = est.status.copy()
     row_of = {int(f): i for i, f in enumerate(frame)}
