@@ -101,6 +101,40 @@ def test_weighted_covariance_predicts_the_pose_errors(flight: dict, estimates: d
     assert 0.75 * 6 < float(np.mean(m2)) < 1.25 * 6, float(np.mean(m2))
 
 
+def _mahalanobis2(est: object, poses: list) -> np.ndarray:
+    p_true = np.array([p for p, _ in poses])
+    R_w_b_true = np.array([R for _, R in poses]) @ REFERENCE.R_b_c.T
+    dth = log_so3(np.swapaxes(est.R_w_b, 1, 2) @ R_w_b_true)  # type: ignore[attr-defined]
+    e = np.concatenate([dth, p_true - est.p_w_b], axis=1)  # type: ignore[attr-defined]
+    return np.einsum("fi,fij,fj->f", e, np.linalg.inv(est.pose_cov), e)  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize("refine", [True, False])
+def test_sigmas_ten_times_too_small_still_give_a_calibrated_covariance(
+    flight: dict, refine: bool
+) -> None:
+    """The front ends' sigmas can understate a corner's error (``docs/video.md``: image noise
+    only). Claimed 10x smaller than the noise drawn, the weights keep their ratios but the
+    variance factor ``χ² / (2N - 6)`` of the residuals brings the covariance back to the errors:
+    mean Mahalanobis² within 25 % of 6 (it would be about 600 with ``(J^T W J)^{-1}`` alone).
+    The one-frame path gives the same covariance, refined or not (``refine=False``: the
+    covariance at the linear pose, optimistic there since that pose ignores the weights)."""
+    tracks = flight["tracks"]
+    told = dataclasses.replace(tracks, sigma_px=tracks.sigma_px / 10.0)
+    est = estimate_tracks(told, CAMERA, REFERENCE, refine=refine)
+    if refine:
+        m2 = _mahalanobis2(est, flight["poses"])
+        assert 0.75 * 6 < float(np.mean(m2)) < 1.25 * 6, float(np.mean(m2))
+    sel = told.frame < 20
+    for f in range(20):
+        k = told.frame[sel] == f
+        one = estimate_frame(
+            np.column_stack([told.u_px[sel][k], told.v_px[sel][k]]), told.feature_id[sel][k],
+            CAMERA, REFERENCE, sigma_px=told.sigma_px[sel][k], refine=refine,
+        )  # fmt: skip
+        np.testing.assert_allclose(one.pose_cov[0], est.pose_cov[f], rtol=1e-9, atol=1e-15)
+
+
 def test_a_log_without_sigmas_or_with_unknown_ones_is_estimated_as_before(flight: dict) -> None:
     tracks = flight["tracks"]
     part = dataclasses.replace(tracks, sigma_px=None)

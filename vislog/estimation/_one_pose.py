@@ -657,8 +657,8 @@ def pose_covariance(
     dof = max(2 * count - 6, 1)
     if est.info is not None and est.cost is not None:
         sigma2 = est.cost / dof if noise_px is None else float(noise_px) ** 2
-        if scale is not None:
-            sigma2 = 1.0
+        if scale is not None:  # whitened: the variance factor, at least the sigmas' own
+            sigma2 = max(est.cost / dof, 1.0) if noise_px is None else 1.0
         inv = safe_inv(est.info)
         if inv is not None:
             cov = sigma2 * inv
@@ -671,14 +671,16 @@ def pose_covariance(
     Rcc0 = est.R.T
     u, v, iz = _project(X0, Rcc0, -(Rcc0 @ est.p))
     J = design(u, v, iz, fx, fy, scale)
-    if scale is not None:
-        sigma2 = 1.0
-    elif noise_px is None:
+    if noise_px is None:
         ru = (u - x[:, 0]) * fx
         rv = (v - x[:, 1]) * fy
+        if scale is not None:
+            ru, rv = ru * scale, rv * scale
         sigma2 = float(ru @ ru + rv @ rv) / dof
+        if scale is not None:
+            sigma2 = max(sigma2, 1.0)
     else:
-        sigma2 = float(noise_px) ** 2
+        sigma2 = 1.0 if scale is not None else float(noise_px) ** 2
     inv = safe_inv(J @ J.T)
     return np.full((6, 6), np.nan) if inv is None else sigma2 * inv
 

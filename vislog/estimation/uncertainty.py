@@ -9,8 +9,12 @@ perturbed on the left, ``R_c_c0 ← exp(δ) R_c_c0``, ``t ← exp(δ) t + ε`` (
 pose of ``refine=False`` the same expression is the bound it would attain if it were efficient:
 optimistic.) Where the points carry pixel standard deviations ``σ_j`` (a *whitened* frame,
 :mod:`vislog.estimation.weights`), the residuals are divided by them and the covariance is
-``(J^T W J)^{-1}``, ``W = diag(1 / σ_j²)``: the same weights as the refinement's, no noise
-level estimated.
+``s² (J^T W J)^{-1}``, ``W = diag(1 / σ_j²)``: the same weights as the refinement's, scaled by
+the a-posteriori variance factor ``s² = max(r^T W r / (2N - 6), 1)`` (``s² = 1`` where
+``noise_px`` is given). The front ends' sigmas are the image noise's share of a corner's error
+(``docs/video.md``), a lower bound on it: the factor lets the residuals widen the covariance
+where the corners are worse than their sigmas say (blur, a marker's fixed offsets), never
+narrow it below the sigmas.
 
 **Velocity, paper's route** (:func:`planar_velocity_cov`). The 8-dof ``B`` of eq. (7) is a local
 reparametrization of ``(v, ω, n)`` (``n`` a unit vector, 2 dof) through eq. (5), so to first
@@ -139,19 +143,30 @@ def pose_covariance_c(
     if noise_px is None:
         ru = np.where(m, u - x[..., 0], 0.0) * fx
         rv = np.where(m, v - x[..., 1], 0.0) * fy
+        if sigma_px is not None:  # whitened residuals (w is 1 in the frames without sigmas)
+            ru, rv = ru * w, rv * w
         sigma2 = (np.einsum("fn,fn->f", ru, ru) + np.einsum("fn,fn->f", rv, rv)) / np.maximum(
             2 * count - 6, 1
         )
     else:
         sigma2 = np.full(x.shape[0], float(noise_px) ** 2)
     if whitened is not None:
-        sigma2 = np.where(whitened, 1.0, sigma2)
+        sigma2 = np.where(whitened, _variance_factor(sigma2, noise_px), sigma2)
     Hinv, fine = safe_inv(H)
     good &= fine
     cov = sigma2[:, None, None] * Hinv
     cov[~good] = np.nan
     sigma2 = np.where(good, sigma2, np.nan)
     return cov, sigma2
+
+
+def _variance_factor(chi2_dof: FloatArray, noise_px: float | None) -> FloatArray:
+    """The factor of ``(J^T W J)^{-1}`` in a whitened frame (module docstring): the residuals'
+    ``χ² / (2N - 6)`` but at least 1, or 1 where ``noise_px`` is given (it then stands only for
+    the points without a sigma)."""
+    if noise_px is not None:
+        return np.ones_like(chi2_dof)
+    return np.maximum(chi2_dof, 1.0)
 
 
 def pose_covariance(
@@ -175,8 +190,9 @@ def pose_covariance(
 
     ``information`` and ``cost`` are :func:`~vislog.estimation.refine.refine_pose_information`'s
     (``J^T J`` of the last Gauss-Newton step, the final cost): where finite, the covariance is
-    ``σ² (J^T J)^{-1}`` with ``σ² = cost / (2N - 6)`` (or ``noise_px²``; 1 in the
-    ``whitened`` frames, whose information is ``J^T W J`` with the ``sigma_px`` weights) at no
+    ``σ² (J^T J)^{-1}`` with ``σ² = cost / (2N - 6)`` (or ``noise_px²``; in the ``whitened``
+    frames, whose information is ``J^T W J`` with the ``sigma_px`` weights and whose cost is a
+    χ², the variance factor of the module docstring) at no
     extra cost; the other usable frames (``refine=False``, or a kept linear pose) get
     :func:`pose_covariance_c`. Returns ``(F, 6, 6)``, NaN where not ``usable``.
     """
@@ -189,7 +205,7 @@ def pose_covariance(
         else:
             sigma2 = np.full(F, float(noise_px) ** 2)
         if whitened is not None:
-            sigma2 = np.where(whitened, 1.0, sigma2)
+            sigma2 = np.where(whitened, _variance_factor(sigma2, noise_px), sigma2)
         cov = sigma2[:, None, None] * safe_inv(information)[0]
     cov[~usable] = np.nan
     redo = np.flatnonzero(usable & ~np.isfinite(cov).all(axis=(1, 2)))
