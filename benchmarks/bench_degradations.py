@@ -22,9 +22,9 @@ Both routes see the same frames. **vislog**: the frames as an image sequence thr
 front end and the estimators (``track_frames`` + ``estimate_tracks``, what ``vislog estimate
 FRAMES/ --fps 30`` runs). **OpenCV**: per frame ``cv2.aruco.ArucoDetector`` (default parameters),
 the board's corners of every marker found into ``cv2.solvePnP(SOLVEPNP_IPPE)``. Reported: the
-detection rate (frames with a pose) of each, and the RMS camera position error (mm) and RMS
-attitude error (degrees) over the frames where both have a pose, against the rendering's truth at
-each frame's stamp (row 0's time).
+detection rate (frames with a pose) of each, the rate of poses within 3 % of the range (the
+right ones), and the RMS camera position error (mm) and RMS attitude error (degrees) over the
+frames where both have a pose, against the rendering's truth at each frame's stamp (row 0's time).
 """
 
 from __future__ import annotations
@@ -181,6 +181,17 @@ def errors(
     return float(np.sqrt(np.mean(pos**2)) * 1e3), float(np.sqrt(np.mean(ang**2)))
 
 
+#: A pose counts as right within this fraction of the camera's range to the pad (the bound
+#: vislog guarantees for a single square's ``ok`` pose: docs/conventions.md, "One square alone").
+GOOD_FRACTION = 0.03
+
+
+def good_rate(ok: NDArray, P: NDArray, P_true: NDArray) -> float:
+    """The fraction of frames with a pose within :data:`GOOD_FRACTION` of the range."""
+    err = np.linalg.norm(np.where(ok[:, None], P, np.inf) - P_true, axis=1)
+    return float(np.mean(err <= GOOD_FRACTION * np.linalg.norm(P_true, axis=1)))
+
+
 def run(n: int, dictionary: str) -> list[dict]:
     sc = scene(dictionary)
     out = []
@@ -193,6 +204,7 @@ def run(n: int, dictionary: str) -> list[dict]:
         op, oa = errors(o_ok, o_P, o_R, P, R, both)
         out.append({
             "group": group, "label": label, "v_rate": v_ok.mean(), "o_rate": o_ok.mean(),
+            "v_good": good_rate(v_ok, v_P, P), "o_good": good_rate(o_ok, o_P, P),
             "v_mm": vp, "o_mm": op, "v_deg": va, "o_deg": oa, "n_both": int(both.sum()),
         })  # fmt: skip
         print(
@@ -205,14 +217,16 @@ def run(n: int, dictionary: str) -> list[dict]:
 
 def table(rows: list[dict], n: int, dictionary: str, seconds: float, load: str = "") -> str:
     lines = [
-        "| effect | setting | detection rate, vislog / OpenCV | position RMS mm, vislog / OpenCV "
-        "| attitude RMS deg, vislog / OpenCV | vislog at or below |",
-        "|---|---|---|---|---|---|",
+        "| effect | setting | detection rate, vislog / OpenCV | poses within 3 % of the range, "
+        "vislog / OpenCV | position RMS mm, vislog / OpenCV | attitude RMS deg, vislog / OpenCV "
+        "| vislog at or below |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        below = r["v_mm"] <= r["o_mm"] and r["v_deg"] <= r["o_deg"] and r["v_rate"] >= r["o_rate"]
+        below = r["v_mm"] <= r["o_mm"] and r["v_deg"] <= r["o_deg"] and r["v_good"] >= r["o_good"]
         lines.append(
             f"| {r['group']} | {r['label']} | {r['v_rate']:.0%} / {r['o_rate']:.0%} "
+            f"| {r['v_good']:.0%} / {r['o_good']:.0%} "
             f"| {r['v_mm']:.1f} / {r['o_mm']:.1f} | {r['v_deg']:.3f} / {r['o_deg']:.3f} "
             f"| {'yes' if below else '**no**'} |"
         )
@@ -222,8 +236,12 @@ def table(rows: list[dict], n: int, dictionary: str, seconds: float, load: str =
         f"({n} frames a row, {dictionary}, {platform.machine()}, {seconds:.0f} s{load}); the scene, "
         "the effects and both routes are described in the benchmark's docstring and in "
         "`docs/simulation.md` section 10. Errors are RMS over the frames where both routes have a "
-        "pose; *at or below* means vislog's position and attitude errors are at or below the "
-        "OpenCV route's and its detection rate at or above.\n\n"
+        "pose. The detection rate counts the frames with a pose; the next column only those whose "
+        "position is within 3 % of the camera's range to the pad (the bound vislog keeps for the "
+        "pose of one square alone, `docs/conventions.md`: where it cannot, the frame is "
+        "`ambiguous_pose` and has no pose, while OpenCV's IPPE returns one of the two solutions "
+        "anyway). *At or below* means vislog's position and attitude errors are at or below the "
+        "OpenCV route's and its rate of poses within 3 % at or above.\n\n"
     )
     return head + "\n".join(lines) + "\n"
 
