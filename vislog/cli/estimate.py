@@ -8,6 +8,7 @@ the command so that ``vislog --help`` stays fast. The work itself lives in
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -244,6 +245,8 @@ def run_estimate(
     smooth_gyro_std: float | None = None,
     smooth_max_bridge_s: float = 0.5,
     fps: float | None = None,
+    noise_px: float | None = None,
+    flow_noise_pxps: float | None = None,
 ) -> int:
     """Run ``vislog estimate``; returns the exit code (0, or 3 for a truncated input).
 
@@ -251,7 +254,10 @@ def run_estimate(
     inputs); ``ros2`` writes ``out`` as a rosbag2 directory
     (:func:`vislog.io.outputs.ros2_bag.write_ros2_estimates`). ``smooth`` smooths the estimates
     over the whole log (:mod:`vislog.cli._smooth`). ``fps`` times photos whose times are not
-    otherwise known; without any times their velocities get the status ``time_unknown``."""
+    otherwise known; without any times their velocities get the status ``time_unknown``.
+    ``noise_px``/``flow_noise_pxps``: the known pixel and image-velocity noise of the
+    covariances and of the single-square rule (:func:`~vislog.estimation.pipeline.estimate_tracks`);
+    default: estimated per frame from the residuals."""
     from vislog.errors import EXIT_OK, EXIT_TRUNCATED, UsageError
     from vislog.estimation.pipeline import VELOCITY_METHODS, estimate_track_batches, estimate_tracks
 
@@ -259,6 +265,9 @@ def run_estimate(
         raise UsageError(
             f"--velocity-method {velocity_method!r}: expected one of {', '.join(VELOCITY_METHODS)}"
         )
+    for flag, value in (("--noise-px", noise_px), ("--flow-noise-pxps", flow_noise_pxps)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise UsageError(f"{flag} must be a positive number, got {value:g}")
     if out is not None and not ros2:
         from vislog.io.atomic import check_output_file
 
@@ -299,6 +308,8 @@ def run_estimate(
         "robust": robust,
         "robust_threshold_px": robust_threshold_px,
         "velocity_method": velocity_method,
+        "noise_px": noise_px,
+        "flow_noise_pxps": flow_noise_pxps,
         "seed": seed,
         "workers": workers,
     }
@@ -536,6 +547,7 @@ Examples:
   vislog estimate sample_data/landing.mcap --smooth -o est_smooth.csv
   vislog estimate mav0/cam0 --calib camera.yaml --reference pad.yaml -o est.csv
   vislog estimate 'photos/*.jpg' --fps 10 --calib camera.yaml --reference pad.yaml
+  vislog estimate sample_data/landing.mcap --noise-px 2 -o est.csv
 """
 
 
@@ -626,6 +638,25 @@ def register(app: typer.Typer) -> None:
                 "eight-point.",
             ),
         ] = "pose-aided",
+        noise_px: Annotated[
+            float | None,
+            typer.Option(
+                "--noise-px",
+                metavar="PX",
+                help="Known image noise of the feature positions, px (std per axis): the pose "
+                "covariances and the one-square rule use it. Default: estimated per frame from "
+                "the residuals. Tracks with sigma_px keep their own.",
+            ),
+        ] = None,
+        flow_noise_pxps: Annotated[
+            float | None,
+            typer.Option(
+                "--flow-noise-pxps",
+                metavar="PX/S",
+                help="Known noise of the image velocities, px/s, for the velocity covariances. "
+                "Default: estimated per frame from the residuals.",
+            ),
+        ] = None,
         seed: Annotated[
             int, typer.Option("--seed", metavar="N", help="Seed of the RANSAC sampler (--robust).")
         ] = 0,
@@ -649,7 +680,8 @@ def register(app: typer.Typer) -> None:
                 velocity_method=velocity_method, seed=seed, workers=workers, progress=progress,
                 image_topic=image_topic, calib_topic=calib_topic, ros2=ros2, smooth=smooth,
                 smooth_accel_std=smooth_accel_std, smooth_gyro_std=smooth_gyro_std,
-                smooth_max_bridge_s=smooth_max_bridge_s, fps=fps,
+                smooth_max_bridge_s=smooth_max_bridge_s, fps=fps, noise_px=noise_px,
+                flow_noise_pxps=flow_noise_pxps,
             )  # fmt: skip
         if code:
             raise typer.Exit(code=code)
