@@ -652,7 +652,7 @@ def register(app: typer.Typer) -> None:
             float | None,
             typer.Option(
                 "--flow-noise-pxps",
-                metavar="PX/S",
+                metavar="PXPS",
                 help="Known noise of the image velocities, px/s, for the velocity covariances. "
                 "Default: estimated per frame from the residuals.",
             ),
