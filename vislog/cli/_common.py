@@ -102,6 +102,25 @@ FpsOption = Annotated[
         "velocities have the status time_unknown. E.g. --fps 20.",
     ),
 ]
+NoiseOption = Annotated[
+    float | None,
+    typer.Option(
+        "--noise-px",
+        metavar="PX",
+        help="Known image noise of the feature positions, px (std per axis): the pose "
+        "covariances and the one-square rule use it. Default: estimated per frame from the "
+        "residuals. Tracks with sigma_px keep their own.",
+    ),
+]
+FlowNoiseOption = Annotated[
+    float | None,
+    typer.Option(
+        "--flow-noise-pxps",
+        metavar="PXPS",
+        help="Known noise of the image velocities, px/s, for the velocity covariances. "
+        "Default: estimated per frame from the residuals.",
+    ),
+]
 CalibTopicOption = Annotated[
     str | None,
     typer.Option(

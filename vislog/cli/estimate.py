@@ -18,8 +18,10 @@ import typer
 
 from vislog.cli._common import (
     CalibTopicOption,
+    FlowNoiseOption,
     FpsOption,
     ImageTopicOption,
+    NoiseOption,
     ProgressOption,
     echo_err,
     error_gate,
@@ -222,6 +224,22 @@ def _output_format(out: str | None, fmt: str | None, ros2: bool = False) -> str:
     return output_format(out, fmt, {**TABLE_EXTENSIONS, ".mcap": "mcap"})
 
 
+def _check_estimator_options(
+    velocity_method: str, noise_px: float | None, flow_noise_pxps: float | None
+) -> None:
+    """One usage error for a velocity method the estimators lack or a noise that is not > 0."""
+    from vislog.errors import UsageError
+    from vislog.estimation.pipeline import VELOCITY_METHODS
+
+    if velocity_method not in VELOCITY_METHODS:
+        raise UsageError(
+            f"--velocity-method {velocity_method!r}: expected one of {', '.join(VELOCITY_METHODS)}"
+        )
+    for flag, value in (("--noise-px", noise_px), ("--flow-noise-pxps", flow_noise_pxps)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise UsageError(f"{flag} must be a positive number, got {value:g}")
+
+
 def run_estimate(
     log: str,
     *,
@@ -259,15 +277,9 @@ def run_estimate(
     covariances and of the single-square rule (:func:`~vislog.estimation.pipeline.estimate_tracks`);
     default: estimated per frame from the residuals."""
     from vislog.errors import EXIT_OK, EXIT_TRUNCATED, UsageError
-    from vislog.estimation.pipeline import VELOCITY_METHODS, estimate_track_batches, estimate_tracks
+    from vislog.estimation.pipeline import estimate_track_batches, estimate_tracks
 
-    if velocity_method not in VELOCITY_METHODS:
-        raise UsageError(
-            f"--velocity-method {velocity_method!r}: expected one of {', '.join(VELOCITY_METHODS)}"
-        )
-    for flag, value in (("--noise-px", noise_px), ("--flow-noise-pxps", flow_noise_pxps)):
-        if value is not None and not (math.isfinite(value) and value > 0):
-            raise UsageError(f"{flag} must be a positive number, got {value:g}")
+    _check_estimator_options(velocity_method, noise_px, flow_noise_pxps)
     if out is not None and not ros2:
         from vislog.io.atomic import check_output_file
 
@@ -638,25 +650,8 @@ def register(app: typer.Typer) -> None:
                 "eight-point.",
             ),
         ] = "pose-aided",
-        noise_px: Annotated[
-            float | None,
-            typer.Option(
-                "--noise-px",
-                metavar="PX",
-                help="Known image noise of the feature positions, px (std per axis): the pose "
-                "covariances and the one-square rule use it. Default: estimated per frame from "
-                "the residuals. Tracks with sigma_px keep their own.",
-            ),
-        ] = None,
-        flow_noise_pxps: Annotated[
-            float | None,
-            typer.Option(
-                "--flow-noise-pxps",
-                metavar="PXPS",
-                help="Known noise of the image velocities, px/s, for the velocity covariances. "
-                "Default: estimated per frame from the residuals.",
-            ),
-        ] = None,
+        noise_px: NoiseOption = None,
+        flow_noise_pxps: FlowNoiseOption = None,
         seed: Annotated[
             int, typer.Option("--seed", metavar="N", help="Seed of the RANSAC sampler (--robust).")
         ] = 0,

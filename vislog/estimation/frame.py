@@ -44,6 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vislog.data import Reference
 from vislog.estimation import _floats as fl
+from vislog.estimation import _one_covariance as oc
 from vislog.estimation import _one_pose as op
 from vislog.estimation import _one_velocity as ov
 from vislog.estimation.pipeline import FrameEstimates, FrameStack, estimate_stack
@@ -110,22 +111,7 @@ covariances
         One frame (``len == 1``): what :func:`~vislog.estimation.pipeline.estimate_tracks`
         gives for this frame alone, to rounding.
     """
-    if velocity_method not in VELOCITY_METHODS:
-        raise ValueError(
-            f"velocity_method must be one of {VELOCITY_METHODS}, got {velocity_method!r}"
-        )
-    uv = np.asarray(uv_px, dtype=np.float64).reshape(-1, 2)
-    ids = np.asarray(feature_id, dtype=np.int64).reshape(-1)
-    if ids.shape[0] != uv.shape[0]:
-        raise ValueError(f"feature_id has {ids.shape[0]} entries for {uv.shape[0]} points")
-    duv = (
-        np.full(uv.shape, np.nan)
-        if duv_pxps is None
-        else np.asarray(duv_pxps, dtype=np.float64).reshape(uv.shape)
-    )
-    sig = None if sigma_px is None else np.asarray(sigma_px, dtype=np.float64).reshape(-1)
-    if sig is not None and sig.shape[0] != uv.shape[0]:
-        raise ValueError(f"sigma_px has {sig.shape[0]} entries for {uv.shape[0]} points")
+    uv, ids, duv, sig = _inputs(uv_px, feature_id, duv_pxps, sigma_px, velocity_method)
     xy_ref, table = _lookup(reference, camera)
     id_list = ids.tolist()
     row_list = [table.get(i, -1) for i in id_list]
@@ -174,7 +160,7 @@ covariances
         if covariances:
             pose_cov = np.full((6, 6), np.nan)
             if pose_ok:
-                pose_cov = op.pose_covariance(est, xs, x0s, n_ref, d0, focal, noise_px, scale)
+                pose_cov = oc.pose_covariance(est, xs, x0s, n_ref, d0, focal, noise_px, scale)
         vel = _velocity(
             x, xdot, mask, vmask, n_vel, cur, est, n_prior, pose_ok, pose_cov, velocity_method,
             focal, flow_noise_pxps, covariances,
@@ -190,6 +176,31 @@ covariances
             est, vel, pose_code, code, pose_cov, reference, t_ns, frame,
             int(matched.sum()) if duplicate else count, count, n_vel, rms,
         )  # fmt: skip
+
+
+def _inputs(
+    uv_px: ArrayLike, feature_id: ArrayLike, duv_pxps: ArrayLike | None,
+    sigma_px: ArrayLike | None, velocity_method: str,
+) -> tuple[FloatArray, NDArray[np.int64], FloatArray, FloatArray | None]:  # fmt: skip
+    """:func:`estimate_frame`'s arrays ``uv (K, 2)``, ``ids (K,)``, ``duv (K, 2)`` (NaN when not
+    given) and ``sigma (K,)`` or None, checked against each other (``ValueError``)."""
+    if velocity_method not in VELOCITY_METHODS:
+        raise ValueError(
+            f"velocity_method must be one of {VELOCITY_METHODS}, got {velocity_method!r}"
+        )
+    uv = np.asarray(uv_px, dtype=np.float64).reshape(-1, 2)
+    ids = np.asarray(feature_id, dtype=np.int64).reshape(-1)
+    if ids.shape[0] != uv.shape[0]:
+        raise ValueError(f"feature_id has {ids.shape[0]} entries for {uv.shape[0]} points")
+    duv = (
+        np.full(uv.shape, np.nan)
+        if duv_pxps is None
+        else np.asarray(duv_pxps, dtype=np.float64).reshape(uv.shape)
+    )
+    sig = None if sigma_px is None else np.asarray(sigma_px, dtype=np.float64).reshape(-1)
+    if sig is not None and sig.shape[0] != uv.shape[0]:
+        raise ValueError(f"sigma_px has {sig.shape[0]} entries for {uv.shape[0]} points")
+    return uv, ids, duv, sig
 
 
 def _rms(

@@ -142,18 +142,7 @@ flow_noise_pxps, covariances
     stack = rolling_shutter_corrected(stack, camera.line_delay_s)  # corners to row 0's time
     F = len(stack)
     x = camera.normalized_from_pixel(stack.uv_px)
-    # The reference points are the same in every frame: undistort them once (or take them as
-    # synthesized from pad geometry), then gather. The appended NaN row is what index -1
-    # (unmatched) picks.
-    xy_ref = reference.xy_c0
-    if xy_ref is None:
-        xy_ref = camera.normalized_from_pixel(reference.uv_px)
-    x0_ref = np.concatenate([xy_ref, np.full((1, 2), np.nan)])
-    ref_index = stack.ref_index
-    # Every frame with the same features in the same columns (a pad seen whole): one row of
-    # reference points serves all frames (the estimators then normalize it once).
-    uniform = F > 0 and bool((ref_index[1:] == ref_index[0]).all())
-    x0 = x0_ref[ref_index[0]] if uniform else x0_ref[ref_index]
+    x0 = _stack_reference_points(stack, camera, reference)
     # (a + b) is finite exactly when both are: one pass instead of isfinite(...).all(axis=2).
     mask = stack.mask & np.isfinite(x[..., 0] + x[..., 1]) & np.isfinite(x0[..., 0] + x0[..., 1])
     x0_frames = np.broadcast_to(x0, x.shape)  # for the consumers that want (F, N, 2)
@@ -224,6 +213,25 @@ flow_noise_pxps, covariances
         pose_cov=pose_cov,
         velocity_cov=velocity_cov,
     )
+
+
+def _stack_reference_points(
+    stack: FrameStack, camera: CameraModel, reference: Reference
+) -> FloatArray:
+    """The normalized reference point of each stacked observation: ``(F, N, 2)``, or ``(N, 2)``
+    when every frame has the same features in the same columns (a pad seen whole: one row then
+    serves all frames, and the estimators normalize it once).
+
+    The reference points are the same in every frame: undistorted once (or taken as synthesized
+    from pad geometry), then gathered; the appended NaN row is what index -1 (unmatched) picks.
+    """
+    xy_ref = reference.xy_c0
+    if xy_ref is None:
+        xy_ref = camera.normalized_from_pixel(reference.uv_px)
+    x0_ref = np.concatenate([xy_ref, np.full((1, 2), np.nan)])
+    ref_index = stack.ref_index
+    uniform = len(stack) > 0 and bool((ref_index[1:] == ref_index[0]).all())
+    return x0_ref[ref_index[0]] if uniform else x0_ref[ref_index]
 
 
 def _ransac_inliers(

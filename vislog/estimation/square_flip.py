@@ -289,6 +289,25 @@ def _previous(
     return None
 
 
+def _take(
+    out: tuple[FloatArray, ...], rows: IntArray, cand: list[FloatArray], n_ref: FloatArray,
+    d0: float,
+) -> None:  # fmt: skip
+    """Set ``rows`` of ``out = (R, p, n, d, info, cost)`` (in place) to the candidates
+    ``cand = (R, p, info, cost)``, with their normal ``R^T n_ref`` and distance ``d0 - p·n_ref``."""
+    R, p, n, d, info, cost = out
+    R[rows], p[rows], info[rows], cost[rows] = cand
+    n[rows] = np.einsum("kji,j->ki", cand[0], n_ref)
+    d[rows] = d0 - cand[1] @ n_ref
+
+
+def _square_range(w: FloatArray, X0: FloatArray, p: FloatArray) -> FloatArray:
+    """``(K,)`` m: the distance of each camera ``p (K, 3)`` to its square's points' centroid
+    (``X0 (K, N, 3)`` weighted by ``w (K, N)``, 1 on the square's corners)."""
+    Xbar = np.einsum("kn,kni->ki", w, X0) / w.sum(axis=1)[:, None]
+    return np.linalg.norm(Xbar - p, axis=1)
+
+
 def resolve_single_squares(
     est: DiscreteEstimate,
     information: FloatArray,
@@ -321,10 +340,8 @@ def resolve_single_squares(
         Valid correspondences.
     frame : (F,) int
         Frame indices (the previous frame of row ``i`` is the row with ``frame[i] - 1``).
-    n_c0 : (3,)
-        Pad normal in ``c0``.
-    d0 : float
-        Distance of ``c0`` to the pad, m.
+    n_c0, d0 : (3,), float
+        Pad normal in ``c0``, and the distance of ``c0`` to the pad, m.
     focal_px : (float, float)
         ``(fx, fy)``, px (residuals in pixels).
     prior : Prior, optional
@@ -377,19 +394,16 @@ def resolve_single_squares(
     # mirror, refined: then both candidates are minima of the reprojection error.
     Ra, pa, H_a, cost_a, rms_a2 = refined_mirror(Rb, pb)
     better = rms_a2 < rms_a
-    j = idx[better]
-    R[j], p[j], info[j], cost[j] = Ra[better], pa[better], H_a[better], cost_a[better]
-    n[j] = np.einsum("kji,j->ki", Ra[better], n_ref)
-    d[j] = d0 - pa[better] @ n_ref
+    _take(
+        (R, p, n, d, info, cost), idx[better], [a[better] for a in (Ra, pa, H_a, cost_a)], n_ref, d0
+    )
     rms_a = np.where(better, rms_a2, rms_a)
     distinct = (angle_between_rotations(R[idx], Rb) > SAME_RAD) & (d0 - pb @ n_ref > 0)
     distinct &= np.isfinite(rms_b)
-    # the range to the square: the distance of the camera to the points' centroid
-    Xbar = np.einsum("kn,kni->ki", w, X0) / w.sum(axis=1)[:, None]
+    sigma_med = None if sigma_px is None else np.nanmedian(np.where(m, sigma_px[idx], np.nan), 1)
     imprecise, att_a, att_b = _precision(
-        (info[idx], H_b), (R[idx], Rb), cost[idx], np.linalg.norm(Xbar - p[idx], axis=1),
-        distinct, n_ref, noise_px,
-        None if sigma_px is None else np.nanmedian(np.where(m, sigma_px[idx], np.nan), axis=1),
+        (info[idx], H_b), (R[idx], Rb), cost[idx], _square_range(w, X0, p[idx]), distinct, n_ref,
+        noise_px, sigma_med,
     )  # fmt: skip
     status = est.status.copy()
     row_of = {int(f): i for i, f in enumerate(frame)}
