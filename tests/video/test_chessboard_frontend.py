@@ -154,14 +154,14 @@ def test_a_symmetric_board_seen_once_gives_the_pose_the_rule_names(yaw: float) -
     assert np.linalg.norm(est.p_w_b[0] - want_p) < 0.01
 
 
-def test_a_frame_without_the_board_is_a_row_with_nan(tmp_path: Path) -> None:
-    """A photo without the target: its row, status too_few_points, NaN numbers; exit 0."""
+def board_video_with_a_blank_frame(tmp_path: Path, n: int, blank: int) -> Path:
+    """``tmp_path/v.avi``: the first ``n`` frames of the 9 x 7 chessboard flight, frame ``blank``
+    replaced by the floor alone, beside its ``cam.yaml`` and ``board.yaml``."""
     from vislog.io.config.calibration import write_camera_yaml
-    from vislog.io.tables import read_table
 
     d = flight(9, 7, 0.0)
-    images = d["images"][:6]
-    images[3] = np.full_like(images[3], 200)  # the floor only
+    images = d["images"][:n]
+    images[blank] = np.full_like(images[blank], 200)  # the floor only
     video = tmp_path / "v.avi"
     w = cv2.VideoWriter(str(video), cv2.VideoWriter.fourcc(*"MJPG"), 30.0, (640, 480), False)
     for img in images:
@@ -171,6 +171,14 @@ def test_a_frame_without_the_board_is_a_row_with_nan(tmp_path: Path) -> None:
     (tmp_path / "board.yaml").write_text(
         f"distance_m: 1.0\nchessboard: {{cols: 9, rows: 7, square_m: {SQUARE_M}}}\n"
     )
+    return video
+
+
+def test_a_frame_without_the_board_is_a_row_with_nan(tmp_path: Path) -> None:
+    """A photo without the target: its row, status too_few_points, NaN numbers; exit 0."""
+    from vislog.io.tables import read_table
+
+    video = board_video_with_a_blank_frame(tmp_path, 6, 3)
     out = tmp_path / "est.csv"
     res = CliRunner().invoke(
         app,

@@ -177,25 +177,13 @@ def test_vislog_track_writes_sigma_px_to_csv_and_mcap(tmp_path) -> None:  # type
     """``vislog track`` over a chessboard video: every corner of a tracked frame has a finite
     positive ``sigma_px``; the frame without the board is its placeholder row, sigma empty."""
     from _cli import CliRunner
-    from test_chessboard_frontend import SQUARE_M, flight
+    from test_chessboard_frontend import board_video_with_a_blank_frame
 
     from vislog.cli.main import app
-    from vislog.io.config.calibration import write_camera_yaml
     from vislog.io.logs.tracks_csv import read_tracks_csv
     from vislog.io.mcap_log import read_log
 
-    d = flight(9, 7, 0.0)
-    images = d["images"][:4]
-    images[2] = np.full_like(images[2], 200)  # the floor only
-    video = tmp_path / "v.avi"
-    w = cv2.VideoWriter(str(video), cv2.VideoWriter.fourcc(*"MJPG"), 30.0, (640, 480), False)
-    for img in images:
-        w.write(img)
-    w.release()
-    write_camera_yaml(tmp_path / "cam.yaml", d["cam"])
-    (tmp_path / "board.yaml").write_text(
-        f"distance_m: 1.0\nchessboard: {{cols: 9, rows: 7, square_m: {SQUARE_M}}}\n"
-    )
+    video = board_video_with_a_blank_frame(tmp_path, 4, 2)
     for out in (tmp_path / "tracks.csv", tmp_path / "tracks.mcap"):
         res = CliRunner().invoke(
             app,
