@@ -212,9 +212,12 @@ def read_table(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
         if fmt == "parquet":
             import pyarrow.parquet as pq
 
-            # In memory already: no pre-buffering on the I/O thread pool, whose threads can
-            # outlive the interpreter and abort it at exit (apache/arrow#34314).
-            table = pq.read_table(pa.BufferReader(data), pre_buffer=False, use_threads=False)
+            # In memory already: read by the file reader itself, not through the dataset scanner
+            # (pq.read_table), whose asynchronous scan runs on Arrow's I/O thread pool even with
+            # use_threads=False; those threads can outlive the interpreter and abort it at exit
+            # (apache/arrow#34314: "terminate called without an active exception", seen once in
+            # CI on this reader with pre_buffer=False as well).
+            table = pq.ParquetFile(pa.BufferReader(data), pre_buffer=False).read(use_threads=False)
         elif fmt == "jsonl":
             import pyarrow.json as pajson
 
