@@ -47,7 +47,7 @@ from vislog.estimation import _floats as fl
 from vislog.estimation import _one_covariance as oc
 from vislog.estimation import _one_pose as op
 from vislog.estimation import _one_velocity as ov
-from vislog.estimation.pipeline import FrameEstimates, FrameStack, estimate_stack
+from vislog.estimation.pipeline import FrameEstimates, FrameStack, estimate_stack, stack_options
 from vislog.estimation.square_flip import SQUARE_POINTS
 from vislog.estimation.status import USABLE, Status
 from vislog.estimation.velocity import VELOCITY_METHODS
@@ -117,11 +117,10 @@ covariances
     row_list = [table.get(i, -1) for i in id_list]
     rows = np.array(row_list, dtype=np.int64)
     duplicate = len(set(id_list)) != len(id_list)
-    opts = {
-        "refine": refine, "robust": robust, "robust_threshold_px": robust_threshold_px,
-        "velocity_method": velocity_method, "noise_px": noise_px,
-        "flow_noise_pxps": flow_noise_pxps, "covariances": covariances,
-    }  # fmt: skip
+    opts = stack_options(
+        refine, robust, robust_threshold_px, velocity_method, noise_px, flow_noise_pxps,
+        covariances,
+    )  # fmt: skip
     if robust or velocity_method == "eight-point":
         return _batched(
             uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts, sig

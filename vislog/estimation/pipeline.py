@@ -95,6 +95,7 @@ __all__ = [
     "reference_rows",
     "slice_tracks",
     "sort_tracks",
+    "stack_options",
     "stack_tracks",
     "with_velocities",
 ]
@@ -328,6 +329,20 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def stack_options(
+    refine: bool, robust: bool, robust_threshold_px: float, velocity_method: str,
+    noise_px: float | None, flow_noise_pxps: float | None, covariances: bool,
+) -> dict[str, Any]:  # fmt: skip
+    """The keyword arguments of :func:`estimate_stack` that :func:`estimate_tracks`,
+    :func:`estimate_track_batches` and :func:`~vislog.estimation.frame.estimate_frame` pass on
+    (their meaning is :func:`estimate_tracks`'s)."""
+    return {
+        "refine": refine, "robust": robust, "robust_threshold_px": robust_threshold_px,
+        "velocity_method": velocity_method, "noise_px": noise_px,
+        "flow_noise_pxps": flow_noise_pxps, "covariances": covariances,
+    }  # fmt: skip
+
+
 def estimate_tracks(
     tracks: TrackLog,
     camera: CameraModel,
@@ -416,15 +431,10 @@ def estimate_tracks(
     F = bounds.size - 1
     width = int(np.diff(bounds).max()) if F else 0
     starts = list(range(0, max(F, 1), chunk_frames))
-    kw: dict[str, Any] = {
-        "refine": refine,
-        "robust": robust,
-        "robust_threshold_px": robust_threshold_px,
-        "velocity_method": velocity_method,
-        "noise_px": noise_px,
-        "flow_noise_pxps": flow_noise_pxps,
-        "covariances": covariances,
-    }
+    kw = stack_options(
+        refine, robust, robust_threshold_px, velocity_method, noise_px, flow_noise_pxps,
+        covariances,
+    )  # fmt: skip
 
     def run(i: int) -> tuple[FrameEstimates, FrameStack | None]:
         f0, f1 = starts[i], min(starts[i] + chunk_frames, F)
@@ -544,15 +554,10 @@ def estimate_track_batches(
     futures = []
     independent = True
     last_frame: int | None = None
-    kw: dict[str, Any] = {
-        "refine": refine,
-        "robust": robust,
-        "robust_threshold_px": robust_threshold_px,
-        "velocity_method": velocity_method,
-        "noise_px": noise_px,
-        "flow_noise_pxps": flow_noise_pxps,
-        "covariances": covariances,
-    }
+    kw = stack_options(
+        refine, robust, robust_threshold_px, velocity_method, noise_px, flow_noise_pxps,
+        covariances,
+    )  # fmt: skip
     with ThreadPoolExecutor(max_workers=n_workers) as pool:
         for i, batch in enumerate(batches):
             if not independent_batches:
