@@ -80,6 +80,11 @@ CONDITION_COLUMNS = (
     "gyro_bias_rw_rad_s2_rthz",
     "accel_noise_mps2_rthz",
     "accel_bias_rw_mps3_rthz",
+    "imu_attitude",
+    "ahrs_tilt_kp_per_s",
+    "ahrs_tilt_ki_per_s2",
+    "ahrs_heading_kp_per_s",
+    "ahrs_heading_ki_per_s2",
 )
 
 

@@ -44,6 +44,16 @@ GYRO_BIAS_RW_RAD_S2_RTHZ = 4.0e-6
 ACCEL_NOISE_MPS2_RTHZ = 0.23e-3 * 9.80665
 #: Accelerometer bias random walk, m/s^3/sqrt(Hz): Kalibr's example IMU file for the ADIS16448.
 ACCEL_BIAS_RW_MPS3_RTHZ = 2.0e-4
+#: Values of :attr:`Scenario.imu_attitude`: the ``imu`` observer's attitude from its complementary
+#: filter on the gyro, the accelerometer and the camera's heading
+#: (:mod:`vislog.sim.observers.ahrs`), or the truth with a white error (an ideal AHRS).
+IMU_ATTITUDE_MODES = ("filter", "ideal")
+#: Default gains of that filter (``docs/simulation.md`` §9, "IMU"): tilt from the accelerometer
+#: ``k_P`` 1/s, ``k_I`` 1/s^2; heading from the camera ``k_P`` 1/s, ``k_I`` 1/s^2.
+AHRS_TILT_KP_PER_S = 0.1
+AHRS_TILT_KI_PER_S2 = 0.0025
+AHRS_HEADING_KP_PER_S = 0.5
+AHRS_HEADING_KI_PER_S2 = 0.02
 
 
 class PadMotion(Protocol):
@@ -141,6 +151,11 @@ class Scenario:
     accel_noise_mps2_rthz, accel_bias_rw_mps3_rthz : float
         Its accelerometer's white noise density (m/s^2/sqrt(Hz)) and bias random walk
         (m/s^3/sqrt(Hz)), likewise.
+    imu_attitude : {"filter", "ideal"}
+        Where the ``imu`` observer's attitude comes from (:data:`IMU_ATTITUDE_MODES`).
+    ahrs_tilt_kp_per_s, ahrs_tilt_ki_per_s2, ahrs_heading_kp_per_s, ahrs_heading_ki_per_s2 : float
+        That filter's gains: proportional (1/s) and integral (1/s^2) of the accelerometer's tilt
+        and of the camera's heading corrections (:class:`vislog.sim.observers.ahrs.AhrsGains`).
     """
 
     p_d_m: Vec3 = (0.0, 0.0, -2.0)
@@ -184,6 +199,11 @@ class Scenario:
     gyro_bias_rw_rad_s2_rthz: float = GYRO_BIAS_RW_RAD_S2_RTHZ
     accel_noise_mps2_rthz: float = ACCEL_NOISE_MPS2_RTHZ
     accel_bias_rw_mps3_rthz: float = ACCEL_BIAS_RW_MPS3_RTHZ
+    imu_attitude: str = "ideal"
+    ahrs_tilt_kp_per_s: float = AHRS_TILT_KP_PER_S
+    ahrs_tilt_ki_per_s2: float = AHRS_TILT_KI_PER_S2
+    ahrs_heading_kp_per_s: float = AHRS_HEADING_KP_PER_S
+    ahrs_heading_ki_per_s2: float = AHRS_HEADING_KI_PER_S2
 
     def __post_init__(self) -> None:
         if self.vision not in VISION_MODES:
@@ -351,6 +371,11 @@ CONDITION_KEYS = (
     "gyro_bias_rw_rad_s2_rthz",
     "accel_noise_mps2_rthz",
     "accel_bias_rw_mps3_rthz",
+    "imu_attitude",
+    "ahrs_tilt_kp_per_s",
+    "ahrs_tilt_ki_per_s2",
+    "ahrs_heading_kp_per_s",
+    "ahrs_heading_ki_per_s2",
 )
 
 
@@ -362,6 +387,13 @@ def _check_conditions(sc: Scenario) -> None:
             if value not in TURBULENCE_LEVELS:
                 raise ValueError(
                     f"key 'turbulence': must be one of {', '.join(TURBULENCE_LEVELS)}, "
+                    f"got {value!r}"
+                )
+            continue
+        if name == "imu_attitude":
+            if value not in IMU_ATTITUDE_MODES:
+                raise ValueError(
+                    f"key 'imu_attitude': must be one of {', '.join(IMU_ATTITUDE_MODES)}, "
                     f"got {value!r}"
                 )
             continue

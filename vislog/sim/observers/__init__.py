@@ -29,6 +29,7 @@ from vislog.sim.camera_sim import (
     MeasurementSourceFactory,
     make_reference,
 )
+from vislog.sim.observers.ahrs import AhrsGains
 from vislog.sim.observers.base import (
     Observer,
     StateEstimate,
@@ -44,6 +45,7 @@ from vislog.sim.scenario import Scenario
 
 __all__ = [
     "OBSERVER_KINDS",
+    "AhrsGains",
     "ConstantVelocityKalman",
     "ImuAidedObserver",
     "ImuConfig",
@@ -150,7 +152,10 @@ def build_observer(
     seeded camera stream; ``truth`` keeps the point camera for the log's tracks.
 
     The ``imu`` observer's IMU is timed from the scenario (``imu_rate_hz``, the gyro's and the
-    accelerometer's noise densities and bias random walks: :meth:`ImuConfig.from_densities`) unless ``imu`` is given.
+    accelerometer's noise densities and bias random walks: :meth:`ImuConfig.from_densities`;
+    its attitude from ``imu_attitude`` and the ``ahrs_*`` gains) unless ``imu`` is given; its
+    attitude filter gets each frame's heading ``exposure_s / 2 + camera_latency_s`` after the
+    frame's stamp.
     """
     if kind not in OBSERVER_KINDS:
         raise ValueError(f"unknown observer {kind!r}; expected one of {', '.join(OBSERVER_KINDS)}")
@@ -182,6 +187,13 @@ def build_observer(
             scenario.gyro_bias_rw_rad_s2_rthz,
             accel_noise_mps2_rthz=scenario.accel_noise_mps2_rthz,
             accel_bias_rw_mps3_rthz=scenario.accel_bias_rw_mps3_rthz,
+            attitude=scenario.imu_attitude,
+            ahrs=AhrsGains(
+                tilt_kp_per_s=scenario.ahrs_tilt_kp_per_s,
+                tilt_ki_per_s2=scenario.ahrs_tilt_ki_per_s2,
+                heading_kp_per_s=scenario.ahrs_heading_kp_per_s,
+                heading_ki_per_s2=scenario.ahrs_heading_ki_per_s2,
+            ),
         )
         if imu is None
         else imu
@@ -206,7 +218,10 @@ def build_observer(
         vision = VisionObserver(cam, reference)
     elif kind == "imu":
         vision = ImuAidedObserver(
-            cam, reference, SimulatedImu(imu_cfg, np.random.default_rng(imu_seq))
+            cam,
+            reference,
+            SimulatedImu(imu_cfg, np.random.default_rng(imu_seq)),
+            heading_delay_s=0.5 * scenario.exposure_s + scenario.camera_latency_s,
         )
     else:
         vision = KalmanObserver(cam, reference)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,6 +21,14 @@ from vislog.data import Reference
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import exp_so3, hat
 from vislog.sim.camera_sim import FrameMeasurement, MeasurementSource
+from vislog.sim.observers.ahrs import (
+    IMU_ATTITUDE_MODES,
+    AhrsGains,
+    ComplementaryAhrs,
+    heading_from_pad,
+    quat_from_matrix,
+    tilt_from_specific_force,
+)
 from vislog.sim.observers.base import StateEstimate, VisionObserverBase, predict_estimate
 from vislog.sim.params import G_MPS2
 from vislog.sim.state import RigidBodyState
@@ -154,6 +162,13 @@ class ImuConfig:
     gyro_bias_rw_radps2_rthz : float
         Bias random walk ``K``, rad/s^2/sqrt(Hz): each bias component's variance grows as
         ``K^2 t`` (t in s); the bias is 0 at the first sample (a gyro calibrated at rest).
+    attitude : {"ideal", "filter"}
+        ``"ideal"``: the attitude is the truth with the white error ``attitude_noise_rad`` per
+        sample; ``"filter"``: the output of :class:`~vislog.sim.observers.ahrs.ComplementaryAhrs`
+        on this IMU's gyro and accelerometer (and the camera's heading), whose gyro-bias
+        estimate is also taken off the rates (timed IMU only).
+    ahrs : AhrsGains
+        The filter's gains (``attitude="filter"``).
     """
 
     attitude_noise_rad: float = float(np.deg2rad(0.3))
@@ -162,6 +177,17 @@ class ImuConfig:
     gyro_bias_rw_radps2_rthz: float = 0.0
     accel_noise_mps2: float = 0.0
     accel_bias_rw_mps3_rthz: float = 0.0
+    attitude: str = "ideal"
+    ahrs: AhrsGains = field(default_factory=AhrsGains)
+
+    def __post_init__(self) -> None:
+        if self.attitude not in IMU_ATTITUDE_MODES:
+            raise ValueError(
+                f"imu attitude must be one of {', '.join(IMU_ATTITUDE_MODES)}, "
+                f"got {self.attitude!r}"
+            )
+        if self.attitude == "filter" and not self.rate_hz > 0.0:
+            raise ValueError("the attitude filter needs a timed IMU (rate_hz > 0)")
 
     @classmethod
     def from_densities(
@@ -173,6 +199,8 @@ class ImuConfig:
         accel_noise_mps2_rthz: float = 0.0,
         accel_bias_rw_mps3_rthz: float = 0.0,
         attitude_noise_rad: float = float(np.deg2rad(0.3)),
+        attitude: str = "ideal",
+        ahrs: AhrsGains | None = None,
     ) -> ImuConfig:
         """The timed IMU of noise densities ``N`` (gyro rad/s/sqrt(Hz), accelerometer
         m/s^2/sqrt(Hz)) and bias random walks ``K`` (rad/s^2/sqrt(Hz), m/s^3/sqrt(Hz)) at
@@ -188,6 +216,8 @@ class ImuConfig:
             gyro_bias_rw_radps2_rthz=float(gyro_bias_rw_rad_s2_rthz),
             accel_noise_mps2=float(accel_noise_mps2_rthz) * math.sqrt(rate_hz),
             accel_bias_rw_mps3_rthz=float(accel_bias_rw_mps3_rthz),
+            attitude=attitude,
+            ahrs=AhrsGains() if ahrs is None else ahrs,
         )
 
 
@@ -216,6 +246,10 @@ class SimulatedImu:
         self._k: int | None = None
         self._held: tuple[FloatArray, FloatArray] | None = None
         self._last_v: tuple[int, FloatArray] | None = None
+        #: The attitude filter (``config.attitude == "filter"``; made at the first sample).
+        self.ahrs: ComplementaryAhrs | None = None
+        self._last_R: FloatArray | None = None
+        self._pending: list[tuple[int, int, float]] = []
 
     def measure(
         self, truth: RigidBodyState, t_ns: int | None = None
@@ -241,12 +275,10 @@ class SimulatedImu:
             if cfg.accel_bias_rw_mps3_rthz > 0.0:
                 step = cfg.accel_bias_rw_mps3_rthz * periods
                 self.accel_bias_mps2 = self.accel_bias_mps2 + step * self.rng.standard_normal(3)
+        m_periods = 1 if self._k is None else k - self._k
         self._k = k
-        n_R = self.rng.standard_normal(3) * cfg.attitude_noise_rad
+        n_att = None if cfg.attitude == "filter" else self.rng.standard_normal(3)
         n_w = self.rng.standard_normal(3) * cfg.gyro_noise_radps
-        R_meas = truth.R_w_b @ exp_so3(n_R)
-        out = (R_meas, truth.omega_b + self.bias_radps + n_w)
-        self._held = out
         a_w = np.zeros(3)
         if self._last_v is not None and int(t_ns) > self._last_v[0]:
             a_w = (truth.v_w - self._last_v[1]) / ((int(t_ns) - self._last_v[0]) * 1e-9)
@@ -255,9 +287,63 @@ class SimulatedImu:
         f_b = truth.R_w_b.T @ (a_w - g) + self.accel_bias_mps2
         if accel:
             f_b = f_b + self.rng.standard_normal(3) * cfg.accel_noise_mps2
+        omega = truth.omega_b + self.bias_radps + n_w
+        if cfg.attitude == "filter":
+            R_meas = self._filter(truth, int(t_ns), f_b, n_w, m_periods)
+            assert self.ahrs is not None
+            omega = omega - self.ahrs.bias_radps
+        else:
+            assert n_att is not None
+            R_meas = truth.R_w_b @ exp_so3(n_att * cfg.attitude_noise_rad)
+        out = (R_meas, omega)
+        self._held = out
         self.history_t_ns.append(int(t_ns))
         self.history_a_w.append(R_meas @ f_b + g)
         return out
+
+    def _filter(self, truth: RigidBodyState, t_ns: int, f_b: FloatArray, n_w: FloatArray,
+                m_periods: int) -> FloatArray:  # fmt: skip
+        """Step the attitude filter with this sample and return its ``R_w_b`` (3, 3).
+
+        The gyro's delta angle since the previous sample is the true rotation between the
+        two states (``log(R_prevᵀ R)``, a delta-angle sensor) plus the bias over the interval
+        ``T`` and the angle random walk ``N sqrt(T)`` (this sample's white noise scaled by
+        ``sqrt(m) / rate``, ``m`` periods since the previous sample: ``N sqrt(rate) sqrt(m) /
+        rate = N sqrt(T)``). The first sample starts the filter at rest: tilt from the
+        accelerometer, heading the true one (aligned before the flight). Camera headings that
+        have arrived by ``t_ns`` (:meth:`heading_measurement`) are applied after the step."""
+        cfg = self.config
+        R = np.asarray(truth.R_w_b, dtype=np.float64)
+        if self.ahrs is None or self._last_R is None:
+            yaw = math.atan2(float(R[1, 0]), float(R[0, 0]))
+            self.ahrs = ComplementaryAhrs(cfg.ahrs, tilt_from_specific_force(f_b, yaw), t_ns)
+        else:
+            T = m_periods / cfg.rate_hz
+            dq = quat_from_matrix(self._last_R.T @ R)
+            sw = math.copysign(1.0, dq[0])
+            vn = math.sqrt(dq[1] ** 2 + dq[2] ** 2 + dq[3] ** 2)
+            ang = 2.0 * math.atan2(vn, abs(dq[0]))
+            sc = sw * ang / vn if vn > 1e-15 else 2.0 * sw
+            scale = math.sqrt(m_periods) / cfg.rate_hz
+            b = self.bias_radps
+            dtheta = (
+                sc * dq[1] + float(b[0]) * T + float(n_w[0]) * scale,
+                sc * dq[2] + float(b[1]) * T + float(n_w[1]) * scale,
+                sc * dq[3] + float(b[2]) * T + float(n_w[2]) * scale,
+            )
+            self.ahrs.update(dtheta, (float(f_b[0]), float(f_b[1]), float(f_b[2])), T, t_ns)
+        self._last_R = R
+        while self._pending and self._pending[0][0] <= t_ns:
+            _, t_frame, psi = self._pending.pop(0)
+            self.ahrs.heading(psi, t_frame)
+        return self.ahrs.R_w_b
+
+    def heading_measurement(self, psi_rad: float, t_frame_ns: int, arrive_ns: int) -> None:
+        """A camera heading ``psi_rad`` (rad) of the frame taken at ``t_frame_ns``, reaching the
+        attitude filter at ``arrive_ns`` (the frame's latency): applied at the first IMU sample
+        at or after then (a no-op unless ``config.attitude == "filter"``)."""
+        if self.config.attitude == "filter":
+            self._pending.append((int(arrive_ns), int(t_frame_ns), float(psi_rad)))
 
     def integrate(self, p_w: FloatArray, v_w: FloatArray, t0_ns: int, t1_ns: int
                   ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
@@ -293,6 +379,9 @@ class ImuAidedObserver(VisionObserverBase):
     imu : SimulatedImu
     method : {"attitude_aided", "planar"}
         How vision gives position and velocity (module docstring).
+    heading_delay_s : float
+        From a frame's stamp to its heading reaching the IMU's attitude filter, s (the
+        camera's ``exposure_s / 2 + camera_latency_s``; :meth:`SimulatedImu.heading_measurement`).
     """
 
     name = "imu"
@@ -306,8 +395,10 @@ class ImuAidedObserver(VisionObserverBase):
         method: str = "attitude_aided",
         refine: bool = True,
         robust: bool = False,
+        heading_delay_s: float = 0.0,
     ) -> None:
         super().__init__(camera_sim, reference, refine=refine, robust=robust)
+        self.heading_delay_ns = round(float(heading_delay_s) * 1e9)
         if method not in ("attitude_aided", "planar"):
             raise ValueError(f"unknown IMU-aided method {method!r}")
         self.imu = imu
@@ -321,6 +412,8 @@ class ImuAidedObserver(VisionObserverBase):
         self.frames.append(m)
         R_w_b, omega_b = self.imu.measure(truth, int(t_ns))
         flow_omega_b = self._rate_at(int(t_ns), omega_b, m.velocity_lag_s)
+        if self.imu.config.attitude == "filter":
+            self._heading(m, R_w_b, int(t_ns))
         if self.method == "planar":
             res = self._planar(m)
             self.results.append(res)
@@ -380,6 +473,19 @@ class ImuAidedObserver(VisionObserverBase):
         when the IMU is timed or the camera is delayed, since the IMU does not wait for the
         camera (``docs/simulation.md`` §9)."""
         return self.imu.measure(truth, int(t_ns))
+
+    def _heading(self, m: FrameMeasurement, R_w_b: FloatArray, t_ns: int) -> None:
+        """The pad's heading in frame ``m`` (:func:`~vislog.sim.observers.ahrs.heading_from_pad`
+        with the IMU's tilt at the frame) sent to the IMU's filter, arriving
+        ``heading_delay_ns`` after the frame's stamp ``t_ns``."""
+        known = np.isin(m.feature_id, self._ids)
+        if int(known.sum()) < MIN_AIDED_POINTS:
+            return
+        idx = np.searchsorted(self._ids, m.feature_id[known])
+        x = self.camera.normalized_from_pixel(m.uv_px[known])
+        psi = heading_from_pad(x, self._points_w[idx], R_w_b, self.camera_sim.config.R_b_c)
+        if psi is not None:
+            self.imu.heading_measurement(psi, t_ns, t_ns + self.heading_delay_ns)
 
     def _aided(
         self, m: FrameMeasurement, R_w_b: FloatArray, omega_b: FloatArray
