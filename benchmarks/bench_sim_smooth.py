@@ -3,7 +3,8 @@
 Usage::
 
     python benchmarks/bench_sim_smooth.py [--seeds 0,1,2] [--conditions calm,lag,lag+turb]
-                                          [--observer vision|imu]
+                                          [--observer vision|imu|kalman]
+                                          [--imu-attitude filter|ideal]
 
 For each seed and condition: fly the Fig. 4 landing with the paper's vision loop (2 px, 30 Hz),
 estimate its recorded tracks frame by frame (what ``vislog estimate TRACKS`` does) and smooth
@@ -14,7 +15,10 @@ paper's loop; ``lag`` adds servos (``servo_tau_s`` 0.033 s, 0.10 s/60°) and the
 (``flapping_tau_s`` 0.05 s); ``lag+turb`` also moderate Dryden turbulence in a 3 m/s wind.
 ``--observer`` is what flies the landing: ``vision`` (default, the paper's loop: attitude and
 rates from each frame) or ``imu`` (attitude and rates from the simulated IMU, position and
-velocity from vision); the smoother always runs on the camera's tracks alone.
+velocity from vision) or ``kalman`` (the vision estimates filtered; attitude from vision);
+the smoother always runs on the camera's tracks alone. ``--imu-attitude`` sets the scenario's
+``imu_attitude`` (the ``imu`` observer's attitude: its complementary filter or the ideal AHRS;
+default: the scenario's default).
 """
 
 from __future__ import annotations
@@ -76,12 +80,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--conditions", default=",".join(CONDITIONS))
-    ap.add_argument("--observer", default="vision", choices=("vision", "imu"))
+    ap.add_argument("--observer", default="vision", choices=("vision", "imu", "kalman"))
+    ap.add_argument("--imu-attitude", default=None, choices=("filter", "ideal"))
     a = ap.parse_args()
+    extra = {} if a.imu_attitude is None else {"imu_attitude": a.imu_attitude}
     for name in a.conditions.split(","):
         rows = []
         for seed in (int(s) for s in a.seeds.split(",")):
-            sc = replace(Scenario(seed=seed), **CONDITIONS[name])  # type: ignore[arg-type]
+            sc = replace(Scenario(seed=seed), **CONDITIONS[name], **extra)  # type: ignore[arg-type]
             r = ratios(sc, a.observer)
             rows.append(r)
             print(

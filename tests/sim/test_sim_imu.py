@@ -146,8 +146,10 @@ SHORT = Scenario(
 def test_the_controller_damps_with_the_imu_sample_of_its_tick() -> None:
     """``imu`` observer, IMU at the control rate without gyro noise or bias: at every recorded
     row that falls on a control tick (every 100 ms: 30 Hz rows, 100 Hz ticks) the body rate the
-    controller used is the true rate there, not the last camera frame's (up to 33 ms old)."""
-    sc = replace(SHORT, imu_rate_hz=100.0, gyro_noise_rad_s_rthz=0.0, gyro_bias_rw_rad_s2_rthz=0.0)
+    controller used is the true rate there, not the last camera frame's (up to 33 ms old). The
+    ideal AHRS: the attitude filter would take its own bias estimate off the rate."""
+    sc = replace(SHORT, imu_rate_hz=100.0, gyro_noise_rad_s_rthz=0.0, gyro_bias_rw_rad_s2_rthz=0.0,
+                 imu_attitude="ideal")  # fmt: skip
     obs = build_observer("imu", sc, seed=1, flow_noise_pxps=2.0).observer
     res = run_closed_loop(sc, obs)
     on_tick = (res.t_ns % 10_000_000 == 0) & np.isfinite(res.est_omega_b[:, 0])

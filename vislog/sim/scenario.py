@@ -199,7 +199,7 @@ class Scenario:
     gyro_bias_rw_rad_s2_rthz: float = GYRO_BIAS_RW_RAD_S2_RTHZ
     accel_noise_mps2_rthz: float = ACCEL_NOISE_MPS2_RTHZ
     accel_bias_rw_mps3_rthz: float = ACCEL_BIAS_RW_MPS3_RTHZ
-    imu_attitude: str = "ideal"
+    imu_attitude: str = "filter"
     ahrs_tilt_kp_per_s: float = AHRS_TILT_KP_PER_S
     ahrs_tilt_ki_per_s2: float = AHRS_TILT_KI_PER_S2
     ahrs_heading_kp_per_s: float = AHRS_HEADING_KP_PER_S
