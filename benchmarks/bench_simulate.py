@@ -12,7 +12,9 @@ Then lockstep ensembles (:func:`vislog.sim.ensemble.run_ensemble`, vision in the
 seconds. Prints wall and CPU time (``time.process_time``: less sensitive to other processes on
 a shared machine) and the real-time factor (simulated seconds per wall / CPU second); for an
 ensemble the aggregate over all its flights. ``--profile`` prints the cProfile breakdown of one
-vision flight instead.
+vision flight instead. ``--only imu`` flies the Fig. 4 landing with the ``imu`` observer, its
+attitude from the complementary filter (``imu_attitude = "filter"``) and from the ideal AHRS,
+interleaved, and prints the filter's cost as a ratio of the two in the same run.
 """
 
 from __future__ import annotations
@@ -80,13 +82,34 @@ def _ensemble(scenario: Scenario, n: int, repeat: int, label: str) -> None:
     _report(label, sim_s, walls, cpus, f"{n} flights, {ok} successful landings")
 
 
+def _imu_pair(repeat: int) -> None:
+    """The ``imu`` observer's Fig. 4 landing, attitude filter against ideal AHRS, interleaved."""
+    walls: dict[str, list[float]] = {"ideal": [], "filter": []}
+    cpus: dict[str, list[float]] = {"ideal": [], "filter": []}
+    sims: dict[str, SimResult] = {}
+    for _ in range(repeat):
+        for mode in ("ideal", "filter"):
+            sc = replace(Scenario(), imu_attitude=mode)
+            observer = build_observer("imu", sc, seed=0, flow_noise_pxps=sc.noise_px).observer
+            t0, c0 = time.perf_counter(), time.process_time()
+            sims[mode] = run_closed_loop(sc, observer)
+            walls[mode].append(time.perf_counter() - t0)
+            cpus[mode].append(time.process_time() - c0)
+    for mode in ("ideal", "filter"):
+        res = sims[mode]
+        _report(f"imu observer, imu_attitude={mode:6s} | fig4 landing", _sim_s(res), walls[mode],
+                cpus[mode], f"{res.outcome} (success={res.success})")  # fmt: skip
+    ratio = statistics.median(cpus["filter"]) / statistics.median(cpus["ideal"])
+    print(f"imu observer: filter / ideal CPU time (medians, same run) {ratio:.2f}x")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="runs per case")
     parser.add_argument("--seeds", type=int, default=20, help="flights of the full ensemble")
     parser.add_argument("--short-seeds", type=int, default=200, help="flights, short ensemble")
     parser.add_argument("--short-duration", type=float, default=3.0, help="short flights, s")
-    parser.add_argument("--only", choices=["single", "ensemble"], help="run one part")
+    parser.add_argument("--only", choices=["single", "ensemble", "imu"], help="run one part")
     parser.add_argument("--profile", action="store_true", help="cProfile one vision flight")
     args = parser.parse_args()
     base = Scenario()
@@ -98,7 +121,9 @@ def main() -> None:
         prof.disable()
         pstats.Stats(prof).sort_stats("cumulative").print_stats(40)
         return
-    if args.only != "ensemble":
+    if args.only in (None, "imu"):
+        _imu_pair(args.repeat)
+    if args.only in (None, "single"):
         cases = {
             "fig4 landing (1 kHz physics, 100 Hz control)": base,
             "30 s flight, no touchdown": replace(base, hover_until_s=40.0),
@@ -107,7 +132,7 @@ def main() -> None:
             for name, scenario in cases.items():
                 loop = "vision in the loop" if vision else "true state"
                 _single(scenario, args.repeat, vision, f"{loop:18s} | {name}")
-    if args.only != "single":
+    if args.only in (None, "ensemble"):
         # run_ensemble takes the scenario as `vislog simulate` resolves it: flow noise in px/s
         # equal to noise_px.
         fig4 = replace(base, flow_noise_pxps=base.noise_px)
