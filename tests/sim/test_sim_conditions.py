@@ -231,6 +231,8 @@ def test_air_keys_on_a_ship_deck_are_refused_naming_the_key(tmp_path: Path, line
         ("turbulence=none|stormy", "turbulence"),
         ("wind_speed_mps=3|15", "wind_speed_mps"),
         ("imu_rate_hz=0", "imu_rate_hz"),
+        ("imu_attitude=filter|magic", "imu_attitude"),
+        ("ahrs_tilt_kp_per_s=0.1|-1", "ahrs_tilt_kp_per_s"),
     ],
 )
 def test_campaign_bad_condition_is_one_line_naming_the_key_exit_1(

@@ -11,7 +11,8 @@ Every observer implements :class:`~vislog.sim.observers.base.Observer` (the cont
 - :mod:`~vislog.sim.observers.kalman`: :class:`KalmanObserver`, the vision estimates filtered.
 
 :func:`build_observer` makes any of them for a :class:`~vislog.sim.scenario.Scenario`, seeded.
-Each module imports only ``base`` (and ``kalman`` the IMU model), so there is no import cycle.
+Each module imports only ``base`` (``kalman`` also the IMU model, ``imu`` its attitude filter
+:mod:`~vislog.sim.observers.ahrs`), so there is no import cycle.
 """
 
 from __future__ import annotations

@@ -222,7 +222,11 @@ class ImuConfig:
 
 
 class SimulatedImu:
-    """``R_meas = R_w_b exp(hat(n_R))``, ``omega_meas = omega_b + b_g + n_w`` from a seeded rng.
+    """``R_meas = R_w_b exp(hat(n_R))``, ``omega_meas = omega_b + b_g + n_w`` from a seeded rng;
+    with ``config.attitude == "filter"`` instead ``R_meas`` is the attitude filter's
+    (:class:`~vislog.sim.observers.ahrs.ComplementaryAhrs`, held in :attr:`ahrs`, stepped with
+    each new sample's gyro delta angle and specific force, and corrected by the camera's
+    headings of :meth:`heading_measurement`) and ``omega_meas`` has its bias estimate removed.
 
     Timed (``config.rate_hz > 0``): sample ``k`` belongs to ``[k, k + 1) / rate_hz``; a call
     at ``t_ns`` returns the sample of its period, measured from the state of the first call
