@@ -6,6 +6,7 @@ heading update, and the character of its errors in a closed-loop flight."""
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -201,8 +202,18 @@ def _simulate(*args: object) -> tuple[int, str]:
     return res.exit_code, res.stderr
 
 
-def test_imu_attitude_keys_bad_values_name_the_key(tmp_path: Path) -> None:
+def test_imu_attitude_keys_are_recorded_and_bad_values_name_the_key(tmp_path: Path) -> None:
     toml = tmp_path / "s.toml"
+    toml.write_text('imu_attitude = "ideal"\nahrs_tilt_kp_per_s = 0.2\n')
+    rc, err = _simulate(
+        toml, "-o", tmp_path / "x.mcap", "--csv-dir", tmp_path / "c", "--duration", 0.5,
+        "--observer", "imu",
+    )  # fmt: skip
+    assert rc == 0, err
+    sim = json.loads((tmp_path / "c" / "summary.json").read_text())["simulation"]
+    assert sim["imu_attitude"] == "ideal" and sim["ahrs_tilt_kp_per_s"] == 0.2
+    assert sim["ahrs_heading_kp_per_s"] == Scenario().ahrs_heading_kp_per_s
+    assert Scenario().imu_attitude == "filter"
     for line, key in (
         ('imu_attitude = "magic"', "imu_attitude"),
         ("ahrs_tilt_kp_per_s = -0.1", "ahrs_tilt_kp_per_s"),
