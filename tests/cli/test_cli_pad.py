@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import shutil
 import zlib
 from pathlib import Path
 
@@ -56,16 +57,16 @@ def test_svg_size_in_mm(tmp_path: Path) -> None:
     assert "mm</text>" in text
 
 
-def _detect(png: Path, dictionary: str) -> tuple[dict[int, np.ndarray], int]:
+def _detect(png: Path, dictionary: str | cv2.aruco.Dictionary) -> tuple[dict[int, np.ndarray], int]:
     img = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE)
     assert img is not None and img.shape[0] == img.shape[1]
     border = 40  # white surround, as the pad lies on a lighter floor
     big = cv2.copyMakeBorder(img, border, border, border, border, cv2.BORDER_CONSTANT, value=255)
     params = cv2.aruco.DetectorParameters()
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
-    det = cv2.aruco.ArucoDetector(
-        cv2.aruco.getPredefinedDictionary(DICTIONARIES[dictionary][0]), params
-    )
+    if isinstance(dictionary, str):
+        dictionary = cv2.aruco.getPredefinedDictionary(DICTIONARIES[dictionary][0])
+    det = cv2.aruco.ArucoDetector(dictionary, params)
     corners, ids, _ = det.detectMarkers(big)
     assert ids is not None
     return {
@@ -110,6 +111,66 @@ def test_png_detected_at_the_yaml_positions(
         data[i + 12],
     ]
     assert unit == 1 and ppm_x == ppm_y == round(k)
+
+
+TUTORIAL_DICT = (
+    Path(__file__).parents[1] / "data" / "photos" / "opencv_gridboard" / "tutorial_dict.yml"
+)
+
+
+def _cv_tutorial_dict() -> cv2.aruco.Dictionary:
+    fs = cv2.FileStorage(str(TUTORIAL_DICT), cv2.FILE_STORAGE_READ)
+    dic = cv2.aruco.Dictionary()
+    assert dic.readDictionary(fs.root())
+    return dic
+
+
+def test_a_dictionary_file_prints_markers_opencv_finds_and_a_yaml_naming_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--dictionary tutorial_dict.yml`` (OpenCV's tutorial file, read by OpenCV's own
+    readDictionary for the detector): every marker found at the YAML's positions, and the YAML
+    names the file relative to itself."""
+    shutil.copy(TUTORIAL_DICT, tmp_path)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "out").mkdir()
+    res = CliRunner().invoke(
+        app, ["pad", "out/pad.png", "--dictionary", "tutorial_dict.yml", "--size-m", "0.5",
+              "--layout", "grid", "--dpi", "100"],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.stderr
+    assert 'dictionary: "../tutorial_dict.yml"' in (tmp_path / "out" / "pad.yaml").read_text()
+    ref = load_reference(tmp_path / "out" / "pad.yaml")
+    assert ref.board is not None
+    found, n = _detect(tmp_path / "out" / "pad.png", _cv_tutorial_dict())
+    assert set(found) == set(range(16))
+    k = n / 0.5
+    for mid, corners_w in zip(ref.board.marker_ids, ref.board.corners_m(), strict=True):
+        uv = np.stack([(corners_w[:, 1] + 0.25) * k - 0.5, (0.25 - corners_w[:, 0]) * k - 0.5], 1)
+        assert np.abs(found[int(mid)] - uv).max() < 1.0, mid
+
+
+def test_a_charuco_of_a_dictionary_file_is_found_by_opencv(tmp_path: Path) -> None:
+    out = _pad(tmp_path, "ch.png", "--charuco", "5x7", *CHARUCO[:4], "--dictionary",
+               str(TUTORIAL_DICT), "--dpi", "150")  # fmt: skip
+    ref = load_reference(tmp_path / "ch.yaml")
+    board = cv2.aruco.CharucoBoard((5, 7), 0.04, 0.02, _cv_tutorial_dict())
+    img = cv2.imread(str(out), cv2.IMREAD_GRAYSCALE)
+    _, ids, _, _ = cv2.aruco.CharucoDetector(board).detectBoard(img)
+    assert ids is not None and sorted(ids.ravel().tolist()) == ref.feature_ids.tolist()
+
+
+@pytest.mark.parametrize("charuco", [False, True])
+def test_a_bad_dictionary_file_is_one_line_naming_it(tmp_path: Path, charuco: bool) -> None:
+    bad = tmp_path / "mine.yml"
+    bad.write_text('%YAML:1.0\n---\nnmarkers: 2\nmarkersize: 4\nmarker_0: "0101"\n')
+    args = ["--charuco", "5x7", *CHARUCO[:4]] if charuco else ["--size-m", "1"]
+    res = CliRunner().invoke(app, ["pad", str(tmp_path / "p.pdf"), *args, "--dictionary", str(bad)])
+    assert res.exit_code == 1, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("vislog: error: dictionary file "), lines
+    assert str(bad) in lines[0] and "marker_0 must be 16 characters" in lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.yml"]
 
 
 def test_yaml_reference_matches_the_board(tmp_path: Path) -> None:
@@ -352,8 +413,8 @@ def test_a_printed_charuco_pdf_and_svg_are_the_true_size(tmp_path: Path) -> None
     ("args", "code", "field"),
     [
         (["--charuco", "5x7", *CHARUCO[:2], "--marker-m", "0.04", *CHARUCO[4:]], 1, "marker_m"),
-        (["--charuco", "5x7", *CHARUCO[:4], "--dictionary", "DICT_9X9_1"], 1, "dictionary"),
-        (["--charuco", "5x7", *CHARUCO[:4], "--dictionary", "tagStandard41h12"], 1, "dictionary"),
+        (["--charuco", "5x7", *CHARUCO[:4], "--dictionary", "DICT_9X9_1"], 2, "--dictionary"),
+        (["--charuco", "5x7", *CHARUCO[:4], "--dictionary", "tagStandard41h12"], 2, "--dictionary"),
         (["--charuco", "20x20", *CHARUCO[:4], "--dictionary", "DICT_4X4_50"], 1, "markers"),
         (["--charuco", "5x", *CHARUCO], 2, "--charuco"),
         (["--charuco", "5x7", *CHARUCO[:2], *CHARUCO[4:]], 2, "--marker-m"),
@@ -365,8 +426,9 @@ def test_a_printed_charuco_pdf_and_svg_are_the_true_size(tmp_path: Path) -> None
 def test_charuco_bad_input_is_one_line(
     tmp_path: Path, args: list[str], code: int, field: str
 ) -> None:
-    """A board that contradicts itself is bad input (exit 1), a malformed or incomplete option
-    a usage error (exit 2, as --chessboard's); one line naming the field; nothing written."""
+    """A board that contradicts itself is bad input (exit 1), a malformed, unknown or incomplete
+    option a usage error (exit 2, as --chessboard's; an unknown dictionary as for a pad of
+    markers); one line naming the field; nothing written."""
     res = CliRunner().invoke(app, ["pad", str(tmp_path / "ch.pdf"), *args])
     assert res.exit_code == code, res.stderr
     lines = res.stderr.strip().splitlines()

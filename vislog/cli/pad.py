@@ -23,9 +23,10 @@ with .yaml (pad.pdf -> pad.yaml) is a complete reference file (board: with every
 distance_m, normal_c0) that `vislog estimate ... --reference pad.yaml` takes as it is.
 
 The page's top edge is north (+x of the pad frame), its right edge east; the pad frame's
-origin is the page centre. --dictionary takes an OpenCV dictionary (DICT_*) or an AprilTag 3
+origin is the page centre. --dictionary takes an OpenCV dictionary (DICT_*), an AprilTag 3
 family (tagStandard41h12, tagStandard52h13, tagCircle21h7, tagCustom48h12, ...: the AprilTag
-library's own tags). --layout nested (default) puts four large markers around the centre for
+library's own tags) or a dictionary file of one's own (FILE.yml, OpenCV's readDictionary
+format, as OpenCV's ArUco tutorial's tutorial_dict.yml; the YAML names it). --layout nested (default) puts four large markers around the centre for
 altitude and small ones along the centre lines for the last metre; grid lays 4 x 4 equal
 markers. --nested instead prints tags inside tags: a tagCustom48h12 tag filling the page with a
 smaller one in its empty centre, and a third in that one's, one pad from 20 m to touchdown.
@@ -43,6 +44,7 @@ Examples:
   vislog pad pad.svg --dictionary DICT_4X4_50 --size-m 1.0 --layout grid
   vislog pad pad.png --dictionary DICT_ARUCO_MIP_36h12 --size-m 0.6 --dpi 200
   vislog pad pad.pdf --dictionary tagStandard41h12 --size-m 1.0 --layout grid
+  vislog pad pad.pdf --dictionary tutorial_dict.yml --size-m 0.6 --layout grid
   vislog pad pad.pdf --nested --size-m 1.2
   vislog pad board.pdf --chessboard 9x6 --square-m 0.04
   vislog pad charuco.pdf --charuco 5x7 --square-m 0.04 --marker-m 0.02 --dictionary DICT_6X6_250
@@ -113,16 +115,17 @@ def run_charuco(
     Raises
     ------
     vislog.errors.UsageError
-        A malformed ``SXxSY``, a missing length or dictionary, a non-positive number (exit 2).
+        A malformed ``SXxSY``, a missing length or dictionary, an unknown dictionary or an
+        AprilTag 3 family, a non-positive number (exit 2).
     vislog.errors.InputError
-        A board that contradicts itself: a marker not smaller than its square, an unknown
-        dictionary, more markers than the dictionary has (exit 1).
+        A board that contradicts itself: a marker not smaller than its square, more markers
+        than the dictionary has; a bad dictionary file (exit 1).
     """
     import math
     import re
 
     from vislog.errors import InputError, UsageError
-    from vislog.geometry.board import Charuco
+    from vislog.geometry.board import Charuco, is_apriltag3
     from vislog.io.config.reference import charuco_reference_yaml
     from vislog.viz.pad_page import charuco_page
 
@@ -142,13 +145,19 @@ def run_charuco(
     square, marker = length("--square-m", square_m), length("--marker-m", marker_m)
     if dictionary is None:
         raise UsageError("--charuco needs --dictionary, the markers' OpenCV dictionary (DICT_...)")
+    family = _family(dictionary)
+    if is_apriltag3(family):
+        raise UsageError(
+            f"--dictionary {family} is an AprilTag 3 family; --charuco takes an OpenCV "
+            "dictionary (DICT_...) or a dictionary file (.yml)"
+        )
     for flag, value in (("--dpi", dpi), ("--distance-m", distance_m)):
         if not math.isfinite(value) or value <= 0:
             raise UsageError(f"{flag} must be a positive number, got {value:g}")
     try:
         board = Charuco(
             squares_x=int(m[1]), squares_y=int(m[2]), square_m=square, marker_m=marker,
-            dictionary=dictionary, legacy=legacy,
+            dictionary=family, legacy=legacy,
         )  # fmt: skip
         page = charuco_page(board)
     except ValueError as err:
@@ -161,7 +170,9 @@ def run_charuco(
     )
     yaml_path = _write_page(
         path, suffix, page, dpi,
-        charuco_reference_yaml(board, distance_m=distance_m, comment=comment),
+        charuco_reference_yaml(
+            board, distance_m=distance_m, comment=comment, yaml_dir=path.parent
+        ),
     )  # fmt: skip
     if not quiet:
         echo_err(
@@ -218,18 +229,14 @@ def run_pad(
     ------
     vislog.errors.UsageError
         An unknown suffix, dictionary or layout, a family without an empty centre for
-        ``nested``, no dictionary otherwise, or a non-positive size, dpi or distance.
+        ``nested``, no dictionary otherwise, or a non-positive size, dpi or distance (exit 2).
+    vislog.errors.ConfigError
+        A bad dictionary file (exit 1).
     """
     import math
 
     from vislog.errors import UsageError
-    from vislog.geometry.board import (
-        HOLE_FAMILY,
-        LAYOUTS,
-        marker_family,
-        nested_layout,
-        pad_layout,
-    )
+    from vislog.geometry.board import HOLE_FAMILY, LAYOUTS, nested_layout, pad_layout
     from vislog.io.atomic import check_output_file, write_bytes_atomic, write_text_atomic
     from vislog.io.config.reference import board_reference_yaml
     from vislog.viz.pad_page import pad_page, render_pdf, render_png, render_svg
@@ -239,10 +246,7 @@ def run_pad(
         raise UsageError(
             "give the markers: --dictionary DICT_... (OpenCV) or an AprilTag 3 family, or --nested"
         )
-    try:
-        name = marker_family(dictionary if dictionary is not None else HOLE_FAMILY)
-    except ValueError as err:
-        raise UsageError(f"--dictionary: {err}") from None
+    name = _family(dictionary if dictionary is not None else HOLE_FAMILY)
     if nested and name != HOLE_FAMILY:
         raise UsageError(
             f"--nested needs --dictionary {HOLE_FAMILY} (the only family with an empty centre "
@@ -275,7 +279,10 @@ def run_pad(
         f"print at 100 % and check the {page.ruler_mm} mm ruler"
     )
     write_text_atomic(
-        yaml_path, board_reference_yaml(lay.board, distance_m=distance_m, comment=comment)
+        yaml_path,
+        board_reference_yaml(
+            lay.board, distance_m=distance_m, comment=comment, yaml_dir=yaml_path.parent
+        ),
     )
     if not quiet:
         echo_err(
@@ -283,6 +290,22 @@ def run_pad(
             f"{size_m:g} m square, ruler {page.ruler_mm} mm) and {yaml_path}"
         )
     return 0
+
+
+def _family(dictionary: str) -> Any:
+    """``--dictionary``: a dictionary file (a name ending in ``.yml``/``.yaml``, read by
+    :func:`vislog.io.config.dictionary_file.read_dictionary_file`; a bad one is exit 1) or a
+    marker family's name (an unknown one is a bad option value, exit 2)."""
+    from vislog.errors import UsageError
+    from vislog.geometry.board import marker_family
+    from vislog.io.config.dictionary_file import is_dictionary_file, read_dictionary_file
+
+    if is_dictionary_file(dictionary):
+        return read_dictionary_file(dictionary)
+    try:
+        return marker_family(dictionary)
+    except ValueError as err:
+        raise UsageError(f"--dictionary: {err}") from None
 
 
 def _page_path(out: str) -> tuple[Path, str]:
@@ -386,8 +409,9 @@ def register(app: typer.Typer) -> None:
                 "--dictionary",
                 "--family",
                 metavar="DICT",
-                help="OpenCV predefined dictionary (DICT_APRILTAG_36h11, DICT_4X4_50) or "
-                "AprilTag 3 family (tagStandard41h12, tagCustom48h12, ...).",
+                help="OpenCV predefined dictionary (DICT_APRILTAG_36h11, DICT_4X4_50), "
+                "AprilTag 3 family (tagStandard41h12, tagCustom48h12, ...) or an OpenCV "
+                "dictionary file (readDictionary's YAML), e.g. --dictionary tutorial_dict.yml.",
             ),
         ] = None,
         size_m: Annotated[

@@ -24,11 +24,13 @@ from __future__ import annotations
 
 import difflib
 from dataclasses import dataclass
+from typing import TypeGuard
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vislog.geometry.frames import N_W_LEVEL
+from vislog.geometry.marker_dictionary import CustomDictionary
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -43,6 +45,8 @@ __all__ = [
     "Board",
     "Charuco",
     "Chessboard",
+    "CustomDictionary",
+    "Family",
     "PadLayout",
     "board_corners_m",
     "corner_feature_ids",
@@ -57,6 +61,10 @@ __all__ = [
     "place_c0",
     "project_pad_points",
 ]
+
+#: A marker family: a canonical name (an OpenCV dictionary or an AprilTag 3 family) or an ArUco
+#: dictionary of one's own (:class:`~vislog.geometry.marker_dictionary.CustomDictionary`).
+Family = str | CustomDictionary
 
 #: Name -> (OpenCV ``cv2.aruco.DICT_*`` value, number of markers, marker side in bits).
 DICTIONARIES: dict[str, tuple[int, int, int]] = {
@@ -115,14 +123,17 @@ CORNERS_PER_MARKER = 4
 _CORNER_OFFSETS = np.array([[0.5, -0.5], [0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5]])
 
 
-def dictionary_name(name: str) -> str:
-    """The canonical name of an OpenCV predefined dictionary (case-insensitive match).
+def dictionary_name(name: Family) -> Family:
+    """The canonical name of an OpenCV predefined dictionary (case-insensitive match); a
+    :class:`CustomDictionary` as it is.
 
     Raises
     ------
     ValueError
         Unknown name; the message lists the closest known names.
     """
+    if isinstance(name, CustomDictionary):
+        return name
     key = str(name).strip()
     if not key.upper().startswith("DICT_"):
         key = "DICT_" + key
@@ -135,22 +146,25 @@ def dictionary_name(name: str) -> str:
     raise ValueError(f"unknown dictionary {name!r}; closest: {hint}")
 
 
-def is_apriltag3(name: str) -> bool:
+def is_apriltag3(name: Family) -> TypeGuard[str]:
     """True for an AprilTag 3 family name (:data:`APRILTAG3_FAMILIES`, exact spelling)."""
-    return name in APRILTAG3_FAMILIES
+    return isinstance(name, str) and name in APRILTAG3_FAMILIES
 
 
-def marker_family(name: str) -> str:
+def marker_family(name: Family) -> Family:
     """The canonical name of a marker family: an AprilTag 3 family or an OpenCV dictionary.
 
     AprilTag 3 names match case-insensitively (``tagstandard41h12`` -> ``tagStandard41h12``);
-    anything else goes to :func:`dictionary_name` (a ``DICT_`` name only there).
+    anything else goes to :func:`dictionary_name` (a ``DICT_`` name only there); a
+    :class:`CustomDictionary` is returned as it is.
 
     Raises
     ------
     ValueError
         Neither; the message lists the closest names of both kinds.
     """
+    if isinstance(name, CustomDictionary):
+        return name
     key = str(name).strip()
     for known in APRILTAG3_FAMILIES:
         if known.lower() == key.lower():
@@ -169,26 +183,30 @@ def marker_family(name: str) -> str:
         ) from None
 
 
-def marker_count(family: str) -> int:
+def marker_count(family: Family) -> int:
     """Number of markers (codes) of a canonical family."""
+    if isinstance(family, CustomDictionary):
+        return family.count
     if is_apriltag3(family):
         return APRILTAG3_FAMILIES[family][0]
     return DICTIONARIES[family][1]
 
 
-def marker_cells(family: str) -> tuple[int, int]:
+def marker_cells(family: Family) -> tuple[int, int]:
     """``(printed side, detection-square side)`` of a canonical family's markers, in cells.
 
-    OpenCV dictionaries: both ``bits + 2`` (the black border is the marker's edge). AprilTag 3:
-    ``(total_width, width_at_border)`` (:data:`APRILTAG3_FAMILIES`).
+    OpenCV dictionaries (predefined or :class:`CustomDictionary`): both ``bits + 2`` (the black
+    border is the marker's edge). AprilTag 3: ``(total_width, width_at_border)``
+    (:data:`APRILTAG3_FAMILIES`).
     """
     if is_apriltag3(family):
         return APRILTAG3_FAMILIES[family][1:]
-    side = DICTIONARIES[family][2] + 2
+    bits = family.marker_bits if isinstance(family, CustomDictionary) else DICTIONARIES[family][2]
+    side = bits + 2
     return side, side
 
 
-def hole_side_m(family: str, size_m: ArrayLike) -> FloatArray:
+def hole_side_m(family: Family, size_m: ArrayLike) -> FloatArray:
     """Side of the data-free centre of markers of side ``size_m`` (m): ``size / 3`` for
     :data:`HOLE_FAMILY` (2 of the 6 cells of its detection square), 0 for every other family."""
     s = np.asarray(size_m, dtype=np.float64)
@@ -199,8 +217,8 @@ def hole_side_m(family: str, size_m: ArrayLike) -> FloatArray:
 class Board:
     """A fiducial board: square markers of one family laid on the pad plane.
 
-    The family is an OpenCV dictionary (:data:`DICTIONARIES`, decoded by ``cv2.aruco``) or an
-    AprilTag 3 family (:data:`APRILTAG3_FAMILIES`, decoded by the AprilTag C library). A marker's
+    The family is an OpenCV dictionary (:data:`DICTIONARIES` or a :class:`CustomDictionary`,
+    decoded by ``cv2.aruco``) or an AprilTag 3 family (:data:`APRILTAG3_FAMILIES`, decoded by the AprilTag C library). A marker's
     size is the side of its detection square (OpenCV: the black square; AprilTag 3: the edge
     between the white and the black border), whose corners are the features; an AprilTag 3
     marker's print reaches ``size * total_width / width_at_border`` (:func:`marker_cells`).
@@ -210,8 +228,8 @@ class Board:
 
     Attributes
     ----------
-    dictionary : str
-        Canonical family name (:func:`marker_family`).
+    dictionary : str or CustomDictionary
+        Canonical family name (:func:`marker_family`), or a dictionary of one's own.
     marker_ids : (K,) int64
         Marker ids, unique, each in ``[0, number of markers of the family)``.
     centres_m : (K, 2) float64
@@ -229,7 +247,7 @@ class Board:
         overlapping markers, or a marker off the pad (the message says which).
     """
 
-    dictionary: str
+    dictionary: Family
     marker_ids: IntArray
     centres_m: FloatArray
     sizes_m: FloatArray
@@ -367,7 +385,7 @@ class Charuco:
     squares_y: int
     square_m: float
     marker_m: float
-    dictionary: str
+    dictionary: Family
     legacy: bool = False
 
     def __post_init__(self) -> None:
@@ -550,7 +568,7 @@ class PadLayout:
     ruler_room_m: float
 
 
-def pad_layout(layout: str, size_m: float, dictionary: str) -> PadLayout:
+def pad_layout(layout: str, size_m: float, dictionary: Family) -> PadLayout:
     """The default marker layouts of ``vislog pad`` for a square pad of side ``size_m``.
 
     Every marker keeps a white quiet zone of at least one of its own cells (``side / (bits + 2)``)

@@ -36,7 +36,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vislog.geometry.board import APRILTAG3_FAMILIES, DICTIONARIES, is_apriltag3
+from vislog.geometry.board import (
+    APRILTAG3_FAMILIES,
+    DICTIONARIES,
+    CustomDictionary,
+    Family,
+    is_apriltag3,
+)
 
 __all__ = [
     "APRILTAG_PIXEL_OFFSET",
@@ -44,6 +50,7 @@ __all__ = [
     "CORRECTED_BITS",
     "WIDE_BORDER",
     "apriltag_detector",
+    "aruco_dictionary",
     "family_table",
     "marker_bitmap",
 ]
@@ -191,11 +198,36 @@ def family_table(family: str) -> tuple[int, int, int]:
     return int(codes.size), total, border
 
 
-def marker_bitmap(family: str, marker_id: int) -> NDArray[np.uint8]:
+@cache
+def aruco_dictionary(family: Family) -> Any:
+    """OpenCV's ``cv2.aruco.Dictionary`` of an OpenCV family: a predefined one
+    (``getPredefinedDictionary``) or a :class:`~vislog.geometry.board.CustomDictionary`, built
+    from its codes as ``Dictionary::readDictionary`` builds it (``getByteListFromBits`` of each
+    code, its ``markersize`` and ``maxCorrectionBits``).
+
+    Raises
+    ------
+    ValueError
+        An AprilTag 3 family or an unknown name.
+    """
+    import cv2
+
+    if isinstance(family, CustomDictionary):
+        rows = [cv2.aruco.Dictionary.getByteListFromBits(code) for code in family.bits]
+        return cv2.aruco.Dictionary(
+            np.concatenate(rows, axis=0), family.marker_bits, family.max_correction_bits
+        )
+    if family not in DICTIONARIES:
+        raise ValueError(f"{family!r} is not an OpenCV dictionary")
+    return cv2.aruco.getPredefinedDictionary(DICTIONARIES[family][0])
+
+
+def marker_bitmap(family: Family, marker_id: int) -> NDArray[np.uint8]:
     """One cell per pixel, 0 black and 255 white, ``(n, n)`` uint8, upright (row 0 north).
 
-    OpenCV dictionaries: ``generateImageMarker(dictionary, id, bits + 2)``, the black square
-    (the marker's size) filling the bitmap. AprilTag 3 families: ``total_width`` cells, the
+    OpenCV dictionaries (predefined or custom, :func:`aruco_dictionary`):
+    ``generateImageMarker(dictionary, id, bits + 2)``, the black square (the marker's size)
+    filling the bitmap. AprilTag 3 families: ``total_width`` cells, the
     detection square the centre ``width_at_border`` cells; its outer ring black (classic
     families, with a white ring around it) or white (data outside the border, a black ring
     around it); data bit ``i`` (most significant first) white when set at cell
@@ -213,12 +245,15 @@ def marker_bitmap(family: str, marker_id: int) -> NDArray[np.uint8]:
     if not is_apriltag3(family):
         import cv2
 
-        if family not in DICTIONARIES:
+        if isinstance(family, CustomDictionary):
+            count, bits = family.count, family.marker_bits
+        elif family in DICTIONARIES:
+            _, count, bits = DICTIONARIES[family]
+        else:
             raise ValueError(f"unknown marker family {family!r}")
-        code, count, bits = DICTIONARIES[family]
         if not 0 <= marker_id < count:
             raise ValueError(f"marker id {marker_id} is not in {family}")
-        dic = cv2.aruco.getPredefinedDictionary(code)
+        dic = aruco_dictionary(family)
         return np.asarray(cv2.aruco.generateImageMarker(dic, int(marker_id), bits + 2))
     if family not in APRILTAG3_FAMILIES:
         raise ValueError(f"unknown marker family {family!r}")

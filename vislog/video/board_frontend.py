@@ -49,13 +49,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.data import Reference
-from vislog.geometry.board import DICTIONARIES, Board, is_apriltag3, marker_cells
+from vislog.geometry.board import Board, is_apriltag3, marker_cells
 from vislog.geometry.camera import CameraModel
 from vislog.io.tags import (
     APRILTAG_PIXEL_OFFSET,
     APRILTAG_TO_OPENCV,
     WIDE_BORDER,
     apriltag_detector,
+    aruco_dictionary,
 )
 from vislog.video.corner_sigma import corner_sigma_px
 from vislog.video.frontend import STATUS_OK, STATUS_TOO_FEW, FrameTracks, FrontEndConfig
@@ -153,7 +154,7 @@ class BoardTracker:
             apriltag_detector(board.dictionary) if is_apriltag3(board.dictionary) else None
         )
         if self._apriltag is None:
-            dic = cv2.aruco.getPredefinedDictionary(DICTIONARIES[board.dictionary][0])
+            dic = aruco_dictionary(board.dictionary)
             params = cv2.aruco.DetectorParameters()
             # contour corners (lines fitted to the marker's edges), then cornerSubPix from them
             # where it agrees (_refined): the saddle refinement drifts on a motion-blurred corner

@@ -17,8 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.data import Reference
-from vislog.geometry.board import DICTIONARIES
 from vislog.geometry.camera import CameraModel
+from vislog.io.tags import aruco_dictionary
 from vislog.video.frontend import STATUS_OK, STATUS_TOO_FEW, FrameTracks, FrontEndConfig
 
 __all__ = ["CharucoTracker"]
@@ -48,7 +48,7 @@ class CharucoTracker:
         b = reference.charuco
         self.camera = camera
         self.cfg = config
-        dic = cv2.aruco.getPredefinedDictionary(DICTIONARIES[b.dictionary][0])
+        dic = aruco_dictionary(b.dictionary)
         board = cv2.aruco.CharucoBoard((b.squares_x, b.squares_y), b.square_m, b.marker_m, dic)
         board.setLegacyPattern(b.legacy)
         self._detector = cv2.aruco.CharucoDetector(board)

@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vislog.geometry.board import DICTIONARIES, Charuco, Chessboard, PadLayout, marker_cells
-from vislog.io.tags import marker_bitmap
+from vislog.geometry.board import Charuco, Chessboard, PadLayout, marker_cells, marker_count
+from vislog.io.tags import aruco_dictionary, marker_bitmap
 
 __all__ = [
     "PAGE_FORMATS",
@@ -147,15 +147,13 @@ def charuco_page(board: Charuco) -> PadPage:
 
     s, m = board.square_m, board.marker_m
     nx, ny = board.squares_x, board.squares_y
-    code, count, _ = DICTIONARIES[board.dictionary]
+    count = marker_count(board.dictionary)
     if nx * ny // 2 > count:
         raise ValueError(
             f"a {nx} x {ny} ChArUco board has {nx * ny // 2} markers and {board.dictionary} "
             f"only {count}: fewer squares or a larger dictionary"
         )
-    cvb = cv2.aruco.CharucoBoard(
-        (nx, ny), s, m, cv2.aruco.getPredefinedDictionary(code)
-    )  # fmt: skip
+    cvb = cv2.aruco.CharucoBoard((nx, ny), s, m, aruco_dictionary(board.dictionary))
     cvb.setLegacyPattern(board.legacy)
     W, H = nx * s, ny * s
     S = max(W + 2 * s, H + 4 * s)

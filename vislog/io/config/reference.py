@@ -59,6 +59,8 @@ from vislog.geometry.board import (
     Board,
     Charuco,
     Chessboard,
+    CustomDictionary,
+    Family,
     is_apriltag3,
     place_c0,
     project_pad_points,
@@ -70,6 +72,7 @@ from vislog.io.config.targets import (
     apriltag_target,
     charuco_target,
     chessboard_target,
+    dictionary_value,
     family_value,
     gridboard_board,
     gridboard_target,
@@ -194,7 +197,7 @@ def _pad_points(where: str, value: Any) -> tuple[np.ndarray, np.ndarray]:
     return ids.astype(np.int64).reshape(-1), xy
 
 
-def _board(where: str, value: Any) -> Board:
+def _board(where: str, value: Any, base_dir: Path | None) -> Board:
     if (
         not isinstance(value, Mapping)
         or "markers" not in value
@@ -210,8 +213,10 @@ def _board(where: str, value: Any) -> Board:
             f"reference {where}: board: unknown key {bad[0]!r}; known: dictionary or family, "
             "markers, size_m"
         )
-    key = "family" if "family" in value else "dictionary"
-    family = family_value(where, f"board.{key}", value[key])
+    if "family" in value:
+        family = family_value(where, "board.family", value["family"])
+    else:
+        family = dictionary_value(where, "board.dictionary", value["dictionary"], base_dir)
     marks = _entries(where, "board.markers", value["markers"], ("id", "x_m", "y_m", "size_m"))
     if not marks:
         raise ConfigError(f"reference {where}: board.markers is empty; list at least one marker")
@@ -235,9 +240,11 @@ def _board(where: str, value: Any) -> Board:
         raise ConfigError(f"reference {where}: board: {err}") from None
 
 
-def _geometry(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
+def _geometry(
+    where: str, doc: Mapping[str, Any], base_dir: Path | None
+) -> tuple[np.ndarray, dict[str, Any]]:
     """Feature ids ``(M,)`` and the Reference's geometry fields from ``pad_points``/``board``/
-    ``chessboard``."""
+    ``chessboard``; a dictionary file is relative to ``base_dir``."""
     kinds = ("features", "pad_points", "board", "gridboard", "apriltag", "chessboard", "charuco")
     given = [k for k in kinds if k in doc]
     if len(given) > 1:
@@ -246,12 +253,12 @@ def _geometry(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, dict[str,
         )
     board = chess = charuco = None
     if "board" in doc:
-        board = _board(where, doc["board"])
+        board = _board(where, doc["board"], base_dir)
         ids = board.feature_ids().ravel()
         xy = board.corners_m().reshape(-1, 2)
     elif "gridboard" in doc or "apriltag" in doc:
         if "gridboard" in doc:
-            board = gridboard_target(where, doc["gridboard"])
+            board = gridboard_target(where, doc["gridboard"], base_dir)
         else:
             board = apriltag_target(where, doc["apriltag"])
         ids = board.feature_ids().ravel()
@@ -260,7 +267,7 @@ def _geometry(where: str, doc: Mapping[str, Any]) -> tuple[np.ndarray, dict[str,
         chess = chessboard_target(where, doc["chessboard"])
         ids, xy = chess.feature_ids(), chess.corners_m()
     elif "charuco" in doc:
-        charuco = charuco_target(where, doc["charuco"])
+        charuco = charuco_target(where, doc["charuco"], base_dir)
         ids, xy = charuco.feature_ids(), charuco.corners_m()
     else:
         ids, xy = _pad_points(where, doc["pad_points"])
@@ -382,7 +389,7 @@ def reference_from_mapping(
         image_path = str(img)
     geometry: dict[str, Any] = {}
     if any(k in doc for k in _GEOMETRY_KEYS):
-        ids, geometry = _geometry(where, doc)
+        ids, geometry = _geometry(where, doc, base_dir)
         uv = np.zeros((0, 2))
         R_w_c0, p_w_c0, normal = _place_c0(where, doc, d0, normal, R_w_c0, p_w_c0, R_b_c)
         try:
@@ -489,12 +496,29 @@ def write_reference_yaml(
         fh.write("\n".join(lines) + "\n")
 
 
+def _dictionary_ref(family: Family, yaml_dir: Path | None) -> str:
+    """A family as a YAML value: its name, or a dictionary file's path (JSON-quoted) relative to
+    ``yaml_dir`` (absolute when there is none or no relative path)."""
+    if not isinstance(family, CustomDictionary):
+        return str(family)
+    import json
+
+    src = Path(family.source).resolve()
+    if yaml_dir is None:
+        return json.dumps(str(src))
+    try:
+        return json.dumps(os.path.relpath(src, Path(yaml_dir).resolve()))
+    except ValueError:
+        return json.dumps(str(src))
+
+
 def board_reference_yaml(
     board: Board,
     *,
     distance_m: float = 2.0,
     normal_c0: Any = (0.0, 0.0, 1.0),
     comment: str | None = None,
+    yaml_dir: Path | None = None,
 ) -> str:
     """``reference.yaml`` text of a board reference (``board:`` with every marker).
 
@@ -506,13 +530,16 @@ def board_reference_yaml(
         ``d0`` and the pad normal in ``c0`` (``docs/conventions.md``, "Pads and boards").
     comment : str, optional
         A first ``#`` line.
+    yaml_dir : Path, optional
+        The folder the text is written to: a dictionary file is named relative to it.
     """
     lines = [f"# {comment}"] if comment else []
     lines += [
         f"distance_m: {float(distance_m)!r}",
         f"normal_c0: {_flow(normal_c0)}",
         "board:",
-        f"  {'family' if is_apriltag3(board.dictionary) else 'dictionary'}: {board.dictionary}",
+        f"  {'family' if is_apriltag3(board.dictionary) else 'dictionary'}: "
+        f"{_dictionary_ref(board.dictionary, yaml_dir)}",
         f"  size_m: {float(board.pad_size_m)!r}",
         "  markers:",
     ]
@@ -541,9 +568,14 @@ def chessboard_reference_yaml(
 
 
 def charuco_reference_yaml(
-    board: Charuco, *, distance_m: float = 2.0, comment: str | None = None
+    board: Charuco,
+    *,
+    distance_m: float = 2.0,
+    comment: str | None = None,
+    yaml_dir: Path | None = None,
 ) -> str:
-    """``reference.yaml`` text of a ChArUco reference (``charuco:``, ``normal_c0`` up)."""
+    """``reference.yaml`` text of a ChArUco reference (``charuco:``, ``normal_c0`` up); a
+    dictionary file is named relative to ``yaml_dir``."""
     lines = [f"# {comment}"] if comment else []
     lines += [
         f"distance_m: {float(distance_m)!r}",
@@ -553,7 +585,7 @@ def charuco_reference_yaml(
         f"  squares_y: {int(board.squares_y)}",
         f"  square_m: {float(board.square_m)!r}",
         f"  marker_m: {float(board.marker_m)!r}",
-        f"  dictionary: {board.dictionary}",
+        f"  dictionary: {_dictionary_ref(board.dictionary, yaml_dir)}",
         f"  legacy: {'true' if board.legacy else 'false'}",
     ]
     return "\n".join(lines) + "\n"

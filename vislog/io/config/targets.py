@@ -10,6 +10,7 @@ names its field. :mod:`vislog.io.config.reference` builds the reference from the
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -20,10 +21,12 @@ from vislog.geometry.board import (
     Board,
     Charuco,
     Chessboard,
+    Family,
     is_apriltag3,
     marker_cells,
     marker_family,
 )
+from vislog.io.config.dictionary_file import is_dictionary_file, read_dictionary_file
 
 __all__ = [
     "KALIBR_APRILGRID_FAMILY",
@@ -33,6 +36,7 @@ __all__ = [
     "apriltag_target",
     "charuco_target",
     "chessboard_target",
+    "dictionary_value",
     "family_value",
     "gridboard_board",
     "gridboard_target",
@@ -69,7 +73,7 @@ _GRIDBOARD_KEYS = ("dictionary", "markers_x", "markers_y", "marker_length_m", "s
 
 
 def gridboard_board(
-    dictionary: str,
+    dictionary: Family,
     markers_x: int,
     markers_y: int,
     marker_length_m: float,
@@ -119,12 +123,34 @@ def gridboard_board(
     )  # fmt: skip
 
 
-def family_value(where: str, key: str, value: Any) -> str:
+def family_value(where: str, key: str, value: Any) -> Family:
     """A canonical marker family (:func:`vislog.geometry.board.marker_family`), or a
     :class:`~vislog.errors.ConfigError` naming ``key``."""
     try:
         return marker_family(str(value))
     except ValueError as err:
+        raise ConfigError(f"reference {where}: {key}: {err}") from None
+
+
+def dictionary_value(where: str, key: str, value: Any, base_dir: Path | None) -> Family:
+    """A ``dictionary`` value: a dictionary file (a name ending in ``.yml``/``.yaml``, relative
+    to ``base_dir``, the reference YAML's folder; :mod:`vislog.io.config.dictionary_file`) read
+    into a :class:`~vislog.geometry.board.CustomDictionary`, else :func:`family_value`.
+
+    Raises
+    ------
+    ConfigError
+        An unknown name, or a dictionary file that is missing or bad (naming ``key`` and the
+        file).
+    """
+    if not is_dictionary_file(value):
+        return family_value(where, key, value)
+    path = Path(str(value).strip())
+    if not path.is_absolute() and base_dir is not None:
+        path = base_dir / path
+    try:
+        return read_dictionary_file(path)
+    except ConfigError as err:
         raise ConfigError(f"reference {where}: {key}: {err}") from None
 
 
@@ -223,12 +249,14 @@ def apriltag_target(where: str, value: Any) -> Board:
         raise ConfigError(f"reference {where}: apriltag: {err}") from None
 
 
-def gridboard_target(where: str, value: Any) -> Board:
-    """``gridboard: {dictionary, markers_x, markers_y, marker_length_m, separation_m[, ids]}``."""
+def gridboard_target(where: str, value: Any, base_dir: Path | None = None) -> Board:
+    """``gridboard: {dictionary, markers_x, markers_y, marker_length_m, separation_m[, ids]}``;
+    ``dictionary`` may name a dictionary file (:func:`dictionary_value`)."""
     _grid_mapping(where, "gridboard", _GRIDBOARD_KEYS, value)
     nx, ny, length, sep, ids = _grid_numbers(where, "gridboard", _GRIDBOARD_KEYS, value, "marker")
+    dic = dictionary_value(where, "gridboard.dictionary", value["dictionary"], base_dir)
     try:
-        return gridboard_board(str(value["dictionary"]), nx, ny, length, sep, ids)
+        return gridboard_board(dic, nx, ny, length, sep, ids)
     except ValueError as err:
         raise ConfigError(f"reference {where}: gridboard: {err}") from None
 
@@ -236,8 +264,9 @@ def gridboard_target(where: str, value: Any) -> Board:
 _CHARUCO_KEYS = ("squares_x", "squares_y", "square_m", "marker_m", "dictionary")
 
 
-def charuco_target(where: str, value: Any) -> Charuco:
-    """``charuco: {squares_x, squares_y, square_m, marker_m, dictionary[, legacy]}``."""
+def charuco_target(where: str, value: Any, base_dir: Path | None = None) -> Charuco:
+    """``charuco: {squares_x, squares_y, square_m, marker_m, dictionary[, legacy]}``;
+    ``dictionary`` may name a dictionary file (:func:`dictionary_value`)."""
     if not isinstance(value, Mapping):
         raise ConfigError(
             f"reference {where}: charuco must be a mapping with {', '.join(_CHARUCO_KEYS)}"
@@ -254,13 +283,19 @@ def charuco_target(where: str, value: Any) -> Charuco:
     legacy = value.get("legacy", False)
     if not isinstance(legacy, bool):
         raise ConfigError(f"reference {where}: charuco.legacy must be true or false")
+    raw = value["dictionary"]
+    dic = (
+        dictionary_value(where, "charuco.dictionary", raw, base_dir)
+        if is_dictionary_file(raw)
+        else str(raw)
+    )
     try:
         return Charuco(
             squares_x=integer_value(where, "charuco.squares_x", value["squares_x"]),
             squares_y=integer_value(where, "charuco.squares_y", value["squares_y"]),
             square_m=number_value(where, "charuco.square_m", value["square_m"]),
             marker_m=number_value(where, "charuco.marker_m", value["marker_m"]),
-            dictionary=str(value["dictionary"]),
+            dictionary=dic,
             legacy=legacy,
         )
     except ValueError as err:
