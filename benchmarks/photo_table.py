@@ -14,9 +14,14 @@ target itself (``track_frames`` with a ``chessboard:`` or ``charuco:`` reference
 - **OpenCV ``choriginal.jpg``** (the ChArUco tutorial's 5 x 7 board, ``DICT_6X6_250``, with the
   calibration OpenCV ships for it): ``CharucoDetector.detectBoard`` + ``matchImagePoints`` +
   ``solvePnP``.
+- **OpenCV ``gboriginal.jpg``, ``gbocclusion.jpg``** (the ArUco board tutorial's 5 x 7
+  GridBoard of its own dictionary ``tutorial_dict.yml``, with the calibration the tutorial
+  passes; vislog reads the references beside the photos, which name the dictionary file): the
+  tutorial's ``detect_board.cpp``, ``ArucoDetector`` (default parameters) ``detectMarkers`` +
+  ``refineDetectedMarkers`` + ``GridBoard.matchImagePoints`` + ``solvePnP``.
 
-The same comparisons, with their tolerances, are the tests ``tests/video/test_chessboard_photos.py``
-and ``tests/video/test_charuco.py``. Position agreement is the distance between the two routes'
+The same comparisons, with their tolerances, are the tests ``tests/video/test_chessboard_photos.py``,
+``tests/video/test_charuco.py`` and ``tests/video/test_gridboard_photos.py``. Position agreement is the distance between the two routes'
 camera positions, rotation agreement the angle between their attitudes.
 """
 
@@ -33,7 +38,7 @@ from vislog.estimation.pipeline import estimate_tracks
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_B_C_DOWN
 from vislog.geometry.so3 import angle_between_rotations
-from vislog.io.config.reference import reference_from_mapping
+from vislog.io.config.reference import load_reference, reference_from_mapping
 from vislog.video.pipeline import track_frames
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -143,6 +148,62 @@ def charuco_row() -> str:
     )
 
 
+def gridboard_row(photo: str, separation_m: float) -> str:
+    folder = PHOTOS / "opencv_gridboard"
+    img = cv2.imread(str(folder / f"{photo}.jpg"), cv2.IMREAD_GRAYSCALE)
+    fs = cv2.FileStorage(str(folder / "tutorial_camera_params.yml"), cv2.FILE_STORAGE_READ)
+    K, D = fs.getNode("camera_matrix").mat(), fs.getNode("distortion_coefficients").mat().ravel()
+    fs = cv2.FileStorage(str(folder / "tutorial_dict.yml"), cv2.FILE_STORAGE_READ)
+    dic = cv2.aruco.Dictionary()
+    dic.readDictionary(fs.root())
+    cam = CameraModel(K=K, D=D, model="plumb_bob", width=640, height=480)
+    res = track_frames(Frames([img]), cam, load_reference(folder / f"{photo}.yaml"))
+    est = estimate_tracks(res.tracks, cam, res.reference)
+    board = cv2.aruco.GridBoard((5, 7), 0.04, separation_m, dic)
+    det = cv2.aruco.ArucoDetector(dic, cv2.aruco.DetectorParameters())
+    corners, ids, rejected = det.detectMarkers(img)
+    corners, ids, _, _ = det.refineDetectedMarkers(img, board, corners, ids, rejected, K, D)
+    obj, uv = board.matchImagePoints(corners, ids)
+    _, rvec, tvec = cv2.solvePnP(obj, uv, K, D)
+    proj, _ = cv2.projectPoints(obj, rvec, tvec, K, D)
+    rms_cv = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - uv.reshape(-1, 2)) ** 2, axis=1))))
+    off = np.array([(7 * 0.04 + 6 * separation_m) / 2, -(5 * 0.04 + 4 * separation_m) / 2, 0.0])
+    dp, ang, d = _agreement(est.p_w_b, est.R_w_b, [rvec], [tvec], off)
+    n_vislog = np.unique(res.tracks.feature_id // 4).size
+    ok = int(est.pose_ok.sum())
+    rms = float(est.columns()["reproj_rms_px"][0])
+    what = "whole" if photo == "gboriginal" else "occluded, OpenCV's drawing on it"
+    return (
+        f"| OpenCV `{photo}.jpg` (GridBoard 5 × 7 of `tutorial_dict.yml`, {what}, 640 × 480, "
+        f"{d[0]:.2f} m away) | 1 | {ok} / 1, {n_vislog} / 35 markers (OpenCV's route "
+        f"{len(ids)}) | {rms:.2f} px (OpenCV's route {rms_cv:.2f} px) | {dp[0] * 1e3:.2f} mm "
+        f"| {ang[0]:.3f}° |"
+    )
+
+
+GRIDBOARD_NOTE = """
+## OpenCV's ArUco board photographs
+
+`gboriginal.jpg` and `gbocclusion.jpg` are the photographs of OpenCV's ArUco board tutorial: a
+GridBoard of 5 × 7 markers printed from the tutorial's own dictionary file, which the references
+beside them name (`gridboard: {dictionary: tutorial_dict.yml, ...}`), through
+`vislog estimate PHOTO --calib tutorial_camera_params.yml --reference PHOTO.yaml`. The print's
+lengths are not published: both take 40 mm markers (every length above scales with it), with
+gaps of 10 mm on `gboriginal.jpg` (OpenCV 3's tutorial, `GridBoard::create(5, 7, 0.04, 0.01)`)
+and 4 mm on `gbocclusion.jpg` (a later print, the tutorial's `-l=100 -s=10`), the ratios these
+prints fit. The tutorial's calibration does not fit the photos well: OpenCV's own route leaves
+about 2 px RMS (a homography, free of the intrinsics, fits `gboriginal.jpg`'s corners to 0.8 px),
+so both routes' reprojection RMS are about 2 px and their poses still agree to well under 1 % of
+the range. `gbocclusion.jpg` is the tutorial's figure, with OpenCV's detected-marker outlines and
+axes drawn on it, and a pen and a mouse over the board: a pose from what is seen; vislog
+drops one of the markers OpenCV's route decodes (its corners disagree with the other markers'
+homography, `vislog.video.board_frontend`). On `gboriginal.jpg` every corner vislog finds lies
+within one code cell (0.44 at most) of the corners OpenCV's own test of its tutorial asserts
+(`test_aruco_tutorial.cpp`). The tests of these numbers and their tolerances (1 % of the range,
+1°, vislog's RMS at most OpenCV's route's, one cell) are `tests/video/test_gridboard_photos.py`.
+"""
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--write", type=Path, default=None, help="write the markdown here")
@@ -158,7 +219,17 @@ def main() -> None:
         "and both routes are described in the script's docstring and in "
         "[video.md](video.md#real-photographs), the sets' sources and licences in "
         "`tests/data/photos/README.md`. One row per set (a single photo: one number, not a "
-        "median and a max).\n\n" + head + chessboard_row() + "\n" + charuco_row() + "\n"
+        "median and a max).\n\n"
+        + head
+        + chessboard_row()
+        + "\n"
+        + charuco_row()
+        + "\n"
+        + gridboard_row("gboriginal", 0.01)
+        + "\n"
+        + gridboard_row("gbocclusion", 0.004)
+        + "\n"
+        + GRIDBOARD_NOTE
     )
     print(text)
     if args.write is not None:
