@@ -197,3 +197,28 @@ def test_vislog_track_writes_sigma_px_to_csv_and_mcap(tmp_path) -> None:  # type
         assert np.all(tr.sigma_px[seen] > 0) and np.all(tr.sigma_px[seen] < 0.5)
         assert np.isnan(tr.sigma_px[~seen]).all() and (tr.frame[~seen] == 2).all()
         assert seen.sum() == 3 * 63
+
+
+@pytest.mark.parametrize("height", [0.35, 0.7])
+def test_the_charuco_front_ends_sigma_matches_its_corners_scatter(height: float) -> None:
+    """``CharucoTracker``'s own corners and sigmas (OpenCV's ChArUco tutorial board, 5 x 7
+    squares of 40 mm, ``detectBoard``'s windows; squares of 63 and 32 px): within a factor of
+    2, as the chessboard's (both are ``cornerSubPix`` saddles; measured 0.99 and 1.22)."""
+    from vislog.geometry.board import Charuco
+    from vislog.video.charuco_frontend import CharucoTracker
+    from vislog.video.frontend import FrontEndConfig
+    from vislog.viz.pad_page import charuco_page
+
+    cam = camera_60deg()
+    spec = {"squares_x": 5, "squares_y": 7, "square_m": 0.04, "marker_m": 0.02,
+            "dictionary": "DICT_6X6_250"}  # fmt: skip
+    ref = reference_from_mapping({"distance_m": 1.0, "charuco": spec})
+    page = charuco_page(Charuco(**spec))
+    tex = cv2.imdecode(np.frombuffer(render_png(page, 300), np.uint8), 0)
+    p = np.array([0.01, -0.02, -height])
+    clean = render(tex, page.size_m, cam, p, R_B_C_DOWN, np.random.default_rng(0), noise_grey=0.0)
+    cfg = FrontEndConfig()
+    ratio = _front_end_ratio(
+        clean.astype(np.float32), ref, cam, p, lambda: CharucoTracker(ref, cam, cfg)
+    )
+    assert 0.5 < ratio < 2.0, ratio

@@ -77,8 +77,8 @@ folder without images, keeps its row with the status image_decode_failed.
 OUT ending in .mcap: a vislog log with the tracks, the calibration and the reference (with its
 image), ready for `vislog estimate OUT`. OUT ending in .csv (or - for stdout): tracks CSV
 (t_s,frame,feature_id,u_px,v_px,du_pxps,dv_pxps, and sigma_px, each corner's pixel standard
-deviation, from the board, chessboard and AprilTag front ends; a frame without tracks is one
-row with feature_id -1 and empty pixels) plus OUT_STEM_reference.yaml with the tracked
+deviation, from the board, chessboard, ChArUco and AprilTag front ends; a frame without tracks
+is one row with feature_id -1 and empty pixels) plus OUT_STEM_reference.yaml with the tracked
 features' ids. `vislog estimate` weights each corner by 1/sigma_px^2.
 --annotate also writes an MCAP with the frames (foxglove.CompressedImage) and the tracks
 (foxglove.ImageAnnotations) for Foxglove's Image panel.
