@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from vislog.geometry.board import Board, Charuco, Chessboard
 from vislog.geometry.camera import CameraModel
+from vislog.geometry.circlegrid import CircleGrid
 from vislog.geometry.frames import R_B_C_DOWN
 
 FloatArray = NDArray[np.float64]
@@ -136,6 +137,8 @@ class Reference:
         The chessboard target the features are the inner corners of (``docs/conventions.md``).
     charuco : vislog.geometry.board.Charuco or None
         The ChArUco board the features are the ChArUco corners of (``docs/conventions.md``).
+    circlegrid : vislog.geometry.circlegrid.CircleGrid or None
+        The circle grid the features are the circle centres of (``docs/conventions.md``).
     """
 
     distance_m: float
@@ -152,6 +155,7 @@ class Reference:
     board: Board | None = None
     chessboard: Chessboard | None = None
     charuco: Charuco | None = None
+    circlegrid: CircleGrid | None = None
 
     def __post_init__(self) -> None:
         d0 = float(self.distance_m)

@@ -43,6 +43,7 @@ if TYPE_CHECKING:
     from vislog.video.board_frontend import BoardTracker
     from vislog.video.charuco_frontend import CharucoTracker
     from vislog.video.chessboard_frontend import ChessboardTracker
+    from vislog.video.circlegrid_frontend import CircleGridTracker
 
 __all__ = [
     "FrameSource",
@@ -396,7 +397,9 @@ class TrackingRun:
         progress: Callable[[int, int], None] | None = None,
     ) -> None:
         cfg = config or FrontEndConfig()
-        self.tracker: PadTracker | BoardTracker | ChessboardTracker | CharucoTracker
+        self.tracker: (
+            PadTracker | BoardTracker | ChessboardTracker | CharucoTracker | CircleGridTracker
+        )
         if reference.board is not None:  # a fiducial board: its markers, no reference image
             from vislog.video.board_frontend import BoardTracker, board_reference
 
@@ -412,6 +415,11 @@ class TrackingRun:
 
             self.reference, self.features_detected = reference.with_pixels(camera), False
             self.tracker = ChessboardTracker(self.reference, camera, cfg)
+        elif reference.circlegrid is not None:  # its circle centres, no reference image
+            from vislog.video.circlegrid_frontend import CircleGridTracker
+
+            self.reference, self.features_detected = reference.with_pixels(camera), False
+            self.tracker = CircleGridTracker(self.reference, camera, cfg)
         else:
             image = load_reference_image(reference, reference_where)
             if camera.width and camera.height and image.shape != (camera.height, camera.width):

@@ -37,6 +37,8 @@ Instead of ``features`` (pixels of a stored image) a reference may give the pad'
       cols: 9                    # inner corners per row, and per column; corner (r, c) is
       rows: 6                    # feature r * cols + c (OpenCV's order)
       square_m: 0.025
+    circlegrid:                  # OpenCV's findCirclesGrid target (vislog.geometry.circlegrid)
+      {cols: 4, rows: 11, spacing_m: 0.02, asymmetric: true}
 
 ``c0`` is then placed by :func:`vislog.geometry.board.place_c0` (unless ``R_w_c0``/``p_w_c0_m``
 are given, which must agree with ``normal_c0``/``distance_m``) and the reference points ``x0``
@@ -72,6 +74,7 @@ from vislog.io.config.targets import (
     apriltag_target,
     charuco_target,
     chessboard_target,
+    circlegrid_target,
     dictionary_value,
     family_value,
     gridboard_board,
@@ -108,8 +111,11 @@ KNOWN_KEYS = (
     "chessboard",
     "charuco",
     "apriltag",
+    "circlegrid",
 )
-_GEOMETRY_KEYS = ("pad_points", "board", "gridboard", "apriltag", "chessboard", "charuco")
+_GEOMETRY_KEYS = (
+    "pad_points", "board", "gridboard", "apriltag", "chessboard", "charuco", "circlegrid",
+)  # fmt: skip
 _MIN_POINTS = 4
 _MOUNTS = {"down": R_B_C_DOWN, "paper": R_B_C_PAPER}
 
@@ -245,13 +251,13 @@ def _geometry(
 ) -> tuple[np.ndarray, dict[str, Any]]:
     """Feature ids ``(M,)`` and the Reference's geometry fields from ``pad_points``/``board``/
     ``chessboard``; a dictionary file is relative to ``base_dir``."""
-    kinds = ("features", "pad_points", "board", "gridboard", "apriltag", "chessboard", "charuco")
+    kinds = ("features", *_GEOMETRY_KEYS)
     given = [k for k in kinds if k in doc]
     if len(given) > 1:
         raise ConfigError(
             f"reference {where}: give only one of {', '.join(kinds)} (got {' and '.join(given)})"
         )
-    board = chess = charuco = None
+    board = chess = charuco = circles = None
     if "board" in doc:
         board = _board(where, doc["board"], base_dir)
         ids = board.feature_ids().ravel()
@@ -269,6 +275,9 @@ def _geometry(
     elif "charuco" in doc:
         charuco = charuco_target(where, doc["charuco"], base_dir)
         ids, xy = charuco.feature_ids(), charuco.corners_m()
+    elif "circlegrid" in doc:
+        circles = circlegrid_target(where, doc["circlegrid"])
+        ids, xy = circles.feature_ids(), circles.corners_m()
     else:
         ids, xy = _pad_points(where, doc["pad_points"])
         uniq, counts = np.unique(ids, return_counts=True)
@@ -282,7 +291,8 @@ def _geometry(
             f"reference {where}: pad_points has {ids.size} points; the homography needs at "
             f"least {_MIN_POINTS}"
         )
-    return ids, {"pad_xy_m": xy, "board": board, "chessboard": chess, "charuco": charuco}
+    geometry = {"pad_xy_m": xy, "board": board, "chessboard": chess, "charuco": charuco}
+    return ids, {**geometry, "circlegrid": circles}
 
 
 def _place_c0(

@@ -26,6 +26,7 @@ from vislog.geometry.board import (
     marker_cells,
     marker_family,
 )
+from vislog.geometry.circlegrid import CircleGrid
 from vislog.io.config.dictionary_file import is_dictionary_file, read_dictionary_file
 
 __all__ = [
@@ -36,6 +37,7 @@ __all__ = [
     "apriltag_target",
     "charuco_target",
     "chessboard_target",
+    "circlegrid_target",
     "dictionary_value",
     "family_value",
     "gridboard_board",
@@ -339,6 +341,40 @@ def chessboard_target(where: str, value: Any) -> Chessboard:
     return Chessboard(cols=cols, rows=rows, square_m=square, row_spacing_m=row)
 
 
+_CIRCLEGRID_KEYS = ("cols", "rows", "spacing_m", "asymmetric")
+
+
+def circlegrid_target(where: str, value: Any) -> CircleGrid:
+    """``circlegrid: {cols, rows, spacing_m[, asymmetric]}``; a missing, unknown or bad key
+    names itself."""
+    if not isinstance(value, Mapping):
+        raise ConfigError(
+            f"reference {where}: circlegrid must be a mapping with cols, rows, spacing_m"
+        )
+    bad = [str(k) for k in value if k not in _CIRCLEGRID_KEYS]
+    if bad:
+        raise ConfigError(
+            f"reference {where}: circlegrid: unknown key {bad[0]!r}; known: "
+            f"{', '.join(_CIRCLEGRID_KEYS)}"
+        )
+    for key in _CIRCLEGRID_KEYS[:3]:
+        if key not in value:
+            raise ConfigError(
+                f"reference {where}: circlegrid.{key} is missing (cols: circles a row, rows, "
+                "spacing_m: m)"
+            )
+    asym = value.get("asymmetric", False)
+    if not isinstance(asym, bool):
+        raise ConfigError(f"reference {where}: circlegrid.asymmetric must be true or false")
+    cols = integer_value(where, "circlegrid.cols", value["cols"])
+    rows = integer_value(where, "circlegrid.rows", value["rows"])
+    spacing = number_value(where, "circlegrid.spacing_m", value["spacing_m"])
+    try:
+        return CircleGrid(cols=cols, rows=rows, spacing_m=spacing, asymmetric=asym)
+    except ValueError as err:
+        raise ConfigError(f"reference {where}: circlegrid: {err}") from None
+
+
 #: The keys of a Kalibr target YAML, per ``target_type`` (Kalibr's ``ConfigReader.py``).
 KALIBR_TARGET_KEYS = {
     "checkerboard": ("targetCols", "targetRows", "rowSpacingMeters", "colSpacingMeters"),
@@ -416,6 +452,33 @@ def kalibr_aprilgrid(where: str, doc: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
+def kalibr_circlegrid(where: str, doc: Mapping[str, Any]) -> dict[str, Any]:
+    """A Kalibr ``circlegrid`` file as the reference mapping of its ``circlegrid:``
+    (:class:`~vislog.geometry.circlegrid.CircleGrid`: Kalibr passes ``(targetCols,
+    targetRows)`` to ``cv::findCirclesGrid`` as its pattern size), ``distance_m``
+    :data:`KALIBR_DISTANCE_M`."""
+    at = f"{where} (Kalibr)"
+    cols = integer_value(at, "targetCols", doc["targetCols"])
+    rows = integer_value(at, "targetRows", doc["targetRows"])
+    spacing = number_value(at, "spacingMeters", doc["spacingMeters"])
+    asym = doc["asymmetricGrid"]
+    if isinstance(asym, str) and asym.strip().lower() in ("true", "false"):
+        asym = asym.strip().lower() == "true"
+    if not isinstance(asym, bool):
+        raise ConfigError(f"Kalibr target {where}: asymmetricGrid must be True or False")
+    try:
+        CircleGrid(cols=cols, rows=rows, spacing_m=spacing, asymmetric=asym)
+    except ValueError as err:
+        raise ConfigError(
+            f"Kalibr target {where}: targetCols {cols}, targetRows {rows}, spacingMeters "
+            f"{spacing:g}: {err}"
+        ) from None
+    return {
+        "distance_m": KALIBR_DISTANCE_M,
+        "circlegrid": {"cols": cols, "rows": rows, "spacing_m": spacing, "asymmetric": asym},
+    }
+
+
 def kalibr_target(where: str, doc: Mapping[str, Any]) -> dict[str, Any]:
     """A Kalibr target YAML as the reference mapping it describes (``docs/log-format.md``).
 
@@ -423,8 +486,9 @@ def kalibr_target(where: str, doc: Mapping[str, Any]) -> dict[str, Any]:
     ``cv::findChessboardCorners`` as they are), ``colSpacingMeters`` along a row and
     ``rowSpacingMeters`` between rows: a ``chessboard:`` with ``distance_m``
     :data:`KALIBR_DISTANCE_M`. ``aprilgrid``: ``tagCols`` x ``tagRows`` tags of ``tagSize``
-    with gaps of ``tagSpacing`` times it, a ``board:`` (:func:`kalibr_aprilgrid`). Other target
-    types (``circlegrid``) are named in the error.
+    with gaps of ``tagSpacing`` times it, a ``board:`` (:func:`kalibr_aprilgrid`).
+    ``circlegrid``: ``targetCols`` x ``targetRows`` circles ``spacingMeters`` apart,
+    ``asymmetricGrid``, a ``circlegrid:`` (:func:`kalibr_circlegrid`).
     """
     kind = str(doc.get("target_type", "")).strip().strip("'\"")
     if kind not in KALIBR_TARGET_KEYS:
@@ -440,12 +504,8 @@ def kalibr_target(where: str, doc: Mapping[str, Any]) -> dict[str, Any]:
             )
     if kind == "aprilgrid":
         return kalibr_aprilgrid(where, doc)
-    if kind != "checkerboard":
-        raise ConfigError(
-            f"Kalibr target {where}: target_type {kind} is not read by vislog; describe the "
-            "target as a board: in a reference YAML (docs/log-format.md), or use a checkerboard "
-            "or an aprilgrid"
-        )
+    if kind == "circlegrid":
+        return kalibr_circlegrid(where, doc)
     cols = integer_value(f"{where} (Kalibr)", "targetCols", doc["targetCols"])
     rows = integer_value(f"{where} (Kalibr)", "targetRows", doc["targetRows"])
     col_m = number_value(f"{where} (Kalibr)", "colSpacingMeters", doc["colSpacingMeters"])
