@@ -173,6 +173,21 @@ def test_a_bad_dictionary_file_is_one_line_naming_it(tmp_path: Path, charuco: bo
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.yml"]
 
 
+def test_a_dictionary_file_too_small_for_the_layout_is_one_line(tmp_path: Path) -> None:
+    small = tmp_path / "small.yml"
+    small.write_text('%YAML:1.0\n---\nnmarkers: 2\nmarkersize: 3\nmarker_0: "100110000"\n'
+                     'marker_1: "111000110"\n')  # fmt: skip
+    res = CliRunner().invoke(
+        app, ["pad", str(tmp_path / "p.pdf"), "--dictionary", str(small), "--size-m", "1",
+              "--layout", "grid"],
+    )  # fmt: skip
+    assert res.exit_code == 1, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("vislog: error: --layout grid"), lines
+    assert "marker id 2 is not in" in lines[0] and "needs more markers" in lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["small.yml"]
+
+
 def test_yaml_reference_matches_the_board(tmp_path: Path) -> None:
     _pad(tmp_path, "p.svg", "--dictionary", "DICT_5X5_100", "--size-m", "1.2", "--distance-m", "3")
     ref = load_reference(tmp_path / "p.yaml")

@@ -82,6 +82,8 @@ def test_the_photo_gives_opencvs_pose() -> None:
         ({k: v for k, v in SPEC.items() if k != "square_m"}, "charuco.square_m"),
         ({**SPEC, "dictionary": "tagStandard99h1"}, "dictionary"),
         ({**SPEC, "legacy": "yes"}, "charuco.legacy"),
+        # 17 markers of a 5 x 7 board, and DICT_4X4_50 has 50: 10 x 11 squares need 55
+        ({**SPEC, "squares_x": 10, "squares_y": 11, "dictionary": "DICT_4X4_50"}, "55 markers"),
     ],
 )
 def test_a_contradictory_charuco_is_one_line_naming_the_field(

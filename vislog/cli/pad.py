@@ -230,12 +230,12 @@ def run_pad(
     vislog.errors.UsageError
         An unknown suffix, dictionary or layout, a family without an empty centre for
         ``nested``, no dictionary otherwise, or a non-positive size, dpi or distance (exit 2).
-    vislog.errors.ConfigError
-        A bad dictionary file (exit 1).
+    vislog.errors.ConfigError, vislog.errors.InputError
+        A bad dictionary file, or one with fewer markers than the layout (exit 1).
     """
     import math
 
-    from vislog.errors import UsageError
+    from vislog.errors import InputError, UsageError
     from vislog.geometry.board import HOLE_FAMILY, LAYOUTS, nested_layout, pad_layout
     from vislog.io.atomic import check_output_file, write_bytes_atomic, write_text_atomic
     from vislog.io.config.reference import board_reference_yaml
@@ -265,7 +265,12 @@ def run_pad(
         )
     for target in (path, path.with_suffix(".yaml")):
         check_output_file(target)
-    lay = nested_layout(size_m) if nested else pad_layout(layout, size_m, name)
+    try:
+        lay = nested_layout(size_m) if nested else pad_layout(layout, size_m, name)
+    except ValueError as err:  # a dictionary file with fewer markers than the layout has
+        raise InputError(
+            f"--layout {layout} with --dictionary {name}: {err}; the layout needs more markers"
+        ) from None
     page = pad_page(lay)
     if suffix == ".png":
         write_bytes_atomic(path, render_png(page, dpi))

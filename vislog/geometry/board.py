@@ -378,7 +378,8 @@ class Charuco:
     ------
     ValueError
         Fewer than 2 squares along a side, non-positive lengths, a marker not smaller than its
-        square, or an unknown dictionary (the message names the field).
+        square, an unknown dictionary, or more markers (``squares_x squares_y / 2``, rounded
+        down) than the dictionary has (the message names the field).
     """
 
     squares_x: int
@@ -401,7 +402,14 @@ class Charuco:
                 f"marker_m {self.marker_m:g} must be smaller than square_m {self.square_m:g} "
                 "(a marker lies inside a white square)"
             )
-        object.__setattr__(self, "dictionary", dictionary_name(self.dictionary))
+        dic = dictionary_name(self.dictionary)
+        n = int(self.squares_x) * int(self.squares_y) // 2
+        if n > marker_count(dic):
+            raise ValueError(
+                f"a {self.squares_x} x {self.squares_y} ChArUco board has {n} markers and {dic} "
+                f"only {marker_count(dic)}: fewer squares or a larger dictionary"
+            )
+        object.__setattr__(self, "dictionary", dic)
 
     def feature_ids(self) -> IntArray:
         """ChArUco corner ids ``0 .. (squares_x - 1) (squares_y - 1) - 1``, ``(N,)`` int64."""
