@@ -11,8 +11,9 @@ target itself (``track_frames`` with a ``chessboard:`` or ``charuco:`` reference
   ``findChessboardCorners`` + ``cornerSubPix`` (11 x 11) in every photo and ``calibrateCamera``
   over the set; its per-photo extrinsics are compared with vislog's poses (vislog uses that
   calibration, and its own corners).
-- **OpenCV ``choriginal.jpg``** (the ChArUco tutorial's 5 x 7 board, ``DICT_6X6_250``, with the
-  calibration OpenCV ships for it): ``CharucoDetector.detectBoard`` + ``matchImagePoints`` +
+- **OpenCV ``choriginal.jpg``, ``chocclusion_original.jpg``** (the ChArUco tutorial's 5 x 7
+  board, ``DICT_6X6_250``, whole and half hidden by a mouse, with the calibration OpenCV ships
+  for it): ``CharucoDetector.detectBoard`` + ``matchImagePoints`` +
   ``solvePnP``.
 - **OpenCV ``gboriginal.jpg``, ``gbocclusion.jpg``** (the ArUco board tutorial's 5 x 7
   GridBoard of its own dictionary ``tutorial_dict.yml``, with the calibration the tutorial
@@ -114,10 +115,10 @@ def chessboard_row() -> str:
     )
 
 
-def charuco_row() -> str:
+def charuco_row(photo: str = "choriginal") -> str:
     spec = {"squares_x": 5, "squares_y": 7, "square_m": 0.04, "marker_m": 0.02,
             "dictionary": "DICT_6X6_250"}  # fmt: skip
-    img = cv2.imread(str(PHOTOS / "opencv_charuco" / "choriginal.jpg"), cv2.IMREAD_GRAYSCALE)
+    img = cv2.imread(str(PHOTOS / "opencv_charuco" / f"{photo}.jpg"), cv2.IMREAD_GRAYSCALE)
     fs = cv2.FileStorage(
         str(PHOTOS / "opencv_charuco" / "tutorial_camera_charuco.yml"), cv2.FILE_STORAGE_READ
     )
@@ -141,8 +142,10 @@ def charuco_row() -> str:
     ok = int(est.pose_ok.sum())
     rms = float(est.columns()["reproj_rms_px"][0])
     return (
-        f"| OpenCV `choriginal.jpg` (ChArUco 5 × 7, 640 × 480, {d[0]:.2f} m away) | 1 "
-        f"| {ok} / 1, {res.tracks.feature_id.size} / {n_corners} corners "
+        f"| OpenCV `{photo}.jpg` (ChArUco 5 × 7{', half hidden' if photo != 'choriginal' else ''}"
+        f", 640 × 480, {d[0]:.2f} m away) | 1 "
+        f"| {ok} / 1, {res.tracks.feature_id.size} / {n_corners} corners (OpenCV's route "
+        f"{len(ci)}) "
         f"| {rms:.3f} px (OpenCV's route {rms_cv:.3f} px) | {dp[0] * 1e3:.3f} mm "
         f"| {ang[0]:.4f}° |"
     )
@@ -224,6 +227,8 @@ def main() -> None:
         + chessboard_row()
         + "\n"
         + charuco_row()
+        + "\n"
+        + charuco_row("chocclusion_original")
         + "\n"
         + gridboard_row("gboriginal", 0.01)
         + "\n"

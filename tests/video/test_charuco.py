@@ -46,8 +46,11 @@ def test_the_layout_is_opencvs() -> None:
     np.testing.assert_allclose(ref.pad_xy_m, want, atol=1e-7)  # OpenCV's float32
 
 
-def test_the_photo_gives_opencvs_pose() -> None:
-    img = cv2.imread(str(PHOTO / "choriginal.jpg"), cv2.IMREAD_GRAYSCALE)
+@pytest.mark.parametrize("photo", ["choriginal", "chocclusion_original"])
+def test_the_photo_gives_opencvs_pose(photo: str) -> None:
+    """The whole board, and the same board half hidden by a mouse (the raw photo of the
+    tutorial's occlusion figure): the corners OpenCV's route finds, and its pose."""
+    img = cv2.imread(str(PHOTO / f"{photo}.jpg"), cv2.IMREAD_GRAYSCALE)
     fs = cv2.FileStorage(str(PHOTO / "tutorial_camera_charuco.yml"), cv2.FILE_STORAGE_READ)
     K, D = fs.getNode("camera_matrix").mat(), fs.getNode("distortion_coefficients").mat().ravel()
     fs.release()
@@ -56,12 +59,16 @@ def test_the_photo_gives_opencvs_pose() -> None:
         Frames([img]), cam, reference_from_mapping({"distance_m": 1.0, "charuco": SPEC})
     )
     assert res.status[0] == "ok"
-    assert res.tracks.feature_id.size == 24  # every ChArUco corner of the 5 x 7 board
     est = estimate_tracks(res.tracks, cam, res.reference)
     assert est.pose_ok.all()
     # OpenCV's route
     board = _cv_board()
     cc, ci, _, _ = cv2.aruco.CharucoDetector(board).detectBoard(img)
+    assert sorted(res.tracks.feature_id.tolist()) == sorted(ci.ravel().tolist())
+    if photo == "choriginal":
+        assert res.tracks.feature_id.size == 24  # every ChArUco corner of the 5 x 7 board
+    else:
+        assert 4 <= res.tracks.feature_id.size < 24  # a pose from what is seen
     obj, pts = board.matchImagePoints(cc, ci)
     ok, rvec, tvec = cv2.solvePnP(obj, pts, K, D)
     assert ok
