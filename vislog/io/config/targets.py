@@ -10,6 +10,7 @@ names its field. :mod:`vislog.io.config.reference` builds the reference from the
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -20,10 +21,13 @@ from vislog.geometry.board import (
     Board,
     Charuco,
     Chessboard,
+    Family,
     is_apriltag3,
     marker_cells,
     marker_family,
 )
+from vislog.geometry.circlegrid import CircleGrid
+from vislog.io.config.dictionary_file import is_dictionary_file, read_dictionary_file
 
 __all__ = [
     "KALIBR_APRILGRID_FAMILY",
@@ -33,6 +37,8 @@ __all__ = [
     "apriltag_target",
     "charuco_target",
     "chessboard_target",
+    "circlegrid_target",
+    "dictionary_value",
     "family_value",
     "gridboard_board",
     "gridboard_target",
@@ -69,7 +75,7 @@ _GRIDBOARD_KEYS = ("dictionary", "markers_x", "markers_y", "marker_length_m", "s
 
 
 def gridboard_board(
-    dictionary: str,
+    dictionary: Family,
     markers_x: int,
     markers_y: int,
     marker_length_m: float,
@@ -119,12 +125,34 @@ def gridboard_board(
     )  # fmt: skip
 
 
-def family_value(where: str, key: str, value: Any) -> str:
+def family_value(where: str, key: str, value: Any) -> Family:
     """A canonical marker family (:func:`vislog.geometry.board.marker_family`), or a
     :class:`~vislog.errors.ConfigError` naming ``key``."""
     try:
         return marker_family(str(value))
     except ValueError as err:
+        raise ConfigError(f"reference {where}: {key}: {err}") from None
+
+
+def dictionary_value(where: str, key: str, value: Any, base_dir: Path | None) -> Family:
+    """A ``dictionary`` value: a dictionary file (a name ending in ``.yml``/``.yaml``, relative
+    to ``base_dir``, the reference YAML's folder; :mod:`vislog.io.config.dictionary_file`) read
+    into a :class:`~vislog.geometry.board.CustomDictionary`, else :func:`family_value`.
+
+    Raises
+    ------
+    ConfigError
+        An unknown name, or a dictionary file that is missing or bad (naming ``key`` and the
+        file).
+    """
+    if not is_dictionary_file(value):
+        return family_value(where, key, value)
+    path = Path(str(value).strip())
+    if not path.is_absolute() and base_dir is not None:
+        path = base_dir / path
+    try:
+        return read_dictionary_file(path)
+    except ConfigError as err:
         raise ConfigError(f"reference {where}: {key}: {err}") from None
 
 
@@ -223,12 +251,14 @@ def apriltag_target(where: str, value: Any) -> Board:
         raise ConfigError(f"reference {where}: apriltag: {err}") from None
 
 
-def gridboard_target(where: str, value: Any) -> Board:
-    """``gridboard: {dictionary, markers_x, markers_y, marker_length_m, separation_m[, ids]}``."""
+def gridboard_target(where: str, value: Any, base_dir: Path | None = None) -> Board:
+    """``gridboard: {dictionary, markers_x, markers_y, marker_length_m, separation_m[, ids]}``;
+    ``dictionary`` may name a dictionary file (:func:`dictionary_value`)."""
     _grid_mapping(where, "gridboard", _GRIDBOARD_KEYS, value)
     nx, ny, length, sep, ids = _grid_numbers(where, "gridboard", _GRIDBOARD_KEYS, value, "marker")
+    dic = dictionary_value(where, "gridboard.dictionary", value["dictionary"], base_dir)
     try:
-        return gridboard_board(str(value["dictionary"]), nx, ny, length, sep, ids)
+        return gridboard_board(dic, nx, ny, length, sep, ids)
     except ValueError as err:
         raise ConfigError(f"reference {where}: gridboard: {err}") from None
 
@@ -236,8 +266,9 @@ def gridboard_target(where: str, value: Any) -> Board:
 _CHARUCO_KEYS = ("squares_x", "squares_y", "square_m", "marker_m", "dictionary")
 
 
-def charuco_target(where: str, value: Any) -> Charuco:
-    """``charuco: {squares_x, squares_y, square_m, marker_m, dictionary[, legacy]}``."""
+def charuco_target(where: str, value: Any, base_dir: Path | None = None) -> Charuco:
+    """``charuco: {squares_x, squares_y, square_m, marker_m, dictionary[, legacy]}``;
+    ``dictionary`` may name a dictionary file (:func:`dictionary_value`)."""
     if not isinstance(value, Mapping):
         raise ConfigError(
             f"reference {where}: charuco must be a mapping with {', '.join(_CHARUCO_KEYS)}"
@@ -254,13 +285,19 @@ def charuco_target(where: str, value: Any) -> Charuco:
     legacy = value.get("legacy", False)
     if not isinstance(legacy, bool):
         raise ConfigError(f"reference {where}: charuco.legacy must be true or false")
+    raw = value["dictionary"]
+    dic = (
+        dictionary_value(where, "charuco.dictionary", raw, base_dir)
+        if is_dictionary_file(raw)
+        else str(raw)
+    )
     try:
         return Charuco(
             squares_x=integer_value(where, "charuco.squares_x", value["squares_x"]),
             squares_y=integer_value(where, "charuco.squares_y", value["squares_y"]),
             square_m=number_value(where, "charuco.square_m", value["square_m"]),
             marker_m=number_value(where, "charuco.marker_m", value["marker_m"]),
-            dictionary=str(value["dictionary"]),
+            dictionary=dic,
             legacy=legacy,
         )
     except ValueError as err:
@@ -302,6 +339,40 @@ def chessboard_target(where: str, value: Any) -> Chessboard:
         if x <= 0:
             raise ConfigError(f"reference {where}: chessboard.{key} must be a positive number")
     return Chessboard(cols=cols, rows=rows, square_m=square, row_spacing_m=row)
+
+
+_CIRCLEGRID_KEYS = ("cols", "rows", "spacing_m", "asymmetric")
+
+
+def circlegrid_target(where: str, value: Any) -> CircleGrid:
+    """``circlegrid: {cols, rows, spacing_m[, asymmetric]}``; a missing, unknown or bad key
+    names itself."""
+    if not isinstance(value, Mapping):
+        raise ConfigError(
+            f"reference {where}: circlegrid must be a mapping with cols, rows, spacing_m"
+        )
+    bad = [str(k) for k in value if k not in _CIRCLEGRID_KEYS]
+    if bad:
+        raise ConfigError(
+            f"reference {where}: circlegrid: unknown key {bad[0]!r}; known: "
+            f"{', '.join(_CIRCLEGRID_KEYS)}"
+        )
+    for key in _CIRCLEGRID_KEYS[:3]:
+        if key not in value:
+            raise ConfigError(
+                f"reference {where}: circlegrid.{key} is missing (cols: circles a row, rows, "
+                "spacing_m: m)"
+            )
+    asym = value.get("asymmetric", False)
+    if not isinstance(asym, bool):
+        raise ConfigError(f"reference {where}: circlegrid.asymmetric must be true or false")
+    cols = integer_value(where, "circlegrid.cols", value["cols"])
+    rows = integer_value(where, "circlegrid.rows", value["rows"])
+    spacing = number_value(where, "circlegrid.spacing_m", value["spacing_m"])
+    try:
+        return CircleGrid(cols=cols, rows=rows, spacing_m=spacing, asymmetric=asym)
+    except ValueError as err:
+        raise ConfigError(f"reference {where}: circlegrid: {err}") from None
 
 
 #: The keys of a Kalibr target YAML, per ``target_type`` (Kalibr's ``ConfigReader.py``).
@@ -381,6 +452,33 @@ def kalibr_aprilgrid(where: str, doc: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
+def kalibr_circlegrid(where: str, doc: Mapping[str, Any]) -> dict[str, Any]:
+    """A Kalibr ``circlegrid`` file as the reference mapping of its ``circlegrid:``
+    (:class:`~vislog.geometry.circlegrid.CircleGrid`: Kalibr passes ``(targetCols,
+    targetRows)`` to ``cv::findCirclesGrid`` as its pattern size), ``distance_m``
+    :data:`KALIBR_DISTANCE_M`."""
+    at = f"{where} (Kalibr)"
+    cols = integer_value(at, "targetCols", doc["targetCols"])
+    rows = integer_value(at, "targetRows", doc["targetRows"])
+    spacing = number_value(at, "spacingMeters", doc["spacingMeters"])
+    asym = doc["asymmetricGrid"]
+    if isinstance(asym, str) and asym.strip().lower() in ("true", "false"):
+        asym = asym.strip().lower() == "true"
+    if not isinstance(asym, bool):
+        raise ConfigError(f"Kalibr target {where}: asymmetricGrid must be True or False")
+    try:
+        CircleGrid(cols=cols, rows=rows, spacing_m=spacing, asymmetric=asym)
+    except ValueError as err:
+        raise ConfigError(
+            f"Kalibr target {where}: targetCols {cols}, targetRows {rows}, spacingMeters "
+            f"{spacing:g}: {err}"
+        ) from None
+    return {
+        "distance_m": KALIBR_DISTANCE_M,
+        "circlegrid": {"cols": cols, "rows": rows, "spacing_m": spacing, "asymmetric": asym},
+    }
+
+
 def kalibr_target(where: str, doc: Mapping[str, Any]) -> dict[str, Any]:
     """A Kalibr target YAML as the reference mapping it describes (``docs/log-format.md``).
 
@@ -388,8 +486,9 @@ def kalibr_target(where: str, doc: Mapping[str, Any]) -> dict[str, Any]:
     ``cv::findChessboardCorners`` as they are), ``colSpacingMeters`` along a row and
     ``rowSpacingMeters`` between rows: a ``chessboard:`` with ``distance_m``
     :data:`KALIBR_DISTANCE_M`. ``aprilgrid``: ``tagCols`` x ``tagRows`` tags of ``tagSize``
-    with gaps of ``tagSpacing`` times it, a ``board:`` (:func:`kalibr_aprilgrid`). Other target
-    types (``circlegrid``) are named in the error.
+    with gaps of ``tagSpacing`` times it, a ``board:`` (:func:`kalibr_aprilgrid`).
+    ``circlegrid``: ``targetCols`` x ``targetRows`` circles ``spacingMeters`` apart,
+    ``asymmetricGrid``, a ``circlegrid:`` (:func:`kalibr_circlegrid`).
     """
     kind = str(doc.get("target_type", "")).strip().strip("'\"")
     if kind not in KALIBR_TARGET_KEYS:
@@ -405,12 +504,8 @@ def kalibr_target(where: str, doc: Mapping[str, Any]) -> dict[str, Any]:
             )
     if kind == "aprilgrid":
         return kalibr_aprilgrid(where, doc)
-    if kind != "checkerboard":
-        raise ConfigError(
-            f"Kalibr target {where}: target_type {kind} is not read by vislog; describe the "
-            "target as a board: in a reference YAML (docs/log-format.md), or use a checkerboard "
-            "or an aprilgrid"
-        )
+    if kind == "circlegrid":
+        return kalibr_circlegrid(where, doc)
     cols = integer_value(f"{where} (Kalibr)", "targetCols", doc["targetCols"])
     rows = integer_value(f"{where} (Kalibr)", "targetRows", doc["targetRows"])
     col_m = number_value(f"{where} (Kalibr)", "colSpacingMeters", doc["colSpacingMeters"])
