@@ -55,6 +55,10 @@ iterate to the limit, so it costs more per frame). Also the CPU time of each
 (user + system, all threads), and the split per phase (read, decode, track, estimate, write),
 each phase alone on the first ``--split-frames`` frames. Target (the issue): >= 350 frames/s
 whole process on 2 cores over 3,000 frames and >= 1.6x the plain loop.
+
+**Accuracy** (``--accuracy [--before DIR]``; ``benchmarks/_recording_accuracy.py``): the tracks'
+error against the true projection and the poses' error against the true flight, of this
+checkout's ``vislog`` and of the one in ``DIR``, each in a fresh interpreter.
 """
 
 from __future__ import annotations
@@ -592,6 +596,8 @@ def main() -> None:
         action="store_true",
         help="only the whole process beside the plain single-core loop",
     )
+    ap.add_argument("--accuracy", action="store_true",
+                    help="only the tracks' and poses' errors against the truth (and --before's)")  # fmt: skip
     ap.add_argument(
         "--before",
         type=Path,
@@ -611,6 +617,17 @@ def main() -> None:
     paths = make_data(args.frames, args.quality, args.compression, args.mem_frames)
     print(f"data: {paths['dir']} ({time.perf_counter() - t:.1f} s)")
     bag, ref, calib, video = paths["bag"], paths["reference"], paths["calib"], paths["video"]
+    if args.accuracy:
+        from _recording_accuracy import print_accuracy, run_child
+
+        acc = {"this": run_child(bag, ref, args.frames, Path(__file__).resolve().parents[1])}
+        if args.before is not None:
+            acc["before"] = run_child(bag, ref, args.frames, args.before)
+        for k, v in acc.items():
+            print_accuracy(k, v)
+        OUT.mkdir(parents=True, exist_ok=True)
+        (OUT / "bench_recording_accuracy.json").write_text(json.dumps(acc, indent=2) + "\n")
+        return
     if args.process:
         res = process_comparison(paths, args.repeat, args.split_frames, args.before)
         print_process(res)
