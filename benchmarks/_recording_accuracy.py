@@ -93,13 +93,15 @@ def measure(bag: Path, reference: Path, frames: int, segments: int = 10) -> dict
 
 
 def run_child(bag: Path, reference: Path, frames: int, src: Path) -> dict:
-    """:func:`measure` in a fresh interpreter on the ``vislog`` package of ``src``."""
+    """:func:`measure` in a fresh interpreter on the ``vislog`` package of ``src`` (run from
+    this folder: ``python -c`` puts the working directory first on ``sys.path``, and a checkout's
+    root would shadow ``src``)."""
     here = Path(__file__).resolve().parent
     env = {**os.environ, "PYTHONPATH": f"{src}{os.pathsep}{here}"}
     code = ("import json, sys; from pathlib import Path; import _recording_accuracy as a; "
             "print(json.dumps(a.measure(Path(sys.argv[1]), Path(sys.argv[2]), int(sys.argv[3]))))")  # fmt: skip
     p = subprocess.run([sys.executable, "-c", code, str(bag), str(reference), str(frames)],
-                       capture_output=True, text=True, env=env, check=True)  # fmt: skip
+                       capture_output=True, text=True, env=env, check=True, cwd=here)  # fmt: skip
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 

@@ -398,7 +398,10 @@ def whole_process(
            "-o", str(out_csv)]  # fmt: skip
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+    # Run from the output's folder: ``python -m`` puts the working directory first on sys.path,
+    # and a checkout's root there would shadow ``src``.
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True,
+                       cwd=out_csv.parent)  # fmt: skip
     wall = time.perf_counter() - t0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)

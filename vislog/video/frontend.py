@@ -54,6 +54,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.geometry.camera import CameraModel
+from vislog.video.klt_tiles import TileKLT
 
 __all__ = [
     "NO_FEATURE_ID",
@@ -79,6 +80,12 @@ STATUS_OK = 0
 STATUS_TOO_FEW = 1
 STATUS_DECODE_FAILED = 2
 STATUS_NAMES = ("ok", "too_few_features", "image_decode_failed")
+
+#: KLT on tiles (:mod:`vislog.video.klt_tiles`): the farthest a point may be found from its
+#: prediction (px per axis), and the farthest the last frame's inliers may have been from theirs
+#: for the next frame to be refined on tiles (half of it: room for a change of motion).
+_TILE_MARGIN_PX = 6
+_TRUST_PX = _TILE_MARGIN_PX / 2.0
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -114,6 +121,11 @@ class FrontEndConfig:
         a pad with a 180-degree symmetry it can lock onto the mirror solution.
     feature_quality, feature_min_distance_px : float
         ``cv2.goodFeaturesToTrack`` parameters of the reference feature detection.
+    tile_klt : bool
+        Refine on tiles around the features, at the pyramid's base level, while the
+        constant-motion prediction holds (:mod:`vislog.video.klt_tiles`; the whole region with
+        ``lk_levels`` levels when it does not, and as a fallback). False: always the whole
+        region, the tracks of versions before the tiles bit for bit.
     """
 
     max_features: int = 50
@@ -129,6 +141,7 @@ class FrontEndConfig:
     heading_prior: bool = False
     feature_quality: float = 0.01
     feature_min_distance_px: float = 20.0
+    tile_klt: bool = True
 
     def __post_init__(self) -> None:
         if self.max_features < 4:
@@ -341,6 +354,8 @@ class PadTracker:
         self._since_try = 0
         self._tracked_before = False
         self._lk_criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 0.01)
+        self._tiles = TileKLT(cfg.lk_window_px, _TILE_MARGIN_PX, self._lk_criteria)
+        self._tiles_next = False
 
     # ---------------------------------------------------------------------------------------
     # pixel conversions
@@ -386,7 +401,12 @@ class PadTracker:
                 detected = True
             self._since_try += 1
         levels = self.config.lk_levels
-        result = None if H_pred is None else self._refine(gray, H_pred, levels)
+        # Tiles when the last frame's points were found near their constant-motion predictions
+        # (klt_tiles module docstring); the whole region with every level if they fail.
+        tiles = self._tiles_next and len(self._H_hist) >= 2 and H_pred is not None
+        result = None if H_pred is None else self._refine(gray, H_pred, levels, tiles)
+        if result is None and tiles and H_pred is not None:
+            result = self._refine(gray, H_pred, levels)
         if result is None and not detected and H_pred is not None:
             # Tracking failed (fast motion, occlusion): try a re-detection in the same frame.
             self._H_hist.clear()
@@ -399,7 +419,8 @@ class PadTracker:
                 np.zeros(0, np.int64), np.zeros((0, 2)), STATUS_TOO_FEW,
                 np.full((3, 3), np.nan), detected,
             )  # fmt: skip
-        ids, uv, H = result
+        ids, uv, H, miss = result
+        self._tiles_next = self.config.tile_klt and miss <= _TRUST_PX
         self._H_hist = [*self._H_hist[-1:], H]
         self._last_angle = _rotation_angle(H, self._ref_center)
         self._tracked_before = True
@@ -407,10 +428,13 @@ class PadTracker:
         return FrameTracks(ids, uv, STATUS_OK, H, detected)
 
     def _refine(
-        self, gray: NDArray[np.uint8], H_pred: FloatArray, levels: int
-    ) -> tuple[IntArray, FloatArray, FloatArray] | None:
-        """Steps 2-3: KLT (``levels`` pyramid levels) against the warped reference, MAGSAC
-        homography; None if lost."""
+        self, gray: NDArray[np.uint8], H_pred: FloatArray, levels: int, tiles: bool = False
+    ) -> tuple[IntArray, FloatArray, FloatArray, float] | None:
+        """Steps 2-3: KLT against the warped reference (``levels`` pyramid levels over the
+        features' region, or with ``tiles`` on tiles around them at the base level only:
+        :mod:`vislog.video.klt_tiles`), MAGSAC homography. Returns the ids, pixels and
+        homography of the inliers and their largest distance (px, per axis) from their
+        predictions; None if lost."""
         import cv2
 
         cfg = self.config
@@ -438,35 +462,17 @@ class PadTracker:
         sel = np.flatnonzero(vis)[: cfg.max_features]
         if sel.size < cfg.min_features:
             return None
-        # Work on a region of interest only (KLT needs equal image sizes): around the
-        # undistorted predictions (warped reference) and the distorted ones (frame), with
-        # room for the KLT search.
-        margin = (cfg.lk_window_px // 2 + 2) * 2**levels
-        x0, y0, x1, y1 = _roi(np.concatenate([p_u[sel], p_d[sel]]), margin, w, h)
-        T = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]])
-        warp = cv2.warpPerspective(
-            self._ref_levels[level], T @ H_pred @ S, (x1 - x0, y1 - y0),
-            flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE,
-        )  # fmt: skip
-        crop = gray[y0:y1, x0:x1]
-        win = (cfg.lk_window_px, cfg.lk_window_px)
-        off = np.array([x0, y0], dtype=np.float64)
-        a = np.ascontiguousarray(p_u[sel] - off, dtype=np.float32)
-        b0 = np.ascontiguousarray(p_d[sel] - off, dtype=np.float32)
-        b, st, _ = cv2.calcOpticalFlowPyrLK(
-            warp, crop, a, b0, winSize=win, maxLevel=levels,
-            criteria=self._lk_criteria, flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
-        )  # fmt: skip
-        # Backward from the found point, started at the reference point: a consistent track
-        # returns there within fb_threshold_px, so one pyramid level above the base suffices.
-        back, st2, _ = cv2.calcOpticalFlowPyrLK(
-            crop, warp, b, a.copy(), winSize=win, maxLevel=min(levels, 1),
-            criteria=self._lk_criteria, flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
-        )  # fmt: skip
-        uv = np.asarray(b, dtype=np.float64).reshape(-1, 2) + off
-        fb = np.linalg.norm(np.asarray(back, np.float64).reshape(-1, 2) - a, axis=1)
-        ok = (
-            (st.ravel() == 1) & (st2.ravel() == 1) & (fb < cfg.fb_threshold_px)
+        H_level = H_pred @ S
+        if tiles:
+            uv, fb, ok = self._tiles.refine(
+                self._ref_levels[level], H_level, gray, p_u[sel], p_d[sel]
+            )
+        else:
+            uv, fb, ok = self._klt_region(
+                gray, self._ref_levels[level], H_level, p_u[sel], p_d[sel], levels
+            )
+        ok &= (
+            (fb < cfg.fb_threshold_px)
             & (uv[:, 0] >= 0) & (uv[:, 0] <= w - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= h - 1)
         )  # fmt: skip
         if int(ok.sum()) < cfg.min_features:
@@ -480,11 +486,51 @@ class PadTracker:
         )
         if H is None or inl is None:
             return None
-        inl = inl.ravel().astype(bool)
+        keep = np.asarray(inl).ravel().astype(bool)
         Hf = np.asarray(H, dtype=np.float64)
-        if int(inl.sum()) < cfg.min_features or not _plausible(Hf, self._ref_center):
+        if int(keep.sum()) < cfg.min_features or not _plausible(Hf, self._ref_center):
             return None
-        return self.feature_ids[idx[inl]], uv[inl], Hf / Hf[2, 2]
+        miss = float(np.abs(uv[keep] - p_d[idx[keep]]).max())
+        return self.feature_ids[idx[keep]], uv[keep], Hf / Hf[2, 2], miss
+
+    def _klt_region(
+        self, gray: NDArray[np.uint8], ref_level: NDArray[np.uint8], H_level: FloatArray,
+        p_u: FloatArray, p_d: FloatArray, levels: int,
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:  # fmt: skip
+        """KLT of the points ``(n, 2)`` over the region of interest that holds them: found
+        frame pixels ``(n, 2)``, forward-backward distances ``(n,)`` px, converged ``(n,)``."""
+        import cv2
+
+        cfg = self.config
+        h, w = gray.shape
+        # Work on a region of interest only (KLT needs equal image sizes): around the
+        # undistorted predictions (warped reference) and the distorted ones (frame), with
+        # room for the KLT search.
+        margin = (cfg.lk_window_px // 2 + 2) * 2**levels
+        x0, y0, x1, y1 = _roi(np.concatenate([p_u, p_d]), margin, w, h)
+        T = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]])
+        warp = cv2.warpPerspective(
+            ref_level, T @ H_level, (x1 - x0, y1 - y0),
+            flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE,
+        )  # fmt: skip
+        crop = gray[y0:y1, x0:x1]
+        win = (cfg.lk_window_px, cfg.lk_window_px)
+        off = np.array([x0, y0], dtype=np.float64)
+        a = np.ascontiguousarray(p_u - off, dtype=np.float32)
+        b0 = np.ascontiguousarray(p_d - off, dtype=np.float32)
+        b, st, _ = cv2.calcOpticalFlowPyrLK(
+            warp, crop, a, b0, winSize=win, maxLevel=levels,
+            criteria=self._lk_criteria, flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+        )  # fmt: skip
+        # Backward from the found point, started at the reference point: a consistent track
+        # returns there within fb_threshold_px, so one pyramid level above the base suffices.
+        back, st2, _ = cv2.calcOpticalFlowPyrLK(
+            crop, warp, b, a.copy(), winSize=win, maxLevel=min(levels, 1),
+            criteria=self._lk_criteria, flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+        )  # fmt: skip
+        uv = np.asarray(b, dtype=np.float64).reshape(-1, 2) + off
+        fb = np.linalg.norm(np.asarray(back, np.float64).reshape(-1, 2) - a, axis=1)
+        return uv, fb, (st.ravel() == 1) & (st2.ravel() == 1)
 
     def _detect(self, gray: NDArray[np.uint8]) -> FloatArray | None:
         """(Re-)detection by multi-scale ORB matching (module docstring); None if not found."""
