@@ -38,6 +38,7 @@ from vislog.io.recording.frame_stream import (
     ENV_FRAME_THREADS,
     decode_ahead,
     frame_threads,
+    opencv_threads,
 )
 from vislog.io.recording.images import CompressedImageFields, ImageDecodeError
 from vislog.sim.pad import default_pad
@@ -74,6 +75,25 @@ def test_decode_ahead_equals_imdecode_in_order(threads: int, ahead: int) -> None
             continue
         want = cv2.imdecode(np.frombuffer(data[k], np.uint8), cv2.IMREAD_GRAYSCALE)
         assert isinstance(img, np.ndarray) and np.array_equal(img, want), k
+
+
+@pytest.mark.parametrize("threads", [1, 2, 3])
+def test_opencv_threads_while_decoding_ahead_and_restored(
+    threads: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """OpenCV's pool gets the cores the decoding threads leave (at least one) while frames are
+    handed out, serial leaves it alone, and the setting before comes back at the end."""
+    monkeypatch.setattr("vislog.io.recording.frame_stream._cores", lambda: 2)
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(2)
+    try:
+        items = [CompressedImageFields("jpeg", d) for d in _jpegs(5, seed=4)]
+        seen = {cv2.getNumThreads() for _ in decode_ahead(items, threads=threads, ahead=2)}
+        assert seen == ({2} if threads == 1 else {max(1, 2 - (threads - 1))})
+        assert cv2.getNumThreads() == 2
+    finally:
+        cv2.setNumThreads(before)
+    assert [opencv_threads(n) for n in (1, 2, 3)] == [2, 1, 1]
 
 
 @pytest.mark.parametrize("threads", [1, 2, 3])

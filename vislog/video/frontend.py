@@ -125,7 +125,7 @@ class FrontEndConfig:
         Refine on tiles around the features, at the pyramid's base level, while the
         constant-motion prediction holds (:mod:`vislog.video.klt_tiles`; the whole region with
         ``lk_levels`` levels when it does not, and as a fallback). False: always the whole
-        region, the tracks of versions before the tiles bit for bit.
+        region, as versions before the tiles.
     """
 
     max_features: int = 50
@@ -237,10 +237,20 @@ def _apply_h(H: FloatArray, uv: FloatArray) -> FloatArray:
         return X[:, :2] / X[:, 2:3]
 
 
-def _jacobian(H: FloatArray, c: FloatArray) -> FloatArray:
-    """2x2 Jacobian of ``uv -> H uv`` at the point ``c``."""
-    x = H @ np.array([c[0], c[1], 1.0])
-    return (H[:2, :2] - np.outer(x[:2] / x[2], H[2, :2])) / x[2]
+def _jacobian(H: FloatArray, c: FloatArray) -> tuple[float, float, float, float]:
+    """2x2 Jacobian ``(J00, J01, J10, J11)`` of ``uv -> H uv`` at the point ``c`` (scalar
+    arithmetic: called a few times a frame, where numpy's per-call cost dominates)."""
+    (h00, h01, h02), (h10, h11, h12), (h20, h21, h22) = H.tolist()
+    cx, cy = float(c[0]), float(c[1])
+    x2 = h20 * cx + h21 * cy + h22
+    u = (h00 * cx + h01 * cy + h02) / x2
+    v = (h10 * cx + h11 * cy + h12) / x2
+    return (h00 - u * h20) / x2, (h01 - u * h21) / x2, (h10 - v * h20) / x2, (h11 - v * h21) / x2
+
+
+def _jacobian_det(H: FloatArray, c: FloatArray) -> float:
+    a, b, c_, d = _jacobian(H, c)
+    return a * d - b * c_
 
 
 def _roi(uv: FloatArray, margin: int, w: int, h: int) -> tuple[int, int, int, int]:
@@ -253,23 +263,27 @@ def _roi(uv: FloatArray, margin: int, w: int, h: int) -> tuple[int, int, int, in
 
 
 def _rotation_angle(H: FloatArray, c: FloatArray) -> float:
-    J = _jacobian(H, c)
-    return math.atan2(J[1, 0] - J[0, 1], J[0, 0] + J[1, 1])
+    a, b, c_, d = _jacobian(H, c)
+    return math.atan2(c_ - b, a + d)
 
 
 def _plausible(H: FloatArray | None, c: FloatArray) -> bool:
     """A homography that keeps orientation and scales the reference by 1/50..50."""
-    if H is None or not np.all(np.isfinite(H)):
+    if H is None or not math.isfinite(float(np.sum(H))):
         return False
-    x = H @ np.array([c[0], c[1], 1.0])
-    if abs(x[2]) < 1e-12:
+    (_, _, _), (_, _, _), (h20, h21, h22) = H.tolist()
+    if abs(h20 * float(c[0]) + h21 * float(c[1]) + h22) < 1e-12:
         return False
-    J = _jacobian(H, c)
-    det = float(np.linalg.det(J))
+    a, b, c_, d = _jacobian(H, c)
+    det = a * d - b * c_
     if det <= 0:
         return False
-    s = np.linalg.svd(J, compute_uv=False)
-    return bool(s[1] > 2e-2 and s[0] < 50.0 and s[0] / s[1] < 8.0)
+    # Singular values of the 2x2 Jacobian in closed form: s0^2, s1^2 = (q +- sqrt(q^2 - 4 det^2)) / 2.
+    q = a * a + b * b + c_ * c_ + d * d
+    r = math.sqrt(max(q * q - 4.0 * det * det, 0.0))
+    s0 = math.sqrt((q + r) / 2.0)
+    s1 = det / s0
+    return bool(s1 > 2e-2 and s0 < 50.0 and s0 / s1 < 8.0)
 
 
 @dataclass
@@ -439,8 +453,8 @@ class PadTracker:
 
         cfg = self.config
         h, w = gray.shape
-        J = _jacobian(H_pred, self._ref_center)
-        scale = math.sqrt(max(abs(float(np.linalg.det(J))), 1e-12))  # frame px per ref px
+        # frame px per ref px
+        scale = math.sqrt(max(abs(_jacobian_det(H_pred, self._ref_center)), 1e-12))
         level = int(
             np.clip(math.floor(math.log2(max(1.0 / scale, 1.0))), 0, len(self._ref_levels) - 1)
         )
@@ -604,8 +618,7 @@ class PadTracker:
         import cv2
 
         h, w = small.shape
-        J = _jacobian(H, self._ref_center)
-        scale = 0.5 * math.sqrt(max(abs(float(np.linalg.det(J))), 1e-12))
+        scale = 0.5 * math.sqrt(max(abs(_jacobian_det(H, self._ref_center)), 1e-12))
         lv = int(
             np.clip(math.floor(math.log2(max(1.0 / scale, 1.0))), 0, len(self._ref_levels) - 1)
         )

@@ -19,6 +19,12 @@ Thread count (:func:`frame_threads`): the threads of the frame pipeline **in all
 The default is the environment variable ``VISLOG_FRAME_THREADS`` when it is set, else the cores
 this process may use (at most 8). Decoding is deterministic, so every thread count gives the
 same frames, bit for bit.
+
+OpenCV's own thread pool (``cv2.setNumThreads``, which the tracker's ``remap`` and KLT use) is
+limited, while frames are decoded ahead, to the cores left beside the decoding threads
+(:func:`opencv_threads`: 1 on two cores, the default), and restored when the stream ends: on two
+cores its second worker and the decoding thread took the same core, and its workers' waiting cost
+CPU time (``docs/performance.md`` section 6). Serial (``1``) leaves it as it is.
 """
 
 from __future__ import annotations
@@ -37,7 +43,7 @@ from vislog.io.recording.images import (
     decode_many,
 )
 
-__all__ = ["ENV_FRAME_THREADS", "decode_ahead", "frame_threads"]
+__all__ = ["ENV_FRAME_THREADS", "decode_ahead", "frame_threads", "opencv_threads"]
 
 #: Environment variable with the default thread count of the frame pipeline.
 ENV_FRAME_THREADS = "VISLOG_FRAME_THREADS"
@@ -132,8 +138,22 @@ def decode_ahead(
                 img = err
             yield m, img
         return
-    for batch in decode_many(
-        messages, fields=get, batch_size=ahead, n_threads=n - 1, mode=mode,
-        mono16_shift=mono16_shift,
-    ):  # fmt: skip
-        yield from batch
+    import cv2
+
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(opencv_threads(n))
+    try:
+        for batch in decode_many(
+            messages, fields=get, batch_size=ahead, n_threads=n - 1, mode=mode,
+            mono16_shift=mono16_shift,
+        ):  # fmt: skip
+            yield from batch
+    finally:
+        cv2.setNumThreads(before)
+
+
+def opencv_threads(threads: int) -> int:
+    """OpenCV's own threads while a frame pipeline of ``threads`` (the caller's included)
+    decodes ahead: the cores this process may use less the ``threads - 1`` decoding threads,
+    at least 1 (module docstring)."""
+    return max(1, _cores() - (threads - 1))
