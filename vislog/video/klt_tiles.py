@@ -144,18 +144,20 @@ class TileKLT:
         G = np.linalg.inv(H_level)
         t = np.arange(P, dtype=np.float64)
         fx = o[:, :, 0, None] + t  # (rows, cols, P) frame x of each tile column
-        fy = o[:, :, 1, None] + t  # (rows, cols, P) frame y of each tile row
-        sx = fx[:, None, :, :]  # (rows, 1, cols, P): varies along the mosaic's x
-        sy = fy.transpose(0, 2, 1)[:, :, :, None]  # (rows, P, cols, 1): along its y
+        fy = (o[:, :, 1, None] + t).transpose(0, 2, 1)  # (rows, P, cols) frame y of each row
+        shape = (rows * P, cols * P)
 
         def lin(r: FloatArray) -> NDArray[np.float32]:
-            return np.asarray(
-                (r[0] * sx + r[2]).astype(np.float32) + (r[1] * sy).astype(np.float32)
-            )
+            """``r . (x, y, 1)`` on the mosaic, ``(rows P, cols P)`` float32 (C order)."""
+            ax = (r[0] * fx + r[2]).astype(np.float32)[:, None, :, :]  # (rows, 1, cols, P)
+            by = np.ascontiguousarray(r[1] * fy, dtype=np.float32)[:, :, :, None]
+            return np.add(ax, by).reshape(shape)  # (rows, P, cols, P): the mosaic's layout
 
         den = lin(G[2])
-        mx = (lin(G[0]) / den).reshape(rows * P, cols * P)
-        my = (lin(G[1]) / den).reshape(rows * P, cols * P)
+        mx = lin(G[0])
+        mx /= den
+        my = lin(G[1])
+        my /= den
         out = cv2.remap(ref_level, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         return np.asarray(out, dtype=np.uint8)
 
