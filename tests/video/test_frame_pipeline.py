@@ -42,6 +42,7 @@ from vislog.io.recording.frame_stream import (
 )
 from vislog.io.recording.images import CompressedImageFields, ImageDecodeError
 from vislog.sim.pad import default_pad
+from vislog.video.frontend import PadTracker
 from vislog.video.pipeline import VideoTrackResult, track_frames
 from vislog.video.recording_frames import RecordingFrames
 
@@ -75,25 +76,6 @@ def test_decode_ahead_equals_imdecode_in_order(threads: int, ahead: int) -> None
             continue
         want = cv2.imdecode(np.frombuffer(data[k], np.uint8), cv2.IMREAD_GRAYSCALE)
         assert isinstance(img, np.ndarray) and np.array_equal(img, want), k
-
-
-@pytest.mark.parametrize("threads", [1, 2, 3])
-def test_opencv_threads_while_decoding_ahead_and_restored(
-    threads: int, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """OpenCV's pool gets the cores the decoding threads leave (at least one) while frames are
-    handed out, serial leaves it alone, and the setting before comes back at the end."""
-    monkeypatch.setattr("vislog.io.recording.frame_stream._cores", lambda: 2)
-    before = cv2.getNumThreads()
-    cv2.setNumThreads(2)
-    try:
-        items = [CompressedImageFields("jpeg", d) for d in _jpegs(5, seed=4)]
-        seen = {cv2.getNumThreads() for _ in decode_ahead(items, threads=threads, ahead=2)}
-        assert seen == ({2} if threads == 1 else {max(1, 2 - (threads - 1))})
-        assert cv2.getNumThreads() == 2
-    finally:
-        cv2.setNumThreads(before)
-    assert [opencv_threads(n) for n in (1, 2, 3)] == [2, 1, 1]
 
 
 @pytest.mark.parametrize("threads", [1, 2, 3])
@@ -310,3 +292,29 @@ def test_cli_bad_thread_count_is_one_usage_line(bags: dict[str, Path], tmp_path:
     default = CliRunner().invoke(app, args, env={ENV_FRAME_THREADS: None})
     assert default.exit_code == 0
     assert out.read_bytes() == one  # the same table, byte for byte
+
+
+@pytest.mark.parametrize("threads", [1, 2, 3])
+def test_opencv_pool_beside_the_decoding_threads_and_restored(
+    bags: dict[str, Path], threads: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """While the pad tracker runs beside decoding threads, OpenCV's pool gets the cores they
+    leave (at least one); serial leaves it alone; the setting before comes back at the end."""
+    monkeypatch.setattr("vislog.io.recording.frame_stream._cores", lambda: 2)
+    assert [opencv_threads(n) for n in (1, 2, 3)] == [2, 1, 1]
+    seen: set[int] = set()
+    real = PadTracker.track
+
+    def spy(self: PadTracker, gray: np.ndarray) -> object:
+        seen.add(cv2.getNumThreads())
+        return real(self, gray)
+
+    monkeypatch.setattr(PadTracker, "track", spy)
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(2)
+    try:
+        _track(bags["clean"], bags["reference"], threads)
+        assert seen == ({2} if threads == 1 else {1})
+        assert cv2.getNumThreads() == 2
+    finally:
+        cv2.setNumThreads(before)

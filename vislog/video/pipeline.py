@@ -449,6 +449,7 @@ class TrackingRun:
 
             writer = AnnotationWriter(self.annotate)
         decoded = 0
+        pool = self._opencv_pool()
         try:
             for n, (i, t_ns, gray) in enumerate(source.frames(), start=1):
                 if gray is None:
@@ -474,12 +475,35 @@ class TrackingRun:
             if writer is not None:
                 writer.abort()
             raise
+        finally:
+            if pool is not None:
+                import cv2
+
+                cv2.setNumThreads(pool)
         if writer is not None:
             writer.close()
         if self.progress is not None:
             self.progress(len(log.frames), source.frame_count)
         if log.pending:
             yield log.take(final=True)
+
+    def _opencv_pool(self) -> int | None:
+        """Limit OpenCV's own thread pool to the cores the source's decoding threads leave
+        (:func:`~vislog.io.recording.frame_stream.opencv_threads`: 1 on two cores) while the pad
+        tracker runs beside them; returns the setting to restore, or None when nothing was
+        changed (serial sources, videos, the board front ends). On two cores the pool's second
+        worker and the decoding thread shared one core, and its waiting workers cost CPU time
+        (``docs/performance.md`` section 6)."""
+        threads = int(getattr(self.source, "threads", 1))
+        if threads <= 1 or not isinstance(self.tracker, PadTracker):
+            return None
+        import cv2
+
+        from vislog.io.recording.frame_stream import opencv_threads
+
+        before = int(cv2.getNumThreads())
+        cv2.setNumThreads(opencv_threads(threads))
+        return before
 
     def frames_with_status(self, status: str) -> NDArray[np.int64]:
         """The frames tracked so far whose status is ``status`` (``"image_decode_failed"``...)."""

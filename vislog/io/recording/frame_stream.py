@@ -20,11 +20,6 @@ The default is the environment variable ``VISLOG_FRAME_THREADS`` when it is set,
 this process may use (at most 8). Decoding is deterministic, so every thread count gives the
 same frames, bit for bit.
 
-OpenCV's own thread pool (``cv2.setNumThreads``, which the tracker's ``remap`` and KLT use) is
-limited, while frames are decoded ahead, to the cores left beside the decoding threads
-(:func:`opencv_threads`: 1 on two cores, the default), and restored when the stream ends: on two
-cores its second worker and the decoding thread took the same core, and its workers' waiting cost
-CPU time (``docs/performance.md`` section 6). Serial (``1``) leaves it as it is.
 """
 
 from __future__ import annotations
@@ -138,22 +133,16 @@ def decode_ahead(
                 img = err
             yield m, img
         return
-    import cv2
-
-    before = cv2.getNumThreads()
-    cv2.setNumThreads(opencv_threads(n))
-    try:
-        for batch in decode_many(
-            messages, fields=get, batch_size=ahead, n_threads=n - 1, mode=mode,
-            mono16_shift=mono16_shift,
-        ):  # fmt: skip
-            yield from batch
-    finally:
-        cv2.setNumThreads(before)
+    for batch in decode_many(
+        messages, fields=get, batch_size=ahead, n_threads=n - 1, mode=mode,
+        mono16_shift=mono16_shift,
+    ):  # fmt: skip
+        yield from batch
 
 
 def opencv_threads(threads: int) -> int:
-    """OpenCV's own threads while a frame pipeline of ``threads`` (the caller's included)
-    decodes ahead: the cores this process may use less the ``threads - 1`` decoding threads,
-    at least 1 (module docstring)."""
+    """The cores left beside a frame pipeline of ``threads`` (the caller's included): the
+    cores this process may use less the ``threads - 1`` decoding threads, at least 1. The pad
+    tracker limits OpenCV's own pool to it while frames are decoded ahead
+    (:meth:`vislog.video.pipeline.TrackingRun.batches`)."""
     return max(1, _cores() - (threads - 1))
