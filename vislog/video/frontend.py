@@ -16,7 +16,10 @@ Per frame, while the pad is tracked:
    predicted feature positions by pyramidal KLT (``cv2.calcOpticalFlowPyrLK``) from the warped
    reference to the frame, with a **forward-backward check** (back from the frame to the warped
    reference, within ``fb_threshold_px``). Tracking against the reference, rather than frame to
-   frame, does not drift.
+   frame, does not drift. While the prediction holds (the last frame's inliers within 3 px of
+   theirs), the warp and KLT run on tiles around the features at the pyramid's base level only
+   (:mod:`vislog.video.klt_tiles`, ``FrontEndConfig.tile_klt``), over the features' whole region
+   with every level otherwise and when the tiles keep too few points.
 3. **Reject outliers**: fit the homography reference -> frame to the refined points with
    ``cv2.findHomography(USAC_MAGSAC)``; points farther than ``ransac_threshold_px`` from it
    are dropped. Fewer than ``min_features`` inliers: the frame gets the status
