@@ -45,7 +45,8 @@ Target: >= 200 frames/s end to end on the 2-core machine.
 **Whole process** (``--process``; ``python benchmarks/bench_recording.py --frames 3000
 --process``): ``python -m vislog estimate BAG --reference reference.yaml -o est.csv`` in a fresh
 interpreter (start-up and imports included), frames / wall time, with the frame pipeline's
-default threads and with ``VISLOG_FRAME_THREADS=1`` (serial), beside the **plain single-core
+default threads and with ``VISLOG_FRAME_THREADS=1`` (serial), and on the same JPEGs as a folder
+of images (``benchmarks/_recording_folder.py``: ``vislog estimate FOLDER/cam0 --calib``), beside the **plain single-core
 loop** a user would write, timed in the same run and round by round: ``cv2.imdecode`` to gray,
 then ``cv2.calcOpticalFlowPyrLK`` (21x21 window, 3 levels) frame to frame on 100 Shi-Tomasi
 corners (re-detected when fewer than 50 survive), with ``cv2.setNumThreads(1)``, over the bag's
@@ -340,14 +341,6 @@ def _best(fn: Callable[[], dict], repeat: int) -> dict:
 # Whole process beside the plain single-core loop
 
 
-def bag_jpegs(bag: Path) -> list[bytes]:
-    """The bag's JPEG payloads, in stamp order (read once, before any timing)."""
-    from vislog.io.recording import open_recording
-
-    with open_recording(bag) as rec:
-        return [bytes(m.data) for m in rec.iter_images()]
-
-
 def plain_loop(jpegs: list[bytes], cv_threads: int = 1, points: str = "corners") -> dict:
     """``imdecode`` to gray + frame-to-frame ``calcOpticalFlowPyrLK`` (21x21, 3 levels) on 100
     points, one thread (``cv2.setNumThreads(cv_threads)``, restored after): ``points`` is
@@ -385,8 +378,9 @@ def plain_loop(jpegs: list[bytes], cv_threads: int = 1, points: str = "corners")
 
 
 def whole_process(
-    bag: Path, reference: Path, out_csv: Path, threads: str | None, src: Path | None = None
-) -> dict:
+    bag: Path, reference: Path, out_csv: Path, threads: str | None, src: Path | None = None,
+    extra: tuple[str, ...] = (),
+) -> dict:  # fmt: skip
     """``python -m vislog estimate BAG --reference REF -o OUT`` in a fresh interpreter, with
     ``VISLOG_FRAME_THREADS=threads`` (None: unset) and the ``vislog`` package of ``src`` (None:
     this checkout's); wall and CPU time (children) in s."""
@@ -395,7 +389,7 @@ def whole_process(
     if threads is not None:
         env["VISLOG_FRAME_THREADS"] = threads
     cmd = [sys.executable, "-m", "vislog", "estimate", str(bag), "--reference", str(reference),
-           "-o", str(out_csv)]  # fmt: skip
+           "-o", str(out_csv), *extra]  # fmt: skip
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     # Run from the output's folder: ``python -m`` puts the working directory first on sys.path,
@@ -414,9 +408,12 @@ def process_comparison(
     """Rounds of (plain loops, vislog default threads, vislog serial, and vislog of ``before``:
     a directory holding another version's ``vislog`` package), interleaved; the best of each,
     the ratios of the bests and the per-round ratios, and the split per phase."""
+    from _recording_folder import bag_jpegs, write_folder
+
     bag, ref = paths["bag"], paths["reference"]
     jpegs = bag_jpegs(bag)
     F = len(jpegs)
+    folder = write_folder(paths["dir"] / "folder", jpegs, T0_NS, PERIOD_NS)
     start = subprocess.run([sys.executable, "-c", "import time; t=time.perf_counter(); "
                             "import vislog.cli.main; print(time.perf_counter()-t)"],
                            capture_output=True, text=True, check=True)  # fmt: skip
@@ -427,7 +424,9 @@ def process_comparison(
             load0 = os.getloadavg()[0]
             r = {"plain": plain_loop(jpegs), "plain_grid": plain_loop(jpegs, points="grid"),
                  "vislog": whole_process(bag, ref, csv, None),
-                 "vislog_serial": whole_process(bag, ref, csv, "1")}  # fmt: skip
+                 "vislog_serial": whole_process(bag, ref, csv, "1"),
+                 "vislog_folder": whole_process(folder, ref, csv, None,
+                                                extra=("--calib", str(paths["calib"])))}  # fmt: skip
             if before is not None:
                 r["vislog_before"] = whole_process(bag, ref, csv, None, before)
             r["load"] = {"start": load0, "end": os.getloadavg()[0]}
@@ -437,7 +436,7 @@ def process_comparison(
                               for k, v in r.items() if k != "load"), flush=True)  # fmt: skip
         plain_mt = plain_loop(jpegs, cv_threads=cv2_default_threads())
     split = _stages(bag, ref, limit=split_frames)
-    cases = ("plain", "plain_grid", "vislog", "vislog_serial") + (
+    cases = ("plain", "plain_grid", "vislog", "vislog_serial", "vislog_folder") + (
         ("vislog_before",) if before is not None else ()
     )
     best = {k: min(r[k]["total"] for r in rounds) for k in cases}
@@ -471,6 +470,7 @@ def print_process(res: dict) -> None:
     print(f"  vislog estimate BAG (default threads): {fps['vislog']:6.0f} frames/s "
           f"(target >= 350: {'met' if fps['vislog'] >= 350 else 'NOT met'})")  # fmt: skip
     print(f"  vislog estimate BAG, VISLOG_FRAME_THREADS=1: {fps['vislog_serial']:6.0f} frames/s")
+    print(f"  vislog estimate FOLDER (the same JPEGs, EuRoC cam0/): {fps['vislog_folder']:6.0f}")
     if "vislog_before" in fps:
         print(f"  vislog estimate BAG, the --before version: {fps['vislog_before']:6.0f} frames/s")
     print(f"  plain single-core loop (imdecode + LK, 100 corners): {fps['plain']:6.0f} frames/s; "
