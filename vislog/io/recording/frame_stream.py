@@ -19,7 +19,6 @@ Thread count (:func:`frame_threads`): the threads of the frame pipeline **in all
 The default is the environment variable ``VISLOG_FRAME_THREADS`` when it is set, else the cores
 this process may use (at most 8). Decoding is deterministic, so every thread count gives the
 same frames, bit for bit.
-
 """
 
 from __future__ import annotations
