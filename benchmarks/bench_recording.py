@@ -606,7 +606,7 @@ def main() -> None:
         type=Path,
         default=None,
         metavar="DIR",
-        help="--process: also time the vislog package in DIR (e.g. DIR from "
+        help="--process, --accuracy: also the vislog package in DIR (e.g. DIR from "
         "`git archive main vislog | tar -x -C DIR`)",
     )
     ap.add_argument("--split-frames", type=int, default=600,
