@@ -45,7 +45,8 @@ Target: >= 200 frames/s end to end on the 2-core machine.
 **Whole process** (``--process``; ``python benchmarks/bench_recording.py --frames 3000
 --process``): ``python -m vislog estimate BAG --reference reference.yaml -o est.csv`` in a fresh
 interpreter (start-up and imports included), frames / wall time, with the frame pipeline's
-default threads and with ``VISLOG_FRAME_THREADS=1`` (serial), beside the **plain single-core
+default threads and with ``VISLOG_FRAME_THREADS=1`` (serial), and on the same JPEGs as a folder
+of images (``benchmarks/_recording_folder.py``: ``vislog estimate FOLDER/cam0 --calib``), beside the **plain single-core
 loop** a user would write, timed in the same run and round by round: ``cv2.imdecode`` to gray,
 then ``cv2.calcOpticalFlowPyrLK`` (21x21 window, 3 levels) frame to frame on 100 Shi-Tomasi
 corners (re-detected when fewer than 50 survive), with ``cv2.setNumThreads(1)``, over the bag's
@@ -55,6 +56,10 @@ iterate to the limit, so it costs more per frame). Also the CPU time of each
 (user + system, all threads), and the split per phase (read, decode, track, estimate, write),
 each phase alone on the first ``--split-frames`` frames. Target (the issue): >= 350 frames/s
 whole process on 2 cores over 3,000 frames and >= 1.6x the plain loop.
+
+**Accuracy** (``--accuracy [--before DIR]``; ``benchmarks/_recording_accuracy.py``): the tracks'
+error against the true projection and the poses' error against the true flight, of this
+checkout's ``vislog`` and of the one in ``DIR``, each in a fresh interpreter.
 """
 
 from __future__ import annotations
@@ -336,14 +341,6 @@ def _best(fn: Callable[[], dict], repeat: int) -> dict:
 # Whole process beside the plain single-core loop
 
 
-def bag_jpegs(bag: Path) -> list[bytes]:
-    """The bag's JPEG payloads, in stamp order (read once, before any timing)."""
-    from vislog.io.recording import open_recording
-
-    with open_recording(bag) as rec:
-        return [bytes(m.data) for m in rec.iter_images()]
-
-
 def plain_loop(jpegs: list[bytes], cv_threads: int = 1, points: str = "corners") -> dict:
     """``imdecode`` to gray + frame-to-frame ``calcOpticalFlowPyrLK`` (21x21, 3 levels) on 100
     points, one thread (``cv2.setNumThreads(cv_threads)``, restored after): ``points`` is
@@ -381,8 +378,9 @@ def plain_loop(jpegs: list[bytes], cv_threads: int = 1, points: str = "corners")
 
 
 def whole_process(
-    bag: Path, reference: Path, out_csv: Path, threads: str | None, src: Path | None = None
-) -> dict:
+    bag: Path, reference: Path, out_csv: Path, threads: str | None, src: Path | None = None,
+    extra: tuple[str, ...] = (),
+) -> dict:  # fmt: skip
     """``python -m vislog estimate BAG --reference REF -o OUT`` in a fresh interpreter, with
     ``VISLOG_FRAME_THREADS=threads`` (None: unset) and the ``vislog`` package of ``src`` (None:
     this checkout's); wall and CPU time (children) in s."""
@@ -391,10 +389,13 @@ def whole_process(
     if threads is not None:
         env["VISLOG_FRAME_THREADS"] = threads
     cmd = [sys.executable, "-m", "vislog", "estimate", str(bag), "--reference", str(reference),
-           "-o", str(out_csv)]  # fmt: skip
+           "-o", str(out_csv), *extra]  # fmt: skip
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+    # Run from the output's folder: ``python -m`` puts the working directory first on sys.path,
+    # and a checkout's root there would shadow ``src``.
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True,
+                       cwd=out_csv.parent)  # fmt: skip
     wall = time.perf_counter() - t0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
@@ -407,9 +408,12 @@ def process_comparison(
     """Rounds of (plain loops, vislog default threads, vislog serial, and vislog of ``before``:
     a directory holding another version's ``vislog`` package), interleaved; the best of each,
     the ratios of the bests and the per-round ratios, and the split per phase."""
+    from _recording_folder import bag_jpegs, write_folder
+
     bag, ref = paths["bag"], paths["reference"]
     jpegs = bag_jpegs(bag)
     F = len(jpegs)
+    folder = write_folder(paths["dir"] / "folder", jpegs, T0_NS, PERIOD_NS)
     start = subprocess.run([sys.executable, "-c", "import time; t=time.perf_counter(); "
                             "import vislog.cli.main; print(time.perf_counter()-t)"],
                            capture_output=True, text=True, check=True)  # fmt: skip
@@ -420,7 +424,9 @@ def process_comparison(
             load0 = os.getloadavg()[0]
             r = {"plain": plain_loop(jpegs), "plain_grid": plain_loop(jpegs, points="grid"),
                  "vislog": whole_process(bag, ref, csv, None),
-                 "vislog_serial": whole_process(bag, ref, csv, "1")}  # fmt: skip
+                 "vislog_serial": whole_process(bag, ref, csv, "1"),
+                 "vislog_folder": whole_process(folder, ref, csv, None,
+                                                extra=("--calib", str(paths["calib"])))}  # fmt: skip
             if before is not None:
                 r["vislog_before"] = whole_process(bag, ref, csv, None, before)
             r["load"] = {"start": load0, "end": os.getloadavg()[0]}
@@ -430,7 +436,7 @@ def process_comparison(
                               for k, v in r.items() if k != "load"), flush=True)  # fmt: skip
         plain_mt = plain_loop(jpegs, cv_threads=cv2_default_threads())
     split = _stages(bag, ref, limit=split_frames)
-    cases = ("plain", "plain_grid", "vislog", "vislog_serial") + (
+    cases = ("plain", "plain_grid", "vislog", "vislog_serial", "vislog_folder") + (
         ("vislog_before",) if before is not None else ()
     )
     best = {k: min(r[k]["total"] for r in rounds) for k in cases}
@@ -464,6 +470,7 @@ def print_process(res: dict) -> None:
     print(f"  vislog estimate BAG (default threads): {fps['vislog']:6.0f} frames/s "
           f"(target >= 350: {'met' if fps['vislog'] >= 350 else 'NOT met'})")  # fmt: skip
     print(f"  vislog estimate BAG, VISLOG_FRAME_THREADS=1: {fps['vislog_serial']:6.0f} frames/s")
+    print(f"  vislog estimate FOLDER (the same JPEGs, EuRoC cam0/): {fps['vislog_folder']:6.0f}")
     if "vislog_before" in fps:
         print(f"  vislog estimate BAG, the --before version: {fps['vislog_before']:6.0f} frames/s")
     print(f"  plain single-core loop (imdecode + LK, 100 corners): {fps['plain']:6.0f} frames/s; "
@@ -592,12 +599,14 @@ def main() -> None:
         action="store_true",
         help="only the whole process beside the plain single-core loop",
     )
+    ap.add_argument("--accuracy", action="store_true",
+                    help="only the tracks' and poses' errors against the truth (and --before's)")  # fmt: skip
     ap.add_argument(
         "--before",
         type=Path,
         default=None,
         metavar="DIR",
-        help="--process: also time the vislog package in DIR (e.g. DIR from "
+        help="--process, --accuracy: also the vislog package in DIR (e.g. DIR from "
         "`git archive main vislog | tar -x -C DIR`)",
     )
     ap.add_argument("--split-frames", type=int, default=600,
@@ -611,6 +620,17 @@ def main() -> None:
     paths = make_data(args.frames, args.quality, args.compression, args.mem_frames)
     print(f"data: {paths['dir']} ({time.perf_counter() - t:.1f} s)")
     bag, ref, calib, video = paths["bag"], paths["reference"], paths["calib"], paths["video"]
+    if args.accuracy:
+        from _recording_accuracy import print_accuracy, run_child
+
+        acc = {"this": run_child(bag, ref, args.frames, Path(__file__).resolve().parents[1])}
+        if args.before is not None:
+            acc["before"] = run_child(bag, ref, args.frames, args.before)
+        for k, v in acc.items():
+            print_accuracy(k, v)
+        OUT.mkdir(parents=True, exist_ok=True)
+        (OUT / "bench_recording_accuracy.json").write_text(json.dumps(acc, indent=2) + "\n")
+        return
     if args.process:
         res = process_comparison(paths, args.repeat, args.split_frames, args.before)
         print_process(res)

@@ -38,9 +38,11 @@ from vislog.io.recording.frame_stream import (
     ENV_FRAME_THREADS,
     decode_ahead,
     frame_threads,
+    opencv_threads,
 )
 from vislog.io.recording.images import CompressedImageFields, ImageDecodeError
 from vislog.sim.pad import default_pad
+from vislog.video.frontend import PadTracker
 from vislog.video.pipeline import VideoTrackResult, track_frames
 from vislog.video.recording_frames import RecordingFrames
 
@@ -290,3 +292,29 @@ def test_cli_bad_thread_count_is_one_usage_line(bags: dict[str, Path], tmp_path:
     default = CliRunner().invoke(app, args, env={ENV_FRAME_THREADS: None})
     assert default.exit_code == 0
     assert out.read_bytes() == one  # the same table, byte for byte
+
+
+@pytest.mark.parametrize("threads", [1, 2, 3])
+def test_opencv_pool_beside_the_decoding_threads_and_restored(
+    bags: dict[str, Path], threads: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """While the pad tracker runs beside decoding threads, OpenCV's pool gets the cores they
+    leave (at least one); serial leaves it alone; the setting before comes back at the end."""
+    monkeypatch.setattr("vislog.io.recording.frame_stream._cores", lambda: 2)
+    assert [opencv_threads(n) for n in (1, 2, 3)] == [2, 1, 1]
+    seen: set[int] = set()
+    real = PadTracker.track
+
+    def spy(self: PadTracker, gray: np.ndarray) -> object:
+        seen.add(cv2.getNumThreads())
+        return real(self, gray)
+
+    monkeypatch.setattr(PadTracker, "track", spy)
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(2)
+    try:
+        _track(bags["clean"], bags["reference"], threads)
+        assert seen == ({2} if threads == 1 else {1})
+        assert cv2.getNumThreads() == 2
+    finally:
+        cv2.setNumThreads(before)

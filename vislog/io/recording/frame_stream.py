@@ -37,7 +37,7 @@ from vislog.io.recording.images import (
     decode_many,
 )
 
-__all__ = ["ENV_FRAME_THREADS", "decode_ahead", "frame_threads"]
+__all__ = ["ENV_FRAME_THREADS", "decode_ahead", "frame_threads", "opencv_threads"]
 
 #: Environment variable with the default thread count of the frame pipeline.
 ENV_FRAME_THREADS = "VISLOG_FRAME_THREADS"
@@ -137,3 +137,11 @@ def decode_ahead(
         mono16_shift=mono16_shift,
     ):  # fmt: skip
         yield from batch
+
+
+def opencv_threads(threads: int) -> int:
+    """The cores left beside a frame pipeline of ``threads`` (the caller's included): the
+    cores this process may use less the ``threads - 1`` decoding threads, at least 1. The pad
+    tracker limits OpenCV's own pool to it while frames are decoded ahead
+    (:meth:`vislog.video.pipeline.TrackingRun.batches`)."""
+    return max(1, _cores() - (threads - 1))
