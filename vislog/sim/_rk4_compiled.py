@@ -33,8 +33,9 @@ __all__ = ["free_steps", "gear_height", "rk4_rigid"]
 
 @njit(nogil=True)
 def _slope(s, w, c, out):  # type: ignore[no-untyped-def]
-    """:func:`vislog.sim.dynamics._deriv_rigid` at the stage ``s = (v, R, ω)`` (15) into ``out``
-    (18: ``ṗ = v``, ``v̇``, ``Ṙ``, ``ω̇``); ``w`` the wrench (6), ``c`` the plant constants (10)."""
+    """One stage slope of :func:`vislog.sim.dynamics._rk4_rigid_c`, at ``s = (v, R, ω)`` (15),
+    into ``out`` (18: ``ṗ = v``, ``v̇``, ``Ṙ``, ``ω̇``); ``w`` the wrench (6), ``c`` the plant
+    constants (10)."""
     vx, vy, vz = s[0], s[1], s[2]
     r00, r01, r02 = s[3], s[4], s[5]
     r10, r11, r12 = s[6], s[7], s[8]

@@ -247,91 +247,8 @@ def _rk4_vec(
     ]
 
 
-def _deriv_rigid(
-    vx: float,
-    vy: float,
-    vz: float,
-    r00: float,
-    r01: float,
-    r02: float,
-    r10: float,
-    r11: float,
-    r12: float,
-    r20: float,
-    r21: float,
-    r22: float,
-    wx: float,
-    wy: float,
-    wz: float,
-    w: tuple[float, float, float, float, float, float],
-    c: tuple[float, ...],
-) -> tuple[float, ...]:
-    """The RK4 slope ``(ṗ, v̇, Ṙ, ω̇)`` of :func:`_deriv_vec` (18 entries) at the stage ``(v, R, ω)``.
-
-    ``ṗ`` is the stage's ``v``; ``w`` is the rotor wrench, ``c = (1/m, g, Ixx, Iyy, Izz, Ixz,
-    iJxx, iJyy, iJzz, iJxz)``; the arithmetic is :func:`_deriv_vec`'s, term by term.
-    """
-    fx, fy, fz, tx, ty, tz = w
-    im, g, Ixx, Iyy, Izz, Ixz, iJxx, iJyy, iJzz, iJxz = c
-    Jx = Ixx * wx - Ixz * wz
-    Jy = Iyy * wy
-    Jz = Izz * wz - Ixz * wx
-    mx = tx - (wy * Jz - wz * Jy)
-    my = ty - (wz * Jx - wx * Jz)
-    mz = tz - (wx * Jy - wy * Jx)
-    return (
-        vx,
-        vy,
-        vz,
-        (r00 * fx + r01 * fy + r02 * fz) * im,
-        (r10 * fx + r11 * fy + r12 * fz) * im,
-        (r20 * fx + r21 * fy + r22 * fz) * im + g,
-        r01 * wz - r02 * wy,
-        r02 * wx - r00 * wz,
-        r00 * wy - r01 * wx,
-        r11 * wz - r12 * wy,
-        r12 * wx - r10 * wz,
-        r10 * wy - r11 * wx,
-        r21 * wz - r22 * wy,
-        r22 * wx - r20 * wz,
-        r20 * wy - r21 * wx,
-        iJxx * mx + iJxz * mz,
-        iJyy * my,
-        iJxz * mx + iJzz * mz,
-    )
-
-
-def _slope_at_stage(
-    x: list[float],
-    k: tuple[float, ...],
-    hh: float,
-    w: tuple[float, float, float, float, float, float],
-    c: tuple[float, ...],
-) -> tuple[float, ...]:
-    """:func:`_deriv_rigid` at the RK4 stage ``x + hh k`` (entries 3..17; ``x[i] + hh * k[i]``)."""
-    return _deriv_rigid(
-        x[3] + hh * k[3],
-        x[4] + hh * k[4],
-        x[5] + hh * k[5],
-        x[6] + hh * k[6],
-        x[7] + hh * k[7],
-        x[8] + hh * k[8],
-        x[9] + hh * k[9],
-        x[10] + hh * k[10],
-        x[11] + hh * k[11],
-        x[12] + hh * k[12],
-        x[13] + hh * k[13],
-        x[14] + hh * k[14],
-        x[15] + hh * k[15],
-        x[16] + hh * k[16],
-        x[17] + hh * k[17],
-        w,
-        c,
-    )
-
-
 def _rigid_consts(k: _K) -> tuple[float, ...]:
-    """The constants ``c`` of :func:`_deriv_rigid` for the plant ``k``."""
+    """The constants ``c`` of :func:`_rk4_rigid_c` for the plant ``k``."""
     return (1.0 / k.m, k.g, k.Ixx, k.Iyy, k.Izz, k.Ixz, k.iJxx, k.iJyy, k.iJzz, k.iJxz)
 
 
@@ -356,53 +273,98 @@ def _rk4_rigid_c(
 ) -> list[float]:
     """:func:`_rk4_rigid` with the plant constants ``c`` of :func:`_rigid_consts` given.
 
-    Written out (no per-entry loops or zips: this runs 1,000 times per simulated second); the
-    sums and products are those of :func:`_rk4_vec`, in its order.
+    ``x`` is the flat 18-entry state ``(p, v, R row-major, ω)`` of ``RigidBodyState.to_vector``
+    (``w`` frame, m, m/s; body rates rad/s), ``w = (f_b, τ_b)`` the rotor wrench (N, N m),
+    ``c = (1/m, g, Ixx, Iyy, Izz, Ixz, iJxx, iJyy, iJzz, iJxz)``, ``h`` the step (s). Each stage's
+    slope ``k_j`` is :func:`_deriv_vec`'s ``(ṗ, v̇, Ṙ, ω̇)`` (paper eqs. 11-13 with the rotor wrench
+    held): ``ṗ = v``, ``v̇ = R f / m + g e3``, ``Ṙ = R ω^``, ``ω̇ = J⁻¹ (τ - ω × J ω)``. Written out
+    as one function on local floats (no calls, no lists per stage: this runs 1,000 times per
+    simulated second); every sum and product is the one of :func:`_rk4_vec` and
+    :func:`_deriv_vec`, in their order, so the step is bit-identical to the general kernel
+    (``tests/sim/test_sim_dynamics.py``). ``kJ_i`` is entry ``i`` of the slope of stage ``J``.
     """
+    fx, fy, fz, tx, ty, tz = w
+    im, g, Ixx, Iyy, Izz, Ixz, iJxx, iJyy, iJzz, iJxz = c
+    p0, p1, p2, v0, v1, v2, a00, a01, a02, a10, a11, a12, a20, a21, a22, o0, o1, o2 = x
     h2 = 0.5 * h
-    k1 = _deriv_rigid(
-        x[3],
-        x[4],
-        x[5],
-        x[6],
-        x[7],
-        x[8],
-        x[9],
-        x[10],
-        x[11],
-        x[12],
-        x[13],
-        x[14],
-        x[15],
-        x[16],
-        x[17],
-        w,
-        c,
-    )
-    k2 = _slope_at_stage(x, k1, h2, w, c)
-    k3 = _slope_at_stage(x, k2, h2, w, c)
-    k4 = _slope_at_stage(x, k3, h, w, c)
     h6 = h / 6.0
+    # fmt: off
+    # k1: the slope at x itself
+    Jx, Jy, Jz = Ixx * o0 - Ixz * o2, Iyy * o1, Izz * o2 - Ixz * o0
+    mx, my, mz = tx - (o1 * Jz - o2 * Jy), ty - (o2 * Jx - o0 * Jz), tz - (o0 * Jy - o1 * Jx)
+    k1_3 = (a00 * fx + a01 * fy + a02 * fz) * im
+    k1_4 = (a10 * fx + a11 * fy + a12 * fz) * im
+    k1_5 = (a20 * fx + a21 * fy + a22 * fz) * im + g
+    k1_6, k1_7, k1_8 = a01 * o2 - a02 * o1, a02 * o0 - a00 * o2, a00 * o1 - a01 * o0
+    k1_9, k1_10, k1_11 = a11 * o2 - a12 * o1, a12 * o0 - a10 * o2, a10 * o1 - a11 * o0
+    k1_12, k1_13, k1_14 = a21 * o2 - a22 * o1, a22 * o0 - a20 * o2, a20 * o1 - a21 * o0
+    k1_15, k1_16, k1_17 = iJxx * mx + iJxz * mz, iJyy * my, iJxz * mx + iJzz * mz
+    # k2: the slope at x + h2 k1 (its p-slope is the stage's v)
+    s2_0, s2_1, s2_2 = v0 + h2 * k1_3, v1 + h2 * k1_4, v2 + h2 * k1_5
+    r00, r01, r02 = a00 + h2 * k1_6, a01 + h2 * k1_7, a02 + h2 * k1_8
+    r10, r11, r12 = a10 + h2 * k1_9, a11 + h2 * k1_10, a12 + h2 * k1_11
+    r20, r21, r22 = a20 + h2 * k1_12, a21 + h2 * k1_13, a22 + h2 * k1_14
+    wx, wy, wz = o0 + h2 * k1_15, o1 + h2 * k1_16, o2 + h2 * k1_17
+    Jx, Jy, Jz = Ixx * wx - Ixz * wz, Iyy * wy, Izz * wz - Ixz * wx
+    mx, my, mz = tx - (wy * Jz - wz * Jy), ty - (wz * Jx - wx * Jz), tz - (wx * Jy - wy * Jx)
+    k2_3 = (r00 * fx + r01 * fy + r02 * fz) * im
+    k2_4 = (r10 * fx + r11 * fy + r12 * fz) * im
+    k2_5 = (r20 * fx + r21 * fy + r22 * fz) * im + g
+    k2_6, k2_7, k2_8 = r01 * wz - r02 * wy, r02 * wx - r00 * wz, r00 * wy - r01 * wx
+    k2_9, k2_10, k2_11 = r11 * wz - r12 * wy, r12 * wx - r10 * wz, r10 * wy - r11 * wx
+    k2_12, k2_13, k2_14 = r21 * wz - r22 * wy, r22 * wx - r20 * wz, r20 * wy - r21 * wx
+    k2_15, k2_16, k2_17 = iJxx * mx + iJxz * mz, iJyy * my, iJxz * mx + iJzz * mz
+    # k3: the slope at x + h2 k2 (its p-slope is the stage's v)
+    s3_0, s3_1, s3_2 = v0 + h2 * k2_3, v1 + h2 * k2_4, v2 + h2 * k2_5
+    r00, r01, r02 = a00 + h2 * k2_6, a01 + h2 * k2_7, a02 + h2 * k2_8
+    r10, r11, r12 = a10 + h2 * k2_9, a11 + h2 * k2_10, a12 + h2 * k2_11
+    r20, r21, r22 = a20 + h2 * k2_12, a21 + h2 * k2_13, a22 + h2 * k2_14
+    wx, wy, wz = o0 + h2 * k2_15, o1 + h2 * k2_16, o2 + h2 * k2_17
+    Jx, Jy, Jz = Ixx * wx - Ixz * wz, Iyy * wy, Izz * wz - Ixz * wx
+    mx, my, mz = tx - (wy * Jz - wz * Jy), ty - (wz * Jx - wx * Jz), tz - (wx * Jy - wy * Jx)
+    k3_3 = (r00 * fx + r01 * fy + r02 * fz) * im
+    k3_4 = (r10 * fx + r11 * fy + r12 * fz) * im
+    k3_5 = (r20 * fx + r21 * fy + r22 * fz) * im + g
+    k3_6, k3_7, k3_8 = r01 * wz - r02 * wy, r02 * wx - r00 * wz, r00 * wy - r01 * wx
+    k3_9, k3_10, k3_11 = r11 * wz - r12 * wy, r12 * wx - r10 * wz, r10 * wy - r11 * wx
+    k3_12, k3_13, k3_14 = r21 * wz - r22 * wy, r22 * wx - r20 * wz, r20 * wy - r21 * wx
+    k3_15, k3_16, k3_17 = iJxx * mx + iJxz * mz, iJyy * my, iJxz * mx + iJzz * mz
+    # k4: the slope at x + h k3 (its p-slope is the stage's v)
+    s4_0, s4_1, s4_2 = v0 + h * k3_3, v1 + h * k3_4, v2 + h * k3_5
+    r00, r01, r02 = a00 + h * k3_6, a01 + h * k3_7, a02 + h * k3_8
+    r10, r11, r12 = a10 + h * k3_9, a11 + h * k3_10, a12 + h * k3_11
+    r20, r21, r22 = a20 + h * k3_12, a21 + h * k3_13, a22 + h * k3_14
+    wx, wy, wz = o0 + h * k3_15, o1 + h * k3_16, o2 + h * k3_17
+    Jx, Jy, Jz = Ixx * wx - Ixz * wz, Iyy * wy, Izz * wz - Ixz * wx
+    mx, my, mz = tx - (wy * Jz - wz * Jy), ty - (wz * Jx - wx * Jz), tz - (wx * Jy - wy * Jx)
+    k4_3 = (r00 * fx + r01 * fy + r02 * fz) * im
+    k4_4 = (r10 * fx + r11 * fy + r12 * fz) * im
+    k4_5 = (r20 * fx + r21 * fy + r22 * fz) * im + g
+    k4_6, k4_7, k4_8 = r01 * wz - r02 * wy, r02 * wx - r00 * wz, r00 * wy - r01 * wx
+    k4_9, k4_10, k4_11 = r11 * wz - r12 * wy, r12 * wx - r10 * wz, r10 * wy - r11 * wx
+    k4_12, k4_13, k4_14 = r21 * wz - r22 * wy, r22 * wx - r20 * wz, r20 * wy - r21 * wx
+    k4_15, k4_16, k4_17 = iJxx * mx + iJxz * mz, iJyy * my, iJxz * mx + iJzz * mz
     return [
-        x[0] + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
-        x[1] + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
-        x[2] + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
-        x[3] + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
-        x[4] + h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4]),
-        x[5] + h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5]),
-        x[6] + h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6]),
-        x[7] + h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7]),
-        x[8] + h6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8]),
-        x[9] + h6 * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9]),
-        x[10] + h6 * (k1[10] + 2.0 * (k2[10] + k3[10]) + k4[10]),
-        x[11] + h6 * (k1[11] + 2.0 * (k2[11] + k3[11]) + k4[11]),
-        x[12] + h6 * (k1[12] + 2.0 * (k2[12] + k3[12]) + k4[12]),
-        x[13] + h6 * (k1[13] + 2.0 * (k2[13] + k3[13]) + k4[13]),
-        x[14] + h6 * (k1[14] + 2.0 * (k2[14] + k3[14]) + k4[14]),
-        x[15] + h6 * (k1[15] + 2.0 * (k2[15] + k3[15]) + k4[15]),
-        x[16] + h6 * (k1[16] + 2.0 * (k2[16] + k3[16]) + k4[16]),
-        x[17] + h6 * (k1[17] + 2.0 * (k2[17] + k3[17]) + k4[17]),
+        p0 + h6 * (v0 + 2.0 * (s2_0 + s3_0) + s4_0),
+        p1 + h6 * (v1 + 2.0 * (s2_1 + s3_1) + s4_1),
+        p2 + h6 * (v2 + 2.0 * (s2_2 + s3_2) + s4_2),
+        v0 + h6 * (k1_3 + 2.0 * (k2_3 + k3_3) + k4_3),
+        v1 + h6 * (k1_4 + 2.0 * (k2_4 + k3_4) + k4_4),
+        v2 + h6 * (k1_5 + 2.0 * (k2_5 + k3_5) + k4_5),
+        a00 + h6 * (k1_6 + 2.0 * (k2_6 + k3_6) + k4_6),
+        a01 + h6 * (k1_7 + 2.0 * (k2_7 + k3_7) + k4_7),
+        a02 + h6 * (k1_8 + 2.0 * (k2_8 + k3_8) + k4_8),
+        a10 + h6 * (k1_9 + 2.0 * (k2_9 + k3_9) + k4_9),
+        a11 + h6 * (k1_10 + 2.0 * (k2_10 + k3_10) + k4_10),
+        a12 + h6 * (k1_11 + 2.0 * (k2_11 + k3_11) + k4_11),
+        a20 + h6 * (k1_12 + 2.0 * (k2_12 + k3_12) + k4_12),
+        a21 + h6 * (k1_13 + 2.0 * (k2_13 + k3_13) + k4_13),
+        a22 + h6 * (k1_14 + 2.0 * (k2_14 + k3_14) + k4_14),
+        o0 + h6 * (k1_15 + 2.0 * (k2_15 + k3_15) + k4_15),
+        o1 + h6 * (k1_16 + 2.0 * (k2_16 + k3_16) + k4_16),
+        o2 + h6 * (k1_17 + 2.0 * (k2_17 + k3_17) + k4_17),
     ]
+    # fmt: on
 
 
 def rk4_stepper(
