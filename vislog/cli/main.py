@@ -20,6 +20,7 @@ except ImportError:  # pragma: no cover
     from click import exceptions as _click_errors  # type: ignore[no-redef]
 
 from vislog import __version__
+from vislog.cli._coerce import install as install_plain_coercers
 
 # OpenCV and its FFmpeg backend print their own log lines on stderr (codec probing, damaged
 # frames); vislog reports what matters in its own words. Read by OpenCV when it is imported (in
@@ -58,6 +59,7 @@ class VislogGroup(TyperGroup):
     def main(  # type: ignore[override]
         self, args: Any = None, prog_name: str | None = None, **kwargs: Any
     ) -> Any:
+        install_plain_coercers(self)  # no pydantic for plain values (vislog.cli._coerce)
         if not kwargs.pop("standalone_mode", True):
             return super().main(args, prog_name, standalone_mode=False, **kwargs)
         try:
