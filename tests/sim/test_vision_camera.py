@@ -304,3 +304,29 @@ def test_light_cross_product_equals_numpy_bit_for_bit() -> None:
             a = rng.normal(size=sa) * 10.0 ** rng.uniform(-8, 8)
             b = rng.normal(size=sb) * 10.0 ** rng.uniform(-8, 8)
             np.testing.assert_array_equal(_cross(a, b), np.cross(a, b))
+
+
+def test_one_frame_projection_is_the_batched_one_bit_for_bit() -> None:
+    """``CameraSim.measure``'s one-state projection equals :func:`project_velocities` exactly:
+    random poses (points behind the camera included: NaN alike), mounts with an offset, a
+    skewed pinhole, and a distorting camera (which takes the batched function)."""
+    from vislog.sim.camera_sim import _project_frame
+
+    rng = np.random.default_rng(23)
+    pad = default_pad()
+    skewed = CameraModel(K=np.array([[410.0, 1.5, 322.0], [0.0, 405.0, 236.0], [0, 0, 1]]))
+    behind = 0
+    for camera in (default_camera(), skewed, DISTORTED):
+        for _ in range(200):
+            p = rng.normal(size=3) * [2.0, 2.0, 3.0] + [0.0, 0.0, -2.0]
+            v, w = rng.normal(size=3), rng.normal(size=3) * 10.0 ** rng.uniform(-3, 1)
+            R = exp_so3(rng.normal(size=3) * rng.uniform(0.0, 2.0))
+            R_b_c = R_B_C_DOWN @ exp_so3(rng.normal(size=3) * 0.1)
+            p_b_c = rng.normal(size=3) * 0.1
+            got = _project_frame(camera, pad.points_w, p, v, R, w, R_b_c, p_b_c)
+            want = project_velocities(camera, pad.points_w, p, v, R, w, R_b_c, p_b_c)
+            for a, b in zip(got, want, strict=True):
+                assert a.shape == b.shape
+                assert a.tobytes() == b.tobytes()  # every bit, signed zeros and NaNs too
+            behind += int(np.isnan(want[0]).any())
+    assert behind > 50  # the NaN branch is exercised

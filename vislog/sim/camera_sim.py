@@ -360,7 +360,7 @@ class CameraSim:
         """
         cfg = self.config
         M = self.pad.n_features
-        uv, duv, Z = project_velocities(
+        uv, duv, Z = _project_frame(
             cfg.camera,
             self.pad.points_w,
             truth.p_w_b,
@@ -374,7 +374,9 @@ class CameraSim:
         noise_duv = self.rng.standard_normal((M, 2)) * cfg.flow_sigma_pxps
         keep_draw = self.rng.random(M) >= cfg.dropout_prob
         keep_frame = bool(self.rng.random() >= cfg.frame_dropout_prob)
-        finite = np.all(np.isfinite(uv), axis=-1) & np.all(np.isfinite(duv), axis=-1)
+        # Both coordinates of both finite (np.all over the last axis, without its overhead).
+        fu, fd = np.isfinite(uv), np.isfinite(duv)
+        finite = fu[:, 0] & fu[:, 1] & fd[:, 0] & fd[:, 1]
         uv_safe = np.where(finite[:, None], uv, -1e9)
         uv_meas = _quantize(uv_safe + noise_uv, cfg.quantum_px)
         duv_meas = _quantize(duv + noise_duv, cfg.quantum_px)
@@ -388,15 +390,67 @@ class CameraSim:
         )
         frame = self._frame
         self._frame += 1
+        seen = np.flatnonzero(visible)  # one index for the five gathers
         return FrameMeasurement(
             t_ns=int(t_ns),
             frame=frame,
-            feature_id=self.pad.feature_ids[visible],
-            uv_px=uv_meas[visible],
-            duv_pxps=duv_meas[visible],
-            uv_true_px=uv[visible],
-            duv_true_pxps=duv[visible],
+            feature_id=self.pad.feature_ids.take(seen),
+            uv_px=uv_meas.take(seen, axis=0),
+            duv_pxps=duv_meas.take(seen, axis=0),
+            uv_true_px=uv.take(seen, axis=0),
+            duv_true_pxps=duv.take(seen, axis=0),
         )
+
+
+def _project_frame(
+    camera: CameraModel,
+    points_w: FloatArray,
+    p_w_b: ArrayLike,
+    v_w: ArrayLike,
+    R_w_b: ArrayLike,
+    omega_b: ArrayLike,
+    R_b_c: FloatArray,
+    p_b_c: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`project_velocities` of one body state (``(3,)``, ``(3, 3)``), bit for bit.
+
+    Without lens distortion the same operations run on the columns of the ``(M, 3)`` points
+    (the 3-vector cross product on floats), about half the numpy calls of the batched function
+    (``tests/sim/test_vision_camera.py`` compares them); other shapes and distorting cameras
+    take :func:`project_velocities` itself. Returns pixels ``(M, 2)``, pixel velocities
+    ``(M, 2)`` px/s and depths ``(M,)`` m.
+    """
+    p = np.asarray(p_w_b, dtype=np.float64)
+    v = np.asarray(v_w, dtype=np.float64)
+    R = np.asarray(R_w_b, dtype=np.float64)
+    w = np.asarray(omega_b, dtype=np.float64)
+    if camera.has_distortion or p.shape != (3,) or R.shape != (3, 3) or w.shape != (3,):
+        return project_velocities(camera, points_w, p, v, R, w, R_b_c, p_b_c)
+    # camera_pose and points_in_camera
+    p_w_c, R_w_c = p + R @ p_b_c, R @ R_b_c
+    X = np.einsum("...ji,...mj->...mi", R_w_c, np.asarray(points_w) - p_w_c[None, :])
+    w0, w1, w2 = w.tolist()
+    q0, q1, q2 = p_b_c.tolist()
+    wxq = np.array([w1 * q2 - w2 * q1, w2 * q0 - w0 * q2, w0 * q1 - w1 * q0])
+    pdot_w_c = v + np.einsum("...ij,...j->...i", R, wxq)
+    v_c0, v_c1, v_c2 = np.einsum("...ji,...j->...i", R_w_c, pdot_w_c).tolist()
+    o0, o1, o2 = (w @ R_b_c).tolist()
+    X0, X1, Z = X[:, 0], X[:, 1], X[:, 2]
+    # Xdot = -(omega_c x X) - v_c, by columns
+    Xd0 = -(o1 * Z - o2 * X1) - v_c0
+    Xd1 = -(o2 * X0 - o0 * Z) - v_c1
+    Xd2 = -(o0 * X1 - o1 * X0) - v_c2
+    safe = np.where(Z > 1e-12, Z, np.nan)
+    x0, x1 = X0 / safe, X1 / safe
+    xd0, xd1 = (Xd0 - x0 * Xd2) / safe, (Xd1 - x1 * Xd2) / safe
+    (k00, k01, k02), (_, k11, k12), _ = camera.K.tolist()
+    uv = np.empty((X.shape[0], 2))
+    uv[:, 0] = k00 * x0 + k01 * x1 + k02
+    uv[:, 1] = k11 * x1 + k12
+    duv = np.empty((X.shape[0], 2))
+    duv[:, 0] = k00 * xd0 + k01 * xd1
+    duv[:, 1] = k11 * xd1
+    return uv, duv, Z
 
 
 class MeasurementSource(Protocol):
