@@ -39,7 +39,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.data import Reference
-from vislog.fusion.motion import integrator_chain_3d
 from vislog.sim.camera_sim import MeasurementSource
 from vislog.sim.observers.base import StateEstimate, VisionObserverBase
 from vislog.sim.observers.imu import SimulatedImu
@@ -99,7 +98,10 @@ class ConstantVelocityKalman:
         """Propagate by ``dt`` seconds."""
         if dt <= 0:
             return
-        # The white-acceleration model shared with the offline smoother (vislog.fusion.motion).
+        # The white-acceleration model shared with the offline smoother (vislog.fusion.motion;
+        # imported here: loading vislog.fusion costs the loops that use no Kalman filter ~10 ms).
+        from vislog.fusion.motion import integrator_chain_3d
+
         F, Q0 = integrator_chain_3d(dt, 2)
         Q = self.q * Q0
         self.x = F @ self.x
