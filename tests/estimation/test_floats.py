@@ -78,3 +78,31 @@ def test_a_zero_matrix_has_the_identity_as_eigenvectors() -> None:
     ev, V = fl.sym3_eigh([[2.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 2.0]])
     assert ev == [2.0, 2.0, 2.0]
     assert V == [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+
+
+def test_one_system_solve_is_numpys_bit_for_bit() -> None:
+    """The refinement's 6×6 solve (numpy's gesv kernel called directly) equals
+    ``np.linalg.solve``: well and badly conditioned systems, a strided right-hand side, NaN
+    and inf entries; a singular matrix raises the same LinAlgError."""
+    from vislog.estimation._one_pose import solve
+
+    rng = np.random.default_rng(41)
+    for _ in range(300):
+        J = rng.normal(size=(12, 6)) * 10.0 ** rng.uniform(-6, 6, size=6)
+        H = J.T @ J
+        G = rng.normal(size=(7, 7))
+        g = G[:6, 6]  # a column view, as the refinement's
+        want, got = np.linalg.solve(H, g), solve(H, g)
+        assert got.dtype == want.dtype and got.shape == want.shape
+        assert got.tobytes() == want.tobytes()
+    H = np.eye(6)
+    H[2, 3] = np.nan
+    assert np.array_equal(solve(H, np.ones(6)), np.linalg.solve(H, np.ones(6)), equal_nan=True)
+    H[2, 3] = np.inf
+    assert np.array_equal(solve(H, np.ones(6)), np.linalg.solve(H, np.ones(6)), equal_nan=True)
+    for singular in (np.zeros((6, 6)), np.ones((6, 6))):
+        with pytest.raises(np.linalg.LinAlgError) as ours:
+            solve(singular, np.ones(6))
+        with pytest.raises(np.linalg.LinAlgError) as theirs:
+            np.linalg.solve(singular, np.ones(6))
+        assert str(ours.value) == str(theirs.value)

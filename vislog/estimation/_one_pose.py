@@ -47,6 +47,23 @@ _EYE6 = np.eye(6)
 _NAN3 = np.full(3, np.nan)
 _NAN33 = np.full((3, 3), np.nan)
 
+# numpy.linalg.solve's own kernel (LAPACK gesv as a gufunc) and its singular-matrix handler:
+# calling them directly skips solve()'s argument checks and conversions, two thirds of its cost
+# on a 6×6 system, with the same result and the same LinAlgError on a singular matrix. A numpy
+# without them (private names) uses np.linalg.solve itself.
+_GESV = getattr(getattr(np.linalg, "_umath_linalg", None), "solve1", None)
+_SINGULAR = getattr(getattr(np.linalg, "_linalg", None), "_raise_linalgerror_singular", None)
+
+
+def solve(A: FloatArray, b: FloatArray) -> FloatArray:
+    """``np.linalg.solve(A, b)`` of one float64 system ``(k, k)``, ``(k,)`` (bit for bit)."""
+    if _GESV is None or _SINGULAR is None:
+        return np.asarray(np.linalg.solve(A, b))
+    with np.errstate(
+        call=_SINGULAR, invalid="call", over="ignore", divide="ignore", under="ignore"
+    ):
+        return np.asarray(_GESV(A, b, signature="dd->d"))
+
 
 def finite(a: FloatArray) -> bool:
     """Every entry of ``a`` finite (its sum is, unless the finite entries overflow it)."""
@@ -598,7 +615,7 @@ def refine(
     for step in range(max_iterations):
         H_used = H
         tr = float(H.trace())
-        dl = [-e for e in np.linalg.solve(H + (1e-12 * tr) * _EYE6, g).tolist()]
+        dl = [-e for e in solve(H + (1e-12 * tr) * _EYE6, g).tolist()]
         dR = exp_so3(dl[0], dl[1], dl[2])
         Rcc0 = fl.mm(dR, Rcc0)
         dt = fl.mv(dR, t)
