@@ -240,20 +240,28 @@ CONTROL_KEYS = ("T_M_N", "T_T_N", "a1s_rad", "b1s_rad")
 
 def controls_payloads(t_ns: np.ndarray, controls: Any) -> list[bytes]:
     """``vislog.HelicopterControls`` payloads (NaN as null), one per time stamp."""
-    vals = [np.asarray(controls[k], dtype=np.float64).tolist() for k in CONTROL_KEYS]
+    tm, tt, a1, b1 = (
+        [
+            v if math.isfinite(v) else None
+            for v in np.asarray(controls[k], dtype=np.float64).tolist()
+        ]
+        for k in CONTROL_KEYS
+    )
+    secs, nsecs = _sec_nsec(t_ns)
+    dumps = orjson.dumps
+    # The keys of CONTROL_KEYS, in its order, written out (this runs at the control rate).
     return [
-        orjson.dumps(
+        dumps(
             {
-                "timestamp": stamp(t),
-                **{k: _none_if_nan(v) for k, v in zip(CONTROL_KEYS, row, strict=True)},
+                "timestamp": {"sec": sec, "nsec": nsec},
+                "T_M_N": m,
+                "T_T_N": t,
+                "a1s_rad": a,
+                "b1s_rad": b,
             }
         )
-        for t, *row in zip(t_ns.tolist(), *vals, strict=True)
+        for sec, nsec, m, t, a, b in zip(secs, nsecs, tm, tt, a1, b1, strict=True)
     ]
-
-
-def _none_if_nan(v: float) -> float | None:
-    return v if math.isfinite(v) else None
 
 
 def deck_pose_payloads(t_ns: np.ndarray, p_m: np.ndarray, q_wxyz: np.ndarray) -> list[bytes]:
