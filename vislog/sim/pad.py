@@ -26,6 +26,7 @@ start at a 2.2 m lateral offset. See ``docs/simulation-vision.md``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -181,14 +182,15 @@ class TextureMapping:
         return np.array([[0.0, s, L * s - 0.5], [-s, 0.0, L * s - 0.5], [0.0, 0.0, 1.0]])
 
 
-def _h_intensity(x: FloatArray, y: FloatArray) -> FloatArray:
+def _h_intensity(x: FloatArray, y: FloatArray, dtype: type = np.float64) -> NDArray[Any]:
+    """Grey level of the background and the "H" at pad points ``x, y`` (m), as ``dtype``."""
     ax, ay = np.abs(x), np.abs(y)
     in_h = (ax <= H_X1) & (((ay >= H_Y2) & (ay <= H_Y1)) | ((ax <= H_X2) & (ay <= H_Y2)))
-    return np.where(in_h, float(H_PAINT), float(BACKGROUND))
+    return np.where(in_h, dtype(H_PAINT), dtype(BACKGROUND))
 
 
 def _paint_marker(
-    img: FloatArray, x: FloatArray, y: FloatArray, px: float, py: float, half: float
+    img: NDArray[Any], x: FloatArray, y: FloatArray, px: float, py: float, half: float
 ) -> None:
     dx, dy = x - px, y - py
     inside = (np.abs(dx) <= half) & (np.abs(dy) <= half)
@@ -237,7 +239,9 @@ def render_pad_texture(
     ss = max(1, int(supersample))
     offs = (np.arange(ss) + 0.5) / ss - 0.5
     idx = np.arange(size_px, dtype=np.float64)
-    acc = np.zeros((size_px, size_px))
+    # The grey levels are integers, so their sum over the samples is exact in integers (a
+    # quarter of the float64 image's memory per layer: fewer fresh pages to fault in).
+    acc = np.zeros((size_px, size_px), dtype=np.int32)
     s = mapping.px_per_m
     L = pad.half_extent_m
     for dv in offs:
@@ -245,7 +249,7 @@ def render_pad_texture(
             # Rows map to x, columns to y (separable): pad_from_pixel on the two axes.
             xs = L - (idx + dv + 0.5) / s  # (N,) x of each row
             ys = (idx + du + 0.5) / s - L  # (N,) y of each column
-            layer = _h_intensity(xs[:, None], ys[None, :])
+            layer = _h_intensity(xs[:, None], ys[None, :], np.int16)
             for (px, py, _), half in zip(pad.points_w, pad.marker_half_m, strict=True):
                 if half <= 0:
                     continue
