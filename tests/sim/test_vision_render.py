@@ -68,3 +68,24 @@ def test_render_outside_the_pad_is_ground(renderer: CameraRenderer) -> None:
     img = renderer.render(p_w_c, R_w_c)
     assert img.shape == (480, 640)
     assert np.mean(img == 110) > 0.3
+
+
+def test_pinhole_rays_are_the_back_projected_pixels_bit_for_bit() -> None:
+    """The renderer's separable pinhole rays equal ``normalized_from_pixel`` of every pixel
+    (the general path, which distorting and skewed cameras take), with ``z = 1``."""
+    from vislog.geometry.camera import CameraModel
+
+    pad = default_pad()
+    for camera in (
+        default_camera(),
+        CameraModel(
+            K=np.array([[410.0, 0, 322.3], [0, 405.0, 236.9], [0, 0, 1]]), width=97, height=61
+        ),
+    ):
+        W, H = camera.width, camera.height
+        uu, vv = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+        xy = camera.normalized_from_pixel(np.stack([uu, vv], axis=-1))
+        want = np.concatenate([xy, np.ones((H, W, 1))], axis=-1)
+        got = CameraRenderer(camera, pad, texture_px=64).rays_c
+        assert got.shape == want.shape
+        assert got.tobytes() == want.tobytes()

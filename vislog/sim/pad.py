@@ -263,4 +263,7 @@ def render_pad_texture(
                     sub, xs[r[0] : r[-1] + 1, None], ys[None, c[0] : c[-1] + 1], px, py, half
                 )
             acc += layer
-    return np.clip(np.rint(acc / (ss * ss)), 0, 255).astype(np.uint8)
+    mean = acc / (ss * ss)  # rounded and clipped in place: one float image, not three
+    np.rint(mean, out=mean)
+    np.clip(mean, 0, 255, out=mean)
+    return mean.astype(np.uint8)

@@ -218,9 +218,16 @@ class CameraRenderer:
             self.levels.append(np.asarray(cv2.pyrDown(self.levels[-1]), dtype=np.uint8))
         self.texture_px = texture_px
         W, H = camera.width, camera.height
-        uu, vv = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
-        xy = camera.normalized_from_pixel(np.stack([uu, vv], axis=-1))
-        self.rays_c = np.concatenate([xy, np.ones((H, W, 1))], axis=-1)  # (H, W, 3)
+        K = camera.K
+        if camera.has_distortion or K[0, 1] != 0.0:
+            uu, vv = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+            xy = camera.normalized_from_pixel(np.stack([uu, vv], axis=-1))
+            self.rays_c = np.concatenate([xy, np.ones((H, W, 1))], axis=-1)  # (H, W, 3)
+        else:  # normalized_from_pixel of a pinhole is separable: (u - cx) / fx, (v - cy) / fy
+            self.rays_c = np.empty((H, W, 3))
+            self.rays_c[..., 0] = (np.arange(W, dtype=np.float64) - K[0, 2]) / K[0, 0]
+            self.rays_c[..., 1] = ((np.arange(H, dtype=np.float64) - K[1, 2]) / K[1, 1])[:, None]
+            self.rays_c[..., 2] = 1.0
 
     def render(self, p_w_c: NDArray[np.float64], R_w_c: NDArray[np.float64]) -> NDArray[np.uint8]:
         """The noise-free image ``(height, width)`` from the camera pose ``(p_w_c, R_w_c)``."""
@@ -317,9 +324,10 @@ class CameraRenderer:
         )
         tex = self.levels[level]
         mapping = TextureMapping(tex.shape[0], self.pad.half_extent_m)
-        uv = mapping.pixel_from_pad(np.stack([x, y], axis=-1))
-        map_u = np.where(hit, uv[..., 0], -1e4).astype(np.float32)
-        map_v = np.where(hit, uv[..., 1], -1e4).astype(np.float32)
+        # TextureMapping.pixel_from_pad on the two coordinate images (no (H, W, 2) stacks).
+        s, L = mapping.px_per_m, mapping.half_extent_m
+        map_u = np.where(hit, (y + L) * s - 0.5, -1e4).astype(np.float32)
+        map_v = np.where(hit, (L - x) * s - 0.5, -1e4).astype(np.float32)
         out = cv2.remap(
             tex,
             map_u,
