@@ -234,10 +234,14 @@ class CameraRenderer:
         rays = self.rays_c @ R_w_c.T  # (H, W, 3) in w
         with np.errstate(divide="ignore", invalid="ignore"):
             t = -p_w_c[2] / rays[..., 2]
-        hit = np.isfinite(t) & (t > 0)
-        t = np.where(hit, t, 0.0)
-        x = p_w_c[0] + t * rays[..., 0]
-        y = p_w_c[1] + t * rays[..., 1]
+        hit = np.isfinite(t)
+        hit &= t > 0
+        np.copyto(t, 0.0, where=~hit)
+        # p + t r, in place (a sum is the same either way round): no image-sized temporaries
+        x = t * rays[..., 0]
+        x += p_w_c[0]
+        y = np.multiply(t, rays[..., 1], out=t)
+        y += p_w_c[1]
         return self._sample(x, y, hit, -float(p_w_c[2]))
 
     def render_rows(
@@ -324,10 +328,19 @@ class CameraRenderer:
         )
         tex = self.levels[level]
         mapping = TextureMapping(tex.shape[0], self.pad.half_extent_m)
-        # TextureMapping.pixel_from_pad on the two coordinate images (no (H, W, 2) stacks).
+        # TextureMapping.pixel_from_pad on the two coordinate images, in place (no (H, W, 2)
+        # stacks or image-sized temporaries): u = (y + L) s - 0.5, v = (L - x) s - 0.5.
         s, L = mapping.px_per_m, mapping.half_extent_m
-        map_u = np.where(hit, (y + L) * s - 0.5, -1e4).astype(np.float32)
-        map_v = np.where(hit, (L - x) * s - 0.5, -1e4).astype(np.float32)
+        miss = ~hit
+        u = y + L
+        u *= s
+        u -= 0.5
+        np.copyto(u, -1e4, where=miss)
+        v = np.subtract(L, x)
+        v *= s
+        v -= 0.5
+        np.copyto(v, -1e4, where=miss)
+        map_u, map_v = u.astype(np.float32), v.astype(np.float32)
         out = cv2.remap(
             tex,
             map_u,
