@@ -173,7 +173,8 @@ class Reference:
             uv = np.full((ids.shape[0], 2), np.nan)
         if uv.shape[0] != ids.shape[0]:
             raise ValueError("reference feature_ids and uv_px differ in length")
-        if np.unique(ids).size != ids.size:
+        # A set, not np.unique: numpy 2's unique imports numpy.ma (10 ms) on its first call.
+        if len(set(ids.tolist())) != ids.size:
             raise ValueError("reference feature ids must be unique")
         R_b_c = _as_float(self.R_b_c, (3, 3), "R_b_c")
         R_w_c0 = R_b_c.copy() if self.R_w_c0 is None else _as_float(self.R_w_c0, (3, 3), "R_w_c0")

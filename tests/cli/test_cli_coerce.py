@@ -90,9 +90,15 @@ def test_install_covers_parameters_and_the_help_option() -> None:
     assert all(p._runtime_param is None for p in lists)
 
 
+#: What a simulate run from the defaults does not use: typer's pydantic coercion, numpy.ma
+#: (numpy 2's ``unique`` imports it), the offline smoother, thread pools, a TOML reader.
+UNUSED = ("pydantic", "numpy.ma", "vislog.fusion", "concurrent.futures", "tomllib")
+
+
 def test_a_simulate_run_imports_no_pydantic(tmp_path: Path) -> None:
-    """The whole command (a 0.2 s flight) runs without importing pydantic; a bad number still
-    gets typer's own message (through the adapter, built then)."""
+    """The whole command (a 0.2 s flight) runs without importing pydantic or the other modules
+    it does not use; a bad number still gets typer's own message (through the adapter, built
+    then)."""
     code = (
         "import sys\n"
         "from vislog.cli.main import app\n"
@@ -100,13 +106,14 @@ def test_a_simulate_run_imports_no_pydantic(tmp_path: Path) -> None:
         "    app(sys.argv[1:])\n"
         "except SystemExit as e:\n"
         "    print(e.code, 'pydantic' in sys.modules)\n"
+        f"    print(*[m for m in {UNUSED!r} if m in sys.modules])\n"
     )
     out = tmp_path / "a.mcap"
     args = ["simulate", "-o", str(out), "--seed", "1", "--noise-px", "2", "--duration", "0.2"]
     run = subprocess.run(
         [sys.executable, "-c", code, *args], capture_output=True, text=True, check=False
     )
-    assert run.stdout.split() == ["0", "False"], run.stderr
+    assert run.stdout.split() == ["0", "False"], (run.stdout, run.stderr)
     assert out.stat().st_size > 0
     bad = subprocess.run(
         [sys.executable, "-c", code, "simulate", "-o", str(out), "--seed", "x1"],
@@ -114,5 +121,5 @@ def test_a_simulate_run_imports_no_pydantic(tmp_path: Path) -> None:
         text=True,
         check=False,
     )
-    assert bad.stdout.split() == ["2", "True"]
+    assert bad.stdout.split()[:2] == ["2", "True"]
     assert "Invalid value for '--seed': Input should be a valid integer" in bad.stderr

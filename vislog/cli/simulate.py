@@ -92,12 +92,12 @@ With --csv-dir DIR, the flight can be re-estimated offline:
 
 def _scenario_data(path: Path | None) -> dict[str, Any] | None:
     """The top-level keys of the scenario TOML file (``None`` without a file)."""
+    if path is None:
+        return None
     import tomllib
 
     from vislog.errors import ConfigError
 
-    if path is None:
-        return None
     try:
         with path.open("rb") as fh:
             return tomllib.load(fh)

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Iterable
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -445,6 +444,8 @@ def estimate_tracks(
     n_workers = default_workers() if workers is None else max(1, int(workers))
     parts: list[tuple[FrameEstimates, FrameStack | None]] = []
     if n_workers > 1 and len(starts) > 1:
+        from concurrent.futures import ThreadPoolExecutor  # here: the one-frame path needs none
+
         with ThreadPoolExecutor(max_workers=min(n_workers, len(starts))) as pool:
             futures = [pool.submit(run, i) for i in range(len(starts))]
             for i, fut in enumerate(futures):
@@ -558,6 +559,8 @@ def estimate_track_batches(
         refine, robust, robust_threshold_px, velocity_method, noise_px, flow_noise_pxps,
         covariances,
     )  # fmt: skip
+    from concurrent.futures import ThreadPoolExecutor  # here: the one-frame path needs none
+
     with ThreadPoolExecutor(max_workers=n_workers) as pool:
         for i, batch in enumerate(batches):
             if not independent_batches:

@@ -80,7 +80,8 @@ class Pad:
         half = np.asarray(self.marker_half_m, dtype=np.float64).ravel()
         if pts.shape[0] != ids.shape[0] or half.shape[0] != ids.shape[0]:
             raise ValueError("pad feature_ids, points_w and marker_half_m differ in length")
-        if np.unique(ids).size != ids.size:
+        # A set of the ids, not np.unique: numpy 2's unique imports numpy.ma (10 ms) on first use.
+        if len(set(ids.tolist())) != ids.size:
             raise ValueError("pad feature ids must be unique")
         if not np.allclose(pts[:, 2], 0.0):
             raise ValueError("pad features must lie on the pad surface z = 0")

@@ -14,7 +14,6 @@ A TOML scenario file holds any subset of the fields of :class:`Scenario` as top-
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Protocol
@@ -502,6 +501,8 @@ def load_scenario(path: str | Path) -> Scenario:
         If the file is missing or unreadable, is not valid TOML, has an unknown key or an
         invalid value (the message names the file and the key).
     """
+    import tomllib  # here: a loop from defaults or a mapping reads no TOML
+
     path = Path(path)
     try:
         with path.open("rb") as fh:

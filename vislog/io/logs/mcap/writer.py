@@ -126,7 +126,7 @@ def _message_indexes(
     index_offsets: dict[int, int] = {}
     idx_parts: list[bytes] = []
     idx_pos = sink.pos
-    for cid in np.unique(c_chunk).tolist():
+    for cid in sorted(set(c_chunk.tolist())):  # np.unique's order; it would import numpy.ma
         m = c_chunk == cid
         pairs = np.empty((int(m.sum()), 2), dtype="<u8")
         pairs[:, 0] = t_chunk[m]
