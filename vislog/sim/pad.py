@@ -26,6 +26,7 @@ start at a 2.2 m lateral offset. See ``docs/simulation-vision.md``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -79,7 +80,8 @@ class Pad:
         half = np.asarray(self.marker_half_m, dtype=np.float64).ravel()
         if pts.shape[0] != ids.shape[0] or half.shape[0] != ids.shape[0]:
             raise ValueError("pad feature_ids, points_w and marker_half_m differ in length")
-        if np.unique(ids).size != ids.size:
+        # A set of the ids, not np.unique: numpy 2's unique imports numpy.ma (10 ms) on first use.
+        if len(set(ids.tolist())) != ids.size:
             raise ValueError("pad feature ids must be unique")
         if not np.allclose(pts[:, 2], 0.0):
             raise ValueError("pad features must lie on the pad surface z = 0")
@@ -181,14 +183,15 @@ class TextureMapping:
         return np.array([[0.0, s, L * s - 0.5], [-s, 0.0, L * s - 0.5], [0.0, 0.0, 1.0]])
 
 
-def _h_intensity(x: FloatArray, y: FloatArray) -> FloatArray:
+def _h_intensity(x: FloatArray, y: FloatArray, dtype: type = np.float64) -> NDArray[Any]:
+    """Grey level of the background and the "H" at pad points ``x, y`` (m), as ``dtype``."""
     ax, ay = np.abs(x), np.abs(y)
     in_h = (ax <= H_X1) & (((ay >= H_Y2) & (ay <= H_Y1)) | ((ax <= H_X2) & (ay <= H_Y2)))
-    return np.where(in_h, float(H_PAINT), float(BACKGROUND))
+    return np.where(in_h, dtype(H_PAINT), dtype(BACKGROUND))
 
 
 def _paint_marker(
-    img: FloatArray, x: FloatArray, y: FloatArray, px: float, py: float, half: float
+    img: NDArray[Any], x: FloatArray, y: FloatArray, px: float, py: float, half: float
 ) -> None:
     dx, dy = x - px, y - py
     inside = (np.abs(dx) <= half) & (np.abs(dy) <= half)
@@ -237,7 +240,9 @@ def render_pad_texture(
     ss = max(1, int(supersample))
     offs = (np.arange(ss) + 0.5) / ss - 0.5
     idx = np.arange(size_px, dtype=np.float64)
-    acc = np.zeros((size_px, size_px))
+    # The grey levels are integers, so their sum over the samples is exact in integers (a
+    # quarter of the float64 image's memory per layer: fewer fresh pages to fault in).
+    acc = np.zeros((size_px, size_px), dtype=np.int32)
     s = mapping.px_per_m
     L = pad.half_extent_m
     for dv in offs:
@@ -245,7 +250,7 @@ def render_pad_texture(
             # Rows map to x, columns to y (separable): pad_from_pixel on the two axes.
             xs = L - (idx + dv + 0.5) / s  # (N,) x of each row
             ys = (idx + du + 0.5) / s - L  # (N,) y of each column
-            layer = _h_intensity(xs[:, None], ys[None, :])
+            layer = _h_intensity(xs[:, None], ys[None, :], np.int16)
             for (px, py, _), half in zip(pad.points_w, pad.marker_half_m, strict=True):
                 if half <= 0:
                     continue
@@ -259,4 +264,7 @@ def render_pad_texture(
                     sub, xs[r[0] : r[-1] + 1, None], ys[None, c[0] : c[-1] + 1], px, py, half
                 )
             acc += layer
-    return np.clip(np.rint(acc / (ss * ss)), 0, 255).astype(np.uint8)
+    mean = acc / (ss * ss)  # rounded and clipped in place: one float image, not three
+    np.rint(mean, out=mean)
+    np.clip(mean, 0, 255, out=mean)
+    return mean.astype(np.uint8)
