@@ -29,8 +29,9 @@ from numpy.typing import NDArray
 from vislog.data import Reference
 from vislog.geometry.camera import CameraModel
 from vislog.io.tags import aruco_dictionary
+from vislog.video._target_tracks import lost_tracks, plane_inliers
 from vislog.video.corner_sigma import corner_sigma_px
-from vislog.video.frontend import STATUS_OK, STATUS_TOO_FEW, FrameTracks, FrontEndConfig
+from vislog.video.frontend import STATUS_OK, FrameTracks, FrontEndConfig
 
 __all__ = ["CharucoTracker"]
 
@@ -89,13 +90,9 @@ class CharucoTracker:
 
     def track(self, gray: NDArray[np.uint8]) -> FrameTracks:
         """The verified ChArUco corners in ``gray`` (8-bit, the calibration's size)."""
-        import cv2
 
         nan_h = np.full((3, 3), np.nan)
-        lost = FrameTracks(
-            feature_id=np.zeros(0, np.int64), uv_px=np.zeros((0, 2)), status=STATUS_TOO_FEW,
-            H=nan_h, detected=True,
-        )  # fmt: skip
+        lost = lost_tracks()
         corners, ids, m_corners, m_ids = self._detector.detectBoard(gray)
         if ids is None or len(ids) < 4:
             return lost
@@ -106,12 +103,8 @@ class CharucoTracker:
         if fid.size < 4:
             return lost
         x0 = np.array([self._ref_xy[int(i)] for i in fid])
-        f = float(np.sqrt(self.camera.fx * self.camera.fy))
         xu = self.camera.normalized_from_pixel(uv)
-        _, inl = cv2.findHomography(
-            x0 * f, xu * f, cv2.USAC_MAGSAC, RANSAC_THRESHOLD_PX, maxIters=200
-        )
-        keep = np.zeros(fid.size, bool) if inl is None else np.asarray(inl, bool).ravel()
+        keep = plane_inliers(x0, xu, self.camera, RANSAC_THRESHOLD_PX)
         if int(keep.sum()) < 4:
             return lost
         order = np.argsort(fid[keep])

@@ -36,8 +36,9 @@ from numpy.typing import NDArray
 
 from vislog.data import Reference
 from vislog.geometry.camera import CameraModel
+from vislog.video._target_tracks import lost_tracks, plane_inliers
 from vislog.video.corner_sigma import corner_sigma_px
-from vislog.video.frontend import STATUS_OK, STATUS_TOO_FEW, FrameTracks, FrontEndConfig
+from vislog.video.frontend import STATUS_OK, FrameTracks, FrontEndConfig
 
 __all__ = ["ChessboardTracker"]
 
@@ -98,13 +99,9 @@ class ChessboardTracker:
 
     def track(self, gray: NDArray[np.uint8]) -> FrameTracks:
         """The verified inner corners in ``gray`` (8-bit, the calibration's size)."""
-        import cv2
 
         nan_h = np.full((3, 3), np.nan)
-        lost = FrameTracks(
-            feature_id=np.zeros(0, np.int64), uv_px=np.zeros((0, 2)), status=STATUS_TOO_FEW,
-            H=nan_h, detected=True,
-        )  # fmt: skip
+        lost = lost_tracks()
         found = self._detect(gray)
         if found is None:
             self._north_prev = None
@@ -114,11 +111,7 @@ class ChessboardTracker:
         prior = self._north_prev if self._north_prev is not None else self._north_ref
         if self.board.symmetric and float(self._north(xu) @ prior) < 0:  # the other end
             uv, xu = uv[::-1].copy(), xu[::-1].copy()
-        f = float(np.sqrt(self.camera.fx * self.camera.fy))
-        _, inl = cv2.findHomography(
-            self._ref_xy * f, xu * f, cv2.USAC_MAGSAC, RANSAC_THRESHOLD_PX, maxIters=200
-        )
-        keep = np.zeros(uv.shape[0], bool) if inl is None else np.asarray(inl, bool).ravel()
+        keep = plane_inliers(self._ref_xy, xu, self.camera, RANSAC_THRESHOLD_PX)
         if int(keep.sum()) < 4:
             self._north_prev = None
             return lost

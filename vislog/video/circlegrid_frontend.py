@@ -30,7 +30,8 @@ from numpy.typing import NDArray
 
 from vislog.data import Reference
 from vislog.geometry.camera import CameraModel
-from vislog.video.frontend import STATUS_OK, STATUS_TOO_FEW, FrameTracks, FrontEndConfig
+from vislog.video._target_tracks import lost_tracks, plane_inliers
+from vislog.video.frontend import STATUS_OK, FrameTracks, FrontEndConfig
 
 __all__ = ["RANSAC_THRESHOLD_PX", "CircleGridTracker"]
 
@@ -100,10 +101,7 @@ class CircleGridTracker:
         import cv2
 
         nan_h = np.full((3, 3), np.nan)
-        lost = FrameTracks(
-            feature_id=np.zeros(0, np.int64), uv_px=np.zeros((0, 2)), status=STATUS_TOO_FEW,
-            H=nan_h, detected=True,
-        )  # fmt: skip
+        lost = lost_tracks()
         flags = (
             cv2.CALIB_CB_ASYMMETRIC_GRID if self.grid.asymmetric else cv2.CALIB_CB_SYMMETRIC_GRID
         )
@@ -118,11 +116,7 @@ class CircleGridTracker:
             self._north_prev = None
             return lost
         uv, xu = uv[order], xu[order]
-        f = float(np.sqrt(self.camera.fx * self.camera.fy))
-        _, inl = cv2.findHomography(
-            self._ref_xy * f, xu * f, cv2.USAC_MAGSAC, RANSAC_THRESHOLD_PX, maxIters=200
-        )
-        keep = np.zeros(uv.shape[0], bool) if inl is None else np.asarray(inl, bool).ravel()
+        keep = plane_inliers(self._ref_xy, xu, self.camera, RANSAC_THRESHOLD_PX)
         if int(keep.sum()) < 4:
             self._north_prev = None
             return lost
