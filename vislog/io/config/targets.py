@@ -307,24 +307,31 @@ def charuco_target(where: str, value: Any, base_dir: Path | None = None) -> Char
 _CHESSBOARD_KEYS = ("cols", "rows", "square_m", "row_spacing_m")
 
 
-def chessboard_target(where: str, value: Any) -> Chessboard:
-    """``chessboard: {cols, rows, square_m}``; a missing, unknown or bad key names itself."""
+def _target_mapping(
+    where: str, kind: str, keys: tuple[str, ...], value: Any, n_required: int, hint: str
+) -> None:
+    """``value`` is a mapping of ``keys`` only, with the first ``n_required`` of them; else a
+    :class:`ConfigError` naming the key (``hint`` says what the required keys are)."""
     if not isinstance(value, Mapping):
         raise ConfigError(
-            f"reference {where}: chessboard must be a mapping with cols, rows, square_m"
+            f"reference {where}: {kind} must be a mapping with {', '.join(keys[:n_required])}"
         )
-    bad = [str(k) for k in value if k not in _CHESSBOARD_KEYS]
+    bad = [str(k) for k in value if k not in keys]
     if bad:
         raise ConfigError(
-            f"reference {where}: chessboard: unknown key {bad[0]!r}; known: "
-            f"{', '.join(_CHESSBOARD_KEYS)}"
+            f"reference {where}: {kind}: unknown key {bad[0]!r}; known: {', '.join(keys)}"
         )
-    for key in _CHESSBOARD_KEYS[:3]:
+    for key in keys[:n_required]:
         if key not in value:
-            raise ConfigError(
-                f"reference {where}: chessboard.{key} is missing (cols, rows: inner corners; "
-                "square_m: the side of a square, m)"
-            )
+            raise ConfigError(f"reference {where}: {kind}.{key} is missing ({hint})")
+
+
+def chessboard_target(where: str, value: Any) -> Chessboard:
+    """``chessboard: {cols, rows, square_m}``; a missing, unknown or bad key names itself."""
+    _target_mapping(
+        where, "chessboard", _CHESSBOARD_KEYS, value, 3,
+        "cols, rows: inner corners; square_m: the side of a square, m",
+    )  # fmt: skip
     cols = integer_value(where, "chessboard.cols", value["cols"])
     rows = integer_value(where, "chessboard.rows", value["rows"])
     square = number_value(where, "chessboard.square_m", value["square_m"])
@@ -347,22 +354,9 @@ _CIRCLEGRID_KEYS = ("cols", "rows", "spacing_m", "asymmetric")
 def circlegrid_target(where: str, value: Any) -> CircleGrid:
     """``circlegrid: {cols, rows, spacing_m[, asymmetric]}``; a missing, unknown or bad key
     names itself."""
-    if not isinstance(value, Mapping):
-        raise ConfigError(
-            f"reference {where}: circlegrid must be a mapping with cols, rows, spacing_m"
-        )
-    bad = [str(k) for k in value if k not in _CIRCLEGRID_KEYS]
-    if bad:
-        raise ConfigError(
-            f"reference {where}: circlegrid: unknown key {bad[0]!r}; known: "
-            f"{', '.join(_CIRCLEGRID_KEYS)}"
-        )
-    for key in _CIRCLEGRID_KEYS[:3]:
-        if key not in value:
-            raise ConfigError(
-                f"reference {where}: circlegrid.{key} is missing (cols: circles a row, rows, "
-                "spacing_m: m)"
-            )
+    _target_mapping(
+        where, "circlegrid", _CIRCLEGRID_KEYS, value, 3, "cols: circles a row, rows, spacing_m: m"
+    )
     asym = value.get("asymmetric", False)
     if not isinstance(asym, bool):
         raise ConfigError(f"reference {where}: circlegrid.asymmetric must be true or false")
