@@ -34,6 +34,7 @@ import numpy as np
 
 def measure(bag: Path, reference: Path, frames: int, segments: int = 10) -> dict:
     """Track and estimate the bag in this process; errors against the truth (module docstring)."""
+    from _track_truth import track_errors_px
     from bench_recording import _poses
 
     from vislog.estimation.pipeline import estimate_tracks
@@ -41,7 +42,6 @@ def measure(bag: Path, reference: Path, frames: int, segments: int = 10) -> dict
     from vislog.geometry.so3 import angle_between_rotations
     from vislog.io.config.reference import load_reference
     from vislog.io.recording import open_recording, require_camera
-    from vislog.sim.camera_sim import project_points
     from vislog.video.pipeline import track_frames
     from vislog.video.recording_frames import RecordingFrames
 
@@ -51,19 +51,9 @@ def measure(bag: Path, reference: Path, frames: int, segments: int = 10) -> dict
                            reference_where=str(reference))  # fmt: skip
     est = estimate_tracks(res.tracks, cam, res.reference)
     p_w_c, R_w_c = _poses(frames)
-    ref, tr = res.reference, res.tracks
-    assert ref.p_w_c0 is not None and ref.R_w_c0 is not None
-    sel = tr.feature_id >= 0
-    idx = np.searchsorted(ref.feature_ids, tr.feature_id[sel])
-    xy = cam.normalized_from_pixel(ref.uv_px[idx])
-    rays = np.column_stack([xy, np.ones(len(xy))]) @ ref.R_w_c0.T
-    pts = ref.p_w_c0 + (-ref.p_w_c0[2] / rays[:, 2])[:, None] * rays
-    fr = tr.frame[sel]
-    truth = np.empty((fr.size, 2))
-    for f in np.unique(fr):
-        m = fr == f
-        truth[m], _ = project_points(cam, pts[m], p_w_c[f], R_w_c[f])
-    err = np.linalg.norm(np.column_stack([tr.u_px[sel], tr.v_px[sel]]) - truth, axis=1)
+    tr = res.tracks
+    err = track_errors_px(tr, res.reference, cam, p_w_c, R_w_c)
+    fr = tr.frame[tr.feature_id >= 0]
     ok = est.pose_ok
     f_ok = est.frame[ok]
     dp = np.linalg.norm(est.p_w_b[ok] - p_w_c[f_ok], axis=1)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from _track_truth import track_errors_px
 
 from vislog.data import Reference
 from vislog.estimation.pipeline import estimate_tracks
@@ -30,7 +31,6 @@ from vislog.geometry.camera import CameraModel
 from vislog.geometry.frames import R_B_C_DOWN
 from vislog.geometry.so3 import rot_z
 from vislog.io.outputs.simulation import CameraRenderer, reference_png
-from vislog.sim.camera_sim import project_points
 from vislog.sim.pad import default_pad
 from vislog.video.frontend import FrontEndConfig
 from vislog.video.pipeline import track_video
@@ -94,19 +94,7 @@ def main() -> None:
         assert result is not None
         ok = result.status == "ok"
         tr = result.tracks
-        sel = tr.feature_id >= 0
-        ref_t = result.reference
-        assert ref_t.p_w_c0 is not None and ref_t.R_w_c0 is not None
-        idx = np.searchsorted(ref_t.feature_ids, tr.feature_id[sel])
-        xy = cam.normalized_from_pixel(ref_t.uv_px[idx])
-        rays = np.column_stack([xy, np.ones(len(xy))]) @ ref_t.R_w_c0.T
-        pts = ref_t.p_w_c0 + (-ref_t.p_w_c0[2] / rays[:, 2])[:, None] * rays
-        fr = tr.frame[sel]
-        truth = np.empty((fr.size, 2))
-        for f in np.unique(fr):
-            m = fr == f
-            truth[m], _ = project_points(cam, pts[m], p_w_c[f], R_w_c[f])
-        err = np.linalg.norm(np.column_stack([tr.u_px[sel], tr.v_px[sel]]) - truth, axis=1)
+        err = track_errors_px(tr, result.reference, cam, p_w_c, R_w_c)
         F = result.frame.size
         print(f"video: {F} frames 640x480 mp4v, {ok.sum()} tracked, "
               f"{result.n_tracks[ok].mean():.1f} tracks per frame, "
