@@ -11,10 +11,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from vislog.data import Reference
 from vislog.geometry.camera import CameraModel
 from vislog.video.frontend import STATUS_TOO_FEW, FrameTracks
 
-__all__ = ["lost_tracks", "plane_inliers"]
+__all__ = ["grid_north", "lost_tracks", "plane_inliers", "sorted_plane_points"]
 
 
 def lost_tracks() -> FrameTracks:
@@ -42,3 +43,17 @@ def plane_inliers(
     f = float(np.sqrt(camera.fx * camera.fy))
     _, inl = cv2.findHomography(plane_xy * f, xu * f, cv2.USAC_MAGSAC, threshold_px, maxIters=200)
     return np.zeros(xu.shape[0], bool) if inl is None else np.asarray(inl, bool).ravel()
+
+
+def sorted_plane_points(reference: Reference) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The target's plane coordinates ``(n, 2)`` m and feature ids ``(n,)``, by id."""
+    assert reference.xy_c0 is not None
+    order = np.argsort(reference.feature_ids)
+    xy = np.asarray(reference.xy_c0, dtype=np.float64)[order]
+    return xy, np.asarray(reference.feature_ids, dtype=np.int64)[order]
+
+
+def grid_north(pts: NDArray[np.float64], cols: int) -> NDArray[np.float64]:
+    """A grid's north in the image, ``(2,)``: row 0's mean minus the last row's (``pts`` in
+    row-major order, ``cols`` points a row)."""
+    return np.asarray(pts[:cols].mean(axis=0) - pts[-cols:].mean(axis=0), dtype=np.float64)

@@ -36,7 +36,12 @@ from numpy.typing import NDArray
 
 from vislog.data import Reference
 from vislog.geometry.camera import CameraModel
-from vislog.video._target_tracks import lost_tracks, plane_inliers
+from vislog.video._target_tracks import (
+    grid_north,
+    lost_tracks,
+    plane_inliers,
+    sorted_plane_points,
+)
 from vislog.video.corner_sigma import corner_sigma_px
 from vislog.video.frontend import STATUS_OK, FrameTracks, FrontEndConfig
 
@@ -67,16 +72,13 @@ class ChessboardTracker:
         self.board = reference.chessboard
         self.camera = camera
         self.cfg = config
-        order = np.argsort(reference.feature_ids)
-        self._ref_xy = np.asarray(reference.xy_c0, dtype=np.float64)[order]
-        self._ids = np.asarray(reference.feature_ids, dtype=np.int64)[order]
+        self._ref_xy, self._ids = sorted_plane_points(reference)
         self._north_ref = self._north(self._ref_xy)
         self._north_prev: FloatArray | None = None
 
     def _north(self, pts: FloatArray) -> FloatArray:
-        """The board's north in the image, ``(2,)``: row 0's mean minus the last row's."""
-        c = self.board.cols
-        return np.asarray(pts[:c].mean(axis=0) - pts[-c:].mean(axis=0), dtype=np.float64)
+        """The board's north in the image, ``(2,)`` (:func:`grid_north`)."""
+        return grid_north(pts, self.board.cols)
 
     def _detect(self, gray: NDArray[np.uint8]) -> tuple[FloatArray, int] | None:
         """The refined inner corners ``(n, 2)`` px and ``cornerSubPix``'s half-window, px."""

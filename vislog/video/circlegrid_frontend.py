@@ -30,7 +30,12 @@ from numpy.typing import NDArray
 
 from vislog.data import Reference
 from vislog.geometry.camera import CameraModel
-from vislog.video._target_tracks import lost_tracks, plane_inliers
+from vislog.video._target_tracks import (
+    grid_north,
+    lost_tracks,
+    plane_inliers,
+    sorted_plane_points,
+)
 from vislog.video.frontend import STATUS_OK, FrameTracks, FrontEndConfig
 
 __all__ = ["RANSAC_THRESHOLD_PX", "CircleGridTracker"]
@@ -66,9 +71,7 @@ class CircleGridTracker:
         self.grid = reference.circlegrid
         self.camera = camera
         self.cfg = config
-        order = np.argsort(reference.feature_ids)
-        self._ref_xy = np.asarray(reference.xy_c0, dtype=np.float64)[order]
-        self._ids = np.asarray(reference.feature_ids, dtype=np.int64)[order]
+        self._ref_xy, self._ids = sorted_plane_points(reference)
         c, r = self.grid.cols, self.grid.rows
         self._tri = (0, c - 1, (r - 1) * c)
         self._ref_turn = _turn(self._ref_xy, self._tri)
@@ -80,9 +83,8 @@ class CircleGridTracker:
         self._north_prev: FloatArray | None = None
 
     def _north(self, pts: FloatArray) -> FloatArray:
-        """The grid's north in the image, ``(2,)``: row 0's mean minus the last row's."""
-        c = self.grid.cols
-        return np.asarray(pts[:c].mean(axis=0) - pts[-c:].mean(axis=0), dtype=np.float64)
+        """The grid's north in the image, ``(2,)`` (:func:`grid_north`)."""
+        return grid_north(pts, self.grid.cols)
 
     def _order(self, xu: FloatArray) -> NDArray[np.int64] | None:
         """The relabelling of the detection (module docstring, 2.), or None when none fits."""
