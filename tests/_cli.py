@@ -50,3 +50,10 @@ def app_with(*registers: Any) -> typer.Typer:
     for register in registers:
         register(app)
     return app
+
+
+def run_command(register: Any, command: str, *args: object) -> tuple[int, str]:
+    """``(exit code, stderr)`` of ``vislog COMMAND ARGS...`` on an app of ``register`` alone
+    (each argument as its ``str``)."""
+    res = CliRunner().invoke(app_with(register), [command, *[str(a) for a in args]])
+    return res.exit_code, res.stderr

@@ -14,8 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.linalg
-import typer
-from _cli import CliRunner, app_with
+from _cli import run_command
 
 from vislog.cli.simulate import register
 from vislog.geometry.so3 import exp_so3, hat, log_so3
@@ -197,9 +196,7 @@ def test_closed_loop_attitude_errors_are_correlated_and_bounded(
 
 
 def _simulate(*args: object) -> tuple[int, str]:
-    app: typer.Typer = app_with(register)
-    res = CliRunner().invoke(app, ["simulate", *[str(a) for a in args]])
-    return res.exit_code, res.stderr
+    return run_command(register, "simulate", *args)
 
 
 def test_imu_attitude_keys_are_recorded_and_bad_values_name_the_key(tmp_path: Path) -> None:

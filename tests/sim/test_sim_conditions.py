@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import typer
-from _cli import CliRunner, app_with
+from _cli import CliRunner, app_with, run_command
 
 from vislog.cli.simulate import register
 from vislog.sim.air import ground_effect_ratio
@@ -133,9 +133,7 @@ def test_turbulence_is_seeded_and_changes_the_flight() -> None:
 
 
 def _simulate(*args: object) -> tuple[int, str]:
-    app: typer.Typer = app_with(register)
-    res = CliRunner().invoke(app, ["simulate", *[str(a) for a in args]])
-    return res.exit_code, res.stderr
+    return run_command(register, "simulate", *args)
 
 
 @pytest.mark.parametrize(

@@ -9,8 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import typer
-from _cli import CliRunner, app_with
+from _cli import run_command
 
 from vislog.cli.simulate import register
 from vislog.sim.closed_loop import run_closed_loop
@@ -161,9 +160,7 @@ def test_the_controller_damps_with_the_imu_sample_of_its_tick() -> None:
 
 
 def _simulate(*args: object) -> tuple[int, str]:
-    app: typer.Typer = app_with(register)
-    res = CliRunner().invoke(app, ["simulate", *[str(a) for a in args]])
-    return res.exit_code, res.stderr
+    return run_command(register, "simulate", *args)
 
 
 def test_imu_keys_are_recorded_and_bad_values_name_the_key(tmp_path: Path) -> None:
