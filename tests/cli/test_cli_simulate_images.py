@@ -134,11 +134,13 @@ def test_vision_key_in_a_scenario_file(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 4])
+@pytest.mark.parametrize("seed", [0, 1, 4])
 def test_fig4_landing_with_images_in_the_loop(tmp_path: Path, seed: int) -> None:
     """The Fig. 4 landing at 2 px, default pad, 30 Hz, calm air, images in the loop: it lands
     within the touchdown limits (docs/simulation-vision.md section 7 has all 10 seeds; seed 4
-    is the one a first detection without a heading prior lost to the pad's mirror image)."""
+    is the one a first detection without a heading prior lost to the pad's mirror image, seed 1
+    the one that KLT on tiles lost at 3 s while tile results beyond their trusted motion were
+    kept)."""
     rc, _, err = _run("-o", tmp_path / "f.mcap", "--csv-dir", tmp_path / "f", "--seed", seed,
                       "--vision", "images")  # fmt: skip
     assert rc == 0, err

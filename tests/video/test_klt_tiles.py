@@ -149,3 +149,29 @@ def test_tracker_on_tiles_matches_the_truth_and_falls_back_on_a_jump(reference, 
         assert e_t < 0.2 and e_t <= e_r + 0.02, k
         assert n_t >= n_r - 2, k
     assert max(e for e, _ in tiles[4:]) < 0.06
+
+
+def test_a_change_of_motion_beyond_the_trust_is_refined_on_the_region(reference, monkeypatch):
+    """A change of motion of 5 px (within the tiles' 6 px margin, beyond the 3 px they are
+    trusted for): the tiles' result is not kept, the whole region with every level refines the
+    frame, and every frame tracks as accurately as on the region alone. (In the closed loop a
+    tile result of such a frame had caught false minima that MAGSAC accepted:
+    ``tests/cli/test_cli_simulate_images.py``, seed 1.)"""
+    region_calls: list[bool] = []
+    orig = PadTracker._refine
+
+    def spy(self, gray, H_pred, levels, tiles=False):
+        region_calls.append(not tiles)
+        return orig(self, gray, H_pred, levels, tiles)
+
+    monkeypatch.setattr(PadTracker, "_refine", spy)
+    shifts = [0.0] + [1.5] * 8 + [6.5] + [1.5] * 6
+    tiles = _run(reference, True, shifts)
+    seq = list(region_calls)
+    region = _run(reference, False, shifts)
+    assert seq.count(False) >= 10
+    # the jump's frame: tiles first, then the region (a fallback in the same frame)
+    assert any(not a and b for a, b in zip(seq, seq[1:], strict=False))
+    for k, ((e_t, n_t), (e_r, n_r)) in enumerate(zip(tiles, region, strict=True)):
+        assert e_t < 0.2 and e_t <= e_r + 0.02, k
+        assert n_t >= n_r - 2, k

@@ -86,7 +86,8 @@ STATUS_NAMES = ("ok", "too_few_features", "image_decode_failed")
 
 #: KLT on tiles (:mod:`vislog.video.klt_tiles`): the farthest a point may be found from its
 #: prediction (px per axis), and the farthest the last frame's inliers may have been from theirs
-#: for the next frame to be refined on tiles (half of it: room for a change of motion).
+#: for the next frame to be refined on tiles, and the farthest a tile result's own inliers may
+#: be from their predictions for it to be kept (half of it: room for a change of motion).
 _TILE_MARGIN_PX = 6
 _TRUST_PX = _TILE_MARGIN_PX / 2.0
 
@@ -422,6 +423,11 @@ class PadTracker:
         # (klt_tiles module docstring); the whole region with every level if they fail.
         tiles = self._tiles_next and len(self._H_hist) >= 2 and H_pred is not None
         result = None if H_pred is None else self._refine(gray, H_pred, levels, tiles)
+        if tiles and result is not None and result[3] > _TRUST_PX:
+            # The motion changed by more than the tiles were trusted for: a point that moved
+            # beyond the tile margin may have been caught by a false minimum inside it, and a
+            # rigid pad's false minima can be consistent enough for MAGSAC. The pyramid decides.
+            result = None
         if result is None and tiles and H_pred is not None:
             result = self._refine(gray, H_pred, levels)
         if result is None and not detected and H_pred is not None:
