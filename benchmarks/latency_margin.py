@@ -5,7 +5,8 @@ Usage::
 
     python benchmarks/latency_margin.py [--seeds 3] [--no-fly]
 
-Part 1 (instant): the linearised roll loop of the controller (``docs/simulation.md`` §3,
+Part 1 (instant): the linearised roll loop of the controller (:mod:`vislog.sim.attitude_design`,
+the model that ``attitude_gains = "lag_aware"`` designs with; ``docs/simulation.md`` §3,
 ``k_R = J ω_n²``, ``k_Ω = 2ζJω_n``, the default gains) on ``J s²``, behind the servo
 (``servo_tau_s``) and flapping (``flapping_tau_s``) first-order lags, the 100 Hz control hold
 (half a tick of delay) and a camera estimate of age ``a`` uniform over
@@ -31,38 +32,25 @@ from dataclasses import replace
 import numpy as np
 
 from vislog.sim import Scenario
+from vislog.sim.attitude_design import roll_loop_margin
 from vislog.sim.closed_loop import run_closed_loop
-from vislog.sim.controller import ControllerGains
 from vislog.sim.observers import TruthObserver, build_observer
-from vislog.sim.params import HelicopterParams
 
 LAG = {"servo_tau_s": 0.033, "flapping_tau_s": 0.05}
 
 
-def roll_loop(
-    w: np.ndarray, latency_s: float, *, servo_s: float, flap_s: float, frame_s: float = 1 / 30
-) -> np.ndarray:
-    """Open-loop frequency response of the roll loop at ``w`` (rad/s), module docstring."""
-    gains = ControllerGains.from_bandwidths(HelicopterParams())
-    J = HelicopterParams().Ixx_kgm2
-    kR, kW = float(gains.k_R_Nm_per_rad[0]), float(gains.k_Omega_Nms_per_rad[0])
-    a = np.linspace(latency_s, latency_s + frame_s, 201)[None, :]
-    s = 1j * w[:, None]
-    e_p = np.mean(np.exp(-s * a) * (1.0 + s * a), axis=1)
-    e_d = np.mean(np.exp(-s * a), axis=1)
-    s1 = 1j * w
-    hold = np.exp(-s1 * 0.005)
-    lags = 1.0 / ((servo_s * s1 + 1.0) * (flap_s * s1 + 1.0))
-    return np.asarray((kR * e_p + kW * s1 * e_d) * hold * lags / (J * s1**2))
-
-
 def margin(latency_s: float, servo_s: float, flap_s: float) -> tuple[float, float]:
-    """``(crossover rad/s, phase margin deg)`` of :func:`roll_loop`."""
-    w = np.linspace(0.5, 60.0, 20000)
-    G = roll_loop(w, latency_s, servo_s=servo_s, flap_s=flap_s)
-    i = int(np.argmin(np.abs(np.abs(G) - 1.0)))
-    pm = (np.degrees(np.angle(G[i])) + 360.0) % 360.0 - 180.0
-    return float(w[i]), float(pm)
+    """``(crossover rad/s, phase margin deg)`` of the roll loop with the default gains
+    (:func:`vislog.sim.attitude_design.roll_loop_margin`, the model of the module docstring)."""
+    return roll_loop_margin(
+        wn_radps=8.0,
+        zeta=0.8,
+        servo_tau_s=servo_s,
+        flapping_tau_s=flap_s,
+        delay_s=latency_s,
+        frame_s=1 / 30,
+        hold_s=0.005,
+    )
 
 
 def main() -> None:

@@ -85,6 +85,11 @@ CONDITION_COLUMNS = (
     "ahrs_tilt_ki_per_s2",
     "ahrs_heading_kp_per_s",
     "ahrs_heading_ki_per_s2",
+    "attitude_gains",
+    "attitude_wn_radps",
+    "attitude_wn_yaw_radps",
+    "attitude_zeta",
+    "attitude_phase_margin_deg",
 )
 
 

@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.geometry.so3 import quat_wxyz_from_matrix
+from vislog.sim.attitude_design import attitude_design
 from vislog.sim.camera_clock import CameraClock
 from vislog.sim.controller import (
     ControllerGains,
@@ -380,7 +381,8 @@ def run_closed_loop(
         Called with the fraction of ``duration_s`` simulated, in [0, 1], about every 1 %, and with
         1.0 at the end.
     gains : ControllerGains or None
-        Controller gains; default ``ControllerGains.from_bandwidths(controller_params)``.
+        Controller gains; default ``ControllerGains.from_bandwidths(controller_params)`` with the
+        scenario's attitude gains (:func:`vislog.sim.attitude_design.attitude_design`).
     controller_params : HelicopterParams or None
         Design model of the controller (default: ``params``); differ from ``params`` to test
         robustness to model error.
@@ -393,7 +395,11 @@ def run_closed_loop(
         Camera-rate truth / estimate / reference arrays, control-rate controls, touchdown.
     """
     design = params if controller_params is None else controller_params
-    gains = ControllerGains.from_bandwidths(design) if gains is None else gains
+    if gains is None:
+        att = attitude_design(scenario, observer)
+        gains = ControllerGains.from_bandwidths(
+            design, attitude_wn_radps=att.wn_radps, attitude_zeta=att.zeta
+        )
     k = _pack(params)
     gear = tuple((float(a), float(b), float(c)) for a, b, c in params.gear_points_b_m)
     pad = scenario.pad_motion

@@ -51,6 +51,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.geometry.so3 import quat_wxyz_from_matrix
+from vislog.sim.attitude_design import attitude_design
 from vislog.sim.camera_clock import CameraClock
 from vislog.sim.closed_loop import (
     _DIVERGED,
@@ -147,9 +148,20 @@ def _inertial_inputs(
     return est, ref
 
 
-def deck_gains(params: HelicopterParams) -> ControllerGains:
-    """Static-pad gains with the vertical loop at :data:`DECK_VERTICAL_WN_RADPS`."""
-    g = ControllerGains.from_bandwidths(params, position_wn_radps=DECK_HORIZONTAL_WN_RADPS)
+def deck_gains(
+    params: HelicopterParams,
+    *,
+    attitude_wn_radps: tuple[float, float, float] = (8.0, 8.0, 4.0),
+    attitude_zeta: float = 0.8,
+) -> ControllerGains:
+    """Static-pad gains with the vertical loop at :data:`DECK_VERTICAL_WN_RADPS` and the
+    attitude loop at ``attitude_wn_radps`` (roll, pitch, yaw; rad/s) and ``attitude_zeta``."""
+    g = ControllerGains.from_bandwidths(
+        params,
+        position_wn_radps=DECK_HORIZONTAL_WN_RADPS,
+        attitude_wn_radps=attitude_wn_radps,
+        attitude_zeta=attitude_zeta,
+    )
     wn = DECK_VERTICAL_WN_RADPS
     kp = np.array(g.kp_per_s2)
     kd = np.array(g.kd_per_s)
@@ -305,7 +317,9 @@ def run_deck_loop(
     the air keys are refused before this (:func:`vislog.sim.landing.fly_landing`). Returns the
     :class:`SimResult` (all arrays relative to the deck) and the :class:`DeckRun`.
     """
-    gains = deck_gains(params) if gains is None else gains
+    if gains is None:
+        att = attitude_design(scenario, observer, ins_attitude=True)
+        gains = deck_gains(params, attitude_wn_radps=att.wn_radps, attitude_zeta=att.zeta)
     k = _pack(params)
     gear = tuple((float(a), float(b), float(c)) for a, b, c in params.gear_points_b_m)
     # Gear reach from the c.g., plus how far the deck can move in one control period (< 5 cm).

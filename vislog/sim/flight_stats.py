@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from vislog.sim.attitude_design import attitude_design
 from vislog.sim.camera_sim import CameraSim, FrameMeasurement
 from vislog.sim.closed_loop import SimResult
 from vislog.sim.observers import VisionSetup
@@ -180,6 +181,7 @@ def flight_summary(
             "p_d_m": [float(v) for v in sc.p_d_m],
             "psi0_rad": float(sc.psi0_rad),
             **flight_conditions(sc),
+            "attitude_design": attitude_design(sc, setup.observer).as_dict(),
         },
     }
 

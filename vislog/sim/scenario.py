@@ -53,6 +53,10 @@ AHRS_TILT_KP_PER_S = 0.1
 AHRS_TILT_KI_PER_S2 = 0.0025
 AHRS_HEADING_KP_PER_S = 0.5
 AHRS_HEADING_KI_PER_S2 = 0.02
+#: Values of :attr:`Scenario.attitude_gains`: the given bandwidths as they are, or the roll/pitch
+#: bandwidth lowered until the linearised roll loop keeps ``attitude_phase_margin_deg`` with the
+#: actuator lags and the camera delay (:mod:`vislog.sim.attitude_design`).
+ATTITUDE_GAIN_MODES = ("fixed", "lag_aware")
 
 
 class PadMotion(Protocol):
@@ -155,6 +159,18 @@ class Scenario:
     ahrs_tilt_kp_per_s, ahrs_tilt_ki_per_s2, ahrs_heading_kp_per_s, ahrs_heading_ki_per_s2 : float
         That filter's gains: proportional (1/s) and integral (1/s^2) of the accelerometer's tilt
         and of the camera's heading corrections (:class:`vislog.sim.observers.ahrs.AhrsGains`).
+    attitude_gains : {"fixed", "lag_aware"}
+        How the attitude loop's gains are set (:data:`ATTITUDE_GAIN_MODES`,
+        :mod:`vislog.sim.attitude_design`): ``fixed`` flies the bandwidths below as given (the
+        defaults are the paper's gains); ``lag_aware`` lowers the roll/pitch bandwidth until the
+        linearised roll loop keeps ``attitude_phase_margin_deg``.
+    attitude_wn_radps, attitude_wn_yaw_radps : float
+        Attitude-loop natural frequency of roll and pitch, and of yaw, rad/s (``lag_aware``: the
+        largest roll/pitch value it may pick).
+    attitude_zeta : float
+        Attitude-loop damping ratio.
+    attitude_phase_margin_deg : float
+        Phase margin ``lag_aware`` keeps, deg (0 to 90, exclusive).
     """
 
     p_d_m: Vec3 = (0.0, 0.0, -2.0)
@@ -203,6 +219,11 @@ class Scenario:
     ahrs_tilt_ki_per_s2: float = AHRS_TILT_KI_PER_S2
     ahrs_heading_kp_per_s: float = AHRS_HEADING_KP_PER_S
     ahrs_heading_ki_per_s2: float = AHRS_HEADING_KI_PER_S2
+    attitude_gains: str = "fixed"
+    attitude_wn_radps: float = 8.0
+    attitude_wn_yaw_radps: float = 4.0
+    attitude_zeta: float = 0.8
+    attitude_phase_margin_deg: float = 15.0
 
     def __post_init__(self) -> None:
         if self.vision not in VISION_MODES:
@@ -375,6 +396,11 @@ CONDITION_KEYS = (
     "ahrs_tilt_ki_per_s2",
     "ahrs_heading_kp_per_s",
     "ahrs_heading_ki_per_s2",
+    "attitude_gains",
+    "attitude_wn_radps",
+    "attitude_wn_yaw_radps",
+    "attitude_zeta",
+    "attitude_phase_margin_deg",
 )
 
 
@@ -396,6 +422,13 @@ def _check_conditions(sc: Scenario) -> None:
                     f"got {value!r}"
                 )
             continue
+        if name == "attitude_gains":
+            if value not in ATTITUDE_GAIN_MODES:
+                raise ValueError(
+                    f"key 'attitude_gains': must be one of {', '.join(ATTITUDE_GAIN_MODES)}, "
+                    f"got {value!r}"
+                )
+            continue
         if name == "ground_effect":
             if not isinstance(value, bool):
                 raise ValueError(f"key 'ground_effect': must be true or false, got {value!r}")
@@ -407,7 +440,15 @@ def _check_conditions(sc: Scenario) -> None:
         if name != "wind_from_deg" and value < 0:
             raise ValueError(f"key '{name}': must be >= 0, got {value!r}")
         object.__setattr__(sc, name, float(value))
-    for name in ("gust_length_m", "servo_speed_s_per_60deg", "imu_rate_hz"):
+    for name in (
+        "gust_length_m",
+        "servo_speed_s_per_60deg",
+        "imu_rate_hz",
+        "attitude_wn_radps",
+        "attitude_wn_yaw_radps",
+        "attitude_zeta",
+        "attitude_phase_margin_deg",
+    ):
         if not getattr(sc, name) > 0:
             raise ValueError(f"key '{name}': must be > 0, got {getattr(sc, name)!r}")
     for name in ("wind_speed_mps", "gust_mps"):
@@ -420,6 +461,11 @@ def _check_conditions(sc: Scenario) -> None:
         raise ValueError(
             f"key 'gust_mps': wind_speed_mps + gust_mps = {sc.wind_speed_mps + sc.gust_mps} m/s "
             f"is above the {MAX_WIND_MPS} m/s the helicopter model is stated for"
+        )
+    if not sc.attitude_phase_margin_deg < 90.0:
+        raise ValueError(
+            f"key 'attitude_phase_margin_deg': must be < 90 deg, "
+            f"got {sc.attitude_phase_margin_deg!r}"
         )
     if sc.camera_latency_s > MAX_CAMERA_LATENCY_S:
         raise ValueError(

@@ -1,0 +1,147 @@
+"""Attitude gains designed for the actuator lags (``attitude_gains = "lag_aware"``).
+
+Truth: the phase margin of the PD loop on a double integrator in closed form, and a direct
+numpy frequency sweep of the same transfer function (its age averaged by quadrature, not by the
+module's closed form); the flights are judged by the simulator's own touchdown verdict.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vislog.errors import ConfigError
+from vislog.sim import Scenario
+from vislog.sim.attitude_design import attitude_design, roll_loop, roll_loop_margin
+from vislog.sim.controller import ControllerGains
+from vislog.sim.landing import fly_landing
+from vislog.sim.observers import Observer, build_observer
+from vislog.sim.params import HelicopterParams
+from vislog.sim.scenario import scenario_from_mapping
+
+LAGS = {"servo_tau_s": 0.033, "flapping_tau_s": 0.05}
+
+
+def _swept(w: np.ndarray, wn: float, zeta: float, L: float, T: float, h: float) -> np.ndarray:
+    """``G(jω)`` with the lags, by a 801-point midpoint quadrature over the estimate's age."""
+    a = L + T * (np.arange(801) + 0.5) / 801
+    s = 1j * w[:, None]
+    e_p = np.mean(np.exp(-s * a) * (1.0 + s * a), axis=1)
+    e_d = np.mean(np.exp(-s * a), axis=1)
+    s1 = 1j * w
+    lags = 1.0 / ((LAGS["servo_tau_s"] * s1 + 1.0) * (LAGS["flapping_tau_s"] * s1 + 1.0))
+    return (wn**2 * e_p + 2 * zeta * wn * s1 * e_d) * np.exp(-s1 * h) * lags / s1**2
+
+
+@pytest.mark.parametrize("zeta", [0.3, 0.8, 1.2])
+def test_margin_without_lag_or_delay_is_the_closed_form(zeta: float) -> None:
+    """|G| = 1 at w_c: w^4 = wn^4 + 4 zeta^2 wn^2 w^2; PM = atan(2 zeta w_c / wn)."""
+    wn = 8.0
+    wc_true = wn * math.sqrt(2 * zeta**2 + math.sqrt(4 * zeta**4 + 1))
+    wc, pm = roll_loop_margin(wn_radps=wn, zeta=zeta)
+    assert wc == pytest.approx(wc_true, rel=1e-9)
+    assert pm == pytest.approx(math.degrees(math.atan(2 * zeta * wc_true / wn)), abs=1e-7)
+
+
+def test_margin_matches_a_numerical_sweep_of_the_same_loop() -> None:
+    """A linear sweep on 0.2-40 rad/s, then a fine sweep between the two samples around the
+    gain crossover: the crossover and the phase there."""
+    loop = {"zeta": 0.8, "delay_s": 0.02, "frame_s": 1 / 30, "hold_s": 0.005, **LAGS}
+    for wn in (2.0, 4.0, 8.0):
+        w = np.linspace(0.2, 40.0, 2001)
+        G = _swept(w, wn, 0.8, 0.02, 1 / 30, 0.005)
+        np.testing.assert_allclose(roll_loop(w, wn_radps=wn, **loop), G, rtol=1e-5)
+        k = int(np.nonzero(np.abs(G) < 1.0)[0][0])
+        fine = np.linspace(w[k - 1], w[k], 2001)
+        Gf = _swept(fine, wn, 0.8, 0.02, 1 / 30, 0.005)
+        i = int(np.argmin(np.abs(np.abs(Gf) - 1.0)))
+        pm_sweep = (np.degrees(np.angle(Gf[i])) + 360.0) % 360.0 - 180.0
+        wc, pm = roll_loop_margin(wn_radps=wn, **loop)
+        assert wc == pytest.approx(fine[i], abs=1e-4)
+        assert pm == pytest.approx(pm_sweep, abs=0.01)
+
+
+def _vision(sc: Scenario) -> Observer:
+    return build_observer("vision", sc, seed=sc.seed, flow_noise_pxps=sc.noise_px).observer
+
+
+@pytest.mark.parametrize("latency_s", [0.0, 0.05, 0.1])
+def test_lag_aware_keeps_the_asked_margin_with_the_largest_wn(latency_s: float) -> None:
+    sc = Scenario(attitude_gains="lag_aware", camera_latency_s=latency_s, **LAGS)  # type: ignore[arg-type]
+    d = attitude_design(sc, _vision(sc))
+    assert d.delay_s == pytest.approx(latency_s) and d.frame_s == pytest.approx(1 / 30)
+    loop = {"zeta": 0.8, "delay_s": d.delay_s, "frame_s": d.frame_s, "hold_s": 0.005, **LAGS}
+    wn = d.wn_radps[0]
+    assert wn < 8.0 and d.wn_radps == (wn, wn, 4.0)
+    assert roll_loop_margin(wn_radps=wn, **loop)[1] >= sc.attitude_phase_margin_deg
+    assert roll_loop_margin(wn_radps=wn + 0.01, **loop)[1] < sc.attitude_phase_margin_deg
+    # The fixed gains with the same lags have (almost) no margin left.
+    assert roll_loop_margin(wn_radps=8.0, **loop)[1] < 5.0
+
+
+def test_fixed_is_todays_gains_and_the_imu_attitude_does_not_wait_for_the_camera() -> None:
+    sc = Scenario(camera_latency_s=0.05, **LAGS)  # type: ignore[arg-type]
+    d = attitude_design(sc, _vision(sc))
+    assert d.mode == "fixed" and d.wn_radps == (8.0, 8.0, 4.0) and d.zeta == 0.8
+    g, ref = (
+        ControllerGains.from_bandwidths(
+            HelicopterParams(), attitude_wn_radps=d.wn_radps, attitude_zeta=d.zeta
+        ),
+        ControllerGains.from_bandwidths(HelicopterParams()),
+    )
+    assert np.array_equal(g.k_R_Nm_per_rad, ref.k_R_Nm_per_rad)
+    assert np.array_equal(g.k_Omega_Nms_per_rad, ref.k_Omega_Nms_per_rad)
+    imu = build_observer("imu", sc, seed=0).observer
+    lag = replace(sc, attitude_gains="lag_aware")
+    di, dv = attitude_design(lag, imu), attitude_design(lag, _vision(lag))
+    assert di.delay_s == 0.0 and di.frame_s == pytest.approx(1 / sc.imu_rate_hz)
+    assert di.wn_radps[0] > dv.wn_radps[0]
+
+
+def test_lags_and_50ms_latency_crash_the_fixed_gains_and_not_lag_aware() -> None:
+    """The first 5 s of the Fig. 4 flight (pure vision, 2 px): the fixed gains lose the roll
+    loop (contact or divergence long before the pad could be reached), lag_aware still flies."""
+    sc = Scenario(camera_latency_s=0.05, duration_s=5.0, **LAGS)  # type: ignore[arg-type]
+    fixed, _ = fly_landing(sc, _vision(sc))
+    assert fixed.outcome in ("touchdown", "diverged") and not fixed.success
+    lag = replace(sc, attitude_gains="lag_aware")
+    held, _ = fly_landing(lag, _vision(lag))
+    assert held.outcome == "timeout"
+    up = np.abs(np.einsum("nij,j->ni", held.R_w_b, [0.0, 0.0, 1.0])[:, 2])
+    assert np.degrees(np.arccos(up.min())) < 10.0  # tilt stays under 10 deg
+    assert held.p_w_b[:, 2].max() < -4.0  # still well above the pad (NED)
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("attitude_gains", "adaptive"),
+        ("attitude_wn_radps", 0.0),
+        ("attitude_wn_yaw_radps", -1.0),
+        ("attitude_zeta", "high"),
+        ("attitude_phase_margin_deg", 90.0),
+    ],
+)
+def test_bad_attitude_keys_name_the_key(key: str, value: object) -> None:
+    with pytest.raises(ConfigError, match=f"key '{key}'"):
+        scenario_from_mapping({key: value})
+
+
+def test_an_unreachable_margin_is_one_error_line_exit_1(tmp_path: Path) -> None:
+    toml = tmp_path / "s.toml"
+    toml.write_text('attitude_gains = "lag_aware"\nattitude_phase_margin_deg = 80.0\n')
+    res = subprocess.run(
+        [sys.executable, "-m", "vislog", "simulate", str(toml), "-o", str(tmp_path / "o.mcap")],
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 1
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("vislog: error:"), res.stderr
+    assert "attitude_phase_margin_deg" in lines[0]
