@@ -7,6 +7,7 @@ module's closed form); the flights are judged by the simulator's own touchdown v
 
 from __future__ import annotations
 
+import json
 import math
 import subprocess
 import sys
@@ -20,7 +21,7 @@ from vislog.errors import ConfigError
 from vislog.sim import Scenario
 from vislog.sim.attitude_design import attitude_design, roll_loop, roll_loop_margin
 from vislog.sim.controller import ControllerGains
-from vislog.sim.landing import fly_landing
+from vislog.sim.landing import fly_landing, with_deck_sea_state
 from vislog.sim.observers import Observer, build_observer
 from vislog.sim.params import HelicopterParams
 from vislog.sim.scenario import scenario_from_mapping
@@ -145,3 +146,34 @@ def test_an_unreachable_margin_is_one_error_line_exit_1(tmp_path: Path) -> None:
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("vislog: error:"), res.stderr
     assert "attitude_phase_margin_deg" in lines[0]
+
+
+def test_the_deck_designs_for_its_ins_attitude_and_summary_json_says_the_gains(
+    tmp_path: Path,
+) -> None:
+    """On a deck the controller's attitude is an INS's at each tick (no camera delay); the
+    flown design is in summary.json, and the keys with it."""
+    lag = Scenario(attitude_gains="lag_aware", camera_latency_s=0.05, **LAGS)  # type: ignore[arg-type]
+    deck = with_deck_sea_state(lag, 4)
+    d = attitude_design(deck, _vision(deck))
+    assert (d.delay_s, d.frame_s) == (0.0, 0.0)
+    assert d.wn_radps[0] > attitude_design(lag, _vision(lag)).wn_radps[0]
+    toml = tmp_path / "s.toml"
+    toml.write_text(
+        "servo_tau_s = 0.033\nflapping_tau_s = 0.05\ncamera_latency_s = 0.05\nduration_s = 1.0\n"
+        'attitude_gains = "lag_aware"\nattitude_phase_margin_deg = 20.0\n'
+    )
+    out = tmp_path / "run"
+    res = subprocess.run(
+        [sys.executable, "-m", "vislog", "simulate", str(toml), "-o", f"{out}.mcap",
+         "--csv-dir", str(out)],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    sim = json.loads((out / "summary.json").read_text())["simulation"]
+    assert sim["attitude_gains"] == "lag_aware" and sim["attitude_phase_margin_deg"] == 20.0
+    att = sim["attitude_design"]
+    assert att["asked_phase_margin_deg"] == 20.0 and att["roll_phase_margin_deg"] >= 20.0
+    sc = replace(lag, attitude_phase_margin_deg=20.0, duration_s=1.0)
+    want = attitude_design(sc, _vision(sc))
+    assert att["wn_roll_pitch_radps"] == want.wn_radps[0] and att["model_delay_s"] == 0.05
