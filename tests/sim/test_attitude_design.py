@@ -106,17 +106,15 @@ def test_fixed_is_todays_gains_and_the_imu_attitude_does_not_wait_for_the_camera
 
 
 def test_lags_and_50ms_latency_crash_the_fixed_gains_and_not_lag_aware() -> None:
-    """The first 5 s of the Fig. 4 flight (pure vision, 2 px): the fixed gains lose the roll
-    loop (contact or divergence long before the pad could be reached), lag_aware still flies."""
-    sc = Scenario(camera_latency_s=0.05, duration_s=5.0, **LAGS)  # type: ignore[arg-type]
+    """The Fig. 4 landing, pure vision at 2 px, the X-Cell lags and 50 ms of latency: the fixed
+    gains lose the roll loop in the approach, lag_aware lands by the touchdown verdict (about
+    1.5 s of wall time: the fixed flight ends at its crash)."""
+    sc = Scenario(camera_latency_s=0.05, **LAGS)  # type: ignore[arg-type]
     fixed, _ = fly_landing(sc, _vision(sc))
-    assert fixed.outcome in ("touchdown", "diverged") and not fixed.success
+    assert not fixed.success and fixed.t_ns[-1] * 1e-9 < sc.approach_s
     lag = replace(sc, attitude_gains="lag_aware")
     held, _ = fly_landing(lag, _vision(lag))
-    assert held.outcome == "timeout"
-    up = np.abs(np.einsum("nij,j->ni", held.R_w_b, [0.0, 0.0, 1.0])[:, 2])
-    assert np.degrees(np.arccos(up.min())) < 10.0  # tilt stays under 10 deg
-    assert held.p_w_b[:, 2].max() < -4.0  # still well above the pad (NED)
+    assert held.outcome == "touchdown" and held.success
 
 
 @pytest.mark.parametrize(

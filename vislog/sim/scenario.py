@@ -223,7 +223,7 @@ class Scenario:
     attitude_wn_radps: float = 8.0
     attitude_wn_yaw_radps: float = 4.0
     attitude_zeta: float = 0.8
-    attitude_phase_margin_deg: float = 30.0
+    attitude_phase_margin_deg: float = 20.0
 
     def __post_init__(self) -> None:
         if self.vision not in VISION_MODES:
