@@ -47,6 +47,7 @@ __all__ = [
     "AttitudeDesign",
     "attitude_design",
     "attitude_timing",
+    "flown_bandwidths",
     "lag_aware_wn",
     "no_lag_phase_margin_deg",
     "roll_loop",
@@ -212,6 +213,18 @@ class AttitudeDesign:
             "roll_crossover_radps": self.crossover_radps,
             "asked_phase_margin_deg": self.asked_phase_margin_deg,
         }
+
+
+def flown_bandwidths(
+    scenario: Scenario, observer: Observer, *, ins_attitude: bool | None = None
+) -> tuple[tuple[float, float, float], float]:
+    """``((ω_n roll, pitch, yaw) rad/s, ζ)`` of :func:`attitude_design`, without computing the
+    margin for ``fixed`` (the closed loops' gains; ``summary.json`` takes the whole design)."""
+    if scenario.attitude_gains == "fixed":
+        wn, wn_yaw = scenario.attitude_wn_radps, scenario.attitude_wn_yaw_radps
+        return (wn, wn, wn_yaw), scenario.attitude_zeta
+    d = attitude_design(scenario, observer, ins_attitude=ins_attitude)
+    return d.wn_radps, d.zeta
 
 
 def attitude_design(

@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.geometry.so3 import quat_wxyz_from_matrix
-from vislog.sim.attitude_design import attitude_design
+from vislog.sim.attitude_design import flown_bandwidths
 from vislog.sim.camera_clock import CameraClock
 from vislog.sim.controller import (
     ControllerGains,
@@ -382,7 +382,7 @@ def run_closed_loop(
         1.0 at the end.
     gains : ControllerGains or None
         Controller gains; default ``ControllerGains.from_bandwidths(controller_params)`` with the
-        scenario's attitude gains (:func:`vislog.sim.attitude_design.attitude_design`).
+        scenario's attitude gains (:func:`vislog.sim.attitude_design.flown_bandwidths`).
     controller_params : HelicopterParams or None
         Design model of the controller (default: ``params``); differ from ``params`` to test
         robustness to model error.
@@ -396,10 +396,8 @@ def run_closed_loop(
     """
     design = params if controller_params is None else controller_params
     if gains is None:
-        att = attitude_design(scenario, observer)
-        gains = ControllerGains.from_bandwidths(
-            design, attitude_wn_radps=att.wn_radps, attitude_zeta=att.zeta
-        )
+        wn, zeta = flown_bandwidths(scenario, observer)
+        gains = ControllerGains.from_bandwidths(design, attitude_wn_radps=wn, attitude_zeta=zeta)
     k = _pack(params)
     gear = tuple((float(a), float(b), float(c)) for a, b, c in params.gear_points_b_m)
     pad = scenario.pad_motion

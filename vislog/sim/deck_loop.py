@@ -51,7 +51,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.geometry.so3 import quat_wxyz_from_matrix
-from vislog.sim.attitude_design import attitude_design
+from vislog.sim.attitude_design import flown_bandwidths
 from vislog.sim.camera_clock import CameraClock
 from vislog.sim.closed_loop import (
     _DIVERGED,
@@ -318,8 +318,8 @@ def run_deck_loop(
     :class:`SimResult` (all arrays relative to the deck) and the :class:`DeckRun`.
     """
     if gains is None:
-        att = attitude_design(scenario, observer, ins_attitude=True)
-        gains = deck_gains(params, attitude_wn_radps=att.wn_radps, attitude_zeta=att.zeta)
+        wn, zeta = flown_bandwidths(scenario, observer, ins_attitude=True)
+        gains = deck_gains(params, attitude_wn_radps=wn, attitude_zeta=zeta)
     k = _pack(params)
     gear = tuple((float(a), float(b), float(c)) for a, b, c in params.gear_points_b_m)
     # Gear reach from the c.g., plus how far the deck can move in one control period (< 5 cm).
