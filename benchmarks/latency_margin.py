@@ -32,7 +32,7 @@ from dataclasses import replace
 import numpy as np
 
 from vislog.sim import Scenario
-from vislog.sim.attitude_design import roll_loop_margin
+from vislog.sim.attitude_margin import roll_loop_margin
 from vislog.sim.closed_loop import run_closed_loop
 from vislog.sim.observers import TruthObserver, build_observer
 
@@ -41,7 +41,7 @@ LAG = {"servo_tau_s": 0.033, "flapping_tau_s": 0.05}
 
 def margin(latency_s: float, servo_s: float, flap_s: float) -> tuple[float, float]:
     """``(crossover rad/s, phase margin deg)`` of the roll loop with the default gains
-    (:func:`vislog.sim.attitude_design.roll_loop_margin`, the model of the module docstring)."""
+    (:func:`vislog.sim.attitude_margin.roll_loop_margin`, the model of the module docstring)."""
     return roll_loop_margin(
         wn_radps=8.0,
         zeta=0.8,

@@ -175,3 +175,11 @@ def test_the_deck_designs_for_its_ins_attitude_and_summary_json_says_the_gains(
     sc = replace(lag, attitude_phase_margin_deg=20.0, duration_s=1.0)
     want = attitude_design(sc, _vision(sc))
     assert att["wn_roll_pitch_radps"] == want.wn_radps[0] and att["model_delay_s"] == 0.05
+
+
+def test_any_margin_below_the_no_lag_one_is_reached_even_behind_a_second_of_latency() -> None:
+    """As omega_n -> 0 the margin tends to the no-lag closed form, so 65 deg (< 69.9 deg at
+    zeta 0.8) is found behind 1 s of latency (far below the 5 % of the linear scan)."""
+    sc = Scenario(attitude_gains="lag_aware", camera_latency_s=1.0, attitude_phase_margin_deg=65.0)
+    d = attitude_design(sc, _vision(sc))
+    assert d.wn_radps[0] < 0.05 * 8.0 and d.phase_margin_deg >= 65.0

@@ -27,21 +27,19 @@ simulation (``benchmarks/latency_margin.py``): read its margin as a design figur
 
 from __future__ import annotations
 
-import functools
-import math
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
-
 from vislog.errors import ConfigError
+from vislog.sim.attitude_margin import (
+    lag_aware_wn,
+    no_lag_phase_margin_deg,
+    roll_loop,
+    roll_loop_margin,
+)
 from vislog.sim.camera_clock import CameraClock
 from vislog.sim.observers.base import Observer
 from vislog.sim.scenario import Scenario
-
-FloatArray = NDArray[np.float64]
-ComplexArray = NDArray[np.complex128]
 
 __all__ = [
     "AttitudeDesign",
@@ -53,110 +51,6 @@ __all__ = [
     "roll_loop",
     "roll_loop_margin",
 ]
-
-#: Lowest roll/pitch ω_n :func:`lag_aware_wn` considers, as a fraction of the asked one.
-MIN_WN_FRACTION = 0.05
-#: Resolution of the ``lag_aware`` search, rad/s.
-WN_RESOLUTION_RADPS = 1e-3
-
-
-def _age_means(s: ComplexArray, age0_s: float, span_s: float) -> tuple[ComplexArray, ComplexArray]:
-    """``(E_p, E_d)`` of the module docstring for ``a`` uniform on ``[age0_s, age0_s + span_s]``."""
-    e0 = np.exp(-s * age0_s)
-    if span_s <= 0.0:
-        return e0 * (1.0 + s * age0_s), e0
-    e1 = np.exp(-s * (age0_s + span_s))
-    e_d = (e0 - e1) / (s * span_s)
-    # E[a e^{-sa}] from the antiderivative -e^{-sa} (a/s + 1/s^2).
-    e_a = (e0 * (age0_s / s + 1.0 / s**2) - e1 * ((age0_s + span_s) / s + 1.0 / s**2)) / span_s
-    return e_d + s * e_a, e_d
-
-
-def roll_loop(
-    w_radps: FloatArray,
-    *,
-    wn_radps: float,
-    zeta: float,
-    servo_tau_s: float = 0.0,
-    flapping_tau_s: float = 0.0,
-    delay_s: float = 0.0,
-    frame_s: float = 0.0,
-    hold_s: float = 0.0,
-) -> ComplexArray:
-    """Open-loop frequency response ``G(jω)`` (module docstring) at ``w_radps`` (K,) rad/s > 0.
-
-    ``delay_s`` (``L``) and ``frame_s`` (``T``): the estimate's age on arrival and the period
-    of the estimates, s; ``hold_s``: the control hold's delay, s. Returns (K,) complex.
-    """
-    w = np.asarray(w_radps, dtype=np.float64)
-    s = np.asarray(1j * w, dtype=np.complex128)
-    e_p, e_d = _age_means(s, delay_s, frame_s)
-    lags = 1.0 / ((servo_tau_s * s + 1.0) * (flapping_tau_s * s + 1.0))
-    pd = wn_radps**2 * e_p + 2.0 * zeta * wn_radps * s * e_d
-    return np.asarray(pd * np.exp(-s * hold_s) * lags / s**2, dtype=np.complex128)
-
-
-def roll_loop_margin(**loop: float) -> tuple[float, float]:
-    """``(crossover rad/s, phase margin deg)`` of :func:`roll_loop` (its keyword arguments).
-
-    Every gain crossover ``|G(jω)| = 1`` on ``[10⁻³, 10³] ω_n`` is found on a log grid and
-    refined by bisection; the margin is the smallest over them, in ``[−180, 180)`` deg.
-    """
-    wn = float(loop["wn_radps"])
-    w = np.geomspace(1e-3 * wn, 1e3 * wn, 1201)
-    mag = np.log(np.abs(roll_loop(w, **loop)))
-    idx = np.nonzero((mag[:-1] > 0.0) & (mag[1:] <= 0.0) | (mag[:-1] <= 0.0) & (mag[1:] > 0.0))[0]
-    if idx.size == 0:
-        raise ValueError("the roll loop has no gain crossover in [1e-3, 1e3] wn")
-    lo, hi = np.log(w[idx]), np.log(w[idx + 1])
-    sign_lo = np.sign(mag[idx])
-    for _ in range(45):
-        mid = 0.5 * (lo + hi)
-        m = np.log(np.abs(roll_loop(np.exp(mid), **loop)))
-        same = np.sign(m) == sign_lo
-        lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
-    wc = np.exp(0.5 * (lo + hi))
-    pm = (np.degrees(np.angle(roll_loop(wc, **loop))) + 360.0) % 360.0 - 180.0
-    i = int(np.argmin(pm))
-    return float(wc[i]), float(pm[i])
-
-
-def no_lag_phase_margin_deg(zeta: float) -> float:
-    """Phase margin of ``(ω_n² + 2ζω_n s)/s²`` (no lag, no delay): ``atan(2ζx)``, deg."""
-    x = math.sqrt(2.0 * zeta**2 + math.sqrt(4.0 * zeta**4 + 1.0))
-    return math.degrees(math.atan(2.0 * zeta * x))
-
-
-@functools.lru_cache(maxsize=256)
-def lag_aware_wn(target_pm_deg: float, *, wn_max_radps: float, **loop: float) -> float:
-    """Largest ``ω_n ≤ wn_max_radps`` whose :func:`roll_loop_margin` is ``≥ target_pm_deg``.
-
-    ``loop``: the other keyword arguments of :func:`roll_loop`. A descending scan in 1 % steps
-    of ``wn_max_radps`` (down to :data:`MIN_WN_FRACTION` of it) finds the first ``ω_n`` that
-    keeps the margin, then bisection to :data:`WN_RESOLUTION_RADPS` between it and the step
-    above (where the margin is lost). Raises ``ValueError`` if no ``ω_n`` down to the floor keeps
-    the margin. Cached: a campaign's flights share their design.
-    """
-
-    def ok(wn: float) -> bool:
-        return roll_loop_margin(wn_radps=wn, **loop)[1] >= target_pm_deg
-
-    if ok(wn_max_radps):
-        return float(wn_max_radps)
-    step = 0.01 * wn_max_radps
-    hi = wn_max_radps
-    for k in range(1, round((1.0 - MIN_WN_FRACTION) / 0.01) + 1):
-        lo = wn_max_radps - k * step
-        if ok(lo):
-            while hi - lo > WN_RESOLUTION_RADPS:
-                mid = 0.5 * (lo + hi)
-                lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-            return float(lo)
-        hi = lo
-    raise ValueError(
-        f"no roll/pitch omega_n down to {MIN_WN_FRACTION * wn_max_radps:.3g} rad/s keeps "
-        f"{target_pm_deg} deg of phase margin"
-    )
 
 
 def attitude_timing(

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.errors import ConfigError
+from vislog.sim.attitude_margin import no_lag_phase_margin_deg
 from vislog.sim.deck import DeckConfig, deck_config_from_mapping
 from vislog.sim.reference_path import BlendTerm, CompositePath, RampTerm
 
@@ -170,7 +171,9 @@ class Scenario:
     attitude_zeta : float
         Attitude-loop damping ratio.
     attitude_phase_margin_deg : float
-        Phase margin ``lag_aware`` keeps, deg (0 to 90, exclusive).
+        Phase margin ``lag_aware`` keeps, deg: above 0 and below the loop's margin without
+        lags or delays, :func:`vislog.sim.attitude_margin.no_lag_phase_margin_deg` (69.9 deg
+        at ``attitude_zeta = 0.8``), which a small enough ω_n always reaches.
     """
 
     p_d_m: Vec3 = (0.0, 0.0, -2.0)
@@ -462,10 +465,12 @@ def _check_conditions(sc: Scenario) -> None:
             f"key 'gust_mps': wind_speed_mps + gust_mps = {sc.wind_speed_mps + sc.gust_mps} m/s "
             f"is above the {MAX_WIND_MPS} m/s the helicopter model is stated for"
         )
-    if not sc.attitude_phase_margin_deg < 90.0:
+    reachable = no_lag_phase_margin_deg(sc.attitude_zeta)
+    if not sc.attitude_phase_margin_deg < reachable:
         raise ValueError(
-            f"key 'attitude_phase_margin_deg': must be < 90 deg, "
-            f"got {sc.attitude_phase_margin_deg!r}"
+            f"key 'attitude_phase_margin_deg': must be below {reachable:.1f} deg, the attitude "
+            f"loop's margin without lags or delays at attitude_zeta = {sc.attitude_zeta:g} "
+            f"(docs/simulation.md section 9), got {sc.attitude_phase_margin_deg!r}"
         )
     if sc.camera_latency_s > MAX_CAMERA_LATENCY_S:
         raise ValueError(
