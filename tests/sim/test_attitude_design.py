@@ -183,3 +183,20 @@ def test_any_margin_below_the_no_lag_one_is_reached_even_behind_a_second_of_late
     sc = Scenario(attitude_gains="lag_aware", camera_latency_s=1.0, attitude_phase_margin_deg=65.0)
     d = attitude_design(sc, _vision(sc))
     assert d.wn_radps[0] < 0.05 * 8.0 and d.phase_margin_deg >= 65.0
+
+
+@pytest.mark.parametrize("delay_s", [0.05, 0.3, 1.0])
+def test_margin_behind_a_pure_delay_is_the_closed_form_unwrapped(delay_s: float) -> None:
+    """No lag, a fixed age L (frame 0, hold 0): G = (wn^2 (1 + sL) + 2 zeta wn s) e^{-sL} / s^2.
+    |G| = 1 where w^4 = c w^2 + wn^4, c = (wn^2 L + 2 zeta wn)^2, and the margin is
+    atan(sqrt(c) w / wn^2) - w L (rad), below -180 deg for the longer delays: the phase is
+    not wrapped back into a false margin."""
+    wn, zeta = 8.0, 0.8
+    c = (wn**2 * delay_s + 2 * zeta * wn) ** 2
+    wc_true = math.sqrt((c + math.sqrt(c * c + 4 * wn**4)) / 2)
+    pm_true = math.degrees(math.atan(math.sqrt(c) * wc_true / wn**2) - wc_true * delay_s)
+    wc, pm = roll_loop_margin(wn_radps=wn, zeta=zeta, delay_s=delay_s)
+    assert wc == pytest.approx(wc_true, rel=1e-9)
+    assert pm == pytest.approx(pm_true, abs=1e-6)
+    if delay_s >= 0.3:
+        assert pm < -180.0
