@@ -8,6 +8,8 @@ so the truth holds to the warp's interpolation (1/32 px grid) and KLT's converge
 
 from __future__ import annotations
 
+import itertools
+
 import cv2
 import numpy as np
 import pytest
@@ -171,7 +173,7 @@ def test_a_change_of_motion_beyond_the_trust_is_refined_on_the_region(reference,
     region = _run(reference, False, shifts)
     assert seq.count(False) >= 10
     # the jump's frame: tiles first, then the region (a fallback in the same frame)
-    assert any(not a and b for a, b in zip(seq, seq[1:], strict=False))
+    assert any(not a and b for a, b in itertools.pairwise(seq))
     for k, ((e_t, n_t), (e_r, n_r)) in enumerate(zip(tiles, region, strict=True)):
         assert e_t < 0.2 and e_t <= e_r + 0.02, k
         assert n_t >= n_r - 2, k
