@@ -473,13 +473,9 @@ def run_closed_loop(
         progress(1.0)
 
     return rec.result(
-        touchdown=touchdown,
-        outcome=outcome,
-        n_observations=clock.n_obs,
-        n_dropouts=clock.n_drop,
-        scenario=scenario,
-        params=params,
-    )
+        touchdown=touchdown, outcome=outcome, n_observations=clock.n_obs,
+        n_dropouts=clock.n_drop, scenario=scenario, params=params,
+    )  # fmt: skip
 
 
 def _advancer(
