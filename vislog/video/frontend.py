@@ -423,11 +423,6 @@ class PadTracker:
         # (klt_tiles module docstring); the whole region with every level if they fail.
         tiles = self._tiles_next and len(self._H_hist) >= 2 and H_pred is not None
         result = None if H_pred is None else self._refine(gray, H_pred, levels, tiles)
-        if tiles and result is not None and result[3] > _TRUST_PX:
-            # The motion changed by more than the tiles were trusted for: a point that moved
-            # beyond the tile margin may have been caught by a false minimum inside it, and a
-            # rigid pad's false minima can be consistent enough for MAGSAC. The pyramid decides.
-            result = None
         if result is None and tiles and H_pred is not None:
             result = self._refine(gray, H_pred, levels)
         if result is None and not detected and H_pred is not None:
@@ -457,7 +452,8 @@ class PadTracker:
         features' region, or with ``tiles`` on tiles around them at the base level only:
         :mod:`vislog.video.klt_tiles`), MAGSAC homography. Returns the ids, pixels and
         homography of the inliers and their largest distance (px, per axis) from their
-        predictions; None if lost."""
+        predictions; None if lost, and on tiles also when that distance exceeds the tiles'
+        trust."""
         import cv2
 
         cfg = self.config
@@ -514,6 +510,11 @@ class PadTracker:
         if int(keep.sum()) < cfg.min_features or not _plausible(Hf, self._ref_center):
             return None
         miss = float(np.abs(uv[keep] - p_d[idx[keep]]).max())
+        if tiles and miss > _TRUST_PX:
+            # The motion changed by more than the tiles are trusted for: a point that moved
+            # beyond the tile margin may have been caught by a false minimum inside it, and a
+            # rigid pad's false minima can be consistent enough for MAGSAC. The pyramid decides.
+            return None
         return self.feature_ids[idx[keep]], uv[keep], Hf / Hf[2, 2], miss
 
     def _klt_region(
