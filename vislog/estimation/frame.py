@@ -53,6 +53,7 @@ from vislog.estimation.status import USABLE, Status
 from vislog.estimation.velocity import VELOCITY_METHODS
 from vislog.estimation.weights import effective_sigma
 from vislog.geometry.camera import CameraModel
+from vislog.geometry.so3 import hat
 
 __all__ = ["estimate_frame"]
 
@@ -427,19 +428,17 @@ def _result(
         R_w_c = np.array(R_w_c_l)
         pose_cov = np.full((1, 6, 6), np.nan)
         velocity_cov = np.full((1, 6, 6), np.nan)
+        P_R = hat(p_b_c) @ R_b_c  # hat(p_b_c) R_b_c: the lever arm's part of both Jacobians
         if pose_ok:
             M = np.zeros((6, 6))
             M[:3, :3] = -R_b_c
-            px, py, pz = np.asarray(p_b_c, dtype=np.float64).tolist()
-            P = np.array([[0.0, -pz, py], [pz, 0.0, -px], [-py, px, 0.0]])
-            M[3:, :3] = -R_w_b[0] @ (P @ R_b_c)
+            M[3:, :3] = -R_w_b[0] @ P_R
             M[3:, 3:] = -R_w_c
             pose_cov[0] = M @ pose_cov_c @ M.T
         if vel_ok and vel.cov is not None:
             T = np.zeros((6, 6))
             T[:3, :3] = R_b_c
-            px, py, pz = np.asarray(p_b_c, dtype=np.float64).tolist()
-            T[:3, 3:] = np.array([[0.0, -pz, py], [pz, 0.0, -px], [-py, px, 0.0]]) @ R_b_c
+            T[:3, 3:] = P_R
             T[3:, 3:] = R_b_c
             velocity_cov[0] = T @ vel.cov @ T.T
     diagnostics: dict[str, NDArray[np.generic]] = {
