@@ -230,6 +230,7 @@ def test_air_keys_on_a_ship_deck_are_refused_naming_the_key(tmp_path: Path, line
         ("wind_speed_mps=3|15", "wind_speed_mps"),
         ("imu_rate_hz=0", "imu_rate_hz"),
         ("imu_attitude=filter|magic", "imu_attitude"),
+        ("kalman_attitude=model|magic", "kalman_attitude"),
         ("ahrs_tilt_kp_per_s=0.1|-1", "ahrs_tilt_kp_per_s"),
     ],
 )

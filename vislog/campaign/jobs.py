@@ -81,6 +81,7 @@ CONDITION_COLUMNS = (
     "accel_noise_mps2_rthz",
     "accel_bias_rw_mps3_rthz",
     "imu_attitude",
+    "kalman_attitude",
     "ahrs_tilt_kp_per_s",
     "ahrs_tilt_ki_per_s2",
     "ahrs_heading_kp_per_s",

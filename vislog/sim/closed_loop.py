@@ -6,11 +6,14 @@ held constant in between (zero-order hold); the observer is called at the physic
 each multiple of ``1/observer.rate_hz``; the arrays of :class:`SimResult` are recorded at the
 physics step nearest to each multiple of ``1/camera_hz``. At a control tick the loop
 
-1. predicts the last valid estimate to the tick with constant velocity
+1. predicts the last valid estimate to the tick with constant velocity (or the observer's
+   ``predict``)
    (:func:`vislog.sim.observers.base.predict_estimate`; ``None``, ``valid=False`` and non-finite
    observations are counted as dropouts and keep the previous estimate);
 2. evaluates the reference and calls :func:`vislog.sim.controller.flatness_control`; before the
-   first valid estimate it holds the hover-trim controls.
+   first valid estimate it holds the hover-trim controls;
+3. hands the tick's command to the observer's ``command(t_ns, cmd)`` where it has one (the
+   ``kalman`` observer's attitude filter on the commanded moments).
 
 The rotation block of the state is projected back onto SO(3)
 (:func:`vislog.geometry.so3.project_to_so3`) at every control tick; between two ticks RK4 keeps
@@ -423,6 +426,10 @@ def run_closed_loop(
     outcome = "timeout"
 
     advance = _advancer(k, gear, pad, dt_s, compiled, plant)
+    # The hook of observers that filter with the commands (kalman_attitude = "model").
+    on_command: Callable[[int, tuple[float, float, float, float]], None] | None = getattr(
+        observer, "command", None
+    )
     n = 0
     while True:
         t_ns = n * dt_ns
@@ -443,6 +450,8 @@ def run_closed_loop(
                 )
                 cmd = u.as_tuple()
             rec.control(t_ns, cmd)
+            if on_command is not None:
+                on_command(t_ns, cmd)
             if progress is not None and n % progress_every == 0:
                 progress(min(n / n_max, 1.0) if n_max > 0 else 1.0)
         if n == next_rec:

@@ -84,7 +84,8 @@ def fly_landing(
     ------
     ConfigError
         For an air key (wind, turbulence, gusts, ground effect) on a moving deck (static pad
-        only; the aircraft's keys, servos, rotor lag, camera timing and IMU, fly on both).
+        only; the aircraft's keys, servos, rotor lag, camera timing and IMU, fly on both), and
+        for ``kalman_attitude = "model"`` on a moving deck.
     """
     deck = landing_deck(scenario)
     key = None if deck is None else air_key_set(scenario)
@@ -96,6 +97,14 @@ def fly_landing(
             "ground effect over a heaving, tilting deck is not that over a pad at rest (the "
             "aircraft's own keys, servos, rotor lag, camera timing and IMU, do fly on the deck); "
             "set deck_sea_state = 0 or remove the key"
+        )
+    if deck is not None and scenario.kalman_attitude == "model":
+        raise ConfigError(
+            "scenario: key 'kalman_attitude': 'model' (the kalman observer's attitude filter on "
+            "the commanded moments, docs/simulation.md section 9) is for the static pad: over a "
+            "ship's deck the controller flies an INS attitude and the camera's attitude is "
+            "relative to the moving deck, which the commanded moments do not drive; set "
+            'kalman_attitude = "vision" or deck_sea_state = 0'
         )
     if deck is None:
         return run_closed_loop(scenario, observer, params, progress=progress), None

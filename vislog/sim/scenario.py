@@ -48,6 +48,10 @@ ACCEL_BIAS_RW_MPS3_RTHZ = 2.0e-4
 #: filter on the gyro, the accelerometer and the camera's heading
 #: (:mod:`vislog.sim.observers.ahrs`), or the truth with a white error (an ideal AHRS).
 IMU_ATTITUDE_MODES = ("filter", "ideal")
+#: Values of :attr:`Scenario.kalman_attitude`: the ``kalman`` observer's attitude and rates from
+#: each frame's vision estimate, or from its filter on the commanded moments
+#: (:mod:`vislog.sim.observers.attitude_model`).
+KALMAN_ATTITUDE_MODES = ("vision", "model")
 #: Default gains of that filter (``docs/simulation.md`` §9, "IMU"): tilt from the accelerometer
 #: ``k_P`` 1/s, ``k_I`` 1/s^2; heading from the camera ``k_P`` 1/s, ``k_I`` 1/s^2.
 AHRS_TILT_KP_PER_S = 0.1
@@ -157,6 +161,10 @@ class Scenario:
         (m/s^3/sqrt(Hz)), likewise.
     imu_attitude : {"filter", "ideal"}
         Where the ``imu`` observer's attitude comes from (:data:`IMU_ATTITUDE_MODES`).
+    kalman_attitude : {"vision", "model"}
+        Where the ``kalman`` observer's attitude and rates come from
+        (:data:`KALMAN_ATTITUDE_MODES`): each frame's vision estimate, or a filter of them whose
+        process model is the rotation driven by the commanded moments.
     ahrs_tilt_kp_per_s, ahrs_tilt_ki_per_s2, ahrs_heading_kp_per_s, ahrs_heading_ki_per_s2 : float
         That filter's gains: proportional (1/s) and integral (1/s^2) of the accelerometer's tilt
         and of the camera's heading corrections (:class:`vislog.sim.observers.ahrs.AhrsGains`).
@@ -218,6 +226,7 @@ class Scenario:
     accel_noise_mps2_rthz: float = ACCEL_NOISE_MPS2_RTHZ
     accel_bias_rw_mps3_rthz: float = ACCEL_BIAS_RW_MPS3_RTHZ
     imu_attitude: str = "filter"
+    kalman_attitude: str = "vision"
     ahrs_tilt_kp_per_s: float = AHRS_TILT_KP_PER_S
     ahrs_tilt_ki_per_s2: float = AHRS_TILT_KI_PER_S2
     ahrs_heading_kp_per_s: float = AHRS_HEADING_KP_PER_S
@@ -395,6 +404,7 @@ CONDITION_KEYS = (
     "accel_noise_mps2_rthz",
     "accel_bias_rw_mps3_rthz",
     "imu_attitude",
+    "kalman_attitude",
     "ahrs_tilt_kp_per_s",
     "ahrs_tilt_ki_per_s2",
     "ahrs_heading_kp_per_s",
@@ -422,6 +432,13 @@ def _check_conditions(sc: Scenario) -> None:
             if value not in IMU_ATTITUDE_MODES:
                 raise ValueError(
                     f"key 'imu_attitude': must be one of {', '.join(IMU_ATTITUDE_MODES)}, "
+                    f"got {value!r}"
+                )
+            continue
+        if name == "kalman_attitude":
+            if value not in KALMAN_ATTITUDE_MODES:
+                raise ValueError(
+                    f"key 'kalman_attitude': must be one of {', '.join(KALMAN_ATTITUDE_MODES)}, "
                     f"got {value!r}"
                 )
             continue

@@ -8,7 +8,10 @@ Every observer implements :class:`~vislog.sim.observers.base.Observer` (the cont
   simulation, estimator call, logs of tracks and outputs);
 - :mod:`~vislog.sim.observers.vision`: :class:`VisionObserver`, the paper's pure-vision loop;
 - :mod:`~vislog.sim.observers.imu`: :class:`SimulatedImu` and :class:`ImuAidedObserver`;
-- :mod:`~vislog.sim.observers.kalman`: :class:`KalmanObserver`, the vision estimates filtered.
+- :mod:`~vislog.sim.observers.kalman`: :class:`KalmanObserver`, the vision estimates filtered;
+- :mod:`~vislog.sim.observers.kalman_model`: :class:`ModelKalmanObserver`, the same with its
+  attitude and rates filtered on the commanded moments
+  (:mod:`~vislog.sim.observers.attitude_model`).
 
 :func:`build_observer` makes any of them for a :class:`~vislog.sim.scenario.Scenario`, seeded.
 Each module imports only ``base`` (``kalman`` also the IMU model, ``imu`` its attitude filter
@@ -30,7 +33,13 @@ from vislog.sim.camera_sim import (
     MeasurementSourceFactory,
     make_reference,
 )
+from vislog.sim.dynamics import hover_state
 from vislog.sim.observers.ahrs import AhrsGains
+from vislog.sim.observers.attitude_model import (
+    AttitudeFilterConfig,
+    CommandedAcceleration,
+    ModelAttitudeFilter,
+)
 from vislog.sim.observers.base import (
     Observer,
     StateEstimate,
@@ -40,18 +49,25 @@ from vislog.sim.observers.base import (
 )
 from vislog.sim.observers.imu import ImuAidedObserver, ImuConfig, SimulatedImu
 from vislog.sim.observers.kalman import ConstantVelocityKalman, KalmanConfig, KalmanObserver
+from vislog.sim.observers.kalman_model import ModelKalmanObserver
 from vislog.sim.observers.vision import VisionObserver
 from vislog.sim.pad import Pad, default_pad
+from vislog.sim.params import HelicopterParams
+from vislog.sim.plant import actuator_config
 from vislog.sim.scenario import Scenario
 
 __all__ = [
     "OBSERVER_KINDS",
     "AhrsGains",
+    "AttitudeFilterConfig",
+    "CommandedAcceleration",
     "ConstantVelocityKalman",
     "ImuAidedObserver",
     "ImuConfig",
     "KalmanConfig",
     "KalmanObserver",
+    "ModelAttitudeFilter",
+    "ModelKalmanObserver",
     "Observer",
     "SimulatedImu",
     "StateEstimate",
@@ -137,6 +153,7 @@ def build_observer(
     imu: ImuConfig | None = None,
     reference: Reference | None = None,
     measurement_source: MeasurementSourceFactory | None = None,
+    design_params: HelicopterParams | None = None,
 ) -> VisionSetup:
     """Make the observer ``kind`` (:data:`OBSERVER_KINDS`) for a scenario, seeded.
 
@@ -157,6 +174,12 @@ def build_observer(
     its attitude from ``imu_attitude`` and the ``ahrs_*`` gains) unless ``imu`` is given; its
     attitude filter gets each frame's heading ``exposure_s / 2 + camera_latency_s`` after the
     frame's stamp.
+
+    ``kalman`` with ``scenario.kalman_attitude == "model"`` is
+    :class:`~vislog.sim.observers.kalman_model.ModelKalmanObserver`: its attitude filter's
+    process model is ``design_params`` (default :class:`~vislog.sim.params.HelicopterParams`,
+    the controller's default design model) behind the scenario's servo and rotor lags, stepped
+    at the physics step from the hover trim at the start.
     """
     if kind not in OBSERVER_KINDS:
         raise ValueError(f"unknown observer {kind!r}; expected one of {', '.join(OBSERVER_KINDS)}")
@@ -224,6 +247,13 @@ def build_observer(
             SimulatedImu(imu_cfg, np.random.default_rng(imu_seq)),
             heading_delay_s=0.5 * scenario.exposure_s + scenario.camera_latency_s,
         )
+    elif scenario.kalman_attitude == "model":
+        design = HelicopterParams() if design_params is None else design_params
+        _, u_trim = hover_state(scenario.start_p_w_b, scenario.psi0_rad, design)
+        accel = CommandedAcceleration(
+            design, actuator_config(scenario), scenario.physics_dt_ns, trim=u_trim.as_tuple()
+        )
+        vision = ModelKalmanObserver(cam, reference, accel)
     else:
         vision = KalmanObserver(cam, reference)
     return VisionSetup(

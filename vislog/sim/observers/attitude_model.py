@@ -76,7 +76,9 @@ class AttitudeFilterConfig:
     ----------
     ang_accel_std_radps2 : float
         ``sqrt(q)``: white angular-acceleration process noise, rad/s² per sqrt(Hz), per body
-        axis: what the commanded moments do not explain (``docs/simulation.md`` §9).
+        axis: what the commanded moments do not explain. 0.03: the value whose rate
+        innovations are chi-square consistent in the simulated landings (mean NIS 2.7-3.2 for
+        3 dof, ``docs/simulation.md`` §9).
     attitude_floor_rad, rate_floor_radps : float
         Added (in quadrature) to the per-frame attitude (rad) and rate (rad/s) stds, so that
         noise-free measurements keep the filter well posed.
@@ -91,7 +93,7 @@ class AttitudeFilterConfig:
         Longest interval one step of the covariance covers (``F`` taken at its start), s.
     """
 
-    ang_accel_std_radps2: float = 0.3
+    ang_accel_std_radps2: float = 0.03
     attitude_floor_rad: float = 1e-4
     rate_floor_radps: float = 1e-4
     gate_nis: float = 16.3
@@ -129,9 +131,19 @@ class CommandedAcceleration:
         The servo and rotor lags the filter assumes.
     step_ns : int
         Model step, ns (the plant's physics step in the closed loop).
+    trim : (T_M_N, T_T_N, a1s_rad, b1s_rad), optional
+        The actuator stages' state at the start (the closed loop starts at rest in hover trim);
+        ``None``: the first command.
     """
 
-    def __init__(self, params: HelicopterParams, actuators: ActuatorConfig, step_ns: int) -> None:
+    def __init__(
+        self,
+        params: HelicopterParams,
+        actuators: ActuatorConfig,
+        step_ns: int,
+        *,
+        trim: tuple[float, float, float, float] | None = None,
+    ) -> None:
         if step_ns <= 0:
             raise ValueError(f"step_ns must be > 0, got {step_ns}")
         self.k = _pack(params)
@@ -148,6 +160,7 @@ class CommandedAcceleration:
         self.J = J
         self.Jinv = np.linalg.inv(J)
         self._Ji: list[list[float]] = self.Jinv.tolist()
+        self._trim = trim
         self._act: Actuators | None = None
         self._cmd: tuple[float, float, float, float] | None = None
         self.S1: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)]
@@ -166,12 +179,13 @@ class CommandedAcceleration:
         """The command ``(T_M N, T_T N, a1s rad, b1s rad)`` issued at ``t_ns`` (held from there).
 
         The steps before ``t_ns`` are filled with the previous command; the first command also
-        starts the actuator stages at it (the loop's first command is the hover trim).
+        starts the actuator stages (at ``trim``, else at the command).
         """
         self.fill(self.step_of(t_ns))
         c = (float(cmd[0]), float(cmd[1]), float(cmd[2]), float(cmd[3]))
         if self._cmd is None and self.cfg.enabled:
-            self._act = Actuators(self.cfg, c, T_M_max_N=self.k.TMmax, flap_max_rad=self.k.flap)
+            start = c if self._trim is None else self._trim
+            self._act = Actuators(self.cfg, start, T_M_max_N=self.k.TMmax, flap_max_rad=self.k.flap)
         self._cmd = c
 
     def fill(self, m: int) -> None:
@@ -236,10 +250,12 @@ class ModelAttitudeFilter:
         self, step: int, R_w_b: FloatArray, omega_b: FloatArray, cov_R: FloatArray,
         cov_w: FloatArray,
     ) -> None:  # fmt: skip
-        """Start at grid ``step`` from a measurement pair and its covariances (3 × 3 each)."""
+        """Start at grid ``step`` from a measurement pair and its covariances (3 × 3 each, the
+        floors added)."""
+        c = self.config
         P = np.zeros((6, 6))
-        P[:3, :3] = cov_R
-        P[3:, 3:] = cov_w
+        P[:3, :3] = self._floored(cov_R, c.attitude_floor_rad)
+        P[3:, 3:] = self._floored(cov_w, c.rate_floor_radps)
         self.state = AttitudeState(
             step=int(step), R_w_b=np.array(R_w_b, dtype=np.float64),
             omega_b=np.array(omega_b, dtype=np.float64), P=P,

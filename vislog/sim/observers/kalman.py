@@ -34,6 +34,7 @@ estimate (``attitude="vision"``) or from the simulated IMU (``attitude="imu"``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -193,10 +194,7 @@ class KalmanObserver(VisionObserverBase):
             self._R_w_b, self._omega_b = self.imu.measure(truth, int(t_ns))
         pose_ok = res is not None and bool(res.pose_ok[0])
         vel_ok = res is not None and bool(res.velocity_ok[0])
-        if self.attitude == "vision" and pose_ok:
-            self._R_w_b = np.asarray(res.R_w_b[0], dtype=np.float64)
-            if vel_ok:
-                self._omega_b = np.asarray(res.omega_b[0], dtype=np.float64)
+        self._attitude_update(int(t_ns), res, pose_ok, vel_ok)
         if self._t_ns is not None:
             self.kf.predict((t_ns - self._t_ns) * 1e-9)
         self._t_ns = int(t_ns)
@@ -232,6 +230,18 @@ class KalmanObserver(VisionObserverBase):
                 v_w=self.kf.x[3:].copy(),
                 R_w_b=self._R_w_b.copy(),
                 omega_b=self._omega_b.copy(),
-                valid=coasting_s <= cfg.max_coast_s,
+                valid=coasting_s <= cfg.max_coast_s and self._attitude_valid(int(t_ns)),
             )
         )
+
+    def _attitude_update(self, t_ns: int, res: Any, pose_ok: bool, vel_ok: bool) -> None:
+        """Set the attitude and rates in use from the frame's estimates ``res``
+        (``attitude="vision"``: taken as they are; ``"imu"``: already set)."""
+        if self.attitude == "vision" and pose_ok:
+            self._R_w_b = np.asarray(res.R_w_b[0], dtype=np.float64)
+            if vel_ok:
+                self._omega_b = np.asarray(res.omega_b[0], dtype=np.float64)
+
+    def _attitude_valid(self, t_ns: int) -> bool:
+        """Whether the attitude in use may be flown at ``t_ns`` (always, unfiltered)."""
+        return True
