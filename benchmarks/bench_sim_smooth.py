@@ -5,6 +5,7 @@ Usage::
     python benchmarks/bench_sim_smooth.py [--seeds 0,1,2] [--conditions calm,lag,lag+turb]
                                           [--observer vision|imu|kalman]
                                           [--imu-attitude filter|ideal]
+                                          [--kalman-attitude vision|model]
 
 For each seed and condition: fly the Fig. 4 landing with the paper's vision loop (2 px, 30 Hz),
 estimate its recorded tracks frame by frame (what ``vislog estimate TRACKS`` does) and smooth
@@ -18,7 +19,8 @@ rates from each frame) or ``imu`` (attitude and rates from the simulated IMU, po
 velocity from vision) or ``kalman`` (the vision estimates filtered; attitude from vision);
 the smoother always runs on the camera's tracks alone. ``--imu-attitude`` sets the scenario's
 ``imu_attitude`` (the ``imu`` observer's attitude: its complementary filter or the ideal AHRS;
-default: the scenario's default).
+default: the scenario's default); ``--kalman-attitude`` sets ``kalman_attitude`` (the
+``kalman`` observer's attitude and rates: each frame's, or filtered on the commanded moments).
 """
 
 from __future__ import annotations
@@ -82,8 +84,11 @@ def main() -> None:
     ap.add_argument("--conditions", default=",".join(CONDITIONS))
     ap.add_argument("--observer", default="vision", choices=("vision", "imu", "kalman"))
     ap.add_argument("--imu-attitude", default=None, choices=("filter", "ideal"))
+    ap.add_argument("--kalman-attitude", default=None, choices=("vision", "model"))
     a = ap.parse_args()
     extra = {} if a.imu_attitude is None else {"imu_attitude": a.imu_attitude}
+    if a.kalman_attitude is not None:
+        extra["kalman_attitude"] = a.kalman_attitude
     for name in a.conditions.split(","):
         rows = []
         for seed in (int(s) for s in a.seeds.split(",")):

@@ -44,7 +44,9 @@ controller uses:
           from the differential estimate) [default]
   truth   the true state (the camera is still simulated, for the log)
   imu     attitude and rates from a simulated IMU, position and velocity from vision
-  kalman  a Kalman filter fusing the vision pose and velocity estimates
+  kalman  a Kalman filter fusing the vision pose and velocity estimates; its attitude and
+          rates are each frame's, or with kalman_attitude = "model" in the scenario filtered
+          on the commanded moments (docs/simulation.md section 9)
 
 What the camera measures (--vision, or vision = "images" in the scenario):
 
@@ -64,6 +66,8 @@ Examples:
 \b
   vislog simulate -o landing.mcap --seed 0
   vislog simulate -o run.mcap --csv-dir run/ --noise-px 4 --observer kalman
+  printf 'kalman_attitude = "model"\n' > model.toml
+  vislog simulate model.toml -o model.mcap --observer kalman
   vislog simulate scenarios/noisy_4px.toml -o run.mcap --video run.mp4
   vislog simulate -o short.mcap --seed 1 --csv-dir short/ \\
       --duration 12 --camera-hz 15
