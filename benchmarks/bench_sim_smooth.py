@@ -6,6 +6,7 @@ Usage::
                                           [--observer vision|imu|kalman]
                                           [--imu-attitude filter|ideal]
                                           [--kalman-attitude vision|model]
+                                          [--kalman-position constant_velocity|model]
 
 For each seed and condition: fly the Fig. 4 landing with the paper's vision loop (2 px, 30 Hz),
 estimate its recorded tracks frame by frame (what ``vislog estimate TRACKS`` does) and smooth
@@ -20,7 +21,9 @@ velocity from vision) or ``kalman`` (the vision estimates filtered; attitude fro
 the smoother always runs on the camera's tracks alone. ``--imu-attitude`` sets the scenario's
 ``imu_attitude`` (the ``imu`` observer's attitude: its complementary filter or the ideal AHRS;
 default: the scenario's default); ``--kalman-attitude`` sets ``kalman_attitude`` (the
-``kalman`` observer's attitude and rates: each frame's, or filtered on the commanded moments).
+``kalman`` observer's attitude and rates: each frame's, or filtered on the commanded moments)
+and ``--kalman-position`` ``kalman_position`` (its position filter's known input: none, or the
+commanded thrust).
 """
 
 from __future__ import annotations
@@ -85,10 +88,13 @@ def main() -> None:
     ap.add_argument("--observer", default="vision", choices=("vision", "imu", "kalman"))
     ap.add_argument("--imu-attitude", default=None, choices=("filter", "ideal"))
     ap.add_argument("--kalman-attitude", default=None, choices=("vision", "model"))
+    ap.add_argument("--kalman-position", default=None, choices=("constant_velocity", "model"))
     a = ap.parse_args()
     extra = {} if a.imu_attitude is None else {"imu_attitude": a.imu_attitude}
     if a.kalman_attitude is not None:
         extra["kalman_attitude"] = a.kalman_attitude
+    if a.kalman_position is not None:
+        extra["kalman_position"] = a.kalman_position
     for name in a.conditions.split(","):
         rows = []
         for seed in (int(s) for s in a.seeds.split(",")):

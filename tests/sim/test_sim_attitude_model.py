@@ -260,3 +260,21 @@ def test_delayed_measurement_predicted_forward_equals_the_undelayed_filter(calm:
         assert np.linalg.norm(w_p - w_true) < 1e-4, i
     assert max(errs_model) < 1e-5
     assert np.mean(errs_cv) > 20.0 * np.mean(errs_model)
+
+
+def test_the_commanded_thrust_gives_the_plants_translation(calm: Flight) -> None:
+    """The known input of ``kalman_position = "model"``: over 0.1 s from a frame, the velocity
+    and position change the commanded thrust produces along the filtered attitude
+    (``R f_b(u)/m + g e3``) are the plant's (no air here: that is all its translation) to
+    1e-4 m/s and 1e-4 m, on changes of up to metres per second."""
+    run = _filter(calm, 1e-6, 1e-6, seed=1, q=1e-3)
+    L = 100
+    biggest = 0.0
+    for n in calm.frame_steps[60:-10]:
+        _, _, dp, dv = run.filt.carry(run.snapshots[n], n + L)  # type: ignore[arg-type]
+        x0, x1 = np.array(calm.states[n]), np.array(calm.states[n + L])
+        true_dv = x1[3:6] - x0[3:6]
+        true_dp = x1[0:3] - x0[0:3] - x0[3:6] * (L * 1e-3)
+        assert np.linalg.norm(dv - true_dv) < 1e-4 and np.linalg.norm(dp - true_dp) < 1e-4
+        biggest = max(biggest, float(np.linalg.norm(true_dv)))
+    assert biggest > 0.5

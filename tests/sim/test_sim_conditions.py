@@ -231,6 +231,7 @@ def test_air_keys_on_a_ship_deck_are_refused_naming_the_key(tmp_path: Path, line
         ("imu_rate_hz=0", "imu_rate_hz"),
         ("imu_attitude=filter|magic", "imu_attitude"),
         ("kalman_attitude=model|magic", "kalman_attitude"),
+        ("kalman_position=constant_velocity|model", "kalman_position"),
         ("ahrs_tilt_kp_per_s=0.1|-1", "ahrs_tilt_kp_per_s"),
     ],
 )

@@ -14,6 +14,7 @@ from _cli import run_command
 
 from vislog.cli.simulate import register
 from vislog.geometry.so3 import log_so3
+from vislog.sim.attitude_design import attitude_timing
 from vislog.sim.closed_loop import SimResult, run_closed_loop
 from vislog.sim.observers import KalmanObserver, ModelKalmanObserver, build_observer
 from vislog.sim.scenario import Scenario
@@ -76,16 +77,32 @@ def test_model_lands_fig4_and_flies_an_attitude_closer_to_the_truth(
 def test_latency_is_bridged_with_the_stored_commands() -> None:
     """With 0.1 s of camera latency and the servo and flapping lags, the estimate the
     controller uses (the exposure's filter state carried to the tick with the commands since)
-    is at most half as far from the truth as the per-frame attitude carried at constant rate."""
-    errs = {}
-    for mode in ("vision", "model"):
-        sc = replace(SHORT, **LAGS, camera_latency_s=0.1, kalman_attitude=mode)  # type: ignore[arg-type]
+    is at most half as far from the truth as the per-frame attitude carried at constant rate;
+    with ``kalman_position = "model"`` its velocity, carried with the commanded thrust, at most
+    half as far as the constant-velocity one."""
+    errs, verr = {}, {}
+    for att, pos in (("vision", "constant_velocity"), ("model", "constant_velocity"),
+                     ("model", "model")):  # fmt: skip
+        sc = replace(SHORT, **LAGS, camera_latency_s=0.1, kalman_attitude=att, kalman_position=pos)  # type: ignore[arg-type]
         setup = build_observer("kalman", sc, seed=1, flow_noise_pxps=2.0)
         res = run_closed_loop(sc, setup.observer)
         assert np.nanmin(res.est_age_s) >= 0.1 - 1e-9
-        errs[mode] = _used_errors(res)
-    assert errs["model"][0] < 0.5 * errs["vision"][0], errs
-    assert errs["model"][1] < 0.5 * errs["vision"][1], errs
+        errs[att, pos] = _used_errors(res)
+        ok = np.isfinite(res.est_v_w).all(axis=1)
+        verr[att, pos] = float(np.sqrt(((res.est_v_w[ok] - res.v_w[ok]) ** 2).sum(1).mean()))
+    m, v = errs["model", "constant_velocity"], errs["vision", "constant_velocity"]
+    assert m[0] < 0.5 * v[0] and m[1] < 0.5 * v[1], errs
+    assert verr["model", "model"] < 0.5 * verr["model", "constant_velocity"], verr
+
+
+def test_the_attitude_design_sees_no_camera_delay_in_the_filtered_attitude() -> None:
+    """``lag_aware`` designs for the delay the attitude has: the camera's for each frame's,
+    none for the attitude carried to the tick with the commands."""
+    sc = replace(SHORT, **LAGS, camera_latency_s=0.1)  # type: ignore[arg-type]
+    vis = build_observer("kalman", sc, seed=0).observer
+    mod = build_observer("kalman", replace(sc, kalman_attitude="model"), seed=0).observer
+    assert attitude_timing(sc, vis) == pytest.approx((0.1, 1 / 30))
+    assert attitude_timing(sc, mod) == (0.0, 0.0)
 
 
 def _simulate(*args: object) -> tuple[int, str]:
@@ -94,14 +111,14 @@ def _simulate(*args: object) -> tuple[int, str]:
 
 def test_kalman_attitude_key_is_recorded_and_bad_values_name_the_key(tmp_path: Path) -> None:
     toml = tmp_path / "s.toml"
-    toml.write_text('kalman_attitude = "model"\n')
+    toml.write_text('kalman_attitude = "model"\nkalman_position = "model"\n')
     rc, err = _simulate(
         toml, "-o", tmp_path / "x.mcap", "--csv-dir", tmp_path / "c", "--duration", 0.5,
         "--observer", "kalman",
     )  # fmt: skip
     assert rc == 0, err
     sim = json.loads((tmp_path / "c" / "summary.json").read_text())["simulation"]
-    assert sim["kalman_attitude"] == "model"
+    assert sim["kalman_attitude"] == "model" and sim["kalman_position"] == "model"
     toml.write_text('kalman_attitude = "magic"\n')
     rc, err = _simulate(toml, "-o", tmp_path / "y.mcap")
     assert rc == 1
@@ -115,3 +132,9 @@ def test_kalman_attitude_key_is_recorded_and_bad_values_name_the_key(tmp_path: P
     assert err.startswith("vislog: error:") and err.count("\n") == 1
     assert "key 'kalman_attitude'" in err and "static pad" in err
     assert not (tmp_path / "z.mcap").exists()
+    # The commanded thrust is rotated by the filter's attitude: kalman_position needs it.
+    toml.write_text('kalman_position = "model"\n')
+    rc, err = _simulate(toml, "-o", tmp_path / "w.mcap")
+    assert rc == 1
+    assert err.startswith("vislog: error:") and err.count("\n") == 1
+    assert "key 'kalman_position'" in err and "kalman_attitude" in err

@@ -82,6 +82,7 @@ CONDITION_COLUMNS = (
     "accel_bias_rw_mps3_rthz",
     "imu_attitude",
     "kalman_attitude",
+    "kalman_position",
     "ahrs_tilt_kp_per_s",
     "ahrs_tilt_ki_per_s2",
     "ahrs_heading_kp_per_s",

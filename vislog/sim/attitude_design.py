@@ -62,13 +62,16 @@ def attitude_timing(
     and the IMU's period (0 if untimed); any other the camera's ``exposure_s / 2 +
     camera_latency_s`` (to the physics step) and the observer's period. ``ins_attitude``: the
     ship-deck loop, whose controller takes an ideal INS's attitude at each tick for an observer
-    without an IMU (:mod:`vislog.sim.deck_loop`, "Attitude"): ``(0, 0)`` there."""
+    without an IMU (:mod:`vislog.sim.deck_loop`, "Attitude"): ``(0, 0)`` there. An observer
+    whose attitude is carried to every tick with the commands (``attitude_at_tick``: the
+    ``kalman`` observer with ``kalman_attitude = "model"``) has ``(0, 0)`` too: the camera's
+    delay and period do not reach its attitude, only its filter's error does."""
     clock = CameraClock(scenario, scenario.physics_hz, float(observer.rate_hz))
     imu = getattr(observer, "attitude_now", None) is not None
     if clock.imu_attitude(observer) or (ins_attitude and imu):
         rate = float(getattr(observer, "imu_rate_hz", 0.0))
         return 0.0, (1.0 / rate if rate > 0.0 else 0.0)
-    if ins_attitude:
+    if ins_attitude or getattr(observer, "attitude_at_tick", False):
         return 0.0, 0.0
     return clock.delay_steps / scenario.physics_hz, 1.0 / float(observer.rate_hz)
 

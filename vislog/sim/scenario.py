@@ -52,6 +52,10 @@ IMU_ATTITUDE_MODES = ("filter", "ideal")
 #: each frame's vision estimate, or from its filter on the commanded moments
 #: (:mod:`vislog.sim.observers.attitude_model`).
 KALMAN_ATTITUDE_MODES = ("vision", "model")
+#: Values of :attr:`Scenario.kalman_position`: the ``kalman`` observer's position filter with
+#: white acceleration alone, or with the commanded thrust's acceleration as its known input
+#: (needs ``kalman_attitude = "model"``).
+KALMAN_POSITION_MODES = ("constant_velocity", "model")
 #: Default gains of that filter (``docs/simulation.md`` §9, "IMU"): tilt from the accelerometer
 #: ``k_P`` 1/s, ``k_I`` 1/s^2; heading from the camera ``k_P`` 1/s, ``k_I`` 1/s^2.
 AHRS_TILT_KP_PER_S = 0.1
@@ -165,6 +169,10 @@ class Scenario:
         Where the ``kalman`` observer's attitude and rates come from
         (:data:`KALMAN_ATTITUDE_MODES`): each frame's vision estimate, or a filter of them whose
         process model is the rotation driven by the commanded moments.
+    kalman_position : {"constant_velocity", "model"}
+        The ``kalman`` observer's position filter (:data:`KALMAN_POSITION_MODES`): white
+        acceleration, or the commanded thrust's acceleration plus white acceleration (with
+        ``kalman_attitude = "model"`` only).
     ahrs_tilt_kp_per_s, ahrs_tilt_ki_per_s2, ahrs_heading_kp_per_s, ahrs_heading_ki_per_s2 : float
         That filter's gains: proportional (1/s) and integral (1/s^2) of the accelerometer's tilt
         and of the camera's heading corrections (:class:`vislog.sim.observers.ahrs.AhrsGains`).
@@ -227,6 +235,7 @@ class Scenario:
     accel_bias_rw_mps3_rthz: float = ACCEL_BIAS_RW_MPS3_RTHZ
     imu_attitude: str = "filter"
     kalman_attitude: str = "vision"
+    kalman_position: str = "constant_velocity"
     ahrs_tilt_kp_per_s: float = AHRS_TILT_KP_PER_S
     ahrs_tilt_ki_per_s2: float = AHRS_TILT_KI_PER_S2
     ahrs_heading_kp_per_s: float = AHRS_HEADING_KP_PER_S
@@ -405,6 +414,7 @@ CONDITION_KEYS = (
     "accel_bias_rw_mps3_rthz",
     "imu_attitude",
     "kalman_attitude",
+    "kalman_position",
     "ahrs_tilt_kp_per_s",
     "ahrs_tilt_ki_per_s2",
     "ahrs_heading_kp_per_s",
@@ -440,6 +450,19 @@ def _check_conditions(sc: Scenario) -> None:
                 raise ValueError(
                     f"key 'kalman_attitude': must be one of {', '.join(KALMAN_ATTITUDE_MODES)}, "
                     f"got {value!r}"
+                )
+            continue
+        if name == "kalman_position":
+            if value not in KALMAN_POSITION_MODES:
+                raise ValueError(
+                    f"key 'kalman_position': must be one of {', '.join(KALMAN_POSITION_MODES)}, "
+                    f"got {value!r}"
+                )
+            if value == "model" and sc.kalman_attitude != "model":
+                raise ValueError(
+                    "key 'kalman_position': 'model' rotates the commanded thrust by the attitude "
+                    'filter\'s attitude: it needs kalman_attitude = "model", got '
+                    f"{sc.kalman_attitude!r}"
                 )
             continue
         if name == "attitude_gains":

@@ -80,6 +80,10 @@ __all__ = [
     "predict_estimate",
 ]
 
+#: White acceleration of the ``kalman`` position filter about the commanded thrust's
+#: (``kalman_position = "model"``), m/s² per sqrt(Hz) (``docs/simulation.md`` §9).
+MODEL_ACCEL_STD_MPS2 = 0.3
+
 #: Observer kinds of :func:`build_observer` (and ``vislog simulate --observer``).
 OBSERVER_KINDS = ("vision", "truth", "imu", "kalman")
 
@@ -253,7 +257,14 @@ def build_observer(
         accel = CommandedAcceleration(
             design, actuator_config(scenario), scenario.physics_dt_ns, trim=u_trim.as_tuple()
         )
-        vision = ModelKalmanObserver(cam, reference, accel)
+        position_model = scenario.kalman_position == "model"
+        vision = ModelKalmanObserver(
+            cam,
+            reference,
+            accel,
+            KalmanConfig(accel_std_mps2=MODEL_ACCEL_STD_MPS2) if position_model else None,
+            position_model=position_model,
+        )
     else:
         vision = KalmanObserver(cam, reference)
     return VisionSetup(

@@ -165,6 +165,10 @@ class CommandedAcceleration:
         self._cmd: tuple[float, float, float, float] | None = None
         self.S1: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)]
         self.S2: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)]
+        #: The same integrals of the rotor's specific force ``f_b(u) / m`` (body frame, m/s²;
+        #: m/s, m): the translation's known input (``kalman_position = "model"``).
+        self.G1: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)]
+        self.G2: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)]
 
     def step_of(self, t_ns: int) -> int:
         """Grid index nearest to ``t_ns``."""
@@ -191,14 +195,17 @@ class CommandedAcceleration:
     def fill(self, m: int) -> None:
         """Extend ``S1``, ``S2`` to index ``m`` with the current command held."""
         k, h, Ji = self.k, self.h, self._Ji
-        S1, S2 = self.S1, self.S2
+        S1, S2, G1, G2 = self.S1, self.S2, self.G1, self.G2
         hh = 0.5 * h * h
+        im = 1.0 / k.m
         while len(S1) - 1 < m:
             if self._cmd is None:
                 ax = ay = az = 0.0
+                fx, fy, fz = 0.0, 0.0, -k.g  # hover: the rotor carries the weight
             else:
                 u = self._act.step(self._cmd, h) if self._act is not None else self._cmd
-                _, _, _, tx, ty, tz = _wrench(*_saturate4(u[0], u[1], u[2], u[3], k), k)
+                fx, fy, fz, tx, ty, tz = _wrench(*_saturate4(u[0], u[1], u[2], u[3], k), k)
+                fx, fy, fz = fx * im, fy * im, fz * im
                 ax = Ji[0][0] * tx + Ji[0][1] * ty + Ji[0][2] * tz
                 ay = Ji[1][0] * tx + Ji[1][1] * ty + Ji[1][2] * tz
                 az = Ji[2][0] * tx + Ji[2][1] * ty + Ji[2][2] * tz
@@ -206,6 +213,10 @@ class CommandedAcceleration:
             S2.append((s2[0] + s1[0] * h + ax * hh, s2[1] + s1[1] * h + ay * hh,
                        s2[2] + s1[2] * h + az * hh))  # fmt: skip
             S1.append((s1[0] + ax * h, s1[1] + ay * h, s1[2] + az * h))
+            g1, g2 = G1[-1], G2[-1]
+            G2.append((g2[0] + g1[0] * h + fx * hh, g2[1] + g1[1] * h + fy * hh,
+                       g2[2] + g1[2] * h + fz * hh))  # fmt: skip
+            G1.append((g1[0] + fx * h, g1[1] + fy * h, g1[2] + fz * h))
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -301,15 +312,53 @@ class ModelAttitudeFilter:
         self, R_w_b: FloatArray, omega_b: FloatArray, a: int, b: int
     ) -> tuple[FloatArray, FloatArray]:
         """``(R_w_b, ω_b)`` carried from grid ``a`` to ``b`` in chunks of at most ``chunk_s``."""
+        R, w, _, _ = self._carry(R_w_b, omega_b, a, b, translation=False)
+        return R, w
+
+    def _carry(
+        self, R_w_b: FloatArray, omega_b: FloatArray, a: int, b: int, *, translation: bool
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """:meth:`_mean` and, with ``translation``, the known part of the translation over
+        ``[t_a, t_b]``: ``Δv = ∫ (R f_b/m + g e3) dt`` (m/s) and ``Δp = ∬ (R f_b/m + g e3) dt²``
+        (m; from zero velocity), with ``R`` per chunk the mean of its end attitudes (``w``,
+        NED). Without ``translation`` both are zero."""
         R: list[list[float]] = np.asarray(R_w_b, dtype=np.float64).tolist()
         w0, w1, w2 = np.asarray(omega_b, dtype=np.float64).tolist()
         w = (w0, w1, w2)
+        acc = self.accel
+        G1, G2, h, g = acc.G1, acc.G2, acc.h, acc.k.g
+        V = [0.0, 0.0, 0.0]
+        D = [0.0, 0.0, 0.0]
         s = a
         while s < b:
             e = min(b, s + self.chunk)
-            R, w = self._mean_chunk(R, w, s, e)
+            R_e, w = self._mean_chunk(R, w, s, e)
+            if translation:
+                dt = (e - s) * h
+                g1s, g1e, g2s, g2e = G1[s], G1[e], G2[s], G2[e]
+                d1 = [g1e[i] - g1s[i] for i in range(3)]
+                d2 = [g2e[i] - g2s[i] - g1s[i] * dt for i in range(3)]
+                for i in range(3):
+                    Ri = [0.5 * (R[i][j] + R_e[i][j]) for j in range(3)]
+                    dv = Ri[0] * d1[0] + Ri[1] * d1[1] + Ri[2] * d1[2]
+                    dp = Ri[0] * d2[0] + Ri[1] * d2[1] + Ri[2] * d2[2]
+                    if i == 2:
+                        dv += g * dt
+                        dp += 0.5 * g * dt * dt
+                    D[i] += V[i] * dt + dp
+                    V[i] += dv
+            R = R_e
             s = e
-        return np.array(R), np.array(w)
+        return np.array(R), np.array(w), np.array(D), np.array(V)
+
+    def carry(
+        self, state: AttitudeState, step: int
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``(R_w_b, ω_b, Δp_w, Δv_w)``: :meth:`predict_mean` of ``state`` to grid ``step`` and
+        the commanded thrust's part of the translation over the interval (:meth:`_carry`)."""
+        return self._carry(
+            state.R_w_b, state.omega_b, state.step, max(step, state.step), translation=True
+        )
 
     def predict_mean(self, state: AttitudeState, step: int) -> tuple[FloatArray, FloatArray]:
         """``(R_w_b, ω_b)`` of ``state`` carried to grid ``step`` (no covariance; the prediction

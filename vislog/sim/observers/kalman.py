@@ -88,6 +88,8 @@ class ConstantVelocityKalman:
         self.x = np.zeros(6)
         self.P = np.eye(6) * 1e6
         self.initialized = False
+        #: Normalized innovations squared of every update, ``("p" or "v", nis)``, in order.
+        self.nis_log: list[tuple[str, float]] = []
 
     def reset(self, p: FloatArray, v: FloatArray, pos_std: float, vel_std: float) -> None:
         """Start from a measurement pair."""
@@ -95,8 +97,9 @@ class ConstantVelocityKalman:
         self.P = np.diag([pos_std**2] * 3 + [vel_std**2] * 3)
         self.initialized = True
 
-    def predict(self, dt: float) -> None:
-        """Propagate by ``dt`` seconds."""
+    def predict(self, dt: float, known: tuple[FloatArray, FloatArray] | None = None) -> None:
+        """Propagate by ``dt`` seconds; ``known = (Δp, Δv)`` (m, m/s) adds a known input's
+        part of the motion over the interval (``kalman_position = "model"``)."""
         if dt <= 0:
             return
         # The white-acceleration model shared with the offline smoother (vislog.fusion.motion;
@@ -106,6 +109,8 @@ class ConstantVelocityKalman:
         F, Q0 = integrator_chain_3d(dt, 2)
         Q = self.q * Q0
         self.x = F @ self.x
+        if known is not None:
+            self.x = self.x + np.concatenate(known)
         self.P = F @ self.P @ F.T + Q
 
     def update(self, z: FloatArray, which: str, std: float, gate_nis: float) -> bool:
@@ -120,6 +125,7 @@ class ConstantVelocityKalman:
         S = self.P[sl, sl] + np.eye(3) * std**2
         Sinv = np.linalg.inv(S)
         nis = float(y @ Sinv @ y)
+        self.nis_log.append((which, nis))
         if not np.isfinite(nis) or nis > gate_nis:
             return False
         Kg = self.P @ H.T @ Sinv
@@ -196,7 +202,7 @@ class KalmanObserver(VisionObserverBase):
         vel_ok = res is not None and bool(res.velocity_ok[0])
         self._attitude_update(int(t_ns), res, pose_ok, vel_ok)
         if self._t_ns is not None:
-            self.kf.predict((t_ns - self._t_ns) * 1e-9)
+            self._position_predict(self._t_ns, int(t_ns))
         self._t_ns = int(t_ns)
         acc_p = acc_v = False
         if pose_ok and self._R_w_b is not None:
@@ -245,3 +251,7 @@ class KalmanObserver(VisionObserverBase):
     def _attitude_valid(self, t_ns: int) -> bool:
         """Whether the attitude in use may be flown at ``t_ns`` (always, unfiltered)."""
         return True
+
+    def _position_predict(self, t0_ns: int, t_ns: int) -> None:
+        """Propagate the position filter from the last frame ``t0_ns`` to ``t_ns``."""
+        self.kf.predict((t_ns - t0_ns) * 1e-9)

@@ -32,7 +32,7 @@ from vislog.sim.observers.attitude_model import (
     CommandedAcceleration,
     ModelAttitudeFilter,
 )
-from vislog.sim.observers.base import StateEstimate, predict_estimate
+from vislog.sim.observers.base import FloatArray, StateEstimate, predict_estimate
 from vislog.sim.observers.kalman import KalmanConfig, KalmanObserver
 from vislog.sim.state import RigidBodyState
 
@@ -49,7 +49,16 @@ class ModelKalmanObserver(KalmanObserver):
     accel : CommandedAcceleration
         The design model's response to the commands (servo and rotor lags, moment map).
     attitude_config : AttitudeFilterConfig, optional
+    position_model : bool
+        ``kalman_position = "model"``: the position filter's prediction adds the commanded
+        thrust's acceleration ``R f_b(u)/m + g e3`` (the attitude filter's attitude), and its
+        white acceleration is ``config.accel_std_mps2`` about that.
     """
+
+    #: Its attitude and rates at a control tick are carried there with the commands: the
+    #: attitude design (:func:`vislog.sim.attitude_design.attitude_timing`) sees no camera
+    #: delay in them.
+    attitude_at_tick = True
 
     def __init__(
         self,
@@ -59,18 +68,22 @@ class ModelKalmanObserver(KalmanObserver):
         config: KalmanConfig | None = None,
         attitude_config: AttitudeFilterConfig | None = None,
         *,
+        position_model: bool = False,
         refine: bool = True,
         robust: bool = False,
     ) -> None:
         super().__init__(camera_sim, reference, config, refine=refine, robust=robust)
         self.attitude = "model"
+        self.position_model = bool(position_model)
         self.accel = accel
         self.attitude_filter = ModelAttitudeFilter(
             accel, AttitudeFilterConfig() if attitude_config is None else attitude_config
         )
         self._last_attitude_ns: int | None = None
         self._snapshots: dict[int, AttitudeState] = {}
-        self._pred: tuple[int, AttitudeState] | None = None
+        #: The last tick's prediction: (delivered frame's stamp, state at the tick, Δp, Δv
+        #: of the commanded thrust since the frame).
+        self._pred: tuple[int, AttitudeState, FloatArray, FloatArray] | None = None
         #: Per frame: (attitude accepted, rate accepted) by the attitude filter.
         self.attitude_accepted: list[tuple[bool, bool]] = []
 
@@ -137,27 +150,46 @@ class ModelKalmanObserver(KalmanObserver):
             and (t_ns - self._last_attitude_ns) * 1e-9 <= self.attitude_filter.config.max_coast_s
         )
 
+    def _position_predict(self, t0_ns: int, t_ns: int) -> None:
+        """With ``position_model``: the constant-velocity prediction plus the commanded
+        thrust's part of the motion from the frame ``t0_ns`` (its attitude filter state) to
+        ``t_ns``."""
+        snap = self._snapshots.get(t0_ns) if self.position_model else None
+        if snap is None:
+            super()._position_predict(t0_ns, t_ns)
+            return
+        _, _, dp, dv = self.attitude_filter.carry(snap, self.accel.step_of(t_ns))
+        self.kf.predict((t_ns - t0_ns) * 1e-9, (dp, dv))
+
     def predict(self, held: StateEstimate, t_ns: int, truth: RigidBodyState) -> StateEstimate:
         """``held`` (a delivered estimate) at the tick ``t_ns``: its frame's attitude filter
-        state carried forward with the commands since (``truth`` is not used), its position and
-        velocity by constant velocity."""
+        state carried forward with the commands since (``truth`` is not used); its position and
+        velocity by constant velocity, plus with ``position_model`` the commanded thrust's
+        part of the motion since the frame."""
         snap = self._snapshots.get(int(held.t_ns))
         if snap is None:
             return predict_estimate(held, t_ns)
         step = self.accel.step_of(t_ns)
-        start = snap
-        if self._pred is not None and self._pred[0] == held.t_ns and self._pred[1].step <= step:
-            start = self._pred[1]
+        start, D0, V0 = snap, np.zeros(3), np.zeros(3)
+        cached = self._pred
+        if cached is not None and cached[0] == held.t_ns and cached[1].step <= step:
+            start, D0, V0 = cached[1], cached[2], cached[3]
         else:
             for k in [k for k in self._snapshots if k < held.t_ns]:
                 del self._snapshots[k]
-        R, w = self.attitude_filter.predict_mean(start, step)
-        self._pred = (int(held.t_ns), AttitudeState(step=step, R_w_b=R, omega_b=w, P=snap.P))
+        if self.position_model:
+            R, w, D, V = self.attitude_filter.carry(start, step)
+            D = D0 + V0 * ((step - start.step) * self.accel.h) + D
+            V = V0 + V
+        else:
+            R, w = self.attitude_filter.predict_mean(start, step)
+            D, V = D0, V0
+        self._pred = (int(held.t_ns), AttitudeState(step=step, R_w_b=R, omega_b=w, P=snap.P), D, V)
         dt = (int(t_ns) - int(held.t_ns)) * 1e-9
         return StateEstimate(
             t_ns=int(t_ns),
-            p_w_b=held.p_w_b + held.v_w * dt,
-            v_w=held.v_w,
+            p_w_b=held.p_w_b + held.v_w * dt + D,
+            v_w=held.v_w + V,
             R_w_b=R,
             omega_b=w,
             valid=held.valid,
