@@ -27,8 +27,11 @@ Measurements whose normalized innovation squared exceeds
 (prediction only) for at most ``max_coast_s`` before it reports ``valid=False``; the next
 measurement pair after such a gap re-initializes the filter.
 
-Attitude and body rates are not filtered: they come from the vision pose and the differential
-estimate (``attitude="vision"``) or from the simulated IMU (``attitude="imu"``).
+Attitude and body rates are not filtered here: they come from the vision pose and the
+differential estimate (``attitude="vision"``) or from the simulated IMU (``attitude="imu"``).
+:class:`~vislog.sim.observers.kalman_model.ModelKalmanObserver` filters them on the commanded
+moments (``kalman_attitude = "model"``) and can give this filter the commanded thrust as its
+known input (``kalman_position = "model"``: :meth:`ConstantVelocityKalman.predict`'s ``known``).
 """
 
 from __future__ import annotations
