@@ -14,7 +14,10 @@ a shared machine) and the real-time factor (simulated seconds per wall / CPU sec
 ensemble the aggregate over all its flights. ``--profile`` prints the cProfile breakdown of one
 vision flight instead. ``--only imu`` flies the Fig. 4 landing with the ``imu`` observer, its
 attitude from the complementary filter (``imu_attitude = "filter"``) and from the ideal AHRS,
-interleaved, and prints the filter's cost as a ratio of the two in the same run.
+interleaved, and prints the filter's cost as a ratio of the two in the same run. ``--only
+kalman`` likewise flies the ``kalman`` observer with ``kalman_attitude = "vision"``,
+``"model"`` and ``"model"`` with ``kalman_position = "model"`` (the filters on the commanded
+moments and thrust) and prints their cost against ``vision``.
 """
 
 from __future__ import annotations
@@ -103,13 +106,45 @@ def _imu_pair(repeat: int) -> None:
     print(f"imu observer: filter / ideal CPU time (medians, same run) {ratio:.2f}x")
 
 
+def _kalman_modes(repeat: int) -> None:
+    """The ``kalman`` observer's Fig. 4 landing with each frame's attitude, with the attitude
+    filter on the commanded moments, and with the commanded thrust in the position filter too,
+    interleaved; the filters' cost as ratios of CPU medians in the same run."""
+    modes = {
+        "vision": {},
+        "model": {"kalman_attitude": "model"},
+        "model+position": {"kalman_attitude": "model", "kalman_position": "model"},
+    }
+    walls: dict[str, list[float]] = {m: [] for m in modes}
+    cpus: dict[str, list[float]] = {m: [] for m in modes}
+    sims: dict[str, SimResult] = {}
+    for _ in range(repeat):
+        for mode, keys in modes.items():
+            sc = replace(Scenario(), **keys)  # type: ignore[arg-type]
+            observer = build_observer("kalman", sc, seed=0, flow_noise_pxps=sc.noise_px).observer
+            t0, c0 = time.perf_counter(), time.process_time()
+            sims[mode] = run_closed_loop(sc, observer)
+            walls[mode].append(time.perf_counter() - t0)
+            cpus[mode].append(time.process_time() - c0)
+    for mode in modes:
+        res = sims[mode]
+        _report(f"kalman observer, {mode:14s} | fig4 landing", _sim_s(res), walls[mode],
+                cpus[mode], f"{res.outcome} (success={res.success})")  # fmt: skip
+    base = statistics.median(cpus["vision"])
+    for mode in ("model", "model+position"):
+        ratio = statistics.median(cpus[mode]) / base
+        print(f"kalman observer: {mode} / vision CPU time (medians, same run) {ratio:.2f}x")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="runs per case")
     parser.add_argument("--seeds", type=int, default=20, help="flights of the full ensemble")
     parser.add_argument("--short-seeds", type=int, default=200, help="flights, short ensemble")
     parser.add_argument("--short-duration", type=float, default=3.0, help="short flights, s")
-    parser.add_argument("--only", choices=["single", "ensemble", "imu"], help="run one part")
+    parser.add_argument(
+        "--only", choices=["single", "ensemble", "imu", "kalman"], help="run one part"
+    )
     parser.add_argument("--profile", action="store_true", help="cProfile one vision flight")
     args = parser.parse_args()
     base = Scenario()
@@ -123,6 +158,8 @@ def main() -> None:
         return
     if args.only in (None, "imu"):
         _imu_pair(args.repeat)
+    if args.only in (None, "kalman"):
+        _kalman_modes(args.repeat)
     if args.only in (None, "single"):
         cases = {
             "fig4 landing (1 kHz physics, 100 Hz control)": base,
