@@ -41,7 +41,13 @@ attitude the filter reports invalid and restarts from the next measurement pair.
 controller gets it ``camera_latency_s`` later and :meth:`ModelAttitudeFilter.predict_mean`
 carries it forward through the delay with the commands stored since (the delayed-measurement
 filter): nothing measured after the exposure is used, and nothing before the frame reaches the
-controller. Units: SI (s, rad, rad/s, N m, kg m²).
+controller.
+
+**Translation** (``kalman_position = "model"``). :class:`CommandedAcceleration` keeps the same
+integrals of the rotor's specific force ``f_b(u)/m``; :meth:`ModelAttitudeFilter.carry` rotates
+them by the filter's mean attitude per chunk and adds gravity, ``Δv = ∫(R f_b/m + g e3) dt``,
+``Δp = ∬(R f_b/m + g e3) dt²``: the position filter's known input. Units: SI (s, rad, rad/s,
+m, m/s, N m, kg m²; ``w`` NED, ``b`` FRD).
 """
 
 from __future__ import annotations
