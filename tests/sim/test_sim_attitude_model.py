@@ -41,10 +41,17 @@ class Flight:
     states: list[list[float]]  # true flat state at every step
 
 
-def _fly(duration_s: float, accel_noise: float, seed: int) -> Flight:
+def _fly(
+    duration_s: float,
+    accel_noise: float,
+    seed: int,
+    bias_rw: float = 0.0,
+    bias0: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> Flight:
     """The plant with the lags, commanded trim plus smooth and random cyclic / tail inputs every
-    10 ms, plus white angular acceleration of density ``accel_noise²`` ((rad/s²)²/Hz) as a
-    torque held over each 1 ms step."""
+    10 ms, plus an angular acceleration the commands do not explain, as a torque held over
+    each 1 ms step: white, of density ``accel_noise²`` ((rad/s²)²/Hz), and a bias starting at
+    ``bias0`` (rad/s²) with a random walk of density ``bias_rw²`` ((rad/s³)²/Hz)."""
     sc = replace(Scenario(), **LAGS)  # type: ignore[arg-type]
     state0, u_trim = hover_state(np.array([0.0, 0.0, -5.0]), 0.3, PARAMS)
     k = _pack(PARAMS)
@@ -60,6 +67,7 @@ def _fly(duration_s: float, accel_noise: float, seed: int) -> Flight:
     ticks = []
     Rs, ws, states = [], [], []
     cmd = trim
+    b = np.array(bias0, dtype=np.float64)
     for n in range(n_steps):
         t = n * h
         if n in fset:
@@ -76,9 +84,10 @@ def _fly(duration_s: float, accel_noise: float, seed: int) -> Flight:
             ticks.append((n, cmd))
         states.append(list(x))
         fx, fy, fz, tx, ty, tz = plant.wrench(x, cmd, n)
-        if accel_noise > 0.0:
-            d = J @ (accel_noise / np.sqrt(h) * rng.standard_normal(3))
+        if accel_noise > 0.0 or bias_rw > 0.0 or b.any():
+            d = J @ (b + accel_noise / np.sqrt(h) * rng.standard_normal(3))
             tx, ty, tz = tx + d[0], ty + d[1], tz + d[2]
+            b = b + bias_rw * np.sqrt(h) * rng.standard_normal(3)
         x = _rk4_rigid_c(x, (fx, fy, fz, tx, ty, tz), h, plant.c)
     return Flight(frames, np.array(Rs), np.array(ws), ticks, states)
 
@@ -94,12 +103,23 @@ class Run:
     snapshots: dict[int, object]
 
 
-def _filter(fl: Flight, sig_R: float, sig_w: float, seed: int, q: float, every: int = 1) -> Run:
+def _filter(
+    fl: Flight,
+    sig_R: float,
+    sig_w: float,
+    seed: int,
+    q: float,
+    every: int = 1,
+    bias: tuple[float, float] | None = None,
+) -> Run:
     """Run the filter over ``fl``: commands at their ticks, measurements of std ``sig_R`` rad
-    and ``sig_w`` rad/s at every ``every``-th frame, applied at their frame step."""
+    and ``sig_w`` rad/s at every ``every``-th frame, applied at their frame step; ``bias``:
+    ``(bias_std_radps3, bias_init_std_radps2)`` of the filter (default: its defaults)."""
     rng = np.random.default_rng(seed)
     acc = CommandedAcceleration(PARAMS, actuator_config(replace(Scenario(), **LAGS)), STEP_NS)  # type: ignore[arg-type]
     cfg = AttitudeFilterConfig(ang_accel_std_radps2=q, attitude_floor_rad=0.0, rate_floor_radps=0.0)
+    if bias is not None:
+        cfg = replace(cfg, bias_std_radps3=bias[0], bias_init_std_radps2=bias[1])
     filt = ModelAttitudeFilter(acc, cfg)
     CR, Cw = np.eye(3) * sig_R**2, np.eye(3) * sig_w**2
     ticks = dict(fl.ticks)
@@ -150,8 +170,9 @@ def calm() -> Flight:
 
 @pytest.fixture(scope="module")
 def noisy() -> Flight:
-    """40 s with white angular acceleration of 0.05 rad/s² per sqrt(Hz) injected as torque."""
-    return _fly(40.0, 0.05, seed=4)
+    """40 s with white angular acceleration of 0.05 rad/s² per sqrt(Hz) and a bias random walk
+    of 0.02 rad/s³ per sqrt(Hz) injected as torque."""
+    return _fly(40.0, 0.05, seed=4, bias_rw=0.02)
 
 
 @pytest.fixture(scope="module")
@@ -159,7 +180,7 @@ def noisy_run(noisy: Flight) -> Run:
     """The filter on ``noisy`` with the truth's process noise and vision-like measurements:
     attitude 1.7 deg and rate 0.035 rad/s RMS per frame (the loop's per-frame errors at 2 px,
     docs/simulation.md section 9)."""
-    return _filter(noisy, *VISION_LIKE, seed=2, q=0.05)
+    return _filter(noisy, *VISION_LIKE, seed=2, q=0.05, bias=(0.02, 0.1))
 
 
 #: Per-axis stds of the vision-like measurements: 1.7 deg and 0.035 rad/s RMS over 3 axes.
@@ -193,17 +214,27 @@ def test_noise_free_model_prediction_alone_tracks_the_truth(calm: Flight) -> Non
     assert _rms(run.w - calm.w) < 1e-4
 
 
-def _riccati_rms(q: float, s_R: float, s_w: float, dt: float) -> tuple[float, float]:
-    """Steady-state RMS (3 axes) of a per-axis double integrator ``[θ, ω]`` with white
-    acceleration ``q`` and both states measured every ``dt`` (the filtered covariance of the
-    discrete Riccati recursion, iterated to convergence): the filter's error if it is optimal."""
-    Fm = np.array([[1.0, dt], [0.0, 1.0]])
-    Qm = q * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
+def _riccati_rms(q: float, qb: float, s_R: float, s_w: float, dt: float) -> tuple[float, float]:
+    """Steady-state RMS (3 axes) of a per-axis chain ``[θ, ω, b]`` (``θ̇ = ω``, ``ω̇ = b + w``,
+    ``ḃ = w_b``, white ``w`` of density ``q`` and ``w_b`` of ``qb``) with ``θ`` and ``ω``
+    measured every ``dt``: the filtered covariance of the discrete Riccati recursion iterated
+    to convergence, the filter's error if it is optimal."""
+    Fm = np.array([[1.0, dt, dt**2 / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    d2, d3, d4, d5 = dt**2, dt**3, dt**4, dt**5
+    Qm = np.array(
+        [
+            [q * d3 / 3 + qb * d5 / 20, q * d2 / 2 + qb * d4 / 8, qb * d3 / 6],
+            [q * d2 / 2 + qb * d4 / 8, q * dt + qb * d3 / 3, qb * d2 / 2],
+            [qb * d3 / 6, qb * d2 / 2, qb * dt],
+        ]
+    )
+    H = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     Rm = np.diag([s_R**2, s_w**2])
-    P = np.eye(2)
-    for _ in range(3000):
+    P = np.eye(3)
+    for _ in range(5000):
         P = Fm @ P @ Fm.T + Qm
-        P = P - P @ np.linalg.inv(P + Rm) @ P
+        K = P @ H.T @ np.linalg.inv(H @ P @ H.T + Rm)
+        P = P - K @ H @ P
     return float(np.sqrt(3 * P[0, 0])), float(np.sqrt(3 * P[1, 1]))
 
 
@@ -211,14 +242,14 @@ def test_with_vision_like_noise_the_filter_is_the_optimal_one(
     noisy: Flight, noisy_run: Run
 ) -> None:
     """Vision-like measurements (``VISION_LIKE``) on a flight with 0.05 rad/s² per sqrt(Hz) of
-    unexplained angular acceleration: the filtered errors are the steady-state Riccati ones of
-    a per-axis double integrator (within 15 %), below 0.3x (attitude) and 0.8x (rate) the raw
-    measurements'."""
+    unexplained white angular acceleration and a 0.02 rad/s³ per sqrt(Hz) bias random walk,
+    the filter's model: the filtered errors are the steady-state Riccati ones of a per-axis
+    chain (within 15 %), below 0.3x (attitude) and 0.8x (rate) the raw measurements'."""
     sR, sw = VISION_LIKE
     run = noisy_run
     skip = 30
     eR, ew = _att_rms(run.R[skip:], noisy.R[skip:]), _rms(run.w[skip:] - noisy.w[skip:])
-    pR, pw = _riccati_rms(0.05**2, sR, sw, 1.0 / 30.0)
+    pR, pw = _riccati_rms(0.05**2, 0.02**2, sR, sw, 1.0 / 30.0)
     assert abs(eR / pR - 1.0) < 0.15 and abs(ew / pw - 1.0) < 0.15, (eR, pR, ew, pw)
     assert pR < 0.3 * np.radians(1.7) and pw < 0.8 * 0.035
     assert eR < 0.3 * _att_rms(run.R_meas[skip:], noisy.R[skip:])
@@ -242,7 +273,9 @@ def test_delayed_measurement_predicted_forward_equals_the_undelayed_filter(calm:
     """A frame's update at its exposure step, carried forward through a latency L = 0.1 s with
     the stored commands, equals (noise-free) the filter that had the frame L later's update,
     and the truth; holding the rate constant instead (no command history) is off by far more."""
-    run = _filter(calm, 1e-6, 1e-6, seed=1, q=1e-3)
+    # Measurements to 1e-8: the filter's own noise (its bias estimate's, from rate differences)
+    # is then far below the tolerances.
+    run = _filter(calm, 1e-8, 1e-8, seed=1, q=1e-3)
     L = 100  # steps (1 ms): three frames later, so the undelayed filter has a frame there
     errs_model, errs_cv = [], []
     for i, n in enumerate(calm.frame_steps[60:-10], start=60):
@@ -278,3 +311,21 @@ def test_the_commanded_thrust_gives_the_plants_translation(calm: Flight) -> None
         assert np.linalg.norm(dv - true_dv) < 1e-4 and np.linalg.norm(dp - true_dp) < 1e-4
         biggest = max(biggest, float(np.linalg.norm(true_dv)))
     assert biggest > 0.5
+
+
+def test_an_unexplained_constant_moment_is_learned_as_the_bias() -> None:
+    """A constant angular acceleration the commands do not produce (0.4, -0.3, 1.0 rad/s²: of
+    the order of the ground effect's main-rotor torque near the pad, simulation.md section 9)
+    with vision-like noise: the filter's bias converges to it (within 0.1 rad/s² per axis over
+    the last 2 s), and its attitude and rate errors are at most half those of the same filter
+    without the bias state."""
+    d = (0.4, -0.3, 1.0)
+    fl = _fly(8.0, 0.0, seed=6, bias0=d)
+    with_b = _filter(fl, *VISION_LIKE, seed=3, q=0.03)
+    without = _filter(fl, *VISION_LIKE, seed=3, q=0.03, bias=(0.0, 0.0))
+    assert with_b.filt.state is not None
+    assert np.allclose(with_b.filt.state.bias, d, atol=0.1), with_b.filt.state.bias
+    skip = 60
+    eb = _att_rms(with_b.R[skip:], fl.R[skip:]), _rms(with_b.w[skip:] - fl.w[skip:])
+    e0 = _att_rms(without.R[skip:], fl.R[skip:]), _rms(without.w[skip:] - fl.w[skip:])
+    assert eb[0] < 0.5 * e0[0] and eb[1] < 0.5 * e0[1], (eb, e0)

@@ -8,12 +8,15 @@ the flight computer knows exactly: the controls it commanded. This module is tha
 
 **Process model.** The rigid body's rotation (paper eq. (12)-(13), body frame FRD)::
 
-    Ṙ_w_b = R_w_b hat(ω_b),      ω̇_b = J⁻¹ (τ_b(u) − ω_b × J ω_b) + w,   w ~ white, q I
+    Ṙ_w_b = R_w_b hat(ω_b),      ω̇_b = J⁻¹ (τ_b(u) − ω_b × J ω_b) + b + w,      ḃ = w_b
 
 with ``τ_b(u)`` the moment of the *applied* controls ``u`` (:func:`vislog.sim.dynamics._wrench`
 of the design model), which the commanded controls become through the model's servo and rotor
 lags (:class:`vislog.sim.actuators.Actuators`, the documented servo, thrust and flapping time
-constants, rate and travel limits) and ``q = ang_accel_std_radps2²`` ((rad/s²)²/Hz, per axis).
+constants, rate and travel limits), ``w`` white of density ``q = ang_accel_std_radps2²``
+((rad/s²)²/Hz, per axis) and ``b`` an angular-acceleration bias (the slowly changing moments
+the commands leave out, e.g. ground effect on the rotor torque) with a random walk ``w_b`` of
+density ``q_b = bias_std_radps3²``.
 The commands are held between control ticks; :class:`CommandedAcceleration` steps the actuator
 model at ``step_s`` with them and keeps the running integrals of the commanded angular
 acceleration ``α = J⁻¹ τ_b(u)``, so the rotation over any interval ``[t_a, t_b]`` is (``Δ =
@@ -25,10 +28,11 @@ taken linear over a chunk, from ``g_a = g(ω_a)`` to ``g_b = g(ω_a + ∫α dt +
 
 **Error state** (multiplicative on SO(3), the right perturbation of the per-frame pose
 covariance, :class:`vislog.estimation.estimates.FrameEstimates`): ``R_true = R exp(δθ)``,
-``ω_true = ω + δω``, ``x = [δθ (3), δω (3)]`` with covariance ``P`` (6 × 6)::
+``ω_true = ω + δω``, ``b_true = b + δb``, ``x = [δθ (3), δω (3), δb (3)]`` with covariance
+``P`` (9 × 9)::
 
-    F = [[exp(φ)ᵀ, Δ I], [0, I + A Δ]],     A = −J⁻¹ (hat(ω) J − hat(J ω))
-    Q = q [[Δ³/3 I, Δ²/2 I], [Δ²/2 I, Δ I]]
+    F = [[exp(φ)ᵀ, Δ I, Δ²/2 I], [0, I + A Δ, Δ I], [0, 0, I]],
+    A = −J⁻¹ (hat(ω) J − hat(J ω)),     Q: the exact one of the chain δθ ← δω ← δb for q, q_b
 
 **Measurements**, each applied at its exposure time: the vision attitude ``R_m = R exp(v)``,
 innovation ``r = log(Rᵀ R_m)``, ``H = [I, 0]``; the vision body rate ``ω_m = ω + v'``,
@@ -82,12 +86,18 @@ class AttitudeFilterConfig:
     ----------
     ang_accel_std_radps2 : float
         ``sqrt(q)``: white angular-acceleration process noise, rad/s² per sqrt(Hz), per body
-        axis: what the commanded moments do not explain. 0.03: the value whose rate
-        innovations are chi-square consistent in the simulated landings (mean NIS 2.7-3.2 for
-        3 dof, ``docs/simulation.md`` §9).
+        axis: what the commanded moments do not explain. 0.03 with ``bias_std_radps3 = 0.1``:
+        the values whose innovations are chi-square consistent in the simulated landings (mean
+        NIS 2.7-3.1 for 3 dof, ``docs/simulation.md`` §9).
     attitude_floor_rad, rate_floor_radps : float
         Added (in quadrature) to the per-frame attitude (rad) and rate (rad/s) stds, so that
         noise-free measurements keep the filter well posed.
+    bias_std_radps3 : float
+        Random walk of the angular-acceleration bias ``b`` (``ω̇ = … + b + w``), rad/s³ per
+        sqrt(Hz): the slowly changing moments the commands do not explain (ground effect on
+        the rotor torque, the design model's error).
+    bias_init_std_radps2 : float
+        Prior std of ``b`` at a (re)start, rad/s² (0 with ``bias_std_radps3 = 0``: no bias).
     gate_nis : float
         Innovation gate per 3-dof measurement (16.3 = 0.1 % false rejection).
     max_coast_s : float
@@ -102,13 +112,18 @@ class AttitudeFilterConfig:
     ang_accel_std_radps2: float = 0.03
     attitude_floor_rad: float = 1e-4
     rate_floor_radps: float = 1e-4
+    bias_std_radps3: float = 0.1
+    bias_init_std_radps2: float = 1.0
     gate_nis: float = 16.3
     max_coast_s: float = 1.0
     chunk_s: float = 0.01
     cov_chunk_s: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("ang_accel_std_radps2", "attitude_floor_rad", "rate_floor_radps"):
+        for name in (
+            "ang_accel_std_radps2", "attitude_floor_rad", "rate_floor_radps", "bias_std_radps3",
+            "bias_init_std_radps2",
+        ):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"AttitudeFilterConfig.{name} must be >= 0, got {v!r}")
@@ -227,12 +242,14 @@ class CommandedAcceleration:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class AttitudeState:
-    """The filter's state at grid step ``step``: ``R_w_b`` (3, 3), ``omega_b`` (3,) rad/s and
-    the error-state covariance ``P`` (6, 6) of ``[δθ_b rad, δω_b rad/s]``."""
+    """The filter's state at grid step ``step``: ``R_w_b`` (3, 3), ``omega_b`` (3,) rad/s, the
+    angular-acceleration bias ``bias`` (3,) rad/s² (what the commanded moments leave out) and
+    the error-state covariance ``P`` (9, 9) of ``[δθ_b rad, δω_b rad/s, δb rad/s²]``."""
 
     step: int
     R_w_b: FloatArray
     omega_b: FloatArray
+    bias: FloatArray
     P: FloatArray
 
 
@@ -251,6 +268,7 @@ class ModelAttitudeFilter:
         self.accel = accel
         self.config = config
         self.q = config.ang_accel_std_radps2**2
+        self.q_b = config.bias_std_radps3**2
         self.chunk = max(1, round(config.chunk_s / accel.h))
         self.cov_chunk = max(1, round(config.cov_chunk_s / accel.h))
         self._J: list[list[float]] = accel.J.tolist()
@@ -270,36 +288,45 @@ class ModelAttitudeFilter:
         """Start at grid ``step`` from a measurement pair and its covariances (3 × 3 each, the
         floors added)."""
         c = self.config
-        P = np.zeros((6, 6))
+        P = np.zeros((9, 9))
         P[:3, :3] = self._floored(cov_R, c.attitude_floor_rad)
-        P[3:, 3:] = self._floored(cov_w, c.rate_floor_radps)
+        P[3:6, 3:6] = self._floored(cov_w, c.rate_floor_radps)
+        P[6:, 6:] = np.eye(3) * c.bias_init_std_radps2**2
         self.state = AttitudeState(
             step=int(step), R_w_b=np.array(R_w_b, dtype=np.float64),
-            omega_b=np.array(omega_b, dtype=np.float64), P=P,
+            omega_b=np.array(omega_b, dtype=np.float64), bias=np.zeros(3), P=P,
         )  # fmt: skip
 
     def _mean_chunk(
-        self, R: list[list[float]], w: tuple[float, float, float], a: int, b: int
+        self,
+        R: list[list[float]],
+        w: tuple[float, float, float],
+        a: int,
+        b: int,
+        bias: tuple[float, float, float],
     ) -> tuple[list[list[float]], tuple[float, float, float]]:
-        """Mean over ``[t_a, t_b]`` (module docstring), on plain floats: ``(R_b rows, ω_b)``."""
+        """Mean over ``[t_a, t_b]`` (module docstring; the bias ``bias`` rad/s² added to the
+        commanded angular acceleration), on plain floats: ``(R_b rows, ω_b)``."""
         acc = self.accel
         acc.fill(b)
         dt = (b - a) * acc.h
         s1a, s1b, s2a, s2b = acc.S1[a], acc.S1[b], acc.S2[a], acc.S2[b]
         g0 = self._gyro(w)
-        w1 = tuple(w[i] + s1b[i] - s1a[i] + g0[i] * dt for i in range(3))
+        w1 = tuple(w[i] + s1b[i] - s1a[i] + (g0[i] + bias[i]) * dt for i in range(3))
         g1 = self._gyro(w1)  # type: ignore[arg-type]
         dd = dt * dt
         phi = [
-            w[i] * dt + (s2b[i] - s2a[i] - s1a[i] * dt) + (g0[i] / 3.0 + g1[i] / 6.0) * dd
+            w[i] * dt
+            + (s2b[i] - s2a[i] - s1a[i] * dt)
+            + (g0[i] / 3.0 + g1[i] / 6.0 + 0.5 * bias[i]) * dd
             for i in range(3)
         ]
         E = _exp_so3_rows(phi[0], phi[1], phi[2])
         R_b = [[r[0] * E[0][j] + r[1] * E[1][j] + r[2] * E[2][j] for j in range(3)] for r in R]
         w_b = (
-            w[0] + s1b[0] - s1a[0] + 0.5 * (g0[0] + g1[0]) * dt,
-            w[1] + s1b[1] - s1a[1] + 0.5 * (g0[1] + g1[1]) * dt,
-            w[2] + s1b[2] - s1a[2] + 0.5 * (g0[2] + g1[2]) * dt,
+            w[0] + s1b[0] - s1a[0] + (0.5 * (g0[0] + g1[0]) + bias[0]) * dt,
+            w[1] + s1b[1] - s1a[1] + (0.5 * (g0[1] + g1[1]) + bias[1]) * dt,
+            w[2] + s1b[2] - s1a[2] + (0.5 * (g0[2] + g1[2]) + bias[2]) * dt,
         )
         return R_b, w_b
 
@@ -315,22 +342,25 @@ class ModelAttitudeFilter:
         )
 
     def _mean(
-        self, R_w_b: FloatArray, omega_b: FloatArray, a: int, b: int
+        self, R_w_b: FloatArray, omega_b: FloatArray, bias: FloatArray, a: int, b: int
     ) -> tuple[FloatArray, FloatArray]:
-        """``(R_w_b, ω_b)`` carried from grid ``a`` to ``b`` in chunks of at most ``chunk_s``."""
-        R, w, _, _ = self._carry(R_w_b, omega_b, a, b, translation=False)
+        """``(R_w_b, ω_b)`` carried from grid ``a`` to ``b`` in chunks of at most ``chunk_s``
+        (the bias ``bias`` held)."""
+        R, w, _, _ = self._carry(R_w_b, omega_b, bias, a, b, translation=False)
         return R, w
 
     def _carry(
-        self, R_w_b: FloatArray, omega_b: FloatArray, a: int, b: int, *, translation: bool
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        self, R_w_b: FloatArray, omega_b: FloatArray, bias: FloatArray, a: int, b: int, *,
+        translation: bool,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:  # fmt: skip
         """:meth:`_mean` and, with ``translation``, the known part of the translation over
         ``[t_a, t_b]``: ``Δv = ∫ (R f_b/m + g e3) dt`` (m/s) and ``Δp = ∬ (R f_b/m + g e3) dt²``
         (m; from zero velocity), with ``R`` per chunk the mean of its end attitudes (``w``,
         NED). Without ``translation`` both are zero."""
         R: list[list[float]] = np.asarray(R_w_b, dtype=np.float64).tolist()
         w0, w1, w2 = np.asarray(omega_b, dtype=np.float64).tolist()
-        w = (w0, w1, w2)
+        b0, b1, b2 = np.asarray(bias, dtype=np.float64).tolist()
+        w, bb = (w0, w1, w2), (b0, b1, b2)
         acc = self.accel
         G1, G2, h, g = acc.G1, acc.G2, acc.h, acc.k.g
         V = [0.0, 0.0, 0.0]
@@ -338,7 +368,7 @@ class ModelAttitudeFilter:
         s = a
         while s < b:
             e = min(b, s + self.chunk)
-            R_e, w = self._mean_chunk(R, w, s, e)
+            R_e, w = self._mean_chunk(R, w, s, e, bb)
             if translation:
                 dt = (e - s) * h
                 g1s, g1e, g2s, g2e = G1[s], G1[e], G2[s], G2[e]
@@ -363,43 +393,57 @@ class ModelAttitudeFilter:
         """``(R_w_b, ω_b, Δp_w, Δv_w)``: :meth:`predict_mean` of ``state`` to grid ``step`` and
         the commanded thrust's part of the translation over the interval (:meth:`_carry`)."""
         return self._carry(
-            state.R_w_b, state.omega_b, state.step, max(step, state.step), translation=True
-        )
+            state.R_w_b, state.omega_b, state.bias, state.step, max(step, state.step),
+            translation=True,
+        )  # fmt: skip
 
     def predict_mean(self, state: AttitudeState, step: int) -> tuple[FloatArray, FloatArray]:
         """``(R_w_b, ω_b)`` of ``state`` carried to grid ``step`` (no covariance; the prediction
         the controller uses between frames and through the camera latency)."""
-        return self._mean(state.R_w_b, state.omega_b, state.step, max(step, state.step))
+        return self._mean(state.R_w_b, state.omega_b, state.bias, state.step, max(step, state.step))
 
     def propagate(self, step: int) -> None:
         """Carry the state and its covariance forward to grid ``step`` (no-op if not later).
 
         The mean goes in chunks of ``chunk_s``; the covariance in one step ``F P Fᵀ + Q`` per
-        ``cov_chunk_s``, with ``F`` at the interval's start rate and its total rotation.
+        ``cov_chunk_s``, with ``F`` at the interval's start rate and its total rotation. Per
+        axis the error is a chain ``δθ ← δω ← δb`` with white noise ``q`` on ``δω̇`` and
+        ``q_b`` on ``δḃ``, whose exact ``Q`` over ``Δ`` is used.
         """
         st = self.state
         if st is None or step <= st.step:
             return
-        R, w, P, s = st.R_w_b, st.omega_b, st.P, st.step
+        R, w, bias, P, s = st.R_w_b, st.omega_b, st.bias, st.P, st.step
         J, Jinv = self.accel.J, self.accel.Jinv
         I3 = np.eye(3)
-        q = self.q
+        q, qb = self.q, self.q_b
         while s < step:
             e = min(step, s + self.cov_chunk)
-            R_new, w_new = self._mean(R, w, s, e)
+            R_new, w_new = self._mean(R, w, bias, s, e)
             dt = (e - s) * self.accel.h
             A = -Jinv @ (hat(w) @ J - hat(J @ w))
-            F = np.zeros((6, 6))
+            F = np.eye(9)
             F[:3, :3] = R_new.T @ R  # exp(φ)ᵀ of the interval's rotation
-            F[:3, 3:] = dt * I3
-            F[3:, 3:] = I3 + A * dt
-            Q = np.zeros((6, 6))
-            Q[:3, :3] = (q * dt**3 / 3.0) * I3
-            Q[:3, 3:] = Q[3:, :3] = (q * dt**2 / 2.0) * I3
-            Q[3:, 3:] = (q * dt) * I3
+            F[:3, 3:6] = dt * I3
+            F[:3, 6:] = (0.5 * dt * dt) * I3
+            F[3:6, 3:6] = I3 + A * dt
+            F[3:6, 6:] = dt * I3
+            d2, d3, d4, d5 = dt**2, dt**3, dt**4, dt**5
+            blocks = (
+                (q * d3 / 3.0 + qb * d5 / 20.0, q * d2 / 2.0 + qb * d4 / 8.0, qb * d3 / 6.0),
+                (None, q * dt + qb * d3 / 3.0, qb * d2 / 2.0),
+                (None, None, qb * dt),
+            )
+            Q = np.zeros((9, 9))
+            for i in range(3):
+                for j in range(i, 3):
+                    v = blocks[i][j]
+                    assert v is not None
+                    Q[3 * i : 3 * i + 3, 3 * j : 3 * j + 3] = v * I3
+                    Q[3 * j : 3 * j + 3, 3 * i : 3 * i + 3] = v * I3
             P = F @ P @ F.T + Q
             R, w, s = R_new, w_new, e
-        self.state = AttitudeState(step=s, R_w_b=R, omega_b=w, P=0.5 * (P + P.T))
+        self.state = AttitudeState(step=s, R_w_b=R, omega_b=w, bias=bias, P=0.5 * (P + P.T))
 
     def _update(self, y: FloatArray, sl: slice, cov: FloatArray, kind: str) -> bool:
         st = self.state
@@ -417,13 +461,13 @@ class ModelAttitudeFilter:
             return False
         K = P[:, sl] @ Sinv
         dx = K @ y
-        H = np.zeros((3, 6))
+        H = np.zeros((3, 9))
         H[:, sl] = np.eye(3)
-        IKH = np.eye(6) - K @ H
+        IKH = np.eye(9) - K @ H
         P = IKH @ P @ IKH.T + K @ cov @ K.T  # Joseph form
         self.state = AttitudeState(
-            step=st.step, R_w_b=st.R_w_b @ exp_so3(dx[:3]), omega_b=st.omega_b + dx[3:],
-            P=0.5 * (P + P.T),
+            step=st.step, R_w_b=st.R_w_b @ exp_so3(dx[:3]), omega_b=st.omega_b + dx[3:6],
+            bias=st.bias + dx[6:], P=0.5 * (P + P.T),
         )  # fmt: skip
         return True
 

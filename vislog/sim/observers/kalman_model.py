@@ -184,7 +184,12 @@ class ModelKalmanObserver(KalmanObserver):
         else:
             R, w = self.attitude_filter.predict_mean(start, step)
             D, V = D0, V0
-        self._pred = (int(held.t_ns), AttitudeState(step=step, R_w_b=R, omega_b=w, P=snap.P), D, V)
+        self._pred = (
+            int(held.t_ns),
+            AttitudeState(step=step, R_w_b=R, omega_b=w, bias=snap.bias, P=snap.P),
+            D,
+            V,
+        )
         dt = (int(t_ns) - int(held.t_ns)) * 1e-9
         return StateEstimate(
             t_ns=int(t_ns),
