@@ -398,9 +398,7 @@ def run_closed_loop(
         Camera-rate truth / estimate / reference arrays, control-rate controls, touchdown.
     """
     design = params if controller_params is None else controller_params
-    if gains is None:
-        wn, zeta = flown_bandwidths(scenario, observer)
-        gains = ControllerGains.from_bandwidths(design, attitude_wn_radps=wn, attitude_zeta=zeta)
+    gains = _flown_gains(scenario, observer, design) if gains is None else gains
     k = _pack(params)
     gear = tuple((float(a), float(b), float(c)) for a, b, c in params.gear_points_b_m)
     pad = scenario.pad_motion
@@ -426,10 +424,7 @@ def run_closed_loop(
     outcome = "timeout"
 
     advance = _advancer(k, gear, pad, dt_s, compiled, plant)
-    # The hook of observers that filter with the commands (kalman_attitude = "model").
-    on_command: Callable[[int, tuple[float, float, float, float]], None] | None = getattr(
-        observer, "command", None
-    )
+    on_command = getattr(observer, "command", None)  # filters on the commands (kalman_attitude)
     n = 0
     while True:
         t_ns = n * dt_ns
@@ -485,6 +480,15 @@ def run_closed_loop(
         touchdown=touchdown, outcome=outcome, n_observations=clock.n_obs,
         n_dropouts=clock.n_drop, scenario=scenario, params=params,
     )  # fmt: skip
+
+
+def _flown_gains(
+    scenario: Scenario, observer: Observer, design: HelicopterParams
+) -> ControllerGains:
+    """The controller's gains for ``design`` with the scenario's attitude bandwidths as flown with
+    ``observer`` (:func:`vislog.sim.attitude_design.flown_bandwidths`)."""
+    wn, zeta = flown_bandwidths(scenario, observer)
+    return ControllerGains.from_bandwidths(design, attitude_wn_radps=wn, attitude_zeta=zeta)
 
 
 def _advancer(

@@ -208,24 +208,7 @@ def build_observer(
             p_d_w=np.asarray(scenario.p_d_m, dtype=np.float64),
             yaw_d=float(scenario.psi_d_rad),
         )
-    imu_cfg = (
-        ImuConfig.from_densities(
-            scenario.imu_rate_hz,
-            scenario.gyro_noise_rad_s_rthz,
-            scenario.gyro_bias_rw_rad_s2_rthz,
-            accel_noise_mps2_rthz=scenario.accel_noise_mps2_rthz,
-            accel_bias_rw_mps3_rthz=scenario.accel_bias_rw_mps3_rthz,
-            attitude=scenario.imu_attitude,
-            ahrs=AhrsGains(
-                tilt_kp_per_s=scenario.ahrs_tilt_kp_per_s,
-                tilt_ki_per_s2=scenario.ahrs_tilt_ki_per_s2,
-                heading_kp_per_s=scenario.ahrs_heading_kp_per_s,
-                heading_ki_per_s2=scenario.ahrs_heading_ki_per_s2,
-            ),
-        )
-        if imu is None
-        else imu
-    )
+    imu_cfg = _imu_config(scenario) if imu is None else imu
     vision: VisionObserverBase | None
     if kind == "truth":
         return VisionSetup(
@@ -252,19 +235,7 @@ def build_observer(
             heading_delay_s=0.5 * scenario.exposure_s + scenario.camera_latency_s,
         )
     elif scenario.kalman_attitude == "model":
-        design = HelicopterParams() if design_params is None else design_params
-        _, u_trim = hover_state(scenario.start_p_w_b, scenario.psi0_rad, design)
-        accel = CommandedAcceleration(
-            design, actuator_config(scenario), scenario.physics_dt_ns, trim=u_trim.as_tuple()
-        )
-        position_model = scenario.kalman_position == "model"
-        vision = ModelKalmanObserver(
-            cam,
-            reference,
-            accel,
-            KalmanConfig(accel_std_mps2=MODEL_ACCEL_STD_MPS2) if position_model else None,
-            position_model=position_model,
-        )
+        vision = _model_kalman(cam, reference, scenario, design_params)
     else:
         vision = KalmanObserver(cam, reference)
     return VisionSetup(
@@ -274,4 +245,45 @@ def build_observer(
         pad=pad,
         vision=vision,
         shadow_camera=None,
+    )
+
+
+def _imu_config(scenario: Scenario) -> ImuConfig:
+    """The ``imu`` observer's IMU as the scenario times it (:meth:`ImuConfig.from_densities`)."""
+    return ImuConfig.from_densities(
+        scenario.imu_rate_hz,
+        scenario.gyro_noise_rad_s_rthz,
+        scenario.gyro_bias_rw_rad_s2_rthz,
+        accel_noise_mps2_rthz=scenario.accel_noise_mps2_rthz,
+        accel_bias_rw_mps3_rthz=scenario.accel_bias_rw_mps3_rthz,
+        attitude=scenario.imu_attitude,
+        ahrs=AhrsGains(
+            tilt_kp_per_s=scenario.ahrs_tilt_kp_per_s,
+            tilt_ki_per_s2=scenario.ahrs_tilt_ki_per_s2,
+            heading_kp_per_s=scenario.ahrs_heading_kp_per_s,
+            heading_ki_per_s2=scenario.ahrs_heading_ki_per_s2,
+        ),
+    )
+
+
+def _model_kalman(
+    cam: MeasurementSource,
+    reference: Reference,
+    scenario: Scenario,
+    design_params: HelicopterParams | None,
+) -> ModelKalmanObserver:
+    """The ``kalman`` observer with ``kalman_attitude = "model"``: its attitude filter on the
+    commanded moments of ``design_params`` (default :class:`HelicopterParams`)."""
+    design = HelicopterParams() if design_params is None else design_params
+    _, u_trim = hover_state(scenario.start_p_w_b, scenario.psi0_rad, design)
+    accel = CommandedAcceleration(
+        design, actuator_config(scenario), scenario.physics_dt_ns, trim=u_trim.as_tuple()
+    )
+    position_model = scenario.kalman_position == "model"
+    return ModelKalmanObserver(
+        cam,
+        reference,
+        accel,
+        KalmanConfig(accel_std_mps2=MODEL_ACCEL_STD_MPS2) if position_model else None,
+        position_model=position_model,
     )
