@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -62,6 +63,8 @@ def connect(
     scheduler: str | None = None,
     scheduler_file: Path | None = None,
     workers: int | None = None,
+    *,
+    deferred: list[Callable[[], None]] | None = None,
 ) -> Iterator[Any]:
     """A ``distributed.Client`` for the command; the embedded cluster is closed on exit.
 
@@ -74,6 +77,12 @@ def connect(
     workers : int, optional
         Worker processes of the embedded cluster (default: the CPU count); ignored with a
         scheduler (its workers are the cluster's).
+    deferred : list, optional
+        With a list, a normal exit closes the client at once but the embedded cluster (its
+        scheduler and worker processes, about 0.4 s of waiting for them to stop) in a
+        background thread, and appends to the list the function that waits for that close;
+        the caller does its own remaining work (plots, pages) meanwhile and then calls it. An
+        exception leaving the block closes everything before it propagates, as without the list.
 
     Raises
     ------
@@ -116,8 +125,19 @@ def connect(
             silence_logs=logging.ERROR,
             env=dict(THREAD_ENV),
         )
-        with cluster, Client(cluster) as client:
-            yield client
+        if deferred is None:
+            with cluster, Client(cluster) as client:
+                yield client
+            return
+        try:
+            with Client(cluster) as client:
+                yield client
+        except BaseException:
+            cluster.close()
+            raise
+        closing = threading.Thread(target=cluster.close, name="vislog-cluster-close", daemon=True)
+        closing.start()
+        deferred.append(closing.join)
 
 
 def n_workers(client: Any) -> int:

@@ -136,23 +136,18 @@ def run_campaign(
     runs_dir.mkdir(exist_ok=True)
     done = store.load_done(runs_dir, cols)
     todo = [s for s in specs if s.run_hash not in done]
-    if todo:
-        show = stderr_is_terminal() if progress is None else progress
-        _execute(todo, runs_dir, cols, scheduler, scheduler_file, workers, chunk_size, show, done)
-    summaries = store.write_results(out_dir, specs, conds, done, set_keys, deck, air)
-    typed = store.typed_rows(specs, done, set_keys, deck, air)
-    _plots(out_dir, summaries, typed)
-    from vislog.cli.runs_html import write_campaign_index
-    from vislog.sim.closed_loop import SUCCESS_MAX_HORIZONTAL_M
-
-    links = None
-    if run_pages:
-        from vislog.cli.campaign_pages import write_run_pages
-
-        links = write_run_pages(out_dir, specs)
-    write_campaign_index(
-        out_dir, summaries, typed, cols, radius_m=SUCCESS_MAX_HORIZONTAL_M, links=links
-    )
+    closing: list[Any] = []  # the embedded cluster's close, finished after the outputs
+    try:
+        if todo:
+            show = stderr_is_terminal() if progress is None else progress
+            _execute(
+                todo, runs_dir, cols, scheduler, scheduler_file, workers, chunk_size, show, done,
+                closing,
+            )  # fmt: skip
+        summaries, links = _outputs(out_dir, specs, conds, done, (set_keys, deck, air), run_pages)
+    finally:
+        for wait in closing:
+            wait()
     ok = sum(s["successes"] for s in summaries)
     echo_err(
         f"vislog campaign: {len(specs)} runs in {len(conds)} condition(s), ran {len(todo)}, "
@@ -161,6 +156,37 @@ def run_campaign(
         + (f", pages/ ({sum(x is not None for x in links)} run pages)" if links is not None else "")
     )
     return 0
+
+
+def _outputs(
+    out_dir: Path,
+    specs: list[Any],
+    conds: list[Any],
+    done: dict[str, list[str]],
+    layout: tuple[list[str], bool, bool],
+    run_pages: bool,
+) -> tuple[list[dict[str, Any]], list[Any] | None]:
+    """Write runs.csv, summary.csv, the plots, the run pages and index.html from the stored
+    rows (``layout``: the ``--set`` keys and whether the deck and condition columns are in);
+    the summary rows and the run pages' links."""
+    from vislog.campaign import store
+    from vislog.cli.runs_html import write_campaign_index
+    from vislog.sim.closed_loop import SUCCESS_MAX_HORIZONTAL_M
+
+    set_keys, deck, air = layout
+    summaries = store.write_results(out_dir, specs, conds, done, set_keys, deck, air)
+    typed = store.typed_rows(specs, done, set_keys, deck, air)
+    _plots(out_dir, summaries, typed)
+    links = None
+    if run_pages:
+        from vislog.cli.campaign_pages import write_run_pages
+
+        links = write_run_pages(out_dir, specs)
+    cols = store.run_columns(set_keys, deck, air)
+    write_campaign_index(
+        out_dir, summaries, typed, cols, radius_m=SUCCESS_MAX_HORIZONTAL_M, links=links
+    )
+    return summaries, links
 
 
 def _check_out_dir(out_dir: Path | None) -> Path:
@@ -183,22 +209,59 @@ def _execute(
     chunk_size: int | None,
     show: bool,
     done: dict[str, list[str]],
+    closing: list[Any] | None = None,
 ) -> None:
-    """Run the missing runs in chunks; store each chunk as it finishes (``done`` is updated)."""
+    """Run the missing runs in chunks; store each chunk as it finishes (``done`` is updated).
+
+    ``closing``: as :func:`vislog.campaign.engine.connect`'s ``deferred`` (the embedded
+    cluster closes in the background while the caller writes its outputs)."""
     from vislog.campaign import chunks, engine, grid, store
 
-    with engine.connect(scheduler, scheduler_file, workers) as client:
+    with engine.connect(scheduler, scheduler_file, workers, deferred=closing) as client:
         slots = engine.n_workers(client)
         if slots == 0:
             warn("the Dask scheduler has no workers yet; the runs wait for dask worker ADDRESS")
         size = chunk_size or grid.default_chunk_size(len(todo), slots)
         parts = grid.chunks(todo, size)
+        left = len(parts)
         with _progress(show, len(todo)) as advance:
             for _, results in engine.run_unordered(client, chunks.run_chunk, parts):
                 store.write_chunk(runs_dir, results, cols)
                 for h, row in results:
                     done[h] = [store.cell(row[c]) for c in cols]
                 advance(len(results))
+                left -= 1
+                if 0 < left < slots:  # a worker is idle now: its core loads the plotting code
+                    _prefetch_outputs(closing)
+
+
+_PREFETCHED = False
+
+
+def _prefetch_outputs(closing: list[Any] | None) -> None:
+    """Import the plotting modules (matplotlib, about 0.35 s) in a thread, once per process.
+
+    Started when fewer chunks remain than workers, so that a core left idle by a finished
+    worker does it while the last chunks fly; the outputs then find the modules loaded (an
+    import that is under way makes the main thread wait for it, never import twice)."""
+    import contextlib
+    import importlib
+    import threading
+
+    global _PREFETCHED
+    if _PREFETCHED:
+        return
+    _PREFETCHED = True
+
+    def load() -> None:
+        for name in ("vislog.viz.campaign_plots", "vislog.cli.runs_html"):
+            with contextlib.suppress(Exception):  # the outputs' own import reports a failure
+                importlib.import_module(name)
+
+    loader = threading.Thread(target=load, name="vislog-prefetch")
+    loader.start()
+    if closing is not None:
+        closing.append(loader.join)
 
 
 class _progress:
