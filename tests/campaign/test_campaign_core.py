@@ -142,3 +142,44 @@ def test_chunk_files_round_trip_exactly_and_foreign_files_are_ignored(tmp_path: 
     assert back["time_s"] == 1 / 3 and float(back["noise_px"]) == 0.1 + 0.2  # repr round-trips
     assert back["success"] is False and back["reason"] == "a, b"
     assert math.isnan(back["horizontal_error_m"])
+
+
+def test_runs_record_the_flown_attitude_gains_of_the_design() -> None:
+    """With a flight condition, each row ends with the gains the flight flew: those of
+    vislog.sim.attitude_design.attitude_design for that run's scenario and observer (computed
+    here independently of the flight). With lag_aware gains and slow servos the designed
+    roll/pitch bandwidth is below the scenario's attitude_wn_radps, so a row that copied the
+    scenario's keys would fail."""
+    from vislog.campaign import jobs, store
+    from vislog.sim.attitude_design import attitude_design
+    from vislog.sim.observers import build_observer
+    from vislog.sim.overrides import scenario_with_overrides
+
+    sets = grid.parse_sets(
+        ["observer=truth", "attitude_gains=lag_aware", "attitude_phase_margin_deg=40",
+         "servo_tau_s=0.05|0.08", "duration_s=0.5"]
+    )  # fmt: skip
+    specs = grid.run_specs(grid.conditions(None, sets), [3], None)
+    assert jobs.has_conditions(specs)
+    cols = store.run_columns(list(sets), conditions=True)
+    assert cols[-len(jobs.FLOWN_GAIN_COLUMNS) :] == list(jobs.FLOWN_GAIN_COLUMNS)
+    flown = []
+    for spec in specs:
+        [(run_hash, row)] = jobs.run_chunk([spec])
+        assert run_hash == spec.run_hash
+        sc, _ = scenario_with_overrides(spec.scenario, source="test", seed=3, noise_px=None)
+        d = attitude_design(sc, build_observer("truth", sc, seed=3).observer)
+        want = {
+            "attitude_flown_wn_roll_pitch_radps": d.wn_radps[0],
+            "attitude_flown_wn_yaw_radps": d.wn_radps[2],
+            "attitude_flown_zeta": d.zeta,
+            "attitude_flown_roll_phase_margin_deg": d.phase_margin_deg,
+            "attitude_flown_roll_crossover_radps": d.crossover_radps,
+        }
+        assert {c: row[c] for c in jobs.FLOWN_GAIN_COLUMNS} == want
+        assert row["attitude_flown_wn_roll_pitch_radps"] < sc.attitude_wn_radps
+        assert row["attitude_flown_roll_phase_margin_deg"] >= sc.attitude_phase_margin_deg - 1e-6
+        cells = [store.cell(row[c]) for c in cols]  # as the chunk files store them
+        assert [float(cells[cols.index(c)]) for c in jobs.FLOWN_GAIN_COLUMNS] == list(want.values())
+        flown.append(row["attitude_flown_wn_roll_pitch_radps"])
+    assert flown[1] < flown[0]  # slower servos, lower designed bandwidth

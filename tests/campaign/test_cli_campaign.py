@@ -406,7 +406,12 @@ def test_flight_condition_campaign_records_the_conditions(scenario: Path, tmp_pa
     """A scenario with wind and servos, swept over camera latency: runs.csv has every flight
     condition of summary.json as a column (a --set key keeps its place), equal to what
     `vislog simulate` records for the same run."""
-    from vislog.campaign.jobs import CONDITION_COLUMNS, RESULT_COLUMNS, SETTING_COLUMNS
+    from vislog.campaign.jobs import (
+        CONDITION_COLUMNS,
+        FLOWN_GAIN_COLUMNS,
+        RESULT_COLUMNS,
+        SETTING_COLUMNS,
+    )
     from vislog.cli.simulate import run_simulate
     from vislog.sim.scenario import CONDITION_KEYS
 
@@ -420,7 +425,8 @@ def test_flight_condition_campaign_records_the_conditions(scenario: Path, tmp_pa
     rows = _rows(out / "runs.csv")
     rest = [c for c in CONDITION_COLUMNS if c != "camera_latency_s"]
     assert list(rows[0]) == [
-        "seed", "noise_px", "camera_latency_s", *SETTING_COLUMNS, *RESULT_COLUMNS, *rest
+        "seed", "noise_px", "camera_latency_s", *SETTING_COLUMNS, *RESULT_COLUMNS, *rest,
+        *FLOWN_GAIN_COLUMNS,
     ]  # fmt: skip
     for r in rows:
         assert (r["wind_speed_mps"], r["servo_tau_s"], r["turbulence"]) == ("2.0", "0.03", "none")
@@ -432,6 +438,9 @@ def test_flight_condition_campaign_records_the_conditions(scenario: Path, tmp_pa
         s = json.loads((run / "summary.json").read_text())
         assert float(r["camera_latency_s"]) == s["simulation"]["camera_latency_s"]
         assert float(r["time_s"]) == s["touchdown"]["time_s"]  # the same flight, exactly
+        design = s["simulation"]["attitude_design"]
+        for c in FLOWN_GAIN_COLUMNS:  # the gains flown, as summary.json records them
+            assert float(r[c]) == design[c.removeprefix("attitude_flown_")]
 
 
 def test_run_pages_are_linked_from_the_index(

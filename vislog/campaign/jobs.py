@@ -93,6 +93,23 @@ CONDITION_COLUMNS = (
 )
 
 
+#: Extra columns of ``runs.csv`` after the :data:`CONDITION_COLUMNS` (with them): the attitude
+#: gains the flight flew, ``summary.json``'s ``simulation.attitude_design`` (from
+#: :func:`vislog.sim.attitude_design.attitude_design`) under its own names with the prefix
+#: ``attitude_flown_``: ``wn_roll_pitch_radps``, ``wn_yaw_radps`` (rad/s), ``zeta``, and the
+#: linearised roll loop's ``roll_phase_margin_deg`` (deg) at ``roll_crossover_radps`` (rad/s).
+#: With ``attitude_gains = "lag_aware"`` the roll/pitch bandwidth is the designed one, not
+#: the scenario's ``attitude_wn_radps`` (its upper bound).
+FLOWN_GAIN_COLUMNS = (
+    "attitude_flown_wn_roll_pitch_radps",
+    "attitude_flown_wn_yaw_radps",
+    "attitude_flown_zeta",
+    "attitude_flown_roll_phase_margin_deg",
+    "attitude_flown_roll_crossover_radps",
+)
+_FLOWN_PREFIX = "attitude_flown_"
+
+
 def has_conditions(specs: list[RunSpec]) -> bool:
     """Whether any run sets a flight condition (the :data:`CONDITION_COLUMNS`)."""
     return any(k in s.scenario for s in specs for k in CONDITION_COLUMNS)
@@ -132,6 +149,10 @@ def row_from_summary(summary: dict[str, Any]) -> dict[str, Any]:
     row.update(deck_row(summary))
     sim = summary["simulation"]
     row.update({k: sim[k] for k in CONDITION_COLUMNS if k in sim})
+    design = sim.get("attitude_design") or {}
+    for col in FLOWN_GAIN_COLUMNS:
+        value = design.get(col.removeprefix(_FLOWN_PREFIX))
+        row[col] = float(value) if value is not None else nan
     return row
 
 
@@ -240,8 +261,9 @@ def run_chunk(specs: list[RunSpec], images: Any = None) -> list[tuple[str, dict[
     """Fly a chunk of runs (one condition, :func:`run_summaries`); ``(run_hash, row)`` per run.
 
     Rows hold ``seed``, ``noise_px``, the condition's ``--set`` values,
-    :data:`SETTING_COLUMNS`, :data:`RESULT_COLUMNS`, :data:`DECK_COLUMNS` and
-    :data:`CONDITION_COLUMNS` (those not already a ``--set`` key). ``images`` as :func:`flight`'s
+    :data:`SETTING_COLUMNS`, :data:`RESULT_COLUMNS`, :data:`DECK_COLUMNS`,
+    :data:`CONDITION_COLUMNS` (those not already a ``--set`` key) and
+    :data:`FLOWN_GAIN_COLUMNS`. ``images`` as :func:`flight`'s
     (:func:`vislog.campaign.chunks.run_chunk` passes one).
     """
     out = []
@@ -249,7 +271,10 @@ def run_chunk(specs: list[RunSpec], images: Any = None) -> list[tuple[str, dict[
         row = row_from_summary(summary)
         res = {k: row[k] for k in ("seed", "noise_px")}
         res.update(spec.params)
-        cols = (*SETTING_COLUMNS, *RESULT_COLUMNS, *DECK_COLUMNS, *CONDITION_COLUMNS)
+        cols = (
+            *SETTING_COLUMNS, *RESULT_COLUMNS, *DECK_COLUMNS, *CONDITION_COLUMNS,
+            *FLOWN_GAIN_COLUMNS,
+        )  # fmt: skip
         res.update({k: row[k] for k in cols if k not in res})
         out.append((spec.run_hash, res))
     return out

@@ -24,7 +24,13 @@ from pathlib import Path
 from typing import Any
 
 from vislog.campaign.grid import Condition, RunSpec, format_value
-from vislog.campaign.jobs import CONDITION_COLUMNS, DECK_COLUMNS, RESULT_COLUMNS, SETTING_COLUMNS
+from vislog.campaign.jobs import (
+    CONDITION_COLUMNS,
+    DECK_COLUMNS,
+    FLOWN_GAIN_COLUMNS,
+    RESULT_COLUMNS,
+    SETTING_COLUMNS,
+)
 from vislog.campaign.stats import MEDIAN_COLUMNS, condition_summary
 from vislog.io.atomic import write_text_atomic
 
@@ -44,10 +50,13 @@ def run_columns(set_keys: list[str], deck: bool = False, conditions: bool = Fals
     :data:`~vislog.campaign.jobs.SETTING_COLUMNS` not already a ``--set`` key, the result
     columns, then with ``deck`` the :data:`~vislog.campaign.jobs.DECK_COLUMNS` and with
     ``conditions`` the :data:`~vislog.campaign.jobs.CONDITION_COLUMNS` not already a ``--set``
-    key (``--set deck_sea_state=0|4`` keeps its place)."""
+    key (``--set deck_sea_state=0|4`` keeps its place), then the
+    :data:`~vislog.campaign.jobs.FLOWN_GAIN_COLUMNS`."""
     settings = [c for c in SETTING_COLUMNS if c not in set_keys]
     extra = [c for c in DECK_COLUMNS if c not in set_keys] if deck else []
-    extra += [c for c in CONDITION_COLUMNS if c not in set_keys] if conditions else []
+    if conditions:
+        extra += [c for c in CONDITION_COLUMNS if c not in set_keys]
+        extra += list(FLOWN_GAIN_COLUMNS)
     return ["seed", "noise_px", *set_keys, *settings, *RESULT_COLUMNS, *extra]
 
 

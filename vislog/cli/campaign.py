@@ -32,7 +32,9 @@ so a row of runs.csv equals that command's summary.json. Writes into DIR:
                      time, errors, speed, tilt, position, reason, estimate RMS errors;
                      on a ship deck also deck_sea_state, descent_start_s,
                      position_on_pad_x_m/_y_m, speed_toward_deck_mps,
-                     tilt_relative_deck_deg and the deck's heave rate, roll, pitch, tilt
+                     tilt_relative_deck_deg and the deck's heave rate, roll, pitch, tilt;
+                     with a flight condition (wind, latency, servos, gains...) also every
+                     condition key and the attitude gains flown (attitude_flown_*)
   summary.csv        one row per condition: runs, successes, success_rate, ci_low, ci_high
                      (Wilson 95 %), medians of the touchdown values
   success_rate.png   success rate per condition with its interval
