@@ -7,6 +7,14 @@ aggregate real-time factor (simulated flight seconds of all runs per wall second
 over the first worker count, the CPU time of the client and its (finished) worker processes, and checks that ``runs.csv`` is byte-identical for every count.
 A chunk (job) flies its static-pad runs as one lockstep ensemble, so ``--chunk-size`` sets the
 ensemble size.
+
+``--phases`` also prints where each campaign's wall time went, timed by wrapping the command's
+functions from outside (so the same script times an older checkout on ``PYTHONPATH``):
+``start`` (importing dask and starting the embedded cluster: ``engine.connect`` until it
+yields), ``jobs`` (from there until the last chunk is stored), ``close`` (the cluster's own
+close, in the background where the command defers it), ``plots`` (the two PNGs), ``index``
+(``index.html``) and ``rest`` (the remainder: the client's own work and any wait for a
+deferred close).
 """
 
 from __future__ import annotations
@@ -18,7 +26,9 @@ import io
 import resource
 import tempfile
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 from vislog.cli.campaign import run_campaign
 
@@ -29,6 +39,45 @@ def _cpu() -> float:
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
+def _timed(phases: dict[str, float], name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``fn`` adding its wall time to ``phases[name]``."""
+
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            phases[name] = phases.get(name, 0.0) + time.perf_counter() - t0
+
+    return wrapper
+
+
+def _time_phases(phases: dict[str, float]) -> None:
+    """Wrap the campaign's functions so that each run fills ``phases`` (``--phases``)."""
+    import distributed
+
+    import vislog.cli.campaign as command
+    import vislog.cli.runs_html as html
+    from vislog.campaign import engine
+
+    connect = engine.connect
+
+    @contextlib.contextmanager
+    def timed_connect(*args: Any, **kwargs: Any) -> Iterator[Any]:
+        t0 = time.perf_counter()
+        with connect(*args, **kwargs) as client:
+            t1 = time.perf_counter()
+            phases["start"] = t1 - t0
+            yield client
+            phases["jobs"] = time.perf_counter() - t1
+
+    engine.connect = timed_connect  # type: ignore[assignment]
+    cluster = distributed.LocalCluster
+    cluster.close = _timed(phases, "close", cluster.close)  # type: ignore[method-assign]
+    command._plots = _timed(phases, "plots", command._plots)  # type: ignore[attr-defined]
+    html.write_campaign_index = _timed(phases, "index", html.write_campaign_index)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seeds", default="0-7")
@@ -37,11 +86,16 @@ def main() -> None:
     ap.add_argument("--noise-px", default=None)
     ap.add_argument("--chunk-size", type=int, default=None, help="runs per job [campaign default]")
     ap.add_argument("--set", action="append", default=[], help="as vislog campaign --set")
+    ap.add_argument("--phases", action="store_true", help="print where the wall time went")
     args = ap.parse_args()
+    phases: dict[str, float] = {}
+    if args.phases:
+        _time_phases(phases)
     base: tuple[float, bytes] | None = None
     with tempfile.TemporaryDirectory() as tmp:
         for n in (int(x) for x in args.workers.split(",")):
             out = Path(tmp) / f"w{n}"
+            phases.clear()
             t0 = time.perf_counter()
             c0 = _cpu()
             with contextlib.redirect_stderr(io.StringIO()):
@@ -62,6 +116,10 @@ def main() -> None:
                 f"aggregate {sim_s / wall:5.1f}x real time, speed-up {base[0] / wall:4.2f}x, "
                 f"CPU {cpu:6.1f} s ({sim_s / cpu:5.1f}x real time per CPU second), runs.csv {same}"
             )
+            if args.phases:
+                rest = wall - sum(phases.get(k, 0.0) for k in ("start", "jobs", "plots", "index"))
+                shown = {**phases, "rest": rest}
+                print("  phases: " + ", ".join(f"{k} {v:.2f} s" for k, v in shown.items()))
 
 
 if __name__ == "__main__":
