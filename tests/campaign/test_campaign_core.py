@@ -142,3 +142,117 @@ def test_chunk_files_round_trip_exactly_and_foreign_files_are_ignored(tmp_path: 
     assert back["time_s"] == 1 / 3 and float(back["noise_px"]) == 0.1 + 0.2  # repr round-trips
     assert back["success"] is False and back["reason"] == "a, b"
     assert math.isnan(back["horizontal_error_m"])
+
+
+def test_runs_record_the_flown_attitude_gains_of_the_design() -> None:
+    """With a flight condition, each row ends with the gains the flight flew: those of
+    vislog.sim.attitude_design.attitude_design for that run's scenario and observer (computed
+    here independently of the flight). With lag_aware gains and slow servos the designed
+    roll/pitch bandwidth is below the scenario's attitude_wn_radps, so a row that copied the
+    scenario's keys would fail."""
+    from vislog.campaign import jobs, store
+    from vislog.sim.attitude_design import attitude_design
+    from vislog.sim.observers import build_observer
+    from vislog.sim.overrides import scenario_with_overrides
+
+    sets = grid.parse_sets(
+        ["observer=truth", "attitude_gains=lag_aware", "attitude_phase_margin_deg=40",
+         "servo_tau_s=0.05|0.08", "duration_s=0.5"]
+    )  # fmt: skip
+    specs = grid.run_specs(grid.conditions(None, sets), [3], None)
+    assert jobs.has_conditions(specs)
+    cols = store.run_columns(list(sets), conditions=True)
+    assert cols[-len(jobs.FLOWN_GAIN_COLUMNS) :] == list(jobs.FLOWN_GAIN_COLUMNS)
+    flown = []
+    for spec in specs:
+        [(run_hash, row)] = jobs.run_chunk([spec])
+        assert run_hash == spec.run_hash
+        sc, _ = scenario_with_overrides(spec.scenario, source="test", seed=3, noise_px=None)
+        d = attitude_design(sc, build_observer("truth", sc, seed=3).observer)
+        want = {
+            "attitude_flown_wn_roll_pitch_radps": d.wn_radps[0],
+            "attitude_flown_wn_yaw_radps": d.wn_radps[2],
+            "attitude_flown_zeta": d.zeta,
+            "attitude_flown_roll_phase_margin_deg": d.phase_margin_deg,
+            "attitude_flown_roll_crossover_radps": d.crossover_radps,
+        }
+        assert {c: row[c] for c in jobs.FLOWN_GAIN_COLUMNS} == want
+        assert row["attitude_flown_wn_roll_pitch_radps"] < sc.attitude_wn_radps
+        assert row["attitude_flown_roll_phase_margin_deg"] >= sc.attitude_phase_margin_deg - 1e-6
+        cells = [store.cell(row[c]) for c in cols]  # as the chunk files store them
+        assert [float(cells[cols.index(c)]) for c in jobs.FLOWN_GAIN_COLUMNS] == list(want.values())
+        flown.append(row["attitude_flown_wn_roll_pitch_radps"])
+    assert flown[1] < flown[0]  # slower servos, lower designed bandwidth
+
+
+@pytest.mark.parametrize("embedded", [True, False])
+def test_embedded_workers_exit_without_teardown(embedded: bool) -> None:
+    """The job preamble in an embedded cluster's worker (QUICK_EXIT_ENV set) ends the process
+    with os._exit at its exit: exit code 0, the printed output flushed, and the teardown work
+    registered before it (here an atexit handler, as the interpreter's own) skipped; without
+    the variable (an external cluster's worker) the process exits as usual."""
+    import os
+
+    from vislog.campaign import engine
+
+    code = (
+        "import atexit, sys\n"
+        "atexit.register(lambda: print('teardown', flush=True))\n"
+        "from vislog.campaign import engine\n"
+        "engine._pin_threads()\n"
+        "sys.stdout.write('ran\\n')\n"  # left in the buffer: the quick exit must flush it
+        "sys.exit(0)\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != engine.QUICK_EXIT_ENV}
+    if embedded:
+        env[engine.QUICK_EXIT_ENV] = "1"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == (["ran"] if embedded else ["ran", "teardown"])
+
+
+def test_embedded_workers_are_forked_loaded_and_the_fork_server_is_stopped() -> None:
+    """Where the platform has a fork server, the embedded cluster's workers start with the
+    simulator already imported (forked from the server that preloaded it), with one BLAS
+    thread and the quick exit in their environment, while this process gets no quick exit
+    (distributed's nanny itself sets the thread variables here, its pre-spawn environment);
+    after the cluster's close no fork server is left running."""
+    import multiprocessing
+    import os
+    from multiprocessing import forkserver
+
+    from vislog.campaign import engine
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        pytest.skip("no fork server on this platform")
+    mine = {k: os.environ.get(k) for k in (*engine.THREAD_ENV, engine.QUICK_EXIT_ENV)}
+    with engine.connect(workers=1, preload=engine.WORKER_PRELOAD) as client:
+        [(loaded, env)] = client.run(
+            lambda: (
+                [m in __import__("sys").modules for m in engine.WORKER_PRELOAD],
+                {k: __import__("os").environ.get(k) for k in mine},
+            )
+        ).values()
+        assert os.environ.get(engine.QUICK_EXIT_ENV) == mine[engine.QUICK_EXIT_ENV]
+    assert all(loaded), dict(zip(engine.WORKER_PRELOAD, loaded, strict=True))
+    assert env == {**engine.THREAD_ENV, engine.QUICK_EXIT_ENV: "1"}
+    assert forkserver._forkserver._forkserver_pid is None
+
+
+def test_the_preloaded_rk4_code_is_the_one_the_closed_loop_calls() -> None:
+    """vislog.sim._rk4_compiled.load_cached (the fork server's preload) loads free_steps for
+    exactly the argument types of the closed loop's calls: a compiled flight afterwards adds no
+    second specialisation (which would compile again in every worker). In a fresh process, so
+    that no earlier call has already specialised it."""
+    code = (
+        "from dataclasses import replace\n"
+        "from vislog.sim import Scenario, TruthObserver\n"
+        "from vislog.sim._rk4_compiled import free_steps, load_cached\n"
+        "from vislog.sim.ensemble import run_lockstep\n"
+        "load_cached()\n"
+        "n0 = len(free_steps.signatures)\n"
+        "run_lockstep([(replace(Scenario(), duration_s=0.3), TruthObserver())])\n"
+        "print(n0, len(free_steps.signatures))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["1", "1"]

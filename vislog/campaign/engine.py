@@ -7,6 +7,13 @@ maps a module-level function over small arguments (``pure=False``: every call ru
 deduplicated) and yields results as they complete. Every job first pins OpenCV and the BLAS
 libraries to one thread (:func:`_pinned`), so N workers use N cores whatever the cluster.
 
+The embedded cluster's start and close are kept short: where the platform has a fork server
+(Linux, macOS), its workers are forked from one that imported dask and the simulator once
+(``connect(..., preload=...)``; :data:`WORKER_PRELOAD` for a campaign), while this process
+imports dask and starts the scheduler; they end
+without the interpreter's teardown (:func:`_quick_exit`); and a caller may let the cluster
+close in the background while it writes its outputs (``connect(..., deferred=...)``).
+
 A worker that dies mid-job: the scheduler re-runs its jobs on the others; a job that killed
 ``distributed.scheduler.allowed-failures`` workers (3 here; the scheduler's own setting on an
 external cluster) ends the command with :class:`ClusterError`.
@@ -16,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -26,7 +34,16 @@ from vislog.errors import VislogError
 EXIT_CLUSTER = 5
 #: Environment of LocalCluster workers: one BLAS/OpenMP thread each (set before numpy loads).
 THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+#: Set in the embedded cluster's workers only (never on an external cluster's): their process
+#: ends without the interpreter's teardown (:func:`_quick_exit`).
+QUICK_EXIT_ENV = "VISLOG_QUICK_EXIT"
 ALLOWED_FAILURES = 3
+#: What the embedded cluster's fork server imports once, before it forks the workers: dask's
+#: worker and :mod:`vislog.campaign.preload` (what a chunk job imports: the simulator, the
+#: one-frame estimator, OpenCV for ``vision = "images"``, numba and the compiled RK4's machine
+#: code), so that no worker loads them itself. ``vislog campaign`` passes it to :func:`connect`
+#: (whose default, for ``vislog batch``, is dask's worker alone).
+WORKER_PRELOAD = ("distributed", "vislog.campaign.preload")
 
 
 class ClusterError(VislogError):
@@ -38,8 +55,29 @@ class ClusterError(VislogError):
 _PINNED = False
 
 
+def _quick_exit() -> None:
+    """End this worker process at its exit without the interpreter's teardown (``os._exit``).
+
+    Freeing every module's objects (numba's, OpenCV's, the simulator's) costs a worker about
+    0.3-0.4 s of CPU after its last job, and the cluster's close waits for it; the worker holds
+    nothing to finish (the client writes every file; distributed removes the worker's scratch
+    folder in its own close, before the exit). Logs and the standard streams are flushed
+    first. Registered by the job preamble in the embedded cluster's workers only; the exit code
+    is then 0.
+    """
+    import logging
+    import sys
+
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(0)
+
+
 def _pin_threads() -> None:
-    """One OpenCV and BLAS thread in this worker process (once per process)."""
+    """One OpenCV and BLAS thread in this worker process (once per process); in the embedded
+    cluster's workers also the quick exit (:func:`_quick_exit`)."""
     global _PINNED
     if _PINNED:
         return
@@ -48,6 +86,10 @@ def _pin_threads() -> None:
     import cv2
 
     cv2.setNumThreads(1)
+    if os.environ.get(QUICK_EXIT_ENV) == "1":
+        import atexit
+
+        atexit.register(_quick_exit)
     _PINNED = True
 
 
@@ -62,6 +104,9 @@ def connect(
     scheduler: str | None = None,
     scheduler_file: Path | None = None,
     workers: int | None = None,
+    *,
+    deferred: list[Callable[[], None]] | None = None,
+    preload: Sequence[str] = ("distributed",),
 ) -> Iterator[Any]:
     """A ``distributed.Client`` for the command; the embedded cluster is closed on exit.
 
@@ -74,6 +119,15 @@ def connect(
     workers : int, optional
         Worker processes of the embedded cluster (default: the CPU count); ignored with a
         scheduler (its workers are the cluster's).
+    deferred : list, optional
+        With a list, a normal exit closes the client at once but the embedded cluster (its
+        scheduler and worker processes, about 0.4 s of waiting for them to stop) in a
+        background thread, and appends to the list the function that waits for that close;
+        the caller does its own remaining work (plots, pages) meanwhile and then calls it. An
+        exception leaving the block closes everything before it propagates, as without the list.
+    preload : sequence of str
+        Modules the embedded cluster's fork server imports before it forks the workers (the
+        server also imports whatever they import); :data:`WORKER_PRELOAD` for campaigns.
 
     Raises
     ------
@@ -81,6 +135,9 @@ def connect(
         The scheduler cannot be reached within ``distributed.comm.timeouts.connect``.
     """
     import logging
+
+    env = {**THREAD_ENV, QUICK_EXIT_ENV: "1"}
+    forked = scheduler is None and scheduler_file is None and _start_fork_server(env, preload)
 
     import dask
     from distributed import Client, LocalCluster
@@ -106,7 +163,10 @@ def connect(
             yield client
         return
     n = workers if workers is not None else (os.cpu_count() or 1)
-    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+    config: dict[str, Any] = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}
+    if forked:
+        config["distributed.worker.multiprocessing-method"] = "forkserver"
+    with dask.config.set(config):
         cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,
@@ -114,10 +174,73 @@ def connect(
             host="127.0.0.1",
             dashboard_address=":0",  # a free port: no "port 8787 in use" warning on stderr
             silence_logs=logging.ERROR,
-            env=dict(THREAD_ENV),
+            env=env,
         )
-        with cluster, Client(cluster) as client:
-            yield client
+        try:
+            with Client(cluster) as client:
+                yield client
+        except BaseException:
+            _close(cluster, forked)
+            raise
+        if deferred is None:
+            _close(cluster, forked)
+            return
+        closing = threading.Thread(
+            target=_close, args=(cluster, forked), name="vislog-cluster-close", daemon=True
+        )
+        closing.start()
+        deferred.append(closing.join)
+
+
+def _start_fork_server(env: dict[str, str], preload: Sequence[str]) -> bool:
+    """Start multiprocessing's fork server with ``preload`` and ``env``; whether
+    the platform has one (else the workers are spawned, each importing everything itself).
+
+    The server imports the modules once, in its own process, while this one imports dask and
+    starts the scheduler; the workers are then forked from it, loaded. ``env`` (one BLAS
+    thread, the quick exit) is this process's environment only while the server starts (it
+    must be in place before the server imports numpy). A server already running (an earlier
+    campaign in this process) is reused as it is.
+    """
+    import multiprocessing
+    from multiprocessing import forkserver
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return False
+    multiprocessing.get_context("forkserver").set_forkserver_preload(list(preload))
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        forkserver.ensure_running()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    return True
+
+
+def _stop_fork_server() -> None:
+    """Stop the fork server of :func:`_start_fork_server` once its workers are gone and wait
+    for it, so that its CPU time and its workers' count as this process's children's
+    (``getrusage``) and no server outlives the command's cluster (the standard library's own
+    ``ForkServer._stop``; where a Python lacks it, the server ends with this process)."""
+    from multiprocessing import forkserver
+
+    stop = getattr(getattr(forkserver, "_forkserver", None), "_stop", None)
+    if stop is not None:
+        with contextlib.suppress(OSError, ChildProcessError):
+            stop()
+
+
+def _close(cluster: Any, forked: bool) -> None:
+    """Close the embedded cluster, then its fork server (``forked``)."""
+    try:
+        cluster.close()
+    finally:
+        if forked:
+            _stop_fork_server()
 
 
 def n_workers(client: Any) -> int:
