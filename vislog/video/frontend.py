@@ -252,6 +252,22 @@ def _jacobian(H: FloatArray, c: FloatArray) -> tuple[float, float, float, float]
     return (h00 - u * h20) / x2, (h01 - u * h21) / x2, (h10 - v * h20) / x2, (h11 - v * h21) / x2
 
 
+def _inv3(H: FloatArray) -> FloatArray:
+    """The inverse of a ``(3, 3)`` matrix by its adjugate (scalar arithmetic: one matrix a
+    frame, where ``numpy.linalg.inv``'s per-call cost dominates); inf/NaN when singular."""
+    (a, b, c), (d, e, f), (g, h, i) = H.tolist()
+    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * A + b * B + c * C
+    r = 1.0 / det if det != 0.0 else math.inf
+    return np.array(
+        [
+            [A * r, (c * h - b * i) * r, (b * f - c * e) * r],
+            [B * r, (a * i - c * g) * r, (c * d - a * f) * r],
+            [C * r, (b * g - a * h) * r, (a * e - b * d) * r],
+        ]
+    )
+
+
 def _jacobian_det(H: FloatArray, c: FloatArray) -> float:
     a, b, c_, d = _jacobian(H, c)
     return a * d - b * c_
@@ -273,9 +289,12 @@ def _rotation_angle(H: FloatArray, c: FloatArray) -> float:
 
 def _plausible(H: FloatArray | None, c: FloatArray) -> bool:
     """A homography that keeps orientation and scales the reference by 1/50..50."""
-    if H is None or not math.isfinite(float(np.sum(H))):
+    if H is None:
         return False
-    (_, _, _), (_, _, _), (h20, h21, h22) = H.tolist()
+    rows = H.tolist()
+    if not math.isfinite(sum(rows[0] + rows[1] + rows[2])):
+        return False
+    h20, h21, h22 = rows[2]
     if abs(h20 * float(c[0]) + h21 * float(c[1]) + h22) < 1e-12:
         return False
     a, b, c_, d = _jacobian(H, c)
@@ -410,7 +429,7 @@ class PadTracker:
             H1 = self._H_hist[-1]
             H_pred = H1
             if len(self._H_hist) >= 2:
-                Hp = H1 @ np.linalg.inv(self._H_hist[-2]) @ H1
+                Hp = H1 @ _inv3(self._H_hist[-2]) @ H1
                 if _plausible(Hp, self._ref_center):
                     H_pred = Hp / Hp[2, 2]
         else:
@@ -460,28 +479,23 @@ class PadTracker:
         h, w = gray.shape
         # frame px per ref px
         scale = math.sqrt(max(abs(_jacobian_det(H_pred, self._ref_center)), 1e-12))
-        level = int(
-            np.clip(math.floor(math.log2(max(1.0 / scale, 1.0))), 0, len(self._ref_levels) - 1)
-        )
-        S = np.diag([2.0**level, 2.0**level, 1.0])
+        top = len(self._ref_levels) - 1
+        level = min(max(math.floor(math.log2(max(1.0 / scale, 1.0))), 0), top)
         p_u = _apply_h(H_pred, self._ref_uv)  # predicted, undistorted frame px
         p_d = self._distort(p_u)
         half = cfg.lk_window_px / 2.0 + 1.0
         # At least a quarter window of reference image around each feature (the KLT window
         # beyond the reference's edge sees its replicated border; outliers are rejected below).
+        # Both predictions (n, 4) within [half, size - 1 - half] (a NaN or inf fails a bound).
         edge = cfg.lk_window_px / 4.0
-        vis = (
-            np.isfinite(p_d).all(axis=1)
-            & (p_d[:, 0] >= half) & (p_d[:, 0] <= w - 1 - half)
-            & (p_d[:, 1] >= half) & (p_d[:, 1] <= h - 1 - half)
-            & (p_u[:, 0] >= half) & (p_u[:, 0] <= w - 1 - half)
-            & (p_u[:, 1] >= half) & (p_u[:, 1] <= h - 1 - half)
-            & (self._border_dist * scale >= edge)
-        )  # fmt: skip
+        both = np.concatenate([p_d, p_u], axis=1)
+        hi = np.array([w - 1 - half, h - 1 - half, w - 1 - half, h - 1 - half])
+        vis = ((both >= half) & (both <= hi)).all(axis=1) & (self._border_dist * scale >= edge)
         sel = np.flatnonzero(vis)[: cfg.max_features]
         if sel.size < cfg.min_features:
             return None
-        H_level = H_pred @ S
+        # H_pred diag(2^level, 2^level, 1): reference pyramid level px -> frame px
+        H_level = H_pred * np.array([2.0**level, 2.0**level, 1.0])
         if tiles:
             uv, fb, ok = self._tiles.refine(
                 self._ref_levels[level], H_level, gray, p_u[sel], p_d[sel]
@@ -490,10 +504,7 @@ class PadTracker:
             uv, fb, ok = self._klt_region(
                 gray, self._ref_levels[level], H_level, p_u[sel], p_d[sel], levels
             )
-        ok &= (
-            (fb < cfg.fb_threshold_px)
-            & (uv[:, 0] >= 0) & (uv[:, 0] <= w - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= h - 1)
-        )  # fmt: skip
+        ok &= (fb < cfg.fb_threshold_px) & ((uv >= 0) & (uv <= [w - 1, h - 1])).all(axis=1)
         if int(ok.sum()) < cfg.min_features:
             return None
         idx = sel[ok]

@@ -26,10 +26,11 @@ Shapes: points ``(n, 2)`` float64 frame pixels; images ``(h, w)`` uint8; homogra
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
 __all__ = ["TileKLT", "tile_side"]
@@ -63,6 +64,9 @@ class TileKLT:
     window_px: int
     margin_px: int
     criteria: tuple[int, int, float]
+    _buffers: dict[tuple[Any, ...], Any] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
 
     def refine(
         self,
@@ -104,10 +108,9 @@ class TileKLT:
         # Integer tile origins, in frame pixels, of the warped-reference and the frame tiles.
         o_u = np.floor(p_u + 0.5).astype(np.int64) - c
         o_d = np.floor(p_d + 0.5).astype(np.int64) - c
-        k = np.arange(n)
-        m_xy = np.column_stack([(k % _COLS) * P, (k // _COLS) * P])  # tile origins in the mosaic
+        m_xy = self._mosaic_origins(n, P)
         warp = self._warp_tiles(ref_level, H_level, o_u, rows, cols, P)
-        crop = self._frame_tiles(gray, o_d, m_xy, rows, cols, P)
+        crop = self._frame_tiles(gray, o_d, rows, cols, P)
         a = np.ascontiguousarray(p_u - o_u + m_xy, dtype=np.float32)
         b0 = np.ascontiguousarray(p_d - o_d + m_xy, dtype=np.float32)
         win = (self.window_px, self.window_px)
@@ -129,55 +132,104 @@ class TileKLT:
         )  # fmt: skip
         return b64 - m_xy + o_d, fb, ok
 
-    @staticmethod
+    def _mosaic_origins(self, n: int, P: int) -> NDArray[np.int64]:
+        """``(n, 2)`` origins (x, y) of the first ``n`` tiles in the mosaic (cached)."""
+        key = ("origins", n, P)
+        m = self._buffers.get(key)
+        if m is None:
+            k = np.arange(n)
+            m = self._buffers[key] = np.column_stack([(k % _COLS) * P, (k // _COLS) * P])
+            m.flags.writeable = False
+        return m
+
     def _warp_tiles(
-        ref_level: NDArray[np.uint8], H_level: FloatArray, o_u: NDArray[np.int64],
+        self, ref_level: NDArray[np.uint8], H_level: FloatArray, o_u: NDArray[np.int64],
         rows: int, cols: int, P: int,
     ) -> NDArray[np.uint8]:  # fmt: skip
-        """The mosaic of warped-reference tiles: ``(rows P, cols P)`` uint8."""
+        """The mosaic of warped-reference tiles: ``(rows P, cols P)`` uint8.
+
+        The maps are ``G (x, y, 1)`` for ``G`` ~ the inverse of ``H_level``, with the frame
+        pixel ``(x, y) = o + (j, i)`` of tile pixel ``(i, j)``; per mosaic row ``r`` they are
+        a row term ``G[:, 1] i`` plus a column term ``G (o_x + j, o_y, 1)`` that holds along
+        the whole mosaic row (its ``cols`` tiles side by side), so each map is one broadcast
+        sum of ``(P, 1)`` and ``(1, cols P)`` per mosaic row, in reused buffers."""
         import cv2
 
         n = o_u.shape[0]
         o = np.repeat(o_u[:1], rows * cols, axis=0)
         o[:n] = o_u
-        o = o.reshape(rows, cols, 2).astype(np.float64)
-        G = np.linalg.inv(H_level)
+        G = _adjugate(H_level)  # the inverse up to scale: the maps are ratios
         t = np.arange(P, dtype=np.float64)
-        fx = o[:, :, 0, None] + t  # (rows, cols, P) frame x of each tile column
-        fy = (o[:, :, 1, None] + t).transpose(0, 2, 1)  # (rows, P, cols) frame y of each row
+        ox = o[:, 0].reshape(rows, cols, 1) + t  # (rows, cols, P) frame x of each tile column
+        oy = o[:, 1].reshape(rows, cols, 1).astype(np.float64)
+        # (3, rows, 1, cols P): G . (x, o_y, 1) of every mosaic column; (3, 1, P, 1): G_1 i
+        col = G[:, 0, None, None, None] * ox + (
+            G[:, 1, None, None, None] * oy + G[:, 2, None, None, None]
+        )
+        col32 = col.astype(np.float32).reshape(3, rows, 1, cols * P)
+        row32 = (G[:, 1, None] * t).astype(np.float32).reshape(3, 1, P, 1)
+        key = ("maps", rows, cols, P)
+        buf = self._buffers.get(key)
+        if buf is None:
+            buf = self._buffers[key] = np.empty((3, rows, P, cols * P), dtype=np.float32)
+        np.add(col32, row32, out=buf)
+        np.divide(buf[:2], buf[2], out=buf[:2])
         shape = (rows * P, cols * P)
-
-        def lin(r: FloatArray) -> NDArray[np.float32]:
-            """``r . (x, y, 1)`` on the mosaic, ``(rows P, cols P)`` float32 (C order)."""
-            ax = (r[0] * fx + r[2]).astype(np.float32)[:, None, :, :]  # (rows, 1, cols, P)
-            by = np.ascontiguousarray(r[1] * fy, dtype=np.float32)[:, :, :, None]
-            return np.add(ax, by).reshape(shape)  # (rows, P, cols, P): the mosaic's layout
-
-        den = lin(G[2])
-        mx = lin(G[0])
-        mx /= den
-        my = lin(G[1])
-        my /= den
-        out = cv2.remap(ref_level, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        out = cv2.remap(
+            ref_level, buf[0].reshape(shape), buf[1].reshape(shape), cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REPLICATE,
+        )  # fmt: skip
         return np.asarray(out, dtype=np.uint8)
 
     @staticmethod
     def _frame_tiles(
-        gray: NDArray[np.uint8], o_d: NDArray[np.int64], m_xy: NDArray[np.int64],
-        rows: int, cols: int, P: int,
-    ) -> NDArray[np.uint8]:  # fmt: skip
-        """The mosaic of frame tiles (border replicated): ``(rows P, cols P)`` uint8."""
-        import cv2
-
+        gray: NDArray[np.uint8], o_d: NDArray[np.int64], rows: int, cols: int, P: int
+    ) -> NDArray[np.uint8]:
+        """The mosaic of frame tiles (border replicated; unused tiles zero):
+        ``(rows P, cols P)`` uint8. Tiles inside the frame are gathered in one indexing of the
+        frame's ``P x P`` sliding windows; a tile that crosses the frame's edge reads clamped
+        rows and columns (the edge replicated)."""
         h, w = gray.shape
-        src: Any = gray
-        pad = 0
-        lo = int(o_d.min())
-        hi_x, hi_y = int(o_d[:, 0].max()) + P, int(o_d[:, 1].max()) + P
-        if lo < 0 or hi_x > w or hi_y > h:
-            pad = max(-lo, hi_x - w, hi_y - h, 0)
-            src = cv2.copyMakeBorder(gray, pad, pad, pad, pad, cv2.BORDER_REPLICATE)
-        out = np.zeros((rows * P, cols * P), dtype=np.uint8)
-        for (x, y), (mx, my) in zip((o_d + pad).tolist(), m_xy.tolist(), strict=True):
-            out[my : my + P, mx : mx + P] = src[y : y + P, x : x + P]
-        return out
+        n = o_d.shape[0]
+        x, y = o_d[:, 0], o_d[:, 1]
+        inside = (x >= 0) & (y >= 0) & (x <= w - P) & (y <= h - P)
+        tiles = np.zeros((rows * cols, P, P), dtype=np.uint8)
+        if inside.all():
+            tiles[:n] = _windows(gray, P)[y, x]
+        else:
+            k_in = np.flatnonzero(inside)
+            if k_in.size:
+                tiles[k_in] = _windows(gray, P)[y[k_in], x[k_in]]
+            t = np.arange(P)
+            for k in np.flatnonzero(~inside).tolist():
+                ys = np.clip(int(y[k]) + t, 0, h - 1)
+                xs = np.clip(int(x[k]) + t, 0, w - 1)
+                tiles[k] = gray[ys[:, None], xs[None, :]]
+        mosaic = tiles.reshape(rows, cols, P, P).transpose(0, 2, 1, 3)
+        return np.ascontiguousarray(mosaic).reshape(rows * P, cols * P)
+
+
+def _windows(gray: NDArray[np.uint8], P: int) -> NDArray[np.uint8]:
+    """Read-only view ``(h - P + 1, w - P + 1, P, P)`` of every ``P x P`` window of ``gray``
+    (``numpy.lib.stride_tricks.sliding_window_view``; built directly for a C-contiguous
+    frame, where that function's checks cost more than the gather itself)."""
+    h, w = gray.shape
+    if not gray.flags.c_contiguous:
+        return sliding_window_view(gray, (P, P))
+    s0, s1 = gray.strides
+    view = np.ndarray((h - P + 1, w - P + 1, P, P), np.uint8, gray, 0, (s0, s1, s0, s1))
+    view.flags.writeable = False
+    return view
+
+
+def _adjugate(H: FloatArray) -> FloatArray:
+    """The adjugate of a ``(3, 3)`` matrix, ``det(H) H^-1`` (scalar arithmetic: cheaper than
+    ``numpy.linalg.inv`` for one matrix; a homography's inverse up to scale)."""
+    (a, b, c), (d, e, f), (g, h, i) = H.tolist()
+    return np.array(
+        [
+            [e * i - f * h, c * h - b * i, b * f - c * e],
+            [f * g - d * i, a * i - c * g, c * d - a * f],
+            [d * h - e * g, b * g - a * h, a * e - b * d],
+        ]
+    )
