@@ -27,11 +27,14 @@ Shapes: points ``(n, 2)`` float64 frame pixels; images ``(h, w)`` uint8; homogra
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
+
+from vislog.video._lane import SecondLane
 
 __all__ = ["TileKLT", "tile_side"]
 
@@ -39,6 +42,9 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 _COLS = 8  # tiles per mosaic row
+#: Share of the mosaic rows (and their points) a second lane takes: the caller's thread also
+#: reads the next frame's message and runs MAGSAC, the lane's core also decodes frames.
+_LANE_SHARE = 0.4
 
 
 def tile_side(window_px: int, margin_px: int) -> int:
@@ -75,6 +81,7 @@ class TileKLT:
         gray: NDArray[np.uint8],
         p_u: FloatArray,
         p_d: FloatArray,
+        lane: SecondLane | None = None,
     ) -> tuple[FloatArray, FloatArray, BoolArray]:
         """KLT of ``n`` points from the warped reference to the frame, and back.
 
@@ -88,6 +95,10 @@ class TileKLT:
             The frame.
         p_u, p_d : (n, 2)
             Predicted undistorted (in the warped reference) and distorted (in the frame) pixels.
+        lane : SecondLane, optional
+            A helper thread (:mod:`vislog.video._lane`) that builds the last mosaic rows and
+            tracks their points while this thread does the rest: the same results, bit for
+            bit (each output pixel and each point's KLT depend only on its own tile).
 
         Returns
         -------
@@ -98,8 +109,6 @@ class TileKLT:
         ok : (n,) bool
             Both KLT passes converged and the point stayed within ``margin_px`` of ``p_d``.
         """
-        import cv2
-
         n = p_u.shape[0]
         P = tile_side(self.window_px, self.margin_px)
         c = P // 2
@@ -109,19 +118,30 @@ class TileKLT:
         o_u = np.floor(p_u + 0.5).astype(np.int64) - c
         o_d = np.floor(p_d + 0.5).astype(np.int64) - c
         m_xy = self._mosaic_origins(n, P)
-        warp = self._warp_tiles(ref_level, H_level, o_u, rows, cols, P)
-        crop = self._frame_tiles(gray, o_d, rows, cols, P)
         a = np.ascontiguousarray(p_u - o_u + m_xy, dtype=np.float32)
         b0 = np.ascontiguousarray(p_d - o_d + m_xy, dtype=np.float32)
-        win = (self.window_px, self.window_px)
-        b, st, _ = cv2.calcOpticalFlowPyrLK(
-            warp, crop, a, b0.copy(), winSize=win, maxLevel=0, criteria=self.criteria,
-            flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
-        )  # fmt: skip
-        back, st2, _ = cv2.calcOpticalFlowPyrLK(
-            crop, warp, b, a.copy(), winSize=win, maxLevel=0, criteria=self.criteria,
-            flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
-        )  # fmt: skip
+        col32, row32 = _map_terms(H_level, o_u, rows, cols, P)
+        warp = np.empty((rows * P, cols * P), dtype=np.uint8)
+        crop = np.empty((rows * P, cols * P), dtype=np.uint8)
+        build = (ref_level, gray, o_d, col32, row32, warp, crop, cols, P)
+        # The caller's rows: all of them alone, the first ~60 % beside a lane.
+        r0 = rows if lane is None or rows < 2 else rows - max(1, round(rows * _LANE_SHARE))
+        k0 = min(n, r0 * cols)
+        if r0 < rows:
+            assert lane is not None
+            lane.submit(partial(self._build_rows, *build, r0, rows))
+        self._build_rows(*build, 0, r0)
+        if r0 < rows:
+            assert lane is not None
+            lane.collect()
+            lane.submit(partial(self._klt, warp, crop, a[k0:], b0[k0:]))
+        b, st, back, st2 = self._klt(warp, crop, a[:k0], b0[:k0])
+        if r0 < rows:
+            assert lane is not None
+            rest = lane.collect()
+            b, st, back, st2 = (
+                np.concatenate([x, y]) for x, y in zip((b, st, back, st2), rest, strict=True)
+            )
         b64 = np.asarray(b, dtype=np.float64).reshape(-1, 2)
         back64 = np.asarray(back, dtype=np.float64).reshape(-1, 2)
         fb = np.hypot(back64[:, 0] - a[:, 0], back64[:, 1] - a[:, 1])
@@ -131,6 +151,24 @@ class TileKLT:
             & (np.abs(b64 - b0).max(axis=1) <= lim) & (np.abs(back64 - a).max(axis=1) <= lim)
         )  # fmt: skip
         return b64 - m_xy + o_d, fb, ok
+
+    def _klt(
+        self, warp: NDArray[np.uint8], crop: NDArray[np.uint8], a: Any, b0: Any
+    ) -> tuple[Any, Any, Any, Any]:
+        """Forward (warp -> crop, from ``b0``) and backward (crop -> warp, from ``a``) KLT at
+        the base level of the points ``(k, 2)`` float32: found, status, back, status."""
+        import cv2
+
+        win = (self.window_px, self.window_px)
+        b, st, _ = cv2.calcOpticalFlowPyrLK(
+            warp, crop, a, b0.copy(), winSize=win, maxLevel=0, criteria=self.criteria,
+            flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+        )  # fmt: skip
+        back, st2, _ = cv2.calcOpticalFlowPyrLK(
+            crop, warp, b, a.copy(), winSize=win, maxLevel=0, criteria=self.criteria,
+            flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+        )  # fmt: skip
+        return b, st, back, st2
 
     def _mosaic_origins(self, n: int, P: int) -> NDArray[np.int64]:
         """``(n, 2)`` origins (x, y) of the first ``n`` tiles in the mosaic (cached)."""
@@ -142,71 +180,81 @@ class TileKLT:
             m.flags.writeable = False
         return m
 
-    def _warp_tiles(
-        self, ref_level: NDArray[np.uint8], H_level: FloatArray, o_u: NDArray[np.int64],
-        rows: int, cols: int, P: int,
-    ) -> NDArray[np.uint8]:  # fmt: skip
-        """The mosaic of warped-reference tiles: ``(rows P, cols P)`` uint8.
+    def _build_rows(
+        self, ref_level: NDArray[np.uint8], gray: NDArray[np.uint8], o_d: NDArray[np.int64],
+        col32: NDArray[np.float32], row32: NDArray[np.float32], warp: NDArray[np.uint8],
+        crop: NDArray[np.uint8], cols: int, P: int, r_lo: int, r_hi: int,
+    ) -> None:  # fmt: skip
+        """Mosaic rows ``r_lo..r_hi - 1`` of the warped-reference tiles (into ``warp``) and of
+        the frame tiles (into ``crop``), both ``(rows P, cols P)`` uint8.
 
         The maps are ``G (x, y, 1)`` for ``G`` ~ the inverse of ``H_level``, with the frame
-        pixel ``(x, y) = o + (j, i)`` of tile pixel ``(i, j)``; per mosaic row ``r`` they are
-        a row term ``G[:, 1] i`` plus a column term ``G (o_x + j, o_y, 1)`` that holds along
-        the whole mosaic row (its ``cols`` tiles side by side), so each map is one broadcast
-        sum of ``(P, 1)`` and ``(1, cols P)`` per mosaic row, in reused buffers."""
+        pixel ``(x, y) = o + (j, i)`` of tile pixel ``(i, j)``: per mosaic row a column term
+        ``col32`` (``G (o_x + j, o_y, 1)``, the same down the row's ``P`` pixel rows) plus a
+        row term ``row32`` (``G_1 i``), one broadcast sum into a reused buffer; then one
+        ``cv2.remap`` (bilinear, border replicated)."""
         import cv2
 
-        n = o_u.shape[0]
-        o = np.repeat(o_u[:1], rows * cols, axis=0)
-        o[:n] = o_u
-        G = _adjugate(H_level)  # the inverse up to scale: the maps are ratios
-        t = np.arange(P, dtype=np.float64)
-        ox = o[:, 0].reshape(rows, cols, 1) + t  # (rows, cols, P) frame x of each tile column
-        oy = o[:, 1].reshape(rows, cols, 1).astype(np.float64)
-        # (3, rows, 1, cols P): G . (x, o_y, 1) of every mosaic column; (3, 1, P, 1): G_1 i
-        col = G[:, 0, None, None, None] * ox + (
-            G[:, 1, None, None, None] * oy + G[:, 2, None, None, None]
-        )
-        col32 = col.astype(np.float32).reshape(3, rows, 1, cols * P)
-        row32 = (G[:, 1, None] * t).astype(np.float32).reshape(3, 1, P, 1)
+        rows = col32.shape[1]
         key = ("maps", rows, cols, P)
         buf = self._buffers.get(key)
         if buf is None:
             buf = self._buffers[key] = np.empty((3, rows, P, cols * P), dtype=np.float32)
-        np.add(col32, row32, out=buf)
-        np.divide(buf[:2], buf[2], out=buf[:2])
-        shape = (rows * P, cols * P)
-        out = cv2.remap(
-            ref_level, buf[0].reshape(shape), buf[1].reshape(shape), cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_REPLICATE,
+        part = buf[:, r_lo:r_hi]
+        np.add(col32[:, r_lo:r_hi], row32, out=part)
+        np.divide(part[:2], part[2], out=part[:2])
+        shape = ((r_hi - r_lo) * P, cols * P)
+        cv2.remap(
+            ref_level, part[0].reshape(shape), part[1].reshape(shape), cv2.INTER_LINEAR,
+            dst=warp[r_lo * P : r_hi * P], borderMode=cv2.BORDER_REPLICATE,
         )  # fmt: skip
-        return np.asarray(out, dtype=np.uint8)
+        _frame_rows(gray, o_d, crop, cols, P, r_lo, r_hi)
 
-    @staticmethod
-    def _frame_tiles(
-        gray: NDArray[np.uint8], o_d: NDArray[np.int64], rows: int, cols: int, P: int
-    ) -> NDArray[np.uint8]:
-        """The mosaic of frame tiles (border replicated; unused tiles zero):
-        ``(rows P, cols P)`` uint8. Tiles inside the frame are gathered in one indexing of the
-        frame's ``P x P`` sliding windows; a tile that crosses the frame's edge reads clamped
-        rows and columns (the edge replicated)."""
-        h, w = gray.shape
-        n = o_d.shape[0]
-        x, y = o_d[:, 0], o_d[:, 1]
-        inside = (x >= 0) & (y >= 0) & (x <= w - P) & (y <= h - P)
-        tiles = np.zeros((rows * cols, P, P), dtype=np.uint8)
-        if inside.all():
-            tiles[:n] = _windows(gray, P)[y, x]
-        else:
-            k_in = np.flatnonzero(inside)
-            if k_in.size:
-                tiles[k_in] = _windows(gray, P)[y[k_in], x[k_in]]
-            t = np.arange(P)
-            for k in np.flatnonzero(~inside).tolist():
-                ys = np.clip(int(y[k]) + t, 0, h - 1)
-                xs = np.clip(int(x[k]) + t, 0, w - 1)
-                tiles[k] = gray[ys[:, None], xs[None, :]]
-        mosaic = tiles.reshape(rows, cols, P, P).transpose(0, 2, 1, 3)
-        return np.ascontiguousarray(mosaic).reshape(rows * P, cols * P)
+
+def _map_terms(
+    H_level: FloatArray, o_u: NDArray[np.int64], rows: int, cols: int, P: int
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """The column terms ``(3, rows, 1, cols P)`` and the row terms ``(3, 1, P, 1)`` of the
+    warp maps (:meth:`TileKLT._build_rows`); unused tiles repeat the first tile's origin."""
+    n = o_u.shape[0]
+    o = np.repeat(o_u[:1], rows * cols, axis=0)
+    o[:n] = o_u
+    G = _adjugate(H_level)[:, :, None, None, None]  # the inverse up to scale: maps are ratios
+    t = np.arange(P, dtype=np.float64)
+    ox = o[:, 0].reshape(rows, cols, 1) + t  # (rows, cols, P) frame x of each tile column
+    oy = o[:, 1].reshape(rows, cols, 1).astype(np.float64)
+    col = G[:, 0] * ox + (G[:, 1] * oy + G[:, 2])  # (3, rows, cols, P)
+    col32 = col.astype(np.float32).reshape(3, rows, 1, cols * P)
+    row32 = (G[:, 1, 0, 0] * t).astype(np.float32).reshape(3, 1, P, 1)
+    return col32, row32
+
+
+def _frame_rows(
+    gray: NDArray[np.uint8], o_d: NDArray[np.int64], crop: NDArray[np.uint8], cols: int, P: int,
+    r_lo: int, r_hi: int,
+) -> None:  # fmt: skip
+    """Mosaic rows ``r_lo..r_hi - 1`` of the frame tiles into ``crop`` (border replicated;
+    unused tiles zero). Tiles inside the frame are gathered in one indexing of the frame's
+    ``P x P`` sliding windows; a tile that crosses the frame's edge reads clamped rows and
+    columns (the edge replicated)."""
+    h, w = gray.shape
+    k_lo, k_hi = r_lo * cols, min(r_hi * cols, o_d.shape[0])
+    x, y = o_d[k_lo:k_hi, 0], o_d[k_lo:k_hi, 1]
+    inside = (x >= 0) & (y >= 0) & (x <= w - P) & (y <= h - P)
+    tiles = np.zeros(((r_hi - r_lo) * cols, P, P), dtype=np.uint8)
+    if inside.all():
+        tiles[: k_hi - k_lo] = _windows(gray, P)[y, x]
+    else:
+        k_in = np.flatnonzero(inside)
+        if k_in.size:
+            tiles[k_in] = _windows(gray, P)[y[k_in], x[k_in]]
+        t = np.arange(P)
+        for k in np.flatnonzero(~inside).tolist():
+            ys = np.clip(int(y[k]) + t, 0, h - 1)
+            xs = np.clip(int(x[k]) + t, 0, w - 1)
+            tiles[k] = gray[ys[:, None], xs[None, :]]
+    out = crop[r_lo * P : r_hi * P].reshape(r_hi - r_lo, P, cols, P)
+    np.copyto(out, tiles.reshape(r_hi - r_lo, cols, P, P).transpose(0, 2, 1, 3))
 
 
 def _windows(gray: NDArray[np.uint8], P: int) -> NDArray[np.uint8]:
