@@ -394,12 +394,41 @@ def whole_process(
     t0 = time.perf_counter()
     # Run from the output's folder: ``python -m`` puts the working directory first on sys.path,
     # and a checkout's root there would shadow ``src``.
-    p = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True,
-                       cwd=out_csv.parent)  # fmt: skip
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=env, cwd=out_csv.parent)  # fmt: skip
+    threads_s = _watch_threads(p)
+    out, err = p.communicate()
     wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise subprocess.CalledProcessError(p.returncode, cmd, out, err)
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
-    return {"total": wall, "cpu": cpu, "summary": p.stderr.strip().splitlines()[-1]}
+    return {"total": wall, "cpu": cpu, "summary": err.strip().splitlines()[-1],
+            "threads_cpu": threads_s}  # fmt: skip
+
+
+def _watch_threads(p: subprocess.Popen[str], every_s: float = 0.02) -> list[float]:
+    """CPU time (user + system, s) of each thread of the running process ``p``, the main
+    thread first, then the others from the most to the least: the last values read from
+    ``/proc/PID/task/*/stat`` every ``every_s`` until it exits (a thread's last ``every_s``
+    may be missed). Empty where ``/proc`` is not there."""
+    tick = os.sysconf("SC_CLK_TCK")
+    seen: dict[int, float] = {}
+    while p.poll() is None:
+        try:
+            tids = os.listdir(f"/proc/{p.pid}/task")
+        except OSError:
+            break
+        for tid in tids:
+            try:
+                stat = Path(f"/proc/{p.pid}/task/{tid}/stat").read_text()
+            except OSError:
+                continue
+            f = stat[stat.rindex(")") + 2 :].split()
+            seen[int(tid)] = (int(f[11]) + int(f[12])) / tick
+        time.sleep(every_s)
+    main = seen.pop(p.pid, 0.0)
+    return [main, *sorted(seen.values(), reverse=True)] if seen or main else []
 
 
 def process_comparison(
@@ -434,6 +463,10 @@ def process_comparison(
             print(f"  round: load {load0:.1f} -> {r['load']['end']:.1f}; "
                   + ", ".join(f"{k} {F / v['total']:.0f} frames/s (cpu {1e3 * v['cpu'] / F:.2f} ms/frame)"
                               for k, v in r.items() if k != "load"), flush=True)  # fmt: skip
+            print("    threads, CPU ms/frame (main first): "
+                  + "; ".join(f"{k} " + " ".join(f"{1e3 * c / F:.2f}" for c in v["threads_cpu"][:4])
+                              for k, v in r.items() if isinstance(v, dict) and v.get("threads_cpu")),
+                  flush=True)  # fmt: skip
         plain_mt = plain_loop(jpegs, cv_threads=cv2_default_threads())
     split = _stages(bag, ref, limit=split_frames)
     cases = ("plain", "plain_grid", "vislog", "vislog_serial", "vislog_folder") + (

@@ -95,7 +95,7 @@ def test_tiles_with_a_lane_equal_tiles_without(scene, n: int) -> None:
             both = klt.refine(ref, H, gray, pred, pred, lane=lane)
             for a, b in zip(alone, both, strict=True):
                 assert np.array_equal(a, b, equal_nan=True)
-        assert lane.ran + lane.stolen == (6 if n > 8 else 0)  # two jobs a call; one row: none
+        assert lane.ran + lane.stolen == (3 if n > 8 else 0)  # a job a call; one row: none
     half = tile_side(21, 6) // 2
     edge = ((pred < half) | (pred > [639 - half, 479 - half])).any(axis=1)
     assert edge[0] and edge[5] and (n < 50 or (edge[44] and edge[49]))

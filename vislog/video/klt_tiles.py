@@ -117,31 +117,55 @@ class TileKLT:
         # Integer tile origins, in frame pixels, of the warped-reference and the frame tiles.
         o_u = np.floor(p_u + 0.5).astype(np.int64) - c
         o_d = np.floor(p_d + 0.5).astype(np.int64) - c
-        m_xy = self._mosaic_origins(n, P)
-        a = np.ascontiguousarray(p_u - o_u + m_xy, dtype=np.float32)
-        b0 = np.ascontiguousarray(p_d - o_d + m_xy, dtype=np.float32)
         col32, row32 = _map_terms(H_level, o_u, rows, cols, P)
-        warp = np.empty((rows * P, cols * P), dtype=np.uint8)
-        crop = np.empty((rows * P, cols * P), dtype=np.uint8)
-        build = (ref_level, gray, o_d, col32, row32, warp, crop, cols, P)
-        # The caller's rows: all of them alone, the first ~60 % beside a lane.
-        r0 = rows if lane is None or rows < 2 else rows - max(1, round(rows * _LANE_SHARE))
-        k0 = min(n, r0 * cols)
-        if r0 < rows:
-            assert lane is not None
-            lane.submit(partial(self._build_rows, *build, r0, rows))
-        self._build_rows(*build, 0, r0)
-        if r0 < rows:
-            assert lane is not None
-            lane.collect()
-            lane.submit(partial(self._klt, warp, crop, a[k0:], b0[k0:]))
-        b, st, back, st2 = self._klt(warp, crop, a[:k0], b0[:k0])
-        if r0 < rows:
-            assert lane is not None
-            rest = lane.collect()
-            b, st, back, st2 = (
-                np.concatenate([x, y]) for x, y in zip((b, st, back, st2), rest, strict=True)
-            )
+        job = (ref_level, gray, p_u, p_d, o_u, o_d, col32, row32, cols, P)
+        if rows < 2:
+            return self._part(*job, 0, rows)
+        # Two parts, always (the same results with and without a lane): the first ~60 % of
+        # the mosaic rows here, the rest on the lane when there is one.
+        r0 = rows - max(1, round(rows * _LANE_SHARE))
+        if lane is None:
+            first, second = self._part(*job, 0, r0), self._part(*job, r0, rows)
+        else:
+            lane.submit(partial(self._part, *job, r0, rows))
+            first = self._part(*job, 0, r0)
+            second = lane.collect()
+        return (
+            np.concatenate([first[0], second[0]]),
+            np.concatenate([first[1], second[1]]),
+            np.concatenate([first[2], second[2]]),
+        )
+
+    def _part(
+        self, ref_level: NDArray[np.uint8], gray: NDArray[np.uint8], p_u: FloatArray,
+        p_d: FloatArray, o_u: NDArray[np.int64], o_d: NDArray[np.int64],
+        col32: NDArray[np.float32], row32: NDArray[np.float32], cols: int, P: int, r_lo: int,
+        r_hi: int,
+    ) -> tuple[FloatArray, FloatArray, BoolArray]:  # fmt: skip
+        """The points of mosaic rows ``r_lo..r_hi - 1`` (tiles ``r_lo cols`` on): their two
+        mosaics ``((r_hi - r_lo) P, cols P)`` (:func:`_warp_rows`, :func:`_frame_rows`) and
+        the forward and backward KLT between them; ``uv, fb, ok`` as :meth:`refine`."""
+        import cv2
+
+        k_lo, k_hi = r_lo * cols, min(r_hi * cols, p_u.shape[0])
+        shape = ((r_hi - r_lo) * P, cols * P)
+        warp = np.empty(shape, dtype=np.uint8)
+        crop = np.empty(shape, dtype=np.uint8)
+        self._warp_rows(ref_level, col32, row32, warp, cols, P, r_lo, r_hi)
+        _frame_rows(gray, o_d[k_lo:k_hi], crop, cols, P)
+        m_xy = self._mosaic_origins(k_hi - k_lo, P)
+        o_u, o_d = o_u[k_lo:k_hi], o_d[k_lo:k_hi]
+        a = np.ascontiguousarray(p_u[k_lo:k_hi] - o_u + m_xy, dtype=np.float32)
+        b0 = np.ascontiguousarray(p_d[k_lo:k_hi] - o_d + m_xy, dtype=np.float32)
+        win = (self.window_px, self.window_px)
+        b, st, _ = cv2.calcOpticalFlowPyrLK(
+            warp, crop, a, b0.copy(), winSize=win, maxLevel=0, criteria=self.criteria,
+            flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+        )  # fmt: skip
+        back, st2, _ = cv2.calcOpticalFlowPyrLK(
+            crop, warp, b, a.copy(), winSize=win, maxLevel=0, criteria=self.criteria,
+            flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+        )  # fmt: skip
         b64 = np.asarray(b, dtype=np.float64).reshape(-1, 2)
         back64 = np.asarray(back, dtype=np.float64).reshape(-1, 2)
         fb = np.hypot(back64[:, 0] - a[:, 0], back64[:, 1] - a[:, 1])
@@ -152,26 +176,8 @@ class TileKLT:
         )  # fmt: skip
         return b64 - m_xy + o_d, fb, ok
 
-    def _klt(
-        self, warp: NDArray[np.uint8], crop: NDArray[np.uint8], a: Any, b0: Any
-    ) -> tuple[Any, Any, Any, Any]:
-        """Forward (warp -> crop, from ``b0``) and backward (crop -> warp, from ``a``) KLT at
-        the base level of the points ``(k, 2)`` float32: found, status, back, status."""
-        import cv2
-
-        win = (self.window_px, self.window_px)
-        b, st, _ = cv2.calcOpticalFlowPyrLK(
-            warp, crop, a, b0.copy(), winSize=win, maxLevel=0, criteria=self.criteria,
-            flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
-        )  # fmt: skip
-        back, st2, _ = cv2.calcOpticalFlowPyrLK(
-            crop, warp, b, a.copy(), winSize=win, maxLevel=0, criteria=self.criteria,
-            flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
-        )  # fmt: skip
-        return b, st, back, st2
-
     def _mosaic_origins(self, n: int, P: int) -> NDArray[np.int64]:
-        """``(n, 2)`` origins (x, y) of the first ``n`` tiles in the mosaic (cached)."""
+        """``(n, 2)`` origins (x, y) of the first ``n`` tiles in a mosaic (cached)."""
         key = ("origins", n, P)
         m = self._buffers.get(key)
         if m is None:
@@ -180,19 +186,20 @@ class TileKLT:
             m.flags.writeable = False
         return m
 
-    def _build_rows(
-        self, ref_level: NDArray[np.uint8], gray: NDArray[np.uint8], o_d: NDArray[np.int64],
-        col32: NDArray[np.float32], row32: NDArray[np.float32], warp: NDArray[np.uint8],
-        crop: NDArray[np.uint8], cols: int, P: int, r_lo: int, r_hi: int,
+    def _warp_rows(
+        self, ref_level: NDArray[np.uint8], col32: NDArray[np.float32],
+        row32: NDArray[np.float32], warp: NDArray[np.uint8], cols: int, P: int, r_lo: int,
+        r_hi: int,
     ) -> None:  # fmt: skip
-        """Mosaic rows ``r_lo..r_hi - 1`` of the warped-reference tiles (into ``warp``) and of
-        the frame tiles (into ``crop``), both ``(rows P, cols P)`` uint8.
+        """Mosaic rows ``r_lo..r_hi - 1`` of the warped-reference tiles into ``warp``
+        ``((r_hi - r_lo) P, cols P)`` uint8.
 
         The maps are ``G (x, y, 1)`` for ``G`` ~ the inverse of ``H_level``, with the frame
         pixel ``(x, y) = o + (j, i)`` of tile pixel ``(i, j)``: per mosaic row a column term
         ``col32`` (``G (o_x + j, o_y, 1)``, the same down the row's ``P`` pixel rows) plus a
-        row term ``row32`` (``G_1 i``), one broadcast sum into a reused buffer; then one
-        ``cv2.remap`` (bilinear, border replicated)."""
+        row term ``row32`` (``G_1 i``), one broadcast sum into a reused buffer (its rows
+        ``r_lo..r_hi - 1``: the parts of one frame use disjoint rows); then one ``cv2.remap``
+        (bilinear, border replicated)."""
         import cv2
 
         rows = col32.shape[1]
@@ -203,19 +210,18 @@ class TileKLT:
         part = buf[:, r_lo:r_hi]
         np.add(col32[:, r_lo:r_hi], row32, out=part)
         np.divide(part[:2], part[2], out=part[:2])
-        shape = ((r_hi - r_lo) * P, cols * P)
+        shape = warp.shape
         cv2.remap(
             ref_level, part[0].reshape(shape), part[1].reshape(shape), cv2.INTER_LINEAR,
-            dst=warp[r_lo * P : r_hi * P], borderMode=cv2.BORDER_REPLICATE,
+            dst=warp, borderMode=cv2.BORDER_REPLICATE,
         )  # fmt: skip
-        _frame_rows(gray, o_d, crop, cols, P, r_lo, r_hi)
 
 
 def _map_terms(
     H_level: FloatArray, o_u: NDArray[np.int64], rows: int, cols: int, P: int
 ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """The column terms ``(3, rows, 1, cols P)`` and the row terms ``(3, 1, P, 1)`` of the
-    warp maps (:meth:`TileKLT._build_rows`); unused tiles repeat the first tile's origin."""
+    warp maps (:meth:`TileKLT._warp_rows`); unused tiles repeat the first tile's origin."""
     n = o_u.shape[0]
     o = np.repeat(o_u[:1], rows * cols, axis=0)
     o[:n] = o_u
@@ -230,20 +236,19 @@ def _map_terms(
 
 
 def _frame_rows(
-    gray: NDArray[np.uint8], o_d: NDArray[np.int64], crop: NDArray[np.uint8], cols: int, P: int,
-    r_lo: int, r_hi: int,
-) -> None:  # fmt: skip
-    """Mosaic rows ``r_lo..r_hi - 1`` of the frame tiles into ``crop`` (border replicated;
-    unused tiles zero). Tiles inside the frame are gathered in one indexing of the frame's
-    ``P x P`` sliding windows; a tile that crosses the frame's edge reads clamped rows and
-    columns (the edge replicated)."""
+    gray: NDArray[np.uint8], o_d: NDArray[np.int64], crop: NDArray[np.uint8], cols: int, P: int
+) -> None:
+    """The frame tiles of origins ``o_d`` ``(k, 2)`` into the mosaic ``crop``
+    ``(rows P, cols P)``, ``cols`` a row (border replicated; unused tiles zero). Tiles inside
+    the frame are gathered in one indexing of the frame's ``P x P`` sliding windows; a tile
+    that crosses the frame's edge reads clamped rows and columns (the edge replicated)."""
     h, w = gray.shape
-    k_lo, k_hi = r_lo * cols, min(r_hi * cols, o_d.shape[0])
-    x, y = o_d[k_lo:k_hi, 0], o_d[k_lo:k_hi, 1]
+    rows = crop.shape[0] // P
+    x, y = o_d[:, 0], o_d[:, 1]
     inside = (x >= 0) & (y >= 0) & (x <= w - P) & (y <= h - P)
-    tiles = np.zeros(((r_hi - r_lo) * cols, P, P), dtype=np.uint8)
+    tiles = np.zeros((rows * cols, P, P), dtype=np.uint8)
     if inside.all():
-        tiles[: k_hi - k_lo] = _windows(gray, P)[y, x]
+        tiles[: o_d.shape[0]] = _windows(gray, P)[y, x]
     else:
         k_in = np.flatnonzero(inside)
         if k_in.size:
@@ -253,8 +258,8 @@ def _frame_rows(
             ys = np.clip(int(y[k]) + t, 0, h - 1)
             xs = np.clip(int(x[k]) + t, 0, w - 1)
             tiles[k] = gray[ys[:, None], xs[None, :]]
-    out = crop[r_lo * P : r_hi * P].reshape(r_hi - r_lo, P, cols, P)
-    np.copyto(out, tiles.reshape(r_hi - r_lo, cols, P, P).transpose(0, 2, 1, 3))
+    out = crop.reshape(rows, P, cols, P)
+    np.copyto(out, tiles.reshape(rows, cols, P, P).transpose(0, 2, 1, 3))
 
 
 def _windows(gray: NDArray[np.uint8], P: int) -> NDArray[np.uint8]:
