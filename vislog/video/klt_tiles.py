@@ -21,6 +21,10 @@ samplings of what the whole-region path reads at those pixels, to OpenCV's 1/32-
 interpolation grid; only the KLT's pyramid (none here) differs, so the tracks agree with that
 path's to a few hundredths of a pixel (``tests/video/test_klt_tiles.py``).
 
+A frame's tiles are refined in two independent parts (the first ~60 % of the mosaic rows and
+the rest, each with its own pair of mosaics and KLT calls), so a second lane
+(:mod:`vislog.video._lane`) can do one part on another core with the same results, bit for bit.
+
 Shapes: points ``(n, 2)`` float64 frame pixels; images ``(h, w)`` uint8; homographies ``(3, 3)``.
 """
 
