@@ -38,7 +38,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
-from vislog.video._lane import SecondLane
+from vislog.video._lane import MISSED, SecondLane
 
 __all__ = ["TileKLT", "tile_side"]
 
@@ -126,14 +126,14 @@ class TileKLT:
         if rows < 2:
             return self._part(*job, 0, rows)
         # Two parts, always (the same results with and without a lane): the first ~60 % of
-        # the mosaic rows here, the rest on the lane when there is one.
+        # the mosaic rows here, the rest on the lane when there is one and it takes the job
+        # (else, or when it misses, here too; the lane's job has buffers of its own).
         r0 = rows - max(1, round(rows * _LANE_SHARE))
-        if lane is None:
-            first, second = self._part(*job, 0, r0), self._part(*job, r0, rows)
-        else:
-            lane.submit(partial(self._part, *job, r0, rows))
-            first = self._part(*job, 0, r0)
-            second = lane.collect()
+        on_lane = lane is not None and lane.submit(partial(self._part, *job, r0, rows, "lane"))
+        first = self._part(*job, 0, r0)
+        second = lane.collect() if on_lane and lane is not None else MISSED
+        if second is MISSED:
+            second = self._part(*job, r0, rows)
         return (
             np.concatenate([first[0], second[0]]),
             np.concatenate([first[1], second[1]]),
@@ -144,18 +144,20 @@ class TileKLT:
         self, ref_level: NDArray[np.uint8], gray: NDArray[np.uint8], p_u: FloatArray,
         p_d: FloatArray, o_u: NDArray[np.int64], o_d: NDArray[np.int64],
         col32: NDArray[np.float32], row32: NDArray[np.float32], cols: int, P: int, r_lo: int,
-        r_hi: int,
+        r_hi: int, role: str = "caller",
     ) -> tuple[FloatArray, FloatArray, BoolArray]:  # fmt: skip
         """The points of mosaic rows ``r_lo..r_hi - 1`` (tiles ``r_lo cols`` on): their two
         mosaics ``((r_hi - r_lo) P, cols P)`` (:func:`_warp_rows`, :func:`_frame_rows`) and
-        the forward and backward KLT between them; ``uv, fb, ok`` as :meth:`refine`."""
+        the forward and backward KLT between them; ``uv, fb, ok`` as :meth:`refine`. ``role``
+        names the maps buffer: ``"lane"`` on a second lane, ``"caller"`` in the caller's
+        thread (the two never share one)."""
         import cv2
 
         k_lo, k_hi = r_lo * cols, min(r_hi * cols, p_u.shape[0])
         shape = ((r_hi - r_lo) * P, cols * P)
         warp = np.empty(shape, dtype=np.uint8)
         crop = np.empty(shape, dtype=np.uint8)
-        self._warp_rows(ref_level, col32, row32, warp, cols, P, r_lo, r_hi)
+        self._warp_rows(ref_level, col32, row32, warp, cols, P, r_lo, r_hi, role)
         _frame_rows(gray, o_d[k_lo:k_hi], crop, cols, P)
         m_xy = self._mosaic_origins(k_hi - k_lo, P)
         o_u, o_d = o_u[k_lo:k_hi], o_d[k_lo:k_hi]
@@ -193,7 +195,7 @@ class TileKLT:
     def _warp_rows(
         self, ref_level: NDArray[np.uint8], col32: NDArray[np.float32],
         row32: NDArray[np.float32], warp: NDArray[np.uint8], cols: int, P: int, r_lo: int,
-        r_hi: int,
+        r_hi: int, role: str,
     ) -> None:  # fmt: skip
         """Mosaic rows ``r_lo..r_hi - 1`` of the warped-reference tiles into ``warp``
         ``((r_hi - r_lo) P, cols P)`` uint8.
@@ -201,13 +203,12 @@ class TileKLT:
         The maps are ``G (x, y, 1)`` for ``G`` ~ the inverse of ``H_level``, with the frame
         pixel ``(x, y) = o + (j, i)`` of tile pixel ``(i, j)``: per mosaic row a column term
         ``col32`` (``G (o_x + j, o_y, 1)``, the same down the row's ``P`` pixel rows) plus a
-        row term ``row32`` (``G_1 i``), one broadcast sum into a reused buffer (its rows
-        ``r_lo..r_hi - 1``: the parts of one frame use disjoint rows); then one ``cv2.remap``
-        (bilinear, border replicated)."""
+        row term ``row32`` (``G_1 i``), one broadcast sum into a reused buffer (``role``'s,
+        its rows ``r_lo..r_hi - 1``); then one ``cv2.remap`` (bilinear, border replicated)."""
         import cv2
 
         rows = col32.shape[1]
-        key = ("maps", rows, cols, P)
+        key = ("maps", role, rows, cols, P)
         buf = self._buffers.get(key)
         if buf is None:
             buf = self._buffers[key] = np.empty((3, rows, P, cols * P), dtype=np.float32)
