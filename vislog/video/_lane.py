@@ -91,10 +91,11 @@ class SecondLane:
             self._cv.notify_all()
             return True
 
-    def collect(self) -> Any:
+    def collect(self, patience_s: float | None = None) -> Any:
         """The submitted job's result (the helper's exception is raised here): run here if the
         helper has not started it; :data:`MISSED` if the helper has and does not finish within
-        about its usual time (the caller then does the work itself)."""
+        ``patience_s`` (default: about its usual job time; the caller then does the work
+        itself)."""
         with self._cv:
             if self._state == _PENDING:
                 job, self._job, self._state = self._job, None, _IDLE
@@ -102,7 +103,7 @@ class SecondLane:
             else:
                 job = None
                 if self._state == _RUNNING:
-                    patience = max(5e-5, 1.5 * self._job_s)
+                    patience = max(5e-5, 1.5 * self._job_s if patience_s is None else patience_s)
                     end = time.perf_counter() + patience
                     while self._state == _RUNNING:
                         left = end - time.perf_counter()

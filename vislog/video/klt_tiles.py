@@ -30,6 +30,7 @@ Shapes: points ``(n, 2)`` float64 frame pixels; images ``(h, w)`` uint8; homogra
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from functools import partial
 from typing import Any
@@ -49,6 +50,8 @@ _COLS = 8  # tiles per mosaic row
 #: Share of the mosaic rows (and their points) a second lane takes: the caller's thread also
 #: reads the next frame's message and runs MAGSAC, the lane's core also decodes frames.
 _LANE_SHARE = 0.4
+#: How long past its own part the caller waits for the lane's, in units of its own part's time.
+_PATIENCE = 0.3
 
 
 def tile_side(window_px: int, margin_px: int) -> int:
@@ -130,8 +133,13 @@ class TileKLT:
         # (else, or when it misses, here too; the lane's job has buffers of its own).
         r0 = rows - max(1, round(rows * _LANE_SHARE))
         on_lane = lane is not None and lane.submit(partial(self._part, *job, r0, rows, "lane"))
+        t0 = time.perf_counter()
         first = self._part(*job, 0, r0)
-        second = lane.collect() if on_lane and lane is not None else MISSED
+        # The lane's part is smaller than this one and began with it: if it is not done after
+        # a third of this one's time more, it is late (preempted), and doing it here costs
+        # less than waiting on. A miss then costs about what no lane costs.
+        patience = _PATIENCE * (time.perf_counter() - t0)
+        second = lane.collect(patience) if on_lane and lane is not None else MISSED
         if second is MISSED:
             second = self._part(*job, r0, rows)
         return (
