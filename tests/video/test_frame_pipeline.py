@@ -4,9 +4,9 @@
 oracle for the pixels is ``cv2.imdecode`` itself), in input order, with a decode failure in its
 place and a reader's error after the frames before it; through
 :class:`~vislog.video.recording_frames.RecordingFrames` and the tracker, every thread count gives
-the serial run's tracks and estimates bit for bit (decoding is deterministic, and the tracker's
-tile refinement on a second lane gives what it gives alone, so nothing may differ), on a clean
-bag, on one with a corrupt JPEG mid-stream and on a truncated one.
+the serial run's tracks and estimates bit for bit (decoding is deterministic and the tracker runs
+in one thread, so nothing may differ), on a clean bag, on one with a corrupt JPEG mid-stream
+and on a truncated one.
 """
 
 from __future__ import annotations
@@ -318,29 +318,3 @@ def test_opencv_pool_beside_the_decoding_threads_and_restored(
         assert cv2.getNumThreads() == 2
     finally:
         cv2.setNumThreads(before)
-
-
-@pytest.mark.parametrize("threads", [1, 2])
-def test_second_lane_beside_the_decoding_threads_and_closed(
-    bags: dict[str, Path], threads: int, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """With decoding threads, the pad tracker refines on tiles with a second lane (the tracks
-    are the serial ones: the test above); its thread is stopped at the end. Serial: none."""
-    import vislog.video.pipeline as pipeline
-    from vislog.video._lane import SecondLane
-
-    made: list[SecondLane] = []
-
-    class Spy(SecondLane):
-        def __init__(self, name: str = "vislog-lane") -> None:
-            super().__init__(name)
-            made.append(self)
-
-    monkeypatch.setattr(pipeline, "SecondLane", Spy)
-    _track(bags["clean"], bags["reference"], threads)
-    if threads == 1:
-        assert made == []
-    else:
-        (lane,) = made
-        assert lane.ran + lane.stolen + lane.missed + lane.refused > 0  # tiles were refined with it
-        assert not lane._thread.is_alive()

@@ -132,8 +132,8 @@ def test_tracker_on_tiles_matches_the_truth_and_falls_back_on_a_jump(reference, 
     calls: list[int] = []
     orig = TileKLT.refine
 
-    def spy(self, *args, **kw):
-        res = orig(self, *args, **kw)
+    def spy(self, *args):
+        res = orig(self, *args)
         calls.append(int(res[2].sum()))
         return res
 

@@ -57,7 +57,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.geometry.camera import CameraModel
-from vislog.video._lane import SecondLane
 from vislog.video.klt_tiles import TileKLT
 
 __all__ = [
@@ -394,14 +393,6 @@ class PadTracker:
         self._lk_criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 0.01)
         self._tiles = TileKLT(cfg.lk_window_px, _TILE_MARGIN_PX, self._lk_criteria)
         self._tiles_next = False
-        self._lane: SecondLane | None = None
-
-    def use_lane(self, lane: SecondLane | None) -> None:
-        """Refine on tiles with a helper thread beside this one (:mod:`vislog.video._lane`:
-        it builds part of the tile mosaics and tracks their points), or alone (None). The
-        tracks are the same either way, bit for bit; the lane only moves work to another
-        core (the frame pipeline uses one while it decodes frames ahead, when it has threads)."""
-        self._lane = lane
 
     # ---------------------------------------------------------------------------------------
     # pixel conversions
@@ -507,7 +498,7 @@ class PadTracker:
         H_level = H_pred * np.array([2.0**level, 2.0**level, 1.0])
         if tiles:
             uv, fb, ok = self._tiles.refine(
-                self._ref_levels[level], H_level, gray, p_u[sel], p_d[sel], lane=self._lane
+                self._ref_levels[level], H_level, gray, p_u[sel], p_d[sel]
             )
         else:
             uv, fb, ok = self._klt_region(

@@ -21,25 +21,17 @@ samplings of what the whole-region path reads at those pixels, to OpenCV's 1/32-
 interpolation grid; only the KLT's pyramid (none here) differs, so the tracks agree with that
 path's to a few hundredths of a pixel (``tests/video/test_klt_tiles.py``).
 
-A frame's tiles are refined in two independent parts (the first ~60 % of the mosaic rows and
-the rest, each with its own pair of mosaics and KLT calls), so a second lane
-(:mod:`vislog.video._lane`) can do one part on another core with the same results, bit for bit.
-
 Shapes: points ``(n, 2)`` float64 frame pixels; images ``(h, w)`` uint8; homographies ``(3, 3)``.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
-from functools import partial
 from typing import Any
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
-
-from vislog.video._lane import MISSED, SecondLane
 
 __all__ = ["TileKLT", "tile_side"]
 
@@ -47,11 +39,6 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 _COLS = 8  # tiles per mosaic row
-#: Share of the mosaic rows (and their points) a second lane takes: the caller's thread also
-#: reads the next frame's message and runs MAGSAC, the lane's core also decodes frames.
-_LANE_SHARE = 0.4
-#: How long past its own part the caller waits for the lane's, in units of its own part's time.
-_PATIENCE = 0.3
 
 
 def tile_side(window_px: int, margin_px: int) -> int:
@@ -88,7 +75,6 @@ class TileKLT:
         gray: NDArray[np.uint8],
         p_u: FloatArray,
         p_d: FloatArray,
-        lane: SecondLane | None = None,
     ) -> tuple[FloatArray, FloatArray, BoolArray]:
         """KLT of ``n`` points from the warped reference to the frame, and back.
 
@@ -102,10 +88,6 @@ class TileKLT:
             The frame.
         p_u, p_d : (n, 2)
             Predicted undistorted (in the warped reference) and distorted (in the frame) pixels.
-        lane : SecondLane, optional
-            A helper thread (:mod:`vislog.video._lane`) that builds the last mosaic rows and
-            tracks their points while this thread does the rest: the same results, bit for
-            bit (each output pixel and each point's KLT depend only on its own tile).
 
         Returns
         -------
@@ -116,6 +98,8 @@ class TileKLT:
         ok : (n,) bool
             Both KLT passes converged and the point stayed within ``margin_px`` of ``p_d``.
         """
+        import cv2
+
         n = p_u.shape[0]
         P = tile_side(self.window_px, self.margin_px)
         c = P // 2
@@ -124,53 +108,11 @@ class TileKLT:
         # Integer tile origins, in frame pixels, of the warped-reference and the frame tiles.
         o_u = np.floor(p_u + 0.5).astype(np.int64) - c
         o_d = np.floor(p_d + 0.5).astype(np.int64) - c
-        col32, row32 = _map_terms(H_level, o_u, rows, cols, P)
-        job = (ref_level, gray, p_u, p_d, o_u, o_d, col32, row32, cols, P)
-        if rows < 2:
-            return self._part(*job, 0, rows)
-        # Two parts, always (the same results with and without a lane): the first ~60 % of
-        # the mosaic rows here, the rest on the lane when there is one and it takes the job
-        # (else, or when it misses, here too; the lane's job has buffers of its own).
-        r0 = rows - max(1, round(rows * _LANE_SHARE))
-        on_lane = lane is not None and lane.submit(partial(self._part, *job, r0, rows, "lane"))
-        t0 = time.perf_counter()
-        first = self._part(*job, 0, r0)
-        # The lane's part is smaller than this one and began with it: if it is not done after
-        # a third of this one's time more, it is late (preempted), and doing it here costs
-        # less than waiting on. A miss then costs about what no lane costs.
-        patience = _PATIENCE * (time.perf_counter() - t0)
-        second = lane.collect(patience) if on_lane and lane is not None else MISSED
-        if second is MISSED:
-            second = self._part(*job, r0, rows)
-        return (
-            np.concatenate([first[0], second[0]]),
-            np.concatenate([first[1], second[1]]),
-            np.concatenate([first[2], second[2]]),
-        )
-
-    def _part(
-        self, ref_level: NDArray[np.uint8], gray: NDArray[np.uint8], p_u: FloatArray,
-        p_d: FloatArray, o_u: NDArray[np.int64], o_d: NDArray[np.int64],
-        col32: NDArray[np.float32], row32: NDArray[np.float32], cols: int, P: int, r_lo: int,
-        r_hi: int, role: str = "caller",
-    ) -> tuple[FloatArray, FloatArray, BoolArray]:  # fmt: skip
-        """The points of mosaic rows ``r_lo..r_hi - 1`` (tiles ``r_lo cols`` on): their two
-        mosaics ``((r_hi - r_lo) P, cols P)`` (:func:`_warp_rows`, :func:`_frame_rows`) and
-        the forward and backward KLT between them; ``uv, fb, ok`` as :meth:`refine`. ``role``
-        names the maps buffer: ``"lane"`` on a second lane, ``"caller"`` in the caller's
-        thread (the two never share one)."""
-        import cv2
-
-        k_lo, k_hi = r_lo * cols, min(r_hi * cols, p_u.shape[0])
-        shape = ((r_hi - r_lo) * P, cols * P)
-        warp = np.empty(shape, dtype=np.uint8)
-        crop = np.empty(shape, dtype=np.uint8)
-        self._warp_rows(ref_level, col32, row32, warp, cols, P, r_lo, r_hi, role)
-        _frame_rows(gray, o_d[k_lo:k_hi], crop, cols, P)
-        m_xy = self._mosaic_origins(k_hi - k_lo, P)
-        o_u, o_d = o_u[k_lo:k_hi], o_d[k_lo:k_hi]
-        a = np.ascontiguousarray(p_u[k_lo:k_hi] - o_u + m_xy, dtype=np.float32)
-        b0 = np.ascontiguousarray(p_d[k_lo:k_hi] - o_d + m_xy, dtype=np.float32)
+        m_xy = self._mosaic_origins(n, P)
+        warp = self._warp_tiles(ref_level, H_level, o_u, rows, cols, P)
+        crop = self._frame_tiles(gray, o_d, rows, cols, P)
+        a = np.ascontiguousarray(p_u - o_u + m_xy, dtype=np.float32)
+        b0 = np.ascontiguousarray(p_d - o_d + m_xy, dtype=np.float32)
         win = (self.window_px, self.window_px)
         b, st, _ = cv2.calcOpticalFlowPyrLK(
             warp, crop, a, b0.copy(), winSize=win, maxLevel=0, criteria=self.criteria,
@@ -191,7 +133,7 @@ class TileKLT:
         return b64 - m_xy + o_d, fb, ok
 
     def _mosaic_origins(self, n: int, P: int) -> NDArray[np.int64]:
-        """``(n, 2)`` origins (x, y) of the first ``n`` tiles in a mosaic (cached)."""
+        """``(n, 2)`` origins (x, y) of the first ``n`` tiles in the mosaic (cached)."""
         key = ("origins", n, P)
         m = self._buffers.get(key)
         if m is None:
@@ -200,79 +142,71 @@ class TileKLT:
             m.flags.writeable = False
         return m
 
-    def _warp_rows(
-        self, ref_level: NDArray[np.uint8], col32: NDArray[np.float32],
-        row32: NDArray[np.float32], warp: NDArray[np.uint8], cols: int, P: int, r_lo: int,
-        r_hi: int, role: str,
-    ) -> None:  # fmt: skip
-        """Mosaic rows ``r_lo..r_hi - 1`` of the warped-reference tiles into ``warp``
-        ``((r_hi - r_lo) P, cols P)`` uint8.
+    def _warp_tiles(
+        self, ref_level: NDArray[np.uint8], H_level: FloatArray, o_u: NDArray[np.int64],
+        rows: int, cols: int, P: int,
+    ) -> NDArray[np.uint8]:  # fmt: skip
+        """The mosaic of warped-reference tiles: ``(rows P, cols P)`` uint8.
 
         The maps are ``G (x, y, 1)`` for ``G`` ~ the inverse of ``H_level``, with the frame
-        pixel ``(x, y) = o + (j, i)`` of tile pixel ``(i, j)``: per mosaic row a column term
-        ``col32`` (``G (o_x + j, o_y, 1)``, the same down the row's ``P`` pixel rows) plus a
-        row term ``row32`` (``G_1 i``), one broadcast sum into a reused buffer (``role``'s,
-        its rows ``r_lo..r_hi - 1``); then one ``cv2.remap`` (bilinear, border replicated)."""
+        pixel ``(x, y) = o + (j, i)`` of tile pixel ``(i, j)``; per mosaic row ``r`` they are
+        a row term ``G[:, 1] i`` plus a column term ``G (o_x + j, o_y, 1)`` that holds along
+        the whole mosaic row (its ``cols`` tiles side by side), so each map is one broadcast
+        sum of ``(P, 1)`` and ``(1, cols P)`` per mosaic row, in reused buffers."""
         import cv2
 
-        rows = col32.shape[1]
-        key = ("maps", role, rows, cols, P)
+        n = o_u.shape[0]
+        o = np.repeat(o_u[:1], rows * cols, axis=0)
+        o[:n] = o_u
+        G = _adjugate(H_level)  # the inverse up to scale: the maps are ratios
+        t = np.arange(P, dtype=np.float64)
+        ox = o[:, 0].reshape(rows, cols, 1) + t  # (rows, cols, P) frame x of each tile column
+        oy = o[:, 1].reshape(rows, cols, 1).astype(np.float64)
+        # (3, rows, 1, cols P): G . (x, o_y, 1) of every mosaic column; (3, 1, P, 1): G_1 i
+        col = G[:, 0, None, None, None] * ox + (
+            G[:, 1, None, None, None] * oy + G[:, 2, None, None, None]
+        )
+        col32 = col.astype(np.float32).reshape(3, rows, 1, cols * P)
+        row32 = (G[:, 1, None] * t).astype(np.float32).reshape(3, 1, P, 1)
+        key = ("maps", rows, cols, P)
         buf = self._buffers.get(key)
         if buf is None:
             buf = self._buffers[key] = np.empty((3, rows, P, cols * P), dtype=np.float32)
-        part = buf[:, r_lo:r_hi]
-        np.add(col32[:, r_lo:r_hi], row32, out=part)
-        np.divide(part[:2], part[2], out=part[:2])
-        shape = warp.shape
-        cv2.remap(
-            ref_level, part[0].reshape(shape), part[1].reshape(shape), cv2.INTER_LINEAR,
-            dst=warp, borderMode=cv2.BORDER_REPLICATE,
+        np.add(col32, row32, out=buf)
+        np.divide(buf[:2], buf[2], out=buf[:2])
+        shape = (rows * P, cols * P)
+        out = cv2.remap(
+            ref_level, buf[0].reshape(shape), buf[1].reshape(shape), cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REPLICATE,
         )  # fmt: skip
+        return np.asarray(out, dtype=np.uint8)
 
-
-def _map_terms(
-    H_level: FloatArray, o_u: NDArray[np.int64], rows: int, cols: int, P: int
-) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-    """The column terms ``(3, rows, 1, cols P)`` and the row terms ``(3, 1, P, 1)`` of the
-    warp maps (:meth:`TileKLT._warp_rows`); unused tiles repeat the first tile's origin."""
-    n = o_u.shape[0]
-    o = np.repeat(o_u[:1], rows * cols, axis=0)
-    o[:n] = o_u
-    G = _adjugate(H_level)[:, :, None, None, None]  # the inverse up to scale: maps are ratios
-    t = np.arange(P, dtype=np.float64)
-    ox = o[:, 0].reshape(rows, cols, 1) + t  # (rows, cols, P) frame x of each tile column
-    oy = o[:, 1].reshape(rows, cols, 1).astype(np.float64)
-    col = G[:, 0] * ox + (G[:, 1] * oy + G[:, 2])  # (3, rows, cols, P)
-    col32 = col.astype(np.float32).reshape(3, rows, 1, cols * P)
-    row32 = (G[:, 1, 0, 0] * t).astype(np.float32).reshape(3, 1, P, 1)
-    return col32, row32
-
-
-def _frame_rows(
-    gray: NDArray[np.uint8], o_d: NDArray[np.int64], crop: NDArray[np.uint8], cols: int, P: int
-) -> None:
-    """The frame tiles of origins ``o_d`` ``(k, 2)`` into the mosaic ``crop``
-    ``(rows P, cols P)``, ``cols`` a row (border replicated; unused tiles zero). Tiles inside
-    the frame are gathered in one indexing of the frame's ``P x P`` sliding windows; a tile
-    that crosses the frame's edge reads clamped rows and columns (the edge replicated)."""
-    h, w = gray.shape
-    rows = crop.shape[0] // P
-    x, y = o_d[:, 0], o_d[:, 1]
-    inside = (x >= 0) & (y >= 0) & (x <= w - P) & (y <= h - P)
-    tiles = np.zeros((rows * cols, P, P), dtype=np.uint8)
-    if inside.all():
-        tiles[: o_d.shape[0]] = _windows(gray, P)[y, x]
-    else:
-        k_in = np.flatnonzero(inside)
-        if k_in.size:
-            tiles[k_in] = _windows(gray, P)[y[k_in], x[k_in]]
-        t = np.arange(P)
-        for k in np.flatnonzero(~inside).tolist():
-            ys = np.clip(int(y[k]) + t, 0, h - 1)
-            xs = np.clip(int(x[k]) + t, 0, w - 1)
-            tiles[k] = gray[ys[:, None], xs[None, :]]
-    out = crop.reshape(rows, P, cols, P)
-    np.copyto(out, tiles.reshape(rows, cols, P, P).transpose(0, 2, 1, 3))
+    @staticmethod
+    def _frame_tiles(
+        gray: NDArray[np.uint8], o_d: NDArray[np.int64], rows: int, cols: int, P: int
+    ) -> NDArray[np.uint8]:
+        """The mosaic of frame tiles (border replicated; unused tiles zero):
+        ``(rows P, cols P)`` uint8. Tiles inside the frame are gathered in one indexing of the
+        frame's ``P x P`` sliding windows; a tile that crosses the frame's edge reads clamped
+        rows and columns (the edge replicated)."""
+        h, w = gray.shape
+        n = o_d.shape[0]
+        x, y = o_d[:, 0], o_d[:, 1]
+        inside = (x >= 0) & (y >= 0) & (x <= w - P) & (y <= h - P)
+        tiles = np.zeros((rows * cols, P, P), dtype=np.uint8)
+        if inside.all():
+            tiles[:n] = _windows(gray, P)[y, x]
+        else:
+            k_in = np.flatnonzero(inside)
+            if k_in.size:
+                tiles[k_in] = _windows(gray, P)[y[k_in], x[k_in]]
+            t = np.arange(P)
+            for k in np.flatnonzero(~inside).tolist():
+                ys = np.clip(int(y[k]) + t, 0, h - 1)
+                xs = np.clip(int(x[k]) + t, 0, w - 1)
+                tiles[k] = gray[ys[:, None], xs[None, :]]
+        mosaic = tiles.reshape(rows, cols, P, P).transpose(0, 2, 1, 3)
+        return np.ascontiguousarray(mosaic).reshape(rows * P, cols * P)
 
 
 def _windows(gray: NDArray[np.uint8], P: int) -> NDArray[np.uint8]:

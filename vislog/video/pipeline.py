@@ -20,7 +20,7 @@ import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Protocol, cast
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,7 +28,6 @@ from numpy.typing import NDArray
 from vislog.data import Reference, TrackLog
 from vislog.errors import ConfigError, InputError
 from vislog.geometry.camera import CameraModel
-from vislog.video._lane import SecondLane
 from vislog.video.frontend import (
     NO_FEATURE_ID,
     STATUS_DECODE_FAILED,
@@ -459,7 +458,6 @@ class TrackingRun:
             writer = AnnotationWriter(self.annotate)
         decoded = 0
         pool = self._opencv_pool()
-        lane = self._second_lane()
         try:
             for n, (i, t_ns, gray) in enumerate(source.frames(), start=1):
                 if gray is None:
@@ -490,9 +488,6 @@ class TrackingRun:
                 import cv2
 
                 cv2.setNumThreads(pool)
-            if lane is not None:
-                cast(PadTracker, self.tracker).use_lane(None)
-                lane.close()
         if writer is not None:
             writer.close()
         if self.progress is not None:
@@ -517,18 +512,6 @@ class TrackingRun:
         before = int(cv2.getNumThreads())
         cv2.setNumThreads(opencv_threads(threads))
         return before
-
-    def _second_lane(self) -> SecondLane | None:
-        """A helper thread for the pad tracker's refinement on tiles while frames are decoded
-        ahead (the source has more than one thread; :mod:`vislog.video._lane`), handed to the
-        tracker; None otherwise (serial sources, videos, the board front ends). The tracks
-        are the same with or without it."""
-        threads = int(getattr(self.source, "threads", 1))
-        if threads <= 1 or not isinstance(self.tracker, PadTracker):
-            return None
-        lane = SecondLane("vislog-tiles")
-        self.tracker.use_lane(lane)
-        return lane
 
     def frames_with_status(self, status: str) -> NDArray[np.int64]:
         """The frames tracked so far whose status is ``status`` (``"image_decode_failed"``...)."""
