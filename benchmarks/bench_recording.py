@@ -53,7 +53,9 @@ corners (re-detected when fewer than 50 survive), with ``cv2.setNumThreads(1)``,
 JPEGs held in memory (no reading, no start-up: the strictest peer); and the same loop on a fixed
 10x10 grid of points (``bench_images.py``'s stand-in for tracking: points in flat regions
 iterate to the limit, so it costs more per frame). Also the CPU time of each
-(user + system, all threads), and the split per phase (read, decode, track, estimate, write),
+(user + system, all threads), the CPU time of each thread of each ``vislog`` process (read from
+``/proc/PID/task`` while it runs: the tracker's main thread first, then the decoding thread,
+the estimating thread...), and the split per phase (read, decode, track, estimate, write),
 each phase alone on the first ``--split-frames`` frames. Target (the issue): >= 350 frames/s
 whole process on 2 cores over 3,000 frames and >= 1.6x the plain loop.
 
