@@ -10,8 +10,8 @@ needs no pyramid: its search at the base level alone reaches a few pixels. Then 
 does the same refinement on a **mosaic of tiles**: for feature ``i``, a square tile of side
 ``P = 2 (lk_window_px // 2 + 3 + margin_px)`` of the warped reference around its undistorted
 prediction, and a tile of the same size of the frame around its distorted prediction, laid out
-side by side in two mosaics; KLT (``maxLevel=0``) runs from one mosaic to the other, forward and
-backward. A point found more than ``margin_px`` (either axis) from its prediction is refused,
+side by side in two mosaics (rows of at most 10 tiles, filled evenly); KLT (``maxLevel=0``) runs
+from one mosaic to the other, forward and backward. A point found more than ``margin_px`` (either axis) from its prediction is refused,
 so its window and the derivatives in it never read a neighbouring tile.
 
 The warped tiles come from one ``cv2.remap`` of the reference pyramid level with the inverse of
@@ -38,7 +38,9 @@ __all__ = ["TileKLT", "tile_side"]
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-_COLS = 8  # tiles per mosaic row
+#: Most tiles per mosaic row; the rows are then filled evenly (50 features: 5 rows of 10, no
+#: unused tile to warp and differentiate).
+_COLS = 10
 
 
 def tile_side(window_px: int, margin_px: int) -> int:
@@ -104,11 +106,11 @@ class TileKLT:
         P = tile_side(self.window_px, self.margin_px)
         c = P // 2
         rows = -(-n // _COLS)
-        cols = min(n, _COLS)
+        cols = -(-n // rows)
         # Integer tile origins, in frame pixels, of the warped-reference and the frame tiles.
         o_u = np.floor(p_u + 0.5).astype(np.int64) - c
         o_d = np.floor(p_d + 0.5).astype(np.int64) - c
-        m_xy = self._mosaic_origins(n, P)
+        m_xy = self._mosaic_origins(n, cols, P)
         warp = self._warp_tiles(ref_level, H_level, o_u, rows, cols, P)
         crop = self._frame_tiles(gray, o_d, rows, cols, P)
         a = np.ascontiguousarray(p_u - o_u + m_xy, dtype=np.float32)
@@ -132,13 +134,14 @@ class TileKLT:
         )  # fmt: skip
         return b64 - m_xy + o_d, fb, ok
 
-    def _mosaic_origins(self, n: int, P: int) -> NDArray[np.int64]:
-        """``(n, 2)`` origins (x, y) of the first ``n`` tiles in the mosaic (cached)."""
-        key = ("origins", n, P)
+    def _mosaic_origins(self, n: int, cols: int, P: int) -> NDArray[np.int64]:
+        """``(n, 2)`` origins (x, y) of the first ``n`` tiles in a mosaic of ``cols`` tiles a
+        row (cached)."""
+        key = ("origins", n, cols, P)
         m = self._buffers.get(key)
         if m is None:
             k = np.arange(n)
-            m = self._buffers[key] = np.column_stack([(k % _COLS) * P, (k // _COLS) * P])
+            m = self._buffers[key] = np.column_stack([(k % cols) * P, (k // cols) * P])
             m.flags.writeable = False
         return m
 
