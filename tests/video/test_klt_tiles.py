@@ -177,3 +177,55 @@ def test_a_change_of_motion_beyond_the_trust_is_refined_on_the_region(reference,
     for k, ((e_t, n_t), (e_r, n_r)) in enumerate(zip(tiles, region, strict=True)):
         assert e_t < 0.2 and e_t <= e_r + 0.02, k
         assert n_t >= n_r - 2, k
+
+
+def test_frame_tiles_equal_the_replicated_border_oracle() -> None:
+    """The frame mosaic: each tile is the frame's ``P x P`` patch at its origin, the frame's
+    border replicated (oracle: ``cv2.copyMakeBorder`` and a slice), tiles beyond ``n`` zero;
+    inside tiles, tiles across each edge and a corner."""
+    rng = np.random.default_rng(7)
+    gray = rng.integers(0, 256, (480, 640), dtype=np.uint8)
+    P = tile_side(21, 6)
+    o = np.array([[100, 50], [-7, 200], [630, 10], [300, -30], [610, 460], [-20, -20], [5, 5]])
+    rows, cols = 2, 4  # one unused tile
+    mosaic = TileKLT._frame_tiles(gray, o, rows, cols, P)
+    pad = 64
+    big = cv2.copyMakeBorder(gray, pad, pad, pad, pad, cv2.BORDER_REPLICATE)
+    for k in range(rows * cols):
+        r, c = divmod(k, cols)
+        tile = mosaic[r * P : (r + 1) * P, c * P : (c + 1) * P]
+        if k < len(o):
+            x, y = o[k] + pad
+            assert np.array_equal(tile, big[y : y + P, x : x + P]), k
+        else:
+            assert not tile.any()
+
+
+def test_inverses_by_the_adjugate_equal_numpys() -> None:
+    from vislog.video.frontend import _inv3
+    from vislog.video.klt_tiles import _adjugate
+
+    rng = np.random.default_rng(8)
+    for _ in range(200):
+        H = np.eye(3) + 0.3 * rng.standard_normal((3, 3))
+        inv = np.linalg.inv(H)
+        assert np.allclose(_inv3(H), inv, rtol=1e-12, atol=1e-12)
+        assert np.allclose(_adjugate(H), np.linalg.det(H) * inv, rtol=1e-10, atol=1e-12)
+    assert not np.isfinite(_inv3(np.zeros((3, 3)))).all()  # singular: not finite, no raise
+
+
+@pytest.mark.parametrize("n", [8, 9, 31, 44, 50])
+def test_tiles_for_any_count_of_points(reference, n: int) -> None:
+    """Mosaic rows filled evenly for any count: every point is refined in its own tile (the
+    truth to 0.1 px from a 1 px miss)."""
+    ref, _, uv0 = reference
+    H_true = _homography(4.0, 0.75, 6.0, -4.0)
+    gray = _frame(ref, H_true)
+    truth = _apply(H_true, uv0)
+    inside = np.flatnonzero(((truth > 30) & (truth < [610, 450])).all(axis=1))[:n]
+    assert inside.size == n
+    H_pred = np.array([[1.0, 0, 1.0], [0, 1, -0.7], [0, 0, 1]]) @ H_true
+    p = _apply(H_pred, uv0)[inside]
+    uv, _, ok = TileKLT(21, 6, CRITERIA).refine(ref, H_pred, gray, p, p)
+    assert ok.mean() > 0.9
+    assert np.linalg.norm(uv[ok] - truth[inside][ok], axis=1).max() < 0.1
