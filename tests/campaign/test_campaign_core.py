@@ -226,7 +226,7 @@ def test_embedded_workers_are_forked_loaded_and_the_fork_server_is_stopped() -> 
     if "forkserver" not in multiprocessing.get_all_start_methods():
         pytest.skip("no fork server on this platform")
     mine = {k: os.environ.get(k) for k in (*engine.THREAD_ENV, engine.QUICK_EXIT_ENV)}
-    with engine.connect(workers=1, preload=engine.WORKER_PRELOAD) as client:
+    with engine.connect(workers=1) as client:
         [(loaded, env)] = client.run(
             lambda: (
                 [m in __import__("sys").modules for m in engine.WORKER_PRELOAD],

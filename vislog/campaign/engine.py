@@ -9,8 +9,7 @@ libraries to one thread (:func:`_pinned`), so N workers use N cores whatever the
 
 The embedded cluster's start and close are kept short: where the platform has a fork server
 (Linux, macOS), its workers are forked from one that imported dask and the simulator once
-(``connect(..., preload=...)``; :data:`WORKER_PRELOAD` for a campaign), while this process
-imports dask and starts the scheduler; they end
+(:data:`WORKER_PRELOAD`), while this process imports dask and starts the scheduler; they end
 without the interpreter's teardown (:func:`_quick_exit`); and a caller may let the cluster
 close in the background while it writes its outputs (``connect(..., deferred=...)``).
 
@@ -41,8 +40,7 @@ ALLOWED_FAILURES = 3
 #: What the embedded cluster's fork server imports once, before it forks the workers: dask's
 #: worker and :mod:`vislog.campaign.preload` (what a chunk job imports: the simulator, the
 #: one-frame estimator, OpenCV for ``vision = "images"``, numba and the compiled RK4's machine
-#: code), so that no worker loads them itself. ``vislog campaign`` passes it to :func:`connect`
-#: (whose default, for ``vislog batch``, is dask's worker alone).
+#: code), so that no worker loads them itself.
 WORKER_PRELOAD = ("distributed", "vislog.campaign.preload")
 
 
@@ -106,7 +104,6 @@ def connect(
     workers: int | None = None,
     *,
     deferred: list[Callable[[], None]] | None = None,
-    preload: Sequence[str] = ("distributed",),
 ) -> Iterator[Any]:
     """A ``distributed.Client`` for the command; the embedded cluster is closed on exit.
 
@@ -125,9 +122,6 @@ def connect(
         background thread, and appends to the list the function that waits for that close;
         the caller does its own remaining work (plots, pages) meanwhile and then calls it. An
         exception leaving the block closes everything before it propagates, as without the list.
-    preload : sequence of str
-        Modules the embedded cluster's fork server imports before it forks the workers (the
-        server also imports whatever they import); :data:`WORKER_PRELOAD` for campaigns.
 
     Raises
     ------
@@ -137,7 +131,7 @@ def connect(
     import logging
 
     env = {**THREAD_ENV, QUICK_EXIT_ENV: "1"}
-    forked = scheduler is None and scheduler_file is None and _start_fork_server(env, preload)
+    forked = scheduler is None and scheduler_file is None and _start_fork_server(env)
 
     import dask
     from distributed import Client, LocalCluster
@@ -192,8 +186,8 @@ def connect(
         deferred.append(closing.join)
 
 
-def _start_fork_server(env: dict[str, str], preload: Sequence[str]) -> bool:
-    """Start multiprocessing's fork server with ``preload`` and ``env``; whether
+def _start_fork_server(env: dict[str, str]) -> bool:
+    """Start multiprocessing's fork server with :data:`WORKER_PRELOAD` and ``env``; whether
     the platform has one (else the workers are spawned, each importing everything itself).
 
     The server imports the modules once, in its own process, while this one imports dask and
@@ -207,7 +201,7 @@ def _start_fork_server(env: dict[str, str], preload: Sequence[str]) -> bool:
 
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return False
-    multiprocessing.get_context("forkserver").set_forkserver_preload(list(preload))
+    multiprocessing.get_context("forkserver").set_forkserver_preload(list(WORKER_PRELOAD))
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)
     try:

@@ -219,9 +219,7 @@ def _execute(
     cluster closes in the background while the caller writes its outputs)."""
     from vislog.campaign import chunks, engine, grid, store
 
-    with engine.connect(
-        scheduler, scheduler_file, workers, deferred=closing, preload=engine.WORKER_PRELOAD
-    ) as client:
+    with engine.connect(scheduler, scheduler_file, workers, deferred=closing) as client:
         slots = engine.n_workers(client)
         if slots == 0:
             warn("the Dask scheduler has no workers yet; the runs wait for dask worker ADDRESS")
