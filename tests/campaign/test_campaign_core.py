@@ -237,22 +237,3 @@ def test_embedded_workers_are_forked_loaded_and_the_fork_server_is_stopped() -> 
     assert all(loaded), dict(zip(engine.WORKER_PRELOAD, loaded, strict=True))
     assert env == {**engine.THREAD_ENV, engine.QUICK_EXIT_ENV: "1"}
     assert forkserver._forkserver._forkserver_pid is None
-
-
-def test_the_preloaded_rk4_code_is_the_one_the_closed_loop_calls() -> None:
-    """vislog.sim._rk4_compiled.load_cached (the fork server's preload) loads free_steps for
-    exactly the argument types of the closed loop's calls: a compiled flight afterwards adds no
-    second specialisation (which would compile again in every worker). In a fresh process, so
-    that no earlier call has already specialised it."""
-    code = (
-        "from dataclasses import replace\n"
-        "from vislog.sim import Scenario, TruthObserver\n"
-        "from vislog.sim._rk4_compiled import free_steps, load_cached\n"
-        "from vislog.sim.ensemble import run_lockstep\n"
-        "load_cached()\n"
-        "n0 = len(free_steps.signatures)\n"
-        "run_lockstep([(replace(Scenario(), duration_s=0.3), TruthObserver())])\n"
-        "print(n0, len(free_steps.signatures))\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["1", "1"]

@@ -38,10 +38,19 @@ THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THRE
 QUICK_EXIT_ENV = "VISLOG_QUICK_EXIT"
 ALLOWED_FAILURES = 3
 #: What the embedded cluster's fork server imports once, before it forks the workers: dask's
-#: worker and :mod:`vislog.campaign.preload` (what a chunk job imports: the simulator, the
-#: one-frame estimator, OpenCV for ``vision = "images"``, numba and the compiled RK4's machine
-#: code), so that no worker loads them itself.
-WORKER_PRELOAD = ("distributed", "vislog.campaign.preload")
+#: worker and what the first chunk job imports (the simulator, the one-frame estimator, numba
+#: and the compiled RK4, OpenCV for ``vision = "images"``), so that no worker imports them.
+WORKER_PRELOAD = (
+    "distributed",
+    "vislog.campaign.chunks",
+    "vislog.campaign.jobs",
+    "vislog.sim.ensemble",
+    "vislog.sim.landing",
+    "vislog.sim.overrides",
+    "vislog.sim.flight_stats",
+    "vislog.sim._rk4_compiled",
+    "vislog.video.sim_camera",
+)
 
 
 class ClusterError(VislogError):

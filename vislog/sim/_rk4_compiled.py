@@ -28,7 +28,7 @@ from vislog._jit import njit
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["free_steps", "gear_height", "load_cached", "rk4_rigid"]
+__all__ = ["free_steps", "gear_height", "rk4_rigid"]
 
 
 @njit(nogil=True)
@@ -134,19 +134,3 @@ def free_steps(x, w, h, c, gear, n_steps):  # type: ignore[no-untyped-def]
         height = gear_height(x_new, gear)
         i += 1
     return x_prev, x_new, i, height
-
-
-def load_cached() -> None:
-    """Load :func:`free_steps`'s machine code for the closed loop's argument types, as its
-    first call would: numba's cached code, or compiled and cached on a fresh installation.
-
-    The types are those of :func:`vislog.sim.closed_loop._advancer`'s call: the state and the
-    wrench as 1-d C float64 arrays (``np.array`` of lists), the step (a float), the plant
-    constants (1-d), the gear points ``(G, 3)`` (2-d C) and the step count (an int). The
-    campaign's fork server calls it once (:mod:`vislog.campaign.preload`) so that the workers
-    forked from it do not each load it.
-    """
-    from numba import types
-
-    vec, mat = types.float64[::1], types.float64[:, ::1]
-    free_steps.compile((vec, vec, types.float64, vec, mat, types.int64))  # type: ignore[attr-defined]
