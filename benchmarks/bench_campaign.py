@@ -34,8 +34,7 @@ from vislog.cli.campaign import run_campaign
 
 
 def _cpu() -> float:
-    """CPU seconds of this process and its finished child processes (the cluster's workers, or
-    the fork server they were forked from, which the campaign stops and waits for)."""
+    """CPU seconds of this process and its finished child processes (the cluster's workers)."""
     me, kids = (resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 

@@ -209,31 +209,3 @@ def test_embedded_workers_exit_without_teardown(embedded: bool) -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == (["ran"] if embedded else ["ran", "teardown"])
-
-
-def test_embedded_workers_are_forked_loaded_and_the_fork_server_is_stopped() -> None:
-    """Where the platform has a fork server, the embedded cluster's workers start with the
-    simulator already imported (forked from the server that preloaded it), with one BLAS
-    thread and the quick exit in their environment, while this process gets no quick exit
-    (distributed's nanny itself sets the thread variables here, its pre-spawn environment);
-    after the cluster's close no fork server is left running."""
-    import multiprocessing
-    import os
-    from multiprocessing import forkserver
-
-    from vislog.campaign import engine
-
-    if "forkserver" not in multiprocessing.get_all_start_methods():
-        pytest.skip("no fork server on this platform")
-    mine = {k: os.environ.get(k) for k in (*engine.THREAD_ENV, engine.QUICK_EXIT_ENV)}
-    with engine.connect(workers=1) as client:
-        [(loaded, env)] = client.run(
-            lambda: (
-                [m in __import__("sys").modules for m in engine.WORKER_PRELOAD],
-                {k: __import__("os").environ.get(k) for k in mine},
-            )
-        ).values()
-        assert os.environ.get(engine.QUICK_EXIT_ENV) == mine[engine.QUICK_EXIT_ENV]
-    assert all(loaded), dict(zip(engine.WORKER_PRELOAD, loaded, strict=True))
-    assert env == {**engine.THREAD_ENV, engine.QUICK_EXIT_ENV: "1"}
-    assert forkserver._forkserver._forkserver_pid is None

@@ -7,12 +7,6 @@ maps a module-level function over small arguments (``pure=False``: every call ru
 deduplicated) and yields results as they complete. Every job first pins OpenCV and the BLAS
 libraries to one thread (:func:`_pinned`), so N workers use N cores whatever the cluster.
 
-The embedded cluster's start and close are kept short: where the platform has a fork server
-(Linux, macOS), its workers are forked from one that imported dask and the simulator once
-(:data:`WORKER_PRELOAD`), while this process imports dask and starts the scheduler; they end
-without the interpreter's teardown (:func:`_quick_exit`); and a caller may let the cluster
-close in the background while it writes its outputs (``connect(..., deferred=...)``).
-
 A worker that dies mid-job: the scheduler re-runs its jobs on the others; a job that killed
 ``distributed.scheduler.allowed-failures`` workers (3 here; the scheduler's own setting on an
 external cluster) ends the command with :class:`ClusterError`.
@@ -37,20 +31,6 @@ THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THRE
 #: ends without the interpreter's teardown (:func:`_quick_exit`).
 QUICK_EXIT_ENV = "VISLOG_QUICK_EXIT"
 ALLOWED_FAILURES = 3
-#: What the embedded cluster's fork server imports once, before it forks the workers: dask's
-#: worker and what the first chunk job imports (the simulator, the one-frame estimator, numba
-#: and the compiled RK4, OpenCV for ``vision = "images"``), so that no worker imports them.
-WORKER_PRELOAD = (
-    "distributed",
-    "vislog.campaign.chunks",
-    "vislog.campaign.jobs",
-    "vislog.sim.ensemble",
-    "vislog.sim.landing",
-    "vislog.sim.overrides",
-    "vislog.sim.flight_stats",
-    "vislog.sim._rk4_compiled",
-    "vislog.video.sim_camera",
-)
 
 
 class ClusterError(VislogError):
@@ -139,9 +119,6 @@ def connect(
     """
     import logging
 
-    env = {**THREAD_ENV, QUICK_EXIT_ENV: "1"}
-    forked = scheduler is None and scheduler_file is None and _start_fork_server(env)
-
     import dask
     from distributed import Client, LocalCluster
 
@@ -166,10 +143,7 @@ def connect(
             yield client
         return
     n = workers if workers is not None else (os.cpu_count() or 1)
-    config: dict[str, Any] = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}
-    if forked:
-        config["distributed.worker.multiprocessing-method"] = "forkserver"
-    with dask.config.set(config):
+    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
         cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,
@@ -177,73 +151,21 @@ def connect(
             host="127.0.0.1",
             dashboard_address=":0",  # a free port: no "port 8787 in use" warning on stderr
             silence_logs=logging.ERROR,
-            env=env,
+            env={**THREAD_ENV, QUICK_EXIT_ENV: "1"},
         )
+        if deferred is None:
+            with cluster, Client(cluster) as client:
+                yield client
+            return
         try:
             with Client(cluster) as client:
                 yield client
         except BaseException:
-            _close(cluster, forked)
+            cluster.close()
             raise
-        if deferred is None:
-            _close(cluster, forked)
-            return
-        closing = threading.Thread(
-            target=_close, args=(cluster, forked), name="vislog-cluster-close", daemon=True
-        )
+        closing = threading.Thread(target=cluster.close, name="vislog-cluster-close", daemon=True)
         closing.start()
         deferred.append(closing.join)
-
-
-def _start_fork_server(env: dict[str, str]) -> bool:
-    """Start multiprocessing's fork server with :data:`WORKER_PRELOAD` and ``env``; whether
-    the platform has one (else the workers are spawned, each importing everything itself).
-
-    The server imports the modules once, in its own process, while this one imports dask and
-    starts the scheduler; the workers are then forked from it, loaded. ``env`` (one BLAS
-    thread, the quick exit) is this process's environment only while the server starts (it
-    must be in place before the server imports numpy). A server already running (an earlier
-    campaign in this process) is reused as it is.
-    """
-    import multiprocessing
-    from multiprocessing import forkserver
-
-    if "forkserver" not in multiprocessing.get_all_start_methods():
-        return False
-    multiprocessing.get_context("forkserver").set_forkserver_preload(list(WORKER_PRELOAD))
-    saved = {k: os.environ.get(k) for k in env}
-    os.environ.update(env)
-    try:
-        forkserver.ensure_running()
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-    return True
-
-
-def _stop_fork_server() -> None:
-    """Stop the fork server of :func:`_start_fork_server` once its workers are gone and wait
-    for it, so that its CPU time and its workers' count as this process's children's
-    (``getrusage``) and no server outlives the command's cluster (the standard library's own
-    ``ForkServer._stop``; where a Python lacks it, the server ends with this process)."""
-    from multiprocessing import forkserver
-
-    stop = getattr(getattr(forkserver, "_forkserver", None), "_stop", None)
-    if stop is not None:
-        with contextlib.suppress(OSError, ChildProcessError):
-            stop()
-
-
-def _close(cluster: Any, forked: bool) -> None:
-    """Close the embedded cluster, then its fork server (``forked``)."""
-    try:
-        cluster.close()
-    finally:
-        if forked:
-            _stop_fork_server()
 
 
 def n_workers(client: Any) -> int:
