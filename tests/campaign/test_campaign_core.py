@@ -183,29 +183,3 @@ def test_runs_record_the_flown_attitude_gains_of_the_design() -> None:
         assert [float(cells[cols.index(c)]) for c in jobs.FLOWN_GAIN_COLUMNS] == list(want.values())
         flown.append(row["attitude_flown_wn_roll_pitch_radps"])
     assert flown[1] < flown[0]  # slower servos, lower designed bandwidth
-
-
-@pytest.mark.parametrize("embedded", [True, False])
-def test_embedded_workers_exit_without_teardown(embedded: bool) -> None:
-    """The job preamble in an embedded cluster's worker (QUICK_EXIT_ENV set) ends the process
-    with os._exit at its exit: exit code 0, the printed output flushed, and the teardown work
-    registered before it (here an atexit handler, as the interpreter's own) skipped; without
-    the variable (an external cluster's worker) the process exits as usual."""
-    import os
-
-    from vislog.campaign import engine
-
-    code = (
-        "import atexit, sys\n"
-        "atexit.register(lambda: print('teardown', flush=True))\n"
-        "from vislog.campaign import engine\n"
-        "engine._pin_threads()\n"
-        "sys.stdout.write('ran\\n')\n"  # left in the buffer: the quick exit must flush it
-        "sys.exit(0)\n"
-    )
-    env = {k: v for k, v in os.environ.items() if k != engine.QUICK_EXIT_ENV}
-    if embedded:
-        env[engine.QUICK_EXIT_ENV] = "1"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == (["ran"] if embedded else ["ran", "teardown"])

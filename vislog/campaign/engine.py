@@ -27,9 +27,6 @@ from vislog.errors import VislogError
 EXIT_CLUSTER = 5
 #: Environment of LocalCluster workers: one BLAS/OpenMP thread each (set before numpy loads).
 THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-#: Set in the embedded cluster's workers only (never on an external cluster's): their process
-#: ends without the interpreter's teardown (:func:`_quick_exit`).
-QUICK_EXIT_ENV = "VISLOG_QUICK_EXIT"
 ALLOWED_FAILURES = 3
 
 
@@ -42,29 +39,8 @@ class ClusterError(VislogError):
 _PINNED = False
 
 
-def _quick_exit() -> None:
-    """End this worker process at its exit without the interpreter's teardown (``os._exit``).
-
-    Freeing every module's objects (numba's, OpenCV's, the simulator's) costs a worker about
-    0.3-0.4 s of CPU after its last job, and the cluster's close waits for it; the worker holds
-    nothing to finish (the client writes every file; distributed removes the worker's scratch
-    folder in its own close, before the exit). Logs and the standard streams are flushed
-    first. Registered by the job preamble in the embedded cluster's workers only; the exit code
-    is then 0.
-    """
-    import logging
-    import sys
-
-    logging.shutdown()
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(Exception):
-            stream.flush()
-    os._exit(0)
-
-
 def _pin_threads() -> None:
-    """One OpenCV and BLAS thread in this worker process (once per process); in the embedded
-    cluster's workers also the quick exit (:func:`_quick_exit`)."""
+    """One OpenCV and BLAS thread in this worker process (once per process)."""
     global _PINNED
     if _PINNED:
         return
@@ -73,10 +49,6 @@ def _pin_threads() -> None:
     import cv2
 
     cv2.setNumThreads(1)
-    if os.environ.get(QUICK_EXIT_ENV) == "1":
-        import atexit
-
-        atexit.register(_quick_exit)
     _PINNED = True
 
 
@@ -151,7 +123,7 @@ def connect(
             host="127.0.0.1",
             dashboard_address=":0",  # a free port: no "port 8787 in use" warning on stderr
             silence_logs=logging.ERROR,
-            env={**THREAD_ENV, QUICK_EXIT_ENV: "1"},
+            env=dict(THREAD_ENV),
         )
         if deferred is None:
             with cluster, Client(cluster) as client:
