@@ -183,3 +183,47 @@ def test_runs_record_the_flown_attitude_gains_of_the_design() -> None:
         assert [float(cells[cols.index(c)]) for c in jobs.FLOWN_GAIN_COLUMNS] == list(want.values())
         flown.append(row["attitude_flown_wn_roll_pitch_radps"])
     assert flown[1] < flown[0]  # slower servos, lower designed bandwidth
+
+
+def test_the_heartbeat_filter_drops_only_the_closed_scheduler_line() -> None:
+    import logging
+
+    from vislog.campaign.worker_setup import HEARTBEAT_AT_CLOSE, HeartbeatAtClose
+
+    def record(msg: str) -> logging.LogRecord:
+        return logging.LogRecord("distributed.worker", logging.ERROR, "w.py", 1, msg, (), None)
+
+    f = HeartbeatAtClose()
+    assert not f.filter(record(HEARTBEAT_AT_CLOSE))
+    assert f.filter(record("Unexpected exception during heartbeat. Closing worker."))
+    assert f.filter(record("Compute Failed"))
+
+
+def test_embedded_workers_start_with_the_heartbeat_filter() -> None:
+    """The real embedded cluster: each worker process has the filter on distributed.worker
+    (dask's preload ran there), and the client's process does not."""
+    import logging
+
+    from vislog.campaign import engine
+    from vislog.campaign.worker_setup import HEARTBEAT_AT_CLOSE, HeartbeatAtClose
+
+    def installed() -> bool:
+        return any(
+            isinstance(f, HeartbeatAtClose) for f in logging.getLogger("distributed.worker").filters
+        )
+
+    with engine.connect(workers=2) as client:
+        on_workers = client.run(installed)
+        # The dask library emits the message on the worker's logger: the filter drops it there.
+        dropped = client.run(
+            lambda: (
+                not logging.getLogger("distributed.worker").filter(
+                    logging.LogRecord(
+                        "distributed.worker", 40, "w", 1, HEARTBEAT_AT_CLOSE, (), None
+                    )
+                )
+            )
+        )
+    assert len(on_workers) == 2 and all(on_workers.values())
+    assert all(dropped.values())
+    assert not installed()

@@ -124,6 +124,7 @@ def connect(
             dashboard_address=":0",  # a free port: no "port 8787 in use" warning on stderr
             silence_logs=logging.ERROR,
             env=dict(THREAD_ENV),
+            preload=["vislog.campaign.worker_setup"],  # its close's heartbeat line off stderr
         )
         if deferred is None:
             with cluster, Client(cluster) as client:
