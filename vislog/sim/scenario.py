@@ -427,49 +427,24 @@ CONDITION_KEYS = (
 )
 
 
+#: The condition keys whose value is one of a few names (``_check_conditions``).
+_CHOICE_KEYS = {
+    "turbulence": TURBULENCE_LEVELS,
+    "imu_attitude": IMU_ATTITUDE_MODES,
+    "kalman_attitude": KALMAN_ATTITUDE_MODES,
+    "kalman_position": KALMAN_POSITION_MODES,
+    "attitude_gains": ATTITUDE_GAIN_MODES,
+}
+
+
 def _check_conditions(sc: Scenario) -> None:
     """Validate the flight-condition fields (errors name the key; ``ValueError``)."""
     for name in CONDITION_KEYS:
         value = getattr(sc, name)
-        if name == "turbulence":
-            if value not in TURBULENCE_LEVELS:
+        if name in _CHOICE_KEYS:
+            if value not in _CHOICE_KEYS[name]:
                 raise ValueError(
-                    f"key 'turbulence': must be one of {', '.join(TURBULENCE_LEVELS)}, "
-                    f"got {value!r}"
-                )
-            continue
-        if name == "imu_attitude":
-            if value not in IMU_ATTITUDE_MODES:
-                raise ValueError(
-                    f"key 'imu_attitude': must be one of {', '.join(IMU_ATTITUDE_MODES)}, "
-                    f"got {value!r}"
-                )
-            continue
-        if name == "kalman_attitude":
-            if value not in KALMAN_ATTITUDE_MODES:
-                raise ValueError(
-                    f"key 'kalman_attitude': must be one of {', '.join(KALMAN_ATTITUDE_MODES)}, "
-                    f"got {value!r}"
-                )
-            continue
-        if name == "kalman_position":
-            if value not in KALMAN_POSITION_MODES:
-                raise ValueError(
-                    f"key 'kalman_position': must be one of {', '.join(KALMAN_POSITION_MODES)}, "
-                    f"got {value!r}"
-                )
-            if value == "model" and sc.kalman_attitude != "model":
-                raise ValueError(
-                    "key 'kalman_position': 'model' rotates the commanded thrust by the attitude "
-                    'filter\'s attitude: it needs kalman_attitude = "model", got '
-                    f"{sc.kalman_attitude!r}"
-                )
-            continue
-        if name == "attitude_gains":
-            if value not in ATTITUDE_GAIN_MODES:
-                raise ValueError(
-                    f"key 'attitude_gains': must be one of {', '.join(ATTITUDE_GAIN_MODES)}, "
-                    f"got {value!r}"
+                    f"key '{name}': must be one of {', '.join(_CHOICE_KEYS[name])}, got {value!r}"
                 )
             continue
         if name == "ground_effect":
@@ -483,6 +458,12 @@ def _check_conditions(sc: Scenario) -> None:
         if name != "wind_from_deg" and value < 0:
             raise ValueError(f"key '{name}': must be >= 0, got {value!r}")
         object.__setattr__(sc, name, float(value))
+    if sc.kalman_position == "model" and sc.kalman_attitude != "model":
+        raise ValueError(
+            "key 'kalman_position': 'model' rotates the commanded thrust by the attitude "
+            'filter\'s attitude: it needs kalman_attitude = "model", got '
+            f"{sc.kalman_attitude!r}"
+        )
     for name in (
         "gust_length_m",
         "servo_speed_s_per_60deg",
