@@ -91,8 +91,6 @@ class ConstantVelocityKalman:
         self.x = np.zeros(6)
         self.P = np.eye(6) * 1e6
         self.initialized = False
-        #: Normalized innovations squared of every update, ``("p" or "v", nis)``, in order.
-        self.nis_log: list[tuple[str, float]] = []
 
     def reset(self, p: FloatArray, v: FloatArray, pos_std: float, vel_std: float) -> None:
         """Start from a measurement pair."""
@@ -128,7 +126,6 @@ class ConstantVelocityKalman:
         S = self.P[sl, sl] + np.eye(3) * std**2
         Sinv = np.linalg.inv(S)
         nis = float(y @ Sinv @ y)
-        self.nis_log.append((which, nis))
         if not np.isfinite(nis) or nis > gate_nis:
             return False
         Kg = self.P @ H.T @ Sinv
