@@ -146,7 +146,9 @@ def run_campaign(
                 todo, runs_dir, cols, scheduler, scheduler_file, workers, chunk_size, show, done,
                 closing,
             )  # fmt: skip
-        summaries, links = _outputs(out_dir, specs, conds, done, (set_keys, deck, air), run_pages)
+        summaries, links = _outputs(
+            out_dir, specs, conds, done, (set_keys, deck, air, cols), run_pages
+        )
     finally:
         for wait in closing:
             wait()
@@ -165,17 +167,18 @@ def _outputs(
     specs: list[Any],
     conds: list[Any],
     done: dict[str, list[str]],
-    layout: tuple[list[str], bool, bool],
+    layout: tuple[list[str], bool, bool, list[str]],
     run_pages: bool,
 ) -> tuple[list[dict[str, Any]], list[Any] | None]:
     """Write runs.csv, summary.csv, the plots, the run pages and index.html from the stored
-    rows (``layout``: the ``--set`` keys and whether the deck and condition columns are in);
+    rows (``layout``: the ``--set`` keys, whether the deck and condition columns are in, and
+    the runs table's columns, :func:`vislog.campaign.store.run_columns` of those);
     the summary rows and the run pages' links."""
     from vislog.campaign import store
     from vislog.cli.runs_html import write_campaign_index
     from vislog.sim.closed_loop import SUCCESS_MAX_HORIZONTAL_M
 
-    set_keys, deck, air = layout
+    set_keys, deck, air, cols = layout
     summaries = store.write_results(out_dir, specs, conds, done, set_keys, deck, air)
     typed = store.typed_rows(specs, done, set_keys, deck, air)
     _plots(out_dir, summaries, typed)
@@ -184,7 +187,6 @@ def _outputs(
         from vislog.cli.campaign_pages import write_run_pages
 
         links = write_run_pages(out_dir, specs)
-    cols = store.run_columns(set_keys, deck, air)
     write_campaign_index(
         out_dir, summaries, typed, cols, radius_m=SUCCESS_MAX_HORIZONTAL_M, links=links
     )
