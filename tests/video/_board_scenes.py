@@ -57,6 +57,28 @@ def board_texture(dictionary: str, size_m: float, dpi: float = 200) -> tuple[NDA
     return tex, board_reference_yaml(lay.board)
 
 
+#: ``id(texture)`` -> (the texture, its halvings): :func:`_level`'s cache.
+_PYRAMIDS: dict[int, tuple[NDArray[np.uint8], list[NDArray[np.uint8]]]] = {}
+
+
+def _level(tex: NDArray[np.uint8], n: int) -> NDArray[np.uint8]:
+    """The smallest of ``tex``'s successive halvings (each ``INTER_AREA``: 2x2 means) still at
+    least ``2 n`` px wide (else ``tex``): an area resize to ``n`` from it is one from ``tex`` to
+    about a grey level RMS, sharper edges included, and shifted by under 0.01 px (phase
+    correlation of the two), at a fraction of the cost (a 200 dpi pad is 9449 px square)."""
+    entry = _PYRAMIDS.get(id(tex))
+    if entry is None or entry[0] is not tex:
+        levels = [tex]
+        while levels[-1].shape[0] // 2 >= 64:
+            s = levels[-1]
+            half = (s.shape[1] // 2, s.shape[0] // 2)
+            levels.append(cv2.resize(s, half, interpolation=cv2.INTER_AREA))
+        if len(_PYRAMIDS) >= 8:
+            _PYRAMIDS.clear()
+        entry = _PYRAMIDS[id(tex)] = (tex, levels)
+    return [lv for lv in entry[1] if lv.shape[0] >= 2 * n or lv is tex][-1]
+
+
 def render(
     tex: NDArray[np.uint8], size_m: float, cam: CameraModel, p_w_c: NDArray, R_w_c: NDArray,
     rng: np.random.Generator, noise_grey: float = 2.0,
@@ -64,7 +86,7 @@ def render(
     """One frame of the pad seen by ``cam`` from ``(p_w_c, R_w_c)``."""
     depth = -p_w_c[2]
     n = int(np.clip(2 * size_m * cam.fx / depth, 64, tex.shape[0]))
-    t = cv2.resize(tex, (n, n), interpolation=cv2.INTER_AREA)
+    t = cv2.resize(_level(tex, n), (n, n), interpolation=cv2.INTER_AREA)
     k = n / size_m
     # texture pixel (c, r) centre -> pad (x, y): y = (c + 0.5)/k - S/2, x = S/2 - (r + 0.5)/k
     T = np.array([[0, -1 / k, size_m / 2 - 0.5 / k], [1 / k, 0, 0.5 / k - size_m / 2], [0, 0, 1]])
