@@ -62,16 +62,18 @@ def test_summary_names_the_process_noise(runs: dict[str, object]) -> None:
 
 
 def test_report_on_smoothed_table_beats_raw(runs: dict[str, object]) -> None:
-    """`vislog report` works unchanged; the smoothed position and attitude are closer to truth."""
+    """`vislog report` works unchanged (plots included); the smoothed position and attitude are
+    closer to truth. The raw table's report is only its summary (its plots are any report's)."""
     d = Path(str(runs["dir"]))
     summaries = {}
-    for name in ("raw", "smooth"):
+    for name, plots in (("raw", ["--no-plots"]), ("smooth", [])):
         out = d / f"rep_{name}"
-        code, _, err = _vislog("report", runs[name], "-t", LANDING, "-o", out)  # type: ignore[arg-type]
+        code, _, err = _vislog("report", runs[name], "-t", LANDING, "-o", out, *plots)  # type: ignore[arg-type]
         assert code == 0, err
         summaries[name] = json.loads((out / "summary.json").read_text())
-        assert (out / "states.png").stat().st_size > 0
-        assert (out / "velocities.png").stat().st_size > 0
+    out = d / "rep_smooth"
+    assert (out / "states.png").stat().st_size > 0
+    assert (out / "velocities.png").stat().st_size > 0
     txt = json.dumps(summaries["smooth"])
     assert "pos_err_m" in txt
 
