@@ -106,3 +106,30 @@ def test_one_system_solve_is_numpys_bit_for_bit() -> None:
         with pytest.raises(np.linalg.LinAlgError) as theirs:
             np.linalg.solve(singular, np.ones(6))
         assert str(ours.value) == str(theirs.value)
+
+
+def test_refinement_solve_and_trace_on_floats_are_numpys_bit_for_bit() -> None:
+    """The refinement's solve without its own error state (under the one-frame path's
+    ``errstate(invalid="ignore")``) equals :func:`solve`, raising the same LinAlgError on a
+    singular matrix; its damping's trace, summed left to right on floats, equals
+    ``float(H.trace())`` on the ``(6, 6)`` view of a ``(7, 7)`` normal matrix."""
+    from vislog.estimation._one_pose import _solve_quiet, solve
+
+    rng = np.random.default_rng(43)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for _ in range(300):
+            J = rng.normal(size=(14, 7)) * 10.0 ** rng.uniform(-6, 6, size=7)
+            G = J.T @ J
+            H, g = G[:6, :6], G[:6, 6]
+            assert _solve_quiet(H, g).tobytes() == solve(H, g).tobytes()
+            h0, h1, h2, h3, h4, h5 = H.diagonal().tolist()
+            assert h0 + h1 + h2 + h3 + h4 + h5 == float(H.trace())
+        H = np.eye(6)
+        H[2, 3] = np.nan
+        assert np.array_equal(_solve_quiet(H, np.ones(6)), solve(H, np.ones(6)), equal_nan=True)
+        for singular in (np.zeros((6, 6)), np.ones((6, 6))):
+            with pytest.raises(np.linalg.LinAlgError) as ours:
+                _solve_quiet(singular, np.ones(6))
+            with pytest.raises(np.linalg.LinAlgError) as theirs:
+                solve(singular, np.ones(6))
+            assert str(ours.value) == str(theirs.value)

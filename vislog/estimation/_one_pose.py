@@ -65,6 +65,20 @@ def solve(A: FloatArray, b: FloatArray) -> FloatArray:
         return np.asarray(_GESV(A, b, signature="dd->d"))
 
 
+def _solve_quiet(A: FloatArray, b: FloatArray) -> FloatArray:
+    """:func:`solve` for a caller under ``np.errstate(invalid="ignore")`` (the refinement in
+    :func:`~vislog.estimation.frame.estimate_frame`): the kernel alone, without entering the
+    error state that turns a singular matrix into ``LinAlgError``. A singular matrix gives NaN
+    there, so any non-finite result is solved again by :func:`solve`: the same numbers, and the
+    same LinAlgError where :func:`solve` raises one."""
+    if _GESV is None or _SINGULAR is None:
+        return solve(A, b)
+    out = _GESV(A, b, signature="dd->d")
+    if math.isfinite(float(out.sum())):
+        return np.asarray(out)
+    return solve(A, b)
+
+
 def finite(a: FloatArray) -> bool:
     """Every entry of ``a`` finite (its sum is, unless the finite entries overflow it)."""
     return math.isfinite(float(a.sum()))
@@ -546,34 +560,57 @@ def _combination(fx: float, fy: float) -> FloatArray:
 _COMBINATIONS: dict[tuple[float, float], FloatArray] = {}
 
 
+class _Work:
+    """The buffers of one refinement and the views :func:`_normal` reads and writes, made once
+    per call of :func:`refine` instead of once per Gauss-Newton step: ``X`` ``(n, 3)`` the points
+    in ``c``, ``b`` ``(n, 6)`` (:func:`_normal`), ``O`` ``(n, 6, 6)`` the products ``b ⊗ b``,
+    ``F`` ``(n, 14)`` their combination by ``C``. Views of fresh arrays and of these buffers
+    have the same shapes, strides and contiguity, so every product is the same BLAS call."""
+
+    __slots__ = ("F", "F2", "FT", "O", "O36", "X", "Xxy", "Z", "b", "b1", "b2", "bxy", "iz", "izc")
+
+    def __init__(self, x: FloatArray) -> None:
+        n = x.shape[0]
+        self.X = np.empty((n, 3))
+        self.Z, self.Xxy = self.X[:, 2], self.X[:, :2]
+        self.b = b = np.ones((n, 6))
+        b[:, 4:] = x
+        self.iz, self.bxy, self.izc = b[:, 3], b[:, :2], b[:, 3:4]
+        self.b1, self.b2 = b[:, :, None], b[:, None, :]
+        self.O = np.empty((n, 6, 6))
+        self.O36 = self.O.reshape(n, 36)
+        self.F = np.empty((n, 14))
+        self.F2 = self.F.reshape(2 * n, 7)
+        self.FT = self.F2.T
+
+
 def _normal(
-    X0h: FloatArray, Rcc0: fl.Mat, t: fl.Vec, b: FloatArray, C: FloatArray,
+    X0h: FloatArray, Rcc0: fl.Mat, t: fl.Vec, w: _Work, C: FloatArray,
     scale: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, float, bool]:  # fmt: skip
     """Gauss-Newton's ``J^T J`` ``(6, 6)``, ``J^T r`` ``(6,)`` and cost ``r^T r`` (px²) at the
     pose ``(Rcc0, t)`` (``X_c = Rcc0 X0 + t``; ``X0h = (X0, 1)`` ``(n, 4)``), and whether every
     point is in front of the camera (``Z > 1e-12``: else ``Z`` is clamped, as the batched path).
 
-    ``b`` ``(n, 6)`` holds ``(u, v, 1, 1/Z, x, y)`` per point (its ``u, v, 1/Z`` columns are
+    ``w.b`` ``(n, 6)`` holds ``(u, v, 1, 1/Z, x, y)`` per point (its ``u, v, 1/Z`` columns are
     written here): ``(b ⊗ b) C`` holds per point the rows ``[J_u, r_u]`` and ``[J_v, r_v]`` of
     :func:`design` and the residuals; as ``(2n, 7)`` rows, their product with themselves is
     ``[[J^T J, J^T r], [r^T J, r^T r]]``. ``scale (n,)`` (``1 / sigma``, 1/px) multiplies each
     point's two rows: then ``J^T W J``, ``J^T W r`` and the χ² ``r^T W r``.
     """
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = Rcc0
-    X = X0h @ np.array([[r00, r10, r20], [r01, r11, r21], [r02, r12, r22], t])
-    Z = X[:, 2]
+    np.matmul(X0h, np.array([[r00, r10, r20], [r01, r11, r21], [r02, r12, r22], t]), out=w.X)
+    Z = w.Z
     front = float(Z.min()) > 1e-12
     if not front and not float(np.abs(Z).min()) > 1e-12:
         Z = np.where(np.abs(Z) > 1e-12, Z, 1e-12)
-    iz = np.divide(1.0, Z, out=b[:, 3])
-    np.multiply(X[:, :2], iz[:, None], out=b[:, :2])
-    n = b.shape[0]
-    F = (b[:, :, None] * b[:, None, :]).reshape(n, 36) @ C
+    np.divide(1.0, Z, out=w.iz)
+    np.multiply(w.Xxy, w.izc, out=w.bxy)
+    np.multiply(w.b1, w.b2, out=w.O)
+    np.matmul(w.O36, C, out=w.F)
     if scale is not None:
-        F *= scale[:, None]
-    F = F.reshape(2 * n, 7)
-    G = F.T @ F
+        w.F *= scale[:, None]
+    G = w.FT @ w.F2
     return G[:6, :6], G[:6, 6], float(G[6, 6]), front
 
 
@@ -603,8 +640,7 @@ def refine(
             _COMBINATIONS.clear()
         C = _COMBINATIONS[(fx, fy)] = _combination(fx, fy)
     X0h = side.X0h
-    b = np.ones((x.shape[0], 6))
-    b[:, 4:] = x
+    b = _Work(x)
     Rcc0 = fl.transpose(est.R.tolist())
     t = [-e for e in fl.mv(Rcc0, est.p.tolist())]
     H, g, cost, front = _normal(X0h, Rcc0, t, b, C, scale)
@@ -614,8 +650,9 @@ def refine(
     c_prev = cost
     for step in range(max_iterations):
         H_used = H
-        tr = float(H.trace())
-        dl = [-e for e in solve(H + (1e-12 * tr) * _EYE6, g).tolist()]
+        h0, h1, h2, h3, h4, h5 = H.diagonal().tolist()
+        tr = h0 + h1 + h2 + h3 + h4 + h5  # float(H.trace()): the same sum, left to right
+        dl = [-e for e in _solve_quiet(H + (1e-12 * tr) * _EYE6, g).tolist()]
         dR = exp_so3(dl[0], dl[1], dl[2])
         Rcc0 = fl.mm(dR, Rcc0)
         dt = fl.mv(dR, t)
