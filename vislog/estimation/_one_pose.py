@@ -204,10 +204,17 @@ class Current:
 def current(x: FloatArray) -> Current:
     """:class:`Current` of the ``(n, 2)`` points ``x``."""
     n = x.shape[0]
-    u, v, cu, cv, k = hartley(np.ascontiguousarray(x[:, 0]), np.ascontiguousarray(x[:, 1]))
+    # hartley() on the rows of x^T (each contiguous, so the same sums), elementwise on both
+    # rows at once: the same numbers in fewer numpy calls.
+    xt = x.T.copy()
+    cu = float(xt[0].sum()) / n
+    cv = float(xt[1].sum()) / n
+    d = xt - np.array([[cu], [cv]])
+    dd = d * d
+    mean = float(np.sqrt(dd[0] + dd[1]).sum()) / n
+    k = _SQRT2 / (mean if mean > 1e-300 else 1.0)
     h = np.ones((n, 3))
-    h[:, 0] = u
-    h[:, 1] = v
+    h[:, :2] = (d * k).T
     P9 = (h[:, :, None] * h[:, None, :]).reshape(n, 9)
     Q1 = fl.m3(P9.sum(axis=0).tolist())
     return Current(h[:, 0], h[:, 1], cu, cv, k, P9, Q1, spread(Q1[0][0], Q1[1][1], Q1[0][1]))
