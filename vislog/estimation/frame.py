@@ -113,11 +113,7 @@ covariances
         gives for this frame alone, to rounding.
     """
     uv, ids, duv, sig = _inputs(uv_px, feature_id, duv_pxps, sigma_px, velocity_method)
-    xy_ref, table = _lookup(reference, camera)
-    id_list = ids.tolist()
-    row_list = [table.get(i, -1) for i in id_list]
-    rows = np.array(row_list, dtype=np.int64)
-    duplicate = len(set(id_list)) != len(id_list)
+    xy_ref, rows, row_list, duplicate, x0_all = _rows(reference, camera, ids)
     opts = stack_options(
         refine, robust, robust_threshold_px, velocity_method, noise_px, flow_noise_pxps,
         covariances,
@@ -127,7 +123,7 @@ covariances
             uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts, sig
         )
     x = camera.normalized_from_pixel(uv)
-    x0, matched, mask, count = _match(x, xy_ref, rows, row_list)
+    x0, matched, mask, count = _match(x, xy_ref, rows, row_list, x0_all)
     if refine and count == SQUARE_POINTS:  # one square: its mirror pose is the batched path's
         return _batched(
             uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts, sig
@@ -220,17 +216,20 @@ def _rms(
 
 
 def _match(
-    x: FloatArray, xy_ref: FloatArray, rows: NDArray[np.int64], row_list: list[int]
+    x: FloatArray,
+    xy_ref: FloatArray,
+    rows: NDArray[np.int64],
+    row_list: list[int],
+    x0: FloatArray,
 ) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_], int]:
     """The reference point of each of the frame's ``(K, 2)`` points (``rows``: its row, -1 for
-    an unknown id): ``x0`` ``(K, 2)``, the matched ones, the usable ones (matched, both points
-    finite) and their count."""
+    an unknown id; ``x0`` ``(K, 2)`` those rows of ``xy_ref``, row 0 for an unknown id): ``x0``,
+    the matched ones, the usable ones (matched, both points finite) and their count."""
     if row_list and min(row_list) >= 0 and math.isfinite(float(x.sum())) and _finite_ref(xy_ref):
         # Every id known and every point finite (the common frame): no masks to gather.
         mask = np.ones(len(row_list), dtype=bool)
-        return xy_ref[rows], mask, mask, len(row_list)
+        return x0, mask, mask, len(row_list)
     matched = rows >= 0
-    x0 = xy_ref[np.where(matched, rows, 0)]
     mask = matched & np.isfinite(x[:, 0] + x[:, 1]) & np.isfinite(x0[:, 0] + x0[:, 1])
     return x0, matched, mask, int(mask.sum())
 
@@ -312,6 +311,40 @@ def _lookup(reference: Reference, camera: CameraModel) -> tuple[FloatArray, dict
         _LOOKUPS.clear()
     _LOOKUPS[key] = (reference, camera, np.asarray(xy_ref, dtype=np.float64), table)
     return _LOOKUPS[key][2], table
+
+
+#: ``(reference, camera, the frame's ids)`` -> :func:`_rows` (a pad seen whole gives the same
+#: ids in every frame). Holding both objects keeps their ids valid.
+_ROWS: dict[
+    tuple[int, int, bytes],
+    tuple[Reference, CameraModel, tuple[FloatArray, NDArray[np.int64], list[int], bool, FloatArray]],
+] = {}
+
+
+def _rows(
+    reference: Reference, camera: CameraModel, ids: NDArray[np.int64]
+) -> tuple[FloatArray, NDArray[np.int64], list[int], bool, FloatArray]:
+    """The reference's normalized points ``xy_ref`` ``(M, 2)`` (:func:`_lookup`) and, for the
+    frame's ``(K,)`` ids, the row of each (-1 for an unknown id) as an array and a list, whether
+    an id repeats, and ``x0`` ``(K, 2)`` the rows' reference points (row 0 for an unknown id;
+    read-only: the same array for every frame with these ids)."""
+    key = (id(reference), id(camera), ids.tobytes())
+    hit = _ROWS.get(key)
+    if hit is not None and hit[0] is reference and hit[1] is camera:
+        return hit[2]
+    xy_ref, table = _lookup(reference, camera)
+    id_list = ids.tolist()
+    row_list = [table.get(i, -1) for i in id_list]
+    rows = np.array(row_list, dtype=np.int64)
+    rows.flags.writeable = False
+    duplicate = len(set(id_list)) != len(id_list)
+    x0 = xy_ref[np.where(rows >= 0, rows, 0)]
+    x0.flags.writeable = False
+    if len(_ROWS) >= 64:
+        _ROWS.clear()
+    out = (xy_ref, rows, row_list, duplicate, x0)
+    _ROWS[key] = (reference, camera, out)
+    return out
 
 
 #: The reference side of the DLT per set of reference points seen (a pad seen whole gives
