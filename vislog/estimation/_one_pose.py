@@ -189,7 +189,9 @@ def _similarity_inv(cu: float, cv: float, k: float) -> FloatArray:
 class Current:
     """One frame's current points, Hartley-normalized: ``u, v`` ``(n,)``, centroid, scale, the
     products ``P9`` ``(n, 9)`` of ``h = (u, v, 1)`` (``h_i h_j`` at ``3 i + j``: the monomials of
-    every moment matrix), ``Q1 = Σ h hᵀ`` (rows of floats) and the spread of the points."""
+    every moment matrix), ``Q1 = Σ h hᵀ`` (rows of floats) and the spread of the points;
+    ``W`` ``(6, n)`` the weights of the planar velocity's moments, rows 0 and 1 ``u, v``, the
+    rest written by :func:`vislog.estimation._one_velocity.planar`."""
 
     u: FloatArray
     v: FloatArray
@@ -199,6 +201,7 @@ class Current:
     P9: FloatArray
     Q1: fl.Mat
     spread: float
+    W: FloatArray
 
 
 def current(x: FloatArray) -> Current:
@@ -213,11 +216,13 @@ def current(x: FloatArray) -> Current:
     dd = d * d
     mean = float(np.sqrt(dd[0] + dd[1]).sum()) / n
     k = _SQRT2 / (mean if mean > 1e-300 else 1.0)
+    W = np.empty((6, n))
+    np.multiply(d, k, out=W[:2])
     h = np.ones((n, 3))
-    h[:, :2] = (d * k).T
+    h[:, :2] = W[:2].T
     P9 = (h[:, :, None] * h[:, None, :]).reshape(n, 9)
     Q1 = fl.m3(P9.sum(axis=0).tolist())
-    return Current(h[:, 0], h[:, 1], cu, cv, k, P9, Q1, spread(Q1[0][0], Q1[1][1], Q1[0][1]))
+    return Current(h[:, 0], h[:, 1], cu, cv, k, P9, Q1, spread(Q1[0][0], Q1[1][1], Q1[0][1]), W)
 
 
 @dataclass(frozen=True, slots=True)

@@ -79,15 +79,28 @@ def _planar_floats(
 ) -> tuple[OneVelocity, FloatArray, FloatArray]:
     k = cur.k
     a, b = cur.u, cur.v
-    ad = xdot[:, 0] * k
-    bd = xdot[:, 1] * k
-    # The weights of eq. (7)'s moments, with -ad and -bd negated after the sums (exact).
-    sums = (np.array([a, b, a * a + b * b, ad, bd, a * ad + b * bd]) @ cur.P9).tolist()
-    Q1, Qa, Qb, Qr = cur.Q1, fl.m3(sums[0]), fl.m3(sums[1]), fl.m3(sums[2])
-    G = [[-e for e in sums[3][6:9]], [-e for e in sums[4][6:9]], sums[5][6:9]]
+    # The weights of eq. (7)'s moments (a, b, a² + b², ad, bd, a ad + b bd) in the rows of
+    # cur.W (a, b already there), both rows of a pair at once; -ad and -bd are negated after
+    # the sums (exact).
+    W = cur.W
+    sq = W[:2] * W[:2]
+    np.add(sq[0], sq[1], out=W[2])
+    np.multiply(xdot.T, k, out=W[3:5])
+    pr = W[:2] * W[3:5]
+    np.add(pr[0], pr[1], out=W[5])
+    ad, bd = W[3], W[4]
+    s0, s1, s2, s3, s4, s5 = (W @ cur.P9).tolist()
+    Q1, Qa, Qb, Qr = cur.Q1, fl.m3(s0), fl.m3(s1), fl.m3(s2)
+    G = [[-s3[6], -s3[7], -s3[8]], [-s4[6], -s4[7], -s4[8]], s5[6:9]]
     tr = 2.0 * fl.trace(Q1) + fl.trace(Qr)
     sc = tr if tr > 0 else 1.0
-    Q1, Qa, Qb, Qr, G = (fl.div(M, sc) for M in (Q1, Qa, Qb, Qr, G))
+    Q1, Qa, Qb, Qr, G = (
+        fl.div(Q1, sc),
+        fl.div(Qa, sc),
+        fl.div(Qb, sc),
+        fl.div(Qr, sc),
+        fl.div(G, sc),
+    )
     Q1i = fl.inv3(Q1)
     Ga = fl.mm(Q1i, Qa)
     Gb = fl.mm(Q1i, Qb)
@@ -146,21 +159,32 @@ def _planar_floats(
     sb = math.sqrt(max(-l3 / 2.0, 0.0))
     vt = [sa * u1[0] + sb * u3[0], sa * u1[1] + sb * u3[1], sa * u1[2] + sb * u3[2]]
     nt = [sa * u1[0] - sb * u3[0], sa * u1[1] - sb * u3[1], sa * u1[2] - sb * u3[2]]
+    w0, w1, w2 = omega_B
     omegas, vds, ns = [], [], []
     for vv, nn in ((vt, nt), (nt, vt)):
-        norm_n = math.sqrt(fl.dot(nn, nn))
+        v0, v1, v2 = vv
+        e0, e1, e2 = nn
+        norm_n = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         sn = norm_n if norm_n > 0 else 1.0
-        n = [e / sn for e in nn]
-        side = -1.0 if n[0] * cu + n[1] * cv + n[2] < 0 else 1.0
-        vxn = fl.cross(vv, nn)
-        omegas.append([omega_B[i] + 0.5 * vxn[i] for i in range(3)])
-        ns.append([e * side for e in n])
-        vds.append([e * sn * side for e in vv])
-    npr = n_prior.tolist()
-    if not all(math.isfinite(e) for e in npr):
+        f0, f1, f2 = e0 / sn, e1 / sn, e2 / sn
+        side = -1.0 if f0 * cu + f1 * cv + f2 < 0 else 1.0
+        # omega_B + (v × n) / 2
+        omegas.append(
+            [
+                w0 + 0.5 * (v1 * e2 - v2 * e1),
+                w1 + 0.5 * (v2 * e0 - v0 * e2),
+                w2 + 0.5 * (v0 * e1 - v1 * e0),
+            ]
+        )
+        ns.append([f0 * side, f1 * side, f2 * side])
+        vds.append([v0 * sn * side, v1 * sn * side, v2 * sn * side])
+    p0, p1, p2 = n_prior.tolist()
+    if not (math.isfinite(p0) and math.isfinite(p1) and math.isfinite(p2)):
         return OneVelocity(Status.NO_POSE, _NAN3, _NAN3, sme), _NAN3, _NAN3
-    scores = [math.sqrt(sum((nk[i] - npr[i]) ** 2 for i in range(3))) for nk in ns]
-    scores = [s if math.isfinite(s) else math.inf for s in scores]
+    scores = []
+    for q0, q1, q2 in ns:  # |n_k - n_prior|, summed as sum() did (0 + x is x for x >= 0)
+        sc_k = math.sqrt((q0 - p0) ** 2 + (q1 - p1) ** 2 + (q2 - p2) ** 2)
+        scores.append(sc_k if math.isfinite(sc_k) else math.inf)
     c = 0 if scores[0] <= scores[1] else 1
     vd = np.array(vds[c])
     out = OneVelocity(Status.OK, np.array(omegas[c]), vd * d, sme, c, scores[c], scores[1 - c])
