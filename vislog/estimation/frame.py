@@ -61,6 +61,9 @@ FloatArray = NDArray[np.float64]
 
 _FALLBACK_CODES = (Status.NO_POSE, Status.OK, Status.NO_TRANSLATION)
 
+#: What :func:`_rows` gives: ``xy_ref``, rows (array and list), duplicate, ``x0``.
+_Rows = tuple[FloatArray, NDArray[np.int64], list[int], bool, FloatArray]
+
 
 def estimate_frame(
     uv_px: ArrayLike,
@@ -250,12 +253,13 @@ def _finite_ref(xy_ref: FloatArray) -> bool:
     return ok
 
 
-#: ``reference`` -> its ``R_w_c0``, ``p_w_c0``, ``R_b_c``, ``p_b_c`` as floats.
-_MOUNTS: dict[int, tuple[Reference, tuple[fl.Mat, fl.Vec, fl.Mat, fl.Vec]]] = {}
+#: ``reference`` -> its ``R_w_c0``, ``p_w_c0``, ``R_b_c``, ``p_b_c``, ``R_b_c^T`` as floats.
+_MOUNTS: dict[int, tuple[Reference, tuple[fl.Mat, fl.Vec, fl.Mat, fl.Vec, fl.Mat]]] = {}
 
 
-def _mount(reference: Reference) -> tuple[fl.Mat, fl.Vec, fl.Mat, fl.Vec]:
-    """The reference pose in ``w`` and the camera mount on the body, as lists of floats."""
+def _mount(reference: Reference) -> tuple[fl.Mat, fl.Vec, fl.Mat, fl.Vec, fl.Mat]:
+    """The reference pose in ``w``, the camera mount on the body and its transpose, as lists
+    of floats."""
     hit = _MOUNTS.get(id(reference))
     if hit is not None and hit[0] is reference:
         return hit[1]
@@ -266,6 +270,7 @@ def _mount(reference: Reference) -> tuple[fl.Mat, fl.Vec, fl.Mat, fl.Vec]:
         np.asarray(p_w_c0, dtype=np.float64).tolist(),
         np.asarray(reference.R_b_c, dtype=np.float64).tolist(),
         np.asarray(reference.p_b_c, dtype=np.float64).tolist(),
+        np.asarray(reference.R_b_c, dtype=np.float64).T.tolist(),
     )
     if len(_MOUNTS) >= 16:
         _MOUNTS.clear()
@@ -315,15 +320,10 @@ def _lookup(reference: Reference, camera: CameraModel) -> tuple[FloatArray, dict
 
 #: ``(reference, camera, the frame's ids)`` -> :func:`_rows` (a pad seen whole gives the same
 #: ids in every frame). Holding both objects keeps their ids valid.
-_ROWS: dict[
-    tuple[int, int, bytes],
-    tuple[Reference, CameraModel, tuple[FloatArray, NDArray[np.int64], list[int], bool, FloatArray]],
-] = {}
+_ROWS: dict[tuple[int, int, bytes], tuple[Reference, CameraModel, _Rows]] = {}
 
 
-def _rows(
-    reference: Reference, camera: CameraModel, ids: NDArray[np.int64]
-) -> tuple[FloatArray, NDArray[np.int64], list[int], bool, FloatArray]:
+def _rows(reference: Reference, camera: CameraModel, ids: NDArray[np.int64]) -> _Rows:
     """The reference's normalized points ``xy_ref`` ``(M, 2)`` (:func:`_lookup`) and, for the
     frame's ``(K,)`` ids, the row of each (-1 for an unknown id) as an array and a list, whether
     an id repeats, and ``x0`` ``(K, 2)`` the rows' reference points (row 0 for an unknown id;
@@ -429,13 +429,13 @@ def _result(
     R_w_c0, p_w_c0 = reference.R_w_c0, reference.p_w_c0
     R_b_c, p_b_c = reference.R_b_c, reference.p_b_c
     assert R_w_c0 is not None and p_w_c0 is not None
-    Rw, pw, Rbc, pbc = _mount(reference)
+    Rw, pw, Rbc, pbc, Rcb = _mount(reference)
     pose_ok, vel_ok = pose_code in USABLE, vel_code in USABLE
     R_w_c_l = fl.mm(Rw, est.R.tolist())
     nan = math.nan
     # Every float of the row in one array, every integer in another; the fields are views.
     if pose_ok:
-        R_w_b_l = fl.mm(R_w_c_l, fl.transpose(Rbc))
+        R_w_b_l = fl.mm(R_w_c_l, Rcb)
         a, c = fl.mv(Rw, est.p.tolist()), fl.mv(R_w_b_l, pbc)
         pose = [a[0] + pw[0] - c[0], a[1] + pw[1] - c[1], a[2] + pw[2] - c[2]]
         pose += R_w_b_l[0] + R_w_b_l[1] + R_w_b_l[2] + _quat(R_w_b_l) + _euler(R_w_b_l)
@@ -518,11 +518,18 @@ def _quat(R: fl.Mat) -> list[float]:
         (m02 - m20, m01 + m10, 1 - m00 + m11 - m22, m12 + m21),
         (m10 - m01, m02 + m20, m12 + m21, 1 - m00 - m11 + m22),
     )
-    diag = (tr, m00, m11, m22)
-    q = cands[max(range(4), key=lambda i: (diag[i], -i))]
-    s = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    out = [e / s for e in q]
-    return [-e for e in out] if out[0] < 0 else out
+    # The first largest of (tr, m00, m11, m22): max(range(4), key=lambda i: (diag[i], -i)).
+    i, top = 0, tr
+    if m00 > top:
+        i, top = 1, m00
+    if m11 > top:
+        i, top = 2, m11
+    if m22 > top:
+        i = 3
+    q0, q1, q2, q3 = cands[i]
+    s = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+    w, x, y, z = q0 / s, q1 / s, q2 / s, q3 / s
+    return [-w, -x, -y, -z] if w < 0 else [w, x, y, z]
 
 
 def _euler(R: fl.Mat) -> list[float]:
