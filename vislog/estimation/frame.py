@@ -61,8 +61,8 @@ FloatArray = NDArray[np.float64]
 
 _FALLBACK_CODES = (Status.NO_POSE, Status.OK, Status.NO_TRANSLATION)
 
-#: What :func:`_rows` gives: ``xy_ref``, rows (array and list), duplicate, ``x0``.
-_Rows = tuple[FloatArray, NDArray[np.int64], list[int], bool, FloatArray]
+#: What :func:`_rows` gives: ``xy_ref``, rows, all known, duplicate, ``x0``, all-True mask.
+_Rows = tuple[FloatArray, NDArray[np.int64], bool, bool, FloatArray, NDArray[np.bool_]]
 
 
 def estimate_frame(
@@ -116,18 +116,23 @@ covariances
         gives for this frame alone, to rounding.
     """
     uv, ids, duv, sig = _inputs(uv_px, feature_id, duv_pxps, sigma_px, velocity_method)
-    xy_ref, rows, row_list, duplicate, x0_all = _rows(reference, camera, ids)
-    opts = stack_options(
-        refine, robust, robust_threshold_px, velocity_method, noise_px, flow_noise_pxps,
-        covariances,
-    )  # fmt: skip
+    xy_ref, rows, all_known, duplicate, x0_all, ones = _rows(reference, camera, ids)
     if robust or velocity_method == "eight-point":
+        opts = stack_options(
+            refine, robust, robust_threshold_px, velocity_method, noise_px, flow_noise_pxps,
+            covariances,
+        )  # fmt: skip
         return _batched(
             uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts, sig
         )
-    x = camera.normalized_from_pixel(uv)
-    x0, matched, mask, count = _match(x, xy_ref, rows, row_list, x0_all)
+    pin, focal = _camera(camera)
+    x = camera.normalized_from_pixel(uv) if pin is None else (uv - pin[0]) / pin[1]
+    x0, matched, mask, count = _match(x, xy_ref, rows, all_known, x0_all, ones)
     if refine and count == SQUARE_POINTS:  # one square: its mirror pose is the batched path's
+        opts = stack_options(
+            refine, robust, robust_threshold_px, velocity_method, noise_px, flow_noise_pxps,
+            covariances,
+        )  # fmt: skip
         return _batched(
             uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts, sig
         )
@@ -135,7 +140,6 @@ covariances
     weights = None if sig is None else effective_sigma(sig[None], mask[None], noise_px)
     scale = None if weights is None else 1.0 / weights[0][0][mask]
     n_ref, d0 = _plane(reference)
-    focal = (float(camera.fx), float(camera.fy))
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         cur = op.current(xs) if count >= 4 else None
         if cur is not None:
@@ -148,7 +152,7 @@ covariances
         pose_code = Status.DUPLICATE_IDS if duplicate else est.status
         pose_ok = pose_code in USABLE
         rms = _rms(est, side, xs, n_ref, d0, focal) if pose_ok else math.nan
-        xdot = camera.normalized_velocity_from_pixel(uv, duv)
+        xdot = camera.normalized_velocity_from_pixel(uv, duv) if pin is None else duv / pin[1]
         if count == mask.shape[0] and math.isfinite(float(xdot.sum())):
             vmask, n_vel = mask, count
         else:
@@ -161,7 +165,7 @@ covariances
             if pose_ok:
                 pose_cov = oc.pose_covariance(est, xs, x0s, n_ref, d0, focal, noise_px, scale)
         vel = _velocity(
-            x, xdot, mask, vmask, n_vel, cur, est, n_prior, pose_ok, pose_cov, velocity_method,
+            x, xdot, count, vmask, n_vel, cur, est, n_prior, pose_ok, pose_cov, velocity_method,
             focal, flow_noise_pxps, covariances,
         )  # fmt: skip
         code = vel.status
@@ -222,16 +226,17 @@ def _match(
     x: FloatArray,
     xy_ref: FloatArray,
     rows: NDArray[np.int64],
-    row_list: list[int],
+    all_known: bool,
     x0: FloatArray,
+    ones: NDArray[np.bool_],
 ) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_], int]:
     """The reference point of each of the frame's ``(K, 2)`` points (``rows``: its row, -1 for
-    an unknown id; ``x0`` ``(K, 2)`` those rows of ``xy_ref``, row 0 for an unknown id): ``x0``,
-    the matched ones, the usable ones (matched, both points finite) and their count."""
-    if row_list and min(row_list) >= 0 and math.isfinite(float(x.sum())) and _finite_ref(xy_ref):
+    an unknown id; ``all_known``: K > 0 and no -1; ``x0`` ``(K, 2)`` those rows of ``xy_ref``,
+    row 0 for an unknown id; ``ones`` ``(K,)`` True): ``x0``, the matched ones, the usable ones
+    (matched, both points finite) and their count."""
+    if all_known and math.isfinite(float(x.sum())) and _finite_ref(xy_ref):
         # Every id known and every point finite (the common frame): no masks to gather.
-        mask = np.ones(len(row_list), dtype=bool)
-        return x0, mask, mask, len(row_list)
+        return x0, ones, ones, ones.shape[0]
     matched = rows >= 0
     mask = matched & np.isfinite(x[:, 0] + x[:, 1]) & np.isfinite(x0[:, 0] + x0[:, 1])
     return x0, matched, mask, int(mask.sum())
@@ -318,6 +323,33 @@ def _lookup(reference: Reference, camera: CameraModel) -> tuple[FloatArray, dict
     return _LOOKUPS[key][2], table
 
 
+#: ``camera`` -> (its principal point ``(2,)`` and focal lengths ``(2,)`` px where it has no
+#: skew and no distortion, else None; ``(fx, fy)``).
+_CAMERAS: dict[
+    int, tuple[CameraModel, tuple[tuple[FloatArray, FloatArray] | None, tuple[float, float]]]
+] = {}
+
+
+def _camera(
+    camera: CameraModel,
+) -> tuple[tuple[FloatArray, FloatArray] | None, tuple[float, float]]:
+    """What :meth:`CameraModel.normalized_from_pixel` and ``normalized_velocity_from_pixel``
+    compute with on a pinhole (``(uv - c) / f`` and ``duv / f``, the same operations), and the
+    focal lengths as floats: once per camera."""
+    hit = _CAMERAS.get(id(camera))
+    if hit is not None and hit[0] is camera:
+        return hit[1]
+    K = camera.K
+    pin = None
+    if K[0, 1] == 0.0 and not camera.has_distortion:
+        pin = (K[:2, 2].copy(), np.array([K[0, 0], K[1, 1]]))
+    if len(_CAMERAS) >= 16:
+        _CAMERAS.clear()
+    out = (pin, (float(camera.fx), float(camera.fy)))
+    _CAMERAS[id(camera)] = (camera, out)
+    return out
+
+
 #: ``(reference, camera, the frame's ids)`` -> :func:`_rows` (a pad seen whole gives the same
 #: ids in every frame). Holding both objects keeps their ids valid.
 _ROWS: dict[tuple[int, int, bytes], tuple[Reference, CameraModel, _Rows]] = {}
@@ -325,9 +357,10 @@ _ROWS: dict[tuple[int, int, bytes], tuple[Reference, CameraModel, _Rows]] = {}
 
 def _rows(reference: Reference, camera: CameraModel, ids: NDArray[np.int64]) -> _Rows:
     """The reference's normalized points ``xy_ref`` ``(M, 2)`` (:func:`_lookup`) and, for the
-    frame's ``(K,)`` ids, the row of each (-1 for an unknown id) as an array and a list, whether
-    an id repeats, and ``x0`` ``(K, 2)`` the rows' reference points (row 0 for an unknown id;
-    read-only: the same array for every frame with these ids)."""
+    frame's ``(K,)`` ids, the row of each (-1 for an unknown id), whether ``K > 0`` and every id
+    is known, whether an id repeats, ``x0`` ``(K, 2)`` the rows' reference points (row 0 for an
+    unknown id) and a ``(K,)`` all-True mask; the arrays read-only (the same arrays for every
+    frame with these ids)."""
     key = (id(reference), id(camera), ids.tobytes())
     hit = _ROWS.get(key)
     if hit is not None and hit[0] is reference and hit[1] is camera:
@@ -339,10 +372,11 @@ def _rows(reference: Reference, camera: CameraModel, ids: NDArray[np.int64]) -> 
     rows.flags.writeable = False
     duplicate = len(set(id_list)) != len(id_list)
     x0 = xy_ref[np.where(rows >= 0, rows, 0)]
-    x0.flags.writeable = False
+    ones = np.ones(len(row_list), dtype=bool)
+    x0.flags.writeable = ones.flags.writeable = False
     if len(_ROWS) >= 64:
         _ROWS.clear()
-    out = (xy_ref, rows, row_list, duplicate, x0)
+    out = (xy_ref, rows, bool(row_list) and min(row_list) >= 0, duplicate, x0, ones)
     _ROWS[key] = (reference, camera, out)
     return out
 
@@ -369,7 +403,7 @@ def _reference_side(
 def _velocity(
     x: FloatArray,
     xdot: FloatArray,
-    mask: NDArray[np.bool_],
+    count: int,
     vmask: NDArray[np.bool_],
     n_vel: int,
     cur: op.Current | None,
@@ -382,12 +416,13 @@ def _velocity(
     flow_noise_pxps: float | None,
     covariances: bool,
 ) -> ov.OneVelocity:
-    """The velocity step (:func:`~vislog.estimation.velocity.frame_velocities`) of one frame."""
+    """The velocity step (:func:`~vislog.estimation.velocity.frame_velocities`) of one frame
+    (``count`` points usable for the pose, ``n_vel`` of them, ``vmask``, with velocities)."""
     nan3 = np.full(3, np.nan)
     if n_vel < 4:
         return ov.OneVelocity(Status.TOO_FEW_POINTS, nan3, nan3, math.nan)
-    xv, xdv = x[vmask], xdot[vmask]
-    cur_v = cur if (cur is not None and n_vel == int(mask.sum())) else op.current(xv)
+    xv, xdv = (x, xdot) if n_vel == x.shape[0] else (x[vmask], xdot[vmask])
+    cur_v = cur if (cur is not None and n_vel == count) else op.current(xv)
     if method == "pose-aided":
         if pose_ok:
             if not (np.isfinite(n_prior).all() and est.d > 0):
