@@ -121,7 +121,7 @@ def test_refinement_solve_and_trace_on_floats_are_numpys_bit_for_bit() -> None:
             J = rng.normal(size=(14, 7)) * 10.0 ** rng.uniform(-6, 6, size=7)
             G = J.T @ J
             H, g = G[:6, :6], G[:6, 6]
-            assert _solve_quiet(H, g).tobytes() == solve(H, g).tobytes()
+            assert _solve_quiet(H, g) == solve(H, g).tolist()
             h0, h1, h2, h3, h4, h5 = H.diagonal().tolist()
             assert h0 + h1 + h2 + h3 + h4 + h5 == float(H.trace())
         H = np.eye(6)

@@ -119,7 +119,12 @@ def cross(a: Vec, b: Vec) -> Vec:
 
 def finite(A: Mat) -> bool:
     """Every entry finite."""
-    return all(math.isfinite(a) for r in A for a in r)
+    (a, b, c), (d, e, f), (g, h, i) = A
+    isf = math.isfinite
+    return (
+        isf(a) and isf(b) and isf(c) and isf(d) and isf(e) and isf(f) and isf(g) and isf(h)
+        and isf(i)
+    )  # fmt: skip
 
 
 def inv3(M: Mat) -> Mat:

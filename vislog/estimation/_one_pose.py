@@ -65,18 +65,19 @@ def solve(A: FloatArray, b: FloatArray) -> FloatArray:
         return np.asarray(_GESV(A, b, signature="dd->d"))
 
 
-def _solve_quiet(A: FloatArray, b: FloatArray) -> FloatArray:
+def _solve_quiet(A: FloatArray, b: FloatArray) -> list[float]:
     """:func:`solve` for a caller under ``np.errstate(invalid="ignore")`` (the refinement in
     :func:`~vislog.estimation.frame.estimate_frame`): the kernel alone, without entering the
     error state that turns a singular matrix into ``LinAlgError``. A singular matrix gives NaN
     there, so any non-finite result is solved again by :func:`solve`: the same numbers, and the
-    same LinAlgError where :func:`solve` raises one."""
+    same LinAlgError where :func:`solve` raises one. The solution as a list of floats."""
     if _GESV is None or _SINGULAR is None:
-        return solve(A, b)
-    out = _GESV(A, b, signature="dd->d")
-    if math.isfinite(float(out.sum())):
-        return np.asarray(out)
-    return solve(A, b)
+        return solve(A, b).tolist()
+    out = _GESV(A, b, signature="dd->d").tolist()
+    total = 0.0
+    for e in out:
+        total += e
+    return out if math.isfinite(total) else solve(A, b).tolist()
 
 
 def finite(a: FloatArray) -> bool:
@@ -579,10 +580,14 @@ class _Work:
     ``F`` ``(n, 14)`` their combination by ``C``. Views of fresh arrays and of these buffers
     have the same shapes, strides and contiguity, so every product is the same BLAS call."""
 
-    __slots__ = ("F", "F2", "FT", "O", "O36", "X", "Xxy", "Z", "b", "b1", "b2", "bxy", "iz", "izc")
+    __slots__ = (
+        "F", "F2", "FT", "M", "M12", "O", "O36", "X", "Xxy", "Z", "b", "b1", "b2", "bxy", "iz", "izc",
+    )  # fmt: skip
 
     def __init__(self, x: FloatArray) -> None:
         n = x.shape[0]
+        self.M = np.empty((4, 3))
+        self.M12 = self.M.reshape(12)
         self.X = np.empty((n, 3))
         self.Z, self.Xxy = self.X[:, 2], self.X[:, :2]
         self.b = b = np.ones((n, 6))
@@ -611,9 +616,10 @@ def _normal(
     point's two rows: then ``J^T W J``, ``J^T W r`` and the χ² ``r^T W r``.
     """
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = Rcc0
-    np.matmul(X0h, np.array([[r00, r10, r20], [r01, r11, r21], [r02, r12, r22], t]), out=w.X)
+    w.M12[:] = (r00, r10, r20, r01, r11, r21, r02, r12, r22, t[0], t[1], t[2])  # [Rcc0^T; t]
+    np.matmul(X0h, w.M, out=w.X)
     Z = w.Z
-    front = float(Z.min()) > 1e-12
+    front = float(np.minimum.reduce(Z)) > 1e-12
     if not front and not float(np.abs(Z).min()) > 1e-12:
         Z = np.where(np.abs(Z) > 1e-12, Z, 1e-12)
     np.divide(1.0, Z, out=w.iz)
@@ -664,7 +670,7 @@ def refine(
         H_used = H
         h0, h1, h2, h3, h4, h5 = H.diagonal().tolist()
         tr = h0 + h1 + h2 + h3 + h4 + h5  # float(H.trace()): the same sum, left to right
-        dl = [-e for e in _solve_quiet(H + (1e-12 * tr) * _EYE6, g).tolist()]
+        dl = [-e for e in _solve_quiet(H + (1e-12 * tr) * _EYE6, g)]
         dR = exp_so3(dl[0], dl[1], dl[2])
         Rcc0 = fl.mm(dR, Rcc0)
         dt = fl.mv(dR, t)
