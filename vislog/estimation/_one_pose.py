@@ -264,8 +264,8 @@ def _schur_step(
     Q1i = fl.inv3([[a - lam, b, c], [d, e - lam, f], [g, h, i - lam]])
     Ga = fl.mm(Q1i, Qa)
     Gb = fl.mm(Q1i, Qb)
-    (p0, p1, p2), (p3, p4, p5), (p6, p7, p8) = fl.mm(Qa, Ga)
-    (q0, q1, q2), (q3, q4, q5), (q6, q7, q8) = fl.mm(Qb, Gb)
+    p0, p1, p2, p3, p4, p5, p6, p7, p8 = fl.mm9(Qa, Ga)
+    q0, q1, q2, q3, q4, q5, q6, q7, q8 = fl.mm9(Qb, Gb)
     (r0, r1, r2), (r3, r4, r5), (r6, r7, r8) = Qr
     S = [
         [r0 - lam - p0 - q0, r1 - p1 - q1, r2 - p2 - q2],
@@ -464,9 +464,10 @@ def pose_linear(cur: Current, ref: ReferenceSide, n_ref: FloatArray, d0: float) 
     ps = [[e * d for e in pd] for pd in pds]
     nr = n_ref.tolist()
     scores = []
-    for R, n in zip(Rs, ns, strict=True):
-        Rtn = fl.mtv(R, nr)
-        s = math.sqrt(sum((n[i] - Rtn[i]) ** 2 for i in range(3)))
+    for R, (n0, n1, n2) in zip(Rs, ns, strict=True):
+        r0, r1, r2 = fl.mtv(R, nr)
+        # |n - R^T n_ref|, summed as sum() from 0 did (0 + x is x for a square x)
+        s = math.sqrt((n0 - r0) ** 2 + (n1 - r1) ** 2 + (n2 - r2) ** 2)
         scores.append(s if math.isfinite(s) else math.inf)
     choice = 0 if scores[0] <= scores[1] else 1
     if not d > 0:

@@ -418,20 +418,22 @@ def _velocity(
 ) -> ov.OneVelocity:
     """The velocity step (:func:`~vislog.estimation.velocity.frame_velocities`) of one frame
     (``count`` points usable for the pose, ``n_vel`` of them, ``vmask``, with velocities)."""
-    nan3 = np.full(3, np.nan)
     if n_vel < 4:
+        nan3 = np.full(3, np.nan)
         return ov.OneVelocity(Status.TOO_FEW_POINTS, nan3, nan3, math.nan)
     xv, xdv = (x, xdot) if n_vel == x.shape[0] else (x[vmask], xdot[vmask])
     cur_v = cur if (cur is not None and n_vel == count) else op.current(xv)
     if method == "pose-aided":
         if pose_ok:
             if not (np.isfinite(n_prior).all() and est.d > 0):
+                nan3 = np.full(3, np.nan)
                 return ov.OneVelocity(Status.NO_POSE, nan3, nan3, math.nan)
             return ov.pose_aided(
                 xv, xdv, n_prior, est.d, focal, flow_noise_pxps, pose_cov, covariances
             )
         pl, _, _ = ov.planar(cur_v, xdv, n_prior, est.d)
         code = Status.PLANAR_FALLBACK if pl.status in _FALLBACK_CODES else pl.status
+        nan3 = np.full(3, np.nan)
         return ov.OneVelocity(code, nan3, nan3, pl.cond)
     vel, vd, n_vel_c = ov.planar(cur_v, xdv, n_prior, est.d)
     if covariances and vel.status in USABLE:
