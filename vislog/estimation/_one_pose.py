@@ -18,6 +18,7 @@ used), ``n_ref`` ``(3,)`` the unit pad normal in ``c0``, ``d0`` m.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -602,6 +603,27 @@ class _Work:
         self.FT = self.F2.T
 
 
+#: This thread's :class:`_Work` per point count: the buffers are overwritten by each
+#: refinement, which returns nothing that views them (its normal matrices are fresh products).
+_WORKS = threading.local()
+
+
+def _work(x: FloatArray) -> _Work:
+    """A :class:`_Work` for the ``(n, 2)`` points ``x`` (its ``x, y`` columns set to them)."""
+    works: dict[int, _Work] | None = getattr(_WORKS, "by_n", None)
+    if works is None:
+        works = _WORKS.by_n = {}
+    n = x.shape[0]
+    w = works.get(n)
+    if w is None:
+        if len(works) >= 64:
+            works.clear()
+        w = works[n] = _Work(x)
+    else:
+        w.b[:, 4:] = x
+    return w
+
+
 def _normal(
     X0h: FloatArray, Rcc0: fl.Mat, t: fl.Vec, w: _Work, C: FloatArray,
     scale: FloatArray | None = None,
@@ -659,7 +681,7 @@ def refine(
             _COMBINATIONS.clear()
         C = _COMBINATIONS[(fx, fy)] = _combination(fx, fy)
     X0h = side.X0h
-    b = _Work(x)
+    b = _work(x)
     Rcc0 = fl.transpose(est.R.tolist())
     t = [-e for e in fl.mv(Rcc0, est.p.tolist())]
     H, g, cost, front = _normal(X0h, Rcc0, t, b, C, scale)
