@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vislog.estimation.status import USABLE
 from vislog.sim.observers.base import StateEstimate, VisionObserverBase
 from vislog.sim.state import RigidBodyState
 
@@ -27,7 +28,10 @@ class VisionObserver(VisionObserverBase):
         self.frames.append(m)
         res = self._planar(m)
         self.results.append(res)
-        if res is None or not (bool(res.pose_ok[0]) and bool(res.velocity_ok[0])):
+        # res.pose_ok[0] and res.velocity_ok[0], read off the one frame's codes
+        if res is None or not (
+            int(res.pose_code[0]) in USABLE and int(res.velocity_code[0]) in USABLE
+        ):
             return None
         R_w_b = np.asarray(res.R_w_b[0])
         return self._record(
