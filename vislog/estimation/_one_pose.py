@@ -41,6 +41,9 @@ from vislog.estimation.status import Status
 FloatArray = NDArray[np.float64]
 
 _TINY = float(np.finfo(float).tiny)
+#: ``ndarray.sum``'s reduction without its Python wrapper (``a.sum(axis=k)`` is
+#: ``np.add.reduce(a, axis=k)``; ``a.sum()`` is ``np.add.reduce(a, axis=None)``).
+_SUM = np.add.reduce
 _SQRT2 = math.sqrt(2.0)
 _QQ = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])
 _EYE3 = np.eye(3)
@@ -212,18 +215,18 @@ def current(x: FloatArray) -> Current:
     # hartley() on the rows of x^T (each contiguous, so the same sums), elementwise on both
     # rows at once: the same numbers in fewer numpy calls.
     xt = x.T.copy()
-    cu = float(xt[0].sum()) / n
-    cv = float(xt[1].sum()) / n
+    cu = float(_SUM(xt[0])) / n
+    cv = float(_SUM(xt[1])) / n
     d = xt - np.array([[cu], [cv]])
     dd = d * d
-    mean = float(np.sqrt(dd[0] + dd[1]).sum()) / n
+    mean = float(_SUM(np.sqrt(dd[0] + dd[1]))) / n
     k = _SQRT2 / (mean if mean > 1e-300 else 1.0)
     W = np.empty((6, n))
     np.multiply(d, k, out=W[:2])
     h = np.ones((n, 3))
     h[:, :2] = W[:2].T
     P9 = (h[:, :, None] * h[:, None, :]).reshape(n, 9)
-    Q1 = fl.m3(P9.sum(axis=0).tolist())
+    Q1 = fl.m3(_SUM(P9, axis=0).tolist())
     return Current(h[:, 0], h[:, 1], cu, cv, k, P9, Q1, spread(Q1[0][0], Q1[1][1], Q1[0][1]), W)
 
 

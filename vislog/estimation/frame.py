@@ -153,7 +153,7 @@ covariances
         pose_ok = pose_code in USABLE
         rms = _rms(est, side, xs, n_ref, d0, focal) if pose_ok else math.nan
         xdot = camera.normalized_velocity_from_pixel(uv, duv) if pin is None else duv / pin[1]
-        if count == mask.shape[0] and math.isfinite(float(xdot.sum())):
+        if count == mask.shape[0] and math.isfinite(float(op._SUM(xdot, axis=None))):
             vmask, n_vel = mask, count
         else:
             vmask = mask & np.isfinite(xdot[:, 0] + xdot[:, 1])
@@ -234,7 +234,7 @@ def _match(
     an unknown id; ``all_known``: K > 0 and no -1; ``x0`` ``(K, 2)`` those rows of ``xy_ref``,
     row 0 for an unknown id; ``ones`` ``(K,)`` True): ``x0``, the matched ones, the usable ones
     (matched, both points finite) and their count."""
-    if all_known and math.isfinite(float(x.sum())) and _finite_ref(xy_ref):
+    if all_known and math.isfinite(float(op._SUM(x, axis=None))) and _finite_ref(xy_ref):
         # Every id known and every point finite (the common frame): no masks to gather.
         return x0, ones, ones, ones.shape[0]
     matched = rows >= 0
