@@ -96,10 +96,11 @@ def trace(M: FloatArray) -> float:
 
 @dataclass(slots=True)
 class OnePose:
-    """One frame's discrete estimate: the fields of :class:`DiscreteEstimate` for ``F = 1``.
+    """One frame's discrete estimate: the fields of :class:`DiscreteEstimate` for ``F = 1`` that
+    the one-frame path reads.
 
     ``R`` ``(3, 3)`` is ``R_c0_c``, ``p`` ``(3,)`` ``p_c0_c`` (m), ``n`` ``(3,)`` the normal
-    in ``c``, ``d`` m; ``R_all (2, 3, 3)``, ``p_all``, ``n_all`` ``(2, 3)`` the candidates.
+    in ``c``, ``d`` m (the chosen candidate; the one-frame path reads no other).
     ``info`` ``(6, 6)`` and ``cost`` (px²) are the refinement's last Gauss-Newton normal matrix
     and final cost (None where not refined); ``rms_px`` the RMS reprojection error of the points
     at the returned pose, px (None where some point was not in front of the camera).
@@ -110,9 +111,6 @@ class OnePose:
     p: FloatArray
     n: FloatArray
     d: float
-    R_all: FloatArray
-    p_all: FloatArray
-    n_all: FloatArray
     choice: int
     score: float
     runner_up: float
@@ -127,8 +125,7 @@ def failed_pose(status: int, eig_ratio: float = math.nan) -> OnePose:
     """A frame without a usable pose: NaN numbers, candidate 0 (as the batched path)."""
     return OnePose(
         status=status, R=_NAN33, p=_NAN3, n=_NAN3, d=math.nan,
-        R_all=np.full((2, 3, 3), np.nan), p_all=np.full((2, 3), np.nan),
-        n_all=np.full((2, 3), np.nan), choice=0, score=math.nan, runner_up=math.nan,
+        choice=0, score=math.nan, runner_up=math.nan,
         eig_ratio=eig_ratio,
     )  # fmt: skip
 
@@ -481,10 +478,9 @@ def pose_linear(cur: Current, ref: ReferenceSide, n_ref: FloatArray, d0: float) 
     score, other = scores[choice], scores[1 - choice]
     if at_ref:
         status, score, other = Status.AT_REFERENCE, math.nan, math.nan
-    R_all, p_all, n_all = np.array(Rs), np.array(ps), np.array(ns)
     return OnePose(
-        status=status, R=R_all[choice], p=p_all[choice], n=n_all[choice], d=d, R_all=R_all,
-        p_all=p_all, n_all=n_all, choice=choice, score=score, runner_up=other,
+        status=status, R=np.array(Rs[choice]), p=np.array(ps[choice]), n=np.array(ns[choice]),
+        d=d, choice=choice, score=score, runner_up=other,
         eig_ratio=eig_ratio,
     )  # fmt: skip
 
@@ -718,7 +714,7 @@ def refine(
     d = d0 - fl.dot(p, nr)
     return OnePose(
         status=Status.OK if d > 0 else Status.NO_SOLUTION, R=np.array(R), p=np.array(p),
-        n=np.array(fl.mtv(R, nr)), d=d, R_all=est.R_all, p_all=est.p_all, n_all=est.n_all,
+        n=np.array(fl.mtv(R, nr)), d=d,
         choice=est.choice, score=est.score, runner_up=est.runner_up, eig_ratio=est.eig_ratio,
         iterations=iters, info=H_used if iters > 0 else None, cost=cost if iters > 0 else None,
         rms_px=math.sqrt(cost / x.shape[0]) if front and scale is None else None,
