@@ -84,7 +84,7 @@ def test_one_system_solve_is_numpys_bit_for_bit() -> None:
     """The refinement's 6×6 solve (numpy's gesv kernel called directly) equals
     ``np.linalg.solve``: well and badly conditioned systems, a strided right-hand side, NaN
     and inf entries; a singular matrix raises the same LinAlgError."""
-    from vislog.estimation._one_pose import solve
+    from vislog.estimation._one_refine import solve
 
     rng = np.random.default_rng(41)
     for _ in range(300):
@@ -113,7 +113,7 @@ def test_refinement_solve_and_trace_on_floats_are_numpys_bit_for_bit() -> None:
     ``errstate(invalid="ignore")``) equals :func:`solve`, raising the same LinAlgError on a
     singular matrix; its damping's trace, summed left to right on floats, equals
     ``float(H.trace())`` on the ``(6, 6)`` view of a ``(7, 7)`` normal matrix."""
-    from vislog.estimation._one_pose import _solve_quiet, solve
+    from vislog.estimation._one_refine import _solve_quiet, solve
 
     rng = np.random.default_rng(43)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):

@@ -232,3 +232,78 @@ def test_the_table_of_many_one_frame_results_is_their_tables_joined() -> None:
             expected = np.concatenate([t[k] for t in tables])
             assert col.dtype == expected.dtype, k
             assert np.array_equal(col, expected, equal_nan=col.dtype.kind == "f"), k
+
+
+def _bits(est: object) -> bytes:
+    """Every number of a one-frame result (its table row), as bytes."""
+    cols = est.columns()  # type: ignore[attr-defined]
+    return b"".join(np.ascontiguousarray(cols[k]).tobytes() for k in sorted(cols))
+
+
+def test_per_flight_caches_follow_the_reference_camera_and_ids() -> None:
+    """The one-frame path keeps per-reference, per-camera and per-id-set constants (rows, the
+    reference side, the pinhole's constants) and per-size refinement buffers across calls: a
+    second reference with the same ids, a second camera, a frame with other ids and the same
+    frame again give, bit for bit, what each gives first in a fresh interpreter state (caches
+    cleared)."""
+    from vislog.estimation import _one_refine as orf
+    from vislog.estimation import frame as fr
+
+    rng = np.random.default_rng(5)
+    frames = [_random_frame(rng) for _ in range(3)]
+    shifted = Reference(distance_m=2.5, feature_ids=np.arange(25), uv_px=REFERENCE_UV + 3.0)
+    camera2 = CameraModel.pinhole(420.0, 640, 480)
+    cases = [(uv, duv, ids, cam, ref) for uv, duv, ids in frames
+             for cam in (CAMERA, camera2) for ref in (REFERENCE, shifted)]  # fmt: skip
+    kw = {"velocity_method": "planar", "covariances": False}
+
+    def clear() -> None:
+        for cache in (fr._ROWS, fr._SIDES, fr._CAMERAS, fr._LOOKUPS, fr._PLANES, fr._MOUNTS):
+            cache.clear()
+        getattr(orf._WORKS, "by_n", {}).clear()
+
+    fresh = []
+    for uv, duv, ids, cam, ref in cases:
+        clear()
+        fresh.append(_bits(estimate_frame(uv, ids, cam, ref, duv_pxps=duv, **kw)))
+    clear()
+    for _ in range(2):  # warm caches, in an order that alternates every key
+        for (uv, duv, ids, cam, ref), want in zip(cases, fresh, strict=True):
+            assert _bits(estimate_frame(uv, ids, cam, ref, duv_pxps=duv, **kw)) == want
+    assert len(set(fresh)) == len(fresh)  # every case is its own result
+
+
+def test_quaternion_branch_is_the_first_largest_diagonal() -> None:
+    """The result row's quaternion picks Shepperd's branch as ``max(range(4), key=(diag[i],
+    -i))`` did (ties to the first, NaN never chosen over a number before it), and equals
+    ``quat_wxyz_from_matrix`` on rotations."""
+    from vislog.estimation.frame import _quat
+    from vislog.geometry.so3 import quat_wxyz_from_matrix
+
+    def old(R: list[list[float]]) -> list[float]:
+        (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = R
+        tr = m00 + m11 + m22
+        cands = (
+            (1 + tr, m21 - m12, m02 - m20, m10 - m01),
+            (m21 - m12, 1 + m00 - m11 - m22, m01 + m10, m02 + m20),
+            (m02 - m20, m01 + m10, 1 - m00 + m11 - m22, m12 + m21),
+            (m10 - m01, m02 + m20, m12 + m21, 1 - m00 - m11 + m22),
+        )
+        diag = (tr, m00, m11, m22)
+        q = cands[max(range(4), key=lambda i: (diag[i], -i))]
+        s = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        out = [float(e / s) for e in q]
+        return [-e for e in out] if out[0] < 0 else out
+
+    rng = np.random.default_rng(9)
+    mats = [exp_so3(rng.normal(0, 2.0, 3)) for _ in range(300)]
+    mats += [np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0])]
+    mats += [np.array([[0.0, 1, 0], [1, 0, 0], [0, 0, -1]]), np.eye(3)]  # ties
+    for R in mats:
+        got = _quat(R.tolist())
+        assert got == old(R.tolist())
+        assert np.allclose(got, quat_wxyz_from_matrix(R), atol=1e-12)
+    nan = np.eye(3)
+    nan[1, 1] = np.nan
+    for R in (nan, nan.T * 0.5, np.full((3, 3), np.nan)):
+        assert np.array_equal(_quat(R.tolist()), old(R.tolist()), equal_nan=True)

@@ -153,8 +153,12 @@ def _planar_floats(
     u1, u3 = [U[0][2], U[1][2], U[2][2]], [U[0][0], U[1][0], U[2][0]]
     omega_B = [0.5 * (m21 - m12), 0.5 * (m02 - m20), 0.5 * (m10 - m01)]
     if (l1 - l3) < NO_TRANSLATION_TOL:
-        v0 = np.zeros(3) * d
-        return OneVelocity(Status.NO_TRANSLATION, np.array(omega_B), v0, sme), np.zeros(3), _NAN3
+        v_zero = np.zeros(3) * d
+        return (
+            OneVelocity(Status.NO_TRANSLATION, np.array(omega_B), v_zero, sme),
+            np.zeros(3),
+            _NAN3,
+        )
     sa = math.sqrt(max(l1 / 2.0, 0.0))
     sb = math.sqrt(max(-l3 / 2.0, 0.0))
     vt = [sa * u1[0] + sb * u3[0], sa * u1[1] + sb * u3[1], sa * u1[2] + sb * u3[2]]

@@ -8,7 +8,7 @@ velocity of eqs. (5)-(10), first-order covariances, statuses, the body in the pa
 for a single frame, written for low overhead: no stacking into ``(F, N)`` arrays, no thread
 pool, no per-frame validation and no masks gathered, ``(n,)`` numpy vectors over the frame's
 points and ``(3, 3)`` matrices or Python floats for the rest (:mod:`vislog.estimation._one_pose`,
-:mod:`vislog.estimation._one_velocity`).
+:mod:`vislog.estimation._one_refine`, :mod:`vislog.estimation._one_velocity`).
 
 It gives the batched path's numbers to rounding (1e-9 and far below on random frames, the same
 statuses on degenerate ones: too few points, collinear points, a point at infinity, duplicate
@@ -46,6 +46,7 @@ from vislog.data import Reference
 from vislog.estimation import _floats as fl
 from vislog.estimation import _one_covariance as oc
 from vislog.estimation import _one_pose as op
+from vislog.estimation import _one_refine as orf
 from vislog.estimation import _one_velocity as ov
 from vislog.estimation.pipeline import FrameEstimates, FrameStack, estimate_stack, stack_options
 from vislog.estimation.square_flip import SQUARE_POINTS
@@ -148,7 +149,7 @@ covariances
         else:
             est = op.failed_pose(Status.TOO_FEW_POINTS)
         if refine and est.status in (Status.OK, Status.AT_REFERENCE):
-            est = op.refine(est, xs, side, n_ref, d0, focal, scale=scale)
+            est = orf.refine(est, xs, side, n_ref, d0, focal, scale=scale)
         pose_code = Status.DUPLICATE_IDS if duplicate else est.status
         pose_ok = pose_code in USABLE
         rms = _rms(est, side, xs, n_ref, d0, focal) if pose_ok else math.nan
