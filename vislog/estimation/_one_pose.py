@@ -275,12 +275,16 @@ def _homography_floats(
             rank_low = ev[1] < RANK_TOL
             ev_mid = ev[1]
         h3 = fl.sym3_null_vector(S, ev[0])
-        h = fl.mv(Ga, h3) + fl.mv(Gb, h3) + h3
-        hh = 0.0
-        for e in h:
-            hh += e * e
+        x0, x1, x2 = fl.mv(Ga, h3)
+        y0, y1, y2 = fl.mv(Gb, h3)
+        z0, z1, z2 = h3
+        # |h|² summed from 0.0 in h's order (0.0 + a square is the square)
+        hh = (
+            x0 * x0 + x1 * x1 + x2 * x2 + y0 * y0 + y1 * y1 + y2 * y2 + z0 * z0 + z1 * z1
+            + z2 * z2
+        )  # fmt: skip
         sh = math.sqrt(hh)
-        h = [e / sh for e in h]
+        h = [x0 / sh, x1 / sh, x2 / sh, y0 / sh, y1 / sh, y2 / sh, z0 / sh, z1 / sh, z2 / sh]
         lam = max(ev[0] / hh, 0.0)
     if ev_mid < SCHUR_MIN_EIG:
         Z = np.zeros((3, 3))
