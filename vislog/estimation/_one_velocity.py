@@ -104,12 +104,19 @@ def _planar_floats(
     Q1i = fl.inv3(Q1)
     Ga = fl.mm(Q1i, Qa)
     Gb = fl.mm(Q1i, Qb)
-    S = fl.sub(fl.sub(Qr, fl.mm(Qa, Ga)), fl.mm(Qb, Gb))
+    # The entries (0, 0), (0, 1), (1, 1) of the Schur complement S = (Qr - Qa Ga) - Qb Gb, the
+    # only ones read: each as fl.sub(fl.sub(Qr, fl.mm(Qa, Ga)), fl.mm(Qb, Gb)) computed it.
+    (a00, a01, a02), (a10, a11, a12), _ = Qa
+    (b00, b01, b02), (b10, b11, b12), _ = Qb
+    (g00, g01, _), (g10, g11, _), (g20, g21, _) = Ga
+    (h00, h01, _), (h10, h11, _), (h20, h21, _) = Gb
+    s11 = (Qr[0][0] - (a00 * g00 + a01 * g10 + a02 * g20)) - (b00 * h00 + b01 * h10 + b02 * h20)
+    s12 = (Qr[0][1] - (a00 * g01 + a01 * g11 + a02 * g21)) - (b00 * h01 + b01 * h11 + b02 * h21)
+    s22 = (Qr[1][1] - (a10 * g01 + a11 * g11 + a12 * g21)) - (b10 * h01 + b11 * h11 + b12 * h21)
     y1 = fl.mv(Q1i, G[0])
     y2 = fl.mv(Q1i, G[1])
     qa1, qb2 = fl.mv(Qa, y1), fl.mv(Qb, y2)
     r3 = [G[2][0] + qa1[0] + qb2[0], G[2][1] + qa1[1] + qb2[1], G[2][2] + qa1[2] + qb2[2]]
-    s11, s12, s22 = S[0][0], S[0][1], S[1][1]
     det2 = s11 * s22 - s12 * s12
     half = 0.5 * (s11 + s22)
     sme = half - math.sqrt(max(half * half - det2, 0.0))
