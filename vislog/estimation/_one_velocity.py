@@ -74,6 +74,22 @@ def planar(
         return _planar_arrays(cur, xdot, n_prior, d)
 
 
+def _schur_entries(
+    Qr: fl.Mat, Qa: fl.Mat, Qb: fl.Mat, Ga: fl.Mat, Gb: fl.Mat
+) -> tuple[float, float, float]:
+    """The entries (0, 0), (0, 1), (1, 1) of the Schur complement ``S = (Qr - Qa Ga) - Qb Gb``,
+    the only ones :func:`planar` reads: each as ``fl.sub(fl.sub(Qr, fl.mm(Qa, Ga)),
+    fl.mm(Qb, Gb))`` computes it."""
+    (a00, a01, a02), (a10, a11, a12), _ = Qa
+    (b00, b01, b02), (b10, b11, b12), _ = Qb
+    (g00, g01, _), (g10, g11, _), (g20, g21, _) = Ga
+    (h00, h01, _), (h10, h11, _), (h20, h21, _) = Gb
+    s11 = (Qr[0][0] - (a00 * g00 + a01 * g10 + a02 * g20)) - (b00 * h00 + b01 * h10 + b02 * h20)
+    s12 = (Qr[0][1] - (a00 * g01 + a01 * g11 + a02 * g21)) - (b00 * h01 + b01 * h11 + b02 * h21)
+    s22 = (Qr[1][1] - (a10 * g01 + a11 * g11 + a12 * g21)) - (b10 * h01 + b11 * h11 + b12 * h21)
+    return s11, s12, s22
+
+
 def _planar_floats(
     cur: Current, xdot: FloatArray, n_prior: FloatArray, d: float
 ) -> tuple[OneVelocity, FloatArray, FloatArray]:
@@ -104,15 +120,7 @@ def _planar_floats(
     Q1i = fl.inv3(Q1)
     Ga = fl.mm(Q1i, Qa)
     Gb = fl.mm(Q1i, Qb)
-    # The entries (0, 0), (0, 1), (1, 1) of the Schur complement S = (Qr - Qa Ga) - Qb Gb, the
-    # only ones read: each as fl.sub(fl.sub(Qr, fl.mm(Qa, Ga)), fl.mm(Qb, Gb)) computed it.
-    (a00, a01, a02), (a10, a11, a12), _ = Qa
-    (b00, b01, b02), (b10, b11, b12), _ = Qb
-    (g00, g01, _), (g10, g11, _), (g20, g21, _) = Ga
-    (h00, h01, _), (h10, h11, _), (h20, h21, _) = Gb
-    s11 = (Qr[0][0] - (a00 * g00 + a01 * g10 + a02 * g20)) - (b00 * h00 + b01 * h10 + b02 * h20)
-    s12 = (Qr[0][1] - (a00 * g01 + a01 * g11 + a02 * g21)) - (b00 * h01 + b01 * h11 + b02 * h21)
-    s22 = (Qr[1][1] - (a10 * g01 + a11 * g11 + a12 * g21)) - (b10 * h01 + b11 * h11 + b12 * h21)
+    s11, s12, s22 = _schur_entries(Qr, Qa, Qb, Ga, Gb)
     y1 = fl.mv(Q1i, G[0])
     y2 = fl.mv(Q1i, G[1])
     qa1, qb2 = fl.mv(Qa, y1), fl.mv(Qb, y2)
