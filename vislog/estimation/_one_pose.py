@@ -1,4 +1,5 @@
-"""The discrete estimator for one frame (paper §3.1, §3.3): DLT, decomposition, refinement.
+"""The discrete estimator for one frame (paper §3.1, §3.3): DLT and decomposition (the
+refinement is :mod:`vislog.estimation._one_refine`).
 
 The batched code of :mod:`vislog.estimation.discrete` and :mod:`vislog.estimation.refine`,
 step by step on one frame's valid points: ``(n,)`` numpy vectors for what runs over the points
@@ -34,35 +35,19 @@ from vislog.estimation._linalg import (
     sym3_null_vector,
 )
 from vislog.estimation.discrete import AT_REFERENCE_TOL, GAP_TOL
-from vislog.estimation.refine import REFINE_COST_TOL, REFINE_STEP_TOL
 from vislog.estimation.status import Status
 
 FloatArray = NDArray[np.float64]
 
 _TINY = float(np.finfo(float).tiny)
+#: ``ndarray.sum``'s reduction without its Python wrapper (``a.sum(axis=k)`` is
+#: ``np.add.reduce(a, axis=k)``; ``a.sum()`` is ``np.add.reduce(a, axis=None)``).
+_SUM = np.add.reduce
 _SQRT2 = math.sqrt(2.0)
 _QQ = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])
 _EYE3 = np.eye(3)
-_EYE6 = np.eye(6)
 _NAN3 = np.full(3, np.nan)
 _NAN33 = np.full((3, 3), np.nan)
-
-# numpy.linalg.solve's own kernel (LAPACK gesv as a gufunc) and its singular-matrix handler:
-# calling them directly skips solve()'s argument checks and conversions, two thirds of its cost
-# on a 6×6 system, with the same result and the same LinAlgError on a singular matrix. A numpy
-# without them (private names) uses np.linalg.solve itself.
-_GESV = getattr(getattr(np.linalg, "_umath_linalg", None), "solve1", None)
-_SINGULAR = getattr(getattr(np.linalg, "_linalg", None), "_raise_linalgerror_singular", None)
-
-
-def solve(A: FloatArray, b: FloatArray) -> FloatArray:
-    """``np.linalg.solve(A, b)`` of one float64 system ``(k, k)``, ``(k,)`` (bit for bit)."""
-    if _GESV is None or _SINGULAR is None:
-        return np.asarray(np.linalg.solve(A, b))
-    with np.errstate(
-        call=_SINGULAR, invalid="call", over="ignore", divide="ignore", under="ignore"
-    ):
-        return np.asarray(_GESV(A, b, signature="dd->d"))
 
 
 def finite(a: FloatArray) -> bool:
@@ -77,10 +62,11 @@ def trace(M: FloatArray) -> float:
 
 @dataclass(slots=True)
 class OnePose:
-    """One frame's discrete estimate: the fields of :class:`DiscreteEstimate` for ``F = 1``.
+    """One frame's discrete estimate: the fields of :class:`DiscreteEstimate` for ``F = 1`` that
+    the one-frame path reads.
 
     ``R`` ``(3, 3)`` is ``R_c0_c``, ``p`` ``(3,)`` ``p_c0_c`` (m), ``n`` ``(3,)`` the normal
-    in ``c``, ``d`` m; ``R_all (2, 3, 3)``, ``p_all``, ``n_all`` ``(2, 3)`` the candidates.
+    in ``c``, ``d`` m (the chosen candidate; the one-frame path reads no other).
     ``info`` ``(6, 6)`` and ``cost`` (px²) are the refinement's last Gauss-Newton normal matrix
     and final cost (None where not refined); ``rms_px`` the RMS reprojection error of the points
     at the returned pose, px (None where some point was not in front of the camera).
@@ -91,9 +77,6 @@ class OnePose:
     p: FloatArray
     n: FloatArray
     d: float
-    R_all: FloatArray
-    p_all: FloatArray
-    n_all: FloatArray
     choice: int
     score: float
     runner_up: float
@@ -108,8 +91,7 @@ def failed_pose(status: int, eig_ratio: float = math.nan) -> OnePose:
     """A frame without a usable pose: NaN numbers, candidate 0 (as the batched path)."""
     return OnePose(
         status=status, R=_NAN33, p=_NAN3, n=_NAN3, d=math.nan,
-        R_all=np.full((2, 3, 3), np.nan), p_all=np.full((2, 3), np.nan),
-        n_all=np.full((2, 3), np.nan), choice=0, score=math.nan, runner_up=math.nan,
+        choice=0, score=math.nan, runner_up=math.nan,
         eig_ratio=eig_ratio,
     )  # fmt: skip
 
@@ -175,7 +157,9 @@ def _similarity_inv(cu: float, cv: float, k: float) -> FloatArray:
 class Current:
     """One frame's current points, Hartley-normalized: ``u, v`` ``(n,)``, centroid, scale, the
     products ``P9`` ``(n, 9)`` of ``h = (u, v, 1)`` (``h_i h_j`` at ``3 i + j``: the monomials of
-    every moment matrix), ``Q1 = Σ h hᵀ`` (rows of floats) and the spread of the points."""
+    every moment matrix), ``Q1 = Σ h hᵀ`` (rows of floats) and the spread of the points;
+    ``W`` ``(6, n)`` the weights of the planar velocity's moments, rows 0 and 1 ``u, v``, the
+    rest written by :func:`vislog.estimation._one_velocity.planar`."""
 
     u: FloatArray
     v: FloatArray
@@ -185,18 +169,28 @@ class Current:
     P9: FloatArray
     Q1: fl.Mat
     spread: float
+    W: FloatArray
 
 
 def current(x: FloatArray) -> Current:
     """:class:`Current` of the ``(n, 2)`` points ``x``."""
     n = x.shape[0]
-    u, v, cu, cv, k = hartley(np.ascontiguousarray(x[:, 0]), np.ascontiguousarray(x[:, 1]))
+    # hartley() on the rows of x^T (each contiguous, so the same sums), elementwise on both
+    # rows at once: the same numbers in fewer numpy calls.
+    xt = x.T.copy()
+    cu = float(_SUM(xt[0])) / n
+    cv = float(_SUM(xt[1])) / n
+    d = xt - np.array([[cu], [cv]])
+    dd = d * d
+    mean = float(_SUM(np.sqrt(dd[0] + dd[1]))) / n
+    k = _SQRT2 / (mean if mean > 1e-300 else 1.0)
+    W = np.empty((6, n))
+    np.multiply(d, k, out=W[:2])
     h = np.ones((n, 3))
-    h[:, 0] = u
-    h[:, 1] = v
+    h[:, :2] = W[:2].T
     P9 = (h[:, :, None] * h[:, None, :]).reshape(n, 9)
-    Q1 = fl.m3(P9.sum(axis=0).tolist())
-    return Current(h[:, 0], h[:, 1], cu, cv, k, P9, Q1, spread(Q1[0][0], Q1[1][1], Q1[0][1]))
+    Q1 = fl.m3(_SUM(P9, axis=0).tolist())
+    return Current(h[:, 0], h[:, 1], cu, cv, k, P9, Q1, spread(Q1[0][0], Q1[1][1], Q1[0][1]), W)
 
 
 @dataclass(frozen=True, slots=True)
@@ -237,8 +231,8 @@ def _schur_step(
     Q1i = fl.inv3([[a - lam, b, c], [d, e - lam, f], [g, h, i - lam]])
     Ga = fl.mm(Q1i, Qa)
     Gb = fl.mm(Q1i, Qb)
-    (p0, p1, p2), (p3, p4, p5), (p6, p7, p8) = fl.mm(Qa, Ga)
-    (q0, q1, q2), (q3, q4, q5), (q6, q7, q8) = fl.mm(Qb, Gb)
+    p0, p1, p2, p3, p4, p5, p6, p7, p8 = fl.mm9(Qa, Ga)
+    q0, q1, q2, q3, q4, q5, q6, q7, q8 = fl.mm9(Qb, Gb)
     (r0, r1, r2), (r3, r4, r5), (r6, r7, r8) = Qr
     S = [
         [r0 - lam - p0 - q0, r1 - p1 - q1, r2 - p2 - q2],
@@ -281,12 +275,16 @@ def _homography_floats(
             rank_low = ev[1] < RANK_TOL
             ev_mid = ev[1]
         h3 = fl.sym3_null_vector(S, ev[0])
-        h = fl.mv(Ga, h3) + fl.mv(Gb, h3) + h3
-        hh = 0.0
-        for e in h:
-            hh += e * e
+        x0, x1, x2 = fl.mv(Ga, h3)
+        y0, y1, y2 = fl.mv(Gb, h3)
+        z0, z1, z2 = h3
+        # |h|² summed from 0.0 in h's order (0.0 + a square is the square)
+        hh = (
+            x0 * x0 + x1 * x1 + x2 * x2 + y0 * y0 + y1 * y1 + y2 * y2 + z0 * z0 + z1 * z1
+            + z2 * z2
+        )  # fmt: skip
         sh = math.sqrt(hh)
-        h = [e / sh for e in h]
+        h = [x0 / sh, x1 / sh, x2 / sh, y0 / sh, y1 / sh, y2 / sh, z0 / sh, z1 / sh, z2 / sh]
         lam = max(ev[0] / hh, 0.0)
     if ev_mid < SCHUR_MIN_EIG:
         Z = np.zeros((3, 3))
@@ -437,9 +435,10 @@ def pose_linear(cur: Current, ref: ReferenceSide, n_ref: FloatArray, d0: float) 
     ps = [[e * d for e in pd] for pd in pds]
     nr = n_ref.tolist()
     scores = []
-    for R, n in zip(Rs, ns, strict=True):
-        Rtn = fl.mtv(R, nr)
-        s = math.sqrt(sum((n[i] - Rtn[i]) ** 2 for i in range(3)))
+    for R, (n0, n1, n2) in zip(Rs, ns, strict=True):
+        r0, r1, r2 = fl.mtv(R, nr)
+        # |n - R^T n_ref|, summed as sum() from 0 did (0 + x is x for a square x)
+        s = math.sqrt((n0 - r0) ** 2 + (n1 - r1) ** 2 + (n2 - r2) ** 2)
         scores.append(s if math.isfinite(s) else math.inf)
     choice = 0 if scores[0] <= scores[1] else 1
     if not d > 0:
@@ -449,30 +448,11 @@ def pose_linear(cur: Current, ref: ReferenceSide, n_ref: FloatArray, d0: float) 
     score, other = scores[choice], scores[1 - choice]
     if at_ref:
         status, score, other = Status.AT_REFERENCE, math.nan, math.nan
-    R_all, p_all, n_all = np.array(Rs), np.array(ps), np.array(ns)
     return OnePose(
-        status=status, R=R_all[choice], p=p_all[choice], n=n_all[choice], d=d, R_all=R_all,
-        p_all=p_all, n_all=n_all, choice=choice, score=score, runner_up=other,
+        status=status, R=np.array(Rs[choice]), p=np.array(ps[choice]), n=np.array(ns[choice]),
+        d=d, choice=choice, score=score, runner_up=other,
         eig_ratio=eig_ratio,
     )  # fmt: skip
-
-
-def exp_so3(wx: float, wy: float, wz: float) -> fl.Mat:
-    """Rodrigues' formula (:func:`vislog.geometry.so3.exp_so3`) of one rotation vector (rad):
-    the rows of ``R``."""
-    xx, yy, zz = wx * wx, wy * wy, wz * wz
-    t2 = xx + yy + zz
-    if t2 < 1e-12:
-        a, b = 1.0 - t2 / 6.0, 0.5 - t2 / 24.0
-    else:
-        t = math.sqrt(t2)
-        a, b = math.sin(t) / t, (1.0 - math.cos(t)) / t2
-    bxy, bxz, byz = b * wx * wy, b * wx * wz, b * wy * wz
-    return [
-        [1.0 - b * (yy + zz), bxy - a * wz, bxz + a * wy],
-        [bxy + a * wz, 1.0 - b * (xx + zz), byz - a * wx],
-        [bxz - a * wy, byz + a * wx, 1.0 - b * (xx + yy)],
-    ]
 
 
 def reference_points(x0: FloatArray, n_ref: FloatArray, d0: float) -> FloatArray:
@@ -512,136 +492,6 @@ def design(
         Jx = Jx * scale
         Jy = Jy * scale
     return np.concatenate([Jx * (fx * _SIGNS_X), Jy * (fy * _SIGNS_Y)], axis=1)
-
-
-def _combination(fx: float, fy: float) -> FloatArray:
-    """``C`` ``(36, 14)``: the ``u`` row of :func:`design` and the residual ``f (u - x)``, then
-    the ``v`` row and ``f (v - y)``, as linear combinations of the products ``b_i b_j`` (column
-    ``6 i + j``) of ``b = (u, v, 1, 1/Z, x, y)``."""
-    U, V, ONE, IZ, X, Y = range(6)
-
-    def col(i: int, j: int) -> int:
-        return 6 * i + j
-
-    C = np.zeros((36, 14))
-    terms = [
-        # u rows: f_x (-uv, 1 + u², -v, 1/Z, 0, -u/Z)
-        (0, [(U, V, -fx)]), (1, [(ONE, ONE, fx), (U, U, fx)]), (2, [(V, ONE, -fx)]),
-        (3, [(IZ, ONE, fx)]), (5, [(U, IZ, -fx)]),
-        # its residual, px
-        (6, [(U, ONE, fx), (X, ONE, -fx)]),
-        # v rows: f_y (-(1 + v²), uv, u, 0, 1/Z, -v/Z)
-        (7, [(ONE, ONE, -fy), (V, V, -fy)]), (8, [(U, V, fy)]), (9, [(U, ONE, fy)]),
-        (11, [(IZ, ONE, fy)]), (12, [(V, IZ, -fy)]),
-        # its residual, px
-        (13, [(V, ONE, fy), (Y, ONE, -fy)]),
-    ]  # fmt: skip
-    for row, products in terms:
-        for i, j, c in products:
-            C[col(i, j), row] = c
-    return C
-
-
-#: ``(fx, fy)`` -> :func:`_combination`.
-_COMBINATIONS: dict[tuple[float, float], FloatArray] = {}
-
-
-def _normal(
-    X0h: FloatArray, Rcc0: fl.Mat, t: fl.Vec, b: FloatArray, C: FloatArray,
-    scale: FloatArray | None = None,
-) -> tuple[FloatArray, FloatArray, float, bool]:  # fmt: skip
-    """Gauss-Newton's ``J^T J`` ``(6, 6)``, ``J^T r`` ``(6,)`` and cost ``r^T r`` (px²) at the
-    pose ``(Rcc0, t)`` (``X_c = Rcc0 X0 + t``; ``X0h = (X0, 1)`` ``(n, 4)``), and whether every
-    point is in front of the camera (``Z > 1e-12``: else ``Z`` is clamped, as the batched path).
-
-    ``b`` ``(n, 6)`` holds ``(u, v, 1, 1/Z, x, y)`` per point (its ``u, v, 1/Z`` columns are
-    written here): ``(b ⊗ b) C`` holds per point the rows ``[J_u, r_u]`` and ``[J_v, r_v]`` of
-    :func:`design` and the residuals; as ``(2n, 7)`` rows, their product with themselves is
-    ``[[J^T J, J^T r], [r^T J, r^T r]]``. ``scale (n,)`` (``1 / sigma``, 1/px) multiplies each
-    point's two rows: then ``J^T W J``, ``J^T W r`` and the χ² ``r^T W r``.
-    """
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = Rcc0
-    X = X0h @ np.array([[r00, r10, r20], [r01, r11, r21], [r02, r12, r22], t])
-    Z = X[:, 2]
-    front = float(Z.min()) > 1e-12
-    if not front and not float(np.abs(Z).min()) > 1e-12:
-        Z = np.where(np.abs(Z) > 1e-12, Z, 1e-12)
-    iz = np.divide(1.0, Z, out=b[:, 3])
-    np.multiply(X[:, :2], iz[:, None], out=b[:, :2])
-    n = b.shape[0]
-    F = (b[:, :, None] * b[:, None, :]).reshape(n, 36) @ C
-    if scale is not None:
-        F *= scale[:, None]
-    F = F.reshape(2 * n, 7)
-    G = F.T @ F
-    return G[:6, :6], G[:6, 6], float(G[6, 6]), front
-
-
-def refine(
-    est: OnePose,
-    x: FloatArray,
-    side: ReferenceSide,
-    n_ref: FloatArray,
-    d0: float,
-    focal: tuple[float, float],
-    max_iterations: int = 10,
-    scale: FloatArray | None = None,
-) -> OnePose:
-    """Gauss-Newton on the reprojection error (:func:`~vislog.estimation.refine.refine_pose`).
-
-    ``est`` must be usable (``OK`` or ``AT_REFERENCE``); ``side.X0h`` holds the pad points
-    ``(n, 4)`` (homogeneous) of ``x``'s reference points. Returns the refined estimate with the last step's
-    ``J^T J`` (px²) and final cost (px²) where it moved (``iterations > 0``).
-    ``scale (n,)``: ``1 / sigma`` of each point (1/px), dividing its residuals (then
-    ``J^T W J`` and the cost are unitless, a χ², and the pose's reprojection RMS is left to the
-    caller's transfer); None: residuals in px.
-    """
-    fx, fy = float(focal[0]), float(focal[1])
-    C = _COMBINATIONS.get((fx, fy))
-    if C is None:
-        if len(_COMBINATIONS) >= 16:
-            _COMBINATIONS.clear()
-        C = _COMBINATIONS[(fx, fy)] = _combination(fx, fy)
-    X0h = side.X0h
-    b = np.ones((x.shape[0], 6))
-    b[:, 4:] = x
-    Rcc0 = fl.transpose(est.R.tolist())
-    t = [-e for e in fl.mv(Rcc0, est.p.tolist())]
-    H, g, cost, front = _normal(X0h, Rcc0, t, b, C, scale)
-    R_lin, t_lin, cost_lin, front_lin = Rcc0, t, cost, front
-    iters = 0
-    H_used = _EYE6
-    c_prev = cost
-    for step in range(max_iterations):
-        H_used = H
-        tr = float(H.trace())
-        dl = [-e for e in solve(H + (1e-12 * tr) * _EYE6, g).tolist()]
-        dR = exp_so3(dl[0], dl[1], dl[2])
-        Rcc0 = fl.mm(dR, Rcc0)
-        dt = fl.mv(dR, t)
-        t = [dt[0] + dl[3], dt[1] + dl[4], dt[2] + dl[5]]
-        H, g, cost, front = _normal(X0h, Rcc0, t, b, C, scale)
-        iters = step + 1
-        if step >= 1:
-            moving = (c_prev - cost) > REFINE_COST_TOL * c_prev and max(map(abs, dl)) > (
-                REFINE_STEP_TOL
-            )
-            if not moving:
-                break
-        c_prev = cost
-    if not cost <= cost_lin * (1.0 + 1e-9) + 1e-300:
-        Rcc0, t, iters, cost, front = R_lin, t_lin, 0, cost_lin, front_lin
-    R = fl.transpose(Rcc0)
-    p = [-e for e in fl.mv(R, t)]
-    nr = n_ref.tolist()
-    d = d0 - fl.dot(p, nr)
-    return OnePose(
-        status=Status.OK if d > 0 else Status.NO_SOLUTION, R=np.array(R), p=np.array(p),
-        n=np.array(fl.mtv(R, nr)), d=d, R_all=est.R_all, p_all=est.p_all, n_all=est.n_all,
-        choice=est.choice, score=est.score, runner_up=est.runner_up, eig_ratio=est.eig_ratio,
-        iterations=iters, info=H_used if iters > 0 else None, cost=cost if iters > 0 else None,
-        rms_px=math.sqrt(cost / x.shape[0]) if front and scale is None else None,
-    )  # fmt: skip
 
 
 def safe_inv(H: FloatArray) -> FloatArray | None:

@@ -74,29 +74,57 @@ def planar(
         return _planar_arrays(cur, xdot, n_prior, d)
 
 
+def _schur_entries(
+    Qr: fl.Mat, Qa: fl.Mat, Qb: fl.Mat, Ga: fl.Mat, Gb: fl.Mat
+) -> tuple[float, float, float]:
+    """The entries (0, 0), (0, 1), (1, 1) of the Schur complement ``S = (Qr - Qa Ga) - Qb Gb``,
+    the only ones :func:`planar` reads: each as ``fl.sub(fl.sub(Qr, fl.mm(Qa, Ga)),
+    fl.mm(Qb, Gb))`` computes it."""
+    (a00, a01, a02), (a10, a11, a12), _ = Qa
+    (b00, b01, b02), (b10, b11, b12), _ = Qb
+    (g00, g01, _), (g10, g11, _), (g20, g21, _) = Ga
+    (h00, h01, _), (h10, h11, _), (h20, h21, _) = Gb
+    s11 = (Qr[0][0] - (a00 * g00 + a01 * g10 + a02 * g20)) - (b00 * h00 + b01 * h10 + b02 * h20)
+    s12 = (Qr[0][1] - (a00 * g01 + a01 * g11 + a02 * g21)) - (b00 * h01 + b01 * h11 + b02 * h21)
+    s22 = (Qr[1][1] - (a10 * g01 + a11 * g11 + a12 * g21)) - (b10 * h01 + b11 * h11 + b12 * h21)
+    return s11, s12, s22
+
+
 def _planar_floats(
     cur: Current, xdot: FloatArray, n_prior: FloatArray, d: float
 ) -> tuple[OneVelocity, FloatArray, FloatArray]:
     k = cur.k
     a, b = cur.u, cur.v
-    ad = xdot[:, 0] * k
-    bd = xdot[:, 1] * k
-    # The weights of eq. (7)'s moments, with -ad and -bd negated after the sums (exact).
-    sums = (np.array([a, b, a * a + b * b, ad, bd, a * ad + b * bd]) @ cur.P9).tolist()
-    Q1, Qa, Qb, Qr = cur.Q1, fl.m3(sums[0]), fl.m3(sums[1]), fl.m3(sums[2])
-    G = [[-e for e in sums[3][6:9]], [-e for e in sums[4][6:9]], sums[5][6:9]]
+    # The weights of eq. (7)'s moments (a, b, a² + b², ad, bd, a ad + b bd) in the rows of
+    # cur.W (a, b already there), both rows of a pair at once; -ad and -bd are negated after
+    # the sums (exact).
+    W = cur.W
+    sq = W[:2] * W[:2]
+    np.add(sq[0], sq[1], out=W[2])
+    np.multiply(xdot.T, k, out=W[3:5])
+    pr = W[:2] * W[3:5]
+    np.add(pr[0], pr[1], out=W[5])
+    ad, bd = W[3], W[4]
+    s0, s1, s2, s3, s4, s5 = (W @ cur.P9).tolist()
+    Q1, Qa, Qb, Qr = cur.Q1, fl.m3(s0), fl.m3(s1), fl.m3(s2)
+    G = [[-s3[6], -s3[7], -s3[8]], [-s4[6], -s4[7], -s4[8]], s5[6:9]]
     tr = 2.0 * fl.trace(Q1) + fl.trace(Qr)
     sc = tr if tr > 0 else 1.0
-    Q1, Qa, Qb, Qr, G = (fl.div(M, sc) for M in (Q1, Qa, Qb, Qr, G))
+    Q1, Qa, Qb, Qr, G = (
+        fl.div(Q1, sc),
+        fl.div(Qa, sc),
+        fl.div(Qb, sc),
+        fl.div(Qr, sc),
+        fl.div(G, sc),
+    )
     Q1i = fl.inv3(Q1)
     Ga = fl.mm(Q1i, Qa)
     Gb = fl.mm(Q1i, Qb)
-    S = fl.sub(fl.sub(Qr, fl.mm(Qa, Ga)), fl.mm(Qb, Gb))
+    s11, s12, s22 = _schur_entries(Qr, Qa, Qb, Ga, Gb)
     y1 = fl.mv(Q1i, G[0])
     y2 = fl.mv(Q1i, G[1])
     qa1, qb2 = fl.mv(Qa, y1), fl.mv(Qb, y2)
     r3 = [G[2][0] + qa1[0] + qb2[0], G[2][1] + qa1[1] + qb2[1], G[2][2] + qa1[2] + qb2[2]]
-    s11, s12, s22 = S[0][0], S[0][1], S[1][1]
     det2 = s11 * s22 - s12 * s12
     half = 0.5 * (s11 + s22)
     sme = half - math.sqrt(max(half * half - det2, 0.0))
@@ -140,27 +168,42 @@ def _planar_floats(
     u1, u3 = [U[0][2], U[1][2], U[2][2]], [U[0][0], U[1][0], U[2][0]]
     omega_B = [0.5 * (m21 - m12), 0.5 * (m02 - m20), 0.5 * (m10 - m01)]
     if (l1 - l3) < NO_TRANSLATION_TOL:
-        v0 = np.zeros(3) * d
-        return OneVelocity(Status.NO_TRANSLATION, np.array(omega_B), v0, sme), np.zeros(3), _NAN3
+        v_zero = np.zeros(3) * d
+        return (
+            OneVelocity(Status.NO_TRANSLATION, np.array(omega_B), v_zero, sme),
+            np.zeros(3),
+            _NAN3,
+        )
     sa = math.sqrt(max(l1 / 2.0, 0.0))
     sb = math.sqrt(max(-l3 / 2.0, 0.0))
     vt = [sa * u1[0] + sb * u3[0], sa * u1[1] + sb * u3[1], sa * u1[2] + sb * u3[2]]
     nt = [sa * u1[0] - sb * u3[0], sa * u1[1] - sb * u3[1], sa * u1[2] - sb * u3[2]]
+    w0, w1, w2 = omega_B
     omegas, vds, ns = [], [], []
     for vv, nn in ((vt, nt), (nt, vt)):
-        norm_n = math.sqrt(fl.dot(nn, nn))
+        v0, v1, v2 = vv
+        e0, e1, e2 = nn
+        norm_n = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         sn = norm_n if norm_n > 0 else 1.0
-        n = [e / sn for e in nn]
-        side = -1.0 if n[0] * cu + n[1] * cv + n[2] < 0 else 1.0
-        vxn = fl.cross(vv, nn)
-        omegas.append([omega_B[i] + 0.5 * vxn[i] for i in range(3)])
-        ns.append([e * side for e in n])
-        vds.append([e * sn * side for e in vv])
-    npr = n_prior.tolist()
-    if not all(math.isfinite(e) for e in npr):
+        f0, f1, f2 = e0 / sn, e1 / sn, e2 / sn
+        side = -1.0 if f0 * cu + f1 * cv + f2 < 0 else 1.0
+        # omega_B + (v × n) / 2
+        omegas.append(
+            [
+                w0 + 0.5 * (v1 * e2 - v2 * e1),
+                w1 + 0.5 * (v2 * e0 - v0 * e2),
+                w2 + 0.5 * (v0 * e1 - v1 * e0),
+            ]
+        )
+        ns.append([f0 * side, f1 * side, f2 * side])
+        vds.append([v0 * sn * side, v1 * sn * side, v2 * sn * side])
+    p0, p1, p2 = n_prior.tolist()
+    if not (math.isfinite(p0) and math.isfinite(p1) and math.isfinite(p2)):
         return OneVelocity(Status.NO_POSE, _NAN3, _NAN3, sme), _NAN3, _NAN3
-    scores = [math.sqrt(sum((nk[i] - npr[i]) ** 2 for i in range(3))) for nk in ns]
-    scores = [s if math.isfinite(s) else math.inf for s in scores]
+    scores = []
+    for q0, q1, q2 in ns:  # |n_k - n_prior|, summed as sum() did (0 + x is x for x >= 0)
+        sc_k = math.sqrt((q0 - p0) ** 2 + (q1 - p1) ** 2 + (q2 - p2) ** 2)
+        scores.append(sc_k if math.isfinite(sc_k) else math.inf)
     c = 0 if scores[0] <= scores[1] else 1
     vd = np.array(vds[c])
     out = OneVelocity(Status.OK, np.array(omegas[c]), vd * d, sme, c, scores[c], scores[1 - c])

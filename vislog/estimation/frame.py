@@ -8,7 +8,7 @@ velocity of eqs. (5)-(10), first-order covariances, statuses, the body in the pa
 for a single frame, written for low overhead: no stacking into ``(F, N)`` arrays, no thread
 pool, no per-frame validation and no masks gathered, ``(n,)`` numpy vectors over the frame's
 points and ``(3, 3)`` matrices or Python floats for the rest (:mod:`vislog.estimation._one_pose`,
-:mod:`vislog.estimation._one_velocity`).
+:mod:`vislog.estimation._one_refine`, :mod:`vislog.estimation._one_velocity`).
 
 It gives the batched path's numbers to rounding (1e-9 and far below on random frames, the same
 statuses on degenerate ones: too few points, collinear points, a point at infinity, duplicate
@@ -46,6 +46,7 @@ from vislog.data import Reference
 from vislog.estimation import _floats as fl
 from vislog.estimation import _one_covariance as oc
 from vislog.estimation import _one_pose as op
+from vislog.estimation import _one_refine as orf
 from vislog.estimation import _one_velocity as ov
 from vislog.estimation.pipeline import FrameEstimates, FrameStack, estimate_stack, stack_options
 from vislog.estimation.square_flip import SQUARE_POINTS
@@ -60,6 +61,9 @@ __all__ = ["estimate_frame"]
 FloatArray = NDArray[np.float64]
 
 _FALLBACK_CODES = (Status.NO_POSE, Status.OK, Status.NO_TRANSLATION)
+
+#: What :func:`_rows` gives: ``xy_ref``, rows, all known, duplicate, ``x0``, all-True mask.
+_Rows = tuple[FloatArray, NDArray[np.int64], bool, bool, FloatArray, NDArray[np.bool_]]
 
 
 def estimate_frame(
@@ -113,22 +117,23 @@ covariances
         gives for this frame alone, to rounding.
     """
     uv, ids, duv, sig = _inputs(uv_px, feature_id, duv_pxps, sigma_px, velocity_method)
-    xy_ref, table = _lookup(reference, camera)
-    id_list = ids.tolist()
-    row_list = [table.get(i, -1) for i in id_list]
-    rows = np.array(row_list, dtype=np.int64)
-    duplicate = len(set(id_list)) != len(id_list)
-    opts = stack_options(
-        refine, robust, robust_threshold_px, velocity_method, noise_px, flow_noise_pxps,
-        covariances,
-    )  # fmt: skip
+    xy_ref, rows, all_known, duplicate, x0_all, ones = _rows(reference, camera, ids)
     if robust or velocity_method == "eight-point":
+        opts = stack_options(
+            refine, robust, robust_threshold_px, velocity_method, noise_px, flow_noise_pxps,
+            covariances,
+        )  # fmt: skip
         return _batched(
             uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts, sig
         )
-    x = camera.normalized_from_pixel(uv)
-    x0, matched, mask, count = _match(x, xy_ref, rows, row_list)
+    pin, focal = _camera(camera)
+    x = camera.normalized_from_pixel(uv) if pin is None else (uv - pin[0]) / pin[1]
+    x0, matched, mask, count = _match(x, xy_ref, rows, all_known, x0_all, ones)
     if refine and count == SQUARE_POINTS:  # one square: its mirror pose is the batched path's
+        opts = stack_options(
+            refine, robust, robust_threshold_px, velocity_method, noise_px, flow_noise_pxps,
+            covariances,
+        )  # fmt: skip
         return _batched(
             uv, ids, duv, rows, duplicate, camera, reference, t_ns, frame, rng, opts, sig
         )
@@ -136,7 +141,6 @@ covariances
     weights = None if sig is None else effective_sigma(sig[None], mask[None], noise_px)
     scale = None if weights is None else 1.0 / weights[0][0][mask]
     n_ref, d0 = _plane(reference)
-    focal = (float(camera.fx), float(camera.fy))
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         cur = op.current(xs) if count >= 4 else None
         if cur is not None:
@@ -145,12 +149,12 @@ covariances
         else:
             est = op.failed_pose(Status.TOO_FEW_POINTS)
         if refine and est.status in (Status.OK, Status.AT_REFERENCE):
-            est = op.refine(est, xs, side, n_ref, d0, focal, scale=scale)
+            est = orf.refine(est, xs, side, n_ref, d0, focal, scale=scale)
         pose_code = Status.DUPLICATE_IDS if duplicate else est.status
         pose_ok = pose_code in USABLE
         rms = _rms(est, side, xs, n_ref, d0, focal) if pose_ok else math.nan
-        xdot = camera.normalized_velocity_from_pixel(uv, duv)
-        if count == mask.shape[0] and math.isfinite(float(xdot.sum())):
+        xdot = camera.normalized_velocity_from_pixel(uv, duv) if pin is None else duv / pin[1]
+        if count == mask.shape[0] and math.isfinite(float(op._SUM(xdot, axis=None))):
             vmask, n_vel = mask, count
         else:
             vmask = mask & np.isfinite(xdot[:, 0] + xdot[:, 1])
@@ -162,7 +166,7 @@ covariances
             if pose_ok:
                 pose_cov = oc.pose_covariance(est, xs, x0s, n_ref, d0, focal, noise_px, scale)
         vel = _velocity(
-            x, xdot, mask, vmask, n_vel, cur, est, n_prior, pose_ok, pose_cov, velocity_method,
+            x, xdot, count, vmask, n_vel, cur, est, n_prior, pose_ok, pose_cov, velocity_method,
             focal, flow_noise_pxps, covariances,
         )  # fmt: skip
         code = vel.status
@@ -220,17 +224,21 @@ def _rms(
 
 
 def _match(
-    x: FloatArray, xy_ref: FloatArray, rows: NDArray[np.int64], row_list: list[int]
+    x: FloatArray,
+    xy_ref: FloatArray,
+    rows: NDArray[np.int64],
+    all_known: bool,
+    x0: FloatArray,
+    ones: NDArray[np.bool_],
 ) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_], int]:
     """The reference point of each of the frame's ``(K, 2)`` points (``rows``: its row, -1 for
-    an unknown id): ``x0`` ``(K, 2)``, the matched ones, the usable ones (matched, both points
-    finite) and their count."""
-    if row_list and min(row_list) >= 0 and math.isfinite(float(x.sum())) and _finite_ref(xy_ref):
+    an unknown id; ``all_known``: K > 0 and no -1; ``x0`` ``(K, 2)`` those rows of ``xy_ref``,
+    row 0 for an unknown id; ``ones`` ``(K,)`` True): ``x0``, the matched ones, the usable ones
+    (matched, both points finite) and their count."""
+    if all_known and math.isfinite(float(op._SUM(x, axis=None))) and _finite_ref(xy_ref):
         # Every id known and every point finite (the common frame): no masks to gather.
-        mask = np.ones(len(row_list), dtype=bool)
-        return xy_ref[rows], mask, mask, len(row_list)
+        return x0, ones, ones, ones.shape[0]
     matched = rows >= 0
-    x0 = xy_ref[np.where(matched, rows, 0)]
     mask = matched & np.isfinite(x[:, 0] + x[:, 1]) & np.isfinite(x0[:, 0] + x0[:, 1])
     return x0, matched, mask, int(mask.sum())
 
@@ -251,12 +259,13 @@ def _finite_ref(xy_ref: FloatArray) -> bool:
     return ok
 
 
-#: ``reference`` -> its ``R_w_c0``, ``p_w_c0``, ``R_b_c``, ``p_b_c`` as floats.
-_MOUNTS: dict[int, tuple[Reference, tuple[fl.Mat, fl.Vec, fl.Mat, fl.Vec]]] = {}
+#: ``reference`` -> its ``R_w_c0``, ``p_w_c0``, ``R_b_c``, ``p_b_c``, ``R_b_c^T`` as floats.
+_MOUNTS: dict[int, tuple[Reference, tuple[fl.Mat, fl.Vec, fl.Mat, fl.Vec, fl.Mat]]] = {}
 
 
-def _mount(reference: Reference) -> tuple[fl.Mat, fl.Vec, fl.Mat, fl.Vec]:
-    """The reference pose in ``w`` and the camera mount on the body, as lists of floats."""
+def _mount(reference: Reference) -> tuple[fl.Mat, fl.Vec, fl.Mat, fl.Vec, fl.Mat]:
+    """The reference pose in ``w``, the camera mount on the body and its transpose, as lists
+    of floats."""
     hit = _MOUNTS.get(id(reference))
     if hit is not None and hit[0] is reference:
         return hit[1]
@@ -267,6 +276,7 @@ def _mount(reference: Reference) -> tuple[fl.Mat, fl.Vec, fl.Mat, fl.Vec]:
         np.asarray(p_w_c0, dtype=np.float64).tolist(),
         np.asarray(reference.R_b_c, dtype=np.float64).tolist(),
         np.asarray(reference.p_b_c, dtype=np.float64).tolist(),
+        np.asarray(reference.R_b_c, dtype=np.float64).T.tolist(),
     )
     if len(_MOUNTS) >= 16:
         _MOUNTS.clear()
@@ -314,6 +324,64 @@ def _lookup(reference: Reference, camera: CameraModel) -> tuple[FloatArray, dict
     return _LOOKUPS[key][2], table
 
 
+#: ``camera`` -> (its principal point ``(2,)`` and focal lengths ``(2,)`` px where it has no
+#: skew and no distortion, else None; ``(fx, fy)``).
+_CAMERAS: dict[
+    int, tuple[CameraModel, tuple[tuple[FloatArray, FloatArray] | None, tuple[float, float]]]
+] = {}
+
+
+def _camera(
+    camera: CameraModel,
+) -> tuple[tuple[FloatArray, FloatArray] | None, tuple[float, float]]:
+    """What :meth:`CameraModel.normalized_from_pixel` and ``normalized_velocity_from_pixel``
+    compute with on a pinhole (``(uv - c) / f`` and ``duv / f``, the same operations), and the
+    focal lengths as floats: once per camera."""
+    hit = _CAMERAS.get(id(camera))
+    if hit is not None and hit[0] is camera:
+        return hit[1]
+    K = camera.K
+    pin = None
+    if K[0, 1] == 0.0 and not camera.has_distortion:
+        pin = (K[:2, 2].copy(), np.array([K[0, 0], K[1, 1]]))
+    if len(_CAMERAS) >= 16:
+        _CAMERAS.clear()
+    out = (pin, (float(camera.fx), float(camera.fy)))
+    _CAMERAS[id(camera)] = (camera, out)
+    return out
+
+
+#: ``(reference, camera, the frame's ids)`` -> :func:`_rows` (a pad seen whole gives the same
+#: ids in every frame). Holding both objects keeps their ids valid.
+_ROWS: dict[tuple[int, int, bytes], tuple[Reference, CameraModel, _Rows]] = {}
+
+
+def _rows(reference: Reference, camera: CameraModel, ids: NDArray[np.int64]) -> _Rows:
+    """The reference's normalized points ``xy_ref`` ``(M, 2)`` (:func:`_lookup`) and, for the
+    frame's ``(K,)`` ids, the row of each (-1 for an unknown id), whether ``K > 0`` and every id
+    is known, whether an id repeats, ``x0`` ``(K, 2)`` the rows' reference points (row 0 for an
+    unknown id) and a ``(K,)`` all-True mask; the arrays read-only (the same arrays for every
+    frame with these ids)."""
+    key = (id(reference), id(camera), ids.tobytes())
+    hit = _ROWS.get(key)
+    if hit is not None and hit[0] is reference and hit[1] is camera:
+        return hit[2]
+    xy_ref, table = _lookup(reference, camera)
+    id_list = ids.tolist()
+    row_list = [table.get(i, -1) for i in id_list]
+    rows = np.array(row_list, dtype=np.int64)
+    rows.flags.writeable = False
+    duplicate = len(set(id_list)) != len(id_list)
+    x0 = xy_ref[np.where(rows >= 0, rows, 0)]
+    ones = np.ones(len(row_list), dtype=bool)
+    x0.flags.writeable = ones.flags.writeable = False
+    if len(_ROWS) >= 64:
+        _ROWS.clear()
+    out = (xy_ref, rows, bool(row_list) and min(row_list) >= 0, duplicate, x0, ones)
+    _ROWS[key] = (reference, camera, out)
+    return out
+
+
 #: The reference side of the DLT per set of reference points seen (a pad seen whole gives
 #: the same set in every frame).
 _SIDES: dict[tuple[int, int, bytes], tuple[Reference, CameraModel, op.ReferenceSide]] = {}
@@ -336,7 +404,7 @@ def _reference_side(
 def _velocity(
     x: FloatArray,
     xdot: FloatArray,
-    mask: NDArray[np.bool_],
+    count: int,
     vmask: NDArray[np.bool_],
     n_vel: int,
     cur: op.Current | None,
@@ -349,21 +417,24 @@ def _velocity(
     flow_noise_pxps: float | None,
     covariances: bool,
 ) -> ov.OneVelocity:
-    """The velocity step (:func:`~vislog.estimation.velocity.frame_velocities`) of one frame."""
-    nan3 = np.full(3, np.nan)
+    """The velocity step (:func:`~vislog.estimation.velocity.frame_velocities`) of one frame
+    (``count`` points usable for the pose, ``n_vel`` of them, ``vmask``, with velocities)."""
     if n_vel < 4:
+        nan3 = np.full(3, np.nan)
         return ov.OneVelocity(Status.TOO_FEW_POINTS, nan3, nan3, math.nan)
-    xv, xdv = x[vmask], xdot[vmask]
-    cur_v = cur if (cur is not None and n_vel == int(mask.sum())) else op.current(xv)
+    xv, xdv = (x, xdot) if n_vel == x.shape[0] else (x[vmask], xdot[vmask])
+    cur_v = cur if (cur is not None and n_vel == count) else op.current(xv)
     if method == "pose-aided":
         if pose_ok:
             if not (np.isfinite(n_prior).all() and est.d > 0):
+                nan3 = np.full(3, np.nan)
                 return ov.OneVelocity(Status.NO_POSE, nan3, nan3, math.nan)
             return ov.pose_aided(
                 xv, xdv, n_prior, est.d, focal, flow_noise_pxps, pose_cov, covariances
             )
         pl, _, _ = ov.planar(cur_v, xdv, n_prior, est.d)
         code = Status.PLANAR_FALLBACK if pl.status in _FALLBACK_CODES else pl.status
+        nan3 = np.full(3, np.nan)
         return ov.OneVelocity(code, nan3, nan3, pl.cond)
     vel, vd, n_vel_c = ov.planar(cur_v, xdv, n_prior, est.d)
     if covariances and vel.status in USABLE:
@@ -396,13 +467,13 @@ def _result(
     R_w_c0, p_w_c0 = reference.R_w_c0, reference.p_w_c0
     R_b_c, p_b_c = reference.R_b_c, reference.p_b_c
     assert R_w_c0 is not None and p_w_c0 is not None
-    Rw, pw, Rbc, pbc = _mount(reference)
+    Rw, pw, Rbc, pbc, Rcb = _mount(reference)
     pose_ok, vel_ok = pose_code in USABLE, vel_code in USABLE
     R_w_c_l = fl.mm(Rw, est.R.tolist())
     nan = math.nan
     # Every float of the row in one array, every integer in another; the fields are views.
     if pose_ok:
-        R_w_b_l = fl.mm(R_w_c_l, fl.transpose(Rbc))
+        R_w_b_l = fl.mm(R_w_c_l, Rcb)
         a, c = fl.mv(Rw, est.p.tolist()), fl.mv(R_w_b_l, pbc)
         pose = [a[0] + pw[0] - c[0], a[1] + pw[1] - c[1], a[2] + pw[2] - c[2]]
         pose += R_w_b_l[0] + R_w_b_l[1] + R_w_b_l[2] + _quat(R_w_b_l) + _euler(R_w_b_l)
@@ -485,11 +556,18 @@ def _quat(R: fl.Mat) -> list[float]:
         (m02 - m20, m01 + m10, 1 - m00 + m11 - m22, m12 + m21),
         (m10 - m01, m02 + m20, m12 + m21, 1 - m00 - m11 + m22),
     )
-    diag = (tr, m00, m11, m22)
-    q = cands[max(range(4), key=lambda i: (diag[i], -i))]
-    s = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    out = [e / s for e in q]
-    return [-e for e in out] if out[0] < 0 else out
+    # The first largest of (tr, m00, m11, m22): max(range(4), key=lambda i: (diag[i], -i)).
+    i, top = 0, tr
+    if m00 > top:
+        i, top = 1, m00
+    if m11 > top:
+        i, top = 2, m11
+    if m22 > top:
+        i = 3
+    q0, q1, q2, q3 = cands[i]
+    s = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+    w, x, y, z = q0 / s, q1 / s, q2 / s, q3 / s
+    return [-w, -x, -y, -z] if w < 0 else [w, x, y, z]
 
 
 def _euler(R: fl.Mat) -> list[float]:
