@@ -208,16 +208,6 @@ def _rows3(M: object) -> list[list[float]]:
     return rows
 
 
-def _dot3(a: tuple[float, float, float], b: tuple[float, float, float]) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _cross3(
-    a: tuple[float, float, float], b: tuple[float, float, float]
-) -> tuple[float, float, float]:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
 def _nominal_rate(
     a_w: tuple[float, float, float],
     j_w: tuple[float, float, float],
@@ -230,63 +220,99 @@ def _nominal_rate(
     Same flat map as :func:`nominal_attitude` (``b3 = −t/|t|``, ``t = p̈ − g e3``, heading
     ``c1``), with ``ω = vee(RᵀṘ)`` written out as ``ω_x = ½(b3·ḃ2 − b2·ḃ3)`` and cyclic.
     Raises ``ValueError`` where :func:`nominal_attitude` does (``|t|`` or ``|b3 × c1|`` below
-    1e-12).
+    1e-12). The dot and cross products are written out term by term (left to right, as
+    ``a0 b0 + a1 b1 + a2 b2``): no call per 3-vector operation.
     """
     nx, ny, nz = -a_w[0], -a_w[1], -(a_w[2] - g_mps2)
     tn = math.sqrt(nx * nx + ny * ny + nz * nz)
     if tn < 1e-12:
         raise ValueError("cannot normalise a zero vector")
-    b3 = (nx / tn, ny / tn, nz / tn)
-    d = _dot3(b3, j_w)
-    b3_dot = (-(j_w[0] - b3[0] * d) / tn, -(j_w[1] - b3[1] * d) / tn, -(j_w[2] - b3[2] * d) / tn)
+    j0, j1, j2 = j_w
+    b30, b31, b32 = nx / tn, ny / tn, nz / tn
+    d = b30 * j0 + b31 * j1 + b32 * j2
+    t0, t1, t2 = -(j0 - b30 * d) / tn, -(j1 - b31 * d) / tn, -(j2 - b32 * d) / tn  # ḃ3
     cp, sp = math.cos(psi_rad), math.sin(psi_rad)
-    c1 = (cp, sp, 0.0)
-    c1_dot = (-psi_dot_radps * sp, psi_dot_radps * cp, 0.0)
-    u = _cross3(b3, c1)
-    un = math.sqrt(_dot3(u, u))
+    e0, e1 = -psi_dot_radps * sp, psi_dot_radps * cp  # ċ1 = (e0, e1, 0)
+    # u = b3 × c1, c1 = (cp, sp, 0)
+    u0, u1, u2 = b31 * 0.0 - b32 * sp, b32 * cp - b30 * 0.0, b30 * sp - b31 * cp
+    un = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
     if un < 1e-12:
         raise ValueError("cannot normalise a zero vector")
-    b2 = (u[0] / un, u[1] / un, u[2] / un)
-    ud1, ud2 = _cross3(b3_dot, c1), _cross3(b3, c1_dot)
-    u_dot = (ud1[0] + ud2[0], ud1[1] + ud2[1], ud1[2] + ud2[2])
-    e = _dot3(b2, u_dot)
-    b2_dot = ((u_dot[0] - b2[0] * e) / un, (u_dot[1] - b2[1] * e) / un, (u_dot[2] - b2[2] * e) / un)
-    b1 = _cross3(b2, b3)
-    bd1, bd2 = _cross3(b2_dot, b3), _cross3(b2, b3_dot)
-    b1_dot = (bd1[0] + bd2[0], bd1[1] + bd2[1], bd1[2] + bd2[2])
+    b20, b21, b22 = u0 / un, u1 / un, u2 / un
+    # u̇ = ḃ3 × c1 + b3 × ċ1
+    ud0 = (t1 * 0.0 - t2 * sp) + (b31 * 0.0 - b32 * e1)
+    ud1 = (t2 * cp - t0 * 0.0) + (b32 * e0 - b30 * 0.0)
+    ud2 = (t0 * sp - t1 * cp) + (b30 * e1 - b31 * e0)
+    e = b20 * ud0 + b21 * ud1 + b22 * ud2
+    s0, s1, s2 = (ud0 - b20 * e) / un, (ud1 - b21 * e) / un, (ud2 - b22 * e) / un  # ḃ2
+    # b1 = b2 × b3, ḃ1 = ḃ2 × b3 + b2 × ḃ3
+    b10, b11, b12 = b21 * b32 - b22 * b31, b22 * b30 - b20 * b32, b20 * b31 - b21 * b30
+    f0 = (s1 * b32 - s2 * b31) + (b21 * t2 - b22 * t1)
+    f1 = (s2 * b30 - s0 * b32) + (b22 * t0 - b20 * t2)
+    f2 = (s0 * b31 - s1 * b30) + (b20 * t1 - b21 * t0)
     return (
-        0.5 * (_dot3(b3, b2_dot) - _dot3(b2, b3_dot)),
-        0.5 * (_dot3(b1, b3_dot) - _dot3(b3, b1_dot)),
-        0.5 * (_dot3(b2, b1_dot) - _dot3(b1, b2_dot)),
+        0.5 * ((b30 * s0 + b31 * s1 + b32 * s2) - (b20 * t0 + b21 * t1 + b22 * t2)),
+        0.5 * ((b10 * t0 + b11 * t1 + b12 * t2) - (b30 * f0 + b31 * f1 + b32 * f2)),
+        0.5 * ((b20 * f0 + b21 * f1 + b22 * f2) - (b10 * s0 + b11 * s1 + b12 * s2)),
     )
 
 
-def _moment_jacobian(
-    TM: float, TT: float, a: float, b: float, k: _K
-) -> tuple[tuple[float, float, float], ...]:
-    """``∂τ_b/∂(T_T, a1s, b1s)`` of the full moment map at fixed ``T_M`` (rows τx, τy, τz)."""
-    sa, ca, sb, cb = math.sin(a), math.cos(a), math.sin(b), math.cos(b)
-    QM = k.CMQ * TM * math.sqrt(TM) + k.DMQ if TM > 0.0 else k.DMQ
-    dQT = 1.5 * k.CTQ * math.sqrt(abs(TT)) * (1.0 if TT >= 0.0 else -1.0)
-    s = k.sigma
-    return (
-        (-k.hT, -s * QM * ca + TM * k.yM * sa * cb, k.Kb + TM * k.hM * cb + TM * k.yM * ca * sb),
-        (-dQT, k.Ka + TM * k.hM * ca + TM * k.lM * sa * cb, s * QM * cb + TM * k.lM * ca * sb),
-        (k.lT, s * QM * sa * cb + k.yM * TM * ca, s * QM * ca * sb - TM * k.lM * cb),
-    )
-
-
-def _solve3(
-    A: tuple[tuple[float, float, float], ...], r: tuple[float, float, float]
+def _newton(
+    tau: tuple[float, float, float],
+    TM: float,
+    guess: tuple[float, float, float],
+    k: _K,
+    iters: int,
 ) -> tuple[float, float, float]:
-    (a, b, c), (d, e, f), (g, h, i) = A
-    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
-    if abs(det) < 1e-300:
-        raise ZeroDivisionError("singular moment-map Jacobian")
-    x = (r[0] * (e * i - f * h) - b * (r[1] * i - f * r[2]) + c * (r[1] * h - e * r[2])) / det
-    y = (a * (r[1] * i - f * r[2]) - r[0] * (d * i - f * g) + c * (d * r[2] - r[1] * g)) / det
-    z = (a * (e * r[2] - r[1] * h) - b * (d * r[2] - r[1] * g) + r[0] * (d * h - e * g)) / det
-    return x, y, z
+    """Newton's method on the moment map at fixed ``T_M``: the iterate ``(T_T, a1s, b1s)``.
+
+    Each iteration evaluates the torque of :func:`~vislog.sim.dynamics._wrench` and the
+    analytic Jacobian ``∂τ_b/∂(T_T, a1s, b1s)`` at the same point from one set of ``sin``/``cos``/
+    ``sqrt`` (the same expressions, so the same bits as calling both), ``Q_M`` once (it depends
+    on ``T_M`` alone), and solves the step by Cramer's rule. Stops
+    when ``max |τ − τ_b| < 1e-12`` N m or after ``iters`` steps; raises ``ZeroDivisionError`` on a
+    singular Jacobian.
+    """
+    TT, a, b = guess
+    t0, t1, t2 = tau
+    s = k.sigma
+    QM = k.CMQ * TM * math.sqrt(TM) + k.DMQ if TM > 0.0 else k.DMQ
+    sQM, nsQM = s * QM, -s * QM
+    Kb, Ka, hM, yM, lM, hT, lT = k.Kb, k.Ka, k.hM, k.yM, k.lM, k.hT, k.lT
+    CTQ, DTQ = k.CTQ, k.DTQ
+    nTM = -TM
+    TMhM, TMyM, TMlM = TM * hM, TM * yM, TM * lM
+    yMTM = yM * TM
+    for _ in range(iters):
+        sa = math.sin(a)
+        ca = math.cos(a)
+        sb = math.sin(b)
+        cb = math.cos(b)
+        XM = nTM * sa
+        YM = TM * sb
+        ZM = nTM * ca * cb
+        YT = -TT
+        aTT = abs(TT)
+        sq = math.sqrt(aTT)
+        QT = CTQ * aTT * sq + DTQ
+        r0 = t0 - (Kb * b - sQM * sa + YM * hM + ZM * yM + YT * hT)
+        r1 = t1 - (Ka * a + sQM * sb - QT - XM * hM + ZM * lM)
+        r2 = t2 - (nsQM * ca * cb - YM * lM - yM * XM - YT * lT)
+        if max(abs(r0), abs(r1), abs(r2)) < 1e-12:
+            break
+        dQT = 1.5 * CTQ * sq * (1.0 if TT >= 0.0 else -1.0)
+        # The Jacobian (rows τx, τy, τz; columns T_T, a1s, b1s).
+        ja, jb, jc = -hT, nsQM * ca + TMyM * sa * cb, Kb + TMhM * cb + TMyM * ca * sb
+        jd, je, jf = -dQT, Ka + TMhM * ca + TMlM * sa * cb, sQM * cb + TMlM * ca * sb
+        jg, jh, ji = lT, sQM * sa * cb + yMTM * ca, sQM * ca * sb - TMlM * cb
+        # Cramer's rule
+        det = ja * (je * ji - jf * jh) - jb * (jd * ji - jf * jg) + jc * (jd * jh - je * jg)
+        if abs(det) < 1e-300:
+            raise ZeroDivisionError("singular moment-map Jacobian")
+        TT += (r0 * (je * ji - jf * jh) - jb * (r1 * ji - jf * r2) + jc * (r1 * jh - je * r2)) / det
+        a += (ja * (r1 * ji - jf * r2) - r0 * (jd * ji - jf * jg) + jc * (jd * r2 - r1 * jg)) / det
+        b += (ja * (je * r2 - r1 * jh) - jb * (jd * r2 - r1 * jg) + r0 * (jd * jh - je * jg)) / det
+    return TT, a, b
 
 
 def _invert(
@@ -296,18 +322,8 @@ def _invert(
     k: _K,
     iters: int,
 ) -> tuple[float, float, float, float]:
-    TT, a, b = guess
-    res = math.inf
-    for _ in range(iters):
-        _, _, _, tx, ty, tz = _wrench(TM, TT, a, b, k)
-        r = (tau[0] - tx, tau[1] - ty, tau[2] - tz)
-        res = max(abs(r[0]), abs(r[1]), abs(r[2]))
-        if res < 1e-12:
-            break
-        d = _solve3(_moment_jacobian(TM, TT, a, b, k), r)
-        TT += d[0]
-        a += d[1]
-        b += d[2]
+    """:func:`_newton` and the residual ``max |τ − τ_b|`` at its iterate, N m."""
+    TT, a, b = _newton(tau, TM, guess, k, iters)
     _, _, _, tx, ty, tz = _wrench(TM, TT, a, b, k)
     res = max(abs(tau[0] - tx), abs(tau[1] - ty), abs(tau[2] - tz))
     return TT, a, b, res
@@ -436,50 +452,54 @@ def flatness_control(
         Fz -= r20 * f0 + r21 * f1
     # Degenerate cases are handled, not raised: no thrust demanded (keep the current thrust
     # axis), thrust axis along the heading vector (keep the current b1), singular flat map
-    # (no rate feed-forward).
+    # (no rate feed-forward). The 3-vector algebra is written out on floats (dot products
+    # left to right, cross products component by component).
     FF = Fx * Fx + Fy * Fy + Fz * Fz
     if FF > 1e-18:
         nF = math.sqrt(FF)
-        b3d = (-Fx / nF, -Fy / nF, -Fz / nF)
+        z0, z1, z2 = -Fx / nF, -Fy / nF, -Fz / nF  # b3d
     else:
-        b3d = (r02, r12, r22)
+        z0, z1, z2 = r02, r12, r22
     thrust = max(-(Fx * r02 + Fy * r12 + Fz * r22), 0.0)
-    u2 = _cross3(b3d, (math.cos(ref.psi), math.sin(ref.psi), 0.0))
-    if u2[0] * u2[0] + u2[1] * u2[1] + u2[2] * u2[2] < 1e-18:
-        u2 = _cross3(b3d, (r00, r10, r20))
-    n2 = math.sqrt(u2[0] * u2[0] + u2[1] * u2[1] + u2[2] * u2[2])
-    b2d = (u2[0] / n2, u2[1] / n2, u2[2] / n2)
-    b1d = _cross3(b2d, b3d)
+    cp, sp = math.cos(ref.psi), math.sin(ref.psi)
+    u0, u1, u2 = z1 * 0.0 - z2 * sp, z2 * cp - z0 * 0.0, z0 * sp - z1 * cp  # b3d × c1
+    if u0 * u0 + u1 * u1 + u2 * u2 < 1e-18:
+        u0, u1, u2 = z1 * r20 - z2 * r10, z2 * r00 - z0 * r20, z0 * r10 - z1 * r00
+    n2 = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    y0, y1, y2 = u0 / n2, u1 / n2, u2 / n2  # b2d
+    x0, x1, x2 = y1 * z2 - y2 * z1, y2 * z0 - y0 * z2, y0 * z1 - y1 * z0  # b1d = b2d × b3d
     try:
         o0, o1, o2 = _nominal_rate((rax, ray, raz), _floats3(ref.j), ref.psi, ref.psi_dot, g)
     except ValueError:
         o0 = o1 = o2 = 0.0
-    # e_R = ½ vee(R_dᵀR − RᵀR_d) = ½ (N21 − N12, N02 − N20, N10 − N01), N = R_dᵀR
-    c0, c1, c2 = (r00, r10, r20), (r01, r11, r21), (r02, r12, r22)
-    eRx = 0.5 * (_dot3(b3d, c1) - _dot3(b2d, c2))
-    eRy = 0.5 * (_dot3(b1d, c2) - _dot3(b3d, c0))
-    eRz = 0.5 * (_dot3(b2d, c0) - _dot3(b1d, c1))
+    # e_R = ½ vee(R_dᵀR − RᵀR_d) = ½ (N21 − N12, N02 − N20, N10 − N01), N = R_dᵀR; the
+    # columns of R are c0 = (r00, r10, r20), c1 = (r01, r11, r21), c2 = (r02, r12, r22).
+    eRx = 0.5 * ((z0 * r01 + z1 * r11 + z2 * r21) - (y0 * r02 + y1 * r12 + y2 * r22))
+    eRy = 0.5 * ((x0 * r02 + x1 * r12 + x2 * r22) - (z0 * r00 + z1 * r10 + z2 * r20))
+    eRz = 0.5 * ((y0 * r00 + y1 * r10 + y2 * r20) - (x0 * r01 + x1 * r11 + x2 * r21))
     # e_Ω = ω − Rᵀ(R_d ω_d)
-    q = (
-        b1d[0] * o0 + b2d[0] * o1 + b3d[0] * o2,
-        b1d[1] * o0 + b2d[1] * o1 + b3d[1] * o2,
-        b1d[2] * o0 + b2d[2] * o1 + b3d[2] * o2,
-    )
-    eWx, eWy, eWz = wx - _dot3(c0, q), wy - _dot3(c1, q), wz - _dot3(c2, q)
-    Jw = (k.Ixx * wx - k.Ixz * wz, k.Iyy * wy, k.Izz * wz - k.Ixz * wx)
-    gx, gy, gz = _cross3((wx, wy, wz), Jw)
+    q0 = x0 * o0 + y0 * o1 + z0 * o2
+    q1 = x1 * o0 + y1 * o1 + z1 * o2
+    q2 = x2 * o0 + y2 * o1 + z2 * o2
+    eWx = wx - (r00 * q0 + r10 * q1 + r20 * q2)
+    eWy = wy - (r01 * q0 + r11 * q1 + r21 * q2)
+    eWz = wz - (r02 * q0 + r12 * q1 + r22 * q2)
+    Jx, Jy, Jz = k.Ixx * wx - k.Ixz * wz, k.Iyy * wy, k.Izz * wz - k.Ixz * wx
     tau = (
-        -kR[0] * eRx - kW[0] * eWx + gx,
-        -kR[1] * eRy - kW[1] * eWy + gy,
-        -kR[2] * eRz - kW[2] * eWz + gz,
+        -kR[0] * eRx - kW[0] * eWx + (wy * Jz - wz * Jy),
+        -kR[1] * eRy - kW[1] * eWy + (wz * Jx - wx * Jz),
+        -kR[2] * eRz - kW[2] * eWz + (wx * Jy - wy * Jx),
     )
     TM = thrust / (math.cos(ap) * math.cos(bp))
     TM = min(max(TM, 0.0), k.TMmax)
     try:
-        TT, a, b, _ = _invert(tau, TM, (TTp, ap, bp), k, gains.newton_iters)
+        TT, a, b = _newton(tau, TM, (TTp, ap, bp), k, gains.newton_iters)
     except ZeroDivisionError:
         TT, a, b = TTp, ap, bp
     if not (math.isfinite(TT) and math.isfinite(a) and math.isfinite(b)):
+        # The residual of the last iterate, which the solver evaluates (_invert): math.sin
+        # raises on an infinite angle there, as it did before this guard's fallback.
+        _wrench(TM, TT, a, b, k)
         TT, a, b = TTp, ap, bp
     u = Controls(*_saturate4(TM, TT, a, b, k))
     return u, ControllerState(integral_ms=np.array([ix, iy, iz]), u_prev=u)
