@@ -18,7 +18,7 @@ The controller needs ``p, ṗ, p̈, p⃛`` and ``ψ, ψ̇`` (the snap and ``ψ̈
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -184,6 +184,27 @@ class RampTerm:
         return f, (f[0], f[1], f[2])
 
 
+#: One term of a :class:`CompositePath` as :meth:`CompositePath.evaluate` reads it:
+#: ``(is_blend, t0, T, T², T³, T⁴, derivative coefficients (5), vector (3 floats), yaw)``.
+_Plan = tuple[
+    bool, float, float, float, float, float, list[tuple[float, ...]], float, float, float, float
+]
+
+
+def _plan(term: BlendTerm | RampTerm) -> _Plan:
+    """The constants of ``term`` that :meth:`CompositePath.evaluate` uses (its arrays are
+    read-only, so they are read once)."""
+    T = term.duration_s
+    if isinstance(term, BlendTerm):
+        v0, v1, v2 = term.delta_p_m.tolist()
+        derivs, yaw = _STEP_DERIVS[term.order], term.delta_psi_rad
+    else:
+        v0, v1, v2 = term.velocity_mps.tolist()
+        derivs, yaw = _RAMP_DERIVS[term.order], term.yaw_rate_radps
+    blend = isinstance(term, BlendTerm)
+    return (blend, term.t0_s, T, T**2, T**3, T**4, derivs, v0, v1, v2, yaw)
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class CompositePath:
     """Start configuration ``(p0_m, psi0_rad)`` plus the sum of smooth terms.
@@ -201,47 +222,76 @@ class CompositePath:
     p0_m: FloatArray
     psi0_rad: float
     terms: tuple[BlendTerm | RampTerm, ...] = ()
+    _plans: tuple[_Plan, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "p0_m", _vec3(self.p0_m, "CompositePath.p0_m"))
         if not math.isfinite(self.psi0_rad):
             raise ValueError("CompositePath.psi0_rad must be finite")
+        object.__setattr__(self, "_plans", tuple(_plan(term) for term in self.terms))
 
     def evaluate(self, t_s: float) -> FlatOutput:
-        """Reference position and heading with derivatives at ``t_s`` seconds."""
-        # Plain floats (``tolist``: the same doubles), summed term by term in a fixed order.
-        p: list[float] = self.p0_m.tolist()
-        d = [[0.0, 0.0, 0.0] for _ in range(4)]
-        psi = [float(self.psi0_rad), 0.0, 0.0]
-        for term in self.terms:
-            f, fy = term.contribution(t_s)
-            if isinstance(term, BlendTerm):
-                vec: list[float] = term.delta_p_m.tolist()
-                yaw = term.delta_psi_rad
+        """Reference position and heading with derivatives at ``t_s`` seconds.
+
+        Plain floats, summed term by term in a fixed order: each term's factors are those of
+        its ``contribution`` (the same expressions, read from the constants of :func:`_plan`),
+        added to ``p0`` (position, ψ) and to zero (derivatives).
+        """
+        p0, p1, p2 = self.p0_m.tolist()
+        v0 = v1 = v2 = a0 = a1 = a2 = j0 = j1 = j2 = s0 = s1 = s2 = 0.0
+        psi, psi_d, psi_dd = float(self.psi0_rad), 0.0, 0.0
+        for blend, t0, T, T2, T3, T4, c, x, y, z, yaw in self._plans:
+            tau = (t_s - t0) / T
+            if blend:  # BlendTerm.contribution: smoothstep(tau) and its derivatives over T^n
+                if tau <= 0.0:
+                    f0, f1, f2, f3, f4 = 0.0, 0.0 / T, 0.0 / T2, 0.0 / T3, 0.0 / T4
+                elif tau >= 1.0:
+                    f0, f1, f2, f3, f4 = 1.0, 0.0 / T, 0.0 / T2, 0.0 / T3, 0.0 / T4
+                else:
+                    f0 = _horner(c[0], tau)
+                    f1 = _horner(c[1], tau) / T
+                    f2 = _horner(c[2], tau) / T2
+                    f3 = _horner(c[3], tau) / T3
+                    f4 = _horner(c[4], tau) / T4
+            elif tau <= 0.0:  # RampTerm.contribution
+                f0, f1, f2, f3, f4 = 0.0, 0.0, 0.0, 0.0, 0.0
+            elif tau >= 1.0:
+                f0, f1, f2, f3, f4 = T * 0.5 + (t_s - t0 - T), 1.0, 0.0, 0.0, 0.0
             else:
-                vec = term.velocity_mps.tolist()
-                yaw = term.yaw_rate_radps
-            f0, f1, f2, f3, f4 = f
-            d0, d1, d2, d3 = d
-            for i in range(3):
-                vi = vec[i]
-                p[i] += f0 * vi
-                d0[i] += f1 * vi
-                d1[i] += f2 * vi
-                d2[i] += f3 * vi
-                d3[i] += f4 * vi
-            for n in range(3):
-                psi[n] += fy[n] * yaw
+                f0 = T * _horner(c[0], tau)
+                f1 = _horner(c[1], tau)
+                f2 = _horner(c[2], tau) / T
+                f3 = _horner(c[3], tau) / T2
+                f4 = _horner(c[4], tau) / T3
+            p0 += f0 * x
+            p1 += f0 * y
+            p2 += f0 * z
+            v0 += f1 * x
+            v1 += f1 * y
+            v2 += f1 * z
+            a0 += f2 * x
+            a1 += f2 * y
+            a2 += f2 * z
+            j0 += f3 * x
+            j1 += f3 * y
+            j2 += f3 * z
+            s0 += f4 * x
+            s1 += f4 * y
+            s2 += f4 * z
+            psi += f0 * yaw
+            psi_d += f1 * yaw
+            psi_dd += f2 * yaw
+        rows = np.array([[p0, p1, p2], [v0, v1, v2], [a0, a1, a2], [j0, j1, j2], [s0, s1, s2]])
         return FlatOutput(
             t_s=float(t_s),
-            p=np.array(p),
-            v=np.array(d[0]),
-            a=np.array(d[1]),
-            j=np.array(d[2]),
-            s=np.array(d[3]),
-            psi=psi[0],
-            psi_dot=psi[1],
-            psi_ddot=psi[2],
+            p=rows[0],
+            v=rows[1],
+            a=rows[2],
+            j=rows[3],
+            s=rows[4],
+            psi=psi,
+            psi_dot=psi_d,
+            psi_ddot=psi_dd,
         )
 
 
