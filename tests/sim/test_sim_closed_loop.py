@@ -275,10 +275,39 @@ def test_compiled_bursts_equal_python_steps_to_the_contact() -> None:
         n, hit = 0, False
         while not hit and n < 5000:
             n_stop = n + int(rng.integers(1, 12))
-            a, b = py(x, cmd, n, n_stop), nb(x, cmd, n, n_stop)
+            check = bool(rng.random() < 0.5)
+            a, b = py(x, cmd, n, n_stop, check), nb(x, cmd, n, n_stop, check)
             assert a == b
             _, x_new, n_last, h = a
             assert n <= n_last < max(n_stop, n + 1)
             hit = h >= 0.0
             x, n = x_new, n_last + 1
         assert hit  # it did reach the pad
+
+
+def test_bursts_from_a_tick_stop_after_a_diverged_first_step() -> None:
+    """With ``check`` (a control tick) the Python and the compiled bursts stop after the first
+    step where its state has an entry beyond ``_DIVERGED`` or NaN, and only there: without
+    ``check``, or with the entry beyond only from the second step on, they run on."""
+    from vislog.sim.closed_loop import _DIVERGED, _advancer, _diverged
+    from vislog.sim.dynamics import _pack, hover_state
+
+    params = HelicopterParams()
+    k = _pack(params)
+    gear = tuple((float(a), float(b), float(c)) for a, b, c in params.gear_points_b_m)
+    state, u = hover_state(np.array([0.0, 0.0, -5.0]), 0.0, params)
+    cmd = u.as_tuple()
+    dt = 1e-3
+    for advance in (_advancer(k, gear, None, dt, False), _advancer(k, gear, None, dt, True)):
+        x = state.to_vector()
+        x[0], x[3] = _DIVERGED - 0.5, 1000.0  # past the limit after one step (1 m per step)
+        _, x_new, n_last, _ = advance(x, cmd, 0, 10, True)
+        assert n_last == 0 and _diverged(x_new)
+        _, x_new, n_last, _ = advance(x, cmd, 0, 10, False)
+        assert n_last == 9 and _diverged(x_new)
+        x[0] = _DIVERGED - 1.5  # past it after two steps: the first is within
+        _, x_new, n_last, _ = advance(x, cmd, 0, 10, True)
+        assert n_last == 9 and _diverged(x_new)
+        x[0], x[16] = 0.0, float("nan")
+        _, x_new, n_last, _ = advance(x, cmd, 0, 10, True)
+        assert n_last == 0 and _diverged(x_new) and not _diverged(state.to_vector())

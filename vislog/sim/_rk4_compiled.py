@@ -10,7 +10,8 @@ ensemble, which uses this kernel, is compared with single runs, which do not, in
 ``tests/sim/test_ensemble.py``). The rotor wrench (``sin``/``cos``) stays in Python
 (:func:`vislog.sim.dynamics._wrench`), so no transcendental function moves from libm to
 compiled code. :func:`free_steps` runs the steps between two events of the closed loop with
-its gear-contact check (:func:`gear_height`) in one call.
+its gear-contact check (:func:`gear_height`) in one call, from a control tick on with the
+loop's divergence test of the tick's step (:func:`_beyond`).
 
 A step costs about 1.8 us from Python (list in, list out) against about 5.5 us for the Python
 step, less inside a burst; importing numba and loading the cached machine code costs about
@@ -117,9 +118,20 @@ def gear_height(x, gear):  # type: ignore[no-untyped-def]
 
 
 @njit(nogil=True)
-def free_steps(x, w, h, c, gear, n_steps):  # type: ignore[no-untyped-def]
+def _beyond(x, limit):  # type: ignore[no-untyped-def]
+    """Whether an entry of ``x[:18]`` is not ``abs(v) < limit`` (beyond it, or NaN): the closed
+    loop's divergence test (``vislog.sim.closed_loop._diverged``)."""
+    for i in range(18):  # noqa: SIM110 (a loop numba compiles; no generator)
+        if not abs(x[i]) < limit:
+            return True
+    return False
+
+
+@njit(nogil=True)
+def free_steps(x, w, h, c, gear, n_steps, first_limit):  # type: ignore[no-untyped-def]
     """Up to ``n_steps`` (>= 1) steps of :func:`rk4_rigid` over the level pad, stopping at the
-    first whose gear height (:func:`gear_height`) is ``>= 0``.
+    first whose gear height (:func:`gear_height`) is ``>= 0`` and, where ``first_limit > 0``,
+    after the first step if its state has an entry beyond ``first_limit`` (:func:`_beyond`).
 
     Returns ``(x_prev, x_new, i, height)``: the last step taken (0-based ``i``) went from
     ``x_prev`` to ``x_new``, whose gear height is ``height``.
@@ -127,6 +139,8 @@ def free_steps(x, w, h, c, gear, n_steps):  # type: ignore[no-untyped-def]
     x_prev = x
     x_new = rk4_rigid(x_prev, w, h, c)
     height = gear_height(x_new, gear)
+    if first_limit > 0.0 and _beyond(x_new, first_limit):
+        return x_prev, x_new, 0, height
     i = 0
     while height < 0.0 and i + 1 < n_steps:
         x_prev = x_new

@@ -228,6 +228,12 @@ class SimResult:
         return self.touchdown is not None and self.touchdown.success
 
 
+def _diverged(x: list[float]) -> bool:
+    """Whether an entry of the 18 state entries ``x[:18]`` is not ``abs(v) < _DIVERGED`` (beyond
+    it, or NaN): the run has diverged."""
+    return not all(map(_DIVERGED.__gt__, map(abs, x[:18])))
+
+
 def _gear_height_static(x: list[float], gear: tuple[tuple[float, float, float], ...]) -> float:
     """Largest z (down) of the gear points in ``w``: ``≥ 0`` means contact with the level pad."""
     pz, r20, r21, r22 = x[2], x[12], x[13], x[14]
@@ -456,10 +462,10 @@ def run_closed_loop(
         if n >= n_max:
             break
 
-        # The steps up to the next event (observation, tick, record, limit) in one call.
-        n_event = min(clock.next_obs, next_rec, n_max, -(-n // every) * every)
-        n_stop = n + 1 if n % every == 0 else n_event
-        x, x_new, n, h_new = advance(x, cmd, n, n_stop)
+        # The steps up to the next event (observation, tick, record, limit) in one call; from a
+        # tick, it stops after the tick's step where that one diverged (the test below).
+        n_stop = min(clock.next_obs, next_rec, n_max, (n // every + 1) * every)
+        x, x_new, n, h_new = advance(x, cmd, n, n_stop, n % every == 0)
         if h_new >= 0.0:
             sub = None if plant is None else plant.substep(x)
             touchdown = _locate_touchdown(
@@ -467,7 +473,7 @@ def run_closed_loop(
             )
             outcome = "touchdown"
             break
-        if n % every == 0 and not all(abs(v) < _DIVERGED for v in x_new[:18]):
+        if n % every == 0 and _diverged(x_new):
             outcome = "diverged"
             break
         x = x_new
@@ -499,11 +505,12 @@ def _advancer(
     compiled: bool,
     plant: Plant | None = None,
 ) -> Callable[
-    [list[float], tuple[float, float, float, float], int, int],
+    [list[float], tuple[float, float, float, float], int, int, bool],
     tuple[list[float], list[float], int, float],
 ]:
-    """``advance(x, cmd, n, n_stop)``: the RK4 steps ``n .. n_stop - 1`` of the loop, stopping
-    at the first whose gear reaches the pad; returns ``(x_prev, x_new, n_last, h_new)`` of the
+    """``advance(x, cmd, n, n_stop, check)``: the RK4 steps ``n .. n_stop - 1`` of the loop,
+    stopping at the first whose gear reaches the pad and, with ``check`` (``n`` is a control
+    tick), after the first step if it diverged (:func:`_diverged`); returns ``(x_prev, x_new, n_last, h_new)`` of the
     last step taken (``n_last``: its index; ``h_new``: the gear height after it, ``>= 0`` at
     contact). Each step is the one :func:`rk4_stepper` takes, so a burst equals single steps.
     ``compiled`` on the level pad: the burst runs in the numba kernel
@@ -519,21 +526,28 @@ def _advancer(
         last: list[Any] = [None, None]
 
         def advance_compiled(
-            x: list[float], cmd: tuple[float, float, float, float], n: int, n_stop: int
+            x: list[float],
+            cmd: tuple[float, float, float, float],
+            n: int,
+            n_stop: int,
+            check: bool,
         ) -> tuple[list[float], list[float], int, float]:
             if len(x) != 18:
                 raise ValueError("the compiled loop needs the 18-entry state (no actuator lag)")
             if cmd is not last[0]:
                 last[0] = cmd  # held here, so its id cannot be reused while it is compared
                 last[1] = np.array(_wrench(*_saturate4(cmd[0], cmd[1], cmd[2], cmd[3], k), k))
-            xp, xn, i, h = free_steps(np.array(x), last[1], dt_s, c_arr, gear_arr, n_stop - n)
+            limit = _DIVERGED if check else 0.0
+            xp, xn, i, h = free_steps(
+                np.array(x), last[1], dt_s, c_arr, gear_arr, n_stop - n, limit
+            )
             return xp.tolist(), xn.tolist(), n + int(i), float(h)
 
         return advance_compiled
     step = rk4_stepper(k)
 
     def advance(
-        x: list[float], cmd: tuple[float, float, float, float], n: int, n_stop: int
+        x: list[float], cmd: tuple[float, float, float, float], n: int, n_stop: int, check: bool
     ) -> tuple[list[float], list[float], int, float]:
         while True:
             x_new = step(x, cmd, dt_s)
@@ -541,10 +555,11 @@ def _advancer(
                 h_new = _gear_height_static(x_new, gear)
             else:
                 h_new = _gear_height_moving(x_new, gear, *pad.pose((n + 1) * dt_s)[:2])
-            if h_new >= 0.0 or n + 1 >= n_stop:
+            if h_new >= 0.0 or n + 1 >= n_stop or (check and _diverged(x_new)):
                 return x, x_new, n, h_new
             x = x_new
             n += 1
+            check = False
 
     return advance
 
@@ -552,14 +567,14 @@ def _advancer(
 def _plant_advancer(
     plant: Plant, gear: tuple[tuple[float, float, float], ...], pad: Any
 ) -> Callable[
-    [list[float], tuple[float, float, float, float], int, int],
+    [list[float], tuple[float, float, float, float], int, int, bool],
     tuple[list[float], list[float], int, float],
 ]:
     """:func:`_advancer`'s ``advance`` with the steps of ``plant``."""
     dt_s = plant.dt_s
 
     def advance(
-        x: list[float], cmd: tuple[float, float, float, float], n: int, n_stop: int
+        x: list[float], cmd: tuple[float, float, float, float], n: int, n_stop: int, check: bool
     ) -> tuple[list[float], list[float], int, float]:
         while True:
             x_new = plant.advance(x, cmd, n)
@@ -567,10 +582,11 @@ def _plant_advancer(
                 h_new = _gear_height_static(x_new, gear)
             else:
                 h_new = _gear_height_moving(x_new, gear, *pad.pose((n + 1) * dt_s)[:2])
-            if h_new >= 0.0 or n + 1 >= n_stop:
+            if h_new >= 0.0 or n + 1 >= n_stop or (check and _diverged(x_new)):
                 return x, x_new, n, h_new
             x = x_new
             n += 1
+            check = False
 
     return advance
 
