@@ -374,20 +374,16 @@ class CameraSim:
         noise_duv = self.rng.standard_normal((M, 2)) * cfg.flow_sigma_pxps
         keep_draw = self.rng.random(M) >= cfg.dropout_prob
         keep_frame = bool(self.rng.random() >= cfg.frame_dropout_prob)
-        # Both coordinates of both finite (np.all over the last axis, without its overhead).
-        fu, fd = np.isfinite(uv), np.isfinite(duv)
-        finite = fu[:, 0] & fu[:, 1] & fd[:, 0] & fd[:, 1]
-        uv_safe = np.where(finite[:, None], uv, -1e9)
-        uv_meas = _quantize(uv_safe + noise_uv, cfg.quantum_px)
+        uv_meas = _quantize(uv + noise_uv, cfg.quantum_px)
         duv_meas = _quantize(duv + noise_duv, cfg.quantum_px)
-        visible = (
-            finite
-            & (cfg.min_depth_m < Z)
-            & cfg.camera.in_image(uv_safe)
-            & cfg.camera.in_image(uv_meas)
-            & keep_draw
-            & keep_frame
-        )
+        # Seen: true and measured pixels in the image (one in_image call on both, stacked; NaN fails
+        # its comparisons, so an in-image pixel is finite, and the rows not seen are never
+        # read), image velocity finite (np.all over the last axis, without its overhead).
+        inside = cfg.camera.in_image(np.concatenate((uv, uv_meas)))  # (2 M,)
+        fd = np.isfinite(duv)
+        visible = inside[:M] & inside[M:] & fd[:, 0] & fd[:, 1] & (cfg.min_depth_m < Z) & keep_draw
+        if not keep_frame:
+            visible[:] = False
         frame = self._frame
         self._frame += 1
         seen = np.flatnonzero(visible)  # one index for the five gathers
