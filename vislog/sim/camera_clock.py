@@ -23,11 +23,13 @@ __all__ = ["CameraClock", "finite_estimate"]
 
 def finite_estimate(est: StateEstimate) -> bool:
     """A non-finite estimate is treated like ``valid=False`` (a dropout), never used."""
+    # ``np.isfinite(a).all()`` as the ufunc reduction that ``all`` runs, without its wrapper.
+    all_of = np.logical_and.reduce
     return bool(
-        np.isfinite(est.p_w_b).all()
-        and np.isfinite(est.v_w).all()
-        and np.isfinite(est.R_w_b).all()
-        and np.isfinite(est.omega_b).all()
+        all_of(np.isfinite(est.p_w_b), axis=None)
+        and all_of(np.isfinite(est.v_w), axis=None)
+        and all_of(np.isfinite(est.R_w_b), axis=None)
+        and all_of(np.isfinite(est.omega_b), axis=None)
     )
 
 

@@ -407,7 +407,7 @@ def _reorthonormalize_vec(x: list[float]) -> None:
     """
     R = np.array(x[6:15]).reshape(3, 3)
     E = R.T @ R
-    drift = abs(E - _EYE3).max()
+    drift = np.maximum.reduce(abs(E - _EYE3), axis=None)  # E.max() without its wrapper
     R = project_to_so3(R) if drift > 1e-6 else R @ (_EYE3_15 - 0.5 * E)
     x[6:15] = R.ravel().tolist()
 

@@ -103,11 +103,30 @@ def predict_estimate(estimate: StateEstimate, t_ns: int) -> StateEstimate:
     dt = (int(t_ns) - int(estimate.t_ns)) * 1e-9
     if dt == 0.0:
         return estimate
-    # Plain floats: numpy's per-call cost dominates on 3-vectors (this runs at every control tick).
-    wx, wy, wz = (np.asarray(estimate.omega_b, dtype=np.float64) * dt).tolist()
-    E = _exp_so3_rows(wx, wy, wz)
-    Rr = np.asarray(estimate.R_w_b, dtype=np.float64).tolist()
-    R = np.array([[r[0] * E[0][j] + r[1] * E[1][j] + r[2] * E[2][j] for j in range(3)] for r in Rr])
+    # Plain floats: numpy's per-call cost dominates on 3-vectors (this runs at every control tick);
+    # ``R E`` written out, row by row, each entry ``r0 e0j + r1 e1j + r2 e2j``.
+    w0, w1, w2 = np.asarray(estimate.omega_b, dtype=np.float64).tolist()
+    (e00, e01, e02), (e10, e11, e12), (e20, e21, e22) = _exp_so3_rows(w0 * dt, w1 * dt, w2 * dt)
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = np.asarray(estimate.R_w_b, dtype=np.float64).tolist()
+    R = np.array(
+        [
+            [
+                a0 * e00 + a1 * e10 + a2 * e20,
+                a0 * e01 + a1 * e11 + a2 * e21,
+                a0 * e02 + a1 * e12 + a2 * e22,
+            ],
+            [
+                b0 * e00 + b1 * e10 + b2 * e20,
+                b0 * e01 + b1 * e11 + b2 * e21,
+                b0 * e02 + b1 * e12 + b2 * e22,
+            ],
+            [
+                c0 * e00 + c1 * e10 + c2 * e20,
+                c0 * e01 + c1 * e11 + c2 * e21,
+                c0 * e02 + c1 * e12 + c2 * e22,
+            ],
+        ]
+    )
     return StateEstimate(
         t_ns=int(t_ns),
         p_w_b=estimate.p_w_b + estimate.v_w * dt,
