@@ -196,15 +196,25 @@ def nominal_attitude(
     return R, np.asarray(omega), t_norm
 
 
+_F64 = np.dtype(np.float64)
+
+
 def _floats3(v: object) -> tuple[float, float, float]:
-    """A 3-vector as three Python floats (one ``tolist``, no per-element numpy call)."""
-    x, y, z = np.asarray(v, dtype=np.float64).tolist()
+    """A 3-vector as three Python floats (one ``tolist``, no per-element numpy call); a float64
+    array (the usual case) skips ``np.asarray``, which would return it unchanged."""
+    if type(v) is np.ndarray and v.dtype is _F64:
+        x, y, z = v.tolist()
+    else:
+        x, y, z = np.asarray(v, dtype=np.float64).tolist()
     return x, y, z
 
 
 def _rows3(M: object) -> list[list[float]]:
     """The rows of a 3×3 matrix as lists of Python floats."""
-    rows: list[list[float]] = np.asarray(M, dtype=np.float64).tolist()
+    if type(M) is np.ndarray and M.dtype is _F64:
+        rows: list[list[float]] = M.tolist()
+    else:
+        rows = np.asarray(M, dtype=np.float64).tolist()
     return rows
 
 
