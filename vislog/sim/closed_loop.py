@@ -510,9 +510,9 @@ def _advancer(
 ]:
     """``advance(x, cmd, n, n_stop, check)``: the RK4 steps ``n .. n_stop - 1`` of the loop,
     stopping at the first whose gear reaches the pad and, with ``check`` (``n`` is a control
-    tick), after the first step if it diverged (:func:`_diverged`); returns ``(x_prev, x_new, n_last, h_new)`` of the
-    last step taken (``n_last``: its index; ``h_new``: the gear height after it, ``>= 0`` at
-    contact). Each step is the one :func:`rk4_stepper` takes, so a burst equals single steps.
+    tick), after the first step if it diverged (:func:`_diverged`); returns ``(x_prev, x_new,
+    n_last, h_new)`` of the last step taken (``n_last``: its index; ``h_new``: the gear height
+    after it, ``>= 0`` at contact). Each step is the one :func:`rk4_stepper` takes, so a burst equals single steps.
     ``compiled`` on the level pad: the burst runs in the numba kernel
     (:func:`vislog.sim._rk4_compiled.free_steps`, the same bits). With a ``plant`` (flight
     conditions) every step is :meth:`Plant.step <vislog.sim.plant.Plant.step>` in Python.
