@@ -169,3 +169,74 @@ def test_degenerate_references_do_not_raise() -> None:
         _estimate(state), sideways, initial_controller_state(u_trim), 0.01, P, gains
     )
     assert all(math.isfinite(x) for x in u.as_tuple())
+
+
+def test_compiled_demand_is_the_python_one_bit_for_bit() -> None:
+    """The ensembles' compiled controller algebra (``_control_compiled.demand``) returns what the
+    Python ``_demand`` returns, bit for bit, on random inputs: ordinary ones, no thrust demanded
+    (``m = 0``, the current thrust axis kept), that axis along the heading (``b2`` from the
+    current ``b1``), a singular flat map (``p̈ = g e3``, no rate feed-forward), no parasitic
+    compensation, a NaN (NaN in the same places); and both raise ``ZeroDivisionError`` where
+    ``b2`` is undefined."""
+    from vislog.sim._control_compiled import demand
+    from vislog.sim.controller import _demand
+
+    rng = np.random.default_rng(23)
+    for i in range(3000):
+        z = rng.normal(size=43) * 10.0 ** rng.uniform(-3.0, 2.0, 43)
+        c = np.abs(rng.normal(size=21)) * 10.0 ** rng.uniform(-1.0, 1.0, 21)
+        psi = float(rng.uniform(-4.0, 4.0))
+        z[30], z[31], z[37], z[40] = math.cos(psi), math.sin(psi), abs(z[37]), float(i % 2)
+        case = i % 5
+        if case == 1:  # no thrust demanded: b3d = R e3
+            c[15] = 0.0
+        elif case == 2:  # ... and along the heading c1
+            c[15] = 0.0
+            z[8], z[11], z[14] = z[30], z[31], 0.0
+        elif case == 3:
+            z[24:27] = (0.0, 0.0, c[16])
+        elif case == 4:
+            z[int(rng.integers(0, 43))] = np.nan
+        py, nb = np.array(_demand(tuple(z.tolist()), tuple(c.tolist()))), np.array(demand(z, c))
+        # NaN where NaN (its sign may differ: compiled code may take the other of two NaN
+        # operands, as the compiled RK4 does), every other value bit for bit
+        assert np.array_equal(np.isnan(py), np.isnan(nb))
+        assert py[~np.isnan(py)].tobytes() == nb[~np.isnan(nb)].tobytes()
+    z, c = np.zeros(43), np.ones(21)
+    z[30], z[31], c[15] = 0.6, 0.8, 0.0  # heading (0.6, 0.8, 0), no thrust demanded (m = 0)
+    z[6:15] = (0.6, 0.0, 0.6, 0.8, 0.0, 0.8, 0.0, 1.0, 0.0)  # R e3 and R e1 along the heading
+    with pytest.raises(ZeroDivisionError):
+        _demand(tuple(z.tolist()), tuple(c.tolist()))
+    with pytest.raises(ZeroDivisionError):
+        demand(z, c)
+
+
+def test_flatness_control_with_the_compiled_kernel_is_the_same() -> None:
+    """``flatness_control(..., kernel=demand)`` (the ensembles') equals the Python call, bit for
+    bit, along random estimates around a descent."""
+    from vislog.sim._control_compiled import demand
+
+    rng = np.random.default_rng(5)
+    traj = CompositeTrajectory(
+        p0_m=np.array([1.0, -0.5, -6.0]),
+        psi0_rad=0.4,
+        terms=(BlendTerm(t0_s=0.0, duration_s=8.0, delta_p_m=np.array([-1.0, 0.5, 4.0])),),
+    )
+    gains = ControllerGains.from_bandwidths(P)
+    _, u0 = hover_state(np.array([1.0, -0.5, -6.0]), 0.4, P)
+    memory = initial_controller_state(u0)
+    for i in range(200):
+        est = StateEstimate(
+            t_ns=0,
+            p_w_b=traj.evaluate(0.04 * i).p + rng.normal(0.0, 0.3, 3),
+            v_w=rng.normal(0.0, 0.5, 3),
+            R_w_b=matrix_from_euler_zyx(*rng.normal(0.0, 0.1, 3)),
+            omega_b=rng.normal(0.0, 0.3, 3),
+        )
+        a, mem_a = flatness_control(est, traj.evaluate(0.04 * i), memory, 0.01, P, gains)
+        b, mem_b = flatness_control(
+            est, traj.evaluate(0.04 * i), memory, 0.01, P, gains, kernel=demand
+        )
+        assert a.as_tuple() == b.as_tuple()
+        assert mem_a.integral_ms.tobytes() == mem_b.integral_ms.tobytes()
+        memory = mem_a

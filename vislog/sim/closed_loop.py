@@ -430,6 +430,7 @@ def run_closed_loop(
     outcome = "timeout"
 
     advance = _advancer(k, gear, pad, dt_s, compiled, plant)
+    kernel = _control_kernel(compiled)
     on_command = getattr(observer, "command", None)  # filters on the commands (kalman_attitude)
     n = 0
     while True:
@@ -447,7 +448,7 @@ def run_closed_loop(
                 used = clock.used_estimate(held, observer, partial(_st, x), t_ns)
                 ref = traj.evaluate(t_ns * 1e-9)
                 u, memory = flatness_control(
-                    used, ref, memory, control_dt_s, params=design, gains=gains
+                    used, ref, memory, control_dt_s, params=design, gains=gains, kernel=kernel
                 )
                 cmd = u.as_tuple()
             rec.control(t_ns, cmd)
@@ -462,8 +463,7 @@ def run_closed_loop(
         if n >= n_max:
             break
 
-        # The steps up to the next event (observation, tick, record, limit) in one call; from a
-        # tick, it stops after the tick's step where that one diverged (the test below).
+        # The steps to the next event (observation, tick, record, limit); see _advancer.
         n_stop = min(clock.next_obs, next_rec, n_max, (n // every + 1) * every)
         x, x_new, n, h_new = advance(x, cmd, n, n_stop, n % every == 0)
         if h_new >= 0.0:
@@ -495,6 +495,16 @@ def _flown_gains(
     ``observer`` (:func:`vislog.sim.attitude_design.flown_bandwidths`)."""
     wn, zeta = flown_bandwidths(scenario, observer)
     return ControllerGains.from_bandwidths(design, attitude_wn_radps=wn, attitude_zeta=zeta)
+
+
+def _control_kernel(compiled: bool) -> Callable[..., tuple[float, ...]] | None:
+    """The compiled controller algebra for ``compiled`` runs (the ensembles':
+    :mod:`vislog.sim._control_compiled`, the same bits), else ``None`` (Python)."""
+    if not compiled:
+        return None
+    from vislog.sim._control_compiled import demand
+
+    return demand
 
 
 def _advancer(

@@ -26,6 +26,7 @@ estimated state, never the truth.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -218,55 +219,6 @@ def _rows3(M: object) -> list[list[float]]:
     return rows
 
 
-def _nominal_rate(
-    a_w: tuple[float, float, float],
-    j_w: tuple[float, float, float],
-    psi_rad: float,
-    psi_dot_radps: float,
-    g_mps2: float,
-) -> tuple[float, float, float]:
-    """The body rate ``ω`` of :func:`nominal_attitude`, in plain floats (the controller's path).
-
-    Same flat map as :func:`nominal_attitude` (``b3 = −t/|t|``, ``t = p̈ − g e3``, heading
-    ``c1``), with ``ω = vee(RᵀṘ)`` written out as ``ω_x = ½(b3·ḃ2 − b2·ḃ3)`` and cyclic.
-    Raises ``ValueError`` where :func:`nominal_attitude` does (``|t|`` or ``|b3 × c1|`` below
-    1e-12). The dot and cross products are written out term by term (left to right, as
-    ``a0 b0 + a1 b1 + a2 b2``): no call per 3-vector operation.
-    """
-    nx, ny, nz = -a_w[0], -a_w[1], -(a_w[2] - g_mps2)
-    tn = math.sqrt(nx * nx + ny * ny + nz * nz)
-    if tn < 1e-12:
-        raise ValueError("cannot normalise a zero vector")
-    j0, j1, j2 = j_w
-    b30, b31, b32 = nx / tn, ny / tn, nz / tn
-    d = b30 * j0 + b31 * j1 + b32 * j2
-    t0, t1, t2 = -(j0 - b30 * d) / tn, -(j1 - b31 * d) / tn, -(j2 - b32 * d) / tn  # ḃ3
-    cp, sp = math.cos(psi_rad), math.sin(psi_rad)
-    e0, e1 = -psi_dot_radps * sp, psi_dot_radps * cp  # ċ1 = (e0, e1, 0)
-    # u = b3 × c1, c1 = (cp, sp, 0)
-    u0, u1, u2 = b31 * 0.0 - b32 * sp, b32 * cp - b30 * 0.0, b30 * sp - b31 * cp
-    un = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
-    if un < 1e-12:
-        raise ValueError("cannot normalise a zero vector")
-    b20, b21, b22 = u0 / un, u1 / un, u2 / un
-    # u̇ = ḃ3 × c1 + b3 × ċ1
-    ud0 = (t1 * 0.0 - t2 * sp) + (b31 * 0.0 - b32 * e1)
-    ud1 = (t2 * cp - t0 * 0.0) + (b32 * e0 - b30 * 0.0)
-    ud2 = (t0 * sp - t1 * cp) + (b30 * e1 - b31 * e0)
-    e = b20 * ud0 + b21 * ud1 + b22 * ud2
-    s0, s1, s2 = (ud0 - b20 * e) / un, (ud1 - b21 * e) / un, (ud2 - b22 * e) / un  # ḃ2
-    # b1 = b2 × b3, ḃ1 = ḃ2 × b3 + b2 × ḃ3
-    b10, b11, b12 = b21 * b32 - b22 * b31, b22 * b30 - b20 * b32, b20 * b31 - b21 * b30
-    f0 = (s1 * b32 - s2 * b31) + (b21 * t2 - b22 * t1)
-    f1 = (s2 * b30 - s0 * b32) + (b22 * t0 - b20 * t2)
-    f2 = (s0 * b31 - s1 * b30) + (b20 * t1 - b21 * t0)
-    return (
-        0.5 * ((b30 * s0 + b31 * s1 + b32 * s2) - (b20 * t0 + b21 * t1 + b22 * t2)),
-        0.5 * ((b10 * t0 + b11 * t1 + b12 * t2) - (b30 * f0 + b31 * f1 + b32 * f2)),
-        0.5 * ((b20 * f0 + b21 * f1 + b22 * f2) - (b10 * s0 + b11 * s1 + b12 * s2)),
-    )
-
-
 def _newton(
     tau: tuple[float, float, float],
     TM: float,
@@ -377,6 +329,117 @@ def invert_moment_map(
     return _invert(tau, float(T_M_N), guess, k, iters)
 
 
+def _demand(
+    z: Sequence[float], c: Sequence[float]
+) -> tuple[float, float, float, float, float, float, float]:
+    """The controller's algebra, estimate and reference to torque demand (module docstring, 2-3).
+
+    Float arithmetic and ``sqrt`` only (``sin``/``cos`` come in ``z``): run by the single run in
+    Python and by the ensembles compiled (:mod:`vislog.sim._control_compiled`, the same bits).
+    ``max``/``min`` of two are written as Python evaluates them. Raises ``ZeroDivisionError``
+    where ``b2`` is undefined (thrust axis along both the heading and the current ``b1``).
+
+    ``z`` (43 floats): the estimate's ``p, v`` (m, m/s), ``R`` (rows), ``ω`` (rad/s); the
+    reference ``p, v, a, j``; ``cos ψ, sin ψ, ψ̇``; the integral ``∫e_p`` (m s), ``dt`` (s), its
+    clamp; the previous ``T_M, T_T`` (N), ``1.0`` to compensate the parasitic force (else
+    ``0.0``), ``sin a1s, sin b1s``. ``c`` (21): ``K_p, K_d, K_i, k_R, k_Ω`` (3 each), ``m, g,
+    I_xx, I_yy, I_zz, I_xz``. Returns the torque demand ``τ_d`` (N m, 3), the thrust
+    ``max(−F·(R e3), 0)`` (N) and the new integral (3).
+    """
+    px, py, pz, vx, vy, vz = z[0], z[1], z[2], z[3], z[4], z[5]
+    r00, r01, r02, r10, r11, r12 = z[6], z[7], z[8], z[9], z[10], z[11]
+    r20, r21, r22, wx, wy, wz = z[12], z[13], z[14], z[15], z[16], z[17]
+    rpx, rpy, rpz, rvx, rvy, rvz = z[18], z[19], z[20], z[21], z[22], z[23]
+    rax, ray, raz, j0, j1, j2 = z[24], z[25], z[26], z[27], z[28], z[29]
+    cp, sp, psi_dot, ix, iy, iz = z[30], z[31], z[32], z[33], z[34], z[35]
+    dt_s, lim, TMp, TTp, comp, sap, sbp = z[36], z[37], z[38], z[39], z[40], z[41], z[42]
+    kp0, kp1, kp2, kd0, kd1, kd2 = c[0], c[1], c[2], c[3], c[4], c[5]
+    ki0, ki1, ki2 = c[6], c[7], c[8]
+    kR0, kR1, kR2, kW0, kW1, kW2 = c[9], c[10], c[11], c[12], c[13], c[14]
+    m, g, Ixx, Iyy, Izz, Ixz = c[15], c[16], c[17], c[18], c[19], c[20]
+    epx, epy, epz = px - rpx, py - rpy, pz - rpz
+    evx, evy, evz = vx - rvx, vy - rvy, vz - rvz
+    # min(max(i + e dt, -lim), lim)
+    ix, iy, iz = ix + epx * dt_s, iy + epy * dt_s, iz + epz * dt_s
+    ix, iy, iz = (
+        (-lim if -lim > ix else ix),
+        (-lim if -lim > iy else iy),
+        (-lim if -lim > iz else iz),
+    )
+    ix, iy, iz = (lim if lim < ix else ix), (lim if lim < iy else iy), (lim if lim < iz else iz)
+    Fx = m * (rax - kp0 * epx - kd0 * evx - ki0 * ix)
+    Fy = m * (ray - kp1 * epy - kd1 * evy - ki1 * iy)
+    Fz = m * (raz - kp2 * epz - kd2 * evz - ki2 * iz - g)
+    if comp != 0.0:
+        f0, f1 = -TMp * sap, TMp * sbp - TTp
+        Fx -= r00 * f0 + r01 * f1
+        Fy -= r10 * f0 + r11 * f1
+        Fz -= r20 * f0 + r21 * f1
+    # Degenerate cases are handled: no thrust demanded (keep the current thrust axis), thrust
+    # axis along the heading (keep the current b1), singular flat map (no rate feed-forward).
+    FF = Fx * Fx + Fy * Fy + Fz * Fz
+    if FF > 1e-18:
+        nF = math.sqrt(FF)
+        z0, z1, z2 = -Fx / nF, -Fy / nF, -Fz / nF  # b3d
+    else:
+        z0, z1, z2 = r02, r12, r22
+    thrust = -(Fx * r02 + Fy * r12 + Fz * r22)
+    thrust = 0.0 if thrust < 0.0 else thrust  # max(thrust, 0.0)
+    u0, u1, u2 = z1 * 0.0 - z2 * sp, z2 * cp - z0 * 0.0, z0 * sp - z1 * cp  # b3d × c1
+    if u0 * u0 + u1 * u1 + u2 * u2 < 1e-18:
+        u0, u1, u2 = z1 * r20 - z2 * r10, z2 * r00 - z0 * r20, z0 * r10 - z1 * r00
+    n2 = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    y0, y1, y2 = u0 / n2, u1 / n2, u2 / n2  # b2d
+    x0, x1, x2 = y1 * z2 - y2 * z1, y2 * z0 - y0 * z2, y0 * z1 - y1 * z0  # b1d = b2d × b3d
+    # The body rate ω of nominal_attitude: b3 = −t/|t|, t = p̈ − g e3, heading c1, and
+    # ω = vee(RᵀṘ) as ω_x = ½(b3·ḃ2 − b2·ḃ3) and cyclic; none where |t| or |b3 × c1| < 1e-12.
+    o0 = o1 = o2 = 0.0
+    nx, ny, nz = -rax, -ray, -(raz - g)
+    tn = math.sqrt(nx * nx + ny * ny + nz * nz)
+    b30, b31, b32 = (nx / tn, ny / tn, nz / tn) if not tn < 1e-12 else (0.0, 0.0, 0.0)
+    d = b30 * j0 + b31 * j1 + b32 * j2
+    e0, e1 = -psi_dot * sp, psi_dot * cp  # ċ1 = (e0, e1, 0)
+    n0, n1, n2_ = b31 * 0.0 - b32 * sp, b32 * cp - b30 * 0.0, b30 * sp - b31 * cp  # b3 × c1
+    un = math.sqrt(n0 * n0 + n1 * n1 + n2_ * n2_)
+    if not (tn < 1e-12 or un < 1e-12):
+        t0, t1, t2 = -(j0 - b30 * d) / tn, -(j1 - b31 * d) / tn, -(j2 - b32 * d) / tn  # ḃ3
+        b20, b21, b22 = n0 / un, n1 / un, n2_ / un
+        ud0 = (t1 * 0.0 - t2 * sp) + (b31 * 0.0 - b32 * e1)  # u̇ = ḃ3 × c1 + b3 × ċ1
+        ud1 = (t2 * cp - t0 * 0.0) + (b32 * e0 - b30 * 0.0)
+        ud2 = (t0 * sp - t1 * cp) + (b30 * e1 - b31 * e0)
+        e = b20 * ud0 + b21 * ud1 + b22 * ud2
+        s0, s1, s2 = (ud0 - b20 * e) / un, (ud1 - b21 * e) / un, (ud2 - b22 * e) / un  # ḃ2
+        b10, b11, b12 = b21 * b32 - b22 * b31, b22 * b30 - b20 * b32, b20 * b31 - b21 * b30
+        f0 = (s1 * b32 - s2 * b31) + (b21 * t2 - b22 * t1)  # ḃ1 = ḃ2 × b3 + b2 × ḃ3
+        f1 = (s2 * b30 - s0 * b32) + (b22 * t0 - b20 * t2)
+        f2 = (s0 * b31 - s1 * b30) + (b20 * t1 - b21 * t0)
+        o0 = 0.5 * ((b30 * s0 + b31 * s1 + b32 * s2) - (b20 * t0 + b21 * t1 + b22 * t2))
+        o1 = 0.5 * ((b10 * t0 + b11 * t1 + b12 * t2) - (b30 * f0 + b31 * f1 + b32 * f2))
+        o2 = 0.5 * ((b20 * f0 + b21 * f1 + b22 * f2) - (b10 * s0 + b11 * s1 + b12 * s2))
+    # e_R = ½ vee(R_dᵀR − RᵀR_d) = ½ (N21 − N12, N02 − N20, N10 − N01), N = R_dᵀR; the
+    # columns of R are c0 = (r00, r10, r20), c1 = (r01, r11, r21), c2 = (r02, r12, r22).
+    eRx = 0.5 * ((z0 * r01 + z1 * r11 + z2 * r21) - (y0 * r02 + y1 * r12 + y2 * r22))
+    eRy = 0.5 * ((x0 * r02 + x1 * r12 + x2 * r22) - (z0 * r00 + z1 * r10 + z2 * r20))
+    eRz = 0.5 * ((y0 * r00 + y1 * r10 + y2 * r20) - (x0 * r01 + x1 * r11 + x2 * r21))
+    # e_Ω = ω − Rᵀ(R_d ω_d)
+    q0 = x0 * o0 + y0 * o1 + z0 * o2
+    q1 = x1 * o0 + y1 * o1 + z1 * o2
+    q2 = x2 * o0 + y2 * o1 + z2 * o2
+    eWx = wx - (r00 * q0 + r10 * q1 + r20 * q2)
+    eWy = wy - (r01 * q0 + r11 * q1 + r21 * q2)
+    eWz = wz - (r02 * q0 + r12 * q1 + r22 * q2)
+    Jx, Jy, Jz = Ixx * wx - Ixz * wz, Iyy * wy, Izz * wz - Ixz * wx
+    return (
+        -kR0 * eRx - kW0 * eWx + (wy * Jz - wz * Jy),
+        -kR1 * eRy - kW1 * eWy + (wz * Jx - wx * Jz),
+        -kR2 * eRz - kW2 * eWz + (wx * Jy - wy * Jx),
+        thrust,
+        ix,
+        iy,
+        iz,
+    )
+
+
 #: The last gains unpacked by :func:`_gain_floats` and their floats: ``(gains, floats)``;
 #: holding ``gains`` keeps its id from being reused (its arrays are read-only).
 _GAINS: tuple[ControllerGains, tuple[tuple[float, float, float], ...]] | None = None
@@ -402,6 +465,26 @@ def _gain_floats(gains: ControllerGains) -> tuple[tuple[float, float, float], ..
     return floats
 
 
+#: The last ``(gains, k)`` of :func:`_consts` and their constants; holding them keeps their ids
+#: from being reused (both are frozen).
+_CONSTS: tuple[ControllerGains, _K, tuple[float, ...], FloatArray] | None = None
+
+
+def _consts(gains: ControllerGains, k: _K) -> tuple[tuple[float, ...], FloatArray]:
+    """The constants ``c`` of :func:`_demand` (gains, mass, gravity, inertia) as floats and as an
+    array, cached for the last ``gains`` and ``k``."""
+    global _CONSTS
+    last = _CONSTS
+    if last is not None and last[0] is gains and last[1] is k:
+        return last[2], last[3]
+    kp, kd, ki, kR, kW = _gain_floats(gains)
+    c = (*kp, *kd, *ki, *kR, *kW, k.m, k.g, k.Ixx, k.Iyy, k.Izz, k.Ixz)
+    c_arr = np.array(c)
+    c_arr.setflags(write=False)
+    _CONSTS = (gains, k, c, c_arr)
+    return c, c_arr
+
+
 def flatness_control(
     estimate: StateEstimate,
     ref: FlatOutput,
@@ -409,6 +492,8 @@ def flatness_control(
     dt_s: float,
     params: HelicopterParams,
     gains: ControllerGains,
+    *,
+    kernel: Callable[[FloatArray, FloatArray], tuple[float, ...]] | None = None,
 ) -> tuple[Controls, ControllerState]:
     """One control step: estimated state and reference flat outputs to clipped rotor inputs.
 
@@ -426,6 +511,9 @@ def flatness_control(
         Design model (mass, inertia, moment map, limits).
     gains : ControllerGains
         Loop gains.
+    kernel : callable or None
+        The compiled :func:`_demand` (``vislog.sim._control_compiled.demand``, the ensembles':
+        the same bits); ``None`` runs it in Python.
 
     Returns
     -------
@@ -435,71 +523,37 @@ def flatness_control(
         Updated controller memory.
     """
     k = _pack(params)
-    px, py, pz = _floats3(estimate.p_w_b)
-    vx, vy, vz = _floats3(estimate.v_w)
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rows3(estimate.R_w_b)
-    wx, wy, wz = _floats3(estimate.omega_b)
-    rpx, rpy, rpz = _floats3(ref.p)
-    rvx, rvy, rvz = _floats3(ref.v)
-    rax, ray, raz = _floats3(ref.a)
-    epx, epy, epz = px - rpx, py - rpy, pz - rpz
-    evx, evy, evz = vx - rvx, vy - rvy, vz - rvz
-    lim = gains.integral_limit_ms
-    ix, iy, iz = _floats3(memory.integral_ms)
-    ix = min(max(ix + epx * dt_s, -lim), lim)
-    iy = min(max(iy + epy * dt_s, -lim), lim)
-    iz = min(max(iz + epz * dt_s, -lim), lim)
-    kp, kd, ki, kR, kW = _gain_floats(gains)
-    m, g = k.m, k.g
-    Fx = m * (rax - kp[0] * epx - kd[0] * evx - ki[0] * ix)
-    Fy = m * (ray - kp[1] * epy - kd[1] * evy - ki[1] * iy)
-    Fz = m * (raz - kp[2] * epz - kd[2] * evz - ki[2] * iz - g)
     TMp, TTp, ap, bp = memory.u_prev.as_tuple()
-    if gains.compensate_parasitic:
-        f0, f1 = -TMp * math.sin(ap), TMp * math.sin(bp) - TTp
-        Fx -= r00 * f0 + r01 * f1
-        Fy -= r10 * f0 + r11 * f1
-        Fz -= r20 * f0 + r21 * f1
-    # Degenerate cases are handled, not raised: no thrust demanded (keep the current thrust
-    # axis), thrust axis along the heading vector (keep the current b1), singular flat map
-    # (no rate feed-forward). The 3-vector algebra is written out on floats (dot products
-    # left to right, cross products component by component).
-    FF = Fx * Fx + Fy * Fy + Fz * Fz
-    if FF > 1e-18:
-        nF = math.sqrt(FF)
-        z0, z1, z2 = -Fx / nF, -Fy / nF, -Fz / nF  # b3d
-    else:
-        z0, z1, z2 = r02, r12, r22
-    thrust = max(-(Fx * r02 + Fy * r12 + Fz * r22), 0.0)
-    cp, sp = math.cos(ref.psi), math.sin(ref.psi)
-    u0, u1, u2 = z1 * 0.0 - z2 * sp, z2 * cp - z0 * 0.0, z0 * sp - z1 * cp  # b3d × c1
-    if u0 * u0 + u1 * u1 + u2 * u2 < 1e-18:
-        u0, u1, u2 = z1 * r20 - z2 * r10, z2 * r00 - z0 * r20, z0 * r10 - z1 * r00
-    n2 = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
-    y0, y1, y2 = u0 / n2, u1 / n2, u2 / n2  # b2d
-    x0, x1, x2 = y1 * z2 - y2 * z1, y2 * z0 - y0 * z2, y0 * z1 - y1 * z0  # b1d = b2d × b3d
-    try:
-        o0, o1, o2 = _nominal_rate((rax, ray, raz), _floats3(ref.j), ref.psi, ref.psi_dot, g)
-    except ValueError:
-        o0 = o1 = o2 = 0.0
-    # e_R = ½ vee(R_dᵀR − RᵀR_d) = ½ (N21 − N12, N02 − N20, N10 − N01), N = R_dᵀR; the
-    # columns of R are c0 = (r00, r10, r20), c1 = (r01, r11, r21), c2 = (r02, r12, r22).
-    eRx = 0.5 * ((z0 * r01 + z1 * r11 + z2 * r21) - (y0 * r02 + y1 * r12 + y2 * r22))
-    eRy = 0.5 * ((x0 * r02 + x1 * r12 + x2 * r22) - (z0 * r00 + z1 * r10 + z2 * r20))
-    eRz = 0.5 * ((y0 * r00 + y1 * r10 + y2 * r20) - (x0 * r01 + x1 * r11 + x2 * r21))
-    # e_Ω = ω − Rᵀ(R_d ω_d)
-    q0 = x0 * o0 + y0 * o1 + z0 * o2
-    q1 = x1 * o0 + y1 * o1 + z1 * o2
-    q2 = x2 * o0 + y2 * o1 + z2 * o2
-    eWx = wx - (r00 * q0 + r10 * q1 + r20 * q2)
-    eWy = wy - (r01 * q0 + r11 * q1 + r21 * q2)
-    eWz = wz - (r02 * q0 + r12 * q1 + r22 * q2)
-    Jx, Jy, Jz = k.Ixx * wx - k.Ixz * wz, k.Iyy * wy, k.Izz * wz - k.Ixz * wx
-    tau = (
-        -kR[0] * eRx - kW[0] * eWx + (wy * Jz - wz * Jy),
-        -kR[1] * eRy - kW[1] * eWy + (wz * Jx - wx * Jz),
-        -kR[2] * eRz - kW[2] * eWz + (wx * Jy - wy * Jx),
+    comp = gains.compensate_parasitic
+    sap, sbp = (math.sin(ap), math.sin(bp)) if comp else (0.0, 0.0)
+    psi = ref.psi
+    z = (
+        *_floats3(estimate.p_w_b),
+        *_floats3(estimate.v_w),
+        *(v for row in _rows3(estimate.R_w_b) for v in row),
+        *_floats3(estimate.omega_b),
+        *_floats3(ref.p),
+        *_floats3(ref.v),
+        *_floats3(ref.a),
+        *_floats3(ref.j),
+        math.cos(psi),
+        math.sin(psi),
+        ref.psi_dot,
+        *_floats3(memory.integral_ms),
+        dt_s,
+        gains.integral_limit_ms,
+        TMp,
+        TTp,
+        1.0 if comp else 0.0,
+        sap,
+        sbp,
     )
+    c, c_arr = _consts(gains, k)
+    if kernel is None:
+        t0, t1, t2, thrust, ix, iy, iz = _demand(z, c)
+    else:
+        t0, t1, t2, thrust, ix, iy, iz = kernel(np.array(z), c_arr)
+    tau = (t0, t1, t2)
     TM = thrust / (math.cos(ap) * math.cos(bp))
     TM = min(max(TM, 0.0), k.TMmax)
     try:
