@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.data import Reference
+from vislog.estimation.status import USABLE
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import exp_so3, hat
 from vislog.sim.camera_sim import FrameMeasurement, MeasurementSource
@@ -421,7 +422,10 @@ class ImuAidedObserver(VisionObserverBase):
         if self.method == "planar":
             res = self._planar(m)
             self.results.append(res)
-            if res is None or not (bool(res.pose_ok[0]) and bool(res.velocity_ok[0])):
+            # res.pose_ok[0] and res.velocity_ok[0], read off the one frame's codes
+            if res is None or not (
+                int(res.pose_code[0]) in USABLE and int(res.velocity_code[0]) in USABLE
+            ):
                 return None
             p_w_b = np.asarray(res.p_w_b[0], dtype=np.float64)
             v_w = R_w_b @ np.asarray(res.v_b[0])
