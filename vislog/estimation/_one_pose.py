@@ -96,16 +96,22 @@ def failed_pose(status: int, eig_ratio: float = math.nan) -> OnePose:
     )  # fmt: skip
 
 
-def hartley(u: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray, float, float, float]:
-    """Hartley normalization of ``n`` points: ``un, vn`` (mean distance √2), centroid, scale."""
-    n = u.shape[0]
-    cu = float(u.sum()) / n
-    cv = float(v.sum()) / n
-    du = u - cu
-    dv = v - cv
-    mean = float(np.sqrt(du * du + dv * dv).sum()) / n
+def hartley(x: FloatArray, out: FloatArray) -> tuple[float, float, float]:
+    """Hartley normalization of the ``(n, 2)`` points ``x``: ``(un, vn)`` (mean distance √2)
+    written into the rows of ``out`` ``(2, n)``; returns the centroid ``(cu, cv)`` and the scale.
+
+    On the rows of ``xᵀ`` (each contiguous, so the sums of contiguous ``u`` and ``v`` vectors),
+    elementwise on both rows at once."""
+    n = x.shape[0]
+    xt = x.T.copy()
+    cu = float(_SUM(xt[0])) / n
+    cv = float(_SUM(xt[1])) / n
+    d = xt - np.array([[cu], [cv]])
+    dd = d * d
+    mean = float(_SUM(np.sqrt(dd[0] + dd[1]))) / n
     k = _SQRT2 / (mean if mean > 1e-300 else 1.0)
-    return du * k, dv * k, cu, cv, k
+    np.multiply(d, k, out=out)
+    return cu, cv, k
 
 
 def monomials(u: FloatArray, v: FloatArray) -> FloatArray:
@@ -175,17 +181,8 @@ class Current:
 def current(x: FloatArray) -> Current:
     """:class:`Current` of the ``(n, 2)`` points ``x``."""
     n = x.shape[0]
-    # hartley() on the rows of x^T (each contiguous, so the same sums), elementwise on both
-    # rows at once: the same numbers in fewer numpy calls.
-    xt = x.T.copy()
-    cu = float(_SUM(xt[0])) / n
-    cv = float(_SUM(xt[1])) / n
-    d = xt - np.array([[cu], [cv]])
-    dd = d * d
-    mean = float(_SUM(np.sqrt(dd[0] + dd[1]))) / n
-    k = _SQRT2 / (mean if mean > 1e-300 else 1.0)
     W = np.empty((6, n))
-    np.multiply(d, k, out=W[:2])
+    cu, cv, k = hartley(x, W[:2])
     h = np.ones((n, 3))
     h[:, :2] = W[:2].T
     P9 = (h[:, :, None] * h[:, None, :]).reshape(n, 9)
@@ -211,7 +208,9 @@ class ReferenceSide:
 def reference_side(x0: FloatArray, n_ref: FloatArray, d0: float) -> ReferenceSide:
     """:class:`ReferenceSide` of the ``(n, 2)`` reference points ``x0`` (pad normal ``n_ref``
     ``(3,)`` in ``c0``, distance ``d0`` m)."""
-    u0n, v0n, c0u, c0v, k0 = hartley(np.ascontiguousarray(x0[:, 0]), np.ascontiguousarray(x0[:, 1]))
+    uv0n = np.empty((2, x0.shape[0]))
+    c0u, c0v, k0 = hartley(x0, uv0n)
+    u0n, v0n = uv0n
     T0i = [[1.0 / k0, 0.0, c0u], [0.0, 1.0 / k0, c0v], [0.0, 0.0, 1.0]]
     return ReferenceSide(
         Wt=np.stack([u0n, v0n, u0n * u0n + v0n * v0n]),
