@@ -110,8 +110,9 @@ _COMBINATIONS: dict[tuple[float, float], FloatArray] = {}
 
 
 class _Work:
-    """The buffers of one refinement and the views :func:`_normal` reads and writes, made once
-    per call of :func:`refine` instead of once per Gauss-Newton step: ``X`` ``(n, 3)`` the points
+    """The buffers of a refinement of ``n`` points and the views :func:`_normal` reads and
+    writes, made once per point count and thread (:func:`_work`) instead of once per
+    Gauss-Newton step: ``X`` ``(n, 3)`` the points
     in ``c``, ``b`` ``(n, 6)`` (:func:`_normal`), ``O`` ``(n, 6, 6)`` the products ``b ⊗ b``,
     ``F`` ``(n, 14)`` their combination by ``C``. Views of fresh arrays and of these buffers
     have the same shapes, strides and contiguity, so every product is the same BLAS call."""
