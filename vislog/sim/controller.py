@@ -440,31 +440,6 @@ def _demand(
     )
 
 
-#: The last gains unpacked by :func:`_gain_floats` and their floats: ``(gains, floats)``;
-#: holding ``gains`` keeps its id from being reused (its arrays are read-only).
-_GAINS: tuple[ControllerGains, tuple[tuple[float, float, float], ...]] | None = None
-
-
-def _gain_floats(gains: ControllerGains) -> tuple[tuple[float, float, float], ...]:
-    """``(kp, kd, ki, k_R, k_Ω)`` of ``gains`` as float triples, cached for the last gains."""
-    global _GAINS
-    last = _GAINS
-    if last is not None and last[0] is gains:
-        return last[1]
-    floats = tuple(
-        _floats3(v)
-        for v in (
-            gains.kp_per_s2,
-            gains.kd_per_s,
-            gains.ki_per_s3,
-            gains.k_R_Nm_per_rad,
-            gains.k_Omega_Nms_per_rad,
-        )
-    )
-    _GAINS = (gains, floats)
-    return floats
-
-
 #: The last ``(gains, k)`` of :func:`_consts` and their constants; holding them keeps their ids
 #: from being reused (both are frozen).
 _CONSTS: tuple[ControllerGains, _K, tuple[float, ...], FloatArray] | None = None
@@ -477,8 +452,11 @@ def _consts(gains: ControllerGains, k: _K) -> tuple[tuple[float, ...], FloatArra
     last = _CONSTS
     if last is not None and last[0] is gains and last[1] is k:
         return last[2], last[3]
-    kp, kd, ki, kR, kW = _gain_floats(gains)
-    c = (*kp, *kd, *ki, *kR, *kW, k.m, k.g, k.Ixx, k.Iyy, k.Izz, k.Ixz)
+    loop = (
+        gains.kp_per_s2, gains.kd_per_s, gains.ki_per_s3, gains.k_R_Nm_per_rad,
+        gains.k_Omega_Nms_per_rad,
+    )  # fmt: skip
+    c = (*(e for v in loop for e in _floats3(v)), k.m, k.g, k.Ixx, k.Iyy, k.Izz, k.Ixz)
     c_arr = np.array(c)
     c_arr.setflags(write=False)
     _CONSTS = (gains, k, c, c_arr)
