@@ -507,6 +507,13 @@ def _control_kernel(compiled: bool) -> Callable[..., tuple[float, ...]] | None:
     return demand
 
 
+#: ``advance(x, cmd, n, n_stop, check) -> (x_prev, x_new, n_last, h_new)`` (:func:`_advancer`).
+_Advance = Callable[
+    [list[float], tuple[float, float, float, float], int, int, bool],
+    tuple[list[float], list[float], int, float],
+]
+
+
 def _advancer(
     k: _K,
     gear: tuple[tuple[float, float, float], ...],
@@ -514,21 +521,18 @@ def _advancer(
     dt_s: float,
     compiled: bool,
     plant: Plant | None = None,
-) -> Callable[
-    [list[float], tuple[float, float, float, float], int, int, bool],
-    tuple[list[float], list[float], int, float],
-]:
+) -> _Advance:
     """``advance(x, cmd, n, n_stop, check)``: the RK4 steps ``n .. n_stop - 1`` of the loop,
     stopping at the first whose gear reaches the pad and, with ``check`` (``n`` is a control
     tick), after the first step if it diverged (:func:`_diverged`); returns ``(x_prev, x_new,
     n_last, h_new)`` of the last step taken (``n_last``: its index; ``h_new``: the gear height
-    after it, ``>= 0`` at contact). Each step is the one :func:`rk4_stepper` takes, so a burst equals single steps.
-    ``compiled`` on the level pad: the burst runs in the numba kernel
+    after it, ``>= 0`` at contact). Each step is the one :func:`rk4_stepper` takes, so a burst
+    equals single steps. ``compiled`` on the level pad: the burst runs in the numba kernel
     (:func:`vislog.sim._rk4_compiled.free_steps`, the same bits). With a ``plant`` (flight
-    conditions) every step is :meth:`Plant.step <vislog.sim.plant.Plant.step>` in Python.
+    conditions) every step is :meth:`Plant.advance <vislog.sim.plant.Plant.advance>` in Python.
     """
     if plant is not None:
-        return _plant_advancer(plant, gear, pad)
+        return _stepping_advancer(plant.advance, gear, pad, plant.dt_s)
     if compiled and pad is None and k.tau <= 0.0:
         from vislog.sim._rk4_compiled import free_steps
 
@@ -556,38 +560,26 @@ def _advancer(
         return advance_compiled
     step = rk4_stepper(k)
 
-    def advance(
-        x: list[float], cmd: tuple[float, float, float, float], n: int, n_stop: int, check: bool
-    ) -> tuple[list[float], list[float], int, float]:
-        while True:
-            x_new = step(x, cmd, dt_s)
-            if pad is None:
-                h_new = _gear_height_static(x_new, gear)
-            else:
-                h_new = _gear_height_moving(x_new, gear, *pad.pose((n + 1) * dt_s)[:2])
-            if h_new >= 0.0 or n + 1 >= n_stop or (check and _diverged(x_new)):
-                return x, x_new, n, h_new
-            x = x_new
-            n += 1
-            check = False
+    def rk4_step(x: list[float], cmd: tuple[float, float, float, float], n: int) -> list[float]:
+        return step(x, cmd, dt_s)
 
-    return advance
+    return _stepping_advancer(rk4_step, gear, pad, dt_s)
 
 
-def _plant_advancer(
-    plant: Plant, gear: tuple[tuple[float, float, float], ...], pad: Any
-) -> Callable[
-    [list[float], tuple[float, float, float, float], int, int, bool],
-    tuple[list[float], list[float], int, float],
-]:
-    """:func:`_advancer`'s ``advance`` with the steps of ``plant``."""
-    dt_s = plant.dt_s
+def _stepping_advancer(
+    step: Callable[[list[float], tuple[float, float, float, float], int], list[float]],
+    gear: tuple[tuple[float, float, float], ...],
+    pad: Any,
+    dt_s: float,
+) -> _Advance:
+    """:func:`_advancer`'s ``advance`` in Python, by ``step(x, cmd, n)`` (the state after step
+    ``n``) of ``dt_s`` seconds."""
 
     def advance(
         x: list[float], cmd: tuple[float, float, float, float], n: int, n_stop: int, check: bool
     ) -> tuple[list[float], list[float], int, float]:
         while True:
-            x_new = plant.advance(x, cmd, n)
+            x_new = step(x, cmd, n)
             if pad is None:
                 h_new = _gear_height_static(x_new, gear)
             else:
