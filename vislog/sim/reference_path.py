@@ -141,9 +141,7 @@ class BlendTerm:
 
     def contribution(self, t_s: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """Position factors ``(d⁰..d⁴ of Δp scale)`` and yaw factors ``(ψ, ψ̇, ψ̈)`` at ``t_s``."""
-        T = self.duration_s
-        s = smoothstep((t_s - self.t0_s) / T, self.order)
-        f = (s[0], s[1] / T, s[2] / T**2, s[3] / T**3, s[4] / T**4)
+        f = _factors(_plan(self), t_s)
         return f, (f[0], f[1], f[2])
 
 
@@ -166,21 +164,7 @@ class RampTerm:
 
     def contribution(self, t_s: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """Scale factors of ``velocity_mps`` for ``(d⁰..d⁴)`` and of the yaw rate for ``(ψ, ψ̇, ψ̈)``."""
-        T = self.duration_s
-        tau = (t_s - self.t0_s) / T
-        if tau <= 0.0:
-            f: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
-        elif tau >= 1.0:
-            f = (T * 0.5 + (t_s - self.t0_s - T), 1.0, 0.0, 0.0, 0.0)
-        else:
-            d = _RAMP_DERIVS[self.order]
-            f = (
-                T * _horner(d[0], tau),
-                _horner(d[1], tau),
-                _horner(d[2], tau) / T,
-                _horner(d[3], tau) / T**2,
-                _horner(d[4], tau) / T**3,
-            )
+        f = _factors(_plan(self), t_s)
         return f, (f[0], f[1], f[2])
 
 
@@ -203,6 +187,38 @@ def _plan(term: BlendTerm | RampTerm) -> _Plan:
         derivs, yaw = _RAMP_DERIVS[term.order], term.yaw_rate_radps
     blend = isinstance(term, BlendTerm)
     return (blend, term.t0_s, T, T**2, T**3, T**4, derivs, v0, v1, v2, yaw)
+
+
+def _factors(plan: _Plan, t_s: float) -> tuple[float, float, float, float, float]:
+    """A term's factors ``(d⁰..d⁴)`` at ``t_s`` from its :func:`_plan`: of ``Δp`` for a
+    :class:`BlendTerm` (the smooth step and its derivatives over ``Tⁿ``), of the velocity for a
+    :class:`RampTerm` (the step's integral times ``T``, then the step and its derivatives over
+    ``Tⁿ⁻¹``; ``T/2 + (t − t0 − T)`` once ramped)."""
+    blend, t0, T, T2, T3, T4, c = plan[:7]
+    tau = (t_s - t0) / T
+    if blend:
+        if tau <= 0.0:
+            return 0.0, 0.0 / T, 0.0 / T2, 0.0 / T3, 0.0 / T4
+        if tau >= 1.0:
+            return 1.0, 0.0 / T, 0.0 / T2, 0.0 / T3, 0.0 / T4
+        return (
+            _horner(c[0], tau),
+            _horner(c[1], tau) / T,
+            _horner(c[2], tau) / T2,
+            _horner(c[3], tau) / T3,
+            _horner(c[4], tau) / T4,
+        )
+    if tau <= 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    if tau >= 1.0:
+        return T * 0.5 + (t_s - t0 - T), 1.0, 0.0, 0.0, 0.0
+    return (
+        T * _horner(c[0], tau),
+        _horner(c[1], tau),
+        _horner(c[2], tau) / T,
+        _horner(c[3], tau) / T2,
+        _horner(c[4], tau) / T3,
+    )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -233,36 +249,16 @@ class CompositePath:
     def evaluate(self, t_s: float) -> FlatOutput:
         """Reference position and heading with derivatives at ``t_s`` seconds.
 
-        Plain floats, summed term by term in a fixed order: each term's factors are those of
-        its ``contribution`` (the same expressions, read from the constants of :func:`_plan`),
-        added to ``p0`` (position, ψ) and to zero (derivatives).
+        Plain floats, summed term by term in a fixed order: each term's factors
+        (:func:`_factors`, its ``contribution``) times its vector and yaw, added to ``p0``
+        (position, ψ) and to zero (derivatives).
         """
         p0, p1, p2 = self.p0_m.tolist()
         v0 = v1 = v2 = a0 = a1 = a2 = j0 = j1 = j2 = s0 = s1 = s2 = 0.0
         psi, psi_d, psi_dd = float(self.psi0_rad), 0.0, 0.0
-        for blend, t0, T, T2, T3, T4, c, x, y, z, yaw in self._plans:
-            tau = (t_s - t0) / T
-            if blend:  # BlendTerm.contribution: smoothstep(tau) and its derivatives over T^n
-                if tau <= 0.0:
-                    f0, f1, f2, f3, f4 = 0.0, 0.0 / T, 0.0 / T2, 0.0 / T3, 0.0 / T4
-                elif tau >= 1.0:
-                    f0, f1, f2, f3, f4 = 1.0, 0.0 / T, 0.0 / T2, 0.0 / T3, 0.0 / T4
-                else:
-                    f0 = _horner(c[0], tau)
-                    f1 = _horner(c[1], tau) / T
-                    f2 = _horner(c[2], tau) / T2
-                    f3 = _horner(c[3], tau) / T3
-                    f4 = _horner(c[4], tau) / T4
-            elif tau <= 0.0:  # RampTerm.contribution
-                f0, f1, f2, f3, f4 = 0.0, 0.0, 0.0, 0.0, 0.0
-            elif tau >= 1.0:
-                f0, f1, f2, f3, f4 = T * 0.5 + (t_s - t0 - T), 1.0, 0.0, 0.0, 0.0
-            else:
-                f0 = T * _horner(c[0], tau)
-                f1 = _horner(c[1], tau)
-                f2 = _horner(c[2], tau) / T
-                f3 = _horner(c[3], tau) / T2
-                f4 = _horner(c[4], tau) / T3
+        for plan in self._plans:
+            f0, f1, f2, f3, f4 = _factors(plan, t_s)
+            x, y, z, yaw = plan[7:]
             p0 += f0 * x
             p1 += f0 * y
             p2 += f0 * z
