@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.data import Reference, TrackLog
+from vislog.estimation.status import USABLE
 from vislog.geometry.camera import CameraModel
 from vislog.sim.camera_sim import FrameMeasurement, MeasurementSource, tracklog_from_frames
 from vislog.sim.state import RigidBodyState
@@ -157,6 +158,15 @@ def _exp_so3_rows(wx: float, wy: float, wz: float) -> list[list[float]]:
         [bxy + az, 1.0 - b * (xx + zz), byz - ax],
         [bxz - ay, byz + ax, 1.0 - b * (xx + yy)],
     ]
+
+
+def frame_usable(res: Any) -> tuple[bool, bool]:
+    """Whether the one-frame estimates ``res`` (a ``FrameEstimates`` of one frame, or None) have
+    a usable pose and a usable velocity: ``res.pose_ok[0]`` and ``res.velocity_ok[0]``, read
+    off the frame's two status codes (without the five numpy calls of each)."""
+    if res is None:
+        return False, False
+    return int(res.pose_code[0]) in USABLE, int(res.velocity_code[0]) in USABLE
 
 
 class VisionObserverBase:

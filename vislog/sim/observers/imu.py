@@ -18,7 +18,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.data import Reference
-from vislog.estimation.status import USABLE
 from vislog.geometry.camera import CameraModel
 from vislog.geometry.so3 import exp_so3, hat
 from vislog.sim.camera_sim import FrameMeasurement, MeasurementSource
@@ -30,7 +29,12 @@ from vislog.sim.observers.ahrs import (
     quat_from_matrix,
     tilt_from_specific_force,
 )
-from vislog.sim.observers.base import StateEstimate, VisionObserverBase, predict_estimate
+from vislog.sim.observers.base import (
+    StateEstimate,
+    VisionObserverBase,
+    frame_usable,
+    predict_estimate,
+)
 from vislog.sim.params import G_MPS2
 from vislog.sim.state import RigidBodyState
 
@@ -422,10 +426,7 @@ class ImuAidedObserver(VisionObserverBase):
         if self.method == "planar":
             res = self._planar(m)
             self.results.append(res)
-            # res.pose_ok[0] and res.velocity_ok[0], read off the one frame's codes
-            if res is None or not (
-                int(res.pose_code[0]) in USABLE and int(res.velocity_code[0]) in USABLE
-            ):
+            if not all(frame_usable(res)):
                 return None
             p_w_b = np.asarray(res.p_w_b[0], dtype=np.float64)
             v_w = R_w_b @ np.asarray(res.v_b[0])

@@ -43,9 +43,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vislog.data import Reference
-from vislog.estimation.status import USABLE
 from vislog.sim.camera_sim import MeasurementSource
-from vislog.sim.observers.base import StateEstimate, VisionObserverBase
+from vislog.sim.observers.base import StateEstimate, VisionObserverBase, frame_usable
 from vislog.sim.observers.imu import SimulatedImu
 from vislog.sim.state import RigidBodyState
 
@@ -199,9 +198,7 @@ class KalmanObserver(VisionObserverBase):
         self.results.append(res)
         if self.imu is not None and self.attitude == "imu":
             self._R_w_b, self._omega_b = self.imu.measure(truth, int(t_ns))
-        # res.pose_ok[0] and res.velocity_ok[0], read off the one frame's codes
-        pose_ok = res is not None and int(res.pose_code[0]) in USABLE
-        vel_ok = res is not None and int(res.velocity_code[0]) in USABLE
+        pose_ok, vel_ok = frame_usable(res)
         self._attitude_update(int(t_ns), res, pose_ok, vel_ok)
         if self._t_ns is not None:
             self._position_predict(self._t_ns, int(t_ns))

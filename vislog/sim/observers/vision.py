@@ -12,8 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vislog.estimation.status import USABLE
-from vislog.sim.observers.base import StateEstimate, VisionObserverBase
+from vislog.sim.observers.base import StateEstimate, VisionObserverBase, frame_usable
 from vislog.sim.state import RigidBodyState
 
 
@@ -28,10 +27,7 @@ class VisionObserver(VisionObserverBase):
         self.frames.append(m)
         res = self._planar(m)
         self.results.append(res)
-        # res.pose_ok[0] and res.velocity_ok[0], read off the one frame's codes
-        if res is None or not (
-            int(res.pose_code[0]) in USABLE and int(res.velocity_code[0]) in USABLE
-        ):
+        if not all(frame_usable(res)):
             return None
         R_w_b = np.asarray(res.R_w_b[0])
         return self._record(
