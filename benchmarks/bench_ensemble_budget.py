@@ -1,0 +1,172 @@
+"""Where a landing's CPU goes in a one-process ensemble, against the budget of 40× real time
+(``python benchmarks/bench_ensemble_budget.py [--seeds 10]``).
+
+Three measurements, each printed with what it means for the target "one process flies an
+ensemble of Fig. 4 landings at >= 40x real time aggregate" (:mod:`vislog.sim.ensemble`, every
+flight equal to its ``vislog simulate`` run bit for bit; ``docs/performance.md`` §3):
+
+1. **The parts of a landing.** ``run_ensemble`` flies ``--seeds`` Fig. 4 landings (2 px, flow
+   noise 2 px/s: the command's defaults) after one warm-up landing, with timers
+   (``time.perf_counter``) around the one-frame estimator, the camera simulation, the
+   controller, the re-orthonormalization, the compiled RK4 bursts, the reference path, the
+   estimate's prediction and the recorder. Prints each part's seconds per landing and share,
+   the ensemble's aggregate real-time factor by CPU, and how much CPU a landing may take at 40×.
+   The same ensemble flown first without the timers gives their cost (the two CPU figures).
+2. **numba's cost per process**: fresh interpreters, interleaved, ``import numpy`` against
+   ``import numpy, numba`` and against loading the cached RK4 kernel (one call of
+   :func:`vislog.sim._rk4_compiled.free_steps`): what a single ``vislog simulate`` run would pay
+   to share compiled code with the ensembles.
+3. **BLAS products in numpy**: of ``--products`` random 3×3 products ``A @ B``, and as many of
+   the DLT's ``(3, 25) @ (25, 9)``, how many equal their sums written out left to right (``(a0
+   b0 + a1 b1) + a2 b2`` for 3×3): numpy hands them to OpenBLAS, whose kernels
+   (chosen per CPU at run time) fuse multiply-adds in their own order, so sums written out in a
+   compiled kernel do not reproduce the one-frame estimator's products bit for bit (a kernel
+   that copied one CPU's order would differ on the next).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import resource
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+TARGET_X = 40.0
+
+
+def _timed(acc: dict[str, float], name: str, f: Callable[..., Any]) -> Callable[..., Any]:
+    pc = time.perf_counter
+
+    def g(*a: Any, **k: Any) -> Any:
+        t = pc()
+        try:
+            return f(*a, **k)
+        finally:
+            acc[name] += pc() - t
+
+    return g
+
+
+def _parts(n_seeds: int) -> None:
+    import vislog.estimation.frame as frame
+    import vislog.sim.camera_clock as camera_clock
+    import vislog.sim.camera_sim as camera_sim
+    import vislog.sim.closed_loop as closed_loop
+    import vislog.sim.reference_path as reference_path
+    from vislog.sim import Scenario
+    from vislog.sim.ensemble import run_ensemble
+
+    scenario = replace(Scenario(), flow_noise_pxps=Scenario().noise_px)
+    run_ensemble(scenario, [0])  # numba's cached kernels, the reference image, first touches
+    seeds = range(1, n_seeds + 1)
+    c0 = time.process_time()
+    run_ensemble(scenario, seeds)
+    plain = time.process_time() - c0
+    acc: dict[str, float] = collections.defaultdict(float)
+    patches = [
+        (frame, "estimate_frame", "one-frame estimator"),
+        (closed_loop, "flatness_control", "controller"),
+        (closed_loop, "_reorthonormalize_vec", "re-orthonormalization"),
+        (camera_sim.CameraSim, "measure", "camera simulation"),
+        (camera_clock, "predict_estimate", "estimate prediction"),
+        (reference_path.CompositePath, "evaluate", "reference path"),
+        (closed_loop._Recorder, "sample", "recorder"),
+    ]
+    saved = [(obj, attr, getattr(obj, attr)) for obj, attr, _ in patches]
+    for obj, attr, name in patches:
+        setattr(obj, attr, _timed(acc, name, getattr(obj, attr)))
+    advancer = closed_loop._advancer
+    closed_loop._advancer = lambda *a, **k: _timed(acc, "RK4 bursts", advancer(*a, **k))
+    try:
+        c0, w0 = time.process_time(), time.perf_counter()
+        out = run_ensemble(scenario, seeds)
+        cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    finally:
+        closed_loop._advancer = advancer
+        for obj, attr, f in saved:
+            setattr(obj, attr, f)
+    sim_s = sum(r.touchdown.time_s if r.touchdown else r.scenario.duration_s for r, _ in out)
+    n = len(out)
+    print(f"1. ensemble of {n} Fig. 4 landings, one process: {sim_s:.1f} s simulated, CPU {cpu:.2f} s "
+          f"(wall {wall:.2f} s; without the timers {plain:.2f} s, {sim_s / plain:.1f}x): "
+          f"{sim_s / cpu:.1f}x real time by CPU; {cpu / n:.3f} s a landing")  # fmt: skip
+    # The reference path is also evaluated inside the recorder's sample: its time is in both.
+    for name, s in sorted(acc.items(), key=lambda kv: -kv[1]):
+        print(f"   {name:24s} {s / n:6.3f} s a landing  {100 * s / wall:4.1f} %")
+    rest = wall - sum(v for k, v in acc.items() if k != "reference path")
+    print(
+        f"   {'the loop and the rest':24s} {rest / n:6.3f} s a landing  {100 * rest / wall:4.1f} %"
+    )
+    budget = sim_s / n / TARGET_X
+    est = acc["one-frame estimator"] / n
+    print(f"   at {TARGET_X:g}x a landing may take {budget:.3f} s of CPU: {cpu / n - budget:.3f} s "
+          f"less than now; the one-frame estimator alone takes {est:.3f} s, which leaves "
+          f"{budget - est:.3f} s for everything else (now {cpu / n - est:.3f} s)")  # fmt: skip
+
+
+def _child(code: str) -> tuple[float, float]:
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code], check=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def _numba_cost(repeat: int) -> None:
+    cases = {
+        "import numpy": "import numpy",
+        "import numpy, numba": "import numpy, numba",
+        "+ the cached RK4 kernel": (
+            "import numpy as np; from vislog.sim._rk4_compiled import free_steps; "
+            "free_steps(np.zeros(18), np.zeros(6), 1e-3, np.ones(10), np.zeros((4, 3)), 1, 0.0)"
+        ),
+    }
+    cpus: dict[str, list[float]] = {k: [] for k in cases}
+    for _ in range(repeat):
+        for name, code in cases.items():
+            cpus[name].append(_child(code)[1])
+    base = min(cpus["import numpy"])
+    print(f"2. fresh processes, CPU (user + system) min of {repeat}, interleaved:")
+    for name, xs in cpus.items():
+        print(f"   {name:26s} {min(xs):.3f} s  (+{min(xs) - base:.3f} s over numpy)")
+
+
+def _blas_products(n: int) -> None:
+    rng = np.random.default_rng(0)
+    # A 3x3 product (poses, rotations) and the DLT's moment product (3, 25) @ (25, 9).
+    for rows, inner, cols in ((3, 3, 3), (3, 25, 9)):
+        A = rng.normal(size=(n, rows, inner))
+        B = rng.normal(size=(n, inner, cols))
+        same = 0
+        for a, b in zip(A, B, strict=True):
+            p = a @ b  # one product, as the one-frame path makes them
+            q = a[:, 0:1] * b[0]
+            for j in range(1, inner):  # the sums written out, left to right
+                q = q + a[:, j : j + 1] * b[j]
+            same += bool(np.array_equal(p, q))
+        print(f"3. random ({rows}, {inner}) @ ({inner}, {cols}) products equal to their sums "
+              f"written out left to right: {same} of {n} ({100 * same / n:.1f} %)")  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=10, help="landings in the ensemble")
+    parser.add_argument("--repeat", type=int, default=5, help="fresh processes per case")
+    parser.add_argument("--products", type=int, default=20000, help="random products per shape")
+    args = parser.parse_args()
+    _parts(args.seeds)
+    _numba_cost(args.repeat)
+    _blas_products(args.products)
+
+
+if __name__ == "__main__":
+    main()
