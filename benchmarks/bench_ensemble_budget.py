@@ -13,9 +13,10 @@ flight equal to its ``vislog simulate`` run bit for bit; ``docs/performance.md``
    the ensemble's aggregate real-time factor by CPU, and how much CPU a landing may take at 40×.
    The same ensemble flown first without the timers gives their cost (the two CPU figures).
 2. **numba's cost per process**: fresh interpreters, interleaved, ``import numpy`` against
-   ``import numpy, numba`` and against loading the cached RK4 kernel (one call of
-   :func:`vislog.sim._rk4_compiled.free_steps`): what a single ``vislog simulate`` run would pay
-   to share compiled code with the ensembles.
+   ``import numpy, numba``, against importing the compiled RK4's module as well (which imports
+   ``vislog.sim``) and against calling its cached kernel once (:func:`vislog.sim._rk4_compiled.
+   free_steps`: numba loads the machine code from its cache): what a single ``vislog simulate``
+   run would pay to share compiled code with the ensembles.
 3. **BLAS products in numpy**: of ``--products`` random 3×3 products ``A @ B``, and as many of
    the DLT's ``(3, 25) @ (25, 9)``, how many equal their sums written out left to right (``(a0
    b0 + a1 b1) + a2 b2`` for 3×3): numpy hands them to OpenBLAS, whose kernels
@@ -125,7 +126,8 @@ def _numba_cost(repeat: int) -> None:
     cases = {
         "import numpy": "import numpy",
         "import numpy, numba": "import numpy, numba",
-        "+ the cached RK4 kernel": (
+        "+ import the RK4 module": "import numpy, numba; import vislog.sim._rk4_compiled",
+        "+ its cached kernel called": (
             "import numpy as np; from vislog.sim._rk4_compiled import free_steps; "
             "free_steps(np.zeros(18), np.zeros(6), 1e-3, np.ones(10), np.zeros((4, 3)), 1, 0.0)"
         ),
@@ -137,7 +139,7 @@ def _numba_cost(repeat: int) -> None:
     base = min(cpus["import numpy"])
     print(f"2. fresh processes, CPU (user + system) min of {repeat}, interleaved:")
     for name, xs in cpus.items():
-        print(f"   {name:26s} {min(xs):.3f} s  (+{min(xs) - base:.3f} s over numpy)")
+        print(f"   {name:28s} {min(xs):.3f} s  (+{min(xs) - base:.3f} s over numpy)")
 
 
 def _blas_products(n: int) -> None:
