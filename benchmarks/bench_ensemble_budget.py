@@ -7,11 +7,14 @@ flight equal to its ``vislog simulate`` run bit for bit; ``docs/performance.md``
 
 1. **The parts of a landing.** ``run_ensemble`` flies ``--seeds`` Fig. 4 landings (2 px, flow
    noise 2 px/s: the command's defaults) after one warm-up landing, with timers
-   (``time.perf_counter``) around the one-frame estimator, the camera simulation, the
-   controller, the re-orthonormalization, the compiled RK4 bursts, the reference path, the
-   estimate's prediction and the recorder. Prints each part's seconds per landing and share,
-   the ensemble's aggregate real-time factor by CPU, and how much CPU a landing may take at 40×.
-   The same ensemble flown first without the timers gives their cost (the two CPU figures).
+   (``time.perf_counter``, each part's exclusive time) around the one-frame estimator, the
+   camera simulation, the controller, the re-orthonormalization, the compiled RK4 bursts, the
+   reference path, the estimate's prediction and the recorder. Prints each part's seconds per
+   landing and share, the ensemble's aggregate real-time factor by CPU, and how much CPU a warm
+   landing may take at 40×, also once the process's one-off costs (numba, its cached kernels,
+   lazy imports, the reference image: the first landing's CPU beyond a warm one) are spread over
+   an ensemble of 10 or 20, as ``bench_simulate.py --only ensemble`` counts them. The same
+   ensemble flown first without the timers gives their cost (the two CPU figures).
 2. **numba's cost per process**: fresh interpreters, interleaved, ``import numpy`` against
    ``import numpy, numba``, against importing the compiled RK4's module as well (which imports
    ``vislog.sim``) and against calling its cached kernel once (:func:`vislog.sim._rk4_compiled.
@@ -42,15 +45,23 @@ import numpy as np
 TARGET_X = 40.0
 
 
-def _timed(acc: dict[str, float], name: str, f: Callable[..., Any]) -> Callable[..., Any]:
+def _timed(
+    acc: dict[str, float], stack: list[float], name: str, f: Callable[..., Any]
+) -> Callable[..., Any]:
+    """``f`` adding its exclusive wall time to ``acc[name]``: the time of timed calls made inside
+    it (the reference path inside the recorder) is counted to them, not to it."""
     pc = time.perf_counter
 
     def g(*a: Any, **k: Any) -> Any:
+        stack.append(0.0)
         t = pc()
         try:
             return f(*a, **k)
         finally:
-            acc[name] += pc() - t
+            dt = pc() - t
+            acc[name] += dt - stack.pop()
+            if stack:
+                stack[-1] += dt
 
     return g
 
@@ -65,12 +76,16 @@ def _parts(n_seeds: int) -> None:
     from vislog.sim.ensemble import run_ensemble
 
     scenario = replace(Scenario(), flow_noise_pxps=Scenario().noise_px)
-    run_ensemble(scenario, [0])  # numba's cached kernels, the reference image, first touches
+    c_first = time.process_time()
+    # The process's first landing: numba, its cached kernels, lazy imports, the reference image.
+    first = run_ensemble(scenario, [0])[0][0]
+    c_first = time.process_time() - c_first
     seeds = range(1, n_seeds + 1)
     c0 = time.process_time()
     run_ensemble(scenario, seeds)
     plain = time.process_time() - c0
     acc: dict[str, float] = collections.defaultdict(float)
+    stack: list[float] = []
     patches = [
         (frame, "estimate_frame", "one-frame estimator"),
         (closed_loop, "flatness_control", "controller"),
@@ -82,9 +97,9 @@ def _parts(n_seeds: int) -> None:
     ]
     saved = [(obj, attr, getattr(obj, attr)) for obj, attr, _ in patches]
     for obj, attr, name in patches:
-        setattr(obj, attr, _timed(acc, name, getattr(obj, attr)))
+        setattr(obj, attr, _timed(acc, stack, name, getattr(obj, attr)))
     advancer = closed_loop._advancer
-    closed_loop._advancer = lambda *a, **k: _timed(acc, "RK4 bursts", advancer(*a, **k))
+    closed_loop._advancer = lambda *a, **k: _timed(acc, stack, "RK4 bursts", advancer(*a, **k))
     try:
         c0, w0 = time.process_time(), time.perf_counter()
         out = run_ensemble(scenario, seeds)
@@ -95,21 +110,27 @@ def _parts(n_seeds: int) -> None:
             setattr(obj, attr, f)
     sim_s = sum(r.touchdown.time_s if r.touchdown else r.scenario.duration_s for r, _ in out)
     n = len(out)
-    print(f"1. ensemble of {n} Fig. 4 landings, one process: {sim_s:.1f} s simulated, CPU {cpu:.2f} s "
-          f"(wall {wall:.2f} s; without the timers {plain:.2f} s, {sim_s / plain:.1f}x): "
-          f"{sim_s / cpu:.1f}x real time by CPU; {cpu / n:.3f} s a landing")  # fmt: skip
-    # The reference path is also evaluated inside the recorder's sample: its time is in both.
-    for name, s in sorted(acc.items(), key=lambda kv: -kv[1]):
-        print(f"   {name:24s} {s / n:6.3f} s a landing  {100 * s / wall:4.1f} %")
-    rest = wall - sum(v for k, v in acc.items() if k != "reference path")
-    print(
-        f"   {'the loop and the rest':24s} {rest / n:6.3f} s a landing  {100 * rest / wall:4.1f} %"
-    )
+    print(f"1. ensemble of {n} Fig. 4 landings, one process, warm: {sim_s:.1f} s simulated, CPU "
+          f"{cpu:.2f} s (wall {wall:.2f} s; without the timers {plain:.2f} s, "
+          f"{sim_s / plain:.1f}x): {sim_s / cpu:.1f}x real time by CPU; {cpu / n:.3f} s a landing")  # fmt: skip
+    for name, sec in sorted(acc.items(), key=lambda kv: -kv[1]):
+        print(f"   {name:24s} {sec / n:6.3f} s a landing  {100 * sec / wall:4.1f} %")
+    rest = wall - sum(acc.values())
+    print(f"   {'the loop and the rest':24s} {rest / n:6.3f} s a landing  {100 * rest / wall:4.1f} %")  # fmt: skip
+    per = cpu / n
     budget = sim_s / n / TARGET_X
     est = acc["one-frame estimator"] / n
-    print(f"   at {TARGET_X:g}x a landing may take {budget:.3f} s of CPU: {cpu / n - budget:.3f} s "
+    print(f"   at {TARGET_X:g}x a warm landing may take {budget:.3f} s of CPU: {per - budget:.3f} s "
           f"less than now; the one-frame estimator alone takes {est:.3f} s, which leaves "
-          f"{budget - est:.3f} s for everything else (now {cpu / n - est:.3f} s)")  # fmt: skip
+          f"{budget - est:.3f} s for everything else (now {per - est:.3f} s)")  # fmt: skip
+    sim_first = first.touchdown.time_s if first.touchdown else first.scenario.duration_s
+    one_off = c_first - per * sim_first / (sim_s / n)
+    print(f"   the process's first landing took {c_first:.2f} s of CPU: about "
+          f"{one_off:.2f} s once per process beyond a warm landing")  # fmt: skip
+    for k in (10, 20):
+        b_k = budget - one_off / k
+        print(f"   an ensemble of {k} in a fresh process (bench_simulate.py --only ensemble "
+              f"--seeds {k}) at {TARGET_X:g}x: {b_k:.3f} s a warm landing")  # fmt: skip
 
 
 def _child(code: str) -> tuple[float, float]:
