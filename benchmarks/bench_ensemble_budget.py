@@ -41,6 +41,7 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
+from bench_simulate import _sim_s
 
 TARGET_X = 40.0
 
@@ -108,7 +109,7 @@ def _parts(n_seeds: int) -> None:
         closed_loop._advancer = advancer
         for obj, attr, f in saved:
             setattr(obj, attr, f)
-    sim_s = sum(r.touchdown.time_s if r.touchdown else r.scenario.duration_s for r, _ in out)
+    sim_s = sum(_sim_s(r) for r, _ in out)
     n = len(out)
     print(f"1. ensemble of {n} Fig. 4 landings, one process, warm: {sim_s:.1f} s simulated, CPU "
           f"{cpu:.2f} s (wall {wall:.2f} s; without the timers {plain:.2f} s, "
@@ -123,8 +124,7 @@ def _parts(n_seeds: int) -> None:
     print(f"   at {TARGET_X:g}x a warm landing may take {budget:.3f} s of CPU: {per - budget:.3f} s "
           f"less than now; the one-frame estimator alone takes {est:.3f} s, which leaves "
           f"{budget - est:.3f} s for everything else (now {per - est:.3f} s)")  # fmt: skip
-    sim_first = first.touchdown.time_s if first.touchdown else first.scenario.duration_s
-    one_off = c_first - per * sim_first / (sim_s / n)
+    one_off = c_first - per * _sim_s(first) / (sim_s / n)
     print(f"   the process's first landing took {c_first:.2f} s of CPU: about "
           f"{one_off:.2f} s once per process beyond a warm landing")  # fmt: skip
     for k in (10, 20):
@@ -133,14 +133,12 @@ def _parts(n_seeds: int) -> None:
               f"--seeds {k}) at {TARGET_X:g}x: {b_k:.3f} s a warm landing")  # fmt: skip
 
 
-def _child(code: str) -> tuple[float, float]:
+def _child_cpu(code: str) -> float:
+    """CPU seconds (user + system) of a fresh ``python -c code``."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
     subprocess.run([sys.executable, "-c", code], check=True)
-    wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return wall, cpu
+    return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def _numba_cost(repeat: int) -> None:
@@ -156,7 +154,7 @@ def _numba_cost(repeat: int) -> None:
     cpus: dict[str, list[float]] = {k: [] for k in cases}
     for _ in range(repeat):
         for name, code in cases.items():
-            cpus[name].append(_child(code)[1])
+            cpus[name].append(_child_cpu(code))
     base = min(cpus["import numpy"])
     print(f"2. fresh processes, CPU (user + system) min of {repeat}, interleaved:")
     for name, xs in cpus.items():
